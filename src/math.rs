@@ -1,0 +1,136 @@
+//! Linear-algebra aliases and the rotation conventions of the paper (DESIGN §3).
+//!
+//! `R_i(x) = exp(x * tilde(u_i))` is the *active* rotation by `x` about axis `i`. The paper
+//! transforms components from a parent frame to a rotated child frame with `R_i(-x)`, e.g.
+//! `v^(a) = R3(-psi_a) v^(b)` and `v^(m) = R2(-theta_m) v^(a)`.
+
+use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector2, Vector3};
+
+/// A 3-vector of f64 (components in some frame; the frame is named where it is used).
+pub type Vec3 = Vector3<f64>;
+/// A 3x3 matrix of f64.
+pub type Mat3 = Matrix3<f64>;
+/// A 2-vector of f64, used for the two joints `[yaw, pitch]`.
+pub type Vec2 = Vector2<f64>;
+/// A 2x2 matrix of f64 (the reduced mass matrix).
+pub type Mat2 = Matrix2<f64>;
+/// The 12-row matrices of Eqn 12.
+pub type Mat12x2 = SMatrix<f64, 12, 2>;
+/// `R-hat` of Eqn 12 (12x10).
+pub type Mat12x10 = SMatrix<f64, 12, 10>;
+/// A 12x12 system matrix.
+pub type Mat12 = SMatrix<f64, 12, 12>;
+/// A 12-vector (right-hand sides of Eqn 12).
+pub type Vec12 = SVector<f64, 12>;
+/// The 10 reactions, in the paper's order: `F_a/m^(a) (3), F_a/b^(a) (3), M_amx, M_amz, M_abx, M_aby`
+/// (N and N m).
+pub type Reactions = SVector<f64, 10>;
+
+/// Unit vector along x.
+pub const U1: Vec3 = Vec3::new(1.0, 0.0, 0.0);
+/// Unit vector along y.
+pub const U2: Vec3 = Vec3::new(0.0, 1.0, 0.0);
+/// Unit vector along z.
+pub const U3: Vec3 = Vec3::new(0.0, 0.0, 1.0);
+
+/// The gimbal's joint state `[psi_a, psi_a_dot, theta_m, theta_m_dot]` (rad, rad/s).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct State {
+    /// Yaw (azimuth) angle of the outer gimbal relative to the base, rad.
+    pub psi: f64,
+    /// Yaw rate, rad/s.
+    pub psi_dot: f64,
+    /// Pitch (elevation) angle of the inner gimbal relative to the outer gimbal, rad.
+    pub theta: f64,
+    /// Pitch rate, rad/s.
+    pub theta_dot: f64,
+}
+
+impl State {
+    /// From `[psi_a, psi_a_dot, theta_m, theta_m_dot]`.
+    pub fn from_array(x: [f64; 4]) -> Self {
+        Self { psi: x[0], psi_dot: x[1], theta: x[2], theta_dot: x[3] }
+    }
+    /// As `[psi_a, psi_a_dot, theta_m, theta_m_dot]`.
+    pub fn to_array(self) -> [f64; 4] {
+        [self.psi, self.psi_dot, self.theta, self.theta_dot]
+    }
+    /// The joint rates `[psi_a_dot, theta_m_dot]`.
+    pub fn rates(&self) -> Vec2 {
+        Vec2::new(self.psi_dot, self.theta_dot)
+    }
+    /// True when all four entries are finite.
+    pub fn is_finite(&self) -> bool {
+        self.to_array().iter().all(|v| v.is_finite())
+    }
+}
+
+/// The skew-symmetric cross-product matrix: `tilde(a) * b == a x b`.
+#[inline]
+pub fn tilde(v: &Vec3) -> Mat3 {
+    Mat3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+/// Active rotation about x: `R1(x) = exp(x * tilde(u1))`.
+#[inline]
+pub fn rot1(x: f64) -> Mat3 {
+    let (s, c) = x.sin_cos();
+    Mat3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+}
+
+/// Active rotation about y: `R2(x) = exp(x * tilde(u2))`.
+#[inline]
+pub fn rot2(x: f64) -> Mat3 {
+    let (s, c) = x.sin_cos();
+    Mat3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+}
+
+/// Active rotation about z: `R3(x) = exp(x * tilde(u3))`.
+#[inline]
+pub fn rot3(x: f64) -> Mat3 {
+    let (s, c) = x.sin_cos();
+    Mat3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// The inertial-to-base component transform for 3-2-1 Euler angles `[yaw, pitch, roll]`:
+/// `v^(b) = R1(-roll) R2(-pitch) R3(-yaw) v^(o)`.
+#[inline]
+pub fn c_base_from_inertial(euler321: &Vec3) -> Mat3 {
+    rot1(-euler321.z) * rot2(-euler321.y) * rot3(-euler321.x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotations_are_exponentials_of_tilde() {
+        // R_i(x) = exp(x tilde(u_i)): check against a truncated series.
+        for (rot, u) in [(rot1 as fn(f64) -> Mat3, U1), (rot2, U2), (rot3, U3)] {
+            let x = 0.7;
+            let a = tilde(&u) * x;
+            let mut term = Mat3::identity();
+            let mut sum = Mat3::identity();
+            for k in 1..30 {
+                term = term * a / k as f64;
+                sum += term;
+            }
+            assert!((rot(x) - sum).norm() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn design_component_transforms() {
+        // DESIGN §3: R3(-psi) = [[c, s, 0], [-s, c, 0], [0, 0, 1]], R2(-theta) = [[c, 0, -s], [0, 1, 0], [s, 0, c]].
+        let (s, c) = 0.3f64.sin_cos();
+        assert_eq!(rot3(-0.3), Mat3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0));
+        assert_eq!(rot2(-0.3), Mat3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c));
+    }
+
+    #[test]
+    fn tilde_is_cross_product() {
+        let a = Vec3::new(0.3, -1.2, 2.0);
+        let b = Vec3::new(-0.5, 0.25, 4.0);
+        assert!((tilde(&a) * b - a.cross(&b)).norm() < 1e-15);
+    }
+}

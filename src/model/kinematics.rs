@@ -1,0 +1,99 @@
+//! Kinematics of the chain base -> yaw gimbal -> pitch gimbal (Appendix A, Eqns A1–A10, 3, 6).
+//!
+//! Everything that does not depend on the joint accelerations is computed once per state:
+//! the accelerations are then affine in `[psi_dd, theta_dd]` (Eqns A3, A6, 3, 6).
+
+use crate::math::{c_base_from_inertial, rot2, rot3, tilde, Mat3, Vec3, State, U2, U3};
+use crate::model::{BaseMotion, Formulation, Model};
+
+/// Kinematic quantities at one state, in the frame named by each field's suffix.
+#[derive(Clone, Copy, Debug)]
+pub struct Kinematics {
+    /// `R3(-psi_a)`: base -> yaw components.
+    pub c_ab: Mat3,
+    /// `R2(-theta_m)`: yaw -> pitch components.
+    pub c_ma: Mat3,
+    /// Gravity in yaw axes `g_a`, m/s^2.
+    pub g_a: Vec3,
+    /// Gravity in pitch axes `g_m`, m/s^2.
+    pub g_m: Vec3,
+    /// `w_a/o^(a)` (A2), rad/s.
+    pub w_a: Vec3,
+    /// `w_m/o^(m)` (A5), rad/s.
+    pub w_m: Vec3,
+    /// `D alpha_a/o^(a)` (A4): the yaw angular acceleration without the `psi_dd` term, rad/s^2.
+    pub dalpha_a: Vec3,
+    /// `D1 alpha_m/o^(m) = R2(-theta) u3` (A7): the coefficient of `psi_dd` in `alpha_m`.
+    pub d1: Vec3,
+    /// `D2 alpha_m/o^(m)` (A8; corrected in the consistent formulation), rad/s^2.
+    pub d2: Vec3,
+    /// `D a_Ga^(a)` (A9), m/s^2.
+    pub da_ga: Vec3,
+    /// `D a_Gm^(m)` (A10), m/s^2.
+    pub da_gm: Vec3,
+    /// Coefficient of `psi_dd` in `a_Ga^(a)` (Eqn 3): `tilde(u3) r_Ga/a`, m.
+    pub ka_ga: Vec3,
+    /// Coefficient of `psi_dd` in `a_Gm^(m)` (Eqn 6), m.
+    pub ka_gm_psi: Vec3,
+    /// Coefficient of `theta_dd` in `a_Gm^(m)` (Eqn 6): `tilde(u2) r_Gm/m`, m.
+    pub ka_gm_theta: Vec3,
+}
+
+impl Kinematics {
+    /// Evaluate A1–A10 at `state` with the base moving as `base`.
+    pub fn new(model: &Model, state: &State, base: &BaseMotion) -> Self {
+        let c_bo = c_base_from_inertial(&base.euler321);
+        let c_ab = rot3(-state.psi);
+        let c_ma = rot2(-state.theta);
+        let g_b = c_bo * Vec3::new(0.0, 0.0, -model.g);
+        let g_a = c_ab * g_b;
+        let g_m = c_ma * g_a;
+
+        let wb_a = c_ab * base.omega; // base rate in yaw axes
+        let w_a = U3 * state.psi_dot + wb_a; // A2
+        let tu3_wb_a = tilde(&U3) * wb_a;
+        let dalpha_a = c_ab * base.alpha - tu3_wb_a * state.psi_dot; // A4
+        let d1 = c_ma * U3; // A7
+        let w_m = U2 * state.theta_dot + c_ma * w_a; // A5
+        let tu2 = tilde(&U2);
+        // A8. The second term is `- psi_dot R2(-theta) tilde(u3) R3(-psi) w_b`; the paper prints it
+        // without tilde(u3) (DESIGN §3, error 3), which the "paper" formulation reproduces.
+        let second = match model.formulation {
+            Formulation::Consistent => c_ma * tu3_wb_a,
+            Formulation::Paper => c_ma * wb_a,
+        };
+        let d2 = c_ma * (c_ab * base.alpha) - second * state.psi_dot
+            - tu2 * d1 * (state.theta_dot * state.psi_dot)
+            - tu2 * (c_ma * wb_a) * state.theta_dot;
+
+        let tw_b = tilde(&base.omega);
+        let base_arm = (tilde(&base.alpha) + tw_b * tw_b) * model.r_ab + base.acc; // base-frame
+        let tw_a = tilde(&w_a);
+        let yaw_arm = tilde(&dalpha_a) + tw_a * tw_a;
+        let da_ga = yaw_arm * model.r_ga + c_ab * base_arm; // A9
+        let tw_m = tilde(&w_m);
+        let da_gm = (tilde(&d2) + tw_m * tw_m) * model.r_gm + c_ma * (c_ab * base_arm) + c_ma * (yaw_arm * model.r_ma); // A10
+
+        let ka_ga = tilde(&U3) * model.r_ga;
+        let ka_gm_psi = c_ma * (tilde(&U3) * model.r_ma) + tilde(&d1) * model.r_gm;
+        let ka_gm_theta = tu2 * model.r_gm;
+        Self { c_ab, c_ma, g_a, g_m, w_a, w_m, dalpha_a, d1, d2, da_ga, da_gm, ka_ga, ka_gm_psi, ka_gm_theta }
+    }
+
+    /// `alpha_a/o^(a)` (A3) for the yaw acceleration `psi_dd`, rad/s^2.
+    pub fn alpha_a(&self, psi_dd: f64) -> Vec3 {
+        U3 * psi_dd + self.dalpha_a
+    }
+    /// `alpha_m/o^(m)` (A6), rad/s^2.
+    pub fn alpha_m(&self, psi_dd: f64, theta_dd: f64) -> Vec3 {
+        U2 * theta_dd + self.d1 * psi_dd + self.d2
+    }
+    /// `a_Ga/o^(a)` (Eqn 3), m/s^2.
+    pub fn a_ga(&self, psi_dd: f64) -> Vec3 {
+        self.ka_ga * psi_dd + self.da_ga
+    }
+    /// `a_Gm/o^(m)` (Eqn 6), m/s^2.
+    pub fn a_gm(&self, psi_dd: f64, theta_dd: f64) -> Vec3 {
+        self.ka_gm_psi * psi_dd + self.ka_gm_theta * theta_dd + self.da_gm
+    }
+}

@@ -1,0 +1,91 @@
+//! The reduced 2x2 form of Eqn 12: `M(q) [psi_dd, theta_dd] + h(q, q_dot, base, friction) = [T_a, T_e]`.
+//!
+//! Eqn 12 has 12 equations in 2 accelerations and 10 reactions. Its reaction matrix `R` (12x10,
+//! rank 10) has a two-dimensional left null space; a basis `P` (2x12) of it, normalised so that
+//! `P G = I`-like, eliminates the reactions: `(P G) T = P F qdd - P D`. The basis follows from the
+//! block structure of `R` for any moment arms `(p, q, s)` (see [`crate::model::newton_euler::Arms`]),
+//! so the reduction is exact for both formulations. Physically, for the consistent formulation,
+//! the yaw row is the z-moment about joint a of both bodies and the pitch row the y-moment about
+//! joint m of the pitch body.
+//!
+//! Writing `P = [y1; y2; y3; y4]` by row block, `P R = 0` gives `y2 = c u3`, `y1 = tilde(q) y2`,
+//! `y4 = R2(-theta) (c u3 + d u2)` and `y3 = R2(-theta)(tilde(q) - tilde(p)) y2 + tilde(s) y4`;
+//! the yaw row takes `(c, d) = (1, 0)`, the pitch row `(0, 1)`.
+
+use nalgebra::SMatrix;
+
+use crate::error::{GimbalError, Result};
+use crate::math::{tilde, Mat2, State, Vec2, Vec3, U2, U3};
+use crate::model::kinematics::Kinematics;
+use crate::model::newton_euler::{assemble_f_d, assemble_g, Arms};
+use crate::model::{BaseMotion, Model};
+
+/// `M qdd + h = T` at one state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reduced {
+    /// Mass matrix, kg m^2 (symmetric positive definite in the consistent formulation).
+    pub mass: Mat2,
+    /// Bias torques: Coriolis, centrifugal, gravity, base motion and joint friction, N m.
+    pub bias: Vec2,
+}
+
+/// The left null basis `P` (2x12) of `R` for the given arms.
+pub fn null_basis(kin: &Kinematics, arms: &Arms) -> SMatrix<f64, 2, 12> {
+    let row = |c: f64, d: f64| -> [Vec3; 4] {
+        let y2 = U3 * c;
+        let y1 = tilde(&arms.q) * y2;
+        let y4 = kin.c_ma * (U3 * c + U2 * d);
+        let y3 = kin.c_ma * ((tilde(&arms.q) - tilde(&arms.p)) * y2) + tilde(&arms.s) * y4;
+        [y1, y2, y3, y4]
+    };
+    let mut p = SMatrix::<f64, 2, 12>::zeros();
+    for (i, blocks) in [row(1.0, 0.0), row(0.0, 1.0)].iter().enumerate() {
+        for (b, y) in blocks.iter().enumerate() {
+            for k in 0..3 {
+                p[(i, 3 * b + k)] = y[k];
+            }
+        }
+    }
+    p
+}
+
+impl Reduced {
+    /// The reduced form from precomputed kinematics; `friction = [T_fra, T_frm]`, N m.
+    pub fn from_kinematics(model: &Model, kin: &Kinematics, friction: &Vec2) -> Result<Self> {
+        let arms = Arms::new(model, kin);
+        let (f, d) = assemble_f_d(model, kin, friction);
+        let g = assemble_g(model, kin);
+        let p = null_basis(kin, &arms);
+        let pg: Mat2 = p * g;
+        let pg_inv = pg.try_inverse().ok_or_else(|| GimbalError::Singular { what: "P G of the reduced form".into() })?;
+        let mass = pg_inv * (p * f);
+        let bias = -(pg_inv * (p * d));
+        Ok(Self { mass, bias })
+    }
+
+    /// The reduced form at `state` under `base` with joint friction `[T_fra, T_frm]`.
+    pub fn new(model: &Model, state: &State, base: &BaseMotion, friction: &Vec2) -> Result<Self> {
+        Self::from_kinematics(model, &Kinematics::new(model, state, base), friction)
+    }
+
+    /// Accelerations for the drive torques `[T_a, T_e]`: `M^-1 (T - h)`, rad/s^2.
+    pub fn accelerations(&self, torque: &Vec2) -> Result<Vec2> {
+        let rhs = torque - self.bias;
+        let m = &self.mass;
+        let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
+        if !(det.is_finite() && det.abs() > 1e-300) {
+            return Err(GimbalError::Singular { what: "reduced mass matrix".into() });
+        }
+        let x = Vec2::new(m[(1, 1)] * rhs.x - m[(0, 1)] * rhs.y, m[(0, 0)] * rhs.y - m[(1, 0)] * rhs.x) / det;
+        if x.iter().all(|v| v.is_finite()) {
+            Ok(x)
+        } else {
+            Err(GimbalError::non_finite("accelerations"))
+        }
+    }
+
+    /// Drive torques for the accelerations `qdd`: `M qdd + h`, N m.
+    pub fn torques(&self, qdd: &Vec2) -> Vec2 {
+        self.mass * qdd + self.bias
+    }
+}

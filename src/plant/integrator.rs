@@ -1,0 +1,243 @@
+//! Fixed-step integration of the mechanics (classic RK4) with the motor current handled exactly.
+//!
+//! The electrical time constants `L/R` are 0.47 ms (yaw) and 0.37 ms (pitch): far faster than the
+//! mechanics, so an explicit method on the current would need steps of ~0.1 ms. Instead the
+//! current is integrated *exactly* for the rate seen by each stage: at an RK4 stage `s` seconds
+//! into the step, `i(s) = i_ss(w_s) + (i0 - i_ss(w_s)) exp(-s R / L)`, and the end-of-step current
+//! is the exact solution for a rate moving linearly from the start to the end value
+//! ([`crate::plant::motor::current_linear_rate`]). The quasi-static alternative sets
+//! `i = (V - Kb w) / R` at every stage.
+//!
+//! ## Default physics step
+//!
+//! [`DEFAULT_PHYSICS_DT`] = 1 ms: one step per control period at 1 kHz. Convergence against a 10x
+//! finer step (`tests/integrator.rs::physics_step_convergence`: 1 s open loop under the T2V
+//! voltages of the ideal-inverse torques of a 5° sine (azimuth) / cosine (elevation) reference,
+//! paper gimbal, consistent formulation, exact current):
+//!
+//! | reference | physics dt | max angle error (rad) | max rate error (rad/s) |
+//! |-----------|-----------|-----------------------|------------------------|
+//! | 5°@1 Hz   | 1.00 ms   | 2.48e-7               | 5.39e-7                |
+//! | 5°@1 Hz   | 0.50 ms   | 2.69e-8               | 6.27e-8                |
+//! | 5°@1 Hz   | 0.25 ms   | 3.26e-9               | 9.05e-9                |
+//! | 5°@5 Hz   | 1.00 ms   | 1.31e-6               | 3.79e-6                |
+//! | 5°@5 Hz   | 0.50 ms   | 1.50e-7               | 7.71e-7                |
+//! | 5°@5 Hz   | 0.25 ms   | 1.85e-8               | 1.84e-7                |
+//!
+//! At 1 ms the error is below a seventieth of a 16-bit encoder count (9.6e-5 rad) and falls about
+//! 8x per halving. (Sampling the current transient with RK4's stages alone gave 2.9e-5 rad at 1 ms
+//! with first-order convergence; hence the exact transient quadrature of [`rk4_step`].)
+
+use crate::error::{GimbalError, Result};
+use crate::math::{State, Vec2};
+use crate::model::reduced::Reduced;
+use crate::model::MotorParams;
+use crate::plant::motor;
+
+/// The default physics step, s (see the module docs for the convergence figures).
+pub const DEFAULT_PHYSICS_DT: f64 = 1e-3;
+
+/// How the motor current is integrated.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CurrentModel {
+    /// Exact exponential solution of the current for the rate of each stage (the default).
+    #[default]
+    Exact,
+    /// The current is always at its steady state `(V - Kb w) / R`.
+    QuasiStatic,
+}
+
+impl CurrentModel {
+    /// Parse `"exact"` or `"quasi_static"`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "exact" => Ok(Self::Exact),
+            "quasi_static" => Ok(Self::QuasiStatic),
+            other => Err(GimbalError::config(
+                "current_model",
+                format!("unknown current model {other:?}; expected \"exact\" or \"quasi_static\""),
+            )),
+        }
+    }
+}
+
+/// What drives the joints over a step (held constant over it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Drive {
+    /// Ideal torque sources at the joints `[T_a, T_e]`, N m (the motors are bypassed).
+    Torque(Vec2),
+    /// Motor terminal voltages `[V_yaw, V_pitch]`, V.
+    Voltage(Vec2),
+}
+
+/// The two motors `[yaw, pitch]` and how their currents are integrated.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Motors {
+    /// Yaw and pitch motor parameters.
+    pub params: [MotorParams; 2],
+    /// Current integration.
+    pub current_model: CurrentModel,
+}
+
+/// Per-axis quantities of the exact current treatment over one step.
+#[derive(Clone, Copy, Debug)]
+struct Transient {
+    /// Amplitude of the torque transient `Kt (i0 - i_ss(w0))`, N m.
+    amplitude: Vec2,
+    /// Electrical time constants, s.
+    tau: Vec2,
+}
+
+impl Motors {
+    /// Shaft torque at stage time `s` for stage rates `w`, with `w0` the rates at the step start.
+    ///
+    /// Exact model: for a rate moving linearly from `w0`, the current is
+    /// `i(s) = i_ss(w_s) + (i0 - i_ss(w0)) exp(-s/tau) + (Kb/R)(w_s - w0) tau/s (1 - exp(-s/tau))`.
+    fn stage_torque(&self, v: &Vec2, i0: &Vec2, w0: &Vec2, w: &Vec2, s: f64) -> Vec2 {
+        let mut t = Vec2::zeros();
+        for k in 0..2 {
+            let m = &self.params[k];
+            let i = match self.current_model {
+                CurrentModel::Exact => {
+                    let tau = m.time_constant();
+                    let x = s / tau;
+                    let phi = if x < 1e-8 { 1.0 } else { -(-x).exp_m1() / x };
+                    motor::steady_current(m, v[k], w[k])
+                        + (i0[k] - motor::steady_current(m, v[k], w0[k])) * (-x).exp()
+                        + m.kb / m.r * (w[k] - w0[k]) * phi
+                }
+                CurrentModel::QuasiStatic => motor::steady_current(m, v[k], w[k]),
+            };
+            t[k] = motor::shaft_torque(m, i, w[k]);
+        }
+        t
+    }
+
+    fn transient(&self, v: &Vec2, i0: &Vec2, w0: &Vec2) -> Transient {
+        let mut tr = Transient { amplitude: Vec2::zeros(), tau: Vec2::zeros() };
+        for k in 0..2 {
+            let m = &self.params[k];
+            tr.amplitude[k] = m.kt * (i0[k] - motor::steady_current(m, v[k], w0[k]));
+            tr.tau[k] = m.time_constant();
+        }
+        tr
+    }
+
+    fn end_current(&self, v: &Vec2, i0: &Vec2, w0: &Vec2, w1: &Vec2, h: f64) -> Vec2 {
+        let mut i = Vec2::zeros();
+        for k in 0..2 {
+            let m = &self.params[k];
+            i[k] = match self.current_model {
+                CurrentModel::Exact => motor::current_linear_rate(m, i0[k], v[k], w0[k], w1[k], h),
+                CurrentModel::QuasiStatic => motor::steady_current(m, v[k], w1[k]),
+            };
+        }
+        i
+    }
+}
+
+/// Exact minus RK4 quadrature of `exp(-s/tau)` over a step `h`, for the velocity update
+/// (`int_0^h e ds` vs `h/6 (1 + 4 e(h/2) + e(h))`) and the position update
+/// (`int_0^h (h - s) e ds` vs `h^2/6 (1 + 2 e(h/2))`).
+fn exponential_quadrature_defect(h: f64, tau: f64) -> (f64, f64) {
+    let x = h / tau;
+    let one_minus = -(-x).exp_m1(); // 1 - e^{-x}
+    let half = (-0.5 * x).exp();
+    let full = (-x).exp();
+    let dv = tau * one_minus - h / 6.0 * (1.0 + 4.0 * half + full);
+    let dp = tau * h - tau * tau * one_minus - h * h / 6.0 * (1.0 + 2.0 * half);
+    (dv, dp)
+}
+
+/// What one step reports besides the new state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepReport {
+    /// The RK4-weighted mean shaft torque over the step `[T_a, T_e]`, N m.
+    pub mean_torque: Vec2,
+}
+
+/// One RK4 step of length `h` (s) from time `t`.
+///
+/// `dynamics(t, state)` returns the reduced form `M qdd + h = T` there; `currents` (A) are
+/// advanced when the drive is a voltage (and left alone for a torque drive).
+///
+/// With [`CurrentModel::Exact`] the torque transient of the current, `Kt (i0 - i_ss) exp(-s/tau)`,
+/// varies faster than RK4's stages can sample when `h > tau`; its contribution to the velocity
+/// and position updates is therefore integrated exactly (RK4's quadrature of it is replaced by
+/// the exact integral, with the mass matrix of the step start).
+pub fn rk4_step<D>(
+    state: &mut State,
+    currents: &mut Vec2,
+    drive: &Drive,
+    motors: &Motors,
+    t: f64,
+    h: f64,
+    mut dynamics: D,
+) -> Result<StepReport>
+where
+    D: FnMut(f64, &State) -> Result<Reduced>,
+{
+    let x0 = *state;
+    let i0 = *currents;
+    let w0 = x0.rates();
+    let torque_at = |x: &State, s: f64| -> Vec2 {
+        match drive {
+            Drive::Torque(tq) => *tq,
+            Drive::Voltage(v) => motors.stage_torque(v, &i0, &w0, &x.rates(), s),
+        }
+    };
+    let offset = |k: &[f64; 4], c: f64| State {
+        psi: x0.psi + c * k[0],
+        psi_dot: x0.psi_dot + c * k[1],
+        theta: x0.theta + c * k[2],
+        theta_dot: x0.theta_dot + c * k[3],
+    };
+    let mut m0 = None;
+    let mut deriv = |x: &State, s: f64| -> Result<([f64; 4], Vec2)> {
+        let tq = torque_at(x, s);
+        let red = dynamics(t + s, x)?;
+        if m0.is_none() {
+            m0 = Some(red);
+        }
+        let a = red.accelerations(&tq)?;
+        Ok(([x.psi_dot, a.x, x.theta_dot, a.y], tq))
+    };
+    let (k1, t1) = deriv(&x0, 0.0)?;
+    let (k2, t2) = deriv(&offset(&k1, 0.5 * h), 0.5 * h)?;
+    let (k3, t3) = deriv(&offset(&k2, 0.5 * h), 0.5 * h)?;
+    let (k4, t4) = deriv(&offset(&k3, h), h)?;
+    let mut x = [0.0; 4];
+    let x0a = x0.to_array();
+    for j in 0..4 {
+        x[j] = x0a[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+    }
+    let mut mean_torque = (t1 + t2 * 2.0 + t3 * 2.0 + t4) / 6.0;
+    if let (Drive::Voltage(v), CurrentModel::Exact, Some(red0)) = (drive, motors.current_model, m0) {
+        let tr = motors.transient(v, &i0, &w0);
+        for k in 0..2 {
+            if tr.amplitude[k] == 0.0 {
+                continue;
+            }
+            let (dv, dp) = exponential_quadrature_defect(h, tr.tau[k]);
+            let mut unit = Vec2::zeros();
+            unit[k] = tr.amplitude[k];
+            // acceleration per unit of the transient: M^-1 e_k A_k
+            let dir = red0.accelerations(&(unit + red0.bias))?;
+            x[0] += dir.x * dp;
+            x[1] += dir.x * dv;
+            x[2] += dir.y * dp;
+            x[3] += dir.y * dv;
+            mean_torque[k] += tr.amplitude[k] * dv / h;
+        }
+    }
+    let x1 = State::from_array(x);
+    if !x1.is_finite() {
+        return Err(GimbalError::non_finite("integrated state"));
+    }
+    if let Drive::Voltage(v) = drive {
+        *currents = motors.end_current(v, &i0, &w0, &x1.rates(), h);
+    }
+    *state = x1;
+    Ok(StepReport { mean_torque })
+}

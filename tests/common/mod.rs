@@ -1,0 +1,70 @@
+//! Helpers shared by the integration tests: random states, base motion and perturbed but
+//! physically valid parameter sets.
+#![allow(dead_code)]
+
+use gimbal_gym::math::{rot1, rot2, rot3, Mat3, Vec3};
+use gimbal_gym::{BaseMotion, Params, State};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+pub fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+pub fn uniform(r: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
+    lo + (hi - lo) * r.random::<f64>()
+}
+
+pub fn vec3(r: &mut ChaCha8Rng, scale: f64) -> Vec3 {
+    Vec3::new(uniform(r, -scale, scale), uniform(r, -scale, scale), uniform(r, -scale, scale))
+}
+
+pub fn state(r: &mut ChaCha8Rng) -> State {
+    State { psi: uniform(r, -1.5, 1.5), psi_dot: uniform(r, -5.0, 5.0), theta: uniform(r, -1.0, 1.0), theta_dot: uniform(r, -5.0, 5.0) }
+}
+
+pub fn base(r: &mut ChaCha8Rng) -> BaseMotion {
+    BaseMotion {
+        euler321: Vec3::new(uniform(r, -3.0, 3.0), uniform(r, -1.0, 1.0), uniform(r, -3.0, 3.0)),
+        omega: vec3(r, 2.0),
+        alpha: vec3(r, 10.0),
+        acc: vec3(r, 5.0),
+    }
+}
+
+/// A physically valid inertia tensor: principal moments from a random body, rotated.
+pub fn inertia(r: &mut ChaCha8Rng, base_diag: [f64; 3]) -> [[f64; 3]; 3] {
+    // principal moments from second moments of a mass distribution: I1 = b + c, ... (always
+    // satisfy the triangle inequality)
+    let s = [0, 1, 2].map(|k| base_diag[k] * 0.5 * uniform(r, 0.7, 1.3));
+    let principal = Mat3::from_diagonal(&Vec3::new(s[1] + s[2], s[0] + s[2], s[0] + s[1]));
+    let q = rot3(uniform(r, -0.3, 0.3)) * rot2(uniform(r, -0.3, 0.3)) * rot1(uniform(r, -0.3, 0.3));
+    let j = q * principal * q.transpose();
+    let mut out = [[0.0; 3]; 3];
+    for a in 0..3 {
+        for b in 0..3 {
+            out[a][b] = 0.5 * (j[(a, b)] + j[(b, a)]);
+        }
+    }
+    out
+}
+
+/// The paper's gimbal with CoG offsets (up to `cog` m), axis offsets and rotated inertias.
+pub fn perturbed_params(r: &mut ChaCha8Rng, cog: f64) -> Params {
+    let mut p = Params::paper();
+    let add = |v: &mut [f64; 3], d: Vec3| {
+        for k in 0..3 {
+            v[k] += d[k];
+        }
+    };
+    add(&mut p.r_Ga_a, vec3(r, cog));
+    add(&mut p.r_Gm_m, vec3(r, cog));
+    add(&mut p.r_m_a, vec3(r, cog));
+    add(&mut p.r_a_b, vec3(r, cog));
+    p.J_a = inertia(r, [0.002, 0.004, 0.002]);
+    p.J_m = inertia(r, [0.004, 0.003, 0.004]);
+    p.m_a *= uniform(r, 0.8, 1.2);
+    p.m_m *= uniform(r, 0.8, 1.2);
+    p.validate().expect("perturbed params are valid");
+    p
+}
