@@ -10,7 +10,24 @@
 //! state `[psi_a, psi_a_dot, theta_m, theta_m_dot]` (rad, rad/s), torques `[T_a, T_e]` (N m),
 //! reactions in the paper's order `F_a/m^(a), F_a/b^(a), M_amx, M_amz, M_abx, M_aby`.
 //!
-//! The physics is free of Python; the `python` feature adds the bindings in [`python`].
+//! The physics is free of Python; the `python` feature adds the bindings (`gimbal_gym._core`).
+//!
+//! ```
+//! use gimbal_gym::math::Vec2;
+//! use gimbal_gym::model::newton_euler::{forward, inverse};
+//! use gimbal_gym::{BaseMotion, Formulation, Model, Params, State};
+//!
+//! let model = Model::new(&Params::paper(), Formulation::Consistent)?;
+//! let x = State { psi: 0.1, psi_dot: 0.5, theta: -0.05, theta_dot: 0.0 };
+//! let base = BaseMotion { omega: [0.0, 0.0, 0.2].into(), ..BaseMotion::STATIC };
+//! // Eqn 12: accelerations and the 10 joint reactions from the drive torques...
+//! let (qdd, reactions) = forward(&model, &x, &Vec2::new(0.05, 0.02), &base, &Vec2::zeros())?;
+//! // ...and Eqn 13 takes them back to the same torques and reactions.
+//! let (torque, reactions_inv) = inverse(&model, &x, &qdd, &base, &Vec2::zeros())?;
+//! assert!((torque - Vec2::new(0.05, 0.02)).norm() < 1e-12);
+//! assert!((reactions - reactions_inv).norm() < 1e-9);
+//! # Ok::<(), gimbal_gym::GimbalError>(())
+//! ```
 #![warn(missing_docs)]
 
 pub mod error;

@@ -143,7 +143,7 @@ impl Params {
 
     /// Parse from JSON. Unknown keys and invalid values are errors that name the field.
     pub fn from_json(s: &str) -> Result<Self> {
-        let p: Self = serde_json::from_str(s).map_err(|e| json_error(&e))?;
+        let p: Self = from_json_named(s)?;
         p.validate()?;
         Ok(p)
     }
@@ -187,17 +187,27 @@ impl Params {
     }
 }
 
-/// Map a serde_json error to an [`GimbalError::InvalidConfig`] naming the key where possible.
-pub(crate) fn json_error(e: &serde_json::Error) -> GimbalError {
-    let msg = e.to_string();
-    // serde's messages: "unknown field `x`, expected ...", "missing field `x`", "invalid type: ... "
-    let field = msg
-        .split('`')
-        .nth(1)
-        .filter(|_| msg.starts_with("unknown field") || msg.starts_with("missing field"))
-        .unwrap_or("json")
-        .to_string();
-    GimbalError::config(field, msg)
+/// Deserialize JSON into `T`, mapping errors to [`GimbalError::InvalidConfig`] with the dotted
+/// path of the offending key (e.g. `motor_yaw.Kt`, or the unknown key itself).
+pub fn from_json_named<T: serde::de::DeserializeOwned>(s: &str) -> Result<T> {
+    let mut de = serde_json::Deserializer::from_str(s);
+    serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let path = e.path().to_string();
+        let msg = e.inner().to_string();
+        // serde reports "unknown field `x`, expected ..." / "missing field `x`": name the key itself.
+        let key = msg
+            .strip_prefix("unknown field `")
+            .or_else(|| msg.strip_prefix("missing field `"))
+            .and_then(|rest| rest.split('`').next())
+            .map(str::to_string);
+        let field = match (key, path.as_str()) {
+            (Some(k), "." | "") => k,
+            (Some(k), p) if !p.ends_with(&k) => format!("{p}.{k}"),
+            (_, "." | "") => "json".to_string(),
+            (_, p) => p.to_string(),
+        };
+        GimbalError::config(field, msg)
+    })
 }
 
 /// Inertia about a CoG: finite, symmetric, positive definite, principal moments obeying the
@@ -274,6 +284,18 @@ mod tests {
         }
         match Params::from_json(r#"{"m_a": -1.0}"#) {
             Err(GimbalError::InvalidConfig { field, .. }) => assert_eq!(field, "m_a"),
+            other => panic!("{other:?}"),
+        }
+        match Params::from_json(r#"{"motor_pitch": {"Kt": 0.1, "Kb": 0.1, "R": 1.0, "L": 1e-3}}"#) {
+            Err(GimbalError::InvalidConfig { field, .. }) => assert_eq!(field, "motor_pitch.b"),
+            other => panic!("{other:?}"),
+        }
+        match Params::from_json(r#"{"motor_pitch": {"Kt": 0.1, "Kb": 0.1, "R": 1.0, "L": 1e-3, "b": 0, "X": 1}}"#) {
+            Err(GimbalError::InvalidConfig { field, .. }) => assert_eq!(field, "motor_pitch.X"),
+            other => panic!("{other:?}"),
+        }
+        match Params::from_json(r#"{"J_a": [[1, 0, 0], [0, 1, 0]]}"#) {
+            Err(GimbalError::InvalidConfig { field, .. }) => assert!(field.starts_with("J_a"), "{field}"),
             other => panic!("{other:?}"),
         }
         match Params::from_json(r#"{"motor_yaw": {"Kt": 0.1, "Kb": 0.1, "R": 0.0, "L": 1e-3, "b": 0}}"#) {

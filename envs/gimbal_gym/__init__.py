@@ -1,0 +1,35 @@
+"""gimbal-gym: a two-axis camera gimbal simulator after Leblebicioglu et al.
+
+The multi-body Newton-Euler forward and inverse dynamics of the paper's yaw/pitch gimbal
+(Eqns 1-13, A1-A14) with the joint reactions as by-products, its brushless DC motors (Table B.II)
+and a fixed-step integrator, implemented in Rust.
+
+Conventions: state ``[psi_a, psi_a_dot, theta_m, theta_m_dot]`` (rad, rad/s), torques
+``[T_a, T_e]`` (N m), reactions ``F_a/m (3), F_a/b (3), M_amx, M_amz, M_abx, M_aby`` (N, N m).
+``model="consistent"`` (the default) is the energy-consistent formulation; ``model="paper"``
+reproduces Appendix A exactly as printed.
+
+>>> import gimbal_gym as gg
+>>> qdd, reactions = gg.dynamics.forward([0, 0, 0, 0], [0.1, 0.0])
+"""
+
+from ._core import (
+    DEFAULT_PHYSICS_DT,
+    InvalidConfigError,
+    NonFiniteError,
+    Params,
+    SingularSystemError,
+    __version__,
+)
+from . import dynamics, motor
+
+__all__ = [
+    "DEFAULT_PHYSICS_DT",
+    "InvalidConfigError",
+    "NonFiniteError",
+    "Params",
+    "SingularSystemError",
+    "__version__",
+    "dynamics",
+    "motor",
+]

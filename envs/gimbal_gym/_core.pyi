@@ -1,0 +1,97 @@
+"""Type stubs of the Rust extension module ``gimbal_gym._core`` (checked by mypy.stubtest)."""
+
+from collections.abc import Mapping
+from typing import Any, final
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "__version__",
+    "InvalidConfigError",
+    "NonFiniteError",
+    "SingularSystemError",
+    "Params",
+    "forward",
+    "inverse",
+    "reduced",
+    "energy",
+    "simulate",
+    "t2v",
+    "DEFAULT_PHYSICS_DT",
+]
+
+__version__: str
+DEFAULT_PHYSICS_DT: float
+
+class InvalidConfigError(ValueError):
+    field: str
+
+class NonFiniteError(ValueError):
+    field: str
+
+class SingularSystemError(ArithmeticError): ...
+
+_ParamsLike = Params | Mapping[str, Any] | None
+_Array = NDArray[np.float64]
+
+@final
+class Params:
+    def __new__(cls) -> Params: ...
+    @staticmethod
+    def default() -> Params: ...
+    @staticmethod
+    def from_dict(d: Mapping[str, Any]) -> Params: ...
+    @staticmethod
+    def from_json(s: str) -> Params: ...
+    def to_dict(self) -> dict[str, Any]: ...
+    def to_json(self) -> str: ...
+    def ideal(self) -> Params: ...
+    def replace(self, **changes: Any) -> Params: ...
+    def __eq__(self, value: object, /) -> bool: ...
+    def __reduce__(self) -> tuple[Any, tuple[str]]: ...
+
+def forward(
+    state: ArrayLike,
+    torque: ArrayLike,
+    params: _ParamsLike = None,
+    base: Mapping[str, ArrayLike] | None = None,
+    friction: ArrayLike | None = None,
+    model: str = "consistent",
+) -> tuple[_Array, _Array]: ...
+def inverse(
+    state: ArrayLike,
+    qdd: ArrayLike,
+    params: _ParamsLike = None,
+    base: Mapping[str, ArrayLike] | None = None,
+    friction: ArrayLike | None = None,
+    model: str = "consistent",
+) -> tuple[_Array, _Array]: ...
+def reduced(
+    state: ArrayLike,
+    params: _ParamsLike = None,
+    base: Mapping[str, ArrayLike] | None = None,
+    friction: ArrayLike | None = None,
+    model: str = "consistent",
+) -> tuple[_Array, _Array]: ...
+def energy(
+    state: ArrayLike,
+    params: _ParamsLike = None,
+    euler321: ArrayLike | None = None,
+    model: str = "consistent",
+) -> tuple[Any, Any]: ...
+def simulate(
+    state0: ArrayLike,
+    inputs: ArrayLike,
+    dt: float = 0.001,
+    input: str = "torque",
+    params: _ParamsLike = None,
+    base: Mapping[str, ArrayLike] | None = None,
+    friction: ArrayLike | None = None,
+    model: str = "consistent",
+    physics_dt: float | None = None,
+    current0: ArrayLike | None = None,
+    current_model: str = "exact",
+    reactions: bool = False,
+) -> dict[str, _Array]: ...
+def t2v(torque: ArrayLike, rate: ArrayLike, axis: str = "yaw", params: _ParamsLike = None) -> Any: ...

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Every test, Rust and Python, after the set-up (see README "Quick start"). CI runs this.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+start=$(date +%s)
+echo "== Rust tests"
+if cargo nextest --version >/dev/null 2>&1; then
+    cargo nextest run --no-fail-fast
+else
+    cargo test --no-fail-fast --lib --tests
+fi
+cargo test --doc --quiet
+echo "== Python package"
+bash scripts/setup.sh test
+echo "== Python tests"
+.venv/bin/python -m pytest -q
+echo "== all tests passed in $(( $(date +%s) - start )) s"
