@@ -60,6 +60,9 @@ impl Reduced {
         let pg_inv = pg.try_inverse().ok_or_else(|| GimbalError::Singular { what: "P G of the reduced form".into() })?;
         let mass = pg_inv * (p * f);
         let bias = -(pg_inv * (p * d));
+        if !(mass.iter().all(|v| v.is_finite()) && bias.iter().all(|v| v.is_finite())) {
+            return Err(GimbalError::non_finite("reduced mass matrix or bias (overflow: the state is far out of range)"));
+        }
         Ok(Self { mass, bias })
     }
 

@@ -8,6 +8,9 @@ use crate::model::{BaseMotion, Model};
 use crate::plant::base_motion::{stage_bases, ConstantAcceleration};
 use crate::plant::integrator::{rk4_step, Drive, Motors};
 
+/// The most physics substeps one input sample may take (guards against a mistyped step).
+pub const MAX_SUBSTEPS: usize = 100_000;
+
 /// Which kind of input sequence drives the joints.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum InputKind {
@@ -77,7 +80,14 @@ pub fn simulate(model: &Model, x0: State, i0: Vec2, inputs: &[Vec2], kind: Input
     if !opts.friction.iter().all(|v| v.is_finite()) {
         return Err(GimbalError::non_finite("friction"));
     }
-    let n_sub = (opts.dt / opts.physics_dt - 1e-9).ceil().max(1.0) as usize;
+    let substeps = (opts.dt / opts.physics_dt - 1e-9).ceil().max(1.0);
+    if substeps > MAX_SUBSTEPS as f64 {
+        return Err(GimbalError::config(
+            "physics_dt",
+            format!("dt / physics_dt = {substeps:.3e} substeps per sample; at most {MAX_SUBSTEPS} are allowed"),
+        ));
+    }
+    let n_sub = substeps as usize;
     let h = opts.dt / n_sub as f64;
     let n = inputs.len();
     let mut out = Trajectory {
