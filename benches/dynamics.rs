@@ -8,7 +8,7 @@ use std::time::Instant;
 use gimbal_gym::math::{Vec2, Vec3};
 use gimbal_gym::model::newton_euler::System;
 use gimbal_gym::model::reduced::Reduced;
-use gimbal_gym::plant::integrator::{rk4_step, CurrentModel, Drive, Motors};
+use gimbal_gym::plant::integrator::{rk4_step, CurrentModel, Drive, Motors, Stage};
 use gimbal_gym::{BaseMotion, Formulation, Model, MotorParams, Params, State};
 
 fn time<F: FnMut(usize) -> f64>(name: &str, n: usize, mut f: F) -> f64 {
@@ -57,7 +57,7 @@ fn main() {
     time("RK4 step (voltage drive, exact current)", n / 4, |k| {
         let mut x = states[k & 1023];
         let mut i = Vec2::new(0.1, 0.1);
-        rk4_step(&mut x, &mut i, &Drive::Voltage(Vec2::new(1.0, 0.5)), &motors, 0.0, 1e-3, |_, xs| Reduced::new(&model, xs, &base, &fr)).unwrap();
+        rk4_step(&mut x, &mut i, &Drive::Voltage(Vec2::new(1.0, 0.5)), &motors, 0.0, 1e-3, |_, xs| Ok(Stage::undisturbed(Reduced::new(&model, xs, &base, &fr)?))).unwrap();
         x.psi
     });
     println!("reduced / 12x12 forward speed-up: {:.1}x", full / red);

@@ -7,7 +7,7 @@ mod common;
 use gimbal_gym::math::{Vec2, Vec3};
 use gimbal_gym::model::energy::energy;
 use gimbal_gym::model::reduced::Reduced;
-use gimbal_gym::plant::integrator::{rk4_step, CurrentModel, Drive, Motors};
+use gimbal_gym::plant::integrator::{rk4_step, CurrentModel, Drive, Motors, Stage};
 use gimbal_gym::{BaseMotion, Formulation, Model, MotorParams, Params, State};
 
 /// Largest |E(t) - E(0)| over a free run of `duration` s with step `h`.
@@ -24,7 +24,7 @@ fn drift(model: &Model, x0: State, euler: Vec3, duration: f64, h: f64) -> f64 {
     let mut worst: f64 = 0.0;
     let steps = (duration / h).round() as usize;
     for k in 0..steps {
-        rk4_step(&mut x, &mut i, &Drive::Torque(Vec2::zeros()), &motors, k as f64 * h, h, |_, xs| Reduced::new(model, xs, &base, &Vec2::zeros()))
+        rk4_step(&mut x, &mut i, &Drive::Torque(Vec2::zeros()), &motors, k as f64 * h, h, |_, xs| Ok(Stage::undisturbed(Reduced::new(model, xs, &base, &Vec2::zeros())?)))
         .unwrap();
         worst = worst.max((e(&x) - e0).abs());
     }

@@ -48,8 +48,8 @@ impl MotorParams {
             if !v.is_finite() {
                 return Err(GimbalError::config(field, format!("must be finite, got {v}")));
             }
-            if positive && v <= 0.0 {
-                return Err(GimbalError::config(field, format!("must be > 0, got {v}")));
+            if positive && !(v > 0.0 && v.is_normal()) {
+                return Err(GimbalError::config(field, format!("must be > 0 (and not subnormal), got {v}")));
             }
             if !positive && v < 0.0 {
                 return Err(GimbalError::config(field, format!("must be >= 0, got {v}")));
@@ -143,6 +143,8 @@ impl Params {
 
     /// Parse from JSON. Unknown keys and invalid values are errors that name the field.
     pub fn from_json(s: &str) -> Result<Self> {
+        let v: serde_json::Value = serde_json::from_str(s).map_err(|e| GimbalError::config("json", e.to_string()))?;
+        require_object_shape(&v, &serde_json::to_value(Self::paper()).expect("serializes"), "")?;
         let p: Self = from_json_named(s)?;
         p.validate()?;
         Ok(p)
@@ -157,7 +159,7 @@ impl Params {
     /// satisfying the triangle inequality (within [`TRIANGLE_TOLERANCE`]), valid motors.
     pub fn validate(&self) -> Result<()> {
         for (name, m) in [("m_a", self.m_a), ("m_m", self.m_m)] {
-            if !m.is_finite() || m <= 0.0 {
+            if !m.is_finite() || m <= 0.0 || !m.is_normal() {
                 return Err(GimbalError::config(name, format!("mass must be finite and > 0 kg, got {m}")));
             }
         }
@@ -185,6 +187,26 @@ impl Params {
         }
         Ok(())
     }
+}
+
+/// Check that `input` has an object wherever `template` (a serialized default) has one, so that
+/// serde's derived structs cannot be fed positional arrays (`[2, 3]` for `{"m_a": 2, "m_m": 3}`),
+/// which would bypass the key names.
+pub fn require_object_shape(input: &serde_json::Value, template: &serde_json::Value, path: &str) -> Result<()> {
+    use serde_json::Value;
+    if let Value::Object(t) = template {
+        let Value::Object(i) = input else {
+            let name = if path.is_empty() { "json" } else { path };
+            return Err(GimbalError::config(name, "must be a JSON object with named keys"));
+        };
+        for (k, v) in i {
+            if let Some(tv) = t.get(k) {
+                let sub = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                require_object_shape(v, tv, &sub)?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Deserialize JSON into `T`, mapping errors to [`GimbalError::InvalidConfig`] with the dotted
@@ -282,6 +304,8 @@ mod tests {
             Err(GimbalError::InvalidConfig { field, .. }) => assert_eq!(field, "m_x"),
             other => panic!("{other:?}"),
         }
+        assert!(Params::from_json("[2, 3]").is_err());
+        assert!(Params::from_json(r#"{"motor_yaw": [0.1, 0.1, 1, 0.001, 0]}"#).is_err());
         match Params::from_json(r#"{"m_a": -1.0}"#) {
             Err(GimbalError::InvalidConfig { field, .. }) => assert_eq!(field, "m_a"),
             other => panic!("{other:?}"),

@@ -114,6 +114,15 @@ impl Motors {
         t
     }
 
+    /// The shaft torque the integrator applies at the start of a step under `drive` from
+    /// currents `i0` at joint rates `w` (N m).
+    pub fn start_torque(&self, drive: &Drive, i0: &Vec2, w: &Vec2) -> Vec2 {
+        match drive {
+            Drive::Torque(t) => *t,
+            Drive::Voltage(v) => self.stage_torque(v, i0, w, w, 0.0),
+        }
+    }
+
     fn transient(&self, v: &Vec2, i0: &Vec2, w0: &Vec2) -> Transient {
         let mut tr = Transient { amplitude: Vec2::zeros(), tau: Vec2::zeros() };
         for k in 0..2 {
@@ -150,6 +159,26 @@ fn exponential_quadrature_defect(h: f64, tau: f64) -> (f64, f64) {
     (dv, dp)
 }
 
+/// What the dynamics provides at one RK4 stage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stage {
+    /// The reduced form `M qdd + h = T` at the stage state.
+    pub reduced: Reduced,
+    /// Disturbance torques added to the drive at the stage, N m.
+    pub disturbance: Vec2,
+}
+
+impl Stage {
+    /// A stage without disturbances.
+    pub fn undisturbed(reduced: Reduced) -> Self {
+        Self { reduced, disturbance: Vec2::zeros() }
+    }
+    /// `qdd = M^-1 (T + d - h)` for the shaft torques `torque`.
+    pub fn accelerations(&self, torque: &Vec2) -> Result<Vec2> {
+        self.reduced.accelerations(&(torque + self.disturbance))
+    }
+}
+
 /// What one step reports besides the new state.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepReport {
@@ -159,8 +188,9 @@ pub struct StepReport {
 
 /// One RK4 step of length `h` (s) from time `t`.
 ///
-/// `dynamics(t, state)` returns the reduced form `M qdd + h = T` there; `currents` (A) are
-/// advanced when the drive is a voltage (and left alone for a torque drive).
+/// `dynamics(t, state)` returns the reduced form `M qdd + h = T` there and the disturbance
+/// torques added to the drive (it is called at `t`, `t + h/2` twice and `t + h`, in that order);
+/// `currents` (A) are advanced when the drive is a voltage (and left alone for a torque drive).
 ///
 /// With [`CurrentModel::Exact`] the torque transient of the current, `Kt (i0 - i_ss) exp(-s/tau)`,
 /// varies faster than RK4's stages can sample when `h > tau`; its contribution to the velocity
@@ -176,8 +206,11 @@ pub fn rk4_step<D>(
     mut dynamics: D,
 ) -> Result<StepReport>
 where
-    D: FnMut(f64, &State) -> Result<Reduced>,
+    D: FnMut(f64, &State) -> Result<Stage>,
 {
+    if !(h.is_finite() && h > 0.0) {
+        return Err(GimbalError::config("physics_dt", format!("step must be finite and > 0 s, got {h}")));
+    }
     let x0 = *state;
     let i0 = *currents;
     let w0 = x0.rates();
@@ -196,11 +229,11 @@ where
     let mut m0 = None;
     let mut deriv = |x: &State, s: f64| -> Result<([f64; 4], Vec2)> {
         let tq = torque_at(x, s);
-        let red = dynamics(t + s, x)?;
+        let stage = dynamics(t + s, x)?;
         if m0.is_none() {
-            m0 = Some(red);
+            m0 = Some(stage.reduced);
         }
-        let a = red.accelerations(&tq)?;
+        let a = stage.accelerations(&tq)?;
         Ok(([x.psi_dot, a.x, x.theta_dot, a.y], tq))
     };
     let (k1, t1) = deriv(&x0, 0.0)?;
@@ -237,6 +270,9 @@ where
     }
     if let Drive::Voltage(v) = drive {
         *currents = motors.end_current(v, &i0, &w0, &x1.rates(), h);
+        if !currents.iter().all(|c| c.is_finite()) {
+            return Err(GimbalError::non_finite("motor currents"));
+        }
     }
     *state = x1;
     Ok(StepReport { mean_torque })

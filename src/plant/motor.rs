@@ -37,6 +37,9 @@ pub fn current_frozen_rate(m: &MotorParams, i0: f64, v: f64, w: f64, s: f64) -> 
 /// `i(h) = e i0 + (1 - e) u0 / R + u' (h - tau (1 - e)) / R` with `e = exp(-h / tau)`,
 /// `u' = -Kb (w1 - w0) / h`.)
 pub fn current_linear_rate(m: &MotorParams, i0: f64, v: f64, w0: f64, w1: f64, h: f64) -> f64 {
+    if h <= 0.0 {
+        return i0;
+    }
     let tau = m.time_constant();
     let e = (-h / tau).exp();
     let u0 = v - m.kb * w0;

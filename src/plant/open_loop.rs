@@ -6,7 +6,7 @@ use crate::model::newton_euler::System;
 use crate::model::reduced::Reduced;
 use crate::model::{BaseMotion, Model};
 use crate::plant::base_motion::{stage_bases, ConstantAcceleration};
-use crate::plant::integrator::{rk4_step, Drive, Motors};
+use crate::plant::integrator::{rk4_step, Drive, Motors, Stage};
 
 /// The most physics substeps one input sample may take (guards against a mistyped step).
 pub const MAX_SUBSTEPS: usize = 100_000;
@@ -46,7 +46,9 @@ pub struct Trajectory {
     pub t: Vec<f64>,
     /// States at those times (n + 1).
     pub states: Vec<State>,
-    /// Motor currents at those times, A (n + 1; zeros for torque input).
+    /// Motor currents at those times, A (n + 1). Under torque input they stay at `i0`; with the
+    /// quasi-static current model, entry `k` is the steady current of sample `k - 1`'s voltage
+    /// (the current jumps at the sample instants; `i0` is then only reported, never used).
     pub currents: Vec<Vec2>,
     /// Accelerations at the start of each sample, rad/s^2 (n).
     pub qdd: Vec<Vec2>,
@@ -113,23 +115,13 @@ pub fn simulate(model: &Model, x0: State, i0: Vec2, inputs: &[Vec2], kind: Input
         let mut mean_torque = Vec2::zeros();
         for j in 0..n_sub {
             let bases = stage_bases(&opts.base, euler, t, h)?;
-            let dynamics = |ts: f64, xs: &State| -> Result<Reduced> {
+            let dynamics = |ts: f64, xs: &State| -> Result<Stage> {
                 let idx = (((ts - t) / h) * 2.0).round().clamp(0.0, 2.0) as usize;
-                Reduced::new(model, xs, &bases[idx], &opts.friction)
+                Ok(Stage::undisturbed(Reduced::new(model, xs, &bases[idx], &opts.friction)?))
             };
             if j == 0 {
                 // record the acceleration (and reactions) at the start of the sample
-                let tq0 = match drive {
-                    Drive::Torque(tq) => tq,
-                    Drive::Voltage(_) => {
-                        let w = x.rates();
-                        let mut tq = Vec2::zeros();
-                        for a in 0..2 {
-                            tq[a] = crate::plant::motor::shaft_torque(&opts.motors.params[a], i[a], w[a]);
-                        }
-                        tq
-                    }
-                };
+                let tq0 = opts.motors.start_torque(&drive, &i, &x.rates());
                 if opts.reactions {
                     let (qdd, r) = System::new(model, &x, &bases[0], &opts.friction).forward(&tq0)?;
                     out.qdd.push(qdd);

@@ -36,6 +36,20 @@ fn shape_error(name: &str, width: usize, got: &str) -> PyErr {
     PyValueError::new_err(format!("`{name}` must have shape ({width},) or (N, {width}), got {got}"))
 }
 
+/// True when a list/tuple (or a list of lists) holds a bool.
+fn contains_bool(obj: &Bound<'_, PyAny>) -> bool {
+    let Ok(it) = obj.try_iter() else { return false };
+    for item in it.flatten() {
+        if item.is_instance_of::<PyBool>() {
+            return true;
+        }
+        if (item.is_instance_of::<pyo3::types::PyList>() || item.is_instance_of::<pyo3::types::PyTuple>()) && contains_bool(&item) {
+            return true;
+        }
+    }
+    false
+}
+
 /// Read `obj` as one sample `(width,)` or a batch `(N, width)` of finite float64 values.
 pub(crate) fn rows(obj: &Bound<'_, PyAny>, name: &str, width: usize) -> PyResult<Rows> {
     let r = if let Ok(arr) = obj.cast::<PyUntypedArray>() {
@@ -65,6 +79,9 @@ pub(crate) fn rows(obj: &Bound<'_, PyAny>, name: &str, width: usize) -> PyResult
     } else {
         if obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBool>() {
             return Err(PyTypeError::new_err(format!("`{name}` must be a float64 array or a sequence of numbers, got {}", obj.get_type().name()?)));
+        }
+        if contains_bool(obj) {
+            return Err(PyTypeError::new_err(format!("`{name}` must contain numbers, not bools")));
         }
         if let Ok(v) = obj.extract::<Vec<f64>>() {
             if v.len() != width {

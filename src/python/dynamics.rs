@@ -229,6 +229,9 @@ fn energy<'py>(
     for k in 0..n {
         let r = e.row(k);
         let (a, b) = mech_energy(&m, &state_of(x.row(k)), &Vec3::new(r[0], r[1], r[2]));
+        if !(a.is_finite() && b.is_finite()) {
+            return Err(errors::to_py(GimbalError::non_finite("energy (overflow: the state is far out of range)"), &sample_context(batch, k)));
+        }
         ke.push(a);
         pe.push(b);
     }
@@ -368,6 +371,9 @@ pub(crate) fn t2v<'py>(
     };
     let pick = |v: &Vec<f64>, k: usize| if v.len() == 1 { v[0] } else { v[k] };
     let out: Vec<f64> = (0..n).map(|k| crate::plant::motor::t2v(&motor, pick(&t, k), pick(&w, k))).collect();
+    if let Some(k) = out.iter().position(|v| !v.is_finite()) {
+        return Err(errors::non_finite(&format!("t2v result[{k}] (overflow)")));
+    }
     if ts && ws {
         Ok(out[0].into_pyobject(py)?.into_any())
     } else {

@@ -38,7 +38,10 @@ pub(crate) fn to_json_value(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Valu
         return Err(errors::invalid_config(path_or(path, "value"), "expected a number, got a bool"));
     }
     if obj.is_instance_of::<PyInt>() || obj.is_instance_of::<PyFloat>() || obj.hasattr("__float__")? && !obj.is_instance_of::<PyString>() && !obj.hasattr("__len__")? {
-        let x: f64 = obj.extract().or_else(|_| obj.call_method0("__float__")?.extract())?;
+        let x: f64 = obj
+            .extract()
+            .or_else(|_| obj.call_method0("__float__")?.extract())
+            .map_err(|e| errors::invalid_config(path_or(path, "value"), &format!("not representable as a float: {e}")))?;
         return Number::from_f64(x)
             .map(Value::Number)
             .ok_or_else(|| errors::non_finite(path_or(path, "value")));
