@@ -34,6 +34,7 @@ pub mod error;
 pub mod math;
 pub mod model;
 pub mod plant;
+pub mod randomize;
 
 #[cfg(feature = "python")]
 pub mod python;

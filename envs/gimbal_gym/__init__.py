@@ -18,18 +18,24 @@ from ._core import (
     InvalidConfigError,
     NonFiniteError,
     Params,
+    Plant,
+    RandomizationSpec,
     SingularSystemError,
     __version__,
 )
-from . import dynamics, motor
+from . import disturbance, dynamics, motor, randomize
 
 __all__ = [
     "DEFAULT_PHYSICS_DT",
     "InvalidConfigError",
     "NonFiniteError",
     "Params",
+    "Plant",
+    "RandomizationSpec",
     "SingularSystemError",
     "__version__",
+    "disturbance",
     "dynamics",
     "motor",
+    "randomize",
 ]

@@ -209,6 +209,10 @@ pub fn require_object_shape(input: &serde_json::Value, template: &serde_json::Va
     Ok(())
 }
 
+/// Prefix of a custom deserialization error that names a sub-field of the value being read
+/// (`"<marker>low: ..."`); [`from_json_named`] appends it to the path.
+pub const SUBFIELD_MARKER: &str = "\u{1}field ";
+
 /// Deserialize JSON into `T`, mapping errors to [`GimbalError::InvalidConfig`] with the dotted
 /// path of the offending key (e.g. `motor_yaw.Kt`, or the unknown key itself).
 pub fn from_json_named<T: serde::de::DeserializeOwned>(s: &str) -> Result<T> {
@@ -222,6 +226,15 @@ pub fn from_json_named<T: serde::de::DeserializeOwned>(s: &str) -> Result<T> {
             .or_else(|| msg.strip_prefix("missing field `"))
             .and_then(|rest| rest.split('`').next())
             .map(str::to_string);
+        if let Some(rest) = msg.strip_prefix(SUBFIELD_MARKER) {
+            if let Some((sub, reason)) = rest.split_once(": ") {
+                let field = match path.as_str() {
+                    "." | "" => sub.to_string(),
+                    p => format!("{p}.{sub}").replace(".[", "["),
+                };
+                return GimbalError::config(field, reason);
+            }
+        }
         let field = match (key, path.as_str()) {
             (Some(k), "." | "") => k,
             (Some(k), p) if !p.ends_with(&k) => format!("{p}.{k}"),

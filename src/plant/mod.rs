@@ -1,7 +1,357 @@
-//! Everything physical around the rigid-body model: the motors and the time integration.
-//! (Disturbances, base motion and sensors arrive with the disturbed plant.)
+//! Everything physical around the rigid-body model, and the real (disturbed) plant that puts it
+//! together: command -> drive electronics -> motors -> disturbed forward dynamics -> sensors,
+//! with the true state, acceleration, reactions, disturbance torques and the residual of
+//! Figs. 10/13 available after every step.
 
+pub mod actuator;
 pub mod base_motion;
+pub mod disturbance;
 pub mod integrator;
 pub mod motor;
 pub mod open_loop;
+pub mod residual;
+pub mod sensors;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+
+use crate::error::{GimbalError, Result};
+use crate::math::{Reactions, State, Vec2, Vec3};
+use crate::model::newton_euler::System;
+use crate::model::params::from_json_named;
+use crate::model::reduced::Reduced;
+use crate::model::{BaseMotion, Formulation, Model, Params};
+use actuator::{Actuation, ActuatorConfig, DriveOutput};
+use base_motion::{base_at, stage_bases, BaseMotionConfig, BaseProfile, RateProfile};
+use disturbance::{DisturbanceConfig, DisturbanceState, DisturbanceTorques};
+use integrator::{rk4_step, Drive, Motors, Stage, DEFAULT_PHYSICS_DT};
+use residual::{InverseModel, InverseModelKind};
+use sensors::{Measurement, SensorConfig, Sensors};
+
+/// Joint rates above this (rad/s) mean the simulation has diverged.
+pub const DIVERGENCE_RATE: f64 = 1e4;
+
+/// Timing and model options of a plant.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantOptions {
+    /// Which equations the real plant uses.
+    pub model: Formulation,
+    /// Control period: one [`Plant::step`], s.
+    pub control_dt: f64,
+    /// Largest physics step, s.
+    pub physics_dt: f64,
+    /// Inverse model of the residual.
+    pub residual_model: InverseModelKind,
+    /// Compute the 10 reactions after every step (one 12x12 solve).
+    pub reactions: bool,
+}
+
+impl Default for PlantOptions {
+    fn default() -> Self {
+        Self { model: Formulation::Consistent, control_dt: 1e-3, physics_dt: DEFAULT_PHYSICS_DT, residual_model: InverseModelKind::Ideal, reactions: false }
+    }
+}
+
+/// A complete real plant: the gimbal's parameters plus disturbances, base motion, sensors,
+/// actuator and options. Its JSON form is a flat object: the [`Params`] keys plus
+/// `disturbance`, `base_motion`, `sensors`, `actuator` and `options`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PlantConfig {
+    /// The gimbal's parameters.
+    pub params: Params,
+    /// The disturbance torques.
+    pub disturbance: DisturbanceConfig,
+    /// The base (host vehicle) motion.
+    pub base_motion: BaseMotionConfig,
+    /// The sensors.
+    pub sensors: SensorConfig,
+    /// The drive electronics.
+    pub actuator: ActuatorConfig,
+    /// Timing and model options.
+    pub options: PlantOptions,
+}
+
+/// The non-[`Params`] keys of a plant's JSON form.
+pub const PLANT_KEYS: [&str; 5] = ["disturbance", "base_motion", "sensors", "actuator", "options"];
+
+impl PlantConfig {
+    /// The nominal plant: the paper's gimbal, no disturbances, static base, default sensors.
+    pub fn nominal() -> Self {
+        Self::default()
+    }
+
+    /// Validate every part, naming the field.
+    pub fn validate(&self) -> Result<()> {
+        self.params.validate()?;
+        self.disturbance.validate()?;
+        self.base_motion.compile()?;
+        let o = &self.options;
+        if !(o.control_dt.is_finite() && o.control_dt > 0.0) {
+            return Err(GimbalError::config("options.control_dt", "must be finite and > 0 s"));
+        }
+        if !(o.physics_dt.is_finite() && o.physics_dt > 0.0 && o.control_dt / o.physics_dt <= 1e5) {
+            return Err(GimbalError::config("options.physics_dt", "must be finite, > 0 s and at least control_dt / 1e5"));
+        }
+        self.sensors.validate(o.control_dt)?;
+        self.actuator.validate()
+    }
+
+    /// The flat JSON object.
+    pub fn to_value(&self) -> Value {
+        let mut m = match serde_json::to_value(&self.params).expect("params serialize") {
+            Value::Object(m) => m,
+            _ => unreachable!("Params is a struct"),
+        };
+        m.insert("disturbance".into(), serde_json::to_value(&self.disturbance).expect("serializes"));
+        m.insert("base_motion".into(), serde_json::to_value(&self.base_motion).expect("serializes"));
+        m.insert("sensors".into(), serde_json::to_value(&self.sensors).expect("serializes"));
+        m.insert("actuator".into(), serde_json::to_value(&self.actuator).expect("serializes"));
+        m.insert("options".into(), serde_json::to_value(&self.options).expect("serializes"));
+        Value::Object(m)
+    }
+
+    /// The flat JSON string.
+    pub fn to_json(&self) -> String {
+        self.to_value().to_string()
+    }
+
+    /// Parse the flat JSON object (missing keys take their defaults); validates.
+    pub fn from_value(v: &Value) -> Result<Self> {
+        let Value::Object(m) = v else {
+            return Err(GimbalError::config("plant", "must be a JSON object"));
+        };
+        crate::model::params::require_object_shape(v, &Self::default().to_value(), "")?;
+        let mut params = Map::new();
+        let mut cfg = Self::default();
+        for (k, val) in m {
+            let s = val.to_string();
+            let named = |e: GimbalError| match e {
+                GimbalError::InvalidConfig { field, reason } if field == "json" => GimbalError::config(k.clone(), reason),
+                GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("{k}.{field}"), reason),
+                e => e,
+            };
+            match k.as_str() {
+                "disturbance" => cfg.disturbance = from_json_named(&s).map_err(named)?,
+                "base_motion" => cfg.base_motion = from_json_named(&s).map_err(named)?,
+                "sensors" => cfg.sensors = from_json_named(&s).map_err(named)?,
+                "actuator" => cfg.actuator = from_json_named(&s).map_err(named)?,
+                "options" => cfg.options = from_json_named(&s).map_err(named)?,
+                _ => {
+                    params.insert(k.clone(), val.clone());
+                }
+            }
+        }
+        cfg.params = from_json_named(&Value::Object(params).to_string())?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Parse the flat JSON string.
+    pub fn from_json(s: &str) -> Result<Self> {
+        let v: Value = serde_json::from_str(s).map_err(|e| GimbalError::config("json", e.to_string()))?;
+        Self::from_value(&v)
+    }
+}
+
+/// Everything a step produces (all at the end of the step unless said otherwise).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Signals {
+    /// Time, s.
+    pub t: f64,
+    /// True joint state.
+    pub state: State,
+    /// True joint accelerations at the end of the step (under the step's command), rad/s^2.
+    pub qdd: Vec2,
+    /// Motor currents, A.
+    pub current: Vec2,
+    /// The drive's output for the step's command (voltages, torque sent, saturation).
+    pub drive: DriveOutput,
+    /// Mean shaft torque over the step, N m.
+    pub shaft_torque: Vec2,
+    /// Disturbance torques, mean over the step, by component, N m (added to the drive).
+    pub disturbance: DisturbanceTorques,
+    /// The 10 reactions at the end of the step (when [`PlantOptions::reactions`]).
+    pub reactions: Option<Reactions>,
+    /// The base at the end of the step.
+    pub base: BaseMotion,
+    /// The sensors' reading at the end of the step.
+    pub measured: Measurement,
+    /// `delta_u` from the true state and acceleration, N m.
+    pub delta_u_true: Vec2,
+    /// `delta_u` from the encoders, the filtered gyro and its backward difference, N m.
+    pub delta_u_measured: Vec2,
+}
+
+/// The real plant.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    cfg: PlantConfig,
+    model: Model,
+    inverse: InverseModel,
+    profile: BaseProfile,
+    motors: Motors,
+    sensors: Sensors,
+    rng: ChaCha8Rng,
+    x: State,
+    current: Vec2,
+    z: DisturbanceState,
+    euler: Vec3,
+    t: f64,
+    n_sub: usize,
+    signals: Signals,
+}
+
+impl Plant {
+    /// Build the plant of `cfg` (validated); sensor noise is drawn from `noise_seed`.
+    /// The inverse model of the residual uses the paper's nominal parameters.
+    pub fn new(cfg: PlantConfig, noise_seed: [u8; 32]) -> Result<Self> {
+        cfg.validate()?;
+        let model = Model::new(&cfg.params, cfg.options.model)?;
+        let inverse = InverseModel::new(&Params::paper(), cfg.options.residual_model)?;
+        let profile = cfg.base_motion.compile()?;
+        let motors = Motors { params: [cfg.params.motor_yaw, cfg.params.motor_pitch], current_model: cfg.actuator.current_model };
+        let sensors = Sensors::new(&cfg.sensors, cfg.options.control_dt)?;
+        let n_sub = ((cfg.options.control_dt / cfg.options.physics_dt) - 1e-9).ceil().max(1.0) as usize;
+        let mut p = Self {
+            euler: profile.euler321,
+            cfg,
+            model,
+            inverse,
+            profile,
+            motors,
+            sensors,
+            rng: ChaCha8Rng::from_seed(noise_seed),
+            x: State::default(),
+            current: Vec2::zeros(),
+            z: DisturbanceState::default(),
+            t: 0.0,
+            n_sub,
+            signals: Signals::default(),
+        };
+        p.reset(State::default())?;
+        Ok(p)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PlantConfig {
+        &self.cfg
+    }
+
+    /// The inverse model of the residual.
+    pub fn inverse_model(&self) -> &InverseModel {
+        &self.inverse
+    }
+
+    /// Restart at t = 0 from `x0` (zero currents, relaxed disturbance states, base at its initial
+    /// attitude). The sensor-noise stream continues.
+    pub fn reset(&mut self, x0: State) -> Result<&Signals> {
+        if !x0.is_finite() {
+            return Err(GimbalError::non_finite("initial state"));
+        }
+        self.x = x0;
+        self.current = Vec2::zeros();
+        self.z = DisturbanceState::default();
+        self.euler = self.profile.euler321;
+        self.t = 0.0;
+        let base = base_at(&self.profile, self.euler, 0.0);
+        self.sensors.reset(&x0, &base.omega, &mut self.rng);
+        let d = self.cfg.disturbance.torques(&x0, &self.z, 0.0);
+        let red = Reduced::new(&self.model, &x0, &base, &Vec2::zeros())?;
+        let qdd = red.accelerations(&d.total())?;
+        let measured = *self.sensors.last();
+        self.signals = Signals { t: 0.0, state: x0, qdd, base, measured, disturbance: d, ..Signals::default() };
+        Ok(&self.signals)
+    }
+
+    /// The signals of the latest step (or reset).
+    pub fn signals(&self) -> &Signals {
+        &self.signals
+    }
+
+    /// Advance one control period under `command` (V or N m per the actuator's [`Actuation`]).
+    pub fn step(&mut self, command: &Vec2) -> Result<&Signals> {
+        if !command.iter().all(|v| v.is_finite()) {
+            return Err(GimbalError::non_finite("command"));
+        }
+        let dt = self.cfg.options.control_dt;
+        let h = dt / self.n_sub as f64;
+        let rates_true = [self.x.psi_dot, self.x.theta_dot];
+        let drive = self.cfg.actuator.drive(&self.motors.params, command, &self.sensors.last().rates, &rates_true);
+        let drive_kind = match self.cfg.actuator.actuation {
+            Actuation::IdealTorque => Drive::Torque(drive.torque),
+            _ => Drive::Voltage(drive.voltage),
+        };
+        let mut shaft = Vec2::zeros();
+        let mut dist_mean = DisturbanceTorques::default();
+        let mut base_end = base_at(&self.profile, self.euler, self.t);
+        for _ in 0..self.n_sub {
+            let bases = stage_bases(&self.profile, self.euler, self.t, h)?;
+            let (t0, z0, x0) = (self.t, self.z, self.x);
+            let weights = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
+            let mut call = 0;
+            let mut sub_dist = DisturbanceTorques::default();
+            let (model, dist_cfg) = (&self.model, &self.cfg.disturbance);
+            let dynamics = |ts: f64, xs: &State| -> Result<Stage> {
+                let s = ts - t0;
+                let idx = ((s / h) * 2.0).round().clamp(0.0, 2.0) as usize;
+                let d = dist_cfg.torques(xs, &z0, s);
+                sub_dist.axpy(weights[call.min(3)], &d);
+                call += 1;
+                Ok(Stage { reduced: Reduced::new(model, xs, &bases[idx], &Vec2::zeros())?, disturbance: d.total() })
+            };
+            let rep = rk4_step(&mut self.x, &mut self.current, &drive_kind, &self.motors, t0, h, dynamics)?;
+            shaft += rep.mean_torque / self.n_sub as f64;
+            dist_mean.axpy(1.0 / self.n_sub as f64, &sub_dist);
+            self.z = self.cfg.disturbance.advance(&z0, &x0, &self.x, h);
+            self.euler = bases[2].euler321;
+            self.t = t0 + h;
+            base_end = bases[2];
+        }
+        let x = self.x;
+        if !x.is_finite() || x.psi_dot.abs() > DIVERGENCE_RATE || x.theta_dot.abs() > DIVERGENCE_RATE {
+            return Err(GimbalError::non_finite(format!("plant state (diverged: {:?})", x.to_array())));
+        }
+        // the true acceleration at the end of the step, under this step's drive
+        let shaft_end = match drive_kind {
+            Drive::Torque(t) => t,
+            Drive::Voltage(_) => Vec2::new(
+                motor::shaft_torque(&self.motors.params[0], self.current.x, x.psi_dot),
+                motor::shaft_torque(&self.motors.params[1], self.current.y, x.theta_dot),
+            ),
+        };
+        let d_end = self.cfg.disturbance.torques(&x, &self.z, 0.0).total();
+        let (qdd, reactions) = if self.cfg.options.reactions {
+            let (q, r) = System::new(&self.model, &x, &base_end, &(-d_end)).forward(&shaft_end)?;
+            (q, Some(r))
+        } else {
+            (Reduced::new(&self.model, &x, &base_end, &Vec2::zeros())?.accelerations(&(shaft_end + d_end))?, None)
+        };
+        let measured = self.sensors.sample(&x, &base_end.omega, &mut self.rng);
+        let delta_u_true = self.inverse.residual(&x, &qdd, &drive.torque)?;
+        let x_meas = State { psi: measured.angles[0], psi_dot: measured.rates[0], theta: measured.angles[1], theta_dot: measured.rates[1] };
+        let delta_u_measured = self.inverse.residual(&x_meas, &Vec2::new(measured.acc[0], measured.acc[1]), &drive.torque)?;
+        self.signals = Signals {
+            t: self.t,
+            state: x,
+            qdd,
+            current: self.current,
+            drive,
+            shaft_torque: shaft,
+            disturbance: dist_mean,
+            reactions,
+            base: base_end,
+            measured,
+            delta_u_true,
+            delta_u_measured,
+        };
+        Ok(&self.signals)
+    }
+
+    /// The base's body rates at time `t` (s).
+    pub fn base_omega(&self, t: f64) -> Vec3 {
+        self.profile.omega(t)
+    }
+}

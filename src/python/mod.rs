@@ -5,6 +5,8 @@ mod arrays;
 mod dynamics;
 mod errors;
 mod params;
+mod plant;
+mod randomize;
 
 use pyo3::prelude::*;
 
@@ -15,5 +17,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     m.add_class::<params::PyParams>()?;
     dynamics::register(m)?;
+    m.add_class::<randomize::PySpec>()?;
+    m.add_class::<plant::PyPlant>()?;
+    m.add_function(wrap_pyfunction!(randomize::sample, m)?)?;
+    m.add_function(wrap_pyfunction!(randomize::paper_torques, m)?)?;
     Ok(())
 }

@@ -35,9 +35,21 @@ pub(crate) fn to_json_value(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Valu
         return Ok(Value::Object(m));
     }
     if obj.is_instance_of::<PyBool>() {
-        return Err(errors::invalid_config(path_or(path, "value"), "expected a number, got a bool"));
+        // numeric fields reject it when the config is parsed, naming the field
+        return Ok(Value::Bool(obj.extract()?));
     }
-    if obj.is_instance_of::<PyInt>() || obj.is_instance_of::<PyFloat>() || obj.hasattr("__float__")? && !obj.is_instance_of::<PyString>() && !obj.hasattr("__len__")? {
+    let is_float = obj.is_instance_of::<PyFloat>();
+    if !is_float && (obj.is_instance_of::<PyInt>() || (obj.hasattr("__index__")? && !obj.hasattr("__len__")?)) {
+        // integers stay integers (counts such as accel_window are unsigned integers)
+        if let Ok(i) = obj.extract::<i64>() {
+            return Ok(Value::Number(i.into()));
+        }
+        if let Ok(u) = obj.extract::<u64>() {
+            return Ok(Value::Number(u.into()));
+        }
+        return Err(errors::invalid_config(path_or(path, "value"), "integer too large"));
+    }
+    if is_float || obj.hasattr("__float__")? && !obj.is_instance_of::<PyString>() && !obj.hasattr("__len__")? {
         let x: f64 = obj
             .extract()
             .or_else(|_| obj.call_method0("__float__")?.extract())

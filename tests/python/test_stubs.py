@@ -6,7 +6,7 @@ import sys
 
 def test_stubtest_core():
     proc = subprocess.run(
-        [sys.executable, "-m", "mypy.stubtest", "gimbal_gym._core", "gimbal_gym.dynamics", "gimbal_gym.motor"],
+        [sys.executable, "-m", "mypy.stubtest", "gimbal_gym._core", "gimbal_gym.dynamics", "gimbal_gym.motor", "gimbal_gym.randomize", "gimbal_gym.disturbance"],
         capture_output=True,
         text=True,
     )

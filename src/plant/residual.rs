@@ -1,0 +1,62 @@
+//! The inverse models of the controller side and the inverse–forward–inverse residual of
+//! Figs. 10 and 13 (DESIGN §3). This is the one place where the residual is computed.
+//!
+//! `delta_u = u'_d - u_applied`: `u_applied` is the torque command the plant received and
+//! `u'_d` the inverse dynamics, by the *ideal* model (or the *simple* one, Fig. 29), of the
+//! motion the plant really made. It is the effective disturbance torque (Eqns 14/17), and a
+//! compensator cancels it with `u = u_d - delta_u_hat`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::Result;
+use crate::math::{State, Vec2};
+use crate::model::reduced::Reduced;
+use crate::model::{BaseMotion, Formulation, Model, Params};
+
+/// Which inverse model turns motion into torque for the residual.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InverseModelKind {
+    /// The full Newton–Euler inverse of the ideal parameters (Sec. III-B) — the default.
+    #[default]
+    Ideal,
+    /// Decoupled rotating inertias `T_a = J_azz psi_dd`, `T_e = J_myy theta_dd` (Fig. 29).
+    Simple,
+}
+
+/// The controller's inverse dynamics: the ideal model (Table values with the inertia
+/// off-diagonals zeroed, CoGs as tabulated, consistent formulation, no friction, static level
+/// base) or the simple one.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InverseModel {
+    kind: InverseModelKind,
+    ideal: Model,
+    j_azz: f64,
+    j_myy: f64,
+}
+
+impl InverseModel {
+    /// The inverse model of `kind` for the nominal parameters `nominal` (usually the paper's).
+    pub fn new(nominal: &Params, kind: InverseModelKind) -> Result<Self> {
+        let ideal = Model::new(&nominal.ideal(), Formulation::Consistent)?;
+        Ok(Self { kind, j_azz: nominal.J_a[2][2], j_myy: nominal.J_m[1][1], ideal })
+    }
+
+    /// Which model this is.
+    pub fn kind(&self) -> InverseModelKind {
+        self.kind
+    }
+
+    /// The torques `[T_a, T_e]` (N m) that produce `qdd` (rad/s^2) at `x`.
+    pub fn torques(&self, x: &State, qdd: &Vec2) -> Result<Vec2> {
+        match self.kind {
+            InverseModelKind::Ideal => Ok(Reduced::new(&self.ideal, x, &BaseMotion::STATIC, &Vec2::zeros())?.torques(qdd)),
+            InverseModelKind::Simple => Ok(Vec2::new(self.j_azz * qdd.x, self.j_myy * qdd.y)),
+        }
+    }
+
+    /// The residual `delta_u = u'_d - u_applied` for the motion `(x, qdd)`.
+    pub fn residual(&self, x: &State, qdd: &Vec2, u_applied: &Vec2) -> Result<Vec2> {
+        Ok(self.torques(x, qdd)? - u_applied)
+    }
+}

@@ -1,0 +1,284 @@
+//! Sensors of the real plant (Sec. II, III-B, IV-C): absolute encoders at both joints with a
+//! configurable resolution, a MEMS gyro on the pitch gimbal measuring its inertial angular
+//! velocity `w_m/o^(m)` (A5) with white noise, a constant bias and the 100 Hz low-pass of
+//! Sec. IV-C, the joint rates recovered from the gyro, and the joint accelerations by a backward
+//! difference over `accel_window` samples (the paper uses 10 and 100).
+
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{GimbalError, Result};
+use crate::math::{rot2, rot3, Vec3, U2};
+
+/// Sensor parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorConfig {
+    /// Encoder resolution `[yaw, pitch]`, rad per count (0 = exact angles). Default: 16-bit
+    /// absolute encoders, `2 pi / 2^16`.
+    pub encoder_resolution: [f64; 2],
+    /// White noise of each gyro axis, standard deviation per sample, rad/s.
+    pub gyro_noise: f64,
+    /// Constant gyro bias per axis (pitch-gimbal axes), rad/s.
+    pub gyro_bias: [f64; 3],
+    /// Cutoff of the gyro's second-order Butterworth low-pass, Hz (0 = no filter). Sec. IV-C: 100.
+    pub gyro_cutoff_hz: f64,
+    /// Samples of the backward difference that gives the acceleration (Sec. III-B: 10).
+    pub accel_window: usize,
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        Self {
+            encoder_resolution: [std::f64::consts::TAU / 65536.0; 2],
+            gyro_noise: 0.0,
+            gyro_bias: [0.0; 3],
+            gyro_cutoff_hz: 100.0,
+            accel_window: 10,
+        }
+    }
+}
+
+impl SensorConfig {
+    /// Ideal sensors: exact angles, no gyro noise, bias or filter, one-sample differences.
+    pub fn ideal() -> Self {
+        Self { encoder_resolution: [0.0; 2], gyro_noise: 0.0, gyro_bias: [0.0; 3], gyro_cutoff_hz: 0.0, accel_window: 1 }
+    }
+
+    /// Validate against the sample period `dt` (s).
+    pub fn validate(&self, dt: f64) -> Result<()> {
+        for (i, r) in self.encoder_resolution.iter().enumerate() {
+            if !(r.is_finite() && *r >= 0.0) {
+                return Err(GimbalError::config(format!("sensors.encoder_resolution[{i}]"), "must be finite and >= 0 rad"));
+            }
+        }
+        if !(self.gyro_noise.is_finite() && self.gyro_noise >= 0.0) {
+            return Err(GimbalError::config("sensors.gyro_noise", "must be finite and >= 0 rad/s"));
+        }
+        if !self.gyro_bias.iter().all(|b| b.is_finite()) {
+            return Err(GimbalError::config("sensors.gyro_bias", "must be finite"));
+        }
+        if !(self.gyro_cutoff_hz.is_finite() && self.gyro_cutoff_hz >= 0.0 && self.gyro_cutoff_hz < 0.5 / dt) {
+            return Err(GimbalError::config(
+                "sensors.gyro_cutoff_hz",
+                format!("must be in [0, {}) Hz (below the Nyquist frequency), got {}", 0.5 / dt, self.gyro_cutoff_hz),
+            ));
+        }
+        if self.accel_window == 0 || self.accel_window > 100_000 {
+            return Err(GimbalError::config("sensors.accel_window", "must be in 1..=100000 samples"));
+        }
+        Ok(())
+    }
+}
+
+/// A second-order Butterworth low-pass (bilinear transform with pre-warping, so the gain is
+/// exactly -3 dB at the cutoff), one channel.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Butterworth2 {
+    b0: f64,
+    b1: f64,
+    b2: f64,
+    a1: f64,
+    a2: f64,
+    x1: f64,
+    x2: f64,
+    y1: f64,
+    y2: f64,
+    pass: bool,
+}
+
+impl Butterworth2 {
+    /// A filter with cutoff `fc` Hz at sample period `dt` s (`fc = 0`: pass-through).
+    pub fn new(fc: f64, dt: f64) -> Self {
+        if fc <= 0.0 {
+            return Self { pass: true, ..Self::default() };
+        }
+        let k = (std::f64::consts::PI * fc * dt).tan();
+        let s2 = std::f64::consts::SQRT_2;
+        let norm = 1.0 / (1.0 + s2 * k + k * k);
+        let b0 = k * k * norm;
+        Self { b0, b1: 2.0 * b0, b2: b0, a1: 2.0 * (k * k - 1.0) * norm, a2: (1.0 - s2 * k + k * k) * norm, ..Self::default() }
+    }
+
+    /// Start in steady state at `x`.
+    pub fn reset(&mut self, x: f64) {
+        self.x1 = x;
+        self.x2 = x;
+        self.y1 = x;
+        self.y2 = x;
+    }
+
+    /// Filter one sample.
+    pub fn apply(&mut self, x: f64) -> f64 {
+        if self.pass {
+            return x;
+        }
+        let y = self.b0 * x + self.b1 * self.x1 + self.b2 * self.x2 - self.a1 * self.y1 - self.a2 * self.y2;
+        self.x2 = self.x1;
+        self.x1 = x;
+        self.y2 = self.y1;
+        self.y1 = y;
+        y
+    }
+}
+
+/// Quantize an angle to an encoder count (`resolution` rad per count; 0 = exact).
+pub fn quantize(angle: f64, resolution: f64) -> f64 {
+    if resolution > 0.0 {
+        (angle / resolution).round() * resolution
+    } else {
+        angle
+    }
+}
+
+/// The pitch gimbal's inertial angular velocity `w_m/o^(m)` (A5), rad/s, pitch axes.
+pub fn gyro_truth(psi: f64, psi_dot: f64, theta: f64, theta_dot: f64, base_omega: &Vec3) -> Vec3 {
+    let c_ma = rot2(-theta);
+    U2 * theta_dot + c_ma * (crate::math::U3 * psi_dot + rot3(-psi) * base_omega)
+}
+
+/// The joint rates `[psi_dot, theta_dot]` that explain a gyro reading `w_m` at angles
+/// `(psi, theta)` with base rate `base_omega` (A5 solved in least squares for the two rates).
+pub fn joint_rates_from_gyro(w_m: &Vec3, psi: f64, theta: f64, base_omega: &Vec3) -> [f64; 2] {
+    let c_ma = rot2(-theta);
+    let w = w_m - c_ma * (rot3(-psi) * base_omega);
+    // w = theta_dot u2 + psi_dot R2(-theta) u3, with R2(-theta) u3 = [-sin, 0, cos]
+    let (s, c) = theta.sin_cos();
+    [-s * w.x + c * w.z, w.y]
+}
+
+/// What the sensors report at one sample.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Measurement {
+    /// Encoder angles `[psi_a, theta_m]`, rad.
+    pub angles: [f64; 2],
+    /// Raw gyro reading (with bias and noise), pitch axes, rad/s.
+    pub gyro_raw: Vec3,
+    /// Low-pass filtered gyro, rad/s.
+    pub gyro: Vec3,
+    /// Joint rates from the filtered gyro `[psi_dot, theta_dot]`, rad/s.
+    pub rates: [f64; 2],
+    /// Joint accelerations by backward difference of `rates`, rad/s^2.
+    pub acc: [f64; 2],
+}
+
+/// The sensor chain with its filter and difference states.
+#[derive(Clone, Debug)]
+pub struct Sensors {
+    cfg: SensorConfig,
+    dt: f64,
+    filters: [Butterworth2; 3],
+    history: Vec<[f64; 2]>, // ring buffer of the last accel_window + 1 rates
+    head: usize,
+    filled: usize,
+    last: Measurement,
+}
+
+impl Sensors {
+    /// The chain for `cfg` sampled every `dt` s.
+    pub fn new(cfg: &SensorConfig, dt: f64) -> Result<Self> {
+        cfg.validate(dt)?;
+        let f = Butterworth2::new(cfg.gyro_cutoff_hz, dt);
+        Ok(Self { cfg: cfg.clone(), dt, filters: [f; 3], history: vec![[0.0; 2]; cfg.accel_window + 1], head: 0, filled: 0, last: Measurement::default() })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SensorConfig {
+        &self.cfg
+    }
+
+    /// The latest measurement.
+    pub fn last(&self) -> &Measurement {
+        &self.last
+    }
+
+    fn raw(&self, x: &crate::State, base_omega: &Vec3, rng: &mut ChaCha8Rng) -> (Vec3, [f64; 2]) {
+        let mut g = gyro_truth(x.psi, x.psi_dot, x.theta, x.theta_dot, base_omega) + Vec3::from(self.cfg.gyro_bias);
+        if self.cfg.gyro_noise > 0.0 {
+            for k in 0..3 {
+                let n: f64 = rng.sample(StandardNormal);
+                g[k] += self.cfg.gyro_noise * n;
+            }
+        }
+        let angles = [quantize(x.psi, self.cfg.encoder_resolution[0]), quantize(x.theta, self.cfg.encoder_resolution[1])];
+        (g, angles)
+    }
+
+    /// Start from the true state `x` (filters in steady state, zero acceleration).
+    pub fn reset(&mut self, x: &crate::State, base_omega: &Vec3, rng: &mut ChaCha8Rng) {
+        let (g, angles) = self.raw(x, base_omega, rng);
+        for k in 0..3 {
+            self.filters[k].reset(g[k]);
+        }
+        let rates = joint_rates_from_gyro(&g, angles[0], angles[1], base_omega);
+        self.history.iter_mut().for_each(|h| *h = rates);
+        self.head = 0;
+        self.filled = 1;
+        self.last = Measurement { angles, gyro_raw: g, gyro: g, rates, acc: [0.0; 2] };
+    }
+
+    /// Take one sample of the true state `x` with base rate `base_omega` (rad/s, base axes;
+    /// taken as known from the host vehicle's own rate sensor).
+    pub fn sample(&mut self, x: &crate::State, base_omega: &Vec3, rng: &mut ChaCha8Rng) -> Measurement {
+        let (g, angles) = self.raw(x, base_omega, rng);
+        let gf = Vec3::new(self.filters[0].apply(g.x), self.filters[1].apply(g.y), self.filters[2].apply(g.z));
+        let rates = joint_rates_from_gyro(&gf, angles[0], angles[1], base_omega);
+        let n = self.history.len();
+        self.head = (self.head + 1) % n;
+        self.history[self.head] = rates;
+        self.filled = (self.filled + 1).min(n);
+        let span = self.filled - 1; // samples between the oldest kept rate and now
+        let old = self.history[(self.head + n - span) % n];
+        let acc = if span == 0 { [0.0; 2] } else { [0, 1].map(|k| (rates[k] - old[k]) / (span as f64 * self.dt)) };
+        self.last = Measurement { angles, gyro_raw: g, gyro: gf, rates, acc };
+        self.last
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn butterworth_is_minus_3_db_at_cutoff() {
+        let dt = 1e-3;
+        for fc in [20.0, 100.0, 300.0] {
+            let mut f = Butterworth2::new(fc, dt);
+            let w = std::f64::consts::TAU * fc;
+            let mut peak: f64 = 0.0;
+            for k in 0..20_000 {
+                let y = f.apply((w * k as f64 * dt).sin());
+                if k > 10_000 {
+                    peak = peak.max(y.abs());
+                }
+            }
+            assert!((peak - std::f64::consts::FRAC_1_SQRT_2).abs() < 2e-3, "fc {fc}: gain {peak}");
+            // unity at DC
+            let mut f = Butterworth2::new(fc, dt);
+            let mut y = 0.0;
+            for _ in 0..5000 {
+                y = f.apply(1.0);
+            }
+            assert!((y - 1.0).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn gyro_rates_round_trip() {
+        let base = Vec3::new(0.3, -0.2, 0.5);
+        let w = gyro_truth(0.4, 1.3, -0.2, -0.7, &base);
+        let r = joint_rates_from_gyro(&w, 0.4, -0.2, &base);
+        assert!((r[0] - 1.3).abs() < 1e-14 && (r[1] + 0.7).abs() < 1e-14);
+    }
+
+    #[test]
+    fn quantization() {
+        let res = std::f64::consts::TAU / 65536.0;
+        let q = quantize(0.123456, res);
+        assert!((q - 0.123456).abs() <= 0.5 * res);
+        assert!(((q / res) - (q / res).round()).abs() < 1e-9);
+        assert_eq!(quantize(0.3, 0.0), 0.3);
+    }
+}

@@ -1,0 +1,201 @@
+//! `gimbal_gym.Plant`: the disturbed plant for open-loop studies.
+
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use serde_json::Value;
+
+use super::arrays::single;
+use super::randomize::resolve_spec;
+use super::{errors, params};
+use crate::math::{State, Vec2};
+use crate::plant::{Plant, PlantConfig, Signals};
+use crate::randomize::{key, RandomizationSpec, Stream};
+
+/// A JSON value as Python objects (via the json module, so floats round-trip exactly).
+pub(crate) fn value_to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?.call_method1("loads", (v.to_string(),))
+}
+
+/// The real (disturbed) plant: command -> drive -> motors -> disturbed forward dynamics ->
+/// sensors. `spec` (a `RandomizationSpec`, preset name, JSON string or dict; default "none")
+/// samples the plant for `(seed, env_index, episode)`; `params` replaces the nominal gimbal's
+/// parameters; `plant` gives a complete plant dict (as from `randomize.sample`) instead.
+/// Commands are torques (N m) through T2V and the motors by default (see `actuator.actuation`).
+#[pyclass(name = "Plant", module = "gimbal_gym._core")]
+pub struct PyPlant {
+    spec: RandomizationSpec,
+    seed: u64,
+    env_index: u64,
+    episode: u64,
+    fixed: bool,
+    plant: Plant,
+}
+
+fn v2(a: &Vec2) -> Vec<f64> {
+    vec![a.x, a.y]
+}
+
+fn signals_to_py<'py>(py: Python<'py>, s: &Signals) -> PyResult<Bound<'py, PyDict>> {
+    use numpy::IntoPyArray;
+    let d = PyDict::new(py);
+    let arr = |v: Vec<f64>| v.into_pyarray(py);
+    d.set_item("t", s.t)?;
+    d.set_item("state", arr(s.state.to_array().to_vec()))?;
+    d.set_item("qdd", arr(v2(&s.qdd)))?;
+    d.set_item("current", arr(v2(&s.current)))?;
+    d.set_item("voltage", arr(v2(&s.drive.voltage)))?;
+    d.set_item("torque", arr(v2(&s.drive.torque)))?;
+    d.set_item("saturated", s.drive.saturated.to_vec())?;
+    d.set_item("shaft_torque", arr(v2(&s.shaft_torque)))?;
+    let dist = PyDict::new(py);
+    dist.set_item("polynomial", arr(v2(&s.disturbance.polynomial)))?;
+    dist.set_item("friction", arr(v2(&s.disturbance.friction)))?;
+    dist.set_item("cable", arr(v2(&s.disturbance.cable)))?;
+    dist.set_item("constant", arr(v2(&s.disturbance.constant)))?;
+    dist.set_item("total", arr(v2(&s.disturbance.total())))?;
+    d.set_item("disturbance", dist)?;
+    match &s.reactions {
+        Some(r) => d.set_item("reactions", arr(r.iter().copied().collect()))?,
+        None => d.set_item("reactions", py.None())?,
+    }
+    let base = PyDict::new(py);
+    let v3 = |v: &crate::math::Vec3| vec![v.x, v.y, v.z];
+    base.set_item("euler321", arr(v3(&s.base.euler321)))?;
+    base.set_item("omega", arr(v3(&s.base.omega)))?;
+    base.set_item("alpha", arr(v3(&s.base.alpha)))?;
+    base.set_item("acc", arr(v3(&s.base.acc)))?;
+    d.set_item("base", base)?;
+    let m = PyDict::new(py);
+    m.set_item("angles", arr(s.measured.angles.to_vec()))?;
+    m.set_item("gyro_raw", arr(v3(&s.measured.gyro_raw)))?;
+    m.set_item("gyro", arr(v3(&s.measured.gyro)))?;
+    m.set_item("rates", arr(s.measured.rates.to_vec()))?;
+    m.set_item("acc", arr(s.measured.acc.to_vec()))?;
+    d.set_item("measured", m)?;
+    d.set_item("delta_u_true", arr(v2(&s.delta_u_true)))?;
+    d.set_item("delta_u_measured", arr(v2(&s.delta_u_measured)))?;
+    Ok(d)
+}
+
+impl PyPlant {
+    fn build(spec: &RandomizationSpec, seed: u64, env_index: u64, episode: u64) -> PyResult<Plant> {
+        let cfg = spec.sample(seed, env_index, episode).map_err(|e| errors::to_py(e, "sample"))?;
+        Plant::new(cfg, key(seed, env_index, episode, Stream::Noise)).map_err(|e| errors::to_py(e, ""))
+    }
+}
+
+#[pymethods]
+impl PyPlant {
+    #[new]
+    #[pyo3(signature = (params=None, spec=None, seed=0, env_index=0, plant=None))]
+    fn new(
+        params: Option<&Bound<'_, PyAny>>,
+        spec: Option<&Bound<'_, PyAny>>,
+        seed: u64,
+        env_index: u64,
+        plant: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let mut s = resolve_spec(spec)?;
+        if let Some(p) = params.filter(|p| !p.is_none()) {
+            s.nominal.params = params::resolve(Some(p))?;
+        }
+        if let Some(d) = plant {
+            let v = params::to_json_value(d.as_any(), "")?;
+            let cfg = PlantConfig::from_value(&v).map_err(|e| errors::to_py(e, ""))?;
+            let p = Plant::new(cfg, key(seed, env_index, 0, Stream::Noise)).map_err(|e| errors::to_py(e, ""))?;
+            return Ok(Self { spec: s, seed, env_index, episode: 0, fixed: true, plant: p });
+        }
+        let p = Self::build(&s, seed, env_index, 0)?;
+        Ok(Self { spec: s, seed, env_index, episode: 0, fixed: false, plant: p })
+    }
+
+    /// The plant's configuration as a dict (the sampled `Params` keys plus `disturbance`,
+    /// `base_motion`, `sensors`, `actuator` and `options`).
+    #[getter]
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        value_to_py(py, &self.plant.config().to_value())
+    }
+
+    /// The episode index the plant was sampled for.
+    #[getter]
+    fn episode(&self) -> u64 {
+        self.episode
+    }
+
+    /// Restart from `state` (default: zeros). With `episode`, first re-sample the plant for
+    /// `(seed, env_index, episode)`. Returns the signals at t = 0.
+    #[pyo3(signature = (state=None, episode=None))]
+    fn reset<'py>(&mut self, py: Python<'py>, state: Option<&Bound<'py, PyAny>>, episode: Option<u64>) -> PyResult<Bound<'py, PyDict>> {
+        let x = match state.filter(|s| !s.is_none()) {
+            Some(s) => {
+                let v = single(s, "state", 4)?;
+                State { psi: v[0], psi_dot: v[1], theta: v[2], theta_dot: v[3] }
+            }
+            None => State::default(),
+        };
+        if let Some(ep) = episode {
+            if self.fixed {
+                return Err(errors::invalid_config("episode", "this plant was given explicitly (plant=...); it has no spec to re-sample"));
+            }
+            self.plant = Self::build(&self.spec, self.seed, self.env_index, ep)?;
+            self.episode = ep;
+        }
+        let s = *self.plant.reset(x).map_err(|e| errors::to_py(e, "reset"))?;
+        signals_to_py(py, &s)
+    }
+
+    /// Advance one control period under `command` (`[T_a, T_e]` N m, or V for voltage
+    /// actuation). Returns the signals at the end of the period.
+    fn step<'py>(&mut self, py: Python<'py>, command: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        let c = single(command, "command", 2)?;
+        let s = *self.plant.step(&Vec2::new(c[0], c[1])).map_err(|e| errors::to_py(e, "step"))?;
+        signals_to_py(py, &s)
+    }
+
+    /// Run `commands` (K, 2) and return the signals stacked: arrays of shape (K, ...).
+    fn run<'py>(&mut self, py: Python<'py>, commands: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        let u = super::arrays::rows(commands, "commands", 2)?;
+        let n = u.batch.ok_or_else(|| pyo3::exceptions::PyValueError::new_err("`commands` must have shape (K, 2)"))?;
+        let mut out: Vec<Signals> = Vec::with_capacity(n);
+        let plant = &mut self.plant;
+        py.detach(|| -> Result<(), (usize, crate::GimbalError)> {
+            for k in 0..n {
+                let r = u.row(k);
+                out.push(*plant.step(&Vec2::new(r[0], r[1])).map_err(|e| (k, e))?);
+            }
+            Ok(())
+        })
+        .map_err(|(k, e)| errors::to_py(e, &format!("step {k}")))?;
+        let np = py.import("numpy")?;
+        let d = PyDict::new(py);
+        let stack = |f: &dyn Fn(&Signals) -> Vec<f64>, w: usize| -> PyResult<Bound<'py, PyAny>> {
+            let flat: Vec<f64> = out.iter().flat_map(f).collect();
+            super::arrays::output(py, flat, w, Some(n))
+        };
+        d.set_item("t", np.call_method1("asarray", (out.iter().map(|s| s.t).collect::<Vec<_>>(),))?)?;
+        d.set_item("state", stack(&|s| s.state.to_array().to_vec(), 4)?)?;
+        d.set_item("qdd", stack(&|s| v2(&s.qdd), 2)?)?;
+        d.set_item("current", stack(&|s| v2(&s.current), 2)?)?;
+        d.set_item("voltage", stack(&|s| v2(&s.drive.voltage), 2)?)?;
+        d.set_item("torque", stack(&|s| v2(&s.drive.torque), 2)?)?;
+        d.set_item("shaft_torque", stack(&|s| v2(&s.shaft_torque), 2)?)?;
+        d.set_item("disturbance", stack(&|s| v2(&s.disturbance.total()), 2)?)?;
+        d.set_item("measured_angles", stack(&|s| s.measured.angles.to_vec(), 2)?)?;
+        d.set_item("measured_rates", stack(&|s| s.measured.rates.to_vec(), 2)?)?;
+        d.set_item("measured_acc", stack(&|s| s.measured.acc.to_vec(), 2)?)?;
+        d.set_item("gyro", stack(&|s| vec![s.measured.gyro.x, s.measured.gyro.y, s.measured.gyro.z], 3)?)?;
+        d.set_item("delta_u_true", stack(&|s| v2(&s.delta_u_true), 2)?)?;
+        d.set_item("delta_u_measured", stack(&|s| v2(&s.delta_u_measured), 2)?)?;
+        Ok(d)
+    }
+
+    /// The signals of the latest step (or reset).
+    #[getter]
+    fn signals<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        signals_to_py(py, self.plant.signals())
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Plant(seed={}, env_index={}, episode={})", self.seed, self.env_index, self.episode)
+    }
+}

@@ -1,0 +1,740 @@
+//! Domain randomization: a serde JSON spec of distributions over the plant (DESIGN §5), sampled
+//! from a counter-based generator keyed by `(seed, env_index, episode)`.
+//!
+//! Every draw comes from ChaCha8 keyed by the 32 bytes `(seed, env_index, episode, group)` (little
+//! endian u64s), one stream per group of parameters, so a sample depends on nothing but its key:
+//! not on the thread, the batch size, or what else was sampled before.
+//!
+//! A distribution is a number (fixed), a list (exact per-env values: env `i` takes entry
+//! `i % len`), or an object `{"dist": "fixed"|"uniform"|"normal"|"truncated_normal"|"log_uniform", ...}`.
+//!
+//! ## The `wide` preset
+//!
+//! | group | parameter | distribution |
+//! |---|---|---|
+//! | params | `mass_scale` (m_a, m_m, each) | uniform 0.9–1.1 |
+//! | params | `cog_offset` (each component of r_Ga_a, r_Gm_m) | uniform ±3 mm |
+//! | params | `axis_offset` (each component of r_m_a, Fig. 5a) | uniform ±2 mm |
+//! | params | `inertia_scale` (each principal moment) | uniform 0.8–1.2 |
+//! | params | `inertia_tilt` (principal axes, about each body axis) | uniform ±0.1 rad |
+//! | params | `motor_scale` (Kt=Kb, R, L, b; each) | uniform 0.9–1.1 |
+//! | disturbance | `paper_scale` (Eqns 18–19) | uniform 0–2 |
+//! | disturbance | friction: static Stribeck curve, `viscous` | uniform 0–0.01 N m s/rad |
+//! | disturbance | `coulomb` | uniform 0–0.02 N m |
+//! | disturbance | `stiction_ratio` (Fs/Fc) | uniform 1–1.5 |
+//! | disturbance | `stribeck_velocity` | log-uniform 0.01–0.1 rad/s |
+//! | disturbance | cable `stiffness` | uniform 0–0.05 N m/rad |
+//! | disturbance | cable `neutral` | uniform ±0.1 rad |
+//! | disturbance | cable `hysteresis` | uniform 0–0.005 N m (transition 0.02 rad) |
+//! | base_motion | band-limited body rates 0.1–2 Hz, `rate_rms` per axis | uniform 0–0.2 rad/s |
+//! | base_motion | band-limited CoG acceleration, `acc_rms` per axis | uniform 0–1 m/s^2 |
+//! | base_motion | initial `tilt` (pitch, roll) | uniform ±0.2 rad |
+//! | sensors | `gyro_noise` | uniform 0–1e-3 rad/s |
+//! | sensors | `gyro_bias` (each axis) | normal, std 5e-4 rad/s |
+
+use std::collections::BTreeMap;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal, StandardNormal};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use crate::error::{GimbalError, Result};
+use crate::math::{rot1, rot2, rot3, Mat3, Vec3};
+use crate::plant::base_motion::Signal3;
+use crate::plant::disturbance::{Cable, Friction, PerAxis, Stribeck};
+use crate::plant::PlantConfig;
+
+/// A distribution of one scalar.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Dist {
+    /// Always `value`.
+    Fixed(f64),
+    /// Uniform on `[low, high]`.
+    Uniform {
+        /// Lower bound.
+        low: f64,
+        /// Upper bound.
+        high: f64,
+    },
+    /// Normal.
+    Normal {
+        /// Mean.
+        mean: f64,
+        /// Standard deviation (>= 0).
+        std: f64,
+    },
+    /// Normal restricted to `[low, high]` (by rejection).
+    TruncatedNormal {
+        /// Mean.
+        mean: f64,
+        /// Standard deviation (> 0).
+        std: f64,
+        /// Lower bound.
+        low: f64,
+        /// Upper bound.
+        high: f64,
+    },
+    /// `exp(uniform(ln low, ln high))`, `0 < low <= high`.
+    LogUniform {
+        /// Lower bound (> 0).
+        low: f64,
+        /// Upper bound.
+        high: f64,
+    },
+    /// Exact per-env values: env `i` takes `values[i % len]`.
+    PerEnv(Vec<f64>),
+}
+
+impl Default for Dist {
+    fn default() -> Self {
+        Dist::Fixed(0.0)
+    }
+}
+
+fn num(m: &serde_json::Map<String, Value>, key: &str, field: &str) -> Result<f64> {
+    match m.get(key) {
+        Some(Value::Number(n)) => n.as_f64().ok_or_else(|| GimbalError::config(format!("{field}.{key}"), "not a number")),
+        Some(_) => Err(GimbalError::config(format!("{field}.{key}"), "must be a number")),
+        None => Err(GimbalError::config(format!("{field}.{key}"), "missing")),
+    }
+}
+
+impl Dist {
+    /// Parse from JSON, naming `field` in errors.
+    pub fn from_value(v: &Value, field: &str) -> Result<Self> {
+        let d = match v {
+            Value::Number(n) => Dist::Fixed(n.as_f64().unwrap_or(f64::NAN)),
+            Value::Array(items) => {
+                let mut vals = Vec::with_capacity(items.len());
+                for (i, it) in items.iter().enumerate() {
+                    vals.push(it.as_f64().ok_or_else(|| GimbalError::config(format!("{field}[{i}]"), "must be a number"))?);
+                }
+                Dist::PerEnv(vals)
+            }
+            Value::Object(m) => {
+                let kind = m.get("dist").and_then(Value::as_str).ok_or_else(|| {
+                    GimbalError::config(format!("{field}.dist"), "missing; one of fixed, uniform, normal, truncated_normal, log_uniform")
+                })?;
+                let allowed: &[&str] = match kind {
+                    "fixed" => &["dist", "value"],
+                    "uniform" | "log_uniform" => &["dist", "low", "high"],
+                    "normal" => &["dist", "mean", "std"],
+                    "truncated_normal" => &["dist", "mean", "std", "low", "high"],
+                    other => {
+                        return Err(GimbalError::config(
+                            format!("{field}.dist"),
+                            format!("unknown distribution {other:?}; expected fixed, uniform, normal, truncated_normal or log_uniform"),
+                        ))
+                    }
+                };
+                if let Some(k) = m.keys().find(|k| !allowed.contains(&k.as_str())) {
+                    return Err(GimbalError::config(format!("{field}.{k}"), format!("unknown key for a {kind} distribution")));
+                }
+                match kind {
+                    "fixed" => Dist::Fixed(num(m, "value", field)?),
+                    "uniform" => Dist::Uniform { low: num(m, "low", field)?, high: num(m, "high", field)? },
+                    "log_uniform" => Dist::LogUniform { low: num(m, "low", field)?, high: num(m, "high", field)? },
+                    "normal" => Dist::Normal { mean: num(m, "mean", field)?, std: num(m, "std", field)? },
+                    _ => Dist::TruncatedNormal { mean: num(m, "mean", field)?, std: num(m, "std", field)?, low: num(m, "low", field)?, high: num(m, "high", field)? },
+                }
+            }
+            _ => return Err(GimbalError::config(field, "must be a number, a list of per-env values or a {\"dist\": ...} object")),
+        };
+        d.validate(field)?;
+        Ok(d)
+    }
+
+    /// The JSON form.
+    pub fn to_value(&self) -> Value {
+        use serde_json::json;
+        match self {
+            Dist::Fixed(v) => json!(v),
+            Dist::Uniform { low, high } => json!({"dist": "uniform", "low": low, "high": high}),
+            Dist::Normal { mean, std } => json!({"dist": "normal", "mean": mean, "std": std}),
+            Dist::TruncatedNormal { mean, std, low, high } => json!({"dist": "truncated_normal", "mean": mean, "std": std, "low": low, "high": high}),
+            Dist::LogUniform { low, high } => json!({"dist": "log_uniform", "low": low, "high": high}),
+            Dist::PerEnv(v) => json!(v),
+        }
+    }
+
+    /// Check the parameters.
+    pub fn validate(&self, field: &str) -> Result<()> {
+        let fin = |v: f64, k: &str| if v.is_finite() { Ok(()) } else { Err(GimbalError::config(format!("{field}.{k}"), "must be finite")) };
+        match self {
+            Dist::Fixed(v) => fin(*v, "value"),
+            Dist::Uniform { low, high } => {
+                fin(*low, "low")?;
+                fin(*high, "high")?;
+                if low > high {
+                    return Err(GimbalError::config(format!("{field}.low"), format!("low ({low}) > high ({high})")));
+                }
+                Ok(())
+            }
+            Dist::LogUniform { low, high } => {
+                fin(*low, "low")?;
+                fin(*high, "high")?;
+                if *low <= 0.0 {
+                    return Err(GimbalError::config(format!("{field}.low"), "log_uniform needs low > 0"));
+                }
+                if low > high {
+                    return Err(GimbalError::config(format!("{field}.low"), format!("low ({low}) > high ({high})")));
+                }
+                Ok(())
+            }
+            Dist::Normal { mean, std } => {
+                fin(*mean, "mean")?;
+                fin(*std, "std")?;
+                if *std < 0.0 {
+                    return Err(GimbalError::config(format!("{field}.std"), format!("must be >= 0, got {std}")));
+                }
+                Ok(())
+            }
+            Dist::TruncatedNormal { mean, std, low, high } => {
+                for (v, k) in [(mean, "mean"), (std, "std"), (low, "low"), (high, "high")] {
+                    fin(*v, k)?;
+                }
+                if *std <= 0.0 {
+                    return Err(GimbalError::config(format!("{field}.std"), format!("must be > 0, got {std}")));
+                }
+                if low >= high {
+                    return Err(GimbalError::config(format!("{field}.low"), format!("low ({low}) >= high ({high})")));
+                }
+                // reject specs whose acceptance probability is hopeless (> 8 std outside)
+                if (*low - mean) / std > 8.0 || (mean - *high) / std > 8.0 {
+                    return Err(GimbalError::config(format!("{field}.mean"), "the interval [low, high] lies more than 8 std from the mean"));
+                }
+                Ok(())
+            }
+            Dist::PerEnv(v) => {
+                if v.is_empty() {
+                    return Err(GimbalError::config(field, "a per-env list needs at least one value"));
+                }
+                if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                    return Err(GimbalError::config(format!("{field}[{i}]"), "must be finite"));
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Draw one value for env `env_index`.
+    pub fn sample(&self, rng: &mut ChaCha8Rng, env_index: u64) -> f64 {
+        match self {
+            Dist::Fixed(v) => *v,
+            Dist::Uniform { low, high } => low + (high - low) * rng.random::<f64>(),
+            Dist::LogUniform { low, high } => (low.ln() + (high.ln() - low.ln()) * rng.random::<f64>()).exp(),
+            Dist::Normal { mean, std } => {
+                let n: f64 = rng.sample(StandardNormal);
+                mean + std * n
+            }
+            Dist::TruncatedNormal { mean, std, low, high } => {
+                let normal = Normal::new(*mean, *std).expect("validated");
+                for _ in 0..1_000_000 {
+                    let v = normal.sample(rng);
+                    if (*low..=*high).contains(&v) {
+                        return v;
+                    }
+                }
+                mean.clamp(*low, *high)
+            }
+            Dist::PerEnv(v) => v[(env_index % v.len() as u64) as usize],
+        }
+    }
+
+    /// True when it never varies.
+    pub fn is_fixed_at(&self, x: f64) -> bool {
+        matches!(self, Dist::Fixed(v) if *v == x)
+    }
+}
+
+impl Serialize for Dist {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        self.to_value().serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for Dist {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let v = Value::deserialize(d)?;
+        Dist::from_value(&v, "").map_err(|e| match e {
+            GimbalError::InvalidConfig { field, reason } => serde::de::Error::custom(if field.is_empty() {
+                reason
+            } else {
+                // from_json_named turns this marker into the field's full path
+                format!("{}{}: {reason}", crate::model::params::SUBFIELD_MARKER, field.trim_start_matches('.'))
+            }),
+            e => serde::de::Error::custom(e.to_string()),
+        })
+    }
+}
+
+fn fixed(v: f64) -> Dist {
+    Dist::Fixed(v)
+}
+fn uniform(low: f64, high: f64) -> Dist {
+    Dist::Uniform { low, high }
+}
+
+/// Randomization of the gimbal's parameters (relative to the nominal ones).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ParamsSpec {
+    /// Factor on each mass (drawn separately for m_a and m_m).
+    pub mass_scale: Dist,
+    /// Added to each component of `r_Ga_a` and `r_Gm_m`, m.
+    pub cog_offset: Dist,
+    /// Added to each component of `r_m_a` (the axis offset of Fig. 5a), m.
+    pub axis_offset: Dist,
+    /// Factor on each principal moment of inertia (the result is kept physical).
+    pub inertia_scale: Dist,
+    /// Rotation of the principal axes about each body axis, rad.
+    pub inertia_tilt: Dist,
+    /// Factor on each motor constant (Kt and Kb together, R, L, b), per motor.
+    pub motor_scale: Dist,
+}
+
+impl Default for ParamsSpec {
+    fn default() -> Self {
+        Self { mass_scale: fixed(1.0), cog_offset: fixed(0.0), axis_offset: fixed(0.0), inertia_scale: fixed(1.0), inertia_tilt: fixed(0.0), motor_scale: fixed(1.0) }
+    }
+}
+
+/// The friction model that randomization samples.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FrictionKind {
+    /// No friction.
+    #[default]
+    None,
+    /// The static Stribeck curve.
+    Static,
+    /// LuGre.
+    Lugre,
+}
+
+/// Randomization of the disturbances.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DisturbanceSpec {
+    /// Scale of Eqns 18–19.
+    pub paper_scale: Dist,
+    /// Friction model of both joints.
+    pub friction: FrictionKind,
+    /// Viscous coefficient, N m s/rad.
+    pub viscous: Dist,
+    /// Coulomb torque, N m.
+    pub coulomb: Dist,
+    /// Stiction / Coulomb ratio (>= 1).
+    pub stiction_ratio: Dist,
+    /// Stribeck velocity, rad/s.
+    pub stribeck_velocity: Dist,
+    /// Sign regularization of the static curve, rad/s.
+    pub smoothing_velocity: f64,
+    /// LuGre bristle stiffness, N m/rad.
+    pub sigma0: Dist,
+    /// LuGre bristle damping, N m s/rad.
+    pub sigma1: Dist,
+    /// Cable restraint on both joints.
+    pub cable: bool,
+    /// Cable stiffness, N m/rad.
+    pub cable_stiffness: Dist,
+    /// Cable neutral angle, rad.
+    pub cable_neutral: Dist,
+    /// Cable hysteresis torque, N m.
+    pub cable_hysteresis: Dist,
+    /// Cable hysteresis transition angle, rad.
+    pub cable_transition: Dist,
+}
+
+impl Default for DisturbanceSpec {
+    fn default() -> Self {
+        Self {
+            paper_scale: fixed(0.0),
+            friction: FrictionKind::None,
+            viscous: fixed(0.0),
+            coulomb: fixed(0.0),
+            stiction_ratio: fixed(1.0),
+            stribeck_velocity: fixed(0.05),
+            smoothing_velocity: 1e-3,
+            sigma0: fixed(100.0),
+            sigma1: fixed(0.5),
+            cable: false,
+            cable_stiffness: fixed(0.0),
+            cable_neutral: fixed(0.0),
+            cable_hysteresis: fixed(0.0),
+            cable_transition: fixed(0.02),
+        }
+    }
+}
+
+/// The kind of base motion that randomization samples.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BaseKind {
+    /// The nominal plant's base motion (static unless the nominal plant says otherwise).
+    #[default]
+    Nominal,
+    /// Band-limited random body rates and CoG acceleration.
+    BandLimited,
+}
+
+/// Randomization of the base motion.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BaseSpec {
+    /// Which kind of motion.
+    pub kind: BaseKind,
+    /// RMS body rate per axis, rad/s.
+    pub rate_rms: Dist,
+    /// RMS CoG acceleration per axis, m/s^2.
+    pub acc_rms: Dist,
+    /// Lowest frequency, Hz.
+    pub f_low: f64,
+    /// Highest frequency, Hz.
+    pub f_high: f64,
+    /// Sinusoids per signal.
+    pub components: usize,
+    /// Initial pitch and roll of the base, rad.
+    pub tilt: Dist,
+}
+
+impl Default for BaseSpec {
+    fn default() -> Self {
+        Self { kind: BaseKind::Nominal, rate_rms: fixed(0.0), acc_rms: fixed(0.0), f_low: 0.1, f_high: 2.0, components: 16, tilt: fixed(0.0) }
+    }
+}
+
+/// Randomization of the sensors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorSpec {
+    /// Gyro white noise, rad/s.
+    pub gyro_noise: Dist,
+    /// Gyro bias per axis, rad/s.
+    pub gyro_bias: Dist,
+}
+
+impl Default for SensorSpec {
+    fn default() -> Self {
+        Self { gyro_noise: fixed(0.0), gyro_bias: fixed(0.0) }
+    }
+}
+
+/// A randomization spec (DESIGN §5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RandomizationSpec {
+    /// The plant before randomization (flat plant JSON; default: the nominal plant).
+    #[serde(with = "plant_json")]
+    pub nominal: PlantConfig,
+    /// Gimbal parameters.
+    pub params: ParamsSpec,
+    /// Disturbances.
+    pub disturbance: DisturbanceSpec,
+    /// Base motion.
+    pub base_motion: BaseSpec,
+    /// Sensors.
+    pub sensors: SensorSpec,
+    /// Exact per-env overrides: env index -> a partial flat plant JSON merged over the sample.
+    pub overrides: BTreeMap<u64, Value>,
+}
+
+mod plant_json {
+    use super::*;
+    pub fn serialize<S: serde::Serializer>(p: &PlantConfig, s: S) -> std::result::Result<S::Ok, S::Error> {
+        p.to_value().serialize(s)
+    }
+    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<PlantConfig, D::Error> {
+        let v = Value::deserialize(d)?;
+        PlantConfig::from_value(&v).map_err(|e| serde::de::Error::custom(e.to_string()))
+    }
+}
+
+impl Default for RandomizationSpec {
+    fn default() -> Self {
+        Self {
+            nominal: PlantConfig::nominal(),
+            params: ParamsSpec::default(),
+            disturbance: DisturbanceSpec::default(),
+            base_motion: BaseSpec::default(),
+            sensors: SensorSpec::default(),
+            overrides: BTreeMap::new(),
+        }
+    }
+}
+
+/// The names of the presets.
+pub const PRESETS: [&str; 3] = ["none", "paper", "wide"];
+
+/// Key groups of the counter-based streams.
+#[derive(Clone, Copy, Debug)]
+#[repr(u64)]
+pub enum Stream {
+    /// Gimbal parameters.
+    Params = 1,
+    /// Disturbances.
+    Disturbance = 2,
+    /// Base motion.
+    Base = 3,
+    /// Sensor parameters.
+    Sensors = 4,
+    /// Sensor noise during the episode.
+    Noise = 5,
+    /// Task-level draws (initial state, reference) made by the environments.
+    Task = 6,
+}
+
+/// The 32-byte key of `(seed, env_index, episode, stream)`.
+pub fn key(seed: u64, env_index: u64, episode: u64, stream: Stream) -> [u8; 32] {
+    let mut k = [0u8; 32];
+    k[..8].copy_from_slice(&seed.to_le_bytes());
+    k[8..16].copy_from_slice(&env_index.to_le_bytes());
+    k[16..24].copy_from_slice(&episode.to_le_bytes());
+    k[24..].copy_from_slice(&(stream as u64).to_le_bytes());
+    k
+}
+
+/// The generator of `(seed, env_index, episode, stream)`.
+pub fn stream(seed: u64, env_index: u64, episode: u64, s: Stream) -> ChaCha8Rng {
+    ChaCha8Rng::from_seed(key(seed, env_index, episode, s))
+}
+
+/// A physically valid inertia tensor: the nominal principal moments scaled by `scales` (the
+/// largest is capped at the sum of the others, so the triangle inequality holds) and the
+/// principal axes rotated by `tilt` (rad, about x, y, z).
+pub fn perturb_inertia(nominal: &[[f64; 3]; 3], scales: [f64; 3], tilt: [f64; 3]) -> [[f64; 3]; 3] {
+    let j = Mat3::from_fn(|r, c| nominal[r][c]);
+    let eig = j.symmetric_eigen();
+    let mut moments: Vec<(f64, usize)> = (0..3).map(|k| (eig.eigenvalues[k] * scales[k].max(1e-6), k)).collect();
+    moments.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let cap = moments[0].0 + moments[1].0;
+    if moments[2].0 > cap {
+        moments[2].0 = cap;
+    }
+    let mut d = Vec3::zeros();
+    for (m, k) in moments {
+        d[k] = m;
+    }
+    let q = rot3(tilt[2]) * rot2(tilt[1]) * rot1(tilt[0]) * eig.eigenvectors;
+    let out = q * Mat3::from_diagonal(&d) * q.transpose();
+    let mut o = [[0.0; 3]; 3];
+    for r in 0..3 {
+        for c in 0..3 {
+            o[r][c] = 0.5 * (out[(r, c)] + out[(c, r)]);
+        }
+    }
+    o
+}
+
+fn merge(dst: &mut Value, src: &Value) {
+    match (dst, src) {
+        (Value::Object(d), Value::Object(s)) => {
+            for (k, v) in s {
+                match d.get_mut(k) {
+                    Some(dv) if dv.is_object() && v.is_object() => merge(dv, v),
+                    _ => {
+                        d.insert(k.clone(), v.clone());
+                    }
+                }
+            }
+        }
+        (d, s) => *d = s.clone(),
+    }
+}
+
+impl RandomizationSpec {
+    /// A preset: `none` (the nominal plant, no disturbances), `paper` (the nominal plant with
+    /// Eqns 18–19, as in the paper's simulations) or `wide` (see the module docs).
+    pub fn preset(name: &str) -> Result<Self> {
+        let mut s = Self::default();
+        match name {
+            "none" => {}
+            "paper" => s.disturbance.paper_scale = fixed(1.0),
+            "wide" => {
+                s.params = ParamsSpec {
+                    mass_scale: uniform(0.9, 1.1),
+                    cog_offset: uniform(-3e-3, 3e-3),
+                    axis_offset: uniform(-2e-3, 2e-3),
+                    inertia_scale: uniform(0.8, 1.2),
+                    inertia_tilt: uniform(-0.1, 0.1),
+                    motor_scale: uniform(0.9, 1.1),
+                };
+                s.disturbance = DisturbanceSpec {
+                    paper_scale: uniform(0.0, 2.0),
+                    friction: FrictionKind::Static,
+                    viscous: uniform(0.0, 0.01),
+                    coulomb: uniform(0.0, 0.02),
+                    stiction_ratio: uniform(1.0, 1.5),
+                    stribeck_velocity: Dist::LogUniform { low: 0.01, high: 0.1 },
+                    cable: true,
+                    cable_stiffness: uniform(0.0, 0.05),
+                    cable_neutral: uniform(-0.1, 0.1),
+                    cable_hysteresis: uniform(0.0, 0.005),
+                    cable_transition: fixed(0.02),
+                    ..DisturbanceSpec::default()
+                };
+                s.base_motion = BaseSpec { kind: BaseKind::BandLimited, rate_rms: uniform(0.0, 0.2), acc_rms: uniform(0.0, 1.0), f_low: 0.1, f_high: 2.0, components: 16, tilt: uniform(-0.2, 0.2) };
+                s.sensors = SensorSpec { gyro_noise: uniform(0.0, 1e-3), gyro_bias: Dist::Normal { mean: 0.0, std: 5e-4 } };
+            }
+            other => return Err(GimbalError::config("randomization", format!("unknown preset {other:?}; expected one of none, paper, wide"))),
+        }
+        Ok(s)
+    }
+
+    /// Parse JSON (unknown keys, malformed JSON and invalid distributions name the field).
+    pub fn from_json(s: &str) -> Result<Self> {
+        let v: Value = serde_json::from_str(s).map_err(|e| GimbalError::config("json", e.to_string()))?;
+        let mut template = serde_json::to_value(Self::default()).expect("serializes");
+        if let Value::Object(t) = &mut template {
+            t.remove("nominal"); // checked by PlantConfig itself
+        }
+        crate::model::params::require_object_shape(&v, &template, "")?;
+        let spec: Self = crate::model::params::from_json_named(s)?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    /// The JSON form.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("spec serializes")
+    }
+
+    /// Check the non-distribution fields and that the overrides apply.
+    pub fn validate(&self) -> Result<()> {
+        self.nominal.validate()?;
+        let d = &self.disturbance;
+        if !(d.smoothing_velocity.is_finite() && d.smoothing_velocity > 0.0) {
+            return Err(GimbalError::config("disturbance.smoothing_velocity", "must be finite and > 0"));
+        }
+        let b = &self.base_motion;
+        if !(b.f_low.is_finite() && b.f_high.is_finite() && b.f_low > 0.0 && b.f_high >= b.f_low) {
+            return Err(GimbalError::config("base_motion.f_low", "need 0 < f_low <= f_high"));
+        }
+        if b.components == 0 || b.components > 10_000 {
+            return Err(GimbalError::config("base_motion.components", "must be in 1..=10000"));
+        }
+        for (env, v) in &self.overrides {
+            if !v.is_object() {
+                return Err(GimbalError::config(format!("overrides.{env}"), "must be an object of plant keys"));
+            }
+            // the override must produce a valid plant on the nominal one
+            let mut base = self.nominal.to_value();
+            merge(&mut base, v);
+            PlantConfig::from_value(&base).map_err(|e| match e {
+                GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("overrides.{env}.{field}"), reason),
+                e => e,
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Sample the plant of `(seed, env_index, episode)`.
+    pub fn sample(&self, seed: u64, env_index: u64, episode: u64) -> Result<PlantConfig> {
+        let mut cfg = self.nominal.clone();
+        let e = env_index;
+        // parameters
+        {
+            let mut r = stream(seed, e, episode, Stream::Params);
+            let ps = &self.params;
+            let p = &mut cfg.params;
+            p.m_a *= ps.mass_scale.sample(&mut r, e);
+            p.m_m *= ps.mass_scale.sample(&mut r, e);
+            for v in [&mut p.r_Ga_a, &mut p.r_Gm_m] {
+                for c in v.iter_mut() {
+                    *c += ps.cog_offset.sample(&mut r, e);
+                }
+            }
+            for c in p.r_m_a.iter_mut() {
+                *c += ps.axis_offset.sample(&mut r, e);
+            }
+            for j in [&mut p.J_a, &mut p.J_m] {
+                let scales = [0, 1, 2].map(|_| ps.inertia_scale.sample(&mut r, e));
+                let tilt = [0, 1, 2].map(|_| ps.inertia_tilt.sample(&mut r, e));
+                if scales != [1.0; 3] || tilt != [0.0; 3] {
+                    *j = perturb_inertia(j, scales, tilt);
+                }
+            }
+            for m in [&mut p.motor_yaw, &mut p.motor_pitch] {
+                let k = ps.motor_scale.sample(&mut r, e);
+                m.kt *= k;
+                m.kb *= k;
+                m.r *= ps.motor_scale.sample(&mut r, e);
+                m.l *= ps.motor_scale.sample(&mut r, e);
+                m.b *= ps.motor_scale.sample(&mut r, e);
+            }
+        }
+        // disturbances
+        {
+            let mut r = stream(seed, e, episode, Stream::Disturbance);
+            let ds = &self.disturbance;
+            let d = &mut cfg.disturbance;
+            d.paper_scale = ds.paper_scale.sample(&mut r, e) + if ds.paper_scale.is_fixed_at(0.0) { d.paper_scale } else { 0.0 };
+            let mut axes = Vec::new();
+            for _ in 0..2 {
+                let coulomb = ds.coulomb.sample(&mut r, e).max(0.0);
+                let curve = Stribeck {
+                    viscous: ds.viscous.sample(&mut r, e).max(0.0),
+                    coulomb,
+                    stiction: coulomb * ds.stiction_ratio.sample(&mut r, e).max(1.0),
+                    stribeck_velocity: ds.stribeck_velocity.sample(&mut r, e).max(1e-6),
+                };
+                let sigma0 = ds.sigma0.sample(&mut r, e).max(1e-6);
+                let sigma1 = ds.sigma1.sample(&mut r, e).max(0.0);
+                let f = match ds.friction {
+                    FrictionKind::None => None,
+                    FrictionKind::Static => Some(Friction::Static { curve, smoothing_velocity: ds.smoothing_velocity }),
+                    FrictionKind::Lugre if curve.coulomb > 0.0 => Some(Friction::Lugre { curve, sigma0, sigma1 }),
+                    FrictionKind::Lugre => Some(Friction::Static { curve, smoothing_velocity: ds.smoothing_velocity }),
+                };
+                let cable = Cable {
+                    stiffness: ds.cable_stiffness.sample(&mut r, e).max(0.0),
+                    neutral: ds.cable_neutral.sample(&mut r, e),
+                    hysteresis: ds.cable_hysteresis.sample(&mut r, e).max(0.0),
+                    transition: ds.cable_transition.sample(&mut r, e).max(1e-6),
+                };
+                axes.push((f, cable));
+            }
+            if ds.friction != FrictionKind::None {
+                d.friction = PerAxis { yaw: axes[0].0.unwrap_or_default(), pitch: axes[1].0.unwrap_or_default() };
+            }
+            if ds.cable {
+                d.cable = PerAxis { yaw: Some(axes[0].1), pitch: Some(axes[1].1) };
+            }
+        }
+        // base motion
+        {
+            let mut r = stream(seed, e, episode, Stream::Base);
+            let bs = &self.base_motion;
+            let tilt = [bs.tilt.sample(&mut r, e), bs.tilt.sample(&mut r, e)];
+            let rate_rms = [0, 1, 2].map(|_| bs.rate_rms.sample(&mut r, e).abs());
+            let acc_rms = [0, 1, 2].map(|_| bs.acc_rms.sample(&mut r, e).abs());
+            let seeds = [r.random::<u64>(), r.random::<u64>()];
+            if bs.kind == BaseKind::BandLimited {
+                let b = &mut cfg.base_motion;
+                b.euler321 = [b.euler321[0], b.euler321[1] + tilt[0], b.euler321[2] + tilt[1]];
+                b.rate = Signal3::BandLimited { rms: rate_rms, f_low: bs.f_low, f_high: bs.f_high, components: bs.components, seed: seeds[0] };
+                b.acc = Signal3::BandLimited { rms: acc_rms, f_low: bs.f_low, f_high: bs.f_high, components: bs.components, seed: seeds[1] };
+            }
+        }
+        // sensors
+        {
+            let mut r = stream(seed, e, episode, Stream::Sensors);
+            let ss = &self.sensors;
+            let s = &mut cfg.sensors;
+            s.gyro_noise += ss.gyro_noise.sample(&mut r, e).abs();
+            for b in s.gyro_bias.iter_mut() {
+                *b += ss.gyro_bias.sample(&mut r, e);
+            }
+        }
+        if let Some(o) = self.overrides.get(&env_index) {
+            let mut v = cfg.to_value();
+            merge(&mut v, o);
+            cfg = PlantConfig::from_value(&v)?;
+        } else {
+            cfg.validate()?;
+        }
+        Ok(cfg)
+    }
+}
