@@ -30,11 +30,14 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod control;
 pub mod error;
 pub mod math;
+pub mod metrics;
 pub mod model;
 pub mod plant;
 pub mod randomize;
+pub mod reference;
 
 #[cfg(feature = "python")]
 pub mod python;

@@ -55,6 +55,14 @@ impl InverseModel {
         }
     }
 
+    /// The accelerations (rad/s^2) that the torques `torque` (N m) produce at `x` by this model.
+    pub fn accelerations(&self, x: &State, torque: &Vec2) -> Result<Vec2> {
+        match self.kind {
+            InverseModelKind::Ideal => Reduced::new(&self.ideal, x, &BaseMotion::STATIC, &Vec2::zeros())?.accelerations(torque),
+            InverseModelKind::Simple => Ok(Vec2::new(torque.x / self.j_azz, torque.y / self.j_myy)),
+        }
+    }
+
     /// The residual `delta_u = u'_d - u_applied` for the motion `(x, qdd)`.
     pub fn residual(&self, x: &State, qdd: &Vec2, u_applied: &Vec2) -> Result<Vec2> {
         Ok(self.torques(x, qdd)? - u_applied)

@@ -2,6 +2,7 @@
 //! mapping of [`crate::GimbalError`] to Python exceptions. No physics lives here.
 
 mod arrays;
+mod control;
 mod dynamics;
 mod errors;
 mod params;
@@ -21,5 +22,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<plant::PyPlant>()?;
     m.add_function(wrap_pyfunction!(randomize::sample, m)?)?;
     m.add_function(wrap_pyfunction!(randomize::paper_torques, m)?)?;
+    control::register(m)?;
     Ok(())
 }

@@ -1,0 +1,87 @@
+//! The paper's controllers (Sec. IV): cascaded PID, ADRC with a linear ESO per channel, and
+//! inverse-model compensation (Figs. 19–20). All of them command an acceleration per axis and
+//! turn it into torque with the ideal inverse dynamics (DESIGN §3), as in Figs. 14 and 18;
+//! all of them see only what the sensors report.
+
+pub mod adrc;
+pub mod closed_loop;
+pub mod inverse_comp;
+pub mod pid;
+pub mod tune;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::Result;
+use crate::math::Vec2;
+use crate::plant::sensors::Measurement;
+use crate::reference::RefSample;
+
+pub use adrc::{Adrc, AdrcConfig};
+pub use inverse_comp::{InverseComp, InverseCompConfig};
+pub use pid::{Pid, PidConfig};
+
+/// What a controller sees at a control instant.
+#[derive(Clone, Copy, Debug)]
+pub struct ControlInput<'a> {
+    /// Time, s.
+    pub t: f64,
+    /// Reference position, velocity and acceleration per axis `[azimuth, elevation]`.
+    pub reference: [RefSample; 2],
+    /// The sensors' latest reading (encoder angles, gyro rates, backward-difference acceleration).
+    pub measured: &'a Measurement,
+}
+
+/// A feedback controller producing joint torques `[T_a, T_e]` (N m).
+pub trait Controller: Send + Sync {
+    /// Forget all internal state.
+    fn reset(&mut self);
+    /// One control period.
+    fn step(&mut self, input: &ControlInput<'_>) -> Result<Vec2>;
+}
+
+/// Any of the built-in controllers, as data.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ControllerConfig {
+    /// Cascaded PID with ideal inverse dynamics.
+    Pid(PidConfig),
+    /// ADRC with a linear ESO per channel.
+    Adrc(AdrcConfig),
+    /// PID plus the online inverse-model compensation.
+    Inverse(InverseCompConfig),
+}
+
+impl ControllerConfig {
+    /// The controller, ready to run.
+    pub fn build(&self) -> Result<Box<dyn Controller>> {
+        Ok(match self {
+            Self::Pid(c) => Box::new(Pid::new(c.clone())?),
+            Self::Adrc(c) => Box::new(Adrc::new(c.clone())?),
+            Self::Inverse(c) => Box::new(InverseComp::new(c.clone())?),
+        })
+    }
+    /// The default (tuned) configuration of `name` ("pid", "adrc" or "inverse").
+    pub fn default_for(name: &str) -> Result<Self> {
+        match name {
+            "pid" => Ok(Self::Pid(PidConfig::default())),
+            "adrc" => Ok(Self::Adrc(AdrcConfig::default())),
+            "inverse" => Ok(Self::Inverse(InverseCompConfig::default())),
+            other => Err(crate::GimbalError::config("controller", format!("unknown controller {other:?}; expected pid, adrc or inverse"))),
+        }
+    }
+}
+
+/// The measured joint state `[psi, psi_dot, theta, theta_dot]` of a measurement.
+pub fn measured_state(m: &Measurement) -> crate::State {
+    crate::State { psi: m.angles[0], psi_dot: m.rates[0], theta: m.angles[1], theta_dot: m.rates[1] }
+}
+
+/// Check that a limit pair is finite and positive.
+pub(crate) fn check_limits(field: &str, v: &[f64; 2]) -> Result<()> {
+    for (i, x) in v.iter().enumerate() {
+        if !(x.is_finite() && *x > 0.0) {
+            return Err(crate::GimbalError::config(format!("{field}[{i}]"), format!("must be finite and > 0, got {x}")));
+        }
+    }
+    Ok(())
+}

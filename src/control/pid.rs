@@ -1,0 +1,171 @@
+//! Cascaded PID (Sec. IV, Fig. 14): per axis, a position loop `w_c = r_dot + kp (r - y)` feeds a
+//! rate loop `a_c = r_ddot + kv e_w + ki int(e_w) + kd d(e_w)/dt` (`e_w = w_c - w`, the derivative
+//! low-pass filtered), the commanded accelerations become torques through the ideal inverse
+//! dynamics, and the torques are limited. Anti-windup: the integrator is frozen while its axis is
+//! limited (acceleration or torque) in the direction the error pushes.
+//!
+//! The default gains were tuned by `gimbal-gym tune --controller pid` (see [`crate::control::tune`])
+//! on the paper's tuning pulse.
+
+use serde::{Deserialize, Serialize};
+
+use super::{check_limits, measured_state, ControlInput, Controller};
+use crate::error::{GimbalError, Result};
+use crate::math::Vec2;
+use crate::model::Params;
+use crate::plant::residual::{InverseModel, InverseModelKind};
+
+/// Gains of one axis.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidAxis {
+    /// Position-loop gain, 1/s.
+    pub kp: f64,
+    /// Rate-loop proportional gain, 1/s.
+    pub kv: f64,
+    /// Rate-loop integral gain, 1/s^2.
+    pub ki: f64,
+    /// Rate-loop derivative gain (dimensionless).
+    pub kd: f64,
+}
+
+/// The hand-picked gains the tuner starts from (position loop at 60 rad/s inside a 150 rad/s
+/// rate loop).
+pub const TUNING_START: PidAxis = PidAxis { kp: 60.0, kv: 150.0, ki: 2000.0, kd: 0.0 };
+
+/// Configuration of the cascaded PID.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PidConfig {
+    /// Azimuth gains.
+    pub azimuth: PidAxis,
+    /// Elevation gains.
+    pub elevation: PidAxis,
+    /// Cutoff of the derivative's first-order filter, Hz.
+    pub derivative_filter_hz: f64,
+    /// Limit of the commanded acceleration per axis, rad/s^2.
+    pub acc_limit: [f64; 2],
+    /// Limit of the output torque per axis, N m (default: Kt x 10 A of Table B.II).
+    pub torque_limit: [f64; 2],
+    /// Control period, s.
+    pub dt: f64,
+    /// Inverse model turning acceleration into torque.
+    pub inverse_model: InverseModelKind,
+}
+
+impl Default for PidConfig {
+    fn default() -> Self {
+        Self {
+            // `gimbal-gym tune --controller pid` (300 evaluations from TUNING_START)
+            azimuth: PidAxis { kp: 124.51471078108436, kv: 200.8416212696741, ki: 476.33319093969993, kd: 0.0 },
+            elevation: PidAxis { kp: 115.02324146990868, kv: 311.91501594652595, ki: 1634.781532737539, kd: 0.0 },
+            derivative_filter_hz: 100.0,
+            acc_limit: [2000.0, 2000.0],
+            torque_limit: [0.615, 0.36],
+            dt: 1e-3,
+            inverse_model: InverseModelKind::Ideal,
+        }
+    }
+}
+
+impl PidConfig {
+    /// Validate, naming the field.
+    pub fn validate(&self) -> Result<()> {
+        for (name, g) in [("azimuth", &self.azimuth), ("elevation", &self.elevation)] {
+            for (k, v) in [("kp", g.kp), ("kv", g.kv), ("ki", g.ki), ("kd", g.kd)] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(GimbalError::config(format!("{name}.{k}"), format!("must be finite and >= 0, got {v}")));
+                }
+            }
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(GimbalError::config("dt", "must be finite and > 0 s"));
+        }
+        if !(self.derivative_filter_hz.is_finite() && self.derivative_filter_hz > 0.0) {
+            return Err(GimbalError::config("derivative_filter_hz", "must be finite and > 0 Hz"));
+        }
+        check_limits("acc_limit", &self.acc_limit)?;
+        check_limits("torque_limit", &self.torque_limit)
+    }
+}
+
+/// The cascaded PID.
+#[derive(Clone, Debug)]
+pub struct Pid {
+    cfg: PidConfig,
+    inverse: InverseModel,
+    integral: [f64; 2],
+    prev_rate_error: [f64; 2],
+    derivative: [f64; 2],
+    started: bool,
+    /// Commanded accelerations of the last step, rad/s^2.
+    pub last_acc: Vec2,
+}
+
+impl Pid {
+    /// A PID with `cfg` (validated).
+    pub fn new(cfg: PidConfig) -> Result<Self> {
+        cfg.validate()?;
+        let inverse = InverseModel::new(&Params::paper(), cfg.inverse_model)?;
+        Ok(Self { cfg, inverse, integral: [0.0; 2], prev_rate_error: [0.0; 2], derivative: [0.0; 2], started: false, last_acc: Vec2::zeros() })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PidConfig {
+        &self.cfg
+    }
+
+    /// The integrator states (rad/s, the integral of the rate error).
+    pub fn integral(&self) -> [f64; 2] {
+        self.integral
+    }
+}
+
+impl Controller for Pid {
+    fn reset(&mut self) {
+        self.integral = [0.0; 2];
+        self.prev_rate_error = [0.0; 2];
+        self.derivative = [0.0; 2];
+        self.started = false;
+        self.last_acc = Vec2::zeros();
+    }
+
+    fn step(&mut self, input: &ControlInput<'_>) -> Result<Vec2> {
+        let m = input.measured;
+        let dt = self.cfg.dt;
+        let alpha = 1.0 - (-std::f64::consts::TAU * self.cfg.derivative_filter_hz * dt).exp();
+        let mut acc = Vec2::zeros();
+        let mut rate_err = [0.0; 2];
+        for k in 0..2 {
+            let g = if k == 0 { self.cfg.azimuth } else { self.cfg.elevation };
+            let r = input.reference[k];
+            let w_c = r.vel + g.kp * (r.pos - m.angles[k]);
+            let e_w = w_c - m.rates[k];
+            rate_err[k] = e_w;
+            let raw_d = if self.started { (e_w - self.prev_rate_error[k]) / dt } else { 0.0 };
+            self.derivative[k] += alpha * (raw_d - self.derivative[k]);
+            self.prev_rate_error[k] = e_w;
+            let a = r.acc + g.kv * e_w + g.ki * self.integral[k] + g.kd * self.derivative[k];
+            acc[k] = a.clamp(-self.cfg.acc_limit[k], self.cfg.acc_limit[k]);
+        }
+        self.started = true;
+        let raw = self.inverse.torques(&measured_state(m), &acc)?;
+        let mut u = Vec2::zeros();
+        for k in 0..2 {
+            let lim = self.cfg.torque_limit[k];
+            u[k] = raw[k].clamp(-lim, lim);
+            let g = if k == 0 { self.cfg.azimuth } else { self.cfg.elevation };
+            // anti-windup: integrate unless the axis is limited in the direction of the error
+            let acc_limited = acc[k].abs() >= self.cfg.acc_limit[k] && acc[k] * rate_err[k] > 0.0;
+            let torque_limited = raw[k].abs() > lim && raw[k] * rate_err[k] > 0.0;
+            if g.ki > 0.0 && !(acc_limited || torque_limited) {
+                self.integral[k] += rate_err[k] * dt;
+            }
+        }
+        self.last_acc = acc;
+        if !u.iter().all(|v| v.is_finite()) {
+            return Err(GimbalError::non_finite("PID output"));
+        }
+        Ok(u)
+    }
+}

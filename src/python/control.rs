@@ -1,0 +1,241 @@
+//! Controllers, closed-loop runs, tuning, references and metrics for Python.
+
+use numpy::IntoPyArray;
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyString};
+
+use super::arrays::{output, rows, vector};
+use super::params::to_json_value;
+use super::plant::value_to_py;
+use super::randomize::resolve_spec;
+use super::errors;
+use crate::control::closed_loop::run as run_loop;
+use crate::control::tune::{start_for, tune as run_tune, TuningProblem, DEFAULT_EVALUATIONS};
+use crate::control::{ControlInput, Controller, ControllerConfig};
+use crate::metrics;
+use crate::plant::sensors::Measurement;
+use crate::plant::{Plant, PlantConfig};
+use crate::randomize::{key, Stream};
+use crate::reference::{AxisReferences, RefSample, Reference};
+
+fn from_py<T: serde::de::DeserializeOwned>(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<T> {
+    let s = if obj.is_instance_of::<PyString>() { obj.extract::<String>()? } else { to_json_value(obj, "")?.to_string() };
+    crate::model::params::from_json_named(&s).map_err(|e| match e {
+        crate::GimbalError::InvalidConfig { field, reason } if field == "json" => errors::invalid_config(what, &reason),
+        crate::GimbalError::InvalidConfig { field, reason } => errors::invalid_config(&format!("{what}.{field}"), &reason),
+        e => errors::to_py(e, what),
+    })
+}
+
+/// A built-in controller (use `gimbal_gym.controllers.PID`, `ADRC` or `InverseModel`).
+#[pyclass(name = "Controller", module = "gimbal_gym._core", subclass)]
+pub struct PyController {
+    cfg: ControllerConfig,
+    inner: Box<dyn Controller>,
+}
+
+fn measurement(obj: &Bound<'_, PyAny>) -> PyResult<Measurement> {
+    let d = obj.cast::<PyDict>().map_err(|_| PyTypeError::new_err("`measured` must be a dict with angles, rates and acc (as in Plant signals['measured'])"))?;
+    let get = |k: &str| -> PyResult<[f64; 2]> {
+        let v = d.get_item(k)?.ok_or_else(|| errors::invalid_config(&format!("measured.{k}"), "missing"))?;
+        let r = super::arrays::single(&v, &format!("measured.{k}"), 2)?;
+        Ok([r[0], r[1]])
+    };
+    Ok(Measurement { angles: get("angles")?, rates: get("rates")?, acc: get("acc")?, ..Measurement::default() })
+}
+
+#[pymethods]
+impl PyController {
+    /// `kind`: "pid", "adrc" or "inverse"; `config`: a dict or JSON string of that controller's
+    /// configuration (missing keys take the tuned defaults).
+    #[new]
+    #[pyo3(signature = (kind, config=None))]
+    fn new(kind: &str, config: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let default = ControllerConfig::default_for(kind).map_err(|e| errors::to_py(e, ""))?;
+        let cfg = match config.filter(|c| !c.is_none()) {
+            None => default,
+            Some(c) => {
+                let mut v = serde_json::to_value(&default).expect("serializes");
+                let user = if c.is_instance_of::<PyString>() {
+                    serde_json::from_str(&c.extract::<String>()?).map_err(|e| errors::invalid_config("config", &e.to_string()))?
+                } else {
+                    to_json_value(c, "")?
+                };
+                let Some(obj) = user.as_object() else { return Err(errors::invalid_config("config", "must be an object")) };
+                for (k, val) in obj {
+                    v[k] = val.clone();
+                }
+                from_py::<ControllerConfig>(&value_to_py(c.py(), &v)?, "config")?
+            }
+        };
+        let inner = cfg.build().map_err(|e| errors::to_py(e, "config"))?;
+        Ok(Self { cfg, inner })
+    }
+
+    /// The configuration as a dict.
+    #[getter]
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        value_to_py(py, &serde_json::to_value(&self.cfg).expect("serializes"))
+    }
+
+    /// Forget the internal state.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// One control period: `reference` of shape (2, 3) (`[pos, vel, acc]` per axis, rad, rad/s,
+    /// rad/s^2) and `measured` a dict with `angles`, `rates`, `acc` (as in `Plant` signals).
+    /// Returns the torques `[T_a, T_e]` (N m).
+    #[pyo3(signature = (reference, measured, t=0.0))]
+    fn step<'py>(&mut self, py: Python<'py>, reference: &Bound<'py, PyAny>, measured: &Bound<'py, PyAny>, t: f64) -> PyResult<Bound<'py, PyAny>> {
+        let r = rows(reference, "reference", 3)?;
+        if r.batch != Some(2) {
+            return Err(PyValueError::new_err("`reference` must have shape (2, 3): [pos, vel, acc] for azimuth and elevation"));
+        }
+        let refs = [0, 1].map(|k| RefSample { pos: r.row(k)[0], vel: r.row(k)[1], acc: r.row(k)[2] });
+        let m = measurement(measured)?;
+        let u = self.inner.step(&ControlInput { t, reference: refs, measured: &m }).map_err(|e| errors::to_py(e, "controller"))?;
+        Ok(vec![u.x, u.y].into_pyarray(py).into_any())
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Controller({})", serde_json::to_string(&self.cfg).unwrap_or_default())
+    }
+}
+
+fn references(obj: &Bound<'_, PyAny>) -> PyResult<AxisReferences> {
+    let r: AxisReferences = from_py(obj, "reference")?;
+    r.validate().map_err(|e| errors::to_py(e, ""))?;
+    Ok(r)
+}
+
+/// Run `controller` (a `Controller`) on `reference` (a dict `{"azimuth": {...}, "elevation":
+/// {...}}` of reference specs) for `duration` s against the plant sampled from `spec` for
+/// `(seed, env_index, episode)` (or the explicit plant dict `plant`). Returns arrays: `t` (n,),
+/// `reference` (n, 2, 3), `state` (n, 4), `measured` (n, 2), `command`, `torque`, `delta_u`
+/// (n, 2) and `saturated` (n, 2) booleans.
+#[pyfunction]
+#[pyo3(signature = (controller, reference, duration, spec=None, seed=0, env_index=0, episode=0, plant=None))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn run<'py>(
+    py: Python<'py>,
+    controller: &mut PyController,
+    reference: &Bound<'py, PyAny>,
+    duration: f64,
+    spec: Option<&Bound<'py, PyAny>>,
+    seed: u64,
+    env_index: u64,
+    episode: u64,
+    plant: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    if !(duration.is_finite() && duration > 0.0 && duration <= 1e5) {
+        return Err(errors::invalid_config("duration", "must be finite, > 0 and at most 1e5 s"));
+    }
+    let refs = references(reference)?;
+    let cfg = match plant {
+        Some(d) => PlantConfig::from_value(&to_json_value(d.as_any(), "")?).map_err(|e| errors::to_py(e, "plant"))?,
+        None => resolve_spec(spec)?.sample(seed, env_index, episode).map_err(|e| errors::to_py(e, "sample"))?,
+    };
+    let mut p = Plant::new(cfg, key(seed, env_index, episode, Stream::Noise)).map_err(|e| errors::to_py(e, ""))?;
+    let inner = &mut controller.inner;
+    let tr = py.detach(|| run_loop(&mut p, inner.as_mut(), &refs, duration)).map_err(|e| errors::to_py(e, "closed loop"))?;
+    let n = tr.t.len();
+    let d = PyDict::new(py);
+    d.set_item("t", tr.t.clone().into_pyarray(py))?;
+    let rflat: Vec<f64> = tr.reference.iter().flat_map(|r| [r[0].pos, r[0].vel, r[0].acc, r[1].pos, r[1].vel, r[1].acc]).collect();
+    d.set_item("reference", output(py, rflat, 6, Some(n))?.call_method1("reshape", ((n, 2usize, 3usize),))?)?;
+    d.set_item("state", output(py, tr.state.iter().flat_map(|s| s.to_array()).collect(), 4, Some(n))?)?;
+    d.set_item("measured", output(py, tr.measured.iter().flat_map(|m| *m).collect(), 2, Some(n))?)?;
+    d.set_item("command", output(py, tr.command.iter().flat_map(|u| [u.x, u.y]).collect(), 2, Some(n))?)?;
+    d.set_item("torque", output(py, tr.torque.iter().flat_map(|u| [u.x, u.y]).collect(), 2, Some(n))?)?;
+    d.set_item("delta_u", output(py, tr.delta_u.iter().flat_map(|u| [u.x, u.y]).collect(), 2, Some(n))?)?;
+    let sat: Vec<Vec<bool>> = tr.saturated.iter().map(|s| s.to_vec()).collect();
+    d.set_item("saturated", py.import("numpy")?.call_method1("array", (sat,))?.call_method1("reshape", ((n, 2usize),))?)?;
+    Ok(d)
+}
+
+/// Tune "pid" or "adrc" on the paper's tuning pulse (see the docs of `control::tune`): returns
+/// `{"config", "cost", "initial_cost", "evaluations"}`. `progress(evaluations, best_cost)` is
+/// called as it goes when given.
+#[pyfunction]
+#[pyo3(signature = (controller="pid", max_evals=DEFAULT_EVALUATIONS, progress=None))]
+pub(crate) fn tune<'py>(py: Python<'py>, controller: &str, max_evals: usize, progress: Option<Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyAny>> {
+    let start = start_for(controller).map_err(|e| errors::to_py(e, ""))?;
+    let problem = TuningProblem::default();
+    let mut last = 0;
+    let r = run_tune(&problem, &start, max_evals, |n, c| {
+        if let Some(cb) = &progress {
+            if n >= last + 5 {
+                last = n;
+                let _ = cb.call1((n, c));
+            }
+        }
+    })
+    .map_err(|e| errors::to_py(e, "tune"))?;
+    value_to_py(py, &serde_json::to_value(&r).expect("serializes"))
+}
+
+/// Position, velocity and acceleration of the reference spec `reference` (a dict such as
+/// `{"kind": "sine", "amplitude": 0.087, "freq_hz": 1.0}`) at the times `t`: three arrays.
+#[pyfunction]
+pub(crate) fn evaluate<'py>(py: Python<'py>, reference: &Bound<'py, PyAny>, t: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let r: Reference = from_py(reference, "reference")?;
+    r.validate("reference").map_err(|e| errors::to_py(e, ""))?;
+    let ts = vector(t, "t")?;
+    let (mut p, mut v, mut a) = (Vec::with_capacity(ts.len()), Vec::with_capacity(ts.len()), Vec::with_capacity(ts.len()));
+    for ti in &ts {
+        let s = r.eval(*ti);
+        p.push(s.pos);
+        v.push(s.vel);
+        a.push(s.acc);
+    }
+    Ok((p.into_pyarray(py).into_any(), v.into_pyarray(py).into_any(), a.into_pyarray(py).into_any()))
+}
+
+/// Tracking statistics of the error series `e`: `{"mean_abs", "peak", "rms"}` (units of `e`).
+#[pyfunction]
+pub(crate) fn tracking<'py>(py: Python<'py>, e: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    let m = metrics::tracking(&vector(e, "e")?);
+    value_to_py(py, &serde_json::to_value(m).expect("serializes"))
+}
+
+/// The frequency response of `y` (at times `t`) to the reference spec `reference` (sinusoid,
+/// chirp or sweep), in windows of `cycles` reference cycles: `{"freq_hz", "gain", "lag_deg"}`
+/// arrays, and `"bandwidth_hz"` (where the gain first falls below 0.707; None if it never does).
+#[pyfunction]
+#[pyo3(signature = (t, y, reference, cycles=2.0))]
+pub(crate) fn frequency_response<'py>(py: Python<'py>, t: &Bound<'py, PyAny>, y: &Bound<'py, PyAny>, reference: &Bound<'py, PyAny>, cycles: f64) -> PyResult<Bound<'py, PyDict>> {
+    let r: Reference = from_py(reference, "reference")?;
+    let (ts, ys) = (vector(t, "t")?, vector(y, "y")?);
+    if ts.len() != ys.len() {
+        return Err(PyValueError::new_err("`t` and `y` must have the same length"));
+    }
+    if !(cycles.is_finite() && cycles > 0.0) {
+        return Err(errors::invalid_config("cycles", "must be finite and > 0"));
+    }
+    let pts = metrics::frequency_response(&ts, &ys, &r, cycles);
+    let d = PyDict::new(py);
+    d.set_item("freq_hz", pts.iter().map(|p| p.freq_hz).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("gain", pts.iter().map(|p| p.gain).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("lag_deg", pts.iter().map(|p| p.lag_deg).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("bandwidth_hz", metrics::bandwidth(&pts))?;
+    Ok(d)
+}
+
+/// Percent decrease of `value` with respect to `base` (positive = better), as in Tables II–III.
+#[pyfunction]
+pub(crate) fn percent_decrease(base: f64, value: f64) -> f64 {
+    metrics::percent_decrease(base, value)
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyController>()?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(tune, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(tracking, m)?)?;
+    m.add_function(wrap_pyfunction!(frequency_response, m)?)?;
+    m.add_function(wrap_pyfunction!(percent_decrease, m)?)?;
+    Ok(())
+}
