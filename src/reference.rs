@@ -365,11 +365,12 @@ impl AxisReferences {
         let a = 5f64.to_radians();
         Self { azimuth: Reference::sine(a, k as f64), elevation: Reference::cosine(a, k as f64) }
     }
-    /// The paper's training sweep: 30°→1° azimuth, 15°→1° elevation, 0.5→5 Hz over `duration` s.
+    /// The paper's training sweep: 30°→1° azimuth (sine), 15°→1° elevation (cosine, as the
+    /// reference sets), 0.5→5 Hz over `duration` s.
     pub fn training_sweep(duration: f64) -> Self {
         Self {
             azimuth: Reference::Sweep { amp_start: 30f64.to_radians(), amp_end: 1f64.to_radians(), f0: 0.5, f1: 5.0, duration, cosine: false },
-            elevation: Reference::Sweep { amp_start: 15f64.to_radians(), amp_end: 1f64.to_radians(), f0: 0.5, f1: 5.0, duration, cosine: false },
+            elevation: Reference::Sweep { amp_start: 15f64.to_radians(), amp_end: 1f64.to_radians(), f0: 0.5, f1: 5.0, duration, cosine: true },
         }
     }
     /// Validate both.

@@ -23,7 +23,7 @@ from ._core import (
     SingularSystemError,
     __version__,
 )
-from . import disturbance, dynamics, motor, randomize
+from . import controllers, disturbance, dynamics, metrics, motor, randomize, reference
 
 __all__ = [
     "DEFAULT_PHYSICS_DT",
@@ -34,8 +34,11 @@ __all__ = [
     "RandomizationSpec",
     "SingularSystemError",
     "__version__",
+    "controllers",
     "disturbance",
     "dynamics",
+    "metrics",
     "motor",
     "randomize",
+    "reference",
 ]

@@ -3,6 +3,8 @@
 from collections.abc import Mapping
 from typing import Any, final
 
+from typing_extensions import Self, disjoint_base
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -23,6 +25,13 @@ __all__ = [
     "Plant",
     "sample",
     "paper_torques",
+    "Controller",
+    "run",
+    "tune",
+    "evaluate",
+    "tracking",
+    "frequency_response",
+    "percent_decrease",
 ]
 
 __version__: str
@@ -139,3 +148,27 @@ class Plant:
     def reset(self, state: ArrayLike | None = None, episode: int | None = None) -> dict[str, Any]: ...
     def step(self, command: ArrayLike) -> dict[str, Any]: ...
     def run(self, commands: ArrayLike) -> dict[str, Any]: ...
+
+@disjoint_base
+class Controller:
+    def __new__(cls, kind: str, config: Mapping[str, Any] | str | None = None) -> Self: ...
+    @property
+    def config(self) -> dict[str, Any]: ...
+    def reset(self) -> None: ...
+    def step(self, reference: ArrayLike, measured: Mapping[str, Any], t: float = 0.0) -> _Array: ...
+
+def run(
+    controller: Controller,
+    reference: Mapping[str, Any] | str,
+    duration: float,
+    spec: _SpecLike = None,
+    seed: int = 0,
+    env_index: int = 0,
+    episode: int = 0,
+    plant: Mapping[str, Any] | None = None,
+) -> dict[str, Any]: ...
+def tune(controller: str = "pid", max_evals: int = 300, progress: Any | None = None) -> dict[str, Any]: ...
+def evaluate(reference: Mapping[str, Any] | str, t: ArrayLike) -> tuple[_Array, _Array, _Array]: ...
+def tracking(e: ArrayLike) -> dict[str, float]: ...
+def frequency_response(t: ArrayLike, y: ArrayLike, reference: Mapping[str, Any] | str, cycles: float = 2.0) -> dict[str, Any]: ...
+def percent_decrease(base: float, value: float) -> float: ...

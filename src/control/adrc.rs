@@ -55,10 +55,10 @@ impl Default for AdrcConfig {
     fn default() -> Self {
         Self {
             // `gimbal-gym tune --controller adrc` (300 evaluations from TUNING_START)
-            azimuth: AdrcAxis { wc: 188.17085485978, wo: 474.70192298740835, b0: 1.0 },
-            elevation: AdrcAxis { wc: 186.08599195206804, wo: 343.60538272623955, b0: 1.0 },
+            azimuth: AdrcAxis { wc: 183.17156786065232, wo: 490.429194434435, b0: 1.0 },
+            elevation: AdrcAxis { wc: 210.57288215900095, wo: 348.63155223847576, b0: 1.0 },
             acc_limit: [2000.0, 2000.0],
-            torque_limit: [0.615, 0.36],
+            torque_limit: [0.9225, 0.54],
             dt: 1e-3,
             inverse_model: InverseModelKind::Ideal,
         }

@@ -45,7 +45,7 @@ pub struct PidConfig {
     pub derivative_filter_hz: f64,
     /// Limit of the commanded acceleration per axis, rad/s^2.
     pub acc_limit: [f64; 2],
-    /// Limit of the output torque per axis, N m (default: Kt x 10 A of Table B.II).
+    /// Limit of the output torque per axis, N m (default: Kt x 15 A, the drive's current limit).
     pub torque_limit: [f64; 2],
     /// Control period, s.
     pub dt: f64,
@@ -57,11 +57,11 @@ impl Default for PidConfig {
     fn default() -> Self {
         Self {
             // `gimbal-gym tune --controller pid` (300 evaluations from TUNING_START)
-            azimuth: PidAxis { kp: 124.51471078108436, kv: 200.8416212696741, ki: 476.33319093969993, kd: 0.0 },
-            elevation: PidAxis { kp: 115.02324146990868, kv: 311.91501594652595, ki: 1634.781532737539, kd: 0.0 },
+            azimuth: PidAxis { kp: 134.52606220384615, kv: 246.68429981152605, ki: 5889.502629536762, kd: 0.0 },
+            elevation: PidAxis { kp: 119.91418938643909, kv: 192.7728709616727, ki: 3178.5857712463876, kd: 0.0 },
             derivative_filter_hz: 100.0,
             acc_limit: [2000.0, 2000.0],
-            torque_limit: [0.615, 0.36],
+            torque_limit: [0.9225, 0.54],
             dt: 1e-3,
             inverse_model: InverseModelKind::Ideal,
         }

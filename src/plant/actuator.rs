@@ -4,12 +4,14 @@
 //! ## Default limits
 //!
 //! Table B.II gives the motors' constants but no supply or current limits, so the defaults are
-//! assumptions sized from it: a 24 V bus and a 10 A peak driver current on both axes. 10 A gives
-//! 0.615 N m (yaw) and 0.36 N m (pitch), which covers the ideal-inverse torques of the paper's
-//! 5°@5 Hz references (0.52 and 0.26 N m) while a 1°, 20 Hz chirp (about 1.6 N m) saturates, as a
-//! real gimbal's drive would; `R I_max` (14.2 V, 13.1 V) plus the back-EMF at 100 rad/s
-//! (6.2 V, 3.6 V) stays under the 24 V bus. The stall current at 24 V (16.9 A, 18.3 A) would
-//! exceed the 10 A limit, so the current limit binds before the voltage limit at low speed.
+//! assumptions sized from it: a 24 V bus and a 15 A peak driver current on both axes. 15 A stays
+//! below the stall current at 24 V (16.9 A yaw, 18.3 A pitch, `24 V / R`) and gives 0.92 N m
+//! (yaw) and 0.54 N m (pitch). That covers what Reference Set 5 (5°@5 Hz) asks of the `paper`
+//! plant — about 0.52 N m of inertial torque plus Eqn 18's 0.2 N m s/rad damping at 2.7 rad/s,
+//! 0.75 N m in all on the yaw axis — so the paper's reference sets run unsaturated, as the
+//! paper reports, while the 1°, 20 Hz end of the bandwidth chirp (about 1.6 N m) saturates, as a
+//! real drive would. `R I_max` (21.3 V, 19.7 V) leaves headroom for the back-EMF of the rates
+//! the references use (0.2 V at 2.7 rad/s).
 
 use serde::{Deserialize, Serialize};
 
@@ -49,7 +51,7 @@ pub struct ActuatorConfig {
 
 impl Default for ActuatorConfig {
     fn default() -> Self {
-        Self { actuation: Actuation::Torque, voltage_limit: [24.0; 2], current_limit: [10.0; 2], current_model: CurrentModel::Exact }
+        Self { actuation: Actuation::Torque, voltage_limit: [24.0; 2], current_limit: [15.0; 2], current_model: CurrentModel::Exact }
     }
 }
 

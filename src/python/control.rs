@@ -12,6 +12,8 @@ use super::randomize::resolve_spec;
 use super::errors;
 use crate::control::closed_loop::run as run_loop;
 use crate::control::tune::{start_for, tune as run_tune, TuningProblem, DEFAULT_EVALUATIONS};
+
+const _: () = assert!(DEFAULT_EVALUATIONS == 300, "keep tune()'s default in step");
 use crate::control::{ControlInput, Controller, ControllerConfig};
 use crate::metrics;
 use crate::plant::sensors::Measurement;
@@ -159,7 +161,7 @@ pub(crate) fn run<'py>(
 /// `{"config", "cost", "initial_cost", "evaluations"}`. `progress(evaluations, best_cost)` is
 /// called as it goes when given.
 #[pyfunction]
-#[pyo3(signature = (controller="pid", max_evals=DEFAULT_EVALUATIONS, progress=None))]
+#[pyo3(signature = (controller="pid", max_evals=300, progress=None))]
 pub(crate) fn tune<'py>(py: Python<'py>, controller: &str, max_evals: usize, progress: Option<Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyAny>> {
     let start = start_for(controller).map_err(|e| errors::to_py(e, ""))?;
     let problem = TuningProblem::default();

@@ -140,10 +140,10 @@ def test_plant_errors_and_resampling():
 def test_saturation_and_limits():
     plant = gg.Plant()
     plant.reset()
-    s = plant.step([5.0, 5.0])  # far above Kt * 10 A
+    s = plant.step([5.0, 5.0])  # far above Kt * 15 A
     assert all(s["saturated"])
-    np.testing.assert_allclose(s["torque"], [0.0615 * 10, 0.036 * 10])
+    np.testing.assert_allclose(s["torque"], [0.0615 * 15, 0.036 * 15])
     for _ in range(50):
         s = plant.step([5.0, 5.0])
-    assert np.all(np.abs(s["current"]) <= 10.0 + 1e-9)
+    assert np.all(np.abs(s["current"]) <= 15.0 + 1e-9)
     assert np.all(np.abs(s["voltage"]) <= 24.0)

@@ -1,0 +1,353 @@
+"""The paper's benchmark suite (Sec. IV, Tables II-III, Figs. 15-23) for any controller.
+
+    gimbal-gym bench --suite paper --controllers pid,adrc,inverse --out results/
+    python -m gimbal_gym.bench --controllers pid,adrc --randomization wide --seeds 5 --out out/
+
+Cases: Reference Sets 1-5 (5 deg azimuth sine and 5 deg elevation cosine at 1..5 Hz), the tuning
+pulse (+-3 deg, 2 s, 50%), and the bandwidth chirp (1 deg, 0 -> 20 Hz in 10 s). Every case runs on
+the plant sampled from ``--randomization`` (default ``paper``: the nominal gimbal with Eqns 18-19,
+as in the paper's simulations) for each seed; ``--plant FILE`` replaces the gimbal's parameters
+(a ``gg.Params`` JSON). Writes ``results.json`` and PNG plots to ``--out`` and prints markdown
+tables like Tables II-III (percent decrease with respect to PID; positive = better).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+import gimbal_gym as gg
+from gimbal_gym import controllers as ctl
+from gimbal_gym import metrics
+from gimbal_gym import reference as refs
+
+AXES = ("azimuth", "elevation")
+BUILTIN = ("pid", "adrc", "inverse")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One reference case of a suite."""
+
+    name: str
+    reference: dict[str, Any]
+    duration: float
+
+
+def paper_cases() -> list[Case]:
+    """Reference Sets 1-5 (3 s each), the tuning pulse (two periods) and the chirp (10 s)."""
+    cases = [Case(f"set{k}", refs.paper_set(k), 3.0) for k in range(1, 6)]
+    cases.append(Case("pulse", refs.tuning_pulse(), 4.0))
+    cases.append(Case("chirp", refs.paper_chirp(), 10.0))
+    return cases
+
+
+SUITES: dict[str, Callable[[], list[Case]]] = {"paper": paper_cases}
+
+ControllerFactory = Callable[[], Any]
+
+
+def controller_factory(spec: str) -> ControllerFactory:
+    """A factory for the controller named by ``spec`` ("pid", "adrc", "inverse")."""
+    name = spec.strip()
+    if name in BUILTIN:
+        return lambda: ctl.make(name)
+    raise ValueError(f"unknown controller {spec!r}; available: {', '.join(BUILTIN)}")
+
+
+def _progress(total: int, enabled: bool):
+    try:
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc="bench", unit="run", disable=not enabled, file=sys.stderr)
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        class _Null:
+            def update(self, n: int = 1) -> None: ...
+            def close(self) -> None: ...
+
+        return _Null()
+
+
+def load_spec(randomization: str | None, plant_file: str | None) -> tuple[gg.RandomizationSpec, dict[str, Any]]:
+    """The randomization spec (preset name or JSON file) with the gimbal of ``plant_file``."""
+    name = randomization or "paper"
+    if os.path.isfile(name):
+        with open(name, encoding="utf-8") as f:
+            spec = gg.RandomizationSpec.from_json(f.read())
+        described: dict[str, Any] = {"randomization": os.path.basename(name)}
+    else:
+        spec = gg.RandomizationSpec.preset(name)
+        described = {"randomization": name}
+    if plant_file:
+        with open(plant_file, encoding="utf-8") as f:
+            params = gg.Params.from_json(f.read())
+        d = spec.to_dict()
+        d["nominal"].update(params.to_dict())
+        spec = gg.RandomizationSpec.from_dict(d)
+        described["params"] = params.to_dict()
+    return spec, described
+
+
+def run_case(controller: Any, case: Case, spec: gg.RandomizationSpec, seed: int) -> dict[str, Any]:
+    """Run one case; returns the trace arrays."""
+    controller.reset()
+    return ctl.run(controller, case.reference, case.duration, spec=spec, seed=seed, env_index=0, episode=0)
+
+
+def case_metrics(case: Case, trace: dict[str, Any], torque_limit: Sequence[float]) -> list[dict[str, Any]]:
+    """Per-axis metrics of one run."""
+    out = []
+    t = trace["t"]
+    for i, axis in enumerate(AXES):
+        err = np.degrees(trace["reference"][:, i, 0] - trace["state"][:, 2 * i])
+        m = metrics.tracking(np.ascontiguousarray(err))
+        row: dict[str, Any] = {
+            "axis": axis,
+            "mean_abs_error_deg": m["mean_abs"],
+            "peak_error_deg": m["peak"],
+            "rms_error_deg": m["rms"],
+            "bandwidth_hz": None,
+            "phase_lag_deg": None,
+            "effort_rms_nm": float(np.sqrt(np.mean(trace["torque"][:, i] ** 2))),
+            "saturated_fraction": float(np.mean(np.abs(trace["torque"][:, i]) >= 0.999 * torque_limit[i])),
+        }
+        ref = case.reference[axis]
+        if ref["kind"] in ("sine", "cosine", "chirp", "sweep"):
+            y = np.ascontiguousarray(trace["state"][:, 2 * i])
+            fr = metrics.frequency_response(np.ascontiguousarray(t), y, ref, cycles=2.0 if ref["kind"] != "chirp" else 1.0)
+            if ref["kind"] == "chirp":
+                bw = fr["bandwidth_hz"]
+                row["bandwidth_hz"] = ref["f1"] if bw is None else bw
+                row["bandwidth_reached"] = bw is not None
+            elif len(fr["lag_deg"]):
+                row["phase_lag_deg"] = float(np.mean(fr["lag_deg"][len(fr["lag_deg"]) // 2 :]))
+        out.append(row)
+    return out
+
+
+def improvements(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Percent decrease of the mean-over-seeds errors with respect to PID (positive = better)."""
+    table: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for c in cases:
+        table.setdefault((c["reference"], c["axis"], c["controller"]), []).append(c)
+    out = []
+    for (ref, axis, name), rows in sorted(table.items()):
+        if name == "pid" or (ref, axis, "pid") not in table:
+            continue
+        base = table[(ref, axis, "pid")]
+        mean = lambda rs, k: float(np.mean([r[k] for r in rs]))  # noqa: E731
+        out.append(
+            {
+                "reference": ref,
+                "axis": axis,
+                "controller": name,
+                "mean_abs_error_pct": metrics.percent_decrease(mean(base, "mean_abs_error_deg"), mean(rows, "mean_abs_error_deg")),
+                "peak_error_pct": metrics.percent_decrease(mean(base, "peak_error_deg"), mean(rows, "peak_error_deg")),
+            }
+        )
+    return out
+
+
+def run_suite(
+    suite: str = "paper",
+    controllers: Sequence[str] = BUILTIN,
+    randomization: str | None = None,
+    plant_file: str | None = None,
+    seeds: int = 1,
+    progress: bool = True,
+    keep_traces: bool = False,
+) -> tuple[dict[str, Any], dict[tuple[str, str, int], dict[str, Any]]]:
+    """Run the suite; returns the results dict (the results.json content) and the traces."""
+    if suite not in SUITES:
+        raise ValueError(f"unknown suite {suite!r}; available: {', '.join(SUITES)}")
+    if seeds < 1:
+        raise ValueError("--seeds must be >= 1")
+    spec, described = load_spec(randomization, plant_file)
+    factories = {name.strip(): controller_factory(name) for name in controllers}
+    if not factories:
+        raise ValueError("no controllers given")
+    cases = SUITES[suite]()
+    bar = _progress(len(cases) * len(factories) * seeds, progress)
+    rows: list[dict[str, Any]] = []
+    traces: dict[tuple[str, str, int], dict[str, Any]] = {}
+    try:
+        for name, make in factories.items():
+            controller = make()
+            limit = controller.config.get("torque_limit") or controller.config["pid"]["torque_limit"]
+            for seed in range(seeds):
+                for case in cases:
+                    trace = run_case(controller, case, spec, seed)
+                    for m in case_metrics(case, trace, limit):
+                        rows.append({"reference": case.name, "controller": name, "seed": seed, **m})
+                    if keep_traces:
+                        traces[(case.name, name, seed)] = trace
+                    bar.update(1)
+    finally:
+        bar.close()
+    results = {
+        "suite": suite,
+        "plant": {**described, "seeds": seeds, "sample": spec.sample(0)},
+        "controllers": list(factories),
+        "cases": rows,
+        "improvement_vs_pid": improvements(rows),
+    }
+    return results, traces
+
+
+def _fmt(values: list[float], digits: int = 3) -> str:
+    if len(values) == 1:
+        return f"{values[0]:.{digits}g}"
+    return f"{np.mean(values):.{digits}g} ± {np.std(values):.2g}"
+
+
+def markdown_tables(results: dict[str, Any]) -> str:
+    """Tables like the paper's: errors per reference and controller, and the percent decrease."""
+    rows = results["cases"]
+    names = results["controllers"]
+    refs_order = [c for c in ("set1", "set2", "set3", "set4", "set5", "pulse", "chirp") if any(r["reference"] == c for r in rows)]
+    out = []
+    for axis in AXES:
+        out.append(f"\n**{axis.capitalize()}: mean absolute / peak tracking error (deg)**\n")
+        out.append("| reference | " + " | ".join(names) + " |")
+        out.append("|---|" + "---|" * len(names))
+        for ref in refs_order:
+            cells = []
+            for n in names:
+                sel = [r for r in rows if r["reference"] == ref and r["axis"] == axis and r["controller"] == n]
+                cell = f"{_fmt([r['mean_abs_error_deg'] for r in sel])} / {_fmt([r['peak_error_deg'] for r in sel])}"
+                if ref == "chirp":
+                    cell += f" (bw {_fmt([r['bandwidth_hz'] for r in sel])} Hz)"
+                cells.append(cell)
+            out.append(f"| {ref} | " + " | ".join(cells) + " |")
+    imp = results["improvement_vs_pid"]
+    if imp:
+        out.append("\n**Percent decrease wrt. PID (positive = better; Tables II-III)**\n")
+        out.append("| reference | axis | controller | mean track error (%) | peak error (%) |")
+        out.append("|---|---|---|---|---|")
+        for r in imp:
+            out.append(f"| {r['reference']} | {r['axis']} | {r['controller']} | {r['mean_abs_error_pct']:.2f} | {r['peak_error_pct']:.2f} |")
+    return "\n".join(out)
+
+
+def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict[str, Any]], out: str) -> list[str]:
+    """PNG plots in the manner of Figs. 17, 21-23 (seed 0)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = results["controllers"]
+    files = []
+
+    def save(fig, name):
+        path = os.path.join(out, name)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        files.append(path)
+
+    for ref, title in (("set1", "Reference Set 1 (5° @ 1 Hz)"), ("set5", "Reference Set 5 (5° @ 5 Hz)"), ("pulse", "Tuning pulse (±3°, 2 s)")):
+        if (ref, names[0], 0) not in traces:
+            continue
+        fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+        for i, axis in enumerate(AXES):
+            tr0 = traces[(ref, names[0], 0)]
+            axs[i].plot(tr0["t"], np.degrees(tr0["reference"][:, i, 0]), "k--", lw=1.5, label="reference")
+            for n in names:
+                tr = traces[(ref, n, 0)]
+                axs[i].plot(tr["t"], np.degrees(tr["state"][:, 2 * i]), lw=1.1, label=n)
+            axs[i].set_ylabel(f"{axis} (deg)")
+            axs[i].grid(alpha=0.3)
+        axs[0].set_title(f"{title}: response (Figs. 21-22)")
+        axs[0].legend(loc="upper right", fontsize=8)
+        axs[1].set_xlabel("time (s)")
+        save(fig, f"response_{ref}.png")
+
+    rows = [r for r in results["cases"] if r["reference"].startswith("set")]
+    if rows:
+        fig, axs = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+        for j, axis in enumerate(AXES):
+            for n in names:
+                f = [1, 2, 3, 4, 5]
+                mean = [np.mean([r["mean_abs_error_deg"] for r in rows if r["reference"] == f"set{k}" and r["axis"] == axis and r["controller"] == n]) for k in f]
+                peak = [np.mean([r["peak_error_deg"] for r in rows if r["reference"] == f"set{k}" and r["axis"] == axis and r["controller"] == n]) for k in f]
+                axs[0, j].plot(f, mean, "o-", label=n)
+                axs[1, j].plot(f, peak, "o-", label=n)
+            axs[0, j].set_title(f"{axis}")
+            axs[0, j].set_ylabel("mean tracking error (deg)")
+            axs[1, j].set_ylabel("peak error (deg)")
+            axs[1, j].set_xlabel("reference frequency (Hz)")
+            for a in axs[:, j]:
+                a.grid(alpha=0.3)
+        axs[0, 0].legend(fontsize=8)
+        fig.suptitle("Errors against frequency, Reference Sets 1-5 (Fig. 23)")
+        save(fig, "errors_vs_frequency.png")
+
+    if ("chirp", names[0], 0) in traces:
+        fig, axs = plt.subplots(2, 1, figsize=(9, 6))
+        tr0 = traces[("chirp", names[0], 0)]
+        sel = tr0["t"] <= 5.0
+        axs[0].plot(tr0["t"][sel], np.degrees(tr0["reference"][sel, 0, 0]), "k--", lw=1, label="reference")
+        for n in names:
+            tr = traces[("chirp", n, 0)]
+            axs[0].plot(tr["t"][sel], np.degrees(tr["state"][sel, 0]), lw=0.9, label=n)
+            chirp_ref = refs.paper_chirp()["azimuth"]
+            fr = metrics.frequency_response(np.ascontiguousarray(tr["t"]), np.ascontiguousarray(tr["state"][:, 0]), chirp_ref, cycles=1.0)
+            axs[1].plot(fr["freq_hz"], fr["gain"], label=n)
+        axs[1].axhline(math.sqrt(0.5), color="gray", ls=":", label="70.7%")
+        axs[0].set_title("Azimuth chirp response, 1° 0→20 Hz in 10 s (Fig. 17), first 5 s")
+        axs[0].set_xlabel("time (s)")
+        axs[0].set_ylabel("azimuth (deg)")
+        axs[1].set_xlabel("chirp frequency (Hz)")
+        axs[1].set_ylabel("response / reference")
+        for a in axs:
+            a.grid(alpha=0.3)
+            a.legend(fontsize=8)
+        save(fig, "chirp.png")
+    return files
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="gimbal-gym bench", description="Run the paper's benchmark suite.")
+    ap.add_argument("--suite", default="paper", choices=sorted(SUITES))
+    ap.add_argument("--controllers", default="pid,adrc,inverse", help="comma-separated: " + ", ".join(BUILTIN))
+    ap.add_argument("--plant", default=None, help="a gg.Params JSON file (the gimbal's parameters)")
+    ap.add_argument("--randomization", default="paper", help="preset (none, paper, wide) or a spec JSON file")
+    ap.add_argument("--seeds", type=int, default=1, help="plants sampled per case (default 1)")
+    ap.add_argument("--out", required=True, help="output directory (results.json and plots)")
+    ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = ap.parse_args(argv)
+    try:
+        results, traces = run_suite(
+            args.suite,
+            [c for c in args.controllers.split(",") if c.strip()],
+            args.randomization,
+            args.plant,
+            args.seeds,
+            progress=not args.no_progress,
+            keep_traces=not args.no_plots,
+        )
+    except (ValueError, OSError) as e:
+        print(f"gimbal-gym bench: error: {e}", file=sys.stderr)
+        return 2
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "results.json"), "w", encoding="utf-8") as f:
+        json.dump(results, f, indent=1, sort_keys=True)
+    files = [] if args.no_plots else write_plots(results, traces, args.out)
+    print(f"Benchmark suite '{args.suite}' on the '{results['plant']['randomization']}' plant, {args.seeds} seed(s):")
+    print(markdown_tables(results))
+    print(f"\nwrote {os.path.join(args.out, 'results.json')}" + (f" and {len(files)} plots" if files else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
