@@ -30,6 +30,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod batch;
 pub mod control;
 pub mod error;
 pub mod math;
@@ -38,6 +39,7 @@ pub mod model;
 pub mod plant;
 pub mod randomize;
 pub mod reference;
+pub mod task;
 
 #[cfg(feature = "python")]
 pub mod python;

@@ -96,6 +96,9 @@ pub fn rot3(x: f64) -> Mat3 {
 /// `v^(b) = R1(-roll) R2(-pitch) R3(-yaw) v^(o)`.
 #[inline]
 pub fn c_base_from_inertial(euler321: &Vec3) -> Mat3 {
+    if *euler321 == Vec3::zeros() {
+        return Mat3::identity();
+    }
     rot1(-euler321.z) * rot2(-euler321.y) * rot3(-euler321.x)
 }
 

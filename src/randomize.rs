@@ -632,11 +632,20 @@ impl RandomizationSpec {
 
     /// Sample the plant of `(seed, env_index, episode)`.
     pub fn sample(&self, seed: u64, env_index: u64, episode: u64) -> Result<PlantConfig> {
+        self.sample_keyed(seed, env_index, env_index, episode)
+    }
+
+    /// Sample with the random streams keyed by `(seed, stream_env, episode)` and the exact
+    /// per-env values (lists, overrides) taken for `list_env`. The vector environments key the
+    /// streams by `(seed + i, 0, episode)`, so that sub-env `i` equals a single env seeded
+    /// `seed + i` (DESIGN §5), while per-env lists still address env `i`.
+    pub fn sample_keyed(&self, seed: u64, stream_env: u64, list_env: u64, episode: u64) -> Result<PlantConfig> {
         let mut cfg = self.nominal.clone();
-        let e = env_index;
+        let e = list_env;
+        let env_index = list_env;
         // parameters
         {
-            let mut r = stream(seed, e, episode, Stream::Params);
+            let mut r = stream(seed, stream_env, episode, Stream::Params);
             let ps = &self.params;
             let p = &mut cfg.params;
             p.m_a *= ps.mass_scale.sample(&mut r, e);
@@ -667,7 +676,7 @@ impl RandomizationSpec {
         }
         // disturbances
         {
-            let mut r = stream(seed, e, episode, Stream::Disturbance);
+            let mut r = stream(seed, stream_env, episode, Stream::Disturbance);
             let ds = &self.disturbance;
             let d = &mut cfg.disturbance;
             d.paper_scale = ds.paper_scale.sample(&mut r, e) + if ds.paper_scale.is_fixed_at(0.0) { d.paper_scale } else { 0.0 };
@@ -705,7 +714,7 @@ impl RandomizationSpec {
         }
         // base motion
         {
-            let mut r = stream(seed, e, episode, Stream::Base);
+            let mut r = stream(seed, stream_env, episode, Stream::Base);
             let bs = &self.base_motion;
             let tilt = [bs.tilt.sample(&mut r, e), bs.tilt.sample(&mut r, e)];
             let rate_rms = [0, 1, 2].map(|_| bs.rate_rms.sample(&mut r, e).abs());
@@ -720,7 +729,7 @@ impl RandomizationSpec {
         }
         // sensors
         {
-            let mut r = stream(seed, e, episode, Stream::Sensors);
+            let mut r = stream(seed, stream_env, episode, Stream::Sensors);
             let ss = &self.sensors;
             let s = &mut cfg.sensors;
             s.gyro_noise += ss.gyro_noise.sample(&mut r, e).abs();

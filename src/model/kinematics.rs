@@ -3,7 +3,7 @@
 //! Everything that does not depend on the joint accelerations is computed once per state:
 //! the accelerations are then affine in `[psi_dd, theta_dd]` (Eqns A3, A6, 3, 6).
 
-use crate::math::{c_base_from_inertial, rot2, rot3, tilde, Mat3, Vec3, State, U2, U3};
+use crate::math::{c_base_from_inertial, rot2, rot3, Mat3, State, Vec3, U2, U3};
 use crate::model::{BaseMotion, Formulation, Model};
 
 /// Kinematic quantities at one state, in the frame named by each field's suffix.
@@ -51,11 +51,10 @@ impl Kinematics {
 
         let wb_a = c_ab * base.omega; // base rate in yaw axes
         let w_a = U3 * state.psi_dot + wb_a; // A2
-        let tu3_wb_a = tilde(&U3) * wb_a;
+        let tu3_wb_a = U3.cross(&wb_a);
         let dalpha_a = c_ab * base.alpha - tu3_wb_a * state.psi_dot; // A4
         let d1 = c_ma * U3; // A7
         let w_m = U2 * state.theta_dot + c_ma * w_a; // A5
-        let tu2 = tilde(&U2);
         // A8. The second term is `- psi_dot R2(-theta) tilde(u3) R3(-psi) w_b`; the paper prints it
         // without tilde(u3) (DESIGN §3, error 3), which the "paper" formulation reproduces.
         let second = match model.formulation {
@@ -63,20 +62,23 @@ impl Kinematics {
             Formulation::Paper => c_ma * wb_a,
         };
         let d2 = c_ma * (c_ab * base.alpha) - second * state.psi_dot
-            - tu2 * d1 * (state.theta_dot * state.psi_dot)
-            - tu2 * (c_ma * wb_a) * state.theta_dot;
+            - U2.cross(&d1) * (state.theta_dot * state.psi_dot)
+            - U2.cross(&(c_ma * wb_a)) * state.theta_dot;
 
-        let tw_b = tilde(&base.omega);
-        let base_arm = (tilde(&base.alpha) + tw_b * tw_b) * model.r_ab + base.acc; // base-frame
-        let tw_a = tilde(&w_a);
-        let yaw_arm = tilde(&dalpha_a) + tw_a * tw_a;
-        let da_ga = yaw_arm * model.r_ga + c_ab * base_arm; // A9
-        let tw_m = tilde(&w_m);
-        let da_gm = (tilde(&d2) + tw_m * tw_m) * model.r_gm + c_ma * (c_ab * base_arm) + c_ma * (yaw_arm * model.r_ma); // A10
+        let base_arm = if base.omega == Vec3::zeros() && base.alpha == Vec3::zeros() {
+            base.acc
+        } else {
+            // (tilde(alpha_b) + tilde(w_b)^2) r_a/b + a_b, base frame
+            base.alpha.cross(&model.r_ab) + base.omega.cross(&base.omega.cross(&model.r_ab)) + base.acc
+        };
+        // [tilde(x) + tilde(w)^2] r = x cross r + w cross (w cross r)
+        let arm = |x: &Vec3, w: &Vec3, r: &Vec3| x.cross(r) + w.cross(&w.cross(r));
+        let da_ga = arm(&dalpha_a, &w_a, &model.r_ga) + c_ab * base_arm; // A9
+        let da_gm = arm(&d2, &w_m, &model.r_gm) + c_ma * (c_ab * base_arm + arm(&dalpha_a, &w_a, &model.r_ma)); // A10
 
-        let ka_ga = tilde(&U3) * model.r_ga;
-        let ka_gm_psi = c_ma * (tilde(&U3) * model.r_ma) + tilde(&d1) * model.r_gm;
-        let ka_gm_theta = tu2 * model.r_gm;
+        let ka_ga = U3.cross(&model.r_ga);
+        let ka_gm_psi = c_ma * U3.cross(&model.r_ma) + d1.cross(&model.r_gm);
+        let ka_gm_theta = U2.cross(&model.r_gm);
         Self { c_ab, c_ma, g_a, g_m, w_a, w_m, dalpha_a, d1, d2, da_ga, da_gm, ka_ga, ka_gm_psi, ka_gm_theta }
     }
 

@@ -15,7 +15,7 @@
 use nalgebra::SMatrix;
 
 use crate::error::{GimbalError, Result};
-use crate::math::{tilde, Mat2, State, Vec2, Vec3, U2, U3};
+use crate::math::{Mat2, State, Vec2, Vec3, U2, U3};
 use crate::model::kinematics::Kinematics;
 use crate::model::newton_euler::{assemble_f_d, assemble_g, Arms};
 use crate::model::{BaseMotion, Model};
@@ -33,9 +33,9 @@ pub struct Reduced {
 pub fn null_basis(kin: &Kinematics, arms: &Arms) -> SMatrix<f64, 2, 12> {
     let row = |c: f64, d: f64| -> [Vec3; 4] {
         let y2 = U3 * c;
-        let y1 = tilde(&arms.q) * y2;
+        let y1 = arms.q.cross(&y2);
         let y4 = kin.c_ma * (U3 * c + U2 * d);
-        let y3 = kin.c_ma * ((tilde(&arms.q) - tilde(&arms.p)) * y2) + tilde(&arms.s) * y4;
+        let y3 = kin.c_ma * (arms.q - arms.p).cross(&y2) + arms.s.cross(&y4);
         [y1, y2, y3, y4]
     };
     let mut p = SMatrix::<f64, 2, 12>::zeros();

@@ -222,7 +222,17 @@ impl BaseMotionConfig {
     }
 }
 
+impl CompiledSignal {
+    /// True for the zero signal.
+    pub fn is_zero(&self) -> bool {
+        self.sines.is_empty() && self.steps.is_empty() && self.constant == Vec3::zeros()
+    }
+}
+
 impl RateProfile for BaseProfile {
+    fn is_static(&self) -> bool {
+        self.rate.is_zero() && self.acc.is_zero()
+    }
     fn omega(&self, t: f64) -> Vec3 {
         self.rate.value(t)
     }
@@ -259,6 +269,11 @@ pub trait RateProfile {
     fn alpha(&self, t: f64) -> Vec3;
     /// Translational acceleration of the base CoG at `t`, base axes, m/s^2.
     fn acc(&self, t: f64) -> Vec3;
+    /// True when the base never rotates or accelerates (lets the attitude integration be
+    /// skipped).
+    fn is_static(&self) -> bool {
+        false
+    }
 }
 
 /// Constant angular and translational acceleration from initial rates.
@@ -302,6 +317,10 @@ pub fn advance_attitude<P: RateProfile>(profile: &P, euler321: Vec3, t: f64, h: 
 /// The base at the three RK4 stage times `t, t + h/2, t + h` of a step (the last one carries the
 /// attitude at the end of the step).
 pub fn stage_bases<P: RateProfile>(profile: &P, euler321: Vec3, t: f64, h: f64) -> Result<[BaseMotion; 3]> {
+    if profile.is_static() {
+        let b = BaseMotion { euler321, ..BaseMotion::STATIC };
+        return Ok([b; 3]);
+    }
     let mid = advance_attitude(profile, euler321, t, 0.5 * h)?;
     let end = advance_attitude(profile, mid, t + 0.5 * h, 0.5 * h)?;
     Ok([base_at(profile, euler321, t), base_at(profile, mid, t + 0.5 * h), base_at(profile, end, t + h)])

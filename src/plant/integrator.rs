@@ -80,6 +80,13 @@ pub struct Motors {
     pub current_model: CurrentModel,
 }
 
+/// Exponential factors of one step (see [`Motors::exp_table`]).
+#[derive(Clone, Copy, Debug)]
+struct ExpTable {
+    e: [[f64; 3]; 2],
+    phi: [[f64; 3]; 2],
+}
+
 /// Per-axis quantities of the exact current treatment over one step.
 #[derive(Clone, Copy, Debug)]
 struct Transient {
@@ -94,18 +101,31 @@ impl Motors {
     ///
     /// Exact model: for a rate moving linearly from `w0`, the current is
     /// `i(s) = i_ss(w_s) + (i0 - i_ss(w0)) exp(-s/tau) + (Kb/R)(w_s - w0) tau/s (1 - exp(-s/tau))`.
-    fn stage_torque(&self, v: &Vec2, i0: &Vec2, w0: &Vec2, w: &Vec2, s: f64) -> Vec2 {
+    /// `exp(-s/tau)` and `(1 - exp(-s/tau)) / (s/tau)` per axis at the stage offsets
+    /// `s = 0, h/2, h` (the only ones RK4 uses), so each step evaluates two exponentials per axis.
+    fn exp_table(&self, h: f64) -> ExpTable {
+        let mut t = ExpTable { e: [[1.0; 3]; 2], phi: [[1.0; 3]; 2] };
+        for k in 0..2 {
+            let tau = self.params[k].time_constant();
+            for (j, s) in [(1, 0.5 * h), (2, h)] {
+                let x = s / tau;
+                let em1 = (-x).exp_m1();
+                t.e[k][j] = 1.0 + em1;
+                t.phi[k][j] = if x < 1e-8 { 1.0 - 0.5 * x } else { -em1 / x };
+            }
+        }
+        t
+    }
+
+    fn stage_torque(&self, v: &Vec2, i0: &Vec2, w0: &Vec2, w: &Vec2, table: &ExpTable, j: usize) -> Vec2 {
         let mut t = Vec2::zeros();
         for k in 0..2 {
             let m = &self.params[k];
             let i = match self.current_model {
                 CurrentModel::Exact => {
-                    let tau = m.time_constant();
-                    let x = s / tau;
-                    let phi = if x < 1e-8 { 1.0 } else { -(-x).exp_m1() / x };
                     motor::steady_current(m, v[k], w[k])
-                        + (i0[k] - motor::steady_current(m, v[k], w0[k])) * (-x).exp()
-                        + m.kb / m.r * (w[k] - w0[k]) * phi
+                        + (i0[k] - motor::steady_current(m, v[k], w0[k])) * table.e[k][j]
+                        + m.kb / m.r * (w[k] - w0[k]) * table.phi[k][j]
                 }
                 CurrentModel::QuasiStatic => motor::steady_current(m, v[k], w[k]),
             };
@@ -119,7 +139,7 @@ impl Motors {
     pub fn start_torque(&self, drive: &Drive, i0: &Vec2, w: &Vec2) -> Vec2 {
         match drive {
             Drive::Torque(t) => *t,
-            Drive::Voltage(v) => self.stage_torque(v, i0, w, w, 0.0),
+            Drive::Voltage(v) => self.stage_torque(v, i0, w, w, &ExpTable { e: [[1.0; 3]; 2], phi: [[1.0; 3]; 2] }, 0),
         }
     }
 
@@ -214,10 +234,11 @@ where
     let x0 = *state;
     let i0 = *currents;
     let w0 = x0.rates();
+    let table = motors.exp_table(h);
     let torque_at = |x: &State, s: f64| -> Vec2 {
         match drive {
             Drive::Torque(tq) => *tq,
-            Drive::Voltage(v) => motors.stage_torque(v, &i0, &w0, &x.rates(), s),
+            Drive::Voltage(v) => motors.stage_torque(v, &i0, &w0, &x.rates(), &table, ((2.0 * s / h).round() as usize).min(2)),
         }
     };
     let offset = |k: &[f64; 4], c: f64| State {

@@ -1,0 +1,33 @@
+//! Raw Rust throughput of the native batch (no Python): env-steps/s of Compensation-v0 with
+//! `randomization="paper"` for several batch sizes and thread counts (not a timed test).
+//! Run: `cargo bench --bench throughput` (JSON lines on stdout).
+
+use std::time::Instant;
+
+use gimbal_gym::batch::{AutoReset, Batch, Outputs};
+use gimbal_gym::task::{TaskConfig, TaskKind};
+
+fn main() {
+    let cfg = TaskConfig::for_task(TaskKind::Compensation);
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    for &threads in &[1usize, 2] {
+        for &n in &[1usize, 16, 256, 4096] {
+            let mut b = Batch::new(&cfg, n, AutoReset::NextStep, Some(threads)).unwrap();
+            let mut out = Outputs::new(n, b.obs_dim());
+            b.reset(Some(0), None, &mut out.view()).unwrap();
+            let actions = vec![0.0; 2 * n];
+            let target_steps = if quick { 200_000 } else { 2_000_000 };
+            let iters = (target_steps / n).max(50);
+            for _ in 0..iters.min(200) {
+                b.step(&actions, &mut out.view()).unwrap();
+            }
+            let t0 = Instant::now();
+            for _ in 0..iters {
+                b.step(&actions, &mut out.view()).unwrap();
+            }
+            let sps = (iters * n) as f64 / t0.elapsed().as_secs_f64();
+            println!("{{\"impl\": \"rust\", \"num_envs\": {n}, \"threads\": {threads}, \"env_steps_per_s\": {sps:.0}}}");
+        }
+    }
+}

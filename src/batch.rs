@@ -1,0 +1,298 @@
+//! N environments stepped together: contiguous output buffers, autoreset, and rayon above a
+//! batch-size threshold. Every env draws from its own counter-based streams (DESIGN §5), so the
+//! results are bitwise the same for any thread count and batch size.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{GimbalError, Result};
+use crate::task::{Env, TaskConfig, N_TERMS};
+
+/// Below this many envs the batch steps on the calling thread.
+pub const PARALLEL_THRESHOLD: usize = 64;
+
+/// Gymnasium's autoreset modes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AutoReset {
+    /// An env that ended is reset by the next `step` (whose action it ignores).
+    #[default]
+    NextStep,
+    /// An env that ends is reset in the same `step`; its final observation is kept aside.
+    SameStep,
+    /// Never reset automatically; `reset` takes a mask.
+    Disabled,
+}
+
+/// The outputs of the last `reset`/`step`, one row per env.
+#[derive(Clone, Debug, Default)]
+pub struct Outputs {
+    /// Observations, `n x obs_dim`.
+    pub obs: Vec<f32>,
+    /// Rewards.
+    pub reward: Vec<f64>,
+    /// Always false (the tasks only truncate).
+    pub terminated: Vec<bool>,
+    /// Episode length reached or diverged.
+    pub truncated: Vec<bool>,
+    /// Diverged.
+    pub diverged: Vec<bool>,
+    /// The env stepped (false: it was reset by this call under NEXT_STEP).
+    pub stepped: Vec<bool>,
+    /// Reward terms, `n x 3`.
+    pub terms: Vec<f64>,
+    /// True residual, `n x 2`, N m.
+    pub delta_u_true: Vec<f64>,
+    /// Measured residual, `n x 2`, N m.
+    pub delta_u_measured: Vec<f64>,
+    /// Baseline torque u_d, `n x 2`, N m.
+    pub u_d: Vec<f64>,
+    /// Torque sent to the plant, `n x 2`, N m.
+    pub torque: Vec<f64>,
+    /// Tracking (or LOS) error, `n x 2`, rad.
+    pub error: Vec<f64>,
+    /// SAME_STEP: the final observation of envs that ended in this step, `n x obs_dim`.
+    pub final_obs: Vec<f32>,
+    /// SAME_STEP: which rows of `final_obs` are valid.
+    pub has_final: Vec<bool>,
+}
+
+fn run_all<F: Fn(usize, &mut Env) -> Result<()> + Sync + Send>(envs: &mut [Env], pool: &Option<rayon::ThreadPool>, f: F) -> Result<()> {
+    let parallel = envs.len() >= PARALLEL_THRESHOLD && pool.as_ref().is_none_or(|p| p.current_num_threads() > 1);
+    if !parallel {
+        return envs.iter_mut().enumerate().try_for_each(|(i, e)| f(i, e));
+    }
+    let mut work = move || envs.par_iter_mut().enumerate().try_for_each(|(i, e)| f(i, e));
+    match pool {
+        Some(p) => p.install(work),
+        None => work(),
+    }
+}
+
+/// Mutable views of the output buffers (numpy arrays from Python, or an [`Outputs`]).
+#[allow(missing_docs)]
+pub struct OutputsMut<'a> {
+    pub obs: &'a mut [f32],
+    pub reward: &'a mut [f64],
+    pub terminated: &'a mut [bool],
+    pub truncated: &'a mut [bool],
+    pub diverged: &'a mut [bool],
+    pub stepped: &'a mut [bool],
+    pub terms: &'a mut [f64],
+    pub delta_u_true: &'a mut [f64],
+    pub delta_u_measured: &'a mut [f64],
+    pub u_d: &'a mut [f64],
+    pub torque: &'a mut [f64],
+    pub error: &'a mut [f64],
+    pub final_obs: &'a mut [f32],
+    pub has_final: &'a mut [bool],
+}
+
+impl Outputs {
+    /// Buffers for `n` envs with `obs_dim` observations.
+    pub fn new(n: usize, obs_dim: usize) -> Self {
+        Self {
+            obs: vec![0.0; n * obs_dim],
+            reward: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            diverged: vec![false; n],
+            stepped: vec![false; n],
+            terms: vec![0.0; n * N_TERMS],
+            delta_u_true: vec![0.0; 2 * n],
+            delta_u_measured: vec![0.0; 2 * n],
+            u_d: vec![0.0; 2 * n],
+            torque: vec![0.0; 2 * n],
+            error: vec![0.0; 2 * n],
+            final_obs: vec![0.0; n * obs_dim],
+            has_final: vec![false; n],
+        }
+    }
+    /// The mutable view.
+    pub fn view(&mut self) -> OutputsMut<'_> {
+        OutputsMut {
+            obs: &mut self.obs,
+            reward: &mut self.reward,
+            terminated: &mut self.terminated,
+            truncated: &mut self.truncated,
+            diverged: &mut self.diverged,
+            stepped: &mut self.stepped,
+            terms: &mut self.terms,
+            delta_u_true: &mut self.delta_u_true,
+            delta_u_measured: &mut self.delta_u_measured,
+            u_d: &mut self.u_d,
+            torque: &mut self.torque,
+            error: &mut self.error,
+            final_obs: &mut self.final_obs,
+            has_final: &mut self.has_final,
+        }
+    }
+}
+
+impl OutputsMut<'_> {
+    fn check(&self, n: usize, d: usize) -> Result<()> {
+        let ok = self.obs.len() == n * d
+            && self.final_obs.len() == n * d
+            && [self.reward.len(), self.terms.len() / N_TERMS].iter().all(|l| *l == n)
+            && [self.terminated.len(), self.truncated.len(), self.diverged.len(), self.stepped.len(), self.has_final.len()].iter().all(|l| *l == n)
+            && [self.delta_u_true.len(), self.delta_u_measured.len(), self.u_d.len(), self.torque.len(), self.error.len()].iter().all(|l| *l == 2 * n);
+        if ok {
+            Ok(())
+        } else {
+            Err(GimbalError::Shape { what: "output buffers".into(), expected: format!("{n} envs x {d} observations"), got: "other sizes".into() })
+        }
+    }
+}
+
+/// The batch.
+pub struct Batch {
+    envs: Vec<Env>,
+    obs_dim: usize,
+    mode: AutoReset,
+    pool: Option<rayon::ThreadPool>,
+    stepped: Vec<bool>,
+}
+
+impl std::fmt::Debug for Batch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Batch").field("n", &self.envs.len()).field("mode", &self.mode).finish()
+    }
+}
+
+impl Batch {
+    /// `n` envs of `cfg`; `num_threads`: `None` for rayon's default pool, `Some(1)` for the
+    /// calling thread only.
+    pub fn new(cfg: &TaskConfig, n: usize, mode: AutoReset, num_threads: Option<usize>) -> Result<Self> {
+        if n == 0 {
+            return Err(GimbalError::config("num_envs", "must be >= 1"));
+        }
+        let envs = (0..n).map(|i| Env::new(cfg.clone(), i as u64)).collect::<Result<Vec<_>>>()?;
+        let obs_dim = envs[0].obs_dim();
+        let pool = match num_threads {
+            Some(0) => return Err(GimbalError::config("num_threads", "must be >= 1")),
+            Some(t) => Some(rayon::ThreadPoolBuilder::new().num_threads(t).build().map_err(|e| GimbalError::config("num_threads", e.to_string()))?),
+            None => None,
+        };
+        Ok(Self { envs, obs_dim, mode, pool, stepped: vec![false; n] })
+    }
+
+    /// Number of envs.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+    /// Never empty.
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+    /// Observation size.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+    /// The autoreset mode.
+    pub fn mode(&self) -> AutoReset {
+        self.mode
+    }
+    /// Env `i`.
+    pub fn env(&self, i: usize) -> &Env {
+        &self.envs[i]
+    }
+
+    fn gather(&self, o: &mut OutputsMut<'_>) {
+        let d = self.obs_dim;
+        let stepped = &self.stepped;
+        for (i, e) in self.envs.iter().enumerate() {
+            o.obs[i * d..(i + 1) * d].copy_from_slice(e.obs());
+            o.stepped[i] = stepped[i];
+            let info = e.info();
+            if stepped[i] {
+                o.reward[i] = info.reward;
+                o.truncated[i] = info.truncated;
+                o.diverged[i] = info.diverged;
+                o.terms[i * N_TERMS..(i + 1) * N_TERMS].copy_from_slice(&info.terms);
+                o.delta_u_true[2 * i..2 * i + 2].copy_from_slice(info.delta_u_true.as_slice());
+                o.delta_u_measured[2 * i..2 * i + 2].copy_from_slice(info.delta_u_measured.as_slice());
+                o.u_d[2 * i..2 * i + 2].copy_from_slice(info.u_d.as_slice());
+                o.torque[2 * i..2 * i + 2].copy_from_slice(info.torque.as_slice());
+                o.error[2 * i..2 * i + 2].copy_from_slice(&info.error);
+            } else {
+                o.reward[i] = 0.0;
+                o.truncated[i] = false;
+                o.diverged[i] = false;
+                o.terms[i * N_TERMS..(i + 1) * N_TERMS].fill(0.0);
+                o.delta_u_true[2 * i..2 * i + 2].fill(0.0);
+                o.delta_u_measured[2 * i..2 * i + 2].fill(0.0);
+                o.u_d[2 * i..2 * i + 2].fill(0.0);
+                o.torque[2 * i..2 * i + 2].fill(0.0);
+                o.error[2 * i..2 * i + 2].fill(0.0);
+            }
+            o.terminated[i] = false;
+        }
+    }
+
+    /// Reset: with `seed`, env `i` is reset with `seed + i`; with `mask`, only the envs where it
+    /// is true are reset (the others keep their state and observation).
+    pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>, out: &mut OutputsMut<'_>) -> Result<()> {
+        out.check(self.envs.len(), self.obs_dim)?;
+        if let Some(m) = mask {
+            if m.len() != self.envs.len() {
+                return Err(GimbalError::Shape { what: "reset_mask".into(), expected: format!("({},)", self.envs.len()), got: format!("({},)", m.len()) });
+            }
+        }
+        run_all(&mut self.envs, &self.pool, |i, e| {
+            if mask.is_none_or(|m| m[i]) {
+                e.reset(seed.map(|s| s.wrapping_add(i as u64)))
+            } else {
+                Ok(())
+            }
+        })?;
+        self.stepped.fill(false);
+        self.gather(out);
+        out.has_final.fill(false);
+        Ok(())
+    }
+
+    /// Step every env with `actions` (`n x 2`, row-major).
+    pub fn step(&mut self, actions: &[f64], out: &mut OutputsMut<'_>) -> Result<()> {
+        let n = self.envs.len();
+        out.check(n, self.obs_dim)?;
+        if actions.len() != 2 * n {
+            return Err(GimbalError::Shape { what: "actions".into(), expected: format!("({n}, 2)"), got: format!("{} values", actions.len()) });
+        }
+        if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
+            return Err(GimbalError::non_finite(format!("actions[{}, {}]", k / 2, k % 2)));
+        }
+        if self.mode == AutoReset::Disabled {
+            if let Some(i) = self.envs.iter().position(|e| e.needs_reset()) {
+                return Err(GimbalError::config("reset_mask", format!("env {i} has ended: reset it (reset(options={{'reset_mask': ...}})) before stepping")));
+            }
+        }
+        let mode = self.mode;
+        let d = self.obs_dim;
+        for (s, e) in self.stepped.iter_mut().zip(&self.envs) {
+            *s = mode != AutoReset::NextStep || !e.needs_reset();
+        }
+        let stepped = &self.stepped;
+        run_all(&mut self.envs, &self.pool, |i, e| if stepped[i] { e.step([actions[2 * i], actions[2 * i + 1]]) } else { e.reset(None) })?;
+        self.gather(out);
+        out.has_final.fill(false);
+        if mode == AutoReset::SameStep {
+            let mut any = false;
+            for i in 0..n {
+                out.has_final[i] = out.truncated[i];
+                if out.truncated[i] {
+                    out.final_obs[i * d..(i + 1) * d].copy_from_slice(self.envs[i].obs());
+                    any = true;
+                }
+            }
+            if any {
+                run_all(&mut self.envs, &self.pool, |_, e| if e.needs_reset() { e.reset(None) } else { Ok(()) })?;
+                for i in 0..n {
+                    if out.has_final[i] {
+                        out.obs[i * d..(i + 1) * d].copy_from_slice(self.envs[i].obs());
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}

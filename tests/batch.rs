@@ -1,0 +1,130 @@
+//! The native batch: bitwise identical for any thread count and batch size, sub-env i equals a
+//! single env seeded seed + i, autoreset semantics, and divergence truncation.
+
+use gimbal_gym::batch::{AutoReset, Batch, Outputs};
+use gimbal_gym::task::{Env, TaskConfig, TaskKind};
+
+fn actions(n: usize, k: usize) -> Vec<f64> {
+    (0..2 * n).map(|j| (0.3 * ((k * 7 + j * 13) as f64).sin()).clamp(-1.0, 1.0)).collect()
+}
+
+fn rollout(cfg: &TaskConfig, n: usize, threads: usize, steps: usize) -> Vec<(Vec<f32>, Vec<f64>)> {
+    let mut b = Batch::new(cfg, n, AutoReset::NextStep, Some(threads)).unwrap();
+    let mut out = Outputs::new(n, b.obs_dim());
+    b.reset(Some(42), None, &mut out.view()).unwrap();
+    let mut rec = vec![(out.obs.clone(), out.reward.clone())];
+    for k in 0..steps {
+        b.step(&actions(n, k), &mut out.view()).unwrap();
+        rec.push((out.obs.clone(), out.reward.clone()));
+    }
+    rec
+}
+
+#[test]
+fn identical_for_any_thread_count() {
+    let cfg = TaskConfig { episode_steps: 40, randomization: gimbal_gym::randomize::RandomizationSpec::preset("wide").unwrap(), ..TaskConfig::default() };
+    let a = rollout(&cfg, 100, 1, 90);
+    let b = rollout(&cfg, 100, 2, 90);
+    assert!(a == b, "thread count changed the results");
+}
+
+#[test]
+fn sub_env_equals_single_env_with_offset_seed() {
+    for task in [TaskKind::Compensation, TaskKind::Tracking, TaskKind::Stabilization] {
+        let cfg = TaskConfig { episode_steps: 30, randomization: gimbal_gym::randomize::RandomizationSpec::preset("wide").unwrap(), ..TaskConfig::for_task(task) };
+        let n = 8;
+        let mut b = Batch::new(&cfg, n, AutoReset::NextStep, Some(1)).unwrap();
+        let mut out = Outputs::new(n, b.obs_dim());
+        b.reset(Some(100), None, &mut out.view()).unwrap();
+        let d = b.obs_dim();
+        let mut singles: Vec<Env> = (0..n).map(|i| Env::new(cfg.clone(), i as u64).unwrap()).collect();
+        for (i, e) in singles.iter_mut().enumerate() {
+            e.reset(Some(100 + i as u64)).unwrap();
+            assert_eq!(e.obs(), &out.obs[i * d..(i + 1) * d], "{task:?} env {i} at reset");
+        }
+        for k in 0..70 {
+            let act = actions(n, k);
+            b.step(&act, &mut out.view()).unwrap();
+            for (i, e) in singles.iter_mut().enumerate() {
+                // NEXT_STEP: an ended env is reset by this step
+                if e.needs_reset() {
+                    e.reset(None).unwrap();
+                    assert!(!out.stepped[i] && out.reward[i] == 0.0);
+                } else {
+                    e.step([act[2 * i], act[2 * i + 1]]).unwrap();
+                    assert_eq!(e.info().reward, out.reward[i], "{task:?} env {i} step {k}");
+                    assert_eq!(e.info().truncated, out.truncated[i]);
+                }
+                assert_eq!(e.obs(), &out.obs[i * d..(i + 1) * d], "{task:?} env {i} step {k}");
+            }
+        }
+        // a batch of 1 is the single env too
+        let mut one = Batch::new(&cfg, 1, AutoReset::NextStep, Some(1)).unwrap();
+        let mut o1 = Outputs::new(1, d);
+        one.reset(Some(103), None, &mut o1.view()).unwrap();
+        let mut e = Env::new(cfg.clone(), 0).unwrap();
+        e.reset(Some(103)).unwrap();
+        assert_eq!(e.obs(), &o1.obs[..]);
+    }
+}
+
+#[test]
+fn same_step_keeps_final_observation_and_disabled_needs_masked_reset() {
+    let cfg = TaskConfig { episode_steps: 5, ..TaskConfig::default() };
+    let n = 3;
+    let mut b = Batch::new(&cfg, n, AutoReset::SameStep, Some(1)).unwrap();
+    let mut out = Outputs::new(n, b.obs_dim());
+    b.reset(Some(1), None, &mut out.view()).unwrap();
+    let mut single = Env::new(cfg.clone(), 0).unwrap();
+    single.reset(Some(1)).unwrap();
+    for k in 0..5 {
+        b.step(&vec![0.1; 2 * n], &mut out.view()).unwrap();
+        single.step([0.1, 0.1]).unwrap();
+        assert_eq!(out.truncated[0], k == 4);
+        assert_eq!(out.has_final[0], k == 4);
+    }
+    let d = b.obs_dim();
+    assert_eq!(&out.final_obs[..d], single.obs(), "final_obs is the last observation of the episode");
+    single.reset(None).unwrap();
+    assert_eq!(&out.obs[..d], single.obs(), "obs is the first observation of the next episode");
+
+    let mut b = Batch::new(&cfg, n, AutoReset::Disabled, Some(1)).unwrap();
+    let mut out = Outputs::new(n, b.obs_dim());
+    b.reset(Some(1), None, &mut out.view()).unwrap();
+    for _ in 0..5 {
+        b.step(&vec![0.0; 2 * n], &mut out.view()).unwrap();
+    }
+    assert!(out.truncated.iter().all(|t| *t));
+    assert!(b.step(&vec![0.0; 2 * n], &mut out.view()).is_err(), "stepping ended envs under DISABLED is an error");
+    b.reset(None, Some(&[true, false, true]), &mut out.view()).unwrap();
+    assert!(!b.env(0).needs_reset() && b.env(1).needs_reset());
+    b.reset(None, Some(&[false, true, false]), &mut out.view()).unwrap();
+    b.step(&vec![0.0; 2 * n], &mut out.view()).unwrap();
+}
+
+#[test]
+fn bad_actions_and_divergence() {
+    let cfg = TaskConfig::default();
+    let mut b = Batch::new(&cfg, 2, AutoReset::NextStep, Some(1)).unwrap();
+    let mut out = Outputs::new(2, b.obs_dim());
+    b.reset(Some(0), None, &mut out.view()).unwrap();
+    assert!(b.step(&[0.0, f64::NAN, 0.0, 0.0], &mut out.view()).is_err());
+    assert!(b.step(&[0.0, 0.0, 0.0], &mut out.view()).is_err());
+    // an absurd disturbance makes the plant diverge: truncated, flagged, finite
+    let spec = gimbal_gym::randomize::RandomizationSpec::from_json(r#"{"disturbance": {"paper_scale": 1e7}}"#).unwrap();
+    let cfg = TaskConfig { randomization: spec, task: TaskKind::Tracking, ..TaskConfig::default() };
+    let mut b = Batch::new(&cfg, 1, AutoReset::NextStep, Some(1)).unwrap();
+    let mut out = Outputs::new(1, b.obs_dim());
+    b.reset(Some(0), None, &mut out.view()).unwrap();
+    let mut diverged = false;
+    for _ in 0..2000 {
+        b.step(&[1.0, 1.0], &mut out.view()).unwrap();
+        assert!(out.obs.iter().all(|v| v.is_finite()) && out.reward[0].is_finite());
+        if out.diverged[0] {
+            assert!(out.truncated[0]);
+            diverged = true;
+            break;
+        }
+    }
+    assert!(diverged, "the configuration did not diverge");
+}
