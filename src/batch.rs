@@ -51,6 +51,10 @@ pub struct Outputs {
     pub torque: Vec<f64>,
     /// Tracking (or LOS) error, `n x 2`, rad.
     pub error: Vec<f64>,
+    /// True state, `n x 4`.
+    pub state: Vec<f64>,
+    /// True acceleration, `n x 2`, rad/s^2.
+    pub qdd: Vec<f64>,
     /// SAME_STEP: the final observation of envs that ended in this step, `n x obs_dim`.
     pub final_obs: Vec<f32>,
     /// SAME_STEP: which rows of `final_obs` are valid.
@@ -84,6 +88,8 @@ pub struct OutputsMut<'a> {
     pub u_d: &'a mut [f64],
     pub torque: &'a mut [f64],
     pub error: &'a mut [f64],
+    pub state: &'a mut [f64],
+    pub qdd: &'a mut [f64],
     pub final_obs: &'a mut [f32],
     pub has_final: &'a mut [bool],
 }
@@ -104,6 +110,8 @@ impl Outputs {
             u_d: vec![0.0; 2 * n],
             torque: vec![0.0; 2 * n],
             error: vec![0.0; 2 * n],
+            state: vec![0.0; 4 * n],
+            qdd: vec![0.0; 2 * n],
             final_obs: vec![0.0; n * obs_dim],
             has_final: vec![false; n],
         }
@@ -123,6 +131,8 @@ impl Outputs {
             u_d: &mut self.u_d,
             torque: &mut self.torque,
             error: &mut self.error,
+            state: &mut self.state,
+            qdd: &mut self.qdd,
             final_obs: &mut self.final_obs,
             has_final: &mut self.has_final,
         }
@@ -135,7 +145,8 @@ impl OutputsMut<'_> {
             && self.final_obs.len() == n * d
             && [self.reward.len(), self.terms.len() / N_TERMS].iter().all(|l| *l == n)
             && [self.terminated.len(), self.truncated.len(), self.diverged.len(), self.stepped.len(), self.has_final.len()].iter().all(|l| *l == n)
-            && [self.delta_u_true.len(), self.delta_u_measured.len(), self.u_d.len(), self.torque.len(), self.error.len()].iter().all(|l| *l == 2 * n);
+            && [self.delta_u_true.len(), self.delta_u_measured.len(), self.u_d.len(), self.torque.len(), self.error.len(), self.qdd.len()].iter().all(|l| *l == 2 * n)
+            && self.state.len() == 4 * n;
         if ok {
             Ok(())
         } else {
@@ -214,6 +225,8 @@ impl Batch {
                 o.u_d[2 * i..2 * i + 2].copy_from_slice(info.u_d.as_slice());
                 o.torque[2 * i..2 * i + 2].copy_from_slice(info.torque.as_slice());
                 o.error[2 * i..2 * i + 2].copy_from_slice(&info.error);
+                o.state[4 * i..4 * i + 4].copy_from_slice(&info.state);
+                o.qdd[2 * i..2 * i + 2].copy_from_slice(info.qdd.as_slice());
             } else {
                 o.reward[i] = 0.0;
                 o.truncated[i] = false;
@@ -224,6 +237,10 @@ impl Batch {
                 o.u_d[2 * i..2 * i + 2].fill(0.0);
                 o.torque[2 * i..2 * i + 2].fill(0.0);
                 o.error[2 * i..2 * i + 2].fill(0.0);
+                o.qdd[2 * i..2 * i + 2].fill(0.0);
+                if let Some(p) = e.plant() {
+                    o.state[4 * i..4 * i + 4].copy_from_slice(&p.signals().state.to_array());
+                }
             }
             o.terminated[i] = false;
         }

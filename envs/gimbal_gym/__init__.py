@@ -25,6 +25,18 @@ from ._core import (
 )
 from . import controllers, disturbance, dynamics, metrics, motor, randomize, reference
 
+import gymnasium as _gym
+
+for _name in ("Compensation", "Tracking", "Stabilization"):
+    _id = f"gimbal_gym/{_name}-v0"
+    if _id not in _gym.registry:
+        _gym.register(
+            id=_id,
+            entry_point=f"gimbal_gym.envs:{_name}Env",
+            vector_entry_point=f"gimbal_gym.vector:{_name}VectorEnv",
+        )
+del _name, _id
+
 __all__ = [
     "DEFAULT_PHYSICS_DT",
     "InvalidConfigError",

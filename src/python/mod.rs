@@ -2,6 +2,7 @@
 //! mapping of [`crate::GimbalError`] to Python exceptions. No physics lives here.
 
 mod arrays;
+mod batch;
 mod control;
 mod dynamics;
 mod errors;
@@ -23,5 +24,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(randomize::sample, m)?)?;
     m.add_function(wrap_pyfunction!(randomize::paper_torques, m)?)?;
     control::register(m)?;
+    m.add_class::<batch::PyBatch>()?;
+    m.add_function(wrap_pyfunction!(batch::raw_throughput, m)?)?;
     Ok(())
 }

@@ -225,6 +225,10 @@ pub struct StepInfo {
     pub torque: Vec2,
     /// Tracking errors `[az, el]` (rad), or `[LOS error, 0]` for Stabilization.
     pub error: [f64; 2],
+    /// True joint state at the end of the step.
+    pub state: [f64; 4],
+    /// True joint accelerations at the end of the step, rad/s^2.
+    pub qdd: Vec2,
     /// Steps taken in this episode.
     pub step: usize,
 }
@@ -427,6 +431,8 @@ impl Env {
                 info.error = err;
                 info.terms[0] = -w.tracking * (err[0].to_degrees().powi(2) + err[1].to_degrees().powi(2));
                 info.delta_u_true = sig.delta_u_true;
+                info.state = sig.state.to_array();
+                info.qdd = sig.qdd;
                 info.delta_u_measured = sig.delta_u_measured;
                 info.torque = sig.drive.torque;
             }

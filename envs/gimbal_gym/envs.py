@@ -1,0 +1,270 @@
+"""Gymnasium environments of the two-axis gimbal (one env; see ``gimbal_gym.vector`` for the
+native vector env). Every step runs in Rust: a control period (1 ms) of the randomized,
+disturbed plant of ``randomization=`` (default ``"paper"``: the paper's gimbal with Eqns 18-19).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ._core import Batch
+from ._task import task_config
+
+__all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
+
+OBS_BOUND = 10.0
+
+
+def _random_seed() -> int:
+    return int(np.random.SeedSequence().entropy % (2**63))
+
+
+class GimbalEnv(gym.Env):
+    """Base class: one environment of task ``TASK`` stepped in Rust."""
+
+    TASK: ClassVar[str] = "compensation"
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, render_mode: str | None = None, randomization: Any = None, config: Any = None, **kwargs: Any):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self._kwargs = dict(render_mode=render_mode, randomization=randomization, config=config, **kwargs)
+        self._batch = Batch(task_config(self.TASK, randomization, config, **kwargs), 1, "disabled", 1)
+        self.render_mode = render_mode
+        d = self._batch.obs_dim
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(d,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self._seeded = False
+        self._history: list[tuple[float, float, float, float, float]] = []
+
+    # ---- gymnasium API ---------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        if seed is None and not self._seeded:
+            seed = _random_seed()
+        if seed is not None:
+            if not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+            self._seeded = True
+        self._batch.reset(None if seed is None else int(seed), None)
+        self._history.clear()
+        self._record()
+        info = {"plant": self._batch.plant_config(0), "reference": self._batch.references(0), "episode": self._batch.episode_key(0)}
+        return self._batch.obs[0].copy(), info
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got {a.shape}")
+        self._batch.step(np.ascontiguousarray(a.reshape(1, 2)))
+        b = self._batch
+        terms = b.terms[0]
+        info = {
+            "reward_tracking": float(terms[0]),
+            "reward_action": float(terms[1]),
+            "reward_smoothness": float(terms[2]),
+            "delta_u_true": b.delta_u_true[0].copy(),
+            "delta_u_measured": b.delta_u_measured[0].copy(),
+            "u_d": b.u_d[0].copy(),
+            "torque": b.torque[0].copy(),
+            "error": b.error[0].copy(),
+            "state": b.state[0].copy(),
+            "qdd": b.qdd[0].copy(),
+            "diverged": bool(b.diverged[0]),
+        }
+        self._record()
+        return b.obs[0].copy(), float(b.reward[0]), False, bool(b.truncated[0]), info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        return render_frame(self._history, self.TASK)
+
+    def close(self):
+        self._history.clear()
+
+    # ---- helpers ---------------------------------------------------------------------------
+    def _record(self) -> None:
+        if self.render_mode is None:
+            return
+        state, t, ref = self._batch.snapshot(0)
+        self._history.append((t, ref[0], ref[1], state[0], state[2]))
+        del self._history[:-500]
+
+    @property
+    def action_scale(self) -> list[float]:
+        """Torque per unit action `[yaw, pitch]`, N m."""
+        return list(self._batch.action_scale)
+
+    @property
+    def plant(self) -> dict[str, Any]:
+        """The sampled plant of the current episode."""
+        return self._batch.plant_config(0)
+
+    def __getstate__(self):
+        return {"kwargs": self._kwargs}
+
+    def __setstate__(self, state):
+        self.__init__(**state["kwargs"])
+
+
+def render_frame(history: list[tuple[float, float, float, float, float]], task: str) -> np.ndarray:
+    """An RGB frame: the gimbal's attitude (left) and the last 0.5 s of tracking (right)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 3.2), dpi=80)
+    canvas = FigureCanvasAgg(fig)
+    ax0 = fig.add_subplot(1, 2, 1)
+    ax1 = fig.add_subplot(1, 2, 2)
+    if history:
+        t, r_az, r_el, y_az, y_el = history[-1]
+        for ang, color, label in ((y_az, "tab:blue", "azimuth"), (y_el, "tab:orange", "elevation")):
+            ax0.plot([0, math.cos(ang)], [0, math.sin(ang)], color=color, lw=3, label=label)
+        for ang, color in ((r_az, "tab:blue"), (r_el, "tab:orange")):
+            ax0.plot([0, math.cos(ang)], [0, math.sin(ang)], color=color, lw=1, ls="--")
+        h = np.array(history)
+        ax1.plot(h[:, 0], np.degrees(h[:, 1]), "k--", lw=1)
+        ax1.plot(h[:, 0], np.degrees(h[:, 3]), color="tab:blue", lw=1.2)
+        ax1.plot(h[:, 0], np.degrees(h[:, 2]), "k:", lw=1)
+        ax1.plot(h[:, 0], np.degrees(h[:, 4]), color="tab:orange", lw=1.2)
+    ax0.set_xlim(-0.2, 1.2)
+    ax0.set_ylim(-1.0, 1.0)
+    ax0.set_aspect("equal")
+    ax0.set_title(f"{task}: attitude")
+    ax0.legend(fontsize=6, loc="lower left")
+    ax1.set_title("tracking (deg)")
+    ax1.set_xlabel("t (s)")
+    fig.tight_layout()
+    canvas.draw()
+    frame = np.asarray(canvas.buffer_rgba())[..., :3].copy()
+    return frame
+
+
+_COMMON_DOC = """
+    ## Arguments
+
+    | argument | default | meaning |
+    |---|---|---|
+    | `randomization` | `"paper"` | preset (`none`, `paper`, `wide`), JSON string, dict or `RandomizationSpec` |
+    | `episode_steps` | 2000 | control periods (1 ms) per episode |
+    | `reference` | mix | reference distribution (dict, see `task::ReferenceDistribution`) |
+    | `reward` | `{tracking: 1, action: 0.01, smoothness: 0.01}` | reward weights |
+    | `privileged` | False | append 8 plant parameters to the observation |
+    | `action_scale` | drive limit | torque per unit action `[yaw, pitch]`, N m |
+    | `render_mode` | None | `"rgb_array"`: attitude and the last 0.5 s of tracking |
+
+    ## Starting state
+
+    The plant is sampled for `(seed, episode)`; the reference is drawn from the reference
+    distribution (sines, chirps, pulses, sweeps, multisines inside the ±45° / ±20° field of
+    regard) and the gimbal starts on the reference.
+
+    ## Episode end
+
+    Never terminated; truncated after `episode_steps`, or at once with `info["diverged"]` if
+    the simulation diverges (reward term `tracking` then carries the penalty
+    `-(45^2 + 20^2)` and the observation is the last finite one).
+
+    ## Reward
+
+    `reward = reward_tracking + reward_action + reward_smoothness` (all in `info`):
+    `-w_tracking * sum(error_deg^2) - w_action * |a|^2 - w_smoothness * |a - a_prev|^2`.
+
+    ## Info
+
+    `reward_*`, `delta_u_true` and `delta_u_measured` (the inverse-forward-inverse residual,
+    N m, DESIGN §3), `u_d` (baseline torque), `torque` (sent to the plant), `error` (rad),
+    `state` and `qdd` (the true motion at the end of the step), `diverged`; at reset `plant` (the sampled plant), `reference` and `episode`.
+"""
+
+
+class CompensationEnv(GimbalEnv):
+    __doc__ = """Learn the torque that cancels the disturbance (the paper's compensator, Fig. 14).
+
+    Inside the env the cascaded PID with ideal inverse dynamics produces `u_d`; the action,
+    scaled by `action_scale` (default the drive limit, 0.9225 and 0.54 N m), is *added* to it.
+    The supervised-optimal action is `-delta_u / action_scale`.
+
+    ## Action Space
+
+    `Box(-1, 1, (2,), float32)`: added torque `[T_a, T_e] / action_scale`.
+
+    ## Observation Space
+
+    `Box(-10, 10, (16,), float32)` (24 with `privileged=True`), clipped:
+
+    | index | observation | unit / scale |
+    |---|---|---|
+    | 0-1 | reference position az, el | rad |
+    | 2-3 | reference velocity | 0.1 rad/s |
+    | 4-5 | reference acceleration | 1e-3 rad/s^2 |
+    | 6-7 | encoder angles | rad |
+    | 8-9 | gyro joint rates | 0.1 rad/s |
+    | 10-11 | tracking error (reference - encoder) | 10 rad |
+    | 12-13 | `u_d / action_scale` | 1 |
+    | 14-15 | previous action | 1 |
+    | 16-23 | privileged: mass scales - 1 (2), Gm offset (3, cm), Eqn 18-19 scale, Coulomb friction (2, 0.1 N m) | |
+""" + _COMMON_DOC + """
+    ## Version History
+
+    * v0: initial version.
+    """
+    TASK = "compensation"
+
+
+class TrackingEnv(GimbalEnv):
+    __doc__ = """Track the reference with the drive command alone (no inner controller).
+
+    ## Action Space
+
+    `Box(-1, 1, (2,), float32)`: the drive *torque* `[T_a, T_e] / action_scale`, converted to
+    motor voltages by T2V (Fig. 9) and passed through the motors and the drive's limits.
+
+    ## Observation Space
+
+    `Box(-10, 10, (14,), float32)` (22 with `privileged=True`): as Compensation-v0 without
+    `u_d` (indices 12-13 are the previous action).
+""" + _COMMON_DOC + """
+    ## Version History
+
+    * v0: initial version.
+    """
+    TASK = "tracking"
+
+
+class StabilizationEnv(GimbalEnv):
+    __doc__ = """Hold the camera's line of sight still in inertial space while the base moves.
+
+    The base rotates with band-limited random rates (`stabilization_base`, default 0.2 rad/s
+    RMS per axis over 0.2-2 Hz, unless the sampled plant moves already); the target is the
+    line of sight at the start of the episode, from a random pose inside half the field of
+    regard. The error is the angle between the line of sight and its target.
+
+    ## Action Space
+
+    `Box(-1, 1, (2,), float32)`: the drive torque `[T_a, T_e] / action_scale`.
+
+    ## Observation Space
+
+    `Box(-10, 10, (14,), float32)` (22 with `privileged=True`):
+
+    | index | observation | unit / scale |
+    |---|---|---|
+    | 0-1 | target direction in camera axes, y and z components | 10 (about 10 rad of pointing error) |
+    | 2-4 | filtered gyro (pitch gimbal) | 0.1 rad/s |
+    | 5-6 | encoder angles | rad |
+    | 7-8 | gyro joint rates | 0.1 rad/s |
+    | 9-11 | base body rates | 0.1 rad/s |
+    | 12-13 | previous action | 1 |
+""" + _COMMON_DOC + """
+    ## Version History
+
+    * v0: initial version.
+    """
+    TASK = "stabilization"
