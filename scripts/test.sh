@@ -11,7 +11,7 @@ else
 fi
 cargo test --doc --quiet
 echo "== Python package"
-bash scripts/setup.sh test
+bash scripts/setup.sh test,sb3
 echo "== Python tests"
 .venv/bin/python -m pytest -q
 echo "== all tests passed in $(( $(date +%s) - start )) s"

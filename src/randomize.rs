@@ -719,7 +719,7 @@ impl RandomizationSpec {
             let tilt = [bs.tilt.sample(&mut r, e), bs.tilt.sample(&mut r, e)];
             let rate_rms = [0, 1, 2].map(|_| bs.rate_rms.sample(&mut r, e).abs());
             let acc_rms = [0, 1, 2].map(|_| bs.acc_rms.sample(&mut r, e).abs());
-            let seeds = [r.random::<u64>(), r.random::<u64>()];
+            let seeds = [r.random::<u64>() >> 11, r.random::<u64>() >> 11]; // below 2^53: exact in JSON and in int64
             if bs.kind == BaseKind::BandLimited {
                 let b = &mut cfg.base_motion;
                 b.euler321 = [b.euler321[0], b.euler321[1] + tilt[0], b.euler321[2] + tilt[1]];

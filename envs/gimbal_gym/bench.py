@@ -51,6 +51,63 @@ def paper_cases() -> list[Case]:
 
 
 SUITES: dict[str, Callable[[], list[Case]]] = {"paper": paper_cases}
+OTHER_SUITES = ("throughput",)
+
+
+def throughput(num_envs: Sequence[int] = (1, 16, 256, 4096), threads: Sequence[int] = (1, 2), seconds: float = 1.0, sync_max_envs: int = 4096) -> list[dict[str, Any]]:
+    """Env-steps/s of Compensation-v0 with ``randomization="paper"``: the native vector env, the
+    raw Rust loop (no Python) and gymnasium's ``SyncVectorEnv`` over single envs, all measured
+    in this process, one after the other."""
+    import time
+
+    import gymnasium as gym
+
+    from gimbal_gym._core import raw_throughput
+    from gimbal_gym._task import task_config
+    from gimbal_gym.vector import CompensationVectorEnv
+
+    cfg = task_config("compensation", "paper")
+    rows: list[dict[str, Any]] = []
+
+    def timed(step: Callable[[], Any], n: int) -> float:
+        step()  # warm up
+        steps, t0 = 0, time.perf_counter()
+        while True:
+            step()
+            steps += 1
+            el = time.perf_counter() - t0
+            if el >= seconds and steps >= 3:
+                return steps * n / el
+
+    for n in num_envs:
+        for t in threads:
+            v = CompensationVectorEnv(num_envs=n, num_threads=t, copy=False, randomization="paper")
+            v.reset(seed=0)
+            a = np.zeros((n, 2))
+            rows.append({"impl": "native_vector_env", "num_envs": n, "threads": t, "env_steps_per_s": timed(lambda: v.step(a), n)})
+            steps = max(3, int(200_000 / n))
+            rows.append({"impl": "raw_rust", "num_envs": n, "threads": t, "env_steps_per_s": raw_throughput(cfg, n, t, steps)})
+        if n <= sync_max_envs:
+            sv = gym.vector.SyncVectorEnv([lambda: gym.make("gimbal_gym/Compensation-v0", randomization="paper") for _ in range(n)])
+            sv.reset(seed=0)
+            sa = np.zeros((n, 2), np.float32)
+            rows.append({"impl": "gymnasium_sync_vector_env", "num_envs": n, "threads": 1, "env_steps_per_s": timed(lambda: sv.step(sa), n)})
+            sv.close()
+    return rows
+
+
+def throughput_table(rows: list[dict[str, Any]]) -> str:
+    out = ["| num_envs | threads | native VectorEnv | raw Rust loop | native / raw | SyncVectorEnv | native / Sync |", "|---|---|---|---|---|---|---|"]
+    get = lambda impl, n, t: next((r["env_steps_per_s"] for r in rows if r["impl"] == impl and r["num_envs"] == n and r["threads"] == t), None)  # noqa: E731
+    for n in sorted({r["num_envs"] for r in rows}):
+        for t in sorted({r["threads"] for r in rows if r["impl"] == "native_vector_env"}):
+            nat, raw, sync = get("native_vector_env", n, t), get("raw_rust", n, t), get("gymnasium_sync_vector_env", n, 1)
+            if nat is None or raw is None:
+                continue
+            sync_s = f"{sync:,.0f}" if sync else "-"
+            ratio = f"{nat / sync:.0f}x" if sync else "-"
+            out.append(f"| {n} | {t} | {nat:,.0f} | {raw:,.0f} | {nat / raw:.2f} | {sync_s} | {ratio} |")
+    return "\n".join(out)
 
 ControllerFactory = Callable[[], Any]
 
@@ -317,7 +374,7 @@ def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="gimbal-gym bench", description="Run the paper's benchmark suite.")
-    ap.add_argument("--suite", default="paper", choices=sorted(SUITES))
+    ap.add_argument("--suite", default="paper", choices=sorted(SUITES) + list(OTHER_SUITES))
     ap.add_argument("--controllers", default="pid,adrc,inverse", help="comma-separated: " + ", ".join(BUILTIN))
     ap.add_argument("--plant", default=None, help="a gg.Params JSON file (the gimbal's parameters)")
     ap.add_argument("--randomization", default="paper", help="preset (none, paper, wide) or a spec JSON file")
@@ -325,7 +382,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="output directory (results.json and plots)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--seconds", type=float, default=1.0, help="throughput suite: seconds per measurement")
     args = ap.parse_args(argv)
+    if args.suite == "throughput":
+        rows = throughput(seconds=args.seconds)
+        os.makedirs(args.out, exist_ok=True)
+        with open(os.path.join(args.out, "throughput.json"), "w", encoding="utf-8") as f:
+            json.dump({"suite": "throughput", "task": "gimbal_gym/Compensation-v0", "randomization": "paper", "cpus": os.cpu_count(), "results": rows}, f, indent=1)
+        print("Throughput of Compensation-v0 (randomization='paper'), env-steps/s:\n")
+        print(throughput_table(rows))
+        print(f"\nwrote {os.path.join(args.out, 'throughput.json')}")
+        return 0
     try:
         results, traces = run_suite(
             args.suite,

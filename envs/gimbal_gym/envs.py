@@ -21,7 +21,7 @@ OBS_BOUND = 10.0
 
 
 def _random_seed() -> int:
-    return int(np.random.SeedSequence().entropy % (2**63))
+    return int(np.random.SeedSequence().generate_state(2, np.uint64)[0] >> np.uint64(1))
 
 
 class GimbalEnv(gym.Env):

@@ -43,7 +43,14 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         kwargs.pop("max_episode_steps", None)
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
-        mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
+        if isinstance(autoreset_mode, str):
+            names = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP, "disabled": AutoresetMode.DISABLED}
+            key = autoreset_mode.lower()
+            mode = names.get(key) or next((m for m in AutoresetMode if m.value.lower() == key), None)
+            if mode is None:
+                raise ValueError(f"unknown autoreset_mode {autoreset_mode!r}; one of {[m.value for m in AutoresetMode]}")
+        else:
+            mode = AutoresetMode(autoreset_mode)
         if num_threads is not None and (not isinstance(num_threads, (int, np.integer)) or num_threads < 1):
             raise ValueError(f"num_threads must be a positive int or None, got {num_threads!r}")
         if render_mode is not None and render_mode != "rgb_array":

@@ -136,16 +136,16 @@ pub fn quantize(angle: f64, resolution: f64) -> f64 {
 /// The pitch gimbal's inertial angular velocity `w_m/o^(m)` (A5), rad/s, pitch axes.
 pub fn gyro_truth(psi: f64, psi_dot: f64, theta: f64, theta_dot: f64, base_omega: &Vec3) -> Vec3 {
     let c_ma = rot2(-theta);
-    U2 * theta_dot + c_ma * (crate::math::U3 * psi_dot + rot3(-psi) * base_omega)
+    let base = if *base_omega == Vec3::zeros() { Vec3::zeros() } else { rot3(-psi) * base_omega };
+    U2 * theta_dot + c_ma * (crate::math::U3 * psi_dot + base)
 }
 
 /// The joint rates `[psi_dot, theta_dot]` that explain a gyro reading `w_m` at angles
 /// `(psi, theta)` with base rate `base_omega` (A5 solved in least squares for the two rates).
 pub fn joint_rates_from_gyro(w_m: &Vec3, psi: f64, theta: f64, base_omega: &Vec3) -> [f64; 2] {
-    let c_ma = rot2(-theta);
-    let w = w_m - c_ma * (rot3(-psi) * base_omega);
-    // w = theta_dot u2 + psi_dot R2(-theta) u3, with R2(-theta) u3 = [-sin, 0, cos]
     let (s, c) = theta.sin_cos();
+    let w = if *base_omega == Vec3::zeros() { *w_m } else { w_m - rot2(-theta) * (rot3(-psi) * base_omega) };
+    // w = theta_dot u2 + psi_dot R2(-theta) u3, with R2(-theta) u3 = [-sin, 0, cos]
     [-s * w.x + c * w.z, w.y]
 }
 

@@ -251,6 +251,9 @@ pub struct Env {
     obs: Vec<f32>,
     info: StepInfo,
     needs_reset: bool,
+    /// The last reference evaluation `(t, value)`: a step evaluates the reference at one time
+    /// three times (baseline, error, observation).
+    ref_cache: (f64, [crate::reference::RefSample; 2]),
 }
 
 /// A fixed-capacity observation buffer (no allocation per step).
@@ -304,6 +307,7 @@ impl Env {
             obs: vec![0.0; dim],
             info: StepInfo::default(),
             needs_reset: true,
+            ref_cache: (f64::NAN, [crate::reference::RefSample::default(); 2]),
         })
     }
 
@@ -357,10 +361,11 @@ impl Env {
         let mut task_rng = stream(s, 0, ep, Stream::Task);
         if self.cfg.task == TaskKind::Stabilization && cfg.base_motion.is_static() {
             let b = &self.cfg.stabilization_base;
-            cfg.base_motion.rate = Signal3::BandLimited { rms: b.rate_rms, f_low: b.f_low, f_high: b.f_high, components: 16, seed: rand::RngExt::random(&mut task_rng) };
+            cfg.base_motion.rate = Signal3::BandLimited { rms: b.rate_rms, f_low: b.f_low, f_high: b.f_high, components: 16, seed: rand::RngExt::random::<u64>(&mut task_rng) >> 11 };
         }
         let for_limits = cfg.params.field_of_regard;
         self.refs = self.cfg.reference.sample(&mut task_rng, self.cfg.duration(), &for_limits);
+        self.ref_cache = (f64::NAN, Default::default());
         let mut plant = Plant::new(cfg, key(s, 0, ep, Stream::Noise))?;
         let x0 = match self.cfg.task {
             TaskKind::Stabilization => {
@@ -390,10 +395,18 @@ impl Env {
         Ok(())
     }
 
+    fn reference_at(&mut self, t: f64) -> [crate::reference::RefSample; 2] {
+        if self.ref_cache.0 != t {
+            self.ref_cache = (t, self.refs.eval(t));
+        }
+        self.ref_cache.1
+    }
+
     fn baseline(&mut self, t: f64) -> Result<Vec2> {
         let plant = self.plant.as_ref().ok_or_else(|| GimbalError::config("env", "reset before step"))?;
         let m = plant.signals().measured;
-        self.pid.step(&ControlInput { t, reference: self.refs.eval(t), measured: &m })
+        let reference = self.reference_at(t);
+        self.pid.step(&ControlInput { t, reference, measured: &m })
     }
 
     /// One step under `action` (each entry in [-1, 1]; values outside are clipped). Errors only
@@ -424,7 +437,7 @@ impl Env {
                         [l.y.hypot(l.z).atan2(l.x), 0.0]
                     }
                     _ => {
-                        let r = self.refs.eval(sig.t);
+                        let r = self.reference_at(sig.t);
                         [r[0].pos - sig.state.psi, r[1].pos - sig.state.theta]
                     }
                 };
@@ -458,6 +471,8 @@ impl Env {
     }
 
     fn write_obs(&mut self) {
+        let Some(t) = self.plant.as_ref().map(|p| p.signals().t) else { return };
+        let r = self.reference_at(t);
         let Some(plant) = self.plant.as_ref() else { return };
         let s = plant.signals();
         let m = &s.measured;
@@ -472,7 +487,6 @@ impl Env {
                 o.extend_from_slice(&[0.1 * s.base.omega.x, 0.1 * s.base.omega.y, 0.1 * s.base.omega.z]);
             }
             _ => {
-                let r = self.refs.eval(s.t);
                 o.extend_from_slice(&[r[0].pos, r[1].pos, 0.1 * r[0].vel, 0.1 * r[1].vel, 1e-3 * r[0].acc, 1e-3 * r[1].acc]);
                 o.extend_from_slice(&m.angles);
                 o.extend_from_slice(&[0.1 * m.rates[0], 0.1 * m.rates[1]]);

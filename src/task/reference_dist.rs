@@ -92,7 +92,7 @@ impl ReferenceDistribution {
                 1 => Reference::Chirp { amplitude: amp.min(5f64.to_radians()), f0: 0.0, f1: u(rng, f_lo.max(1.0).min(f_hi), f_hi), duration, cosine: false },
                 2 => Reference::Pulse { amplitude: amp.min(self.pulse_amplitude), period: u(rng, 0.5, 2.0), duty: 0.5, rise: 0.02 },
                 3 => Reference::Sweep { amp_start: amp, amp_end: amp.min(1f64.to_radians()), f0: f_lo, f1: f_hi, duration, cosine: k == 1 },
-                _ => Reference::Multisine { rms: amp / 2.0, f_low: f_lo, f_high: f_hi.max(f_lo), components: 8, seed: rng.random() },
+                _ => Reference::Multisine { rms: amp / 2.0, f_low: f_lo, f_high: f_hi.max(f_lo), components: 8, seed: rng.random::<u64>() >> 11 },
             }
         };
         let azimuth = axis(0, rng);

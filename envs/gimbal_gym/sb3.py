@@ -1,0 +1,122 @@
+"""A Stable-Baselines3 ``VecEnv`` over the native batch (install the ``sb3`` extra).
+
+    venv = gg.sb3.make_vec_env("gimbal_gym/Compensation-v0", n_envs=16, seed=0, randomization="wide")
+    model = stable_baselines3.PPO("MlpPolicy", venv).learn(10_000)
+
+Episodes reset in the same step they end (SB3's convention): ``infos[i]["terminal_observation"]``
+holds the last observation and ``infos[i]["TimeLimit.truncated"]`` is true for episodes that hit
+their length (all episodes of these tasks end by truncation).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+try:
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+except ImportError as e:  # pragma: no cover - exercised only without the extra
+    raise ImportError("gimbal_gym.sb3 needs stable-baselines3: pip install 'gimbal-gym[sb3]'") from e
+
+from gymnasium.vector import AutoresetMode
+
+from .vector import GimbalVectorEnv
+
+__all__ = ["GimbalSb3VecEnv", "make_vec_env"]
+
+_INFO_KEYS = ("reward_tracking", "reward_action", "reward_smoothness", "delta_u_true", "delta_u_measured", "u_d", "torque", "error", "diverged")
+
+
+class GimbalSb3VecEnv(VecEnv):
+    """SB3 ``VecEnv`` backed by a :class:`GimbalVectorEnv` in SAME_STEP autoreset mode."""
+
+    def __init__(self, venv: GimbalVectorEnv):
+        if venv.metadata["autoreset_mode"] != AutoresetMode.SAME_STEP:
+            raise ValueError("GimbalSb3VecEnv needs a GimbalVectorEnv with autoreset_mode=SAME_STEP")
+        self.venv = venv
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        self._actions: np.ndarray | None = None
+        self._next_seed: int | None = None
+
+    def reset(self):
+        seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else self._next_seed
+        obs, _ = self.venv.reset(seed=seed)
+        self._reset_seeds()
+        self._next_seed = None
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_async must be called before step_wait")
+        obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
+        self._actions = None
+        dones = terminated | truncated
+        infos: list[dict[str, Any]] = []
+        for i in range(self.num_envs):
+            d: dict[str, Any] = {k: info[k][i] for k in _INFO_KEYS}
+            if dones[i]:
+                d["terminal_observation"] = info["final_obs"][i]
+                d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            infos.append(d)
+        return obs, rewards.astype(np.float32), dones, infos
+
+    def seed(self, seed: int | None = None) -> Sequence[None | int]:
+        """Seeds for the next reset: env ``i`` gets ``seed + i``."""
+        if seed is None:
+            seed = int(np.random.SeedSequence().generate_state(1)[0])
+        self._next_seed = int(seed)
+        self._seeds = [int(seed) + i for i in range(self.num_envs)]
+        return list(self._seeds)
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def _indices(self, indices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, int):
+            return [indices]
+        return list(indices)
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        if attr_name == "plant":
+            return [self.venv.plant(i) for i in self._indices(indices)]
+        value = getattr(self.venv, attr_name)
+        return [value for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        raise AttributeError("the native batch shares one configuration: create a new env to change attributes")
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        if method_name == "plant":
+            return [self.venv.plant(i) for i in self._indices(indices)]
+        method = getattr(self.venv, method_name)
+        return [method(*method_args, **method_kwargs) for _ in self._indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        frames = self.venv.render()
+        return list(frames) if frames is not None else [None] * self.num_envs
+
+
+def make_vec_env(env_id: str, n_envs: int, seed: int | None = None, **env_kwargs: Any) -> GimbalSb3VecEnv:
+    """An SB3 ``VecEnv`` of ``n_envs`` native envs of ``env_id`` (a ``gimbal_gym/...`` id)."""
+    spec = gym.spec(env_id)
+    if not isinstance(spec.vector_entry_point, str) or not spec.vector_entry_point.startswith("gimbal_gym."):
+        raise ValueError(f"{env_id!r} is not a gimbal_gym environment")
+    env_kwargs = {**spec.kwargs, **env_kwargs}
+    env_kwargs["autoreset_mode"] = AutoresetMode.SAME_STEP
+    venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
+    out = GimbalSb3VecEnv(venv.unwrapped if hasattr(venv, "unwrapped") else venv)  # type: ignore[arg-type]
+    if seed is not None:
+        out.seed(seed)
+    return out

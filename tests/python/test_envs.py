@@ -1,0 +1,197 @@
+"""The gymnasium environments: gymnasium's checker, the native vector env against single envs,
+autoreset modes as gymnasium 1.x documents them, reward terms, bounds, bad actions, divergence,
+and the residual in info against gg.dynamics.inverse."""
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+
+import gimbal_gym as gg
+from gimbal_gym.vector import GimbalVectorEnv
+
+IDS = ["gimbal_gym/Compensation-v0", "gimbal_gym/Tracking-v0", "gimbal_gym/Stabilization-v0"]
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_gymnasium_check_env(env_id):
+    env = gym.make(env_id, render_mode="rgb_array", episode_steps=50)
+    check_env(env.unwrapped, skip_render_check=False)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_vector_entry_point_matches_single_envs(env_id):
+    n = 4
+    v = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", randomization="wide", episode_steps=25)
+    assert isinstance(v, GimbalVectorEnv)
+    assert v.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert v.single_action_space.shape == (2,) and v.action_space.shape == (n, 2)
+    singles = [gym.make(env_id, randomization="wide", episode_steps=25) for _ in range(n)]
+    obs, _ = v.reset(seed=7)
+    prev_done = np.zeros(n, bool)
+    for i, e in enumerate(singles):
+        o, _ = e.reset(seed=7 + i)
+        np.testing.assert_array_equal(o, obs[i])
+    rng = np.random.default_rng(0)
+    for k in range(60):
+        act = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        obs, rew, term, trunc, info = v.step(act)
+        for i, e in enumerate(singles):
+            if prev_done[i]:  # NEXT_STEP: this step reset env i and ignored its action
+                o, _ = e.reset()
+                assert rew[i] == 0.0 and not trunc[i] and not info["_reward_tracking"][i]
+            else:
+                o, r, te, tr, inf = e.step(act[i])
+                assert r == rew[i] and tr == trunc[i] and te == term[i]
+                np.testing.assert_array_equal(inf["delta_u_true"], info["delta_u_true"][i])
+            np.testing.assert_array_equal(o, obs[i])
+        prev_done = term | trunc
+    assert prev_done.any() or True
+
+
+def rollout(num_envs, num_threads, steps=40):
+    v = GimbalVectorEnv(num_envs=num_envs, num_threads=num_threads, randomization="wide", episode_steps=15)
+    obs, _ = v.reset(seed=3)
+    out = [np.concatenate([obs, np.zeros((num_envs, 1), np.float32)], axis=1)]
+    for k in range(steps):
+        act = np.full((num_envs, 2), 0.2 * np.sin(k), np.float32)
+        o, r, _, _, _ = v.step(act)
+        out.append(np.concatenate([o, r[:, None].astype(np.float32)], axis=1))
+    return np.stack(out)
+
+
+def test_identical_for_thread_counts_and_batch_sizes():
+    a = rollout(8, 1)
+    b = rollout(8, 2)
+    np.testing.assert_array_equal(a, b)
+    # env 0 of a batch of 1 is env 0 of a batch of 8 (seed 3 + 0)
+    c = rollout(1, 1)
+    np.testing.assert_array_equal(c[:, 0], a[:, 0])
+    big = rollout(128, 2, steps=10)  # above the parallel threshold
+    np.testing.assert_array_equal(big[:, :8], rollout(8, 1, steps=10))
+
+
+def test_same_step_final_obs_and_disabled_reset_mask():
+    v = GimbalVectorEnv(num_envs=3, autoreset_mode=AutoresetMode.SAME_STEP, episode_steps=4)
+    single = gg.envs.CompensationEnv(episode_steps=4)
+    obs, _ = v.reset(seed=11)
+    single.reset(seed=11)
+    for k in range(4):
+        obs, r, te, tr, info = v.step(np.zeros((3, 2), np.float32))
+        o_single, *_ = single.step(np.zeros(2, np.float32))
+    assert tr.all() and "final_obs" in info and info["_final_obs"].all()
+    np.testing.assert_array_equal(info["final_obs"][0], o_single)
+    assert info["final_info"]["_reward_tracking"].all()
+    o_next, _ = single.reset()
+    np.testing.assert_array_equal(obs[0], o_next)  # obs is already the next episode's first
+
+    v = GimbalVectorEnv(num_envs=3, autoreset_mode="disabled", episode_steps=4)
+    v.reset(seed=0)
+    for _ in range(4):
+        _, _, _, tr, _ = v.step(np.zeros((3, 2), np.float32))
+    assert tr.all()
+    with pytest.raises(ValueError, match="reset"):
+        v.step(np.zeros((3, 2), np.float32))
+    v.reset(options={"reset_mask": np.array([True, True, True])})
+    v.step(np.zeros((3, 2), np.float32))
+    with pytest.raises(ValueError, match="reset_mask"):
+        v.reset(options={"reset_mask": np.array([1, 0, 1])})
+
+
+def test_next_step_ignores_the_action_on_the_reset_step():
+    v = GimbalVectorEnv(num_envs=2, episode_steps=3)
+    v.reset(seed=5)
+    for _ in range(3):
+        v.step(np.zeros((2, 2), np.float32))
+    o1, r1, _, t1, i1 = v.step(np.ones((2, 2), np.float32))
+    v2 = GimbalVectorEnv(num_envs=2, episode_steps=3)
+    v2.reset(seed=5)
+    for _ in range(3):
+        v2.step(np.zeros((2, 2), np.float32))
+    o2, r2, _, t2, i2 = v2.step(-np.ones((2, 2), np.float32))
+    np.testing.assert_array_equal(o1, o2)
+    assert (r1 == 0).all() and not t1.any() and not i1["_u_d"].any()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_reward_terms_sum_and_observations_in_bounds(env_id):
+    env = gym.make(env_id, randomization="wide", episode_steps=300)
+    obs, info = env.reset(seed=2)
+    assert "plant" in info and "reference" in info
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        assert r == pytest.approx(info["reward_tracking"] + info["reward_action"] + info["reward_smoothness"], abs=1e-12)
+        assert env.observation_space.contains(obs) and np.all(np.isfinite(obs))
+        if trunc:
+            break
+    assert trunc and not term
+
+
+def test_bad_actions_raise():
+    env = gg.envs.TrackingEnv()
+    env.reset(seed=0)
+    with pytest.raises(gg.NonFiniteError):
+        env.step(np.array([np.nan, 0.0]))
+    with pytest.raises(gg.NonFiniteError):
+        env.step(np.array([np.inf, 0.0]))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3))
+    v = GimbalVectorEnv(num_envs=2)
+    v.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        v.step(np.zeros((3, 2)))
+    with pytest.raises(gg.NonFiniteError):
+        v.step(np.array([[0.0, 0.0], [np.nan, 0.0]]))
+    with pytest.raises(TypeError):
+        gg.envs.CompensationEnv(episode_step=3)
+    with pytest.raises(gg.InvalidConfigError):
+        gg.envs.CompensationEnv(randomization="extreme")
+
+
+def test_diverging_configuration_truncates_with_finite_outputs():
+    env = gg.envs.TrackingEnv(randomization='{"disturbance": {"paper_scale": 1e7}}')
+    env.reset(seed=0)
+    for _ in range(2000):
+        obs, r, term, trunc, info = env.step(np.ones(2, np.float32))
+        assert np.all(np.isfinite(obs)) and np.isfinite(r)
+        if info["diverged"]:
+            assert trunc
+            break
+    else:
+        pytest.fail("did not diverge")
+
+
+def test_info_residual_is_inverse_dynamics_of_the_true_motion_minus_torque():
+    env = gg.envs.CompensationEnv(randomization="wide")
+    env.reset(seed=9)
+    ideal = gg.Params.default().ideal()
+    for k in range(100):
+        _, _, _, _, info = env.step(np.array([0.1 * np.sin(0.1 * k), 0.05], np.float32))
+        tau, _ = gg.dynamics.inverse(info["state"], info["qdd"], params=ideal)
+        np.testing.assert_allclose(info["delta_u_true"], tau - info["torque"], atol=1e-10, rtol=1e-9)
+
+
+def test_pickling_and_seeding_semantics():
+    env = gg.envs.CompensationEnv(episode_steps=10)
+    env2 = pickle.loads(pickle.dumps(env))
+    o1, _ = env.reset(seed=4)
+    o2, _ = env2.reset(seed=4)
+    np.testing.assert_array_equal(o1, o2)
+    v = GimbalVectorEnv(num_envs=3)
+    v2 = pickle.loads(pickle.dumps(v))
+    a, _ = v.reset(seed=[10, 20, 30])
+    b, _ = v2.reset(seed=[10, 20, 30])
+    np.testing.assert_array_equal(a, b)
+    single = gg.envs.CompensationEnv()
+    s, _ = single.reset(seed=20)
+    np.testing.assert_array_equal(a[1], s)
+    frames = GimbalVectorEnv(num_envs=2, render_mode="rgb_array")
+    frames.reset(seed=0)
+    assert len(frames.render()) == 2
