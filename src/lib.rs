@@ -33,6 +33,7 @@
 pub mod batch;
 pub mod control;
 pub mod error;
+pub mod learn;
 pub mod math;
 pub mod metrics;
 pub mod model;

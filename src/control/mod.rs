@@ -6,6 +6,8 @@
 pub mod adrc;
 pub mod closed_loop;
 pub mod inverse_comp;
+pub mod mlp;
+pub mod mlp_comp;
 pub mod pid;
 pub mod tune;
 
@@ -49,6 +51,8 @@ pub enum ControllerConfig {
     Adrc(AdrcConfig),
     /// PID plus the online inverse-model compensation.
     Inverse(InverseCompConfig),
+    /// PID plus the trained MLP compensator (Fig. 14).
+    PidMlp(mlp_comp::PidMlpConfig),
 }
 
 impl ControllerConfig {
@@ -58,6 +62,7 @@ impl ControllerConfig {
             Self::Pid(c) => Box::new(Pid::new(c.clone())?),
             Self::Adrc(c) => Box::new(Adrc::new(c.clone())?),
             Self::Inverse(c) => Box::new(InverseComp::new(c.clone())?),
+            Self::PidMlp(c) => Box::new(mlp_comp::PidMlp::new(c.clone())?),
         })
     }
     /// The default (tuned) configuration of `name` ("pid", "adrc" or "inverse").

@@ -54,6 +54,7 @@ impl TuningProblem {
             ControllerConfig::Pid(p) => p.torque_limit,
             ControllerConfig::Adrc(a) => a.torque_limit,
             ControllerConfig::Inverse(i) => i.pid.torque_limit,
+            ControllerConfig::PidMlp(m) => m.pid.torque_limit,
         };
         let Ok(mut plant) = Plant::new(self.plant.clone(), key(0, 0, 0, Stream::Noise)) else { return 1e6 };
         let Ok(tr) = run(&mut plant, c.as_mut(), &self.refs, self.duration) else { return 1e6 };
@@ -187,6 +188,6 @@ pub fn tune(problem: &TuningProblem, start: &ControllerConfig, max_evals: usize,
             let (x, cost, evaluations) = nelder_mead(|x| problem.cost(&ControllerConfig::Adrc(adrc_from(a, x))), &x0, 0.5, max_evals, progress);
             Ok(TuningResult { config: ControllerConfig::Adrc(adrc_from(a, &x)), cost, initial_cost, evaluations })
         }
-        ControllerConfig::Inverse(_) => Err(crate::GimbalError::config("controller", "tune pid (the inverse compensation uses the PID's gains) or adrc")),
+        ControllerConfig::Inverse(_) | ControllerConfig::PidMlp(_) => Err(crate::GimbalError::config("controller", "tune pid (the inverse compensation uses the PID's gains) or adrc")),
     }
 }

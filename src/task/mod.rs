@@ -123,7 +123,7 @@ pub struct TaskConfig {
     pub stabilization_base: StabilizationBase,
 }
 
-mod spec_or_preset {
+pub(crate) mod spec_or_preset {
     use super::*;
     pub fn serialize<S: serde::Serializer>(s: &RandomizationSpec, ser: S) -> std::result::Result<S::Ok, S::Error> {
         s.serialize(ser)

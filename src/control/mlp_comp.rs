@@ -1,0 +1,63 @@
+//! The paper's NN-based controller (Fig. 14): the cascaded PID's torque `u_d` plus the MLP
+//! compensation, `u = u_d - delta_u_hat(r_d, r_d_dot, u_d)` (DESIGN §3), limited to the torque
+//! limit.
+
+use serde::{Deserialize, Serialize};
+
+use super::mlp::Mlp;
+use super::pid::{Pid, PidConfig};
+use super::{ControlInput, Controller};
+use crate::error::{GimbalError, Result};
+use crate::math::Vec2;
+
+/// Configuration of PID + MLP.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidMlpConfig {
+    /// The cascaded PID.
+    #[serde(default)]
+    pub pid: PidConfig,
+    /// The trained compensator (6 inputs `r_az, r_el, r_dot_az, r_dot_el, u_d_az, u_d_el`, 2 outputs).
+    pub mlp: Mlp,
+}
+
+/// PID + MLP compensation.
+#[derive(Clone, Debug)]
+pub struct PidMlp {
+    cfg: PidMlpConfig,
+    pid: Pid,
+}
+
+impl PidMlp {
+    /// The controller (validated).
+    pub fn new(cfg: PidMlpConfig) -> Result<Self> {
+        cfg.mlp.validate()?;
+        if cfg.mlp.inputs() != 6 || cfg.mlp.outputs() != 2 {
+            return Err(GimbalError::config("mlp", format!("needs 6 inputs and 2 outputs, has {} and {}", cfg.mlp.inputs(), cfg.mlp.outputs())));
+        }
+        let pid = Pid::new(cfg.pid.clone())?;
+        Ok(Self { cfg, pid })
+    }
+}
+
+impl Controller for PidMlp {
+    fn reset(&mut self) {
+        self.pid.reset();
+    }
+
+    fn step(&mut self, input: &ControlInput<'_>) -> Result<Vec2> {
+        let u_d = self.pid.step(input)?;
+        let r = input.reference;
+        let mut du = [0.0; 2];
+        self.cfg.mlp.predict(&[r[0].pos, r[1].pos, r[0].vel, r[1].vel, u_d.x, u_d.y], &mut du);
+        let mut u = Vec2::zeros();
+        for k in 0..2 {
+            let lim = self.cfg.pid.torque_limit[k];
+            u[k] = (u_d[k] - du[k]).clamp(-lim, lim);
+        }
+        if !u.iter().all(|v| v.is_finite()) {
+            return Err(GimbalError::non_finite("PID + MLP output"));
+        }
+        Ok(u)
+    }
+}

@@ -1,0 +1,95 @@
+//! Adam (Kingma & Ba) with minibatches, as an alternative to Levenberg–Marquardt; deterministic
+//! for a seed (the minibatch order is drawn from ChaCha8).
+
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use super::{fit_normalization, mse, normalized, split, Dataset, Epoch, TrainReport};
+use crate::control::mlp::Mlp;
+use crate::error::Result;
+
+/// Options of [`train_adam`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdamOptions {
+    /// Epochs.
+    pub epochs: usize,
+    /// Learning rate.
+    pub lr: f64,
+    /// Minibatch size.
+    pub batch_size: usize,
+    /// Validation fraction.
+    pub val_fraction: f64,
+    /// Epochs without validation improvement before stopping.
+    pub patience: usize,
+    /// Seed of the minibatch order.
+    pub seed: u64,
+}
+
+impl Default for AdamOptions {
+    fn default() -> Self {
+        Self { epochs: 100, lr: 3e-3, batch_size: 128, val_fraction: 0.15, patience: 10, seed: 0 }
+    }
+}
+
+/// Train `mlp` on `data` with Adam.
+pub fn train_adam(mlp: &mut Mlp, data: &Dataset, opts: &AdamOptions, mut progress: impl FnMut(usize, f64, f64)) -> Result<TrainReport> {
+    data.validate()?;
+    fit_normalization(mlp, data);
+    let (x, y) = normalized(mlp, data);
+    let (n_in, n_out) = (data.n_in, data.n_out);
+    let (mut train, val) = split(data.len(), opts.val_fraction, 50);
+    let np = mlp.n_params();
+    let (b1, b2, eps) = (0.9, 0.999, 1e-8);
+    let (mut m, mut v) = (vec![0.0; np], vec![0.0; np]);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
+    let mut p = mlp.params();
+    let mut report = TrainReport { best_val_loss: f64::INFINITY, stop_reason: "epochs".into(), ..TrainReport::default() };
+    let mut best = p.clone();
+    let mut since_best = 0;
+    let mut t = 0;
+    let mut out = vec![0.0; n_out];
+    let mut jac = vec![0.0; n_out * np];
+    for epoch in 1..=opts.epochs {
+        train.shuffle(&mut rng);
+        for batch in train.chunks(opts.batch_size.max(1)) {
+            let mut grad = vec![0.0; np];
+            for &i in batch {
+                mlp.jacobian(&x[i * n_in..(i + 1) * n_in], &mut out, &mut jac);
+                for o in 0..n_out {
+                    let e = out[o] - y[i * n_out + o];
+                    for k in 0..np {
+                        grad[k] += 2.0 * e * jac[o * np + k] / (batch.len() * n_out) as f64;
+                    }
+                }
+            }
+            t += 1;
+            for k in 0..np {
+                m[k] = b1 * m[k] + (1.0 - b1) * grad[k];
+                v[k] = b2 * v[k] + (1.0 - b2) * grad[k] * grad[k];
+                let mh = m[k] / (1.0 - f64::powi(b1, t));
+                let vh = v[k] / (1.0 - f64::powi(b2, t));
+                p[k] -= opts.lr * mh / (vh.sqrt() + eps);
+            }
+            mlp.set_params(&p);
+        }
+        let tl = mse(mlp, &x, &y, n_in, n_out, &train);
+        let vl = if val.is_empty() { tl } else { mse(mlp, &x, &y, n_in, n_out, &val) };
+        report.history.push(Epoch { iteration: epoch, train_loss: tl, val_loss: vl, mu: 0.0 });
+        progress(epoch, tl, vl);
+        if vl < report.best_val_loss {
+            report.best_val_loss = vl;
+            best = p.clone();
+            since_best = 0;
+        } else {
+            since_best += 1;
+            if since_best >= opts.patience {
+                report.stop_reason = "validation loss stopped improving".into();
+                break;
+            }
+        }
+    }
+    mlp.set_params(&best);
+    Ok(report)
+}

@@ -1,0 +1,140 @@
+//! Levenberg–Marquardt training (the paper's method, as MATLAB's `trainlm`): with the Jacobian
+//! `J` of all residuals, solve `(J^T J + mu I) delta = J^T e`; accept the step if the training
+//! loss falls (then `mu *= mu_dec`), otherwise raise `mu *= mu_inc` and retry; stop early when
+//! the validation loss has not improved for `patience` accepted steps, keeping the best
+//! parameters.
+
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{fit_normalization, mse, normalized, split, Dataset, Epoch, TrainReport};
+use crate::control::mlp::Mlp;
+use crate::error::Result;
+
+/// Options of [`train_lm`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LmOptions {
+    /// Maximum accepted iterations.
+    pub max_iter: usize,
+    /// Initial damping.
+    pub mu: f64,
+    /// Factor on a rejected step.
+    pub mu_inc: f64,
+    /// Factor on an accepted step.
+    pub mu_dec: f64,
+    /// Give up above this damping.
+    pub mu_max: f64,
+    /// Accepted steps without validation improvement before stopping.
+    pub patience: usize,
+    /// Fraction of the samples held out for validation.
+    pub val_fraction: f64,
+    /// Stop when the training loss falls below this (normalized MSE).
+    pub goal: f64,
+}
+
+impl Default for LmOptions {
+    fn default() -> Self {
+        Self { max_iter: 100, mu: 1e-3, mu_inc: 10.0, mu_dec: 0.1, mu_max: 1e10, patience: 6, val_fraction: 0.15, goal: 0.0 }
+    }
+}
+
+/// Train `mlp` on `data` (normalization fitted first); `progress(iteration, train, val)` is
+/// called after every accepted step.
+pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: impl FnMut(usize, f64, f64)) -> Result<TrainReport> {
+    data.validate()?;
+    if data.n_in != mlp.inputs() || data.n_out != mlp.outputs() {
+        return Err(crate::GimbalError::Shape { what: "dataset".into(), expected: format!("{} inputs, {} outputs", mlp.inputs(), mlp.outputs()), got: format!("{}, {}", data.n_in, data.n_out) });
+    }
+    fit_normalization(mlp, data);
+    let (x, y) = normalized(mlp, data);
+    let (n_in, n_out) = (data.n_in, data.n_out);
+    let (train, val) = split(data.len(), opts.val_fraction, 50);
+    let np = mlp.n_params();
+    let mut report = TrainReport::default();
+    let mut loss = mse(mlp, &x, &y, n_in, n_out, &train);
+    let mut best_val = mse(mlp, &x, &y, n_in, n_out, &val);
+    let mut best = mlp.params();
+    let mut since_best = 0;
+    let mut mu = opts.mu;
+    report.stop_reason = "max_iter".into();
+    for it in 1..=opts.max_iter {
+        // normal equations, accumulated in parallel over chunks of samples
+        let chunk = (train.len() / 16).max(64);
+        let (a, g) = train
+            .par_chunks(chunk)
+            .map(|idx| {
+                // this chunk's Jacobian rows (column-major rows x np) and residuals, then
+                // J^T J and J^T e by matrix products
+                let rows = idx.len() * n_out;
+                let mut j = DMatrix::<f64>::zeros(rows, np);
+                let mut e = DVector::<f64>::zeros(rows);
+                let mut out = vec![0.0; n_out];
+                let mut jac = vec![0.0; n_out * np];
+                for (r, &i) in idx.iter().enumerate() {
+                    mlp.jacobian(&x[i * n_in..(i + 1) * n_in], &mut out, &mut jac);
+                    for o in 0..n_out {
+                        let row = r * n_out + o;
+                        for p in 0..np {
+                            j[(row, p)] = jac[o * np + p];
+                        }
+                        e[row] = y[i * n_out + o] - out[o];
+                    }
+                }
+                let mut a = DMatrix::<f64>::zeros(np, np);
+                a.gemm_tr(1.0, &j, &j, 0.0);
+                let g = j.tr_mul(&e);
+                (a, g)
+            })
+            .reduce(|| (DMatrix::zeros(np, np), DVector::zeros(np)), |(a1, g1), (a2, g2)| (a1 + a2, g1 + g2));
+        let a = a.symmetric_part();
+        let p0 = DVector::from_vec(mlp.params());
+        let mut accepted = false;
+        while mu <= opts.mu_max {
+            let mut m = a.clone();
+            for k in 0..np {
+                m[(k, k)] += mu;
+            }
+            if let Some(ch) = m.cholesky() {
+                let delta = ch.solve(&g);
+                let trial = &p0 + &delta;
+                mlp.set_params(trial.as_slice());
+                let new_loss = mse(mlp, &x, &y, n_in, n_out, &train);
+                if new_loss.is_finite() && new_loss < loss {
+                    loss = new_loss;
+                    mu = (mu * opts.mu_dec).max(1e-20);
+                    accepted = true;
+                    break;
+                }
+            }
+            mu *= opts.mu_inc;
+        }
+        if !accepted {
+            mlp.set_params(p0.as_slice());
+            report.stop_reason = "mu_max (no step lowers the loss)".into();
+            break;
+        }
+        let v = mse(mlp, &x, &y, n_in, n_out, &val);
+        report.history.push(Epoch { iteration: it, train_loss: loss, val_loss: v, mu });
+        progress(it, loss, v);
+        if val.is_empty() || v < best_val {
+            best_val = if val.is_empty() { loss } else { v };
+            best = mlp.params();
+            since_best = 0;
+        } else {
+            since_best += 1;
+            if since_best >= opts.patience {
+                report.stop_reason = "validation loss stopped improving".into();
+                break;
+            }
+        }
+        if loss <= opts.goal {
+            report.stop_reason = "goal reached".into();
+            break;
+        }
+    }
+    mlp.set_params(&best);
+    report.best_val_loss = best_val;
+    Ok(report)
+}

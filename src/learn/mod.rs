@@ -1,0 +1,143 @@
+//! Training the MLP compensator: data sets from the environment (the residual is read from the
+//! plant's step, the one place it is computed), Levenberg–Marquardt (the paper's method) and
+//! Adam.
+
+pub mod adam;
+pub mod dataset;
+pub mod lm;
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::mlp::Mlp;
+use crate::error::{GimbalError, Result};
+
+/// Input/target pairs, row-major.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Dataset {
+    /// Inputs, `n x n_in`.
+    pub x: Vec<f64>,
+    /// Targets, `n x n_out`.
+    pub y: Vec<f64>,
+    /// Input width.
+    pub n_in: usize,
+    /// Target width.
+    pub n_out: usize,
+}
+
+impl Dataset {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        if self.n_in == 0 {
+            0
+        } else {
+            self.x.len() / self.n_in
+        }
+    }
+    /// No samples.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Check shapes and finiteness.
+    pub fn validate(&self) -> Result<()> {
+        if self.n_in == 0 || self.n_out == 0 || self.x.len() % self.n_in != 0 || self.y.len() != self.len() * self.n_out {
+            return Err(GimbalError::Shape { what: "dataset".into(), expected: "x: n x n_in, y: n x n_out".into(), got: format!("{} and {} values", self.x.len(), self.y.len()) });
+        }
+        if self.len() < 4 {
+            return Err(GimbalError::config("dataset", "needs at least 4 samples"));
+        }
+        if let Some(i) = self.x.iter().chain(&self.y).position(|v| !v.is_finite()) {
+            return Err(GimbalError::non_finite(format!("dataset value {i}")));
+        }
+        Ok(())
+    }
+}
+
+/// One entry of a training history.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Epoch {
+    /// Iteration (LM) or epoch (Adam).
+    pub iteration: usize,
+    /// Mean squared error on the training split (normalized targets).
+    pub train_loss: f64,
+    /// Mean squared error on the validation split (normalized targets).
+    pub val_loss: f64,
+    /// LM damping (0 for Adam).
+    pub mu: f64,
+}
+
+/// What a training run reports.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrainReport {
+    /// Loss history, one entry per accepted step / epoch.
+    pub history: Vec<Epoch>,
+    /// The best validation loss (its parameters are the ones kept).
+    pub best_val_loss: f64,
+    /// Why training stopped.
+    pub stop_reason: String,
+}
+
+/// Fit the normalization of `mlp` to the data (means and standard deviations per column).
+pub fn fit_normalization(mlp: &mut Mlp, data: &Dataset) {
+    let stats = |v: &[f64], w: usize| -> (Vec<f64>, Vec<f64>) {
+        let n = (v.len() / w).max(1) as f64;
+        let mean: Vec<f64> = (0..w).map(|j| v.iter().skip(j).step_by(w).sum::<f64>() / n).collect();
+        let std: Vec<f64> = (0..w)
+            .map(|j| {
+                let s = (v.iter().skip(j).step_by(w).map(|x| (x - mean[j]).powi(2)).sum::<f64>() / n).sqrt();
+                if s > 1e-12 {
+                    s
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        (mean, std)
+    };
+    let (m, s) = stats(&data.x, data.n_in);
+    mlp.in_mean = m;
+    mlp.in_std = s;
+    let (m, s) = stats(&data.y, data.n_out);
+    mlp.out_mean = m;
+    mlp.out_std = s;
+}
+
+/// Normalized copies of the data under `mlp`'s normalization.
+pub(crate) fn normalized(mlp: &Mlp, data: &Dataset) -> (Vec<f64>, Vec<f64>) {
+    let x = data.x.chunks(data.n_in).flat_map(|r| r.iter().enumerate().map(|(j, v)| (v - mlp.in_mean[j]) / mlp.in_std[j]).collect::<Vec<_>>()).collect();
+    let y = data.y.chunks(data.n_out).flat_map(|r| r.iter().enumerate().map(|(j, v)| (v - mlp.out_mean[j]) / mlp.out_std[j]).collect::<Vec<_>>()).collect();
+    (x, y)
+}
+
+/// Deterministic train/validation split: blocks of `block` consecutive samples, every
+/// `round(1 / val_fraction)`-th block to validation. Returns the sample indices.
+pub(crate) fn split(n: usize, val_fraction: f64, block: usize) -> (Vec<usize>, Vec<usize>) {
+    if val_fraction <= 0.0 {
+        return ((0..n).collect(), Vec::new());
+    }
+    let every = (1.0 / val_fraction).round().max(2.0) as usize;
+    let (mut train, mut val) = (Vec::new(), Vec::new());
+    for i in 0..n {
+        if (i / block) % every == every - 1 {
+            val.push(i);
+        } else {
+            train.push(i);
+        }
+    }
+    (train, val)
+}
+
+/// Mean squared error of the normalized outputs over `idx`.
+pub(crate) fn mse(mlp: &Mlp, x: &[f64], y: &[f64], n_in: usize, n_out: usize, idx: &[usize]) -> f64 {
+    if idx.is_empty() {
+        return f64::NAN;
+    }
+    let mut out = vec![0.0; n_out];
+    let mut s = 0.0;
+    for &i in idx {
+        mlp.forward_normalized(&x[i * n_in..(i + 1) * n_in], &mut out);
+        for o in 0..n_out {
+            s += (y[i * n_out + o] - out[o]).powi(2);
+        }
+    }
+    s / (idx.len() * n_out) as f64
+}
