@@ -54,10 +54,11 @@ fn adam_trains() {
 
 #[test]
 fn dataset_is_deterministic_and_equals_the_env_residual() {
-    let cfg = DatasetConfig { duration: 0.5, decimate: 1, ..DatasetConfig::default() };
+    let cfg = DatasetConfig { duration: 0.5, decimate: 1, coverage_deg: vec![], ..DatasetConfig::default() };
     let a = generate(&cfg).unwrap();
     assert_eq!(a, generate(&cfg).unwrap());
     assert_eq!(a.len(), 500);
+    assert_eq!(generate(&DatasetConfig { duration: 0.5, ..DatasetConfig::default() }).unwrap().len(), 2000);
     // the same rollout through the environment
     let task = TaskConfig {
         episode_steps: 500,
@@ -70,6 +71,7 @@ fn dataset_is_deterministic_and_equals_the_env_residual() {
         env.step([0.0, 0.0]).unwrap();
         let info = env.info();
         assert_eq!(&a.y[2 * k..2 * k + 2], info.delta_u_true.as_slice());
-        assert_eq!(&a.x[4 * 1 + 6 * k..6 * k + 6], info.u_d.as_slice());
+        let r = env.references().eval(k as f64 * 1e-3);
+        assert_eq!(&a.x[6 * k..6 * k + 4], &[r[0].pos, r[1].pos, r[0].vel, r[1].vel]);
     }
 }

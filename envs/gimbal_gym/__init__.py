@@ -23,7 +23,7 @@ from ._core import (
     SingularSystemError,
     __version__,
 )
-from . import controllers, disturbance, dynamics, metrics, motor, randomize, reference
+from . import controllers, disturbance, dynamics, metrics, motor, nn, randomize, reference
 
 import gymnasium as _gym
 
@@ -51,6 +51,7 @@ __all__ = [
     "dynamics",
     "metrics",
     "motor",
+    "nn",
     "randomize",
     "reference",
 ]

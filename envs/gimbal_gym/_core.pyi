@@ -34,6 +34,9 @@ __all__ = [
     "percent_decrease",
     "Batch",
     "raw_throughput",
+    "MLP",
+    "train",
+    "dataset",
 ]
 
 __version__: str
@@ -226,3 +229,37 @@ class Batch:
     def qdd(self) -> _Array: ...
 
 def raw_throughput(config: str, num_envs: int, num_threads: int, steps: int) -> float: ...
+
+@final
+class MLP:
+    def __new__(cls, sizes: list[int] = ..., seed: int = 0) -> MLP: ...
+    @staticmethod
+    def from_json(s: str) -> MLP: ...
+    def to_json(self) -> str: ...
+    @property
+    def sizes(self) -> list[int]: ...
+    @property
+    def n_params(self) -> int: ...
+    def predict(self, x: ArrayLike) -> _Array: ...
+    def __eq__(self, value: object, /) -> bool: ...
+    def __reduce__(self) -> tuple[Any, tuple[str]]: ...
+
+def train(
+    mlp: MLP,
+    x: ArrayLike,
+    y: ArrayLike,
+    method: str = "lm",
+    options: Mapping[str, Any] | None = None,
+    progress: Any | None = None,
+) -> tuple[MLP, dict[str, Any]]: ...
+def dataset(
+    randomization: _SpecLike = None,
+    episodes: int = 1,
+    seed: int = 0,
+    duration: float = 20.0,
+    residual: str = "true",
+    inverse_model: str = "ideal",
+    decimate: int = 1,
+    reference: Mapping[str, Any] | None = None,
+    coverage_deg: list[float] = ...,
+) -> tuple[_Array, _Array]: ...

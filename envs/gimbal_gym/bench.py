@@ -113,11 +113,25 @@ ControllerFactory = Callable[[], Any]
 
 
 def controller_factory(spec: str) -> ControllerFactory:
-    """A factory for the controller named by ``spec`` ("pid", "adrc", "inverse")."""
+    """A factory for the controller named by ``spec``: "pid", "adrc", "inverse", or
+    "pid+mlp:PATH" (the PID with the MLP compensator whose JSON weights are at PATH)."""
     name = spec.strip()
     if name in BUILTIN:
         return lambda: ctl.make(name)
-    raise ValueError(f"unknown controller {spec!r}; available: {', '.join(BUILTIN)}")
+    if name.startswith("pid+mlp:"):
+        path = name.split(":", 1)[1]
+        if not os.path.isfile(path):
+            raise ValueError(f"pid+mlp: no weights file {path!r}")
+        with open(path, encoding="utf-8") as f:
+            weights = json.loads(f.read())
+        gg.nn.MLP.from_json(json.dumps(weights))  # validate early, naming the file on error
+        return lambda: ctl.Controller("pid_mlp", {"mlp": weights})
+    raise ValueError(f"unknown controller {spec!r}; available: {', '.join(BUILTIN)}, pid+mlp:PATH")
+
+
+def controller_name(spec: str) -> str:
+    """The short name used in tables ("pid+mlp" for "pid+mlp:PATH")."""
+    return spec.split(":", 1)[0].strip()
 
 
 def _progress(total: int, enabled: bool):
@@ -228,7 +242,7 @@ def run_suite(
     if seeds < 1:
         raise ValueError("--seeds must be >= 1")
     spec, described = load_spec(randomization, plant_file)
-    factories = {name.strip(): controller_factory(name) for name in controllers}
+    factories = {controller_name(name): controller_factory(name) for name in controllers}
     if not factories:
         raise ValueError("no controllers given")
     cases = SUITES[suite]()
@@ -238,7 +252,8 @@ def run_suite(
     try:
         for name, make in factories.items():
             controller = make()
-            limit = controller.config.get("torque_limit") or controller.config["pid"]["torque_limit"]
+            cfg = controller.config
+            limit = cfg["torque_limit"] if "torque_limit" in cfg else cfg["pid"]["torque_limit"]
             for seed in range(seeds):
                 for case in cases:
                     trace = run_case(controller, case, spec, seed)
@@ -263,6 +278,28 @@ def _fmt(values: list[float], digits: int = 3) -> str:
     if len(values) == 1:
         return f"{values[0]:.{digits}g}"
     return f"{np.mean(values):.{digits}g} ± {np.std(values):.2g}"
+
+
+# The paper's Tables II-III (azimuth, percent decrease wrt. PID: mean tracking / peak error).
+PAPER_TABLES = {
+    ("set1", "pid+mlp"): (44.3, 97.65),
+    ("set1", "adrc"): (44.2, 88.13),
+    ("set1", "inverse"): (31.54, 60.57),
+    ("set5", "pid+mlp"): (14.25, 54.5),
+    ("set5", "adrc"): (-246.48, 15.8),
+    ("set5", "inverse"): (31.54, 60.57),
+}
+
+
+def paper_comparison(results: dict[str, Any]) -> str:
+    """Our azimuth percent decreases beside the paper's Tables II-III."""
+    imp = {(r["reference"], r["controller"]): r for r in results["improvement_vs_pid"] if r["axis"] == "azimuth"}
+    rows = ["| reference | controller | paper: mean / peak (%) | ours: mean / peak (%) |", "|---|---|---|---|"]
+    for (ref, name), (pm, pp) in PAPER_TABLES.items():
+        if (ref, name) in imp:
+            r = imp[(ref, name)]
+            rows.append(f"| {ref} | {name} | {pm:.2f} / {pp:.2f} | {r['mean_abs_error_pct']:.2f} / {r['peak_error_pct']:.2f} |")
+    return "\n".join(rows) if len(rows) > 2 else ""
 
 
 def markdown_tables(results: dict[str, Any]) -> str:
@@ -375,7 +412,7 @@ def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="gimbal-gym bench", description="Run the paper's benchmark suite.")
     ap.add_argument("--suite", default="paper", choices=sorted(SUITES) + list(OTHER_SUITES))
-    ap.add_argument("--controllers", default="pid,adrc,inverse", help="comma-separated: " + ", ".join(BUILTIN))
+    ap.add_argument("--controllers", default="pid,adrc,inverse", help="comma-separated: " + ", ".join(BUILTIN) + ", pid+mlp:PATH")
     ap.add_argument("--plant", default=None, help="a gg.Params JSON file (the gimbal's parameters)")
     ap.add_argument("--randomization", default="paper", help="preset (none, paper, wide) or a spec JSON file")
     ap.add_argument("--seeds", type=int, default=1, help="plants sampled per case (default 1)")
@@ -412,6 +449,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     files = [] if args.no_plots else write_plots(results, traces, args.out)
     print(f"Benchmark suite '{args.suite}' on the '{results['plant']['randomization']}' plant, {args.seeds} seed(s):")
     print(markdown_tables(results))
+    cmp = paper_comparison(results)
+    if cmp:
+        print("\n**Azimuth, Tables II (Set 1) and III (Set 5): the paper's figures beside ours**\n")
+        print(cmp)
     print(f"\nwrote {os.path.join(args.out, 'results.json')}" + (f" and {len(files)} plots" if files else ""))
     return 0
 

@@ -1,6 +1,7 @@
-//! The paper's NN-based controller (Fig. 14): the cascaded PID's torque `u_d` plus the MLP
-//! compensation, `u = u_d - delta_u_hat(r_d, r_d_dot, u_d)` (DESIGN §3), limited to the torque
-//! limit.
+//! The paper's NN-based controller (Fig. 14): the cascaded PID's torque plus the MLP
+//! compensation, `u = u_pid - delta_u_hat(r_d, r_d_dot, u_d)` (DESIGN §3), limited to the torque
+//! limit; `u_d` is the ideal inverse torque of the desired motion, as in training
+//! ([`crate::learn::dataset::inputs`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -26,6 +27,7 @@ pub struct PidMlpConfig {
 pub struct PidMlp {
     cfg: PidMlpConfig,
     pid: Pid,
+    ideal: crate::plant::residual::InverseModel,
 }
 
 impl PidMlp {
@@ -36,7 +38,8 @@ impl PidMlp {
             return Err(GimbalError::config("mlp", format!("needs 6 inputs and 2 outputs, has {} and {}", cfg.mlp.inputs(), cfg.mlp.outputs())));
         }
         let pid = Pid::new(cfg.pid.clone())?;
-        Ok(Self { cfg, pid })
+        let ideal = crate::plant::residual::InverseModel::new(&crate::model::Params::paper(), crate::plant::residual::InverseModelKind::Ideal)?;
+        Ok(Self { cfg, pid, ideal })
     }
 }
 
@@ -46,10 +49,11 @@ impl Controller for PidMlp {
     }
 
     fn step(&mut self, input: &ControlInput<'_>) -> Result<Vec2> {
-        let u_d = self.pid.step(input)?;
-        let r = input.reference;
+        let u_pid = self.pid.step(input)?;
+        let x = crate::learn::dataset::inputs(&self.ideal, &input.reference)?;
         let mut du = [0.0; 2];
-        self.cfg.mlp.predict(&[r[0].pos, r[1].pos, r[0].vel, r[1].vel, u_d.x, u_d.y], &mut du);
+        self.cfg.mlp.predict(&x, &mut du);
+        let u_d = u_pid;
         let mut u = Vec2::zeros();
         for k in 0..2 {
             let lim = self.cfg.pid.torque_limit[k];

@@ -54,6 +54,18 @@ impl PyController {
     #[new]
     #[pyo3(signature = (kind, config=None))]
     fn new(kind: &str, config: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        if kind == "pid_mlp" {
+            let c = config.filter(|c| !c.is_none()).ok_or_else(|| errors::invalid_config("config", "pid_mlp needs {\"mlp\": <weights>} (and optionally \"pid\")"))?;
+            let mut v = if c.is_instance_of::<PyString>() {
+                serde_json::from_str::<serde_json::Value>(&c.extract::<String>()?).map_err(|e| errors::invalid_config("config", &e.to_string()))?
+            } else {
+                to_json_value(c, "")?
+            };
+            v["kind"] = serde_json::Value::String("pid_mlp".into());
+            let cfg: ControllerConfig = from_py(&value_to_py(c.py(), &v)?, "config")?;
+            let inner = cfg.build().map_err(|e| errors::to_py(e, "config"))?;
+            return Ok(Self { cfg, inner });
+        }
         let default = ControllerConfig::default_for(kind).map_err(|e| errors::to_py(e, ""))?;
         let cfg = match config.filter(|c| !c.is_none()) {
             None => default,

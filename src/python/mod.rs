@@ -6,6 +6,7 @@ mod batch;
 mod control;
 mod dynamics;
 mod errors;
+mod nn;
 mod params;
 mod plant;
 mod randomize;
@@ -25,6 +26,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(randomize::paper_torques, m)?)?;
     control::register(m)?;
     m.add_class::<batch::PyBatch>()?;
+    m.add_class::<nn::PyMlp>()?;
+    m.add_function(wrap_pyfunction!(nn::train, m)?)?;
+    m.add_function(wrap_pyfunction!(nn::dataset, m)?)?;
     m.add_function(wrap_pyfunction!(batch::raw_throughput, m)?)?;
     Ok(())
 }

@@ -6,7 +6,7 @@ import sys
 
 def test_stubtest_core():
     proc = subprocess.run(
-        [sys.executable, "-m", "mypy.stubtest", "gimbal_gym._core", "gimbal_gym.dynamics", "gimbal_gym.motor", "gimbal_gym.randomize", "gimbal_gym.disturbance", "gimbal_gym.controllers", "gimbal_gym.reference", "gimbal_gym.metrics"],
+        [sys.executable, "-m", "mypy.stubtest", "gimbal_gym._core", "gimbal_gym.dynamics", "gimbal_gym.motor", "gimbal_gym.randomize", "gimbal_gym.disturbance", "gimbal_gym.controllers", "gimbal_gym.reference", "gimbal_gym.metrics", "gimbal_gym.nn"],
         capture_output=True,
         text=True,
     )

@@ -1,0 +1,183 @@
+//! `gimbal_gym.nn`: the MLP, its training and the compensator data sets.
+
+use numpy::ndarray::Array2;
+use numpy::IntoPyArray;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::arrays::output;
+use super::errors;
+use super::plant::value_to_py;
+use super::randomize::resolve_spec;
+use crate::control::mlp::Mlp;
+use crate::learn::adam::{train_adam, AdamOptions};
+use crate::learn::dataset::{generate, DatasetConfig, ResidualKind};
+use crate::learn::lm::{train_lm, LmOptions};
+use crate::learn::Dataset;
+use crate::plant::residual::InverseModelKind;
+
+/// A dense network: tanh hidden layers, linear output, input/output normalization.
+#[pyclass(name = "MLP", module = "gimbal_gym._core", eq)]
+#[derive(Clone, PartialEq)]
+pub struct PyMlp {
+    pub(crate) inner: Mlp,
+}
+
+fn matrix(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, usize, usize)> {
+    let np = obj.py().import("numpy")?;
+    let a = np.call_method1("ascontiguousarray", (obj, "float64"))?;
+    let shape: Vec<usize> = a.getattr("shape")?.extract()?;
+    let (n, w) = match shape.as_slice() {
+        [n, w] => (*n, *w),
+        _ => return Err(PyValueError::new_err(format!("`{name}` must be 2-D (N, width), got shape {shape:?}"))),
+    };
+    let flat: Vec<f64> = a.call_method0("ravel")?.call_method0("tolist")?.extract()?;
+    if let Some(i) = flat.iter().position(|v| !v.is_finite()) {
+        return Err(errors::non_finite(&format!("{name}[{}, {}]", i / w.max(1), i % w.max(1))));
+    }
+    Ok((flat, n, w))
+}
+
+#[pymethods]
+impl PyMlp {
+    /// `sizes = (inputs, hidden..., outputs)`, Xavier-uniform weights from `seed`.
+    #[new]
+    #[pyo3(signature = (sizes=vec![6, 20, 20, 2], seed=0))]
+    fn new(sizes: Vec<usize>, seed: u64) -> PyResult<Self> {
+        Mlp::new(&sizes, seed).map(|inner| Self { inner }).map_err(|e| errors::to_py(e, ""))
+    }
+    /// From the JSON weights.
+    #[staticmethod]
+    fn from_json(s: &str) -> PyResult<Self> {
+        Mlp::from_json(s).map(|inner| Self { inner }).map_err(|e| errors::to_py(e, "mlp"))
+    }
+    /// The JSON weights (floats round-trip exactly).
+    fn to_json(&self) -> String {
+        self.inner.to_json()
+    }
+    /// Layer widths.
+    #[getter]
+    fn sizes(&self) -> Vec<usize> {
+        let mut v = vec![self.inner.inputs()];
+        v.extend(self.inner.layers.iter().map(|l| l.outputs));
+        v
+    }
+    /// Trainable parameters.
+    #[getter]
+    fn n_params(&self) -> usize {
+        self.inner.n_params()
+    }
+    /// Predictions for the rows of `x` (N, inputs) -> (N, outputs).
+    fn predict<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let (flat, n, w) = matrix(x, "x")?;
+        if w != self.inner.inputs() {
+            return Err(PyValueError::new_err(format!("`x` must have {} columns, got {w}", self.inner.inputs())));
+        }
+        let no = self.inner.outputs();
+        let mut out = vec![0.0; n * no];
+        for i in 0..n {
+            self.inner.predict(&flat[i * w..(i + 1) * w], &mut out[i * no..(i + 1) * no]);
+        }
+        output(py, out, no, Some(n))
+    }
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        Ok((py.get_type::<PyMlp>().getattr("from_json")?, (self.inner.to_json(),)))
+    }
+    fn __repr__(&self) -> String {
+        format!("MLP(sizes={:?}, n_params={})", self.sizes(), self.inner.n_params())
+    }
+}
+
+/// Train a copy of `mlp` on `(x, y)` with "lm" (Levenberg–Marquardt) or "adam"; returns the
+/// trained network and `{"history": [...], "best_val_loss", "stop_reason"}`.
+/// `options`: LM `max_iter, mu, mu_inc, mu_dec, mu_max, patience, val_fraction, goal` or Adam
+/// `epochs, lr, batch_size, val_fraction, patience, seed`. `progress(iteration, train, val)`.
+#[pyfunction]
+#[pyo3(signature = (mlp, x, y, method="lm", options=None, progress=None))]
+pub(crate) fn train<'py>(
+    py: Python<'py>,
+    mlp: &PyMlp,
+    x: &Bound<'py, PyAny>,
+    y: &Bound<'py, PyAny>,
+    method: &str,
+    options: Option<&Bound<'py, PyDict>>,
+    progress: Option<Bound<'py, PyAny>>,
+) -> PyResult<(PyMlp, Bound<'py, PyAny>)> {
+    let (xs, n, wi) = matrix(x, "x")?;
+    let (ys, ny, wo) = matrix(y, "y")?;
+    if n != ny {
+        return Err(PyValueError::new_err(format!("`x` has {n} rows but `y` has {ny}")));
+    }
+    let data = Dataset { x: xs, y: ys, n_in: wi, n_out: wo };
+    let opts_json = match options {
+        Some(o) => super::params::to_json_value(o.as_any(), "")?.to_string(),
+        None => "{}".into(),
+    };
+    let mut m = mlp.inner.clone();
+    let mut cb = |it: usize, tl: f64, vl: f64| {
+        if let Some(f) = &progress {
+            let _ = f.call1((it, tl, vl));
+        }
+    };
+    let rep = match method {
+        "lm" => {
+            let o: LmOptions = crate::model::params::from_json_named(&opts_json).map_err(|e| errors::to_py(e, "options"))?;
+            train_lm(&mut m, &data, &o, &mut cb)
+        }
+        "adam" => {
+            let o: AdamOptions = crate::model::params::from_json_named(&opts_json).map_err(|e| errors::to_py(e, "options"))?;
+            train_adam(&mut m, &data, &o, &mut cb)
+        }
+        other => return Err(errors::invalid_config("method", &format!("unknown method {other:?}; expected \"lm\" or \"adam\""))),
+    }
+    .map_err(|e| errors::to_py(e, "train"))?;
+    Ok((PyMlp { inner: m }, value_to_py(py, &serde_json::to_value(&rep).expect("serializes"))?))
+}
+
+/// The compensator's training data (Fig. 13): `(x, y)` with `x` = `[r_az, r_el, r_dot_az,
+/// r_dot_el, u_d_az, u_d_el]` (rad, rad/s, N m; `u_d` the ideal inverse torque of the desired
+/// motion) and `y` = `delta_u` (N m), from zero-action
+/// rollouts of Compensation-v0 over the paper's training sweep (`duration` s per episode) on
+/// `episodes` plants sampled from `randomization`, plus constant-amplitude sweeps at
+/// `coverage_deg` (see `learn::dataset::DatasetConfig`).
+#[pyfunction]
+#[pyo3(signature = (randomization=None, episodes=1, seed=0, duration=20.0, residual="true", inverse_model="ideal", decimate=1, reference=None, coverage_deg=vec![2.0, 5.0, 8.0]))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn dataset<'py>(
+    py: Python<'py>,
+    randomization: Option<&Bound<'py, PyAny>>,
+    episodes: usize,
+    seed: u64,
+    duration: f64,
+    residual: &str,
+    inverse_model: &str,
+    decimate: usize,
+    reference: Option<&Bound<'py, PyAny>>,
+    coverage_deg: Vec<f64>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let spec = match randomization {
+        None => resolve_spec(Some(&pyo3::types::PyString::new(py, "paper").into_any()))?,
+        Some(r) => resolve_spec(Some(r))?,
+    };
+    let residual = match residual {
+        "true" => ResidualKind::True,
+        "measured" => ResidualKind::Measured,
+        other => return Err(errors::invalid_config("residual", &format!("unknown residual {other:?}; expected \"true\" or \"measured\""))),
+    };
+    let inverse_model = match inverse_model {
+        "ideal" | "proposed" => InverseModelKind::Ideal,
+        "simple" => InverseModelKind::Simple,
+        other => return Err(errors::invalid_config("inverse_model", &format!("unknown inverse model {other:?}; expected \"proposed\" or \"simple\""))),
+    };
+    let reference = match reference {
+        Some(r) if !r.is_none() => Some(crate::model::params::from_json_named(&super::params::to_json_value(r, "")?.to_string()).map_err(|e| errors::to_py(e, "reference"))?),
+        _ => None,
+    };
+    let cfg = DatasetConfig { randomization: spec, episodes, seed, duration, reference, coverage_deg, residual, inverse_model, decimate };
+    let d = py.detach(|| generate(&cfg)).map_err(|e| errors::to_py(e, "dataset"))?;
+    let n = d.len();
+    let x = Array2::from_shape_vec((n, d.n_in), d.x).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let y = Array2::from_shape_vec((n, d.n_out), d.y).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok((x.into_pyarray(py).into_any(), y.into_pyarray(py).into_any()))
+}
