@@ -55,3 +55,12 @@ __all__ = [
     "randomize",
     "reference",
 ]
+
+
+def __getattr__(name: str):
+    # `gg.sb3` imports stable-baselines3 (the optional `sb3` extra) only when first used.
+    if name == "sb3":
+        import importlib
+
+        return importlib.import_module(".sb3", __name__)
+    raise AttributeError(f"module 'gimbal_gym' has no attribute {name!r}")

@@ -55,6 +55,10 @@ def test_short_ppo_run_trains_saves_reloads_and_evaluates(tmp_path):
     assert np.isfinite(mean) and np.isfinite(std)
 
 
+def test_lazy_attribute():
+    assert gg.sb3.make_vec_env is make_vec_env
+
+
 def test_not_a_gimbal_env():
     with pytest.raises(ValueError):
         make_vec_env("CartPole-v1", n_envs=2)
