@@ -15,6 +15,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -52,7 +53,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # 1. Fig. 29 on the paper plant
     fig29, _ = bench.run_suite("paper", ["pid", f"pid+mlp:{paths['proposed']}"], progress=False)
     simple, _ = bench.run_suite("paper", [f"pid+mlp:{paths['simple']}"], progress=False)
-    study = {
+    study: dict[str, Any] = {
         "fig29_elevation_mean_error_deg": {
             "pid": mean_errors(fig29, "pid", "elevation"),
             "pid+mlp (proposed inverse model)": mean_errors(fig29, "pid+mlp", "elevation"),
