@@ -5,7 +5,7 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
-use super::{fit_normalization, mse, normalized, split, Dataset, Epoch, TrainReport};
+use super::{fit_normalization, mse, normalized, split, Dataset, EarlyStopping, Epoch, TrainReport};
 use crate::control::mlp::Mlp;
 use crate::error::Result;
 
@@ -45,9 +45,8 @@ pub fn train_adam(mlp: &mut Mlp, data: &Dataset, opts: &AdamOptions, mut progres
     let (mut m, mut v) = (vec![0.0; np], vec![0.0; np]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
     let mut p = mlp.params();
-    let mut report = TrainReport { best_val_loss: f64::INFINITY, stop_reason: "epochs".into(), ..TrainReport::default() };
-    let mut best = p.clone();
-    let mut since_best = 0;
+    let mut report = TrainReport { stop_reason: "epochs".into(), ..TrainReport::default() };
+    let mut stop = EarlyStopping::new(f64::INFINITY, p.clone(), opts.patience);
     let mut t = 0;
     let mut out = vec![0.0; n_out];
     let mut jac = vec![0.0; n_out * np];
@@ -78,18 +77,12 @@ pub fn train_adam(mlp: &mut Mlp, data: &Dataset, opts: &AdamOptions, mut progres
         let vl = if val.is_empty() { tl } else { mse(mlp, &x, &y, n_in, n_out, &val) };
         report.history.push(Epoch { iteration: epoch, train_loss: tl, val_loss: vl, mu: 0.0 });
         progress(epoch, tl, vl);
-        if vl < report.best_val_loss {
-            report.best_val_loss = vl;
-            best = p.clone();
-            since_best = 0;
-        } else {
-            since_best += 1;
-            if since_best >= opts.patience {
-                report.stop_reason = "validation loss stopped improving".into();
-                break;
-            }
+        if stop.update(vl, || p.clone()) {
+            report.stop_reason = "validation loss stopped improving".into();
+            break;
         }
     }
-    mlp.set_params(&best);
+    mlp.set_params(&stop.best_params);
+    report.best_val_loss = stop.best_loss;
     Ok(report)
 }

@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{fit_normalization, mse, normalized, split, Dataset, Epoch, TrainReport};
+use super::{fit_normalization, mse, normalized, split, Dataset, EarlyStopping, Epoch, TrainReport};
 use crate::control::mlp::Mlp;
 use crate::error::Result;
 
@@ -54,9 +54,8 @@ pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: i
     let np = mlp.n_params();
     let mut report = TrainReport::default();
     let mut loss = mse(mlp, &x, &y, n_in, n_out, &train);
-    let mut best_val = mse(mlp, &x, &y, n_in, n_out, &val);
-    let mut best = mlp.params();
-    let mut since_best = 0;
+    let initial_val = if val.is_empty() { loss } else { mse(mlp, &x, &y, n_in, n_out, &val) };
+    let mut stop = EarlyStopping::new(initial_val, mlp.params(), opts.patience);
     let mut mu = opts.mu;
     report.stop_reason = "max_iter".into();
     for it in 1..=opts.max_iter {
@@ -118,23 +117,16 @@ pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: i
         let v = mse(mlp, &x, &y, n_in, n_out, &val);
         report.history.push(Epoch { iteration: it, train_loss: loss, val_loss: v, mu });
         progress(it, loss, v);
-        if val.is_empty() || v < best_val {
-            best_val = if val.is_empty() { loss } else { v };
-            best = mlp.params();
-            since_best = 0;
-        } else {
-            since_best += 1;
-            if since_best >= opts.patience {
-                report.stop_reason = "validation loss stopped improving".into();
-                break;
-            }
+        if stop.update(if val.is_empty() { loss } else { v }, || mlp.params()) {
+            report.stop_reason = "validation loss stopped improving".into();
+            break;
         }
         if loss <= opts.goal {
             report.stop_reason = "goal reached".into();
             break;
         }
     }
-    mlp.set_params(&best);
-    report.best_val_loss = best_val;
+    mlp.set_params(&stop.best_params);
+    report.best_val_loss = stop.best_loss;
     Ok(report)
 }

@@ -141,3 +141,31 @@ pub(crate) fn mse(mlp: &Mlp, x: &[f64], y: &[f64], n_in: usize, n_out: usize, id
     }
     s / (idx.len() * n_out) as f64
 }
+
+/// Early stopping on the validation loss: keeps the best parameters and counts the steps since
+/// they were found.
+#[derive(Clone, Debug)]
+pub(crate) struct EarlyStopping {
+    pub best_loss: f64,
+    pub best_params: Vec<f64>,
+    since_best: usize,
+    patience: usize,
+}
+
+impl EarlyStopping {
+    pub fn new(loss: f64, params: Vec<f64>, patience: usize) -> Self {
+        Self { best_loss: loss, best_params: params, since_best: 0, patience }
+    }
+    /// Record a step's validation loss; true when training should stop.
+    pub fn update(&mut self, loss: f64, params: impl FnOnce() -> Vec<f64>) -> bool {
+        if loss < self.best_loss {
+            self.best_loss = loss;
+            self.best_params = params();
+            self.since_best = 0;
+            false
+        } else {
+            self.since_best += 1;
+            self.since_best >= self.patience
+        }
+    }
+}
