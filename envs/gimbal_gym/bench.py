@@ -1,14 +1,24 @@
-"""The paper's benchmark suite (Sec. IV, Tables II-III, Figs. 15-23) for any controller.
+"""The benchmark suites for any controller or policy: ``paper`` (Sec. IV, Tables II-III, Figs.
+15-23), ``robustness`` (held-out plants and parameter sweeps, :mod:`gimbal_gym.robustness`) and
+``throughput``.
 
     gimbal-gym bench --suite paper --controllers pid,adrc,inverse --out results/
+    gimbal-gym bench --suite paper --controllers pid,sb3:runs/ppo/model.zip,py:my_pkg.policies:Policy --out out/
     python -m gimbal_gym.bench --controllers pid,adrc --randomization wide --seeds 5 --out out/
 
-Cases: Reference Sets 1-5 (5 deg azimuth sine and 5 deg elevation cosine at 1..5 Hz), the tuning
-pulse (+-3 deg, 2 s, 50%), and the bandwidth chirp (1 deg, 0 -> 20 Hz in 10 s). Every case runs on
-the plant sampled from ``--randomization`` (default ``paper``: the nominal gimbal with Eqns 18-19,
-as in the paper's simulations) for each seed; ``--plant FILE`` replaces the gimbal's parameters
-(a ``gg.Params`` JSON). Writes ``results.json`` and PNG plots to ``--out`` and prints markdown
-tables like Tables II-III (percent decrease with respect to PID; positive = better).
+Controllers (``--controllers``, comma-separated; :mod:`gimbal_gym.policies`): ``pid``, ``adrc``,
+``inverse``, ``pid+mlp:PATH`` (the MLP compensator's JSON weights), ``sb3:PATH`` (a saved
+Stable-Baselines3 model) and ``py:MODULE:CALLABLE`` (your own policy). All of them run through
+the same runner interface on the same references and sampled plants.
+
+Cases of ``paper``: Reference Sets 1-5 (5 deg azimuth sine and 5 deg elevation cosine at
+1..5 Hz), the tuning pulse (+-3 deg, 2 s, 50%), and the bandwidth chirp (1 deg, 0 -> 20 Hz in
+10 s); ``--cases`` selects some. Every case runs on the plant sampled from ``--randomization``
+(default ``paper``: the nominal gimbal with Eqns 18-19, as in the paper's simulations) for each
+seed; ``--plant FILE`` replaces the gimbal's parameters (a ``gg.Params`` JSON). Writes
+``results.json`` and PNG plots to ``--out`` and prints markdown tables like Tables II-III
+(percent decrease with respect to PID; positive = better). A run whose simulation diverges is
+recorded with ``"diverged": true`` and null metrics.
 """
 
 from __future__ import annotations
@@ -25,12 +35,13 @@ from typing import Any
 import numpy as np
 
 import gimbal_gym as gg
-from gimbal_gym import controllers as ctl
 from gimbal_gym import metrics
 from gimbal_gym import reference as refs
+from gimbal_gym.policies import BUILTIN, ControllerRunner, PolicyRunner, RunDiverged, load_runner, runner_name
 
 AXES = ("azimuth", "elevation")
-BUILTIN = ("pid", "adrc", "inverse")
+CONTROLLER_HELP = "comma-separated: pid, adrc, inverse, pid+mlp:PATH (MLP weights), sb3:PATH (SB3 model.zip), py:MODULE:CALLABLE (your policy)"
+Runner = ControllerRunner | PolicyRunner
 
 
 @dataclass(frozen=True)
@@ -51,7 +62,7 @@ def paper_cases() -> list[Case]:
 
 
 SUITES: dict[str, Callable[[], list[Case]]] = {"paper": paper_cases}
-OTHER_SUITES = ("throughput",)
+OTHER_SUITES = ("robustness", "throughput")
 
 
 def throughput(num_envs: Sequence[int] = (1, 16, 256, 4096), threads: Sequence[int] = (1, 2), seconds: float = 1.0, sync_max_envs: int = 4096) -> list[dict[str, Any]]:
@@ -109,29 +120,16 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
             out.append(f"| {n} | {t} | {nat:,.0f} | {raw:,.0f} | {nat / raw:.2f} | {sync_s} | {ratio} |")
     return "\n".join(out)
 
-ControllerFactory = Callable[[], Any]
-
-
-def controller_factory(spec: str) -> ControllerFactory:
-    """A factory for the controller named by ``spec``: "pid", "adrc", "inverse", or
-    "pid+mlp:PATH" (the PID with the MLP compensator whose JSON weights are at PATH)."""
-    name = spec.strip()
-    if name in BUILTIN:
-        return lambda: ctl.make(name)
-    if name.startswith("pid+mlp:"):
-        path = name.split(":", 1)[1]
-        if not os.path.isfile(path):
-            raise ValueError(f"pid+mlp: no weights file {path!r}")
-        with open(path, encoding="utf-8") as f:
-            weights = json.loads(f.read())
-        gg.nn.MLP.from_json(json.dumps(weights))  # validate early, naming the file on error
-        return lambda: ctl.Controller("pid_mlp", {"mlp": weights})
-    raise ValueError(f"unknown controller {spec!r}; available: {', '.join(BUILTIN)}, pid+mlp:PATH")
+def controller_factory(spec: str) -> Runner:
+    """The runner of the controller named by ``spec`` (see :mod:`gimbal_gym.policies`): "pid",
+    "adrc", "inverse", "pid+mlp:PATH" (the PID with the MLP compensator whose JSON weights are at
+    PATH), "sb3:PATH" (a saved Stable-Baselines3 model) or "py:MODULE:CALLABLE" (a user's policy)."""
+    return load_runner(spec)
 
 
 def controller_name(spec: str) -> str:
     """The short name used in tables ("pid+mlp" for "pid+mlp:PATH")."""
-    return spec.split(":", 1)[0].strip()
+    return runner_name(spec)
 
 
 def _progress(total: int, enabled: bool):
@@ -167,10 +165,16 @@ def load_spec(randomization: str | None, plant_file: str | None) -> tuple[gg.Ran
     return spec, described
 
 
-def run_case(controller: Any, case: Case, spec: gg.RandomizationSpec, seed: int) -> dict[str, Any]:
-    """Run one case; returns the trace arrays."""
-    controller.reset()
-    return ctl.run(controller, case.reference, case.duration, spec=spec, seed=seed, env_index=0, episode=0)
+def run_case(runner: Runner, case: Case, spec: gg.RandomizationSpec, seed: int) -> dict[str, Any]:
+    """Run one case on the plant ``spec`` samples for ``seed``; returns the trace arrays (raises
+    ``RunDiverged`` when the simulation diverges)."""
+    return runner.run(case.reference, case.duration, spec, seed)
+
+
+def diverged_metrics() -> list[dict[str, Any]]:
+    """The rows of a run that diverged: no metrics (null in JSON), ``diverged`` set."""
+    keys = ("mean_abs_error_deg", "peak_error_deg", "rms_error_deg", "bandwidth_hz", "phase_lag_deg", "effort_rms_nm", "saturated_fraction")
+    return [{"axis": axis, **{k: None for k in keys}, "diverged": True} for axis in AXES]
 
 
 def case_metrics(case: Case, trace: dict[str, Any], torque_limit: Sequence[float]) -> list[dict[str, Any]]:
@@ -214,6 +218,8 @@ def improvements(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
         if name == "pid" or (ref, axis, "pid") not in table:
             continue
         base = table[(ref, axis, "pid")]
+        if any(r.get("diverged") for r in base + rows):
+            continue
         mean = lambda rs, k: float(np.mean([r[k] for r in rs]))  # noqa: E731
         out.append(
             {
@@ -229,55 +235,79 @@ def improvements(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def run_suite(
     suite: str = "paper",
-    controllers: Sequence[str] = BUILTIN,
+    controllers: Sequence[str | Runner] = BUILTIN,
     randomization: str | None = None,
     plant_file: str | None = None,
-    seeds: int = 1,
+    seeds: int | Sequence[int] = 1,
     progress: bool = True,
     keep_traces: bool = False,
+    cases: Sequence[str] | None = None,
+    spec: gg.RandomizationSpec | None = None,
 ) -> tuple[dict[str, Any], dict[tuple[str, str, int], dict[str, Any]]]:
-    """Run the suite; returns the results dict (the results.json content) and the traces."""
+    """Run the suite; returns the results dict (the results.json content) and the traces.
+
+    ``controllers``: specs (see :func:`controller_factory`) or runners. ``seeds``: a count (seeds
+    0..n-1) or the seeds themselves. ``cases``: the names of the cases to run (default all).
+    ``spec`` replaces ``randomization`` / ``plant_file`` with a ready spec."""
     if suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; available: {', '.join(SUITES)}")
-    if seeds < 1:
-        raise ValueError("--seeds must be >= 1")
-    spec, described = load_spec(randomization, plant_file)
-    factories = {controller_name(name): controller_factory(name) for name in controllers}
-    if not factories:
+    seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
+    if not seed_list or any(s < 0 for s in seed_list):
+        raise ValueError("--seeds must be >= 1 (and seeds >= 0)")
+    if spec is None:
+        spec, described = load_spec(randomization, plant_file)
+    else:
+        described = {"randomization": "custom"}
+    runners: dict[str, Runner] = {}
+    for c in controllers:
+        r = controller_factory(c) if isinstance(c, str) else c
+        if r.name in runners:
+            raise ValueError(f"controller {r.name!r} given twice")
+        runners[r.name] = r
+    if not runners:
         raise ValueError("no controllers given")
-    cases = SUITES[suite]()
-    bar = _progress(len(cases) * len(factories) * seeds, progress)
+    all_cases = SUITES[suite]()
+    if cases is not None:
+        unknown = sorted(set(cases) - {c.name for c in all_cases})
+        if unknown:
+            raise ValueError(f"unknown case(s) {', '.join(unknown)}; available: {', '.join(c.name for c in all_cases)}")
+        all_cases = [c for c in all_cases if c.name in cases]
+    bar = _progress(len(all_cases) * len(runners) * len(seed_list), progress)
     rows: list[dict[str, Any]] = []
     traces: dict[tuple[str, str, int], dict[str, Any]] = {}
     try:
-        for name, make in factories.items():
-            controller = make()
-            cfg = controller.config
-            limit = cfg["torque_limit"] if "torque_limit" in cfg else cfg["pid"]["torque_limit"]
-            for seed in range(seeds):
-                for case in cases:
-                    trace = run_case(controller, case, spec, seed)
-                    for m in case_metrics(case, trace, limit):
+        for name, runner in runners.items():
+            for seed in seed_list:
+                for case in all_cases:
+                    try:
+                        trace = run_case(runner, case, spec, seed)
+                        ms = case_metrics(case, trace, runner.torque_limit)
+                    except RunDiverged:
+                        trace, ms = None, diverged_metrics()
+                    for m in ms:
                         rows.append({"reference": case.name, "controller": name, "seed": seed, **m})
-                    if keep_traces:
+                    if keep_traces and trace is not None:
                         traces[(case.name, name, seed)] = trace
                     bar.update(1)
     finally:
         bar.close()
     results = {
         "suite": suite,
-        "plant": {**described, "seeds": seeds, "sample": spec.sample(0)},
-        "controllers": list(factories),
+        "plant": {**described, "seeds": len(seed_list), "seed_list": seed_list, "sample": spec.sample(seed_list[0])},
+        "controllers": list(runners),
         "cases": rows,
         "improvement_vs_pid": improvements(rows),
     }
     return results, traces
 
 
-def _fmt(values: list[float], digits: int = 3) -> str:
-    if len(values) == 1:
-        return f"{values[0]:.{digits}g}"
-    return f"{np.mean(values):.{digits}g} ± {np.std(values):.2g}"
+def _fmt(values: list[float | None], digits: int = 3) -> str:
+    ok = [v for v in values if v is not None]
+    failed = len(values) - len(ok)
+    if not ok:
+        return "diverged" if failed else "-"
+    text = f"{ok[0]:.{digits}g}" if len(ok) == 1 else f"{np.mean(ok):.{digits}g} ± {np.std(ok):.2g}"
+    return text + (f" ({failed} diverged)" if failed else "")
 
 
 # The paper's Tables II-III (azimuth, percent decrease wrt. PID: mean tracking / peak error).
@@ -339,6 +369,7 @@ def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict
     import matplotlib.pyplot as plt
 
     names = results["controllers"]
+    s0 = results["plant"].get("seed_list", [0])[0]
     files = []
 
     def save(fig, name):
@@ -349,14 +380,14 @@ def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict
         files.append(path)
 
     for ref, title in (("set1", "Reference Set 1 (5° @ 1 Hz)"), ("set5", "Reference Set 5 (5° @ 5 Hz)"), ("pulse", "Tuning pulse (±3°, 2 s)")):
-        if (ref, names[0], 0) not in traces:
+        if any((ref, n, s0) not in traces for n in names):
             continue
         fig, axs = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
         for i, axis in enumerate(AXES):
-            tr0 = traces[(ref, names[0], 0)]
+            tr0 = traces[(ref, names[0], s0)]
             axs[i].plot(tr0["t"], np.degrees(tr0["reference"][:, i, 0]), "k--", lw=1.5, label="reference")
             for n in names:
-                tr = traces[(ref, n, 0)]
+                tr = traces[(ref, n, s0)]
                 axs[i].plot(tr["t"], np.degrees(tr["state"][:, 2 * i]), lw=1.1, label=n)
             axs[i].set_ylabel(f"{axis} (deg)")
             axs[i].grid(alpha=0.3)
@@ -370,9 +401,10 @@ def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict
         fig, axs = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
         for j, axis in enumerate(AXES):
             for n in names:
-                f = [1, 2, 3, 4, 5]
-                mean = [np.mean([r["mean_abs_error_deg"] for r in rows if r["reference"] == f"set{k}" and r["axis"] == axis and r["controller"] == n]) for k in f]
-                peak = [np.mean([r["peak_error_deg"] for r in rows if r["reference"] == f"set{k}" and r["axis"] == axis and r["controller"] == n]) for k in f]
+                sel = lambda k, key: [r[key] for r in rows if r["reference"] == f"set{k}" and r["axis"] == axis and r["controller"] == n and r[key] is not None]  # noqa: E731
+                f = [k for k in range(1, 6) if sel(k, "mean_abs_error_deg")]
+                mean = [np.mean(sel(k, "mean_abs_error_deg")) for k in f]
+                peak = [np.mean(sel(k, "peak_error_deg")) for k in f]
                 axs[0, j].plot(f, mean, "o-", label=n)
                 axs[1, j].plot(f, peak, "o-", label=n)
             axs[0, j].set_title(f"{axis}")
@@ -385,13 +417,13 @@ def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict
         fig.suptitle("Errors against frequency, Reference Sets 1-5 (Fig. 23)")
         save(fig, "errors_vs_frequency.png")
 
-    if ("chirp", names[0], 0) in traces:
+    if all(("chirp", n, s0) in traces for n in names):
         fig, axs = plt.subplots(2, 1, figsize=(9, 6))
-        tr0 = traces[("chirp", names[0], 0)]
+        tr0 = traces[("chirp", names[0], s0)]
         sel = tr0["t"] <= 5.0
         axs[0].plot(tr0["t"][sel], np.degrees(tr0["reference"][sel, 0, 0]), "k--", lw=1, label="reference")
         for n in names:
-            tr = traces[("chirp", n, 0)]
+            tr = traces[("chirp", n, s0)]
             axs[0].plot(tr["t"][sel], np.degrees(tr["state"][sel, 0]), lw=0.9, label=n)
             chirp_ref = refs.paper_chirp()["azimuth"]
             fr = metrics.frequency_response(np.ascontiguousarray(tr["t"]), np.ascontiguousarray(tr["state"][:, 0]), chirp_ref, cycles=1.0)
@@ -412,10 +444,15 @@ def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="gimbal-gym bench", description="Run the paper's benchmark suite.")
     ap.add_argument("--suite", default="paper", choices=sorted(SUITES) + list(OTHER_SUITES))
-    ap.add_argument("--controllers", default="pid,adrc,inverse", help="comma-separated: " + ", ".join(BUILTIN) + ", pid+mlp:PATH")
+    ap.add_argument("--controllers", default="pid,adrc,inverse", help=CONTROLLER_HELP)
     ap.add_argument("--plant", default=None, help="a gg.Params JSON file (the gimbal's parameters)")
-    ap.add_argument("--randomization", default="paper", help="preset (none, paper, wide) or a spec JSON file")
+    ap.add_argument("--randomization", default=None, help="preset (none, paper, wide) or a spec JSON file (default paper; robustness: the held-out plants, default wide)")
     ap.add_argument("--seeds", type=int, default=1, help="plants sampled per case (default 1)")
+    ap.add_argument("--cases", default=None, help="comma-separated case names (paper: set1..set5, pulse, chirp; robustness default set1,set3,set5)")
+    ap.add_argument("--plants", type=int, default=5, help="robustness: held-out plants (default 5; 0 skips them)")
+    ap.add_argument("--heldout-seed", type=int, default=900_000, help="robustness: seed of the first held-out plant (default 900000)")
+    ap.add_argument("--sweep", action="append", default=None, metavar="NAME[=V1,V2,...]", help="robustness: a parameter sweep (repeatable; default all: cog_offset_mm, friction_scale, base_rate_rms, disturbance_scale)")
+    ap.add_argument("--sweep-base", default="paper", help="robustness: the plant the sweeps start from (default paper)")
     ap.add_argument("--out", required=True, help="output directory (results.json and plots)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -430,15 +467,42 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(throughput_table(rows))
         print(f"\nwrote {os.path.join(args.out, 'throughput.json')}")
         return 0
+    cases = [c.strip() for c in args.cases.split(",") if c.strip()] if args.cases else None
+    controllers = [c for c in args.controllers.split(",") if c.strip()]
+    if args.suite == "robustness":
+        from . import robustness
+
+        try:
+            sweeps = None if args.sweep is None else [robustness.parse_sweep(s) for s in args.sweep]
+            rob = robustness.run_robustness(
+                controllers,
+                args.randomization or "wide",
+                args.plants,
+                args.heldout_seed,
+                sweeps,
+                args.sweep_base,
+                cases or robustness.DEFAULT_CASES,
+                progress=not args.no_progress,
+            )
+        except (ValueError, OSError) as e:
+            print(f"gimbal-gym bench: error: {e}", file=sys.stderr)
+            return 2
+        path = robustness.save(rob, args.out)
+        files = [] if args.no_plots else robustness.write_plots(rob, args.out)
+        print(f"Robustness suite: {', '.join(rob['controllers'])}")
+        print(robustness.markdown(rob))
+        print(f"\nwrote {path}" + (f" and {len(files)} plots" if files else ""))
+        return 0
     try:
         results, traces = run_suite(
             args.suite,
-            [c for c in args.controllers.split(",") if c.strip()],
+            controllers,
             args.randomization,
             args.plant,
             args.seeds,
             progress=not args.no_progress,
             keep_traces=not args.no_plots,
+            cases=cases,
         )
     except (ValueError, OSError) as e:
         print(f"gimbal-gym bench: error: {e}", file=sys.stderr)

@@ -1,0 +1,232 @@
+"""Every controller of the benchmark suite behind one interface, ``Runner``: the Rust controllers
+(``pid``, ``adrc``, ``inverse``, ``pid+mlp:PATH``) and learned or user policies that act
+through an environment (``sb3:PATH``, ``py:MODULE:CALLABLE``).
+
+A runner's ``run(reference, duration, spec, seed)`` returns the trace of one closed-loop run
+(``t``, ``reference`` [n, 2, 3], ``state`` [n, 4], ``torque`` [n, 2], entry ``k`` at
+``t = (k + 1) dt``) on the plant that ``spec`` samples for ``(seed, 0, 0)``, starting on the
+reference. A policy runs in a single environment of its task (``reference={"fixed": ...}``,
+``randomization=spec``, reset with ``seed``), which samples that same plant and the same sensor
+noise: ``pid`` through ``gg.controllers.run`` and a zero-action policy in Compensation-v0 give
+identical traces (tested).
+
+Policies:
+
+- ``sb3:PATH``: a saved Stable-Baselines3 model (PPO, SAC, TD3, A2C or DDPG). ``meta.json``
+  beside it (written by ``python -m gimbal_agents.sb3_train``) names the algorithm, the env id
+  and its kwargs; without it the algorithm is found by trying each, and the env from the
+  observation size (16: Compensation-v0, 14: Tracking-v0). Actions are deterministic.
+- ``py:MODULE:CALLABLE`` (or ``py:path/to/file.py:CALLABLE``): a user's policy. A class is
+  instantiated with no arguments. The object either has an SB3-style
+  ``predict(obs, deterministic=True) -> (action, state)`` or is called as ``f(obs) -> action``
+  (a float array of 2 in [-1, 1]). Optional attributes: ``env_id`` (default
+  ``"gimbal_gym/Compensation-v0"``), ``env_kwargs`` (a dict of environment arguments, e.g.
+  ``privileged``, ``action_scale``) and ``reset()``, called before every run.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import json
+import os
+import sys
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+import gimbal_gym as gg
+from gimbal_gym import controllers as ctl
+
+__all__ = ["BUILTIN", "ControllerRunner", "PolicyRunner", "RunDiverged", "load_runner", "runner_name"]
+
+BUILTIN = ("pid", "adrc", "inverse")
+DEFAULT_ENV = "gimbal_gym/Compensation-v0"
+TRACKING_TASKS = ("gimbal_gym/Compensation-v0", "gimbal_gym/Tracking-v0")
+_SB3_ALGOS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
+_OBS_DIM_ENV = {16: "gimbal_gym/Compensation-v0", 14: "gimbal_gym/Tracking-v0"}
+# environment arguments a suite sets itself
+_SUITE_KEYS = ("randomization", "reference", "episode_steps", "render_mode")
+
+
+class RunDiverged(RuntimeError):
+    """The simulation diverged during a run (the suite records the run as diverged)."""
+
+
+class ControllerRunner:
+    """A Rust controller (``gg.controllers.Controller``) run by ``gg.controllers.run``."""
+
+    def __init__(self, name: str, make: Callable[[], Any]):
+        self.name = name
+        self.controller = make()
+        cfg = self.controller.config
+        self.torque_limit = list(cfg["torque_limit"] if "torque_limit" in cfg else cfg["pid"]["torque_limit"])
+
+    def run(self, reference: Mapping[str, Any], duration: float, spec: gg.RandomizationSpec, seed: int) -> dict[str, Any]:
+        self.controller.reset()
+        try:
+            return ctl.run(self.controller, dict(reference), duration, spec=spec, seed=seed, env_index=0, episode=0)
+        except (gg.NonFiniteError, gg.SingularSystemError) as e:
+            raise RunDiverged(f"{self.name}: {e}") from e
+
+
+class PolicyRunner:
+    """A policy acting in an environment of task ``env_id`` (Compensation-v0 or Tracking-v0)."""
+
+    def __init__(self, name: str, policy: Any, env_id: str = DEFAULT_ENV, env_kwargs: Mapping[str, Any] | None = None):
+        if env_id not in TRACKING_TASKS:
+            raise ValueError(f"{name}: the suite runs tracking tasks ({', '.join(TRACKING_TASKS)}); the policy's env is {env_id!r}")
+        if not (hasattr(policy, "predict") or callable(policy)):
+            raise ValueError(f"{name}: a policy needs predict(obs) or __call__(obs)")
+        self.name = name
+        self.policy = policy
+        self.env_id = env_id
+        self.env_kwargs = {k: v for k, v in dict(env_kwargs or {}).items() if k not in _SUITE_KEYS}
+        probe = self._env({"fixed": gg.reference.paper_set(1)}, gg.RandomizationSpec.preset("paper"), 1)
+        self.torque_limit = list(probe._batch.action_scale)
+        self.action_space = probe.action_space
+
+    def _env(self, reference: Mapping[str, Any], spec: gg.RandomizationSpec, steps: int) -> Any:
+        import gymnasium as gym
+
+        env = gym.spec(self.env_id)
+        entry = env.entry_point
+        assert isinstance(entry, str)
+        module, cls = entry.split(":")
+        kwargs = {**env.kwargs, **self.env_kwargs, "randomization": spec, "reference": dict(reference), "episode_steps": steps}
+        return getattr(importlib.import_module(module), cls)(**kwargs)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        if hasattr(self.policy, "predict"):
+            out = self.policy.predict(obs, deterministic=True)
+            action = out[0] if isinstance(out, tuple) else out
+        else:
+            action = self.policy(obs)
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (2,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"{self.name}: the policy returned {action!r}; expected 2 finite values in [-1, 1]")
+        return a
+
+    def run(self, reference: Mapping[str, Any], duration: float, spec: gg.RandomizationSpec, seed: int) -> dict[str, Any]:
+        dt = spec.to_dict()["nominal"]["options"]["control_dt"]
+        n = int(round(duration / dt))
+        env = self._env({"fixed": dict(reference)}, spec, n)
+        if hasattr(self.policy, "reset"):
+            self.policy.reset()
+        obs, _ = env.reset(seed=seed)
+        state = np.empty((n, 4))
+        torque = np.empty((n, 2))
+        t = np.empty(n)
+        for k in range(n):
+            obs, _, _, _, info = env.step(self.act(obs).astype(np.float32))
+            if info["diverged"]:
+                raise RunDiverged(f"{self.name}: the simulation diverged at t = {(k + 1) * dt:.3f} s")
+            state[k] = info["state"]
+            torque[k] = info["torque"]
+            t[k] = env._batch.snapshot(0)[1]  # the plant's clock, as gg.controllers.run records it
+        reference_arr = np.empty((n, 2, 3))
+        for i, axis in enumerate(("azimuth", "elevation")):
+            p, v, a = gg.reference.evaluate(reference[axis], t)
+            reference_arr[:, i] = np.stack([p, v, a], axis=1)
+        return {"t": t, "reference": reference_arr, "state": state, "torque": torque}
+
+
+def _sb3_policy(path: str) -> tuple[Any, str, dict[str, Any]]:
+    try:
+        import stable_baselines3 as sb3
+    except ImportError as e:
+        raise ValueError(f"sb3:{path}: stable-baselines3 is not installed (pip install 'gimbal-gym[sb3]')") from e
+    if not os.path.isfile(path):
+        raise ValueError(f"sb3: no model file {path!r}")
+    meta_path = os.path.join(os.path.dirname(os.path.abspath(path)), "meta.json")
+    meta: dict[str, Any] = {}
+    if os.path.isfile(meta_path):
+        with open(meta_path, encoding="utf-8") as f:
+            meta = json.load(f)
+    algos = [meta["algo"].upper()] if "algo" in meta else list(_SB3_ALGOS)
+    errors = []
+    for algo in algos:
+        cls = getattr(sb3, algo, None)
+        if cls is None:
+            raise ValueError(f"sb3:{path}: unknown algorithm {algo!r} in meta.json")
+        try:
+            model = cls.load(path, device="cpu")
+            break
+        except Exception as e:  # noqa: BLE001 - SB3 raises assorted errors for the wrong class
+            errors.append(f"{algo}: {type(e).__name__}")
+    else:
+        raise ValueError(f"sb3:{path}: not a loadable Stable-Baselines3 model ({'; '.join(errors)})")
+    env_id = meta.get("env_id")
+    if env_id is None:
+        dim = int(np.prod(model.observation_space.shape))
+        if dim not in _OBS_DIM_ENV:
+            raise ValueError(f"sb3:{path}: cannot tell the policy's environment from its observation size {dim}; write a meta.json with env_id")
+        env_id = _OBS_DIM_ENV[dim]
+    return model, env_id, dict(meta.get("env_kwargs", {}))
+
+
+def _import_object(target: str) -> Any:
+    module, sep, attr = target.rpartition(":")
+    if not sep or not module or not attr:
+        raise ValueError(f"py:{target}: expected py:MODULE:CALLABLE or py:FILE.py:CALLABLE")
+    try:
+        if module.endswith(".py"):
+            if not os.path.isfile(module):
+                raise ValueError(f"py:{target}: no file {module!r}")
+            name = "gimbal_gym_user_policy_" + os.path.splitext(os.path.basename(module))[0]
+            spec = importlib.util.spec_from_file_location(name, module)
+            assert spec is not None and spec.loader is not None
+            mod = importlib.util.module_from_spec(spec)
+            sys.modules[name] = mod
+            spec.loader.exec_module(mod)
+        else:
+            mod = importlib.import_module(module)
+    except ImportError as e:
+        raise ValueError(f"py:{target}: cannot import {module!r}: {e}") from e
+    obj: Any = mod
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"py:{target}: {module!r} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    return obj() if isinstance(obj, type) else obj
+
+
+def runner_name(spec: str) -> str:
+    """The short name used in tables: "pid+mlp" for "pid+mlp:PATH", "sb3:model" for
+    "sb3:runs/x/model.zip" (the parent directory's name for ``model.zip``), the callable's name for
+    "py:MODULE:CALLABLE"."""
+    s = spec.strip()
+    if s.startswith("sb3:"):
+        path = s[4:]
+        base = os.path.splitext(os.path.basename(path))[0]
+        if base == "model":
+            base = os.path.basename(os.path.dirname(os.path.abspath(path))) or base
+        return f"sb3:{base}"
+    if s.startswith("py:"):
+        return "py:" + s.rpartition(":")[2]
+    return s.split(":", 1)[0]
+
+
+def load_runner(spec: str) -> ControllerRunner | PolicyRunner:
+    """The runner for ``spec``: "pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH" or
+    "py:MODULE:CALLABLE"."""
+    s = spec.strip()
+    name = runner_name(s)
+    if s in BUILTIN:
+        return ControllerRunner(name, lambda: ctl.make(s))
+    if s.startswith("pid+mlp:"):
+        path = s.split(":", 1)[1]
+        if not os.path.isfile(path):
+            raise ValueError(f"pid+mlp: no weights file {path!r}")
+        with open(path, encoding="utf-8") as f:
+            weights = json.loads(f.read())
+        gg.nn.MLP.from_json(json.dumps(weights))  # validate early, naming the file on error
+        return ControllerRunner(name, lambda: ctl.Controller("pid_mlp", {"mlp": weights}))
+    if s.startswith("sb3:"):
+        model, env_id, env_kwargs = _sb3_policy(s[4:])
+        return PolicyRunner(name, model, env_id, env_kwargs)
+    if s.startswith("py:"):
+        obj = _import_object(s[3:])
+        return PolicyRunner(name, obj, getattr(obj, "env_id", DEFAULT_ENV), getattr(obj, "env_kwargs", None))
+    raise ValueError(f"unknown controller {spec!r}; available: {', '.join(BUILTIN)}, pid+mlp:PATH, sb3:PATH, py:MODULE:CALLABLE")

@@ -1,0 +1,110 @@
+"""The robustness suite: deterministic, its sweeps change the sampled plants exactly as
+configured (and nothing else), held-out plants are the preset's samples for the documented
+seeds, and the CLI writes the JSON and plots."""
+
+import json
+
+import numpy as np
+import pytest
+
+import gimbal_gym as gg
+from gimbal_gym import robustness
+
+BASE = gg.RandomizationSpec.preset("paper")
+
+
+def _diff(a, b, path=""):
+    """The dotted paths where two plant dicts differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b)):
+            out += _diff(a.get(k), b.get(k), f"{path}.{k}" if path else k)
+        return out
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        out = []
+        for i, (x, y) in enumerate(zip(a, b)):
+            out += _diff(x, y, f"{path}[{i}]")
+        return out
+    return [] if a == b else [path]
+
+
+def test_cog_offset_sweep_moves_only_the_cogs():
+    p0 = robustness.sweep_spec(BASE, "cog_offset_mm", 0.0).sample(0)
+    assert p0 == BASE.sample(0)
+    p5 = robustness.sweep_spec(BASE, "cog_offset_mm", 5.0).sample(0)
+    assert _diff(p0, p5) == ["r_Ga_a[0]", "r_Gm_m[0]"]
+    assert p5["r_Ga_a"][0] - p0["r_Ga_a"][0] == pytest.approx(5e-3)
+    assert p5["r_Gm_m"][0] - p0["r_Gm_m"][0] == pytest.approx(5e-3)
+
+
+def test_friction_sweep_scales_the_friction_of_both_axes():
+    a = robustness.sweep_spec(BASE, "friction_scale", 0.5).sample(0)
+    b = robustness.sweep_spec(BASE, "friction_scale", 2.0).sample(0)
+    assert BASE.sample(0)["disturbance"]["friction"]["yaw"]["model"] == "none"
+    for axis in ("yaw", "pitch"):
+        fa, fb = a["disturbance"]["friction"][axis], b["disturbance"]["friction"][axis]
+        assert fa["model"] == fb["model"] == "static"
+        for k in ("viscous", "coulomb", "stiction"):
+            assert fb[k] == pytest.approx(4.0 * fa[k]) and fa[k] > 0
+        assert fa["stribeck_velocity"] == fb["stribeck_velocity"]
+    assert {p.split(".")[0] for p in _diff(a, b)} == {"disturbance"}
+
+
+def test_base_motion_sweep_sets_the_body_rate_rms():
+    a = robustness.sweep_spec(BASE, "base_rate_rms", 0.1).sample(0)
+    b = robustness.sweep_spec(BASE, "base_rate_rms", 0.4).sample(0)
+    assert a["base_motion"]["rate"]["kind"] == "band_limited"
+    np.testing.assert_allclose(a["base_motion"]["rate"]["rms"], [0.1] * 3)
+    np.testing.assert_allclose(b["base_motion"]["rate"]["rms"], [0.4] * 3)
+    assert {p.split(".")[0] for p in _diff(a, b)} == {"base_motion"}
+    assert BASE.sample(0)["base_motion"]["rate"]["kind"] == "zero"
+
+
+def test_disturbance_sweep_sets_the_paper_scale():
+    for v in (0.0, 1.5):
+        p = robustness.sweep_spec(BASE, "disturbance_scale", v).sample(0)
+        assert p["disturbance"]["paper_scale"] == v
+        assert _diff(p, BASE.sample(0)) in ([], ["disturbance.paper_scale"])
+
+
+def test_sweeps_reject_bad_values():
+    with pytest.raises(ValueError, match="unknown sweep"):
+        robustness.sweep_spec(BASE, "mass", 1.0)
+    with pytest.raises(ValueError, match="friction_scale"):
+        robustness.sweep_spec(BASE, "friction_scale", -1.0)
+    with pytest.raises(ValueError):
+        robustness.parse_sweep("cog_offset_mm=a,b")
+    assert robustness.parse_sweep("cog_offset_mm=0,2.5") == ("cog_offset_mm", (0.0, 2.5))
+    assert robustness.parse_sweep("friction_scale") == ("friction_scale", robustness.SWEEPS["friction_scale"].values)
+
+
+def test_robustness_is_deterministic_and_uses_the_held_out_plants():
+    kw = dict(plants=2, heldout_seed=900_000, sweeps=[("cog_offset_mm", (0.0, 5.0)), ("disturbance_scale", (0.0, 2.0))], cases=["set1"], progress=False)
+    a = robustness.run_robustness(["pid", "inverse"], "wide", **kw)
+    b = robustness.run_robustness(["pid", "inverse"], "wide", **kw)
+    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+    wide = gg.RandomizationSpec.preset("wide")
+    assert a["heldout"]["plants"] == [wide.sample(900_000), wide.sample(900_001)]
+    assert a["heldout"]["plants"][0] != a["heldout"]["plants"][1]
+    for name, sw in a["sweeps"].items():
+        assert sw["plants"][0] != sw["plants"][1], name
+        assert len(sw["rows"]) == 2 * 2 * 2  # values x controllers x axes
+        for c in ("pid", "inverse"):
+            curve = sw["curves"][c]["mean_abs_error_deg"]["azimuth"]
+            assert set(curve) == {"0.0", "5.0"} or set(curve) == {"0.0", "2.0"}
+            assert all(np.isfinite(v) and v > 0 for v in curve.values())
+    # the disturbance sweep changes the tracking error (Eqns 18-19 at scale 2 vs none)
+    curve = a["sweeps"]["disturbance_scale"]["curves"]["pid"]["mean_abs_error_deg"]["elevation"]
+    assert curve["2.0"] > 1.5 * curve["0.0"]
+
+
+def test_cli_writes_json_and_plots(tmp_path):
+    from gimbal_gym import bench
+
+    args = ["--suite", "robustness", "--controllers", "pid", "--plants", "1", "--sweep", "friction_scale=0.5,2", "--cases", "set1", "--out", str(tmp_path), "--no-progress"]
+    assert bench.main(args) == 0
+    res = json.loads((tmp_path / "robustness.json").read_text())
+    assert set(res["sweeps"]) == {"friction_scale"} and res["heldout"]["seeds"] == [900_000]
+    assert (tmp_path / "robustness_friction_scale.png").stat().st_size > 1000
+    assert (tmp_path / "robustness_heldout.png").stat().st_size > 1000
+    assert bench.main(["--suite", "robustness", "--controllers", "pid", "--sweep", "nope", "--out", str(tmp_path), "--no-progress"]) == 2
