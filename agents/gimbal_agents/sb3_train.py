@@ -12,6 +12,16 @@ The recipes are JSON files in ``gimbal_agents/recipes/`` (``ppo.json``, ``sac.js
   orders of magnitude across randomized plants; unnormalized, PPO's value function does not
   learn (explained variance about 0). Observations are not normalized, so the saved model
   needs no statistics to run.
+- ``log_tracking_reward``: if set to a scale ``e0`` in degrees, the tracking term
+  ``-w (e_az^2 + e_el^2)`` (deg^2) is replaced for learning by ``-w log(1 + (e_az^2 +
+  e_el^2) / e0^2)``; the action and smoothness terms are kept. The squared-degree reward is
+  heavy-tailed: a fast 20 deg reference that saturates the drive costs 10^4 times more than a
+  well-tracked one. Then the few hopeless episodes dominate PPO's gradient, and the policy gets
+  worse on the rest. ``monitor.csv`` still records the environment's own reward.
+- ``normalize_obs``: standardize observations by running mean and variance (SB3's
+  ``VecNormalize``, clipped at 10). The statistics, frozen at the end of training, are written
+  to ``obs_normalization.json`` (mean, var, epsilon, clip_obs) and the benchmark applies them to
+  the policy's observations.
 - ``env_kwargs``: environment arguments (e.g. ``episode_steps``; ``--randomization`` sets
   ``randomization``: domain randomization over the plants of that preset or spec file, a new
   plant per episode).
@@ -24,7 +34,7 @@ section), e.g. ``--hyperparams '{"algo_kwargs": {"learning_rate": 1e-4}}'``.
 
 Writes to ``--out``: ``model.zip`` (the final model), ``meta.json`` (algorithm, env id and
 kwargs, seed, the merged recipe, timings; the benchmark reads it to rebuild the policy's
-environment), ``checkpoints/model_<steps>_steps.zip``, ``progress.csv`` (SB3's training log),
+environment), ``obs_normalization.json`` (with ``normalize_obs``), ``checkpoints/model_<steps>_steps.zip``, ``progress.csv`` (SB3's training log),
 ``monitor.csv`` (every episode's return and length) and ``learning_curve.png``.
 """
 
@@ -42,7 +52,7 @@ from typing import Any
 
 ALGOS = ("ppo", "sac")
 ACTIVATIONS = ("tanh", "relu", "elu")
-SECTIONS = ("description", "n_envs", "normalize_reward", "env_kwargs", "algo_kwargs", "policy_kwargs")
+SECTIONS = ("description", "n_envs", "normalize_reward", "normalize_obs", "log_tracking_reward", "env_kwargs", "algo_kwargs", "policy_kwargs")
 
 
 def recipe(algo: str) -> dict[str, Any]:
@@ -104,7 +114,7 @@ def _randomization_value(randomization: str) -> Any:
 
 
 def learning_curve(monitor_csv: str, png: str, title: str) -> None:
-    """Episode return against environment steps (and its running mean) from ``monitor.csv``."""
+    """Episode return against environment steps, with its running mean and median, from ``monitor.csv``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -126,9 +136,13 @@ def learning_curve(monitor_csv: str, png: str, title: str) -> None:
         r = np.asarray(returns)
         w = max(1, len(r) // 20)
         ax.plot(steps, r, ".", ms=2, alpha=0.4, label="episode return")
-        ax.plot(steps, np.convolve(r, np.ones(w) / w, mode="same"), lw=1.5, label=f"running mean ({w} episodes)")
-        lo, hi = np.percentile(r, [5, 100])
-        ax.set_ylim(lo - 0.1 * (hi - lo + 1e-12), hi + 0.1 * (hi - lo + 1e-12))
+        if len(r) >= w:
+            windows = np.lib.stride_tricks.sliding_window_view(r, w)
+            ax.plot(steps[w - 1 :], windows.mean(axis=1), lw=1.5, label=f"mean of the last {w} episodes")
+            ax.plot(steps[w - 1 :], np.median(windows, axis=1), lw=1.5, label=f"median of the last {w} episodes")
+        typical = float(np.median(np.abs(r)))
+        if typical > 0 and np.max(np.abs(r)) > 100 * typical:
+            ax.set_yscale("symlog", linthresh=typical)  # heavy-tailed returns (randomized plants)
         ax.legend()
     ax.set_xlabel("environment steps")
     ax.set_ylabel("episode return")
@@ -137,6 +151,38 @@ def learning_curve(monitor_csv: str, png: str, title: str) -> None:
     fig.tight_layout()
     fig.savefig(png, dpi=110)
     plt.close(fig)
+
+
+def _log_tracking_reward_class() -> Any:
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class LogTrackingReward(VecEnvWrapper):
+        """Learning reward with a log-compressed tracking term (see ``log_tracking_reward``)."""
+
+        def __init__(self, venv: Any, e0_deg: float, w_tracking: float):
+            super().__init__(venv)
+            self.e0_sq = e0_deg**2
+            self.w = w_tracking
+
+        def reset(self) -> Any:
+            return self.venv.reset()
+
+        def step_wait(self) -> Any:
+            import numpy as np
+
+            obs, rewards, dones, infos = self.venv.step_wait()
+            out = np.empty_like(rewards)
+            for i, info in enumerate(infos):
+                err_sq = -float(info["reward_tracking"]) / self.w if self.w > 0 else 0.0
+                out[i] = -self.w * np.log1p(max(err_sq, 0.0) / self.e0_sq) + float(info["reward_action"]) + float(info["reward_smoothness"])
+            return obs, out, dones, infos
+
+    return LogTrackingReward
+
+
+def LogTrackingReward(venv: Any, e0_deg: float, w_tracking: float) -> Any:
+    """Wrap ``venv`` so that it returns the log-compressed tracking reward."""
+    return _log_tracking_reward_class()(venv, e0_deg, w_tracking)
 
 
 def train(
@@ -172,13 +218,19 @@ def train(
     n_envs = int(hp.get("n_envs", 1))
     if n_envs < 1:
         raise ValueError("hyperparams: n_envs must be >= 1")
+    e0 = hp.get("log_tracking_reward")
+    if e0 is not None and not (isinstance(e0, (int, float)) and not isinstance(e0, bool) and e0 > 0):
+        raise ValueError(f"hyperparams: log_tracking_reward must be a positive number (deg), got {e0!r}")
     env_kwargs = dict(hp.get("env_kwargs", {}))
     if randomization is not None:
         env_kwargs["randomization"] = _randomization_value(randomization)
     os.makedirs(out, exist_ok=True)
     venv: Any = VecMonitor(gg.sb3.make_vec_env(env_id, n_envs=n_envs, seed=seed, **env_kwargs), filename=os.path.join(out, "monitor.csv"))
-    if hp.get("normalize_reward", False):
-        venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=float(hp.get("algo_kwargs", {}).get("gamma", 0.99)))
+    if e0 is not None:
+        venv = LogTrackingReward(venv, float(e0), float(env_kwargs.get("reward", {}).get("tracking", 1.0)))
+    norm_obs, norm_reward = bool(hp.get("normalize_obs", False)), bool(hp.get("normalize_reward", False))
+    if norm_obs or norm_reward:
+        venv = VecNormalize(venv, norm_obs=norm_obs, norm_reward=norm_reward, clip_obs=10.0, gamma=float(hp.get("algo_kwargs", {}).get("gamma", 0.99)))
     cls = {"ppo": sb3.PPO, "sac": sb3.SAC}[algo]
     model = cls("MlpPolicy", venv, seed=seed, device=device, verbose=0, policy_kwargs=_policy_kwargs(hp.get("policy_kwargs", {})), **hp.get("algo_kwargs", {}))
     model.set_logger(configure(out, ["csv"]))
@@ -205,12 +257,17 @@ def train(
     model.learn(total_timesteps=timesteps, callback=CallbackList([ckpt, Tqdm()]))
     train_s = time.perf_counter() - t0
     model.save(os.path.join(out, "model.zip"))
+    if norm_obs:
+        stats = {"mean": venv.obs_rms.mean.tolist(), "var": venv.obs_rms.var.tolist(), "epsilon": float(venv.epsilon), "clip_obs": float(venv.clip_obs)}
+        with open(os.path.join(out, "obs_normalization.json"), "w", encoding="utf-8") as f:
+            json.dump(stats, f, indent=1)
     venv.close()
     meta = {
         "algo": algo,
         "env_id": env_id,
         "env_kwargs": {k: v for k, v in env_kwargs.items() if k != "randomization"},
         "randomization": randomization or "paper",
+        "obs_normalization": "obs_normalization.json" if norm_obs else None,
         "seed": seed,
         "timesteps": int(model.num_timesteps),
         "train_s": train_s,

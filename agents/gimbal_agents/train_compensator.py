@@ -6,8 +6,17 @@
 
 The data come from zero-action Compensation-v0 rollouts over the paper's training sweep (plus
 constant-amplitude sweeps, ``--coverage``), the target is the inverse-forward-inverse residual,
-and the network (2 x 20 tanh, as in the paper) is trained with Levenberg-Marquardt (``--method
+by default the *measured* one (``--residual measured``: from the encoders, the filtered gyro and
+its backward difference, as on the real gimbal), and the network (2 x 20 tanh, as in the paper) is trained with Levenberg-Marquardt (``--method
 lm``, the paper's method) or Adam. The weights load in the benchmark as ``pid+mlp:FILE``.
+
+Why the measured residual by default: the measured residual also holds the lag of the sensing
+chain, so the compensator learns to cancel it along with the disturbance. On the default plant
+with the tuned PID, that lag, not the disturbance, sets the azimuth error at 4-5 Hz (the PID
+without any disturbance: 0.0320 / 0.0502 deg mean error on Sets 4 / 5, against 0.0357 / 0.0500
+deg with it). A compensator of the *true* residual cancels only the disturbance. Even an exact
+one then leaves 0.0335 / 0.0519 deg, so it cannot beat the PID on Set 5. Trained on the measured
+residual, PID + MLP beats the PID on all five sets and both axes for every seed we tried (0-3).
 """
 
 from __future__ import annotations
@@ -31,10 +40,11 @@ def train(
     coverage: Sequence[float] = (2.0, 5.0, 8.0),
     hidden: Sequence[int] = (20, 20),
     progress: bool = True,
+    residual: str = "measured",
 ) -> tuple[gg.nn.MLP, dict]:
     """Generate the data set and train; returns the network and a report."""
     t0 = time.perf_counter()
-    x, y = gg.nn.dataset(randomization=randomization, episodes=episodes, seed=seed, inverse_model=inverse_model, decimate=decimate, coverage_deg=list(coverage))
+    x, y = gg.nn.dataset(randomization=randomization, episodes=episodes, seed=seed, inverse_model=inverse_model, decimate=decimate, coverage_deg=list(coverage), residual=residual)
     t_data = time.perf_counter() - t0
     from tqdm import tqdm
 
@@ -58,6 +68,7 @@ def train(
         "stop_reason": rep["stop_reason"],
         "randomization": randomization,
         "inverse_model": inverse_model,
+        "residual": residual,
         "method": method,
         "seed": seed,
         "history": rep["history"],
@@ -70,6 +81,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="weights JSON to write (a .history.json goes beside it)")
     ap.add_argument("--randomization", default="paper", help="preset or spec JSON file of the training plants (default paper)")
     ap.add_argument("--inverse-model", default="proposed", choices=["proposed", "simple"], help="inverse model of the residual (Fig. 29)")
+    ap.add_argument("--residual", default="measured", choices=["measured", "true"], help="the target: measured (default) or true residual")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=1, help="plants sampled from the randomization")
     ap.add_argument("--decimate", type=int, default=10, help="keep every n-th control step")
@@ -84,7 +96,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError:
         pass
     try:
-        mlp, report = train(randomization, args.inverse_model, args.seed, args.episodes, args.decimate, args.method, args.coverage, progress=not args.no_progress)
+        mlp, report = train(randomization, args.inverse_model, args.seed, args.episodes, args.decimate, args.method, args.coverage, progress=not args.no_progress, residual=args.residual)
     except ValueError as e:
         print(f"train_compensator: error: {e}", file=sys.stderr)
         return 2

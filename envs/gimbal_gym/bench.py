@@ -165,9 +165,13 @@ def load_spec(randomization: str | None, plant_file: str | None) -> tuple[gg.Ran
     return spec, described
 
 
-def run_case(runner: Runner, case: Case, spec: gg.RandomizationSpec, seed: int) -> dict[str, Any]:
-    """Run one case on the plant ``spec`` samples for ``seed``; returns the trace arrays (raises
-    ``RunDiverged`` when the simulation diverges)."""
+def run_case(runner: Runner | gg.controllers.Controller, case: Case, spec: gg.RandomizationSpec, seed: int) -> dict[str, Any]:
+    """Run one case on the plant ``spec`` samples for ``seed`` with a runner (or a bare
+    ``gg.controllers.Controller``); returns the trace arrays (raises ``RunDiverged`` when the
+    simulation diverges)."""
+    if isinstance(runner, gg.controllers.Controller):
+        c = runner
+        runner = ControllerRunner("controller", lambda: c)
     return runner.run(case.reference, case.duration, spec, seed)
 
 

@@ -4,7 +4,9 @@
   weights (``to_json`` / ``from_json``, ``save`` / ``load``); ``predict(x)``.
 - ``dataset(...)``: ``(x, y)`` from zero-action Compensation-v0 rollouts over the paper's
   training sweep; ``x = [r_az, r_el, r_dot_az, r_dot_el, u_d_az, u_d_el]`` with ``u_d`` the
-  ideal inverse torque of the desired motion (Fig. 13), ``y = delta_u``.
+  ideal inverse torque of the desired motion (Fig. 13), ``y = delta_u`` (``residual="true"`` or
+  ``"measured"``; ``python -m gimbal_agents.train_compensator`` uses the measured one, see its
+  docs).
 - ``train(mlp, x, y, method="lm"|"adam")``: Levenberg-Marquardt (the paper's method) or Adam.
 - ``CompensatorPolicy(mlp)``: a policy for Compensation-v0 (action = -prediction / scale).
 """

@@ -15,7 +15,9 @@ Policies:
 - ``sb3:PATH``: a saved Stable-Baselines3 model (PPO, SAC, TD3, A2C or DDPG). ``meta.json``
   beside it (written by ``python -m gimbal_agents.sb3_train``) names the algorithm, the env id
   and its kwargs; without it the algorithm is found by trying each, and the env from the
-  observation size (16: Compensation-v0, 14: Tracking-v0). Actions are deterministic.
+  observation size (16: Compensation-v0, 14: Tracking-v0). ``obs_normalization.json`` beside
+  it (``{"mean", "var", "epsilon", "clip_obs"}``, SB3's ``VecNormalize`` statistics) is applied
+  to the observations. Actions are deterministic.
 - ``py:MODULE:CALLABLE`` (or ``py:path/to/file.py:CALLABLE``): a user's policy. A class is
   instantiated with no arguments. The object either has an SB3-style
   ``predict(obs, deterministic=True) -> (action, state)`` or is called as ``f(obs) -> action``
@@ -39,7 +41,7 @@ import numpy as np
 import gimbal_gym as gg
 from gimbal_gym import controllers as ctl
 
-__all__ = ["BUILTIN", "ControllerRunner", "PolicyRunner", "RunDiverged", "load_runner", "runner_name"]
+__all__ = ["BUILTIN", "ControllerRunner", "NormalizedPolicy", "PolicyRunner", "RunDiverged", "load_runner", "runner_name"]
 
 BUILTIN = ("pid", "adrc", "inverse")
 DEFAULT_ENV = "gimbal_gym/Compensation-v0"
@@ -132,6 +134,25 @@ class PolicyRunner:
         return {"t": t, "reference": reference_arr, "state": state, "torque": torque}
 
 
+class NormalizedPolicy:
+    """A policy that sees observations standardized as in training: ``clip((obs - mean) /
+    sqrt(var + epsilon), -clip_obs, clip_obs)`` (SB3's ``VecNormalize``)."""
+
+    def __init__(self, policy: Any, mean: Any, var: Any, epsilon: float = 1e-8, clip_obs: float = 10.0):
+        self.policy = policy
+        self.mean = np.asarray(mean, dtype=np.float64)
+        self.std = np.sqrt(np.asarray(var, dtype=np.float64) + float(epsilon))
+        self.clip_obs = float(clip_obs)
+        if self.mean.shape != self.std.shape or not (np.all(np.isfinite(self.mean)) and np.all(np.isfinite(self.std))):
+            raise ValueError("obs_normalization: mean and var must be finite arrays of one shape")
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        return np.clip((np.asarray(obs, dtype=np.float64) - self.mean) / self.std, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> Any:
+        return self.policy.predict(self.normalize(obs), deterministic=deterministic)
+
+
 def _sb3_policy(path: str) -> tuple[Any, str, dict[str, Any]]:
     try:
         import stable_baselines3 as sb3
@@ -163,7 +184,18 @@ def _sb3_policy(path: str) -> tuple[Any, str, dict[str, Any]]:
         if dim not in _OBS_DIM_ENV:
             raise ValueError(f"sb3:{path}: cannot tell the policy's environment from its observation size {dim}; write a meta.json with env_id")
         env_id = _OBS_DIM_ENV[dim]
-    return model, env_id, dict(meta.get("env_kwargs", {}))
+    norm_path = os.path.join(os.path.dirname(os.path.abspath(path)), meta.get("obs_normalization") or "obs_normalization.json")
+    policy: Any = model
+    if os.path.isfile(norm_path):
+        with open(norm_path, encoding="utf-8") as f:
+            st = json.load(f)
+        try:
+            policy = NormalizedPolicy(model, st["mean"], st["var"], st.get("epsilon", 1e-8), st.get("clip_obs", 10.0))
+        except (KeyError, TypeError, ValueError) as e:
+            raise ValueError(f"sb3:{path}: bad {os.path.basename(norm_path)}: {e}") from e
+        if policy.mean.shape != model.observation_space.shape:
+            raise ValueError(f"sb3:{path}: {os.path.basename(norm_path)} has {policy.mean.shape} statistics for observations of shape {model.observation_space.shape}")
+    return policy, env_id, dict(meta.get("env_kwargs", {}))
 
 
 def _import_object(target: str) -> Any:

@@ -70,13 +70,10 @@ def test_pid_mlp_beats_pid_on_the_reference_sets(trained, tmp_path):
     assert hist["iterations"] > 0 and hist["train_s"] > 0
     results, _ = bench.run_suite("paper", ["pid", f"pid+mlp:{trained}"], progress=False)
     rows = {(r["reference"], r["axis"], r["controller"]): r["mean_abs_error_deg"] for r in results["cases"]}
-    better = [(s, a) for s in ("set1", "set2", "set3", "set4", "set5") for a in ("azimuth", "elevation") if rows[(s, a, "pid+mlp")] < rows[(s, a, "pid")]]
-    # the paper: "NN-based controller is always better than the cascaded PID". Ours is on 9 of
-    # the 10 (set, axis) pairs; azimuth Set 4 is the exception (see the issue notes).
-    assert len(better) >= 9, better
-    for s in ("set1", "set5"):
-        for a in ("azimuth", "elevation"):
-            assert (s, a) in better
+    assert hist["residual"] == "measured"
+    worse = [(s, a, rows[(s, a, "pid+mlp")], rows[(s, a, "pid")]) for s in ("set1", "set2", "set3", "set4", "set5") for a in ("azimuth", "elevation") if not rows[(s, a, "pid+mlp")] < rows[(s, a, "pid")]]
+    # the paper: "NN-based controller is always better than the cascaded PID"
+    assert not worse, worse
 
 
 def test_compensator_policy_for_the_env(trained):

@@ -49,16 +49,25 @@ def test_reload_and_evaluate_in_the_suite(run_dir):
     model = getattr(sb3, algo.upper()).load(out / "model.zip", device="cpu")
     runner = policies.load_runner(f"sb3:{out / 'model.zip'}")
     assert isinstance(runner, policies.PolicyRunner) and runner.env_id == "gimbal_gym/Compensation-v0"
-    obs = np.zeros(16, np.float32)
-    np.testing.assert_array_equal(runner.act(obs), model.predict(obs, deterministic=True)[0].astype(np.float64))
+    # the recipes normalize observations; the suite applies the frozen training statistics
+    stats = json.loads((out / "obs_normalization.json").read_text())
+    assert json.loads((out / "meta.json").read_text())["obs_normalization"] == "obs_normalization.json"
+    assert isinstance(runner.policy, policies.NormalizedPolicy)
+    obs = np.linspace(-1, 1, 16).astype(np.float32)
+    seen = np.clip((obs - np.array(stats["mean"])) / np.sqrt(np.array(stats["var"]) + stats["epsilon"]), -stats["clip_obs"], stats["clip_obs"]).astype(np.float32)
+    assert not np.allclose(seen, obs)
+    np.testing.assert_array_equal(runner.act(obs), model.predict(seen, deterministic=True)[0].astype(np.float64))
     res, _ = bench.run_suite("paper", ["pid", f"sb3:{out / 'model.zip'}"], cases=["set1", "set5"], progress=False)
+    assert not (tmp_path / "run").exists()  # refused before anything is written
     name = policies.runner_name(f"sb3:{out / 'model.zip'}")
     assert res["controllers"] == ["pid", name]
     rows = [r for r in res["cases"] if r["controller"] == name]
     assert len(rows) == 4 and all(np.isfinite(r["mean_abs_error_deg"]) for r in rows)
     again, _ = bench.run_suite("paper", [f"sb3:{out / 'model.zip'}"], cases=["set1"], progress=False)
+    assert not (tmp_path / "run").exists()  # refused before anything is written
     assert [r["mean_abs_error_deg"] for r in again["cases"]] == [r["mean_abs_error_deg"] for r in rows if r["reference"] == "set1"]
     rob = robustness.run_robustness([f"sb3:{out / 'model.zip'}"], "wide", plants=1, sweeps=[("friction_scale", (1.0,))], cases=["set1"], progress=False)
+    assert not (tmp_path / "run").exists()  # refused before anything is written
     assert rob["controllers"] == [name] and len(rob["heldout"]["rows"]) == 2
 
 
@@ -67,6 +76,9 @@ def test_without_meta_the_algorithm_and_env_are_inferred(run_dir, tmp_path):
     (tmp_path / "m.zip").write_bytes((out / "model.zip").read_bytes())
     runner = policies.load_runner(f"sb3:{tmp_path / 'm.zip'}")
     assert runner.env_id == "gimbal_gym/Compensation-v0" and type(runner.policy).__name__ == algo.upper()
+    (tmp_path / "obs_normalization.json").write_text(json.dumps({"mean": [0.0] * 3, "var": [1.0] * 3}))
+    with pytest.raises(ValueError, match="statistics for observations"):
+        policies.load_runner(f"sb3:{tmp_path / 'm.zip'}")
 
 
 def test_recipes_and_errors(tmp_path, capsys):
@@ -86,3 +98,21 @@ def test_recipes_and_errors(tmp_path, capsys):
     assert "activation_fn" in capsys.readouterr().err
     assert sb3_train.main(["--algo", "ppo", "--randomization", "nonexistent_preset", *base]) == 2
     assert "nonexistent_preset" in capsys.readouterr().err
+
+
+def test_log_tracking_reward_wrapper(tmp_path):
+    import gimbal_gym as gg
+
+    venv = sb3_train.LogTrackingReward(gg.sb3.make_vec_env("gimbal_gym/Compensation-v0", n_envs=2, seed=3, episode_steps=20), 0.01, 1.0)
+    venv.reset()
+    a = np.array([[0.1, -0.1], [0.0, 0.2]], np.float32)
+    for _ in range(3):
+        _, rew, _, infos = venv.step(a)
+    for i, info in enumerate(infos):
+        err_sq = float(np.sum(np.degrees(info["error"]) ** 2))
+        assert info["reward_tracking"] == pytest.approx(-err_sq)
+        expected = -np.log1p(err_sq / 0.01**2) + info["reward_action"] + info["reward_smoothness"]
+        assert rew[i] == pytest.approx(expected, rel=1e-6)
+    with pytest.raises(ValueError, match="log_tracking_reward"):
+        sb3_train.train("ppo", "gimbal_gym/Compensation-v0", 10, 0, str(tmp_path / "run"), hyperparams={"log_tracking_reward": -1}, progress=False)
+    assert not (tmp_path / "run").exists()  # refused before anything is written
