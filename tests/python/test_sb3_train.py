@@ -33,7 +33,8 @@ def test_artifacts(run_dir):
     meta = json.loads((out / "meta.json").read_text())
     assert meta["algo"] == algo and meta["env_id"] == "gimbal_gym/Compensation-v0" and meta["randomization"] == "wide"
     assert meta["timesteps"] >= 800 and meta["hyperparams"]["n_envs"] == TINY[algo]["n_envs"]
-    assert meta["env_kwargs"] == {"episode_steps": 200}
+    assert meta["env_kwargs"]["episode_steps"] == 200  # the override, merged over the recipe's
+    assert meta["env_kwargs"]["reference"] == sb3_train.recipe(algo)["env_kwargs"]["reference"]
     assert sorted(p.name for p in (out / "checkpoints").iterdir())  # at least one checkpoint
     with open(out / "progress.csv", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
@@ -58,16 +59,13 @@ def test_reload_and_evaluate_in_the_suite(run_dir):
     assert not np.allclose(seen, obs)
     np.testing.assert_array_equal(runner.act(obs), model.predict(seen, deterministic=True)[0].astype(np.float64))
     res, _ = bench.run_suite("paper", ["pid", f"sb3:{out / 'model.zip'}"], cases=["set1", "set5"], progress=False)
-    assert not (tmp_path / "run").exists()  # refused before anything is written
     name = policies.runner_name(f"sb3:{out / 'model.zip'}")
     assert res["controllers"] == ["pid", name]
     rows = [r for r in res["cases"] if r["controller"] == name]
     assert len(rows) == 4 and all(np.isfinite(r["mean_abs_error_deg"]) for r in rows)
     again, _ = bench.run_suite("paper", [f"sb3:{out / 'model.zip'}"], cases=["set1"], progress=False)
-    assert not (tmp_path / "run").exists()  # refused before anything is written
     assert [r["mean_abs_error_deg"] for r in again["cases"]] == [r["mean_abs_error_deg"] for r in rows if r["reference"] == "set1"]
     rob = robustness.run_robustness([f"sb3:{out / 'model.zip'}"], "wide", plants=1, sweeps=[("friction_scale", (1.0,))], cases=["set1"], progress=False)
-    assert not (tmp_path / "run").exists()  # refused before anything is written
     assert rob["controllers"] == [name] and len(rob["heldout"]["rows"]) == 2
 
 
