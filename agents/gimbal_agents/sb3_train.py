@@ -10,8 +10,7 @@ The recipes are JSON files in ``gimbal_agents/recipes/`` (``ppo.json``, ``sac.js
 - ``normalize_reward``: divide rewards by a running estimate of the return's standard deviation
   (SB3's ``VecNormalize(norm_obs=False)``). The tracking reward ``-(error in deg)^2`` spans
   orders of magnitude across randomized plants; unnormalized, PPO's value function does not
-  learn (explained variance about 0). Observations are not normalized, so the saved model
-  needs no statistics to run.
+  learn (explained variance about 0). Reward normalization affects training only.
 - ``log_tracking_reward``: if set to a scale ``e0`` in degrees, the tracking term
   ``-w (e_az^2 + e_el^2)`` (deg^2) is replaced for learning by ``-w log(1 + (e_az^2 +
   e_el^2) / e0^2)``; the action and smoothness terms are kept. The squared-degree reward is
@@ -185,6 +184,24 @@ def LogTrackingReward(venv: Any, e0_deg: float, w_tracking: float) -> Any:
     return _log_tracking_reward_class()(venv, e0_deg, w_tracking)
 
 
+def _plants_name(flag: str | None, env_value: Any) -> str:
+    """What meta.json records as the training plants: the --randomization value, else a preset
+    named in the recipe's env kwargs, "custom" for a spec there, else the env default "paper"."""
+    if flag is not None:
+        return flag
+    if env_value is None:
+        return "paper"
+    if isinstance(env_value, str) and not env_value.lstrip().startswith("{"):
+        return env_value
+    return "custom"
+
+
+def _write_obs_stats(venv: Any, path: str) -> None:
+    stats = {"mean": venv.obs_rms.mean.tolist(), "var": venv.obs_rms.var.tolist(), "epsilon": float(venv.epsilon), "clip_obs": float(venv.clip_obs)}
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(stats, f, indent=1)
+
+
 def train(
     algo: str,
     env_id: str,
@@ -224,6 +241,7 @@ def train(
     env_kwargs = dict(hp.get("env_kwargs", {}))
     if randomization is not None:
         env_kwargs["randomization"] = _randomization_value(randomization)
+    plants = _plants_name(randomization, env_kwargs.get("randomization"))
     os.makedirs(out, exist_ok=True)
     venv: Any = VecMonitor(gg.sb3.make_vec_env(env_id, n_envs=n_envs, seed=seed, **env_kwargs), filename=os.path.join(out, "monitor.csv"))
     if e0 is not None:
@@ -252,21 +270,34 @@ def train(
             self.bar.n = min(self.num_timesteps, timesteps)
             self.bar.close()
 
-    ckpt = CheckpointCallback(save_freq=max(checkpoint_every // n_envs, 1), save_path=os.path.join(out, "checkpoints"), name_prefix="model")
+    class Checkpoints(CheckpointCallback):
+        """SB3's checkpoints plus, with ``normalize_obs``, the statistics of that moment as
+        ``model_<steps>_steps.obs_normalization.json`` (read by the benchmark)."""
+
+        def _on_step(self) -> bool:
+            if self.n_calls % self.save_freq == 0:
+                path = self._checkpoint_path(extension="zip")
+                self.model.save(path)
+                if norm_obs:
+                    _write_obs_stats(venv, os.path.splitext(path)[0] + ".obs_normalization.json")
+            return True
+
+    ckpt = Checkpoints(save_freq=max(checkpoint_every // n_envs, 1), save_path=os.path.join(out, "checkpoints"), name_prefix="model")
     t0 = time.perf_counter()
     model.learn(total_timesteps=timesteps, callback=CallbackList([ckpt, Tqdm()]))
     train_s = time.perf_counter() - t0
     model.save(os.path.join(out, "model.zip"))
+    stats_path = os.path.join(out, "obs_normalization.json")
     if norm_obs:
-        stats = {"mean": venv.obs_rms.mean.tolist(), "var": venv.obs_rms.var.tolist(), "epsilon": float(venv.epsilon), "clip_obs": float(venv.clip_obs)}
-        with open(os.path.join(out, "obs_normalization.json"), "w", encoding="utf-8") as f:
-            json.dump(stats, f, indent=1)
+        _write_obs_stats(venv, stats_path)
+    elif os.path.exists(stats_path):
+        os.remove(stats_path)  # a previous run's, which this model must not use
     venv.close()
     meta = {
         "algo": algo,
         "env_id": env_id,
         "env_kwargs": {k: v for k, v in env_kwargs.items() if k != "randomization"},
-        "randomization": randomization or "paper",
+        "randomization": plants,
         "obs_normalization": "obs_normalization.json" if norm_obs else None,
         "seed": seed,
         "timesteps": int(model.num_timesteps),

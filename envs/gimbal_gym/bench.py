@@ -256,8 +256,8 @@ def run_suite(
     if suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; available: {', '.join(SUITES)}")
     seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
-    if not seed_list or any(s < 0 for s in seed_list):
-        raise ValueError("--seeds must be >= 1 (and seeds >= 0)")
+    if not seed_list or any(s < 0 or s >= 2**63 for s in seed_list):
+        raise ValueError("--seeds must be >= 1 (and seeds in [0, 2^63))")
     if spec is None:
         spec, described = load_spec(randomization, plant_file)
     else:
@@ -473,6 +473,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     cases = [c.strip() for c in args.cases.split(",") if c.strip()] if args.cases else None
     controllers = [c for c in args.controllers.split(",") if c.strip()]
+    try:
+        os.makedirs(args.out, exist_ok=True)  # before the runs: a bad --out fails at once
+    except OSError as e:
+        print(f"gimbal-gym bench: error: --out {args.out!r}: {e}", file=sys.stderr)
+        return 2
+    if args.suite == "robustness" and (args.plant is not None or args.seeds != 1):
+        print("gimbal-gym bench: error: the robustness suite takes --plants, --heldout-seed, --sweep and --sweep-base, not --plant or --seeds", file=sys.stderr)
+        return 2
     if args.suite == "robustness":
         from . import robustness
 
@@ -488,7 +496,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 cases or robustness.DEFAULT_CASES,
                 progress=not args.no_progress,
             )
-        except (ValueError, OSError) as e:
+        except (ValueError, TypeError, OSError) as e:
             print(f"gimbal-gym bench: error: {e}", file=sys.stderr)
             return 2
         path = robustness.save(rob, args.out)
@@ -508,7 +516,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             keep_traces=not args.no_plots,
             cases=cases,
         )
-    except (ValueError, OSError) as e:
+    except (ValueError, TypeError, OSError) as e:
         print(f"gimbal-gym bench: error: {e}", file=sys.stderr)
         return 2
     os.makedirs(args.out, exist_ok=True)

@@ -13,11 +13,13 @@ identical traces (tested).
 Policies:
 
 - ``sb3:PATH``: a saved Stable-Baselines3 model (PPO, SAC, TD3, A2C or DDPG). ``meta.json``
-  beside it (written by ``python -m gimbal_agents.sb3_train``) names the algorithm, the env id
-  and its kwargs; without it the algorithm is found by trying each, and the env from the
-  observation size (16: Compensation-v0, 14: Tracking-v0). ``obs_normalization.json`` beside
-  it (``{"mean", "var", "epsilon", "clip_obs"}``, SB3's ``VecNormalize`` statistics) is applied
-  to the observations. Actions are deterministic.
+  (or one level up, for ``checkpoints/``; written by ``python -m gimbal_agents.sb3_train``)
+  names the algorithm, the env id and its kwargs. Without it the algorithm is found by trying
+  each, and a 16-value observation means Compensation-v0 (14 values are ambiguous: give a
+  meta.json). Observation statistics (``{"mean", "var", "epsilon", "clip_obs"}``, SB3's
+  ``VecNormalize``) are applied to the observations: ``<model>.obs_normalization.json`` for a
+  checkpoint, the file ``meta.json`` names for the final model (``null``: none), or
+  ``obs_normalization.json`` beside a model without meta.json. Actions are deterministic.
 - ``py:MODULE:CALLABLE`` (or ``py:path/to/file.py:CALLABLE``): a user's policy. A class is
   instantiated with no arguments. The object either has an SB3-style
   ``predict(obs, deterministic=True) -> (action, state)`` or is called as ``f(obs) -> action``
@@ -47,7 +49,7 @@ BUILTIN = ("pid", "adrc", "inverse")
 DEFAULT_ENV = "gimbal_gym/Compensation-v0"
 TRACKING_TASKS = ("gimbal_gym/Compensation-v0", "gimbal_gym/Tracking-v0")
 _SB3_ALGOS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
-_OBS_DIM_ENV = {16: "gimbal_gym/Compensation-v0", 14: "gimbal_gym/Tracking-v0"}
+_OBS_DIM_ENV = {16: "gimbal_gym/Compensation-v0"}
 # environment arguments a suite sets itself
 _SUITE_KEYS = ("randomization", "reference", "episode_steps", "render_mode")
 
@@ -85,27 +87,36 @@ class PolicyRunner:
         self.policy = policy
         self.env_id = env_id
         self.env_kwargs = {k: v for k, v in dict(env_kwargs or {}).items() if k not in _SUITE_KEYS}
-        probe = self._env({"fixed": gg.reference.paper_set(1)}, gg.RandomizationSpec.preset("paper"), 1)
-        self.torque_limit = list(probe._batch.action_scale)
+        try:
+            probe = self._env({"fixed": gg.reference.paper_set(1)}, gg.RandomizationSpec.preset("paper"), 1)
+        except TypeError as e:  # unknown environment arguments
+            raise ValueError(f"{name}: {e}") from e
         self.action_space = probe.action_space
+        # the drive limit (Kt I_max), as the Rust controllers' torque_limit, for saturated_fraction
+        default = {k: v for k, v in self.env_kwargs.items() if k != "action_scale"}
+        self.torque_limit = list(self._env({"fixed": gg.reference.paper_set(1)}, gg.RandomizationSpec.preset("paper"), 1, default)._batch.action_scale)
 
-    def _env(self, reference: Mapping[str, Any], spec: gg.RandomizationSpec, steps: int) -> Any:
+    def _env(self, reference: Mapping[str, Any], spec: gg.RandomizationSpec, steps: int, env_kwargs: Mapping[str, Any] | None = None) -> Any:
         import gymnasium as gym
 
         env = gym.spec(self.env_id)
         entry = env.entry_point
         assert isinstance(entry, str)
         module, cls = entry.split(":")
-        kwargs = {**env.kwargs, **self.env_kwargs, "randomization": spec, "reference": dict(reference), "episode_steps": steps}
+        extra = self.env_kwargs if env_kwargs is None else env_kwargs
+        kwargs = {**env.kwargs, **extra, "randomization": spec, "reference": dict(reference), "episode_steps": steps}
         return getattr(importlib.import_module(module), cls)(**kwargs)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        if hasattr(self.policy, "predict"):
-            out = self.policy.predict(obs, deterministic=True)
-            action = out[0] if isinstance(out, tuple) else out
-        else:
-            action = self.policy(obs)
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        try:
+            out = self.policy.predict(obs, deterministic=True) if hasattr(self.policy, "predict") else self.policy(obs)
+        except Exception as e:  # noqa: BLE001 - a user's policy may raise anything
+            raise ValueError(f"{self.name}: the policy raised {type(e).__name__}: {e}") from e
+        action = out[0] if isinstance(out, tuple) else out  # SB3-style (action, state)
+        try:
+            a = np.asarray(action, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{self.name}: the policy returned {action!r}; expected 2 finite values in [-1, 1]") from e
         if a.shape != (2,) or not np.all(np.isfinite(a)):
             raise ValueError(f"{self.name}: the policy returned {action!r}; expected 2 finite values in [-1, 1]")
         return a
@@ -153,6 +164,45 @@ class NormalizedPolicy:
         return self.policy.predict(self.normalize(obs), deterministic=deterministic)
 
 
+def _run_dir_meta(path: str) -> tuple[dict[str, Any], str | None]:
+    """``meta.json`` of the run a model belongs to: beside it, or one level up (checkpoints/)."""
+    here = os.path.dirname(os.path.abspath(path))
+    for d in (here, os.path.dirname(here)):
+        m = os.path.join(d, "meta.json")
+        if os.path.isfile(m):
+            try:
+                with open(m, encoding="utf-8") as f:
+                    meta = json.load(f)
+            except (OSError, json.JSONDecodeError) as e:
+                raise ValueError(f"sb3:{path}: unreadable {m}: {e}") from e
+            if not isinstance(meta, dict):
+                raise ValueError(f"sb3:{path}: {m} is not a JSON object")
+            return meta, d
+    return {}, None
+
+
+def _normalization_file(path: str, meta: Mapping[str, Any], run_dir: str | None) -> str | None:
+    """The observation statistics of the model at ``path``: ``<model>.obs_normalization.json``
+    (checkpoints), else the run's (``meta.json``'s ``obs_normalization``; ``null`` means none),
+    else ``obs_normalization.json`` beside a model without ``meta.json``."""
+    stem = os.path.splitext(os.path.abspath(path))[0]
+    own = stem + ".obs_normalization.json"
+    if os.path.isfile(own):
+        return own
+    if run_dir is not None:
+        name = meta.get("obs_normalization")
+        if not name:
+            return None
+        if os.path.dirname(os.path.abspath(path)) != run_dir:
+            raise ValueError(f"sb3:{path}: the run normalizes observations but this checkpoint has no {os.path.basename(own)}")
+        f = os.path.join(run_dir, name)
+        if not os.path.isfile(f):
+            raise ValueError(f"sb3:{path}: meta.json names {name!r}, which is missing")
+        return f
+    f = os.path.join(os.path.dirname(os.path.abspath(path)), "obs_normalization.json")
+    return f if os.path.isfile(f) else None
+
+
 def _sb3_policy(path: str) -> tuple[Any, str, dict[str, Any]]:
     try:
         import stable_baselines3 as sb3
@@ -160,12 +210,8 @@ def _sb3_policy(path: str) -> tuple[Any, str, dict[str, Any]]:
         raise ValueError(f"sb3:{path}: stable-baselines3 is not installed (pip install 'gimbal-gym[sb3]')") from e
     if not os.path.isfile(path):
         raise ValueError(f"sb3: no model file {path!r}")
-    meta_path = os.path.join(os.path.dirname(os.path.abspath(path)), "meta.json")
-    meta: dict[str, Any] = {}
-    if os.path.isfile(meta_path):
-        with open(meta_path, encoding="utf-8") as f:
-            meta = json.load(f)
-    algos = [meta["algo"].upper()] if "algo" in meta else list(_SB3_ALGOS)
+    meta, run_dir = _run_dir_meta(path)
+    algos = [str(meta["algo"]).upper()] if "algo" in meta else list(_SB3_ALGOS)
     errors = []
     for algo in algos:
         cls = getattr(sb3, algo, None)
@@ -182,20 +228,20 @@ def _sb3_policy(path: str) -> tuple[Any, str, dict[str, Any]]:
     if env_id is None:
         dim = int(np.prod(model.observation_space.shape))
         if dim not in _OBS_DIM_ENV:
-            raise ValueError(f"sb3:{path}: cannot tell the policy's environment from its observation size {dim}; write a meta.json with env_id")
+            raise ValueError(f"sb3:{path}: cannot tell the policy's environment from its observation size {dim} (14 fits Tracking-v0 and Stabilization-v0); write a meta.json with env_id")
         env_id = _OBS_DIM_ENV[dim]
-    norm_path = os.path.join(os.path.dirname(os.path.abspath(path)), meta.get("obs_normalization") or "obs_normalization.json")
+    norm_path = _normalization_file(path, meta, run_dir)
     policy: Any = model
-    if os.path.isfile(norm_path):
-        with open(norm_path, encoding="utf-8") as f:
-            st = json.load(f)
+    if norm_path is not None:
         try:
+            with open(norm_path, encoding="utf-8") as f:
+                st = json.load(f)
             policy = NormalizedPolicy(model, st["mean"], st["var"], st.get("epsilon", 1e-8), st.get("clip_obs", 10.0))
-        except (KeyError, TypeError, ValueError) as e:
+        except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
             raise ValueError(f"sb3:{path}: bad {os.path.basename(norm_path)}: {e}") from e
         if policy.mean.shape != model.observation_space.shape:
             raise ValueError(f"sb3:{path}: {os.path.basename(norm_path)} has {policy.mean.shape} statistics for observations of shape {model.observation_space.shape}")
-    return policy, env_id, dict(meta.get("env_kwargs", {}))
+    return policy, str(env_id), dict(meta.get("env_kwargs", {}))
 
 
 def _import_object(target: str) -> Any:
@@ -213,15 +259,33 @@ def _import_object(target: str) -> Any:
             sys.modules[name] = mod
             spec.loader.exec_module(mod)
         else:
-            mod = importlib.import_module(module)
+            # like `python -m`, modules in the current directory are importable (console scripts
+            # do not put it on sys.path)
+            cwd_added = os.getcwd() not in sys.path and "" not in sys.path
+            if cwd_added:
+                sys.path.insert(0, os.getcwd())
+            try:
+                mod = importlib.import_module(module)
+            finally:
+                if cwd_added:
+                    sys.path.remove(os.getcwd())
     except ImportError as e:
         raise ValueError(f"py:{target}: cannot import {module!r}: {e}") from e
+    except ValueError:
+        raise
+    except Exception as e:  # noqa: BLE001 - the user's module raised while importing
+        raise ValueError(f"py:{target}: importing {module!r} raised {type(e).__name__}: {e}") from e
     obj: Any = mod
     for part in attr.split("."):
         if not hasattr(obj, part):
             raise ValueError(f"py:{target}: {module!r} has no attribute {attr!r}")
         obj = getattr(obj, part)
-    return obj() if isinstance(obj, type) else obj
+    if isinstance(obj, type):
+        try:
+            return obj()
+        except Exception as e:  # noqa: BLE001
+            raise ValueError(f"py:{target}: {attr} cannot be instantiated without arguments ({type(e).__name__}: {e})") from e
+    return obj
 
 
 def runner_name(spec: str) -> str:

@@ -75,6 +75,8 @@ def _base(d: dict[str, Any], rms: float) -> None:
 
 
 def _disturbance(d: dict[str, Any], scale: float) -> None:
+    if not (np.isfinite(scale) and scale >= 0):
+        raise ValueError(f"disturbance_scale must be finite and >= 0, got {scale}")
     d["disturbance"]["paper_scale"] = scale
 
 
@@ -112,25 +114,31 @@ def parse_sweep(text: str) -> tuple[str, tuple[float, ...]]:
         raise ValueError(f"--sweep {text!r}: values must be numbers ({e})") from e
     if not values or not all(np.isfinite(values)):
         raise ValueError(f"--sweep {text!r}: give at least one finite value")
+    if len(set(values)) != len(values):
+        raise ValueError(f"--sweep {text!r}: repeated values")
     return name, values
 
 
 def _summary(rows: list[dict[str, Any]], names: Sequence[str], key: Callable[[dict[str, Any]], Any]) -> dict[str, Any]:
-    """``{controller: {metric: {axis: {group: mean over rows}}}}`` and diverged counts."""
+    """``{controller: {metric: {axis: {group: mean over the group's rows}}, "diverged_runs":
+    {group: count}}}``. A group in which any run diverged has no mean (null): a mean over the
+    survivors would not be comparable with the other groups."""
     out: dict[str, Any] = {}
     for n in names:
         per: dict[str, Any] = {}
         for m in METRICS:
             per[m] = {}
             for axis in bench.AXES:
-                groups: dict[Any, list[float]] = {}
+                groups: dict[Any, list[float | None]] = {}
                 for r in rows:
                     if r["controller"] == n and r["axis"] == axis:
-                        groups.setdefault(key(r), [])
-                        if r.get(m) is not None:
-                            groups[key(r)].append(r[m])
-                per[m][axis] = {str(g): (float(np.mean(v)) if v else None) for g, v in groups.items()}
-        per["diverged_runs"] = sum(1 for r in rows if r["controller"] == n and r["axis"] == "azimuth" and r.get("diverged"))
+                        groups.setdefault(key(r), []).append(r.get(m))
+                per[m][axis] = {str(g): (None if not v or any(x is None for x in v) else float(np.mean([x for x in v if x is not None]))) for g, v in groups.items()}
+        diverged: dict[str, int] = {}
+        for r in rows:
+            if r["controller"] == n and r["axis"] == "azimuth":
+                diverged[str(key(r))] = diverged.get(str(key(r)), 0) + int(bool(r.get("diverged")))
+        per["diverged_runs"] = diverged
         out[n] = per
     return out
 
@@ -154,6 +162,10 @@ def run_robustness(
     for name, _ in sweeps:
         if name not in SWEEPS:
             raise ValueError(f"unknown sweep {name!r}; available: {', '.join(SWEEPS)}")
+    if len({n for n, _ in sweeps}) != len(sweeps):
+        raise ValueError("a sweep is given twice; give all its values in one --sweep NAME=V1,V2,...")
+    if heldout_seed + plants > 2**63:
+        raise ValueError(f"--heldout-seed + --plants must stay below 2^63, got {heldout_seed} + {plants}")
     runners = [bench.controller_factory(c) if isinstance(c, str) else c for c in controllers]
     names = [r.name for r in runners]
     out: dict[str, Any] = {"suite": "robustness", "controllers": names, "cases": list(cases)}
@@ -213,9 +225,10 @@ def markdown(results: Mapping[str, Any]) -> str:
         lines.append("| controller | axis | " + " | ".join(f"{v:g}" for v in sw["values"]) + " |")
         lines.append("|---|---|" + "---|" * len(keys))
         for n in names:
+            div = sw["curves"][n]["diverged_runs"]
             for axis in bench.AXES:
                 vals = _curve(sw["curves"], n, "mean_abs_error_deg", axis, keys)
-                lines.append(f"| {n} | {axis} | " + " | ".join("diverged" if np.isnan(v) else f"{v:.3g}" for v in vals) + " |")
+                lines.append(f"| {n} | {axis} | " + " | ".join(f"diverged ({div.get(k, 0)} of {len(results['cases'])})" if np.isnan(v) else f"{v:.3g}" for v, k in zip(vals, keys)) + " |")
     return "\n".join(lines)
 
 

@@ -61,7 +61,6 @@ def test_py_callable_from_module_and_file(tmp_path, monkeypatch):
     src = textwrap.dedent(
         """
         import numpy as np
-        env_id = "gimbal_gym/Compensation-v0"
         def zero(obs):
             return np.zeros(2)
         class Small:
@@ -118,3 +117,35 @@ def test_runner_names():
     assert policies.runner_name("sb3:a/b/best.zip") == "sb3:best"
     assert policies.runner_name("py:pkg.mod:Policy") == "py:Policy"
     assert policies.runner_name("pid+mlp:x.json") == "pid+mlp"
+
+
+def test_user_policy_errors_are_value_errors(tmp_path, monkeypatch):
+    (tmp_path / "pol_args.py").write_text("class NeedsArgs:\n    def __init__(self, k):\n        self.k = k\n")
+    (tmp_path / "pol_boom.py").write_text("raise RuntimeError('boom at import')\n")
+    (tmp_path / "pol_kw.py").write_text("import numpy as np\nclass P:\n    env_kwargs = {'no_such_arg': 1}\n    def __call__(self, obs):\n        return np.zeros(2)\n")
+    (tmp_path / "pol_raise.py").write_text("def f(obs):\n    raise KeyError('inside')\n")
+    monkeypatch.chdir(tmp_path)  # modules in the current directory import as with `python -m`
+    with pytest.raises(ValueError, match="without arguments"):
+        policies.load_runner("py:pol_args:NeedsArgs")
+    with pytest.raises(ValueError, match="boom at import"):
+        policies.load_runner("py:pol_boom.py:f")
+    with pytest.raises(ValueError, match="no_such_arg"):
+        policies.load_runner("py:pol_kw:P")
+    r = policies.load_runner("py:pol_raise:f")
+    with pytest.raises(ValueError, match="raised KeyError"):
+        r.run(gg.reference.paper_set(1), 0.01, SPEC, 0)
+
+
+def test_saturation_is_measured_against_the_drive_limit():
+    class Scaled:
+        env_kwargs = {"action_scale": [0.05, 0.05]}
+
+        def __call__(self, obs):
+            return np.zeros(2)
+
+    r = policies.PolicyRunner("scaled", Scaled(), env_kwargs=Scaled.env_kwargs)
+    assert r.torque_limit == pytest.approx([0.9225, 0.54])
+    res, _ = bench.run_suite("paper", ["pid", r], cases=["set5"], progress=False)
+    sat = {(row["controller"], row["axis"]): row["saturated_fraction"] for row in res["cases"]}
+    for axis in bench.AXES:
+        assert sat[("scaled", axis)] == sat[("pid", axis)]  # the same trajectory (zero action)

@@ -108,3 +108,31 @@ def test_cli_writes_json_and_plots(tmp_path):
     assert (tmp_path / "robustness_friction_scale.png").stat().st_size > 1000
     assert (tmp_path / "robustness_heldout.png").stat().st_size > 1000
     assert bench.main(["--suite", "robustness", "--controllers", "pid", "--sweep", "nope", "--out", str(tmp_path), "--no-progress"]) == 2
+
+
+def test_a_sweep_point_with_a_diverged_run_has_no_mean():
+    res = robustness.run_robustness(["pid"], plants=0, sweeps=[("base_rate_rms", (0.0, 34.0))], cases=["set1", "set3", "set5"], progress=False)
+    sw = res["sweeps"]["base_rate_rms"]
+    div = sw["curves"]["pid"]["diverged_runs"]
+    assert div["0.0"] == 0 and div["34.0"] >= 1
+    assert sw["curves"]["pid"]["mean_abs_error_deg"]["azimuth"]["34.0"] is None
+    assert sw["curves"]["pid"]["mean_abs_error_deg"]["azimuth"]["0.0"] > 0
+    assert "diverged (" in robustness.markdown(res)
+    json.dumps(res, allow_nan=False)  # no NaN in the JSON
+
+
+def test_cli_rejects_options_of_the_other_suite_and_repeated_sweeps(tmp_path, capsys):
+    from gimbal_gym import bench
+
+    base = ["--suite", "robustness", "--controllers", "pid", "--out", str(tmp_path), "--no-progress"]
+    assert bench.main([*base, "--seeds", "3"]) == 2
+    assert "not --plant or --seeds" in capsys.readouterr().err
+    assert bench.main([*base, "--sweep", "cog_offset_mm=0,1", "--sweep", "cog_offset_mm=2"]) == 2
+    assert "given twice" in capsys.readouterr().err
+    assert bench.main([*base, "--sweep", "cog_offset_mm=1,1.0"]) == 2
+    assert "repeated" in capsys.readouterr().err
+    assert bench.main([*base, "--sweep", "disturbance_scale=-1"]) == 2
+    assert "disturbance_scale" in capsys.readouterr().err
+    (tmp_path / "afile").write_text("x")
+    assert bench.main(["--controllers", "pid", "--out", str(tmp_path / "afile"), "--no-progress"]) == 2
+    assert "--out" in capsys.readouterr().err

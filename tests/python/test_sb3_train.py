@@ -35,7 +35,12 @@ def test_artifacts(run_dir):
     assert meta["timesteps"] >= 800 and meta["hyperparams"]["n_envs"] == TINY[algo]["n_envs"]
     assert meta["env_kwargs"]["episode_steps"] == 200  # the override, merged over the recipe's
     assert meta["env_kwargs"]["reference"] == sb3_train.recipe(algo)["env_kwargs"]["reference"]
-    assert sorted(p.name for p in (out / "checkpoints").iterdir())  # at least one checkpoint
+    ckpts = sorted((out / "checkpoints").glob("model_*_steps.zip"))
+    assert ckpts  # at least one checkpoint, with the observation statistics of its moment
+    runner = policies.load_runner(f"sb3:{ckpts[0]}")
+    assert isinstance(runner.policy, policies.NormalizedPolicy)
+    st = json.loads(ckpts[0].with_suffix(".obs_normalization.json").read_text())
+    np.testing.assert_array_equal(runner.policy.mean, st["mean"])
     with open(out / "progress.csv", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     assert rows and "time/total_timesteps" in rows[0]
@@ -77,6 +82,17 @@ def test_without_meta_the_algorithm_and_env_are_inferred(run_dir, tmp_path):
     (tmp_path / "obs_normalization.json").write_text(json.dumps({"mean": [0.0] * 3, "var": [1.0] * 3}))
     with pytest.raises(ValueError, match="statistics for observations"):
         policies.load_runner(f"sb3:{tmp_path / 'm.zip'}")
+
+
+def test_retraining_without_normalization_drops_stale_statistics(tmp_path):
+    hp = {**TINY["ppo"], "normalize_obs": False}
+    (tmp_path / "obs_normalization.json").write_text(json.dumps({"mean": [0.0] * 16, "var": [1.0] * 16}))
+    meta = sb3_train.train("ppo", "gimbal_gym/Compensation-v0", 256, 0, str(tmp_path), hyperparams=hp, progress=False)
+    assert meta["obs_normalization"] is None and not (tmp_path / "obs_normalization.json").exists()
+    runner = policies.load_runner(f"sb3:{tmp_path / 'model.zip'}")
+    assert not isinstance(runner.policy, policies.NormalizedPolicy)
+    meta_hp = sb3_train.train("ppo", "gimbal_gym/Compensation-v0", 256, 0, str(tmp_path / "b"), hyperparams={**hp, "env_kwargs": {"episode_steps": 100, "randomization": "wide"}}, progress=False)
+    assert meta_hp["randomization"] == "wide"  # recorded from the recipe's env kwargs
 
 
 def test_recipes_and_errors(tmp_path, capsys):
