@@ -49,6 +49,11 @@ from collections.abc import Mapping, Sequence
 from importlib import resources
 from typing import Any
 
+try:
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+except ImportError:  # the sb3 extra is missing: train() reports it; --help still works
+    VecEnvWrapper = object  # type: ignore[misc, assignment]
+
 ALGOS = ("ppo", "sac")
 ACTIVATIONS = ("tanh", "relu", "elu")
 SECTIONS = ("description", "n_envs", "normalize_reward", "normalize_obs", "log_tracking_reward", "env_kwargs", "algo_kwargs", "policy_kwargs")
@@ -152,36 +157,27 @@ def learning_curve(monitor_csv: str, png: str, title: str) -> None:
     plt.close(fig)
 
 
-def _log_tracking_reward_class() -> Any:
-    from stable_baselines3.common.vec_env import VecEnvWrapper
+class LogTrackingReward(VecEnvWrapper):
+    """The learning reward with a log-compressed tracking term (see ``log_tracking_reward``),
+    computed from the reward terms each env reports in ``info``."""
 
-    class LogTrackingReward(VecEnvWrapper):
-        """Learning reward with a log-compressed tracking term (see ``log_tracking_reward``)."""
+    def __init__(self, venv: Any, e0_deg: float, w_tracking: float):
+        super().__init__(venv)
+        self.e0_sq = e0_deg**2
+        self.w = w_tracking
 
-        def __init__(self, venv: Any, e0_deg: float, w_tracking: float):
-            super().__init__(venv)
-            self.e0_sq = e0_deg**2
-            self.w = w_tracking
+    def reset(self) -> Any:
+        return self.venv.reset()
 
-        def reset(self) -> Any:
-            return self.venv.reset()
+    def step_wait(self) -> Any:
+        import numpy as np
 
-        def step_wait(self) -> Any:
-            import numpy as np
-
-            obs, rewards, dones, infos = self.venv.step_wait()
-            out = np.empty_like(rewards)
-            for i, info in enumerate(infos):
-                err_sq = -float(info["reward_tracking"]) / self.w if self.w > 0 else 0.0
-                out[i] = -self.w * np.log1p(max(err_sq, 0.0) / self.e0_sq) + float(info["reward_action"]) + float(info["reward_smoothness"])
-            return obs, out, dones, infos
-
-    return LogTrackingReward
-
-
-def LogTrackingReward(venv: Any, e0_deg: float, w_tracking: float) -> Any:
-    """Wrap ``venv`` so that it returns the log-compressed tracking reward."""
-    return _log_tracking_reward_class()(venv, e0_deg, w_tracking)
+        obs, rewards, dones, infos = self.venv.step_wait()
+        out = np.empty_like(rewards)
+        for i, info in enumerate(infos):
+            err_sq = -float(info["reward_tracking"]) / self.w if self.w > 0 else 0.0
+            out[i] = -self.w * np.log1p(max(err_sq, 0.0) / self.e0_sq) + float(info["reward_action"]) + float(info["reward_smoothness"])
+        return obs, out, dones, infos
 
 
 def _plants_name(flag: str | None, env_value: Any) -> str:

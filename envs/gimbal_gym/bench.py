@@ -120,16 +120,10 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
             out.append(f"| {n} | {t} | {nat:,.0f} | {raw:,.0f} | {nat / raw:.2f} | {sync_s} | {ratio} |")
     return "\n".join(out)
 
-def controller_factory(spec: str) -> Runner:
-    """The runner of the controller named by ``spec`` (see :mod:`gimbal_gym.policies`): "pid",
-    "adrc", "inverse", "pid+mlp:PATH" (the PID with the MLP compensator whose JSON weights are at
-    PATH), "sb3:PATH" (a saved Stable-Baselines3 model) or "py:MODULE:CALLABLE" (a user's policy)."""
-    return load_runner(spec)
-
-
-def controller_name(spec: str) -> str:
-    """The short name used in tables ("pid+mlp" for "pid+mlp:PATH")."""
-    return runner_name(spec)
+# The runner of a controller spec ("pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH",
+# "py:MODULE:CALLABLE") and its short name in tables: see gimbal_gym.policies.
+controller_factory = load_runner
+controller_name = runner_name
 
 
 def _progress(total: int, enabled: bool):

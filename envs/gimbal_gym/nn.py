@@ -8,7 +8,8 @@
   ``"measured"``; ``python -m gimbal_agents.train_compensator`` uses the measured one, see its
   docs).
 - ``train(mlp, x, y, method="lm"|"adam")``: Levenberg-Marquardt (the paper's method) or Adam.
-- ``CompensatorPolicy(mlp)``: a policy for Compensation-v0 (action = -prediction / scale).
+- ``CompensatorPolicy(mlp)``: a policy for Compensation-v0 (action = -prediction / scale);
+  ``compensator_inputs(obs)`` its inputs from the observation.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 
 from ._core import MLP, dataset, train
 
-__all__ = ["MLP", "CompensatorPolicy", "dataset", "load", "save", "train"]
+__all__ = ["MLP", "CompensatorPolicy", "compensator_inputs", "dataset", "load", "save", "train"]
 
 
 def save(mlp: MLP, path: str | os.PathLike[str]) -> None:
@@ -33,6 +34,22 @@ def load(path: str | os.PathLike[str]) -> MLP:
     """Read JSON weights."""
     with open(path, encoding="utf-8") as f:
         return MLP.from_json(f.read())
+
+
+def compensator_inputs(obs: np.ndarray, ideal: Any = None) -> np.ndarray:
+    """The compensator's inputs ``[r_az, r_el, r_dot_az, r_dot_el, u_d_az, u_d_el]`` ([n, 6]) from
+    Compensation-v0 observations ([16] or [n, 16]): the reference and its derivatives are in the
+    observation, ``u_d`` is the ideal inverse torque of the desired motion (as in training).
+    ``ideal``: the ideal model's ``Params`` (default ``Params.default().ideal()``)."""
+    from ._core import Params
+    from .dynamics import inverse
+
+    o = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+    # observation layout of Compensation-v0: r (0-1, rad), r_dot (2-3, x0.1), r_ddot (4-5, x1e-3)
+    r, rd, rdd = o[:, 0:2], o[:, 2:4] * 10.0, o[:, 4:6] * 1e3
+    state = np.ascontiguousarray(np.stack([r[:, 0], rd[:, 0], r[:, 1], rd[:, 1]], axis=1))
+    u_d, _ = inverse(state, np.ascontiguousarray(rdd), params=Params.default().ideal() if ideal is None else ideal)
+    return np.concatenate([r, rd, u_d], axis=1)
 
 
 class CompensatorPolicy:
@@ -49,15 +66,7 @@ class CompensatorPolicy:
         self._ideal = Params.default().ideal()
 
     def inputs(self, obs: np.ndarray) -> np.ndarray:
-        from .dynamics import inverse
-
-        o = np.atleast_2d(np.asarray(obs, dtype=np.float64))
-        # observation layout of Compensation-v0: r (0-1, rad), r_dot (2-3, x0.1), r_ddot (4-5, x1e-3);
-        # u_d is the ideal inverse torque of the desired motion, as in training
-        r, rd, rdd = o[:, 0:2], o[:, 2:4] * 10.0, o[:, 4:6] * 1e3
-        state = np.ascontiguousarray(np.stack([r[:, 0], rd[:, 0], r[:, 1], rd[:, 1]], axis=1))
-        u_d, _ = inverse(state, np.ascontiguousarray(rdd), params=self._ideal)
-        return np.concatenate([r, rd, u_d], axis=1)
+        return compensator_inputs(obs, self._ideal)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         pred = self.mlp.predict(np.ascontiguousarray(self.inputs(obs)))

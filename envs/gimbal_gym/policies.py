@@ -87,14 +87,17 @@ class PolicyRunner:
         self.policy = policy
         self.env_id = env_id
         self.env_kwargs = {k: v for k, v in dict(env_kwargs or {}).items() if k not in _SUITE_KEYS}
+        paper, ref = gg.RandomizationSpec.preset("paper"), {"fixed": gg.reference.paper_set(1)}
         try:
-            probe = self._env({"fixed": gg.reference.paper_set(1)}, gg.RandomizationSpec.preset("paper"), 1)
+            probe = self._env(ref, paper, 1)  # validates the environment arguments
         except TypeError as e:  # unknown environment arguments
             raise ValueError(f"{name}: {e}") from e
         self.action_space = probe.action_space
-        # the drive limit (Kt I_max), as the Rust controllers' torque_limit, for saturated_fraction
-        default = {k: v for k, v in self.env_kwargs.items() if k != "action_scale"}
-        self.torque_limit = list(self._env({"fixed": gg.reference.paper_set(1)}, gg.RandomizationSpec.preset("paper"), 1, default)._batch.action_scale)
+        # the drive limit (Kt I_max; the default action scale), as the Rust controllers'
+        # torque_limit, for saturated_fraction
+        if "action_scale" in self.env_kwargs:
+            probe = self._env(ref, paper, 1, {k: v for k, v in self.env_kwargs.items() if k != "action_scale"})
+        self.torque_limit = list(probe._batch.action_scale)
 
     def _env(self, reference: Mapping[str, Any], spec: gg.RandomizationSpec, steps: int, env_kwargs: Mapping[str, Any] | None = None) -> Any:
         import gymnasium as gym

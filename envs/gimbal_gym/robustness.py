@@ -38,6 +38,7 @@ import numpy as np
 import gimbal_gym as gg
 
 from . import bench
+from .policies import load_runner
 
 __all__ = ["DEFAULT_CASES", "SWEEPS", "Sweep", "parse_sweep", "run_robustness", "sweep_spec"]
 
@@ -166,15 +167,15 @@ def run_robustness(
         raise ValueError("a sweep is given twice; give all its values in one --sweep NAME=V1,V2,...")
     if heldout_seed + plants > 2**63:
         raise ValueError(f"--heldout-seed + --plants must stay below 2^63, got {heldout_seed} + {plants}")
-    runners = [bench.controller_factory(c) if isinstance(c, str) else c for c in controllers]
+    runners = [load_runner(c) if isinstance(c, str) else c for c in controllers]
     names = [r.name for r in runners]
     out: dict[str, Any] = {"suite": "robustness", "controllers": names, "cases": list(cases)}
     if plants:
         seeds = [heldout_seed + k for k in range(plants)]
-        heldout_spec, _ = bench.load_spec(randomization, None)
-        res, _ = bench.run_suite("paper", runners, randomization, seeds=seeds, progress=progress, cases=cases)
+        heldout_spec, described = bench.load_spec(randomization, None)
+        res, _ = bench.run_suite("paper", runners, spec=heldout_spec, seeds=seeds, progress=progress, cases=cases)
         out["heldout"] = {
-            "randomization": res["plant"]["randomization"],
+            "randomization": described["randomization"],
             "seeds": seeds,
             "plants": [heldout_spec.sample(s) for s in seeds],
             "rows": res["cases"],

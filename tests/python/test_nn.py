@@ -90,3 +90,18 @@ def test_compensator_policy_for_the_env(trained):
     zero = run(lambda o: np.zeros(2, np.float32))
     comp = run(pol)
     assert comp > zero  # less tracking error than the bare PID (the tracking reward term)
+
+
+def test_the_true_residual_cannot_beat_the_pid_on_the_set5_azimuth():
+    """The README's table (python -m gimbal_agents.residual_floor): an exact feedforward model of
+    the true residual helps on Set 4 but not on the Set 5 azimuth, where the loop's lag sets the
+    error -- the reason the compensator trains on the measured residual."""
+    from gimbal_agents.residual_floor import floor
+
+    s4, s5 = floor(4), floor(5)
+    for r in (s4, s5):
+        assert all(f < 0.01 * d for f, d in zip(r["fit_rms_nm"], r["residual_rms_nm"]))  # the fit is exact
+        assert r["exact"][1] < 0.6 * r["paper"][1]  # elevation: the disturbance dominates
+    assert s4["exact"][0] < s4["paper"][0]
+    assert s5["exact"][0] > s5["paper"][0]
+    assert abs(s5["none"][0] - s5["paper"][0]) < 0.01 * s5["paper"][0]  # the disturbance hardly matters there
