@@ -14,4 +14,6 @@ command -v cargo >/dev/null || { echo "error: cargo (the Rust toolchain) is requ
 spec="."
 [ -n "$extras" ] && spec=".[$extras]"
 echo "== building and installing gimbal-gym ($spec) into .venv"
-.venv/bin/python -m pip install --quiet --disable-pip-version-check "$spec"
+# No pip cache: the `sb3` extra pulls torch's CUDA wheels (about 3 GB compressed, 5 GB installed),
+# and a cached second copy of them would only cost disk on a fresh machine.
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-cache-dir "$spec"

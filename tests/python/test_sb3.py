@@ -43,7 +43,8 @@ def test_vec_env_adapter_semantics():
     venv.close()
 
 
-def test_short_ppo_run_trains_saves_reloads_and_evaluates(tmp_path):
+def test_short_ppo_run_trains_saves_reloads_and_evaluates(tmp_path, monkeypatch):
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "log"))  # SB3's default logger dir, not /tmp
     venv = make_vec_env("gimbal_gym/Compensation-v0", n_envs=8, seed=0, episode_steps=200)
     model = sb3.PPO("MlpPolicy", venv, n_steps=128, batch_size=256, n_epochs=2, seed=0, device="cpu", verbose=0)
     model.learn(total_timesteps=3072)
