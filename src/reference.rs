@@ -212,7 +212,7 @@ impl Reference {
                 if !(fin(*rise) && *rise > 0.0) {
                     return bad("rise", "must be finite and > 0 s");
                 }
-                if times.windows(2).any(|w| !(w[1] >= w[0])) || !times.iter().chain(values).all(|v| v.is_finite()) {
+                if times.windows(2).any(|w| w[1] < w[0]) || !times.iter().chain(values).all(|v| v.is_finite()) {
                     return bad("times", "times must be finite and increasing, values finite");
                 }
             }

@@ -24,6 +24,19 @@ def _random_seed() -> int:
     return int(np.random.SeedSequence().generate_state(2, np.uint64)[0] >> np.uint64(1))
 
 
+def _check_seed(seed: Any, name: str = "seed") -> int:
+    """``seed`` as an int in [0, 2**64), or a ValueError naming ``name``."""
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
+        raise ValueError(f"{name} must be an int in [0, 2**64) or None, got {seed!r}")
+    return int(seed)
+
+
+def reset_info(batch: Batch, i: int) -> dict[str, Any]:
+    """The reset info of env ``i`` of ``batch``: its sampled plant, its references and the key
+    ``(env seed, episode index)`` of the randomization stream that drew them."""
+    return {"plant": batch.plant_config(i), "reference": batch.references(i), "episode_key": batch.episode_key(i)}
+
+
 class GimbalEnv(gym.Env):
     """Base class: one environment of task ``TASK`` stepped in Rust."""
 
@@ -40,27 +53,30 @@ class GimbalEnv(gym.Env):
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(d,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self._seeded = False
+        self._needs_reset = True
         self._history: list[tuple[float, float, float, float, float]] = []
 
     # ---- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is not None:
+            seed = _check_seed(seed)
         super().reset(seed=seed)
         if seed is None and not self._seeded:
             seed = _random_seed()
         if seed is not None:
-            if not isinstance(seed, (int, np.integer)) or seed < 0:
-                raise ValueError(f"seed must be a non-negative int, got {seed!r}")
             self._seeded = True
-        self._batch.reset(None if seed is None else int(seed), None)
+        self._batch.reset(seed, None)
+        self._needs_reset = False
         self._history.clear()
         self._record()
-        info = {"plant": self._batch.plant_config(0), "reference": self._batch.references(0), "episode": self._batch.episode_key(0)}
-        return self._batch.obs[0].copy(), info
+        return self._batch.obs[0].copy(), reset_info(self._batch, 0)
 
     def step(self, action):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {a.shape}")
+        if self._needs_reset:
+            raise gym.error.ResetNeeded("the episode has ended (or never started): call reset() before step()")
         self._batch.step(np.ascontiguousarray(a.reshape(1, 2)))
         b = self._batch
         terms = b.terms[0]
@@ -78,7 +94,9 @@ class GimbalEnv(gym.Env):
             "diverged": bool(b.diverged[0]),
         }
         self._record()
-        return b.obs[0].copy(), float(b.reward[0]), False, bool(b.truncated[0]), info
+        truncated = bool(b.truncated[0])
+        self._needs_reset = truncated
+        return b.obs[0].copy(), float(b.reward[0]), False, truncated, info
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -180,7 +198,9 @@ _COMMON_DOC = """
 
     `reward_*`, `delta_u_true` and `delta_u_measured` (the inverse-forward-inverse residual,
     N m, DESIGN §3), `u_d` (baseline torque), `torque` (sent to the plant), `error` (rad),
-    `state` and `qdd` (the true motion at the end of the step), `diverged`; at reset `plant` (the sampled plant), `reference` and `episode`.
+    `state` and `qdd` (the true motion at the end of the step), `diverged`; at reset `plant` (the
+    sampled plant), `reference` and `episode_key` (`(env seed, episode index)` of the
+    randomization stream).
 """
 
 

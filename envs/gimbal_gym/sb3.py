@@ -4,8 +4,9 @@
     model = stable_baselines3.PPO("MlpPolicy", venv).learn(10_000)
 
 Episodes reset in the same step they end (SB3's convention): ``infos[i]["terminal_observation"]``
-holds the last observation and ``infos[i]["TimeLimit.truncated"]`` is true for episodes that hit
-their length (all episodes of these tasks end by truncation).
+holds the last observation, ``infos[i]["TimeLimit.truncated"]`` (on every step, as SB3's
+``DummyVecEnv``) is true for episodes that hit their length (all episodes of these tasks end by
+truncation), and ``reset_infos[i]`` is the reset info of env ``i``'s current episode.
 """
 
 from __future__ import annotations
@@ -27,7 +28,17 @@ from .vector import GimbalVectorEnv
 
 __all__ = ["GimbalSb3VecEnv", "make_vec_env"]
 
-_INFO_KEYS = ("reward_tracking", "reward_action", "reward_smoothness", "delta_u_true", "delta_u_measured", "u_d", "torque", "error", "diverged")
+_INFO_KEYS = ("reward_tracking", "reward_action", "reward_smoothness", "delta_u_true", "delta_u_measured", "u_d", "torque", "error", "state", "qdd", "diverged")
+
+
+def _env_info(info: dict[str, Any], i: int, keys: Sequence[str]) -> dict[str, Any]:
+    """Env ``i``'s entries of a gymnasium vector info dict, as the single env gives them."""
+    out: dict[str, Any] = {}
+    for k in keys:
+        if k in info and info["_" + k][i]:
+            v = info[k][i]
+            out[k] = v.copy() if isinstance(v, np.ndarray) else v.item() if isinstance(v, np.generic) else v
+    return out
 
 
 class GimbalSb3VecEnv(VecEnv):
@@ -46,7 +57,7 @@ class GimbalSb3VecEnv(VecEnv):
         obs, _ = self.venv.reset(seed=seed)
         self._reset_seeds()
         self._next_seed = None
-        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self.reset_infos = [self.venv.reset_info(i) for i in range(self.num_envs)]
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -60,10 +71,13 @@ class GimbalSb3VecEnv(VecEnv):
         dones = terminated | truncated
         infos: list[dict[str, Any]] = []
         for i in range(self.num_envs):
-            d: dict[str, Any] = {k: info[k][i] for k in _INFO_KEYS}
             if dones[i]:
+                d = _env_info(info["final_info"], i, _INFO_KEYS)
                 d["terminal_observation"] = info["final_obs"][i]
-                d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                self.reset_infos[i] = self.venv.reset_info(i)
+            else:
+                d = _env_info(info, i, _INFO_KEYS)
+            d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             infos.append(d)
         return obs, rewards.astype(np.float32), dones, infos
 
@@ -92,13 +106,34 @@ class GimbalSb3VecEnv(VecEnv):
         return [value for _ in self._indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        raise AttributeError("the native batch shares one configuration: create a new env to change attributes")
+        raise AttributeError(f"cannot set {attr_name!r}: the native batch shares one configuration; create a new env with other arguments instead")
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        """Per-env methods: ``plant``, ``render`` (env i's frame) and ``reset`` (resets only the
+        selected envs; returns their ``(obs, info)``). Other methods of the native batch act
+        on every env at once and are refused for a proper subset of ``indices``."""
+        idx = self._indices(indices)
         if method_name == "plant":
-            return [self.venv.plant(i) for i in self._indices(indices)]
+            return [self.venv.plant(i) for i in idx]
+        if method_name == "render":
+            frames = self.venv.render()
+            return [frames[i] for i in idx]
+        if method_name == "reset":
+            seed = method_kwargs.pop("seed", method_args[0] if method_args else None)
+            mask = np.zeros(self.num_envs, dtype=bool)
+            mask[idx] = True
+            seeds = None if seed is None else [int(seed) if i in idx else None for i in range(self.num_envs)]
+            obs, _ = self.venv.reset(seed=seeds, options={**method_kwargs.get("options", {}), "reset_mask": mask})
+            out = []
+            for i in idx:
+                self.reset_infos[i] = self.venv.reset_info(i)
+                out.append((obs[i].copy(), dict(self.reset_infos[i])))
+            return out
+        if sorted(set(idx)) != list(range(self.num_envs)):
+            raise ValueError(f"env_method({method_name!r}) acts on the whole native batch; it cannot be called for indices {idx}")
         method = getattr(self.venv, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._indices(indices)]
+        result = method(*method_args, **method_kwargs)
+        return [result for _ in idx]
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         return [False for _ in self._indices(indices)]

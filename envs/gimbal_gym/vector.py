@@ -16,12 +16,13 @@ from gymnasium.vector.utils import batch_space
 
 from ._core import Batch
 from ._task import task_config
-from .envs import OBS_BOUND, _random_seed, render_frame
+from .envs import OBS_BOUND, _check_seed, _random_seed, render_frame, reset_info
 
 __all__ = ["CompensationVectorEnv", "GimbalVectorEnv", "StabilizationVectorEnv", "TrackingVectorEnv"]
 
 _MODES = {AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.SAME_STEP: "same_step", AutoresetMode.DISABLED: "disabled"}
 _STEP_KEYS = ("delta_u_true", "delta_u_measured", "u_d", "torque", "error", "state", "qdd")
+_REWARD_KEYS = ("reward_tracking", "reward_action", "reward_smoothness")
 
 
 class GimbalVectorEnv(gym.vector.VectorEnv):
@@ -40,7 +41,10 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         config: Any = None,
         **kwargs: Any,
     ):
-        kwargs.pop("max_episode_steps", None)
+        # gymnasium.make_vec passes `max_episode_steps` to a vector entry point (a TimeLimit of the
+        # single env); -1 means "no limit" as in gymnasium.make.
+        if kwargs.get("max_episode_steps") == -1:
+            kwargs.pop("max_episode_steps")
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
         if isinstance(autoreset_mode, str):
@@ -66,10 +70,10 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._seeded = False
+        self._seeded = np.zeros(self.num_envs, dtype=bool)
         self._histories: list[list[tuple[float, float, float, float, float]]] = [[] for _ in range(self.num_envs)] if render_mode else []
 
-    def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         mask = None
         if options is not None and "reset_mask" in options:
             m = options["reset_mask"]
@@ -78,28 +82,33 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             if not m.any():
                 raise ValueError("options['reset_mask'] must contain at least one True value")
             mask = [bool(v) for v in m]
-        if seed is None and not self._seeded:
-            seed = _random_seed()
+        which = np.ones(self.num_envs, dtype=bool) if mask is None else np.array(mask)
         if isinstance(seed, (list, tuple)):
             if len(seed) != self.num_envs:
-                raise ValueError(f"seed list must have {self.num_envs} entries")
-            for i, s in enumerate(seed):
-                if mask is None or mask[i]:
+                raise ValueError(f"seed list must have {self.num_envs} entries, got {len(seed)}")
+            seeds = [None if s is None else _check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+            for i, s in enumerate(seeds):
+                if which[i]:
+                    if s is None and not self._seeded[i]:
+                        s = _random_seed()  # as gymnasium: an unseeded sub-env draws a random seed
                     one = [j == i for j in range(self.num_envs)]
-                    self._batch.reset(None if s is None else (int(s) - i) % 2**64, one)
+                    # sub-env i of batch seed b has seed b + i: ask for the batch seed s - i
+                    self._batch.reset(None if s is None else (s - i) % 2**64, one)
+                    self._seeded[i] |= s is not None
         else:
-            if seed is not None and (not isinstance(seed, (int, np.integer)) or seed < 0):
-                raise ValueError(f"seed must be a non-negative int, a list of ints or None, got {seed!r}")
-            self._batch.reset(None if seed is None else int(seed), mask)
-        if seed is not None:
-            self._seeded = True
+            if seed is not None:
+                seed = _check_seed(seed, "seed")
+                super().reset(seed=seed)
+            elif not self._seeded[which].all():
+                seed = _random_seed()
+            self._batch.reset(seed, mask)
+            if seed is not None:
+                self._seeded[which] = True
         self._record(mask)
         obs = self._batch.obs
-        which = range(self.num_envs) if mask is None else [i for i in range(self.num_envs) if mask[i]]
-        plants = np.full(self.num_envs, None, dtype=object)
-        for i in which:
-            plants[i] = self._batch.plant_config(i)
-        infos = {"plant": plants, "_plant": np.array([mask is None or mask[i] for i in range(self.num_envs)])}
+        infos: dict[str, Any] = {}
+        for j in map(int, np.flatnonzero(which)):
+            infos = self._add_info(infos, reset_info(self._batch, j), j)
         return (obs.copy() if self.copy else obs), infos
 
     def step(self, actions):
@@ -109,29 +118,23 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self._batch.step(np.ascontiguousarray(a))
         b = self._batch
         stepped = b.stepped.copy()
-        infos: dict[str, Any] = {}
-        terms = b.terms
-        for k, name in enumerate(("reward_tracking", "reward_action", "reward_smoothness")):
-            infos[name] = terms[:, k].copy()
-            infos["_" + name] = stepped
-        for name in _STEP_KEYS:
-            infos[name] = getattr(b, name).copy()
-            infos["_" + name] = stepped
-        infos["diverged"] = b.diverged.copy()
-        infos["_diverged"] = stepped
-        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and b.has_final.any():
-            has = b.has_final.copy()
+        mode = self.metadata["autoreset_mode"]
+        done = b.has_final.copy() if mode == AutoresetMode.SAME_STEP else np.zeros(self.num_envs, dtype=bool)
+        # As gymnasium's SyncVectorEnv: an env that autoresets in this step (NEXT_STEP: did not
+        # step; SAME_STEP: ended) reports its reset info; SAME_STEP puts the ended step's info in
+        # final_info. Entries whose mask is False are zero.
+        infos = self._step_infos(stepped & ~done)
+        if done.any():
             final_obs = np.full(self.num_envs, None, dtype=object)
             fo = b.final_obs
-            for i in np.flatnonzero(has):
+            for i in np.flatnonzero(done):
                 final_obs[i] = fo[i].copy()
             infos["final_obs"] = final_obs
-            infos["_final_obs"] = has
-            infos["final_info"] = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in infos.items() if k not in ("final_obs", "_final_obs")}
-            for k in list(infos["final_info"]):
-                if k.startswith("_"):
-                    infos["final_info"][k] = has
-            infos["_final_info"] = has
+            infos["_final_obs"] = done.copy()
+            infos["final_info"] = self._step_infos(done)
+            infos["_final_info"] = done.copy()
+        for j in map(int, np.flatnonzero(~stepped | done)):
+            infos = self._add_info(infos, reset_info(b, j), j)
         self._record(None)
         obs = b.obs
         return (
@@ -142,9 +145,26 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             infos,
         )
 
+    def _step_infos(self, mask: np.ndarray) -> dict[str, Any]:
+        """The step infos of the envs in ``mask`` (a copy; zero elsewhere), as SyncVectorEnv."""
+        infos: dict[str, Any] = {}
+        if not mask.any():
+            return infos
+        b = self._batch
+        terms = b.terms
+        values: list[tuple[str, np.ndarray]] = [(name, terms[:, k]) for k, name in enumerate(_REWARD_KEYS)]
+        values += [(name, getattr(b, name)) for name in _STEP_KEYS]
+        values.append(("diverged", b.diverged))
+        for name, v in values:
+            v = v.copy()
+            v[~mask] = 0
+            infos[name] = v
+            infos["_" + name] = mask.copy()
+        return infos
+
     def render(self):
         if self.render_mode != "rgb_array":
-            return None
+            return (None,) * self.num_envs
         return tuple(render_frame(h, self.TASK) for h in self._histories)
 
     def close_extras(self, **kwargs: Any) -> None:
@@ -168,6 +188,32 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     def plant(self, i: int) -> dict[str, Any]:
         """The sampled plant of sub-env ``i``'s current episode."""
         return self._batch.plant_config(i)
+
+    _PER_ENV: ClassVar[tuple[str, ...]] = ("plant", "reset_info")
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """As ``SyncVectorEnv.call``: one result per sub-env. ``plant`` and ``reset_info`` are
+        per-env; ``render`` gives the frames; a plain attribute is the same for every sub-env
+        (they share one configuration); other methods act on the whole batch and are refused."""
+        if name in self._PER_ENV:
+            return tuple(getattr(self, name)(i) for i in range(self.num_envs))
+        if name == "render":
+            return self.render()
+        value = getattr(self, name)
+        if callable(value):
+            raise ValueError(f"call({name!r}): the native batch has no per-env {name}(); call it on the vector env itself")
+        return (value,) * self.num_envs
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """As ``SyncVectorEnv.get_attr``: the attribute of every sub-env."""
+        return self.call(name)
+
+    def set_attr(self, name: str, values: Any) -> None:
+        raise AttributeError(f"cannot set {name!r}: the sub-envs of the native batch share one configuration; create a new vector env with other arguments instead")
+
+    def reset_info(self, i: int) -> dict[str, Any]:
+        """Sub-env ``i``'s reset info of its current episode (the single env's reset info)."""
+        return reset_info(self._batch, i)
 
     def __getstate__(self):
         return {"kwargs": self._kwargs}

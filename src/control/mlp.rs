@@ -120,13 +120,13 @@ impl Mlp {
         a[..x.len()].copy_from_slice(x);
         let last = self.layers.len() - 1;
         for (li, l) in self.layers.iter().enumerate() {
-            for o in 0..l.outputs {
+            for (o, bo) in b.iter_mut().enumerate().take(l.outputs) {
                 let row = &l.weights[o * l.inputs..(o + 1) * l.inputs];
                 let mut s = l.biases[o];
                 for (w, v) in row.iter().zip(&a[..l.inputs]) {
                     s += w * v;
                 }
-                b[o] = if li == last { s } else { s.tanh() };
+                *bo = if li == last { s } else { s.tanh() };
             }
             std::mem::swap(&mut a, &mut b);
         }
@@ -172,14 +172,17 @@ impl Mlp {
         let last = self.layers.len() - 1;
         for (li, l) in self.layers.iter().enumerate() {
             let prev = &acts[li];
-            let mut a = vec![0.0; l.outputs];
-            for o in 0..l.outputs {
-                let mut s = l.biases[o];
-                for i in 0..l.inputs {
-                    s += l.weights[o * l.inputs + i] * prev[i];
-                }
-                a[o] = if li == last { s } else { s.tanh() };
-            }
+            let a: Vec<f64> = (0..l.outputs)
+                .map(|o| {
+                    let row = &l.weights[o * l.inputs..(o + 1) * l.inputs];
+                    let s = row.iter().zip(&prev[..l.inputs]).fold(l.biases[o], |s, (w, v)| s + w * v);
+                    if li == last {
+                        s
+                    } else {
+                        s.tanh()
+                    }
+                })
+                .collect();
             acts.push(a);
         }
         out.copy_from_slice(&acts[self.layers.len()]);
@@ -199,19 +202,16 @@ impl Mlp {
                 let input = &acts[li];
                 let row = &mut jac[o * n_params..(o + 1) * n_params];
                 let off = offsets[li];
-                for j in 0..l.outputs {
-                    for i in 0..l.inputs {
-                        row[off + j * l.inputs + i] = delta[j] * input[i];
+                for (j, &dj) in delta.iter().enumerate().take(l.outputs) {
+                    for (i, &xi) in input.iter().enumerate().take(l.inputs) {
+                        row[off + j * l.inputs + i] = dj * xi;
                     }
-                    row[off + l.weights.len() + j] = delta[j];
+                    row[off + l.weights.len() + j] = dj;
                 }
                 if li > 0 {
                     let mut next = vec![0.0; l.inputs];
                     for i in 0..l.inputs {
-                        let mut s = 0.0;
-                        for j in 0..l.outputs {
-                            s += l.weights[j * l.inputs + i] * delta[j];
-                        }
+                        let s = delta.iter().take(l.outputs).enumerate().fold(0.0, |s, (j, dj)| s + l.weights[j * l.inputs + i] * dj);
                         let a = input[i]; // tanh output of the previous layer
                         next[i] = s * (1.0 - a * a);
                     }

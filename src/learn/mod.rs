@@ -27,11 +27,7 @@ pub struct Dataset {
 impl Dataset {
     /// Number of samples.
     pub fn len(&self) -> usize {
-        if self.n_in == 0 {
-            0
-        } else {
-            self.x.len() / self.n_in
-        }
+        self.x.len().checked_div(self.n_in).unwrap_or(0)
     }
     /// No samples.
     pub fn is_empty(&self) -> bool {

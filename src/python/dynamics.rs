@@ -12,6 +12,10 @@ use crate::error::GimbalError;
 use crate::math::{State, Vec2, Vec3};
 use crate::model::energy::energy as mech_energy;
 use crate::model::newton_euler::System;
+
+/// One of `System::forward` / `System::inverse`: drive (or accelerations) in, the other and the
+/// reactions out.
+type Solve = fn(&System, &Vec2) -> Result<(Vec2, crate::math::Reactions), GimbalError>;
 use crate::model::reduced::Reduced;
 use crate::model::{BaseMotion, Formulation, Model};
 use crate::plant::base_motion::ConstantAcceleration;
@@ -87,7 +91,7 @@ fn solve_each<'py>(
     base: Option<&Bound<'py, PyDict>>,
     friction: Option<&Bound<'py, PyAny>>,
     model: &str,
-    solve: fn(&System, &Vec2) -> Result<(Vec2, crate::math::Reactions), GimbalError>,
+    solve: Solve,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     let m = model_of(params, model)?;
     let x = rows(state, "state", 4)?;

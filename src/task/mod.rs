@@ -106,6 +106,10 @@ pub struct TaskConfig {
     pub task: TaskKind,
     /// Steps per episode (each one control period of the plant, 1 ms by default).
     pub episode_steps: usize,
+    /// A time limit, steps: truncate the episode after this many steps without changing how it
+    /// is drawn (the references still span `episode_steps`) — gymnasium's `TimeLimit` /
+    /// `max_episode_steps`, which `gymnasium.make_vec` passes to the native vector env.
+    pub max_episode_steps: Option<usize>,
     /// The plants: a preset name or a spec object.
     #[serde(with = "spec_or_preset")]
     pub randomization: RandomizationSpec,
@@ -143,6 +147,7 @@ impl Default for TaskConfig {
         Self {
             task: TaskKind::Compensation,
             episode_steps: 2000,
+            max_episode_steps: None,
             randomization: RandomizationSpec::preset("paper").expect("preset"),
             reference: ReferenceDistribution::default(),
             reward: RewardWeights::default(),
@@ -171,6 +176,9 @@ impl TaskConfig {
     pub fn validate(&self) -> Result<()> {
         if self.episode_steps == 0 {
             return Err(GimbalError::config("episode_steps", "must be >= 1"));
+        }
+        if self.max_episode_steps == Some(0) {
+            return Err(GimbalError::config("max_episode_steps", "must be >= 1 (or absent for no limit)"));
         }
         self.randomization.validate()?;
         self.reference.validate(&self.randomization.nominal.params.field_of_regard)?;
@@ -426,7 +434,7 @@ impl Env {
         };
         let dt = self.cfg.randomization.nominal.options.control_dt;
         let w = self.cfg.reward;
-        let step_result = self.plant.as_mut().expect("checked").step(&command).map(|s| *s);
+        let step_result = self.plant.as_mut().expect("checked").step(&command).copied();
         self.step += 1;
         let mut info = StepInfo { u_d: self.u_d, torque: command, step: self.step, ..StepInfo::default() };
         match step_result {
@@ -457,7 +465,7 @@ impl Env {
         info.terms[1] = -w.action * (a[0] * a[0] + a[1] * a[1]);
         info.terms[2] = -w.smoothness * ((a[0] - self.prev_action[0]).powi(2) + (a[1] - self.prev_action[1]).powi(2));
         info.reward = info.terms.iter().sum();
-        info.truncated = info.diverged || self.step >= self.cfg.episode_steps;
+        info.truncated = info.diverged || self.step >= self.cfg.episode_steps || self.cfg.max_episode_steps.is_some_and(|m| self.step >= m);
         self.prev_action = a;
         self.needs_reset = info.truncated;
         if !info.diverged {

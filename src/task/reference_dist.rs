@@ -43,6 +43,7 @@ impl ReferenceDistribution {
         if self.weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) || self.weights.iter().sum::<f64>() <= 0.0 {
             return Err(GimbalError::config("reference.weights", "must be finite, >= 0, and not all zero"));
         }
+        #[allow(clippy::needless_range_loop)] // k indexes several per-axis arrays
         for k in 0..2 {
             let [lo, hi] = self.amplitude[k];
             if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi >= lo) {

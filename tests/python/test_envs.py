@@ -45,7 +45,8 @@ def test_vector_entry_point_matches_single_envs(env_id):
         for i, e in enumerate(singles):
             if prev_done[i]:  # NEXT_STEP: this step reset env i and ignored its action
                 o, _ = e.reset()
-                assert rew[i] == 0.0 and not trunc[i] and not info["_reward_tracking"][i]
+                assert rew[i] == 0.0 and not trunc[i] and "reward_tracking" not in info or not info["_reward_tracking"][i]
+                assert info["_plant"][i] and info["episode_key"][i] == e.unwrapped._batch.episode_key(0)
             else:
                 o, r, te, tr, inf = e.step(act[i])
                 assert r == rew[i] and tr == trunc[i] and te == term[i]
@@ -53,6 +54,104 @@ def test_vector_entry_point_matches_single_envs(env_id):
             np.testing.assert_array_equal(o, obs[i])
         prev_done = term | trunc
     assert prev_done.any() or True
+
+
+def assert_infos_equal(a, b, path="info"):
+    """Equal vector info dicts: the same keys, masks and values (object arrays entry by entry)."""
+    assert sorted(a) == sorted(b), f"{path}: keys {sorted(a)} != {sorted(b)}"
+    for k in a:
+        x, y = a[k], b[k]
+        if isinstance(x, dict):
+            assert isinstance(y, dict), f"{path}.{k}"
+            assert_infos_equal(x, y, f"{path}.{k}")
+        elif x.dtype == object:
+            assert y.dtype == object and len(x) == len(y), f"{path}.{k}"
+            for i, (u, v) in enumerate(zip(x, y)):
+                if isinstance(u, np.ndarray):
+                    np.testing.assert_array_equal(u, v, err_msg=f"{path}.{k}[{i}]")
+                else:
+                    assert u == v, f"{path}.{k}[{i}]"
+        else:
+            assert x.dtype == y.dtype and x.shape == y.shape, f"{path}.{k}: {x.dtype}{x.shape} != {y.dtype}{y.shape}"
+            np.testing.assert_array_equal(x, y, err_msg=f"{path}.{k}")
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED])
+def test_vector_infos_match_sync_vector_env(mode):
+    """Step for step, the native vector env returns what gymnasium's SyncVectorEnv over the
+    single envs returns: observations, rewards, flags and the whole info dict (reset infos of
+    autoreset envs, step infos with their masks, final_obs / final_info), with desynchronised
+    episodes (env 1 is reset on its own after 3 steps)."""
+    n, kw = 3, dict(randomization="wide", episode_steps=6)
+    native = gym.make_vec("gimbal_gym/Compensation-v0", n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kw)
+    sync = gym.make_vec("gimbal_gym/Compensation-v0", n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **kw)
+
+    def same_reset(**kwargs):
+        (o_n, i_n), (o_s, i_s) = native.reset(**kwargs), sync.reset(**kwargs)
+        np.testing.assert_array_equal(o_n, o_s)
+        assert_infos_equal(i_n, i_s, f"reset {kwargs}")
+
+    same_reset(seed=5)
+    rng = np.random.default_rng(1)
+    done = np.zeros(n, bool)
+    for k in range(16):
+        if k == 3:
+            same_reset(options={"reset_mask": np.array([False, True, False])})
+        elif mode == AutoresetMode.DISABLED and done.any():
+            same_reset(options={"reset_mask": done})
+        a = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        out_n, out_s = native.step(a), sync.step(a)
+        for x, y in zip(out_n[:4], out_s[:4]):
+            assert x.dtype == y.dtype
+            np.testing.assert_array_equal(x, y)
+        assert_infos_equal(out_n[4], out_s[4], f"step {k}")
+        done = out_n[2] | out_n[3]
+
+
+def test_max_episode_steps_is_a_time_limit_in_the_vector_env():
+    kw = dict(episode_steps=50, max_episode_steps=3)
+    native = gym.make_vec("gimbal_gym/Tracking-v0", 2, vectorization_mode="vector_entry_point", **kw)
+    sync = gym.make_vec("gimbal_gym/Tracking-v0", 2, vectorization_mode="sync", **kw)
+    np.testing.assert_array_equal(native.reset(seed=0)[0], sync.reset(seed=0)[0])
+    for _ in range(7):
+        out_n, out_s = native.step(np.zeros((2, 2))), sync.step(np.zeros((2, 2)))
+        for x, y in zip(out_n[:4], out_s[:4]):
+            np.testing.assert_array_equal(x, y)
+    assert gym.make_vec("gimbal_gym/Tracking-v0", 1, vectorization_mode="vector_entry_point", max_episode_steps=-1).reset(seed=0)
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        gym.make_vec("gimbal_gym/Tracking-v0", 1, vectorization_mode="vector_entry_point", max_episode_steps=0)
+
+
+def test_seeds_as_gymnasium():
+    v = GimbalVectorEnv(num_envs=3)
+    o1, _ = v.reset(seed=[None, 4, None])
+    o2, _ = GimbalVectorEnv(num_envs=3).reset(seed=[None, 4, None])
+    np.testing.assert_array_equal(o1[1], o2[1])
+    assert not np.array_equal(o1[0], o2[0])  # unseeded sub-envs draw random seeds
+    assert v.reset(seed=9) and v.np_random_seed == 9
+    for bad in ([-1, 0, 1], 2**64, -3, 1.5, [0, 1]):
+        with pytest.raises(ValueError, match="seed"):
+            v.reset(seed=bad)
+    e = gym.make("gimbal_gym/Tracking-v0")
+    with pytest.raises(ValueError, match="seed"):
+        e.reset(seed=2**64)
+    with pytest.raises(gym.error.ResetNeeded):
+        gg.envs.TrackingEnv().step(np.zeros(2))
+
+
+def test_call_and_get_attr_as_sync_vector_env():
+    native = gym.make_vec("gimbal_gym/Compensation-v0", 2, vectorization_mode="vector_entry_point")
+    sync = gym.make_vec("gimbal_gym/Compensation-v0", 2, vectorization_mode="sync")
+    native.reset(seed=1)
+    sync.reset(seed=1)
+    assert native.get_attr("plant") == sync.get_attr("plant")
+    assert native.call("action_scale") == sync.call("action_scale")
+    assert native.get_attr("render_mode") == sync.get_attr("render_mode") == (None, None)
+    assert native.render() == (None, None)
+    with pytest.raises(AttributeError, match="share one configuration"):
+        native.set_attr("render_mode", ["rgb_array"] * 2)
+    with pytest.raises(ValueError, match="per-env"):
+        native.call("close")
 
 
 def rollout(num_envs, num_threads, steps=40):
@@ -116,7 +215,7 @@ def test_next_step_ignores_the_action_on_the_reset_step():
         v2.step(np.zeros((2, 2), np.float32))
     o2, r2, _, t2, i2 = v2.step(-np.ones((2, 2), np.float32))
     np.testing.assert_array_equal(o1, o2)
-    assert (r1 == 0).all() and not t1.any() and not i1["_u_d"].any()
+    assert (r1 == 0).all() and not t1.any() and "u_d" not in i1 and i1["_plant"].all()  # reset infos only
 
 
 @pytest.mark.parametrize("env_id", IDS)

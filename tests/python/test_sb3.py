@@ -43,6 +43,53 @@ def test_vec_env_adapter_semantics():
     venv.close()
 
 
+def test_vec_env_adapter_matches_dummy_vec_env():
+    """Infos, reset infos and per-env methods as SB3's DummyVecEnv over the single envs."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    env_id, n, kw = "gimbal_gym/Tracking-v0", 3, dict(episode_steps=3, randomization="wide")
+    native = make_vec_env(env_id, n_envs=n, seed=2, **kw)
+    dummy = DummyVecEnv([lambda: gym.make(env_id, **kw) for _ in range(n)])
+    dummy.seed(2)
+    np.testing.assert_array_equal(native.reset(), dummy.reset())
+
+    def same_info(a, b):
+        assert sorted(a) == sorted(b)
+        for k in a:
+            if isinstance(a[k], np.ndarray):
+                np.testing.assert_array_equal(a[k], b[k])
+            else:
+                assert a[k] == b[k] and type(a[k]) is type(b[k]), k
+
+    for i in range(n):
+        same_info(native.reset_infos[i], dummy.reset_infos[i])
+    rng = np.random.default_rng(0)
+    for _ in range(7):
+        a = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        (o1, r1, d1, i1), (o2, r2, d2, i2) = native.step(a), dummy.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(d1, d2)
+        np.testing.assert_allclose(r1, r2, rtol=1e-6)
+        for x, y in zip(i1, i2):
+            same_info(x, y)
+        for i in range(n):
+            same_info(native.reset_infos[i], dummy.reset_infos[i])
+    # per-env methods act on the selected envs only
+    before = native.get_attr("plant")
+    (obs0, info0), = native.env_method("reset", indices=[0], seed=123)
+    o_single, i_single = gym.make(env_id, **kw).reset(seed=123)
+    np.testing.assert_array_equal(obs0, o_single)
+    same_info(info0, i_single)
+    after = native.get_attr("plant")
+    assert after[1:] == before[1:]
+    assert len(native.env_method("plant", indices=[2])) == 1
+    with pytest.raises(ValueError, match="whole native batch"):
+        native.env_method("close", indices=[1])
+    with pytest.raises(AttributeError, match="render_mode"):
+        native.set_attr("render_mode", "rgb_array")
+
+
 def test_short_ppo_run_trains_saves_reloads_and_evaluates(tmp_path, monkeypatch):
     monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "log"))  # SB3's default logger dir, not /tmp
     venv = make_vec_env("gimbal_gym/Compensation-v0", n_envs=8, seed=0, episode_steps=200)

@@ -165,6 +165,7 @@ impl DisturbanceConfig {
     pub fn advance(&self, z0: &DisturbanceState, x0: &State, x1: &State, h: f64) -> DisturbanceState {
         let w = [0.5 * (x0.psi_dot + x1.psi_dot), 0.5 * (x0.theta_dot + x1.theta_dot)];
         let mut z = *z0;
+        #[allow(clippy::needless_range_loop)] // k indexes several per-axis arrays
         for k in 0..2 {
             z.bristle[k] = self.friction.get(k).advance(w[k], z0.bristle[k], h);
             if let Some(c) = self.cable.get(k) {
