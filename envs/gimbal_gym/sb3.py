@@ -48,6 +48,7 @@ class GimbalSb3VecEnv(VecEnv):
         if venv.metadata["autoreset_mode"] != AutoresetMode.SAME_STEP:
             raise ValueError("GimbalSb3VecEnv needs a GimbalVectorEnv with autoreset_mode=SAME_STEP")
         self.venv = venv
+        venv._reset_infos_in_step = False  # this adapter reads reset infos per env (reset_info)
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
         self._next_seed: int | None = None

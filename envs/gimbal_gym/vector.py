@@ -71,6 +71,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._seeded = np.zeros(self.num_envs, dtype=bool)
+        # The reset infos of autoreset envs in step()'s info (as SyncVectorEnv); the SB3 adapter,
+        # which reads them per env with reset_info(i), turns this off.
+        self._reset_infos_in_step = True
         self._histories: list[list[tuple[float, float, float, float, float]]] = [[] for _ in range(self.num_envs)] if render_mode else []
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
@@ -118,23 +121,28 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self._batch.step(np.ascontiguousarray(a))
         b = self._batch
         stepped = b.stepped.copy()
-        mode = self.metadata["autoreset_mode"]
-        done = b.has_final.copy() if mode == AutoresetMode.SAME_STEP else np.zeros(self.num_envs, dtype=bool)
+        n = self.num_envs
+        # (np.count_nonzero: far cheaper than .any()/.all() on small arrays)
+        same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+        done = b.has_final.copy() if same_step else np.zeros(n, dtype=bool)
+        any_done = same_step and np.count_nonzero(done) > 0
+        all_stepped = np.count_nonzero(stepped) == n
         # As gymnasium's SyncVectorEnv: an env that autoresets in this step (NEXT_STEP: did not
         # step; SAME_STEP: ended) reports its reset info; SAME_STEP puts the ended step's info in
         # final_info. Entries whose mask is False are zero.
-        infos = self._step_infos(stepped & ~done)
-        if done.any():
-            final_obs = np.full(self.num_envs, None, dtype=object)
+        infos = self._step_infos(stepped & ~done if any_done else stepped, all_stepped and not any_done)
+        if any_done:
+            final_obs = np.full(n, None, dtype=object)
             fo = b.final_obs
             for i in np.flatnonzero(done):
                 final_obs[i] = fo[i].copy()
             infos["final_obs"] = final_obs
             infos["_final_obs"] = done.copy()
-            infos["final_info"] = self._step_infos(done)
+            infos["final_info"] = self._step_infos(done, False)
             infos["_final_info"] = done.copy()
-        for j in map(int, np.flatnonzero(~stepped | done)):
-            infos = self._add_info(infos, reset_info(b, j), j)
+        if (any_done or not all_stepped) and self._reset_infos_in_step:
+            for j in map(int, np.flatnonzero(~stepped | done)):
+                infos = self._add_info(infos, reset_info(b, j), j)
         self._record(None)
         obs = b.obs
         return (
@@ -145,21 +153,25 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             infos,
         )
 
-    def _step_infos(self, mask: np.ndarray) -> dict[str, Any]:
-        """The step infos of the envs in ``mask`` (a copy; zero elsewhere), as SyncVectorEnv."""
+    def _step_infos(self, mask: np.ndarray, full: bool) -> dict[str, Any]:
+        """The step infos of the envs in ``mask`` (``full``: all of them), copied and zero
+        elsewhere, as SyncVectorEnv builds them."""
         infos: dict[str, Any] = {}
-        if not mask.any():
+        if not full and np.count_nonzero(mask) == 0:
             return infos
         b = self._batch
         terms = b.terms
         values: list[tuple[str, np.ndarray]] = [(name, terms[:, k]) for k, name in enumerate(_REWARD_KEYS)]
         values += [(name, getattr(b, name)) for name in _STEP_KEYS]
         values.append(("diverged", b.diverged))
+        others = None if full else ~mask
+        shared = mask.copy()  # one mask array for every key (read-only by convention)
         for name, v in values:
             v = v.copy()
-            v[~mask] = 0
+            if others is not None:
+                v[others] = 0
             infos[name] = v
-            infos["_" + name] = mask.copy()
+            infos["_" + name] = shared
         return infos
 
     def render(self):
