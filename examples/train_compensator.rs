@@ -12,7 +12,10 @@ fn main() {
     let t_data = t0.elapsed().as_secs_f64();
     let mut mlp = Mlp::new(&[6, 20, 20, 2], 0).unwrap();
     let t1 = std::time::Instant::now();
-    let rep = train_lm(&mut mlp, &data, &LmOptions::default(), |it, tl, vl| eprintln!("iter {it:>3}: train {tl:.3e} val {vl:.3e}")).unwrap();
+    let rep = train_lm(&mut mlp, &data, &LmOptions::default(), |it, tl, vl| {
+        eprintln!("iter {it:>3}: train {tl:.3e} val {vl:.3e}");
+        std::ops::ControlFlow::Continue(())
+    }).unwrap();
     println!(
         "{{\"samples\": {}, \"data_s\": {t_data:.2}, \"train_s\": {:.2}, \"iterations\": {}, \"best_val_loss\": {:.4e}, \"stop\": \"{}\"}}",
         data.len(),

@@ -8,6 +8,11 @@ fn main() {
     let evals: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(DEFAULT_EVALUATIONS);
     let problem = TuningProblem::default();
     let start = start_for(name).expect("controller");
-    let r = tune(&problem, &start, evals, |n, c| if n % 50 < 8 { eprintln!("{n:>5} evaluations, cost {c:.5}") }).expect("tune");
+    let r = tune(&problem, &start, evals, |n, c| {
+        if n % 50 < 8 {
+            eprintln!("{n:>5} evaluations, cost {c:.5}")
+        }
+        std::ops::ControlFlow::Continue(())
+    }).expect("tune");
     println!("{}", serde_json::to_string_pretty(&r).unwrap());
 }

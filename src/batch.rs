@@ -24,6 +24,11 @@ pub enum AutoReset {
     Disabled,
 }
 
+/// The most envs in one batch (each env holds a few kB; 2^22 envs are about 30 GB).
+pub const MAX_ENVS: usize = 1 << 22;
+/// The most worker threads of one batch.
+pub const MAX_THREADS: usize = 1024;
+
 /// The outputs of the last `reset`/`step`, one row per env.
 #[derive(Clone, Debug, Default)]
 pub struct Outputs {
@@ -174,13 +179,17 @@ impl Batch {
     /// `n` envs of `cfg`; `num_threads`: `None` for rayon's default pool, `Some(1)` for the
     /// calling thread only.
     pub fn new(cfg: &TaskConfig, n: usize, mode: AutoReset, num_threads: Option<usize>) -> Result<Self> {
-        if n == 0 {
-            return Err(GimbalError::config("num_envs", "must be >= 1"));
+        if n == 0 || n > MAX_ENVS {
+            return Err(GimbalError::config("num_envs", format!("must be in 1..={MAX_ENVS}, got {n}")));
+        }
+        if let Some(t) = num_threads {
+            if t == 0 || t > MAX_THREADS {
+                return Err(GimbalError::config("num_threads", format!("must be in 1..={MAX_THREADS} (or None: all cores), got {t}")));
+            }
         }
         let envs = (0..n).map(|i| Env::new(cfg.clone(), i as u64)).collect::<Result<Vec<_>>>()?;
         let obs_dim = envs[0].obs_dim();
         let pool = match num_threads {
-            Some(0) => return Err(GimbalError::config("num_threads", "must be >= 1")),
             Some(t) => Some(rayon::ThreadPoolBuilder::new().num_threads(t).build().map_err(|e| GimbalError::config("num_threads", e.to_string()))?),
             None => None,
         };

@@ -9,6 +9,13 @@ use std::f64::consts::{PI, TAU};
 
 use crate::error::{GimbalError, Result};
 
+/// The largest reference angle (amplitude, offset, value) [`Reference::validate`] accepts, rad.
+pub const MAX_ANGLE: f64 = 100.0;
+/// The highest reference frequency [`Reference::validate`] accepts, Hz.
+pub const MAX_FREQ_HZ: f64 = 1.0e4;
+/// The fastest smoothed edge (pulse and step rise time) [`Reference::validate`] accepts, s.
+pub const MIN_RISE: f64 = 1.0e-6;
+
 /// A reference position `r(t)` with `r_dot(t)` and `r_ddot(t)`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -156,22 +163,25 @@ impl Reference {
         Self::Pulse { amplitude: 3f64.to_radians(), period: 2.0, duty: 0.5, rise: 0.0 }
     }
 
-    /// Check the parameters, naming `field`.
+    /// Check the parameters, naming `field`: finite values, angles within
+    /// [`MAX_ANGLE`] rad, frequencies within [`MAX_FREQ_HZ`], edges no faster than [`MIN_RISE`].
     pub fn validate(&self, field: &str) -> Result<()> {
         let bad = |k: &str, why: &str| Err(GimbalError::config(format!("{field}.{k}"), why.to_string()));
-        let fin = |v: f64| v.is_finite();
+        // finite, and (for angles) within MAX_ANGLE; frequencies within MAX_FREQ_HZ
+        let fin = |v: f64| v.is_finite() && v.abs() <= MAX_ANGLE;
+        let freq = |v: f64| v.is_finite() && (0.0..=MAX_FREQ_HZ).contains(&v);
         match self {
             Self::Sine { amplitude, freq_hz, phase, offset } | Self::Cosine { amplitude, freq_hz, phase, offset } => {
-                if !(fin(*amplitude) && fin(*phase) && fin(*offset)) {
-                    return bad("amplitude", "amplitude, phase and offset must be finite");
+                if !(fin(*amplitude) && phase.is_finite() && fin(*offset)) {
+                    return bad("amplitude", "amplitude and offset must be finite and within 100 rad, phase finite");
                 }
-                if !(fin(*freq_hz) && *freq_hz >= 0.0) {
-                    return bad("freq_hz", "must be finite and >= 0");
+                if !freq(*freq_hz) {
+                    return bad("freq_hz", "must be in [0, 10000] Hz");
                 }
             }
             Self::Pulse { amplitude, period, duty, rise } => {
                 if !fin(*amplitude) {
-                    return bad("amplitude", "must be finite");
+                    return bad("amplitude", "must be finite and within 100 rad");
                 }
                 if !(fin(*period) && *period > 0.0) {
                     return bad("period", "must be finite and > 0 s");
@@ -179,16 +189,16 @@ impl Reference {
                 if !(*duty > 0.0 && *duty < 1.0) {
                     return bad("duty", "must be in (0, 1)");
                 }
-                if !(fin(*rise) && *rise >= 0.0 && *rise < duty.min(1.0 - duty) * period) {
-                    return bad("rise", "must be >= 0 and shorter than both parts of the period");
+                if !(rise.is_finite() && (*rise == 0.0 || *rise >= MIN_RISE) && *rise < duty.min(1.0 - duty) * period) {
+                    return bad("rise", "must be 0 (ideal steps) or >= 1e-6 s, and shorter than both parts of the period");
                 }
             }
             Self::Chirp { amplitude, f0, f1, duration, .. } => {
                 if !fin(*amplitude) {
-                    return bad("amplitude", "must be finite");
+                    return bad("amplitude", "must be finite and within 100 rad");
                 }
-                if !(fin(*f0) && fin(*f1) && *f0 >= 0.0 && *f1 >= 0.0) {
-                    return bad("f0", "f0 and f1 must be finite and >= 0");
+                if !(freq(*f0) && freq(*f1)) {
+                    return bad("f0", "f0 and f1 must be in [0, 10000] Hz");
                 }
                 if !(fin(*duration) && *duration > 0.0) {
                     return bad("duration", "must be finite and > 0 s");
@@ -196,10 +206,10 @@ impl Reference {
             }
             Self::Sweep { amp_start, amp_end, f0, f1, duration, .. } => {
                 if !(fin(*amp_start) && fin(*amp_end)) {
-                    return bad("amp_start", "amplitudes must be finite");
+                    return bad("amp_start", "amplitudes must be finite and within 100 rad");
                 }
-                if !(fin(*f0) && fin(*f1) && *f0 >= 0.0 && *f1 >= 0.0) {
-                    return bad("f0", "f0 and f1 must be finite and >= 0");
+                if !(freq(*f0) && freq(*f1)) {
+                    return bad("f0", "f0 and f1 must be in [0, 10000] Hz");
                 }
                 if !(fin(*duration) && *duration > 0.0) {
                     return bad("duration", "must be finite and > 0 s");
@@ -209,19 +219,19 @@ impl Reference {
                 if times.len() != values.len() {
                     return bad("values", "needs one value per time");
                 }
-                if !(fin(*rise) && *rise > 0.0) {
-                    return bad("rise", "must be finite and > 0 s");
+                if !(rise.is_finite() && *rise >= MIN_RISE) {
+                    return bad("rise", "must be finite and >= 1e-6 s");
                 }
-                if times.windows(2).any(|w| w[1] < w[0]) || !times.iter().chain(values).all(|v| v.is_finite()) {
-                    return bad("times", "times must be finite and increasing, values finite");
+                if times.windows(2).any(|w| w[1] < w[0]) || !times.iter().all(|v| v.is_finite()) || !values.iter().all(|v| fin(*v)) {
+                    return bad("times", "times must be finite and increasing, values finite and within 100 rad");
                 }
             }
             Self::Multisine { rms, f_low, f_high, components, .. } => {
                 if !(fin(*rms) && *rms >= 0.0) {
-                    return bad("rms", "must be finite and >= 0");
+                    return bad("rms", "must be finite, >= 0 and within 100 rad");
                 }
-                if !(fin(*f_low) && fin(*f_high) && *f_low > 0.0 && f_high >= f_low) {
-                    return bad("f_low", "need 0 < f_low <= f_high");
+                if !(freq(*f_low) && freq(*f_high) && *f_low > 0.0 && f_high >= f_low) {
+                    return bad("f_low", "need 0 < f_low <= f_high <= 10000 Hz");
                 }
                 if *components == 0 || *components > 10_000 {
                     return bad("components", "must be in 1..=10000");
@@ -229,7 +239,7 @@ impl Reference {
             }
             Self::Constant { value } => {
                 if !fin(*value) {
-                    return bad("value", "must be finite");
+                    return bad("value", "must be finite and within 100 rad");
                 }
             }
         }

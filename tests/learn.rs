@@ -1,6 +1,7 @@
 //! Training: LM lowers the loss on every accepted step and fits a known smooth function; Adam
 //! trains too; data sets are deterministic and carry the environment's residual.
 
+use std::ops::ControlFlow;
 use gimbal_gym::control::mlp::Mlp;
 use gimbal_gym::learn::adam::{train_adam, AdamOptions};
 use gimbal_gym::learn::dataset::{generate, DatasetConfig};
@@ -24,7 +25,7 @@ fn smooth_function_data(n: usize) -> Dataset {
 fn lm_decreases_the_loss_and_fits_a_smooth_function() {
     let data = smooth_function_data(600);
     let mut mlp = Mlp::new(&[2, 12, 12, 1], 4).unwrap();
-    let rep = train_lm(&mut mlp, &data, &LmOptions { max_iter: 150, patience: 30, ..LmOptions::default() }, |_, _, _| {}).unwrap();
+    let rep = train_lm(&mut mlp, &data, &LmOptions { max_iter: 150, patience: 30, ..LmOptions::default() }, |_, _, _| ControlFlow::Continue(())).unwrap();
     for w in rep.history.windows(2) {
         assert!(w[1].train_loss < w[0].train_loss, "an accepted step raised the loss: {w:?}");
     }
@@ -39,7 +40,7 @@ fn lm_decreases_the_loss_and_fits_a_smooth_function() {
     assert!(rms < 5e-3, "RMS fit error {rms}");
     // deterministic for a seed
     let mut again = Mlp::new(&[2, 12, 12, 1], 4).unwrap();
-    train_lm(&mut again, &data, &LmOptions { max_iter: 150, patience: 30, ..LmOptions::default() }, |_, _, _| {}).unwrap();
+    train_lm(&mut again, &data, &LmOptions { max_iter: 150, patience: 30, ..LmOptions::default() }, |_, _, _| ControlFlow::Continue(())).unwrap();
     assert_eq!(again, mlp);
 }
 
@@ -47,7 +48,7 @@ fn lm_decreases_the_loss_and_fits_a_smooth_function() {
 fn adam_trains() {
     let data = smooth_function_data(400);
     let mut mlp = Mlp::new(&[2, 12, 1], 1).unwrap();
-    let rep = train_adam(&mut mlp, &data, &AdamOptions { epochs: 300, batch_size: 32, lr: 1e-2, patience: 50, ..AdamOptions::default() }, |_, _, _| {}).unwrap();
+    let rep = train_adam(&mut mlp, &data, &AdamOptions { epochs: 300, batch_size: 32, lr: 1e-2, patience: 50, ..AdamOptions::default() }, |_, _, _| ControlFlow::Continue(())).unwrap();
     let first = rep.history[0].val_loss;
     assert!(rep.best_val_loss < 0.05 * first, "Adam: best validation loss {} from {first}", rep.best_val_loss);
 }

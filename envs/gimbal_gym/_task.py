@@ -11,6 +11,13 @@ from ._core import RandomizationSpec
 TASK_KEYS = ("episode_steps", "max_episode_steps", "reference", "reward", "privileged", "action_scale", "controller", "stabilization_base")
 
 
+def _json(text: str, name: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"`{name}` is not valid JSON: {e}") from None
+
+
 def _spec_value(randomization: Any) -> Any:
     if randomization is None:
         return "paper"
@@ -18,7 +25,7 @@ def _spec_value(randomization: Any) -> Any:
         return json.loads(randomization.to_json())
     if isinstance(randomization, str):
         s = randomization.strip()
-        return json.loads(s) if s.startswith("{") else s
+        return _json(s, "randomization") if s.startswith("{") else s
     if isinstance(randomization, Mapping):
         return dict(randomization)
     raise TypeError(f"`randomization` must be a preset name, a JSON string, a dict or a RandomizationSpec, got {type(randomization).__name__}")
@@ -28,7 +35,14 @@ def task_config(task: str, randomization: Any = None, config: Mapping[str, Any] 
     """The task configuration JSON for ``task`` ("compensation", "tracking", "stabilization")."""
     base: dict[str, Any] = {}
     if config is not None:
-        base = json.loads(config) if isinstance(config, str) else dict(config)
+        if isinstance(config, str):
+            base = _json(config, "config")
+        elif isinstance(config, Mapping):
+            base = dict(config)
+        else:
+            raise TypeError(f"`config` must be a dict or a JSON string, got {type(config).__name__}")
+        if not isinstance(base, dict):
+            raise TypeError(f"`config` must be a JSON object, got {type(base).__name__}")
     unknown = set(kwargs) - set(TASK_KEYS)
     if unknown:
         raise TypeError(f"unknown environment argument(s): {', '.join(sorted(unknown))}; accepted: randomization, config, {', '.join(TASK_KEYS)}")

@@ -36,6 +36,7 @@ import numpy as np
 
 import gimbal_gym as gg
 from gimbal_gym import metrics
+from gimbal_gym._args import positive_float
 from gimbal_gym import reference as refs
 from gimbal_gym.policies import BUILTIN, ControllerRunner, PolicyRunner, RunDiverged, load_runner, runner_name
 
@@ -70,6 +71,9 @@ def throughput(num_envs: Sequence[int] = (1, 16, 256, 4096), threads: Sequence[i
     raw Rust loop (no Python) and gymnasium's ``SyncVectorEnv`` over single envs, all measured
     in this process, one after the other."""
     import time
+
+    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"seconds must be finite and > 0, got {seconds!r}")
 
     import gymnasium as gym
 
@@ -454,7 +458,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="output directory (results.json and plots)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    ap.add_argument("--seconds", type=float, default=1.0, help="throughput suite: seconds per measurement")
+    ap.add_argument("--seconds", type=positive_float(3600, " s"), default=1.0, help="throughput suite: seconds per measurement (at most 3600)")
     args = ap.parse_args(argv)
     if args.suite == "throughput":
         rows = throughput(seconds=args.seconds)

@@ -21,6 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 import gimbal_gym as gg
+from gimbal_gym._args import positive_float
 
 
 def reference(t: np.ndarray, amp: float, freq: float) -> tuple[np.ndarray, np.ndarray]:
@@ -100,12 +101,10 @@ def markdown(rows: list[dict]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="gimbal-gym-demo", description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=2.0, help="seconds per run (default 2)")
-    ap.add_argument("--freqs", type=float, nargs="+", default=[1.0, 5.0], help="reference frequencies, Hz")
-    ap.add_argument("--amplitude", type=float, default=5.0, help="reference amplitude, degrees")
+    ap.add_argument("--duration", type=positive_float(600, " s"), default=2.0, help="seconds per run (default 2, at most 600)")
+    ap.add_argument("--freqs", type=positive_float(100, " Hz"), nargs="+", default=[1.0, 5.0], help="reference frequencies, Hz (at most 100)")
+    ap.add_argument("--amplitude", type=positive_float(45, " deg"), default=5.0, help="reference amplitude, degrees (at most 45: the field of regard)")
     args = ap.parse_args(argv)
-    if args.duration <= 0 or args.amplitude <= 0 or any(f <= 0 for f in args.freqs):
-        ap.error("--duration, --amplitude and --freqs must be positive")
     rows = run(args.duration, args.freqs, args.amplitude)
     print("Open loop under the ideal model's inverse-dynamics torques (Eqn 13 -> Eqn 12), dt = 1 ms:\n")
     print(markdown(rows))

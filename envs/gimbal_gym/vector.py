@@ -23,6 +23,8 @@ __all__ = ["CompensationVectorEnv", "GimbalVectorEnv", "StabilizationVectorEnv",
 _MODES = {AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.SAME_STEP: "same_step", AutoresetMode.DISABLED: "disabled"}
 _STEP_KEYS = ("delta_u_true", "delta_u_measured", "u_d", "torque", "error", "state", "qdd")
 _REWARD_KEYS = ("reward_tracking", "reward_action", "reward_smoothness")
+MAX_ENVS = 1 << 22  # as the Rust batch (src/batch.rs)
+MAX_THREADS = 1024
 
 
 class GimbalVectorEnv(gym.vector.VectorEnv):
@@ -45,8 +47,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         # single env); -1 means "no limit" as in gymnasium.make.
         if kwargs.get("max_episode_steps") == -1:
             kwargs.pop("max_episode_steps")
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or not 1 <= num_envs <= MAX_ENVS:
+            raise ValueError(f"num_envs must be an int in [1, {MAX_ENVS}], got {num_envs!r}")
         if isinstance(autoreset_mode, str):
             names = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP, "disabled": AutoresetMode.DISABLED}
             key = autoreset_mode.lower()
@@ -55,8 +57,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 raise ValueError(f"unknown autoreset_mode {autoreset_mode!r}; one of {[m.value for m in AutoresetMode]}")
         else:
             mode = AutoresetMode(autoreset_mode)
-        if num_threads is not None and (not isinstance(num_threads, (int, np.integer)) or num_threads < 1):
-            raise ValueError(f"num_threads must be a positive int or None, got {num_threads!r}")
+        if num_threads is not None and (isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)) or not 1 <= num_threads <= MAX_THREADS):
+            raise ValueError(f"num_threads must be an int in [1, {MAX_THREADS}] or None (all cores), got {num_threads!r}")
         if render_mode is not None and render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
         self._kwargs = dict(num_envs=num_envs, autoreset_mode=mode.value, num_threads=num_threads, copy=copy, render_mode=render_mode, randomization=randomization, config=config, **kwargs)

@@ -10,6 +10,7 @@
 //! diverges costs `1e6`. The gains are searched in log space with a deterministic Nelder–Mead
 //! simplex (positive gains; the PID's derivative gain and the ADRC's `b0` are kept fixed).
 
+use std::ops::ControlFlow;
 use serde::{Deserialize, Serialize};
 
 use super::adrc::AdrcConfig;
@@ -88,7 +89,9 @@ pub struct TuningResult {
 }
 
 /// Nelder–Mead minimization of `f` from `x0` with initial step `step` (per coordinate).
-pub fn nelder_mead<F: FnMut(&[f64]) -> f64>(mut f: F, x0: &[f64], step: f64, max_evals: usize, mut progress: impl FnMut(usize, f64)) -> (Vec<f64>, f64, usize) {
+/// `progress(evaluations, best)` is called once per iteration; the search stops when it returns
+/// `ControlFlow::Break`. An iteration may pass `max_evals` by up to `n` evaluations (a shrink).
+pub fn nelder_mead<F: FnMut(&[f64]) -> f64>(mut f: F, x0: &[f64], step: f64, max_evals: usize, mut progress: impl FnMut(usize, f64) -> ControlFlow<()>) -> (Vec<f64>, f64, usize) {
     let n = x0.len();
     let mut simplex: Vec<(Vec<f64>, f64)> = Vec::with_capacity(n + 1);
     let mut evals = 0;
@@ -105,7 +108,9 @@ pub fn nelder_mead<F: FnMut(&[f64]) -> f64>(mut f: F, x0: &[f64], step: f64, max
     }
     while evals < max_evals {
         simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
-        progress(evals, simplex[0].1);
+        if progress(evals, simplex[0].1).is_break() {
+            break;
+        }
         let (best, worst) = (simplex[0].1, simplex[n].1);
         if (worst - best).abs() <= 1e-9 * best.abs().max(1e-12) {
             break;
@@ -173,17 +178,26 @@ pub fn start_for(name: &str) -> Result<ControllerConfig> {
     }
 }
 
-/// Tune `start` (a PID or ADRC configuration) on `problem` with at most `max_evals` cost
-/// evaluations; `progress(evaluations, best_cost)` is called as it goes.
-pub fn tune(problem: &TuningProblem, start: &ControllerConfig, max_evals: usize, progress: impl FnMut(usize, f64)) -> Result<TuningResult> {
-    let initial_cost = problem.cost(start);
+/// Tune `start` (a PID or ADRC configuration) on `problem` with about `max_evals` cost
+/// evaluations (at least the initial simplex: 7 for PID, 5 for ADRC; the last iteration may add
+/// a few); `progress(evaluations, best_cost)` is called as it goes and stops the search with
+/// `ControlFlow::Break`.
+pub fn tune(problem: &TuningProblem, start: &ControllerConfig, max_evals: usize, progress: impl FnMut(usize, f64) -> ControlFlow<()>) -> Result<TuningResult> {
+    let check = |dims: usize| -> Result<f64> {
+        if max_evals < dims + 1 {
+            return Err(crate::GimbalError::config("max_evals", format!("must be >= {} (the initial simplex), got {max_evals}", dims + 1)));
+        }
+        Ok(problem.cost(start))
+    };
     match start {
         ControllerConfig::Pid(p) => {
+            let initial_cost = check(6)?;
             let x0 = [p.azimuth.kp, p.azimuth.kv, p.azimuth.ki, p.elevation.kp, p.elevation.kv, p.elevation.ki].map(|v| v.max(1e-6).ln());
             let (x, cost, evaluations) = nelder_mead(|x| problem.cost(&ControllerConfig::Pid(pid_from(p, x))), &x0, 0.5, max_evals, progress);
             Ok(TuningResult { config: ControllerConfig::Pid(pid_from(p, &x)), cost, initial_cost, evaluations })
         }
         ControllerConfig::Adrc(a) => {
+            let initial_cost = check(4)?;
             let x0 = [a.azimuth.wc, a.azimuth.wo, a.elevation.wc, a.elevation.wo].map(|v| v.ln());
             let (x, cost, evaluations) = nelder_mead(|x| problem.cost(&ControllerConfig::Adrc(adrc_from(a, x))), &x0, 0.5, max_evals, progress);
             Ok(TuningResult { config: ControllerConfig::Adrc(adrc_from(a, &x)), cost, initial_cost, evaluations })

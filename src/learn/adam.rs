@@ -1,6 +1,8 @@
 //! Adam (Kingma & Ba) with minibatches, as an alternative to Levenberg–Marquardt; deterministic
 //! for a seed (the minibatch order is drawn from ChaCha8).
 
+use std::ops::ControlFlow;
+
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -33,8 +35,28 @@ impl Default for AdamOptions {
     }
 }
 
-/// Train `mlp` on `data` with Adam.
-pub fn train_adam(mlp: &mut Mlp, data: &Dataset, opts: &AdamOptions, mut progress: impl FnMut(usize, f64, f64)) -> Result<TrainReport> {
+impl AdamOptions {
+    /// Check the options, naming the field.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |f: &str, why: &str| Err(crate::GimbalError::config(f, why));
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return bad("lr", "must be finite and > 0");
+        }
+        if self.batch_size == 0 {
+            return bad("batch_size", "must be >= 1");
+        }
+        if !(self.val_fraction >= 0.0 && self.val_fraction < 1.0) {
+            return bad("val_fraction", "must be in [0, 1)");
+        }
+        Ok(())
+    }
+}
+
+/// Train `mlp` on `data` with Adam; `progress(epoch, train, val)` after every epoch, and
+/// training stops (keeping the best parameters, `stop_reason` "interrupted") when it returns
+/// `ControlFlow::Break`.
+pub fn train_adam(mlp: &mut Mlp, data: &Dataset, opts: &AdamOptions, mut progress: impl FnMut(usize, f64, f64) -> ControlFlow<()>) -> Result<TrainReport> {
+    opts.validate()?;
     data.validate()?;
     fit_normalization(mlp, data);
     let (x, y) = normalized(mlp, data);
@@ -76,9 +98,13 @@ pub fn train_adam(mlp: &mut Mlp, data: &Dataset, opts: &AdamOptions, mut progres
         let tl = mse(mlp, &x, &y, n_in, n_out, &train);
         let vl = if val.is_empty() { tl } else { mse(mlp, &x, &y, n_in, n_out, &val) };
         report.history.push(Epoch { iteration: epoch, train_loss: tl, val_loss: vl, mu: 0.0 });
-        progress(epoch, tl, vl);
+        let interrupted = progress(epoch, tl, vl).is_break();
         if stop.update(vl, || p.clone()) {
             report.stop_reason = "validation loss stopped improving".into();
+            break;
+        }
+        if interrupted {
+            report.stop_reason = "interrupted".into();
             break;
         }
     }

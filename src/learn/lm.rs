@@ -4,6 +4,7 @@
 //! the validation loss has not improved for `patience` accepted steps, keeping the best
 //! parameters.
 
+use std::ops::ControlFlow;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -40,9 +41,38 @@ impl Default for LmOptions {
     }
 }
 
+impl LmOptions {
+    /// Check the options, naming the field: the damping schedule must be able to end
+    /// (`mu > 0`, `mu_inc > 1`, `0 < mu_dec < 1`, `mu <= mu_max` finite).
+    pub fn validate(&self) -> Result<()> {
+        let bad = |f: &str, why: &str| Err(crate::GimbalError::config(f, why));
+        if !(self.mu.is_finite() && self.mu > 0.0) {
+            return bad("mu", "must be finite and > 0");
+        }
+        if !(self.mu_inc.is_finite() && self.mu_inc > 1.0) {
+            return bad("mu_inc", "must be finite and > 1 (the damping grows on a rejected step)");
+        }
+        if !(self.mu_dec > 0.0 && self.mu_dec < 1.0) {
+            return bad("mu_dec", "must be in (0, 1)");
+        }
+        if !(self.mu_max.is_finite() && self.mu_max >= self.mu) {
+            return bad("mu_max", "must be finite and >= mu");
+        }
+        if !(self.val_fraction >= 0.0 && self.val_fraction < 1.0) {
+            return bad("val_fraction", "must be in [0, 1)");
+        }
+        if !(self.goal.is_finite() && self.goal >= 0.0) {
+            return bad("goal", "must be finite and >= 0");
+        }
+        Ok(())
+    }
+}
+
 /// Train `mlp` on `data` (normalization fitted first); `progress(iteration, train, val)` is
-/// called after every accepted step.
-pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: impl FnMut(usize, f64, f64)) -> Result<TrainReport> {
+/// called after every accepted step, and training stops (keeping the best parameters so far,
+/// `stop_reason` "interrupted") when it returns `ControlFlow::Break`.
+pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: impl FnMut(usize, f64, f64) -> ControlFlow<()>) -> Result<TrainReport> {
+    opts.validate()?;
     data.validate()?;
     if data.n_in != mlp.inputs() || data.n_out != mlp.outputs() {
         return Err(crate::GimbalError::Shape { what: "dataset".into(), expected: format!("{} inputs, {} outputs", mlp.inputs(), mlp.outputs()), got: format!("{}, {}", data.n_in, data.n_out) });
@@ -116,13 +146,17 @@ pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: i
         }
         let v = mse(mlp, &x, &y, n_in, n_out, &val);
         report.history.push(Epoch { iteration: it, train_loss: loss, val_loss: v, mu });
-        progress(it, loss, v);
+        let interrupted = progress(it, loss, v).is_break();
         if stop.update(if val.is_empty() { loss } else { v }, || mlp.params()) {
             report.stop_reason = "validation loss stopped improving".into();
             break;
         }
         if loss <= opts.goal {
             report.stop_reason = "goal reached".into();
+            break;
+        }
+        if interrupted {
+            report.stop_reason = "interrupted".into();
             break;
         }
     }

@@ -8,6 +8,7 @@ use pyo3::types::{PyDict, PyString};
 use super::arrays::{output, rows, vector};
 use super::params::to_json_value;
 use super::plant::value_to_py;
+use super::progress::Progress;
 use super::randomize::resolve_spec;
 use super::errors;
 use crate::control::closed_loop::run as run_loop;
@@ -28,6 +29,19 @@ fn from_py<T: serde::de::DeserializeOwned>(obj: &Bound<'_, PyAny>, what: &str) -
         crate::GimbalError::InvalidConfig { field, reason } => errors::invalid_config(&format!("{what}.{field}"), &reason),
         e => errors::to_py(e, what),
     })
+}
+
+/// Deep-merge `src` into `dst`: objects key by key (so `{"azimuth": {"kp": 1}}` changes one gain
+/// and keeps the tuned rest), anything else replaced.
+fn merge_json(dst: &mut serde_json::Value, src: &serde_json::Value) {
+    match (dst, src) {
+        (serde_json::Value::Object(d), serde_json::Value::Object(s)) => {
+            for (k, v) in s {
+                merge_json(d.entry(k.clone()).or_insert(serde_json::Value::Null), v);
+            }
+        }
+        (d, s) => *d = s.clone(),
+    }
 }
 
 /// A built-in controller (use `gimbal_gym.controllers.PID`, `ADRC` or `InverseModel`).
@@ -76,10 +90,10 @@ impl PyController {
                 } else {
                     to_json_value(c, "")?
                 };
-                let Some(obj) = user.as_object() else { return Err(errors::invalid_config("config", "must be an object")) };
-                for (k, val) in obj {
-                    v[k] = val.clone();
+                if !user.is_object() {
+                    return Err(errors::invalid_config("config", "must be an object"));
                 }
+                merge_json(&mut v, &user);
                 from_py::<ControllerConfig>(&value_to_py(c.py(), &v)?, "config")?
             }
         };
@@ -177,16 +191,20 @@ pub(crate) fn run<'py>(
 pub(crate) fn tune<'py>(py: Python<'py>, controller: &str, max_evals: usize, progress: Option<Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyAny>> {
     let start = start_for(controller).map_err(|e| errors::to_py(e, ""))?;
     let problem = TuningProblem::default();
+    let mut report = Progress::new(progress, "progress")?;
     let mut last = 0;
-    let r = run_tune(&problem, &start, max_evals, |n, c| {
-        if let Some(cb) = &progress {
-            if n >= last + 5 {
-                last = n;
-                let _ = cb.call1((n, c));
-            }
-        }
-    })
-    .map_err(|e| errors::to_py(e, "tune"))?;
+    let r = py
+        .detach(|| {
+            run_tune(&problem, &start, max_evals, |n, c| {
+                let call_back = n >= last + 5;
+                if call_back {
+                    last = n;
+                }
+                report.cost(n, c, call_back)
+            })
+        })
+        .map_err(|e| errors::to_py(e, "tune"));
+    let r = report.finish(r)?;
     value_to_py(py, &serde_json::to_value(&r).expect("serializes"))
 }
 
@@ -198,8 +216,11 @@ pub(crate) fn evaluate<'py>(py: Python<'py>, reference: &Bound<'py, PyAny>, t: &
     r.validate("reference").map_err(|e| errors::to_py(e, ""))?;
     let ts = vector(t, "t")?;
     let (mut p, mut v, mut a) = (Vec::with_capacity(ts.len()), Vec::with_capacity(ts.len()), Vec::with_capacity(ts.len()));
-    for ti in &ts {
+    for (i, ti) in ts.iter().enumerate() {
         let s = r.eval(*ti);
+        if !(s.pos.is_finite() && s.vel.is_finite() && s.acc.is_finite()) {
+            return Err(errors::to_py(crate::GimbalError::non_finite(format!("reference at t[{i}] = {ti} s (out of range)")), ""));
+        }
         p.push(s.pos);
         v.push(s.vel);
         a.push(s.acc);

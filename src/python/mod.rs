@@ -9,6 +9,7 @@ mod errors;
 mod nn;
 mod params;
 mod plant;
+mod progress;
 mod randomize;
 
 use pyo3::prelude::*;

@@ -9,6 +9,7 @@ use pyo3::types::PyDict;
 use super::arrays::output;
 use super::errors;
 use super::plant::value_to_py;
+use super::progress::Progress;
 use super::randomize::resolve_spec;
 use crate::control::mlp::Mlp;
 use crate::learn::adam::{train_adam, AdamOptions};
@@ -115,23 +116,23 @@ pub(crate) fn train<'py>(
         None => "{}".into(),
     };
     let mut m = mlp.inner.clone();
-    let mut cb = |it: usize, tl: f64, vl: f64| {
-        if let Some(f) = &progress {
-            let _ = f.call1((it, tl, vl));
-        }
-    };
+    let mut report = Progress::new(progress, "progress")?;
+    let mut cb = |it: usize, tl: f64, vl: f64| report.losses(it, tl, vl);
     let rep = match method {
         "lm" => {
             let o: LmOptions = crate::model::params::from_json_named(&opts_json).map_err(|e| errors::to_py(e, "options"))?;
-            train_lm(&mut m, &data, &o, &mut cb)
+            o.validate().map_err(|e| errors::to_py(e, "options"))?;
+            py.detach(|| train_lm(&mut m, &data, &o, &mut cb))
         }
         "adam" => {
             let o: AdamOptions = crate::model::params::from_json_named(&opts_json).map_err(|e| errors::to_py(e, "options"))?;
-            train_adam(&mut m, &data, &o, &mut cb)
+            o.validate().map_err(|e| errors::to_py(e, "options"))?;
+            py.detach(|| train_adam(&mut m, &data, &o, &mut cb))
         }
         other => return Err(errors::invalid_config("method", &format!("unknown method {other:?}; expected \"lm\" or \"adam\""))),
     }
-    .map_err(|e| errors::to_py(e, "train"))?;
+    .map_err(|e| errors::to_py(e, "train"));
+    let rep = report.finish(rep)?;
     Ok((PyMlp { inner: m }, value_to_py(py, &serde_json::to_value(&rep).expect("serializes"))?))
 }
 

@@ -183,8 +183,8 @@ impl TaskConfig {
         self.randomization.validate()?;
         self.reference.validate(&self.randomization.nominal.params.field_of_regard)?;
         for (k, v) in [("tracking", self.reward.tracking), ("action", self.reward.action), ("smoothness", self.reward.smoothness)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(GimbalError::config(format!("reward.{k}"), "must be finite and >= 0"));
+            if !(v.is_finite() && (0.0..=1e12).contains(&v)) {
+                return Err(GimbalError::config(format!("reward.{k}"), "must be in [0, 1e12]"));
             }
         }
         if let Some(s) = self.action_scale {

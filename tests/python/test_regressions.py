@@ -53,3 +53,102 @@ def test_quasi_static_simulate_records_the_applied_acceleration():
             t.append(m["Kt"] * i - m["b"] * w)
         qdd, _ = gg.dynamics.forward(x, t)
         np.testing.assert_allclose(out["qdd"][k], qdd, rtol=1e-9)
+
+
+# ---- found by a fuzzing review (second round) --------------------------------------------------
+
+
+def test_lm_options_that_cannot_end_are_refused():
+    rng = np.random.default_rng(0)
+    x, y = rng.random((60, 6)), rng.random((60, 2))
+    for bad in ({"mu": 0.0}, {"mu_inc": 1.0}, {"mu_inc": 0.5}, {"mu_dec": 1.0}, {"mu_max": float("inf")}, {"val_fraction": -0.5}):
+        field = next(iter(bad))
+        with pytest.raises(ValueError, match=field):  # InvalidConfigError (NonFiniteError for inf)
+            gg.nn.train(gg.nn.MLP([6, 5, 2]), x, y, options={**bad, "max_iter": 3})
+    for bad in ({"batch_size": 0}, {"lr": 0.0}):
+        with pytest.raises(gg.InvalidConfigError, match=next(iter(bad))):
+            gg.nn.train(gg.nn.MLP([6, 5, 2]), x, y, method="adam", options=bad)
+
+
+class Stop(Exception):
+    pass
+
+
+def test_progress_exceptions_stop_training_and_tuning():
+    rng = np.random.default_rng(0)
+    x, y = rng.random((60, 6)), rng.random((60, 2))
+    calls = []
+
+    def stop(*args):
+        calls.append(args)
+        raise Stop("from the callback")
+
+    with pytest.raises(Stop, match="from the callback"):
+        gg.nn.train(gg.nn.MLP([6, 5, 2]), x, y, options={"max_iter": 50}, progress=stop)
+    assert len(calls) == 1  # stopped at the first report
+    calls.clear()
+    with pytest.raises(Stop):
+        gg.controllers.tune("pid", 300, stop)
+    assert len(calls) == 1
+    with pytest.raises(TypeError, match="progress"):
+        gg.controllers.tune("pid", 20, 5)
+    with pytest.raises(TypeError, match="progress"):
+        gg.nn.train(gg.nn.MLP([6, 5, 2]), x, y, progress="not callable")
+    with pytest.raises(gg.InvalidConfigError, match="max_evals"):
+        gg.controllers.tune("pid", 0)
+
+
+def test_thread_and_env_counts_are_bounded():
+    from gimbal_gym.vector import GimbalVectorEnv
+
+    for kw in ({"num_threads": 2**40}, {"num_threads": 0}, {"num_envs": 2**40}, {"num_envs": True}):
+        with pytest.raises(ValueError, match=next(iter(kw))):
+            GimbalVectorEnv(**{"num_envs": 2, **kw})
+
+
+def test_cli_numbers_are_checked_by_argparse(capsys):
+    from gimbal_gym import bench, demo
+
+    for argv in (["--suite", "throughput", "--seconds", "nan"], ["--suite", "throughput", "--seconds", "0"], ["--suite", "throughput", "--seconds", "inf"]):
+        with pytest.raises(SystemExit) as e:
+            bench.main(argv)
+        assert e.value.code == 2 and "--seconds" in capsys.readouterr().err
+    for argv in (["--duration", "nan"], ["--amplitude", "1e300"], ["--duration", "1e9"], ["--freqs", "-1"]):
+        with pytest.raises(SystemExit) as e:
+            demo.main(argv)
+        assert e.value.code == 2
+    with pytest.raises(ValueError, match="seconds"):
+        bench.throughput(seconds=float("nan"))
+
+
+def test_references_out_of_range_are_refused_or_named():
+    t = np.linspace(0, 1, 11)
+    for bad, field in ((gg.reference.sine(0.1, 1e200), "freq_hz"), (gg.reference.sine(1e300, 1.0), "amplitude"), (gg.reference.pulse(0.1, 1.0, 0.5, rise=1e-300), "rise")):
+        with pytest.raises(gg.InvalidConfigError, match=field):
+            gg.reference.evaluate(bad, t)
+    with pytest.raises(gg.NonFiniteError, match=r"t\[0\]"):
+        gg.reference.evaluate(gg.reference.sine(0.1, 1.0), np.array([1e308]))
+
+
+def test_reward_weights_are_bounded():
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match="reward.tracking"):
+        gym.make("gimbal_gym/Compensation-v0", reward={"tracking": 1e308})
+
+
+def test_partial_controller_config_keeps_the_other_gains():
+    full = gg.controllers.PID().config
+    c = gg.controllers.PID({"azimuth": {"kp": 1.0}}).config
+    assert c["azimuth"]["kp"] == 1.0 and c["azimuth"]["kv"] == full["azimuth"]["kv"] and c["elevation"] == full["elevation"]
+
+
+def test_bad_json_env_arguments_name_the_argument():
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match="randomization"):
+        gym.make("gimbal_gym/Tracking-v0", randomization="{bad")
+    with pytest.raises(ValueError, match="config"):
+        gym.make("gimbal_gym/Tracking-v0", config="{bad")
+    with pytest.raises(TypeError, match="config"):
+        gym.make("gimbal_gym/Tracking-v0", config=[1])
