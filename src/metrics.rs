@@ -25,11 +25,15 @@ pub fn tracking(e: &[f64]) -> Tracking {
         return Tracking::default();
     }
     let n = e.len() as f64;
-    Tracking {
-        mean_abs: e.iter().map(|v| v.abs()).sum::<f64>() / n,
-        peak: e.iter().fold(0.0f64, |m, v| m.max(v.abs())),
-        rms: (e.iter().map(|v| v * v).sum::<f64>() / n).sqrt(),
+    let peak = e.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let t = Tracking { mean_abs: e.iter().map(|v| v.abs()).sum::<f64>() / n, peak, rms: (e.iter().map(|v| v * v).sum::<f64>() / n).sqrt() };
+    if (t.mean_abs.is_finite() && t.rms.is_finite()) || !peak.is_finite() || peak == 0.0 {
+        return t;
     }
+    // the sums overflowed (errors near f64::MAX): the same statistics of e / peak, scaled back
+    let mean_abs = e.iter().map(|v| v.abs() / peak).sum::<f64>() / n * peak;
+    let rms = (e.iter().map(|v| (v / peak).powi(2)).sum::<f64>() / n).sqrt() * peak;
+    Tracking { mean_abs, peak, rms }
 }
 
 /// Percent decrease of `value` with respect to `base` (positive = better than the base, as in
@@ -192,5 +196,7 @@ mod tests {
         assert!((m.rms - (14.0f64 / 3.0).sqrt()).abs() < 1e-15);
         assert_eq!(percent_decrease(2.0, 1.0), 50.0);
         assert_eq!(percent_decrease(2.0, 4.0), -100.0);
+        let big = tracking(&[1e308, -1e308]);
+        assert_eq!((big.mean_abs, big.peak, big.rms), (1e308, 1e308, 1e308));
     }
 }

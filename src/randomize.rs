@@ -93,6 +93,18 @@ impl Default for Dist {
     }
 }
 
+impl Dist {
+    /// The largest value a sample can take (`inf` for the normal).
+    pub fn max_value(&self) -> f64 {
+        match self {
+            Dist::Fixed(v) => *v,
+            Dist::Uniform { high, .. } | Dist::TruncatedNormal { high, .. } | Dist::LogUniform { high, .. } => *high,
+            Dist::Normal { .. } => f64::INFINITY,
+            Dist::PerEnv(v) => v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        }
+    }
+}
+
 fn num(m: &serde_json::Map<String, Value>, key: &str, field: &str) -> Result<f64> {
     match m.get(key) {
         Some(Value::Number(n)) => n.as_f64().ok_or_else(|| GimbalError::config(format!("{field}.{key}"), "not a number")),
@@ -601,9 +613,36 @@ impl RandomizationSpec {
         serde_json::to_string(self).expect("spec serializes")
     }
 
-    /// Check the non-distribution fields and that the overrides apply.
+    /// Check the non-distribution fields, that every physically signed quantity can take a valid
+    /// value (a distribution entirely below its lower limit is refused, not clamped), and that
+    /// the overrides apply.
     pub fn validate(&self) -> Result<()> {
         self.nominal.validate()?;
+        let (p, d, b, s) = (&self.params, &self.disturbance, &self.base_motion, &self.sensors);
+        // (field, distribution, true where the value must be > 0 rather than >= 0)
+        let signed: [(&str, &Dist, bool); 15] = [
+            ("params.mass_scale", &p.mass_scale, true),
+            ("params.inertia_scale", &p.inertia_scale, true),
+            ("params.motor_scale", &p.motor_scale, true),
+            ("disturbance.coulomb", &d.coulomb, false),
+            ("disturbance.viscous", &d.viscous, false),
+            ("disturbance.stiction_ratio", &d.stiction_ratio, false),
+            ("disturbance.stribeck_velocity", &d.stribeck_velocity, true),
+            ("disturbance.sigma0", &d.sigma0, true),
+            ("disturbance.sigma1", &d.sigma1, false),
+            ("disturbance.cable_stiffness", &d.cable_stiffness, false),
+            ("disturbance.cable_hysteresis", &d.cable_hysteresis, false),
+            ("disturbance.cable_transition", &d.cable_transition, true),
+            ("base_motion.rate_rms", &b.rate_rms, false),
+            ("base_motion.acc_rms", &b.acc_rms, false),
+            ("sensors.gyro_noise", &s.gyro_noise, false),
+        ];
+        for (field, dist, strict) in signed {
+            let m = dist.max_value();
+            if m < 0.0 || (strict && m <= 0.0) {
+                return Err(GimbalError::config(field, format!("must be able to take a value {} 0; its largest value is {m}", if strict { ">" } else { ">=" })));
+            }
+        }
         let d = &self.disturbance;
         if !(d.smoothing_velocity.is_finite() && d.smoothing_velocity > 0.0) {
             return Err(GimbalError::config("disturbance.smoothing_velocity", "must be finite and > 0"));

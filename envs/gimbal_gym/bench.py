@@ -223,16 +223,17 @@ def improvements(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
         if any(r.get("diverged") for r in base + rows):
             continue
         mean = lambda rs, k: float(np.mean([r[k] for r in rs]))  # noqa: E731
-        out.append(
-            {
-                "reference": ref,
-                "axis": axis,
-                "controller": name,
-                "mean_abs_error_pct": metrics.percent_decrease(mean(base, "mean_abs_error_deg"), mean(rows, "mean_abs_error_deg")),
-                "peak_error_pct": metrics.percent_decrease(mean(base, "peak_error_deg"), mean(rows, "peak_error_deg")),
-            }
-        )
+
+        def pct(k: str) -> float | None:  # None where the PID's error is exactly zero
+            b = mean(base, k)  # noqa: B023
+            return metrics.percent_decrease(b, mean(rows, k)) if b != 0 else None  # noqa: B023
+
+        out.append({"reference": ref, "axis": axis, "controller": name, "mean_abs_error_pct": pct("mean_abs_error_deg"), "peak_error_pct": pct("peak_error_deg")})
     return out
+
+
+def _pct(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.2f}"
 
 
 def run_suite(
@@ -330,7 +331,7 @@ def paper_comparison(results: dict[str, Any]) -> str:
     for (ref, name), (pm, pp) in PAPER_TABLES.items():
         if (ref, name) in imp:
             r = imp[(ref, name)]
-            rows.append(f"| {ref} | {name} | {pm:.2f} / {pp:.2f} | {r['mean_abs_error_pct']:.2f} / {r['peak_error_pct']:.2f} |")
+            rows.append(f"| {ref} | {name} | {pm:.2f} / {pp:.2f} | {_pct(r['mean_abs_error_pct'])} / {_pct(r['peak_error_pct'])} |")
     return "\n".join(rows) if len(rows) > 2 else ""
 
 
@@ -359,7 +360,7 @@ def markdown_tables(results: dict[str, Any]) -> str:
         out.append("| reference | axis | controller | mean track error (%) | peak error (%) |")
         out.append("|---|---|---|---|---|")
         for r in imp:
-            out.append(f"| {r['reference']} | {r['axis']} | {r['controller']} | {r['mean_abs_error_pct']:.2f} | {r['peak_error_pct']:.2f} |")
+            out.append(f"| {r['reference']} | {r['axis']} | {r['controller']} | {_pct(r['mean_abs_error_pct'])} | {_pct(r['peak_error_pct'])} |")
     return "\n".join(out)
 
 
@@ -469,7 +470,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(throughput_table(rows))
         print(f"\nwrote {os.path.join(args.out, 'throughput.json')}")
         return 0
-    cases = [c.strip() for c in args.cases.split(",") if c.strip()] if args.cases else None
+    cases = [c.strip() for c in args.cases.split(",") if c.strip()] if args.cases is not None else None
+    if cases is not None and not cases:
+        ap.error(f"--cases names no case: {args.cases!r}")
     controllers = [c for c in args.controllers.split(",") if c.strip()]
     try:
         os.makedirs(args.out, exist_ok=True)  # before the runs: a bad --out fails at once

@@ -24,6 +24,7 @@ except ImportError as e:  # pragma: no cover - exercised only without the extra
 
 from gymnasium.vector import AutoresetMode
 
+from .envs import _check_seed
 from .vector import GimbalVectorEnv
 
 __all__ = ["GimbalSb3VecEnv", "make_vec_env"]
@@ -86,7 +87,8 @@ class GimbalSb3VecEnv(VecEnv):
         """Seeds for the next reset: env ``i`` gets ``seed + i``."""
         if seed is None:
             seed = int(np.random.SeedSequence().generate_state(1)[0])
-        self._next_seed = int(seed)
+        seed = _check_seed(seed)
+        self._next_seed = seed
         self._seeds = [int(seed) + i for i in range(self.num_envs)]
         return list(self._seeds)
 

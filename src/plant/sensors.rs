@@ -50,15 +50,16 @@ impl SensorConfig {
     /// Validate against the sample period `dt` (s).
     pub fn validate(&self, dt: f64) -> Result<()> {
         for (i, r) in self.encoder_resolution.iter().enumerate() {
-            if !(r.is_finite() && *r >= 0.0) {
-                return Err(GimbalError::config(format!("sensors.encoder_resolution[{i}]"), "must be finite and >= 0 rad"));
+            // 0 (no quantization), or a step between 1e-12 rad and one turn
+            if !(r.is_finite() && (*r == 0.0 || (1e-12..=std::f64::consts::TAU).contains(r))) {
+                return Err(GimbalError::config(format!("sensors.encoder_resolution[{i}]"), "must be 0 (ideal) or in [1e-12, 2 pi] rad"));
             }
         }
-        if !(self.gyro_noise.is_finite() && self.gyro_noise >= 0.0) {
-            return Err(GimbalError::config("sensors.gyro_noise", "must be finite and >= 0 rad/s"));
+        if !(self.gyro_noise.is_finite() && (0.0..=100.0).contains(&self.gyro_noise)) {
+            return Err(GimbalError::config("sensors.gyro_noise", "must be in [0, 100] rad/s"));
         }
-        if !self.gyro_bias.iter().all(|b| b.is_finite()) {
-            return Err(GimbalError::config("sensors.gyro_bias", "must be finite"));
+        if !self.gyro_bias.iter().all(|b| b.is_finite() && b.abs() <= 100.0) {
+            return Err(GimbalError::config("sensors.gyro_bias", "must be finite and within 100 rad/s"));
         }
         if !(self.gyro_cutoff_hz.is_finite() && self.gyro_cutoff_hz >= 0.0 && self.gyro_cutoff_hz < 0.5 / dt) {
             return Err(GimbalError::config(

@@ -123,6 +123,9 @@ impl PyController {
         }
         let refs = [0, 1].map(|k| RefSample { pos: r.row(k)[0], vel: r.row(k)[1], acc: r.row(k)[2] });
         let m = measurement(measured)?;
+        if !t.is_finite() {
+            return Err(errors::to_py(crate::GimbalError::non_finite("t"), ""));
+        }
         let u = self.inner.step(&ControlInput { t, reference: refs, measured: &m }).map_err(|e| errors::to_py(e, "controller"))?;
         Ok(vec![u.x, u.y].into_pyarray(py).into_any())
     }
@@ -260,8 +263,14 @@ pub(crate) fn frequency_response<'py>(py: Python<'py>, t: &Bound<'py, PyAny>, y:
 
 /// Percent decrease of `value` with respect to `base` (positive = better), as in Tables II–III.
 #[pyfunction]
-pub(crate) fn percent_decrease(base: f64, value: f64) -> f64 {
-    metrics::percent_decrease(base, value)
+pub(crate) fn percent_decrease(base: f64, value: f64) -> PyResult<f64> {
+    if !(base.is_finite() && value.is_finite()) {
+        return Err(errors::to_py(crate::GimbalError::non_finite(if base.is_finite() { "value" } else { "base" }), ""));
+    }
+    if base == 0.0 {
+        return Err(errors::invalid_config("base", "must be nonzero (the percent decrease is relative to it)"));
+    }
+    Ok(metrics::percent_decrease(base, value))
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -95,6 +95,9 @@ impl PyPlant {
         env_index: u64,
         plant: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
+        if plant.is_some() && (params.is_some_and(|p| !p.is_none()) || spec.is_some_and(|p| !p.is_none())) {
+            return Err(errors::invalid_config("plant", "a complete plant dict excludes `params` and `spec` (they would be ignored)"));
+        }
         let mut s = resolve_spec(spec)?;
         if let Some(p) = params.filter(|p| !p.is_none()) {
             s.nominal.params = params::resolve(Some(p))?;

@@ -152,3 +152,27 @@ def test_bad_json_env_arguments_name_the_argument():
         gym.make("gimbal_gym/Tracking-v0", config="{bad")
     with pytest.raises(TypeError, match="config"):
         gym.make("gimbal_gym/Tracking-v0", config=[1])
+
+
+def test_second_round_small_checks():
+    from gimbal_gym import bench
+
+    with pytest.raises(ValueError, match="base"):
+        gg.metrics.percent_decrease(0.0, 0.0)
+    with pytest.raises(gg.NonFiniteError, match="base"):
+        gg.metrics.percent_decrease(float("nan"), 1.0)
+    m = gg.metrics.tracking(np.array([1e308, -1e308]))
+    assert m["mean_abs"] == m["rms"] == m["peak"] == 1e308
+    with pytest.raises(SystemExit):
+        bench.main(["--cases", ","])
+    with pytest.raises(gg.InvalidConfigError, match="plant"):
+        gg.Plant(params=gg.Params.default(), plant=gg.randomize.sample("paper", 0, 0, 0))
+    c = gg.controllers.PID()
+    with pytest.raises(gg.NonFiniteError, match="t"):
+        c.step(np.zeros((2, 3)), {"angles": [0.0, 0.0], "rates": [0.0, 0.0], "acc": [0.0, 0.0]}, float("nan"))
+    for field, dist in (("sensors.gyro_noise", {"sensors": {"gyro_noise": {"fixed": -1.0}}}), ("disturbance.sigma0", {"disturbance": {"sigma0": {"fixed": -100.0}}})):
+        with pytest.raises(gg.InvalidConfigError, match=field):
+            gg.randomize.RandomizationSpec.from_json(__import__("json").dumps(dist))
+    pytest.importorskip("stable_baselines3")
+    with pytest.raises(ValueError, match="seed"):
+        gg.sb3.make_vec_env("gimbal_gym/Tracking-v0", 2).seed(-5)
