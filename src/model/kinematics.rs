@@ -42,6 +42,9 @@ pub struct Kinematics {
 impl Kinematics {
     /// Evaluate A1–A10 at `state` with the base moving as `base`.
     pub fn new(model: &Model, state: &State, base: &BaseMotion) -> Self {
+        if base.omega == Vec3::zeros() && base.alpha == Vec3::zeros() {
+            return Self::non_rotating_base(model, state, base);
+        }
         let c_bo = c_base_from_inertial(&base.euler321);
         let c_ab = rot3(-state.psi);
         let c_ma = rot2(-state.theta);
@@ -75,6 +78,41 @@ impl Kinematics {
         let arm = |x: &Vec3, w: &Vec3, r: &Vec3| x.cross(r) + w.cross(&w.cross(r));
         let da_ga = arm(&dalpha_a, &w_a, &model.r_ga) + c_ab * base_arm; // A9
         let da_gm = arm(&d2, &w_m, &model.r_gm) + c_ma * (c_ab * base_arm + arm(&dalpha_a, &w_a, &model.r_ma)); // A10
+
+        let ka_ga = U3.cross(&model.r_ga);
+        let ka_gm_psi = c_ma * U3.cross(&model.r_ma) + d1.cross(&model.r_gm);
+        let ka_gm_theta = U2.cross(&model.r_gm);
+        Self { c_ab, c_ma, g_a, g_m, w_a, w_m, dalpha_a, d1, d2, da_ga, da_gm, ka_ga, ka_gm_psi, ka_gm_theta }
+    }
+
+    /// [`Kinematics::new`] for a base that does not rotate (`omega = alpha = 0`; it may be
+    /// tilted and translate): the same expressions with the base-rate terms, which vanish,
+    /// left out (the controllers' ideal inverse model and a static plant take this path at
+    /// every evaluation). The values are those of the general path, up to the sign of zeros.
+    fn non_rotating_base(model: &Model, state: &State, base: &BaseMotion) -> Self {
+        let c_ab = rot3(-state.psi);
+        let c_ma = rot2(-state.theta);
+        let g_o = Vec3::new(0.0, 0.0, -model.g);
+        let g_b = if base.euler321 == Vec3::zeros() { g_o } else { c_base_from_inertial(&base.euler321) * g_o };
+        let g_a = c_ab * g_b;
+        let g_m = c_ma * g_a;
+
+        let w_a = Vec3::new(0.0, 0.0, state.psi_dot); // A2
+        let dalpha_a = Vec3::zeros(); // A4
+        let d1 = c_ma * U3; // A7
+        let w_m = U2 * state.theta_dot + c_ma * w_a; // A5
+        let d2 = -(U2.cross(&d1) * (state.theta_dot * state.psi_dot)); // A8 (both formulations)
+
+        // A9, A10 (summed in the general path's order)
+        let ww = |w: &Vec3, r: &Vec3| w.cross(&w.cross(r));
+        let (ga, ma) = (ww(&w_a, &model.r_ga), ww(&w_a, &model.r_ma));
+        let gm = d2.cross(&model.r_gm) + ww(&w_m, &model.r_gm);
+        let (da_ga, da_gm) = if base.acc == Vec3::zeros() {
+            (ga, gm + c_ma * ma)
+        } else {
+            let acc_a = c_ab * base.acc;
+            (ga + acc_a, gm + c_ma * (acc_a + ma))
+        };
 
         let ka_ga = U3.cross(&model.r_ga);
         let ka_gm_psi = c_ma * U3.cross(&model.r_ma) + d1.cross(&model.r_gm);

@@ -68,16 +68,27 @@ fn s_xy() -> Matrix3x2<f64> {
     Matrix3x2::new(1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
 }
 
-/// `F-hat` (A11) and `D-hat` (A13): the parts of Eqn 12 that do not involve the reactions.
-/// `friction = [T_fra, T_frm]` opposes the drives.
-pub fn assemble_f_d(model: &Model, kin: &Kinematics, friction: &Vec2) -> (Mat12x2, Vec12) {
-    let mut f = Mat12x2::zeros();
-    f.fixed_view_mut::<3, 1>(0, 0).copy_from(&(kin.ka_ga * model.m_a));
-    f.fixed_view_mut::<3, 1>(3, 0).copy_from(&(model.j_a * crate::math::U3));
-    f.fixed_view_mut::<3, 1>(6, 0).copy_from(&(kin.ka_gm_psi * model.m_m));
-    f.fixed_view_mut::<3, 1>(6, 1).copy_from(&(kin.ka_gm_theta * model.m_m));
-    f.fixed_view_mut::<3, 1>(9, 0).copy_from(&(model.j_m * kin.d1));
-    f.fixed_view_mut::<3, 1>(9, 1).copy_from(&(model.j_m * crate::math::U2));
+/// `F-hat` (A11), `D-hat` (A13) and the pitch-drive column of `G-hat` (A14) by 3-row block
+/// (0: yaw translation, 1: yaw rotation, 2: pitch translation, 3: pitch rotation).
+#[derive(Clone, Copy, Debug)]
+pub struct Blocks {
+    /// Column `psi_dd` of `F-hat`.
+    pub f_psi: [Vec3; 4],
+    /// Column `theta_dd` of `F-hat` (blocks 0 and 1 are zero).
+    pub f_theta: [Vec3; 4],
+    /// `D-hat`.
+    pub d: [Vec3; 4],
+    /// Block 3 of the `T_e` column of `G-hat`; its block 1 is `[0, -sign, 0]` and the `T_a`
+    /// column is `u3` in block 1 ([`pitch_drive_sign`]).
+    pub g_pitch: Vec3,
+}
+
+/// The blocks of Eqn 12 that do not involve the reactions. `friction = [T_fra, T_frm]` opposes
+/// the drives.
+pub fn blocks(model: &Model, kin: &Kinematics, friction: &Vec2) -> Blocks {
+    let z = Vec3::zeros();
+    let f_psi = [kin.ka_ga * model.m_a, model.j_a * crate::math::U3, kin.ka_gm_psi * model.m_m, model.j_m * kin.d1];
+    let f_theta = [z, z, kin.ka_gm_theta * model.m_m, model.j_m * crate::math::U2];
 
     let (t_fra, t_frm) = (friction.x, friction.y);
     let sign = pitch_drive_sign(model.formulation);
@@ -86,14 +97,27 @@ pub fn assemble_f_d(model: &Model, kin: &Kinematics, friction: &Vec2) -> (Mat12x
     let fr_yaw = Vec3::new(0.0, sign * t_frm, -t_fra);
     // The pitch gimbal receives sign * (T_e - T_frm) u2 (R2(-theta) u2 = u2).
     let fr_pitch = kin.c_ma * Vec3::new(0.0, -sign * t_frm, 0.0);
-    let mut d = Vec12::zeros();
-    d.fixed_rows_mut::<3>(0).copy_from(&((kin.g_a - kin.da_ga) * model.m_a));
-    d.fixed_rows_mut::<3>(3)
-        .copy_from(&(-(model.j_a * kin.dalpha_a) - kin.w_a.cross(&(model.j_a * kin.w_a)) + fr_yaw));
-    d.fixed_rows_mut::<3>(6).copy_from(&((kin.g_m - kin.da_gm) * model.m_m));
-    d.fixed_rows_mut::<3>(9)
-        .copy_from(&(-(model.j_m * kin.d2) - kin.w_m.cross(&(model.j_m * kin.w_m)) + fr_pitch));
-    (f, d)
+    let d = [
+        (kin.g_a - kin.da_ga) * model.m_a,
+        -(model.j_a * kin.dalpha_a) - kin.w_a.cross(&(model.j_a * kin.w_a)) + fr_yaw,
+        (kin.g_m - kin.da_gm) * model.m_m,
+        -(model.j_m * kin.d2) - kin.w_m.cross(&(model.j_m * kin.w_m)) + fr_pitch,
+    ];
+    Blocks { f_psi, f_theta, d, g_pitch: kin.c_ma * Vec3::new(0.0, sign, 0.0) }
+}
+
+fn stack(b: &[Vec3; 4]) -> Vec12 {
+    Vec12::from_fn(|r, _| b[r / 3][r % 3])
+}
+
+/// `F-hat` (A11) and `D-hat` (A13): the parts of Eqn 12 that do not involve the reactions.
+/// `friction = [T_fra, T_frm]` opposes the drives.
+pub fn assemble_f_d(model: &Model, kin: &Kinematics, friction: &Vec2) -> (Mat12x2, Vec12) {
+    let b = blocks(model, kin, friction);
+    let mut f = Mat12x2::zeros();
+    f.set_column(0, &stack(&b.f_psi));
+    f.set_column(1, &stack(&b.f_theta));
+    (f, stack(&b.d))
 }
 
 /// `G-hat` (A14) of `model`'s formulation.

@@ -17,7 +17,7 @@ use nalgebra::SMatrix;
 use crate::error::{GimbalError, Result};
 use crate::math::{Mat2, State, Vec2, Vec3, U2, U3};
 use crate::model::kinematics::Kinematics;
-use crate::model::newton_euler::{assemble_f_d, assemble_g, Arms};
+use crate::model::newton_euler::{blocks, pitch_drive_sign, Arms};
 use crate::model::{BaseMotion, Model};
 
 /// `M qdd + h = T` at one state.
@@ -29,8 +29,8 @@ pub struct Reduced {
     pub bias: Vec2,
 }
 
-/// The left null basis `P` (2x12) of `R` for the given arms.
-pub fn null_basis(kin: &Kinematics, arms: &Arms) -> SMatrix<f64, 2, 12> {
+/// The two rows of the left null basis `P` of `R` for the given arms, by 3-column block.
+pub fn null_rows(kin: &Kinematics, arms: &Arms) -> [[Vec3; 4]; 2] {
     let row = |c: f64, d: f64| -> [Vec3; 4] {
         let y2 = U3 * c;
         let y1 = arms.q.cross(&y2);
@@ -38,28 +38,44 @@ pub fn null_basis(kin: &Kinematics, arms: &Arms) -> SMatrix<f64, 2, 12> {
         let y3 = kin.c_ma * (arms.q - arms.p).cross(&y2) + arms.s.cross(&y4);
         [y1, y2, y3, y4]
     };
-    let mut p = SMatrix::<f64, 2, 12>::zeros();
-    for (i, blocks) in [row(1.0, 0.0), row(0.0, 1.0)].iter().enumerate() {
-        for (b, y) in blocks.iter().enumerate() {
-            for k in 0..3 {
-                p[(i, 3 * b + k)] = y[k];
-            }
+    [row(1.0, 0.0), row(0.0, 1.0)]
+}
+
+/// The left null basis `P` (2x12) of `R` for the given arms.
+pub fn null_basis(kin: &Kinematics, arms: &Arms) -> SMatrix<f64, 2, 12> {
+    let rows = null_rows(kin, arms);
+    SMatrix::<f64, 2, 12>::from_fn(|i, c| rows[i][c / 3][c % 3])
+}
+
+/// `y . c` over the 12 rows, blocks `from..4` (the others are zero in `c`), summed in row order
+/// as the matrix product `P c` sums them.
+fn dot(y: &[Vec3; 4], c: &[Vec3; 4], from: usize) -> f64 {
+    let mut s = 0.0;
+    for b in from..4 {
+        for k in 0..3 {
+            s += y[b][k] * c[b][k];
         }
     }
-    p
+    s
 }
 
 impl Reduced {
     /// The reduced form from precomputed kinematics; `friction = [T_fra, T_frm]`, N m.
     pub fn from_kinematics(model: &Model, kin: &Kinematics, friction: &Vec2) -> Result<Self> {
         let arms = Arms::new(model, kin);
-        let (f, d) = assemble_f_d(model, kin, friction);
-        let g = assemble_g(model, kin);
-        let p = null_basis(kin, &arms);
-        let pg: Mat2 = p * g;
+        let b = blocks(model, kin, friction);
+        let p = null_rows(kin, &arms);
+        let sign = pitch_drive_sign(model.formulation);
+        // P G, P F and P D from the blocks (G-hat is u3 in block 1 for T_a, and [0, -sign, 0] in
+        // block 1 plus `g_pitch` in block 3 for T_e)
+        let g = &b.g_pitch;
+        let pg_te = |y: &[Vec3; 4]| y[1].y * -sign + y[3].x * g.x + y[3].y * g.y + y[3].z * g.z;
+        let pg = Mat2::new(p[0][1].z, pg_te(&p[0]), p[1][1].z, pg_te(&p[1]));
+        let pf = Mat2::new(dot(&p[0], &b.f_psi, 0), dot(&p[0], &b.f_theta, 2), dot(&p[1], &b.f_psi, 0), dot(&p[1], &b.f_theta, 2));
+        let pd = Vec2::new(dot(&p[0], &b.d, 0), dot(&p[1], &b.d, 0));
         let pg_inv = pg.try_inverse().ok_or_else(|| GimbalError::Singular { what: "P G of the reduced form".into() })?;
-        let mass = pg_inv * (p * f);
-        let bias = -(pg_inv * (p * d));
+        let mass = pg_inv * pf;
+        let bias = -(pg_inv * pd);
         if !(mass.iter().all(|v| v.is_finite()) && bias.iter().all(|v| v.is_finite())) {
             return Err(GimbalError::non_finite("reduced mass matrix or bias (overflow: the state is far out of range)"));
         }
