@@ -167,12 +167,12 @@ impl Reference {
     /// [`MAX_ANGLE`] rad, frequencies within [`MAX_FREQ_HZ`], edges no faster than [`MIN_RISE`].
     pub fn validate(&self, field: &str) -> Result<()> {
         let bad = |k: &str, why: &str| Err(GimbalError::config(format!("{field}.{k}"), why.to_string()));
-        // finite, and (for angles) within MAX_ANGLE; frequencies within MAX_FREQ_HZ
-        let fin = |v: f64| v.is_finite() && v.abs() <= MAX_ANGLE;
+        // angles: finite and within MAX_ANGLE; frequencies: within [0, MAX_FREQ_HZ]
+        let angle = |v: f64| v.is_finite() && v.abs() <= MAX_ANGLE;
         let freq = |v: f64| v.is_finite() && (0.0..=MAX_FREQ_HZ).contains(&v);
         match self {
             Self::Sine { amplitude, freq_hz, phase, offset } | Self::Cosine { amplitude, freq_hz, phase, offset } => {
-                if !(fin(*amplitude) && phase.is_finite() && fin(*offset)) {
+                if !(angle(*amplitude) && phase.is_finite() && angle(*offset)) {
                     return bad("amplitude", "amplitude and offset must be finite and within 100 rad, phase finite");
                 }
                 if !freq(*freq_hz) {
@@ -180,10 +180,10 @@ impl Reference {
                 }
             }
             Self::Pulse { amplitude, period, duty, rise } => {
-                if !fin(*amplitude) {
+                if !angle(*amplitude) {
                     return bad("amplitude", "must be finite and within 100 rad");
                 }
-                if !(fin(*period) && *period > 0.0) {
+                if !(period.is_finite() && *period > 0.0) {
                     return bad("period", "must be finite and > 0 s");
                 }
                 if !(*duty > 0.0 && *duty < 1.0) {
@@ -194,24 +194,24 @@ impl Reference {
                 }
             }
             Self::Chirp { amplitude, f0, f1, duration, .. } => {
-                if !fin(*amplitude) {
+                if !angle(*amplitude) {
                     return bad("amplitude", "must be finite and within 100 rad");
                 }
                 if !(freq(*f0) && freq(*f1)) {
                     return bad("f0", "f0 and f1 must be in [0, 10000] Hz");
                 }
-                if !(fin(*duration) && *duration > 0.0) {
+                if !(duration.is_finite() && *duration > 0.0) {
                     return bad("duration", "must be finite and > 0 s");
                 }
             }
             Self::Sweep { amp_start, amp_end, f0, f1, duration, .. } => {
-                if !(fin(*amp_start) && fin(*amp_end)) {
+                if !(angle(*amp_start) && angle(*amp_end)) {
                     return bad("amp_start", "amplitudes must be finite and within 100 rad");
                 }
                 if !(freq(*f0) && freq(*f1)) {
                     return bad("f0", "f0 and f1 must be in [0, 10000] Hz");
                 }
-                if !(fin(*duration) && *duration > 0.0) {
+                if !(duration.is_finite() && *duration > 0.0) {
                     return bad("duration", "must be finite and > 0 s");
                 }
             }
@@ -222,12 +222,12 @@ impl Reference {
                 if !(rise.is_finite() && *rise >= MIN_RISE) {
                     return bad("rise", "must be finite and >= 1e-6 s");
                 }
-                if times.windows(2).any(|w| w[1] < w[0]) || !times.iter().all(|v| v.is_finite()) || !values.iter().all(|v| fin(*v)) {
+                if times.windows(2).any(|w| w[1] < w[0]) || !times.iter().all(|v| v.is_finite()) || !values.iter().all(|v| angle(*v)) {
                     return bad("times", "times must be finite and increasing, values finite and within 100 rad");
                 }
             }
             Self::Multisine { rms, f_low, f_high, components, .. } => {
-                if !(fin(*rms) && *rms >= 0.0) {
+                if !(angle(*rms) && *rms >= 0.0) {
                     return bad("rms", "must be finite, >= 0 and within 100 rad");
                 }
                 if !(freq(*f_low) && freq(*f_high) && *f_low > 0.0 && f_high >= f_low) {
@@ -238,7 +238,7 @@ impl Reference {
                 }
             }
             Self::Constant { value } => {
-                if !fin(*value) {
+                if !angle(*value) {
                     return bad("value", "must be finite and within 100 rad");
                 }
             }

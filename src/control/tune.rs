@@ -183,7 +183,7 @@ pub fn start_for(name: &str) -> Result<ControllerConfig> {
 /// a few); `progress(evaluations, best_cost)` is called as it goes and stops the search with
 /// `ControlFlow::Break`.
 pub fn tune(problem: &TuningProblem, start: &ControllerConfig, max_evals: usize, progress: impl FnMut(usize, f64) -> ControlFlow<()>) -> Result<TuningResult> {
-    let check = |dims: usize| -> Result<f64> {
+    let initial = |dims: usize| -> Result<f64> {
         if max_evals < dims + 1 {
             return Err(crate::GimbalError::config("max_evals", format!("must be >= {} (the initial simplex), got {max_evals}", dims + 1)));
         }
@@ -191,13 +191,13 @@ pub fn tune(problem: &TuningProblem, start: &ControllerConfig, max_evals: usize,
     };
     match start {
         ControllerConfig::Pid(p) => {
-            let initial_cost = check(6)?;
+            let initial_cost = initial(6)?;
             let x0 = [p.azimuth.kp, p.azimuth.kv, p.azimuth.ki, p.elevation.kp, p.elevation.kv, p.elevation.ki].map(|v| v.max(1e-6).ln());
             let (x, cost, evaluations) = nelder_mead(|x| problem.cost(&ControllerConfig::Pid(pid_from(p, x))), &x0, 0.5, max_evals, progress);
             Ok(TuningResult { config: ControllerConfig::Pid(pid_from(p, &x)), cost, initial_cost, evaluations })
         }
         ControllerConfig::Adrc(a) => {
-            let initial_cost = check(4)?;
+            let initial_cost = initial(4)?;
             let x0 = [a.azimuth.wc, a.azimuth.wo, a.elevation.wc, a.elevation.wo].map(|v| v.ln());
             let (x, cost, evaluations) = nelder_mead(|x| problem.cost(&ControllerConfig::Adrc(adrc_from(a, x))), &x0, 0.5, max_evals, progress);
             Ok(TuningResult { config: ControllerConfig::Adrc(adrc_from(a, &x)), cost, initial_cost, evaluations })

@@ -45,9 +45,7 @@ impl AdamOptions {
         if self.batch_size == 0 {
             return bad("batch_size", "must be >= 1");
         }
-        if !(self.val_fraction >= 0.0 && self.val_fraction < 1.0) {
-            return bad("val_fraction", "must be in [0, 1)");
-        }
+        super::check_val_fraction(self.val_fraction)?;
         Ok(())
     }
 }
@@ -108,7 +106,5 @@ pub fn train_adam(mlp: &mut Mlp, data: &Dataset, opts: &AdamOptions, mut progres
             break;
         }
     }
-    mlp.set_params(&stop.best_params);
-    report.best_val_loss = stop.best_loss;
-    Ok(report)
+    Ok(stop.finish(mlp, report))
 }

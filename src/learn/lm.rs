@@ -58,9 +58,7 @@ impl LmOptions {
         if !(self.mu_max.is_finite() && self.mu_max >= self.mu) {
             return bad("mu_max", "must be finite and >= mu");
         }
-        if !(self.val_fraction >= 0.0 && self.val_fraction < 1.0) {
-            return bad("val_fraction", "must be in [0, 1)");
-        }
+        super::check_val_fraction(self.val_fraction)?;
         if !(self.goal.is_finite() && self.goal >= 0.0) {
             return bad("goal", "must be finite and >= 0");
         }
@@ -160,7 +158,5 @@ pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: i
             break;
         }
     }
-    mlp.set_params(&stop.best_params);
-    report.best_val_loss = stop.best_loss;
-    Ok(report)
+    Ok(stop.finish(mlp, report))
 }

@@ -138,6 +138,15 @@ pub(crate) fn mse(mlp: &Mlp, x: &[f64], y: &[f64], n_in: usize, n_out: usize, id
     s / (idx.len() * n_out) as f64
 }
 
+/// Check a validation fraction option (`[0, 1)`), naming it.
+pub(crate) fn check_val_fraction(v: f64) -> Result<()> {
+    if (0.0..1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(GimbalError::config("val_fraction", "must be in [0, 1)"))
+    }
+}
+
 /// Early stopping on the validation loss: keeps the best parameters and counts the steps since
 /// they were found.
 #[derive(Clone, Debug)]
@@ -151,6 +160,12 @@ pub(crate) struct EarlyStopping {
 impl EarlyStopping {
     pub fn new(loss: f64, params: Vec<f64>, patience: usize) -> Self {
         Self { best_loss: loss, best_params: params, since_best: 0, patience }
+    }
+    /// The end of training: `mlp` takes the best parameters and `report` the best loss.
+    pub fn finish(self, mlp: &mut Mlp, mut report: TrainReport) -> TrainReport {
+        mlp.set_params(&self.best_params);
+        report.best_val_loss = self.best_loss;
+        report
     }
     /// Record a step's validation loss; true when training should stop.
     pub fn update(&mut self, loss: f64, params: impl FnOnce() -> Vec<f64>) -> bool {

@@ -39,6 +39,12 @@ pub struct Kinematics {
     pub ka_gm_theta: Vec3,
 }
 
+/// The coefficients of `psi_dd` in `a_Ga^(a)`, and of `psi_dd` and `theta_dd` in `a_Gm^(m)`
+/// (Eqns 3, 6).
+fn acc_coefficients(model: &Model, c_ma: &Mat3, d1: &Vec3) -> [Vec3; 3] {
+    [U3.cross(&model.r_ga), c_ma * U3.cross(&model.r_ma) + d1.cross(&model.r_gm), U2.cross(&model.r_gm)]
+}
+
 impl Kinematics {
     /// Evaluate A1–A10 at `state` with the base moving as `base`.
     pub fn new(model: &Model, state: &State, base: &BaseMotion) -> Self {
@@ -79,9 +85,7 @@ impl Kinematics {
         let da_ga = arm(&dalpha_a, &w_a, &model.r_ga) + c_ab * base_arm; // A9
         let da_gm = arm(&d2, &w_m, &model.r_gm) + c_ma * (c_ab * base_arm + arm(&dalpha_a, &w_a, &model.r_ma)); // A10
 
-        let ka_ga = U3.cross(&model.r_ga);
-        let ka_gm_psi = c_ma * U3.cross(&model.r_ma) + d1.cross(&model.r_gm);
-        let ka_gm_theta = U2.cross(&model.r_gm);
+        let [ka_ga, ka_gm_psi, ka_gm_theta] = acc_coefficients(model, &c_ma, &d1);
         Self { c_ab, c_ma, g_a, g_m, w_a, w_m, dalpha_a, d1, d2, da_ga, da_gm, ka_ga, ka_gm_psi, ka_gm_theta }
     }
 
@@ -114,9 +118,7 @@ impl Kinematics {
             (ga + acc_a, gm + c_ma * (acc_a + ma))
         };
 
-        let ka_ga = U3.cross(&model.r_ga);
-        let ka_gm_psi = c_ma * U3.cross(&model.r_ma) + d1.cross(&model.r_gm);
-        let ka_gm_theta = U2.cross(&model.r_gm);
+        let [ka_ga, ka_gm_psi, ka_gm_theta] = acc_coefficients(model, &c_ma, &d1);
         Self { c_ab, c_ma, g_a, g_m, w_a, w_m, dalpha_a, d1, d2, da_ga, da_gm, ka_ga, ka_gm_psi, ka_gm_theta }
     }
 

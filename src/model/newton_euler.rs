@@ -110,24 +110,21 @@ fn stack(b: &[Vec3; 4]) -> Vec12 {
     Vec12::from_fn(|r, _| b[r / 3][r % 3])
 }
 
-/// `F-hat` (A11) and `D-hat` (A13): the parts of Eqn 12 that do not involve the reactions.
-/// `friction = [T_fra, T_frm]` opposes the drives.
-pub fn assemble_f_d(model: &Model, kin: &Kinematics, friction: &Vec2) -> (Mat12x2, Vec12) {
-    let b = blocks(model, kin, friction);
+/// `F-hat` (A11) and `D-hat` (A13) from the blocks.
+pub fn assemble_f_d(b: &Blocks) -> (Mat12x2, Vec12) {
     let mut f = Mat12x2::zeros();
     f.set_column(0, &stack(&b.f_psi));
     f.set_column(1, &stack(&b.f_theta));
     (f, stack(&b.d))
 }
 
-/// `G-hat` (A14) of `model`'s formulation.
-pub fn assemble_g(model: &Model, kin: &Kinematics) -> Mat12x2 {
-    let sign = pitch_drive_sign(model.formulation);
+/// `G-hat` (A14) of `model`'s formulation: `u3` in block 1 for `T_a`; `[0, -sign, 0]` in block 1
+/// and `blocks.g_pitch` in block 3 for `T_e`.
+pub fn assemble_g(model: &Model, b: &Blocks) -> Mat12x2 {
     let mut g = Mat12x2::zeros();
     g[(5, 0)] = 1.0; // M_abz = T_a - T_fra
-    g[(4, 1)] = -sign; // M_amy on the yaw gimbal
-    let col = kin.c_ma * Vec3::new(0.0, sign, 0.0);
-    g.fixed_view_mut::<3, 1>(9, 1).copy_from(&col);
+    g[(4, 1)] = -pitch_drive_sign(model.formulation); // M_amy on the yaw gimbal
+    g.fixed_view_mut::<3, 1>(9, 1).copy_from(&b.g_pitch);
     g
 }
 
@@ -157,8 +154,9 @@ impl System {
     /// Assemble Eqn 12 from precomputed kinematics.
     pub fn from_kinematics(model: &Model, kin: &Kinematics, friction: &Vec2) -> Self {
         let arms = Arms::new(model, kin);
-        let (f, d) = assemble_f_d(model, kin, friction);
-        Self { f, r: assemble_r(kin, &arms), d, g: assemble_g(model, kin) }
+        let b = blocks(model, kin, friction);
+        let (f, d) = assemble_f_d(&b);
+        Self { f, r: assemble_r(kin, &arms), d, g: assemble_g(model, &b) }
     }
 
     /// Residual of Eqn 12 for a candidate solution (zero when the equations hold).

@@ -66,8 +66,7 @@ impl Reduced {
         let b = blocks(model, kin, friction);
         let p = null_rows(kin, &arms);
         let sign = pitch_drive_sign(model.formulation);
-        // P G, P F and P D from the blocks (G-hat is u3 in block 1 for T_a, and [0, -sign, 0] in
-        // block 1 plus `g_pitch` in block 3 for T_e)
+        // P G, P F and P D from the blocks (G-hat as in `assemble_g`)
         let g = &b.g_pitch;
         let pg_te = |y: &[Vec3; 4]| y[1].y * -sign + y[3].x * g.x + y[3].y * g.y + y[3].z * g.z;
         let pg = Mat2::new(p[0][1].z, pg_te(&p[0]), p[1][1].z, pg_te(&p[1]));

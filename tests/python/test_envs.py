@@ -45,7 +45,8 @@ def test_vector_entry_point_matches_single_envs(env_id):
         for i, e in enumerate(singles):
             if prev_done[i]:  # NEXT_STEP: this step reset env i and ignored its action
                 o, _ = e.reset()
-                assert rew[i] == 0.0 and not trunc[i] and "reward_tracking" not in info or not info["_reward_tracking"][i]
+                assert rew[i] == 0.0 and not trunc[i]
+                assert "reward_tracking" not in info or not info["_reward_tracking"][i]
                 assert info["_plant"][i] and info["episode_key"][i] == e.unwrapped._batch.episode_key(0)
             else:
                 o, r, te, tr, inf = e.step(act[i])
@@ -117,7 +118,9 @@ def test_max_episode_steps_is_a_time_limit_in_the_vector_env():
         out_n, out_s = native.step(np.zeros((2, 2))), sync.step(np.zeros((2, 2)))
         for x, y in zip(out_n[:4], out_s[:4]):
             np.testing.assert_array_equal(x, y)
-    assert gym.make_vec("gimbal_gym/Tracking-v0", 1, vectorization_mode="vector_entry_point", max_episode_steps=-1).reset(seed=0)
+    unlimited = gym.make_vec("gimbal_gym/Tracking-v0", 1, vectorization_mode="vector_entry_point", episode_steps=5, max_episode_steps=-1)
+    unlimited.reset(seed=0)
+    assert [bool(unlimited.step(np.zeros((1, 2)))[3][0]) for _ in range(5)] == [False] * 4 + [True]  # -1: no limit
     with pytest.raises(ValueError, match="max_episode_steps"):
         gym.make_vec("gimbal_gym/Tracking-v0", 1, vectorization_mode="vector_entry_point", max_episode_steps=0)
 
@@ -128,7 +131,8 @@ def test_seeds_as_gymnasium():
     o2, _ = GimbalVectorEnv(num_envs=3).reset(seed=[None, 4, None])
     np.testing.assert_array_equal(o1[1], o2[1])
     assert not np.array_equal(o1[0], o2[0])  # unseeded sub-envs draw random seeds
-    assert v.reset(seed=9) and v.np_random_seed == 9
+    v.reset(seed=9)
+    assert v.np_random_seed == 9
     for bad in ([-1, 0, 1], 2**64, -3, 1.5, [0, 1]):
         with pytest.raises(ValueError, match="seed"):
             v.reset(seed=bad)

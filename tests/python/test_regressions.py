@@ -176,3 +176,10 @@ def test_second_round_small_checks():
     pytest.importorskip("stable_baselines3")
     with pytest.raises(ValueError, match="seed"):
         gg.sb3.make_vec_env("gimbal_gym/Tracking-v0", 2).seed(-5)
+
+
+def test_long_references_are_accepted():
+    """The angle bound applies to angles only: periods and durations may be long."""
+    t = np.array([0.0, 150.0])
+    gg.reference.evaluate({"kind": "chirp", "amplitude": 0.05, "f0": 0.1, "f1": 1.0, "duration": 600.0, "cosine": False}, t)
+    gg.reference.evaluate(gg.reference.pulse(0.05, 300.0, 0.5), t)
