@@ -31,6 +31,7 @@
 #![warn(missing_docs)]
 
 pub mod batch;
+pub mod config;
 pub mod control;
 pub mod error;
 pub mod learn;

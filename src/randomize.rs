@@ -540,22 +540,6 @@ pub fn perturb_inertia(nominal: &[[f64; 3]; 3], scales: [f64; 3], tilt: [f64; 3]
     o
 }
 
-fn merge(dst: &mut Value, src: &Value) {
-    match (dst, src) {
-        (Value::Object(d), Value::Object(s)) => {
-            for (k, v) in s {
-                match d.get_mut(k) {
-                    Some(dv) if dv.is_object() && v.is_object() => merge(dv, v),
-                    _ => {
-                        d.insert(k.clone(), v.clone());
-                    }
-                }
-            }
-        }
-        (d, s) => *d = s.clone(),
-    }
-}
-
 impl RandomizationSpec {
     /// A preset: `none` (the nominal plant, no disturbances), `paper` (the nominal plant with
     /// Eqns 18–19, as in the paper's simulations) or `wide` (see the module docs).
@@ -660,7 +644,7 @@ impl RandomizationSpec {
             }
             // the override must produce a valid plant on the nominal one
             let mut base = self.nominal.to_value();
-            merge(&mut base, v);
+            crate::config::deep_merge(&mut base, v);
             PlantConfig::from_value(&base).map_err(|e| match e {
                 GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("overrides.{env}.{field}"), reason),
                 e => e,
@@ -778,7 +762,7 @@ impl RandomizationSpec {
         }
         if let Some(o) = self.overrides.get(&env_index) {
             let mut v = cfg.to_value();
-            merge(&mut v, o);
+            crate::config::deep_merge(&mut v, o);
             cfg = PlantConfig::from_value(&v)?;
         } else {
             cfg.validate()?;

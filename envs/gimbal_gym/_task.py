@@ -8,7 +8,17 @@ from typing import Any
 
 from ._core import RandomizationSpec
 
-TASK_KEYS = ("episode_steps", "max_episode_steps", "reference", "reward", "privileged", "action_scale", "controller", "stabilization_base")
+TASK_KEYS = (
+    "episode_steps",
+    "max_episode_steps",
+    "reference",
+    "reward",
+    "privileged",
+    "action_scale",
+    "regime",
+    "controller",
+    "stabilization_base",
+)
 
 
 def _json(text: str, name: str) -> Any:

@@ -10,11 +10,26 @@ from collections.abc import Sequence
 
 
 def _tune(argv: Sequence[str]) -> int:
-    ap = argparse.ArgumentParser(prog="gimbal-gym tune", description="Tune PID or ADRC on the paper's tuning pulse (see control::tune).")
-    ap.add_argument("--controller", default="pid", choices=["pid", "adrc"])
-    ap.add_argument("--evaluations", type=int, default=300, help="cost evaluations (300 gave the shipped defaults)")
+    ap = argparse.ArgumentParser(
+        prog="gimbal-gym tune",
+        description=(
+            "Rerun the tuning that produced a regime's preset: under --regime tuned, PID or ADRC on the paper's "
+            "tuning pulse (src/control/tune.rs); under --regime paper, the PID's fit to the responses the paper "
+            "reports (src/control/calibrate.rs) or the setpoint-law ADRC on the pulse."
+        ),
+    )
+    ap.add_argument("--controller", default="pid", choices=["pid", "adrc"], help="the controller to tune (default pid).")
+    ap.add_argument("--regime", default="tuned", choices=["tuned", "paper"], help="the preset to reproduce (default tuned).")
+    ap.add_argument(
+        "--evaluations",
+        type=int,
+        default=None,
+        help="cost evaluations (default 300; the paper PID's fit: 1500). These gave the shipped presets.",
+    )
     ap.add_argument("--out", default=None, help="write the result JSON here")
     args = ap.parse_args(argv)
+    if args.evaluations is None:
+        args.evaluations = 1500 if (args.regime, args.controller) == ("paper", "pid") else 300
     if args.evaluations < 1:
         ap.error("--evaluations must be >= 1")
     from tqdm import tqdm
@@ -28,8 +43,10 @@ def _tune(argv: Sequence[str]) -> int:
         bar.set_postfix(cost=f"{cost:.5f}")
         bar.refresh()
 
-    result = controllers.tune(args.controller, args.evaluations, progress)
+    result = controllers.tune(args.controller, args.evaluations, progress, regime=args.regime)
     bar.close()
+    if args.controller == "pid":
+        result["calibration"] = controllers.calibration(controllers.PID(result["config"]))
     text = json.dumps(result, indent=1)
     if args.out:
         with open(args.out, "w", encoding="utf-8") as f:

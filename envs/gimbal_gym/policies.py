@@ -291,6 +291,17 @@ def _import_object(target: str) -> Any:
     return obj
 
 
+def _with_regime(env_kwargs: Mapping[str, Any] | None, regime: str, config: Mapping[str, Any]) -> dict[str, Any]:
+    """A policy's environment arguments under the suite's ``regime``: the suite runs every
+    controller in one regime, so a policy's own ``regime`` (e.g. from its training run's
+    meta.json) gives way to it, and ``config`` to its ``controller``."""
+    kw = dict(env_kwargs or {})
+    kw["regime"] = regime
+    if config:
+        kw["controller"] = dict(config)
+    return kw
+
+
 def runner_name(spec: str) -> str:
     """The short name used in tables: "pid+mlp" for "pid+mlp:PATH", "sb3:model" for
     "sb3:runs/x/model.zip" (the parent directory's name for ``model.zip``), the callable's name for
@@ -307,13 +318,21 @@ def runner_name(spec: str) -> str:
     return s.split(":", 1)[0]
 
 
-def load_runner(spec: str) -> ControllerRunner | PolicyRunner:
+def load_runner(spec: str, regime: str = "tuned", config: Mapping[str, Any] | None = None) -> ControllerRunner | PolicyRunner:
     """The runner for ``spec``: "pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH" or
-    "py:MODULE:CALLABLE"."""
+    "py:MODULE:CALLABLE". The built-in controllers start from ``regime``'s preset ("tuned" or
+    "paper", see :mod:`gimbal_gym.controllers`) with ``config`` (a partial configuration of that
+    controller; for ``pid+mlp`` its ``pid``) merged over it; policies acting in Compensation-v0
+    get the regime's PID inside the environment."""
     s = spec.strip()
     name = runner_name(s)
+    if regime not in ctl.REGIMES:
+        raise ValueError(f"unknown regime {regime!r}; expected {' or '.join(ctl.REGIMES)}")
+    if config is not None and not isinstance(config, Mapping):
+        raise ValueError(f"{name}: the controller configuration must be a JSON object, got {type(config).__name__}")
+    user = dict(config or {})
     if s in BUILTIN:
-        return ControllerRunner(name, lambda: ctl.make(s))
+        return ControllerRunner(name, lambda: ctl.make(s, user, regime))
     if s.startswith("pid+mlp:"):
         path = s.split(":", 1)[1]
         if not os.path.isfile(path):
@@ -321,11 +340,11 @@ def load_runner(spec: str) -> ControllerRunner | PolicyRunner:
         with open(path, encoding="utf-8") as f:
             weights = json.loads(f.read())
         gg.nn.MLP.from_json(json.dumps(weights))  # validate early, naming the file on error
-        return ControllerRunner(name, lambda: ctl.Controller("pid_mlp", {"mlp": weights}))
+        return ControllerRunner(name, lambda: ctl.Controller("pid_mlp", {**user, "mlp": weights}, regime))
     if s.startswith("sb3:"):
         model, env_id, env_kwargs = _sb3_policy(s[4:])
-        return PolicyRunner(name, model, env_id, env_kwargs)
+        return PolicyRunner(name, model, env_id, _with_regime(env_kwargs, regime, user))
     if s.startswith("py:"):
         obj = _import_object(s[3:])
-        return PolicyRunner(name, obj, getattr(obj, "env_id", DEFAULT_ENV), getattr(obj, "env_kwargs", None))
+        return PolicyRunner(name, obj, getattr(obj, "env_id", DEFAULT_ENV), _with_regime(getattr(obj, "env_kwargs", None), regime, user))
     raise ValueError(f"unknown controller {spec!r}; available: {', '.join(BUILTIN)}, pid+mlp:PATH, sb3:PATH, py:MODULE:CALLABLE")

@@ -6,6 +6,9 @@
 //! is `u = (kp (r - z1) + kd (r_dot - z2) + r_ddot - z3) / b0` with `kp = wc^2`, `kd = 2 wc`. The
 //! observer is fed the acceleration that the limited torque actually commands.
 //!
+//! `feedforward = false` gives the setpoint law `u = (kp (r - z1) - kd z2 - z3) / b0`: the
+//! reference's derivatives are not used (Gao's linear ADRC without a reference generator).
+//!
 //! The default bandwidths were tuned by `gimbal-gym tune --controller adrc` on the paper's tuning
 //! pulse (see [`crate::control::tune`]).
 
@@ -49,6 +52,8 @@ pub struct AdrcConfig {
     pub dt: f64,
     /// Inverse model turning acceleration into torque.
     pub inverse_model: InverseModelKind,
+    /// Reference feedforward (`r_dot`, `r_ddot` in the control law); off gives the setpoint law.
+    pub feedforward: bool,
 }
 
 impl Default for AdrcConfig {
@@ -61,6 +66,7 @@ impl Default for AdrcConfig {
             torque_limit: [0.9225, 0.54],
             dt: 1e-3,
             inverse_model: InverseModelKind::Ideal,
+            feedforward: true,
         }
     }
 }
@@ -161,11 +167,12 @@ impl Controller for Adrc {
             self.started = true;
         }
         let mut acc = Vec2::zeros();
+        let ff = if self.cfg.feedforward { 1.0 } else { 0.0 };
         for k in 0..2 {
             let a = if k == 0 { self.cfg.azimuth } else { self.cfg.elevation };
             let z = self.eso[k].z;
             let r = input.reference[k];
-            let u0 = a.wc * a.wc * (r.pos - z[0]) + 2.0 * a.wc * (r.vel - z[1]) + r.acc;
+            let u0 = a.wc * a.wc * (r.pos - z[0]) + 2.0 * a.wc * (ff * r.vel - z[1]) + ff * r.acc;
             acc[k] = ((u0 - z[2]) / a.b0).clamp(-self.cfg.acc_limit[k], self.cfg.acc_limit[k]);
         }
         let x = measured_state(m);

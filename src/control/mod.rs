@@ -4,11 +4,13 @@
 //! all of them see only what the sensors report.
 
 pub mod adrc;
+pub mod calibrate;
 pub mod closed_loop;
 pub mod inverse_comp;
 pub mod mlp;
 pub mod mlp_comp;
 pub mod pid;
+pub mod regime;
 pub mod tune;
 
 use serde::{Deserialize, Serialize};
@@ -21,6 +23,7 @@ use crate::reference::RefSample;
 pub use adrc::{Adrc, AdrcConfig};
 pub use inverse_comp::{InverseComp, InverseCompConfig};
 pub use pid::{Pid, PidConfig};
+pub use regime::Regime;
 
 /// What a controller sees at a control instant.
 #[derive(Clone, Copy, Debug)]

@@ -4,8 +4,12 @@
 //! dynamics, and the torques are limited. Anti-windup: the integrator is frozen while its axis is
 //! limited (acceleration or torque) in the direction the error pushes.
 //!
+//! `feedforward` switches the reference terms `r_dot` and `r_ddot`: without them the loops act on
+//! the error alone (`w_c = kp (r - y)`, `a_c = kv e_w + ...`), as a cascade of feedback loops does.
+//!
 //! The default gains were tuned by `gimbal-gym tune --controller pid` (see [`crate::control::tune`])
-//! on the paper's tuning pulse.
+//! on the paper's tuning pulse; the paper-regime gains ([`crate::control::regime`]) were fitted to
+//! the paper's reported PID responses.
 
 use serde::{Deserialize, Serialize};
 
@@ -51,6 +55,8 @@ pub struct PidConfig {
     pub dt: f64,
     /// Inverse model turning acceleration into torque.
     pub inverse_model: InverseModelKind,
+    /// Reference feedforward: `r_dot` in the position loop and `r_ddot` in the rate loop.
+    pub feedforward: bool,
 }
 
 impl Default for PidConfig {
@@ -64,6 +70,7 @@ impl Default for PidConfig {
             torque_limit: [0.9225, 0.54],
             dt: 1e-3,
             inverse_model: InverseModelKind::Ideal,
+            feedforward: true,
         }
     }
 }
@@ -136,16 +143,17 @@ impl Controller for Pid {
         let alpha = 1.0 - (-std::f64::consts::TAU * self.cfg.derivative_filter_hz * dt).exp();
         let mut acc = Vec2::zeros();
         let mut rate_err = [0.0; 2];
+        let ff = if self.cfg.feedforward { 1.0 } else { 0.0 };
         for k in 0..2 {
             let g = if k == 0 { self.cfg.azimuth } else { self.cfg.elevation };
             let r = input.reference[k];
-            let w_c = r.vel + g.kp * (r.pos - m.angles[k]);
+            let w_c = ff * r.vel + g.kp * (r.pos - m.angles[k]);
             let e_w = w_c - m.rates[k];
             rate_err[k] = e_w;
             let raw_d = if self.started { (e_w - self.prev_rate_error[k]) / dt } else { 0.0 };
             self.derivative[k] += alpha * (raw_d - self.derivative[k]);
             self.prev_rate_error[k] = e_w;
-            let a = r.acc + g.kv * e_w + g.ki * self.integral[k] + g.kd * self.derivative[k];
+            let a = ff * r.acc + g.kv * e_w + g.ki * self.integral[k] + g.kd * self.derivative[k];
             acc[k] = a.clamp(-self.cfg.acc_limit[k], self.cfg.acc_limit[k]);
         }
         self.started = true;

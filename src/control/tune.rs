@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::adrc::AdrcConfig;
 use super::closed_loop::run;
 use super::pid::PidConfig;
+use super::regime::Regime;
 use super::ControllerConfig;
 use crate::error::Result;
 use crate::plant::{Plant, PlantConfig};
@@ -175,6 +176,22 @@ pub fn start_for(name: &str) -> Result<ControllerConfig> {
         "pid" => Ok(ControllerConfig::Pid(PidConfig { azimuth: super::pid::TUNING_START, elevation: super::pid::TUNING_START, ..PidConfig::default() })),
         "adrc" => Ok(ControllerConfig::Adrc(AdrcConfig { azimuth: super::adrc::TUNING_START, elevation: super::adrc::TUNING_START, ..AdrcConfig::default() })),
         other => Err(crate::GimbalError::config("controller", format!("can tune pid or adrc, not {other:?}"))),
+    }
+}
+
+/// The tuning of `name` ("pid" or "adrc") that produced `regime`'s preset: under `tuned` the
+/// pulse tuning from [`start_for`]; under `paper` the PID's fit to the paper's responses
+/// ([`crate::control::calibrate::fit_paper_pid`]) and the ADRC's pulse tuning with the setpoint
+/// law.
+pub fn tune_regime(problem: &TuningProblem, name: &str, regime: Regime, max_evals: usize, progress: impl FnMut(usize, f64) -> ControlFlow<()>) -> Result<TuningResult> {
+    match (regime, name) {
+        (Regime::Tuned, _) => tune(problem, &start_for(name)?, max_evals, progress),
+        (Regime::Paper, "pid") => super::calibrate::fit_paper_pid(problem, &super::calibrate::fit_start(), max_evals, progress),
+        (Regime::Paper, "adrc") => {
+            let start = AdrcConfig { azimuth: super::adrc::TUNING_START, elevation: super::adrc::TUNING_START, feedforward: false, ..AdrcConfig::default() };
+            tune(problem, &ControllerConfig::Adrc(start), max_evals, progress)
+        }
+        (Regime::Paper, other) => Err(crate::GimbalError::config("controller", format!("can tune pid or adrc, not {other:?}"))),
     }
 }
 

@@ -12,9 +12,10 @@ use super::progress::Progress;
 use super::randomize::resolve_spec;
 use super::errors;
 use crate::control::closed_loop::run as run_loop;
-use crate::control::tune::{start_for, tune as run_tune, TuningProblem, DEFAULT_EVALUATIONS};
+use crate::control::tune::{start_for, tune_regime, TuningProblem, DEFAULT_EVALUATIONS};
 
 const _: () = assert!(DEFAULT_EVALUATIONS == 300, "keep tune()'s default in step");
+use crate::control::regime::{preset_value, Regime};
 use crate::control::{ControlInput, Controller, ControllerConfig};
 use crate::metrics;
 use crate::plant::sensors::Measurement;
@@ -29,19 +30,6 @@ fn from_py<T: serde::de::DeserializeOwned>(obj: &Bound<'_, PyAny>, what: &str) -
         crate::GimbalError::InvalidConfig { field, reason } => errors::invalid_config(&format!("{what}.{field}"), &reason),
         e => errors::to_py(e, what),
     })
-}
-
-/// Deep-merge `src` into `dst`: objects key by key (so `{"azimuth": {"kp": 1}}` changes one gain
-/// and keeps the tuned rest), anything else replaced.
-fn merge_json(dst: &mut serde_json::Value, src: &serde_json::Value) {
-    match (dst, src) {
-        (serde_json::Value::Object(d), serde_json::Value::Object(s)) => {
-            for (k, v) in s {
-                merge_json(d.entry(k.clone()).or_insert(serde_json::Value::Null), v);
-            }
-        }
-        (d, s) => *d = s.clone(),
-    }
 }
 
 /// A built-in controller (use `gimbal_gym.controllers.PID`, `ADRC` or `InverseModel`).
@@ -63,39 +51,39 @@ fn measurement(obj: &Bound<'_, PyAny>) -> PyResult<Measurement> {
 
 #[pymethods]
 impl PyController {
-    /// `kind`: "pid", "adrc" or "inverse"; `config`: a dict or JSON string of that controller's
-    /// configuration (missing keys take the tuned defaults).
+    /// `kind`: "pid", "adrc", "inverse" or "pid_mlp"; `config`: a dict or JSON string of that
+    /// controller's configuration, merged over the preset of `regime` ("tuned", the default, or
+    /// "paper"; missing keys take the preset's values). "pid_mlp" needs `{"mlp": <weights>}`.
     #[new]
-    #[pyo3(signature = (kind, config=None))]
-    fn new(kind: &str, config: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
-        if kind == "pid_mlp" {
-            let c = config.filter(|c| !c.is_none()).ok_or_else(|| errors::invalid_config("config", "pid_mlp needs {\"mlp\": <weights>} (and optionally \"pid\")"))?;
-            let mut v = if c.is_instance_of::<PyString>() {
-                serde_json::from_str::<serde_json::Value>(&c.extract::<String>()?).map_err(|e| errors::invalid_config("config", &e.to_string()))?
-            } else {
-                to_json_value(c, "")?
-            };
-            v["kind"] = serde_json::Value::String("pid_mlp".into());
-            let cfg: ControllerConfig = from_py(&value_to_py(c.py(), &v)?, "config")?;
-            let inner = cfg.build().map_err(|e| errors::to_py(e, "config"))?;
-            return Ok(Self { cfg, inner });
-        }
-        let default = ControllerConfig::default_for(kind).map_err(|e| errors::to_py(e, ""))?;
-        let cfg = match config.filter(|c| !c.is_none()) {
-            None => default,
+    #[pyo3(signature = (kind, config=None, regime="tuned"))]
+    fn new(kind: &str, config: Option<&Bound<'_, PyAny>>, regime: &str) -> PyResult<Self> {
+        let regime = Regime::parse(regime).map_err(|e| errors::to_py(e, ""))?;
+        let user = match config.filter(|c| !c.is_none()) {
+            None => None,
             Some(c) => {
-                let mut v = serde_json::to_value(&default).expect("serializes");
-                let user = if c.is_instance_of::<PyString>() {
-                    serde_json::from_str(&c.extract::<String>()?).map_err(|e| errors::invalid_config("config", &e.to_string()))?
+                let v = if c.is_instance_of::<PyString>() {
+                    serde_json::from_str::<serde_json::Value>(&c.extract::<String>()?).map_err(|e| errors::invalid_config("config", &e.to_string()))?
                 } else {
                     to_json_value(c, "")?
                 };
-                if !user.is_object() {
+                if !v.is_object() {
                     return Err(errors::invalid_config("config", "must be an object"));
                 }
-                merge_json(&mut v, &user);
-                from_py::<ControllerConfig>(&value_to_py(c.py(), &v)?, "config")?
+                Some(v)
             }
+        };
+        if kind == "pid_mlp" && user.as_ref().is_none_or(|u| u.get("mlp").is_none()) {
+            return Err(errors::invalid_config("config", "pid_mlp needs {\"mlp\": <weights>} (and optionally \"pid\")"));
+        }
+        let mut v = preset_value(kind, regime).map_err(|e| errors::to_py(e, ""))?;
+        if let Some(u) = &user {
+            crate::config::deep_merge(&mut v, u);
+        }
+        v["kind"] = serde_json::Value::String(kind.into());
+        let py = config.map(|c| c.py());
+        let cfg: ControllerConfig = match py {
+            Some(py) => from_py(&value_to_py(py, &v)?, "config")?,
+            None => serde_json::from_value(v).map_err(|e| errors::invalid_config("config", &e.to_string()))?,
         };
         let inner = cfg.build().map_err(|e| errors::to_py(e, "config"))?;
         Ok(Self { cfg, inner })
@@ -186,19 +174,22 @@ pub(crate) fn run<'py>(
     Ok(d)
 }
 
-/// Tune "pid" or "adrc" on the paper's tuning pulse (see the docs of `control::tune`): returns
+/// Rerun the tuning of "pid" or "adrc" that produced `regime`'s preset (see the docs of
+/// `control::tune` and `control::calibrate`): under "tuned" the pulse tuning, under "paper" the
+/// PID's fit to the paper's responses and the setpoint-law ADRC's pulse tuning. Returns
 /// `{"config", "cost", "initial_cost", "evaluations"}`. `progress(evaluations, best_cost)` is
 /// called as it goes when given.
 #[pyfunction]
-#[pyo3(signature = (controller="pid", max_evals=300, progress=None))]
-pub(crate) fn tune<'py>(py: Python<'py>, controller: &str, max_evals: usize, progress: Option<Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyAny>> {
-    let start = start_for(controller).map_err(|e| errors::to_py(e, ""))?;
+#[pyo3(signature = (controller="pid", max_evals=300, progress=None, regime="tuned"))]
+pub(crate) fn tune<'py>(py: Python<'py>, controller: &str, max_evals: usize, progress: Option<Bound<'py, PyAny>>, regime: &str) -> PyResult<Bound<'py, PyAny>> {
+    let regime = Regime::parse(regime).map_err(|e| errors::to_py(e, ""))?;
+    start_for(controller).map_err(|e| errors::to_py(e, ""))?;
     let problem = TuningProblem::default();
     let mut report = Progress::new(progress, "progress")?;
     let mut last = 0;
     let r = py
         .detach(|| {
-            run_tune(&problem, &start, max_evals, |n, c| {
+            tune_regime(&problem, controller, regime, max_evals, |n, c| {
                 let call_back = n >= last + 5;
                 if call_back {
                     last = n;
@@ -273,8 +264,29 @@ pub(crate) fn percent_decrease(base: f64, value: f64) -> PyResult<f64> {
     Ok(metrics::percent_decrease(base, value))
 }
 
+/// The preset configuration of `controller` ("pid", "adrc", "inverse", or "pid_mlp" for its PID
+/// part) under `regime` ("tuned" or "paper"), as a dict.
+#[pyfunction]
+#[pyo3(signature = (controller, regime="tuned"))]
+pub(crate) fn preset<'py>(py: Python<'py>, controller: &str, regime: &str) -> PyResult<Bound<'py, PyAny>> {
+    let regime = Regime::parse(regime).map_err(|e| errors::to_py(e, ""))?;
+    value_to_py(py, &preset_value(controller, regime).map_err(|e| errors::to_py(e, ""))?)
+}
+
+/// The paper regime's calibration points (`control::calibrate`) measured with `controller` on
+/// the `paper` plant: a list of `{"id", "axis", "measure", "unit", "paper", "ours", "source"}`.
+#[pyfunction]
+pub(crate) fn calibration<'py>(py: Python<'py>, controller: &PyController) -> PyResult<Bound<'py, PyAny>> {
+    let problem = TuningProblem::default();
+    let cfg = controller.cfg.clone();
+    let r = py.detach(|| crate::control::calibrate::calibration(&problem, &cfg)).map_err(|e| errors::to_py(e, "calibration"))?;
+    value_to_py(py, &serde_json::to_value(&r).expect("serializes"))
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyController>()?;
+    m.add_function(wrap_pyfunction!(preset, m)?)?;
+    m.add_function(wrap_pyfunction!(calibration, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(tune, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;

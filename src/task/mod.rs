@@ -20,7 +20,7 @@ pub mod reference_dist;
 use serde::{Deserialize, Serialize};
 
 use crate::control::pid::{Pid, PidConfig};
-use crate::control::{ControlInput, Controller};
+use crate::control::{ControlInput, Controller, Regime};
 use crate::error::{GimbalError, Result};
 use crate::math::{c_base_from_inertial, rot2, rot3, Vec2, Vec3, U1};
 use crate::plant::base_motion::Signal3;
@@ -121,6 +121,9 @@ pub struct TaskConfig {
     pub privileged: bool,
     /// Torque per unit action `[yaw, pitch]`, N m (default: the drive limit of the nominal plant).
     pub action_scale: Option<[f64; 2]>,
+    /// The controller regime ([`crate::control::regime`]): the preset the Compensation task's
+    /// inner PID starts from (`controller` is merged over it).
+    pub regime: Regime,
     /// The Compensation task's inner PID.
     pub controller: PidConfig,
     /// The Stabilization task's base motion.
@@ -153,6 +156,7 @@ impl Default for TaskConfig {
             reward: RewardWeights::default(),
             privileged: false,
             action_scale: None,
+            regime: Regime::Tuned,
             controller: PidConfig::default(),
             stabilization_base: StabilizationBase::default(),
         }
@@ -165,9 +169,23 @@ impl TaskConfig {
         Self { task, ..Self::default() }
     }
 
-    /// Parse JSON (missing keys take the defaults of `task` if given in the JSON).
+    /// Parse JSON (missing keys take the defaults). A partial `controller` is merged over the
+    /// PID preset of `regime` (default `tuned`).
     pub fn from_json(s: &str) -> Result<Self> {
-        let c: Self = crate::model::params::from_json_named(s)?;
+        let mut text = std::borrow::Cow::Borrowed(s);
+        if let Ok(mut v @ serde_json::Value::Object(_)) = serde_json::from_str::<serde_json::Value>(s) {
+            // an unparsable regime is left to the typed parse below, which names it
+            let regime = v.get("regime").and_then(|r| r.as_str()).map_or(Ok(Regime::Tuned), Regime::parse);
+            if let Ok(regime) = regime {
+                let mut pid = crate::control::regime::preset_value("pid", regime)?;
+                if let Some(user) = v.get("controller") {
+                    crate::config::deep_merge(&mut pid, user);
+                }
+                v["controller"] = pid;
+                text = std::borrow::Cow::Owned(v.to_string());
+            }
+        }
+        let c: Self = crate::model::params::from_json_named(&text)?;
         c.validate()?;
         Ok(c)
     }
