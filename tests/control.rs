@@ -136,3 +136,79 @@ fn tuned_defaults_are_a_local_optimum() {
         }
     }
 }
+
+/// Run `c` on the double integrator along a ramp `r = v t` on the azimuth, starting on it, and
+/// return the tracking errors `r - q` (rad) of every step.
+fn ramp_errors(c: &mut dyn Controller, v: f64, steps: usize) -> Vec<f64> {
+    let dt = 1e-3;
+    let mut plant = double_integrator_plant();
+    plant.reset(State { psi_dot: v, ..State::default() }).unwrap();
+    c.reset();
+    let mut out = Vec::with_capacity(steps);
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let m = *plant.signals();
+        let r = [RefSample { pos: v * t, vel: v, acc: 0.0 }, RefSample::default()];
+        let u = c.step(&ControlInput { t, reference: r, measured: &m.measured }).unwrap();
+        let x = plant.step(&u).unwrap().state;
+        out.push(v * (t + dt) - x.psi);
+    }
+    out
+}
+
+/// Reference feedforward, PID: with `r_dot` fed forward a ramp that starts on the gimbal is
+/// tracked with no error at all; without it the cascade (a type-1 position loop around a rate
+/// loop with an integrator) follows the ramp with the velocity error `v / kp`.
+#[test]
+fn pid_feedforward_switch_ramp_error() {
+    let v = 0.2;
+    let base = PidConfig { acc_limit: [1e6; 2], torque_limit: [1e3; 2], ..PidConfig::default() };
+    let with = ramp_errors(&mut Pid::new(base.clone()).unwrap(), v, 3000);
+    assert!(with.iter().all(|e| e.abs() < 1e-12), "feedforward: max error {:e}", with.iter().fold(0.0f64, |m, e| m.max(e.abs())));
+    let cfg = PidConfig { feedforward: false, ..base };
+    let kp = cfg.azimuth.kp;
+    let without = ramp_errors(&mut Pid::new(cfg).unwrap(), v, 3000);
+    let e_ss = *without.last().unwrap();
+    assert!((e_ss - v / kp).abs() < 1e-3 * v / kp, "steady ramp error {e_ss} vs v / kp = {}", v / kp);
+}
+
+/// Reference feedforward, ADRC: on the double integrator the full law follows a ramp with only
+/// the small error of the ESO's sampled (staircase) measurement; the setpoint law
+/// `u = wc^2 (r - z1) - 2 wc z2` settles at the ramp error `2 v / wc` (its acceleration is zero
+/// once `wc^2 e = 2 wc v`), up to the same sampling error.
+#[test]
+fn adrc_setpoint_law_ramp_error() {
+    let v = 0.2;
+    let base = AdrcConfig { acc_limit: [1e6; 2], torque_limit: [1e3; 2], ..AdrcConfig::default() };
+    let with = ramp_errors(ControllerConfig::Adrc(base.clone()).build().unwrap().as_mut(), v, 3000);
+    let cfg = AdrcConfig { feedforward: false, ..base };
+    let wc = cfg.azimuth.wc;
+    let without = ramp_errors(ControllerConfig::Adrc(cfg).build().unwrap().as_mut(), v, 3000);
+    let (e_ff, e_sp) = (*with.last().unwrap(), *without.last().unwrap());
+    println!("ramp errors: feedforward {e_ff:e}, setpoint law {e_sp:e}, 2 v / wc = {:e}", 2.0 * v / wc);
+    // the sampling error is the same in both (the loop is linear): it cancels in the difference
+    assert!(e_ff.abs() < 0.2 * 2.0 * v / wc, "feedforward: steady ramp error {e_ff}");
+    assert!(((e_sp - e_ff) - 2.0 * v / wc).abs() < 1e-9 * 2.0 * v / wc, "setpoint law: {e_sp} - {e_ff} vs 2 v / wc = {}", 2.0 * v / wc);
+}
+
+/// The paper regime's PID preset meets the paper's reported responses (the calibration points
+/// of `control::calibrate`) within 1% of the azimuth figures (from the paper's simulations,
+/// which our plant reproduces) and within 3% of the elevation figures (from its physical
+/// set-up, a different plant); the tuned PID misses them by far (it reaches the full 5 deg at
+/// 1 Hz and the whole 1 deg chirp at 5 Hz).
+#[test]
+fn paper_regime_pid_meets_its_calibration_points() {
+    use gimbal_gym::control::calibrate::calibration;
+    use gimbal_gym::control::regime::{preset, Regime};
+    let problem = TuningProblem::default();
+    let paper = calibration(&problem, &preset("pid", Regime::Paper).unwrap()).unwrap();
+    for r in &paper {
+        let ours = r.ours.unwrap();
+        let tol = if r.axis == "azimuth" { 0.01 } else { 0.03 };
+        assert!((ours / r.paper - 1.0).abs() < tol, "{}: ours {ours} vs the paper's {} ({})", r.id, r.paper, r.source);
+        println!("{} ({}): paper {} ours {ours:.4}", r.id, r.axis, r.paper);
+    }
+    let tuned = calibration(&problem, &preset("pid", Regime::Tuned).unwrap()).unwrap();
+    let by_id = |id: &str| tuned.iter().find(|r| r.id == id).unwrap().ours.unwrap();
+    assert!(by_id("fig16") > 4.99 && by_id("fig17a") > 0.99, "tuned: {tuned:?}");
+}
