@@ -1,5 +1,5 @@
 //! N environments stepped together: contiguous output buffers, autoreset, and rayon above a
-//! batch-size threshold. Every env draws from its own counter-based streams (DESIGN §5), so the
+//! batch-size threshold. Every env draws from its own counter-based streams (ARCHITECTURE.md §5), so the
 //! results are bitwise the same for any thread count and batch size.
 
 use rayon::prelude::*;

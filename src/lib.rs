@@ -6,7 +6,7 @@
 //! (Eqns 1–13, A1–A14) with the joint reactions as by-products, the brushless DC motors of
 //! Table B.II, and a fixed-step integrator.
 //!
-//! Conventions (frames, signs, the two formulations) are those of the project's DESIGN §3:
+//! Conventions (frames, signs, the two formulations) are those of the project's ARCHITECTURE.md §3:
 //! state `[psi_a, psi_a_dot, theta_m, theta_m_dot]` (rad, rad/s), torques `[T_a, T_e]` (N m),
 //! reactions in the paper's order `F_a/m^(a), F_a/b^(a), M_amx, M_amz, M_abx, M_aby`.
 //!

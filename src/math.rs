@@ -1,4 +1,4 @@
-//! Linear-algebra aliases and the rotation conventions of the paper (DESIGN §3).
+//! Linear-algebra aliases and the rotation conventions of the paper (ARCHITECTURE.md §3).
 //!
 //! `R_i(x) = exp(x * tilde(u_i))` is the *active* rotation by `x` about axis `i`. The paper
 //! transforms components from a parent frame to a rotated child frame with `R_i(-x)`, e.g.
@@ -124,7 +124,7 @@ mod tests {
 
     #[test]
     fn design_component_transforms() {
-        // DESIGN §3: R3(-psi) = [[c, s, 0], [-s, c, 0], [0, 0, 1]], R2(-theta) = [[c, 0, -s], [0, 1, 0], [s, 0, c]].
+        // ARCHITECTURE.md §3: R3(-psi) = [[c, s, 0], [-s, c, 0], [0, 0, 1]], R2(-theta) = [[c, 0, -s], [0, 1, 0], [s, 0, c]].
         let (s, c) = 0.3f64.sin_cos();
         assert_eq!(rot3(-0.3), Mat3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0));
         assert_eq!(rot2(-0.3), Mat3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c));

@@ -1,4 +1,4 @@
-//! Domain randomization: a serde JSON spec of distributions over the plant (DESIGN §5), sampled
+//! Domain randomization: a serde JSON spec of distributions over the plant (ARCHITECTURE.md §5), sampled
 //! from a counter-based generator keyed by `(seed, env_index, episode)`.
 //!
 //! Every draw comes from ChaCha8 keyed by the 32 bytes `(seed, env_index, episode, group)` (little
@@ -434,7 +434,7 @@ impl Default for SensorSpec {
     }
 }
 
-/// A randomization spec (DESIGN §5).
+/// A randomization spec (ARCHITECTURE.md §5).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RandomizationSpec {
@@ -661,7 +661,7 @@ impl RandomizationSpec {
     /// Sample with the random streams keyed by `(seed, stream_env, episode)` and the exact
     /// per-env values (lists, overrides) taken for `list_env`. The vector environments key the
     /// streams by `(seed + i, 0, episode)`, so that sub-env `i` equals a single env seeded
-    /// `seed + i` (DESIGN §5), while per-env lists still address env `i`.
+    /// `seed + i` (ARCHITECTURE.md §5), while per-env lists still address env `i`.
     pub fn sample_keyed(&self, seed: u64, stream_env: u64, list_env: u64, episode: u64) -> Result<PlantConfig> {
         let mut cfg = self.nominal.clone();
         let e = list_env;

@@ -76,7 +76,7 @@ proptest! {
     }
 }
 
-/// Signs (DESIGN §3, error 4): +T_a accelerates +psi_a in both formulations; +T_e accelerates
+/// Signs (ARCHITECTURE.md §3, error 4): +T_a accelerates +psi_a in both formulations; +T_e accelerates
 /// +theta_m under "consistent" and -theta_m under "paper" (the paper's sign).
 #[test]
 fn drive_signs() {

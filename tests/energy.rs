@@ -1,6 +1,6 @@
 //! Energy conservation of free, frictionless motion on a static base. The consistent formulation
 //! must conserve kinetic + potential energy to about 1e-9 J over 2 s; the paper's formulation
-//! (A1–A14 as printed) is recorded for comparison (DESIGN §3: it injects energy).
+//! (A1–A14 as printed) is recorded for comparison (ARCHITECTURE.md §3: it injects energy).
 
 mod common;
 

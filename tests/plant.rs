@@ -1,5 +1,5 @@
 //! The disturbed plant: disturbances against their physics, sensors, the residual of
-//! Figs. 10/13 (DESIGN §3), and the paper's open-loop observation of Sec. III-B.
+//! Figs. 10/13 (ARCHITECTURE.md §3), and the paper's open-loop observation of Sec. III-B.
 
 use gimbal_gym::math::{Vec2, Vec3};
 use gimbal_gym::model::energy::energy;
@@ -152,7 +152,7 @@ fn gyro_noise_statistics() {
     assert!((std - Vec3::repeat(0.01)).norm() < 5e-4, "{std}");
 }
 
-/// DESIGN §3: on an ideal plant delta_u is zero to round-off; with only an added torque d it
+/// ARCHITECTURE.md §3: on an ideal plant delta_u is zero to round-off; with only an added torque d it
 /// equals d; and it does not depend on the compensation applied.
 #[test]
 fn residual_definition() {

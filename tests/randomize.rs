@@ -1,5 +1,5 @@
 //! Domain randomization: counter-based determinism, sample statistics, physical inertias, spec
-//! validation and JSON round trips (DESIGN §5).
+//! validation and JSON round trips (ARCHITECTURE.md §5).
 
 use gimbal_gym::model::params::validate_inertia;
 use gimbal_gym::plant::PlantConfig;

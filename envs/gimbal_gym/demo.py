@@ -56,7 +56,7 @@ def run(duration: float = 2.0, freqs: Sequence[float] = (1.0, 5.0), amp_deg: flo
         for name, params, base, model, kind in plants:
             inputs = u_d
             if model == "paper":
-                inputs = u_d * np.array([1.0, -1.0])  # the paper's sign of T_e (DESIGN §3)
+                inputs = u_d * np.array([1.0, -1.0])  # the paper's sign of T_e (ARCHITECTURE.md §3)
             if kind == "voltage":
                 col = lambda a, k: np.ascontiguousarray(a[:, k])  # noqa: E731
                 inputs = np.stack(

@@ -199,7 +199,7 @@ _COMMON_DOC = """
     ## Info
 
     `reward_*`, `delta_u_true` and `delta_u_measured` (the inverse-forward-inverse residual,
-    N m, DESIGN §3), `u_d` (baseline torque), `torque` (sent to the plant), `error` (rad),
+    N m, ARCHITECTURE.md §3), `u_d` (baseline torque), `torque` (sent to the plant), `error` (rad),
     `state` and `qdd` (the true motion at the end of the step), `diverged`; at reset `plant` (the
     sampled plant), `reference` and `episode_key` (`(env seed, episode index)` of the
     randomization stream).

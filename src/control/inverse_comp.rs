@@ -3,7 +3,7 @@
 //! `delta_u = u'_d(measured angles, gyro rates, backward-difference acceleration) - u_bar`, where
 //! `u_bar` is the mean torque applied over the same `window` samples that the acceleration was
 //! differenced over; a first-order low-pass removes the noise the differencing amplifies; the
-//! compensation cancels the estimate: `u = u_pid - gain * delta_u_hat` (DESIGN §3).
+//! compensation cancels the estimate: `u = u_pid - gain * delta_u_hat` (ARCHITECTURE.md §3).
 
 use serde::{Deserialize, Serialize};
 

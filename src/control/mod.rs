@@ -1,6 +1,6 @@
 //! The paper's controllers (Sec. IV): cascaded PID, ADRC with a linear ESO per channel, and
 //! inverse-model compensation (Figs. 19–20). All of them command an acceleration per axis and
-//! turn it into torque with the ideal inverse dynamics (DESIGN §3), as in Figs. 14 and 18;
+//! turn it into torque with the ideal inverse dynamics (ARCHITECTURE.md §3), as in Figs. 14 and 18;
 //! all of them see only what the sensors report.
 
 pub mod adrc;

@@ -65,7 +65,7 @@ impl Kinematics {
         let d1 = c_ma * U3; // A7
         let w_m = U2 * state.theta_dot + c_ma * w_a; // A5
         // A8. The second term is `- psi_dot R2(-theta) tilde(u3) R3(-psi) w_b`; the paper prints it
-        // without tilde(u3) (DESIGN §3, error 3), which the "paper" formulation reproduces.
+        // without tilde(u3) (ARCHITECTURE.md §3, error 3), which the "paper" formulation reproduces.
         let second = match model.formulation {
             Formulation::Consistent => c_ma * tu3_wb_a,
             Formulation::Paper => c_ma * wb_a,

@@ -13,7 +13,7 @@ use crate::error::{GimbalError, Result};
 use crate::math::{Mat3, Vec3};
 pub use params::{MotorParams, Params};
 
-/// Which set of equations to use (DESIGN §3).
+/// Which set of equations to use (ARCHITECTURE.md §3).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Formulation {

@@ -6,7 +6,7 @@
 //! 9–11 pitch rotation about Gm (11). Columns of `R`: `F_a/m^(a)`, `F_a/b^(a)`, `M_amx, M_amz`,
 //! `M_abx, M_aby`.
 //!
-//! The two formulations (DESIGN §3) differ in the moment arms of rows 3–5 and 9–11, in A8 (see
+//! The two formulations (ARCHITECTURE.md §3) differ in the moment arms of rows 3–5 and 9–11, in A8 (see
 //! [`crate::model::kinematics`]) and in the sign with which `T_e` enters.
 
 use nalgebra::{Matrix3x2, Vector2};

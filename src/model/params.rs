@@ -1,6 +1,6 @@
 //! The gimbal's physical parameters: Tables B.I–B.III of the paper, in SI units.
 //!
-//! [`Params`] is plain data with a serde JSON form (the dict keys of DESIGN §4). Unknown keys are
+//! [`Params`] is plain data with a serde JSON form (the dict keys of ARCHITECTURE.md §4). Unknown keys are
 //! rejected and missing keys take the paper's value, so `{"m_a": 0.6}` is the paper's gimbal with a
 //! heavier yaw ring. [`Params::validate`] checks a parameter set and names the offending field;
 //! [`crate::model::Model`] is the validated, precomputed form used by the dynamics.
@@ -124,7 +124,7 @@ impl Params {
         }
     }
 
-    /// The controller's *ideal* model (Sec. III-B, DESIGN §3): this parameter set with the inertia
+    /// The controller's *ideal* model (Sec. III-B, ARCHITECTURE.md §3): this parameter set with the inertia
     /// off-diagonals zeroed (CoG and joint vectors are kept: the paper's values put both CoGs on
     /// the axes). Friction, disturbances and base motion are left out by the caller.
     pub fn ideal(&self) -> Self {

@@ -1,5 +1,5 @@
 //! The inverse models of the controller side and the inverse–forward–inverse residual of
-//! Figs. 10 and 13 (DESIGN §3). This is the one place where the residual is computed.
+//! Figs. 10 and 13 (ARCHITECTURE.md §3). This is the one place where the residual is computed.
 //!
 //! `delta_u = u'_d - u_applied`: `u_applied` is the torque command the plant received and
 //! `u'_d` the inverse dynamics, by the *ideal* model (or the *simple* one, Fig. 29), of the

@@ -11,7 +11,7 @@ use crate::math::State;
 use crate::plant::disturbance::paper_torques as paper_eqns;
 use crate::randomize::{RandomizationSpec, PRESETS};
 
-/// A domain-randomization spec (DESIGN §5): distributions over the gimbal's parameters,
+/// A domain-randomization spec (ARCHITECTURE.md §5): distributions over the gimbal's parameters,
 /// disturbances, base motion and sensors, sampled per `(seed, env_index, episode)`.
 #[pyclass(name = "RandomizationSpec", module = "gimbal_gym._core", frozen, eq)]
 #[derive(Clone, PartialEq)]

@@ -372,7 +372,7 @@ impl Env {
 
     /// Start an episode: with `Some(seed)` the first episode of that seed, otherwise the next
     /// episode of the current seed. The plant, the reference and the initial state are drawn
-    /// from `(seed, 0, episode)` (DESIGN §5).
+    /// from `(seed, 0, episode)` (ARCHITECTURE.md §5).
     pub fn reset(&mut self, seed: Option<u64>) -> Result<()> {
         match seed {
             Some(s) => {

@@ -1,4 +1,4 @@
-"""gg.dynamics: the DESIGN §4 contract (single and batch, base, friction, model=), invariants
+"""gg.dynamics: the ARCHITECTURE.md §4 contract (single and batch, base, friction, model=), invariants
 checked from Python, and clear errors for bad input."""
 
 import numpy as np

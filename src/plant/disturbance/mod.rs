@@ -1,4 +1,4 @@
-//! Disturbance torques of the real plant, *added* to the drive torques (DESIGN §3): the
+//! Disturbance torques of the real plant, *added* to the drive torques (ARCHITECTURE.md §3): the
 //! polynomial disturbances of Eqns 14/18/19, joint friction (static Stribeck curve or LuGre),
 //! cable restraint with hysteresis, and a constant torque. Static and dynamic mass unbalance
 //! are not here: they come from the model itself (CoG offsets, axis offset, inertia

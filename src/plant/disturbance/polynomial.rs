@@ -1,6 +1,6 @@
 //! The polynomial disturbance torques of the paper: the general form of Eqn 14 and the torques
 //! of Eqns 18–19 used in the paper's simulations. These are torques *added* to the drive
-//! (DESIGN §3: `-0.2 psi_dot` damps).
+//! (ARCHITECTURE.md §3: `-0.2 psi_dot` damps).
 //!
 //! ## The basis of Eqn 14
 //!
