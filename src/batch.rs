@@ -277,6 +277,27 @@ impl Batch {
         Ok(())
     }
 
+    /// Reset with one seed per env: env `i` starts the first episode of `seeds[i]` (exactly that
+    /// seed, as a single env reset with it), or its next episode where `seeds[i]` is `None`;
+    /// with `mask`, only the envs where it is true are reset.
+    pub fn reset_each(&mut self, seeds: &[Option<u64>], mask: Option<&[bool]>, out: &mut OutputsMut<'_>) -> Result<()> {
+        out.check(self.envs.len(), self.obs_dim)?;
+        let n = self.envs.len();
+        if seeds.len() != n {
+            return Err(GimbalError::Shape { what: "seeds".into(), expected: format!("{n} entries"), got: format!("{}", seeds.len()) });
+        }
+        if let Some(m) = mask {
+            if m.len() != n {
+                return Err(GimbalError::Shape { what: "reset_mask".into(), expected: format!("({n},)"), got: format!("({},)", m.len()) });
+            }
+        }
+        run_all(&mut self.envs, &self.pool, |i, e| if mask.is_none_or(|m| m[i]) { e.reset(seeds[i]) } else { Ok(()) })?;
+        self.stepped.fill(false);
+        self.gather(out);
+        out.has_final.fill(false);
+        Ok(())
+    }
+
     /// Step every env with `actions` (`n x 2`, row-major).
     pub fn step(&mut self, actions: &[f64], out: &mut OutputsMut<'_>) -> Result<()> {
         let n = self.envs.len();

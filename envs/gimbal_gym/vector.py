@@ -73,6 +73,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._seeded = np.zeros(self.num_envs, dtype=bool)
+        self._reset_once = False  # step() before the first reset() raises ResetNeeded, as the single env
         # The reset infos of autoreset envs in step()'s info (as SyncVectorEnv); the SB3 adapter,
         # which reads them per env with reset_info(i), turns this off.
         self._reset_infos_in_step = True
@@ -93,13 +94,11 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 raise ValueError(f"seed list must have {self.num_envs} entries, got {len(seed)}")
             seeds = [None if s is None else _check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
             for i, s in enumerate(seeds):
-                if which[i]:
-                    if s is None and not self._seeded[i]:
-                        s = _random_seed()  # as gymnasium: an unseeded sub-env draws a random seed
-                    one = [j == i for j in range(self.num_envs)]
-                    # sub-env i of batch seed b has seed b + i: ask for the batch seed s - i
-                    self._batch.reset(None if s is None else (s - i) % 2**64, one)
-                    self._seeded[i] |= s is not None
+                if which[i] and s is None and not self._seeded[i]:
+                    seeds[i] = _random_seed()  # as gymnasium: an unseeded sub-env draws a random seed
+            # one call, O(num_envs): sub-env i starts seeds[i] itself (a single env reset with it)
+            self._batch.reset_each(seeds, mask)
+            self._seeded |= which & np.array([s is not None for s in seeds])
         else:
             if seed is not None:
                 seed = _check_seed(seed, "seed")
@@ -109,6 +108,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             self._batch.reset(seed, mask)
             if seed is not None:
                 self._seeded[which] = True
+        self._reset_once = True
         self._record(mask)
         obs = self._batch.obs
         infos: dict[str, Any] = {}
@@ -120,6 +120,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, 2):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
+        if not self._reset_once:
+            raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
         self._batch.step(np.ascontiguousarray(a))
         b = self._batch
         stepped = b.stepped.copy()

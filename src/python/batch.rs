@@ -124,6 +124,15 @@ impl PyBatch {
         })
     }
 
+    /// Reset with one seed per env (`None`: that env's next episode), only where `mask` is true.
+    #[pyo3(signature = (seeds, mask=None))]
+    fn reset_each(&mut self, py: Python<'_>, seeds: Vec<Option<u64>>, mask: Option<Vec<bool>>) -> PyResult<()> {
+        let batch = &mut self.batch;
+        with_outputs!(self, py, out, {
+            py.detach(|| batch.reset_each(&seeds, mask.as_deref(), &mut out)).map_err(|e| errors::to_py(e, "reset"))
+        })
+    }
+
     /// Step with `actions` of shape (num_envs, 2), float64.
     fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
         let a = rows(actions, "actions", 2)?;

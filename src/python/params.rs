@@ -22,6 +22,18 @@ pub struct PyParams {
 /// Convert a Python value (dict, list, tuple, ndarray, number) into JSON, naming the path of a
 /// value that cannot be represented.
 pub(crate) fn to_json_value(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
+    to_json_value_at(obj, path, 0)
+}
+
+/// The deepest nesting of dicts and lists a configuration may have (real ones are about 5 deep).
+/// The bound also stops a self-referential list or dict, which would otherwise recurse until
+/// the stack overflows.
+pub(crate) const MAX_DEPTH: usize = 64;
+
+fn to_json_value_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<Value> {
+    if depth > MAX_DEPTH {
+        return Err(errors::invalid_config(path_or(path, "value"), &format!("nested deeper than {MAX_DEPTH} levels (or self-referential)")));
+    }
     if obj.is_none() {
         return Ok(Value::Null);
     }
@@ -30,7 +42,7 @@ pub(crate) fn to_json_value(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Valu
         for (k, v) in d.iter() {
             let key: String = k.extract().map_err(|_| errors::invalid_config(path_or(path, "key"), "dict keys must be strings"))?;
             let sub = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
-            m.insert(key, to_json_value(&v, &sub)?);
+            m.insert(key, to_json_value_at(&v, &sub, depth + 1)?);
         }
         return Ok(Value::Object(m));
     }
@@ -64,11 +76,11 @@ pub(crate) fn to_json_value(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Valu
     if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() || obj.hasattr("tolist")? {
         let seq = if obj.hasattr("tolist")? { obj.call_method0("tolist")? } else { obj.clone() };
         if !(seq.is_instance_of::<PyList>() || seq.is_instance_of::<PyTuple>()) {
-            return to_json_value(&seq, path);
+            return to_json_value_at(&seq, path, depth + 1);
         }
         let mut out = Vec::new();
         for (i, item) in seq.try_iter()?.enumerate() {
-            out.push(to_json_value(&item?, &format!("{path}[{i}]"))?);
+            out.push(to_json_value_at(&item?, &format!("{path}[{i}]"), depth + 1)?);
         }
         return Ok(Value::Array(out));
     }

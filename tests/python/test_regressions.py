@@ -183,3 +183,75 @@ def test_long_references_are_accepted():
     t = np.array([0.0, 150.0])
     gg.reference.evaluate({"kind": "chirp", "amplitude": 0.05, "f0": 0.1, "f1": 1.0, "duration": 600.0, "cosine": False}, t)
     gg.reference.evaluate(gg.reference.pulse(0.05, 300.0, 0.5), t)
+
+
+def test_self_referential_or_deeply_nested_params_are_errors_not_crashes():
+    """A self-referential list (or a ~20k-deep one) passed as a parameter used to overflow the
+    stack while converting it (SIGSEGV); it is now an InvalidConfigError naming the nesting.
+    Run in a subprocess so that a regression cannot take the test run down."""
+    import subprocess
+    import sys
+
+    code = (
+        "import gimbal_gym as gg\n"
+        "a = []; a.append(a)\n"
+        "d = {}; d['x'] = d\n"
+        "deep = 0\n"
+        "for _ in range(20000): deep = [deep]\n"
+        "for value in (a, d, deep):\n"
+        "    try:\n"
+        "        gg.Params.from_dict({'J_a': value})\n"
+        "    except gg.InvalidConfigError as e:\n"
+        "        assert 'nested deeper than 64' in str(e), e\n"
+        "    else:\n"
+        "        raise SystemExit('accepted')\n"
+        "print('ok')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", (out.returncode, out.stderr[-2000:])
+
+
+def test_vector_env_steps_before_reset_raise_reset_needed():
+    """The vector env stepped silently at seed 0 before its first reset (and after unpickling),
+    where the single env raises ResetNeeded."""
+    import pickle
+
+    import gymnasium as gym
+
+    venv = gym.make_vec("gimbal_gym/Compensation-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(gym.error.ResetNeeded):
+        venv.step(np.zeros((2, 2), np.float32))
+    venv.reset(seed=0)
+    venv.step(np.zeros((2, 2), np.float32))
+    clone = pickle.loads(pickle.dumps(venv))
+    with pytest.raises(gym.error.ResetNeeded):
+        clone.step(np.zeros((2, 2), np.float32))
+
+
+def test_seed_list_reset_is_one_batch_call():
+    """reset(seed=list) reset the batch once per env (O(N^2) work: 7-10 s at 8192 envs); it is now
+    one call whose sub-envs equal single envs reset with their own seeds."""
+    import gymnasium as gym
+
+    venv = gym.make_vec("gimbal_gym/Compensation-v0", num_envs=4, vectorization_mode="vector_entry_point")
+    calls = []
+    batch = venv._batch
+    real = batch.reset_each
+
+    class Spy:
+        def __getattr__(self, name):
+            return getattr(batch, name)
+
+        def reset_each(self, seeds, mask=None):
+            calls.append(list(seeds))
+            return real(seeds, mask)
+
+        def reset(self, *a, **k):
+            raise AssertionError("a seed list must not reset env by env")
+
+    venv._batch = Spy()
+    obs, _ = venv.reset(seed=[5, 9, 2**63, 0])
+    assert calls == [[5, 9, 2**63, 0]]
+    for i, s in enumerate([5, 9, 2**63, 0]):
+        single, _ = gym.make("gimbal_gym/Compensation-v0").reset(seed=s)
+        assert np.array_equal(obs[i], single)
