@@ -116,6 +116,7 @@ __all__ = [
     "Run",
     "default_plant",
     "experiment",
+    "figures",
     "fit_runs",
     "identify",
     "identify_with_traces",
@@ -129,6 +130,7 @@ __all__ = [
     "table_i_markdown",
     "true_coefficients",
     "write_figures",
+    "write_json",
 ]
 
 AXES = ("yaw", "pitch")
