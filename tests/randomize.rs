@@ -154,3 +154,22 @@ fn dist_values_round_trip() {
         assert_eq!(Dist::from_value(&d.to_value(), "x").unwrap(), d);
     }
 }
+
+/// Regression: a spec whose scale factor can be drawn <= 0 (`mass_scale` uniform(-0.1, 2)) was
+/// accepted and then failed at some later reset, after part of a batch had stepped; it is
+/// refused when the spec is loaded, naming the field.
+#[test]
+fn scale_distributions_that_can_draw_invalid_values_are_refused_at_load() {
+    for (json, field) in [
+        (r#"{"params": {"mass_scale": {"dist": "uniform", "low": -0.1, "high": 2.0}}}"#, "params.mass_scale"),
+        (r#"{"params": {"motor_scale": {"dist": "normal", "mean": 1.0, "std": 0.05}}}"#, "params.motor_scale"),
+        (r#"{"params": {"inertia_scale": [1.0, 0.0]}}"#, "params.inertia_scale"),
+    ] {
+        match RandomizationSpec::from_json(json) {
+            Err(GimbalError::InvalidConfig { field: f, reason }) => assert_eq!(f, field, "{reason}"),
+            other => panic!("{json}: expected an error naming {field}, got {other:?}"),
+        }
+    }
+    // positive supports stay accepted
+    RandomizationSpec::from_json(r#"{"params": {"mass_scale": {"dist": "truncated_normal", "mean": 1.0, "std": 0.1, "low": 0.5, "high": 1.5}}}"#).unwrap();
+}

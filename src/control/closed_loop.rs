@@ -39,11 +39,20 @@ impl Trace {
     }
 }
 
-/// Reset `plant` to the references' initial state and run `controller` for `duration` s.
+/// The most control periods one run may record (a [`Trace`] holds about 160 bytes a period, so
+/// this is about 1.6 GB; 10^4 s at the default 1 ms).
+pub const MAX_RUN_STEPS: usize = 10_000_000;
+
+/// Reset `plant` to the references' initial state and run `controller` for `duration` s (at most
+/// [`MAX_RUN_STEPS`] control periods).
 pub fn run(plant: &mut Plant, controller: &mut dyn Controller, refs: &AxisReferences, duration: f64) -> Result<Trace> {
     refs.validate()?;
     let dt = plant.config().options.control_dt;
-    let n = (duration / dt).round().max(0.0) as usize;
+    let steps = (duration / dt).round();
+    if !(steps.is_finite() && steps <= MAX_RUN_STEPS as f64) {
+        return Err(crate::GimbalError::config("duration", format!("duration / control_dt = {steps:e} control periods; at most {MAX_RUN_STEPS} are allowed")));
+    }
+    let n = steps.max(0.0) as usize;
     let r0 = refs.eval(0.0);
     plant.reset(State { psi: r0[0].pos, psi_dot: r0[0].vel, theta: r0[1].pos, theta_dot: r0[1].vel })?;
     controller.reset();

@@ -49,6 +49,11 @@ pub struct PlantOptions {
     pub reactions: bool,
 }
 
+/// The shortest control period a plant accepts, s (1 MHz control).
+pub const MIN_CONTROL_DT: f64 = 1e-6;
+/// The longest control period a plant accepts, s.
+pub const MAX_CONTROL_DT: f64 = 1.0;
+
 impl Default for PlantOptions {
     fn default() -> Self {
         Self { model: Formulation::Consistent, control_dt: 1e-3, physics_dt: DEFAULT_PHYSICS_DT, residual_model: InverseModelKind::Ideal, reactions: false }
@@ -89,8 +94,8 @@ impl PlantConfig {
         self.disturbance.validate()?;
         self.base_motion.compile()?;
         let o = &self.options;
-        if !(o.control_dt.is_finite() && o.control_dt > 0.0) {
-            return Err(GimbalError::config("options.control_dt", "must be finite and > 0 s"));
+        if !(o.control_dt.is_finite() && (MIN_CONTROL_DT..=MAX_CONTROL_DT).contains(&o.control_dt)) {
+            return Err(GimbalError::config("options.control_dt", format!("must be in [{MIN_CONTROL_DT:e}, {MAX_CONTROL_DT}] s, got {}", o.control_dt)));
         }
         if !(o.physics_dt.is_finite() && o.physics_dt > 0.0 && o.control_dt / o.physics_dt <= 1e5) {
             return Err(GimbalError::config("options.physics_dt", "must be finite, > 0 s and at least control_dt / 1e5"));

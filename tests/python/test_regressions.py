@@ -255,3 +255,19 @@ def test_seed_list_reset_is_one_batch_call():
     for i, s in enumerate([5, 9, 2**63, 0]):
         single, _ = gym.make("gimbal_gym/Compensation-v0").reset(seed=s)
         assert np.array_equal(obs[i], single)
+
+
+def test_extreme_control_periods_and_run_lengths_are_errors_not_aborts():
+    """control_dt = 1e-300 panicked with "capacity overflow" (the run's buffers were sized by
+    duration / dt); periods are bounded and a run's length is checked before any allocation."""
+    from gimbal_gym import controllers as ctl
+    from gimbal_gym import reference
+
+    spec = gg.RandomizationSpec.preset("paper").to_dict()
+    for dt in (1e-300, 1e-9, 10.0):
+        bad = {**spec, "nominal": {**spec["nominal"], "options": {**spec["nominal"]["options"], "control_dt": dt}}}
+        with pytest.raises(gg.InvalidConfigError, match="control_dt"):
+            gg.RandomizationSpec.from_dict(bad)
+    fine = {**spec, "nominal": {**spec["nominal"], "options": {**spec["nominal"]["options"], "control_dt": 1e-6, "physics_dt": 1e-6}}}
+    with pytest.raises(gg.InvalidConfigError, match="duration"):
+        ctl.run(ctl.PID({"dt": 1e-6}), reference.paper_set(1), 1e5, spec=gg.RandomizationSpec.from_dict(fine))
