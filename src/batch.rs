@@ -6,7 +6,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GimbalError, Result};
-use crate::task::{Env, TaskConfig, N_TERMS};
+use crate::task::{Env, PreparedReset, TaskConfig, N_TERMS};
 
 /// Below this many envs the batch steps on the calling thread.
 pub const PARALLEL_THRESHOLD: usize = 64;
@@ -64,6 +64,30 @@ pub struct Outputs {
     pub final_obs: Vec<f32>,
     /// SAME_STEP: which rows of `final_obs` are valid.
     pub has_final: Vec<bool>,
+}
+
+/// Prepare the resets of the envs `which` (`seed(i)` their seeds) without changing any env; the
+/// first error (by env index, so the same for any thread count) if one fails.
+fn prepare_resets(envs: &[Env], pool: &Option<rayon::ThreadPool>, which: &[usize], seed: impl Fn(usize) -> Option<u64> + Sync) -> Result<Vec<(usize, PreparedReset)>> {
+    let prepare = |i: &usize| envs[*i].prepare_reset(seed(*i)).map(|p| (*i, p));
+    let parallel = which.len() >= PARALLEL_THRESHOLD / 8 && pool.as_ref().is_none_or(|p| p.current_num_threads() > 1);
+    if !parallel {
+        return which.iter().map(prepare).collect();
+    }
+    // collect every outcome, then take the lowest index's error: deterministic across threads
+    let work = || which.par_iter().map(prepare).collect::<Vec<_>>();
+    let outcomes = match pool {
+        Some(p) => p.install(work),
+        None => work(),
+    };
+    outcomes.into_iter().collect()
+}
+
+/// Start the prepared episodes (cannot fail).
+fn apply_resets(envs: &mut [Env], prepared: Vec<(usize, PreparedReset)>) {
+    for (i, p) in prepared {
+        envs[i].apply_reset(p);
+    }
 }
 
 fn run_all<F: Fn(usize, &mut Env) -> Result<()> + Sync + Send>(envs: &mut [Env], pool: &Option<rayon::ThreadPool>, f: F) -> Result<()> {
@@ -264,13 +288,9 @@ impl Batch {
                 return Err(GimbalError::Shape { what: "reset_mask".into(), expected: format!("({},)", self.envs.len()), got: format!("({},)", m.len()) });
             }
         }
-        run_all(&mut self.envs, &self.pool, |i, e| {
-            if mask.is_none_or(|m| m[i]) {
-                e.reset(seed.map(|s| s.wrapping_add(i as u64)))
-            } else {
-                Ok(())
-            }
-        })?;
+        let which: Vec<usize> = (0..self.envs.len()).filter(|i| mask.is_none_or(|m| m[*i])).collect();
+        let prepared = prepare_resets(&self.envs, &self.pool, &which, |i| seed.map(|s| s.wrapping_add(i as u64)))?;
+        apply_resets(&mut self.envs, prepared);
         self.stepped.fill(false);
         self.gather(out);
         out.has_final.fill(false);
@@ -291,7 +311,9 @@ impl Batch {
                 return Err(GimbalError::Shape { what: "reset_mask".into(), expected: format!("({n},)"), got: format!("({},)", m.len()) });
             }
         }
-        run_all(&mut self.envs, &self.pool, |i, e| if mask.is_none_or(|m| m[i]) { e.reset(seeds[i]) } else { Ok(()) })?;
+        let which: Vec<usize> = (0..n).filter(|i| mask.is_none_or(|m| m[*i])).collect();
+        let prepared = prepare_resets(&self.envs, &self.pool, &which, |i| seeds[i])?;
+        apply_resets(&mut self.envs, prepared);
         self.stepped.fill(false);
         self.gather(out);
         out.has_final.fill(false);
@@ -319,7 +341,15 @@ impl Batch {
             *s = mode != AutoReset::NextStep || !e.needs_reset();
         }
         let stepped = &self.stepped;
-        run_all(&mut self.envs, &self.pool, |i, e| if stepped[i] { e.step([actions[2 * i], actions[2 * i + 1]]) } else { e.reset(None) })?;
+        // NEXT_STEP: the envs that ended last step reset now. Their resets are prepared before
+        // anything changes, so that a failure leaves every env as it was.
+        if stepped.iter().any(|s| !s) {
+            let which: Vec<usize> = (0..n).filter(|i| !stepped[*i]).collect();
+            let prepared = prepare_resets(&self.envs, &self.pool, &which, |_| None)?;
+            apply_resets(&mut self.envs, prepared);
+        }
+        // cannot fail: the actions are finite and every stepped env is in an episode
+        run_all(&mut self.envs, &self.pool, |i, e| if stepped[i] { e.step([actions[2 * i], actions[2 * i + 1]]) } else { Ok(()) })?;
         self.gather(out);
         out.has_final.fill(false);
         if mode == AutoReset::SameStep {
@@ -332,7 +362,11 @@ impl Batch {
                 }
             }
             if any {
-                run_all(&mut self.envs, &self.pool, |_, e| if e.needs_reset() { e.reset(None) } else { Ok(()) })?;
+                // (a reset that fails here leaves the step applied and the ended envs waiting for
+                // a reset; with specs validated at load, every sample is a valid plant)
+                let which: Vec<usize> = (0..n).filter(|i| out.has_final[*i]).collect();
+                let prepared = prepare_resets(&self.envs, &self.pool, &which, |_| None)?;
+                apply_resets(&mut self.envs, prepared);
                 for i in 0..n {
                     if out.has_final[i] {
                         out.obs[i * d..(i + 1) * d].copy_from_slice(self.envs[i].obs());

@@ -282,6 +282,19 @@ pub struct Env {
     ref_cache: (f64, [crate::reference::RefSample; 2]),
 }
 
+/// An episode drawn by [`Env::prepare_reset`], ready for [`Env::apply_reset`].
+#[derive(Debug)]
+pub struct PreparedReset {
+    seed: u64,
+    episode: u64,
+    plant: Plant,
+    refs: AxisReferences,
+    r0: [crate::reference::RefSample; 2],
+    los_target: Vec3,
+    pid: Pid,
+    u_d: Vec2,
+}
+
 /// A fixed-capacity observation buffer (no allocation per step).
 #[derive(Debug)]
 struct ObsWriter {
@@ -374,15 +387,20 @@ impl Env {
     /// episode of the current seed. The plant, the reference and the initial state are drawn
     /// from `(seed, 0, episode)` (ARCHITECTURE.md §5).
     pub fn reset(&mut self, seed: Option<u64>) -> Result<()> {
-        match seed {
-            Some(s) => {
-                self.seed = s;
-                self.episode = 0;
-            }
-            None if self.plant.is_some() => self.episode += 1,
-            None => {}
-        }
-        let (s, ep) = (self.seed, self.episode);
+        let prepared = self.prepare_reset(seed)?;
+        self.apply_reset(prepared);
+        Ok(())
+    }
+
+    /// Everything [`Env::reset`] draws and computes, without changing the env: a batch prepares
+    /// all of its resets first and applies them only when none failed, so that an error leaves
+    /// every env as it was.
+    pub fn prepare_reset(&self, seed: Option<u64>) -> Result<PreparedReset> {
+        let (s, ep) = match seed {
+            Some(s) => (s, 0),
+            None if self.plant.is_some() => (self.seed, self.episode + 1),
+            None => (self.seed, self.episode),
+        };
         let mut cfg: PlantConfig = self.cfg.randomization.sample_keyed(s, 0, self.list_env, ep)?;
         let mut task_rng = stream(s, 0, ep, Stream::Task);
         if self.cfg.task == TaskKind::Stabilization && cfg.base_motion.is_static() {
@@ -390,35 +408,48 @@ impl Env {
             cfg.base_motion.rate = Signal3::BandLimited { rms: b.rate_rms, f_low: b.f_low, f_high: b.f_high, components: 16, seed: rand::RngExt::random::<u64>(&mut task_rng) >> 11 };
         }
         let for_limits = cfg.params.field_of_regard;
-        self.refs = self.cfg.reference.sample(&mut task_rng, self.cfg.duration(), &for_limits);
-        self.ref_cache = (f64::NAN, Default::default());
+        let refs = self.cfg.reference.sample(&mut task_rng, self.cfg.duration(), &for_limits);
         let mut plant = Plant::new(cfg, key(s, 0, ep, Stream::Noise))?;
+        let r0 = refs.eval(0.0);
         let x0 = match self.cfg.task {
             TaskKind::Stabilization => {
                 let u = |r: &mut rand_chacha::ChaCha8Rng| 2.0 * rand::RngExt::random::<f64>(r) - 1.0;
                 crate::State { psi: 0.5 * for_limits[0] * u(&mut task_rng), psi_dot: 0.0, theta: 0.5 * for_limits[1] * u(&mut task_rng), theta_dot: 0.0 }
             }
-            _ => {
-                let r = self.refs.eval(0.0);
-                crate::State { psi: r[0].pos, psi_dot: r[0].vel, theta: r[1].pos, theta_dot: r[1].vel }
-            }
+            _ => crate::State { psi: r0[0].pos, psi_dot: r0[0].vel, theta: r0[1].pos, theta_dot: r0[1].vel },
         };
         let sig = *plant.reset(x0)?;
         // the inertial direction the camera looks along at the start
         let c = rot2(-x0.theta) * rot3(-x0.psi) * c_base_from_inertial(&sig.base.euler321);
-        self.los_target = c.transpose() * U1;
-        self.plant = Some(plant);
-        self.pid.reset();
+        let mut pid = self.pid.clone();
+        pid.reset();
+        let u_d = if self.cfg.task == TaskKind::Compensation {
+            let u = pid.step(&ControlInput { t: 0.0, reference: r0, measured: &sig.measured })?;
+            if !(u.x.is_finite() && u.y.is_finite()) {
+                return Err(GimbalError::non_finite("the Compensation task's PID output at reset"));
+            }
+            u
+        } else {
+            Vec2::zeros()
+        };
+        Ok(PreparedReset { seed: s, episode: ep, plant, refs, r0, los_target: c.transpose() * U1, pid, u_d })
+    }
+
+    /// Start the episode `p` prepared (cannot fail).
+    pub fn apply_reset(&mut self, p: PreparedReset) {
+        self.seed = p.seed;
+        self.episode = p.episode;
+        self.refs = p.refs;
+        self.ref_cache = (0.0, p.r0);
+        self.los_target = p.los_target;
+        self.plant = Some(p.plant);
+        self.pid = p.pid;
         self.step = 0;
         self.prev_action = [0.0; 2];
-        self.u_d = Vec2::zeros();
+        self.u_d = p.u_d;
         self.info = StepInfo::default();
         self.needs_reset = false;
-        if self.cfg.task == TaskKind::Compensation {
-            self.u_d = self.baseline(0.0)?;
-        }
         self.write_obs();
-        Ok(())
     }
 
     fn reference_at(&mut self, t: f64) -> [crate::reference::RefSample; 2] {
@@ -485,11 +516,21 @@ impl Env {
         info.reward = info.terms.iter().sum();
         info.truncated = info.diverged || self.step >= self.cfg.episode_steps || self.cfg.max_episode_steps.is_some_and(|m| self.step >= m);
         self.prev_action = a;
+        if !info.diverged && self.cfg.task == TaskKind::Compensation && !info.truncated {
+            // a non-finite PID output (e.g. absurd gains) ends the episode as a divergence, as
+            // the plant's own failures do, instead of an error after the plant has advanced
+            match self.baseline(self.step as f64 * dt) {
+                Ok(u) if u.x.is_finite() && u.y.is_finite() => self.u_d = u,
+                _ => {
+                    info.diverged = true;
+                    info.terms[0] = -w.tracking * (45f64.powi(2) + 20f64.powi(2));
+                    info.reward = info.terms.iter().sum();
+                    info.truncated = true;
+                }
+            }
+        }
         self.needs_reset = info.truncated;
         if !info.diverged {
-            if self.cfg.task == TaskKind::Compensation && !info.truncated {
-                self.u_d = self.baseline(self.step as f64 * dt)?;
-            }
             self.write_obs();
         }
         self.info = info;

@@ -271,3 +271,49 @@ def test_extreme_control_periods_and_run_lengths_are_errors_not_aborts():
     fine = {**spec, "nominal": {**spec["nominal"], "options": {**spec["nominal"]["options"], "control_dt": 1e-6, "physics_dt": 1e-6}}}
     with pytest.raises(gg.InvalidConfigError, match="duration"):
         ctl.run(ctl.PID({"dt": 1e-6}), reference.paper_set(1), 1e5, spec=gg.RandomizationSpec.from_dict(fine))
+
+
+def test_non_finite_controller_output_truncates_as_diverged():
+    """A PID that produces a non-finite torque (kv = kd = 1e308) raised after the plant advanced;
+    as documented, it ends that env's episode with info["diverged"], the same for any thread
+    count, and never puts a NaN in an observation."""
+    import gymnasium as gym
+
+    results = []
+    for threads in (1, 2):
+        kw = {"controller": {"azimuth": {"kv": 1e308, "kd": 1e308}}, "randomization": "wide"}
+        venv = gym.make_vec("gimbal_gym/Compensation-v0", num_envs=80, vectorization_mode="vector_entry_point", num_threads=threads, **kw)
+        obs, _ = venv.reset(seed=1)
+        diverged = np.zeros(80, dtype=bool)
+        trace = [obs.copy()]
+        for _ in range(30):
+            obs, _, _, truncated, info = venv.step(np.zeros((80, 2), np.float32))
+            assert np.all(np.isfinite(obs))
+            if "diverged" in info:
+                diverged |= info["diverged"] & truncated
+            trace.append(obs.copy())
+        results.append(np.stack(trace))
+        assert diverged.any()
+    assert np.array_equal(results[0], results[1])
+
+
+def test_failed_batch_step_leaves_every_env_as_it_was():
+    """An invalid step (a NaN action in one env) is refused before any env changes: the next
+    valid step equals that of a twin that never saw the bad one."""
+    import gymnasium as gym
+
+    def make():
+        v = gym.make_vec("gimbal_gym/Compensation-v0", num_envs=70, vectorization_mode="vector_entry_point", num_threads=2, episode_steps=5)
+        v.reset(seed=3)
+        return v
+
+    a, b = make(), make()
+    good = np.full((70, 2), 0.05, np.float32)
+    bad = good.copy()
+    bad[40, 1] = np.nan
+    for _ in range(4):  # through an autoreset (episodes of 5 steps)
+        with pytest.raises(gg.NonFiniteError, match=r"actions\[40, 1\]"):
+            a.step(bad)
+        oa, ra, *_ = a.step(good)
+        ob, rb, *_ = b.step(good)
+        assert np.array_equal(oa, ob) and np.array_equal(ra, rb)
