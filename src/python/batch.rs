@@ -1,5 +1,9 @@
 //! The native batch for Python: owns its output numpy arrays and writes into them (zero copy)
 //! with the GIL released.
+//!
+//! Threads: the batch sits behind a mutex. A call from a second Python thread while one steps
+//! (e.g. `plant_config(i)` during `step`) waits for it, with the GIL released, instead of failing
+//! with "Already borrowed"; calls into one batch are therefore serialized.
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -8,13 +12,17 @@ use pyo3::prelude::*;
 use super::arrays::rows;
 use super::errors;
 use super::plant::value_to_py;
+use std::sync::{Mutex, MutexGuard};
+
 use crate::batch::{AutoReset, Batch, OutputsMut};
 use crate::task::{TaskConfig, N_TERMS};
 
 /// N environments stepped in Rust (used by the gymnasium classes; see `gimbal_gym.envs`).
-#[pyclass(name = "Batch", module = "gimbal_gym._core")]
+#[pyclass(name = "Batch", module = "gimbal_gym._core", frozen)]
 pub struct PyBatch {
-    batch: Batch,
+    batch: Mutex<Batch>,
+    num_envs: usize,
+    obs_dim: usize,
     cfg: TaskConfig,
     obs: Py<PyArray2<f32>>,
     final_obs: Py<PyArray2<f32>>,
@@ -110,15 +118,18 @@ impl PyBatch {
             error: f2(2),
             state: f2(4),
             qdd: f2(2),
-            batch,
+            batch: Mutex::new(batch),
+            num_envs: n,
+            obs_dim: d,
             cfg,
         })
     }
 
     /// Reset every env (`seed`: env i gets `seed + i`) or those where `mask` is true.
     #[pyo3(signature = (seed=None, mask=None))]
-    fn reset(&mut self, py: Python<'_>, seed: Option<u64>, mask: Option<Vec<bool>>) -> PyResult<()> {
-        let batch = &mut self.batch;
+    fn reset(&self, py: Python<'_>, seed: Option<u64>, mask: Option<Vec<bool>>) -> PyResult<()> {
+        let mut guard = self.lock(py);
+        let batch = &mut *guard;
         with_outputs!(self, py, out, {
             py.detach(|| batch.reset(seed, mask.as_deref(), &mut out)).map_err(|e| errors::to_py(e, "reset"))
         })
@@ -126,54 +137,55 @@ impl PyBatch {
 
     /// Reset with one seed per env (`None`: that env's next episode), only where `mask` is true.
     #[pyo3(signature = (seeds, mask=None))]
-    fn reset_each(&mut self, py: Python<'_>, seeds: Vec<Option<u64>>, mask: Option<Vec<bool>>) -> PyResult<()> {
-        let batch = &mut self.batch;
+    fn reset_each(&self, py: Python<'_>, seeds: Vec<Option<u64>>, mask: Option<Vec<bool>>) -> PyResult<()> {
+        let mut guard = self.lock(py);
+        let batch = &mut *guard;
         with_outputs!(self, py, out, {
             py.detach(|| batch.reset_each(&seeds, mask.as_deref(), &mut out)).map_err(|e| errors::to_py(e, "reset"))
         })
     }
 
     /// Step with `actions` of shape (num_envs, 2), float64.
-    fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn step(&self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
         let a = rows(actions, "actions", 2)?;
-        let n = self.batch.len();
+        let n = self.num_envs;
         if a.batch.unwrap_or(1) != n || (a.batch.is_none() && n != 1) {
             return Err(PyValueError::new_err(format!("`actions` must have shape ({n}, 2)")));
         }
-        let batch = &mut self.batch;
+        let mut guard = self.lock(py);
+        let batch = &mut *guard;
         with_outputs!(self, py, out, { py.detach(|| batch.step(&a.data, &mut out)).map_err(|e| errors::to_py(e, "step")) })
     }
 
     /// The sampled plant of env `i`'s current episode, as a dict.
     fn plant_config<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyAny>> {
-        let env = self.env(i)?;
-        match env.plant() {
-            Some(p) => value_to_py(py, &p.config().to_value()),
+        let v = self.with_env(py, i, |env| env.plant().map(|p| p.config().to_value()))?;
+        match v {
+            Some(v) => value_to_py(py, &v),
             None => Ok(py.None().into_bound(py)),
         }
     }
 
     /// The references of env `i`'s current episode, as a dict.
     fn references<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyAny>> {
-        value_to_py(py, &serde_json::to_value(self.env(i)?.references()).expect("serializes"))
+        value_to_py(py, &self.with_env(py, i, |env| serde_json::to_value(env.references()).expect("serializes"))?)
     }
 
     /// `(seed, episode)` of env `i`.
-    fn episode_key(&self, i: usize) -> PyResult<(u64, u64)> {
-        Ok(self.env(i)?.episode_key())
+    fn episode_key(&self, py: Python<'_>, i: usize) -> PyResult<(u64, u64)> {
+        self.with_env(py, i, |env| env.episode_key())
     }
 
     /// True state `[psi, psi_dot, theta, theta_dot]`, time and reference `[az, el]` of env `i`.
-    fn snapshot(&self, i: usize) -> PyResult<(Vec<f64>, f64, Vec<f64>)> {
-        let e = self.env(i)?;
-        match e.plant() {
+    fn snapshot(&self, py: Python<'_>, i: usize) -> PyResult<(Vec<f64>, f64, Vec<f64>)> {
+        self.with_env(py, i, |e| match e.plant() {
             Some(p) => {
                 let s = p.signals();
                 let r = e.references().eval(s.t);
-                Ok((s.state.to_array().to_vec(), s.t, vec![r[0].pos, r[1].pos]))
+                (s.state.to_array().to_vec(), s.t, vec![r[0].pos, r[1].pos])
             }
-            None => Ok((vec![0.0; 4], 0.0, vec![0.0; 2])),
-        }
+            None => (vec![0.0; 4], 0.0, vec![0.0; 2]),
+        })
     }
 
     /// The task configuration (JSON).
@@ -183,11 +195,11 @@ impl PyBatch {
     }
     #[getter]
     fn num_envs(&self) -> usize {
-        self.batch.len()
+        self.num_envs
     }
     #[getter]
     fn obs_dim(&self) -> usize {
-        self.batch.obs_dim()
+        self.obs_dim
     }
     #[getter]
     fn action_scale(&self) -> Vec<f64> {
@@ -260,11 +272,26 @@ impl PyBatch {
 }
 
 impl PyBatch {
-    fn env(&self, i: usize) -> PyResult<&crate::task::Env> {
-        if i >= self.batch.len() {
-            return Err(PyValueError::new_err(format!("env index {i} out of range (num_envs = {})", self.batch.len())));
+    /// The batch, waiting (with the GIL released, so that the holder can finish) while another
+    /// thread uses it.
+    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Batch> {
+        loop {
+            match self.batch.try_lock() {
+                Ok(g) => return g,
+                // a panic cannot leave a batch half-stepped (steps prepare before they change)
+                Err(std::sync::TryLockError::Poisoned(p)) => return p.into_inner(),
+                Err(std::sync::TryLockError::WouldBlock) => py.detach(|| std::thread::sleep(std::time::Duration::from_micros(50))),
+            }
         }
-        Ok(self.batch.env(i))
+    }
+
+    /// `f` of env `i` (checked), under the batch's lock.
+    fn with_env<T>(&self, py: Python<'_>, i: usize, f: impl FnOnce(&crate::task::Env) -> T) -> PyResult<T> {
+        if i >= self.num_envs {
+            return Err(PyValueError::new_err(format!("env index {i} out of range (num_envs = {})", self.num_envs)));
+        }
+        let guard = self.lock(py);
+        Ok(f(guard.env(i)))
     }
 }
 

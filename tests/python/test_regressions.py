@@ -317,3 +317,44 @@ def test_failed_batch_step_leaves_every_env_as_it_was():
         oa, ra, *_ = a.step(good)
         ob, rb, *_ = b.step(good)
         assert np.array_equal(oa, ob) and np.array_equal(ra, rb)
+
+
+def test_second_thread_reading_a_vector_env_while_it_steps():
+    """A second Python thread calling v.plant(i) while another stepped made step() fail with
+    RuntimeError("Already borrowed"); calls into one batch now wait for each other (the GIL
+    released), and the rollout is the same as without the reader."""
+    import threading
+
+    import gymnasium as gym
+
+    def rollout(with_reader: bool) -> np.ndarray:
+        v = gym.make_vec("gimbal_gym/Compensation-v0", num_envs=256, vectorization_mode="vector_entry_point", num_threads=2)
+        v.reset(seed=4)
+        stop = threading.Event()
+        errors: list[BaseException] = []
+
+        def reader():
+            try:
+                while not stop.is_set():
+                    v.plant(7)
+                    v.reset_info(3)
+                    v.call("plant")
+            except BaseException as e:  # noqa: BLE001 - report anything to the main thread
+                errors.append(e)
+
+        t = threading.Thread(target=reader)
+        if with_reader:
+            t.start()
+        obs = []
+        try:
+            for _ in range(60):
+                o, *_ = v.step(np.full((256, 2), 0.01, np.float32))
+                obs.append(o.copy())
+        finally:
+            stop.set()
+            if with_reader:
+                t.join()
+        assert not errors, errors
+        return np.stack(obs)
+
+    assert np.array_equal(rollout(True), rollout(False))
