@@ -1,7 +1,7 @@
 //! Tracking metrics of the paper (Tables II–III, Figs. 17 and 23): mean absolute, peak and RMS
 //! error; percent decrease with respect to PID; the frequency response along a chirp, its
-//! bandwidth (where the response amplitude falls to 70.7% of the reference, Fig. 17) and phase
-//! lag; control effort and the fraction of time saturated.
+//! bandwidth (the lowest frequency where the response amplitude is below 70.7% of the
+//! reference, Fig. 17) and phase lag; control effort and the fraction of time saturated.
 
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -117,21 +117,24 @@ pub fn frequency_response(t: &[f64], y: &[f64], reference: &Reference, cycles: f
     out
 }
 
-/// The bandwidth, Hz: the first frequency at which the gain falls below `1/sqrt(2)` (linearly
-/// interpolated between the points); `None` if it never does.
+/// The bandwidth, Hz: the lowest frequency at which the gain is below `1/sqrt(2)` (-3 dB, the
+/// 70.7% of Fig. 17). The points are taken in order of frequency (points with a non-finite
+/// frequency or gain are skipped): if the lowest one is already below the level, its frequency;
+/// otherwise the first downward crossing, linearly interpolated between the last point at or
+/// above the level and the first one below it. `None` if no point is below the level (the
+/// bandwidth is not reached within the measured band).
 pub fn bandwidth(points: &[ResponsePoint]) -> Option<f64> {
     let level = std::f64::consts::FRAC_1_SQRT_2;
-    for w in points.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        if a.gain >= level && b.gain < level {
-            let s = (a.gain - level) / (a.gain - b.gain);
-            return Some(a.freq_hz + s * (b.freq_hz - a.freq_hz));
-        }
+    let mut pts: Vec<&ResponsePoint> = points.iter().filter(|p| p.freq_hz.is_finite() && p.gain.is_finite()).collect();
+    pts.sort_by(|a, b| a.freq_hz.total_cmp(&b.freq_hz));
+    let first_below = pts.iter().position(|p| p.gain < level)?;
+    let b = pts[first_below];
+    if first_below == 0 {
+        return Some(b.freq_hz);
     }
-    match points.first() {
-        Some(p) if p.gain < level => Some(p.freq_hz),
-        _ => None,
-    }
+    let a = pts[first_below - 1];
+    let s = (a.gain - level) / (a.gain - b.gain);
+    Some(a.freq_hz + s * (b.freq_hz - a.freq_hz))
 }
 
 #[cfg(test)]
@@ -186,6 +189,38 @@ mod tests {
         // the phase lag at the natural frequency is 90 degrees
         let near = pts.iter().min_by(|a, b| (a.freq_hz - fn_).abs().total_cmp(&(b.freq_hz - fn_).abs())).unwrap();
         assert!((near.lag_deg - 90.0).abs() < 8.0, "{near:?}");
+    }
+
+    fn points(gains: &[f64]) -> Vec<ResponsePoint> {
+        gains.iter().enumerate().map(|(k, g)| ResponsePoint { freq_hz: 1.0 + k as f64, gain: *g, lag_deg: 0.0 }).collect()
+    }
+
+    /// The bug: a gain that starts below 0.707, rises above it and falls again reported the
+    /// late (second) crossing; the bandwidth is the lowest frequency below the level.
+    #[test]
+    fn bandwidth_of_a_gain_starting_below_the_level_is_not_the_late_crossing() {
+        let pts = points(&[0.5, 0.9, 1.0, 0.6]);
+        assert_eq!(bandwidth(&pts), Some(1.0));
+        // in frequency order whatever the order of the points (a downward chirp)
+        let mut rev = pts.clone();
+        rev.reverse();
+        assert_eq!(bandwidth(&rev), Some(1.0));
+    }
+
+    /// Above the level first: the first downward crossing, interpolated, not a later one.
+    #[test]
+    fn bandwidth_is_the_first_downward_crossing() {
+        let level = std::f64::consts::FRAC_1_SQRT_2;
+        let bw = bandwidth(&points(&[1.0, 0.5, 0.9, 0.3])).unwrap();
+        let expected = 1.0 + (1.0 - level) / (1.0 - 0.5);
+        assert!((bw - expected).abs() < 1e-12, "{bw} vs {expected}");
+        // exactly at the level is not below it
+        assert_eq!(bandwidth(&points(&[1.0, level, 0.0])), Some(2.0));
+        // never below: not reached
+        assert_eq!(bandwidth(&points(&[1.0, 0.8, 0.75])), None);
+        assert_eq!(bandwidth(&[]), None);
+        // non-finite gains are skipped
+        assert_eq!(bandwidth(&points(&[f64::NAN, 1.0, 0.5])), Some(2.0 + (1.0 - level) / 0.5));
     }
 
     #[test]

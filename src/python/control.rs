@@ -231,7 +231,8 @@ pub(crate) fn tracking<'py>(py: Python<'py>, e: &Bound<'py, PyAny>) -> PyResult<
 
 /// The frequency response of `y` (at times `t`) to the reference spec `reference` (sinusoid,
 /// chirp or sweep), in windows of `cycles` reference cycles: `{"freq_hz", "gain", "lag_deg"}`
-/// arrays, and `"bandwidth_hz"` (where the gain first falls below 0.707; None if it never does).
+/// arrays, and `"bandwidth_hz"` (`metrics::bandwidth`: the lowest frequency at which the gain is
+/// below 1/sqrt(2), interpolated; None if no point is below it).
 #[pyfunction]
 #[pyo3(signature = (t, y, reference, cycles=2.0))]
 pub(crate) fn frequency_response<'py>(py: Python<'py>, t: &Bound<'py, PyAny>, y: &Bound<'py, PyAny>, reference: &Bound<'py, PyAny>, cycles: f64) -> PyResult<Bound<'py, PyDict>> {
