@@ -2,23 +2,27 @@
 Rust core evaluates with analytic velocity and acceleration.
 
 ``evaluate(ref, t)`` returns ``(pos, vel, acc)`` arrays. A two-axis reference is a dict
-``{"azimuth": ref, "elevation": ref}``; ``paper_set(k)``, ``tuning_pulse()``, ``paper_chirp()``
-and ``training_sweep()`` build the paper's.
+``{"azimuth": ref, "elevation": ref}``; ``paper_set(k)``, ``tuning_pulse()``, ``paper_chirp()``,
+``paper_fig17b()`` and ``training_sweep()`` build the paper's. ``edges(ref, duration)`` lists the
+jumps of a pulse or steps reference (the instants a tracking metric may need to leave out).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 from ._core import evaluate
 
 __all__ = [
+    "Edge",
     "chirp",
     "cosine",
+    "edges",
     "evaluate",
     "multisine",
     "paper_chirp",
+    "paper_fig17b",
     "paper_set",
     "pulse",
     "sine",
@@ -77,6 +81,54 @@ def paper_chirp() -> dict[str, Ref]:
     """The bandwidth chirp of Fig. 17 on both axes: 1 deg, 0 -> 20 Hz in 10 s."""
     c = chirp(math.radians(1.0), 0.0, 20.0, 10.0)
     return {"azimuth": c, "elevation": dict(c)}
+
+
+def paper_fig17b() -> dict[str, Ref]:
+    """The input of Fig. 17(b) on both axes: 1 deg @ 5 Hz, an azimuth sine and an elevation
+    cosine (as the Reference Sets pair them; the paper shows the azimuth only)."""
+    a = math.radians(1.0)
+    return {"azimuth": sine(a, 5.0), "elevation": cosine(a, 5.0)}
+
+
+class Edge(NamedTuple):
+    """One jump of a reference: it starts at ``start`` s, is complete at ``end`` s (``end ==
+    start`` for an ideal step) and changes the reference by ``jump`` rad."""
+
+    start: float
+    end: float
+    jump: float
+
+
+def edges(ref: Ref, duration: float) -> list[Edge]:
+    """The jumps of ``ref`` (one axis) that start in ``[0, duration)`` s: every edge of a
+    ``pulse`` (the rising edges at ``k period``, from ``-amplitude`` to ``+amplitude``, and the
+    falling ones at ``k period + duty period``; with ``rise = 0`` the reference starts at
+    ``+amplitude`` at t = 0, so there is no edge at 0) and every level change of ``steps``
+    (levels start from 0). Other kinds have none (``[]``)."""
+    kind = ref.get("kind")
+    out: list[Edge] = []
+    if kind == "pulse":
+        a, period, duty, rise = (
+            float(ref["amplitude"]),
+            float(ref["period"]),
+            float(ref.get("duty", 0.5)),
+            float(ref.get("rise", 0.0)),
+        )
+        k = 0
+        while k * period < duration:
+            t_up, t_down = k * period, (k + duty) * period
+            if rise > 0 or k > 0:
+                out.append(Edge(t_up, t_up + rise, 2 * a))
+            if t_down < duration:
+                out.append(Edge(t_down, t_down + rise, -2 * a))
+            k += 1
+    elif kind == "steps":
+        prev, rise = 0.0, float(ref["rise"])
+        for t0, v in zip(ref["times"], ref["values"]):
+            if v != prev and t0 < duration and t0 + rise > 0:
+                out.append(Edge(float(t0), float(t0) + rise, float(v) - prev))
+            prev = float(v)
+    return [e for e in out if e.jump != 0]
 
 
 def training_sweep(duration: float = 20.0) -> dict[str, Ref]:

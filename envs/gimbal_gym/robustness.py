@@ -17,17 +17,19 @@ plant parameters.
    | ``base_rate_rms`` | band-limited (0.1-2 Hz) host-vehicle body rates, RMS per axis, rad/s | 0, 0.1, 0.2, 0.3, 0.4 |
    | ``disturbance_scale`` | the scale of Eqns 18-19 (``paper_scale``) | 0, 0.5, 1, 1.5, 2 |
 
-Cases: Reference Sets 1, 3 and 5 by default (``cases``). Every run goes through the same
-runners as the paper suite (:mod:`gimbal_gym.policies`), so the numbers are comparable with it.
-Writes ``robustness.json`` (every row, the plants of each sweep point, and the curves: mean over
-the cases of each metric against the parameter) and PNG plots (``robustness_<sweep>.png``,
-``robustness_heldout.png``).
+Cases: Reference Sets 1, 3 and 5 by default (``cases``; any of the paper suite's, run and
+reported in the paper's order). Every run goes through the same runners as the paper suite
+(:mod:`gimbal_gym.policies`, :func:`gimbal_gym.bench.make_runners`), so the numbers are
+comparable with it: ``regime`` and ``controller_configs`` build the controllers as there.
+Writes ``robustness.json`` (the ``regime`` and the controllers' effective configurations, every
+row, the plants of each sweep point, and the curves: mean over the cases of each metric against
+the parameter) and PNG plots (``robustness_<sweep>.png``, ``robustness_heldout.png``), each file
+atomically.
 """
 
 from __future__ import annotations
 
 import copy
-import json
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -38,7 +40,6 @@ import numpy as np
 import gimbal_gym as gg
 
 from . import bench
-from .policies import load_runner
 
 __all__ = ["DEFAULT_CASES", "SWEEPS", "Sweep", "parse_sweep", "run_robustness", "sweep_spec"]
 
@@ -153,8 +154,12 @@ def run_robustness(
     sweep_base: str = "paper",
     cases: Sequence[str] = DEFAULT_CASES,
     progress: bool = True,
+    regime: str = "tuned",
+    controller_configs: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """Run the robustness suite; returns the ``robustness.json`` content."""
+    """Run the robustness suite; returns the ``robustness.json`` content. ``regime`` ("tuned" or
+    "paper") and ``controller_configs`` (``{name: partial configuration}``) build the
+    controllers as in :func:`gimbal_gym.bench.run_suite`."""
     if plants < 0:
         raise ValueError(f"--plants must be >= 0, got {plants}")
     if heldout_seed < 0:
@@ -167,13 +172,30 @@ def run_robustness(
         raise ValueError("a sweep is given twice; give all its values in one --sweep NAME=V1,V2,...")
     if heldout_seed + plants > 2**63:
         raise ValueError(f"--heldout-seed + --plants must stay below 2^63, got {heldout_seed} + {plants}")
-    runners = [load_runner(c) if isinstance(c, str) else c for c in controllers]
-    names = [r.name for r in runners]
-    out: dict[str, Any] = {"suite": "robustness", "controllers": names, "cases": list(cases)}
+    unknown = [c for c in cases if c not in bench.CASE_ORDER]
+    if unknown or not cases:
+        raise ValueError(
+            f"unknown case(s) {', '.join(unknown) or '(none given)'}; available: {', '.join(bench.CASE_ORDER)}"
+        )
+    cases = bench.in_case_order(cases)
+    if regime not in gg.controllers.REGIMES:
+        raise ValueError(f"unknown regime {regime!r}; expected {' or '.join(gg.controllers.REGIMES)}")
+    by_name = bench.make_runners(controllers, regime, controller_configs)
+    runners = list(by_name.values())
+    names = list(by_name)
+    out: dict[str, Any] = {
+        "suite": "robustness",
+        "regime": regime,
+        "controllers": names,
+        "controller_configs": bench.effective_configs(by_name),
+        "cases": list(cases),
+    }
     if plants:
         seeds = [heldout_seed + k for k in range(plants)]
         heldout_spec, described = bench.load_spec(randomization, None)
-        res, _ = bench.run_suite("paper", runners, spec=heldout_spec, seeds=seeds, progress=progress, cases=cases)
+        res, _ = bench.run_suite(
+            "paper", runners, spec=heldout_spec, seeds=seeds, progress=progress, cases=cases, regime=regime
+        )
         out["heldout"] = {
             "randomization": described["randomization"],
             "seeds": seeds,
@@ -190,7 +212,7 @@ def run_robustness(
         for v in values:
             spec = sweep_spec(base, name, v)
             plants_of.append(spec.sample(0))
-            res, _ = bench.run_suite("paper", runners, spec=spec, seeds=[0], progress=False, cases=cases)
+            res, _ = bench.run_suite("paper", runners, spec=spec, seeds=[0], progress=False, cases=cases, regime=regime)
             rows.extend({**r, "value": float(v)} for r in res["cases"])
         out["sweeps"][name] = {
             "label": SWEEPS[name].label,
@@ -260,10 +282,8 @@ def write_plots(results: Mapping[str, Any], out: str) -> list[str]:
             axs[1, j].set_xlabel(sw["label"])
         axs[0, 0].legend(fontsize=8)
         fig.suptitle(f"Robustness: {sname} (mean over {', '.join(results['cases'])})")
-        fig.tight_layout()
         path = os.path.join(out, f"robustness_{sname}.png")
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        bench.save_figure(fig, path)
         files.append(path)
     if "heldout" in results:
         h = results["heldout"]
@@ -279,18 +299,15 @@ def write_plots(results: Mapping[str, Any], out: str) -> list[str]:
             axs[j].set_yscale("log")
             axs[j].grid(alpha=0.3, axis="y")
         axs[0].legend(fontsize=8)
-        fig.tight_layout()
         path = os.path.join(out, "robustness_heldout.png")
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        bench.save_figure(fig, path)
         files.append(path)
     return files
 
 
 def save(results: Mapping[str, Any], out: str) -> str:
-    """Write ``robustness.json`` to the directory ``out``."""
+    """Write ``robustness.json`` to the directory ``out`` (created if missing), atomically."""
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, "robustness.json")
-    with open(path, "w", encoding="utf-8") as f:
-        json.dump(results, f, indent=1, sort_keys=True)
+    bench.write_json_atomic(path, results)
     return path

@@ -136,3 +136,78 @@ def test_cli_rejects_options_of_the_other_suite_and_repeated_sweeps(tmp_path, ca
     (tmp_path / "afile").write_text("x")
     assert bench.main(["--controllers", "pid", "--out", str(tmp_path / "afile"), "--no-progress"]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+def test_cli_regime_and_controller_config_are_used_and_recorded(tmp_path, capsys):
+    from gimbal_gym import bench
+
+    cfg = tmp_path / "pid.json"
+    cfg.write_text(json.dumps({"elevation": {"kp": 40.0}}))
+    out = tmp_path / "out"
+    args = [
+        "--suite",
+        "robustness",
+        "--controllers",
+        "pid",
+        "--plants",
+        "0",
+        "--sweep",
+        "disturbance_scale=1",
+        "--cases",
+        "set5,set1",
+        "--regime",
+        "paper",
+        "--controller-config",
+        f"pid={cfg}",
+        "--out",
+        str(out),
+        "--no-progress",
+        "--no-plots",
+    ]
+    assert bench.main(args) == 0
+    assert "regime 'paper'" in capsys.readouterr().out
+    res = json.loads((out / "robustness.json").read_text())
+    assert res["regime"] == "paper" and res["cases"] == ["set1", "set5"]  # the paper's order
+    used = res["controller_configs"]["pid"]
+    assert used["elevation"]["kp"] == 40.0
+    assert used["azimuth"] == gg.controllers.preset("pid", "paper")["azimuth"]
+    # the sweep point at scale 1 is the paper plant: the same numbers as the paper suite with that PID
+    suite, _ = bench.run_suite(
+        "paper",
+        ["pid"],
+        cases=["set1"],
+        regime="paper",
+        controller_configs={"pid": {"elevation": {"kp": 40.0}}},
+        progress=False,
+    )
+    rows = res["sweeps"]["disturbance_scale"]["rows"]
+    for axis in ("azimuth", "elevation"):
+        a = [r for r in rows if r["reference"] == "set1" and r["axis"] == axis][0]
+        b = [r for r in suite["cases"] if r["axis"] == axis][0]
+        assert a["mean_abs_error_deg"] == pytest.approx(b["mean_abs_error_deg"])
+    default = [
+        r
+        for r in bench.run_suite("paper", ["pid"], cases=["set1"], regime="paper", progress=False)[0]["cases"]
+        if r["axis"] == "elevation"
+    ][0]
+    assert default["mean_abs_error_deg"] != pytest.approx(b["mean_abs_error_deg"], rel=1e-3)
+    # a bad configuration: one line, exit 2, nothing written
+    (tmp_path / "bad.json").write_text('{"elevation": {"gain": 1}}')
+    bad = tmp_path / "bad_out"
+    args = [
+        "--suite",
+        "robustness",
+        "--controllers",
+        "pid",
+        "--controller-config",
+        f"pid={tmp_path / 'bad.json'}",
+        "--out",
+        str(bad),
+        "--no-progress",
+    ]
+    assert bench.main(args) == 2
+    err = capsys.readouterr().err
+    assert "gain" in err and err.count("\n") == 1
+    assert not bad.exists()
+    with pytest.raises(ValueError, match="unknown case"):
+        robustness.run_robustness(["pid"], plants=0, sweeps=[], cases=["set9"], progress=False)
