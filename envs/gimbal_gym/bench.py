@@ -512,12 +512,15 @@ def run_suite(
     return results, traces
 
 
-def _fmt(values: list[float | None], digits: int = 3) -> str:
+def _fmt(values: list[float | None], digits: int = 3, kind: str = "g") -> str:
+    """One table cell: the value of one run, or mean ± (population) standard deviation over the
+    runs, ``digits`` significant (``kind="g"``) or decimal (``kind="f"``) digits; runs that
+    diverged (``None``) are counted."""
     ok = [v for v in values if v is not None]
     failed = len(values) - len(ok)
     if not ok:
         return "diverged" if failed else "-"
-    text = f"{ok[0]:.{digits}g}" if len(ok) == 1 else f"{np.mean(ok):.{digits}g} ± {np.std(ok):.2g}"
+    text = f"{ok[0]:.{digits}{kind}}" if len(ok) == 1 else f"{np.mean(ok):.{digits}{kind}} ± {np.std(ok):.2g}"
     return text + (f" ({failed} diverged)" if failed else "")
 
 
@@ -622,7 +625,7 @@ def markdown_tables(results: dict[str, Any]) -> str:
             for axis in AXES:
                 out.append(
                     f"| {ref} | {axis} | "
-                    + " | ".join(_fmt([r["reached_amplitude_deg"] for r in sel(ref, axis, n)], 4) for n in names)
+                    + " | ".join(_fmt([r["reached_amplitude_deg"] for r in sel(ref, axis, n)], 3, "f") for n in names)
                     + " |"
                 )
     imp = results["improvement_vs_pid"]
