@@ -122,7 +122,7 @@ mod tests {
     #[test]
     fn paper_presets_parse_and_share_the_pid() {
         let ControllerConfig::Pid(pid) = preset("pid", Regime::Paper).unwrap() else { panic!("pid") };
-        assert!(pid.feedforward, "the fit chose reference feedforward");
+        assert!(!pid.feedforward, "the fit chose the feedback-only cascade");
         assert_ne!(pid, PidConfig::default());
         let ControllerConfig::Inverse(inv) = preset("inverse", Regime::Paper).unwrap() else { panic!("inverse") };
         assert_eq!(inv.pid, pid, "the inverse-model compensation runs on the paper regime's PID");

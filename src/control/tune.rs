@@ -181,12 +181,12 @@ pub fn start_for(name: &str) -> Result<ControllerConfig> {
 
 /// The tuning of `name` ("pid" or "adrc") that produced `regime`'s preset: under `tuned` the
 /// pulse tuning from [`start_for`]; under `paper` the PID's fit to the paper's responses
-/// ([`crate::control::calibrate::fit_paper_pid`]) and the ADRC's pulse tuning with the setpoint
-/// law.
+/// ([`crate::control::calibrate::fit_paper_pid_multistart`], `max_evals` per start) and the
+/// ADRC's pulse tuning with the setpoint law.
 pub fn tune_regime(problem: &TuningProblem, name: &str, regime: Regime, max_evals: usize, progress: impl FnMut(usize, f64) -> ControlFlow<()>) -> Result<TuningResult> {
     match (regime, name) {
         (Regime::Tuned, _) => tune(problem, &start_for(name)?, max_evals, progress),
-        (Regime::Paper, "pid") => super::calibrate::fit_paper_pid(problem, &super::calibrate::fit_start(), max_evals, progress),
+        (Regime::Paper, "pid") => super::calibrate::fit_paper_pid_multistart(problem, max_evals, progress).map(|(best, _)| best),
         (Regime::Paper, "adrc") => {
             let start = AdrcConfig { azimuth: super::adrc::TUNING_START, elevation: super::adrc::TUNING_START, feedforward: false, ..AdrcConfig::default() };
             tune(problem, &ControllerConfig::Adrc(start), max_evals, progress)
