@@ -35,6 +35,9 @@ pub enum GimbalError {
         /// The shape that was given.
         got: String,
     },
+    /// A long computation was stopped by its caller (the Python bindings: Ctrl-C).
+    #[error("interrupted")]
+    Interrupted,
 }
 
 impl GimbalError {

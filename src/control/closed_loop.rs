@@ -46,6 +46,12 @@ pub const MAX_RUN_STEPS: usize = 10_000_000;
 /// Reset `plant` to the references' initial state and run `controller` for `duration` s (at most
 /// [`MAX_RUN_STEPS`] control periods).
 pub fn run(plant: &mut Plant, controller: &mut dyn Controller, refs: &AxisReferences, duration: f64) -> Result<Trace> {
+    run_with(plant, controller, refs, duration, || Ok(()))
+}
+
+/// [`run`], calling `check()` every 256 control periods; its error stops the run (the bindings
+/// stop on Ctrl-C this way).
+pub fn run_with(plant: &mut Plant, controller: &mut dyn Controller, refs: &AxisReferences, duration: f64, mut check: impl FnMut() -> Result<()>) -> Result<Trace> {
     refs.validate()?;
     let dt = plant.config().options.control_dt;
     let steps = (duration / dt).round();
@@ -67,6 +73,9 @@ pub fn run(plant: &mut Plant, controller: &mut dyn Controller, refs: &AxisRefere
         delta_u: Vec::with_capacity(n),
     };
     for k in 0..n {
+        if k % 256 == 0 {
+            check()?;
+        }
         let t = k as f64 * dt;
         let measured = plant.signals().measured;
         let u = controller.step(&ControlInput { t, reference: refs.eval(t), measured: &measured })?;

@@ -62,6 +62,12 @@ pub struct Trajectory {
 
 /// Simulate from `x0` (currents `i0`) under `inputs`, one per sample.
 pub fn simulate(model: &Model, x0: State, i0: Vec2, inputs: &[Vec2], kind: InputKind, opts: &OpenLoop) -> Result<Trajectory> {
+    simulate_with(model, x0, i0, inputs, kind, opts, || Ok(()))
+}
+
+/// [`simulate`], calling `check()` every 256 samples; its error stops the run (the bindings stop
+/// on Ctrl-C this way).
+pub fn simulate_with(model: &Model, x0: State, i0: Vec2, inputs: &[Vec2], kind: InputKind, opts: &OpenLoop, mut check: impl FnMut() -> Result<()>) -> Result<Trajectory> {
     if !(opts.dt.is_finite() && opts.dt > 0.0) {
         return Err(GimbalError::config("dt", format!("must be finite and > 0 s, got {}", opts.dt)));
     }
@@ -104,6 +110,9 @@ pub fn simulate(model: &Model, x0: State, i0: Vec2, inputs: &[Vec2], kind: Input
     let (mut x, mut i, mut euler) = (x0, i0, opts.euler321);
     let mut t = 0.0;
     for (k, u) in inputs.iter().enumerate() {
+        if k % 256 == 0 {
+            check()?;
+        }
         out.t.push(k as f64 * opts.dt);
         out.states.push(x);
         out.currents.push(i);

@@ -8,10 +8,10 @@ use pyo3::types::{PyDict, PyString};
 use super::arrays::{output, rows, vector};
 use super::params::to_json_value;
 use super::plant::value_to_py;
-use super::progress::Progress;
+use super::progress::{Interrupts, Progress};
 use super::randomize::resolve_spec;
 use super::errors;
-use crate::control::closed_loop::run as run_loop;
+use crate::control::closed_loop::run_with as run_loop;
 use crate::control::tune::{start_for, tune_regime, TuningProblem, DEFAULT_EVALUATIONS};
 
 const _: () = assert!(DEFAULT_EVALUATIONS == 300, "keep tune()'s default in step");
@@ -158,7 +158,9 @@ pub(crate) fn run<'py>(
     };
     let mut p = Plant::new(cfg, key(seed, env_index, episode, Stream::Noise)).map_err(|e| errors::to_py(e, ""))?;
     let inner = &mut controller.inner;
-    let tr = py.detach(|| run_loop(&mut p, inner.as_mut(), &refs, duration)).map_err(|e| errors::to_py(e, "closed loop"))?;
+    let mut interrupts = Interrupts::new();
+    let tr = py.detach(|| run_loop(&mut p, inner.as_mut(), &refs, duration, || interrupts.check())).map_err(|e| errors::to_py(e, "closed loop"));
+    let tr = interrupts.finish(tr)?;
     let n = tr.t.len();
     let d = PyDict::new(py);
     d.set_item("t", tr.t.clone().into_pyarray(py))?;

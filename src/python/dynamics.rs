@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::arrays::{common_batch, output, rows, single, Rows};
+use super::progress::Interrupts;
 use super::{errors, params};
 use crate::error::GimbalError;
 use crate::math::{State, Vec2, Vec3};
@@ -20,7 +21,7 @@ use crate::model::reduced::Reduced;
 use crate::model::{BaseMotion, Formulation, Model};
 use crate::plant::base_motion::ConstantAcceleration;
 use crate::plant::integrator::{CurrentModel, Motors, DEFAULT_PHYSICS_DT};
-use crate::plant::open_loop::{simulate as run_open_loop, InputKind, OpenLoop};
+use crate::plant::open_loop::{simulate_with as run_open_loop, InputKind, OpenLoop};
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(forward, m)?)?;
@@ -107,10 +108,14 @@ fn solve_each<'py>(
     }
     let batch = common_batch(&named)?;
     let n = batch.unwrap_or(1);
+    let mut interrupts = Interrupts::new();
     let result = py.detach(|| -> Result<(Vec<f64>, Vec<f64>), (usize, GimbalError)> {
         let mut out = Vec::with_capacity(2 * n);
         let mut reactions = Vec::with_capacity(10 * n);
         for k in 0..n {
+            if k % 1024 == 0 {
+                interrupts.check().map_err(|e| (k, e))?;
+            }
             let xs = state_of(x.row(k));
             let us = Vec2::new(u.row(k)[0], u.row(k)[1]);
             let fs = Vec2::new(fr.row(k)[0], fr.row(k)[1]);
@@ -121,7 +126,7 @@ fn solve_each<'py>(
         }
         Ok((out, reactions))
     });
-    let (out, reactions) = result.map_err(|(k, e)| errors::to_py(e, &sample_context(batch, k)))?;
+    let (out, reactions) = interrupts.finish(result.map_err(|(k, e)| errors::to_py(e, &sample_context(batch, k))))?;
     Ok((output(py, out, 2, batch)?, output(py, reactions, 10, batch)?))
 }
 
@@ -187,11 +192,15 @@ fn reduced<'py>(
     }
     let batch = common_batch(&named)?;
     let n = batch.unwrap_or(1);
-    let (mass, bias) = py
+    let mut interrupts = Interrupts::new();
+    let reduced = py
         .detach(|| -> Result<(Vec<f64>, Vec<f64>), (usize, GimbalError)> {
             let mut mass = Vec::with_capacity(4 * n);
             let mut bias = Vec::with_capacity(2 * n);
             for k in 0..n {
+                if k % 1024 == 0 {
+                    interrupts.check().map_err(|e| (k, e))?;
+                }
                 let fs = Vec2::new(fr.row(k)[0], fr.row(k)[1]);
                 let red = Reduced::new(&m, &state_of(x.row(k)), &b.at(k), &fs).map_err(|e| (k, e))?;
                 // row-major 2x2
@@ -200,7 +209,8 @@ fn reduced<'py>(
             }
             Ok((mass, bias))
         })
-        .map_err(|(k, e)| errors::to_py(e, &sample_context(batch, k)))?;
+        .map_err(|(k, e)| errors::to_py(e, &sample_context(batch, k)));
+    let (mass, bias) = interrupts.finish(reduced)?;
     let mass_arr = output(py, mass, 4, batch)?;
     let shape: Vec<usize> = match batch {
         None => vec![2, 2],
@@ -311,9 +321,11 @@ fn simulate<'py>(
         reactions,
     };
     let inputs_v: Vec<Vec2> = (0..u.batch.unwrap_or(0)).map(|k| Vec2::new(u.row(k)[0], u.row(k)[1])).collect();
+    let mut interrupts = Interrupts::new();
     let traj = py
-        .detach(|| run_open_loop(&m, state_of(&x0), Vec2::new(i0[0], i0[1]), &inputs_v, kind, &opts))
-        .map_err(|e| errors::to_py(e, "simulate"))?;
+        .detach(|| run_open_loop(&m, state_of(&x0), Vec2::new(i0[0], i0[1]), &inputs_v, kind, &opts, || interrupts.check()))
+        .map_err(|e| errors::to_py(e, "simulate"));
+    let traj = interrupts.finish(traj)?;
     let n = inputs_v.len();
     let out = PyDict::new(py);
     out.set_item("t", traj.t.into_pyarray(py))?;

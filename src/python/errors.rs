@@ -45,5 +45,7 @@ pub(crate) fn to_py(e: GimbalError, context: &str) -> PyErr {
         }),
         GimbalError::Singular { what } => SingularSystemError::new_err(format!("{prefix}singular system: {what}")),
         e @ GimbalError::Shape { .. } => PyValueError::new_err(format!("{prefix}{e}")),
+        // normally replaced by the signal handler's exception (see progress::Interrupts)
+        GimbalError::Interrupted => pyo3::exceptions::PyKeyboardInterrupt::new_err(format!("{prefix}interrupted")),
     }
 }

@@ -18,6 +18,11 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // Load numpy's C API now: loaded lazily, a Ctrl-C during the first array-returning call
+    // made the capsule import fail inside the numpy crate, which panicked. A failure here is an
+    // ordinary ImportError (or KeyboardInterrupt) of `import gimbal_gym`.
+    m.py().import("numpy")?;
+    numpy::PyArray1::<f64>::zeros(m.py(), [0], false);
     errors::register(m)?;
     m.add_class::<params::PyParams>()?;
     dynamics::register(m)?;

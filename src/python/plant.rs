@@ -161,14 +161,20 @@ impl PyPlant {
         let n = u.batch.ok_or_else(|| pyo3::exceptions::PyValueError::new_err("`commands` must have shape (K, 2)"))?;
         let mut out: Vec<Signals> = Vec::with_capacity(n);
         let plant = &mut self.plant;
-        py.detach(|| -> Result<(), (usize, crate::GimbalError)> {
-            for k in 0..n {
-                let r = u.row(k);
-                out.push(*plant.step(&Vec2::new(r[0], r[1])).map_err(|e| (k, e))?);
-            }
-            Ok(())
-        })
-        .map_err(|(k, e)| errors::to_py(e, &format!("step {k}")))?;
+        let mut interrupts = super::progress::Interrupts::new();
+        let r = py
+            .detach(|| -> Result<(), (usize, crate::GimbalError)> {
+                for k in 0..n {
+                    if k % 256 == 0 {
+                        interrupts.check().map_err(|e| (k, e))?;
+                    }
+                    let r = u.row(k);
+                    out.push(*plant.step(&Vec2::new(r[0], r[1])).map_err(|e| (k, e))?);
+                }
+                Ok(())
+            })
+            .map_err(|(k, e)| errors::to_py(e, &format!("step {k}")));
+        interrupts.finish(r)?;
         let np = py.import("numpy")?;
         let d = PyDict::new(py);
         let stack = |f: &dyn Fn(&Signals) -> Vec<f64>, w: usize| -> PyResult<Bound<'py, PyAny>> {

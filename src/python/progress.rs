@@ -1,9 +1,10 @@
 //! Progress callbacks of long Rust computations (training, tuning) that run without the GIL:
 //! each report re-attaches to Python, checks for signals (so Ctrl-C stops the computation) and
 //! calls the user's callback; an exception from either stops the computation and is raised once
-//! it has returned.
+//! it has returned. [`Interrupts`] does the signal check alone, for loops with no callback.
 
 use std::ops::ControlFlow;
+use std::time::{Duration, Instant};
 
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -56,6 +57,57 @@ impl Progress {
     }
 
     /// `result`, unless a report failed: then its exception.
+    pub(crate) fn finish<T>(self, result: PyResult<T>) -> PyResult<T> {
+        match self.failure {
+            Some(e) => Err(e),
+            None => result,
+        }
+    }
+}
+
+/// How often a long computation checks for signals.
+pub(crate) const SIGNAL_INTERVAL: Duration = Duration::from_millis(50);
+
+/// Signal checks for a long loop that runs without the GIL: [`Interrupts::poll`] re-attaches at
+/// most every [`SIGNAL_INTERVAL`] and runs Python's signal handlers, so Ctrl-C raises
+/// `KeyboardInterrupt` promptly; [`Interrupts::finish`] raises it once the loop has stopped.
+pub(crate) struct Interrupts {
+    last: Instant,
+    failure: Option<PyErr>,
+}
+
+impl Interrupts {
+    pub(crate) fn new() -> Self {
+        Self { last: Instant::now(), failure: None }
+    }
+
+    /// `Break` once a signal handler has raised (then keep returning `Break`).
+    pub(crate) fn poll(&mut self) -> ControlFlow<()> {
+        if self.failure.is_some() {
+            return ControlFlow::Break(());
+        }
+        if self.last.elapsed() < SIGNAL_INTERVAL {
+            return ControlFlow::Continue(());
+        }
+        self.last = Instant::now();
+        match Python::attach(|py| py.check_signals()) {
+            Ok(()) => ControlFlow::Continue(()),
+            Err(e) => {
+                self.failure = Some(e);
+                ControlFlow::Break(())
+            }
+        }
+    }
+
+    /// [`Interrupts::poll`] as a `Result` for `?` in a loop: `Err(Interrupted)` on a signal.
+    pub(crate) fn check(&mut self) -> crate::Result<()> {
+        match self.poll() {
+            ControlFlow::Continue(()) => Ok(()),
+            ControlFlow::Break(()) => Err(crate::GimbalError::Interrupted),
+        }
+    }
+
+    /// `result`, unless a signal handler raised: then its exception.
     pub(crate) fn finish<T>(self, result: PyResult<T>) -> PyResult<T> {
         match self.failure {
             Some(e) => Err(e),

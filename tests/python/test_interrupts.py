@@ -1,0 +1,83 @@
+"""Ctrl-C during long Rust calls: each checks for signals about every 50 ms with the GIL released,
+so SIGINT raises KeyboardInterrupt promptly (it used to wait for the whole call, 38 s and more),
+and the object it was called on stays usable."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytestmark = pytest.mark.skipif(os.name != "posix", reason="sends SIGINT to a child process")
+
+# Each call runs for several seconds (5-30 s on 2 cores); the child prints READY before it and, after the
+# KeyboardInterrupt, the seconds it took and whether a short follow-up call on the same objects
+# works.
+CALLS = {
+    "controllers.run": (
+        "c = ctl.PID()",
+        "ctl.run(c, reference.paper_set(1), 30.0, spec=FINE)",
+        "ctl.run(c, reference.paper_set(1), 0.01, spec=FINE)",
+    ),
+    "Plant.run": (
+        "p = gg.Plant(spec=FINE); p.reset([0, 0, 0, 0]); u = np.zeros((100_000, 2))",
+        "p.run(u)",
+        "p.run(np.zeros((3, 2)))",
+    ),
+    "dynamics.forward": (
+        "x = np.zeros((5_000_000, 4))",
+        "gg.dynamics.forward(x, [0.01, 0.0])",
+        "gg.dynamics.forward(x[:3], [0.01, 0.0])",
+    ),
+    "dynamics.simulate": (
+        "u = np.zeros((100_000, 2))",
+        "gg.dynamics.simulate([0, 0, 0, 0], u, dt=1e-3, physics_dt=1e-5, input='voltage')",
+        "gg.dynamics.simulate([0, 0, 0, 0], u[:3], dt=1e-3, input='voltage')",
+    ),
+}
+
+CHILD = """
+import sys, time
+import numpy as np
+import gimbal_gym as gg
+from gimbal_gym import controllers as ctl, reference
+spec = gg.RandomizationSpec.preset("paper").to_dict()
+spec["nominal"]["options"]["physics_dt"] = 1e-5  # 100 substeps a period: slow enough to interrupt
+FINE = gg.RandomizationSpec.from_dict(spec)
+{setup}
+print("READY", flush=True)
+t0 = time.perf_counter()
+try:
+    {call}
+except KeyboardInterrupt:
+    took = time.perf_counter() - t0
+    {after}
+    print(f"INTERRUPTED {{took:.3f}}", flush=True)
+    sys.exit(0)
+print("FINISHED", flush=True)
+"""
+
+
+@pytest.mark.parametrize("name", sorted(CALLS))
+def test_sigint_interrupts_long_calls_promptly(name):
+    setup, call, after = CALLS[name]
+    code = CHILD.format(setup=setup, call=call, after=after)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        assert proc.stdout.readline().strip() == "READY", proc.stderr.read() if proc.stderr else ""
+        time.sleep(0.3)
+        sent = time.perf_counter()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+        waited = time.perf_counter() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0 and "INTERRUPTED" in out, (name, out, err[-2000:])
+    # 50 ms checks; the bound leaves room for a loaded CI machine (the call itself runs 5 s or more)
+    assert waited < 1.5, f"{name}: KeyboardInterrupt {waited:.2f} s after SIGINT"
