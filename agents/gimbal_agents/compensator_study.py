@@ -21,7 +21,7 @@ import numpy as np
 
 import gimbal_gym as gg
 from gimbal_agents.train_compensator import train
-from gimbal_gym import bench
+from gimbal_gym import atomic, bench
 
 
 def mean_errors(results: dict, controller: str, axis: str) -> list[float]:
@@ -72,8 +72,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         }
         for axis in ("azimuth", "elevation")
     }
-    with open(os.path.join(args.out, "study.json"), "w", encoding="utf-8") as f:
-        json.dump(study, f, indent=1)
+    atomic.write_json(os.path.join(args.out, "study.json"), study, sort_keys=False)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -93,7 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(os.path.join(args.out, "study.png"), dpi=110)
+    atomic.save_figure(fig, os.path.join(args.out, "study.png"))
     print(json.dumps(study, indent=1))
     return 0
 

@@ -100,6 +100,7 @@ from typing import Any
 import numpy as np
 
 import gimbal_gym as gg
+from gimbal_gym import atomic
 from gimbal_gym.plantfile import PLANT_KEYS, apply_plant_file, load_plant_file
 
 __all__ = [
@@ -819,39 +820,19 @@ def figures(result: Mapping[str, Any], runs: Mapping[str, Run]) -> dict[str, byt
     return out
 
 
-def _atomic_write(path: str, data: bytes) -> None:
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=d)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; give it a plain file's mode
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def write_figures(result: Mapping[str, Any], runs: Mapping[str, Run], out_dir: str) -> list[str]:
     """Write Figs. 11 and 12 into ``out_dir`` (atomically); returns the paths."""
     paths = []
     for name, data in figures(result, runs).items():
         path = os.path.join(out_dir, name)
-        _atomic_write(path, data)
+        atomic.write_bytes(path, data)
         paths.append(path)
     return paths
 
 
 def write_json(result: Mapping[str, Any], path: str) -> None:
     """Write ``result`` as JSON to ``path`` atomically."""
-    _atomic_write(path, (json.dumps(result, indent=1, allow_nan=False) + "\n").encode("utf-8"))
+    atomic.write_json(path, result, sort_keys=False)
 
 
 # --- command line ------------------------------------------------------------------------------
@@ -932,7 +913,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         files = []
         for name, data in pngs.items():
-            _atomic_write(os.path.join(args.out, name), data)
+            atomic.write_bytes(os.path.join(args.out, name), data)
             files.append(name)
         result["files"] = ["identification.json", *files]
         result["wall_time_s"] = time.perf_counter() - t0

@@ -21,7 +21,6 @@ that set: the remaining error is the loop's own lag, which only the measured res
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -30,6 +29,7 @@ import gymnasium as gym
 import numpy as np
 
 import gimbal_gym as gg
+from gimbal_gym import atomic
 from gimbal_gym.envs import CompensationEnv
 
 STEPS = 3000  # the suite's 3 s per reference set
@@ -85,8 +85,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for i, axis in enumerate(("azimuth", "elevation")):
             print(f"| {r['set']} | {axis} | {r['none'][i]:.4f} | {r['paper'][i]:.4f} | {r['exact'][i]:.4f} | {r['fit_rms_nm'][i]:.4f} / {r['residual_rms_nm'][i]:.3f} |")
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as f:
-            json.dump(rows, f, indent=1)
+        atomic.write_json(args.json, rows, sort_keys=False)
     return 0
 
 

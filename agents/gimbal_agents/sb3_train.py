@@ -49,6 +49,8 @@ from collections.abc import Mapping, Sequence
 from importlib import resources
 from typing import Any
 
+from gimbal_gym import atomic
+
 try:
     from stable_baselines3.common.vec_env import VecEnvWrapper
 except ImportError:  # the sb3 extra is missing: train() reports it; --help still works
@@ -153,8 +155,7 @@ def learning_curve(monitor_csv: str, png: str, title: str) -> None:
     ax.set_title(title)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
+    atomic.save_figure(fig, png)
 
 
 class LogTrackingReward(VecEnvWrapper):
@@ -194,8 +195,7 @@ def _plants_name(flag: str | None, env_value: Any) -> str:
 
 def _write_obs_stats(venv: Any, path: str) -> None:
     stats = {"mean": venv.obs_rms.mean.tolist(), "var": venv.obs_rms.var.tolist(), "epsilon": float(venv.epsilon), "clip_obs": float(venv.clip_obs)}
-    with open(path, "w", encoding="utf-8") as f:
-        json.dump(stats, f, indent=1)
+    atomic.write_json(path, stats, sort_keys=False)
 
 
 def train(
@@ -273,7 +273,7 @@ def train(
         def _on_step(self) -> bool:
             if self.n_calls % self.save_freq == 0:
                 path = self._checkpoint_path(extension="zip")
-                self.model.save(path)
+                atomic.write_atomic(path, self.model.save)
                 if norm_obs:
                     _write_obs_stats(venv, os.path.splitext(path)[0] + ".obs_normalization.json")
             return True
@@ -282,7 +282,7 @@ def train(
     t0 = time.perf_counter()
     model.learn(total_timesteps=timesteps, callback=CallbackList([ckpt, Tqdm()]))
     train_s = time.perf_counter() - t0
-    model.save(os.path.join(out, "model.zip"))
+    atomic.write_atomic(os.path.join(out, "model.zip"), model.save)
     stats_path = os.path.join(out, "obs_normalization.json")
     if norm_obs:
         _write_obs_stats(venv, stats_path)
@@ -303,8 +303,7 @@ def train(
         "stable_baselines3": sb3.__version__,
         "gimbal_gym": gg.__version__,
     }
-    with open(os.path.join(out, "meta.json"), "w", encoding="utf-8") as f:
-        json.dump(meta, f, indent=1)
+    atomic.write_json(os.path.join(out, "meta.json"), meta, sort_keys=False)
     learning_curve(os.path.join(out, "monitor.csv"), os.path.join(out, "learning_curve.png"), f"{algo.upper()} on {env_id} ({meta['randomization']} plants)")
     return meta
 

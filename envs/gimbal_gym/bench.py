@@ -41,21 +41,19 @@ simulation diverges is recorded with ``"diverged": true`` and null metrics.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import os
 import sys
 import time
-import uuid
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
 import gimbal_gym as gg
-from gimbal_gym import metrics
+from gimbal_gym import atomic, metrics
 from gimbal_gym import reference as refs
 from gimbal_gym._args import positive_float
 from gimbal_gym.plantfile import apply_plant_file, load_plant_file
@@ -192,53 +190,6 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
 # "py:MODULE:CALLABLE") and its short name in tables: see gimbal_gym.policies.
 controller_factory = load_runner
 controller_name = runner_name
-
-
-def write_atomic(path: str, write: Callable[[IO[bytes]], Any]) -> None:
-    """Write a file atomically: ``write(f)`` fills a temporary file in the same directory, which
-    is flushed, fsynced and renamed over ``path`` (``os.replace``); on any error the temporary
-    file is removed and an earlier ``path`` stays as it was."""
-    directory = os.path.dirname(os.path.abspath(path))
-    tmp = os.path.join(directory, f".{os.path.basename(path)}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        with open(tmp, "xb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    with contextlib.suppress(OSError):  # the rename itself durable where the platform allows it
-        fd = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def write_json_atomic(path: str, obj: Any) -> None:
-    """``obj`` as indented JSON with sorted keys, written with :func:`write_atomic`."""
-    text = json.dumps(obj, indent=1, sort_keys=True)
-    write_atomic(path, lambda f: f.write(text.encode("utf-8")))
-
-
-def check_out_dir(path: str) -> str | None:
-    """Why ``path`` cannot be the output directory (``None`` if it can), without creating it:
-    an existing directory must be writable; otherwise its nearest existing parent must be a
-    writable directory."""
-    p = os.path.abspath(path)
-    if os.path.exists(p):
-        if not os.path.isdir(p):
-            return "exists and is not a directory"
-        return None if os.access(p, os.W_OK | os.X_OK) else "is not writable"
-    parent = os.path.dirname(p)
-    while not os.path.exists(parent):
-        parent = os.path.dirname(parent)
-    if not os.path.isdir(parent):
-        return f"cannot be created: {parent!r} is not a directory"
-    return None if os.access(parent, os.W_OK | os.X_OK) else f"cannot be created: {parent!r} is not writable"
 
 
 def _progress(total: int, enabled: bool):
@@ -647,14 +598,9 @@ RESPONSE_PLOTS = (
 
 
 def save_figure(fig: Any, path: str) -> None:
-    """Save a matplotlib figure as PNG atomically (:func:`write_atomic`) and close it."""
-    import matplotlib.pyplot as plt
-
+    """Lay out a matplotlib figure and save it as PNG atomically (:mod:`gimbal_gym.atomic`)."""
     fig.tight_layout()
-    try:
-        write_atomic(path, lambda f: fig.savefig(f, format="png", dpi=110))
-    finally:
-        plt.close(fig)
+    atomic.save_figure(fig, path)
 
 
 def _error_limits(ax: Any, results: Mapping[str, Any], ref: str, axis: str, names: Sequence[str], seed: int) -> None:
@@ -857,13 +803,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gimbal-gym bench: error: {msg}", file=sys.stderr)
         return 2
 
-    why = check_out_dir(args.out)
+    why = atomic.check_out_dir(args.out)
     if why:  # before the runs: a bad --out fails at once, and nothing is written on bad input
         return fail(f"--out {args.out!r}: {why}")
     if args.suite == "throughput":
         rows = throughput(seconds=args.seconds)
         os.makedirs(args.out, exist_ok=True)
-        write_json_atomic(
+        atomic.write_json(
             os.path.join(args.out, "throughput.json"),
             {
                 "suite": "throughput",
@@ -951,7 +897,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     try:
         os.makedirs(args.out, exist_ok=True)
-        write_json_atomic(os.path.join(args.out, "results.json"), results)
+        atomic.write_json(os.path.join(args.out, "results.json"), results)
         files = [] if args.no_plots else write_plots(results, traces, args.out)
     except OSError as e:
         print(f"gimbal-gym bench: error: writing to --out {args.out!r}: {e}", file=sys.stderr)

@@ -39,7 +39,7 @@ import numpy as np
 
 import gimbal_gym as gg
 
-from . import bench
+from . import atomic, bench
 
 __all__ = ["DEFAULT_CASES", "SWEEPS", "Sweep", "parse_sweep", "run_robustness", "sweep_spec"]
 
@@ -309,5 +309,5 @@ def save(results: Mapping[str, Any], out: str) -> str:
     """Write ``robustness.json`` to the directory ``out`` (created if missing), atomically."""
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, "robustness.json")
-    bench.write_json_atomic(path, results)
+    atomic.write_json(path, results)
     return path

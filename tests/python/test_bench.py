@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import gimbal_gym as gg
-from gimbal_gym import bench
+from gimbal_gym import atomic, bench
 
 CASE_KEYS = {
     "reference",
@@ -284,11 +284,11 @@ def test_a_failed_run_leaves_the_earlier_results_intact(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     with pytest.raises(OSError, match="disk full"):
-        bench.write_atomic(str(tmp_path / "results.json"), broken)
+        atomic.write_atomic(str(tmp_path / "results.json"), broken)
     assert (tmp_path / "results.json").read_bytes() == before
     assert sorted(os.listdir(tmp_path)) == ["results.json"]
     # a failure while writing is a failure (exit 1), not a usage error, and leaves the file too
-    monkeypatch.setattr(bench, "write_json_atomic", lambda path, obj: bench.write_atomic(path, broken))
+    monkeypatch.setattr(atomic, "write_json", lambda path, obj, **kw: atomic.write_atomic(path, broken))
     assert (
         bench.main(["--controllers", "pid", "--cases", "set2", "--out", str(tmp_path), "--no-progress", "--no-plots"])
         == 1

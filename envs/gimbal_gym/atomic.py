@@ -1,0 +1,83 @@
+"""Output files written atomically: a reader (or a later run) sees either the previous file or the
+complete new one, never a truncated one, and a failed run leaves earlier outputs as they were.
+
+Each file is written to a temporary file in the same directory, flushed and fsynced, then renamed
+over the target (``os.replace``); the directory is fsynced so that the rename is durable where the
+platform allows it. On any error the temporary file is removed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import uuid
+from collections.abc import Callable
+from typing import IO, Any
+
+__all__ = ["check_out_dir", "save_figure", "write_atomic", "write_bytes", "write_json", "write_text"]
+
+
+def write_atomic(path: str, write: Callable[[IO[bytes]], Any]) -> None:
+    """Write ``path`` atomically: ``write(f)`` fills a binary temporary file beside it."""
+    directory = os.path.dirname(os.path.abspath(path))
+    tmp = os.path.join(directory, f".{os.path.basename(path)}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        with open(tmp, "xb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    with contextlib.suppress(OSError):
+        fd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def write_bytes(path: str, data: bytes) -> None:
+    """``data`` into ``path``, atomically."""
+    write_atomic(path, lambda f: f.write(data))
+
+
+def write_text(path: str, text: str) -> None:
+    """``text`` (UTF-8) into ``path``, atomically."""
+    write_bytes(path, text.encode("utf-8"))
+
+
+def write_json(path: str, obj: Any, *, sort_keys: bool = True, indent: int = 1) -> None:
+    """``obj`` as JSON into ``path``, atomically. NaN and infinity are refused (``ValueError``):
+    they are not JSON."""
+    write_text(path, json.dumps(obj, indent=indent, sort_keys=sort_keys, allow_nan=False) + "\n")
+
+
+def save_figure(fig: Any, path: str, dpi: int = 110) -> None:
+    """A matplotlib figure as PNG into ``path``, atomically; the figure is closed either way."""
+    import matplotlib.pyplot as plt
+
+    try:
+        write_atomic(path, lambda f: fig.savefig(f, format="png", dpi=dpi))
+    finally:
+        plt.close(fig)
+
+
+def check_out_dir(path: str) -> str | None:
+    """Why ``path`` cannot be an output directory (``None`` if it can), without creating it: an
+    existing directory must be writable; otherwise its nearest existing parent must be a writable
+    directory."""
+    p = os.path.abspath(path)
+    if os.path.exists(p):
+        if not os.path.isdir(p):
+            return "exists and is not a directory"
+        return None if os.access(p, os.W_OK | os.X_OK) else "is not writable"
+    parent = os.path.dirname(p)
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        return f"cannot be created: {parent!r} is not a directory"
+    return None if os.access(parent, os.W_OK | os.X_OK) else f"cannot be created: {parent!r} is not writable"
