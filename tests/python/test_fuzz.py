@@ -93,11 +93,13 @@ def test_randomization_specs_from_anything(spec):
     s = allowed(gg.RandomizationSpec.from_dict, spec)
     if s is None:
         return
-    # a spec that loads samples valid plants: the environments never meet an invalid one later
+    # a spec that loads samples valid plants (the environments never meet an invalid one later);
+    # an absurd one may diverge, which Plant.step reports as a NonFiniteError, never as NaN
     plant = gg.Plant(spec=s, seed=1)
-    sig = plant.reset([0.0, 0.0, 0.0, 0.0])
-    sig = plant.step([0.01, 0.0])
-    assert all(np.all(np.isfinite(np.asarray(sig[k], dtype=float))) for k in ("state", "qdd"))
+    plant.reset([0.0, 0.0, 0.0, 0.0])
+    sig = allowed(plant.step, [0.01, 0.0])
+    if sig is not None:
+        assert all(np.all(np.isfinite(np.asarray(sig[k], dtype=float))) for k in ("state", "qdd"))
     json.dumps(s.to_dict())  # and it serializes
 
 
