@@ -1,10 +1,16 @@
 //! Training: LM lowers the loss on every accepted step and fits a known smooth function; Adam
-//! trains too; data sets are deterministic and carry the environment's residual.
+//! trains too; data sets are deterministic and carry the environment's residual; the regime,
+//! the input mode and the references reach the data; the limits stop training with their
+//! reason; a diverged run raises.
 
 use std::ops::ControlFlow;
 use gimbal_gym::control::mlp::Mlp;
 use gimbal_gym::learn::adam::{train_adam, AdamOptions};
-use gimbal_gym::learn::dataset::{generate, DatasetConfig};
+use gimbal_gym::control::mlp_comp::PidMlpConfig;
+use gimbal_gym::control::Regime;
+use gimbal_gym::learn::dataset::{generate, DatasetConfig, NnInput};
+use gimbal_gym::learn::{STOP_MAX_ITER, STOP_MAX_SECONDS, STOP_MIN_GRAD, STOP_MU_MAX, STOP_VALIDATION};
+use gimbal_gym::GimbalError;
 use gimbal_gym::learn::lm::{train_lm, LmOptions};
 use gimbal_gym::learn::Dataset;
 use gimbal_gym::task::{Env, ReferenceDistribution, TaskConfig};
@@ -75,4 +81,158 @@ fn dataset_is_deterministic_and_equals_the_env_residual() {
         let r = env.references().eval(k as f64 * 1e-3);
         assert_eq!(&a.x[6 * k..6 * k + 4], &[r[0].pos, r[1].pos, r[0].vel, r[1].vel]);
     }
+}
+
+/// FNV-1a (64 bit) over the little-endian bytes of `values`: the data sets' checksums below were
+/// computed with main's code before the regime, input and reference options existed (the same
+/// checksum in Python: tests/python/test_train_compensator.py).
+fn fnv(values: &[&[f64]]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for v in values {
+        for x in v.iter() {
+            for b in x.to_le_bytes() {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+    h
+}
+
+#[test]
+fn the_default_dataset_is_bitwise_what_it_was() {
+    // the tuned regime, the ideal-inverse input, the sweep plus three coverage sweeps
+    let d = generate(&DatasetConfig { duration: 0.5, ..DatasetConfig::default() }).unwrap();
+    assert_eq!(d.len(), 2000);
+    assert_eq!(fnv(&[&d.x, &d.y]), 0xb7c0_4206_e243_2707, "the default data set changed");
+    // naming the defaults explicitly changes nothing
+    let explicit = DatasetConfig { duration: 0.5, regime: Regime::Tuned, controller: Some(serde_json::json!({})), nn_input: NnInput::DesiredInverse, ..DatasetConfig::default() };
+    assert_eq!(generate(&explicit).unwrap(), d);
+}
+
+#[test]
+fn the_regime_changes_the_residual_but_not_the_desired_inverse_input() {
+    let cfg = DatasetConfig { duration: 0.5, coverage_deg: vec![], ..DatasetConfig::default() };
+    let tuned = generate(&cfg).unwrap();
+    let paper = generate(&DatasetConfig { regime: Regime::Paper, ..cfg.clone() }).unwrap();
+    // the input is a function of the reference alone
+    assert_eq!(paper.x, tuned.x);
+    // the paper PID tracks worse, so the plant moves differently and the residual differs
+    let diff = paper.y.iter().zip(&tuned.y).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(diff > 1e-4, "largest residual difference {diff} N m: the regime did not reach the env");
+    // a partial controller is merged over the regime's preset: a zero position gain changes it
+    let soft = generate(&DatasetConfig { regime: Regime::Paper, controller: Some(serde_json::json!({"azimuth": {"kp": 1.0}})), ..cfg.clone() }).unwrap();
+    assert_ne!(soft.y, paper.y);
+    let bad = generate(&DatasetConfig { controller: Some(serde_json::json!({"azimuth": {"kp": -1.0}})), ..cfg }).unwrap_err();
+    assert!(bad.to_string().contains("controller.azimuth.kp"), "{bad}");
+}
+
+#[test]
+fn the_pid_torque_input_is_the_envs_pid_torque() {
+    let cfg = DatasetConfig { duration: 0.3, coverage_deg: vec![], regime: Regime::Paper, nn_input: NnInput::PidTorque, ..DatasetConfig::default() };
+    let d = generate(&cfg).unwrap();
+    let task = TaskConfig::from_json(&serde_json::json!({"episode_steps": 300, "regime": "paper", "reference": {"fixed": AxisReferences::training_sweep(0.3)}}).to_string()).unwrap();
+    let mut env = Env::new(task, 0).unwrap();
+    env.reset(Some(0)).unwrap();
+    for k in 0..300 {
+        env.step([0.0, 0.0]).unwrap();
+        let info = env.info();
+        assert_eq!(&d.x[6 * k + 4..6 * k + 6], info.u_d.as_slice(), "step {k}");
+        assert_eq!(&d.y[2 * k..2 * k + 2], info.delta_u_true.as_slice());
+    }
+    // positions and velocities are the same as under the default input
+    let desired = generate(&DatasetConfig { nn_input: NnInput::DesiredInverse, ..cfg }).unwrap();
+    for k in 0..300 {
+        assert_eq!(&d.x[6 * k..6 * k + 4], &desired.x[6 * k..6 * k + 4]);
+    }
+}
+
+#[test]
+fn references_replace_the_sweeps_and_bad_ones_are_named() {
+    let sine = |a: f64, f: f64, cosine: bool| {
+        let kind = if cosine { "cosine" } else { "sine" };
+        serde_json::json!({"kind": kind, "amplitude": a.to_radians(), "freq_hz": f})
+    };
+    let refs: Vec<AxisReferences> = [(5.0, 3.0), (2.0, 5.0)]
+        .iter()
+        .map(|&(a, f)| serde_json::from_value(serde_json::json!({"azimuth": sine(a, f, false), "elevation": sine(a, f, true)})).unwrap())
+        .collect();
+    let cfg = DatasetConfig { duration: 0.2, references: refs.clone(), episodes: 2, ..DatasetConfig::default() };
+    let d = generate(&cfg).unwrap();
+    assert_eq!(d.len(), 2 * 2 * 200, "two references, two plants, 200 steps each (no coverage sweeps)");
+    let r = refs[1].eval(0.05);
+    let k = 2 * 200 + 50; // the second reference's first plant, step 50
+    assert_eq!(&d.x[6 * k..6 * k + 4], &[r[0].pos, r[1].pos, r[0].vel, r[1].vel]);
+    let mut bad = refs.clone();
+    bad[1].azimuth = serde_json::from_value(serde_json::json!({"kind": "sine", "amplitude": 0.1, "freq_hz": -1.0})).unwrap();
+    let e = generate(&DatasetConfig { references: bad, ..cfg.clone() }).unwrap_err().to_string();
+    assert!(e.contains("references[1]"), "{e}");
+    let e = generate(&DatasetConfig { reference: Some(refs[0].clone()), ..cfg }).unwrap_err().to_string();
+    assert!(e.contains("references"), "{e}");
+}
+
+fn quiet(_: usize, _: f64, _: f64) -> ControlFlow<()> {
+    ControlFlow::Continue(())
+}
+
+#[test]
+fn lm_limits_stop_training_with_their_reason() {
+    let data = smooth_function_data(300);
+    let fresh = || Mlp::new(&[2, 6, 1], 2).unwrap();
+    // the iteration limit (patience large so that early stopping does not come first)
+    let rep = train_lm(&mut fresh(), &data, &LmOptions { max_iter: 3, patience: 100, ..LmOptions::default() }, quiet).unwrap();
+    assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (3, STOP_MAX_ITER));
+    // the wall-time cap: checked after every accepted step, so one step is always taken
+    let rep = train_lm(&mut fresh(), &data, &LmOptions { max_iter: 1000, patience: 1000, max_seconds: Some(1e-9), ..LmOptions::default() }, quiet).unwrap();
+    assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (1, STOP_MAX_SECONDS));
+    // the gradient limit: any gradient is below 1e9 before the first step
+    let mut m = fresh();
+    let before = m.clone();
+    let rep = train_lm(&mut m, &data, &LmOptions { min_grad: 1e9, ..LmOptions::default() }, quiet).unwrap();
+    assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (0, STOP_MIN_GRAD));
+    assert_eq!(m.params(), before.params(), "no step was taken");
+    // trainlm's limits: at most 1000 epochs, and the limit that stops it is named
+    let rep = train_lm(&mut fresh(), &data, &LmOptions::trainlm(), quiet).unwrap();
+    match rep.stop_reason.as_str() {
+        STOP_MAX_ITER => assert_eq!(rep.history.len(), 1000),
+        r => assert!([STOP_VALIDATION, STOP_MIN_GRAD, STOP_MU_MAX].contains(&r) && rep.history.len() < 1000, "{r} after {}", rep.history.len()),
+    }
+    let t = LmOptions::trainlm();
+    assert_eq!((t.max_iter, t.patience, t.mu, t.mu_dec, t.mu_inc, t.mu_max, t.min_grad, t.goal, t.max_seconds), (1000, 6, 1e-3, 0.1, 10.0, 1e10, 1e-7, 0.0, None));
+    // bad limits are named
+    for (o, field) in [(LmOptions { max_seconds: Some(0.0), ..LmOptions::default() }, "max_seconds"), (LmOptions { min_grad: -1.0, ..LmOptions::default() }, "min_grad")] {
+        let e = train_lm(&mut fresh(), &data, &o, quiet).unwrap_err().to_string();
+        assert!(e.contains(field), "{e}");
+    }
+}
+
+#[test]
+fn adam_stops_on_its_wall_time_cap_and_raises_on_divergence() {
+    let data = smooth_function_data(200);
+    let rep = train_adam(&mut Mlp::new(&[2, 6, 1], 1).unwrap(), &data, &AdamOptions { epochs: 500, patience: 500, max_seconds: Some(1e-9), ..AdamOptions::default() }, quiet).unwrap();
+    assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (1, STOP_MAX_SECONDS));
+    let e = train_adam(&mut Mlp::new(&[2, 6, 1], 1).unwrap(), &data, &AdamOptions { epochs: 50, lr: 1e300, ..AdamOptions::default() }, quiet);
+    assert!(matches!(e, Err(GimbalError::NonFinite { .. })), "a diverged run must not report success: {e:?}");
+}
+
+#[test]
+fn lm_raises_on_a_network_that_overflows() {
+    let data = smooth_function_data(100);
+    let mut m = Mlp::new(&[2, 4, 1], 0).unwrap();
+    let huge = vec![1e300; m.n_params()];
+    m.set_params(&huge);
+    let e = train_lm(&mut m, &data, &LmOptions::default(), quiet);
+    assert!(matches!(e, Err(GimbalError::NonFinite { .. })), "{e:?}");
+}
+
+#[test]
+fn pid_mlp_config_without_nn_input_still_loads() {
+    // a configuration written before `nn_input` existed: the default input
+    let mlp = Mlp::new(&[6, 3, 2], 0).unwrap();
+    let old = format!("{{\"mlp\": {}}}", mlp.to_json());
+    let cfg: PidMlpConfig = serde_json::from_str(&old).unwrap();
+    assert_eq!(cfg.nn_input, NnInput::DesiredInverse);
+    let lit: PidMlpConfig = serde_json::from_str(&format!("{{\"mlp\": {}, \"nn_input\": \"pid_torque\"}}", mlp.to_json())).unwrap();
+    assert_eq!(lit.nn_input, NnInput::PidTorque);
+    assert!(serde_json::from_str::<PidMlpConfig>(&format!("{{\"mlp\": {}, \"nn_input\": \"torque\"}}", mlp.to_json())).is_err());
 }

@@ -1,11 +1,14 @@
 //! The paper's NN-based controller (Fig. 14): the cascaded PID's torque plus the MLP
-//! compensation, `u = u_pid - delta_u_hat(r_d, r_d_dot, u_d)` (DESIGN §3), limited to the torque
-//! limit; `u_d` is the ideal inverse torque of the desired motion, as in training
-//! ([`crate::learn::dataset::inputs`]).
+//! compensation, `u = u_pid - delta_u_hat(r_d, r_d_dot, u_d)` (the residual's sign convention:
+//! `delta_u = u'_d - u_applied`, cancelled by subtracting it), limited to the torque limit.
+//! `nn_input` says what `u_d` is, and must be what the network was trained with
+//! ([`crate::learn::dataset::NnInput`]): the ideal inverse torque of the desired motion (the
+//! default) or the PID's torque of this step (Fig. 14 as drawn).
 
 use serde::{Deserialize, Serialize};
 
 use super::mlp::Mlp;
+use crate::learn::dataset::{inputs_for, NnInput};
 use super::pid::{Pid, PidConfig};
 use super::{ControlInput, Controller};
 use crate::error::{GimbalError, Result};
@@ -20,6 +23,9 @@ pub struct PidMlpConfig {
     pub pid: PidConfig,
     /// The trained compensator (6 inputs `r_az, r_el, r_dot_az, r_dot_el, u_d_az, u_d_el`, 2 outputs).
     pub mlp: Mlp,
+    /// What the `u_d` inputs are (default `desired_inverse`).
+    #[serde(default)]
+    pub nn_input: NnInput,
 }
 
 /// PID + MLP compensation.
@@ -50,7 +56,7 @@ impl Controller for PidMlp {
 
     fn step(&mut self, input: &ControlInput<'_>) -> Result<Vec2> {
         let u_pid = self.pid.step(input)?;
-        let x = crate::learn::dataset::inputs(&self.ideal, &input.reference)?;
+        let x = inputs_for(self.cfg.nn_input, &self.ideal, &input.reference, &u_pid)?;
         let mut du = [0.0; 2];
         self.cfg.mlp.predict(&x, &mut du);
         let u_d = u_pid;

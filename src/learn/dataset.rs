@@ -1,13 +1,26 @@
-//! Training data for the compensator (Fig. 13): roll out Compensation-v0 with zero action over
-//! the paper's training sweep, recording `{(r_d, r_d_dot, u_d), delta_u}` at every step, where
-//! `u_d` is the ideal inverse dynamics of the desired motion (the first block of Fig. 13: a
-//! function of the reference alone, so the trained compensator acts as a feedforward term and
-//! does not feed on the PID's own correction). The residual is the plant's (true or measured;
-//! by the ideal or the simple inverse model), the same value the environment reports in `info`.
+//! Training data for the compensator (Fig. 13): roll out Compensation-v0 with zero action (the
+//! regime's PID alone drives the plant) over the paper's training sweep, recording
+//! `{(r_d, r_d_dot, u_d), delta_u}` at every step. The residual is the plant's (true or
+//! measured; by the ideal or the simple inverse model), the same value the environment reports
+//! in `info`.
+//!
+//! What fills the `u_d` slot of the input is [`NnInput`]:
+//!
+//! - `desired_inverse` (the default): the ideal inverse dynamics of the desired motion, the
+//!   first block of Fig. 13: a function of the reference alone, so the trained compensator is a
+//!   feedforward term that does not feed on the PID's own correction.
+//! - `pid_torque`: the torque the PID sends to the plant (the env's `info.u_d`), the input of
+//!   Fig. 14 as drawn ("torque output of PID controller (Ideal Inverse Gimbal Dynamics) enters
+//!   the NN"). In Fig. 13 the torque that enters the disturbed plant is `u_d`; in these
+//!   closed-loop rollouts that torque is the PID's, so training and Fig. 14 see the same signal.
+//!   The price: in closed loop with the compensator the PID's torque changes, so the input
+//!   drifts from the one trained on.
 
 use serde::{Deserialize, Serialize};
 
 use super::Dataset;
+use crate::control::pid::PidConfig;
+use crate::control::Regime;
 use crate::error::{GimbalError, Result};
 use crate::math::Vec2;
 use crate::plant::residual::{InverseModel, InverseModelKind};
@@ -26,6 +39,72 @@ pub fn inputs(ideal: &InverseModel, r: &[RefSample; 2]) -> Result<[f64; 6]> {
     let x = State { psi: r[0].pos, psi_dot: r[0].vel, theta: r[1].pos, theta_dot: r[1].vel };
     let u_d = ideal.torques(&x, &Vec2::new(r[0].acc, r[1].acc))?;
     Ok([r[0].pos, r[1].pos, r[0].vel, r[1].vel, u_d.x, u_d.y])
+}
+
+/// What the compensator's last two inputs (`u_d_az, u_d_el`, N m) are.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NnInput {
+    /// The ideal inverse torque of the desired motion (Fig. 13's first block; [`inputs`]).
+    #[default]
+    DesiredInverse,
+    /// The cascaded PID's torque command (Fig. 14 as drawn; [`inputs_pid_torque`]).
+    PidTorque,
+}
+
+impl NnInput {
+    /// `"desired_inverse"` or `"pid_torque"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::DesiredInverse => "desired_inverse",
+            Self::PidTorque => "pid_torque",
+        }
+    }
+    /// Parse `"desired_inverse"` or `"pid_torque"`, naming the field `nn_input` otherwise.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "desired_inverse" => Ok(Self::DesiredInverse),
+            "pid_torque" => Ok(Self::PidTorque),
+            other => Err(GimbalError::config("nn_input", format!("unknown input {other:?}; expected desired_inverse or pid_torque"))),
+        }
+    }
+}
+
+/// The compensator's input vector for references `r` and the PID's torque `u_pid` (N m):
+/// positions, velocities and `u_pid` ([`NnInput::PidTorque`]).
+pub fn inputs_pid_torque(r: &[RefSample; 2], u_pid: &Vec2) -> [f64; 6] {
+    [r[0].pos, r[1].pos, r[0].vel, r[1].vel, u_pid.x, u_pid.y]
+}
+
+/// The compensator's input vector under `mode`: [`inputs`] or [`inputs_pid_torque`].
+pub fn inputs_for(mode: NnInput, ideal: &InverseModel, r: &[RefSample; 2], u_pid: &Vec2) -> Result<[f64; 6]> {
+    match mode {
+        NnInput::DesiredInverse => inputs(ideal, r),
+        NnInput::PidTorque => Ok(inputs_pid_torque(r, u_pid)),
+    }
+}
+
+/// The PID of `regime` with the partial configuration `controller` (JSON) merged over its preset.
+pub fn regime_pid(regime: Regime, controller: Option<&serde_json::Value>) -> Result<PidConfig> {
+    if regime == Regime::Tuned && controller.is_none() {
+        return Ok(PidConfig::default());
+    }
+    let mut v = crate::control::regime::preset_value("pid", regime)?;
+    if let Some(user) = controller {
+        if !user.is_object() {
+            return Err(GimbalError::config("controller", "must be a JSON object (a partial PID configuration)"));
+        }
+        crate::config::deep_merge(&mut v, user);
+    }
+    let pid: PidConfig = crate::model::params::from_json_named(&v.to_string()).map_err(|e| match e {
+        GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("controller.{field}"), reason),
+        other => other,
+    })?;
+    pid.validate().map_err(|e| match e {
+        GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("controller.{field}"), reason),
+        other => other,
+    })?;
+    Ok(pid)
 }
 
 /// Which residual is the target.
@@ -54,6 +133,9 @@ pub struct DatasetConfig {
     pub duration: f64,
     /// The references (default: the paper's training sweep over `duration`).
     pub reference: Option<AxisReferences>,
+    /// Two-axis references, each rolled out for `duration` as one episode per plant, replacing
+    /// the training sweep, `reference` and the coverage sweeps (empty: those).
+    pub references: Vec<AxisReferences>,
     /// Amplitudes (deg) of extra constant-amplitude sweeps 0.5 -> 5 Hz on both axes, one
     /// episode each per plant, added to the training sweep. The paper's sweep alone (30° -> 1°
     /// while 0.5 -> 5 Hz) passes 1 Hz at about 25° and 5 Hz at 1°, leaving the 5° reference sets
@@ -65,6 +147,12 @@ pub struct DatasetConfig {
     pub inverse_model: InverseModelKind,
     /// Keep every `decimate`-th step.
     pub decimate: usize,
+    /// The controller regime whose PID runs inside the environment.
+    pub regime: Regime,
+    /// A partial PID configuration merged over the regime's preset (JSON object).
+    pub controller: Option<serde_json::Value>,
+    /// What fills the `u_d` inputs.
+    pub nn_input: NnInput,
 }
 
 impl Default for DatasetConfig {
@@ -75,10 +163,14 @@ impl Default for DatasetConfig {
             seed: 0,
             duration: 20.0,
             reference: None,
+            references: Vec::new(),
             coverage_deg: vec![2.0, 5.0, 8.0],
             residual: ResidualKind::True,
             inverse_model: InverseModelKind::Ideal,
             decimate: 1,
+            regime: Regime::Tuned,
+            controller: None,
+            nn_input: NnInput::DesiredInverse,
         }
     }
 }
@@ -95,14 +187,29 @@ pub fn generate(cfg: &DatasetConfig) -> Result<Dataset> {
     spec.nominal.options.residual_model = cfg.inverse_model;
     let dt = spec.nominal.options.control_dt;
     let steps = (cfg.duration / dt).round() as usize;
-    let mut all_refs = vec![cfg.reference.clone().unwrap_or_else(|| AxisReferences::training_sweep(cfg.duration))];
-    for (i, a) in cfg.coverage_deg.iter().enumerate() {
-        if !(a.is_finite() && *a > 0.0) {
-            return Err(GimbalError::config(format!("coverage_deg[{i}]"), "must be finite and > 0"));
+    let controller = regime_pid(cfg.regime, cfg.controller.as_ref())?;
+    let all_refs = if cfg.references.is_empty() {
+        let mut all_refs = vec![cfg.reference.clone().unwrap_or_else(|| AxisReferences::training_sweep(cfg.duration))];
+        for (i, a) in cfg.coverage_deg.iter().enumerate() {
+            if !(a.is_finite() && *a > 0.0) {
+                return Err(GimbalError::config(format!("coverage_deg[{i}]"), "must be finite and > 0"));
+            }
+            let sweep = |cosine| crate::reference::Reference::Sweep { amp_start: a.to_radians(), amp_end: a.to_radians(), f0: 0.5, f1: 5.0, duration: cfg.duration, cosine };
+            all_refs.push(AxisReferences { azimuth: sweep(false), elevation: sweep(true) });
         }
-        let sweep = |cosine| crate::reference::Reference::Sweep { amp_start: a.to_radians(), amp_end: a.to_radians(), f0: 0.5, f1: 5.0, duration: cfg.duration, cosine };
-        all_refs.push(AxisReferences { azimuth: sweep(false), elevation: sweep(true) });
-    }
+        all_refs
+    } else {
+        if cfg.reference.is_some() {
+            return Err(GimbalError::config("references", "give either `reference` (with coverage sweeps) or `references`, not both"));
+        }
+        for (i, r) in cfg.references.iter().enumerate() {
+            r.validate().map_err(|e| match e {
+                GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("references[{i}].{}", field.trim_start_matches("reference.")), reason),
+                other => other,
+            })?;
+        }
+        cfg.references.clone()
+    };
     let ideal = InverseModel::new(&crate::model::Params::paper(), InverseModelKind::Ideal)?;
     let mut data = Dataset { n_in: INPUTS.len(), n_out: 2, ..Dataset::default() };
     for refs in all_refs {
@@ -111,6 +218,8 @@ pub fn generate(cfg: &DatasetConfig) -> Result<Dataset> {
             episode_steps: steps,
             randomization: spec.clone(),
             reference: ReferenceDistribution { fixed: Some(refs), ..ReferenceDistribution::default() },
+            regime: cfg.regime,
+            controller: controller.clone(),
             ..TaskConfig::default()
         };
         let mut env = Env::new(task, 0)?;
@@ -124,7 +233,8 @@ pub fn generate(cfg: &DatasetConfig) -> Result<Dataset> {
                     return Err(GimbalError::non_finite(format!("rollout of episode {ep} (diverged at step {k})")));
                 }
                 if k % cfg.decimate == 0 {
-                    data.x.extend_from_slice(&inputs(&ideal, &r)?);
+                    // info.u_d: the PID's torque of this step, computed for the reference at k dt
+                    data.x.extend_from_slice(&inputs_for(cfg.nn_input, &ideal, &r, &info.u_d)?);
                     let du = match cfg.residual {
                         ResidualKind::True => info.delta_u_true,
                         ResidualKind::Measured => info.delta_u_measured,

@@ -3,13 +3,31 @@
 //! loss falls (then `mu *= mu_dec`), otherwise raise `mu *= mu_inc` and retry; stop early when
 //! the validation loss has not improved for `patience` accepted steps, keeping the best
 //! parameters.
+//!
+//! The limits against MATLAB's `trainlm` defaults ([`LmOptions::trainlm`] sets them all):
+//!
+//! | trainlm | default | here | [`LmOptions::default`] |
+//! |---|---|---|---|
+//! | `epochs` | 1000 | `max_iter` | 100 |
+//! | `max_fail` | 6 | `patience` | 6 |
+//! | `mu`, `mu_dec`, `mu_inc`, `mu_max` | 1e-3, 0.1, 10, 1e10 | same names | the same |
+//! | `min_grad` | 1e-7 | `min_grad` | 0 (off) |
+//! | `goal` | 0 | `goal` | 0 |
+//! | `time` | inf | `max_seconds` | none |
+//!
+//! Differences that remain: `trainlm` divides the data at random 70/15/15 (train/validation/test)
+//! and scales to [-1, 1] (`mapminmax`); here every `round(1 / val_fraction)`-th block of 50
+//! consecutive samples is validation (85/15, no test split) and inputs/targets are z-scored, so
+//! the losses and the gradient norm (`2 |J^T e| / N_e`, trainlm's measure, on normalized
+//! targets) are on a different scale than MATLAB's.
 
 use std::ops::ControlFlow;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{fit_normalization, mse, normalized, split, Dataset, EarlyStopping, Epoch, TrainReport};
+use super::{check_loss, fit_normalization, mse, normalized, out_of_time, split, Dataset, EarlyStopping, Epoch, TrainReport};
+use super::{STOP_GOAL, STOP_INTERRUPTED, STOP_MAX_ITER, STOP_MAX_SECONDS, STOP_MIN_GRAD, STOP_MU_MAX, STOP_VALIDATION};
 use crate::control::mlp::Mlp;
 use crate::error::Result;
 
@@ -33,15 +51,26 @@ pub struct LmOptions {
     pub val_fraction: f64,
     /// Stop when the training loss falls below this (normalized MSE).
     pub goal: f64,
+    /// Stop when the norm of the training loss's gradient, `2 |J^T e| / N_e` (normalized targets,
+    /// `N_e` residuals), falls below this before a step; 0 disables it.
+    pub min_grad: f64,
+    /// Wall-time cap, s, checked after every accepted step (`None`: no cap).
+    pub max_seconds: Option<f64>,
 }
 
 impl Default for LmOptions {
     fn default() -> Self {
-        Self { max_iter: 100, mu: 1e-3, mu_inc: 10.0, mu_dec: 0.1, mu_max: 1e10, patience: 6, val_fraction: 0.15, goal: 0.0 }
+        Self { max_iter: 100, mu: 1e-3, mu_inc: 10.0, mu_dec: 0.1, mu_max: 1e10, patience: 6, val_fraction: 0.15, goal: 0.0, min_grad: 0.0, max_seconds: None }
     }
 }
 
 impl LmOptions {
+    /// MATLAB `trainlm`'s defaults: `epochs = 1000`, `max_fail = 6`, `min_grad = 1e-7`, the same
+    /// damping schedule, `goal = 0`, no time limit (see the module docs for what still differs).
+    pub fn trainlm() -> Self {
+        Self { max_iter: 1000, min_grad: 1e-7, ..Self::default() }
+    }
+
     /// Check the options, naming the field: the damping schedule must be able to end
     /// (`mu > 0`, `mu_inc > 1`, `0 < mu_dec < 1`, `mu <= mu_max` finite).
     pub fn validate(&self) -> Result<()> {
@@ -62,19 +91,24 @@ impl LmOptions {
         if !(self.goal.is_finite() && self.goal >= 0.0) {
             return bad("goal", "must be finite and >= 0");
         }
-        Ok(())
+        if !(self.min_grad.is_finite() && self.min_grad >= 0.0) {
+            return bad("min_grad", "must be finite and >= 0 (0 disables it)");
+        }
+        super::check_max_seconds(self.max_seconds)
     }
 }
 
 /// Train `mlp` on `data` (normalization fitted first); `progress(iteration, train, val)` is
 /// called after every accepted step, and training stops (keeping the best parameters so far,
-/// `stop_reason` "interrupted") when it returns `ControlFlow::Break`.
+/// `stop_reason` "interrupted") when it returns `ControlFlow::Break`. A non-finite initial or
+/// validation loss is an error.
 pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: impl FnMut(usize, f64, f64) -> ControlFlow<()>) -> Result<TrainReport> {
     opts.validate()?;
     data.validate()?;
     if data.n_in != mlp.inputs() || data.n_out != mlp.outputs() {
         return Err(crate::GimbalError::Shape { what: "dataset".into(), expected: format!("{} inputs, {} outputs", mlp.inputs(), mlp.outputs()), got: format!("{}, {}", data.n_in, data.n_out) });
     }
+    let start = std::time::Instant::now();
     fit_normalization(mlp, data);
     let (x, y) = normalized(mlp, data);
     let (n_in, n_out) = (data.n_in, data.n_out);
@@ -83,9 +117,11 @@ pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: i
     let mut report = TrainReport::default();
     let mut loss = mse(mlp, &x, &y, n_in, n_out, &train);
     let initial_val = if val.is_empty() { loss } else { mse(mlp, &x, &y, n_in, n_out, &val) };
+    check_loss(loss + initial_val, || "the initial loss (the network's output overflows on the data)".into())?;
     let mut stop = EarlyStopping::new(initial_val, mlp.params(), opts.patience);
     let mut mu = opts.mu;
-    report.stop_reason = "max_iter".into();
+    let n_e = (train.len() * n_out) as f64;
+    report.stop_reason = STOP_MAX_ITER.into();
     for it in 1..=opts.max_iter {
         // normal equations, accumulated in parallel over chunks of samples
         let chunk = (train.len() / 16).max(64);
@@ -115,6 +151,11 @@ pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: i
                 (a, g)
             })
             .reduce(|| (DMatrix::zeros(np, np), DVector::zeros(np)), |(a1, g1), (a2, g2)| (a1 + a2, g1 + g2));
+        // trainlm's gradient measure: the norm of d(MSE)/dp = -2 J^T e / N_e
+        if 2.0 * g.norm() / n_e < opts.min_grad {
+            report.stop_reason = STOP_MIN_GRAD.into();
+            break;
+        }
         let a = a.symmetric_part();
         let p0 = DVector::from_vec(mlp.params());
         let mut accepted = false;
@@ -139,24 +180,31 @@ pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: i
         }
         if !accepted {
             mlp.set_params(p0.as_slice());
-            report.stop_reason = "mu_max (no step lowers the loss)".into();
+            report.stop_reason = STOP_MU_MAX.into();
             break;
         }
         let v = mse(mlp, &x, &y, n_in, n_out, &val);
+        if !val.is_empty() {
+            check_loss(v, || format!("the validation loss at iteration {it}"))?;
+        }
         report.history.push(Epoch { iteration: it, train_loss: loss, val_loss: v, mu });
         let interrupted = progress(it, loss, v).is_break();
         if stop.update(if val.is_empty() { loss } else { v }, || mlp.params()) {
-            report.stop_reason = "validation loss stopped improving".into();
+            report.stop_reason = STOP_VALIDATION.into();
             break;
         }
         if loss <= opts.goal {
-            report.stop_reason = "goal reached".into();
+            report.stop_reason = STOP_GOAL.into();
             break;
         }
         if interrupted {
-            report.stop_reason = "interrupted".into();
+            report.stop_reason = STOP_INTERRUPTED.into();
+            break;
+        }
+        if it < opts.max_iter && out_of_time(start, opts.max_seconds) {
+            report.stop_reason = STOP_MAX_SECONDS.into();
             break;
         }
     }
-    Ok(stop.finish(mlp, report))
+    stop.finish(mlp, report)
 }

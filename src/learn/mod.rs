@@ -1,6 +1,11 @@
 //! Training the MLP compensator: data sets from the environment (the residual is read from the
 //! plant's step, the one place it is computed), Levenberg–Marquardt (the paper's method) and
 //! Adam.
+//!
+//! Both trainers stop on the first of: their iteration limit, early stopping on the validation
+//! loss, a wall-time cap (`max_seconds`), the progress callback asking to stop, and (LM) the
+//! damping or gradient limits; [`TrainReport::stop_reason`] names the one that stopped it
+//! (the `STOP_*` constants). A loss that turns non-finite is an error, never a result.
 
 pub mod adam;
 pub mod dataset;
@@ -70,6 +75,45 @@ pub struct TrainReport {
     pub best_val_loss: f64,
     /// Why training stopped.
     pub stop_reason: String,
+}
+
+/// Stop reason: the iteration (LM) or epoch (Adam) limit.
+pub const STOP_MAX_ITER: &str = "max_iter";
+/// Stop reason of Adam's epoch limit.
+pub const STOP_EPOCHS: &str = "epochs";
+/// Stop reason: early stopping (`patience` steps without a better validation loss).
+pub const STOP_VALIDATION: &str = "validation loss stopped improving";
+/// Stop reason: LM's damping passed `mu_max` without a step that lowers the loss.
+pub const STOP_MU_MAX: &str = "mu_max (no step lowers the loss)";
+/// Stop reason: LM's gradient norm fell below `min_grad`.
+pub const STOP_MIN_GRAD: &str = "min_grad (gradient below min_grad)";
+/// Stop reason: the training loss reached `goal`.
+pub const STOP_GOAL: &str = "goal reached";
+/// Stop reason: the wall-time cap `max_seconds` passed.
+pub const STOP_MAX_SECONDS: &str = "max_seconds (wall-time cap)";
+/// Stop reason: the progress callback asked to stop.
+pub const STOP_INTERRUPTED: &str = "interrupted";
+
+/// Check a wall-time cap option (`None`, or finite and > 0 s), naming it.
+pub(crate) fn check_max_seconds(v: Option<f64>) -> Result<()> {
+    match v {
+        Some(s) if !(s.is_finite() && s > 0.0) => Err(GimbalError::config("max_seconds", format!("must be finite and > 0 s (or absent for no cap), got {s}"))),
+        _ => Ok(()),
+    }
+}
+
+/// True once `max_seconds` (if any) has passed since `start`.
+pub(crate) fn out_of_time(start: std::time::Instant, max_seconds: Option<f64>) -> bool {
+    max_seconds.is_some_and(|s| start.elapsed().as_secs_f64() >= s)
+}
+
+/// An error unless `loss` is finite: a diverged training run raises instead of reporting.
+pub(crate) fn check_loss(loss: f64, what: impl FnOnce() -> String) -> Result<()> {
+    if loss.is_finite() {
+        Ok(())
+    } else {
+        Err(GimbalError::non_finite(what()))
+    }
 }
 
 /// Fit the normalization of `mlp` to the data (means and standard deviations per column).
@@ -161,11 +205,13 @@ impl EarlyStopping {
     pub fn new(loss: f64, params: Vec<f64>, patience: usize) -> Self {
         Self { best_loss: loss, best_params: params, since_best: 0, patience }
     }
-    /// The end of training: `mlp` takes the best parameters and `report` the best loss.
-    pub fn finish(self, mlp: &mut Mlp, mut report: TrainReport) -> TrainReport {
+    /// The end of training: `mlp` takes the best parameters and `report` the best loss (an
+    /// error if no finite loss was ever reached).
+    pub fn finish(self, mlp: &mut Mlp, mut report: TrainReport) -> Result<TrainReport> {
+        check_loss(self.best_loss, || format!("best validation loss ({}; training diverged)", self.best_loss))?;
         mlp.set_params(&self.best_params);
         report.best_val_loss = self.best_loss;
-        report
+        Ok(report)
     }
     /// Record a step's validation loss; true when training should stop.
     pub fn update(&mut self, loss: f64, params: impl FnOnce() -> Vec<f64>) -> bool {

@@ -13,7 +13,8 @@ use super::progress::Progress;
 use super::randomize::resolve_spec;
 use crate::control::mlp::Mlp;
 use crate::learn::adam::{train_adam, AdamOptions};
-use crate::learn::dataset::{generate, DatasetConfig, ResidualKind};
+use crate::control::Regime;
+use crate::learn::dataset::{generate, DatasetConfig, NnInput, ResidualKind};
 use crate::learn::lm::{train_lm, LmOptions};
 use crate::learn::Dataset;
 use crate::plant::residual::InverseModelKind;
@@ -90,12 +91,25 @@ impl PyMlp {
     }
 }
 
+/// The options of `method` under `preset` with the user's `options` (JSON object text) merged
+/// over them, validated.
+fn merged_options<T: serde::Serialize + serde::de::DeserializeOwned>(base: T, user: &str) -> PyResult<T> {
+    let mut v = serde_json::to_value(base).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let user: serde_json::Value = serde_json::from_str(user).map_err(|e| errors::invalid_config("options", &e.to_string()))?;
+    crate::config::deep_merge(&mut v, &user);
+    crate::model::params::from_json_named(&v.to_string()).map_err(|e| errors::to_py(e, "options"))
+}
+
 /// Train a copy of `mlp` on `(x, y)` with "lm" (Levenberg–Marquardt) or "adam"; returns the
-/// trained network and `{"history": [...], "best_val_loss", "stop_reason"}`.
-/// `options`: LM `max_iter, mu, mu_inc, mu_dec, mu_max, patience, val_fraction, goal` or Adam
-/// `epochs, lr, batch_size, val_fraction, patience, seed`. `progress(iteration, train, val)`.
+/// trained network and `{"history": [...], "best_val_loss", "stop_reason", "options"}`.
+/// `options` (merged over `preset`'s): LM `max_iter, mu, mu_inc, mu_dec, mu_max, patience,
+/// val_fraction, goal, min_grad, max_seconds` or Adam `epochs, lr, batch_size, val_fraction,
+/// patience, seed, max_seconds`. `preset`: "default" (today's LM limits: 100 iterations, no
+/// `min_grad`) or, for LM, "trainlm" (MATLAB trainlm's: 1000 epochs, `min_grad` 1e-7).
+/// `progress(iteration, train, val)`. A loss that turns non-finite raises `NonFiniteError`.
 #[pyfunction]
-#[pyo3(signature = (mlp, x, y, method="lm", options=None, progress=None))]
+#[pyo3(signature = (mlp, x, y, method="lm", options=None, progress=None, preset="default"))]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn train<'py>(
     py: Python<'py>,
     mlp: &PyMlp,
@@ -104,7 +118,16 @@ pub(crate) fn train<'py>(
     method: &str,
     options: Option<&Bound<'py, PyDict>>,
     progress: Option<Bound<'py, PyAny>>,
+    preset: &str,
 ) -> PyResult<(PyMlp, Bound<'py, PyAny>)> {
+    match (method, preset) {
+        ("lm", "default" | "trainlm") | ("adam", "default") => {}
+        ("lm" | "adam", other) => {
+            let expected = if method == "lm" { "\"default\" or \"trainlm\"" } else { "\"default\"" };
+            return Err(errors::invalid_config("preset", &format!("unknown {method} preset {other:?}; expected {expected}")));
+        }
+        _ => {}
+    }
     let (xs, n, wi) = matrix(x, "x")?;
     let (ys, ny, wo) = matrix(y, "y")?;
     if n != ny {
@@ -118,32 +141,35 @@ pub(crate) fn train<'py>(
     let mut m = mlp.inner.clone();
     let mut report = Progress::new(progress, "progress")?;
     let mut cb = |it: usize, tl: f64, vl: f64| report.losses(it, tl, vl);
-    let rep = match method {
+    let (rep, used) = match method {
         "lm" => {
-            let o: LmOptions = crate::model::params::from_json_named(&opts_json).map_err(|e| errors::to_py(e, "options"))?;
+            let o: LmOptions = merged_options(if preset == "trainlm" { LmOptions::trainlm() } else { LmOptions::default() }, &opts_json)?;
             o.validate().map_err(|e| errors::to_py(e, "options"))?;
-            py.detach(|| train_lm(&mut m, &data, &o, &mut cb))
+            (py.detach(|| train_lm(&mut m, &data, &o, &mut cb)), serde_json::to_value(o))
         }
         "adam" => {
-            let o: AdamOptions = crate::model::params::from_json_named(&opts_json).map_err(|e| errors::to_py(e, "options"))?;
+            let o: AdamOptions = merged_options(AdamOptions::default(), &opts_json)?;
             o.validate().map_err(|e| errors::to_py(e, "options"))?;
-            py.detach(|| train_adam(&mut m, &data, &o, &mut cb))
+            (py.detach(|| train_adam(&mut m, &data, &o, &mut cb)), serde_json::to_value(o))
         }
         other => return Err(errors::invalid_config("method", &format!("unknown method {other:?}; expected \"lm\" or \"adam\""))),
-    }
-    .map_err(|e| errors::to_py(e, "train"));
-    let rep = report.finish(rep)?;
-    Ok((PyMlp { inner: m }, value_to_py(py, &serde_json::to_value(&rep).expect("serializes"))?))
+    };
+    let rep = report.finish(rep.map_err(|e| errors::to_py(e, "train")))?;
+    let mut out = serde_json::to_value(&rep).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    out["options"] = used.map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok((PyMlp { inner: m }, value_to_py(py, &out)?))
 }
 
 /// The compensator's training data (Fig. 13): `(x, y)` with `x` = `[r_az, r_el, r_dot_az,
-/// r_dot_el, u_d_az, u_d_el]` (rad, rad/s, N m; `u_d` the ideal inverse torque of the desired
-/// motion) and `y` = `delta_u` (N m), from zero-action
-/// rollouts of Compensation-v0 over the paper's training sweep (`duration` s per episode) on
-/// `episodes` plants sampled from `randomization`, plus constant-amplitude sweeps at
-/// `coverage_deg` (see `learn::dataset::DatasetConfig`).
+/// r_dot_el, u_d_az, u_d_el]` (rad, rad/s, N m; `u_d` by `nn_input`: "desired_inverse", the
+/// ideal inverse torque of the desired motion, or "pid_torque", the PID's torque) and `y` =
+/// `delta_u` (N m), from zero-action rollouts of Compensation-v0 with `regime`'s PID (and
+/// `controller`, a partial PID configuration, merged over it) over the paper's training sweep
+/// (`duration` s per episode) on `episodes` plants sampled from `randomization`, plus
+/// constant-amplitude sweeps at `coverage_deg`; or over `references` (a list of two-axis
+/// references, `duration` s each) instead (see `learn::dataset::DatasetConfig`).
 #[pyfunction]
-#[pyo3(signature = (randomization=None, episodes=1, seed=0, duration=20.0, residual="true", inverse_model="ideal", decimate=1, reference=None, coverage_deg=vec![2.0, 5.0, 8.0]))]
+#[pyo3(signature = (randomization=None, episodes=1, seed=0, duration=20.0, residual="true", inverse_model="ideal", decimate=1, reference=None, coverage_deg=vec![2.0, 5.0, 8.0], regime="tuned", controller=None, references=None, nn_input="desired_inverse"))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn dataset<'py>(
     py: Python<'py>,
@@ -156,7 +182,32 @@ pub(crate) fn dataset<'py>(
     decimate: usize,
     reference: Option<&Bound<'py, PyAny>>,
     coverage_deg: Vec<f64>,
+    regime: &str,
+    controller: Option<&Bound<'py, PyAny>>,
+    references: Option<&Bound<'py, PyAny>>,
+    nn_input: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let regime = Regime::parse(regime).map_err(|e| errors::to_py(e, ""))?;
+    let nn_input = NnInput::parse(nn_input).map_err(|e| errors::to_py(e, ""))?;
+    let controller = match controller {
+        Some(c) if !c.is_none() => Some(super::params::to_json_value(c, "controller")?),
+        _ => None,
+    };
+    let references: Vec<crate::reference::AxisReferences> = match references {
+        Some(r) if !r.is_none() => {
+            let v = super::params::to_json_value(r, "references")?;
+            let items = v.as_array().ok_or_else(|| errors::invalid_config("references", "must be a list of two-axis references {\"azimuth\": ..., \"elevation\": ...}"))?;
+            if items.is_empty() {
+                return Err(errors::invalid_config("references", "must not be empty (None: the training sweep and coverage sweeps)"));
+            }
+            let mut out = Vec::with_capacity(items.len());
+            for (i, item) in items.iter().enumerate() {
+                out.push(crate::model::params::from_json_named(&item.to_string()).map_err(|e| errors::to_py(e, &format!("references[{i}]")))?);
+            }
+            out
+        }
+        _ => Vec::new(),
+    };
     let spec = match randomization {
         None => resolve_spec(Some(&pyo3::types::PyString::new(py, "paper").into_any()))?,
         Some(r) => resolve_spec(Some(r))?,
@@ -175,7 +226,7 @@ pub(crate) fn dataset<'py>(
         Some(r) if !r.is_none() => Some(crate::model::params::from_json_named(&super::params::to_json_value(r, "")?.to_string()).map_err(|e| errors::to_py(e, "reference"))?),
         _ => None,
     };
-    let cfg = DatasetConfig { randomization: spec, episodes, seed, duration, reference, coverage_deg, residual, inverse_model, decimate };
+    let cfg = DatasetConfig { randomization: spec, episodes, seed, duration, reference, references, coverage_deg, residual, inverse_model, decimate, regime, controller, nn_input };
     let d = py.detach(|| generate(&cfg)).map_err(|e| errors::to_py(e, "dataset"))?;
     let n = d.len();
     let x = Array2::from_shape_vec((n, d.n_in), d.x).map_err(|e| PyValueError::new_err(e.to_string()))?;
