@@ -111,6 +111,23 @@ fn the_default_dataset_is_bitwise_what_it_was() {
 }
 
 #[test]
+fn the_default_lm_recipe_is_bitwise_what_it_was() {
+    // the CLI's default data set (measured residual, every 10th step), its first 128 rows: two
+    // chunks of the parallel normal-equation sum, so the result does not depend on the threads
+    let d = generate(&DatasetConfig { residual: gimbal_gym::learn::dataset::ResidualKind::Measured, decimate: 10, ..DatasetConfig::default() }).unwrap();
+    let small = Dataset { x: d.x[..128 * 6].to_vec(), y: d.y[..128 * 2].to_vec(), n_in: 6, n_out: 2 };
+    let mut m = Mlp::new(&[6, 8, 2], 0).unwrap();
+    let rep = train_lm(&mut m, &small, &LmOptions { max_iter: 5, ..LmOptions::default() }, quiet).unwrap();
+    assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (5, STOP_MAX_ITER));
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in m.to_json().bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    assert_eq!(h, 0x6d8a_edca_4c06_6852, "the default LM recipe changed (value computed with main's code)");
+}
+
+#[test]
 fn the_regime_changes_the_residual_but_not_the_desired_inverse_input() {
     let cfg = DatasetConfig { duration: 0.5, coverage_deg: vec![], ..DatasetConfig::default() };
     let tuned = generate(&cfg).unwrap();

@@ -1,14 +1,45 @@
-"""Train the MLP disturbance compensator (Sec. IV-A, Figs. 13-14) and write its JSON weights.
+"""Train the MLP disturbance compensator (Sec. IV-A, Figs. 13-14) and write its compensator file.
 
     python -m gimbal_agents.train_compensator --out results/compensator.json
+    python -m gimbal_agents.train_compensator --out paper.json --regime paper
+    python -m gimbal_agents.train_compensator --out literal.json --regime paper --paper-literal
     python -m gimbal_agents.train_compensator --out wide.json --randomization wide --episodes 8
     python -m gimbal_agents.train_compensator --out simple.json --inverse-model simple
 
-The data come from zero-action Compensation-v0 rollouts over the paper's training sweep (plus
-constant-amplitude sweeps, ``--coverage``), the target is the inverse-forward-inverse residual,
-by default the *measured* one (``--residual measured``: from the encoders, the filtered gyro and
-its backward difference, as on the real gimbal), and the network (2 x 20 tanh, as in the paper) is trained with Levenberg-Marquardt (``--method
-lm``, the paper's method) or Adam. The weights load in the benchmark as ``pid+mlp:FILE``.
+The data come from zero-action Compensation-v0 rollouts with the ``--regime``'s PID inside the
+environment (``tuned``, the default, or ``paper``, the PID fitted to the paper's responses), the
+target is the inverse-forward-inverse residual, and the network (2 x 20 tanh, as in the paper)
+is trained with Levenberg-Marquardt (``--method lm``, the paper's method) or Adam. The output
+file holds the weights with the settings the controller needs to run them as trained (the input
+mode and the regime); it loads in the benchmark as ``pid+mlp:FILE``, on the suite's own regime's
+PID (``gimbal_gym.nn`` documents the file).
+
+Two recipes (the training sweep: 30 -> 1 deg azimuth, 15 -> 1 deg elevation, 0.5 -> 5 Hz, 20 s):
+
+| | default recipe | ``--paper-literal`` (Fig. 13 as drawn) |
+|---|---|---|
+| data | the training sweep + constant 2, 5, 8 deg sweeps 0.5 -> 5 Hz | the training sweep only |
+| residual | measured (encoders, filtered gyro, backward difference) | true (true state and acceleration) |
+| NN input ``u_d`` | ideal inverse torque of the desired motion | the PID's torque (Fig. 14) |
+| LM limits | 100 iterations, 6 validation checks | trainlm's: 1000 epochs, 6 checks, min_grad 1e-7 |
+
+Both: every 10th control step (``--decimate``), mu 1e-3 (x0.1 on an accepted step, x10 on a
+rejected one, up to 1e10), goal 0, 15% of the samples (blocks of 50) held out for validation,
+the best validation weights kept; ``--max-seconds`` caps the training's wall time in either.
+Explicit ``--residual``, ``--coverage`` and ``--nn-input`` override what a recipe picks; the
+history file records what was used. ``references=`` (Python) or ``--references`` replaces the
+sweeps by a list of two-axis references, each rolled out for ``reference_duration`` s per plant
+(the paper's Examples 1 and 2).
+
+The literal input. The paper trains on ``{(r_d, r_d_dot, u_d), delta_u}`` (Fig. 13), with ``u_d``
+the torque that enters the disturbed plant, and says of Fig. 14 that the NN "also works as a
+feedforward torque estimator; because torque output of PID controller (Ideal Inverse Gimbal
+Dynamics) enters the NN": in Fig. 14 the ``u_d`` slot is the PID's torque (its commanded
+acceleration through the ideal inverse dynamics). In our closed-loop rollouts the torque that
+enters the plant is that same PID torque, so ``--paper-literal`` trains and runs on it
+(``nn_input="pid_torque"``). The default recipe feeds the ideal inverse torque of the desired
+motion instead: a function of the reference alone, so the network stays a feedforward term and
+does not see its own effect on the PID.
 
 Why the measured residual by default: the measured residual also holds the lag of the sensing
 chain, so the compensator learns to cancel it along with the disturbance. On the default plant
@@ -23,11 +54,48 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import gimbal_gym as gg
+
+#: The default recipe's coverage sweeps, deg.
+DEFAULT_COVERAGE = (2.0, 5.0, 8.0)
+#: The paper's training sweep lasts 20 s.
+SWEEP_DURATION_S = 20.0
+
+
+def _check_args(
+    regime: str, seed: int, episodes: int, decimate: int, method: str, max_seconds: float | None,
+    references: Sequence[Mapping[str, Any]] | None, reference_duration: float, nn_input: str | None,
+) -> None:
+    """Raise ValueError naming the first bad argument."""
+    if regime not in gg.controllers.REGIMES:
+        raise ValueError(f"regime: unknown regime {regime!r}; expected {' or '.join(gg.controllers.REGIMES)}")
+    for name, v, lo in (("seed", seed, 0), ("episodes", episodes, 1), ("decimate", decimate, 1)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise ValueError(f"{name}: must be an integer >= {lo}, got {v!r}")
+    if method not in ("lm", "adam"):
+        raise ValueError(f"method: unknown method {method!r}; expected lm or adam")
+    finite_positive = isinstance(max_seconds, (int, float)) and math.isfinite(max_seconds) and max_seconds > 0
+    if max_seconds is not None and not finite_positive:
+        raise ValueError(f"max_seconds: must be finite and > 0 s (or None for no cap), got {max_seconds!r}")
+    if not (math.isfinite(reference_duration) and reference_duration > 0):
+        raise ValueError(f"reference_duration: must be finite and > 0 s, got {reference_duration!r}")
+    if nn_input is not None and nn_input not in gg.nn.NN_INPUTS:
+        raise ValueError(f"nn_input: unknown input {nn_input!r}; expected {' or '.join(gg.nn.NN_INPUTS)}")
+    if references is not None:
+        if isinstance(references, (str, bytes, Mapping)) or not isinstance(references, Sequence) or not references:
+            raise ValueError("references: must be a non-empty list of two-axis references"
+                             " {'azimuth': ..., 'elevation': ...}")
+        for i, r in enumerate(references):
+            if not isinstance(r, Mapping) or set(r) != {"azimuth", "elevation"}:
+                got = sorted(r) if isinstance(r, Mapping) else type(r).__name__
+                raise ValueError(f"references[{i}]: must be a dict with exactly 'azimuth' and 'elevation', got {got}")
 
 
 def train(
@@ -37,18 +105,64 @@ def train(
     episodes: int = 1,
     decimate: int = 10,
     method: str = "lm",
-    coverage: Sequence[float] = (2.0, 5.0, 8.0),
+    coverage: Sequence[float] | None = None,
     hidden: Sequence[int] = (20, 20),
     progress: bool = True,
-    residual: str = "measured",
-) -> tuple[gg.nn.MLP, dict]:
-    """Generate the data set and train; returns the network and a report."""
+    residual: str | None = None,
+    *,
+    regime: str = "tuned",
+    references: Sequence[Mapping[str, Any]] | None = None,
+    reference_duration: float = SWEEP_DURATION_S,
+    paper_literal: bool = False,
+    max_seconds: float | None = None,
+    nn_input: str | None = None,
+    controller: Mapping[str, Any] | None = None,
+    options: Mapping[str, Any] | None = None,
+) -> tuple[gg.nn.MLP, dict[str, Any]]:
+    """Generate the data set and train; returns the network and a report.
+
+    ``randomization``: preset name or spec JSON of the training plants (``episodes`` of them,
+    drawn from ``seed``); ``regime``: the PID inside the rollouts ("tuned" or "paper"), with
+    ``controller`` (a partial PID configuration) merged over it; ``paper_literal``: the recipe of
+    Fig. 13 as drawn (see the module docs) instead of the default; ``coverage`` (deg),
+    ``residual`` ("measured" or "true") and ``nn_input`` ("desired_inverse" or "pid_torque")
+    override the recipe's choice when given; ``references``: two-axis references replacing the
+    sweeps, each rolled out for ``reference_duration`` s per plant; ``decimate``: keep every n-th
+    control step (1 ms); ``max_seconds``: wall-time cap of the training (s); ``options``: further
+    LM / Adam options merged over the recipe's limits. Bad arguments raise ValueError naming
+    them; a training run whose loss turns non-finite raises ``gg.NonFiniteError``.
+
+    The report: ``samples``, ``dataset_s``, ``train_s``, ``wall_s`` (s), ``iterations``,
+    ``best_val_loss`` (normalized MSE), ``stop_reason``, the recipe's settings (``regime``,
+    ``nn_input``, ``residual``, ``paper_literal``, ``coverage_deg``, ``references``, the LM /
+    Adam ``options`` used, ...) and the loss ``history``.
+    """
     t0 = time.perf_counter()
-    x, y = gg.nn.dataset(randomization=randomization, episodes=episodes, seed=seed, inverse_model=inverse_model, decimate=decimate, coverage_deg=list(coverage), residual=residual)
+    _check_args(regime, seed, episodes, decimate, method, max_seconds, references, reference_duration, nn_input)
+    if residual is None:
+        residual = "true" if paper_literal else "measured"
+    if nn_input is None:
+        nn_input = "pid_torque" if paper_literal else "desired_inverse"
+    if coverage is None:
+        coverage = () if paper_literal else DEFAULT_COVERAGE
+    refs = [dict(r) for r in references] if references is not None else None
+    x, y = gg.nn.dataset(
+        randomization=randomization, episodes=episodes, seed=seed, inverse_model=inverse_model, decimate=decimate,
+        coverage_deg=list(coverage), residual=residual, regime=regime,
+        controller=dict(controller) if controller else None, references=refs, nn_input=nn_input,
+        duration=reference_duration if refs is not None else SWEEP_DURATION_S,
+    )
     t_data = time.perf_counter() - t0
+    opts: dict[str, Any] = dict(options or {})
+    if max_seconds is not None:
+        opts["max_seconds"] = float(max_seconds)
+    preset = "trainlm" if paper_literal and method == "lm" else "default"
     from tqdm import tqdm
 
-    limit = 100 if method == "lm" else 100
+    if method == "lm":
+        limit = int(opts.get("max_iter", 1000 if preset == "trainlm" else 100))
+    else:
+        limit = int(opts.get("epochs", 100))
     bar = tqdm(total=limit, desc=f"train ({method})", unit="it", disable=not progress, file=sys.stderr)
 
     def cb(it: int, train_loss: float, val_loss: float) -> None:
@@ -57,12 +171,18 @@ def train(
         bar.refresh()
 
     t1 = time.perf_counter()
-    mlp, rep = gg.nn.train(gg.nn.MLP([6, *hidden, 2], seed=seed), x, y, method=method, progress=cb)
-    bar.close()
+    try:
+        net = gg.nn.MLP([6, *hidden, 2], seed=seed)
+        mlp, rep = gg.nn.train(net, x, y, method=method, options=opts or None, progress=cb, preset=preset)
+    finally:
+        bar.close()
+    if not math.isfinite(rep["best_val_loss"]):
+        raise gg.NonFiniteError(f"training ended with a non-finite validation loss ({rep['best_val_loss']})")
     report = {
         "samples": int(x.shape[0]),
         "dataset_s": t_data,
         "train_s": time.perf_counter() - t1,
+        "wall_s": time.perf_counter() - t0,
         "iterations": len(rep["history"]),
         "best_val_loss": rep["best_val_loss"],
         "stop_reason": rep["stop_reason"],
@@ -71,24 +191,135 @@ def train(
         "residual": residual,
         "method": method,
         "seed": seed,
+        "regime": regime,
+        "nn_input": nn_input,
+        "paper_literal": paper_literal,
+        "coverage_deg": list(coverage) if refs is None else [],
+        "references": refs,
+        "reference_duration_s": reference_duration if refs is not None else SWEEP_DURATION_S,
+        "episodes": episodes,
+        "decimate": decimate,
+        "controller": dict(controller) if controller else None,
+        "options": rep["options"],
         "history": rep["history"],
     }
     return mlp, report
 
 
+def write_compensator(out: str | os.PathLike[str], mlp: gg.nn.MLP, report: Mapping[str, Any]) -> str:
+    """Write the compensator file ``out`` (the weights with ``report``'s input mode and regime,
+    and its recipe under ``training``) and its training history beside it
+    (``<out without .json>.history.json``), each atomically; returns the history's path."""
+    training = {k: v for k, v in report.items() if k not in ("history", "dataset_s", "train_s", "wall_s")}
+    nn_input, regime = report.get("nn_input", "desired_inverse"), report.get("regime", "tuned")
+    gg.nn.save_compensator(out, mlp, nn_input=nn_input, regime=regime, training=training)
+    hist = os.path.splitext(os.fspath(out))[0] + ".history.json"
+    gg.nn.write_atomic(hist, json.dumps(dict(report), indent=1))
+    return hist
+
+
+def _nonneg_int(s: str) -> int:
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {s!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {s!r}")
+    return v
+
+
+def _pos_int(s: str) -> int:
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {s!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {s!r}")
+    return v
+
+
+def _pos_float(s: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {s!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {s!r}")
+    return v
+
+
+def _check_out(path: str) -> str | None:
+    """Why ``path`` cannot be written (None when it can); creates its directory."""
+    a = os.path.abspath(path)
+    if os.path.isdir(a):
+        return "is a directory"
+    d = os.path.dirname(a)
+    try:
+        os.makedirs(d, exist_ok=True)
+    except OSError as e:
+        return f"cannot create its directory ({e.strerror})"
+    if not os.access(d, os.W_OK | os.X_OK):
+        return f"its directory {d} is not writable"
+    if os.path.exists(a) and not os.access(a, os.W_OK):
+        return "exists and is not writable"
+    return None
+
+
+def _read_references(arg: str) -> list[Any]:
+    """A JSON list of two-axis references, from a file or inline."""
+    text = arg
+    if os.path.isfile(arg):
+        with open(arg, encoding="utf-8") as f:
+            text = f.read()
+    try:
+        refs = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"--references: neither a readable file nor JSON ({e.msg} at position {e.pos})") from None
+    if not isinstance(refs, list):
+        raise ValueError(f"--references: must be a JSON list of two-axis references, got {type(refs).__name__}")
+    return refs
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m gimbal_agents.train_compensator", description=__doc__.splitlines()[0])
-    ap.add_argument("--out", required=True, help="weights JSON to write (a .history.json goes beside it)")
-    ap.add_argument("--randomization", default="paper", help="preset or spec JSON file of the training plants (default paper)")
-    ap.add_argument("--inverse-model", default="proposed", choices=["proposed", "simple"], help="inverse model of the residual (Fig. 29)")
-    ap.add_argument("--residual", default="measured", choices=["measured", "true"], help="the target: measured (default) or true residual")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--episodes", type=int, default=1, help="plants sampled from the randomization")
-    ap.add_argument("--decimate", type=int, default=10, help="keep every n-th control step")
+    """The command line; returns the exit status (0 ok, 2 bad usage, 1 a failed run)."""
+    prog = "python -m gimbal_agents.train_compensator"
+    ap = argparse.ArgumentParser(prog=prog, description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("--out", required=True, help="compensator file to write (a .history.json goes beside it)")
+    ap.add_argument("--regime", default="tuned", choices=list(gg.controllers.REGIMES),
+                    help="the PID inside the data rollouts (default tuned)")
+    ap.add_argument("--paper-literal", action="store_true",
+                    help="Fig. 13 as drawn: the training sweep only, the true residual, the PID-torque input, "
+                    "trainlm's limits")
+    ap.add_argument("--randomization", default="paper",
+                    help="preset or spec JSON file of the training plants (default paper)")
+    ap.add_argument("--inverse-model", default="proposed", choices=["proposed", "simple"],
+                    help="inverse model of the residual (Fig. 29)")
+    ap.add_argument("--residual", default=None, choices=["measured", "true"],
+                    help="the target (default: measured; true with --paper-literal)")
+    ap.add_argument("--nn-input", default=None, choices=list(gg.nn.NN_INPUTS),
+                    help="the u_d inputs (default: desired_inverse; pid_torque with --paper-literal)")
+    ap.add_argument("--seed", type=_nonneg_int, default=0)
+    ap.add_argument("--episodes", type=_pos_int, default=1, help="plants sampled from the randomization")
+    ap.add_argument("--decimate", type=_pos_int, default=10, help="keep every n-th control step")
     ap.add_argument("--method", default="lm", choices=["lm", "adam"])
-    ap.add_argument("--coverage", type=float, nargs="*", default=[2.0, 5.0, 8.0], help="amplitudes (deg) of extra constant-amplitude sweeps")
+    ap.add_argument("--coverage", type=float, nargs="*", default=None,
+                    help="amplitudes (deg) of extra constant-amplitude sweeps (default 2 5 8; none with "
+                    "--paper-literal)")
+    ap.add_argument("--references", default=None,
+                    help="JSON list (or a file of it) of two-axis references replacing the sweeps")
+    ap.add_argument("--reference-duration", type=_pos_float, default=SWEEP_DURATION_S,
+                    help="s per --references entry (default 20)")
+    ap.add_argument("--max-seconds", type=_pos_float, default=None, help="wall-time cap of the training, s")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
+
+    def usage(msg: str) -> int:
+        print(f"{prog}: error: {msg}", file=sys.stderr)
+        return 2
+
+    why = _check_out(args.out)
+    if why:
+        return usage(f"--out {args.out}: {why}")
     randomization = args.randomization
     try:
         with open(randomization, encoding="utf-8") as f:
@@ -96,19 +327,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError:
         pass
     try:
-        mlp, report = train(randomization, args.inverse_model, args.seed, args.episodes, args.decimate, args.method, args.coverage, progress=not args.no_progress, residual=args.residual)
+        references = _read_references(args.references) if args.references is not None else None
+    except (OSError, ValueError) as e:
+        return usage(str(e))
+    try:
+        mlp, report = train(
+            randomization, args.inverse_model, args.seed, args.episodes, args.decimate, args.method, args.coverage,
+            progress=not args.no_progress, residual=args.residual, regime=args.regime, references=references,
+            reference_duration=args.reference_duration, paper_literal=args.paper_literal, max_seconds=args.max_seconds,
+            nn_input=args.nn_input,
+        )
+    except gg.NonFiniteError as e:
+        print(f"{prog}: training failed: {e}", file=sys.stderr)
+        return 1
     except ValueError as e:
-        print(f"train_compensator: error: {e}", file=sys.stderr)
-        return 2
-    import os
-
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    gg.nn.save(mlp, args.out)
-    with open(os.path.splitext(args.out)[0] + ".history.json", "w", encoding="utf-8") as f:
-        json.dump(report, f, indent=1)
+        return usage(str(e).splitlines()[0] if str(e) else type(e).__name__)
+    try:
+        write_compensator(args.out, mlp, report)
+    except OSError as e:
+        print(f"{prog}: cannot write {args.out}: {e.strerror or e}", file=sys.stderr)
+        return 1
     print(
         f"trained the compensator on {report['samples']} samples in {report['train_s']:.1f} s "
-        f"({report['iterations']} {args.method} iterations, best validation loss {report['best_val_loss']:.3e}, {report['stop_reason']}); wrote {args.out}"
+        f"({report['iterations']} {args.method} iterations, best validation loss {report['best_val_loss']:.3e}, "
+        f"{report['stop_reason']}; "
+        f"regime {report['regime']}, input {report['nn_input']}, residual {report['residual']}); wrote {args.out}"
     )
     return 0
 

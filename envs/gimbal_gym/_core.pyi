@@ -1,6 +1,6 @@
 """Type stubs of the Rust extension module ``gimbal_gym._core`` (checked by mypy.stubtest)."""
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, final
 
 from typing_extensions import Self, disjoint_base
@@ -255,6 +255,7 @@ def train(
     method: str = "lm",
     options: Mapping[str, Any] | None = None,
     progress: Any | None = None,
+    preset: str = "default",
 ) -> tuple[MLP, dict[str, Any]]: ...
 def dataset(
     randomization: _SpecLike = None,
@@ -266,4 +267,8 @@ def dataset(
     decimate: int = 1,
     reference: Mapping[str, Any] | None = None,
     coverage_deg: list[float] = ...,
+    regime: str = "tuned",
+    controller: Mapping[str, Any] | None = None,
+    references: Sequence[Mapping[str, Any]] | None = None,
+    nn_input: str = "desired_inverse",
 ) -> tuple[_Array, _Array]: ...

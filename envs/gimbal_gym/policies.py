@@ -334,13 +334,17 @@ def load_runner(spec: str, regime: str = "tuned", config: Mapping[str, Any] | No
     if s in BUILTIN:
         return ControllerRunner(name, lambda: ctl.make(s, user, regime))
     if s.startswith("pid+mlp:"):
+        # A compensator file records its input mode (honoured: the network only works on the input
+        # it was trained with) and the regime it was trained against; the suite's `regime` decides
+        # the PID all the same, so a file trained against another regime runs on this one's PID
+        # (nothing is recorded or refused). A bare weights file runs with the default input.
         path = s.split(":", 1)[1]
         if not os.path.isfile(path):
             raise ValueError(f"pid+mlp: no weights file {path!r}")
-        with open(path, encoding="utf-8") as f:
-            weights = json.loads(f.read())
-        gg.nn.MLP.from_json(json.dumps(weights))  # validate early, naming the file on error
-        return ControllerRunner(name, lambda: ctl.Controller("pid_mlp", {**user, "mlp": weights}, regime))
+        comp = gg.nn.load_compensator(path)  # validate early, naming the file on error
+        trained = comp.controller_config()
+        comp_config = {**trained, **user, "mlp": trained["mlp"]}
+        return ControllerRunner(name, lambda: ctl.Controller("pid_mlp", comp_config, regime))
     if s.startswith("sb3:"):
         model, env_id, env_kwargs = _sb3_policy(s[4:])
         return PolicyRunner(name, model, env_id, _with_regime(env_kwargs, regime, user))

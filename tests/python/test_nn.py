@@ -68,6 +68,9 @@ def trained(tmp_path_factory):
 def test_pid_mlp_beats_pid_on_the_reference_sets(trained, tmp_path):
     hist = json.loads((trained.parent / "compensator.history.json").read_text())
     assert hist["iterations"] > 0 and hist["train_s"] > 0
+    # the default recipe's file records how to run it: the default input, the tuned PID
+    comp = gg.nn.load_compensator(trained)
+    assert (comp.nn_input, comp.regime, comp.training["paper_literal"]) == ("desired_inverse", "tuned", False)
     results, _ = bench.run_suite("paper", ["pid", f"pid+mlp:{trained}"], progress=False)
     rows = {(r["reference"], r["axis"], r["controller"]): r["mean_abs_error_deg"] for r in results["cases"]}
     assert hist["residual"] == "measured"
@@ -105,3 +108,17 @@ def test_the_true_residual_cannot_beat_the_pid_on_the_set5_azimuth():
     assert s4["exact"][0] < s4["paper"][0]
     assert s5["exact"][0] > s5["paper"][0]
     assert abs(s5["none"][0] - s5["paper"][0]) < 0.01 * s5["paper"][0]  # the disturbance hardly matters there
+
+
+def test_compensator_policy_reads_the_pid_torque_from_the_observation():
+    env = gg.envs.CompensationEnv(reference={"fixed": gg.reference.paper_set(2)}, episode_steps=200, regime="paper")
+    pol = gg.nn.CompensatorPolicy(gg.nn.MLP([6, 3, 2]), env.action_scale, nn_input="pid_torque")
+    obs, _ = env.reset(seed=0)
+    for _ in range(50):
+        x = pol.inputs(obs)
+        obs, _, _, _, info = env.step(np.zeros(2, np.float32))
+        # the observation (before the step) holds the step's u_d / action_scale, as float32: the
+        # PID's torque to ~1e-7 N m
+        np.testing.assert_allclose(x[0, 4:6], info["u_d"], rtol=1e-6, atol=1e-7)
+    with pytest.raises(ValueError, match="nn_input"):
+        gg.nn.CompensatorPolicy(gg.nn.MLP([6, 3, 2]), nn_input="torque")
