@@ -41,6 +41,29 @@ enters the plant is that same PID torque, so ``--paper-literal`` trains and runs
 motion instead: a function of the reference alone, so the network stays a feedforward term and
 does not see its own effect on the PID.
 
+Measured in the paper regime (paper plant, seed 0, 2 x 20 network; the decrease of the azimuth
+mean tracking error against the paper regime's PID, 0.426 deg on Set 1 and 0.534 deg on Set 5;
+the paper's Tables II-III: 44.3 % and 14.25 %):
+
+| recipe (``--regime paper``) | samples | LM iterations (stop) | Set 1 | Set 5 |
+|---|---|---|---|---|
+| default | 8000 | 100 (max_iter) | 93.8 % | 59.0 % |
+| ``--paper-literal`` | 2000 | 1000 (max_iter) | 60.5 % | 29.5 % |
+| literal, ``--nn-input desired_inverse`` | 2000 | 46 (validation) | 62.3 % | 38.9 % |
+| literal, ``--coverage 2 5 8`` | 8000 | 138 (``--max-seconds 150``) | -36.6 % | 68.0 % |
+| default, ``--residual true`` | 8000 | 100 (max_iter) | 94.2 % | 72.5 % |
+
+The literal recipe is closest to the paper and, like the paper's NN, better than the PID on all
+five sets and both axes, but still better than the paper reports. What separates it from the
+default recipe is the data, not the residual: the training sweep passes 1 Hz at about 25 deg and
+leaves the 5 deg sets outside the data, and adding the coverage sweeps (default recipe, true or
+measured residual) takes Set 1 to 0.027 / 0.025 deg, below the PID's own disturbance-free error
+(0.0315 deg: the disturbance is nearly all of the paper PID's error there). The PID-torque input
+is the fragile part: it sees the PID's reaction to the compensation itself, and with the coverage
+sweeps it makes Set 1 worse than the bare PID. What remains between the literal recipe and the
+paper's figures is none of these choices, and we have not isolated it (the plants differ: ours
+is Eqns 18-19 on the nominal parameters, the paper's the real gimbal).
+
 Why the measured residual by default: the measured residual also holds the lag of the sensing
 chain, so the compensator learns to cancel it along with the disturbance. On the default plant
 with the tuned PID, that lag, not the disturbance, sets the azimuth error at 4-5 Hz (the PID
@@ -57,6 +80,7 @@ import json
 import math
 import os
 import sys
+import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -258,10 +282,14 @@ def _check_out(path: str) -> str | None:
         os.makedirs(d, exist_ok=True)
     except OSError as e:
         return f"cannot create its directory ({e.strerror})"
-    if not os.access(d, os.W_OK | os.X_OK):
-        return f"its directory {d} is not writable"
     if os.path.exists(a) and not os.access(a, os.W_OK):
         return "exists and is not writable"
+    try:  # the output is written through a temporary file beside it: try one
+        fd, probe = tempfile.mkstemp(prefix=".probe.", dir=d)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        return f"its directory {d} is not writable ({e.strerror})"
     return None
 
 

@@ -8,6 +8,7 @@ is a one-line usage error."""
 import hashlib
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -268,6 +269,9 @@ def test_cli_checks_out_before_the_work(tmp_path, capsys, monkeypatch):
     blocker.write_text("")
     assert tc.main(["--out", str(blocker / "c.json"), "--no-progress"]) == 2  # its directory is a file
     assert "--out" in capsys.readouterr().err
+    if os.path.isdir("/proc/self"):  # a directory no one can create files in, not even root
+        assert tc.main(["--out", "/proc/c.json", "--no-progress"]) == 2
+        assert "not writable" in capsys.readouterr().err
     assert not called, "the training ran before --out was checked"
 
 
