@@ -86,6 +86,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gimbal_gym as gg
+from gimbal_gym import atomic
 
 #: The default recipe's coverage sweeps, deg.
 DEFAULT_COVERAGE = (2.0, 5.0, 8.0)
@@ -238,7 +239,7 @@ def write_compensator(out: str | os.PathLike[str], mlp: gg.nn.MLP, report: Mappi
     nn_input, regime = report.get("nn_input", "desired_inverse"), report.get("regime", "tuned")
     gg.nn.save_compensator(out, mlp, nn_input=nn_input, regime=regime, training=training)
     hist = os.path.splitext(os.fspath(out))[0] + ".history.json"
-    gg.nn.write_atomic(hist, json.dumps(dict(report), indent=1))
+    atomic.write_json(hist, dict(report), sort_keys=False)
     return hist
 
 

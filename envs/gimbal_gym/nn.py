@@ -33,13 +33,13 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from . import atomic
 from ._core import MLP, dataset, train
 
 __all__ = [
@@ -55,7 +55,6 @@ __all__ = [
     "save",
     "save_compensator",
     "train",
-    "write_atomic",
 ]
 
 #: The ``format`` tag of a compensator file.
@@ -65,27 +64,6 @@ NN_INPUTS = ("desired_inverse", "pid_torque")
 _VERSION = 1
 _REGIMES = ("tuned", "paper")
 _KEYS = {"format", "version", "nn_input", "regime", "training", "mlp"}
-
-
-def write_atomic(path: str | os.PathLike[str], text: str) -> None:
-    """Write ``text`` to ``path`` atomically: a temporary file in the same directory, flushed
-    and fsynced, then ``os.replace``-d over ``path`` (a reader sees the old file or the new one,
-    never half of one)."""
-    target = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(target))
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(target) + ".", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 @dataclass(frozen=True)
@@ -108,7 +86,7 @@ class Compensator:
 def save(mlp: MLP, path: str | os.PathLike[str]) -> None:
     """Write the bare JSON weights (atomically); the controller runs them with the default
     input (``desired_inverse``). :func:`save_compensator` also records the settings."""
-    write_atomic(path, mlp.to_json())
+    atomic.write_text(os.fspath(path), mlp.to_json())
 
 
 def save_compensator(
@@ -132,7 +110,7 @@ def save_compensator(
         "training": dict(training or {}),
         "mlp": json.loads(mlp.to_json()),
     }
-    write_atomic(path, json.dumps(doc, indent=1, allow_nan=False))
+    atomic.write_json(os.fspath(path), doc, sort_keys=False)
 
 
 def _parse(doc: Any, where: str) -> Compensator:

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import gimbal_gym as gg
+from gimbal_gym import atomic
 import gimbal_gym.envs  # noqa: F401
 from gimbal_agents import train_compensator as tc
 from gimbal_gym import policies
@@ -224,7 +225,7 @@ def test_cli_writes_a_literal_compensator_atomically(tmp_path):
     assert hist["iterations"] == len(hist["history"])
     left = sorted(p.name for p in out.parent.iterdir())
     assert left == ["literal.history.json", "literal.json"], "no temporary files left"
-    gg.nn.write_atomic(out, "{}")
+    atomic.write_text(str(out), "{}")
     assert out.read_text() == "{}"
 
 
