@@ -339,6 +339,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--reference-duration", type=_pos_float, default=SWEEP_DURATION_S,
                     help="s per --references entry (default 20)")
     ap.add_argument("--max-seconds", type=_pos_float, default=None, help="wall-time cap of the training, s")
+    ap.add_argument("--max-iter", type=_pos_int, default=None,
+                    help="iteration limit: LM iterations or Adam epochs (default: the recipe's; LM: 100, trainlm's "
+                    "1000 with --paper-literal)")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
 
@@ -365,6 +368,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             progress=not args.no_progress, residual=args.residual, regime=args.regime, references=references,
             reference_duration=args.reference_duration, paper_literal=args.paper_literal, max_seconds=args.max_seconds,
             nn_input=args.nn_input,
+            options=None if args.max_iter is None else {("max_iter" if args.method == "lm" else "epochs"): args.max_iter},
         )
     except gg.NonFiniteError as e:
         print(f"{prog}: training failed: {e}", file=sys.stderr)
