@@ -8,9 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 .venv/bin/python -m gimbal_agents.train_compensator --out results/compensator.json
-# 40 LM iterations: against the paper regime's PID the validation loss is within 5% of its
-# 100-iteration value by then, at 40% of the time
-.venv/bin/python -m gimbal_agents.train_compensator --regime paper --max-iter 40 --out results/paper/compensator.json
+.venv/bin/python -m gimbal_agents.train_compensator --regime paper --out results/paper/compensator.json
 echo
 echo "################ regime 'tuned' (the tuned defaults) ################"
 .venv/bin/gimbal-gym bench --suite paper --controllers pid,adrc,inverse,pid+mlp:results/compensator.json --out results "$@"
