@@ -72,16 +72,20 @@ pub struct ResponsePoint {
 }
 
 /// Least-squares fit of `y ~ a sin(phi) + b cos(phi) + c` over the samples; returns `(a, b)`.
+/// Responses beyond 1e100 are scaled by their largest magnitude first, so that the normal
+/// equations do not overflow (ordinary ones are fitted unscaled, bit for bit as always).
 fn fit(phi: &[f64], y: &[f64]) -> Option<(f64, f64)> {
+    let peak = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let scale = if peak > 1e100 { peak } else { 1.0 };
     let mut ata = Matrix3::<f64>::zeros();
     let mut aty = Vector3::<f64>::zeros();
     for (p, v) in phi.iter().zip(y) {
         let row = Vector3::new(p.sin(), p.cos(), 1.0);
         ata += row * row.transpose();
-        aty += row * *v;
+        aty += row * (*v / scale);
     }
     let x = ata.lu().solve(&aty)?;
-    Some((x[0], x[1]))
+    Some((x[0] * scale, x[1] * scale))
 }
 
 /// The frequency response of `y` (sampled at times `t`) to a reference with a carrier phase
@@ -109,7 +113,7 @@ pub fn frequency_response(t: &[f64], y: &[f64], reference: &Reference, cycles: f
             let amp = reference.amplitude(mid).unwrap_or(1.0);
             if let (Some(f), true) = (reference.frequency(mid), amp > 0.0) {
                 // y = G sin(phi - lag) = G cos(lag) sin(phi) - G sin(lag) cos(phi)
-                out.push(ResponsePoint { freq_hz: f, gain: (a * a + b * b).sqrt() / amp, lag_deg: (-b).atan2(a).to_degrees() });
+                out.push(ResponsePoint { freq_hz: f, gain: if a.abs().max(b.abs()) > 1e100 { a.hypot(b) } else { (a * a + b * b).sqrt() } / amp, lag_deg: (-b).atan2(a).to_degrees() });
             }
         }
         start = end;

@@ -40,6 +40,15 @@ pub struct Mlp {
     pub out_std: Vec<f64>,
 }
 
+/// The largest weight or bias a network may have (trained ones on normalized data stay far below;
+/// a file beyond it is corrupt or hostile, and its outputs would overflow).
+pub const MAX_WEIGHT: f64 = 1e6;
+/// The smallest standard deviation of the normalization (a smaller one divides inputs by
+/// almost nothing: an input scaled by 1/5e-324 is infinite).
+pub const MIN_STD: f64 = 1e-12;
+/// The largest normalization mean or standard deviation, in the units of the data.
+pub const MAX_SCALE: f64 = 1e12;
+
 impl Mlp {
     /// A network with `sizes = [inputs, hidden..., outputs]`, weights drawn by Xavier-uniform
     /// initialization from `seed`, identity normalization.
@@ -85,8 +94,8 @@ impl Mlp {
             if i > 0 && self.layers[i - 1].outputs != l.inputs {
                 return Err(GimbalError::config(format!("layers[{i}].inputs"), "must equal the previous layer's outputs"));
             }
-            if !l.weights.iter().chain(&l.biases).all(|v| v.is_finite()) {
-                return Err(GimbalError::config(format!("layers[{i}]"), "weights must be finite"));
+            if !l.weights.iter().chain(&l.biases).all(|v| v.is_finite() && v.abs() <= MAX_WEIGHT) {
+                return Err(GimbalError::config(format!("layers[{i}]"), format!("weights and biases must be finite and at most {MAX_WEIGHT:e} in magnitude")));
             }
         }
         let (ni, no) = (self.inputs(), self.outputs());
@@ -95,8 +104,15 @@ impl Mlp {
                 return Err(GimbalError::config(name, format!("needs {n} finite values")));
             }
         }
-        if self.in_std.iter().chain(&self.out_std).any(|s| *s <= 0.0) {
-            return Err(GimbalError::config("in_std", "standard deviations must be > 0"));
+        for (name, v) in [("in_std", &self.in_std), ("out_std", &self.out_std)] {
+            if v.iter().any(|s| !(MIN_STD..=MAX_SCALE).contains(s)) {
+                return Err(GimbalError::config(name, format!("standard deviations must be in [{MIN_STD:e}, {MAX_SCALE:e}]")));
+            }
+        }
+        for (name, v) in [("in_mean", &self.in_mean), ("out_mean", &self.out_mean)] {
+            if v.iter().any(|m| m.abs() > MAX_SCALE) {
+                return Err(GimbalError::config(name, format!("means must be at most {MAX_SCALE:e} in magnitude")));
+            }
         }
         Ok(())
     }

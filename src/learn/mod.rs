@@ -49,6 +49,14 @@ impl Dataset {
         if let Some(i) = self.x.iter().chain(&self.y).position(|v| !v.is_finite()) {
             return Err(GimbalError::non_finite(format!("dataset value {i}")));
         }
+        // the network's normalization must hold the data's means and spreads (Mlp::validate)
+        let limit = crate::control::mlp::MAX_SCALE;
+        if let Some(i) = self.x.iter().position(|v| v.abs() > limit) {
+            return Err(GimbalError::config("x", format!("value {i} ({:e}) exceeds {limit:e} in magnitude", self.x[i])));
+        }
+        if let Some(i) = self.y.iter().position(|v| v.abs() > limit) {
+            return Err(GimbalError::config("y", format!("value {i} ({:e}) exceeds {limit:e} in magnitude", self.y[i])));
+        }
         Ok(())
     }
 }
@@ -210,6 +218,12 @@ impl EarlyStopping {
     pub fn finish(self, mlp: &mut Mlp, mut report: TrainReport) -> Result<TrainReport> {
         check_loss(self.best_loss, || format!("best validation loss ({}; training diverged)", self.best_loss))?;
         mlp.set_params(&self.best_params);
+        // a network that a file could not hold (weights beyond the loadable range) is a failed
+        // training, not a result to save
+        mlp.validate().map_err(|e| match e {
+            GimbalError::InvalidConfig { field, reason } => GimbalError::non_finite(format!("the trained network ({field}: {reason}; training diverged)")),
+            e => e,
+        })?;
         report.best_val_loss = self.best_loss;
         Ok(report)
     }

@@ -162,3 +162,30 @@ pub(crate) fn output<'py>(py: Python<'py>, data: Vec<f64>, width: usize, batch: 
         }
     }
 }
+
+/// A non-negative integer argument `name` that fits in 64 bits (seeds, env indices, episodes):
+/// a negative or too large one is a `ValueError` that names the argument and the range (pyo3's
+/// own conversion raises an `OverflowError` naming neither).
+fn u64_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<u64> {
+    if obj.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(pyo3::exceptions::PyTypeError::new_err(format!("`{name}` must be an int in [0, 2**64), got a bool")));
+    }
+    let i: i128 = obj.extract().map_err(|_| {
+        let kind = obj.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+        pyo3::exceptions::PyTypeError::new_err(format!("`{name}` must be an int in [0, 2**64), got {kind}"))
+    })?;
+    u64::try_from(i).map_err(|_| pyo3::exceptions::PyValueError::new_err(format!("`{name}` must be an int in [0, 2**64), got {i}")))
+}
+
+/// `seed` (see [`u64_arg`]).
+pub(crate) fn seed_arg(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
+    u64_arg(obj, "seed")
+}
+/// `env_index` (see [`u64_arg`]).
+pub(crate) fn env_index_arg(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
+    u64_arg(obj, "env_index")
+}
+/// `episode` (see [`u64_arg`]).
+pub(crate) fn episode_arg(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
+    u64_arg(obj, "episode")
+}

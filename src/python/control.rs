@@ -143,9 +143,9 @@ pub(crate) fn run<'py>(
     reference: &Bound<'py, PyAny>,
     duration: f64,
     spec: Option<&Bound<'py, PyAny>>,
-    seed: u64,
-    env_index: u64,
-    episode: u64,
+    #[pyo3(from_py_with = super::arrays::seed_arg)] seed: u64,
+    #[pyo3(from_py_with = super::arrays::env_index_arg)] env_index: u64,
+    #[pyo3(from_py_with = super::arrays::episode_arg)] episode: u64,
     plant: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if !(duration.is_finite() && duration > 0.0 && duration <= 1e5) {
@@ -246,7 +246,16 @@ pub(crate) fn frequency_response<'py>(py: Python<'py>, t: &Bound<'py, PyAny>, y:
     if !(cycles.is_finite() && cycles > 0.0) {
         return Err(errors::invalid_config("cycles", "must be finite and > 0"));
     }
+    if let Some(i) = ts.iter().position(|v| !v.is_finite()) {
+        return Err(errors::to_py(crate::GimbalError::non_finite(format!("t[{i}]")), ""));
+    }
+    if let Some(i) = ys.iter().position(|v| !v.is_finite()) {
+        return Err(errors::to_py(crate::GimbalError::non_finite(format!("y[{i}]")), ""));
+    }
     let pts = metrics::frequency_response(&ts, &ys, &r, cycles);
+    if pts.iter().any(|p| !(p.gain.is_finite() && p.lag_deg.is_finite())) {
+        return Err(errors::invalid_config("reference", "degenerate input: the gain is not finite (a reference amplitude too small for the response, or a response too large to fit)"));
+    }
     let d = PyDict::new(py);
     d.set_item("freq_hz", pts.iter().map(|p| p.freq_hz).collect::<Vec<_>>().into_pyarray(py))?;
     d.set_item("gain", pts.iter().map(|p| p.gain).collect::<Vec<_>>().into_pyarray(py))?;
@@ -264,7 +273,11 @@ pub(crate) fn percent_decrease(base: f64, value: f64) -> PyResult<f64> {
     if base == 0.0 {
         return Err(errors::invalid_config("base", "must be nonzero (the percent decrease is relative to it)"));
     }
-    Ok(metrics::percent_decrease(base, value))
+    let p = metrics::percent_decrease(base, value);
+    if !p.is_finite() {
+        return Err(errors::invalid_config("base", &format!("too small for value {value}: the percent decrease overflows")));
+    }
+    Ok(p)
 }
 
 /// The preset configuration of `controller` ("pid", "adrc", "inverse", or "pid_mlp" for its PID

@@ -40,9 +40,13 @@ const BASE_KEYS: [&str; 4] = ["euler321", "omega", "alpha", "acc"];
 struct BaseRows([Rows; 4]);
 
 impl BaseRows {
-    fn parse(base: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+    fn parse(base: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let mut out = [Rows::zeros(3), Rows::zeros(3), Rows::zeros(3), Rows::zeros(3)];
-        if let Some(d) = base {
+        if let Some(b) = base.filter(|b| !b.is_none()) {
+            let d = b.cast::<PyDict>().map_err(|_| {
+                let kind = b.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+                pyo3::exceptions::PyTypeError::new_err(format!("`base` must be a dict with any of euler321, omega, alpha, acc (3 values each), got {kind}"))
+            })?;
             for (k, v) in d.iter() {
                 let key: String = k.extract().map_err(|_| errors::invalid_config("base", "keys must be strings"))?;
                 let Some(i) = BASE_KEYS.iter().position(|b| *b == key) else {
@@ -89,7 +93,7 @@ fn solve_each<'py>(
     input: &Bound<'py, PyAny>,
     input_name: &str,
     params: Option<&Bound<'py, PyAny>>,
-    base: Option<&Bound<'py, PyDict>>,
+    base: Option<&Bound<'py, PyAny>>,
     friction: Option<&Bound<'py, PyAny>>,
     model: &str,
     solve: Solve,
@@ -144,7 +148,7 @@ fn forward<'py>(
     state: &Bound<'py, PyAny>,
     torque: &Bound<'py, PyAny>,
     params: Option<&Bound<'py, PyAny>>,
-    base: Option<&Bound<'py, PyDict>>,
+    base: Option<&Bound<'py, PyAny>>,
     friction: Option<&Bound<'py, PyAny>>,
     model: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
@@ -160,7 +164,7 @@ fn inverse<'py>(
     state: &Bound<'py, PyAny>,
     qdd: &Bound<'py, PyAny>,
     params: Option<&Bound<'py, PyAny>>,
-    base: Option<&Bound<'py, PyDict>>,
+    base: Option<&Bound<'py, PyAny>>,
     friction: Option<&Bound<'py, PyAny>>,
     model: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
@@ -175,7 +179,7 @@ fn reduced<'py>(
     py: Python<'py>,
     state: &Bound<'py, PyAny>,
     params: Option<&Bound<'py, PyAny>>,
-    base: Option<&Bound<'py, PyDict>>,
+    base: Option<&Bound<'py, PyAny>>,
     friction: Option<&Bound<'py, PyAny>>,
     model: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
@@ -275,7 +279,7 @@ fn simulate<'py>(
     dt: f64,
     input: &str,
     params: Option<&Bound<'py, PyAny>>,
-    base: Option<&Bound<'py, PyDict>>,
+    base: Option<&Bound<'py, PyAny>>,
     friction: Option<&Bound<'py, PyAny>>,
     model: &str,
     physics_dt: Option<f64>,

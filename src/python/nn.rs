@@ -46,7 +46,7 @@ impl PyMlp {
     /// `sizes = (inputs, hidden..., outputs)`, Xavier-uniform weights from `seed`.
     #[new]
     #[pyo3(signature = (sizes=vec![6, 20, 20, 2], seed=0))]
-    fn new(sizes: Vec<usize>, seed: u64) -> PyResult<Self> {
+    fn new(sizes: Vec<usize>, #[pyo3(from_py_with = super::arrays::seed_arg)] seed: u64) -> PyResult<Self> {
         Mlp::new(&sizes, seed).map(|inner| Self { inner }).map_err(|e| errors::to_py(e, ""))
     }
     /// From the JSON weights.
@@ -175,7 +175,7 @@ pub(crate) fn dataset<'py>(
     py: Python<'py>,
     randomization: Option<&Bound<'py, PyAny>>,
     episodes: usize,
-    seed: u64,
+    #[pyo3(from_py_with = super::arrays::seed_arg)] seed: u64,
     duration: f64,
     residual: &str,
     inverse_model: &str,

@@ -91,8 +91,8 @@ impl PyPlant {
     fn new(
         params: Option<&Bound<'_, PyAny>>,
         spec: Option<&Bound<'_, PyAny>>,
-        seed: u64,
-        env_index: u64,
+        #[pyo3(from_py_with = super::arrays::seed_arg)] seed: u64,
+        #[pyo3(from_py_with = super::arrays::env_index_arg)] env_index: u64,
         plant: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         if plant.is_some() && (params.is_some_and(|p| !p.is_none()) || spec.is_some_and(|p| !p.is_none())) {

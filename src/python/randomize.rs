@@ -87,7 +87,13 @@ impl PySpec {
 
     /// The sampled plant of `(seed, env_index, episode)` as a JSON-able dict.
     #[pyo3(signature = (seed, env_index=0, episode=0))]
-    fn sample<'py>(&self, py: Python<'py>, seed: u64, env_index: u64, episode: u64) -> PyResult<Bound<'py, PyAny>> {
+    fn sample<'py>(
+        &self,
+        py: Python<'py>,
+        #[pyo3(from_py_with = super::arrays::seed_arg)] seed: u64,
+        #[pyo3(from_py_with = super::arrays::env_index_arg)] env_index: u64,
+        #[pyo3(from_py_with = super::arrays::episode_arg)] episode: u64,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let cfg = self.inner.sample(seed, env_index, episode).map_err(|e| errors::to_py(e, "sample"))?;
         value_to_py(py, &cfg.to_value())
     }
@@ -106,9 +112,16 @@ impl PySpec {
 /// `base_motion`, `sensors`, `actuator` and `options`.
 #[pyfunction]
 #[pyo3(signature = (spec, seed, env_index=0, episode=0))]
-pub(crate) fn sample<'py>(py: Python<'py>, spec: &Bound<'py, PyAny>, seed: u64, env_index: u64, episode: u64) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn sample<'py>(
+    py: Python<'py>,
+    spec: &Bound<'py, PyAny>,
+    #[pyo3(from_py_with = super::arrays::seed_arg)] seed: u64,
+    #[pyo3(from_py_with = super::arrays::env_index_arg)] env_index: u64,
+    #[pyo3(from_py_with = super::arrays::episode_arg)] episode: u64,
+) -> PyResult<Bound<'py, PyAny>> {
     let s = resolve_spec(Some(spec))?;
-    PySpec { inner: s }.sample(py, seed, env_index, episode)
+    let cfg = s.sample(seed, env_index, episode).map_err(|e| errors::to_py(e, "sample"))?;
+    value_to_py(py, &cfg.to_value())
 }
 
 /// Eqns 18–19: `[T_da, T_dm]` (N m, added to the drives) at `state = [psi_a, psi_a_dot,

@@ -57,6 +57,10 @@ impl ReferenceDistribution {
         if !(f0.is_finite() && f1.is_finite() && f0 > 0.0 && f1 >= f0) {
             return Err(GimbalError::config("reference.freq_hz", "need 0 < low <= high"));
         }
+        // the references drawn from it must pass Reference::validate (checked here, not at reset)
+        if f1 > crate::reference::MAX_FREQ_HZ {
+            return Err(GimbalError::config("reference.freq_hz", format!("high {f1:e} Hz exceeds {:e} Hz", crate::reference::MAX_FREQ_HZ)));
+        }
         if !(self.pulse_amplitude.is_finite() && self.pulse_amplitude > 0.0) {
             return Err(GimbalError::config("reference.pulse_amplitude", "must be finite and > 0"));
         }

@@ -358,3 +358,59 @@ def test_second_thread_reading_a_vector_env_while_it_steps():
         return np.stack(obs)
 
     assert np.array_equal(rollout(True), rollout(False))
+
+
+def test_model_files_outside_sane_ranges_are_refused_on_load():
+    """An MLP JSON with in_std = 5e-324 or weights of 1e308 loaded, and bench then recorded
+    "diverged" and exited 0; such files are refused when they load, naming the field."""
+    import json
+
+    good = json.loads(gg.nn.MLP([6, 4, 2], seed=0).to_json())
+    tiny = {**good, "in_std": [5e-324] * 6}
+    with pytest.raises(gg.InvalidConfigError, match="in_std"):
+        gg.nn.MLP.from_json(json.dumps(tiny))
+    huge = json.loads(json.dumps(good))
+    huge["layers"][0]["weights"] = [1e308] * len(huge["layers"][0]["weights"])
+    with pytest.raises(gg.InvalidConfigError, match=r"layers\[0\]"):
+        gg.nn.MLP.from_json(json.dumps(huge))
+
+
+def test_training_on_targets_near_1e154_is_refused_instead_of_reporting_success():
+    """LM on targets around 1e154 reported a tiny loss while predicting +-inf, then saved null
+    weights; data beyond what a network's normalization can hold is refused up front."""
+    x = np.random.default_rng(0).normal(size=(200, 6))
+    y = np.full((200, 2), 1e154) * np.random.default_rng(1).uniform(0.5, 1.5, (200, 2))
+    with pytest.raises(gg.InvalidConfigError, match="y"):
+        gg.nn.train(gg.nn.MLP([6, 4, 2], seed=0), x, y, method="lm")
+
+
+def test_metrics_refuse_degenerate_input():
+    """percent_decrease and frequency_response returned -inf or NaN on extreme input."""
+    with pytest.raises(gg.InvalidConfigError, match="base"):
+        gg.metrics.percent_decrease(1e-320, 1.0)
+    t = np.linspace(0.0, 1.0, 200)
+    with pytest.raises(gg.NonFiniteError, match=r"y\[3"):
+        gg.metrics.frequency_response(t, np.where(np.arange(200) == 3, np.nan, 0.0), {"kind": "sine", "amplitude": 0.1, "freq_hz": 5.0})
+    with pytest.raises(gg.InvalidConfigError, match="degenerate"):
+        gg.metrics.frequency_response(t, 1e300 * np.sin(10 * np.pi * t), {"kind": "sine", "amplitude": 1e-300, "freq_hz": 5.0})
+    # a huge but finite response is fitted, not overflowed
+    fr = gg.metrics.frequency_response(t, 1e200 * np.sin(10 * np.pi * t), {"kind": "sine", "amplitude": 1e200, "freq_hz": 5.0})
+    assert np.allclose(fr["gain"], 1.0, rtol=1e-6)
+
+
+def test_argument_errors_name_the_argument():
+    """Negative seeds raised an OverflowError naming nothing; forward(base=[1, 2, 3]) a
+    TypeError without the argument; an out-of-range reference frequency was accepted at make
+    and blamed on "the state" at reset."""
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match=r"`seed` must be an int in \[0, 2\*\*64\), got -1"):
+        gg.Plant(spec="paper", seed=-1)
+    with pytest.raises(ValueError, match="`episode`"):
+        gg.randomize.sample("paper", seed=1, episode=-3)
+    with pytest.raises(TypeError, match="`seed`"):
+        gg.controllers.run(gg.controllers.PID(), gg.reference.paper_set(1), 0.1, seed=1.5)
+    with pytest.raises(TypeError, match="`base` must be a dict"):
+        gg.dynamics.forward(np.zeros(4), np.zeros(2), base=[1, 2, 3])
+    with pytest.raises(gg.InvalidConfigError, match=r"reference\.freq_hz"):
+        gym.make("gimbal_gym/Compensation-v0", reference={"freq_hz": [1e300, 1e300]})
