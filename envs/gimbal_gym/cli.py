@@ -57,9 +57,9 @@ def _tune(argv: Sequence[str]) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"bench", "tune", "demo"}
+    commands = {"bench", "tune", "demo", "reproduce"}
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in commands:
-        print("usage: gimbal-gym {bench,tune,demo} [options]   (gimbal-gym COMMAND --help for each)", file=sys.stderr)
+        print("usage: gimbal-gym {bench,tune,demo,reproduce} [options]   (gimbal-gym COMMAND --help for each)", file=sys.stderr)
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     cmd, rest = argv[0], argv[1:]
     if cmd == "bench":
@@ -68,6 +68,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return bench_main(rest)
     if cmd == "tune":
         return _tune(rest)
+    if cmd == "reproduce":
+        from gimbal_gym.reproduce import main as reproduce_main
+
+        return reproduce_main(rest)
     from gimbal_gym.demo import main as demo_main
 
     return demo_main(rest)

@@ -1,0 +1,170 @@
+"""What every experiment of ``gimbal-gym reproduce`` shares: the simulated plant, the run's settings,
+the progress bar, closed-loop runs of the two controller regimes, and the figure writer.
+
+Units: angles in rad inside the simulation and in degrees in results and plots, frequencies in Hz,
+times in s, torques in N m.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+import gimbal_gym as gg
+from gimbal_gym import controllers as ctl
+
+REGIMES = ("paper", "tuned")
+"""The controller regimes, the paper regime first: verdicts are judged on it (the one meant to match
+the paper), the tuned regime is reported beside it."""
+
+AXES = ("azimuth", "elevation")
+
+
+class Progress:
+    """A tqdm bar on stderr over all steps of all items, showing the current item's id. An item
+    counts at most its own steps (shared work done by an earlier item is not counted again)."""
+
+    def __init__(self, total: int, enabled: bool):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, desc="reproduce", unit="step", disable=not enabled, file=sys.stderr, dynamic_ncols=True)
+        self.budget = 0
+
+    def item(self, name: str, steps: int) -> None:
+        """Start item ``name``, which takes ``steps`` steps."""
+        self.bar.set_description(f"reproduce {name}")
+        self.budget = steps
+
+    def step(self, n: int = 1) -> None:
+        """Count ``n`` steps of the current item."""
+        n = max(0, min(n, self.budget))
+        self.budget -= n
+        if n:
+            self.bar.update(n)
+
+    def end_item(self) -> None:
+        """The current item is done: count the steps it did not need."""
+        self.step(self.budget)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+@dataclass
+class Context:
+    """The run's plant and settings, shared by the experiments.
+
+    ``spec`` samples the plant for ``(seed, 0, 0)`` (``plant`` is that sample, a full plant dict);
+    ``staging`` is the directory the figures are written to before the run publishes them;
+    ``cache`` holds what several items share (trained networks, suite results)."""
+
+    spec: gg.RandomizationSpec
+    seed: int
+    quick: bool
+    staging: str
+    plant_description: dict[str, Any]
+    progress: Progress | None = None
+    cache: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def plant(self) -> dict[str, Any]:
+        """The plant of the run (the spec's sample for the seed)."""
+        if "plant" not in self.cache:
+            self.cache["plant"] = self.spec.sample(self.seed)
+        return dict(self.cache["plant"])
+
+    @property
+    def params(self) -> gg.Params:
+        """The gimbal's parameters (Tables B.I-B.III unless ``--plant`` replaces them)."""
+        keys = set(gg.Params.default().to_dict())
+        return gg.Params.from_dict({k: v for k, v in self.plant.items() if k in keys})
+
+    def step(self, n: int = 1) -> None:
+        """Count ``n`` steps on the progress bar."""
+        if self.progress is not None:
+            self.progress.step(n)
+
+    def shared(self, key: str, make: Callable[[], Any]) -> Any:
+        """``make()``, computed once per run under ``key`` (a network, a suite's results)."""
+        if key not in self.cache:
+            self.cache[key] = make()
+        return self.cache[key]
+
+    def controller(self, kind: str, regime: str, mlp: Any = None) -> gg.controllers.Controller:
+        """A controller of the regime: ``"pid"``, ``"adrc"``, ``"inverse"`` or ``"pid_mlp"`` (PID + NN,
+        Fig. 14; ``mlp`` a ``gg.nn.MLP``), the regime's preset throughout."""
+        if kind == "pid_mlp":
+            if mlp is None:
+                raise ValueError("pid_mlp needs a trained network")
+            return ctl.Controller("pid_mlp", {"mlp": json.loads(mlp.to_json())}, regime)
+        return ctl.make(kind, None, regime)
+
+    def run(self, controller: gg.controllers.Controller, reference: Mapping[str, Any], duration: float) -> dict[str, Any]:
+        """One closed-loop run of ``controller`` on the run's plant (and its sensor noise), starting on
+        the reference; the trace of ``gg.controllers.run``."""
+        controller.reset()
+        return ctl.run(controller, dict(reference), duration, spec=self.spec, seed=self.seed)
+
+    def undisturbed_plant(self) -> dict[str, Any]:
+        """The run's plant without its disturbance torques (Eqns 18-19, any polynomial, constant,
+        friction and cable restraint): the variant that measures how much of an error the
+        disturbance causes."""
+        p = json.loads(json.dumps(self.plant))
+        d = p["disturbance"]
+        d["paper_scale"] = 0.0
+        d["polynomial"] = None
+        d["constant"] = [0.0, 0.0]
+        d["friction"] = {"yaw": {"model": "none"}, "pitch": {"model": "none"}}
+        d["cable"] = {"yaw": None, "pitch": None}
+        return p
+
+    def run_on(self, plant: Mapping[str, Any], controller: gg.controllers.Controller, reference: Mapping[str, Any], duration: float) -> dict[str, Any]:
+        """Like :meth:`run` on another plant (a full plant dict), with the run's sensor noise key."""
+        controller.reset()
+        return ctl.run(controller, dict(reference), duration, plant=dict(plant), seed=self.seed)
+
+    def figure(self, name: str, fig: Any) -> str:
+        """Write a matplotlib figure as ``name`` (a PNG) into the staging directory; returns ``name``."""
+        path = os.path.join(self.staging, name)
+        fig.savefig(path, dpi=110)
+        return name
+
+
+def deg(x: Any) -> Any:
+    """rad -> deg (numbers or arrays)."""
+    return np.degrees(x)
+
+
+def new_figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (8.0, 4.5), **kw: Any) -> tuple[Any, Any]:
+    """A matplotlib figure (no pyplot state, no display) and its axes."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, layout="constrained")
+    axs = fig.subplots(rows, cols, squeeze=False, **kw)
+    return fig, axs
+
+
+def sine_ref(amp_deg: float, freq_hz: float) -> dict[str, Any]:
+    """``amp_deg`` deg @ ``freq_hz`` Hz on both axes: azimuth sine, elevation cosine (as the paper's
+    Reference Sets and examples)."""
+    a = math.radians(amp_deg)
+    return {"azimuth": gg.reference.sine(a, freq_hz), "elevation": gg.reference.cosine(a, freq_hz)}
+
+
+def fmt(v: Any, digits: int = 3) -> str:
+    """A number for the report (``"n/a"`` for None, ``"not reached"`` for a missing crossing is the
+    caller's)."""
+    if v is None:
+        return "n/a"
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, (int, float)):
+        return f"{v:.{digits}g}"
+    return str(v)

@@ -1,0 +1,196 @@
+"""``gimbal-gym reproduce``: regenerate the paper's experiments on the simulated plant and write a
+report of the paper's figures beside ours.
+
+    gimbal-gym reproduce --out results/reproduce
+    gimbal-gym reproduce --out /tmp/r --quick --no-progress
+    gimbal-gym reproduce --out DIR --plant plant.json --seed 3
+
+The plant: by default the ``paper`` randomization preset's plant for ``--seed`` (0): the nominal
+gimbal (Tables B.I-B.III) with the disturbance torques of Eqns 18-19, 16-bit encoders, the 100 Hz
+gyro filter and the 10-sample backward difference. ``--plant FILE`` takes a bare params JSON (it
+replaces the gimbal of that plant) or a full plant JSON as ``gg.randomize.sample`` returns it (used
+as it is), see ``gimbal_gym.plantfile``.
+
+The items (ids): fig7, sec3b, table1, fig12, fig16, fig17a, fig17b, table2, table3, fig23, fig24,
+fig25, fig26, fig27, fig28, fig29 (:mod:`gimbal_gym.experiments`). Items that depend on the
+controllers run in both regimes (``paper`` and ``tuned``); their verdict is judged on the paper
+regime. ``--quick`` runs every item with smaller trainings, shorter runs and a coarser grid.
+
+Outputs (in ``--out``): ``report.md`` (the items with the paper's figure or number beside ours,
+the verdict and the plots), ``reproduce.json`` (``{"items": [{"id", "title", "paper", "ours",
+"verdict", "files", ...}], "quick", "seed", "plant", "wall_time_s", "versions", ...}``) and the
+PNGs. All or nothing: the files are written into a staging directory inside ``--out`` and moved in
+only when every item has succeeded, report.md last; a failed run leaves an earlier report intact.
+
+Exit status: 0 done; 1 an experiment failed; 2 usage errors (arguments, a bad ``--plant`` file, an
+unwritable ``--out``). Errors are one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import gimbal_gym as gg
+
+PROG = "gimbal-gym reproduce"
+
+
+class UsageError(ValueError):
+    """A bad argument (exit status 2)."""
+
+
+def load_plant(path: str | None) -> tuple[gg.RandomizationSpec, dict[str, Any]]:
+    """The randomization spec of the run's plant and its description: the ``paper`` preset, with a
+    params file's gimbal; or a full plant file as it is (the ``none`` preset). Raises
+    ``UsageError`` naming the file for a bad one."""
+    if path is None:
+        return gg.RandomizationSpec.preset("paper"), {"source": "the 'paper' randomization preset", "randomization": "paper"}
+    from gimbal_gym.plantfile import apply_plant_file, load_plant_file
+
+    try:
+        _, kind = load_plant_file(path)
+        base = "paper" if kind == "params" else "none"
+        spec, described = apply_plant_file(gg.RandomizationSpec.preset(base), path)
+    except ValueError as e:
+        raise UsageError(f"--plant: {e}") from None
+    what = "the gimbal of" if kind == "params" else "the full plant of"
+    source = f"{what} {os.path.basename(path)}" + (" in the 'paper' preset's plant" if kind == "params" else "")
+    return spec, {"source": source, "randomization": base, **described}
+
+
+def check_out(out: str) -> str:
+    """Create ``out`` if needed and a staging directory inside it (that it is writable); returns the
+    staging directory. Raises ``UsageError``."""
+    try:
+        os.makedirs(out, exist_ok=True)
+        return tempfile.mkdtemp(prefix=".reproduce-staging-", dir=out)
+    except OSError as e:
+        raise UsageError(f"--out {out!r} is not a writable directory ({e.strerror or e})") from None
+
+
+def versions() -> dict[str, str]:
+    """The versions that produced a report."""
+    import matplotlib
+    import numpy
+
+    return {"gimbal_gym": gg.__version__, "python": platform.python_version(), "numpy": numpy.__version__,
+            "matplotlib": matplotlib.__version__, "platform": platform.platform(terse=True)}
+
+
+def run(out: str, quick: bool = False, plant: str | None = None, seed: int = 0, progress: bool = True,
+        command: str = PROG, only: Sequence[str] | None = None) -> dict[str, Any]:
+    """Run the items (all, or ``only`` those ids, for tests) and publish the report into ``out``;
+    returns the reproduce.json document. Raises ``UsageError`` for bad arguments and lets an
+    experiment's exception through (after removing the staging directory: nothing is published)."""
+    from gimbal_gym.experiments import ITEMS, Context
+    from gimbal_gym.experiments.context import Progress
+    from gimbal_gym.experiments.report import publish
+
+    if not (0 <= seed < 2**63):
+        raise UsageError(f"--seed must be in [0, 2^63), got {seed}")
+    items = [i for i in ITEMS if only is None or i.id in only]
+    if only is not None and len(items) != len(set(only)):
+        raise UsageError(f"unknown item(s): {', '.join(sorted(set(only) - {i.id for i in ITEMS}))}")
+    spec, described = load_plant(plant)
+    try:
+        spec.sample(seed)
+    except ValueError as e:
+        raise UsageError(f"the plant cannot be sampled: {e}") from None
+    staging = check_out(out)
+    t_start = time.perf_counter()
+    bar = Progress(sum(i.steps for i in items), progress)
+    ctx = Context(spec=spec, seed=seed, quick=quick, staging=staging, plant_description=described, progress=bar)
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        entries, walls = [], {}
+        for item in items:
+            bar.item(item.id, item.steps)
+            t0 = time.perf_counter()
+            try:
+                o = item.run(ctx)
+            except Exception as e:  # noqa: BLE001 - reported as one line, naming the item
+                raise ItemFailed(f"{item.id}: {type(e).__name__}: {e}") from e
+            walls[item.id] = time.perf_counter() - t0
+            bar.end_item()
+            entries.append({"id": item.id, "title": item.title, "source": item.source, "paper": o.paper, "ours": o.ours,
+                            "verdict": o.verdict, "files": list(o.files), "details": o.data, "details_md": o.details})
+        bar.close()
+        figures = sorted({f for e in entries for f in e["files"]})
+        doc = {
+            "items": entries,
+            "quick": quick,
+            "seed": seed,
+            "plant": {**described, "sample": ctx.plant},
+            "wall_time_s": walls,
+            "total_wall_time_s": time.perf_counter() - t_start,
+            "trainings": ctx.cache.get("trainings", {}),
+            "versions": versions(),
+            "command": command,
+        }
+        publish(doc, staging, out, figures)
+        return doc
+    finally:
+        bar.close()
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+class ItemFailed(RuntimeError):
+    """An experiment raised (exit status 1)."""
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2^63), got {text!r}")
+    return v
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split()) or type(e).__name__
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog=PROG, description="Regenerate the paper's experiments on the simulated plant: report.md, "
+                                 "reproduce.json and the plots in --out.")
+    ap.add_argument("--out", required=True, help="output directory (created if needed)")
+    ap.add_argument("--quick", action="store_true", help="smaller trainings, shorter runs, a coarser grid (every item still runs)")
+    ap.add_argument("--plant", default=None, help="a params JSON or a full plant JSON (default: the 'paper' preset's plant)")
+    ap.add_argument("--seed", type=_seed, default=0, help="seed of the plant sample and the sensor noise (default 0)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = ap.parse_args(argv)
+    command = " ".join([PROG, *(sys.argv[1:] if argv is None else argv)])
+    try:
+        doc = run(args.out, args.quick, args.plant, args.seed, not args.no_progress, command)
+    except UsageError as e:
+        print(f"{PROG}: error: {_one_line(e)}", file=sys.stderr)
+        return 2
+    except ItemFailed as e:
+        print(f"{PROG}: error: {_one_line(e)}", file=sys.stderr)
+        return 1
+    except (OSError, ValueError, RuntimeError) as e:
+        print(f"{PROG}: error: {type(e).__name__}: {_one_line(e)}", file=sys.stderr)
+        return 1
+    counts: dict[str, int] = {}
+    for it in doc["items"]:
+        key = "reproduced" if it["verdict"].startswith("reproduced") else "differs"
+        counts[key] = counts.get(key, 0) + 1
+    print(f"{len(doc['items'])} items ({counts.get('reproduced', 0)} reproduced, {counts.get('differs', 0)} differ) in "
+          f"{doc['total_wall_time_s']:.1f} s; wrote {os.path.join(args.out, 'report.md')} and {os.path.join(args.out, 'reproduce.json')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
