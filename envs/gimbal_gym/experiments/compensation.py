@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 import gimbal_gym as gg
 
 from .context import REGIMES, Context, deg, new_figure, sine_ref
@@ -77,9 +79,16 @@ def _bw_text(bw: float | None, f1: float) -> str:
     return f"{bw:.2f} Hz" if bw is not None else f"not reached (> {f1:g} Hz)"
 
 
+def chirp_1_2() -> dict[str, Any]:
+    """Fig. 17(a)'s chirp: 1 deg on the azimuth, 0 -> 20 Hz in 10 s, beside the 2 deg elevation chirp
+    of Fig. 27 (the paper does not say what the elevation did; the paper regime's calibration runs
+    this pair)."""
+    return {"azimuth": gg.reference.chirp(math.radians(1.0), 0.0, 20.0, 10.0), "elevation": gg.reference.chirp(math.radians(2.0), 0.0, 20.0, 10.0)}
+
+
 def fig17a(ctx: Context) -> Outcome:
     """Fig. 17(a): the azimuth's 1 deg chirp 0 -> 20 Hz in 10 s."""
-    ref = gg.reference.paper_chirp()
+    ref = chirp_1_2()
     f1 = float(ref["azimuth"]["f1"])
     ours: dict[str, Any] = {}
     fig, axs = new_figure(3, 1, (9.0, 9.0))
@@ -88,7 +97,10 @@ def fig17a(ctx: Context) -> Outcome:
         for kind, label in CONTROLLERS:
             tr = ctx.run(_pair(ctx, regime)[kind], ref, 10.0)
             fr = chirp_response(tr["t"], tr["state"][:, 0], ref["azimuth"])
-            ours[regime][kind] = {"gain_at_5hz": chirp_gain_at(fr, 5.0), "bandwidth_hz": bandwidth_hz(fr)}
+            f, g = np.asarray(fr["freq_hz"]), np.asarray(fr["gain"])
+            band = (f >= 2.0) & (f <= 8.0)
+            ours[regime][kind] = {"gain_at_5hz": chirp_gain_at(fr, 5.0), "bandwidth_hz": bandwidth_hz(fr),
+                                  "gain_range_2_8hz": [float(g[band].min()), float(g[band].max())] if band.any() else None}
             sel = tr["t"] <= 5.0
             row = 0 if regime == "paper" else 1
             if kind == "pid":
@@ -107,7 +119,7 @@ def fig17a(ctx: Context) -> Outcome:
     axs[2, 0].legend(fontsize=7, ncol=2)
     for a in axs[:, 0]:
         a.grid(alpha=0.3)
-    fig.suptitle("Fig. 17(a): azimuth response to the 1° chirp, 0 → 20 Hz in 10 s", fontsize=10)
+    fig.suptitle("Fig. 17(a): azimuth response to the 1° chirp, 0 → 20 Hz in 10 s (elevation: 2° chirp)", fontsize=10)
     files = [ctx.figure("fig17a_chirp.png", fig)]
     for regime in REGIMES:
         pid_bw, nn_bw = ours[regime]["pid"]["bandwidth_hz"], ours[regime]["pid_mlp"]["bandwidth_hz"]
@@ -120,22 +132,38 @@ def fig17a(ctx: Context) -> Outcome:
     head = f"PID gain {pid['gain_at_5hz']:.3f} at 5 Hz (paper 0.73): {BY_CONSTRUCTION}; PID -3 dB at {_bw_text(pid['bandwidth_hz'], f1)}"
     nn_text = f"PID + NN gain {nn['gain_at_5hz']:.3f} at 5 Hz, -3 dB at {_bw_text(nn['bandwidth_hz'], f1)}, bandwidth ratio {ratio_text} (paper about 4.2x)"
     better = nn["gain_at_5hz"] is not None and pid["gain_at_5hz"] is not None and abs(1 - nn["gain_at_5hz"]) < abs(1 - pid["gain_at_5hz"])
-    ratio_ok = ratio is not None and (ratio >= 0.8 * 4.2 and (p["bandwidth_ratio"] is None or ratio <= 1.2 * 4.2))
+    # an exact ratio within 20% of 4.2; a lower bound (PID + NN not reached by 20 Hz) that allows 4.2
+    ratio_ok = ratio is not None and ratio <= 1.2 * 4.2 and (p["bandwidth_ratio"] is None or ratio >= 0.8 * 4.2)
     if better and ratio_ok:
         verdict = f"{REPRODUCED}: {nn_text}; {head}"
     else:
         why = [] if better else ["PID + NN is not closer to 1 at 5 Hz"]
         if not ratio_ok:
             why.append(f"the bandwidth ratio is {ratio_text}, not about 4.2x")
+            rng = pid["gain_range_2_8hz"]
+            if rng is not None and pid["bandwidth_hz"] is not None:
+                why.append(f"measured: the PID's gain stays at {rng[0]:.3f}-{rng[1]:.3f} from 2 to 8 Hz, so its lowest -3 dB crossing "
+                           f"({pid['bandwidth_hz']:.2f} Hz) is where it grazes 70.7%; against the paper's 5 Hz the ratio is "
+                           + ("n/a" if nn["bandwidth_hz"] is None else f"{nn['bandwidth_hz'] / 5.0:.2f}x"))
         verdict = differs(f"{'; '.join(why)}: {nn_text}; {head}")
     rows = [[regime, label, _f(ours[regime][kind]["gain_at_5hz"]), _bw_text(ours[regime][kind]["bandwidth_hz"], f1)] for regime in REGIMES for kind, label in CONTROLLERS]
+    # variant: the same azimuth chirp beside a 1 deg elevation chirp (the benchmark suite's "chirp" case)
+    variant = {}
+    for regime in REGIMES:
+        tr = ctx.run(ctx.controller("pid", regime), gg.reference.paper_chirp(), 10.0)
+        fr = chirp_response(tr["t"], tr["state"][:, 0], ref["azimuth"])
+        variant[regime] = {"gain_at_5hz": chirp_gain_at(fr, 5.0), "bandwidth_hz": bandwidth_hz(fr)}
     details = (
-        "The chirp of Fig. 17 on both axes (1°, 0 → 20 Hz in 10 s); azimuth gain from one-cycle sine fits along the chirp "
-        "(gg.metrics.frequency_response), interpolated at 5 Hz; bandwidth = the lowest frequency where the gain falls below "
-        "70.7%.\n\n" + md_table(["regime", "controller", "gain at 5 Hz", "-3 dB"], rows)
+        "The azimuth's 1° chirp (0 → 20 Hz in 10 s) beside a 2° elevation chirp, the pair the paper regime's calibration runs; "
+        "azimuth gain from one-cycle sine fits along the chirp (gg.metrics.frequency_response), interpolated at 5 Hz; bandwidth = "
+        "the lowest frequency where the gain falls below 70.7%.\n\n" + md_table(["regime", "controller", "gain at 5 Hz", "-3 dB"], rows)
+        + "\n\nVariant: with a 1° elevation chirp instead (the benchmark suite's chirp case) the PID's azimuth gain at 5 Hz is "
+        + ", ".join(f"{_f(variant[r]['gain_at_5hz'])} ({r} regime, -3 dB at {_bw_text(variant[r]['bandwidth_hz'], f1)})" for r in REGIMES)
+        + ": the elevation's motion couples into the azimuth, so the calibration point holds for the elevation amplitude it was "
+        "fitted with."
     )
     paper = {"pid_gain_at_5hz": 0.73, "pid_bandwidth_hz": 5.0, "bandwidth_ratio": 4.2}
-    return Outcome(paper, ours, verdict, files, details)
+    return Outcome(paper, ours, verdict, files, details, {"variant_elevation_1deg": variant})
 
 
 def _f(v: float | None) -> str:

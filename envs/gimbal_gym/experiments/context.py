@@ -36,6 +36,8 @@ class Progress:
 
         self.bar = tqdm(total=total, desc="reproduce", unit="step", disable=not enabled, file=sys.stderr, dynamic_ncols=True)
         self.budget = 0
+        self.n = 0
+        """Steps counted so far."""
 
     def item(self, name: str, steps: int) -> None:
         """Start item ``name``, which takes ``steps`` steps."""
@@ -47,6 +49,7 @@ class Progress:
         n = max(0, min(n, self.budget))
         self.budget -= n
         if n:
+            self.n += n
             self.bar.update(n)
 
     def end_item(self) -> None:
