@@ -52,7 +52,10 @@ def load_plant(path: str | None) -> tuple[gg.RandomizationSpec, dict[str, Any]]:
     params file's gimbal; or a full plant file as it is (the ``none`` preset). Raises
     ``UsageError`` naming the file for a bad one."""
     if path is None:
-        return gg.RandomizationSpec.preset("paper"), {"source": "the 'paper' randomization preset", "randomization": "paper"}
+        return gg.RandomizationSpec.preset("paper"), {
+            "source": "the 'paper' randomization preset",
+            "randomization": "paper",
+        }
     from gimbal_gym.plantfile import apply_plant_file, load_plant_file
 
     try:
@@ -81,12 +84,24 @@ def versions() -> dict[str, str]:
     import matplotlib
     import numpy
 
-    return {"gimbal_gym": gg.__version__, "python": platform.python_version(), "numpy": numpy.__version__,
-            "matplotlib": matplotlib.__version__, "platform": platform.platform(terse=True)}
+    return {
+        "gimbal_gym": gg.__version__,
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "matplotlib": matplotlib.__version__,
+        "platform": platform.platform(terse=True),
+    }
 
 
-def run(out: str, quick: bool = False, plant: str | None = None, seed: int = 0, progress: bool = True,
-        command: str = PROG, only: Sequence[str] | None = None) -> dict[str, Any]:
+def run(
+    out: str,
+    quick: bool = False,
+    plant: str | None = None,
+    seed: int = 0,
+    progress: bool = True,
+    command: str = PROG,
+    only: Sequence[str] | None = None,
+) -> dict[str, Any]:
     """Run the items (all, or ``only`` those ids, for tests) and publish the report into ``out``;
     returns the reproduce.json document. Raises ``UsageError`` for bad arguments and lets an
     experiment's exception through (after removing the staging directory: nothing is published)."""
@@ -122,8 +137,19 @@ def run(out: str, quick: bool = False, plant: str | None = None, seed: int = 0, 
                 raise ItemFailed(f"{item.id}: {type(e).__name__}: {e}") from e
             walls[item.id] = time.perf_counter() - t0
             bar.end_item()
-            entries.append({"id": item.id, "title": item.title, "source": item.source, "paper": o.paper, "ours": o.ours,
-                            "verdict": o.verdict, "files": list(o.files), "details": o.data, "details_md": o.details})
+            entries.append(
+                {
+                    "id": item.id,
+                    "title": item.title,
+                    "source": item.source,
+                    "paper": o.paper,
+                    "ours": o.ours,
+                    "verdict": o.verdict,
+                    "files": list(o.files),
+                    "details": o.data,
+                    "details_md": o.details,
+                }
+            )
         bar.close()
         figures = sorted({f for e in entries for f in e["files"]})
         doc = {
@@ -163,11 +189,20 @@ def _one_line(e: BaseException) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog=PROG, description="Regenerate the paper's experiments on the simulated plant: report.md, "
-                                 "reproduce.json and the plots in --out.")
+    ap = argparse.ArgumentParser(
+        prog=PROG,
+        description=(
+            "Regenerate the paper's experiments on the simulated plant: report.md, "
+            "reproduce.json and the plots in --out."
+        ),
+    )
     ap.add_argument("--out", required=True, help="output directory (created if needed)")
-    ap.add_argument("--quick", action="store_true", help="smaller trainings, shorter runs, a coarser grid (every item still runs)")
-    ap.add_argument("--plant", default=None, help="a params JSON or a full plant JSON (default: the 'paper' preset's plant)")
+    ap.add_argument(
+        "--quick", action="store_true", help="smaller trainings, shorter runs, a coarser grid (every item still runs)"
+    )
+    ap.add_argument(
+        "--plant", default=None, help="a params JSON or a full plant JSON (default: the 'paper' preset's plant)"
+    )
     ap.add_argument("--seed", type=_seed, default=0, help="seed of the plant sample and the sensor noise (default 0)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
@@ -187,8 +222,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     for it in doc["items"]:
         key = "reproduced" if it["verdict"].startswith("reproduced") else "differs"
         counts[key] = counts.get(key, 0) + 1
-    print(f"{len(doc['items'])} items ({counts.get('reproduced', 0)} reproduced, {counts.get('differs', 0)} differ) in "
-          f"{doc['total_wall_time_s']:.1f} s; wrote {os.path.join(args.out, 'report.md')} and {os.path.join(args.out, 'reproduce.json')}")
+    print(
+        f"{len(doc['items'])} items ({counts.get('reproduced', 0)} reproduced, {counts.get('differs', 0)} differ) in"
+        f" {doc['total_wall_time_s']:.1f} s; wrote {os.path.join(args.out, 'report.md')} and"
+        f" {os.path.join(args.out, 'reproduce.json')}"
+    )
     return 0
 
 

@@ -16,13 +16,44 @@ from gimbal_gym import experiments
 from gimbal_gym.experiments import examples, measures, model, report, training
 from gimbal_gym.experiments.context import Progress
 
-IDS = ["fig7", "sec3b", "table1", "fig12", "fig16", "fig17a", "fig17b", "table2", "table3", "fig23", "fig24", "fig25", "fig26",
-       "fig27", "fig28", "fig29"]
-REGIME_ITEMS = {"fig16", "fig17a", "fig17b", "table2", "table3", "fig23", "fig24", "fig25", "fig26", "fig27", "fig28", "fig29"}
+IDS = [
+    "fig7",
+    "sec3b",
+    "table1",
+    "fig12",
+    "fig16",
+    "fig17a",
+    "fig17b",
+    "table2",
+    "table3",
+    "fig23",
+    "fig24",
+    "fig25",
+    "fig26",
+    "fig27",
+    "fig28",
+    "fig29",
+]
+REGIME_ITEMS = {
+    "fig16",
+    "fig17a",
+    "fig17b",
+    "table2",
+    "table3",
+    "fig23",
+    "fig24",
+    "fig25",
+    "fig26",
+    "fig27",
+    "fig28",
+    "fig29",
+}
 
 
 def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "gimbal_gym.cli", "reproduce", *args], capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "gimbal_gym.cli", "reproduce", *args], capture_output=True, text=True, timeout=600
+    )
 
 
 @pytest.fixture(scope="module")
@@ -142,7 +173,9 @@ def test_fig7_inverse_and_forward_agree_to_round_off(formulation):
     assert a["reactions_relative_difference"] < 1e-12 and a["qdd_max_difference"] < 1e-9
     assert a["m_amz_amplitude_nm"] > 1e-3  # the moment is not trivially zero
     # a torque that is not the inverse's gives different reactions: the check can fail
-    qdd, x_f = gg.dynamics.forward(sig["state"], np.ascontiguousarray(sig["torque"] + 1e-3), params=params, model=formulation)
+    qdd, x_f = gg.dynamics.forward(
+        sig["state"], np.ascontiguousarray(sig["torque"] + 1e-3), params=params, model=formulation
+    )
     assert np.max(np.abs(x_f - sig["reactions_inverse"])) > 1e-6 and np.max(np.abs(qdd - sig["qdd"])) > 1e-3
 
 
@@ -179,7 +212,9 @@ def test_measures_on_known_signals():
 
 
 def test_report_json_is_strict_and_compact():
-    v = report.jsonable({"a": np.float64(1.5), "b": [np.int64(2), float("nan")], "c": np.array([1.0, np.inf]), "d": np.bool_(True)})
+    v = report.jsonable(
+        {"a": np.float64(1.5), "b": [np.int64(2), float("nan")], "c": np.array([1.0, np.inf]), "d": np.bool_(True)}
+    )
     assert v == {"a": 1.5, "b": [2, None], "c": [1.0, None], "d": True}
     json.dumps(v, allow_nan=False)
     assert report.compact({"x": 1.23456, "y": [True, None]}) == "{x: 1.235, y: [true, null]}"

@@ -39,21 +39,44 @@ class Item:
 ITEMS: tuple[Item, ...] = (
     Item("fig7", "M_amz from the inverse and the forward model (2° @ 4 Hz)", "Sec. II, Figs. 6-7", 2, model.fig7),
     Item("sec3b", "Open-loop ideal-inverse torques on the real plant", "Sec. III-B, Fig. 9", 2, model.sec3b),
-    Item("table1", "Disturbance coefficients k1_a, k37_a per data set", "Sec. III-B, Table I, Fig. 11", 1, identification.table1),
-    Item("fig12", "Coefficients of (1) and (2) applied to data set (1)", "Sec. III-B, Fig. 12", 1, identification.fig12),
+    Item(
+        "table1",
+        "Disturbance coefficients k1_a, k37_a per data set",
+        "Sec. III-B, Table I, Fig. 11",
+        1,
+        identification.table1,
+    ),
+    Item(
+        "fig12", "Coefficients of (1) and (2) applied to data set (1)", "Sec. III-B, Fig. 12", 1, identification.fig12
+    ),
     Item("fig16", "5° @ 1 Hz azimuth: PID and PID + NN", "Sec. IV-A, Fig. 16", 2 * TRAIN_STEPS + 4, compensation.fig16),
     Item("fig17a", "1° chirp 0 → 20 Hz in 10 s, azimuth", "Sec. IV-A, Fig. 17(a)", 4, compensation.fig17a),
     Item("fig17b", "1° @ 5 Hz, azimuth", "Sec. IV-A, Fig. 17(b)", 4, compensation.fig17b),
     Item("table2", "Percent decrease wrt. PID, Reference Set 1 (azimuth)", "Sec. IV-B, Table II", 3, comparison.table2),
-    Item("table3", "Percent decrease wrt. PID, Reference Set 5 (azimuth)", "Sec. IV-B, Table III", 1, comparison.table3),
+    Item(
+        "table3", "Percent decrease wrt. PID, Reference Set 5 (azimuth)", "Sec. IV-B, Table III", 1, comparison.table3
+    ),
     Item("fig23", "Mean and peak azimuth errors over Reference Sets 1-5", "Sec. IV-B, Fig. 23", 1, comparison.fig23),
-    Item("fig24", "Example 1: PID + NN's improvement over an amplitude x frequency grid", "Sec. IV-C, Fig. 24", 2 * TRAIN_STEPS + 2, examples.fig24),
+    Item(
+        "fig24",
+        "Example 1: PID + NN's improvement over an amplitude x frequency grid",
+        "Sec. IV-C, Fig. 24",
+        2 * TRAIN_STEPS + 2,
+        examples.fig24,
+    ),
     Item("fig25", "Example 1: the training input 5° @ 3 Hz, azimuth", "Sec. IV-C, Fig. 25", 2, examples.fig25),
     Item("fig26", "Example 1: 6° @ 2 Hz, azimuth and elevation", "Sec. IV-C, Fig. 26", 2, examples.fig26),
-    Item("fig27", "Example 2: the 2° chirp, elevation (PID)", "Sec. IV-C, Fig. 27", 2 * TRAIN_STEPS + 2, examples.fig27),
+    Item(
+        "fig27", "Example 2: the 2° chirp, elevation (PID)", "Sec. IV-C, Fig. 27", 2 * TRAIN_STEPS + 2, examples.fig27
+    ),
     Item("fig28", "Example 2: 2° @ 5 Hz elevation cosine", "Sec. IV-C, Fig. 28", 4, examples.fig28),
-    Item("fig29", "Elevation errors of NNs trained with the simple and the proposed inverse model", "Sec. IV-D, Fig. 29",
-         2 * TRAIN_STEPS + 2, inverse_model.fig29),
+    Item(
+        "fig29",
+        "Elevation errors of NNs trained with the simple and the proposed inverse model",
+        "Sec. IV-D, Fig. 29",
+        2 * TRAIN_STEPS + 2,
+        inverse_model.fig29,
+    ),
 )
 
 IDS = tuple(i.id for i in ITEMS)

@@ -48,7 +48,9 @@ def suite(ctx: Context, regime: str) -> dict[str, Any]:
             load_runner("adrc", regime=regime),
             load_runner("inverse", regime=regime),
         ]
-        results, _ = bench.run_suite("paper", runners, spec=ctx.spec, seeds=[ctx.seed], progress=False, cases=list(SETS))
+        results, _ = bench.run_suite(
+            "paper", runners, spec=ctx.spec, seeds=[ctx.seed], progress=False, cases=list(SETS)
+        )
         ctx.step()
         return results
 
@@ -67,8 +69,14 @@ def errors(results: dict[str, Any], axis: str = "azimuth") -> dict[str, dict[str
 
 def improvements(results: dict[str, Any], ref: str) -> dict[str, dict[str, float | None]]:
     """The azimuth's percent decreases wrt. PID on ``ref``: ``{controller: {"mean_pct", "peak_pct"}}``."""
-    imp = {r["controller"]: r for r in results["improvement_vs_pid"] if r["reference"] == ref and r["axis"] == "azimuth"}
-    return {n: {"mean_pct": imp[n]["mean_abs_error_pct"], "peak_pct": imp[n]["peak_error_pct"]} for n in NAMES[1:] if n in imp}
+    imp = {
+        r["controller"]: r for r in results["improvement_vs_pid"] if r["reference"] == ref and r["axis"] == "azimuth"
+    }
+    return {
+        n: {"mean_pct": imp[n]["mean_abs_error_pct"], "peak_pct": imp[n]["peak_error_pct"]}
+        for n in NAMES[1:]
+        if n in imp
+    }
 
 
 def disturbance_share(ctx: Context, regime: str, ref_name: str) -> dict[str, float]:
@@ -78,7 +86,9 @@ def disturbance_share(ctx: Context, regime: str, ref_name: str) -> dict[str, flo
     def make() -> dict[str, float]:
         case = next(c for c in bench.paper_cases() if c.name == ref_name)
         with_d = tracking_deg(ctx.run(ctx.controller("pid", regime), case.reference, case.duration), 0)
-        without = tracking_deg(ctx.run_on(ctx.undisturbed_plant(), ctx.controller("pid", regime), case.reference, case.duration), 0)
+        without = tracking_deg(
+            ctx.run_on(ctx.undisturbed_plant(), ctx.controller("pid", regime), case.reference, case.duration), 0
+        )
         return {
             "pid_mean_deg": with_d["mean_abs_deg"],
             "pid_undisturbed_mean_deg": without["mean_abs_deg"],
@@ -106,22 +116,42 @@ def _table(ctx: Context, ref: str, title: str) -> Outcome:
             if v is None or abs(v - pv) > TOLERANCE_POINTS:
                 off.append(f"{LABELS[n]} {what} {_pct(v)}% (paper {pv:g}%)")
     sh = share["paper"]
-    why = (f"measured: the paper regime's PID has {sh['pid_mean_deg']:.3f} deg mean azimuth error on {ref} with the disturbance and "
-           f"{sh['pid_undisturbed_mean_deg']:.3f} deg without it, so the disturbance causes {sh['share_pct']:.0f}% of it; compensators "
-           "that cancel the disturbance (PID + NN, Inverse Model) can remove up to that share")
+    why = (
+        f"measured: the paper regime's PID has {sh['pid_mean_deg']:.3f} deg mean azimuth error on {ref} with the"
+        f" disturbance and {sh['pid_undisturbed_mean_deg']:.3f} deg without it, so the disturbance causes"
+        f" {sh['share_pct']:.0f}% of it; compensators that cancel the disturbance (PID + NN, Inverse Model) can remove"
+        " up to that share"
+    )
     if not off:
         verdict = f"{REPRODUCED}: every cell within {TOLERANCE_POINTS:g} points of the paper's (paper regime); {why}"
     else:
-        verdict = differs(f"{len(off)} of 6 cells off by more than {TOLERANCE_POINTS:g} points: {'; '.join(off)}; {why}")
+        verdict = differs(
+            f"{len(off)} of 6 cells off by more than {TOLERANCE_POINTS:g} points: {'; '.join(off)}; {why}"
+        )
     details = (
-        f"{title}: azimuth, percent decrease of the mean tracking / peak error wrt. the regime's PID (positive = better), "
-        "Reference Set run for 3 s (azimuth sine, elevation cosine), errors over the whole run (gimbal_gym.bench.run_suite).\n\n"
+        f"{title}: azimuth, percent decrease of the mean tracking / peak error wrt. the regime's PID (positive ="
+        " better), Reference Set run for 3 s (azimuth sine, elevation cosine), errors over the whole run"
+        " (gimbal_gym.bench.run_suite).\n\n"
         + md_table(["controller", "paper", "ours, paper regime", "ours, tuned regime"], rows)
         + "\n\nVariant (why): the regime's PID without the plant's disturbance torques (mean azimuth error, deg):\n\n"
-        + md_table(["regime", "PID", "PID, no disturbance", "share the disturbance causes"],
-                   [[r, f"{share[r]['pid_mean_deg']:.4f}", f"{share[r]['pid_undisturbed_mean_deg']:.4f}", f"{share[r]['share_pct']:.1f}%"] for r in REGIMES])
-        + ("\n\nThe paper's Inverse Model row is the same in Tables II and III (31.54 / 60.57), which looks like a copy of one "
-           "table's row into the other." if ref == "set5" else "")
+        + md_table(
+            ["regime", "PID", "PID, no disturbance", "share the disturbance causes"],
+            [
+                [
+                    r,
+                    f"{share[r]['pid_mean_deg']:.4f}",
+                    f"{share[r]['pid_undisturbed_mean_deg']:.4f}",
+                    f"{share[r]['share_pct']:.1f}%",
+                ]
+                for r in REGIMES
+            ],
+        )
+        + (
+            "\n\nThe paper's Inverse Model row is the same in Tables II and III (31.54 / 60.57), which looks like a"
+            " copy of one table's row into the other."
+            if ref == "set5"
+            else ""
+        )
     )
     return Outcome(paper, ours, verdict, [], details, {"disturbance_share": share})
 
@@ -158,27 +188,39 @@ def fig23(ctx: Context) -> Outcome:
     fig.suptitle("Fig. 23: azimuth mean tracking and peak errors, Reference Sets 1-5", fontsize=10)
     files = [ctx.figure("fig23_errors_vs_frequency.png", fig)]
     ctx.step()
-    claims = {}
+    claims: dict[str, dict[str, Any]] = {}
     for regime in REGIMES:
         e = ours[regime]
         nn_better = [bool(e[k]["pid+mlp"][s] < e[k]["pid"][s]) for k in ("mean_deg", "peak_deg") for s in range(5)]
         adrc = np.sign(np.subtract(e["mean_deg"]["pid"], e["mean_deg"]["adrc"]))
-        claims[regime] = {"pid_mlp_better_everywhere": all(nn_better), "pid_mlp_better_count": int(sum(nn_better)),
-                          "adrc_better_on_sets": [k + 1 for k in range(5) if adrc[k] > 0]}
+        claims[regime] = {
+            "pid_mlp_better_everywhere": all(nn_better),
+            "pid_mlp_better_count": int(sum(nn_better)),
+            "adrc_better_on_sets": [k + 1 for k in range(5) if adrc[k] > 0],
+        }
     c = claims["paper"]
     adrc_dep = 0 < len(c["adrc_better_on_sets"]) < 5
-    text = (f"PID + NN below the PID in {c['pid_mlp_better_count']} of 10 (set, error) pairs; ADRC better than the PID (mean error) "
-            f"on sets {c['adrc_better_on_sets'] or 'none'}")
+    text = (
+        f"PID + NN below the PID in {c['pid_mlp_better_count']} of 10 (set, error) pairs; ADRC better than the PID"
+        f" (mean error) on sets {c['adrc_better_on_sets'] or 'none'}"
+    )
     if c["pid_mlp_better_everywhere"] and adrc_dep:
-        verdict = f"{REPRODUCED}: {text}: PID + NN always better, ADRC input dependent (paper regime; tuned: PID + NN better in " \
-                  f"{claims['tuned']['pid_mlp_better_count']} of 10, ADRC better on sets {claims['tuned']['adrc_better_on_sets'] or 'none'})"
+        verdict = (
+            f"{REPRODUCED}: {text}: PID + NN always better, ADRC input dependent (paper regime; tuned: PID + NN better"
+            f" in {claims['tuned']['pid_mlp_better_count']} of 10, ADRC better on sets"
+            f" {claims['tuned']['adrc_better_on_sets'] or 'none'})"
+        )
     else:
         verdict = differs(text)
     rows = []
     for regime in REGIMES:
         for n in NAMES:
-            rows.append([regime, LABELS[n]] + [f"{m:.4f} / {p:.4f}" for m, p in zip(ours[regime]["mean_deg"][n], ours[regime]["peak_deg"][n])])
-    details = ("Azimuth mean / peak tracking error (deg) per Reference Set (gimbal_gym.bench.run_suite):\n\n"
-               + md_table(["regime", "controller"] + [f"Set {k}" for k in freqs], rows))
+            rows.append(
+                [regime, LABELS[n]]
+                + [f"{m:.4f} / {p:.4f}" for m, p in zip(ours[regime]["mean_deg"][n], ours[regime]["peak_deg"][n])]
+            )
+    details = "Azimuth mean / peak tracking error (deg) per Reference Set (gimbal_gym.bench.run_suite):\n\n" + md_table(
+        ["regime", "controller"] + [f"Set {k}" for k in freqs], rows
+    )
     paper = {"pid_mlp_always_better": True, "adrc": "input dependent"}
     return Outcome(paper, ours, verdict, files, details, {"claims": claims})

@@ -27,7 +27,10 @@ CONTROLLERS = (("pid", "PID"), ("pid_mlp", "PID + NN"))
 
 def _pair(ctx: Context, regime: str) -> dict[str, gg.controllers.Controller]:
     """The regime's PID and PID + NN (``main`` network)."""
-    return {"pid": ctx.controller("pid", regime), "pid_mlp": ctx.controller("pid_mlp", regime, network(ctx, "main", regime))}
+    return {
+        "pid": ctx.controller("pid", regime),
+        "pid_mlp": ctx.controller("pid_mlp", regime, network(ctx, "main", regime)),
+    }
 
 
 def fig16(ctx: Context) -> Outcome:
@@ -41,7 +44,11 @@ def fig16(ctx: Context) -> Outcome:
             tr = ctx.run(_pair(ctx, regime)[kind], ref, duration)
             t, y, r = tr["t"], tr["state"][:, 0], tr["reference"][:, 0, 0]
             lag = phase_lag_deg(t, y, r, f)
-            ours[regime][kind] = {"reached_deg": reached_amplitude_deg(t, y), "phase_lag_deg": lag, "delay_ms": lag / 360.0 / f * 1e3}
+            ours[regime][kind] = {
+                "reached_deg": reached_amplitude_deg(t, y),
+                "phase_lag_deg": lag,
+                "delay_ms": lag / 360.0 / f * 1e3,
+            }
             if k == 0:
                 axs[0, j].plot(t, deg(r), "k--", lw=1.2, label="reference")
             axs[0, j].plot(t, deg(y), lw=1.2, label=f"{label} (reaches {ours[regime][kind]['reached_deg']:.2f}°)")
@@ -58,17 +65,32 @@ def fig16(ctx: Context) -> Outcome:
     closer = abs(nn["reached_deg"] - 5.0) < abs(pid["reached_deg"] - 5.0)
     faster = nn["phase_lag_deg"] < pid["phase_lag_deg"]
     head = f"PID {pid['reached_deg']:.2f} deg (paper 4.75): {BY_CONSTRUCTION}"
-    nn_text = (f"PID + NN reaches {nn['reached_deg']:.2f} deg with a lag of {nn['phase_lag_deg']:.1f} deg "
-               f"({nn['delay_ms']:.1f} ms) against the PID's {pid['phase_lag_deg']:.1f} deg ({pid['delay_ms']:.1f} ms)")
+    nn_text = (
+        f"PID + NN reaches {nn['reached_deg']:.2f} deg with a lag of {nn['phase_lag_deg']:.1f} deg "
+        f"({nn['delay_ms']:.1f} ms) against the PID's {pid['phase_lag_deg']:.1f} deg ({pid['delay_ms']:.1f} ms)"
+    )
     if closer and faster:
         verdict = f"{REPRODUCED}: {nn_text}, closer to 5 deg and with less delay; {head}"
     else:
-        verdict = differs(f"{nn_text} ({'closer to' if closer else 'not closer to'} 5 deg, {'less' if faster else 'not less'} delay); {head}")
-    rows = [[regime, label, f"{ours[regime][kind]['reached_deg']:.3f}", f"{ours[regime][kind]['phase_lag_deg']:.2f}", f"{ours[regime][kind]['delay_ms']:.2f}"]
-            for regime in REGIMES for kind, label in CONTROLLERS]
+        verdict = differs(
+            f"{nn_text} ({'closer to' if closer else 'not closer to'} 5 deg, {'less' if faster else 'not less'} delay);"
+            f" {head}"
+        )
+    rows = [
+        [
+            regime,
+            label,
+            f"{ours[regime][kind]['reached_deg']:.3f}",
+            f"{ours[regime][kind]['phase_lag_deg']:.2f}",
+            f"{ours[regime][kind]['delay_ms']:.2f}",
+        ]
+        for regime in REGIMES
+        for kind, label in CONTROLLERS
+    ]
     details = (
-        "Reference Set 1 (azimuth sine, elevation cosine, 5° @ 1 Hz), 3 s; reached = max |azimuth| for t >= 1 s (as the paper "
-        "regime's calibration measures Fig. 16); lag = phase of a sine fit of the reference minus the response's, t >= 1 s.\n\n"
+        "Reference Set 1 (azimuth sine, elevation cosine, 5° @ 1 Hz), 3 s; reached = max |azimuth| for t >= 1 s (as the"
+        " paper regime's calibration measures Fig. 16); lag = phase of a sine fit of the reference minus the"
+        " response's, t >= 1 s.\n\n"
         + md_table(["regime", "controller", "reached (deg)", "phase lag (deg)", "delay (ms)"], rows)
     )
     paper = {"pid_reached_deg": 4.75, "pid_mlp": "closer to 5 deg, less delay"}
@@ -83,7 +105,10 @@ def chirp_1_2() -> dict[str, Any]:
     """Fig. 17(a)'s chirp: 1 deg on the azimuth, 0 -> 20 Hz in 10 s, beside the 2 deg elevation chirp
     of Fig. 27 (the paper does not say what the elevation did; the paper regime's calibration runs
     this pair)."""
-    return {"azimuth": gg.reference.chirp(math.radians(1.0), 0.0, 20.0, 10.0), "elevation": gg.reference.chirp(math.radians(2.0), 0.0, 20.0, 10.0)}
+    return {
+        "azimuth": gg.reference.chirp(math.radians(1.0), 0.0, 20.0, 10.0),
+        "elevation": gg.reference.chirp(math.radians(2.0), 0.0, 20.0, 10.0),
+    }
 
 
 def fig17a(ctx: Context) -> Outcome:
@@ -99,14 +124,23 @@ def fig17a(ctx: Context) -> Outcome:
             fr = chirp_response(tr["t"], tr["state"][:, 0], ref["azimuth"])
             f, g = np.asarray(fr["freq_hz"]), np.asarray(fr["gain"])
             band = (f >= 2.0) & (f <= 8.0)
-            ours[regime][kind] = {"gain_at_5hz": chirp_gain_at(fr, 5.0), "bandwidth_hz": bandwidth_hz(fr),
-                                  "gain_range_2_8hz": [float(g[band].min()), float(g[band].max())] if band.any() else None}
+            ours[regime][kind] = {
+                "gain_at_5hz": chirp_gain_at(fr, 5.0),
+                "bandwidth_hz": bandwidth_hz(fr),
+                "gain_range_2_8hz": [float(g[band].min()), float(g[band].max())] if band.any() else None,
+            }
             sel = tr["t"] <= 5.0
             row = 0 if regime == "paper" else 1
             if kind == "pid":
                 axs[row, 0].plot(tr["t"][sel], deg(tr["reference"][sel, 0, 0]), "k--", lw=0.8, label="reference")
             axs[row, 0].plot(tr["t"][sel], deg(tr["state"][sel, 0]), lw=0.9, label=label)
-            axs[2, 0].plot(fr["freq_hz"], fr["gain"], lw=1.0, ls="-" if regime == "paper" else ":", label=f"{label}, {regime} regime")
+            axs[2, 0].plot(
+                fr["freq_hz"],
+                fr["gain"],
+                lw=1.0,
+                ls="-" if regime == "paper" else ":",
+                label=f"{label}, {regime} regime",
+            )
             ctx.step()
     for row, regime in enumerate(REGIMES):
         axs[row, 0].set_title(f"{regime} regime: first 5 s", fontsize=9)
@@ -128,10 +162,26 @@ def fig17a(ctx: Context) -> Outcome:
     p = ours["paper"]
     pid, nn = p["pid"], p["pid_mlp"]
     ratio = p["bandwidth_ratio"] if p["bandwidth_ratio"] is not None else p["bandwidth_ratio_at_least"]
-    ratio_text = "n/a" if ratio is None else (f"{ratio:.2f}x" if p["bandwidth_ratio"] is not None else f">= {ratio:.2f}x (PID + NN not reached by 20 Hz)")
-    head = f"PID gain {pid['gain_at_5hz']:.3f} at 5 Hz (paper 0.73): {BY_CONSTRUCTION}; PID -3 dB at {_bw_text(pid['bandwidth_hz'], f1)}"
-    nn_text = f"PID + NN gain {nn['gain_at_5hz']:.3f} at 5 Hz, -3 dB at {_bw_text(nn['bandwidth_hz'], f1)}, bandwidth ratio {ratio_text} (paper about 4.2x)"
-    better = nn["gain_at_5hz"] is not None and pid["gain_at_5hz"] is not None and abs(1 - nn["gain_at_5hz"]) < abs(1 - pid["gain_at_5hz"])
+    ratio_text = (
+        "n/a"
+        if ratio is None
+        else (
+            f"{ratio:.2f}x" if p["bandwidth_ratio"] is not None else f">= {ratio:.2f}x (PID + NN not reached by 20 Hz)"
+        )
+    )
+    head = (
+        f"PID gain {pid['gain_at_5hz']:.3f} at 5 Hz (paper 0.73): {BY_CONSTRUCTION}; PID -3 dB at"
+        f" {_bw_text(pid['bandwidth_hz'], f1)}"
+    )
+    nn_text = (
+        f"PID + NN gain {nn['gain_at_5hz']:.3f} at 5 Hz, -3 dB at {_bw_text(nn['bandwidth_hz'], f1)}, bandwidth ratio"
+        f" {ratio_text} (paper about 4.2x)"
+    )
+    better = (
+        nn["gain_at_5hz"] is not None
+        and pid["gain_at_5hz"] is not None
+        and abs(1 - nn["gain_at_5hz"]) < abs(1 - pid["gain_at_5hz"])
+    )
     # an exact ratio within 20% of 4.2; a lower bound (PID + NN not reached by 20 Hz) that allows 4.2
     ratio_ok = ratio is not None and ratio <= 1.2 * 4.2 and (p["bandwidth_ratio"] is None or ratio >= 0.8 * 4.2)
     if better and ratio_ok:
@@ -142,25 +192,39 @@ def fig17a(ctx: Context) -> Outcome:
             why.append(f"the bandwidth ratio is {ratio_text}, not about 4.2x")
             rng = pid["gain_range_2_8hz"]
             if rng is not None and pid["bandwidth_hz"] is not None:
-                why.append(f"measured: the PID's gain stays at {rng[0]:.3f}-{rng[1]:.3f} from 2 to 8 Hz, so its lowest -3 dB crossing "
-                           f"({pid['bandwidth_hz']:.2f} Hz) is where it grazes 70.7%; against the paper's 5 Hz the ratio is "
-                           + ("n/a" if nn["bandwidth_hz"] is None else f"{nn['bandwidth_hz'] / 5.0:.2f}x"))
+                why.append(
+                    f"measured: the PID's gain stays at {rng[0]:.3f}-{rng[1]:.3f} from 2 to 8 Hz, so its lowest -3 dB"
+                    f" crossing ({pid['bandwidth_hz']:.2f} Hz) is where it grazes 70.7%; against the paper's 5 Hz the"
+                    " ratio is " + ("n/a" if nn["bandwidth_hz"] is None else f"{nn['bandwidth_hz'] / 5.0:.2f}x")
+                )
         verdict = differs(f"{'; '.join(why)}: {nn_text}; {head}")
-    rows = [[regime, label, _f(ours[regime][kind]["gain_at_5hz"]), _bw_text(ours[regime][kind]["bandwidth_hz"], f1)] for regime in REGIMES for kind, label in CONTROLLERS]
+    rows = [
+        [regime, label, _f(ours[regime][kind]["gain_at_5hz"]), _bw_text(ours[regime][kind]["bandwidth_hz"], f1)]
+        for regime in REGIMES
+        for kind, label in CONTROLLERS
+    ]
     # variant: the same azimuth chirp beside a 1 deg elevation chirp (the benchmark suite's "chirp" case)
     variant = {}
     for regime in REGIMES:
         tr = ctx.run(ctx.controller("pid", regime), gg.reference.paper_chirp(), 10.0)
         fr = chirp_response(tr["t"], tr["state"][:, 0], ref["azimuth"])
         variant[regime] = {"gain_at_5hz": chirp_gain_at(fr, 5.0), "bandwidth_hz": bandwidth_hz(fr)}
+    intro = (
+        "The azimuth's 1° chirp (0 → 20 Hz in 10 s) beside a 2° elevation chirp, the pair the paper regime's"
+        " calibration runs; azimuth gain from one-cycle sine fits along the chirp (gg.metrics.frequency_response),"
+        " interpolated at 5 Hz; bandwidth = the lowest frequency where the gain falls below 70.7%."
+    )
+    var_text = ", ".join(
+        f"{_f(variant[r]['gain_at_5hz'])} ({r} regime, -3 dB at {_bw_text(variant[r]['bandwidth_hz'], f1)})"
+        for r in REGIMES
+    )
     details = (
-        "The azimuth's 1° chirp (0 → 20 Hz in 10 s) beside a 2° elevation chirp, the pair the paper regime's calibration runs; "
-        "azimuth gain from one-cycle sine fits along the chirp (gg.metrics.frequency_response), interpolated at 5 Hz; bandwidth = "
-        "the lowest frequency where the gain falls below 70.7%.\n\n" + md_table(["regime", "controller", "gain at 5 Hz", "-3 dB"], rows)
-        + "\n\nVariant: with a 1° elevation chirp instead (the benchmark suite's chirp case) the PID's azimuth gain at 5 Hz is "
-        + ", ".join(f"{_f(variant[r]['gain_at_5hz'])} ({r} regime, -3 dB at {_bw_text(variant[r]['bandwidth_hz'], f1)})" for r in REGIMES)
-        + ": the elevation's motion couples into the azimuth, so the calibration point holds for the elevation amplitude it was "
-        "fitted with."
+        intro
+        + "\n\n"
+        + md_table(["regime", "controller", "gain at 5 Hz", "-3 dB"], rows)
+        + "\n\nVariant: with a 1° elevation chirp instead (the benchmark suite's chirp case) the PID's azimuth gain at"
+        + f" 5 Hz is {var_text}: the elevation's motion couples into the azimuth, so the calibration point holds for"
+        + " the elevation amplitude it was fitted with."
     )
     paper = {"pid_gain_at_5hz": 0.73, "pid_bandwidth_hz": 5.0, "bandwidth_ratio": 4.2}
     return Outcome(paper, ours, verdict, files, details, {"variant_elevation_1deg": variant})
@@ -180,12 +244,19 @@ def fig17b(ctx: Context) -> Outcome:
         for k, (kind, label) in enumerate(CONTROLLERS):
             tr = ctx.run(_pair(ctx, regime)[kind], ref, duration)
             t = tr["t"]
-            ours[regime][kind] = {"reached_deg": reached_amplitude_deg(t, tr["state"][:, 0]),
-                                  "elevation_reached_deg": reached_amplitude_deg(t, tr["state"][:, 2])}
+            ours[regime][kind] = {
+                "reached_deg": reached_amplitude_deg(t, tr["state"][:, 0]),
+                "elevation_reached_deg": reached_amplitude_deg(t, tr["state"][:, 2]),
+            }
             sel = t <= 2.0
             if k == 0:
                 axs[0, j].plot(t[sel], deg(tr["reference"][sel, 0, 0]), "k--", lw=1.0, label="reference")
-            axs[0, j].plot(t[sel], deg(tr["state"][sel, 0]), lw=1.1, label=f"{label} (reaches {ours[regime][kind]['reached_deg']:.2f}°)")
+            axs[0, j].plot(
+                t[sel],
+                deg(tr["state"][sel, 0]),
+                lw=1.1,
+                label=f"{label} (reaches {ours[regime][kind]['reached_deg']:.2f}°)",
+            )
             ctx.step()
         axs[0, j].set_title(f"{regime} regime", fontsize=9)
         axs[0, j].set_xlabel("Time (s)")
@@ -201,11 +272,19 @@ def fig17b(ctx: Context) -> Outcome:
         verdict = f"{REPRODUCED}: {text}"
     else:
         verdict = differs(f"{text}: {abs(nn - 0.88):.3f} deg {'above' if nn > 0.88 else 'below'} the paper's")
-    rows = [[regime, label, f"{ours[regime][kind]['reached_deg']:.3f}", f"{ours[regime][kind]['elevation_reached_deg']:.3f}"] for regime in REGIMES for kind, label in CONTROLLERS]
+    rows = [
+        [
+            regime,
+            label,
+            f"{ours[regime][kind]['reached_deg']:.3f}",
+            f"{ours[regime][kind]['elevation_reached_deg']:.3f}",
+        ]
+        for regime in REGIMES
+        for kind, label in CONTROLLERS
+    ]
     details = (
-        "1° @ 5 Hz (azimuth sine, elevation cosine), 3 s; reached = max |y| for t >= 1 s. Within 0.05° of 0.88° counts as "
-        "reproduced (the paper's figure is read to about two digits).\n\n"
+        "1° @ 5 Hz (azimuth sine, elevation cosine), 3 s; reached = max |y| for t >= 1 s. Within 0.05° of 0.88° counts"
+        " as reproduced (the paper's figure is read to about two digits).\n\n"
         + md_table(["regime", "controller", "azimuth reached (deg)", "elevation reached (deg)"], rows)
     )
     return Outcome({"pid_mlp_reached_deg": 0.88}, ours, verdict, files, details)
-

@@ -34,7 +34,9 @@ class Progress:
     def __init__(self, total: int, enabled: bool):
         from tqdm import tqdm
 
-        self.bar = tqdm(total=total, desc="reproduce", unit="step", disable=not enabled, file=sys.stderr, dynamic_ncols=True)
+        self.bar = tqdm(
+            total=total, desc="reproduce", unit="step", disable=not enabled, file=sys.stderr, dynamic_ncols=True
+        )
         self.budget = 0
         self.n = 0
         """Steps counted so far."""
@@ -109,7 +111,9 @@ class Context:
             return ctl.Controller("pid_mlp", {"mlp": json.loads(mlp.to_json())}, regime)
         return ctl.make(kind, None, regime)
 
-    def run(self, controller: gg.controllers.Controller, reference: Mapping[str, Any], duration: float) -> dict[str, Any]:
+    def run(
+        self, controller: gg.controllers.Controller, reference: Mapping[str, Any], duration: float
+    ) -> dict[str, Any]:
         """One closed-loop run of ``controller`` on the run's plant (and its sensor noise), starting on
         the reference; the trace of ``gg.controllers.run``."""
         controller.reset()
@@ -128,7 +132,13 @@ class Context:
         d["cable"] = {"yaw": None, "pitch": None}
         return p
 
-    def run_on(self, plant: Mapping[str, Any], controller: gg.controllers.Controller, reference: Mapping[str, Any], duration: float) -> dict[str, Any]:
+    def run_on(
+        self,
+        plant: Mapping[str, Any],
+        controller: gg.controllers.Controller,
+        reference: Mapping[str, Any],
+        duration: float,
+    ) -> dict[str, Any]:
         """Like :meth:`run` on another plant (a full plant dict), with the run's sensor noise key."""
         controller.reset()
         return ctl.run(controller, dict(reference), duration, plant=dict(plant), seed=self.seed)

@@ -45,11 +45,17 @@ def grid(quick: bool) -> tuple[list[float], list[float]]:
 
 
 def _ex1(ctx: Context, regime: str) -> dict[str, gg.controllers.Controller]:
-    return {"pid": ctx.controller("pid", regime), "pid_mlp": ctx.controller("pid_mlp", regime, network(ctx, "example1", regime))}
+    return {
+        "pid": ctx.controller("pid", regime),
+        "pid_mlp": ctx.controller("pid_mlp", regime, network(ctx, "example1", regime)),
+    }
 
 
 def _ex2(ctx: Context, regime: str) -> dict[str, gg.controllers.Controller]:
-    return {"pid": ctx.controller("pid", regime), "pid_mlp": ctx.controller("pid_mlp", regime, network(ctx, "example2", regime))}
+    return {
+        "pid": ctx.controller("pid", regime),
+        "pid_mlp": ctx.controller("pid_mlp", regime, network(ctx, "example2", regime)),
+    }
 
 
 def _decrease(base: float, value: float) -> float:
@@ -69,9 +75,17 @@ def grid_results(ctx: Context, regime: str) -> list[dict[str, Any]]:
         for a, f in points:
             ref = sine_ref(a, f)
             e = {k: [tracking_deg(ctx.run(c[k], ref, duration), i)["mean_abs_deg"] for i in (0, 1)] for k in c}
-            out.append({"amp_deg": a, "freq_hz": f, "side": classify(a, f), "training": (a, f) in example1_training_points(),
-                        "pid_mean_deg": e["pid"], "pid_mlp_mean_deg": e["pid_mlp"],
-                        "decrease_pct": [_decrease(e["pid"][i], e["pid_mlp"][i]) for i in (0, 1)]})
+            out.append(
+                {
+                    "amp_deg": a,
+                    "freq_hz": f,
+                    "side": classify(a, f),
+                    "training": (a, f) in example1_training_points(),
+                    "pid_mean_deg": e["pid"],
+                    "pid_mlp_mean_deg": e["pid_mlp"],
+                    "decrease_pct": [_decrease(e["pid"][i], e["pid_mlp"][i]) for i in (0, 1)],
+                }
+            )
         ctx.step()
         return out
 
@@ -82,8 +96,11 @@ def _side_summary(rows: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
     out: dict[str, dict[str, int]] = {}
     for side in ("on", "below", "above"):
         sel = [r for r in rows if r["side"] == side]
-        out[side] = {"points": len(sel), "azimuth_better": sum(r["decrease_pct"][0] > 0 for r in sel),
-                     "both_axes_better": sum(min(r["decrease_pct"]) > 0 for r in sel)}
+        out[side] = {
+            "points": len(sel),
+            "azimuth_better": sum(r["decrease_pct"][0] > 0 for r in sel),
+            "both_axes_better": sum(min(r["decrease_pct"]) > 0 for r in sel),
+        }
     return out
 
 
@@ -96,32 +113,47 @@ def fig24(ctx: Context) -> Outcome:
     for j, regime in enumerate(REGIMES):
         rows = res[regime]
         ax = axs[0, j]
-        v = np.array([r["decrease_pct"][0] for r in rows])
-        sc = ax.scatter([r["freq_hz"] for r in rows], [r["amp_deg"] for r in rows], c=np.clip(v, -100, 100), cmap="RdYlGn",
-                        vmin=-100, vmax=100, s=140, edgecolors="k", linewidths=0.4)
+        dec = np.array([r["decrease_pct"][0] for r in rows])
+        sc = ax.scatter(
+            [r["freq_hz"] for r in rows],
+            [r["amp_deg"] for r in rows],
+            c=np.clip(dec, -100, 100),
+            cmap="RdYlGn",
+            vmin=-100,
+            vmax=100,
+            s=140,
+            edgecolors="k",
+            linewidths=0.4,
+        )
         for r in rows:
-            ax.annotate(f"{r['decrease_pct'][0]:.0f}", (r["freq_hz"], r["amp_deg"]), fontsize=6, ha="center", va="center")
+            ax.annotate(
+                f"{r['decrease_pct'][0]:.0f}", (r["freq_hz"], r["amp_deg"]), fontsize=6, ha="center", va="center"
+            )
         tp = example1_training_points()
         ax.plot([f for _, f in tp], [a for a, _ in tp], "rx", ms=12, mew=2, label="training inputs (red crosses)")
         ax.plot([2.0], [6.0], "o", mfc="none", mec="b", ms=16, mew=1.5, label="6° @ 2 Hz (Fig. 26)")
         ax.plot(x, -3 * x + 14, color="orange", lw=1.5, label="y = -3x + 14")
         ax.set_xlim(0.7, 5.3)
-        ax.set_ylim(0, 12.5)
+        ax.set_ylim(0, 14.5)
         ax.set_xlabel("Frequency (Hz)")
         ax.set_title(f"{regime} regime: azimuth mean-error decrease of PID + NN wrt. PID (%)", fontsize=9)
         ax.grid(alpha=0.3)
     axs[0, 0].set_ylabel("Amplitude (deg)")
-    axs[0, 0].legend(fontsize=7, loc="upper right")
+    axs[0, 0].legend(fontsize=7, loc="upper right", ncol=3)
     fig.colorbar(sc, ax=axs[0, 1], label="decrease (%)")
     fig.suptitle("Fig. 24: Example 1's training inputs and the reference grid", fontsize=10)
     files = [ctx.figure("fig24_example1_grid.png", fig)]
     ours = {regime: _side_summary(res[regime]) for regime in REGIMES}
     s = ours["paper"]
     off = {k: s[k] for k in ("below", "above")}
-    text = (f"azimuth better on {s['on']['azimuth_better']}/{s['on']['points']} points on the line (training), "
-            f"{off['below']['azimuth_better']}/{off['below']['points']} below it, {off['above']['azimuth_better']}/{off['above']['points']} above it; "
-            f"both axes better on {s['on']['both_axes_better']}/{s['on']['points']}, {off['below']['both_axes_better']}/{off['below']['points']}, "
-            f"{off['above']['both_axes_better']}/{off['above']['points']}")
+    text = (
+        f"azimuth better on {s['on']['azimuth_better']}/{s['on']['points']} points on the line (training),"
+        f" {off['below']['azimuth_better']}/{off['below']['points']} below it,"
+        f" {off['above']['azimuth_better']}/{off['above']['points']} above it; both axes better on"
+        f" {s['on']['both_axes_better']}/{s['on']['points']},"
+        f" {off['below']['both_axes_better']}/{off['below']['points']},"
+        f" {off['above']['both_axes_better']}/{off['above']['points']}"
+    )
     all_better = all(v["azimuth_better"] == v["points"] for v in s.values())
     verdict = f"{REPRODUCED}: {text}" if all_better else differs(f"PID + NN is not better everywhere: {text}")
     rows_md = []
@@ -130,11 +162,11 @@ def fig24(ctx: Context) -> Outcome:
             rows_md.append([regime, side, v["points"], v["azimuth_better"], v["both_axes_better"]])
     worst = sorted(res["paper"], key=lambda r: r["decrease_pct"][0])[:3]
     details = (
-        "Our reading of Fig. 24: the red crosses (training inputs) are points on the orange line y = -3x + 14 (x the frequency in Hz, "
-        "y the amplitude in deg); 5° @ 3 Hz is the text's training input and 8° @ 2 Hz lies on the line. We train on 11@1, 8@2, 5@3 "
-        "and 2@4 (deg@Hz), azimuth sines and elevation cosines, and evaluate a grid on both sides of the line ('on' = within "
-        f"{ON_LINE_DEG}° of it), {'2' if ctx.quick else '3'} s per run. Decrease = percent decrease of the mean tracking error "
-        "wrt. the regime's PID.\n\n"
+        "Our reading of Fig. 24: the red crosses (training inputs) are points on the orange line y = -3x + 14 (x the"
+        " frequency in Hz, y the amplitude in deg); 5° @ 3 Hz is the text's training input and 8° @ 2 Hz lies on the"
+        " line. We train on 11@1, 8@2, 5@3 and 2@4 (deg@Hz), azimuth sines and elevation cosines, and evaluate a grid"
+        f" on both sides of the line ('on' = within {ON_LINE_DEG}° of it), {'2' if ctx.quick else '3'} s per run."
+        " Decrease = percent decrease of the mean tracking error wrt. the regime's PID.\n\n"
         + md_table(["regime", "side of the line", "points", "azimuth better", "both axes better"], rows_md)
         + "\n\nWorst points (paper regime, azimuth): "
         + ", ".join(f"{r['amp_deg']:g}°@{r['freq_hz']:g} Hz ({r['side']}): {r['decrease_pct'][0]:.1f}%" for r in worst)
@@ -143,7 +175,9 @@ def fig24(ctx: Context) -> Outcome:
     return Outcome(paper, ours, verdict, files, details, {"grid": res})
 
 
-def _example_response(ctx: Context, amp: float, freq: float, axes: tuple[int, ...], name: str, title: str, paper_fig: str) -> Outcome:
+def _example_response(
+    ctx: Context, amp: float, freq: float, axes: tuple[int, ...], name: str, title: str, paper_fig: str
+) -> Outcome:
     duration = 3.0
     ref = sine_ref(amp, freq)
     ours: dict[str, Any] = {}
@@ -157,11 +191,19 @@ def _example_response(ctx: Context, amp: float, freq: float, axes: tuple[int, ..
             for i, ax_i in enumerate(axes):
                 axis = ("azimuth", "elevation")[ax_i]
                 m = tracking_deg(tr, ax_i)
-                ours[regime][kind][axis] = {"mean_error_deg": m["mean_abs_deg"], "reached_deg": reached_amplitude_deg(tr["t"], tr["state"][:, 2 * ax_i])}
+                ours[regime][kind][axis] = {
+                    "mean_error_deg": m["mean_abs_deg"],
+                    "reached_deg": reached_amplitude_deg(tr["t"], tr["state"][:, 2 * ax_i]),
+                }
                 a = axs[i, j]
                 if kind == "pid":
                     a.plot(tr["t"], deg(tr["reference"][:, ax_i, 0]), "k--", lw=1.0, label="reference")
-                a.plot(tr["t"], deg(tr["state"][:, 2 * ax_i]), lw=1.0, label=f"{label} (mean error {m['mean_abs_deg']:.3f}°)")
+                a.plot(
+                    tr["t"],
+                    deg(tr["state"][:, 2 * ax_i]),
+                    lw=1.0,
+                    label=f"{label} (mean error {m['mean_abs_deg']:.3f}°)",
+                )
                 a.set_ylabel(f"{axis.capitalize()} (deg)")
                 a.set_title(f"{regime} regime, {axis}", fontsize=9)
                 a.grid(alpha=0.3)
@@ -173,27 +215,50 @@ def _example_response(ctx: Context, amp: float, freq: float, axes: tuple[int, ..
     p = ours["paper"]
     names = [("azimuth", "elevation")[i] for i in axes]
     better = [p["pid_mlp"][a]["mean_error_deg"] < p["pid"][a]["mean_error_deg"] for a in names]
-    text = "; ".join(f"{a}: mean error {p['pid'][a]['mean_error_deg']:.4f} deg (PID) -> "
-                     f"{p['pid_mlp'][a]['mean_error_deg']:.4f} deg (PID + NN)" for a in names)
+    text = "; ".join(
+        f"{a}: mean error {p['pid'][a]['mean_error_deg']:.4f} deg (PID) -> "
+        f"{p['pid_mlp'][a]['mean_error_deg']:.4f} deg (PID + NN)"
+        for a in names
+    )
     verdict = f"{REPRODUCED}: {text}" if all(better) else differs(f"PID + NN is not better on every axis: {text}")
-    rows = [[regime, label, a, f"{ours[regime][k][a]['mean_error_deg']:.4f}", f"{ours[regime][k][a]['reached_deg']:.3f}"]
-            for regime in REGIMES for k, label in (("pid", "PID"), ("pid_mlp", "PID + NN")) for a in names]
-    details = (f"{paper_fig} on the physical set-up in the paper; here simulated on the run's plant with the Example 1 network, "
-               f"{amp:g}° @ {freq:g} Hz (azimuth sine, elevation cosine), {duration:g} s; reached = max |y| for t >= 1 s.\n\n"
-               + md_table(["regime", "controller", "axis", "mean error (deg)", "reached (deg)"], rows))
+    rows = [
+        [regime, label, a, f"{ours[regime][k][a]['mean_error_deg']:.4f}", f"{ours[regime][k][a]['reached_deg']:.3f}"]
+        for regime in REGIMES
+        for k, label in (("pid", "PID"), ("pid_mlp", "PID + NN"))
+        for a in names
+    ]
+    details = (
+        f"{paper_fig} on the physical set-up in the paper; here simulated on the run's plant with the Example 1"
+        f" network, {amp:g}° @ {freq:g} Hz (azimuth sine, elevation cosine), {duration:g} s; reached = max |y| for t >="
+        " 1 s.\n\n" + md_table(["regime", "controller", "axis", "mean error (deg)", "reached (deg)"], rows)
+    )
     return Outcome({"pid_mlp_better_than_pid": True}, ours, verdict, files, details)
 
 
 def fig25(ctx: Context) -> Outcome:
     """Fig. 25: the training input 5 deg @ 3 Hz, azimuth, PID vs PID + NN (Example 1)."""
-    return _example_response(ctx, 5.0, 3.0, (0,), "fig25_example1_5deg_3hz.png",
-                             "Fig. 25: azimuth response to the training input 5° @ 3 Hz (Example 1)", "Fig. 25")
+    return _example_response(
+        ctx,
+        5.0,
+        3.0,
+        (0,),
+        "fig25_example1_5deg_3hz.png",
+        "Fig. 25: azimuth response to the training input 5° @ 3 Hz (Example 1)",
+        "Fig. 25",
+    )
 
 
 def fig26(ctx: Context) -> Outcome:
     """Fig. 26: 6 deg @ 2 Hz, azimuth and elevation, PID vs PID + NN (Example 1)."""
-    return _example_response(ctx, 6.0, 2.0, (0, 1), "fig26_example1_6deg_2hz.png",
-                             "Fig. 26: azimuth and elevation response to 6° @ 2 Hz (Example 1)", "Fig. 26")
+    return _example_response(
+        ctx,
+        6.0,
+        2.0,
+        (0, 1),
+        "fig26_example1_6deg_2hz.png",
+        "Fig. 26: azimuth and elevation response to 6° @ 2 Hz (Example 1)",
+        "Fig. 26",
+    )
 
 
 def chirp2() -> dict[str, Any]:
@@ -213,8 +278,13 @@ def chirp_results(ctx: Context, regime: str) -> dict[str, Any]:
             tr = ctx.run(c, ref, 10.0)
             fr = chirp_response(tr["t"], tr["state"][:, 2], ref["elevation"])
             g3, g5 = chirp_gain_at(fr, 3.0), chirp_gain_at(fr, 5.0)
-            out[kind] = {"deg_at_3hz": None if g3 is None else 2.0 * g3, "deg_at_5hz": None if g5 is None else 2.0 * g5,
-                         "bandwidth_hz": bandwidth_hz(fr), "trace": tr, "fr": fr}
+            out[kind] = {
+                "deg_at_3hz": None if g3 is None else 2.0 * g3,
+                "deg_at_5hz": None if g5 is None else 2.0 * g5,
+                "bandwidth_hz": bandwidth_hz(fr),
+                "trace": tr,
+                "fr": fr,
+            }
         ctx.step()
         return out
 
@@ -246,7 +316,13 @@ def fig27(ctx: Context) -> Outcome:
         axs[row, 0].legend(fontsize=7, loc="lower left")
         for kind, ls in (("pid", "-"), ("pid_mlp", ":")):
             fr = res[regime][kind]["fr"]
-            axs[2, 0].plot(fr["freq_hz"], 2.0 * np.asarray(fr["gain"]), ls=ls, lw=1.0, label=f"{'PID' if kind == 'pid' else 'PID + NN'}, {regime}")
+            axs[2, 0].plot(
+                fr["freq_hz"],
+                2.0 * np.asarray(fr["gain"]),
+                ls=ls,
+                lw=1.0,
+                label=f"{'PID' if kind == 'pid' else 'PID + NN'}, {regime}",
+            )
     axs[2, 0].plot([3.0, 5.0], [1.9, 1.5], "r*", ms=12, label="paper: 1.9° @ 3 Hz, 1.5° @ 5 Hz")
     axs[2, 0].axhline(2.0 * math.sqrt(0.5), color="gray", ls="--", lw=0.8, label="70.7%")
     axs[2, 0].set_xlabel("Chirp frequency (Hz)")
@@ -262,16 +338,29 @@ def fig27(ctx: Context) -> Outcome:
     if _cal(p["deg_at_3hz"], 1.9) and _cal(p["deg_at_5hz"], 1.5):
         verdict = f"{BY_CONSTRUCTION}: {text}, within {100 * CAL_TOLERANCE:.0f}%"
     else:
-        verdict = differs(f"{text}: the paper regime's fit does not meet these calibration points within {100 * CAL_TOLERANCE:.0f}%")
+        verdict = differs(
+            f"{text}: the paper regime's fit does not meet these calibration points within {100 * CAL_TOLERANCE:.0f}%"
+        )
     cal = {c["id"]: c for c in gg.controllers.calibration(ctx.controller("pid", "paper"))}
-    rows = [[regime, lab, _f(ours[regime][k]["deg_at_3hz"]), _f(ours[regime][k]["deg_at_5hz"]), _bw(ours[regime][k]["bandwidth_hz"])]
-            for regime in REGIMES for k, lab in (("pid", "PID"), ("pid_mlp", "PID + NN (Example 2)"))]
+    rows = [
+        [
+            regime,
+            lab,
+            _f(ours[regime][k]["deg_at_3hz"]),
+            _f(ours[regime][k]["deg_at_5hz"]),
+            _bw(ours[regime][k]["bandwidth_hz"]),
+        ]
+        for regime in REGIMES
+        for k, lab in (("pid", "PID"), ("pid_mlp", "PID + NN (Example 2)"))
+    ]
     details = (
-        "The paper's Fig. 27 is from the physical set-up; here the 2° chirp (0 → 20 Hz in 10 s) drives both axes of the run's plant. "
-        "Response amplitude = 2° times the gain of one-cycle sine fits along the chirp, at the frequency.\n\n"
+        "The paper's Fig. 27 is from the physical set-up; here the 2° chirp (0 → 20 Hz in 10 s) drives both axes of the"
+        " run's plant. Response amplitude = 2° times the gain of one-cycle sine fits along the chirp, at the frequency."
+        "\n\n"
         + md_table(["regime", "controller", "elevation near 3 Hz (deg)", "near 5 Hz (deg)", "elevation -3 dB"], rows)
-        + f"\n\nThe paper regime's calibration (gg.controllers.calibration, with a 1° azimuth chirp beside the 2° elevation one): "
-        f"{2 * cal['fig27_3hz']['ours']:.3f}° at 3 Hz and {2 * cal['fig27_5hz']['ours']:.3f}° at 5 Hz."
+        + "\n\nThe paper regime's calibration (gg.controllers.calibration, with a 1° azimuth chirp beside the 2°"
+        + f" elevation one): {2 * cal['fig27_3hz']['ours']:.3f}° at 3 Hz and"
+        + f" {2 * cal['fig27_5hz']['ours']:.3f}° at 5 Hz."
     )
     return Outcome({"pid_deg_at_3hz": 1.9, "pid_deg_at_5hz": 1.5}, ours, verdict, files, details)
 
@@ -298,7 +387,12 @@ def fig28(ctx: Context) -> Outcome:
             sel = tr["t"] <= 1.5
             if k == 0:
                 axs[0, j].plot(tr["t"][sel], deg(tr["reference"][sel, 1, 0]), "k--", lw=1.0, label="reference")
-            axs[0, j].plot(tr["t"][sel], deg(tr["state"][sel, 2]), lw=1.1, label=f"{label} (reaches {ours[regime][kind]['reached_deg']:.2f}°)")
+            axs[0, j].plot(
+                tr["t"][sel],
+                deg(tr["state"][sel, 2]),
+                lw=1.1,
+                label=f"{label} (reaches {ours[regime][kind]['reached_deg']:.2f}°)",
+            )
             ctx.step()
         ch = chirp_results(ctx, regime)
         bp, bn = ch["pid"]["bandwidth_hz"], ch["pid_mlp"]["bandwidth_hz"]
@@ -314,7 +408,10 @@ def fig28(ctx: Context) -> Outcome:
     p = ours["paper"]
     pid, nn, inc = p["pid"]["reached_deg"], p["pid_mlp"]["reached_deg"], p["bandwidth_increase_pct"]
     inc_text = "n/a (a -3 dB crossing not reached by 20 Hz)" if inc is None else f"{inc:+.0f}%"
-    text = f"PID {pid:.3f} deg (paper 1.55: {BY_CONSTRUCTION}), PID + NN {nn:.3f} deg (paper 1.95), elevation bandwidth {inc_text} (paper +66%)"
+    text = (
+        f"PID {pid:.3f} deg (paper 1.55: {BY_CONSTRUCTION}), PID + NN {nn:.3f} deg (paper 1.95), elevation bandwidth"
+        f" {inc_text} (paper +66%)"
+    )
     nn_ok = abs(nn / 1.95 - 1.0) <= CAL_TOLERANCE
     bw_ok = inc is not None and 33.0 <= inc <= 99.0
     if nn_ok and bw_ok and _cal(pid, 1.55):
@@ -328,12 +425,40 @@ def fig28(ctx: Context) -> Outcome:
         if not bw_ok:
             why.append("the bandwidth increase is not within +33..+99%")
         verdict = differs(f"{'; '.join(why)}: {text}")
-    rows = [[regime, f"{ours[regime]['pid']['reached_deg']:.3f}", f"{ours[regime]['pid_mlp']['reached_deg']:.3f}",
-             _bw(ours[regime]["bandwidth_hz"]["pid"]), _bw(ours[regime]["bandwidth_hz"]["pid_mlp"]),
-             "n/a" if ours[regime]["bandwidth_increase_pct"] is None else f"{ours[regime]['bandwidth_increase_pct']:+.0f}%"] for regime in REGIMES]
+    rows = [
+        [
+            regime,
+            f"{ours[regime]['pid']['reached_deg']:.3f}",
+            f"{ours[regime]['pid_mlp']['reached_deg']:.3f}",
+            _bw(ours[regime]["bandwidth_hz"]["pid"]),
+            _bw(ours[regime]["bandwidth_hz"]["pid_mlp"]),
+            (
+                "n/a"
+                if ours[regime]["bandwidth_increase_pct"] is None
+                else f"{ours[regime]['bandwidth_increase_pct']:+.0f}%"
+            ),
+        ]
+        for regime in REGIMES
+    ]
     details = (
-        "2° @ 5 Hz (azimuth sine, elevation cosine), 3 s; reached = max |elevation| for t >= 1 s. The bandwidth is the elevation's "
-        "lowest -3 dB crossing on Fig. 27's 2° chirp, PID + NN with the Example 2 network.\n\n"
-        + md_table(["regime", "PID reached (deg)", "PID + NN reached (deg)", "PID -3 dB", "PID + NN -3 dB", "bandwidth increase"], rows)
+        "2° @ 5 Hz (azimuth sine, elevation cosine), 3 s; reached = max |elevation| for t >= 1 s. The bandwidth is the"
+        " elevation's lowest -3 dB crossing on Fig. 27's 2° chirp, PID + NN with the Example 2 network.\n\n"
+        + md_table(
+            [
+                "regime",
+                "PID reached (deg)",
+                "PID + NN reached (deg)",
+                "PID -3 dB",
+                "PID + NN -3 dB",
+                "bandwidth increase",
+            ],
+            rows,
+        )
     )
-    return Outcome({"pid_reached_deg": 1.55, "pid_mlp_reached_deg": 1.95, "bandwidth_increase_pct": 66.0}, ours, verdict, files, details)
+    return Outcome(
+        {"pid_reached_deg": 1.55, "pid_mlp_reached_deg": 1.95, "bandwidth_increase_pct": 66.0},
+        ours,
+        verdict,
+        files,
+        details,
+    )

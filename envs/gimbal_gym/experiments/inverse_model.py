@@ -28,7 +28,10 @@ def fig29(ctx: Context) -> Outcome:
             "simple": ctx.controller("pid_mlp", regime, network(ctx, "simple", regime)),
             "proposed": ctx.controller("pid_mlp", regime, network(ctx, "main", regime)),
         }
-        ours[regime] = {k: [tracking_deg(ctx.run(c, cases[s].reference, cases[s].duration), 1)["mean_abs_deg"] for s in SETS] for k, c in ctrls.items()}
+        ours[regime] = {
+            k: [tracking_deg(ctx.run(c, cases[s].reference, cases[s].duration), 1)["mean_abs_deg"] for s in SETS]
+            for k, c in ctrls.items()
+        }
         ctx.step()
     fig, axs = new_figure(1, 2, (11.0, 4.2))
     freqs = list(range(1, 6))
@@ -41,15 +44,21 @@ def fig29(ctx: Context) -> Outcome:
         axs[0, j].grid(alpha=0.3, which="both")
     axs[0, 0].set_ylabel("Elevation mean tracking error (deg)")
     axs[0, 0].legend(fontsize=8)
-    fig.suptitle("Fig. 29: elevation, NNs trained with the simple and the proposed inverse dynamics models", fontsize=10)
+    fig.suptitle(
+        "Fig. 29: elevation, NNs trained with the simple and the proposed inverse dynamics models", fontsize=10
+    )
     files = [ctx.figure("fig29_inverse_models.png", fig)]
     p = ours["paper"]
     better = [k + 1 for k in range(5) if p["proposed"][k] < p["simple"][k]]
-    text = (f"the proposed model's NN has the lower elevation mean error on sets {better or 'none'} of 1-5 "
-            f"(mean over the sets {sum(p['proposed']) / 5:.4f} deg against {sum(p['simple']) / 5:.4f} deg with the simple model)")
+    text = (
+        f"the proposed model's NN has the lower elevation mean error on sets {better or 'none'} of 1-5 (mean over the"
+        f" sets {sum(p['proposed']) / 5:.4f} deg against {sum(p['simple']) / 5:.4f} deg with the simple model)"
+    )
     verdict = f"{REPRODUCED}: {text}" if len(better) == 5 else differs(text)
     rows = [[regime, label] + [f"{v:.4f}" for v in ours[regime][k]] for regime in REGIMES for k, label in KINDS]
-    details = ("Elevation mean tracking error (deg) per Reference Set (3 s, azimuth sine and elevation cosine). Both networks "
-               "use the main recipe (the paper's training sweep plus 2, 5, 8° sweeps), only the inverse model of the residual "
-               "differs.\n\n" + md_table(["regime", "controller"] + [f"Set {k}" for k in freqs], rows))
+    details = (
+        "Elevation mean tracking error (deg) per Reference Set (3 s, azimuth sine and elevation cosine). Both networks "
+        "use the main recipe (the paper's training sweep plus 2, 5, 8° sweeps), only the inverse model of the residual "
+        "differs.\n\n" + md_table(["regime", "controller"] + [f"Set {k}" for k in freqs], rows)
+    )
     return Outcome({"proposed_better_than_simple": True}, ours, verdict, files, details)

@@ -34,7 +34,14 @@ def inverse_forward(params: gg.Params, reference: dict[str, Any], t: np.ndarray,
     qdd = np.ascontiguousarray(np.stack([aa, ae], axis=1))
     torque, x_i = gg.dynamics.inverse(state, qdd, params=params, model=model)
     qdd_f, x_f = gg.dynamics.forward(state, np.ascontiguousarray(torque), params=params, model=model)
-    return {"state": state, "qdd": qdd, "torque": torque, "qdd_forward": qdd_f, "reactions_inverse": x_i, "reactions_forward": x_f}
+    return {
+        "state": state,
+        "qdd": qdd,
+        "torque": torque,
+        "qdd_forward": qdd_f,
+        "reactions_inverse": x_i,
+        "reactions_forward": x_f,
+    }
 
 
 def agreement(sig: dict[str, np.ndarray]) -> dict[str, float]:
@@ -63,25 +70,42 @@ def fig7(ctx: Context) -> Outcome:
         ax.plot(t, sig["reactions_inverse"][:, M_AMZ], lw=2.0, label=r"$M_{amz}$, Inverse Dynamics ($X_{iI}$)")
         ax.plot(t, sig["reactions_forward"][:, M_AMZ], "--", lw=1.2, label=r"$M_{amz}$, Forward Dynamics ($X_{iF}$)")
         ax.set_ylabel(r"$M_{amz}$ (N m)")
-        ax.set_title(f'model="{model}": max |X_iI - X_iF| = {ours[model]["m_amz_max_difference_nm"]:.2g} N m', fontsize=9)
+        ax.set_title(
+            f'model="{model}": max |X_iI - X_iF| = {ours[model]["m_amz_max_difference_nm"]:.2g} N m', fontsize=9
+        )
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")
         ctx.step()
     axs[-1, 0].set_xlabel("Time (s)")
-    fig.suptitle("Fig. 7: z-component of $M_{a/m}$ from the Inverse and Forward Dynamics models, 2° @ 4 Hz", fontsize=10)
+    fig.suptitle(
+        "Fig. 7: z-component of $M_{a/m}$ from the Inverse and Forward Dynamics models, 2° @ 4 Hz", fontsize=10
+    )
     files = [ctx.figure("fig7_m_amz.png", fig)]
     worst = max(ours[m]["reactions_relative_difference"] for m in FORMULATIONS)
     if worst <= ROUND_OFF:
-        verdict = (f"{REPRODUCED}: X_iI = X_iF to round-off in both formulations (largest reaction difference "
-                   f"{worst:.1e} of the largest reaction; M_amz amplitude {ours['consistent']['m_amz_amplitude_nm']:.4f} N m)")
+        verdict = (
+            f"{REPRODUCED}: X_iI = X_iF to round-off in both formulations (largest reaction difference "
+            f"{worst:.1e} of the largest reaction; M_amz amplitude {ours['consistent']['m_amz_amplitude_nm']:.4f} N m)"
+        )
     else:
         verdict = differs(f"the reactions differ by {worst:.2e} of their size (more than round-off)")
-    rows = [[m, f"{o['m_amz_amplitude_nm']:.5f}", f"{o['m_amz_max_difference_nm']:.2e}", f"{o['reactions_relative_difference']:.2e}",
-             f"{o['qdd_max_difference']:.2e}"] for m, o in ours.items()]
+    rows = [
+        [
+            m,
+            f"{o['m_amz_amplitude_nm']:.5f}",
+            f"{o['m_amz_max_difference_nm']:.2e}",
+            f"{o['reactions_relative_difference']:.2e}",
+            f"{o['qdd_max_difference']:.2e}",
+        ]
+        for m, o in ours.items()
+    ]
     details = (
-        "Reference 2° @ 4 Hz on both axes (azimuth sine, elevation cosine), 1 s at 1 kHz, static level base, no friction, "
-        "the run's gimbal parameters. The paper gives no number for Fig. 7; its claim is that the two curves coincide.\n\n"
-        + md_table(["model", "M_amz amplitude (N m)", "max |ΔM_amz| (N m)", "max |ΔX| / max |X|", "max |Δq̈| (rad/s²)"], rows)
+        "Reference 2° @ 4 Hz on both axes (azimuth sine, elevation cosine), 1 s at 1 kHz, static level base, no"
+        " friction, the run's gimbal parameters. The paper gives no number for Fig. 7; its claim is that the two curves"
+        " coincide.\n\n"
+        + md_table(
+            ["model", "M_amz amplitude (N m)", "max |ΔM_amz| (N m)", "max |ΔX| / max |X|", "max |Δq̈| (rad/s²)"], rows
+        )
     )
     return Outcome({"coincide": True}, ours, verdict, files, details)
 
@@ -121,7 +145,16 @@ def sec3b(ctx: Context) -> Outcome:
         for j, axis in enumerate(AXES):
             m = open_loop_shape(run["t"], run["response"][:, j], math.radians(amp), f, settle)
             ours[key][axis] = m
-            rows.append([key, axis, f"{m['amplitude_ratio']:.3f}", f"{m['fundamental_ratio']:.3f}", f"{m['mean_offset_deg']:+.3f}", f"{m['distortion']:.3f}"])
+            rows.append(
+                [
+                    key,
+                    axis,
+                    f"{m['amplitude_ratio']:.3f}",
+                    f"{m['fundamental_ratio']:.3f}",
+                    f"{m['mean_offset_deg']:+.3f}",
+                    f"{m['distortion']:.3f}",
+                ]
+            )
             ax = axs[i, j]
             ax.plot(run["t"], deg(run["reference"][:, j]), "k--", lw=1.0, label="reference")
             ax.plot(run["t"], deg(run["response"][:, j]), lw=1.2, label="real plant, open loop")
@@ -132,27 +165,37 @@ def sec3b(ctx: Context) -> Outcome:
     for ax in axs[-1]:
         ax.set_xlabel("Time (s)")
     axs[0, 0].legend(fontsize=8, loc="upper right")
-    fig.suptitle("Sec. III-B / Fig. 9: ideal-inverse torques of the reference fed open loop to the real plant", fontsize=10)
+    fig.suptitle(
+        "Sec. III-B / Fig. 9: ideal-inverse torques of the reference fed open loop to the real plant", fontsize=10
+    )
     files = [ctx.figure("sec3b_open_loop.png", fig)]
     short = all(ours[k][a]["amplitude_ratio"] < 0.97 for k in ours for a in AXES)
     offset = {k: max(abs(ours[k][a]["mean_offset_deg"]) for a in AXES) for k in ours}
     shape = {k: max(ours[k][a]["distortion"] for a in AXES) for k in ours}
     ok = short and all(v > 0.5 for v in offset.values()) and all(v > 0.05 for v in shape.values())
+    ratios = {k: [ours[k][a]["amplitude_ratio"] for a in AXES] for k in ours}
     summary = "; ".join(
-        f"{k}: amplitude ratio {min(ours[k][a]['amplitude_ratio'] for a in AXES):.2f}-{max(ours[k][a]['amplitude_ratio'] for a in AXES):.2f}, "
-        f"largest offset {offset[k]:.2f} deg, largest distortion {shape[k]:.2f}" for k in ours
+        f"{k}: amplitude ratio {min(ratios[k]):.2f}-{max(ratios[k]):.2f},"
+        f" largest offset {offset[k]:.2f} deg, largest distortion {shape[k]:.2f}"
+        for k in ours
     )
     if ok:
-        verdict = f"{REPRODUCED}: every axis falls short of the reference, each case is off zero by more than 0.5 deg and not a sine ({summary})"
+        verdict = (
+            f"{REPRODUCED}: every axis falls short of the reference, each case is off zero by more than 0.5 deg and not"
+            f" a sine ({summary})"
+        )
     else:
         verdict = differs(f"not all three observations hold (falls short everywhere: {short}; {summary})")
     details = (
-        f"Open loop (Fig. 9): the ideal inverse dynamics (Table values, off-diagonals zeroed, CoGs on the axes) of the reference "
-        f"drive the run's plant through its T2V and motors, from the reference's initial state, for {duration:g} s; measured over "
-        f"t >= {settle:g} s. Amplitude ratio = half the peak-to-peak over the reference amplitude; fundamental = the amplitude of "
-        "a sine fit at the reference frequency over the reference's; distortion = RMS of what that fit leaves over the fitted "
-        "sine's RMS (0 for a sine). The paper reports these observations in words only.\n\n"
-        + md_table(["reference", "axis", "amplitude ratio", "fundamental ratio", "mean offset (deg)", "distortion"], rows)
+        "Open loop (Fig. 9): the ideal inverse dynamics (Table values, off-diagonals zeroed, CoGs on the axes) of the"
+        " reference drive the run's plant through its T2V and motors, from the reference's initial state, for"
+        f" {duration:g} s; measured over t >= {settle:g} s. Amplitude ratio = half the peak-to-peak over the reference"
+        " amplitude; fundamental = the amplitude of a sine fit at the reference frequency over the reference's;"
+        " distortion = RMS of what that fit leaves over the fitted sine's RMS (0 for a sine). The paper reports these"
+        " observations in words only.\n\n"
+        + md_table(
+            ["reference", "axis", "amplitude ratio", "fundamental ratio", "mean offset (deg)", "distortion"], rows
+        )
     )
     paper = {"catches_magnitude": False, "oscillates_around_zero": False, "sine_shape": False}
     return Outcome(paper, ours, verdict, files, details)

@@ -64,8 +64,12 @@ class Recipe:
 
 RECIPES = {
     "main": Recipe("main", "the paper's training sweep plus 2, 5, 8 deg sweeps, proposed inverse model", None, 20.0),
-    "simple": Recipe("simple", "the paper's training sweep plus 2, 5, 8 deg sweeps, simple inverse model", None, 20.0, "simple"),
-    "example1": Recipe("example1", "Example 1: 11@1, 8@2, 5@3, 2@4 deg@Hz (on y = -3x + 14)", tuple(example1_training_points()), 10.0),
+    "simple": Recipe(
+        "simple", "the paper's training sweep plus 2, 5, 8 deg sweeps, simple inverse model", None, 20.0, "simple"
+    ),
+    "example1": Recipe(
+        "example1", "Example 1: 11@1, 8@2, 5@3, 2@4 deg@Hz (on y = -3x + 14)", tuple(example1_training_points()), 10.0
+    ),
     "example2": Recipe("example2", "Example 2: 2 and 3 deg @ 5 Hz", EXAMPLE2_POINTS, 10.0),
 }
 
@@ -84,16 +88,39 @@ def train(ctx: Context, recipe: Recipe, regime: str) -> tuple[gg.nn.MLP, dict[st
     duration = recipe.duration * s["duration_scale"]
     t0 = time.perf_counter()
     if recipe.points is None:
-        x, y = gg.nn.dataset(randomization=ctx.spec, seed=ctx.seed, duration=duration, residual="measured",
-                             inverse_model=recipe.inverse_model, decimate=s["decimate"], coverage_deg=[2.0, 5.0, 8.0])
+        x, y = gg.nn.dataset(
+            randomization=ctx.spec,
+            seed=ctx.seed,
+            duration=duration,
+            residual="measured",
+            inverse_model=recipe.inverse_model,
+            decimate=s["decimate"],
+            coverage_deg=[2.0, 5.0, 8.0],
+        )
     else:
-        parts = [gg.nn.dataset(randomization=ctx.spec, seed=ctx.seed, duration=duration, residual="measured",
-                               inverse_model=recipe.inverse_model, decimate=s["decimate"], coverage_deg=[],
-                               reference=sine_ref(a, f)) for a, f in recipe.points]
+        parts = [
+            gg.nn.dataset(
+                randomization=ctx.spec,
+                seed=ctx.seed,
+                duration=duration,
+                residual="measured",
+                inverse_model=recipe.inverse_model,
+                decimate=s["decimate"],
+                coverage_deg=[],
+                reference=sine_ref(a, f),
+            )
+            for a, f in recipe.points
+        ]
         x, y = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
     t_data = time.perf_counter() - t0
     options = {} if s["max_iter"] is None else {"max_iter": s["max_iter"]}
-    mlp, rep = gg.nn.train(gg.nn.MLP([6, 20, 20, 2], seed=ctx.seed), np.ascontiguousarray(x), np.ascontiguousarray(y), method="lm", options=options)
+    mlp, rep = gg.nn.train(
+        gg.nn.MLP([6, 20, 20, 2], seed=ctx.seed),
+        np.ascontiguousarray(x),
+        np.ascontiguousarray(y),
+        method="lm",
+        options=options,
+    )
     return mlp, {
         "recipe": recipe.name,
         "regime": regime,
@@ -104,7 +131,6 @@ def train(ctx: Context, recipe: Recipe, regime: str) -> tuple[gg.nn.MLP, dict[st
         "dataset_s": t_data,
         "train_s": time.perf_counter() - t0 - t_data,
     }
-
 
 
 def network(ctx: Context, recipe: str, regime: str) -> gg.nn.MLP:
