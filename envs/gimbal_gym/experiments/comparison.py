@@ -18,7 +18,7 @@ import numpy as np
 
 import gimbal_gym as gg
 from gimbal_gym import bench
-from gimbal_gym.policies import ControllerRunner, load_runner
+from gimbal_gym.policies import ControllerRunner
 
 from .context import REGIMES, Context, new_figure
 from .measures import tracking_deg
@@ -42,15 +42,17 @@ def suite(ctx: Context, regime: str) -> dict[str, Any]:
 
     def make() -> dict[str, Any]:
         w = network(ctx, "main", regime)
-        runners = [
-            load_runner("pid", regime=regime),
+        runners: list[str | bench.Runner] = [
+            "pid",
             ControllerRunner("pid+mlp", lambda: ctx.controller("pid_mlp", regime, w)),
-            load_runner("adrc", regime=regime),
-            load_runner("inverse", regime=regime),
+            "adrc",
+            "inverse",
         ]
         results, _ = bench.run_suite(
-            "paper", runners, spec=ctx.spec, seeds=[ctx.seed], progress=False, cases=list(SETS)
+            "paper", runners, spec=ctx.spec, seeds=[ctx.seed], progress=False, cases=list(SETS), regime=regime
         )
+        if results.get("regime") != regime:
+            raise RuntimeError(f"the suite ran in regime {results.get('regime')!r}, not {regime!r}")
         ctx.step()
         return results
 

@@ -16,8 +16,10 @@ from typing import Any
 import numpy as np
 
 import gimbal_gym as gg
+from gimbal_gym import bench
+from gimbal_gym.policies import ControllerRunner, load_runner
 
-from .context import REGIMES, Context, deg, new_figure, sine_ref
+from .context import REGIMES, Context, deg, new_figure
 from .measures import bandwidth_hz, chirp_gain_at, chirp_response, phase_lag_deg, reached_amplitude_deg
 from .outcome import BY_CONSTRUCTION, REPRODUCED, Outcome, differs, md_table
 from .training import network
@@ -235,28 +237,41 @@ def _f(v: float | None) -> str:
 
 
 def fig17b(ctx: Context) -> Outcome:
-    """Fig. 17(b): 1 deg @ 5 Hz, the reached amplitude of PID and PID + NN."""
-    ref, duration = sine_ref(1.0, 5.0), 3.0
+    """Fig. 17(b): 1 deg @ 5 Hz, the reached amplitude of PID and PID + NN: the benchmark suite's
+    ``fig17b`` case and its ``reached_amplitude_deg`` (``max |y|`` after the first period)."""
     ours: dict[str, Any] = {}
     fig, axs = new_figure(1, 2, (11.0, 4.0), sharey=True)
     for j, regime in enumerate(REGIMES):
+        mlp = network(ctx, "main", regime)
+        runners = [
+            load_runner("pid", regime=regime),
+            ControllerRunner("pid+mlp", lambda: ctx.controller("pid_mlp", regime, mlp)),
+        ]
+        results, traces = bench.run_suite(
+            "paper",
+            runners,
+            spec=ctx.spec,
+            seeds=[ctx.seed],
+            progress=False,
+            keep_traces=True,
+            cases=["fig17b"],
+            regime=regime,
+        )
+        rows = {(r["controller"], r["axis"]): r for r in results["cases"]}
         ours[regime] = {}
         for k, (kind, label) in enumerate(CONTROLLERS):
-            tr = ctx.run(_pair(ctx, regime)[kind], ref, duration)
-            t = tr["t"]
+            name = "pid" if kind == "pid" else "pid+mlp"
+            tr = traces[("fig17b", name, ctx.seed)]
             ours[regime][kind] = {
-                "reached_deg": reached_amplitude_deg(t, tr["state"][:, 0]),
-                "elevation_reached_deg": reached_amplitude_deg(t, tr["state"][:, 2]),
+                "reached_deg": rows[(name, "azimuth")]["reached_amplitude_deg"],
+                "elevation_reached_deg": rows[(name, "elevation")]["reached_amplitude_deg"],
             }
+            t = tr["t"]
             sel = t <= 2.0
             if k == 0:
                 axs[0, j].plot(t[sel], deg(tr["reference"][sel, 0, 0]), "k--", lw=1.0, label="reference")
-            axs[0, j].plot(
-                t[sel],
-                deg(tr["state"][sel, 0]),
-                lw=1.1,
-                label=f"{label} (reaches {ours[regime][kind]['reached_deg']:.2f}°)",
-            )
+            reached = ours[regime][kind]["reached_deg"]
+            axs[0, j].plot(t[sel], deg(tr["state"][sel, 0]), lw=1.1, label=f"{label} (reaches {reached:.2f}°)")
             ctx.step()
         axs[0, j].set_title(f"{regime} regime", fontsize=9)
         axs[0, j].set_xlabel("Time (s)")
@@ -272,7 +287,7 @@ def fig17b(ctx: Context) -> Outcome:
         verdict = f"{REPRODUCED}: {text}"
     else:
         verdict = differs(f"{text}: {abs(nn - 0.88):.3f} deg {'above' if nn > 0.88 else 'below'} the paper's")
-    rows = [
+    rows_md = [
         [
             regime,
             label,
@@ -283,8 +298,9 @@ def fig17b(ctx: Context) -> Outcome:
         for kind, label in CONTROLLERS
     ]
     details = (
-        "1° @ 5 Hz (azimuth sine, elevation cosine), 3 s; reached = max |y| for t >= 1 s. Within 0.05° of 0.88° counts"
-        " as reproduced (the paper's figure is read to about two digits).\n\n"
-        + md_table(["regime", "controller", "azimuth reached (deg)", "elevation reached (deg)"], rows)
+        "The benchmark suite's fig17b case: 1° @ 5 Hz (azimuth sine, elevation cosine), 3 s; reached = its"
+        " reached_amplitude_deg, max |y| after the first period. Within 0.05° of 0.88° counts as reproduced (the"
+        " paper's figure is read to about two digits).\n\n"
+        + md_table(["regime", "controller", "azimuth reached (deg)", "elevation reached (deg)"], rows_md)
     )
     return Outcome({"pid_mlp_reached_deg": 0.88}, ours, verdict, files, details)
