@@ -148,6 +148,7 @@ def run(
                     "files": list(o.files),
                     "details": o.data,
                     "details_md": o.details,
+                    "headline": o.headline,
                 }
             )
         bar.close()

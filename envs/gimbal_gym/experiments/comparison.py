@@ -155,7 +155,15 @@ def _table(ctx: Context, ref: str, title: str) -> Outcome:
             else ""
         )
     )
-    return Outcome(paper, ours, verdict, [], details, {"disturbance_share": share})
+    out = Outcome(paper, ours, verdict, [], details, {"disturbance_share": share})
+
+    def line(d: dict[str, Any]) -> str:
+        return "; ".join(
+            f"{LABELS[n]} {_pct(d[n]['mean_pct'])} / {_pct(d[n]['peak_pct'])}" for n in NAMES[1:] if n in d
+        )
+
+    out.headline = (line(paper) + " (mean / peak %)", {r: line(ours[r]) for r in REGIMES})
+    return out
 
 
 def _pct(v: float | None) -> str:
@@ -225,4 +233,13 @@ def fig23(ctx: Context) -> Outcome:
         ["regime", "controller"] + [f"Set {k}" for k in freqs], rows
     )
     paper = {"pid_mlp_always_better": True, "adrc": "input dependent"}
-    return Outcome(paper, ours, verdict, files, details, {"claims": claims})
+    o = Outcome(paper, ours, verdict, files, details, {"claims": claims})
+    o.headline = (
+        "PID + NN always better than PID; ADRC input dependent",
+        {
+            r: f"PID + NN better in {claims[r]['pid_mlp_better_count']}/10; ADRC better on sets "
+            f"{claims[r]['adrc_better_on_sets'] or 'none'}"
+            for r in REGIMES
+        },
+    )
+    return o

@@ -96,7 +96,16 @@ def fig16(ctx: Context) -> Outcome:
         + md_table(["regime", "controller", "reached (deg)", "phase lag (deg)", "delay (ms)"], rows)
     )
     paper = {"pid_reached_deg": 4.75, "pid_mlp": "closer to 5 deg, less delay"}
-    return Outcome(paper, ours, verdict, files, details)
+    o = Outcome(paper, ours, verdict, files, details)
+    o.headline = (
+        "PID 4.75°; PID + NN closer to 5°, less delay",
+        {
+            r: f"PID {ours[r]['pid']['reached_deg']:.2f}° (lag {ours[r]['pid']['phase_lag_deg']:.1f}°), PID + NN "
+            f"{ours[r]['pid_mlp']['reached_deg']:.2f}° (lag {ours[r]['pid_mlp']['phase_lag_deg']:.1f}°)"
+            for r in REGIMES
+        },
+    )
+    return o
 
 
 def _bw_text(bw: float | None, f1: float) -> str:
@@ -229,7 +238,17 @@ def fig17a(ctx: Context) -> Outcome:
         + " the elevation amplitude it was fitted with."
     )
     paper = {"pid_gain_at_5hz": 0.73, "pid_bandwidth_hz": 5.0, "bandwidth_ratio": 4.2}
-    return Outcome(paper, ours, verdict, files, details, {"variant_elevation_1deg": variant})
+    o = Outcome(paper, ours, verdict, files, details, {"variant_elevation_1deg": variant})
+    o.headline = (
+        "PID 0.73 at 5 Hz, -3 dB near 5 Hz; PID + NN bandwidth x4.2",
+        {
+            r: f"PID {_f(ours[r]['pid']['gain_at_5hz'])}, -3 dB {_bw_text(ours[r]['pid']['bandwidth_hz'], f1)};"
+            f" PID + NN {_f(ours[r]['pid_mlp']['gain_at_5hz'])},"
+            f" -3 dB {_bw_text(ours[r]['pid_mlp']['bandwidth_hz'], f1)}"
+            for r in REGIMES
+        },
+    )
+    return o
 
 
 def _f(v: float | None) -> str:
@@ -303,4 +322,12 @@ def fig17b(ctx: Context) -> Outcome:
         " paper's figure is read to about two digits).\n\n"
         + md_table(["regime", "controller", "azimuth reached (deg)", "elevation reached (deg)"], rows_md)
     )
-    return Outcome({"pid_mlp_reached_deg": 0.88}, ours, verdict, files, details)
+    o = Outcome({"pid_mlp_reached_deg": 0.88}, ours, verdict, files, details)
+    o.headline = (
+        "PID + NN 0.88°",
+        {
+            r: f"PID {ours[r]['pid']['reached_deg']:.3f}°, PID + NN {ours[r]['pid_mlp']['reached_deg']:.3f}°"
+            for r in REGIMES
+        },
+    )
+    return o

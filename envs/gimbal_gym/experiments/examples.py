@@ -172,7 +172,15 @@ def fig24(ctx: Context) -> Outcome:
         + ", ".join(f"{r['amp_deg']:g}°@{r['freq_hz']:g} Hz ({r['side']}): {r['decrease_pct'][0]:.1f}%" for r in worst)
     )
     paper = {"pid_mlp_better_on_training_input": True, "pid_mlp_better_outside": True}
-    return Outcome(paper, ours, verdict, files, details, {"grid": res})
+    o = Outcome(paper, ours, verdict, files, details, {"grid": res})
+    o.headline = (
+        "PID + NN better on the training input and outside it",
+        {
+            r: "azimuth better on " + ", ".join(f"{v['azimuth_better']}/{v['points']} {k}" for k, v in ours[r].items())
+            for r in REGIMES
+        },
+    )
+    return o
 
 
 def _example_response(
@@ -232,7 +240,19 @@ def _example_response(
         f" network, {amp:g}° @ {freq:g} Hz (azimuth sine, elevation cosine), {duration:g} s; reached = max |y| for t >="
         " 1 s.\n\n" + md_table(["regime", "controller", "axis", "mean error (deg)", "reached (deg)"], rows)
     )
-    return Outcome({"pid_mlp_better_than_pid": True}, ours, verdict, files, details)
+    o = Outcome({"pid_mlp_better_than_pid": True}, ours, verdict, files, details)
+    o.headline = (
+        "PID + NN better than PID",
+        {
+            r: "; ".join(
+                f"{a} mean error {ours[r]['pid'][a]['mean_error_deg']:.3f}° →"
+                f" {ours[r]['pid_mlp'][a]['mean_error_deg']:.3f}°"
+                for a in names
+            )
+            for r in REGIMES
+        },
+    )
+    return o
 
 
 def fig25(ctx: Context) -> Outcome:
@@ -362,7 +382,12 @@ def fig27(ctx: Context) -> Outcome:
         + f" elevation one): {2 * cal['fig27_3hz']['ours']:.3f}° at 3 Hz and"
         + f" {2 * cal['fig27_5hz']['ours']:.3f}° at 5 Hz."
     )
-    return Outcome({"pid_deg_at_3hz": 1.9, "pid_deg_at_5hz": 1.5}, ours, verdict, files, details)
+    o = Outcome({"pid_deg_at_3hz": 1.9, "pid_deg_at_5hz": 1.5}, ours, verdict, files, details)
+    o.headline = (
+        "PID 1.9° near 3 Hz, 1.5° near 5 Hz",
+        {r: f"PID {_f(ours[r]['pid']['deg_at_3hz'])}°, {_f(ours[r]['pid']['deg_at_5hz'])}°" for r in REGIMES},
+    )
+    return o
 
 
 def _f(v: float | None) -> str:
@@ -455,10 +480,24 @@ def fig28(ctx: Context) -> Outcome:
             rows,
         )
     )
-    return Outcome(
+    o = Outcome(
         {"pid_reached_deg": 1.55, "pid_mlp_reached_deg": 1.95, "bandwidth_increase_pct": 66.0},
         ours,
         verdict,
         files,
         details,
     )
+
+    def bw(r: str) -> str:
+        v = ours[r]["bandwidth_increase_pct"]
+        return "n/a" if v is None else f"{v:+.0f}%"
+
+    o.headline = (
+        "PID 1.55°, PID + NN 1.95°, bandwidth +66%",
+        {
+            r: f"PID {ours[r]['pid']['reached_deg']:.2f}°, PID + NN {ours[r]['pid_mlp']['reached_deg']:.2f}°,"
+            f" bandwidth {bw(r)}"
+            for r in REGIMES
+        },
+    )
+    return o

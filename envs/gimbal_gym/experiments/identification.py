@@ -99,7 +99,18 @@ def table1(ctx: Context) -> Outcome:
         + " coefficient sets differ. Fig. 11 (the azimuth's T_ac, T_ma and T_da for data set (1)) is the file of this"
         + " item."
     )
-    return Outcome(paper, ours, verdict, files[:1], details, {"spread": spread})
+    o = Outcome(paper, ours, verdict, files[:1], details, {"spread": spread})
+    o.headline = (
+        "k1_a "
+        + " / ".join(f"{v['k1_a']:g}" for v in paper.values())
+        + "; k37_a "
+        + " / ".join(f"{v['k37_a']:g}" for v in paper.values()),
+        "k1_a "
+        + " / ".join(f"{v['k1_a']:.3g}" for v in ours.values())
+        + "; k37_a "
+        + " / ".join(f"{v['k37_a']:.3g}" for v in ours.values()),
+    )
+    return o
 
 
 def _list(values: list[float]) -> str:
@@ -146,6 +157,10 @@ def fig12(ctx: Context) -> Outcome:
         " each data set's coefficients (rows) applied to each data set (columns):\n\n"
         + md_table(["coefficients"] + [f"on {n}" for n in names], md_rows)
     )
-    return Outcome(
-        {f"{names[0]}_on_{names[0]}": "fits", f"{names[1]}_on_{names[0]}": "fails"}, ours, verdict, files[1:], details
+    paper = {f"{names[0]}_on_{names[0]}": "fits", f"{names[1]}_on_{names[0]}": "fails"}
+    o = Outcome(paper, ours, verdict, files[1:], details)
+    o.headline = (
+        f"{names[0]} fits {names[0]}; {names[1]} fails on {names[0]}",
+        f"relative error {rel_own:.3f} / {rel_other:.3g}",
     )
+    return o

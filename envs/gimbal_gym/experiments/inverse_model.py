@@ -61,4 +61,17 @@ def fig29(ctx: Context) -> Outcome:
         "use the main recipe (the paper's training sweep plus 2, 5, 8° sweeps), only the inverse model of the residual "
         "differs.\n\n" + md_table(["regime", "controller"] + [f"Set {k}" for k in freqs], rows)
     )
-    return Outcome({"proposed_better_than_simple": True}, ours, verdict, files, details)
+    o = Outcome({"proposed_better_than_simple": True}, ours, verdict, files, details)
+
+    def lower(r: str) -> list[int] | str:
+        return [k + 1 for k in range(5) if ours[r]["proposed"][k] < ours[r]["simple"][k]] or "none"
+
+    o.headline = (
+        "the proposed model's NN is better",
+        {
+            r: f"proposed lower on sets {lower(r)}; "
+            f"mean {sum(ours[r]['proposed']) / 5:.4f}° vs {sum(ours[r]['simple']) / 5:.4f}°"
+            for r in REGIMES
+        },
+    )
+    return o

@@ -107,7 +107,15 @@ def fig7(ctx: Context) -> Outcome:
             ["model", "M_amz amplitude (N m)", "max |ΔM_amz| (N m)", "max |ΔX| / max |X|", "max |Δq̈| (rad/s²)"], rows
         )
     )
-    return Outcome({"coincide": True}, ours, verdict, files, details)
+    o = Outcome({"coincide": True}, ours, verdict, files, details)
+    o.headline = (
+        "X_iI = X_iF (the curves coincide)",
+        ", ".join(
+            f"{m}: max ΔM_amz {ours[m]['m_amz_max_difference_nm']:.1e} of {ours[m]['m_amz_amplitude_nm']:.3f} N m"
+            for m in ours
+        ),
+    )
+    return o
 
 
 OPEN_LOOP_CASES = ((5.0, 1.0), (5.0, 5.0))
@@ -198,4 +206,6 @@ def sec3b(ctx: Context) -> Outcome:
         )
     )
     paper = {"catches_magnitude": False, "oscillates_around_zero": False, "sine_shape": False}
-    return Outcome(paper, ours, verdict, files, details)
+    o = Outcome(paper, ours, verdict, files, details)
+    o.headline = ("falls short of the reference, not around 0°, not a sine", summary)
+    return o

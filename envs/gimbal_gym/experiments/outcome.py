@@ -26,6 +26,9 @@ class Outcome:
     files: list[str] = field(default_factory=list)
     details: str = ""
     data: dict[str, Any] = field(default_factory=dict)
+    headline: tuple[str, Any] | None = None
+    """A short text of the paper's figure and of ours (a str, or ``{"paper": str, "tuned": str}``) for
+    the report's summary table."""
 
 
 def differs(why: str) -> str:
@@ -33,8 +36,13 @@ def differs(why: str) -> str:
     return f"differs: {why}"
 
 
+def md_cell(v: Any) -> str:
+    """A markdown table cell: ``|`` escaped, no line breaks."""
+    return str(v).replace("|", "\\|").replace("\n", " ")
+
+
 def md_table(header: list[str], rows: list[list[Any]]) -> str:
     """A markdown table."""
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    out = ["| " + " | ".join(md_cell(c) for c in header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(md_cell(c) for c in r) + " |" for r in rows]
     return "\n".join(out)

@@ -57,10 +57,6 @@ def compact(v: Any, limit: int = 160) -> str:
     return s if len(s) <= limit else s[: limit - 1] + "…"
 
 
-def _cell(s: str) -> str:
-    return s.replace("|", "\\|").replace("\n", " ")
-
-
 def markdown(doc: Mapping[str, Any]) -> str:
     """report.md from the reproduce.json document."""
     meta = doc
@@ -86,20 +82,24 @@ def markdown(doc: Mapping[str, Any]) -> str:
     ]
     rows = []
     for it in doc["items"]:
-        ours = it["ours"]
+        head = it.get("headline")
+        paper, ours = head if head else (compact(it["paper"]), it["ours"])
         by_regime = isinstance(ours, Mapping) and set(ours) == {"paper", "tuned"}
+        text = (lambda v: str(v)) if head else compact
         rows.append(
             [
                 f"[{it['id']}](#{it['id']})",
-                _cell(it["source"]),
-                _cell(compact(it["paper"])),
-                _cell(compact(ours["paper"] if by_regime else ours)),
-                _cell(compact(ours["tuned"]) if by_regime else "(no controller)"),
-                _cell(it["verdict"].split(":")[0]),
+                it["source"],
+                paper,
+                text(ours["paper"] if by_regime else ours),
+                text(ours["tuned"]) if by_regime else "(no controller)",
+                it["verdict"].split(":")[0],
             ]
         )
     out.append(
-        md_table(["id", "paper's", "paper's figure", "ours (paper regime)", "ours (tuned regime)", "verdict"], rows)
+        md_table(
+            ["id", "in the paper", "the paper's figure", "ours, paper regime", "ours, tuned regime", "verdict"], rows
+        )
     )
     for it in doc["items"]:
         out += [
