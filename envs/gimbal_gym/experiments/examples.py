@@ -62,14 +62,18 @@ def _decrease(base: float, value: float) -> float:
     return float(gg.metrics.percent_decrease(base, value))
 
 
-def grid_results(ctx: Context, regime: str) -> list[dict[str, Any]]:
-    """PID and PID + NN (Example 1) on every grid point: mean azimuth / elevation errors (deg) and
-    PID + NN's percent decrease wrt. the PID (computed once per run)."""
+def grid_results(ctx: Context, regime: str, recipe: str = "example1") -> list[dict[str, Any]]:
+    """PID and PID + NN (the ``recipe``'s network, Example 1's by default) on every grid point: mean
+    azimuth / elevation errors (deg) and PID + NN's percent decrease wrt. the PID (computed once per
+    run)."""
 
     def make() -> list[dict[str, Any]]:
         freqs, amps = grid(ctx.quick)
         duration = 2.0 if ctx.quick else 3.0
-        c = _ex1(ctx, regime)
+        c = {
+            "pid": ctx.controller("pid", regime),
+            "pid_mlp": ctx.controller("pid_mlp", regime, network(ctx, recipe, regime)),
+        }
         points = sorted({(a, f) for a in amps for f in freqs} | set(example1_training_points()) | {(6.0, 2.0)})
         out = []
         for a, f in points:
@@ -89,7 +93,21 @@ def grid_results(ctx: Context, regime: str) -> list[dict[str, Any]]:
         ctx.step()
         return out
 
-    return ctx.shared(f"grid:{regime}", make)
+    return ctx.shared(f"grid:{regime}:{recipe}", make)
+
+
+def _compare_grids(ex1: list[dict[str, Any]], main: list[dict[str, Any]]) -> str:
+    """Which grid points Example 1's network loses (azimuth mean error above the PID's) that the main
+    network does not, and which both lose (paper regime)."""
+    by = {(r["amp_deg"], r["freq_hz"]): r["decrease_pct"][0] for r in main}
+    worse = [(r["amp_deg"], r["freq_hz"]) for r in ex1 if r["decrease_pct"][0] <= 0]
+    only = [p for p in worse if by.get(p, 0.0) > 0]
+    both = [p for p in worse if by.get(p, 0.0) <= 0]
+    text = lambda ps: ", ".join(f"{a:g}°@{f:g} Hz" for a, f in ps) or "none"  # noqa: E731
+    return (
+        f"Paper regime: points where Example 1's network is worse than the PID and the main one is not: {text(only)};"
+        f" where both are: {text(both)}."
+    )
 
 
 def _side_summary(rows: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
@@ -172,7 +190,18 @@ def fig24(ctx: Context) -> Outcome:
         + ", ".join(f"{r['amp_deg']:g}°@{r['freq_hz']:g} Hz ({r['side']}): {r['decrease_pct'][0]:.1f}%" for r in worst)
     )
     paper = {"pid_mlp_better_on_training_input": True, "pid_mlp_better_outside": True}
-    o = Outcome(paper, ours, verdict, files, details, {"grid": res})
+    variant = {regime: _side_summary(grid_results(ctx, regime, "main")) for regime in REGIMES}
+    details += (
+        "\n\nVariant (why): the main network (trained on the paper's sweep, 30 → 1° azimuth and 15 → 1° elevation at"
+        " 0.5 → 5 Hz, plus 2, 5, 8° sweeps) on the same grid, azimuth better on: "
+        + "; ".join(
+            f"{r} regime " + ", ".join(f"{v['azimuth_better']}/{v['points']} {k}" for k, v in variant[r].items())
+            for r in REGIMES
+        )
+        + ". "
+        + _compare_grids(res["paper"], grid_results(ctx, "paper", "main"))
+    )
+    o = Outcome(paper, ours, verdict, files, details, {"grid": res, "variant_main_network": variant})
     o.headline = (
         "PID + NN better on the training input and outside it",
         {
@@ -419,6 +448,8 @@ def fig28(ctx: Context) -> Outcome:
                 label=f"{label} (reaches {ours[regime][kind]['reached_deg']:.2f}°)",
             )
             ctx.step()
+        tr = ctx.run(ctx.controller("pid_mlp", regime, network(ctx, "main", regime)), ref, duration)
+        ours[regime]["main_network_reached_deg"] = reached_amplitude_deg(tr["t"], tr["state"][:, 2])
         ch = chirp_results(ctx, regime)
         bp, bn = ch["pid"]["bandwidth_hz"], ch["pid_mlp"]["bandwidth_hz"]
         ours[regime]["bandwidth_increase_pct"] = None if bp is None or bn is None else 100.0 * (bn / bp - 1.0)
@@ -478,6 +509,15 @@ def fig28(ctx: Context) -> Outcome:
                 "bandwidth increase",
             ],
             rows,
+        )
+        + "\n\nVariant (why): the main network (the paper's training sweep plus 2, 5, 8° sweeps) reaches "
+        + ", ".join(f"{ours[r]['main_network_reached_deg']:.3f}° ({r} regime)" for r in REGIMES)
+        + " on the same input, against Example 2's "
+        + ", ".join(f"{ours[r]['pid_mlp']['reached_deg']:.3f}°" for r in REGIMES)
+        + (
+            ": both fall short of the paper's 1.95°, so the shortfall is not Example 2's training set alone."
+            if ours["paper"]["main_network_reached_deg"] < 1.95 * (1.0 - CAL_TOLERANCE)
+            else ": the main network meets 1.95°, so Example 2's training set accounts for the shortfall."
         )
     )
     o = Outcome(
