@@ -23,7 +23,7 @@ from gimbal_gym.policies import ControllerRunner
 from .context import REGIMES, Context, new_figure
 from .measures import tracking_deg
 from .outcome import REPRODUCED, Outcome, differs, md_table
-from .training import network
+from .training import pid_nn
 
 SETS = tuple(f"set{k}" for k in range(1, 6))
 NAMES = ("pid", "pid+mlp", "adrc", "inverse")
@@ -41,10 +41,9 @@ def suite(ctx: Context, regime: str) -> dict[str, Any]:
     """The benchmark suite's results on Sets 1-5 for ``regime`` (computed once per run)."""
 
     def make() -> dict[str, Any]:
-        w = network(ctx, "main", regime)
         runners: list[str | bench.Runner] = [
             "pid",
-            ControllerRunner("pid+mlp", lambda: ctx.controller("pid_mlp", regime, w)),
+            ControllerRunner("pid+mlp", lambda: pid_nn(ctx, "main", regime)),
             "adrc",
             "inverse",
         ]

@@ -22,7 +22,7 @@ from gimbal_gym.policies import ControllerRunner, load_runner
 from .context import REGIMES, Context, deg, new_figure
 from .measures import bandwidth_hz, chirp_gain_at, chirp_response, phase_lag_deg, reached_amplitude_deg
 from .outcome import BY_CONSTRUCTION, REPRODUCED, Outcome, differs, md_table
-from .training import network
+from .training import pid_nn
 
 CONTROLLERS = (("pid", "PID"), ("pid_mlp", "PID + NN"))
 
@@ -31,7 +31,7 @@ def _pair(ctx: Context, regime: str) -> dict[str, gg.controllers.Controller]:
     """The regime's PID and PID + NN (``main`` network)."""
     return {
         "pid": ctx.controller("pid", regime),
-        "pid_mlp": ctx.controller("pid_mlp", regime, network(ctx, "main", regime)),
+        "pid_mlp": pid_nn(ctx, "main", regime),
     }
 
 
@@ -261,10 +261,9 @@ def fig17b(ctx: Context) -> Outcome:
     ours: dict[str, Any] = {}
     fig, axs = new_figure(1, 2, (11.0, 4.0), sharey=True)
     for j, regime in enumerate(REGIMES):
-        mlp = network(ctx, "main", regime)
         runners = [
             load_runner("pid", regime=regime),
-            ControllerRunner("pid+mlp", lambda: ctx.controller("pid_mlp", regime, mlp)),
+            ControllerRunner("pid+mlp", lambda: pid_nn(ctx, "main", regime)),
         ]
         results, traces = bench.run_suite(
             "paper",

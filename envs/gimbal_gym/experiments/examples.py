@@ -19,7 +19,7 @@ import gimbal_gym as gg
 from .context import REGIMES, Context, deg, new_figure, sine_ref
 from .measures import bandwidth_hz, chirp_gain_at, chirp_response, reached_amplitude_deg, tracking_deg
 from .outcome import BY_CONSTRUCTION, REPRODUCED, Outcome, differs, md_table
-from .training import example1_line, example1_training_points, network
+from .training import example1_line, example1_training_points, pid_nn
 
 ON_LINE_DEG = 0.25
 """A grid point within this many degrees of ``y = -3x + 14`` counts as on the line."""
@@ -47,14 +47,14 @@ def grid(quick: bool) -> tuple[list[float], list[float]]:
 def _ex1(ctx: Context, regime: str) -> dict[str, gg.controllers.Controller]:
     return {
         "pid": ctx.controller("pid", regime),
-        "pid_mlp": ctx.controller("pid_mlp", regime, network(ctx, "example1", regime)),
+        "pid_mlp": pid_nn(ctx, "example1", regime),
     }
 
 
 def _ex2(ctx: Context, regime: str) -> dict[str, gg.controllers.Controller]:
     return {
         "pid": ctx.controller("pid", regime),
-        "pid_mlp": ctx.controller("pid_mlp", regime, network(ctx, "example2", regime)),
+        "pid_mlp": pid_nn(ctx, "example2", regime),
     }
 
 
@@ -72,7 +72,7 @@ def grid_results(ctx: Context, regime: str, recipe: str = "example1") -> list[di
         duration = 2.0 if ctx.quick else 3.0
         c = {
             "pid": ctx.controller("pid", regime),
-            "pid_mlp": ctx.controller("pid_mlp", regime, network(ctx, recipe, regime)),
+            "pid_mlp": pid_nn(ctx, recipe, regime),
         }
         points = sorted({(a, f) for a in amps for f in freqs} | set(example1_training_points()) | {(6.0, 2.0)})
         out = []
@@ -448,7 +448,7 @@ def fig28(ctx: Context) -> Outcome:
                 label=f"{label} (reaches {ours[regime][kind]['reached_deg']:.2f}°)",
             )
             ctx.step()
-        tr = ctx.run(ctx.controller("pid_mlp", regime, network(ctx, "main", regime)), ref, duration)
+        tr = ctx.run(pid_nn(ctx, "main", regime), ref, duration)
         ours[regime]["main_network_reached_deg"] = reached_amplitude_deg(tr["t"], tr["state"][:, 2])
         ch = chirp_results(ctx, regime)
         bp, bn = ch["pid"]["bandwidth_hz"], ch["pid_mlp"]["bandwidth_hz"]

@@ -13,7 +13,7 @@ from .comparison import SETS
 from .context import REGIMES, Context, new_figure
 from .measures import tracking_deg
 from .outcome import REPRODUCED, Outcome, differs, md_table
-from .training import network
+from .training import pid_nn
 
 KINDS = (("pid", "PID"), ("simple", "PID + NN, simple inverse model"), ("proposed", "PID + NN, proposed inverse model"))
 
@@ -25,8 +25,8 @@ def fig29(ctx: Context) -> Outcome:
     for regime in REGIMES:
         ctrls = {
             "pid": ctx.controller("pid", regime),
-            "simple": ctx.controller("pid_mlp", regime, network(ctx, "simple", regime)),
-            "proposed": ctx.controller("pid_mlp", regime, network(ctx, "main", regime)),
+            "simple": pid_nn(ctx, "simple", regime),
+            "proposed": pid_nn(ctx, "main", regime),
         }
         ours[regime] = {
             k: [tracking_deg(ctx.run(c, cases[s].reference, cases[s].duration), 1)["mean_abs_deg"] for s in SETS]

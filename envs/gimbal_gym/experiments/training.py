@@ -144,3 +144,8 @@ def network(ctx: Context, recipe: str, regime: str) -> gg.nn.MLP:
     mlp, report = ctx.shared(f"nn:{recipe}:{regime}", make)
     ctx.cache.setdefault("trainings", {})[f"{recipe}:{regime}"] = report
     return mlp
+
+
+def pid_nn(ctx: Context, recipe: str, regime: str) -> gg.controllers.Controller:
+    """PID + NN (Fig. 14): the regime's PID with ``recipe``'s network for that regime."""
+    return ctx.controller("pid_mlp", regime, network(ctx, recipe, regime))
