@@ -51,7 +51,7 @@ ITEMS: tuple[Item, ...] = (
     ),
     Item("fig16", "5° @ 1 Hz azimuth: PID and PID + NN", "Sec. IV-A, Fig. 16", 2 * TRAIN_STEPS + 4, compensation.fig16),
     Item("fig17a", "1° chirp 0 → 20 Hz in 10 s, azimuth", "Sec. IV-A, Fig. 17(a)", 4, compensation.fig17a),
-    Item("fig17b", "1° @ 5 Hz, azimuth", "Sec. IV-A, Fig. 17(b)", 4, compensation.fig17b),
+    Item("fig17b", "1° @ 5 Hz, azimuth", "Sec. IV-A, Fig. 17(b)", TRAIN_STEPS + 5, compensation.fig17b),
     Item("table2", "Percent decrease wrt. PID, Reference Set 1 (azimuth)", "Sec. IV-B, Table II", 3, comparison.table2),
     Item(
         "table3", "Percent decrease wrt. PID, Reference Set 5 (azimuth)", "Sec. IV-B, Table III", 1, comparison.table3

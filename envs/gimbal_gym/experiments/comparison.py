@@ -99,6 +99,22 @@ def disturbance_share(ctx: Context, regime: str, ref_name: str) -> dict[str, flo
     return ctx.shared(f"share:{regime}:{ref_name}", make)
 
 
+def literal(ctx: Context, ref_name: str) -> dict[str, float | None]:
+    """The variant run: PID + NN with the paper-literal network (Fig. 13 as drawn), paper regime, on
+    ``ref_name``: the percent decreases of the azimuth's mean and peak errors wrt. the PID."""
+
+    def make() -> dict[str, float | None]:
+        case = next(c for c in bench.paper_cases() if c.name == ref_name)
+        base = tracking_deg(ctx.run(ctx.controller("pid", "paper"), case.reference, case.duration), 0)
+        nn = tracking_deg(ctx.run(pid_nn(ctx, "literal", "paper"), case.reference, case.duration), 0)
+        return {
+            "mean_pct": float(gg.metrics.percent_decrease(base["mean_abs_deg"], nn["mean_abs_deg"])),
+            "peak_pct": float(gg.metrics.percent_decrease(base["peak_deg"], nn["peak_deg"])),
+        }
+
+    return ctx.shared(f"literal:{ref_name}", make)
+
+
 def _table(ctx: Context, ref: str, title: str) -> Outcome:
     ours = {regime: improvements(suite(ctx, regime), ref) for regime in REGIMES}
     paper = {n: {"mean_pct": m, "peak_pct": p} for n, (m, p) in PAPER_TABLES[ref].items()}
@@ -117,11 +133,13 @@ def _table(ctx: Context, ref: str, title: str) -> Outcome:
             if v is None or abs(v - pv) > TOLERANCE_POINTS:
                 off.append(f"{LABELS[n]} {what} {_pct(v)}% (paper {pv:g}%)")
     sh = share["paper"]
+    lit = literal(ctx, ref)
     why = (
         f"measured: the paper regime's PID has {sh['pid_mean_deg']:.3f} deg mean azimuth error on {ref} with the"
         f" disturbance and {sh['pid_undisturbed_mean_deg']:.3f} deg without it, so the disturbance causes"
         f" {sh['share_pct']:.0f}% of it; compensators that cancel the disturbance (PID + NN, Inverse Model) can remove"
-        " up to that share"
+        f" up to that share; the paper-literal recipe's PID + NN (Fig. 13 as drawn) gives {_pct(lit['mean_pct'])} /"
+        f" {_pct(lit['peak_pct'])}% (paper {PAPER_TABLES[ref]['pid+mlp'][0]:g} / {PAPER_TABLES[ref]['pid+mlp'][1]:g}%)"
     )
     if not off:
         verdict = f"{REPRODUCED}: every cell within {TOLERANCE_POINTS:g} points of the paper's (paper regime); {why}"
@@ -154,7 +172,7 @@ def _table(ctx: Context, ref: str, title: str) -> Outcome:
             else ""
         )
     )
-    out = Outcome(paper, ours, verdict, [], details, {"disturbance_share": share})
+    out = Outcome(paper, ours, verdict, [], details, {"disturbance_share": share, "paper_literal_pid_mlp": lit})
 
     def line(d: dict[str, Any]) -> str:
         return "; ".join(

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 import gimbal_gym as gg
-from gimbal_gym import bench
+from gimbal_gym import bench, metrics
 from gimbal_gym.policies import ControllerRunner, load_runner
 
 from .context import REGIMES, Context, deg, new_figure
@@ -301,10 +301,18 @@ def fig17b(ctx: Context) -> Outcome:
     nn = ours["paper"]["pid_mlp"]["reached_deg"]
     pid = ours["paper"]["pid"]["reached_deg"]
     text = f"PID + NN reaches {nn:.3f} deg (paper 0.88), the PID {pid:.3f} deg"
+    # variant (why): the network of Fig. 13 as drawn (paper regime)
+    case = next(c for c in bench.paper_cases() if c.name == "fig17b")
+    tr = ctx.run(pid_nn(ctx, "literal", "paper"), case.reference, case.duration)
+    literal = metrics.reached_amplitude(tr["t"], np.degrees(tr["state"][:, 0]), 5.0)
+    literal_text = f"the paper-literal recipe's PID + NN (Fig. 13 as drawn) reaches {literal:.3f} deg"
     if abs(nn - 0.88) <= 0.05:
-        verdict = f"{REPRODUCED}: {text}"
+        verdict = f"{REPRODUCED}: {text}; {literal_text}"
     else:
-        verdict = differs(f"{text}: {abs(nn - 0.88):.3f} deg {'above' if nn > 0.88 else 'below'} the paper's")
+        verdict = differs(
+            f"{text}: {abs(nn - 0.88):.3f} deg {'above' if nn > 0.88 else 'below'} the paper's;"
+            f" measured: {literal_text}"
+        )
     rows_md = [
         [
             regime,
@@ -321,7 +329,8 @@ def fig17b(ctx: Context) -> Outcome:
         " paper's figure is read to about two digits).\n\n"
         + md_table(["regime", "controller", "azimuth reached (deg)", "elevation reached (deg)"], rows_md)
     )
-    o = Outcome({"pid_mlp_reached_deg": 0.88}, ours, verdict, files, details)
+    details += f"\n\nVariant (why): {literal_text} (paper regime)."
+    o = Outcome({"pid_mlp_reached_deg": 0.88}, ours, verdict, files, details, {"literal_reached_deg": literal})
     o.headline = (
         "PID + NN 0.88°",
         {

@@ -102,13 +102,9 @@ class Context:
             self.cache[key] = make()
         return self.cache[key]
 
-    def controller(self, kind: str, regime: str, mlp: Any = None) -> gg.controllers.Controller:
-        """A controller of the regime: ``"pid"``, ``"adrc"``, ``"inverse"`` or ``"pid_mlp"`` (PID + NN,
-        Fig. 14; ``mlp`` a ``gg.nn.MLP``), the regime's preset throughout."""
-        if kind == "pid_mlp":
-            if mlp is None:
-                raise ValueError("pid_mlp needs a trained network")
-            return ctl.Controller("pid_mlp", {"mlp": json.loads(mlp.to_json())}, regime)
+    def controller(self, kind: str, regime: str) -> gg.controllers.Controller:
+        """A built-in controller of the regime: ``"pid"``, ``"adrc"`` or ``"inverse"``, the regime's
+        preset (PID + NN: :func:`.training.pid_nn`)."""
         return ctl.make(kind, None, regime)
 
     def run(

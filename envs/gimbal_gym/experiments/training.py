@@ -1,29 +1,35 @@
-"""The NN compensators the experiments need (Sec. IV), trained once per run and regime.
+"""The NN compensators the experiments need (Sec. IV), trained once per run and regime with
+``gimbal_agents.train_compensator.train`` on the run's plant, the regime's PID inside the data
+rollouts (Compensation-v0 with zero action; the target is the inverse-forward-inverse residual of
+Fig. 13). The paper's network throughout: 2 hidden layers of 20 tanh neurons, Levenberg-Marquardt.
 
-Recipes (the paper's network: 2 hidden layers of 20 tanh neurons, Levenberg-Marquardt; the target
-is the measured inverse-forward-inverse residual of Fig. 13; the data come from Compensation-v0
-rollouts on the run's plant with the regime's PID inside):
+Recipes:
 
-- ``main``: the paper's training sweep (30 -> 1 deg azimuth, 15 -> 1 deg elevation, 0.5 -> 5 Hz)
-  plus constant-amplitude sweeps at 2, 5, 8 deg (``train_compensator``'s default recipe), the
-  proposed inverse model (Sec. II). Figs. 16-17, 23, Tables II-III, Fig. 29's "proposed".
+- ``main``: ``train_compensator``'s default recipe: the paper's training sweep (30 -> 1 deg azimuth,
+  15 -> 1 deg elevation, 0.5 -> 5 Hz, 20 s) plus constant-amplitude sweeps at 2, 5, 8 deg, the
+  measured residual, the proposed inverse model (Sec. II), the ideal inverse torque of the desired
+  motion as the ``u_d`` input. Figs. 16-17, 23, Tables II-III, Fig. 29's "proposed".
 - ``simple``: the same with the simple inverse model (decoupled rotating inertias; Fig. 29).
+- ``literal``: Fig. 13 as drawn (``paper_literal=True``: the training sweep only, the true
+  residual, the PID's torque as the ``u_d`` input); the variant that says how much of a difference
+  from the paper is our recipe's (paper regime only).
 - ``example1``: Example 1 (Sec. IV-C, Fig. 24): sines (azimuth) and cosines (elevation) on the line
   ``y = -3x + 14`` (x the frequency in Hz, y the amplitude in deg) at 1, 2, 3 and 4 Hz: 11 deg @ 1 Hz,
-  8 deg @ 2 Hz, 5 deg @ 3 Hz (the text's "training input") and 2 deg @ 4 Hz.
-- ``example2``: Example 2 (Sec. IV-C): 2 and 3 deg @ 5 Hz, azimuth sines, elevation cosines.
+  8 deg @ 2 Hz, 5 deg @ 3 Hz (the text's "training input") and 2 deg @ 4 Hz, 10 s each.
+- ``example2``: Example 2 (Sec. IV-C): 2 and 3 deg @ 5 Hz, azimuth sines, elevation cosines, 10 s each.
 
-``--quick`` trains on fewer samples (every 50th control step instead of every 10th, shorter
-references) for at most 10 LM iterations.
+Limits, so that a run's networks do not depend on the machine's speed and a full run stays within
+20 minutes on 2 cores: at most ``Recipe.max_iter`` LM iterations (40 for the sweeps' 8000 samples,
+200 for the literal recipe's 2000, 50 for the examples; ``--quick``: 10, on every 50th control step
+instead of every 10th and references half as long; the training's own early stop, 6 validation
+checks, applies as well). The wall-time cap ``max_seconds`` (200 s; quick 20 s) only guards against
+a machine far slower than ours; a training it stops says so in its ``stop_reason`` (reported).
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from typing import Any
-
-import numpy as np
 
 import gimbal_gym as gg
 
@@ -52,100 +58,114 @@ EXAMPLE2_POINTS = ((2.0, 5.0), (3.0, 5.0))
 @dataclass(frozen=True)
 class Recipe:
     """How one network is trained: ``points`` (amplitude deg, frequency Hz) of the training
-    references, or None for the paper's training sweep plus coverage sweeps; ``duration`` (s) of
-    each reference; ``inverse_model`` ``"proposed"`` or ``"simple"``."""
+    references (None: the sweeps), ``duration`` (s) of each reference, ``inverse_model``
+    (``"proposed"`` or ``"simple"``), ``paper_literal`` (Fig. 13 as drawn) and ``max_iter`` (the LM
+    iterations of a full run; ``--quick``: ``QUICK_MAX_ITER``)."""
 
     name: str
     description: str
     points: tuple[tuple[float, float], ...] | None
-    duration: float
+    duration: float = 10.0
     inverse_model: str = "proposed"
+    paper_literal: bool = False
+    max_iter: int = 50
 
 
+SWEEPS = "the paper's training sweep plus 2, 5, 8° sweeps"
 RECIPES = {
-    "main": Recipe("main", "the paper's training sweep plus 2, 5, 8 deg sweeps, proposed inverse model", None, 20.0),
-    "simple": Recipe(
-        "simple", "the paper's training sweep plus 2, 5, 8 deg sweeps, simple inverse model", None, 20.0, "simple"
+    "main": Recipe("main", f"{SWEEPS}, proposed inverse model", None, max_iter=40),
+    "simple": Recipe("simple", f"{SWEEPS}, simple inverse model", None, inverse_model="simple", max_iter=40),
+    "literal": Recipe(
+        "literal",
+        "Fig. 13 as drawn: the training sweep, true residual, PID-torque input",
+        None,
+        paper_literal=True,
+        max_iter=200,
     ),
     "example1": Recipe(
-        "example1", "Example 1: 11@1, 8@2, 5@3, 2@4 deg@Hz (on y = -3x + 14)", tuple(example1_training_points()), 10.0
+        "example1", "Example 1: 11@1, 8@2, 5@3, 2@4 deg@Hz (on y = -3x + 14)", tuple(example1_training_points())
     ),
-    "example2": Recipe("example2", "Example 2: 2 and 3 deg @ 5 Hz", EXAMPLE2_POINTS, 10.0),
+    "example2": Recipe("example2", "Example 2: 2 and 3 deg @ 5 Hz", EXAMPLE2_POINTS),
 }
+QUICK_MAX_ITER = 10
 
 
 def settings(quick: bool) -> dict[str, Any]:
     """Training settings: ``decimate`` (keep every n-th control step), ``duration_scale`` (of the
-    references), ``max_iter`` (LM iterations; None: the default 100 with early stopping)."""
+    references), ``max_seconds`` (a wall-time guard per training, s)."""
     if quick:
-        return {"decimate": 50, "duration_scale": 0.5, "max_iter": 10}
-    return {"decimate": 10, "duration_scale": 1.0, "max_iter": None}
+        return {"decimate": 50, "duration_scale": 0.5, "max_seconds": 20.0}
+    return {"decimate": 10, "duration_scale": 1.0, "max_seconds": 200.0}
 
 
-def train(ctx: Context, recipe: Recipe, regime: str) -> tuple[gg.nn.MLP, dict[str, Any]]:
-    """Train ``recipe``'s network for ``regime`` on the run's plant; returns it and a small report."""
+@dataclass(frozen=True)
+class Trained:
+    """A trained network, the input mode it runs with (``nn_input``) and its training's report."""
+
+    mlp: gg.nn.MLP
+    nn_input: str
+    report: dict[str, Any]
+
+    def config(self) -> dict[str, Any]:
+        """The ``pid_mlp`` controller's configuration for it (without the PID part)."""
+        import json
+
+        return {"mlp": json.loads(self.mlp.to_json()), "nn_input": self.nn_input}
+
+
+def train(ctx: Context, recipe: Recipe, regime: str) -> Trained:
+    """Train ``recipe``'s network for ``regime`` on the run's plant."""
+    from gimbal_agents.train_compensator import train as train_compensator
+
     s = settings(ctx.quick)
-    duration = recipe.duration * s["duration_scale"]
-    t0 = time.perf_counter()
-    if recipe.points is None:
-        x, y = gg.nn.dataset(
-            randomization=ctx.spec,
-            seed=ctx.seed,
-            duration=duration,
-            residual="measured",
-            inverse_model=recipe.inverse_model,
-            decimate=s["decimate"],
-            coverage_deg=[2.0, 5.0, 8.0],
-        )
-    else:
-        parts = [
-            gg.nn.dataset(
-                randomization=ctx.spec,
-                seed=ctx.seed,
-                duration=duration,
-                residual="measured",
-                inverse_model=recipe.inverse_model,
-                decimate=s["decimate"],
-                coverage_deg=[],
-                reference=sine_ref(a, f),
-            )
-            for a, f in recipe.points
-        ]
-        x, y = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
-    t_data = time.perf_counter() - t0
-    options = {} if s["max_iter"] is None else {"max_iter": s["max_iter"]}
-    mlp, rep = gg.nn.train(
-        gg.nn.MLP([6, 20, 20, 2], seed=ctx.seed),
-        np.ascontiguousarray(x),
-        np.ascontiguousarray(y),
-        method="lm",
-        options=options,
+    references = None if recipe.points is None else [sine_ref(a, f) for a, f in recipe.points]
+    mlp, rep = train_compensator(
+        randomization=ctx.spec,  # type: ignore[arg-type]  # a spec is what its data set takes
+        inverse_model=recipe.inverse_model,
+        seed=ctx.seed,
+        decimate=s["decimate"],
+        progress=False,
+        regime=regime,
+        references=references,
+        reference_duration=recipe.duration * s["duration_scale"],
+        paper_literal=recipe.paper_literal,
+        max_seconds=s["max_seconds"],
+        options={"max_iter": QUICK_MAX_ITER if ctx.quick else recipe.max_iter},
     )
-    return mlp, {
+    report = {
         "recipe": recipe.name,
+        "description": recipe.description,
         "regime": regime,
-        "samples": int(x.shape[0]),
-        "iterations": len(rep["history"]),
-        "best_val_loss": float(rep["best_val_loss"]),
-        "stop_reason": rep["stop_reason"],
-        "dataset_s": t_data,
-        "train_s": time.perf_counter() - t0 - t_data,
+        **{
+            k: rep[k]
+            for k in (
+                "samples",
+                "iterations",
+                "best_val_loss",
+                "stop_reason",
+                "dataset_s",
+                "train_s",
+                "nn_input",
+                "residual",
+            )
+        },
     }
+    return Trained(mlp, str(rep["nn_input"]), report)
 
 
-def network(ctx: Context, recipe: str, regime: str) -> gg.nn.MLP:
+def trained(ctx: Context, recipe: str, regime: str) -> Trained:
     """The network of ``recipe`` for ``regime``, trained on first use (``TRAIN_STEPS`` progress steps)."""
 
-    def make() -> tuple[gg.nn.MLP, dict[str, Any]]:
+    def make() -> Trained:
         out = train(ctx, RECIPES[recipe], regime)
         ctx.step(TRAIN_STEPS)
+        ctx.cache.setdefault("trainings", {})[f"{recipe}:{regime}"] = out.report
         return out
 
-    mlp, report = ctx.shared(f"nn:{recipe}:{regime}", make)
-    ctx.cache.setdefault("trainings", {})[f"{recipe}:{regime}"] = report
-    return mlp
+    return ctx.shared(f"nn:{recipe}:{regime}", make)
 
 
 def pid_nn(ctx: Context, recipe: str, regime: str) -> gg.controllers.Controller:
     """PID + NN (Fig. 14): the regime's PID with ``recipe``'s network for that regime."""
-    return ctx.controller("pid_mlp", regime, network(ctx, recipe, regime))
+    net = trained(ctx, recipe, regime)
+    return gg.controllers.Controller("pid_mlp", net.config(), regime)
