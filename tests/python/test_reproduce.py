@@ -236,3 +236,27 @@ def test_progress_counts_at_most_an_items_steps():
 def test_items_are_the_papers_in_order():
     assert list(experiments.IDS) == IDS
     assert all(i.steps >= 1 and i.source.startswith("Sec.") for i in experiments.ITEMS)
+
+
+def test_plant_files_params_and_full(tmp_path):
+    from gimbal_gym.reproduce import UsageError, load_plant
+
+    params = gg.Params.default().replace(m_a=0.6)
+    pf = tmp_path / "params.json"
+    pf.write_text(params.to_json())
+    spec, desc = load_plant(str(pf))
+    sample = spec.sample(0)
+    assert sample["m_a"] == 0.6 and sample["disturbance"]["paper_scale"] == 1.0  # the paper plant, new gimbal
+    assert desc["randomization"] == "paper" and desc["plant_file_kind"] == "params"
+    full = gg.randomize.sample("paper", 3)
+    full["disturbance"]["constant"] = [0.01, 0.0]
+    ff = tmp_path / "plant.json"
+    ff.write_text(json.dumps(full))
+    spec, desc = load_plant(str(ff))
+    assert desc["randomization"] == "none" and spec.sample(0)["disturbance"]["constant"] == [0.01, 0.0]
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"m_a": -1}')
+    with pytest.raises(UsageError, match="bad.json"):
+        load_plant(str(bad))
+    spec, desc = load_plant(None)
+    assert spec == gg.RandomizationSpec.preset("paper") and desc["randomization"] == "paper"
