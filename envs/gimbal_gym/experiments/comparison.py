@@ -165,6 +165,8 @@ def _table(ctx: Context, ref: str, title: str) -> Outcome:
                 for r in REGIMES
             ],
         )
+        + f"\n\nVariant (why): PID + NN with the paper-literal network (Fig. 13 as drawn: the training sweep only, the"
+        f" true residual, the PID's torque as input; paper regime): {_pct(lit['mean_pct'])} / {_pct(lit['peak_pct'])}%."
         + (
             "\n\nThe paper's Inverse Model row is the same in Tables II and III (31.54 / 60.57), which looks like a"
             " copy of one table's row into the other."
