@@ -119,7 +119,9 @@ def run(
         spec.sample(seed)
     except ValueError as e:
         raise UsageError(f"the plant cannot be sampled: {e}") from None
+    created = not os.path.exists(out)
     staging = check_out(out)
+    published = False
     t_start = time.perf_counter()
     bar = Progress(sum(i.steps for i in items), progress)
     ctx = Context(spec=spec, seed=seed, quick=quick, staging=staging, plant_description=described, progress=bar)
@@ -165,10 +167,16 @@ def run(
             "command": command,
         }
         publish(doc, staging, out, figures)
+        published = True
         return doc
     finally:
         bar.close()
         shutil.rmtree(staging, ignore_errors=True)
+        if created and not published:
+            try:
+                os.rmdir(out)  # a failed run leaves no trace of a directory it created
+            except OSError:
+                pass
 
 
 class ItemFailed(RuntimeError):

@@ -149,6 +149,15 @@ def test_failing_experiment_exits_1_and_publishes_nothing(quick, tmp_path):
     assert _snapshot(out) == before and set(os.listdir(out)) == names
 
 
+def test_failed_run_removes_the_directory_it_created(tmp_path):
+    plant = gg.randomize.sample("paper", 0)
+    plant["actuator"]["actuation"] = "voltage"
+    path = tmp_path / "voltage_plant.json"
+    path.write_text(json.dumps(plant))
+    proc = cli("--quick", "--no-progress", "--out", str(tmp_path / "new"), "--plant", str(path))
+    assert proc.returncode == 1 and not (tmp_path / "new").exists()
+
+
 def test_bad_seed_is_a_usage_error(tmp_path):
     proc = cli("--out", str(tmp_path / "o"), "--seed", "-3")
     assert proc.returncode == 2 and "--seed" in proc.stderr
