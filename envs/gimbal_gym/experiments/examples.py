@@ -78,7 +78,8 @@ def grid_results(ctx: Context, regime: str, recipe: str = "example1") -> list[di
         out = []
         for a, f in points:
             ref = sine_ref(a, f)
-            e = {k: [tracking_deg(ctx.run(c[k], ref, duration), i)["mean_abs_deg"] for i in (0, 1)] for k in c}
+            tr = {k: ctx.run(c[k], ref, duration) for k in c}
+            e = {k: [tracking_deg(tr[k], i)["mean_abs_deg"] for i in (0, 1)] for k in c}
             out.append(
                 {
                     "amp_deg": a,
@@ -88,6 +89,8 @@ def grid_results(ctx: Context, regime: str, recipe: str = "example1") -> list[di
                     "pid_mean_deg": e["pid"],
                     "pid_mlp_mean_deg": e["pid_mlp"],
                     "decrease_pct": [_decrease(e["pid"][i], e["pid_mlp"][i]) for i in (0, 1)],
+                    # the fraction of the control steps in which PID + NN's drive saturates, per axis
+                    "saturated_fraction": np.mean(tr["pid_mlp"]["saturated"], axis=0).tolist(),
                 }
             )
         ctx.step()
@@ -110,10 +113,19 @@ def _compare_grids(ex1: list[dict[str, Any]], main: list[dict[str, Any]]) -> str
     )
 
 
+GROUPS = ("training", "on", "below", "above")
+"""The grid's groups: Example 1's training points, the other points on the line, below and above it."""
+
+
+def group(row: dict[str, Any]) -> str:
+    """The group of a grid point (see ``GROUPS``)."""
+    return "training" if row["training"] else str(row["side"])
+
+
 def _side_summary(rows: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
     out: dict[str, dict[str, int]] = {}
-    for side in ("on", "below", "above"):
-        sel = [r for r in rows if r["side"] == side]
+    for side in GROUPS:
+        sel = [r for r in rows if group(r) == side]
         out[side] = {
             "points": len(sel),
             "azimuth_better": sum(r["decrease_pct"][0] > 0 for r in sel),
@@ -163,21 +175,27 @@ def fig24(ctx: Context) -> Outcome:
     files = [ctx.figure("fig24_example1_grid.png", fig)]
     ours = {regime: _side_summary(res[regime]) for regime in REGIMES}
     s = ours["paper"]
-    off = {k: s[k] for k in ("below", "above")}
+    names = {"training": "training points", "on": "other points on the line", "below": "below it", "above": "above it"}
+    present = [g for g in GROUPS if s[g]["points"]]
     text = (
-        f"azimuth better on {s['on']['azimuth_better']}/{s['on']['points']} points on the line (training),"
-        f" {off['below']['azimuth_better']}/{off['below']['points']} below it,"
-        f" {off['above']['azimuth_better']}/{off['above']['points']} above it; both axes better on"
-        f" {s['on']['both_axes_better']}/{s['on']['points']},"
-        f" {off['below']['both_axes_better']}/{off['below']['points']},"
-        f" {off['above']['both_axes_better']}/{off['above']['points']}"
+        "azimuth better on "
+        + ", ".join(f"{s[g]['azimuth_better']}/{s[g]['points']} {names[g]}" for g in present)
+        + "; both axes better on "
+        + ", ".join(f"{s[g]['both_axes_better']}/{s[g]['points']}" for g in present)
     )
+    losing = [r for r in res["paper"] if r["decrease_pct"][0] <= 0]
+    if losing:
+        sat = [max(r["saturated_fraction"]) for r in losing]
+        text += (
+            f"; measured: where PID + NN loses, its drive saturates in {100 * min(sat):.0f}-{100 * max(sat):.0f}% of"
+            " the steps"
+        )
     all_better = all(v["azimuth_better"] == v["points"] for v in s.values())
     verdict = f"{REPRODUCED}: {text}" if all_better else differs(f"PID + NN is not better everywhere: {text}")
     rows_md = []
     for regime in REGIMES:
         for side, v in ours[regime].items():
-            rows_md.append([regime, side, v["points"], v["azimuth_better"], v["both_axes_better"]])
+            rows_md.append([regime, names[side], v["points"], v["azimuth_better"], v["both_axes_better"]])
     worst = sorted(res["paper"], key=lambda r: r["decrease_pct"][0])[:3]
     details = (
         "Our reading of Fig. 24: the red crosses (training inputs) are points on the orange line y = -3x + 14 (x the"
@@ -185,9 +203,13 @@ def fig24(ctx: Context) -> Outcome:
         " line. We train on 11@1, 8@2, 5@3 and 2@4 (deg@Hz), azimuth sines and elevation cosines, and evaluate a grid"
         f" on both sides of the line ('on' = within {ON_LINE_DEG}° of it), {'2' if ctx.quick else '3'} s per run."
         " Decrease = percent decrease of the mean tracking error wrt. the regime's PID.\n\n"
-        + md_table(["regime", "side of the line", "points", "azimuth better", "both axes better"], rows_md)
+        + md_table(["regime", "points", "count", "azimuth better", "both axes better"], rows_md)
         + "\n\nWorst points (paper regime, azimuth): "
-        + ", ".join(f"{r['amp_deg']:g}°@{r['freq_hz']:g} Hz ({r['side']}): {r['decrease_pct'][0]:.1f}%" for r in worst)
+        + ", ".join(
+            f"{r['amp_deg']:g}°@{r['freq_hz']:g} Hz ({group(r)}): {r['decrease_pct'][0]:.1f}%, drive saturated in"
+            f" {100 * max(r['saturated_fraction']):.0f}% of the steps"
+            for r in worst
+        )
     )
     paper = {"pid_mlp_better_on_training_input": True, "pid_mlp_better_outside": True}
     variant = {regime: _side_summary(grid_results(ctx, regime, "main")) for regime in REGIMES}
