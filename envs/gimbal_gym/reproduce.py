@@ -15,6 +15,9 @@ The items (ids): fig7, sec3b, table1, fig12, fig16, fig17a, fig17b, table2, tabl
 fig25, fig26, fig27, fig28, fig29 (:mod:`gimbal_gym.experiments`). Items that depend on the
 controllers run in both regimes (``paper`` and ``tuned``); their verdict is judged on the paper
 regime. ``--quick`` runs every item with smaller trainings, shorter runs and a coarser grid.
+Measured on 2 shared cores: ``--quick`` about 15 s, the full run about 3 minutes, most of it the
+nine network trainings (their LM iterations are capped, so the results do not depend on the
+machine's speed; :mod:`gimbal_gym.experiments.training`).
 
 Outputs (in ``--out``): ``report.md`` (the items with the paper's figure or number beside ours,
 the verdict and the plots), ``reproduce.json`` (``{"items": [{"id", "title", "paper", "ours",
