@@ -186,10 +186,12 @@ def fig24(ctx: Context) -> Outcome:
     losing = [r for r in res["paper"] if r["decrease_pct"][0] <= 0]
     if losing:
         sat = [max(r["saturated_fraction"]) for r in losing]
-        text += (
-            f"; measured: where PID + NN loses, its drive saturates in {100 * min(sat):.0f}-{100 * max(sat):.0f}% of"
-            " the steps"
+        span = (
+            f"{100 * max(sat):.0f}%"
+            if round(100 * min(sat)) == round(100 * max(sat))
+            else (f"{100 * min(sat):.0f}-{100 * max(sat):.0f}%")
         )
+        text += f"; measured: where PID + NN loses ({len(losing)} points), its drive saturates in {span} of the steps"
     all_better = all(v["azimuth_better"] == v["points"] for v in s.values())
     verdict = f"{REPRODUCED}: {text}" if all_better else differs(f"PID + NN is not better everywhere: {text}")
     rows_md = []
