@@ -1,12 +1,18 @@
-"""The ``gimbal-gym`` command: ``bench`` (the benchmark suite), ``tune`` (rerun the automatic
-tuning of the PID or ADRC defaults) and ``demo`` (the open-loop demo)."""
+"""The ``gimbal-gym`` command and its subcommands (``gimbal-gym --help`` lists them; ``gimbal-gym
+COMMAND --help`` gives each one's options).
+
+Errors are one line on stderr: exit status 2 for usage errors, 1 for failures, 130 for Ctrl-C.
+``--debug`` (anywhere on the command line) shows the traceback of an unexpected error instead."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
+
+from gimbal_gym import atomic
 
 
 def _tune(argv: Sequence[str]) -> int:
@@ -24,22 +30,30 @@ def _tune(argv: Sequence[str]) -> int:
         "--evaluations",
         type=int,
         default=None,
-        help="cost evaluations (default 300; the paper PID's fit: 1500). These gave the shipped presets.",
+        help="cost evaluations (default 300; the paper PID's fit: 1500 for each of its 8 starts). The defaults "
+        "gave the shipped presets.",
     )
-    ap.add_argument("--out", default=None, help="write the result JSON here")
+    ap.add_argument("--out", default=None, help="also write the result JSON to this file (default: stdout only).")
     args = ap.parse_args(argv)
+    paper_pid = (args.regime, args.controller) == ("paper", "pid")
     if args.evaluations is None:
-        args.evaluations = 1500 if (args.regime, args.controller) == ("paper", "pid") else 300
-    if args.evaluations < 1:
-        ap.error("--evaluations must be >= 1")
+        args.evaluations = 1500 if paper_pid else 300
+    least = 7 if args.controller == "pid" else 5  # the initial simplex
+    if args.evaluations < least:
+        ap.error(f"--evaluations must be >= {least} for {args.controller} (the initial simplex), got {args.evaluations}")
+    if args.out is not None:
+        parent = os.path.dirname(os.path.abspath(args.out))
+        if os.path.isdir(args.out) or not os.path.isdir(parent) or not os.access(parent, os.W_OK):
+            ap.error(f"--out {args.out!r}: not a file in a writable directory")
     from tqdm import tqdm
 
     from gimbal_gym import controllers
 
-    bar = tqdm(total=args.evaluations, desc=f"tune {args.controller}", file=sys.stderr)
+    total = args.evaluations * (8 if paper_pid else 1)
+    bar = tqdm(total=total, desc=f"tune {args.controller} ({args.regime})", file=sys.stderr)
 
     def progress(n: int, cost: float) -> None:
-        bar.n = min(n, args.evaluations)
+        bar.n = min(n, total)
         bar.set_postfix(cost=f"{cost:.5f}")
         bar.refresh()
 
@@ -49,19 +63,27 @@ def _tune(argv: Sequence[str]) -> int:
         result["calibration"] = controllers.calibration(controllers.PID(result["config"]))
     text = json.dumps(result, indent=1)
     if args.out:
-        with open(args.out, "w", encoding="utf-8") as f:
-            f.write(text)
+        atomic.write_text(args.out, text + "\n")
     print(text)
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"bench", "tune", "demo", "reproduce"}
-    if not argv or argv[0] in ("-h", "--help") or argv[0] not in commands:
-        print("usage: gimbal-gym {bench,tune,demo,reproduce} [options]   (gimbal-gym COMMAND --help for each)", file=sys.stderr)
-        return 0 if argv and argv[0] in ("-h", "--help") else 2
-    cmd, rest = argv[0], argv[1:]
+COMMANDS = {
+    "bench": "Run a benchmark suite: paper (Tables II-III, Figs. 15-23), robustness or throughput.",
+    "reproduce": "Regenerate the paper's experiments in both regimes and write a report, the paper beside ours.",
+    "tune": "Rerun the tuning that produced a regime's PID or ADRC preset.",
+    "demo": "Drive the gimbal open loop with ideal-inverse torques and print how each plant drifts.",
+}
+
+
+def _usage() -> str:
+    lines = ["usage: gimbal-gym COMMAND [options] [--debug]", "", "commands:"]
+    lines += [f"  {name:<10} {text}" for name, text in COMMANDS.items()]
+    lines += ["", "gimbal-gym COMMAND --help lists a command's options. --debug shows tracebacks."]
+    return "\n".join(lines)
+
+
+def _run(cmd: str, rest: list[str]) -> int:
     if cmd == "bench":
         from gimbal_gym.bench import main as bench_main
 
@@ -75,6 +97,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     from gimbal_gym.demo import main as demo_main
 
     return demo_main(rest)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage(), file=sys.stdout if argv else sys.stderr)
+        return 0 if argv else 2
+    cmd, rest = argv[0], argv[1:]
+    if cmd not in COMMANDS:
+        print(f"gimbal-gym: error: unknown command {cmd!r}; one of {', '.join(COMMANDS)} (gimbal-gym --help)", file=sys.stderr)
+        return 2
+    try:
+        return _run(cmd, rest)
+    except KeyboardInterrupt:
+        print(f"gimbal-gym {cmd}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # noqa: BLE001 - the last line of defence: one line, not a traceback
+        if debug:
+            raise
+        text = str(e).splitlines()[0] if str(e) else ""
+        print(f"gimbal-gym {cmd}: error: {type(e).__name__}: {text} (--debug for the traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

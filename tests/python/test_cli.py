@@ -1,0 +1,40 @@
+"""The gimbal-gym command: help lists every subcommand, errors are one line with the documented
+exit status, and unexpected failures give no traceback unless --debug."""
+
+from __future__ import annotations
+
+import pytest
+
+from gimbal_gym import cli
+
+
+def test_help_lists_every_command_with_a_sentence(capsys):
+    assert cli.main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for name, text in cli.COMMANDS.items():
+        assert f"  {name}" in out and text in out
+        assert text.endswith(".") and text[0].isupper()
+
+
+def test_usage_errors_are_one_line_exit_2(capsys, tmp_path):
+    assert cli.main([]) == 2
+    assert cli.main(["nope"]) == 2
+    assert "unknown command 'nope'" in capsys.readouterr().err
+    for argv in (["tune", "--evaluations", "1"], ["tune", "--out", str(tmp_path)], ["tune", "--regime", "fast"]):
+        with pytest.raises(SystemExit) as e:
+            cli.main(argv)
+        assert e.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err[-1].startswith("gimbal-gym tune: error:") and "Traceback" not in "\n".join(err)
+
+
+def test_unexpected_errors_are_one_line_unless_debug(capsys, monkeypatch):
+    def boom(cmd, rest):
+        raise RuntimeError("something broke\nsecond line")
+
+    monkeypatch.setattr(cli, "_run", boom)
+    assert cli.main(["bench", "--out", "x"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == "gimbal-gym bench: error: RuntimeError: something broke (--debug for the traceback)"
+    with pytest.raises(RuntimeError):
+        cli.main(["bench", "--debug"])
