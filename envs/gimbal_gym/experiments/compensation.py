@@ -113,9 +113,8 @@ def _bw_text(bw: float | None, f1: float) -> str:
 
 
 def chirp_1_2() -> dict[str, Any]:
-    """Fig. 17(a)'s chirp: 1 deg on the azimuth, 0 -> 20 Hz in 10 s, beside the 2 deg elevation chirp
-    of Fig. 27 (the paper does not say what the elevation did; the paper regime's calibration runs
-    this pair)."""
+    """The variant of Fig. 17(a)'s chirp: 1 deg on the azimuth beside the 2 deg elevation chirp of
+    Fig. 27 (the paper does not say what the elevation did during Fig. 17(a))."""
     return {
         "azimuth": gg.reference.chirp(math.radians(1.0), 0.0, 20.0, 10.0),
         "elevation": gg.reference.chirp(math.radians(2.0), 0.0, 20.0, 10.0),
@@ -123,8 +122,9 @@ def chirp_1_2() -> dict[str, Any]:
 
 
 def fig17a(ctx: Context) -> Outcome:
-    """Fig. 17(a): the azimuth's 1 deg chirp 0 -> 20 Hz in 10 s."""
-    ref = chirp_1_2()
+    """Fig. 17(a): the azimuth's 1 deg chirp 0 -> 20 Hz in 10 s (both axes, as the suite's chirp case
+    and the paper regime's calibration run it)."""
+    ref = gg.reference.paper_chirp()
     f1 = float(ref["azimuth"]["f1"])
     ours: dict[str, Any] = {}
     fig, axs = new_figure(3, 1, (9.0, 9.0))
@@ -164,7 +164,7 @@ def fig17a(ctx: Context) -> Outcome:
     axs[2, 0].legend(fontsize=7, ncol=2)
     for a in axs[:, 0]:
         a.grid(alpha=0.3)
-    fig.suptitle("Fig. 17(a): azimuth response to the 1° chirp, 0 → 20 Hz in 10 s (elevation: 2° chirp)", fontsize=10)
+    fig.suptitle("Fig. 17(a): azimuth response to the 1° chirp, 0 → 20 Hz in 10 s (both axes)", fontsize=10)
     files = [ctx.figure("fig17a_chirp.png", fig)]
     for regime in REGIMES:
         pid_bw, nn_bw = ours[regime]["pid"]["bandwidth_hz"], ours[regime]["pid_mlp"]["bandwidth_hz"]
@@ -214,15 +214,15 @@ def fig17a(ctx: Context) -> Outcome:
         for regime in REGIMES
         for kind, label in CONTROLLERS
     ]
-    # variant: the same azimuth chirp beside a 1 deg elevation chirp (the benchmark suite's "chirp" case)
+    # variant: the same azimuth chirp beside the 2 deg elevation chirp of Fig. 27
     variant = {}
     for regime in REGIMES:
-        tr = ctx.run(ctx.controller("pid", regime), gg.reference.paper_chirp(), 10.0)
+        tr = ctx.run(ctx.controller("pid", regime), chirp_1_2(), 10.0)
         fr = chirp_response(tr["t"], tr["state"][:, 0], ref["azimuth"])
         variant[regime] = {"gain_at_5hz": chirp_gain_at(fr, 5.0), "bandwidth_hz": bandwidth_hz(fr)}
     intro = (
-        "The azimuth's 1° chirp (0 → 20 Hz in 10 s) beside a 2° elevation chirp, the pair the paper regime's"
-        " calibration runs; azimuth gain from one-cycle sine fits along the chirp (gg.metrics.frequency_response),"
+        "The 1° chirp (0 → 20 Hz in 10 s) on both axes, as the benchmark suite's chirp case and the paper regime's"
+        " calibration run it; azimuth gain from one-cycle sine fits along the chirp (gg.metrics.frequency_response),"
         " interpolated at 5 Hz; bandwidth = the lowest frequency where the gain falls below 70.7%."
     )
     var_text = ", ".join(
@@ -233,12 +233,11 @@ def fig17a(ctx: Context) -> Outcome:
         intro
         + "\n\n"
         + md_table(["regime", "controller", "gain at 5 Hz", "-3 dB"], rows)
-        + "\n\nVariant: with a 1° elevation chirp instead (the benchmark suite's chirp case) the PID's azimuth gain at"
-        + f" 5 Hz is {var_text}: the elevation's motion couples into the azimuth, so the calibration point holds for"
-        + " the elevation amplitude it was fitted with."
+        + "\n\nVariant: with the 2° elevation chirp of Fig. 27 beside it the PID's azimuth gain at"
+        + f" 5 Hz is {var_text}: the elevation's motion couples into the azimuth."
     )
     paper = {"pid_gain_at_5hz": 0.73, "pid_bandwidth_hz": 5.0, "bandwidth_ratio": 4.2}
-    o = Outcome(paper, ours, verdict, files, details, {"variant_elevation_1deg": variant})
+    o = Outcome(paper, ours, verdict, files, details, {"variant_elevation_2deg": variant})
     o.headline = (
         "PID 0.73 at 5 Hz, -3 dB near 5 Hz; PID + NN bandwidth x4.2",
         {
