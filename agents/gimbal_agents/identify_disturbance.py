@@ -100,7 +100,7 @@ from typing import Any
 import numpy as np
 
 import gimbal_gym as gg
-from gimbal_gym import atomic
+from gimbal_gym import _args, atomic
 from gimbal_gym.plantfile import PLANT_KEYS, apply_plant_file, load_plant_file
 
 __all__ = [
@@ -845,26 +845,6 @@ def _check_writable(out: str) -> None:
     os.unlink(tmp)
 
 
-def _duration(s: str) -> float:
-    try:
-        v = float(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {s!r}") from None
-    if not (math.isfinite(v) and 0.05 <= v <= 600.0):
-        raise argparse.ArgumentTypeError(f"must be in [0.05, 600] s, got {s}")
-    return v
-
-
-def _seed(s: str) -> int:
-    try:
-        v = int(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {s!r}") from None
-    if not 0 <= v < 2**63:
-        raise argparse.ArgumentTypeError(f"must be in [0, 2^63), got {s}")
-    return v
-
-
 def _one_line(e: BaseException) -> str:
     return " ".join(str(e).split())
 
@@ -875,8 +855,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="output directory (identification.json and the figures)")
     ap.add_argument("--plant", default=None, help="a params JSON (gg.Params.to_json) or a full plant JSON "
                     "(gg.randomize.sample); default: the 'paper' preset's plant for --seed")
-    ap.add_argument("--seed", type=_seed, default=0, help="plant and sensor-noise seed (default 0)")
-    ap.add_argument("--duration", type=_duration, default=5.0, help="seconds per experiment (default 5)")
+    ap.add_argument("--seed", type=_args.seed, default=0, help="plant and sensor-noise seed (default 0)")
+    ap.add_argument("--duration", type=_args.float_in(0.05, 600.0, " s"), default=5.0, help="seconds per experiment (default 5)")
     ap.add_argument("--experiments", default=None, help="a JSON list of experiments instead of the paper's three "
                     "([{'name', 'reference': {'azimuth', 'elevation'}}], gg.reference dicts in rad)")
     ap.add_argument("--signals", choices=("measured", "true"), default="measured",

@@ -86,7 +86,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gimbal_gym as gg
-from gimbal_gym import atomic
+from gimbal_gym import _args, atomic
 
 #: The default recipe's coverage sweeps, deg.
 DEFAULT_COVERAGE = (2.0, 5.0, 8.0)
@@ -243,36 +243,6 @@ def write_compensator(out: str | os.PathLike[str], mlp: gg.nn.MLP, report: Mappi
     return hist
 
 
-def _nonneg_int(s: str) -> int:
-    try:
-        v = int(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {s!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {s!r}")
-    return v
-
-
-def _pos_int(s: str) -> int:
-    try:
-        v = int(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {s!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {s!r}")
-    return v
-
-
-def _pos_float(s: str) -> float:
-    try:
-        v = float(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {s!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {s!r}")
-    return v
-
-
 def _check_out(path: str) -> str | None:
     """Why ``path`` cannot be written (None when it can); creates its directory."""
     a = os.path.abspath(path)
@@ -327,19 +297,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="the target (default: measured; true with --paper-literal)")
     ap.add_argument("--nn-input", default=None, choices=list(gg.nn.NN_INPUTS),
                     help="the u_d inputs (default: desired_inverse; pid_torque with --paper-literal)")
-    ap.add_argument("--seed", type=_nonneg_int, default=0)
-    ap.add_argument("--episodes", type=_pos_int, default=1, help="plants sampled from the randomization")
-    ap.add_argument("--decimate", type=_pos_int, default=10, help="keep every n-th control step")
+    ap.add_argument("--seed", type=_args.seed, default=0, help="seed of the plants, the noise and the network (default 0)")
+    ap.add_argument("--episodes", type=_args.positive_int, default=1, help="plants sampled from the randomization")
+    ap.add_argument("--decimate", type=_args.positive_int, default=10, help="keep every n-th control step")
     ap.add_argument("--method", default="lm", choices=["lm", "adam"])
     ap.add_argument("--coverage", type=float, nargs="*", default=None,
                     help="amplitudes (deg) of extra constant-amplitude sweeps (default 2 5 8; none with "
                     "--paper-literal)")
     ap.add_argument("--references", default=None,
                     help="JSON list (or a file of it) of two-axis references replacing the sweeps")
-    ap.add_argument("--reference-duration", type=_pos_float, default=SWEEP_DURATION_S,
+    ap.add_argument("--reference-duration", type=_args.any_positive_float, default=SWEEP_DURATION_S,
                     help="s per --references entry (default 20)")
-    ap.add_argument("--max-seconds", type=_pos_float, default=None, help="wall-time cap of the training, s")
-    ap.add_argument("--max-iter", type=_pos_int, default=None,
+    ap.add_argument("--max-seconds", type=_args.any_positive_float, default=None, help="wall-time cap of the training, s")
+    ap.add_argument("--max-iter", type=_args.positive_int, default=None,
                     help="iteration limit: LM iterations or Adam epochs (default: the recipe's; LM: 100, trainlm's "
                     "1000 with --paper-literal)")
     ap.add_argument("--no-progress", action="store_true")

@@ -42,6 +42,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import gimbal_gym as gg
+from gimbal_gym import _args
 
 PROG = "gimbal-gym reproduce"
 
@@ -186,16 +187,6 @@ class ItemFailed(RuntimeError):
     """An experiment raised (exit status 1)."""
 
 
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if not 0 <= v < 2**63:
-        raise argparse.ArgumentTypeError(f"must be in [0, 2^63), got {text!r}")
-    return v
-
-
 def _one_line(e: BaseException) -> str:
     return " ".join(str(e).split()) or type(e).__name__
 
@@ -215,7 +206,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--plant", default=None, help="a params JSON or a full plant JSON (default: the 'paper' preset's plant)"
     )
-    ap.add_argument("--seed", type=_seed, default=0, help="seed of the plant sample and the sensor noise (default 0)")
+    ap.add_argument("--seed", type=_args.seed, default=0, help="seed of the plant sample and the sensor noise (default 0)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     command = " ".join([PROG, *(sys.argv[1:] if argv is None else argv)])
