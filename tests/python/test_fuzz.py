@@ -83,8 +83,10 @@ CONFIGS = {k: {kk: v for kk, v in ctl.make(k).config.items() if kk != "kind"} fo
 def test_params_from_anything(value):
     p = allowed(gg.Params.from_dict, value) if isinstance(value, dict) else allowed(gg.Params.from_dict, {"J_a": value})
     if p is not None:
-        qdd, r = gg.dynamics.forward(np.zeros(4), np.zeros(2), params=p)
-        assert np.all(np.isfinite(qdd)) and np.all(np.isfinite(r))
+        # absurd but valid parameters (a 1e307 kg gimbal) may overflow: a NonFiniteError, never NaN
+        out = allowed(gg.dynamics.forward, np.zeros(4), np.zeros(2), params=p)
+        if out is not None:
+            assert np.all(np.isfinite(out[0])) and np.all(np.isfinite(out[1]))
 
 
 @FUZZ
