@@ -177,6 +177,12 @@ impl Default for DatasetConfig {
 
 /// Generate the data set of `cfg`.
 pub fn generate(cfg: &DatasetConfig) -> Result<Dataset> {
+    generate_with(cfg, || Ok(()))
+}
+
+/// [`generate`], calling `check()` every 256 steps; its error stops the generation (the bindings
+/// stop on Ctrl-C this way).
+pub fn generate_with(cfg: &DatasetConfig, mut check: impl FnMut() -> Result<()>) -> Result<Dataset> {
     if cfg.episodes == 0 || cfg.decimate == 0 {
         return Err(GimbalError::config("episodes", "episodes and decimate must be >= 1"));
     }
@@ -226,6 +232,9 @@ pub fn generate(cfg: &DatasetConfig) -> Result<Dataset> {
         for ep in 0..cfg.episodes {
             env.reset(if ep == 0 { Some(cfg.seed) } else { None })?;
             for k in 0..steps {
+                if k % 256 == 0 {
+                    check()?;
+                }
                 let r = env.references().eval(k as f64 * dt);
                 env.step([0.0, 0.0])?;
                 let info = *env.info();

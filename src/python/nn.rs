@@ -14,7 +14,7 @@ use super::randomize::resolve_spec;
 use crate::control::mlp::Mlp;
 use crate::learn::adam::{train_adam, AdamOptions};
 use crate::control::Regime;
-use crate::learn::dataset::{generate, DatasetConfig, NnInput, ResidualKind};
+use crate::learn::dataset::{generate_with, DatasetConfig, NnInput, ResidualKind};
 use crate::learn::lm::{train_lm, LmOptions};
 use crate::learn::Dataset;
 use crate::plant::residual::InverseModelKind;
@@ -227,7 +227,9 @@ pub(crate) fn dataset<'py>(
         _ => None,
     };
     let cfg = DatasetConfig { randomization: spec, episodes, seed, duration, reference, references, coverage_deg, residual, inverse_model, decimate, regime, controller, nn_input };
-    let d = py.detach(|| generate(&cfg)).map_err(|e| errors::to_py(e, "dataset"))?;
+    let mut interrupts = super::progress::Interrupts::new();
+    let d = py.detach(|| generate_with(&cfg, || interrupts.check())).map_err(|e| errors::to_py(e, "dataset"));
+    let d = interrupts.finish(d)?;
     let n = d.len();
     let x = Array2::from_shape_vec((n, d.n_in), d.x).map_err(|e| PyValueError::new_err(e.to_string()))?;
     let y = Array2::from_shape_vec((n, d.n_out), d.y).map_err(|e| PyValueError::new_err(e.to_string()))?;

@@ -33,6 +33,11 @@ CALLS = {
         "gg.dynamics.forward(x, [0.01, 0.0])",
         "gg.dynamics.forward(x[:3], [0.01, 0.0])",
     ),
+    "nn.dataset": (
+        "kw = dict(randomization=FINE, coverage_deg=[2.0, 5.0])",
+        "gg.nn.dataset(**kw)",
+        "gg.nn.dataset(randomization=FINE, duration=0.05, coverage_deg=[])",
+    ),
     "dynamics.simulate": (
         "u = np.zeros((100_000, 2))",
         "gg.dynamics.simulate([0, 0, 0, 0], u, dt=1e-3, physics_dt=1e-5, input='voltage')",
