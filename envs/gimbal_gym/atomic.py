@@ -9,17 +9,20 @@ platform allows it. On any error the temporary file is removed.
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import os
 import uuid
 from collections.abc import Callable
-from typing import IO, Any
+from typing import Any
 
 __all__ = ["check_out_dir", "save_figure", "write_atomic", "write_bytes", "write_json", "write_text"]
 
 
-def write_atomic(path: str, write: Callable[[IO[bytes]], Any]) -> None:
-    """Write ``path`` atomically: ``write(f)`` fills a binary temporary file beside it."""
+def write_atomic(path: str, write: Callable[[io.BufferedWriter], Any]) -> None:
+    """Write ``path`` atomically: ``write(f)`` fills a binary temporary file beside it (``f`` is
+    a ``BufferedWriter``, so writers that take a ``BufferedIOBase``, such as Stable-Baselines3's
+    ``model.save``, can be passed as they are)."""
     directory = os.path.dirname(os.path.abspath(path))
     tmp = os.path.join(directory, f".{os.path.basename(path)}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
     try:
