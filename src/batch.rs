@@ -29,6 +29,10 @@ pub const MAX_ENVS: usize = 1 << 22;
 /// The most worker threads of one batch.
 pub const MAX_THREADS: usize = 1024;
 
+/// What one env of a batch holds once reset, bytes (measured: 20000 Compensation envs take about
+/// 150 MiB; the plant, its sensors' buffers, the controller and the output rows).
+pub const BYTES_PER_ENV: f64 = 8192.0;
+
 /// The outputs of the last `reset`/`step`, one row per env.
 #[derive(Clone, Debug, Default)]
 pub struct Outputs {
@@ -206,6 +210,7 @@ impl Batch {
         if n == 0 || n > MAX_ENVS {
             return Err(GimbalError::config("num_envs", format!("must be in 1..={MAX_ENVS}, got {n}")));
         }
+        crate::limits::check_memory("num_envs", n as f64 * BYTES_PER_ENV, &format!("{n} envs"))?;
         if let Some(t) = num_threads {
             if t == 0 || t > MAX_THREADS {
                 return Err(GimbalError::config("num_threads", format!("must be in 1..={MAX_THREADS} (or None: all cores), got {t}")));

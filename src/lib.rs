@@ -35,6 +35,7 @@ pub mod config;
 pub mod control;
 pub mod error;
 pub mod learn;
+pub mod limits;
 pub mod math;
 pub mod metrics;
 pub mod model;

@@ -108,6 +108,10 @@ pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: i
     if data.n_in != mlp.inputs() || data.n_out != mlp.outputs() {
         return Err(crate::GimbalError::Shape { what: "dataset".into(), expected: format!("{} inputs, {} outputs", mlp.inputs(), mlp.outputs()), got: format!("{}, {}", data.n_in, data.n_out) });
     }
+    // memory: per chunk of samples (at most about 17 in flight) J^T J (np^2) and J (rows x np)
+    let np = mlp.n_params() as f64;
+    let train_rows = (data.len() as f64) * (1.0 - opts.val_fraction) * data.n_out as f64;
+    crate::limits::check_memory("mlp", 8.0 * (17.0 * np * np + train_rows * np), &format!("Levenberg-Marquardt on a network of {np} parameters"))?;
     let start = std::time::Instant::now();
     fit_normalization(mlp, data);
     let (x, y) = normalized(mlp, data);

@@ -414,3 +414,18 @@ def test_argument_errors_name_the_argument():
         gg.dynamics.forward(np.zeros(4), np.zeros(2), base=[1, 2, 3])
     with pytest.raises(gg.InvalidConfigError, match=r"reference\.freq_hz"):
         gym.make("gimbal_gym/Compensation-v0", reference={"freq_hz": [1e300, 1e300]})
+
+
+def test_sizes_that_cannot_fit_in_memory_are_errors_not_aborts():
+    """A vector env of millions of envs or LM on a huge network aborted the process when the
+    allocation failed; both are checked against the memory available first (about 8 kB an env;
+    LM holds J^T J per chunk of samples)."""
+    import gymnasium as gym
+
+    with pytest.raises(gg.InvalidConfigError, match="num_envs") as e:
+        gym.make_vec("gimbal_gym/Compensation-v0", num_envs=4_000_000, vectorization_mode="vector_entry_point")
+    assert "GiB" in str(e.value)
+    x = np.random.default_rng(0).normal(size=(64, 6))
+    y = np.random.default_rng(1).normal(size=(64, 2))
+    with pytest.raises(gg.InvalidConfigError, match="mlp"):
+        gg.nn.train(gg.nn.MLP([6] + [128] * 12 + [2], seed=0), x, y, method="lm")
