@@ -19,7 +19,7 @@ import gimbal_gym as gg
 from gimbal_gym import bench, metrics
 from gimbal_gym.policies import ControllerRunner, load_runner
 
-from .context import REGIMES, Context, deg, new_figure
+from .context import REGIMES, Context, deg, finish_regime_panel, new_figure
 from .measures import bandwidth_hz, chirp_gain_at, chirp_response, phase_lag_deg, reached_amplitude_deg
 from .outcome import BY_CONSTRUCTION, REPRODUCED, Outcome, differs, md_table
 from .training import pid_nn
@@ -55,10 +55,7 @@ def fig16(ctx: Context) -> Outcome:
                 axs[0, j].plot(t, deg(r), "k--", lw=1.2, label="reference")
             axs[0, j].plot(t, deg(y), lw=1.2, label=f"{label} (reaches {ours[regime][kind]['reached_deg']:.2f}°)")
             ctx.step()
-        axs[0, j].set_title(f"{regime} regime", fontsize=9)
-        axs[0, j].set_xlabel("Time (s)")
-        axs[0, j].grid(alpha=0.3)
-        axs[0, j].legend(fontsize=8, loc="lower left")
+        finish_regime_panel(axs[0, j], regime)
     axs[0, 0].set_ylabel("Azimuth position (deg)")
     fig.suptitle("Fig. 16: azimuth gimbal position for 5° @ 1 Hz with PID and PID + NN", fontsize=10)
     files = [ctx.figure("fig16_sine_1hz.png", fig)]
@@ -290,10 +287,7 @@ def fig17b(ctx: Context) -> Outcome:
             reached = ours[regime][kind]["reached_deg"]
             axs[0, j].plot(t[sel], deg(tr["state"][sel, 0]), lw=1.1, label=f"{label} (reaches {reached:.2f}°)")
             ctx.step()
-        axs[0, j].set_title(f"{regime} regime", fontsize=9)
-        axs[0, j].set_xlabel("Time (s)")
-        axs[0, j].grid(alpha=0.3)
-        axs[0, j].legend(fontsize=8, loc="lower left")
+        finish_regime_panel(axs[0, j], regime)
     axs[0, 0].set_ylabel("Azimuth position (deg)")
     fig.suptitle("Fig. 17(b): azimuth response to 1° @ 5 Hz", fontsize=10)
     files = [ctx.figure("fig17b_sine_5hz.png", fig)]

@@ -160,6 +160,14 @@ def new_figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (8.0, 4
     return fig, axs
 
 
+def finish_regime_panel(ax: Any, regime: str) -> None:
+    """A time-response panel of one regime: title, time axis, grid and legend."""
+    ax.set_title(f"{regime} regime", fontsize=9)
+    ax.set_xlabel("Time (s)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower left")
+
+
 def sine_ref(amp_deg: float, freq_hz: float) -> dict[str, Any]:
     """``amp_deg`` deg @ ``freq_hz`` Hz on both axes: azimuth sine, elevation cosine (as the paper's
     Reference Sets and examples)."""

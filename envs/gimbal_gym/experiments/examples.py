@@ -16,7 +16,7 @@ import numpy as np
 
 import gimbal_gym as gg
 
-from .context import REGIMES, Context, deg, new_figure, sine_ref
+from .context import REGIMES, Context, deg, finish_regime_panel, new_figure, sine_ref
 from .measures import bandwidth_hz, chirp_gain_at, chirp_response, reached_amplitude_deg, tracking_deg
 from .outcome import BY_CONSTRUCTION, REPRODUCED, Outcome, differs, md_table
 from .training import example1_line, example1_training_points, pid_nn
@@ -478,10 +478,7 @@ def fig28(ctx: Context) -> Outcome:
         bp, bn = ch["pid"]["bandwidth_hz"], ch["pid_mlp"]["bandwidth_hz"]
         ours[regime]["bandwidth_increase_pct"] = None if bp is None or bn is None else 100.0 * (bn / bp - 1.0)
         ours[regime]["bandwidth_hz"] = {"pid": bp, "pid_mlp": bn}
-        axs[0, j].set_title(f"{regime} regime", fontsize=9)
-        axs[0, j].set_xlabel("Time (s)")
-        axs[0, j].grid(alpha=0.3)
-        axs[0, j].legend(fontsize=8, loc="lower left")
+        finish_regime_panel(axs[0, j], regime)
     axs[0, 0].set_ylabel("Elevation position (deg)")
     fig.suptitle("Fig. 28: elevation response to 2° @ 5 Hz (cosine) with PID and PID + NN (Example 2)", fontsize=10)
     files = [ctx.figure("fig28_example2_2deg_5hz.png", fig)]
