@@ -32,11 +32,20 @@ fn time<F: FnMut(usize) -> f64>(name: &str, n: usize, mut f: F) -> f64 {
 
 fn main() {
     let model = Model::new(&Params::paper(), Formulation::Consistent).unwrap();
-    let base = BaseMotion { euler321: Vec3::new(0.1, 0.2, -0.1), omega: Vec3::new(0.3, -0.2, 0.1), ..BaseMotion::STATIC };
+    let base = BaseMotion {
+        euler321: Vec3::new(0.1, 0.2, -0.1),
+        omega: Vec3::new(0.3, -0.2, 0.1),
+        ..BaseMotion::STATIC
+    };
     let states: Vec<State> = (0..1024)
         .map(|k| {
             let s = k as f64 * 0.01;
-            State { psi: s.sin(), psi_dot: 2.0 * s.cos(), theta: 0.3 * s.sin(), theta_dot: -s.cos() }
+            State {
+                psi: s.sin(),
+                psi_dot: 2.0 * s.cos(),
+                theta: 0.3 * s.sin(),
+                theta_dot: -s.cos(),
+            }
         })
         .collect();
     let fr = Vec2::new(0.01, -0.02);
@@ -51,13 +60,29 @@ fn main() {
         sys.inverse(&tq).unwrap().0.x
     });
     let red = time("forward, reduced 2x2", n, |k| {
-        Reduced::new(&model, &states[k & 1023], &base, &fr).unwrap().accelerations(&tq).unwrap().x
+        Reduced::new(&model, &states[k & 1023], &base, &fr)
+            .unwrap()
+            .accelerations(&tq)
+            .unwrap()
+            .x
     });
-    let motors = Motors { params: [MotorParams::PAPER_YAW, MotorParams::PAPER_PITCH], current_model: CurrentModel::Exact };
+    let motors = Motors {
+        params: [MotorParams::PAPER_YAW, MotorParams::PAPER_PITCH],
+        current_model: CurrentModel::Exact,
+    };
     time("RK4 step (voltage drive, exact current)", n / 4, |k| {
         let mut x = states[k & 1023];
         let mut i = Vec2::new(0.1, 0.1);
-        rk4_step(&mut x, &mut i, &Drive::Voltage(Vec2::new(1.0, 0.5)), &motors, 0.0, 1e-3, |_, xs| Ok(Stage::undisturbed(Reduced::new(&model, xs, &base, &fr)?))).unwrap();
+        rk4_step(
+            &mut x,
+            &mut i,
+            &Drive::Voltage(Vec2::new(1.0, 0.5)),
+            &motors,
+            0.0,
+            1e-3,
+            |_, xs| Ok(Stage::undisturbed(Reduced::new(&model, xs, &base, &fr)?)),
+        )
+        .unwrap();
         x.psi
     });
     println!("reduced / 12x12 forward speed-up: {:.1}x", full / red);

@@ -15,10 +15,9 @@ import resource
 import sys
 import time
 
+import gimbal_gym  # noqa: F401  (registers the environments)
 import gymnasium as gym
 import numpy as np
-
-import gimbal_gym  # noqa: F401  (registers the environments)
 
 
 def rss_mib() -> float:
@@ -36,7 +35,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=60.0, help="how long to step (default 60).")
     ap.add_argument("--num-envs", type=int, default=4096, help="envs in the vector env (default 4096).")
     ap.add_argument("--threads", type=int, default=2, help="worker threads (default 2).")
-    ap.add_argument("--episode-steps", type=int, default=50, help="steps per episode, so envs autoreset often (default 50).")
+    ap.add_argument(
+        "--episode-steps", type=int, default=50, help="steps per episode, so envs autoreset often (default 50)."
+    )
     ap.add_argument("--interval", type=float, default=5.0, help="seconds between reports (default 5).")
     ap.add_argument("--max-growth-mib", type=float, default=16.0, help="allowed RSS growth after warm-up (default 16).")
     args = ap.parse_args(argv)

@@ -27,7 +27,9 @@ fn main() {
                 b.step(&actions, &mut out.view()).unwrap();
             }
             let sps = (iters * n) as f64 / t0.elapsed().as_secs_f64();
-            println!("{{\"impl\": \"rust\", \"num_envs\": {n}, \"threads\": {threads}, \"env_steps_per_s\": {sps:.0}}}");
+            println!(
+                "{{\"impl\": \"rust\", \"num_envs\": {n}, \"threads\": {threads}, \"env_steps_per_s\": {sps:.0}}}"
+            );
         }
     }
 }

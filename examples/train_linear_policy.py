@@ -16,10 +16,9 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+import gimbal_gym  # noqa: F401  (registers the environments)
 import gymnasium as gym
 import numpy as np
-
-import gimbal_gym  # noqa: F401  (registers the environments)
 
 EVAL_SEED = 10**6  # the same evaluation plants and references every iteration, so scores compare
 

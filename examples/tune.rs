@@ -13,6 +13,7 @@ fn main() {
             eprintln!("{n:>5} evaluations, cost {c:.5}")
         }
         std::ops::ControlFlow::Continue(())
-    }).expect("tune");
+    })
+    .expect("tune");
     println!("{}", serde_json::to_string_pretty(&r).unwrap());
 }

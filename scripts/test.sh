@@ -14,6 +14,8 @@ fi
 cargo test --doc --quiet
 echo "== Python package"
 bash scripts/setup.sh test,sb3
+echo "== formatting and lints"
+bash scripts/lint.sh
 echo "== Python tests"
 .venv/bin/python -m pytest -q
 echo "== all tests passed in $(( $(date +%s) - start )) s"

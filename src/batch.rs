@@ -72,7 +72,12 @@ pub struct Outputs {
 
 /// Prepare the resets of the envs `which` (`seed(i)` their seeds) without changing any env; the
 /// first error (by env index, so the same for any thread count) if one fails.
-fn prepare_resets(envs: &[Env], pool: &Option<rayon::ThreadPool>, which: &[usize], seed: impl Fn(usize) -> Option<u64> + Sync) -> Result<Vec<(usize, PreparedReset)>> {
+fn prepare_resets(
+    envs: &[Env],
+    pool: &Option<rayon::ThreadPool>,
+    which: &[usize],
+    seed: impl Fn(usize) -> Option<u64> + Sync,
+) -> Result<Vec<(usize, PreparedReset)>> {
     let prepare = |i: &usize| envs[*i].prepare_reset(seed(*i)).map(|p| (*i, p));
     let parallel = which.len() >= PARALLEL_THRESHOLD / 8 && pool.as_ref().is_none_or(|p| p.current_num_threads() > 1);
     if !parallel {
@@ -94,7 +99,11 @@ fn apply_resets(envs: &mut [Env], prepared: Vec<(usize, PreparedReset)>) {
     }
 }
 
-fn run_all<F: Fn(usize, &mut Env) -> Result<()> + Sync + Send>(envs: &mut [Env], pool: &Option<rayon::ThreadPool>, f: F) -> Result<()> {
+fn run_all<F: Fn(usize, &mut Env) -> Result<()> + Sync + Send>(
+    envs: &mut [Env],
+    pool: &Option<rayon::ThreadPool>,
+    f: F,
+) -> Result<()> {
     let parallel = envs.len() >= PARALLEL_THRESHOLD && pool.as_ref().is_none_or(|p| p.current_num_threads() > 1);
     if !parallel {
         return envs.iter_mut().enumerate().try_for_each(|(i, e)| f(i, e));
@@ -177,13 +186,34 @@ impl OutputsMut<'_> {
         let ok = self.obs.len() == n * d
             && self.final_obs.len() == n * d
             && [self.reward.len(), self.terms.len() / N_TERMS].iter().all(|l| *l == n)
-            && [self.terminated.len(), self.truncated.len(), self.diverged.len(), self.stepped.len(), self.has_final.len()].iter().all(|l| *l == n)
-            && [self.delta_u_true.len(), self.delta_u_measured.len(), self.u_d.len(), self.torque.len(), self.error.len(), self.qdd.len()].iter().all(|l| *l == 2 * n)
+            && [
+                self.terminated.len(),
+                self.truncated.len(),
+                self.diverged.len(),
+                self.stepped.len(),
+                self.has_final.len(),
+            ]
+            .iter()
+            .all(|l| *l == n)
+            && [
+                self.delta_u_true.len(),
+                self.delta_u_measured.len(),
+                self.u_d.len(),
+                self.torque.len(),
+                self.error.len(),
+                self.qdd.len(),
+            ]
+            .iter()
+            .all(|l| *l == 2 * n)
             && self.state.len() == 4 * n;
         if ok {
             Ok(())
         } else {
-            Err(GimbalError::Shape { what: "output buffers".into(), expected: format!("{n} envs x {d} observations"), got: "other sizes".into() })
+            Err(GimbalError::Shape {
+                what: "output buffers".into(),
+                expected: format!("{n} envs x {d} observations"),
+                got: "other sizes".into(),
+            })
         }
     }
 }
@@ -199,7 +229,10 @@ pub struct Batch {
 
 impl std::fmt::Debug for Batch {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Batch").field("n", &self.envs.len()).field("mode", &self.mode).finish()
+        f.debug_struct("Batch")
+            .field("n", &self.envs.len())
+            .field("mode", &self.mode)
+            .finish()
     }
 }
 
@@ -208,21 +241,40 @@ impl Batch {
     /// calling thread only.
     pub fn new(cfg: &TaskConfig, n: usize, mode: AutoReset, num_threads: Option<usize>) -> Result<Self> {
         if n == 0 || n > MAX_ENVS {
-            return Err(GimbalError::config("num_envs", format!("must be in 1..={MAX_ENVS}, got {n}")));
+            return Err(GimbalError::config(
+                "num_envs",
+                format!("must be in 1..={MAX_ENVS}, got {n}"),
+            ));
         }
         crate::limits::check_memory("num_envs", n as f64 * BYTES_PER_ENV, &format!("{n} envs"))?;
         if let Some(t) = num_threads {
             if t == 0 || t > MAX_THREADS {
-                return Err(GimbalError::config("num_threads", format!("must be in 1..={MAX_THREADS} (or None: all cores), got {t}")));
+                return Err(GimbalError::config(
+                    "num_threads",
+                    format!("must be in 1..={MAX_THREADS} (or None: all cores), got {t}"),
+                ));
             }
         }
-        let envs = (0..n).map(|i| Env::new(cfg.clone(), i as u64)).collect::<Result<Vec<_>>>()?;
+        let envs = (0..n)
+            .map(|i| Env::new(cfg.clone(), i as u64))
+            .collect::<Result<Vec<_>>>()?;
         let obs_dim = envs[0].obs_dim();
         let pool = match num_threads {
-            Some(t) => Some(rayon::ThreadPoolBuilder::new().num_threads(t).build().map_err(|e| GimbalError::config("num_threads", e.to_string()))?),
+            Some(t) => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(t)
+                    .build()
+                    .map_err(|e| GimbalError::config("num_threads", e.to_string()))?,
+            ),
             None => None,
         };
-        Ok(Self { envs, obs_dim, mode, pool, stepped: vec![false; n] })
+        Ok(Self {
+            envs,
+            obs_dim,
+            mode,
+            pool,
+            stepped: vec![false; n],
+        })
     }
 
     /// Number of envs.
@@ -290,11 +342,17 @@ impl Batch {
         out.check(self.envs.len(), self.obs_dim)?;
         if let Some(m) = mask {
             if m.len() != self.envs.len() {
-                return Err(GimbalError::Shape { what: "reset_mask".into(), expected: format!("({},)", self.envs.len()), got: format!("({},)", m.len()) });
+                return Err(GimbalError::Shape {
+                    what: "reset_mask".into(),
+                    expected: format!("({},)", self.envs.len()),
+                    got: format!("({},)", m.len()),
+                });
             }
         }
         let which: Vec<usize> = (0..self.envs.len()).filter(|i| mask.is_none_or(|m| m[*i])).collect();
-        let prepared = prepare_resets(&self.envs, &self.pool, &which, |i| seed.map(|s| s.wrapping_add(i as u64)))?;
+        let prepared = prepare_resets(&self.envs, &self.pool, &which, |i| {
+            seed.map(|s| s.wrapping_add(i as u64))
+        })?;
         apply_resets(&mut self.envs, prepared);
         self.stepped.fill(false);
         self.gather(out);
@@ -309,11 +367,19 @@ impl Batch {
         out.check(self.envs.len(), self.obs_dim)?;
         let n = self.envs.len();
         if seeds.len() != n {
-            return Err(GimbalError::Shape { what: "seeds".into(), expected: format!("{n} entries"), got: format!("{}", seeds.len()) });
+            return Err(GimbalError::Shape {
+                what: "seeds".into(),
+                expected: format!("{n} entries"),
+                got: format!("{}", seeds.len()),
+            });
         }
         if let Some(m) = mask {
             if m.len() != n {
-                return Err(GimbalError::Shape { what: "reset_mask".into(), expected: format!("({n},)"), got: format!("({},)", m.len()) });
+                return Err(GimbalError::Shape {
+                    what: "reset_mask".into(),
+                    expected: format!("({n},)"),
+                    got: format!("({},)", m.len()),
+                });
             }
         }
         let which: Vec<usize> = (0..n).filter(|i| mask.is_none_or(|m| m[*i])).collect();
@@ -330,14 +396,21 @@ impl Batch {
         let n = self.envs.len();
         out.check(n, self.obs_dim)?;
         if actions.len() != 2 * n {
-            return Err(GimbalError::Shape { what: "actions".into(), expected: format!("({n}, 2)"), got: format!("{} values", actions.len()) });
+            return Err(GimbalError::Shape {
+                what: "actions".into(),
+                expected: format!("({n}, 2)"),
+                got: format!("{} values", actions.len()),
+            });
         }
         if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
             return Err(GimbalError::non_finite(format!("actions[{}, {}]", k / 2, k % 2)));
         }
         if self.mode == AutoReset::Disabled {
             if let Some(i) = self.envs.iter().position(|e| e.needs_reset()) {
-                return Err(GimbalError::config("reset_mask", format!("env {i} has ended: reset it (reset(options={{'reset_mask': ...}})) before stepping")));
+                return Err(GimbalError::config(
+                    "reset_mask",
+                    format!("env {i} has ended: reset it (reset(options={{'reset_mask': ...}})) before stepping"),
+                ));
             }
         }
         let mode = self.mode;
@@ -354,7 +427,13 @@ impl Batch {
             apply_resets(&mut self.envs, prepared);
         }
         // cannot fail: the actions are finite and every stepped env is in an episode
-        run_all(&mut self.envs, &self.pool, |i, e| if stepped[i] { e.step([actions[2 * i], actions[2 * i + 1]]) } else { Ok(()) })?;
+        run_all(&mut self.envs, &self.pool, |i, e| {
+            if stepped[i] {
+                e.step([actions[2 * i], actions[2 * i + 1]])
+            } else {
+                Ok(())
+            }
+        })?;
         self.gather(out);
         out.has_final.fill(false);
         if mode == AutoReset::SameStep {

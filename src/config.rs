@@ -29,7 +29,10 @@ mod tests {
     fn deep_merge_keeps_siblings_and_replaces_leaves() {
         let mut a = json!({"azimuth": {"kp": 1.0, "kv": 2.0}, "dt": 0.001, "l": [1, 2]});
         deep_merge(&mut a, &json!({"azimuth": {"kp": 5.0}, "l": [3], "new": {"x": 1}}));
-        assert_eq!(a, json!({"azimuth": {"kp": 5.0, "kv": 2.0}, "dt": 0.001, "l": [3], "new": {"x": 1}}));
+        assert_eq!(
+            a,
+            json!({"azimuth": {"kp": 5.0, "kv": 2.0}, "dt": 0.001, "l": [3], "new": {"x": 1}})
+        );
         let mut b = json!({"a": 1});
         deep_merge(&mut b, &json!({"a": {"b": 2}}));
         assert_eq!(b, json!({"a": {"b": 2}}));

@@ -43,7 +43,10 @@ pub enum GimbalError {
 impl GimbalError {
     /// Shorthand for [`GimbalError::InvalidConfig`].
     pub fn config(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self::InvalidConfig { field: field.into(), reason: reason.into() }
+        Self::InvalidConfig {
+            field: field.into(),
+            reason: reason.into(),
+        }
     }
     /// Shorthand for [`GimbalError::NonFinite`].
     pub fn non_finite(what: impl Into<String>) -> Self {

@@ -29,6 +29,9 @@
 //! # Ok::<(), gimbal_gym::GimbalError>(())
 //! ```
 #![warn(missing_docs)]
+// `!(x > 0.0)` is the house idiom for "positive, and not NaN": a NaN fails every comparison, so
+// the negated form rejects it where `x <= 0.0` would let it through.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod batch;
 pub mod config;

@@ -49,7 +49,12 @@ pub struct State {
 impl State {
     /// From `[psi_a, psi_a_dot, theta_m, theta_m_dot]`.
     pub fn from_array(x: [f64; 4]) -> Self {
-        Self { psi: x[0], psi_dot: x[1], theta: x[2], theta_dot: x[3] }
+        Self {
+            psi: x[0],
+            psi_dot: x[1],
+            theta: x[2],
+            theta_dot: x[3],
+        }
     }
     /// As `[psi_a, psi_a_dot, theta_m, theta_m_dot]`.
     pub fn to_array(self) -> [f64; 4] {

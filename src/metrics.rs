@@ -26,7 +26,11 @@ pub fn tracking(e: &[f64]) -> Tracking {
     }
     let n = e.len() as f64;
     let peak = e.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let t = Tracking { mean_abs: e.iter().map(|v| v.abs()).sum::<f64>() / n, peak, rms: (e.iter().map(|v| v * v).sum::<f64>() / n).sqrt() };
+    let t = Tracking {
+        mean_abs: e.iter().map(|v| v.abs()).sum::<f64>() / n,
+        peak,
+        rms: (e.iter().map(|v| v * v).sum::<f64>() / n).sqrt(),
+    };
     if (t.mean_abs.is_finite() && t.rms.is_finite()) || !peak.is_finite() || peak == 0.0 {
         return t;
     }
@@ -113,7 +117,15 @@ pub fn frequency_response(t: &[f64], y: &[f64], reference: &Reference, cycles: f
             let amp = reference.amplitude(mid).unwrap_or(1.0);
             if let (Some(f), true) = (reference.frequency(mid), amp > 0.0) {
                 // y = G sin(phi - lag) = G cos(lag) sin(phi) - G sin(lag) cos(phi)
-                out.push(ResponsePoint { freq_hz: f, gain: if a.abs().max(b.abs()) > 1e100 { a.hypot(b) } else { (a * a + b * b).sqrt() } / amp, lag_deg: (-b).atan2(a).to_degrees() });
+                out.push(ResponsePoint {
+                    freq_hz: f,
+                    gain: if a.abs().max(b.abs()) > 1e100 {
+                        a.hypot(b)
+                    } else {
+                        (a * a + b * b).sqrt()
+                    } / amp,
+                    lag_deg: (-b).atan2(a).to_degrees(),
+                });
             }
         }
         start = end;
@@ -129,7 +141,10 @@ pub fn frequency_response(t: &[f64], y: &[f64], reference: &Reference, cycles: f
 /// bandwidth is not reached within the measured band).
 pub fn bandwidth(points: &[ResponsePoint]) -> Option<f64> {
     let level = std::f64::consts::FRAC_1_SQRT_2;
-    let mut pts: Vec<&ResponsePoint> = points.iter().filter(|p| p.freq_hz.is_finite() && p.gain.is_finite()).collect();
+    let mut pts: Vec<&ResponsePoint> = points
+        .iter()
+        .filter(|p| p.freq_hz.is_finite() && p.gain.is_finite())
+        .collect();
     pts.sort_by(|a, b| a.freq_hz.total_cmp(&b.freq_hz));
     let first_below = pts.iter().position(|p| p.gain < level)?;
     let b = pts[first_below];
@@ -146,7 +161,13 @@ mod tests {
     use super::*;
 
     fn chirp_response<F: FnMut(f64, f64) -> f64>(mut step: F) -> (Vec<f64>, Vec<f64>, Reference) {
-        let r = Reference::Chirp { amplitude: 1.0, f0: 0.0, f1: 20.0, duration: 20.0, cosine: false };
+        let r = Reference::Chirp {
+            amplitude: 1.0,
+            f0: 0.0,
+            f1: 20.0,
+            duration: 20.0,
+            cosine: false,
+        };
         let dt = 1e-4;
         let n = (20.0 / dt) as usize;
         let (mut t, mut y) = (Vec::with_capacity(n), Vec::with_capacity(n));
@@ -191,12 +212,23 @@ mod tests {
         let bw = bandwidth(&pts).unwrap();
         assert!((bw - expected).abs() < 0.03 * expected, "bandwidth {bw} vs {expected}");
         // the phase lag at the natural frequency is 90 degrees
-        let near = pts.iter().min_by(|a, b| (a.freq_hz - fn_).abs().total_cmp(&(b.freq_hz - fn_).abs())).unwrap();
+        let near = pts
+            .iter()
+            .min_by(|a, b| (a.freq_hz - fn_).abs().total_cmp(&(b.freq_hz - fn_).abs()))
+            .unwrap();
         assert!((near.lag_deg - 90.0).abs() < 8.0, "{near:?}");
     }
 
     fn points(gains: &[f64]) -> Vec<ResponsePoint> {
-        gains.iter().enumerate().map(|(k, g)| ResponsePoint { freq_hz: 1.0 + k as f64, gain: *g, lag_deg: 0.0 }).collect()
+        gains
+            .iter()
+            .enumerate()
+            .map(|(k, g)| ResponsePoint {
+                freq_hz: 1.0 + k as f64,
+                gain: *g,
+                lag_deg: 0.0,
+            })
+            .collect()
     }
 
     /// The bug: a gain that starts below 0.707, rises above it and falls again reported the
@@ -224,7 +256,10 @@ mod tests {
         assert_eq!(bandwidth(&points(&[1.0, 0.8, 0.75])), None);
         assert_eq!(bandwidth(&[]), None);
         // non-finite gains are skipped
-        assert_eq!(bandwidth(&points(&[f64::NAN, 1.0, 0.5])), Some(2.0 + (1.0 - level) / 0.5));
+        assert_eq!(
+            bandwidth(&points(&[f64::NAN, 1.0, 0.5])),
+            Some(2.0 + (1.0 - level) / 0.5)
+        );
     }
 
     #[test]

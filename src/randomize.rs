@@ -118,7 +118,9 @@ impl Dist {
 
 fn num(m: &serde_json::Map<String, Value>, key: &str, field: &str) -> Result<f64> {
     match m.get(key) {
-        Some(Value::Number(n)) => n.as_f64().ok_or_else(|| GimbalError::config(format!("{field}.{key}"), "not a number")),
+        Some(Value::Number(n)) => n
+            .as_f64()
+            .ok_or_else(|| GimbalError::config(format!("{field}.{key}"), "not a number")),
         Some(_) => Err(GimbalError::config(format!("{field}.{key}"), "must be a number")),
         None => Err(GimbalError::config(format!("{field}.{key}"), "missing")),
     }
@@ -132,13 +134,19 @@ impl Dist {
             Value::Array(items) => {
                 let mut vals = Vec::with_capacity(items.len());
                 for (i, it) in items.iter().enumerate() {
-                    vals.push(it.as_f64().ok_or_else(|| GimbalError::config(format!("{field}[{i}]"), "must be a number"))?);
+                    vals.push(
+                        it.as_f64()
+                            .ok_or_else(|| GimbalError::config(format!("{field}[{i}]"), "must be a number"))?,
+                    );
                 }
                 Dist::PerEnv(vals)
             }
             Value::Object(m) => {
                 let kind = m.get("dist").and_then(Value::as_str).ok_or_else(|| {
-                    GimbalError::config(format!("{field}.dist"), "missing; one of fixed, uniform, normal, truncated_normal, log_uniform")
+                    GimbalError::config(
+                        format!("{field}.dist"),
+                        "missing; one of fixed, uniform, normal, truncated_normal, log_uniform",
+                    )
                 })?;
                 let allowed: &[&str] = match kind {
                     "fixed" => &["dist", "value"],
@@ -153,17 +161,39 @@ impl Dist {
                     }
                 };
                 if let Some(k) = m.keys().find(|k| !allowed.contains(&k.as_str())) {
-                    return Err(GimbalError::config(format!("{field}.{k}"), format!("unknown key for a {kind} distribution")));
+                    return Err(GimbalError::config(
+                        format!("{field}.{k}"),
+                        format!("unknown key for a {kind} distribution"),
+                    ));
                 }
                 match kind {
                     "fixed" => Dist::Fixed(num(m, "value", field)?),
-                    "uniform" => Dist::Uniform { low: num(m, "low", field)?, high: num(m, "high", field)? },
-                    "log_uniform" => Dist::LogUniform { low: num(m, "low", field)?, high: num(m, "high", field)? },
-                    "normal" => Dist::Normal { mean: num(m, "mean", field)?, std: num(m, "std", field)? },
-                    _ => Dist::TruncatedNormal { mean: num(m, "mean", field)?, std: num(m, "std", field)?, low: num(m, "low", field)?, high: num(m, "high", field)? },
+                    "uniform" => Dist::Uniform {
+                        low: num(m, "low", field)?,
+                        high: num(m, "high", field)?,
+                    },
+                    "log_uniform" => Dist::LogUniform {
+                        low: num(m, "low", field)?,
+                        high: num(m, "high", field)?,
+                    },
+                    "normal" => Dist::Normal {
+                        mean: num(m, "mean", field)?,
+                        std: num(m, "std", field)?,
+                    },
+                    _ => Dist::TruncatedNormal {
+                        mean: num(m, "mean", field)?,
+                        std: num(m, "std", field)?,
+                        low: num(m, "low", field)?,
+                        high: num(m, "high", field)?,
+                    },
                 }
             }
-            _ => return Err(GimbalError::config(field, "must be a number, a list of per-env values or a {\"dist\": ...} object")),
+            _ => {
+                return Err(GimbalError::config(
+                    field,
+                    "must be a number, a list of per-env values or a {\"dist\": ...} object",
+                ))
+            }
         };
         d.validate(field)?;
         Ok(d)
@@ -176,7 +206,9 @@ impl Dist {
             Dist::Fixed(v) => json!(v),
             Dist::Uniform { low, high } => json!({"dist": "uniform", "low": low, "high": high}),
             Dist::Normal { mean, std } => json!({"dist": "normal", "mean": mean, "std": std}),
-            Dist::TruncatedNormal { mean, std, low, high } => json!({"dist": "truncated_normal", "mean": mean, "std": std, "low": low, "high": high}),
+            Dist::TruncatedNormal { mean, std, low, high } => {
+                json!({"dist": "truncated_normal", "mean": mean, "std": std, "low": low, "high": high})
+            }
             Dist::LogUniform { low, high } => json!({"dist": "log_uniform", "low": low, "high": high}),
             Dist::PerEnv(v) => json!(v),
         }
@@ -184,14 +216,23 @@ impl Dist {
 
     /// Check the parameters.
     pub fn validate(&self, field: &str) -> Result<()> {
-        let fin = |v: f64, k: &str| if v.is_finite() { Ok(()) } else { Err(GimbalError::config(format!("{field}.{k}"), "must be finite")) };
+        let fin = |v: f64, k: &str| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(GimbalError::config(format!("{field}.{k}"), "must be finite"))
+            }
+        };
         match self {
             Dist::Fixed(v) => fin(*v, "value"),
             Dist::Uniform { low, high } => {
                 fin(*low, "low")?;
                 fin(*high, "high")?;
                 if low > high {
-                    return Err(GimbalError::config(format!("{field}.low"), format!("low ({low}) > high ({high})")));
+                    return Err(GimbalError::config(
+                        format!("{field}.low"),
+                        format!("low ({low}) > high ({high})"),
+                    ));
                 }
                 Ok(())
             }
@@ -202,7 +243,10 @@ impl Dist {
                     return Err(GimbalError::config(format!("{field}.low"), "log_uniform needs low > 0"));
                 }
                 if low > high {
-                    return Err(GimbalError::config(format!("{field}.low"), format!("low ({low}) > high ({high})")));
+                    return Err(GimbalError::config(
+                        format!("{field}.low"),
+                        format!("low ({low}) > high ({high})"),
+                    ));
                 }
                 Ok(())
             }
@@ -210,7 +254,10 @@ impl Dist {
                 fin(*mean, "mean")?;
                 fin(*std, "std")?;
                 if *std < 0.0 {
-                    return Err(GimbalError::config(format!("{field}.std"), format!("must be >= 0, got {std}")));
+                    return Err(GimbalError::config(
+                        format!("{field}.std"),
+                        format!("must be >= 0, got {std}"),
+                    ));
                 }
                 Ok(())
             }
@@ -219,14 +266,23 @@ impl Dist {
                     fin(*v, k)?;
                 }
                 if *std <= 0.0 {
-                    return Err(GimbalError::config(format!("{field}.std"), format!("must be > 0, got {std}")));
+                    return Err(GimbalError::config(
+                        format!("{field}.std"),
+                        format!("must be > 0, got {std}"),
+                    ));
                 }
                 if low >= high {
-                    return Err(GimbalError::config(format!("{field}.low"), format!("low ({low}) >= high ({high})")));
+                    return Err(GimbalError::config(
+                        format!("{field}.low"),
+                        format!("low ({low}) >= high ({high})"),
+                    ));
                 }
                 // the normal CDF underflows about 37 std out; keep well inside
                 if (*low - mean) / std > 30.0 || (mean - *high) / std > 30.0 {
-                    return Err(GimbalError::config(format!("{field}.mean"), "the interval [low, high] lies more than 30 std from the mean"));
+                    return Err(GimbalError::config(
+                        format!("{field}.mean"),
+                        "the interval [low, high] lies more than 30 std from the mean",
+                    ));
                 }
                 Ok(())
             }
@@ -274,11 +330,39 @@ fn normal_cdf(x: f64) -> f64 {
 /// The inverse of [`normal_cdf`] for `p` in (0, 1): Acklam's rational approximation (relative
 /// error 1.2e-9) refined by one Halley step on `normal_cdf`, which brings it to round-off.
 fn normal_quantile(p: f64) -> f64 {
-    const A: [f64; 6] = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
-    const B: [f64; 5] = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
-    const C: [f64; 6] = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
-    const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
-    let tail = |q: f64| (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0);
+    const A: [f64; 6] = [
+        -3.969683028665376e1,
+        2.209460984245205e2,
+        -2.759285104469687e2,
+        1.38357751867269e2,
+        -3.066479806614716e1,
+        2.506628277459239,
+    ];
+    const B: [f64; 5] = [
+        -5.447609879822406e1,
+        1.615858368580409e2,
+        -1.556989798598866e2,
+        6.680131188771972e1,
+        -1.328068155288572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784894002430293e-3,
+        -3.223964580411365e-1,
+        -2.400758277161838,
+        -2.549732539343734,
+        4.374664141464968,
+        2.938163982698783,
+    ];
+    const D: [f64; 4] = [
+        7.784695709041462e-3,
+        3.224671290700398e-1,
+        2.445134137142996,
+        3.754408661907416,
+    ];
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
     let x = if p < 0.02425 {
         tail((-2.0 * p.ln()).sqrt())
     } else if p > 1.0 - 0.02425 {
@@ -286,7 +370,8 @@ fn normal_quantile(p: f64) -> f64 {
     } else {
         let q = p - 0.5;
         let r = q * q;
-        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
     };
     // Halley: e = Phi(x) - p, u = e sqrt(2 pi) exp(x^2 / 2)
     let e = normal_cdf(x) - p;
@@ -304,7 +389,11 @@ fn truncated_standard_normal(a: f64, b: f64, u: f64) -> f64 {
     }
     let (pa, pb) = (normal_cdf(a), normal_cdf(b));
     let p = pa + u * (pb - pa);
-    let x = if pb > pa && p > 0.0 && p < 1.0 { normal_quantile(p) } else { a + u * (b - a) };
+    let x = if pb > pa && p > 0.0 && p < 1.0 {
+        normal_quantile(p)
+    } else {
+        a + u * (b - a)
+    };
     x.clamp(a, b)
 }
 
@@ -322,7 +411,11 @@ impl<'de> Deserialize<'de> for Dist {
                 reason
             } else {
                 // from_json_named turns this marker into the field's full path
-                format!("{}{}: {reason}", crate::model::params::SUBFIELD_MARKER, field.trim_start_matches('.'))
+                format!(
+                    "{}{}: {reason}",
+                    crate::model::params::SUBFIELD_MARKER,
+                    field.trim_start_matches('.')
+                )
             }),
             e => serde::de::Error::custom(e.to_string()),
         })
@@ -356,7 +449,14 @@ pub struct ParamsSpec {
 
 impl Default for ParamsSpec {
     fn default() -> Self {
-        Self { mass_scale: fixed(1.0), cog_offset: fixed(0.0), axis_offset: fixed(0.0), inertia_scale: fixed(1.0), inertia_tilt: fixed(0.0), motor_scale: fixed(1.0) }
+        Self {
+            mass_scale: fixed(1.0),
+            cog_offset: fixed(0.0),
+            axis_offset: fixed(0.0),
+            inertia_scale: fixed(1.0),
+            inertia_tilt: fixed(0.0),
+            motor_scale: fixed(1.0),
+        }
     }
 }
 
@@ -461,7 +561,15 @@ pub struct BaseSpec {
 
 impl Default for BaseSpec {
     fn default() -> Self {
-        Self { kind: BaseKind::Nominal, rate_rms: fixed(0.0), acc_rms: fixed(0.0), f_low: 0.1, f_high: 2.0, components: 16, tilt: fixed(0.0) }
+        Self {
+            kind: BaseKind::Nominal,
+            rate_rms: fixed(0.0),
+            acc_rms: fixed(0.0),
+            f_low: 0.1,
+            f_high: 2.0,
+            components: 16,
+            tilt: fixed(0.0),
+        }
     }
 }
 
@@ -477,7 +585,10 @@ pub struct SensorSpec {
 
 impl Default for SensorSpec {
     fn default() -> Self {
-        Self { gyro_noise: fixed(0.0), gyro_bias: fixed(0.0) }
+        Self {
+            gyro_noise: fixed(0.0),
+            gyro_bias: fixed(0.0),
+        }
     }
 }
 
@@ -618,10 +729,26 @@ impl RandomizationSpec {
                     cable_transition: fixed(0.02),
                     ..DisturbanceSpec::default()
                 };
-                s.base_motion = BaseSpec { kind: BaseKind::BandLimited, rate_rms: uniform(0.0, 0.2), acc_rms: uniform(0.0, 1.0), f_low: 0.1, f_high: 2.0, components: 16, tilt: uniform(-0.2, 0.2) };
-                s.sensors = SensorSpec { gyro_noise: uniform(0.0, 1e-3), gyro_bias: Dist::Normal { mean: 0.0, std: 5e-4 } };
+                s.base_motion = BaseSpec {
+                    kind: BaseKind::BandLimited,
+                    rate_rms: uniform(0.0, 0.2),
+                    acc_rms: uniform(0.0, 1.0),
+                    f_low: 0.1,
+                    f_high: 2.0,
+                    components: 16,
+                    tilt: uniform(-0.2, 0.2),
+                };
+                s.sensors = SensorSpec {
+                    gyro_noise: uniform(0.0, 1e-3),
+                    gyro_bias: Dist::Normal { mean: 0.0, std: 5e-4 },
+                };
             }
-            other => return Err(GimbalError::config("randomization", format!("unknown preset {other:?}; expected one of none, paper, wide"))),
+            other => {
+                return Err(GimbalError::config(
+                    "randomization",
+                    format!("unknown preset {other:?}; expected one of none, paper, wide"),
+                ))
+            }
         }
         Ok(s)
     }
@@ -671,13 +798,23 @@ impl RandomizationSpec {
         for (field, dist, strict) in signed {
             let m = dist.max_value();
             if m < 0.0 || (strict && m <= 0.0) {
-                return Err(GimbalError::config(field, format!("must be able to take a value {} 0; its largest value is {m}", if strict { ">" } else { ">=" })));
+                return Err(GimbalError::config(
+                    field,
+                    format!(
+                        "must be able to take a value {} 0; its largest value is {m}",
+                        if strict { ">" } else { ">=" }
+                    ),
+                ));
             }
         }
         // Factors on masses, inertias and motor constants are used as drawn: every value their
         // distribution can give must be > 0, or a later episode's plant would be invalid (the
         // disturbance and sensor magnitudes above are clamped at their bounds instead).
-        for (field, dist) in [("params.mass_scale", &p.mass_scale), ("params.inertia_scale", &p.inertia_scale), ("params.motor_scale", &p.motor_scale)] {
+        for (field, dist) in [
+            ("params.mass_scale", &p.mass_scale),
+            ("params.inertia_scale", &p.inertia_scale),
+            ("params.motor_scale", &p.motor_scale),
+        ] {
             let m = dist.min_value();
             if !(m > 0.0) {
                 return Err(GimbalError::config(
@@ -688,7 +825,10 @@ impl RandomizationSpec {
         }
         let d = &self.disturbance;
         if !(d.smoothing_velocity.is_finite() && d.smoothing_velocity > 0.0) {
-            return Err(GimbalError::config("disturbance.smoothing_velocity", "must be finite and > 0"));
+            return Err(GimbalError::config(
+                "disturbance.smoothing_velocity",
+                "must be finite and > 0",
+            ));
         }
         let b = &self.base_motion;
         if !(b.f_low.is_finite() && b.f_high.is_finite() && b.f_low > 0.0 && b.f_high >= b.f_low) {
@@ -699,13 +839,18 @@ impl RandomizationSpec {
         }
         for (env, v) in &self.overrides {
             if !v.is_object() {
-                return Err(GimbalError::config(format!("overrides.{env}"), "must be an object of plant keys"));
+                return Err(GimbalError::config(
+                    format!("overrides.{env}"),
+                    "must be an object of plant keys",
+                ));
             }
             // the override must produce a valid plant on the nominal one
             let mut base = self.nominal.to_value();
             crate::config::deep_merge(&mut base, v);
             PlantConfig::from_value(&base).map_err(|e| match e {
-                GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("overrides.{env}.{field}"), reason),
+                GimbalError::InvalidConfig { field, reason } => {
+                    GimbalError::config(format!("overrides.{env}.{field}"), reason)
+                }
                 e => e,
             })?;
         }
@@ -761,7 +906,12 @@ impl RandomizationSpec {
             let mut r = stream(seed, stream_env, episode, Stream::Disturbance);
             let ds = &self.disturbance;
             let d = &mut cfg.disturbance;
-            d.paper_scale = ds.paper_scale.sample(&mut r, e) + if ds.paper_scale.is_fixed_at(0.0) { d.paper_scale } else { 0.0 };
+            d.paper_scale = ds.paper_scale.sample(&mut r, e)
+                + if ds.paper_scale.is_fixed_at(0.0) {
+                    d.paper_scale
+                } else {
+                    0.0
+                };
             let mut axes = Vec::new();
             for _ in 0..2 {
                 let coulomb = ds.coulomb.sample(&mut r, e).max(0.0);
@@ -775,9 +925,15 @@ impl RandomizationSpec {
                 let sigma1 = ds.sigma1.sample(&mut r, e).max(0.0);
                 let f = match ds.friction {
                     FrictionKind::None => None,
-                    FrictionKind::Static => Some(Friction::Static { curve, smoothing_velocity: ds.smoothing_velocity }),
+                    FrictionKind::Static => Some(Friction::Static {
+                        curve,
+                        smoothing_velocity: ds.smoothing_velocity,
+                    }),
                     FrictionKind::Lugre if curve.coulomb > 0.0 => Some(Friction::Lugre { curve, sigma0, sigma1 }),
-                    FrictionKind::Lugre => Some(Friction::Static { curve, smoothing_velocity: ds.smoothing_velocity }),
+                    FrictionKind::Lugre => Some(Friction::Static {
+                        curve,
+                        smoothing_velocity: ds.smoothing_velocity,
+                    }),
                 };
                 let cable = Cable {
                     stiffness: ds.cable_stiffness.sample(&mut r, e).max(0.0),
@@ -788,10 +944,16 @@ impl RandomizationSpec {
                 axes.push((f, cable));
             }
             if ds.friction != FrictionKind::None {
-                d.friction = PerAxis { yaw: axes[0].0.unwrap_or_default(), pitch: axes[1].0.unwrap_or_default() };
+                d.friction = PerAxis {
+                    yaw: axes[0].0.unwrap_or_default(),
+                    pitch: axes[1].0.unwrap_or_default(),
+                };
             }
             if ds.cable {
-                d.cable = PerAxis { yaw: Some(axes[0].1), pitch: Some(axes[1].1) };
+                d.cable = PerAxis {
+                    yaw: Some(axes[0].1),
+                    pitch: Some(axes[1].1),
+                };
             }
         }
         // base motion
@@ -805,8 +967,20 @@ impl RandomizationSpec {
             if bs.kind == BaseKind::BandLimited {
                 let b = &mut cfg.base_motion;
                 b.euler321 = [b.euler321[0], b.euler321[1] + tilt[0], b.euler321[2] + tilt[1]];
-                b.rate = Signal3::BandLimited { rms: rate_rms, f_low: bs.f_low, f_high: bs.f_high, components: bs.components, seed: seeds[0] };
-                b.acc = Signal3::BandLimited { rms: acc_rms, f_low: bs.f_low, f_high: bs.f_high, components: bs.components, seed: seeds[1] };
+                b.rate = Signal3::BandLimited {
+                    rms: rate_rms,
+                    f_low: bs.f_low,
+                    f_high: bs.f_high,
+                    components: bs.components,
+                    seed: seeds[0],
+                };
+                b.acc = Signal3::BandLimited {
+                    rms: acc_rms,
+                    f_low: bs.f_low,
+                    f_high: bs.f_high,
+                    components: bs.components,
+                    seed: seeds[1],
+                };
             }
         }
         // sensors
@@ -853,7 +1027,12 @@ mod truncated_normal_tests {
     /// and spread over it.
     #[test]
     fn truncated_normal_on_narrow_far_intervals_is_exact_and_fast() {
-        let d = Dist::TruncatedNormal { mean: 0.0, std: 1.0, low: 7.99, high: 7.9900001 };
+        let d = Dist::TruncatedNormal {
+            mean: 0.0,
+            std: 1.0,
+            low: 7.99,
+            high: 7.9900001,
+        };
         d.validate("x").unwrap();
         let mut rng = stream(1, 0, 0, Stream::Params);
         let v: Vec<f64> = (0..1000).map(|_| d.sample(&mut rng, 0)).collect();
@@ -879,7 +1058,10 @@ mod truncated_normal_tests {
             let n = 40_000;
             let got = (0..n).map(|_| d.sample(&mut rng, 0)).sum::<f64>() / n as f64;
             // the standard error of the mean is below std / sqrt(n) = 0.01 std
-            assert!((got - expected).abs() < 0.03 * std, "{mean} {std} [{low}, {high}]: mean {got} vs {expected}");
+            assert!(
+                (got - expected).abs() < 0.03 * std,
+                "{mean} {std} [{low}, {high}]: mean {got} vs {expected}"
+            );
         }
     }
 }

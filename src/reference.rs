@@ -140,27 +140,50 @@ fn smooth_edge(u: f64) -> (f64, f64, f64) {
     } else if u >= 1.0 {
         (1.0, 0.0, 0.0)
     } else {
-        (0.5 - 0.5 * (PI * u).cos(), 0.5 * PI * (PI * u).sin(), 0.5 * PI * PI * (PI * u).cos())
+        (
+            0.5 - 0.5 * (PI * u).cos(),
+            0.5 * PI * (PI * u).sin(),
+            0.5 * PI * PI * (PI * u).cos(),
+        )
     }
 }
 
 fn sinusoid(amp: f64, w: f64, phase: f64, t: f64) -> RefSample {
     let (s, c) = (w * t + phase).sin_cos();
-    RefSample { pos: amp * s, vel: amp * w * c, acc: -amp * w * w * s }
+    RefSample {
+        pos: amp * s,
+        vel: amp * w * c,
+        acc: -amp * w * w * s,
+    }
 }
 
 impl Reference {
     /// A `amplitude` sine at `freq_hz`.
     pub fn sine(amplitude: f64, freq_hz: f64) -> Self {
-        Self::Sine { amplitude, freq_hz, phase: 0.0, offset: 0.0 }
+        Self::Sine {
+            amplitude,
+            freq_hz,
+            phase: 0.0,
+            offset: 0.0,
+        }
     }
     /// A `amplitude` cosine at `freq_hz`.
     pub fn cosine(amplitude: f64, freq_hz: f64) -> Self {
-        Self::Cosine { amplitude, freq_hz, phase: 0.0, offset: 0.0 }
+        Self::Cosine {
+            amplitude,
+            freq_hz,
+            phase: 0.0,
+            offset: 0.0,
+        }
     }
     /// The paper's tuning pulse: ±3°, 2 s period, 50% duty.
     pub fn tuning_pulse() -> Self {
-        Self::Pulse { amplitude: 3f64.to_radians(), period: 2.0, duty: 0.5, rise: 0.0 }
+        Self::Pulse {
+            amplitude: 3f64.to_radians(),
+            period: 2.0,
+            duty: 0.5,
+            rise: 0.0,
+        }
     }
 
     /// Check the parameters, naming `field`: finite values, angles within
@@ -171,15 +194,34 @@ impl Reference {
         let angle = |v: f64| v.is_finite() && v.abs() <= MAX_ANGLE;
         let freq = |v: f64| v.is_finite() && (0.0..=MAX_FREQ_HZ).contains(&v);
         match self {
-            Self::Sine { amplitude, freq_hz, phase, offset } | Self::Cosine { amplitude, freq_hz, phase, offset } => {
+            Self::Sine {
+                amplitude,
+                freq_hz,
+                phase,
+                offset,
+            }
+            | Self::Cosine {
+                amplitude,
+                freq_hz,
+                phase,
+                offset,
+            } => {
                 if !(angle(*amplitude) && phase.is_finite() && angle(*offset)) {
-                    return bad("amplitude", "amplitude and offset must be finite and within 100 rad, phase finite");
+                    return bad(
+                        "amplitude",
+                        "amplitude and offset must be finite and within 100 rad, phase finite",
+                    );
                 }
                 if !freq(*freq_hz) {
                     return bad("freq_hz", "must be in [0, 10000] Hz");
                 }
             }
-            Self::Pulse { amplitude, period, duty, rise } => {
+            Self::Pulse {
+                amplitude,
+                period,
+                duty,
+                rise,
+            } => {
                 if !angle(*amplitude) {
                     return bad("amplitude", "must be finite and within 100 rad");
                 }
@@ -190,10 +232,19 @@ impl Reference {
                     return bad("duty", "must be in (0, 1)");
                 }
                 if !(rise.is_finite() && (*rise == 0.0 || *rise >= MIN_RISE) && *rise < duty.min(1.0 - duty) * period) {
-                    return bad("rise", "must be 0 (ideal steps) or >= 1e-6 s, and shorter than both parts of the period");
+                    return bad(
+                        "rise",
+                        "must be 0 (ideal steps) or >= 1e-6 s, and shorter than both parts of the period",
+                    );
                 }
             }
-            Self::Chirp { amplitude, f0, f1, duration, .. } => {
+            Self::Chirp {
+                amplitude,
+                f0,
+                f1,
+                duration,
+                ..
+            } => {
                 if !angle(*amplitude) {
                     return bad("amplitude", "must be finite and within 100 rad");
                 }
@@ -204,7 +255,14 @@ impl Reference {
                     return bad("duration", "must be finite and > 0 s");
                 }
             }
-            Self::Sweep { amp_start, amp_end, f0, f1, duration, .. } => {
+            Self::Sweep {
+                amp_start,
+                amp_end,
+                f0,
+                f1,
+                duration,
+                ..
+            } => {
                 if !(angle(*amp_start) && angle(*amp_end)) {
                     return bad("amp_start", "amplitudes must be finite and within 100 rad");
                 }
@@ -222,11 +280,23 @@ impl Reference {
                 if !(rise.is_finite() && *rise >= MIN_RISE) {
                     return bad("rise", "must be finite and >= 1e-6 s");
                 }
-                if times.windows(2).any(|w| w[1] < w[0]) || !times.iter().all(|v| v.is_finite()) || !values.iter().all(|v| angle(*v)) {
-                    return bad("times", "times must be finite and increasing, values finite and within 100 rad");
+                if times.windows(2).any(|w| w[1] < w[0])
+                    || !times.iter().all(|v| v.is_finite())
+                    || !values.iter().all(|v| angle(*v))
+                {
+                    return bad(
+                        "times",
+                        "times must be finite and increasing, values finite and within 100 rad",
+                    );
                 }
             }
-            Self::Multisine { rms, f_low, f_high, components, .. } => {
+            Self::Multisine {
+                rms,
+                f_low,
+                f_high,
+                components,
+                ..
+            } => {
                 if !(angle(*rms) && *rms >= 0.0) {
                     return bad("rms", "must be finite, >= 0 and within 100 rad");
                 }
@@ -249,44 +319,105 @@ impl Reference {
     /// Position, velocity and acceleration at `t` (s).
     pub fn eval(&self, t: f64) -> RefSample {
         match self {
-            Self::Sine { amplitude, freq_hz, phase, offset } => {
+            Self::Sine {
+                amplitude,
+                freq_hz,
+                phase,
+                offset,
+            } => {
                 let mut s = sinusoid(*amplitude, TAU * freq_hz, *phase, t);
                 s.pos += offset;
                 s
             }
-            Self::Cosine { amplitude, freq_hz, phase, offset } => {
+            Self::Cosine {
+                amplitude,
+                freq_hz,
+                phase,
+                offset,
+            } => {
                 let mut s = sinusoid(*amplitude, TAU * freq_hz, phase + 0.5 * PI, t);
                 s.pos += offset;
                 s
             }
-            Self::Pulse { amplitude, period, duty, rise } => {
+            Self::Pulse {
+                amplitude,
+                period,
+                duty,
+                rise,
+            } => {
                 let tau = t.rem_euclid(*period);
                 let high = duty * period;
                 if *rise <= 0.0 {
-                    return RefSample { pos: if tau < high { *amplitude } else { -amplitude }, vel: 0.0, acc: 0.0 };
+                    return RefSample {
+                        pos: if tau < high { *amplitude } else { -amplitude },
+                        vel: 0.0,
+                        acc: 0.0,
+                    };
                 }
                 // rising edge at tau = 0 (from -A to +A), falling edge at tau = high
-                let (u, sign) = if tau < high { (tau / rise, 1.0) } else { ((tau - high) / rise, -1.0) };
+                let (u, sign) = if tau < high {
+                    (tau / rise, 1.0)
+                } else {
+                    ((tau - high) / rise, -1.0)
+                };
                 let (v, dv, ddv) = smooth_edge(u);
                 let a = *amplitude;
-                RefSample { pos: sign * (-a + 2.0 * a * v), vel: sign * 2.0 * a * dv / rise, acc: sign * 2.0 * a * ddv / (rise * rise) }
+                RefSample {
+                    pos: sign * (-a + 2.0 * a * v),
+                    vel: sign * 2.0 * a * dv / rise,
+                    acc: sign * 2.0 * a * ddv / (rise * rise),
+                }
             }
-            Self::Chirp { amplitude, f0, f1, duration, cosine } => {
-                Self::Sweep { amp_start: *amplitude, amp_end: *amplitude, f0: *f0, f1: *f1, duration: *duration, cosine: *cosine }.eval(t)
+            Self::Chirp {
+                amplitude,
+                f0,
+                f1,
+                duration,
+                cosine,
+            } => Self::Sweep {
+                amp_start: *amplitude,
+                amp_end: *amplitude,
+                f0: *f0,
+                f1: *f1,
+                duration: *duration,
+                cosine: *cosine,
             }
-            Self::Sweep { amp_start, amp_end, f0, f1, duration, cosine } => {
+            .eval(t),
+            Self::Sweep {
+                amp_start,
+                amp_end,
+                f0,
+                f1,
+                duration,
+                cosine,
+            } => {
                 let k = (f1 - f0) / duration; // Hz/s
                 let tc = t.min(*duration);
                 // phase, its rate and acceleration (continuing at f1 after the sweep)
                 let (phi, dphi, ddphi) = if t <= *duration {
                     (TAU * (f0 * t + 0.5 * k * t * t), TAU * (f0 + k * t), TAU * k)
                 } else {
-                    (TAU * (f0 * duration + 0.5 * k * duration * duration + f1 * (t - duration)), TAU * f1, 0.0)
+                    (
+                        TAU * (f0 * duration + 0.5 * k * duration * duration + f1 * (t - duration)),
+                        TAU * f1,
+                        0.0,
+                    )
                 };
-                let (a, da) = if t <= *duration { (amp_start + (amp_end - amp_start) * tc / duration, (amp_end - amp_start) / duration) } else { (*amp_end, 0.0) };
+                let (a, da) = if t <= *duration {
+                    (
+                        amp_start + (amp_end - amp_start) * tc / duration,
+                        (amp_end - amp_start) / duration,
+                    )
+                } else {
+                    (*amp_end, 0.0)
+                };
                 let phi = if *cosine { phi + 0.5 * PI } else { phi };
                 let (s, c) = phi.sin_cos();
-                RefSample { pos: a * s, vel: da * s + a * c * dphi, acc: 2.0 * da * c * dphi + a * (c * ddphi - s * dphi * dphi) }
+                RefSample {
+                    pos: a * s,
+                    vel: da * s + a * c * dphi,
+                    acc: 2.0 * da * c * dphi + a * (c * ddphi - s * dphi * dphi),
+                }
             }
             Self::Steps { times, values, rise } => {
                 let mut out = RefSample::default();
@@ -301,13 +432,23 @@ impl Reference {
                 }
                 out
             }
-            Self::Multisine { rms, f_low, f_high, components, seed } => {
+            Self::Multisine {
+                rms,
+                f_low,
+                f_high,
+                components,
+                seed,
+            } => {
                 let mut rng = ChaCha8Rng::seed_from_u64(*seed);
                 let n = *components;
                 let a = rms * (2.0 / n as f64).sqrt();
                 let mut out = RefSample::default();
                 for i in 0..n {
-                    let f = if n == 1 { *f_low } else { f_low + (f_high - f_low) * i as f64 / (n - 1) as f64 };
+                    let f = if n == 1 {
+                        *f_low
+                    } else {
+                        f_low + (f_high - f_low) * i as f64 / (n - 1) as f64
+                    };
                     let phase = rng.random::<f64>() * TAU;
                     let s = sinusoid(a, TAU * f, phase, t);
                     out.pos += s.pos;
@@ -316,7 +457,11 @@ impl Reference {
                 }
                 out
             }
-            Self::Constant { value } => RefSample { pos: *value, vel: 0.0, acc: 0.0 },
+            Self::Constant { value } => RefSample {
+                pos: *value,
+                vel: 0.0,
+                acc: 0.0,
+            },
         }
     }
 
@@ -325,7 +470,9 @@ impl Reference {
     pub fn frequency(&self, t: f64) -> Option<f64> {
         match self {
             Self::Sine { freq_hz, .. } | Self::Cosine { freq_hz, .. } => Some(*freq_hz),
-            Self::Chirp { f0, f1, duration, .. } | Self::Sweep { f0, f1, duration, .. } => Some(f0 + (f1 - f0) * t.min(*duration) / duration),
+            Self::Chirp { f0, f1, duration, .. } | Self::Sweep { f0, f1, duration, .. } => {
+                Some(f0 + (f1 - f0) * t.min(*duration) / duration)
+            }
             _ => None,
         }
     }
@@ -336,7 +483,20 @@ impl Reference {
         match self {
             Self::Sine { freq_hz, phase, .. } => Some(TAU * freq_hz * t + phase),
             Self::Cosine { freq_hz, phase, .. } => Some(TAU * freq_hz * t + phase + 0.5 * PI),
-            Self::Chirp { f0, f1, duration, cosine, .. } | Self::Sweep { f0, f1, duration, cosine, .. } => {
+            Self::Chirp {
+                f0,
+                f1,
+                duration,
+                cosine,
+                ..
+            }
+            | Self::Sweep {
+                f0,
+                f1,
+                duration,
+                cosine,
+                ..
+            } => {
                 let k = (f1 - f0) / duration;
                 let phi = if t <= *duration {
                     TAU * (f0 * t + 0.5 * k * t * t)
@@ -352,8 +512,16 @@ impl Reference {
     /// The amplitude at `t` (chirps, sweeps, sinusoids, pulses), rad.
     pub fn amplitude(&self, t: f64) -> Option<f64> {
         match self {
-            Self::Sine { amplitude, .. } | Self::Cosine { amplitude, .. } | Self::Chirp { amplitude, .. } | Self::Pulse { amplitude, .. } => Some(amplitude.abs()),
-            Self::Sweep { amp_start, amp_end, duration, .. } => Some((amp_start + (amp_end - amp_start) * t.min(*duration) / duration).abs()),
+            Self::Sine { amplitude, .. }
+            | Self::Cosine { amplitude, .. }
+            | Self::Chirp { amplitude, .. }
+            | Self::Pulse { amplitude, .. } => Some(amplitude.abs()),
+            Self::Sweep {
+                amp_start,
+                amp_end,
+                duration,
+                ..
+            } => Some((amp_start + (amp_end - amp_start) * t.min(*duration) / duration).abs()),
             _ => None,
         }
     }
@@ -373,14 +541,31 @@ impl AxisReferences {
     /// Reference Set `k` of the paper (k = 1..5): 5° azimuth sine and 5° elevation cosine at k Hz.
     pub fn paper_set(k: u32) -> Self {
         let a = 5f64.to_radians();
-        Self { azimuth: Reference::sine(a, k as f64), elevation: Reference::cosine(a, k as f64) }
+        Self {
+            azimuth: Reference::sine(a, k as f64),
+            elevation: Reference::cosine(a, k as f64),
+        }
     }
     /// The paper's training sweep: 30°→1° azimuth (sine), 15°→1° elevation (cosine, as the
     /// reference sets), 0.5→5 Hz over `duration` s.
     pub fn training_sweep(duration: f64) -> Self {
         Self {
-            azimuth: Reference::Sweep { amp_start: 30f64.to_radians(), amp_end: 1f64.to_radians(), f0: 0.5, f1: 5.0, duration, cosine: false },
-            elevation: Reference::Sweep { amp_start: 15f64.to_radians(), amp_end: 1f64.to_radians(), f0: 0.5, f1: 5.0, duration, cosine: true },
+            azimuth: Reference::Sweep {
+                amp_start: 30f64.to_radians(),
+                amp_end: 1f64.to_radians(),
+                f0: 0.5,
+                f1: 5.0,
+                duration,
+                cosine: false,
+            },
+            elevation: Reference::Sweep {
+                amp_start: 15f64.to_radians(),
+                amp_end: 1f64.to_radians(),
+                f0: 0.5,
+                f1: 5.0,
+                duration,
+                cosine: true,
+            },
         }
     }
     /// Validate both.
@@ -400,13 +585,46 @@ mod tests {
 
     fn all() -> Vec<Reference> {
         vec![
-            Reference::Sine { amplitude: 0.1, freq_hz: 2.0, phase: 0.3, offset: 0.05 },
+            Reference::Sine {
+                amplitude: 0.1,
+                freq_hz: 2.0,
+                phase: 0.3,
+                offset: 0.05,
+            },
             Reference::cosine(0.2, 1.5),
-            Reference::Pulse { amplitude: 0.05, period: 2.0, duty: 0.5, rise: 0.05 },
-            Reference::Chirp { amplitude: 0.02, f0: 0.0, f1: 20.0, duration: 10.0, cosine: false },
-            Reference::Sweep { amp_start: 0.5, amp_end: 0.02, f0: 0.5, f1: 5.0, duration: 20.0, cosine: true },
-            Reference::Steps { times: vec![0.5, 1.2], values: vec![0.1, -0.05], rise: 0.1 },
-            Reference::Multisine { rms: 0.05, f_low: 0.2, f_high: 3.0, components: 12, seed: 4 },
+            Reference::Pulse {
+                amplitude: 0.05,
+                period: 2.0,
+                duty: 0.5,
+                rise: 0.05,
+            },
+            Reference::Chirp {
+                amplitude: 0.02,
+                f0: 0.0,
+                f1: 20.0,
+                duration: 10.0,
+                cosine: false,
+            },
+            Reference::Sweep {
+                amp_start: 0.5,
+                amp_end: 0.02,
+                f0: 0.5,
+                f1: 5.0,
+                duration: 20.0,
+                cosine: true,
+            },
+            Reference::Steps {
+                times: vec![0.5, 1.2],
+                values: vec![0.1, -0.05],
+                rise: 0.1,
+            },
+            Reference::Multisine {
+                rms: 0.05,
+                f_low: 0.2,
+                f_high: 3.0,
+                components: 12,
+                seed: 4,
+            },
         ]
     }
 
@@ -420,15 +638,29 @@ mod tests {
                 let (p, m, c) = (r.eval(t + h), r.eval(t - h), r.eval(t));
                 let vel = (p.pos - m.pos) / (2.0 * h);
                 let acc = (p.vel - m.vel) / (2.0 * h);
-                assert!((vel - c.vel).abs() < 1e-5 * (1.0 + c.vel.abs()), "{r:?} at {t}: vel {vel} vs {}", c.vel);
-                assert!((acc - c.acc).abs() < 1e-4 * (1.0 + c.acc.abs()), "{r:?} at {t}: acc {acc} vs {}", c.acc);
+                assert!(
+                    (vel - c.vel).abs() < 1e-5 * (1.0 + c.vel.abs()),
+                    "{r:?} at {t}: vel {vel} vs {}",
+                    c.vel
+                );
+                assert!(
+                    (acc - c.acc).abs() < 1e-4 * (1.0 + c.acc.abs()),
+                    "{r:?} at {t}: acc {acc} vs {}",
+                    c.acc
+                );
             }
         }
     }
 
     #[test]
     fn chirp_instantaneous_frequency() {
-        let r = Reference::Chirp { amplitude: 1.0, f0: 0.0, f1: 20.0, duration: 10.0, cosine: false };
+        let r = Reference::Chirp {
+            amplitude: 1.0,
+            f0: 0.0,
+            f1: 20.0,
+            duration: 10.0,
+            cosine: false,
+        };
         // the phase rate / (2 pi) equals f0 + (f1 - f0) t / T: count zero crossings in windows
         for (t0, f_expected) in [(2.5, 5.0), (5.0, 10.0), (7.5, 15.0)] {
             let dt = 1e-5;

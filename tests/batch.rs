@@ -5,7 +5,9 @@ use gimbal_gym::batch::{AutoReset, Batch, Outputs};
 use gimbal_gym::task::{Env, TaskConfig, TaskKind};
 
 fn actions(n: usize, k: usize) -> Vec<f64> {
-    (0..2 * n).map(|j| (0.3 * ((k * 7 + j * 13) as f64).sin()).clamp(-1.0, 1.0)).collect()
+    (0..2 * n)
+        .map(|j| (0.3 * ((k * 7 + j * 13) as f64).sin()).clamp(-1.0, 1.0))
+        .collect()
 }
 
 fn rollout(cfg: &TaskConfig, n: usize, threads: usize, steps: usize) -> Vec<(Vec<f32>, Vec<f64>)> {
@@ -22,7 +24,11 @@ fn rollout(cfg: &TaskConfig, n: usize, threads: usize, steps: usize) -> Vec<(Vec
 
 #[test]
 fn identical_for_any_thread_count() {
-    let cfg = TaskConfig { episode_steps: 40, randomization: gimbal_gym::randomize::RandomizationSpec::preset("wide").unwrap(), ..TaskConfig::default() };
+    let cfg = TaskConfig {
+        episode_steps: 40,
+        randomization: gimbal_gym::randomize::RandomizationSpec::preset("wide").unwrap(),
+        ..TaskConfig::default()
+    };
     let a = rollout(&cfg, 100, 1, 90);
     let b = rollout(&cfg, 100, 2, 90);
     assert!(a == b, "thread count changed the results");
@@ -31,7 +37,11 @@ fn identical_for_any_thread_count() {
 #[test]
 fn sub_env_equals_single_env_with_offset_seed() {
     for task in [TaskKind::Compensation, TaskKind::Tracking, TaskKind::Stabilization] {
-        let cfg = TaskConfig { episode_steps: 30, randomization: gimbal_gym::randomize::RandomizationSpec::preset("wide").unwrap(), ..TaskConfig::for_task(task) };
+        let cfg = TaskConfig {
+            episode_steps: 30,
+            randomization: gimbal_gym::randomize::RandomizationSpec::preset("wide").unwrap(),
+            ..TaskConfig::for_task(task)
+        };
         let n = 8;
         let mut b = Batch::new(&cfg, n, AutoReset::NextStep, Some(1)).unwrap();
         let mut out = Outputs::new(n, b.obs_dim());
@@ -70,7 +80,10 @@ fn sub_env_equals_single_env_with_offset_seed() {
 
 #[test]
 fn same_step_keeps_final_observation_and_disabled_needs_masked_reset() {
-    let cfg = TaskConfig { episode_steps: 5, ..TaskConfig::default() };
+    let cfg = TaskConfig {
+        episode_steps: 5,
+        ..TaskConfig::default()
+    };
     let n = 3;
     let mut b = Batch::new(&cfg, n, AutoReset::SameStep, Some(1)).unwrap();
     let mut out = Outputs::new(n, b.obs_dim());
@@ -84,9 +97,17 @@ fn same_step_keeps_final_observation_and_disabled_needs_masked_reset() {
         assert_eq!(out.has_final[0], k == 4);
     }
     let d = b.obs_dim();
-    assert_eq!(&out.final_obs[..d], single.obs(), "final_obs is the last observation of the episode");
+    assert_eq!(
+        &out.final_obs[..d],
+        single.obs(),
+        "final_obs is the last observation of the episode"
+    );
     single.reset(None).unwrap();
-    assert_eq!(&out.obs[..d], single.obs(), "obs is the first observation of the next episode");
+    assert_eq!(
+        &out.obs[..d],
+        single.obs(),
+        "obs is the first observation of the next episode"
+    );
 
     let mut b = Batch::new(&cfg, n, AutoReset::Disabled, Some(1)).unwrap();
     let mut out = Outputs::new(n, b.obs_dim());
@@ -95,7 +116,10 @@ fn same_step_keeps_final_observation_and_disabled_needs_masked_reset() {
         b.step(&vec![0.0; 2 * n], &mut out.view()).unwrap();
     }
     assert!(out.truncated.iter().all(|t| *t));
-    assert!(b.step(&vec![0.0; 2 * n], &mut out.view()).is_err(), "stepping ended envs under DISABLED is an error");
+    assert!(
+        b.step(&vec![0.0; 2 * n], &mut out.view()).is_err(),
+        "stepping ended envs under DISABLED is an error"
+    );
     b.reset(None, Some(&[true, false, true]), &mut out.view()).unwrap();
     assert!(!b.env(0).needs_reset() && b.env(1).needs_reset());
     b.reset(None, Some(&[false, true, false]), &mut out.view()).unwrap();
@@ -112,7 +136,11 @@ fn bad_actions_and_divergence() {
     assert!(b.step(&[0.0, 0.0, 0.0], &mut out.view()).is_err());
     // an absurd disturbance makes the plant diverge: truncated, flagged, finite
     let spec = gimbal_gym::randomize::RandomizationSpec::from_json(r#"{"disturbance": {"paper_scale": 1e7}}"#).unwrap();
-    let cfg = TaskConfig { randomization: spec, task: TaskKind::Tracking, ..TaskConfig::default() };
+    let cfg = TaskConfig {
+        randomization: spec,
+        task: TaskKind::Tracking,
+        ..TaskConfig::default()
+    };
     let mut b = Batch::new(&cfg, 1, AutoReset::NextStep, Some(1)).unwrap();
     let mut out = Outputs::new(1, b.obs_dim());
     b.reset(Some(0), None, &mut out.view()).unwrap();

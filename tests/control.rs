@@ -1,11 +1,11 @@
 //! Controllers against analytic expectations: the cascaded PID on a double integrator, the ESO's
 //! convergence at its designed bandwidth, anti-windup, and the tuned defaults.
 
+use gimbal_gym::control::adrc::AdrcConfig;
 use gimbal_gym::control::adrc::Eso;
 use gimbal_gym::control::pid::{Pid, PidConfig};
-use gimbal_gym::control::tune::{TuningProblem};
+use gimbal_gym::control::tune::TuningProblem;
 use gimbal_gym::control::{ControlInput, Controller, ControllerConfig};
-use gimbal_gym::control::adrc::AdrcConfig;
 use gimbal_gym::math::Vec2;
 use gimbal_gym::plant::actuator::Actuation;
 use gimbal_gym::plant::sensors::{Measurement, SensorConfig};
@@ -30,7 +30,11 @@ fn double_integrator_plant() -> Plant {
 /// (the eigenvalues of A) are stable.
 #[test]
 fn pid_on_double_integrator_matches_the_sampled_closed_loop() {
-    let cfg = PidConfig { acc_limit: [1e6; 2], torque_limit: [1e3; 2], ..PidConfig::default() };
+    let cfg = PidConfig {
+        acc_limit: [1e6; 2],
+        torque_limit: [1e3; 2],
+        ..PidConfig::default()
+    };
     let dt = cfg.dt;
     let g = cfg.azimuth;
     let mut pid = Pid::new(cfg).unwrap();
@@ -40,7 +44,8 @@ fn pid_on_double_integrator_matches_the_sampled_closed_loop() {
     // a_k = kv (kp (r - q) - q_dot) + ki I ; I_{k+1} = I_k + (kp (r - q) - q_dot) dt
     let (kp, kv, ki) = (g.kp, g.kv, g.ki);
     let a_row = Vector3::new(-kv * kp, -kv, ki);
-    let a = Matrix3::new(1.0, dt, 0.0, 0.0, 1.0, 0.0, -kp * dt, -dt, 1.0) + Vector3::new(0.5 * dt * dt, dt, 0.0) * a_row.transpose();
+    let a = Matrix3::new(1.0, dt, 0.0, 0.0, 1.0, 0.0, -kp * dt, -dt, 1.0)
+        + Vector3::new(0.5 * dt * dt, dt, 0.0) * a_row.transpose();
     let b = Vector3::new(0.5 * dt * dt * kv * kp, dt * kv * kp, kp * dt);
     let poles = a.complex_eigenvalues();
     assert!(poles.iter().all(|p| p.norm() < 1.0), "unstable poles {poles:?}");
@@ -48,15 +53,37 @@ fn pid_on_double_integrator_matches_the_sampled_closed_loop() {
     let mut overshoot: f64 = 0.0;
     for k in 0..1500 {
         let m = *plant.signals();
-        let r = [RefSample { pos: step, vel: 0.0, acc: 0.0 }, RefSample::default()];
-        let u = pid.step(&ControlInput { t: k as f64 * dt, reference: r, measured: &m.measured }).unwrap();
+        let r = [
+            RefSample {
+                pos: step,
+                vel: 0.0,
+                acc: 0.0,
+            },
+            RefSample::default(),
+        ];
+        let u = pid
+            .step(&ControlInput {
+                t: k as f64 * dt,
+                reference: r,
+                measured: &m.measured,
+            })
+            .unwrap();
         let x = plant.step(&u).unwrap().state;
         z = a * z + b * step;
-        assert!((x.psi - z[0]).abs() < 1e-6 * step + 1e-9, "step {k}: simulated {} vs analytic {}", x.psi, z[0]);
+        assert!(
+            (x.psi - z[0]).abs() < 1e-6 * step + 1e-9,
+            "step {k}: simulated {} vs analytic {}",
+            x.psi,
+            z[0]
+        );
         overshoot = overshoot.max(x.psi - step);
     }
     assert!((z[0] - step).abs() < 1e-3 * step, "steady-state error {}", z[0] - step);
-    println!("PID closed-loop poles {:?}, overshoot {:.1}%", poles.iter().map(|p| format!("{:.4}", p.norm())).collect::<Vec<_>>(), 100.0 * overshoot / step);
+    println!(
+        "PID closed-loop poles {:?}, overshoot {:.1}%",
+        poles.iter().map(|p| format!("{:.4}", p.norm())).collect::<Vec<_>>(),
+        100.0 * overshoot / step
+    );
 }
 
 /// The ESO's estimate of a constant disturbance converges like its triple pole at `-wo`:
@@ -70,7 +97,12 @@ fn eso_estimates_a_constant_disturbance_at_its_bandwidth() {
         let t = k as f64 * dt;
         eso.update(0.0, 0.5 * d * (t - dt) * (t - dt)); // y of y_dd = d sampled at the period start
         let expected = d * (1.0 + wo * t + 0.5 * (wo * t).powi(2)) * (-wo * t).exp();
-        assert!(((d - eso.z[2]) - expected).abs() < 0.03 * d, "t {t}: error {} vs {}", d - eso.z[2], expected);
+        assert!(
+            ((d - eso.z[2]) - expected).abs() < 0.03 * d,
+            "t {t}: error {} vs {}",
+            d - eso.z[2],
+            expected
+        );
     }
     // a sampled (staircase) measurement leaves a bias of order wo dt
     assert!((eso.z[2] - d).abs() < 1e-2 * d, "final estimate {} vs {d}", eso.z[2]);
@@ -79,22 +111,58 @@ fn eso_estimates_a_constant_disturbance_at_its_bandwidth() {
 /// Anti-windup: with the torque limited for a long time the integrator stays bounded.
 #[test]
 fn anti_windup_bounds_the_integrator() {
-    let cfg = PidConfig { torque_limit: [0.01, 0.01], ..PidConfig::default() };
+    let cfg = PidConfig {
+        torque_limit: [0.01, 0.01],
+        ..PidConfig::default()
+    };
     let mut pid = Pid::new(cfg.clone()).unwrap();
     let m = Measurement::default();
-    let r = [RefSample { pos: 0.5, vel: 0.0, acc: 0.0 }, RefSample { pos: -0.5, vel: 0.0, acc: 0.0 }];
+    let r = [
+        RefSample {
+            pos: 0.5,
+            vel: 0.0,
+            acc: 0.0,
+        },
+        RefSample {
+            pos: -0.5,
+            vel: 0.0,
+            acc: 0.0,
+        },
+    ];
     for k in 0..2000 {
-        let u = pid.step(&ControlInput { t: k as f64 * 1e-3, reference: r, measured: &m }).unwrap();
+        let u = pid
+            .step(&ControlInput {
+                t: k as f64 * 1e-3,
+                reference: r,
+                measured: &m,
+            })
+            .unwrap();
         assert!(u.x.abs() <= 0.01 && u.y.abs() <= 0.01);
     }
     // without anti-windup the integral would be kp * 0.5 * 2 s
     let unbounded = cfg.azimuth.kp * 0.5 * 2.0;
-    assert!(pid.integral()[0].abs() < 1e-9 * unbounded && pid.integral()[1].abs() < 1e-9 * unbounded, "{:?}", pid.integral());
+    assert!(
+        pid.integral()[0].abs() < 1e-9 * unbounded && pid.integral()[1].abs() < 1e-9 * unbounded,
+        "{:?}",
+        pid.integral()
+    );
     // unsaturated, it integrates
     let mut free = Pid::new(PidConfig::default()).unwrap();
-    let small = [RefSample { pos: 1e-4, vel: 0.0, acc: 0.0 }, RefSample::default()];
+    let small = [
+        RefSample {
+            pos: 1e-4,
+            vel: 0.0,
+            acc: 0.0,
+        },
+        RefSample::default(),
+    ];
     for _ in 0..10 {
-        free.step(&ControlInput { t: 0.0, reference: small, measured: &m }).unwrap();
+        free.step(&ControlInput {
+            t: 0.0,
+            reference: small,
+            measured: &m,
+        })
+        .unwrap();
     }
     assert!(free.integral()[0] > 0.0);
     let _ = Vec2::zeros();
@@ -132,7 +200,10 @@ fn tuned_defaults_are_a_local_optimum() {
                 a.wo *= f
             }
             let j = problem.cost(&ControllerConfig::Adrc(c));
-            assert!(j >= base - 1e-6 * base, "ADRC bandwidth {i} x{f}: cost {j} < default {base}");
+            assert!(
+                j >= base - 1e-6 * base,
+                "ADRC bandwidth {i} x{f}: cost {j} < default {base}"
+            );
         }
     }
 }
@@ -142,14 +213,32 @@ fn tuned_defaults_are_a_local_optimum() {
 fn ramp_errors(c: &mut dyn Controller, v: f64, steps: usize) -> Vec<f64> {
     let dt = 1e-3;
     let mut plant = double_integrator_plant();
-    plant.reset(State { psi_dot: v, ..State::default() }).unwrap();
+    plant
+        .reset(State {
+            psi_dot: v,
+            ..State::default()
+        })
+        .unwrap();
     c.reset();
     let mut out = Vec::with_capacity(steps);
     for k in 0..steps {
         let t = k as f64 * dt;
         let m = *plant.signals();
-        let r = [RefSample { pos: v * t, vel: v, acc: 0.0 }, RefSample::default()];
-        let u = c.step(&ControlInput { t, reference: r, measured: &m.measured }).unwrap();
+        let r = [
+            RefSample {
+                pos: v * t,
+                vel: v,
+                acc: 0.0,
+            },
+            RefSample::default(),
+        ];
+        let u = c
+            .step(&ControlInput {
+                t,
+                reference: r,
+                measured: &m.measured,
+            })
+            .unwrap();
         let x = plant.step(&u).unwrap().state;
         out.push(v * (t + dt) - x.psi);
     }
@@ -162,14 +251,29 @@ fn ramp_errors(c: &mut dyn Controller, v: f64, steps: usize) -> Vec<f64> {
 #[test]
 fn pid_feedforward_switch_ramp_error() {
     let v = 0.2;
-    let base = PidConfig { acc_limit: [1e6; 2], torque_limit: [1e3; 2], ..PidConfig::default() };
+    let base = PidConfig {
+        acc_limit: [1e6; 2],
+        torque_limit: [1e3; 2],
+        ..PidConfig::default()
+    };
     let with = ramp_errors(&mut Pid::new(base.clone()).unwrap(), v, 3000);
-    assert!(with.iter().all(|e| e.abs() < 1e-12), "feedforward: max error {:e}", with.iter().fold(0.0f64, |m, e| m.max(e.abs())));
-    let cfg = PidConfig { feedforward: false, ..base };
+    assert!(
+        with.iter().all(|e| e.abs() < 1e-12),
+        "feedforward: max error {:e}",
+        with.iter().fold(0.0f64, |m, e| m.max(e.abs()))
+    );
+    let cfg = PidConfig {
+        feedforward: false,
+        ..base
+    };
     let kp = cfg.azimuth.kp;
     let without = ramp_errors(&mut Pid::new(cfg).unwrap(), v, 3000);
     let e_ss = *without.last().unwrap();
-    assert!((e_ss - v / kp).abs() < 1e-3 * v / kp, "steady ramp error {e_ss} vs v / kp = {}", v / kp);
+    assert!(
+        (e_ss - v / kp).abs() < 1e-3 * v / kp,
+        "steady ramp error {e_ss} vs v / kp = {}",
+        v / kp
+    );
 }
 
 /// Reference feedforward, ADRC: on the double integrator the full law follows a ramp with only
@@ -179,16 +283,30 @@ fn pid_feedforward_switch_ramp_error() {
 #[test]
 fn adrc_setpoint_law_ramp_error() {
     let v = 0.2;
-    let base = AdrcConfig { acc_limit: [1e6; 2], torque_limit: [1e3; 2], ..AdrcConfig::default() };
+    let base = AdrcConfig {
+        acc_limit: [1e6; 2],
+        torque_limit: [1e3; 2],
+        ..AdrcConfig::default()
+    };
     let with = ramp_errors(ControllerConfig::Adrc(base.clone()).build().unwrap().as_mut(), v, 3000);
-    let cfg = AdrcConfig { feedforward: false, ..base };
+    let cfg = AdrcConfig {
+        feedforward: false,
+        ..base
+    };
     let wc = cfg.azimuth.wc;
     let without = ramp_errors(ControllerConfig::Adrc(cfg).build().unwrap().as_mut(), v, 3000);
     let (e_ff, e_sp) = (*with.last().unwrap(), *without.last().unwrap());
-    println!("ramp errors: feedforward {e_ff:e}, setpoint law {e_sp:e}, 2 v / wc = {:e}", 2.0 * v / wc);
+    println!(
+        "ramp errors: feedforward {e_ff:e}, setpoint law {e_sp:e}, 2 v / wc = {:e}",
+        2.0 * v / wc
+    );
     // the sampling error is the same in both (the loop is linear): it cancels in the difference
     assert!(e_ff.abs() < 0.2 * 2.0 * v / wc, "feedforward: steady ramp error {e_ff}");
-    assert!(((e_sp - e_ff) - 2.0 * v / wc).abs() < 1e-9 * 2.0 * v / wc, "setpoint law: {e_sp} - {e_ff} vs 2 v / wc = {}", 2.0 * v / wc);
+    assert!(
+        ((e_sp - e_ff) - 2.0 * v / wc).abs() < 1e-9 * 2.0 * v / wc,
+        "setpoint law: {e_sp} - {e_ff} vs 2 v / wc = {}",
+        2.0 * v / wc
+    );
 }
 
 /// The paper regime's PID preset meets the paper's reported responses (the calibration points
@@ -212,10 +330,19 @@ fn paper_regime_pid_meets_its_calibration_points() {
             "fig17a_bw" => 0.06,
             _ => 0.03,
         };
-        assert!((ours / r.paper - 1.0).abs() < tol, "{}: ours {ours} vs the paper's {} ({})", r.id, r.paper, r.source);
+        assert!(
+            (ours / r.paper - 1.0).abs() < tol,
+            "{}: ours {ours} vs the paper's {} ({})",
+            r.id,
+            r.paper,
+            r.source
+        );
         println!("{} ({}): paper {} ours {ours:.4}", r.id, r.axis, r.paper);
     }
     let tuned = calibration(&problem, &preset("pid", Regime::Tuned).unwrap()).unwrap();
     let by_id = |id: &str| tuned.iter().find(|r| r.id == id).unwrap().ours;
-    assert!(by_id("fig16").unwrap() > 4.99 && by_id("fig17a").unwrap() > 0.99, "tuned: {tuned:?}");
+    assert!(
+        by_id("fig16").unwrap() > 4.99 && by_id("fig17a").unwrap() > 0.99,
+        "tuned: {tuned:?}"
+    );
 }

@@ -89,8 +89,18 @@ fn drive_signs() {
         assert!(qdd.y * pitch_sign > 0.0, "{f:?}: +T_e gave theta_dd = {}", qdd.y);
         // A joint friction torque opposes the drive: T_e = T_frm gives no pitch acceleration
         // (balanced gimbal at rest).
-        let (qdd, _) = forward(&model, &x, &Vec2::new(0.05, 0.1), &BaseMotion::STATIC, &Vec2::new(0.05, 0.1)).unwrap();
-        assert!(qdd.norm() < 1e-12, "{f:?}: friction equal to the drive left qdd = {qdd}");
+        let (qdd, _) = forward(
+            &model,
+            &x,
+            &Vec2::new(0.05, 0.1),
+            &BaseMotion::STATIC,
+            &Vec2::new(0.05, 0.1),
+        )
+        .unwrap();
+        assert!(
+            qdd.norm() < 1e-12,
+            "{f:?}: friction equal to the drive left qdd = {qdd}"
+        );
     }
 }
 
@@ -99,7 +109,14 @@ fn drive_signs() {
 #[test]
 fn yaw_acceleration_magnitude_at_rest() {
     let model = Model::new(&Params::paper().ideal(), Formulation::Consistent).unwrap();
-    let (qdd, _) = forward(&model, &State::default(), &Vec2::new(0.1, 0.0), &BaseMotion::STATIC, &Vec2::zeros()).unwrap();
+    let (qdd, _) = forward(
+        &model,
+        &State::default(),
+        &Vec2::new(0.1, 0.0),
+        &BaseMotion::STATIC,
+        &Vec2::zeros(),
+    )
+    .unwrap();
     // Both CoGs lie on the yaw axis, so the yaw inertia is J_azz + J_mzz (theta = 0).
     let j = model.j_a[(2, 2)] + model.j_m[(2, 2)];
     assert!((qdd.x - 0.1 / j).abs() < 1e-12, "{} vs {}", qdd.x, 0.1 / j);
@@ -120,7 +137,10 @@ fn formulations_agree_only_where_the_paper_is_right() {
         let t = Vec2::new(common::uniform(&mut r, -0.3, 0.3), common::uniform(&mut r, -0.3, 0.3));
         let (a, _) = forward(&consistent, &x, &t, &BaseMotion::STATIC, &Vec2::zeros()).unwrap();
         let (b, _) = forward(&paper, &x, &flip(t), &BaseMotion::STATIC, &Vec2::zeros()).unwrap();
-        assert!((a - b).norm() < 1e-9 * (1.0 + a.norm()), "static level base: {a} vs {b}");
+        assert!(
+            (a - b).norm() < 1e-9 * (1.0 + a.norm()),
+            "static level base: {a} vs {b}"
+        );
     }
     let mut max_moving: f64 = 0.0;
     let mut max_offset: f64 = 0.0;
@@ -132,11 +152,27 @@ fn formulations_agree_only_where_the_paper_is_right() {
         let (b, _) = forward(&paper, &x, &flip(t), &base, &Vec2::zeros()).unwrap();
         max_moving = max_moving.max((a - b).norm());
         let p = common::perturbed_params(&mut r, 5e-3);
-        let (a, _) = forward(&Model::new(&p, Formulation::Consistent).unwrap(), &x, &t, &BaseMotion::STATIC, &Vec2::zeros()).unwrap();
-        let (b, _) = forward(&Model::new(&p, Formulation::Paper).unwrap(), &x, &flip(t), &BaseMotion::STATIC, &Vec2::zeros()).unwrap();
+        let (a, _) = forward(
+            &Model::new(&p, Formulation::Consistent).unwrap(),
+            &x,
+            &t,
+            &BaseMotion::STATIC,
+            &Vec2::zeros(),
+        )
+        .unwrap();
+        let (b, _) = forward(
+            &Model::new(&p, Formulation::Paper).unwrap(),
+            &x,
+            &flip(t),
+            &BaseMotion::STATIC,
+            &Vec2::zeros(),
+        )
+        .unwrap();
         max_offset = max_offset.max((a - b).norm());
     }
-    println!("max |qdd_consistent - qdd_paper|: moving base {max_moving:.3} rad/s^2, CoG offsets {max_offset:.3} rad/s^2");
+    println!(
+        "max |qdd_consistent - qdd_paper|: moving base {max_moving:.3} rad/s^2, CoG offsets {max_offset:.3} rad/s^2"
+    );
     assert!(max_moving > 1.0, "moving base: {max_moving}");
     assert!(max_offset > 1.0, "CoG offsets: {max_offset}");
 }
@@ -145,11 +181,38 @@ fn formulations_agree_only_where_the_paper_is_right() {
 #[test]
 fn non_finite_inputs_are_errors() {
     let model = Model::paper_default();
-    let bad = State { psi: f64::NAN, ..State::default() };
+    let bad = State {
+        psi: f64::NAN,
+        ..State::default()
+    };
     assert!(forward(&model, &bad, &Vec2::zeros(), &BaseMotion::STATIC, &Vec2::zeros()).is_err());
-    assert!(forward(&model, &State::default(), &Vec2::new(f64::INFINITY, 0.0), &BaseMotion::STATIC, &Vec2::zeros()).is_err());
-    assert!(inverse(&model, &State::default(), &Vec2::new(0.0, f64::NAN), &BaseMotion::STATIC, &Vec2::zeros()).is_err());
-    let base = BaseMotion { omega: gimbal_gym::math::Vec3::new(0.0, f64::NAN, 0.0), ..BaseMotion::STATIC };
+    assert!(forward(
+        &model,
+        &State::default(),
+        &Vec2::new(f64::INFINITY, 0.0),
+        &BaseMotion::STATIC,
+        &Vec2::zeros()
+    )
+    .is_err());
+    assert!(inverse(
+        &model,
+        &State::default(),
+        &Vec2::new(0.0, f64::NAN),
+        &BaseMotion::STATIC,
+        &Vec2::zeros()
+    )
+    .is_err());
+    let base = BaseMotion {
+        omega: gimbal_gym::math::Vec3::new(0.0, f64::NAN, 0.0),
+        ..BaseMotion::STATIC
+    };
     assert!(forward(&model, &State::default(), &Vec2::zeros(), &base, &Vec2::zeros()).is_err());
-    assert!(forward(&model, &State::default(), &Vec2::zeros(), &BaseMotion::STATIC, &Vec2::new(f64::NAN, 0.0)).is_err());
+    assert!(forward(
+        &model,
+        &State::default(),
+        &Vec2::zeros(),
+        &BaseMotion::STATIC,
+        &Vec2::new(f64::NAN, 0.0)
+    )
+    .is_err());
 }

@@ -15,7 +15,10 @@ fn opts(dt: f64, physics_dt: f64, current_model: CurrentModel) -> OpenLoop {
         euler321: Vec3::zeros(),
         base: ConstantAcceleration::default(),
         friction: Vec2::zeros(),
-        motors: Motors { params: [MotorParams::PAPER_YAW, MotorParams::PAPER_PITCH], current_model },
+        motors: Motors {
+            params: [MotorParams::PAPER_YAW, MotorParams::PAPER_PITCH],
+            current_model,
+        },
         reactions: false,
     }
 }
@@ -27,15 +30,28 @@ fn ideal_inverse_voltages(amp: f64, freq: f64, dt: f64, duration: f64) -> (State
     let w = 2.0 * std::f64::consts::PI * freq;
     let reference = |t: f64| {
         let (s, c) = (w * t).sin_cos();
-        (State { psi: amp * s, psi_dot: amp * w * c, theta: amp * c, theta_dot: -amp * w * s }, Vec2::new(-amp * w * w * s, -amp * w * w * c))
+        (
+            State {
+                psi: amp * s,
+                psi_dot: amp * w * c,
+                theta: amp * c,
+                theta_dot: -amp * w * s,
+            },
+            Vec2::new(-amp * w * w * s, -amp * w * w * c),
+        )
     };
     let n = (duration / dt).round() as usize;
     let mut u = Vec::with_capacity(n);
     for k in 0..n {
         // ZOH of the mid-sample torque
         let (x, qdd) = reference((k as f64 + 0.5) * dt);
-        let t = Reduced::new(&ideal, &x, &BaseMotion::STATIC, &Vec2::zeros()).unwrap().torques(&qdd);
-        u.push(Vec2::new(t2v(&MotorParams::PAPER_YAW, t.x, x.psi_dot), t2v(&MotorParams::PAPER_PITCH, t.y, x.theta_dot)));
+        let t = Reduced::new(&ideal, &x, &BaseMotion::STATIC, &Vec2::zeros())
+            .unwrap()
+            .torques(&qdd);
+        u.push(Vec2::new(
+            t2v(&MotorParams::PAPER_YAW, t.x, x.psi_dot),
+            t2v(&MotorParams::PAPER_PITCH, t.y, x.theta_dot),
+        ));
     }
     (reference(0.0).0, u)
 }
@@ -45,7 +61,9 @@ fn max_errors(a: &[State], b: &[State]) -> (f64, f64) {
     let mut rate: f64 = 0.0;
     for (x, y) in a.iter().zip(b) {
         ang = ang.max((x.psi - y.psi).abs()).max((x.theta - y.theta).abs());
-        rate = rate.max((x.psi_dot - y.psi_dot).abs()).max((x.theta_dot - y.theta_dot).abs());
+        rate = rate
+            .max((x.psi_dot - y.psi_dot).abs())
+            .max((x.theta_dot - y.theta_dot).abs());
     }
     (ang, rate)
 }
@@ -62,14 +80,39 @@ fn physics_step_convergence() {
         let i0 = Vec2::zeros();
         let mut errors = Vec::new();
         for h in [1e-3, 5e-4, 2.5e-4] {
-            let coarse = simulate(&model, x0, i0, &u, InputKind::Voltage, &opts(dt, h, CurrentModel::Exact)).unwrap();
-            let fine = simulate(&model, x0, i0, &u, InputKind::Voltage, &opts(dt, h / 10.0, CurrentModel::Exact)).unwrap();
+            let coarse = simulate(
+                &model,
+                x0,
+                i0,
+                &u,
+                InputKind::Voltage,
+                &opts(dt, h, CurrentModel::Exact),
+            )
+            .unwrap();
+            let fine = simulate(
+                &model,
+                x0,
+                i0,
+                &u,
+                InputKind::Voltage,
+                &opts(dt, h / 10.0, CurrentModel::Exact),
+            )
+            .unwrap();
             let (ang, rate) = max_errors(&coarse.states, &fine.states);
-            println!("| {:.0}°@{freq} Hz | {:.2} ms | {ang:.2e} | {rate:.2e} |", amp.to_degrees(), h * 1e3);
+            println!(
+                "| {:.0}°@{freq} Hz | {:.2} ms | {ang:.2e} | {rate:.2e} |",
+                amp.to_degrees(),
+                h * 1e3
+            );
             errors.push(ang);
         }
         // The default step is accurate to a tenth of a 16-bit encoder count (9.6e-5 rad)...
-        assert!(errors[0] < 1e-5, "{}°@{freq} Hz: {:.3e} rad at 1 ms", amp.to_degrees(), errors[0]);
+        assert!(
+            errors[0] < 1e-5,
+            "{}°@{freq} Hz: {:.3e} rad at 1 ms",
+            amp.to_degrees(),
+            errors[0]
+        );
         // ...and the error falls at least quadratically as the step shrinks (measured: ~cubic).
         assert!(errors[1] < errors[0] / 4.0 && errors[2] < errors[1] / 4.0, "{errors:?}");
     }
@@ -87,13 +130,36 @@ fn current_step_response_time_constant() {
         let mut v = Vec2::zeros();
         v[axis] = 1.0;
         let u = vec![v; n];
-        let traj = simulate(&model, State::default(), Vec2::zeros(), &u, InputKind::Voltage, &opts(h, h, CurrentModel::Exact)).unwrap();
+        let traj = simulate(
+            &model,
+            State::default(),
+            Vec2::zeros(),
+            &u,
+            InputKind::Voltage,
+            &opts(h, h, CurrentModel::Exact),
+        )
+        .unwrap();
         let i_final = 1.0 / m.r;
-        let k63 = traj.currents.iter().position(|i| i[axis] >= (1.0 - (-1f64).exp()) * i_final).unwrap();
+        let k63 = traj
+            .currents
+            .iter()
+            .position(|i| i[axis] >= (1.0 - (-1f64).exp()) * i_final)
+            .unwrap();
         let t63 = traj.t[k63];
-        assert!((t63 - tau).abs() < 0.01 * tau, "axis {axis}: t63 {t63:.3e} s vs L/R {tau:.3e} s");
+        assert!(
+            (t63 - tau).abs() < 0.01 * tau,
+            "axis {axis}: t63 {t63:.3e} s vs L/R {tau:.3e} s"
+        );
         // quasi-static current jumps at once
-        let qs = simulate(&model, State::default(), Vec2::zeros(), &u[..2], InputKind::Voltage, &opts(h, h, CurrentModel::QuasiStatic)).unwrap();
+        let qs = simulate(
+            &model,
+            State::default(),
+            Vec2::zeros(),
+            &u[..2],
+            InputKind::Voltage,
+            &opts(h, h, CurrentModel::QuasiStatic),
+        )
+        .unwrap();
         assert!((qs.currents[1][axis] - i_final).abs() < 1e-3 * i_final);
     }
 }
@@ -103,8 +169,24 @@ fn current_step_response_time_constant() {
 fn exact_current_is_stable_at_large_steps() {
     let model = Model::paper_default();
     let u = vec![Vec2::new(2.0, -1.0); 50];
-    let traj = simulate(&model, State::default(), Vec2::zeros(), &u, InputKind::Voltage, &opts(1e-3, 1e-3, CurrentModel::Exact)).unwrap();
-    let fine = simulate(&model, State::default(), Vec2::zeros(), &u, InputKind::Voltage, &opts(1e-3, 1e-5, CurrentModel::Exact)).unwrap();
+    let traj = simulate(
+        &model,
+        State::default(),
+        Vec2::zeros(),
+        &u,
+        InputKind::Voltage,
+        &opts(1e-3, 1e-3, CurrentModel::Exact),
+    )
+    .unwrap();
+    let fine = simulate(
+        &model,
+        State::default(),
+        Vec2::zeros(),
+        &u,
+        InputKind::Voltage,
+        &opts(1e-3, 1e-5, CurrentModel::Exact),
+    )
+    .unwrap();
     for (a, b) in traj.currents.iter().zip(&fine.currents) {
         assert!((a - b).norm() < 1e-4, "{a} vs {b}");
     }

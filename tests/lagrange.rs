@@ -79,7 +79,10 @@ impl Chain {
         let z = Vector3::new(c(0.0), c(0.0), c(0.0));
         let jv_a = Matrix3x2::from_columns(&[a * tilde_c(&u3) * self.r_ga, z]);
         let jw_a = Matrix3x2::from_columns(&[u3, z]);
-        let jv_m = Matrix3x2::from_columns(&[a * tilde_c(&u3) * (self.r_ma + b * self.r_gm), a * b * tilde_c(&u2) * self.r_gm]);
+        let jv_m = Matrix3x2::from_columns(&[
+            a * tilde_c(&u3) * (self.r_ma + b * self.r_gm),
+            a * b * tilde_c(&u2) * self.r_gm,
+        ]);
         let jw_m = Matrix3x2::from_columns(&[b.transpose() * u3, u2]);
         jv_a.transpose() * jv_a * self.m_a
             + jw_a.transpose() * self.j_a * jw_a
@@ -103,7 +106,10 @@ impl Chain {
         let m = self.mass(c(psi), c(theta)).map(|v| v.re);
         let dm_dpsi = self.mass(C::new(psi, H), c(theta)).map(|v| v.im / H);
         let dm_dtheta = self.mass(c(psi), C::new(theta, H)).map(|v| v.im / H);
-        let dv = Vector2::new(self.potential(C::new(psi, H), c(theta)).im / H, self.potential(c(psi), C::new(theta, H)).im / H);
+        let dv = Vector2::new(
+            self.potential(C::new(psi, H), c(theta)).im / H,
+            self.potential(c(psi), C::new(theta, H)).im / H,
+        );
         let mdot = dm_dpsi * qd.x + dm_dtheta * qd.y;
         let grad_ke = Vector2::new(0.5 * qd.dot(&(dm_dpsi * qd)), 0.5 * qd.dot(&(dm_dtheta * qd)));
         let rhs = tau - mdot * qd + grad_ke - dv;
@@ -116,15 +122,30 @@ fn lagrange_agrees_with_consistent_newton_euler() {
     let mut r = common::rng(2024);
     let mut worst: f64 = 0.0;
     for case in 0..200 {
-        let params = if case % 2 == 0 { Params::paper() } else { common::perturbed_params(&mut r, 8e-3) };
-        let euler = if case % 4 < 2 { Vec3::zeros() } else { Vec3::new(common::uniform(&mut r, -3.0, 3.0), common::uniform(&mut r, -1.2, 1.2), common::uniform(&mut r, -3.0, 3.0)) };
+        let params = if case % 2 == 0 {
+            Params::paper()
+        } else {
+            common::perturbed_params(&mut r, 8e-3)
+        };
+        let euler = if case % 4 < 2 {
+            Vec3::zeros()
+        } else {
+            Vec3::new(
+                common::uniform(&mut r, -3.0, 3.0),
+                common::uniform(&mut r, -1.2, 1.2),
+                common::uniform(&mut r, -3.0, 3.0),
+            )
+        };
         let x = common::state(&mut r);
         let torque = Vec2::new(common::uniform(&mut r, -0.5, 0.5), common::uniform(&mut r, -0.5, 0.5));
         let friction = Vec2::new(common::uniform(&mut r, -0.1, 0.1), common::uniform(&mut r, -0.1, 0.1));
         let chain = Chain::new(&params, &euler);
         let lagrange = chain.accelerations(&x, &(torque - friction));
         let model = Model::new(&params, Formulation::Consistent).unwrap();
-        let base = BaseMotion { euler321: euler, ..BaseMotion::STATIC };
+        let base = BaseMotion {
+            euler321: euler,
+            ..BaseMotion::STATIC
+        };
         let (ne, _) = forward(&model, &x, &torque, &base, &friction).unwrap();
         let err = (lagrange - ne).norm() / (1.0 + ne.norm());
         worst = worst.max(err);
@@ -144,7 +165,10 @@ fn paper_formulation_disagrees_with_lagrange_under_offsets() {
     let torque = Vec2::new(0.1, 0.1);
     let lagrange = Chain::new(&params, &euler).accelerations(&x, &torque);
     let model = Model::new(&params, Formulation::Paper).unwrap();
-    let base = BaseMotion { euler321: euler, ..BaseMotion::STATIC };
+    let base = BaseMotion {
+        euler321: euler,
+        ..BaseMotion::STATIC
+    };
     // the paper's T_e sign
     let (paper, _) = forward(&model, &x, &Vec2::new(0.1, -0.1), &base, &Vec2::zeros()).unwrap();
     assert!((lagrange - paper).norm() > 1e-2, "Lagrange {lagrange} vs paper {paper}");

@@ -3,21 +3,25 @@
 //! the input mode and the references reach the data; the limits stop training with their
 //! reason; a diverged run raises.
 
-use std::ops::ControlFlow;
 use gimbal_gym::control::mlp::Mlp;
-use gimbal_gym::learn::adam::{train_adam, AdamOptions};
 use gimbal_gym::control::mlp_comp::PidMlpConfig;
 use gimbal_gym::control::Regime;
+use gimbal_gym::learn::adam::{train_adam, AdamOptions};
 use gimbal_gym::learn::dataset::{generate, DatasetConfig, NnInput};
-use gimbal_gym::learn::{STOP_MAX_ITER, STOP_MAX_SECONDS, STOP_MIN_GRAD, STOP_MU_MAX, STOP_VALIDATION};
-use gimbal_gym::GimbalError;
 use gimbal_gym::learn::lm::{train_lm, LmOptions};
 use gimbal_gym::learn::Dataset;
-use gimbal_gym::task::{Env, ReferenceDistribution, TaskConfig};
+use gimbal_gym::learn::{STOP_MAX_ITER, STOP_MAX_SECONDS, STOP_MIN_GRAD, STOP_MU_MAX, STOP_VALIDATION};
 use gimbal_gym::reference::AxisReferences;
+use gimbal_gym::task::{Env, ReferenceDistribution, TaskConfig};
+use gimbal_gym::GimbalError;
+use std::ops::ControlFlow;
 
 fn smooth_function_data(n: usize) -> Dataset {
-    let mut d = Dataset { n_in: 2, n_out: 1, ..Dataset::default() };
+    let mut d = Dataset {
+        n_in: 2,
+        n_out: 1,
+        ..Dataset::default()
+    };
     for k in 0..n {
         let a = -1.0 + 2.0 * ((k * 37) % n) as f64 / n as f64;
         let b = -1.0 + 2.0 * ((k * 91) % n) as f64 / n as f64;
@@ -31,9 +35,22 @@ fn smooth_function_data(n: usize) -> Dataset {
 fn lm_decreases_the_loss_and_fits_a_smooth_function() {
     let data = smooth_function_data(600);
     let mut mlp = Mlp::new(&[2, 12, 12, 1], 4).unwrap();
-    let rep = train_lm(&mut mlp, &data, &LmOptions { max_iter: 150, patience: 30, ..LmOptions::default() }, |_, _, _| ControlFlow::Continue(())).unwrap();
+    let rep = train_lm(
+        &mut mlp,
+        &data,
+        &LmOptions {
+            max_iter: 150,
+            patience: 30,
+            ..LmOptions::default()
+        },
+        |_, _, _| ControlFlow::Continue(()),
+    )
+    .unwrap();
     for w in rep.history.windows(2) {
-        assert!(w[1].train_loss < w[0].train_loss, "an accepted step raised the loss: {w:?}");
+        assert!(
+            w[1].train_loss < w[0].train_loss,
+            "an accepted step raised the loss: {w:?}"
+        );
     }
     // RMS error of the fit in the target's units
     let mut se = 0.0;
@@ -46,7 +63,17 @@ fn lm_decreases_the_loss_and_fits_a_smooth_function() {
     assert!(rms < 5e-3, "RMS fit error {rms}");
     // deterministic for a seed
     let mut again = Mlp::new(&[2, 12, 12, 1], 4).unwrap();
-    train_lm(&mut again, &data, &LmOptions { max_iter: 150, patience: 30, ..LmOptions::default() }, |_, _, _| ControlFlow::Continue(())).unwrap();
+    train_lm(
+        &mut again,
+        &data,
+        &LmOptions {
+            max_iter: 150,
+            patience: 30,
+            ..LmOptions::default()
+        },
+        |_, _, _| ControlFlow::Continue(()),
+    )
+    .unwrap();
     assert_eq!(again, mlp);
 }
 
@@ -54,22 +81,54 @@ fn lm_decreases_the_loss_and_fits_a_smooth_function() {
 fn adam_trains() {
     let data = smooth_function_data(400);
     let mut mlp = Mlp::new(&[2, 12, 1], 1).unwrap();
-    let rep = train_adam(&mut mlp, &data, &AdamOptions { epochs: 300, batch_size: 32, lr: 1e-2, patience: 50, ..AdamOptions::default() }, |_, _, _| ControlFlow::Continue(())).unwrap();
+    let rep = train_adam(
+        &mut mlp,
+        &data,
+        &AdamOptions {
+            epochs: 300,
+            batch_size: 32,
+            lr: 1e-2,
+            patience: 50,
+            ..AdamOptions::default()
+        },
+        |_, _, _| ControlFlow::Continue(()),
+    )
+    .unwrap();
     let first = rep.history[0].val_loss;
-    assert!(rep.best_val_loss < 0.05 * first, "Adam: best validation loss {} from {first}", rep.best_val_loss);
+    assert!(
+        rep.best_val_loss < 0.05 * first,
+        "Adam: best validation loss {} from {first}",
+        rep.best_val_loss
+    );
 }
 
 #[test]
 fn dataset_is_deterministic_and_equals_the_env_residual() {
-    let cfg = DatasetConfig { duration: 0.5, decimate: 1, coverage_deg: vec![], ..DatasetConfig::default() };
+    let cfg = DatasetConfig {
+        duration: 0.5,
+        decimate: 1,
+        coverage_deg: vec![],
+        ..DatasetConfig::default()
+    };
     let a = generate(&cfg).unwrap();
     assert_eq!(a, generate(&cfg).unwrap());
     assert_eq!(a.len(), 500);
-    assert_eq!(generate(&DatasetConfig { duration: 0.5, ..DatasetConfig::default() }).unwrap().len(), 2000);
+    assert_eq!(
+        generate(&DatasetConfig {
+            duration: 0.5,
+            ..DatasetConfig::default()
+        })
+        .unwrap()
+        .len(),
+        2000
+    );
     // the same rollout through the environment
     let task = TaskConfig {
         episode_steps: 500,
-        reference: ReferenceDistribution { fixed: Some(AxisReferences::training_sweep(0.5)), ..ReferenceDistribution::default() },
+        reference: ReferenceDistribution {
+            fixed: Some(AxisReferences::training_sweep(0.5)),
+            ..ReferenceDistribution::default()
+        },
         ..TaskConfig::default()
     };
     let mut env = Env::new(task, 0).unwrap();
@@ -102,11 +161,25 @@ fn fnv(values: &[&[f64]]) -> u64 {
 #[test]
 fn the_default_dataset_is_bitwise_what_it_was() {
     // the tuned regime, the ideal-inverse input, the sweep plus three coverage sweeps
-    let d = generate(&DatasetConfig { duration: 0.5, ..DatasetConfig::default() }).unwrap();
+    let d = generate(&DatasetConfig {
+        duration: 0.5,
+        ..DatasetConfig::default()
+    })
+    .unwrap();
     assert_eq!(d.len(), 2000);
-    assert_eq!(fnv(&[&d.x, &d.y]), 0xb7c0_4206_e243_2707, "the default data set changed");
+    assert_eq!(
+        fnv(&[&d.x, &d.y]),
+        0xb7c0_4206_e243_2707,
+        "the default data set changed"
+    );
     // naming the defaults explicitly changes nothing
-    let explicit = DatasetConfig { duration: 0.5, regime: Regime::Tuned, controller: Some(serde_json::json!({})), nn_input: NnInput::DesiredInverse, ..DatasetConfig::default() };
+    let explicit = DatasetConfig {
+        duration: 0.5,
+        regime: Regime::Tuned,
+        controller: Some(serde_json::json!({})),
+        nn_input: NnInput::DesiredInverse,
+        ..DatasetConfig::default()
+    };
     assert_eq!(generate(&explicit).unwrap(), d);
 }
 
@@ -114,39 +187,92 @@ fn the_default_dataset_is_bitwise_what_it_was() {
 fn the_default_lm_recipe_is_bitwise_what_it_was() {
     // the CLI's default data set (measured residual, every 10th step), its first 128 rows: two
     // chunks of the parallel normal-equation sum, so the result does not depend on the threads
-    let d = generate(&DatasetConfig { residual: gimbal_gym::learn::dataset::ResidualKind::Measured, decimate: 10, ..DatasetConfig::default() }).unwrap();
-    let small = Dataset { x: d.x[..128 * 6].to_vec(), y: d.y[..128 * 2].to_vec(), n_in: 6, n_out: 2 };
+    let d = generate(&DatasetConfig {
+        residual: gimbal_gym::learn::dataset::ResidualKind::Measured,
+        decimate: 10,
+        ..DatasetConfig::default()
+    })
+    .unwrap();
+    let small = Dataset {
+        x: d.x[..128 * 6].to_vec(),
+        y: d.y[..128 * 2].to_vec(),
+        n_in: 6,
+        n_out: 2,
+    };
     let mut m = Mlp::new(&[6, 8, 2], 0).unwrap();
-    let rep = train_lm(&mut m, &small, &LmOptions { max_iter: 5, ..LmOptions::default() }, quiet).unwrap();
+    let rep = train_lm(
+        &mut m,
+        &small,
+        &LmOptions {
+            max_iter: 5,
+            ..LmOptions::default()
+        },
+        quiet,
+    )
+    .unwrap();
     assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (5, STOP_MAX_ITER));
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in m.to_json().bytes() {
         h ^= b as u64;
         h = h.wrapping_mul(0x0100_0000_01b3);
     }
-    assert_eq!(h, 0x6d8a_edca_4c06_6852, "the default LM recipe changed (value computed with main's code)");
+    assert_eq!(
+        h, 0x6d8a_edca_4c06_6852,
+        "the default LM recipe changed (value computed with main's code)"
+    );
 }
 
 #[test]
 fn the_regime_changes_the_residual_but_not_the_desired_inverse_input() {
-    let cfg = DatasetConfig { duration: 0.5, coverage_deg: vec![], ..DatasetConfig::default() };
+    let cfg = DatasetConfig {
+        duration: 0.5,
+        coverage_deg: vec![],
+        ..DatasetConfig::default()
+    };
     let tuned = generate(&cfg).unwrap();
-    let paper = generate(&DatasetConfig { regime: Regime::Paper, ..cfg.clone() }).unwrap();
+    let paper = generate(&DatasetConfig {
+        regime: Regime::Paper,
+        ..cfg.clone()
+    })
+    .unwrap();
     // the input is a function of the reference alone
     assert_eq!(paper.x, tuned.x);
     // the paper PID tracks worse, so the plant moves differently and the residual differs
-    let diff = paper.y.iter().zip(&tuned.y).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-    assert!(diff > 1e-4, "largest residual difference {diff} N m: the regime did not reach the env");
+    let diff = paper
+        .y
+        .iter()
+        .zip(&tuned.y)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        diff > 1e-4,
+        "largest residual difference {diff} N m: the regime did not reach the env"
+    );
     // a partial controller is merged over the regime's preset: a zero position gain changes it
-    let soft = generate(&DatasetConfig { regime: Regime::Paper, controller: Some(serde_json::json!({"azimuth": {"kp": 1.0}})), ..cfg.clone() }).unwrap();
+    let soft = generate(&DatasetConfig {
+        regime: Regime::Paper,
+        controller: Some(serde_json::json!({"azimuth": {"kp": 1.0}})),
+        ..cfg.clone()
+    })
+    .unwrap();
     assert_ne!(soft.y, paper.y);
-    let bad = generate(&DatasetConfig { controller: Some(serde_json::json!({"azimuth": {"kp": -1.0}})), ..cfg }).unwrap_err();
+    let bad = generate(&DatasetConfig {
+        controller: Some(serde_json::json!({"azimuth": {"kp": -1.0}})),
+        ..cfg
+    })
+    .unwrap_err();
     assert!(bad.to_string().contains("controller.azimuth.kp"), "{bad}");
 }
 
 #[test]
 fn the_pid_torque_input_is_the_envs_pid_torque() {
-    let cfg = DatasetConfig { duration: 0.3, coverage_deg: vec![], regime: Regime::Paper, nn_input: NnInput::PidTorque, ..DatasetConfig::default() };
+    let cfg = DatasetConfig {
+        duration: 0.3,
+        coverage_deg: vec![],
+        regime: Regime::Paper,
+        nn_input: NnInput::PidTorque,
+        ..DatasetConfig::default()
+    };
     let d = generate(&cfg).unwrap();
     let task = TaskConfig::from_json(&serde_json::json!({"episode_steps": 300, "regime": "paper", "reference": {"fixed": AxisReferences::training_sweep(0.3)}}).to_string()).unwrap();
     let mut env = Env::new(task, 0).unwrap();
@@ -158,7 +284,11 @@ fn the_pid_torque_input_is_the_envs_pid_torque() {
         assert_eq!(&d.y[2 * k..2 * k + 2], info.delta_u_true.as_slice());
     }
     // positions and velocities are the same as under the default input
-    let desired = generate(&DatasetConfig { nn_input: NnInput::DesiredInverse, ..cfg }).unwrap();
+    let desired = generate(&DatasetConfig {
+        nn_input: NnInput::DesiredInverse,
+        ..cfg
+    })
+    .unwrap();
     for k in 0..300 {
         assert_eq!(&d.x[6 * k..6 * k + 4], &desired.x[6 * k..6 * k + 4]);
     }
@@ -172,19 +302,42 @@ fn references_replace_the_sweeps_and_bad_ones_are_named() {
     };
     let refs: Vec<AxisReferences> = [(5.0, 3.0), (2.0, 5.0)]
         .iter()
-        .map(|&(a, f)| serde_json::from_value(serde_json::json!({"azimuth": sine(a, f, false), "elevation": sine(a, f, true)})).unwrap())
+        .map(|&(a, f)| {
+            serde_json::from_value(serde_json::json!({"azimuth": sine(a, f, false), "elevation": sine(a, f, true)}))
+                .unwrap()
+        })
         .collect();
-    let cfg = DatasetConfig { duration: 0.2, references: refs.clone(), episodes: 2, ..DatasetConfig::default() };
+    let cfg = DatasetConfig {
+        duration: 0.2,
+        references: refs.clone(),
+        episodes: 2,
+        ..DatasetConfig::default()
+    };
     let d = generate(&cfg).unwrap();
-    assert_eq!(d.len(), 2 * 2 * 200, "two references, two plants, 200 steps each (no coverage sweeps)");
+    assert_eq!(
+        d.len(),
+        2 * 2 * 200,
+        "two references, two plants, 200 steps each (no coverage sweeps)"
+    );
     let r = refs[1].eval(0.05);
     let k = 2 * 200 + 50; // the second reference's first plant, step 50
     assert_eq!(&d.x[6 * k..6 * k + 4], &[r[0].pos, r[1].pos, r[0].vel, r[1].vel]);
     let mut bad = refs.clone();
-    bad[1].azimuth = serde_json::from_value(serde_json::json!({"kind": "sine", "amplitude": 0.1, "freq_hz": -1.0})).unwrap();
-    let e = generate(&DatasetConfig { references: bad, ..cfg.clone() }).unwrap_err().to_string();
+    bad[1].azimuth =
+        serde_json::from_value(serde_json::json!({"kind": "sine", "amplitude": 0.1, "freq_hz": -1.0})).unwrap();
+    let e = generate(&DatasetConfig {
+        references: bad,
+        ..cfg.clone()
+    })
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("references[1]"), "{e}");
-    let e = generate(&DatasetConfig { reference: Some(refs[0].clone()), ..cfg }).unwrap_err().to_string();
+    let e = generate(&DatasetConfig {
+        reference: Some(refs[0].clone()),
+        ..cfg
+    })
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("references"), "{e}");
 }
 
@@ -197,27 +350,89 @@ fn lm_limits_stop_training_with_their_reason() {
     let data = smooth_function_data(300);
     let fresh = || Mlp::new(&[2, 6, 1], 2).unwrap();
     // the iteration limit (patience large so that early stopping does not come first)
-    let rep = train_lm(&mut fresh(), &data, &LmOptions { max_iter: 3, patience: 100, ..LmOptions::default() }, quiet).unwrap();
+    let rep = train_lm(
+        &mut fresh(),
+        &data,
+        &LmOptions {
+            max_iter: 3,
+            patience: 100,
+            ..LmOptions::default()
+        },
+        quiet,
+    )
+    .unwrap();
     assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (3, STOP_MAX_ITER));
     // the wall-time cap: checked after every accepted step, so one step is always taken
-    let rep = train_lm(&mut fresh(), &data, &LmOptions { max_iter: 1000, patience: 1000, max_seconds: Some(1e-9), ..LmOptions::default() }, quiet).unwrap();
+    let rep = train_lm(
+        &mut fresh(),
+        &data,
+        &LmOptions {
+            max_iter: 1000,
+            patience: 1000,
+            max_seconds: Some(1e-9),
+            ..LmOptions::default()
+        },
+        quiet,
+    )
+    .unwrap();
     assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (1, STOP_MAX_SECONDS));
     // the gradient limit: any gradient is below 1e9 before the first step
     let mut m = fresh();
     let before = m.clone();
-    let rep = train_lm(&mut m, &data, &LmOptions { min_grad: 1e9, ..LmOptions::default() }, quiet).unwrap();
+    let rep = train_lm(
+        &mut m,
+        &data,
+        &LmOptions {
+            min_grad: 1e9,
+            ..LmOptions::default()
+        },
+        quiet,
+    )
+    .unwrap();
     assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (0, STOP_MIN_GRAD));
     assert_eq!(m.params(), before.params(), "no step was taken");
     // trainlm's limits: at most 1000 epochs, and the limit that stops it is named
     let rep = train_lm(&mut fresh(), &data, &LmOptions::trainlm(), quiet).unwrap();
     match rep.stop_reason.as_str() {
         STOP_MAX_ITER => assert_eq!(rep.history.len(), 1000),
-        r => assert!([STOP_VALIDATION, STOP_MIN_GRAD, STOP_MU_MAX].contains(&r) && rep.history.len() < 1000, "{r} after {}", rep.history.len()),
+        r => assert!(
+            [STOP_VALIDATION, STOP_MIN_GRAD, STOP_MU_MAX].contains(&r) && rep.history.len() < 1000,
+            "{r} after {}",
+            rep.history.len()
+        ),
     }
     let t = LmOptions::trainlm();
-    assert_eq!((t.max_iter, t.patience, t.mu, t.mu_dec, t.mu_inc, t.mu_max, t.min_grad, t.goal, t.max_seconds), (1000, 6, 1e-3, 0.1, 10.0, 1e10, 1e-7, 0.0, None));
+    assert_eq!(
+        (
+            t.max_iter,
+            t.patience,
+            t.mu,
+            t.mu_dec,
+            t.mu_inc,
+            t.mu_max,
+            t.min_grad,
+            t.goal,
+            t.max_seconds
+        ),
+        (1000, 6, 1e-3, 0.1, 10.0, 1e10, 1e-7, 0.0, None)
+    );
     // bad limits are named
-    for (o, field) in [(LmOptions { max_seconds: Some(0.0), ..LmOptions::default() }, "max_seconds"), (LmOptions { min_grad: -1.0, ..LmOptions::default() }, "min_grad")] {
+    for (o, field) in [
+        (
+            LmOptions {
+                max_seconds: Some(0.0),
+                ..LmOptions::default()
+            },
+            "max_seconds",
+        ),
+        (
+            LmOptions {
+                min_grad: -1.0,
+                ..LmOptions::default()
+            },
+            "min_grad",
+        ),
+    ] {
         let e = train_lm(&mut fresh(), &data, &o, quiet).unwrap_err().to_string();
         assert!(e.contains(field), "{e}");
     }
@@ -226,10 +441,33 @@ fn lm_limits_stop_training_with_their_reason() {
 #[test]
 fn adam_stops_on_its_wall_time_cap_and_raises_on_divergence() {
     let data = smooth_function_data(200);
-    let rep = train_adam(&mut Mlp::new(&[2, 6, 1], 1).unwrap(), &data, &AdamOptions { epochs: 500, patience: 500, max_seconds: Some(1e-9), ..AdamOptions::default() }, quiet).unwrap();
+    let rep = train_adam(
+        &mut Mlp::new(&[2, 6, 1], 1).unwrap(),
+        &data,
+        &AdamOptions {
+            epochs: 500,
+            patience: 500,
+            max_seconds: Some(1e-9),
+            ..AdamOptions::default()
+        },
+        quiet,
+    )
+    .unwrap();
     assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (1, STOP_MAX_SECONDS));
-    let e = train_adam(&mut Mlp::new(&[2, 6, 1], 1).unwrap(), &data, &AdamOptions { epochs: 50, lr: 1e300, ..AdamOptions::default() }, quiet);
-    assert!(matches!(e, Err(GimbalError::NonFinite { .. })), "a diverged run must not report success: {e:?}");
+    let e = train_adam(
+        &mut Mlp::new(&[2, 6, 1], 1).unwrap(),
+        &data,
+        &AdamOptions {
+            epochs: 50,
+            lr: 1e300,
+            ..AdamOptions::default()
+        },
+        quiet,
+    );
+    assert!(
+        matches!(e, Err(GimbalError::NonFinite { .. })),
+        "a diverged run must not report success: {e:?}"
+    );
 }
 
 #[test]
@@ -249,7 +487,11 @@ fn pid_mlp_config_without_nn_input_still_loads() {
     let old = format!("{{\"mlp\": {}}}", mlp.to_json());
     let cfg: PidMlpConfig = serde_json::from_str(&old).unwrap();
     assert_eq!(cfg.nn_input, NnInput::DesiredInverse);
-    let lit: PidMlpConfig = serde_json::from_str(&format!("{{\"mlp\": {}, \"nn_input\": \"pid_torque\"}}", mlp.to_json())).unwrap();
+    let lit: PidMlpConfig =
+        serde_json::from_str(&format!("{{\"mlp\": {}, \"nn_input\": \"pid_torque\"}}", mlp.to_json())).unwrap();
     assert_eq!(lit.nn_input, NnInput::PidTorque);
-    assert!(serde_json::from_str::<PidMlpConfig>(&format!("{{\"mlp\": {}, \"nn_input\": \"torque\"}}", mlp.to_json())).is_err());
+    assert!(
+        serde_json::from_str::<PidMlpConfig>(&format!("{{\"mlp\": {}, \"nn_input\": \"torque\"}}", mlp.to_json()))
+            .is_err()
+    );
 }

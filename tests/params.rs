@@ -4,7 +4,20 @@
 use gimbal_gym::{GimbalError, Params};
 use proptest::prelude::*;
 
-const FIELDS: [&str; 12] = ["m_a", "m_m", "J_a", "J_m", "r_Ga_a", "r_Gm_m", "r_m_a", "r_a_b", "g", "motor_yaw", "motor_pitch", "field_of_regard"];
+const FIELDS: [&str; 12] = [
+    "m_a",
+    "m_m",
+    "J_a",
+    "J_m",
+    "r_Ga_a",
+    "r_Gm_m",
+    "r_m_a",
+    "r_a_b",
+    "g",
+    "motor_yaw",
+    "motor_pitch",
+    "field_of_regard",
+];
 
 fn value() -> impl Strategy<Value = serde_json::Value> {
     let num = prop_oneof![-1e3f64..1e3, -1e-2f64..1e-2, Just(0.0), Just(1e300)].prop_map(|x| serde_json::json!(x));
@@ -12,7 +25,14 @@ fn value() -> impl Strategy<Value = serde_json::Value> {
     let mat = prop::collection::vec(prop::collection::vec(-0.01f64..0.01, 3), 2..4).prop_map(|v| serde_json::json!(v));
     let motor = (0.0f64..1.0, 0.0f64..1.0, -1.0f64..3.0, 0.0f64..1e-2, -1e-4f64..1e-4)
         .prop_map(|(kt, kb, r, l, b)| serde_json::json!({"Kt": kt, "Kb": kb, "R": r, "L": l, "b": b}));
-    prop_oneof![num, vec3, mat, motor, Just(serde_json::json!("text")), Just(serde_json::json!(null))]
+    prop_oneof![
+        num,
+        vec3,
+        mat,
+        motor,
+        Just(serde_json::json!("text")),
+        Just(serde_json::json!(null))
+    ]
 }
 
 proptest! {

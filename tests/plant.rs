@@ -13,7 +13,12 @@ use gimbal_gym::plant::{Plant, PlantConfig};
 use gimbal_gym::randomize::RandomizationSpec;
 use gimbal_gym::{BaseMotion, Formulation, Model, Params, State};
 
-const CURVE: Stribeck = Stribeck { viscous: 0.001, coulomb: 0.02, stiction: 0.03, stribeck_velocity: 0.05 };
+const CURVE: Stribeck = Stribeck {
+    viscous: 0.001,
+    coulomb: 0.02,
+    stiction: 0.03,
+    stribeck_velocity: 0.05,
+};
 
 fn ideal_torque_plant(params: Params) -> PlantConfig {
     let mut cfg = PlantConfig::nominal();
@@ -34,14 +39,26 @@ fn total_energy(cfg: &PlantConfig, x: &State) -> f64 {
 #[test]
 fn friction_dissipates_energy() {
     let frictions = [
-        Friction::Static { curve: CURVE, smoothing_velocity: 1e-3 },
-        Friction::Lugre { curve: CURVE, sigma0: 100.0, sigma1: 0.5 },
+        Friction::Static {
+            curve: CURVE,
+            smoothing_velocity: 1e-3,
+        },
+        Friction::Lugre {
+            curve: CURVE,
+            sigma0: 100.0,
+            sigma1: 0.5,
+        },
     ];
     for f in frictions {
         let mut cfg = ideal_torque_plant(Params::paper());
         cfg.disturbance.friction = PerAxis { yaw: f, pitch: f };
         let mut plant = Plant::new(cfg.clone(), [0; 32]).unwrap();
-        let x0 = State { psi: 0.1, psi_dot: 3.0, theta: -0.05, theta_dot: -2.0 };
+        let x0 = State {
+            psi: 0.1,
+            psi_dot: 3.0,
+            theta: -0.05,
+            theta_dot: -2.0,
+        };
         plant.reset(x0).unwrap();
         let mut e_prev = total_energy(&cfg, &x0);
         let e0 = e_prev;
@@ -52,7 +69,11 @@ fn friction_dissipates_energy() {
             assert!(e <= e_prev + 1e-5, "{f:?}: energy rose at step {k}: {e_prev} -> {e}");
             e_prev = e_prev.min(e);
         }
-        assert!(e_prev < 0.05 * e0, "{f:?}: only {:.1}% of the energy was dissipated", 100.0 * (1.0 - e_prev / e0));
+        assert!(
+            e_prev < 0.05 * e0,
+            "{f:?}: only {:.1}% of the energy was dissipated",
+            100.0 * (1.0 - e_prev / e0)
+        );
     }
 }
 
@@ -62,7 +83,14 @@ fn friction_dissipates_energy() {
 fn lugre_presliding_and_hysteresis() {
     let sigma0 = 100.0;
     let mut cfg = ideal_torque_plant(Params::paper());
-    cfg.disturbance.friction = PerAxis { yaw: Friction::Lugre { curve: CURVE, sigma0, sigma1: 0.5 }, pitch: Friction::None };
+    cfg.disturbance.friction = PerAxis {
+        yaw: Friction::Lugre {
+            curve: CURVE,
+            sigma0,
+            sigma1: 0.5,
+        },
+        pitch: Friction::None,
+    };
     cfg.options.physics_dt = 2.5e-4;
     let mut plant = Plant::new(cfg, [0; 32]).unwrap();
     plant.reset(State::default()).unwrap();
@@ -82,11 +110,20 @@ fn lugre_presliding_and_hysteresis() {
         psi_prev = psi;
     }
     let presliding = amp / sigma0;
-    assert!(psi_max > 0.3 * presliding && psi_max < 3.0 * presliding, "displacement {psi_max:.3e} rad vs T/sigma0 {presliding:.3e}");
+    assert!(
+        psi_max > 0.3 * presliding && psi_max < 3.0 * presliding,
+        "displacement {psi_max:.3e} rad vs T/sigma0 {presliding:.3e}"
+    );
     assert!(area > 0.0, "no hysteresis: loop area {area:.3e} J");
     // A static friction curve would let the same torque creep through the regularized sign.
     let mut cfg = ideal_torque_plant(Params::paper());
-    cfg.disturbance.friction = PerAxis { yaw: Friction::Static { curve: CURVE, smoothing_velocity: 1e-3 }, pitch: Friction::None };
+    cfg.disturbance.friction = PerAxis {
+        yaw: Friction::Static {
+            curve: CURVE,
+            smoothing_velocity: 1e-3,
+        },
+        pitch: Friction::None,
+    };
     let mut plant = Plant::new(cfg, [0; 32]).unwrap();
     plant.reset(State::default()).unwrap();
     let mut drift: f64 = 0.0;
@@ -99,11 +136,24 @@ fn lugre_presliding_and_hysteresis() {
 /// The cable restraint pulls towards its neutral angle with the configured stiffness.
 #[test]
 fn cable_spring_against_formula() {
-    let cable = Cable { stiffness: 0.05, neutral: 0.1, hysteresis: 0.0, transition: 0.02 };
+    let cable = Cable {
+        stiffness: 0.05,
+        neutral: 0.1,
+        hysteresis: 0.0,
+        transition: 0.02,
+    };
     let mut cfg = ideal_torque_plant(Params::paper().ideal());
-    cfg.disturbance.cable = PerAxis { yaw: Some(cable), pitch: None };
+    cfg.disturbance.cable = PerAxis {
+        yaw: Some(cable),
+        pitch: None,
+    };
     let mut plant = Plant::new(cfg, [0; 32]).unwrap();
-    let s = plant.reset(State { psi: 0.3, ..State::default() }).unwrap();
+    let s = plant
+        .reset(State {
+            psi: 0.3,
+            ..State::default()
+        })
+        .unwrap();
     assert!((s.disturbance.cable.x - (-0.05 * 0.2)).abs() < 1e-15);
 }
 
@@ -113,17 +163,44 @@ fn cable_spring_against_formula() {
 fn gyro_is_a5_and_encoders_quantize() {
     let mut cfg = ideal_torque_plant(Params::paper());
     let res = std::f64::consts::TAU / 4096.0;
-    cfg.sensors = SensorConfig { encoder_resolution: [res, res], gyro_noise: 0.0, gyro_bias: [0.0; 3], gyro_cutoff_hz: 0.0, accel_window: 1 };
-    cfg.base_motion.rate = Signal3::Sines { components: vec![Sine3 { amplitude: [0.3, -0.2, 0.5], freq_hz: 0.7, phase: [0.1, 0.2, 0.3] }] };
+    cfg.sensors = SensorConfig {
+        encoder_resolution: [res, res],
+        gyro_noise: 0.0,
+        gyro_bias: [0.0; 3],
+        gyro_cutoff_hz: 0.0,
+        accel_window: 1,
+    };
+    cfg.base_motion.rate = Signal3::Sines {
+        components: vec![Sine3 {
+            amplitude: [0.3, -0.2, 0.5],
+            freq_hz: 0.7,
+            phase: [0.1, 0.2, 0.3],
+        }],
+    };
     let model = Model::new(&cfg.params, Formulation::Consistent).unwrap();
     let mut plant = Plant::new(cfg, [0; 32]).unwrap();
-    plant.reset(State { psi: 0.2, psi_dot: 1.0, theta: -0.1, theta_dot: 0.5 }).unwrap();
+    plant
+        .reset(State {
+            psi: 0.2,
+            psi_dot: 1.0,
+            theta: -0.1,
+            theta_dot: 0.5,
+        })
+        .unwrap();
     for k in 0..200 {
         let s = *plant.step(&Vec2::new(0.01 * (k as f64 * 0.05).sin(), 0.005)).unwrap();
         let kin = Kinematics::new(&model, &s.state, &s.base);
-        assert!((s.measured.gyro - kin.w_m).norm() < 1e-12, "gyro {} vs A5 {}", s.measured.gyro, kin.w_m);
+        assert!(
+            (s.measured.gyro - kin.w_m).norm() < 1e-12,
+            "gyro {} vs A5 {}",
+            s.measured.gyro,
+            kin.w_m
+        );
         // rates recovered from the gyro through the quantized angles: within the quantization's effect
-        assert!((s.measured.rates[0] - s.state.psi_dot).abs() < 1e-2 && (s.measured.rates[1] - s.state.theta_dot).abs() < 1e-2);
+        assert!(
+            (s.measured.rates[0] - s.state.psi_dot).abs() < 1e-2
+                && (s.measured.rates[1] - s.state.theta_dot).abs() < 1e-2
+        );
         for (a, q) in s.measured.angles.iter().zip([s.state.psi, s.state.theta]) {
             assert!((a - q).abs() <= 0.5 * res + 1e-15);
             assert!(((a / res) - (a / res).round()).abs() < 1e-9);
@@ -135,7 +212,12 @@ fn gyro_is_a5_and_encoders_quantize() {
 #[test]
 fn gyro_noise_statistics() {
     let mut cfg = ideal_torque_plant(Params::paper());
-    cfg.sensors = SensorConfig { gyro_noise: 0.01, gyro_bias: [0.002, -0.001, 0.0], gyro_cutoff_hz: 0.0, ..SensorConfig::ideal() };
+    cfg.sensors = SensorConfig {
+        gyro_noise: 0.01,
+        gyro_bias: [0.002, -0.001, 0.0],
+        gyro_cutoff_hz: 0.0,
+        ..SensorConfig::ideal()
+    };
     let mut plant = Plant::new(cfg, [7; 32]).unwrap();
     plant.reset(State::default()).unwrap();
     let n = 20_000;
@@ -158,7 +240,14 @@ fn gyro_noise_statistics() {
 fn residual_definition() {
     let ideal = Params::paper().ideal();
     let mut plant = Plant::new(ideal_torque_plant(ideal.clone()), [0; 32]).unwrap();
-    plant.reset(State { psi: 0.1, psi_dot: 0.5, theta: 0.05, theta_dot: -0.3 }).unwrap();
+    plant
+        .reset(State {
+            psi: 0.1,
+            psi_dot: 0.5,
+            theta: 0.05,
+            theta_dot: -0.3,
+        })
+        .unwrap();
     for k in 0..500 {
         let u = Vec2::new(0.05 * (k as f64 * 0.02).sin(), 0.03 * (k as f64 * 0.03).cos());
         let s = plant.step(&u).unwrap();
@@ -199,7 +288,10 @@ fn plant_acceleration_and_reactions() {
     plant.reset(State::default()).unwrap();
     let s = *plant.step(&Vec2::new(0.1, 0.05)).unwrap();
     let d = paper_torques(&s.state);
-    let qdd = Reduced::new(&model, &s.state, &BaseMotion::STATIC, &Vec2::zeros()).unwrap().accelerations(&(Vec2::new(0.1, 0.05) + d)).unwrap();
+    let qdd = Reduced::new(&model, &s.state, &BaseMotion::STATIC, &Vec2::zeros())
+        .unwrap()
+        .accelerations(&(Vec2::new(0.1, 0.05) + d))
+        .unwrap();
     assert!((qdd - s.qdd).norm() < 1e-10);
     assert!(s.reactions.is_some());
 }
@@ -219,14 +311,24 @@ fn paper_plant_falls_short_and_drifts() {
         let w = std::f64::consts::TAU * freq;
         let reference = |t: f64| {
             let (s, c) = (w * t).sin_cos();
-            (State { psi: amp * s, psi_dot: amp * w * c, theta: amp * c, theta_dot: -amp * w * s }, Vec2::new(-amp * w * w * s, -amp * w * w * c))
+            (
+                State {
+                    psi: amp * s,
+                    psi_dot: amp * w * c,
+                    theta: amp * c,
+                    theta_dot: -amp * w * s,
+                },
+                Vec2::new(-amp * w * w * s, -amp * w * w * c),
+            )
         };
         plant.reset(reference(0.0).0).unwrap();
         let n = 4000;
         let (mut lo, mut hi, mut sum) = ([f64::MAX; 2], [f64::MIN; 2], [0.0; 2]);
         for k in 0..n {
             let (x, qdd) = reference(k as f64 * 1e-3);
-            let u = Reduced::new(&ideal, &x, &BaseMotion::STATIC, &Vec2::zeros()).unwrap().torques(&qdd);
+            let u = Reduced::new(&ideal, &x, &BaseMotion::STATIC, &Vec2::zeros())
+                .unwrap()
+                .torques(&qdd);
             let s = plant.step(&u).unwrap();
             if k >= n / 2 {
                 for (a, q) in [s.state.psi, s.state.theta].iter().enumerate() {
@@ -240,11 +342,17 @@ fn paper_plant_falls_short_and_drifts() {
         for a in 0..2 {
             let ratio = 0.5 * (hi[a] - lo[a]) / amp;
             let offset = (sum[a] / (n / 2) as f64).to_degrees();
-            println!("| 5°@{freq} Hz | {} | {ratio:.3} | {offset:.3} |", ["azimuth", "elevation"][a]);
+            println!(
+                "| 5°@{freq} Hz | {} | {ratio:.3} | {offset:.3} |",
+                ["azimuth", "elevation"][a]
+            );
             assert!(ratio < 0.97, "{freq} Hz axis {a}: amplitude ratio {ratio}");
             worst_offset = worst_offset.max(offset.abs());
         }
-        assert!(worst_offset > 0.5, "{freq} Hz: the response stays centred ({worst_offset} deg)");
+        assert!(
+            worst_offset > 0.5,
+            "{freq} Hz: the response stays centred ({worst_offset} deg)"
+        );
     }
 }
 
@@ -252,9 +360,20 @@ fn paper_plant_falls_short_and_drifts() {
 #[test]
 fn cable_hysteresis_dissipates_energy() {
     let mut cfg = ideal_torque_plant(Params::paper());
-    cfg.disturbance.cable = PerAxis { yaw: Some(Cable { stiffness: 0.0, neutral: 0.0, hysteresis: 0.005, transition: 0.01 }), pitch: None };
+    cfg.disturbance.cable = PerAxis {
+        yaw: Some(Cable {
+            stiffness: 0.0,
+            neutral: 0.0,
+            hysteresis: 0.005,
+            transition: 0.01,
+        }),
+        pitch: None,
+    };
     let mut plant = Plant::new(cfg.clone(), [0; 32]).unwrap();
-    let x0 = State { psi_dot: 2.0, ..State::default() };
+    let x0 = State {
+        psi_dot: 2.0,
+        ..State::default()
+    };
     plant.reset(x0).unwrap();
     let e0 = total_energy(&cfg, &x0);
     let mut prev = e0;
@@ -272,7 +391,10 @@ fn cable_hysteresis_dissipates_energy() {
 #[test]
 fn backward_difference_acceleration() {
     let mut cfg = ideal_torque_plant(Params::paper().ideal());
-    cfg.sensors = SensorConfig { accel_window: 10, ..SensorConfig::ideal() };
+    cfg.sensors = SensorConfig {
+        accel_window: 10,
+        ..SensorConfig::ideal()
+    };
     let mut plant = Plant::new(cfg, [0; 32]).unwrap();
     plant.reset(State::default()).unwrap();
     // at rest, a constant yaw torque gives a (nearly) constant acceleration
@@ -280,7 +402,12 @@ fn backward_difference_acceleration() {
     for k in 0..30 {
         let s = *plant.step(&Vec2::new(0.05, 0.0)).unwrap();
         if k >= 10 {
-            assert!((s.measured.acc[0] - s.qdd.x).abs() < 1e-3 * s.qdd.x.abs(), "step {k}: {} vs {}", s.measured.acc[0], s.qdd.x);
+            assert!(
+                (s.measured.acc[0] - s.qdd.x).abs() < 1e-3 * s.qdd.x.abs(),
+                "step {k}: {} vs {}",
+                s.measured.acc[0],
+                s.qdd.x
+            );
         }
         last = Some(s);
     }
@@ -293,6 +420,16 @@ fn simple_inverse_model() {
     use gimbal_gym::plant::residual::{InverseModel, InverseModelKind};
     let p = Params::paper();
     let m = InverseModel::new(&p, InverseModelKind::Simple).unwrap();
-    let t = m.torques(&State { psi: 0.3, psi_dot: 2.0, theta: 0.1, theta_dot: 1.0 }, &Vec2::new(10.0, -5.0)).unwrap();
+    let t = m
+        .torques(
+            &State {
+                psi: 0.3,
+                psi_dot: 2.0,
+                theta: 0.1,
+                theta_dot: 1.0,
+            },
+            &Vec2::new(10.0, -5.0),
+        )
+        .unwrap();
     assert_eq!(t, Vec2::new(p.J_a[2][2] * 10.0, p.J_m[1][1] * -5.0));
 }

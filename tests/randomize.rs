@@ -59,11 +59,20 @@ fn sample_statistics_match_the_spec() {
         lp.push(p.disturbance.paper_scale.ln());
     }
     let (mean, var) = moments(&m);
-    assert!((mean - 1.0).abs() < 4.0 * (0.4f64.powi(2) / 12.0 / n as f64).sqrt(), "uniform mean {mean}");
-    assert!((var / (0.4f64.powi(2) / 12.0) - 1.0).abs() < 0.1, "uniform variance {var}");
+    assert!(
+        (mean - 1.0).abs() < 4.0 * (0.4f64.powi(2) / 12.0 / n as f64).sqrt(),
+        "uniform mean {mean}"
+    );
+    assert!(
+        (var / (0.4f64.powi(2) / 12.0) - 1.0).abs() < 0.1,
+        "uniform variance {var}"
+    );
     assert!(m.iter().all(|x| (0.8..=1.2).contains(x)));
     let (mean, var) = moments(&b);
-    assert!((mean - 0.001).abs() < 4.0 * 0.002 / (n as f64).sqrt(), "normal mean {mean}");
+    assert!(
+        (mean - 0.001).abs() < 4.0 * 0.002 / (n as f64).sqrt(),
+        "normal mean {mean}"
+    );
     assert!((var.sqrt() / 0.002 - 1.0).abs() < 0.06, "normal std {}", var.sqrt());
     let (mean, _) = moments(&lp);
     assert!((mean - 0.0).abs() < 0.1, "log-uniform mean of ln {mean}");
@@ -104,13 +113,28 @@ fn sampled_inertias_are_physical() {
 #[test]
 fn invalid_specs_name_the_field() {
     let cases = [
-        (r#"{"params": {"mass_scale": {"dist": "normal", "mean": 1, "std": -1}}}"#, "params.mass_scale.std"),
-        (r#"{"params": {"cog_offset": {"dist": "uniform", "low": 1, "high": 0}}}"#, "params.cog_offset.low"),
-        (r#"{"params": {"cog_offset": {"dist": "gamma", "k": 1}}}"#, "params.cog_offset.dist"),
-        (r#"{"params": {"cog_offset": {"dist": "uniform", "low": 0, "high": 1, "mode": 2}}}"#, "params.cog_offset.mode"),
+        (
+            r#"{"params": {"mass_scale": {"dist": "normal", "mean": 1, "std": -1}}}"#,
+            "params.mass_scale.std",
+        ),
+        (
+            r#"{"params": {"cog_offset": {"dist": "uniform", "low": 1, "high": 0}}}"#,
+            "params.cog_offset.low",
+        ),
+        (
+            r#"{"params": {"cog_offset": {"dist": "gamma", "k": 1}}}"#,
+            "params.cog_offset.dist",
+        ),
+        (
+            r#"{"params": {"cog_offset": {"dist": "uniform", "low": 0, "high": 1, "mode": 2}}}"#,
+            "params.cog_offset.mode",
+        ),
         (r#"{"params": {"mas_scale": 1.0}}"#, "params.mas_scale"),
         (r#"{"bogus": {}}"#, "bogus"),
-        (r#"{"disturbance": {"paper_scale": {"dist": "log_uniform", "low": 0, "high": 1}}}"#, "disturbance.paper_scale.low"),
+        (
+            r#"{"disturbance": {"paper_scale": {"dist": "log_uniform", "low": 0, "high": 1}}}"#,
+            "disturbance.paper_scale.low",
+        ),
         (r#"{"params": {"mass_scale": []}}"#, "params.mass_scale"),
         (r#"{"overrides": {"2": {"m_a": -1}}}"#, "overrides.2.m_a"),
         (r#"{"params": [1, 2]}"#, "params"),
@@ -150,7 +174,11 @@ fn overrides_are_exact_per_env() {
 
 #[test]
 fn dist_values_round_trip() {
-    for d in [Dist::Fixed(2.0), Dist::Uniform { low: 0.0, high: 1.0 }, Dist::PerEnv(vec![1.0, 2.0])] {
+    for d in [
+        Dist::Fixed(2.0),
+        Dist::Uniform { low: 0.0, high: 1.0 },
+        Dist::PerEnv(vec![1.0, 2.0]),
+    ] {
         assert_eq!(Dist::from_value(&d.to_value(), "x").unwrap(), d);
     }
 }
@@ -161,8 +189,14 @@ fn dist_values_round_trip() {
 #[test]
 fn scale_distributions_that_can_draw_invalid_values_are_refused_at_load() {
     for (json, field) in [
-        (r#"{"params": {"mass_scale": {"dist": "uniform", "low": -0.1, "high": 2.0}}}"#, "params.mass_scale"),
-        (r#"{"params": {"motor_scale": {"dist": "normal", "mean": 1.0, "std": 0.05}}}"#, "params.motor_scale"),
+        (
+            r#"{"params": {"mass_scale": {"dist": "uniform", "low": -0.1, "high": 2.0}}}"#,
+            "params.mass_scale",
+        ),
+        (
+            r#"{"params": {"motor_scale": {"dist": "normal", "mean": 1.0, "std": 0.05}}}"#,
+            "params.motor_scale",
+        ),
         (r#"{"params": {"inertia_scale": [1.0, 0.0]}}"#, "params.inertia_scale"),
     ] {
         match RandomizationSpec::from_json(json) {
@@ -171,5 +205,8 @@ fn scale_distributions_that_can_draw_invalid_values_are_refused_at_load() {
         }
     }
     // positive supports stay accepted
-    RandomizationSpec::from_json(r#"{"params": {"mass_scale": {"dist": "truncated_normal", "mean": 1.0, "std": 0.1, "low": 0.5, "high": 1.5}}}"#).unwrap();
+    RandomizationSpec::from_json(
+        r#"{"params": {"mass_scale": {"dist": "truncated_normal", "mean": 1.0, "std": 0.1, "low": 0.5, "high": 1.5}}}"#,
+    )
+    .unwrap();
 }

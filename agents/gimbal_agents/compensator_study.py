@@ -17,18 +17,22 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
-
 import gimbal_gym as gg
-from gimbal_agents.train_compensator import train
+import numpy as np
 from gimbal_gym import atomic, bench
+
+from gimbal_agents.train_compensator import train
 
 
 def mean_errors(results: dict, controller: str, axis: str) -> list[float]:
     """Mean-over-seeds mean absolute error (deg) on Sets 1-5 for ``controller`` / ``axis``."""
     out = []
     for k in range(1, 6):
-        sel = [c["mean_abs_error_deg"] for c in results["cases"] if c["reference"] == f"set{k}" and c["axis"] == axis and c["controller"] == controller]
+        sel = [
+            c["mean_abs_error_deg"]
+            for c in results["cases"]
+            if c["reference"] == f"set{k}" and c["axis"] == axis and c["controller"] == controller
+        ]
         out.append(float(np.mean(sel)))
     return out
 
@@ -49,7 +53,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         mlp, rep = train(progress=False, **kw)
         paths[name] = os.path.join(args.out, f"compensator_{name}.json")
         gg.nn.save(mlp, paths[name])
-        print(f"trained {name}: {rep['samples']} samples, {rep['train_s']:.1f} s, {rep['iterations']} iterations", file=sys.stderr)
+        print(
+            f"trained {name}: {rep['samples']} samples, {rep['train_s']:.1f} s, {rep['iterations']} iterations",
+            file=sys.stderr,
+        )
     # 1. Fig. 29 on the paper plant
     fig29, _ = bench.run_suite("paper", ["pid", f"pid+mlp:{paths['proposed']}"], progress=False)
     simple, _ = bench.run_suite("paper", [f"pid+mlp:{paths['simple']}"], progress=False)
@@ -62,7 +69,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     # 2. generalization: evaluation seeds 0..n-1 of `wide` (training used seed 1_000_000 and the
     # paper plant), so every evaluated plant is new to both compensators
-    fixed, _ = bench.run_suite("paper", ["pid", f"pid+mlp:{paths['proposed']}"], "wide", seeds=args.eval_seeds, progress=False)
+    fixed, _ = bench.run_suite(
+        "paper", ["pid", f"pid+mlp:{paths['proposed']}"], "wide", seeds=args.eval_seeds, progress=False
+    )
     wide, _ = bench.run_suite("paper", [f"pid+mlp:{paths['wide']}"], "wide", seeds=args.eval_seeds, progress=False)
     study["generalization_mean_error_deg"] = {
         axis: {

@@ -97,9 +97,8 @@ from dataclasses import dataclass
 from itertools import combinations
 from typing import Any
 
-import numpy as np
-
 import gimbal_gym as gg
+import numpy as np
 from gimbal_gym import _args, atomic
 from gimbal_gym.plantfile import PLANT_KEYS, apply_plant_file, load_plant_file
 
@@ -164,11 +163,31 @@ def _paper_coefficients() -> np.ndarray:
     for axis, terms in enumerate(
         (
             # Eqn 18 (T_da)
-            {0: -0.08, 1: -0.01, 6: -0.02, 2: -0.2, 3: -0.01, _pair_index(1, 3): -0.01,
-             _pair_index(1, 6): -0.02, _pair_index(1, 4): -0.1, _pair_index(3, 6): -0.05, 36: -0.00045},
+            {
+                0: -0.08,
+                1: -0.01,
+                6: -0.02,
+                2: -0.2,
+                3: -0.01,
+                _pair_index(1, 3): -0.01,
+                _pair_index(1, 6): -0.02,
+                _pair_index(1, 4): -0.1,
+                _pair_index(3, 6): -0.05,
+                36: -0.00045,
+            },
             # Eqn 19 (T_dm)
-            {0: -0.08, 1: -0.05, 6: -0.08, 2: -0.02, 3: -0.01, 4: -0.02, _pair_index(1, 3): -0.03,
-             _pair_index(1, 4): -0.02, _pair_index(3, 6): -0.02, 36: -0.00045},
+            {
+                0: -0.08,
+                1: -0.05,
+                6: -0.08,
+                2: -0.02,
+                3: -0.01,
+                4: -0.02,
+                _pair_index(1, 3): -0.03,
+                _pair_index(1, 4): -0.02,
+                _pair_index(3, 6): -0.02,
+                36: -0.00045,
+            },
         )
     ):
         for i, v in terms.items():
@@ -251,8 +270,9 @@ def load_experiments(path: str) -> list[Experiment]:
             raise ValueError(f"experiments file {path!r}: entry {i} needs a 'reference' object")
         ref = entry["reference"]
         if set(ref) != {"azimuth", "elevation"}:
-            raise ValueError(f"experiments file {path!r}: entry {i}: the reference needs exactly 'azimuth' "
-                             "and 'elevation'")
+            raise ValueError(
+                f"experiments file {path!r}: entry {i}: the reference needs exactly 'azimuth' and 'elevation'"
+            )
         for axis in ("azimuth", "elevation"):
             try:
                 gg.reference.evaluate(ref[axis], np.zeros(1))
@@ -516,14 +536,11 @@ def true_coefficients(plant: Mapping[str, Any]) -> tuple[np.ndarray | None, str]
         and plant["base_motion"]["acc"].get("kind") == "zero"
         and plant["base_motion"]["euler321"] == [0.0, 0.0, 0.0]
     )
-    note = (
-        "the plant's disturbance torque (paper_scale x Eqns 18-19 + polynomial + constant)"
-        + (
-            "; the plant is the ideal model with ideal torque sources, so the true residual is this polynomial"
-            if exact
-            else "; the residual also holds the plant's departures from the ideal model (inertia"
-            " off-diagonals, CoG/axis offsets, motor dynamics), which Eqn 14 can only approximate"
-        )
+    note = "the plant's disturbance torque (paper_scale x Eqns 18-19 + polynomial + constant)" + (
+        "; the plant is the ideal model with ideal torque sources, so the true residual is this polynomial"
+        if exact
+        else "; the residual also holds the plant's departures from the ideal model (inertia"
+        " off-diagonals, CoG/axis offsets, motor dynamics), which Eqn 14 can only approximate"
     )
     return k, note
 
@@ -537,9 +554,17 @@ def _true_vs_fit(k_true: np.ndarray, k_fit: np.ndarray, a: np.ndarray) -> dict[s
         rows = []
         for j in sorted(np.flatnonzero(k_true[:, i]), key=lambda j: -abs(k_true[j, i])):
             t, f = float(k_true[j, i]), float(k_fit[j, i])
-            rows.append({"k": f"k{j + 1}", "term": BASIS[j], "true": t, "fit": f, "rel_error": abs(f - t) / abs(t),
-                         "true_contribution_rms": abs(t) * float(reg_rms[j]),
-                         "fit_contribution_rms": abs(f) * float(reg_rms[j])})
+            rows.append(
+                {
+                    "k": f"k{j + 1}",
+                    "term": BASIS[j],
+                    "true": t,
+                    "fit": f,
+                    "rel_error": abs(f - t) / abs(t),
+                    "true_contribution_rms": abs(t) * float(reg_rms[j]),
+                    "fit_contribution_rms": abs(f) * float(reg_rms[j]),
+                }
+            )
         out[axis] = rows
     return out
 
@@ -645,34 +670,45 @@ def identify_with_traces(
     held = _held_out_metrics(runs[held_out.name], joint) if held_out else None
     explained = [held[a]["variance_explained"] for a in AXES] if held else []
     if held_out and any(v is not None and v < 0.5 for v in explained):
-        notes.append("the joint fit explains less than half of the true disturbance's variance on the held-out "
-                     f"experiment {held_out.name}: it does not generalize (condition number {joint.cond:.3g})")
+        notes.append(
+            "the joint fit explains less than half of the true disturbance's variance on the held-out "
+            f"experiment {held_out.name}: it does not generalize (condition number {joint.cond:.3g})"
+        )
     for e in todo:
         frac = np.mean(runs[e.name].saturated, axis=0)
         if frac.any():
-            notes.append(f"experiment {e.name}: the drive limited the command in {100 * frac[0]:.1f}% (yaw) and "
-                         f"{100 * frac[1]:.1f}% (pitch) of the periods")
+            notes.append(
+                f"experiment {e.name}: the drive limited the command in {100 * frac[0]:.1f}% (yaw) and "
+                f"{100 * frac[1]:.1f}% (pitch) of the periods"
+            )
 
     k_true, true_note = true_coefficients(cfg)
     exps_out = []
     for e in experiments:
         r = runs[e.name]
-        exps_out.append({
-            "name": e.name,
-            "label": e.label,
-            "reference": e.reference,
-            "samples": int(len(r.t)),
-            "saturated_fraction": dict(zip(AXES, np.mean(r.saturated, axis=0).tolist())),
-            "commanded_motion_rank": _rank(r.commanded, rcond),
-            "measured_motion_rank": _rank(r.signals(signals)[0], rcond),
-            "fit": per[e.name].to_dict(),
-        })
+        exps_out.append(
+            {
+                "name": e.name,
+                "label": e.label,
+                "reference": e.reference,
+                "samples": int(len(r.t)),
+                "saturated_fraction": dict(zip(AXES, np.mean(r.saturated, axis=0).tolist())),
+                "commanded_motion_rank": _rank(r.commanded, rcond),
+                "measured_motion_rank": _rank(r.signals(signals)[0], rcond),
+                "fit": per[e.name].to_dict(),
+            }
+        )
     paper_default = [e.reference for e in experiments] == [e.reference for e in PAPER_EXPERIMENTS]
     rows = []
     for e in experiments:
         f = per[e.name]
-        row: dict[str, Any] = {"experiment": e.name, "k1_a": float(f.coefficients[0, 0]),
-                               "k37_a": float(f.coefficients[36, 0]), "rank": f.rank, "cond": _num(f.cond)}
+        row: dict[str, Any] = {
+            "experiment": e.name,
+            "k1_a": float(f.coefficients[0, 0]),
+            "k37_a": float(f.coefficients[36, 0]),
+            "rank": f.rank,
+            "cond": _num(f.cond),
+        }
         if paper_default:
             row["paper_k1_a"], row["paper_k37_a"] = PAPER_TABLE_I[e.name]
         if k_true is not None:
@@ -702,13 +738,15 @@ def identify_with_traces(
         "paper": "Sec. III-B, Eqns 14-17, Table I, Figs. 10-12",
         "basis": list(BASIS),
         "coefficients": {a: joint.coefficients[:, i].tolist() for i, a in enumerate(AXES)},
-        "fit": {**joint.to_dict(coefficients=False, singular_values=True),
-                "experiments": [e.name for e in experiments]},
+        "fit": {
+            **joint.to_dict(coefficients=False, singular_values=True),
+            "experiments": [e.name for e in experiments],
+        },
         "true_coefficients": None if k_true is None else {a: k_true[:, i].tolist() for i, a in enumerate(AXES)},
         "true_coefficients_note": true_note,
-        "true_vs_fit": None if k_true is None else _true_vs_fit(
-            k_true, joint.coefficients, regressors(np.vstack([r.signals(signals)[0] for r in fitted]))
-        ),
+        "true_vs_fit": None
+        if k_true is None
+        else _true_vs_fit(k_true, joint.coefficients, regressors(np.vstack([r.signals(signals)[0] for r in fitted]))),
         "experiments": exps_out,
         "table_i": rows,
         "held_out": held,
@@ -853,14 +891,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     prog = "python -m gimbal_agents.identify_disturbance"
     ap = argparse.ArgumentParser(prog=prog, description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--out", required=True, help="output directory (identification.json and the figures)")
-    ap.add_argument("--plant", default=None, help="a params JSON (gg.Params.to_json) or a full plant JSON "
-                    "(gg.randomize.sample); default: the 'paper' preset's plant for --seed")
+    ap.add_argument(
+        "--plant",
+        default=None,
+        help="a params JSON (gg.Params.to_json) or a full plant JSON "
+        "(gg.randomize.sample); default: the 'paper' preset's plant for --seed",
+    )
     ap.add_argument("--seed", type=_args.seed, default=0, help="plant and sensor-noise seed (default 0)")
-    ap.add_argument("--duration", type=_args.float_in(0.05, 600.0, " s"), default=5.0, help="seconds per experiment (default 5)")
-    ap.add_argument("--experiments", default=None, help="a JSON list of experiments instead of the paper's three "
-                    "([{'name', 'reference': {'azimuth', 'elevation'}}], gg.reference dicts in rad)")
-    ap.add_argument("--signals", choices=("measured", "true"), default="measured",
-                    help="fit the measured residual on the measured state (the paper's, default) or the true ones")
+    ap.add_argument(
+        "--duration", type=_args.float_in(0.05, 600.0, " s"), default=5.0, help="seconds per experiment (default 5)"
+    )
+    ap.add_argument(
+        "--experiments",
+        default=None,
+        help="a JSON list of experiments instead of the paper's three "
+        "([{'name', 'reference': {'azimuth', 'elevation'}}], gg.reference dicts in rad)",
+    )
+    ap.add_argument(
+        "--signals",
+        choices=("measured", "true"),
+        default="measured",
+        help="fit the measured residual on the measured state (the paper's, default) or the true ones",
+    )
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
@@ -877,15 +929,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         plant, described = (None, None) if args.plant is None else plant_from_file(args.plant, args.seed)
         if described is not None:
-            described = {"source": f"--plant {described['plant_file']} ({described['plant_file_kind']} file, "
-                                   f"randomization '{described['randomization']}', seed {args.seed})", **described}
+            described = {
+                "source": f"--plant {described['plant_file']} ({described['plant_file_kind']} file, "
+                f"randomization '{described['randomization']}', seed {args.seed})",
+                **described,
+            }
         experiments = PAPER_EXPERIMENTS if args.experiments is None else tuple(load_experiments(args.experiments))
     except ValueError as e:
         return fail(2, e)
     try:
         result, runs = identify_with_traces(
-            plant, experiments, args.duration, args.seed, signals=args.signals,
-            progress=not args.no_progress, plant_description=described,
+            plant,
+            experiments,
+            args.duration,
+            args.seed,
+            signals=args.signals,
+            progress=not args.no_progress,
+            plant_description=described,
         )
         pngs = {} if args.no_plots else figures(result, runs)
     except (ValueError, ArithmeticError) as e:
@@ -901,15 +961,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         write_json(result, path)
     except OSError as e:
         return fail(1, f"cannot write the results into {args.out!r} ({_one_line(e)})")
-    print(f"Eqn 14 identified on {result['plant']['source']} from {', '.join(e.name for e in experiments)}: "
-          f"rank {result['fit']['rank']}, condition number {result['fit']['cond']:.3g}")
+    print(
+        f"Eqn 14 identified on {result['plant']['source']} from {', '.join(e.name for e in experiments)}: "
+        f"rank {result['fit']['rank']}, condition number {result['fit']['cond']:.3g}"
+    )
     print(table_i_markdown(result))
     ho = result["held_out"]
     if ho:
         for a in AXES:
-            print(f"held-out {ho['name']} {a}: true disturbance RMS {ho[a]['true_disturbance_rms']:.4g} N m, "
-                  f"model error RMS {ho[a]['model_error_rms']:.4g} N m "
-                  f"(variance explained {ho[a]['variance_explained']:.3f})")
+            print(
+                f"held-out {ho['name']} {a}: true disturbance RMS {ho[a]['true_disturbance_rms']:.4g} N m, "
+                f"model error RMS {ho[a]['model_error_rms']:.4g} N m "
+                f"(variance explained {ho[a]['variance_explained']:.3f})"
+            )
     print(f"wrote {path}" + (f" and {len(files)} figures" if files else "") + f" in {result['wall_time_s']:.1f} s")
     return 0
 

@@ -25,10 +25,9 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+import gimbal_gym as gg
 import gymnasium as gym
 import numpy as np
-
-import gimbal_gym as gg
 from gimbal_gym import atomic
 from gimbal_gym.envs import CompensationEnv
 
@@ -38,7 +37,12 @@ FIT_FROM = 300  # leave out the first 0.3 s (the start-up transient)
 
 def _run(k: int, randomization: str, action: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One 3 s run of Set k in Compensation-v0 (seed 0): inputs, true residuals, errors (rad)."""
-    env = gym.make("gimbal_gym/Compensation-v0", randomization=randomization, reference={"fixed": gg.reference.paper_set(k)}, episode_steps=STEPS).unwrapped
+    env = gym.make(
+        "gimbal_gym/Compensation-v0",
+        randomization=randomization,
+        reference={"fixed": gg.reference.paper_set(k)},
+        episode_steps=STEPS,
+    ).unwrapped
     obs, _ = env.reset(seed=0)
     xs, residuals, errors = [], [], []
     for _ in range(STEPS):
@@ -74,16 +78,22 @@ def floor(k: int) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m gimbal_agents.residual_floor", description=(__doc__ or "").splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m gimbal_agents.residual_floor", description=(__doc__ or "").splitlines()[0]
+    )
     ap.add_argument("--sets", type=int, nargs="+", default=[4, 5], choices=[1, 2, 3, 4, 5])
     ap.add_argument("--json", default=None, help="also write the rows to this file")
     args = ap.parse_args(argv)
     rows = [floor(k) for k in args.sets]
-    print("| set | axis | PID without disturbance | PID | PID + exact true-residual model | fit RMS / residual RMS (N m) |")
+    print(
+        "| set | axis | PID without disturbance | PID | PID + exact true-residual model | fit RMS / residual RMS (N m) |"
+    )
     print("|---|---|---|---|---|---|")
     for r in rows:
         for i, axis in enumerate(("azimuth", "elevation")):
-            print(f"| {r['set']} | {axis} | {r['none'][i]:.4f} | {r['paper'][i]:.4f} | {r['exact'][i]:.4f} | {r['fit_rms_nm'][i]:.4f} / {r['residual_rms_nm'][i]:.3f} |")
+            print(
+                f"| {r['set']} | {axis} | {r['none'][i]:.4f} | {r['paper'][i]:.4f} | {r['exact'][i]:.4f} | {r['fit_rms_nm'][i]:.4f} / {r['residual_rms_nm'][i]:.3f} |"
+            )
     if args.json:
         atomic.write_json(args.json, rows, sort_keys=False)
     return 0

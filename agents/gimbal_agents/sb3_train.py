@@ -58,7 +58,16 @@ except ImportError:  # the sb3 extra is missing: train() reports it; --help stil
 
 ALGOS = ("ppo", "sac")
 ACTIVATIONS = ("tanh", "relu", "elu")
-SECTIONS = ("description", "n_envs", "normalize_reward", "normalize_obs", "log_tracking_reward", "env_kwargs", "algo_kwargs", "policy_kwargs")
+SECTIONS = (
+    "description",
+    "n_envs",
+    "normalize_reward",
+    "normalize_obs",
+    "log_tracking_reward",
+    "env_kwargs",
+    "algo_kwargs",
+    "policy_kwargs",
+)
 
 
 def recipe(algo: str) -> dict[str, Any]:
@@ -177,7 +186,11 @@ class LogTrackingReward(VecEnvWrapper):
         out = np.empty_like(rewards)
         for i, info in enumerate(infos):
             err_sq = -float(info["reward_tracking"]) / self.w if self.w > 0 else 0.0
-            out[i] = -self.w * np.log1p(max(err_sq, 0.0) / self.e0_sq) + float(info["reward_action"]) + float(info["reward_smoothness"])
+            out[i] = (
+                -self.w * np.log1p(max(err_sq, 0.0) / self.e0_sq)
+                + float(info["reward_action"])
+                + float(info["reward_smoothness"])
+            )
         return obs, out, dones, infos
 
 
@@ -194,7 +207,12 @@ def _plants_name(flag: str | None, env_value: Any) -> str:
 
 
 def _write_obs_stats(venv: Any, path: str) -> None:
-    stats = {"mean": venv.obs_rms.mean.tolist(), "var": venv.obs_rms.var.tolist(), "epsilon": float(venv.epsilon), "clip_obs": float(venv.clip_obs)}
+    stats = {
+        "mean": venv.obs_rms.mean.tolist(),
+        "var": venv.obs_rms.var.tolist(),
+        "epsilon": float(venv.epsilon),
+        "clip_obs": float(venv.clip_obs),
+    }
     atomic.write_json(path, stats, sort_keys=False)
 
 
@@ -211,13 +229,12 @@ def train(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Train and write the run directory ``out``; returns the metadata written to meta.json."""
+    import gimbal_gym as gg
     import gymnasium as gym
     import stable_baselines3 as sb3
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-
-    import gimbal_gym as gg
 
     if timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {timesteps}")
@@ -226,7 +243,9 @@ def train(
     if checkpoint_every < 1:
         raise ValueError(f"--checkpoint-every must be >= 1, got {checkpoint_every}")
     if env_id not in gym.registry or not str(env_id).startswith("gimbal_gym/"):
-        raise ValueError(f"--env: {env_id!r} is not a gimbal_gym environment; available: {', '.join(k for k in gym.registry if k.startswith('gimbal_gym/'))}")
+        raise ValueError(
+            f"--env: {env_id!r} is not a gimbal_gym environment; available: {', '.join(k for k in gym.registry if k.startswith('gimbal_gym/'))}"
+        )
     hp = merge(recipe(algo), hyperparams or {})
     n_envs = int(hp.get("n_envs", 1))
     if n_envs < 1:
@@ -239,14 +258,30 @@ def train(
         env_kwargs["randomization"] = _randomization_value(randomization)
     plants = _plants_name(randomization, env_kwargs.get("randomization"))
     os.makedirs(out, exist_ok=True)
-    venv: Any = VecMonitor(gg.sb3.make_vec_env(env_id, n_envs=n_envs, seed=seed, **env_kwargs), filename=os.path.join(out, "monitor.csv"))
+    venv: Any = VecMonitor(
+        gg.sb3.make_vec_env(env_id, n_envs=n_envs, seed=seed, **env_kwargs), filename=os.path.join(out, "monitor.csv")
+    )
     if e0 is not None:
         venv = LogTrackingReward(venv, float(e0), float(env_kwargs.get("reward", {}).get("tracking", 1.0)))
     norm_obs, norm_reward = bool(hp.get("normalize_obs", False)), bool(hp.get("normalize_reward", False))
     if norm_obs or norm_reward:
-        venv = VecNormalize(venv, norm_obs=norm_obs, norm_reward=norm_reward, clip_obs=10.0, gamma=float(hp.get("algo_kwargs", {}).get("gamma", 0.99)))
+        venv = VecNormalize(
+            venv,
+            norm_obs=norm_obs,
+            norm_reward=norm_reward,
+            clip_obs=10.0,
+            gamma=float(hp.get("algo_kwargs", {}).get("gamma", 0.99)),
+        )
     cls = {"ppo": sb3.PPO, "sac": sb3.SAC}[algo]
-    model = cls("MlpPolicy", venv, seed=seed, device=device, verbose=0, policy_kwargs=_policy_kwargs(hp.get("policy_kwargs", {})), **hp.get("algo_kwargs", {}))
+    model = cls(
+        "MlpPolicy",
+        venv,
+        seed=seed,
+        device=device,
+        verbose=0,
+        policy_kwargs=_policy_kwargs(hp.get("policy_kwargs", {})),
+        **hp.get("algo_kwargs", {}),
+    )
     model.set_logger(configure(out, ["csv"]))
 
     class Tqdm(BaseCallback):
@@ -254,7 +289,9 @@ def train(
             super().__init__()
             from tqdm import tqdm
 
-            self.bar = tqdm(total=timesteps, desc=f"{algo} {env_id}", unit="step", disable=not progress, file=sys.stderr)
+            self.bar = tqdm(
+                total=timesteps, desc=f"{algo} {env_id}", unit="step", disable=not progress, file=sys.stderr
+            )
 
         def _on_step(self) -> bool:
             self.bar.n = min(self.num_timesteps, timesteps)
@@ -278,7 +315,9 @@ def train(
                     _write_obs_stats(venv, os.path.splitext(path)[0] + ".obs_normalization.json")
             return True
 
-    ckpt = Checkpoints(save_freq=max(checkpoint_every // n_envs, 1), save_path=os.path.join(out, "checkpoints"), name_prefix="model")
+    ckpt = Checkpoints(
+        save_freq=max(checkpoint_every // n_envs, 1), save_path=os.path.join(out, "checkpoints"), name_prefix="model"
+    )
     t0 = time.perf_counter()
     model.learn(total_timesteps=timesteps, callback=CallbackList([ckpt, Tqdm()]))
     train_s = time.perf_counter() - t0
@@ -304,18 +343,32 @@ def train(
         "gimbal_gym": gg.__version__,
     }
     atomic.write_json(os.path.join(out, "meta.json"), meta, sort_keys=False)
-    learning_curve(os.path.join(out, "monitor.csv"), os.path.join(out, "learning_curve.png"), f"{algo.upper()} on {env_id} ({meta['randomization']} plants)")
+    learning_curve(
+        os.path.join(out, "monitor.csv"),
+        os.path.join(out, "learning_curve.png"),
+        f"{algo.upper()} on {env_id} ({meta['randomization']} plants)",
+    )
     return meta
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m gimbal_agents.sb3_train", description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--algo", required=True, choices=ALGOS)
-    ap.add_argument("--env", default="gimbal_gym/Compensation-v0", help="environment id (default gimbal_gym/Compensation-v0)")
+    ap.add_argument(
+        "--env", default="gimbal_gym/Compensation-v0", help="environment id (default gimbal_gym/Compensation-v0)"
+    )
     ap.add_argument("--timesteps", type=int, required=True, help="environment steps to train for")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", required=True, help="run directory (model.zip, meta.json, checkpoints/, progress.csv, monitor.csv, learning_curve.png)")
-    ap.add_argument("--randomization", default=None, help="plants: preset (none, paper, wide) or a spec JSON file (default: the env's, paper)")
+    ap.add_argument(
+        "--out",
+        required=True,
+        help="run directory (model.zip, meta.json, checkpoints/, progress.csv, monitor.csv, learning_curve.png)",
+    )
+    ap.add_argument(
+        "--randomization",
+        default=None,
+        help="plants: preset (none, paper, wide) or a spec JSON file (default: the env's, paper)",
+    )
     ap.add_argument("--hyperparams", default=None, help="JSON file or string merged over the recipe")
     ap.add_argument("--checkpoint-every", type=int, default=100_000, help="environment steps between checkpoints")
     ap.add_argument("--device", default="cpu", help="torch device (default cpu: these networks are small)")
@@ -323,14 +376,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         hp = _load_json_arg(args.hyperparams, "--hyperparams")
-        meta = train(args.algo, args.env, args.timesteps, args.seed, args.out, args.randomization, hp, args.checkpoint_every, args.device, not args.no_progress)
+        meta = train(
+            args.algo,
+            args.env,
+            args.timesteps,
+            args.seed,
+            args.out,
+            args.randomization,
+            hp,
+            args.checkpoint_every,
+            args.device,
+            not args.no_progress,
+        )
     except ImportError as e:
         print(f"sb3_train: error: {e} (install the sb3 extra: pip install 'gimbal-gym[sb3]')", file=sys.stderr)
         return 2
     except (ValueError, TypeError, OSError) as e:
         print(f"sb3_train: error: {e}", file=sys.stderr)
         return 2
-    print(f"trained {args.algo} on {args.env} for {meta['timesteps']} steps in {meta['train_s']:.1f} s ({meta['steps_per_s']:.0f} steps/s); wrote {os.path.join(args.out, 'model.zip')}")
+    print(
+        f"trained {args.algo} on {args.env} for {meta['timesteps']} steps in {meta['train_s']:.1f} s ({meta['steps_per_s']:.0f} steps/s); wrote {os.path.join(args.out, 'model.zip')}"
+    )
     return 0
 
 

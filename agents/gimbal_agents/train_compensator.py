@@ -95,8 +95,15 @@ SWEEP_DURATION_S = 20.0
 
 
 def _check_args(
-    regime: str, seed: int, episodes: int, decimate: int, method: str, max_seconds: float | None,
-    references: Sequence[Mapping[str, Any]] | None, reference_duration: float, nn_input: str | None,
+    regime: str,
+    seed: int,
+    episodes: int,
+    decimate: int,
+    method: str,
+    max_seconds: float | None,
+    references: Sequence[Mapping[str, Any]] | None,
+    reference_duration: float,
+    nn_input: str | None,
 ) -> None:
     """Raise ValueError naming the first bad argument."""
     if regime not in gg.controllers.REGIMES:
@@ -115,8 +122,9 @@ def _check_args(
         raise ValueError(f"nn_input: unknown input {nn_input!r}; expected {' or '.join(gg.nn.NN_INPUTS)}")
     if references is not None:
         if isinstance(references, (str, bytes, Mapping)) or not isinstance(references, Sequence) or not references:
-            raise ValueError("references: must be a non-empty list of two-axis references"
-                             " {'azimuth': ..., 'elevation': ...}")
+            raise ValueError(
+                "references: must be a non-empty list of two-axis references {'azimuth': ..., 'elevation': ...}"
+            )
         for i, r in enumerate(references):
             if not isinstance(r, Mapping) or set(r) != {"azimuth", "elevation"}:
                 got = sorted(r) if isinstance(r, Mapping) else type(r).__name__
@@ -172,9 +180,17 @@ def train(
         coverage = () if paper_literal else DEFAULT_COVERAGE
     refs = [dict(r) for r in references] if references is not None else None
     x, y = gg.nn.dataset(
-        randomization=randomization, episodes=episodes, seed=seed, inverse_model=inverse_model, decimate=decimate,
-        coverage_deg=list(coverage), residual=residual, regime=regime,
-        controller=dict(controller) if controller else None, references=refs, nn_input=nn_input,
+        randomization=randomization,
+        episodes=episodes,
+        seed=seed,
+        inverse_model=inverse_model,
+        decimate=decimate,
+        coverage_deg=list(coverage),
+        residual=residual,
+        regime=regime,
+        controller=dict(controller) if controller else None,
+        references=refs,
+        nn_input=nn_input,
         duration=reference_duration if refs is not None else SWEEP_DURATION_S,
     )
     t_data = time.perf_counter() - t0
@@ -284,34 +300,70 @@ def main(argv: Sequence[str] | None = None) -> int:
     prog = "python -m gimbal_agents.train_compensator"
     ap = argparse.ArgumentParser(prog=prog, description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--out", required=True, help="compensator file to write (a .history.json goes beside it)")
-    ap.add_argument("--regime", default="tuned", choices=list(gg.controllers.REGIMES),
-                    help="the PID inside the data rollouts (default tuned)")
-    ap.add_argument("--paper-literal", action="store_true",
-                    help="Fig. 13 as drawn: the training sweep only, the true residual, the PID-torque input, "
-                    "trainlm's limits")
-    ap.add_argument("--randomization", default="paper",
-                    help="preset or spec JSON file of the training plants (default paper)")
-    ap.add_argument("--inverse-model", default="proposed", choices=["proposed", "simple"],
-                    help="inverse model of the residual (Fig. 29)")
-    ap.add_argument("--residual", default=None, choices=["measured", "true"],
-                    help="the target (default: measured; true with --paper-literal)")
-    ap.add_argument("--nn-input", default=None, choices=list(gg.nn.NN_INPUTS),
-                    help="the u_d inputs (default: desired_inverse; pid_torque with --paper-literal)")
-    ap.add_argument("--seed", type=_args.seed, default=0, help="seed of the plants, the noise and the network (default 0)")
+    ap.add_argument(
+        "--regime",
+        default="tuned",
+        choices=list(gg.controllers.REGIMES),
+        help="the PID inside the data rollouts (default tuned)",
+    )
+    ap.add_argument(
+        "--paper-literal",
+        action="store_true",
+        help="Fig. 13 as drawn: the training sweep only, the true residual, the PID-torque input, trainlm's limits",
+    )
+    ap.add_argument(
+        "--randomization", default="paper", help="preset or spec JSON file of the training plants (default paper)"
+    )
+    ap.add_argument(
+        "--inverse-model",
+        default="proposed",
+        choices=["proposed", "simple"],
+        help="inverse model of the residual (Fig. 29)",
+    )
+    ap.add_argument(
+        "--residual",
+        default=None,
+        choices=["measured", "true"],
+        help="the target (default: measured; true with --paper-literal)",
+    )
+    ap.add_argument(
+        "--nn-input",
+        default=None,
+        choices=list(gg.nn.NN_INPUTS),
+        help="the u_d inputs (default: desired_inverse; pid_torque with --paper-literal)",
+    )
+    ap.add_argument(
+        "--seed", type=_args.seed, default=0, help="seed of the plants, the noise and the network (default 0)"
+    )
     ap.add_argument("--episodes", type=_args.positive_int, default=1, help="plants sampled from the randomization")
     ap.add_argument("--decimate", type=_args.positive_int, default=10, help="keep every n-th control step")
     ap.add_argument("--method", default="lm", choices=["lm", "adam"])
-    ap.add_argument("--coverage", type=float, nargs="*", default=None,
-                    help="amplitudes (deg) of extra constant-amplitude sweeps (default 2 5 8; none with "
-                    "--paper-literal)")
-    ap.add_argument("--references", default=None,
-                    help="JSON list (or a file of it) of two-axis references replacing the sweeps")
-    ap.add_argument("--reference-duration", type=_args.any_positive_float, default=SWEEP_DURATION_S,
-                    help="s per --references entry (default 20)")
-    ap.add_argument("--max-seconds", type=_args.any_positive_float, default=None, help="wall-time cap of the training, s")
-    ap.add_argument("--max-iter", type=_args.positive_int, default=None,
-                    help="iteration limit: LM iterations or Adam epochs (default: the recipe's; LM: 100, trainlm's "
-                    "1000 with --paper-literal)")
+    ap.add_argument(
+        "--coverage",
+        type=float,
+        nargs="*",
+        default=None,
+        help="amplitudes (deg) of extra constant-amplitude sweeps (default 2 5 8; none with --paper-literal)",
+    )
+    ap.add_argument(
+        "--references", default=None, help="JSON list (or a file of it) of two-axis references replacing the sweeps"
+    )
+    ap.add_argument(
+        "--reference-duration",
+        type=_args.any_positive_float,
+        default=SWEEP_DURATION_S,
+        help="s per --references entry (default 20)",
+    )
+    ap.add_argument(
+        "--max-seconds", type=_args.any_positive_float, default=None, help="wall-time cap of the training, s"
+    )
+    ap.add_argument(
+        "--max-iter",
+        type=_args.positive_int,
+        default=None,
+        help="iteration limit: LM iterations or Adam epochs (default: the recipe's; LM: 100, trainlm's "
+        "1000 with --paper-literal)",
+    )
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
 
@@ -334,11 +386,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         return usage(str(e))
     try:
         mlp, report = train(
-            randomization, args.inverse_model, args.seed, args.episodes, args.decimate, args.method, args.coverage,
-            progress=not args.no_progress, residual=args.residual, regime=args.regime, references=references,
-            reference_duration=args.reference_duration, paper_literal=args.paper_literal, max_seconds=args.max_seconds,
+            randomization,
+            args.inverse_model,
+            args.seed,
+            args.episodes,
+            args.decimate,
+            args.method,
+            args.coverage,
+            progress=not args.no_progress,
+            residual=args.residual,
+            regime=args.regime,
+            references=references,
+            reference_duration=args.reference_duration,
+            paper_literal=args.paper_literal,
+            max_seconds=args.max_seconds,
             nn_input=args.nn_input,
-            options=None if args.max_iter is None else {("max_iter" if args.method == "lm" else "epochs"): args.max_iter},
+            options=None
+            if args.max_iter is None
+            else {("max_iter" if args.method == "lm" else "epochs"): args.max_iter},
         )
     except gg.NonFiniteError as e:
         print(f"{prog}: training failed: {e}", file=sys.stderr)

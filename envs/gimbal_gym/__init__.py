@@ -13,6 +13,9 @@ reproduces Appendix A exactly as printed.
 >>> qdd, reactions = gg.dynamics.forward([0, 0, 0, 0], [0.1, 0.0])
 """
 
+import gymnasium as _gym
+
+from . import controllers, disturbance, dynamics, metrics, motor, nn, randomize, reference
 from ._core import (
     DEFAULT_PHYSICS_DT,
     InvalidConfigError,
@@ -23,9 +26,6 @@ from ._core import (
     SingularSystemError,
     __version__,
 )
-from . import controllers, disturbance, dynamics, metrics, motor, nn, randomize, reference
-
-import gymnasium as _gym
 
 for _name in ("Compensation", "Tracking", "Stabilization"):
     _id = f"gimbal_gym/{_name}-v0"

@@ -57,6 +57,8 @@ def float_in(low: float, high: float, unit: str = "") -> Callable[[str], float]:
 seed = int_in(0, 2**63)
 #: A count: an integer >= 1.
 positive_int = int_in(1)
+
+
 def any_positive_float(text: str) -> float:
     """An argparse ``type``: a finite float > 0."""
     try:

@@ -38,10 +38,14 @@ def _spec_value(randomization: Any) -> Any:
         return _json(s, "randomization") if s.startswith("{") else s
     if isinstance(randomization, Mapping):
         return dict(randomization)
-    raise TypeError(f"`randomization` must be a preset name, a JSON string, a dict or a RandomizationSpec, got {type(randomization).__name__}")
+    raise TypeError(
+        f"`randomization` must be a preset name, a JSON string, a dict or a RandomizationSpec, got {type(randomization).__name__}"
+    )
 
 
-def task_config(task: str, randomization: Any = None, config: Mapping[str, Any] | str | None = None, **kwargs: Any) -> str:
+def task_config(
+    task: str, randomization: Any = None, config: Mapping[str, Any] | str | None = None, **kwargs: Any
+) -> str:
     """The task configuration JSON for ``task`` ("compensation", "tracking", "stabilization")."""
     base: dict[str, Any] = {}
     if config is not None:
@@ -55,7 +59,9 @@ def task_config(task: str, randomization: Any = None, config: Mapping[str, Any] 
             raise TypeError(f"`config` must be a JSON object, got {type(base).__name__}")
     unknown = set(kwargs) - set(TASK_KEYS)
     if unknown:
-        raise TypeError(f"unknown environment argument(s): {', '.join(sorted(unknown))}; accepted: randomization, config, {', '.join(TASK_KEYS)}")
+        raise TypeError(
+            f"unknown environment argument(s): {', '.join(sorted(unknown))}; accepted: randomization, config, {', '.join(TASK_KEYS)}"
+        )
     base.update({k: v for k, v in kwargs.items() if v is not None})
     base["task"] = task
     if randomization is not None or "randomization" not in base:

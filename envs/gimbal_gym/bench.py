@@ -128,7 +128,12 @@ SUITES: dict[str, Callable[[], list[Case]]] = {"paper": paper_cases}
 OTHER_SUITES = ("robustness", "throughput")
 
 
-def throughput(num_envs: Sequence[int] = (1, 16, 256, 4096), threads: Sequence[int] = (1, 2), seconds: float = 1.0, sync_max_envs: int = 4096) -> list[dict[str, Any]]:
+def throughput(
+    num_envs: Sequence[int] = (1, 16, 256, 4096),
+    threads: Sequence[int] = (1, 2),
+    seconds: float = 1.0,
+    sync_max_envs: int = 4096,
+) -> list[dict[str, Any]]:
     """Env-steps/s of Compensation-v0 with ``randomization="paper"``: the native vector env, the
     raw Rust loop (no Python) and gymnasium's ``SyncVectorEnv`` over single envs, all measured
     in this process, one after the other."""
@@ -161,30 +166,62 @@ def throughput(num_envs: Sequence[int] = (1, 16, 256, 4096), threads: Sequence[i
             v = CompensationVectorEnv(num_envs=n, num_threads=t, copy=False, randomization="paper")
             v.reset(seed=0)
             a = np.zeros((n, 2))
-            rows.append({"impl": "native_vector_env", "num_envs": n, "threads": t, "env_steps_per_s": timed(lambda: v.step(a), n)})
+            rows.append(
+                {
+                    "impl": "native_vector_env",
+                    "num_envs": n,
+                    "threads": t,
+                    "env_steps_per_s": timed(lambda v=v, a=a: v.step(a), n),
+                }
+            )
             steps = max(3, int(200_000 / n))
-            rows.append({"impl": "raw_rust", "num_envs": n, "threads": t, "env_steps_per_s": raw_throughput(cfg, n, t, steps)})
+            rows.append(
+                {"impl": "raw_rust", "num_envs": n, "threads": t, "env_steps_per_s": raw_throughput(cfg, n, t, steps)}
+            )
         if n <= sync_max_envs:
-            sv = gym.vector.SyncVectorEnv([lambda: gym.make("gimbal_gym/Compensation-v0", randomization="paper") for _ in range(n)])
+            sv = gym.vector.SyncVectorEnv(
+                [lambda: gym.make("gimbal_gym/Compensation-v0", randomization="paper") for _ in range(n)]
+            )
             sv.reset(seed=0)
             sa = np.zeros((n, 2), np.float32)
-            rows.append({"impl": "gymnasium_sync_vector_env", "num_envs": n, "threads": 1, "env_steps_per_s": timed(lambda: sv.step(sa), n)})
+            rows.append(
+                {
+                    "impl": "gymnasium_sync_vector_env",
+                    "num_envs": n,
+                    "threads": 1,
+                    "env_steps_per_s": timed(lambda sv=sv, sa=sa: sv.step(sa), n),
+                }
+            )
             sv.close()
     return rows
 
 
 def throughput_table(rows: list[dict[str, Any]]) -> str:
-    out = ["| num_envs | threads | native VectorEnv | raw Rust loop | native / raw | SyncVectorEnv | native / Sync |", "|---|---|---|---|---|---|---|"]
-    get = lambda impl, n, t: next((r["env_steps_per_s"] for r in rows if r["impl"] == impl and r["num_envs"] == n and r["threads"] == t), None)  # noqa: E731
+    out = [
+        "| num_envs | threads | native VectorEnv | raw Rust loop | native / raw | SyncVectorEnv | native / Sync |",
+        "|---|---|---|---|---|---|---|",
+    ]
+
+    def get(impl: str, n: int, t: int) -> float | None:
+        return next(
+            (r["env_steps_per_s"] for r in rows if r["impl"] == impl and r["num_envs"] == n and r["threads"] == t),
+            None,
+        )
+
     for n in sorted({r["num_envs"] for r in rows}):
         for t in sorted({r["threads"] for r in rows if r["impl"] == "native_vector_env"}):
-            nat, raw, sync = get("native_vector_env", n, t), get("raw_rust", n, t), get("gymnasium_sync_vector_env", n, 1)
+            nat, raw, sync = (
+                get("native_vector_env", n, t),
+                get("raw_rust", n, t),
+                get("gymnasium_sync_vector_env", n, 1),
+            )
             if nat is None or raw is None:
                 continue
             sync_s = f"{sync:,.0f}" if sync else "-"
             ratio = f"{nat / sync:.0f}x" if sync else "-"
             out.append(f"| {n} | {t} | {nat:,.0f} | {raw:,.0f} | {nat / raw:.2f} | {sync_s} | {ratio} |")
     return "\n".join(out)
+
 
 # The runner of a controller spec ("pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH",
 # "py:MODULE:CALLABLE") and its short name in tables: see gimbal_gym.policies.
@@ -198,6 +235,7 @@ def _progress(total: int, enabled: bool):
 
         return tqdm(total=total, desc="bench", unit="run", disable=not enabled, file=sys.stderr)
     except ImportError:  # pragma: no cover - tqdm is a dependency
+
         class _Null:
             def update(self, n: int = 1) -> None: ...
             def close(self) -> None: ...
@@ -285,7 +323,9 @@ def effective_configs(runners: Mapping[str, Runner]) -> dict[str, Any]:
     return out
 
 
-def run_case(runner: Runner | gg.controllers.Controller, case: Case, spec: gg.RandomizationSpec, seed: int) -> dict[str, Any]:
+def run_case(
+    runner: Runner | gg.controllers.Controller, case: Case, spec: gg.RandomizationSpec, seed: int
+) -> dict[str, Any]:
     """Run one case on the plant ``spec`` samples for ``seed`` with a runner (or a bare
     ``gg.controllers.Controller``); returns the trace arrays (raises ``RunDiverged`` when the
     simulation diverges)."""
@@ -506,7 +546,9 @@ def paper_comparison(results: dict[str, Any]) -> str:
     for (ref, name), (pm, pp) in PAPER_TABLES.items():
         if (ref, name) in imp:
             r = imp[(ref, name)]
-            rows.append(f"| {ref} | {name} | {pm:.2f} / {pp:.2f} | {_pct(r['mean_abs_error_pct'])} / {_pct(r['peak_error_pct'])} |")
+            rows.append(
+                f"| {ref} | {name} | {pm:.2f} / {pp:.2f} | {_pct(r['mean_abs_error_pct'])} / {_pct(r['peak_error_pct'])} |"
+            )
     return "\n".join(rows) if len(rows) > 2 else ""
 
 
@@ -585,7 +627,9 @@ def markdown_tables(results: dict[str, Any]) -> str:
         out.append("| reference | axis | controller | mean track error (%) | peak error (%) |")
         out.append("|---|---|---|---|---|")
         for r in imp:
-            out.append(f"| {r['reference']} | {r['axis']} | {r['controller']} | {_pct(r['mean_abs_error_pct'])} | {_pct(r['peak_error_pct'])} |")
+            out.append(
+                f"| {r['reference']} | {r['axis']} | {r['controller']} | {_pct(r['mean_abs_error_pct'])} | {_pct(r['peak_error_pct'])} |"
+            )
     return "\n".join(out)
 
 
@@ -668,11 +712,17 @@ def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict
         fig, axs = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
         for j, axis in enumerate(AXES):
             for n in names:
-                pick = lambda k, key: [
-                    r[key]
-                    for r in rows
-                    if r["reference"] == f"set{k}" and r["axis"] == axis and r["controller"] == n and r[key] is not None
-                ]  # noqa: E731
+
+                def pick(k: int, key: str, axis: str = axis, n: str = n) -> list[float]:
+                    return [
+                        r[key]
+                        for r in rows
+                        if r["reference"] == f"set{k}"
+                        and r["axis"] == axis
+                        and r["controller"] == n
+                        and r[key] is not None
+                    ]
+
                 f = [k for k in range(1, 6) if pick(k, "mean_abs_error_deg")]
                 axs[0, j].plot(f, [np.mean(pick(k, "mean_abs_error_deg")) for k in f], "o-", label=n)
                 axs[1, j].plot(f, [np.mean(pick(k, "peak_error_deg")) for k in f], "o-", label=n)
@@ -790,13 +840,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="comma-separated case names (paper: set1..set5, pulse, chirp, fig17b; robustness default set1,set3,set5)",
     )
     ap.add_argument("--plants", type=int, default=5, help="robustness: held-out plants (default 5; 0 skips them)")
-    ap.add_argument("--heldout-seed", type=int, default=900_000, help="robustness: seed of the first held-out plant (default 900000)")
-    ap.add_argument("--sweep", action="append", default=None, metavar="NAME[=V1,V2,...]", help="robustness: a parameter sweep (repeatable; default all: cog_offset_mm, friction_scale, base_rate_rms, disturbance_scale)")
+    ap.add_argument(
+        "--heldout-seed",
+        type=int,
+        default=900_000,
+        help="robustness: seed of the first held-out plant (default 900000)",
+    )
+    ap.add_argument(
+        "--sweep",
+        action="append",
+        default=None,
+        metavar="NAME[=V1,V2,...]",
+        help="robustness: a parameter sweep (repeatable; default all: cog_offset_mm, friction_scale, base_rate_rms, disturbance_scale)",
+    )
     ap.add_argument("--sweep-base", default="paper", help="robustness: the plant the sweeps start from (default paper)")
     ap.add_argument("--out", required=True, help="output directory (results.json and plots)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    ap.add_argument("--seconds", type=positive_float(3600, " s"), default=1.0, help="throughput suite: seconds per measurement (at most 3600)")
+    ap.add_argument(
+        "--seconds",
+        type=positive_float(3600, " s"),
+        default=1.0,
+        help="throughput suite: seconds per measurement (at most 3600)",
+    )
     args = ap.parse_args(argv)
 
     def fail(msg: str) -> int:

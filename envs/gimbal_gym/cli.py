@@ -24,8 +24,12 @@ def _tune(argv: Sequence[str]) -> int:
             "reports (src/control/calibrate.rs) or the setpoint-law ADRC on the pulse."
         ),
     )
-    ap.add_argument("--controller", default="pid", choices=["pid", "adrc"], help="the controller to tune (default pid).")
-    ap.add_argument("--regime", default="tuned", choices=["tuned", "paper"], help="the preset to reproduce (default tuned).")
+    ap.add_argument(
+        "--controller", default="pid", choices=["pid", "adrc"], help="the controller to tune (default pid)."
+    )
+    ap.add_argument(
+        "--regime", default="tuned", choices=["tuned", "paper"], help="the preset to reproduce (default tuned)."
+    )
     ap.add_argument(
         "--evaluations",
         type=int,
@@ -40,7 +44,9 @@ def _tune(argv: Sequence[str]) -> int:
         args.evaluations = 1500 if paper_pid else 300
     least = 7 if args.controller == "pid" else 5  # the initial simplex
     if args.evaluations < least:
-        ap.error(f"--evaluations must be >= {least} for {args.controller} (the initial simplex), got {args.evaluations}")
+        ap.error(
+            f"--evaluations must be >= {least} for {args.controller} (the initial simplex), got {args.evaluations}"
+        )
     if args.out is not None:
         parent = os.path.dirname(os.path.abspath(args.out))
         if os.path.isdir(args.out) or not os.path.isdir(parent) or not os.access(parent, os.W_OK):
@@ -108,7 +114,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0 if argv else 2
     cmd, rest = argv[0], argv[1:]
     if cmd not in COMMANDS:
-        print(f"gimbal-gym: error: unknown command {cmd!r}; one of {', '.join(COMMANDS)} (gimbal-gym --help)", file=sys.stderr)
+        print(
+            f"gimbal-gym: error: unknown command {cmd!r}; one of {', '.join(COMMANDS)} (gimbal-gym --help)",
+            file=sys.stderr,
+        )
         return 2
     try:
         return _run(cmd, rest)

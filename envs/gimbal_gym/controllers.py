@@ -37,21 +37,21 @@ REGIMES = ("tuned", "paper")
 class PID(Controller):
     """Cascaded PID with ideal inverse dynamics (Fig. 14 without the NN)."""
 
-    def __new__(cls, config: Mapping[str, Any] | str | None = None, regime: str = "tuned") -> "PID":
+    def __new__(cls, config: Mapping[str, Any] | str | None = None, regime: str = "tuned") -> PID:
         return super().__new__(cls, "pid", config, regime)
 
 
 class ADRC(Controller):
     """Linear ADRC with one extended state observer per channel (Sec. IV-B, Fig. 18)."""
 
-    def __new__(cls, config: Mapping[str, Any] | str | None = None, regime: str = "tuned") -> "ADRC":
+    def __new__(cls, config: Mapping[str, Any] | str | None = None, regime: str = "tuned") -> ADRC:
         return super().__new__(cls, "adrc", config, regime)
 
 
 class InverseModel(Controller):
     """Cascaded PID plus inverse-model compensation from measured signals (Figs. 19-20)."""
 
-    def __new__(cls, config: Mapping[str, Any] | str | None = None, regime: str = "tuned") -> "InverseModel":
+    def __new__(cls, config: Mapping[str, Any] | str | None = None, regime: str = "tuned") -> InverseModel:
         return super().__new__(cls, "inverse", config, regime)
 
 

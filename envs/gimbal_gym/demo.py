@@ -33,7 +33,9 @@ def reference(t: np.ndarray, amp: float, freq: float) -> tuple[np.ndarray, np.nd
     return np.ascontiguousarray(state), np.ascontiguousarray(qdd)
 
 
-def run(duration: float = 2.0, freqs: Sequence[float] = (1.0, 5.0), amp_deg: float = 5.0, dt: float = 1e-3) -> list[dict]:
+def run(
+    duration: float = 2.0, freqs: Sequence[float] = (1.0, 5.0), amp_deg: float = 5.0, dt: float = 1e-3
+) -> list[dict]:
     """Simulate every (plant, reference) case; returns one dict of metrics per row."""
     amp = math.radians(amp_deg)
     ideal = gg.Params.default().ideal()
@@ -67,7 +69,9 @@ def run(duration: float = 2.0, freqs: Sequence[float] = (1.0, 5.0), amp_deg: flo
                     axis=1,
                 )
             start = time.perf_counter()
-            out = gg.dynamics.simulate(ref_grid[0], np.ascontiguousarray(inputs), dt=dt, input=kind, params=params, base=base, model=model)
+            out = gg.dynamics.simulate(
+                ref_grid[0], np.ascontiguousarray(inputs), dt=dt, input=kind, params=params, base=base, model=model
+            )
             elapsed = time.perf_counter() - start
             err = np.degrees(out["state"][:, [0, 2]] - ref_grid[:, [0, 2]])
             rows.append(
@@ -101,9 +105,22 @@ def markdown(rows: list[dict]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="gimbal-gym-demo", description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=positive_float(600, " s"), default=2.0, help="seconds per run (default 2, at most 600)")
-    ap.add_argument("--freqs", type=positive_float(100, " Hz"), nargs="+", default=[1.0, 5.0], help="reference frequencies, Hz (at most 100)")
-    ap.add_argument("--amplitude", type=positive_float(45, " deg"), default=5.0, help="reference amplitude, degrees (at most 45: the field of regard)")
+    ap.add_argument(
+        "--duration", type=positive_float(600, " s"), default=2.0, help="seconds per run (default 2, at most 600)"
+    )
+    ap.add_argument(
+        "--freqs",
+        type=positive_float(100, " Hz"),
+        nargs="+",
+        default=[1.0, 5.0],
+        help="reference frequencies, Hz (at most 100)",
+    )
+    ap.add_argument(
+        "--amplitude",
+        type=positive_float(45, " deg"),
+        default=5.0,
+        help="reference amplitude, degrees (at most 45: the field of regard)",
+    )
     args = ap.parse_args(argv)
     rows = run(args.duration, args.freqs, args.amplitude)
     print("Open loop under the ideal model's inverse-dynamics torques (Eqn 13 -> Eqn 12), dt = 1 ms:\n")

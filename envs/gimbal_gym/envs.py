@@ -207,7 +207,8 @@ _COMMON_DOC = """
 
 
 class CompensationEnv(GimbalEnv):
-    __doc__ = """Learn the torque that cancels the disturbance (the paper's compensator, Fig. 14).
+    __doc__ = (
+        """Learn the torque that cancels the disturbance (the paper's compensator, Fig. 14).
 
     Inside the env the cascaded PID with ideal inverse dynamics produces `u_d`; the action,
     scaled by `action_scale` (default the drive limit, 0.9225 and 0.54 N m), is *added* to it.
@@ -232,16 +233,20 @@ class CompensationEnv(GimbalEnv):
     | 12-13 | `u_d / action_scale` | 1 |
     | 14-15 | previous action | 1 |
     | 16-23 | privileged: mass scales - 1 (2), Gm offset (3, cm), Eqn 18-19 scale, Coulomb friction (2, 0.1 N m) | |
-""" + _COMMON_DOC + """
+"""
+        + _COMMON_DOC
+        + """
     ## Version History
 
     * v0: initial version.
     """
+    )
     TASK = "compensation"
 
 
 class TrackingEnv(GimbalEnv):
-    __doc__ = """Track the reference with the drive command alone (no inner controller).
+    __doc__ = (
+        """Track the reference with the drive command alone (no inner controller).
 
     ## Action Space
 
@@ -252,16 +257,20 @@ class TrackingEnv(GimbalEnv):
 
     `Box(-10, 10, (14,), float32)` (22 with `privileged=True`): as Compensation-v0 without
     `u_d` (indices 12-13 are the previous action).
-""" + _COMMON_DOC + """
+"""
+        + _COMMON_DOC
+        + """
     ## Version History
 
     * v0: initial version.
     """
+    )
     TASK = "tracking"
 
 
 class StabilizationEnv(GimbalEnv):
-    __doc__ = """Hold the camera's line of sight still in inertial space while the base moves.
+    __doc__ = (
+        """Hold the camera's line of sight still in inertial space while the base moves.
 
     The base rotates with band-limited random rates (`stabilization_base`, default 0.2 rad/s
     RMS per axis over 0.2-2 Hz, unless the sampled plant moves already); the target is the
@@ -284,9 +293,12 @@ class StabilizationEnv(GimbalEnv):
     | 7-8 | gyro joint rates | 0.1 rad/s |
     | 9-11 | base body rates | 0.1 rad/s |
     | 12-13 | previous action | 1 |
-""" + _COMMON_DOC + """
+"""
+        + _COMMON_DOC
+        + """
     ## Version History
 
     * v0: initial version.
     """
+    )
     TASK = "stabilization"

@@ -43,7 +43,15 @@ import numpy as np
 import gimbal_gym as gg
 from gimbal_gym import controllers as ctl
 
-__all__ = ["BUILTIN", "ControllerRunner", "NormalizedPolicy", "PolicyRunner", "RunDiverged", "load_runner", "runner_name"]
+__all__ = [
+    "BUILTIN",
+    "ControllerRunner",
+    "NormalizedPolicy",
+    "PolicyRunner",
+    "RunDiverged",
+    "load_runner",
+    "runner_name",
+]
 
 BUILTIN = ("pid", "adrc", "inverse")
 DEFAULT_ENV = "gimbal_gym/Compensation-v0"
@@ -67,7 +75,9 @@ class ControllerRunner:
         cfg = self.controller.config
         self.torque_limit = list(cfg["torque_limit"] if "torque_limit" in cfg else cfg["pid"]["torque_limit"])
 
-    def run(self, reference: Mapping[str, Any], duration: float, spec: gg.RandomizationSpec, seed: int) -> dict[str, Any]:
+    def run(
+        self, reference: Mapping[str, Any], duration: float, spec: gg.RandomizationSpec, seed: int
+    ) -> dict[str, Any]:
         self.controller.reset()
         try:
             return ctl.run(self.controller, dict(reference), duration, spec=spec, seed=seed, env_index=0, episode=0)
@@ -80,7 +90,9 @@ class PolicyRunner:
 
     def __init__(self, name: str, policy: Any, env_id: str = DEFAULT_ENV, env_kwargs: Mapping[str, Any] | None = None):
         if env_id not in TRACKING_TASKS:
-            raise ValueError(f"{name}: the suite runs tracking tasks ({', '.join(TRACKING_TASKS)}); the policy's env is {env_id!r}")
+            raise ValueError(
+                f"{name}: the suite runs tracking tasks ({', '.join(TRACKING_TASKS)}); the policy's env is {env_id!r}"
+            )
         if not (hasattr(policy, "predict") or callable(policy)):
             raise ValueError(f"{name}: a policy needs predict(obs) or __call__(obs)")
         self.name = name
@@ -99,7 +111,13 @@ class PolicyRunner:
             probe = self._env(ref, paper, 1, {k: v for k, v in self.env_kwargs.items() if k != "action_scale"})
         self.torque_limit = list(probe._batch.action_scale)
 
-    def _env(self, reference: Mapping[str, Any], spec: gg.RandomizationSpec, steps: int, env_kwargs: Mapping[str, Any] | None = None) -> Any:
+    def _env(
+        self,
+        reference: Mapping[str, Any],
+        spec: gg.RandomizationSpec,
+        steps: int,
+        env_kwargs: Mapping[str, Any] | None = None,
+    ) -> Any:
         import gymnasium as gym
 
         env = gym.spec(self.env_id)
@@ -124,7 +142,9 @@ class PolicyRunner:
             raise ValueError(f"{self.name}: the policy returned {action!r}; expected 2 finite values in [-1, 1]")
         return a
 
-    def run(self, reference: Mapping[str, Any], duration: float, spec: gg.RandomizationSpec, seed: int) -> dict[str, Any]:
+    def run(
+        self, reference: Mapping[str, Any], duration: float, spec: gg.RandomizationSpec, seed: int
+    ) -> dict[str, Any]:
         dt = spec.to_dict()["nominal"]["options"]["control_dt"]
         n = int(round(duration / dt))
         env = self._env({"fixed": dict(reference)}, spec, n)
@@ -161,7 +181,9 @@ class NormalizedPolicy:
             raise ValueError("obs_normalization: mean and var must be finite arrays of one shape")
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
-        return np.clip((np.asarray(obs, dtype=np.float64) - self.mean) / self.std, -self.clip_obs, self.clip_obs).astype(np.float32)
+        return np.clip(
+            (np.asarray(obs, dtype=np.float64) - self.mean) / self.std, -self.clip_obs, self.clip_obs
+        ).astype(np.float32)
 
     def predict(self, obs: np.ndarray, deterministic: bool = True) -> Any:
         return self.policy.predict(self.normalize(obs), deterministic=deterministic)
@@ -197,7 +219,9 @@ def _normalization_file(path: str, meta: Mapping[str, Any], run_dir: str | None)
         if not name:
             return None
         if os.path.dirname(os.path.abspath(path)) != run_dir:
-            raise ValueError(f"sb3:{path}: the run normalizes observations but this checkpoint has no {os.path.basename(own)}")
+            raise ValueError(
+                f"sb3:{path}: the run normalizes observations but this checkpoint has no {os.path.basename(own)}"
+            )
         f = os.path.join(run_dir, name)
         if not os.path.isfile(f):
             raise ValueError(f"sb3:{path}: meta.json names {name!r}, which is missing")
@@ -231,7 +255,9 @@ def _sb3_policy(path: str) -> tuple[Any, str, dict[str, Any]]:
     if env_id is None:
         dim = int(np.prod(model.observation_space.shape))
         if dim not in _OBS_DIM_ENV:
-            raise ValueError(f"sb3:{path}: cannot tell the policy's environment from its observation size {dim} (14 fits Tracking-v0 and Stabilization-v0); write a meta.json with env_id")
+            raise ValueError(
+                f"sb3:{path}: cannot tell the policy's environment from its observation size {dim} (14 fits Tracking-v0 and Stabilization-v0); write a meta.json with env_id"
+            )
         env_id = _OBS_DIM_ENV[dim]
     norm_path = _normalization_file(path, meta, run_dir)
     policy: Any = model
@@ -243,7 +269,9 @@ def _sb3_policy(path: str) -> tuple[Any, str, dict[str, Any]]:
         except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
             raise ValueError(f"sb3:{path}: bad {os.path.basename(norm_path)}: {e}") from e
         if policy.mean.shape != model.observation_space.shape:
-            raise ValueError(f"sb3:{path}: {os.path.basename(norm_path)} has {policy.mean.shape} statistics for observations of shape {model.observation_space.shape}")
+            raise ValueError(
+                f"sb3:{path}: {os.path.basename(norm_path)} has {policy.mean.shape} statistics for observations of shape {model.observation_space.shape}"
+            )
     return policy, str(env_id), dict(meta.get("env_kwargs", {}))
 
 
@@ -287,7 +315,9 @@ def _import_object(target: str) -> Any:
         try:
             return obj()
         except Exception as e:  # noqa: BLE001
-            raise ValueError(f"py:{target}: {attr} cannot be instantiated without arguments ({type(e).__name__}: {e})") from e
+            raise ValueError(
+                f"py:{target}: {attr} cannot be instantiated without arguments ({type(e).__name__}: {e})"
+            ) from e
     return obj
 
 
@@ -318,7 +348,9 @@ def runner_name(spec: str) -> str:
     return s.split(":", 1)[0]
 
 
-def load_runner(spec: str, regime: str = "tuned", config: Mapping[str, Any] | None = None) -> ControllerRunner | PolicyRunner:
+def load_runner(
+    spec: str, regime: str = "tuned", config: Mapping[str, Any] | None = None
+) -> ControllerRunner | PolicyRunner:
     """The runner for ``spec``: "pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH" or
     "py:MODULE:CALLABLE". The built-in controllers start from ``regime``'s preset ("tuned" or
     "paper", see :mod:`gimbal_gym.controllers`) with ``config`` (a partial configuration of that
@@ -350,5 +382,9 @@ def load_runner(spec: str, regime: str = "tuned", config: Mapping[str, Any] | No
         return PolicyRunner(name, model, env_id, _with_regime(env_kwargs, regime, user))
     if s.startswith("py:"):
         obj = _import_object(s[3:])
-        return PolicyRunner(name, obj, getattr(obj, "env_id", DEFAULT_ENV), _with_regime(getattr(obj, "env_kwargs", None), regime, user))
-    raise ValueError(f"unknown controller {spec!r}; available: {', '.join(BUILTIN)}, pid+mlp:PATH, sb3:PATH, py:MODULE:CALLABLE")
+        return PolicyRunner(
+            name, obj, getattr(obj, "env_id", DEFAULT_ENV), _with_regime(getattr(obj, "env_kwargs", None), regime, user)
+        )
+    raise ValueError(
+        f"unknown controller {spec!r}; available: {', '.join(BUILTIN)}, pid+mlp:PATH, sb3:PATH, py:MODULE:CALLABLE"
+    )

@@ -52,7 +52,15 @@ def chirp(amplitude: float, f0: float, f1: float, duration: float, cosine: bool 
 
 
 def sweep(amp_start: float, amp_end: float, f0: float, f1: float, duration: float, cosine: bool = False) -> Ref:
-    return {"kind": "sweep", "amp_start": amp_start, "amp_end": amp_end, "f0": f0, "f1": f1, "duration": duration, "cosine": cosine}
+    return {
+        "kind": "sweep",
+        "amp_start": amp_start,
+        "amp_end": amp_end,
+        "f0": f0,
+        "f1": f1,
+        "duration": duration,
+        "cosine": cosine,
+    }
 
 
 def steps(times: list[float], values: list[float], rise: float = 0.01) -> Ref:

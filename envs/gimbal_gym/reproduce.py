@@ -206,7 +206,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--plant", default=None, help="a params JSON or a full plant JSON (default: the 'paper' preset's plant)"
     )
-    ap.add_argument("--seed", type=_args.seed, default=0, help="seed of the plant sample and the sensor noise (default 0)")
+    ap.add_argument(
+        "--seed", type=_args.seed, default=0, help="seed of the plant sample and the sensor noise (default 0)"
+    )
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     command = " ".join([PROG, *(sys.argv[1:] if argv is None else argv)])

@@ -67,7 +67,9 @@ def _cog(d: dict[str, Any], mm: float) -> None:
 def _friction(d: dict[str, Any], scale: float) -> None:
     if not (np.isfinite(scale) and scale >= 0):
         raise ValueError(f"friction_scale must be finite and >= 0, got {scale}")
-    d["disturbance"].update(friction="static", viscous=0.005 * scale, coulomb=0.01 * scale, stiction_ratio=1.25, stribeck_velocity=0.03)
+    d["disturbance"].update(
+        friction="static", viscous=0.005 * scale, coulomb=0.01 * scale, stiction_ratio=1.25, stribeck_velocity=0.03
+    )
 
 
 def _base(d: dict[str, Any], rms: float) -> None:
@@ -135,7 +137,12 @@ def _summary(rows: list[dict[str, Any]], names: Sequence[str], key: Callable[[di
                 for r in rows:
                     if r["controller"] == n and r["axis"] == axis:
                         groups.setdefault(key(r), []).append(r.get(m))
-                per[m][axis] = {str(g): (None if not v or any(x is None for x in v) else float(np.mean([x for x in v if x is not None]))) for g, v in groups.items()}
+                per[m][axis] = {
+                    str(g): (
+                        None if not v or any(x is None for x in v) else float(np.mean([x for x in v if x is not None]))
+                    )
+                    for g, v in groups.items()
+                }
         diverged: dict[str, int] = {}
         for r in rows:
             if r["controller"] == n and r["axis"] == "azimuth":
@@ -235,23 +242,43 @@ def markdown(results: Mapping[str, Any]) -> str:
     lines: list[str] = []
     if "heldout" in results:
         h = results["heldout"]
-        lines.append(f"\n**Held-out plants ({len(h['seeds'])} from '{h['randomization']}', seeds {h['seeds'][0]}..{h['seeds'][-1]}): mean absolute error (deg), mean ± std over plants**\n")
+        lines.append(
+            f"\n**Held-out plants ({len(h['seeds'])} from '{h['randomization']}', seeds {h['seeds'][0]}..{h['seeds'][-1]}): mean absolute error (deg), mean ± std over plants**\n"
+        )
         lines.append("| case | axis | " + " | ".join(names) + " |")
         lines.append("|---|---|" + "---|" * len(names))
         for case in results["cases"]:
             for axis in bench.AXES:
-                cells = [bench._fmt([r["mean_abs_error_deg"] for r in h["rows"] if r["reference"] == case and r["axis"] == axis and r["controller"] == n]) for n in names]
+                cells = [
+                    bench._fmt(
+                        [
+                            r["mean_abs_error_deg"]
+                            for r in h["rows"]
+                            if r["reference"] == case and r["axis"] == axis and r["controller"] == n
+                        ]
+                    )
+                    for n in names
+                ]
                 lines.append(f"| {case} | {axis} | " + " | ".join(cells) + " |")
     for sname, sw in results.get("sweeps", {}).items():
         keys = [str(v) for v in sw["values"]]
-        lines.append(f"\n**Sweep {sname}: {sw['label']}; mean absolute error (deg), mean over {', '.join(results['cases'])}**\n")
+        lines.append(
+            f"\n**Sweep {sname}: {sw['label']}; mean absolute error (deg), mean over {', '.join(results['cases'])}**\n"
+        )
         lines.append("| controller | axis | " + " | ".join(f"{v:g}" for v in sw["values"]) + " |")
         lines.append("|---|---|" + "---|" * len(keys))
         for n in names:
             div = sw["curves"][n]["diverged_runs"]
             for axis in bench.AXES:
                 vals = _curve(sw["curves"], n, "mean_abs_error_deg", axis, keys)
-                lines.append(f"| {n} | {axis} | " + " | ".join(f"diverged ({div.get(k, 0)} of {len(results['cases'])})" if np.isnan(v) else f"{v:.3g}" for v, k in zip(vals, keys)) + " |")
+                lines.append(
+                    f"| {n} | {axis} | "
+                    + " | ".join(
+                        f"diverged ({div.get(k, 0)} of {len(results['cases'])})" if np.isnan(v) else f"{v:.3g}"
+                        for v, k in zip(vals, keys)
+                    )
+                    + " |"
+                )
     return "\n".join(lines)
 
 
@@ -291,7 +318,20 @@ def write_plots(results: Mapping[str, Any], out: str) -> list[str]:
         width = 0.8 / max(len(names), 1)
         for j, axis in enumerate(bench.AXES):
             for k, n in enumerate(names):
-                vals = [np.mean([r["mean_abs_error_deg"] for r in h["rows"] if r["reference"] == c and r["axis"] == axis and r["controller"] == n and r["mean_abs_error_deg"] is not None] or [np.nan]) for c in results["cases"]]
+                vals = [
+                    np.mean(
+                        [
+                            r["mean_abs_error_deg"]
+                            for r in h["rows"]
+                            if r["reference"] == c
+                            and r["axis"] == axis
+                            and r["controller"] == n
+                            and r["mean_abs_error_deg"] is not None
+                        ]
+                        or [np.nan]
+                    )
+                    for c in results["cases"]
+                ]
                 axs[j].bar(np.arange(len(vals)) + k * width, vals, width, label=n)
             axs[j].set_xticks(np.arange(len(results["cases"])) + 0.4 - width / 2, results["cases"])
             axs[j].set_title(f"{axis}: held-out '{h['randomization']}' plants")

@@ -29,7 +29,19 @@ from .vector import GimbalVectorEnv
 
 __all__ = ["GimbalSb3VecEnv", "make_vec_env"]
 
-_INFO_KEYS = ("reward_tracking", "reward_action", "reward_smoothness", "delta_u_true", "delta_u_measured", "u_d", "torque", "error", "state", "qdd", "diverged")
+_INFO_KEYS = (
+    "reward_tracking",
+    "reward_action",
+    "reward_smoothness",
+    "delta_u_true",
+    "delta_u_measured",
+    "u_d",
+    "torque",
+    "error",
+    "state",
+    "qdd",
+    "diverged",
+)
 
 
 def _env_info(info: dict[str, Any], i: int, keys: Sequence[str]) -> dict[str, Any]:
@@ -109,7 +121,9 @@ class GimbalSb3VecEnv(VecEnv):
         return [value for _ in self._indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        raise AttributeError(f"cannot set {attr_name!r}: the native batch shares one configuration; create a new env with other arguments instead")
+        raise AttributeError(
+            f"cannot set {attr_name!r}: the native batch shares one configuration; create a new env with other arguments instead"
+        )
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
         """Per-env methods: ``plant``, ``render`` (env i's frame) and ``reset`` (resets only the
@@ -133,7 +147,9 @@ class GimbalSb3VecEnv(VecEnv):
                 out.append((obs[i].copy(), dict(self.reset_infos[i])))
             return out
         if sorted(set(idx)) != list(range(self.num_envs)):
-            raise ValueError(f"env_method({method_name!r}) acts on the whole native batch; it cannot be called for indices {idx}")
+            raise ValueError(
+                f"env_method({method_name!r}) acts on the whole native batch; it cannot be called for indices {idx}"
+            )
         method = getattr(self.venv, method_name)
         result = method(*method_args, **method_kwargs)
         return [result for _ in idx]

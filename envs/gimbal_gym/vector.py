@@ -20,7 +20,11 @@ from .envs import OBS_BOUND, _check_seed, _random_seed, render_frame, reset_info
 
 __all__ = ["CompensationVectorEnv", "GimbalVectorEnv", "StabilizationVectorEnv", "TrackingVectorEnv"]
 
-_MODES = {AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.SAME_STEP: "same_step", AutoresetMode.DISABLED: "disabled"}
+_MODES = {
+    AutoresetMode.NEXT_STEP: "next_step",
+    AutoresetMode.SAME_STEP: "same_step",
+    AutoresetMode.DISABLED: "disabled",
+}
 _STEP_KEYS = ("delta_u_true", "delta_u_measured", "u_d", "torque", "error", "state", "qdd")
 _REWARD_KEYS = ("reward_tracking", "reward_action", "reward_smoothness")
 MAX_ENVS = 1 << 22  # as the Rust batch (src/batch.rs)
@@ -50,19 +54,42 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or not 1 <= num_envs <= MAX_ENVS:
             raise ValueError(f"num_envs must be an int in [1, {MAX_ENVS}], got {num_envs!r}")
         if isinstance(autoreset_mode, str):
-            names = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP, "disabled": AutoresetMode.DISABLED}
+            names = {
+                "next_step": AutoresetMode.NEXT_STEP,
+                "same_step": AutoresetMode.SAME_STEP,
+                "disabled": AutoresetMode.DISABLED,
+            }
             key = autoreset_mode.lower()
             mode = names.get(key) or next((m for m in AutoresetMode if m.value.lower() == key), None)
             if mode is None:
-                raise ValueError(f"unknown autoreset_mode {autoreset_mode!r}; one of {[m.value for m in AutoresetMode]}")
+                raise ValueError(
+                    f"unknown autoreset_mode {autoreset_mode!r}; one of {[m.value for m in AutoresetMode]}"
+                )
         else:
             mode = AutoresetMode(autoreset_mode)
-        if num_threads is not None and (isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)) or not 1 <= num_threads <= MAX_THREADS):
-            raise ValueError(f"num_threads must be an int in [1, {MAX_THREADS}] or None (all cores), got {num_threads!r}")
+        if num_threads is not None and (
+            isinstance(num_threads, bool)
+            or not isinstance(num_threads, (int, np.integer))
+            or not 1 <= num_threads <= MAX_THREADS
+        ):
+            raise ValueError(
+                f"num_threads must be an int in [1, {MAX_THREADS}] or None (all cores), got {num_threads!r}"
+            )
         if render_mode is not None and render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
-        self._kwargs = dict(num_envs=num_envs, autoreset_mode=mode.value, num_threads=num_threads, copy=copy, render_mode=render_mode, randomization=randomization, config=config, **kwargs)
-        self._batch = Batch(task_config(self.TASK, randomization, config, **kwargs), int(num_envs), _MODES[mode], num_threads)
+        self._kwargs = dict(
+            num_envs=num_envs,
+            autoreset_mode=mode.value,
+            num_threads=num_threads,
+            copy=copy,
+            render_mode=render_mode,
+            randomization=randomization,
+            config=config,
+            **kwargs,
+        )
+        self._batch = Batch(
+            task_config(self.TASK, randomization, config, **kwargs), int(num_envs), _MODES[mode], num_threads
+        )
         self.num_envs = int(num_envs)
         self.copy = copy
         self.render_mode = render_mode
@@ -77,7 +104,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         # The reset infos of autoreset envs in step()'s info (as SyncVectorEnv); the SB3 adapter,
         # which reads them per env with reset_info(i), turns this off.
         self._reset_infos_in_step = True
-        self._histories: list[list[tuple[float, float, float, float, float]]] = [[] for _ in range(self.num_envs)] if render_mode else []
+        self._histories: list[list[tuple[float, float, float, float, float]]] = (
+            [[] for _ in range(self.num_envs)] if render_mode else []
+        )
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         mask = None
@@ -217,7 +246,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             return self.render()
         value = getattr(self, name)
         if callable(value):
-            raise ValueError(f"call({name!r}): the native batch has no per-env {name}(); call it on the vector env itself")
+            raise ValueError(
+                f"call({name!r}): the native batch has no per-env {name}(); call it on the vector env itself"
+            )
         return (value,) * self.num_envs
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
@@ -225,7 +256,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         return self.call(name)
 
     def set_attr(self, name: str, values: Any) -> None:
-        raise AttributeError(f"cannot set {name!r}: the sub-envs of the native batch share one configuration; create a new vector env with other arguments instead")
+        raise AttributeError(
+            f"cannot set {name!r}: the sub-envs of the native batch share one configuration; create a new vector env with other arguments instead"
+        )
 
     def reset_info(self, i: int) -> dict[str, Any]:
         """Sub-env ``i``'s reset info of its current episode (the single env's reset info)."""

@@ -34,7 +34,11 @@ pub struct AdrcAxis {
 }
 
 /// The bandwidths the tuner starts from (the common rule of thumb `wo` = 5 `wc`).
-pub const TUNING_START: AdrcAxis = AdrcAxis { wc: 40.0, wo: 200.0, b0: 1.0 };
+pub const TUNING_START: AdrcAxis = AdrcAxis {
+    wc: 40.0,
+    wo: 200.0,
+    b0: 1.0,
+};
 
 /// Configuration of the ADRC.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -60,8 +64,16 @@ impl Default for AdrcConfig {
     fn default() -> Self {
         Self {
             // `gimbal-gym tune --controller adrc` (300 evaluations from TUNING_START)
-            azimuth: AdrcAxis { wc: 183.17156786065232, wo: 490.429194434435, b0: 1.0 },
-            elevation: AdrcAxis { wc: 210.57288215900095, wo: 348.63155223847576, b0: 1.0 },
+            azimuth: AdrcAxis {
+                wc: 183.17156786065232,
+                wo: 490.429194434435,
+                b0: 1.0,
+            },
+            elevation: AdrcAxis {
+                wc: 210.57288215900095,
+                wo: 348.63155223847576,
+                b0: 1.0,
+            },
             acc_limit: [2000.0, 2000.0],
             torque_limit: [0.9225, 0.54],
             dt: 1e-3,
@@ -77,7 +89,10 @@ impl AdrcConfig {
         for (name, a) in [("azimuth", &self.azimuth), ("elevation", &self.elevation)] {
             for (k, v) in [("wc", a.wc), ("wo", a.wo), ("b0", a.b0)] {
                 if !(v.is_finite() && v > 0.0) {
-                    return Err(GimbalError::config(format!("{name}.{k}"), format!("must be finite and > 0, got {v}")));
+                    return Err(GimbalError::config(
+                        format!("{name}.{k}"),
+                        format!("must be finite and > 0, got {v}"),
+                    ));
                 }
             }
         }
@@ -112,7 +127,11 @@ impl Eso {
         }
         m[(1, 3)] = b0;
         let e = (m * dt).exp();
-        Self { phi: e.fixed_view::<3, 3>(0, 0).into_owned(), gamma: e.fixed_view::<3, 2>(0, 3).into_owned(), z: Vector3::zeros() }
+        Self {
+            phi: e.fixed_view::<3, 3>(0, 0).into_owned(),
+            gamma: e.fixed_view::<3, 2>(0, 3).into_owned(),
+            z: Vector3::zeros(),
+        }
     }
 
     /// Start at `y`, `y_dot` with zero disturbance estimate.
@@ -140,8 +159,16 @@ impl Adrc {
     pub fn new(cfg: AdrcConfig) -> Result<Self> {
         cfg.validate()?;
         let inverse = InverseModel::new(&Params::paper(), cfg.inverse_model)?;
-        let eso = [Eso::new(cfg.azimuth.wo, cfg.azimuth.b0, cfg.dt), Eso::new(cfg.elevation.wo, cfg.elevation.b0, cfg.dt)];
-        Ok(Self { cfg, inverse, eso, started: false })
+        let eso = [
+            Eso::new(cfg.azimuth.wo, cfg.azimuth.b0, cfg.dt),
+            Eso::new(cfg.elevation.wo, cfg.elevation.b0, cfg.dt),
+        ];
+        Ok(Self {
+            cfg,
+            inverse,
+            eso,
+            started: false,
+        })
     }
 
     /// The observers' estimates `[y, y_dot, f]` per axis.
@@ -182,7 +209,11 @@ impl Controller for Adrc {
             u[k] = raw[k].clamp(-self.cfg.torque_limit[k], self.cfg.torque_limit[k]);
         }
         // feed the observers the acceleration the limited torque commands
-        let applied = if u != raw { self.inverse.accelerations(&x, &u)? } else { acc };
+        let applied = if u != raw {
+            self.inverse.accelerations(&x, &u)?
+        } else {
+            acc
+        };
         for k in 0..2 {
             self.eso[k].update(applied[k], m.angles[k]);
         }

@@ -66,10 +66,30 @@ pub const BANDWIDTH_TOLERANCE: f64 = 0.05;
 /// at about 2 Hz inside a 10 Hz rate loop, and three spread around it (the objective has local
 /// minima, so one start is not enough).
 pub const FIT_STARTS: [PidAxis; 4] = [
-    PidAxis { kp: 15.0, kv: 60.0, ki: 300.0, kd: 0.0 },
-    PidAxis { kp: 5.0, kv: 100.0, ki: 50.0, kd: 0.0 },
-    PidAxis { kp: 30.0, kv: 30.0, ki: 10.0, kd: 0.0 },
-    PidAxis { kp: 10.0, kv: 200.0, ki: 1000.0, kd: 0.0 },
+    PidAxis {
+        kp: 15.0,
+        kv: 60.0,
+        ki: 300.0,
+        kd: 0.0,
+    },
+    PidAxis {
+        kp: 5.0,
+        kv: 100.0,
+        ki: 50.0,
+        kd: 0.0,
+    },
+    PidAxis {
+        kp: 30.0,
+        kv: 30.0,
+        ki: 10.0,
+        kd: 0.0,
+    },
+    PidAxis {
+        kp: 10.0,
+        kv: 200.0,
+        ki: 1000.0,
+        kd: 0.0,
+    },
 ];
 
 /// What is measured on a run.
@@ -96,24 +116,96 @@ struct Point {
 }
 
 const POINTS: [Point; 6] = [
-    Point { id: "fig16", experiment: 0, axis: 0, measure: Measure::PeakDeg { from: 1.0 }, paper: 4.75, unit: "deg", source: "Sec. IV-A, Fig. 16 (simulation)" },
-    Point { id: "fig17a", experiment: 1, axis: 0, measure: Measure::ChirpGain { freq_hz: 5.0 }, paper: 0.73, unit: "gain", source: "Sec. IV-A, Fig. 17(a) (simulation)" },
-    Point { id: "fig17a_bw", experiment: 1, axis: 0, measure: Measure::LowestCrossingHz, paper: 5.0, unit: "Hz", source: "Sec. IV-A, Fig. 17(a) (simulation)" },
-    Point { id: "fig27_3hz", experiment: 2, axis: 1, measure: Measure::ChirpGain { freq_hz: 3.0 }, paper: 0.95, unit: "gain", source: "Sec. IV-C, Fig. 27 (physical set-up)" },
-    Point { id: "fig27_5hz", experiment: 2, axis: 1, measure: Measure::ChirpGain { freq_hz: 5.0 }, paper: 0.75, unit: "gain", source: "Sec. IV-C, Fig. 27 (physical set-up)" },
-    Point { id: "fig28", experiment: 3, axis: 1, measure: Measure::PeakDeg { from: 1.0 }, paper: 1.55, unit: "deg", source: "Sec. IV-C, Fig. 28 (physical set-up)" },
+    Point {
+        id: "fig16",
+        experiment: 0,
+        axis: 0,
+        measure: Measure::PeakDeg { from: 1.0 },
+        paper: 4.75,
+        unit: "deg",
+        source: "Sec. IV-A, Fig. 16 (simulation)",
+    },
+    Point {
+        id: "fig17a",
+        experiment: 1,
+        axis: 0,
+        measure: Measure::ChirpGain { freq_hz: 5.0 },
+        paper: 0.73,
+        unit: "gain",
+        source: "Sec. IV-A, Fig. 17(a) (simulation)",
+    },
+    Point {
+        id: "fig17a_bw",
+        experiment: 1,
+        axis: 0,
+        measure: Measure::LowestCrossingHz,
+        paper: 5.0,
+        unit: "Hz",
+        source: "Sec. IV-A, Fig. 17(a) (simulation)",
+    },
+    Point {
+        id: "fig27_3hz",
+        experiment: 2,
+        axis: 1,
+        measure: Measure::ChirpGain { freq_hz: 3.0 },
+        paper: 0.95,
+        unit: "gain",
+        source: "Sec. IV-C, Fig. 27 (physical set-up)",
+    },
+    Point {
+        id: "fig27_5hz",
+        experiment: 2,
+        axis: 1,
+        measure: Measure::ChirpGain { freq_hz: 5.0 },
+        paper: 0.75,
+        unit: "gain",
+        source: "Sec. IV-C, Fig. 27 (physical set-up)",
+    },
+    Point {
+        id: "fig28",
+        experiment: 3,
+        axis: 1,
+        measure: Measure::PeakDeg { from: 1.0 },
+        paper: 1.55,
+        unit: "deg",
+        source: "Sec. IV-C, Fig. 28 (physical set-up)",
+    },
 ];
 
 /// The experiments of the calibration points: references and durations (s; the chirps run to
 /// 8 Hz, past the frequencies they measure).
 fn experiments() -> [(AxisReferences, f64); 4] {
     let deg = |d: f64| d.to_radians();
-    let chirp = |a: f64| Reference::Chirp { amplitude: deg(a), f0: 0.0, f1: 20.0, duration: 10.0, cosine: false };
+    let chirp = |a: f64| Reference::Chirp {
+        amplitude: deg(a),
+        f0: 0.0,
+        f1: 20.0,
+        duration: 10.0,
+        cosine: false,
+    };
     [
         (AxisReferences::paper_set(1), 3.0),
-        (AxisReferences { azimuth: chirp(1.0), elevation: chirp(1.0) }, 4.0),
-        (AxisReferences { azimuth: chirp(2.0), elevation: chirp(2.0) }, 4.0),
-        (AxisReferences { azimuth: Reference::sine(deg(2.0), 5.0), elevation: Reference::cosine(deg(2.0), 5.0) }, 3.0),
+        (
+            AxisReferences {
+                azimuth: chirp(1.0),
+                elevation: chirp(1.0),
+            },
+            4.0,
+        ),
+        (
+            AxisReferences {
+                azimuth: chirp(2.0),
+                elevation: chirp(2.0),
+            },
+            4.0,
+        ),
+        (
+            AxisReferences {
+                azimuth: Reference::sine(deg(2.0), 5.0),
+                elevation: Reference::cosine(deg(2.0), 5.0),
+            },
+            3.0,
+        ),
     ]
 }
 
@@ -139,15 +231,25 @@ pub struct CalibrationResult {
 fn measure(t: &[f64], y: &[f64], reference: &Reference, m: Measure) -> Option<f64> {
     match m {
         Measure::PeakDeg { from } => {
-            let peak = t.iter().zip(y).filter(|(ti, _)| **ti >= from).fold(0.0f64, |p, (_, v)| p.max(v.abs()));
+            let peak = t
+                .iter()
+                .zip(y)
+                .filter(|(ti, _)| **ti >= from)
+                .fold(0.0f64, |p, (_, v)| p.max(v.abs()));
             Some(peak.to_degrees())
         }
         Measure::ChirpGain { freq_hz } => {
             let pts = frequency_response(t, y, reference, 1.0);
-            pts.windows(2).find(|w| w[0].freq_hz <= freq_hz && w[1].freq_hz >= freq_hz).map(|w| {
-                let s = if w[1].freq_hz > w[0].freq_hz { (freq_hz - w[0].freq_hz) / (w[1].freq_hz - w[0].freq_hz) } else { 0.0 };
-                w[0].gain + s * (w[1].gain - w[0].gain)
-            })
+            pts.windows(2)
+                .find(|w| w[0].freq_hz <= freq_hz && w[1].freq_hz >= freq_hz)
+                .map(|w| {
+                    let s = if w[1].freq_hz > w[0].freq_hz {
+                        (freq_hz - w[0].freq_hz) / (w[1].freq_hz - w[0].freq_hz)
+                    } else {
+                        0.0
+                    };
+                    w[0].gain + s * (w[1].gain - w[0].gain)
+                })
         }
         Measure::LowestCrossingHz => crate::metrics::bandwidth(&frequency_response(t, y, reference, 1.0)),
     }
@@ -167,13 +269,23 @@ pub fn calibration(problem: &TuningProblem, cfg: &ControllerConfig) -> Result<Ve
         .map(|p| {
             let (refs, _) = &exps[p.experiment];
             let reference = if p.axis == 0 { &refs.azimuth } else { &refs.elevation };
-            let ours = traces[p.experiment].as_ref().and_then(|tr| measure(&tr.t, &tr.angle(p.axis), reference, p.measure));
+            let ours = traces[p.experiment]
+                .as_ref()
+                .and_then(|tr| measure(&tr.t, &tr.angle(p.axis), reference, p.measure));
             let what = match p.measure {
                 Measure::PeakDeg { from } => format!("peak |y| for t >= {from} s"),
                 Measure::ChirpGain { freq_hz } => format!("chirp gain at {freq_hz} Hz"),
                 Measure::LowestCrossingHz => "lowest -3 dB frequency of the chirp".to_string(),
             };
-            CalibrationResult { id: p.id.into(), axis: ["azimuth", "elevation"][p.axis].into(), measure: what, unit: p.unit.into(), paper: p.paper, ours, source: p.source.into() }
+            CalibrationResult {
+                id: p.id.into(),
+                axis: ["azimuth", "elevation"][p.axis].into(),
+                measure: what,
+                unit: p.unit.into(),
+                paper: p.paper,
+                ours,
+                source: p.source.into(),
+            }
         })
         .collect())
 }
@@ -186,7 +298,11 @@ pub fn calibration_cost(results: &[CalibrationResult]) -> f64 {
         .iter()
         .map(|r| {
             let tol = if r.unit == "Hz" { BANDWIDTH_TOLERANCE } else { TOLERANCE };
-            r.ours.filter(|v| v.is_finite()).map_or(1.0, |v| v / r.paper - 1.0).powi(2) / (tol * tol)
+            r.ours
+                .filter(|v| v.is_finite())
+                .map_or(1.0, |v| v / r.paper - 1.0)
+                .powi(2)
+                / (tol * tol)
         })
         .sum()
 }
@@ -203,7 +319,12 @@ fn pid_from(base: &PidConfig, x: &[f64]) -> PidConfig {
 
 /// A start of the fit: the tuned defaults' limits with `gains` on both axes.
 pub fn fit_start(gains: PidAxis, feedforward: bool) -> PidConfig {
-    PidConfig { azimuth: gains, elevation: gains, feedforward, ..PidConfig::default() }
+    PidConfig {
+        azimuth: gains,
+        elevation: gains,
+        feedforward,
+        ..PidConfig::default()
+    }
 }
 
 /// One start of [`fit_paper_pid_multistart`] and where it ended.
@@ -222,7 +343,11 @@ pub struct FitStart {
 /// The paper-regime fit: [`fit_paper_pid`] from every one of [`FIT_STARTS`] with feedforward off
 /// and on (`max_evals` evaluations each); the best result, and every start's outcome.
 /// `progress(evaluations so far, best so far)` as in [`fit_paper_pid`].
-pub fn fit_paper_pid_multistart(problem: &TuningProblem, max_evals: usize, mut progress: impl FnMut(usize, f64) -> ControlFlow<()>) -> Result<(TuningResult, Vec<FitStart>)> {
+pub fn fit_paper_pid_multistart(
+    problem: &TuningProblem,
+    max_evals: usize,
+    mut progress: impl FnMut(usize, f64) -> ControlFlow<()>,
+) -> Result<(TuningResult, Vec<FitStart>)> {
     let mut best: Option<TuningResult> = None;
     let mut starts = Vec::new();
     let mut done = 0;
@@ -236,7 +361,12 @@ pub fn fit_paper_pid_multistart(problem: &TuningProblem, max_evals: usize, mut p
                 flow
             })?;
             done += r.evaluations;
-            starts.push(FitStart { start: gains, feedforward, cost: r.cost, evaluations: r.evaluations });
+            starts.push(FitStart {
+                start: gains,
+                feedforward,
+                cost: r.cost,
+                evaluations: r.evaluations,
+            });
             if best.as_ref().is_none_or(|b| r.cost < b.cost) {
                 best = Some(r);
             }
@@ -253,9 +383,17 @@ pub fn fit_paper_pid_multistart(problem: &TuningProblem, max_evals: usize, mut p
 /// Fit `start`'s gains (`kp, kv, ki` of both axes) to the calibration points (see the module
 /// docs) with about `max_evals` objective evaluations; `progress(evaluations, best)` as in
 /// [`crate::control::tune::tune`].
-pub fn fit_paper_pid(problem: &TuningProblem, start: &PidConfig, max_evals: usize, progress: impl FnMut(usize, f64) -> ControlFlow<()>) -> Result<TuningResult> {
+pub fn fit_paper_pid(
+    problem: &TuningProblem,
+    start: &PidConfig,
+    max_evals: usize,
+    progress: impl FnMut(usize, f64) -> ControlFlow<()>,
+) -> Result<TuningResult> {
     if max_evals < 7 {
-        return Err(GimbalError::config("max_evals", format!("must be >= 7 (the initial simplex), got {max_evals}")));
+        return Err(GimbalError::config(
+            "max_evals",
+            format!("must be >= 7 (the initial simplex), got {max_evals}"),
+        ));
     }
     let objective = |cfg: &PidConfig| -> f64 {
         let c = ControllerConfig::Pid(cfg.clone());
@@ -268,7 +406,20 @@ pub fn fit_paper_pid(problem: &TuningProblem, start: &PidConfig, max_evals: usiz
         }
     };
     let initial_cost = objective(start);
-    let x0 = [start.azimuth.kp, start.azimuth.kv, start.azimuth.ki, start.elevation.kp, start.elevation.kv, start.elevation.ki].map(|v| v.max(1e-6).ln());
+    let x0 = [
+        start.azimuth.kp,
+        start.azimuth.kv,
+        start.azimuth.ki,
+        start.elevation.kp,
+        start.elevation.kv,
+        start.elevation.ki,
+    ]
+    .map(|v| v.max(1e-6).ln());
     let (x, cost, evaluations) = nelder_mead(|x| objective(&pid_from(start, x)), &x0, 0.5, max_evals, progress);
-    Ok(TuningResult { config: ControllerConfig::Pid(pid_from(start, &x)), cost, initial_cost, evaluations })
+    Ok(TuningResult {
+        config: ControllerConfig::Pid(pid_from(start, &x)),
+        cost,
+        initial_cost,
+        evaluations,
+    })
 }

@@ -31,11 +31,18 @@ pub struct Trace {
 impl Trace {
     /// Tracking error `r - y` (true angles) of `axis`, rad.
     pub fn error(&self, axis: usize) -> Vec<f64> {
-        self.reference.iter().zip(&self.state).map(|(r, x)| r[axis].pos - if axis == 0 { x.psi } else { x.theta }).collect()
+        self.reference
+            .iter()
+            .zip(&self.state)
+            .map(|(r, x)| r[axis].pos - if axis == 0 { x.psi } else { x.theta })
+            .collect()
     }
     /// The true angle of `axis`, rad.
     pub fn angle(&self, axis: usize) -> Vec<f64> {
-        self.state.iter().map(|x| if axis == 0 { x.psi } else { x.theta }).collect()
+        self.state
+            .iter()
+            .map(|x| if axis == 0 { x.psi } else { x.theta })
+            .collect()
     }
 }
 
@@ -51,16 +58,30 @@ pub fn run(plant: &mut Plant, controller: &mut dyn Controller, refs: &AxisRefere
 
 /// [`run`], calling `check()` every 256 control periods; its error stops the run (the bindings
 /// stop on Ctrl-C this way).
-pub fn run_with(plant: &mut Plant, controller: &mut dyn Controller, refs: &AxisReferences, duration: f64, mut check: impl FnMut() -> Result<()>) -> Result<Trace> {
+pub fn run_with(
+    plant: &mut Plant,
+    controller: &mut dyn Controller,
+    refs: &AxisReferences,
+    duration: f64,
+    mut check: impl FnMut() -> Result<()>,
+) -> Result<Trace> {
     refs.validate()?;
     let dt = plant.config().options.control_dt;
     let steps = (duration / dt).round();
     if !(steps.is_finite() && steps <= MAX_RUN_STEPS as f64) {
-        return Err(crate::GimbalError::config("duration", format!("duration / control_dt = {steps:e} control periods; at most {MAX_RUN_STEPS} are allowed")));
+        return Err(crate::GimbalError::config(
+            "duration",
+            format!("duration / control_dt = {steps:e} control periods; at most {MAX_RUN_STEPS} are allowed"),
+        ));
     }
     let n = steps.max(0.0) as usize;
     let r0 = refs.eval(0.0);
-    plant.reset(State { psi: r0[0].pos, psi_dot: r0[0].vel, theta: r0[1].pos, theta_dot: r0[1].vel })?;
+    plant.reset(State {
+        psi: r0[0].pos,
+        psi_dot: r0[0].vel,
+        theta: r0[1].pos,
+        theta_dot: r0[1].vel,
+    })?;
     controller.reset();
     let mut tr = Trace {
         t: Vec::with_capacity(n),
@@ -78,7 +99,11 @@ pub fn run_with(plant: &mut Plant, controller: &mut dyn Controller, refs: &AxisR
         }
         let t = k as f64 * dt;
         let measured = plant.signals().measured;
-        let u = controller.step(&ControlInput { t, reference: refs.eval(t), measured: &measured })?;
+        let u = controller.step(&ControlInput {
+            t,
+            reference: refs.eval(t),
+            measured: &measured,
+        })?;
         let s = plant.step(&u)?;
         tr.t.push(s.t);
         tr.reference.push(refs.eval(s.t));

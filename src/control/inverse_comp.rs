@@ -30,7 +30,12 @@ pub struct InverseCompConfig {
 
 impl Default for InverseCompConfig {
     fn default() -> Self {
-        Self { pid: PidConfig::default(), gain: 1.0, filter_hz: 20.0, window: 10 }
+        Self {
+            pid: PidConfig::default(),
+            gain: 1.0,
+            filter_hz: 20.0,
+            window: 10,
+        }
     }
 }
 
@@ -64,7 +69,15 @@ impl InverseComp {
         })?;
         let inverse = InverseModel::new(&Params::paper(), cfg.pid.inverse_model)?;
         let n = cfg.window;
-        Ok(Self { cfg, pid, inverse, history: vec![Vec2::zeros(); n], head: 0, filled: 0, estimate: Vec2::zeros() })
+        Ok(Self {
+            cfg,
+            pid,
+            inverse,
+            history: vec![Vec2::zeros(); n],
+            head: 0,
+            filled: 0,
+            estimate: Vec2::zeros(),
+        })
     }
 
     /// The current compensation estimate `delta_u_hat`, N m.
@@ -86,7 +99,9 @@ impl Controller for InverseComp {
         let u_pid = self.pid.step(input)?;
         if self.filled > 0 {
             let m = input.measured;
-            let u_prime = self.inverse.torques(&measured_state(m), &Vec2::new(m.acc[0], m.acc[1]))?;
+            let u_prime = self
+                .inverse
+                .torques(&measured_state(m), &Vec2::new(m.acc[0], m.acc[1]))?;
             let span = self.filled.min(self.cfg.window);
             let n = self.history.len();
             let mut mean = Vec2::zeros();

@@ -55,18 +55,34 @@ impl Mlp {
     pub fn new(sizes: &[usize], seed: u64) -> Result<Self> {
         use rand::{RngExt, SeedableRng};
         if sizes.len() < 2 || sizes.iter().any(|s| *s == 0 || *s > MAX_WIDTH) {
-            return Err(GimbalError::config("sizes", format!("need at least [inputs, outputs], each in 1..={MAX_WIDTH}")));
+            return Err(GimbalError::config(
+                "sizes",
+                format!("need at least [inputs, outputs], each in 1..={MAX_WIDTH}"),
+            ));
         }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let layers = sizes
             .windows(2)
             .map(|w| {
                 let lim = (6.0 / (w[0] + w[1]) as f64).sqrt();
-                Layer { inputs: w[0], outputs: w[1], weights: (0..w[0] * w[1]).map(|_| lim * (2.0 * rng.random::<f64>() - 1.0)).collect(), biases: vec![0.0; w[1]] }
+                Layer {
+                    inputs: w[0],
+                    outputs: w[1],
+                    weights: (0..w[0] * w[1])
+                        .map(|_| lim * (2.0 * rng.random::<f64>() - 1.0))
+                        .collect(),
+                    biases: vec![0.0; w[1]],
+                }
             })
             .collect();
         let (n_in, n_out) = (sizes[0], sizes[sizes.len() - 1]);
-        Ok(Self { layers, in_mean: vec![0.0; n_in], in_std: vec![1.0; n_in], out_mean: vec![0.0; n_out], out_std: vec![1.0; n_out] })
+        Ok(Self {
+            layers,
+            in_mean: vec![0.0; n_in],
+            in_std: vec![1.0; n_in],
+            out_mean: vec![0.0; n_out],
+            out_std: vec![1.0; n_out],
+        })
     }
 
     /// Number of inputs.
@@ -88,30 +104,61 @@ impl Mlp {
             return Err(GimbalError::config("layers", "at least one layer"));
         }
         for (i, l) in self.layers.iter().enumerate() {
-            if l.weights.len() != l.inputs * l.outputs || l.biases.len() != l.outputs || l.inputs == 0 || l.outputs == 0 || l.inputs > MAX_WIDTH || l.outputs > MAX_WIDTH {
-                return Err(GimbalError::config(format!("layers[{i}]"), "weights must be outputs x inputs, biases outputs long, widths within 1..=128"));
+            if l.weights.len() != l.inputs * l.outputs
+                || l.biases.len() != l.outputs
+                || l.inputs == 0
+                || l.outputs == 0
+                || l.inputs > MAX_WIDTH
+                || l.outputs > MAX_WIDTH
+            {
+                return Err(GimbalError::config(
+                    format!("layers[{i}]"),
+                    "weights must be outputs x inputs, biases outputs long, widths within 1..=128",
+                ));
             }
             if i > 0 && self.layers[i - 1].outputs != l.inputs {
-                return Err(GimbalError::config(format!("layers[{i}].inputs"), "must equal the previous layer's outputs"));
+                return Err(GimbalError::config(
+                    format!("layers[{i}].inputs"),
+                    "must equal the previous layer's outputs",
+                ));
             }
-            if !l.weights.iter().chain(&l.biases).all(|v| v.is_finite() && v.abs() <= MAX_WEIGHT) {
-                return Err(GimbalError::config(format!("layers[{i}]"), format!("weights and biases must be finite and at most {MAX_WEIGHT:e} in magnitude")));
+            if !l
+                .weights
+                .iter()
+                .chain(&l.biases)
+                .all(|v| v.is_finite() && v.abs() <= MAX_WEIGHT)
+            {
+                return Err(GimbalError::config(
+                    format!("layers[{i}]"),
+                    format!("weights and biases must be finite and at most {MAX_WEIGHT:e} in magnitude"),
+                ));
             }
         }
         let (ni, no) = (self.inputs(), self.outputs());
-        for (name, v, n) in [("in_mean", &self.in_mean, ni), ("in_std", &self.in_std, ni), ("out_mean", &self.out_mean, no), ("out_std", &self.out_std, no)] {
+        for (name, v, n) in [
+            ("in_mean", &self.in_mean, ni),
+            ("in_std", &self.in_std, ni),
+            ("out_mean", &self.out_mean, no),
+            ("out_std", &self.out_std, no),
+        ] {
             if v.len() != n || !v.iter().all(|x| x.is_finite()) {
                 return Err(GimbalError::config(name, format!("needs {n} finite values")));
             }
         }
         for (name, v) in [("in_std", &self.in_std), ("out_std", &self.out_std)] {
             if v.iter().any(|s| !(MIN_STD..=MAX_SCALE).contains(s)) {
-                return Err(GimbalError::config(name, format!("standard deviations must be in [{MIN_STD:e}, {MAX_SCALE:e}]")));
+                return Err(GimbalError::config(
+                    name,
+                    format!("standard deviations must be in [{MIN_STD:e}, {MAX_SCALE:e}]"),
+                ));
             }
         }
         for (name, v) in [("in_mean", &self.in_mean), ("out_mean", &self.out_mean)] {
             if v.iter().any(|m| m.abs() > MAX_SCALE) {
-                return Err(GimbalError::config(name, format!("means must be at most {MAX_SCALE:e} in magnitude")));
+                return Err(GimbalError::config(
+                    name,
+                    format!("means must be at most {MAX_SCALE:e} in magnitude"),
+                ));
             }
         }
         Ok(())
@@ -163,7 +210,10 @@ impl Mlp {
 
     /// All parameters as one vector (layer by layer: weights, then biases).
     pub fn params(&self) -> Vec<f64> {
-        self.layers.iter().flat_map(|l| l.weights.iter().chain(&l.biases).copied()).collect()
+        self.layers
+            .iter()
+            .flat_map(|l| l.weights.iter().chain(&l.biases).copied())
+            .collect()
     }
 
     /// Set all parameters from one vector (the layout of [`Mlp::params`]).
@@ -191,7 +241,10 @@ impl Mlp {
             let a: Vec<f64> = (0..l.outputs)
                 .map(|o| {
                     let row = &l.weights[o * l.inputs..(o + 1) * l.inputs];
-                    let s = row.iter().zip(&prev[..l.inputs]).fold(l.biases[o], |s, (w, v)| s + w * v);
+                    let s = row
+                        .iter()
+                        .zip(&prev[..l.inputs])
+                        .fold(l.biases[o], |s, (w, v)| s + w * v);
                     if li == last {
                         s
                     } else {
@@ -227,7 +280,11 @@ impl Mlp {
                 if li > 0 {
                     let mut next = vec![0.0; l.inputs];
                     for i in 0..l.inputs {
-                        let s = delta.iter().take(l.outputs).enumerate().fold(0.0, |s, (j, dj)| s + l.weights[j * l.inputs + i] * dj);
+                        let s = delta
+                            .iter()
+                            .take(l.outputs)
+                            .enumerate()
+                            .fold(0.0, |s, (j, dj)| s + l.weights[j * l.inputs + i] * dj);
                         let a = input[i]; // tanh output of the previous layer
                         next[i] = s * (1.0 - a * a);
                     }
@@ -267,7 +324,11 @@ mod tests {
             m.forward_normalized(&x, &mut b);
             for o in 0..2 {
                 let fd = (a[o] - b[o]) / (2.0 * h);
-                assert!((fd - jac[o * np + p]).abs() < 1e-7, "param {p} output {o}: {fd} vs {}", jac[o * np + p]);
+                assert!(
+                    (fd - jac[o * np + p]).abs() < 1e-7,
+                    "param {p} output {o}: {fd} vs {}",
+                    jac[o * np + p]
+                );
             }
         }
     }

@@ -8,10 +8,10 @@
 use serde::{Deserialize, Serialize};
 
 use super::mlp::Mlp;
-use crate::learn::dataset::{inputs_for, NnInput};
 use super::pid::{Pid, PidConfig};
 use super::{ControlInput, Controller};
 use crate::error::{GimbalError, Result};
+use crate::learn::dataset::{inputs_for, NnInput};
 use crate::math::Vec2;
 
 /// Configuration of PID + MLP.
@@ -41,10 +41,20 @@ impl PidMlp {
     pub fn new(cfg: PidMlpConfig) -> Result<Self> {
         cfg.mlp.validate()?;
         if cfg.mlp.inputs() != 6 || cfg.mlp.outputs() != 2 {
-            return Err(GimbalError::config("mlp", format!("needs 6 inputs and 2 outputs, has {} and {}", cfg.mlp.inputs(), cfg.mlp.outputs())));
+            return Err(GimbalError::config(
+                "mlp",
+                format!(
+                    "needs 6 inputs and 2 outputs, has {} and {}",
+                    cfg.mlp.inputs(),
+                    cfg.mlp.outputs()
+                ),
+            ));
         }
         let pid = Pid::new(cfg.pid.clone())?;
-        let ideal = crate::plant::residual::InverseModel::new(&crate::model::Params::paper(), crate::plant::residual::InverseModelKind::Ideal)?;
+        let ideal = crate::plant::residual::InverseModel::new(
+            &crate::model::Params::paper(),
+            crate::plant::residual::InverseModelKind::Ideal,
+        )?;
         Ok(Self { cfg, pid, ideal })
     }
 }

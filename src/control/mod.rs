@@ -74,21 +74,32 @@ impl ControllerConfig {
             "pid" => Ok(Self::Pid(PidConfig::default())),
             "adrc" => Ok(Self::Adrc(AdrcConfig::default())),
             "inverse" => Ok(Self::Inverse(InverseCompConfig::default())),
-            other => Err(crate::GimbalError::config("controller", format!("unknown controller {other:?}; expected pid, adrc or inverse"))),
+            other => Err(crate::GimbalError::config(
+                "controller",
+                format!("unknown controller {other:?}; expected pid, adrc or inverse"),
+            )),
         }
     }
 }
 
 /// The measured joint state `[psi, psi_dot, theta, theta_dot]` of a measurement.
 pub fn measured_state(m: &Measurement) -> crate::State {
-    crate::State { psi: m.angles[0], psi_dot: m.rates[0], theta: m.angles[1], theta_dot: m.rates[1] }
+    crate::State {
+        psi: m.angles[0],
+        psi_dot: m.rates[0],
+        theta: m.angles[1],
+        theta_dot: m.rates[1],
+    }
 }
 
 /// Check that a limit pair is finite and positive.
 pub(crate) fn check_limits(field: &str, v: &[f64; 2]) -> Result<()> {
     for (i, x) in v.iter().enumerate() {
         if !(x.is_finite() && *x > 0.0) {
-            return Err(crate::GimbalError::config(format!("{field}[{i}]"), format!("must be finite and > 0, got {x}")));
+            return Err(crate::GimbalError::config(
+                format!("{field}[{i}]"),
+                format!("must be finite and > 0, got {x}"),
+            ));
         }
     }
     Ok(())

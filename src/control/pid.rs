@@ -35,7 +35,12 @@ pub struct PidAxis {
 
 /// The hand-picked gains the tuner starts from (position loop at 60 rad/s inside a 150 rad/s
 /// rate loop).
-pub const TUNING_START: PidAxis = PidAxis { kp: 60.0, kv: 150.0, ki: 2000.0, kd: 0.0 };
+pub const TUNING_START: PidAxis = PidAxis {
+    kp: 60.0,
+    kv: 150.0,
+    ki: 2000.0,
+    kd: 0.0,
+};
 
 /// Configuration of the cascaded PID.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -63,8 +68,18 @@ impl Default for PidConfig {
     fn default() -> Self {
         Self {
             // `gimbal-gym tune --controller pid` (300 evaluations from TUNING_START)
-            azimuth: PidAxis { kp: 134.52606220384615, kv: 246.68429981152605, ki: 5889.502629536762, kd: 0.0 },
-            elevation: PidAxis { kp: 119.91418938643909, kv: 192.7728709616727, ki: 3178.5857712463876, kd: 0.0 },
+            azimuth: PidAxis {
+                kp: 134.52606220384615,
+                kv: 246.68429981152605,
+                ki: 5889.502629536762,
+                kd: 0.0,
+            },
+            elevation: PidAxis {
+                kp: 119.91418938643909,
+                kv: 192.7728709616727,
+                ki: 3178.5857712463876,
+                kd: 0.0,
+            },
             derivative_filter_hz: 100.0,
             acc_limit: [2000.0, 2000.0],
             torque_limit: [0.9225, 0.54],
@@ -81,7 +96,10 @@ impl PidConfig {
         for (name, g) in [("azimuth", &self.azimuth), ("elevation", &self.elevation)] {
             for (k, v) in [("kp", g.kp), ("kv", g.kv), ("ki", g.ki), ("kd", g.kd)] {
                 if !(v.is_finite() && v >= 0.0) {
-                    return Err(GimbalError::config(format!("{name}.{k}"), format!("must be finite and >= 0, got {v}")));
+                    return Err(GimbalError::config(
+                        format!("{name}.{k}"),
+                        format!("must be finite and >= 0, got {v}"),
+                    ));
                 }
             }
         }
@@ -114,7 +132,15 @@ impl Pid {
     pub fn new(cfg: PidConfig) -> Result<Self> {
         cfg.validate()?;
         let inverse = InverseModel::new(&Params::paper(), cfg.inverse_model)?;
-        Ok(Self { cfg, inverse, integral: [0.0; 2], prev_rate_error: [0.0; 2], derivative: [0.0; 2], started: false, last_acc: Vec2::zeros() })
+        Ok(Self {
+            cfg,
+            inverse,
+            integral: [0.0; 2],
+            prev_rate_error: [0.0; 2],
+            derivative: [0.0; 2],
+            started: false,
+            last_acc: Vec2::zeros(),
+        })
     }
 
     /// The configuration.
@@ -150,7 +176,11 @@ impl Controller for Pid {
             let w_c = ff * r.vel + g.kp * (r.pos - m.angles[k]);
             let e_w = w_c - m.rates[k];
             rate_err[k] = e_w;
-            let raw_d = if self.started { (e_w - self.prev_rate_error[k]) / dt } else { 0.0 };
+            let raw_d = if self.started {
+                (e_w - self.prev_rate_error[k]) / dt
+            } else {
+                0.0
+            };
             self.derivative[k] += alpha * (raw_d - self.derivative[k]);
             self.prev_rate_error[k] = e_w;
             let a = ff * r.acc + g.kv * e_w + g.ki * self.integral[k] + g.kd * self.derivative[k];

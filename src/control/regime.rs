@@ -52,7 +52,10 @@ impl Regime {
         match s {
             "tuned" => Ok(Self::Tuned),
             "paper" => Ok(Self::Paper),
-            other => Err(GimbalError::config("regime", format!("unknown regime {other:?}; expected tuned or paper"))),
+            other => Err(GimbalError::config(
+                "regime",
+                format!("unknown regime {other:?}; expected tuned or paper"),
+            )),
         }
     }
 }
@@ -69,9 +72,15 @@ pub const CONTROLLERS: [&str; 4] = ["pid", "adrc", "inverse", "pid_mlp"];
 /// under `regime`, as the JSON of its configuration without the `kind` tag. Under `tuned` this is
 /// the `Default`; under `paper` the shipped preset merged over it.
 pub fn preset_value(name: &str, regime: Regime) -> Result<Value> {
-    let unknown = || GimbalError::config("controller", format!("unknown controller {name:?}; expected {}", CONTROLLERS.join(", ")));
+    let unknown = || {
+        GimbalError::config(
+            "controller",
+            format!("unknown controller {name:?}; expected {}", CONTROLLERS.join(", ")),
+        )
+    };
     let tuned = |n: &str| -> Result<Value> {
-        let mut v = serde_json::to_value(ControllerConfig::default_for(n)?).map_err(|e| GimbalError::config("controller", e.to_string()))?;
+        let mut v = serde_json::to_value(ControllerConfig::default_for(n)?)
+            .map_err(|e| GimbalError::config("controller", e.to_string()))?;
         if let Value::Object(m) = &mut v {
             m.remove("kind");
         }
@@ -86,7 +95,10 @@ pub fn preset_value(name: &str, regime: Regime) -> Result<Value> {
     let mut v = tuned(name)?;
     if regime == Regime::Paper {
         let presets = paper_presets();
-        let entry = presets.get(name).and_then(|e| e.get("config")).ok_or_else(|| GimbalError::config("regime", format!("no paper preset for {name:?}")))?;
+        let entry = presets
+            .get(name)
+            .and_then(|e| e.get("config"))
+            .ok_or_else(|| GimbalError::config("regime", format!("no paper preset for {name:?}")))?;
         if name == "inverse" {
             deep_merge(&mut v, &serde_json::json!({ "pid": preset_value("pid", regime)? }));
         }
@@ -99,13 +111,17 @@ pub fn preset_value(name: &str, regime: Regime) -> Result<Value> {
 pub fn preset(name: &str, regime: Regime) -> Result<ControllerConfig> {
     let mut v = preset_value(name, regime)?;
     v["kind"] = Value::String(name.to_string());
-    serde_json::from_value(v).map_err(|e| GimbalError::config(format!("presets.{}.{name}", regime.name()), e.to_string()))
+    serde_json::from_value(v)
+        .map_err(|e| GimbalError::config(format!("presets.{}.{name}", regime.name()), e.to_string()))
 }
 
 /// The command and procedure that reproduce the paper preset of `name`, as shipped.
 pub fn provenance(name: &str) -> Option<(String, String)> {
     let e = paper_presets().get(name)?;
-    Some((e.get("command")?.as_str()?.to_string(), e.get("procedure")?.as_str()?.to_string()))
+    Some((
+        e.get("command")?.as_str()?.to_string(),
+        e.get("procedure")?.as_str()?.to_string(),
+    ))
 }
 
 #[cfg(test)]
@@ -115,20 +131,38 @@ mod tests {
 
     #[test]
     fn tuned_presets_are_the_defaults() {
-        assert_eq!(preset("pid", Regime::Tuned).unwrap(), ControllerConfig::Pid(PidConfig::default()));
-        assert_eq!(preset("adrc", Regime::Tuned).unwrap(), ControllerConfig::Adrc(AdrcConfig::default()));
+        assert_eq!(
+            preset("pid", Regime::Tuned).unwrap(),
+            ControllerConfig::Pid(PidConfig::default())
+        );
+        assert_eq!(
+            preset("adrc", Regime::Tuned).unwrap(),
+            ControllerConfig::Adrc(AdrcConfig::default())
+        );
     }
 
     #[test]
     fn paper_presets_parse_and_share_the_pid() {
-        let ControllerConfig::Pid(pid) = preset("pid", Regime::Paper).unwrap() else { panic!("pid") };
+        let ControllerConfig::Pid(pid) = preset("pid", Regime::Paper).unwrap() else {
+            panic!("pid")
+        };
         assert!(!pid.feedforward, "the fit chose the feedback-only cascade");
         assert_ne!(pid, PidConfig::default());
-        let ControllerConfig::Inverse(inv) = preset("inverse", Regime::Paper).unwrap() else { panic!("inverse") };
-        assert_eq!(inv.pid, pid, "the inverse-model compensation runs on the paper regime's PID");
-        let ControllerConfig::Adrc(adrc) = preset("adrc", Regime::Paper).unwrap() else { panic!("adrc") };
+        let ControllerConfig::Inverse(inv) = preset("inverse", Regime::Paper).unwrap() else {
+            panic!("inverse")
+        };
+        assert_eq!(
+            inv.pid, pid,
+            "the inverse-model compensation runs on the paper regime's PID"
+        );
+        let ControllerConfig::Adrc(adrc) = preset("adrc", Regime::Paper).unwrap() else {
+            panic!("adrc")
+        };
         assert!(!adrc.feedforward, "the paper regime's ADRC is the setpoint law");
-        assert_eq!(preset_value("pid_mlp", Regime::Paper).unwrap()["pid"], serde_json::to_value(&pid).unwrap());
+        assert_eq!(
+            preset_value("pid_mlp", Regime::Paper).unwrap()["pid"],
+            serde_json::to_value(&pid).unwrap()
+        );
         for name in ["pid", "adrc", "inverse"] {
             assert!(provenance(name).is_some(), "{name} has a command");
         }

@@ -10,8 +10,8 @@
 //! diverges costs `1e6`. The gains are searched in log space with a deterministic Nelder–Mead
 //! simplex (positive gains; the PID's derivative gain and the ADRC's `b0` are kept fixed).
 
-use std::ops::ControlFlow;
 use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
 
 use super::adrc::AdrcConfig;
 use super::closed_loop::run;
@@ -41,8 +41,14 @@ impl Default for TuningProblem {
     fn default() -> Self {
         let p = Reference::tuning_pulse();
         Self {
-            plant: RandomizationSpec::preset("paper").expect("preset").sample(0, 0, 0).expect("sample"),
-            refs: AxisReferences { azimuth: p.clone(), elevation: p },
+            plant: RandomizationSpec::preset("paper")
+                .expect("preset")
+                .sample(0, 0, 0)
+                .expect("sample"),
+            refs: AxisReferences {
+                azimuth: p.clone(),
+                elevation: p,
+            },
             duration: 4.0,
         }
     }
@@ -58,8 +64,12 @@ impl TuningProblem {
             ControllerConfig::Inverse(i) => i.pid.torque_limit,
             ControllerConfig::PidMlp(m) => m.pid.torque_limit,
         };
-        let Ok(mut plant) = Plant::new(self.plant.clone(), key(0, 0, 0, Stream::Noise)) else { return 1e6 };
-        let Ok(tr) = run(&mut plant, c.as_mut(), &self.refs, self.duration) else { return 1e6 };
+        let Ok(mut plant) = Plant::new(self.plant.clone(), key(0, 0, 0, Stream::Noise)) else {
+            return 1e6;
+        };
+        let Ok(tr) = run(&mut plant, c.as_mut(), &self.refs, self.duration) else {
+            return 1e6;
+        };
         let dt = self.plant.options.control_dt;
         let mut j = 0.0;
         for axis in 0..2 {
@@ -92,7 +102,13 @@ pub struct TuningResult {
 /// Nelder–Mead minimization of `f` from `x0` with initial step `step` (per coordinate).
 /// `progress(evaluations, best)` is called once per iteration; the search stops when it returns
 /// `ControlFlow::Break`. An iteration may pass `max_evals` by up to `n` evaluations (a shrink).
-pub fn nelder_mead<F: FnMut(&[f64]) -> f64>(mut f: F, x0: &[f64], step: f64, max_evals: usize, mut progress: impl FnMut(usize, f64) -> ControlFlow<()>) -> (Vec<f64>, f64, usize) {
+pub fn nelder_mead<F: FnMut(&[f64]) -> f64>(
+    mut f: F,
+    x0: &[f64],
+    step: f64,
+    max_evals: usize,
+    mut progress: impl FnMut(usize, f64) -> ControlFlow<()>,
+) -> (Vec<f64>, f64, usize) {
     let n = x0.len();
     let mut simplex: Vec<(Vec<f64>, f64)> = Vec::with_capacity(n + 1);
     let mut evals = 0;
@@ -116,8 +132,14 @@ pub fn nelder_mead<F: FnMut(&[f64]) -> f64>(mut f: F, x0: &[f64], step: f64, max
         if (worst - best).abs() <= 1e-9 * best.abs().max(1e-12) {
             break;
         }
-        let centroid: Vec<f64> = (0..n).map(|j| simplex[..n].iter().map(|s| s.0[j]).sum::<f64>() / n as f64).collect();
-        let along = |t: f64| -> Vec<f64> { (0..n).map(|j| centroid[j] + t * (simplex[n].0[j] - centroid[j])).collect() };
+        let centroid: Vec<f64> = (0..n)
+            .map(|j| simplex[..n].iter().map(|s| s.0[j]).sum::<f64>() / n as f64)
+            .collect();
+        let along = |t: f64| -> Vec<f64> {
+            (0..n)
+                .map(|j| centroid[j] + t * (simplex[n].0[j] - centroid[j]))
+                .collect()
+        };
         let xr = along(-1.0);
         let fr = eval(&xr, &mut evals);
         if fr < simplex[0].1 {
@@ -173,9 +195,20 @@ pub const DEFAULT_EVALUATIONS: usize = 300;
 /// hand-picked `TUNING_START` gains.
 pub fn start_for(name: &str) -> Result<ControllerConfig> {
     match name {
-        "pid" => Ok(ControllerConfig::Pid(PidConfig { azimuth: super::pid::TUNING_START, elevation: super::pid::TUNING_START, ..PidConfig::default() })),
-        "adrc" => Ok(ControllerConfig::Adrc(AdrcConfig { azimuth: super::adrc::TUNING_START, elevation: super::adrc::TUNING_START, ..AdrcConfig::default() })),
-        other => Err(crate::GimbalError::config("controller", format!("can tune pid or adrc, not {other:?}"))),
+        "pid" => Ok(ControllerConfig::Pid(PidConfig {
+            azimuth: super::pid::TUNING_START,
+            elevation: super::pid::TUNING_START,
+            ..PidConfig::default()
+        })),
+        "adrc" => Ok(ControllerConfig::Adrc(AdrcConfig {
+            azimuth: super::adrc::TUNING_START,
+            elevation: super::adrc::TUNING_START,
+            ..AdrcConfig::default()
+        })),
+        other => Err(crate::GimbalError::config(
+            "controller",
+            format!("can tune pid or adrc, not {other:?}"),
+        )),
     }
 }
 
@@ -183,15 +216,31 @@ pub fn start_for(name: &str) -> Result<ControllerConfig> {
 /// pulse tuning from [`start_for`]; under `paper` the PID's fit to the paper's responses
 /// ([`crate::control::calibrate::fit_paper_pid_multistart`], `max_evals` per start) and the
 /// ADRC's pulse tuning with the setpoint law.
-pub fn tune_regime(problem: &TuningProblem, name: &str, regime: Regime, max_evals: usize, progress: impl FnMut(usize, f64) -> ControlFlow<()>) -> Result<TuningResult> {
+pub fn tune_regime(
+    problem: &TuningProblem,
+    name: &str,
+    regime: Regime,
+    max_evals: usize,
+    progress: impl FnMut(usize, f64) -> ControlFlow<()>,
+) -> Result<TuningResult> {
     match (regime, name) {
         (Regime::Tuned, _) => tune(problem, &start_for(name)?, max_evals, progress),
-        (Regime::Paper, "pid") => super::calibrate::fit_paper_pid_multistart(problem, max_evals, progress).map(|(best, _)| best),
+        (Regime::Paper, "pid") => {
+            super::calibrate::fit_paper_pid_multistart(problem, max_evals, progress).map(|(best, _)| best)
+        }
         (Regime::Paper, "adrc") => {
-            let start = AdrcConfig { azimuth: super::adrc::TUNING_START, elevation: super::adrc::TUNING_START, feedforward: false, ..AdrcConfig::default() };
+            let start = AdrcConfig {
+                azimuth: super::adrc::TUNING_START,
+                elevation: super::adrc::TUNING_START,
+                feedforward: false,
+                ..AdrcConfig::default()
+            };
             tune(problem, &ControllerConfig::Adrc(start), max_evals, progress)
         }
-        (Regime::Paper, other) => Err(crate::GimbalError::config("controller", format!("can tune pid or adrc, not {other:?}"))),
+        (Regime::Paper, other) => Err(crate::GimbalError::config(
+            "controller",
+            format!("can tune pid or adrc, not {other:?}"),
+        )),
     }
 }
 
@@ -199,26 +248,67 @@ pub fn tune_regime(problem: &TuningProblem, name: &str, regime: Regime, max_eval
 /// evaluations (at least the initial simplex: 7 for PID, 5 for ADRC; the last iteration may add
 /// a few); `progress(evaluations, best_cost)` is called as it goes and stops the search with
 /// `ControlFlow::Break`.
-pub fn tune(problem: &TuningProblem, start: &ControllerConfig, max_evals: usize, progress: impl FnMut(usize, f64) -> ControlFlow<()>) -> Result<TuningResult> {
+pub fn tune(
+    problem: &TuningProblem,
+    start: &ControllerConfig,
+    max_evals: usize,
+    progress: impl FnMut(usize, f64) -> ControlFlow<()>,
+) -> Result<TuningResult> {
     let initial = |dims: usize| -> Result<f64> {
         if max_evals < dims + 1 {
-            return Err(crate::GimbalError::config("max_evals", format!("must be >= {} (the initial simplex), got {max_evals}", dims + 1)));
+            return Err(crate::GimbalError::config(
+                "max_evals",
+                format!("must be >= {} (the initial simplex), got {max_evals}", dims + 1),
+            ));
         }
         Ok(problem.cost(start))
     };
     match start {
         ControllerConfig::Pid(p) => {
             let initial_cost = initial(6)?;
-            let x0 = [p.azimuth.kp, p.azimuth.kv, p.azimuth.ki, p.elevation.kp, p.elevation.kv, p.elevation.ki].map(|v| v.max(1e-6).ln());
-            let (x, cost, evaluations) = nelder_mead(|x| problem.cost(&ControllerConfig::Pid(pid_from(p, x))), &x0, 0.5, max_evals, progress);
-            Ok(TuningResult { config: ControllerConfig::Pid(pid_from(p, &x)), cost, initial_cost, evaluations })
+            let x0 = [
+                p.azimuth.kp,
+                p.azimuth.kv,
+                p.azimuth.ki,
+                p.elevation.kp,
+                p.elevation.kv,
+                p.elevation.ki,
+            ]
+            .map(|v| v.max(1e-6).ln());
+            let (x, cost, evaluations) = nelder_mead(
+                |x| problem.cost(&ControllerConfig::Pid(pid_from(p, x))),
+                &x0,
+                0.5,
+                max_evals,
+                progress,
+            );
+            Ok(TuningResult {
+                config: ControllerConfig::Pid(pid_from(p, &x)),
+                cost,
+                initial_cost,
+                evaluations,
+            })
         }
         ControllerConfig::Adrc(a) => {
             let initial_cost = initial(4)?;
             let x0 = [a.azimuth.wc, a.azimuth.wo, a.elevation.wc, a.elevation.wo].map(|v| v.ln());
-            let (x, cost, evaluations) = nelder_mead(|x| problem.cost(&ControllerConfig::Adrc(adrc_from(a, x))), &x0, 0.5, max_evals, progress);
-            Ok(TuningResult { config: ControllerConfig::Adrc(adrc_from(a, &x)), cost, initial_cost, evaluations })
+            let (x, cost, evaluations) = nelder_mead(
+                |x| problem.cost(&ControllerConfig::Adrc(adrc_from(a, x))),
+                &x0,
+                0.5,
+                max_evals,
+                progress,
+            );
+            Ok(TuningResult {
+                config: ControllerConfig::Adrc(adrc_from(a, &x)),
+                cost,
+                initial_cost,
+                evaluations,
+            })
         }
-        ControllerConfig::Inverse(_) | ControllerConfig::PidMlp(_) => Err(crate::GimbalError::config("controller", "tune pid (the inverse compensation uses the PID's gains) or adrc")),
+        ControllerConfig::Inverse(_) | ControllerConfig::PidMlp(_) => Err(crate::GimbalError::config(
+            "controller",
+            "tune pid (the inverse compensation uses the PID's gains) or adrc",
+        )),
     }
 }

@@ -7,7 +7,9 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
-use super::{check_loss, fit_normalization, mse, normalized, out_of_time, split, Dataset, EarlyStopping, Epoch, TrainReport};
+use super::{
+    check_loss, fit_normalization, mse, normalized, out_of_time, split, Dataset, EarlyStopping, Epoch, TrainReport,
+};
 use super::{STOP_EPOCHS, STOP_INTERRUPTED, STOP_MAX_SECONDS, STOP_VALIDATION};
 use crate::control::mlp::Mlp;
 use crate::error::Result;
@@ -34,7 +36,15 @@ pub struct AdamOptions {
 
 impl Default for AdamOptions {
     fn default() -> Self {
-        Self { epochs: 100, lr: 3e-3, batch_size: 128, val_fraction: 0.15, patience: 10, seed: 0, max_seconds: None }
+        Self {
+            epochs: 100,
+            lr: 3e-3,
+            batch_size: 128,
+            val_fraction: 0.15,
+            patience: 10,
+            seed: 0,
+            max_seconds: None,
+        }
     }
 }
 
@@ -56,7 +66,12 @@ impl AdamOptions {
 /// Train `mlp` on `data` with Adam; `progress(epoch, train, val)` after every epoch, and
 /// training stops (keeping the best parameters, `stop_reason` "interrupted") when it returns
 /// `ControlFlow::Break`. A non-finite loss (a diverging learning rate) is an error.
-pub fn train_adam(mlp: &mut Mlp, data: &Dataset, opts: &AdamOptions, mut progress: impl FnMut(usize, f64, f64) -> ControlFlow<()>) -> Result<TrainReport> {
+pub fn train_adam(
+    mlp: &mut Mlp,
+    data: &Dataset,
+    opts: &AdamOptions,
+    mut progress: impl FnMut(usize, f64, f64) -> ControlFlow<()>,
+) -> Result<TrainReport> {
     opts.validate()?;
     data.validate()?;
     let start = std::time::Instant::now();
@@ -69,7 +84,10 @@ pub fn train_adam(mlp: &mut Mlp, data: &Dataset, opts: &AdamOptions, mut progres
     let (mut m, mut v) = (vec![0.0; np], vec![0.0; np]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
     let mut p = mlp.params();
-    let mut report = TrainReport { stop_reason: STOP_EPOCHS.into(), ..TrainReport::default() };
+    let mut report = TrainReport {
+        stop_reason: STOP_EPOCHS.into(),
+        ..TrainReport::default()
+    };
     let mut stop = EarlyStopping::new(f64::INFINITY, p.clone(), opts.patience);
     let mut t = 0;
     let mut out = vec![0.0; n_out];
@@ -98,9 +116,20 @@ pub fn train_adam(mlp: &mut Mlp, data: &Dataset, opts: &AdamOptions, mut progres
             mlp.set_params(&p);
         }
         let tl = mse(mlp, &x, &y, n_in, n_out, &train);
-        let vl = if val.is_empty() { tl } else { mse(mlp, &x, &y, n_in, n_out, &val) };
-        check_loss(tl + vl, || format!("Adam's loss at epoch {epoch} (training {tl}, validation {vl}: diverged; lower lr)"))?;
-        report.history.push(Epoch { iteration: epoch, train_loss: tl, val_loss: vl, mu: 0.0 });
+        let vl = if val.is_empty() {
+            tl
+        } else {
+            mse(mlp, &x, &y, n_in, n_out, &val)
+        };
+        check_loss(tl + vl, || {
+            format!("Adam's loss at epoch {epoch} (training {tl}, validation {vl}: diverged; lower lr)")
+        })?;
+        report.history.push(Epoch {
+            iteration: epoch,
+            train_loss: tl,
+            val_loss: vl,
+            mu: 0.0,
+        });
         let interrupted = progress(epoch, tl, vl).is_break();
         if stop.update(vl, || p.clone()) {
             report.stop_reason = STOP_VALIDATION.into();

@@ -24,11 +24,11 @@ use crate::control::Regime;
 use crate::error::{GimbalError, Result};
 use crate::math::Vec2;
 use crate::plant::residual::{InverseModel, InverseModelKind};
-use crate::reference::RefSample;
-use crate::State;
 use crate::randomize::RandomizationSpec;
 use crate::reference::AxisReferences;
+use crate::reference::RefSample;
 use crate::task::{Env, ReferenceDistribution, TaskConfig, TaskKind};
+use crate::State;
 
 /// The compensator's inputs, in order.
 pub const INPUTS: [&str; 6] = ["r_az", "r_el", "r_dot_az", "r_dot_el", "u_d_az", "u_d_el"];
@@ -36,7 +36,12 @@ pub const INPUTS: [&str; 6] = ["r_az", "r_el", "r_dot_az", "r_dot_el", "u_d_az",
 /// The compensator's input vector for references `r`: positions, velocities and the ideal
 /// inverse torque `u_d` of the desired motion.
 pub fn inputs(ideal: &InverseModel, r: &[RefSample; 2]) -> Result<[f64; 6]> {
-    let x = State { psi: r[0].pos, psi_dot: r[0].vel, theta: r[1].pos, theta_dot: r[1].vel };
+    let x = State {
+        psi: r[0].pos,
+        psi_dot: r[0].vel,
+        theta: r[1].pos,
+        theta_dot: r[1].vel,
+    };
     let u_d = ideal.torques(&x, &Vec2::new(r[0].acc, r[1].acc))?;
     Ok([r[0].pos, r[1].pos, r[0].vel, r[1].vel, u_d.x, u_d.y])
 }
@@ -65,7 +70,10 @@ impl NnInput {
         match s {
             "desired_inverse" => Ok(Self::DesiredInverse),
             "pid_torque" => Ok(Self::PidTorque),
-            other => Err(GimbalError::config("nn_input", format!("unknown input {other:?}; expected desired_inverse or pid_torque"))),
+            other => Err(GimbalError::config(
+                "nn_input",
+                format!("unknown input {other:?}; expected desired_inverse or pid_torque"),
+            )),
         }
     }
 }
@@ -92,7 +100,10 @@ pub fn regime_pid(regime: Regime, controller: Option<&serde_json::Value>) -> Res
     let mut v = crate::control::regime::preset_value("pid", regime)?;
     if let Some(user) = controller {
         if !user.is_object() {
-            return Err(GimbalError::config("controller", "must be a JSON object (a partial PID configuration)"));
+            return Err(GimbalError::config(
+                "controller",
+                "must be a JSON object (a partial PID configuration)",
+            ));
         }
         crate::config::deep_merge(&mut v, user);
     }
@@ -195,35 +206,64 @@ pub fn generate_with(cfg: &DatasetConfig, mut check: impl FnMut() -> Result<()>)
     let steps = (cfg.duration / dt).round() as usize;
     let controller = regime_pid(cfg.regime, cfg.controller.as_ref())?;
     let all_refs = if cfg.references.is_empty() {
-        let mut all_refs = vec![cfg.reference.clone().unwrap_or_else(|| AxisReferences::training_sweep(cfg.duration))];
+        let mut all_refs = vec![cfg
+            .reference
+            .clone()
+            .unwrap_or_else(|| AxisReferences::training_sweep(cfg.duration))];
         for (i, a) in cfg.coverage_deg.iter().enumerate() {
             if !(a.is_finite() && *a > 0.0) {
-                return Err(GimbalError::config(format!("coverage_deg[{i}]"), "must be finite and > 0"));
+                return Err(GimbalError::config(
+                    format!("coverage_deg[{i}]"),
+                    "must be finite and > 0",
+                ));
             }
-            let sweep = |cosine| crate::reference::Reference::Sweep { amp_start: a.to_radians(), amp_end: a.to_radians(), f0: 0.5, f1: 5.0, duration: cfg.duration, cosine };
-            all_refs.push(AxisReferences { azimuth: sweep(false), elevation: sweep(true) });
+            let sweep = |cosine| crate::reference::Reference::Sweep {
+                amp_start: a.to_radians(),
+                amp_end: a.to_radians(),
+                f0: 0.5,
+                f1: 5.0,
+                duration: cfg.duration,
+                cosine,
+            };
+            all_refs.push(AxisReferences {
+                azimuth: sweep(false),
+                elevation: sweep(true),
+            });
         }
         all_refs
     } else {
         if cfg.reference.is_some() {
-            return Err(GimbalError::config("references", "give either `reference` (with coverage sweeps) or `references`, not both"));
+            return Err(GimbalError::config(
+                "references",
+                "give either `reference` (with coverage sweeps) or `references`, not both",
+            ));
         }
         for (i, r) in cfg.references.iter().enumerate() {
             r.validate().map_err(|e| match e {
-                GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("references[{i}].{}", field.trim_start_matches("reference.")), reason),
+                GimbalError::InvalidConfig { field, reason } => GimbalError::config(
+                    format!("references[{i}].{}", field.trim_start_matches("reference.")),
+                    reason,
+                ),
                 other => other,
             })?;
         }
         cfg.references.clone()
     };
     let ideal = InverseModel::new(&crate::model::Params::paper(), InverseModelKind::Ideal)?;
-    let mut data = Dataset { n_in: INPUTS.len(), n_out: 2, ..Dataset::default() };
+    let mut data = Dataset {
+        n_in: INPUTS.len(),
+        n_out: 2,
+        ..Dataset::default()
+    };
     for refs in all_refs {
         let task = TaskConfig {
             task: TaskKind::Compensation,
             episode_steps: steps,
             randomization: spec.clone(),
-            reference: ReferenceDistribution { fixed: Some(refs), ..ReferenceDistribution::default() },
+            reference: ReferenceDistribution {
+                fixed: Some(refs),
+                ..ReferenceDistribution::default()
+            },
             regime: cfg.regime,
             controller: controller.clone(),
             ..TaskConfig::default()
@@ -239,11 +279,14 @@ pub fn generate_with(cfg: &DatasetConfig, mut check: impl FnMut() -> Result<()>)
                 env.step([0.0, 0.0])?;
                 let info = *env.info();
                 if info.diverged {
-                    return Err(GimbalError::non_finite(format!("rollout of episode {ep} (diverged at step {k})")));
+                    return Err(GimbalError::non_finite(format!(
+                        "rollout of episode {ep} (diverged at step {k})"
+                    )));
                 }
                 if k % cfg.decimate == 0 {
                     // info.u_d: the PID's torque of this step, computed for the reference at k dt
-                    data.x.extend_from_slice(&inputs_for(cfg.nn_input, &ideal, &r, &info.u_d)?);
+                    data.x
+                        .extend_from_slice(&inputs_for(cfg.nn_input, &ideal, &r, &info.u_d)?);
                     let du = match cfg.residual {
                         ResidualKind::True => info.delta_u_true,
                         ResidualKind::Measured => info.delta_u_measured,

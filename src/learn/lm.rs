@@ -21,13 +21,17 @@
 //! the losses and the gradient norm (`2 |J^T e| / N_e`, trainlm's measure, on normalized
 //! targets) are on a different scale than MATLAB's.
 
-use std::ops::ControlFlow;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
 
-use super::{check_loss, fit_normalization, mse, normalized, out_of_time, split, Dataset, EarlyStopping, Epoch, TrainReport};
-use super::{STOP_GOAL, STOP_INTERRUPTED, STOP_MAX_ITER, STOP_MAX_SECONDS, STOP_MIN_GRAD, STOP_MU_MAX, STOP_VALIDATION};
+use super::{
+    check_loss, fit_normalization, mse, normalized, out_of_time, split, Dataset, EarlyStopping, Epoch, TrainReport,
+};
+use super::{
+    STOP_GOAL, STOP_INTERRUPTED, STOP_MAX_ITER, STOP_MAX_SECONDS, STOP_MIN_GRAD, STOP_MU_MAX, STOP_VALIDATION,
+};
 use crate::control::mlp::Mlp;
 use crate::error::Result;
 
@@ -60,7 +64,18 @@ pub struct LmOptions {
 
 impl Default for LmOptions {
     fn default() -> Self {
-        Self { max_iter: 100, mu: 1e-3, mu_inc: 10.0, mu_dec: 0.1, mu_max: 1e10, patience: 6, val_fraction: 0.15, goal: 0.0, min_grad: 0.0, max_seconds: None }
+        Self {
+            max_iter: 100,
+            mu: 1e-3,
+            mu_inc: 10.0,
+            mu_dec: 0.1,
+            mu_max: 1e10,
+            patience: 6,
+            val_fraction: 0.15,
+            goal: 0.0,
+            min_grad: 0.0,
+            max_seconds: None,
+        }
     }
 }
 
@@ -68,7 +83,11 @@ impl LmOptions {
     /// MATLAB `trainlm`'s defaults: `epochs = 1000`, `max_fail = 6`, `min_grad = 1e-7`, the same
     /// damping schedule, `goal = 0`, no time limit (see the module docs for what still differs).
     pub fn trainlm() -> Self {
-        Self { max_iter: 1000, min_grad: 1e-7, ..Self::default() }
+        Self {
+            max_iter: 1000,
+            min_grad: 1e-7,
+            ..Self::default()
+        }
     }
 
     /// Check the options, naming the field: the damping schedule must be able to end
@@ -79,7 +98,10 @@ impl LmOptions {
             return bad("mu", "must be finite and > 0");
         }
         if !(self.mu_inc.is_finite() && self.mu_inc > 1.0) {
-            return bad("mu_inc", "must be finite and > 1 (the damping grows on a rejected step)");
+            return bad(
+                "mu_inc",
+                "must be finite and > 1 (the damping grows on a rejected step)",
+            );
         }
         if !(self.mu_dec > 0.0 && self.mu_dec < 1.0) {
             return bad("mu_dec", "must be in (0, 1)");
@@ -102,16 +124,29 @@ impl LmOptions {
 /// called after every accepted step, and training stops (keeping the best parameters so far,
 /// `stop_reason` "interrupted") when it returns `ControlFlow::Break`. A non-finite initial or
 /// validation loss is an error.
-pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: impl FnMut(usize, f64, f64) -> ControlFlow<()>) -> Result<TrainReport> {
+pub fn train_lm(
+    mlp: &mut Mlp,
+    data: &Dataset,
+    opts: &LmOptions,
+    mut progress: impl FnMut(usize, f64, f64) -> ControlFlow<()>,
+) -> Result<TrainReport> {
     opts.validate()?;
     data.validate()?;
     if data.n_in != mlp.inputs() || data.n_out != mlp.outputs() {
-        return Err(crate::GimbalError::Shape { what: "dataset".into(), expected: format!("{} inputs, {} outputs", mlp.inputs(), mlp.outputs()), got: format!("{}, {}", data.n_in, data.n_out) });
+        return Err(crate::GimbalError::Shape {
+            what: "dataset".into(),
+            expected: format!("{} inputs, {} outputs", mlp.inputs(), mlp.outputs()),
+            got: format!("{}, {}", data.n_in, data.n_out),
+        });
     }
     // memory: per chunk of samples (at most about 17 in flight) J^T J (np^2) and J (rows x np)
     let np = mlp.n_params() as f64;
     let train_rows = (data.len() as f64) * (1.0 - opts.val_fraction) * data.n_out as f64;
-    crate::limits::check_memory("mlp", 8.0 * (17.0 * np * np + train_rows * np), &format!("Levenberg-Marquardt on a network of {np} parameters"))?;
+    crate::limits::check_memory(
+        "mlp",
+        8.0 * (17.0 * np * np + train_rows * np),
+        &format!("Levenberg-Marquardt on a network of {np} parameters"),
+    )?;
     let start = std::time::Instant::now();
     fit_normalization(mlp, data);
     let (x, y) = normalized(mlp, data);
@@ -120,8 +155,14 @@ pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: i
     let np = mlp.n_params();
     let mut report = TrainReport::default();
     let mut loss = mse(mlp, &x, &y, n_in, n_out, &train);
-    let initial_val = if val.is_empty() { loss } else { mse(mlp, &x, &y, n_in, n_out, &val) };
-    check_loss(loss + initial_val, || "the initial loss (the network's output overflows on the data)".into())?;
+    let initial_val = if val.is_empty() {
+        loss
+    } else {
+        mse(mlp, &x, &y, n_in, n_out, &val)
+    };
+    check_loss(loss + initial_val, || {
+        "the initial loss (the network's output overflows on the data)".into()
+    })?;
     let mut stop = EarlyStopping::new(initial_val, mlp.params(), opts.patience);
     let mut mu = opts.mu;
     let n_e = (train.len() * n_out) as f64;
@@ -154,7 +195,10 @@ pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: i
                 let g = j.tr_mul(&e);
                 (a, g)
             })
-            .reduce(|| (DMatrix::zeros(np, np), DVector::zeros(np)), |(a1, g1), (a2, g2)| (a1 + a2, g1 + g2));
+            .reduce(
+                || (DMatrix::zeros(np, np), DVector::zeros(np)),
+                |(a1, g1), (a2, g2)| (a1 + a2, g1 + g2),
+            );
         // trainlm's gradient measure: the norm of d(MSE)/dp = -2 J^T e / N_e
         if 2.0 * g.norm() / n_e < opts.min_grad {
             report.stop_reason = STOP_MIN_GRAD.into();
@@ -191,7 +235,12 @@ pub fn train_lm(mlp: &mut Mlp, data: &Dataset, opts: &LmOptions, mut progress: i
         if !val.is_empty() {
             check_loss(v, || format!("the validation loss at iteration {it}"))?;
         }
-        report.history.push(Epoch { iteration: it, train_loss: loss, val_loss: v, mu });
+        report.history.push(Epoch {
+            iteration: it,
+            train_loss: loss,
+            val_loss: v,
+            mu,
+        });
         let interrupted = progress(it, loss, v).is_break();
         if stop.update(if val.is_empty() { loss } else { v }, || mlp.params()) {
             report.stop_reason = STOP_VALIDATION.into();

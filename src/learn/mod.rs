@@ -40,8 +40,13 @@ impl Dataset {
     }
     /// Check shapes and finiteness.
     pub fn validate(&self) -> Result<()> {
-        if self.n_in == 0 || self.n_out == 0 || self.x.len() % self.n_in != 0 || self.y.len() != self.len() * self.n_out {
-            return Err(GimbalError::Shape { what: "dataset".into(), expected: "x: n x n_in, y: n x n_out".into(), got: format!("{} and {} values", self.x.len(), self.y.len()) });
+        if self.n_in == 0 || self.n_out == 0 || self.x.len() % self.n_in != 0 || self.y.len() != self.len() * self.n_out
+        {
+            return Err(GimbalError::Shape {
+                what: "dataset".into(),
+                expected: "x: n x n_in, y: n x n_out".into(),
+                got: format!("{} and {} values", self.x.len(), self.y.len()),
+            });
         }
         if self.len() < 4 {
             return Err(GimbalError::config("dataset", "needs at least 4 samples"));
@@ -52,10 +57,16 @@ impl Dataset {
         // the network's normalization must hold the data's means and spreads (Mlp::validate)
         let limit = crate::control::mlp::MAX_SCALE;
         if let Some(i) = self.x.iter().position(|v| v.abs() > limit) {
-            return Err(GimbalError::config("x", format!("value {i} ({:e}) exceeds {limit:e} in magnitude", self.x[i])));
+            return Err(GimbalError::config(
+                "x",
+                format!("value {i} ({:e}) exceeds {limit:e} in magnitude", self.x[i]),
+            ));
         }
         if let Some(i) = self.y.iter().position(|v| v.abs() > limit) {
-            return Err(GimbalError::config("y", format!("value {i} ({:e}) exceeds {limit:e} in magnitude", self.y[i])));
+            return Err(GimbalError::config(
+                "y",
+                format!("value {i} ({:e}) exceeds {limit:e} in magnitude", self.y[i]),
+            ));
         }
         Ok(())
     }
@@ -105,7 +116,10 @@ pub const STOP_INTERRUPTED: &str = "interrupted";
 /// Check a wall-time cap option (`None`, or finite and > 0 s), naming it.
 pub(crate) fn check_max_seconds(v: Option<f64>) -> Result<()> {
     match v {
-        Some(s) if !(s.is_finite() && s > 0.0) => Err(GimbalError::config("max_seconds", format!("must be finite and > 0 s (or absent for no cap), got {s}"))),
+        Some(s) if !(s.is_finite() && s > 0.0) => Err(GimbalError::config(
+            "max_seconds",
+            format!("must be finite and > 0 s (or absent for no cap), got {s}"),
+        )),
         _ => Ok(()),
     }
 }
@@ -151,8 +165,26 @@ pub fn fit_normalization(mlp: &mut Mlp, data: &Dataset) {
 
 /// Normalized copies of the data under `mlp`'s normalization.
 pub(crate) fn normalized(mlp: &Mlp, data: &Dataset) -> (Vec<f64>, Vec<f64>) {
-    let x = data.x.chunks(data.n_in).flat_map(|r| r.iter().enumerate().map(|(j, v)| (v - mlp.in_mean[j]) / mlp.in_std[j]).collect::<Vec<_>>()).collect();
-    let y = data.y.chunks(data.n_out).flat_map(|r| r.iter().enumerate().map(|(j, v)| (v - mlp.out_mean[j]) / mlp.out_std[j]).collect::<Vec<_>>()).collect();
+    let x = data
+        .x
+        .chunks(data.n_in)
+        .flat_map(|r| {
+            r.iter()
+                .enumerate()
+                .map(|(j, v)| (v - mlp.in_mean[j]) / mlp.in_std[j])
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let y = data
+        .y
+        .chunks(data.n_out)
+        .flat_map(|r| {
+            r.iter()
+                .enumerate()
+                .map(|(j, v)| (v - mlp.out_mean[j]) / mlp.out_std[j])
+                .collect::<Vec<_>>()
+        })
+        .collect();
     (x, y)
 }
 
@@ -211,17 +243,26 @@ pub(crate) struct EarlyStopping {
 
 impl EarlyStopping {
     pub fn new(loss: f64, params: Vec<f64>, patience: usize) -> Self {
-        Self { best_loss: loss, best_params: params, since_best: 0, patience }
+        Self {
+            best_loss: loss,
+            best_params: params,
+            since_best: 0,
+            patience,
+        }
     }
     /// The end of training: `mlp` takes the best parameters and `report` the best loss (an
     /// error if no finite loss was ever reached).
     pub fn finish(self, mlp: &mut Mlp, mut report: TrainReport) -> Result<TrainReport> {
-        check_loss(self.best_loss, || format!("best validation loss ({}; training diverged)", self.best_loss))?;
+        check_loss(self.best_loss, || {
+            format!("best validation loss ({}; training diverged)", self.best_loss)
+        })?;
         mlp.set_params(&self.best_params);
         // a network that a file could not hold (weights beyond the loadable range) is a failed
         // training, not a result to save
         mlp.validate().map_err(|e| match e {
-            GimbalError::InvalidConfig { field, reason } => GimbalError::non_finite(format!("the trained network ({field}: {reason}; training diverged)")),
+            GimbalError::InvalidConfig { field, reason } => {
+                GimbalError::non_finite(format!("the trained network ({field}: {reason}; training diverged)"))
+            }
             e => e,
         })?;
         report.best_val_loss = self.best_loss;

@@ -42,7 +42,11 @@ pub struct Kinematics {
 /// The coefficients of `psi_dd` in `a_Ga^(a)`, and of `psi_dd` and `theta_dd` in `a_Gm^(m)`
 /// (Eqns 3, 6).
 fn acc_coefficients(model: &Model, c_ma: &Mat3, d1: &Vec3) -> [Vec3; 3] {
-    [U3.cross(&model.r_ga), c_ma * U3.cross(&model.r_ma) + d1.cross(&model.r_gm), U2.cross(&model.r_gm)]
+    [
+        U3.cross(&model.r_ga),
+        c_ma * U3.cross(&model.r_ma) + d1.cross(&model.r_gm),
+        U2.cross(&model.r_gm),
+    ]
 }
 
 impl Kinematics {
@@ -64,13 +68,14 @@ impl Kinematics {
         let dalpha_a = c_ab * base.alpha - tu3_wb_a * state.psi_dot; // A4
         let d1 = c_ma * U3; // A7
         let w_m = U2 * state.theta_dot + c_ma * w_a; // A5
-        // A8. The second term is `- psi_dot R2(-theta) tilde(u3) R3(-psi) w_b`; the paper prints it
-        // without tilde(u3) (ARCHITECTURE.md §3, error 3), which the "paper" formulation reproduces.
+                                                     // A8. The second term is `- psi_dot R2(-theta) tilde(u3) R3(-psi) w_b`; the paper prints it
+                                                     // without tilde(u3) (ARCHITECTURE.md §3, error 3), which the "paper" formulation reproduces.
         let second = match model.formulation {
             Formulation::Consistent => c_ma * tu3_wb_a,
             Formulation::Paper => c_ma * wb_a,
         };
-        let d2 = c_ma * (c_ab * base.alpha) - second * state.psi_dot
+        let d2 = c_ma * (c_ab * base.alpha)
+            - second * state.psi_dot
             - U2.cross(&d1) * (state.theta_dot * state.psi_dot)
             - U2.cross(&(c_ma * wb_a)) * state.theta_dot;
 
@@ -86,7 +91,22 @@ impl Kinematics {
         let da_gm = arm(&d2, &w_m, &model.r_gm) + c_ma * (c_ab * base_arm + arm(&dalpha_a, &w_a, &model.r_ma)); // A10
 
         let [ka_ga, ka_gm_psi, ka_gm_theta] = acc_coefficients(model, &c_ma, &d1);
-        Self { c_ab, c_ma, g_a, g_m, w_a, w_m, dalpha_a, d1, d2, da_ga, da_gm, ka_ga, ka_gm_psi, ka_gm_theta }
+        Self {
+            c_ab,
+            c_ma,
+            g_a,
+            g_m,
+            w_a,
+            w_m,
+            dalpha_a,
+            d1,
+            d2,
+            da_ga,
+            da_gm,
+            ka_ga,
+            ka_gm_psi,
+            ka_gm_theta,
+        }
     }
 
     /// [`Kinematics::new`] for a base that does not rotate (`omega = alpha = 0`; it may be
@@ -97,7 +117,11 @@ impl Kinematics {
         let c_ab = rot3(-state.psi);
         let c_ma = rot2(-state.theta);
         let g_o = Vec3::new(0.0, 0.0, -model.g);
-        let g_b = if base.euler321 == Vec3::zeros() { g_o } else { c_base_from_inertial(&base.euler321) * g_o };
+        let g_b = if base.euler321 == Vec3::zeros() {
+            g_o
+        } else {
+            c_base_from_inertial(&base.euler321) * g_o
+        };
         let g_a = c_ab * g_b;
         let g_m = c_ma * g_a;
 
@@ -119,7 +143,22 @@ impl Kinematics {
         };
 
         let [ka_ga, ka_gm_psi, ka_gm_theta] = acc_coefficients(model, &c_ma, &d1);
-        Self { c_ab, c_ma, g_a, g_m, w_a, w_m, dalpha_a, d1, d2, da_ga, da_gm, ka_ga, ka_gm_psi, ka_gm_theta }
+        Self {
+            c_ab,
+            c_ma,
+            g_a,
+            g_m,
+            w_a,
+            w_m,
+            dalpha_a,
+            d1,
+            d2,
+            da_ga,
+            da_gm,
+            ka_ga,
+            ka_gm_psi,
+            ka_gm_theta,
+        }
     }
 
     /// `alpha_a/o^(a)` (A3) for the yaw acceleration `psi_dd`, rad/s^2.

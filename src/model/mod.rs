@@ -61,11 +61,21 @@ pub struct BaseMotion {
 
 impl BaseMotion {
     /// A static, level base.
-    pub const STATIC: Self = Self { euler321: Vec3::new(0.0, 0.0, 0.0), omega: Vec3::new(0.0, 0.0, 0.0), alpha: Vec3::new(0.0, 0.0, 0.0), acc: Vec3::new(0.0, 0.0, 0.0) };
+    pub const STATIC: Self = Self {
+        euler321: Vec3::new(0.0, 0.0, 0.0),
+        omega: Vec3::new(0.0, 0.0, 0.0),
+        alpha: Vec3::new(0.0, 0.0, 0.0),
+        acc: Vec3::new(0.0, 0.0, 0.0),
+    };
 
     /// Error naming the first non-finite entry.
     pub fn check_finite(&self) -> Result<()> {
-        for (name, v) in [("euler321", &self.euler321), ("omega", &self.omega), ("alpha", &self.alpha), ("acc", &self.acc)] {
+        for (name, v) in [
+            ("euler321", &self.euler321),
+            ("omega", &self.omega),
+            ("alpha", &self.alpha),
+            ("acc", &self.acc),
+        ] {
             if !v.iter().all(|x| x.is_finite()) {
                 return Err(GimbalError::non_finite(format!("base.{name}")));
             }

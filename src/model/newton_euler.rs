@@ -32,8 +32,16 @@ impl Arms {
     /// The arms of `model`'s formulation at the kinematic state `kin`.
     pub fn new(model: &Model, kin: &Kinematics) -> Self {
         match model.formulation {
-            Formulation::Consistent => Self { p: model.r_ma - model.r_ga, q: -model.r_ga, s: -model.r_gm },
-            Formulation::Paper => Self { p: -model.r_ma, q: kin.c_ab * model.r_ab, s: kin.c_ma * model.r_ma },
+            Formulation::Consistent => Self {
+                p: model.r_ma - model.r_ga,
+                q: -model.r_ga,
+                s: -model.r_gm,
+            },
+            Formulation::Paper => Self {
+                p: -model.r_ma,
+                q: kin.c_ab * model.r_ab,
+                s: kin.c_ma * model.r_ma,
+            },
         }
     }
 }
@@ -87,7 +95,12 @@ pub struct Blocks {
 /// the drives.
 pub fn blocks(model: &Model, kin: &Kinematics, friction: &Vec2) -> Blocks {
     let z = Vec3::zeros();
-    let f_psi = [kin.ka_ga * model.m_a, model.j_a * crate::math::U3, kin.ka_gm_psi * model.m_m, model.j_m * kin.d1];
+    let f_psi = [
+        kin.ka_ga * model.m_a,
+        model.j_a * crate::math::U3,
+        kin.ka_gm_psi * model.m_m,
+        model.j_m * kin.d1,
+    ];
     let f_theta = [z, z, kin.ka_gm_theta * model.m_m, model.j_m * crate::math::U2];
 
     let (t_fra, t_frm) = (friction.x, friction.y);
@@ -103,7 +116,12 @@ pub fn blocks(model: &Model, kin: &Kinematics, friction: &Vec2) -> Blocks {
         (kin.g_m - kin.da_gm) * model.m_m,
         -(model.j_m * kin.d2) - kin.w_m.cross(&(model.j_m * kin.w_m)) + fr_pitch,
     ];
-    Blocks { f_psi, f_theta, d, g_pitch: kin.c_ma * Vec3::new(0.0, sign, 0.0) }
+    Blocks {
+        f_psi,
+        f_theta,
+        d,
+        g_pitch: kin.c_ma * Vec3::new(0.0, sign, 0.0),
+    }
 }
 
 fn stack(b: &[Vec3; 4]) -> Vec12 {
@@ -156,7 +174,12 @@ impl System {
         let arms = Arms::new(model, kin);
         let b = blocks(model, kin, friction);
         let (f, d) = assemble_f_d(&b);
-        Self { f, r: assemble_r(kin, &arms), d, g: assemble_g(model, &b) }
+        Self {
+            f,
+            r: assemble_r(kin, &arms),
+            d,
+            g: assemble_g(model, &b),
+        }
     }
 
     /// Residual of Eqn 12 for a candidate solution (zero when the equations hold).
@@ -186,7 +209,10 @@ impl System {
 }
 
 fn solve12(a: Mat12, b: Vec12, what: &str) -> Result<Vec12> {
-    let x = a.lu().solve(&b).ok_or_else(|| GimbalError::Singular { what: what.to_string() })?;
+    let x = a
+        .lu()
+        .solve(&b)
+        .ok_or_else(|| GimbalError::Singular { what: what.to_string() })?;
     if x.iter().all(|v| v.is_finite()) {
         Ok(x)
     } else {
@@ -210,13 +236,25 @@ fn check_inputs(state: &State, base: &BaseMotion, friction: &Vec2, what: &str, v
 
 /// Forward dynamics with reactions (12x12 solve of Eqn 12). `friction = [T_fra, T_frm]`, N m.
 /// Returns `([psi_dd, theta_dd] rad/s^2, reactions)`.
-pub fn forward(model: &Model, state: &State, torque: &Vec2, base: &BaseMotion, friction: &Vec2) -> Result<(Vec2, Reactions)> {
+pub fn forward(
+    model: &Model,
+    state: &State,
+    torque: &Vec2,
+    base: &BaseMotion,
+    friction: &Vec2,
+) -> Result<(Vec2, Reactions)> {
     check_inputs(state, base, friction, "torque", torque)?;
     System::new(model, state, base, friction).forward(torque)
 }
 
 /// Inverse dynamics with reactions (12x12 solve of Eqn 13). Returns `([T_a, T_e] N m, reactions)`.
-pub fn inverse(model: &Model, state: &State, qdd: &Vec2, base: &BaseMotion, friction: &Vec2) -> Result<(Vec2, Reactions)> {
+pub fn inverse(
+    model: &Model,
+    state: &State,
+    qdd: &Vec2,
+    base: &BaseMotion,
+    friction: &Vec2,
+) -> Result<(Vec2, Reactions)> {
     check_inputs(state, base, friction, "qdd", qdd)?;
     System::new(model, state, base, friction).inverse(qdd)
 }

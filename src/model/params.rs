@@ -31,9 +31,21 @@ pub struct MotorParams {
 
 impl MotorParams {
     /// The yaw (azimuth) motor of Table B.II.
-    pub const PAPER_YAW: Self = Self { kt: 0.0615, kb: 0.0616, r: 1.42, l: 0.67e-3, b: 2.15e-5 };
+    pub const PAPER_YAW: Self = Self {
+        kt: 0.0615,
+        kb: 0.0616,
+        r: 1.42,
+        l: 0.67e-3,
+        b: 2.15e-5,
+    };
     /// The pitch (elevation) motor of Table B.II.
-    pub const PAPER_PITCH: Self = Self { kt: 0.036, kb: 0.0359, r: 1.31, l: 0.48e-3, b: 10.45e-6 };
+    pub const PAPER_PITCH: Self = Self {
+        kt: 0.036,
+        kb: 0.0359,
+        r: 1.31,
+        l: 0.48e-3,
+        b: 10.45e-6,
+    };
 
     /// Electrical time constant `L / R`, s.
     pub fn time_constant(&self) -> f64 {
@@ -41,15 +53,22 @@ impl MotorParams {
     }
 
     fn validate(&self, name: &str) -> Result<()> {
-        for (key, v, positive) in
-            [("Kt", self.kt, true), ("Kb", self.kb, true), ("R", self.r, true), ("L", self.l, true), ("b", self.b, false)]
-        {
+        for (key, v, positive) in [
+            ("Kt", self.kt, true),
+            ("Kb", self.kb, true),
+            ("R", self.r, true),
+            ("L", self.l, true),
+            ("b", self.b, false),
+        ] {
             let field = format!("{name}.{key}");
             if !v.is_finite() {
                 return Err(GimbalError::config(field, format!("must be finite, got {v}")));
             }
             if positive && !(v > 0.0 && v.is_normal()) {
-                return Err(GimbalError::config(field, format!("must be > 0 (and not subnormal), got {v}")));
+                return Err(GimbalError::config(
+                    field,
+                    format!("must be > 0 (and not subnormal), got {v}"),
+                ));
             }
             if !positive && v < 0.0 {
                 return Err(GimbalError::config(field, format!("must be >= 0, got {v}")));
@@ -111,8 +130,16 @@ impl Params {
         Self {
             m_a: 0.555,
             m_m: 1.138,
-            J_a: [[0.002, -3.089e-6, 2.505e-5], [-3.089e-6, 0.004, 3.17e-6], [2.505e-5, 3.17e-6, 0.002]],
-            J_m: [[0.004, 9.157e-6, 1.418e-5], [9.157e-6, 0.003, -1.355e-4], [1.418e-5, -1.355e-4, 0.004]],
+            J_a: [
+                [0.002, -3.089e-6, 2.505e-5],
+                [-3.089e-6, 0.004, 3.17e-6],
+                [2.505e-5, 3.17e-6, 0.002],
+            ],
+            J_m: [
+                [0.004, 9.157e-6, 1.418e-5],
+                [9.157e-6, 0.003, -1.355e-4],
+                [1.418e-5, -1.355e-4, 0.004],
+            ],
             r_Ga_a: [0.0, 0.0, 57.5 * mm],
             r_Gm_m: [0.0, -44.5 * mm, 0.0],
             r_m_a: [0.0, 44.5 * mm, 57.5 * mm],
@@ -160,20 +187,32 @@ impl Params {
     pub fn validate(&self) -> Result<()> {
         for (name, m) in [("m_a", self.m_a), ("m_m", self.m_m)] {
             if !m.is_finite() || m <= 0.0 || !m.is_normal() {
-                return Err(GimbalError::config(name, format!("mass must be finite and > 0 kg, got {m}")));
+                return Err(GimbalError::config(
+                    name,
+                    format!("mass must be finite and > 0 kg, got {m}"),
+                ));
             }
         }
         validate_inertia("J_a", &self.J_a)?;
         validate_inertia("J_m", &self.J_m)?;
-        for (name, v) in
-            [("r_Ga_a", self.r_Ga_a), ("r_Gm_m", self.r_Gm_m), ("r_m_a", self.r_m_a), ("r_a_b", self.r_a_b)]
-        {
+        for (name, v) in [
+            ("r_Ga_a", self.r_Ga_a),
+            ("r_Gm_m", self.r_Gm_m),
+            ("r_m_a", self.r_m_a),
+            ("r_a_b", self.r_a_b),
+        ] {
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                return Err(GimbalError::config(name, format!("entry {i} must be finite, got {}", v[i])));
+                return Err(GimbalError::config(
+                    name,
+                    format!("entry {i} must be finite, got {}", v[i]),
+                ));
             }
         }
         if !self.g.is_finite() || self.g < 0.0 {
-            return Err(GimbalError::config("g", format!("must be finite and >= 0 m/s^2, got {}", self.g)));
+            return Err(GimbalError::config(
+                "g",
+                format!("must be finite and >= 0 m/s^2, got {}", self.g),
+            ));
         }
         self.motor_yaw.validate("motor_yaw")?;
         self.motor_pitch.validate("motor_pitch")?;
@@ -201,7 +240,11 @@ pub fn require_object_shape(input: &serde_json::Value, template: &serde_json::Va
         };
         for (k, v) in i {
             if let Some(tv) = t.get(k) {
-                let sub = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                let sub = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
                 require_object_shape(v, tv, &sub)?;
             }
         }
@@ -251,7 +294,10 @@ pub fn validate_inertia(name: &str, j: &[[f64; 3]; 3]) -> Result<()> {
     for (r, row) in j.iter().enumerate() {
         for (c, v) in row.iter().enumerate() {
             if !v.is_finite() {
-                return Err(GimbalError::config(name, format!("entry [{r}][{c}] must be finite, got {v}")));
+                return Err(GimbalError::config(
+                    name,
+                    format!("entry [{r}][{c}] must be finite, got {v}"),
+                ));
             }
         }
     }
@@ -260,7 +306,10 @@ pub fn validate_inertia(name: &str, j: &[[f64; 3]; 3]) -> Result<()> {
         if (j[r][c] - j[c][r]).abs() > 1e-9 * scale.max(f64::MIN_POSITIVE) {
             return Err(GimbalError::config(
                 name,
-                format!("must be symmetric: [{r}][{c}] = {} but [{c}][{r}] = {}", j[r][c], j[c][r]),
+                format!(
+                    "must be symmetric: [{r}][{c}] = {} but [{c}][{r}] = {}",
+                    j[r][c], j[c][r]
+                ),
             ));
         }
     }
@@ -270,7 +319,10 @@ pub fn validate_inertia(name: &str, j: &[[f64; 3]; 3]) -> Result<()> {
     if eig[0] <= 0.0 {
         return Err(GimbalError::config(
             name,
-            format!("must be positive definite (principal moments {:.6e}, {:.6e}, {:.6e} kg m^2)", eig[0], eig[1], eig[2]),
+            format!(
+                "must be positive definite (principal moments {:.6e}, {:.6e}, {:.6e} kg m^2)",
+                eig[0], eig[1], eig[2]
+            ),
         ));
     }
     let trace = eig.iter().sum::<f64>();

@@ -70,13 +70,22 @@ impl Reduced {
         let g = &b.g_pitch;
         let pg_te = |y: &[Vec3; 4]| y[1].y * -sign + y[3].x * g.x + y[3].y * g.y + y[3].z * g.z;
         let pg = Mat2::new(p[0][1].z, pg_te(&p[0]), p[1][1].z, pg_te(&p[1]));
-        let pf = Mat2::new(dot(&p[0], &b.f_psi, 0), dot(&p[0], &b.f_theta, 2), dot(&p[1], &b.f_psi, 0), dot(&p[1], &b.f_theta, 2));
+        let pf = Mat2::new(
+            dot(&p[0], &b.f_psi, 0),
+            dot(&p[0], &b.f_theta, 2),
+            dot(&p[1], &b.f_psi, 0),
+            dot(&p[1], &b.f_theta, 2),
+        );
         let pd = Vec2::new(dot(&p[0], &b.d, 0), dot(&p[1], &b.d, 0));
-        let pg_inv = pg.try_inverse().ok_or_else(|| GimbalError::Singular { what: "P G of the reduced form".into() })?;
+        let pg_inv = pg.try_inverse().ok_or_else(|| GimbalError::Singular {
+            what: "P G of the reduced form".into(),
+        })?;
         let mass = pg_inv * pf;
         let bias = -(pg_inv * pd);
         if !(mass.iter().all(|v| v.is_finite()) && bias.iter().all(|v| v.is_finite())) {
-            return Err(GimbalError::non_finite("reduced mass matrix or bias (overflow: the state is far out of range)"));
+            return Err(GimbalError::non_finite(
+                "reduced mass matrix or bias (overflow: the state is far out of range)",
+            ));
         }
         Ok(Self { mass, bias })
     }
@@ -92,9 +101,14 @@ impl Reduced {
         let m = &self.mass;
         let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
         if !(det.is_finite() && det.abs() > 1e-300) {
-            return Err(GimbalError::Singular { what: "reduced mass matrix".into() });
+            return Err(GimbalError::Singular {
+                what: "reduced mass matrix".into(),
+            });
         }
-        let x = Vec2::new(m[(1, 1)] * rhs.x - m[(0, 1)] * rhs.y, m[(0, 0)] * rhs.y - m[(1, 0)] * rhs.x) / det;
+        let x = Vec2::new(
+            m[(1, 1)] * rhs.x - m[(0, 1)] * rhs.y,
+            m[(0, 0)] * rhs.y - m[(1, 0)] * rhs.x,
+        ) / det;
         if x.iter().all(|v| v.is_finite()) {
             Ok(x)
         } else {

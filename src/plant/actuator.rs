@@ -51,7 +51,12 @@ pub struct ActuatorConfig {
 
 impl Default for ActuatorConfig {
     fn default() -> Self {
-        Self { actuation: Actuation::Torque, voltage_limit: [24.0; 2], current_limit: [15.0; 2], current_model: CurrentModel::Exact }
+        Self {
+            actuation: Actuation::Torque,
+            voltage_limit: [24.0; 2],
+            current_limit: [15.0; 2],
+            current_model: CurrentModel::Exact,
+        }
     }
 }
 
@@ -72,10 +77,16 @@ impl ActuatorConfig {
     pub fn validate(&self) -> Result<()> {
         for k in 0..2 {
             if !(self.voltage_limit[k].is_finite() && self.voltage_limit[k] > 0.0) {
-                return Err(GimbalError::config(format!("actuator.voltage_limit[{k}]"), "must be finite and > 0 V"));
+                return Err(GimbalError::config(
+                    format!("actuator.voltage_limit[{k}]"),
+                    "must be finite and > 0 V",
+                ));
             }
             if !(self.current_limit[k].is_finite() && self.current_limit[k] > 0.0) {
-                return Err(GimbalError::config(format!("actuator.current_limit[{k}]"), "must be finite and > 0 A"));
+                return Err(GimbalError::config(
+                    format!("actuator.current_limit[{k}]"),
+                    "must be finite and > 0 A",
+                ));
             }
         }
         Ok(())
@@ -85,7 +96,13 @@ impl ActuatorConfig {
     /// joint rate used by T2V; `rate_true` the actual one, against which the driver's current
     /// limit acts (it keeps the steady-state current `(V - Kb w)/R` within the limit, so the
     /// current, which relaxes monotonically towards it, never exceeds the limit).
-    pub fn drive(&self, motors: &[MotorParams; 2], command: &Vec2, rate_meas: &[f64; 2], rate_true: &[f64; 2]) -> DriveOutput {
+    pub fn drive(
+        &self,
+        motors: &[MotorParams; 2],
+        command: &Vec2,
+        rate_meas: &[f64; 2],
+        rate_true: &[f64; 2],
+    ) -> DriveOutput {
         let mut out = DriveOutput::default();
         for k in 0..2 {
             let m = &motors[k];
@@ -107,7 +124,11 @@ impl ActuatorConfig {
                     let w = rate_true[k];
                     let lo = (m.kb * w - m.r * i_max).max(-self.voltage_limit[k]);
                     let hi = (m.kb * w + m.r * i_max).min(self.voltage_limit[k]);
-                    let v = if lo <= hi { v_cmd.clamp(lo, hi) } else { v_cmd.clamp(-self.voltage_limit[k], self.voltage_limit[k]) };
+                    let v = if lo <= hi {
+                        v_cmd.clamp(lo, hi)
+                    } else {
+                        v_cmd.clamp(-self.voltage_limit[k], self.voltage_limit[k])
+                    };
                     out.voltage[k] = v;
                     out.saturated[k] = v != v_cmd || (self.actuation == Actuation::Torque && t_cmd != command[k]);
                     out.torque[k] = match self.actuation {

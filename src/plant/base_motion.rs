@@ -95,34 +95,60 @@ impl Signal3 {
             Self::Sines { components } => {
                 for (i, s) in components.iter().enumerate() {
                     if !(finite3(&s.amplitude) && finite3(&s.phase) && s.freq_hz.is_finite() && s.freq_hz >= 0.0) {
-                        return Err(GimbalError::config(format!("{field}.components[{i}]"), "amplitude, phase and freq_hz >= 0 must be finite"));
+                        return Err(GimbalError::config(
+                            format!("{field}.components[{i}]"),
+                            "amplitude, phase and freq_hz >= 0 must be finite",
+                        ));
                     }
                 }
                 c.sines = components.clone();
             }
-            Self::BandLimited { rms, f_low, f_high, components, seed } => {
+            Self::BandLimited {
+                rms,
+                f_low,
+                f_high,
+                components,
+                seed,
+            } => {
                 if !(finite3(rms) && rms.iter().all(|r| *r >= 0.0)) {
                     return Err(GimbalError::config(format!("{field}.rms"), "must be finite and >= 0"));
                 }
                 if !(f_low.is_finite() && f_high.is_finite() && *f_low > 0.0 && f_high >= f_low) {
-                    return Err(GimbalError::config(format!("{field}.f_low"), format!("need 0 < f_low <= f_high, got {f_low}, {f_high}")));
+                    return Err(GimbalError::config(
+                        format!("{field}.f_low"),
+                        format!("need 0 < f_low <= f_high, got {f_low}, {f_high}"),
+                    ));
                 }
                 if *components == 0 || *components > 10_000 {
-                    return Err(GimbalError::config(format!("{field}.components"), "must be in 1..=10000"));
+                    return Err(GimbalError::config(
+                        format!("{field}.components"),
+                        "must be in 1..=10000",
+                    ));
                 }
                 let mut rng = ChaCha8Rng::seed_from_u64(*seed);
                 let n = *components;
                 // equal amplitudes a with n a^2 / 2 = rms^2
                 let a = rms.map(|r| r * (2.0 / n as f64).sqrt());
                 for k in 0..n {
-                    let f = if n == 1 { *f_low } else { f_low + (f_high - f_low) * k as f64 / (n - 1) as f64 };
+                    let f = if n == 1 {
+                        *f_low
+                    } else {
+                        f_low + (f_high - f_low) * k as f64 / (n - 1) as f64
+                    };
                     let phase = [0, 1, 2].map(|_| rng.random::<f64>() * std::f64::consts::TAU);
-                    c.sines.push(Sine3 { amplitude: a, freq_hz: f, phase });
+                    c.sines.push(Sine3 {
+                        amplitude: a,
+                        freq_hz: f,
+                        phase,
+                    });
                 }
             }
             Self::Steps { times, values, ramp } => {
                 if times.len() != values.len() {
-                    return Err(GimbalError::config(format!("{field}.values"), format!("{} values for {} times", values.len(), times.len())));
+                    return Err(GimbalError::config(
+                        format!("{field}.values"),
+                        format!("{} values for {} times", values.len(), times.len()),
+                    ));
                 }
                 if !(ramp.is_finite() && *ramp > 0.0) {
                     return Err(GimbalError::config(format!("{field}.ramp"), "must be finite and > 0 s"));
@@ -131,7 +157,10 @@ impl Signal3 {
                 let mut last_t = f64::NEG_INFINITY;
                 for (i, (t, v)) in times.iter().zip(values).enumerate() {
                     if !(t.is_finite() && *t >= last_t && finite3(v)) {
-                        return Err(GimbalError::config(format!("{field}.times[{i}]"), "times must be finite and increasing, values finite"));
+                        return Err(GimbalError::config(
+                            format!("{field}.times[{i}]"),
+                            "times must be finite and increasing, values finite",
+                        ));
                     }
                     last_t = *t;
                     let v = Vec3::from(*v);
@@ -211,9 +240,16 @@ impl BaseMotionConfig {
     /// Validate and prepare.
     pub fn compile(&self) -> Result<BaseProfile> {
         if !finite3(&self.euler321) || self.euler321[1].cos().abs() < 1e-6 {
-            return Err(GimbalError::config("base_motion.euler321", "must be finite with pitch away from ±90°"));
+            return Err(GimbalError::config(
+                "base_motion.euler321",
+                "must be finite with pitch away from ±90°",
+            ));
         }
-        Ok(BaseProfile { euler321: Vec3::from(self.euler321), rate: self.rate.compile("base_motion.rate")?, acc: self.acc.compile("base_motion.acc")? })
+        Ok(BaseProfile {
+            euler321: Vec3::from(self.euler321),
+            rate: self.rate.compile("base_motion.rate")?,
+            acc: self.acc.compile("base_motion.acc")?,
+        })
     }
 
     /// True for a base that never moves.
@@ -251,7 +287,9 @@ pub fn euler321_rates(euler321: &Vec3, omega: &Vec3) -> Result<Vec3> {
     let (sr, cr) = roll.sin_cos();
     let cp = pitch.cos();
     if cp.abs() < 1e-9 {
-        return Err(GimbalError::Singular { what: "base Euler angles at pitch = ±90°".into() });
+        return Err(GimbalError::Singular {
+            what: "base Euler angles at pitch = ±90°".into(),
+        });
     }
     let (p, q, r) = (omega.x, omega.y, omega.z);
     let yaw_dot = (q * sr + r * cr) / cp;
@@ -301,7 +339,12 @@ impl RateProfile for ConstantAcceleration {
 
 /// The base at time `t` with attitude `euler321`.
 pub fn base_at<P: RateProfile>(profile: &P, euler321: Vec3, t: f64) -> BaseMotion {
-    BaseMotion { euler321, omega: profile.omega(t), alpha: profile.alpha(t), acc: profile.acc(t) }
+    BaseMotion {
+        euler321,
+        omega: profile.omega(t),
+        alpha: profile.alpha(t),
+        acc: profile.acc(t),
+    }
 }
 
 /// Advance the attitude from `t` to `t + h` (RK4 on the 3-2-1 kinematic equations).
@@ -318,12 +361,19 @@ pub fn advance_attitude<P: RateProfile>(profile: &P, euler321: Vec3, t: f64, h: 
 /// attitude at the end of the step).
 pub fn stage_bases<P: RateProfile>(profile: &P, euler321: Vec3, t: f64, h: f64) -> Result<[BaseMotion; 3]> {
     if profile.is_static() {
-        let b = BaseMotion { euler321, ..BaseMotion::STATIC };
+        let b = BaseMotion {
+            euler321,
+            ..BaseMotion::STATIC
+        };
         return Ok([b; 3]);
     }
     let mid = advance_attitude(profile, euler321, t, 0.5 * h)?;
     let end = advance_attitude(profile, mid, t + 0.5 * h, 0.5 * h)?;
-    Ok([base_at(profile, euler321, t), base_at(profile, mid, t + 0.5 * h), base_at(profile, end, t + h)])
+    Ok([
+        base_at(profile, euler321, t),
+        base_at(profile, mid, t + 0.5 * h),
+        base_at(profile, end, t + h),
+    ])
 }
 
 #[cfg(test)]
@@ -334,9 +384,25 @@ mod tests {
     #[test]
     fn signals_have_consistent_derivatives_and_rms() {
         let sigs = [
-            Signal3::Sines { components: vec![Sine3 { amplitude: [0.1, 0.2, 0.0], freq_hz: 1.5, phase: [0.0, 1.0, 0.0] }] },
-            Signal3::BandLimited { rms: [0.3, 0.1, 0.2], f_low: 0.5, f_high: 3.0, components: 40, seed: 9 },
-            Signal3::Steps { times: vec![0.2, 0.5], values: vec![[1.0, 0.0, -1.0], [0.5, 0.5, 0.0]], ramp: 0.05 },
+            Signal3::Sines {
+                components: vec![Sine3 {
+                    amplitude: [0.1, 0.2, 0.0],
+                    freq_hz: 1.5,
+                    phase: [0.0, 1.0, 0.0],
+                }],
+            },
+            Signal3::BandLimited {
+                rms: [0.3, 0.1, 0.2],
+                f_low: 0.5,
+                f_high: 3.0,
+                components: 40,
+                seed: 9,
+            },
+            Signal3::Steps {
+                times: vec![0.2, 0.5],
+                values: vec![[1.0, 0.0, -1.0], [0.5, 0.5, 0.0]],
+                ramp: 0.05,
+            },
         ];
         for s in &sigs {
             let c = s.compile("x").unwrap();
@@ -357,7 +423,15 @@ mod tests {
         }
         let rms = (acc / n as f64).map(f64::sqrt);
         assert!((rms - Vec3::new(0.3, 0.1, 0.2)).norm() < 0.01, "{rms}");
-        let other = Signal3::BandLimited { rms: [0.3, 0.1, 0.2], f_low: 0.5, f_high: 3.0, components: 40, seed: 10 }.compile("x").unwrap();
+        let other = Signal3::BandLimited {
+            rms: [0.3, 0.1, 0.2],
+            f_low: 0.5,
+            f_high: 3.0,
+            components: 40,
+            seed: 10,
+        }
+        .compile("x")
+        .unwrap();
         assert!((other.value(0.3) - c.value(0.3)).norm() > 1e-3);
         // steps reach their levels
         let st = sigs[2].compile("x").unwrap();

@@ -104,7 +104,10 @@ impl Motors {
     /// `exp(-s/tau)` and `(1 - exp(-s/tau)) / (s/tau)` per axis at the stage offsets
     /// `s = 0, h/2, h` (the only ones RK4 uses), so each step evaluates two exponentials per axis.
     fn exp_table(&self, h: f64) -> ExpTable {
-        let mut t = ExpTable { e: [[1.0; 3]; 2], phi: [[1.0; 3]; 2] };
+        let mut t = ExpTable {
+            e: [[1.0; 3]; 2],
+            phi: [[1.0; 3]; 2],
+        };
         for k in 0..2 {
             let tau = self.params[k].time_constant();
             for (j, s) in [(1, 0.5 * h), (2, h)] {
@@ -139,12 +142,25 @@ impl Motors {
     pub fn start_torque(&self, drive: &Drive, i0: &Vec2, w: &Vec2) -> Vec2 {
         match drive {
             Drive::Torque(t) => *t,
-            Drive::Voltage(v) => self.stage_torque(v, i0, w, w, &ExpTable { e: [[1.0; 3]; 2], phi: [[1.0; 3]; 2] }, 0),
+            Drive::Voltage(v) => self.stage_torque(
+                v,
+                i0,
+                w,
+                w,
+                &ExpTable {
+                    e: [[1.0; 3]; 2],
+                    phi: [[1.0; 3]; 2],
+                },
+                0,
+            ),
         }
     }
 
     fn transient(&self, v: &Vec2, i0: &Vec2, w0: &Vec2) -> Transient {
-        let mut tr = Transient { amplitude: Vec2::zeros(), tau: Vec2::zeros() };
+        let mut tr = Transient {
+            amplitude: Vec2::zeros(),
+            tau: Vec2::zeros(),
+        };
         for k in 0..2 {
             let m = &self.params[k];
             tr.amplitude[k] = m.kt * (i0[k] - motor::steady_current(m, v[k], w0[k]));
@@ -191,7 +207,10 @@ pub struct Stage {
 impl Stage {
     /// A stage without disturbances.
     pub fn undisturbed(reduced: Reduced) -> Self {
-        Self { reduced, disturbance: Vec2::zeros() }
+        Self {
+            reduced,
+            disturbance: Vec2::zeros(),
+        }
     }
     /// `qdd = M^-1 (T + d - h)` for the shaft torques `torque`.
     pub fn accelerations(&self, torque: &Vec2) -> Result<Vec2> {
@@ -229,7 +248,10 @@ where
     D: FnMut(f64, &State) -> Result<Stage>,
 {
     if !(h.is_finite() && h > 0.0) {
-        return Err(GimbalError::config("physics_dt", format!("step must be finite and > 0 s, got {h}")));
+        return Err(GimbalError::config(
+            "physics_dt",
+            format!("step must be finite and > 0 s, got {h}"),
+        ));
     }
     let x0 = *state;
     let i0 = *currents;
@@ -238,7 +260,9 @@ where
     let torque_at = |x: &State, s: f64| -> Vec2 {
         match drive {
             Drive::Torque(tq) => *tq,
-            Drive::Voltage(v) => motors.stage_torque(v, &i0, &w0, &x.rates(), &table, ((2.0 * s / h).round() as usize).min(2)),
+            Drive::Voltage(v) => {
+                motors.stage_torque(v, &i0, &w0, &x.rates(), &table, ((2.0 * s / h).round() as usize).min(2))
+            }
         }
     };
     let offset = |k: &[f64; 4], c: f64| State {

@@ -56,7 +56,13 @@ pub const MAX_CONTROL_DT: f64 = 1.0;
 
 impl Default for PlantOptions {
     fn default() -> Self {
-        Self { model: Formulation::Consistent, control_dt: 1e-3, physics_dt: DEFAULT_PHYSICS_DT, residual_model: InverseModelKind::Ideal, reactions: false }
+        Self {
+            model: Formulation::Consistent,
+            control_dt: 1e-3,
+            physics_dt: DEFAULT_PHYSICS_DT,
+            residual_model: InverseModelKind::Ideal,
+            reactions: false,
+        }
     }
 }
 
@@ -95,10 +101,19 @@ impl PlantConfig {
         self.base_motion.compile()?;
         let o = &self.options;
         if !(o.control_dt.is_finite() && (MIN_CONTROL_DT..=MAX_CONTROL_DT).contains(&o.control_dt)) {
-            return Err(GimbalError::config("options.control_dt", format!("must be in [{MIN_CONTROL_DT:e}, {MAX_CONTROL_DT}] s, got {}", o.control_dt)));
+            return Err(GimbalError::config(
+                "options.control_dt",
+                format!(
+                    "must be in [{MIN_CONTROL_DT:e}, {MAX_CONTROL_DT}] s, got {}",
+                    o.control_dt
+                ),
+            ));
         }
         if !(o.physics_dt.is_finite() && o.physics_dt > 0.0 && o.control_dt / o.physics_dt <= 1e5) {
-            return Err(GimbalError::config("options.physics_dt", "must be finite, > 0 s and at least control_dt / 1e5"));
+            return Err(GimbalError::config(
+                "options.physics_dt",
+                "must be finite, > 0 s and at least control_dt / 1e5",
+            ));
         }
         self.sensors.validate(o.control_dt)?;
         self.actuator.validate()
@@ -110,11 +125,26 @@ impl PlantConfig {
             Value::Object(m) => m,
             _ => unreachable!("Params is a struct"),
         };
-        m.insert("disturbance".into(), serde_json::to_value(&self.disturbance).expect("serializes"));
-        m.insert("base_motion".into(), serde_json::to_value(&self.base_motion).expect("serializes"));
-        m.insert("sensors".into(), serde_json::to_value(&self.sensors).expect("serializes"));
-        m.insert("actuator".into(), serde_json::to_value(&self.actuator).expect("serializes"));
-        m.insert("options".into(), serde_json::to_value(&self.options).expect("serializes"));
+        m.insert(
+            "disturbance".into(),
+            serde_json::to_value(&self.disturbance).expect("serializes"),
+        );
+        m.insert(
+            "base_motion".into(),
+            serde_json::to_value(&self.base_motion).expect("serializes"),
+        );
+        m.insert(
+            "sensors".into(),
+            serde_json::to_value(&self.sensors).expect("serializes"),
+        );
+        m.insert(
+            "actuator".into(),
+            serde_json::to_value(&self.actuator).expect("serializes"),
+        );
+        m.insert(
+            "options".into(),
+            serde_json::to_value(&self.options).expect("serializes"),
+        );
         Value::Object(m)
     }
 
@@ -134,7 +164,9 @@ impl PlantConfig {
         for (k, val) in m {
             let s = val.to_string();
             let named = |e: GimbalError| match e {
-                GimbalError::InvalidConfig { field, reason } if field == "json" => GimbalError::config(k.clone(), reason),
+                GimbalError::InvalidConfig { field, reason } if field == "json" => {
+                    GimbalError::config(k.clone(), reason)
+                }
                 GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("{k}.{field}"), reason),
                 e => e,
             };
@@ -217,9 +249,14 @@ impl Plant {
         let model = Model::new(&cfg.params, cfg.options.model)?;
         let inverse = InverseModel::new(&Params::paper(), cfg.options.residual_model)?;
         let profile = cfg.base_motion.compile()?;
-        let motors = Motors { params: [cfg.params.motor_yaw, cfg.params.motor_pitch], current_model: cfg.actuator.current_model };
+        let motors = Motors {
+            params: [cfg.params.motor_yaw, cfg.params.motor_pitch],
+            current_model: cfg.actuator.current_model,
+        };
         let sensors = Sensors::new(&cfg.sensors, cfg.options.control_dt)?;
-        let n_sub = ((cfg.options.control_dt / cfg.options.physics_dt) - 1e-9).ceil().max(1.0) as usize;
+        let n_sub = ((cfg.options.control_dt / cfg.options.physics_dt) - 1e-9)
+            .ceil()
+            .max(1.0) as usize;
         let mut p = Self {
             euler: profile.euler321,
             cfg,
@@ -267,7 +304,15 @@ impl Plant {
         let red = Reduced::new(&self.model, &x0, &base, &Vec2::zeros())?;
         let qdd = red.accelerations(&d.total())?;
         let measured = *self.sensors.last();
-        self.signals = Signals { t: 0.0, state: x0, qdd, base, measured, disturbance: d, ..Signals::default() };
+        self.signals = Signals {
+            t: 0.0,
+            state: x0,
+            qdd,
+            base,
+            measured,
+            disturbance: d,
+            ..Signals::default()
+        };
         Ok(&self.signals)
     }
 
@@ -284,7 +329,10 @@ impl Plant {
         let dt = self.cfg.options.control_dt;
         let h = dt / self.n_sub as f64;
         let rates_true = [self.x.psi_dot, self.x.theta_dot];
-        let drive = self.cfg.actuator.drive(&self.motors.params, command, &self.sensors.last().rates, &rates_true);
+        let drive = self
+            .cfg
+            .actuator
+            .drive(&self.motors.params, command, &self.sensors.last().rates, &rates_true);
         let drive_kind = match self.cfg.actuator.actuation {
             Actuation::IdealTorque => Drive::Torque(drive.torque),
             _ => Drive::Voltage(drive.voltage),
@@ -305,9 +353,20 @@ impl Plant {
                 let d = dist_cfg.torques(xs, &z0, s);
                 sub_dist.axpy(weights[call.min(3)], &d);
                 call += 1;
-                Ok(Stage { reduced: Reduced::new(model, xs, &bases[idx], &Vec2::zeros())?, disturbance: d.total() })
+                Ok(Stage {
+                    reduced: Reduced::new(model, xs, &bases[idx], &Vec2::zeros())?,
+                    disturbance: d.total(),
+                })
             };
-            let rep = rk4_step(&mut self.x, &mut self.current, &drive_kind, &self.motors, t0, h, dynamics)?;
+            let rep = rk4_step(
+                &mut self.x,
+                &mut self.current,
+                &drive_kind,
+                &self.motors,
+                t0,
+                h,
+                dynamics,
+            )?;
             shaft += rep.mean_torque / self.n_sub as f64;
             dist_mean.axpy(1.0 / self.n_sub as f64, &sub_dist);
             self.z = self.cfg.disturbance.advance(&z0, &x0, &self.x, h);
@@ -317,7 +376,10 @@ impl Plant {
         }
         let x = self.x;
         if !x.is_finite() || x.psi_dot.abs() > DIVERGENCE_RATE || x.theta_dot.abs() > DIVERGENCE_RATE {
-            return Err(GimbalError::non_finite(format!("plant state (diverged: {:?})", x.to_array())));
+            return Err(GimbalError::non_finite(format!(
+                "plant state (diverged: {:?})",
+                x.to_array()
+            )));
         }
         // the true acceleration at the end of the step, under this step's drive
         let shaft_end = match drive_kind {
@@ -332,12 +394,22 @@ impl Plant {
             let (q, r) = System::new(&self.model, &x, &base_end, &(-d_end)).forward(&shaft_end)?;
             (q, Some(r))
         } else {
-            (Reduced::new(&self.model, &x, &base_end, &Vec2::zeros())?.accelerations(&(shaft_end + d_end))?, None)
+            (
+                Reduced::new(&self.model, &x, &base_end, &Vec2::zeros())?.accelerations(&(shaft_end + d_end))?,
+                None,
+            )
         };
         let measured = self.sensors.sample(&x, &base_end.omega, &mut self.rng);
         let delta_u_true = self.inverse.residual(&x, &qdd, &drive.torque)?;
-        let x_meas = State { psi: measured.angles[0], psi_dot: measured.rates[0], theta: measured.angles[1], theta_dot: measured.rates[1] };
-        let delta_u_measured = self.inverse.residual(&x_meas, &Vec2::new(measured.acc[0], measured.acc[1]), &drive.torque)?;
+        let x_meas = State {
+            psi: measured.angles[0],
+            psi_dot: measured.rates[0],
+            theta: measured.angles[1],
+            theta_dot: measured.rates[1],
+        };
+        let delta_u_measured =
+            self.inverse
+                .residual(&x_meas, &Vec2::new(measured.acc[0], measured.acc[1]), &drive.torque)?;
         self.signals = Signals {
             t: self.t,
             state: x,

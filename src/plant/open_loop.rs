@@ -61,18 +61,39 @@ pub struct Trajectory {
 }
 
 /// Simulate from `x0` (currents `i0`) under `inputs`, one per sample.
-pub fn simulate(model: &Model, x0: State, i0: Vec2, inputs: &[Vec2], kind: InputKind, opts: &OpenLoop) -> Result<Trajectory> {
+pub fn simulate(
+    model: &Model,
+    x0: State,
+    i0: Vec2,
+    inputs: &[Vec2],
+    kind: InputKind,
+    opts: &OpenLoop,
+) -> Result<Trajectory> {
     simulate_with(model, x0, i0, inputs, kind, opts, || Ok(()))
 }
 
 /// [`simulate`], calling `check()` every 256 samples; its error stops the run (the bindings stop
 /// on Ctrl-C this way).
-pub fn simulate_with(model: &Model, x0: State, i0: Vec2, inputs: &[Vec2], kind: InputKind, opts: &OpenLoop, mut check: impl FnMut() -> Result<()>) -> Result<Trajectory> {
+pub fn simulate_with(
+    model: &Model,
+    x0: State,
+    i0: Vec2,
+    inputs: &[Vec2],
+    kind: InputKind,
+    opts: &OpenLoop,
+    mut check: impl FnMut() -> Result<()>,
+) -> Result<Trajectory> {
     if !(opts.dt.is_finite() && opts.dt > 0.0) {
-        return Err(GimbalError::config("dt", format!("must be finite and > 0 s, got {}", opts.dt)));
+        return Err(GimbalError::config(
+            "dt",
+            format!("must be finite and > 0 s, got {}", opts.dt),
+        ));
     }
     if !(opts.physics_dt.is_finite() && opts.physics_dt > 0.0) {
-        return Err(GimbalError::config("physics_dt", format!("must be finite and > 0 s, got {}", opts.physics_dt)));
+        return Err(GimbalError::config(
+            "physics_dt",
+            format!("must be finite and > 0 s, got {}", opts.physics_dt),
+        ));
     }
     if !x0.is_finite() {
         return Err(GimbalError::non_finite("state"));
@@ -83,8 +104,13 @@ pub fn simulate_with(model: &Model, x0: State, i0: Vec2, inputs: &[Vec2], kind: 
     if let Some(k) = inputs.iter().position(|u| !u.iter().all(|v| v.is_finite())) {
         return Err(GimbalError::non_finite(format!("inputs[{k}]")));
     }
-    BaseMotion { euler321: opts.euler321, omega: opts.base.omega0, alpha: opts.base.alpha, acc: opts.base.acc }
-        .check_finite()?;
+    BaseMotion {
+        euler321: opts.euler321,
+        omega: opts.base.omega0,
+        alpha: opts.base.alpha,
+        acc: opts.base.acc,
+    }
+    .check_finite()?;
     if !opts.friction.iter().all(|v| v.is_finite()) {
         return Err(GimbalError::non_finite("friction"));
     }
@@ -126,7 +152,12 @@ pub fn simulate_with(model: &Model, x0: State, i0: Vec2, inputs: &[Vec2], kind: 
             let bases = stage_bases(&opts.base, euler, t, h)?;
             let dynamics = |ts: f64, xs: &State| -> Result<Stage> {
                 let idx = (((ts - t) / h) * 2.0).round().clamp(0.0, 2.0) as usize;
-                Ok(Stage::undisturbed(Reduced::new(model, xs, &bases[idx], &opts.friction)?))
+                Ok(Stage::undisturbed(Reduced::new(
+                    model,
+                    xs,
+                    &bases[idx],
+                    &opts.friction,
+                )?))
             };
             if j == 0 {
                 // record the acceleration (and reactions) at the start of the sample
@@ -136,7 +167,8 @@ pub fn simulate_with(model: &Model, x0: State, i0: Vec2, inputs: &[Vec2], kind: 
                     out.qdd.push(qdd);
                     out.reactions.push(r);
                 } else {
-                    out.qdd.push(Reduced::new(model, &x, &bases[0], &opts.friction)?.accelerations(&tq0)?);
+                    out.qdd
+                        .push(Reduced::new(model, &x, &bases[0], &opts.friction)?.accelerations(&tq0)?);
                 }
             }
             let rep = rk4_step(&mut x, &mut i, &drive, &opts.motors, t, h, dynamics)?;

@@ -39,7 +39,12 @@ impl InverseModel {
     /// The inverse model of `kind` for the nominal parameters `nominal` (usually the paper's).
     pub fn new(nominal: &Params, kind: InverseModelKind) -> Result<Self> {
         let ideal = Model::new(&nominal.ideal(), Formulation::Consistent)?;
-        Ok(Self { kind, j_azz: nominal.J_a[2][2], j_myy: nominal.J_m[1][1], ideal })
+        Ok(Self {
+            kind,
+            j_azz: nominal.J_a[2][2],
+            j_myy: nominal.J_m[1][1],
+            ideal,
+        })
     }
 
     /// Which model this is.
@@ -50,7 +55,9 @@ impl InverseModel {
     /// The torques `[T_a, T_e]` (N m) that produce `qdd` (rad/s^2) at `x`.
     pub fn torques(&self, x: &State, qdd: &Vec2) -> Result<Vec2> {
         match self.kind {
-            InverseModelKind::Ideal => Ok(Reduced::new(&self.ideal, x, &BaseMotion::STATIC, &Vec2::zeros())?.torques(qdd)),
+            InverseModelKind::Ideal => {
+                Ok(Reduced::new(&self.ideal, x, &BaseMotion::STATIC, &Vec2::zeros())?.torques(qdd))
+            }
             InverseModelKind::Simple => Ok(Vec2::new(self.j_azz * qdd.x, self.j_myy * qdd.y)),
         }
     }
@@ -58,7 +65,9 @@ impl InverseModel {
     /// The accelerations (rad/s^2) that the torques `torque` (N m) produce at `x` by this model.
     pub fn accelerations(&self, x: &State, torque: &Vec2) -> Result<Vec2> {
         match self.kind {
-            InverseModelKind::Ideal => Reduced::new(&self.ideal, x, &BaseMotion::STATIC, &Vec2::zeros())?.accelerations(torque),
+            InverseModelKind::Ideal => {
+                Reduced::new(&self.ideal, x, &BaseMotion::STATIC, &Vec2::zeros())?.accelerations(torque)
+            }
             InverseModelKind::Simple => Ok(Vec2::new(torque.x / self.j_azz, torque.y / self.j_myy)),
         }
     }

@@ -44,7 +44,13 @@ impl Default for SensorConfig {
 impl SensorConfig {
     /// Ideal sensors: exact angles, no gyro noise, bias or filter, one-sample differences.
     pub fn ideal() -> Self {
-        Self { encoder_resolution: [0.0; 2], gyro_noise: 0.0, gyro_bias: [0.0; 3], gyro_cutoff_hz: 0.0, accel_window: 1 }
+        Self {
+            encoder_resolution: [0.0; 2],
+            gyro_noise: 0.0,
+            gyro_bias: [0.0; 3],
+            gyro_cutoff_hz: 0.0,
+            accel_window: 1,
+        }
     }
 
     /// Validate against the sample period `dt` (s).
@@ -52,23 +58,36 @@ impl SensorConfig {
         for (i, r) in self.encoder_resolution.iter().enumerate() {
             // 0 (no quantization), or a step between 1e-12 rad and one turn
             if !(r.is_finite() && (*r == 0.0 || (1e-12..=std::f64::consts::TAU).contains(r))) {
-                return Err(GimbalError::config(format!("sensors.encoder_resolution[{i}]"), "must be 0 (ideal) or in [1e-12, 2 pi] rad"));
+                return Err(GimbalError::config(
+                    format!("sensors.encoder_resolution[{i}]"),
+                    "must be 0 (ideal) or in [1e-12, 2 pi] rad",
+                ));
             }
         }
         if !(self.gyro_noise.is_finite() && (0.0..=100.0).contains(&self.gyro_noise)) {
             return Err(GimbalError::config("sensors.gyro_noise", "must be in [0, 100] rad/s"));
         }
         if !self.gyro_bias.iter().all(|b| b.is_finite() && b.abs() <= 100.0) {
-            return Err(GimbalError::config("sensors.gyro_bias", "must be finite and within 100 rad/s"));
+            return Err(GimbalError::config(
+                "sensors.gyro_bias",
+                "must be finite and within 100 rad/s",
+            ));
         }
         if !(self.gyro_cutoff_hz.is_finite() && self.gyro_cutoff_hz >= 0.0 && self.gyro_cutoff_hz < 0.5 / dt) {
             return Err(GimbalError::config(
                 "sensors.gyro_cutoff_hz",
-                format!("must be in [0, {}) Hz (below the Nyquist frequency), got {}", 0.5 / dt, self.gyro_cutoff_hz),
+                format!(
+                    "must be in [0, {}) Hz (below the Nyquist frequency), got {}",
+                    0.5 / dt,
+                    self.gyro_cutoff_hz
+                ),
             ));
         }
         if self.accel_window == 0 || self.accel_window > 100_000 {
-            return Err(GimbalError::config("sensors.accel_window", "must be in 1..=100000 samples"));
+            return Err(GimbalError::config(
+                "sensors.accel_window",
+                "must be in 1..=100000 samples",
+            ));
         }
         Ok(())
     }
@@ -94,13 +113,23 @@ impl Butterworth2 {
     /// A filter with cutoff `fc` Hz at sample period `dt` s (`fc = 0`: pass-through).
     pub fn new(fc: f64, dt: f64) -> Self {
         if fc <= 0.0 {
-            return Self { pass: true, ..Self::default() };
+            return Self {
+                pass: true,
+                ..Self::default()
+            };
         }
         let k = (std::f64::consts::PI * fc * dt).tan();
         let s2 = std::f64::consts::SQRT_2;
         let norm = 1.0 / (1.0 + s2 * k + k * k);
         let b0 = k * k * norm;
-        Self { b0, b1: 2.0 * b0, b2: b0, a1: 2.0 * (k * k - 1.0) * norm, a2: (1.0 - s2 * k + k * k) * norm, ..Self::default() }
+        Self {
+            b0,
+            b1: 2.0 * b0,
+            b2: b0,
+            a1: 2.0 * (k * k - 1.0) * norm,
+            a2: (1.0 - s2 * k + k * k) * norm,
+            ..Self::default()
+        }
     }
 
     /// Start in steady state at `x`.
@@ -137,7 +166,11 @@ pub fn quantize(angle: f64, resolution: f64) -> f64 {
 /// The pitch gimbal's inertial angular velocity `w_m/o^(m)` (A5), rad/s, pitch axes.
 pub fn gyro_truth(psi: f64, psi_dot: f64, theta: f64, theta_dot: f64, base_omega: &Vec3) -> Vec3 {
     let c_ma = rot2(-theta);
-    let base = if *base_omega == Vec3::zeros() { Vec3::zeros() } else { rot3(-psi) * base_omega };
+    let base = if *base_omega == Vec3::zeros() {
+        Vec3::zeros()
+    } else {
+        rot3(-psi) * base_omega
+    };
     U2 * theta_dot + c_ma * (crate::math::U3 * psi_dot + base)
 }
 
@@ -145,7 +178,11 @@ pub fn gyro_truth(psi: f64, psi_dot: f64, theta: f64, theta_dot: f64, base_omega
 /// `(psi, theta)` with base rate `base_omega` (A5 solved in least squares for the two rates).
 pub fn joint_rates_from_gyro(w_m: &Vec3, psi: f64, theta: f64, base_omega: &Vec3) -> [f64; 2] {
     let (s, c) = theta.sin_cos();
-    let w = if *base_omega == Vec3::zeros() { *w_m } else { w_m - rot2(-theta) * (rot3(-psi) * base_omega) };
+    let w = if *base_omega == Vec3::zeros() {
+        *w_m
+    } else {
+        w_m - rot2(-theta) * (rot3(-psi) * base_omega)
+    };
     // w = theta_dot u2 + psi_dot R2(-theta) u3, with R2(-theta) u3 = [-sin, 0, cos]
     [-s * w.x + c * w.z, w.y]
 }
@@ -182,7 +219,15 @@ impl Sensors {
     pub fn new(cfg: &SensorConfig, dt: f64) -> Result<Self> {
         cfg.validate(dt)?;
         let f = Butterworth2::new(cfg.gyro_cutoff_hz, dt);
-        Ok(Self { cfg: cfg.clone(), dt, filters: [f; 3], history: vec![[0.0; 2]; cfg.accel_window + 1], head: 0, filled: 0, last: Measurement::default() })
+        Ok(Self {
+            cfg: cfg.clone(),
+            dt,
+            filters: [f; 3],
+            history: vec![[0.0; 2]; cfg.accel_window + 1],
+            head: 0,
+            filled: 0,
+            last: Measurement::default(),
+        })
     }
 
     /// The configuration.
@@ -203,7 +248,10 @@ impl Sensors {
                 g[k] += self.cfg.gyro_noise * n;
             }
         }
-        let angles = [quantize(x.psi, self.cfg.encoder_resolution[0]), quantize(x.theta, self.cfg.encoder_resolution[1])];
+        let angles = [
+            quantize(x.psi, self.cfg.encoder_resolution[0]),
+            quantize(x.theta, self.cfg.encoder_resolution[1]),
+        ];
         (g, angles)
     }
 
@@ -217,14 +265,24 @@ impl Sensors {
         self.history.iter_mut().for_each(|h| *h = rates);
         self.head = 0;
         self.filled = 1;
-        self.last = Measurement { angles, gyro_raw: g, gyro: g, rates, acc: [0.0; 2] };
+        self.last = Measurement {
+            angles,
+            gyro_raw: g,
+            gyro: g,
+            rates,
+            acc: [0.0; 2],
+        };
     }
 
     /// Take one sample of the true state `x` with base rate `base_omega` (rad/s, base axes;
     /// taken as known from the host vehicle's own rate sensor).
     pub fn sample(&mut self, x: &crate::State, base_omega: &Vec3, rng: &mut ChaCha8Rng) -> Measurement {
         let (g, angles) = self.raw(x, base_omega, rng);
-        let gf = Vec3::new(self.filters[0].apply(g.x), self.filters[1].apply(g.y), self.filters[2].apply(g.z));
+        let gf = Vec3::new(
+            self.filters[0].apply(g.x),
+            self.filters[1].apply(g.y),
+            self.filters[2].apply(g.z),
+        );
         let rates = joint_rates_from_gyro(&gf, angles[0], angles[1], base_omega);
         let n = self.history.len();
         self.head = (self.head + 1) % n;
@@ -232,8 +290,18 @@ impl Sensors {
         self.filled = (self.filled + 1).min(n);
         let span = self.filled - 1; // samples between the oldest kept rate and now
         let old = self.history[(self.head + n - span) % n];
-        let acc = if span == 0 { [0.0; 2] } else { [0, 1].map(|k| (rates[k] - old[k]) / (span as f64 * self.dt)) };
-        self.last = Measurement { angles, gyro_raw: g, gyro: gf, rates, acc };
+        let acc = if span == 0 {
+            [0.0; 2]
+        } else {
+            [0, 1].map(|k| (rates[k] - old[k]) / (span as f64 * self.dt))
+        };
+        self.last = Measurement {
+            angles,
+            gyro_raw: g,
+            gyro: gf,
+            rates,
+            acc,
+        };
         self.last
     }
 }
@@ -255,7 +323,10 @@ mod tests {
                     peak = peak.max(y.abs());
                 }
             }
-            assert!((peak - std::f64::consts::FRAC_1_SQRT_2).abs() < 2e-3, "fc {fc}: gain {peak}");
+            assert!(
+                (peak - std::f64::consts::FRAC_1_SQRT_2).abs() < 2e-3,
+                "fc {fc}: gain {peak}"
+            );
             // unity at DC
             let mut f = Butterworth2::new(fc, dt);
             let mut y = 0.0;

@@ -28,12 +28,18 @@ impl Rows {
     }
     /// A single row of zeros.
     pub fn zeros(width: usize) -> Self {
-        Self { data: vec![0.0; width], width, batch: None }
+        Self {
+            data: vec![0.0; width],
+            width,
+            batch: None,
+        }
     }
 }
 
 fn shape_error(name: &str, width: usize, got: &str) -> PyErr {
-    PyValueError::new_err(format!("`{name}` must have shape ({width},) or (N, {width}), got {got}"))
+    PyValueError::new_err(format!(
+        "`{name}` must have shape ({width},) or (N, {width}), got {got}"
+    ))
 }
 
 /// True when a list/tuple (or a list of lists) holds a bool.
@@ -43,7 +49,9 @@ fn contains_bool(obj: &Bound<'_, PyAny>) -> bool {
         if item.is_instance_of::<PyBool>() {
             return true;
         }
-        if (item.is_instance_of::<pyo3::types::PyList>() || item.is_instance_of::<pyo3::types::PyTuple>()) && contains_bool(&item) {
+        if (item.is_instance_of::<pyo3::types::PyList>() || item.is_instance_of::<pyo3::types::PyTuple>())
+            && contains_bool(&item)
+        {
             return true;
         }
     }
@@ -74,26 +82,42 @@ pub(crate) fn rows(obj: &Bound<'_, PyAny>, name: &str, width: usize) -> PyResult
         }
         let typed = arr.cast::<PyArrayDyn<f64>>()?;
         let ro = typed.try_readonly()?;
-        let data = ro.as_slice().map_err(|e| PyValueError::new_err(format!("`{name}`: {e}")))?.to_vec();
+        let data = ro
+            .as_slice()
+            .map_err(|e| PyValueError::new_err(format!("`{name}`: {e}")))?
+            .to_vec();
         Rows { data, width, batch }
     } else {
         if obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBool>() {
-            return Err(PyTypeError::new_err(format!("`{name}` must be a float64 array or a sequence of numbers, got {}", obj.get_type().name()?)));
+            return Err(PyTypeError::new_err(format!(
+                "`{name}` must be a float64 array or a sequence of numbers, got {}",
+                obj.get_type().name()?
+            )));
         }
         if contains_bool(obj) {
-            return Err(PyTypeError::new_err(format!("`{name}` must contain numbers, not bools")));
+            return Err(PyTypeError::new_err(format!(
+                "`{name}` must contain numbers, not bools"
+            )));
         }
         if let Ok(v) = obj.extract::<Vec<f64>>() {
             if v.len() != width {
                 return Err(shape_error(name, width, &format!("({},)", v.len())));
             }
-            Rows { data: v, width, batch: None }
+            Rows {
+                data: v,
+                width,
+                batch: None,
+            }
         } else if let Ok(vv) = obj.extract::<Vec<Vec<f64>>>() {
             if let Some(bad) = vv.iter().find(|r| r.len() != width) {
                 return Err(shape_error(name, width, &format!("rows of length {}", bad.len())));
             }
             let n = vv.len();
-            Rows { data: vv.into_iter().flatten().collect(), width, batch: Some(n) }
+            Rows {
+                data: vv.into_iter().flatten().collect(),
+                width,
+                batch: Some(n),
+            }
         } else {
             return Err(PyTypeError::new_err(format!(
                 "`{name}` must be a float64 array or a sequence of numbers of shape ({width},) or (N, {width}), got {}",
@@ -120,7 +144,9 @@ pub(crate) fn vector(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
         }
         return Ok(rows(&obj.call_method1("reshape", ((n[0], 1usize),))?, name, 1)?.data);
     }
-    let v: Vec<f64> = obj.extract().map_err(|_| PyTypeError::new_err(format!("`{name}` must be a 1-D float64 array or a sequence of numbers")))?;
+    let v: Vec<f64> = obj
+        .extract()
+        .map_err(|_| PyTypeError::new_err(format!("`{name}` must be a 1-D float64 array or a sequence of numbers")))?;
     Ok(v)
 }
 
@@ -128,7 +154,9 @@ pub(crate) fn vector(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
 pub(crate) fn single(obj: &Bound<'_, PyAny>, name: &str, width: usize) -> PyResult<Vec<f64>> {
     let r = rows(obj, name, width)?;
     if r.batch.is_some() {
-        return Err(PyValueError::new_err(format!("`{name}` must have shape ({width},) here, got a batch")));
+        return Err(PyValueError::new_err(format!(
+            "`{name}` must have shape ({width},) here, got a batch"
+        )));
     }
     Ok(r.data)
 }
@@ -153,7 +181,12 @@ pub(crate) fn common_batch(inputs: &[(&str, &Rows)]) -> PyResult<Option<usize>> 
 }
 
 /// A numpy array of shape `(width,)` for a single sample or `(n, width)` for a batch.
-pub(crate) fn output<'py>(py: Python<'py>, data: Vec<f64>, width: usize, batch: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn output<'py>(
+    py: Python<'py>,
+    data: Vec<f64>,
+    width: usize,
+    batch: Option<usize>,
+) -> PyResult<Bound<'py, PyAny>> {
     match batch {
         None => Ok(data.into_pyarray(py).into_any()),
         Some(n) => {
@@ -168,13 +201,16 @@ pub(crate) fn output<'py>(py: Python<'py>, data: Vec<f64>, width: usize, batch: 
 /// own conversion raises an `OverflowError` naming neither).
 fn u64_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<u64> {
     if obj.is_instance_of::<pyo3::types::PyBool>() {
-        return Err(pyo3::exceptions::PyTypeError::new_err(format!("`{name}` must be an int in [0, 2**64), got a bool")));
+        return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+            "`{name}` must be an int in [0, 2**64), got a bool"
+        )));
     }
     let i: i128 = obj.extract().map_err(|_| {
         let kind = obj.get_type().name().map(|n| n.to_string()).unwrap_or_default();
         pyo3::exceptions::PyTypeError::new_err(format!("`{name}` must be an int in [0, 2**64), got {kind}"))
     })?;
-    u64::try_from(i).map_err(|_| pyo3::exceptions::PyValueError::new_err(format!("`{name}` must be an int in [0, 2**64), got {i}")))
+    u64::try_from(i)
+        .map_err(|_| pyo3::exceptions::PyValueError::new_err(format!("`{name}` must be an int in [0, 2**64), got {i}")))
 }
 
 /// `seed` (see [`u64_arg`]).

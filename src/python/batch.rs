@@ -89,15 +89,28 @@ impl PyBatch {
     /// `num_threads`: None (rayon's default) or a thread count.
     #[new]
     #[pyo3(signature = (config, num_envs, autoreset="next_step", num_threads=None))]
-    fn new(py: Python<'_>, config: &str, num_envs: usize, autoreset: &str, num_threads: Option<usize>) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        config: &str,
+        num_envs: usize,
+        autoreset: &str,
+        num_threads: Option<usize>,
+    ) -> PyResult<Self> {
         let cfg = TaskConfig::from_json(config).map_err(|e| errors::to_py(e, ""))?;
         let mode = match autoreset {
             "next_step" => AutoReset::NextStep,
             "same_step" => AutoReset::SameStep,
             "disabled" => AutoReset::Disabled,
-            other => return Err(errors::invalid_config("autoreset_mode", &format!("unknown mode {other:?}"))),
+            other => {
+                return Err(errors::invalid_config(
+                    "autoreset_mode",
+                    &format!("unknown mode {other:?}"),
+                ))
+            }
         };
-        let batch = py.detach(|| Batch::new(&cfg, num_envs, mode, num_threads)).map_err(|e| errors::to_py(e, ""))?;
+        let batch = py
+            .detach(|| Batch::new(&cfg, num_envs, mode, num_threads))
+            .map_err(|e| errors::to_py(e, ""))?;
         let (n, d) = (num_envs, batch.obs_dim());
         let f2 = |w: usize| PyArray2::<f64>::zeros(py, [n, w], false).unbind();
         let b1 = || PyArray1::<bool>::from_vec(py, vec![false; n]).unbind();
@@ -131,7 +144,8 @@ impl PyBatch {
         let mut guard = self.lock(py);
         let batch = &mut *guard;
         with_outputs!(self, py, out, {
-            py.detach(|| batch.reset(seed, mask.as_deref(), &mut out)).map_err(|e| errors::to_py(e, "reset"))
+            py.detach(|| batch.reset(seed, mask.as_deref(), &mut out))
+                .map_err(|e| errors::to_py(e, "reset"))
         })
     }
 
@@ -141,7 +155,8 @@ impl PyBatch {
         let mut guard = self.lock(py);
         let batch = &mut *guard;
         with_outputs!(self, py, out, {
-            py.detach(|| batch.reset_each(&seeds, mask.as_deref(), &mut out)).map_err(|e| errors::to_py(e, "reset"))
+            py.detach(|| batch.reset_each(&seeds, mask.as_deref(), &mut out))
+                .map_err(|e| errors::to_py(e, "reset"))
         })
     }
 
@@ -154,7 +169,10 @@ impl PyBatch {
         }
         let mut guard = self.lock(py);
         let batch = &mut *guard;
-        with_outputs!(self, py, out, { py.detach(|| batch.step(&a.data, &mut out)).map_err(|e| errors::to_py(e, "step")) })
+        with_outputs!(self, py, out, {
+            py.detach(|| batch.step(&a.data, &mut out))
+                .map_err(|e| errors::to_py(e, "step"))
+        })
     }
 
     /// The sampled plant of env `i`'s current episode, as a dict.
@@ -168,7 +186,10 @@ impl PyBatch {
 
     /// The references of env `i`'s current episode, as a dict.
     fn references<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyAny>> {
-        value_to_py(py, &self.with_env(py, i, |env| serde_json::to_value(env.references()).expect("serializes"))?)
+        value_to_py(
+            py,
+            &self.with_env(py, i, |env| serde_json::to_value(env.references()).expect("serializes"))?,
+        )
     }
 
     /// `(seed, episode)` of env `i`.
@@ -280,7 +301,9 @@ impl PyBatch {
                 Ok(g) => return g,
                 // a panic cannot leave a batch half-stepped (steps prepare before they change)
                 Err(std::sync::TryLockError::Poisoned(p)) => return p.into_inner(),
-                Err(std::sync::TryLockError::WouldBlock) => py.detach(|| std::thread::sleep(std::time::Duration::from_micros(50))),
+                Err(std::sync::TryLockError::WouldBlock) => {
+                    py.detach(|| std::thread::sleep(std::time::Duration::from_micros(50)))
+                }
             }
         }
     }
@@ -288,7 +311,10 @@ impl PyBatch {
     /// `f` of env `i` (checked), under the batch's lock.
     fn with_env<T>(&self, py: Python<'_>, i: usize, f: impl FnOnce(&crate::task::Env) -> T) -> PyResult<T> {
         if i >= self.num_envs {
-            return Err(PyValueError::new_err(format!("env index {i} out of range (num_envs = {})", self.num_envs)));
+            return Err(PyValueError::new_err(format!(
+                "env index {i} out of range (num_envs = {})",
+                self.num_envs
+            )));
         }
         let guard = self.lock(py);
         Ok(f(guard.env(i)))
@@ -299,7 +325,13 @@ impl PyBatch {
 /// `num_envs` envs of `config` with zero actions.
 #[pyfunction]
 #[pyo3(signature = (config, num_envs, num_threads, steps))]
-pub(crate) fn raw_throughput(py: Python<'_>, config: &str, num_envs: usize, num_threads: usize, steps: usize) -> PyResult<f64> {
+pub(crate) fn raw_throughput(
+    py: Python<'_>,
+    config: &str,
+    num_envs: usize,
+    num_threads: usize,
+    steps: usize,
+) -> PyResult<f64> {
     let cfg = TaskConfig::from_json(config).map_err(|e| errors::to_py(e, ""))?;
     py.detach(|| -> crate::Result<f64> {
         let mut b = Batch::new(&cfg, num_envs, AutoReset::NextStep, Some(num_threads))?;

@@ -6,11 +6,11 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
 use super::arrays::{output, rows, vector};
+use super::errors;
 use super::params::to_json_value;
 use super::plant::value_to_py;
 use super::progress::{Interrupts, Progress};
 use super::randomize::resolve_spec;
-use super::errors;
 use crate::control::closed_loop::run_with as run_loop;
 use crate::control::tune::{start_for, tune_regime, TuningProblem, DEFAULT_EVALUATIONS};
 
@@ -24,10 +24,16 @@ use crate::randomize::{key, Stream};
 use crate::reference::{AxisReferences, RefSample, Reference};
 
 fn from_py<T: serde::de::DeserializeOwned>(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<T> {
-    let s = if obj.is_instance_of::<PyString>() { obj.extract::<String>()? } else { to_json_value(obj, "")?.to_string() };
+    let s = if obj.is_instance_of::<PyString>() {
+        obj.extract::<String>()?
+    } else {
+        to_json_value(obj, "")?.to_string()
+    };
     crate::model::params::from_json_named(&s).map_err(|e| match e {
         crate::GimbalError::InvalidConfig { field, reason } if field == "json" => errors::invalid_config(what, &reason),
-        crate::GimbalError::InvalidConfig { field, reason } => errors::invalid_config(&format!("{what}.{field}"), &reason),
+        crate::GimbalError::InvalidConfig { field, reason } => {
+            errors::invalid_config(&format!("{what}.{field}"), &reason)
+        }
         e => errors::to_py(e, what),
     })
 }
@@ -40,13 +46,22 @@ pub struct PyController {
 }
 
 fn measurement(obj: &Bound<'_, PyAny>) -> PyResult<Measurement> {
-    let d = obj.cast::<PyDict>().map_err(|_| PyTypeError::new_err("`measured` must be a dict with angles, rates and acc (as in Plant signals['measured'])"))?;
+    let d = obj.cast::<PyDict>().map_err(|_| {
+        PyTypeError::new_err("`measured` must be a dict with angles, rates and acc (as in Plant signals['measured'])")
+    })?;
     let get = |k: &str| -> PyResult<[f64; 2]> {
-        let v = d.get_item(k)?.ok_or_else(|| errors::invalid_config(&format!("measured.{k}"), "missing"))?;
+        let v = d
+            .get_item(k)?
+            .ok_or_else(|| errors::invalid_config(&format!("measured.{k}"), "missing"))?;
         let r = super::arrays::single(&v, &format!("measured.{k}"), 2)?;
         Ok([r[0], r[1]])
     };
-    Ok(Measurement { angles: get("angles")?, rates: get("rates")?, acc: get("acc")?, ..Measurement::default() })
+    Ok(Measurement {
+        angles: get("angles")?,
+        rates: get("rates")?,
+        acc: get("acc")?,
+        ..Measurement::default()
+    })
 }
 
 #[pymethods]
@@ -62,7 +77,8 @@ impl PyController {
             None => None,
             Some(c) => {
                 let v = if c.is_instance_of::<PyString>() {
-                    serde_json::from_str::<serde_json::Value>(&c.extract::<String>()?).map_err(|e| errors::invalid_config("config", &e.to_string()))?
+                    serde_json::from_str::<serde_json::Value>(&c.extract::<String>()?)
+                        .map_err(|e| errors::invalid_config("config", &e.to_string()))?
                 } else {
                     to_json_value(c, "")?
                 };
@@ -73,7 +89,10 @@ impl PyController {
             }
         };
         if kind == "pid_mlp" && user.as_ref().is_none_or(|u| u.get("mlp").is_none()) {
-            return Err(errors::invalid_config("config", "pid_mlp needs {\"mlp\": <weights>} (and optionally \"pid\")"));
+            return Err(errors::invalid_config(
+                "config",
+                "pid_mlp needs {\"mlp\": <weights>} (and optionally \"pid\")",
+            ));
         }
         let mut v = preset_value(kind, regime).map_err(|e| errors::to_py(e, ""))?;
         if let Some(u) = &user {
@@ -104,17 +123,36 @@ impl PyController {
     /// rad/s^2) and `measured` a dict with `angles`, `rates`, `acc` (as in `Plant` signals).
     /// Returns the torques `[T_a, T_e]` (N m).
     #[pyo3(signature = (reference, measured, t=0.0))]
-    fn step<'py>(&mut self, py: Python<'py>, reference: &Bound<'py, PyAny>, measured: &Bound<'py, PyAny>, t: f64) -> PyResult<Bound<'py, PyAny>> {
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        reference: &Bound<'py, PyAny>,
+        measured: &Bound<'py, PyAny>,
+        t: f64,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let r = rows(reference, "reference", 3)?;
         if r.batch != Some(2) {
-            return Err(PyValueError::new_err("`reference` must have shape (2, 3): [pos, vel, acc] for azimuth and elevation"));
+            return Err(PyValueError::new_err(
+                "`reference` must have shape (2, 3): [pos, vel, acc] for azimuth and elevation",
+            ));
         }
-        let refs = [0, 1].map(|k| RefSample { pos: r.row(k)[0], vel: r.row(k)[1], acc: r.row(k)[2] });
+        let refs = [0, 1].map(|k| RefSample {
+            pos: r.row(k)[0],
+            vel: r.row(k)[1],
+            acc: r.row(k)[2],
+        });
         let m = measurement(measured)?;
         if !t.is_finite() {
             return Err(errors::to_py(crate::GimbalError::non_finite("t"), ""));
         }
-        let u = self.inner.step(&ControlInput { t, reference: refs, measured: &m }).map_err(|e| errors::to_py(e, "controller"))?;
+        let u = self
+            .inner
+            .step(&ControlInput {
+                t,
+                reference: refs,
+                measured: &m,
+            })
+            .map_err(|e| errors::to_py(e, "controller"))?;
         Ok(vec![u.x, u.y].into_pyarray(py).into_any())
     }
 
@@ -149,30 +187,64 @@ pub(crate) fn run<'py>(
     plant: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if !(duration.is_finite() && duration > 0.0 && duration <= 1e5) {
-        return Err(errors::invalid_config("duration", "must be finite, > 0 and at most 1e5 s"));
+        return Err(errors::invalid_config(
+            "duration",
+            "must be finite, > 0 and at most 1e5 s",
+        ));
     }
     let refs = references(reference)?;
     let cfg = match plant {
         Some(d) => PlantConfig::from_value(&to_json_value(d.as_any(), "")?).map_err(|e| errors::to_py(e, "plant"))?,
-        None => resolve_spec(spec)?.sample(seed, env_index, episode).map_err(|e| errors::to_py(e, "sample"))?,
+        None => resolve_spec(spec)?
+            .sample(seed, env_index, episode)
+            .map_err(|e| errors::to_py(e, "sample"))?,
     };
     let mut p = Plant::new(cfg, key(seed, env_index, episode, Stream::Noise)).map_err(|e| errors::to_py(e, ""))?;
     let inner = &mut controller.inner;
     let mut interrupts = Interrupts::new();
-    let tr = py.detach(|| run_loop(&mut p, inner.as_mut(), &refs, duration, || interrupts.check())).map_err(|e| errors::to_py(e, "closed loop"));
+    let tr = py
+        .detach(|| run_loop(&mut p, inner.as_mut(), &refs, duration, || interrupts.check()))
+        .map_err(|e| errors::to_py(e, "closed loop"));
     let tr = interrupts.finish(tr)?;
     let n = tr.t.len();
     let d = PyDict::new(py);
     d.set_item("t", tr.t.clone().into_pyarray(py))?;
-    let rflat: Vec<f64> = tr.reference.iter().flat_map(|r| [r[0].pos, r[0].vel, r[0].acc, r[1].pos, r[1].vel, r[1].acc]).collect();
-    d.set_item("reference", output(py, rflat, 6, Some(n))?.call_method1("reshape", ((n, 2usize, 3usize),))?)?;
-    d.set_item("state", output(py, tr.state.iter().flat_map(|s| s.to_array()).collect(), 4, Some(n))?)?;
-    d.set_item("measured", output(py, tr.measured.iter().flat_map(|m| *m).collect(), 2, Some(n))?)?;
-    d.set_item("command", output(py, tr.command.iter().flat_map(|u| [u.x, u.y]).collect(), 2, Some(n))?)?;
-    d.set_item("torque", output(py, tr.torque.iter().flat_map(|u| [u.x, u.y]).collect(), 2, Some(n))?)?;
-    d.set_item("delta_u", output(py, tr.delta_u.iter().flat_map(|u| [u.x, u.y]).collect(), 2, Some(n))?)?;
+    let rflat: Vec<f64> = tr
+        .reference
+        .iter()
+        .flat_map(|r| [r[0].pos, r[0].vel, r[0].acc, r[1].pos, r[1].vel, r[1].acc])
+        .collect();
+    d.set_item(
+        "reference",
+        output(py, rflat, 6, Some(n))?.call_method1("reshape", ((n, 2usize, 3usize),))?,
+    )?;
+    d.set_item(
+        "state",
+        output(py, tr.state.iter().flat_map(|s| s.to_array()).collect(), 4, Some(n))?,
+    )?;
+    d.set_item(
+        "measured",
+        output(py, tr.measured.iter().flat_map(|m| *m).collect(), 2, Some(n))?,
+    )?;
+    d.set_item(
+        "command",
+        output(py, tr.command.iter().flat_map(|u| [u.x, u.y]).collect(), 2, Some(n))?,
+    )?;
+    d.set_item(
+        "torque",
+        output(py, tr.torque.iter().flat_map(|u| [u.x, u.y]).collect(), 2, Some(n))?,
+    )?;
+    d.set_item(
+        "delta_u",
+        output(py, tr.delta_u.iter().flat_map(|u| [u.x, u.y]).collect(), 2, Some(n))?,
+    )?;
     let sat: Vec<Vec<bool>> = tr.saturated.iter().map(|s| s.to_vec()).collect();
-    d.set_item("saturated", py.import("numpy")?.call_method1("array", (sat,))?.call_method1("reshape", ((n, 2usize),))?)?;
+    d.set_item(
+        "saturated",
+        py.import("numpy")?
+            .call_method1("array", (sat,))?
+            .call_method1("reshape", ((n, 2usize),))?,
+    )?;
     Ok(d)
 }
 
@@ -183,7 +255,13 @@ pub(crate) fn run<'py>(
 /// called as it goes when given.
 #[pyfunction]
 #[pyo3(signature = (controller="pid", max_evals=300, progress=None, regime="tuned"))]
-pub(crate) fn tune<'py>(py: Python<'py>, controller: &str, max_evals: usize, progress: Option<Bound<'py, PyAny>>, regime: &str) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn tune<'py>(
+    py: Python<'py>,
+    controller: &str,
+    max_evals: usize,
+    progress: Option<Bound<'py, PyAny>>,
+    regime: &str,
+) -> PyResult<Bound<'py, PyAny>> {
     let regime = Regime::parse(regime).map_err(|e| errors::to_py(e, ""))?;
     start_for(controller).map_err(|e| errors::to_py(e, ""))?;
     let problem = TuningProblem::default();
@@ -207,21 +285,36 @@ pub(crate) fn tune<'py>(py: Python<'py>, controller: &str, max_evals: usize, pro
 /// Position, velocity and acceleration of the reference spec `reference` (a dict such as
 /// `{"kind": "sine", "amplitude": 0.087, "freq_hz": 1.0}`) at the times `t`: three arrays.
 #[pyfunction]
-pub(crate) fn evaluate<'py>(py: Python<'py>, reference: &Bound<'py, PyAny>, t: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+pub(crate) fn evaluate<'py>(
+    py: Python<'py>,
+    reference: &Bound<'py, PyAny>,
+    t: &Bound<'py, PyAny>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     let r: Reference = from_py(reference, "reference")?;
     r.validate("reference").map_err(|e| errors::to_py(e, ""))?;
     let ts = vector(t, "t")?;
-    let (mut p, mut v, mut a) = (Vec::with_capacity(ts.len()), Vec::with_capacity(ts.len()), Vec::with_capacity(ts.len()));
+    let (mut p, mut v, mut a) = (
+        Vec::with_capacity(ts.len()),
+        Vec::with_capacity(ts.len()),
+        Vec::with_capacity(ts.len()),
+    );
     for (i, ti) in ts.iter().enumerate() {
         let s = r.eval(*ti);
         if !(s.pos.is_finite() && s.vel.is_finite() && s.acc.is_finite()) {
-            return Err(errors::to_py(crate::GimbalError::non_finite(format!("reference at t[{i}] = {ti} s (out of range)")), ""));
+            return Err(errors::to_py(
+                crate::GimbalError::non_finite(format!("reference at t[{i}] = {ti} s (out of range)")),
+                "",
+            ));
         }
         p.push(s.pos);
         v.push(s.vel);
         a.push(s.acc);
     }
-    Ok((p.into_pyarray(py).into_any(), v.into_pyarray(py).into_any(), a.into_pyarray(py).into_any()))
+    Ok((
+        p.into_pyarray(py).into_any(),
+        v.into_pyarray(py).into_any(),
+        a.into_pyarray(py).into_any(),
+    ))
 }
 
 /// Tracking statistics of the error series `e`: `{"mean_abs", "peak", "rms"}` (units of `e`).
@@ -237,7 +330,13 @@ pub(crate) fn tracking<'py>(py: Python<'py>, e: &Bound<'py, PyAny>) -> PyResult<
 /// below 1/sqrt(2), interpolated; None if no point is below it).
 #[pyfunction]
 #[pyo3(signature = (t, y, reference, cycles=2.0))]
-pub(crate) fn frequency_response<'py>(py: Python<'py>, t: &Bound<'py, PyAny>, y: &Bound<'py, PyAny>, reference: &Bound<'py, PyAny>, cycles: f64) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn frequency_response<'py>(
+    py: Python<'py>,
+    t: &Bound<'py, PyAny>,
+    y: &Bound<'py, PyAny>,
+    reference: &Bound<'py, PyAny>,
+    cycles: f64,
+) -> PyResult<Bound<'py, PyDict>> {
     let r: Reference = from_py(reference, "reference")?;
     let (ts, ys) = (vector(t, "t")?, vector(y, "y")?);
     if ts.len() != ys.len() {
@@ -257,9 +356,15 @@ pub(crate) fn frequency_response<'py>(py: Python<'py>, t: &Bound<'py, PyAny>, y:
         return Err(errors::invalid_config("reference", "degenerate input: the gain is not finite (a reference amplitude too small for the response, or a response too large to fit)"));
     }
     let d = PyDict::new(py);
-    d.set_item("freq_hz", pts.iter().map(|p| p.freq_hz).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item(
+        "freq_hz",
+        pts.iter().map(|p| p.freq_hz).collect::<Vec<_>>().into_pyarray(py),
+    )?;
     d.set_item("gain", pts.iter().map(|p| p.gain).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("lag_deg", pts.iter().map(|p| p.lag_deg).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item(
+        "lag_deg",
+        pts.iter().map(|p| p.lag_deg).collect::<Vec<_>>().into_pyarray(py),
+    )?;
     d.set_item("bandwidth_hz", metrics::bandwidth(&pts))?;
     Ok(d)
 }
@@ -268,14 +373,23 @@ pub(crate) fn frequency_response<'py>(py: Python<'py>, t: &Bound<'py, PyAny>, y:
 #[pyfunction]
 pub(crate) fn percent_decrease(base: f64, value: f64) -> PyResult<f64> {
     if !(base.is_finite() && value.is_finite()) {
-        return Err(errors::to_py(crate::GimbalError::non_finite(if base.is_finite() { "value" } else { "base" }), ""));
+        return Err(errors::to_py(
+            crate::GimbalError::non_finite(if base.is_finite() { "value" } else { "base" }),
+            "",
+        ));
     }
     if base == 0.0 {
-        return Err(errors::invalid_config("base", "must be nonzero (the percent decrease is relative to it)"));
+        return Err(errors::invalid_config(
+            "base",
+            "must be nonzero (the percent decrease is relative to it)",
+        ));
     }
     let p = metrics::percent_decrease(base, value);
     if !p.is_finite() {
-        return Err(errors::invalid_config("base", &format!("too small for value {value}: the percent decrease overflows")));
+        return Err(errors::invalid_config(
+            "base",
+            &format!("too small for value {value}: the percent decrease overflows"),
+        ));
     }
     Ok(p)
 }
@@ -295,7 +409,9 @@ pub(crate) fn preset<'py>(py: Python<'py>, controller: &str, regime: &str) -> Py
 pub(crate) fn calibration<'py>(py: Python<'py>, controller: &PyController) -> PyResult<Bound<'py, PyAny>> {
     let problem = TuningProblem::default();
     let cfg = controller.cfg.clone();
-    let r = py.detach(|| crate::control::calibrate::calibration(&problem, &cfg)).map_err(|e| errors::to_py(e, "calibration"))?;
+    let r = py
+        .detach(|| crate::control::calibrate::calibration(&problem, &cfg))
+        .map_err(|e| errors::to_py(e, "calibration"))?;
     value_to_py(py, &serde_json::to_value(&r).expect("serializes"))
 }
 

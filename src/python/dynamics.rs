@@ -45,10 +45,14 @@ impl BaseRows {
         if let Some(b) = base.filter(|b| !b.is_none()) {
             let d = b.cast::<PyDict>().map_err(|_| {
                 let kind = b.get_type().name().map(|n| n.to_string()).unwrap_or_default();
-                pyo3::exceptions::PyTypeError::new_err(format!("`base` must be a dict with any of euler321, omega, alpha, acc (3 values each), got {kind}"))
+                pyo3::exceptions::PyTypeError::new_err(format!(
+                    "`base` must be a dict with any of euler321, omega, alpha, acc (3 values each), got {kind}"
+                ))
             })?;
             for (k, v) in d.iter() {
-                let key: String = k.extract().map_err(|_| errors::invalid_config("base", "keys must be strings"))?;
+                let key: String = k
+                    .extract()
+                    .map_err(|_| errors::invalid_config("base", "keys must be strings"))?;
                 let Some(i) = BASE_KEYS.iter().position(|b| *b == key) else {
                     return Err(errors::invalid_config(
                         &format!("base.{key}"),
@@ -65,7 +69,12 @@ impl BaseRows {
             let s = r.row(k);
             Vec3::new(s[0], s[1], s[2])
         };
-        BaseMotion { euler321: v(&self.0[0]), omega: v(&self.0[1]), alpha: v(&self.0[2]), acc: v(&self.0[3]) }
+        BaseMotion {
+            euler321: v(&self.0[0]),
+            omega: v(&self.0[1]),
+            alpha: v(&self.0[2]),
+            acc: v(&self.0[3]),
+        }
     }
 }
 
@@ -75,7 +84,12 @@ fn model_of(params: Option<&Bound<'_, PyAny>>, model: &str) -> PyResult<Model> {
 }
 
 fn state_of(s: &[f64]) -> State {
-    State { psi: s[0], psi_dot: s[1], theta: s[2], theta_dot: s[3] }
+    State {
+        psi: s[0],
+        psi_dot: s[1],
+        theta: s[2],
+        theta_dot: s[3],
+    }
 }
 
 fn sample_context(batch: Option<usize>, k: usize) -> String {
@@ -152,7 +166,9 @@ fn forward<'py>(
     friction: Option<&Bound<'py, PyAny>>,
     model: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-    solve_each(py, state, torque, "torque", params, base, friction, model, |s, t| s.forward(t))
+    solve_each(py, state, torque, "torque", params, base, friction, model, |s, t| {
+        s.forward(t)
+    })
 }
 
 /// Inverse dynamics (Eqn 13): `(torque, reactions)` that produce the accelerations
@@ -168,7 +184,9 @@ fn inverse<'py>(
     friction: Option<&Bound<'py, PyAny>>,
     model: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-    solve_each(py, state, qdd, "qdd", params, base, friction, model, |s, a| s.inverse(a))
+    solve_each(py, state, qdd, "qdd", params, base, friction, model, |s, a| {
+        s.inverse(a)
+    })
 }
 
 /// The reduced form `M qdd + h = T` at `state`: `(mass (2, 2) kg m^2, bias (2,) N m)`, or
@@ -248,7 +266,10 @@ fn energy<'py>(
         let r = e.row(k);
         let (a, b) = mech_energy(&m, &state_of(x.row(k)), &Vec3::new(r[0], r[1], r[2]));
         if !(a.is_finite() && b.is_finite()) {
-            return Err(errors::to_py(GimbalError::non_finite("energy (overflow: the state is far out of range)"), &sample_context(batch, k)));
+            return Err(errors::to_py(
+                GimbalError::non_finite("energy (overflow: the state is far out of range)"),
+                &sample_context(batch, k),
+            ));
         }
         ke.push(a);
         pe.push(b);
@@ -288,16 +309,26 @@ fn simulate<'py>(
     reactions: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = params::resolve(params)?;
-    let m = model_of(Some(&params::PyParams { inner: p.clone() }.into_pyobject(py)?.into_any()), model)?;
+    let m = model_of(
+        Some(&params::PyParams { inner: p.clone() }.into_pyobject(py)?.into_any()),
+        model,
+    )?;
     let kind = match input {
         "torque" => InputKind::Torque,
         "voltage" => InputKind::Voltage,
-        other => return Err(errors::invalid_config("input", &format!("unknown input kind {other:?}; expected \"torque\" or \"voltage\""))),
+        other => {
+            return Err(errors::invalid_config(
+                "input",
+                &format!("unknown input kind {other:?}; expected \"torque\" or \"voltage\""),
+            ))
+        }
     };
     let x0 = single(state0, "state0", 4)?;
     let u = rows(inputs, "inputs", 2)?;
     if u.batch.is_none() {
-        return Err(PyValueError::new_err("`inputs` must have shape (K, 2): one row per sample"));
+        return Err(PyValueError::new_err(
+            "`inputs` must have shape (K, 2): one row per sample",
+        ));
     }
     let i0 = match current0 {
         Some(c) if !c.is_none() => single(c, "current0", 2)?,
@@ -316,7 +347,11 @@ fn simulate<'py>(
         dt,
         physics_dt: physics_dt.unwrap_or(DEFAULT_PHYSICS_DT),
         euler321: b0.euler321,
-        base: ConstantAcceleration { omega0: b0.omega, alpha: b0.alpha, acc: b0.acc },
+        base: ConstantAcceleration {
+            omega0: b0.omega,
+            alpha: b0.alpha,
+            acc: b0.acc,
+        },
         friction: Vec2::new(fr[0], fr[1]),
         motors: Motors {
             params: [p.motor_yaw, p.motor_pitch],
@@ -324,22 +359,75 @@ fn simulate<'py>(
         },
         reactions,
     };
-    let inputs_v: Vec<Vec2> = (0..u.batch.unwrap_or(0)).map(|k| Vec2::new(u.row(k)[0], u.row(k)[1])).collect();
+    let inputs_v: Vec<Vec2> = (0..u.batch.unwrap_or(0))
+        .map(|k| Vec2::new(u.row(k)[0], u.row(k)[1]))
+        .collect();
     let mut interrupts = Interrupts::new();
     let traj = py
-        .detach(|| run_open_loop(&m, state_of(&x0), Vec2::new(i0[0], i0[1]), &inputs_v, kind, &opts, || interrupts.check()))
+        .detach(|| {
+            run_open_loop(
+                &m,
+                state_of(&x0),
+                Vec2::new(i0[0], i0[1]),
+                &inputs_v,
+                kind,
+                &opts,
+                || interrupts.check(),
+            )
+        })
         .map_err(|e| errors::to_py(e, "simulate"));
     let traj = interrupts.finish(traj)?;
     let n = inputs_v.len();
     let out = PyDict::new(py);
     out.set_item("t", traj.t.into_pyarray(py))?;
-    out.set_item("state", output(py, traj.states.iter().flat_map(|s| s.to_array()).collect(), 4, Some(n + 1))?)?;
-    out.set_item("current", output(py, traj.currents.iter().flat_map(|c| [c.x, c.y]).collect(), 2, Some(n + 1))?)?;
-    out.set_item("euler321", output(py, traj.euler321.iter().flat_map(|e| [e.x, e.y, e.z]).collect(), 3, Some(n + 1))?)?;
-    out.set_item("qdd", output(py, traj.qdd.iter().flat_map(|a| [a.x, a.y]).collect(), 2, Some(n))?)?;
-    out.set_item("torque", output(py, traj.torque.iter().flat_map(|a| [a.x, a.y]).collect(), 2, Some(n))?)?;
+    out.set_item(
+        "state",
+        output(
+            py,
+            traj.states.iter().flat_map(|s| s.to_array()).collect(),
+            4,
+            Some(n + 1),
+        )?,
+    )?;
+    out.set_item(
+        "current",
+        output(
+            py,
+            traj.currents.iter().flat_map(|c| [c.x, c.y]).collect(),
+            2,
+            Some(n + 1),
+        )?,
+    )?;
+    out.set_item(
+        "euler321",
+        output(
+            py,
+            traj.euler321.iter().flat_map(|e| [e.x, e.y, e.z]).collect(),
+            3,
+            Some(n + 1),
+        )?,
+    )?;
+    out.set_item(
+        "qdd",
+        output(py, traj.qdd.iter().flat_map(|a| [a.x, a.y]).collect(), 2, Some(n))?,
+    )?;
+    out.set_item(
+        "torque",
+        output(py, traj.torque.iter().flat_map(|a| [a.x, a.y]).collect(), 2, Some(n))?,
+    )?;
     if reactions {
-        out.set_item("reactions", output(py, traj.reactions.iter().flat_map(|r| r.iter().copied().collect::<Vec<_>>()).collect(), 10, Some(n))?)?;
+        out.set_item(
+            "reactions",
+            output(
+                py,
+                traj.reactions
+                    .iter()
+                    .flat_map(|r| r.iter().copied().collect::<Vec<_>>())
+                    .collect(),
+                10,
+                Some(n),
+            )?,
+        )?;
     }
     Ok(out)
 }
@@ -350,7 +438,9 @@ fn scalar_or_vector(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, b
         let flat = super::arrays::vector(obj, name)?;
         (flat, false)
     } else if obj.is_instance_of::<pyo3::types::PyBool>() {
-        return Err(pyo3::exceptions::PyTypeError::new_err(format!("`{name}` must be a number or an array of numbers, got bool")));
+        return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+            "`{name}` must be a number or an array of numbers, got bool"
+        )));
     } else {
         let x: f64 = obj.extract().map_err(|_| {
             pyo3::exceptions::PyTypeError::new_err(format!("`{name}` must be a number or a 1-D float64 array"))
@@ -358,7 +448,11 @@ fn scalar_or_vector(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, b
         (vec![x], true)
     };
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(errors::non_finite(&if scalar { name.to_string() } else { format!("{name}[{i}]") }));
+        return Err(errors::non_finite(&if scalar {
+            name.to_string()
+        } else {
+            format!("{name}[{i}]")
+        }));
     }
     Ok((v, scalar))
 }
@@ -379,7 +473,12 @@ pub(crate) fn t2v<'py>(
     let motor = match axis {
         "yaw" | "azimuth" => p.motor_yaw,
         "pitch" | "elevation" => p.motor_pitch,
-        other => return Err(errors::invalid_config("axis", &format!("unknown axis {other:?}; expected \"yaw\" or \"pitch\""))),
+        other => {
+            return Err(errors::invalid_config(
+                "axis",
+                &format!("unknown axis {other:?}; expected \"yaw\" or \"pitch\""),
+            ))
+        }
     };
     let (t, ts) = scalar_or_vector(torque, "torque")?;
     let (w, ws) = scalar_or_vector(rate, "rate")?;
@@ -387,10 +486,16 @@ pub(crate) fn t2v<'py>(
         (a, b) if a == b => a,
         (1, b) => b,
         (a, 1) => a,
-        (a, b) => return Err(PyValueError::new_err(format!("`torque` ({a}) and `rate` ({b}) have different lengths"))),
+        (a, b) => {
+            return Err(PyValueError::new_err(format!(
+                "`torque` ({a}) and `rate` ({b}) have different lengths"
+            )))
+        }
     };
     let pick = |v: &Vec<f64>, k: usize| if v.len() == 1 { v[0] } else { v[k] };
-    let out: Vec<f64> = (0..n).map(|k| crate::plant::motor::t2v(&motor, pick(&t, k), pick(&w, k))).collect();
+    let out: Vec<f64> = (0..n)
+        .map(|k| crate::plant::motor::t2v(&motor, pick(&t, k), pick(&w, k)))
+        .collect();
     if let Some(k) = out.iter().position(|v| !v.is_finite()) {
         return Err(errors::non_finite(&format!("t2v result[{k}] (overflow)")));
     }

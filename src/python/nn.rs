@@ -12,8 +12,8 @@ use super::plant::value_to_py;
 use super::progress::Progress;
 use super::randomize::resolve_spec;
 use crate::control::mlp::Mlp;
-use crate::learn::adam::{train_adam, AdamOptions};
 use crate::control::Regime;
+use crate::learn::adam::{train_adam, AdamOptions};
 use crate::learn::dataset::{generate_with, DatasetConfig, NnInput, ResidualKind};
 use crate::learn::lm::{train_lm, LmOptions};
 use crate::learn::Dataset;
@@ -32,11 +32,19 @@ fn matrix(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, usize, usiz
     let shape: Vec<usize> = a.getattr("shape")?.extract()?;
     let (n, w) = match shape.as_slice() {
         [n, w] => (*n, *w),
-        _ => return Err(PyValueError::new_err(format!("`{name}` must be 2-D (N, width), got shape {shape:?}"))),
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "`{name}` must be 2-D (N, width), got shape {shape:?}"
+            )))
+        }
     };
     let flat: Vec<f64> = a.call_method0("ravel")?.call_method0("tolist")?.extract()?;
     if let Some(i) = flat.iter().position(|v| !v.is_finite()) {
-        return Err(errors::non_finite(&format!("{name}[{}, {}]", i / w.max(1), i % w.max(1))));
+        return Err(errors::non_finite(&format!(
+            "{name}[{}, {}]",
+            i / w.max(1),
+            i % w.max(1)
+        )));
     }
     Ok((flat, n, w))
 }
@@ -47,12 +55,16 @@ impl PyMlp {
     #[new]
     #[pyo3(signature = (sizes=vec![6, 20, 20, 2], seed=0))]
     fn new(sizes: Vec<usize>, #[pyo3(from_py_with = super::arrays::seed_arg)] seed: u64) -> PyResult<Self> {
-        Mlp::new(&sizes, seed).map(|inner| Self { inner }).map_err(|e| errors::to_py(e, ""))
+        Mlp::new(&sizes, seed)
+            .map(|inner| Self { inner })
+            .map_err(|e| errors::to_py(e, ""))
     }
     /// From the JSON weights.
     #[staticmethod]
     fn from_json(s: &str) -> PyResult<Self> {
-        Mlp::from_json(s).map(|inner| Self { inner }).map_err(|e| errors::to_py(e, "mlp"))
+        Mlp::from_json(s)
+            .map(|inner| Self { inner })
+            .map_err(|e| errors::to_py(e, "mlp"))
     }
     /// The JSON weights (floats round-trip exactly).
     fn to_json(&self) -> String {
@@ -74,12 +86,16 @@ impl PyMlp {
     fn predict<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let (flat, n, w) = matrix(x, "x")?;
         if w != self.inner.inputs() {
-            return Err(PyValueError::new_err(format!("`x` must have {} columns, got {w}", self.inner.inputs())));
+            return Err(PyValueError::new_err(format!(
+                "`x` must have {} columns, got {w}",
+                self.inner.inputs()
+            )));
         }
         let no = self.inner.outputs();
         let mut out = vec![0.0; n * no];
         for i in 0..n {
-            self.inner.predict(&flat[i * w..(i + 1) * w], &mut out[i * no..(i + 1) * no]);
+            self.inner
+                .predict(&flat[i * w..(i + 1) * w], &mut out[i * no..(i + 1) * no]);
         }
         output(py, out, no, Some(n))
     }
@@ -95,7 +111,8 @@ impl PyMlp {
 /// over them, validated.
 fn merged_options<T: serde::Serialize + serde::de::DeserializeOwned>(base: T, user: &str) -> PyResult<T> {
     let mut v = serde_json::to_value(base).map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let user: serde_json::Value = serde_json::from_str(user).map_err(|e| errors::invalid_config("options", &e.to_string()))?;
+    let user: serde_json::Value =
+        serde_json::from_str(user).map_err(|e| errors::invalid_config("options", &e.to_string()))?;
     crate::config::deep_merge(&mut v, &user);
     crate::model::params::from_json_named(&v.to_string()).map_err(|e| errors::to_py(e, "options"))
 }
@@ -123,8 +140,15 @@ pub(crate) fn train<'py>(
     match (method, preset) {
         ("lm", "default" | "trainlm") | ("adam", "default") => {}
         ("lm" | "adam", other) => {
-            let expected = if method == "lm" { "\"default\" or \"trainlm\"" } else { "\"default\"" };
-            return Err(errors::invalid_config("preset", &format!("unknown {method} preset {other:?}; expected {expected}")));
+            let expected = if method == "lm" {
+                "\"default\" or \"trainlm\""
+            } else {
+                "\"default\""
+            };
+            return Err(errors::invalid_config(
+                "preset",
+                &format!("unknown {method} preset {other:?}; expected {expected}"),
+            ));
         }
         _ => {}
     }
@@ -133,7 +157,12 @@ pub(crate) fn train<'py>(
     if n != ny {
         return Err(PyValueError::new_err(format!("`x` has {n} rows but `y` has {ny}")));
     }
-    let data = Dataset { x: xs, y: ys, n_in: wi, n_out: wo };
+    let data = Dataset {
+        x: xs,
+        y: ys,
+        n_in: wi,
+        n_out: wo,
+    };
     let opts_json = match options {
         Some(o) => super::params::to_json_value(o.as_any(), "")?.to_string(),
         None => "{}".into(),
@@ -143,16 +172,34 @@ pub(crate) fn train<'py>(
     let mut cb = |it: usize, tl: f64, vl: f64| report.losses(it, tl, vl);
     let (rep, used) = match method {
         "lm" => {
-            let o: LmOptions = merged_options(if preset == "trainlm" { LmOptions::trainlm() } else { LmOptions::default() }, &opts_json)?;
+            let o: LmOptions = merged_options(
+                if preset == "trainlm" {
+                    LmOptions::trainlm()
+                } else {
+                    LmOptions::default()
+                },
+                &opts_json,
+            )?;
             o.validate().map_err(|e| errors::to_py(e, "options"))?;
-            (py.detach(|| train_lm(&mut m, &data, &o, &mut cb)), serde_json::to_value(o))
+            (
+                py.detach(|| train_lm(&mut m, &data, &o, &mut cb)),
+                serde_json::to_value(o),
+            )
         }
         "adam" => {
             let o: AdamOptions = merged_options(AdamOptions::default(), &opts_json)?;
             o.validate().map_err(|e| errors::to_py(e, "options"))?;
-            (py.detach(|| train_adam(&mut m, &data, &o, &mut cb)), serde_json::to_value(o))
+            (
+                py.detach(|| train_adam(&mut m, &data, &o, &mut cb)),
+                serde_json::to_value(o),
+            )
         }
-        other => return Err(errors::invalid_config("method", &format!("unknown method {other:?}; expected \"lm\" or \"adam\""))),
+        other => {
+            return Err(errors::invalid_config(
+                "method",
+                &format!("unknown method {other:?}; expected \"lm\" or \"adam\""),
+            ))
+        }
     };
     let rep = report.finish(rep.map_err(|e| errors::to_py(e, "train")))?;
     let mut out = serde_json::to_value(&rep).map_err(|e| PyValueError::new_err(e.to_string()))?;
@@ -196,13 +243,24 @@ pub(crate) fn dataset<'py>(
     let references: Vec<crate::reference::AxisReferences> = match references {
         Some(r) if !r.is_none() => {
             let v = super::params::to_json_value(r, "references")?;
-            let items = v.as_array().ok_or_else(|| errors::invalid_config("references", "must be a list of two-axis references {\"azimuth\": ..., \"elevation\": ...}"))?;
+            let items = v.as_array().ok_or_else(|| {
+                errors::invalid_config(
+                    "references",
+                    "must be a list of two-axis references {\"azimuth\": ..., \"elevation\": ...}",
+                )
+            })?;
             if items.is_empty() {
-                return Err(errors::invalid_config("references", "must not be empty (None: the training sweep and coverage sweeps)"));
+                return Err(errors::invalid_config(
+                    "references",
+                    "must not be empty (None: the training sweep and coverage sweeps)",
+                ));
             }
             let mut out = Vec::with_capacity(items.len());
             for (i, item) in items.iter().enumerate() {
-                out.push(crate::model::params::from_json_named(&item.to_string()).map_err(|e| errors::to_py(e, &format!("references[{i}]")))?);
+                out.push(
+                    crate::model::params::from_json_named(&item.to_string())
+                        .map_err(|e| errors::to_py(e, &format!("references[{i}]")))?,
+                );
             }
             out
         }
@@ -215,20 +273,49 @@ pub(crate) fn dataset<'py>(
     let residual = match residual {
         "true" => ResidualKind::True,
         "measured" => ResidualKind::Measured,
-        other => return Err(errors::invalid_config("residual", &format!("unknown residual {other:?}; expected \"true\" or \"measured\""))),
+        other => {
+            return Err(errors::invalid_config(
+                "residual",
+                &format!("unknown residual {other:?}; expected \"true\" or \"measured\""),
+            ))
+        }
     };
     let inverse_model = match inverse_model {
         "ideal" | "proposed" => InverseModelKind::Ideal,
         "simple" => InverseModelKind::Simple,
-        other => return Err(errors::invalid_config("inverse_model", &format!("unknown inverse model {other:?}; expected \"proposed\" or \"simple\""))),
+        other => {
+            return Err(errors::invalid_config(
+                "inverse_model",
+                &format!("unknown inverse model {other:?}; expected \"proposed\" or \"simple\""),
+            ))
+        }
     };
     let reference = match reference {
-        Some(r) if !r.is_none() => Some(crate::model::params::from_json_named(&super::params::to_json_value(r, "")?.to_string()).map_err(|e| errors::to_py(e, "reference"))?),
+        Some(r) if !r.is_none() => Some(
+            crate::model::params::from_json_named(&super::params::to_json_value(r, "")?.to_string())
+                .map_err(|e| errors::to_py(e, "reference"))?,
+        ),
         _ => None,
     };
-    let cfg = DatasetConfig { randomization: spec, episodes, seed, duration, reference, references, coverage_deg, residual, inverse_model, decimate, regime, controller, nn_input };
+    let cfg = DatasetConfig {
+        randomization: spec,
+        episodes,
+        seed,
+        duration,
+        reference,
+        references,
+        coverage_deg,
+        residual,
+        inverse_model,
+        decimate,
+        regime,
+        controller,
+        nn_input,
+    };
     let mut interrupts = super::progress::Interrupts::new();
-    let d = py.detach(|| generate_with(&cfg, || interrupts.check())).map_err(|e| errors::to_py(e, "dataset"));
+    let d = py
+        .detach(|| generate_with(&cfg, || interrupts.check()))
+        .map_err(|e| errors::to_py(e, "dataset"));
     let d = interrupts.finish(d)?;
     let n = d.len();
     let x = Array2::from_shape_vec((n, d.n_in), d.x).map_err(|e| PyValueError::new_err(e.to_string()))?;

@@ -32,7 +32,10 @@ pub(crate) const MAX_DEPTH: usize = 64;
 
 fn to_json_value_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<Value> {
     if depth > MAX_DEPTH {
-        return Err(errors::invalid_config(path_or(path, "value"), &format!("nested deeper than {MAX_DEPTH} levels (or self-referential)")));
+        return Err(errors::invalid_config(
+            path_or(path, "value"),
+            &format!("nested deeper than {MAX_DEPTH} levels (or self-referential)"),
+        ));
     }
     if obj.is_none() {
         return Ok(Value::Null);
@@ -40,8 +43,14 @@ fn to_json_value_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResul
     if let Ok(d) = obj.cast::<PyDict>() {
         let mut m = Map::new();
         for (k, v) in d.iter() {
-            let key: String = k.extract().map_err(|_| errors::invalid_config(path_or(path, "key"), "dict keys must be strings"))?;
-            let sub = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
+            let key: String = k
+                .extract()
+                .map_err(|_| errors::invalid_config(path_or(path, "key"), "dict keys must be strings"))?;
+            let sub = if path.is_empty() {
+                key.clone()
+            } else {
+                format!("{path}.{key}")
+            };
             m.insert(key, to_json_value_at(&v, &sub, depth + 1)?);
         }
         return Ok(Value::Object(m));
@@ -65,7 +74,9 @@ fn to_json_value_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResul
         let x: f64 = obj
             .extract()
             .or_else(|_| obj.call_method0("__float__")?.extract())
-            .map_err(|e| errors::invalid_config(path_or(path, "value"), &format!("not representable as a float: {e}")))?;
+            .map_err(|e| {
+                errors::invalid_config(path_or(path, "value"), &format!("not representable as a float: {e}"))
+            })?;
         return Number::from_f64(x)
             .map(Value::Number)
             .ok_or_else(|| errors::non_finite(path_or(path, "value")));
@@ -74,7 +85,11 @@ fn to_json_value_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResul
         return Ok(Value::String(obj.extract()?));
     }
     if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() || obj.hasattr("tolist")? {
-        let seq = if obj.hasattr("tolist")? { obj.call_method0("tolist")? } else { obj.clone() };
+        let seq = if obj.hasattr("tolist")? {
+            obj.call_method0("tolist")?
+        } else {
+            obj.clone()
+        };
         if !(seq.is_instance_of::<PyList>() || seq.is_instance_of::<PyTuple>()) {
             return to_json_value_at(&seq, path, depth + 1);
         }
@@ -84,7 +99,11 @@ fn to_json_value_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResul
         }
         return Ok(Value::Array(out));
     }
-    Err(PyTypeError::new_err(format!("`{}`: cannot use a value of type {}", path_or(path, "value"), obj.get_type().name()?)))
+    Err(PyTypeError::new_err(format!(
+        "`{}`: cannot use a value of type {}",
+        path_or(path, "value"),
+        obj.get_type().name()?
+    )))
 }
 
 fn path_or<'a>(path: &'a str, default: &'a str) -> &'a str {
@@ -107,7 +126,10 @@ pub(crate) fn resolve(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Params> {
             if o.cast::<PyDict>().is_ok() {
                 return Ok(PyParams::from_dict(o)?.inner);
             }
-            Err(PyTypeError::new_err(format!("`params` must be a gimbal_gym.Params, a dict or None, got {}", o.get_type().name()?)))
+            Err(PyTypeError::new_err(format!(
+                "`params` must be a gimbal_gym.Params, a dict or None, got {}",
+                o.get_type().name()?
+            )))
         }
     }
 }
@@ -135,7 +157,10 @@ impl PyParams {
     #[staticmethod]
     fn from_dict(d: &Bound<'_, PyAny>) -> PyResult<Self> {
         if d.cast::<PyDict>().is_err() {
-            return Err(PyTypeError::new_err(format!("Params.from_dict expects a dict, got {}", d.get_type().name()?)));
+            return Err(PyTypeError::new_err(format!(
+                "Params.from_dict expects a dict, got {}",
+                d.get_type().name()?
+            )));
         }
         let v = to_json_value(d, "")?;
         let s = serde_json::to_string(&v).map_err(|e| errors::invalid_config("json", &e.to_string()))?;
@@ -145,7 +170,9 @@ impl PyParams {
     /// From a JSON object string of `Params` keys (same rules as `from_dict`).
     #[staticmethod]
     fn from_json(s: &str) -> PyResult<Self> {
-        Params::from_json(s).map(|inner| Self { inner }).map_err(|e| errors::to_py(e, ""))
+        Params::from_json(s)
+            .map(|inner| Self { inner })
+            .map_err(|e| errors::to_py(e, ""))
     }
 
     /// All keys as a dict of floats and nested lists.
@@ -160,7 +187,9 @@ impl PyParams {
 
     /// The controller's ideal model: these parameters with the inertia off-diagonals zeroed.
     fn ideal(&self) -> Self {
-        Self { inner: self.inner.ideal() }
+        Self {
+            inner: self.inner.ideal(),
+        }
     }
 
     /// A copy with some keys replaced, e.g. `p.replace(m_a=0.6)`.

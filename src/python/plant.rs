@@ -79,7 +79,9 @@ fn signals_to_py<'py>(py: Python<'py>, s: &Signals) -> PyResult<Bound<'py, PyDic
 
 impl PyPlant {
     fn build(spec: &RandomizationSpec, seed: u64, env_index: u64, episode: u64) -> PyResult<Plant> {
-        let cfg = spec.sample(seed, env_index, episode).map_err(|e| errors::to_py(e, "sample"))?;
+        let cfg = spec
+            .sample(seed, env_index, episode)
+            .map_err(|e| errors::to_py(e, "sample"))?;
         Plant::new(cfg, key(seed, env_index, episode, Stream::Noise)).map_err(|e| errors::to_py(e, ""))
     }
 }
@@ -96,7 +98,10 @@ impl PyPlant {
         plant: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         if plant.is_some() && (params.is_some_and(|p| !p.is_none()) || spec.is_some_and(|p| !p.is_none())) {
-            return Err(errors::invalid_config("plant", "a complete plant dict excludes `params` and `spec` (they would be ignored)"));
+            return Err(errors::invalid_config(
+                "plant",
+                "a complete plant dict excludes `params` and `spec` (they would be ignored)",
+            ));
         }
         let mut s = resolve_spec(spec)?;
         if let Some(p) = params.filter(|p| !p.is_none()) {
@@ -106,10 +111,24 @@ impl PyPlant {
             let v = params::to_json_value(d.as_any(), "")?;
             let cfg = PlantConfig::from_value(&v).map_err(|e| errors::to_py(e, ""))?;
             let p = Plant::new(cfg, key(seed, env_index, 0, Stream::Noise)).map_err(|e| errors::to_py(e, ""))?;
-            return Ok(Self { spec: s, seed, env_index, episode: 0, fixed: true, plant: p });
+            return Ok(Self {
+                spec: s,
+                seed,
+                env_index,
+                episode: 0,
+                fixed: true,
+                plant: p,
+            });
         }
         let p = Self::build(&s, seed, env_index, 0)?;
-        Ok(Self { spec: s, seed, env_index, episode: 0, fixed: false, plant: p })
+        Ok(Self {
+            spec: s,
+            seed,
+            env_index,
+            episode: 0,
+            fixed: false,
+            plant: p,
+        })
     }
 
     /// The plant's configuration as a dict (the sampled `Params` keys plus `disturbance`,
@@ -128,17 +147,30 @@ impl PyPlant {
     /// Restart from `state` (default: zeros). With `episode`, first re-sample the plant for
     /// `(seed, env_index, episode)`. Returns the signals at t = 0.
     #[pyo3(signature = (state=None, episode=None))]
-    fn reset<'py>(&mut self, py: Python<'py>, state: Option<&Bound<'py, PyAny>>, episode: Option<u64>) -> PyResult<Bound<'py, PyDict>> {
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        state: Option<&Bound<'py, PyAny>>,
+        episode: Option<u64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let x = match state.filter(|s| !s.is_none()) {
             Some(s) => {
                 let v = single(s, "state", 4)?;
-                State { psi: v[0], psi_dot: v[1], theta: v[2], theta_dot: v[3] }
+                State {
+                    psi: v[0],
+                    psi_dot: v[1],
+                    theta: v[2],
+                    theta_dot: v[3],
+                }
             }
             None => State::default(),
         };
         if let Some(ep) = episode {
             if self.fixed {
-                return Err(errors::invalid_config("episode", "this plant was given explicitly (plant=...); it has no spec to re-sample"));
+                return Err(errors::invalid_config(
+                    "episode",
+                    "this plant was given explicitly (plant=...); it has no spec to re-sample",
+                ));
             }
             self.plant = Self::build(&self.spec, self.seed, self.env_index, ep)?;
             self.episode = ep;
@@ -151,14 +183,19 @@ impl PyPlant {
     /// actuation). Returns the signals at the end of the period.
     fn step<'py>(&mut self, py: Python<'py>, command: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         let c = single(command, "command", 2)?;
-        let s = *self.plant.step(&Vec2::new(c[0], c[1])).map_err(|e| errors::to_py(e, "step"))?;
+        let s = *self
+            .plant
+            .step(&Vec2::new(c[0], c[1]))
+            .map_err(|e| errors::to_py(e, "step"))?;
         signals_to_py(py, &s)
     }
 
     /// Run `commands` (K, 2) and return the signals stacked: arrays of shape (K, ...).
     fn run<'py>(&mut self, py: Python<'py>, commands: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         let u = super::arrays::rows(commands, "commands", 2)?;
-        let n = u.batch.ok_or_else(|| pyo3::exceptions::PyValueError::new_err("`commands` must have shape (K, 2)"))?;
+        let n = u
+            .batch
+            .ok_or_else(|| pyo3::exceptions::PyValueError::new_err("`commands` must have shape (K, 2)"))?;
         let mut out: Vec<Signals> = Vec::with_capacity(n);
         let plant = &mut self.plant;
         let mut interrupts = super::progress::Interrupts::new();
@@ -181,7 +218,10 @@ impl PyPlant {
             let flat: Vec<f64> = out.iter().flat_map(f).collect();
             super::arrays::output(py, flat, w, Some(n))
         };
-        d.set_item("t", np.call_method1("asarray", (out.iter().map(|s| s.t).collect::<Vec<_>>(),))?)?;
+        d.set_item(
+            "t",
+            np.call_method1("asarray", (out.iter().map(|s| s.t).collect::<Vec<_>>(),))?,
+        )?;
         d.set_item("state", stack(&|s| s.state.to_array().to_vec(), 4)?)?;
         d.set_item("qdd", stack(&|s| v2(&s.qdd), 2)?)?;
         d.set_item("current", stack(&|s| v2(&s.current), 2)?)?;
@@ -192,7 +232,10 @@ impl PyPlant {
         d.set_item("measured_angles", stack(&|s| s.measured.angles.to_vec(), 2)?)?;
         d.set_item("measured_rates", stack(&|s| s.measured.rates.to_vec(), 2)?)?;
         d.set_item("measured_acc", stack(&|s| s.measured.acc.to_vec(), 2)?)?;
-        d.set_item("gyro", stack(&|s| vec![s.measured.gyro.x, s.measured.gyro.y, s.measured.gyro.z], 3)?)?;
+        d.set_item(
+            "gyro",
+            stack(&|s| vec![s.measured.gyro.x, s.measured.gyro.y, s.measured.gyro.z], 3)?,
+        )?;
         d.set_item("delta_u_true", stack(&|s| v2(&s.delta_u_true), 2)?)?;
         d.set_item("delta_u_measured", stack(&|s| v2(&s.delta_u_measured), 2)?)?;
         Ok(d)
@@ -205,6 +248,9 @@ impl PyPlant {
     }
 
     fn __repr__(&self) -> String {
-        format!("Plant(seed={}, env_index={}, episode={})", self.seed, self.env_index, self.episode)
+        format!(
+            "Plant(seed={}, env_index={}, episode={})",
+            self.seed, self.env_index, self.episode
+        )
     }
 }

@@ -19,10 +19,16 @@ impl Progress {
     pub(crate) fn new(callback: Option<Bound<'_, PyAny>>, name: &str) -> PyResult<Self> {
         if let Some(cb) = &callback {
             if !cb.is_callable() {
-                return Err(PyTypeError::new_err(format!("`{name}` must be callable or None, got {}", cb.get_type().name()?)));
+                return Err(PyTypeError::new_err(format!(
+                    "`{name}` must be callable or None, got {}",
+                    cb.get_type().name()?
+                )));
             }
         }
-        Ok(Self { callback: callback.map(Bound::unbind), failure: None })
+        Ok(Self {
+            callback: callback.map(Bound::unbind),
+            failure: None,
+        })
     }
 
     fn report(&mut self, call: impl FnOnce(Python<'_>, &Py<PyAny>) -> PyResult<()>) -> ControlFlow<()> {
@@ -53,7 +59,13 @@ impl Progress {
 
     /// Report `(evaluations, best_cost)`; the callback only when `call_back` (signals always).
     pub(crate) fn cost(&mut self, evaluations: usize, best: f64, call_back: bool) -> ControlFlow<()> {
-        self.report(|py, f| if call_back { f.call1(py, (evaluations, best)).map(drop) } else { Ok(()) })
+        self.report(|py, f| {
+            if call_back {
+                f.call1(py, (evaluations, best)).map(drop)
+            } else {
+                Ok(())
+            }
+        })
     }
 
     /// `result`, unless a report failed: then its exception.
@@ -78,7 +90,10 @@ pub(crate) struct Interrupts {
 
 impl Interrupts {
     pub(crate) fn new() -> Self {
-        Self { last: Instant::now(), failure: None }
+        Self {
+            last: Instant::now(),
+            failure: None,
+        }
     }
 
     /// `Break` once a signal handler has raised (then keep returning `Break`).

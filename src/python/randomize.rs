@@ -31,7 +31,12 @@ pub(crate) fn resolve_spec(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Randomiza
     if o.is_instance_of::<PyString>() {
         let s: String = o.extract()?;
         let t = s.trim_start();
-        return if t.starts_with('{') { RandomizationSpec::from_json(&s) } else { RandomizationSpec::preset(&s) }.map_err(|e| errors::to_py(e, ""));
+        return if t.starts_with('{') {
+            RandomizationSpec::from_json(&s)
+        } else {
+            RandomizationSpec::preset(&s)
+        }
+        .map_err(|e| errors::to_py(e, ""));
     }
     if o.cast::<PyDict>().is_ok() {
         let v = to_json_value(o, "")?;
@@ -56,14 +61,18 @@ impl PySpec {
     /// Eqns 18–19) or "wide" (a range for randomization studies).
     #[staticmethod]
     fn preset(name: &str) -> PyResult<Self> {
-        RandomizationSpec::preset(name).map(|inner| Self { inner }).map_err(|e| errors::to_py(e, ""))
+        RandomizationSpec::preset(name)
+            .map(|inner| Self { inner })
+            .map_err(|e| errors::to_py(e, ""))
     }
 
     /// From JSON; unknown keys, malformed JSON and invalid distributions raise
     /// `InvalidConfigError` naming the field.
     #[staticmethod]
     fn from_json(s: &str) -> PyResult<Self> {
-        RandomizationSpec::from_json(s).map(|inner| Self { inner }).map_err(|e| errors::to_py(e, ""))
+        RandomizationSpec::from_json(s)
+            .map(|inner| Self { inner })
+            .map_err(|e| errors::to_py(e, ""))
     }
 
     /// From a dict (same rules as `from_json`).
@@ -94,7 +103,10 @@ impl PySpec {
         #[pyo3(from_py_with = super::arrays::env_index_arg)] env_index: u64,
         #[pyo3(from_py_with = super::arrays::episode_arg)] episode: u64,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let cfg = self.inner.sample(seed, env_index, episode).map_err(|e| errors::to_py(e, "sample"))?;
+        let cfg = self
+            .inner
+            .sample(seed, env_index, episode)
+            .map_err(|e| errors::to_py(e, "sample"))?;
         value_to_py(py, &cfg.to_value())
     }
 
@@ -120,7 +132,9 @@ pub(crate) fn sample<'py>(
     #[pyo3(from_py_with = super::arrays::episode_arg)] episode: u64,
 ) -> PyResult<Bound<'py, PyAny>> {
     let s = resolve_spec(Some(spec))?;
-    let cfg = s.sample(seed, env_index, episode).map_err(|e| errors::to_py(e, "sample"))?;
+    let cfg = s
+        .sample(seed, env_index, episode)
+        .map_err(|e| errors::to_py(e, "sample"))?;
     value_to_py(py, &cfg.to_value())
 }
 
@@ -133,7 +147,12 @@ pub(crate) fn paper_torques<'py>(py: Python<'py>, state: &Bound<'py, PyAny>) -> 
     let mut out = Vec::with_capacity(2 * n);
     for k in 0..n {
         let r = x.row(k);
-        let d = paper_eqns(&State { psi: r[0], psi_dot: r[1], theta: r[2], theta_dot: r[3] });
+        let d = paper_eqns(&State {
+            psi: r[0],
+            psi_dot: r[1],
+            theta: r[2],
+            theta_dot: r[3],
+        });
         if !d.iter().all(|v| v.is_finite()) {
             return Err(errors::non_finite(&format!("paper_torques result (row {k}, overflow)")));
         }

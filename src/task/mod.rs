@@ -75,7 +75,11 @@ pub struct RewardWeights {
 
 impl Default for RewardWeights {
     fn default() -> Self {
-        Self { tracking: 1.0, action: 0.01, smoothness: 0.01 }
+        Self {
+            tracking: 1.0,
+            action: 0.01,
+            smoothness: 0.01,
+        }
     }
 }
 
@@ -94,7 +98,11 @@ pub struct StabilizationBase {
 
 impl Default for StabilizationBase {
     fn default() -> Self {
-        Self { rate_rms: [0.2, 0.2, 0.2], f_low: 0.2, f_high: 2.0 }
+        Self {
+            rate_rms: [0.2, 0.2, 0.2],
+            f_low: 0.2,
+            f_high: 2.0,
+        }
     }
 }
 
@@ -166,7 +174,10 @@ impl Default for TaskConfig {
 impl TaskConfig {
     /// The default configuration of `task`.
     pub fn for_task(task: TaskKind) -> Self {
-        Self { task, ..Self::default() }
+        Self {
+            task,
+            ..Self::default()
+        }
     }
 
     /// Parse JSON (missing keys take the defaults). A partial `controller` is merged over the
@@ -175,7 +186,10 @@ impl TaskConfig {
         let mut text = std::borrow::Cow::Borrowed(s);
         if let Ok(mut v @ serde_json::Value::Object(_)) = serde_json::from_str::<serde_json::Value>(s) {
             // an unparsable regime is left to the typed parse below, which names it
-            let regime = v.get("regime").and_then(|r| r.as_str()).map_or(Ok(Regime::Tuned), Regime::parse);
+            let regime = v
+                .get("regime")
+                .and_then(|r| r.as_str())
+                .map_or(Ok(Regime::Tuned), Regime::parse);
             if let Ok(regime) = regime {
                 let mut pid = crate::control::regime::preset_value("pid", regime)?;
                 if let Some(user) = v.get("controller") {
@@ -196,11 +210,19 @@ impl TaskConfig {
             return Err(GimbalError::config("episode_steps", "must be >= 1"));
         }
         if self.max_episode_steps == Some(0) {
-            return Err(GimbalError::config("max_episode_steps", "must be >= 1 (or absent for no limit)"));
+            return Err(GimbalError::config(
+                "max_episode_steps",
+                "must be >= 1 (or absent for no limit)",
+            ));
         }
         self.randomization.validate()?;
-        self.reference.validate(&self.randomization.nominal.params.field_of_regard)?;
-        for (k, v) in [("tracking", self.reward.tracking), ("action", self.reward.action), ("smoothness", self.reward.smoothness)] {
+        self.reference
+            .validate(&self.randomization.nominal.params.field_of_regard)?;
+        for (k, v) in [
+            ("tracking", self.reward.tracking),
+            ("action", self.reward.action),
+            ("smoothness", self.reward.smoothness),
+        ] {
             if !(v.is_finite() && (0.0..=1e12).contains(&v)) {
                 return Err(GimbalError::config(format!("reward.{k}"), "must be in [0, 1e12]"));
             }
@@ -210,8 +232,15 @@ impl TaskConfig {
         }
         self.controller.validate()?;
         let b = &self.stabilization_base;
-        if !(b.rate_rms.iter().all(|r| r.is_finite() && *r >= 0.0) && b.f_low > 0.0 && b.f_high >= b.f_low && b.f_high.is_finite()) {
-            return Err(GimbalError::config("stabilization_base", "rate_rms >= 0 and 0 < f_low <= f_high"));
+        if !(b.rate_rms.iter().all(|r| r.is_finite() && *r >= 0.0)
+            && b.f_low > 0.0
+            && b.f_high >= b.f_low
+            && b.f_high.is_finite())
+        {
+            return Err(GimbalError::config(
+                "stabilization_base",
+                "rate_rms >= 0 and 0 < f_low <= f_high",
+            ));
         }
         Ok(())
     }
@@ -220,7 +249,10 @@ impl TaskConfig {
     pub fn action_scale(&self) -> [f64; 2] {
         self.action_scale.unwrap_or_else(|| {
             let p = &self.randomization.nominal;
-            [p.params.motor_yaw.kt * p.actuator.current_limit[0], p.params.motor_pitch.kt * p.actuator.current_limit[1]]
+            [
+                p.params.motor_yaw.kt * p.actuator.current_limit[0],
+                p.params.motor_pitch.kt * p.actuator.current_limit[1],
+            ]
         })
     }
 
@@ -405,18 +437,37 @@ impl Env {
         let mut task_rng = stream(s, 0, ep, Stream::Task);
         if self.cfg.task == TaskKind::Stabilization && cfg.base_motion.is_static() {
             let b = &self.cfg.stabilization_base;
-            cfg.base_motion.rate = Signal3::BandLimited { rms: b.rate_rms, f_low: b.f_low, f_high: b.f_high, components: 16, seed: rand::RngExt::random::<u64>(&mut task_rng) >> 11 };
+            cfg.base_motion.rate = Signal3::BandLimited {
+                rms: b.rate_rms,
+                f_low: b.f_low,
+                f_high: b.f_high,
+                components: 16,
+                seed: rand::RngExt::random::<u64>(&mut task_rng) >> 11,
+            };
         }
         let for_limits = cfg.params.field_of_regard;
-        let refs = self.cfg.reference.sample(&mut task_rng, self.cfg.duration(), &for_limits);
+        let refs = self
+            .cfg
+            .reference
+            .sample(&mut task_rng, self.cfg.duration(), &for_limits);
         let mut plant = Plant::new(cfg, key(s, 0, ep, Stream::Noise))?;
         let r0 = refs.eval(0.0);
         let x0 = match self.cfg.task {
             TaskKind::Stabilization => {
                 let u = |r: &mut rand_chacha::ChaCha8Rng| 2.0 * rand::RngExt::random::<f64>(r) - 1.0;
-                crate::State { psi: 0.5 * for_limits[0] * u(&mut task_rng), psi_dot: 0.0, theta: 0.5 * for_limits[1] * u(&mut task_rng), theta_dot: 0.0 }
+                crate::State {
+                    psi: 0.5 * for_limits[0] * u(&mut task_rng),
+                    psi_dot: 0.0,
+                    theta: 0.5 * for_limits[1] * u(&mut task_rng),
+                    theta_dot: 0.0,
+                }
             }
-            _ => crate::State { psi: r0[0].pos, psi_dot: r0[0].vel, theta: r0[1].pos, theta_dot: r0[1].vel },
+            _ => crate::State {
+                psi: r0[0].pos,
+                psi_dot: r0[0].vel,
+                theta: r0[1].pos,
+                theta_dot: r0[1].vel,
+            },
         };
         let sig = *plant.reset(x0)?;
         // the inertial direction the camera looks along at the start
@@ -424,7 +475,11 @@ impl Env {
         let mut pid = self.pid.clone();
         pid.reset();
         let u_d = if self.cfg.task == TaskKind::Compensation {
-            let u = pid.step(&ControlInput { t: 0.0, reference: r0, measured: &sig.measured })?;
+            let u = pid.step(&ControlInput {
+                t: 0.0,
+                reference: r0,
+                measured: &sig.measured,
+            })?;
             if !(u.x.is_finite() && u.y.is_finite()) {
                 return Err(GimbalError::non_finite("the Compensation task's PID output at reset"));
             }
@@ -432,7 +487,16 @@ impl Env {
         } else {
             Vec2::zeros()
         };
-        Ok(PreparedReset { seed: s, episode: ep, plant, refs, r0, los_target: c.transpose() * U1, pid, u_d })
+        Ok(PreparedReset {
+            seed: s,
+            episode: ep,
+            plant,
+            refs,
+            r0,
+            los_target: c.transpose() * U1,
+            pid,
+            u_d,
+        })
     }
 
     /// Start the episode `p` prepared (cannot fail).
@@ -460,10 +524,17 @@ impl Env {
     }
 
     fn baseline(&mut self, t: f64) -> Result<Vec2> {
-        let plant = self.plant.as_ref().ok_or_else(|| GimbalError::config("env", "reset before step"))?;
+        let plant = self
+            .plant
+            .as_ref()
+            .ok_or_else(|| GimbalError::config("env", "reset before step"))?;
         let m = plant.signals().measured;
         let reference = self.reference_at(t);
-        self.pid.step(&ControlInput { t, reference, measured: &m })
+        self.pid.step(&ControlInput {
+            t,
+            reference,
+            measured: &m,
+        })
     }
 
     /// One step under `action` (each entry in [-1, 1]; values outside are clipped). Errors only
@@ -473,7 +544,10 @@ impl Env {
             return Err(GimbalError::non_finite("action"));
         }
         if self.plant.is_none() || self.needs_reset {
-            return Err(GimbalError::config("env", "the episode has ended (or never started): call reset() first"));
+            return Err(GimbalError::config(
+                "env",
+                "the episode has ended (or never started): call reset() first",
+            ));
         }
         let a = action.map(|v| v.clamp(-1.0, 1.0));
         let add = Vec2::new(a[0] * self.scale[0], a[1] * self.scale[1]);
@@ -485,12 +559,18 @@ impl Env {
         let w = self.cfg.reward;
         let step_result = self.plant.as_mut().expect("checked").step(&command).copied();
         self.step += 1;
-        let mut info = StepInfo { u_d: self.u_d, torque: command, step: self.step, ..StepInfo::default() };
+        let mut info = StepInfo {
+            u_d: self.u_d,
+            torque: command,
+            step: self.step,
+            ..StepInfo::default()
+        };
         match step_result {
             Ok(sig) => {
                 let err = match self.cfg.task {
                     TaskKind::Stabilization => {
-                        let l = line_of_sight_in_m(&sig.base.euler321, sig.state.psi, sig.state.theta, &self.los_target);
+                        let l =
+                            line_of_sight_in_m(&sig.base.euler321, sig.state.psi, sig.state.theta, &self.los_target);
                         [l.y.hypot(l.z).atan2(l.x), 0.0]
                     }
                     _ => {
@@ -514,7 +594,9 @@ impl Env {
         info.terms[1] = -w.action * (a[0] * a[0] + a[1] * a[1]);
         info.terms[2] = -w.smoothness * ((a[0] - self.prev_action[0]).powi(2) + (a[1] - self.prev_action[1]).powi(2));
         info.reward = info.terms.iter().sum();
-        info.truncated = info.diverged || self.step >= self.cfg.episode_steps || self.cfg.max_episode_steps.is_some_and(|m| self.step >= m);
+        info.truncated = info.diverged
+            || self.step >= self.cfg.episode_steps
+            || self.cfg.max_episode_steps.is_some_and(|m| self.step >= m);
         self.prev_action = a;
         if !info.diverged && self.cfg.task == TaskKind::Compensation && !info.truncated {
             // a non-finite PID output (e.g. absurd gains) ends the episode as a divergence, as
@@ -538,7 +620,9 @@ impl Env {
     }
 
     fn write_obs(&mut self) {
-        let Some(t) = self.plant.as_ref().map(|p| p.signals().t) else { return };
+        let Some(t) = self.plant.as_ref().map(|p| p.signals().t) else {
+            return;
+        };
         let r = self.reference_at(t);
         let Some(plant) = self.plant.as_ref() else { return };
         let s = plant.signals();
@@ -554,7 +638,14 @@ impl Env {
                 o.extend_from_slice(&[0.1 * s.base.omega.x, 0.1 * s.base.omega.y, 0.1 * s.base.omega.z]);
             }
             _ => {
-                o.extend_from_slice(&[r[0].pos, r[1].pos, 0.1 * r[0].vel, 0.1 * r[1].vel, 1e-3 * r[0].acc, 1e-3 * r[1].acc]);
+                o.extend_from_slice(&[
+                    r[0].pos,
+                    r[1].pos,
+                    0.1 * r[0].vel,
+                    0.1 * r[1].vel,
+                    1e-3 * r[0].acc,
+                    1e-3 * r[1].acc,
+                ]);
                 o.extend_from_slice(&m.angles);
                 o.extend_from_slice(&[0.1 * m.rates[0], 0.1 * m.rates[1]]);
                 o.extend_from_slice(&[10.0 * (r[0].pos - m.angles[0]), 10.0 * (r[1].pos - m.angles[1])]);
@@ -569,7 +660,8 @@ impl Env {
             let nominal = &self.cfg.randomization.nominal;
             let dg = |k: usize| 100.0 * (c.params.r_Gm_m[k] - nominal.params.r_Gm_m[k]);
             let coulomb = |f: &crate::plant::disturbance::Friction| match f {
-                crate::plant::disturbance::Friction::Static { curve, .. } | crate::plant::disturbance::Friction::Lugre { curve, .. } => 10.0 * curve.coulomb,
+                crate::plant::disturbance::Friction::Static { curve, .. }
+                | crate::plant::disturbance::Friction::Lugre { curve, .. } => 10.0 * curve.coulomb,
                 crate::plant::disturbance::Friction::None => 0.0,
             };
             o.extend_from_slice(&[
@@ -585,7 +677,11 @@ impl Env {
         }
         for (dst, v) in self.obs.iter_mut().zip(o.values()) {
             let f = *v as f32;
-            *dst = if f.is_finite() { f.clamp(-OBS_BOUND, OBS_BOUND) } else { 0.0 };
+            *dst = if f.is_finite() {
+                f.clamp(-OBS_BOUND, OBS_BOUND)
+            } else {
+                0.0
+            };
         }
     }
 }

@@ -29,7 +29,10 @@ impl Default for ReferenceDistribution {
     fn default() -> Self {
         Self {
             weights: [0.4, 0.2, 0.15, 0.15, 0.1],
-            amplitude: [[1f64.to_radians(), 20f64.to_radians()], [1f64.to_radians(), 10f64.to_radians()]],
+            amplitude: [
+                [1f64.to_radians(), 20f64.to_radians()],
+                [1f64.to_radians(), 10f64.to_radians()],
+            ],
             freq_hz: [0.2, 5.0],
             pulse_amplitude: 5f64.to_radians(),
             fixed: None,
@@ -41,16 +44,25 @@ impl ReferenceDistribution {
     /// Validate against the field of regard `[yaw, pitch]` (rad).
     pub fn validate(&self, field_of_regard: &[f64; 2]) -> Result<()> {
         if self.weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) || self.weights.iter().sum::<f64>() <= 0.0 {
-            return Err(GimbalError::config("reference.weights", "must be finite, >= 0, and not all zero"));
+            return Err(GimbalError::config(
+                "reference.weights",
+                "must be finite, >= 0, and not all zero",
+            ));
         }
         #[allow(clippy::needless_range_loop)] // k indexes several per-axis arrays
         for k in 0..2 {
             let [lo, hi] = self.amplitude[k];
             if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi >= lo) {
-                return Err(GimbalError::config(format!("reference.amplitude[{k}]"), "need 0 <= low <= high"));
+                return Err(GimbalError::config(
+                    format!("reference.amplitude[{k}]"),
+                    "need 0 <= low <= high",
+                ));
             }
             if lo > field_of_regard[k] {
-                return Err(GimbalError::config(format!("reference.amplitude[{k}]"), format!("low {lo} rad exceeds the field of regard {} rad", field_of_regard[k])));
+                return Err(GimbalError::config(
+                    format!("reference.amplitude[{k}]"),
+                    format!("low {lo} rad exceeds the field of regard {} rad", field_of_regard[k]),
+                ));
             }
         }
         let [f0, f1] = self.freq_hz;
@@ -59,10 +71,16 @@ impl ReferenceDistribution {
         }
         // the references drawn from it must pass Reference::validate (checked here, not at reset)
         if f1 > crate::reference::MAX_FREQ_HZ {
-            return Err(GimbalError::config("reference.freq_hz", format!("high {f1:e} Hz exceeds {:e} Hz", crate::reference::MAX_FREQ_HZ)));
+            return Err(GimbalError::config(
+                "reference.freq_hz",
+                format!("high {f1:e} Hz exceeds {:e} Hz", crate::reference::MAX_FREQ_HZ),
+            ));
         }
         if !(self.pulse_amplitude.is_finite() && self.pulse_amplitude > 0.0) {
-            return Err(GimbalError::config("reference.pulse_amplitude", "must be finite and > 0"));
+            return Err(GimbalError::config(
+                "reference.pulse_amplitude",
+                "must be finite and > 0",
+            ));
         }
         if let Some(f) = &self.fixed {
             f.validate()?;
@@ -93,11 +111,40 @@ impl ReferenceDistribution {
             let amp = u(rng, self.amplitude[k][0], self.amplitude[k][1]).min(cap);
             let phase = u(rng, 0.0, std::f64::consts::TAU);
             match kind {
-                0 => Reference::Sine { amplitude: amp, freq_hz: u(rng, f_lo, f_hi), phase, offset: 0.0 },
-                1 => Reference::Chirp { amplitude: amp.min(5f64.to_radians()), f0: 0.0, f1: u(rng, f_lo.max(1.0).min(f_hi), f_hi), duration, cosine: false },
-                2 => Reference::Pulse { amplitude: amp.min(self.pulse_amplitude), period: u(rng, 0.5, 2.0), duty: 0.5, rise: 0.02 },
-                3 => Reference::Sweep { amp_start: amp, amp_end: amp.min(1f64.to_radians()), f0: f_lo, f1: f_hi, duration, cosine: k == 1 },
-                _ => Reference::Multisine { rms: amp / 2.0, f_low: f_lo, f_high: f_hi.max(f_lo), components: 8, seed: rng.random::<u64>() >> 11 },
+                0 => Reference::Sine {
+                    amplitude: amp,
+                    freq_hz: u(rng, f_lo, f_hi),
+                    phase,
+                    offset: 0.0,
+                },
+                1 => Reference::Chirp {
+                    amplitude: amp.min(5f64.to_radians()),
+                    f0: 0.0,
+                    f1: u(rng, f_lo.max(1.0).min(f_hi), f_hi),
+                    duration,
+                    cosine: false,
+                },
+                2 => Reference::Pulse {
+                    amplitude: amp.min(self.pulse_amplitude),
+                    period: u(rng, 0.5, 2.0),
+                    duty: 0.5,
+                    rise: 0.02,
+                },
+                3 => Reference::Sweep {
+                    amp_start: amp,
+                    amp_end: amp.min(1f64.to_radians()),
+                    f0: f_lo,
+                    f1: f_hi,
+                    duration,
+                    cosine: k == 1,
+                },
+                _ => Reference::Multisine {
+                    rms: amp / 2.0,
+                    f_low: f_lo,
+                    f_high: f_hi.max(f_lo),
+                    components: 8,
+                    seed: rng.random::<u64>() >> 11,
+                },
             }
         };
         let azimuth = axis(0, rng);

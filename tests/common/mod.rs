@@ -16,11 +16,20 @@ pub fn uniform(r: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
 }
 
 pub fn vec3(r: &mut ChaCha8Rng, scale: f64) -> Vec3 {
-    Vec3::new(uniform(r, -scale, scale), uniform(r, -scale, scale), uniform(r, -scale, scale))
+    Vec3::new(
+        uniform(r, -scale, scale),
+        uniform(r, -scale, scale),
+        uniform(r, -scale, scale),
+    )
 }
 
 pub fn state(r: &mut ChaCha8Rng) -> State {
-    State { psi: uniform(r, -1.5, 1.5), psi_dot: uniform(r, -5.0, 5.0), theta: uniform(r, -1.0, 1.0), theta_dot: uniform(r, -5.0, 5.0) }
+    State {
+        psi: uniform(r, -1.5, 1.5),
+        psi_dot: uniform(r, -5.0, 5.0),
+        theta: uniform(r, -1.0, 1.0),
+        theta_dot: uniform(r, -5.0, 5.0),
+    }
 }
 
 pub fn base(r: &mut ChaCha8Rng) -> BaseMotion {

@@ -10,7 +10,6 @@ import subprocess
 import sys
 
 import pytest
-
 from gimbal_gym import atomic, bench
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="uses POSIX resource limits and permissions")
@@ -32,7 +31,9 @@ def test_a_write_past_the_file_size_limit_leaves_the_old_results(tmp_path):
     assert bench.main(_bench_args(tmp_path)) == 0
     before = (tmp_path / "results.json").read_bytes()
     assert len(before) > 2000, "the results must be larger than the limit for the write to fail"
-    run = subprocess.run([sys.executable, "-c", LIMITED, *_bench_args(tmp_path)], capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [sys.executable, "-c", LIMITED, *_bench_args(tmp_path)], capture_output=True, text=True, timeout=300
+    )
     assert run.returncode == 1, (run.returncode, run.stderr[-2000:])
     err = run.stderr.strip().splitlines()
     assert len(err) == 1 and ("results.json" in err[0] or "File too large" in err[0]), err

@@ -7,10 +7,9 @@ import json
 import math
 import os
 
+import gimbal_gym as gg
 import numpy as np
 import pytest
-
-import gimbal_gym as gg
 from gimbal_gym import atomic, bench
 
 CASE_KEYS = {

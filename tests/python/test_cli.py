@@ -4,7 +4,6 @@ exit status, and unexpected failures give no traceback unless --debug."""
 from __future__ import annotations
 
 import pytest
-
 from gimbal_gym import cli
 
 

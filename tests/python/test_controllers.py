@@ -2,10 +2,9 @@
 
 import math
 
+import gimbal_gym as gg
 import numpy as np
 import pytest
-
-import gimbal_gym as gg
 from gimbal_gym import controllers as ctl
 from gimbal_gym import metrics, reference
 
@@ -72,7 +71,12 @@ def test_rerunning_the_tuner_reproduces_the_shipped_defaults():
 
 def test_reference_evaluate_matches_finite_differences():
     t = np.linspace(0.0, 3.0, 3001)
-    for ref in (reference.sine(0.1, 2.0), reference.chirp(0.02, 0.0, 20.0, 10.0), reference.training_sweep()["elevation"], reference.multisine(0.05, 0.5, 3.0)):
+    for ref in (
+        reference.sine(0.1, 2.0),
+        reference.chirp(0.02, 0.0, 20.0, 10.0),
+        reference.training_sweep()["elevation"],
+        reference.multisine(0.05, 0.5, 3.0),
+    ):
         p, v, a = reference.evaluate(ref, t)
         np.testing.assert_allclose(np.gradient(p, t)[5:-5], v[5:-5], rtol=1e-2, atol=2e-3 * np.max(np.abs(v)))
     p, _, _ = reference.evaluate(reference.tuning_pulse()["azimuth"], np.array([0.5, 1.5]))

@@ -1,10 +1,9 @@
 """gg.dynamics: the ARCHITECTURE.md §4 contract (single and batch, base, friction, model=), invariants
 checked from Python, and clear errors for bad input."""
 
+import gimbal_gym as gg
 import numpy as np
 import pytest
-
-import gimbal_gym as gg
 from conftest import random_states
 
 FORMULATIONS = ["consistent", "paper"]
@@ -15,7 +14,12 @@ def test_inverse_of_forward_batch(rng, model):
     n = 200
     x = random_states(rng, n)
     t = rng.uniform(-0.5, 0.5, (n, 2))
-    base = {"euler321": rng.uniform(-1, 1, (n, 3)), "omega": rng.uniform(-2, 2, (n, 3)), "alpha": rng.uniform(-5, 5, (n, 3)), "acc": rng.uniform(-3, 3, (n, 3))}
+    base = {
+        "euler321": rng.uniform(-1, 1, (n, 3)),
+        "omega": rng.uniform(-2, 2, (n, 3)),
+        "alpha": rng.uniform(-5, 5, (n, 3)),
+        "acc": rng.uniform(-3, 3, (n, 3)),
+    }
     fr = rng.uniform(-0.1, 0.1, (n, 2))
     params = gg.Params.from_dict({"r_Gm_m": [0.002, -0.0445, 0.001], "r_Ga_a": [0.001, -0.002, 0.0575]})
     qdd, r_f = gg.dynamics.forward(x, t, params=params, base=base, friction=fr, model=model)
@@ -77,7 +81,9 @@ def test_energy_of_free_motion_from_python():
     params = gg.Params.from_dict({"r_Gm_m": [0.003, -0.0445, -0.002]})
     x0 = np.array([0.2, 2.0, -0.1, -1.5])
     euler = [0.0, 0.3, -0.2]
-    out = gg.dynamics.simulate(x0, np.zeros((2000, 2)), dt=1e-3, params=params, base={"euler321": euler}, physics_dt=2e-4)
+    out = gg.dynamics.simulate(
+        x0, np.zeros((2000, 2)), dt=1e-3, params=params, base={"euler321": euler}, physics_dt=2e-4
+    )
     ke, pe = gg.dynamics.energy(out["state"], params=params, euler321=euler)
     e = ke + pe
     assert np.max(np.abs(e - e[0])) < 1e-9
@@ -91,7 +97,13 @@ def test_simulate_voltage_and_reactions():
     assert out["current"][-1, 0] > 0.5 / 1.42  # the yaw current has risen towards V/R
     assert np.all(np.diff(out["t"]) > 0)
     # the reactions returned by simulate are those of forward at the recorded states
-    q, r = gg.dynamics.forward(out["state"][5], [0.0615 * out["current"][5, 0] - 2.15e-5 * out["state"][5, 1], 0.036 * out["current"][5, 1] - 10.45e-6 * out["state"][5, 3]])
+    q, r = gg.dynamics.forward(
+        out["state"][5],
+        [
+            0.0615 * out["current"][5, 0] - 2.15e-5 * out["state"][5, 1],
+            0.036 * out["current"][5, 1] - 10.45e-6 * out["state"][5, 3],
+        ],
+    )
     np.testing.assert_allclose(r, out["reactions"][5], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(q, out["qdd"][5], rtol=1e-9, atol=1e-12)
 

@@ -4,14 +4,13 @@ and the residual in info against gg.dynamics.inverse."""
 
 import pickle
 
+import gimbal_gym as gg
 import gymnasium as gym
 import numpy as np
 import pytest
+from gimbal_gym.vector import GimbalVectorEnv
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
-
-import gimbal_gym as gg
-from gimbal_gym.vector import GimbalVectorEnv
 
 IDS = ["gimbal_gym/Compensation-v0", "gimbal_gym/Tracking-v0", "gimbal_gym/Stabilization-v0"]
 
@@ -28,7 +27,9 @@ def test_gymnasium_check_env(env_id):
 @pytest.mark.parametrize("env_id", IDS)
 def test_vector_entry_point_matches_single_envs(env_id):
     n = 4
-    v = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", randomization="wide", episode_steps=25)
+    v = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", randomization="wide", episode_steps=25
+    )
     assert isinstance(v, GimbalVectorEnv)
     assert v.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     assert v.single_action_space.shape == (2,) and v.action_space.shape == (n, 2)
@@ -39,7 +40,7 @@ def test_vector_entry_point_matches_single_envs(env_id):
         o, _ = e.reset(seed=7 + i)
         np.testing.assert_array_equal(o, obs[i])
     rng = np.random.default_rng(0)
-    for k in range(60):
+    for _ in range(60):
         act = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
         obs, rew, term, trunc, info = v.step(act)
         for i, e in enumerate(singles):
@@ -84,8 +85,12 @@ def test_vector_infos_match_sync_vector_env(mode):
     autoreset envs, step infos with their masks, final_obs / final_info), with desynchronised
     episodes (env 1 is reset on its own after 3 steps)."""
     n, kw = 3, dict(randomization="wide", episode_steps=6)
-    native = gym.make_vec("gimbal_gym/Compensation-v0", n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kw)
-    sync = gym.make_vec("gimbal_gym/Compensation-v0", n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **kw)
+    native = gym.make_vec(
+        "gimbal_gym/Compensation-v0", n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kw
+    )
+    sync = gym.make_vec(
+        "gimbal_gym/Compensation-v0", n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **kw
+    )
 
     def same_reset(**kwargs):
         (o_n, i_n), (o_s, i_s) = native.reset(**kwargs), sync.reset(**kwargs)
@@ -118,7 +123,9 @@ def test_max_episode_steps_is_a_time_limit_in_the_vector_env():
         out_n, out_s = native.step(np.zeros((2, 2))), sync.step(np.zeros((2, 2)))
         for x, y in zip(out_n[:4], out_s[:4]):
             np.testing.assert_array_equal(x, y)
-    unlimited = gym.make_vec("gimbal_gym/Tracking-v0", 1, vectorization_mode="vector_entry_point", episode_steps=5, max_episode_steps=-1)
+    unlimited = gym.make_vec(
+        "gimbal_gym/Tracking-v0", 1, vectorization_mode="vector_entry_point", episode_steps=5, max_episode_steps=-1
+    )
     unlimited.reset(seed=0)
     assert [bool(unlimited.step(np.zeros((1, 2)))[3][0]) for _ in range(5)] == [False] * 4 + [True]  # -1: no limit
     with pytest.raises(ValueError, match="max_episode_steps"):
@@ -185,7 +192,7 @@ def test_same_step_final_obs_and_disabled_reset_mask():
     single = gg.envs.CompensationEnv(episode_steps=4)
     obs, _ = v.reset(seed=11)
     single.reset(seed=11)
-    for k in range(4):
+    for _ in range(4):
         obs, r, te, tr, info = v.step(np.zeros((3, 2), np.float32))
         o_single, *_ = single.step(np.zeros(2, np.float32))
     assert tr.all() and "final_obs" in info and info["_final_obs"].all()
@@ -230,7 +237,9 @@ def test_reward_terms_sum_and_observations_in_bounds(env_id):
     rng = np.random.default_rng(1)
     for _ in range(300):
         obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
-        assert r == pytest.approx(info["reward_tracking"] + info["reward_action"] + info["reward_smoothness"], abs=1e-12)
+        assert r == pytest.approx(
+            info["reward_tracking"] + info["reward_action"] + info["reward_smoothness"], abs=1e-12
+        )
         assert env.observation_space.contains(obs) and np.all(np.isfinite(obs))
         if trunc:
             break

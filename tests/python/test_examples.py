@@ -8,7 +8,6 @@ import subprocess
 import sys
 
 import numpy as np
-
 from gimbal_gym import bench
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -17,7 +16,12 @@ EXAMPLES = os.path.join(ROOT, "examples")
 
 def test_py_policy_example_beats_pid_on_set1(tmp_path):
     policy = f"py:{os.path.join(EXAMPLES, 'viscous_compensation_policy.py')}:ViscousCompensation"
-    assert bench.main(["--controllers", f"pid,{policy}", "--cases", "set1", "--out", str(tmp_path), "--no-plots", "--no-progress"]) == 0
+    assert (
+        bench.main(
+            ["--controllers", f"pid,{policy}", "--cases", "set1", "--out", str(tmp_path), "--no-plots", "--no-progress"]
+        )
+        == 0
+    )
     with open(tmp_path / "results.json", encoding="utf-8") as f:
         rows = json.load(f)["cases"]
     err = {(r["controller"], r["axis"]): r["mean_abs_error_deg"] for r in rows}
@@ -28,7 +32,16 @@ def test_py_policy_example_beats_pid_on_set1(tmp_path):
 
 def test_make_vec_training_loop_runs():
     out = subprocess.run(
-        [sys.executable, os.path.join(EXAMPLES, "train_linear_policy.py"), "--iterations", "2", "--num-envs", "8", "--steps", "100"],
+        [
+            sys.executable,
+            os.path.join(EXAMPLES, "train_linear_policy.py"),
+            "--iterations",
+            "2",
+            "--num-envs",
+            "8",
+            "--steps",
+            "100",
+        ],
         capture_output=True,
         text=True,
         timeout=300,
@@ -37,5 +50,10 @@ def test_make_vec_training_loop_runs():
     assert out.returncode == 0, out.stderr
     scores = [float(line.rsplit(" ", 1)[1]) for line in out.stdout.splitlines() if line.startswith("iteration")]
     assert len(scores) == 2 and np.all(np.isfinite(scores)), out.stdout
-    bad = subprocess.run([sys.executable, os.path.join(EXAMPLES, "train_linear_policy.py"), "--num-envs", "3"], capture_output=True, text=True, timeout=60)
+    bad = subprocess.run(
+        [sys.executable, os.path.join(EXAMPLES, "train_linear_policy.py"), "--num-envs", "3"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert bad.returncode == 2 and "even" in bad.stderr

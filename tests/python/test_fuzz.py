@@ -12,14 +12,13 @@ import json
 import math
 from typing import Any
 
+import gimbal_gym as gg
 import gymnasium as gym
 import numpy as np
 import pytest
+from gimbal_gym import controllers as ctl
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-import gimbal_gym as gg
-from gimbal_gym import controllers as ctl
 
 ALLOWED = (ValueError, TypeError, ArithmeticError)
 FUZZ = settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -32,7 +31,9 @@ leaves = st.one_of(
     st.sampled_from([0.0, -1.0, 1e-320, 1e308, -1e308, 1e-300, 0.5, 2.0, 1e6]),
     st.text(max_size=8),
 )
-json_like = st.recursive(leaves, lambda ch: st.lists(ch, max_size=4) | st.dictionaries(st.text(max_size=6), ch, max_size=4), max_leaves=12)
+json_like = st.recursive(
+    leaves, lambda ch: st.lists(ch, max_size=4) | st.dictionaries(st.text(max_size=6), ch, max_size=4), max_leaves=12
+)
 
 
 def paths(obj: Any, prefix: tuple = ()) -> list[tuple]:
@@ -120,14 +121,26 @@ def test_controllers_from_anything(data):
 
 
 @FUZZ
-@given(ref=st.one_of(json_like, mutated({"kind": "sine", "amplitude": 0.1, "freq_hz": 2.0}), mutated({"kind": "chirp", "amplitude": 0.1, "f0": 0.0, "f1": 20.0, "duration": 10.0})))
+@given(
+    ref=st.one_of(
+        json_like,
+        mutated({"kind": "sine", "amplitude": 0.1, "freq_hz": 2.0}),
+        mutated({"kind": "chirp", "amplitude": 0.1, "f0": 0.0, "f1": 20.0, "duration": 10.0}),
+    )
+)
 def test_references_from_anything(ref):
     out = allowed(gg.reference.evaluate, ref, np.linspace(0.0, 2.0, 5))
     if out is not None:
         assert all(np.all(np.isfinite(a)) for a in out)
 
 
-ENV_KW = {"episode_steps": 20, "reward": {"tracking": 1.0, "action": 0.01, "smoothness": 0.01}, "privileged": False, "action_scale": [0.5, 0.5], "regime": "paper"}
+ENV_KW = {
+    "episode_steps": 20,
+    "reward": {"tracking": 1.0, "action": 0.01, "smoothness": 0.01},
+    "privileged": False,
+    "action_scale": [0.5, 0.5],
+    "regime": "paper",
+}
 
 
 @FUZZ
@@ -147,6 +160,10 @@ def test_self_referential_configurations_are_refused():
     a.append(a)
     d: dict[str, Any] = {}
     d["pid"] = d
-    for fn, arg in ((gg.Params.from_dict, {"J_a": a}), (gg.RandomizationSpec.from_dict, {"params": d}), (lambda c: ctl.PID(c), d)):
+    for fn, arg in (
+        (gg.Params.from_dict, {"J_a": a}),
+        (gg.RandomizationSpec.from_dict, {"params": d}),
+        (lambda c: ctl.PID(c), d),
+    ):
         with pytest.raises(gg.InvalidConfigError, match="nested deeper"):
             fn(arg)

@@ -9,16 +9,20 @@ import os
 import subprocess
 import sys
 
+import gimbal_gym as gg
 import numpy as np
 import pytest
-
-import gimbal_gym as gg
 from gimbal_agents import identify_disturbance as idd
 from gimbal_gym.plantfile import apply_plant_file, load_plant_file
 
 EPS = np.finfo(np.float64).eps
-IDEAL_SENSORS = {"encoder_resolution": [0.0, 0.0], "gyro_noise": 0.0, "gyro_bias": [0.0, 0.0, 0.0],
-                 "gyro_cutoff_hz": 0.0, "accel_window": 1}
+IDEAL_SENSORS = {
+    "encoder_resolution": [0.0, 0.0],
+    "gyro_noise": 0.0,
+    "gyro_bias": [0.0, 0.0, 0.0],
+    "gyro_cutoff_hz": 0.0,
+    "accel_window": 1,
+}
 
 
 def known_polynomial() -> np.ndarray:
@@ -63,13 +67,15 @@ def test_regressors_are_the_rust_basis():
     cfg = gg.randomize.sample("none", 0)
     cfg["disturbance"]["polynomial"] = {"yaw": k[:, 0].tolist(), "pitch": k[:, 1].tolist()}
     p = gg.Plant(plant=cfg)
-    x = np.column_stack([rng.uniform(-0.7, 0.7, 20), rng.uniform(-3, 3, 20), rng.uniform(-0.3, 0.3, 20),
-                         rng.uniform(-3, 3, 20)])
+    x = np.column_stack(
+        [rng.uniform(-0.7, 0.7, 20), rng.uniform(-3, 3, 20), rng.uniform(-0.3, 0.3, 20), rng.uniform(-3, 3, 20)]
+    )
     rust = np.array([p.reset(state=xi)["disturbance"]["polynomial"] for xi in x])
     np.testing.assert_allclose(idd.regressors(x) @ k, rust, rtol=1e-13, atol=1e-13)
     # Eqns 18-19 in the basis
-    np.testing.assert_allclose(idd.regressors(x) @ idd.PAPER_COEFFICIENTS, gg.disturbance.paper_torques(x),
-                               rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(
+        idd.regressors(x) @ idd.PAPER_COEFFICIENTS, gg.disturbance.paper_torques(x), rtol=1e-13, atol=1e-15
+    )
     assert len(idd.BASIS) == 37 and idd.BASIS[0] == "theta_dot" and idd.BASIS[36] == "1"
     assert idd.BASIS[33] == "psi_dot^2*theta^2" and idd.BASIS[35] == "theta^2*theta_dot^2"  # k34, k36
 
@@ -107,8 +113,9 @@ def test_fig10_signals_are_the_ideal_inverses(paper_run):
         # open loop: the plant received u_d itself (nothing saturates on the default plant)
         np.testing.assert_array_equal(r.torque, r.u_d)
         # T_ma: the ideal inverse of the measured motion (encoders, filtered gyro, backward difference)
-        t_ma, _ = gg.dynamics.inverse(np.ascontiguousarray(r.measured), np.ascontiguousarray(r.measured_acc),
-                                      params=ideal)
+        t_ma, _ = gg.dynamics.inverse(
+            np.ascontiguousarray(r.measured), np.ascontiguousarray(r.measured_acc), params=ideal
+        )
         np.testing.assert_allclose(r.t_ma, t_ma, rtol=0, atol=1e-14)
         np.testing.assert_allclose(r.t_da, r.t_ma - r.torque, rtol=0, atol=1e-15)
         # the plant starts at the commanded initial state (a cosine starts displaced) and, open loop,
@@ -144,8 +151,10 @@ def test_known_polynomial_is_recovered_to_round_off():
     assert result["fit"]["cond"] < 1e4  # the joint fit: well conditioned (about 760)
     np.testing.assert_allclose(coefficients(result["coefficients"]), k, rtol=0, atol=1e-11)
     assert max(row["rel_error"] for a in idd.AXES for row in result["true_vs_fit"][a]) < 1e-9
-    assert all(result["held_out"][a]["model_error_rms"] < 1e-10 * result["held_out"][a]["true_disturbance_rms"]
-               for a in idd.AXES)
+    assert all(
+        result["held_out"][a]["model_error_rms"] < 1e-10 * result["held_out"][a]["true_disturbance_rms"]
+        for a in idd.AXES
+    )
     # the same plant's measured residual (ideal sensors, 1-sample difference) is not exact
     measured = idd.fit_runs(fitted, "measured")
     assert np.max(np.abs(measured.coefficients - k)) > 1e-3
@@ -235,7 +244,8 @@ def test_plant_files(tmp_path):
     sample = spec.sample(0)
     assert sample["m_a"] == 0.6 and sample["disturbance"]["paper_scale"] == 1.0  # only the params changed
     assert {k: v for k, v in sample.items() if k != "m_a"} == {
-        k: v for k, v in gg.randomize.sample("paper", 0).items() if k != "m_a"}
+        k: v for k, v in gg.randomize.sample("paper", 0).items() if k != "m_a"
+    }
 
     full = gg.randomize.sample("wide", 3)
     ff = tmp_path / "plant.json"
@@ -248,10 +258,14 @@ def test_plant_files(tmp_path):
     _, described = apply_plant_file(gg.RandomizationSpec.preset("paper"), str(ff))
     assert described["spec_replaces"] == ["disturbance.paper_scale"]
 
-    for content, problem in [("{not json", "is not JSON"), ("[1, 2]", "must hold a JSON object"),
-                             ('{"m_a": 0.6, "bogus": 1}', "bogus"), ('{"m_a": -1}', "m_a"),
-                             ('{"sensors": {"gyro_noise": "loud"}}', "sensors.gyro_noise"),
-                             ('{"disturbance": {"paper_scale": 1, "wind": 2}}', "disturbance.wind")]:
+    for content, problem in [
+        ("{not json", "is not JSON"),
+        ("[1, 2]", "must hold a JSON object"),
+        ('{"m_a": 0.6, "bogus": 1}', "bogus"),
+        ('{"m_a": -1}', "m_a"),
+        ('{"sensors": {"gyro_noise": "loud"}}', "sensors.gyro_noise"),
+        ('{"disturbance": {"paper_scale": 1, "wind": 2}}', "disturbance.wind"),
+    ]:
         bad = tmp_path / "bad.json"
         bad.write_text(content)
         with pytest.raises(ValueError, match=problem) as e:
@@ -323,9 +337,17 @@ def test_cli_bad_input(tmp_path, capsys):
         assert sorted(os.listdir(out)) == ["identification.json"]  # nothing partial
 
     zero = tmp_path / "zero.json"
-    zero.write_text(json.dumps([{"name": e.name, "reference": {"azimuth": gg.reference.sine(0.0, 2.0),
-                                                                "elevation": gg.reference.cosine(0.0, 2.0)}}
-                                for e in idd.PAPER_EXPERIMENTS]))
+    zero.write_text(
+        json.dumps(
+            [
+                {
+                    "name": e.name,
+                    "reference": {"azimuth": gg.reference.sine(0.0, 2.0), "elevation": gg.reference.cosine(0.0, 2.0)},
+                }
+                for e in idd.PAPER_EXPERIMENTS
+            ]
+        )
+    )
     fails(1, "no excitation", "--experiments", str(zero))
     blind = gg.randomize.sample("paper", 0)
     blind["sensors"]["encoder_resolution"] = [1.0, 1.0]  # 1 rad per count: the angles read 0 throughout
@@ -347,10 +369,30 @@ def test_cli_bad_input(tmp_path, capsys):
 def test_cli_process_exit_status(tmp_path):
     # The real process: a one-line error and status 1, no traceback.
     zero = tmp_path / "zero.json"
-    zero.write_text(json.dumps([{"name": "(1)", "reference": {"azimuth": gg.reference.sine(0.0, 2.0),
-                                                               "elevation": gg.reference.sine(0.0, 2.0)}}]))
-    p = subprocess.run([sys.executable, "-m", "gimbal_agents.identify_disturbance", "--out", str(tmp_path / "o"),
-                        "--experiments", str(zero)], capture_output=True, text=True, timeout=120)
+    zero.write_text(
+        json.dumps(
+            [
+                {
+                    "name": "(1)",
+                    "reference": {"azimuth": gg.reference.sine(0.0, 2.0), "elevation": gg.reference.sine(0.0, 2.0)},
+                }
+            ]
+        )
+    )
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gimbal_agents.identify_disturbance",
+            "--out",
+            str(tmp_path / "o"),
+            "--experiments",
+            str(zero),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 1 and p.stderr.strip().count("\n") == 0 and "Traceback" not in p.stderr
     assert "no excitation" in p.stderr
     assert not (tmp_path / "o" / "identification.json").exists()

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from gimbal_gym import metrics
 from gimbal_gym import reference as refs
 

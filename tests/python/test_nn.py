@@ -4,11 +4,10 @@ suite, and the Compensation-v0 policy."""
 import json
 import pickle
 
-import numpy as np
-import pytest
-
 import gimbal_gym as gg
 import gimbal_gym.envs  # noqa: F401
+import numpy as np
+import pytest
 from gimbal_gym import bench
 
 
@@ -35,7 +34,9 @@ def test_train_lm_and_adam_on_a_known_function():
     losses = [h["train_loss"] for h in rep["history"]]
     assert all(b < a for a, b in zip(losses, losses[1:]))
     assert np.sqrt(np.mean((m.predict(x) - y) ** 2)) < 0.02
-    m2, rep2 = gg.nn.train(gg.nn.MLP([2, 10, 1]), x, y, method="adam", options={"epochs": 100, "batch_size": 32, "lr": 0.01})
+    m2, rep2 = gg.nn.train(
+        gg.nn.MLP([2, 10, 1]), x, y, method="adam", options={"epochs": 100, "batch_size": 32, "lr": 0.01}
+    )
     assert rep2["best_val_loss"] < rep2["history"][0]["val_loss"]
     with pytest.raises(gg.InvalidConfigError):
         gg.nn.train(m, x, y, method="sgd")
@@ -74,7 +75,12 @@ def test_pid_mlp_beats_pid_on_the_reference_sets(trained, tmp_path):
     results, _ = bench.run_suite("paper", ["pid", f"pid+mlp:{trained}"], progress=False)
     rows = {(r["reference"], r["axis"], r["controller"]): r["mean_abs_error_deg"] for r in results["cases"]}
     assert hist["residual"] == "measured"
-    worse = [(s, a, rows[(s, a, "pid+mlp")], rows[(s, a, "pid")]) for s in ("set1", "set2", "set3", "set4", "set5") for a in ("azimuth", "elevation") if not rows[(s, a, "pid+mlp")] < rows[(s, a, "pid")]]
+    worse = [
+        (s, a, rows[(s, a, "pid+mlp")], rows[(s, a, "pid")])
+        for s in ("set1", "set2", "set3", "set4", "set5")
+        for a in ("azimuth", "elevation")
+        if not rows[(s, a, "pid+mlp")] < rows[(s, a, "pid")]
+    ]
     # the paper: "NN-based controller is always better than the cascaded PID"
     assert not worse, worse
 
@@ -83,6 +89,7 @@ def test_compensator_policy_for_the_env(trained):
     mlp = gg.nn.load(trained)
     env = gg.envs.CompensationEnv(reference={"fixed": gg.reference.paper_set(1)}, episode_steps=1000)
     pol = gg.nn.CompensatorPolicy(mlp, env.action_scale)
+
     def run(policy):
         obs, _ = env.reset(seed=0)
         total = 0.0
@@ -90,6 +97,7 @@ def test_compensator_policy_for_the_env(trained):
             obs, r, _, trunc, info = env.step(policy(obs))
             total += info["reward_tracking"]
         return total
+
     zero = run(lambda o: np.zeros(2, np.float32))
     comp = run(pol)
     assert comp > zero  # less tracking error than the bare PID (the tracking reward term)

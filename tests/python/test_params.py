@@ -3,12 +3,24 @@
 import json
 import pickle
 
+import gimbal_gym as gg
 import numpy as np
 import pytest
 
-import gimbal_gym as gg
-
-KEYS = {"m_a", "m_m", "J_a", "J_m", "r_Ga_a", "r_Gm_m", "r_m_a", "r_a_b", "g", "motor_yaw", "motor_pitch", "field_of_regard"}
+KEYS = {
+    "m_a",
+    "m_m",
+    "J_a",
+    "J_m",
+    "r_Ga_a",
+    "r_Gm_m",
+    "r_m_a",
+    "r_a_b",
+    "g",
+    "motor_yaw",
+    "motor_pitch",
+    "field_of_regard",
+}
 
 
 def test_defaults_are_the_paper_tables():

@@ -3,10 +3,9 @@
 import json
 import pickle
 
+import gimbal_gym as gg
 import numpy as np
 import pytest
-
-import gimbal_gym as gg
 
 PARAM_KEYS = set(gg.Params.default().to_dict())
 
@@ -66,8 +65,30 @@ def test_paper_torques_formula_and_shapes(rng):
     d = gg.disturbance.paper_torques(x)
     assert d.shape == (50, 2)
     p, pd, t, td = x.T
-    t_da = -0.08 * td - 0.01 * t - 0.02 * t**2 - 0.2 * pd - 0.01 * p - 0.01 * t * p - 0.02 * t**3 - 0.1 * t * p**2 - 0.05 * p * t**2 - 0.00045
-    t_dm = -0.08 * td - 0.05 * t - 0.08 * t**2 - 0.02 * pd - 0.01 * p - 0.02 * p**2 - 0.03 * t * p - 0.02 * t * p**2 - 0.02 * p * t**2 - 0.00045
+    t_da = (
+        -0.08 * td
+        - 0.01 * t
+        - 0.02 * t**2
+        - 0.2 * pd
+        - 0.01 * p
+        - 0.01 * t * p
+        - 0.02 * t**3
+        - 0.1 * t * p**2
+        - 0.05 * p * t**2
+        - 0.00045
+    )
+    t_dm = (
+        -0.08 * td
+        - 0.05 * t
+        - 0.08 * t**2
+        - 0.02 * pd
+        - 0.01 * p
+        - 0.02 * p**2
+        - 0.03 * t * p
+        - 0.02 * t * p**2
+        - 0.02 * p * t**2
+        - 0.00045
+    )
     np.testing.assert_allclose(d, np.stack([t_da, t_dm], axis=1), rtol=1e-13, atol=1e-16)
     assert gg.disturbance.paper_torques(x[0]).shape == (2,)
     with pytest.raises(gg.NonFiniteError):
@@ -78,7 +99,13 @@ def ideal_plant(**changes):
     plant = gg.randomize.sample("none", 0)
     plant.update({k: v for k, v in gg.Params.default().ideal().to_dict().items()})
     plant["actuator"]["actuation"] = "ideal_torque"
-    plant["sensors"] = {"encoder_resolution": [0, 0], "gyro_noise": 0, "gyro_bias": [0, 0, 0], "gyro_cutoff_hz": 0, "accel_window": 1}
+    plant["sensors"] = {
+        "encoder_resolution": [0, 0],
+        "gyro_noise": 0,
+        "gyro_bias": [0, 0, 0],
+        "gyro_cutoff_hz": 0,
+        "accel_window": 1,
+    }
     for k, v in changes.items():
         plant[k] = v
     return gg.Plant(plant=plant)
@@ -91,7 +118,19 @@ def test_plant_signals_and_residual_on_ideal_plant():
     for k in range(200):
         s = plant.step([0.02 * np.sin(0.01 * k), 0.01])
         np.testing.assert_allclose(s["delta_u_true"], 0.0, atol=1e-12)
-    assert set(s) >= {"state", "qdd", "current", "voltage", "torque", "disturbance", "measured", "base", "delta_u_true", "delta_u_measured", "reactions"}
+    assert set(s) >= {
+        "state",
+        "qdd",
+        "current",
+        "voltage",
+        "torque",
+        "disturbance",
+        "measured",
+        "base",
+        "delta_u_true",
+        "delta_u_measured",
+        "reactions",
+    }
     assert s["t"] == pytest.approx(0.2)
 
 
@@ -108,7 +147,9 @@ def test_paper_plant_falls_short_open_loop():
     plant = gg.Plant(spec="paper")
     amp, w, dt = np.radians(5), 2 * np.pi, 1e-3
     t = np.arange(3000) * dt
-    ref = np.stack([amp * np.sin(w * t), amp * w * np.cos(w * t), amp * np.cos(w * t), -amp * w * np.sin(w * t)], axis=1)
+    ref = np.stack(
+        [amp * np.sin(w * t), amp * w * np.cos(w * t), amp * np.cos(w * t), -amp * w * np.sin(w * t)], axis=1
+    )
     qdd = np.stack([-amp * w * w * np.sin(w * t), -amp * w * w * np.cos(w * t)], axis=1)
     u, _ = gg.dynamics.inverse(ref, qdd, params=gg.Params.default().ideal())
     plant.reset(ref[0])

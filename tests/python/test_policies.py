@@ -4,10 +4,9 @@ bitwise, user policies load from a module or a file, and bad specs fail with cle
 import sys
 import textwrap
 
+import gimbal_gym as gg
 import numpy as np
 import pytest
-
-import gimbal_gym as gg
 from gimbal_gym import bench, policies
 
 SPEC = gg.RandomizationSpec.preset("wide")
@@ -70,7 +69,12 @@ def test_py_callable_from_module_and_file(tmp_path, monkeypatch):
     )
     (tmp_path / "my_policy_mod.py").write_text(src)
     monkeypatch.syspath_prepend(str(tmp_path))
-    res, _ = bench.run_suite("paper", ["pid", "py:my_policy_mod:zero", f"py:{tmp_path / 'my_policy_mod.py'}:Small"], cases=["set1"], progress=False)
+    res, _ = bench.run_suite(
+        "paper",
+        ["pid", "py:my_policy_mod:zero", f"py:{tmp_path / 'my_policy_mod.py'}:Small"],
+        cases=["set1"],
+        progress=False,
+    )
     assert res["controllers"] == ["pid", "py:zero", "py:Small"]
     rows = {(r["controller"], r["axis"]): r["mean_abs_error_deg"] for r in res["cases"]}
     for axis in bench.AXES:
@@ -122,7 +126,9 @@ def test_runner_names():
 def test_user_policy_errors_are_value_errors(tmp_path, monkeypatch):
     (tmp_path / "pol_args.py").write_text("class NeedsArgs:\n    def __init__(self, k):\n        self.k = k\n")
     (tmp_path / "pol_boom.py").write_text("raise RuntimeError('boom at import')\n")
-    (tmp_path / "pol_kw.py").write_text("import numpy as np\nclass P:\n    env_kwargs = {'no_such_arg': 1}\n    def __call__(self, obs):\n        return np.zeros(2)\n")
+    (tmp_path / "pol_kw.py").write_text(
+        "import numpy as np\nclass P:\n    env_kwargs = {'no_such_arg': 1}\n    def __call__(self, obs):\n        return np.zeros(2)\n"
+    )
     (tmp_path / "pol_raise.py").write_text("def f(obs):\n    raise KeyError('inside')\n")
     monkeypatch.chdir(tmp_path)  # modules in the current directory import as with `python -m`
     with pytest.raises(ValueError, match="without arguments"):

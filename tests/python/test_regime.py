@@ -3,11 +3,10 @@
 
 from __future__ import annotations
 
+import gimbal_gym as gg
 import gymnasium as gym
 import numpy as np
 import pytest
-
-import gimbal_gym as gg
 from gimbal_gym import controllers as ctl
 from gimbal_gym import reference
 
@@ -94,7 +93,11 @@ def test_tune_reproduces_the_shipped_paper_presets():
     shipped presets exactly."""
     pid = ctl.tune("pid", 1500, regime="paper")["config"]  # 8 starts, about 2 minutes
     paper = ctl.preset("pid", "paper")
-    assert {k: pid[k] for k in ("azimuth", "elevation", "feedforward")} == {k: paper[k] for k in ("azimuth", "elevation", "feedforward")}
+    assert {k: pid[k] for k in ("azimuth", "elevation", "feedforward")} == {
+        k: paper[k] for k in ("azimuth", "elevation", "feedforward")
+    }
     adrc = ctl.tune("adrc", 300, regime="paper")["config"]
     shipped = ctl.preset("adrc", "paper")
-    assert {k: adrc[k] for k in ("azimuth", "elevation", "feedforward")} == {k: shipped[k] for k in ("azimuth", "elevation", "feedforward")}
+    assert {k: adrc[k] for k in ("azimuth", "elevation", "feedforward")} == {
+        k: shipped[k] for k in ("azimuth", "elevation", "feedforward")
+    }

@@ -1,9 +1,8 @@
 """One regression test per bug found in review, named after it."""
 
+import gimbal_gym as gg
 import numpy as np
 import pytest
-
-import gimbal_gym as gg
 
 
 def test_params_json_array_is_not_positional_fields():
@@ -61,7 +60,14 @@ def test_quasi_static_simulate_records_the_applied_acceleration():
 def test_lm_options_that_cannot_end_are_refused():
     rng = np.random.default_rng(0)
     x, y = rng.random((60, 6)), rng.random((60, 2))
-    for bad in ({"mu": 0.0}, {"mu_inc": 1.0}, {"mu_inc": 0.5}, {"mu_dec": 1.0}, {"mu_max": float("inf")}, {"val_fraction": -0.5}):
+    for bad in (
+        {"mu": 0.0},
+        {"mu_inc": 1.0},
+        {"mu_inc": 0.5},
+        {"mu_dec": 1.0},
+        {"mu_max": float("inf")},
+        {"val_fraction": -0.5},
+    ):
         field = next(iter(bad))
         with pytest.raises(ValueError, match=field):  # InvalidConfigError (NonFiniteError for inf)
             gg.nn.train(gg.nn.MLP([6, 5, 2]), x, y, options={**bad, "max_iter": 3})
@@ -109,7 +115,11 @@ def test_thread_and_env_counts_are_bounded():
 def test_cli_numbers_are_checked_by_argparse(capsys):
     from gimbal_gym import bench, demo
 
-    for argv in (["--suite", "throughput", "--seconds", "nan"], ["--suite", "throughput", "--seconds", "0"], ["--suite", "throughput", "--seconds", "inf"]):
+    for argv in (
+        ["--suite", "throughput", "--seconds", "nan"],
+        ["--suite", "throughput", "--seconds", "0"],
+        ["--suite", "throughput", "--seconds", "inf"],
+    ):
         with pytest.raises(SystemExit) as e:
             bench.main(argv)
         assert e.value.code == 2 and "--seconds" in capsys.readouterr().err
@@ -123,7 +133,11 @@ def test_cli_numbers_are_checked_by_argparse(capsys):
 
 def test_references_out_of_range_are_refused_or_named():
     t = np.linspace(0, 1, 11)
-    for bad, field in ((gg.reference.sine(0.1, 1e200), "freq_hz"), (gg.reference.sine(1e300, 1.0), "amplitude"), (gg.reference.pulse(0.1, 1.0, 0.5, rise=1e-300), "rise")):
+    for bad, field in (
+        (gg.reference.sine(0.1, 1e200), "freq_hz"),
+        (gg.reference.sine(1e300, 1.0), "amplitude"),
+        (gg.reference.pulse(0.1, 1.0, 0.5, rise=1e-300), "rise"),
+    ):
         with pytest.raises(gg.InvalidConfigError, match=field):
             gg.reference.evaluate(bad, t)
     with pytest.raises(gg.NonFiniteError, match=r"t\[0\]"):
@@ -140,7 +154,11 @@ def test_reward_weights_are_bounded():
 def test_partial_controller_config_keeps_the_other_gains():
     full = gg.controllers.PID().config
     c = gg.controllers.PID({"azimuth": {"kp": 1.0}}).config
-    assert c["azimuth"]["kp"] == 1.0 and c["azimuth"]["kv"] == full["azimuth"]["kv"] and c["elevation"] == full["elevation"]
+    assert (
+        c["azimuth"]["kp"] == 1.0
+        and c["azimuth"]["kv"] == full["azimuth"]["kv"]
+        and c["elevation"] == full["elevation"]
+    )
 
 
 def test_bad_json_env_arguments_name_the_argument():
@@ -170,7 +188,10 @@ def test_second_round_small_checks():
     c = gg.controllers.PID()
     with pytest.raises(gg.NonFiniteError, match="t"):
         c.step(np.zeros((2, 3)), {"angles": [0.0, 0.0], "rates": [0.0, 0.0], "acc": [0.0, 0.0]}, float("nan"))
-    for field, dist in (("sensors.gyro_noise", {"sensors": {"gyro_noise": {"fixed": -1.0}}}), ("disturbance.sigma0", {"disturbance": {"sigma0": {"fixed": -100.0}}})):
+    for field, dist in (
+        ("sensors.gyro_noise", {"sensors": {"gyro_noise": {"fixed": -1.0}}}),
+        ("disturbance.sigma0", {"disturbance": {"sigma0": {"fixed": -100.0}}}),
+    ):
         with pytest.raises(gg.InvalidConfigError, match=field):
             gg.randomize.RandomizationSpec.from_json(__import__("json").dumps(dist))
     pytest.importorskip("stable_baselines3")
@@ -181,7 +202,9 @@ def test_second_round_small_checks():
 def test_long_references_are_accepted():
     """The angle bound applies to angles only: periods and durations may be long."""
     t = np.array([0.0, 150.0])
-    gg.reference.evaluate({"kind": "chirp", "amplitude": 0.05, "f0": 0.1, "f1": 1.0, "duration": 600.0, "cosine": False}, t)
+    gg.reference.evaluate(
+        {"kind": "chirp", "amplitude": 0.05, "f0": 0.1, "f1": 1.0, "duration": 600.0, "cosine": False}, t
+    )
     gg.reference.evaluate(gg.reference.pulse(0.05, 300.0, 0.5), t)
 
 
@@ -268,7 +291,13 @@ def test_extreme_control_periods_and_run_lengths_are_errors_not_aborts():
         bad = {**spec, "nominal": {**spec["nominal"], "options": {**spec["nominal"]["options"], "control_dt": dt}}}
         with pytest.raises(gg.InvalidConfigError, match="control_dt"):
             gg.RandomizationSpec.from_dict(bad)
-    fine = {**spec, "nominal": {**spec["nominal"], "options": {**spec["nominal"]["options"], "control_dt": 1e-6, "physics_dt": 1e-6}}}
+    fine = {
+        **spec,
+        "nominal": {
+            **spec["nominal"],
+            "options": {**spec["nominal"]["options"], "control_dt": 1e-6, "physics_dt": 1e-6},
+        },
+    }
     with pytest.raises(gg.InvalidConfigError, match="duration"):
         ctl.run(ctl.PID({"dt": 1e-6}), reference.paper_set(1), 1e5, spec=gg.RandomizationSpec.from_dict(fine))
 
@@ -282,7 +311,13 @@ def test_non_finite_controller_output_truncates_as_diverged():
     results = []
     for threads in (1, 2):
         kw = {"controller": {"azimuth": {"kv": 1e308, "kd": 1e308}}, "randomization": "wide"}
-        venv = gym.make_vec("gimbal_gym/Compensation-v0", num_envs=80, vectorization_mode="vector_entry_point", num_threads=threads, **kw)
+        venv = gym.make_vec(
+            "gimbal_gym/Compensation-v0",
+            num_envs=80,
+            vectorization_mode="vector_entry_point",
+            num_threads=threads,
+            **kw,
+        )
         obs, _ = venv.reset(seed=1)
         diverged = np.zeros(80, dtype=bool)
         trace = [obs.copy()]
@@ -303,7 +338,13 @@ def test_failed_batch_step_leaves_every_env_as_it_was():
     import gymnasium as gym
 
     def make():
-        v = gym.make_vec("gimbal_gym/Compensation-v0", num_envs=70, vectorization_mode="vector_entry_point", num_threads=2, episode_steps=5)
+        v = gym.make_vec(
+            "gimbal_gym/Compensation-v0",
+            num_envs=70,
+            vectorization_mode="vector_entry_point",
+            num_threads=2,
+            episode_steps=5,
+        )
         v.reset(seed=3)
         return v
 
@@ -328,7 +369,9 @@ def test_second_thread_reading_a_vector_env_while_it_steps():
     import gymnasium as gym
 
     def rollout(with_reader: bool) -> np.ndarray:
-        v = gym.make_vec("gimbal_gym/Compensation-v0", num_envs=256, vectorization_mode="vector_entry_point", num_threads=2)
+        v = gym.make_vec(
+            "gimbal_gym/Compensation-v0", num_envs=256, vectorization_mode="vector_entry_point", num_threads=2
+        )
         v.reset(seed=4)
         stop = threading.Event()
         errors: list[BaseException] = []
@@ -390,11 +433,17 @@ def test_metrics_refuse_degenerate_input():
         gg.metrics.percent_decrease(1e-320, 1.0)
     t = np.linspace(0.0, 1.0, 200)
     with pytest.raises(gg.NonFiniteError, match=r"y\[3"):
-        gg.metrics.frequency_response(t, np.where(np.arange(200) == 3, np.nan, 0.0), {"kind": "sine", "amplitude": 0.1, "freq_hz": 5.0})
+        gg.metrics.frequency_response(
+            t, np.where(np.arange(200) == 3, np.nan, 0.0), {"kind": "sine", "amplitude": 0.1, "freq_hz": 5.0}
+        )
     with pytest.raises(gg.InvalidConfigError, match="degenerate"):
-        gg.metrics.frequency_response(t, 1e300 * np.sin(10 * np.pi * t), {"kind": "sine", "amplitude": 1e-300, "freq_hz": 5.0})
+        gg.metrics.frequency_response(
+            t, 1e300 * np.sin(10 * np.pi * t), {"kind": "sine", "amplitude": 1e-300, "freq_hz": 5.0}
+        )
     # a huge but finite response is fitted, not overflowed
-    fr = gg.metrics.frequency_response(t, 1e200 * np.sin(10 * np.pi * t), {"kind": "sine", "amplitude": 1e200, "freq_hz": 5.0})
+    fr = gg.metrics.frequency_response(
+        t, 1e200 * np.sin(10 * np.pi * t), {"kind": "sine", "amplitude": 1e200, "freq_hz": 5.0}
+    )
     assert np.allclose(fr["gain"], 1.0, rtol=1e-6)
 
 

@@ -8,10 +8,9 @@ import os
 import subprocess
 import sys
 
+import gimbal_gym as gg
 import numpy as np
 import pytest
-
-import gimbal_gym as gg
 from gimbal_gym import experiments
 from gimbal_gym.experiments import examples, measures, model, report, training
 from gimbal_gym.experiments.context import Progress

@@ -2,13 +2,12 @@
 documented exceptions; nothing panics (a Rust panic would surface as a BaseException) and no NaN
 comes out."""
 
+import gimbal_gym as gg
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
-
-import gimbal_gym as gg
 
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 finite_big = st.floats(min_value=-1e200, max_value=1e200, allow_nan=False)
@@ -26,7 +25,9 @@ def check(fn, *args, **kwargs):
 
 @settings(max_examples=300, deadline=None)
 @given(
-    state=hnp.arrays(np.float64, st.sampled_from([(4,), (3, 4), (0, 4), (4, 1)]), elements=st.one_of(floats, finite_big)),
+    state=hnp.arrays(
+        np.float64, st.sampled_from([(4,), (3, 4), (0, 4), (4, 1)]), elements=st.one_of(floats, finite_big)
+    ),
     u=hnp.arrays(np.float64, st.sampled_from([(2,), (3, 2), (0, 2)]), elements=st.one_of(floats, finite_big)),
     omega=hnp.arrays(np.float64, (3,), elements=st.one_of(floats, finite_big)),
     model=st.sampled_from(["consistent", "paper"]),

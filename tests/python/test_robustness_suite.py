@@ -4,10 +4,9 @@ seeds, and the CLI writes the JSON and plots."""
 
 import json
 
+import gimbal_gym as gg
 import numpy as np
 import pytest
-
-import gimbal_gym as gg
 from gimbal_gym import robustness
 
 BASE = gg.RandomizationSpec.preset("paper")
@@ -79,7 +78,13 @@ def test_sweeps_reject_bad_values():
 
 
 def test_robustness_is_deterministic_and_uses_the_held_out_plants():
-    kw = dict(plants=2, heldout_seed=900_000, sweeps=[("cog_offset_mm", (0.0, 5.0)), ("disturbance_scale", (0.0, 2.0))], cases=["set1"], progress=False)
+    kw = dict(
+        plants=2,
+        heldout_seed=900_000,
+        sweeps=[("cog_offset_mm", (0.0, 5.0)), ("disturbance_scale", (0.0, 2.0))],
+        cases=["set1"],
+        progress=False,
+    )
     a = robustness.run_robustness(["pid", "inverse"], "wide", **kw)
     b = robustness.run_robustness(["pid", "inverse"], "wide", **kw)
     assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
@@ -101,17 +106,48 @@ def test_robustness_is_deterministic_and_uses_the_held_out_plants():
 def test_cli_writes_json_and_plots(tmp_path):
     from gimbal_gym import bench
 
-    args = ["--suite", "robustness", "--controllers", "pid", "--plants", "1", "--sweep", "friction_scale=0.5,2", "--cases", "set1", "--out", str(tmp_path), "--no-progress"]
+    args = [
+        "--suite",
+        "robustness",
+        "--controllers",
+        "pid",
+        "--plants",
+        "1",
+        "--sweep",
+        "friction_scale=0.5,2",
+        "--cases",
+        "set1",
+        "--out",
+        str(tmp_path),
+        "--no-progress",
+    ]
     assert bench.main(args) == 0
     res = json.loads((tmp_path / "robustness.json").read_text())
     assert set(res["sweeps"]) == {"friction_scale"} and res["heldout"]["seeds"] == [900_000]
     assert (tmp_path / "robustness_friction_scale.png").stat().st_size > 1000
     assert (tmp_path / "robustness_heldout.png").stat().st_size > 1000
-    assert bench.main(["--suite", "robustness", "--controllers", "pid", "--sweep", "nope", "--out", str(tmp_path), "--no-progress"]) == 2
+    assert (
+        bench.main(
+            [
+                "--suite",
+                "robustness",
+                "--controllers",
+                "pid",
+                "--sweep",
+                "nope",
+                "--out",
+                str(tmp_path),
+                "--no-progress",
+            ]
+        )
+        == 2
+    )
 
 
 def test_a_sweep_point_with_a_diverged_run_has_no_mean():
-    res = robustness.run_robustness(["pid"], plants=0, sweeps=[("base_rate_rms", (0.0, 34.0))], cases=["set1", "set3", "set5"], progress=False)
+    res = robustness.run_robustness(
+        ["pid"], plants=0, sweeps=[("base_rate_rms", (0.0, 34.0))], cases=["set1", "set3", "set5"], progress=False
+    )
     sw = res["sweeps"]["base_rate_rms"]
     div = sw["curves"]["pid"]["diverged_runs"]
     assert div["0.0"] == 0 and div["34.0"] >= 1

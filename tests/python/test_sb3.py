@@ -5,11 +5,10 @@ import numpy as np
 import pytest
 
 sb3 = pytest.importorskip("stable_baselines3")
-from stable_baselines3.common.env_checker import check_env as sb3_check_env  # noqa: E402
-from stable_baselines3.common.evaluation import evaluate_policy  # noqa: E402
-
 import gimbal_gym as gg  # noqa: E402
 from gimbal_gym.sb3 import make_vec_env  # noqa: E402
+from stable_baselines3.common.env_checker import check_env as sb3_check_env  # noqa: E402
+from stable_baselines3.common.evaluation import evaluate_policy  # noqa: E402
 
 IDS = ["gimbal_gym/Compensation-v0", "gimbal_gym/Tracking-v0", "gimbal_gym/Stabilization-v0"]
 
@@ -28,7 +27,7 @@ def test_vec_env_adapter_semantics():
     single = gg.envs.CompensationEnv(episode_steps=4)
     o, _ = single.reset(seed=6)
     np.testing.assert_array_equal(obs[1], o)  # env i seeded seed + i
-    for k in range(4):
+    for _ in range(4):
         obs, rew, dones, infos = venv.step(np.zeros((3, 2), np.float32))
         o, r, _, trunc, _ = single.step(np.zeros(2, np.float32))
         assert rew[1] == pytest.approx(r)
@@ -77,7 +76,7 @@ def test_vec_env_adapter_matches_dummy_vec_env():
             same_info(native.reset_infos[i], dummy.reset_infos[i])
     # per-env methods act on the selected envs only
     before = native.get_attr("plant")
-    (obs0, info0), = native.env_method("reset", indices=[0], seed=123)
+    ((obs0, info0),) = native.env_method("reset", indices=[0], seed=123)
     o_single, i_single = gym.make(env_id, **kw).reset(seed=123)
     np.testing.assert_array_equal(obs0, o_single)
     same_info(info0, i_single)

@@ -14,8 +14,16 @@ from gimbal_agents import sb3_train  # noqa: E402
 from gimbal_gym import bench, policies, robustness  # noqa: E402
 
 TINY = {
-    "ppo": {"n_envs": 4, "env_kwargs": {"episode_steps": 200}, "algo_kwargs": {"n_steps": 64, "batch_size": 128, "n_epochs": 2}},
-    "sac": {"n_envs": 2, "env_kwargs": {"episode_steps": 200}, "algo_kwargs": {"learning_starts": 100, "buffer_size": 5000, "batch_size": 64}},
+    "ppo": {
+        "n_envs": 4,
+        "env_kwargs": {"episode_steps": 200},
+        "algo_kwargs": {"n_steps": 64, "batch_size": 128, "n_epochs": 2},
+    },
+    "sac": {
+        "n_envs": 2,
+        "env_kwargs": {"episode_steps": 200},
+        "algo_kwargs": {"learning_starts": 100, "buffer_size": 5000, "batch_size": 64},
+    },
 }
 
 
@@ -23,7 +31,23 @@ TINY = {
 def run_dir(request, tmp_path_factory):
     algo = request.param
     out = tmp_path_factory.mktemp(algo)
-    args = ["--algo", algo, "--timesteps", "800", "--seed", "1", "--out", str(out), "--randomization", "wide", "--hyperparams", json.dumps(TINY[algo]), "--checkpoint-every", "400", "--no-progress"]
+    args = [
+        "--algo",
+        algo,
+        "--timesteps",
+        "800",
+        "--seed",
+        "1",
+        "--out",
+        str(out),
+        "--randomization",
+        "wide",
+        "--hyperparams",
+        json.dumps(TINY[algo]),
+        "--checkpoint-every",
+        "400",
+        "--no-progress",
+    ]
     assert sb3_train.main(args) == 0
     return algo, out
 
@@ -60,7 +84,11 @@ def test_reload_and_evaluate_in_the_suite(run_dir):
     assert json.loads((out / "meta.json").read_text())["obs_normalization"] == "obs_normalization.json"
     assert isinstance(runner.policy, policies.NormalizedPolicy)
     obs = np.linspace(-1, 1, 16).astype(np.float32)
-    seen = np.clip((obs - np.array(stats["mean"])) / np.sqrt(np.array(stats["var"]) + stats["epsilon"]), -stats["clip_obs"], stats["clip_obs"]).astype(np.float32)
+    seen = np.clip(
+        (obs - np.array(stats["mean"])) / np.sqrt(np.array(stats["var"]) + stats["epsilon"]),
+        -stats["clip_obs"],
+        stats["clip_obs"],
+    ).astype(np.float32)
     assert not np.allclose(seen, obs)
     np.testing.assert_array_equal(runner.act(obs), model.predict(seen, deterministic=True)[0].astype(np.float64))
     res, _ = bench.run_suite("paper", ["pid", f"sb3:{out / 'model.zip'}"], cases=["set1", "set5"], progress=False)
@@ -69,8 +97,17 @@ def test_reload_and_evaluate_in_the_suite(run_dir):
     rows = [r for r in res["cases"] if r["controller"] == name]
     assert len(rows) == 4 and all(np.isfinite(r["mean_abs_error_deg"]) for r in rows)
     again, _ = bench.run_suite("paper", [f"sb3:{out / 'model.zip'}"], cases=["set1"], progress=False)
-    assert [r["mean_abs_error_deg"] for r in again["cases"]] == [r["mean_abs_error_deg"] for r in rows if r["reference"] == "set1"]
-    rob = robustness.run_robustness([f"sb3:{out / 'model.zip'}"], "wide", plants=1, sweeps=[("friction_scale", (1.0,))], cases=["set1"], progress=False)
+    assert [r["mean_abs_error_deg"] for r in again["cases"]] == [
+        r["mean_abs_error_deg"] for r in rows if r["reference"] == "set1"
+    ]
+    rob = robustness.run_robustness(
+        [f"sb3:{out / 'model.zip'}"],
+        "wide",
+        plants=1,
+        sweeps=[("friction_scale", (1.0,))],
+        cases=["set1"],
+        progress=False,
+    )
     assert rob["controllers"] == [name] and len(rob["heldout"]["rows"]) == 2
 
 
@@ -91,7 +128,15 @@ def test_retraining_without_normalization_drops_stale_statistics(tmp_path):
     assert meta["obs_normalization"] is None and not (tmp_path / "obs_normalization.json").exists()
     runner = policies.load_runner(f"sb3:{tmp_path / 'model.zip'}")
     assert not isinstance(runner.policy, policies.NormalizedPolicy)
-    meta_hp = sb3_train.train("ppo", "gimbal_gym/Compensation-v0", 256, 0, str(tmp_path / "b"), hyperparams={**hp, "env_kwargs": {"episode_steps": 100, "randomization": "wide"}}, progress=False)
+    meta_hp = sb3_train.train(
+        "ppo",
+        "gimbal_gym/Compensation-v0",
+        256,
+        0,
+        str(tmp_path / "b"),
+        hyperparams={**hp, "env_kwargs": {"episode_steps": 100, "randomization": "wide"}},
+        progress=False,
+    )
     assert meta_hp["randomization"] == "wide"  # recorded from the recipe's env kwargs
 
 
@@ -100,7 +145,10 @@ def test_recipes_and_errors(tmp_path, capsys):
         r = sb3_train.recipe(algo)
         assert {"n_envs", "env_kwargs", "algo_kwargs", "policy_kwargs", "description"} <= set(r)
     merged = sb3_train.merge(sb3_train.recipe("ppo"), {"algo_kwargs": {"learning_rate": 1e-4}})
-    assert merged["algo_kwargs"]["learning_rate"] == 1e-4 and merged["algo_kwargs"]["n_steps"] == sb3_train.recipe("ppo")["algo_kwargs"]["n_steps"]
+    assert (
+        merged["algo_kwargs"]["learning_rate"] == 1e-4
+        and merged["algo_kwargs"]["n_steps"] == sb3_train.recipe("ppo")["algo_kwargs"]["n_steps"]
+    )
     with pytest.raises(ValueError, match="unknown section"):
         sb3_train.merge(sb3_train.recipe("ppo"), {"lr": 1})
     base = ["--timesteps", "10", "--out", str(tmp_path / "x"), "--no-progress"]
@@ -108,7 +156,9 @@ def test_recipes_and_errors(tmp_path, capsys):
     assert "not a gimbal_gym environment" in capsys.readouterr().err
     assert sb3_train.main(["--algo", "ppo", "--hyperparams", "{not json", *base]) == 2
     assert "not valid JSON" in capsys.readouterr().err
-    assert sb3_train.main(["--algo", "ppo", "--hyperparams", '{"policy_kwargs": {"activation_fn": "gelu2"}}', *base]) == 2
+    assert (
+        sb3_train.main(["--algo", "ppo", "--hyperparams", '{"policy_kwargs": {"activation_fn": "gelu2"}}', *base]) == 2
+    )
     assert "activation_fn" in capsys.readouterr().err
     assert sb3_train.main(["--algo", "ppo", "--randomization", "nonexistent_preset", *base]) == 2
     assert "nonexistent_preset" in capsys.readouterr().err
@@ -117,7 +167,9 @@ def test_recipes_and_errors(tmp_path, capsys):
 def test_log_tracking_reward_wrapper(tmp_path):
     import gimbal_gym as gg
 
-    venv = sb3_train.LogTrackingReward(gg.sb3.make_vec_env("gimbal_gym/Compensation-v0", n_envs=2, seed=3, episode_steps=20), 0.01, 1.0)
+    venv = sb3_train.LogTrackingReward(
+        gg.sb3.make_vec_env("gimbal_gym/Compensation-v0", n_envs=2, seed=3, episode_steps=20), 0.01, 1.0
+    )
     venv.reset()
     a = np.array([[0.1, -0.1], [0.0, 0.2]], np.float32)
     for _ in range(3):
@@ -128,5 +180,13 @@ def test_log_tracking_reward_wrapper(tmp_path):
         expected = -np.log1p(err_sq / 0.01**2) + info["reward_action"] + info["reward_smoothness"]
         assert rew[i] == pytest.approx(expected, rel=1e-6)
     with pytest.raises(ValueError, match="log_tracking_reward"):
-        sb3_train.train("ppo", "gimbal_gym/Compensation-v0", 10, 0, str(tmp_path / "run"), hyperparams={"log_tracking_reward": -1}, progress=False)
+        sb3_train.train(
+            "ppo",
+            "gimbal_gym/Compensation-v0",
+            10,
+            0,
+            str(tmp_path / "run"),
+            hyperparams={"log_tracking_reward": -1},
+            progress=False,
+        )
     assert not (tmp_path / "run").exists()  # refused before anything is written

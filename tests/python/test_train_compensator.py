@@ -10,14 +10,12 @@ import json
 import math
 import os
 
+import gimbal_gym as gg
+import gimbal_gym.envs  # noqa: F401
 import numpy as np
 import pytest
-
-import gimbal_gym as gg
-from gimbal_gym import atomic
-import gimbal_gym.envs  # noqa: F401
 from gimbal_agents import train_compensator as tc
-from gimbal_gym import policies
+from gimbal_gym import atomic, policies
 
 # Checksums computed with main's code (commit f5f6b2d) before the regime / input / reference
 # options existed: the default recipe must not move by a bit.
@@ -42,8 +40,15 @@ def _fnv(data: bytes) -> int:
 
 
 def _cli_default_dataset(**kw):
-    args = dict(randomization="paper", episodes=1, seed=0, inverse_model="proposed", decimate=10,
-                coverage_deg=[2.0, 5.0, 8.0], residual="measured")
+    args = dict(
+        randomization="paper",
+        episodes=1,
+        seed=0,
+        inverse_model="proposed",
+        decimate=10,
+        coverage_deg=[2.0, 5.0, 8.0],
+        residual="measured",
+    )
     return gg.nn.dataset(**{**args, **kw})
 
 
@@ -90,8 +95,9 @@ def test_the_pid_torque_input_is_the_envs_pid_torque():
 
 
 def test_paper_literal_uses_the_training_sweep_the_true_residual_and_the_pid_torque():
-    mlp, rep = tc.train(regime="paper", paper_literal=True, decimate=50, hidden=(3,), progress=False,
-                        options={"max_iter": 2})
+    mlp, rep = tc.train(
+        regime="paper", paper_literal=True, decimate=50, hidden=(3,), progress=False, options={"max_iter": 2}
+    )
     assert rep["samples"] == 20_000 // 50, "the 20 s training sweep alone (no coverage sweeps)"
     assert (rep["residual"], rep["nn_input"], rep["coverage_deg"], rep["regime"]) == ("true", "pid_torque", [], "paper")
     # trainlm's limits under the user's max_iter
@@ -99,8 +105,9 @@ def test_paper_literal_uses_the_training_sweep_the_true_residual_and_the_pid_tor
     limits = (o["max_iter"], o["patience"], o["min_grad"], o["mu"], o["mu_dec"], o["mu_inc"], o["mu_max"])
     assert limits == (2, 6, 1e-7, 1e-3, 0.1, 10.0, 1e10)
     # exactly the data of that recipe
-    x, y = gg.nn.dataset(regime="paper", decimate=50, coverage_deg=[], residual="true", nn_input="pid_torque",
-                         inverse_model="proposed")
+    x, y = gg.nn.dataset(
+        regime="paper", decimate=50, coverage_deg=[], residual="true", nn_input="pid_torque", inverse_model="proposed"
+    )
     assert x.shape == (400, 6)
     m2, _ = gg.nn.train(gg.nn.MLP([6, 3, 2], seed=0), x, y, options={"max_iter": 2}, preset="trainlm")
     assert m2 == mlp
@@ -113,8 +120,9 @@ def test_paper_literal_uses_the_training_sweep_the_true_residual_and_the_pid_tor
 def test_references_replace_the_sweeps():
     a = math.radians(5.0)
     refs = [{"azimuth": gg.reference.sine(a, 3.0), "elevation": gg.reference.cosine(a, 3.0)}, gg.reference.paper_set(5)]
-    _, rep = tc.train(references=refs, reference_duration=0.5, decimate=10, hidden=(3,), progress=False,
-                      options={"max_iter": 1})
+    _, rep = tc.train(
+        references=refs, reference_duration=0.5, decimate=10, hidden=(3,), progress=False, options={"max_iter": 1}
+    )
     assert rep["samples"] == 2 * 500 // 10 and rep["references"] == refs and rep["coverage_deg"] == []
     x, _ = gg.nn.dataset(references=refs, duration=0.5, decimate=10, residual="measured")
     pos, vel, _ = gg.reference.evaluate(refs[1]["azimuth"], [0.1])
@@ -142,8 +150,11 @@ def test_limits_stop_training_with_their_reason():
     assert len(rep["history"]) == 0 and rep["stop_reason"].startswith("min_grad")
     _, rep = gg.nn.train(net, x, y, method="adam", options={"epochs": 500, "patience": 500, "max_seconds": 1e-9})
     assert len(rep["history"]) == 1 and rep["stop_reason"].startswith("max_seconds")
-    bad = (({"max_seconds": 0.0}, "max_seconds"), ({"max_seconds": float("nan")}, "max_seconds"),
-           ({"min_grad": -1.0}, "min_grad"))
+    bad = (
+        ({"max_seconds": 0.0}, "max_seconds"),
+        ({"max_seconds": float("nan")}, "max_seconds"),
+        ({"min_grad": -1.0}, "min_grad"),
+    )
     for opts, name in bad:
         with pytest.raises(ValueError, match=name):  # InvalidConfigError, or NonFiniteError for the NaN
             gg.nn.train(net, x, y, options=opts)
@@ -172,8 +183,9 @@ def test_old_bare_weights_still_load_and_run_as_before(tmp_path):
 
 
 def test_the_recorded_input_is_honoured_by_pid_mlp(tmp_path):
-    x, y = gg.nn.dataset(duration=2.0, coverage_deg=[], regime="paper", residual="true", nn_input="pid_torque",
-                         decimate=5)
+    x, y = gg.nn.dataset(
+        duration=2.0, coverage_deg=[], regime="paper", residual="true", nn_input="pid_torque", decimate=5
+    )
     mlp, _ = gg.nn.train(gg.nn.MLP([6, 5, 2], seed=0), x, y, options={"max_iter": 5})
     path = tmp_path / "literal.json"
     gg.nn.save_compensator(path, mlp, nn_input="pid_torque", regime="paper", training={"paper_literal": True})
@@ -214,8 +226,18 @@ def test_bad_compensator_files_are_named(tmp_path):
 
 def test_cli_writes_a_literal_compensator_atomically(tmp_path):
     out = tmp_path / "sub" / "literal.json"
-    argv = ["--out", str(out), "--regime", "paper", "--paper-literal", "--decimate", "100", "--max-seconds", "0.3",
-            "--no-progress"]
+    argv = [
+        "--out",
+        str(out),
+        "--regime",
+        "paper",
+        "--paper-literal",
+        "--decimate",
+        "100",
+        "--max-seconds",
+        "0.3",
+        "--no-progress",
+    ]
     assert tc.main(argv) == 0
     comp = gg.nn.load_compensator(out)
     recorded = (comp.nn_input, comp.regime, comp.training["paper_literal"], comp.training["residual"])
@@ -244,8 +266,7 @@ _BAD_SINE = json.dumps([{"azimuth": gg.reference.sine(0.1, -2.0), "elevation": g
         (["--references", "[1, 2]"], "references[0]"),
         (["--references", "{not json"], "--references"),
         (["--references", '{"azimuth": {}}'], "--references"),
-        (["--references", _BAD_SINE],
-         "references[0]"),
+        (["--references", _BAD_SINE], "references[0]"),
     ],
 )
 def test_cli_bad_input_is_a_one_line_usage_error(tmp_path, capsys, args, names):

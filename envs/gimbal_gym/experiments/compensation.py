@@ -259,7 +259,7 @@ def fig17b(ctx: Context) -> Outcome:
     for j, regime in enumerate(REGIMES):
         runners = [
             load_runner("pid", regime=regime),
-            ControllerRunner("pid+mlp", lambda: pid_nn(ctx, "main", regime)),
+            ControllerRunner("pid+mlp", lambda regime=regime: pid_nn(ctx, "main", regime)),
         ]
         results, traces = bench.run_suite(
             "paper",

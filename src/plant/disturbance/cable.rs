@@ -27,14 +27,20 @@ impl Cable {
     pub fn validate(&self, field: &str) -> Result<()> {
         for (k, v) in [("stiffness", self.stiffness), ("hysteresis", self.hysteresis)] {
             if !v.is_finite() || v < 0.0 {
-                return Err(GimbalError::config(format!("{field}.{k}"), format!("must be finite and >= 0, got {v}")));
+                return Err(GimbalError::config(
+                    format!("{field}.{k}"),
+                    format!("must be finite and >= 0, got {v}"),
+                ));
             }
         }
         if !self.neutral.is_finite() {
             return Err(GimbalError::config(format!("{field}.neutral"), "must be finite"));
         }
         if !(self.transition.is_finite() && self.transition > 0.0) {
-            return Err(GimbalError::config(format!("{field}.transition"), format!("must be finite and > 0 rad, got {}", self.transition)));
+            return Err(GimbalError::config(
+                format!("{field}.transition"),
+                format!("must be finite and > 0 rad, got {}", self.transition),
+            ));
         }
         Ok(())
     }
@@ -58,7 +64,12 @@ mod tests {
 
     #[test]
     fn spring_and_saturated_hysteresis() {
-        let c = Cable { stiffness: 0.05, neutral: 0.1, hysteresis: 0.01, transition: 0.01 };
+        let c = Cable {
+            stiffness: 0.05,
+            neutral: 0.1,
+            hysteresis: 0.01,
+            transition: 0.01,
+        };
         // at rest with z = 0 it is a spring about the neutral angle
         assert!((c.torque(0.3, 0.0, 0.0, 0.0) - (-0.05 * 0.2)).abs() < 1e-15);
         // moving positive for long, z -> 1: the hysteresis adds -0.01

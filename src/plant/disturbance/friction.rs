@@ -28,16 +28,27 @@ impl Stribeck {
     }
 
     fn validate(&self, field: &str) -> Result<()> {
-        for (k, v) in [("viscous", self.viscous), ("coulomb", self.coulomb), ("stiction", self.stiction), ("stribeck_velocity", self.stribeck_velocity)] {
+        for (k, v) in [
+            ("viscous", self.viscous),
+            ("coulomb", self.coulomb),
+            ("stiction", self.stiction),
+            ("stribeck_velocity", self.stribeck_velocity),
+        ] {
             if !v.is_finite() || v < 0.0 {
-                return Err(GimbalError::config(format!("{field}.{k}"), format!("must be finite and >= 0, got {v}")));
+                return Err(GimbalError::config(
+                    format!("{field}.{k}"),
+                    format!("must be finite and >= 0, got {v}"),
+                ));
             }
         }
         if self.stribeck_velocity <= 0.0 {
             return Err(GimbalError::config(format!("{field}.stribeck_velocity"), "must be > 0"));
         }
         if self.stiction < self.coulomb {
-            return Err(GimbalError::config(format!("{field}.stiction"), format!("must be >= coulomb ({}), got {}", self.coulomb, self.stiction)));
+            return Err(GimbalError::config(
+                format!("{field}.stiction"),
+                format!("must be >= coulomb ({}), got {}", self.coulomb, self.stiction),
+            ));
         }
         Ok(())
     }
@@ -91,23 +102,38 @@ impl Friction {
     pub fn validate(&self, field: &str) -> Result<()> {
         match self {
             Self::None => Ok(()),
-            Self::Static { curve, smoothing_velocity } => {
+            Self::Static {
+                curve,
+                smoothing_velocity,
+            } => {
                 curve.validate(field)?;
                 if !(smoothing_velocity.is_finite() && *smoothing_velocity > 0.0) {
-                    return Err(GimbalError::config(format!("{field}.smoothing_velocity"), "must be finite and > 0 rad/s"));
+                    return Err(GimbalError::config(
+                        format!("{field}.smoothing_velocity"),
+                        "must be finite and > 0 rad/s",
+                    ));
                 }
                 Ok(())
             }
             Self::Lugre { curve, sigma0, sigma1 } => {
                 curve.validate(field)?;
                 if !(sigma0.is_finite() && *sigma0 > 0.0) {
-                    return Err(GimbalError::config(format!("{field}.sigma0"), "must be finite and > 0 N m/rad"));
+                    return Err(GimbalError::config(
+                        format!("{field}.sigma0"),
+                        "must be finite and > 0 N m/rad",
+                    ));
                 }
                 if !(sigma1.is_finite() && *sigma1 >= 0.0) {
-                    return Err(GimbalError::config(format!("{field}.sigma1"), "must be finite and >= 0 N m s/rad"));
+                    return Err(GimbalError::config(
+                        format!("{field}.sigma1"),
+                        "must be finite and >= 0 N m s/rad",
+                    ));
                 }
                 if curve.coulomb <= 0.0 {
-                    return Err(GimbalError::config(format!("{field}.coulomb"), "LuGre needs coulomb > 0"));
+                    return Err(GimbalError::config(
+                        format!("{field}.coulomb"),
+                        "LuGre needs coulomb > 0",
+                    ));
                 }
                 Ok(())
             }
@@ -129,7 +155,10 @@ impl Friction {
     pub fn torque(&self, w: f64, z0: f64, s: f64) -> f64 {
         match self {
             Self::None => 0.0,
-            Self::Static { curve, smoothing_velocity } => curve.viscous * w + curve.g(w) * (w / smoothing_velocity).tanh(),
+            Self::Static {
+                curve,
+                smoothing_velocity,
+            } => curve.viscous * w + curve.g(w) * (w / smoothing_velocity).tanh(),
             Self::Lugre { curve, sigma0, sigma1 } => {
                 let lambda = Self::lambda(*sigma0, curve, w);
                 let z = relax(z0, w, lambda, s);
@@ -152,11 +181,19 @@ impl Friction {
 mod tests {
     use super::*;
 
-    const CURVE: Stribeck = Stribeck { viscous: 0.002, coulomb: 0.02, stiction: 0.03, stribeck_velocity: 0.05 };
+    const CURVE: Stribeck = Stribeck {
+        viscous: 0.002,
+        coulomb: 0.02,
+        stiction: 0.03,
+        stribeck_velocity: 0.05,
+    };
 
     #[test]
     fn static_curve_matches_formula() {
-        let f = Friction::Static { curve: CURVE, smoothing_velocity: 1e-3 };
+        let f = Friction::Static {
+            curve: CURVE,
+            smoothing_velocity: 1e-3,
+        };
         for w in [-2.0, -0.05, 0.01, 0.3, 5.0] {
             let g = 0.02 + 0.01 * (-(w / 0.05f64).powi(2)).exp();
             let expected = 0.002 * w + g * (w / 1e-3f64).tanh();
@@ -170,12 +207,19 @@ mod tests {
 
     #[test]
     fn lugre_steady_state_is_the_stribeck_curve() {
-        let f = Friction::Lugre { curve: CURVE, sigma0: 100.0, sigma1: 0.5 };
+        let f = Friction::Lugre {
+            curve: CURVE,
+            sigma0: 100.0,
+            sigma1: 0.5,
+        };
         for w in [-3.0, -0.1, 0.02, 0.5, 4.0] {
             // after a long time at constant w, z = g(w) sign(w) / sigma0 and T_fr = g sign(w) + viscous w
             let z = f.advance(w, 0.0, 10.0);
             let t = f.torque(w, z, 0.0);
-            assert!((t - (CURVE.g(w) * w.signum() + CURVE.viscous * w)).abs() < 1e-9, "w {w}: {t}");
+            assert!(
+                (t - (CURVE.g(w) * w.signum() + CURVE.viscous * w)).abs() < 1e-9,
+                "w {w}: {t}"
+            );
         }
     }
 

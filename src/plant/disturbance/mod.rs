@@ -105,12 +105,21 @@ impl DisturbanceTorques {
 impl DisturbanceConfig {
     /// No disturbances at all.
     pub fn none() -> Self {
-        Self { paper_scale: 0.0, polynomial: None, friction: PerAxis::default(), cable: PerAxis::default(), constant: [0.0; 2] }
+        Self {
+            paper_scale: 0.0,
+            polynomial: None,
+            friction: PerAxis::default(),
+            cable: PerAxis::default(),
+            constant: [0.0; 2],
+        }
     }
 
     /// The paper's simulations: Eqns 18–19 and nothing else.
     pub fn paper() -> Self {
-        Self { paper_scale: 1.0, ..Self::none() }
+        Self {
+            paper_scale: 1.0,
+            ..Self::none()
+        }
     }
 
     /// Validate every component, naming the field.
@@ -130,7 +139,10 @@ impl DisturbanceConfig {
             c.validate("disturbance.cable.pitch")?;
         }
         if let Some(i) = self.constant.iter().position(|v| !v.is_finite()) {
-            return Err(GimbalError::config(format!("disturbance.constant[{i}]"), "must be finite"));
+            return Err(GimbalError::config(
+                format!("disturbance.constant[{i}]"),
+                "must be finite",
+            ));
         }
         Ok(())
     }

@@ -23,7 +23,16 @@ pub const N_TERMS: usize = 37;
 
 /// The eight basis variables of Eqn 14 at `x` (rad, rad/s).
 pub fn basis_variables(x: &State) -> [f64; 8] {
-    [x.theta_dot, x.theta, x.psi_dot, x.psi, x.psi * x.psi, x.psi_dot * x.psi_dot, x.theta * x.theta, x.theta_dot * x.theta_dot]
+    [
+        x.theta_dot,
+        x.theta,
+        x.psi_dot,
+        x.psi,
+        x.psi * x.psi,
+        x.psi_dot * x.psi_dot,
+        x.theta * x.theta,
+        x.theta_dot * x.theta_dot,
+    ]
 }
 
 /// All 37 regressors of Eqn 14 at `x` (the rows of the matrix A of Eqn 15).
@@ -61,7 +70,10 @@ pub struct Polynomial {
 impl Polynomial {
     /// All coefficients zero.
     pub fn zero() -> Self {
-        Self { yaw: vec![0.0; N_TERMS], pitch: vec![0.0; N_TERMS] }
+        Self {
+            yaw: vec![0.0; N_TERMS],
+            pitch: vec![0.0; N_TERMS],
+        }
     }
 
     /// Eqns 18–19 written in the basis of Eqn 14.
@@ -96,10 +108,16 @@ impl Polynomial {
     pub fn validate(&self, field: &str) -> crate::Result<()> {
         for (axis, k) in [("yaw", &self.yaw), ("pitch", &self.pitch)] {
             if k.len() != N_TERMS {
-                return Err(crate::GimbalError::config(format!("{field}.{axis}"), format!("needs {N_TERMS} coefficients k1..k37, got {}", k.len())));
+                return Err(crate::GimbalError::config(
+                    format!("{field}.{axis}"),
+                    format!("needs {N_TERMS} coefficients k1..k37, got {}", k.len()),
+                ));
             }
             if let Some(i) = k.iter().position(|v| !v.is_finite()) {
-                return Err(crate::GimbalError::config(format!("{field}.{axis}[{i}]"), "must be finite"));
+                return Err(crate::GimbalError::config(
+                    format!("{field}.{axis}[{i}]"),
+                    "must be finite",
+                ));
             }
         }
         Ok(())
@@ -117,10 +135,24 @@ impl Polynomial {
 /// theta_m_dot]` (rad, rad/s).
 pub fn paper_torques(x: &State) -> Vec2 {
     let (p, pd, t, td) = (x.psi, x.psi_dot, x.theta, x.theta_dot);
-    let t_da = -0.08 * td - 0.01 * t - 0.02 * t * t - 0.2 * pd - 0.01 * p - 0.01 * t * p - 0.02 * t * t * t - 0.1 * t * p * p
+    let t_da = -0.08 * td
+        - 0.01 * t
+        - 0.02 * t * t
+        - 0.2 * pd
+        - 0.01 * p
+        - 0.01 * t * p
+        - 0.02 * t * t * t
+        - 0.1 * t * p * p
         - 0.05 * p * t * t
         - 0.00045;
-    let t_dm = -0.08 * td - 0.05 * t - 0.08 * t * t - 0.02 * pd - 0.01 * p - 0.02 * p * p - 0.03 * t * p - 0.02 * t * p * p
+    let t_dm = -0.08 * td
+        - 0.05 * t
+        - 0.08 * t * t
+        - 0.02 * pd
+        - 0.01 * p
+        - 0.02 * p * p
+        - 0.03 * t * p
+        - 0.02 * t * p * p
         - 0.02 * p * t * t
         - 0.00045;
     Vec2::new(t_da, t_dm)
@@ -132,7 +164,12 @@ mod tests {
 
     #[test]
     fn basis_matches_the_printed_indices() {
-        let x = State { psi: 0.3, psi_dot: -1.1, theta: 0.2, theta_dot: 0.7 };
+        let x = State {
+            psi: 0.3,
+            psi_dot: -1.1,
+            theta: 0.2,
+            theta_dot: 0.7,
+        };
         let r = regressors(&x);
         assert_eq!(r[0], x.theta_dot); // k1
         assert_eq!(r[1], x.theta); // k2
@@ -149,7 +186,12 @@ mod tests {
         let p = Polynomial::paper();
         for k in 0..100 {
             let s = k as f64 * 0.37;
-            let x = State { psi: 0.7 * s.sin(), psi_dot: 3.0 * (1.3 * s).cos(), theta: 0.3 * (0.7 * s).sin(), theta_dot: -2.0 * s.cos() };
+            let x = State {
+                psi: 0.7 * s.sin(),
+                psi_dot: 3.0 * (1.3 * s).cos(),
+                theta: 0.3 * (0.7 * s).sin(),
+                theta_dot: -2.0 * s.cos(),
+            };
             assert!((p.torques(&x, 1.0) - paper_torques(&x)).norm() < 1e-15);
         }
     }
