@@ -1,13 +1,24 @@
 """Hash of rollouts of all three tasks in every autoreset mode (vector env, 2 threads, short episodes)."""
-import hashlib, sys
-import numpy as np
-import gymnasium as gym
+
+import hashlib
+
 import gimbal_gym  # noqa
+import gymnasium as gym
+import numpy as np
+
 h = hashlib.sha256()
 for task in ("Compensation", "Tracking", "Stabilization"):
     for mode in ("next_step", "same_step"):
         for rnd in ("paper", "wide"):
-            v = gym.make_vec(f"gimbal_gym/{task}-v0", num_envs=70, vectorization_mode="vector_entry_point", num_threads=2, autoreset_mode=mode, episode_steps=37, randomization=rnd)
+            v = gym.make_vec(
+                f"gimbal_gym/{task}-v0",
+                num_envs=70,
+                vectorization_mode="vector_entry_point",
+                num_threads=2,
+                autoreset_mode=mode,
+                episode_steps=37,
+                randomization=rnd,
+            )
             obs, _ = v.reset(seed=5)
             h.update(obs.tobytes())
             rng = np.random.default_rng(0)
