@@ -161,7 +161,7 @@ def test_regime_is_recorded_and_the_paper_regime_changes_the_pid(paper_results, 
     assert p["mean_abs_error_deg"] > 10 * t["mean_abs_error_deg"]  # the paper's loose PID
     assert p["reached_amplitude_deg"] < 4.95 < 5.0 < t["reached_amplitude_deg"]
     # the robustness suite records it too
-    from gimbal_gym import robustness
+    from gimbal_gym.bench import robustness
 
     rob = robustness.run_robustness(
         ["pid"], plants=0, sweeps=[("disturbance_scale", (1.0,))], cases=["set1"], progress=False, regime="paper"

@@ -128,7 +128,7 @@ def test_cli_numbers_are_checked_by_argparse(capsys):
             demo.main(argv)
         assert e.value.code == 2
     with pytest.raises(ValueError, match="seconds"):
-        bench.throughput(seconds=float("nan"))
+        bench.run_throughput(seconds=float("nan"))
 
 
 def test_references_out_of_range_are_refused_or_named():

@@ -7,7 +7,7 @@ import json
 import gimbal_gym as gg
 import numpy as np
 import pytest
-from gimbal_gym import robustness
+from gimbal_gym.bench import robustness
 
 BASE = gg.RandomizationSpec.preset("paper")
 

@@ -11,7 +11,8 @@ import pytest
 sb3 = pytest.importorskip("stable_baselines3")
 
 from gimbal_agents import sb3_train  # noqa: E402
-from gimbal_gym import bench, policies, robustness  # noqa: E402
+from gimbal_gym import bench, policies  # noqa: E402
+from gimbal_gym.bench import robustness  # noqa: E402
 
 TINY = {
     "ppo": {

@@ -19,7 +19,7 @@ plant parameters.
 
 Cases: Reference Sets 1, 3 and 5 by default (``cases``; any of the paper suite's, run and
 reported in the paper's order). Every run goes through the same runners as the paper suite
-(:mod:`gimbal_gym.policies`, :func:`gimbal_gym.bench.make_runners`), so the numbers are
+(:mod:`gimbal_gym.policies`, :func:`gimbal_gym.make_runners`), so the numbers are
 comparable with it: ``regime`` and ``controller_configs`` build the controllers as there.
 Writes ``robustness.json`` (the ``regime`` and the controllers' effective configurations, every
 row, the plants of each sweep point, and the curves: mean over the cases of each metric against
@@ -38,8 +38,11 @@ from typing import Any
 import numpy as np
 
 import gimbal_gym as gg
+from gimbal_gym import atomic
 
-from . import atomic, bench
+from .paper import CASE_ORDER, in_case_order, run_suite
+from .report import _fmt, save_figure
+from .runners import AXES, Runner, effective_configs, load_spec, make_runners
 
 __all__ = ["DEFAULT_CASES", "SWEEPS", "Sweep", "parse_sweep", "run_robustness", "sweep_spec"]
 
@@ -132,7 +135,7 @@ def _summary(rows: list[dict[str, Any]], names: Sequence[str], key: Callable[[di
         per: dict[str, Any] = {}
         for m in METRICS:
             per[m] = {}
-            for axis in bench.AXES:
+            for axis in AXES:
                 groups: dict[Any, list[float | None]] = {}
                 for r in rows:
                     if r["controller"] == n and r["axis"] == axis:
@@ -153,7 +156,7 @@ def _summary(rows: list[dict[str, Any]], names: Sequence[str], key: Callable[[di
 
 
 def run_robustness(
-    controllers: Sequence[str | bench.Runner],
+    controllers: Sequence[str | Runner],
     randomization: str | None = "wide",
     plants: int = 5,
     heldout_seed: int = DEFAULT_HELDOUT_SEED,
@@ -166,7 +169,7 @@ def run_robustness(
 ) -> dict[str, Any]:
     """Run the robustness suite; returns the ``robustness.json`` content. ``regime`` ("tuned" or
     "paper") and ``controller_configs`` (``{name: partial configuration}``) build the
-    controllers as in :func:`gimbal_gym.bench.run_suite`."""
+    controllers as in :func:`gimbal_gym.run_suite`."""
     if plants < 0:
         raise ValueError(f"--plants must be >= 0, got {plants}")
     if heldout_seed < 0:
@@ -179,28 +182,26 @@ def run_robustness(
         raise ValueError("a sweep is given twice; give all its values in one --sweep NAME=V1,V2,...")
     if heldout_seed + plants > 2**63:
         raise ValueError(f"--heldout-seed + --plants must stay below 2^63, got {heldout_seed} + {plants}")
-    unknown = [c for c in cases if c not in bench.CASE_ORDER]
+    unknown = [c for c in cases if c not in CASE_ORDER]
     if unknown or not cases:
-        raise ValueError(
-            f"unknown case(s) {', '.join(unknown) or '(none given)'}; available: {', '.join(bench.CASE_ORDER)}"
-        )
-    cases = bench.in_case_order(cases)
+        raise ValueError(f"unknown case(s) {', '.join(unknown) or '(none given)'}; available: {', '.join(CASE_ORDER)}")
+    cases = in_case_order(cases)
     if regime not in gg.controllers.REGIMES:
         raise ValueError(f"unknown regime {regime!r}; expected {' or '.join(gg.controllers.REGIMES)}")
-    by_name = bench.make_runners(controllers, regime, controller_configs)
+    by_name = make_runners(controllers, regime, controller_configs)
     runners = list(by_name.values())
     names = list(by_name)
     out: dict[str, Any] = {
         "suite": "robustness",
         "regime": regime,
         "controllers": names,
-        "controller_configs": bench.effective_configs(by_name),
+        "controller_configs": effective_configs(by_name),
         "cases": list(cases),
     }
     if plants:
         seeds = [heldout_seed + k for k in range(plants)]
-        heldout_spec, described = bench.load_spec(randomization, None)
-        res, _ = bench.run_suite(
+        heldout_spec, described = load_spec(randomization, None)
+        res, _ = run_suite(
             "paper", runners, spec=heldout_spec, seeds=seeds, progress=progress, cases=cases, regime=regime
         )
         out["heldout"] = {
@@ -210,7 +211,7 @@ def run_robustness(
             "rows": res["cases"],
             "summary": _summary(res["cases"], names, lambda r: r["reference"]),
         }
-    base, _ = bench.load_spec(sweep_base, None)
+    base, _ = load_spec(sweep_base, None)
     out["sweep_base"] = sweep_base
     out["sweeps"] = {}
     for name, values in sweeps:
@@ -219,7 +220,7 @@ def run_robustness(
         for v in values:
             spec = sweep_spec(base, name, v)
             plants_of.append(spec.sample(0))
-            res, _ = bench.run_suite("paper", runners, spec=spec, seeds=[0], progress=False, cases=cases, regime=regime)
+            res, _ = run_suite("paper", runners, spec=spec, seeds=[0], progress=False, cases=cases, regime=regime)
             rows.extend({**r, "value": float(v)} for r in res["cases"])
         out["sweeps"][name] = {
             "label": SWEEPS[name].label,
@@ -248,9 +249,9 @@ def markdown(results: Mapping[str, Any]) -> str:
         lines.append("| case | axis | " + " | ".join(names) + " |")
         lines.append("|---|---|" + "---|" * len(names))
         for case in results["cases"]:
-            for axis in bench.AXES:
+            for axis in AXES:
                 cells = [
-                    bench._fmt(
+                    _fmt(
                         [
                             r["mean_abs_error_deg"]
                             for r in h["rows"]
@@ -269,7 +270,7 @@ def markdown(results: Mapping[str, Any]) -> str:
         lines.append("|---|---|" + "---|" * len(keys))
         for n in names:
             div = sw["curves"][n]["diverged_runs"]
-            for axis in bench.AXES:
+            for axis in AXES:
                 vals = _curve(sw["curves"], n, "mean_abs_error_deg", axis, keys)
                 lines.append(
                     f"| {n} | {axis} | "
@@ -295,7 +296,7 @@ def write_plots(results: Mapping[str, Any], out: str) -> list[str]:
     for sname, sw in results.get("sweeps", {}).items():
         keys = [str(v) for v in sw["values"]]
         fig, axs = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
-        for j, axis in enumerate(bench.AXES):
+        for j, axis in enumerate(AXES):
             for i, metric in enumerate(("mean_abs_error_deg", "peak_error_deg")):
                 curves = [_curve(sw["curves"], n, metric, axis, keys) for n in names]
                 for n, c in zip(names, curves):
@@ -310,13 +311,13 @@ def write_plots(results: Mapping[str, Any], out: str) -> list[str]:
         axs[0, 0].legend(fontsize=8)
         fig.suptitle(f"Robustness: {sname} (mean over {', '.join(results['cases'])})")
         path = os.path.join(out, f"robustness_{sname}.png")
-        bench.save_figure(fig, path)
+        save_figure(fig, path)
         files.append(path)
     if "heldout" in results:
         h = results["heldout"]
         fig, axs = plt.subplots(1, 2, figsize=(10, 4))
         width = 0.8 / max(len(names), 1)
-        for j, axis in enumerate(bench.AXES):
+        for j, axis in enumerate(AXES):
             for k, n in enumerate(names):
                 vals = [
                     np.mean(
@@ -340,7 +341,7 @@ def write_plots(results: Mapping[str, Any], out: str) -> list[str]:
             axs[j].grid(alpha=0.3, axis="y")
         axs[0].legend(fontsize=8)
         path = os.path.join(out, "robustness_heldout.png")
-        bench.save_figure(fig, path)
+        save_figure(fig, path)
         files.append(path)
     return files
 

@@ -1,0 +1,217 @@
+"""What every suite runs on: the cases (a reference and a duration), the randomization spec and
+nominal plant (``load_spec``), the runners of the controllers and policies (``make_runners``, on
+:mod:`gimbal_gym.policies`), one run (``run_case``) and its per-axis metrics (``case_metrics``,
+``DEFINITIONS``)."""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+import gimbal_gym as gg
+from gimbal_gym import metrics
+from gimbal_gym import reference as refs
+from gimbal_gym.plantfile import apply_plant_file, load_plant_file
+from gimbal_gym.policies import ControllerRunner, PolicyRunner, load_runner, runner_name
+
+AXES = ("azimuth", "elevation")
+Runner = ControllerRunner | PolicyRunner
+
+DEFINITIONS = {
+    "error": "reference - response per axis, deg, over every sample of the run (t = dt, 2 dt, ..., duration)",
+    "peak_error_deg": (
+        "max |error|; for a reference with jumps (pulse, steps) the samples from each jump until the error "
+        "first crosses zero after it (the response reaching the new level), at most "
+        f"{metrics.EDGE_WINDOW_MAX_S} s, are left out"
+    ),
+    "reached_amplitude_deg": (
+        "sine and cosine cases: max |response| over t >= 1/f s (after the first reference period), deg"
+    ),
+    "bandwidth_hz": (
+        "chirp: the lowest frequency at which the response / reference gain (one-cycle windows) is below 1/sqrt(2), "
+        "interpolated; null when it is not reached within the chirp"
+    ),
+    "phase_lag_deg": (
+        "sine and cosine cases: mean phase lag of the response over the later half of the run's two-cycle windows, deg"
+    ),
+    "effort_rms_nm": "RMS of the applied torque, N m",
+    "saturated_fraction": "fraction of the samples at the torque limit (within 0.1%)",
+}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One reference case of a suite: ``reference`` per axis, ``duration`` in s."""
+
+    name: str
+    reference: dict[str, Any]
+    duration: float
+
+
+# The runner of a controller spec ("pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH",
+# "py:MODULE:CALLABLE") and its short name in tables: see gimbal_gym.policies.
+controller_factory = load_runner
+controller_name = runner_name
+
+
+def _progress(total: int, enabled: bool):
+    try:
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc="bench", unit="run", disable=not enabled, file=sys.stderr)
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+
+        class _Null:
+            def update(self, n: int = 1) -> None: ...
+            def close(self) -> None: ...
+
+        return _Null()
+
+
+def load_spec(randomization: str | None, plant_file: str | None) -> tuple[gg.RandomizationSpec, dict[str, Any]]:
+    """The randomization spec (preset name or spec JSON file) with the nominal plant of
+    ``plant_file`` (:func:`gimbal_gym.plantfile.apply_plant_file`), and its JSON-able
+    description (``"randomization"``, and for a plant file ``"plant_file"``, ``"plant_file_kind"``,
+    ``"params"``, ``"spec_replaces"``).
+
+    The default randomization is ``paper``, except for a full plant file (one with any of
+    ``disturbance``, ``base_motion``, ``sensors``, ``actuator``, ``options``): then it is ``none``,
+    so that the runs see the file's plant exactly. A randomization given with a full plant file
+    acts on top of it; ``"spec_replaces"`` lists the file's fields its groups replace. Raises
+    ``ValueError`` naming a bad preset or file."""
+    kind = load_plant_file(plant_file)[1] if plant_file else None
+    name = randomization or ("none" if kind == "plant" else "paper")
+    if os.path.isfile(name):
+        try:
+            with open(name, encoding="utf-8") as f:
+                spec = gg.RandomizationSpec.from_json(f.read())
+        except UnicodeDecodeError as e:
+            raise ValueError(f"randomization file {name!r}: cannot be read ({e})") from None
+        described: dict[str, Any] = {"randomization": os.path.basename(name)}
+    else:
+        spec = gg.RandomizationSpec.preset(name)
+        described = {"randomization": name}
+    if plant_file:
+        spec, about = apply_plant_file(spec, plant_file)
+        described.update(about)
+    return spec, described
+
+
+def make_runners(
+    controllers: Sequence[str | Runner],
+    regime: str = "tuned",
+    controller_configs: Mapping[str, Mapping[str, Any]] | None = None,
+) -> dict[str, Runner]:
+    """The runners of ``controllers`` (specs or ready runners) by name, built-in controllers from
+    ``regime``'s preset with ``controller_configs[name]`` (a partial configuration) merged over
+    it; for ``pid+mlp`` that configuration is its PID's (``{"pid": config}`` is what is merged),
+    for a policy the PID inside its environment. Raises ``ValueError`` for a configuration of a
+    controller not in ``controllers`` or of a ready runner, a name given twice, and a bad
+    configuration (naming the controller and the key)."""
+    configs = dict(controller_configs or {})
+    names = [runner_name(c) if isinstance(c, str) else c.name for c in controllers]
+    for n in configs:
+        if n not in names:
+            raise ValueError(f"controller config for {n!r}: not one of the controllers ({', '.join(names) or 'none'})")
+    runners: dict[str, Runner] = {}
+    for c, name in zip(controllers, names):
+        if name in runners:
+            raise ValueError(f"controller {name!r} given twice")
+        cfg = configs.get(name)
+        if cfg is not None and not isinstance(cfg, Mapping):
+            raise ValueError(f"controller config for {name!r}: must be a JSON object, got {type(cfg).__name__}")
+        if not isinstance(c, str):
+            if cfg is not None:
+                raise ValueError(f"controller config for {name!r}: a ready runner takes no configuration")
+            runners[name] = c
+            continue
+        user = None if cfg is None else ({"pid": dict(cfg)} if c.strip().startswith("pid+mlp:") else dict(cfg))
+        try:
+            runners[name] = load_runner(c, regime=regime, config=user)
+        except gg.InvalidConfigError as e:
+            if cfg is None:
+                raise
+            raise ValueError(f"controller config for {name!r}: {e}") from e
+    if not runners:
+        raise ValueError("no controllers given")
+    return runners
+
+
+def effective_configs(runners: Mapping[str, Runner]) -> dict[str, Any]:
+    """The configuration each built-in controller runs with (``runner.controller.config``: the
+    regime's preset with any given configuration merged), by name; ``pid+mlp`` without its
+    ``"mlp"`` weights (they are the file its spec names). Policies have none here."""
+    out: dict[str, Any] = {}
+    for name, r in runners.items():
+        if isinstance(r, ControllerRunner):
+            out[name] = {k: v for k, v in dict(r.controller.config).items() if k != "mlp"}
+    return out
+
+
+def run_case(
+    runner: Runner | gg.controllers.Controller, case: Case, spec: gg.RandomizationSpec, seed: int
+) -> dict[str, Any]:
+    """Run one case on the plant ``spec`` samples for ``seed`` with a runner (or a bare
+    ``gg.controllers.Controller``); returns the trace arrays (raises ``RunDiverged`` when the
+    simulation diverges)."""
+    if isinstance(runner, gg.controllers.Controller):
+        c = runner
+        runner = ControllerRunner("controller", lambda: c)
+    return runner.run(case.reference, case.duration, spec, seed)
+
+
+METRIC_KEYS = (
+    "mean_abs_error_deg",
+    "peak_error_deg",
+    "rms_error_deg",
+    "reached_amplitude_deg",
+    "bandwidth_hz",
+    "phase_lag_deg",
+    "effort_rms_nm",
+    "saturated_fraction",
+)
+
+
+def diverged_metrics() -> list[dict[str, Any]]:
+    """The rows of a run that diverged: no metrics (null in JSON), ``diverged`` set."""
+    return [{"axis": axis, **{k: None for k in METRIC_KEYS}, "diverged": True} for axis in AXES]
+
+
+def case_metrics(case: Case, trace: dict[str, Any], torque_limit: Sequence[float]) -> list[dict[str, Any]]:
+    """Per-axis metrics of one run (see ``DEFINITIONS``): errors in deg, effort in N m,
+    ``reached_amplitude_deg`` for sines and cosines, ``bandwidth_hz`` for chirps (``None``: not
+    reached), the peak of a reference with jumps outside the windows after the jumps."""
+    out = []
+    t = np.ascontiguousarray(trace["t"])
+    for i, axis in enumerate(AXES):
+        ref = case.reference[axis]
+        y = np.ascontiguousarray(trace["state"][:, 2 * i])
+        err = np.degrees(trace["reference"][:, i, 0] - y)
+        m = metrics.tracking(np.ascontiguousarray(err))
+        jumps = refs.edges(ref, case.duration)
+        row: dict[str, Any] = {
+            "axis": axis,
+            "mean_abs_error_deg": m["mean_abs"],
+            "peak_error_deg": metrics.peak_outside_edges(t, err, jumps) if jumps else m["peak"],
+            "rms_error_deg": m["rms"],
+            "reached_amplitude_deg": None,
+            "bandwidth_hz": None,
+            "phase_lag_deg": None,
+            "effort_rms_nm": float(np.sqrt(np.mean(trace["torque"][:, i] ** 2))),
+            "saturated_fraction": float(np.mean(np.abs(trace["torque"][:, i]) >= 0.999 * torque_limit[i])),
+        }
+        if ref["kind"] in ("sine", "cosine"):
+            row["reached_amplitude_deg"] = metrics.reached_amplitude(t, np.degrees(y), float(ref["freq_hz"]))
+        if ref["kind"] in ("sine", "cosine", "chirp", "sweep"):
+            fr = metrics.frequency_response(t, y, ref, cycles=2.0 if ref["kind"] != "chirp" else 1.0)
+            if ref["kind"] == "chirp":
+                row["bandwidth_hz"] = fr["bandwidth_hz"]
+            elif len(fr["lag_deg"]):
+                row["phase_lag_deg"] = float(np.mean(fr["lag_deg"][len(fr["lag_deg"]) // 2 :]))
+        out.append(row)
+    return out
