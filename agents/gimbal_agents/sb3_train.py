@@ -351,8 +351,8 @@ def train(
     return meta
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m gimbal_agents.sb3_train", description=(__doc__ or "").splitlines()[0])
+def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents.sb3_train") -> int:
+    ap = argparse.ArgumentParser(prog=prog, description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--algo", required=True, choices=ALGOS)
     ap.add_argument(
         "--env", default="gimbal_gym/Compensation-v0", help="environment id (default gimbal_gym/Compensation-v0)"

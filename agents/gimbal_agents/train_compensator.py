@@ -295,9 +295,8 @@ def _read_references(arg: str) -> list[Any]:
     return refs
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents.train_compensator") -> int:
     """The command line; returns the exit status (0 ok, 2 bad usage, 1 a failed run)."""
-    prog = "python -m gimbal_agents.train_compensator"
     ap = argparse.ArgumentParser(prog=prog, description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--out", required=True, help="compensator file to write (a .history.json goes beside it)")
     ap.add_argument(

@@ -11,6 +11,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from gimbal_gym import atomic
 
@@ -76,15 +77,39 @@ def _tune(argv: Sequence[str]) -> int:
 
 COMMANDS = {
     "bench": "Run a benchmark suite: paper (Tables II-III, Figs. 15-23), robustness or throughput.",
-    "reproduce": "Regenerate the paper's experiments in both regimes and write a report, the paper beside ours.",
     "tune": "Rerun the tuning that produced a regime's PID or ADRC preset.",
     "demo": "Drive the gimbal open loop with ideal-inverse torques and print how each plant drifts.",
 }
+"""The built-in commands and their one-line descriptions; :func:`commands` adds the plugins'."""
+
+ENTRY_POINT_GROUP = "gimbal_gym.commands"
+"""Commands that other packages add (gimbal_agents: ``train``, ``reproduce``): entry points whose
+object is a function ``(argv) -> exit status``; its docstring's first line is its description.
+gimbal_gym never imports those packages itself (docs/ARCHITECTURE.md §2)."""
+
+
+def _plugins() -> dict[str, Any]:
+    """The entry points of :data:`ENTRY_POINT_GROUP` by name (built-in names win)."""
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name not in COMMANDS}
+
+
+def commands() -> dict[str, str]:
+    """Every command, built-in and plugin, with its one-line description."""
+    out = dict(COMMANDS)
+    for name, ep in sorted(_plugins().items(), key=lambda kv: kv[0] != "train"):
+        try:
+            doc = (ep.load().__doc__ or "").strip()
+            out[name] = doc.splitlines()[0] if doc else f"(no description; {ep.value})"
+        except Exception as e:  # noqa: BLE001 - a broken plugin must not break --help
+            out[name] = f"(cannot be loaded: {ep.value}: {type(e).__name__}: {e})"
+    return out
 
 
 def _usage() -> str:
     lines = ["usage: gimbal-gym COMMAND [options] [--debug]", "", "commands:"]
-    lines += [f"  {name:<10} {text}" for name, text in COMMANDS.items()]
+    lines += [f"  {name:<10} {text}" for name, text in commands().items()]
     lines += ["", "gimbal-gym COMMAND --help lists a command's options. --debug shows tracebacks."]
     return "\n".join(lines)
 
@@ -96,13 +121,11 @@ def _run(cmd: str, rest: list[str]) -> int:
         return bench_main(rest)
     if cmd == "tune":
         return _tune(rest)
-    if cmd == "reproduce":
-        from gimbal_gym.reproduce import main as reproduce_main
+    if cmd == "demo":
+        from gimbal_gym.demo import main as demo_main
 
-        return reproduce_main(rest)
-    from gimbal_gym.demo import main as demo_main
-
-    return demo_main(rest)
+        return demo_main(rest)
+    return int(_plugins()[cmd].load()(rest))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -113,9 +136,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(_usage(), file=sys.stdout if argv else sys.stderr)
         return 0 if argv else 2
     cmd, rest = argv[0], argv[1:]
-    if cmd not in COMMANDS:
+    if cmd not in COMMANDS and cmd not in _plugins():
         print(
-            f"gimbal-gym: error: unknown command {cmd!r}; one of {', '.join(COMMANDS)} (gimbal-gym --help)",
+            f"gimbal-gym: error: unknown command {cmd!r}; one of {', '.join(commands())} (gimbal-gym --help)",
             file=sys.stderr,
         )
         return 2

@@ -10,7 +10,10 @@ from gimbal_gym import cli
 def test_help_lists_every_command_with_a_sentence(capsys):
     assert cli.main(["--help"]) == 0
     out = capsys.readouterr().out
-    for name, text in cli.COMMANDS.items():
+    listed = cli.commands()
+    assert list(listed)[:3] == ["bench", "tune", "demo"]
+    assert {"train", "reproduce"} <= set(listed)  # gimbal_agents' entry points (gimbal_gym.commands)
+    for name, text in listed.items():
         assert f"  {name}" in out and text in out
         assert text.endswith(".") and text[0].isupper()
 

@@ -95,3 +95,14 @@ def test_no_import_cycles():
 def test_the_cycle_finder_finds_a_cycle():
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_gimbal_gym_never_imports_gimbal_agents():
+    up = sorted(
+        f"{m} -> {d}"
+        for m, deps in import_graph().items()
+        if m.split(".")[0] == "gimbal_gym"
+        for d in deps
+        if d.split(".")[0] == "gimbal_agents"
+    )
+    assert not up, "gimbal_gym imports the layer above it: " + ", ".join(up)

@@ -11,9 +11,9 @@ import sys
 import gimbal_gym as gg
 import numpy as np
 import pytest
-from gimbal_gym import experiments
-from gimbal_gym.experiments import examples, measures, model, report, training
-from gimbal_gym.experiments.context import Progress
+from gimbal_agents import experiments
+from gimbal_agents.experiments import examples, measures, model, report, training
+from gimbal_agents.experiments.context import Progress
 
 IDS = [
     "fig7",
@@ -247,7 +247,7 @@ def test_items_are_the_papers_in_order():
 
 
 def test_plant_files_params_and_full(tmp_path):
-    from gimbal_gym.reproduce import UsageError, load_plant
+    from gimbal_agents.reproduce import UsageError, load_plant
 
     params = gg.Params.default().replace(m_a=0.6)
     pf = tmp_path / "params.json"

@@ -12,9 +12,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
-
 import gimbal_gym as gg
+import numpy as np
 
 from .context import REGIMES, Context, deg, finish_regime_panel, new_figure, sine_ref
 from .measures import bandwidth_hz, chirp_gain_at, chirp_response, reached_amplitude_deg, tracking_deg

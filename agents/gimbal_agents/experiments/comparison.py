@@ -14,9 +14,8 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
 import gimbal_gym as gg
+import numpy as np
 from gimbal_gym import bench
 from gimbal_gym.policies import ControllerRunner
 

@@ -6,9 +6,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
-
 import gimbal_gym as gg
+import numpy as np
 
 from .context import AXES, Context, deg, new_figure, sine_ref
 from .measures import open_loop_shape

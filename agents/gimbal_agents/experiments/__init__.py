@@ -1,5 +1,5 @@
 """The paper's experiments, regenerated on the simulated plant by ``gimbal-gym reproduce``
-(:mod:`gimbal_gym.reproduce`): one module per group of experiments, in the paper's order.
+(:mod:`gimbal_agents.reproduce`): one module per group of experiments, in the paper's order.
 
 - :mod:`.model`: Fig. 7 (inverse and forward models agree) and Sec. III-B's open-loop observation.
 - :mod:`.identification`: Table I and Fig. 12 (Eqn 14's identification, Figs. 10-12).
@@ -9,8 +9,10 @@
 - :mod:`.inverse_model`: Fig. 29 (simple against proposed inverse model).
 - :mod:`.training`: the NN compensators those need; :mod:`.report`: report.md and reproduce.json.
 
-This package sits at the top of the stack: it drives ``gimbal_gym`` (controllers, benchmark suite)
-and ``gimbal_agents`` (training, identification) and nothing below imports it.
+This package sits at the top of the stack, in gimbal_agents: it drives ``gimbal_gym`` (controllers,
+benchmark suite) and the rest of ``gimbal_agents`` (training, identification), and nothing else
+imports it. ``gimbal-gym reproduce`` reaches it through gimbal_agents' entry point
+(:mod:`gimbal_agents.cli`).
 """
 
 from __future__ import annotations

@@ -13,9 +13,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
-
 import gimbal_gym as gg
+import numpy as np
 from gimbal_gym import bench, metrics
 from gimbal_gym.policies import ControllerRunner, load_runner
 

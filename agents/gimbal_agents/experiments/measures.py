@@ -18,7 +18,6 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-
 from gimbal_gym import metrics
 
 SQRT_HALF = math.sqrt(0.5)

@@ -12,12 +12,12 @@ replaces the gimbal of that plant) or a full plant JSON as ``gg.randomize.sample
 as it is), see ``gimbal_gym.plantfile``.
 
 The items (ids): fig7, sec3b, table1, fig12, fig16, fig17a, fig17b, table2, table3, fig23, fig24,
-fig25, fig26, fig27, fig28, fig29 (:mod:`gimbal_gym.experiments`). Items that depend on the
+fig25, fig26, fig27, fig28, fig29 (:mod:`gimbal_agents.experiments`). Items that depend on the
 controllers run in both regimes (``paper`` and ``tuned``); their verdict is judged on the paper
 regime. ``--quick`` runs every item with smaller trainings, shorter runs and a coarser grid.
 Measured on 2 shared cores: ``--quick`` about 15 s, the full run about 3 minutes, most of it the
 nine network trainings (their LM iterations are capped, so the results do not depend on the
-machine's speed; :mod:`gimbal_gym.experiments.training`).
+machine's speed; :mod:`gimbal_agents.experiments.training`).
 
 Outputs (in ``--out``): ``report.md`` (the items with the paper's figure or number beside ours,
 the verdict and the plots), ``reproduce.json`` (``{"items": [{"id", "title", "paper", "ours",
@@ -109,9 +109,9 @@ def run(
     """Run the items (all, or ``only`` those ids, for tests) and publish the report into ``out``;
     returns the reproduce.json document. Raises ``UsageError`` for bad arguments and lets an
     experiment's exception through (after removing the staging directory: nothing is published)."""
-    from gimbal_gym.experiments import ITEMS, Context
-    from gimbal_gym.experiments.context import Progress
-    from gimbal_gym.experiments.report import publish
+    from gimbal_agents.experiments import ITEMS, Context
+    from gimbal_agents.experiments.context import Progress
+    from gimbal_agents.experiments.report import publish
 
     if not (0 <= seed < 2**63):
         raise UsageError(f"--seed must be in [0, 2^63), got {seed}")

@@ -15,9 +15,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 import gimbal_gym as gg
+import numpy as np
 from gimbal_gym import controllers as ctl
 
 REGIMES = ("paper", "tuned")
