@@ -11,7 +11,7 @@ bash scripts/setup.sh
 .venv/bin/python -m gimbal_agents.train_compensator --regime paper --out results/paper/compensator.json
 echo
 echo "################ regime 'tuned' (the tuned defaults) ################"
-.venv/bin/gimbal-gym bench --suite paper --controllers pid,adrc,inverse,pid+mlp:results/compensator.json --out results "$@"
+.venv/bin/gimbal-gym bench paper --controllers pid,adrc,inverse,pid+mlp:results/compensator.json --out results "$@"
 echo
 echo "################ regime 'paper' (the PID fitted to the paper's responses) ################"
-exec .venv/bin/gimbal-gym bench --suite paper --regime paper --controllers pid,adrc,inverse,pid+mlp:results/paper/compensator.json --out results/paper "$@"
+exec .venv/bin/gimbal-gym bench paper --regime paper --controllers pid,adrc,inverse,pid+mlp:results/paper/compensator.json --out results/paper "$@"

@@ -19,7 +19,7 @@ from typing import Any
 
 import gimbal_gym as gg
 import numpy as np
-from gimbal_gym import atomic, bench
+from gimbal_gym import _args, atomic, bench
 
 from gimbal_agents.train_compensator import train
 
@@ -38,10 +38,25 @@ def mean_errors(results: dict, controller: str, axis: str) -> list[float]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m gimbal_agents.compensator_study", description=__doc__.splitlines()[0])
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--wide-episodes", type=int, default=4, help="training plants sampled from wide")
-    ap.add_argument("--eval-seeds", type=int, default=5, help="held-out wide plants for evaluation")
+    ap = argparse.ArgumentParser(
+        prog="python -m gimbal_agents.compensator_study",
+        description=_args.description(__doc__),
+        formatter_class=_args.HelpFormatter,
+    )
+    ap.add_argument("--out", required=True, help="the output directory: the compensators, study.json, study.png")
+    ap.add_argument(
+        "--wide-episodes",
+        type=_args.positive_int,
+        default=4,
+        help="training plants sampled from wide (default: %(default)s)",
+    )
+    ap.add_argument(
+        "--eval-seeds",
+        type=_args.positive_int,
+        default=5,
+        help="held-out wide plants for evaluation (default: %(default)s)",
+    )
+    _args.add_debug(ap)
     args = ap.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
     paths = {}
@@ -107,4 +122,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_args.run_main("python -m gimbal_agents.compensator_study", main))

@@ -889,8 +889,8 @@ def _one_line(e: BaseException) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     prog = "python -m gimbal_agents.identify_disturbance"
-    ap = argparse.ArgumentParser(prog=prog, description=(__doc__ or "").splitlines()[0])
-    ap.add_argument("--out", required=True, help="output directory (identification.json and the figures)")
+    ap = argparse.ArgumentParser(prog=prog, description=_args.description(__doc__), formatter_class=_args.HelpFormatter)
+    ap.add_argument("--out", required=True, help="the output directory: identification.json and the figures (required)")
     ap.add_argument(
         "--plant",
         default=None,
@@ -904,7 +904,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--experiments",
         default=None,
-        help="a JSON list of experiments instead of the paper's three "
+        help="a JSON list of experiments instead of the paper's three (default: the paper's) "
         "([{'name', 'reference': {'azimuth', 'elevation'}}], gg.reference dicts in rad)",
     )
     ap.add_argument(
@@ -915,6 +915,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _args.add_debug(ap)
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
 
@@ -979,4 +980,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_args.run_main("python -m gimbal_agents.identify_disturbance", main))

@@ -198,8 +198,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             "Regenerate the paper's experiments on the simulated plant: report.md, "
             "reproduce.json and the plots in --out."
         ),
+        formatter_class=_args.HelpFormatter,
     )
-    ap.add_argument("--out", required=True, help="output directory (created if needed)")
+    ap.add_argument("--out", required=True, help="the output directory, created if needed (required)")
     ap.add_argument(
         "--quick", action="store_true", help="smaller trainings, shorter runs, a coarser grid (every item still runs)"
     )

@@ -28,7 +28,7 @@ from typing import Any
 import gimbal_gym as gg
 import gymnasium as gym
 import numpy as np
-from gimbal_gym import atomic
+from gimbal_gym import _args, atomic
 from gimbal_gym.envs import CompensationEnv
 
 STEPS = 3000  # the suite's 3 s per reference set
@@ -79,10 +79,15 @@ def floor(k: int) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        prog="python -m gimbal_agents.residual_floor", description=(__doc__ or "").splitlines()[0]
+        prog="python -m gimbal_agents.residual_floor",
+        description=_args.description(__doc__),
+        formatter_class=_args.HelpFormatter,
     )
-    ap.add_argument("--sets", type=int, nargs="+", default=[4, 5], choices=[1, 2, 3, 4, 5])
-    ap.add_argument("--json", default=None, help="also write the rows to this file")
+    ap.add_argument(
+        "--sets", type=int, nargs="+", default=[4, 5], choices=[1, 2, 3, 4, 5], help="the reference sets (default: 4 5)"
+    )
+    ap.add_argument("--json", default=None, help="also write the rows to this file (default: stdout only)")
+    _args.add_debug(ap)
     args = ap.parse_args(argv)
     rows = [floor(k) for k in args.sets]
     print(
@@ -100,4 +105,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_args.run_main("python -m gimbal_agents.residual_floor", main))

@@ -49,7 +49,7 @@ from collections.abc import Mapping, Sequence
 from importlib import resources
 from typing import Any
 
-from gimbal_gym import atomic
+from gimbal_gym import _args, atomic
 
 try:
     from stable_baselines3.common.vec_env import VecEnvWrapper
@@ -352,27 +352,37 @@ def train(
 
 
 def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents.sb3_train") -> int:
-    ap = argparse.ArgumentParser(prog=prog, description=(__doc__ or "").splitlines()[0])
-    ap.add_argument("--algo", required=True, choices=ALGOS)
+    ap = argparse.ArgumentParser(prog=prog, description=_args.description(__doc__), formatter_class=_args.HelpFormatter)
+    ap.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
     ap.add_argument(
         "--env", default="gimbal_gym/Compensation-v0", help="environment id (default gimbal_gym/Compensation-v0)"
     )
-    ap.add_argument("--timesteps", type=int, required=True, help="environment steps to train for")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--timesteps", type=_args.positive_int, required=True, help="environment steps to train for")
+    ap.add_argument("--seed", type=_args.seed, default=0, help="seed of the envs and the policy (default: %(default)s)")
     ap.add_argument(
         "--out",
         required=True,
-        help="run directory (model.zip, meta.json, checkpoints/, progress.csv, monitor.csv, learning_curve.png)",
+        help="the run directory: model.zip, meta.json, checkpoints/, progress.csv, monitor.csv, learning_curve.png",
     )
     ap.add_argument(
         "--randomization",
         default=None,
         help="plants: preset (none, paper, wide) or a spec JSON file (default: the env's, paper)",
     )
-    ap.add_argument("--hyperparams", default=None, help="JSON file or string merged over the recipe")
-    ap.add_argument("--checkpoint-every", type=int, default=100_000, help="environment steps between checkpoints")
+    ap.add_argument(
+        "--hyperparams",
+        default=None,
+        help="a JSON file or string merged over the recipe (default: the recipe as it is)",
+    )
+    ap.add_argument(
+        "--checkpoint-every",
+        type=_args.positive_int,
+        default=100_000,
+        help="environment steps between checkpoints (default: %(default)s)",
+    )
     ap.add_argument("--device", default="cpu", help="torch device (default cpu: these networks are small)")
-    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _args.add_debug(ap)
     args = ap.parse_args(argv)
     try:
         hp = _load_json_arg(args.hyperparams, "--hyperparams")
@@ -401,4 +411,4 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_args.run_main("python -m gimbal_agents.sb3_train", main))

@@ -297,7 +297,7 @@ def _read_references(arg: str) -> list[Any]:
 
 def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents.train_compensator") -> int:
     """The command line; returns the exit status (0 ok, 2 bad usage, 1 a failed run)."""
-    ap = argparse.ArgumentParser(prog=prog, description=(__doc__ or "").splitlines()[0])
+    ap = argparse.ArgumentParser(prog=prog, description=_args.description(__doc__), formatter_class=_args.HelpFormatter)
     ap.add_argument("--out", required=True, help="compensator file to write (a .history.json goes beside it)")
     ap.add_argument(
         "--regime",
@@ -317,7 +317,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         "--inverse-model",
         default="proposed",
         choices=["proposed", "simple"],
-        help="inverse model of the residual (Fig. 29)",
+        help="the inverse model of the residual, Fig. 29 (default: %(default)s)",
     )
     ap.add_argument(
         "--residual",
@@ -334,9 +334,16 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
     ap.add_argument(
         "--seed", type=_args.seed, default=0, help="seed of the plants, the noise and the network (default 0)"
     )
-    ap.add_argument("--episodes", type=_args.positive_int, default=1, help="plants sampled from the randomization")
-    ap.add_argument("--decimate", type=_args.positive_int, default=10, help="keep every n-th control step")
-    ap.add_argument("--method", default="lm", choices=["lm", "adam"])
+    ap.add_argument(
+        "--episodes",
+        type=_args.positive_int,
+        default=1,
+        help="plants sampled from the randomization (default: %(default)s)",
+    )
+    ap.add_argument(
+        "--decimate", type=_args.positive_int, default=10, help="keep every n-th control step (default: %(default)s)"
+    )
+    ap.add_argument("--method", default="lm", choices=["lm", "adam"], help="the training method (default: %(default)s)")
     ap.add_argument(
         "--coverage",
         type=float,
@@ -345,7 +352,9 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         help="amplitudes (deg) of extra constant-amplitude sweeps (default 2 5 8; none with --paper-literal)",
     )
     ap.add_argument(
-        "--references", default=None, help="JSON list (or a file of it) of two-axis references replacing the sweeps"
+        "--references",
+        default=None,
+        help="a JSON list (or a file of it) of two-axis references replacing the sweeps (default: the sweeps)",
     )
     ap.add_argument(
         "--reference-duration",
@@ -354,7 +363,10 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         help="s per --references entry (default 20)",
     )
     ap.add_argument(
-        "--max-seconds", type=_args.any_positive_float, default=None, help="wall-time cap of the training, s"
+        "--max-seconds",
+        type=_args.any_positive_float,
+        default=None,
+        help="wall-time cap of the training, s (default: no cap)",
     )
     ap.add_argument(
         "--max-iter",
@@ -363,7 +375,8 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         help="iteration limit: LM iterations or Adam epochs (default: the recipe's; LM: 100, trainlm's "
         "1000 with --paper-literal)",
     )
-    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _args.add_debug(ap)
     args = ap.parse_args(argv)
 
     def usage(msg: str) -> int:
@@ -424,4 +437,4 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_args.run_main("python -m gimbal_agents.train_compensator", main))

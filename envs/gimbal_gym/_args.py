@@ -1,4 +1,5 @@
-"""argparse value types shared by the command-line tools."""
+"""argparse value types and help formatting shared by the command-line tools (gimbal-gym's and
+gimbal_agents')."""
 
 from __future__ import annotations
 
@@ -68,3 +69,62 @@ def any_positive_float(text: str) -> float:
     if not (math.isfinite(v) and v > 0):
         raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text!r}")
     return v
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Help that says every option's default: an option whose help does not mention its default
+    gets ``(default: VALUE)`` (``off`` for a flag); a required one ``(required)``. Descriptions
+    keep their line breaks."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if not action.option_strings or action.default is argparse.SUPPRESS or "default" in text:
+            return text
+        if action.required:
+            return text if "required" in text else f"{text} (required)"
+        if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
+            return f"{text} (default: off)"
+        return f"{text} (default: %(default)s)"
+
+
+def description(doc: str | None) -> str:
+    """A module docstring's first paragraph as one line of whole sentences (for ``description=``):
+    its lines joined, reST markup dropped, and a trailing colon turned into a full stop."""
+    first = (doc or "").strip().split("\n\n")[0]
+    text = " ".join(first.split()).replace("``", "")
+    return text[:-1] + "." if text.endswith(":") else text
+
+
+def run_main(prog: str, main: Callable[[list[str]], int], argv: list[str] | None = None) -> int:
+    """Run a command line's ``main(argv)`` the way every gimbal-gym command runs: a usage error is
+    argparse's (one line, exit status 2); an unexpected error is one line on stderr naming it, exit
+    status 1, unless ``--debug`` (anywhere in ``argv``) asks for the traceback; Ctrl-C is one line,
+    exit status 130."""
+    import sys
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
+    try:
+        return main(argv)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # noqa: BLE001 - the last line of defence: one line, not a traceback
+        if debug:
+            raise
+        print(f"{prog}: error: {one_line(e)} (--debug for the traceback)", file=sys.stderr)
+        return 1
+
+
+def one_line(e: BaseException) -> str:
+    """``TypeName: the first line of the message``."""
+    text = str(e).splitlines()[0] if str(e) else ""
+    return f"{type(e).__name__}: {text}"
+
+
+def add_debug(ap: argparse.ArgumentParser) -> None:
+    """The ``--debug`` option (listed in the help; :func:`run_main` acts on it)."""
+    ap.add_argument(
+        "--debug", action="store_true", help="show the traceback of an unexpected error instead of one line"
+    )

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from gimbal_gym import atomic
+from gimbal_gym._args import HelpFormatter
 
 
 def _tune(argv: Sequence[str]) -> int:
@@ -24,6 +25,7 @@ def _tune(argv: Sequence[str]) -> int:
             "tuning pulse (src/control/tune.rs); under --regime paper, the PID's fit to the responses the paper "
             "reports (src/control/calibrate.rs) or the setpoint-law ADRC on the pulse."
         ),
+        formatter_class=HelpFormatter,
     )
     ap.add_argument(
         "--controller", default="pid", choices=["pid", "adrc"], help="the controller to tune (default pid)."

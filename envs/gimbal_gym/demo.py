@@ -21,6 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 import gimbal_gym as gg
+from gimbal_gym import _args
 from gimbal_gym._args import positive_float
 
 
@@ -104,7 +105,9 @@ def markdown(rows: list[dict]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="gimbal-gym-demo", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="gimbal-gym demo", description=_args.description(__doc__), formatter_class=_args.HelpFormatter
+    )
     ap.add_argument(
         "--duration", type=positive_float(600, " s"), default=2.0, help="seconds per run (default 2, at most 600)"
     )

@@ -161,8 +161,9 @@ def test_cli_rejects_options_of_the_other_suite_and_repeated_sweeps(tmp_path, ca
     from gimbal_gym import bench
 
     base = ["--suite", "robustness", "--controllers", "pid", "--out", str(tmp_path), "--no-progress"]
-    assert bench.main([*base, "--seeds", "3"]) == 2
-    assert "not --plant or --seeds" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:  # the robustness suite's parser has no --seeds
+        bench.main([*base, "--seeds", "3"])
+    assert e.value.code == 2 and "unrecognized arguments: --seeds" in capsys.readouterr().err
     assert bench.main([*base, "--sweep", "cog_offset_mm=0,1", "--sweep", "cog_offset_mm=2"]) == 2
     assert "given twice" in capsys.readouterr().err
     assert bench.main([*base, "--sweep", "cog_offset_mm=1,1.0"]) == 2

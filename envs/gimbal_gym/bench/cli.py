@@ -12,15 +12,16 @@ from collections.abc import Sequence
 from typing import Any
 
 import gimbal_gym as gg
-from gimbal_gym import atomic
-from gimbal_gym._args import positive_float
+from gimbal_gym import _args, atomic
+from gimbal_gym._args import HelpFormatter, positive_float
 from gimbal_gym.policies import runner_name
 
 from . import report, robustness, throughput
-from .paper import CASE_ORDER, SUITES, run_suite
+from .paper import CASE_ORDER, run_suite
 
 CONTROLLER_HELP = "comma-separated: pid, adrc, inverse, pid+mlp:PATH (MLP weights), sb3:PATH (SB3 model.zip), py:MODULE:CALLABLE (your policy)"
 OTHER_SUITES = ("robustness", "throughput")
+"""The suites besides those of ``SUITES`` (which ``run_suite`` runs)."""
 
 
 def parse_controller_configs(items: Sequence[str] | None, controllers: Sequence[str]) -> dict[str, dict[str, Any]]:
@@ -56,67 +57,127 @@ def parse_controller_configs(items: Sequence[str] | None, controllers: Sequence[
     return out
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="gimbal-gym bench", description="Run the paper's benchmark suite.")
-    ap.add_argument("--suite", default="paper", choices=sorted(SUITES) + list(OTHER_SUITES))
-    ap.add_argument("--controllers", default="pid,adrc,inverse", help=CONTROLLER_HELP)
-    ap.add_argument(
+SUITE_HELP = {
+    "paper": "The paper's suite: Reference Sets 1-5, the tuning pulse, the chirp and Fig. 17b (Tables II-III, Figs. 15-23).",
+    "robustness": "Every controller on held-out randomized plants and on sweeps of single plant parameters.",
+    "throughput": "Env-steps/s of Compensation-v0: the native vector env, the raw Rust loop and SyncVectorEnv.",
+}
+
+
+def _common(p: argparse.ArgumentParser, randomization_help: str, randomization_default: str | None) -> None:
+    """The options that the paper and robustness suites share."""
+    p.add_argument("--controllers", default="pid,adrc,inverse", help=CONTROLLER_HELP + " (default: %(default)s)")
+    p.add_argument(
         "--regime",
         default="tuned",
         choices=list(gg.controllers.REGIMES),
-        help="the controllers' presets: tuned (default) or paper (fitted to the paper's responses)",
+        help="the controllers' presets: tuned, or paper (fitted to the paper's responses) (default: %(default)s)",
     )
-    ap.add_argument(
+    p.add_argument(
         "--controller-config",
         action="append",
         default=None,
         metavar="NAME=FILE.json",
         help="a partial configuration merged over the regime's preset of controller NAME "
-        "(pid+mlp and policies: the PID's); repeatable",
+        "(pid+mlp and policies: the PID's); repeatable (default: the presets as they are)",
     )
-    ap.add_argument(
+    p.add_argument("--randomization", default=randomization_default, help=randomization_help)
+    p.add_argument("--out", required=True, help="the output directory (created if missing; required)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots are written)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on stderr)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``gimbal-gym bench SUITE [options]``, one subcommand per suite."""
+    ap = argparse.ArgumentParser(
+        prog="gimbal-gym bench",
+        description="Run a benchmark suite on any controller or policy and write its results and plots to --out.",
+        epilog="gimbal-gym bench SUITE --help lists a suite's options. "
+        "The old spelling gimbal-gym bench --suite SUITE [options] still works; without a suite, the paper suite runs.",
+        formatter_class=HelpFormatter,
+    )
+    sub = ap.add_subparsers(dest="suite", metavar="{paper,robustness,throughput}", required=True)
+    p = sub.add_parser(
+        "paper", help=SUITE_HELP["paper"], description=SUITE_HELP["paper"], formatter_class=HelpFormatter
+    )
+    _common(
+        p,
+        "the plants: a preset (none, paper, wide) or a spec JSON file (default: paper; none with a full plant file)",
+        None,
+    )
+    p.add_argument(
         "--plant",
         default=None,
-        help="a plant file: a gg.Params JSON (the gimbal's parameters) or a full plant JSON "
-        "(then the default randomization is none)",
+        help="a plant file: a gg.Params JSON (the gimbal's parameters) or a full plant JSON, "
+        "after which the default randomization is none (default: the preset's nominal plant)",
     )
-    ap.add_argument(
-        "--randomization",
-        default=None,
-        help="preset (none, paper, wide) or a spec JSON file (default paper, none with a full plant file; "
-        "robustness: the held-out plants, default wide)",
+    p.add_argument(
+        "--seeds",
+        type=_args.positive_int,
+        default=1,
+        help="plants sampled per case, seeds 0..N-1 (default: %(default)s)",
     )
-    ap.add_argument("--seeds", type=int, default=1, help="plants sampled per case (default 1)")
-    ap.add_argument(
+    p.add_argument(
         "--cases",
         default=None,
-        help="comma-separated case names (paper: set1..set5, pulse, chirp, fig17b; robustness default set1,set3,set5)",
+        help=f"comma-separated case names, of {', '.join(CASE_ORDER)} (default: all)",
     )
-    ap.add_argument("--plants", type=int, default=5, help="robustness: held-out plants (default 5; 0 skips them)")
-    ap.add_argument(
+    r = sub.add_parser(
+        "robustness", help=SUITE_HELP["robustness"], description=SUITE_HELP["robustness"], formatter_class=HelpFormatter
+    )
+    _common(r, "the held-out plants: a preset (none, paper, wide) or a spec JSON file (default: %(default)s)", "wide")
+    r.add_argument(
+        "--cases",
+        default=None,
+        help=f"comma-separated case names, of {', '.join(CASE_ORDER)} (default: {','.join(robustness.DEFAULT_CASES)})",
+    )
+    r.add_argument(
+        "--plants", type=_args.int_in(0), default=5, help="held-out plants; 0 skips them (default: %(default)s)"
+    )
+    r.add_argument(
         "--heldout-seed",
-        type=int,
-        default=900_000,
-        help="robustness: seed of the first held-out plant (default 900000)",
+        type=_args.seed,
+        default=robustness.DEFAULT_HELDOUT_SEED,
+        help="the seed of the first held-out plant (default: %(default)s)",
     )
-    ap.add_argument(
+    r.add_argument(
         "--sweep",
         action="append",
         default=None,
         metavar="NAME[=V1,V2,...]",
-        help="robustness: a parameter sweep (repeatable; default all: cog_offset_mm, friction_scale, base_rate_rms, disturbance_scale)",
+        help=f"a parameter sweep, repeatable (default: all of {', '.join(robustness.SWEEPS)}, each with its default values)",
     )
-    ap.add_argument("--sweep-base", default="paper", help="robustness: the plant the sweeps start from (default paper)")
-    ap.add_argument("--out", required=True, help="output directory (results.json and plots)")
-    ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    ap.add_argument(
+    r.add_argument("--sweep-base", default="paper", help="the plant the sweeps start from (default: %(default)s)")
+    t = sub.add_parser(
+        "throughput", help=SUITE_HELP["throughput"], description=SUITE_HELP["throughput"], formatter_class=HelpFormatter
+    )
+    t.add_argument("--out", required=True, help="the output directory for throughput.json (required)")
+    t.add_argument(
         "--seconds",
         type=positive_float(3600, " s"),
         default=1.0,
-        help="throughput suite: seconds per measurement (at most 3600)",
+        help="seconds per measurement, at most 3600 (default: %(default)s)",
     )
-    args = ap.parse_args(argv)
+    return ap
+
+
+def _with_suite(argv: list[str]) -> list[str]:
+    """``argv`` with the suite first: the old ``--suite NAME`` / ``--suite=NAME`` moved to the
+    front, and ``paper`` where no suite is named (``gimbal-gym bench --out DIR``)."""
+    if argv and (argv[0] in SUITE_HELP or argv[0] in ("-h", "--help")):
+        return argv
+    for k, a in enumerate(argv):
+        if a == "--suite" and k + 1 < len(argv):
+            return [argv[k + 1], *argv[:k], *argv[k + 2 :]]
+        if a.startswith("--suite="):
+            return [a.partition("=")[2], *argv[:k], *argv[k + 1 :]]
+    return ["paper", *argv]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``gimbal-gym bench``; returns the exit status (argparse exits with 2 on a usage error)."""
+    ap = build_parser()
+    args = ap.parse_args(_with_suite(list(sys.argv[1:] if argv is None else argv)))
 
     def fail(msg: str) -> int:
         print(f"gimbal-gym bench: error: {msg}", file=sys.stderr)
@@ -154,17 +215,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         configs = parse_controller_configs(args.controller_config, controllers)
     except ValueError as e:
         return fail(str(e))
-    if args.suite == "robustness" and (args.plant is not None or args.seeds != 1):
-        return fail(
-            "the robustness suite takes --plants, --heldout-seed, --sweep and --sweep-base, not --plant or --seeds"
-        )
     start = time.perf_counter()
     if args.suite == "robustness":
         try:
             sweeps = None if args.sweep is None else [robustness.parse_sweep(s) for s in args.sweep]
             rob = robustness.run_robustness(
                 controllers,
-                args.randomization or "wide",
+                args.randomization,
                 args.plants,
                 args.heldout_seed,
                 sweeps,
