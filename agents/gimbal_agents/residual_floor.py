@@ -21,6 +21,7 @@ that set: the remaining error is the loop's own lag, which only the measured res
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -89,6 +90,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--json", default=None, help="also write the rows to this file (default: stdout only)")
     _args.add_debug(ap)
     args = ap.parse_args(argv)
+    why = None if args.json is None else atomic.check_out_file(args.json)
+    if why:  # before the runs
+        print(f"python -m gimbal_agents.residual_floor: error: --json {args.json!r}: {why}", file=sys.stderr)
+        return 2
     rows = [floor(k) for k in args.sets]
     print(
         "| set | axis | PID without disturbance | PID | PID + exact true-residual model | fit RMS / residual RMS (N m) |"
@@ -100,6 +105,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"| {r['set']} | {axis} | {r['none'][i]:.4f} | {r['paper'][i]:.4f} | {r['exact'][i]:.4f} | {r['fit_rms_nm'][i]:.4f} / {r['residual_rms_nm'][i]:.3f} |"
             )
     if args.json:
+        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
         atomic.write_json(args.json, rows, sort_keys=False)
     return 0
 

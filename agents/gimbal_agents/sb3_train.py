@@ -128,8 +128,38 @@ def _randomization_value(randomization: str) -> Any:
     return randomization
 
 
-def learning_curve(monitor_csv: str, png: str, title: str) -> None:
-    """Episode return against environment steps, with its running mean and median, from ``monitor.csv``."""
+#: SB3's defaults where a recipe leaves them out: PPO's rollout length per env, SAC's random steps.
+SB3_DEFAULTS = {"ppo": {"n_steps": 2048}, "sac": {"learning_starts": 100}}
+
+
+def rollout_note(algo: str, timesteps: int, hp: Mapping[str, Any]) -> str | None:
+    """What SB3 will do with fewer ``timesteps`` than its unit of work, as one line (``None``
+    otherwise): PPO collects whole rollouts of ``n_steps`` x ``n_envs`` steps, so it runs one
+    rollout; SAC acts at random for its first ``learning_starts`` steps, so it never learns."""
+    n_envs = int(hp.get("n_envs", 1))
+    kw = hp.get("algo_kwargs", {})
+    if algo == "ppo":
+        n_steps = int(kw.get("n_steps", SB3_DEFAULTS["ppo"]["n_steps"]))
+        rollout = n_steps * n_envs
+        if timesteps < rollout:
+            return (
+                f"note: --timesteps {timesteps} is less than one PPO rollout ({n_steps} steps x {n_envs} envs); "
+                f"SB3 will run one rollout of {rollout} steps"
+            )
+    elif algo == "sac":
+        starts = int(kw.get("learning_starts", SB3_DEFAULTS["sac"]["learning_starts"]))
+        if timesteps <= starts:
+            return (
+                f"note: --timesteps {timesteps} is within SAC's learning_starts ({starts} steps of random actions); "
+                "no gradient step will run and the policy stays untrained"
+            )
+    return None
+
+
+def learning_curve(monitor_csv: str, png: str, title: str, trained_steps: int | None = None) -> int:
+    """Episode return against environment steps, with its running mean and median, from
+    ``monitor.csv``; returns the number of finished episodes. With none, the plot says so
+    (``trained_steps``: the steps trained, for that message) instead of showing empty axes."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -159,12 +189,24 @@ def learning_curve(monitor_csv: str, png: str, title: str) -> None:
         if typical > 0 and np.max(np.abs(r)) > 100 * typical:
             ax.set_yscale("symlog", linthresh=typical)  # heavy-tailed returns (randomized plants)
         ax.legend()
+    else:
+        ran = f"{trained_steps} steps" if trained_steps is not None else "this run"
+        ax.text(
+            0.5,
+            0.5,
+            f"no episode finished in {ran};\nraise --timesteps or lower episode_steps",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            fontsize=12,
+        )
     ax.set_xlabel("environment steps")
     ax.set_ylabel("episode return")
     ax.set_title(title)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     atomic.save_figure(fig, png)
+    return len(returns)
 
 
 class LogTrackingReward(VecEnvWrapper):
@@ -272,6 +314,9 @@ def train(
             clip_obs=10.0,
             gamma=float(hp.get("algo_kwargs", {}).get("gamma", 0.99)),
         )
+    note = rollout_note(algo, timesteps, hp)
+    if note:
+        print(note, file=sys.stderr)
     cls = {"ppo": sb3.PPO, "sac": sb3.SAC}[algo]
     model = cls(
         "MlpPolicy",
@@ -343,11 +388,18 @@ def train(
         "gimbal_gym": gg.__version__,
     }
     atomic.write_json(os.path.join(out, "meta.json"), meta, sort_keys=False)
-    learning_curve(
+    episodes = learning_curve(
         os.path.join(out, "monitor.csv"),
         os.path.join(out, "learning_curve.png"),
         f"{algo.upper()} on {env_id} ({meta['randomization']} plants)",
+        trained_steps=int(model.num_timesteps),
     )
+    if episodes == 0:
+        print(
+            f"note: no episode finished in {model.num_timesteps} steps, so learning_curve.png has no curve; "
+            "raise --timesteps or lower episode_steps",
+            file=sys.stderr,
+        )
     return meta
 
 
@@ -384,6 +436,10 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     _args.add_debug(ap)
     args = ap.parse_args(argv)
+    why = atomic.check_out_dir(args.out)
+    if why:  # before the (long) training: a bad --out fails at once
+        print(f"{prog}: error: --out {args.out!r}: {why}", file=sys.stderr)
+        return 2
     try:
         hp = _load_json_arg(args.hyperparams, "--hyperparams")
         meta = train(
@@ -399,11 +455,17 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
             not args.no_progress,
         )
     except ImportError as e:
-        print(f"sb3_train: error: {e} (install the sb3 extra: pip install 'gimbal-gym[sb3]')", file=sys.stderr)
+        print(
+            f"{prog}: error: {e} (install the sb3 extra: bash scripts/setup.sh sb3, or pip install 'gimbal-gym[sb3]')",
+            file=sys.stderr,
+        )
+        return 1
+    except (ValueError, TypeError) as e:  # a bad --env, --hyperparams, --randomization, recipe value
+        print(f"{prog}: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
-    except (ValueError, TypeError, OSError) as e:
-        print(f"sb3_train: error: {e}", file=sys.stderr)
-        return 2
+    except OSError as e:
+        print(f"{prog}: error: writing {args.out!r}: {e}", file=sys.stderr)
+        return 1
     print(
         f"trained {args.algo} on {args.env} for {meta['timesteps']} steps in {meta['train_s']:.1f} s ({meta['steps_per_s']:.0f} steps/s); wrote {os.path.join(args.out, 'model.zip')}"
     )

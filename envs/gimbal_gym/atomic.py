@@ -16,7 +16,7 @@ import uuid
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["check_out_dir", "save_figure", "write_atomic", "write_bytes", "write_json", "write_text"]
+__all__ = ["check_out_dir", "check_out_file", "save_figure", "write_atomic", "write_bytes", "write_json", "write_text"]
 
 
 def write_atomic(path: str, write: Callable[[io.BufferedWriter], Any]) -> None:
@@ -84,3 +84,16 @@ def check_out_dir(path: str) -> str | None:
     if not os.path.isdir(parent):
         return f"cannot be created: {parent!r} is not a directory"
     return None if os.access(parent, os.W_OK | os.X_OK) else f"cannot be created: {parent!r} is not writable"
+
+
+def check_out_file(path: str) -> str | None:
+    """Why ``path`` cannot be an output file (``None`` if it can), without creating anything: it
+    must not be a directory, and its directory must be writable or creatable
+    (:func:`check_out_dir`)."""
+    p = os.path.abspath(path)
+    if os.path.isdir(p):
+        return "is a directory"
+    if os.path.exists(p) and not os.access(p, os.W_OK):
+        return "exists and is not writable"
+    why = check_out_dir(os.path.dirname(p))
+    return None if why is None else f"its directory {why}"

@@ -42,12 +42,12 @@ from gimbal_gym import atomic
 
 from .paper import CASE_ORDER, in_case_order, run_suite
 from .report import _fmt, save_figure
-from .runners import AXES, Runner, effective_configs, load_spec, make_runners
+from .runners import AXES, HELDOUT_SEED, Runner, effective_configs, load_spec, make_runners
 
 __all__ = ["DEFAULT_CASES", "SWEEPS", "Sweep", "parse_sweep", "run_robustness", "sweep_spec"]
 
 DEFAULT_CASES = ("set1", "set3", "set5")
-DEFAULT_HELDOUT_SEED = 900_000
+DEFAULT_HELDOUT_SEED = HELDOUT_SEED  # gimbal_gym.bench.runners: one constant for every held-out plant
 METRICS = ("mean_abs_error_deg", "peak_error_deg", "rms_error_deg", "effort_rms_nm")
 
 

@@ -53,6 +53,17 @@ class Case:
     duration: float
 
 
+HELDOUT_SEED = 900_000
+"""The first seed of the held-out plants, the same everywhere (the robustness suite, the
+compensator study): plant ``k`` of ``n`` is the one sampled for ``(HELDOUT_SEED + k, 0, 0)``. No
+training front end uses these seeds by default."""
+
+
+def heldout_seeds(n: int) -> list[int]:
+    """The seeds of ``n`` held-out plants: ``HELDOUT_SEED, HELDOUT_SEED + 1, ...``."""
+    return [HELDOUT_SEED + k for k in range(n)]
+
+
 # The runner of a controller spec ("pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH",
 # "py:MODULE:CALLABLE") and its short name in tables: see gimbal_gym.policies.
 controller_factory = load_runner
