@@ -15,3 +15,34 @@ def test_readme_python_example_runs():
     exec(compile(blocks[0], "README.md", "exec"), ns)
     np.testing.assert_allclose(ns["torque"], [0.05, 0.02], atol=1e-12)
     assert ns["out"]["state"].shape == (1001, 4)
+
+
+def _commands() -> list[list[str]]:
+    import shlex
+
+    text = README.read_text(encoding="utf-8")
+    out = []
+    for block in re.findall(r"```\n(.*?)```", text, re.S):
+        for line in block.replace("\\\n", " ").splitlines():
+            line = line.split("  #")[0].strip()
+            if line.startswith("gimbal-gym "):
+                out.append(shlex.split(line)[1:])
+    return out
+
+
+def test_readme_commands_name_real_subcommands_and_write_to_their_own_folders():
+    from gimbal_gym import cli
+
+    cmds = _commands()
+    assert len(cmds) >= 10
+    known = cli.commands()
+    outs = []
+    for argv in cmds:
+        assert argv[0] in known, argv
+        if argv[0] == "bench":
+            assert argv[1] in ("paper", "robustness", "throughput"), argv  # the subcommand spelling
+        if "--out" in argv:
+            outs.append(argv[argv.index("--out") + 1])
+    assert all(not o.startswith("results") for o in outs), outs
+    dirs = [o for o in outs if not o.endswith(".json")]
+    assert len(dirs) == len(set(dirs)), dirs  # each example its own folder
