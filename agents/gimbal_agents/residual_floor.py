@@ -21,6 +21,7 @@ that set: the remaining error is the loop's own lag, which only the measured res
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -28,7 +29,7 @@ from typing import Any
 import gimbal_gym as gg
 import gymnasium as gym
 import numpy as np
-from gimbal_gym import atomic
+from gimbal_gym import _args, atomic
 from gimbal_gym.envs import CompensationEnv
 
 STEPS = 3000  # the suite's 3 s per reference set
@@ -79,11 +80,20 @@ def floor(k: int) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        prog="python -m gimbal_agents.residual_floor", description=(__doc__ or "").splitlines()[0]
+        prog="python -m gimbal_agents.residual_floor",
+        description=_args.description(__doc__),
+        formatter_class=_args.HelpFormatter,
     )
-    ap.add_argument("--sets", type=int, nargs="+", default=[4, 5], choices=[1, 2, 3, 4, 5])
-    ap.add_argument("--json", default=None, help="also write the rows to this file")
+    ap.add_argument(
+        "--sets", type=int, nargs="+", default=[4, 5], choices=[1, 2, 3, 4, 5], help="the reference sets (default: 4 5)"
+    )
+    ap.add_argument("--json", default=None, help="also write the rows to this file (default: stdout only)")
+    _args.add_debug(ap)
     args = ap.parse_args(argv)
+    why = None if args.json is None else atomic.check_out_file(args.json)
+    if why:  # before the runs
+        print(f"python -m gimbal_agents.residual_floor: error: --json {args.json!r}: {why}", file=sys.stderr)
+        return 2
     rows = [floor(k) for k in args.sets]
     print(
         "| set | axis | PID without disturbance | PID | PID + exact true-residual model | fit RMS / residual RMS (N m) |"
@@ -95,9 +105,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"| {r['set']} | {axis} | {r['none'][i]:.4f} | {r['paper'][i]:.4f} | {r['exact'][i]:.4f} | {r['fit_rms_nm'][i]:.4f} / {r['residual_rms_nm'][i]:.3f} |"
             )
     if args.json:
+        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
         atomic.write_json(args.json, rows, sort_keys=False)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_args.run_main("python -m gimbal_agents.residual_floor", main))

@@ -1,0 +1,294 @@
+"""``gimbal-gym bench``: the command line of the suites (``gimbal-gym bench {paper,robustness,
+throughput} --help``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import gimbal_gym as gg
+from gimbal_gym import _args, atomic
+from gimbal_gym._args import HelpFormatter, positive_float
+from gimbal_gym.policies import runner_name
+
+from . import report, robustness, throughput
+from .paper import CASE_ORDER, run_suite
+
+CONTROLLER_HELP = "comma-separated: pid, adrc, inverse, pid+mlp:PATH (MLP weights), sb3:PATH (SB3 model.zip), py:MODULE:CALLABLE (your policy)"
+OTHER_SUITES = ("robustness", "throughput")
+"""The suites besides those of ``SUITES`` (which ``run_suite`` runs)."""
+
+
+def parse_controller_configs(items: Sequence[str] | None, controllers: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``--controller-config NAME=FILE.json`` values: ``{NAME: the file's JSON object}``. NAME
+    must be the table name of one of ``controllers`` (e.g. ``pid``, ``pid+mlp``, ``sb3:model``)
+    and appear once; raises ``ValueError`` naming what is wrong (the keys themselves are checked
+    when the controllers are built, before any run)."""
+    names = [runner_name(c) for c in controllers]
+    out: dict[str, dict[str, Any]] = {}
+    for item in items or []:
+        name, sep, path = item.partition("=")
+        name, path = name.strip(), path.strip()
+        if not sep or not name or not path:
+            raise ValueError(f"--controller-config {item!r}: expected NAME=FILE.json")
+        if name not in names:
+            raise ValueError(f"--controller-config {item!r}: {name!r} is not one of --controllers ({', '.join(names)})")
+        if name in out:
+            raise ValueError(f"--controller-config: {name!r} given twice")
+        try:
+            with open(path, encoding="utf-8") as f:
+                cfg = json.load(f)
+        except FileNotFoundError:
+            raise ValueError(f"--controller-config {item!r}: no file {path!r}") from None
+        except (OSError, UnicodeDecodeError) as e:
+            raise ValueError(f"--controller-config {item!r}: cannot read {path!r} ({e})") from None
+        except json.JSONDecodeError as e:
+            raise ValueError(f"--controller-config {item!r}: {path!r} is not JSON ({e})") from None
+        if not isinstance(cfg, dict):
+            raise ValueError(
+                f"--controller-config {item!r}: {path!r} must hold a JSON object, got {type(cfg).__name__}"
+            )
+        out[name] = cfg
+    return out
+
+
+SUITE_HELP = {
+    "paper": "The paper's suite: Reference Sets 1-5, the tuning pulse, the chirp and Fig. 17b (Tables II-III, Figs. 15-23).",
+    "robustness": "Every controller on held-out randomized plants and on sweeps of single plant parameters.",
+    "throughput": "Env-steps/s of Compensation-v0: the native vector env, the raw Rust loop and SyncVectorEnv.",
+}
+
+
+def _common(p: argparse.ArgumentParser, randomization_help: str, randomization_default: str | None) -> None:
+    """The options that the paper and robustness suites share."""
+    p.add_argument("--controllers", default="pid,adrc,inverse", help=CONTROLLER_HELP + " (default: %(default)s)")
+    p.add_argument(
+        "--regime",
+        default="tuned",
+        choices=list(gg.controllers.REGIMES),
+        help="the controllers' presets: tuned, or paper (fitted to the paper's responses) (default: %(default)s)",
+    )
+    p.add_argument(
+        "--controller-config",
+        action="append",
+        default=None,
+        metavar="NAME=FILE.json",
+        help="a partial configuration merged over the regime's preset of controller NAME "
+        "(pid+mlp and policies: the PID's); repeatable (default: the presets as they are)",
+    )
+    p.add_argument("--randomization", default=randomization_default, help=randomization_help)
+    p.add_argument("--out", required=True, help="the output directory (created if missing; required)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots are written)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on stderr)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``gimbal-gym bench SUITE [options]``, one subcommand per suite."""
+    ap = argparse.ArgumentParser(
+        prog="gimbal-gym bench",
+        description="Run a benchmark suite on any controller or policy and write its results and plots to --out.",
+        epilog="gimbal-gym bench SUITE --help lists a suite's options. "
+        "The old spelling gimbal-gym bench --suite SUITE [options] still works; without a suite, the paper suite runs.",
+        formatter_class=HelpFormatter,
+    )
+    sub = ap.add_subparsers(dest="suite", metavar="{paper,robustness,throughput}", required=True)
+    p = sub.add_parser(
+        "paper", help=SUITE_HELP["paper"], description=SUITE_HELP["paper"], formatter_class=HelpFormatter
+    )
+    _common(
+        p,
+        "the plants: a preset (none, paper, wide) or a spec JSON file (default: paper; none with a full plant file)",
+        None,
+    )
+    p.add_argument(
+        "--plant",
+        default=None,
+        help="a plant file: a gg.Params JSON (the gimbal's parameters) or a full plant JSON, "
+        "after which the default randomization is none (default: the preset's nominal plant)",
+    )
+    p.add_argument(
+        "--seeds",
+        type=_args.positive_int,
+        default=1,
+        help="plants sampled per case, seeds 0..N-1 (default: %(default)s)",
+    )
+    p.add_argument(
+        "--cases",
+        default=None,
+        help=f"comma-separated case names, of {', '.join(CASE_ORDER)} (default: all)",
+    )
+    r = sub.add_parser(
+        "robustness", help=SUITE_HELP["robustness"], description=SUITE_HELP["robustness"], formatter_class=HelpFormatter
+    )
+    _common(r, "the held-out plants: a preset (none, paper, wide) or a spec JSON file (default: %(default)s)", "wide")
+    r.add_argument(
+        "--cases",
+        default=None,
+        help=f"comma-separated case names, of {', '.join(CASE_ORDER)} (default: {','.join(robustness.DEFAULT_CASES)})",
+    )
+    r.add_argument(
+        "--plants", type=_args.int_in(0), default=5, help="held-out plants; 0 skips them (default: %(default)s)"
+    )
+    r.add_argument(
+        "--heldout-seed",
+        type=_args.seed,
+        default=robustness.DEFAULT_HELDOUT_SEED,
+        help="the seed of the first held-out plant (default: %(default)s)",
+    )
+    r.add_argument(
+        "--sweep",
+        action="append",
+        default=None,
+        metavar="NAME[=V1,V2,...]",
+        help=f"a parameter sweep, repeatable (default: all of {', '.join(robustness.SWEEPS)}, each with its default values)",
+    )
+    r.add_argument("--sweep-base", default="paper", help="the plant the sweeps start from (default: %(default)s)")
+    t = sub.add_parser(
+        "throughput", help=SUITE_HELP["throughput"], description=SUITE_HELP["throughput"], formatter_class=HelpFormatter
+    )
+    t.add_argument("--out", required=True, help="the output directory for throughput.json (required)")
+    t.add_argument(
+        "--seconds",
+        type=positive_float(3600, " s"),
+        default=1.0,
+        help="seconds per measurement, at most 3600 (default: %(default)s)",
+    )
+    return ap
+
+
+def _with_suite(argv: list[str]) -> list[str]:
+    """``argv`` with the suite first: the old ``--suite NAME`` / ``--suite=NAME`` moved to the
+    front, and ``paper`` where no suite is named (``gimbal-gym bench --out DIR``)."""
+    if argv and (argv[0] in SUITE_HELP or argv[0] in ("-h", "--help")):
+        return argv
+    for k, a in enumerate(argv):
+        if a == "--suite" and k + 1 < len(argv):
+            return [argv[k + 1], *argv[:k], *argv[k + 2 :]]
+        if a.startswith("--suite="):
+            return [a.partition("=")[2], *argv[:k], *argv[k + 1 :]]
+    return ["paper", *argv]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``gimbal-gym bench``; returns the exit status (argparse exits with 2 on a usage error)."""
+    ap = build_parser()
+    args = ap.parse_args(_with_suite(list(sys.argv[1:] if argv is None else argv)))
+
+    def fail(msg: str) -> int:
+        print(f"gimbal-gym bench: error: {msg}", file=sys.stderr)
+        return 2
+
+    why = atomic.check_out_dir(args.out)
+    if why:  # before the runs: a bad --out fails at once, and nothing is written on bad input
+        return fail(f"--out {args.out!r}: {why}")
+    if args.suite == "throughput":
+        rows = throughput.run_throughput(seconds=args.seconds)
+        os.makedirs(args.out, exist_ok=True)
+        atomic.write_json(
+            os.path.join(args.out, "throughput.json"),
+            {
+                "suite": "throughput",
+                "task": "gimbal_gym/Compensation-v0",
+                "randomization": "paper",
+                "cpus": os.cpu_count(),
+                "results": rows,
+            },
+        )
+        print("Throughput of Compensation-v0 (randomization='paper'), env-steps/s:\n")
+        print(throughput.throughput_table(rows))
+        print(f"\nwrote {os.path.join(args.out, 'throughput.json')}")
+        return 0
+    cases = [c.strip() for c in args.cases.split(",") if c.strip()] if args.cases is not None else None
+    if cases is not None and not cases:
+        ap.error(f"--cases names no case: {args.cases!r}")
+    if cases is not None:
+        unknown = [c for c in dict.fromkeys(cases) if c not in CASE_ORDER]
+        if unknown:
+            return fail(f"unknown case(s) {', '.join(unknown)}; available: {', '.join(CASE_ORDER)}")
+    controllers = [c for c in args.controllers.split(",") if c.strip()]
+    try:
+        configs = parse_controller_configs(args.controller_config, controllers)
+    except ValueError as e:
+        return fail(str(e))
+    start = time.perf_counter()
+    if args.suite == "robustness":
+        try:
+            sweeps = None if args.sweep is None else [robustness.parse_sweep(s) for s in args.sweep]
+            rob = robustness.run_robustness(
+                controllers,
+                args.randomization,
+                args.plants,
+                args.heldout_seed,
+                sweeps,
+                args.sweep_base,
+                cases or robustness.DEFAULT_CASES,
+                progress=not args.no_progress,
+                regime=args.regime,
+                controller_configs=configs,
+            )
+        except (ValueError, TypeError, OSError) as e:
+            return fail(str(e))
+        try:
+            path = robustness.save(rob, args.out)
+            files = [] if args.no_plots else robustness.write_plots(rob, args.out)
+        except OSError as e:
+            print(f"gimbal-gym bench: error: writing to --out {args.out!r}: {e}", file=sys.stderr)
+            return 1
+        print(f"Robustness suite, regime '{rob['regime']}': {', '.join(rob['controllers'])}")
+        print(robustness.markdown(rob))
+        print(
+            f"\nwrote {path}"
+            + (f" and {len(files)} plots" if files else "")
+            + f" ({time.perf_counter() - start:.1f} s)"
+        )
+        return 0
+    try:
+        results, traces = run_suite(
+            args.suite,
+            controllers,
+            args.randomization,
+            args.plant,
+            args.seeds,
+            progress=not args.no_progress,
+            keep_traces=not args.no_plots,
+            cases=cases,
+            regime=args.regime,
+            controller_configs=configs,
+        )
+    except (ValueError, TypeError, OSError) as e:
+        return fail(str(e))
+    replaced = results["plant"].get("spec_replaces")
+    if replaced:
+        print(
+            f"gimbal-gym bench: note: randomization '{results['plant']['randomization']}' replaces the plant "
+            f"file's {', '.join(replaced)} (--randomization none keeps the file's plant)",
+            file=sys.stderr,
+        )
+    try:
+        os.makedirs(args.out, exist_ok=True)
+        atomic.write_json(os.path.join(args.out, "results.json"), results)
+        files = [] if args.no_plots else report.write_plots(results, traces, args.out)
+    except OSError as e:
+        print(f"gimbal-gym bench: error: writing to --out {args.out!r}: {e}", file=sys.stderr)
+        return 1
+    print(report.header(results))
+    print(report.markdown_tables(results))
+    cmp = report.paper_comparison(results)
+    if cmp:
+        print("\n**Azimuth, Tables II (Set 1) and III (Set 5): the paper's figures beside ours**\n")
+        print(cmp)
+    print(
+        f"\nwrote {os.path.join(args.out, 'results.json')}"
+        + (f" and {len(files)} plots" if files else "")
+        + f" ({time.perf_counter() - start:.1f} s)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
