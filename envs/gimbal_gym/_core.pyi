@@ -39,6 +39,7 @@ __all__ = [
     "MLP",
     "train",
     "dataset",
+    "observation_layout",
 ]
 
 __version__: str
@@ -234,6 +235,7 @@ class Batch:
     def qdd(self) -> _Array: ...
 
 def raw_throughput(config: str, num_envs: int, num_threads: int, steps: int) -> float: ...
+def observation_layout(task: str, privileged: bool = False) -> list[tuple[str, int, str, str]]: ...
 
 @final
 class MLP:

@@ -3,6 +3,7 @@
 
 mod arrays;
 mod batch;
+mod constants;
 mod control;
 mod dynamics;
 mod errors;
@@ -36,5 +37,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(nn::train, m)?)?;
     m.add_function(wrap_pyfunction!(nn::dataset, m)?)?;
     m.add_function(wrap_pyfunction!(batch::raw_throughput, m)?)?;
+    constants::register(m)?;
     Ok(())
 }

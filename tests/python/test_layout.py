@@ -1,0 +1,91 @@
+"""The observation tables of the environments' docstrings match the core's layout data
+(`gimbal_gym._core.observation_layout`, src/task/observation.rs)."""
+
+import re
+
+import gymnasium as gym
+import pytest
+from gimbal_gym._core import observation_layout
+from gimbal_gym.envs import CompensationEnv, StabilizationEnv, TrackingEnv
+
+TABLE_ROW = re.compile(r"^\s*\|\s*(\d+)(?:-(\d+))?\s*\|(.*)\|(.*)\|\s*$")
+BOX = re.compile(r"`Box\(-10, 10, \((\d+),\), float32\)` \((\d+) with `privileged=True`\)")
+
+
+def observation_section(doc: str) -> str:
+    return doc.split("## Observation Space", 1)[1].split("\n    ## ", 1)[0]
+
+
+def table(doc: str) -> list[tuple[int, int, str, str]]:
+    """`(first index, size, observation, unit)` of each row of the observation table."""
+    rows = []
+    for line in observation_section(doc).splitlines():
+        m = TABLE_ROW.match(line)
+        if m:
+            first, last = int(m[1]), int(m[2] or m[1])
+            rows.append((first, last - first + 1, m[3].strip(), m[4].strip()))
+    return rows
+
+
+def layout_rows(fields) -> list[tuple[int, int, str, str]]:
+    rows, i = [], 0
+    for _, size, unit, description in fields:
+        rows.append((i, size, description, unit))
+        i += size
+    return rows
+
+
+def privileged_row(start: int) -> tuple[int, int, str, str]:
+    """The privileged blocks as the docstrings write them: one row, each block's description with
+    its size and unit in parentheses."""
+    parts = []
+    for _, size, unit, description in observation_layout("compensation", True)[
+        len(observation_layout("compensation")) :
+    ]:
+        extra = ([str(size)] if size > 1 else []) + ([unit] if unit != "1" else [])
+        parts.append(description + (f" ({', '.join(extra)})" if extra else ""))
+    total = sum(f[1] for f in observation_layout("compensation", True)) - start
+    return (start, total, "privileged: " + ", ".join(parts), "")
+
+
+@pytest.mark.parametrize(("cls", "task"), [(CompensationEnv, "compensation"), (StabilizationEnv, "stabilization")])
+def test_docstring_tables_match_the_layout(cls, task):
+    rows = table(cls.__doc__)
+    assert rows, f"{cls.__name__} has no observation table"
+    fields = observation_layout(task)
+    base = [r for r in rows if not r[2].startswith("privileged:")]
+    assert base == layout_rows(fields)
+    extra = [r for r in rows if r[2].startswith("privileged:")]
+    dim = sum(f[1] for f in fields)
+    if task == "compensation":
+        assert extra, "the Compensation table documents the privileged entries"
+    for r in extra:
+        assert r == privileged_row(dim)
+
+
+@pytest.mark.parametrize(
+    ("cls", "task"), [(CompensationEnv, "compensation"), (TrackingEnv, "tracking"), (StabilizationEnv, "stabilization")]
+)
+def test_documented_sizes_match_the_layout_and_the_env(cls, task):
+    m = BOX.search(observation_section(cls.__doc__))
+    assert m, f"{cls.__name__} documents its observation space"
+    dims = [sum(f[1] for f in observation_layout(task, p)) for p in (False, True)]
+    assert [int(m[1]), int(m[2])] == dims
+    for privileged, dim in zip((False, True), dims):
+        env = gym.make(f"gimbal_gym/{cls.__name__.removesuffix('Env')}-v0", privileged=privileged)
+        assert env.observation_space.shape == (dim,)
+        env.close()
+
+
+def test_tracking_is_compensation_without_u_d():
+    comp = observation_layout("compensation")
+    assert observation_layout("tracking") == [f for f in comp if f[0] != "u_d"]
+    m = re.search(r"without\s+`u_d` \(indices (\d+)-(\d+) are the previous action\)", TrackingEnv.__doc__)
+    assert m
+    rows = layout_rows(observation_layout("tracking"))
+    assert rows[-1][2] == "previous action" and (rows[-1][0], rows[-1][1]) == (int(m[1]), int(m[2]) - int(m[1]) + 1)
+
+
+def test_unknown_task_is_named():
+    with pytest.raises(ValueError, match="balancing"):
+        observation_layout("balancing")
