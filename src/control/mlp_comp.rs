@@ -2,16 +2,16 @@
 //! compensation, `u = u_pid - delta_u_hat(r_d, r_d_dot, u_d)` (the residual's sign convention:
 //! `delta_u = u'_d - u_applied`, cancelled by subtracting it), limited to the torque limit.
 //! `nn_input` says what `u_d` is, and must be what the network was trained with
-//! ([`crate::learn::dataset::NnInput`]): the ideal inverse torque of the desired motion (the
+//! ([`super::mlp_features::NnInput`]): the ideal inverse torque of the desired motion (the
 //! default) or the PID's torque of this step (Fig. 14 as drawn).
 
 use serde::{Deserialize, Serialize};
 
 use super::mlp::Mlp;
+use super::mlp_features::{inputs_for, NnInput};
 use super::pid::{Pid, PidConfig};
 use super::{ControlInput, Controller};
 use crate::error::{GimbalError, Result};
-use crate::learn::dataset::{inputs_for, NnInput};
 use crate::math::Vec2;
 
 /// Configuration of PID + MLP.

@@ -9,6 +9,7 @@ pub mod closed_loop;
 pub mod inverse_comp;
 pub mod mlp;
 pub mod mlp_comp;
+pub mod mlp_features;
 pub mod pid;
 pub mod regime;
 pub mod tune;

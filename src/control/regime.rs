@@ -17,6 +17,7 @@ use std::sync::OnceLock;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+use super::pid::PidConfig;
 use super::ControllerConfig;
 use crate::config::deep_merge;
 use crate::error::{GimbalError, Result};
@@ -122,6 +123,32 @@ pub fn provenance(name: &str) -> Option<(String, String)> {
         e.get("command")?.as_str()?.to_string(),
         e.get("procedure")?.as_str()?.to_string(),
     ))
+}
+
+/// The PID of `regime` with the partial configuration `controller` (JSON) merged over its preset.
+pub fn regime_pid(regime: Regime, controller: Option<&serde_json::Value>) -> Result<PidConfig> {
+    if regime == Regime::Tuned && controller.is_none() {
+        return Ok(PidConfig::default());
+    }
+    let mut v = preset_value("pid", regime)?;
+    if let Some(user) = controller {
+        if !user.is_object() {
+            return Err(GimbalError::config(
+                "controller",
+                "must be a JSON object (a partial PID configuration)",
+            ));
+        }
+        crate::config::deep_merge(&mut v, user);
+    }
+    let pid: PidConfig = crate::model::params::from_json_named(&v.to_string()).map_err(|e| match e {
+        GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("controller.{field}"), reason),
+        other => other,
+    })?;
+    pid.validate().map_err(|e| match e {
+        GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("controller.{field}"), reason),
+        other => other,
+    })?;
+    Ok(pid)
 }
 
 #[cfg(test)]

@@ -4,7 +4,8 @@
 //! measured; by the ideal or the simple inverse model), the same value the environment reports
 //! in `info`.
 //!
-//! What fills the `u_d` slot of the input is [`NnInput`]:
+//! What fills the `u_d` slot of the input is [`NnInput`] (the features are the compensator's own,
+//! [`crate::control::mlp_features`]):
 //!
 //! - `desired_inverse` (the default): the ideal inverse dynamics of the desired motion, the
 //!   first block of Fig. 13: a function of the reference alone, so the trained compensator is a
@@ -19,104 +20,14 @@
 use serde::{Deserialize, Serialize};
 
 use super::Dataset;
-use crate::control::pid::PidConfig;
+pub use crate::control::mlp_features::{inputs, inputs_for, inputs_pid_torque, NnInput, INPUTS};
+use crate::control::regime::regime_pid;
 use crate::control::Regime;
 use crate::error::{GimbalError, Result};
-use crate::math::Vec2;
 use crate::plant::residual::{InverseModel, InverseModelKind};
 use crate::randomize::RandomizationSpec;
 use crate::reference::AxisReferences;
-use crate::reference::RefSample;
 use crate::task::{Env, ReferenceDistribution, TaskConfig, TaskKind};
-use crate::State;
-
-/// The compensator's inputs, in order.
-pub const INPUTS: [&str; 6] = ["r_az", "r_el", "r_dot_az", "r_dot_el", "u_d_az", "u_d_el"];
-
-/// The compensator's input vector for references `r`: positions, velocities and the ideal
-/// inverse torque `u_d` of the desired motion.
-pub fn inputs(ideal: &InverseModel, r: &[RefSample; 2]) -> Result<[f64; 6]> {
-    let x = State {
-        psi: r[0].pos,
-        psi_dot: r[0].vel,
-        theta: r[1].pos,
-        theta_dot: r[1].vel,
-    };
-    let u_d = ideal.torques(&x, &Vec2::new(r[0].acc, r[1].acc))?;
-    Ok([r[0].pos, r[1].pos, r[0].vel, r[1].vel, u_d.x, u_d.y])
-}
-
-/// What the compensator's last two inputs (`u_d_az, u_d_el`, N m) are.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum NnInput {
-    /// The ideal inverse torque of the desired motion (Fig. 13's first block; [`inputs`]).
-    #[default]
-    DesiredInverse,
-    /// The cascaded PID's torque command (Fig. 14 as drawn; [`inputs_pid_torque`]).
-    PidTorque,
-}
-
-impl NnInput {
-    /// `"desired_inverse"` or `"pid_torque"`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::DesiredInverse => "desired_inverse",
-            Self::PidTorque => "pid_torque",
-        }
-    }
-    /// Parse `"desired_inverse"` or `"pid_torque"`, naming the field `nn_input` otherwise.
-    pub fn parse(s: &str) -> Result<Self> {
-        match s {
-            "desired_inverse" => Ok(Self::DesiredInverse),
-            "pid_torque" => Ok(Self::PidTorque),
-            other => Err(GimbalError::config(
-                "nn_input",
-                format!("unknown input {other:?}; expected desired_inverse or pid_torque"),
-            )),
-        }
-    }
-}
-
-/// The compensator's input vector for references `r` and the PID's torque `u_pid` (N m):
-/// positions, velocities and `u_pid` ([`NnInput::PidTorque`]).
-pub fn inputs_pid_torque(r: &[RefSample; 2], u_pid: &Vec2) -> [f64; 6] {
-    [r[0].pos, r[1].pos, r[0].vel, r[1].vel, u_pid.x, u_pid.y]
-}
-
-/// The compensator's input vector under `mode`: [`inputs`] or [`inputs_pid_torque`].
-pub fn inputs_for(mode: NnInput, ideal: &InverseModel, r: &[RefSample; 2], u_pid: &Vec2) -> Result<[f64; 6]> {
-    match mode {
-        NnInput::DesiredInverse => inputs(ideal, r),
-        NnInput::PidTorque => Ok(inputs_pid_torque(r, u_pid)),
-    }
-}
-
-/// The PID of `regime` with the partial configuration `controller` (JSON) merged over its preset.
-pub fn regime_pid(regime: Regime, controller: Option<&serde_json::Value>) -> Result<PidConfig> {
-    if regime == Regime::Tuned && controller.is_none() {
-        return Ok(PidConfig::default());
-    }
-    let mut v = crate::control::regime::preset_value("pid", regime)?;
-    if let Some(user) = controller {
-        if !user.is_object() {
-            return Err(GimbalError::config(
-                "controller",
-                "must be a JSON object (a partial PID configuration)",
-            ));
-        }
-        crate::config::deep_merge(&mut v, user);
-    }
-    let pid: PidConfig = crate::model::params::from_json_named(&v.to_string()).map_err(|e| match e {
-        GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("controller.{field}"), reason),
-        other => other,
-    })?;
-    pid.validate().map_err(|e| match e {
-        GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("controller.{field}"), reason),
-        other => other,
-    })?;
-    Ok(pid)
-}
 
 /// Which residual is the target.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
