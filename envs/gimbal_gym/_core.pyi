@@ -40,6 +40,9 @@ __all__ = [
     "train",
     "dataset",
     "observation_layout",
+    "BATCH_FIELDS",
+    "INFO_KEYS",
+    "INFO_SOURCES",
 ]
 
 __version__: str
@@ -236,6 +239,10 @@ class Batch:
 
 def raw_throughput(config: str, num_envs: int, num_threads: int, steps: int) -> float: ...
 def observation_layout(task: str, privileged: bool = False) -> list[tuple[str, int, str, str]]: ...
+
+BATCH_FIELDS: tuple[tuple[str, str, str, str], ...]
+INFO_KEYS: tuple[str, ...]
+INFO_SOURCES: tuple[tuple[str, str, int | None], ...]
 
 @final
 class MLP:

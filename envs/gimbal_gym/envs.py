@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ._core import Batch
+from ._core import INFO_SOURCES, Batch
 from ._task import task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
@@ -29,6 +29,14 @@ def _check_seed(seed: Any, name: str = "seed") -> int:
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
         raise ValueError(f"{name} must be an int in [0, 2**64) or None, got {seed!r}")
     return int(seed)
+
+
+def _info_value(values: np.ndarray, column: int | None) -> Any:
+    """Env 0's entry of a batch output in a single env's step info: a Python scalar for one value
+    (or one column), else a copy of its row."""
+    if column is not None:
+        return values[0, column].item()
+    return values[0].item() if values.ndim == 1 else values[0].copy()
 
 
 def reset_info(batch: Batch, i: int) -> dict[str, Any]:
@@ -79,20 +87,7 @@ class GimbalEnv(gym.Env):
             raise gym.error.ResetNeeded("the episode has ended (or never started): call reset() before step()")
         self._batch.step(np.ascontiguousarray(a.reshape(1, 2)))
         b = self._batch
-        terms = b.terms[0]
-        info = {
-            "reward_tracking": float(terms[0]),
-            "reward_action": float(terms[1]),
-            "reward_smoothness": float(terms[2]),
-            "delta_u_true": b.delta_u_true[0].copy(),
-            "delta_u_measured": b.delta_u_measured[0].copy(),
-            "u_d": b.u_d[0].copy(),
-            "torque": b.torque[0].copy(),
-            "error": b.error[0].copy(),
-            "state": b.state[0].copy(),
-            "qdd": b.qdd[0].copy(),
-            "diverged": bool(b.diverged[0]),
-        }
+        info = {key: _info_value(getattr(b, field), column) for key, field, column in INFO_SOURCES}
         self._record()
         truncated = bool(b.truncated[0])
         self._needs_reset = truncated

@@ -24,24 +24,13 @@ except ImportError as e:  # pragma: no cover - exercised only without the extra
 
 from gymnasium.vector import AutoresetMode
 
+from ._core import INFO_KEYS
 from .envs import _check_seed
 from .vector import GimbalVectorEnv
 
 __all__ = ["GimbalSb3VecEnv", "make_vec_env"]
 
-_INFO_KEYS = (
-    "reward_tracking",
-    "reward_action",
-    "reward_smoothness",
-    "delta_u_true",
-    "delta_u_measured",
-    "u_d",
-    "torque",
-    "error",
-    "state",
-    "qdd",
-    "diverged",
-)
+_INFO_KEYS = INFO_KEYS  # the step infos' keys, from the batch's field table
 
 
 def _env_info(info: dict[str, Any], i: int, keys: Sequence[str]) -> dict[str, Any]:

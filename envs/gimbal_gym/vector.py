@@ -14,7 +14,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from ._core import Batch
+from ._core import INFO_SOURCES, Batch
 from ._task import task_config
 from .envs import OBS_BOUND, _check_seed, _random_seed, render_frame, reset_info
 
@@ -25,8 +25,6 @@ _MODES = {
     AutoresetMode.SAME_STEP: "same_step",
     AutoresetMode.DISABLED: "disabled",
 }
-_STEP_KEYS = ("delta_u_true", "delta_u_measured", "u_d", "torque", "error", "state", "qdd")
-_REWARD_KEYS = ("reward_tracking", "reward_action", "reward_smoothness")
 MAX_ENVS = 1 << 22  # as the Rust batch (src/batch.rs)
 MAX_THREADS = 1024
 
@@ -193,10 +191,11 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         if not full and np.count_nonzero(mask) == 0:
             return infos
         b = self._batch
-        terms = b.terms
-        values: list[tuple[str, np.ndarray]] = [(name, terms[:, k]) for k, name in enumerate(_REWARD_KEYS)]
-        values += [(name, getattr(b, name)) for name in _STEP_KEYS]
-        values.append(("diverged", b.diverged))
+        # the keys and their columns come from the batch's field table (_core.INFO_SOURCES)
+        values: list[tuple[str, np.ndarray]] = [
+            (key, getattr(b, field) if column is None else getattr(b, field)[:, column])
+            for key, field, column in INFO_SOURCES
+        ]
         others = None if full else ~mask
         shared = mask.copy()  # one mask array for every key (read-only by convention)
         for name, v in values:

@@ -5,7 +5,7 @@
 //! (e.g. `plant_config(i)` during `step`) waits for it, with the GIL released, instead of failing
 //! with "Already borrowed"; calls into one batch are therefore serialized.
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -14,74 +14,49 @@ use super::errors;
 use super::plant::value_to_py;
 use std::sync::{Mutex, MutexGuard};
 
+use crate::batch::fields::{batch_fields, Width};
 use crate::batch::{AutoReset, Batch, OutputsMut};
-use crate::task::{TaskConfig, N_TERMS};
+use crate::task::reward::N_TERMS;
+use crate::task::TaskConfig;
 
-/// N environments stepped in Rust (used by the gymnasium classes; see `gimbal_gym.envs`).
-#[pyclass(name = "Batch", module = "gimbal_gym._core", frozen)]
-pub struct PyBatch {
-    batch: Mutex<Batch>,
-    num_envs: usize,
-    obs_dim: usize,
-    cfg: TaskConfig,
-    obs: Py<PyArray2<f32>>,
-    final_obs: Py<PyArray2<f32>>,
-    reward: Py<PyArray1<f64>>,
-    terminated: Py<PyArray1<bool>>,
-    truncated: Py<PyArray1<bool>>,
-    diverged: Py<PyArray1<bool>>,
-    stepped: Py<PyArray1<bool>>,
-    has_final: Py<PyArray1<bool>>,
-    terms: Py<PyArray2<f64>>,
-    delta_u_true: Py<PyArray2<f64>>,
-    delta_u_measured: Py<PyArray2<f64>>,
-    u_d: Py<PyArray2<f64>>,
-    torque: Py<PyArray2<f64>>,
-    error: Py<PyArray2<f64>>,
-    state: Py<PyArray2<f64>>,
-    qdd: Py<PyArray2<f64>>,
-}
+macro_rules! py_batch {
+    ($($name:ident: $ty:ty, $width:expr, $info:expr, $src:ident, $doc:literal;)*) => {
+        /// N environments stepped in Rust (used by the gymnasium classes; see `gimbal_gym.envs`).
+        #[pyclass(name = "Batch", module = "gimbal_gym._core", frozen)]
+        pub struct PyBatch {
+            batch: Mutex<Batch>,
+            num_envs: usize,
+            obs_dim: usize,
+            cfg: TaskConfig,
+            $(#[doc = $doc] #[pyo3(get)] $name: Py<PyArrayDyn<$ty>>,)*
+        }
 
-macro_rules! with_outputs {
-    ($self:ident, $py:ident, $out:ident, $body:block) => {{
-        let mut obs = $self.obs.bind($py).readwrite();
-        let mut final_obs = $self.final_obs.bind($py).readwrite();
-        let mut reward = $self.reward.bind($py).readwrite();
-        let mut terminated = $self.terminated.bind($py).readwrite();
-        let mut truncated = $self.truncated.bind($py).readwrite();
-        let mut diverged = $self.diverged.bind($py).readwrite();
-        let mut stepped = $self.stepped.bind($py).readwrite();
-        let mut has_final = $self.has_final.bind($py).readwrite();
-        let mut terms = $self.terms.bind($py).readwrite();
-        let mut du_t = $self.delta_u_true.bind($py).readwrite();
-        let mut du_m = $self.delta_u_measured.bind($py).readwrite();
-        let mut u_d = $self.u_d.bind($py).readwrite();
-        let mut torque = $self.torque.bind($py).readwrite();
-        let mut error = $self.error.bind($py).readwrite();
-        let mut state = $self.state.bind($py).readwrite();
-        let mut qdd = $self.qdd.bind($py).readwrite();
-        let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
-        let mut $out = OutputsMut {
-            obs: obs.as_slice_mut().map_err(s)?,
-            reward: reward.as_slice_mut().map_err(s)?,
-            terminated: terminated.as_slice_mut().map_err(s)?,
-            truncated: truncated.as_slice_mut().map_err(s)?,
-            diverged: diverged.as_slice_mut().map_err(s)?,
-            stepped: stepped.as_slice_mut().map_err(s)?,
-            terms: terms.as_slice_mut().map_err(s)?,
-            delta_u_true: du_t.as_slice_mut().map_err(s)?,
-            delta_u_measured: du_m.as_slice_mut().map_err(s)?,
-            u_d: u_d.as_slice_mut().map_err(s)?,
-            torque: torque.as_slice_mut().map_err(s)?,
-            error: error.as_slice_mut().map_err(s)?,
-            state: state.as_slice_mut().map_err(s)?,
-            qdd: qdd.as_slice_mut().map_err(s)?,
-            final_obs: final_obs.as_slice_mut().map_err(s)?,
-            has_final: has_final.as_slice_mut().map_err(s)?,
-        };
-        $body
-    }};
+        impl PyBatch {
+            /// The batch with its output arrays (zero).
+            fn with_arrays(py: Python<'_>, batch: Batch, cfg: TaskConfig) -> Self {
+                let (n, d) = (batch.len(), batch.obs_dim());
+                Self {
+                    $($name: PyArrayDyn::<$ty>::zeros(py, $width.shape(n, d), false).unbind(),)*
+                    batch: Mutex::new(batch),
+                    num_envs: n,
+                    obs_dim: d,
+                    cfg,
+                }
+            }
+
+            /// `f` of the output arrays as [`OutputsMut`].
+            fn with_outputs<R>(&self, py: Python<'_>, f: impl FnOnce(&mut OutputsMut<'_>) -> PyResult<R>) -> PyResult<R> {
+                $(let mut $name = self.$name.bind(py).readwrite();)*
+                let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
+                let mut out = OutputsMut {
+                    $($name: $name.as_slice_mut().map_err(s)?,)*
+                };
+                f(&mut out)
+            }
+        }
+    };
 }
+batch_fields!(py_batch);
 
 #[pymethods]
 impl PyBatch {
@@ -111,31 +86,7 @@ impl PyBatch {
         let batch = py
             .detach(|| Batch::new(&cfg, num_envs, mode, num_threads))
             .map_err(|e| errors::to_py(e, ""))?;
-        let (n, d) = (num_envs, batch.obs_dim());
-        let f2 = |w: usize| PyArray2::<f64>::zeros(py, [n, w], false).unbind();
-        let b1 = || PyArray1::<bool>::from_vec(py, vec![false; n]).unbind();
-        Ok(Self {
-            obs: PyArray2::<f32>::zeros(py, [n, d], false).unbind(),
-            final_obs: PyArray2::<f32>::zeros(py, [n, d], false).unbind(),
-            reward: PyArray1::<f64>::zeros(py, [n], false).unbind(),
-            terminated: b1(),
-            truncated: b1(),
-            diverged: b1(),
-            stepped: b1(),
-            has_final: b1(),
-            terms: f2(N_TERMS),
-            delta_u_true: f2(2),
-            delta_u_measured: f2(2),
-            u_d: f2(2),
-            torque: f2(2),
-            error: f2(2),
-            state: f2(4),
-            qdd: f2(2),
-            batch: Mutex::new(batch),
-            num_envs: n,
-            obs_dim: d,
-            cfg,
-        })
+        Ok(Self::with_arrays(py, batch, cfg))
     }
 
     /// Reset every env (`seed`: env i gets `seed + i`) or those where `mask` is true.
@@ -143,8 +94,8 @@ impl PyBatch {
     fn reset(&self, py: Python<'_>, seed: Option<u64>, mask: Option<Vec<bool>>) -> PyResult<()> {
         let mut guard = self.lock(py);
         let batch = &mut *guard;
-        with_outputs!(self, py, out, {
-            py.detach(|| batch.reset(seed, mask.as_deref(), &mut out))
+        self.with_outputs(py, |out| {
+            py.detach(|| batch.reset(seed, mask.as_deref(), out))
                 .map_err(|e| errors::to_py(e, "reset"))
         })
     }
@@ -154,8 +105,8 @@ impl PyBatch {
     fn reset_each(&self, py: Python<'_>, seeds: Vec<Option<u64>>, mask: Option<Vec<bool>>) -> PyResult<()> {
         let mut guard = self.lock(py);
         let batch = &mut *guard;
-        with_outputs!(self, py, out, {
-            py.detach(|| batch.reset_each(&seeds, mask.as_deref(), &mut out))
+        self.with_outputs(py, |out| {
+            py.detach(|| batch.reset_each(&seeds, mask.as_deref(), out))
                 .map_err(|e| errors::to_py(e, "reset"))
         })
     }
@@ -169,8 +120,8 @@ impl PyBatch {
         }
         let mut guard = self.lock(py);
         let batch = &mut *guard;
-        with_outputs!(self, py, out, {
-            py.detach(|| batch.step(&a.data, &mut out))
+        self.with_outputs(py, |out| {
+            py.detach(|| batch.step(&a.data, out))
                 .map_err(|e| errors::to_py(e, "step"))
         })
     }
@@ -225,70 +176,6 @@ impl PyBatch {
     #[getter]
     fn action_scale(&self) -> Vec<f64> {
         self.cfg.action_scale().to_vec()
-    }
-    #[getter]
-    fn obs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
-        self.obs.bind(py).clone()
-    }
-    #[getter]
-    fn final_obs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
-        self.final_obs.bind(py).clone()
-    }
-    #[getter]
-    fn reward<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.reward.bind(py).clone()
-    }
-    #[getter]
-    fn terminated<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        self.terminated.bind(py).clone()
-    }
-    #[getter]
-    fn truncated<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        self.truncated.bind(py).clone()
-    }
-    #[getter]
-    fn diverged<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        self.diverged.bind(py).clone()
-    }
-    #[getter]
-    fn stepped<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        self.stepped.bind(py).clone()
-    }
-    #[getter]
-    fn has_final<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        self.has_final.bind(py).clone()
-    }
-    #[getter]
-    fn terms<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        self.terms.bind(py).clone()
-    }
-    #[getter]
-    fn delta_u_true<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        self.delta_u_true.bind(py).clone()
-    }
-    #[getter]
-    fn delta_u_measured<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        self.delta_u_measured.bind(py).clone()
-    }
-    #[getter]
-    fn u_d<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        self.u_d.bind(py).clone()
-    }
-    #[getter]
-    fn torque<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        self.torque.bind(py).clone()
-    }
-    #[getter]
-    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        self.state.bind(py).clone()
-    }
-    #[getter]
-    fn qdd<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        self.qdd.bind(py).clone()
-    }
-    #[getter]
-    fn error<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        self.error.bind(py).clone()
     }
 }
 

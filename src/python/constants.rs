@@ -2,8 +2,10 @@
 //! copying them.
 
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
 use super::errors;
+use crate::batch::fields::{info_keys, FIELDS};
 use crate::task::observation::{self, ObsField};
 use crate::task::TaskKind;
 
@@ -28,6 +30,14 @@ fn observation_layout(
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
     m.add_function(wrap_pyfunction!(observation_layout, m)?)?;
+    // the batch's output fields (src/batch/fields.rs): `(name, dtype, shape, doc)`
+    let fields = FIELDS.iter().map(|f| (f.name, f.dtype, f.width.python_shape(), f.doc));
+    m.add("BATCH_FIELDS", PyTuple::new(py, fields)?)?;
+    // the step infos' keys, and where each one's value is: `(key, Batch attribute, column)`
+    let keys = info_keys();
+    m.add("INFO_KEYS", PyTuple::new(py, keys.iter().map(|k| k.0.as_str()))?)?;
+    m.add("INFO_SOURCES", PyTuple::new(py, keys)?)?;
     Ok(())
 }

@@ -1,11 +1,15 @@
-"""The observation tables of the environments' docstrings match the core's layout data
-(`gimbal_gym._core.observation_layout`, src/task/observation.rs)."""
+"""The layouts listed once in the core and read by Python: the observation tables of the
+environments' docstrings match the core's layout data (`gimbal_gym._core.observation_layout`,
+src/task/observation.rs), and the batch's arrays and info keys match its field table
+(`_core.BATCH_FIELDS`, src/batch/fields.rs)."""
 
 import re
 
 import gymnasium as gym
+import numpy as np
 import pytest
 from gimbal_gym._core import observation_layout
+from gimbal_gym._task import task_config
 from gimbal_gym.envs import CompensationEnv, StabilizationEnv, TrackingEnv
 
 TABLE_ROW = re.compile(r"^\s*\|\s*(\d+)(?:-(\d+))?\s*\|(.*)\|(.*)\|\s*$")
@@ -89,3 +93,25 @@ def test_tracking_is_compensation_without_u_d():
 def test_unknown_task_is_named():
     with pytest.raises(ValueError, match="balancing"):
         observation_layout("balancing")
+
+
+def test_batch_arrays_are_the_field_table():
+    """Every output field of the batch's table (src/batch/fields.rs) is a Batch attribute of its
+    dtype and shape, and the step infos' keys are the table's, in its order."""
+    from gimbal_gym import _core
+
+    b = _core.Batch(task_config("compensation"), 3)
+    names = [f[0] for f in _core.BATCH_FIELDS]
+    assert len(names) == len(set(names)) == 16
+    for name, dtype, shape, doc in _core.BATCH_FIELDS:
+        a = getattr(b, name)
+        assert a.dtype == np.dtype(dtype), name
+        assert a.shape == eval(shape, {"num_envs": 3, "obs_dim": b.obs_dim, "k": None}), name
+        assert a.flags.c_contiguous and doc
+    assert _core.INFO_KEYS == tuple(k for k, _, _ in _core.INFO_SOURCES)
+    env = gym.make("gimbal_gym/Compensation-v0")
+    env.reset(seed=0)
+    info = env.step(np.zeros(2, np.float32))[4]
+    assert tuple(info) == _core.INFO_KEYS
+    assert isinstance(info["reward_tracking"], float) and isinstance(info["diverged"], bool)
+    assert info["state"].shape == (4,)

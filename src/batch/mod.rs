@@ -1,12 +1,19 @@
 //! N environments stepped together: contiguous output buffers, autoreset, and rayon above a
 //! batch-size threshold. Every env draws from its own counter-based streams (ARCHITECTURE.md §5), so the
 //! results are bitwise the same for any thread count and batch size.
+//!
+//! The output fields are listed once, in [`fields`]; [`outputs`] derives the buffers from them.
+
+pub mod fields;
+pub mod outputs;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GimbalError, Result};
-use crate::task::{Env, PreparedReset, TaskConfig, N_TERMS};
+pub use outputs::{Outputs, OutputsMut};
+
+use crate::task::{Env, PreparedReset, TaskConfig};
 
 /// Below this many envs the batch steps on the calling thread.
 pub const PARALLEL_THRESHOLD: usize = 64;
@@ -32,43 +39,6 @@ pub const MAX_THREADS: usize = 1024;
 /// What one env of a batch holds once reset, bytes (measured: 20000 Compensation envs take about
 /// 150 MiB; the plant, its sensors' buffers, the controller and the output rows).
 pub const BYTES_PER_ENV: f64 = 8192.0;
-
-/// The outputs of the last `reset`/`step`, one row per env.
-#[derive(Clone, Debug, Default)]
-pub struct Outputs {
-    /// Observations, `n x obs_dim`.
-    pub obs: Vec<f32>,
-    /// Rewards.
-    pub reward: Vec<f64>,
-    /// Always false (the tasks only truncate).
-    pub terminated: Vec<bool>,
-    /// Episode length reached or diverged.
-    pub truncated: Vec<bool>,
-    /// Diverged.
-    pub diverged: Vec<bool>,
-    /// The env stepped (false: it was reset by this call under NEXT_STEP).
-    pub stepped: Vec<bool>,
-    /// Reward terms, `n x 3`.
-    pub terms: Vec<f64>,
-    /// True residual, `n x 2`, N m.
-    pub delta_u_true: Vec<f64>,
-    /// Measured residual, `n x 2`, N m.
-    pub delta_u_measured: Vec<f64>,
-    /// Baseline torque u_d, `n x 2`, N m.
-    pub u_d: Vec<f64>,
-    /// Torque sent to the plant, `n x 2`, N m.
-    pub torque: Vec<f64>,
-    /// Tracking (or LOS) error, `n x 2`, rad.
-    pub error: Vec<f64>,
-    /// True state, `n x 4`.
-    pub state: Vec<f64>,
-    /// True acceleration, `n x 2`, rad/s^2.
-    pub qdd: Vec<f64>,
-    /// SAME_STEP: the final observation of envs that ended in this step, `n x obs_dim`.
-    pub final_obs: Vec<f32>,
-    /// SAME_STEP: which rows of `final_obs` are valid.
-    pub has_final: Vec<bool>,
-}
 
 /// Prepare the resets of the envs `which` (`seed(i)` their seeds) without changing any env; the
 /// first error (by env index, so the same for any thread count) if one fails.
@@ -112,109 +82,6 @@ fn run_all<F: Fn(usize, &mut Env) -> Result<()> + Sync + Send>(
     match pool {
         Some(p) => p.install(work),
         None => work(),
-    }
-}
-
-/// Mutable views of the output buffers (numpy arrays from Python, or an [`Outputs`]).
-#[allow(missing_docs)]
-pub struct OutputsMut<'a> {
-    pub obs: &'a mut [f32],
-    pub reward: &'a mut [f64],
-    pub terminated: &'a mut [bool],
-    pub truncated: &'a mut [bool],
-    pub diverged: &'a mut [bool],
-    pub stepped: &'a mut [bool],
-    pub terms: &'a mut [f64],
-    pub delta_u_true: &'a mut [f64],
-    pub delta_u_measured: &'a mut [f64],
-    pub u_d: &'a mut [f64],
-    pub torque: &'a mut [f64],
-    pub error: &'a mut [f64],
-    pub state: &'a mut [f64],
-    pub qdd: &'a mut [f64],
-    pub final_obs: &'a mut [f32],
-    pub has_final: &'a mut [bool],
-}
-
-impl Outputs {
-    /// Buffers for `n` envs with `obs_dim` observations.
-    pub fn new(n: usize, obs_dim: usize) -> Self {
-        Self {
-            obs: vec![0.0; n * obs_dim],
-            reward: vec![0.0; n],
-            terminated: vec![false; n],
-            truncated: vec![false; n],
-            diverged: vec![false; n],
-            stepped: vec![false; n],
-            terms: vec![0.0; n * N_TERMS],
-            delta_u_true: vec![0.0; 2 * n],
-            delta_u_measured: vec![0.0; 2 * n],
-            u_d: vec![0.0; 2 * n],
-            torque: vec![0.0; 2 * n],
-            error: vec![0.0; 2 * n],
-            state: vec![0.0; 4 * n],
-            qdd: vec![0.0; 2 * n],
-            final_obs: vec![0.0; n * obs_dim],
-            has_final: vec![false; n],
-        }
-    }
-    /// The mutable view.
-    pub fn view(&mut self) -> OutputsMut<'_> {
-        OutputsMut {
-            obs: &mut self.obs,
-            reward: &mut self.reward,
-            terminated: &mut self.terminated,
-            truncated: &mut self.truncated,
-            diverged: &mut self.diverged,
-            stepped: &mut self.stepped,
-            terms: &mut self.terms,
-            delta_u_true: &mut self.delta_u_true,
-            delta_u_measured: &mut self.delta_u_measured,
-            u_d: &mut self.u_d,
-            torque: &mut self.torque,
-            error: &mut self.error,
-            state: &mut self.state,
-            qdd: &mut self.qdd,
-            final_obs: &mut self.final_obs,
-            has_final: &mut self.has_final,
-        }
-    }
-}
-
-impl OutputsMut<'_> {
-    fn check(&self, n: usize, d: usize) -> Result<()> {
-        let ok = self.obs.len() == n * d
-            && self.final_obs.len() == n * d
-            && [self.reward.len(), self.terms.len() / N_TERMS].iter().all(|l| *l == n)
-            && [
-                self.terminated.len(),
-                self.truncated.len(),
-                self.diverged.len(),
-                self.stepped.len(),
-                self.has_final.len(),
-            ]
-            .iter()
-            .all(|l| *l == n)
-            && [
-                self.delta_u_true.len(),
-                self.delta_u_measured.len(),
-                self.u_d.len(),
-                self.torque.len(),
-                self.error.len(),
-                self.qdd.len(),
-            ]
-            .iter()
-            .all(|l| *l == 2 * n)
-            && self.state.len() == 4 * n;
-        if ok {
-            Ok(())
-        } else {
-            Err(GimbalError::Shape {
-                what: "output buffers".into(),
-                expected: format!("{n} envs x {d} observations"),
-                got: "other sizes".into(),
-            })
-        }
     }
 }
 
@@ -304,34 +171,7 @@ impl Batch {
         for (i, e) in self.envs.iter().enumerate() {
             o.obs[i * d..(i + 1) * d].copy_from_slice(e.obs());
             o.stepped[i] = stepped[i];
-            let info = e.info();
-            if stepped[i] {
-                o.reward[i] = info.reward;
-                o.truncated[i] = info.truncated;
-                o.diverged[i] = info.diverged;
-                o.terms[i * N_TERMS..(i + 1) * N_TERMS].copy_from_slice(&info.terms);
-                o.delta_u_true[2 * i..2 * i + 2].copy_from_slice(info.delta_u_true.as_slice());
-                o.delta_u_measured[2 * i..2 * i + 2].copy_from_slice(info.delta_u_measured.as_slice());
-                o.u_d[2 * i..2 * i + 2].copy_from_slice(info.u_d.as_slice());
-                o.torque[2 * i..2 * i + 2].copy_from_slice(info.torque.as_slice());
-                o.error[2 * i..2 * i + 2].copy_from_slice(&info.error);
-                o.state[4 * i..4 * i + 4].copy_from_slice(&info.state);
-                o.qdd[2 * i..2 * i + 2].copy_from_slice(info.qdd.as_slice());
-            } else {
-                o.reward[i] = 0.0;
-                o.truncated[i] = false;
-                o.diverged[i] = false;
-                o.terms[i * N_TERMS..(i + 1) * N_TERMS].fill(0.0);
-                o.delta_u_true[2 * i..2 * i + 2].fill(0.0);
-                o.delta_u_measured[2 * i..2 * i + 2].fill(0.0);
-                o.u_d[2 * i..2 * i + 2].fill(0.0);
-                o.torque[2 * i..2 * i + 2].fill(0.0);
-                o.error[2 * i..2 * i + 2].fill(0.0);
-                o.qdd[2 * i..2 * i + 2].fill(0.0);
-                if let Some(p) = e.plant() {
-                    o.state[4 * i..4 * i + 4].copy_from_slice(&p.signals().state.to_array());
-                }
-            }
+            o.gather_step(i, d, e, stepped[i]);
             o.terminated[i] = false;
         }
     }

@@ -1,0 +1,112 @@
+//! The output buffers of a batch, derived from the field table ([`super::fields`]): owned
+//! ([`Outputs`]) or borrowed ([`OutputsMut`], e.g. numpy arrays from Python), their size check
+//! and how one env's step fills its rows.
+
+use super::fields::{batch_fields, Width};
+use crate::error::{GimbalError, Result};
+use crate::math::Vec2;
+use crate::task::{Env, N_TERMS};
+
+/// A [`crate::task::StepInfo`] field as one env's row of its buffer.
+trait AsRow<T> {
+    fn as_row(&self) -> &[T];
+}
+impl AsRow<f64> for f64 {
+    fn as_row(&self) -> &[f64] {
+        std::slice::from_ref(self)
+    }
+}
+impl AsRow<bool> for bool {
+    fn as_row(&self) -> &[bool] {
+        std::slice::from_ref(self)
+    }
+}
+impl<const N: usize> AsRow<f64> for [f64; N] {
+    fn as_row(&self) -> &[f64] {
+        self
+    }
+}
+impl AsRow<f64> for Vec2 {
+    fn as_row(&self) -> &[f64] {
+        self.as_slice()
+    }
+}
+
+/// Env `$i`'s rows of field `$name` after a step (`$stepped`) or a reset, by the field's source.
+macro_rules! gather_field {
+    (own, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {};
+    (info, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {
+        if $stepped {
+            $o.$name[$rows].copy_from_slice(AsRow::as_row(&$info.$name));
+        } else {
+            $o.$name[$rows].fill(Default::default());
+        }
+    };
+    (state, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {
+        if $stepped {
+            $o.$name[$rows].copy_from_slice(AsRow::as_row(&$info.$name));
+        } else if let Some(p) = $env.plant() {
+            $o.$name[$rows].copy_from_slice(&p.signals().state.to_array());
+        }
+    };
+}
+
+macro_rules! outputs {
+    ($($name:ident: $ty:ty, $width:expr, $info:expr, $src:ident, $doc:literal;)*) => {
+        /// The outputs of the last `reset`/`step`, one row per env.
+        #[derive(Clone, Debug, Default)]
+        pub struct Outputs {
+            $(#[doc = $doc] pub $name: Vec<$ty>,)*
+        }
+
+        /// Mutable views of the output buffers (numpy arrays from Python, or an [`Outputs`]).
+        pub struct OutputsMut<'a> {
+            $(#[doc = $doc] pub $name: &'a mut [$ty],)*
+        }
+
+        impl Outputs {
+            /// Buffers for `n` envs with `obs_dim` observations.
+            pub fn new(n: usize, obs_dim: usize) -> Self {
+                Self {
+                    $($name: vec![<$ty>::default(); n * $width.per_env(obs_dim)],)*
+                }
+            }
+            /// The mutable view.
+            pub fn view(&mut self) -> OutputsMut<'_> {
+                OutputsMut {
+                    $($name: &mut self.$name,)*
+                }
+            }
+        }
+
+        impl OutputsMut<'_> {
+            pub(super) fn check(&self, n: usize, d: usize) -> Result<()> {
+                if $(self.$name.len() == n * $width.per_env(d))&&* {
+                    Ok(())
+                } else {
+                    Err(GimbalError::Shape {
+                        what: "output buffers".into(),
+                        expected: format!("{n} envs x {d} observations"),
+                        got: "other sizes".into(),
+                    })
+                }
+            }
+
+            /// Env `i`'s rows of the fields its step info fills: the step's values if it
+            /// `stepped`, else those of a reset (zero; the state of its plant).
+            pub(super) fn gather_step(&mut self, i: usize, d: usize, env: &Env, stepped: bool) {
+                let info = env.info();
+                $(gather_field!(
+                    $src,
+                    self,
+                    $name,
+                    env,
+                    info,
+                    i * $width.per_env(d)..(i + 1) * $width.per_env(d),
+                    stepped
+                );)*
+            }
+        }
+    };
+}
+batch_fields!(outputs);
