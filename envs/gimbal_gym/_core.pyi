@@ -40,6 +40,14 @@ __all__ = [
     "train",
     "dataset",
     "observation_layout",
+    "OBS_BOUND",
+    "MAX_ENVS",
+    "MAX_THREADS",
+    "PRESETS",
+    "REGIMES",
+    "NN_INPUTS",
+    "PLANT_KEYS",
+    "OBS_DIMS",
     "BATCH_FIELDS",
     "INFO_KEYS",
     "INFO_SOURCES",
@@ -240,6 +248,14 @@ class Batch:
 def raw_throughput(config: str, num_envs: int, num_threads: int, steps: int) -> float: ...
 def observation_layout(task: str, privileged: bool = False) -> list[tuple[str, int, str, str]]: ...
 
+OBS_BOUND: float
+MAX_ENVS: int
+MAX_THREADS: int
+PRESETS: tuple[str, ...]
+REGIMES: tuple[str, ...]
+NN_INPUTS: tuple[str, ...]
+PLANT_KEYS: tuple[str, ...]
+OBS_DIMS: dict[str, int]
 BATCH_FIELDS: tuple[tuple[str, str, str, str], ...]
 INFO_KEYS: tuple[str, ...]
 INFO_SOURCES: tuple[tuple[str, str, int | None], ...]

@@ -27,11 +27,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ._core import Controller, calibration, preset, run, tune
+from ._core import REGIMES, Controller, calibration, preset, run, tune
 
 __all__ = ["ADRC", "PID", "REGIMES", "Controller", "InverseModel", "calibration", "make", "preset", "run", "tune"]
-
-REGIMES = ("tuned", "paper")
 
 
 class PID(Controller):

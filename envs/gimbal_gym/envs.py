@@ -12,12 +12,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ._core import INFO_SOURCES, Batch
+from ._core import INFO_SOURCES, OBS_BOUND, Batch
 from ._task import task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
-
-OBS_BOUND = 10.0
 
 
 def _random_seed() -> int:

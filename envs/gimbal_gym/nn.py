@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from . import atomic
-from ._core import MLP, dataset, train
+from ._core import MLP, NN_INPUTS, REGIMES, dataset, train
 
 __all__ = [
     "COMPENSATOR_FORMAT",
@@ -59,10 +59,8 @@ __all__ = [
 
 #: The ``format`` tag of a compensator file.
 COMPENSATOR_FORMAT = "gimbal_gym.compensator"
-#: The input modes of the compensator (``nn_input``).
-NN_INPUTS = ("desired_inverse", "pid_torque")
 _VERSION = 1
-_REGIMES = ("tuned", "paper")
+_REGIMES = REGIMES
 _KEYS = {"format", "version", "nn_input", "regime", "training", "mlp"}
 
 

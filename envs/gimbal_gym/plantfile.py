@@ -51,7 +51,7 @@ from . import _core
 
 __all__ = ["PLANT_KEYS", "apply_plant_file", "load_plant_file", "replaced_by_spec"]
 
-PLANT_KEYS = ("disturbance", "base_motion", "sensors", "actuator", "options")
+PLANT_KEYS = _core.PLANT_KEYS  # the sections of a full plant file, as the core lists them
 """The keys of a plant JSON beyond the ``Params`` keys; any of them makes a file a plant file."""
 
 

@@ -42,6 +42,7 @@ import numpy as np
 
 import gimbal_gym as gg
 from gimbal_gym import controllers as ctl
+from gimbal_gym._core import OBS_DIMS
 
 __all__ = [
     "BUILTIN",
@@ -57,7 +58,12 @@ BUILTIN = ("pid", "adrc", "inverse")
 DEFAULT_ENV = "gimbal_gym/Compensation-v0"
 TRACKING_TASKS = ("gimbal_gym/Compensation-v0", "gimbal_gym/Tracking-v0")
 _SB3_ALGOS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
-_OBS_DIM_ENV = {16: "gimbal_gym/Compensation-v0"}
+# the observation sizes that only one tracking task has (Tracking-v0 and Stabilization-v0 share theirs)
+_OBS_DIM_ENV = {
+    dim: f"gimbal_gym/{task.capitalize()}-v0"
+    for task, dim in OBS_DIMS.items()
+    if list(OBS_DIMS.values()).count(dim) == 1
+}
 # environment arguments a suite sets itself
 _SUITE_KEYS = ("randomization", "reference", "episode_steps", "render_mode")
 

@@ -5,8 +5,6 @@ sampled plant as a JSON-able dict (the ``Params`` keys plus ``disturbance``, ``b
 ``(seed, env_index, episode)``: the same key always gives the same plant.
 """
 
-from ._core import RandomizationSpec, sample
-
-PRESETS = ("none", "paper", "wide")
+from ._core import PRESETS, RandomizationSpec, sample
 
 __all__ = ["PRESETS", "RandomizationSpec", "sample"]

@@ -14,7 +14,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from ._core import INFO_SOURCES, Batch
+from ._core import INFO_SOURCES, MAX_ENVS, MAX_THREADS, Batch
 from ._task import task_config
 from .envs import OBS_BOUND, _check_seed, _random_seed, render_frame, reset_info
 
@@ -25,8 +25,6 @@ _MODES = {
     AutoresetMode.SAME_STEP: "same_step",
     AutoresetMode.DISABLED: "disabled",
 }
-MAX_ENVS = 1 << 22  # as the Rust batch (src/batch.rs)
-MAX_THREADS = 1024
 
 
 class GimbalVectorEnv(gym.vector.VectorEnv):

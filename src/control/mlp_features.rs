@@ -39,6 +39,9 @@ pub enum NnInput {
 }
 
 impl NnInput {
+    /// Every input mode.
+    pub const ALL: [NnInput; 2] = [NnInput::DesiredInverse, NnInput::PidTorque];
+
     /// `"desired_inverse"` or `"pid_torque"`.
     pub fn name(self) -> &'static str {
         match self {

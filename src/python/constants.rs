@@ -2,10 +2,13 @@
 //! copying them.
 
 use pyo3::prelude::*;
-use pyo3::types::PyTuple;
+use pyo3::types::{PyDict, PyTuple};
 
 use super::errors;
 use crate::batch::fields::{info_keys, FIELDS};
+use crate::batch::{MAX_ENVS, MAX_THREADS};
+use crate::control::mlp_features::NnInput;
+use crate::control::Regime;
 use crate::task::observation::{self, ObsField};
 use crate::task::TaskKind;
 
@@ -31,6 +34,19 @@ fn observation_layout(
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
+    m.add("OBS_BOUND", f64::from(observation::OBS_BOUND))?;
+    m.add("MAX_ENVS", MAX_ENVS)?;
+    m.add("MAX_THREADS", MAX_THREADS)?;
+    m.add("PRESETS", PyTuple::new(py, crate::randomize::PRESETS)?)?;
+    m.add("REGIMES", PyTuple::new(py, Regime::ALL.map(Regime::name))?)?;
+    m.add("NN_INPUTS", PyTuple::new(py, NnInput::ALL.map(NnInput::name))?)?;
+    m.add("PLANT_KEYS", PyTuple::new(py, crate::plant::PLANT_KEYS)?)?;
+    // each task's observation size without the privileged entries
+    let dims = PyDict::new(py);
+    for k in TaskKind::ALL {
+        dims.set_item(k.name(), k.obs_dim(false))?;
+    }
+    m.add("OBS_DIMS", dims)?;
     m.add_function(wrap_pyfunction!(observation_layout, m)?)?;
     // the batch's output fields (src/batch/fields.rs): `(name, dtype, shape, doc)`
     let fields = FIELDS.iter().map(|f| (f.name, f.dtype, f.width.python_shape(), f.doc));

@@ -8,7 +8,7 @@ import re
 import gymnasium as gym
 import numpy as np
 import pytest
-from gimbal_gym._core import observation_layout
+from gimbal_gym._core import OBS_BOUND, observation_layout
 from gimbal_gym._task import task_config
 from gimbal_gym.envs import CompensationEnv, StabilizationEnv, TrackingEnv
 
@@ -73,6 +73,7 @@ def test_docstring_tables_match_the_layout(cls, task):
 def test_documented_sizes_match_the_layout_and_the_env(cls, task):
     m = BOX.search(observation_section(cls.__doc__))
     assert m, f"{cls.__name__} documents its observation space"
+    assert OBS_BOUND == 10.0  # the bound of the documented Box(-10, 10, ...)
     dims = [sum(f[1] for f in observation_layout(task, p)) for p in (False, True)]
     assert [int(m[1]), int(m[2])] == dims
     for privileged, dim in zip((False, True), dims):
