@@ -1,0 +1,103 @@
+//! Regression tests, each named after the bug it pins (the Rust side of
+//! tests/python/test_regressions.py; CHANGELOG.md, "Fixed").
+
+use gimbal_gym::batch::{AutoReset, Batch, Outputs, MAX_ENVS, MAX_THREADS};
+use gimbal_gym::task::TaskConfig;
+use gimbal_gym::GimbalError;
+
+fn batch(cfg: &TaskConfig, n: usize, threads: usize, seed: u64) -> (Batch, Outputs) {
+    let mut b = Batch::new(cfg, n, AutoReset::NextStep, Some(threads)).unwrap();
+    let mut out = Outputs::new(n, b.obs_dim());
+    b.reset(Some(seed), None, &mut out.view()).unwrap();
+    (b, out)
+}
+
+/// A NaN action in one env of a step was found only when that env stepped, after the envs
+/// before it (and the NEXT_STEP resets) had changed: the step is refused before any env
+/// changes, so the next valid step equals that of a twin that never saw the bad one.
+#[test]
+fn a_failed_batch_step_leaves_every_env_as_it_was() {
+    let cfg = TaskConfig {
+        episode_steps: 5,
+        ..TaskConfig::default()
+    };
+    let n = 70; // above the parallel threshold
+    let (mut a, mut oa) = batch(&cfg, n, 2, 3);
+    let (mut b, mut ob) = batch(&cfg, n, 2, 3);
+    let good = vec![0.05; 2 * n];
+    let mut bad = good.clone();
+    bad[2 * 40 + 1] = f64::NAN;
+    for _ in 0..4 {
+        // through an autoreset (episodes of 5 steps)
+        let e = a.step(&bad, &mut oa.view()).unwrap_err();
+        assert!(matches!(e, GimbalError::NonFinite { .. }), "{e}");
+        assert!(e.to_string().contains("actions[40, 1]"), "{e}");
+        a.step(&good, &mut oa.view()).unwrap();
+        b.step(&good, &mut ob.view()).unwrap();
+        assert_eq!(oa.obs, ob.obs);
+        assert_eq!(oa.reward, ob.reward);
+        assert_eq!(oa.state, ob.state);
+    }
+}
+
+/// A PID whose output is non-finite (kv = kd = 1e308) made `step` fail after the plant had
+/// advanced; it ends that env's episode as diverged instead, the same for any thread count,
+/// with finite observations.
+#[test]
+fn a_non_finite_pid_output_truncates_with_diverged() {
+    let cfg =
+        TaskConfig::from_json(r#"{"controller": {"azimuth": {"kv": 1e308, "kd": 1e308}}, "randomization": "wide"}"#)
+            .unwrap();
+    let n = 80;
+    let mut traces = Vec::new();
+    for threads in [1, 2] {
+        let (mut b, mut out) = batch(&cfg, n, threads, 1);
+        let mut trace = vec![out.obs.clone()];
+        let mut diverged = false;
+        for _ in 0..30 {
+            b.step(&vec![0.0; 2 * n], &mut out.view()).unwrap();
+            assert!(out.obs.iter().all(|v| v.is_finite()));
+            for i in 0..n {
+                if out.diverged[i] {
+                    assert!(out.truncated[i], "env {i} diverged without truncating");
+                    diverged = true;
+                }
+            }
+            trace.push(out.obs.clone());
+        }
+        assert!(diverged, "no env diverged: the test does not reach the bug");
+        traces.push(trace);
+    }
+    assert_eq!(traces[0], traces[1]);
+}
+
+/// `control_dt = 1e-300` panicked with "capacity overflow" (buffers sized by duration / dt): the
+/// period is bounded and refused, naming it, when the configuration is parsed.
+#[test]
+fn an_extreme_control_dt_is_refused_not_a_capacity_overflow_panic() {
+    let spec = serde_json::to_value(gimbal_gym::randomize::RandomizationSpec::preset("paper").unwrap()).unwrap();
+    for dt in [1e-300, 1e-9, 10.0] {
+        let mut bad = spec.clone();
+        bad["nominal"]["options"]["control_dt"] = serde_json::json!(dt);
+        let task = serde_json::json!({ "randomization": bad }).to_string();
+        let e = TaskConfig::from_json(&task).unwrap_err();
+        assert!(matches!(e, GimbalError::InvalidConfig { .. }), "{dt}: {e}");
+        assert!(e.to_string().contains("control_dt"), "{dt}: {e}");
+    }
+}
+
+/// `num_threads = 0` and absurd env counts reached rayon and the allocator (an indexing panic for
+/// zero envs, an abort for too many): both are refused, naming the argument.
+#[test]
+fn env_and_thread_counts_out_of_range_are_refused_naming_the_argument() {
+    let cfg = TaskConfig::default();
+    for (n, threads, field) in [
+        (0, Some(1), "num_envs"),
+        (MAX_ENVS + 1, Some(1), "num_envs"),
+        (1, Some(0), "num_threads"),
+        (1, Some(MAX_THREADS + 1), "num_threads"),
+    ] {
+        let e = Batch::new(&cfg, n, AutoReset::NextStep, threads).unwrap_err();
+        assert!(e.to_string().contains(field), "{n} envs, {threads:?} threads: {e}");
+    }
+}
