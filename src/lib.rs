@@ -45,6 +45,7 @@ pub mod model;
 pub mod plant;
 pub mod randomize;
 pub mod reference;
+pub mod seed;
 pub mod task;
 
 #[cfg(feature = "python")]

@@ -1,9 +1,8 @@
 //! Domain randomization: a serde JSON spec of distributions over the plant (ARCHITECTURE.md §5), sampled
 //! from a counter-based generator keyed by `(seed, env_index, episode)`.
 //!
-//! Every draw comes from ChaCha8 keyed by the 32 bytes `(seed, env_index, episode, group)` (little
-//! endian u64s), one stream per group of parameters, so a sample depends on nothing but its key:
-//! not on the thread, the batch size, or what else was sampled before.
+//! Every draw comes from the counter-based streams of [`crate::seed`], one stream per group of
+//! parameters, so a sample depends on nothing but its key `(seed, env_index, episode, group)`.
 //!
 //! A distribution is a number (fixed), a list (exact per-env values: env `i` takes entry
 //! `i % len`), or an object `{"dist": "fixed"|"uniform"|"normal"|"truncated_normal"|"log_uniform", ...}`.
@@ -34,7 +33,7 @@
 
 use std::collections::BTreeMap;
 
-use rand::{RngExt, SeedableRng};
+use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
@@ -45,6 +44,7 @@ use crate::math::{rot1, rot2, rot3, Mat3, Vec3};
 use crate::plant::base_motion::Signal3;
 use crate::plant::disturbance::{Cable, Friction, PerAxis, Stribeck};
 use crate::plant::PlantConfig;
+use crate::seed::{stream, Stream};
 
 /// A distribution of one scalar.
 #[derive(Clone, Debug, PartialEq)]
@@ -637,39 +637,6 @@ impl Default for RandomizationSpec {
 
 /// The names of the presets.
 pub const PRESETS: [&str; 3] = ["none", "paper", "wide"];
-
-/// Key groups of the counter-based streams.
-#[derive(Clone, Copy, Debug)]
-#[repr(u64)]
-pub enum Stream {
-    /// Gimbal parameters.
-    Params = 1,
-    /// Disturbances.
-    Disturbance = 2,
-    /// Base motion.
-    Base = 3,
-    /// Sensor parameters.
-    Sensors = 4,
-    /// Sensor noise during the episode.
-    Noise = 5,
-    /// Task-level draws (initial state, reference) made by the environments.
-    Task = 6,
-}
-
-/// The 32-byte key of `(seed, env_index, episode, stream)`.
-pub fn key(seed: u64, env_index: u64, episode: u64, stream: Stream) -> [u8; 32] {
-    let mut k = [0u8; 32];
-    k[..8].copy_from_slice(&seed.to_le_bytes());
-    k[8..16].copy_from_slice(&env_index.to_le_bytes());
-    k[16..24].copy_from_slice(&episode.to_le_bytes());
-    k[24..].copy_from_slice(&(stream as u64).to_le_bytes());
-    k
-}
-
-/// The generator of `(seed, env_index, episode, stream)`.
-pub fn stream(seed: u64, env_index: u64, episode: u64, s: Stream) -> ChaCha8Rng {
-    ChaCha8Rng::from_seed(key(seed, env_index, episode, s))
-}
 
 /// A physically valid inertia tensor: the nominal principal moments scaled by `scales` (the
 /// largest is capped at the sum of the others, so the triangle inequality holds) and the

@@ -53,8 +53,8 @@ use super::ControllerConfig;
 use crate::error::{GimbalError, Result};
 use crate::metrics::frequency_response;
 use crate::plant::Plant;
-use crate::randomize::{key, Stream};
 use crate::reference::{AxisReferences, Reference};
+use crate::seed::{key, Stream};
 
 /// Relative tolerance of a calibration point in the fit's objective (1%: the paper's figures
 /// are read off plots to about two digits).

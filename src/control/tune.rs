@@ -20,8 +20,9 @@ use super::regime::Regime;
 use super::ControllerConfig;
 use crate::error::Result;
 use crate::plant::{Plant, PlantConfig};
-use crate::randomize::{key, RandomizationSpec, Stream};
+use crate::randomize::RandomizationSpec;
 use crate::reference::{AxisReferences, Reference};
+use crate::seed::{key, Stream};
 
 /// Weight of the effort penalty.
 pub const EFFORT_WEIGHT: f64 = 1e-3;

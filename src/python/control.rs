@@ -20,8 +20,8 @@ use crate::control::{ControlInput, Controller, ControllerConfig};
 use crate::metrics;
 use crate::plant::sensors::Measurement;
 use crate::plant::{Plant, PlantConfig};
-use crate::randomize::{key, Stream};
 use crate::reference::{AxisReferences, RefSample, Reference};
+use crate::seed::{key, Stream};
 
 fn from_py<T: serde::de::DeserializeOwned>(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<T> {
     let s = if obj.is_instance_of::<PyString>() {

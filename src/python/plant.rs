@@ -9,7 +9,8 @@ use super::randomize::resolve_spec;
 use super::{errors, params};
 use crate::math::{State, Vec2};
 use crate::plant::{Plant, PlantConfig, Signals};
-use crate::randomize::{key, RandomizationSpec, Stream};
+use crate::randomize::RandomizationSpec;
+use crate::seed::{key, Stream};
 
 /// A JSON value as Python objects (via the json module, so floats round-trip exactly).
 pub(crate) fn value_to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {

@@ -25,8 +25,9 @@ use crate::error::{GimbalError, Result};
 use crate::math::{c_base_from_inertial, rot2, rot3, Vec2, Vec3, U1};
 use crate::plant::base_motion::Signal3;
 use crate::plant::{Plant, PlantConfig};
-use crate::randomize::{key, stream, RandomizationSpec, Stream};
+use crate::randomize::RandomizationSpec;
 use crate::reference::AxisReferences;
+use crate::seed::{key, stream, Stream};
 pub use reference_dist::ReferenceDistribution;
 
 /// Which task.
