@@ -40,7 +40,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::error::{GimbalError, Result};
-use crate::math::{rot1, rot2, rot3, Mat3, Vec3};
+use crate::model::inertia::perturb_inertia;
 use crate::plant::base_motion::Signal3;
 use crate::plant::disturbance::{Cable, Friction, PerAxis, Stribeck};
 use crate::plant::PlantConfig;
@@ -637,33 +637,6 @@ impl Default for RandomizationSpec {
 
 /// The names of the presets.
 pub const PRESETS: [&str; 3] = ["none", "paper", "wide"];
-
-/// A physically valid inertia tensor: the nominal principal moments scaled by `scales` (the
-/// largest is capped at the sum of the others, so the triangle inequality holds) and the
-/// principal axes rotated by `tilt` (rad, about x, y, z).
-pub fn perturb_inertia(nominal: &[[f64; 3]; 3], scales: [f64; 3], tilt: [f64; 3]) -> [[f64; 3]; 3] {
-    let j = Mat3::from_fn(|r, c| nominal[r][c]);
-    let eig = j.symmetric_eigen();
-    let mut moments: Vec<(f64, usize)> = (0..3).map(|k| (eig.eigenvalues[k] * scales[k].max(1e-6), k)).collect();
-    moments.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let cap = moments[0].0 + moments[1].0;
-    if moments[2].0 > cap {
-        moments[2].0 = cap;
-    }
-    let mut d = Vec3::zeros();
-    for (m, k) in moments {
-        d[k] = m;
-    }
-    let q = rot3(tilt[2]) * rot2(tilt[1]) * rot1(tilt[0]) * eig.eigenvectors;
-    let out = q * Mat3::from_diagonal(&d) * q.transpose();
-    let mut o = [[0.0; 3]; 3];
-    for r in 0..3 {
-        for c in 0..3 {
-            o[r][c] = 0.5 * (out[(r, c)] + out[(c, r)]);
-        }
-    }
-    o
-}
 
 impl RandomizationSpec {
     /// A preset: `none` (the nominal plant, no disturbances), `paper` (the nominal plant with

@@ -1,7 +1,7 @@
 //! Domain randomization: counter-based determinism, sample statistics, physical inertias, spec
 //! validation and JSON round trips (ARCHITECTURE.md §5).
 
-use gimbal_gym::model::params::validate_inertia;
+use gimbal_gym::model::inertia::validate_inertia;
 use gimbal_gym::plant::PlantConfig;
 use gimbal_gym::randomize::{Dist, RandomizationSpec};
 use gimbal_gym::GimbalError;

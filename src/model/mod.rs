@@ -1,7 +1,9 @@
-//! The rigid-body model of the two-axis gimbal (Sec. II, Appendix A): parameters, kinematics,
-//! the Newton–Euler system of Eqn 12 in two formulations, its reduced 2x2 form, and energy.
+//! The rigid-body model of the two-axis gimbal (Sec. II, Appendix A): parameters, inertia
+//! tensors, kinematics, the Newton–Euler system of Eqn 12 in two formulations, its reduced 2x2
+//! form, and energy.
 
 pub mod energy;
+pub mod inertia;
 pub mod kinematics;
 pub mod newton_euler;
 pub mod params;

@@ -7,6 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::inertia::validate_inertia;
 use crate::error::{GimbalError, Result};
 
 /// A brushless DC motor (Table B.II): `L di/dt = V - R i - Kb w`, shaft torque `Kt i - b w`.
@@ -118,11 +119,6 @@ impl Default for Params {
     }
 }
 
-/// Relative tolerance of the triangle inequality of principal moments, as a fraction of the
-/// trace. Table B.III's `J_a` violates it by about 2e-8 kg m^2 (2.5e-6 of its trace) through
-/// rounding; 1e-5 accepts that and rejects physically impossible bodies.
-pub const TRIANGLE_TOLERANCE: f64 = 1e-5;
-
 impl Params {
     /// The paper's gimbal: Tables B.I–B.III.
     pub fn paper() -> Self {
@@ -183,7 +179,7 @@ impl Params {
     }
 
     /// Check every field: finite values, positive masses, symmetric positive-definite inertias
-    /// satisfying the triangle inequality (within [`TRIANGLE_TOLERANCE`]), valid motors.
+    /// satisfying the triangle inequality (within [`super::inertia::TRIANGLE_TOLERANCE`]), valid motors.
     pub fn validate(&self) -> Result<()> {
         for (name, m) in [("m_a", self.m_a), ("m_m", self.m_m)] {
             if !m.is_finite() || m <= 0.0 || !m.is_normal() {
@@ -288,56 +284,6 @@ pub fn from_json_named<T: serde::de::DeserializeOwned>(s: &str) -> Result<T> {
     })
 }
 
-/// Inertia about a CoG: finite, symmetric, positive definite, principal moments obeying the
-/// triangle inequality `I1 + I2 >= I3` (within [`TRIANGLE_TOLERANCE`] of the trace).
-pub fn validate_inertia(name: &str, j: &[[f64; 3]; 3]) -> Result<()> {
-    for (r, row) in j.iter().enumerate() {
-        for (c, v) in row.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(GimbalError::config(
-                    name,
-                    format!("entry [{r}][{c}] must be finite, got {v}"),
-                ));
-            }
-        }
-    }
-    let scale = j[0][0].abs() + j[1][1].abs() + j[2][2].abs();
-    for (r, c) in [(0, 1), (0, 2), (1, 2)] {
-        if (j[r][c] - j[c][r]).abs() > 1e-9 * scale.max(f64::MIN_POSITIVE) {
-            return Err(GimbalError::config(
-                name,
-                format!(
-                    "must be symmetric: [{r}][{c}] = {} but [{c}][{r}] = {}",
-                    j[r][c], j[c][r]
-                ),
-            ));
-        }
-    }
-    let m = nalgebra::Matrix3::from_fn(|r, c| 0.5 * (j[r][c] + j[c][r]));
-    let mut eig: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
-    eig.sort_by(|a, b| a.total_cmp(b));
-    if eig[0] <= 0.0 {
-        return Err(GimbalError::config(
-            name,
-            format!(
-                "must be positive definite (principal moments {:.6e}, {:.6e}, {:.6e} kg m^2)",
-                eig[0], eig[1], eig[2]
-            ),
-        ));
-    }
-    let trace = eig.iter().sum::<f64>();
-    if eig[0] + eig[1] < eig[2] - TRIANGLE_TOLERANCE * trace {
-        return Err(GimbalError::config(
-            name,
-            format!(
-                "principal moments {:.6e}, {:.6e}, {:.6e} kg m^2 violate the triangle inequality I1 + I2 >= I3: no rigid body has them",
-                eig[0], eig[1], eig[2]
-            ),
-        ));
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -346,16 +292,6 @@ mod tests {
     fn paper_tables_validate() {
         Params::paper().validate().unwrap();
         Params::paper().ideal().validate().unwrap();
-    }
-
-    #[test]
-    fn paper_j_a_violates_triangle_inequality_by_rounding_only() {
-        let j = Params::paper().J_a;
-        let m = nalgebra::Matrix3::from_fn(|r, c| j[r][c]);
-        let mut e: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
-        e.sort_by(|a, b| a.total_cmp(b));
-        let violation = e[2] - e[0] - e[1];
-        assert!(violation > 0.0 && violation < 1e-7, "violation {violation}");
     }
 
     #[test]
