@@ -39,6 +39,7 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+use crate::config::num;
 use crate::error::{GimbalError, Result};
 use crate::model::inertia::perturb_inertia;
 use crate::plant::base_motion::Signal3;
@@ -113,16 +114,6 @@ impl Dist {
             Dist::Normal { .. } => f64::INFINITY,
             Dist::PerEnv(v) => v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         }
-    }
-}
-
-fn num(m: &serde_json::Map<String, Value>, key: &str, field: &str) -> Result<f64> {
-    match m.get(key) {
-        Some(Value::Number(n)) => n
-            .as_f64()
-            .ok_or_else(|| GimbalError::config(format!("{field}.{key}"), "not a number")),
-        Some(_) => Err(GimbalError::config(format!("{field}.{key}"), "must be a number")),
-        None => Err(GimbalError::config(format!("{field}.{key}"), "missing")),
     }
 }
 
@@ -413,7 +404,7 @@ impl<'de> Deserialize<'de> for Dist {
                 // from_json_named turns this marker into the field's full path
                 format!(
                     "{}{}: {reason}",
-                    crate::model::params::SUBFIELD_MARKER,
+                    crate::config::SUBFIELD_MARKER,
                     field.trim_start_matches('.')
                 )
             }),
@@ -695,13 +686,13 @@ impl RandomizationSpec {
 
     /// Parse JSON (unknown keys, malformed JSON and invalid distributions name the field).
     pub fn from_json(s: &str) -> Result<Self> {
-        let v: Value = serde_json::from_str(s).map_err(|e| GimbalError::config("json", e.to_string()))?;
+        let v = crate::config::parse_json(s)?;
         let mut template = serde_json::to_value(Self::default()).expect("serializes");
         if let Value::Object(t) = &mut template {
             t.remove("nominal"); // checked by PlantConfig itself
         }
-        crate::model::params::require_object_shape(&v, &template, "")?;
-        let spec: Self = crate::model::params::from_json_named(s)?;
+        crate::config::require_object_shape(&v, &template, "")?;
+        let spec: Self = crate::config::from_json_named(s)?;
         spec.validate()?;
         Ok(spec)
     }

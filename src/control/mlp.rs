@@ -166,7 +166,7 @@ impl Mlp {
 
     /// From JSON (validated).
     pub fn from_json(s: &str) -> Result<Self> {
-        let m: Self = crate::model::params::from_json_named(s)?;
+        let m: Self = crate::config::from_json_named(s)?;
         m.validate()?;
         Ok(m)
     }

@@ -107,7 +107,7 @@ pub fn regime_pid(regime: Regime, controller: Option<&serde_json::Value>) -> Res
         }
         crate::config::deep_merge(&mut v, user);
     }
-    let pid: PidConfig = crate::model::params::from_json_named(&v.to_string()).map_err(|e| match e {
+    let pid: PidConfig = crate::config::from_json_named(&v.to_string()).map_err(|e| match e {
         GimbalError::InvalidConfig { field, reason } => GimbalError::config(format!("controller.{field}"), reason),
         other => other,
     })?;

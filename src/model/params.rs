@@ -8,6 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::inertia::validate_inertia;
+use crate::config::{from_json_named, parse_json, require_object_shape};
 use crate::error::{GimbalError, Result};
 
 /// A brushless DC motor (Table B.II): `L di/dt = V - R i - Kb w`, shaft torque `Kt i - b w`.
@@ -166,7 +167,7 @@ impl Params {
 
     /// Parse from JSON. Unknown keys and invalid values are errors that name the field.
     pub fn from_json(s: &str) -> Result<Self> {
-        let v: serde_json::Value = serde_json::from_str(s).map_err(|e| GimbalError::config("json", e.to_string()))?;
+        let v = parse_json(s)?;
         require_object_shape(&v, &serde_json::to_value(Self::paper()).expect("serializes"), "")?;
         let p: Self = from_json_named(s)?;
         p.validate()?;
@@ -222,66 +223,6 @@ impl Params {
         }
         Ok(())
     }
-}
-
-/// Check that `input` has an object wherever `template` (a serialized default) has one, so that
-/// serde's derived structs cannot be fed positional arrays (`[2, 3]` for `{"m_a": 2, "m_m": 3}`),
-/// which would bypass the key names.
-pub fn require_object_shape(input: &serde_json::Value, template: &serde_json::Value, path: &str) -> Result<()> {
-    use serde_json::Value;
-    if let Value::Object(t) = template {
-        let Value::Object(i) = input else {
-            let name = if path.is_empty() { "json" } else { path };
-            return Err(GimbalError::config(name, "must be a JSON object with named keys"));
-        };
-        for (k, v) in i {
-            if let Some(tv) = t.get(k) {
-                let sub = if path.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{path}.{k}")
-                };
-                require_object_shape(v, tv, &sub)?;
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Prefix of a custom deserialization error that names a sub-field of the value being read
-/// (`"<marker>low: ..."`); [`from_json_named`] appends it to the path.
-pub const SUBFIELD_MARKER: &str = "\u{1}field ";
-
-/// Deserialize JSON into `T`, mapping errors to [`GimbalError::InvalidConfig`] with the dotted
-/// path of the offending key (e.g. `motor_yaw.Kt`, or the unknown key itself).
-pub fn from_json_named<T: serde::de::DeserializeOwned>(s: &str) -> Result<T> {
-    let mut de = serde_json::Deserializer::from_str(s);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        let path = e.path().to_string();
-        let msg = e.inner().to_string();
-        // serde reports "unknown field `x`, expected ..." / "missing field `x`": name the key itself.
-        let key = msg
-            .strip_prefix("unknown field `")
-            .or_else(|| msg.strip_prefix("missing field `"))
-            .and_then(|rest| rest.split('`').next())
-            .map(str::to_string);
-        if let Some(rest) = msg.strip_prefix(SUBFIELD_MARKER) {
-            if let Some((sub, reason)) = rest.split_once(": ") {
-                let field = match path.as_str() {
-                    "." | "" => sub.to_string(),
-                    p => format!("{p}.{sub}").replace(".[", "["),
-                };
-                return GimbalError::config(field, reason);
-            }
-        }
-        let field = match (key, path.as_str()) {
-            (Some(k), "." | "") => k,
-            (Some(k), p) if !p.ends_with(&k) => format!("{p}.{k}"),
-            (_, "." | "") => "json".to_string(),
-            (_, p) => p.to_string(),
-        };
-        GimbalError::config(field, msg)
-    })
 }
 
 #[cfg(test)]

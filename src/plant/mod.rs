@@ -17,10 +17,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
+use crate::config::{from_json_named, parse_json, require_object_shape};
 use crate::error::{GimbalError, Result};
 use crate::math::{Reactions, State, Vec2, Vec3};
 use crate::model::newton_euler::System;
-use crate::model::params::from_json_named;
 use crate::model::reduced::Reduced;
 use crate::model::{BaseMotion, Formulation, Model, Params};
 use actuator::{Actuation, ActuatorConfig, DriveOutput};
@@ -158,7 +158,7 @@ impl PlantConfig {
         let Value::Object(m) = v else {
             return Err(GimbalError::config("plant", "must be a JSON object"));
         };
-        crate::model::params::require_object_shape(v, &Self::default().to_value(), "")?;
+        require_object_shape(v, &Self::default().to_value(), "")?;
         let mut params = Map::new();
         let mut cfg = Self::default();
         for (k, val) in m {
@@ -188,7 +188,7 @@ impl PlantConfig {
 
     /// Parse the flat JSON string.
     pub fn from_json(s: &str) -> Result<Self> {
-        let v: Value = serde_json::from_str(s).map_err(|e| GimbalError::config("json", e.to_string()))?;
+        let v = parse_json(s)?;
         Self::from_value(&v)
     }
 }

@@ -29,7 +29,7 @@ fn from_py<T: serde::de::DeserializeOwned>(obj: &Bound<'_, PyAny>, what: &str) -
     } else {
         to_json_value(obj, "")?.to_string()
     };
-    crate::model::params::from_json_named(&s).map_err(|e| match e {
+    crate::config::from_json_named(&s).map_err(|e| match e {
         crate::GimbalError::InvalidConfig { field, reason } if field == "json" => errors::invalid_config(what, &reason),
         crate::GimbalError::InvalidConfig { field, reason } => {
             errors::invalid_config(&format!("{what}.{field}"), &reason)

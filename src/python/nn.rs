@@ -114,7 +114,7 @@ fn merged_options<T: serde::Serialize + serde::de::DeserializeOwned>(base: T, us
     let user: serde_json::Value =
         serde_json::from_str(user).map_err(|e| errors::invalid_config("options", &e.to_string()))?;
     crate::config::deep_merge(&mut v, &user);
-    crate::model::params::from_json_named(&v.to_string()).map_err(|e| errors::to_py(e, "options"))
+    crate::config::from_json_named(&v.to_string()).map_err(|e| errors::to_py(e, "options"))
 }
 
 /// Train a copy of `mlp` on `(x, y)` with "lm" (Levenberg–Marquardt) or "adam"; returns the
@@ -258,7 +258,7 @@ pub(crate) fn dataset<'py>(
             let mut out = Vec::with_capacity(items.len());
             for (i, item) in items.iter().enumerate() {
                 out.push(
-                    crate::model::params::from_json_named(&item.to_string())
+                    crate::config::from_json_named(&item.to_string())
                         .map_err(|e| errors::to_py(e, &format!("references[{i}]")))?,
                 );
             }
@@ -292,7 +292,7 @@ pub(crate) fn dataset<'py>(
     };
     let reference = match reference {
         Some(r) if !r.is_none() => Some(
-            crate::model::params::from_json_named(&super::params::to_json_value(r, "")?.to_string())
+            crate::config::from_json_named(&super::params::to_json_value(r, "")?.to_string())
                 .map_err(|e| errors::to_py(e, "reference"))?,
         ),
         _ => None,

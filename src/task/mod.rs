@@ -200,7 +200,7 @@ impl TaskConfig {
                 text = std::borrow::Cow::Owned(v.to_string());
             }
         }
-        let c: Self = crate::model::params::from_json_named(&text)?;
+        let c: Self = crate::config::from_json_named(&text)?;
         c.validate()?;
         Ok(c)
     }
