@@ -10,8 +10,8 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use super::arrays::rows;
+use super::convert::value_to_py;
 use super::errors;
-use super::plant::value_to_py;
 use std::sync::{Mutex, MutexGuard};
 
 use crate::batch::{AutoReset, Batch, OutputsMut};

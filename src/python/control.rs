@@ -6,9 +6,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
 use super::arrays::{output, rows, vector};
+use super::convert::{to_json_value, value_to_py, Context};
 use super::errors;
-use super::params::to_json_value;
-use super::plant::value_to_py;
 use super::progress::{Interrupts, Progress};
 use super::randomize::resolve_spec;
 use crate::control::closed_loop::run_with as run_loop;
@@ -72,7 +71,7 @@ impl PyController {
     #[new]
     #[pyo3(signature = (kind, config=None, regime="tuned"))]
     fn new(kind: &str, config: Option<&Bound<'_, PyAny>>, regime: &str) -> PyResult<Self> {
-        let regime = Regime::parse(regime).map_err(|e| errors::to_py(e, ""))?;
+        let regime = Regime::parse(regime)?;
         let user = match config.filter(|c| !c.is_none()) {
             None => None,
             Some(c) => {
@@ -94,7 +93,7 @@ impl PyController {
                 "pid_mlp needs {\"mlp\": <weights>} (and optionally \"pid\")",
             ));
         }
-        let mut v = preset_value(kind, regime).map_err(|e| errors::to_py(e, ""))?;
+        let mut v = preset_value(kind, regime)?;
         if let Some(u) = &user {
             crate::config::deep_merge(&mut v, u);
         }
@@ -104,7 +103,7 @@ impl PyController {
             Some(py) => from_py(&value_to_py(py, &v)?, "config")?,
             None => serde_json::from_value(v).map_err(|e| errors::invalid_config("config", &e.to_string()))?,
         };
-        let inner = cfg.build().map_err(|e| errors::to_py(e, "config"))?;
+        let inner = cfg.build().context("config")?;
         Ok(Self { cfg, inner })
     }
 
@@ -152,7 +151,7 @@ impl PyController {
                 reference: refs,
                 measured: &m,
             })
-            .map_err(|e| errors::to_py(e, "controller"))?;
+            .context("controller")?;
         Ok(vec![u.x, u.y].into_pyarray(py).into_any())
     }
 
@@ -163,7 +162,7 @@ impl PyController {
 
 fn references(obj: &Bound<'_, PyAny>) -> PyResult<AxisReferences> {
     let r: AxisReferences = from_py(obj, "reference")?;
-    r.validate().map_err(|e| errors::to_py(e, ""))?;
+    r.validate()?;
     Ok(r)
 }
 
@@ -194,12 +193,10 @@ pub(crate) fn run<'py>(
     }
     let refs = references(reference)?;
     let cfg = match plant {
-        Some(d) => PlantConfig::from_value(&to_json_value(d.as_any(), "")?).map_err(|e| errors::to_py(e, "plant"))?,
-        None => resolve_spec(spec)?
-            .sample(seed, env_index, episode)
-            .map_err(|e| errors::to_py(e, "sample"))?,
+        Some(d) => PlantConfig::from_value(&to_json_value(d.as_any(), "")?).context("plant")?,
+        None => resolve_spec(spec)?.sample(seed, env_index, episode).context("sample")?,
     };
-    let mut p = Plant::new(cfg, key(seed, env_index, episode, Stream::Noise)).map_err(|e| errors::to_py(e, ""))?;
+    let mut p = Plant::new(cfg, key(seed, env_index, episode, Stream::Noise))?;
     let inner = &mut controller.inner;
     let mut interrupts = Interrupts::new();
     let tr = py
@@ -262,8 +259,8 @@ pub(crate) fn tune<'py>(
     progress: Option<Bound<'py, PyAny>>,
     regime: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let regime = Regime::parse(regime).map_err(|e| errors::to_py(e, ""))?;
-    start_for(controller).map_err(|e| errors::to_py(e, ""))?;
+    let regime = Regime::parse(regime)?;
+    start_for(controller)?;
     let problem = TuningProblem::default();
     let mut report = Progress::new(progress, "progress")?;
     let mut last = 0;
@@ -277,7 +274,7 @@ pub(crate) fn tune<'py>(
                 report.cost(n, c, call_back)
             })
         })
-        .map_err(|e| errors::to_py(e, "tune"));
+        .context("tune");
     let r = report.finish(r)?;
     value_to_py(py, &serde_json::to_value(&r).expect("serializes"))
 }
@@ -291,7 +288,7 @@ pub(crate) fn evaluate<'py>(
     t: &Bound<'py, PyAny>,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     let r: Reference = from_py(reference, "reference")?;
-    r.validate("reference").map_err(|e| errors::to_py(e, ""))?;
+    r.validate("reference")?;
     let ts = vector(t, "t")?;
     let (mut p, mut v, mut a) = (
         Vec::with_capacity(ts.len()),
@@ -399,8 +396,8 @@ pub(crate) fn percent_decrease(base: f64, value: f64) -> PyResult<f64> {
 #[pyfunction]
 #[pyo3(signature = (controller, regime="tuned"))]
 pub(crate) fn preset<'py>(py: Python<'py>, controller: &str, regime: &str) -> PyResult<Bound<'py, PyAny>> {
-    let regime = Regime::parse(regime).map_err(|e| errors::to_py(e, ""))?;
-    value_to_py(py, &preset_value(controller, regime).map_err(|e| errors::to_py(e, ""))?)
+    let regime = Regime::parse(regime)?;
+    value_to_py(py, &preset_value(controller, regime)?)
 }
 
 /// The paper regime's calibration points (`control::calibrate`) measured with `controller` on
@@ -411,7 +408,7 @@ pub(crate) fn calibration<'py>(py: Python<'py>, controller: &PyController) -> Py
     let cfg = controller.cfg.clone();
     let r = py
         .detach(|| crate::control::calibrate::calibration(&problem, &cfg))
-        .map_err(|e| errors::to_py(e, "calibration"))?;
+        .context("calibration")?;
     value_to_py(py, &serde_json::to_value(&r).expect("serializes"))
 }
 

@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::arrays::{common_batch, output, rows, single, Rows};
+use super::convert::Context;
 use super::progress::Interrupts;
 use super::{errors, params};
 use crate::error::GimbalError;
@@ -79,8 +80,8 @@ impl BaseRows {
 }
 
 fn model_of(params: Option<&Bound<'_, PyAny>>, model: &str) -> PyResult<Model> {
-    let formulation = Formulation::parse(model).map_err(|e| errors::to_py(e, ""))?;
-    Model::new(&params::resolve(params)?, formulation).map_err(|e| errors::to_py(e, ""))
+    let formulation = Formulation::parse(model)?;
+    Model::new(&params::resolve(params)?, formulation).map_err(PyErr::from)
 }
 
 fn state_of(s: &[f64]) -> State {
@@ -355,7 +356,7 @@ fn simulate<'py>(
         friction: Vec2::new(fr[0], fr[1]),
         motors: Motors {
             params: [p.motor_yaw, p.motor_pitch],
-            current_model: CurrentModel::parse(current_model).map_err(|e| errors::to_py(e, ""))?,
+            current_model: CurrentModel::parse(current_model)?,
         },
         reactions,
     };
@@ -375,7 +376,7 @@ fn simulate<'py>(
                 || interrupts.check(),
             )
         })
-        .map_err(|e| errors::to_py(e, "simulate"));
+        .context("simulate");
     let traj = interrupts.finish(traj)?;
     let n = inputs_v.len();
     let out = PyDict::new(py);

@@ -4,6 +4,7 @@
 mod arrays;
 mod batch;
 mod control;
+mod convert;
 mod dynamics;
 mod errors;
 mod nn;

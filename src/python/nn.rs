@@ -7,8 +7,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::arrays::output;
+use super::convert::{value_to_py, Context};
 use super::errors;
-use super::plant::value_to_py;
 use super::progress::Progress;
 use super::randomize::resolve_spec;
 use crate::control::mlp::Mlp;
@@ -55,16 +55,12 @@ impl PyMlp {
     #[new]
     #[pyo3(signature = (sizes=vec![6, 20, 20, 2], seed=0))]
     fn new(sizes: Vec<usize>, #[pyo3(from_py_with = super::arrays::seed_arg)] seed: u64) -> PyResult<Self> {
-        Mlp::new(&sizes, seed)
-            .map(|inner| Self { inner })
-            .map_err(|e| errors::to_py(e, ""))
+        Mlp::new(&sizes, seed).map(|inner| Self { inner }).map_err(PyErr::from)
     }
     /// From the JSON weights.
     #[staticmethod]
     fn from_json(s: &str) -> PyResult<Self> {
-        Mlp::from_json(s)
-            .map(|inner| Self { inner })
-            .map_err(|e| errors::to_py(e, "mlp"))
+        Mlp::from_json(s).map(|inner| Self { inner }).context("mlp")
     }
     /// The JSON weights (floats round-trip exactly).
     fn to_json(&self) -> String {
@@ -114,7 +110,7 @@ fn merged_options<T: serde::Serialize + serde::de::DeserializeOwned>(base: T, us
     let user: serde_json::Value =
         serde_json::from_str(user).map_err(|e| errors::invalid_config("options", &e.to_string()))?;
     crate::config::deep_merge(&mut v, &user);
-    crate::config::from_json_named(&v.to_string()).map_err(|e| errors::to_py(e, "options"))
+    crate::config::from_json_named(&v.to_string()).context("options")
 }
 
 /// Train a copy of `mlp` on `(x, y)` with "lm" (Levenberg–Marquardt) or "adam"; returns the
@@ -164,7 +160,7 @@ pub(crate) fn train<'py>(
         n_out: wo,
     };
     let opts_json = match options {
-        Some(o) => super::params::to_json_value(o.as_any(), "")?.to_string(),
+        Some(o) => super::convert::to_json_value(o.as_any(), "")?.to_string(),
         None => "{}".into(),
     };
     let mut m = mlp.inner.clone();
@@ -180,7 +176,7 @@ pub(crate) fn train<'py>(
                 },
                 &opts_json,
             )?;
-            o.validate().map_err(|e| errors::to_py(e, "options"))?;
+            o.validate().context("options")?;
             (
                 py.detach(|| train_lm(&mut m, &data, &o, &mut cb)),
                 serde_json::to_value(o),
@@ -188,7 +184,7 @@ pub(crate) fn train<'py>(
         }
         "adam" => {
             let o: AdamOptions = merged_options(AdamOptions::default(), &opts_json)?;
-            o.validate().map_err(|e| errors::to_py(e, "options"))?;
+            o.validate().context("options")?;
             (
                 py.detach(|| train_adam(&mut m, &data, &o, &mut cb)),
                 serde_json::to_value(o),
@@ -201,7 +197,7 @@ pub(crate) fn train<'py>(
             ))
         }
     };
-    let rep = report.finish(rep.map_err(|e| errors::to_py(e, "train")))?;
+    let rep = report.finish(rep.context("train"))?;
     let mut out = serde_json::to_value(&rep).map_err(|e| PyValueError::new_err(e.to_string()))?;
     out["options"] = used.map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok((PyMlp { inner: m }, value_to_py(py, &out)?))
@@ -234,15 +230,15 @@ pub(crate) fn dataset<'py>(
     references: Option<&Bound<'py, PyAny>>,
     nn_input: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-    let regime = Regime::parse(regime).map_err(|e| errors::to_py(e, ""))?;
-    let nn_input = NnInput::parse(nn_input).map_err(|e| errors::to_py(e, ""))?;
+    let regime = Regime::parse(regime)?;
+    let nn_input = NnInput::parse(nn_input)?;
     let controller = match controller {
-        Some(c) if !c.is_none() => Some(super::params::to_json_value(c, "controller")?),
+        Some(c) if !c.is_none() => Some(super::convert::to_json_value(c, "controller")?),
         _ => None,
     };
     let references: Vec<crate::reference::AxisReferences> = match references {
         Some(r) if !r.is_none() => {
-            let v = super::params::to_json_value(r, "references")?;
+            let v = super::convert::to_json_value(r, "references")?;
             let items = v.as_array().ok_or_else(|| {
                 errors::invalid_config(
                     "references",
@@ -292,8 +288,7 @@ pub(crate) fn dataset<'py>(
     };
     let reference = match reference {
         Some(r) if !r.is_none() => Some(
-            crate::config::from_json_named(&super::params::to_json_value(r, "")?.to_string())
-                .map_err(|e| errors::to_py(e, "reference"))?,
+            crate::config::from_json_named(&super::convert::to_json_value(r, "")?.to_string()).context("reference")?,
         ),
         _ => None,
     };
@@ -315,7 +310,7 @@ pub(crate) fn dataset<'py>(
     let mut interrupts = super::progress::Interrupts::new();
     let d = py
         .detach(|| generate_with(&cfg, || interrupts.check()))
-        .map_err(|e| errors::to_py(e, "dataset"));
+        .context("dataset");
     let d = interrupts.finish(d)?;
     let n = d.len();
     let x = Array2::from_shape_vec((n, d.n_in), d.x).map_err(|e| PyValueError::new_err(e.to_string()))?;

@@ -3,9 +3,9 @@
 
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
-use serde_json::{Map, Number, Value};
+use pyo3::types::PyDict;
 
+use super::convert::{json_to_py, to_json_value};
 use super::errors;
 use crate::model::Params;
 
@@ -17,101 +17,6 @@ use crate::model::Params;
 #[derive(Clone, PartialEq)]
 pub struct PyParams {
     pub(crate) inner: Params,
-}
-
-/// Convert a Python value (dict, list, tuple, ndarray, number) into JSON, naming the path of a
-/// value that cannot be represented.
-pub(crate) fn to_json_value(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
-    to_json_value_at(obj, path, 0)
-}
-
-/// The deepest nesting of dicts and lists a configuration may have (real ones are about 5 deep).
-/// The bound also stops a self-referential list or dict, which would otherwise recurse until
-/// the stack overflows.
-pub(crate) const MAX_DEPTH: usize = 64;
-
-fn to_json_value_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<Value> {
-    if depth > MAX_DEPTH {
-        return Err(errors::invalid_config(
-            path_or(path, "value"),
-            &format!("nested deeper than {MAX_DEPTH} levels (or self-referential)"),
-        ));
-    }
-    if obj.is_none() {
-        return Ok(Value::Null);
-    }
-    if let Ok(d) = obj.cast::<PyDict>() {
-        let mut m = Map::new();
-        for (k, v) in d.iter() {
-            let key: String = k
-                .extract()
-                .map_err(|_| errors::invalid_config(path_or(path, "key"), "dict keys must be strings"))?;
-            let sub = if path.is_empty() {
-                key.clone()
-            } else {
-                format!("{path}.{key}")
-            };
-            m.insert(key, to_json_value_at(&v, &sub, depth + 1)?);
-        }
-        return Ok(Value::Object(m));
-    }
-    if obj.is_instance_of::<PyBool>() {
-        // numeric fields reject it when the config is parsed, naming the field
-        return Ok(Value::Bool(obj.extract()?));
-    }
-    let is_float = obj.is_instance_of::<PyFloat>();
-    if !is_float && (obj.is_instance_of::<PyInt>() || (obj.hasattr("__index__")? && !obj.hasattr("__len__")?)) {
-        // integers stay integers (counts such as accel_window are unsigned integers)
-        if let Ok(i) = obj.extract::<i64>() {
-            return Ok(Value::Number(i.into()));
-        }
-        if let Ok(u) = obj.extract::<u64>() {
-            return Ok(Value::Number(u.into()));
-        }
-        return Err(errors::invalid_config(path_or(path, "value"), "integer too large"));
-    }
-    if is_float || obj.hasattr("__float__")? && !obj.is_instance_of::<PyString>() && !obj.hasattr("__len__")? {
-        let x: f64 = obj
-            .extract()
-            .or_else(|_| obj.call_method0("__float__")?.extract())
-            .map_err(|e| {
-                errors::invalid_config(path_or(path, "value"), &format!("not representable as a float: {e}"))
-            })?;
-        return Number::from_f64(x)
-            .map(Value::Number)
-            .ok_or_else(|| errors::non_finite(path_or(path, "value")));
-    }
-    if obj.is_instance_of::<PyString>() {
-        return Ok(Value::String(obj.extract()?));
-    }
-    if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() || obj.hasattr("tolist")? {
-        let seq = if obj.hasattr("tolist")? {
-            obj.call_method0("tolist")?
-        } else {
-            obj.clone()
-        };
-        if !(seq.is_instance_of::<PyList>() || seq.is_instance_of::<PyTuple>()) {
-            return to_json_value_at(&seq, path, depth + 1);
-        }
-        let mut out = Vec::new();
-        for (i, item) in seq.try_iter()?.enumerate() {
-            out.push(to_json_value_at(&item?, &format!("{path}[{i}]"), depth + 1)?);
-        }
-        return Ok(Value::Array(out));
-    }
-    Err(PyTypeError::new_err(format!(
-        "`{}`: cannot use a value of type {}",
-        path_or(path, "value"),
-        obj.get_type().name()?
-    )))
-}
-
-fn path_or<'a>(path: &'a str, default: &'a str) -> &'a str {
-    if path.is_empty() {
-        default
-    } else {
-        path
-    }
 }
 
 /// `params=` arguments: `None` (the paper's gimbal), a `Params`, or a dict of `Params` keys.
@@ -132,10 +37,6 @@ pub(crate) fn resolve(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Params> {
             )))
         }
     }
-}
-
-fn json_to_py<'py>(py: Python<'py>, s: &str) -> PyResult<Bound<'py, PyAny>> {
-    py.import("json")?.call_method1("loads", (s,))
 }
 
 #[pymethods]
@@ -170,9 +71,7 @@ impl PyParams {
     /// From a JSON object string of `Params` keys (same rules as `from_dict`).
     #[staticmethod]
     fn from_json(s: &str) -> PyResult<Self> {
-        Params::from_json(s)
-            .map(|inner| Self { inner })
-            .map_err(|e| errors::to_py(e, ""))
+        Params::from_json(s).map(|inner| Self { inner }).map_err(PyErr::from)
     }
 
     /// All keys as a dict of floats and nested lists.

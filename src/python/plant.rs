@@ -2,20 +2,15 @@
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use serde_json::Value;
 
 use super::arrays::single;
+use super::convert::{to_json_value, value_to_py, Context};
 use super::randomize::resolve_spec;
 use super::{errors, params};
 use crate::math::{State, Vec2};
 use crate::plant::{Plant, PlantConfig, Signals};
 use crate::randomize::RandomizationSpec;
 use crate::seed::{key, Stream};
-
-/// A JSON value as Python objects (via the json module, so floats round-trip exactly).
-pub(crate) fn value_to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
-    py.import("json")?.call_method1("loads", (v.to_string(),))
-}
 
 /// The real (disturbed) plant: command -> drive -> motors -> disturbed forward dynamics ->
 /// sensors. `spec` (a `RandomizationSpec`, preset name, JSON string or dict; default "none")
@@ -80,10 +75,8 @@ fn signals_to_py<'py>(py: Python<'py>, s: &Signals) -> PyResult<Bound<'py, PyDic
 
 impl PyPlant {
     fn build(spec: &RandomizationSpec, seed: u64, env_index: u64, episode: u64) -> PyResult<Plant> {
-        let cfg = spec
-            .sample(seed, env_index, episode)
-            .map_err(|e| errors::to_py(e, "sample"))?;
-        Plant::new(cfg, key(seed, env_index, episode, Stream::Noise)).map_err(|e| errors::to_py(e, ""))
+        let cfg = spec.sample(seed, env_index, episode).context("sample")?;
+        Plant::new(cfg, key(seed, env_index, episode, Stream::Noise)).map_err(PyErr::from)
     }
 }
 
@@ -109,9 +102,9 @@ impl PyPlant {
             s.nominal.params = params::resolve(Some(p))?;
         }
         if let Some(d) = plant {
-            let v = params::to_json_value(d.as_any(), "")?;
-            let cfg = PlantConfig::from_value(&v).map_err(|e| errors::to_py(e, ""))?;
-            let p = Plant::new(cfg, key(seed, env_index, 0, Stream::Noise)).map_err(|e| errors::to_py(e, ""))?;
+            let v = to_json_value(d.as_any(), "")?;
+            let cfg = PlantConfig::from_value(&v)?;
+            let p = Plant::new(cfg, key(seed, env_index, 0, Stream::Noise))?;
             return Ok(Self {
                 spec: s,
                 seed,
@@ -176,7 +169,7 @@ impl PyPlant {
             self.plant = Self::build(&self.spec, self.seed, self.env_index, ep)?;
             self.episode = ep;
         }
-        let s = *self.plant.reset(x).map_err(|e| errors::to_py(e, "reset"))?;
+        let s = *self.plant.reset(x).context("reset")?;
         signals_to_py(py, &s)
     }
 
@@ -184,10 +177,7 @@ impl PyPlant {
     /// actuation). Returns the signals at the end of the period.
     fn step<'py>(&mut self, py: Python<'py>, command: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         let c = single(command, "command", 2)?;
-        let s = *self
-            .plant
-            .step(&Vec2::new(c[0], c[1]))
-            .map_err(|e| errors::to_py(e, "step"))?;
+        let s = *self.plant.step(&Vec2::new(c[0], c[1])).context("step")?;
         signals_to_py(py, &s)
     }
 

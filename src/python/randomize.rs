@@ -5,8 +5,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
 use super::arrays::{output, rows};
-use super::params::to_json_value;
-use super::{errors, plant::value_to_py};
+use super::convert::{to_json_value, value_to_py, Context};
+use super::errors;
 use crate::math::State;
 use crate::plant::disturbance::paper_torques as paper_eqns;
 use crate::randomize::{RandomizationSpec, PRESETS};
@@ -23,7 +23,7 @@ pub struct PySpec {
 /// dict, or `None` (the `none` preset).
 pub(crate) fn resolve_spec(obj: Option<&Bound<'_, PyAny>>) -> PyResult<RandomizationSpec> {
     let Some(o) = obj.filter(|o| !o.is_none()) else {
-        return RandomizationSpec::preset("none").map_err(|e| errors::to_py(e, ""));
+        return RandomizationSpec::preset("none").map_err(PyErr::from);
     };
     if let Ok(s) = o.cast::<PySpec>() {
         return Ok(s.get().inner.clone());
@@ -36,11 +36,11 @@ pub(crate) fn resolve_spec(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Randomiza
         } else {
             RandomizationSpec::preset(&s)
         }
-        .map_err(|e| errors::to_py(e, ""));
+        .map_err(PyErr::from);
     }
     if o.cast::<PyDict>().is_ok() {
         let v = to_json_value(o, "")?;
-        return RandomizationSpec::from_json(&v.to_string()).map_err(|e| errors::to_py(e, ""));
+        return RandomizationSpec::from_json(&v.to_string()).map_err(PyErr::from);
     }
     Err(PyTypeError::new_err(format!(
         "a randomization spec must be a RandomizationSpec, a preset name ({}), a JSON string or a dict, got {}",
@@ -63,7 +63,7 @@ impl PySpec {
     fn preset(name: &str) -> PyResult<Self> {
         RandomizationSpec::preset(name)
             .map(|inner| Self { inner })
-            .map_err(|e| errors::to_py(e, ""))
+            .map_err(PyErr::from)
     }
 
     /// From JSON; unknown keys, malformed JSON and invalid distributions raise
@@ -72,7 +72,7 @@ impl PySpec {
     fn from_json(s: &str) -> PyResult<Self> {
         RandomizationSpec::from_json(s)
             .map(|inner| Self { inner })
-            .map_err(|e| errors::to_py(e, ""))
+            .map_err(PyErr::from)
     }
 
     /// From a dict (same rules as `from_json`).
@@ -103,10 +103,7 @@ impl PySpec {
         #[pyo3(from_py_with = super::arrays::env_index_arg)] env_index: u64,
         #[pyo3(from_py_with = super::arrays::episode_arg)] episode: u64,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let cfg = self
-            .inner
-            .sample(seed, env_index, episode)
-            .map_err(|e| errors::to_py(e, "sample"))?;
+        let cfg = self.inner.sample(seed, env_index, episode).context("sample")?;
         value_to_py(py, &cfg.to_value())
     }
 
@@ -132,9 +129,7 @@ pub(crate) fn sample<'py>(
     #[pyo3(from_py_with = super::arrays::episode_arg)] episode: u64,
 ) -> PyResult<Bound<'py, PyAny>> {
     let s = resolve_spec(Some(spec))?;
-    let cfg = s
-        .sample(seed, env_index, episode)
-        .map_err(|e| errors::to_py(e, "sample"))?;
+    let cfg = s.sample(seed, env_index, episode).context("sample")?;
     value_to_py(py, &cfg.to_value())
 }
 
