@@ -7,6 +7,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::inertia::validate_inertia;
+use crate::config::{from_json_named, parse_json, require_object_shape};
 use crate::error::{GimbalError, Result};
 
 /// A brushless DC motor (Table B.II): `L di/dt = V - R i - Kb w`, shaft torque `Kt i - b w`.
@@ -118,11 +120,6 @@ impl Default for Params {
     }
 }
 
-/// Relative tolerance of the triangle inequality of principal moments, as a fraction of the
-/// trace. Table B.III's `J_a` violates it by about 2e-8 kg m^2 (2.5e-6 of its trace) through
-/// rounding; 1e-5 accepts that and rejects physically impossible bodies.
-pub const TRIANGLE_TOLERANCE: f64 = 1e-5;
-
 impl Params {
     /// The paper's gimbal: Tables B.I–B.III.
     pub fn paper() -> Self {
@@ -170,7 +167,7 @@ impl Params {
 
     /// Parse from JSON. Unknown keys and invalid values are errors that name the field.
     pub fn from_json(s: &str) -> Result<Self> {
-        let v: serde_json::Value = serde_json::from_str(s).map_err(|e| GimbalError::config("json", e.to_string()))?;
+        let v = parse_json(s)?;
         require_object_shape(&v, &serde_json::to_value(Self::paper()).expect("serializes"), "")?;
         let p: Self = from_json_named(s)?;
         p.validate()?;
@@ -183,7 +180,7 @@ impl Params {
     }
 
     /// Check every field: finite values, positive masses, symmetric positive-definite inertias
-    /// satisfying the triangle inequality (within [`TRIANGLE_TOLERANCE`]), valid motors.
+    /// satisfying the triangle inequality (within [`super::inertia::TRIANGLE_TOLERANCE`]), valid motors.
     pub fn validate(&self) -> Result<()> {
         for (name, m) in [("m_a", self.m_a), ("m_m", self.m_m)] {
             if !m.is_finite() || m <= 0.0 || !m.is_normal() {
@@ -228,116 +225,6 @@ impl Params {
     }
 }
 
-/// Check that `input` has an object wherever `template` (a serialized default) has one, so that
-/// serde's derived structs cannot be fed positional arrays (`[2, 3]` for `{"m_a": 2, "m_m": 3}`),
-/// which would bypass the key names.
-pub fn require_object_shape(input: &serde_json::Value, template: &serde_json::Value, path: &str) -> Result<()> {
-    use serde_json::Value;
-    if let Value::Object(t) = template {
-        let Value::Object(i) = input else {
-            let name = if path.is_empty() { "json" } else { path };
-            return Err(GimbalError::config(name, "must be a JSON object with named keys"));
-        };
-        for (k, v) in i {
-            if let Some(tv) = t.get(k) {
-                let sub = if path.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{path}.{k}")
-                };
-                require_object_shape(v, tv, &sub)?;
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Prefix of a custom deserialization error that names a sub-field of the value being read
-/// (`"<marker>low: ..."`); [`from_json_named`] appends it to the path.
-pub const SUBFIELD_MARKER: &str = "\u{1}field ";
-
-/// Deserialize JSON into `T`, mapping errors to [`GimbalError::InvalidConfig`] with the dotted
-/// path of the offending key (e.g. `motor_yaw.Kt`, or the unknown key itself).
-pub fn from_json_named<T: serde::de::DeserializeOwned>(s: &str) -> Result<T> {
-    let mut de = serde_json::Deserializer::from_str(s);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        let path = e.path().to_string();
-        let msg = e.inner().to_string();
-        // serde reports "unknown field `x`, expected ..." / "missing field `x`": name the key itself.
-        let key = msg
-            .strip_prefix("unknown field `")
-            .or_else(|| msg.strip_prefix("missing field `"))
-            .and_then(|rest| rest.split('`').next())
-            .map(str::to_string);
-        if let Some(rest) = msg.strip_prefix(SUBFIELD_MARKER) {
-            if let Some((sub, reason)) = rest.split_once(": ") {
-                let field = match path.as_str() {
-                    "." | "" => sub.to_string(),
-                    p => format!("{p}.{sub}").replace(".[", "["),
-                };
-                return GimbalError::config(field, reason);
-            }
-        }
-        let field = match (key, path.as_str()) {
-            (Some(k), "." | "") => k,
-            (Some(k), p) if !p.ends_with(&k) => format!("{p}.{k}"),
-            (_, "." | "") => "json".to_string(),
-            (_, p) => p.to_string(),
-        };
-        GimbalError::config(field, msg)
-    })
-}
-
-/// Inertia about a CoG: finite, symmetric, positive definite, principal moments obeying the
-/// triangle inequality `I1 + I2 >= I3` (within [`TRIANGLE_TOLERANCE`] of the trace).
-pub fn validate_inertia(name: &str, j: &[[f64; 3]; 3]) -> Result<()> {
-    for (r, row) in j.iter().enumerate() {
-        for (c, v) in row.iter().enumerate() {
-            if !v.is_finite() {
-                return Err(GimbalError::config(
-                    name,
-                    format!("entry [{r}][{c}] must be finite, got {v}"),
-                ));
-            }
-        }
-    }
-    let scale = j[0][0].abs() + j[1][1].abs() + j[2][2].abs();
-    for (r, c) in [(0, 1), (0, 2), (1, 2)] {
-        if (j[r][c] - j[c][r]).abs() > 1e-9 * scale.max(f64::MIN_POSITIVE) {
-            return Err(GimbalError::config(
-                name,
-                format!(
-                    "must be symmetric: [{r}][{c}] = {} but [{c}][{r}] = {}",
-                    j[r][c], j[c][r]
-                ),
-            ));
-        }
-    }
-    let m = nalgebra::Matrix3::from_fn(|r, c| 0.5 * (j[r][c] + j[c][r]));
-    let mut eig: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
-    eig.sort_by(|a, b| a.total_cmp(b));
-    if eig[0] <= 0.0 {
-        return Err(GimbalError::config(
-            name,
-            format!(
-                "must be positive definite (principal moments {:.6e}, {:.6e}, {:.6e} kg m^2)",
-                eig[0], eig[1], eig[2]
-            ),
-        ));
-    }
-    let trace = eig.iter().sum::<f64>();
-    if eig[0] + eig[1] < eig[2] - TRIANGLE_TOLERANCE * trace {
-        return Err(GimbalError::config(
-            name,
-            format!(
-                "principal moments {:.6e}, {:.6e}, {:.6e} kg m^2 violate the triangle inequality I1 + I2 >= I3: no rigid body has them",
-                eig[0], eig[1], eig[2]
-            ),
-        ));
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -346,16 +233,6 @@ mod tests {
     fn paper_tables_validate() {
         Params::paper().validate().unwrap();
         Params::paper().ideal().validate().unwrap();
-    }
-
-    #[test]
-    fn paper_j_a_violates_triangle_inequality_by_rounding_only() {
-        let j = Params::paper().J_a;
-        let m = nalgebra::Matrix3::from_fn(|r, c| j[r][c]);
-        let mut e: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
-        e.sort_by(|a, b| a.total_cmp(b));
-        let violation = e[2] - e[0] - e[1];
-        assert!(violation > 0.0 && violation < 1e-7, "violation {violation}");
     }
 
     #[test]

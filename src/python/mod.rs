@@ -5,6 +5,7 @@ mod arrays;
 mod batch;
 mod constants;
 mod control;
+mod convert;
 mod dynamics;
 mod errors;
 mod nn;
