@@ -45,6 +45,8 @@ pub mod model;
 pub mod plant;
 pub mod randomize;
 pub mod reference;
+#[cfg(feature = "server")]
+pub mod server;
 pub mod task;
 
 #[cfg(feature = "python")]

@@ -1,0 +1,385 @@
+//! The `Environment` service: one task per stream (a connection in the protocol's sense),
+//! requests handled in order, the batch work on tokio's blocking pool, the responses through a
+//! small bounded channel (a client that stops reading stops the server reading its requests, so
+//! its memory stays bounded), and the worlds a stream created destroyed when it ends.
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use prost::Message;
+use tokio::sync::{mpsc, watch};
+use tokio_stream::wrappers::ReceiverStream;
+use tonic::{Code, Request, Response, Status, Streaming};
+
+use super::error::{RpcError, RpcResult};
+use super::proto::environment_request::Payload as Req;
+use super::proto::environment_response::Payload as Resp;
+use super::proto::environment_server::Environment;
+use super::proto::*;
+use super::world::{World, WorldSettings, ACTION};
+use super::Limits;
+
+/// Responses queued per stream before the server waits for the client to read.
+pub const RESPONSE_QUEUE: usize = 2;
+
+struct Entry {
+    owner: u64,
+    envs: usize,
+    world: Arc<Mutex<World>>,
+}
+
+/// What every stream shares: the limits and the worlds.
+pub struct Shared {
+    limits: Limits,
+    token: Option<String>,
+    worlds: Mutex<HashMap<String, Entry>>,
+    /// Envs of the worlds alive or being built (reserved before the build).
+    envs: Mutex<usize>,
+    next_id: AtomicU64,
+    shutdown: watch::Receiver<bool>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // a panic in a batch step cannot leave the map inconsistent: recover the guard
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl Shared {
+    /// New shared state.
+    pub fn new(limits: Limits, token: Option<String>, shutdown: watch::Receiver<bool>) -> Self {
+        Self {
+            limits,
+            token,
+            worlds: Mutex::new(HashMap::new()),
+            envs: Mutex::new(0),
+            next_id: AtomicU64::new(1),
+            shutdown,
+        }
+    }
+    /// Worlds alive.
+    pub fn world_count(&self) -> usize {
+        lock(&self.worlds).len()
+    }
+    /// Envs alive (or reserved by a world being built).
+    pub fn env_count(&self) -> usize {
+        *lock(&self.envs)
+    }
+}
+
+/// The service.
+#[derive(Clone)]
+pub struct EnvService {
+    shared: Arc<Shared>,
+}
+
+impl EnvService {
+    /// A service over `shared`.
+    pub fn new(shared: Arc<Shared>) -> Self {
+        Self { shared }
+    }
+}
+
+/// Equal in time independent of where they differ.
+fn same(a: &[u8], b: &[u8]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+/// `authorization: Bearer TOKEN`, checked before anything is created.
+pub fn check_token(token: Option<&str>, metadata: &tonic::metadata::MetadataMap) -> Result<(), Status> {
+    let Some(token) = token else { return Ok(()) };
+    let expected = format!("Bearer {token}");
+    match metadata.get("authorization").map(|v| v.as_bytes()) {
+        Some(got) if same(got, expected.as_bytes()) => Ok(()),
+        Some(_) => Err(Status::unauthenticated("wrong token (authorization: Bearer TOKEN)")),
+        None => Err(Status::unauthenticated(
+            "this server needs a token: send the metadata `authorization: Bearer TOKEN`",
+        )),
+    }
+}
+
+#[tonic::async_trait]
+impl Environment for EnvService {
+    type ProcessStream = ReceiverStream<Result<EnvironmentResponse, Status>>;
+
+    async fn process(
+        &self,
+        request: Request<Streaming<EnvironmentRequest>>,
+    ) -> Result<Response<Self::ProcessStream>, Status> {
+        check_token(self.shared.token.as_deref(), request.metadata())?;
+        let mut inbound = request.into_inner();
+        let (tx, rx) = mpsc::channel(RESPONSE_QUEUE);
+        let shared = self.shared.clone();
+        let mut shutdown = shared.shutdown.clone();
+        let mut session = Session {
+            id: shared.next_id.fetch_add(1, Ordering::Relaxed),
+            shared,
+            joined: None,
+        };
+        tokio::spawn(async move {
+            loop {
+                let msg = tokio::select! {
+                    m = inbound.message() => m,
+                    _ = tx.closed() => break,
+                    _ = shutdown.wait_for(|s| *s) => break,
+                };
+                let response = match msg {
+                    Ok(Some(r)) => session.handle(r).await,
+                    Ok(None) => break,
+                    Err(status) => {
+                        // a transport error (a message above the decoding limit, a reset
+                        // stream): the stream ends, with RESOURCE_EXHAUSTED for the size
+                        let status = if status.code() == Code::OutOfRange {
+                            Status::resource_exhausted(format!(
+                                "request too large (--max-message-mb): {}",
+                                status.message()
+                            ))
+                        } else {
+                            status
+                        };
+                        let _ = tx.send(Err(status)).await;
+                        break;
+                    }
+                };
+                let sent = tokio::select! {
+                    s = tx.send(Ok(response)) => s.is_ok(),
+                    _ = shutdown.wait_for(|s| *s) => false,
+                };
+                if !sent {
+                    break;
+                }
+            }
+            session.close();
+        });
+        Ok(Response::new(ReceiverStream::new(rx)))
+    }
+}
+
+/// One stream's state.
+struct Session {
+    id: u64,
+    shared: Arc<Shared>,
+    joined: Option<(String, Arc<Mutex<World>>)>,
+}
+
+fn error(e: RpcError) -> EnvironmentResponse {
+    EnvironmentResponse {
+        payload: Some(Resp::Error(e.to_status())),
+    }
+}
+
+/// Run `f` on the blocking pool (batch work must not hold up the async workers).
+async fn blocking<T: Send + 'static>(f: impl FnOnce() -> RpcResult<T> + Send + 'static) -> RpcResult<T> {
+    tokio::task::spawn_blocking(f)
+        .await
+        .unwrap_or_else(|e| Err(RpcError::new(Code::Internal, format!("the request's work failed: {e}"))))
+}
+
+impl Session {
+    async fn handle(&mut self, r: EnvironmentRequest) -> EnvironmentResponse {
+        let size = r.encoded_len();
+        let max = self.shared.limits.max_message_bytes;
+        if size > max {
+            return error(RpcError::new(
+                Code::ResourceExhausted,
+                format!("request of {size} bytes exceeds the server's --max-message-mb ({max} bytes)"),
+            ));
+        }
+        let result = match r.payload {
+            Some(Req::CreateWorld(q)) => self.create(q).await.map(Resp::CreateWorld),
+            Some(Req::JoinWorld(q)) => self.join(q).map(Resp::JoinWorld),
+            Some(Req::Step(q)) => self.step(q).await.map(Resp::Step),
+            Some(Req::Reset(q)) => self.reset(q).await.map(Resp::Reset),
+            Some(Req::ResetWorld(q)) => self.reset_world(q).await.map(Resp::ResetWorld),
+            Some(Req::LeaveWorld(_)) => {
+                self.joined = None;
+                Ok(Resp::LeaveWorld(LeaveWorldResponse {}))
+            }
+            Some(Req::DestroyWorld(q)) => self.destroy(q).map(Resp::DestroyWorld),
+            Some(Req::Extension(a)) => Err(RpcError::new(
+                Code::Unimplemented,
+                format!("no extensions are supported (got {})", a.type_url),
+            )),
+            None => Err(RpcError::invalid("empty request (no payload)")),
+        };
+        match result {
+            Ok(p) => EnvironmentResponse { payload: Some(p) },
+            Err(e) => error(e),
+        }
+    }
+
+    /// The world `name`, checked to exist and to be this stream's.
+    fn owned(&self, name: &str) -> RpcResult<Arc<Mutex<World>>> {
+        let worlds = lock(&self.shared.worlds);
+        match worlds.get(name) {
+            None => Err(RpcError::new(Code::NotFound, format!("no world named {name:?}"))),
+            Some(e) if e.owner != self.id => Err(RpcError::new(
+                Code::PermissionDenied,
+                format!("world {name:?} belongs to another connection"),
+            )),
+            Some(e) => Ok(e.world.clone()),
+        }
+    }
+
+    fn joined(&self) -> RpcResult<Arc<Mutex<World>>> {
+        match &self.joined {
+            Some((_, w)) => Ok(w.clone()),
+            None => Err(RpcError::precondition("not joined to a world: send JoinWorld first")),
+        }
+    }
+
+    async fn create(&mut self, q: CreateWorldRequest) -> RpcResult<CreateWorldResponse> {
+        let limits = self.shared.limits;
+        let settings = WorldSettings::parse(&q.settings, limits.max_envs)?;
+        let n = settings.num_envs;
+        {
+            // reserve a world and its envs before building (the build takes a while)
+            let worlds = lock(&self.shared.worlds);
+            let mut envs = lock(&self.shared.envs);
+            if worlds.len() >= limits.max_worlds {
+                return Err(RpcError::new(
+                    Code::ResourceExhausted,
+                    format!("the server holds its --max-worlds ({}) worlds", limits.max_worlds),
+                ));
+            }
+            if *envs + n > limits.max_envs {
+                return Err(RpcError::new(
+                    Code::ResourceExhausted,
+                    format!(
+                        "{n} more envs would exceed the server's --max-envs ({}; {} in use)",
+                        limits.max_envs, *envs
+                    ),
+                ));
+            }
+            *envs += n;
+        }
+        let built = blocking(move || World::new(&settings)).await;
+        let world = match built {
+            Ok(w) => w,
+            Err(e) => {
+                *lock(&self.shared.envs) -= n;
+                return Err(e);
+            }
+        };
+        let name = format!("world-{}", self.shared.next_id.fetch_add(1, Ordering::Relaxed));
+        lock(&self.shared.worlds).insert(
+            name.clone(),
+            Entry {
+                owner: self.id,
+                envs: n,
+                world: Arc::new(Mutex::new(world)),
+            },
+        );
+        Ok(CreateWorldResponse { world_name: name })
+    }
+
+    fn join(&mut self, q: JoinWorldRequest) -> RpcResult<JoinWorldResponse> {
+        if let Some(k) = q.settings.keys().next() {
+            return Err(RpcError::invalid(format!(
+                "unknown join setting `{k}` (JoinWorld takes none)"
+            )));
+        }
+        let world = self.owned(&q.world_name)?;
+        if let Some((name, _)) = &self.joined {
+            return Err(RpcError::precondition(format!(
+                "already joined to {name:?}: send LeaveWorld first"
+            )));
+        }
+        let specs = {
+            let mut w = lock(&world);
+            w.restart_sequence();
+            w.specs()
+        };
+        self.joined = Some((q.world_name, world));
+        Ok(JoinWorldResponse { specs: Some(specs) })
+    }
+
+    async fn step(&mut self, q: StepRequest) -> RpcResult<StepResponse> {
+        let world = self.joined()?;
+        let mut keys: Vec<&u64> = q.actions.keys().collect();
+        keys.sort();
+        if let Some(k) = keys.iter().find(|k| ***k != ACTION) {
+            return Err(RpcError::invalid(format!(
+                "unknown action uid {k}; the action is uid {ACTION}"
+            )));
+        }
+        blocking(move || {
+            let mut w = lock(&world);
+            let state = w.step(q.actions.get(&ACTION))?;
+            Ok(StepResponse {
+                state: state as i32,
+                observations: w.observations(&q.requested_observations)?,
+            })
+        })
+        .await
+    }
+
+    async fn reset(&mut self, q: ResetRequest) -> RpcResult<ResetResponse> {
+        let world = self.joined()?;
+        blocking(move || {
+            let mut w = lock(&world);
+            w.reset(&q.settings)?;
+            Ok(ResetResponse { specs: Some(w.specs()) })
+        })
+        .await
+    }
+
+    async fn reset_world(&mut self, q: ResetWorldRequest) -> RpcResult<ResetWorldResponse> {
+        let world = self.owned(&q.world_name)?;
+        blocking(move || {
+            lock(&world).reset(&q.settings)?;
+            Ok(ResetWorldResponse {})
+        })
+        .await
+    }
+
+    fn destroy(&mut self, q: DestroyWorldRequest) -> RpcResult<DestroyWorldResponse> {
+        self.owned(&q.world_name)?;
+        if self.joined.as_ref().is_some_and(|(n, _)| *n == q.world_name) {
+            return Err(RpcError::precondition(format!(
+                "world {:?} is joined: send LeaveWorld before DestroyWorld",
+                q.world_name
+            )));
+        }
+        if let Some(e) = lock(&self.shared.worlds).remove(&q.world_name) {
+            *lock(&self.shared.envs) -= e.envs;
+        }
+        Ok(DestroyWorldResponse {})
+    }
+
+    /// The stream ended: destroy the worlds it created.
+    fn close(&mut self) {
+        self.joined = None;
+        let mut worlds = lock(&self.shared.worlds);
+        let mine: Vec<String> = worlds
+            .iter()
+            .filter(|(_, e)| e.owner == self.id)
+            .map(|(k, _)| k.clone())
+            .collect();
+        let mut freed = 0;
+        for k in mine {
+            if let Some(e) = worlds.remove(&k) {
+                freed += e.envs;
+            }
+        }
+        *lock(&self.shared.envs) -= freed;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tonic::metadata::MetadataMap;
+
+    #[test]
+    fn tokens_are_checked() {
+        let mut m = MetadataMap::new();
+        assert!(check_token(None, &m).is_ok());
+        assert_eq!(check_token(Some("t0k"), &m).unwrap_err().code(), Code::Unauthenticated);
+        m.insert("authorization", "Bearer wrong".parse().unwrap());
+        assert_eq!(check_token(Some("t0k"), &m).unwrap_err().code(), Code::Unauthenticated);
+        m.insert("authorization", "Bearer t0k".parse().unwrap());
+        assert!(check_token(Some("t0k"), &m).is_ok());
+        assert!(same(b"abc", b"abc") && !same(b"abc", b"abd") && !same(b"abc", b"ab"));
+    }
+}

@@ -1,0 +1,489 @@
+//! A world: one native batch ([`crate::batch::Batch`], the code path of the in-process vector
+//! env) with its output buffers, created from the protocol's settings, stepped by its tensors.
+//! How the protocol's states map onto the batch's flags: docs/SERVER.md.
+
+use std::collections::HashMap;
+
+use serde_json::{Map, Value};
+
+use super::error::{RpcError, RpcResult};
+use super::proto::{ActionObservationSpecs, DataType, EnvironmentStateType, Tensor, TensorSpec};
+use super::tensor;
+use crate::batch::{AutoReset, Batch, Outputs};
+use crate::task::{TaskConfig, N_TERMS};
+
+/// The environment ids a world can run, and their tasks.
+pub const ENV_IDS: [(&str, &str); 3] = [
+    ("gimbal_gym/Compensation-v0", "compensation"),
+    ("gimbal_gym/Tracking-v0", "tracking"),
+    ("gimbal_gym/Stabilization-v0", "stabilization"),
+];
+
+/// The env kwargs a `CreateWorld` accepts besides `env_id`, `num_envs`, `seed` and
+/// `autoreset_mode` (those of `gimbal_gym.make`, envs/gimbal_gym/_task.py).
+pub const KWARGS: [&str; 11] = [
+    "randomization",
+    "config",
+    "episode_steps",
+    "max_episode_steps",
+    "reference",
+    "reward",
+    "privileged",
+    "action_scale",
+    "regime",
+    "controller",
+    "stabilization_base",
+];
+
+/// The settings of `Reset` and `ResetWorld`.
+pub const RESET_SETTINGS: [&str; 4] = ["seed", "seeds", "seeds_mask", "reset_mask"];
+
+/// The bound of every observation (as the in-process spaces, `OBS_BOUND`).
+pub const OBS_BOUND: f32 = 10.0;
+
+/// The action's UID.
+pub const ACTION: u64 = 1;
+
+/// The observations: UID, name. Shapes and dtypes in [`World::specs`].
+pub const OBSERVATIONS: [(u64, &str); 19] = [
+    (1, "observation"),
+    (2, "reward"),
+    (3, "terminated"),
+    (4, "truncated"),
+    (5, "stepped"),
+    (6, "diverged"),
+    (7, "reward_tracking"),
+    (8, "reward_action"),
+    (9, "reward_smoothness"),
+    (10, "delta_u_true"),
+    (11, "delta_u_measured"),
+    (12, "u_d"),
+    (13, "torque"),
+    (14, "error"),
+    (15, "state"),
+    (16, "qdd"),
+    (17, "final_observation"),
+    (18, "has_final"),
+    (19, "episode_key"),
+];
+
+/// What a `CreateWorld` asks for, parsed and checked.
+#[derive(Clone, Debug)]
+pub struct WorldSettings {
+    /// The environment id.
+    pub env_id: String,
+    /// The task configuration.
+    pub config: TaskConfig,
+    /// Envs in the batch.
+    pub num_envs: usize,
+    /// The seed of the first reset (`None`: drawn from the OS).
+    pub seed: Option<u64>,
+    /// Gymnasium's autoreset mode.
+    pub mode: AutoReset,
+}
+
+fn parse_mode(s: &str) -> RpcResult<AutoReset> {
+    match s.to_ascii_lowercase().replace('_', "").as_str() {
+        "nextstep" => Ok(AutoReset::NextStep),
+        "samestep" => Ok(AutoReset::SameStep),
+        "disabled" => Ok(AutoReset::Disabled),
+        _ => Err(RpcError::invalid(format!(
+            "`autoreset_mode`: unknown mode {s:?}; one of next_step, same_step, disabled"
+        ))),
+    }
+}
+
+impl WorldSettings {
+    /// Parse `CreateWorld`'s settings; `max_envs` caps `num_envs`.
+    pub fn parse(settings: &HashMap<String, Tensor>, max_envs: usize) -> RpcResult<Self> {
+        let mut keys: Vec<&String> = settings.keys().collect();
+        keys.sort();
+        for k in &keys {
+            let known =
+                ["env_id", "num_envs", "seed", "autoreset_mode"].contains(&k.as_str()) || KWARGS.contains(&k.as_str());
+            if !known {
+                return Err(RpcError::invalid(format!(
+                    "unknown setting `{k}`; accepted: env_id, num_envs, seed, autoreset_mode, {}",
+                    KWARGS.join(", ")
+                )));
+            }
+        }
+        let env_id = match settings.get("env_id") {
+            Some(t) => tensor::string_scalar(t, "env_id")?,
+            None => {
+                return Err(RpcError::invalid(
+                    "missing setting `env_id` (e.g. gimbal_gym/Compensation-v0)",
+                ))
+            }
+        };
+        let bare = env_id.strip_prefix("gimbal_gym:").unwrap_or(&env_id);
+        let Some((_, task)) = ENV_IDS.iter().find(|(id, _)| *id == bare) else {
+            let ids: Vec<&str> = ENV_IDS.iter().map(|(id, _)| *id).collect();
+            return Err(RpcError::invalid(format!(
+                "`env_id`: unknown env {env_id:?}; one of {}",
+                ids.join(", ")
+            )));
+        };
+        let num_envs = match settings.get("num_envs") {
+            Some(t) => tensor::u64_scalar(t, "num_envs")?,
+            None => return Err(RpcError::invalid("missing setting `num_envs`")),
+        };
+        if num_envs == 0 || num_envs > max_envs as u64 {
+            return Err(RpcError::invalid(format!(
+                "`num_envs`: must be in 1..={max_envs} (the server's --max-envs), got {num_envs}"
+            )));
+        }
+        let seed = settings
+            .get("seed")
+            .map(|t| tensor::u64_scalar(t, "seed"))
+            .transpose()?;
+        let mode = match settings.get("autoreset_mode") {
+            Some(t) => parse_mode(&tensor::string_scalar(t, "autoreset_mode")?)?,
+            None => AutoReset::NextStep,
+        };
+        // as gimbal_gym._task.task_config: `config` first, the kwargs over it
+        let mut base = Map::new();
+        if let Some(t) = settings.get("config") {
+            match tensor::to_json(t, "config", true)? {
+                Value::Object(m) => base = m,
+                _ => return Err(RpcError::invalid("`config`: expected a JSON object (as a STRING)")),
+            }
+        }
+        for k in KWARGS.iter().filter(|k| **k != "config" && **k != "randomization") {
+            if let Some(t) = settings.get(*k) {
+                let v = tensor::to_json(t, k, true)?;
+                if *k == "max_episode_steps" && v.as_i64() == Some(-1) {
+                    continue; // gymnasium's "no limit"
+                }
+                base.insert((*k).into(), v);
+            }
+        }
+        base.insert("task".into(), Value::String((*task).into()));
+        if let Some(t) = settings.get("randomization") {
+            base.insert("randomization".into(), tensor::to_json(t, "randomization", true)?);
+        } else if !base.contains_key("randomization") {
+            base.insert("randomization".into(), Value::String("paper".into()));
+        }
+        let config = TaskConfig::from_json(&Value::Object(base).to_string())?;
+        Ok(Self {
+            env_id: bare.into(),
+            config,
+            num_envs: num_envs as usize,
+            seed,
+            mode,
+        })
+    }
+}
+
+/// Where the world is in the protocol's sequence.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Phase {
+    /// Just created, joined or reset: the next step returns the reset observation.
+    Fresh,
+    /// In a sequence.
+    Running,
+    /// The last step ended every env (next_step / disabled modes).
+    Ended,
+}
+
+/// A seed drawn from the OS (std's hasher keys are random per process and per call).
+fn random_seed() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u64(0x9e37_79b9_7f4a_7c15);
+    h.finish() >> 1
+}
+
+/// A world.
+pub struct World {
+    batch: Batch,
+    out: Outputs,
+    env_id: String,
+    n: usize,
+    d: usize,
+    phase: Phase,
+}
+
+impl std::fmt::Debug for World {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("World")
+            .field("env_id", &self.env_id)
+            .field("n", &self.n)
+            .finish()
+    }
+}
+
+impl World {
+    /// Build the batch and reset it with the settings' seed.
+    pub fn new(s: &WorldSettings) -> RpcResult<Self> {
+        let mut batch = Batch::new(&s.config, s.num_envs, s.mode, None)?;
+        let (n, d) = (batch.len(), batch.obs_dim());
+        let mut out = Outputs::new(n, d);
+        batch.reset(Some(s.seed.unwrap_or_else(random_seed)), None, &mut out.view())?;
+        Ok(Self {
+            batch,
+            out,
+            env_id: s.env_id.clone(),
+            n,
+            d,
+            phase: Phase::Fresh,
+        })
+    }
+
+    /// Number of envs.
+    pub fn num_envs(&self) -> usize {
+        self.n
+    }
+
+    /// The action and observation specs.
+    pub fn specs(&self) -> ActionObservationSpecs {
+        let (n, d) = (self.n, self.d);
+        let actions = HashMap::from([(ACTION, tensor::bounded_doubles("action", &[n, 2], -1.0, 1.0))]);
+        let observations = OBSERVATIONS
+            .iter()
+            .map(|&(uid, name)| {
+                let s: TensorSpec = match name {
+                    "observation" | "final_observation" => tensor::bounded_floats(name, &[n, d], -OBS_BOUND, OBS_BOUND),
+                    "terminated" | "truncated" | "stepped" | "diverged" | "has_final" => {
+                        tensor::spec(name, &[n], DataType::Bool)
+                    }
+                    "reward" | "reward_tracking" | "reward_action" | "reward_smoothness" => {
+                        tensor::spec(name, &[n], DataType::Double)
+                    }
+                    "state" => tensor::spec(name, &[n, 4], DataType::Double),
+                    "episode_key" => tensor::spec(name, &[n, 2], DataType::Uint64),
+                    _ => tensor::spec(name, &[n, 2], DataType::Double),
+                };
+                (uid, s)
+            })
+            .collect();
+        ActionObservationSpecs { actions, observations }
+    }
+
+    /// Reset with `Reset`/`ResetWorld` settings: `seed` (env i gets seed + i), or `seeds` (one
+    /// per env, those where `seeds_mask` is true; the others start their next episode), and
+    /// `reset_mask` (only those envs).
+    pub fn reset(&mut self, settings: &HashMap<String, Tensor>) -> RpcResult<()> {
+        let mut keys: Vec<&String> = settings.keys().collect();
+        keys.sort();
+        if let Some(k) = keys.iter().find(|k| !RESET_SETTINGS.contains(&k.as_str())) {
+            return Err(RpcError::invalid(format!(
+                "unknown reset setting `{k}`; accepted: {}",
+                RESET_SETTINGS.join(", ")
+            )));
+        }
+        let n = self.n;
+        let mask = settings
+            .get("reset_mask")
+            .map(|t| tensor::bools(t, "reset_mask", &[n]))
+            .transpose()?;
+        if mask.is_some_and(|m| !m.iter().any(|v| *v)) {
+            return Err(RpcError::invalid("`reset_mask`: must contain at least one true value"));
+        }
+        let seed = settings
+            .get("seed")
+            .map(|t| tensor::u64_scalar(t, "seed"))
+            .transpose()?;
+        match (seed, settings.get("seeds")) {
+            (Some(_), Some(_)) => return Err(RpcError::invalid("give `seed` or `seeds`, not both")),
+            (_, Some(t)) => {
+                let seeds = tensor::u64s(t, "seeds", &[n])?;
+                let given = match settings.get("seeds_mask") {
+                    Some(m) => tensor::bools(m, "seeds_mask", &[n])?.to_vec(),
+                    None => vec![true; n],
+                };
+                let each: Vec<Option<u64>> = seeds.iter().zip(&given).map(|(s, g)| g.then_some(*s)).collect();
+                self.batch.reset_each(&each, mask, &mut self.out.view())?;
+            }
+            (seed, None) => {
+                if settings.contains_key("seeds_mask") {
+                    return Err(RpcError::invalid("`seeds_mask` needs `seeds`"));
+                }
+                self.batch.reset(seed, mask, &mut self.out.view())?;
+            }
+        }
+        self.phase = Phase::Fresh;
+        Ok(())
+    }
+
+    /// A joined client starts a new sequence: its first step returns the current observation.
+    pub fn restart_sequence(&mut self) {
+        if self.phase == Phase::Running {
+            self.phase = Phase::Fresh;
+        }
+    }
+
+    /// One protocol step: `actions` (`None`: the request had none) and the state it leads to.
+    pub fn step(&mut self, actions: Option<&Tensor>) -> RpcResult<EnvironmentStateType> {
+        let n = self.n;
+        let a = actions
+            .map(|t| tensor::finite_doubles(t, "action", &[n, 2]))
+            .transpose()?;
+        match self.phase {
+            Phase::Fresh => {
+                self.phase = Phase::Running;
+                return Ok(EnvironmentStateType::Running);
+            }
+            Phase::Ended if self.batch.mode() == AutoReset::Disabled => {
+                // a new sequence: every env starts its next episode
+                self.batch.reset(None, None, &mut self.out.view())?;
+                self.phase = Phase::Running;
+                return Ok(EnvironmentStateType::Running);
+            }
+            Phase::Ended => {
+                // next_step: every env ended, so this step resets them all and ignores the actions
+                let zeros;
+                let a = match a {
+                    Some(a) => a,
+                    None => {
+                        zeros = vec![0.0; 2 * n];
+                        &zeros
+                    }
+                };
+                self.batch.step(a, &mut self.out.view())?;
+            }
+            Phase::Running => {
+                let Some(a) = a else {
+                    return Err(RpcError::invalid(format!(
+                        "missing action (uid {ACTION}, DOUBLE of shape [{n}, 2])"
+                    )));
+                };
+                self.batch.step(a, &mut self.out.view())?;
+            }
+        }
+        let o = &self.out;
+        let ended = (0..n).all(|i| o.terminated[i] || o.truncated[i]);
+        if self.batch.mode() == AutoReset::SameStep || !ended {
+            self.phase = Phase::Running;
+            return Ok(EnvironmentStateType::Running);
+        }
+        self.phase = Phase::Ended;
+        Ok(if o.terminated.iter().all(|t| *t) {
+            EnvironmentStateType::Terminated
+        } else {
+            EnvironmentStateType::Interrupted
+        })
+    }
+
+    /// The observations `uids` of the last reset or step (all of them when empty is not what
+    /// the protocol says: an empty request returns none).
+    pub fn observations(&self, uids: &[u64]) -> RpcResult<HashMap<u64, Tensor>> {
+        let (n, d) = (self.n, self.d);
+        let o = &self.out;
+        let col = |k: usize| (0..n).map(|i| o.terms[i * N_TERMS + k]).collect::<Vec<f64>>();
+        let mut map = HashMap::with_capacity(uids.len());
+        for &uid in uids {
+            let t = match uid {
+                1 => tensor::floats(&o.obs, &[n, d]),
+                2 => tensor::doubles(o.reward.clone(), &[n]),
+                3 => tensor::bools_tensor(&o.terminated, &[n]),
+                4 => tensor::bools_tensor(&o.truncated, &[n]),
+                5 => tensor::bools_tensor(&o.stepped, &[n]),
+                6 => tensor::bools_tensor(&o.diverged, &[n]),
+                7..=9 => tensor::doubles(col(uid as usize - 7), &[n]),
+                10 => tensor::doubles(o.delta_u_true.clone(), &[n, 2]),
+                11 => tensor::doubles(o.delta_u_measured.clone(), &[n, 2]),
+                12 => tensor::doubles(o.u_d.clone(), &[n, 2]),
+                13 => tensor::doubles(o.torque.clone(), &[n, 2]),
+                14 => tensor::doubles(o.error.clone(), &[n, 2]),
+                15 => tensor::doubles(o.state.clone(), &[n, 4]),
+                16 => tensor::doubles(o.qdd.clone(), &[n, 2]),
+                17 => tensor::floats(&o.final_obs, &[n, d]),
+                18 => tensor::bools_tensor(&o.has_final, &[n]),
+                19 => {
+                    let keys = (0..n)
+                        .flat_map(|i| {
+                            let (s, e) = self.batch.env(i).episode_key();
+                            [s, e]
+                        })
+                        .collect();
+                    tensor::uint64s(keys, &[n, 2])
+                }
+                _ => {
+                    return Err(RpcError::invalid(format!(
+                        "unknown observation uid {uid}; the specs list 1..={}",
+                        OBSERVATIONS.len()
+                    )))
+                }
+            };
+            map.insert(uid, t);
+        }
+        Ok(map)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::server::proto::tensor::{Payload, StringArray};
+
+    fn s(v: &str) -> Tensor {
+        Tensor {
+            payload: Some(Payload::Strings(StringArray { array: vec![v.into()] })),
+            shape: vec![],
+        }
+    }
+
+    fn settings(extra: &[(&str, Tensor)]) -> HashMap<String, Tensor> {
+        let mut m = HashMap::from([
+            ("env_id".to_string(), s("gimbal_gym/Compensation-v0")),
+            ("num_envs".to_string(), tensor::uint64s(vec![3], &[])),
+            ("seed".to_string(), tensor::uint64s(vec![5], &[])),
+        ]);
+        for (k, v) in extra {
+            m.insert(k.to_string(), v.clone());
+        }
+        m
+    }
+
+    #[test]
+    fn settings_are_validated() {
+        let ok = WorldSettings::parse(&settings(&[("episode_steps", tensor::uint64s(vec![50], &[]))]), 8).unwrap();
+        assert_eq!((ok.num_envs, ok.seed, ok.config.episode_steps), (3, Some(5), 50));
+        let e = WorldSettings::parse(&settings(&[("colour", s("red"))]), 8).unwrap_err();
+        assert!(e.message.contains("unknown setting `colour`"), "{e}");
+        let e = WorldSettings::parse(&settings(&[]), 2).unwrap_err();
+        assert!(e.message.contains("--max-envs"), "{e}");
+        let e = WorldSettings::parse(&settings(&[("env_id", s("CartPole-v1"))]), 8).unwrap_err();
+        assert!(e.message.contains("unknown env"), "{e}");
+        let e = WorldSettings::parse(&settings(&[("randomization", s("nonesuch"))]), 8).unwrap_err();
+        assert_eq!(e.code, tonic::Code::InvalidArgument);
+        let e = WorldSettings::parse(&settings(&[("autoreset_mode", s("sometimes"))]), 8).unwrap_err();
+        assert!(e.message.contains("autoreset_mode"), "{e}");
+        assert_eq!(
+            WorldSettings::parse(&settings(&[("autoreset_mode", s("SameStep"))]), 8)
+                .unwrap()
+                .mode,
+            AutoReset::SameStep
+        );
+    }
+
+    #[test]
+    fn a_world_steps_like_the_batch() {
+        let ws = WorldSettings::parse(&settings(&[("episode_steps", tensor::uint64s(vec![3], &[]))]), 8).unwrap();
+        let mut w = World::new(&ws).unwrap();
+        let mut b = Batch::new(&ws.config, 3, AutoReset::NextStep, None).unwrap();
+        let mut out = Outputs::new(3, b.obs_dim());
+        b.reset(Some(5), None, &mut out.view()).unwrap();
+        let specs = w.specs();
+        assert_eq!(specs.observations.len(), OBSERVATIONS.len());
+        // the first step returns the reset observation and ignores missing actions
+        assert_eq!(w.step(None).unwrap(), EnvironmentStateType::Running);
+        assert!(w.step(None).unwrap_err().message.contains("missing action"));
+        let a = tensor::doubles(vec![0.1; 6], &[3, 2]);
+        let mut states = Vec::new();
+        for _ in 0..4 {
+            states.push(w.step(Some(&a)).unwrap());
+            b.step(&[0.1; 6], &mut out.view()).unwrap();
+            assert_eq!(w.out.obs, out.obs);
+            assert_eq!(w.out.reward, out.reward);
+        }
+        use EnvironmentStateType::{Interrupted, Running};
+        assert_eq!(states, vec![Running, Running, Interrupted, Running]);
+        let bad = tensor::doubles(vec![f64::NAN; 6], &[3, 2]);
+        assert!(w.step(Some(&bad)).unwrap_err().message.contains("non-finite"));
+        assert!(w.observations(&[99]).is_err());
+        let obs = w.observations(&[1, 19]).unwrap();
+        assert_eq!(obs[&1].shape, vec![3, w.d as i32]);
+    }
+}
