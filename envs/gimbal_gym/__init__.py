@@ -33,7 +33,8 @@ for _name in ("Compensation", "Tracking", "Stabilization"):
         _gym.register(
             id=_id,
             entry_point=f"gimbal_gym.envs:{_name}Env",
-            vector_entry_point=f"gimbal_gym.vector:{_name}VectorEnv",
+            # native, or remote with address="HOST:PORT" (gimbal_gym.remote)
+            vector_entry_point=f"gimbal_gym.remote:{_name.lower()}_vector_env",
         )
 del _name, _id
 

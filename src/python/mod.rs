@@ -11,6 +11,8 @@ mod params;
 mod plant;
 mod progress;
 mod randomize;
+#[cfg(feature = "server")]
+mod server;
 
 use pyo3::prelude::*;
 
@@ -36,5 +38,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(nn::train, m)?)?;
     m.add_function(wrap_pyfunction!(nn::dataset, m)?)?;
     m.add_function(wrap_pyfunction!(batch::raw_throughput, m)?)?;
+    #[cfg(feature = "server")]
+    server::register(m)?;
     Ok(())
 }

@@ -1,0 +1,344 @@
+"""A vector env whose batch runs in a ``gimbal-gym serve`` server (dm_env_rpc over gRPC).
+
+``make_vec(address, env_id, num_envs, token=None, **env_kwargs)`` creates a world on the server
+(a native batch, the same code as :mod:`gimbal_gym.vector`), joins it and returns a
+``gymnasium.vector.VectorEnv`` that equals the in-process vector env step for step, bitwise:
+observations, rewards, flags and the numeric infos, in every autoreset mode. The reset infos'
+``plant`` and ``reference`` dicts stay on the server (``episode_key`` comes back). It is also
+what ``gymnasium.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
+address="HOST:PORT")`` returns. Needs the ``remote`` extra (``dm-env-rpc``, ``grpcio``). The
+protocol mapping: docs/SERVER.md.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from .envs import OBS_BOUND, _check_seed, _random_seed
+
+__all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
+
+_STEP_KEYS = ("delta_u_true", "delta_u_measured", "u_d", "torque", "error", "state", "qdd")
+_REWARD_KEYS = ("reward_tracking", "reward_action", "reward_smoothness")
+_FLAGS = ("terminated", "truncated", "stepped", "diverged", "has_final")
+_MODES = {
+    "next_step": AutoresetMode.NEXT_STEP,
+    "same_step": AutoresetMode.SAME_STEP,
+    "disabled": AutoresetMode.DISABLED,
+}
+_UNLIMITED = [("grpc.max_send_message_length", -1), ("grpc.max_receive_message_length", -1)]
+
+
+class RemoteError(RuntimeError):
+    """The server answered a request with an error status: ``code`` (a ``grpc.StatusCode``
+    name such as ``"INVALID_ARGUMENT"``) and the server's message."""
+
+    def __init__(self, code: str, message: str):
+        super().__init__(f"{code}: {message}")
+        self.code = code
+        self.message = message
+
+
+def _mode(autoreset_mode: Any) -> AutoresetMode:
+    if isinstance(autoreset_mode, AutoresetMode):
+        return autoreset_mode
+    if isinstance(autoreset_mode, str):
+        key = autoreset_mode.lower()
+        mode = _MODES.get(key) or next((m for m in AutoresetMode if m.value.lower() == key), None)
+        if mode is not None:
+            return mode
+    raise ValueError(f"unknown autoreset_mode {autoreset_mode!r}; one of {[m.value for m in AutoresetMode]}")
+
+
+def _setting(name: str, value: Any):
+    """An env kwarg as a protocol tensor: scalars and strings as they are, dicts (and specs) as
+    JSON text, number lists as arrays."""
+    from dm_env_rpc.v1 import tensor_utils
+
+    if hasattr(value, "to_json") and callable(value.to_json):  # RandomizationSpec
+        value = value.to_json()
+    if isinstance(value, Mapping):
+        value = json.dumps(dict(value))
+    if isinstance(value, (list, tuple)) and not all(
+        isinstance(v, (int, float, np.number)) and not isinstance(v, bool) for v in value
+    ):
+        value = json.dumps(list(value))
+    if isinstance(value, (bool, np.bool_)):
+        return tensor_utils.pack_tensor(bool(value))
+    if isinstance(value, (int, np.integer)):
+        v = int(value)
+        return tensor_utils.pack_tensor(np.uint64(v) if v >= 2**63 else np.int64(v))
+    if isinstance(value, (float, np.floating)):
+        return tensor_utils.pack_tensor(np.float64(value))
+    if isinstance(value, str):
+        return tensor_utils.pack_tensor(value)
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return tensor_utils.pack_tensor(np.asarray(value, dtype=np.float64))
+    raise TypeError(f"env argument {name!r}: cannot send a {type(value).__name__} to the server")
+
+
+class RemoteVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` envs of ``env_id`` in a world of the server at ``address`` (``HOST:PORT``)."""
+
+    def __init__(
+        self,
+        address: str,
+        env_id: str,
+        num_envs: int = 1,
+        token: str | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        copy: bool = True,
+        timeout: float = 10.0,
+        **env_kwargs: Any,
+    ):
+        import grpc
+        from dm_env_rpc.v1 import connection, dm_env_rpc_pb2
+
+        self._pb = dm_env_rpc_pb2
+        if env_kwargs.get("max_episode_steps") == -1:
+            env_kwargs.pop("max_episode_steps")
+        for unsupported in ("render_mode", "num_threads"):
+            if env_kwargs.get(unsupported) is not None:
+                raise ValueError(f"{unsupported} is not available for a remote vector env")
+            env_kwargs.pop(unsupported, None)
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+        mode = _mode(autoreset_mode)
+        self._channel = grpc.insecure_channel(address, options=_UNLIMITED)
+        try:
+            grpc.channel_ready_future(self._channel).result(timeout=timeout)
+        except grpc.FutureTimeoutError:
+            self._channel.close()
+            raise ConnectionError(f"no gimbal-gym server answered at {address} within {timeout} s") from None
+        metadata = [("authorization", f"Bearer {token}")] if token is not None else None
+        self._conn = connection.Connection(self._channel, metadata=metadata)
+        self._world: str | None = None
+        settings = {
+            "env_id": env_id,
+            "num_envs": int(num_envs),
+            "autoreset_mode": {
+                AutoresetMode.NEXT_STEP: "next_step",
+                AutoresetMode.SAME_STEP: "same_step",
+                AutoresetMode.DISABLED: "disabled",
+            }[mode],
+            **{k: v for k, v in env_kwargs.items() if v is not None},
+        }
+        try:
+            packed = {k: _setting(k, v) for k, v in settings.items()}
+            self._world = self._send(dm_env_rpc_pb2.CreateWorldRequest(settings=packed)).world_name
+            specs = self._send(dm_env_rpc_pb2.JoinWorldRequest(world_name=self._world)).specs
+        except BaseException:
+            self.close()
+            raise
+        self._uids = {spec.name: uid for uid, spec in specs.observations.items()}
+        self._requested = sorted(self._uids.values())
+        self._action_uid = next(iter(specs.actions))
+        obs_spec = specs.observations[self._uids["observation"]]
+        d = int(obs_spec.shape[1])
+        self.address = address
+        self.env_id = env_id
+        self.num_envs = int(num_envs)
+        self.copy = copy
+        self.render_mode = None
+        self.metadata = {"autoreset_mode": mode, "render_modes": []}
+        self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(d,), dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._seeded = np.zeros(self.num_envs, dtype=bool)
+        self._reset_once = False
+        self._out: dict[str, np.ndarray] = {}
+
+    # ---- protocol --------------------------------------------------------------------------
+    def _send(self, request):
+        import grpc
+        from dm_env_rpc.v1 import error
+
+        if self._conn is None:
+            raise RuntimeError("the remote vector env is closed")
+        try:
+            return self._conn.send(request)
+        except error.DmEnvRpcError as e:  # an in-band error: the stream goes on
+            code = next((c.name for c in grpc.StatusCode if c.value[0] == e.code), str(e.code))
+            raise RemoteError(code, e.message) from None
+        except grpc.RpcError as e:  # the stream ended (a wrong token, the server stopped)
+            self._conn = None
+            raise RemoteError(e.code().name, e.details() or "") from None
+
+    def _observe(self) -> int:
+        r = self._send(self._pb.StepRequest(requested_observations=self._requested))
+        return self._unpack(r)
+
+    def _unpack(self, r) -> int:
+        out = {}
+        n = self.num_envs
+        for name, uid in self._uids.items():
+            t = r.observations[uid]
+            kind = t.WhichOneof("payload")
+            dtype = {"floats": np.float32, "doubles": np.float64, "bools": np.bool_, "uint64s": np.uint64}[kind]
+            out[name] = np.asarray(getattr(t, kind).array, dtype=dtype).reshape(tuple(t.shape) or (n,))
+        self._out = out
+        return r.state
+
+    # ---- gymnasium API ---------------------------------------------------------------------
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        from dm_env_rpc.v1 import tensor_utils
+
+        n = self.num_envs
+        settings: dict[str, Any] = {}
+        mask = None
+        if options is not None and "reset_mask" in options:
+            m = options["reset_mask"]
+            if not isinstance(m, np.ndarray) or m.dtype != np.bool_ or m.shape != (n,):
+                raise ValueError(f"options['reset_mask'] must be a bool numpy array of shape ({n},)")
+            if not m.any():
+                raise ValueError("options['reset_mask'] must contain at least one True value")
+            mask = m.copy()
+            settings["reset_mask"] = tensor_utils.pack_tensor(mask)
+        which = np.ones(n, dtype=bool) if mask is None else mask
+        # as gimbal_gym.vector: an unseeded sub-env draws a random seed (here, on the client)
+        if isinstance(seed, (list, tuple)):
+            if len(seed) != n:
+                raise ValueError(f"seed list must have {n} entries, got {len(seed)}")
+            seeds = [None if s is None else _check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+            for i, s in enumerate(seeds):
+                if which[i] and s is None and not self._seeded[i]:
+                    seeds[i] = _random_seed()
+            given = np.array([s is not None for s in seeds])
+            settings["seeds"] = tensor_utils.pack_tensor(np.array([s or 0 for s in seeds], dtype=np.uint64))
+            settings["seeds_mask"] = tensor_utils.pack_tensor(given)
+            self._send(self._pb.ResetRequest(settings=settings))
+            self._seeded |= which & given
+        else:
+            if seed is not None:
+                seed = _check_seed(seed, "seed")
+                super().reset(seed=seed)
+            elif not self._seeded[which].all():
+                seed = _random_seed()
+            if seed is not None:
+                settings["seed"] = tensor_utils.pack_tensor(np.uint64(seed))
+            self._send(self._pb.ResetRequest(settings=settings))
+            if seed is not None:
+                self._seeded[which] = True
+        self._reset_once = True
+        self._observe()
+        obs = self._out["observation"]
+        keys = self._out["episode_key"]
+        infos: dict[str, Any] = {}
+        for j in map(int, np.flatnonzero(which)):
+            infos = self._add_info(infos, {"episode_key": (int(keys[j, 0]), int(keys[j, 1]))}, j)
+        return (obs.copy() if self.copy else obs), infos
+
+    def step(self, actions):
+        a = np.asarray(actions, dtype=np.float64)
+        n = self.num_envs
+        if a.shape != (n, 2):
+            raise ValueError(f"actions must have shape ({n}, 2), got {a.shape}")
+        if not self._reset_once:
+            raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
+        t = self._pb.Tensor(shape=[n, 2])
+        t.doubles.array.extend(np.ascontiguousarray(a).ravel().tolist())
+        r = self._send(self._pb.StepRequest(actions={self._action_uid: t}, requested_observations=self._requested))
+        self._unpack(r)
+        o = self._out
+        stepped = o["stepped"]
+        same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+        done = o["has_final"].copy() if same_step else np.zeros(n, dtype=bool)
+        any_done = same_step and np.count_nonzero(done) > 0
+        all_stepped = np.count_nonzero(stepped) == n
+        infos = self._step_infos(stepped & ~done if any_done else stepped, all_stepped and not any_done)
+        if any_done:
+            final_obs = np.full(n, None, dtype=object)
+            for i in np.flatnonzero(done):
+                final_obs[i] = o["final_observation"][i].copy()
+            infos["final_obs"] = final_obs
+            infos["_final_obs"] = done.copy()
+            infos["final_info"] = self._step_infos(done, False)
+            infos["_final_info"] = done.copy()
+        if any_done or not all_stepped:
+            keys = o["episode_key"]
+            for j in map(int, np.flatnonzero(~stepped | done)):
+                infos = self._add_info(infos, {"episode_key": (int(keys[j, 0]), int(keys[j, 1]))}, j)
+        return o["observation"], o["reward"], o["terminated"], o["truncated"], infos
+
+    def _step_infos(self, mask: np.ndarray, full: bool) -> dict[str, Any]:
+        infos: dict[str, Any] = {}
+        if not full and np.count_nonzero(mask) == 0:
+            return infos
+        others = None if full else ~mask
+        shared = mask.copy()
+        for name in (*_REWARD_KEYS, *_STEP_KEYS, "diverged"):
+            v = self._out[name].copy()
+            if others is not None:
+                v[others] = 0
+            infos[name] = v
+            infos["_" + name] = shared
+        return infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        conn, self._conn = getattr(self, "_conn", None), None
+        if conn is not None:
+            try:
+                if self._world is not None:
+                    conn.send(self._pb.LeaveWorldRequest())
+                    conn.send(self._pb.DestroyWorldRequest(world_name=self._world))
+            except Exception:  # the server is gone: it freed the world with the stream
+                pass
+            conn.close()
+        channel = getattr(self, "_channel", None)
+        if channel is not None:
+            channel.close()
+            self._channel = None
+
+    def close(self, **kwargs: Any) -> None:
+        if getattr(self, "closed", False):
+            return
+        self.close_extras(**kwargs)
+        self.closed = True
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def make_vec(address: str, env_id: str, num_envs: int, token: str | None = None, **env_kwargs: Any) -> RemoteVectorEnv:
+    """A :class:`RemoteVectorEnv`: ``num_envs`` envs of ``env_id`` (e.g.
+    ``"gimbal_gym/Compensation-v0"``) on the server at ``address``; ``token`` if it needs one;
+    ``env_kwargs`` as for ``gymnasium.make_vec`` (``autoreset_mode``, ``randomization``,
+    ``episode_steps``, ...)."""
+    return RemoteVectorEnv(address, env_id, num_envs, token=token, **env_kwargs)
+
+
+def _vector_entry(task: str, num_envs: int = 1, address: str | None = None, token: str | None = None, **kwargs: Any):
+    if address is None:
+        from . import vector
+
+        return getattr(vector, f"{task}VectorEnv")(num_envs=num_envs, **kwargs)
+    if kwargs.get("max_episode_steps") is None:
+        kwargs.pop("max_episode_steps", None)
+    return RemoteVectorEnv(address, f"gimbal_gym/{task}-v0", num_envs, token=token, **kwargs)
+
+
+def compensation_vector_env(**kwargs: Any):
+    """The registered vector entry point of Compensation-v0: remote with ``address=``, else native."""
+    return _vector_entry("Compensation", **kwargs)
+
+
+def tracking_vector_env(**kwargs: Any):
+    """The registered vector entry point of Tracking-v0: remote with ``address=``, else native."""
+    return _vector_entry("Tracking", **kwargs)
+
+
+def stabilization_vector_env(**kwargs: Any):
+    """The registered vector entry point of Stabilization-v0: remote with ``address=``, else native."""
+    return _vector_entry("Stabilization", **kwargs)

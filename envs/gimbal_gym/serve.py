@@ -1,0 +1,122 @@
+"""``gimbal-gym serve``: the environment server, DeepMind's dm_env_rpc v1 protocol over gRPC.
+
+Prints ``listening on HOST:PORT`` as its first line (the real port with ``--port 0``), serves
+until SIGTERM or Ctrl-C, then shuts down gracefully (open streams end and their worlds are
+freed). A non-loopback ``--host`` needs ``--token``. The protocol mapping: docs/SERVER.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import signal
+import sys
+import threading
+from collections.abc import Sequence
+
+from ._args import int_in, positive_float
+
+PROG = "gimbal-gym serve"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2
+        print(f"{self.prog}: error: {message} ({self.prog} --help)", file=sys.stderr)
+        sys.exit(2)
+
+
+def _host(text: str) -> str:
+    if text == "localhost":
+        return "127.0.0.1"
+    try:
+        return str(ipaddress.ip_address(text.strip("[]")))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an IP address: {text!r} (e.g. 127.0.0.1, ::1, 0.0.0.0)") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog=PROG,
+        description="Serve the gimbal-gym environments over gRPC with DeepMind's dm_env_rpc v1 protocol "
+        "(clients: gimbal_gym.remote.make_vec, or the upstream dm_env_rpc package).",
+    )
+    p.add_argument("--host", type=_host, default="127.0.0.1", help="address to bind (default: %(default)s, loopback)")
+    p.add_argument(
+        "--port", type=int_in(0, 65536, "a port"), default=0, help="port to bind; 0 picks a free one (default: 0)"
+    )
+    p.add_argument(
+        "--token",
+        default=None,
+        help="require the gRPC metadata `authorization: Bearer TOKEN` (required for a non-loopback --host)",
+    )
+    p.add_argument(
+        "--max-worlds", type=int_in(1, 1 << 20), default=64, help="worlds alive at once, all clients (default: 64)"
+    )
+    p.add_argument(
+        "--max-envs",
+        type=int_in(1, (1 << 22) + 1),
+        default=65536,
+        help="envs alive at once over all worlds, so also per world (default: 65536)",
+    )
+    p.add_argument(
+        "--max-message-mb",
+        type=positive_float(2047.0, " MB"),
+        default=64.0,
+        help="largest request in MiB: larger gets RESOURCE_EXHAUSTED (default: 64)",
+    )
+    p.add_argument(
+        "--threads", type=int_in(1, 1025), default=None, help="async worker threads (default: cores, at most 4)"
+    )
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+    if args.token is not None and (not args.token or any(c.isspace() for c in args.token)):
+        print(f"{PROG}: error: --token must be non-empty, without spaces", file=sys.stderr)
+        return 2
+    if not ipaddress.ip_address(args.host).is_loopback and args.token is None:
+        print(
+            f"{PROG}: error: refusing to listen on the non-loopback address {args.host} without --token",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        from ._core import Server
+    except ImportError:
+        print(f"{PROG}: error: this build of gimbal-gym has no server (cargo feature `server`)", file=sys.stderr)
+        return 1
+    stop = threading.Event()
+
+    def _stop(signum, frame):
+        stop.set()
+
+    previous = {s: signal.signal(s, _stop) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        try:
+            server = Server(
+                args.host,
+                args.port,
+                token=args.token,
+                max_worlds=args.max_worlds,
+                max_envs=args.max_envs,
+                max_message_mb=args.max_message_mb,
+                worker_threads=args.threads,
+            )
+        except (OSError, ValueError) as e:
+            print(f"{PROG}: error: {e}", file=sys.stderr)
+            return 1
+        host = server.host
+        print(f"listening on {f'[{host}]' if ':' in host else host}:{server.port}", flush=True)
+        while not stop.wait(0.5):
+            pass
+        print(f"{PROG}: shutting down ({server.world_count()} worlds open)", file=sys.stderr, flush=True)
+        server.stop(2.0)
+        return 0
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
