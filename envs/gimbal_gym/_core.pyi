@@ -10,6 +10,8 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "__version__",
+    "SERVER_OBSERVATIONS",
+    "Server",
     "InvalidConfigError",
     "NonFiniteError",
     "SingularSystemError",
@@ -273,3 +275,32 @@ def dataset(
     references: Sequence[Mapping[str, Any]] | None = None,
     nn_input: str = "desired_inverse",
 ) -> tuple[_Array, _Array]: ...
+
+# ---- the dm_env_rpc server (cargo feature `server`; docs/SERVER.md) ------------------------
+SERVER_OBSERVATIONS: list[tuple[int, str]]
+
+@final
+class Server:
+    def __new__(
+        cls,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        token: str | None = None,
+        max_worlds: int = 64,
+        max_envs: int = 65536,
+        max_message_mb: float = 64.0,
+        worker_threads: int | None = None,
+    ) -> Server: ...
+    @property
+    def address(self) -> str: ...
+    @property
+    def host(self) -> str: ...
+    @property
+    def port(self) -> int: ...
+    @property
+    def running(self) -> bool: ...
+    def world_count(self) -> int: ...
+    def env_count(self) -> int: ...
+    def stop(self, grace: float = 2.0) -> None: ...
+    def __enter__(self) -> Server: ...
+    def __exit__(self, *_args: object) -> bool: ...
