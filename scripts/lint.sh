@@ -10,6 +10,7 @@ cargo fmt --check
 echo "== ruff format --check, ruff check"
 .venv/bin/ruff format --check --quiet
 .venv/bin/ruff check --quiet
-echo "== cargo clippy -D warnings (without and with the python feature)"
+echo "== cargo clippy -D warnings (without and with the python feature, and with the server)"
 cargo clippy --quiet --all-targets -- -D warnings
 cargo clippy --quiet --all-targets --features python -- -D warnings
+cargo clippy --quiet --all-targets --features python,server -- -D warnings
