@@ -46,6 +46,8 @@ pub mod plant;
 pub mod randomize;
 pub mod reference;
 pub mod seed;
+#[cfg(feature = "server")]
+pub mod server;
 pub mod task;
 
 #[cfg(feature = "python")]
