@@ -81,6 +81,7 @@ COMMANDS = {
     "bench": "Run a benchmark suite: paper (Tables II-III, Figs. 15-23), robustness or throughput.",
     "tune": "Rerun the tuning that produced a regime's PID or ADRC preset.",
     "demo": "Drive the gimbal open loop with ideal-inverse torques and print how each plant drifts.",
+    "serve": "Serve the environments over gRPC with DeepMind's dm_env_rpc v1 protocol (docs/SERVER.md).",
 }
 """The built-in commands and their one-line descriptions; :func:`commands` adds the plugins'."""
 
@@ -127,6 +128,10 @@ def _run(cmd: str, rest: list[str]) -> int:
         from gimbal_gym.demo import main as demo_main
 
         return demo_main(rest)
+    if cmd == "serve":
+        from gimbal_gym.serve import main as serve_main
+
+        return serve_main(rest)
     return int(_plugins()[cmd].load()(rest))
 
 

@@ -14,7 +14,7 @@ import sys
 import threading
 from collections.abc import Sequence
 
-from ._args import int_in, positive_float
+from ._args import HelpFormatter, int_in, positive_float
 
 PROG = "gimbal-gym serve"
 
@@ -37,6 +37,7 @@ def _host(text: str) -> str:
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog=PROG,
+        formatter_class=HelpFormatter,
         description="Serve the gimbal-gym environments over gRPC with DeepMind's dm_env_rpc v1 protocol "
         "(clients: gimbal_gym.remote.make_vec, or the upstream dm_env_rpc package).",
     )

@@ -36,6 +36,7 @@ COMMANDS = {
     "bench": lambda: cli.main(["bench", "paper"]),
     "tune": lambda: cli.main(["tune"]),
     "demo": lambda: cli.main(["demo"]),
+    "serve": lambda: cli.main(["serve"]),
     "reproduce": lambda: cli.main(["reproduce"]),
     "train compensator": lambda: cli.main(["train", "compensator"]),
     "train sb3": lambda: cli.main(["train", "sb3"]),
