@@ -12,7 +12,10 @@ protocol mapping: docs/SERVER.md.
 
 from __future__ import annotations
 
+import atexit
 import json
+import sys
+import weakref
 from collections.abc import Mapping
 from typing import Any
 
@@ -120,6 +123,12 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             raise ConnectionError(f"no gimbal-gym server answered at {address} within {timeout} s") from None
         metadata = [("authorization", f"Bearer {token}")] if token is not None else None
         self._conn = connection.Connection(self._channel, metadata=metadata)
+        # An env still open when the interpreter exits is closed by atexit, while gRPC's threads
+        # still run; closing it later, from a finalizer, would wait forever for the server's
+        # answer (the process would never exit). The weak reference keeps the env collectable.
+        ref = weakref.ref(self)
+        self._atexit = lambda: (lambda env: env is not None and env.close())(ref())
+        atexit.register(self._atexit)
         self._world: str | None = None
         settings = {
             "env_id": env_id,
@@ -284,10 +293,16 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         return infos
 
     def close_extras(self, **kwargs: Any) -> None:
+        hook = getattr(self, "_atexit", None)
+        if hook is not None:
+            atexit.unregister(hook)
+            self._atexit = None
         conn, self._conn = getattr(self, "_conn", None), None
         if conn is not None:
             try:
-                if self._world is not None:
+                # At interpreter shutdown gRPC's threads are gone and no answer would come: the
+                # server frees the world when the stream ends, so just end it.
+                if self._world is not None and not sys.is_finalizing():
                     conn.send(self._pb.LeaveWorldRequest())
                     conn.send(self._pb.DestroyWorldRequest(world_name=self._world))
             except Exception:  # the server is gone: it freed the world with the stream

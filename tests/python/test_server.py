@@ -282,6 +282,18 @@ def test_disconnect_frees_the_worlds(server):
     assert server.env_count() == 0
 
 
+def test_a_client_process_that_never_closes_its_env_exits_and_frees_the_world(server):
+    """Regression: a script that ends with its remote env open used to hang at interpreter exit
+    (the env's finalizer waited for an answer from gRPC threads that were gone)."""
+    code = (
+        "from gimbal_gym import remote\n"
+        f"venv = remote.make_vec({server.address!r}, {ENV!r}, num_envs=8)\n"
+        "venv.reset(seed=0)\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+    assert wait_for(lambda: server.world_count() == 0), server.world_count()
+
+
 def test_a_slow_consumer_is_held_back():
     """A client that sends steps and never reads the responses: the server stops reading its
     requests after a few responses (a bounded queue, then HTTP/2 flow control)."""
