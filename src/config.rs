@@ -5,6 +5,24 @@ use serde_json::{Map, Value};
 
 use crate::error::{GimbalError, Result};
 
+/// The JSON value of one of the crate's own types (config structs, specs, results). It cannot
+/// fail, so it returns the value itself (see the `reason`). Object keys come out sorted.
+pub fn to_value<T: serde::Serialize + ?Sized>(v: &T) -> Value {
+    #[allow(
+        clippy::expect_used,
+        reason = "serde_json fails only on maps with non-string keys and on Serialize impls that \
+                  return errors; the crate's types derive Serialize over numbers, strings, sequences \
+                  and string-keyed maps (a non-finite float becomes null)"
+    )]
+    serde_json::to_value(v).expect("the crate's types serialize to JSON")
+}
+
+/// [`to_value`] as a JSON string, in the fields' declared order (floats round-trip exactly).
+pub fn to_string<T: serde::Serialize + ?Sized>(v: &T) -> String {
+    #[allow(clippy::expect_used, reason = "as for to_value: the crate's types always serialize")]
+    serde_json::to_string(v).expect("the crate's types serialize to JSON")
+}
+
 /// Deep-merge `src` into `dst`: objects key by key (so `{"azimuth": {"kp": 1}}` changes one gain
 /// and keeps the rest), anything else (numbers, strings, arrays, null) replaced by `src`'s value.
 pub fn deep_merge(dst: &mut Value, src: &Value) {

@@ -32,6 +32,20 @@
 // `!(x > 0.0)` is the house idiom for "positive, and not NaN": a NaN fails every comparison, so
 // the negated form rejects it where `x <= 0.0` would let it through.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+// No input reaches a panic (ARCHITECTURE.md §7): outside the tests, unwrap, expect, panic!,
+// unreachable!, todo! and unimplemented! are lint errors. The few calls that cannot fail carry an
+// `#[allow(..., reason = "...")]` that says why.
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::unreachable,
+        clippy::todo,
+        clippy::unimplemented
+    )
+)]
 
 pub mod batch;
 pub mod config;

@@ -210,3 +210,8 @@ fn scale_distributions_that_can_draw_invalid_values_are_refused_at_load() {
     )
     .unwrap();
 }
+
+#[test]
+fn the_paper_constructor_is_the_paper_preset() {
+    assert_eq!(RandomizationSpec::paper(), RandomizationSpec::preset("paper").unwrap());
+}

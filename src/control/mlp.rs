@@ -173,7 +173,7 @@ impl Mlp {
 
     /// To JSON (floats round-trip exactly).
     pub fn to_json(&self) -> String {
-        serde_json::to_string(self).expect("serializes")
+        crate::config::to_string(self)
     }
 
     /// The raw network on normalized inputs `x` (no normalization), writing `out`.

@@ -41,11 +41,16 @@ pub struct TuningProblem {
 impl Default for TuningProblem {
     fn default() -> Self {
         let p = Reference::tuning_pulse();
+        #[allow(
+            clippy::expect_used,
+            reason = "the paper preset is fixed at the nominal plant, which is valid \
+                      (tests/randomize.rs samples every preset)"
+        )]
+        let plant = RandomizationSpec::paper()
+            .sample(0, 0, 0)
+            .expect("the paper preset samples");
         Self {
-            plant: RandomizationSpec::preset("paper")
-                .expect("preset")
-                .sample(0, 0, 0)
-                .expect("sample"),
+            plant,
             refs: AxisReferences {
                 azimuth: p.clone(),
                 elevation: p,

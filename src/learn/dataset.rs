@@ -80,7 +80,7 @@ pub struct DatasetConfig {
 impl Default for DatasetConfig {
     fn default() -> Self {
         Self {
-            randomization: RandomizationSpec::preset("paper").expect("preset"),
+            randomization: RandomizationSpec::paper(),
             episodes: 1,
             seed: 0,
             duration: 20.0,

@@ -40,7 +40,10 @@ impl Dataset {
     }
     /// Check shapes and finiteness.
     pub fn validate(&self) -> Result<()> {
-        if self.n_in == 0 || self.n_out == 0 || self.x.len() % self.n_in != 0 || self.y.len() != self.len() * self.n_out
+        if self.n_in == 0
+            || self.n_out == 0
+            || !self.x.len().is_multiple_of(self.n_in)
+            || self.y.len() != self.len() * self.n_out
         {
             return Err(GimbalError::Shape {
                 what: "dataset".into(),

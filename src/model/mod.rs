@@ -134,6 +134,10 @@ impl Model {
 
     /// The paper's gimbal under the consistent formulation.
     pub fn paper_default() -> Self {
+        #[allow(
+            clippy::expect_used,
+            reason = "the paper's parameters are valid (tests/dynamics.rs builds Model::new(&Params::paper(), ..))"
+        )]
         Self::new(&Params::paper(), Formulation::Consistent).expect("paper parameters are valid")
     }
 }

@@ -168,7 +168,7 @@ impl Params {
     /// Parse from JSON. Unknown keys and invalid values are errors that name the field.
     pub fn from_json(s: &str) -> Result<Self> {
         let v = parse_json(s)?;
-        require_object_shape(&v, &serde_json::to_value(Self::paper()).expect("serializes"), "")?;
+        require_object_shape(&v, &crate::config::to_value(&Self::paper()), "")?;
         let p: Self = from_json_named(s)?;
         p.validate()?;
         Ok(p)
@@ -176,7 +176,7 @@ impl Params {
 
     /// Serialize to JSON (all keys).
     pub fn to_json(&self) -> String {
-        serde_json::to_string(self).expect("Params serializes")
+        crate::config::to_string(self)
     }
 
     /// Check every field: finite values, positive masses, symmetric positive-definite inertias

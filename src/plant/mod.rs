@@ -121,30 +121,16 @@ impl PlantConfig {
 
     /// The flat JSON object.
     pub fn to_value(&self) -> Value {
-        let mut m = match serde_json::to_value(&self.params).expect("params serialize") {
+        // Params is a struct, so its value is an object (an empty map on the impossible branch).
+        let mut m = match crate::config::to_value(&self.params) {
             Value::Object(m) => m,
-            _ => unreachable!("Params is a struct"),
+            _ => serde_json::Map::new(),
         };
-        m.insert(
-            "disturbance".into(),
-            serde_json::to_value(&self.disturbance).expect("serializes"),
-        );
-        m.insert(
-            "base_motion".into(),
-            serde_json::to_value(&self.base_motion).expect("serializes"),
-        );
-        m.insert(
-            "sensors".into(),
-            serde_json::to_value(&self.sensors).expect("serializes"),
-        );
-        m.insert(
-            "actuator".into(),
-            serde_json::to_value(&self.actuator).expect("serializes"),
-        );
-        m.insert(
-            "options".into(),
-            serde_json::to_value(&self.options).expect("serializes"),
-        );
+        m.insert("disturbance".into(), crate::config::to_value(&self.disturbance));
+        m.insert("base_motion".into(), crate::config::to_value(&self.base_motion));
+        m.insert("sensors".into(), crate::config::to_value(&self.sensors));
+        m.insert("actuator".into(), crate::config::to_value(&self.actuator));
+        m.insert("options".into(), crate::config::to_value(&self.options));
         Value::Object(m)
     }
 

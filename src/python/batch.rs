@@ -139,7 +139,7 @@ impl PyBatch {
     fn references<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyAny>> {
         value_to_py(
             py,
-            &self.with_env(py, i, |env| serde_json::to_value(env.references()).expect("serializes"))?,
+            &self.with_env(py, i, |env| crate::config::to_value(env.references()))?,
         )
     }
 
@@ -163,7 +163,7 @@ impl PyBatch {
     /// The task configuration (JSON).
     #[getter]
     fn config(&self) -> String {
-        serde_json::to_string(&self.cfg).expect("serializes")
+        crate::config::to_string(&self.cfg)
     }
     #[getter]
     fn num_envs(&self) -> usize {

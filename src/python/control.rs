@@ -110,7 +110,7 @@ impl PyController {
     /// The configuration as a dict.
     #[getter]
     fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        value_to_py(py, &serde_json::to_value(&self.cfg).expect("serializes"))
+        value_to_py(py, &crate::config::to_value(&self.cfg))
     }
 
     /// Forget the internal state.
@@ -276,7 +276,7 @@ pub(crate) fn tune<'py>(
         })
         .context("tune");
     let r = report.finish(r)?;
-    value_to_py(py, &serde_json::to_value(&r).expect("serializes"))
+    value_to_py(py, &crate::config::to_value(&r))
 }
 
 /// Position, velocity and acceleration of the reference spec `reference` (a dict such as
@@ -318,7 +318,7 @@ pub(crate) fn evaluate<'py>(
 #[pyfunction]
 pub(crate) fn tracking<'py>(py: Python<'py>, e: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
     let m = metrics::tracking(&vector(e, "e")?);
-    value_to_py(py, &serde_json::to_value(m).expect("serializes"))
+    value_to_py(py, &crate::config::to_value(&m))
 }
 
 /// The frequency response of `y` (at times `t`) to the reference spec `reference` (sinusoid,
@@ -409,7 +409,7 @@ pub(crate) fn calibration<'py>(py: Python<'py>, controller: &PyController) -> Py
     let r = py
         .detach(|| crate::control::calibrate::calibration(&problem, &cfg))
         .context("calibration")?;
-    value_to_py(py, &serde_json::to_value(&r).expect("serializes"))
+    value_to_py(py, &crate::config::to_value(&r))
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

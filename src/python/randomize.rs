@@ -91,7 +91,7 @@ impl PySpec {
 
     /// The dict form.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        value_to_py(py, &serde_json::to_value(&self.inner).expect("serializes"))
+        value_to_py(py, &crate::config::to_value(&self.inner))
     }
 
     /// The sampled plant of `(seed, env_index, episode)` as a JSON-able dict.

@@ -95,7 +95,7 @@ impl RandomizationSpec {
     /// Parse JSON (unknown keys, malformed JSON and invalid distributions name the field).
     pub fn from_json(s: &str) -> Result<Self> {
         let v = crate::config::parse_json(s)?;
-        let mut template = serde_json::to_value(Self::default()).expect("serializes");
+        let mut template = crate::config::to_value(&Self::default());
         if let Value::Object(t) = &mut template {
             t.remove("nominal"); // checked by PlantConfig itself
         }
@@ -107,7 +107,7 @@ impl RandomizationSpec {
 
     /// The JSON form.
     pub fn to_json(&self) -> String {
-        serde_json::to_string(self).expect("spec serializes")
+        crate::config::to_string(self)
     }
 
     /// Check the non-distribution fields, that every physically signed quantity can take a valid

@@ -10,13 +10,20 @@ use crate::error::{GimbalError, Result};
 pub const PRESETS: [&str; 3] = ["none", "paper", "wide"];
 
 impl RandomizationSpec {
+    /// The `paper` preset: the nominal plant with Eqns 18–19, as in the paper's simulations.
+    pub fn paper() -> Self {
+        let mut s = Self::default();
+        s.disturbance.paper_scale = fixed(1.0);
+        s
+    }
+
     /// A preset: `none` (the nominal plant, no disturbances), `paper` (the nominal plant with
     /// Eqns 18–19, as in the paper's simulations) or `wide` (see the [`crate::randomize`] module docs).
     pub fn preset(name: &str) -> Result<Self> {
         let mut s = Self::default();
         match name {
             "none" => {}
-            "paper" => s.disturbance.paper_scale = fixed(1.0),
+            "paper" => s = Self::paper(),
             "wide" => {
                 s.params = ParamsSpec {
                     mass_scale: uniform(0.9, 1.1),

@@ -65,7 +65,7 @@ pub fn shape(t: &Tensor, name: &str) -> RpcResult<Vec<usize>> {
         }
     }
     if let Some(k) = unknown {
-        if known == 0 || len % known != 0 {
+        if known == 0 || !len.is_multiple_of(known) {
             return Err(RpcError::invalid(format!(
                 "`{name}`: shape {:?} does not fit {len} elements",
                 t.shape
@@ -209,7 +209,7 @@ pub fn to_json(t: &Tensor, name: &str, parse_json: bool) -> RpcResult<Value> {
             return Err(RpcError::invalid(format!("`{name}`: PROTO settings are not supported")))
         }
         _ => integers(t)
-            .expect("integer payload")
+            .ok_or_else(|| RpcError::invalid(format!("`{name}`: unsupported payload type")))?
             .into_iter()
             .map(|v| {
                 if v < 0 {
@@ -222,7 +222,10 @@ pub fn to_json(t: &Tensor, name: &str, parse_json: bool) -> RpcResult<Value> {
             .collect::<RpcResult<_>>()?,
     };
     if dims.is_empty() {
-        return Ok(flat.into_iter().next().expect("one element"));
+        return flat
+            .into_iter()
+            .next()
+            .ok_or_else(|| RpcError::invalid(format!("`{name}`: a scalar needs one element")));
     }
     Ok(nest(&flat, &dims))
 }

@@ -139,7 +139,7 @@ impl Default for TaskConfig {
             task: TaskKind::Compensation,
             episode_steps: 2000,
             max_episode_steps: None,
-            randomization: RandomizationSpec::preset("paper").expect("preset"),
+            randomization: RandomizationSpec::paper(),
             reference: ReferenceDistribution::default(),
             reward: RewardWeights::default(),
             privileged: false,

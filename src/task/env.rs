@@ -268,12 +268,12 @@ impl Env {
         if !action.iter().all(|a| a.is_finite()) {
             return Err(GimbalError::non_finite("action"));
         }
-        if self.plant.is_none() || self.needs_reset {
+        let (Some(plant), false) = (self.plant.as_mut(), self.needs_reset) else {
             return Err(GimbalError::config(
                 "env",
                 "the episode has ended (or never started): call reset() first",
             ));
-        }
+        };
         let a = action.map(|v| v.clamp(-1.0, 1.0));
         let add = Vec2::new(a[0] * self.scale[0], a[1] * self.scale[1]);
         let command = match self.cfg.task {
@@ -282,7 +282,7 @@ impl Env {
         };
         let dt = self.cfg.randomization.nominal.options.control_dt;
         let w = self.cfg.reward;
-        let step_result = self.plant.as_mut().expect("checked").step(&command).copied();
+        let step_result = plant.step(&command).copied();
         self.step += 1;
         let mut info = StepInfo {
             u_d: self.u_d,
