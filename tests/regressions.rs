@@ -2,6 +2,7 @@
 //! tests/python/test_regressions.py; CHANGELOG.md, "Fixed").
 
 use gimbal_gym::batch::{AutoReset, Batch, Outputs, MAX_ENVS, MAX_THREADS};
+use gimbal_gym::randomize::RandomizationSpec;
 use gimbal_gym::task::TaskConfig;
 use gimbal_gym::GimbalError;
 
@@ -100,4 +101,80 @@ fn env_and_thread_counts_out_of_range_are_refused_naming_the_argument() {
         let e = Batch::new(&cfg, n, AutoReset::NextStep, threads).unwrap_err();
         assert!(e.to_string().contains(field), "{n} envs, {threads:?} threads: {e}");
     }
+}
+
+/// Found by the fuzz suite: a spec whose gyro bias can only exceed the plant's 100 rad/s limit
+/// (`{"sensors": {"gyro_bias": 101}}`) loaded, and every plant sampled from it was then invalid.
+/// It is refused at load, naming the field; one that can exceed the limit is clamped to it.
+#[test]
+fn a_gyro_bias_beyond_the_sensor_limit_is_refused_at_load_not_at_sampling() {
+    for spec in [
+        r#"{"sensors": {"gyro_bias": 101}}"#,
+        r#"{"sensors": {"gyro_bias": {"dist": "uniform", "low": -300, "high": -101}}}"#,
+        r#"{"sensors": {"gyro_noise": 150}}"#,
+    ] {
+        let err = RandomizationSpec::from_json(spec).unwrap_err().to_string();
+        assert!(err.contains("sensors.gyro_"), "{spec}: {err}");
+    }
+    let wide =
+        RandomizationSpec::from_json(r#"{"sensors": {"gyro_bias": {"dist": "uniform", "low": 90, "high": 500}}}"#)
+            .unwrap();
+    for e in 0..20 {
+        let plant = wide.sample(3, e, 0).unwrap();
+        assert!(plant.sensors.gyro_bias.iter().all(|b| (90.0..=100.0).contains(b)));
+    }
+}
+
+/// Found by the fuzz suite: `inertia_scale` of 3e156 loaded and then every plant's reduced mass
+/// matrix overflowed (SingularSystemError at the first reset). Scale factors must stay within
+/// [MIN_SCALE, MAX_SCALE] over their whole support, checked at load.
+#[test]
+fn an_absurd_scale_factor_is_refused_at_load_not_singular_at_reset() {
+    use gimbal_gym::randomize::{MAX_SCALE, MIN_SCALE};
+    for spec in [
+        r#"{"params": {"inertia_scale": 3.16e156}}"#,
+        r#"{"params": {"mass_scale": {"dist": "uniform", "low": 0.5, "high": 5000}}}"#,
+        r#"{"params": {"motor_scale": 1e-9}}"#,
+    ] {
+        let err = RandomizationSpec::from_json(spec).unwrap_err().to_string();
+        assert!(err.contains("params.") && err.contains("must be in"), "{spec}: {err}");
+    }
+    let edge = format!(r#"{{"params": {{"mass_scale": {MAX_SCALE}, "inertia_scale": {MIN_SCALE}}}}}"#);
+    assert!(RandomizationSpec::from_json(&edge).is_ok());
+}
+
+/// Found by the fuzz suite: a nominal constant disturbance of 1e306 N m loaded, and the first
+/// acceleration of every plant overflowed (NonFiniteError when the plant was made).
+#[test]
+fn an_absurd_constant_disturbance_is_refused_at_load() {
+    let spec = r#"{"nominal": {"disturbance": {"constant": [1.08e306, 0.0]}}}"#;
+    let err = RandomizationSpec::from_json(spec).unwrap_err().to_string();
+    assert!(err.contains("disturbance.constant[0]"), "{err}");
+}
+
+/// Found by the fuzz suite: a CoG offset of 1.26e154 m was a valid parameter, and the mass
+/// matrix of every plant built from it overflowed. Parameters now have documented bounds.
+#[test]
+fn an_absurd_parameter_magnitude_is_refused_naming_it() {
+    use gimbal_gym::Params;
+    let mut p = Params::paper();
+    p.r_Gm_m[0] = 1.26e154;
+    assert!(p.validate().unwrap_err().to_string().contains("r_Gm_m"));
+    let mut p = Params::paper();
+    p.m_a = 1e307;
+    assert!(p.validate().unwrap_err().to_string().contains("m_a"));
+}
+
+/// Found by the fuzz suite: a nominal CoG offset of -1000 m (valid) with the `cog_offset`
+/// distribution on top loaded, and then sampled plants beyond the 1000 m bound.
+#[test]
+fn offsets_that_can_leave_the_parameter_bounds_are_refused_at_load() {
+    let spec = r#"{"nominal": {"r_Gm_m": [0.0, -1000.0, 0.0]}, "params": {"cog_offset": {"dist": "uniform", "low": -0.003, "high": 0.003}}}"#;
+    let err = RandomizationSpec::from_json(spec).unwrap_err().to_string();
+    assert!(err.contains("params.cog_offset"), "{err}");
+    let normal = r#"{"params": {"axis_offset": {"dist": "normal", "mean": 0.0, "std": 0.001}}}"#;
+    assert!(RandomizationSpec::from_json(normal)
+        .unwrap_err()
+        .to_string()
+        .contains("params.axis_offset"));
 }

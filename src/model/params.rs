@@ -120,6 +120,19 @@ impl Default for Params {
     }
 }
 
+/// Bounds on the parameters, wide enough for any gimbal and tight enough that the dynamics of
+/// every valid plant stay far from overflow (a 1e154 m CoG offset overflowed the mass matrix).
+/// Masses, kg.
+pub const MIN_MASS: f64 = 1e-6;
+/// See [`MIN_MASS`].
+pub const MAX_MASS: f64 = 1e6;
+/// The largest inertia-tensor entry, kg m^2.
+pub const MAX_INERTIA: f64 = 1e6;
+/// The largest entry of a position vector (CoG and joint offsets), m.
+pub const MAX_LENGTH: f64 = 1e3;
+/// The largest gravity, m/s^2.
+pub const MAX_GRAVITY: f64 = 1e3;
+
 impl Params {
     /// The paper's gimbal: Tables B.I–B.III.
     pub fn paper() -> Self {
@@ -183,32 +196,39 @@ impl Params {
     /// satisfying the triangle inequality (within [`super::inertia::TRIANGLE_TOLERANCE`]), valid motors.
     pub fn validate(&self) -> Result<()> {
         for (name, m) in [("m_a", self.m_a), ("m_m", self.m_m)] {
-            if !m.is_finite() || m <= 0.0 || !m.is_normal() {
+            if !(MIN_MASS..=MAX_MASS).contains(&m) {
                 return Err(GimbalError::config(
                     name,
-                    format!("mass must be finite and > 0 kg, got {m}"),
+                    format!("mass must be in [{MIN_MASS}, {MAX_MASS}] kg, got {m}"),
                 ));
             }
         }
-        validate_inertia("J_a", &self.J_a)?;
-        validate_inertia("J_m", &self.J_m)?;
+        for (name, j) in [("J_a", &self.J_a), ("J_m", &self.J_m)] {
+            validate_inertia(name, j)?;
+            if let Some(v) = j.iter().flatten().find(|v| !(v.abs() <= MAX_INERTIA)) {
+                return Err(GimbalError::config(
+                    name,
+                    format!("entries must be within {MAX_INERTIA} kg m^2, got {v}"),
+                ));
+            }
+        }
         for (name, v) in [
             ("r_Ga_a", self.r_Ga_a),
             ("r_Gm_m", self.r_Gm_m),
             ("r_m_a", self.r_m_a),
             ("r_a_b", self.r_a_b),
         ] {
-            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            if let Some(i) = v.iter().position(|x| !(x.abs() <= MAX_LENGTH)) {
                 return Err(GimbalError::config(
                     name,
-                    format!("entry {i} must be finite, got {}", v[i]),
+                    format!("entry {i} must be finite and within {MAX_LENGTH} m, got {}", v[i]),
                 ));
             }
         }
-        if !self.g.is_finite() || self.g < 0.0 {
+        if !(0.0..=MAX_GRAVITY).contains(&self.g) {
             return Err(GimbalError::config(
                 "g",
-                format!("must be finite and >= 0 m/s^2, got {}", self.g),
+                format!("must be in [0, {MAX_GRAVITY}] m/s^2, got {}", self.g),
             ));
         }
         self.motor_yaw.validate("motor_yaw")?;

@@ -12,6 +12,9 @@ use serde::{Deserialize, Serialize};
 use crate::error::{GimbalError, Result};
 use crate::math::{rot2, rot3, Vec3, U2};
 
+/// The largest gyro noise density and bias a plant may have, rad/s.
+pub const MAX_GYRO_RATE: f64 = 100.0;
+
 /// Sensor parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -64,10 +67,10 @@ impl SensorConfig {
                 ));
             }
         }
-        if !(self.gyro_noise.is_finite() && (0.0..=100.0).contains(&self.gyro_noise)) {
+        if !(self.gyro_noise.is_finite() && (0.0..=MAX_GYRO_RATE).contains(&self.gyro_noise)) {
             return Err(GimbalError::config("sensors.gyro_noise", "must be in [0, 100] rad/s"));
         }
-        if !self.gyro_bias.iter().all(|b| b.is_finite() && b.abs() <= 100.0) {
+        if !self.gyro_bias.iter().all(|b| b.is_finite() && b.abs() <= MAX_GYRO_RATE) {
             return Err(GimbalError::config(
                 "sensors.gyro_bias",
                 "must be finite and within 100 rad/s",

@@ -46,6 +46,8 @@ pub use groups::{BaseKind, BaseSpec, DisturbanceSpec, FrictionKind, ParamsSpec, 
 pub use presets::PRESETS;
 
 use crate::error::{GimbalError, Result};
+use crate::model::params::MAX_LENGTH;
+use crate::plant::sensors::MAX_GYRO_RATE;
 use crate::plant::PlantConfig;
 
 /// A randomization spec (ARCHITECTURE.md §5).
@@ -90,6 +92,12 @@ impl Default for RandomizationSpec {
         }
     }
 }
+
+/// The smallest and largest scale factor a spec may draw for masses, inertias and motor
+/// constants: a gimbal a thousand times lighter or heavier than its nominal one.
+pub const MIN_SCALE: f64 = 1e-3;
+/// See [`MIN_SCALE`].
+pub const MAX_SCALE: f64 = 1e3;
 
 impl RandomizationSpec {
     /// Parse JSON (unknown keys, malformed JSON and invalid distributions name the field).
@@ -147,18 +155,66 @@ impl RandomizationSpec {
             }
         }
         // Factors on masses, inertias and motor constants are used as drawn: every value their
-        // distribution can give must be > 0, or a later episode's plant would be invalid (the
-        // disturbance and sensor magnitudes above are clamped at their bounds instead).
+        // distribution can give must lie in [MIN_SCALE, MAX_SCALE], or a later episode's plant
+        // would be invalid or numerically singular (a 1e156 inertia overflows the mass matrix).
+        // The disturbance and sensor magnitudes above are clamped at their bounds instead.
         for (field, dist) in [
             ("params.mass_scale", &p.mass_scale),
             ("params.inertia_scale", &p.inertia_scale),
             ("params.motor_scale", &p.motor_scale),
         ] {
-            let m = dist.min_value();
-            if !(m > 0.0) {
+            let (lo, hi) = (dist.min_value(), dist.max_value());
+            if !(lo >= MIN_SCALE && hi <= MAX_SCALE) {
                 return Err(GimbalError::config(
                     field,
-                    format!("every value it can take must be > 0, but its smallest is {m} (a scale factor; use uniform, truncated_normal or log_uniform with a positive low)"),
+                    format!("every value it can take must be in [{MIN_SCALE}, {MAX_SCALE}], but it ranges from {lo} to {hi} (a scale factor; use uniform, truncated_normal or log_uniform within those bounds)"),
+                ));
+            }
+        }
+        // CoG and axis offsets are added to the nominal position vectors: every value they can
+        // take must keep each entry within MAX_LENGTH (a normal's unbounded support cannot).
+        let n = &self.nominal.params;
+        let longest = [n.r_Ga_a, n.r_Gm_m, n.r_m_a, n.r_a_b]
+            .iter()
+            .flatten()
+            .fold(0.0_f64, |a, x| a.max(x.abs()));
+        for (field, dist) in [
+            ("params.cog_offset", &p.cog_offset),
+            ("params.axis_offset", &p.axis_offset),
+        ] {
+            let reach = dist.min_value().abs().max(dist.max_value().abs());
+            if !(longest + reach <= MAX_LENGTH) {
+                return Err(GimbalError::config(
+                    field,
+                    format!("its values reach {reach} m, which can move a position entry ({longest} m) beyond {MAX_LENGTH} m; use a bounded distribution (uniform, truncated_normal)"),
+                ));
+            }
+        }
+        // The gyro's noise and bias have upper limits (plant/sensors.rs): samples beyond are
+        // clamped to them, but a distribution that can only fall outside is refused.
+        let (lo, hi) = (s.gyro_noise.min_value(), s.gyro_noise.max_value());
+        let least_noise = self.nominal.sensors.gyro_noise
+            + if lo <= 0.0 && hi >= 0.0 {
+                0.0
+            } else {
+                lo.abs().min(hi.abs())
+            };
+        if !(least_noise <= MAX_GYRO_RATE) {
+            return Err(GimbalError::config(
+                "sensors.gyro_noise",
+                format!("every value it can take exceeds {MAX_GYRO_RATE} rad/s (its smallest is {least_noise})"),
+            ));
+        }
+        let (lo, hi) = (s.gyro_bias.min_value(), s.gyro_bias.max_value());
+        for (i, b) in self.nominal.sensors.gyro_bias.iter().enumerate() {
+            if !(b + lo <= MAX_GYRO_RATE && b + hi >= -MAX_GYRO_RATE) {
+                return Err(GimbalError::config(
+                    "sensors.gyro_bias",
+                    format!(
+                        "every value it can take on axis {i} is beyond ±{MAX_GYRO_RATE} rad/s (range {} to {})",
+                        b + lo,
+                        b + hi
+                    ),
                 ));
             }
         }

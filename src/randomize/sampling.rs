@@ -10,6 +10,7 @@ use crate::error::Result;
 use crate::model::inertia::perturb_inertia;
 use crate::plant::base_motion::Signal3;
 use crate::plant::disturbance::{Cable, Friction, PerAxis, Stribeck};
+use crate::plant::sensors::MAX_GYRO_RATE;
 use crate::plant::PlantConfig;
 use crate::seed::{stream, Stream};
 
@@ -145,9 +146,11 @@ impl RandomizationSpec {
             let mut r = stream(seed, stream_env, episode, Stream::Sensors);
             let ss = &self.sensors;
             let s = &mut cfg.sensors;
-            s.gyro_noise += ss.gyro_noise.sample(&mut r, e).abs();
+            // clamped at the plant's limits, like the magnitudes at 0; a distribution that can
+            // only fall outside them is refused by RandomizationSpec::validate
+            s.gyro_noise = (s.gyro_noise + ss.gyro_noise.sample(&mut r, e).abs()).min(MAX_GYRO_RATE);
             for b in s.gyro_bias.iter_mut() {
-                *b += ss.gyro_bias.sample(&mut r, e);
+                *b = (*b + ss.gyro_bias.sample(&mut r, e)).clamp(-MAX_GYRO_RATE, MAX_GYRO_RATE);
             }
         }
         if let Some(o) = self.overrides.get(&env_index) {

@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
 from typing import Any
 
 import gimbal_gym as gg
@@ -21,7 +22,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 ALLOWED = (ValueError, TypeError, ArithmeticError)
-FUZZ = settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# GIMBAL_FUZZ_EXAMPLES raises the count for a longer hunt (the suite runs 400 a test).
+FUZZ = settings(
+    max_examples=int(os.environ.get("GIMBAL_FUZZ_EXAMPLES", "400")),
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 
 leaves = st.one_of(
     st.none(),

@@ -22,6 +22,9 @@ pub use polynomial::{paper_torques, Polynomial};
 use crate::error::{GimbalError, Result};
 use crate::math::{State, Vec2};
 
+/// The largest constant disturbance torque a plant may have, N m.
+pub const MAX_CONSTANT_TORQUE: f64 = 1e3;
+
 /// One value per joint.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -138,10 +141,12 @@ impl DisturbanceConfig {
         if let Some(c) = &self.cable.pitch {
             c.validate("disturbance.cable.pitch")?;
         }
-        if let Some(i) = self.constant.iter().position(|v| !v.is_finite()) {
+        // The drives deliver well under 1 N m; a bound keeps an absurd constant (1e306 N m) from
+        // overflowing the accelerations of every plant sampled with it.
+        if let Some(i) = self.constant.iter().position(|v| !(v.abs() <= MAX_CONSTANT_TORQUE)) {
             return Err(GimbalError::config(
                 format!("disturbance.constant[{i}]"),
-                "must be finite",
+                format!("must be finite and within {MAX_CONSTANT_TORQUE} N m"),
             ));
         }
         Ok(())
