@@ -46,7 +46,10 @@ CALLS = {
 }
 
 CHILD = """
-import sys, time
+import signal, sys, time
+# a parent that ignores SIGINT (a background job of a non-interactive shell) passes SIG_IGN on,
+# and Python then installs no KeyboardInterrupt handler: install it, as an interactive shell has it
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import numpy as np
 import gimbal_gym as gg
 from gimbal_gym import controllers as ctl, reference
