@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Mapping
 from typing import Any
@@ -19,6 +20,8 @@ TASK_KEYS = (
     "controller",
     "stabilization_base",
 )
+# the arguments the env classes take themselves (not part of the task configuration)
+ENV_KEYS = ("render_mode", "info_plant")
 
 
 def _json(text: str, name: str) -> Any:
@@ -43,10 +46,30 @@ def _spec_value(randomization: Any) -> Any:
     )
 
 
+def unexpected_kwarg(names: list[str], caller: str, accepts: tuple[str, ...] = ENV_KEYS) -> TypeError:
+    """Python's own wording for an unknown keyword argument, which clients match on (TorchRL's
+    ``GymEnv`` retries without ``frameskip`` only on "unexpected keyword argument 'frameskip'"),
+    followed by the accepted ones."""
+    more = "".join(f", '{n}'" for n in names[1:])
+    also = f" (and {more[2:]})" if more else ""
+    return TypeError(
+        f"{caller}() got an unexpected keyword argument '{names[0]}'{also}; accepted: "
+        f"{', '.join(accepts)}, randomization, config, {', '.join(TASK_KEYS)}"
+    )
+
+
 def task_config(
-    task: str, randomization: Any = None, config: Mapping[str, Any] | str | None = None, **kwargs: Any
+    task: str,
+    randomization: Any = None,
+    config: Mapping[str, Any] | str | None = None,
+    *,
+    _caller: str = "make",
+    _accepts: tuple[str, ...] = ENV_KEYS,
+    **kwargs: Any,
 ) -> str:
-    """The task configuration JSON for ``task`` ("compensation", "tracking", "stabilization")."""
+    """The task configuration JSON for ``task`` ("compensation", "tracking", "stabilization");
+    ``_caller`` names the constructor and ``_accepts`` its own arguments in the error on an
+    unknown one."""
     base: dict[str, Any] = {}
     if config is not None:
         if isinstance(config, str):
@@ -57,13 +80,22 @@ def task_config(
             raise TypeError(f"`config` must be a dict or a JSON string, got {type(config).__name__}")
         if not isinstance(base, dict):
             raise TypeError(f"`config` must be a JSON object, got {type(base).__name__}")
-    unknown = set(kwargs) - set(TASK_KEYS)
+    unknown = sorted(set(kwargs) - set(TASK_KEYS))
     if unknown:
-        raise TypeError(
-            f"unknown environment argument(s): {', '.join(sorted(unknown))}; accepted: randomization, config, {', '.join(TASK_KEYS)}"
-        )
+        raise unexpected_kwarg(unknown, _caller, _accepts)
     base.update({k: v for k, v in kwargs.items() if v is not None})
     base["task"] = task
     if randomization is not None or "randomization" not in base:
         base["randomization"] = _spec_value(randomization)
     return json.dumps(base)
+
+
+def jsonable_spec(spec: Any) -> Any:
+    """A gymnasium ``EnvSpec`` whose ``randomization`` kwarg, if a ``RandomizationSpec``, is
+    replaced by its JSON object (which builds the same env), so that ``EnvSpec.to_json`` and
+    ``from_json`` round-trip it. The env classes apply it when gymnasium sets their ``spec``."""
+    kwargs = getattr(spec, "kwargs", None)
+    if not isinstance(kwargs, Mapping) or not isinstance(kwargs.get("randomization"), RandomizationSpec):
+        return spec
+    value = json.loads(kwargs["randomization"].to_json())
+    return dataclasses.replace(spec, kwargs={**kwargs, "randomization": value})

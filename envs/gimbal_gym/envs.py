@@ -13,7 +13,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ._core import INFO_SOURCES, OBS_BOUND, Batch
-from ._task import task_config
+from ._task import jsonable_spec, task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
 
@@ -37,10 +37,21 @@ def _info_value(values: np.ndarray, column: int | None) -> Any:
     return values[0].item() if values.ndim == 1 else values[0].copy()
 
 
-def reset_info(batch: Batch, i: int) -> dict[str, Any]:
-    """The reset info of env ``i`` of ``batch``: its sampled plant, its references and the key
-    ``(env seed, episode index)`` of the randomization stream that drew them."""
-    return {"plant": batch.plant_config(i), "reference": batch.references(i), "episode_key": batch.episode_key(i)}
+def check_info_plant(info_plant: Any) -> bool:
+    if not isinstance(info_plant, (bool, np.bool_)):
+        raise TypeError(f"info_plant must be True or False, got {info_plant!r}")
+    return bool(info_plant)
+
+
+def reset_info(batch: Batch, i: int, info_plant: bool = False) -> dict[str, Any]:
+    """The reset info of env ``i`` of ``batch``: ``episode_key``, the ``(env seed, episode
+    index)`` of the randomization stream that drew the episode, as a ``uint64`` array of 2;
+    with ``info_plant`` also its sampled ``plant`` and its ``reference`` (nested dicts, which
+    gymnasium's vector envs turn into object arrays)."""
+    key = np.array(batch.episode_key(i), dtype=np.uint64)
+    if not info_plant:
+        return {"episode_key": key}
+    return {"plant": batch.plant_config(i), "reference": batch.references(i), "episode_key": key}
 
 
 class GimbalEnv(gym.Env):
@@ -49,11 +60,22 @@ class GimbalEnv(gym.Env):
     TASK: ClassVar[str] = "compensation"
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 50}
 
-    def __init__(self, render_mode: str | None = None, randomization: Any = None, config: Any = None, **kwargs: Any):
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        randomization: Any = None,
+        config: Any = None,
+        info_plant: bool = False,
+        **kwargs: Any,
+    ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        self._kwargs = dict(render_mode=render_mode, randomization=randomization, config=config, **kwargs)
-        self._batch = Batch(task_config(self.TASK, randomization, config, **kwargs), 1, "disabled", 1)
+        self.info_plant = check_info_plant(info_plant)
+        self._kwargs = dict(
+            render_mode=render_mode, randomization=randomization, config=config, info_plant=self.info_plant, **kwargs
+        )
+        cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, **kwargs)
+        self._batch = Batch(cfg, 1, "disabled", 1)
         self.render_mode = render_mode
         d = self._batch.obs_dim
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(d,), dtype=np.float32)
@@ -75,7 +97,7 @@ class GimbalEnv(gym.Env):
         self._needs_reset = False
         self._history.clear()
         self._record()
-        return self._batch.obs[0].copy(), reset_info(self._batch, 0)
+        return self._batch.obs[0].copy(), reset_info(self._batch, 0, self.info_plant)
 
     def step(self, action):
         a = np.asarray(action, dtype=np.float64)
@@ -100,6 +122,16 @@ class GimbalEnv(gym.Env):
         self._history.clear()
 
     # ---- helpers ---------------------------------------------------------------------------
+    @property  # type: ignore[override]
+    def spec(self) -> Any:
+        """The gymnasium ``EnvSpec`` (``gym.make`` sets it); a ``RandomizationSpec`` argument
+        is kept as its JSON object, so that ``spec.to_json()`` round-trips."""
+        return self.__dict__.get("_spec")
+
+    @spec.setter
+    def spec(self, value: Any) -> None:
+        self.__dict__["_spec"] = jsonable_spec(value)
+
     def _record(self) -> None:
         if self.render_mode is None:
             return
@@ -116,6 +148,11 @@ class GimbalEnv(gym.Env):
     def plant(self) -> dict[str, Any]:
         """The sampled plant of the current episode."""
         return self._batch.plant_config(0)
+
+    def reset_info(self) -> dict[str, Any]:
+        """The current episode's reset info with the plant and reference dicts (as
+        ``info_plant=True`` gives them at reset)."""
+        return reset_info(self._batch, 0, True)
 
     def __getstate__(self):
         return {"kwargs": self._kwargs}
@@ -171,6 +208,7 @@ _COMMON_DOC = """
     | `regime` | `"tuned"` | controller regime of Compensation's inner PID: `"tuned"` or `"paper"` (the PID fitted to the paper's responses, `gimbal_gym.controllers`) |
     | `controller` | the regime's PID | a (partial) PID configuration merged over the regime's preset |
     | `render_mode` | None | `"rgb_array"`: attitude and the last 0.5 s of tracking |
+    | `info_plant` | False | put the sampled `plant` and the `reference` (nested dicts) in the reset info; else they stay reachable through `env.plant` / `env.reset_info()` (vector env: `call("plant")`, `reset_info(i)`) |
 
     ## Starting state
 
@@ -193,9 +231,11 @@ _COMMON_DOC = """
 
     `reward_*`, `delta_u_true` and `delta_u_measured` (the inverse-forward-inverse residual,
     N m, ARCHITECTURE.md §3), `u_d` (baseline torque), `torque` (sent to the plant), `error` (rad),
-    `state` and `qdd` (the true motion at the end of the step), `diverged`; at reset `plant` (the
-    sampled plant), `reference` and `episode_key` (`(env seed, episode index)` of the
-    randomization stream).
+    `state` and `qdd` (the true motion at the end of the step), `diverged`; at reset
+    `episode_key` (`(env seed, episode index)` of the randomization stream, a `uint64` array of
+    2), and with `info_plant=True` also `plant` (the sampled plant) and `reference` (dicts).
+    Every info value is numeric by default (scalars, numpy arrays), so that vector infos are
+    numeric arrays and bool masks.
 """
 
 

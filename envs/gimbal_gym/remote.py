@@ -3,8 +3,9 @@
 ``make_vec(address, env_id, num_envs, token=None, **env_kwargs)`` creates a world on the server
 (a native batch, the same code as :mod:`gimbal_gym.vector`), joins it and returns a
 ``gymnasium.vector.VectorEnv`` that equals the in-process vector env step for step, bitwise:
-observations, rewards, flags and the numeric infos, in every autoreset mode. The reset infos'
-``plant`` and ``reference`` dicts stay on the server (``episode_key`` comes back). It is also
+observations, rewards, flags and the infos (numeric, the vector env's default), in every
+autoreset mode. The reset infos' ``plant`` and ``reference`` dicts (``info_plant=True`` in
+process) stay on the server; ``episode_key`` comes back. It is also
 what ``gymnasium.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
 address="HOST:PORT")`` returns. Needs the ``remote`` extra (``dm-env-rpc``, ``grpcio``). The
 protocol mapping: docs/SERVER.md.
@@ -112,6 +113,10 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             if env_kwargs.get(unsupported) is not None:
                 raise ValueError(f"{unsupported} is not available for a remote vector env")
             env_kwargs.pop(unsupported, None)
+        if env_kwargs.pop("info_plant", False):
+            raise ValueError(
+                "info_plant=True is not available for a remote vector env: the plant and reference dicts stay on the server"
+            )
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
         mode = _mode(autoreset_mode)
@@ -240,11 +245,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self._reset_once = True
         self._observe()
         obs = self._out["observation"]
-        keys = self._out["episode_key"]
-        infos: dict[str, Any] = {}
-        for j in map(int, np.flatnonzero(which)):
-            infos = self._add_info(infos, {"episode_key": (int(keys[j, 0]), int(keys[j, 1]))}, j)
-        return (obs.copy() if self.copy else obs), infos
+        return (obs.copy() if self.copy else obs), self._reset_infos({}, which)
 
     def step(self, actions):
         a = np.asarray(actions, dtype=np.float64)
@@ -273,10 +274,17 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             infos["final_info"] = self._step_infos(done, False)
             infos["_final_info"] = done.copy()
         if any_done or not all_stepped:
-            keys = o["episode_key"]
-            for j in map(int, np.flatnonzero(~stepped | done)):
-                infos = self._add_info(infos, {"episode_key": (int(keys[j, 0]), int(keys[j, 1]))}, j)
+            infos = self._reset_infos(infos, ~stepped | done)
         return o["observation"], o["reward"], o["terminated"], o["truncated"], infos
+
+    def _reset_infos(self, infos: dict[str, Any], which: np.ndarray) -> dict[str, Any]:
+        """As the native vector env's numeric reset infos: ``episode_key`` (uint64, zero where
+        ``which`` is false) and its mask."""
+        keys = np.array(self._out["episode_key"], dtype=np.uint64)
+        keys[~which] = 0
+        infos["episode_key"] = keys
+        infos["_episode_key"] = np.array(which, dtype=bool)
+        return infos
 
     def _step_infos(self, mask: np.ndarray, full: bool) -> dict[str, Any]:
         infos: dict[str, Any] = {}
@@ -291,6 +299,15 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             infos[name] = v
             infos["_" + name] = shared
         return infos
+
+    @property
+    def autoreset_mode(self) -> AutoresetMode:
+        """The autoreset mode (as ``metadata["autoreset_mode"]``)."""
+        return self.metadata["autoreset_mode"]
+
+    def __len__(self) -> int:
+        """The number of sub-envs."""
+        return self.num_envs
 
     def close_extras(self, **kwargs: Any) -> None:
         hook = getattr(self, "_atexit", None)

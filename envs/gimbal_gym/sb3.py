@@ -7,10 +7,18 @@ Episodes reset in the same step they end (SB3's convention): ``infos[i]["termina
 holds the last observation, ``infos[i]["TimeLimit.truncated"]`` (on every step, as SB3's
 ``DummyVecEnv``) is true for episodes that hit their length (all episodes of these tasks end by
 truncation), and ``reset_infos[i]`` is the reset info of env ``i``'s current episode.
+
+Episode statistics come by default, as SB3's own ``make_vec_env`` wraps every env in its
+``Monitor``: the info of the step that ends an episode carries ``info["episode"] = {"r": return,
+"l": length, "t": seconds since the env was made}`` (``Monitor``'s values: the return summed in
+float64 and rounded to 6 digits), so SB3 logs ``rollout/ep_rew_mean`` without a ``VecMonitor``, and
+``env_is_wrapped(Monitor)`` is true (``evaluate_policy`` then counts episodes from these infos).
+``make_vec_env(..., monitor=False)`` leaves them out.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -18,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 try:
+    from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 except ImportError as e:  # pragma: no cover - exercised only without the extra
     raise ImportError("gimbal_gym.sb3 needs stable-baselines3: pip install 'gimbal-gym[sb3]'") from e
@@ -44,23 +53,34 @@ def _env_info(info: dict[str, Any], i: int, keys: Sequence[str]) -> dict[str, An
 
 
 class GimbalSb3VecEnv(VecEnv):
-    """SB3 ``VecEnv`` backed by a :class:`GimbalVectorEnv` in SAME_STEP autoreset mode."""
+    """SB3 ``VecEnv`` backed by a :class:`GimbalVectorEnv` in SAME_STEP autoreset mode;
+    ``monitor``: episode statistics in the infos, as SB3's ``Monitor`` adds them."""
 
-    def __init__(self, venv: GimbalVectorEnv):
+    def __init__(self, venv: GimbalVectorEnv, monitor: bool = True):
         if venv.metadata["autoreset_mode"] != AutoresetMode.SAME_STEP:
             raise ValueError("GimbalSb3VecEnv needs a GimbalVectorEnv with autoreset_mode=SAME_STEP")
         self.venv = venv
         venv._reset_infos_in_step = False  # this adapter reads reset infos per env (reset_info)
+        self.monitor = bool(monitor)
+        self._t_start = time.time()
+        self._ep_return = np.zeros(venv.num_envs, dtype=np.float64)
+        self._ep_length = np.zeros(venv.num_envs, dtype=np.int64)
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
         self._next_seed: int | None = None
+
+    def _reset_info(self, i: int) -> dict[str, Any]:
+        """Env ``i``'s reset info as the single env gives it (``info_plant`` as the venv's)."""
+        return self.venv.reset_info(i, self.venv.info_plant)
 
     def reset(self):
         seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else self._next_seed
         obs, _ = self.venv.reset(seed=seed)
         self._reset_seeds()
         self._next_seed = None
-        self.reset_infos = [self.venv.reset_info(i) for i in range(self.num_envs)]
+        self.reset_infos = [self._reset_info(i) for i in range(self.num_envs)]
+        self._ep_return[:] = 0.0
+        self._ep_length[:] = 0
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -72,12 +92,23 @@ class GimbalSb3VecEnv(VecEnv):
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
         self._actions = None
         dones = terminated | truncated
+        if self.monitor:  # Monitor sums each step's float reward (float64) in order
+            self._ep_return += rewards
+            self._ep_length += 1
         infos: list[dict[str, Any]] = []
         for i in range(self.num_envs):
             if dones[i]:
                 d = _env_info(info["final_info"], i, _INFO_KEYS)
+                if self.monitor:
+                    d["episode"] = {
+                        "r": round(float(self._ep_return[i]), 6),
+                        "l": int(self._ep_length[i]),
+                        "t": round(time.time() - self._t_start, 6),
+                    }
+                    self._ep_return[i] = 0.0
+                    self._ep_length[i] = 0
                 d["terminal_observation"] = info["final_obs"][i]
-                self.reset_infos[i] = self.venv.reset_info(i)
+                self.reset_infos[i] = self._reset_info(i)
             else:
                 d = _env_info(info, i, _INFO_KEYS)
             d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
@@ -132,7 +163,9 @@ class GimbalSb3VecEnv(VecEnv):
             obs, _ = self.venv.reset(seed=seeds, options={**method_kwargs.get("options", {}), "reset_mask": mask})
             out = []
             for i in idx:
-                self.reset_infos[i] = self.venv.reset_info(i)
+                self.reset_infos[i] = self._reset_info(i)
+                self._ep_return[i] = 0.0  # as Monitor.reset: a new episode
+                self._ep_length[i] = 0
                 out.append((obs[i].copy(), dict(self.reset_infos[i])))
             return out
         if sorted(set(idx)) != list(range(self.num_envs)):
@@ -144,22 +177,28 @@ class GimbalSb3VecEnv(VecEnv):
         return [result for _ in idx]
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        return [False for _ in self._indices(indices)]
+        """As ``DummyVecEnv`` over ``Monitor``-wrapped envs (SB3's ``make_vec_env``): true for
+        ``Monitor`` (and its bases) when the episode statistics are on."""
+        wrapped = self.monitor and isinstance(wrapper_class, type) and issubclass(Monitor, wrapper_class)
+        return [wrapped for _ in self._indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         frames = self.venv.render()
         return list(frames) if frames is not None else [None] * self.num_envs
 
 
-def make_vec_env(env_id: str, n_envs: int, seed: int | None = None, **env_kwargs: Any) -> GimbalSb3VecEnv:
-    """An SB3 ``VecEnv`` of ``n_envs`` native envs of ``env_id`` (a ``gimbal_gym/...`` id)."""
+def make_vec_env(
+    env_id: str, n_envs: int, seed: int | None = None, monitor: bool = True, **env_kwargs: Any
+) -> GimbalSb3VecEnv:
+    """An SB3 ``VecEnv`` of ``n_envs`` native envs of ``env_id`` (a ``gimbal_gym/...`` id), with
+    ``Monitor``'s episode statistics in the infos unless ``monitor=False``."""
     spec = gym.spec(env_id)
     if not isinstance(spec.vector_entry_point, str) or not spec.vector_entry_point.startswith("gimbal_gym."):
         raise ValueError(f"{env_id!r} is not a gimbal_gym environment")
     env_kwargs = {**spec.kwargs, **env_kwargs}
     env_kwargs["autoreset_mode"] = AutoresetMode.SAME_STEP
     venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
-    out = GimbalSb3VecEnv(venv.unwrapped if hasattr(venv, "unwrapped") else venv)  # type: ignore[arg-type]
+    out = GimbalSb3VecEnv(venv.unwrapped if hasattr(venv, "unwrapped") else venv, monitor=monitor)  # type: ignore[arg-type]
     if seed is not None:
         out.seed(seed)
     return out

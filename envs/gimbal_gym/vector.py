@@ -15,8 +15,8 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from ._core import INFO_SOURCES, MAX_ENVS, MAX_THREADS, Batch
-from ._task import task_config
-from .envs import OBS_BOUND, _check_seed, _random_seed, render_frame, reset_info
+from ._task import ENV_KEYS, jsonable_spec, task_config
+from .envs import OBS_BOUND, _check_seed, _random_seed, check_info_plant, render_frame, reset_info
 
 __all__ = ["CompensationVectorEnv", "GimbalVectorEnv", "StabilizationVectorEnv", "TrackingVectorEnv"]
 
@@ -25,6 +25,9 @@ _MODES = {
     AutoresetMode.SAME_STEP: "same_step",
     AutoresetMode.DISABLED: "disabled",
 }
+
+
+_OWN_KEYS = ("num_envs", "autoreset_mode", "num_threads", "copy", *ENV_KEYS)
 
 
 class GimbalVectorEnv(gym.vector.VectorEnv):
@@ -41,6 +44,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         render_mode: str | None = None,
         randomization: Any = None,
         config: Any = None,
+        info_plant: bool = False,
         **kwargs: Any,
     ):
         # gymnasium.make_vec passes `max_episode_steps` to a vector entry point (a TimeLimit of the
@@ -73,6 +77,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             )
         if render_mode is not None and render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
+        self.info_plant = check_info_plant(info_plant)
         self._kwargs = dict(
             num_envs=num_envs,
             autoreset_mode=mode.value,
@@ -81,11 +86,11 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             render_mode=render_mode,
             randomization=randomization,
             config=config,
+            info_plant=self.info_plant,
             **kwargs,
         )
-        self._batch = Batch(
-            task_config(self.TASK, randomization, config, **kwargs), int(num_envs), _MODES[mode], num_threads
-        )
+        cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, _accepts=_OWN_KEYS, **kwargs)
+        self._batch = Batch(cfg, int(num_envs), _MODES[mode], num_threads)
         self.num_envs = int(num_envs)
         self.copy = copy
         self.render_mode = render_mode
@@ -136,10 +141,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self._reset_once = True
         self._record(mask)
         obs = self._batch.obs
-        infos: dict[str, Any] = {}
-        for j in map(int, np.flatnonzero(which)):
-            infos = self._add_info(infos, reset_info(self._batch, j), j)
-        return (obs.copy() if self.copy else obs), infos
+        return (obs.copy() if self.copy else obs), self._reset_infos({}, which)
 
     def step(self, actions):
         a = np.asarray(actions, dtype=np.float64)
@@ -170,8 +172,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             infos["final_info"] = self._step_infos(done, False)
             infos["_final_info"] = done.copy()
         if (any_done or not all_stepped) and self._reset_infos_in_step:
-            for j in map(int, np.flatnonzero(~stepped | done)):
-                infos = self._add_info(infos, reset_info(b, j), j)
+            infos = self._reset_infos(infos, ~stepped | done)
         self._record(None)
         obs = b.obs
         return (
@@ -181,6 +182,21 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             b.truncated.copy(),
             infos,
         )
+
+    def _reset_infos(self, infos: dict[str, Any], which: np.ndarray) -> dict[str, Any]:
+        """``infos`` with the reset infos of the envs in ``which`` added as SyncVectorEnv adds
+        the single envs' (``_add_info``): by default only ``episode_key``, a ``uint64`` array
+        ``(num_envs, 2)`` with its mask, built in one call; with ``info_plant`` also the plant and
+        reference dicts, env by env."""
+        if self.info_plant:
+            for j in map(int, np.flatnonzero(which)):
+                infos = self._add_info(infos, reset_info(self._batch, j, True), j)
+            return infos
+        keys = self._batch.episode_keys()
+        keys[~which] = 0
+        infos["episode_key"] = keys
+        infos["_episode_key"] = which.copy()
+        return infos
 
     def _step_infos(self, mask: np.ndarray, full: bool) -> dict[str, Any]:
         """The step infos of the envs in ``mask`` (``full``: all of them), copied and zero
@@ -223,6 +239,26 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             del self._histories[i][:-500]
 
     # ---- attributes used by adapters ---------------------------------------------------------
+    @property  # type: ignore[override]
+    def spec(self) -> Any:
+        """The gymnasium ``EnvSpec`` (``gym.make_vec`` sets it); a ``RandomizationSpec``
+        argument is kept as its JSON object, so that ``spec.to_json()`` round-trips."""
+        return self.__dict__.get("_spec")
+
+    @spec.setter
+    def spec(self, value: Any) -> None:
+        self.__dict__["_spec"] = jsonable_spec(value)
+
+    @property
+    def autoreset_mode(self) -> AutoresetMode:
+        """The autoreset mode (as ``metadata["autoreset_mode"]``; TorchRL's ``GymWrapper`` reads
+        this attribute)."""
+        return self.metadata["autoreset_mode"]
+
+    def __len__(self) -> int:
+        """The number of sub-envs (tianshou sizes its buffers with ``len(env)``)."""
+        return self.num_envs
+
     @property
     def action_scale(self) -> list[float]:
         return list(self._batch.action_scale)
@@ -257,9 +293,10 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             f"cannot set {name!r}: the sub-envs of the native batch share one configuration; create a new vector env with other arguments instead"
         )
 
-    def reset_info(self, i: int) -> dict[str, Any]:
-        """Sub-env ``i``'s reset info of its current episode (the single env's reset info)."""
-        return reset_info(self._batch, i)
+    def reset_info(self, i: int, info_plant: bool = True) -> dict[str, Any]:
+        """Sub-env ``i``'s reset info of its current episode: with the plant and reference dicts
+        (the single env's with ``info_plant=True``), or, with ``info_plant=False``, numeric."""
+        return reset_info(self._batch, i, info_plant)
 
     def __getstate__(self):
         return {"kwargs": self._kwargs}

@@ -5,7 +5,7 @@
 //! (e.g. `plant_config(i)` during `step`) waits for it, with the GIL released, instead of failing
 //! with "Already borrowed"; calls into one batch are therefore serialized.
 
-use numpy::{PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -146,6 +146,22 @@ impl PyBatch {
     /// `(seed, episode)` of env `i`.
     fn episode_key(&self, py: Python<'_>, i: usize) -> PyResult<(u64, u64)> {
         self.with_env(py, i, |env| env.episode_key())
+    }
+
+    /// `(seed, episode)` of every env: a new uint64 array of shape (num_envs, 2) (the vector
+    /// env's numeric reset info, in one call).
+    fn episode_keys<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u64>>> {
+        let guard = self.lock(py);
+        let flat: Vec<u64> = (0..self.num_envs)
+            .flat_map(|i| {
+                let (s, e) = guard.env(i).episode_key();
+                [s, e]
+            })
+            .collect();
+        drop(guard);
+        let a = numpy::ndarray::Array2::from_shape_vec((self.num_envs, 2), flat)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(a.into_pyarray(py))
     }
 
     /// True state `[psi, psi_dot, theta, theta_dot]`, time and reference `[az, el]` of env `i`.

@@ -1,7 +1,7 @@
 //! `gimbal_gym.Plant`: the disturbed plant for open-loop studies.
 
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict, PyTuple};
 
 use super::arrays::single;
 use super::convert::{to_json_value, value_to_py, Context};
@@ -17,6 +17,7 @@ use crate::seed::{key, Stream};
 /// samples the plant for `(seed, env_index, episode)`; `params` replaces the nominal gimbal's
 /// parameters; `plant` gives a complete plant dict (as from `randomize.sample`) instead.
 /// Commands are torques (N m) through T2V and the motors by default (see `actuator.actuation`).
+/// A plant pickles (and copies) mid-episode: the copy goes on bitwise as the original.
 #[pyclass(name = "Plant", module = "gimbal_gym._core")]
 pub struct PyPlant {
     spec: RandomizationSpec,
@@ -25,7 +26,16 @@ pub struct PyPlant {
     episode: u64,
     fixed: bool,
     plant: Plant,
+    /// The calls that changed `plant` since it was built, which a pickle replays (the plant's
+    /// state is its configuration, its noise stream and these calls; replaying them is exact):
+    /// `RESET, psi, psi_dot, theta, theta_dot` or `STEP, c0, c1`.
+    log: Vec<f64>,
 }
+
+const RESET: f64 = 0.0;
+const STEP: f64 = 1.0;
+/// The version of the pickled form.
+const PICKLE_VERSION: u64 = 1;
 
 fn v2(a: &Vec2) -> Vec<f64> {
     vec![a.x, a.y]
@@ -112,6 +122,7 @@ impl PyPlant {
                 episode: 0,
                 fixed: true,
                 plant: p,
+                log: Vec::new(),
             });
         }
         let p = Self::build(&s, seed, env_index, 0)?;
@@ -122,7 +133,99 @@ impl PyPlant {
             episode: 0,
             fixed: false,
             plant: p,
+            log: Vec::new(),
         })
+    }
+
+    /// Pickling: `(Plant, (), state)`, the state being the configuration (JSON) and the calls
+    /// since the plant was built (little-endian f64), which `__setstate__` replays.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let me = slf.borrow();
+        let head = serde_json::json!({
+            "version": PICKLE_VERSION,
+            "spec": crate::config::to_value(&me.spec),
+            "seed": me.seed,
+            "env_index": me.env_index,
+            "episode": me.episode,
+            "plant": if me.fixed { Some(me.plant.config().to_value()) } else { None },
+        });
+        let bytes: Vec<u8> = me.log.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let state = PyTuple::new(
+            py,
+            [
+                head.to_string().into_pyobject(py)?.into_any(),
+                PyBytes::new(py, &bytes).into_any(),
+            ],
+        )?;
+        PyTuple::new(
+            py,
+            [
+                slf.get_type().into_any(),
+                PyTuple::empty(py).into_any(),
+                state.into_any(),
+            ],
+        )
+    }
+
+    /// Restore a pickled plant: rebuild it from its configuration and replay its calls.
+    fn __setstate__(&mut self, state: (String, Bound<'_, PyBytes>)) -> PyResult<()> {
+        let bad = |why: &str| errors::invalid_config("state", &format!("not a pickled Plant: {why}"));
+        let head: serde_json::Value = serde_json::from_str(&state.0).map_err(|e| bad(&e.to_string()))?;
+        if head["version"].as_u64() != Some(PICKLE_VERSION) {
+            return Err(bad("unknown version"));
+        }
+        let int = |k: &str| head[k].as_u64().ok_or_else(|| bad(k));
+        let (seed, env_index, episode) = (int("seed")?, int("env_index")?, int("episode")?);
+        let spec = RandomizationSpec::from_json(&head["spec"].to_string())?;
+        let (plant, fixed) = match &head["plant"] {
+            serde_json::Value::Null => (Self::build(&spec, seed, env_index, episode)?, false),
+            v => (
+                Plant::new(PlantConfig::from_value(v)?, key(seed, env_index, 0, Stream::Noise))?,
+                true,
+            ),
+        };
+        let raw = state.1.as_bytes();
+        if raw.len() % 8 != 0 {
+            return Err(bad("the call log is not a whole number of f64"));
+        }
+        let log: Vec<f64> = raw
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+            .collect();
+        let mut restored = Self {
+            spec,
+            seed,
+            env_index,
+            episode,
+            fixed,
+            plant,
+            log: Vec::new(),
+        };
+        let mut k = 0;
+        while k < log.len() {
+            let (tag, width) = (log[k], if log[k] == RESET { 4 } else { 2 });
+            let Some(v) = log.get(k + 1..k + 1 + width) else {
+                return Err(bad("a truncated call"));
+            };
+            // (a call that failed the first time fails the same way now: it is replayed as made)
+            if tag == RESET {
+                let _ = restored.plant.reset(State {
+                    psi: v[0],
+                    psi_dot: v[1],
+                    theta: v[2],
+                    theta_dot: v[3],
+                });
+            } else if tag == STEP {
+                let _ = restored.plant.step(&Vec2::new(v[0], v[1]));
+            } else {
+                return Err(bad("an unknown call"));
+            }
+            k += 1 + width;
+        }
+        restored.log = log;
+        *self = restored;
+        Ok(())
     }
 
     /// The plant's configuration as a dict (the sampled `Params` keys plus `disturbance`,
@@ -168,7 +271,9 @@ impl PyPlant {
             }
             self.plant = Self::build(&self.spec, self.seed, self.env_index, ep)?;
             self.episode = ep;
+            self.log.clear();
         }
+        self.log.extend([RESET, x.psi, x.psi_dot, x.theta, x.theta_dot]);
         let s = *self.plant.reset(x).context("reset")?;
         signals_to_py(py, &s)
     }
@@ -177,6 +282,7 @@ impl PyPlant {
     /// actuation). Returns the signals at the end of the period.
     fn step<'py>(&mut self, py: Python<'py>, command: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         let c = single(command, "command", 2)?;
+        self.log.extend([STEP, c[0], c[1]]);
         let s = *self.plant.step(&Vec2::new(c[0], c[1])).context("step")?;
         signals_to_py(py, &s)
     }
@@ -189,6 +295,7 @@ impl PyPlant {
             .ok_or_else(|| pyo3::exceptions::PyValueError::new_err("`commands` must have shape (K, 2)"))?;
         let mut out: Vec<Signals> = Vec::with_capacity(n);
         let plant = &mut self.plant;
+        let log = &mut self.log;
         let mut interrupts = super::progress::Interrupts::new();
         let r = py
             .detach(|| -> Result<(), (usize, crate::GimbalError)> {
@@ -197,6 +304,7 @@ impl PyPlant {
                         interrupts.check().map_err(|e| (k, e))?;
                     }
                     let r = u.row(k);
+                    log.extend([STEP, r[0], r[1]]);
                     out.push(*plant.step(&Vec2::new(r[0], r[1])).map_err(|e| (k, e))?);
                 }
                 Ok(())

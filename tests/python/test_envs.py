@@ -48,7 +48,7 @@ def test_vector_entry_point_matches_single_envs(env_id):
                 o, _ = e.reset()
                 assert rew[i] == 0.0 and not trunc[i]
                 assert "reward_tracking" not in info or not info["_reward_tracking"][i]
-                assert info["_plant"][i] and info["episode_key"][i] == e.unwrapped._batch.episode_key(0)
+                assert info["_episode_key"][i] and tuple(info["episode_key"][i]) == e.unwrapped._batch.episode_key(0)
             else:
                 o, r, te, tr, inf = e.step(act[i])
                 assert r == rew[i] and tr == trunc[i] and te == term[i]
@@ -78,13 +78,15 @@ def assert_infos_equal(a, b, path="info"):
             np.testing.assert_array_equal(x, y, err_msg=f"{path}.{k}")
 
 
+@pytest.mark.parametrize("info_plant", [False, True])
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED])
-def test_vector_infos_match_sync_vector_env(mode):
+def test_vector_infos_match_sync_vector_env(mode, info_plant):
     """Step for step, the native vector env returns what gymnasium's SyncVectorEnv over the
     single envs returns: observations, rewards, flags and the whole info dict (reset infos of
     autoreset envs, step infos with their masks, final_obs / final_info), with desynchronised
-    episodes (env 1 is reset on its own after 3 steps)."""
-    n, kw = 3, dict(randomization="wide", episode_steps=6)
+    episodes (env 1 is reset on its own after 3 steps); with the numeric infos (the default) and
+    with the plant and reference dicts (``info_plant=True``)."""
+    n, kw = 3, dict(randomization="wide", episode_steps=6, info_plant=info_plant)
     native = gym.make_vec(
         "gimbal_gym/Compensation-v0", n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kw
     )
@@ -96,6 +98,7 @@ def test_vector_infos_match_sync_vector_env(mode):
         (o_n, i_n), (o_s, i_s) = native.reset(**kwargs), sync.reset(**kwargs)
         np.testing.assert_array_equal(o_n, o_s)
         assert_infos_equal(i_n, i_s, f"reset {kwargs}")
+        assert ("plant" in i_n) == info_plant and "episode_key" in i_n
 
     same_reset(seed=5)
     rng = np.random.default_rng(1)
@@ -111,7 +114,53 @@ def test_vector_infos_match_sync_vector_env(mode):
             assert x.dtype == y.dtype
             np.testing.assert_array_equal(x, y)
         assert_infos_equal(out_n[4], out_s[4], f"step {k}")
+        if not info_plant:
+            assert_numeric(out_n[4], mode)
         done = out_n[2] | out_n[3]
+
+
+def assert_numeric(info, mode, path="info"):
+    """Every info value a numeric numpy array (or a bool mask), as DLPack (gymnasium's
+    NumpyToTorch) needs; only SAME_STEP's ``final_obs`` is gymnasium's object array."""
+    for k, v in info.items():
+        if isinstance(v, dict):
+            assert_numeric(v, mode, f"{path}.{k}")
+        elif k == "final_obs":
+            assert mode == AutoresetMode.SAME_STEP and v.dtype == object
+        else:
+            assert isinstance(v, np.ndarray) and v.dtype.kind in "biuf", (
+                f"{path}.{k}: {type(v)} {getattr(v, 'dtype', '')}"
+            )
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED, AutoresetMode.SAME_STEP])
+def test_infos_are_numeric_by_default_and_the_plant_stays_reachable(mode):
+    """The default infos are numeric arrays and bool masks (what DLPack and TorchRL need), at
+    reset and at an autoreset; the plant and reference dicts come with ``info_plant=True`` or
+    through ``call("plant")`` / ``reset_info(i)``."""
+    v = GimbalVectorEnv(num_envs=4, autoreset_mode=mode, episode_steps=3, randomization="wide")
+    _, info = v.reset(seed=1)
+    assert sorted(info) == ["_episode_key", "episode_key"]
+    assert info["episode_key"].dtype == np.uint64 and info["episode_key"].shape == (4, 2)
+    assert [tuple(k) for k in info["episode_key"]] == [(1 + i, 0) for i in range(4)]
+    assert_numeric(info, mode)
+    for _ in range(8):
+        if mode == AutoresetMode.DISABLED and v._batch.truncated.any():
+            _, info = v.reset(options={"reset_mask": v._batch.truncated.copy()})
+            assert_numeric(info, mode)
+        _, _, _, _, info = v.step(np.zeros((4, 2), np.float32))
+        assert_numeric(info, mode)
+    single = gg.envs.CompensationEnv(episode_steps=3, randomization="wide")
+    _, i1 = single.reset(seed=2)
+    assert sorted(i1) == ["episode_key"] and i1["episode_key"].dtype == np.uint64
+    full = single.reset_info()
+    assert sorted(full) == ["episode_key", "plant", "reference"] and full["plant"] == single.plant
+    assert v.call("plant")[1] == v.plant(1) == v.reset_info(1)["plant"]
+    assert sorted(v.reset_info(1, info_plant=False)) == ["episode_key"]
+    _, i2 = gg.envs.CompensationEnv(episode_steps=3, randomization="wide", info_plant=True).reset(seed=2)
+    assert i2["plant"] == full["plant"] and i2["reference"] == full["reference"]
+    with pytest.raises(TypeError, match="info_plant"):
+        GimbalVectorEnv(num_envs=1, info_plant="yes")
 
 
 def test_max_episode_steps_is_a_time_limit_in_the_vector_env():
@@ -226,12 +275,12 @@ def test_next_step_ignores_the_action_on_the_reset_step():
         v2.step(np.zeros((2, 2), np.float32))
     o2, r2, _, t2, i2 = v2.step(-np.ones((2, 2), np.float32))
     np.testing.assert_array_equal(o1, o2)
-    assert (r1 == 0).all() and not t1.any() and "u_d" not in i1 and i1["_plant"].all()  # reset infos only
+    assert (r1 == 0).all() and not t1.any() and "u_d" not in i1 and i1["_episode_key"].all()  # reset infos only
 
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_reward_terms_sum_and_observations_in_bounds(env_id):
-    env = gym.make(env_id, randomization="wide", episode_steps=300)
+    env = gym.make(env_id, randomization="wide", episode_steps=300, info_plant=True)
     obs, info = env.reset(seed=2)
     assert "plant" in info and "reference" in info
     rng = np.random.default_rng(1)

@@ -37,26 +37,38 @@ def test_vec_env_adapter_semantics():
     np.testing.assert_array_equal(infos[1]["terminal_observation"], o)
     o_next, _ = single.reset()
     np.testing.assert_array_equal(obs[1], o_next)
-    assert len(venv.get_attr("plant")) == 3 and venv.env_is_wrapped(object) == [False] * 3
+    assert len(venv.get_attr("plant")) == 3
+    from stable_baselines3.common.monitor import Monitor
+
+    assert venv.env_is_wrapped(Monitor) == [True] * 3  # episode statistics, as SB3's make_vec_env
+    assert make_vec_env("gimbal_gym/Compensation-v0", n_envs=1, monitor=False).env_is_wrapped(Monitor) == [False]
+    assert all(info["episode"]["l"] == 4 for info in infos)
     assert venv.seed(9) == [9, 10, 11]
     venv.close()
 
 
-def test_vec_env_adapter_matches_dummy_vec_env():
-    """Infos, reset infos and per-env methods as SB3's DummyVecEnv over the single envs."""
+@pytest.mark.parametrize("info_plant", [False, True])
+def test_vec_env_adapter_matches_dummy_vec_env(info_plant):
+    """Infos (with Monitor's episode statistics), reset infos and per-env methods as SB3's
+    DummyVecEnv over the Monitor-wrapped single envs (what SB3's make_vec_env builds)."""
     import gymnasium as gym
+    from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    env_id, n, kw = "gimbal_gym/Tracking-v0", 3, dict(episode_steps=3, randomization="wide")
+    env_id, n, kw = "gimbal_gym/Tracking-v0", 3, dict(episode_steps=3, randomization="wide", info_plant=info_plant)
     native = make_vec_env(env_id, n_envs=n, seed=2, **kw)
-    dummy = DummyVecEnv([lambda: gym.make(env_id, **kw) for _ in range(n)])
+    dummy = DummyVecEnv([lambda: Monitor(gym.make(env_id, **kw)) for _ in range(n)])
     dummy.seed(2)
     np.testing.assert_array_equal(native.reset(), dummy.reset())
+    assert native.env_is_wrapped(Monitor) == dummy.env_is_wrapped(Monitor) == [True] * n
 
     def same_info(a, b):
         assert sorted(a) == sorted(b)
         for k in a:
-            if isinstance(a[k], np.ndarray):
+            if k == "episode":  # Monitor's: the same return and length; "t" is wall-clock time
+                assert sorted(a[k]) == sorted(b[k]) == ["l", "r", "t"]
+                assert a[k]["r"] == b[k]["r"] and a[k]["l"] == b[k]["l"] and type(a[k]["l"]) is type(b[k]["l"])
+            elif isinstance(a[k], np.ndarray):
                 np.testing.assert_array_equal(a[k], b[k])
             else:
                 assert a[k] == b[k] and type(a[k]) is type(b[k]), k
@@ -78,6 +90,7 @@ def test_vec_env_adapter_matches_dummy_vec_env():
     before = native.get_attr("plant")
     ((obs0, info0),) = native.env_method("reset", indices=[0], seed=123)
     o_single, i_single = gym.make(env_id, **kw).reset(seed=123)
+    assert ("plant" in info0) == info_plant
     np.testing.assert_array_equal(obs0, o_single)
     same_info(info0, i_single)
     after = native.get_attr("plant")
@@ -93,7 +106,14 @@ def test_short_ppo_run_trains_saves_reloads_and_evaluates(tmp_path, monkeypatch)
     monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "log"))  # SB3's default logger dir, not /tmp
     venv = make_vec_env("gimbal_gym/Compensation-v0", n_envs=8, seed=0, episode_steps=200)
     model = sb3.PPO("MlpPolicy", venv, n_steps=128, batch_size=256, n_epochs=2, seed=0, device="cpu", verbose=0)
+    from stable_baselines3.common.logger import configure
+
+    model.set_logger(configure(str(tmp_path / "log"), ["csv"]))
     model.learn(total_timesteps=3072)
+    # the episode statistics reach SB3 without a VecMonitor: ep_rew_mean is logged
+    assert len(model.ep_info_buffer) >= 8 and all(e["l"] == 200 for e in model.ep_info_buffer)
+    header = (tmp_path / "log" / "progress.csv").read_text().splitlines()[0].split(",")
+    assert "rollout/ep_rew_mean" in header and "rollout/ep_len_mean" in header
     path = tmp_path / "ppo.zip"
     model.save(path)
     loaded = sb3.PPO.load(path, device="cpu")

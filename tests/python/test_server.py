@@ -126,7 +126,8 @@ def test_remote_vector_env_is_bitwise_the_in_process_one(server, mode):
     for seed in (3, None, [5, None, 7, None]):
         (o1, i1), (o2, i2) = far.reset(seed=seed), near.reset(seed=seed)
         np.testing.assert_array_equal(o1, o2)
-        assert [i1["episode_key"][j] for j in range(n)] == [i2["episode_key"][j] for j in range(n)]
+        assert_infos_equal(i1, i2)  # numeric by default on both sides: episode_key, uint64
+        assert set(i1) == set(i2) == {"episode_key", "_episode_key"}
         for _ in range(30):
             a = rng.uniform(-1.2, 1.2, (n, 2))
             if mode == "disabled" and near.unwrapped._batch.truncated.any():
@@ -147,7 +148,11 @@ def test_gymnasium_make_vec_with_address_is_remote(server):
     assert isinstance(venv.unwrapped, remote.RemoteVectorEnv) and server.world_count() == 1
     obs, _ = venv.reset(seed=0)
     assert obs.shape == (2, venv.single_observation_space.shape[0])
+    assert len(venv.unwrapped) == 2 and venv.unwrapped.autoreset_mode == gym.vector.AutoresetMode.NEXT_STEP
     venv.close()
+    assert server.world_count() == 0
+    with pytest.raises(ValueError, match="info_plant"):  # the plant dicts stay on the server
+        remote.make_vec(server.address, ENV, 1, info_plant=True)
     assert server.world_count() == 0
     # without address: the native vector env, as before
     assert isinstance(gym.make_vec(ENV, num_envs=2, vectorization_mode="vector_entry_point"), CompensationVectorEnv)

@@ -1,0 +1,154 @@
+"""What the RL clients rely on (issue 15): TorchRL's kwarg retry and ``autoreset_mode``,
+tianshou's ``len()``, DLPack-ready numeric infos (gymnasium's ``NumpyToTorch``), specs with a
+``RandomizationSpec`` through ``EnvSpec.to_json``, and ``Plant`` / ``Controller`` pickling.
+TorchRL and tianshou are not in the test set-up: these tests check the behaviours they use."""
+
+import copy
+import json
+import pickle
+
+import gimbal_gym as gg
+import gymnasium as gym
+import numpy as np
+import pytest
+from gimbal_gym.vector import GimbalVectorEnv
+from gymnasium.envs.registration import EnvSpec
+from gymnasium.vector import AutoresetMode
+
+ENV = "gimbal_gym/Compensation-v0"
+
+
+def test_unknown_kwargs_have_pythons_wording_which_torchrl_retries_on():
+    # TorchRL's GymEnv passes frameskip=... and retries without it only on this exact text
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'"):
+        gym.make(ENV, frameskip=1)
+    with pytest.raises(TypeError, match=r"CompensationVectorEnv\(\) got an unexpected keyword argument 'frameskip'"):
+        gym.make_vec(ENV, 2, vectorization_mode="vector_entry_point", frameskip=1)
+    with pytest.raises(TypeError, match=r"CompensationEnv\(\) got an unexpected keyword argument 'a' \(and 'b'\)"):
+        gg.envs.CompensationEnv(b=1, a=2)
+    with pytest.raises(TypeError, match="accepted: .*episode_steps"):
+        gg.envs.TrackingEnv(episode_step=3)
+
+
+@pytest.mark.parametrize("mode", list(AutoresetMode))
+def test_vector_env_has_autoreset_mode_and_len(mode):
+    v = gym.make_vec(ENV, 3, vectorization_mode="vector_entry_point", autoreset_mode=mode)
+    assert v.autoreset_mode == mode == v.metadata["autoreset_mode"]  # TorchRL's GymWrapper
+    assert len(v) == 3 == v.num_envs  # tianshou
+
+
+def _dlpack_ready(info, path="info"):
+    for k, x in info.items():
+        if isinstance(x, dict):
+            _dlpack_ready(x, f"{path}.{k}")
+        else:
+            assert isinstance(x, np.ndarray) and x.dtype.kind in "biuf", f"{path}.{k}"
+            x.__dlpack__()  # numpy exports it (an object array raises BufferError here)
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED])
+def test_vector_infos_export_through_dlpack(mode):
+    """What gymnasium's NumpyToTorch does to every info value (from_dlpack): each is a numeric
+    array or a bool mask, at reset and at autoreset steps."""
+    v = GimbalVectorEnv(num_envs=4, autoreset_mode=mode, episode_steps=2)
+    _, info = v.reset(seed=0)
+    _dlpack_ready(info)
+    for _ in range(6):
+        if mode == AutoresetMode.DISABLED and v._batch.truncated.any():
+            _, info = v.reset(options={"reset_mask": v._batch.truncated.copy()})
+            _dlpack_ready(info)
+        *_, info = v.step(np.zeros((4, 2), np.float32))
+        _dlpack_ready(info)
+
+
+def test_numpy_to_torch_wrapper():
+    torch = pytest.importorskip("torch")
+    from gymnasium.wrappers.vector import NumpyToTorch
+
+    v = NumpyToTorch(GimbalVectorEnv(num_envs=3, episode_steps=2))
+    obs, info = v.reset(seed=0)
+    assert isinstance(obs, torch.Tensor) and isinstance(info["episode_key"], torch.Tensor)
+    for _ in range(4):
+        obs, rew, term, trunc, info = v.step(torch.zeros((3, 2)))
+    assert all(isinstance(x, torch.Tensor) for x in info.values())
+
+
+def test_a_spec_with_a_randomization_spec_round_trips_through_to_json():
+    spec = gg.RandomizationSpec.preset("wide")
+    env = gym.make(ENV, randomization=spec, episode_steps=20)
+    text = env.spec.to_json()
+    again = gym.make(EnvSpec.from_json(text))
+    assert gg.RandomizationSpec.from_json(json.dumps(again.spec.kwargs["randomization"])) == spec
+    o1, _ = env.reset(seed=3)
+    o2, _ = again.reset(seed=3)
+    np.testing.assert_array_equal(o1, o2)
+    for _ in range(5):
+        a = np.full(2, 0.3, np.float32)
+        np.testing.assert_array_equal(env.step(a)[0], again.step(a)[0])
+    v = gym.make_vec(ENV, 2, vectorization_mode="vector_entry_point", randomization=spec)
+    assert json.loads(v.spec.to_json())["kwargs"]["randomization"] == json.loads(spec.to_json())
+
+
+def _same(a, b):
+    if isinstance(a, dict):
+        assert sorted(a) == sorted(b)
+        for k in a:
+            _same(a[k], b[k])
+    elif isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+    else:
+        assert a == b or (a is None and b is None)
+
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_plant_pickled_mid_episode_resumes_bitwise(how):
+    plant = gg.Plant(spec="wide", seed=4, env_index=2)
+    plant.reset([0.1, 0.0, -0.05, 0.0])
+    plant.run(np.column_stack([0.2 * np.sin(np.arange(300) * 0.05), np.full(300, 0.05)]))
+    plant.reset(episode=3)  # re-sampled: the copy is the episode-3 plant
+    for k in range(40):
+        plant.step([0.1 * np.cos(k), -0.02])
+    twin = pickle.loads(pickle.dumps(plant)) if how == "pickle" else copy.deepcopy(plant)
+    assert twin.episode == 3 and twin.config == plant.config
+    _same(twin.signals, plant.signals)
+    cmds = np.column_stack([np.linspace(-0.3, 0.3, 200), np.full(200, -0.1)])
+    _same(twin.run(cmds), plant.run(cmds))
+    _same(twin.step([0.05, 0.05]), plant.step([0.05, 0.05]))
+    fixed = gg.Plant(plant=plant.config, seed=9)
+    fixed.reset()
+    fixed.step([0.1, 0.1])
+    twin = pickle.loads(pickle.dumps(fixed))
+    _same(twin.step([0.2, 0.0]), fixed.step([0.2, 0.0]))
+
+
+def _measured(sig):
+    return {k: sig["measured"][k] for k in ("angles", "rates", "acc")}
+
+
+@pytest.mark.parametrize("make", [gg.controllers.PID, gg.controllers.ADRC, gg.controllers.InverseModel])
+def test_a_controller_pickled_mid_run_resumes_bitwise(make):
+    ref = {
+        "azimuth": {"kind": "sine", "amplitude": 0.1, "freq_hz": 1.0},
+        "elevation": {"kind": "cosine", "amplitude": 0.05, "freq_hz": 0.5},
+    }
+    ctrl = make()
+    gg.controllers.run(ctrl, ref, 0.05, spec="wide", seed=1)  # its state: this run ...
+    plant = gg.Plant(spec="wide", seed=2)
+    sig = plant.reset()
+    r = np.array([[0.05, 0.0, 0.0], [0.02, 0.0, 0.0]])
+    for k in range(30):  # ... then 30 steps
+        u = ctrl.step(r, _measured(sig), t=k * 1e-3)
+        sig = plant.step(u)
+    twin = pickle.loads(pickle.dumps(ctrl))
+    assert type(twin) is type(ctrl) and twin.config == ctrl.config
+    p2 = pickle.loads(pickle.dumps(plant))
+    s1 = s2 = sig
+    for k in range(30, 80):
+        u1 = ctrl.step(r, _measured(s1), t=k * 1e-3)
+        u2 = twin.step(r, _measured(s2), t=k * 1e-3)
+        assert u1.tobytes() == u2.tobytes()
+        s1, s2 = plant.step(u1), p2.step(u2)
+    ctrl.reset()
+    assert pickle.loads(pickle.dumps(ctrl)).step(r, _measured(s1)).tobytes() == ctrl.step(r, _measured(s1)).tobytes()
+    base = gg._core.Controller("pid")
+    assert type(pickle.loads(pickle.dumps(base))) is gg._core.Controller
