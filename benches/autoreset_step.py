@@ -50,9 +50,11 @@ def main() -> None:
         for info_plant in (False, True):
             try:
                 plain, reset, rate = measure(args.envs, args.episodes, mode, args.threads, info_plant=info_plant)
-            except TypeError:  # a build before the flag (whose infos always carry the plant dicts)
+            except TypeError:  # a tree before the flag (its infos always carry the plant dicts)
+                if info_plant:
+                    continue
                 plain, reset, rate = measure(args.envs, args.episodes, mode, args.threads)
-                info_plant = "(none: plant dicts)"  # type: ignore[assignment]
+                info_plant = "(no flag: plant dicts)"  # type: ignore[assignment]
             print(
                 f"| {mode} | {info_plant} | {plain * 1e3:.3f} | {reset * 1e3:.3f} | {reset / plain:.1f}x | {rate:,.0f} |"
             )
