@@ -301,7 +301,8 @@ def train(
     plants = _plants_name(randomization, env_kwargs.get("randomization"))
     os.makedirs(out, exist_ok=True)
     venv: Any = VecMonitor(
-        gg.sb3.make_vec_env(env_id, n_envs=n_envs, seed=seed, **env_kwargs), filename=os.path.join(out, "monitor.csv")
+        gg.sb3.make_vec_env(env_id, n_envs=n_envs, seed=seed, monitor=False, **env_kwargs),
+        filename=os.path.join(out, "monitor.csv"),
     )
     if e0 is not None:
         venv = LogTrackingReward(venv, float(e0), float(env_kwargs.get("reward", {}).get("tracking", 1.0)))
