@@ -185,8 +185,9 @@ fn the_default_dataset_is_bitwise_what_it_was() {
 
 #[test]
 fn the_default_lm_recipe_is_bitwise_what_it_was() {
-    // the CLI's default data set (measured residual, every 10th step), its first 128 rows: two
-    // chunks of the parallel normal-equation sum, so the result does not depend on the threads
+    // the CLI's default data set (measured residual, every 10th step), its first 128 rows: one
+    // block of the blocked normal-equation sum (two chunks of the old one), so neither result
+    // depends on the threads
     let d = generate(&DatasetConfig {
         residual: gimbal_gym::learn::dataset::ResidualKind::Measured,
         decimate: 10,
@@ -199,27 +200,43 @@ fn the_default_lm_recipe_is_bitwise_what_it_was() {
         n_in: 6,
         n_out: 2,
     };
+    let opts = LmOptions {
+        max_iter: 5,
+        ..LmOptions::default()
+    };
+    let fnv_json = |m: &Mlp| {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in m.to_json().bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+        h
+    };
     let mut m = Mlp::new(&[6, 8, 2], 0).unwrap();
-    let rep = train_lm(
-        &mut m,
-        &small,
-        &LmOptions {
-            max_iter: 5,
-            ..LmOptions::default()
-        },
-        quiet,
-    )
-    .unwrap();
+    let rep = train_lm(&mut m, &small, &opts, quiet).unwrap();
     assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (5, STOP_MAX_ITER));
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in m.to_json().bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
+    // the blocked sums' value (the same in tests/python/test_train_compensator.py)
+    assert_eq!(fnv_json(&m), 0xf704_beaa_41ea_2dc6, "the default LM recipe changed");
+    // the old accumulation still gives main's value, and the two agree within the tolerances of
+    // lm_blocked_sums_agree_with_the_old_accumulation
+    let mut old = Mlp::new(&[6, 8, 2], 0).unwrap();
+    let rep_old = gimbal_gym::learn::lm::train_lm_reference(&mut old, &small, &opts, quiet).unwrap();
     assert_eq!(
-        h, 0x6d8a_edca_4c06_6852,
-        "the default LM recipe changed (value computed with main's code)"
+        fnv_json(&old),
+        0x6d8a_edca_4c06_6852,
+        "the old LM accumulation changed (value computed with main's code)"
     );
+    // (128 rows hold no validation block: the validation losses are NaN in both)
+    for (a, b) in rep.history.iter().zip(&rep_old.history) {
+        assert_eq!(a.mu, b.mu);
+        assert!(rel_gap(a.train_loss, b.train_loss) < 1e-9, "{a:?} vs {b:?}");
+    }
+    let gap = m
+        .params()
+        .iter()
+        .zip(old.params())
+        .fold(0.0f64, |g, (a, b)| g.max((a - b).abs()));
+    assert!(gap < 1e-9, "weights differ by {gap}");
 }
 
 #[test]
@@ -494,4 +511,96 @@ fn pid_mlp_config_without_nn_input_still_loads() {
         serde_json::from_str::<PidMlpConfig>(&format!("{{\"mlp\": {}, \"nn_input\": \"torque\"}}", mlp.to_json()))
             .is_err()
     );
+}
+
+/// Six inputs, two smooth targets: the paper network's shape on data it can fit.
+fn six_by_two_data(n: usize) -> Dataset {
+    let mut d = Dataset {
+        n_in: 6,
+        n_out: 2,
+        ..Dataset::default()
+    };
+    for k in 0..n {
+        let u: Vec<f64> = (0..6)
+            .map(|c| -1.0 + 2.0 * ((k * [37, 91, 53, 71, 29, 113][c] + 7 * c) % n) as f64 / n as f64)
+            .collect();
+        d.x.extend_from_slice(&u);
+        d.y.push((2.0 * u[0]).sin() * u[1] + 0.5 * u[2] * u[3] - 0.3 * u[4]);
+        d.y.push((u[5] + u[0]).cos() * 0.7 + 0.2 * u[1] * u[1]);
+    }
+    d
+}
+
+fn rel_gap(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+#[test]
+fn lm_blocked_sums_agree_with_the_old_accumulation() {
+    // The paper's network (602 parameters) on 1500 samples (1300 train: ten full blocks of
+    // 128 and a partial one, in eleven lanes). Only the summation order of J^T J and J^T e
+    // differs (a relative 1e-16 per entry); through the damped solve that stays far below 1e-9
+    // in the losses over the first 15 steps, every accept/reject decision is the same (equal mu
+    // sequences), and the weights agree to 1e-7 of their scale. (benches/lm.rs shows the
+    // same at the paper's data size, and how far apart the two end after 100 iterations.)
+    let data = six_by_two_data(1500);
+    let opts = LmOptions {
+        max_iter: 15,
+        patience: usize::MAX,
+        ..LmOptions::default()
+    };
+    let mut old = Mlp::new(&[6, 20, 20, 2], 2).unwrap();
+    let ro = gimbal_gym::learn::lm::train_lm_reference(&mut old, &data, &opts, quiet).unwrap();
+    let mut new = Mlp::new(&[6, 20, 20, 2], 2).unwrap();
+    let rn = train_lm(&mut new, &data, &opts, quiet).unwrap();
+    assert_eq!(rn.history.len(), 15);
+    assert_eq!(ro.history.len(), 15);
+    for (a, b) in rn.history.iter().zip(&ro.history) {
+        assert_eq!(a.mu, b.mu, "a different accept/reject decision at {a:?} vs {b:?}");
+        assert!(
+            rel_gap(a.train_loss, b.train_loss) < 1e-9 && rel_gap(a.val_loss, b.val_loss) < 1e-9,
+            "iteration {}: {a:?} vs {b:?}",
+            a.iteration
+        );
+    }
+    assert!(rel_gap(rn.best_val_loss, ro.best_val_loss) < 1e-9);
+    let scale = old.params().iter().fold(0.0f64, |m, w| m.max(w.abs()));
+    let gap = old
+        .params()
+        .iter()
+        .zip(new.params())
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(gap < 1e-7 * scale, "weights differ by {gap} (scale {scale})");
+}
+
+#[test]
+fn lm_is_bitwise_independent_of_the_thread_count() {
+    // 2600 samples (2250 train: 18 blocks, 16 lanes, the last block partial): the blocked sum is
+    // cut by the data alone and added in a fixed order, so any pool gives the same bits
+    let data = six_by_two_data(2600);
+    let opts = LmOptions {
+        max_iter: 4,
+        ..LmOptions::default()
+    };
+    let train_in = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut m = Mlp::new(&[6, 12, 2], 5).unwrap();
+            let rep = train_lm(&mut m, &data, &opts, quiet).unwrap();
+            (m.params().iter().map(|w| w.to_bits()).collect::<Vec<_>>(), rep)
+        })
+    };
+    let (w1, r1) = train_in(1);
+    assert_eq!(r1.history.len(), 4);
+    for threads in [2, 3, 7] {
+        let (w, r) = train_in(threads);
+        assert_eq!(w, w1, "{threads} threads: other weights");
+        let bits = |r: &gimbal_gym::learn::TrainReport| {
+            r.history
+                .iter()
+                .map(|e| (e.train_loss.to_bits(), e.val_loss.to_bits(), e.mu.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&r), bits(&r1), "{threads} threads: another history");
+    }
 }

@@ -20,9 +20,10 @@ from gimbal_gym import atomic, policies
 # Checksums computed with main's code (commit f5f6b2d) before the regime / input / reference
 # options existed: the default recipe must not move by a bit.
 DEFAULT_DATASET_SHA = "8949cf8584249a17"  # the CLI's default data set (8000 x 6)
-# MLP([6, 8, 2]) after 5 LM iterations on its first 128 rows: FNV-1a of the JSON weights (128
-# samples are two chunks of LM's parallel sum, so the value does not depend on the thread count)
-SMALL_LM_FNV = 0x6D8AEDCA4C066852
+# MLP([6, 8, 2]) after 5 LM iterations on its first 128 rows: FNV-1a of the JSON weights (the
+# blocked normal equations' value, which no thread count changes; main's 0x6D8AEDCA4C066852 came
+# from the old accumulation, which tests/learn.rs still checks and compares within 1e-9)
+SMALL_LM_FNV = 0xF704BEAA41EA2DC6
 
 
 def _sha(*arrays: np.ndarray) -> str:
