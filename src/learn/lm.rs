@@ -20,6 +20,16 @@
 //! consecutive samples is validation (85/15, no test split) and inputs/targets are z-scored, so
 //! the losses and the gradient norm (`2 |J^T e| / N_e`, trainlm's measure, on normalized
 //! targets) are on a different scale than MATLAB's.
+//!
+//! The normal equations are summed without the whole Jacobian (`normal_equations`): blocks of
+//! 128 samples, `J^T J`'s lower triangle in tiles of matrix products (`matrixmultiply`'s kernel
+//! through nalgebra's `gemm`), at most 16 lanes of consecutive blocks on rayon's threads, added
+//! in lane order; the damped system is solved by a blocked Cholesky and the losses are summed
+//! by fixed chunks. The cut depends on the data alone, so a training run gives the same bits for
+//! any number of threads. The old accumulation stays as the hidden [`train_lm_reference`], the
+//! baseline of `benches/lm.rs` (about 6x the instructions per iteration at the paper's size)
+//! and of the tests that pin the agreement (losses within a relative 1e-9, the same damping
+//! sequence: tests/learn.rs).
 
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
