@@ -17,7 +17,7 @@ import atexit
 import json
 import sys
 import weakref
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -65,7 +65,7 @@ def _mode(autoreset_mode: Any) -> AutoresetMode:
 def _setting(name: str, value: Any):
     """An env kwarg as a protocol tensor: scalars and strings as they are, dicts (and specs) as
     JSON text, number lists as arrays."""
-    from dm_env_rpc.v1 import tensor_utils
+    from dm_env_rpc.v1 import tensor_utils  # type: ignore[import-untyped]
 
     if hasattr(value, "to_json") and callable(value.to_json):  # RandomizationSpec
         value = value.to_json()
@@ -103,8 +103,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         timeout: float = 10.0,
         **env_kwargs: Any,
     ):
-        import grpc
-        from dm_env_rpc.v1 import connection, dm_env_rpc_pb2
+        import grpc  # type: ignore[import-untyped]
+        from dm_env_rpc.v1 import connection, dm_env_rpc_pb2  # type: ignore[import-untyped]
 
         self._pb = dm_env_rpc_pb2
         if env_kwargs.get("max_episode_steps") == -1:
@@ -128,12 +128,19 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             raise ConnectionError(f"no gimbal-gym server answered at {address} within {timeout} s") from None
         metadata = [("authorization", f"Bearer {token}")] if token is not None else None
         self._conn = connection.Connection(self._channel, metadata=metadata)
+
         # An env still open when the interpreter exits is closed by atexit, while gRPC's threads
         # still run; closing it later, from a finalizer, would wait forever for the server's
         # answer (the process would never exit). The weak reference keeps the env collectable.
         ref = weakref.ref(self)
-        self._atexit = lambda: (lambda env: env is not None and env.close())(ref())
-        atexit.register(self._atexit)
+
+        def close_at_exit() -> None:
+            env = ref()
+            if env is not None:
+                env.close()
+
+        self._atexit: Callable[[], None] | None = close_at_exit
+        atexit.register(close_at_exit)
         self._world: str | None = None
         settings = {
             "env_id": env_id,
@@ -173,7 +180,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
 
     # ---- protocol --------------------------------------------------------------------------
     def _send(self, request):
-        import grpc
+        import grpc  # type: ignore[import-untyped]
         from dm_env_rpc.v1 import error
 
         if self._conn is None:

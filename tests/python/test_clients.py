@@ -63,6 +63,8 @@ def test_vector_infos_export_through_dlpack(mode):
 
 def test_numpy_to_torch_wrapper():
     torch = pytest.importorskip("torch")
+    # gymnasium's array conversion needs array_api_compat, which no extra installs yet (issue 15)
+    pytest.importorskip("array_api_compat")
     from gymnasium.wrappers.vector import NumpyToTorch
 
     v = NumpyToTorch(GimbalVectorEnv(num_envs=3, episode_steps=2))

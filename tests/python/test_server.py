@@ -357,7 +357,7 @@ def test_a_few_clients_in_parallel(server):
 
 
 def test_serve_cli_prints_the_address_and_stops_on_sigterm_and_sigint():
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([os.path.join(ROOT, "envs"), os.environ.get("PYTHONPATH", "")])}
+    env = dict(os.environ)  # the interpreter's own gimbal_gym (envs/ holds no built extension in a fresh clone)
     for sig in (signal.SIGTERM, signal.SIGINT):
         p = subprocess.Popen(
             [sys.executable, "-m", "gimbal_gym.serve", "--port", "0", "--max-worlds", "2"],

@@ -10,6 +10,7 @@ PID + NN is the regime's PID with the ``main`` network trained for that regime (
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -258,7 +259,7 @@ def fig17b(ctx: Context) -> Outcome:
     for j, regime in enumerate(REGIMES):
         runners = [
             load_runner("pid", regime=regime),
-            ControllerRunner("pid+mlp", lambda regime=regime: pid_nn(ctx, "main", regime)),
+            ControllerRunner("pid+mlp", functools.partial(pid_nn, ctx, "main", regime)),
         ]
         results, traces = bench.run_suite(
             "paper",

@@ -3,6 +3,7 @@ Rust loop and gymnasium's ``SyncVectorEnv``."""
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -53,7 +54,7 @@ def run_throughput(
                     "impl": "native_vector_env",
                     "num_envs": n,
                     "threads": t,
-                    "env_steps_per_s": timed(lambda v=v, a=a: v.step(a), n),
+                    "env_steps_per_s": timed(functools.partial(v.step, a), n),
                 }
             )
             steps = max(3, int(200_000 / n))
@@ -71,7 +72,7 @@ def run_throughput(
                     "impl": "gymnasium_sync_vector_env",
                     "num_envs": n,
                     "threads": 1,
-                    "env_steps_per_s": timed(lambda sv=sv, sa=sa: sv.step(sa), n),
+                    "env_steps_per_s": timed(functools.partial(sv.step, sa), n),
                 }
             )
             sv.close()
