@@ -47,6 +47,7 @@ __all__ = [
     "MAX_ENVS",
     "MAX_THREADS",
     "PRESETS",
+    "TASK_KEYS",
     "REGIMES",
     "NN_INPUTS",
     "PLANT_KEYS",
@@ -261,6 +262,7 @@ OBS_BOUND: float
 MAX_ENVS: int
 MAX_THREADS: int
 PRESETS: tuple[str, ...]
+TASK_KEYS: tuple[str, ...]
 REGIMES: tuple[str, ...]
 NN_INPUTS: tuple[str, ...]
 PLANT_KEYS: tuple[str, ...]

@@ -7,19 +7,8 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
-from ._core import RandomizationSpec
+from ._core import TASK_KEYS, RandomizationSpec
 
-TASK_KEYS = (
-    "episode_steps",
-    "max_episode_steps",
-    "reference",
-    "reward",
-    "privileged",
-    "action_scale",
-    "regime",
-    "controller",
-    "stabilization_base",
-)
 # the arguments the env classes take themselves (not part of the task configuration)
 ENV_KEYS = ("render_mode", "info_plant")
 

@@ -38,6 +38,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_ENVS", MAX_ENVS)?;
     m.add("MAX_THREADS", MAX_THREADS)?;
     m.add("PRESETS", PyTuple::new(py, crate::randomize::PRESETS)?)?;
+    m.add("TASK_KEYS", PyTuple::new(py, crate::task::config::TASK_KEYS)?)?;
     m.add("REGIMES", PyTuple::new(py, Regime::ALL.map(Regime::name))?)?;
     m.add("NN_INPUTS", PyTuple::new(py, NnInput::ALL.map(NnInput::name))?)?;
     m.add("PLANT_KEYS", PyTuple::new(py, crate::plant::PLANT_KEYS)?)?;

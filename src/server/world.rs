@@ -10,6 +10,7 @@ use super::error::{RpcError, RpcResult};
 use super::proto::{ActionObservationSpecs, DataType, EnvironmentStateType, Tensor, TensorSpec};
 use super::tensor;
 use crate::batch::{AutoReset, Batch, Outputs};
+use crate::task::config::TASK_KEYS;
 use crate::task::{TaskConfig, N_TERMS};
 
 /// The environment ids a world can run, and their tasks.
@@ -20,20 +21,10 @@ pub const ENV_IDS: [(&str, &str); 3] = [
 ];
 
 /// The env kwargs a `CreateWorld` accepts besides `env_id`, `num_envs`, `seed` and
-/// `autoreset_mode` (those of `gimbal_gym.make`, envs/gimbal_gym/_task.py).
-pub const KWARGS: [&str; 11] = [
-    "randomization",
-    "config",
-    "episode_steps",
-    "max_episode_steps",
-    "reference",
-    "reward",
-    "privileged",
-    "action_scale",
-    "regime",
-    "controller",
-    "stabilization_base",
-];
+/// `autoreset_mode`: those of `gimbal_gym.make`, `randomization`, `config` and [`TASK_KEYS`].
+fn is_env_kwarg(k: &str) -> bool {
+    k == "randomization" || k == "config" || TASK_KEYS.contains(&k)
+}
 
 /// The settings of `Reset` and `ResetWorld`.
 pub const RESET_SETTINGS: [&str; 4] = ["seed", "seeds", "seeds_mask", "reset_mask"];
@@ -99,12 +90,11 @@ impl WorldSettings {
         let mut keys: Vec<&String> = settings.keys().collect();
         keys.sort();
         for k in &keys {
-            let known =
-                ["env_id", "num_envs", "seed", "autoreset_mode"].contains(&k.as_str()) || KWARGS.contains(&k.as_str());
+            let known = ["env_id", "num_envs", "seed", "autoreset_mode"].contains(&k.as_str()) || is_env_kwarg(k);
             if !known {
                 return Err(RpcError::invalid(format!(
-                    "unknown setting `{k}`; accepted: env_id, num_envs, seed, autoreset_mode, {}",
-                    KWARGS.join(", ")
+                    "unknown setting `{k}`; accepted: env_id, num_envs, seed, autoreset_mode, randomization, config, {}",
+                    TASK_KEYS.join(", ")
                 )));
             }
         }
@@ -149,7 +139,7 @@ impl WorldSettings {
                 _ => return Err(RpcError::invalid("`config`: expected a JSON object (as a STRING)")),
             }
         }
-        for k in KWARGS.iter().filter(|k| **k != "config" && **k != "randomization") {
+        for k in TASK_KEYS.iter() {
             if let Some(t) = settings.get(*k) {
                 let v = tensor::to_json(t, k, true)?;
                 if *k == "max_episode_steps" && v.as_i64() == Some(-1) {

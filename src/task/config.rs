@@ -86,6 +86,21 @@ impl Default for StabilizationBase {
     }
 }
 
+/// The [`TaskConfig`] fields an environment takes as keyword arguments: all but `task` (the env
+/// id says it) and `randomization` (which also takes a preset name or a spec object). The
+/// Python envs and the server both accept exactly these.
+pub const TASK_KEYS: [&str; 9] = [
+    "episode_steps",
+    "max_episode_steps",
+    "reference",
+    "reward",
+    "privileged",
+    "action_scale",
+    "regime",
+    "controller",
+    "stabilization_base",
+];
+
 /// A task's configuration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -239,5 +254,25 @@ impl TaskConfig {
     /// Episode duration, s.
     pub fn duration(&self) -> f64 {
         self.episode_steps as f64 * self.randomization.nominal.options.control_dt
+    }
+}
+
+#[cfg(test)]
+mod task_keys_tests {
+    use super::{TaskConfig, TASK_KEYS};
+
+    #[test]
+    fn task_keys_are_the_config_fields_but_task_and_randomization() {
+        let v = crate::config::to_value(&TaskConfig::default());
+        let mut fields: Vec<&str> = v
+            .as_object()
+            .into_iter()
+            .flat_map(|m| m.keys().map(String::as_str))
+            .collect();
+        fields.retain(|k| *k != "task" && *k != "randomization");
+        let mut keys = TASK_KEYS.to_vec();
+        fields.sort_unstable();
+        keys.sort_unstable();
+        assert_eq!(fields, keys);
     }
 }
