@@ -43,6 +43,7 @@ from typing import Any
 
 import gimbal_gym as gg
 from gimbal_gym import _args
+from gimbal_gym.bench.cli import add_parallel_options
 
 PROG = "gimbal-gym reproduce"
 
@@ -105,19 +106,31 @@ def run(
     progress: bool = True,
     command: str = PROG,
     only: Sequence[str] | None = None,
+    workers: int = 1,
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
-    """Run the items (all, or ``only`` those ids, for tests) and publish the report into ``out``;
-    returns the reproduce.json document. Raises ``UsageError`` for bad arguments and lets an
-    experiment's exception through (after removing the staging directory: nothing is published)."""
+    """Run the items (all, or ``only`` those ids) and publish the report into ``out``; returns
+    the reproduce.json document. ``workers`` > 1 or ``ray_address`` first trains the networks the
+    items need in parallel (:func:`gimbal_agents.experiments.training.pretrain`: Ray when
+    installed, else local processes), then runs the items; the document is the serial run's apart
+    from its timings. Raises ``UsageError`` for bad arguments and lets an experiment's exception
+    through (after removing the staging directory: nothing is published)."""
+    from gimbal_gym.bench import parallel
+
     from gimbal_agents.experiments import ITEMS, Context
     from gimbal_agents.experiments.context import Progress
     from gimbal_agents.experiments.report import publish
+    from gimbal_agents.experiments.training import TRAIN_STEPS, pretrain
 
     if not (0 <= seed < 2**63):
         raise UsageError(f"--seed must be in [0, 2^63), got {seed}")
     items = [i for i in ITEMS if only is None or i.id in only]
     if only is not None and len(items) != len(set(only)):
         raise UsageError(f"unknown item(s): {', '.join(sorted(set(only) - {i.id for i in ITEMS}))}")
+    try:
+        kind = parallel.backend(workers, ray_address)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     spec, described = load_plant(plant)
     try:
         spec.sample(seed)
@@ -127,13 +140,21 @@ def run(
     staging = check_out(out)
     published = False
     t_start = time.perf_counter()
-    bar = Progress(sum(i.steps for i in items), progress)
+    networks = [] if kind == "serial" else list(dict.fromkeys(k for i in items for k in i.trainings))
+    bar = Progress(sum(i.steps for i in items) + TRAIN_STEPS * len(networks), progress)
     ctx = Context(spec=spec, seed=seed, quick=quick, staging=staging, plant_description=described, progress=bar)
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         entries, walls = [], {}
+        if networks:
+            bar.item("trainings", TRAIN_STEPS * len(networks))
+            try:
+                pretrain(ctx, networks, workers, ray_address)
+            except Exception as e:  # noqa: BLE001 - reported as one line, naming the step
+                raise ItemFailed(f"training the networks: {type(e).__name__}: {e}") from e
+            bar.end_item()
         for item in items:
             bar.item(item.id, item.steps)
             t0 = time.perf_counter()
@@ -211,10 +232,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--seed", type=_args.seed, default=0, help="seed of the plant sample and the sensor noise (default 0)"
     )
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument(
+        "--only",
+        default=None,
+        metavar="IDS",
+        help="comma-separated item ids to run, e.g. fig16,table2 (default: every item)",
+    )
+    add_parallel_options(ap, "the network trainings the items need")
     args = ap.parse_args(argv)
+    only = None if args.only is None else [i.strip() for i in args.only.split(",") if i.strip()]
+    if only is not None and not only:
+        ap.error(f"--only names no item: {args.only!r}")
     command = " ".join([PROG, *(sys.argv[1:] if argv is None else argv)])
     try:
-        doc = run(args.out, args.quick, args.plant, args.seed, not args.no_progress, command)
+        doc = run(
+            args.out,
+            args.quick,
+            args.plant,
+            args.seed,
+            not args.no_progress,
+            command,
+            only,
+            args.workers,
+            args.ray_address,
+        )
     except UsageError as e:
         print(f"{PROG}: error: {_one_line(e)}", file=sys.stderr)
         return 2

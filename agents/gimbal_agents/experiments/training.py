@@ -28,6 +28,8 @@ a machine far slower than ours; a training it stops says so in its ``stop_reason
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -154,15 +156,45 @@ def train(ctx: Context, recipe: Recipe, regime: str) -> Trained:
 
 
 def trained(ctx: Context, recipe: str, regime: str) -> Trained:
-    """The network of ``recipe`` for ``regime``, trained on first use (``TRAIN_STEPS`` progress steps)."""
+    """The network of ``recipe`` for ``regime``, trained on first use (``TRAIN_STEPS`` progress
+    steps) unless :func:`pretrain` has put it in the run's cache. Its report joins the run's
+    ``"trainings"`` on first use, so that their order is the order the items need them in, however
+    they were trained."""
 
     def make() -> Trained:
         out = train(ctx, RECIPES[recipe], regime)
         ctx.step(TRAIN_STEPS)
-        ctx.cache.setdefault("trainings", {})[f"{recipe}:{regime}"] = out.report
         return out
 
-    return ctx.shared(f"nn:{recipe}:{regime}", make)
+    net: Trained = ctx.shared(f"nn:{recipe}:{regime}", make)
+    ctx.cache.setdefault("trainings", {}).setdefault(f"{recipe}:{regime}", net.report)
+    return net
+
+
+def _train_alone(spec_json: str, seed: int, quick: bool, key: str) -> tuple[str, str, dict[str, Any]]:
+    """Train the network ``key`` (``"recipe:regime"``) in a worker: the network as JSON, its input
+    mode and its training's report (everything by value)."""
+    recipe, _, regime = key.partition(":")
+    ctx = Context(
+        spec=gg.RandomizationSpec.from_json(spec_json), seed=seed, quick=quick, staging="", plant_description={}
+    )
+    net = train(ctx, RECIPES[recipe], regime)
+    return net.mlp.to_json(), net.nn_input, net.report
+
+
+def pretrain(ctx: Context, keys: Sequence[str], workers: int, ray_address: str | None = None) -> None:
+    """Train the networks ``keys`` (``"recipe:regime"``, those not cached yet) in parallel
+    (:func:`gimbal_gym.bench.parallel.map_ordered`) and put them in the run's cache, where
+    :func:`trained` finds them; ``TRAIN_STEPS`` progress steps each. Each training depends only
+    on the run's spec, seed and ``quick``, so the networks are the ones a serial run trains."""
+    from gimbal_gym.bench import parallel
+
+    todo = [k for k in dict.fromkeys(keys) if f"nn:{k}" not in ctx.cache]
+    fn = functools.partial(_train_alone, ctx.spec.to_json(), ctx.seed, ctx.quick)
+    for key, (mlp, nn_input, report) in zip(
+        todo, parallel.map_ordered(fn, todo, workers, ray_address, ctx.step), strict=True
+    ):
+        ctx.cache[f"nn:{key}"] = Trained(gg.nn.MLP.from_json(mlp), nn_input, report)
 
 
 def pid_nn(ctx: Context, recipe: str, regime: str) -> gg.controllers.Controller:

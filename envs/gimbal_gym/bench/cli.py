@@ -16,8 +16,25 @@ from gimbal_gym import _args, atomic
 from gimbal_gym._args import HelpFormatter, positive_float
 from gimbal_gym.policies import runner_name
 
-from . import report, robustness, throughput
+from . import parallel, report, robustness, throughput
 from .paper import CASE_ORDER, run_suite
+
+WORKERS_HELP = (
+    "run {what} in N parallel workers: a local Ray with N CPUs when Ray is installed, "
+    "local processes otherwise; the results are the serial run's (default: %(default)s, serial)"
+)
+RAY_ADDRESS_HELP = (
+    "run the workers on the Ray cluster at ADDRESS (ray.init(address=...); every node needs the same "
+    "gimbal-gym installed); needs Ray (default: a local Ray or local processes, as --workers says)"
+)
+
+
+def add_parallel_options(p: argparse.ArgumentParser, what: str = "the independent runs") -> None:
+    """``--workers N`` and ``--ray-address ADDRESS`` (:mod:`gimbal_gym.bench.parallel`), which
+    parallelize ``what``."""
+    p.add_argument("--workers", type=_args.positive_int, default=1, metavar="N", help=WORKERS_HELP.format(what=what))
+    p.add_argument("--ray-address", default=None, metavar="ADDRESS", help=RAY_ADDRESS_HELP)
+
 
 CONTROLLER_HELP = "comma-separated: pid, adrc, inverse, pid+mlp:PATH (MLP weights), sb3:PATH (SB3 model.zip), py:MODULE:CALLABLE (your policy)"
 OTHER_SUITES = ("robustness", "throughput")
@@ -85,6 +102,7 @@ def _common(p: argparse.ArgumentParser, randomization_help: str, randomization_d
     p.add_argument("--out", required=True, help="the output directory (created if missing; required)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots are written)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on stderr)")
+    add_parallel_options(p)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -210,6 +228,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         unknown = [c for c in dict.fromkeys(cases) if c not in CASE_ORDER]
         if unknown:
             return fail(f"unknown case(s) {', '.join(unknown)}; available: {', '.join(CASE_ORDER)}")
+    try:
+        parallel.backend(args.workers, args.ray_address)
+    except ValueError as e:
+        return fail(str(e))
     controllers = [c for c in args.controllers.split(",") if c.strip()]
     try:
         configs = parse_controller_configs(args.controller_config, controllers)
@@ -230,6 +252,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 progress=not args.no_progress,
                 regime=args.regime,
                 controller_configs=configs,
+                workers=args.workers,
+                ray_address=args.ray_address,
             )
         except (ValueError, TypeError, OSError) as e:
             return fail(str(e))
@@ -259,6 +283,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             cases=cases,
             regime=args.regime,
             controller_configs=configs,
+            workers=args.workers,
+            ray_address=args.ray_address,
         )
     except (ValueError, TypeError, OSError) as e:
         return fail(str(e))

@@ -12,20 +12,19 @@ import numpy as np
 import gimbal_gym as gg
 from gimbal_gym import metrics
 from gimbal_gym import reference as refs
-from gimbal_gym.policies import BUILTIN, RunDiverged
+from gimbal_gym.policies import BUILTIN
 
 from .runners import AXES as AXES
 from .runners import (
     DEFINITIONS,
     Case,
+    Job,
     Runner,
-    _progress,
-    case_metrics,
-    diverged_metrics,
     effective_configs,
     load_spec,
     make_runners,
-    run_case,
+    run_jobs,
+    runner_sources,
 )
 
 PAPER_CONTROLLER_ORDER = ("pid+mlp", "adrc", "inverse")
@@ -115,6 +114,8 @@ def run_suite(
     spec: gg.RandomizationSpec | None = None,
     regime: str = "tuned",
     controller_configs: Mapping[str, Mapping[str, Any]] | None = None,
+    workers: int = 1,
+    ray_address: str | None = None,
 ) -> tuple[dict[str, Any], dict[tuple[str, str, int], dict[str, Any]]]:
     """Run the suite; returns the results dict (the results.json content) and the traces.
 
@@ -124,7 +125,9 @@ def run_suite(
     ``plant_file`` with a ready spec. ``regime`` ("tuned" or "paper") and
     ``controller_configs`` (``{name: partial configuration}``) build the controllers, see
     :func:`make_runners`; results.json records both (``"regime"``, ``"controller_configs"``: the
-    effective configuration of each built-in controller)."""
+    effective configuration of each built-in controller). ``workers`` > 1 or ``ray_address``
+    runs the (controller, seed, case) runs in parallel (:func:`gimbal_gym.bench.runners.run_jobs`:
+    Ray when installed, else local processes); the results are the serial run's exactly."""
     if suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; available: {', '.join(SUITES)}")
     if regime not in gg.controllers.REGIMES:
@@ -143,25 +146,24 @@ def run_suite(
     else:
         described = {"randomization": "custom"}
     runners = make_runners(controllers, regime, controller_configs)
-    bar = _progress(len(all_cases) * len(runners) * len(seed_list), progress)
+    jobs = [Job(name, case, seed) for name in runners for seed in seed_list for case in all_cases]
+    outcomes = run_jobs(
+        runners,
+        {"main": spec},
+        jobs,
+        keep_traces,
+        workers,
+        ray_address,
+        progress,
+        runner_sources(controllers, regime, controller_configs),
+    )
     rows: list[dict[str, Any]] = []
     traces: dict[tuple[str, str, int], dict[str, Any]] = {}
-    try:
-        for name, runner in runners.items():
-            for seed in seed_list:
-                for case in all_cases:
-                    try:
-                        trace = run_case(runner, case, spec, seed)
-                        ms = case_metrics(case, trace, runner.torque_limit)
-                    except RunDiverged:
-                        trace, ms = None, diverged_metrics()
-                    for m in ms:
-                        rows.append({"reference": case.name, "controller": name, "seed": seed, **m})
-                    if keep_traces and trace is not None:
-                        traces[(case.name, name, seed)] = trace
-                    bar.update(1)
-    finally:
-        bar.close()
+    for job, (ms, trace) in zip(jobs, outcomes, strict=True):
+        for m in ms:
+            rows.append({"reference": job.case.name, "controller": job.controller, "seed": job.seed, **m})
+        if trace is not None:
+            traces[(job.case.name, job.controller, job.seed)] = trace
     results = {
         "suite": suite,
         "regime": regime,

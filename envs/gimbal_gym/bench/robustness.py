@@ -40,9 +40,19 @@ import numpy as np
 import gimbal_gym as gg
 from gimbal_gym import atomic
 
-from .paper import CASE_ORDER, in_case_order, run_suite
+from .paper import CASE_ORDER, in_case_order, paper_cases
 from .report import _fmt, save_figure
-from .runners import AXES, HELDOUT_SEED, Runner, effective_configs, load_spec, make_runners
+from .runners import (
+    AXES,
+    HELDOUT_SEED,
+    Job,
+    Runner,
+    effective_configs,
+    load_spec,
+    make_runners,
+    run_jobs,
+    runner_sources,
+)
 
 __all__ = ["DEFAULT_CASES", "SWEEPS", "Sweep", "parse_sweep", "run_robustness", "sweep_spec"]
 
@@ -166,10 +176,14 @@ def run_robustness(
     progress: bool = True,
     regime: str = "tuned",
     controller_configs: Mapping[str, Mapping[str, Any]] | None = None,
+    workers: int = 1,
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
     """Run the robustness suite; returns the ``robustness.json`` content. ``regime`` ("tuned" or
     "paper") and ``controller_configs`` (``{name: partial configuration}``) build the
-    controllers as in :func:`gimbal_gym.run_suite`."""
+    controllers as in :func:`gimbal_gym.run_suite`. Every (controller, plant, case) run of the
+    held-out plants and of every sweep value is one job: ``workers`` > 1 or ``ray_address`` runs
+    them in parallel (:func:`gimbal_gym.bench.runners.run_jobs`), with the serial run's results."""
     if plants < 0:
         raise ValueError(f"--plants must be >= 0, got {plants}")
     if heldout_seed < 0:
@@ -189,8 +203,8 @@ def run_robustness(
     if regime not in gg.controllers.REGIMES:
         raise ValueError(f"unknown regime {regime!r}; expected {' or '.join(gg.controllers.REGIMES)}")
     by_name = make_runners(controllers, regime, controller_configs)
-    runners = list(by_name.values())
     names = list(by_name)
+    run_cases = [c for c in paper_cases() if c.name in cases]
     out: dict[str, Any] = {
         "suite": "robustness",
         "regime": regime,
@@ -198,30 +212,49 @@ def run_robustness(
         "controller_configs": effective_configs(by_name),
         "cases": list(cases),
     }
+    specs: dict[str, gg.RandomizationSpec] = {}
+    jobs: list[Job] = []
+    seeds = [heldout_seed + k for k in range(plants)]
     if plants:
-        seeds = [heldout_seed + k for k in range(plants)]
-        heldout_spec, described = load_spec(randomization, None)
-        res, _ = run_suite(
-            "paper", runners, spec=heldout_spec, seeds=seeds, progress=progress, cases=cases, regime=regime
+        specs["heldout"], described = load_spec(randomization, None)
+        jobs += [Job(n, c, s, "heldout") for n in names for s in seeds for c in run_cases]
+    base, _ = load_spec(sweep_base, None)
+    for name, values in sweeps:
+        for k, v in enumerate(values):
+            specs[f"{name}#{k}"] = sweep_spec(base, name, v)
+            jobs += [Job(n, c, 0, f"{name}#{k}") for n in names for c in run_cases]
+    outcomes = run_jobs(
+        by_name,
+        specs,
+        jobs,
+        False,
+        workers,
+        ray_address,
+        progress,
+        runner_sources(controllers, regime, controller_configs),
+    )
+    rows_of: dict[str, list[dict[str, Any]]] = {}
+    for job, (ms, _) in zip(jobs, outcomes, strict=True):
+        rows_of.setdefault(job.spec, []).extend(
+            {"reference": job.case.name, "controller": job.controller, "seed": job.seed, **m} for m in ms
         )
+    if plants:
+        heldout_rows = rows_of["heldout"]
         out["heldout"] = {
             "randomization": described["randomization"],
             "seeds": seeds,
-            "plants": [heldout_spec.sample(s) for s in seeds],
-            "rows": res["cases"],
-            "summary": _summary(res["cases"], names, lambda r: r["reference"]),
+            "plants": [specs["heldout"].sample(s) for s in seeds],
+            "rows": heldout_rows,
+            "summary": _summary(heldout_rows, names, lambda r: r["reference"]),
         }
-    base, _ = load_spec(sweep_base, None)
     out["sweep_base"] = sweep_base
     out["sweeps"] = {}
     for name, values in sweeps:
         rows: list[dict[str, Any]] = []
         plants_of: list[dict[str, Any]] = []
-        for v in values:
-            spec = sweep_spec(base, name, v)
-            plants_of.append(spec.sample(0))
-            res, _ = run_suite("paper", runners, spec=spec, seeds=[0], progress=False, cases=cases, regime=regime)
-            rows.extend({**r, "value": float(v)} for r in res["cases"])
+        for k, v in enumerate(values):
+            plants_of.append(specs[f"{name}#{k}"].sample(0))
+            rows.extend({**r, "value": float(v)} for r in rows_of[f"{name}#{k}"])
         out["sweeps"][name] = {
             "label": SWEEPS[name].label,
             "values": [float(v) for v in values],

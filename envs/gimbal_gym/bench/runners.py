@@ -1,13 +1,17 @@
 """What every suite runs on: the cases (a reference and a duration), the randomization spec and
 nominal plant (``load_spec``), the runners of the controllers and policies (``make_runners``, on
 :mod:`gimbal_gym.policies`), one run (``run_case``) and its per-axis metrics (``case_metrics``,
-``DEFINITIONS``)."""
+``DEFINITIONS``), and the runs of a suite, serial or in parallel (``Job``, ``run_jobs``, on
+:mod:`gimbal_gym.bench.parallel`)."""
 
 from __future__ import annotations
 
+import functools
 import os
+import pickle
 import sys
-from collections.abc import Mapping, Sequence
+import uuid
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,7 +21,9 @@ import gimbal_gym as gg
 from gimbal_gym import metrics
 from gimbal_gym import reference as refs
 from gimbal_gym.plantfile import apply_plant_file, load_plant_file
-from gimbal_gym.policies import ControllerRunner, PolicyRunner, load_runner, runner_name
+from gimbal_gym.policies import ControllerRunner, PolicyRunner, RunDiverged, load_runner, runner_name
+
+from . import parallel
 
 AXES = ("azimuth", "elevation")
 Runner = ControllerRunner | PolicyRunner
@@ -226,3 +232,154 @@ def case_metrics(case: Case, trace: dict[str, Any], torque_limit: Sequence[float
                 row["phase_lag_deg"] = float(np.mean(fr["lag_deg"][len(fr["lag_deg"]) // 2 :]))
         out.append(row)
     return out
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run of a suite: the runner named ``controller`` on ``case``, on the plant that the spec
+    named ``spec`` samples for ``seed``."""
+
+    controller: str
+    case: Case
+    seed: int
+    spec: str = "main"
+
+
+Outcome = tuple[list[dict[str, Any]], dict[str, Any] | None]
+"""What a run gives the suite: its per-axis metrics (``diverged_metrics()`` for a run that
+diverged) and its trace (None: not kept, or diverged)."""
+
+
+def run_one(runner: Runner, case: Case, spec: gg.RandomizationSpec, seed: int, keep_trace: bool) -> Outcome:
+    """One run and its metrics (a diverged run gives ``diverged_metrics()`` and no trace)."""
+    try:
+        trace = run_case(runner, case, spec, seed)
+        ms = case_metrics(case, trace, runner.torque_limit)
+    except RunDiverged:
+        return diverged_metrics(), None
+    return ms, trace if keep_trace else None
+
+
+def _run_here(
+    runners: Mapping[str, Runner], specs: Mapping[str, gg.RandomizationSpec], keep: bool, job: Job
+) -> Outcome:
+    return run_one(runners[job.controller], job.case, specs[job.spec], job.seed, keep)
+
+
+def runner_sources(
+    controllers: Sequence[str | Runner],
+    regime: str = "tuned",
+    controller_configs: Mapping[str, Mapping[str, Any]] | None = None,
+) -> dict[str, tuple[str, str, dict[str, Any] | None]]:
+    """How a worker rebuilds each runner given as a spec: ``{name: (spec, regime, its
+    configuration or None)}`` (ready runners have none). File paths in the specs are made
+    absolute: a worker's working directory need not be this one."""
+    configs = dict(controller_configs or {})
+    out: dict[str, tuple[str, str, dict[str, Any] | None]] = {}
+    for c in controllers:
+        if isinstance(c, str):
+            name = runner_name(c)
+            cfg = configs.get(name)
+            out[name] = (_absolute(c), regime, None if cfg is None else dict(cfg))
+    return out
+
+
+def _absolute(spec: str) -> str:
+    """``spec`` with its file path absolute (``sb3:PATH``, ``pid+mlp:PATH``, ``py:FILE.py:NAME``)."""
+    s = spec.strip()
+    for prefix in ("sb3:", "pid+mlp:"):
+        if s.startswith(prefix):
+            return prefix + os.path.abspath(s[len(prefix) :])
+    module, sep, attr = s[3:].rpartition(":")
+    if s.startswith("py:") and sep and module.endswith(".py"):
+        return f"py:{os.path.abspath(module)}:{attr}"
+    return s
+
+
+@dataclass(frozen=True)
+class _Shipped:
+    """What the workers of a study need, by value: each runner (pickled, or its spec to rebuild
+    it from: a policy's model is loaded in the worker), the specs as JSON, whether traces come
+    back. ``token`` names the study, so that a worker decodes it once."""
+
+    token: str
+    runners: dict[str, tuple[str, Any]]
+    specs: dict[str, str]
+    keep: bool
+
+
+_DECODED: dict[str, tuple[dict[str, Runner], dict[str, gg.RandomizationSpec]]] = {}
+
+
+def _decode(shipped: _Shipped) -> tuple[dict[str, Runner], dict[str, gg.RandomizationSpec]]:
+    got = _DECODED.get(shipped.token)
+    if got is None:
+        runners: dict[str, Runner] = {}
+        for name, (how, what) in shipped.runners.items():
+            if how == "pickle":
+                runners[name] = pickle.loads(what)
+            else:
+                spec, regime, cfg = what
+                runners[name] = make_runners([spec], regime, None if cfg is None else {name: cfg})[name]
+        specs = {k: gg.RandomizationSpec.from_json(v) for k, v in shipped.specs.items()}
+        _DECODED.clear()  # one study at a time per worker
+        got = _DECODED[shipped.token] = (runners, specs)
+    return got
+
+
+def _run_shipped(shipped: _Shipped, job: Job) -> Outcome:
+    runners, specs = _decode(shipped)
+    return run_one(runners[job.controller], job.case, specs[job.spec], job.seed, shipped.keep)
+
+
+def _ship(
+    runners: Mapping[str, Runner],
+    specs: Mapping[str, gg.RandomizationSpec],
+    keep: bool,
+    sources: Mapping[str, tuple[str, str, dict[str, Any] | None]],
+) -> _Shipped:
+    """The study by value. A Rust controller's runner is pickled (a ``pid+mlp`` carries its
+    weights: no file is needed on the worker); a policy given as a spec is rebuilt from it in the
+    worker (``sb3:PATH`` and ``py:FILE.py`` paths must exist there), a ready one pickled. Raises
+    ``ValueError`` naming a runner that cannot be sent."""
+    out: dict[str, tuple[str, Any]] = {}
+    for name, r in runners.items():
+        if not isinstance(r, ControllerRunner) and name in sources:
+            out[name] = ("spec", sources[name])
+            continue
+        try:
+            out[name] = ("pickle", pickle.dumps(r))
+        except Exception as e:  # noqa: BLE001 - whatever pickle raises for a user's object
+            if name not in sources:
+                raise ValueError(
+                    f"controller {name!r} cannot be sent to a worker ({type(e).__name__}: {e}); give it as a spec or run with --workers 1"
+                ) from None
+            out[name] = ("spec", sources[name])
+    return _Shipped(uuid.uuid4().hex, out, {k: v.to_json() for k, v in specs.items()}, keep)
+
+
+def run_jobs(
+    runners: Mapping[str, Runner],
+    specs: Mapping[str, gg.RandomizationSpec],
+    jobs: Sequence[Job],
+    keep_traces: bool = False,
+    workers: int = 1,
+    ray_address: str | None = None,
+    progress: bool = True,
+    sources: Mapping[str, tuple[str, str, dict[str, Any] | None]] | None = None,
+) -> Iterator[Outcome]:
+    """The outcome of each job, in the order of ``jobs`` (see :func:`run_one`): in this process
+    (``workers == 1``, no ``ray_address``) or on ``workers`` Ray workers or local processes
+    (:func:`gimbal_gym.bench.parallel.map_ordered`; ``sources`` from :func:`runner_sources`).
+    A progress bar on stderr counts the runs as they finish. The outcomes do not depend on the
+    backend: each run is a function of its runner, case, spec and seed."""
+    kind = parallel.backend(workers, ray_address)
+    if kind == "serial":
+        fn: Any = functools.partial(_run_here, runners, specs, keep_traces)
+    else:
+        fn = functools.partial(_run_shipped, _ship(runners, specs, keep_traces, sources or {}))
+    bar = _progress(len(jobs), progress)
+    try:
+        yield from parallel.map_ordered(fn, jobs, workers, ray_address, bar.update)
+    finally:
+        bar.close()

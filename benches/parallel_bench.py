@@ -1,0 +1,66 @@
+"""The speed-up of ``gimbal-gym bench paper --workers N`` over the serial run, on local processes
+and (when installed) on a local Ray, with the equality check: results.json and every plot must be
+the serial run's bytes.
+
+    .venv/bin/python benches/parallel_bench.py [--workers 2] [--seeds 4] [--controllers pid,adrc,inverse]
+
+Each configuration runs as its own ``gimbal-gym bench`` process (start-up, Ray's ``ray.init`` and
+the workers' imports included, as a user sees it); the wall time is the process's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import filecmp
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+from gimbal_gym.bench import parallel
+
+CHILD = """
+import sys
+from gimbal_gym.bench import parallel
+if sys.argv[1] == "processes":
+    parallel.ray_available = lambda: False
+from gimbal_gym.cli import main
+sys.exit(main(["bench", *sys.argv[2:]]))
+"""
+
+
+def run(backend: str, args: list[str], out: str) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", CHILD, backend, *args, "--out", out], check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seeds", type=int, default=4)
+    ap.add_argument("--controllers", default="pid,adrc,inverse")
+    a = ap.parse_args()
+    args = ["paper", "--controllers", a.controllers, "--seeds", str(a.seeds), "--no-progress"]
+    runs = [("serial", "serial", [])]
+    runs.append(("processes", "processes", ["--workers", str(a.workers)]))
+    if parallel.ray_available():
+        runs.append(("ray", "ray", ["--workers", str(a.workers)]))
+    with tempfile.TemporaryDirectory() as tmp:
+        times = {}
+        for name, backend, extra in runs:
+            times[name] = run(backend, [*args, *extra], os.path.join(tmp, name))
+        files = sorted(os.listdir(os.path.join(tmp, "serial")))
+        print(f"gimbal-gym bench {' '.join(args)} ({len(files)} files; {os.cpu_count()} CPUs)")
+        for name, _, _ in runs:
+            same = all(filecmp.cmp(os.path.join(tmp, "serial", f), os.path.join(tmp, name, f), False) for f in files)
+            same = same and sorted(os.listdir(os.path.join(tmp, name))) == files
+            print(
+                f"  {name:10s} {times[name]:7.1f} s  speed-up {times['serial'] / times[name]:.2f}x  "
+                f"outputs identical to serial: {same}"
+            )
+
+
+if __name__ == "__main__":
+    main()
