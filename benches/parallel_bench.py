@@ -2,7 +2,7 @@
 and (when installed) on a local Ray, with the equality check: results.json and every plot must be
 the serial run's bytes.
 
-    .venv/bin/python benches/parallel_bench.py [--workers 2] [--seeds 4] [--controllers pid,adrc,inverse]
+    .venv/bin/python benches/parallel_bench.py [--workers 2] [--seeds 4] [--controllers pid,adrc,inverse] [--no-plots]
 
 Each configuration runs as its own ``gimbal-gym bench`` process (start-up, Ray's ``ray.init`` and
 the workers' imports included, as a user sees it); the wall time is the process's.
@@ -41,8 +41,10 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--controllers", default="pid,adrc,inverse")
+    ap.add_argument("--no-plots", action="store_true", help="time the runs without the plots (drawn serially)")
     a = ap.parse_args()
     args = ["paper", "--controllers", a.controllers, "--seeds", str(a.seeds), "--no-progress"]
+    args += ["--no-plots"] if a.no_plots else []
     runs = [("serial", "serial", [])]
     runs.append(("processes", "processes", ["--workers", str(a.workers)]))
     if parallel.ray_available():

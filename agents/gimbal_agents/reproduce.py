@@ -4,6 +4,7 @@ report of the paper's figures beside ours.
     gimbal-gym reproduce --out results/reproduce
     gimbal-gym reproduce --out /tmp/r --quick --no-progress
     gimbal-gym reproduce --out DIR --plant plant.json --seed 3
+    gimbal-gym reproduce --out DIR --only fig16,table2 --workers 2
 
 The plant: by default the ``paper`` randomization preset's plant for ``--seed`` (0): the nominal
 gimbal (Tables B.I-B.III) with the disturbance torques of Eqns 18-19, 16-bit encoders, the 100 Hz
@@ -17,7 +18,10 @@ controllers run in both regimes (``paper`` and ``tuned``); their verdict is judg
 regime. ``--quick`` runs every item with smaller trainings, shorter runs and a coarser grid.
 Measured on 2 shared cores: ``--quick`` about 15 s, the full run about 3 minutes, most of it the
 nine network trainings (their LM iterations are capped, so the results do not depend on the
-machine's speed; :mod:`gimbal_agents.experiments.training`).
+machine's speed; :mod:`gimbal_agents.experiments.training`). ``--workers N`` (``--ray-address``
+for a Ray cluster) trains those networks in parallel before the items run
+(:func:`gimbal_agents.experiments.training.pretrain`); reproduce.json is the serial run's apart
+from its timings. ``--only IDS`` runs some items.
 
 Outputs (in ``--out``): ``report.md`` (the items with the paper's figure or number beside ours,
 the verdict and the plots), ``reproduce.json`` (``{"items": [{"id", "title", "paper", "ours",

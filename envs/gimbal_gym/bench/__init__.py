@@ -35,10 +35,13 @@ reference with jumps (pulse, steps) leaves out a short window after each jump
 crossing, null when the gain never falls below 70.7%). Writes ``results.json`` and PNG plots to
 ``--out`` (each file atomically: a failed run leaves earlier files intact) and prints markdown
 tables like Tables II-III (percent decrease with respect to PID; positive = better). A run whose
-simulation diverges is recorded with ``"diverged": true`` and null metrics.
+simulation diverges is recorded with ``"diverged": true`` and null metrics. ``--workers N``
+(``--ray-address ADDRESS`` for a Ray cluster) runs the independent runs in parallel
+(:mod:`~gimbal_gym.bench.parallel`), with the serial run's outputs byte for byte.
 
-The package: :mod:`~gimbal_gym.bench.runners` (cases, specs, runners, one run and its metrics),
-one module per suite (:mod:`~gimbal_gym.bench.paper`, :mod:`~gimbal_gym.bench.robustness`,
+The package: :mod:`~gimbal_gym.bench.runners` (cases, specs, runners, one run and its metrics,
+the runs of a study), the backend of ``--workers`` (:mod:`~gimbal_gym.bench.parallel`), one
+module per suite (:mod:`~gimbal_gym.bench.paper`, :mod:`~gimbal_gym.bench.robustness`,
 :mod:`~gimbal_gym.bench.throughput`), :mod:`~gimbal_gym.bench.report` (the paper suite's tables
 and plots) and :mod:`~gimbal_gym.bench.cli` (``gimbal-gym bench``). The names below are the
 package's public interface; they are re-exported from those modules.

@@ -15,7 +15,8 @@ Backends:
   threads must not be forked).
 
 ``fn`` and the items travel by value (pickled), so they must be picklable: a module-level
-function or a ``functools.partial`` of one. The results come back in input order whatever the
+function or a ``functools.partial`` of one. As with any ``spawn``, a script that calls this
+needs the ``if __name__ == "__main__":`` guard (the workers import the main module). The results come back in input order whatever the
 order of completion, so a parallel run assembles exactly what the serial run does. An exception
 raised by ``fn`` is raised here as it is (the one of the earliest failing item, as the serial run
 would raise it; later items are cancelled). Ctrl-C stops the workers (cancelled, the processes
@@ -97,10 +98,6 @@ class _Ordered:
         self.results: dict[int, Any] = {}
         self.errors: dict[int, BaseException] = {}
         self.next = 0
-
-    def failed_before(self, i: int) -> bool:
-        """Whether an item before ``i`` has failed (``i`` need not run then)."""
-        return any(j < i for j in self.errors)
 
     def ready(self) -> Iterator[Any]:
         while self.next < self.n:
