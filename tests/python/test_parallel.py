@@ -276,3 +276,15 @@ def test_ctrl_c_stops_the_workers_and_exits_promptly(tmp_path):
         time.sleep(0.1)
     assert not any(_alive(p) for p in workers), "worker processes outlived the run"
     assert not (tmp_path / "out" / "results.json").exists()
+
+
+@pytest.mark.skipif(not HAS_RAY, reason="ray is not installed")
+def test_a_ray_address_where_nothing_answers_is_a_one_line_error(tmp_path):
+    # a fresh process: this one may have a Ray running (local_ray), which map_ordered would use
+    out = tmp_path / "o"
+    cmd = ["bench", "paper", "--out", str(out), "--ray-address", "127.0.0.1:1", "--no-progress"]
+    proc = subprocess.run([sys.executable, "-m", "gimbal_gym.cli", *cmd], capture_output=True, text=True, timeout=120)
+    err = proc.stderr.strip()
+    assert proc.returncode == 2 and "\n" not in err, err
+    assert err.startswith("gimbal-gym bench: error: --ray-address '127.0.0.1:1': cannot connect (nothing answers at")
+    assert not out.exists()

@@ -9,15 +9,18 @@ Backends:
 - Ray, when ``import ray`` works: a local ``ray.init(num_cpus=workers)`` (its workers get this
   process's import path, so that they import the same ``gimbal_gym``), or the cluster at
   ``ray_address`` (``ray.init(address=...)``; every node needs the same gimbal-gym installed, its
-  CPUs decide the parallelism). A Ray this process started is shut down at the end.
+  CPUs decide the parallelism; an address where nothing answers is refused at once). A Ray
+  already running in this process (the caller's ``ray.init``) is used as it is, whatever
+  ``ray_address`` says; one this call started is shut down at the end.
 - local processes otherwise: a ``concurrent.futures.ProcessPoolExecutor`` of ``workers``
   processes started with ``spawn`` (the extension runs rayon threads, and a process that has
   threads must not be forked).
 
 ``fn`` and the items travel by value (pickled), so they must be picklable: a module-level
 function or a ``functools.partial`` of one. As with any ``spawn``, a script that calls this
-needs the ``if __name__ == "__main__":`` guard (the workers import the main module). The results come back in input order whatever the
-order of completion, so a parallel run assembles exactly what the serial run does. An exception
+needs the ``if __name__ == "__main__":`` guard (the workers import the main module). The
+results come back in input order whatever the order of completion, so a parallel run assembles
+exactly what the serial run does. An exception
 raised by ``fn`` is raised here as it is (the one of the earliest failing item, as the serial run
 would raise it; later items are cancelled). Ctrl-C stops the workers (cancelled, the processes
 terminated) and raises ``KeyboardInterrupt`` at once. ``progress(1)`` is called as each item
@@ -32,6 +35,7 @@ import importlib.util
 import multiprocessing
 import os
 import signal
+import socket
 import sys
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
@@ -168,6 +172,20 @@ def _import_path() -> str:
     return os.pathsep.join(dict.fromkeys(paths))
 
 
+def _unreachable(address: str, timeout: float = 5.0) -> str | None:
+    """Why nothing answers at a ``HOST:PORT`` or ``ray://HOST:PORT`` address (a TCP connect
+    within ``timeout`` s), or None: it answers, or the address has another form (``auto``)."""
+    rest = address.removeprefix("ray://")
+    host, sep, port = rest.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        return None
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as e:
+        return f"nothing answers at {host}:{port}: {e.strerror or e}"
+    return None
+
+
 def _ray_start(workers: int, address: str | None) -> bool:
     """``ray.init`` unless Ray is running in this process already: a local Ray with ``workers``
     CPUs (its workers get this process's import path) or the cluster at ``address``. Returns
@@ -182,6 +200,9 @@ def _ray_start(workers: int, address: str | None) -> bool:
         # "local": a new local Ray even where RAY_ADDRESS names a cluster (--ray-address is for that)
         ray.init(address="local", num_cpus=workers, runtime_env={"env_vars": {"PYTHONPATH": _import_path()}}, **common)
     else:
+        why = _unreachable(address)
+        if why:  # ray.init would retry for minutes
+            raise ValueError(f"--ray-address {address!r}: cannot connect ({why})")
         try:
             ray.init(address=address, **common)
         except (ConnectionError, ValueError, RuntimeError) as e:
