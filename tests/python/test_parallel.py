@@ -179,6 +179,31 @@ def test_a_failing_run_in_a_worker_is_the_serial_one_line_error(tmp_path, capsys
     assert (tmp_path / "out" / "results.json").read_text(encoding="utf-8") == "earlier"
 
 
+def test_the_bar_counts_every_run_as_it_finishes_and_is_quiet_off_a_terminal(monkeypatch):
+    from gimbal_gym import bench
+    from gimbal_gym.bench import runners
+
+    assert runners._progress(3, True).disable  # pytest's stderr is not a terminal
+    monkeypatch.setattr(parallel, "ray_available", lambda: False)
+    bars = []
+
+    class Bar:
+        def __init__(self, total, enabled):
+            self.total, self.enabled, self.n, self.closed = total, enabled, 0, False
+            bars.append(self)
+
+        def update(self, n=1):
+            self.n += n
+
+        def close(self):
+            self.closed = True
+
+    monkeypatch.setattr(runners, "_progress", Bar)
+    res, _ = bench.run_suite("paper", ["pid", "adrc"], seeds=2, cases=["set1", "set2", "pulse"], workers=2)
+    assert [(b.total, b.n, b.enabled, b.closed) for b in bars] == [(12, 12, True, True)]
+    assert len(res["cases"]) == 24
+
+
 def _timing_free(doc: dict) -> dict:
     doc = json.loads(json.dumps(doc))
     for k in ("wall_time_s", "total_wall_time_s", "command"):

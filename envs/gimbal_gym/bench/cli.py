@@ -101,7 +101,9 @@ def _common(p: argparse.ArgumentParser, randomization_help: str, randomization_d
     p.add_argument("--randomization", default=randomization_default, help=randomization_help)
     p.add_argument("--out", required=True, help="the output directory (created if missing; required)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots (default: plots are written)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on stderr)")
+    p.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (default: a bar on stderr when it is a terminal)"
+    )
     add_parallel_options(p)
 
 

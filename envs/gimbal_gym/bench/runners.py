@@ -77,10 +77,12 @@ controller_name = runner_name
 
 
 def _progress(total: int, enabled: bool):
+    """A bar on stderr counting runs: off when not ``enabled`` (``--no-progress``) and when
+    stderr is not a terminal (tqdm's ``disable=None``)."""
     try:
         from tqdm import tqdm
 
-        return tqdm(total=total, desc="bench", unit="run", disable=not enabled, file=sys.stderr)
+        return tqdm(total=total, desc="bench", unit="run", disable=None if enabled else True, file=sys.stderr)
     except ImportError:  # pragma: no cover - tqdm is a dependency
 
         class _Null:
