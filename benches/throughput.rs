@@ -1,6 +1,10 @@
 //! Raw Rust throughput of the native batch (no Python): env-steps/s of Compensation-v0 with
 //! `randomization="paper"` for several batch sizes and thread counts (not a timed test).
 //! Run: `cargo bench --bench throughput` (JSON lines on stdout).
+//!
+//! Profiling: `--only N,THREADS,STEPS` runs one configuration for STEPS batch steps after a
+//! 200-step warm-up, e.g. under callgrind (see docs/PERFORMANCE.md):
+//! `valgrind --tool=callgrind target/release/deps/throughput-* --only 256,1,200`.
 
 use std::time::Instant;
 
@@ -11,6 +15,32 @@ fn main() {
     let cfg = TaskConfig::for_task(TaskKind::Compensation);
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
+    let only: Option<Vec<usize>> = args
+        .iter()
+        .position(|a| a == "--only")
+        .and_then(|i| args.get(i + 1))
+        .map(|v| {
+            v.split(',')
+                .map(|x| x.parse().expect("--only N,THREADS,STEPS"))
+                .collect()
+        });
+    if let Some(o) = only {
+        let (n, threads, steps) = (o[0], o[1], o[2]);
+        let mut b = Batch::new(&cfg, n, AutoReset::NextStep, Some(threads)).unwrap();
+        let mut out = Outputs::new(n, b.obs_dim());
+        b.reset(Some(0), None, &mut out.view()).unwrap();
+        let actions = vec![0.0; 2 * n];
+        for _ in 0..200 {
+            b.step(&actions, &mut out.view()).unwrap();
+        }
+        let t0 = Instant::now();
+        for _ in 0..steps {
+            b.step(&actions, &mut out.view()).unwrap();
+        }
+        let sps = (steps * n) as f64 / t0.elapsed().as_secs_f64();
+        println!("{{\"impl\": \"rust\", \"num_envs\": {n}, \"threads\": {threads}, \"env_steps_per_s\": {sps:.0}}}");
+        return;
+    }
     for &threads in &[1usize, 2] {
         for &n in &[1usize, 16, 256, 4096] {
             let mut b = Batch::new(&cfg, n, AutoReset::NextStep, Some(threads)).unwrap();

@@ -148,6 +148,25 @@ fn smooth_edge(u: f64) -> (f64, f64, f64) {
     }
 }
 
+/// The sum of `n` equal sinusoids of total RMS `rms` at frequencies spaced evenly over
+/// `[f_low, f_high]` (Hz), component `i` with phase `phase(i)` (rad), at `t` (s).
+fn multisine(rms: f64, f_low: f64, f_high: f64, n: usize, t: f64, mut phase: impl FnMut(usize) -> f64) -> RefSample {
+    let a = rms * (2.0 / n as f64).sqrt();
+    let mut out = RefSample::default();
+    for i in 0..n {
+        let f = if n == 1 {
+            f_low
+        } else {
+            f_low + (f_high - f_low) * i as f64 / (n - 1) as f64
+        };
+        let s = sinusoid(a, TAU * f, phase(i), t);
+        out.pos += s.pos;
+        out.vel += s.vel;
+        out.acc += s.acc;
+    }
+    out
+}
+
 fn sinusoid(amp: f64, w: f64, phase: f64, t: f64) -> RefSample {
     let (s, c) = (w * t + phase).sin_cos();
     RefSample {
@@ -440,28 +459,41 @@ impl Reference {
                 seed,
             } => {
                 let mut rng = ChaCha8Rng::seed_from_u64(*seed);
-                let n = *components;
-                let a = rms * (2.0 / n as f64).sqrt();
-                let mut out = RefSample::default();
-                for i in 0..n {
-                    let f = if n == 1 {
-                        *f_low
-                    } else {
-                        f_low + (f_high - f_low) * i as f64 / (n - 1) as f64
-                    };
-                    let phase = rng.random::<f64>() * TAU;
-                    let s = sinusoid(a, TAU * f, phase, t);
-                    out.pos += s.pos;
-                    out.vel += s.vel;
-                    out.acc += s.acc;
-                }
-                out
+                multisine(*rms, *f_low, *f_high, *components, t, |_| rng.random::<f64>() * TAU)
             }
             Self::Constant { value } => RefSample {
                 pos: *value,
                 vel: 0.0,
                 acc: 0.0,
             },
+        }
+    }
+
+    /// The multisine's component phases (rad), drawn from its seed as [`Reference::eval`] draws
+    /// them; empty for the other kinds. [`Reference::eval_with_phases`] takes them, so that an
+    /// env evaluating its reference every step draws them once per episode.
+    pub fn phases(&self) -> Vec<f64> {
+        match self {
+            Self::Multisine { components, seed, .. } => {
+                let mut rng = ChaCha8Rng::seed_from_u64(*seed);
+                (0..*components).map(|_| rng.random::<f64>() * TAU).collect()
+            }
+            _ => Vec::new(),
+        }
+    }
+
+    /// [`Reference::eval`] with the phases of [`Reference::phases`] given (bit for bit the same
+    /// value; phases of the wrong length are ignored).
+    pub fn eval_with_phases(&self, t: f64, phases: &[f64]) -> RefSample {
+        match self {
+            Self::Multisine {
+                rms,
+                f_low,
+                f_high,
+                components,
+                ..
+            } if phases.len() == *components => multisine(*rms, *f_low, *f_high, *components, t, |i| phases[i]),
+            _ => self.eval(t),
         }
     }
 
@@ -577,11 +609,53 @@ impl AxisReferences {
     pub fn eval(&self, t: f64) -> [RefSample; 2] {
         [self.azimuth.eval(t), self.elevation.eval(t)]
     }
+
+    /// The per-axis phases of [`Reference::phases`].
+    pub fn phases(&self) -> [Vec<f64>; 2] {
+        [self.azimuth.phases(), self.elevation.phases()]
+    }
+
+    /// [`AxisReferences::eval`] with the phases of [`AxisReferences::phases`].
+    pub fn eval_with_phases(&self, t: f64, phases: &[Vec<f64>; 2]) -> [RefSample; 2] {
+        [
+            self.azimuth.eval_with_phases(t, &phases[0]),
+            self.elevation.eval_with_phases(t, &phases[1]),
+        ]
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn multisine_phases_drawn_once_give_the_same_bits() {
+        for (n, seed) in [(1usize, 3u64), (8, 12345), (33, 7)] {
+            let r = Reference::Multisine {
+                rms: 0.1,
+                f_low: 0.2,
+                f_high: 5.0,
+                components: n,
+                seed,
+            };
+            let phases = r.phases();
+            assert_eq!(phases.len(), n);
+            for k in 0..200 {
+                let t = k as f64 * 1e-3 * 7.3;
+                let (a, b) = (r.eval(t), r.eval_with_phases(t, &phases));
+                assert_eq!(
+                    [a.pos, a.vel, a.acc].map(f64::to_bits),
+                    [b.pos, b.vel, b.acc].map(f64::to_bits)
+                );
+            }
+            // phases of another length are ignored, not misused
+            let c = r.eval_with_phases(0.3, &phases[..n - 1]);
+            assert_eq!(c, r.eval(0.3));
+        }
+        let sine = Reference::cosine(0.2, 1.5);
+        assert!(sine.phases().is_empty());
+        assert_eq!(sine.eval_with_phases(0.25, &[]), sine.eval(0.25));
+    }
 
     fn all() -> Vec<Reference> {
         vec![

@@ -191,3 +191,39 @@ fn exact_current_is_stable_at_large_steps() {
         assert!((a - b).norm() < 1e-4, "{a} vs {b}");
     }
 }
+
+/// A plant steps with its motors' exponentials computed once ([`Motors::tables`]); the step is
+/// bit for bit the one that computes them every time.
+#[test]
+fn tabled_rk4_step_is_bitwise_the_plain_step() {
+    use gimbal_gym::plant::integrator::{rk4_step, rk4_step_tabled, Drive, Stage};
+    let model = Model::new(&Params::paper(), Formulation::Consistent).unwrap();
+    for current_model in [CurrentModel::Exact, CurrentModel::QuasiStatic] {
+        let motors = Motors {
+            params: [MotorParams::PAPER_YAW, MotorParams::PAPER_PITCH],
+            current_model,
+        };
+        for h in [1e-3, 2.5e-4, 3e-5] {
+            let tables = motors.tables(h);
+            let dynamics = |_t: f64, x: &State| {
+                Ok(Stage::undisturbed(Reduced::new(
+                    &model,
+                    x,
+                    &BaseMotion::STATIC,
+                    &Vec2::zeros(),
+                )?))
+            };
+            let (mut xa, mut ia) = (State::from_array([0.1, -0.4, 0.2, 1.3]), Vec2::new(0.5, -0.2));
+            let (mut xb, mut ib) = (xa, ia);
+            let drive = Drive::Voltage(Vec2::new(3.0, -1.5));
+            for k in 0..50 {
+                let t = k as f64 * h;
+                let ra = rk4_step(&mut xa, &mut ia, &drive, &motors, t, h, dynamics).unwrap();
+                let rb = rk4_step_tabled(&mut xb, &mut ib, &drive, &motors, t, &tables, dynamics).unwrap();
+                assert_eq!(xa.to_array().map(f64::to_bits), xb.to_array().map(f64::to_bits));
+                assert_eq!([ia.x.to_bits(), ia.y.to_bits()], [ib.x.to_bits(), ib.y.to_bits()]);
+                assert_eq!(ra, rb);
+            }
+        }
+    }
+}

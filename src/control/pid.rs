@@ -15,7 +15,8 @@ use serde::{Deserialize, Serialize};
 
 use super::{check_limits, measured_state, ControlInput, Controller};
 use crate::error::{GimbalError, Result};
-use crate::math::Vec2;
+use crate::math::{State, Vec2};
+use crate::model::reduced::Reduced;
 use crate::model::Params;
 use crate::plant::residual::{InverseModel, InverseModelKind};
 
@@ -119,6 +120,8 @@ impl PidConfig {
 pub struct Pid {
     cfg: PidConfig,
     inverse: InverseModel,
+    /// The derivative filter's smoothing factor `1 - exp(-2 pi f_c dt)`.
+    alpha: f64,
     integral: [f64; 2],
     prev_rate_error: [f64; 2],
     derivative: [f64; 2],
@@ -132,9 +135,11 @@ impl Pid {
     pub fn new(cfg: PidConfig) -> Result<Self> {
         cfg.validate()?;
         let inverse = InverseModel::new(&Params::paper(), cfg.inverse_model)?;
+        let alpha = 1.0 - (-std::f64::consts::TAU * cfg.derivative_filter_hz * cfg.dt).exp();
         Ok(Self {
             cfg,
             inverse,
+            alpha,
             integral: [0.0; 2],
             prev_rate_error: [0.0; 2],
             derivative: [0.0; 2],
@@ -152,21 +157,20 @@ impl Pid {
     pub fn integral(&self) -> [f64; 2] {
         self.integral
     }
-}
 
-impl Controller for Pid {
-    fn reset(&mut self) {
-        self.integral = [0.0; 2];
-        self.prev_rate_error = [0.0; 2];
-        self.derivative = [0.0; 2];
-        self.started = false;
-        self.last_acc = Vec2::zeros();
+    /// The inverse model turning commanded accelerations into torques.
+    pub fn inverse_model(&self) -> &InverseModel {
+        &self.inverse
     }
 
-    fn step(&mut self, input: &ControlInput<'_>) -> Result<Vec2> {
+    /// [`Controller::step`], given the inverse model's reduced form `ideal = (state, reduced)`
+    /// if one was already evaluated (by a plant whose residual uses the same inverse model): it
+    /// is used when `state` is the measured state, so that the torques are the same bit for bit
+    /// and the inverse model is not evaluated twice at one state.
+    pub fn step_with_ideal(&mut self, input: &ControlInput<'_>, ideal: Option<&(State, Reduced)>) -> Result<Vec2> {
         let m = input.measured;
         let dt = self.cfg.dt;
-        let alpha = 1.0 - (-std::f64::consts::TAU * self.cfg.derivative_filter_hz * dt).exp();
+        let alpha = self.alpha;
         let mut acc = Vec2::zeros();
         let mut rate_err = [0.0; 2];
         let ff = if self.cfg.feedforward { 1.0 } else { 0.0 };
@@ -187,7 +191,11 @@ impl Controller for Pid {
             acc[k] = a.clamp(-self.cfg.acc_limit[k], self.cfg.acc_limit[k]);
         }
         self.started = true;
-        let raw = self.inverse.torques(&measured_state(m), &acc)?;
+        let x = measured_state(m);
+        let raw = match ideal {
+            Some((at, red)) if *at == x => red.torques(&acc),
+            _ => self.inverse.torques(&x, &acc)?,
+        };
         let mut u = Vec2::zeros();
         for k in 0..2 {
             let lim = self.cfg.torque_limit[k];
@@ -205,5 +213,19 @@ impl Controller for Pid {
             return Err(GimbalError::non_finite("PID output"));
         }
         Ok(u)
+    }
+}
+
+impl Controller for Pid {
+    fn reset(&mut self) {
+        self.integral = [0.0; 2];
+        self.prev_rate_error = [0.0; 2];
+        self.derivative = [0.0; 2];
+        self.started = false;
+        self.last_acc = Vec2::zeros();
+    }
+
+    fn step(&mut self, input: &ControlInput<'_>) -> Result<Vec2> {
+        self.step_with_ideal(input, None)
     }
 }

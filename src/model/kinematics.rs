@@ -41,6 +41,7 @@ pub struct Kinematics {
 
 /// The coefficients of `psi_dd` in `a_Ga^(a)`, and of `psi_dd` and `theta_dd` in `a_Gm^(m)`
 /// (Eqns 3, 6).
+#[inline]
 fn acc_coefficients(model: &Model, c_ma: &Mat3, d1: &Vec3) -> [Vec3; 3] {
     [
         U3.cross(&model.r_ga),
@@ -113,6 +114,7 @@ impl Kinematics {
     /// tilted and translate): the same expressions with the base-rate terms, which vanish,
     /// left out (the controllers' ideal inverse model and a static plant take this path at
     /// every evaluation). The values are those of the general path, up to the sign of zeros.
+    #[inline]
     fn non_rotating_base(model: &Model, state: &State, base: &BaseMotion) -> Self {
         let c_ab = rot3(-state.psi);
         let c_ma = rot2(-state.theta);

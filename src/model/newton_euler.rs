@@ -30,6 +30,7 @@ pub struct Arms {
 
 impl Arms {
     /// The arms of `model`'s formulation at the kinematic state `kin`.
+    #[inline]
     pub fn new(model: &Model, kin: &Kinematics) -> Self {
         match model.formulation {
             Formulation::Consistent => Self {
@@ -93,6 +94,7 @@ pub struct Blocks {
 
 /// The blocks of Eqn 12 that do not involve the reactions. `friction = [T_fra, T_frm]` opposes
 /// the drives.
+#[inline]
 pub fn blocks(model: &Model, kin: &Kinematics, friction: &Vec2) -> Blocks {
     let z = Vec3::zeros();
     let f_psi = [

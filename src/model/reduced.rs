@@ -30,6 +30,7 @@ pub struct Reduced {
 }
 
 /// The two rows of the left null basis `P` of `R` for the given arms, by 3-column block.
+#[inline]
 pub fn null_rows(kin: &Kinematics, arms: &Arms) -> [[Vec3; 4]; 2] {
     let row = |c: f64, d: f64| -> [Vec3; 4] {
         let y2 = U3 * c;
@@ -49,6 +50,7 @@ pub fn null_basis(kin: &Kinematics, arms: &Arms) -> SMatrix<f64, 2, 12> {
 
 /// `y . c` over the 12 rows, blocks `from..4` (the others are zero in `c`), summed in row order
 /// as the matrix product `P c` sums them.
+#[inline]
 fn dot(y: &[Vec3; 4], c: &[Vec3; 4], from: usize) -> f64 {
     let mut s = 0.0;
     for b in from..4 {
@@ -61,6 +63,7 @@ fn dot(y: &[Vec3; 4], c: &[Vec3; 4], from: usize) -> f64 {
 
 impl Reduced {
     /// The reduced form from precomputed kinematics; `friction = [T_fra, T_frm]`, N m.
+    #[inline]
     pub fn from_kinematics(model: &Model, kin: &Kinematics, friction: &Vec2) -> Result<Self> {
         let arms = Arms::new(model, kin);
         let b = blocks(model, kin, friction);

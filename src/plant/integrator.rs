@@ -87,13 +87,33 @@ struct ExpTable {
     phi: [[f64; 3]; 2],
 }
 
+/// Everything about a step of length `h` that depends only on the motors and `h` (the
+/// exponentials of the exact current treatment), computed once by [`Motors::tables`] so that a
+/// plant stepping at a fixed `h` evaluates no exponential per step. The values are those the
+/// per-step expressions give, bit for bit.
+#[derive(Clone, Copy, Debug)]
+pub struct StepTables {
+    /// The step, s.
+    h: f64,
+    table: ExpTable,
+    /// [`exponential_quadrature_defect`] per axis: `(velocity, position)` defects.
+    defect: [(f64, f64); 2],
+    /// `exp(-h / tau)` per axis, for the end-of-step current.
+    end_e: [f64; 2],
+}
+
+impl StepTables {
+    /// The step these tables are for, s.
+    pub fn h(&self) -> f64 {
+        self.h
+    }
+}
+
 /// Per-axis quantities of the exact current treatment over one step.
 #[derive(Clone, Copy, Debug)]
 struct Transient {
     /// Amplitude of the torque transient `Kt (i0 - i_ss(w0))`, N m.
     amplitude: Vec2,
-    /// Electrical time constants, s.
-    tau: Vec2,
 }
 
 impl Motors {
@@ -118,6 +138,23 @@ impl Motors {
             }
         }
         t
+    }
+
+    /// The step tables of `h` (s).
+    pub fn tables(&self, h: f64) -> StepTables {
+        let mut defect = [(0.0, 0.0); 2];
+        let mut end_e = [1.0; 2];
+        for k in 0..2 {
+            let tau = self.params[k].time_constant();
+            defect[k] = exponential_quadrature_defect(h, tau);
+            end_e[k] = motor::linear_rate_decay(&self.params[k], h);
+        }
+        StepTables {
+            h,
+            table: self.exp_table(h),
+            defect,
+            end_e,
+        }
     }
 
     fn stage_torque(&self, v: &Vec2, i0: &Vec2, w0: &Vec2, w: &Vec2, table: &ExpTable, j: usize) -> Vec2 {
@@ -159,22 +196,22 @@ impl Motors {
     fn transient(&self, v: &Vec2, i0: &Vec2, w0: &Vec2) -> Transient {
         let mut tr = Transient {
             amplitude: Vec2::zeros(),
-            tau: Vec2::zeros(),
         };
         for k in 0..2 {
             let m = &self.params[k];
             tr.amplitude[k] = m.kt * (i0[k] - motor::steady_current(m, v[k], w0[k]));
-            tr.tau[k] = m.time_constant();
         }
         tr
     }
 
-    fn end_current(&self, v: &Vec2, i0: &Vec2, w0: &Vec2, w1: &Vec2, h: f64) -> Vec2 {
+    fn end_current(&self, v: &Vec2, i0: &Vec2, w0: &Vec2, w1: &Vec2, tables: &StepTables) -> Vec2 {
         let mut i = Vec2::zeros();
         for k in 0..2 {
             let m = &self.params[k];
             i[k] = match self.current_model {
-                CurrentModel::Exact => motor::current_linear_rate(m, i0[k], v[k], w0[k], w1[k], h),
+                CurrentModel::Exact => {
+                    motor::current_linear_rate_with_decay(m, i0[k], v[k], w0[k], w1[k], tables.h, tables.end_e[k])
+                }
                 CurrentModel::QuasiStatic => motor::steady_current(m, v[k], w1[k]),
             };
         }
@@ -242,7 +279,7 @@ pub fn rk4_step<D>(
     motors: &Motors,
     t: f64,
     h: f64,
-    mut dynamics: D,
+    dynamics: D,
 ) -> Result<StepReport>
 where
     D: FnMut(f64, &State) -> Result<Stage>,
@@ -253,15 +290,33 @@ where
             format!("step must be finite and > 0 s, got {h}"),
         ));
     }
+    rk4_step_tabled(state, currents, drive, motors, t, &motors.tables(h), dynamics)
+}
+
+/// [`rk4_step`] with the step's tables computed beforehand ([`Motors::tables`] of the same
+/// `motors`; the step length is `tables.h()`), bit for bit the same result.
+pub fn rk4_step_tabled<D>(
+    state: &mut State,
+    currents: &mut Vec2,
+    drive: &Drive,
+    motors: &Motors,
+    t: f64,
+    tables: &StepTables,
+    mut dynamics: D,
+) -> Result<StepReport>
+where
+    D: FnMut(f64, &State) -> Result<Stage>,
+{
+    let h = tables.h;
     let x0 = *state;
     let i0 = *currents;
     let w0 = x0.rates();
-    let table = motors.exp_table(h);
+    let table = &tables.table;
     let torque_at = |x: &State, s: f64| -> Vec2 {
         match drive {
             Drive::Torque(tq) => *tq,
             Drive::Voltage(v) => {
-                motors.stage_torque(v, &i0, &w0, &x.rates(), &table, ((2.0 * s / h).round() as usize).min(2))
+                motors.stage_torque(v, &i0, &w0, &x.rates(), table, ((2.0 * s / h).round() as usize).min(2))
             }
         }
     };
@@ -297,7 +352,7 @@ where
             if tr.amplitude[k] == 0.0 {
                 continue;
             }
-            let (dv, dp) = exponential_quadrature_defect(h, tr.tau[k]);
+            let (dv, dp) = tables.defect[k];
             let mut unit = Vec2::zeros();
             unit[k] = tr.amplitude[k];
             // acceleration per unit of the transient: M^-1 e_k A_k
@@ -314,7 +369,7 @@ where
         return Err(GimbalError::non_finite("integrated state"));
     }
     if let Drive::Voltage(v) = drive {
-        *currents = motors.end_current(v, &i0, &w0, &x1.rates(), h);
+        *currents = motors.end_current(v, &i0, &w0, &x1.rates(), tables);
         if !currents.iter().all(|c| c.is_finite()) {
             return Err(GimbalError::non_finite("motor currents"));
         }

@@ -26,7 +26,7 @@ use crate::model::{BaseMotion, Formulation, Model, Params};
 use actuator::{Actuation, ActuatorConfig, DriveOutput};
 use base_motion::{base_at, stage_bases, BaseMotionConfig, BaseProfile, RateProfile};
 use disturbance::{DisturbanceConfig, DisturbanceState, DisturbanceTorques};
-use integrator::{rk4_step, Drive, Motors, Stage, DEFAULT_PHYSICS_DT};
+use integrator::{rk4_step_tabled, Drive, Motors, Stage, StepTables, DEFAULT_PHYSICS_DT};
 use residual::{InverseModel, InverseModelKind};
 use sensors::{Measurement, SensorConfig, Sensors};
 
@@ -224,6 +224,15 @@ pub struct Plant {
     euler: Vec3,
     t: f64,
     n_sub: usize,
+    /// The motors' exponentials for the physics step `control_dt / n_sub`.
+    tables: StepTables,
+    /// The reduced form of the plant's model at the end of the latest step (or reset), with the
+    /// state and base it was evaluated at: the next step's first RK4 stage is at that state and
+    /// base and reuses it instead of evaluating it again (bit for bit the same value).
+    end_reduced: Option<(State, BaseMotion, Reduced)>,
+    /// The residual's inverse model at the measured state of the latest step, with that state:
+    /// a controller whose inverse model is the same (the Compensation task's PID) reuses it.
+    ideal_at_measured: Option<(State, Reduced)>,
     signals: Signals,
 }
 
@@ -243,6 +252,7 @@ impl Plant {
         let n_sub = ((cfg.options.control_dt / cfg.options.physics_dt) - 1e-9)
             .ceil()
             .max(1.0) as usize;
+        let tables = motors.tables(cfg.options.control_dt / n_sub as f64);
         let mut p = Self {
             euler: profile.euler321,
             cfg,
@@ -257,6 +267,9 @@ impl Plant {
             z: DisturbanceState::default(),
             t: 0.0,
             n_sub,
+            tables,
+            end_reduced: None,
+            ideal_at_measured: None,
             signals: Signals::default(),
         };
         p.reset(State::default())?;
@@ -289,6 +302,8 @@ impl Plant {
         let d = self.cfg.disturbance.torques(&x0, &self.z, 0.0);
         let red = Reduced::new(&self.model, &x0, &base, &Vec2::zeros())?;
         let qdd = red.accelerations(&d.total())?;
+        self.end_reduced = Some((x0, base, red));
+        self.ideal_at_measured = None;
         let measured = *self.sensors.last();
         self.signals = Signals {
             t: 0.0,
@@ -307,13 +322,18 @@ impl Plant {
         &self.signals
     }
 
+    /// The residual inverse model's reduced form at the measured state of the latest step (see
+    /// [`Plant::inverse_model`]), with that state; `None` after a reset or for the simple model.
+    pub fn ideal_at_measured(&self) -> Option<&(State, Reduced)> {
+        self.ideal_at_measured.as_ref()
+    }
+
     /// Advance one control period under `command` (V or N m per the actuator's [`Actuation`]).
     pub fn step(&mut self, command: &Vec2) -> Result<&Signals> {
         if !command.iter().all(|v| v.is_finite()) {
             return Err(GimbalError::non_finite("command"));
         }
-        let dt = self.cfg.options.control_dt;
-        let h = dt / self.n_sub as f64;
+        let h = self.tables.h();
         let rates_true = [self.x.psi_dot, self.x.theta_dot];
         let drive = self
             .cfg
@@ -333,24 +353,29 @@ impl Plant {
             let mut call = 0;
             let mut sub_dist = DisturbanceTorques::default();
             let (model, dist_cfg) = (&self.model, &self.cfg.disturbance);
+            let mut reuse = self.end_reduced.take();
             let dynamics = |ts: f64, xs: &State| -> Result<Stage> {
                 let s = ts - t0;
                 let idx = ((s / h) * 2.0).round().clamp(0.0, 2.0) as usize;
                 let d = dist_cfg.torques(xs, &z0, s);
                 sub_dist.axpy(weights[call.min(3)], &d);
                 call += 1;
+                let reduced = match reuse.take() {
+                    Some((x, b, r)) if x == *xs && b == bases[idx] => r,
+                    _ => Reduced::new(model, xs, &bases[idx], &Vec2::zeros())?,
+                };
                 Ok(Stage {
-                    reduced: Reduced::new(model, xs, &bases[idx], &Vec2::zeros())?,
+                    reduced,
                     disturbance: d.total(),
                 })
             };
-            let rep = rk4_step(
+            let rep = rk4_step_tabled(
                 &mut self.x,
                 &mut self.current,
                 &drive_kind,
                 &self.motors,
                 t0,
-                h,
+                &self.tables,
                 dynamics,
             )?;
             shaft += rep.mean_torque / self.n_sub as f64;
@@ -380,10 +405,9 @@ impl Plant {
             let (q, r) = System::new(&self.model, &x, &base_end, &(-d_end)).forward(&shaft_end)?;
             (q, Some(r))
         } else {
-            (
-                Reduced::new(&self.model, &x, &base_end, &Vec2::zeros())?.accelerations(&(shaft_end + d_end))?,
-                None,
-            )
+            let red = Reduced::new(&self.model, &x, &base_end, &Vec2::zeros())?;
+            self.end_reduced = Some((x, base_end, red));
+            (red.accelerations(&(shaft_end + d_end))?, None)
         };
         let measured = self.sensors.sample(&x, &base_end.omega, &mut self.rng);
         let delta_u_true = self.inverse.residual(&x, &qdd, &drive.torque)?;
@@ -393,9 +417,17 @@ impl Plant {
             theta: measured.angles[1],
             theta_dot: measured.rates[1],
         };
-        let delta_u_measured =
-            self.inverse
-                .residual(&x_meas, &Vec2::new(measured.acc[0], measured.acc[1]), &drive.torque)?;
+        let qdd_meas = Vec2::new(measured.acc[0], measured.acc[1]);
+        let delta_u_measured = match self.inverse.reduced_at(&x_meas)? {
+            Some(red) => {
+                self.ideal_at_measured = Some((x_meas, red));
+                red.torques(&qdd_meas) - drive.torque
+            }
+            None => {
+                self.ideal_at_measured = None;
+                self.inverse.residual(&x_meas, &qdd_meas, &drive.torque)?
+            }
+        };
         self.signals = Signals {
             t: self.t,
             state: x,

@@ -37,11 +37,20 @@ pub fn current_frozen_rate(m: &MotorParams, i0: f64, v: f64, w: f64, s: f64) -> 
 /// `i(h) = e i0 + (1 - e) u0 / R + u' (h - tau (1 - e)) / R` with `e = exp(-h / tau)`,
 /// `u' = -Kb (w1 - w0) / h`.)
 pub fn current_linear_rate(m: &MotorParams, i0: f64, v: f64, w0: f64, w1: f64, h: f64) -> f64 {
+    current_linear_rate_with_decay(m, i0, v, w0, w1, h, linear_rate_decay(m, h))
+}
+
+/// `e = exp(-h / tau)` of [`current_linear_rate`] (constant for a plant's fixed step).
+pub fn linear_rate_decay(m: &MotorParams, h: f64) -> f64 {
+    (-h / m.time_constant()).exp()
+}
+
+/// [`current_linear_rate`] with its decay `e` = [`linear_rate_decay`]`(m, h)` given, A.
+pub fn current_linear_rate_with_decay(m: &MotorParams, i0: f64, v: f64, w0: f64, w1: f64, h: f64, e: f64) -> f64 {
     if h <= 0.0 {
         return i0;
     }
     let tau = m.time_constant();
-    let e = (-h / tau).exp();
     let u0 = v - m.kb * w0;
     let du = -m.kb * (w1 - w0) / h;
     e * i0 + (1.0 - e) * u0 / m.r + du * (h - tau * (1.0 - e)) / m.r

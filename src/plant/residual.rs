@@ -52,6 +52,16 @@ impl InverseModel {
         self.kind
     }
 
+    /// The reduced form of the ideal model at `x` (static base, no friction), from which
+    /// [`InverseModel::torques`] and [`InverseModel::accelerations`] follow; `None` for the
+    /// simple model.
+    pub fn reduced_at(&self, x: &State) -> Result<Option<Reduced>> {
+        match self.kind {
+            InverseModelKind::Ideal => Ok(Some(Reduced::new(&self.ideal, x, &BaseMotion::STATIC, &Vec2::zeros())?)),
+            InverseModelKind::Simple => Ok(None),
+        }
+    }
+
     /// The torques `[T_a, T_e]` (N m) that produce `qdd` (rad/s^2) at `x`.
     pub fn torques(&self, x: &State, qdd: &Vec2) -> Result<Vec2> {
         match self.kind {

@@ -53,6 +53,8 @@ pub struct Env {
     plant: Option<Plant>,
     pid: Pid,
     refs: AxisReferences,
+    /// The references' multisine phases, drawn once per episode.
+    ref_phases: [Vec<f64>; 2],
     step: usize,
     prev_action: [f64; 2],
     u_d: Vec2,
@@ -61,6 +63,9 @@ pub struct Env {
     obs: Vec<f32>,
     info: StepInfo,
     needs_reset: bool,
+    /// The PID's inverse model is the plant residual's (the usual case): the PID then reuses the
+    /// reduced form the plant evaluated at the measured state.
+    shared_inverse: bool,
     /// The last reference evaluation `(t, value)`: a step evaluates the reference at one time
     /// three times (baseline, error, observation).
     ref_cache: (f64, [crate::reference::RefSample; 2]),
@@ -77,6 +82,7 @@ pub struct PreparedReset {
     los_target: Vec3,
     pid: Pid,
     u_d: Vec2,
+    shared_inverse: bool,
 }
 
 impl Env {
@@ -89,6 +95,7 @@ impl Env {
         let scale = cfg.action_scale();
         Ok(Self {
             refs: AxisReferences::paper_set(1),
+            ref_phases: [Vec::new(), Vec::new()],
             cfg,
             list_env,
             seed: 0,
@@ -103,6 +110,7 @@ impl Env {
             obs: vec![0.0; dim],
             info: StepInfo::default(),
             needs_reset: true,
+            shared_inverse: false,
             ref_cache: (f64::NAN, [crate::reference::RefSample::default(); 2]),
         })
     }
@@ -212,7 +220,9 @@ impl Env {
         } else {
             Vec2::zeros()
         };
+        let shared_inverse = plant.inverse_model() == pid.inverse_model();
         Ok(PreparedReset {
+            shared_inverse,
             seed: s,
             episode: ep,
             plant,
@@ -228,6 +238,7 @@ impl Env {
     pub fn apply_reset(&mut self, p: PreparedReset) {
         self.seed = p.seed;
         self.episode = p.episode;
+        self.ref_phases = p.refs.phases();
         self.refs = p.refs;
         self.ref_cache = (0.0, p.r0);
         self.los_target = p.los_target;
@@ -236,6 +247,7 @@ impl Env {
         self.step = 0;
         self.prev_action = [0.0; 2];
         self.u_d = p.u_d;
+        self.shared_inverse = p.shared_inverse;
         self.info = StepInfo::default();
         self.needs_reset = false;
         self.write_obs();
@@ -243,7 +255,7 @@ impl Env {
 
     fn reference_at(&mut self, t: f64) -> [crate::reference::RefSample; 2] {
         if self.ref_cache.0 != t {
-            self.ref_cache = (t, self.refs.eval(t));
+            self.ref_cache = (t, self.refs.eval_with_phases(t, &self.ref_phases));
         }
         self.ref_cache.1
     }
@@ -254,12 +266,20 @@ impl Env {
             .as_ref()
             .ok_or_else(|| GimbalError::config("env", "reset before step"))?;
         let m = plant.signals().measured;
+        let ideal = if self.shared_inverse {
+            plant.ideal_at_measured().copied()
+        } else {
+            None
+        };
         let reference = self.reference_at(t);
-        self.pid.step(&ControlInput {
-            t,
-            reference,
-            measured: &m,
-        })
+        self.pid.step_with_ideal(
+            &ControlInput {
+                t,
+                reference,
+                measured: &m,
+            },
+            ideal.as_ref(),
+        )
     }
 
     /// One step under `action` (each entry in [-1, 1]; values outside are clipped). Errors only
