@@ -39,6 +39,29 @@ def int_in(low: int, high: int | None = None, what: str = "an integer") -> Calla
     return parse
 
 
+def int_list(low: int, high: int) -> Callable[[str], tuple[int, ...]]:
+    """An argparse ``type``: comma-separated integers, each in ``[low, high]``, at least one
+    (repeats dropped, order kept)."""
+
+    def parse(text: str) -> tuple[int, ...]:
+        items = [x.strip() for x in text.split(",") if x.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError(f"names no integer: {text!r}")
+        out: list[int] = []
+        for x in items:
+            try:
+                v = int(x)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"not an integer: {x!r}") from None
+            if not low <= v <= high:
+                raise argparse.ArgumentTypeError(f"{v} is not in [{low}, {high}]")
+            if v not in out:
+                out.append(v)
+        return tuple(out)
+
+    return parse
+
+
 def float_in(low: float, high: float, unit: str = "") -> Callable[[str], float]:
     """An argparse ``type``: a finite float in ``[low, high]``."""
 

@@ -13,7 +13,8 @@ from typing import Any
 
 import gimbal_gym as gg
 from gimbal_gym import _args, atomic
-from gimbal_gym._args import HelpFormatter, positive_float
+from gimbal_gym._args import HelpFormatter, int_list, positive_float
+from gimbal_gym._core import MAX_ENVS, MAX_THREADS
 from gimbal_gym.policies import runner_name
 
 from . import report, robustness, throughput
@@ -158,6 +159,20 @@ def build_parser() -> argparse.ArgumentParser:
         default=1.0,
         help="seconds per measurement, at most 3600 (default: %(default)s)",
     )
+    t.add_argument(
+        "--num-envs",
+        type=int_list(1, MAX_ENVS),
+        default=throughput.NUM_ENVS,
+        metavar="N1,N2,...",
+        help=f"the batch sizes of the grid (default: {','.join(map(str, throughput.NUM_ENVS))})",
+    )
+    t.add_argument(
+        "--threads",
+        type=int_list(1, MAX_THREADS),
+        default=throughput.THREADS,
+        metavar="T1,T2,...",
+        help=f"the thread counts of the grid (default: {','.join(map(str, throughput.THREADS))})",
+    )
     return ap
 
 
@@ -187,7 +202,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if why:  # before the runs: a bad --out fails at once, and nothing is written on bad input
         return fail(f"--out {args.out!r}: {why}")
     if args.suite == "throughput":
-        rows = throughput.run_throughput(seconds=args.seconds)
+        rows = throughput.run_throughput(num_envs=args.num_envs, threads=args.threads, seconds=args.seconds)
         os.makedirs(args.out, exist_ok=True)
         atomic.write_json(
             os.path.join(args.out, "throughput.json"),

@@ -1,106 +1,269 @@
-"""The ``throughput`` suite: env-steps/s of Compensation-v0, the native vector env against the raw
-Rust loop and gymnasium's ``SyncVectorEnv``."""
+"""The ``throughput`` suite: env-steps/s of Compensation-v0 (``randomization="paper"``), measured in
+one process, one configuration after the other:
+
+- the native vector env against the raw Rust loop (no Python) and gymnasium's ``SyncVectorEnv``
+  over single envs, over a grid of batch sizes and thread counts;
+- the autoreset-heavy case: the same with 50-step episodes, so that one step in 51 of every env
+  is a reset (NEXT_STEP), against the 2000-step episodes of the grid;
+- the bytes of memory each env holds (the resident-set growth of building and resetting a batch);
+- anchors that put the figures in proportion on this machine: gymnasium's ``Pendulum-v1`` through
+  ``SyncVectorEnv`` and, where it is installed (``pip install envpool``, or the ``envpool``
+  extra), EnvPool's ``Pendulum-v1``.
+
+Timings on a shared machine are noisy: each native / raw pair is measured ``rounds`` times,
+alternating, and the best of each is kept. Compare ratios across machines, not absolute rates.
+"""
 
 from __future__ import annotations
 
 import functools
+import gc
 import math
+import os
+import time
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+#: The batch sizes and thread counts of the grid.
+NUM_ENVS = (1, 16, 256, 1024, 4096, 16384)
+THREADS = (1, 2)
+#: Episode length of the autoreset-heavy case, steps.
+AUTORESET_EPISODE_STEPS = 50
+#: Batch sizes of the autoreset-heavy case and of the anchors.
+AUTORESET_NUM_ENVS = (256, 4096)
+ANCHOR_NUM_ENVS = (16, 256)
+#: Batch size whose memory growth gives the bytes per env.
+MEMORY_NUM_ENVS = 16384
+
+
+def _rss_bytes() -> int | None:
+    """The resident set size of this process, bytes (None where /proc is missing)."""
+    try:
+        with open("/proc/self/statm", encoding="ascii") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _timed(step: Callable[[], Any], n: int, seconds: float) -> float:
+    """Env-steps/s of ``step`` (one batch step of ``n`` envs), over at least ``seconds``."""
+    step()  # warm up
+    steps, t0 = 0, time.perf_counter()
+    while True:
+        step()
+        steps += 1
+        el = time.perf_counter() - t0
+        if el >= seconds and steps >= 3:
+            return steps * n / el
+
+
+def _native_and_raw(cfg: str, n: int, t: int, seconds: float, rounds: int, **env_kwargs: Any) -> tuple[float, float]:
+    """Best-of-``rounds`` env-steps/s of the native vector env and of the raw Rust loop with the
+    same configuration, measured alternately."""
+    from gimbal_gym._core import raw_throughput
+    from gimbal_gym.vector import CompensationVectorEnv
+
+    v = CompensationVectorEnv(num_envs=n, num_threads=t, copy=False, randomization="paper", **env_kwargs)
+    v.reset(seed=0)
+    a = np.zeros((n, 2))
+    raw_steps = max(3, int(seconds * 400_000 / n))
+    native = raw = 0.0
+    for _ in range(rounds):
+        native = max(native, _timed(functools.partial(v.step, a), n, seconds))
+        raw = max(raw, raw_throughput(cfg, n, t, raw_steps))
+    v.close()
+    return native, raw
+
+
+def _sync_vector(make: Callable[[], Any], n: int, seconds: float, dtype: Any = np.float32) -> float:
+    import gymnasium as gym
+
+    sv = gym.vector.SyncVectorEnv([make for _ in range(n)])
+    sv.reset(seed=0)
+    a = np.zeros((n, *sv.single_action_space.shape), dtype)
+    try:
+        return _timed(functools.partial(sv.step, a), n, seconds)
+    finally:
+        sv.close()
+
+
+def bytes_per_env(n: int = MEMORY_NUM_ENVS) -> float | None:
+    """The resident-set growth of building and resetting ``n`` Compensation envs (with the
+    vector env's output buffers), bytes per env; None where it cannot be measured."""
+    from gimbal_gym.vector import CompensationVectorEnv
+
+    gc.collect()
+    before = _rss_bytes()
+    v = CompensationVectorEnv(num_envs=n, num_threads=1, copy=False, randomization="paper")
+    v.reset(seed=0)
+    after = _rss_bytes()
+    v.close()
+    del v
+    gc.collect()
+    if before is None or after is None:
+        return None
+    return max(0, after - before) / n
+
 
 def run_throughput(
-    num_envs: Sequence[int] = (1, 16, 256, 4096),
-    threads: Sequence[int] = (1, 2),
+    num_envs: Sequence[int] = NUM_ENVS,
+    threads: Sequence[int] = THREADS,
     seconds: float = 1.0,
-    sync_max_envs: int = 4096,
+    sync_max_envs: int = 1024,
+    rounds: int = 2,
+    autoreset_num_envs: Sequence[int] = AUTORESET_NUM_ENVS,
+    anchor_num_envs: Sequence[int] = ANCHOR_NUM_ENVS,
+    memory_num_envs: int | None = MEMORY_NUM_ENVS,
 ) -> list[dict[str, Any]]:
-    """Env-steps/s of Compensation-v0 with ``randomization="paper"``: the native vector env, the
-    raw Rust loop (no Python) and gymnasium's ``SyncVectorEnv`` over single envs, all measured
-    in this process, one after the other."""
-    import time
-
+    """The suite's rows (see the module docs): dicts with ``impl``, ``num_envs``, ``threads`` and
+    ``env_steps_per_s``, ``episode_steps`` on the autoreset rows, and one ``bytes_per_env`` row.
+    ``seconds`` is the time of one measurement; ``sync_max_envs`` the largest batch that
+    ``SyncVectorEnv`` is measured at (it builds one Python env per sub-env)."""
     if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
         raise ValueError(f"seconds must be finite and > 0, got {seconds!r}")
+    if not (isinstance(rounds, int) and rounds >= 1):
+        raise ValueError(f"rounds must be an int >= 1, got {rounds!r}")
 
     import gymnasium as gym
 
-    from gimbal_gym._core import raw_throughput
     from gimbal_gym._task import task_config
-    from gimbal_gym.vector import CompensationVectorEnv
 
     cfg = task_config("compensation", "paper")
     rows: list[dict[str, Any]] = []
-
-    def timed(step: Callable[[], Any], n: int) -> float:
-        step()  # warm up
-        steps, t0 = 0, time.perf_counter()
-        while True:
-            step()
-            steps += 1
-            el = time.perf_counter() - t0
-            if el >= seconds and steps >= 3:
-                return steps * n / el
-
     for n in num_envs:
         for t in threads:
-            v = CompensationVectorEnv(num_envs=n, num_threads=t, copy=False, randomization="paper")
-            v.reset(seed=0)
-            a = np.zeros((n, 2))
-            rows.append(
-                {
-                    "impl": "native_vector_env",
-                    "num_envs": n,
-                    "threads": t,
-                    "env_steps_per_s": timed(functools.partial(v.step, a), n),
-                }
-            )
-            steps = max(3, int(200_000 / n))
-            rows.append(
-                {"impl": "raw_rust", "num_envs": n, "threads": t, "env_steps_per_s": raw_throughput(cfg, n, t, steps)}
-            )
+            native, raw = _native_and_raw(cfg, n, t, seconds, rounds)
+            rows.append({"impl": "native_vector_env", "num_envs": n, "threads": t, "env_steps_per_s": native})
+            rows.append({"impl": "raw_rust", "num_envs": n, "threads": t, "env_steps_per_s": raw})
         if n <= sync_max_envs:
-            sv = gym.vector.SyncVectorEnv(
-                [lambda: gym.make("gimbal_gym/Compensation-v0", randomization="paper") for _ in range(n)]
-            )
-            sv.reset(seed=0)
-            sa = np.zeros((n, 2), np.float32)
+            make = functools.partial(gym.make, "gimbal_gym/Compensation-v0", randomization="paper")
             rows.append(
                 {
                     "impl": "gymnasium_sync_vector_env",
                     "num_envs": n,
                     "threads": 1,
-                    "env_steps_per_s": timed(functools.partial(sv.step, sa), n),
+                    "env_steps_per_s": _sync_vector(make, n, seconds),
                 }
             )
-            sv.close()
+    short = task_config("compensation", "paper", episode_steps=AUTORESET_EPISODE_STEPS)
+    for n in autoreset_num_envs:
+        for t in threads:
+            native, raw = _native_and_raw(short, n, t, seconds, rounds, episode_steps=AUTORESET_EPISODE_STEPS)
+            for impl, v in (("native_vector_env", native), ("raw_rust", raw)):
+                rows.append(
+                    {
+                        "impl": impl,
+                        "num_envs": n,
+                        "threads": t,
+                        "episode_steps": AUTORESET_EPISODE_STEPS,
+                        "env_steps_per_s": v,
+                    }
+                )
+    for n in anchor_num_envs:
+        make = functools.partial(gym.make, "Pendulum-v1")
+        rows.append(
+            {
+                "impl": "pendulum_sync_vector_env",
+                "num_envs": n,
+                "threads": 1,
+                "env_steps_per_s": _sync_vector(make, n, seconds),
+            }
+        )
+        try:
+            import envpool  # type: ignore[import-not-found]
+        except ImportError:
+            continue
+        for t in threads:
+            with warnings.catch_warnings():  # EnvPool's float64 Box bounds
+                warnings.simplefilter("ignore")
+                pool = envpool.make_gymnasium("Pendulum-v1", num_envs=n, num_threads=t)
+            pool.reset()
+            a = np.zeros((n, 1), np.float32)
+            rows.append(
+                {
+                    "impl": "envpool_pendulum",
+                    "num_envs": n,
+                    "threads": t,
+                    "env_steps_per_s": _timed(functools.partial(pool.step, a), n, seconds),
+                }
+            )
+            pool.close()
+    if memory_num_envs:
+        rows.append({"impl": "bytes_per_env", "num_envs": memory_num_envs, "value": bytes_per_env(memory_num_envs)})
     return rows
 
 
+def _get(rows: Sequence[dict[str, Any]], impl: str, n: int, t: int, episode_steps: int | None = None) -> float | None:
+    return next(
+        (
+            r["env_steps_per_s"]
+            for r in rows
+            if r["impl"] == impl
+            and r["num_envs"] == n
+            and r.get("threads") == t
+            and r.get("episode_steps") == episode_steps
+        ),
+        None,
+    )
+
+
 def throughput_table(rows: list[dict[str, Any]]) -> str:
+    """The suite's markdown: the grid, the autoreset-heavy case, the anchors, bytes per env."""
     out = [
         "| num_envs | threads | native VectorEnv | raw Rust loop | native / raw | SyncVectorEnv | native / Sync |",
         "|---|---|---|---|---|---|---|",
     ]
-
-    def get(impl: str, n: int, t: int) -> float | None:
-        return next(
-            (r["env_steps_per_s"] for r in rows if r["impl"] == impl and r["num_envs"] == n and r["threads"] == t),
-            None,
-        )
-
-    for n in sorted({r["num_envs"] for r in rows}):
-        for t in sorted({r["threads"] for r in rows if r["impl"] == "native_vector_env"}):
-            nat, raw, sync = (
-                get("native_vector_env", n, t),
-                get("raw_rust", n, t),
-                get("gymnasium_sync_vector_env", n, 1),
-            )
+    grid = [r for r in rows if r["impl"] == "native_vector_env" and "episode_steps" not in r]
+    for n in sorted({r["num_envs"] for r in grid}):
+        for t in sorted({r["threads"] for r in grid}):
+            nat, raw = _get(rows, "native_vector_env", n, t), _get(rows, "raw_rust", n, t)
+            sync = _get(rows, "gymnasium_sync_vector_env", n, 1)
             if nat is None or raw is None:
                 continue
             sync_s = f"{sync:,.0f}" if sync else "-"
             ratio = f"{nat / sync:.0f}x" if sync else "-"
             out.append(f"| {n} | {t} | {nat:,.0f} | {raw:,.0f} | {nat / raw:.2f} | {sync_s} | {ratio} |")
+    short = [r for r in rows if r.get("episode_steps") is not None and r["impl"] == "native_vector_env"]
+    if short:
+        steps = short[0]["episode_steps"]
+        out += [
+            "",
+            f"Autoreset-heavy: {steps}-step episodes against the 2000-step ones (one step in {steps + 1} of"
+            " every env is a reset); the cost ratio is the time of a step over the time of a plain step.",
+            "",
+            "| num_envs | threads | native, short episodes | cost vs plain | raw, short episodes | cost vs plain | native / raw |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in short:
+            n, t = r["num_envs"], r["threads"]
+            nat, raw = r["env_steps_per_s"], _get(rows, "raw_rust", n, t, steps)
+            plain_nat, plain_raw = _get(rows, "native_vector_env", n, t), _get(rows, "raw_rust", n, t)
+            cost_nat = f"{plain_nat / nat:.2f}x" if plain_nat else "-"
+            cost_raw = f"{plain_raw / raw:.2f}x" if plain_raw and raw else "-"
+            raw_s = f"{raw:,.0f}" if raw else "-"
+            ratio = f"{nat / raw:.2f}" if raw else "-"
+            out.append(f"| {n} | {t} | {nat:,.0f} | {cost_nat} | {raw_s} | {cost_raw} | {ratio} |")
+    anchors = [r for r in rows if r["impl"] in ("pendulum_sync_vector_env", "envpool_pendulum")]
+    if anchors:
+        out += [
+            "",
+            "Anchors on this machine (Pendulum-v1); the last column is Compensation-v0's native vector env"
+            " at the same size and thread count over the anchor:",
+            "",
+            "| anchor | num_envs | threads | env-steps/s | native Compensation / anchor |",
+            "|---|---|---|---|---|",
+        ]
+        for r in anchors:
+            n, t = r["num_envs"], r["threads"]
+            nat = _get(rows, "native_vector_env", n, t)
+            ratio = f"{nat / r['env_steps_per_s']:.1f}x" if nat else "-"
+            name = "gymnasium SyncVectorEnv" if r["impl"] == "pendulum_sync_vector_env" else "EnvPool"
+            out.append(f"| {name} | {n} | {t} | {r['env_steps_per_s']:,.0f} | {ratio} |")
+    mem = next((r for r in rows if r["impl"] == "bytes_per_env"), None)
+    if mem is not None:
+        value = f"{mem['value']:,.0f} bytes" if mem["value"] is not None else "not measurable here"
+        out += ["", f"Memory: {value} per env (resident-set growth of {mem['num_envs']:,} envs, reset)."]
     return "\n".join(out)
