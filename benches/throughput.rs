@@ -2,8 +2,8 @@
 //! `randomization="paper"` for several batch sizes and thread counts (not a timed test).
 //! Run: `cargo bench --bench throughput` (JSON lines on stdout).
 //!
-//! Profiling: `--only N,THREADS,STEPS` runs one configuration for STEPS batch steps after a
-//! 200-step warm-up, e.g. under callgrind (see docs/PERFORMANCE.md):
+//! Profiling: `--only N,THREADS,STEPS[,EPISODE_STEPS]` runs one configuration for STEPS batch
+//! steps after a 200-step warm-up (EPISODE_STEPS: shorter episodes, for the cost of autoresets), e.g. under callgrind (see docs/PERFORMANCE.md):
 //! `valgrind --tool=callgrind target/release/deps/throughput-* --only 256,1,200`.
 
 use std::time::Instant;
@@ -26,6 +26,10 @@ fn main() {
         });
     if let Some(o) = only {
         let (n, threads, steps) = (o[0], o[1], o[2]);
+        let mut cfg = cfg.clone();
+        if let Some(e) = o.get(3) {
+            cfg.episode_steps = *e;
+        }
         let mut b = Batch::new(&cfg, n, AutoReset::NextStep, Some(threads)).unwrap();
         let mut out = Outputs::new(n, b.obs_dim());
         b.reset(Some(0), None, &mut out.view()).unwrap();

@@ -17,7 +17,6 @@ use super::{check_limits, measured_state, ControlInput, Controller};
 use crate::error::{GimbalError, Result};
 use crate::math::{State, Vec2};
 use crate::model::reduced::Reduced;
-use crate::model::Params;
 use crate::plant::residual::{InverseModel, InverseModelKind};
 
 /// Gains of one axis.
@@ -134,7 +133,7 @@ impl Pid {
     /// A PID with `cfg` (validated).
     pub fn new(cfg: PidConfig) -> Result<Self> {
         cfg.validate()?;
-        let inverse = InverseModel::new(&Params::paper(), cfg.inverse_model)?;
+        let inverse = InverseModel::paper(cfg.inverse_model)?;
         let alpha = 1.0 - (-std::f64::consts::TAU * cfg.derivative_filter_hz * cfg.dt).exp();
         Ok(Self {
             cfg,

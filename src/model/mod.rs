@@ -116,9 +116,15 @@ impl Model {
     /// Validate `params` and build the model.
     pub fn new(params: &Params, formulation: Formulation) -> Result<Self> {
         params.validate()?;
+        Ok(Self::from_validated(params, formulation))
+    }
+
+    /// [`Model::new`] for parameters already validated (a plant validates its whole
+    /// configuration first; validating again would repeat the inertia eigen-decompositions).
+    pub(crate) fn from_validated(params: &Params, formulation: Formulation) -> Self {
         let m3 = |j: &[[f64; 3]; 3]| Mat3::from_fn(|r, c| j[r][c]);
         let v3 = |v: &[f64; 3]| Vec3::new(v[0], v[1], v[2]);
-        Ok(Self {
+        Self {
             m_a: params.m_a,
             m_m: params.m_m,
             j_a: m3(&params.J_a),
@@ -129,7 +135,7 @@ impl Model {
             r_ab: v3(&params.r_a_b),
             g: params.g,
             formulation,
-        })
+        }
     }
 
     /// The paper's gimbal under the consistent formulation.

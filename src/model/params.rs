@@ -62,18 +62,19 @@ impl MotorParams {
             ("L", self.l, true),
             ("b", self.b, false),
         ] {
-            let field = format!("{name}.{key}");
+            // (the field name is formatted only on failure: a reset validates every sample)
+            let field = || format!("{name}.{key}");
             if !v.is_finite() {
-                return Err(GimbalError::config(field, format!("must be finite, got {v}")));
+                return Err(GimbalError::config(field(), format!("must be finite, got {v}")));
             }
             if positive && !(v > 0.0 && v.is_normal()) {
                 return Err(GimbalError::config(
-                    field,
+                    field(),
                     format!("must be > 0 (and not subnormal), got {v}"),
                 ));
             }
             if !positive && v < 0.0 {
-                return Err(GimbalError::config(field, format!("must be >= 0, got {v}")));
+                return Err(GimbalError::config(field(), format!("must be >= 0, got {v}")));
             }
         }
         Ok(())

@@ -241,8 +241,15 @@ impl Plant {
     /// The inverse model of the residual uses the paper's nominal parameters.
     pub fn new(cfg: PlantConfig, noise_seed: [u8; 32]) -> Result<Self> {
         cfg.validate()?;
-        let model = Model::new(&cfg.params, cfg.options.model)?;
-        let inverse = InverseModel::new(&Params::paper(), cfg.options.residual_model)?;
+        Self::from_validated(cfg, noise_seed)
+    }
+
+    /// [`Plant::new`] for a configuration that has passed [`PlantConfig::validate`] (a sampled
+    /// plant is validated by the sampler; validating again would repeat the eigen-decompositions
+    /// of its inertia tensors at every reset).
+    pub(crate) fn from_validated(cfg: PlantConfig, noise_seed: [u8; 32]) -> Result<Self> {
+        let model = Model::from_validated(&cfg.params, cfg.options.model);
+        let inverse = InverseModel::paper(cfg.options.residual_model)?;
         let profile = cfg.base_motion.compile()?;
         let motors = Motors {
             params: [cfg.params.motor_yaw, cfg.params.motor_pitch],

@@ -47,6 +47,26 @@ impl InverseModel {
         })
     }
 
+    /// [`InverseModel::new`] for the paper's nominal parameters (what every plant's residual and
+    /// every PID use), built once per process and cloned.
+    pub fn paper(kind: InverseModelKind) -> Result<Self> {
+        static MODELS: std::sync::OnceLock<std::result::Result<[InverseModel; 2], String>> = std::sync::OnceLock::new();
+        let built = MODELS.get_or_init(|| {
+            let p = Params::paper();
+            Ok([
+                Self::new(&p, InverseModelKind::Ideal).map_err(|e| e.to_string())?,
+                Self::new(&p, InverseModelKind::Simple).map_err(|e| e.to_string())?,
+            ])
+        });
+        match built {
+            Ok([ideal, simple]) => Ok(match kind {
+                InverseModelKind::Ideal => ideal.clone(),
+                InverseModelKind::Simple => simple.clone(),
+            }),
+            Err(e) => Err(crate::error::GimbalError::config("params", e.clone())),
+        }
+    }
+
     /// Which model this is.
     pub fn kind(&self) -> InverseModelKind {
         self.kind

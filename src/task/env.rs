@@ -183,7 +183,9 @@ impl Env {
             .cfg
             .reference
             .sample(&mut task_rng, self.cfg.duration(), &for_limits);
-        let mut plant = Plant::new(cfg, key(s, 0, ep, Stream::Noise))?;
+        // (sample_keyed validated the sample; the stabilization base rate is checked by its
+        // compile() inside from_validated)
+        let mut plant = Plant::from_validated(cfg, key(s, 0, ep, Stream::Noise))?;
         let r0 = refs.eval(0.0);
         let x0 = match self.cfg.task {
             TaskKind::Stabilization => {
