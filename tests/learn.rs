@@ -144,7 +144,10 @@ fn dataset_is_deterministic_and_equals_the_env_residual() {
 
 /// FNV-1a (64 bit) over the little-endian bytes of `values`: the data sets' checksums below were
 /// computed with main's code before the regime, input and reference options existed (the same
-/// checksum in Python: tests/python/test_train_compensator.py).
+/// checksum in Python: tests/python/test_train_compensator.py), and re-pinned once since, when the
+/// ideal inverse model became closed form (src/model/closed_form.rs, issue 16): it equals the
+/// Newton–Euler reduced form to 4.4e-16 relative (tests/closed_form.rs), and the CLI's default
+/// data set moved by at most 6.0e-15 N m (targets up to 1.4 N m) and 1.7e-18 in the inputs.
 fn fnv(values: &[&[f64]]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for v in values {
@@ -169,7 +172,7 @@ fn the_default_dataset_is_bitwise_what_it_was() {
     assert_eq!(d.len(), 2000);
     assert_eq!(
         fnv(&[&d.x, &d.y]),
-        0xb7c0_4206_e243_2707,
+        0xbc47_5c37_5ae6_2340,
         "the default data set changed"
     );
     // naming the defaults explicitly changes nothing
@@ -216,15 +219,15 @@ fn the_default_lm_recipe_is_bitwise_what_it_was() {
     let rep = train_lm(&mut m, &small, &opts, quiet).unwrap();
     assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (5, STOP_MAX_ITER));
     // the blocked sums' value (the same in tests/python/test_train_compensator.py)
-    assert_eq!(fnv_json(&m), 0xf704_beaa_41ea_2dc6, "the default LM recipe changed");
+    assert_eq!(fnv_json(&m), 0x0048_34b8_8616_c5d7, "the default LM recipe changed");
     // the old accumulation still gives main's value, and the two agree within the tolerances of
     // lm_blocked_sums_agree_with_the_old_accumulation
     let mut old = Mlp::new(&[6, 8, 2], 0).unwrap();
     let rep_old = gimbal_gym::learn::lm::train_lm_reference(&mut old, &small, &opts, quiet).unwrap();
     assert_eq!(
         fnv_json(&old),
-        0x6d8a_edca_4c06_6852,
-        "the old LM accumulation changed (value computed with main's code)"
+        0x4058_21da_1512_0fa1,
+        "the old LM accumulation changed (main's code on today's data set)"
     );
     // (128 rows hold no validation block: the validation losses are NaN in both)
     for (a, b) in rep.history.iter().zip(&rep_old.history) {

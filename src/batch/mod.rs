@@ -122,8 +122,10 @@ impl Batch {
                 ));
             }
         }
+        cfg.validate()?;
+        let shared = std::sync::Arc::new(cfg.clone());
         let envs = (0..n)
-            .map(|i| Env::new(cfg.clone(), i as u64))
+            .map(|i| Env::shared(shared.clone(), i as u64))
             .collect::<Result<Vec<_>>>()?;
         let obs_dim = envs[0].obs_dim();
         let pool = match num_threads {

@@ -2,6 +2,7 @@
 //! tensors, kinematics, the Newton–Euler system of Eqn 12 in two formulations, its reduced 2x2
 //! form, and energy.
 
+pub mod closed_form;
 pub mod energy;
 pub mod inertia;
 pub mod kinematics;

@@ -8,16 +8,19 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::Result;
+use crate::error::{GimbalError, Result};
 use crate::math::{State, Vec2};
+use crate::model::closed_form::ClosedForm;
 use crate::model::reduced::Reduced;
-use crate::model::{BaseMotion, Formulation, Model, Params};
+use crate::model::{Formulation, Model, Params};
 
 /// Which inverse model turns motion into torque for the residual.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum InverseModelKind {
-    /// The full Newton–Euler inverse of the ideal parameters (Sec. III-B) — the default.
+    /// The full rigid-body inverse of the ideal parameters (Sec. III-B) — the default. It is
+    /// evaluated in closed form ([`crate::model::closed_form`]), which equals the Newton–Euler
+    /// reduced form to a few ulps (`tests/closed_form.rs`).
     #[default]
     Ideal,
     /// Decoupled rotating inertias `T_a = J_azz psi_dd`, `T_e = J_myy theta_dd` (Fig. 29).
@@ -30,7 +33,9 @@ pub enum InverseModelKind {
 #[derive(Clone, Debug, PartialEq)]
 pub struct InverseModel {
     kind: InverseModelKind,
-    ideal: Model,
+    /// The ideal model's reduced form in closed form (a static level base, no friction): what
+    /// the ideal kind evaluates (ARCHITECTURE.md §6).
+    closed: ClosedForm,
     j_azz: f64,
     j_myy: f64,
 }
@@ -39,11 +44,12 @@ impl InverseModel {
     /// The inverse model of `kind` for the nominal parameters `nominal` (usually the paper's).
     pub fn new(nominal: &Params, kind: InverseModelKind) -> Result<Self> {
         let ideal = Model::new(&nominal.ideal(), Formulation::Consistent)?;
+        let closed = ClosedForm::new(&ideal).ok_or_else(|| GimbalError::config("model", "no closed form"))?;
         Ok(Self {
+            closed,
             kind,
             j_azz: nominal.J_a[2][2],
             j_myy: nominal.J_m[1][1],
-            ideal,
         })
     }
 
@@ -77,7 +83,7 @@ impl InverseModel {
     /// simple model.
     pub fn reduced_at(&self, x: &State) -> Result<Option<Reduced>> {
         match self.kind {
-            InverseModelKind::Ideal => Ok(Some(Reduced::new(&self.ideal, x, &BaseMotion::STATIC, &Vec2::zeros())?)),
+            InverseModelKind::Ideal => Ok(Some(self.closed.reduced(x)?)),
             InverseModelKind::Simple => Ok(None),
         }
     }
@@ -85,9 +91,7 @@ impl InverseModel {
     /// The torques `[T_a, T_e]` (N m) that produce `qdd` (rad/s^2) at `x`.
     pub fn torques(&self, x: &State, qdd: &Vec2) -> Result<Vec2> {
         match self.kind {
-            InverseModelKind::Ideal => {
-                Ok(Reduced::new(&self.ideal, x, &BaseMotion::STATIC, &Vec2::zeros())?.torques(qdd))
-            }
+            InverseModelKind::Ideal => Ok(self.closed.reduced(x)?.torques(qdd)),
             InverseModelKind::Simple => Ok(Vec2::new(self.j_azz * qdd.x, self.j_myy * qdd.y)),
         }
     }
@@ -95,9 +99,7 @@ impl InverseModel {
     /// The accelerations (rad/s^2) that the torques `torque` (N m) produce at `x` by this model.
     pub fn accelerations(&self, x: &State, torque: &Vec2) -> Result<Vec2> {
         match self.kind {
-            InverseModelKind::Ideal => {
-                Reduced::new(&self.ideal, x, &BaseMotion::STATIC, &Vec2::zeros())?.accelerations(torque)
-            }
+            InverseModelKind::Ideal => self.closed.reduced(x)?.accelerations(torque),
             InverseModelKind::Simple => Ok(Vec2::new(torque.x / self.j_azz, torque.y / self.j_myy)),
         }
     }

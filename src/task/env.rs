@@ -13,6 +13,7 @@ use crate::plant::base_motion::Signal3;
 use crate::plant::{Plant, PlantConfig};
 use crate::reference::AxisReferences;
 use crate::seed::{key, stream, Stream};
+use std::sync::Arc;
 
 /// What a step reports besides the observation.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -46,7 +47,8 @@ pub struct StepInfo {
 /// One environment.
 #[derive(Debug)]
 pub struct Env {
-    cfg: TaskConfig,
+    /// Shared by the envs of a batch: one copy in the caches instead of one per env.
+    cfg: Arc<TaskConfig>,
     list_env: u64,
     seed: u64,
     episode: u64,
@@ -90,6 +92,12 @@ impl Env {
     /// must be reset before stepping.
     pub fn new(cfg: TaskConfig, list_env: u64) -> Result<Self> {
         cfg.validate()?;
+        Self::shared(Arc::new(cfg), list_env)
+    }
+
+    /// [`Env::new`] with a configuration that has passed [`TaskConfig::validate`], shared with
+    /// other envs (a batch validates it once and shares it).
+    pub(crate) fn shared(cfg: Arc<TaskConfig>, list_env: u64) -> Result<Self> {
         let pid = Pid::new(cfg.controller.clone())?;
         let dim = cfg.task.obs_dim(cfg.privileged);
         let scale = cfg.action_scale();
