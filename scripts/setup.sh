@@ -2,6 +2,11 @@
 # Set-up on a fresh machine: a virtual environment in .venv with gimbal-gym built from this tree
 # (Rust extension via maturin) and installed with the given extras.
 # Usage: bash scripts/setup.sh [EXTRAS]      e.g. bash scripts/setup.sh test
+#        bash scripts/setup.sh rllib         a separate .venv-rllib with the test and rllib extras
+#
+# RLlib (ray[rllib]) pins an older gymnasium (==1.2.2 in ray 2.61) than the newest the core is
+# tested on, so its extra goes into its own venv, .venv-rllib; it shares the uv cache of .venv
+# when that exists, so that torch's wheels hard-link from there instead of downloading again.
 #
 # The installer is uv (from PyPI, into the venv): the `sb3` extra pulls torch's CUDA wheels (about
 # 3 GB compressed, 5 GB installed; PyPI has no CPU-only torch). pip keeps every downloaded archive
@@ -12,18 +17,40 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 extras=${1:-}
 python=${PYTHON:-python3}
-if [ ! -x .venv/bin/python ]; then
-    echo "== creating .venv with $($python --version)"
-    "$python" -m venv .venv
+venv=.venv
+cache=.venv/.uv-cache
+rllib=
+if [ "$extras" = rllib ]; then
+    venv=.venv-rllib
+    extras=test,rllib
+    rllib=1
+    [ -d .venv ] || cache=.venv-rllib/.uv-cache
+fi
+if [ ! -x $venv/bin/python ]; then
+    echo "== creating $venv with $($python --version)"
+    "$python" -m venv $venv
 fi
 command -v cargo >/dev/null || { echo "error: cargo (the Rust toolchain) is required to build gimbal-gym" >&2; exit 1; }
 spec="."
 [ -n "$extras" ] && spec=".[$extras]"
-if [ ! -x .venv/bin/uv ]; then
-    .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-cache-dir "uv>=0.5"
-fi
-echo "== building and installing gimbal-gym ($spec) into .venv"
 # --reinstall-package: always rebuild this tree (uv would otherwise keep an installed build whose
 # pyproject.toml has not changed, however the Rust sources have).
-UV_CACHE_DIR=${UV_CACHE_DIR:-.venv/.uv-cache} .venv/bin/uv pip install --quiet \
-    --python .venv/bin/python --reinstall-package gimbal-gym "$spec"
+reinstall=(--reinstall-package gimbal-gym)
+if [ -n "$rllib" ]; then
+    # The wheel that the last build (e.g. .venv's set-up just before) left in target/wheels is
+    # installed as it is when no source file is newer than it: a second Rust build costs minutes.
+    tag=$($venv/bin/python -c 'import sys; print(f"cp{sys.version_info[0]}{sys.version_info[1]}")')
+    wheel=$(ls -t target/wheels/gimbal_gym-*-"$tag"-"$tag"-linux_*.whl 2>/dev/null | head -n 1 || true)
+    if [ -n "$wheel" ] && [ -z "$(find pyproject.toml Cargo.toml Cargo.lock build.rs src proto envs/gimbal_gym \
+        agents/gimbal_agents -type f \( -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name '*.json' \
+        -o -name '*.toml' -o -name '*.lock' -o -name '*.proto' -o -name py.typed \) -newer "$wheel" -print -quit)" ]; then
+        echo "== reusing $wheel (no source file is newer)"
+        spec="gimbal-gym[$extras] @ file://$PWD/$wheel"
+    fi
+fi
+if [ ! -x $venv/bin/uv ]; then
+    $venv/bin/python -m pip install --quiet --disable-pip-version-check --no-cache-dir "uv>=0.5"
+fi
+echo "== building and installing gimbal-gym ($spec) into $venv"
+UV_CACHE_DIR=${UV_CACHE_DIR:-$cache} $venv/bin/uv pip install --quiet \
+    --python $venv/bin/python "${reinstall[@]}" "$spec"

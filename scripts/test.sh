@@ -18,4 +18,8 @@ echo "== formatting and lints"
 bash scripts/lint.sh
 echo "== Python tests"
 .venv/bin/python -m pytest -q
+echo "== RLlib tests (.venv-rllib: ray[rllib] pins an older gymnasium)"
+# reuses the wheel just built for .venv and torch from .venv's uv cache (scripts/setup.sh)
+bash scripts/setup.sh rllib
+.venv-rllib/bin/python -m pytest -q tests/python/test_rllib.py
 echo "== all tests passed in $(( $(date +%s) - start )) s"

@@ -1,4 +1,4 @@
-"""The ``gimbal-gym`` subcommands that gimbal_agents adds: ``train {compensator,sb3}`` and
+"""The ``gimbal-gym`` subcommands that gimbal_agents adds: ``train {compensator,sb3,rllib}`` and
 ``reproduce``.
 
 gimbal_gym does not import gimbal_agents (the layer above it): its command line finds these
@@ -24,18 +24,22 @@ TRAINERS = {
         "gimbal_agents.sb3_train",
         "Train a Stable-Baselines3 policy (PPO or SAC) on a gimbal-gym task; needs the sb3 extra.",
     ),
+    "rllib": (
+        "gimbal_agents.rllib_train",
+        "Train an RLlib policy (PPO or SAC) with the native vector env on every env runner; needs the rllib extra.",
+    ),
 }
 
 
 def _train_usage() -> str:
-    lines = ["usage: gimbal-gym train {compensator,sb3} [options]", "", "what to train:"]
+    lines = [f"usage: gimbal-gym train {{{','.join(TRAINERS)}}} [options]", "", "what to train:"]
     lines += [f"  {name:<12} {text}" for name, (_, text) in TRAINERS.items()]
     lines += ["", "gimbal-gym train NAME --help lists its options."]
     return "\n".join(lines)
 
 
 def train(argv: Sequence[str]) -> int:
-    """Train the MLP compensator (train compensator) or a Stable-Baselines3 policy (train sb3)."""
+    """Train the MLP compensator (train compensator), a Stable-Baselines3 policy (train sb3) or an RLlib policy (train rllib)."""
     argv = list(argv)
     if not argv or argv[0] in ("-h", "--help"):
         print(_train_usage(), file=sys.stdout if argv else sys.stderr)

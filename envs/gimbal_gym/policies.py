@@ -1,6 +1,6 @@
 """Every controller of the benchmark suite behind one interface, ``Runner``: the Rust controllers
 (``pid``, ``adrc``, ``inverse``, ``pid+mlp:PATH``) and learned or user policies that act
-through an environment (``sb3:PATH``, ``py:MODULE:CALLABLE``).
+through an environment (``sb3:PATH``, ``rllib:PATH``, ``py:MODULE:CALLABLE``).
 
 A runner's ``run(reference, duration, spec, seed)`` returns the trace of one closed-loop run
 (``t``, ``reference`` [n, 2, 3], ``state`` [n, 4], ``torque`` [n, 2], entry ``k`` at
@@ -20,6 +20,14 @@ Policies:
   ``VecNormalize``) are applied to the observations: ``<model>.obs_normalization.json`` for a
   checkpoint, the file ``meta.json`` names for the final model (``null``: none), or
   ``obs_normalization.json`` beside a model without meta.json. Actions are deterministic.
+- ``rllib:PATH``: an RLlib (new API stack) policy: the run directory of
+  ``python -m gimbal_agents.rllib_train`` (``meta.json`` beside ``checkpoint/``), its algorithm
+  checkpoint, or an RLModule directory inside one. The RLModule is loaded from the checkpoint
+  (``RLModule.from_checkpoint``, on the CPU) and acts deterministically: its inference action
+  distribution's deterministic action (the mean), unsquashed to the action space as RLlib's
+  env runners do (``normalize_actions``). ``meta.json`` names the env id and its kwargs; without
+  one, the observation size decides as for ``sb3:``. Needs ray[rllib] and torch (the ``rllib``
+  extra), imported only for such a spec.
 - ``py:MODULE:CALLABLE`` (or ``py:path/to/file.py:CALLABLE``): a user's policy. A class is
   instantiated with no arguments. The object either has an SB3-style
   ``predict(obs, deterministic=True) -> (action, state)`` or is called as ``f(obs) -> action``
@@ -49,6 +57,7 @@ __all__ = [
     "ControllerRunner",
     "NormalizedPolicy",
     "PolicyRunner",
+    "RLlibPolicy",
     "RunDiverged",
     "load_runner",
     "runner_name",
@@ -281,6 +290,101 @@ def _sb3_policy(path: str) -> tuple[Any, str, dict[str, Any]]:
     return policy, str(env_id), dict(meta.get("env_kwargs", {}))
 
 
+#: The RLModule of the default policy inside an RLlib algorithm checkpoint.
+_RLLIB_MODULE = ("learner_group", "learner", "rl_module", "default_policy")
+
+
+class RLlibPolicy:
+    """An RLlib RLModule acting deterministically on one observation: the deterministic action
+    of its inference action distribution, unsquashed to ``action_space`` when
+    ``normalize_actions`` (RLlib's default: the module acts in [-1, 1])."""
+
+    def __init__(self, module: Any, action_space: Any, normalize_actions: bool = True, clip_actions: bool = False):
+        self.module = module
+        self.action_space = action_space
+        self.normalize_actions = normalize_actions
+        self.clip_actions = clip_actions
+        self.dist_cls = module.get_inference_action_dist_cls()
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        import torch  # type: ignore[import-not-found, unused-ignore]
+        from ray.rllib.utils.spaces.space_utils import clip_action, unsquash_action  # type: ignore[import-not-found, unused-ignore]
+
+        batch = {"obs": torch.as_tensor(np.asarray(obs, dtype=np.float32)[None])}
+        with torch.no_grad():
+            out = self.module.forward_inference(batch)
+            dist = self.dist_cls.from_logits(out["action_dist_inputs"])
+            if deterministic:
+                dist = dist.to_deterministic()
+            action = dist.sample()[0].cpu().numpy().astype(np.float64)
+        if self.normalize_actions:
+            action = unsquash_action(action, self.action_space)
+        elif self.clip_actions:
+            action = clip_action(action, self.action_space)
+        return np.asarray(action, dtype=np.float64), None
+
+
+def _rllib_paths(path: str) -> tuple[str, dict[str, Any]]:
+    """The RLModule directory of ``rllib:PATH`` (a run directory, an algorithm checkpoint or a
+    module directory) and the run's meta.json (``{}`` without one)."""
+    p = os.path.abspath(path)
+    if not os.path.isdir(p):
+        raise ValueError(f"rllib: no checkpoint directory {path!r}")
+    # the RLModule inside a run directory, inside an algorithm checkpoint, or PATH itself (an
+    # algorithm checkpoint has a class_and_ctor_args.pkl of its own, so the module dirs go first)
+    candidates = [os.path.join(p, "checkpoint", *_RLLIB_MODULE), os.path.join(p, *_RLLIB_MODULE), p]
+    module_dir = next((c for c in candidates if os.path.isfile(os.path.join(c, "class_and_ctor_args.pkl"))), None)
+    if module_dir is None:
+        raise ValueError(
+            f"rllib:{path}: not an RLlib checkpoint: expected a run directory of gimbal_agents.rllib_train, an algorithm checkpoint (with {'/'.join(_RLLIB_MODULE)}) or an RLModule directory"
+        )
+    meta: dict[str, Any] = {}
+    d = module_dir
+    for _ in range(len(_RLLIB_MODULE) + 2):  # the module dir up to the run dir
+        m = os.path.join(d, "meta.json")
+        if os.path.isfile(m):
+            try:
+                with open(m, encoding="utf-8") as f:
+                    meta = json.load(f)
+            except (OSError, json.JSONDecodeError) as e:
+                raise ValueError(f"rllib:{path}: unreadable {m}: {e}") from e
+            if not isinstance(meta, dict):
+                raise ValueError(f"rllib:{path}: {m} is not a JSON object")
+            break
+        d = os.path.dirname(d)
+    return module_dir, meta
+
+
+def _rllib_policy(path: str) -> tuple[Any, str, dict[str, Any]]:
+    module_dir, meta = _rllib_paths(path)
+    try:
+        from ray.rllib.core.rl_module.rl_module import RLModule  # type: ignore[import-not-found, unused-ignore]
+    except ImportError as e:
+        raise ValueError(
+            f"rllib:{path}: ray[rllib] is not installed (install the rllib extra: bash scripts/setup.sh rllib)"
+        ) from e
+    try:
+        module = RLModule.from_checkpoint(module_dir)
+    except Exception as e:  # noqa: BLE001 - RLlib raises assorted errors for a broken checkpoint
+        raise ValueError(f"rllib:{path}: cannot load the RLModule in {module_dir}: {type(e).__name__}: {e}") from e
+    module.eval()
+    obs_space, action_space = module.observation_space, module.action_space
+    if obs_space is None or action_space is None or action_space.shape != (2,):
+        raise ValueError(f"rllib:{path}: the module acts in {action_space}; the gimbal tasks take 2 actions")
+    env_id = meta.get("env_id")
+    if env_id is None:
+        dim = int(np.prod(obs_space.shape))
+        if dim not in _OBS_DIM_ENV:
+            raise ValueError(
+                f"rllib:{path}: cannot tell the policy's environment from its observation size {dim}; write a meta.json with env_id"
+            )
+        env_id = _OBS_DIM_ENV[dim]
+    policy = RLlibPolicy(
+        module, action_space, bool(meta.get("normalize_actions", True)), bool(meta.get("clip_actions", False))
+    )
+    return policy, str(env_id), dict(meta.get("env_kwargs", {}))
+
+
 def _import_object(target: str) -> Any:
     module, sep, attr = target.rpartition(":")
     if not sep or not module or not attr:
@@ -340,9 +444,17 @@ def _with_regime(env_kwargs: Mapping[str, Any] | None, regime: str, config: Mapp
 
 def runner_name(spec: str) -> str:
     """The short name used in tables: "pid+mlp" for "pid+mlp:PATH", "sb3:model" for
-    "sb3:runs/x/model.zip" (the parent directory's name for ``model.zip``), the callable's name for
-    "py:MODULE:CALLABLE"."""
+    "sb3:runs/x/model.zip" (the parent directory's name for ``model.zip``), "rllib:x" for
+    "rllib:runs/x" (the run directory's name, also for its checkpoint or module directory), the
+    callable's name for "py:MODULE:CALLABLE"."""
     s = spec.strip()
+    if s.startswith("rllib:"):
+        parts = os.path.abspath(s[6:]).split(os.sep)
+        for tail in (("checkpoint", *_RLLIB_MODULE), _RLLIB_MODULE, ("checkpoint",)):
+            if len(parts) > len(tail) + 1 and tuple(parts[-len(tail) :]) == tail:
+                parts = parts[: -len(tail)]
+                break
+        return f"rllib:{parts[-1]}"
     if s.startswith("sb3:"):
         path = s[4:]
         base = os.path.splitext(os.path.basename(path))[0]
@@ -357,8 +469,8 @@ def runner_name(spec: str) -> str:
 def load_runner(
     spec: str, regime: str = "tuned", config: Mapping[str, Any] | None = None
 ) -> ControllerRunner | PolicyRunner:
-    """The runner for ``spec``: "pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH" or
-    "py:MODULE:CALLABLE". The built-in controllers start from ``regime``'s preset ("tuned" or
+    """The runner for ``spec``: "pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH",
+    "rllib:PATH" or "py:MODULE:CALLABLE". The built-in controllers start from ``regime``'s preset ("tuned" or
     "paper", see :mod:`gimbal_gym.controllers`) with ``config`` (a partial configuration of that
     controller; for ``pid+mlp`` its ``pid``) merged over it; policies acting in Compensation-v0
     get the regime's PID inside the environment."""
@@ -386,11 +498,14 @@ def load_runner(
     if s.startswith("sb3:"):
         model, env_id, env_kwargs = _sb3_policy(s[4:])
         return PolicyRunner(name, model, env_id, _with_regime(env_kwargs, regime, user))
+    if s.startswith("rllib:"):
+        policy, env_id, env_kwargs = _rllib_policy(s[6:])
+        return PolicyRunner(name, policy, env_id, _with_regime(env_kwargs, regime, user))
     if s.startswith("py:"):
         obj = _import_object(s[3:])
         return PolicyRunner(
             name, obj, getattr(obj, "env_id", DEFAULT_ENV), _with_regime(getattr(obj, "env_kwargs", None), regime, user)
         )
     raise ValueError(
-        f"unknown controller {spec!r}; available: {', '.join(BUILTIN)}, pid+mlp:PATH, sb3:PATH, py:MODULE:CALLABLE"
+        f"unknown controller {spec!r}; available: {', '.join(BUILTIN)}, pid+mlp:PATH, sb3:PATH, rllib:PATH, py:MODULE:CALLABLE"
     )

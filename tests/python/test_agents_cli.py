@@ -13,7 +13,15 @@ import pytest
 from gimbal_gym import _args, atomic
 
 AGENTS = pathlib.Path(__file__).resolve().parents[2] / "agents" / "gimbal_agents"
-CLIS = ("train_compensator", "sb3_train", "compensator_study", "identify_disturbance", "residual_floor", "reproduce")
+CLIS = (
+    "train_compensator",
+    "sb3_train",
+    "rllib_train",
+    "compensator_study",
+    "identify_disturbance",
+    "residual_floor",
+    "reproduce",
+)
 
 
 @pytest.mark.parametrize("name", CLIS)

@@ -9,7 +9,8 @@
 
 Controllers (``--controllers``, comma-separated; :mod:`gimbal_gym.policies`): ``pid``, ``adrc``,
 ``inverse``, ``pid+mlp:PATH`` (the MLP compensator's JSON weights), ``sb3:PATH`` (a saved
-Stable-Baselines3 model) and ``py:MODULE:CALLABLE`` (your own policy). All of them run through
+Stable-Baselines3 model), ``rllib:PATH`` (an RLlib checkpoint, e.g. the run directory of
+``gimbal_agents.rllib_train``) and ``py:MODULE:CALLABLE`` (your own policy). All of them run through
 the same runner interface on the same references and sampled plants. ``--regime tuned|paper``
 (default ``tuned``) picks the presets of the built-in controllers and the PID inside a policy's
 Compensation-v0 (:mod:`gimbal_gym.controllers`); ``--controller-config NAME=FILE.json``

@@ -19,7 +19,7 @@ from gimbal_gym.policies import runner_name
 from . import report, robustness, throughput
 from .paper import CASE_ORDER, run_suite
 
-CONTROLLER_HELP = "comma-separated: pid, adrc, inverse, pid+mlp:PATH (MLP weights), sb3:PATH (SB3 model.zip), py:MODULE:CALLABLE (your policy)"
+CONTROLLER_HELP = "comma-separated: pid, adrc, inverse, pid+mlp:PATH (MLP weights), sb3:PATH (SB3 model.zip), rllib:PATH (RLlib checkpoint), py:MODULE:CALLABLE (your policy)"
 OTHER_SUITES = ("robustness", "throughput")
 """The suites besides those of ``SUITES`` (which ``run_suite`` runs)."""
 

@@ -65,7 +65,7 @@ def heldout_seeds(n: int) -> list[int]:
 
 
 # The runner of a controller spec ("pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH",
-# "py:MODULE:CALLABLE") and its short name in tables: see gimbal_gym.policies.
+# "rllib:PATH", "py:MODULE:CALLABLE") and its short name in tables: see gimbal_gym.policies.
 controller_factory = load_runner
 controller_name = runner_name
 
