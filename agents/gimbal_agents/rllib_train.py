@@ -321,6 +321,9 @@ def train(
         "timesteps": steps,
         "train_s": train_s,
         "steps_per_s": steps / max(train_s, 1e-9),
+        # how the module's actions reach the env (rllib:PATH acts the same way)
+        "normalize_actions": bool(config.normalize_actions),
+        "clip_actions": bool(config.clip_actions),
         "checkpoint": CHECKPOINT,
         "module": "/".join((CHECKPOINT, *MODULE_PATH)),
         "hyperparams": {**hp_run, "env_kwargs": meta_env(env_kwargs)},

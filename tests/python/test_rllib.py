@@ -128,7 +128,7 @@ def test_tiny_run_on_a_remote_env_runner(run_dir):
     # the remote env runner stepped the native vector env (not a SyncVectorEnv of single envs)
     assert meta["vector_env"] == ["gimbal_gym.vector.CompensationVectorEnv"]
     assert meta["env_kwargs"] == {"episode_steps": EPISODE_STEPS} and meta["randomization"] == "paper"
-    assert meta["timesteps"] == 2 * BATCH
+    assert meta["timesteps"] == 2 * BATCH and meta["normalize_actions"] is True and meta["clip_actions"] is False
     rows = json.loads((run_dir / "learning_curve.json").read_text())
     assert [r["iteration"] for r in rows] == [1, 2]
     assert [r["env_steps"] for r in rows] == [BATCH, 2 * BATCH]
