@@ -37,7 +37,7 @@ def add_parallel_options(p: argparse.ArgumentParser, what: str = "the independen
     p.add_argument("--ray-address", default=None, metavar="ADDRESS", help=RAY_ADDRESS_HELP)
 
 
-CONTROLLER_HELP = "comma-separated: pid, adrc, inverse, pid+mlp:PATH (MLP weights), sb3:PATH (SB3 model.zip), py:MODULE:CALLABLE (your policy)"
+CONTROLLER_HELP = "comma-separated: pid, adrc, inverse, pid+mlp:PATH (MLP weights), sb3:PATH (SB3 model.zip), rllib:PATH (RLlib checkpoint), py:MODULE:CALLABLE (your policy)"
 OTHER_SUITES = ("robustness", "throughput")
 """The suites besides those of ``SUITES`` (which ``run_suite`` runs)."""
 

@@ -71,7 +71,7 @@ def heldout_seeds(n: int) -> list[int]:
 
 
 # The runner of a controller spec ("pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH",
-# "py:MODULE:CALLABLE") and its short name in tables: see gimbal_gym.policies.
+# "rllib:PATH", "py:MODULE:CALLABLE") and its short name in tables: see gimbal_gym.policies.
 controller_factory = load_runner
 controller_name = runner_name
 
@@ -287,9 +287,9 @@ def runner_sources(
 
 
 def _absolute(spec: str) -> str:
-    """``spec`` with its file path absolute (``sb3:PATH``, ``pid+mlp:PATH``, ``py:FILE.py:NAME``)."""
+    """``spec`` with its file path absolute (``sb3:PATH``, ``rllib:PATH``, ``pid+mlp:PATH``, ``py:FILE.py:NAME``)."""
     s = spec.strip()
-    for prefix in ("sb3:", "pid+mlp:"):
+    for prefix in ("sb3:", "rllib:", "pid+mlp:"):
         if s.startswith(prefix):
             return prefix + os.path.abspath(s[len(prefix) :])
     module, sep, attr = s[3:].rpartition(":")
