@@ -364,7 +364,7 @@ def _rllib_policy(path: str) -> tuple[Any, str, dict[str, Any]]:
             f"rllib:{path}: ray[rllib] is not installed (install the rllib extra: bash scripts/setup.sh rllib)"
         ) from e
     try:
-        module = RLModule.from_checkpoint(module_dir)
+        module: Any = RLModule.from_checkpoint(module_dir)  # Any: typed alike with and without ray installed
     except Exception as e:  # noqa: BLE001 - RLlib raises assorted errors for a broken checkpoint
         raise ValueError(f"rllib:{path}: cannot load the RLModule in {module_dir}: {type(e).__name__}: {e}") from e
     module.eval()

@@ -23,7 +23,9 @@ from gimbal_agents import rllib_train
 from gimbal_gym import policies
 from gimbal_gym import rllib as gg_rllib
 
-HAVE_RLLIB = importlib.util.find_spec("ray") is not None and importlib.util.find_spec("ray.rllib") is not None
+# ray core (the ray extra, in .venv) ships the ray.rllib sources without RLlib's dependencies:
+# dm-tree ("tree") comes only with ray[rllib]
+HAVE_RLLIB = all(importlib.util.find_spec(m) is not None for m in ("ray", "ray.rllib", "tree"))
 needs_rllib = pytest.mark.skipif(not HAVE_RLLIB, reason="ray[rllib] is not installed (bash scripts/setup.sh rllib)")
 without_rllib = pytest.mark.skipif(HAVE_RLLIB, reason="ray[rllib] is installed")
 
