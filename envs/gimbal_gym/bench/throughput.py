@@ -83,7 +83,7 @@ def _sync_vector(make: Callable[[], Any], n: int, seconds: float, dtype: Any = n
 
     sv = gym.vector.SyncVectorEnv([make for _ in range(n)])
     sv.reset(seed=0)
-    a = np.zeros((n, *sv.single_action_space.shape), dtype)
+    a = np.zeros((n, *(sv.single_action_space.shape or ())), dtype)
     try:
         return _timed(functools.partial(sv.step, a), n, seconds)
     finally:
