@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ._core import INFO_SOURCES, OBS_BOUND, Batch
+from ._core import INFO_SOURCES, OBS_BOUND, AsyncBatch, Batch
 from ._task import jsonable_spec, task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
@@ -43,7 +43,7 @@ def check_info_plant(info_plant: Any) -> bool:
     return bool(info_plant)
 
 
-def reset_info(batch: Batch, i: int, info_plant: bool = False) -> dict[str, Any]:
+def reset_info(batch: Batch | AsyncBatch, i: int, info_plant: bool = False) -> dict[str, Any]:
     """The reset info of env ``i`` of ``batch``: ``episode_key``, the ``(env seed, episode
     index)`` of the randomization stream that drew the episode, as a ``uint64`` array of 2;
     with ``info_plant`` also its sampled ``plant`` and its ``reference`` (nested dicts, which

@@ -2,6 +2,13 @@
 above 64 envs; ``num_threads`` sets the pool), the GIL released, observations written straight
 into numpy buffers. Sub-env ``i`` of ``reset(seed=s)`` equals a single env reset with
 ``seed = s + i``, step for step, for any thread count and batch size.
+
+With ``batch_size=B`` the envs are stepped by a pool of worker threads instead, EnvPool-style:
+``async_reset()`` sends the resets of every env, ``send(actions, env_ids)`` queues the steps of
+some envs and returns at once, and ``recv()`` waits for the first ``B`` envs that finished and
+returns ``(obs, rewards, terminated, truncated, infos, env_ids)`` of those, in completion order.
+Each env's results are bitwise the same as synchronous stepping, in any order (see
+``GimbalVectorEnv``).
 """
 
 from __future__ import annotations
@@ -14,7 +21,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from ._core import INFO_SOURCES, MAX_ENVS, MAX_THREADS, Batch
+from ._core import INFO_SOURCES, MAX_ENVS, MAX_THREADS, AsyncBatch, Batch
 from ._task import ENV_KEYS, jsonable_spec, task_config
 from .envs import OBS_BOUND, _check_seed, _random_seed, check_info_plant, render_frame, reset_info
 
@@ -27,11 +34,37 @@ _MODES = {
 }
 
 
-_OWN_KEYS = ("num_envs", "autoreset_mode", "num_threads", "copy", *ENV_KEYS)
+_OWN_KEYS = ("num_envs", "autoreset_mode", "num_threads", "copy", "batch_size", *ENV_KEYS)
 
 
 class GimbalVectorEnv(gym.vector.VectorEnv):
-    """A batch of ``TASK`` environments (see the single-env classes for the tables)."""
+    """A batch of ``TASK`` environments (see the single-env classes for the tables).
+
+    ``num_threads``: rayon's pool size for the synchronous batch (None: all cores), or the worker
+    threads of the asynchronous pool (None: the cores, at most ``num_envs``).
+
+    **Asynchronous stepping** (``batch_size=B``, 1 <= B <= num_envs; default None: synchronous),
+    as EnvPool's ``async_reset``/``send``/``recv``:
+
+    - ``async_reset(seed=None)`` sends the resets of every env (``seed`` as in ``reset``) and
+      returns at once;
+    - ``send(actions, env_ids=None)`` queues steps of the envs ``env_ids`` (distinct ints, none in
+      flight; None: every env) with ``actions`` of shape ``(len(env_ids), 2)`` and returns at once;
+      worker threads step them without the GIL while Python computes the next actions;
+    - ``recv()`` waits for the first ``B`` envs that finished (Ctrl-C interrupts the wait; the envs
+      stay in flight) and returns ``(obs, rewards, terminated, truncated, infos, env_ids)``, arrays
+      of ``B`` rows in completion order, ``env_ids`` int64; ``infos`` are the numeric infos of
+      ``step`` for those rows (an env's reset result looks like an autoreset row: ``stepped``
+      False, its ``episode_key``). It raises when fewer than ``B`` envs are in flight.
+
+    Per env the results are bitwise those of synchronous stepping with the same actions, in any
+    completion order, for any ``B`` and thread count; the autoreset modes act per env as in
+    ``step``. ``reset`` and ``step`` still work (all envs, rows in env order; ``step`` equals
+    ``send(actions)`` + ``recv()`` sorted by env id when B == num_envs) but are refused while envs
+    are in flight. Bad input (shapes, non-finite actions, ids out of range, repeated or in flight,
+    a send before any reset) raises naming the problem, with nothing sent. ``close()`` with envs
+    in flight stops and joins the workers. Not with ``render_mode`` or ``info_plant=True``.
+    """
 
     TASK: ClassVar[str] = "compensation"
 
@@ -45,6 +78,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         randomization: Any = None,
         config: Any = None,
         info_plant: bool = False,
+        batch_size: int | None = None,
         **kwargs: Any,
     ):
         # gymnasium.make_vec passes `max_episode_steps` to a vector entry point (a TimeLimit of the
@@ -78,6 +112,21 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         if render_mode is not None and render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
         self.info_plant = check_info_plant(info_plant)
+        if batch_size is not None:
+            if (
+                isinstance(batch_size, bool)
+                or not isinstance(batch_size, (int, np.integer))
+                or not 1 <= batch_size <= num_envs
+            ):
+                raise ValueError(
+                    f"batch_size must be an int in [1, num_envs = {num_envs}] or None (synchronous), got {batch_size!r}"
+                )
+            if render_mode is not None:
+                raise ValueError("render_mode is not supported with batch_size (asynchronous stepping)")
+            if self.info_plant:
+                raise ValueError(
+                    "info_plant=True is not supported with batch_size: recv()'s infos are numeric; read reset_info(i) instead"
+                )
         self._kwargs = dict(
             num_envs=num_envs,
             autoreset_mode=mode.value,
@@ -87,10 +136,16 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             randomization=randomization,
             config=config,
             info_plant=self.info_plant,
+            batch_size=batch_size,
             **kwargs,
         )
         cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, _accepts=_OWN_KEYS, **kwargs)
-        self._batch = Batch(cfg, int(num_envs), _MODES[mode], num_threads)
+        self.batch_size = None if batch_size is None else int(batch_size)
+        self._batch: Batch | AsyncBatch
+        if self.batch_size is None:
+            self._batch = Batch(cfg, int(num_envs), _MODES[mode], num_threads)
+        else:
+            self._batch = AsyncBatch(cfg, int(num_envs), self.batch_size, _MODES[mode], num_threads)
         self.num_envs = int(num_envs)
         self.copy = copy
         self.render_mode = render_mode
@@ -150,18 +205,26 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         if not self._reset_once:
             raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
         self._batch.step(np.ascontiguousarray(a))
+        result = self._results(None)
+        self._record(None)
+        return result
+
+    def _results(self, env_ids: np.ndarray | None):
+        """``step``'s return values from the output rows: every env (``env_ids`` None) or the
+        first ``len(env_ids)`` rows, those of a ``recv``."""
         b = self._batch
-        stepped = b.stepped.copy()
-        n = self.num_envs
+        n = self.num_envs if env_ids is None else len(env_ids)
+        rows = slice(None) if env_ids is None else slice(0, n)
+        stepped = b.stepped[rows].copy()
         # (np.count_nonzero: far cheaper than .any()/.all() on small arrays)
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-        done = b.has_final.copy() if same_step else np.zeros(n, dtype=bool)
+        done = b.has_final[rows].copy() if same_step else np.zeros(n, dtype=bool)
         any_done = same_step and np.count_nonzero(done) > 0
         all_stepped = np.count_nonzero(stepped) == n
         # As gymnasium's SyncVectorEnv: an env that autoresets in this step (NEXT_STEP: did not
         # step; SAME_STEP: ended) reports its reset info; SAME_STEP puts the ended step's info in
         # final_info. Entries whose mask is False are zero.
-        infos = self._step_infos(stepped & ~done if any_done else stepped, all_stepped and not any_done)
+        infos = self._step_infos(stepped & ~done if any_done else stepped, all_stepped and not any_done, rows)
         if any_done:
             final_obs = np.full(n, None, dtype=object)
             fo = b.final_obs
@@ -169,21 +232,92 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 final_obs[i] = fo[i].copy()
             infos["final_obs"] = final_obs
             infos["_final_obs"] = done.copy()
-            infos["final_info"] = self._step_infos(done, False)
+            infos["final_info"] = self._step_infos(done, False, rows)
             infos["_final_info"] = done.copy()
         if (any_done or not all_stepped) and self._reset_infos_in_step:
-            infos = self._reset_infos(infos, ~stepped | done)
-        self._record(None)
-        obs = b.obs
+            infos = self._reset_infos(infos, ~stepped | done, env_ids)
+        obs = b.obs[rows]
         return (
             obs.copy() if self.copy else obs,
-            b.reward.copy(),
-            b.terminated.copy(),
-            b.truncated.copy(),
+            b.reward[rows].copy(),
+            b.terminated[rows].copy(),
+            b.truncated[rows].copy(),
             infos,
         )
 
-    def _reset_infos(self, infos: dict[str, Any], which: np.ndarray) -> dict[str, Any]:
+    # ---- asynchronous stepping (batch_size) ---------------------------------------------------
+    def _pool(self, what: str) -> AsyncBatch:
+        if not isinstance(self._batch, AsyncBatch):
+            raise RuntimeError(
+                f"{what}() needs asynchronous stepping: create the vector env with batch_size=B "
+                "(gymnasium.make_vec(id, num_envs=N, batch_size=B))"
+            )
+        return self._batch
+
+    def _env_ids(self, env_ids: Any) -> np.ndarray:
+        if env_ids is None:
+            return np.arange(self.num_envs, dtype=np.int64)
+        ids = np.asarray(env_ids)
+        if ids.ndim == 0:
+            ids = ids.reshape(1)
+        if ids.ndim != 1 or ids.dtype == np.bool_ or not np.issubdtype(ids.dtype, np.integer):
+            raise ValueError(f"env_ids must be a 1-D sequence of ints, got {ids.dtype} values of shape {ids.shape}")
+        if ids.size == 0:
+            raise ValueError("env_ids must not be empty")
+        if np.any(ids < 0) or np.any(ids >= self.num_envs):
+            bad = ids[(ids < 0) | (ids >= self.num_envs)][0]
+            raise ValueError(f"env_ids: env {int(bad)} is out of range (num_envs = {self.num_envs})")
+        return np.ascontiguousarray(ids, dtype=np.int64)
+
+    def async_reset(self, *, seed: int | list[int | None] | None = None) -> None:
+        """Send the resets of every env and return at once (``seed`` as in ``reset``: env ``i``
+        gets ``seed + i``, or ``seed[i]`` from a list); ``recv()`` then returns them."""
+        pool = self._pool("async_reset")
+        n = self.num_envs
+        if isinstance(seed, (list, tuple)):
+            if len(seed) != n:
+                raise ValueError(f"seed list must have {n} entries, got {len(seed)}")
+            seeds = [None if s is None else _check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+            seeds = [_random_seed() if s is None and not self._seeded[i] else s for i, s in enumerate(seeds)]
+        else:
+            if seed is not None:
+                seed = _check_seed(seed, "seed")
+                super().reset(seed=seed)
+            elif not self._seeded.all():
+                seed = _random_seed()
+            seeds = [None if seed is None else (seed + i) % 2**64 for i in range(n)]
+        pool.send_reset(np.arange(n, dtype=np.int64), seeds)
+        self._seeded |= np.array([s is not None for s in seeds])
+        self._reset_once = True
+
+    def send(self, actions: Any, env_ids: Any = None) -> None:
+        """Queue steps of the envs ``env_ids`` (None: every env) with ``actions`` of shape
+        ``(len(env_ids), 2)`` and return at once; nothing is sent if any of it is invalid."""
+        pool = self._pool("send")
+        if not self._reset_once:
+            raise gym.error.ResetNeeded(
+                "the vector env has not been reset: call async_reset() or reset() before send()"
+            )
+        ids = self._env_ids(env_ids)
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (len(ids), 2):
+            raise ValueError(f"actions must have shape ({len(ids)}, 2) (one row per env id), got {a.shape}")
+        pool.send(np.ascontiguousarray(a), ids)
+
+    def recv(self):
+        """Wait for the first ``batch_size`` envs that finished; ``(obs, rewards, terminated,
+        truncated, infos, env_ids)`` of those, in completion order."""
+        ids = self._pool("recv").recv()
+        return (*self._results(ids), ids)
+
+    @property
+    def in_flight(self) -> int:
+        """Envs sent and not yet received (0 for the synchronous env)."""
+        return self._batch.in_flight if isinstance(self._batch, AsyncBatch) else 0
+
+    def _reset_infos(
+        self, infos: dict[str, Any], which: np.ndarray, env_ids: np.ndarray | None = None
+    ) -> dict[str, Any]:
         """``infos`` with the reset infos of the envs in ``which`` added as SyncVectorEnv adds
         the single envs' (``_add_info``): by default only ``episode_key``, a ``uint64`` array
         ``(num_envs, 2)`` with its mask, built in one call; with ``info_plant`` also the plant and
@@ -192,22 +326,23 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             for j in map(int, np.flatnonzero(which)):
                 infos = self._add_info(infos, reset_info(self._batch, j, True), j)
             return infos
-        keys = self._batch.episode_keys()
+        b = self._batch
+        keys = b.episode_keys() if env_ids is None else self._pool("recv").episode_keys(env_ids)
         keys[~which] = 0
         infos["episode_key"] = keys
         infos["_episode_key"] = which.copy()
         return infos
 
-    def _step_infos(self, mask: np.ndarray, full: bool) -> dict[str, Any]:
+    def _step_infos(self, mask: np.ndarray, full: bool, rows: slice = slice(None)) -> dict[str, Any]:
         """The step infos of the envs in ``mask`` (``full``: all of them), copied and zero
-        elsewhere, as SyncVectorEnv builds them."""
+        elsewhere, as SyncVectorEnv builds them (from the output ``rows``)."""
         infos: dict[str, Any] = {}
         if not full and np.count_nonzero(mask) == 0:
             return infos
         b = self._batch
         # the keys and their columns come from the batch's field table (_core.INFO_SOURCES)
         values: list[tuple[str, np.ndarray]] = [
-            (key, getattr(b, field) if column is None else getattr(b, field)[:, column])
+            (key, getattr(b, field)[rows] if column is None else getattr(b, field)[rows, column])
             for key, field, column in INFO_SOURCES
         ]
         others = None if full else ~mask
@@ -227,6 +362,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self._histories = []
+        if isinstance(self._batch, AsyncBatch):
+            self._batch.close()  # stops and joins the workers, envs in flight or not
 
     def _record(self, mask) -> None:
         if not self.render_mode:

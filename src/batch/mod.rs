@@ -6,12 +6,14 @@
 
 pub mod fields;
 pub mod outputs;
+pub mod pool;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GimbalError, Result};
 pub use outputs::{Outputs, OutputsMut};
+pub use pool::Pool;
 
 use crate::task::{Env, PreparedReset, TaskConfig};
 

@@ -38,6 +38,13 @@ CALLS = {
         "gg.nn.dataset(**kw)",
         "gg.nn.dataset(randomization=FINE, duration=0.05, coverage_deg=[])",
     ),
+    "VectorEnv.recv": (
+        "import gymnasium as gym; v = gym.make_vec('gimbal_gym/Compensation-v0', num_envs=8000, batch_size=8000, "
+        "num_threads=1, vectorization_mode='vector_entry_point', randomization=FINE); v.reset(seed=0); "
+        "v.send(np.zeros((8000, 2)))",
+        "v.recv()",
+        "assert v.in_flight == 8000; v.close()",
+    ),
     "dynamics.simulate": (
         "u = np.zeros((100_000, 2))",
         "gg.dynamics.simulate([0, 0, 0, 0], u, dt=1e-3, physics_dt=1e-5, input='voltage')",

@@ -1,0 +1,266 @@
+"""Asynchronous stepping of the native vector env (batch_size, send/recv): step equals send+recv,
+any send order gives the synchronous trajectories, gymnasium's array semantics, bad input
+refused with nothing sent, close with envs in flight."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gimbal_gym.bench.async_overlap import markdown, measure
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+IDS = ["gimbal_gym/Compensation-v0", "gimbal_gym/Tracking-v0", "gimbal_gym/Stabilization-v0"]
+KW = dict(vectorization_mode="vector_entry_point", randomization="wide", episode_steps=5)
+
+
+def make(env_id, n, batch_size=None, **kw):
+    return gym.make_vec(env_id, num_envs=n, batch_size=batch_size, **{**KW, **kw})
+
+
+def action(i, k):
+    """Env i's action at its k-th step."""
+    return np.array([0.9 * np.sin(7 * k + 13 * i), 0.9 * np.cos(5 * k + 3 * i)])
+
+
+def info_row(infos, j):
+    """Row j of a vector info dict: the entries whose mask is set, as bytes (bitwise)."""
+    out = {}
+    for key, v in infos.items():
+        if key.startswith("_") or not infos["_" + key][j]:
+            continue
+        if key == "final_info":
+            out[key] = info_row(v, j)
+        else:
+            out[key] = (np.asarray(v[j]).dtype.str, np.asarray(v[j]).tobytes())
+    return out
+
+
+def rows_of(result, j):
+    obs, rew, term, trunc, infos = result[:5]
+    return (obs[j].tobytes(), rew[j].tobytes(), bool(term[j]), bool(trunc[j]), info_row(infos, j))
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_step_equals_send_all_and_recv_and_the_synchronous_env(env_id):
+    n = 6
+    sync = make(env_id, n)
+    pool = make(env_id, n, batch_size=n)
+    split = make(env_id, n, batch_size=n)
+    r_sync = sync.reset(seed=3)
+    r_pool = pool.reset(seed=3)
+    split.async_reset(seed=3)
+    got = split.recv()
+    ids = got[5]
+    assert sorted(ids) == list(range(n))
+    for j, i in enumerate(ids):
+        assert got[0][j].tobytes() == r_sync[0][i].tobytes()
+        assert info_row(got[4], j) == info_row(r_sync[1], i)
+    np.testing.assert_array_equal(r_sync[0], r_pool[0])
+    ended = False
+    for k in range(14):  # episodes of 5 steps: autoresets included
+        a = np.stack([action(i, k) for i in range(n)])
+        s = sync.step(a)
+        p = pool.step(a)
+        split.send(a, np.arange(n))
+        q = split.recv()
+        for i in range(n):
+            assert rows_of(s, i) == rows_of(p, i), (k, i)
+        for j, i in enumerate(q[5]):
+            assert rows_of(q, j) == rows_of(s, i), (k, i)
+        ended |= bool(s[3].any())
+    assert ended
+    for e in (sync, pool, split):
+        e.close()
+
+
+def trajectories_sync(env_id, n, steps, mode):
+    env = make(env_id, n, autoreset_mode=mode)
+    r = env.reset(seed=77)
+    t = [[rows_of((r[0], np.zeros(n), np.zeros(n, bool), np.zeros(n, bool), r[1]), i)] for i in range(n)]
+    for k in range(steps):
+        s = env.step(np.stack([action(i, k) for i in range(n)]))
+        for i in range(n):
+            t[i].append(rows_of(s, i))
+    env.close()
+    return t
+
+
+def trajectories_async(env_id, n, steps, mode, batch, rng):
+    """Per-env rows through send/recv: after each recv a random part of the idle envs is sent
+    back in a random order (all of them when fewer than a batch would be in flight), until
+    every env has ``steps`` steps."""
+    env = make(env_id, n, batch_size=batch, autoreset_mode=mode, num_threads=2)
+    env.async_reset(seed=77)
+    t = [[] for _ in range(n)]
+    idle: list[int] = []
+    while min(map(len, t)) <= steps:
+        rng.shuffle(idle)
+        m = int(rng.integers(0, len(idle) + 1)) if idle else 0
+        if env.in_flight + m < batch:
+            m = len(idle)
+        go, idle = idle[:m], idle[m:]
+        if go:
+            env.send(np.stack([action(i, len(t[i]) - 1) for i in go]), go)
+        r = env.recv()
+        assert len(r[5]) == batch
+        for j, i in enumerate(r[5]):
+            t[i].append(rows_of(r, j))
+            idle.append(int(i))
+    env.close()  # (with envs in flight)
+    return t
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+@pytest.mark.parametrize("batch", [1, 3, 8])
+def test_any_send_order_gives_the_synchronous_trajectories(mode, batch):
+    env_id, n, steps = "gimbal_gym/Compensation-v0", 8, 12
+    want = trajectories_sync(env_id, n, steps, mode)
+    got = trajectories_async(env_id, n, steps, mode, batch, np.random.default_rng(batch))
+    assert any(w[3] for traj in want for w in traj)  # episodes ended (autoresets compared)
+    for i in range(n):
+        assert got[i][: steps + 1] == want[i], f"env {i} differs"
+
+
+def test_returned_arrays_follow_gymnasium():
+    n, b = 6, 4
+    env = make("gimbal_gym/Tracking-v0", n, batch_size=b)
+    assert env.batch_size == b and env.num_envs == n
+    env.async_reset(seed=0)
+    for _ in range(8):
+        obs, rew, term, trunc, infos, ids = env.recv()
+        assert obs.dtype == np.float32 and obs.shape == (b, *env.single_observation_space.shape)
+        assert all(env.single_observation_space.contains(o) for o in obs)
+        assert rew.dtype == np.float64 and rew.shape == (b,)
+        assert term.dtype == np.bool_ and trunc.dtype == np.bool_ and term.shape == trunc.shape == (b,)
+        assert ids.dtype == np.int64 and ids.shape == (b,) and len(set(ids.tolist())) == b
+        for key, v in infos.items():
+            assert len(v) == b, key
+        env.send(np.zeros((b, 2), np.float32), ids)
+    assert env.in_flight == n
+    obs2 = env.recv()[0]
+    assert obs2 is not obs  # copy=True: the returned arrays are the caller's
+    env.close()
+
+
+def test_bad_input_is_refused_with_nothing_sent():
+    n = 5
+    env = make("gimbal_gym/Compensation-v0", n, batch_size=2, episode_steps=50)
+    with pytest.raises(gym.error.ResetNeeded):
+        env.send(np.zeros((1, 2)), [0])
+    with pytest.raises(ValueError, match="no env is in flight"):
+        env.recv()
+    env.reset(seed=1)
+    with pytest.raises(ValueError, match=r"shape \(2, 2\)"):
+        env.send(np.zeros((3, 2)), [0, 1])
+    with pytest.raises(ValueError, match="non-finite"):
+        env.send(np.array([[0.0, np.nan]]), [3])
+    with pytest.raises(ValueError, match="out of range"):
+        env.send(np.zeros((1, 2)), [5])
+    with pytest.raises(ValueError, match="out of range"):
+        env.send(np.zeros((1, 2)), [-1])
+    with pytest.raises(ValueError, match="appears twice"):
+        env.send(np.zeros((2, 2)), [2, 2])
+    with pytest.raises(ValueError, match="ints"):
+        env.send(np.zeros((1, 2)), [1.5])
+    assert env.in_flight == 0
+    env.send(np.zeros((2, 2)), [0, 1])
+    with pytest.raises(ValueError, match="already in flight"):
+        env.send(np.zeros((2, 2)), [1, 4])
+    with pytest.raises(ValueError, match="in flight"):
+        env.step(np.zeros((n, 2)))
+    with pytest.raises(ValueError, match="in flight"):
+        env.reset()
+    with pytest.raises(ValueError, match="in flight"):
+        env.plant(0)
+    assert env.in_flight == 2
+    assert sorted(env.recv()[5].tolist()) == [0, 1]
+    env.send(np.zeros((1, 2)), [4])
+    with pytest.raises(ValueError, match="only 1 envs are in flight"):
+        env.recv()
+    env.close()
+    with pytest.raises(ValueError, match="closed"):
+        env.send(np.zeros((1, 2)), [0])
+
+
+def test_construction_errors_and_the_synchronous_env():
+    with pytest.raises(ValueError, match="batch_size"):
+        make("gimbal_gym/Compensation-v0", 4, batch_size=5)
+    with pytest.raises(ValueError, match="batch_size"):
+        make("gimbal_gym/Compensation-v0", 4, batch_size=0)
+    with pytest.raises(ValueError, match="render_mode"):
+        make("gimbal_gym/Compensation-v0", 4, batch_size=2, render_mode="rgb_array")
+    with pytest.raises(ValueError, match="info_plant"):
+        make("gimbal_gym/Compensation-v0", 4, batch_size=2, info_plant=True)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'batch_size'"):
+        gym.make("gimbal_gym/Compensation-v0", batch_size=2)
+    env = make("gimbal_gym/Compensation-v0", 4)
+    assert env.batch_size is None and env.in_flight == 0
+    with pytest.raises(RuntimeError, match="batch_size"):
+        env.recv()
+    env.close()
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    ids=st.lists(st.integers(-3, 9), min_size=0, max_size=7),
+    rows=st.integers(0, 8),
+    value=st.sampled_from([0.3, np.nan, np.inf, -2.0]),
+)
+def test_fuzzed_sends_are_accepted_whole_or_refused_whole(ids, rows, value):
+    n = 6
+    env = _FUZZ_ENV
+    if env.in_flight:
+        while env.in_flight:
+            env.unwrapped._batch.recv()
+    keys = env.unwrapped._batch.episode_keys()
+    actions = np.full((rows, 2), value)
+    valid = (
+        len(ids) > 0
+        and len(set(ids)) == len(ids)
+        and all(0 <= i < n for i in ids)
+        and rows == len(ids)
+        and np.isfinite(value)
+    )
+    if valid:
+        env.send(actions, ids)
+        assert env.in_flight == len(ids)
+    else:
+        with pytest.raises(ValueError):
+            env.send(actions, ids)
+        assert env.in_flight == 0
+        np.testing.assert_array_equal(env.unwrapped._batch.episode_keys(), keys)
+
+
+_FUZZ_ENV = make("gimbal_gym/Compensation-v0", 6, batch_size=1, episode_steps=1000)
+_FUZZ_ENV.reset(seed=0)
+
+
+def test_close_with_envs_in_flight_returns():
+    env = make("gimbal_gym/Compensation-v0", 400, batch_size=10, num_threads=2)
+    env.async_reset(seed=0)
+    env.close()  # 400 resets queued: the workers stop and are joined
+    env2 = make("gimbal_gym/Compensation-v0", 400, batch_size=10, num_threads=2)
+    env2.async_reset(seed=0)
+    del env2  # dropped in flight
+
+
+def test_pickle_keeps_batch_size():
+    import pickle
+
+    env = make("gimbal_gym/Compensation-v0", 4, batch_size=2)
+    env2 = pickle.loads(pickle.dumps(env))
+    assert env2.batch_size == 2
+    env.close()
+    env2.close()
+
+
+def test_overlap_bench_rows_and_table():
+    rows = measure([(4, 0.05)], seconds=0.02, warmup=1, num_threads=1, episode_steps=20)
+    assert len(rows) == 1
+    r = rows[0]
+    assert r["batch"] == 4 and r["latency_ms"] == 0.05
+    for key in ("sync_steps_per_s", "async_steps_per_s", "halves_steps_per_s"):
+        assert r[key] > 0
+    assert r["async_gain"] == pytest.approx(r["async_steps_per_s"] / r["sync_steps_per_s"])
+    table = markdown(rows)
+    assert table.count("\n") == 2 and "| 4 |" in table
