@@ -7,9 +7,9 @@ use gimbal_gym::randomize::RandomizationSpec;
 use gimbal_gym::task::{TaskConfig, TaskKind};
 use proptest::prelude::*;
 
-fn cfg(task: TaskKind, steps: u32) -> TaskConfig {
+fn cfg(task: TaskKind, steps: usize) -> TaskConfig {
     TaskConfig {
-        episode_steps: steps as _,
+        episode_steps: steps,
         randomization: RandomizationSpec::preset("wide").unwrap(),
         ..TaskConfig::for_task(task)
     }

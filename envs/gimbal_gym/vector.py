@@ -214,17 +214,22 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         first ``len(env_ids)`` rows, those of a ``recv``."""
         b = self._batch
         n = self.num_envs if env_ids is None else len(env_ids)
-        rows = slice(None) if env_ids is None else slice(0, n)
-        stepped = b.stepped[rows].copy()
+        k = None if env_ids is None else n  # (the synchronous step reads whole arrays: no slicing)
+        stepped, has_final, obs, reward, terminated, truncated = (
+            (b.stepped, b.has_final, b.obs, b.reward, b.terminated, b.truncated)
+            if k is None
+            else (b.stepped[:k], b.has_final[:k], b.obs[:k], b.reward[:k], b.terminated[:k], b.truncated[:k])
+        )
+        stepped = stepped.copy()
         # (np.count_nonzero: far cheaper than .any()/.all() on small arrays)
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-        done = b.has_final[rows].copy() if same_step else np.zeros(n, dtype=bool)
+        done = has_final.copy() if same_step else np.zeros(n, dtype=bool)
         any_done = same_step and np.count_nonzero(done) > 0
         all_stepped = np.count_nonzero(stepped) == n
         # As gymnasium's SyncVectorEnv: an env that autoresets in this step (NEXT_STEP: did not
         # step; SAME_STEP: ended) reports its reset info; SAME_STEP puts the ended step's info in
         # final_info. Entries whose mask is False are zero.
-        infos = self._step_infos(stepped & ~done if any_done else stepped, all_stepped and not any_done, rows)
+        infos = self._step_infos(stepped & ~done if any_done else stepped, all_stepped and not any_done, k)
         if any_done:
             final_obs = np.full(n, None, dtype=object)
             fo = b.final_obs
@@ -232,16 +237,15 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 final_obs[i] = fo[i].copy()
             infos["final_obs"] = final_obs
             infos["_final_obs"] = done.copy()
-            infos["final_info"] = self._step_infos(done, False, rows)
+            infos["final_info"] = self._step_infos(done, False, k)
             infos["_final_info"] = done.copy()
         if (any_done or not all_stepped) and self._reset_infos_in_step:
             infos = self._reset_infos(infos, ~stepped | done, env_ids)
-        obs = b.obs[rows]
         return (
             obs.copy() if self.copy else obs,
-            b.reward[rows].copy(),
-            b.terminated[rows].copy(),
-            b.truncated[rows].copy(),
+            reward.copy(),
+            terminated.copy(),
+            truncated.copy(),
             infos,
         )
 
@@ -333,18 +337,20 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         infos["_episode_key"] = which.copy()
         return infos
 
-    def _step_infos(self, mask: np.ndarray, full: bool, rows: slice = slice(None)) -> dict[str, Any]:
+    def _step_infos(self, mask: np.ndarray, full: bool, k: int | None = None) -> dict[str, Any]:
         """The step infos of the envs in ``mask`` (``full``: all of them), copied and zero
-        elsewhere, as SyncVectorEnv builds them (from the output ``rows``)."""
+        elsewhere, as SyncVectorEnv builds them (from the first ``k`` output rows; None: all)."""
         infos: dict[str, Any] = {}
         if not full and np.count_nonzero(mask) == 0:
             return infos
         b = self._batch
         # the keys and their columns come from the batch's field table (_core.INFO_SOURCES)
         values: list[tuple[str, np.ndarray]] = [
-            (key, getattr(b, field)[rows] if column is None else getattr(b, field)[rows, column])
+            (key, getattr(b, field) if column is None else getattr(b, field)[:, column])
             for key, field, column in INFO_SOURCES
         ]
+        if k is not None:
+            values = [(key, v[:k]) for key, v in values]
         others = None if full else ~mask
         shared = mask.copy()  # one mask array for every key (read-only by convention)
         for name, v in values:

@@ -509,7 +509,9 @@ impl Pool {
                 Some(e) => {
                     self.in_flight[i] = false;
                     self.n_in_flight -= 1;
-                    first_error.get_or_insert(GimbalError::config(format!("env {i}"), e.to_string()));
+                    if first_error.is_none() {
+                        first_error = Some(GimbalError::config(format!("env {i}"), e.to_string()));
+                    }
                 }
                 None => good.push(i),
             }
