@@ -263,4 +263,7 @@ def test_overlap_bench_rows_and_table():
         assert r[key] > 0
     assert r["async_gain"] == pytest.approx(r["async_steps_per_s"] / r["sync_steps_per_s"])
     table = markdown(rows)
-    assert table.count("\n") == 2 and "| 4 |" in table
+    assert table.count("\n") == 2 and "| 4 | 0.05 | busy |" in table
+    assert measure([(2, 0.0)], seconds=0.01, warmup=1, wait="sleep")[0]["wait"] == "sleep"
+    with pytest.raises(ValueError, match="wait"):
+        measure([(2, 0.0)], wait="nap")

@@ -1,8 +1,9 @@
 """How much asynchronous stepping (``make_vec(..., batch_size=B)``, EnvPool-style ``send``/
 ``recv``) gains over a synchronous step loop when the policy takes time.
 
-The policy is simulated: each inference call busy-waits ``latency_ms`` (holding the GIL, as a
-real forward pass would) and returns cheap actions of the observations. Three loops, each with
+The policy is simulated: each inference call waits ``latency_ms`` and returns cheap actions of
+the observations. ``wait="busy"`` spins, holding a core and the GIL (a forward pass on the CPU);
+``wait="sleep"`` sleeps, leaving the core to the workers (waiting for an accelerator). Three loops, each with
 ``batch`` envs per inference call:
 
 - ``sync``: ``num_envs = batch``, ``step(policy(obs))``: stepping and inference alternate;
@@ -30,12 +31,17 @@ __all__ = ["DEFAULT_POINTS", "markdown", "measure", "policy"]
 DEFAULT_POINTS: tuple[tuple[int, float], ...] = ((256, 0.5), (1024, 2.0))
 
 
-def policy(obs: np.ndarray, latency_s: float) -> np.ndarray:
-    """The simulated policy: busy-wait ``latency_s`` seconds, then actions in [-0.5, 0.5] from
-    the first two observations of each row (float64, ``(len(obs), 2)``)."""
+def policy(obs: np.ndarray, latency_s: float, wait: str = "busy") -> np.ndarray:
+    """The simulated policy: wait ``latency_s`` seconds (``busy``: spinning; ``sleep``:
+    sleeping), then actions in [-0.5, 0.5] from the first two observations of each row (float64,
+    ``(len(obs), 2)``)."""
     end = time.perf_counter() + latency_s
-    while time.perf_counter() < end:
-        pass
+    if wait == "sleep":
+        if latency_s > 0:
+            time.sleep(latency_s)
+    else:
+        while time.perf_counter() < end:
+            pass
     return 0.5 * np.tanh(obs[:, :2].astype(np.float64))
 
 
@@ -50,7 +56,7 @@ def _make(env_id: str, num_envs: int, batch_size: int | None, num_threads: int |
     )
 
 
-def _sync_rate(env: Any, latency_s: float, seconds: float, warmup: int) -> float:
+def _sync_rate(env: Any, latency_s: float, seconds: float, warmup: int, wait: str) -> float:
     obs, _ = env.reset(seed=0)
     steps = 0
     t0 = 0.0
@@ -58,14 +64,14 @@ def _sync_rate(env: Any, latency_s: float, seconds: float, warmup: int) -> float
     while True:
         if k == warmup:
             t0, steps = time.perf_counter(), 0
-        obs, *_ = env.step(policy(obs, latency_s))
+        obs, *_ = env.step(policy(obs, latency_s, wait))
         steps += env.num_envs
         k += 1
         if k > warmup and time.perf_counter() - t0 >= seconds:
             return steps / (time.perf_counter() - t0)
 
 
-def _async_rate(env: Any, latency_s: float, seconds: float, warmup: int) -> float:
+def _async_rate(env: Any, latency_s: float, seconds: float, warmup: int, wait: str) -> float:
     env.async_reset(seed=0)
     steps = 0
     t0 = 0.0
@@ -74,7 +80,7 @@ def _async_rate(env: Any, latency_s: float, seconds: float, warmup: int) -> floa
         if k == warmup:
             t0, steps = time.perf_counter(), 0
         obs, _, _, _, _, ids = env.recv()
-        env.send(policy(obs, latency_s), ids)
+        env.send(policy(obs, latency_s, wait), ids)
         steps += len(ids)
         k += 1
         if k > warmup and time.perf_counter() - t0 >= seconds:
@@ -90,13 +96,17 @@ def measure(
     seconds: float = 1.0,
     num_threads: int | None = None,
     warmup: int = 5,
+    wait: str = "busy",
     **env_kwargs: Any,
 ) -> list[dict[str, Any]]:
     """One row per ``(batch, latency_ms)`` point: env-steps/s of the ``sync``, ``async`` and
     ``halves`` loops (module docs), each run for ``seconds`` after ``warmup`` iterations, the
     gains ``async / sync`` and ``halves / sync``, and ``step_ms``, one synchronous step of
     ``batch`` envs without a policy. ``num_threads``: the pool's workers (and the synchronous
-    batch's rayon threads); ``env_kwargs`` go to ``gymnasium.make_vec``."""
+    batch's rayon threads); ``wait``: how the policy waits (module docs); ``env_kwargs`` go to
+    ``gymnasium.make_vec``."""
+    if wait not in ("busy", "sleep"):
+        raise ValueError(f"wait must be 'busy' or 'sleep', got {wait!r}")
     rows = []
     for batch, latency_ms in points:
         if batch < 2:
@@ -104,19 +114,19 @@ def measure(
         latency_s = latency_ms / 1000.0
         env = _make(env_id, batch, None, num_threads, env_kwargs)
         try:
-            step_rate = _sync_rate(env, 0.0, min(seconds, 0.5), warmup)
-            sync = _sync_rate(env, latency_s, seconds, warmup)
+            step_rate = _sync_rate(env, 0.0, min(seconds, 0.5), warmup, "busy")
+            sync = _sync_rate(env, latency_s, seconds, warmup, wait)
         finally:
             env.close()
         env = _make(env_id, 2 * batch, batch, num_threads, env_kwargs)
         try:
             threads = env.unwrapped._batch.num_threads
-            async_ = _async_rate(env, latency_s, seconds, warmup)
+            async_ = _async_rate(env, latency_s, seconds, warmup, wait)
         finally:
             env.close()
         env = _make(env_id, batch, batch // 2, num_threads, env_kwargs)
         try:
-            halves = _async_rate(env, latency_s, seconds, warmup)
+            halves = _async_rate(env, latency_s, seconds, warmup, wait)
         finally:
             env.close()
         rows.append(
@@ -124,6 +134,7 @@ def measure(
                 "env": env_id,
                 "batch": batch,
                 "latency_ms": latency_ms,
+                "wait": wait,
                 "step_ms": 1000.0 * batch / step_rate,
                 "threads": threads,
                 "sync_steps_per_s": sync,
@@ -139,12 +150,12 @@ def measure(
 def markdown(rows: Sequence[dict[str, Any]]) -> str:
     """The rows as a markdown table."""
     lines = [
-        "| batch | latency (ms) | step (ms) | threads | sync (steps/s) | async 2B/B (steps/s) | gain | halves B/(B/2) (steps/s) | gain |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| batch | latency (ms) | wait | step (ms) | threads | sync (steps/s) | async 2B/B (steps/s) | gain | halves B/(B/2) (steps/s) | gain |",
+        "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['batch']} | {r['latency_ms']:g} | {r['step_ms']:.2f} | {r['threads']} | "
+            f"| {r['batch']} | {r['latency_ms']:g} | {r['wait']} | {r['step_ms']:.2f} | {r['threads']} | "
             f"{r['sync_steps_per_s']:,.0f} | {r['async_steps_per_s']:,.0f} | {r['async_gain']:.2f}x | "
             f"{r['halves_steps_per_s']:,.0f} | {r['halves_gain']:.2f}x |"
         )
