@@ -220,8 +220,11 @@ impl Pool {
             Some(t) => t,
             None => std::thread::available_parallelism().map_or(1, |p| p.get()).min(n),
         };
+        // one configuration for every env, validated once (as the batch does)
+        cfg.validate()?;
+        let shared_cfg = Arc::new(cfg.clone());
         let envs = (0..n)
-            .map(|i| Env::new(cfg.clone(), i as u64))
+            .map(|i| Env::shared(shared_cfg.clone(), i as u64))
             .collect::<Result<Vec<_>>>()?;
         let obs_dim = envs[0].obs_dim();
         let slots = envs

@@ -2,6 +2,7 @@
 //! tensors, kinematics, the Newton–Euler system of Eqn 12 in two formulations, its reduced 2x2
 //! form, and energy.
 
+pub mod closed_form;
 pub mod energy;
 pub mod inertia;
 pub mod kinematics;
@@ -116,9 +117,15 @@ impl Model {
     /// Validate `params` and build the model.
     pub fn new(params: &Params, formulation: Formulation) -> Result<Self> {
         params.validate()?;
+        Ok(Self::from_validated(params, formulation))
+    }
+
+    /// [`Model::new`] for parameters already validated (a plant validates its whole
+    /// configuration first; validating again would repeat the inertia eigen-decompositions).
+    pub(crate) fn from_validated(params: &Params, formulation: Formulation) -> Self {
         let m3 = |j: &[[f64; 3]; 3]| Mat3::from_fn(|r, c| j[r][c]);
         let v3 = |v: &[f64; 3]| Vec3::new(v[0], v[1], v[2]);
-        Ok(Self {
+        Self {
             m_a: params.m_a,
             m_m: params.m_m,
             j_a: m3(&params.J_a),
@@ -129,7 +136,7 @@ impl Model {
             r_ab: v3(&params.r_a_b),
             g: params.g,
             formulation,
-        })
+        }
     }
 
     /// The paper's gimbal under the consistent formulation.

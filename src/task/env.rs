@@ -13,6 +13,7 @@ use crate::plant::base_motion::Signal3;
 use crate::plant::{Plant, PlantConfig};
 use crate::reference::AxisReferences;
 use crate::seed::{key, stream, Stream};
+use std::sync::Arc;
 
 /// What a step reports besides the observation.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -46,13 +47,16 @@ pub struct StepInfo {
 /// One environment.
 #[derive(Debug)]
 pub struct Env {
-    cfg: TaskConfig,
+    /// Shared by the envs of a batch: one copy in the caches instead of one per env.
+    cfg: Arc<TaskConfig>,
     list_env: u64,
     seed: u64,
     episode: u64,
     plant: Option<Plant>,
     pid: Pid,
     refs: AxisReferences,
+    /// The references' multisine phases, drawn once per episode.
+    ref_phases: [Vec<f64>; 2],
     step: usize,
     prev_action: [f64; 2],
     u_d: Vec2,
@@ -61,6 +65,9 @@ pub struct Env {
     obs: Vec<f32>,
     info: StepInfo,
     needs_reset: bool,
+    /// The PID's inverse model is the plant residual's (the usual case): the PID then reuses the
+    /// reduced form the plant evaluated at the measured state.
+    shared_inverse: bool,
     /// The last reference evaluation `(t, value)`: a step evaluates the reference at one time
     /// three times (baseline, error, observation).
     ref_cache: (f64, [crate::reference::RefSample; 2]),
@@ -77,6 +84,7 @@ pub struct PreparedReset {
     los_target: Vec3,
     pid: Pid,
     u_d: Vec2,
+    shared_inverse: bool,
 }
 
 impl Env {
@@ -84,11 +92,18 @@ impl Env {
     /// must be reset before stepping.
     pub fn new(cfg: TaskConfig, list_env: u64) -> Result<Self> {
         cfg.validate()?;
+        Self::shared(Arc::new(cfg), list_env)
+    }
+
+    /// [`Env::new`] with a configuration that has passed [`TaskConfig::validate`], shared with
+    /// other envs (a batch validates it once and shares it).
+    pub(crate) fn shared(cfg: Arc<TaskConfig>, list_env: u64) -> Result<Self> {
         let pid = Pid::new(cfg.controller.clone())?;
         let dim = cfg.task.obs_dim(cfg.privileged);
         let scale = cfg.action_scale();
         Ok(Self {
             refs: AxisReferences::paper_set(1),
+            ref_phases: [Vec::new(), Vec::new()],
             cfg,
             list_env,
             seed: 0,
@@ -103,6 +118,7 @@ impl Env {
             obs: vec![0.0; dim],
             info: StepInfo::default(),
             needs_reset: true,
+            shared_inverse: false,
             ref_cache: (f64::NAN, [crate::reference::RefSample::default(); 2]),
         })
     }
@@ -175,7 +191,9 @@ impl Env {
             .cfg
             .reference
             .sample(&mut task_rng, self.cfg.duration(), &for_limits);
-        let mut plant = Plant::new(cfg, key(s, 0, ep, Stream::Noise))?;
+        // (sample_keyed validated the sample; the stabilization base rate is checked by its
+        // compile() inside from_validated)
+        let mut plant = Plant::from_validated(cfg, key(s, 0, ep, Stream::Noise))?;
         let r0 = refs.eval(0.0);
         let x0 = match self.cfg.task {
             TaskKind::Stabilization => {
@@ -212,7 +230,9 @@ impl Env {
         } else {
             Vec2::zeros()
         };
+        let shared_inverse = plant.inverse_model() == pid.inverse_model();
         Ok(PreparedReset {
+            shared_inverse,
             seed: s,
             episode: ep,
             plant,
@@ -228,6 +248,7 @@ impl Env {
     pub fn apply_reset(&mut self, p: PreparedReset) {
         self.seed = p.seed;
         self.episode = p.episode;
+        self.ref_phases = p.refs.phases();
         self.refs = p.refs;
         self.ref_cache = (0.0, p.r0);
         self.los_target = p.los_target;
@@ -236,6 +257,7 @@ impl Env {
         self.step = 0;
         self.prev_action = [0.0; 2];
         self.u_d = p.u_d;
+        self.shared_inverse = p.shared_inverse;
         self.info = StepInfo::default();
         self.needs_reset = false;
         self.write_obs();
@@ -243,7 +265,7 @@ impl Env {
 
     fn reference_at(&mut self, t: f64) -> [crate::reference::RefSample; 2] {
         if self.ref_cache.0 != t {
-            self.ref_cache = (t, self.refs.eval(t));
+            self.ref_cache = (t, self.refs.eval_with_phases(t, &self.ref_phases));
         }
         self.ref_cache.1
     }
@@ -254,12 +276,20 @@ impl Env {
             .as_ref()
             .ok_or_else(|| GimbalError::config("env", "reset before step"))?;
         let m = plant.signals().measured;
+        let ideal = if self.shared_inverse {
+            plant.ideal_at_measured().copied()
+        } else {
+            None
+        };
         let reference = self.reference_at(t);
-        self.pid.step(&ControlInput {
-            t,
-            reference,
-            measured: &m,
-        })
+        self.pid.step_with_ideal(
+            &ControlInput {
+                t,
+                reference,
+                measured: &m,
+            },
+            ideal.as_ref(),
+        )
     }
 
     /// One step under `action` (each entry in [-1, 1]; values outside are clipped). Errors only
