@@ -156,3 +156,54 @@ fn bad_actions_and_divergence() {
     }
     assert!(diverged, "the configuration did not diverge");
 }
+
+/// The fused parallel step-and-gather writes every output row as the serial pass does, for
+/// chunkings that do not divide the batch and for both autoreset modes.
+#[test]
+fn every_output_row_is_the_same_for_any_thread_count_and_chunking() {
+    let cfg = TaskConfig {
+        episode_steps: 25,
+        randomization: gimbal_gym::randomize::RandomizationSpec::preset("wide").unwrap(),
+        ..TaskConfig::default()
+    };
+    for mode in [AutoReset::NextStep, AutoReset::SameStep] {
+        let run = |threads: usize| {
+            let n = 333;
+            let mut b = Batch::new(&cfg, n, mode, Some(threads)).unwrap();
+            let mut out = Outputs::new(n, b.obs_dim());
+            b.reset(Some(9), None, &mut out.view()).unwrap();
+            let mut rec = Vec::new();
+            for k in 0..60 {
+                b.step(&actions(n, k), &mut out.view()).unwrap();
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                rec.push((
+                    out.obs.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                    out.final_obs.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                    [
+                        bits(&out.reward),
+                        bits(&out.terms),
+                        bits(&out.delta_u_true),
+                        bits(&out.delta_u_measured),
+                    ],
+                    [
+                        bits(&out.u_d),
+                        bits(&out.torque),
+                        bits(&out.error),
+                        bits(&out.state),
+                        bits(&out.qdd),
+                    ],
+                    [
+                        out.truncated.clone(),
+                        out.stepped.clone(),
+                        out.diverged.clone(),
+                        out.has_final.clone(),
+                    ],
+                ));
+            }
+            rec
+        };
+        let one = run(1);
+        assert!(one == run(2), "{mode:?}: 2 threads changed an output row");
+        assert!(one == run(3), "{mode:?}: 3 threads changed an output row");
+    }
+}

@@ -71,16 +71,48 @@ fn apply_resets(envs: &mut [Env], prepared: Vec<(usize, PreparedReset)>) {
     }
 }
 
-fn run_all<F: Fn(usize, &mut Env) -> Result<()> + Sync + Send>(
+/// Step the envs where `stepped` is true (env `i` with `actions[2i..2i+2]`) and write every
+/// env's output rows, env by env: in parallel chunks of envs above [`PARALLEL_THRESHOLD`], so
+/// that the gathering is not a serial pass after the parallel one and each env's rows are
+/// written while its state is in the cache. Each env's work and rows are its own, so the results
+/// are the same for any chunking and thread count.
+fn step_and_gather(
     envs: &mut [Env],
     pool: &Option<rayon::ThreadPool>,
-    f: F,
+    stepped: &[bool],
+    actions: &[f64],
+    d: usize,
+    out: &mut OutputsMut<'_>,
 ) -> Result<()> {
-    let parallel = envs.len() >= PARALLEL_THRESHOLD && pool.as_ref().is_none_or(|p| p.current_num_threads() > 1);
-    if !parallel {
-        return envs.iter_mut().enumerate().try_for_each(|(i, e)| f(i, e));
+    let n = envs.len();
+    let one = |i: usize, local: usize, e: &mut Env, o: &mut OutputsMut<'_>| -> Result<()> {
+        if stepped[i] {
+            e.step([actions[2 * i], actions[2 * i + 1]])?;
+        }
+        o.gather_env(local, d, e, stepped[i]);
+        Ok(())
+    };
+    let threads = pool
+        .as_ref()
+        .map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
+    if n < PARALLEL_THRESHOLD || threads <= 1 {
+        let mut o = out.reborrow();
+        return envs.iter_mut().enumerate().try_for_each(|(i, e)| one(i, i, e, &mut o));
     }
-    let mut work = move || envs.par_iter_mut().enumerate().try_for_each(|(i, e)| f(i, e));
+    // about eight chunks per thread for balance, of at least 16 envs
+    let size = (n / (8 * threads)).max(16);
+    let views = out.reborrow().chunks(n, size, d);
+    let work = move || {
+        envs.par_chunks_mut(size)
+            .zip(views)
+            .enumerate()
+            .try_for_each(|(c, (chunk, mut o))| {
+                chunk
+                    .iter_mut()
+                    .enumerate()
+                    .try_for_each(|(j, e)| one(c * size + j, j, e, &mut o))
+            })
+    };
     match pool {
         Some(p) => p.install(work),
         None => work(),
@@ -173,10 +205,7 @@ impl Batch {
         let d = self.obs_dim;
         let stepped = &self.stepped;
         for (i, e) in self.envs.iter().enumerate() {
-            o.obs[i * d..(i + 1) * d].copy_from_slice(e.obs());
-            o.stepped[i] = stepped[i];
-            o.gather_step(i, d, e, stepped[i]);
-            o.terminated[i] = false;
+            o.gather_env(i, d, e, stepped[i]);
         }
     }
 
@@ -271,14 +300,7 @@ impl Batch {
             apply_resets(&mut self.envs, prepared);
         }
         // cannot fail: the actions are finite and every stepped env is in an episode
-        run_all(&mut self.envs, &self.pool, |i, e| {
-            if stepped[i] {
-                e.step([actions[2 * i], actions[2 * i + 1]])
-            } else {
-                Ok(())
-            }
-        })?;
-        self.gather(out);
+        step_and_gather(&mut self.envs, &self.pool, stepped, actions, d, out)?;
         out.has_final.fill(false);
         if mode == AutoReset::SameStep {
             let mut any = false;

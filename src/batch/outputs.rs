@@ -79,6 +79,35 @@ macro_rules! outputs {
             }
         }
 
+        impl<'a> OutputsMut<'a> {
+            /// The same views, borrowed for a shorter time.
+            pub(super) fn reborrow(&mut self) -> OutputsMut<'_> {
+                OutputsMut {
+                    $($name: &mut *self.$name,)*
+                }
+            }
+
+            /// The rows of envs `..k` and of envs `k..` (`d` observations per env), as two views.
+            pub(super) fn split_at(self, k: usize, d: usize) -> (OutputsMut<'a>, OutputsMut<'a>) {
+                $(let $name = self.$name.split_at_mut(k * $width.per_env(d));)*
+                (OutputsMut { $($name: $name.0,)* }, OutputsMut { $($name: $name.1,)* })
+            }
+
+            /// The rows of consecutive chunks of `size` envs (the last one shorter), as views.
+            pub(super) fn chunks(self, n: usize, size: usize, d: usize) -> Vec<OutputsMut<'a>> {
+                let mut out = Vec::with_capacity(n.div_ceil(size.max(1)));
+                let (mut rest, mut left) = (self, n);
+                while left > size {
+                    let (head, tail) = rest.split_at(size, d);
+                    out.push(head);
+                    rest = tail;
+                    left -= size;
+                }
+                out.push(rest);
+                out
+            }
+        }
+
         impl OutputsMut<'_> {
             pub(super) fn check(&self, n: usize, d: usize) -> Result<()> {
                 if $(self.$name.len() == n * $width.per_env(d))&&* {
@@ -90,6 +119,15 @@ macro_rules! outputs {
                         got: "other sizes".into(),
                     })
                 }
+            }
+
+            /// Env `i`'s rows after a step (`stepped`) or a reset: its observation, `stepped`,
+            /// `terminated` (always false) and the fields of [`OutputsMut::gather_step`].
+            pub(super) fn gather_env(&mut self, i: usize, d: usize, env: &Env, stepped: bool) {
+                self.obs[i * d..(i + 1) * d].copy_from_slice(env.obs());
+                self.stepped[i] = stepped;
+                self.gather_step(i, d, env, stepped);
+                self.terminated[i] = false;
             }
 
             /// Env `i`'s rows of the fields its step info fills: the step's values if it

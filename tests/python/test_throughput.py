@@ -20,6 +20,7 @@ def test_suite_reports_the_grid_autoreset_anchors_and_memory():
         autoreset_num_envs=(4,),
         anchor_num_envs=(2,),
         memory_num_envs=64,
+        async_points=((4, 0.1),),
     )
     grid = {(r["impl"], r["num_envs"], r.get("threads")) for r in rows if "episode_steps" not in r}
     for n in (1, 4):
@@ -35,7 +36,8 @@ def test_suite_reports_the_grid_autoreset_anchors_and_memory():
     assert len(mem) == 1 and mem[0]["num_envs"] == 64
     assert all(r["env_steps_per_s"] > 0 for r in rows if "env_steps_per_s" in r)
     table = throughput.throughput_table(rows)
-    for part in ("native / raw", "Autoreset-heavy", "Pendulum-v1", "per env"):
+    assert [r["batch"] for r in rows if r["impl"] == "async_overlap"] == [4]
+    for part in ("native / raw", "Autoreset-heavy", "Pendulum-v1", "per env", "Asynchronous API"):
         assert part in table
 
 

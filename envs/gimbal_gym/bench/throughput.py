@@ -6,6 +6,8 @@ one process, one configuration after the other:
 - the autoreset-heavy case: the same with 50-step episodes, so that one step in 51 of every env
   is a reset (NEXT_STEP), against the 2000-step episodes of the grid;
 - the bytes of memory each env holds (the resident-set growth of building and resetting a batch);
+- the asynchronous API (``make_vec(..., batch_size=B)``, EnvPool-style ``send``/``recv``) against a
+  synchronous loop with a simulated policy latency (``gimbal_gym.bench.async_overlap``);
 - anchors that put the figures in proportion on this machine: gymnasium's ``Pendulum-v1`` through
   ``SyncVectorEnv`` and, where it is installed (``pip install envpool``, or the ``envpool``
   extra), EnvPool's ``Pendulum-v1``.
@@ -35,6 +37,10 @@ AUTORESET_EPISODE_STEPS = 50
 #: Batch sizes of the autoreset-heavy case and of the anchors.
 AUTORESET_NUM_ENVS = (256, 4096)
 ANCHOR_NUM_ENVS = (16, 256)
+#: (envs per inference call, policy latency in ms) of the asynchronous rows, and how the
+#: simulated policy waits (``sleep``: as for an accelerator).
+ASYNC_POINTS = ((1024, 1.0),)
+ASYNC_WAIT = "sleep"
 #: Batch size whose memory growth gives the bytes per env.
 MEMORY_NUM_ENVS = 16384
 
@@ -117,6 +123,7 @@ def run_throughput(
     autoreset_num_envs: Sequence[int] = AUTORESET_NUM_ENVS,
     anchor_num_envs: Sequence[int] = ANCHOR_NUM_ENVS,
     memory_num_envs: int | None = MEMORY_NUM_ENVS,
+    async_points: Sequence[tuple[int, float]] = ASYNC_POINTS,
 ) -> list[dict[str, Any]]:
     """The suite's rows (see the module docs): dicts with ``impl``, ``num_envs``, ``threads`` and
     ``env_steps_per_s``, ``episode_steps`` on the autoreset rows, and one ``bytes_per_env`` row.
@@ -191,6 +198,11 @@ def run_throughput(
                 }
             )
             pool.close()
+    if async_points:
+        from . import async_overlap
+
+        for r in async_overlap.measure(async_points, seconds=seconds, wait=ASYNC_WAIT, randomization="paper"):
+            rows.append({"impl": "async_overlap", "num_envs": 2 * r["batch"], **r})
     if memory_num_envs:
         rows.append({"impl": "bytes_per_env", "num_envs": memory_num_envs, "value": bytes_per_env(memory_num_envs)})
     return rows
@@ -262,6 +274,17 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
             ratio = f"{nat / r['env_steps_per_s']:.1f}x" if nat else "-"
             name = "gymnasium SyncVectorEnv" if r["impl"] == "pendulum_sync_vector_env" else "EnvPool"
             out.append(f"| {name} | {n} | {t} | {r['env_steps_per_s']:,.0f} | {ratio} |")
+    overlap = [r for r in rows if r["impl"] == "async_overlap"]
+    if overlap:
+        from . import async_overlap
+
+        out += [
+            "",
+            "Asynchronous API (make_vec(..., batch_size=B), send/recv) against a synchronous step loop, with a"
+            " simulated policy of the given latency per inference call (B envs per call in both):",
+            "",
+            async_overlap.markdown(overlap),
+        ]
     mem = next((r for r in rows if r["impl"] == "bytes_per_env"), None)
     if mem is not None:
         value = f"{mem['value']:,.0f} bytes" if mem["value"] is not None else "not measurable here"
