@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ._core import INFO_SOURCES, OBS_BOUND, AsyncBatch, Batch
+from ._core import OBS_BOUND, AsyncBatch, Batch
 from ._task import jsonable_spec, task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
@@ -27,14 +27,6 @@ def _check_seed(seed: Any, name: str = "seed") -> int:
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
         raise ValueError(f"{name} must be an int in [0, 2**64) or None, got {seed!r}")
     return int(seed)
-
-
-def _info_value(values: np.ndarray, column: int | None) -> Any:
-    """Env 0's entry of a batch output in a single env's step info: a Python scalar for one value
-    (or one column), else a copy of its row."""
-    if column is not None:
-        return values[0, column].item()
-    return values[0].item() if values.ndim == 1 else values[0].copy()
 
 
 def check_info_plant(info_plant: Any) -> bool:
@@ -105,13 +97,12 @@ class GimbalEnv(gym.Env):
             raise ValueError(f"action must have shape (2,), got {a.shape}")
         if self._needs_reset:
             raise gym.error.ResetNeeded("the episode has ended (or never started): call reset() before step()")
-        self._batch.step(np.ascontiguousarray(a.reshape(1, 2)))
-        b = self._batch
-        info = {key: _info_value(getattr(b, field), column) for key, field, column in INFO_SOURCES}
+        self._batch.step(np.ascontiguousarray(a))
+        # (built in Rust in one call: the values _info_value gives, env 0's row of each field)
+        obs, reward, truncated, info = self._batch.single_results()
         self._record()
-        truncated = bool(b.truncated[0])
         self._needs_reset = truncated
-        return b.obs[0].copy(), float(b.reward[0]), False, truncated, info
+        return obs, reward, False, truncated, info
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -213,6 +213,12 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         """``step``'s return values from the output rows: every env (``env_ids`` None) or the
         first ``len(env_ids)`` rows, those of a ``recv``."""
         b = self._batch
+        if env_ids is None and isinstance(b, Batch) and self._reset_infos_in_step:
+            # the common case (every env stepped, none ended under SAME_STEP), built in Rust in
+            # one call; the masked cases below build the same values from the output arrays
+            fast = b.all_stepped_results(self.copy)
+            if fast is not None:
+                return fast
         n = self.num_envs if env_ids is None else len(env_ids)
         k = None if env_ids is None else n  # (the synchronous step reads whole arrays: no slicing)
         stepped, has_final, obs, reward, terminated, truncated = (

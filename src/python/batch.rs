@@ -14,10 +14,12 @@ use super::convert::value_to_py;
 use super::errors;
 use std::sync::{Mutex, MutexGuard};
 
-use crate::batch::fields::{batch_fields, Width};
+use crate::batch::fields::{batch_fields, Info, Width};
 use crate::batch::{AutoReset, Batch, OutputsMut};
 use crate::task::reward::N_TERMS;
+use crate::task::reward::TERM_NAMES;
 use crate::task::TaskConfig;
+use pyo3::types::{PyDict, PyTuple};
 
 macro_rules! py_batch {
     ($($name:ident: $ty:ty, $width:expr, $info:expr, $src:ident, $doc:literal;)*) => {
@@ -44,12 +46,40 @@ macro_rules! py_batch {
                 }
             }
 
+            /// The numeric step infos of a step in which every env stepped, as the vector env
+            /// returns them: per info key a new array (a column for the reward terms) and the
+            /// key's mask, one all-true array shared by every key (`_core.INFO_SOURCES` order).
+            fn all_stepped_infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                let d = PyDict::new(py);
+                let mask = numpy::PyArray1::<bool>::from_vec(py, vec![true; self.num_envs]).into_any();
+                $(vector_info(py, &d, &mask, stringify!($name), $info, &self.$name)?;)*
+                Ok(d)
+            }
+
+            /// Env 0's step info as the single env returns it: a Python float (or bool) per one-value
+            /// field and reward term, a new 1-D array per row.
+            fn single_info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+                let d = PyDict::new(py);
+                $(single_info(py, &d, stringify!($name), $info, &self.$name)?;)*
+                Ok(d)
+            }
+
             /// `f` of the output arrays as [`OutputsMut`].
+            ///
+            /// The arrays are this batch's own, created C-contiguous and writeable by
+            /// `with_arrays`, and only written here, under the batch's lock (which every caller
+            /// holds): numpy's dynamic borrow tracking, whose sixteen borrows cost about 1.5 us a
+            /// call, is not needed to keep these slices unique.
             fn with_outputs<R>(&self, py: Python<'_>, f: impl FnOnce(&mut OutputsMut<'_>) -> PyResult<R>) -> PyResult<R> {
-                $(let mut $name = self.$name.bind(py).readwrite();)*
+                $(let $name = self.$name.bind(py);)*
                 let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
-                let mut out = OutputsMut {
-                    $($name: $name.as_slice_mut().map_err(s)?,)*
+                // SAFETY: see above; no other Rust reference to these arrays' data exists while
+                // `f` runs (the getters hand Python the array objects, not Rust borrows).
+                #[allow(unsafe_code)]
+                let mut out = unsafe {
+                    OutputsMut {
+                        $($name: $name.as_slice_mut().map_err(s)?,)*
+                    }
                 };
                 f(&mut out)
             }
@@ -57,6 +87,60 @@ macro_rules! py_batch {
     };
 }
 batch_fields!(py_batch);
+
+/// Add field `name`'s step-info entries (by its [`Info`]) to a vector env's info dict `d`.
+fn vector_info<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    d: &Bound<'py, PyDict>,
+    mask: &Bound<'py, PyAny>,
+    name: &str,
+    info: Info,
+    arr: &Py<PyArrayDyn<T>>,
+) -> PyResult<()> {
+    match info {
+        Info::No => Ok(()),
+        Info::Key => {
+            d.set_item(name, arr.bind(py).to_owned_array().into_pyarray(py))?;
+            d.set_item(format!("_{name}"), mask)
+        }
+        Info::Terms => {
+            let a = arr.bind(py).readonly();
+            let a = a.as_array();
+            for (k, t) in TERM_NAMES.iter().enumerate() {
+                let col = a.index_axis(numpy::ndarray::Axis(1), k).to_owned();
+                d.set_item(format!("reward_{t}"), col.into_pyarray(py))?;
+                d.set_item(format!("_reward_{t}"), mask)?;
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Add field `name`'s entries for env 0 to a single env's info dict `d`.
+fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'py>>(
+    py: Python<'py>,
+    d: &Bound<'py, PyDict>,
+    name: &str,
+    info: Info,
+    arr: &Py<PyArrayDyn<T>>,
+) -> PyResult<()> {
+    if info == Info::No {
+        return Ok(());
+    }
+    let a = arr.bind(py).readonly();
+    let a = a.as_array();
+    let row = a.index_axis(numpy::ndarray::Axis(0), 0);
+    match (info, row.ndim()) {
+        (Info::Terms, _) => {
+            for (k, t) in TERM_NAMES.iter().enumerate() {
+                d.set_item(format!("reward_{t}"), row[[k]])?;
+            }
+            Ok(())
+        }
+        (_, 0) => d.set_item(name, row[[]]),
+        _ => d.set_item(name, row.to_owned().into_pyarray(py)),
+    }
+}
 
 #[pymethods]
 impl PyBatch {
@@ -121,9 +205,75 @@ impl PyBatch {
         let mut guard = self.lock(py);
         let batch = &mut *guard;
         self.with_outputs(py, |out| {
-            py.detach(|| batch.step(&a.data, out))
-                .map_err(|e| errors::to_py(e, "step"))
+            // a small batch steps in microseconds: releasing the GIL would cost more than it frees
+            if n < crate::batch::PARALLEL_THRESHOLD {
+                batch.step(&a.data, out)
+            } else {
+                py.detach(|| batch.step(&a.data, out))
+            }
+            .map_err(|e| errors::to_py(e, "step"))
         })
+    }
+
+    /// After a `step` in which every env stepped and none ended under SAME_STEP (the common
+    /// case), the vector env's step results `(obs, reward, terminated, truncated, infos)`, built
+    /// here in one call (`copy`: the observations copied, else the output array itself); `None`
+    /// otherwise, and the vector env assembles them with its masks.
+    fn all_stepped_results<'py>(&self, py: Python<'py>, copy: bool) -> PyResult<Option<Bound<'py, PyTuple>>> {
+        {
+            let stepped = self.stepped.bind(py).readonly();
+            let has_final = self.has_final.bind(py).readonly();
+            let all = stepped
+                .as_slice()
+                .map_err(|e| PyValueError::new_err(e.to_string()))?
+                .iter()
+                .all(|s| *s);
+            let final_ = has_final
+                .as_slice()
+                .map_err(|e| PyValueError::new_err(e.to_string()))?
+                .iter()
+                .any(|s| *s);
+            if !all || final_ {
+                return Ok(None);
+            }
+        }
+        let obs = if copy {
+            self.obs.bind(py).to_owned_array().into_pyarray(py).into_any()
+        } else {
+            self.obs.bind(py).clone().into_any()
+        };
+        let owned = |a: &Py<PyArrayDyn<f64>>| a.bind(py).to_owned_array().into_pyarray(py).into_any();
+        let owned_b = |a: &Py<PyArrayDyn<bool>>| a.bind(py).to_owned_array().into_pyarray(py).into_any();
+        let items = [
+            obs,
+            owned(&self.reward),
+            owned_b(&self.terminated),
+            owned_b(&self.truncated),
+            self.all_stepped_infos(py)?.into_any(),
+        ];
+        Ok(Some(PyTuple::new(py, items)?))
+    }
+
+    /// Env 0's step results as the single env returns them, `(obs, reward, truncated, info)`:
+    /// a new observation array, Python scalars and the info dict.
+    fn single_results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let obs = self.obs.bind(py).readonly();
+        let row = obs
+            .as_array()
+            .index_axis(numpy::ndarray::Axis(0), 0)
+            .to_owned()
+            .into_pyarray(py)
+            .into_any();
+        drop(obs);
+        let reward = self.reward.bind(py).readonly().as_array()[[0]];
+        let truncated = self.truncated.bind(py).readonly().as_array()[[0]];
+        let items = [
+            row,
+            reward.into_pyobject(py)?.into_any(),
+            pyo3::types::PyBool::new(py, truncated).to_owned().into_any(),
+            self.single_info(py)?.into_any(),
+        ];
+        PyTuple::new(py, items)
     }
 
     /// The sampled plant of env `i`'s current episode, as a dict.
