@@ -13,7 +13,7 @@ else
 fi
 cargo test --doc --quiet
 echo "== Python package"
-bash scripts/setup.sh test,sb3,ray
+bash scripts/setup.sh test,sb3,ray,clients
 echo "== formatting and lints"
 bash scripts/lint.sh
 echo "== Python tests"

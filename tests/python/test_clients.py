@@ -63,7 +63,7 @@ def test_vector_infos_export_through_dlpack(mode):
 
 def test_numpy_to_torch_wrapper():
     torch = pytest.importorskip("torch")
-    # gymnasium's array conversion needs array_api_compat, which no extra installs yet (issue 15)
+    # gymnasium's array conversion needs array_api_compat (the clients extra)
     pytest.importorskip("array_api_compat")
     from gymnasium.wrappers.vector import NumpyToTorch
 
@@ -73,6 +73,39 @@ def test_numpy_to_torch_wrapper():
     for _ in range(4):
         obs, rew, term, trunc, info = v.step(torch.zeros((3, 2)))
     assert all(isinstance(x, torch.Tensor) for x in info.values())
+
+
+def test_torchrl_gym_env_makes_and_rolls_out_the_single_env():
+    pytest.importorskip("torchrl")
+    from torchrl.envs import GymEnv
+    from torchrl.envs.utils import check_env_specs
+
+    env = GymEnv(ENV, episode_steps=4)
+    check_env_specs(env)
+    td = env.rollout(10, break_when_any_done=False)
+    assert td.batch_size == (10,)
+    assert td["next", "truncated"].sum().item() >= 2  # it reset and went on
+    # TorchRL's GymEnv retries without `frameskip` on Python's own wording: an unknown argument
+    # is refused with that wording, so the retry cannot hide a typo
+    with pytest.raises(TypeError, match="unexpected keyword argument 'episode_stepz'"):
+        GymEnv(ENV, episode_stepz=4)
+
+
+def test_torchrl_gym_wrapper_steps_the_native_vector_env():
+    pytest.importorskip("torchrl")
+    from torchrl.envs import GymWrapper
+    from torchrl.envs.utils import check_env_specs
+
+    # DISABLED is TorchRL's preferred mode for vector envs (it resets the done envs itself)
+    v = gym.make_vec(
+        ENV, num_envs=4, vectorization_mode="vector_entry_point", autoreset_mode="disabled", episode_steps=3
+    )
+    env = GymWrapper(v)
+    assert env.batch_size == (4,)
+    check_env_specs(env)
+    td = env.rollout(9, break_when_any_done=False)
+    assert td.batch_size == (4, 9)
+    assert td["next", "truncated"].sum().item() == 4 * 3  # every env ended three times and reset
 
 
 def test_a_spec_with_a_randomization_spec_round_trips_through_to_json():
