@@ -42,6 +42,21 @@ pub const MAX_THREADS: usize = 1024;
 /// 150 MiB; the plant, its sensors' buffers, the controller and the output rows).
 pub const BYTES_PER_ENV: f64 = 8192.0;
 
+/// The indices of the envs a reset with `mask` selects (every env without one), or an error
+/// naming `reset_mask` if its length is not `n`.
+pub(crate) fn masked_envs(n: usize, mask: Option<&[bool]>) -> Result<Vec<usize>> {
+    if let Some(m) = mask {
+        if m.len() != n {
+            return Err(GimbalError::Shape {
+                what: "reset_mask".into(),
+                expected: format!("({n},)"),
+                got: format!("({},)", m.len()),
+            });
+        }
+    }
+    Ok((0..n).filter(|i| mask.is_none_or(|m| m[*i])).collect())
+}
+
 /// Prepare the resets of the envs `which` (`seed(i)` their seeds) without changing any env; the
 /// first error (by env index, so the same for any thread count) if one fails.
 fn prepare_resets(
@@ -99,20 +114,33 @@ fn step_and_gather(
         let mut o = out.reborrow();
         return envs.iter_mut().enumerate().try_for_each(|(i, e)| one(i, i, e, &mut o));
     }
-    // about eight chunks per thread for balance, of at least 16 envs
+    // about eight chunks per thread for balance, of at least 16 envs; halved recursively with
+    // rayon::join (no allocation per step), the lower half's error first as in env order
     let size = (n / (8 * threads)).max(16);
-    let views = out.reborrow().chunks(n, size, d);
-    let work = move || {
-        envs.par_chunks_mut(size)
-            .zip(views)
-            .enumerate()
-            .try_for_each(|(c, (chunk, mut o))| {
-                chunk
-                    .iter_mut()
-                    .enumerate()
-                    .try_for_each(|(j, e)| one(c * size + j, j, e, &mut o))
-            })
-    };
+    fn split<F: Fn(usize, usize, &mut Env, &mut OutputsMut<'_>) -> Result<()> + Sync>(
+        envs: &mut [Env],
+        mut out: OutputsMut<'_>,
+        first: usize,
+        size: usize,
+        d: usize,
+        one: &F,
+    ) -> Result<()> {
+        if envs.len() <= size {
+            return envs
+                .iter_mut()
+                .enumerate()
+                .try_for_each(|(j, e)| one(first + j, j, e, &mut out));
+        }
+        let mid = envs.len().div_ceil(2 * size) * size;
+        let (lo, hi) = envs.split_at_mut(mid);
+        let (out_lo, out_hi) = out.split_at(mid, d);
+        let (a, b) = rayon::join(
+            || split(lo, out_lo, first, size, d, one),
+            || split(hi, out_hi, first + mid, size, d, one),
+        );
+        a.and(b)
+    }
+    let mut work = move || split(envs, out.reborrow(), 0, size, d, &one);
     match pool {
         Some(p) => p.install(work),
         None => work(),
@@ -213,16 +241,7 @@ impl Batch {
     /// is true are reset (the others keep their state and observation).
     pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>, out: &mut OutputsMut<'_>) -> Result<()> {
         out.check(self.envs.len(), self.obs_dim)?;
-        if let Some(m) = mask {
-            if m.len() != self.envs.len() {
-                return Err(GimbalError::Shape {
-                    what: "reset_mask".into(),
-                    expected: format!("({},)", self.envs.len()),
-                    got: format!("({},)", m.len()),
-                });
-            }
-        }
-        let which: Vec<usize> = (0..self.envs.len()).filter(|i| mask.is_none_or(|m| m[*i])).collect();
+        let which = masked_envs(self.envs.len(), mask)?;
         let prepared = prepare_resets(&self.envs, &self.pool, &which, |i| {
             seed.map(|s| s.wrapping_add(i as u64))
         })?;
@@ -246,16 +265,7 @@ impl Batch {
                 got: format!("{}", seeds.len()),
             });
         }
-        if let Some(m) = mask {
-            if m.len() != n {
-                return Err(GimbalError::Shape {
-                    what: "reset_mask".into(),
-                    expected: format!("({n},)"),
-                    got: format!("({},)", m.len()),
-                });
-            }
-        }
-        let which: Vec<usize> = (0..n).filter(|i| mask.is_none_or(|m| m[*i])).collect();
+        let which = masked_envs(n, mask)?;
         let prepared = prepare_resets(&self.envs, &self.pool, &which, |i| seeds[i])?;
         apply_resets(&mut self.envs, prepared);
         self.stepped.fill(false);

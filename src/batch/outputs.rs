@@ -92,20 +92,6 @@ macro_rules! outputs {
                 $(let $name = self.$name.split_at_mut(k * $width.per_env(d));)*
                 (OutputsMut { $($name: $name.0,)* }, OutputsMut { $($name: $name.1,)* })
             }
-
-            /// The rows of consecutive chunks of `size` envs (the last one shorter), as views.
-            pub(super) fn chunks(self, n: usize, size: usize, d: usize) -> Vec<OutputsMut<'a>> {
-                let mut out = Vec::with_capacity(n.div_ceil(size.max(1)));
-                let (mut rest, mut left) = (self, n);
-                while left > size {
-                    let (head, tail) = rest.split_at(size, d);
-                    out.push(head);
-                    rest = tail;
-                    left -= size;
-                }
-                out.push(rest);
-                out
-            }
         }
 
         impl OutputsMut<'_> {

@@ -573,16 +573,7 @@ impl Pool {
         let n = self.len();
         out.check(n, self.obs_dim())?;
         self.check_idle("reset")?;
-        if let Some(m) = mask {
-            if m.len() != n {
-                return Err(GimbalError::Shape {
-                    what: "reset_mask".into(),
-                    expected: format!("({n},)"),
-                    got: format!("({},)", m.len()),
-                });
-            }
-        }
-        let which: Vec<usize> = (0..n).filter(|i| mask.is_none_or(|m| m[*i])).collect();
+        let which = super::masked_envs(n, mask)?;
         if which.is_empty() {
             return Err(GimbalError::config("reset_mask", "no env selected"));
         }

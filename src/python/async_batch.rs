@@ -277,14 +277,7 @@ impl PyAsyncBatch {
 
     /// True state `[psi, psi_dot, theta, theta_dot]`, time and reference `[az, el]` of env `i`.
     fn snapshot(&self, py: Python<'_>, i: usize) -> PyResult<(Vec<f64>, f64, Vec<f64>)> {
-        self.with_env(py, i, |e| match e.plant() {
-            Some(p) => {
-                let s = p.signals();
-                let r = e.references().eval(s.t);
-                (s.state.to_array().to_vec(), s.t, vec![r[0].pos, r[1].pos])
-            }
-            None => (vec![0.0; 4], 0.0, vec![0.0; 2]),
-        })
+        self.with_env(py, i, super::convert::env_snapshot)
     }
 
     /// The task configuration (JSON).
@@ -309,16 +302,7 @@ impl PyAsyncBatch {
 impl PyAsyncBatch {
     /// The pool, waiting (with the GIL released) while another thread uses it.
     fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Pool> {
-        loop {
-            match self.pool.try_lock() {
-                Ok(g) => return g,
-                // the pool's bookkeeping changes only after its checks pass
-                Err(std::sync::TryLockError::Poisoned(p)) => return p.into_inner(),
-                Err(std::sync::TryLockError::WouldBlock) => {
-                    py.detach(|| std::thread::sleep(std::time::Duration::from_micros(50)))
-                }
-            }
-        }
+        super::convert::lock_waiting(py, &self.pool)
     }
 
     /// `f` of env `i` (in range, not in flight), under the pool's lock.

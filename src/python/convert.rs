@@ -135,3 +135,31 @@ fn path_or<'a>(path: &'a str, default: &'a str) -> &'a str {
         path
     }
 }
+
+/// `m`'s guard, waiting with the GIL released (so that a holder on another Python thread can
+/// finish) instead of failing; a poisoned lock is recovered, as a batch or a pool changes its
+/// state only after its checks pass (a panic cannot leave it half-stepped).
+pub(crate) fn lock_waiting<'a, T>(py: pyo3::Python<'_>, m: &'a std::sync::Mutex<T>) -> std::sync::MutexGuard<'a, T> {
+    loop {
+        match m.try_lock() {
+            Ok(g) => return g,
+            Err(std::sync::TryLockError::Poisoned(p)) => return p.into_inner(),
+            Err(std::sync::TryLockError::WouldBlock) => {
+                py.detach(|| std::thread::sleep(std::time::Duration::from_micros(50)))
+            }
+        }
+    }
+}
+
+/// An env's true state `[psi, psi_dot, theta, theta_dot]`, time and reference `[az, el]` (zeros
+/// before its first reset): what the bindings' `snapshot(i)` returns for rendering.
+pub(crate) fn env_snapshot(e: &crate::task::Env) -> (Vec<f64>, f64, Vec<f64>) {
+    match e.plant() {
+        Some(p) => {
+            let s = p.signals();
+            let r = e.references().eval(s.t);
+            (s.state.to_array().to_vec(), s.t, vec![r[0].pos, r[1].pos])
+        }
+        None => (vec![0.0; 4], 0.0, vec![0.0; 2]),
+    }
+}
