@@ -48,6 +48,7 @@ fn row(o: &Outputs, j: usize, d: usize) -> Vec<u64> {
     }
     f64s(&o.state, 4, &mut v);
     bools(&o.diverged, &mut v);
+    v.extend(o.episode_key[2 * j..2 * j + 2].iter().map(|k| *k as u64));
     bools(&o.has_final, &mut v);
     if o.has_final[j] {
         f32s(&o.final_obs, d, &mut v);
@@ -126,6 +127,48 @@ fn step_equals_send_all_and_recv_at_full_batch() {
         assert_eq!(sorted, ids);
         assert_eq!(all_rows(&oa, n, d), by_id(&os, &got), "step {k}");
     }
+}
+
+#[test]
+fn recv_ids_takes_exactly_those_envs_in_their_order_and_leaves_the_rest_ready() {
+    let c = cfg(TaskKind::Compensation, 4);
+    let n = 6;
+    let mut sync = Pool::new(&c, n, n, AutoReset::Disabled, Some(1)).unwrap();
+    let mut p = Pool::new(&c, n, 2, AutoReset::Disabled, Some(3)).unwrap();
+    let d = p.obs_dim();
+    let (mut os, mut op) = (Outputs::new(n, d), Outputs::new(n, d));
+    sync.reset(Some(1), None, &mut os.view()).unwrap();
+    let all: Vec<usize> = (0..n).collect();
+    p.send_reset(&all, &(0..n).map(|i| Some(1 + i as u64)).collect::<Vec<_>>())
+        .unwrap();
+    p.recv_ids(&[4, 1, 5], &mut op.view()).unwrap();
+    for (j, i) in [4, 1, 5].into_iter().enumerate() {
+        assert_eq!(row(&op, j, d), row(&os, i, d), "env {i}");
+    }
+    assert_eq!(p.in_flight(), 3);
+    // the others are still receivable, by recv
+    let mut got = Vec::new();
+    p.recv(3, &mut op.view(), &mut got).unwrap();
+    got.sort();
+    assert_eq!(got, [0, 2, 3]);
+    // refused with nothing changed: not in flight, listed twice, out of range
+    p.send(&[2, 0], &[0.1, 0.2, -0.3, 0.4]).unwrap();
+    for (ids, what) in [
+        (vec![2, 3], "env 3 is not in flight"),
+        (vec![2, 2], "listed twice"),
+        (vec![9], "out of range"),
+    ] {
+        let e = p.recv_ids(&ids, &mut op.view()).unwrap_err().to_string();
+        assert!(e.contains(what), "{e}");
+    }
+    assert_eq!(p.in_flight(), 2);
+    p.recv_ids(&[0, 2], &mut op.view()).unwrap();
+    let mut act = vec![0.0; 2 * n];
+    act[..2].copy_from_slice(&[-0.3, 0.4]);
+    act[4..6].copy_from_slice(&[0.1, 0.2]);
+    sync.step(&act, &mut os.view()).unwrap();
+    assert_eq!(row(&op, 0, d), row(&os, 0, d));
+    assert_eq!(row(&op, 1, d), row(&os, 2, d));
 }
 
 /// Env `i`'s rows, reset first, under synchronous stepping with [`action`].

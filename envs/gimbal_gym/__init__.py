@@ -59,9 +59,10 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    # `gg.sb3` imports stable-baselines3 (the optional `sb3` extra) only when first used.
-    if name == "sb3":
+    # `gg.sb3` / `gg.tianshou` import stable-baselines3 / tianshou (optional extras) only when
+    # first used.
+    if name in ("sb3", "tianshou"):
         import importlib
 
-        return importlib.import_module(".sb3", __name__)
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'gimbal_gym' has no attribute {name!r}")

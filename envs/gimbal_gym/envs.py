@@ -35,12 +35,37 @@ def check_info_plant(info_plant: Any) -> bool:
     return bool(info_plant)
 
 
+def episode_key_array(key: tuple[int, int]) -> np.ndarray:
+    """``(seed, episode)`` (u64s) as the infos' ``episode_key``: an int64 array of 2 holding
+    their bits."""
+    return np.array(key, dtype=np.uint64).view(np.int64)
+
+
+def merge_episode_keys(infos: dict[str, Any], keys: np.ndarray, which: np.ndarray) -> dict[str, Any]:
+    """Vector ``infos`` with rows ``which`` of ``episode_key`` set to ``keys`` (the new episodes'
+    keys of the envs that reset), as SyncVectorEnv's ``_add_info`` merges the reset infos into
+    the step infos: the rows the step infos gave stay, the mask is the union. New arrays: the
+    step infos' masks may be one array shared by every key."""
+    if "episode_key" in infos:
+        merged = infos["episode_key"].copy()
+        merged[which] = keys[which]
+        mask = infos["_episode_key"] | which
+    else:
+        merged = keys.copy()
+        merged[~which] = 0
+        mask = which.copy()
+    infos["episode_key"] = merged
+    infos["_episode_key"] = mask
+    return infos
+
+
 def reset_info(batch: Batch | AsyncBatch, i: int, info_plant: bool = False) -> dict[str, Any]:
     """The reset info of env ``i`` of ``batch``: ``episode_key``, the ``(env seed, episode
-    index)`` of the randomization stream that drew the episode, as a ``uint64`` array of 2;
-    with ``info_plant`` also its sampled ``plant`` and its ``reference`` (nested dicts, which
-    gymnasium's vector envs turn into object arrays)."""
-    key = np.array(batch.episode_key(i), dtype=np.uint64)
+    index)`` of the randomization stream that drew the episode, as an ``int64`` array of 2 (the
+    form every step info carries too; a seed of 2**63 or more reads as ``seed - 2**64``, and
+    ``.view(np.uint64)`` gives it back); with ``info_plant`` also its sampled ``plant`` and its
+    ``reference`` (nested dicts, which gymnasium's vector envs turn into object arrays)."""
+    key = episode_key_array(batch.env_episode_key(i))
     if not info_plant:
         return {"episode_key": key}
     return {"plant": batch.plant_config(i), "reference": batch.references(i), "episode_key": key}

@@ -26,7 +26,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from .envs import OBS_BOUND, _check_seed, _random_seed
+from .envs import OBS_BOUND, _check_seed, _random_seed, merge_episode_keys
 
 __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
 
@@ -206,6 +206,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             kind = t.WhichOneof("payload")
             dtype = {"floats": np.float32, "doubles": np.float64, "bools": np.bool_, "uint64s": np.uint64}[kind]
             out[name] = np.asarray(getattr(t, kind).array, dtype=dtype).reshape(tuple(t.shape) or (n,))
+        for name in ("episode_key", "step_episode_key"):  # the infos' form: int64 with the u64s' bits
+            out[name] = out[name].view(np.int64)
         self._out = out
         return r.state
 
@@ -285,13 +287,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         return o["observation"], o["reward"], o["terminated"], o["truncated"], infos
 
     def _reset_infos(self, infos: dict[str, Any], which: np.ndarray) -> dict[str, Any]:
-        """As the native vector env's numeric reset infos: ``episode_key`` (uint64, zero where
-        ``which`` is false) and its mask."""
-        keys = np.array(self._out["episode_key"], dtype=np.uint64)
-        keys[~which] = 0
-        infos["episode_key"] = keys
-        infos["_episode_key"] = np.array(which, dtype=bool)
-        return infos
+        """As the native vector env's numeric reset infos: rows ``which`` of ``episode_key``
+        (int64) become the new episodes' keys, its mask the union."""
+        return merge_episode_keys(infos, self._out["episode_key"], which)
 
     def _step_infos(self, mask: np.ndarray, full: bool) -> dict[str, Any]:
         infos: dict[str, Any] = {}
@@ -299,8 +297,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             return infos
         others = None if full else ~mask
         shared = mask.copy()
-        for name in (*_REWARD_KEYS, *_STEP_KEYS, "diverged"):
-            v = self._out[name].copy()
+        for name in (*_REWARD_KEYS, *_STEP_KEYS, "diverged", "episode_key"):
+            v = self._out["step_episode_key" if name == "episode_key" else name].copy()
             if others is not None:
                 v[others] = 0
             infos[name] = v

@@ -23,7 +23,15 @@ from gymnasium.vector.utils import batch_space
 
 from ._core import INFO_SOURCES, MAX_ENVS, MAX_THREADS, AsyncBatch, Batch
 from ._task import ENV_KEYS, jsonable_spec, task_config
-from .envs import OBS_BOUND, _check_seed, _random_seed, check_info_plant, render_frame, reset_info
+from .envs import (
+    OBS_BOUND,
+    _check_seed,
+    _random_seed,
+    check_info_plant,
+    merge_episode_keys,
+    render_frame,
+    reset_info,
+)
 
 __all__ = ["CompensationVectorEnv", "GimbalVectorEnv", "StabilizationVectorEnv", "TrackingVectorEnv"]
 
@@ -329,18 +337,17 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self, infos: dict[str, Any], which: np.ndarray, env_ids: np.ndarray | None = None
     ) -> dict[str, Any]:
         """``infos`` with the reset infos of the envs in ``which`` added as SyncVectorEnv adds
-        the single envs' (``_add_info``): by default only ``episode_key``, a ``uint64`` array
-        ``(num_envs, 2)`` with its mask, built in one call; with ``info_plant`` also the plant and
-        reference dicts, env by env."""
-        if self.info_plant:
-            for j in map(int, np.flatnonzero(which)):
-                infos = self._add_info(infos, reset_info(self._batch, j, True), j)
-            return infos
+        the single envs' (``_add_info``): ``episode_key``, an ``int64`` array ``(num_envs, 2)``,
+        whose rows of the envs in ``which`` become their new episodes' keys (the step infos carry
+        the key too, so the other rows keep theirs), built in one call; with ``info_plant`` also
+        the plant and reference dicts, env by env."""
         b = self._batch
         keys = b.episode_keys() if env_ids is None else self._pool("recv").episode_keys(env_ids)
-        keys[~which] = 0
-        infos["episode_key"] = keys
-        infos["_episode_key"] = which.copy()
+        infos = merge_episode_keys(infos, keys, which)
+        if self.info_plant:
+            for j in map(int, np.flatnonzero(which)):
+                full = reset_info(self._batch, j, True)
+                infos = self._add_info(infos, {"plant": full["plant"], "reference": full["reference"]}, j)
         return infos
 
     def _step_infos(self, mask: np.ndarray, full: bool, k: int | None = None) -> dict[str, Any]:

@@ -8,7 +8,8 @@
 //! - info says how the field reaches Python's step info dicts ([`Info`]);
 //! - the source says how a step fills the row: `info` (the [`crate::task::StepInfo`] field of
 //!   the same name; zero for an env that did not step), `state` (likewise, but an env that did not
-//!   step reports its plant's state) or `own` (written by the batch itself).
+//!   step reports its plant's state), `key` (the env's episode key, after a step or a reset) or
+//!   `own` (written by the batch itself).
 
 use crate::task::reward::{N_TERMS, TERM_NAMES};
 
@@ -94,6 +95,9 @@ impl Element for f64 {
 impl Element for bool {
     const DTYPE: &'static str = "bool";
 }
+impl Element for i64 {
+    const DTYPE: &'static str = "int64";
+}
 
 /// The table (see the module docs): `batch_fields!(m)` expands to `m! { rows }`. Its order is the
 /// order of Python's step info keys.
@@ -114,6 +118,7 @@ macro_rules! batch_fields {
             state: f64, Width::Cols(4), Info::Key, state, "True state, `n x 4`.";
             qdd: f64, Width::Cols(2), Info::Key, info, "True acceleration, `n x 2`, rad/s^2.";
             diverged: bool, Width::One, Info::Key, info, "Diverged.";
+            episode_key: i64, Width::Cols(2), Info::Key, key, "`(seed, episode)` of the episode the row belongs to (SAME_STEP: the one that ended), `n x 2`; int64 with the seed's bits (a seed >= 2^63 reads as seed - 2^64).";
             final_obs: f32, Width::Obs, Info::No, own, "SAME_STEP: the final observation of envs that ended in this step, `n x obs_dim`.";
             has_final: bool, Width::One, Info::No, own, "SAME_STEP: which rows of `final_obs` are valid.";
         }
@@ -173,9 +178,10 @@ mod tests {
                 "error",
                 "state",
                 "qdd",
-                "diverged"
+                "diverged",
+                "episode_key"
             ]
         );
-        assert_eq!(FIELDS.len(), 16);
+        assert_eq!(FIELDS.len(), 17);
     }
 }

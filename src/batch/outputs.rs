@@ -32,6 +32,15 @@ impl AsRow<f64> for Vec2 {
     }
 }
 
+/// The env's episode key as its `episode_key` row: `[seed, episode]` as int64, the bits of the
+/// u64s (a seed of 2^63 or more reads as negative; numpy's `view(np.uint64)` gives it back), so
+/// that clients whose tensors have no uint64 (torch) can hold it.
+#[allow(clippy::cast_possible_wrap)]
+pub(crate) fn episode_key_row(env: &Env) -> [i64; 2] {
+    let (seed, episode) = env.episode_key();
+    [seed as i64, episode as i64]
+}
+
 /// Env `$i`'s rows of field `$name` after a step (`$stepped`) or a reset, by the field's source.
 macro_rules! gather_field {
     (own, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {};
@@ -41,6 +50,9 @@ macro_rules! gather_field {
         } else {
             $o.$name[$rows].fill(Default::default());
         }
+    };
+    (key, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {
+        $o.$name[$rows].copy_from_slice(&episode_key_row($env));
     };
     (state, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {
         if $stepped {

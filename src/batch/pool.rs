@@ -494,6 +494,73 @@ impl Pool {
         self.take(taken, out, ids, |j, _| j)
     }
 
+    /// Check that `ids` can be received by [`Pool::recv_ids`]: the pool is open and every id is
+    /// in range, distinct and in flight.
+    pub fn check_recv_ids(&self, ids: &[usize]) -> Result<()> {
+        self.check_open("recv")?;
+        let mut seen = vec![false; self.len()];
+        for &i in ids {
+            if i >= self.len() {
+                return Err(GimbalError::config(
+                    "env_ids",
+                    format!("env {i} is out of range (num_envs = {})", self.len()),
+                ));
+            }
+            if std::mem::replace(&mut seen[i], true) {
+                return Err(GimbalError::config("env_ids", format!("env {i} is listed twice")));
+            }
+            if !self.in_flight[i] {
+                return Err(GimbalError::config(
+                    "recv",
+                    format!("env {i} is not in flight: send() it before receiving it"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Wait up to `timeout` for every env of `ids` (distinct) to have finished; whether they
+    /// have.
+    pub fn wait_ids(&self, ids: &[usize], timeout: Duration) -> bool {
+        let mut wanted = vec![false; self.len()];
+        for &i in ids {
+            wanted[i] = true;
+        }
+        let all_done =
+            |done: &std::collections::VecDeque<usize>| done.iter().filter(|&&i| wanted[i]).count() == ids.len();
+        let deadline = Instant::now() + timeout;
+        let mut q = lock(&self.shared.queues);
+        while !all_done(&q.done) && !q.closed {
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            q = match self.shared.finished.wait_timeout(q, deadline - now) {
+                Ok((g, _)) => g,
+                Err(p) => p.into_inner().0,
+            };
+        }
+        all_done(&q.done)
+    }
+
+    /// The envs `ids` (checked by [`Pool::check_recv_ids`]), waiting for them: env `ids[j]`'s
+    /// row into row `j` of `out`; the other finished envs stay ready, in their order. Errors as
+    /// [`Pool::recv`].
+    pub fn recv_ids(&mut self, ids: &[usize], out: &mut OutputsMut<'_>) -> Result<()> {
+        out.check(self.len(), self.obs_dim())?;
+        self.check_recv_ids(ids)?;
+        while !self.wait_ids(ids, Duration::from_secs(3600)) {
+            self.check_open("recv")?;
+        }
+        let mut wanted = vec![false; self.len()];
+        for &i in ids {
+            wanted[i] = true;
+        }
+        lock(&self.shared.queues).done.retain(|&i| !wanted[i]);
+        let mut got = Vec::with_capacity(ids.len());
+        self.take(ids.to_vec(), out, &mut got, |j, _| j)
+    }
+
     /// Mark `taken` received and copy their rows to `out` (row `row(j, id)`), or, if any failed,
     /// put the good ones back at the front of the completion queue and return the first error.
     fn take(

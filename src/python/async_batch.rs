@@ -16,6 +16,7 @@ use super::convert::value_to_py;
 use super::errors;
 
 use crate::batch::fields::{batch_fields, Width};
+use crate::batch::outputs::episode_key_row;
 use crate::batch::{AutoReset, OutputsMut, Pool};
 use crate::task::reward::N_TERMS;
 use crate::task::TaskConfig;
@@ -174,12 +175,19 @@ impl PyAsyncBatch {
             .map_err(|e| errors::to_py(e, "async_reset"))
     }
 
-    /// Wait for the first `batch_size` envs that finish and write their rows into rows
-    /// `0..batch_size` of the output arrays, in completion order; returns their ids (int64).
-    /// Raises when fewer than `batch_size` envs are in flight; Ctrl-C interrupts the wait (the
-    /// envs stay in flight).
-    fn recv<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let k = self.batch_size;
+    /// Wait for the first `count` (None: `batch_size`) envs that finish and write their rows
+    /// into rows `0..count` of the output arrays, in completion order; returns their ids
+    /// (int64). Raises when fewer than `count` envs are in flight; Ctrl-C interrupts the wait
+    /// (the envs stay in flight).
+    #[pyo3(signature = (count=None))]
+    fn recv<'py>(&self, py: Python<'py>, count: Option<usize>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let k = count.unwrap_or(self.batch_size);
+        if k == 0 || k > self.num_envs {
+            return Err(PyValueError::new_err(format!(
+                "recv: count must be in 1..={} (num_envs), got {k}",
+                self.num_envs
+            )));
+        }
         let mut guard = self.lock(py);
         guard.check_recv(k).map_err(|e| errors::to_py(e, "recv"))?;
         let pool = &*guard;
@@ -193,6 +201,21 @@ impl PyAsyncBatch {
         })?;
         drop(guard);
         Ok(ids.into_iter().map(|i| i as i64).collect::<Vec<_>>().into_pyarray(py))
+    }
+
+    /// Wait for the envs `env_ids` (in flight, distinct) and write env `env_ids[j]`'s rows into
+    /// row `j` of the output arrays; the other finished envs stay ready for `recv`. Ctrl-C
+    /// interrupts the wait (the envs stay in flight).
+    fn recv_ids(&self, py: Python<'_>, env_ids: PyReadonlyArray1<'_, i64>) -> PyResult<()> {
+        let ids = self::env_ids(&env_ids, self.num_envs)?;
+        let mut guard = self.lock(py);
+        guard.check_recv_ids(&ids).map_err(|e| errors::to_py(e, "recv"))?;
+        let pool = &*guard;
+        while !py.detach(|| pool.wait_ids(&ids, WAIT_SLICE)) {
+            py.check_signals()?;
+        }
+        let pool = &mut *guard;
+        self.with_outputs(py, |out| pool.recv_ids(&ids, out).map_err(|e| errors::to_py(e, "recv")))
     }
 
     /// Stop and join the worker threads (envs in flight are dropped); idempotent.
@@ -245,18 +268,18 @@ impl PyAsyncBatch {
     }
 
     /// `(seed, episode)` of env `i`.
-    fn episode_key(&self, py: Python<'_>, i: usize) -> PyResult<(u64, u64)> {
+    fn env_episode_key(&self, py: Python<'_>, i: usize) -> PyResult<(u64, u64)> {
         self.with_env(py, i, |env| env.episode_key())
     }
 
-    /// `(seed, episode)` of every env (or of `env_ids`, in their order): a new uint64 array of
-    /// shape (len, 2). Refused for envs in flight.
+    /// `(seed, episode)` of every env (or of `env_ids`, in their order): a new int64 array of
+    /// shape (len, 2), the `episode_key` rows' form. Refused for envs in flight.
     #[pyo3(signature = (env_ids=None))]
     fn episode_keys<'py>(
         &self,
         py: Python<'py>,
         env_ids: Option<PyReadonlyArray1<'_, i64>>,
-    ) -> PyResult<Bound<'py, PyArray2<u64>>> {
+    ) -> PyResult<Bound<'py, PyArray2<i64>>> {
         let ids = match env_ids {
             Some(a) => self::env_ids(&a, self.num_envs)?,
             None => (0..self.num_envs).collect(),
@@ -264,10 +287,10 @@ impl PyAsyncBatch {
         let guard = self.lock(py);
         let mut flat = Vec::with_capacity(2 * ids.len());
         for &i in &ids {
-            let (s, e) = guard
-                .with_env(i, |env| env.episode_key())
+            let row = guard
+                .with_env(i, episode_key_row)
                 .map_err(|e| errors::to_py(e, "episode_keys"))?;
-            flat.extend([s, e]);
+            flat.extend(row);
         }
         drop(guard);
         let a = numpy::ndarray::Array2::from_shape_vec((ids.len(), 2), flat)

@@ -294,19 +294,16 @@ impl PyBatch {
     }
 
     /// `(seed, episode)` of env `i`.
-    fn episode_key(&self, py: Python<'_>, i: usize) -> PyResult<(u64, u64)> {
+    fn env_episode_key(&self, py: Python<'_>, i: usize) -> PyResult<(u64, u64)> {
         self.with_env(py, i, |env| env.episode_key())
     }
 
-    /// `(seed, episode)` of every env: a new uint64 array of shape (num_envs, 2) (the vector
-    /// env's numeric reset info, in one call).
-    fn episode_keys<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u64>>> {
+    /// `(seed, episode)` of every env: a new int64 array of shape (num_envs, 2), the
+    /// `episode_key` rows' form (the vector env's numeric reset info, in one call).
+    fn episode_keys<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
         let guard = self.lock(py);
-        let flat: Vec<u64> = (0..self.num_envs)
-            .flat_map(|i| {
-                let (s, e) = guard.env(i).episode_key();
-                [s, e]
-            })
+        let flat: Vec<i64> = (0..self.num_envs)
+            .flat_map(|i| crate::batch::outputs::episode_key_row(guard.env(i)))
             .collect();
         drop(guard);
         let a = numpy::ndarray::Array2::from_shape_vec((self.num_envs, 2), flat)

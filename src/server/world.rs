@@ -36,7 +36,7 @@ pub const OBS_BOUND: f32 = 10.0;
 pub const ACTION: u64 = 1;
 
 /// The observations: UID, name. Shapes and dtypes in [`World::specs`].
-pub const OBSERVATIONS: [(u64, &str); 19] = [
+pub const OBSERVATIONS: [(u64, &str); 20] = [
     (1, "observation"),
     (2, "reward"),
     (3, "terminated"),
@@ -56,6 +56,7 @@ pub const OBSERVATIONS: [(u64, &str); 19] = [
     (17, "final_observation"),
     (18, "has_final"),
     (19, "episode_key"),
+    (20, "step_episode_key"),
 ];
 
 /// What a `CreateWorld` asks for, parsed and checked.
@@ -241,7 +242,7 @@ impl World {
                         tensor::spec(name, &[n], DataType::Double)
                     }
                     "state" => tensor::spec(name, &[n, 4], DataType::Double),
-                    "episode_key" => tensor::spec(name, &[n, 2], DataType::Uint64),
+                    "episode_key" | "step_episode_key" => tensor::spec(name, &[n, 2], DataType::Uint64),
                     _ => tensor::spec(name, &[n, 2], DataType::Double),
                 };
                 (uid, s)
@@ -389,6 +390,11 @@ impl World {
                         .collect();
                     tensor::uint64s(keys, &[n, 2])
                 }
+                // the step rows' keys: the episode each env's last step belonged to (under
+                // SAME_STEP an env that ended reports the ended episode, 19 the new one); the
+                // rows hold the u64s' bits as int64 (batch::outputs::episode_key_row)
+                #[allow(clippy::cast_sign_loss)]
+                20 => tensor::uint64s(o.episode_key.iter().map(|k| *k as u64).collect(), &[n, 2]),
                 _ => {
                     return Err(RpcError::invalid(format!(
                         "unknown observation uid {uid}; the specs list 1..={}",

@@ -91,21 +91,35 @@ def test_torchrl_gym_env_makes_and_rolls_out_the_single_env():
         GymEnv(ENV, episode_stepz=4)
 
 
-def test_torchrl_gym_wrapper_steps_the_native_vector_env():
+@pytest.mark.parametrize("mode", ["disabled", "same_step"])
+@pytest.mark.parametrize("kind", ["native", "sync"])
+def test_torchrl_gym_wrapper_steps_the_vector_envs(mode, kind):
+    """TorchRL's GymWrapper on the native vector env and on gymnasium's SyncVectorEnv over the
+    single envs, in both modes it accepts (DISABLED: it resets the done envs itself; SAME_STEP:
+    it reads the reset info's keys, ``episode_key``, from every step's info, as torch tensors)."""
     pytest.importorskip("torchrl")
+    import torch
     from torchrl.envs import GymWrapper
     from torchrl.envs.utils import check_env_specs
 
-    # DISABLED is TorchRL's preferred mode for vector envs (it resets the done envs itself)
-    v = gym.make_vec(
-        ENV, num_envs=4, vectorization_mode="vector_entry_point", autoreset_mode="disabled", episode_steps=3
-    )
+    if kind == "native":
+        v = gym.make_vec(ENV, num_envs=4, vectorization_mode="vector_entry_point", autoreset_mode=mode, episode_steps=3)
+    else:
+        v = gym.vector.SyncVectorEnv(
+            [lambda: gym.make(ENV, episode_steps=3) for _ in range(4)],
+            autoreset_mode={"disabled": AutoresetMode.DISABLED, "same_step": AutoresetMode.SAME_STEP}[mode],
+        )
     env = GymWrapper(v)
     assert env.batch_size == (4,)
     check_env_specs(env)
     td = env.rollout(9, break_when_any_done=False)
     assert td.batch_size == (4, 9)
     assert td["next", "truncated"].sum().item() == 4 * 3  # every env ended three times and reset
+    if mode == "disabled":
+        return  # (TorchRL reads no infos here)
+    keys = td["next", "episode_key"]
+    assert keys.dtype == torch.int64 and keys.shape == (4, 9, 2)
+    assert (keys[:, 1:, 1] >= keys[:, :-1, 1]).all()  # the episode index never goes back
 
 
 def test_a_spec_with_a_randomization_spec_round_trips_through_to_json():

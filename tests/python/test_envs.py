@@ -48,7 +48,9 @@ def test_vector_entry_point_matches_single_envs(env_id):
                 o, _ = e.reset()
                 assert rew[i] == 0.0 and not trunc[i]
                 assert "reward_tracking" not in info or not info["_reward_tracking"][i]
-                assert info["_episode_key"][i] and tuple(info["episode_key"][i]) == e.unwrapped._batch.episode_key(0)
+                assert info["_episode_key"][i] and tuple(info["episode_key"][i]) == e.unwrapped._batch.env_episode_key(
+                    0
+                )
             else:
                 o, r, te, tr, inf = e.step(act[i])
                 assert r == rew[i] and tr == trunc[i] and te == term[i]
@@ -141,7 +143,7 @@ def test_infos_are_numeric_by_default_and_the_plant_stays_reachable(mode):
     v = GimbalVectorEnv(num_envs=4, autoreset_mode=mode, episode_steps=3, randomization="wide")
     _, info = v.reset(seed=1)
     assert sorted(info) == ["_episode_key", "episode_key"]
-    assert info["episode_key"].dtype == np.uint64 and info["episode_key"].shape == (4, 2)
+    assert info["episode_key"].dtype == np.int64 and info["episode_key"].shape == (4, 2)
     assert [tuple(k) for k in info["episode_key"]] == [(1 + i, 0) for i in range(4)]
     assert_numeric(info, mode)
     for _ in range(8):
@@ -152,7 +154,7 @@ def test_infos_are_numeric_by_default_and_the_plant_stays_reachable(mode):
         assert_numeric(info, mode)
     single = gg.envs.CompensationEnv(episode_steps=3, randomization="wide")
     _, i1 = single.reset(seed=2)
-    assert sorted(i1) == ["episode_key"] and i1["episode_key"].dtype == np.uint64
+    assert sorted(i1) == ["episode_key"] and i1["episode_key"].dtype == np.int64
     full = single.reset_info()
     assert sorted(full) == ["episode_key", "plant", "reference"] and full["plant"] == single.plant
     assert v.call("plant")[1] == v.plant(1) == v.reset_info(1)["plant"]
@@ -276,6 +278,34 @@ def test_next_step_ignores_the_action_on_the_reset_step():
     o2, r2, _, t2, i2 = v2.step(-np.ones((2, 2), np.float32))
     np.testing.assert_array_equal(o1, o2)
     assert (r1 == 0).all() and not t1.any() and "u_d" not in i1 and i1["_episode_key"].all()  # reset infos only
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_every_info_carries_the_episode_key_of_its_episode(mode):
+    """``episode_key`` is in the reset info and in every step info (TorchRL reads the reset
+    info's keys from each step), as int64: at a SAME_STEP autoreset the info holds the new
+    episode's key and ``final_info`` the ended one's; a seed of 2**63 or more keeps its bits."""
+    n, steps = 3, 4
+    v = GimbalVectorEnv(num_envs=n, autoreset_mode=mode, episode_steps=steps)
+    _, info = v.reset(seed=7)
+    single = gg.envs.CompensationEnv(episode_steps=steps)
+    _, si = single.reset(seed=7)
+    np.testing.assert_array_equal(si["episode_key"], [7, 0])
+    for t in range(1, 3 * steps + 2):
+        *_, info = v.step(np.zeros((n, 2), np.float32))
+        assert info["episode_key"].dtype == np.int64 and info["_episode_key"].all()
+        # NEXT_STEP: steps + 1 calls per episode (the reset step starts the next one)
+        episode = t // (steps + 1) if mode == AutoresetMode.NEXT_STEP else t // steps
+        np.testing.assert_array_equal(info["episode_key"], [[7 + i, episode] for i in range(n)])
+        if mode == AutoresetMode.SAME_STEP and t % steps == 0:
+            np.testing.assert_array_equal(info["final_info"]["episode_key"], [[7 + i, episode - 1] for i in range(n)])
+        if t <= steps:
+            *_, si = single.step(np.zeros(2, np.float32))
+            np.testing.assert_array_equal(si["episode_key"], [7, 0])
+    big = 2**64 - 2
+    _, info = GimbalVectorEnv(num_envs=2).reset(seed=[big, 2**63])
+    np.testing.assert_array_equal(info["episode_key"].view(np.uint64), np.array([[big, 0], [2**63, 0]], np.uint64))
+    assert info["episode_key"][1, 0] == -(2**63)
 
 
 @pytest.mark.parametrize("env_id", IDS)

@@ -148,9 +148,17 @@ def test_known_polynomial_is_recovered_to_round_off():
         err = np.linalg.norm(s[:, None] * (f.coefficients - k), axis=0)
         bound = f.cond * EPS * np.linalg.norm(s[:, None] * k, axis=0)
         assert np.all(err <= 10 * bound), (name, err / bound)
+        if name == "joint":
+            joint_s, joint_allowed = s, 10 * bound
     assert result["fit"]["cond"] < 1e4  # the joint fit: well conditioned (about 760)
     np.testing.assert_allclose(coefficients(result["coefficients"]), k, rtol=0, atol=1e-11)
-    assert max(row["rel_error"] for a in idd.AXES for row in result["true_vs_fit"][a]) < 1e-9
+    # the report's per-term errors, within the componentwise form of the same bound:
+    # s_j |fit_j - k_j| <= ||s (fit - k)|| (about 1e-9 relative for the smallest terms; the
+    # figure depends on the BLAS kernels the CPU selects)
+    for i, a in enumerate(idd.AXES):
+        for row in result["true_vs_fit"][a]:
+            j = int(row["k"][1:]) - 1
+            assert row["rel_error"] * abs(row["true"]) * joint_s[j] <= joint_allowed[i], (a, row["k"])
     assert all(
         result["held_out"][a]["model_error_rms"] < 1e-10 * result["held_out"][a]["true_disturbance_rms"]
         for a in idd.AXES

@@ -126,7 +126,7 @@ def test_remote_vector_env_is_bitwise_the_in_process_one(server, mode):
     for seed in (3, None, [5, None, 7, None]):
         (o1, i1), (o2, i2) = far.reset(seed=seed), near.reset(seed=seed)
         np.testing.assert_array_equal(o1, o2)
-        assert_infos_equal(i1, i2)  # numeric by default on both sides: episode_key, uint64
+        assert_infos_equal(i1, i2)  # numeric by default on both sides: episode_key, int64
         assert set(i1) == set(i2) == {"episode_key", "_episode_key"}
         for _ in range(30):
             a = rng.uniform(-1.2, 1.2, (n, 2))
