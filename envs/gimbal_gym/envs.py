@@ -59,6 +59,18 @@ def merge_episode_keys(infos: dict[str, Any], keys: np.ndarray, which: np.ndarra
     return infos
 
 
+def object_rows(rows: np.ndarray, which: np.ndarray) -> np.ndarray:
+    """An object array of ``len(which)`` entries: where ``which`` is true the next row of
+    ``rows`` (a new array; the entries are views of one copy), None elsewhere, as SyncVectorEnv's
+    ``final_obs``. One numpy call instead of one per row."""
+    out = np.full(len(which), None, dtype=object)
+    idx = np.flatnonzero(which)
+    if len(idx):
+        # (the trailing None keeps numpy from stacking the rows into a 2-D array)
+        out[idx] = np.array([*rows[idx], None], dtype=object)[:-1]
+    return out
+
+
 def reset_info(batch: Batch | AsyncBatch, i: int, info_plant: bool = False) -> dict[str, Any]:
     """The reset info of env ``i`` of ``batch``: ``episode_key``, the ``(env seed, episode
     index)`` of the randomization stream that drew the episode, as an ``int64`` array of 2 (the

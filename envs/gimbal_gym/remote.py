@@ -26,7 +26,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from .envs import OBS_BOUND, _check_seed, _random_seed, merge_episode_keys
+from .envs import OBS_BOUND, _check_seed, _random_seed, merge_episode_keys, object_rows
 
 __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
 
@@ -275,10 +275,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         all_stepped = np.count_nonzero(stepped) == n
         infos = self._step_infos(stepped & ~done if any_done else stepped, all_stepped and not any_done)
         if any_done:
-            final_obs = np.full(n, None, dtype=object)
-            for i in np.flatnonzero(done):
-                final_obs[i] = o["final_observation"][i].copy()
-            infos["final_obs"] = final_obs
+            infos["final_obs"] = object_rows(o["final_observation"], done)
             infos["_final_obs"] = done.copy()
             infos["final_info"] = self._step_infos(done, False)
             infos["_final_info"] = done.copy()

@@ -29,6 +29,7 @@ from .envs import (
     _random_seed,
     check_info_plant,
     merge_episode_keys,
+    object_rows,
     render_frame,
     reset_info,
 )
@@ -245,11 +246,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         # final_info. Entries whose mask is False are zero.
         infos = self._step_infos(stepped & ~done if any_done else stepped, all_stepped and not any_done, k)
         if any_done:
-            final_obs = np.full(n, None, dtype=object)
-            fo = b.final_obs
-            for i in np.flatnonzero(done):
-                final_obs[i] = fo[i].copy()
-            infos["final_obs"] = final_obs
+            infos["final_obs"] = object_rows(b.final_obs if k is None else b.final_obs[:k], done)
             infos["_final_obs"] = done.copy()
             infos["final_info"] = self._step_infos(done, False, k)
             infos["_final_info"] = done.copy()

@@ -79,10 +79,34 @@ fn prepare_resets(
     outcomes.into_iter().collect()
 }
 
-/// Start the prepared episodes (cannot fail).
-fn apply_resets(envs: &mut [Env], prepared: Vec<(usize, PreparedReset)>) {
-    for (i, p) in prepared {
-        envs[i].apply_reset(p);
+/// Start the prepared episodes (cannot fail), in parallel as [`prepare_resets`] prepares them:
+/// each env takes its own prepared reset, so the result is the same for any thread count.
+fn apply_resets(envs: &mut [Env], pool: &Option<rayon::ThreadPool>, prepared: Vec<(usize, PreparedReset)>) {
+    let parallel =
+        prepared.len() >= PARALLEL_THRESHOLD / 8 && pool.as_ref().is_none_or(|p| p.current_num_threads() > 1);
+    if !parallel {
+        for (i, p) in prepared {
+            envs[i].apply_reset(p);
+        }
+        return;
+    }
+    // the envs in `prepared`'s order (it lists distinct indices in increasing order)
+    let mut next = prepared.iter().map(|(i, _)| *i).peekable();
+    let targets: Vec<&mut Env> = envs
+        .iter_mut()
+        .enumerate()
+        .filter_map(|(i, e)| next.next_if_eq(&i).map(|_| e))
+        .collect();
+    debug_assert_eq!(targets.len(), prepared.len());
+    let work = move || {
+        targets
+            .into_par_iter()
+            .zip(prepared.into_par_iter())
+            .for_each(|(e, (_, p))| e.apply_reset(p));
+    };
+    match pool {
+        Some(p) => p.install(work),
+        None => work(),
     }
 }
 
@@ -245,7 +269,7 @@ impl Batch {
         let prepared = prepare_resets(&self.envs, &self.pool, &which, |i| {
             seed.map(|s| s.wrapping_add(i as u64))
         })?;
-        apply_resets(&mut self.envs, prepared);
+        apply_resets(&mut self.envs, &self.pool, prepared);
         self.stepped.fill(false);
         self.gather(out);
         out.has_final.fill(false);
@@ -267,7 +291,7 @@ impl Batch {
         }
         let which = masked_envs(n, mask)?;
         let prepared = prepare_resets(&self.envs, &self.pool, &which, |i| seeds[i])?;
-        apply_resets(&mut self.envs, prepared);
+        apply_resets(&mut self.envs, &self.pool, prepared);
         self.stepped.fill(false);
         self.gather(out);
         out.has_final.fill(false);
@@ -307,7 +331,7 @@ impl Batch {
         if stepped.iter().any(|s| !s) {
             let which: Vec<usize> = (0..n).filter(|i| !stepped[*i]).collect();
             let prepared = prepare_resets(&self.envs, &self.pool, &which, |_| None)?;
-            apply_resets(&mut self.envs, prepared);
+            apply_resets(&mut self.envs, &self.pool, prepared);
         }
         // cannot fail: the actions are finite and every stepped env is in an episode
         step_and_gather(&mut self.envs, &self.pool, stepped, actions, d, out)?;
@@ -326,7 +350,7 @@ impl Batch {
                 // a reset; with specs validated at load, every sample is a valid plant)
                 let which: Vec<usize> = (0..n).filter(|i| out.has_final[*i]).collect();
                 let prepared = prepare_resets(&self.envs, &self.pool, &which, |_| None)?;
-                apply_resets(&mut self.envs, prepared);
+                apply_resets(&mut self.envs, &self.pool, prepared);
                 for i in 0..n {
                     if out.has_final[i] {
                         out.obs[i * d..(i + 1) * d].copy_from_slice(self.envs[i].obs());

@@ -248,6 +248,26 @@ impl Plant {
     /// plant is validated by the sampler; validating again would repeat the eigen-decompositions
     /// of its inertia tensors at every reset).
     pub(crate) fn from_validated(cfg: PlantConfig, noise_seed: [u8; 32]) -> Result<Self> {
+        let mut p = Self::built(cfg, noise_seed)?;
+        p.reset(State::default())?;
+        Ok(p)
+    }
+
+    /// `from_validated(cfg, noise_seed)` followed by `reset(x0)`, bit for bit, without the
+    /// dynamics of the first reset at rest: of it only the sensors' start-up sample stays (its
+    /// noise draws advance the noise stream), and that is all this repeats. (A reset's cost is
+    /// that of a few env-steps; this saves one of its two reduced forms.)
+    pub(crate) fn from_validated_at(cfg: PlantConfig, noise_seed: [u8; 32], x0: State) -> Result<Self> {
+        let mut p = Self::built(cfg, noise_seed)?;
+        let rest = State::default();
+        let base = base_at(&p.profile, p.profile.euler321, 0.0);
+        p.sensors.reset(&rest, &base.omega, &mut p.rng);
+        p.reset(x0)?;
+        Ok(p)
+    }
+
+    /// The plant of `cfg`, not yet reset (its signals and sensors hold nothing yet).
+    fn built(cfg: PlantConfig, noise_seed: [u8; 32]) -> Result<Self> {
         let model = Model::from_validated(&cfg.params, cfg.options.model);
         let inverse = InverseModel::paper(cfg.options.residual_model)?;
         let profile = cfg.base_motion.compile()?;
@@ -260,7 +280,7 @@ impl Plant {
             .ceil()
             .max(1.0) as usize;
         let tables = motors.tables(cfg.options.control_dt / n_sub as f64);
-        let mut p = Self {
+        let p = Self {
             euler: profile.euler321,
             cfg,
             model,
@@ -279,7 +299,6 @@ impl Plant {
             ideal_at_measured: None,
             signals: Signals::default(),
         };
-        p.reset(State::default())?;
         Ok(p)
     }
 
@@ -455,5 +474,39 @@ impl Plant {
     /// The base's body rates at time `t` (s).
     pub fn base_omega(&self, t: f64) -> Vec3 {
         self.profile.omega(t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::randomize::RandomizationSpec;
+
+    /// `from_validated_at` is `from_validated` then `reset(x0)`, bit for bit, through the reset
+    /// and the steps after it (the noise stream included).
+    #[test]
+    fn building_at_a_state_equals_building_then_resetting() {
+        for preset in ["none", "paper", "wide"] {
+            let spec = RandomizationSpec::preset(preset).unwrap();
+            for seed in 0..6u64 {
+                let cfg = spec.sample(seed, 0, seed % 3).unwrap();
+                let noise = crate::seed::key(seed, 0, 1, crate::seed::Stream::Noise);
+                let x0 = State {
+                    psi: 0.1 * seed as f64 - 0.2,
+                    psi_dot: 0.3,
+                    theta: -0.05,
+                    theta_dot: 0.01 * seed as f64,
+                };
+                let mut a = Plant::from_validated(cfg.clone(), noise).unwrap();
+                let sa = format!("{:?}", a.reset(x0).unwrap());
+                let mut b = Plant::from_validated_at(cfg, noise, x0).unwrap();
+                assert_eq!(sa, format!("{:?}", b.signals()), "{preset} {seed}");
+                for k in 0..40 {
+                    let u = Vec2::new(0.2 * (k as f64 * 0.3).sin(), -0.1);
+                    let sa = format!("{:?}", a.step(&u).unwrap());
+                    assert_eq!(sa, format!("{:?}", b.step(&u).unwrap()), "{preset} {seed} step {k}");
+                }
+            }
+        }
     }
 }

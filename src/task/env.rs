@@ -191,9 +191,6 @@ impl Env {
             .cfg
             .reference
             .sample(&mut task_rng, self.cfg.duration(), &for_limits);
-        // (sample_keyed validated the sample; the stabilization base rate is checked by its
-        // compile() inside from_validated)
-        let mut plant = Plant::from_validated(cfg, key(s, 0, ep, Stream::Noise))?;
         let r0 = refs.eval(0.0);
         let x0 = match self.cfg.task {
             TaskKind::Stabilization => {
@@ -212,7 +209,10 @@ impl Env {
                 theta_dot: r0[1].vel,
             },
         };
-        let sig = *plant.reset(x0)?;
+        // (sample_keyed validated the sample; the stabilization base rate is checked by its
+        // compile() inside the plant's construction)
+        let plant = Plant::from_validated_at(cfg, key(s, 0, ep, Stream::Noise), x0)?;
+        let sig = *plant.signals();
         // the inertial direction the camera looks along at the start
         let c = rot2(-x0.theta) * rot3(-x0.psi) * c_base_from_inertial(&sig.base.euler321);
         let mut pid = self.pid.clone();
