@@ -22,6 +22,10 @@ def _random_seed() -> int:
     return int(np.random.SeedSequence().generate_state(2, np.uint64)[0] >> np.uint64(1))
 
 
+# the action dtypes Batch.step_single reads directly (anything else goes through np.asarray)
+_FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
 def _check_seed(seed: Any, name: str = "seed") -> int:
     """``seed`` as an int in [0, 2**64), or a ValueError naming ``name``."""
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
@@ -129,14 +133,14 @@ class GimbalEnv(gym.Env):
         return self._batch.obs[0].copy(), reset_info(self._batch, 0, self.info_plant)
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (2,):
-            raise ValueError(f"action must have shape (2,), got {a.shape}")
-        if self._needs_reset:
+        a = action
+        if type(a) is not np.ndarray or a.dtype not in _FLOAT_DTYPES:
+            a = np.asarray(action, dtype=np.float64)
+        # one call into Rust: checks the shape, steps, and builds (obs, reward, truncated, info)
+        results = self._batch.step_single(a, self._needs_reset)
+        if results is None:
             raise gym.error.ResetNeeded("the episode has ended (or never started): call reset() before step()")
-        self._batch.step(np.ascontiguousarray(a))
-        # (built in Rust in one call: the values _info_value gives, env 0's row of each field)
-        obs, reward, truncated, info = self._batch.single_results()
+        obs, reward, truncated, info = results
         self._record()
         self._needs_reset = truncated
         return obs, reward, False, truncated, info

@@ -49,18 +49,23 @@ macro_rules! py_batch {
             /// The numeric step infos of a step in which every env stepped, as the vector env
             /// returns them: per info key a new array (a column for the reward terms) and the
             /// key's mask, one all-true array shared by every key (`_core.INFO_SOURCES` order).
-            fn all_stepped_infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+            /// (Under the batch's lock, `_guard`: see [`copied`].)
+            #[allow(unsafe_code)]
+            fn all_stepped_infos<'py>(&self, py: Python<'py>, _guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
                 let mask = numpy::PyArray1::<bool>::from_vec(py, vec![true; self.num_envs]).into_any();
-                $(vector_info(py, &d, &mask, stringify!($name), $info, &self.$name)?;)*
+                // SAFETY: the lock is held (`_guard`) and so is the GIL
+                $(unsafe { vector_info(py, &d, &mask, stringify!($name), $info, &self.$name)? };)*
                 Ok(d)
             }
 
             /// Env 0's step info as the single env returns it: a Python float (or bool) per one-value
-            /// field and reward term, a new 1-D array per row.
-            fn single_info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+            /// field and reward term, a new 1-D array per row. (Under the batch's lock, `_guard`.)
+            #[allow(unsafe_code)]
+            fn single_info<'py>(&self, py: Python<'py>, _guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
-                $(single_info(py, &d, stringify!($name), $info, &self.$name)?;)*
+                // SAFETY: the lock is held (`_guard`) and so is the GIL
+                $(unsafe { single_info(py, &d, stringify!($name), $info, &self.$name)? };)*
                 Ok(d)
             }
 
@@ -88,8 +93,23 @@ macro_rules! py_batch {
 }
 batch_fields!(py_batch);
 
-/// Add field `name`'s step-info entries (by its [`Info`]) to a vector env's info dict `d`.
-fn vector_info<'py, T: numpy::Element + Copy>(
+/// A new numpy-owned copy of one of the batch's output arrays (numpy allocates it: no Rust
+/// buffer and capsule behind it, about half the cost of `to_owned_array().into_pyarray()` for the
+/// small arrays of a step's infos).
+///
+/// SAFETY (callers): the batch's arrays are written only under its lock, which the caller holds,
+/// or by Python code, which cannot run while this holds the GIL.
+#[allow(unsafe_code)]
+unsafe fn copied<'py, T: numpy::Element + Copy>(py: Python<'py>, arr: &Py<PyArrayDyn<T>>) -> Bound<'py, PyArrayDyn<T>> {
+    // SAFETY: see above; the view does not outlive this call
+    let view = unsafe { arr.bind(py).as_array() };
+    PyArrayDyn::from_array(py, &view)
+}
+
+/// Add field `name`'s step-info entries (by its [`Info`]) to a vector env's info dict `d`
+/// (SAFETY: as [`copied`]).
+#[allow(unsafe_code)]
+unsafe fn vector_info<'py, T: numpy::Element + Copy>(
     py: Python<'py>,
     d: &Bound<'py, PyDict>,
     mask: &Bound<'py, PyAny>,
@@ -100,15 +120,16 @@ fn vector_info<'py, T: numpy::Element + Copy>(
     match info {
         Info::No => Ok(()),
         Info::Key => {
-            d.set_item(name, arr.bind(py).to_owned_array().into_pyarray(py))?;
+            // SAFETY: the caller's
+            d.set_item(name, unsafe { copied(py, arr) })?;
             d.set_item(format!("_{name}"), mask)
         }
         Info::Terms => {
-            let a = arr.bind(py).readonly();
-            let a = a.as_array();
+            // SAFETY: the caller's; the view does not outlive this call
+            let a = unsafe { arr.bind(py).as_array() };
             for (k, t) in TERM_NAMES.iter().enumerate() {
-                let col = a.index_axis(numpy::ndarray::Axis(1), k).to_owned();
-                d.set_item(format!("reward_{t}"), col.into_pyarray(py))?;
+                let col = a.index_axis(numpy::ndarray::Axis(1), k);
+                d.set_item(format!("reward_{t}"), numpy::PyArray::from_array(py, &col))?;
                 d.set_item(format!("_reward_{t}"), mask)?;
             }
             Ok(())
@@ -116,8 +137,10 @@ fn vector_info<'py, T: numpy::Element + Copy>(
     }
 }
 
-/// Add field `name`'s entries for env 0 to a single env's info dict `d`.
-fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'py>>(
+/// Add field `name`'s entries for env 0 to a single env's info dict `d` (SAFETY: as
+/// [`copied`]).
+#[allow(unsafe_code)]
+unsafe fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'py>>(
     py: Python<'py>,
     d: &Bound<'py, PyDict>,
     name: &str,
@@ -127,8 +150,8 @@ fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'py>>(
     if info == Info::No {
         return Ok(());
     }
-    let a = arr.bind(py).readonly();
-    let a = a.as_array();
+    // SAFETY: the caller's; the view does not outlive this call
+    let a = unsafe { arr.bind(py).as_array() };
     let row = a.index_axis(numpy::ndarray::Axis(0), 0);
     match (info, row.ndim()) {
         (Info::Terms, _) => {
@@ -138,7 +161,7 @@ fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'py>>(
             Ok(())
         }
         (_, 0) => d.set_item(name, row[[]]),
-        _ => d.set_item(name, row.to_owned().into_pyarray(py)),
+        _ => d.set_item(name, numpy::PyArray::from_array(py, &row)),
     }
 }
 
@@ -215,63 +238,103 @@ impl PyBatch {
         })
     }
 
+    /// The single env's step in one call: `action`, a 1-D float32 or float64 numpy array of 2
+    /// (what `CompensationEnv.step` passes), steps env 0 of a one-env batch and the results come
+    /// back as `single_results` gives them; `None`, with nothing stepped, when `needs_reset`
+    /// (the env raises gymnasium's `ResetNeeded` then) once the action's shape has been checked.
+    fn step_single<'py>(
+        &self,
+        py: Python<'py>,
+        action: &Bound<'py, PyAny>,
+        needs_reset: bool,
+    ) -> PyResult<Option<Bound<'py, PyTuple>>> {
+        if self.num_envs != 1 {
+            return Err(PyValueError::new_err(format!(
+                "step_single: the batch has {} envs, not 1",
+                self.num_envs
+            )));
+        }
+        let shape_error = |shape: &[usize]| {
+            let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
+            let tail = if dims.len() == 1 { "," } else { "" };
+            PyValueError::new_err(format!("action must have shape (2,), got ({}{tail})", dims.join(", ")))
+        };
+        let a: [f64; 2] = if let Ok(x) = action.cast::<numpy::PyArrayDyn<f32>>() {
+            let r = x.readonly();
+            let v = r.as_array();
+            if v.shape() != [2] {
+                return Err(shape_error(v.shape()));
+            }
+            [f64::from(v[[0]]), f64::from(v[[1]])]
+        } else if let Ok(x) = action.cast::<numpy::PyArrayDyn<f64>>() {
+            let r = x.readonly();
+            let v = r.as_array();
+            if v.shape() != [2] {
+                return Err(shape_error(v.shape()));
+            }
+            [v[[0]], v[[1]]]
+        } else {
+            return Err(pyo3::exceptions::PyTypeError::new_err(
+                "step_single: action must be a float32 or float64 numpy array",
+            ));
+        };
+        if needs_reset {
+            return Ok(None);
+        }
+        {
+            let mut guard = self.lock(py);
+            let batch = &mut *guard;
+            self.with_outputs(py, |out| batch.step(&a, out).map_err(|e| errors::to_py(e, "step")))?;
+        }
+        self.single_results(py).map(Some)
+    }
+
     /// After a `step` in which every env stepped and none ended under SAME_STEP (the common
     /// case), the vector env's step results `(obs, reward, terminated, truncated, infos)`, built
     /// here in one call (`copy`: the observations copied, else the output array itself); `None`
     /// otherwise, and the vector env assembles them with its masks.
+    #[allow(unsafe_code)]
     fn all_stepped_results<'py>(&self, py: Python<'py>, copy: bool) -> PyResult<Option<Bound<'py, PyTuple>>> {
-        {
-            let stepped = self.stepped.bind(py).readonly();
-            let has_final = self.has_final.bind(py).readonly();
-            let all = stepped
-                .as_slice()
-                .map_err(|e| PyValueError::new_err(e.to_string()))?
-                .iter()
-                .all(|s| *s);
-            let final_ = has_final
-                .as_slice()
-                .map_err(|e| PyValueError::new_err(e.to_string()))?
-                .iter()
-                .any(|s| *s);
-            if !all || final_ {
-                return Ok(None);
-            }
+        let guard = self.lock(py);
+        // SAFETY (here and below): as `copied`, the lock being held and the GIL too
+        let (stepped, has_final) = unsafe { (self.stepped.bind(py).as_array(), self.has_final.bind(py).as_array()) };
+        if !stepped.iter().all(|s| *s) || has_final.iter().any(|s| *s) {
+            return Ok(None);
         }
         let obs = if copy {
-            self.obs.bind(py).to_owned_array().into_pyarray(py).into_any()
+            unsafe { copied(py, &self.obs) }.into_any()
         } else {
             self.obs.bind(py).clone().into_any()
         };
-        let owned = |a: &Py<PyArrayDyn<f64>>| a.bind(py).to_owned_array().into_pyarray(py).into_any();
-        let owned_b = |a: &Py<PyArrayDyn<bool>>| a.bind(py).to_owned_array().into_pyarray(py).into_any();
         let items = [
             obs,
-            owned(&self.reward),
-            owned_b(&self.terminated),
-            owned_b(&self.truncated),
-            self.all_stepped_infos(py)?.into_any(),
+            unsafe { copied(py, &self.reward) }.into_any(),
+            unsafe { copied(py, &self.terminated) }.into_any(),
+            unsafe { copied(py, &self.truncated) }.into_any(),
+            self.all_stepped_infos(py, &guard)?.into_any(),
         ];
         Ok(Some(PyTuple::new(py, items)?))
     }
 
-    /// Env 0's step results as the single env returns them, `(obs, reward, truncated, info)`:
+    /// Env 0's step results as the single env returns it, `(obs, reward, truncated, info)`:
     /// a new observation array, Python scalars and the info dict.
+    #[allow(unsafe_code)]
     fn single_results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        let obs = self.obs.bind(py).readonly();
-        let row = obs
-            .as_array()
-            .index_axis(numpy::ndarray::Axis(0), 0)
-            .to_owned()
-            .into_pyarray(py)
-            .into_any();
-        drop(obs);
-        let reward = self.reward.bind(py).readonly().as_array()[[0]];
-        let truncated = self.truncated.bind(py).readonly().as_array()[[0]];
+        let guard = self.lock(py);
+        // SAFETY: as `copied`, the lock being held and the GIL too; the views end here
+        let (obs, reward, truncated) = unsafe {
+            (
+                self.obs.bind(py).as_array(),
+                self.reward.bind(py).as_array()[[0]],
+                self.truncated.bind(py).as_array()[[0]],
+            )
+        };
+        let row = numpy::PyArray::from_array(py, &obs.index_axis(numpy::ndarray::Axis(0), 0)).into_any();
         let items = [
             row,
             reward.into_pyobject(py)?.into_any(),
             pyo3::types::PyBool::new(py, truncated).to_owned().into_any(),
-            self.single_info(py)?.into_any(),
+            self.single_info(py, &guard)?.into_any(),
         ];
         PyTuple::new(py, items)
     }

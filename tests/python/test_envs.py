@@ -3,6 +3,7 @@ autoreset modes as gymnasium 1.x documents them, reward terms, bounds, bad actio
 and the residual in info against gg.dynamics.inverse."""
 
 import pickle
+import re
 
 import gimbal_gym as gg
 import gymnasium as gym
@@ -323,6 +324,42 @@ def test_reward_terms_sum_and_observations_in_bounds(env_id):
         if trunc:
             break
     assert trunc and not term
+
+
+def test_every_action_form_steps_as_its_float64_value():
+    """The single env reads float32/float64 arrays directly (any strides) and converts anything
+    else with np.asarray(..., float64): each form gives the float64 array's step, bit for bit;
+    a wrong shape or a step after the episode's end raises before anything steps."""
+    forms = [
+        np.array([0.25, -0.5], np.float32),
+        np.array([0.25, -0.5, 9.0], np.float32)[:2],
+        np.array([[0.25, 9.0], [-0.5, 9.0]], np.float32)[:, 0],  # strided
+        [0.25, -0.5],
+        (0.25, -0.5),
+        np.array([0.25, -0.5], np.float16),
+        np.array([1, -1]),
+    ]
+    ref = gg.envs.CompensationEnv(episode_steps=50)
+    ref.reset(seed=3)
+    env = gg.envs.CompensationEnv(episode_steps=50)
+    env.reset(seed=3)
+    for a in forms:
+        o1, r1, _, t1, i1 = ref.step(np.asarray(a, dtype=np.float64))
+        o2, r2, _, t2, i2 = env.step(a)
+        assert o1.tobytes() == o2.tobytes() and r1 == r2 and t1 == t2
+        assert all(np.asarray(i1[k]).tobytes() == np.asarray(i2[k]).tobytes() for k in i1)
+    for bad, shape in ((np.zeros(3, np.float32), "(3,)"), (np.zeros((2, 1)), "(2, 1)"), (np.float64(1.0), "()")):
+        with pytest.raises(ValueError, match=re.escape(f"action must have shape (2,), got {shape}")):
+            env.step(bad)
+    short = gg.envs.CompensationEnv(episode_steps=1)
+    with pytest.raises(gym.error.ResetNeeded):
+        short.step(np.zeros(2, np.float32))
+    short.reset(seed=0)
+    assert short.step(np.zeros(2, np.float32))[3]
+    with pytest.raises(ValueError, match="shape"):  # the shape first, as before
+        short.step(np.zeros(3, np.float32))
+    with pytest.raises(gym.error.ResetNeeded):
+        short.step(np.zeros(2, np.float32))
 
 
 def test_bad_actions_raise():
