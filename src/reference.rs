@@ -150,19 +150,61 @@ fn smooth_edge(u: f64) -> (f64, f64, f64) {
 
 /// The sum of `n` equal sinusoids of total RMS `rms` at frequencies spaced evenly over
 /// `[f_low, f_high]` (Hz), component `i` with phase `phase(i)` (rad), at `t` (s).
-fn multisine(rms: f64, f_low: f64, f_high: f64, n: usize, t: f64, mut phase: impl FnMut(usize) -> f64) -> RefSample {
+fn multisine(rms: f64, f_low: f64, f_high: f64, n: usize, t: f64, phase: impl FnMut(usize) -> f64) -> RefSample {
+    sum_sinusoids(multisine_terms(rms, f_low, f_high, n, phase), t)
+}
+
+/// The constants of one sinusoid of a multisine: `pos = a sin(w t + phase)`, `vel = a w cos`,
+/// `acc = -a w^2 sin` (the gains multiplied as [`sinusoid`] multiplies them, so that a sum
+/// from them has the same bits).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SinusoidTerm {
+    /// Angular frequency, rad/s.
+    pub w: f64,
+    /// Phase, rad.
+    pub phase: f64,
+    /// `a`, rad.
+    pub pos_gain: f64,
+    /// `a w`, rad/s.
+    pub vel_gain: f64,
+    /// `-a w^2`, rad/s^2.
+    pub acc_gain: f64,
+}
+
+/// The components of [`multisine`].
+fn multisine_terms(
+    rms: f64,
+    f_low: f64,
+    f_high: f64,
+    n: usize,
+    mut phase: impl FnMut(usize) -> f64,
+) -> impl Iterator<Item = SinusoidTerm> {
     let a = rms * (2.0 / n as f64).sqrt();
-    let mut out = RefSample::default();
-    for i in 0..n {
+    (0..n).map(move |i| {
         let f = if n == 1 {
             f_low
         } else {
             f_low + (f_high - f_low) * i as f64 / (n - 1) as f64
         };
-        let s = sinusoid(a, TAU * f, phase(i), t);
-        out.pos += s.pos;
-        out.vel += s.vel;
-        out.acc += s.acc;
+        let w = TAU * f;
+        SinusoidTerm {
+            w,
+            phase: phase(i),
+            pos_gain: a,
+            vel_gain: a * w,
+            acc_gain: -a * w * w,
+        }
+    })
+}
+
+/// The sum of the sinusoids `terms` at `t`, in order (as [`sinusoid`] evaluates each).
+fn sum_sinusoids(terms: impl IntoIterator<Item = SinusoidTerm>, t: f64) -> RefSample {
+    let mut out = RefSample::default();
+    for k in terms {
+        let (s, c) = (k.w * t + k.phase).sin_cos();
+        out.pos += k.pos_gain * s;
+        out.vel += k.vel_gain * c;
+        out.acc += k.acc_gain * s;
     }
     out
 }
@@ -470,8 +512,7 @@ impl Reference {
     }
 
     /// The multisine's component phases (rad), drawn from its seed as [`Reference::eval`] draws
-    /// them; empty for the other kinds. [`Reference::eval_with_phases`] takes them, so that an
-    /// env evaluating its reference every step draws them once per episode.
+    /// them; empty for the other kinds.
     pub fn phases(&self) -> Vec<f64> {
         match self {
             Self::Multisine { components, seed, .. } => {
@@ -482,9 +523,10 @@ impl Reference {
         }
     }
 
-    /// [`Reference::eval`] with the phases of [`Reference::phases`] given (bit for bit the same
-    /// value; phases of the wrong length are ignored).
-    pub fn eval_with_phases(&self, t: f64, phases: &[f64]) -> RefSample {
+    /// The multisine's sinusoids with their constants (the phases of [`Reference::phases`]);
+    /// empty for the other kinds. [`Reference::eval_with_terms`] takes them, so that an env
+    /// evaluating its reference every step prepares them once per episode.
+    pub fn terms(&self) -> Vec<SinusoidTerm> {
         match self {
             Self::Multisine {
                 rms,
@@ -492,7 +534,19 @@ impl Reference {
                 f_high,
                 components,
                 ..
-            } if phases.len() == *components => multisine(*rms, *f_low, *f_high, *components, t, |i| phases[i]),
+            } => {
+                let phases = self.phases();
+                multisine_terms(*rms, *f_low, *f_high, *components, |i| phases[i]).collect()
+            }
+            _ => Vec::new(),
+        }
+    }
+
+    /// [`Reference::eval`] with the terms of [`Reference::terms`] given (bit for bit the same
+    /// value; terms of the wrong length are ignored).
+    pub fn eval_with_terms(&self, t: f64, terms: &[SinusoidTerm]) -> RefSample {
+        match self {
+            Self::Multisine { components, .. } if terms.len() == *components => sum_sinusoids(terms.iter().copied(), t),
             _ => self.eval(t),
         }
     }
@@ -610,16 +664,16 @@ impl AxisReferences {
         [self.azimuth.eval(t), self.elevation.eval(t)]
     }
 
-    /// The per-axis phases of [`Reference::phases`].
-    pub fn phases(&self) -> [Vec<f64>; 2] {
-        [self.azimuth.phases(), self.elevation.phases()]
+    /// The per-axis terms of [`Reference::terms`].
+    pub fn terms(&self) -> [Vec<SinusoidTerm>; 2] {
+        [self.azimuth.terms(), self.elevation.terms()]
     }
 
-    /// [`AxisReferences::eval`] with the phases of [`AxisReferences::phases`].
-    pub fn eval_with_phases(&self, t: f64, phases: &[Vec<f64>; 2]) -> [RefSample; 2] {
+    /// [`AxisReferences::eval`] with the terms of [`AxisReferences::terms`].
+    pub fn eval_with_terms(&self, t: f64, terms: &[Vec<SinusoidTerm>; 2]) -> [RefSample; 2] {
         [
-            self.azimuth.eval_with_phases(t, &phases[0]),
-            self.elevation.eval_with_phases(t, &phases[1]),
+            self.azimuth.eval_with_terms(t, &terms[0]),
+            self.elevation.eval_with_terms(t, &terms[1]),
         ]
     }
 }
@@ -638,23 +692,46 @@ mod tests {
                 components: n,
                 seed,
             };
+            let terms = r.terms();
+            assert_eq!(terms.len(), n);
+            // the terms sum to the bits of each component's sinusoid summed in order
             let phases = r.phases();
-            assert_eq!(phases.len(), n);
+            let direct = |t: f64| {
+                let a = 0.1 * (2.0 / n as f64).sqrt();
+                let mut out = RefSample::default();
+                for (i, ph) in phases.iter().enumerate() {
+                    let f = if n == 1 {
+                        0.2
+                    } else {
+                        0.2 + (5.0 - 0.2) * i as f64 / (n - 1) as f64
+                    };
+                    let s = sinusoid(a, TAU * f, *ph, t);
+                    out.pos += s.pos;
+                    out.vel += s.vel;
+                    out.acc += s.acc;
+                }
+                out
+            };
             for k in 0..200 {
                 let t = k as f64 * 1e-3 * 7.3;
-                let (a, b) = (r.eval(t), r.eval_with_phases(t, &phases));
+                let (a, b) = (r.eval(t), r.eval_with_terms(t, &terms));
+                let d = direct(t);
+                assert_eq!(
+                    [a.pos, a.vel, a.acc].map(f64::to_bits),
+                    [d.pos, d.vel, d.acc].map(f64::to_bits)
+                );
                 assert_eq!(
                     [a.pos, a.vel, a.acc].map(f64::to_bits),
                     [b.pos, b.vel, b.acc].map(f64::to_bits)
                 );
             }
-            // phases of another length are ignored, not misused
-            let c = r.eval_with_phases(0.3, &phases[..n - 1]);
+            // terms of another length are ignored, not misused
+            let c = r.eval_with_terms(0.3, &terms[..n - 1]);
             assert_eq!(c, r.eval(0.3));
         }
         let sine = Reference::cosine(0.2, 1.5);
-        assert!(sine.phases().is_empty());
-        assert_eq!(sine.eval_with_phases(0.25, &[]), sine.eval(0.25));
+        assert!(sine.terms().is_empty());
+        assert_eq!(sine.eval_with_terms(0.25, &[]), sine.eval(0.25));
     }
 
     fn all() -> Vec<Reference> {

@@ -55,8 +55,8 @@ pub struct Env {
     plant: Option<Plant>,
     pid: Pid,
     refs: AxisReferences,
-    /// The references' multisine phases, drawn once per episode.
-    ref_phases: [Vec<f64>; 2],
+    /// The references' multisine terms, prepared once per episode.
+    ref_terms: [Vec<crate::reference::SinusoidTerm>; 2],
     step: usize,
     prev_action: [f64; 2],
     u_d: Vec2,
@@ -103,7 +103,7 @@ impl Env {
         let scale = cfg.action_scale();
         Ok(Self {
             refs: AxisReferences::paper_set(1),
-            ref_phases: [Vec::new(), Vec::new()],
+            ref_terms: [Vec::new(), Vec::new()],
             cfg,
             list_env,
             seed: 0,
@@ -248,7 +248,7 @@ impl Env {
     pub fn apply_reset(&mut self, p: PreparedReset) {
         self.seed = p.seed;
         self.episode = p.episode;
-        self.ref_phases = p.refs.phases();
+        self.ref_terms = p.refs.terms();
         self.refs = p.refs;
         self.ref_cache = (0.0, p.r0);
         self.los_target = p.los_target;
@@ -265,7 +265,7 @@ impl Env {
 
     fn reference_at(&mut self, t: f64) -> [crate::reference::RefSample; 2] {
         if self.ref_cache.0 != t {
-            self.ref_cache = (t, self.refs.eval_with_phases(t, &self.ref_phases));
+            self.ref_cache = (t, self.refs.eval_with_terms(t, &self.ref_terms));
         }
         self.ref_cache.1
     }
