@@ -464,9 +464,15 @@ impl Pool {
     /// Wait up to `timeout` for `k` envs to have finished; whether they have (callers that must
     /// stay interruptible wait in short slices).
     pub fn wait_ready(&self, k: usize, timeout: Duration) -> bool {
+        self.wait_until(timeout, |done| done.len() >= k)
+    }
+
+    /// Wait up to `timeout` (or until the pool closes) for `ready` of the completion queue;
+    /// whether it holds.
+    fn wait_until(&self, timeout: Duration, ready: impl Fn(&std::collections::VecDeque<usize>) -> bool) -> bool {
         let deadline = Instant::now() + timeout;
         let mut q = lock(&self.shared.queues);
-        while q.done.len() < k && !q.closed {
+        while !ready(&q.done) && !q.closed {
             let now = Instant::now();
             if now >= deadline {
                 break;
@@ -476,7 +482,7 @@ impl Pool {
                 Err(p) => p.into_inner().0,
             };
         }
-        q.done.len() >= k
+        ready(&q.done)
     }
 
     /// The first `k` envs that finished, in completion order: their ids into `ids` and their
@@ -526,21 +532,7 @@ impl Pool {
         for &i in ids {
             wanted[i] = true;
         }
-        let all_done =
-            |done: &std::collections::VecDeque<usize>| done.iter().filter(|&&i| wanted[i]).count() == ids.len();
-        let deadline = Instant::now() + timeout;
-        let mut q = lock(&self.shared.queues);
-        while !all_done(&q.done) && !q.closed {
-            let now = Instant::now();
-            if now >= deadline {
-                break;
-            }
-            q = match self.shared.finished.wait_timeout(q, deadline - now) {
-                Ok((g, _)) => g,
-                Err(p) => p.into_inner().0,
-            };
-        }
-        all_done(&q.done)
+        self.wait_until(timeout, |done| done.iter().filter(|&&i| wanted[i]).count() == ids.len())
     }
 
     /// The envs `ids` (checked by [`Pool::check_recv_ids`]), waiting for them: env `ids[j]`'s
