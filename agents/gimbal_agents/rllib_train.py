@@ -35,7 +35,6 @@ import argparse
 import copy
 import csv
 import io
-import json
 import math
 import os
 import shutil
@@ -45,6 +44,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from gimbal_gym import _args, atomic
+
+from .trainer_args import load_json_arg, plants_name, randomization_value
 
 ALGOS = ("ppo", "sac")
 SECTIONS = ("training", "model", "env_kwargs")
@@ -102,22 +103,6 @@ def merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any
     return out
 
 
-def _load_json_arg(value: str | None, what: str) -> dict[str, Any]:
-    if not value:
-        return {}
-    text = value
-    if not value.lstrip().startswith("{"):
-        with open(value, encoding="utf-8") as f:
-            text = f.read()
-    try:
-        out = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{what}: not valid JSON: {e}") from e
-    if not isinstance(out, dict):
-        raise ValueError(f"{what}: must be a JSON object")
-    return out
-
-
 def plain_id(env_id: str) -> str:
     """The plain task id of ``env_id`` (``"gimbal_gym:gimbal_gym/X-v0"`` is accepted too); a
     ``ValueError`` naming the tasks otherwise."""
@@ -172,14 +157,6 @@ def learning_curve(rows: Sequence[Mapping[str, Any]], png: str, title: str) -> i
     fig.tight_layout()
     atomic.save_figure(fig, png)
     return len(pts)
-
-
-def _randomization_value(randomization: str) -> Any:
-    """A preset name, or the JSON text of a spec file."""
-    if os.path.isfile(randomization):
-        with open(randomization, encoding="utf-8") as f:
-            return f.read()
-    return randomization
 
 
 def build_config(
@@ -243,7 +220,7 @@ def train(
     hp = merge(DEFAULTS[algo], hyperparams or {})
     env_kwargs = dict(hp["env_kwargs"])
     if randomization is not None:
-        env_kwargs["randomization"] = _randomization_value(randomization)
+        env_kwargs["randomization"] = randomization_value(randomization)
     hp_run = {**hp, "env_kwargs": env_kwargs}
 
     import gimbal_gym as gg
@@ -351,18 +328,6 @@ def train(
     return meta
 
 
-def plants_name(flag: str | None, env_value: Any) -> str:
-    """What meta.json records as the training plants (as ``sb3_train``): the --randomization
-    value, else a preset named in the env kwargs, "custom" for a spec there, else "paper"."""
-    if flag is not None:
-        return flag
-    if env_value is None:
-        return "paper"
-    if isinstance(env_value, str) and not env_value.lstrip().startswith("{"):
-        return env_value
-    return "custom"
-
-
 def meta_env(env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """``env_kwargs`` for meta.json: a spec file's text is left out (meta.json's ``randomization``
     names the plants)."""
@@ -412,7 +377,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         print(f"{prog}: error: --out {args.out!r}: {why}", file=sys.stderr)
         return 2
     try:
-        hp = _load_json_arg(args.hyperparams, "--hyperparams")
+        hp = load_json_arg(args.hyperparams, "--hyperparams")
         plain_id(args.env)  # a bad --env fails before Ray starts
         meta = train(
             args.algo,

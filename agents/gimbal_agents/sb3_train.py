@@ -51,6 +51,8 @@ from typing import Any
 
 from gimbal_gym import _args, atomic
 
+from .trainer_args import load_json_arg, plants_name, randomization_value
+
 try:
     from stable_baselines3.common.vec_env import VecEnvWrapper
 except ImportError:  # the sb3 extra is missing: train() reports it; --help still works
@@ -91,22 +93,6 @@ def merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any
     return out
 
 
-def _load_json_arg(value: str | None, what: str) -> dict[str, Any]:
-    if not value:
-        return {}
-    text = value
-    if not value.lstrip().startswith("{"):
-        with open(value, encoding="utf-8") as f:
-            text = f.read()
-    try:
-        out = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{what}: not valid JSON: {e}") from e
-    if not isinstance(out, dict):
-        raise ValueError(f"{what}: must be a JSON object")
-    return out
-
-
 def _policy_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
     import torch.nn as nn
 
@@ -118,14 +104,6 @@ def _policy_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
             raise ValueError(f"policy_kwargs.activation_fn: unknown {act!r}; available: {', '.join(ACTIVATIONS)}")
         out["activation_fn"] = table[act]
     return out
-
-
-def _randomization_value(randomization: str) -> Any:
-    """A preset name, or the JSON text of a spec file."""
-    if os.path.isfile(randomization):
-        with open(randomization, encoding="utf-8") as f:
-            return f.read()
-    return randomization
 
 
 #: SB3's defaults where a recipe leaves them out: PPO's rollout length per env, SAC's random steps.
@@ -236,18 +214,6 @@ class LogTrackingReward(VecEnvWrapper):
         return obs, out, dones, infos
 
 
-def _plants_name(flag: str | None, env_value: Any) -> str:
-    """What meta.json records as the training plants: the --randomization value, else a preset
-    named in the recipe's env kwargs, "custom" for a spec there, else the env default "paper"."""
-    if flag is not None:
-        return flag
-    if env_value is None:
-        return "paper"
-    if isinstance(env_value, str) and not env_value.lstrip().startswith("{"):
-        return env_value
-    return "custom"
-
-
 def _write_obs_stats(venv: Any, path: str) -> None:
     stats = {
         "mean": venv.obs_rms.mean.tolist(),
@@ -297,8 +263,8 @@ def train(
         raise ValueError(f"hyperparams: log_tracking_reward must be a positive number (deg), got {e0!r}")
     env_kwargs = dict(hp.get("env_kwargs", {}))
     if randomization is not None:
-        env_kwargs["randomization"] = _randomization_value(randomization)
-    plants = _plants_name(randomization, env_kwargs.get("randomization"))
+        env_kwargs["randomization"] = randomization_value(randomization)
+    plants = plants_name(randomization, env_kwargs.get("randomization"))
     os.makedirs(out, exist_ok=True)
     venv: Any = VecMonitor(
         gg.sb3.make_vec_env(env_id, n_envs=n_envs, seed=seed, monitor=False, **env_kwargs),
@@ -442,7 +408,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         print(f"{prog}: error: --out {args.out!r}: {why}", file=sys.stderr)
         return 2
     try:
-        hp = _load_json_arg(args.hyperparams, "--hyperparams")
+        hp = load_json_arg(args.hyperparams, "--hyperparams")
         meta = train(
             args.algo,
             args.env,
