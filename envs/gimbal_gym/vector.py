@@ -24,6 +24,7 @@ from gymnasium.vector.utils import batch_space
 from ._core import INFO_SOURCES, MAX_ENVS, MAX_THREADS, AsyncBatch, Batch
 from ._task import ENV_KEYS, jsonable_spec, task_config
 from .envs import (
+    _FLOAT_DTYPES,
     OBS_BOUND,
     _check_seed,
     _random_seed,
@@ -208,26 +209,33 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         return (obs.copy() if self.copy else obs), self._reset_infos({}, which)
 
     def step(self, actions):
-        a = np.asarray(actions, dtype=np.float64)
-        if a.shape != (self.num_envs, 2):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
-        if not self._reset_once:
-            raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
-        self._batch.step(np.ascontiguousarray(a))
-        result = self._results(None)
+        a = actions
+        if type(a) is not np.ndarray or a.dtype not in _FLOAT_DTYPES:
+            a = np.asarray(actions, dtype=np.float64)
+        b = self._batch
+        if isinstance(b, Batch) and self._reset_infos_in_step:
+            # one call into Rust: the shape check, the step and, in the common case (every env
+            # stepped, none ended under SAME_STEP), the results; () asks for the masked cases,
+            # which _results builds from the output arrays
+            fast = b.step_vector(a, self._reset_once, self.copy)
+            if fast is None:
+                raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
+            result = fast if fast else self._results(None)
+        else:
+            if a.shape != (self.num_envs, 2):
+                raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
+            if not self._reset_once:
+                raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
+            b.step(np.ascontiguousarray(a, dtype=np.float64))
+            result = self._results(None)
         self._record(None)
         return result
 
     def _results(self, env_ids: np.ndarray | None):
         """``step``'s return values from the output rows: every env (``env_ids`` None) or the
-        first ``len(env_ids)`` rows, those of a ``recv``."""
+        first ``len(env_ids)`` rows, those of a ``recv`` (the common synchronous case comes
+        from ``Batch.step_vector`` instead)."""
         b = self._batch
-        if env_ids is None and isinstance(b, Batch) and self._reset_infos_in_step:
-            # the common case (every env stepped, none ended under SAME_STEP), built in Rust in
-            # one call; the masked cases below build the same values from the output arrays
-            fast = b.all_stepped_results(self.copy)
-            if fast is not None:
-                return fast
         n = self.num_envs if env_ids is None else len(env_ids)
         k = None if env_ids is None else n  # (the synchronous step reads whole arrays: no slicing)
         stepped, has_final, obs, reward, terminated, truncated = (

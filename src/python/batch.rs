@@ -93,6 +93,11 @@ macro_rules! py_batch {
 }
 batch_fields!(py_batch);
 
+/// `obj` as a numpy array of `T` (any shape and strides), or an error.
+fn action_array<'a, 'py, T: numpy::Element>(obj: &'a Bound<'py, PyAny>) -> PyResult<&'a Bound<'py, PyArrayDyn<T>>> {
+    Ok(obj.cast::<PyArrayDyn<T>>()?)
+}
+
 /// A new numpy-owned copy of one of the batch's output arrays (numpy allocates it: no Rust
 /// buffer and capsule behind it, about half the cost of `to_owned_array().into_pyarray()` for the
 /// small arrays of a step's infos).
@@ -236,6 +241,69 @@ impl PyBatch {
             }
             .map_err(|e| errors::to_py(e, "step"))
         })
+    }
+
+    /// The vector env's step in one call: `actions`, a float32 or float64 numpy array of shape
+    /// (num_envs, 2) (any strides), steps every env; then the results as
+    /// `all_stepped_results(copy)` builds them, or `()` when some env did not step or ended under
+    /// SAME_STEP (the vector env assembles those with its masks). `None`, with nothing stepped,
+    /// when `reset_once` is false (the env raises gymnasium's `ResetNeeded`), once the shape has
+    /// been checked.
+    fn step_vector<'py>(
+        &self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+        reset_once: bool,
+        copy: bool,
+    ) -> PyResult<Option<Bound<'py, PyTuple>>> {
+        let n = self.num_envs;
+        let shape_error = |shape: &[usize]| {
+            let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
+            let tail = if dims.len() == 1 { "," } else { "" };
+            PyValueError::new_err(format!(
+                "actions must have shape ({n}, 2), got ({}{tail})",
+                dims.join(", ")
+            ))
+        };
+        let read = |v: numpy::ndarray::ArrayViewD<'_, f64>| v.iter().copied().collect::<Vec<f64>>();
+        let a: Vec<f64> = if let Ok(x) = action_array::<f32>(actions) {
+            let r = x.readonly();
+            let v = r.as_array();
+            if v.shape() != [n, 2] {
+                return Err(shape_error(v.shape()));
+            }
+            v.iter().map(|x| f64::from(*x)).collect()
+        } else if let Ok(x) = action_array::<f64>(actions) {
+            let r = x.readonly();
+            let v = r.as_array();
+            if v.shape() != [n, 2] {
+                return Err(shape_error(v.shape()));
+            }
+            read(v)
+        } else {
+            return Err(pyo3::exceptions::PyTypeError::new_err(
+                "step_vector: actions must be a float32 or float64 numpy array",
+            ));
+        };
+        if !reset_once {
+            return Ok(None);
+        }
+        {
+            let mut guard = self.lock(py);
+            let batch = &mut *guard;
+            self.with_outputs(py, |out| {
+                if n < crate::batch::PARALLEL_THRESHOLD {
+                    batch.step(&a, out)
+                } else {
+                    py.detach(|| batch.step(&a, out))
+                }
+                .map_err(|e| errors::to_py(e, "step"))
+            })?;
+        }
+        match self.all_stepped_results(py, copy)? {
+            Some(t) => Ok(Some(t)),
+            None => Ok(Some(PyTuple::empty(py))),
+        }
     }
 
     /// The single env's step in one call: `action`, a 1-D float32 or float64 numpy array of 2

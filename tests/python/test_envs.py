@@ -362,6 +362,30 @@ def test_every_action_form_steps_as_its_float64_value():
         short.step(np.zeros(2, np.float32))
 
 
+def test_every_vector_action_form_steps_as_its_float64_value():
+    """As the single env: float32/float64 arrays (any strides) are read directly, anything else
+    through np.asarray(..., float64), with the same bits; the shape is checked before the reset."""
+    n = 3
+    base = np.array([[0.25, -0.5], [0.1, 0.0], [-1.0, 1.0]], np.float32)
+    forms = [base, np.asfortranarray(base), np.hstack([base, base])[:, ::2], base.tolist(), base.astype(np.float16)]
+    ref = GimbalVectorEnv(num_envs=n, episode_steps=50)
+    ref.reset(seed=4)
+    v = GimbalVectorEnv(num_envs=n, episode_steps=50)
+    v.reset(seed=4)
+    for a in forms:
+        r1, r2 = ref.step(np.asarray(a, dtype=np.float64)), v.step(a)
+        for x, y in zip(r1[:4], r2[:4]):
+            assert x.tobytes() == y.tobytes()
+        assert all(r1[4][k].tobytes() == r2[4][k].tobytes() for k in r1[4])
+    fresh = GimbalVectorEnv(num_envs=n)
+    with pytest.raises(ValueError, match=re.escape(f"actions must have shape ({n}, 2), got (2, 2)")):
+        fresh.step(np.zeros((2, 2), np.float32))  # the shape first, as before
+    with pytest.raises(gym.error.ResetNeeded):
+        fresh.step(np.zeros((n, 2), np.float32))
+    with pytest.raises(ValueError, match=re.escape("got (6,)")):
+        v.step(np.zeros(6))
+
+
 def test_bad_actions_raise():
     env = gg.envs.TrackingEnv()
     env.reset(seed=0)
