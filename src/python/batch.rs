@@ -93,6 +93,24 @@ macro_rules! py_batch {
 }
 batch_fields!(py_batch);
 
+/// The `(n, 2)` actions of `x` as float64 values in row-major order (a C-contiguous array is
+/// read as a slice; others through an iterator), or its shape if it is another.
+fn read_actions<T: numpy::Element + Copy + Into<f64>>(
+    x: &Bound<'_, PyArrayDyn<T>>,
+    n: usize,
+) -> Result<Vec<f64>, Vec<usize>> {
+    let r = x.readonly();
+    if r.shape() != [n, 2] {
+        return Err(r.shape().to_vec());
+    }
+    if x.is_c_contiguous() {
+        if let Ok(s) = r.as_slice() {
+            return Ok(s.iter().map(|v| (*v).into()).collect());
+        }
+    }
+    Ok(r.as_array().iter().map(|v| (*v).into()).collect())
+}
+
 /// `obj` as a numpy array of `T` (any shape and strides), or an error.
 fn action_array<'a, 'py, T: numpy::Element>(obj: &'a Bound<'py, PyAny>) -> PyResult<&'a Bound<'py, PyArrayDyn<T>>> {
     Ok(obj.cast::<PyArrayDyn<T>>()?)
@@ -106,9 +124,46 @@ fn action_array<'a, 'py, T: numpy::Element>(obj: &'a Bound<'py, PyAny>) -> PyRes
 /// or by Python code, which cannot run while this holds the GIL.
 #[allow(unsafe_code)]
 unsafe fn copied<'py, T: numpy::Element + Copy>(py: Python<'py>, arr: &Py<PyArrayDyn<T>>) -> Bound<'py, PyArrayDyn<T>> {
-    // SAFETY: see above; the view does not outlive this call
-    let view = unsafe { arr.bind(py).as_array() };
-    PyArrayDyn::from_array(py, &view)
+    let src = arr.bind(py);
+    // SAFETY: see above (the batch's arrays are C-contiguous, made so by `with_arrays`); the new
+    // array is written whole by the memcpy before anything can read it
+    unsafe {
+        let out = PyArrayDyn::<T>::new(py, src.shape(), false);
+        match (src.as_slice(), out.as_slice_mut()) {
+            (Ok(from), Ok(to)) => {
+                to.copy_from_slice(from);
+                out
+            }
+            _ => PyArrayDyn::from_array(py, &src.as_array()),
+        }
+    }
+}
+
+/// Column `k` of the 2-D output array `arr`, as a new numpy-owned 1-D array (a strided copy:
+/// numpy's `from_array` of a column view goes element by element through a dynamic iterator,
+/// about twenty times slower). SAFETY: as [`copied`].
+#[allow(unsafe_code)]
+unsafe fn column<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    arr: &Py<PyArrayDyn<T>>,
+    k: usize,
+) -> Bound<'py, PyArrayDyn<T>> {
+    let src = arr.bind(py);
+    let shape = src.shape();
+    let (n, w) = (shape[0], shape.get(1).copied().unwrap_or(1));
+    // SAFETY: see above; the new array is written whole before anything can read it
+    unsafe {
+        let out = PyArrayDyn::<T>::new(py, numpy::ndarray::IxDyn(&[n]), false);
+        match (src.as_slice(), out.as_slice_mut()) {
+            (Ok(from), Ok(to)) => {
+                for (i, v) in to.iter_mut().enumerate() {
+                    *v = from[i * w + k];
+                }
+                out
+            }
+            _ => PyArrayDyn::from_array(py, &src.as_array().index_axis(numpy::ndarray::Axis(1), k)),
+        }
+    }
 }
 
 /// Add field `name`'s step-info entries (by its [`Info`]) to a vector env's info dict `d`
@@ -130,11 +185,9 @@ unsafe fn vector_info<'py, T: numpy::Element + Copy>(
             d.set_item(format!("_{name}"), mask)
         }
         Info::Terms => {
-            // SAFETY: the caller's; the view does not outlive this call
-            let a = unsafe { arr.bind(py).as_array() };
             for (k, t) in TERM_NAMES.iter().enumerate() {
-                let col = a.index_axis(numpy::ndarray::Axis(1), k);
-                d.set_item(format!("reward_{t}"), numpy::PyArray::from_array(py, &col))?;
+                // SAFETY: the caller's
+                d.set_item(format!("reward_{t}"), unsafe { column(py, arr, k) })?;
                 d.set_item(format!("_reward_{t}"), mask)?;
             }
             Ok(())
@@ -265,21 +318,10 @@ impl PyBatch {
                 dims.join(", ")
             ))
         };
-        let read = |v: numpy::ndarray::ArrayViewD<'_, f64>| v.iter().copied().collect::<Vec<f64>>();
         let a: Vec<f64> = if let Ok(x) = action_array::<f32>(actions) {
-            let r = x.readonly();
-            let v = r.as_array();
-            if v.shape() != [n, 2] {
-                return Err(shape_error(v.shape()));
-            }
-            v.iter().map(|x| f64::from(*x)).collect()
+            read_actions(x, n).map_err(|s| shape_error(&s))?
         } else if let Ok(x) = action_array::<f64>(actions) {
-            let r = x.readonly();
-            let v = r.as_array();
-            if v.shape() != [n, 2] {
-                return Err(shape_error(v.shape()));
-            }
-            read(v)
+            read_actions(x, n).map_err(|s| shape_error(&s))?
         } else {
             return Err(pyo3::exceptions::PyTypeError::new_err(
                 "step_vector: actions must be a float32 or float64 numpy array",
