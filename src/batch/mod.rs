@@ -115,12 +115,18 @@ fn apply_resets(envs: &mut [Env], pool: &Option<rayon::ThreadPool>, prepared: Ve
 /// that the gathering is not a serial pass after the parallel one and each env's rows are
 /// written while its state is in the cache. Each env's work and rows are its own, so the results
 /// are the same for any chunking and thread count.
+///
+/// With `same_step`, an env that ends is reset right after its rows are written, in the same
+/// chunk (SAME_STEP): its final observation goes to `final_obs` and `has_final`, its new one to
+/// `obs`. A reset that fails leaves that env ended (`has_final` set, `obs` its final
+/// observation) and the others go on; the caller finds it by [`Env::needs_reset`].
 fn step_and_gather(
     envs: &mut [Env],
     pool: &Option<rayon::ThreadPool>,
     stepped: &[bool],
     actions: &[f64],
     d: usize,
+    same_step: bool,
     out: &mut OutputsMut<'_>,
 ) -> Result<()> {
     let n = envs.len();
@@ -129,6 +135,16 @@ fn step_and_gather(
             e.step([actions[2 * i], actions[2 * i + 1]])?;
         }
         o.gather_env(local, d, e, stepped[i]);
+        let ended = same_step && o.truncated[local];
+        o.has_final[local] = ended;
+        if ended {
+            let row = local * d..(local + 1) * d;
+            o.final_obs[row.clone()].copy_from_slice(e.obs());
+            if let Ok(p) = e.prepare_reset(None) {
+                e.apply_reset(p);
+                o.obs[row].copy_from_slice(e.obs());
+            }
+        }
         Ok(())
     };
     let threads = pool
@@ -333,29 +349,19 @@ impl Batch {
             let prepared = prepare_resets(&self.envs, &self.pool, &which, |_| None)?;
             apply_resets(&mut self.envs, &self.pool, prepared);
         }
-        // cannot fail: the actions are finite and every stepped env is in an episode
-        step_and_gather(&mut self.envs, &self.pool, stepped, actions, d, out)?;
-        out.has_final.fill(false);
-        if mode == AutoReset::SameStep {
-            let mut any = false;
-            for i in 0..n {
-                out.has_final[i] = out.truncated[i];
-                if out.truncated[i] {
-                    out.final_obs[i * d..(i + 1) * d].copy_from_slice(self.envs[i].obs());
-                    any = true;
-                }
-            }
-            if any {
-                // (a reset that fails here leaves the step applied and the ended envs waiting for
-                // a reset; with specs validated at load, every sample is a valid plant)
-                let which: Vec<usize> = (0..n).filter(|i| out.has_final[*i]).collect();
-                let prepared = prepare_resets(&self.envs, &self.pool, &which, |_| None)?;
-                apply_resets(&mut self.envs, &self.pool, prepared);
-                for i in 0..n {
-                    if out.has_final[i] {
-                        out.obs[i * d..(i + 1) * d].copy_from_slice(self.envs[i].obs());
-                    }
-                }
+        // cannot fail: the actions are finite and every stepped env is in an episode.
+        // SAME_STEP resets the envs that end inside (see step_and_gather).
+        let same_step = mode == AutoReset::SameStep;
+        step_and_gather(&mut self.envs, &self.pool, stepped, actions, d, same_step, out)?;
+        if same_step {
+            // A reset that failed left its env ended, the step applied: report the first (by env
+            // index; drawing it again gives the same error). With specs validated at load, every
+            // sample is a valid plant.
+            if let Some(e) = (0..n)
+                .filter(|i| out.has_final[*i] && self.envs[*i].needs_reset())
+                .find_map(|i| self.envs[i].prepare_reset(None).err())
+            {
+                return Err(e);
             }
         }
         Ok(())
