@@ -144,10 +144,12 @@ fn dataset_is_deterministic_and_equals_the_env_residual() {
 
 /// FNV-1a (64 bit) over the little-endian bytes of `values`: the data sets' checksums below were
 /// computed with main's code before the regime, input and reference options existed (the same
-/// checksum in Python: tests/python/test_train_compensator.py), and re-pinned once since, when the
-/// ideal inverse model became closed form (src/model/closed_form.rs, issue 16): it equals the
-/// Newton–Euler reduced form to 4.4e-16 relative (tests/closed_form.rs), and the CLI's default
-/// data set moved by at most 6.0e-15 N m (targets up to 1.4 N m) and 1.7e-18 in the inputs.
+/// checksum in Python: tests/python/test_train_compensator.py), and re-pinned twice since, when
+/// the reduced form became closed form (src/model/closed_form.rs, issue 16), which equals the
+/// Newton–Euler reduced form to 4.4e-16 relative (tests/closed_form.rs): first the ideal inverse
+/// model (the CLI's default data set moved by at most 6.0e-15 N m, targets up to 1.4 N m, and
+/// 1.7e-18 in the inputs), then the plant's own model on a static level base (targets by at most
+/// 8.0e-15 N m in the CLI's default set and 5.0e-16 N m in this 0.5 s one; inputs not at all).
 fn fnv(values: &[&[f64]]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for v in values {
@@ -172,7 +174,7 @@ fn the_default_dataset_is_bitwise_what_it_was() {
     assert_eq!(d.len(), 2000);
     assert_eq!(
         fnv(&[&d.x, &d.y]),
-        0xbc47_5c37_5ae6_2340,
+        0x1153_ef12_af28_f564,
         "the default data set changed"
     );
     // naming the defaults explicitly changes nothing
@@ -219,14 +221,14 @@ fn the_default_lm_recipe_is_bitwise_what_it_was() {
     let rep = train_lm(&mut m, &small, &opts, quiet).unwrap();
     assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (5, STOP_MAX_ITER));
     // the blocked sums' value (the same in tests/python/test_train_compensator.py)
-    assert_eq!(fnv_json(&m), 0x0048_34b8_8616_c5d7, "the default LM recipe changed");
+    assert_eq!(fnv_json(&m), 0xf628_8541_5abf_6bec, "the default LM recipe changed");
     // the old accumulation still gives main's value, and the two agree within the tolerances of
     // lm_blocked_sums_agree_with_the_old_accumulation
     let mut old = Mlp::new(&[6, 8, 2], 0).unwrap();
     let rep_old = gimbal_gym::learn::lm::train_lm_reference(&mut old, &small, &opts, quiet).unwrap();
     assert_eq!(
         fnv_json(&old),
-        0x4058_21da_1512_0fa1,
+        0x9fdb_97d4_45ac_7c84,
         "the old LM accumulation changed (main's code on today's data set)"
     );
     // (128 rows hold no validation block: the validation losses are NaN in both)

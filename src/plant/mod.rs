@@ -20,6 +20,7 @@ use serde_json::{Map, Value};
 use crate::config::{from_json_named, parse_json, require_object_shape};
 use crate::error::{GimbalError, Result};
 use crate::math::{Reactions, State, Vec2, Vec3};
+use crate::model::closed_form::ClosedForm;
 use crate::model::newton_euler::System;
 use crate::model::reduced::Reduced;
 use crate::model::{BaseMotion, Formulation, Model, Params};
@@ -233,7 +234,23 @@ pub struct Plant {
     /// The residual's inverse model at the measured state of the latest step, with that state:
     /// a controller whose inverse model is the same (the Compensation task's PID) reuses it.
     ideal_at_measured: Option<(State, Reduced)>,
+    /// The plant model's reduced form in closed form, where it applies (consistent formulation,
+    /// an exactly symmetric pitch inertia): used at every evaluation whose base is static and
+    /// level, instead of the Newton–Euler blocks ([`plant_reduced`]).
+    closed: Option<ClosedForm>,
     signals: Signals,
+}
+
+/// The reduced form of the plant's `model` at `x` under `base` (no friction: the plant adds the
+/// joint friction to the disturbance torques): in closed form when `closed` is given and the
+/// base is static and level, which equals the Newton–Euler reduced form to about 1e-16 relative
+/// (`tests/closed_form.rs`), else through the Newton–Euler blocks (ARCHITECTURE.md §6).
+#[inline]
+fn plant_reduced(model: &Model, closed: Option<&ClosedForm>, x: &State, base: &BaseMotion) -> Result<Reduced> {
+    match closed {
+        Some(cf) if *base == BaseMotion::STATIC => cf.reduced(x),
+        _ => Reduced::new(model, x, base, &Vec2::zeros()),
+    }
 }
 
 impl Plant {
@@ -280,6 +297,7 @@ impl Plant {
             .ceil()
             .max(1.0) as usize;
         let tables = motors.tables(cfg.options.control_dt / n_sub as f64);
+        let closed = ClosedForm::new(&model).filter(|_| model.j_m == model.j_m.transpose());
         let p = Self {
             euler: profile.euler321,
             cfg,
@@ -297,6 +315,7 @@ impl Plant {
             tables,
             end_reduced: None,
             ideal_at_measured: None,
+            closed,
             signals: Signals::default(),
         };
         Ok(p)
@@ -326,7 +345,7 @@ impl Plant {
         let base = base_at(&self.profile, self.euler, 0.0);
         self.sensors.reset(&x0, &base.omega, &mut self.rng);
         let d = self.cfg.disturbance.torques(&x0, &self.z, 0.0);
-        let red = Reduced::new(&self.model, &x0, &base, &Vec2::zeros())?;
+        let red = plant_reduced(&self.model, self.closed.as_ref(), &x0, &base)?;
         let qdd = red.accelerations(&d.total())?;
         self.end_reduced = Some((x0, base, red));
         self.ideal_at_measured = None;
@@ -378,7 +397,7 @@ impl Plant {
             let weights = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
             let mut call = 0;
             let mut sub_dist = DisturbanceTorques::default();
-            let (model, dist_cfg) = (&self.model, &self.cfg.disturbance);
+            let (model, dist_cfg, closed) = (&self.model, &self.cfg.disturbance, self.closed.as_ref());
             let mut reuse = self.end_reduced.take();
             let dynamics = |ts: f64, xs: &State| -> Result<Stage> {
                 let s = ts - t0;
@@ -388,7 +407,7 @@ impl Plant {
                 call += 1;
                 let reduced = match reuse.take() {
                     Some((x, b, r)) if x == *xs && b == bases[idx] => r,
-                    _ => Reduced::new(model, xs, &bases[idx], &Vec2::zeros())?,
+                    _ => plant_reduced(model, closed, xs, &bases[idx])?,
                 };
                 Ok(Stage {
                     reduced,
@@ -431,7 +450,7 @@ impl Plant {
             let (q, r) = System::new(&self.model, &x, &base_end, &(-d_end)).forward(&shaft_end)?;
             (q, Some(r))
         } else {
-            let red = Reduced::new(&self.model, &x, &base_end, &Vec2::zeros())?;
+            let red = plant_reduced(&self.model, self.closed.as_ref(), &x, &base_end)?;
             self.end_reduced = Some((x, base_end, red));
             (red.accelerations(&(shaft_end + d_end))?, None)
         };
@@ -508,5 +527,45 @@ mod tests {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod closed_form_tests {
+    use super::*;
+    use crate::randomize::RandomizationSpec;
+
+    /// The plant stepped with the closed-form reduced form stays within round-off of the same
+    /// plant stepped through the Newton–Euler blocks, over an episode of randomized plants.
+    #[test]
+    fn the_closed_form_plant_follows_the_newton_euler_plant_to_round_off() {
+        let mut worst = 0.0f64;
+        for (preset, seed) in [("paper", 1u64), ("wide", 2), ("wide", 3), ("none", 4)] {
+            let spec = RandomizationSpec::preset(preset).unwrap();
+            let cfg = spec.sample(seed, 0, 0).unwrap();
+            let noise = crate::seed::key(seed, 0, 0, crate::seed::Stream::Noise);
+            let x0 = State {
+                psi: 0.1,
+                psi_dot: 0.5,
+                theta: -0.2,
+                theta_dot: -0.3,
+            };
+            let mut a = Plant::from_validated_at(cfg, noise, x0).unwrap();
+            assert!(a.closed.is_some(), "{preset}: consistent model, symmetric J_m");
+            let mut b = a.clone();
+            b.closed = None;
+            for k in 0..2000 {
+                let u = Vec2::new(0.3 * (k as f64 * 0.011).sin(), 0.2 * (k as f64 * 0.007).cos());
+                let (sa, sb) = (*a.step(&u).unwrap(), *b.step(&u).unwrap());
+                for (p, q) in sa.state.to_array().iter().zip(sb.state.to_array()) {
+                    worst = worst.max((p - q).abs() / (1.0 + q.abs()));
+                }
+            }
+        }
+        eprintln!("worst relative state difference {worst:e}");
+        assert!(
+            worst > 0.0 && worst < 1e-12,
+            "worst relative state difference {worst:e}"
+        );
     }
 }
