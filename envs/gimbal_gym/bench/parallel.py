@@ -247,18 +247,31 @@ def _ray(
                 except ray.exceptions.RayError as e:
                     order.errors[i] = RuntimeError(f"a Ray worker failed: {' '.join(str(e).split()[:40])}")
                 if i in order.errors:
-                    for r in pending:
-                        if refs[r] > i:
-                            with contextlib.suppress(Exception):
-                                ray.cancel(r, force=True)
+                    _cancel_unfinished(ray, [r for r in pending if refs[r] > i])
                     pending = [r for r in pending if refs[r] < i]
             yield from order.ready()
         yield from order.ready()
         clean = True
     finally:
         if not clean:
-            for r in refs:
-                with contextlib.suppress(Exception):
-                    ray.cancel(r, force=True)
+            _cancel_unfinished(ray, list(refs))
         if started:
             ray.shutdown()
+
+
+def _cancel_unfinished(ray: Any, refs: list[Any]) -> None:
+    """Stop the tasks of ``refs`` that have not finished, killing their workers (a task may run
+    for minutes), and wait (up to 10 s) until the cancels have taken effect. A forced cancel
+    kills the worker process asynchronously: one that arrives after its task finished, when the
+    worker has taken a task of a later ``map_ordered`` in a Ray that stays up, kills that task
+    instead. So finished tasks are left alone, and this returns only when the cancelled ones
+    have resolved."""
+    if not refs:
+        return
+    with contextlib.suppress(Exception):
+        _, unfinished = ray.wait(refs, num_returns=len(refs), timeout=0)
+        for r in unfinished:
+            with contextlib.suppress(Exception):
+                ray.cancel(r, force=True)
+        if unfinished:
+            ray.wait(unfinished, num_returns=len(unfinished), timeout=10.0)
