@@ -57,6 +57,7 @@ pub mod math;
 pub mod metrics;
 pub mod model;
 pub mod plant;
+mod prefetch;
 pub mod randomize;
 pub mod reference;
 pub mod seed;

@@ -152,7 +152,13 @@ fn step_and_gather(
         .map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
     if n < PARALLEL_THRESHOLD || threads <= 1 {
         let mut o = out.reborrow();
-        return envs.iter_mut().enumerate().try_for_each(|(i, e)| one(i, i, e, &mut o));
+        for i in 0..n {
+            if let Some(next) = envs.get(i + 1) {
+                next.prefetch();
+            }
+            one(i, i, &mut envs[i], &mut o)?;
+        }
+        return Ok(());
     }
     // about eight chunks per thread for balance, of at least 16 envs; halved recursively with
     // rayon::join (no allocation per step), the lower half's error first as in env order
@@ -166,10 +172,13 @@ fn step_and_gather(
         one: &F,
     ) -> Result<()> {
         if envs.len() <= size {
-            return envs
-                .iter_mut()
-                .enumerate()
-                .try_for_each(|(j, e)| one(first + j, j, e, &mut out));
+            for j in 0..envs.len() {
+                if let Some(next) = envs.get(j + 1) {
+                    next.prefetch();
+                }
+                one(first + j, j, &mut envs[j], &mut out)?;
+            }
+            return Ok(());
         }
         let mid = envs.len().div_ceil(2 * size) * size;
         let (lo, hi) = envs.split_at_mut(mid);

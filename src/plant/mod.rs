@@ -373,6 +373,13 @@ impl Plant {
         self.ideal_at_measured.as_ref()
     }
 
+    /// Hint the caches to fetch what the plant's step reads behind pointers (the plant itself
+    /// lies inline in its env; crate::prefetch).
+    #[inline(always)]
+    pub(crate) fn prefetch_heap(&self) {
+        self.sensors.prefetch_heap();
+    }
+
     /// Advance one control period under `command` (V or N m per the actuator's [`Actuation`]).
     pub fn step(&mut self, command: &Vec2) -> Result<&Signals> {
         if !command.iter().all(|v| v.is_finite()) {

@@ -243,6 +243,12 @@ impl Sensors {
         &self.last
     }
 
+    /// Hint the caches to fetch the rate history, which a sample reads (crate::prefetch).
+    #[inline(always)]
+    pub(crate) fn prefetch_heap(&self) {
+        crate::prefetch::prefetch(self.history.as_slice());
+    }
+
     fn raw(&self, x: &crate::State, base_omega: &Vec3, rng: &mut ChaCha8Rng) -> (Vec3, [f64; 2]) {
         let mut g = gyro_truth(x.psi, x.psi_dot, x.theta, x.theta_dot, base_omega) + Vec3::from(self.cfg.gyro_bias);
         if self.cfg.gyro_noise > 0.0 {

@@ -68,9 +68,11 @@ pub struct Env {
     /// The PID's inverse model is the plant residual's (the usual case): the PID then reuses the
     /// reduced form the plant evaluated at the measured state.
     shared_inverse: bool,
-    /// The last reference evaluation `(t, value)`: a step evaluates the reference at one time
-    /// three times (baseline, error, observation).
-    ref_cache: (f64, [crate::reference::RefSample; 2]),
+    /// The last two reference evaluations `(t, value)`, the most recent first. A step evaluates
+    /// the reference three times at two times: the error and the observation at the plant's
+    /// clock, the next baseline at `step * control_dt` (as the closed loop does), and the two
+    /// differ in their last bits when the clock accumulates substeps.
+    ref_cache: [(f64, [crate::reference::RefSample; 2]); 2],
 }
 
 /// An episode drawn by [`Env::prepare_reset`], ready for [`Env::apply_reset`].
@@ -119,7 +121,7 @@ impl Env {
             info: StepInfo::default(),
             needs_reset: true,
             shared_inverse: false,
-            ref_cache: (f64::NAN, [crate::reference::RefSample::default(); 2]),
+            ref_cache: [(f64::NAN, [crate::reference::RefSample::default(); 2]); 2],
         })
     }
 
@@ -154,6 +156,20 @@ impl Env {
     /// True once the episode has ended (and before the first reset).
     pub fn needs_reset(&self) -> bool {
         self.needs_reset
+    }
+
+    /// Hint the caches to fetch this env, inline and behind its pointers, ahead of its step: a
+    /// batch calls it for the next env while it steps this one (crate::prefetch).
+    #[inline(always)]
+    pub(crate) fn prefetch(&self) {
+        crate::prefetch::prefetch(self);
+        crate::prefetch::prefetch(self.obs.as_slice());
+        for terms in &self.ref_terms {
+            crate::prefetch::prefetch(terms.as_slice());
+        }
+        if let Some(p) = &self.plant {
+            p.prefetch_heap();
+        }
     }
 
     /// Start an episode: with `Some(seed)` the first episode of that seed, otherwise the next
@@ -250,7 +266,7 @@ impl Env {
         self.episode = p.episode;
         self.ref_terms = p.refs.terms();
         self.refs = p.refs;
-        self.ref_cache = (0.0, p.r0);
+        self.ref_cache = [(0.0, p.r0), (f64::NAN, p.r0)];
         self.los_target = p.los_target;
         self.plant = Some(p.plant);
         self.pid = p.pid;
@@ -264,10 +280,14 @@ impl Env {
     }
 
     fn reference_at(&mut self, t: f64) -> [crate::reference::RefSample; 2] {
-        if self.ref_cache.0 != t {
-            self.ref_cache = (t, self.refs.eval_with_terms(t, &self.ref_terms));
+        if self.ref_cache[0].0 == t {
+            return self.ref_cache[0].1;
         }
-        self.ref_cache.1
+        if self.ref_cache[1].0 != t {
+            self.ref_cache[1] = (t, self.refs.eval_with_terms(t, &self.ref_terms));
+        }
+        self.ref_cache.swap(0, 1);
+        self.ref_cache[0].1
     }
 
     fn baseline(&mut self, t: f64) -> Result<Vec2> {
