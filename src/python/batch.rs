@@ -19,7 +19,7 @@ use crate::batch::{AutoReset, Batch, OutputsMut};
 use crate::task::reward::N_TERMS;
 use crate::task::reward::TERM_NAMES;
 use crate::task::TaskConfig;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::{PyDict, PyString, PyTuple};
 
 macro_rules! py_batch {
     ($($name:ident: $ty:ty, $width:expr, $info:expr, $src:ident, $doc:literal;)*) => {
@@ -55,7 +55,10 @@ macro_rules! py_batch {
                 let d = PyDict::new(py);
                 let mask = numpy::PyArray1::<bool>::from_vec(py, vec![true; self.num_envs]).into_any();
                 // SAFETY: the lock is held (`_guard`) and so is the GIL
-                $(unsafe { vector_info(py, &d, &mask, stringify!($name), $info, &self.$name)? };)*
+                $(unsafe {
+                    let keys = (pyo3::intern!(py, stringify!($name)), pyo3::intern!(py, concat!("_", stringify!($name))));
+                    vector_info(py, &d, &mask, keys, $info, &self.$name)?
+                };)*
                 Ok(d)
             }
 
@@ -65,7 +68,7 @@ macro_rules! py_batch {
             fn single_info<'py>(&self, py: Python<'py>, _guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
                 // SAFETY: the lock is held (`_guard`) and so is the GIL
-                $(unsafe { single_info(py, &d, stringify!($name), $info, &self.$name)? };)*
+                $(unsafe { single_info(py, &d, pyo3::intern!(py, stringify!($name)), $info, &self.$name)? };)*
                 Ok(d)
             }
 
@@ -173,7 +176,7 @@ unsafe fn vector_info<'py, T: numpy::Element + Copy>(
     py: Python<'py>,
     d: &Bound<'py, PyDict>,
     mask: &Bound<'py, PyAny>,
-    name: &str,
+    (name, mask_name): (&Bound<'py, PyString>, &Bound<'py, PyString>),
     info: Info,
     arr: &Py<PyArrayDyn<T>>,
 ) -> PyResult<()> {
@@ -182,13 +185,13 @@ unsafe fn vector_info<'py, T: numpy::Element + Copy>(
         Info::Key => {
             // SAFETY: the caller's
             d.set_item(name, unsafe { copied(py, arr) })?;
-            d.set_item(format!("_{name}"), mask)
+            d.set_item(mask_name, mask)
         }
         Info::Terms => {
-            for (k, t) in TERM_NAMES.iter().enumerate() {
+            for (k, (key, mask_key)) in term_keys(py).iter().enumerate() {
                 // SAFETY: the caller's
-                d.set_item(format!("reward_{t}"), unsafe { column(py, arr, k) })?;
-                d.set_item(format!("_reward_{t}"), mask)?;
+                d.set_item(key.bind(py), unsafe { column(py, arr, k) })?;
+                d.set_item(mask_key.bind(py), mask)?;
             }
             Ok(())
         }
@@ -201,7 +204,7 @@ unsafe fn vector_info<'py, T: numpy::Element + Copy>(
 unsafe fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'py>>(
     py: Python<'py>,
     d: &Bound<'py, PyDict>,
-    name: &str,
+    name: &Bound<'py, PyString>,
     info: Info,
     arr: &Py<PyArrayDyn<T>>,
 ) -> PyResult<()> {
@@ -213,14 +216,41 @@ unsafe fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'py>>(
     let row = a.index_axis(numpy::ndarray::Axis(0), 0);
     match (info, row.ndim()) {
         (Info::Terms, _) => {
-            for (k, t) in TERM_NAMES.iter().enumerate() {
-                d.set_item(format!("reward_{t}"), row[[k]])?;
+            for (k, (key, _)) in term_keys(py).iter().enumerate() {
+                d.set_item(key.bind(py), row[[k]])?;
             }
             Ok(())
         }
         (_, 0) => d.set_item(name, row[[]]),
-        _ => d.set_item(name, numpy::PyArray::from_array(py, &row)),
+        _ => d.set_item(name, row_array(py, &row)),
     }
+}
+
+/// A new 1-D numpy array holding `row` (a memcpy when it is contiguous, as an output array's
+/// rows are; numpy's `from_array` builds a dynamic shape and goes element by element).
+fn row_array<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    row: &numpy::ndarray::ArrayViewD<'_, T>,
+) -> Bound<'py, PyAny> {
+    match row.as_slice() {
+        Some(s) => numpy::PyArray1::from_slice(py, s).into_any(),
+        None => numpy::PyArray::from_array(py, row).into_any(),
+    }
+}
+
+/// The reward terms' info keys and their vector-env mask keys (`reward_tracking`,
+/// `_reward_tracking`, ...), made once per process: a Python string made per key and step costs
+/// more than the value it names.
+fn term_keys(py: Python<'_>) -> &[(Py<PyString>, Py<PyString>); N_TERMS] {
+    static KEYS: pyo3::sync::PyOnceLock<[(Py<PyString>, Py<PyString>); N_TERMS]> = pyo3::sync::PyOnceLock::new();
+    KEYS.get_or_init(py, || {
+        TERM_NAMES.map(|t| {
+            (
+                PyString::intern(py, &format!("reward_{t}")).unbind(),
+                PyString::intern(py, &format!("_reward_{t}")).unbind(),
+            )
+        })
+    })
 }
 
 #[pymethods]
@@ -439,7 +469,7 @@ impl PyBatch {
                 self.truncated.bind(py).as_array()[[0]],
             )
         };
-        let row = numpy::PyArray::from_array(py, &obs.index_axis(numpy::ndarray::Axis(0), 0)).into_any();
+        let row = row_array(py, &obs.index_axis(numpy::ndarray::Axis(0), 0));
         let items = [
             row,
             reward.into_pyobject(py)?.into_any(),
