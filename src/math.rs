@@ -70,6 +70,29 @@ impl State {
     }
 }
 
+/// `(sin x, cos x)`, as the `libm` crate (a port of musl's) computes them. The crate takes all
+/// its sines and cosines from here rather than from the platform's libm, whose results differ
+/// between libc versions and between the code paths a CPU selects (glibc picks an FMA variant at
+/// load time): the same rollout then has the same bits on every machine. It is also cheaper than
+/// glibc's `sincos` (about 100 instructions for 130), which matters at some twenty calls per
+/// env-step (ARCHITECTURE.md §3, Numerics).
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    libm::sincos(x)
+}
+
+/// `sin x` (see [`sin_cos`]).
+#[inline]
+pub fn sin(x: f64) -> f64 {
+    libm::sin(x)
+}
+
+/// `cos x` (see [`sin_cos`]).
+#[inline]
+pub fn cos(x: f64) -> f64 {
+    libm::cos(x)
+}
+
 /// The skew-symmetric cross-product matrix: `tilde(a) * b == a x b`.
 #[inline]
 pub fn tilde(v: &Vec3) -> Mat3 {
@@ -79,21 +102,21 @@ pub fn tilde(v: &Vec3) -> Mat3 {
 /// Active rotation about x: `R1(x) = exp(x * tilde(u1))`.
 #[inline]
 pub fn rot1(x: f64) -> Mat3 {
-    let (s, c) = x.sin_cos();
+    let (s, c) = sin_cos(x);
     Mat3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
 }
 
 /// Active rotation about y: `R2(x) = exp(x * tilde(u2))`.
 #[inline]
 pub fn rot2(x: f64) -> Mat3 {
-    let (s, c) = x.sin_cos();
+    let (s, c) = sin_cos(x);
     Mat3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
 }
 
 /// Active rotation about z: `R3(x) = exp(x * tilde(u3))`.
 #[inline]
 pub fn rot3(x: f64) -> Mat3 {
-    let (s, c) = x.sin_cos();
+    let (s, c) = sin_cos(x);
     Mat3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
@@ -110,6 +133,18 @@ pub fn c_base_from_inertial(euler321: &Vec3) -> Mat3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn sin_cos_is_within_an_ulp_of_the_platform(x in -1e3f64..1e3) {
+            // both are faithful (< 1 ulp); they may differ by one ulp, never more
+            let ulp = |v: f64| f64::from_bits(v.abs().to_bits() + 1) - v.abs();
+            let (s, c) = sin_cos(x);
+            let (s0, c0) = x.sin_cos();
+            prop_assert!((s - s0).abs() <= ulp(s0) && (c - c0).abs() <= ulp(c0), "{:e}", x);
+        }
+    }
 
     #[test]
     fn rotations_are_exponentials_of_tilde() {

@@ -84,7 +84,7 @@ fn fit(phi: &[f64], y: &[f64]) -> Option<(f64, f64)> {
     let mut ata = Matrix3::<f64>::zeros();
     let mut aty = Vector3::<f64>::zeros();
     for (p, v) in phi.iter().zip(y) {
-        let row = Vector3::new(p.sin(), p.cos(), 1.0);
+        let row = Vector3::new(crate::math::sin(*p), crate::math::cos(*p), 1.0);
         ata += row * row.transpose();
         aty += row * (*v / scale);
     }

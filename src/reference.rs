@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::{PI, TAU};
 
 use crate::error::{GimbalError, Result};
+use crate::math::{cos, sin, sin_cos};
 
 /// The largest reference angle (amplitude, offset, value) [`Reference::validate`] accepts, rad.
 pub const MAX_ANGLE: f64 = 100.0;
@@ -141,9 +142,9 @@ fn smooth_edge(u: f64) -> (f64, f64, f64) {
         (1.0, 0.0, 0.0)
     } else {
         (
-            0.5 - 0.5 * (PI * u).cos(),
-            0.5 * PI * (PI * u).sin(),
-            0.5 * PI * PI * (PI * u).cos(),
+            0.5 - 0.5 * cos(PI * u),
+            0.5 * PI * sin(PI * u),
+            0.5 * PI * PI * cos(PI * u),
         )
     }
 }
@@ -201,7 +202,7 @@ fn multisine_terms(
 fn sum_sinusoids(terms: impl IntoIterator<Item = SinusoidTerm>, t: f64) -> RefSample {
     let mut out = RefSample::default();
     for k in terms {
-        let (s, c) = (k.w * t + k.phase).sin_cos();
+        let (s, c) = sin_cos(k.w * t + k.phase);
         out.pos += k.pos_gain * s;
         out.vel += k.vel_gain * c;
         out.acc += k.acc_gain * s;
@@ -210,7 +211,7 @@ fn sum_sinusoids(terms: impl IntoIterator<Item = SinusoidTerm>, t: f64) -> RefSa
 }
 
 fn sinusoid(amp: f64, w: f64, phase: f64, t: f64) -> RefSample {
-    let (s, c) = (w * t + phase).sin_cos();
+    let (s, c) = sin_cos(w * t + phase);
     RefSample {
         pos: amp * s,
         vel: amp * w * c,
@@ -473,7 +474,7 @@ impl Reference {
                     (*amp_end, 0.0)
                 };
                 let phi = if *cosine { phi + 0.5 * PI } else { phi };
-                let (s, c) = phi.sin_cos();
+                let (s, c) = sin_cos(phi);
                 RefSample {
                     pos: a * s,
                     vel: da * s + a * c * dphi,

@@ -144,12 +144,15 @@ fn dataset_is_deterministic_and_equals_the_env_residual() {
 
 /// FNV-1a (64 bit) over the little-endian bytes of `values`: the data sets' checksums below were
 /// computed with main's code before the regime, input and reference options existed (the same
-/// checksum in Python: tests/python/test_train_compensator.py), and re-pinned twice since, when
-/// the reduced form became closed form (src/model/closed_form.rs, issue 16), which equals the
-/// Newton–Euler reduced form to 4.4e-16 relative (tests/closed_form.rs): first the ideal inverse
-/// model (the CLI's default data set moved by at most 6.0e-15 N m, targets up to 1.4 N m, and
-/// 1.7e-18 in the inputs), then the plant's own model on a static level base (targets by at most
-/// 8.0e-15 N m in the CLI's default set and 5.0e-16 N m in this 0.5 s one; inputs not at all).
+/// checksum in Python: tests/python/test_train_compensator.py), and re-pinned three times since
+/// (issue 16). Twice when the reduced form became closed form (src/model/closed_form.rs), which
+/// equals the Newton–Euler reduced form to 4.4e-16 relative (tests/closed_form.rs): first the
+/// ideal inverse model (the CLI's default data set moved by at most 6.0e-15 N m, targets up to
+/// 1.4 N m, and 1.7e-18 in the inputs), then the plant's own model on a static level base
+/// (targets by at most 8.0e-15 N m in the CLI's default set and 5.0e-16 N m in this 0.5 s one;
+/// inputs not at all). Then when the sines and cosines became the `libm` crate's rather than
+/// glibc's (src/math.rs): targets by at most 1.5e-14 N m in the CLI's default set and 1.6e-15
+/// N m in this one, inputs (the references) by at most 8.9e-16 rad in both.
 fn fnv(values: &[&[f64]]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for v in values {
@@ -174,7 +177,7 @@ fn the_default_dataset_is_bitwise_what_it_was() {
     assert_eq!(d.len(), 2000);
     assert_eq!(
         fnv(&[&d.x, &d.y]),
-        0x1153_ef12_af28_f564,
+        0xb4d2_8428_04fd_807b,
         "the default data set changed"
     );
     // naming the defaults explicitly changes nothing
@@ -221,14 +224,14 @@ fn the_default_lm_recipe_is_bitwise_what_it_was() {
     let rep = train_lm(&mut m, &small, &opts, quiet).unwrap();
     assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (5, STOP_MAX_ITER));
     // the blocked sums' value (the same in tests/python/test_train_compensator.py)
-    assert_eq!(fnv_json(&m), 0xf628_8541_5abf_6bec, "the default LM recipe changed");
+    assert_eq!(fnv_json(&m), 0x9deb_0927_4c75_8315, "the default LM recipe changed");
     // the old accumulation still gives main's value, and the two agree within the tolerances of
     // lm_blocked_sums_agree_with_the_old_accumulation
     let mut old = Mlp::new(&[6, 8, 2], 0).unwrap();
     let rep_old = gimbal_gym::learn::lm::train_lm_reference(&mut old, &small, &opts, quiet).unwrap();
     assert_eq!(
         fnv_json(&old),
-        0x9fdb_97d4_45ac_7c84,
+        0xb3a5_82c7_9e91_31d7,
         "the old LM accumulation changed (main's code on today's data set)"
     );
     // (128 rows hold no validation block: the validation losses are NaN in both)

@@ -71,7 +71,7 @@ impl ClosedForm {
     /// The reduced form at `x` (the yaw angle does not enter: a static level base makes the
     /// model invariant under yaw).
     pub fn reduced(&self, x: &State) -> Result<Reduced> {
-        let (s, c) = x.theta.sin_cos();
+        let (s, c) = crate::math::sin_cos(x.theta);
         let [gx, gy, gz] = self.gm;
         let [jxx, _, jzz, jxy, jxz, jyz] = self.jm;
         let m = self.m_m;

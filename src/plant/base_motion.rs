@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GimbalError, Result};
-use crate::math::Vec3;
+use crate::math::{cos, sin, sin_cos, Vec3};
 use crate::model::BaseMotion;
 
 /// One sinusoid per axis at a common frequency: `amplitude sin(2 pi f t + phase)`.
@@ -181,12 +181,12 @@ impl CompiledSignal {
         for s in &self.sines {
             let w = std::f64::consts::TAU * s.freq_hz;
             for k in 0..3 {
-                v[k] += s.amplitude[k] * (w * t + s.phase[k]).sin();
+                v[k] += s.amplitude[k] * sin(w * t + s.phase[k]);
             }
         }
         for (t0, dv) in &self.steps {
             let u = ((t - t0) / self.ramp).clamp(0.0, 1.0);
-            v += dv * (0.5 - 0.5 * (std::f64::consts::PI * u).cos());
+            v += dv * (0.5 - 0.5 * cos(std::f64::consts::PI * u));
         }
         v
     }
@@ -197,13 +197,13 @@ impl CompiledSignal {
         for s in &self.sines {
             let w = std::f64::consts::TAU * s.freq_hz;
             for k in 0..3 {
-                v[k] += s.amplitude[k] * w * (w * t + s.phase[k]).cos();
+                v[k] += s.amplitude[k] * w * cos(w * t + s.phase[k]);
             }
         }
         for (t0, dv) in &self.steps {
             let u = (t - t0) / self.ramp;
             if (0.0..1.0).contains(&u) {
-                v += dv * (0.5 * std::f64::consts::PI * (std::f64::consts::PI * u).sin() / self.ramp);
+                v += dv * (0.5 * std::f64::consts::PI * sin(std::f64::consts::PI * u) / self.ramp);
             }
         }
         v
@@ -239,7 +239,7 @@ impl BaseMotionConfig {
 
     /// Validate and prepare.
     pub fn compile(&self) -> Result<BaseProfile> {
-        if !finite3(&self.euler321) || self.euler321[1].cos().abs() < 1e-6 {
+        if !finite3(&self.euler321) || cos(self.euler321[1]).abs() < 1e-6 {
             return Err(GimbalError::config(
                 "base_motion.euler321",
                 "must be finite with pitch away from ±90°",
@@ -284,8 +284,8 @@ impl RateProfile for BaseProfile {
 /// Singular at pitch = ±90° (gimbal lock of the base's Euler angles).
 pub fn euler321_rates(euler321: &Vec3, omega: &Vec3) -> Result<Vec3> {
     let (pitch, roll) = (euler321.y, euler321.z);
-    let (sr, cr) = roll.sin_cos();
-    let cp = pitch.cos();
+    let (sr, cr) = sin_cos(roll);
+    let cp = cos(pitch);
     if cp.abs() < 1e-9 {
         return Err(GimbalError::Singular {
             what: "base Euler angles at pitch = ±90°".into(),
@@ -359,6 +359,7 @@ pub fn advance_attitude<P: RateProfile>(profile: &P, euler321: Vec3, t: f64, h: 
 
 /// The base at the three RK4 stage times `t, t + h/2, t + h` of a step (the last one carries the
 /// attitude at the end of the step).
+#[inline]
 pub fn stage_bases<P: RateProfile>(profile: &P, euler321: Vec3, t: f64, h: f64) -> Result<[BaseMotion; 3]> {
     if profile.is_static() {
         let b = BaseMotion {

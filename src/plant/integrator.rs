@@ -312,12 +312,12 @@ where
     let i0 = *currents;
     let w0 = x0.rates();
     let table = &tables.table;
-    let torque_at = |x: &State, s: f64| -> Vec2 {
+    // `j` indexes the stage times' column of the tables: 0 at the start, 1 at the midpoint, 2
+    // at the end
+    let torque_at = |x: &State, j: usize| -> Vec2 {
         match drive {
             Drive::Torque(tq) => *tq,
-            Drive::Voltage(v) => {
-                motors.stage_torque(v, &i0, &w0, &x.rates(), table, ((2.0 * s / h).round() as usize).min(2))
-            }
+            Drive::Voltage(v) => motors.stage_torque(v, &i0, &w0, &x.rates(), table, j),
         }
     };
     let offset = |k: &[f64; 4], c: f64| State {
@@ -327,8 +327,8 @@ where
         theta_dot: x0.theta_dot + c * k[3],
     };
     let mut m0 = None;
-    let mut deriv = |x: &State, s: f64| -> Result<([f64; 4], Vec2)> {
-        let tq = torque_at(x, s);
+    let mut deriv = |x: &State, s: f64, j: usize| -> Result<([f64; 4], Vec2)> {
+        let tq = torque_at(x, j);
         let stage = dynamics(t + s, x)?;
         if m0.is_none() {
             m0 = Some(stage.reduced);
@@ -336,10 +336,10 @@ where
         let a = stage.accelerations(&tq)?;
         Ok(([x.psi_dot, a.x, x.theta_dot, a.y], tq))
     };
-    let (k1, t1) = deriv(&x0, 0.0)?;
-    let (k2, t2) = deriv(&offset(&k1, 0.5 * h), 0.5 * h)?;
-    let (k3, t3) = deriv(&offset(&k2, 0.5 * h), 0.5 * h)?;
-    let (k4, t4) = deriv(&offset(&k3, h), h)?;
+    let (k1, t1) = deriv(&x0, 0.0, 0)?;
+    let (k2, t2) = deriv(&offset(&k1, 0.5 * h), 0.5 * h, 1)?;
+    let (k3, t3) = deriv(&offset(&k2, 0.5 * h), 0.5 * h, 1)?;
+    let (k4, t4) = deriv(&offset(&k3, h), h, 2)?;
     let mut x = [0.0; 4];
     let x0a = x0.to_array();
     for j in 0..4 {

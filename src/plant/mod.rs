@@ -408,7 +408,9 @@ impl Plant {
             let mut reuse = self.end_reduced.take();
             let dynamics = |ts: f64, xs: &State| -> Result<Stage> {
                 let s = ts - t0;
-                let idx = ((s / h) * 2.0).round().clamp(0.0, 2.0) as usize;
+                // RK4 calls this at the start, twice at the midpoint and at the end of the step,
+                // in that order: the stage base of each call
+                let idx = [0, 1, 1, 2][call.min(3)];
                 let d = dist_cfg.torques(xs, &z0, s);
                 sub_dist.axpy(weights[call.min(3)], &d);
                 call += 1;

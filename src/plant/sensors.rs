@@ -180,7 +180,7 @@ pub fn gyro_truth(psi: f64, psi_dot: f64, theta: f64, theta_dot: f64, base_omega
 /// The joint rates `[psi_dot, theta_dot]` that explain a gyro reading `w_m` at angles
 /// `(psi, theta)` with base rate `base_omega` (A5 solved in least squares for the two rates).
 pub fn joint_rates_from_gyro(w_m: &Vec3, psi: f64, theta: f64, base_omega: &Vec3) -> [f64; 2] {
-    let (s, c) = theta.sin_cos();
+    let (s, c) = crate::math::sin_cos(theta);
     let w = if *base_omega == Vec3::zeros() {
         *w_m
     } else {

@@ -44,6 +44,17 @@ pub struct StepInfo {
     pub step: usize,
 }
 
+/// What [`Env::step`] takes from the plant's [`crate::plant::Signals`].
+struct StepSignals {
+    t: f64,
+    state: crate::State,
+    qdd: Vec2,
+    torque: Vec2,
+    euler321: Vec3,
+    delta_u_true: Vec2,
+    delta_u_measured: Vec2,
+}
+
 /// One environment.
 #[derive(Debug)]
 pub struct Env {
@@ -332,7 +343,16 @@ impl Env {
         };
         let dt = self.cfg.randomization.nominal.options.control_dt;
         let w = self.cfg.reward;
-        let step_result = plant.step(&command).copied();
+        // the few signals a step reports, not a copy of all of them (`Signals` is 0.5 kB)
+        let step_result = plant.step(&command).map(|sig| StepSignals {
+            t: sig.t,
+            state: sig.state,
+            qdd: sig.qdd,
+            torque: sig.drive.torque,
+            euler321: sig.base.euler321,
+            delta_u_true: sig.delta_u_true,
+            delta_u_measured: sig.delta_u_measured,
+        });
         self.step += 1;
         let mut info = StepInfo {
             u_d: self.u_d,
@@ -344,8 +364,7 @@ impl Env {
             Ok(sig) => {
                 let err = match self.cfg.task {
                     TaskKind::Stabilization => {
-                        let l =
-                            line_of_sight_in_m(&sig.base.euler321, sig.state.psi, sig.state.theta, &self.los_target);
+                        let l = line_of_sight_in_m(&sig.euler321, sig.state.psi, sig.state.theta, &self.los_target);
                         [l.y.hypot(l.z).atan2(l.x), 0.0]
                     }
                     _ => {
@@ -359,7 +378,7 @@ impl Env {
                 info.state = sig.state.to_array();
                 info.qdd = sig.qdd;
                 info.delta_u_measured = sig.delta_u_measured;
-                info.torque = sig.drive.torque;
+                info.torque = sig.torque;
             }
             Err(_) => {
                 info.diverged = true;

@@ -18,15 +18,16 @@ from gimbal_agents import train_compensator as tc
 from gimbal_gym import atomic, policies
 
 # Checksums computed with main's code (commit f5f6b2d) before the regime / input / reference
-# options existed: the default recipe must not move by a bit. Re-pinned twice, when the ideal
-# inverse model and then the plant's model on a static level base became closed form (issue 16;
-# tests/learn.rs says by how much the data moved).
-DEFAULT_DATASET_SHA = "7b84a09af30f6b7a"  # the CLI's default data set (8000 x 6)
+# options existed: the default recipe must not move by a bit. Re-pinned three times (issue 16;
+# tests/learn.rs says by how much the data moved): when the ideal inverse model and then the
+# plant's model on a static level base became closed form, and when the sines and cosines became
+# the libm crate's.
+DEFAULT_DATASET_SHA = "4a2e1e867616a8cb"  # the CLI's default data set (8000 x 6)
 # MLP([6, 8, 2]) after 5 LM iterations on its first 128 rows: FNV-1a of the JSON weights (the
 # blocked normal equations' value, which no thread count changes; main's 0x6D8AEDCA4C066852
-# (0x9FDB97D445AC7C84 on today's data set) came from the old accumulation, which tests/learn.rs
+# (0xB3A582C79E9131D7 on today's data set) came from the old accumulation, which tests/learn.rs
 # still checks and compares within 1e-9)
-SMALL_LM_FNV = 0xF62885415ABF6BEC
+SMALL_LM_FNV = 0x9DEB09274C758315
 
 
 def _sha(*arrays: np.ndarray) -> str:
