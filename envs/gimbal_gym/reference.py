@@ -108,11 +108,13 @@ class Edge(NamedTuple):
 
 
 def edges(ref: Ref, duration: float) -> list[Edge]:
-    """The jumps of ``ref`` (one axis) that start in ``[0, duration)`` s: every edge of a
+    """The jumps of ``ref`` (one axis) that start in ``[0, duration]`` s: every edge of a
     ``pulse`` (the rising edges at ``k period``, from ``-amplitude`` to ``+amplitude``, and the
     falling ones at ``k period + duty period``; with ``rise = 0`` the reference starts at
     ``+amplitude`` at t = 0, so there is no edge at 0) and every level change of ``steps``
-    (levels start from 0). Other kinds have none (``[]``)."""
+    (levels start from 0). Other kinds have none (``[]``). An edge at ``duration`` itself is
+    included: a run's samples are at the ends of its control periods, the last one at
+    ``duration`` s, where such a jump has already happened."""
     kind = ref.get("kind")
     out: list[Edge] = []
     if kind == "pulse":
@@ -123,17 +125,17 @@ def edges(ref: Ref, duration: float) -> list[Edge]:
             float(ref.get("rise", 0.0)),
         )
         k = 0
-        while k * period < duration:
+        while k * period <= duration:
             t_up, t_down = k * period, (k + duty) * period
             if rise > 0 or k > 0:
                 out.append(Edge(t_up, t_up + rise, 2 * a))
-            if t_down < duration:
+            if t_down <= duration:
                 out.append(Edge(t_down, t_down + rise, -2 * a))
             k += 1
     elif kind == "steps":
         prev, rise = 0.0, float(ref["rise"])
         for t0, v in zip(ref["times"], ref["values"]):
-            if v != prev and t0 < duration and t0 + rise > 0:
+            if v != prev and t0 <= duration and t0 + rise > 0:
                 out.append(Edge(float(t0), float(t0) + rise, float(v) - prev))
             prev = float(v)
     return [e for e in out if e.jump != 0]

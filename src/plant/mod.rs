@@ -223,7 +223,12 @@ pub struct Plant {
     current: Vec2,
     z: DisturbanceState,
     euler: Vec3,
+    /// The clock, s: `substeps * h`, counted rather than accumulated, so that it does not drift
+    /// by rounding and, with one substep per control period (the default), is exactly
+    /// `k * control_dt` after `k` steps, the time the controllers and the env's baseline use.
     t: f64,
+    /// Physics substeps since the reset.
+    substeps: u64,
     n_sub: usize,
     /// The motors' exponentials for the physics step `control_dt / n_sub`.
     tables: StepTables,
@@ -311,6 +316,7 @@ impl Plant {
             current: Vec2::zeros(),
             z: DisturbanceState::default(),
             t: 0.0,
+            substeps: 0,
             n_sub,
             tables,
             end_reduced: None,
@@ -342,6 +348,7 @@ impl Plant {
         self.z = DisturbanceState::default();
         self.euler = self.profile.euler321;
         self.t = 0.0;
+        self.substeps = 0;
         let base = base_at(&self.profile, self.euler, 0.0);
         self.sensors.reset(&x0, &base.omega, &mut self.rng);
         let d = self.cfg.disturbance.torques(&x0, &self.z, 0.0);
@@ -436,7 +443,8 @@ impl Plant {
             dist_mean.axpy(1.0 / self.n_sub as f64, &sub_dist);
             self.z = self.cfg.disturbance.advance(&z0, &x0, &self.x, h);
             self.euler = bases[2].euler321;
-            self.t = t0 + h;
+            self.substeps += 1;
+            self.t = self.substeps as f64 * h;
             base_end = bases[2];
         }
         let x = self.x;

@@ -80,9 +80,10 @@ pub struct Env {
     /// reduced form the plant evaluated at the measured state.
     shared_inverse: bool,
     /// The last two reference evaluations `(t, value)`, the most recent first. A step evaluates
-    /// the reference three times at two times: the error and the observation at the plant's
-    /// clock, the next baseline at `step * control_dt` (as the closed loop does), and the two
-    /// differ in their last bits when the clock accumulates substeps.
+    /// the reference three times: the error and the observation at the plant's clock, the next
+    /// baseline at `step * control_dt` (as the closed loop does). With one physics substep per
+    /// control period the two times are the same number (the plant counts its clock); with
+    /// several they can differ in their last bits.
     ref_cache: [(f64, [crate::reference::RefSample; 2]); 2],
 }
 

@@ -37,10 +37,12 @@ def test_bandwidth_is_the_first_downward_crossing_and_none_when_not_reached():
 
 def test_edges_of_pulses_and_steps():
     p = refs.pulse(math.radians(3.0), 2.0, 0.5)
+    # no edge at t = 0 (it starts high); the one at the end time is in (the last sample is there)
     e = refs.edges(p, 4.0)
-    assert [(x.start, x.end) for x in e] == [(1.0, 1.0), (2.0, 2.0), (3.0, 3.0)]  # no edge at t = 0 (starts high)
-    assert [round(math.degrees(x.jump), 9) for x in e] == [-6.0, 6.0, -6.0]
-    smooth = refs.edges(refs.pulse(1.0, 2.0, 0.25, rise=0.01), 2.0)  # with a rise the first edge is at 0
+    assert [(x.start, x.end) for x in e] == [(1.0, 1.0), (2.0, 2.0), (3.0, 3.0), (4.0, 4.0)]
+    assert [round(math.degrees(x.jump), 9) for x in e] == [-6.0, 6.0, -6.0, 6.0]
+    assert [x.start for x in refs.edges(p, 3.999)] == [1.0, 2.0, 3.0]
+    smooth = refs.edges(refs.pulse(1.0, 2.0, 0.25, rise=0.01), 1.9)  # with a rise the first edge is at 0
     assert [(x.start, x.end, x.jump) for x in smooth] == [(0.0, 0.01, 2.0), (0.5, 0.51, -2.0)]
     s = refs.edges(refs.steps([0.5, 1.0, 1.5, 9.0], [1.0, 1.0, -0.5, 0.0], rise=0.02), 3.0)
     assert [(x.start, x.jump) for x in s] == [(0.5, 1.0), (1.5, -1.5)]  # no change at 1.0, 9.0 is after the end
