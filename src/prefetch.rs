@@ -1,10 +1,11 @@
 //! Cache hints for the batch's stepping loop (ARCHITECTURE.md §6).
 //!
-//! An env holds about 4.4 kB (`Env` inline, plus a few small heap buffers), and a batch steps its
-//! envs one after the other. Beyond about 2048 envs per core the batch no longer fits the caches,
-//! and each env's step then waits on its cache lines. Hinting the next env's lines while the
-//! current one steps hides most of that wait: at 4096 envs × 1 thread, 0.61x → 0.74x of the rate
-//! at 256 envs (`benches/throughput.rs`). The hints change no value.
+//! An env holds about 3.9 kB inline (`Env`, its plant included; the plant's configuration is
+//! boxed apart, since a step reads little of it), plus a few small heap buffers, and a batch steps
+//! its envs one after the other. Beyond about 2048 envs per core the batch no longer fits the
+//! caches, and each env's step then waits on its cache lines. Hinting the next env's lines while
+//! the current one steps hides part of that wait: at 4096 envs × 1 thread, 0.61x → about 0.72x
+//! of the rate at 256 envs (`benches/throughput.rs`). The hints change no value.
 
 /// Ask for every cache line of `v` (its inline bytes, not what it points to) to be brought
 /// towards the core (to L2), without waiting.

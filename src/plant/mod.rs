@@ -212,7 +212,14 @@ pub struct Signals {
 /// The real plant.
 #[derive(Clone, Debug)]
 pub struct Plant {
-    cfg: PlantConfig,
+    /// The configuration, boxed: a step reads only the three parts copied below, and the rest
+    /// (the parameters, the base motion and sensor configurations: about 600 bytes) would
+    /// otherwise sit in the env between the state a step does read (ARCHITECTURE.md §6).
+    cfg: Box<PlantConfig>,
+    /// `cfg.disturbance`, `cfg.actuator` and `cfg.options.reactions`, which every step reads.
+    disturbance: DisturbanceConfig,
+    actuator: ActuatorConfig,
+    reactions: bool,
     model: Model,
     inverse: InverseModel,
     profile: BaseProfile,
@@ -305,7 +312,10 @@ impl Plant {
         let closed = ClosedForm::new(&model).filter(|_| model.j_m == model.j_m.transpose());
         let p = Self {
             euler: profile.euler321,
-            cfg,
+            disturbance: cfg.disturbance.clone(),
+            actuator: cfg.actuator.clone(),
+            reactions: cfg.options.reactions,
+            cfg: Box::new(cfg),
             model,
             inverse,
             profile,
@@ -351,7 +361,7 @@ impl Plant {
         self.substeps = 0;
         let base = base_at(&self.profile, self.euler, 0.0);
         self.sensors.reset(&x0, &base.omega, &mut self.rng);
-        let d = self.cfg.disturbance.torques(&x0, &self.z, 0.0);
+        let d = self.disturbance.torques(&x0, &self.z, 0.0);
         let red = plant_reduced(&self.model, self.closed.as_ref(), &x0, &base)?;
         let qdd = red.accelerations(&d.total())?;
         self.end_reduced = Some((x0, base, red));
@@ -395,10 +405,9 @@ impl Plant {
         let h = self.tables.h();
         let rates_true = [self.x.psi_dot, self.x.theta_dot];
         let drive = self
-            .cfg
             .actuator
             .drive(&self.motors.params, command, &self.sensors.last().rates, &rates_true);
-        let drive_kind = match self.cfg.actuator.actuation {
+        let drive_kind = match self.actuator.actuation {
             Actuation::IdealTorque => Drive::Torque(drive.torque),
             _ => Drive::Voltage(drive.voltage),
         };
@@ -411,7 +420,7 @@ impl Plant {
             let weights = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
             let mut call = 0;
             let mut sub_dist = DisturbanceTorques::default();
-            let (model, dist_cfg, closed) = (&self.model, &self.cfg.disturbance, self.closed.as_ref());
+            let (model, dist_cfg, closed) = (&self.model, &self.disturbance, self.closed.as_ref());
             let mut reuse = self.end_reduced.take();
             let dynamics = |ts: f64, xs: &State| -> Result<Stage> {
                 let s = ts - t0;
@@ -441,7 +450,7 @@ impl Plant {
             )?;
             shaft += rep.mean_torque / self.n_sub as f64;
             dist_mean.axpy(1.0 / self.n_sub as f64, &sub_dist);
-            self.z = self.cfg.disturbance.advance(&z0, &x0, &self.x, h);
+            self.z = self.disturbance.advance(&z0, &x0, &self.x, h);
             self.euler = bases[2].euler321;
             self.substeps += 1;
             self.t = self.substeps as f64 * h;
@@ -462,8 +471,8 @@ impl Plant {
                 motor::shaft_torque(&self.motors.params[1], self.current.y, x.theta_dot),
             ),
         };
-        let d_end = self.cfg.disturbance.torques(&x, &self.z, 0.0).total();
-        let (qdd, reactions) = if self.cfg.options.reactions {
+        let d_end = self.disturbance.torques(&x, &self.z, 0.0).total();
+        let (qdd, reactions) = if self.reactions {
             let (q, r) = System::new(&self.model, &x, &base_end, &(-d_end)).forward(&shaft_end)?;
             (q, Some(r))
         } else {

@@ -293,12 +293,14 @@ impl Sensors {
             self.filters[2].apply(g.z),
         );
         let rates = joint_rates_from_gyro(&gf, angles[0], angles[1], base_omega);
+        // (the ring's indices wrap by a compare, not `%`: an integer division per index)
         let n = self.history.len();
-        self.head = (self.head + 1) % n;
+        self.head = if self.head + 1 == n { 0 } else { self.head + 1 };
         self.history[self.head] = rates;
         self.filled = (self.filled + 1).min(n);
         let span = self.filled - 1; // samples between the oldest kept rate and now
-        let old = self.history[(self.head + n - span) % n];
+        let back = self.head + n - span; // in [head + 1, head + n]
+        let old = self.history[if back >= n { back - n } else { back }];
         let acc = if span == 0 {
             [0.0; 2]
         } else {
