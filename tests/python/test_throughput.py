@@ -41,6 +41,17 @@ def test_suite_reports_the_grid_autoreset_anchors_and_memory():
         assert part in table
 
 
+def test_bytes_per_env_is_measured_in_a_fresh_interpreter(monkeypatch):
+    # growth of 256 envs in a fresh interpreter, where nothing freed earlier is reused: at least a
+    # kilobyte per env (an env is several kB; in a warm interpreter small batches could show none)
+    v = throughput.bytes_per_env(256)
+    assert v is not None and v > 1000
+    # a child that cannot start: no figure, and a warning that says why
+    monkeypatch.setattr(throughput.sys, "executable", "/nonexistent/python")
+    with pytest.warns(UserWarning, match="bytes per env not measured"):
+        assert throughput.bytes_per_env(16) is None
+
+
 def test_cli_grid_options(tmp_path, capsys, monkeypatch):
     # the CLI passes its grid through; the other parts are shrunk to keep the test fast
     seen = {}

@@ -18,10 +18,13 @@ alternating, and the best of each is kept. Compare ratios across machines, not a
 
 from __future__ import annotations
 
+import ast
 import functools
 import gc
 import math
 import os
+import subprocess
+import sys
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -98,7 +101,26 @@ def _sync_vector(make: Callable[[], Any], n: int, seconds: float, dtype: Any = n
 
 def bytes_per_env(n: int = MEMORY_NUM_ENVS) -> float | None:
     """The resident-set growth of building and resetting ``n`` Compensation envs (with the
-    vector env's output buffers), bytes per env; None where it cannot be measured."""
+    vector env's output buffers), bytes per env, measured in a fresh interpreter; None where it
+    cannot be measured.
+
+    A fresh interpreter, because in this one the memory that the suite's earlier measurements
+    freed is reused: the envs' heap parts (the plant's boxed configuration, the observation and
+    sensor buffers) then do not show as growth, and the figure shrinks to the envs' inline bytes
+    (3,888 in a full suite run against about 5,600 in a fresh process)."""
+    code = f"from gimbal_gym.bench.throughput import _bytes_per_env_here as f; print(repr(f({int(n)})))"
+    try:
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=True)
+        value = ast.literal_eval(done.stdout.strip().splitlines()[-1])
+    except (OSError, subprocess.SubprocessError, ValueError, SyntaxError, IndexError) as e:
+        detail = e.stderr.strip().splitlines()[-1:] if isinstance(e, subprocess.CalledProcessError) and e.stderr else []
+        warnings.warn(f"bytes per env not measured: {e}{': ' + detail[0] if detail else ''}", stacklevel=2)
+        return None
+    return None if value is None else float(value)
+
+
+def _bytes_per_env_here(n: int) -> float | None:
+    """:func:`bytes_per_env` in this interpreter (what the fresh one runs)."""
     from gimbal_gym.vector import CompensationVectorEnv
 
     gc.collect()
@@ -288,5 +310,8 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
     mem = next((r for r in rows if r["impl"] == "bytes_per_env"), None)
     if mem is not None:
         value = f"{mem['value']:,.0f} bytes" if mem["value"] is not None else "not measurable here"
-        out += ["", f"Memory: {value} per env (resident-set growth of {mem['num_envs']:,} envs, reset)."]
+        out += [
+            "",
+            f"Memory: {value} per env (resident-set growth of {mem['num_envs']:,} envs, reset, in a fresh process).",
+        ]
     return "\n".join(out)
