@@ -151,14 +151,7 @@ fn step_and_gather(
         .as_ref()
         .map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
     if n < PARALLEL_THRESHOLD || threads <= 1 {
-        let mut o = out.reborrow();
-        for i in 0..n {
-            if let Some(next) = envs.get(i + 1) {
-                next.prefetch();
-            }
-            one(i, i, &mut envs[i], &mut o)?;
-        }
-        return Ok(());
+        return step_run(envs, 0, &mut out.reborrow(), &one);
     }
     // about eight chunks per thread for balance, of at least 16 envs; halved recursively with
     // rayon::join (no allocation per step), the lower half's error first as in env order
@@ -172,13 +165,7 @@ fn step_and_gather(
         one: &F,
     ) -> Result<()> {
         if envs.len() <= size {
-            for j in 0..envs.len() {
-                if let Some(next) = envs.get(j + 1) {
-                    next.prefetch();
-                }
-                one(first + j, j, &mut envs[j], &mut out)?;
-            }
-            return Ok(());
+            return step_run(envs, first, &mut out, one);
         }
         let mid = envs.len().div_ceil(2 * size) * size;
         let (lo, hi) = envs.split_at_mut(mid);
@@ -194,6 +181,23 @@ fn step_and_gather(
         Some(p) => p.install(work),
         None => work(),
     }
+}
+
+/// `one` over a run of envs in order (env `first + j` of the batch, row `j` of `out`), each env's
+/// cache lines hinted while the one before it steps (`Env::prefetch`; ARCHITECTURE.md §6).
+fn step_run<F: Fn(usize, usize, &mut Env, &mut OutputsMut<'_>) -> Result<()>>(
+    envs: &mut [Env],
+    first: usize,
+    out: &mut OutputsMut<'_>,
+    one: &F,
+) -> Result<()> {
+    for j in 0..envs.len() {
+        if let Some(next) = envs.get(j + 1) {
+            next.prefetch();
+        }
+        one(first + j, j, &mut envs[j], out)?;
+    }
+    Ok(())
 }
 
 /// The batch.

@@ -327,7 +327,9 @@ where
         theta_dot: x0.theta_dot + c * k[3],
     };
     let mut m0 = None;
-    let mut deriv = |x: &State, s: f64, j: usize| -> Result<([f64; 4], Vec2)> {
+    // stage `j` lies `s = j h / 2` into the step
+    let mut deriv = |x: &State, j: usize| -> Result<([f64; 4], Vec2)> {
+        let s = 0.5 * h * j as f64;
         let tq = torque_at(x, j);
         let stage = dynamics(t + s, x)?;
         if m0.is_none() {
@@ -336,10 +338,10 @@ where
         let a = stage.accelerations(&tq)?;
         Ok(([x.psi_dot, a.x, x.theta_dot, a.y], tq))
     };
-    let (k1, t1) = deriv(&x0, 0.0, 0)?;
-    let (k2, t2) = deriv(&offset(&k1, 0.5 * h), 0.5 * h, 1)?;
-    let (k3, t3) = deriv(&offset(&k2, 0.5 * h), 0.5 * h, 1)?;
-    let (k4, t4) = deriv(&offset(&k3, h), h, 2)?;
+    let (k1, t1) = deriv(&x0, 0)?;
+    let (k2, t2) = deriv(&offset(&k1, 0.5 * h), 1)?;
+    let (k3, t3) = deriv(&offset(&k2, 0.5 * h), 1)?;
+    let (k4, t4) = deriv(&offset(&k3, h), 2)?;
     let mut x = [0.0; 4];
     let x0a = x0.to_array();
     for j in 0..4 {

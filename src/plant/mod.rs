@@ -230,11 +230,10 @@ pub struct Plant {
     current: Vec2,
     z: DisturbanceState,
     euler: Vec3,
-    /// The clock, s: `substeps * h`, counted rather than accumulated, so that it does not drift
-    /// by rounding and, with one substep per control period (the default), is exactly
-    /// `k * control_dt` after `k` steps, the time the controllers and the env's baseline use.
-    t: f64,
-    /// Physics substeps since the reset.
+    /// Physics substeps since the reset: the clock is [`Plant::time`], `substeps * h`, counted
+    /// rather than accumulated, so that it does not drift by rounding and, with one substep per
+    /// control period (the default), is exactly `k * control_dt` after `k` steps, the time the
+    /// controllers and the env's baseline use.
     substeps: u64,
     n_sub: usize,
     /// The motors' exponentials for the physics step `control_dt / n_sub`.
@@ -325,7 +324,6 @@ impl Plant {
             x: State::default(),
             current: Vec2::zeros(),
             z: DisturbanceState::default(),
-            t: 0.0,
             substeps: 0,
             n_sub,
             tables,
@@ -357,7 +355,6 @@ impl Plant {
         self.current = Vec2::zeros();
         self.z = DisturbanceState::default();
         self.euler = self.profile.euler321;
-        self.t = 0.0;
         self.substeps = 0;
         let base = base_at(&self.profile, self.euler, 0.0);
         self.sensors.reset(&x0, &base.omega, &mut self.rng);
@@ -390,6 +387,12 @@ impl Plant {
         self.ideal_at_measured.as_ref()
     }
 
+    /// The plant's clock, s (see `substeps`).
+    #[inline]
+    fn time(&self) -> f64 {
+        self.substeps as f64 * self.tables.h()
+    }
+
     /// Hint the caches to fetch what the plant's step reads behind pointers (the plant itself
     /// lies inline in its env; crate::prefetch).
     #[inline(always)]
@@ -413,10 +416,11 @@ impl Plant {
         };
         let mut shaft = Vec2::zeros();
         let mut dist_mean = DisturbanceTorques::default();
-        let mut base_end = base_at(&self.profile, self.euler, self.t);
+        let mut base_end = base_at(&self.profile, self.euler, self.time());
         for _ in 0..self.n_sub {
-            let bases = stage_bases(&self.profile, self.euler, self.t, h)?;
-            let (t0, z0, x0) = (self.t, self.z, self.x);
+            let t0 = self.time();
+            let bases = stage_bases(&self.profile, self.euler, t0, h)?;
+            let (z0, x0) = (self.z, self.x);
             let weights = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
             let mut call = 0;
             let mut sub_dist = DisturbanceTorques::default();
@@ -453,7 +457,6 @@ impl Plant {
             self.z = self.disturbance.advance(&z0, &x0, &self.x, h);
             self.euler = bases[2].euler321;
             self.substeps += 1;
-            self.t = self.substeps as f64 * h;
             base_end = bases[2];
         }
         let x = self.x;
@@ -500,7 +503,7 @@ impl Plant {
             }
         };
         self.signals = Signals {
-            t: self.t,
+            t: self.time(),
             state: x,
             qdd,
             current: self.current,
