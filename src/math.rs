@@ -81,6 +81,39 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     libm::sincos(x)
 }
 
+/// The sine and cosine of one angle, computed once by [`SinCos::of`] and handed to everything
+/// evaluated at that angle: at the end of a plant step the true pitch angle enters the plant's
+/// reduced form, the residual's inverse model and the gyro, and the measured one enters the gyro's
+/// joint rates and the inverse model again (ARCHITECTURE.md §6). The values are those of
+/// [`sin_cos`], so sharing them changes no bit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SinCos {
+    /// `sin x`.
+    pub sin: f64,
+    /// `cos x`.
+    pub cos: f64,
+}
+
+impl SinCos {
+    /// `sin x` and `cos x` ([`sin_cos`]).
+    #[inline]
+    pub fn of(x: f64) -> Self {
+        let (sin, cos) = sin_cos(x);
+        Self { sin, cos }
+    }
+
+    /// The sine and cosine of `-x`: `libm`'s sine is odd and its cosine even to the bit (its
+    /// argument reduction and kernels are sign-symmetric; `tests` check it), so this is
+    /// `SinCos::of(-x)` exactly.
+    #[inline]
+    pub fn neg(self) -> Self {
+        Self {
+            sin: -self.sin,
+            cos: self.cos,
+        }
+    }
+}
+
 /// `sin x` (see [`sin_cos`]).
 #[inline]
 pub fn sin(x: f64) -> f64 {
@@ -110,6 +143,13 @@ pub fn rot1(x: f64) -> Mat3 {
 #[inline]
 pub fn rot2(x: f64) -> Mat3 {
     let (s, c) = sin_cos(x);
+    Mat3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+}
+
+/// [`rot2`] of the angle whose sine and cosine are `sc`.
+#[inline]
+pub fn rot2_of(sc: SinCos) -> Mat3 {
+    let (s, c) = (sc.sin, sc.cos);
     Mat3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
 }
 
@@ -143,6 +183,42 @@ mod tests {
             let (s, c) = sin_cos(x);
             let (s0, c0) = x.sin_cos();
             prop_assert!((s - s0).abs() <= ulp(s0) && (c - c0).abs() <= ulp(c0), "{:e}", x);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn sin_cos_is_exactly_odd_and_even(x in -1e7f64..1e7, e in -30i32..30) {
+            // over several magnitudes, so that every branch of the argument reduction is taken
+            let x = x * 2f64.powi(e);
+            let (p, n) = (SinCos::of(x), SinCos::of(-x));
+            prop_assert_eq!(n.sin.to_bits(), p.neg().sin.to_bits(), "{:e}", x);
+            prop_assert_eq!(n.cos.to_bits(), p.neg().cos.to_bits(), "{:e}", x);
+            prop_assert_eq!(rot2_of(p), rot2(x));
+        }
+    }
+
+    #[test]
+    fn sin_cos_is_odd_and_even_at_the_reduction_boundaries() {
+        use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+        let mut xs = vec![0.0, 1e-300, 1e300, f64::MAX, f64::MIN_POSITIVE];
+        for k in 1..=12 {
+            for b in [
+                FRAC_PI_4 * k as f64,
+                FRAC_PI_2 * k as f64,
+                FRAC_PI_2 * 2f64.powi(19 + k),
+            ] {
+                let bits = b.to_bits();
+                xs.extend((bits - 3..=bits + 3).map(f64::from_bits));
+            }
+        }
+        for x in xs {
+            let (p, n) = (SinCos::of(x), SinCos::of(-x));
+            assert_eq!(
+                (n.sin.to_bits(), n.cos.to_bits()),
+                (p.neg().sin.to_bits(), p.neg().cos.to_bits()),
+                "{x:e}"
+            );
         }
     }
 

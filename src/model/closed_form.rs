@@ -25,7 +25,7 @@
 //! Newton–Euler reduced form over random parameters and states.
 
 use crate::error::{GimbalError, Result};
-use crate::math::{Mat2, State, Vec2};
+use crate::math::{Mat2, SinCos, State, Vec2};
 use crate::model::reduced::Reduced;
 use crate::model::{Formulation, Model};
 
@@ -71,7 +71,13 @@ impl ClosedForm {
     /// The reduced form at `x` (the yaw angle does not enter: a static level base makes the
     /// model invariant under yaw).
     pub fn reduced(&self, x: &State) -> Result<Reduced> {
-        let (s, c) = crate::math::sin_cos(x.theta);
+        self.reduced_with(x, SinCos::of(x.theta))
+    }
+
+    /// [`ClosedForm::reduced`] with the sine and cosine of `x.theta` given (`sc`).
+    #[inline]
+    pub fn reduced_with(&self, x: &State, sc: SinCos) -> Result<Reduced> {
+        let (s, c) = (sc.sin, sc.cos);
         let [gx, gy, gz] = self.gm;
         let [jxx, _, jzz, jxy, jxz, jyz] = self.jm;
         let m = self.m_m;

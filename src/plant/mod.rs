@@ -19,7 +19,7 @@ use serde_json::{Map, Value};
 
 use crate::config::{from_json_named, parse_json, require_object_shape};
 use crate::error::{GimbalError, Result};
-use crate::math::{Reactions, State, Vec2, Vec3};
+use crate::math::{Reactions, SinCos, State, Vec2, Vec3};
 use crate::model::closed_form::ClosedForm;
 use crate::model::newton_euler::System;
 use crate::model::reduced::Reduced;
@@ -223,6 +223,8 @@ pub struct Plant {
     model: Model,
     inverse: InverseModel,
     profile: BaseProfile,
+    /// `profile.is_static()`, asked once.
+    base_static: bool,
     motors: Motors,
     sensors: Sensors,
     rng: ChaCha8Rng,
@@ -258,9 +260,21 @@ pub struct Plant {
 /// (`tests/closed_form.rs`), else through the Newton–Euler blocks (ARCHITECTURE.md §6).
 #[inline]
 fn plant_reduced(model: &Model, closed: Option<&ClosedForm>, x: &State, base: &BaseMotion) -> Result<Reduced> {
-    match closed {
-        Some(cf) if *base == BaseMotion::STATIC => cf.reduced(x),
-        _ => Reduced::new(model, x, base, &Vec2::zeros()),
+    reduced_by(model, closed_at(closed, base), x, base)
+}
+
+/// `closed` where `base` is static and level (where the closed form applies), else `None`.
+#[inline]
+fn closed_at<'a>(closed: Option<&'a ClosedForm>, base: &BaseMotion) -> Option<&'a ClosedForm> {
+    closed.filter(|_| *base == BaseMotion::STATIC)
+}
+
+/// [`plant_reduced`] with its choice made: `closed_here` is [`closed_at`] of `base`.
+#[inline]
+fn reduced_by(model: &Model, closed_here: Option<&ClosedForm>, x: &State, base: &BaseMotion) -> Result<Reduced> {
+    match closed_here {
+        Some(cf) => cf.reduced(x),
+        None => Reduced::new(model, x, base, &Vec2::zeros()),
     }
 }
 
@@ -317,6 +331,7 @@ impl Plant {
             cfg: Box::new(cfg),
             model,
             inverse,
+            base_static: profile.is_static(),
             profile,
             motors,
             sensors,
@@ -416,15 +431,25 @@ impl Plant {
         };
         let mut shaft = Vec2::zeros();
         let mut dist_mean = DisturbanceTorques::default();
-        let mut base_end = base_at(&self.profile, self.euler, self.time());
+        // (set by every substep; there is at least one)
+        let mut base_end = BaseMotion::STATIC;
         for _ in 0..self.n_sub {
             let t0 = self.time();
-            let bases = stage_bases(&self.profile, self.euler, t0, h)?;
+            let bases = if self.base_static {
+                // `stage_bases` of a static profile, without asking the profile again
+                [BaseMotion {
+                    euler321: self.euler,
+                    ..BaseMotion::STATIC
+                }; 3]
+            } else {
+                stage_bases(&self.profile, self.euler, t0, h)?
+            };
             let (z0, x0) = (self.z, self.x);
             let weights = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
             let mut call = 0;
             let mut sub_dist = DisturbanceTorques::default();
-            let (model, dist_cfg, closed) = (&self.model, &self.disturbance, self.closed.as_ref());
+            let (model, dist_cfg) = (&self.model, &self.disturbance);
+            let closed = bases.map(|b| closed_at(self.closed.as_ref(), &b));
             let mut reuse = self.end_reduced.take();
             let dynamics = |ts: f64, xs: &State| -> Result<Stage> {
                 let s = ts - t0;
@@ -436,7 +461,7 @@ impl Plant {
                 call += 1;
                 let reduced = match reuse.take() {
                     Some((x, b, r)) if x == *xs && b == bases[idx] => r,
-                    _ => plant_reduced(model, closed, xs, &bases[idx])?,
+                    _ => reduced_by(model, closed[idx], xs, &bases[idx])?,
                 };
                 Ok(Stage {
                     reduced,
@@ -475,16 +500,21 @@ impl Plant {
             ),
         };
         let d_end = self.disturbance.torques(&x, &self.z, 0.0).total();
+        // the true pitch angle's sine and cosine, for the reduced form, the gyro and the residual
+        let pitch = SinCos::of(x.theta);
         let (qdd, reactions) = if self.reactions {
             let (q, r) = System::new(&self.model, &x, &base_end, &(-d_end)).forward(&shaft_end)?;
             (q, Some(r))
         } else {
-            let red = plant_reduced(&self.model, self.closed.as_ref(), &x, &base_end)?;
+            let red = match closed_at(self.closed.as_ref(), &base_end) {
+                Some(cf) => cf.reduced_with(&x, pitch)?,
+                None => reduced_by(&self.model, None, &x, &base_end)?,
+            };
             self.end_reduced = Some((x, base_end, red));
             (red.accelerations(&(shaft_end + d_end))?, None)
         };
-        let measured = self.sensors.sample(&x, &base_end.omega, &mut self.rng);
-        let delta_u_true = self.inverse.residual(&x, &qdd, &drive.torque)?;
+        let (measured, measured_pitch) = self.sensors.sample_with(&x, pitch, &base_end.omega, &mut self.rng);
+        let delta_u_true = self.inverse.residual_with(&x, pitch, &qdd, &drive.torque)?;
         let x_meas = State {
             psi: measured.angles[0],
             psi_dot: measured.rates[0],
@@ -492,7 +522,7 @@ impl Plant {
             theta_dot: measured.rates[1],
         };
         let qdd_meas = Vec2::new(measured.acc[0], measured.acc[1]);
-        let delta_u_measured = match self.inverse.reduced_at(&x_meas)? {
+        let delta_u_measured = match self.inverse.reduced_at_with(&x_meas, measured_pitch)? {
             Some(red) => {
                 self.ideal_at_measured = Some((x_meas, red));
                 red.torques(&qdd_meas) - drive.torque

@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GimbalError, Result};
-use crate::math::{State, Vec2};
+use crate::math::{SinCos, State, Vec2};
 use crate::model::closed_form::ClosedForm;
 use crate::model::reduced::Reduced;
 use crate::model::{Formulation, Model, Params};
@@ -82,8 +82,14 @@ impl InverseModel {
     /// [`InverseModel::torques`] and [`InverseModel::accelerations`] follow; `None` for the
     /// simple model.
     pub fn reduced_at(&self, x: &State) -> Result<Option<Reduced>> {
+        self.reduced_at_with(x, SinCos::of(x.theta))
+    }
+
+    /// [`InverseModel::reduced_at`] with the sine and cosine of `x.theta` given (`sc`).
+    #[inline]
+    pub fn reduced_at_with(&self, x: &State, sc: SinCos) -> Result<Option<Reduced>> {
         match self.kind {
-            InverseModelKind::Ideal => Ok(Some(self.closed.reduced(x)?)),
+            InverseModelKind::Ideal => Ok(Some(self.closed.reduced_with(x, sc)?)),
             InverseModelKind::Simple => Ok(None),
         }
     }
@@ -107,5 +113,15 @@ impl InverseModel {
     /// The residual `delta_u = u'_d - u_applied` for the motion `(x, qdd)`.
     pub fn residual(&self, x: &State, qdd: &Vec2, u_applied: &Vec2) -> Result<Vec2> {
         Ok(self.torques(x, qdd)? - u_applied)
+    }
+
+    /// [`InverseModel::residual`] with the sine and cosine of `x.theta` given (`sc`).
+    #[inline]
+    pub fn residual_with(&self, x: &State, sc: SinCos, qdd: &Vec2, u_applied: &Vec2) -> Result<Vec2> {
+        let torques = match self.kind {
+            InverseModelKind::Ideal => self.closed.reduced_with(x, sc)?.torques(qdd),
+            InverseModelKind::Simple => Vec2::new(self.j_azz * qdd.x, self.j_myy * qdd.y),
+        };
+        Ok(torques - u_applied)
     }
 }

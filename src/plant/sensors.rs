@@ -10,7 +10,7 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GimbalError, Result};
-use crate::math::{rot2, rot3, Vec3, U2};
+use crate::math::{rot2_of, rot3, SinCos, Vec3, U2};
 
 /// The largest gyro noise density and bias a plant may have, rad/s.
 pub const MAX_GYRO_RATE: f64 = 100.0;
@@ -168,7 +168,13 @@ pub fn quantize(angle: f64, resolution: f64) -> f64 {
 
 /// The pitch gimbal's inertial angular velocity `w_m/o^(m)` (A5), rad/s, pitch axes.
 pub fn gyro_truth(psi: f64, psi_dot: f64, theta: f64, theta_dot: f64, base_omega: &Vec3) -> Vec3 {
-    let c_ma = rot2(-theta);
+    gyro_truth_with(psi, psi_dot, SinCos::of(theta), theta_dot, base_omega)
+}
+
+/// [`gyro_truth`] with the sine and cosine of `theta` given (`theta_sc`).
+#[inline]
+pub fn gyro_truth_with(psi: f64, psi_dot: f64, theta_sc: SinCos, theta_dot: f64, base_omega: &Vec3) -> Vec3 {
+    let c_ma = rot2_of(theta_sc.neg());
     let base = if *base_omega == Vec3::zeros() {
         Vec3::zeros()
     } else {
@@ -180,11 +186,17 @@ pub fn gyro_truth(psi: f64, psi_dot: f64, theta: f64, theta_dot: f64, base_omega
 /// The joint rates `[psi_dot, theta_dot]` that explain a gyro reading `w_m` at angles
 /// `(psi, theta)` with base rate `base_omega` (A5 solved in least squares for the two rates).
 pub fn joint_rates_from_gyro(w_m: &Vec3, psi: f64, theta: f64, base_omega: &Vec3) -> [f64; 2] {
-    let (s, c) = crate::math::sin_cos(theta);
+    joint_rates_from_gyro_with(w_m, psi, SinCos::of(theta), base_omega)
+}
+
+/// [`joint_rates_from_gyro`] with the sine and cosine of `theta` given (`theta_sc`).
+#[inline]
+pub fn joint_rates_from_gyro_with(w_m: &Vec3, psi: f64, theta_sc: SinCos, base_omega: &Vec3) -> [f64; 2] {
+    let (s, c) = (theta_sc.sin, theta_sc.cos);
     let w = if *base_omega == Vec3::zeros() {
         *w_m
     } else {
-        w_m - rot2(-theta) * (rot3(-psi) * base_omega)
+        w_m - rot2_of(theta_sc.neg()) * (rot3(-psi) * base_omega)
     };
     // w = theta_dot u2 + psi_dot R2(-theta) u3, with R2(-theta) u3 = [-sin, 0, cos]
     [-s * w.x + c * w.z, w.y]
@@ -249,8 +261,9 @@ impl Sensors {
         crate::prefetch::prefetch(self.history.as_slice());
     }
 
-    fn raw(&self, x: &crate::State, base_omega: &Vec3, rng: &mut ChaCha8Rng) -> (Vec3, [f64; 2]) {
-        let mut g = gyro_truth(x.psi, x.psi_dot, x.theta, x.theta_dot, base_omega) + Vec3::from(self.cfg.gyro_bias);
+    fn raw(&self, x: &crate::State, theta_sc: SinCos, base_omega: &Vec3, rng: &mut ChaCha8Rng) -> (Vec3, [f64; 2]) {
+        let mut g =
+            gyro_truth_with(x.psi, x.psi_dot, theta_sc, x.theta_dot, base_omega) + Vec3::from(self.cfg.gyro_bias);
         if self.cfg.gyro_noise > 0.0 {
             for k in 0..3 {
                 let n: f64 = rng.sample(StandardNormal);
@@ -266,7 +279,7 @@ impl Sensors {
 
     /// Start from the true state `x` (filters in steady state, zero acceleration).
     pub fn reset(&mut self, x: &crate::State, base_omega: &Vec3, rng: &mut ChaCha8Rng) {
-        let (g, angles) = self.raw(x, base_omega, rng);
+        let (g, angles) = self.raw(x, SinCos::of(x.theta), base_omega, rng);
         for k in 0..3 {
             self.filters[k].reset(g[k]);
         }
@@ -286,13 +299,33 @@ impl Sensors {
     /// Take one sample of the true state `x` with base rate `base_omega` (rad/s, base axes;
     /// taken as known from the host vehicle's own rate sensor).
     pub fn sample(&mut self, x: &crate::State, base_omega: &Vec3, rng: &mut ChaCha8Rng) -> Measurement {
-        let (g, angles) = self.raw(x, base_omega, rng);
+        self.sample_with(x, SinCos::of(x.theta), base_omega, rng).0
+    }
+
+    /// [`Sensors::sample`] with the sine and cosine of the true `x.theta` given (`theta_sc`);
+    /// also returns those of the measured (encoder) pitch angle, which the gyro's joint rates
+    /// used.
+    #[inline]
+    pub fn sample_with(
+        &mut self,
+        x: &crate::State,
+        theta_sc: SinCos,
+        base_omega: &Vec3,
+        rng: &mut ChaCha8Rng,
+    ) -> (Measurement, SinCos) {
+        let (g, angles) = self.raw(x, theta_sc, base_omega, rng);
         let gf = Vec3::new(
             self.filters[0].apply(g.x),
             self.filters[1].apply(g.y),
             self.filters[2].apply(g.z),
         );
-        let rates = joint_rates_from_gyro(&gf, angles[0], angles[1], base_omega);
+        // (an exact encoder reads the true angle: its sine and cosine are known)
+        let measured_sc = if angles[1].to_bits() == x.theta.to_bits() {
+            theta_sc
+        } else {
+            SinCos::of(angles[1])
+        };
+        let rates = joint_rates_from_gyro_with(&gf, angles[0], measured_sc, base_omega);
         // (the ring's indices wrap by a compare, not `%`: an integer division per index)
         let n = self.history.len();
         self.head = if self.head + 1 == n { 0 } else { self.head + 1 };
@@ -313,7 +346,7 @@ impl Sensors {
             rates,
             acc,
         };
-        self.last
+        (self.last, measured_sc)
     }
 }
 
