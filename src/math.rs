@@ -101,12 +101,15 @@ impl SinCos {
         let (sin, cos) = sin_cos(x);
         Self { sin, cos }
     }
+}
 
+impl std::ops::Neg for SinCos {
+    type Output = Self;
     /// The sine and cosine of `-x`: `libm`'s sine is odd and its cosine even to the bit (its
     /// argument reduction and kernels are sign-symmetric; `tests` check it), so this is
     /// `SinCos::of(-x)` exactly.
     #[inline]
-    pub fn neg(self) -> Self {
+    fn neg(self) -> Self {
         Self {
             sin: -self.sin,
             cos: self.cos,
@@ -192,8 +195,8 @@ mod tests {
             // over several magnitudes, so that every branch of the argument reduction is taken
             let x = x * 2f64.powi(e);
             let (p, n) = (SinCos::of(x), SinCos::of(-x));
-            prop_assert_eq!(n.sin.to_bits(), p.neg().sin.to_bits(), "{:e}", x);
-            prop_assert_eq!(n.cos.to_bits(), p.neg().cos.to_bits(), "{:e}", x);
+            prop_assert_eq!(n.sin.to_bits(), (-p).sin.to_bits(), "{:e}", x);
+            prop_assert_eq!(n.cos.to_bits(), (-p).cos.to_bits(), "{:e}", x);
             prop_assert_eq!(rot2_of(p), rot2(x));
         }
     }
@@ -216,7 +219,7 @@ mod tests {
             let (p, n) = (SinCos::of(x), SinCos::of(-x));
             assert_eq!(
                 (n.sin.to_bits(), n.cos.to_bits()),
-                (p.neg().sin.to_bits(), p.neg().cos.to_bits()),
+                ((-p).sin.to_bits(), (-p).cos.to_bits()),
                 "{x:e}"
             );
         }

@@ -174,7 +174,7 @@ pub fn gyro_truth(psi: f64, psi_dot: f64, theta: f64, theta_dot: f64, base_omega
 /// [`gyro_truth`] with the sine and cosine of `theta` given (`theta_sc`).
 #[inline]
 pub fn gyro_truth_with(psi: f64, psi_dot: f64, theta_sc: SinCos, theta_dot: f64, base_omega: &Vec3) -> Vec3 {
-    let c_ma = rot2_of(theta_sc.neg());
+    let c_ma = rot2_of(-theta_sc);
     let base = if *base_omega == Vec3::zeros() {
         Vec3::zeros()
     } else {
@@ -196,7 +196,7 @@ pub fn joint_rates_from_gyro_with(w_m: &Vec3, psi: f64, theta_sc: SinCos, base_o
     let w = if *base_omega == Vec3::zeros() {
         *w_m
     } else {
-        w_m - rot2_of(theta_sc.neg()) * (rot3(-psi) * base_omega)
+        w_m - rot2_of(-theta_sc) * (rot3(-psi) * base_omega)
     };
     // w = theta_dot u2 + psi_dot R2(-theta) u3, with R2(-theta) u3 = [-sin, 0, cos]
     [-s * w.x + c * w.z, w.y]
