@@ -109,6 +109,19 @@ impl StepTables {
     }
 }
 
+/// What the stage torques of one step under a voltage drive share (per axis).
+#[derive(Clone, Copy, Debug)]
+struct StepDrive {
+    /// The terminal voltages, V.
+    v: Vec2,
+    /// The joint rates at the step start, rad/s.
+    w0: Vec2,
+    /// `i0 - i_ss(w0)`: the start current's departure from its steady state, A.
+    offset: [f64; 2],
+    /// `Kb / R`, A s/rad.
+    kb_r: [f64; 2],
+}
+
 /// Per-axis quantities of the exact current treatment over one step.
 #[derive(Clone, Copy, Debug)]
 struct Transient {
@@ -157,17 +170,36 @@ impl Motors {
         }
     }
 
-    fn stage_torque(&self, v: &Vec2, i0: &Vec2, w0: &Vec2, w: &Vec2, table: &ExpTable, j: usize) -> Vec2 {
+    /// The per-step part of [`Motors::stage_torque`] under voltages `v` from currents `i0` at
+    /// rates `w0`: computed once per step instead of at every stage (the same values).
+    #[inline]
+    fn step_drive(&self, v: &Vec2, i0: &Vec2, w0: &Vec2) -> StepDrive {
+        let mut sd = StepDrive {
+            v: *v,
+            w0: *w0,
+            offset: [0.0; 2],
+            kb_r: [0.0; 2],
+        };
+        for k in 0..2 {
+            let m = &self.params[k];
+            sd.offset[k] = i0[k] - motor::steady_current(m, v[k], w0[k]);
+            sd.kb_r[k] = m.kb / m.r;
+        }
+        sd
+    }
+
+    #[inline]
+    fn stage_torque(&self, sd: &StepDrive, w: &Vec2, table: &ExpTable, j: usize) -> Vec2 {
         let mut t = Vec2::zeros();
         for k in 0..2 {
             let m = &self.params[k];
             let i = match self.current_model {
                 CurrentModel::Exact => {
-                    motor::steady_current(m, v[k], w[k])
-                        + (i0[k] - motor::steady_current(m, v[k], w0[k])) * table.e[k][j]
-                        + m.kb / m.r * (w[k] - w0[k]) * table.phi[k][j]
+                    motor::steady_current(m, sd.v[k], w[k])
+                        + sd.offset[k] * table.e[k][j]
+                        + sd.kb_r[k] * (w[k] - sd.w0[k]) * table.phi[k][j]
                 }
-                CurrentModel::QuasiStatic => motor::steady_current(m, v[k], w[k]),
+                CurrentModel::QuasiStatic => motor::steady_current(m, sd.v[k], w[k]),
             };
             t[k] = motor::shaft_torque(m, i, w[k]);
         }
@@ -180,9 +212,7 @@ impl Motors {
         match drive {
             Drive::Torque(t) => *t,
             Drive::Voltage(v) => self.stage_torque(
-                v,
-                i0,
-                w,
+                &self.step_drive(v, i0, w),
                 w,
                 &ExpTable {
                     e: [[1.0; 3]; 2],
@@ -193,13 +223,12 @@ impl Motors {
         }
     }
 
-    fn transient(&self, v: &Vec2, i0: &Vec2, w0: &Vec2) -> Transient {
+    fn transient(&self, sd: &StepDrive) -> Transient {
         let mut tr = Transient {
             amplitude: Vec2::zeros(),
         };
         for k in 0..2 {
-            let m = &self.params[k];
-            tr.amplitude[k] = m.kt * (i0[k] - motor::steady_current(m, v[k], w0[k]));
+            tr.amplitude[k] = self.params[k].kt * sd.offset[k];
         }
         tr
     }
@@ -314,10 +343,19 @@ where
     let table = &tables.table;
     // `j` indexes the stage times' column of the tables: 0 at the start, 1 at the midpoint, 2
     // at the end
+    // the voltage drive's per-step part, `None` for a torque drive
+    let step_drive = match drive {
+        Drive::Voltage(v) => Some(motors.step_drive(v, &i0, &w0)),
+        Drive::Torque(_) => None,
+    };
+    let held = match drive {
+        Drive::Torque(tq) => *tq,
+        Drive::Voltage(_) => Vec2::zeros(),
+    };
     let torque_at = |x: &State, j: usize| -> Vec2 {
-        match drive {
-            Drive::Torque(tq) => *tq,
-            Drive::Voltage(v) => motors.stage_torque(v, &i0, &w0, &x.rates(), table, j),
+        match &step_drive {
+            Some(sd) => motors.stage_torque(sd, &x.rates(), table, j),
+            None => held,
         }
     };
     let offset = |k: &[f64; 4], c: f64| State {
@@ -348,8 +386,8 @@ where
         x[j] = x0a[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
     }
     let mut mean_torque = (t1 + t2 * 2.0 + t3 * 2.0 + t4) / 6.0;
-    if let (Drive::Voltage(v), CurrentModel::Exact, Some(red0)) = (drive, motors.current_model, m0) {
-        let tr = motors.transient(v, &i0, &w0);
+    if let (Some(sd), CurrentModel::Exact, Some(red0)) = (&step_drive, motors.current_model, m0) {
+        let tr = motors.transient(sd);
         for k in 0..2 {
             if tr.amplitude[k] == 0.0 {
                 continue;

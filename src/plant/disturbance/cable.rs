@@ -47,12 +47,14 @@ impl Cable {
 
     /// The disturbance torque (N m, added to the drive) at angle `q` and rate `w`, `s` seconds
     /// into a step that started with hysteresis state `z0`.
+    #[inline]
     pub fn torque(&self, q: f64, w: f64, z0: f64, s: f64) -> f64 {
         let z = relax(z0, w / self.transition, w.abs() / self.transition, s);
         -self.stiffness * (q - self.neutral) - self.hysteresis * z
     }
 
     /// The hysteresis state after `h` seconds at rate `w`.
+    #[inline]
     pub fn advance(&self, w: f64, z0: f64, h: f64) -> f64 {
         relax(z0, w / self.transition, w.abs() / self.transition, h)
     }

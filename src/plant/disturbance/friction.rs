@@ -152,6 +152,7 @@ impl Friction {
 
     /// Friction torque `T_fr` (N m, opposing) at joint rate `w`, `s` seconds into a step that
     /// started with bristle state `z0` (the rate is taken as constant over `s`).
+    #[inline]
     pub fn torque(&self, w: f64, z0: f64, s: f64) -> f64 {
         match self {
             Self::None => 0.0,
@@ -169,6 +170,7 @@ impl Friction {
     }
 
     /// The bristle state after `h` seconds at rate `w` (unchanged for stateless models).
+    #[inline]
     pub fn advance(&self, w: f64, z0: f64, h: f64) -> f64 {
         match self {
             Self::Lugre { curve, sigma0, .. } => relax(z0, w, Self::lambda(*sigma0, curve, w), h),

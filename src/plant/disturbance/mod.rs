@@ -93,10 +93,12 @@ pub struct DisturbanceTorques {
 
 impl DisturbanceTorques {
     /// The sum of all components.
+    #[inline]
     pub fn total(&self) -> Vec2 {
         self.polynomial + self.friction + self.cable + self.constant
     }
     /// `a * self + b * other`, component-wise (for averaging over a step).
+    #[inline]
     pub fn axpy(&mut self, a: f64, other: &Self) {
         self.polynomial += other.polynomial * a;
         self.friction += other.friction * a;
@@ -158,6 +160,7 @@ impl DisturbanceConfig {
     }
 
     /// The torques at stage state `x`, `s` seconds into a step that started from `z0`.
+    #[inline]
     pub fn torques(&self, x: &State, z0: &DisturbanceState, s: f64) -> DisturbanceTorques {
         let mut out = DisturbanceTorques::default();
         if self.paper_scale != 0.0 {
@@ -179,6 +182,7 @@ impl DisturbanceConfig {
     }
 
     /// The internal states after a step of `h` s from `x0` to `x1` (rates averaged over the step).
+    #[inline]
     pub fn advance(&self, z0: &DisturbanceState, x0: &State, x1: &State, h: f64) -> DisturbanceState {
         let w = [0.5 * (x0.psi_dot + x1.psi_dot), 0.5 * (x0.theta_dot + x1.theta_dot)];
         let mut z = *z0;
