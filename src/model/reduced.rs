@@ -99,6 +99,7 @@ impl Reduced {
     }
 
     /// Accelerations for the drive torques `[T_a, T_e]`: `M^-1 (T - h)`, rad/s^2.
+    #[inline]
     pub fn accelerations(&self, torque: &Vec2) -> Result<Vec2> {
         let rhs = torque - self.bias;
         let m = &self.mass;
