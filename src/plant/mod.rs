@@ -449,8 +449,13 @@ impl Plant {
             let mut call = 0;
             let mut sub_dist = DisturbanceTorques::default();
             let (model, dist_cfg) = (&self.model, &self.disturbance);
-            let closed = bases.map(|b| closed_at(self.closed.as_ref(), &b));
-            let mut reuse = self.end_reduced.take();
+            let closed = if self.base_static {
+                // the three stage bases are one
+                [closed_at(self.closed.as_ref(), &bases[0]); 3]
+            } else {
+                bases.map(|b| closed_at(self.closed.as_ref(), &b))
+            };
+            let reuse = self.end_reduced.take();
             let dynamics = |ts: f64, xs: &State| -> Result<Stage> {
                 let s = ts - t0;
                 // RK4 calls this at the start, twice at the midpoint and at the end of the step,
@@ -459,9 +464,14 @@ impl Plant {
                 let d = dist_cfg.torques(xs, &z0, s);
                 sub_dist.axpy(weights[call.min(3)], &d);
                 call += 1;
-                let reduced = match reuse.take() {
-                    Some((x, b, r)) if x == *xs && b == bases[idx] => r,
-                    _ => reduced_by(model, closed[idx], xs, &bases[idx])?,
+                // (only the first stage can be at the state and base of the end of the last step)
+                let reused = match &reuse {
+                    Some((x, b, r)) if call == 1 && x == xs && *b == bases[idx] => Some(*r),
+                    _ => None,
+                };
+                let reduced = match reused {
+                    Some(r) => r,
+                    None => reduced_by(model, closed[idx], xs, &bases[idx])?,
                 };
                 Ok(Stage {
                     reduced,

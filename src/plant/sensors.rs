@@ -261,6 +261,7 @@ impl Sensors {
         crate::prefetch::prefetch(self.history.as_slice());
     }
 
+    #[inline]
     fn raw(&self, x: &crate::State, theta_sc: SinCos, base_omega: &Vec3, rng: &mut ChaCha8Rng) -> (Vec3, [f64; 2]) {
         let mut g =
             gyro_truth_with(x.psi, x.psi_dot, theta_sc, x.theta_dot, base_omega) + Vec3::from(self.cfg.gyro_bias);

@@ -160,7 +160,7 @@ impl DisturbanceConfig {
     }
 
     /// The torques at stage state `x`, `s` seconds into a step that started from `z0`.
-    #[inline]
+    #[inline(always)]
     pub fn torques(&self, x: &State, z0: &DisturbanceState, s: f64) -> DisturbanceTorques {
         let mut out = DisturbanceTorques::default();
         if self.paper_scale != 0.0 {
