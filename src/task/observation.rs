@@ -124,11 +124,12 @@ const fn max_obs_dim() -> usize {
 /// The largest observation of any task.
 pub const MAX_OBS_DIM: usize = max_obs_dim();
 
-/// A fixed-capacity observation buffer (no allocation per step) that writes the blocks of a
-/// layout in order; in debug builds each block is checked against the layout's name and size.
+/// Writes the blocks of a layout in order straight into an env's `f32` observation, each value
+/// converted by [`obs_value`] as it is put; in debug builds each block is checked against the
+/// layout's name and size.
 #[derive(Debug)]
-pub(super) struct ObsWriter {
-    buf: [f64; MAX_OBS_DIM],
+pub(super) struct ObsWriter<'a> {
+    out: &'a mut [f32],
     n: usize,
     layout: &'static [ObsField],
     privileged: &'static [ObsField],
@@ -136,11 +137,24 @@ pub(super) struct ObsWriter {
     k: usize,
 }
 
-impl ObsWriter {
-    /// A writer of the blocks of `layout`, then those of `privileged` (possibly none).
-    pub(super) fn new(layout: &'static [ObsField], privileged: &'static [ObsField]) -> Self {
+/// An observation entry: `v` as `f32`, clipped to [`OBS_BOUND`]; 0 where it is not finite (as
+/// `f32`).
+#[inline]
+fn obs_value(v: f64) -> f32 {
+    let f = v as f32;
+    if f.is_finite() {
+        f.clamp(-OBS_BOUND, OBS_BOUND)
+    } else {
+        0.0
+    }
+}
+
+impl<'a> ObsWriter<'a> {
+    /// A writer of the blocks of `layout`, then those of `privileged` (possibly none), into
+    /// `out` (the layouts' size; entries past its end are dropped).
+    pub(super) fn new(out: &'a mut [f32], layout: &'static [ObsField], privileged: &'static [ObsField]) -> Self {
         Self {
-            buf: [0.0; MAX_OBS_DIM],
+            out,
             n: 0,
             layout,
             privileged,
@@ -156,6 +170,7 @@ impl ObsWriter {
     }
 
     /// Write the block `name` (the layout's next one).
+    #[inline]
     pub(super) fn put(&mut self, name: &str, v: &[f64]) {
         debug_assert!(
             self.next_field().is_some_and(|f| f.name == name && f.size == v.len()),
@@ -163,19 +178,24 @@ impl ObsWriter {
             v.len(),
             self.next_field()
         );
-        self.buf[self.n..self.n + v.len()].copy_from_slice(v);
+        if let Some(dst) = self.out.get_mut(self.n..self.n + v.len()) {
+            for (d, x) in dst.iter_mut().zip(v) {
+                *d = obs_value(*x);
+            }
+        }
         self.n += v.len();
         self.k += 1;
     }
 
-    /// The values written; in debug builds, checks that every block of the layout was.
-    pub(super) fn values(&self) -> &[f64] {
+    /// The number of entries written; in debug builds, checks that every block of the layout
+    /// was.
+    pub(super) fn finish(self) -> usize {
         debug_assert!(
             self.next_field().is_none(),
             "observation block {:?} not written",
             self.next_field()
         );
-        &self.buf[..self.n]
+        self.n
     }
 }
 
@@ -203,7 +223,7 @@ pub(super) fn write(x: &ObsInputs<'_>, obs: &mut [f32]) {
     let s = x.plant.signals();
     let m = &s.measured;
     let task = x.cfg.task;
-    let mut o = ObsWriter::new(layout(task), if x.cfg.privileged { &PRIVILEGED } else { &[] });
+    let mut o = ObsWriter::new(obs, layout(task), if x.cfg.privileged { &PRIVILEGED } else { &[] });
     match task {
         TaskKind::Stabilization => {
             let l = line_of_sight_in_m(&s.base.euler321, m.angles[0], m.angles[1], x.los_target);
@@ -258,14 +278,7 @@ pub(super) fn write(x: &ObsInputs<'_>, obs: &mut [f32]) {
             ],
         );
     }
-    for (dst, v) in obs.iter_mut().zip(o.values()) {
-        let f = *v as f32;
-        *dst = if f.is_finite() {
-            f.clamp(-OBS_BOUND, OBS_BOUND)
-        } else {
-            0.0
-        };
-    }
+    o.finish();
 }
 
 #[cfg(test)]
