@@ -75,7 +75,7 @@ impl ClosedForm {
     }
 
     /// [`ClosedForm::reduced`] with the sine and cosine of `x.theta` given (`sc`).
-    #[inline]
+    #[inline(always)]
     pub fn reduced_with(&self, x: &State, sc: SinCos) -> Result<Reduced> {
         let (s, c) = (sc.sin, sc.cos);
         let [gx, gy, gz] = self.gm;

@@ -212,17 +212,14 @@ pub struct Signals {
 /// The real plant.
 #[derive(Clone, Debug)]
 pub struct Plant {
-    /// The configuration, boxed: a step reads only the three parts copied below, and the rest
-    /// (the parameters, the base motion and sensor configurations: about 600 bytes) would
-    /// otherwise sit in the env between the state a step does read (ARCHITECTURE.md §6).
-    cfg: Box<PlantConfig>,
+    /// What a step reads only off its usual path, boxed: it would otherwise sit in the env
+    /// between the state a step does read (about 1.4 kB; ARCHITECTURE.md §6).
+    cold: Box<Cold>,
     /// `cfg.disturbance`, `cfg.actuator` and `cfg.options.reactions`, which every step reads.
     disturbance: DisturbanceConfig,
     actuator: ActuatorConfig,
     reactions: bool,
-    model: Model,
     inverse: InverseModel,
-    profile: BaseProfile,
     /// `profile.is_static()`, asked once.
     base_static: bool,
     motors: Motors,
@@ -252,6 +249,19 @@ pub struct Plant {
     /// level, instead of the Newton–Euler blocks ([`plant_reduced`]).
     closed: Option<ClosedForm>,
     signals: Signals,
+}
+
+/// The parts of a plant that a step reads only off its usual path (a static, level base with the
+/// closed form, no reactions).
+#[derive(Clone, Debug)]
+struct Cold {
+    /// The configuration (a step reads only the parts the plant keeps inline copies of).
+    cfg: PlantConfig,
+    /// The plant's rigid-body model: its Newton–Euler blocks serve where the closed form does not
+    /// apply (a moving or tilted base) and for the reactions.
+    model: Model,
+    /// The base's motion profile (a static one is not asked again: `Plant::base_static`).
+    profile: BaseProfile,
 }
 
 /// The reduced form of the plant's `model` at `x` under `base` (no friction: the plant adds the
@@ -302,7 +312,7 @@ impl Plant {
     pub(crate) fn from_validated_at(cfg: PlantConfig, noise_seed: [u8; 32], x0: State) -> Result<Self> {
         let mut p = Self::built(cfg, noise_seed)?;
         let rest = State::default();
-        let base = base_at(&p.profile, p.profile.euler321, 0.0);
+        let base = base_at(&p.cold.profile, p.cold.profile.euler321, 0.0);
         p.sensors.reset(&rest, &base.omega, &mut p.rng);
         p.reset(x0)?;
         Ok(p)
@@ -328,11 +338,9 @@ impl Plant {
             disturbance: cfg.disturbance.clone(),
             actuator: cfg.actuator.clone(),
             reactions: cfg.options.reactions,
-            cfg: Box::new(cfg),
-            model,
             inverse,
             base_static: profile.is_static(),
-            profile,
+            cold: Box::new(Cold { cfg, model, profile }),
             motors,
             sensors,
             rng: ChaCha8Rng::from_seed(noise_seed),
@@ -352,7 +360,7 @@ impl Plant {
 
     /// The configuration.
     pub fn config(&self) -> &PlantConfig {
-        &self.cfg
+        &self.cold.cfg
     }
 
     /// The inverse model of the residual.
@@ -369,12 +377,12 @@ impl Plant {
         self.x = x0;
         self.current = Vec2::zeros();
         self.z = DisturbanceState::default();
-        self.euler = self.profile.euler321;
+        self.euler = self.cold.profile.euler321;
         self.substeps = 0;
-        let base = base_at(&self.profile, self.euler, 0.0);
+        let base = base_at(&self.cold.profile, self.euler, 0.0);
         self.sensors.reset(&x0, &base.omega, &mut self.rng);
         let d = self.disturbance.torques(&x0, &self.z, 0.0);
-        let red = plant_reduced(&self.model, self.closed.as_ref(), &x0, &base)?;
+        let red = plant_reduced(&self.cold.model, self.closed.as_ref(), &x0, &base)?;
         let qdd = red.accelerations(&d.total())?;
         self.end_reduced = Some((x0, base, red));
         self.ideal_at_measured = None;
@@ -442,13 +450,13 @@ impl Plant {
                     ..BaseMotion::STATIC
                 }; 3]
             } else {
-                stage_bases(&self.profile, self.euler, t0, h)?
+                stage_bases(&self.cold.profile, self.euler, t0, h)?
             };
             let (z0, x0) = (self.z, self.x);
             let weights = [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0];
             let mut call = 0;
             let mut sub_dist = DisturbanceTorques::default();
-            let (model, dist_cfg) = (&self.model, &self.disturbance);
+            let (model, dist_cfg) = (&self.cold.model, &self.disturbance);
             let closed = if self.base_static {
                 // the three stage bases are one
                 [closed_at(self.closed.as_ref(), &bases[0]); 3]
@@ -513,12 +521,12 @@ impl Plant {
         // the true pitch angle's sine and cosine, for the reduced form, the gyro and the residual
         let pitch = SinCos::of(x.theta);
         let (qdd, reactions) = if self.reactions {
-            let (q, r) = System::new(&self.model, &x, &base_end, &(-d_end)).forward(&shaft_end)?;
+            let (q, r) = System::new(&self.cold.model, &x, &base_end, &(-d_end)).forward(&shaft_end)?;
             (q, Some(r))
         } else {
             let red = match closed_at(self.closed.as_ref(), &base_end) {
                 Some(cf) => cf.reduced_with(&x, pitch)?,
-                None => reduced_by(&self.model, None, &x, &base_end)?,
+                None => reduced_by(&self.cold.model, None, &x, &base_end)?,
             };
             self.end_reduced = Some((x, base_end, red));
             (red.accelerations(&(shaft_end + d_end))?, None)
@@ -561,7 +569,7 @@ impl Plant {
 
     /// The base's body rates at time `t` (s).
     pub fn base_omega(&self, t: f64) -> Vec3 {
-        self.profile.omega(t)
+        self.cold.profile.omega(t)
     }
 }
 
