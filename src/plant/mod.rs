@@ -224,7 +224,6 @@ pub struct Plant {
     base_static: bool,
     motors: Motors,
     sensors: Sensors,
-    rng: ChaCha8Rng,
     x: State,
     current: Vec2,
     z: DisturbanceState,
@@ -262,6 +261,8 @@ struct Cold {
     model: Model,
     /// The base's motion profile (a static one is not asked again: `Plant::base_static`).
     profile: BaseProfile,
+    /// The sensor-noise stream: a step draws from it only when the gyro is noisy.
+    rng: ChaCha8Rng,
 }
 
 /// The reduced form of the plant's `model` at `x` under `base` (no friction: the plant adds the
@@ -313,7 +314,7 @@ impl Plant {
         let mut p = Self::built(cfg, noise_seed)?;
         let rest = State::default();
         let base = base_at(&p.cold.profile, p.cold.profile.euler321, 0.0);
-        p.sensors.reset(&rest, &base.omega, &mut p.rng);
+        p.sensors.reset(&rest, &base.omega, &mut p.cold.rng);
         p.reset(x0)?;
         Ok(p)
     }
@@ -340,10 +341,14 @@ impl Plant {
             reactions: cfg.options.reactions,
             inverse,
             base_static: profile.is_static(),
-            cold: Box::new(Cold { cfg, model, profile }),
+            cold: Box::new(Cold {
+                cfg,
+                model,
+                profile,
+                rng: ChaCha8Rng::from_seed(noise_seed),
+            }),
             motors,
             sensors,
-            rng: ChaCha8Rng::from_seed(noise_seed),
             x: State::default(),
             current: Vec2::zeros(),
             z: DisturbanceState::default(),
@@ -380,7 +385,7 @@ impl Plant {
         self.euler = self.cold.profile.euler321;
         self.substeps = 0;
         let base = base_at(&self.cold.profile, self.euler, 0.0);
-        self.sensors.reset(&x0, &base.omega, &mut self.rng);
+        self.sensors.reset(&x0, &base.omega, &mut self.cold.rng);
         let d = self.disturbance.torques(&x0, &self.z, 0.0);
         let red = plant_reduced(&self.cold.model, self.closed.as_ref(), &x0, &base)?;
         let qdd = red.accelerations(&d.total())?;
@@ -421,6 +426,9 @@ impl Plant {
     #[inline(always)]
     pub(crate) fn prefetch_heap(&self) {
         self.sensors.prefetch_heap();
+        if self.sensors.is_noisy() {
+            crate::prefetch::prefetch(&self.cold.rng);
+        }
     }
 
     /// Advance one control period under `command` (V or N m per the actuator's [`Actuation`]).
@@ -531,7 +539,7 @@ impl Plant {
             self.end_reduced = Some((x, base_end, red));
             (red.accelerations(&(shaft_end + d_end))?, None)
         };
-        let (measured, measured_pitch) = self.sensors.sample_with(&x, pitch, &base_end.omega, &mut self.rng);
+        let (measured, measured_pitch) = self.sensors.sample_with(&x, pitch, &base_end.omega, &mut self.cold.rng);
         let delta_u_true = self.inverse.residual_with(&x, pitch, &qdd, &drive.torque)?;
         let x_meas = State {
             psi: measured.angles[0],

@@ -255,6 +255,12 @@ impl Sensors {
         &self.last
     }
 
+    /// True when a sample draws gyro noise.
+    #[inline]
+    pub fn is_noisy(&self) -> bool {
+        self.cfg.gyro_noise > 0.0
+    }
+
     /// Hint the caches to fetch the rate history, which a sample reads (crate::prefetch).
     #[inline(always)]
     pub(crate) fn prefetch_heap(&self) {
