@@ -118,7 +118,8 @@ impl PidConfig {
 #[derive(Clone, Debug)]
 pub struct Pid {
     cfg: PidConfig,
-    inverse: InverseModel,
+    /// The paper's inverse model of `cfg.inverse_model` (the process's one copy).
+    inverse: &'static InverseModel,
     /// The derivative filter's smoothing factor `1 - exp(-2 pi f_c dt)`.
     alpha: f64,
     integral: [f64; 2],
@@ -133,7 +134,7 @@ impl Pid {
     /// A PID with `cfg` (validated).
     pub fn new(cfg: PidConfig) -> Result<Self> {
         cfg.validate()?;
-        let inverse = InverseModel::paper(cfg.inverse_model)?;
+        let inverse = InverseModel::paper_shared(cfg.inverse_model)?;
         let alpha = 1.0 - (-std::f64::consts::TAU * cfg.derivative_filter_hz * cfg.dt).exp();
         Ok(Self {
             cfg,
@@ -159,7 +160,7 @@ impl Pid {
 
     /// The inverse model turning commanded accelerations into torques.
     pub fn inverse_model(&self) -> &InverseModel {
-        &self.inverse
+        self.inverse
     }
 
     /// [`Controller::step`], given the inverse model's reduced form `ideal = (state, reduced)`

@@ -219,7 +219,8 @@ pub struct Plant {
     disturbance: DisturbanceConfig,
     actuator: ActuatorConfig,
     reactions: bool,
-    inverse: InverseModel,
+    /// The residual's inverse model (the paper's, shared by every plant).
+    inverse: &'static InverseModel,
     /// `profile.is_static()`, asked once.
     base_static: bool,
     motors: Motors,
@@ -322,7 +323,7 @@ impl Plant {
     /// The plant of `cfg`, not yet reset (its signals and sensors hold nothing yet).
     fn built(cfg: PlantConfig, noise_seed: [u8; 32]) -> Result<Self> {
         let model = Model::from_validated(&cfg.params, cfg.options.model);
-        let inverse = InverseModel::paper(cfg.options.residual_model)?;
+        let inverse = InverseModel::paper_shared(cfg.options.residual_model)?;
         let profile = cfg.base_motion.compile()?;
         let motors = Motors {
             params: [cfg.params.motor_yaw, cfg.params.motor_pitch],
@@ -370,7 +371,7 @@ impl Plant {
 
     /// The inverse model of the residual.
     pub fn inverse_model(&self) -> &InverseModel {
-        &self.inverse
+        self.inverse
     }
 
     /// Restart at t = 0 from `x0` (zero currents, relaxed disturbance states, base at its initial

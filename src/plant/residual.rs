@@ -56,6 +56,12 @@ impl InverseModel {
     /// [`InverseModel::new`] for the paper's nominal parameters (what every plant's residual and
     /// every PID use), built once per process and cloned.
     pub fn paper(kind: InverseModelKind) -> Result<Self> {
+        Self::paper_shared(kind).cloned()
+    }
+
+    /// [`InverseModel::paper`], the process's one copy: the plants and PIDs of a batch refer to
+    /// it instead of holding 144 bytes each, and it stays in the caches (ARCHITECTURE.md §6).
+    pub fn paper_shared(kind: InverseModelKind) -> Result<&'static Self> {
         static MODELS: std::sync::OnceLock<std::result::Result<[InverseModel; 2], String>> = std::sync::OnceLock::new();
         let built = MODELS.get_or_init(|| {
             let p = Params::paper();
@@ -66,8 +72,8 @@ impl InverseModel {
         });
         match built {
             Ok([ideal, simple]) => Ok(match kind {
-                InverseModelKind::Ideal => ideal.clone(),
-                InverseModelKind::Simple => simple.clone(),
+                InverseModelKind::Ideal => ideal,
+                InverseModelKind::Simple => simple,
             }),
             Err(e) => Err(crate::error::GimbalError::config("params", e.clone())),
         }
