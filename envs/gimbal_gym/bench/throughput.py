@@ -140,7 +140,7 @@ def run_throughput(
     num_envs: Sequence[int] = NUM_ENVS,
     threads: Sequence[int] = THREADS,
     seconds: float = 1.0,
-    sync_max_envs: int = 1024,
+    sync_max_envs: int = 4096,
     rounds: int = 2,
     autoreset_num_envs: Sequence[int] = AUTORESET_NUM_ENVS,
     anchor_num_envs: Sequence[int] = ANCHOR_NUM_ENVS,
@@ -150,7 +150,9 @@ def run_throughput(
     """The suite's rows (see the module docs): dicts with ``impl``, ``num_envs``, ``threads`` and
     ``env_steps_per_s``, ``episode_steps`` on the autoreset rows, and one ``bytes_per_env`` row.
     ``seconds`` is the time of one measurement; ``sync_max_envs`` the largest batch that
-    ``SyncVectorEnv`` is measured at (it builds one Python env per sub-env)."""
+    ``SyncVectorEnv`` is measured at (it builds one Python env per sub-env: about 4 s for the
+    4096 of the targets' configuration, and it would take several times that, and much more
+    memory, at 16384)."""
     if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
         raise ValueError(f"seconds must be finite and > 0, got {seconds!r}")
     if not (isinstance(rounds, int) and rounds >= 1):
