@@ -1,8 +1,8 @@
 //! Cache hints for the batch's stepping loop (ARCHITECTURE.md §6).
 //!
-//! An env holds about 3.9 kB inline (`Env`, its plant included; the plant's configuration is
-//! boxed apart, since a step reads little of it), plus a few small heap buffers, and a batch steps
-//! its envs one after the other. Beyond about 2048 envs per core the batch no longer fits the
+//! An env holds about 2.8 kB inline (`Env`, its plant included; what a step does not read is
+//! boxed apart or shared), plus a few small heap buffers, and a batch steps its envs one after
+//! the other. Beyond about 2048 envs per core the batch no longer fits the
 //! caches, and each env's step then waits on its cache lines. Hinting the next env's lines while
 //! the current one steps hides part of that wait: at 4096 envs × 1 thread, 0.61x → about 0.72x
 //! of the rate at 256 envs (`benches/throughput.rs`). The hints change no value.
