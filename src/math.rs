@@ -145,8 +145,7 @@ pub fn rot1(x: f64) -> Mat3 {
 /// Active rotation about y: `R2(x) = exp(x * tilde(u2))`.
 #[inline]
 pub fn rot2(x: f64) -> Mat3 {
-    let (s, c) = sin_cos(x);
-    Mat3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+    rot2_of(SinCos::of(x))
 }
 
 /// [`rot2`] of the angle whose sine and cosine are `sc`.

@@ -122,6 +122,15 @@ struct StepDrive {
     kb_r: [f64; 2],
 }
 
+/// A step's drive as its RK4 stages use it.
+#[derive(Clone, Copy, Debug)]
+enum StageDrive {
+    /// Joint torques held over the step, N m.
+    Torque(Vec2),
+    /// Voltages, with what the stage torques share.
+    Voltage(StepDrive),
+}
+
 /// Per-axis quantities of the exact current treatment over one step.
 #[derive(Clone, Copy, Debug)]
 struct Transient {
@@ -341,21 +350,17 @@ where
     let i0 = *currents;
     let w0 = x0.rates();
     let table = &tables.table;
+    // the drive as the stages use it (a voltage drive with its per-step part computed)
+    let stage_drive = match drive {
+        Drive::Torque(tq) => StageDrive::Torque(*tq),
+        Drive::Voltage(v) => StageDrive::Voltage(motors.step_drive(v, &i0, &w0)),
+    };
     // `j` indexes the stage times' column of the tables: 0 at the start, 1 at the midpoint, 2
     // at the end
-    // the voltage drive's per-step part, `None` for a torque drive
-    let step_drive = match drive {
-        Drive::Voltage(v) => Some(motors.step_drive(v, &i0, &w0)),
-        Drive::Torque(_) => None,
-    };
-    let held = match drive {
-        Drive::Torque(tq) => *tq,
-        Drive::Voltage(_) => Vec2::zeros(),
-    };
     let torque_at = |x: &State, j: usize| -> Vec2 {
-        match &step_drive {
-            Some(sd) => motors.stage_torque(sd, &x.rates(), table, j),
-            None => held,
+        match &stage_drive {
+            StageDrive::Torque(tq) => *tq,
+            StageDrive::Voltage(sd) => motors.stage_torque(sd, &x.rates(), table, j),
         }
     };
     let offset = |k: &[f64; 4], c: f64| State {
@@ -386,7 +391,7 @@ where
         x[j] = x0a[j] + h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
     }
     let mut mean_torque = (t1 + t2 * 2.0 + t3 * 2.0 + t4) / 6.0;
-    if let (Some(sd), CurrentModel::Exact, Some(red0)) = (&step_drive, motors.current_model, m0) {
+    if let (StageDrive::Voltage(sd), CurrentModel::Exact, Some(red0)) = (&stage_drive, motors.current_model, m0) {
         let tr = motors.transient(sd);
         for k in 0..2 {
             if tr.amplitude[k] == 0.0 {

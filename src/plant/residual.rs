@@ -104,7 +104,7 @@ impl InverseModel {
     pub fn torques(&self, x: &State, qdd: &Vec2) -> Result<Vec2> {
         match self.kind {
             InverseModelKind::Ideal => Ok(self.closed.reduced(x)?.torques(qdd)),
-            InverseModelKind::Simple => Ok(Vec2::new(self.j_azz * qdd.x, self.j_myy * qdd.y)),
+            InverseModelKind::Simple => Ok(self.simple_torques(qdd)),
         }
     }
 
@@ -124,10 +124,15 @@ impl InverseModel {
     /// [`InverseModel::residual`] with the sine and cosine of `x.theta` given (`sc`).
     #[inline]
     pub fn residual_with(&self, x: &State, sc: SinCos, qdd: &Vec2, u_applied: &Vec2) -> Result<Vec2> {
-        let torques = match self.kind {
-            InverseModelKind::Ideal => self.closed.reduced_with(x, sc)?.torques(qdd),
-            InverseModelKind::Simple => Vec2::new(self.j_azz * qdd.x, self.j_myy * qdd.y),
+        let torques = match self.reduced_at_with(x, sc)? {
+            Some(red) => red.torques(qdd),
+            None => self.simple_torques(qdd),
         };
         Ok(torques - u_applied)
+    }
+
+    /// The simple model's torques for `qdd` (N m).
+    fn simple_torques(&self, qdd: &Vec2) -> Vec2 {
+        Vec2::new(self.j_azz * qdd.x, self.j_myy * qdd.y)
     }
 }

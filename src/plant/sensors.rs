@@ -271,7 +271,7 @@ impl Sensors {
     fn raw(&self, x: &crate::State, theta_sc: SinCos, base_omega: &Vec3, rng: &mut ChaCha8Rng) -> (Vec3, [f64; 2]) {
         let mut g =
             gyro_truth_with(x.psi, x.psi_dot, theta_sc, x.theta_dot, base_omega) + Vec3::from(self.cfg.gyro_bias);
-        if self.cfg.gyro_noise > 0.0 {
+        if self.is_noisy() {
             for k in 0..3 {
                 let n: f64 = rng.sample(StandardNormal);
                 g[k] += self.cfg.gyro_noise * n;

@@ -107,7 +107,7 @@ def bytes_per_env(n: int = MEMORY_NUM_ENVS) -> float | None:
     A fresh interpreter, because in this one the memory that the suite's earlier measurements
     freed is reused: the envs' heap parts (the plant's boxed configuration, the observation and
     sensor buffers) then do not show as growth, and the figure shrinks to the envs' inline bytes
-    (3,888 in a full suite run against about 5,600 in a fresh process)."""
+    (when measured: 3,888 in a full suite run against about 5,600 in a fresh process)."""
     code = f"from gimbal_gym.bench.throughput import _bytes_per_env_here as f; print(repr(f({int(n)})))"
     try:
         done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=True)
