@@ -205,5 +205,9 @@ fn every_output_row_is_the_same_for_any_thread_count_and_chunking() {
         let one = run(1);
         assert!(one == run(2), "{mode:?}: 2 threads changed an output row");
         assert!(one == run(3), "{mode:?}: 3 threads changed an output row");
+        assert!(
+            one == run(5),
+            "{mode:?}: 5 threads (more than the cores) changed an output row"
+        );
     }
 }

@@ -1,5 +1,5 @@
-//! N environments stepped together: contiguous output buffers, autoreset, and rayon above a
-//! batch-size threshold. Every env draws from its own counter-based streams (ARCHITECTURE.md §5), so the
+//! N environments stepped together: contiguous output buffers, autoreset, and above a batch-size
+//! threshold the calling thread with [`workers`]' rayon threads. Every env draws from its own counter-based streams (ARCHITECTURE.md §5), so the
 //! results are bitwise the same for any thread count and batch size.
 //!
 //! The output fields are listed once, in [`fields`]; [`outputs`] derives the buffers from them.
@@ -7,13 +7,14 @@
 pub mod fields;
 pub mod outputs;
 pub mod pool;
+mod workers;
 
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GimbalError, Result};
 pub use outputs::{Outputs, OutputsMut};
 pub use pool::Pool;
+use workers::Workers;
 
 use crate::task::{Env, PreparedReset, TaskConfig};
 
@@ -61,53 +62,44 @@ pub(crate) fn masked_envs(n: usize, mask: Option<&[bool]>) -> Result<Vec<usize>>
 /// first error (by env index, so the same for any thread count) if one fails.
 fn prepare_resets(
     envs: &[Env],
-    pool: &Option<rayon::ThreadPool>,
+    workers: &Workers,
     which: &[usize],
     seed: impl Fn(usize) -> Option<u64> + Sync,
 ) -> Result<Vec<(usize, PreparedReset)>> {
     let prepare = |i: &usize| envs[*i].prepare_reset(seed(*i)).map(|p| (*i, p));
-    let parallel = which.len() >= PARALLEL_THRESHOLD / 8 && pool.as_ref().is_none_or(|p| p.current_num_threads() > 1);
-    if !parallel {
+    if which.len() < PARALLEL_THRESHOLD / 8 || workers.threads() <= 1 {
         return which.iter().map(prepare).collect();
     }
-    // collect every outcome, then take the lowest index's error: deterministic across threads
-    let work = || which.par_iter().map(prepare).collect::<Vec<_>>();
-    let outcomes = match pool {
-        Some(p) => p.install(work),
-        None => work(),
-    };
-    outcomes.into_iter().collect()
+    // every outcome, then the lowest index's error: deterministic across threads
+    let runs = workers::runs(which, which.len(), workers.threads(), 1);
+    let outcomes = workers.map(runs, |run| run.into_iter().map(prepare).collect::<Vec<_>>());
+    outcomes.into_iter().flatten().collect()
 }
 
 /// Start the prepared episodes (cannot fail), in parallel as [`prepare_resets`] prepares them:
 /// each env takes its own prepared reset, so the result is the same for any thread count.
-fn apply_resets(envs: &mut [Env], pool: &Option<rayon::ThreadPool>, prepared: Vec<(usize, PreparedReset)>) {
-    let parallel =
-        prepared.len() >= PARALLEL_THRESHOLD / 8 && pool.as_ref().is_none_or(|p| p.current_num_threads() > 1);
-    if !parallel {
+fn apply_resets(envs: &mut [Env], workers: &Workers, prepared: Vec<(usize, PreparedReset)>) {
+    if prepared.len() < PARALLEL_THRESHOLD / 8 || workers.threads() <= 1 {
         for (i, p) in prepared {
             envs[i].apply_reset(p);
         }
         return;
     }
     // the envs in `prepared`'s order (it lists distinct indices in increasing order)
+    let len = prepared.len();
     let mut next = prepared.iter().map(|(i, _)| *i).peekable();
     let targets: Vec<&mut Env> = envs
         .iter_mut()
         .enumerate()
         .filter_map(|(i, e)| next.next_if_eq(&i).map(|_| e))
         .collect();
-    debug_assert_eq!(targets.len(), prepared.len());
-    let work = move || {
-        targets
-            .into_par_iter()
-            .zip(prepared.into_par_iter())
-            .for_each(|(e, (_, p))| e.apply_reset(p));
-    };
-    match pool {
-        Some(p) => p.install(work),
-        None => work(),
-    }
+    debug_assert_eq!(targets.len(), len);
+    let runs = workers::runs(targets.into_iter().zip(prepared), len, workers.threads(), 1);
+    workers.map(runs, |run| {
+        for (e, (_, p)) in run {
+            e.apply_reset(p);
+        }
+    });
 }
 
 /// Step the envs where `stepped` is true (env `i` with `actions[2i..2i+2]`) and write every
@@ -122,7 +114,7 @@ fn apply_resets(envs: &mut [Env], pool: &Option<rayon::ThreadPool>, prepared: Ve
 /// observation) and the others go on; the caller finds it by [`Env::needs_reset`].
 fn step_and_gather(
     envs: &mut [Env],
-    pool: &Option<rayon::ThreadPool>,
+    workers: &Workers,
     stepped: &[bool],
     actions: &[f64],
     d: usize,
@@ -147,40 +139,26 @@ fn step_and_gather(
         }
         Ok(())
     };
-    let threads = pool
-        .as_ref()
-        .map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
+    let threads = workers.threads();
     if n < PARALLEL_THRESHOLD || threads <= 1 {
         return step_run(envs, 0, &mut out.reborrow(), &one);
     }
-    // about eight chunks per thread for balance, of at least 16 envs; halved recursively with
-    // rayon::join (no allocation per step), the lower half's error first as in env order
+    // runs of about n / (8 threads) envs (at least 16) for balance, each with its rows; the
+    // outcomes in env order, so that the first error is the lowest env's
     let size = (n / (8 * threads)).max(16);
-    fn split<F: Fn(usize, usize, &mut Env, &mut OutputsMut<'_>) -> Result<()> + Sync>(
-        envs: &mut [Env],
-        mut out: OutputsMut<'_>,
-        first: usize,
-        size: usize,
-        d: usize,
-        one: &F,
-    ) -> Result<()> {
-        if envs.len() <= size {
-            return step_run(envs, first, &mut out, one);
-        }
-        let mid = envs.len().div_ceil(2 * size) * size;
-        let (lo, hi) = envs.split_at_mut(mid);
-        let (out_lo, out_hi) = out.split_at(mid, d);
-        let (a, b) = rayon::join(
-            || split(lo, out_lo, first, size, d, one),
-            || split(hi, out_hi, first + mid, size, d, one),
-        );
-        a.and(b)
+    let mut runs = Vec::with_capacity(n.div_ceil(size));
+    let (mut envs, mut out, mut first) = (envs, out.reborrow(), 0);
+    while !envs.is_empty() {
+        let k = size.min(envs.len());
+        let (e, rest) = envs.split_at_mut(k);
+        let (o, rest_out) = out.split_at(k, d);
+        runs.push((first, e, o));
+        (envs, out, first) = (rest, rest_out, first + k);
     }
-    let mut work = move || split(envs, out.reborrow(), 0, size, d, &one);
-    match pool {
-        Some(p) => p.install(work),
-        None => work(),
-    }
+    workers
+        .map(runs, |(first, e, mut o)| step_run(e, first, &mut o, &one))
+        .into_iter()
+        .collect()
 }
 
 /// `one` over a run of envs in order (env `first + j` of the batch, row `j` of `out`), each env's
@@ -205,7 +183,7 @@ pub struct Batch {
     envs: Vec<Env>,
     obs_dim: usize,
     mode: AutoReset,
-    pool: Option<rayon::ThreadPool>,
+    workers: Workers,
     stepped: Vec<bool>,
 }
 
@@ -219,8 +197,9 @@ impl std::fmt::Debug for Batch {
 }
 
 impl Batch {
-    /// `n` envs of `cfg`; `num_threads`: `None` for rayon's default pool, `Some(1)` for the
-    /// calling thread only.
+    /// `n` envs of `cfg`; `num_threads`: the threads that step it, the calling thread included
+    /// (`Some(1)`: the calling thread only; `None`: rayon's default count, `RAYON_NUM_THREADS` or
+    /// all cores).
     pub fn new(cfg: &TaskConfig, n: usize, mode: AutoReset, num_threads: Option<usize>) -> Result<Self> {
         if n == 0 || n > MAX_ENVS {
             return Err(GimbalError::config(
@@ -243,20 +222,12 @@ impl Batch {
             .map(|i| Env::shared(shared.clone(), i as u64))
             .collect::<Result<Vec<_>>>()?;
         let obs_dim = envs[0].obs_dim();
-        let pool = match num_threads {
-            Some(t) => Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(t)
-                    .build()
-                    .map_err(|e| GimbalError::config("num_threads", e.to_string()))?,
-            ),
-            None => None,
-        };
+        let workers = Workers::new(num_threads)?;
         Ok(Self {
             envs,
             obs_dim,
             mode,
-            pool,
+            workers,
             stepped: vec![false; n],
         })
     }
@@ -295,10 +266,10 @@ impl Batch {
     pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>, out: &mut OutputsMut<'_>) -> Result<()> {
         out.check(self.envs.len(), self.obs_dim)?;
         let which = masked_envs(self.envs.len(), mask)?;
-        let prepared = prepare_resets(&self.envs, &self.pool, &which, |i| {
+        let prepared = prepare_resets(&self.envs, &self.workers, &which, |i| {
             seed.map(|s| s.wrapping_add(i as u64))
         })?;
-        apply_resets(&mut self.envs, &self.pool, prepared);
+        apply_resets(&mut self.envs, &self.workers, prepared);
         self.stepped.fill(false);
         self.gather(out);
         out.has_final.fill(false);
@@ -319,8 +290,8 @@ impl Batch {
             });
         }
         let which = masked_envs(n, mask)?;
-        let prepared = prepare_resets(&self.envs, &self.pool, &which, |i| seeds[i])?;
-        apply_resets(&mut self.envs, &self.pool, prepared);
+        let prepared = prepare_resets(&self.envs, &self.workers, &which, |i| seeds[i])?;
+        apply_resets(&mut self.envs, &self.workers, prepared);
         self.stepped.fill(false);
         self.gather(out);
         out.has_final.fill(false);
@@ -359,13 +330,13 @@ impl Batch {
         // anything changes, so that a failure leaves every env as it was.
         if stepped.iter().any(|s| !s) {
             let which: Vec<usize> = (0..n).filter(|i| !stepped[*i]).collect();
-            let prepared = prepare_resets(&self.envs, &self.pool, &which, |_| None)?;
-            apply_resets(&mut self.envs, &self.pool, prepared);
+            let prepared = prepare_resets(&self.envs, &self.workers, &which, |_| None)?;
+            apply_resets(&mut self.envs, &self.workers, prepared);
         }
         // cannot fail: the actions are finite and every stepped env is in an episode.
         // SAME_STEP resets the envs that end inside (see step_and_gather).
         let same_step = mode == AutoReset::SameStep;
-        step_and_gather(&mut self.envs, &self.pool, stepped, actions, d, same_step, out)?;
+        step_and_gather(&mut self.envs, &self.workers, stepped, actions, d, same_step, out)?;
         if same_step {
             // A reset that failed left its env ended, the step applied: report the first (by env
             // index; drawing it again gives the same error). With specs validated at load, every

@@ -98,8 +98,10 @@ impl Reduced {
         Self::from_kinematics(model, &Kinematics::new(model, state, base), friction)
     }
 
-    /// Accelerations for the drive torques `[T_a, T_e]`: `M^-1 (T - h)`, rad/s^2.
-    #[inline]
+    /// Accelerations for the drive torques `[T_a, T_e]`: `M^-1 (T - h)`, rad/s^2. Inlined
+    /// always: seven calls a step, and the inliner's choice otherwise follows the codegen-unit
+    /// partitioning (ARCHITECTURE.md §6).
+    #[inline(always)]
     pub fn accelerations(&self, torque: &Vec2) -> Result<Vec2> {
         let rhs = torque - self.bias;
         let m = &self.mass;

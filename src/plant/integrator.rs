@@ -242,6 +242,7 @@ impl Motors {
         tr
     }
 
+    #[inline]
     fn end_current(&self, v: &Vec2, i0: &Vec2, w0: &Vec2, w1: &Vec2, tables: &StepTables) -> Vec2 {
         let mut i = Vec2::zeros();
         for k in 0..2 {
@@ -287,7 +288,9 @@ impl Stage {
             disturbance: Vec2::zeros(),
         }
     }
-    /// `qdd = M^-1 (T + d - h)` for the shaft torques `torque`.
+    /// `qdd = M^-1 (T + d - h)` for the shaft torques `torque` (inlined always, as
+    /// [`Reduced::accelerations`]).
+    #[inline(always)]
     pub fn accelerations(&self, torque: &Vec2) -> Result<Vec2> {
         self.reduced.accelerations(&(torque + self.disturbance))
     }
@@ -332,7 +335,10 @@ where
 }
 
 /// [`rk4_step`] with the step's tables computed beforehand ([`Motors::tables`] of the same
-/// `motors`; the step length is `tables.h()`), bit for bit the same result.
+/// `motors`; the step length is `tables.h()`), bit for bit the same result. Inlined into its
+/// callers (the plant's step is the hot one), whatever the codegen-unit partitioning
+/// (ARCHITECTURE.md §6).
+#[inline(always)]
 pub fn rk4_step_tabled<D>(
     state: &mut State,
     currents: &mut Vec2,

@@ -256,7 +256,8 @@ fn term_keys(py: Python<'_>) -> &[(Py<PyString>, Py<PyString>); N_TERMS] {
 #[pymethods]
 impl PyBatch {
     /// `config`: a task configuration JSON; `autoreset`: "next_step", "same_step" or "disabled";
-    /// `num_threads`: None (rayon's default) or a thread count.
+    /// `num_threads`: the threads that step it, the calling thread included (None: rayon's default
+    /// count, `RAYON_NUM_THREADS` or all cores).
     #[new]
     #[pyo3(signature = (config, num_envs, autoreset="next_step", num_threads=None))]
     fn new(
