@@ -1,5 +1,5 @@
-"""The native vector environment: ``num_envs`` environments stepped together in Rust (rayon
-above 64 envs; ``num_threads`` sets the pool), the GIL released, observations written straight
+"""The native vector environment: ``num_envs`` environments stepped together in Rust (above 64
+envs by the calling thread and ``num_threads - 1`` rayon workers), the GIL released, observations written straight
 into numpy buffers. Sub-env ``i`` of ``reset(seed=s)`` equals a single env reset with
 ``seed = s + i``, step for step, for any thread count and batch size.
 
@@ -50,8 +50,9 @@ _OWN_KEYS = ("num_envs", "autoreset_mode", "num_threads", "copy", "batch_size", 
 class GimbalVectorEnv(gym.vector.VectorEnv):
     """A batch of ``TASK`` environments (see the single-env classes for the tables).
 
-    ``num_threads``: rayon's pool size for the synchronous batch (None: all cores), or the worker
-    threads of the asynchronous pool (None: the cores, at most ``num_envs``).
+    ``num_threads``: the threads that step the synchronous batch, the calling thread included
+    (None: ``RAYON_NUM_THREADS`` or all cores), or the worker threads of the asynchronous pool
+    (None: the cores, at most ``num_envs``).
 
     **Asynchronous stepping** (``batch_size=B``, 1 <= B <= num_envs; default None: synchronous),
     as EnvPool's ``async_reset``/``send``/``recv``:
