@@ -1,7 +1,7 @@
 """The native vector environment: ``num_envs`` environments stepped together in Rust (above 64
-envs by the calling thread and ``num_threads - 1`` rayon workers), the GIL released, observations written straight
-into numpy buffers. Sub-env ``i`` of ``reset(seed=s)`` equals a single env reset with
-``seed = s + i``, step for step, for any thread count and batch size.
+envs by the calling thread and ``num_threads - 1`` worker threads), the GIL released,
+observations written straight into numpy buffers. Sub-env ``i`` of ``reset(seed=s)`` equals a
+single env reset with ``seed = s + i``, step for step, for any thread count and batch size.
 
 With ``batch_size=B`` the envs are stepped by a pool of worker threads instead, EnvPool-style:
 ``async_reset()`` sends the resets of every env, ``send(actions, env_ids)`` queues the steps of

@@ -222,7 +222,7 @@ impl Batch {
             .map(|i| Env::shared(shared.clone(), i as u64))
             .collect::<Result<Vec<_>>>()?;
         let obs_dim = envs[0].obs_dim();
-        let workers = Workers::new(num_threads)?;
+        let workers = Workers::new(num_threads);
         Ok(Self {
             envs,
             obs_dim,

@@ -1,28 +1,36 @@
-//! The threads that step a batch: the calling thread and a rayon pool of `threads - 1` workers
+//! The threads that step a batch: the calling thread and a crew of `threads - 1` worker threads
 //! (ARCHITECTURE.md §6, "Threads"). The caller takes work items alongside the workers instead
-//! of blocking while they run: with `T` threads on `T` cores, the caller never sleeps through a
-//! step to be woken at its end, and between steps (while Python builds a step's results) only
-//! `T - 1` idle workers compete with it for the cores.
+//! of sleeping while they run, and neither side sleeps between the steps of a training loop:
+//!
+//! - a worker that has finished waits for the next job by yielding for [`IDLE_SPIN`] before it
+//!   sleeps on a condition variable, so the next step (after Python has built this one's
+//!   results, microseconds) finds it awake;
+//! - the caller, once no item is left to take, waits for the workers' last items by yielding
+//!   too (for up to [`FINISH_SPIN`]), not by a futex sleep and a wake-up at every step's end.
 //!
 //! Items are handed out in order from one counter, so whichever thread is free takes the next
 //! (a slow or preempted thread does not hold the others up). Each item's outcome is its own,
 //! so the outcomes are the same for any number of threads and any interleaving.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::any::Any;
+use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, OnceLock, PoisonError};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
-use crate::error::{GimbalError, Result};
+/// How long an idle worker yields, waiting for the next job, before it sleeps.
+pub(crate) const IDLE_SPIN: Duration = Duration::from_micros(200);
+/// How long the caller yields, waiting for the workers' last items, before it sleeps.
+pub(crate) const FINISH_SPIN: Duration = Duration::from_millis(2);
 
-/// The calling thread and `threads - 1` pool workers.
+/// The calling thread and `threads - 1` workers, started at the first parallel job.
 pub(crate) struct Workers {
-    /// `None` with one thread (the caller alone).
-    pool: Option<Arc<rayon::ThreadPool>>,
     threads: usize,
+    /// `None` inside once starting the workers failed: the jobs then run on the caller alone
+    /// (the same outcomes, only slower).
+    crew: OnceLock<Option<Crew>>,
 }
-
-/// The workers of the batches built without a thread count, shared by all of them as rayon's
-/// global pool was: built at first use, with `RAYON_NUM_THREADS` or all cores, less the caller.
-static DEFAULT_POOL: Mutex<Option<(Arc<rayon::ThreadPool>, usize)>> = Mutex::new(None);
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
@@ -39,13 +47,178 @@ fn default_threads() -> usize {
         .min(super::MAX_THREADS)
 }
 
-fn build_pool(workers: usize) -> Result<Arc<rayon::ThreadPool>> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(workers)
-        .thread_name(|i| format!("gimbal-batch-{i}"))
-        .build()
-        .map(Arc::new)
-        .map_err(|e| GimbalError::config("num_threads", format!("cannot start worker threads: {e}")))
+/// A job as the workers see it: the caller's closure with its lifetime erased (see
+/// [`Crew::run`] for why it outlives every use).
+#[derive(Clone, Copy)]
+struct JobRef(*const (dyn Fn() + Sync + 'static));
+// SAFETY: the closure is `Sync`, so calling it from another thread through a shared pointer is
+// sound; the pointer itself is only dereferenced while the caller keeps the closure alive.
+unsafe impl Send for JobRef {}
+
+/// What the caller and the workers share, under one mutex (with lock-free copies of `epoch`
+/// and `active` for the spinning waits).
+struct State {
+    /// Counts the jobs published.
+    epoch: u64,
+    /// The job being run; `None` once the caller has taken the last item (late workers then
+    /// skip it).
+    job: Option<JobRef>,
+    /// Workers running the job.
+    active: usize,
+    /// Workers asleep on `wake`.
+    sleeping: usize,
+    closed: bool,
+    /// The first panic of a worker's part of the job, resumed by the caller.
+    panic: Option<Box<dyn Any + Send>>,
+}
+
+struct Shared {
+    state: Mutex<State>,
+    /// Signals a new job (or closing) to sleeping workers.
+    wake: Condvar,
+    /// Signals the caller that no worker runs the job any more.
+    idle: Condvar,
+    epoch: AtomicU64,
+    active: AtomicUsize,
+}
+
+/// The worker threads of one batch.
+struct Crew {
+    shared: Arc<Shared>,
+    handles: Vec<JoinHandle<()>>,
+    /// One caller at a time (a batch is stepped under `&mut`; this keeps a shared `Workers`
+    /// sound too: a second caller runs its job alone).
+    caller: Mutex<()>,
+}
+
+impl Crew {
+    fn start(workers: usize) -> Option<Self> {
+        let shared = Arc::new(Shared {
+            state: Mutex::new(State {
+                epoch: 0,
+                job: None,
+                active: 0,
+                sleeping: 0,
+                closed: false,
+                panic: None,
+            }),
+            wake: Condvar::new(),
+            idle: Condvar::new(),
+            epoch: AtomicU64::new(0),
+            active: AtomicUsize::new(0),
+        });
+        let mut crew = Self {
+            shared: shared.clone(),
+            handles: Vec::with_capacity(workers),
+            caller: Mutex::new(()),
+        };
+        for i in 0..workers {
+            let sh = shared.clone();
+            match std::thread::Builder::new()
+                .name(format!("gimbal-batch-{i}"))
+                .spawn(move || work(&sh))
+            {
+                Ok(h) => crew.handles.push(h),
+                // dropping `crew` stops and joins the workers already started
+                Err(_) => return None,
+            }
+        }
+        Some(crew)
+    }
+
+    /// `job` on the caller and on every worker that wakes before the caller has finished its
+    /// share; returns once no worker runs it, resuming the first panic.
+    fn run(&self, job: &(dyn Fn() + Sync)) {
+        let Ok(_one_caller) = self.caller.try_lock() else {
+            return job();
+        };
+        let sh = &*self.shared;
+        // SAFETY: only the lifetime is erased. The workers dereference the pointer only between
+        // registering in `active` (under the lock, while `job` is `Some`) and leaving it; below,
+        // the caller clears `job` and waits for `active == 0` before it returns, even when its
+        // own share panics, so the closure outlives every call through the pointer.
+        #[allow(unsafe_code)]
+        let ptr =
+            unsafe { std::mem::transmute::<*const (dyn Fn() + Sync + '_), *const (dyn Fn() + Sync + 'static)>(job) };
+        {
+            let mut st = lock(&sh.state);
+            st.epoch += 1;
+            st.job = Some(JobRef(ptr));
+            sh.epoch.store(st.epoch, Ordering::Release);
+            if st.sleeping > 0 {
+                sh.wake.notify_all();
+            }
+        }
+        let mine = catch_unwind(AssertUnwindSafe(job));
+        lock(&sh.state).job = None;
+        let t0 = Instant::now();
+        while sh.active.load(Ordering::Acquire) > 0 && t0.elapsed() < FINISH_SPIN {
+            std::thread::yield_now();
+        }
+        let theirs = {
+            let mut st = lock(&sh.state);
+            while st.active > 0 {
+                st = sh.idle.wait(st).unwrap_or_else(PoisonError::into_inner);
+            }
+            st.panic.take()
+        };
+        if let Err(p) = mine {
+            resume_unwind(p);
+        }
+        if let Some(p) = theirs {
+            resume_unwind(p);
+        }
+    }
+}
+
+impl Drop for Crew {
+    fn drop(&mut self) {
+        lock(&self.shared.state).closed = true;
+        self.shared.wake.notify_all();
+        for h in self.handles.drain(..) {
+            // a worker's job panics are caught; a failed join leaves nothing to clean up
+            let _ = h.join();
+        }
+    }
+}
+
+/// A worker: wait for a job (yielding for [`IDLE_SPIN`], then asleep), run it, repeat.
+fn work(sh: &Shared) {
+    let mut seen = 0u64;
+    loop {
+        let t0 = Instant::now();
+        while sh.epoch.load(Ordering::Acquire) == seen && t0.elapsed() < IDLE_SPIN {
+            std::thread::yield_now();
+        }
+        let mut st = lock(&sh.state);
+        while st.epoch == seen && !st.closed {
+            st.sleeping += 1;
+            st = sh.wake.wait(st).unwrap_or_else(PoisonError::into_inner);
+            st.sleeping -= 1;
+        }
+        if st.closed {
+            return;
+        }
+        seen = st.epoch;
+        let Some(job) = st.job else {
+            continue; // the caller finished this one alone
+        };
+        st.active += 1;
+        sh.active.store(st.active, Ordering::Release);
+        drop(st);
+        // SAFETY: registered in `active` while the job was published; see `Crew::run`
+        #[allow(unsafe_code)]
+        let outcome = catch_unwind(AssertUnwindSafe(|| unsafe { (*job.0)() }));
+        let mut st = lock(&sh.state);
+        if let Err(p) = outcome {
+            st.panic.get_or_insert(p);
+        }
+        st.active -= 1;
+        sh.active.store(st.active, Ordering::Release);
+        if st.active == 0 {
+            sh.idle.notify_all();
+        }
+    }
 }
 
 /// What a work item's slot holds.
@@ -56,30 +229,14 @@ enum Slot<T, R> {
 }
 
 impl Workers {
-    /// `num_threads` threads in all (the caller and `num_threads - 1` workers), or with `None`
-    /// rayon's default count, on workers shared with the other batches built so.
-    pub(crate) fn new(num_threads: Option<usize>) -> Result<Self> {
-        let (pool, threads) = match num_threads {
-            Some(1) => (None, 1),
-            Some(t) => (Some(build_pool(t - 1)?), t),
-            None => {
-                let mut shared = lock(&DEFAULT_POOL);
-                match &*shared {
-                    Some((p, t)) => (Some(p.clone()), *t),
-                    None => {
-                        let t = default_threads();
-                        if t == 1 {
-                            (None, 1)
-                        } else {
-                            let p = build_pool(t - 1)?;
-                            *shared = Some((p.clone(), t));
-                            (Some(p), t)
-                        }
-                    }
-                }
-            }
-        };
-        Ok(Self { pool, threads })
+    /// `num_threads` threads in all (the caller and `num_threads - 1` workers, started at the
+    /// first parallel job), or with `None` rayon's default count (`RAYON_NUM_THREADS` or all
+    /// cores).
+    pub(crate) fn new(num_threads: Option<usize>) -> Self {
+        Self {
+            threads: num_threads.unwrap_or_else(default_threads).max(1),
+            crew: OnceLock::new(),
+        }
     }
 
     /// The number of threads, the caller included.
@@ -87,19 +244,19 @@ impl Workers {
         self.threads
     }
 
-    /// `f` of every item, the items taken in order by the caller and the workers (at most one
-    /// worker per item after the first); the outcomes in item order. A panic in `f` is resumed
-    /// here once every item taken has finished.
+    /// `f` of every item, the items taken in order by the caller and the workers; the outcomes
+    /// in item order. A panic in `f` is resumed here once every item taken has finished.
     #[allow(
         clippy::unreachable,
-        reason = "every slot is done once the scope returns: each item was taken and ran, or the scope resumed its panic"
+        reason = "every slot is done once the job returns: each item was taken and ran, or the job resumed its panic"
     )]
     pub(crate) fn map<T: Send, R: Send>(&self, items: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
-        let pool = match &self.pool {
-            Some(p) if items.len() > 1 => p,
-            _ => return items.into_iter().map(f).collect(),
+        if self.threads <= 1 || items.len() <= 1 {
+            return items.into_iter().map(f).collect();
+        }
+        let Some(crew) = self.crew.get_or_init(|| Crew::start(self.threads - 1)) else {
+            return items.into_iter().map(f).collect();
         };
-        let helpers = (self.threads - 1).min(items.len() - 1);
         let slots: Vec<Mutex<Slot<T, R>>> = items.into_iter().map(|t| Mutex::new(Slot::Todo(t))).collect();
         let next = AtomicUsize::new(0);
         let drain = || {
@@ -113,17 +270,11 @@ impl Workers {
                 }
             }
         };
-        pool.in_place_scope(|s| {
-            for _ in 0..helpers {
-                s.spawn(|_| drain());
-            }
-            drain();
-        });
+        crew.run(&drain);
         slots
             .into_iter()
             .map(|m| match m.into_inner().unwrap_or_else(PoisonError::into_inner) {
                 Slot::Done(r) => r,
-                // every item ran to completion, or the scope resumed its panic above
                 Slot::Todo(_) | Slot::Running => unreachable!("a work item did not run"),
             })
             .collect()
@@ -150,7 +301,7 @@ mod tests {
     fn outcomes_come_in_item_order_for_any_thread_count() {
         let want: Vec<u64> = (0..1000u64).map(|i| i * i + 1).collect();
         for t in [1, 2, 3, 8] {
-            let w = Workers::new(Some(t)).unwrap();
+            let w = Workers::new(Some(t));
             assert_eq!(w.threads(), t);
             let got = w.map((0..1000u64).collect(), |i| i * i + 1);
             assert_eq!(got, want, "{t} threads");
@@ -159,7 +310,7 @@ mod tests {
 
     #[test]
     fn every_thread_takes_items_and_each_item_runs_once() {
-        let w = Workers::new(Some(2)).unwrap();
+        let w = Workers::new(Some(2));
         let ran = AtomicUsize::new(0);
         let names = w.map((0..64).collect(), |i: usize| {
             ran.fetch_add(1, Ordering::Relaxed);
@@ -175,7 +326,7 @@ mod tests {
 
     #[test]
     fn a_panic_in_an_item_reaches_the_caller_after_the_others_finish() {
-        let w = Workers::new(Some(3)).unwrap();
+        let w = Workers::new(Some(3));
         let finished = AtomicUsize::new(0);
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             w.map((0..32).collect(), |i: usize| {
@@ -190,16 +341,40 @@ mod tests {
     }
 
     #[test]
-    fn batches_without_a_thread_count_share_one_pool() {
-        let (a, b) = (Workers::new(None).unwrap(), Workers::new(None).unwrap());
-        assert_eq!(a.threads(), b.threads());
-        assert!(a.threads() >= 1);
-        match (&a.pool, &b.pool) {
-            (Some(p), Some(q)) => assert!(Arc::ptr_eq(p, q)),
-            (None, None) => assert_eq!(a.threads(), 1),
-            _ => panic!("one default batch has workers and the other none"),
+    fn without_a_thread_count_the_default_count_steps() {
+        let w = Workers::new(None);
+        assert_eq!(w.threads(), default_threads());
+        assert_eq!(w.map((0..100).collect(), |i: i32| i + 1), (1..101).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn workers_that_sleep_between_jobs_wake_for_the_next() {
+        let w = Workers::new(Some(3));
+        for round in 0..3 {
+            // past IDLE_SPIN: the workers are asleep when the next job comes
+            std::thread::sleep(IDLE_SPIN * 5);
+            let got = w.map((0..40).collect(), |i: usize| {
+                std::thread::sleep(Duration::from_micros(200));
+                i + round
+            });
+            assert_eq!(got, (round..40 + round).collect::<Vec<_>>());
         }
-        assert_eq!(a.map((0..100).collect(), |i: i32| i + 1), (1..101).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn no_worker_is_inside_a_job_once_it_returns() {
+        // tiny jobs, which the caller often finishes before a worker registers: the late
+        // workers must skip them, and none may still run one (it borrows the caller's frame)
+        let w = Workers::new(Some(4));
+        for round in 0..500usize {
+            let data: Vec<usize> = (0..3).map(|i| i + round).collect();
+            let got = w.map((0..3).collect(), |i: usize| data[i] * 2);
+            assert_eq!(got, vec![2 * round, 2 * round + 2, 2 * round + 4]);
+            let crew = w.crew.get().and_then(Option::as_ref).expect("the crew started");
+            assert_eq!(crew.shared.active.load(Ordering::Acquire), 0, "round {round}");
+            let st = lock(&crew.shared.state);
+            assert!(st.job.is_none() && st.active == 0, "round {round}");
+        }
     }
 
     #[test]
