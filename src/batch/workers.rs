@@ -15,7 +15,7 @@
 use std::any::Any;
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Condvar, Mutex, MutexGuard, OnceLock, PoisonError};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, OnceLock, PoisonError, TryLockError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -129,8 +129,11 @@ impl Crew {
     /// `job` on the caller and on every worker that wakes before the caller has finished its
     /// share; returns once no worker runs it, resuming the first panic.
     fn run(&self, job: &(dyn Fn() + Sync)) {
-        let Ok(_one_caller) = self.caller.try_lock() else {
-            return job();
+        // a panic resumed below poisons this lock; the crew is consistent again by then
+        let _one_caller = match self.caller.try_lock() {
+            Ok(g) => g,
+            Err(TryLockError::Poisoned(p)) => p.into_inner(),
+            Err(TryLockError::WouldBlock) => return job(),
         };
         let sh = &*self.shared;
         // SAFETY: only the lifetime is erased. The workers dereference the pointer only between
@@ -336,8 +339,15 @@ mod tests {
         }));
         assert!(r.is_err());
         assert_eq!(finished.load(Ordering::Relaxed), 31);
-        // the workers survive it
+        // the workers survive it, and still take items
         assert_eq!(w.map(vec![1, 2, 3], |i: i32| -i), vec![-1, -2, -3]);
+        let names = w.map((0..64).collect(), |_: usize| {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+            std::thread::current().name().map(str::to_owned)
+        });
+        assert!(names
+            .iter()
+            .any(|n| n.as_deref().is_some_and(|n| n.starts_with("gimbal-batch-"))));
     }
 
     #[test]
