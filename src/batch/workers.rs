@@ -174,14 +174,15 @@ impl Crew {
     }
 }
 
+/// Dropping the crew tells the workers to exit and does not wait for them (they hold only the
+/// shared state, no batch data; one that is yielding sees it within [`IDLE_SPIN`]). So a forked
+/// child, where the workers do not exist, does not depend on what joining them does there; its
+/// jobs run on the caller alone, since nobody registers (`test_regressions.py` forks one).
 impl Drop for Crew {
     fn drop(&mut self) {
         lock(&self.shared.state).closed = true;
         self.shared.wake.notify_all();
-        for h in self.handles.drain(..) {
-            // a worker's job panics are caught; a failed join leaves nothing to clean up
-            let _ = h.join();
-        }
+        self.handles.clear();
     }
 }
 

@@ -478,3 +478,51 @@ def test_sizes_that_cannot_fit_in_memory_are_errors_not_aborts():
     y = np.random.default_rng(1).normal(size=(64, 2))
     with pytest.raises(gg.InvalidConfigError, match="mlp"):
         gg.nn.train(gg.nn.MLP([6] + [128] * 12 + [2], seed=0), x, y, method="lm")
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs os.fork")
+def test_a_forked_child_steps_and_drops_a_parallel_vector_env_without_hanging():
+    """The batch's worker threads do not exist in a forked child: stepping there runs on the
+    caller alone (the same results), and dropping the env must not wait for them."""
+    import os
+    import time
+    import warnings
+
+    from gimbal_gym.vector import CompensationVectorEnv
+
+    n = 128
+    v = CompensationVectorEnv(num_envs=n, num_threads=2, copy=True)
+    v.reset(seed=5)
+    a = np.full((n, 2), 0.1)
+    v.step(a)  # starts the workers
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # fork in a multi-threaded process
+        pid = os.fork()
+    if pid == 0:  # the child: step, compare with the parent's next step through a file, drop
+        code = 1
+        try:
+            obs = v.step(a)[0]
+            np.save(f"/tmp/gimbal-fork-{os.getppid()}.npy", obs)
+            v.close()
+            del v
+            code = 0
+        finally:
+            os._exit(code)
+    expected = v.step(a)[0]
+    deadline = time.monotonic() + 60
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        if time.monotonic() > deadline:
+            os.kill(pid, 9)
+            os.waitpid(pid, 0)
+            pytest.fail("the forked child hung stepping or dropping the vector env")
+        time.sleep(0.05)
+    assert os.waitstatus_to_exitcode(status) == 0
+    path = f"/tmp/gimbal-fork-{os.getpid()}.npy"
+    try:
+        np.testing.assert_array_equal(np.load(path), expected)
+    finally:
+        os.remove(path)
+    v.close()
