@@ -1,6 +1,7 @@
 //! N environments stepped together: contiguous output buffers, autoreset, and above a batch-size
-//! threshold the calling thread with [`workers`]' rayon threads. Every env draws from its own counter-based streams (ARCHITECTURE.md §5), so the
-//! results are bitwise the same for any thread count and batch size.
+//! threshold the calling thread with the batch's worker threads ([`workers`]). Every env draws
+//! from its own counter-based streams (ARCHITECTURE.md §5), so the results are bitwise the same
+//! for any thread count and batch size.
 //!
 //! The output fields are listed once, in [`fields`]; [`outputs`] derives the buffers from them.
 
@@ -143,9 +144,9 @@ fn step_and_gather(
     if n < PARALLEL_THRESHOLD || threads <= 1 {
         return step_run(envs, 0, &mut out.reborrow(), &one);
     }
-    // runs of about n / (8 threads) envs (at least 16) for balance, each with its rows; the
-    // outcomes in env order, so that the first error is the lowest env's
-    let size = (n / (8 * threads)).max(16);
+    // runs of envs (at least 16), each with its rows; the outcomes in env order, so that the
+    // first error is the lowest env's
+    let size = workers::run_size(n, threads, 16);
     let mut runs = Vec::with_capacity(n.div_ceil(size));
     let (mut envs, mut out, mut first) = (envs, out.reborrow(), 0);
     while !envs.is_empty() {

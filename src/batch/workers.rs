@@ -16,7 +16,6 @@ use std::any::Any;
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, OnceLock, PoisonError, TryLockError};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// How long an idle worker yields, waiting for the next job, before it sleeps.
@@ -82,10 +81,9 @@ struct Shared {
     active: AtomicUsize,
 }
 
-/// The worker threads of one batch.
+/// The worker threads of one batch (detached: see the `Drop` impl).
 struct Crew {
     shared: Arc<Shared>,
-    handles: Vec<JoinHandle<()>>,
     /// One caller at a time (a batch is stepped under `&mut`; this keeps a shared `Workers`
     /// sound too: a second caller runs its job alone).
     caller: Mutex<()>,
@@ -107,9 +105,8 @@ impl Crew {
             epoch: AtomicU64::new(0),
             active: AtomicUsize::new(0),
         });
-        let mut crew = Self {
+        let crew = Self {
             shared: shared.clone(),
-            handles: Vec::with_capacity(workers),
             caller: Mutex::new(()),
         };
         for i in 0..workers {
@@ -118,8 +115,8 @@ impl Crew {
                 .name(format!("gimbal-batch-{i}"))
                 .spawn(move || work(&sh))
             {
-                Ok(h) => crew.handles.push(h),
-                // dropping `crew` stops and joins the workers already started
+                Ok(_) => {}
+                // dropping `crew` stops the workers already started
                 Err(_) => return None,
             }
         }
@@ -182,7 +179,6 @@ impl Drop for Crew {
     fn drop(&mut self) {
         lock(&self.shared.state).closed = true;
         self.shared.wake.notify_all();
-        self.handles.clear();
     }
 }
 
@@ -285,10 +281,16 @@ impl Workers {
     }
 }
 
-/// `items` in runs of about `len / (8 * threads)` (at least `min`), for [`Workers::map`]: about
-/// eight runs per thread balance the load without a long tail.
+/// The length of the runs that `len` items are cut into for `threads` threads: about
+/// `len / (8 * threads)`, at least `min` (and 1). About eight runs per thread balance the load
+/// without a long tail.
+pub(crate) fn run_size(len: usize, threads: usize, min: usize) -> usize {
+    (len / (8 * threads.max(1))).max(min).max(1)
+}
+
+/// `items` (`len` of them) in runs of [`run_size`], for [`Workers::map`].
 pub(crate) fn runs<T>(items: impl IntoIterator<Item = T>, len: usize, threads: usize, min: usize) -> Vec<Vec<T>> {
-    let size = (len / (8 * threads.max(1))).max(min).max(1);
+    let size = run_size(len, threads, min);
     let mut it = items.into_iter().peekable();
     let mut out = Vec::with_capacity(len.div_ceil(size));
     while it.peek().is_some() {
@@ -366,9 +368,15 @@ mod tests {
             std::thread::sleep(IDLE_SPIN * 5);
             let got = w.map((0..40).collect(), |i: usize| {
                 std::thread::sleep(Duration::from_micros(200));
-                i + round
+                (i + round, std::thread::current().name().map(str::to_owned))
             });
-            assert_eq!(got, (round..40 + round).collect::<Vec<_>>());
+            assert!(got.iter().enumerate().all(|(i, (v, _))| *v == i + round));
+            // a worker woke and took items (the caller alone would give the same values)
+            assert!(
+                got.iter()
+                    .any(|(_, n)| n.as_deref().is_some_and(|n| n.starts_with("gimbal-batch-"))),
+                "round {round}: no worker woke"
+            );
         }
     }
 

@@ -1,0 +1,65 @@
+"""A fixed number of native vector-env steps, or of the raw Rust loop, to run under a profiler
+(issue 16): ``perf stat -e context-switches`` or ``perf record -e cpu-clock`` of the two loops
+show where the native loop's time beyond the raw one goes. The native loop also prints the
+Python part of one step: ``Batch.all_stepped_results`` (the results' arrays and info dict, best
+of 9) and the single call ``Batch.step_vector`` against ``Batch.step``.
+
+    PYTHONPATH=envs perf stat -e context-switches .venv/bin/python benches/step_loop.py native 256 2 20000
+    PYTHONPATH=envs perf stat -e context-switches .venv/bin/python benches/step_loop.py raw 256 2 22000
+
+(22,000 raw steps match the native loop's 20,000 plus its 2,000 warm-up steps.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import timeit
+
+import numpy as np
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("loop", choices=["native", "raw"])
+    ap.add_argument("envs", type=int)
+    ap.add_argument("threads", type=int)
+    ap.add_argument("steps", type=int)
+    args = ap.parse_args()
+    n, t = args.envs, args.threads
+    if args.loop == "raw":
+        from gimbal_gym._core import raw_throughput
+        from gimbal_gym.envs import task_config
+
+        rate = raw_throughput(task_config("compensation", "paper"), n, t, args.steps)
+        print(f"raw {n} x {t}: {rate:,.0f} env-steps/s")
+        return
+    from gimbal_gym.vector import CompensationVectorEnv
+
+    v = CompensationVectorEnv(num_envs=n, num_threads=t, copy=False, randomization="paper")
+    v.reset(seed=0)
+    a = np.zeros((n, 2))
+    for _ in range(args.steps // 10):
+        v.step(a)
+    t0 = time.perf_counter()
+    for _ in range(args.steps):
+        v.step(a)
+    rate = args.steps * n / (time.perf_counter() - t0)
+    b = v._batch
+    k = max(20, 20000 // n)
+
+    def us(f) -> float:
+        return min(timeit.repeat(f, number=k, repeat=9)) / k * 1e6
+
+    results = us(lambda: b.all_stepped_results(False))
+    both = us(lambda: b.step_vector(a, True, False))
+    step = us(lambda: b.step(a))
+    v.close()
+    print(
+        f"native {n} x {t}: {rate:,.0f} env-steps/s; per step: all_stepped_results {results:.1f} us, "
+        f"step_vector {both:.1f} us, Batch.step {step:.1f} us"
+    )
+
+
+if __name__ == "__main__":
+    main()
