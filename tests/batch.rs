@@ -211,3 +211,65 @@ fn every_output_row_is_the_same_for_any_thread_count_and_chunking() {
         );
     }
 }
+
+/// Every reset and step writes every row of every output field but `final_obs` (valid only
+/// where `has_final`), so that the Python batch can give a write new, uninitialized arrays once
+/// it has lent the last ones as a step's results: the same calls into two buffers filled with
+/// different markers leave the same bits. Covers a masked first reset (envs without a plant yet),
+/// per-env seeds, steps with NEXT_STEP and SAME_STEP autoresets, and DISABLED's masked resets.
+#[test]
+fn every_reset_and_step_writes_every_row_of_every_field_but_final_obs() {
+    let cfg = TaskConfig {
+        episode_steps: 7,
+        randomization: gimbal_gym::randomize::RandomizationSpec::preset("wide").unwrap(),
+        ..TaskConfig::default()
+    };
+    let n = 70; // above the parallel threshold with 2 threads: the fused parallel gather
+    for mode in [AutoReset::NextStep, AutoReset::SameStep, AutoReset::Disabled] {
+        let mut batches = [
+            Batch::new(&cfg, n, mode, Some(2)).unwrap(),
+            Batch::new(&cfg, n, mode, Some(2)).unwrap(),
+        ];
+        let mut outs = [
+            Outputs::new(n, batches[0].obs_dim()),
+            Outputs::new(n, batches[0].obs_dim()),
+        ];
+        let compare = |outs: &[Outputs; 2], what: &str| {
+            for ((name, a), (_, b)) in outs[0].bits().into_iter().zip(outs[1].bits()) {
+                if name != "final_obs" {
+                    assert!(a == b, "{mode:?}, {what}: a row of `{name}` was not written");
+                }
+            }
+        };
+        let every_third: Vec<bool> = (0..n).map(|i| i % 3 == 0).collect();
+        for (k, (b, o)) in batches.iter_mut().zip(&mut outs).enumerate() {
+            o.fill_markers(k == 1);
+            b.reset(Some(5), Some(&every_third), &mut o.view()).unwrap();
+        }
+        compare(&outs, "a masked first reset");
+        let seeds: Vec<Option<u64>> = (0..n).map(|i| (i % 2 == 0).then_some(100 + i as u64)).collect();
+        let every_other: Vec<bool> = (0..n).map(|i| i % 2 == 1).collect();
+        for (k, (b, o)) in batches.iter_mut().zip(&mut outs).enumerate() {
+            o.fill_markers(k == 1);
+            b.reset_each(&seeds, Some(&every_other), &mut o.view()).unwrap();
+        }
+        compare(&outs, "a masked reset_each");
+        for (k, (b, o)) in batches.iter_mut().zip(&mut outs).enumerate() {
+            o.fill_markers(k == 1);
+            b.reset_each(&seeds, None, &mut o.view()).unwrap();
+        }
+        compare(&outs, "reset_each");
+        for step in 0..20 {
+            for (k, (b, o)) in batches.iter_mut().zip(&mut outs).enumerate() {
+                let ended: Vec<bool> = (0..n).map(|i| b.env(i).needs_reset()).collect();
+                if mode == AutoReset::Disabled && ended.contains(&true) {
+                    o.fill_markers(k == 1);
+                    b.reset(None, Some(&ended), &mut o.view()).unwrap();
+                }
+                o.fill_markers(k == 1);
+                b.step(&actions(n, step), &mut o.view()).unwrap();
+            }
+            compare(&outs, &format!("step {step}"));
+        }
+    }
+}

@@ -8,8 +8,12 @@
 //! - info says how the field reaches Python's step info dicts ([`Info`]);
 //! - the source says how a step fills the row: `info` (the [`crate::task::StepInfo`] field of
 //!   the same name; zero for an env that did not step), `state` (likewise, but an env that did not
-//!   step reports its plant's state), `key` (the env's episode key, after a step or a reset) or
-//!   `own` (written by the batch itself).
+//!   step reports its plant's state, zero before its first reset), `key` (the env's episode key,
+//!   after a step or a reset) or `own` (written by the batch itself).
+//!
+//! Every reset and step writes every row of every field but `final_obs` (valid where
+//! `has_final`): the Python batch lends the arrays a step wrote as its results and gives the next
+//! write new, uninitialized arrays (`python/slot.rs`).
 
 use crate::task::reward::{N_TERMS, TERM_NAMES};
 
@@ -85,18 +89,55 @@ pub struct Field {
 pub trait Element: Copy + Default + Send + Sync + 'static {
     /// numpy's name of the type.
     const DTYPE: &'static str;
+    /// The value's bits (a bool as 0 or 1), for bitwise comparisons.
+    fn bits(self) -> u64;
+    /// One of two distinct values that no write leaves by chance (a NaN with a payload, `true`,
+    /// an extreme integer), for checks that a write covers every element.
+    fn marker(second: bool) -> Self;
 }
 impl Element for f32 {
     const DTYPE: &'static str = "float32";
+    fn bits(self) -> u64 {
+        u64::from(self.to_bits())
+    }
+    fn marker(second: bool) -> Self {
+        f32::from_bits(if second { 0x7fc0_1234 } else { 0xffc0_4321 })
+    }
 }
 impl Element for f64 {
     const DTYPE: &'static str = "float64";
+    fn bits(self) -> u64 {
+        self.to_bits()
+    }
+    fn marker(second: bool) -> Self {
+        f64::from_bits(if second {
+            0x7ff8_0000_0000_1234
+        } else {
+            0xfff8_0000_0000_4321
+        })
+    }
 }
 impl Element for bool {
     const DTYPE: &'static str = "bool";
+    fn bits(self) -> u64 {
+        u64::from(self)
+    }
+    fn marker(second: bool) -> Self {
+        second
+    }
 }
 impl Element for i64 {
     const DTYPE: &'static str = "int64";
+    fn bits(self) -> u64 {
+        self.cast_unsigned()
+    }
+    fn marker(second: bool) -> Self {
+        if second {
+            i64::MAX
+        } else {
+            i64::MIN
+        }
+    }
 }
 
 /// The table (see the module docs): `batch_fields!(m)` expands to `m! { rows }`. Its order is the

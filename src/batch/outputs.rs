@@ -2,7 +2,7 @@
 //! ([`Outputs`]) or borrowed ([`OutputsMut`], e.g. numpy arrays from Python), their size check
 //! and how one env's step fills its rows.
 
-use super::fields::{batch_fields, Width};
+use super::fields::{batch_fields, Element, Width};
 use crate::error::{GimbalError, Result};
 use crate::math::Vec2;
 use crate::task::{Env, N_TERMS};
@@ -59,6 +59,9 @@ macro_rules! gather_field {
             $o.$name[$rows].copy_from_slice(AsRow::as_row(&$info.$name));
         } else if let Some(p) = $env.plant() {
             $o.$name[$rows].copy_from_slice(&p.signals().state.to_array());
+        } else {
+            // before its first reset (every row is written: Python's lent arrays rely on it)
+            $o.$name[$rows].fill(Default::default());
         }
     };
 }
@@ -88,6 +91,18 @@ macro_rules! outputs {
                 OutputsMut {
                     $($name: &mut self.$name,)*
                 }
+            }
+
+            /// Every element set to its type's [`Element::marker`] (`second`: the other one):
+            /// a buffer that a write has to overwrite whole.
+            pub fn fill_markers(&mut self, second: bool) {
+                $(self.$name.fill(<$ty as Element>::marker(second));)*
+            }
+
+            /// Every field's name and the bits of its elements ([`Element::bits`]), in the
+            /// table's order.
+            pub fn bits(&self) -> Vec<(&'static str, Vec<u64>)> {
+                vec![$((stringify!($name), self.$name.iter().map(|x| Element::bits(*x)).collect()),)*]
             }
         }
 
