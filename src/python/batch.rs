@@ -1,5 +1,7 @@
-//! The native batch for Python: owns its output numpy arrays and writes into them (zero copy)
-//! with the GIL released.
+//! The native batch for Python: holds its output numpy arrays and writes into them (zero copy)
+//! with the GIL released. The vector env's common step lends the arrays it wrote as its results
+//! instead of copying them (they are the caller's from then on), and the next write goes to new
+//! arrays ([`Slot`]; ARCHITECTURE.md §6, "Outputs").
 //!
 //! Threads: the batch sits behind a mutex. A call from a second Python thread while one steps
 //! (e.g. `plant_config(i)` during `step`) waits for it, with the GIL released, instead of failing
@@ -12,6 +14,7 @@ use pyo3::prelude::*;
 use super::arrays::rows;
 use super::convert::value_to_py;
 use super::errors;
+use super::slot::Slot;
 use std::sync::{Mutex, MutexGuard};
 
 use crate::batch::fields::{batch_fields, Info, Width};
@@ -30,7 +33,7 @@ macro_rules! py_batch {
             num_envs: usize,
             obs_dim: usize,
             cfg: TaskConfig,
-            $(#[doc = $doc] #[pyo3(get)] $name: Py<PyArrayDyn<$ty>>,)*
+            $(#[doc = $doc] #[pyo3(get)] $name: Slot<$ty>,)*
         }
 
         impl PyBatch {
@@ -38,7 +41,7 @@ macro_rules! py_batch {
             fn with_arrays(py: Python<'_>, batch: Batch, cfg: TaskConfig) -> Self {
                 let (n, d) = (batch.len(), batch.obs_dim());
                 Self {
-                    $($name: PyArrayDyn::<$ty>::zeros(py, $width.shape(n, d), false).unbind(),)*
+                    $($name: Slot::new(PyArrayDyn::<$ty>::zeros(py, $width.shape(n, d), false)),)*
                     batch: Mutex::new(batch),
                     num_envs: n,
                     obs_dim: d,
@@ -47,9 +50,9 @@ macro_rules! py_batch {
             }
 
             /// The numeric step infos of a step in which every env stepped, as the vector env
-            /// returns them: per info key a new array (a column for the reward terms) and the
-            /// key's mask, one all-true array shared by every key (`_core.INFO_SOURCES` order).
-            /// (Under the batch's lock, `_guard`: see [`copied`].)
+            /// returns them: per info key the array the step wrote, lent (a copied column for the
+            /// reward terms), and the key's mask, one all-true array shared by every key
+            /// (`_core.INFO_SOURCES` order). (Under the batch's lock, `_guard`: see [`super::slot::copied`].)
             #[allow(unsafe_code)]
             fn all_stepped_infos<'py>(&self, py: Python<'py>, _guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
@@ -68,28 +71,38 @@ macro_rules! py_batch {
             fn single_info<'py>(&self, py: Python<'py>, _guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
                 // SAFETY: the lock is held (`_guard`) and so is the GIL
-                $(unsafe { single_info(py, &d, pyo3::intern!(py, stringify!($name)), $info, &self.$name)? };)*
+                $(unsafe { single_info(py, &d, pyo3::intern!(py, stringify!($name)), $info, &self.$name.get(py))? };)*
                 Ok(d)
             }
 
-            /// `f` of the output arrays as [`OutputsMut`].
+            /// `f` of the output arrays as [`OutputsMut`]: each field's [`Slot::target`], the
+            /// current array or, where a step lent that, a new one, which becomes current if `f`
+            /// succeeds (else it is dropped: see `python/slot.rs` on failed writes).
             ///
             /// The arrays are this batch's own, created C-contiguous and writeable by
-            /// `with_arrays`, and only written here, under the batch's lock (which every caller
-            /// holds): numpy's dynamic borrow tracking, whose sixteen borrows cost about 1.5 us a
-            /// call, is not needed to keep these slices unique.
+            /// `with_arrays` or `Slot::target`, and only written here, under the batch's lock
+            /// (which every caller holds); lent arrays are never written again. So numpy's
+            /// dynamic borrow tracking, whose sixteen borrows cost about 1.5 us a call, is not
+            /// needed to keep these slices unique.
             fn with_outputs<R>(&self, py: Python<'_>, f: impl FnOnce(&mut OutputsMut<'_>) -> PyResult<R>) -> PyResult<R> {
-                $(let $name = self.$name.bind(py);)*
+                $(let $name = self.$name.target(py);)*
                 let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
-                // SAFETY: see above; no other Rust reference to these arrays' data exists while
-                // `f` runs (the getters hand Python the array objects, not Rust borrows).
-                #[allow(unsafe_code)]
-                let mut out = unsafe {
-                    OutputsMut {
-                        $($name: $name.as_slice_mut().map_err(s)?,)*
-                    }
+                let r = {
+                    // SAFETY: see above; no other Rust reference to these arrays' data exists
+                    // while `f` runs (the getters hand Python the array objects, not Rust
+                    // borrows).
+                    #[allow(unsafe_code)]
+                    let mut out = unsafe {
+                        OutputsMut {
+                            $($name: $name.0.as_slice_mut().map_err(s)?,)*
+                        }
+                    };
+                    f(&mut out)?
                 };
-                f(&mut out)
+                $(if $name.1 {
+                    self.$name.install($name.0);
+                })*
+                Ok(r)
             }
         }
     };
@@ -119,39 +132,15 @@ fn action_array<'a, 'py, T: numpy::Element>(obj: &'a Bound<'py, PyAny>) -> PyRes
     Ok(obj.cast::<PyArrayDyn<T>>()?)
 }
 
-/// A new numpy-owned copy of one of the batch's output arrays (numpy allocates it: no Rust
-/// buffer and capsule behind it, about half the cost of `to_owned_array().into_pyarray()` for the
-/// small arrays of a step's infos).
-///
-/// SAFETY (callers): the batch's arrays are written only under its lock, which the caller holds,
-/// or by Python code, which cannot run while this holds the GIL.
-#[allow(unsafe_code)]
-unsafe fn copied<'py, T: numpy::Element + Copy>(py: Python<'py>, arr: &Py<PyArrayDyn<T>>) -> Bound<'py, PyArrayDyn<T>> {
-    let src = arr.bind(py);
-    // SAFETY: see above (the batch's arrays are C-contiguous, made so by `with_arrays`); the new
-    // array is written whole by the memcpy before anything can read it
-    unsafe {
-        let out = PyArrayDyn::<T>::new(py, src.shape(), false);
-        match (src.as_slice(), out.as_slice_mut()) {
-            (Ok(from), Ok(to)) => {
-                to.copy_from_slice(from);
-                out
-            }
-            _ => PyArrayDyn::from_array(py, &src.as_array()),
-        }
-    }
-}
-
-/// Column `k` of the 2-D output array `arr`, as a new numpy-owned 1-D array (a strided copy:
+/// Column `k` of the 2-D output array `src`, as a new numpy-owned 1-D array (a strided copy:
 /// numpy's `from_array` of a column view goes element by element through a dynamic iterator,
-/// about twenty times slower). SAFETY: as [`copied`].
+/// about twenty times slower). SAFETY: as [`super::slot::copied`].
 #[allow(unsafe_code)]
 unsafe fn column<'py, T: numpy::Element + Copy>(
     py: Python<'py>,
-    arr: &Py<PyArrayDyn<T>>,
+    src: &Bound<'py, PyArrayDyn<T>>,
     k: usize,
 ) -> Bound<'py, PyArrayDyn<T>> {
-    let src = arr.bind(py);
     let shape = src.shape();
     let (n, w) = (shape[0], shape.get(1).copied().unwrap_or(1));
     // SAFETY: see above; the new array is written whole before anything can read it
@@ -169,8 +158,8 @@ unsafe fn column<'py, T: numpy::Element + Copy>(
     }
 }
 
-/// Add field `name`'s step-info entries (by its [`Info`]) to a vector env's info dict `d`
-/// (SAFETY: as [`copied`]).
+/// Add field `name`'s step-info entries (by its [`Info`]) to a vector env's info dict `d`: the
+/// field's array, lent, or its columns copied (SAFETY: as [`super::slot::copied`]).
 #[allow(unsafe_code)]
 unsafe fn vector_info<'py, T: numpy::Element + Copy>(
     py: Python<'py>,
@@ -178,19 +167,19 @@ unsafe fn vector_info<'py, T: numpy::Element + Copy>(
     mask: &Bound<'py, PyAny>,
     (name, mask_name): (&Bound<'py, PyString>, &Bound<'py, PyString>),
     info: Info,
-    arr: &Py<PyArrayDyn<T>>,
+    slot: &Slot<T>,
 ) -> PyResult<()> {
     match info {
         Info::No => Ok(()),
         Info::Key => {
-            // SAFETY: the caller's
-            d.set_item(name, unsafe { copied(py, arr) })?;
+            d.set_item(name, slot.lend(py))?;
             d.set_item(mask_name, mask)
         }
         Info::Terms => {
+            let arr = slot.get(py);
             for (k, (key, mask_key)) in term_keys(py).iter().enumerate() {
                 // SAFETY: the caller's
-                d.set_item(key.bind(py), unsafe { column(py, arr, k) })?;
+                d.set_item(key.bind(py), unsafe { column(py, &arr, k) })?;
                 d.set_item(mask_key.bind(py), mask)?;
             }
             Ok(())
@@ -199,20 +188,20 @@ unsafe fn vector_info<'py, T: numpy::Element + Copy>(
 }
 
 /// Add field `name`'s entries for env 0 to a single env's info dict `d` (SAFETY: as
-/// [`copied`]).
+/// [`super::slot::copied`]).
 #[allow(unsafe_code)]
 unsafe fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'py>>(
     py: Python<'py>,
     d: &Bound<'py, PyDict>,
     name: &Bound<'py, PyString>,
     info: Info,
-    arr: &Py<PyArrayDyn<T>>,
+    arr: &Bound<'py, PyArrayDyn<T>>,
 ) -> PyResult<()> {
     if info == Info::No {
         return Ok(());
     }
     // SAFETY: the caller's; the view does not outlive this call
-    let a = unsafe { arr.bind(py).as_array() };
+    let a = unsafe { arr.as_array() };
     let row = a.index_axis(numpy::ndarray::Axis(0), 0);
     match (info, row.ndim()) {
         (Info::Terms, _) => {
@@ -432,26 +421,29 @@ impl PyBatch {
 
     /// After a `step` in which every env stepped and none ended under SAME_STEP (the common
     /// case), the vector env's step results `(obs, reward, terminated, truncated, infos)`, built
-    /// here in one call (`copy`: the observations copied, else the output array itself); `None`
-    /// otherwise, and the vector env assembles them with its masks.
+    /// here in one call; `None` otherwise, and the vector env assembles them with its masks.
+    ///
+    /// The results are the output arrays the step wrote, lent to the caller: the next reset or
+    /// step writes new arrays, so a result is never overwritten (a second call before that gives
+    /// copies). `copy` false: the observations are the output array itself, which the next step
+    /// overwrites (the vector env's `copy=False`).
     #[allow(unsafe_code)]
     fn all_stepped_results<'py>(&self, py: Python<'py>, copy: bool) -> PyResult<Option<Bound<'py, PyTuple>>> {
         let guard = self.lock(py);
-        // SAFETY (here and below): as `copied`, the lock being held and the GIL too
-        let (stepped, has_final) = unsafe { (self.stepped.bind(py).as_array(), self.has_final.bind(py).as_array()) };
-        if !stepped.iter().all(|s| *s) || has_final.iter().any(|s| *s) {
+        // SAFETY (the views): as `super::slot::copied`, the lock being held and the GIL too
+        let (stepped, has_final) = (self.stepped.get(py), self.has_final.get(py));
+        let all_stepped = unsafe { stepped.as_array().iter().all(|s| *s) };
+        if !all_stepped || unsafe { has_final.as_array().iter().any(|s| *s) } {
             return Ok(None);
         }
-        let obs = if copy {
-            unsafe { copied(py, &self.obs) }.into_any()
-        } else {
-            self.obs.bind(py).clone().into_any()
-        };
+        // the arrays the step wrote are lent as its results (the next write goes to new ones);
+        // `copy` false: the observations are the output array itself, written again in place
+        let obs = if copy { self.obs.lend(py) } else { self.obs.get(py) };
         let items = [
-            obs,
-            unsafe { copied(py, &self.reward) }.into_any(),
-            unsafe { copied(py, &self.terminated) }.into_any(),
-            unsafe { copied(py, &self.truncated) }.into_any(),
+            obs.into_any(),
+            self.reward.lend(py).into_any(),
+            self.terminated.lend(py).into_any(),
+            self.truncated.lend(py).into_any(),
             self.all_stepped_infos(py, &guard)?.into_any(),
         ];
         Ok(Some(PyTuple::new(py, items)?))
@@ -462,12 +454,13 @@ impl PyBatch {
     #[allow(unsafe_code)]
     fn single_results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let guard = self.lock(py);
-        // SAFETY: as `copied`, the lock being held and the GIL too; the views end here
+        // SAFETY: as `super::slot::copied`, the lock being held and the GIL too; the views end here
+        let obs_array = self.obs.get(py);
         let (obs, reward, truncated) = unsafe {
             (
-                self.obs.bind(py).as_array(),
-                self.reward.bind(py).as_array()[[0]],
-                self.truncated.bind(py).as_array()[[0]],
+                obs_array.as_array(),
+                self.reward.get(py).as_array()[[0]],
+                self.truncated.get(py).as_array()[[0]],
             )
         };
         let row = row_array(py, &obs.index_axis(numpy::ndarray::Axis(0), 0));

@@ -16,6 +16,7 @@ mod progress;
 mod randomize;
 #[cfg(feature = "server")]
 mod server;
+mod slot;
 
 use pyo3::prelude::*;
 
