@@ -14,7 +14,7 @@ use pyo3::prelude::*;
 use super::arrays::rows;
 use super::convert::value_to_py;
 use super::errors;
-use super::slot::Slot;
+use super::slot::{Held, Slot};
 use std::sync::{Mutex, MutexGuard};
 
 use crate::batch::fields::{batch_fields, Info, Width};
@@ -54,13 +54,13 @@ macro_rules! py_batch {
             /// reward terms), and the key's mask, one all-true array shared by every key
             /// (`_core.INFO_SOURCES` order). (Under the batch's lock, `_guard`: see [`super::slot::copied`].)
             #[allow(unsafe_code)]
-            fn all_stepped_infos<'py>(&self, py: Python<'py>, _guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
+            fn all_stepped_infos<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
                 let mask = numpy::PyArray1::<bool>::from_vec(py, vec![true; self.num_envs]).into_any();
                 // SAFETY: the lock is held (`_guard`) and so is the GIL
                 $(unsafe {
                     let keys = (pyo3::intern!(py, stringify!($name)), pyo3::intern!(py, concat!("_", stringify!($name))));
-                    vector_info(py, &d, &mask, keys, $info, &self.$name)?
+                    vector_info(py, &d, &mask, keys, $info, &self.$name, guard)?
                 };)*
                 Ok(d)
             }
@@ -68,10 +68,13 @@ macro_rules! py_batch {
             /// Env 0's step info as the single env returns it: a Python float (or bool) per one-value
             /// field and reward term, a new 1-D array per row. (Under the batch's lock, `_guard`.)
             #[allow(unsafe_code)]
-            fn single_info<'py>(&self, py: Python<'py>, _guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
+            fn single_info<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
                 // SAFETY: the lock is held (`_guard`) and so is the GIL
-                $(unsafe { single_info(py, &d, pyo3::intern!(py, stringify!($name)), $info, &self.$name.get(py))? };)*
+                $(unsafe {
+                    let name = pyo3::intern!(py, stringify!($name));
+                    single_info(py, &d, name, ($info, $width, self.obs_dim), self.$name.get(py, guard))?
+                };)*
                 Ok(d)
             }
 
@@ -84,23 +87,22 @@ macro_rules! py_batch {
             /// (which every caller holds); lent arrays are never written again. So numpy's
             /// dynamic borrow tracking, whose sixteen borrows cost about 1.5 us a call, is not
             /// needed to keep these slices unique.
-            fn with_outputs<R>(&self, py: Python<'_>, f: impl FnOnce(&mut OutputsMut<'_>) -> PyResult<R>) -> PyResult<R> {
-                $(let $name = self.$name.target(py);)*
-                let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
+            fn with_outputs<R>(
+                &self,
+                py: Python<'_>,
+                guard: &mut MutexGuard<'_, Batch>,
+                f: impl FnOnce(&mut Batch, &mut OutputsMut<'_>) -> PyResult<R>,
+            ) -> PyResult<R> {
+                // SAFETY: the lock is held throughout, and the targets' slices are gone (`out`
+                // dropped) before any `install`
+                #[allow(unsafe_code)]
+                let ($($name,)*) = unsafe { ($(self.$name.target(py, guard)?,)*) };
                 let r = {
-                    // SAFETY: see above; no other Rust reference to these arrays' data exists
-                    // while `f` runs (the getters hand Python the array objects, not Rust
-                    // borrows).
-                    #[allow(unsafe_code)]
-                    let mut out = unsafe {
-                        OutputsMut {
-                            $($name: $name.0.as_slice_mut().map_err(s)?,)*
-                        }
-                    };
-                    f(&mut out)?
+                    let mut out = OutputsMut { $($name: $name.slice,)* };
+                    f(guard, &mut out)?
                 };
-                $(if $name.1 {
-                    self.$name.install($name.0);
+                $(if let Some(a) = $name.fresh {
+                    self.$name.install(a, guard);
                 })*
                 Ok(r)
             }
@@ -168,18 +170,19 @@ unsafe fn vector_info<'py, T: numpy::Element + Copy>(
     (name, mask_name): (&Bound<'py, PyString>, &Bound<'py, PyString>),
     info: Info,
     slot: &Slot<T>,
+    held: Held<'_, '_>,
 ) -> PyResult<()> {
     match info {
         Info::No => Ok(()),
         Info::Key => {
-            d.set_item(name, slot.lend(py))?;
+            d.set_item(name, slot.lend(py, held))?;
             d.set_item(mask_name, mask)
         }
         Info::Terms => {
-            let arr = slot.get(py);
+            let arr = slot.get(py, held);
             for (k, (key, mask_key)) in term_keys(py).iter().enumerate() {
                 // SAFETY: the caller's
-                d.set_item(key.bind(py), unsafe { column(py, &arr, k) })?;
+                d.set_item(key.bind(py), unsafe { column(py, arr, k) })?;
                 d.set_item(mask_key.bind(py), mask)?;
             }
             Ok(())
@@ -187,43 +190,32 @@ unsafe fn vector_info<'py, T: numpy::Element + Copy>(
     }
 }
 
-/// Add field `name`'s entries for env 0 to a single env's info dict `d` (SAFETY: as
-/// [`super::slot::copied`]).
+/// Add field `name`'s entries for env 0 to a single env's info dict `d`: a Python float (or
+/// bool) per one-value field and reward term, a new 1-D array of the row otherwise (row 0 of the
+/// C-contiguous array is its first `width` elements; SAFETY: as [`super::slot::copied`]).
 #[allow(unsafe_code)]
 unsafe fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'py>>(
     py: Python<'py>,
     d: &Bound<'py, PyDict>,
     name: &Bound<'py, PyString>,
-    info: Info,
+    (info, width, obs_dim): (Info, Width, usize),
     arr: &Bound<'py, PyArrayDyn<T>>,
 ) -> PyResult<()> {
     if info == Info::No {
         return Ok(());
     }
-    // SAFETY: the caller's; the view does not outlive this call
-    let a = unsafe { arr.as_array() };
-    let row = a.index_axis(numpy::ndarray::Axis(0), 0);
-    match (info, row.ndim()) {
+    // SAFETY: the caller's; the slice does not outlive this call
+    let all = unsafe { arr.as_slice() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let row = &all[..width.per_env(obs_dim)];
+    match (info, width) {
         (Info::Terms, _) => {
             for (k, (key, _)) in term_keys(py).iter().enumerate() {
-                d.set_item(key.bind(py), row[[k]])?;
+                d.set_item(key.bind(py), row[k])?;
             }
             Ok(())
         }
-        (_, 0) => d.set_item(name, row[[]]),
-        _ => d.set_item(name, row_array(py, &row)),
-    }
-}
-
-/// A new 1-D numpy array holding `row` (a memcpy when it is contiguous, as an output array's
-/// rows are; numpy's `from_array` builds a dynamic shape and goes element by element).
-fn row_array<'py, T: numpy::Element + Copy>(
-    py: Python<'py>,
-    row: &numpy::ndarray::ArrayViewD<'_, T>,
-) -> Bound<'py, PyAny> {
-    match row.as_slice() {
-        Some(s) => numpy::PyArray1::from_slice(py, s).into_any(),
-        None => numpy::PyArray::from_array(py, row).into_any(),
+        (_, Width::One) => d.set_item(name, row[0]),
+        _ => d.set_item(name, numpy::PyArray1::from_slice(py, row)),
     }
 }
 
@@ -278,8 +270,7 @@ impl PyBatch {
     #[pyo3(signature = (seed=None, mask=None))]
     fn reset(&self, py: Python<'_>, seed: Option<u64>, mask: Option<Vec<bool>>) -> PyResult<()> {
         let mut guard = self.lock(py);
-        let batch = &mut *guard;
-        self.with_outputs(py, |out| {
+        self.with_outputs(py, &mut guard, |batch, out| {
             py.detach(|| batch.reset(seed, mask.as_deref(), out))
                 .map_err(|e| errors::to_py(e, "reset"))
         })
@@ -289,8 +280,7 @@ impl PyBatch {
     #[pyo3(signature = (seeds, mask=None))]
     fn reset_each(&self, py: Python<'_>, seeds: Vec<Option<u64>>, mask: Option<Vec<bool>>) -> PyResult<()> {
         let mut guard = self.lock(py);
-        let batch = &mut *guard;
-        self.with_outputs(py, |out| {
+        self.with_outputs(py, &mut guard, |batch, out| {
             py.detach(|| batch.reset_each(&seeds, mask.as_deref(), out))
                 .map_err(|e| errors::to_py(e, "reset"))
         })
@@ -304,8 +294,7 @@ impl PyBatch {
             return Err(PyValueError::new_err(format!("`actions` must have shape ({n}, 2)")));
         }
         let mut guard = self.lock(py);
-        let batch = &mut *guard;
-        self.with_outputs(py, |out| {
+        self.with_outputs(py, &mut guard, |batch, out| {
             // a small batch steps in microseconds: releasing the GIL would cost more than it frees
             if n < crate::batch::PARALLEL_THRESHOLD {
                 batch.step(&a.data, out)
@@ -352,8 +341,7 @@ impl PyBatch {
         }
         {
             let mut guard = self.lock(py);
-            let batch = &mut *guard;
-            self.with_outputs(py, |out| {
+            self.with_outputs(py, &mut guard, |batch, out| {
                 if n < crate::batch::PARALLEL_THRESHOLD {
                     batch.step(&a, out)
                 } else {
@@ -413,8 +401,9 @@ impl PyBatch {
         }
         {
             let mut guard = self.lock(py);
-            let batch = &mut *guard;
-            self.with_outputs(py, |out| batch.step(&a, out).map_err(|e| errors::to_py(e, "step")))?;
+            self.with_outputs(py, &mut guard, |batch, out| {
+                batch.step(&a, out).map_err(|e| errors::to_py(e, "step"))
+            })?;
         }
         self.single_results(py).map(Some)
     }
@@ -431,19 +420,24 @@ impl PyBatch {
     fn all_stepped_results<'py>(&self, py: Python<'py>, copy: bool) -> PyResult<Option<Bound<'py, PyTuple>>> {
         let guard = self.lock(py);
         // SAFETY (the views): as `super::slot::copied`, the lock being held and the GIL too
-        let (stepped, has_final) = (self.stepped.get(py), self.has_final.get(py));
-        let all_stepped = unsafe { stepped.as_array().iter().all(|s| *s) };
-        if !all_stepped || unsafe { has_final.as_array().iter().any(|s| *s) } {
+        let (stepped, has_final) = (self.stepped.get(py, &guard), self.has_final.get(py, &guard));
+        let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
+        let all_stepped = unsafe { stepped.as_slice().map_err(s)?.iter().all(|s| *s) };
+        if !all_stepped || unsafe { has_final.as_slice().map_err(s)?.iter().any(|s| *s) } {
             return Ok(None);
         }
         // the arrays the step wrote are lent as its results (the next write goes to new ones);
         // `copy` false: the observations are the output array itself, written again in place
-        let obs = if copy { self.obs.lend(py) } else { self.obs.get(py) };
+        let obs = if copy {
+            self.obs.lend(py, &guard)
+        } else {
+            self.obs.get(py, &guard).clone()
+        };
         let items = [
             obs.into_any(),
-            self.reward.lend(py).into_any(),
-            self.terminated.lend(py).into_any(),
-            self.truncated.lend(py).into_any(),
+            self.reward.lend(py, &guard).into_any(),
+            self.terminated.lend(py, &guard).into_any(),
+            self.truncated.lend(py, &guard).into_any(),
             self.all_stepped_infos(py, &guard)?.into_any(),
         ];
         Ok(Some(PyTuple::new(py, items)?))
@@ -454,18 +448,18 @@ impl PyBatch {
     #[allow(unsafe_code)]
     fn single_results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let guard = self.lock(py);
-        // SAFETY: as `super::slot::copied`, the lock being held and the GIL too; the views end here
-        let obs_array = self.obs.get(py);
+        let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
+        // SAFETY: as `super::slot::copied`, the lock being held and the GIL too; the slices end
+        // here (row 0 of a C-contiguous array is its first elements)
         let (obs, reward, truncated) = unsafe {
             (
-                obs_array.as_array(),
-                self.reward.get(py).as_array()[[0]],
-                self.truncated.get(py).as_array()[[0]],
+                numpy::PyArray1::from_slice(py, &self.obs.get(py, &guard).as_slice().map_err(s)?[..self.obs_dim]),
+                self.reward.get(py, &guard).as_slice().map_err(s)?[0],
+                self.truncated.get(py, &guard).as_slice().map_err(s)?[0],
             )
         };
-        let row = row_array(py, &obs.index_axis(numpy::ndarray::Axis(0), 0));
         let items = [
-            row,
+            obs.into_any(),
             reward.into_pyobject(py)?.into_any(),
             pyo3::types::PyBool::new(py, truncated).to_owned().into_any(),
             self.single_info(py, &guard)?.into_any(),

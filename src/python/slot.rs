@@ -14,14 +14,37 @@
 
 use numpy::{Element, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use std::cell::UnsafeCell;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Mutex, PoisonError};
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
+use crate::batch::Batch;
+
+/// The batch's lock, held: the witness that [`Slot`]'s methods other than the getter ask for
+/// ([`Slot::install`] asks for it exclusively, so that no array [`Slot::get`] lent out as a
+/// reference can be replaced under it).
+pub(crate) type Held<'a, 'b> = &'a MutexGuard<'b, Batch>;
+
+/// Where a write of a field goes: the current array's elements, or those of a new array
+/// (`fresh`), which [`Slot::install`] makes current once the write has succeeded.
+pub(crate) struct Target<'s, 'py, T> {
+    /// The elements, in the array's (C) order.
+    pub(crate) slice: &'s mut [T],
+    /// The new array behind `slice`, if it is one.
+    pub(crate) fresh: Option<Bound<'py, PyArrayDyn<T>>>,
+}
 
 /// A field's current array and whether Python holds it as a step result.
+///
+/// The batch's methods read and replace the array under the batch's lock (they pass the guard,
+/// [`Held`]), so they need no lock of the slot's own; the Python getter, which does not hold the
+/// batch's lock, reads it under `swap`, which a replacement also holds.
 pub(crate) struct Slot<T> {
-    /// The current array (the mutex is held only to read or swap the handle, never across a
-    /// call that releases the GIL).
-    array: Mutex<Py<PyArrayDyn<T>>>,
+    /// The current array.
+    array: UnsafeCell<Py<PyArrayDyn<T>>>,
+    /// Held by the getter while it reads `array` and by [`Slot::install`] while it replaces it
+    /// (never across a call that releases the GIL or runs Python code).
+    swap: Mutex<()>,
     /// The current array was handed out as a step's result: it is the caller's now, and the next
     /// write goes to a new array.
     lent: AtomicBool,
@@ -29,64 +52,95 @@ pub(crate) struct Slot<T> {
     shape: Vec<usize>,
 }
 
+// SAFETY: `array` is replaced only by `install`, which holds the batch's lock (its `Held`
+// witness: a slot belongs to one `PyBatch`, and that batch's methods pass the guard of its own
+// lock) and `swap`. Every other read holds one of the two: the batch's methods the batch's lock,
+// the getter `swap`. So no read overlaps a replacement, and reads may overlap each other. `Py`
+// itself is `Send + Sync`.
+#[allow(unsafe_code)]
+unsafe impl<T> Sync for Slot<T> {}
+
 impl<T: Element + Copy> Slot<T> {
     /// A slot holding `array` (not lent).
     pub(crate) fn new(array: Bound<'_, PyArrayDyn<T>>) -> Self {
         Self {
             shape: array.shape().to_vec(),
-            array: Mutex::new(array.unbind()),
+            array: UnsafeCell::new(array.unbind()),
+            swap: Mutex::new(()),
             lent: AtomicBool::new(false),
         }
     }
 
-    /// The current array.
-    pub(crate) fn get<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<T>> {
-        self.array
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner)
-            .bind(py)
-            .clone()
+    /// The current array (under the batch's lock, for as long as that is held and no
+    /// [`Slot::install`] runs).
+    pub(crate) fn get<'a, 'py>(&'a self, py: Python<'py>, _held: Held<'a, '_>) -> &'a Bound<'py, PyArrayDyn<T>> {
+        // SAFETY: the batch's lock is held, and `install` needs it exclusively, so the array
+        // is not replaced while the reference lives
+        #[allow(unsafe_code)]
+        unsafe { &*self.array.get() }.bind(py)
     }
 
-    /// The array the next write goes to, and whether it is a new one: the current array, or
-    /// while that is lent a new uninitialized array of the field's shape (which the writer must
-    /// write whole and then [`Slot::install`]).
-    pub(crate) fn target<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArrayDyn<T>>, bool) {
+    /// Where the next write goes: the current array, or while that is lent a new uninitialized
+    /// array of the field's shape, which the writer must write whole and then
+    /// [`Slot::install`]. An error if the current array is no longer C-contiguous.
+    ///
+    /// SAFETY (callers): the batch's lock is held until the target's `slice` is dropped, and
+    /// `install` is not called before then.
+    #[allow(unsafe_code)]
+    pub(crate) unsafe fn target<'s, 'py: 's>(
+        &'s self,
+        py: Python<'py>,
+        _held: Held<'_, '_>,
+    ) -> PyResult<Target<'s, 'py, T>> {
         if !self.lent.load(Ordering::Acquire) {
-            return (self.get(py), false);
+            // SAFETY: the caller's: the array is not replaced, and the batch writes its current
+            // arrays only under its lock, so this is the one mutable view of its elements
+            let slice = unsafe { (*self.array.get()).bind(py).as_slice_mut() }
+                .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+            return Ok(Target { slice, fresh: None });
         }
         // SAFETY: uninitialized memory of a plain numeric or bool type, which nothing reads
         // before it is written: the writer only writes it (through a `&mut` slice, whose
         // validity is that of the pointer, not of the bytes behind it) and writes every element
-        // before `install` makes it readable, and a failed write drops it unread
-        #[allow(unsafe_code)]
-        let fresh = unsafe { PyArrayDyn::<T>::new(py, &self.shape[..], false) };
-        (fresh, true)
+        // before `install` makes it readable, and a failed write drops it unread. The slice
+        // points into the array's heap buffer, which lives as long as the array: in `fresh`,
+        // then in this slot.
+        let (fresh, slice) = unsafe {
+            let fresh = PyArrayDyn::<T>::new(py, &self.shape[..], false);
+            let slice = std::slice::from_raw_parts_mut(fresh.data(), fresh.len());
+            (fresh, slice)
+        };
+        Ok(Target {
+            slice,
+            fresh: Some(fresh),
+        })
     }
 
     /// Make `array`, written whole, the current array (not lent); the lent one stays the
     /// caller's.
-    pub(crate) fn install(&self, array: Bound<'_, PyArrayDyn<T>>) {
-        let old = std::mem::replace(
-            &mut *self.array.lock().unwrap_or_else(PoisonError::into_inner),
-            array.unbind(),
-        );
+    pub(crate) fn install(&self, array: Bound<'_, PyArrayDyn<T>>, _held: &mut MutexGuard<'_, Batch>) {
+        let old = {
+            let _swap = self.swap.lock().unwrap_or_else(PoisonError::into_inner);
+            // SAFETY: the batch's lock and `swap` are held: no other read or replacement runs
+            #[allow(unsafe_code)]
+            std::mem::replace(unsafe { &mut *self.array.get() }, array.unbind())
+        };
         self.lent.store(false, Ordering::Release);
-        // dropped with the mutex unlocked: the last reference's drop can run Python code (a
-        // weakref callback), which may read this slot
+        // dropped with `swap` unlocked: the last reference's drop can run Python code (a weakref
+        // callback), which may read this slot through the getter
         drop(old);
     }
 
     /// The current array as a step result: the array itself, now lent (the next write goes to a
     /// new one), or a copy when it is already lent, so that two results never share an array.
-    pub(crate) fn lend<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<T>> {
-        let current = self.get(py);
+    pub(crate) fn lend<'py>(&self, py: Python<'py>, held: Held<'_, '_>) -> Bound<'py, PyArrayDyn<T>> {
+        let current = self.get(py, held);
         if self.lent.swap(true, Ordering::AcqRel) {
             // SAFETY: the GIL is held, so no Python code writes the array while it is read
             #[allow(unsafe_code)]
-            return unsafe { copied(py, &current) };
+            return unsafe { copied(py, current) };
         }
-        current
+        current.clone()
     }
 }
 
@@ -114,13 +168,17 @@ pub(crate) unsafe fn copied<'py, T: Element + Copy>(
     }
 }
 
-/// The getter of a `#[pyo3(get)]` slot field: the current array.
+/// The getter of a `#[pyo3(get)]` slot field: the current array (read under `swap`: the getter
+/// does not hold the batch's lock).
 impl<'py, T: Element + Copy> IntoPyObject<'py> for &Slot<T> {
     type Target = PyArrayDyn<T>;
     type Output = Bound<'py, PyArrayDyn<T>>;
     type Error = std::convert::Infallible;
 
     fn into_pyobject(self, py: Python<'py>) -> Result<Self::Output, Self::Error> {
-        Ok(self.get(py))
+        let _swap = self.swap.lock().unwrap_or_else(PoisonError::into_inner);
+        // SAFETY: `swap` is held, so `install` cannot replace the array meanwhile
+        #[allow(unsafe_code)]
+        Ok(unsafe { &*self.array.get() }.bind(py).clone())
     }
 }
