@@ -5,7 +5,9 @@
 //!
 //! Threads: the batch sits behind a mutex. A call from a second Python thread while one steps
 //! (e.g. `plant_config(i)` during `step`) waits for it, with the GIL released, instead of failing
-//! with "Already borrowed"; calls into one batch are therefore serialized.
+//! with "Already borrowed"; calls into one batch are therefore serialized. The output arrays'
+//! getters (`Batch.reward`, ...) do not wait: during another thread's step they give the array
+//! being written, as any numpy buffer shared with running native code.
 
 use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -52,12 +54,12 @@ macro_rules! py_batch {
             /// The numeric step infos of a step in which every env stepped, as the vector env
             /// returns them: per info key the array the step wrote, lent (a copied column for the
             /// reward terms), and the key's mask, one all-true array shared by every key
-            /// (`_core.INFO_SOURCES` order). (Under the batch's lock, `_guard`: see [`super::slot::copied`].)
+            /// (`_core.INFO_SOURCES` order). (Under the batch's lock, `guard`: see [`super::slot::copied`].)
             #[allow(unsafe_code)]
             fn all_stepped_infos<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
                 let mask = numpy::PyArray1::<bool>::from_vec(py, vec![true; self.num_envs]).into_any();
-                // SAFETY: the lock is held (`_guard`) and so is the GIL
+                // SAFETY: the lock is held (`guard`) and so is the GIL
                 $(unsafe {
                     let keys = (pyo3::intern!(py, stringify!($name)), pyo3::intern!(py, concat!("_", stringify!($name))));
                     vector_info(py, &d, &mask, keys, $info, &self.$name, guard)?
@@ -66,11 +68,11 @@ macro_rules! py_batch {
             }
 
             /// Env 0's step info as the single env returns it: a Python float (or bool) per one-value
-            /// field and reward term, a new 1-D array per row. (Under the batch's lock, `_guard`.)
+            /// field and reward term, a new 1-D array per row. (Under the batch's lock, `guard`.)
             #[allow(unsafe_code)]
             fn single_info<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
-                // SAFETY: the lock is held (`_guard`) and so is the GIL
+                // SAFETY: the lock is held (`guard`) and so is the GIL
                 $(unsafe {
                     let name = pyo3::intern!(py, stringify!($name));
                     single_info(py, &d, name, ($info, $width, self.obs_dim), self.$name.get(py, guard))?
@@ -83,7 +85,7 @@ macro_rules! py_batch {
             /// succeeds (else it is dropped: see `python/slot.rs` on failed writes).
             ///
             /// The arrays are this batch's own, created C-contiguous and writeable by
-            /// `with_arrays` or `Slot::target`, and only written here, under the batch's lock
+            /// `with_arrays` or `Slot::target`, and the batch writes them only here, under its lock
             /// (which every caller holds); lent arrays are never written again. So numpy's
             /// dynamic borrow tracking, whose sixteen borrows cost about 1.5 us a call, is not
             /// needed to keep these slices unique.
@@ -134,29 +136,29 @@ fn action_array<'a, 'py, T: numpy::Element>(obj: &'a Bound<'py, PyAny>) -> PyRes
     Ok(obj.cast::<PyArrayDyn<T>>()?)
 }
 
-/// Column `k` of the 2-D output array `src`, as a new numpy-owned 1-D array (a strided copy:
-/// numpy's `from_array` of a column view goes element by element through a dynamic iterator,
-/// about twenty times slower). SAFETY: as [`super::slot::copied`].
+/// Column `k` of the output array `src`, whose field has `shape` `(n, w)`, as a new numpy-owned
+/// 1-D array (a strided copy: numpy's `from_array` of a column view goes element by element
+/// through a dynamic iterator, about twenty times slower); an error if `src` is no longer
+/// C-contiguous. The field's shape, not the array's: Python may have reshaped the array in place.
+/// SAFETY: as [`super::slot::copied`].
 #[allow(unsafe_code)]
 unsafe fn column<'py, T: numpy::Element + Copy>(
     py: Python<'py>,
     src: &Bound<'py, PyArrayDyn<T>>,
+    shape: &[usize],
     k: usize,
-) -> Bound<'py, PyArrayDyn<T>> {
-    let shape = src.shape();
+) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
     let (n, w) = (shape[0], shape.get(1).copied().unwrap_or(1));
     // SAFETY: see above; the new array is written whole before anything can read it
     unsafe {
         let out = PyArrayDyn::<T>::new(py, numpy::ndarray::IxDyn(&[n]), false);
-        match (src.as_slice(), out.as_slice_mut()) {
-            (Ok(from), Ok(to)) => {
-                for (i, v) in to.iter_mut().enumerate() {
-                    *v = from[i * w + k];
-                }
-                out
-            }
-            _ => PyArrayDyn::from_array(py, &src.as_array().index_axis(numpy::ndarray::Axis(1), k)),
+        let from = src.as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let to = out.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
+        // (an in-place reshape keeps the element count: `from` holds n * w values)
+        for (v, row) in to.iter_mut().zip(from.chunks_exact(w)) {
+            *v = row[k];
         }
+        Ok(out)
     }
 }
 
@@ -175,14 +177,14 @@ unsafe fn vector_info<'py, T: numpy::Element + Copy>(
     match info {
         Info::No => Ok(()),
         Info::Key => {
-            d.set_item(name, slot.lend(py, held))?;
+            d.set_item(name, slot.lend(py, held)?)?;
             d.set_item(mask_name, mask)
         }
         Info::Terms => {
             let arr = slot.get(py, held);
             for (k, (key, mask_key)) in term_keys(py).iter().enumerate() {
                 // SAFETY: the caller's
-                d.set_item(key.bind(py), unsafe { column(py, arr, k) })?;
+                d.set_item(key.bind(py), unsafe { column(py, arr, slot.shape(), k)? })?;
                 d.set_item(mask_key.bind(py), mask)?;
             }
             Ok(())
@@ -429,15 +431,15 @@ impl PyBatch {
         // the arrays the step wrote are lent as its results (the next write goes to new ones);
         // `copy` false: the observations are the output array itself, written again in place
         let obs = if copy {
-            self.obs.lend(py, &guard)
+            self.obs.lend(py, &guard)?
         } else {
             self.obs.get(py, &guard).clone()
         };
         let items = [
             obs.into_any(),
-            self.reward.lend(py, &guard).into_any(),
-            self.terminated.lend(py, &guard).into_any(),
-            self.truncated.lend(py, &guard).into_any(),
+            self.reward.lend(py, &guard)?.into_any(),
+            self.terminated.lend(py, &guard)?.into_any(),
+            self.truncated.lend(py, &guard)?.into_any(),
             self.all_stepped_infos(py, &guard)?.into_any(),
         ];
         Ok(Some(PyTuple::new(py, items)?))

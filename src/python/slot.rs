@@ -10,7 +10,8 @@
 //! buffers. A write that fails before writing (bad actions, an env that needs a reset) leaves
 //! every array as it was. The one failure after the write, a SAME_STEP reset that cannot be
 //! drawn (the step is applied and raises), leaves the lent fields at the last step's outputs and
-//! the others at this one's until the next write; the step raised, so nothing reads them.
+//! the others at this one's until the next write; the step raised, so only a direct look at the
+//! batch's arrays (the getters) would see the mix.
 
 use numpy::{Element, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -22,7 +23,8 @@ use crate::batch::Batch;
 
 /// The batch's lock, held: the witness that [`Slot`]'s methods other than the getter ask for
 /// ([`Slot::install`] asks for it exclusively, so that no array [`Slot::get`] lent out as a
-/// reference can be replaced under it).
+/// reference can be replaced under it). It must be the lock of the batch the slot belongs to:
+/// slots are private to `PyBatch`, whose methods pass the guard of their own lock.
 pub(crate) type Held<'a, 'b> = &'a MutexGuard<'b, Batch>;
 
 /// Where a write of a field goes: the current array's elements, or those of a new array
@@ -94,7 +96,8 @@ impl<T: Element + Copy> Slot<T> {
     ) -> PyResult<Target<'s, 'py, T>> {
         if !self.lent.load(Ordering::Acquire) {
             // SAFETY: the caller's: the array is not replaced, and the batch writes its current
-            // arrays only under its lock, so this is the one mutable view of its elements
+            // arrays only under its lock, so this is the one Rust view of its elements (Python
+            // code holding the array can still write it, as any numpy buffer it shares)
             let slice = unsafe { (*self.array.get()).bind(py).as_slice_mut() }
                 .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
             return Ok(Target { slice, fresh: None });
@@ -132,21 +135,28 @@ impl<T: Element + Copy> Slot<T> {
     }
 
     /// The current array as a step result: the array itself, now lent (the next write goes to a
-    /// new one), or a copy when it is already lent, so that two results never share an array.
-    pub(crate) fn lend<'py>(&self, py: Python<'py>, held: Held<'_, '_>) -> Bound<'py, PyArrayDyn<T>> {
+    /// new one), or a copy of the field's shape when it is already lent, so that two results
+    /// never share an array; an error if a lent array was made non-contiguous in place.
+    pub(crate) fn lend<'py>(&self, py: Python<'py>, held: Held<'_, '_>) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
         let current = self.get(py, held);
         if self.lent.swap(true, Ordering::AcqRel) {
             // SAFETY: the GIL is held, so no Python code writes the array while it is read
             #[allow(unsafe_code)]
-            return unsafe { copied(py, current) };
+            return unsafe { copied(py, current, &self.shape) };
         }
-        current.clone()
+        Ok(current.clone())
+    }
+
+    /// The field's shape.
+    pub(crate) fn shape(&self) -> &[usize] {
+        &self.shape
     }
 }
 
-/// A new numpy-owned copy of `src` (numpy allocates it: no Rust buffer and capsule behind it,
-/// about half the cost of `to_owned_array().into_pyarray()` for the small arrays of a step's
-/// infos).
+/// A new numpy-owned array of `shape` holding `src`'s elements (numpy allocates it: no Rust
+/// buffer and capsule behind it, about half the cost of `to_owned_array().into_pyarray()` for
+/// the small arrays of a step's infos); an error if `src` is not C-contiguous or holds another
+/// number of elements.
 ///
 /// SAFETY (callers): nothing writes `src` during the call: the batch writes its arrays only under
 /// its lock, which the caller holds, and Python code cannot run while this holds the GIL.
@@ -154,17 +164,23 @@ impl<T: Element + Copy> Slot<T> {
 pub(crate) unsafe fn copied<'py, T: Element + Copy>(
     py: Python<'py>,
     src: &Bound<'py, PyArrayDyn<T>>,
-) -> Bound<'py, PyArrayDyn<T>> {
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+    let err = |e: numpy::AsSliceError| pyo3::exceptions::PyValueError::new_err(e.to_string());
     // SAFETY: see above; the new array is written whole by the memcpy before anything can read it
     unsafe {
-        let out = PyArrayDyn::<T>::new(py, src.shape(), false);
-        match (src.as_slice(), out.as_slice_mut()) {
-            (Ok(from), Ok(to)) => {
-                to.copy_from_slice(from);
-                out
-            }
-            _ => PyArrayDyn::from_array(py, &src.as_array()),
+        let from = src.as_slice().map_err(err)?;
+        let out = PyArrayDyn::<T>::new(py, shape, false);
+        let to = out.as_slice_mut().map_err(err)?;
+        if from.len() != to.len() {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "an output array holds {} elements, its field {}",
+                from.len(),
+                to.len()
+            )));
         }
+        to.copy_from_slice(from);
+        Ok(out)
     }
 }
 

@@ -551,3 +551,25 @@ def test_a_failed_step_after_a_lent_one_changes_no_result_and_no_output():
         np.testing.assert_array_equal(getattr(v._batch, f), before, err_msg=f)
     again = v.step(np.zeros((20, 2)))
     assert np.isfinite(again[0]).all() and not np.shares_memory(again[1], result[1])
+
+
+def test_arrays_reshaped_in_place_change_no_later_result():
+    # The batch's arrays are reachable (v._batch.terms, or a lent result): reshaping one in place
+    # must not change the shape of later results, nor make the info columns index past the end
+    # (it panicked through the reward-terms column copy).
+    n = 20
+    v = GimbalVectorEnv(num_envs=n, num_threads=2)
+    v.reset(seed=0)
+    ref = GimbalVectorEnv(num_envs=n, num_threads=2)
+    ref.reset(seed=0)
+    first = v.step(np.zeros((n, 2)))
+    ref.step(np.zeros((n, 2)))
+    v._batch.terms.shape = (3 * n,)
+    first[1].shape = (n // 4, 4)  # the lent rewards
+    again = v._batch.all_stepped_results(True)  # a second look: copies, of the fields' shapes
+    assert again[1].shape == (n,)
+    np.testing.assert_array_equal(again[1], first[1].reshape(n))
+    got, want = v.step(np.zeros((n, 2))), ref.step(np.zeros((n, 2)))
+    for (p, a), (_, b) in zip(_arrays_of(got), _arrays_of(want)):
+        assert a.shape == b.shape, p
+        np.testing.assert_array_equal(a, b, err_msg=p)
