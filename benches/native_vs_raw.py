@@ -15,22 +15,8 @@ from __future__ import annotations
 import argparse
 import functools
 import statistics
-import time
-from collections.abc import Callable
 
 import numpy as np
-
-
-def _rate(step: Callable[[], object], n: int, seconds: float) -> float:
-    """Env-steps/s of ``step`` (one batch step of ``n`` envs) over at least ``seconds``."""
-    step()
-    steps, t0 = 0, time.perf_counter()
-    while True:
-        step()
-        steps += 1
-        elapsed = time.perf_counter() - t0
-        if elapsed >= seconds and steps >= 3:
-            return steps * n / elapsed
 
 
 def _config(spec: str) -> tuple[int, int]:
@@ -54,6 +40,7 @@ def main() -> None:
         ap.error("--slices must be >= 1 and --seconds > 0")
 
     from gimbal_gym._core import raw_throughput
+    from gimbal_gym.bench.throughput import _timed
     from gimbal_gym.envs import task_config
     from gimbal_gym.vector import CompensationVectorEnv
 
@@ -66,7 +53,7 @@ def main() -> None:
         pairs = []
         try:
             for _ in range(args.slices):
-                native = _rate(functools.partial(v.step, actions), n, args.seconds)
+                native = _timed(functools.partial(v.step, actions), n, args.seconds)
                 raw = raw_throughput(cfg, n, t, raw_steps)
                 pairs.append((native, raw))
         finally:

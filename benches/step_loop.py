@@ -1,8 +1,10 @@
 """A fixed number of native vector-env steps, or of the raw Rust loop, to run under a profiler
 (issue 16): ``perf stat -e context-switches`` or ``perf record -e cpu-clock`` of the two loops
 show where the native loop's time beyond the raw one goes. The native loop also prints the
-Python part of one step: ``Batch.all_stepped_results`` (the results' arrays and info dict, best
-of 9) and the single call ``Batch.step_vector`` against ``Batch.step``.
+Python part of one step: ``Batch.all_stepped_results`` right after each ``Batch.step`` (the
+results' tuple and info dict, which lend the arrays the step wrote; median over the steps: a
+second call without a step would time copies instead), and the single call ``Batch.step_vector``
+against ``Batch.step`` (best of 9).
 
     PYTHONPATH=envs perf stat -e context-switches .venv/bin/python benches/step_loop.py native 256 2 20000
     PYTHONPATH=envs perf stat -e context-switches .venv/bin/python benches/step_loop.py raw 256 2 22000
@@ -51,7 +53,13 @@ def main() -> None:
     def us(f) -> float:
         return min(timeit.repeat(f, number=k, repeat=9)) / k * 1e6
 
-    results = us(lambda: b.all_stepped_results(False))
+    after_step = []
+    for _ in range(9 * k):
+        b.step(a)
+        t1 = time.perf_counter()
+        b.all_stepped_results(False)
+        after_step.append(time.perf_counter() - t1)
+    results = float(np.median(after_step)) * 1e6
     both = us(lambda: b.step_vector(a, True, False))
     step = us(lambda: b.step(a))
     v.close()
