@@ -309,40 +309,46 @@ fn adrc_setpoint_law_ramp_error() {
     );
 }
 
-/// The paper regime's PID preset meets the paper's reported responses (the calibration points
-/// of `control::calibrate`) within the tolerances its fit reaches: 1% on the 5 Hz chirp gain,
-/// 5% on the 1 Hz peak (the fit's one real miss: 4.94° for 4.75°, see `control::calibrate`),
-/// 6% on the -3 dB frequency ("around 5 Hz"), 3% on the elevation figures (from the paper's
-/// physical set-up, a different plant). The tuned PID misses them by far (it reaches the full
-/// 5° at 1 Hz and the whole 1° chirp at 5 Hz).
+/// The paper regime's PID preset is the protocol's central member (docs/PROTOCOL.md): it meets
+/// every admissibility target within its tolerance, and the shipped calibration block says the
+/// same of it; the tuned PID misses the bandwidth targets by far (it keeps the whole 1° chirp at
+/// 5 Hz). Fig. 16 is reported, not met: on this plant the loop that keeps 73% at 5 Hz reaches
+/// more than 5° at 1 Hz (the calibration records `fig16_compatible: false`).
 #[test]
-fn paper_regime_pid_meets_its_calibration_points() {
-    use gimbal_gym::control::calibrate::calibration;
+fn paper_regime_pid_meets_the_protocol_targets() {
+    use gimbal_gym::control::calibrate::{calibration, shipped_calibration, ElevationWaveform};
     use gimbal_gym::control::regime::{preset, Regime};
     let problem = TuningProblem::default();
-    let paper = calibration(&problem, &preset("pid", Regime::Paper).unwrap()).unwrap();
-    assert_eq!(paper.len(), 6);
-    for r in &paper {
-        let ours = r.ours.unwrap();
-        let tol = match r.id.as_str() {
-            "fig17a" => 0.01,
-            "fig16" => 0.05,
-            "fig17a_bw" => 0.06,
-            _ => 0.03,
-        };
-        assert!(
-            (ours / r.paper - 1.0).abs() < tol,
-            "{}: ours {ours} vs the paper's {} ({})",
-            r.id,
-            r.paper,
-            r.source
+    let pid = |r| match preset("pid", r).unwrap() {
+        ControllerConfig::Pid(p) => p,
+        other => panic!("{other:?}"),
+    };
+    let shipped = shipped_calibration().unwrap();
+    let fig16_compatible = shipped["fig16_compatible"].as_bool().unwrap();
+    let (targets, measured) = calibration(&problem, &pid(Regime::Paper), ElevationWaveform::Cosine).unwrap();
+    assert_eq!(targets.len(), 5);
+    for t in &targets {
+        println!(
+            "{}: paper {} ours {:?} (tolerance {})",
+            t.id, t.paper, t.ours, t.tolerance
         );
-        println!("{} ({}): paper {} ours {ours:.4}", r.id, r.axis, r.paper);
+        if t.id != "fig16_pid" || fig16_compatible {
+            assert!(
+                t.met,
+                "{}: ours {:?} vs the paper's {} +- {}",
+                t.id, t.ours, t.paper, t.tolerance
+            );
+        }
     }
-    let tuned = calibration(&problem, &preset("pid", Regime::Tuned).unwrap()).unwrap();
-    let by_id = |id: &str| tuned.iter().find(|r| r.id == id).unwrap().ours;
+    // the shipped block's central member is this preset, measured the same way (bitwise)
+    let central = &shipped["members"][0];
+    assert_eq!(central["name"], "central");
+    assert_eq!(central["measured"], serde_json::to_value(&measured).unwrap());
+    let (tuned, _) = calibration(&problem, &pid(Regime::Tuned), ElevationWaveform::Cosine).unwrap();
+    let by_id = |id: &str| tuned.iter().find(|r| r.id == id).unwrap();
     assert!(
-        by_id("fig16").unwrap() > 4.99 && by_id("fig17a").unwrap() > 0.99,
+        !by_id("fig17a_gain").met && !by_id("fig17b_pid").met,
         "tuned: {tuned:?}"
     );
+    assert!(by_id("fig17a_gain").ours.unwrap() > 0.95);
 }

@@ -17,18 +17,62 @@ from gimbal_gym import atomic
 from gimbal_gym._args import HelpFormatter
 
 
+def _admissible_table(preset: dict[str, Any]) -> str:
+    """The paper regime's calibration as text: the structures, the members with their targets,
+    the admissible set's ranges, the peak metric and the ADRC."""
+    cal = preset["pid"]["calibration"]
+    lines = [f"protocol {cal['protocol']} (elevation reference: {cal['elevation']})"]
+    for s in cal["structures"]:
+        lines.append(
+            f"  structure {s['structure']}: {s['evaluations']} points, {s['admissible_points']} admissible,"
+            f" least miss {s['least_miss']:.3g}"
+        )
+    lines.append(f"chosen structure: {cal['structure']}; Fig. 16 compatible with the others: {cal['fig16_compatible']}")
+    ids = ("fig17a_gain", "fig17a_bw", "fig17b_pid", "table2_inverse_mean", "fig16_pid")
+    lines.append("  member                  kp       kv       ki  " + "  ".join(f"{i:>19}" for i in ids))
+    for m in cal["members"]:
+        g, meas = m["gains"], m["measured"]
+        vals = "  ".join(f"{meas[i]:19.4g}" if meas.get(i) is not None else f"{'n/a':>19}" for i in ids)
+        lines.append(f"  {m['name']:<20} {g['kp']:8.3f} {g['kv']:8.3f} {g['ki']:8.3f}  {vals}")
+    rows = cal["admissible_points"]["rows"]
+    if rows:
+        cols = cal["admissible_points"]["columns"]
+        lines.append(f"admissible set ({len(rows)} points):")
+        for k, name in enumerate(cols):
+            v = [r[k] for r in rows if r[k] is not None]
+            lines.append(f"  {name:<20} {min(v):10.4g} .. {max(v):10.4g}")
+    pm = cal["peak_metric"]
+    lines.append(
+        f"peak metric: {pm['chosen']} (median Inverse Model Set 1 peak gain per candidate, paper {pm['paper']}%: "
+        + ", ".join(f"{k} {v:.1f}%" for k, v in pm["median_inverse_gain"].items())
+        + ")"
+    )
+    a = preset["adrc"]["tuning"]
+    lines.append(
+        f"ADRC: wc {a['chosen']['wc']:.3f}, wo {a['chosen']['wo']:.3f} rad/s, -3 dB {a['chosen']['bandwidth_hz']}"
+        f" Hz, pulse cost {a['chosen']['cost']:.4f} ({a['in_band']} of {a['evaluations']} grid points in the band"
+        f" {a['band_hz']} Hz)"
+    )
+    return "\n".join(lines)
+
+
 def _tune(argv: Sequence[str]) -> int:
     ap = argparse.ArgumentParser(
         prog="gimbal-gym tune",
         description=(
             "Rerun the tuning that produced a regime's preset: under --regime tuned, PID or ADRC on the paper's "
-            "tuning pulse (src/control/tune.rs); under --regime paper, the PID's fit to the responses the paper "
-            "reports (src/control/calibrate.rs) or the setpoint-law ADRC on the pulse."
+            "tuning pulse (src/control/tune.rs); under --regime paper, the reproduction protocol's calibration "
+            "(docs/PROTOCOL.md, src/control/calibrate/): the PID fit with its admissible set and the ADRC at the "
+            "PID's bandwidth, printed as a table, the preset file as JSON (--out src/control/presets/paper.json "
+            "regenerates the shipped one)."
         ),
         formatter_class=HelpFormatter,
     )
     ap.add_argument(
-        "--controller", default="pid", choices=["pid", "adrc"], help="the controller to tune (default pid)."
+        "--controller",
+        default="pid",
+        choices=["pid", "adrc"],
+        help="the controller to tune (default pid); under --regime paper the calibration makes both.",
     )
     ap.add_argument(
         "--regime", default="tuned", choices=["tuned", "paper"], help="the preset to reproduce (default tuned)."
@@ -37,14 +81,16 @@ def _tune(argv: Sequence[str]) -> int:
         "--evaluations",
         type=int,
         default=None,
-        help="cost evaluations (default 300; the paper PID's fit: 1500 for each of its 8 starts). The defaults "
-        "gave the shipped presets.",
+        help="cost evaluations of the pulse tuning (default 300, which gave the shipped tuned presets); the paper "
+        "regime's calibration evaluates the protocol's fixed grids and takes none.",
     )
     ap.add_argument("--out", default=None, help="also write the result JSON to this file (default: stdout only).")
     args = ap.parse_args(argv)
-    paper_pid = (args.regime, args.controller) == ("paper", "pid")
+    paper = args.regime == "paper"
+    if paper and args.evaluations is not None:
+        ap.error("--evaluations: the paper regime's calibration evaluates the protocol's fixed grids")
     if args.evaluations is None:
-        args.evaluations = 1500 if paper_pid else 300
+        args.evaluations = 300
     least = 7 if args.controller == "pid" else 5  # the initial simplex
     if args.evaluations < least:
         ap.error(
@@ -58,22 +104,37 @@ def _tune(argv: Sequence[str]) -> int:
 
     from gimbal_gym import controllers
 
-    total = args.evaluations * (8 if paper_pid else 1)
-    bar = tqdm(total=total, desc=f"tune {args.controller} ({args.regime})", file=sys.stderr)
+    if paper:
+        p = controllers.protocol()
+        s1, s2 = p["fit"]["stage1"], p["fit"]["stage2"]
+        per = s1["kp"]["geomspace"][2] * s1["kv"]["geomspace"][2] * len(s1["ki"])
+        per += s2["points"] ** 2 * len(s2["ki"])
+        total = per * len(p["fit"]["structures"]) + p["adrc"]["budget_evaluations"]
+    else:
+        total = args.evaluations
+    bar = tqdm(
+        total=total, desc=f"tune {'paper protocol' if paper else args.controller} ({args.regime})", file=sys.stderr
+    )
 
     def progress(n: int, cost: float) -> None:
         bar.n = min(n, total)
-        bar.set_postfix(cost=f"{cost:.5f}")
+        if cost == cost and not paper:  # NaN under the paper regime: no cost to show
+            bar.set_postfix(cost=f"{cost:.5f}")
         bar.refresh()
 
     result = controllers.tune(args.controller, args.evaluations, progress, regime=args.regime)
     bar.close()
-    if args.controller == "pid":
-        result["calibration"] = controllers.calibration(controllers.PID(result["config"]))
-    text = json.dumps(result, indent=1)
+    if not paper and args.controller == "pid":
+        result["calibration"] = controllers.calibration(controllers.PID(result["config"]))["targets"]
+    text = json.dumps(result, indent=2)
     if args.out:
         atomic.write_text(args.out, text + "\n")
-    print(text)
+    if paper:
+        print(_admissible_table(result))
+        if not args.out:
+            print(text)
+    else:
+        print(text)
     return 0
 
 

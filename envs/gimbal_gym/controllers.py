@@ -12,14 +12,20 @@ dynamics, sees only the sensors, and has ``reset()`` / ``step(reference, measure
   (Figs. 19-20).
 
 Regimes (``regime=``): ``"tuned"`` (the default) starts from the tuned defaults, far tighter
-than the paper's loops; ``"paper"`` from presets that behave like the paper's controllers
-(``src/control/presets/paper.json``): a PID fitted to the responses the paper reports (4.75 deg
-on 5 deg @ 1 Hz, 0.73 of the 1 deg chirp at 5 Hz, ...; ``calibration(PID(regime="paper"))``
-measures them) and a setpoint-law ADRC tuned on the pulse. ``preset(name, regime)`` gives a
-preset as a dict; ``feedforward`` switches the PID's and the ADRC's reference feedforward.
+than the paper's loops; ``"paper"`` from the reproduction protocol's calibration
+(docs/PROTOCOL.md, ``src/control/presets/paper.json``): the PID is the central member of the set
+of cascades that meet the protocol's targets (0.73 of the 1 deg chirp at 5 Hz, -3 dB at 5 Hz,
+0.73 deg on 1 deg @ 5 Hz, the Inverse Model's 31.5% on Reference Set 1;
+``calibration(PID(regime="paper"))`` measures them), and the ADRC is tuned on the pulse at that
+PID's bandwidth. ``preset(name, regime)`` gives a preset as a dict; ``feedforward`` switches the
+PID's and the ADRC's reference feedforward.
 
 ``run(controller, reference, duration, spec=..., seed=...)`` runs one closed loop in Rust;
-``tune("pid"|"adrc", regime=...)`` reruns the tuning that produced a regime's preset.
+``tune("pid"|"adrc", regime=...)`` reruns the tuning that produced a regime's preset (under
+``"paper"``: ``calibrate()``, the whole protocol calibration); ``protocol()`` is the protocol file and ``shipped_presets()`` the paper regime's preset file
+(the calibration's outcome: admissible set, members, peak metric, ADRC);
+``tune_adrc(objective=...)`` is the protocol's ADRC search with another objective (a Reference
+Set's own cost: the per-set retuning).
 """
 
 from __future__ import annotations
@@ -27,9 +33,35 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ._core import REGIMES, Controller, calibration, preset, run, tune
+from ._core import (
+    REGIMES,
+    Controller,
+    calibrate,
+    calibration,
+    preset,
+    protocol,
+    run,
+    shipped_presets,
+    tune,
+    tune_adrc,
+)
 
-__all__ = ["ADRC", "PID", "REGIMES", "Controller", "InverseModel", "calibration", "make", "preset", "run", "tune"]
+__all__ = [
+    "ADRC",
+    "PID",
+    "REGIMES",
+    "Controller",
+    "InverseModel",
+    "calibrate",
+    "calibration",
+    "make",
+    "preset",
+    "protocol",
+    "run",
+    "shipped_presets",
+    "tune",
+    "tune_adrc",
+]
 
 
 class PID(Controller):

@@ -2,7 +2,9 @@
 ``{"mean_abs", "peak", "rms"}``; ``frequency_response(t, y, reference)`` -> gain and phase lag
 against frequency with ``"bandwidth_hz"`` (the lowest frequency at which the gain is below
 1/sqrt(2), i.e. 70.7%, interpolated; ``None`` when no point is below it: not reached);
-``percent_decrease`` (positive = better than the base, as in the paper).
+``percent_decrease`` (positive = better than the base, as in the paper); ``peak_error(metric,
+t, r, y, amplitude, freq_hz)``, the candidate definitions of the paper's undefined "peak error"
+(``PEAK_METRICS``; docs/PROTOCOL.md, "The peak metric").
 
 In Python: ``peak_outside_edges(t, e, edges)``, the peak error of a reference with jumps (the
 pulse, steps) outside the instants right after each jump, and ``reached_amplitude(t, y,
@@ -16,13 +18,15 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._core import frequency_response, percent_decrease, tracking
+from ._core import PEAK_METRICS, frequency_response, peak_error, percent_decrease, tracking
 from .reference import Edge
 
 __all__ = [
     "EDGE_WINDOW_MAX_S",
+    "PEAK_METRICS",
     "edge_mask",
     "frequency_response",
+    "peak_error",
     "peak_outside_edges",
     "percent_decrease",
     "reached_amplitude",

@@ -56,6 +56,18 @@ pub fn run(plant: &mut Plant, controller: &mut dyn Controller, refs: &AxisRefere
     run_with(plant, controller, refs, duration, || Ok(()))
 }
 
+/// [`run`] from the state `x0` instead of the references' initial state (`State::default()`: from
+/// rest, as a simulation with zero initial conditions starts).
+pub fn run_from(
+    plant: &mut Plant,
+    controller: &mut dyn Controller,
+    refs: &AxisReferences,
+    duration: f64,
+    x0: State,
+) -> Result<Trace> {
+    run_inner(plant, controller, refs, duration, Some(x0), || Ok(()))
+}
+
 /// [`run`], calling `check()` every 256 control periods; its error stops the run (the bindings
 /// stop on Ctrl-C this way).
 pub fn run_with(
@@ -63,6 +75,17 @@ pub fn run_with(
     controller: &mut dyn Controller,
     refs: &AxisReferences,
     duration: f64,
+    check: impl FnMut() -> Result<()>,
+) -> Result<Trace> {
+    run_inner(plant, controller, refs, duration, None, check)
+}
+
+fn run_inner(
+    plant: &mut Plant,
+    controller: &mut dyn Controller,
+    refs: &AxisReferences,
+    duration: f64,
+    x0: Option<State>,
     mut check: impl FnMut() -> Result<()>,
 ) -> Result<Trace> {
     refs.validate()?;
@@ -76,12 +99,12 @@ pub fn run_with(
     }
     let n = steps.max(0.0) as usize;
     let r0 = refs.eval(0.0);
-    plant.reset(State {
+    plant.reset(x0.unwrap_or(State {
         psi: r0[0].pos,
         psi_dot: r0[0].vel,
         theta: r0[1].pos,
         theta_dot: r0[1].vel,
-    })?;
+    }))?;
     controller.reset();
     let mut tr = Trace {
         t: Vec::with_capacity(n),

@@ -11,6 +11,7 @@ pub mod mlp;
 pub mod mlp_comp;
 pub mod mlp_features;
 pub mod pid;
+pub mod protocol;
 pub mod regime;
 pub mod tune;
 

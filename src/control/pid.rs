@@ -8,8 +8,8 @@
 //! the error alone (`w_c = kp (r - y)`, `a_c = kv e_w + ...`), as a cascade of feedback loops does.
 //!
 //! The default gains were tuned by `gimbal-gym tune --controller pid` (see [`crate::control::tune`])
-//! on the paper's tuning pulse; the paper-regime gains ([`crate::control::regime`]) were fitted to
-//! the paper's reported PID responses.
+//! on the paper's tuning pulse; the paper-regime gains ([`crate::control::regime`]) are the
+//! reproduction protocol's calibration ([`crate::control::calibrate`], docs/PROTOCOL.md).
 
 use serde::{Deserialize, Serialize};
 

@@ -16,7 +16,6 @@ use std::ops::ControlFlow;
 use super::adrc::AdrcConfig;
 use super::closed_loop::run;
 use super::pid::PidConfig;
-use super::regime::Regime;
 use super::ControllerConfig;
 use crate::error::Result;
 use crate::plant::{Plant, PlantConfig};
@@ -212,38 +211,6 @@ pub fn start_for(name: &str) -> Result<ControllerConfig> {
             ..AdrcConfig::default()
         })),
         other => Err(crate::GimbalError::config(
-            "controller",
-            format!("can tune pid or adrc, not {other:?}"),
-        )),
-    }
-}
-
-/// The tuning of `name` ("pid" or "adrc") that produced `regime`'s preset: under `tuned` the
-/// pulse tuning from [`start_for`]; under `paper` the PID's fit to the paper's responses
-/// ([`crate::control::calibrate::fit_paper_pid_multistart`], `max_evals` per start) and the
-/// ADRC's pulse tuning with the setpoint law.
-pub fn tune_regime(
-    problem: &TuningProblem,
-    name: &str,
-    regime: Regime,
-    max_evals: usize,
-    progress: impl FnMut(usize, f64) -> ControlFlow<()>,
-) -> Result<TuningResult> {
-    match (regime, name) {
-        (Regime::Tuned, _) => tune(problem, &start_for(name)?, max_evals, progress),
-        (Regime::Paper, "pid") => {
-            super::calibrate::fit_paper_pid_multistart(problem, max_evals, progress).map(|(best, _)| best)
-        }
-        (Regime::Paper, "adrc") => {
-            let start = AdrcConfig {
-                azimuth: super::adrc::TUNING_START,
-                elevation: super::adrc::TUNING_START,
-                feedforward: false,
-                ..AdrcConfig::default()
-            };
-            tune(problem, &ControllerConfig::Adrc(start), max_evals, progress)
-        }
-        (Regime::Paper, other) => Err(crate::GimbalError::config(
             "controller",
             format!("can tune pid or adrc, not {other:?}"),
         )),

@@ -1,12 +1,17 @@
 //! Tracking metrics of the paper (Tables II–III, Figs. 17 and 23): mean absolute, peak and RMS
 //! error; percent decrease with respect to PID; the frequency response along a chirp, its
 //! bandwidth (the lowest frequency where the response amplitude is below 70.7% of the
-//! reference, Fig. 17) and phase lag; control effort and the fraction of time saturated.
+//! reference, Fig. 17) and phase lag; control effort and the fraction of time saturated; the
+//! candidate definitions of the paper's undefined "peak error" ([`peak`], docs/PROTOCOL.md).
 
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::reference::Reference;
+
+pub mod peak;
+
+pub use peak::PeakMetric;
 
 /// Error statistics of one axis (units of the errors).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]

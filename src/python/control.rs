@@ -8,12 +8,9 @@ use pyo3::types::{PyBytes, PyDict, PyString, PyTuple, PyType};
 use super::arrays::{output, rows, vector};
 use super::convert::{to_json_value, value_to_py, Context};
 use super::errors;
-use super::progress::{Interrupts, Progress};
+use super::progress::Interrupts;
 use super::randomize::resolve_spec;
 use crate::control::closed_loop::run_with as run_loop;
-use crate::control::tune::{start_for, tune_regime, TuningProblem, DEFAULT_EVALUATIONS};
-
-const _: () = assert!(DEFAULT_EVALUATIONS == 300, "keep tune()'s default in step");
 use crate::control::regime::{preset_value, Regime};
 use crate::control::{ControlInput, Controller, ControllerConfig};
 use crate::metrics;
@@ -419,40 +416,6 @@ pub(crate) fn run<'py>(
     Ok(d)
 }
 
-/// Rerun the tuning of "pid" or "adrc" that produced `regime`'s preset (see the docs of
-/// `control::tune` and `control::calibrate`): under "tuned" the pulse tuning, under "paper" the
-/// PID's fit to the paper's responses and the setpoint-law ADRC's pulse tuning. Returns
-/// `{"config", "cost", "initial_cost", "evaluations"}`. `progress(evaluations, best_cost)` is
-/// called as it goes when given.
-#[pyfunction]
-#[pyo3(signature = (controller="pid", max_evals=300, progress=None, regime="tuned"))]
-pub(crate) fn tune<'py>(
-    py: Python<'py>,
-    controller: &str,
-    max_evals: usize,
-    progress: Option<Bound<'py, PyAny>>,
-    regime: &str,
-) -> PyResult<Bound<'py, PyAny>> {
-    let regime = Regime::parse(regime)?;
-    start_for(controller)?;
-    let problem = TuningProblem::default();
-    let mut report = Progress::new(progress, "progress")?;
-    let mut last = 0;
-    let r = py
-        .detach(|| {
-            tune_regime(&problem, controller, regime, max_evals, |n, c| {
-                let call_back = n >= last + 5;
-                if call_back {
-                    last = n;
-                }
-                report.cost(n, c, call_back)
-            })
-        })
-        .context("tune");
-    let r = report.finish(r)?;
-    value_to_py(py, &crate::config::to_value(&r))
-}
-
 /// Position, velocity and acceleration of the reference spec `reference` (a dict such as
 /// `{"kind": "sine", "amplitude": 0.087, "freq_hz": 1.0}`) at the times `t`: three arrays.
 #[pyfunction]
@@ -574,25 +537,11 @@ pub(crate) fn preset<'py>(py: Python<'py>, controller: &str, regime: &str) -> Py
     value_to_py(py, &preset_value(controller, regime)?)
 }
 
-/// The paper regime's calibration points (`control::calibrate`) measured with `controller` on
-/// the `paper` plant: a list of `{"id", "axis", "measure", "unit", "paper", "ours", "source"}`.
-#[pyfunction]
-pub(crate) fn calibration<'py>(py: Python<'py>, controller: &PyController) -> PyResult<Bound<'py, PyAny>> {
-    let problem = TuningProblem::default();
-    let cfg = controller.cfg.clone();
-    let r = py
-        .detach(|| crate::control::calibrate::calibration(&problem, &cfg))
-        .context("calibration")?;
-    value_to_py(py, &crate::config::to_value(&r))
-}
-
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyController>()?;
     m.add_function(wrap_pyfunction!(preset, m)?)?;
-    m.add_function(wrap_pyfunction!(calibration, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(_restore_controller, m)?)?;
-    m.add_function(wrap_pyfunction!(tune, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(tracking, m)?)?;
     m.add_function(wrap_pyfunction!(frequency_response, m)?)?;

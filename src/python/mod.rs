@@ -4,6 +4,7 @@
 mod arrays;
 mod async_batch;
 mod batch;
+mod calibrate;
 mod constants;
 mod control;
 mod convert;
@@ -37,6 +38,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(randomize::sample, m)?)?;
     m.add_function(wrap_pyfunction!(randomize::paper_torques, m)?)?;
     control::register(m)?;
+    calibrate::register(m)?;
     m.add_class::<batch::PyBatch>()?;
     m.add_class::<async_batch::PyAsyncBatch>()?;
     m.add_class::<nn::PyMlp>()?;

@@ -99,13 +99,16 @@ def test_fig17b_is_1_deg_at_5_hz_with_reached_amplitudes(paper_results):
 
 
 def test_reached_amplitude_is_max_abs_response_after_the_first_period():
-    """The same measure as the paper regime's calibration (max |y| for t >= 1 s at 1 Hz): the
-    paper PID's Set 1 azimuth amplitude is exactly its fig16 calibration point."""
+    """The same measure as the protocol's Fig. 16 target (max |y| for t >= 1 s at 1 Hz): the
+    paper PID's Set 1 azimuth amplitude is exactly its fig16_pid target as the calibration
+    measures it."""
     res, traces = bench.run_suite("paper", ["pid"], cases=["set1"], regime="paper", progress=False, keep_traces=True)
     got = _row(res, "set1", "azimuth", "pid")["reached_amplitude_deg"]
-    fig16 = [p for p in gg.controllers.calibration(gg.controllers.PID(regime="paper")) if p["id"] == "fig16"][0]
+    targets = gg.controllers.calibration(gg.controllers.PID(regime="paper"))["targets"]
+    fig16 = next(t for t in targets if t["id"] == "fig16_pid")
     assert got == pytest.approx(fig16["ours"], rel=1e-12)
-    assert 4.5 < got < 5.0  # the paper regime loses amplitude at 1 Hz (the paper: 4.75 deg)
+    # the protocol's PID overshoots at 1 Hz (Fig. 16's 4.75 deg is missed; docs/PROTOCOL.md)
+    assert 5.0 < got < 5.3
     tr = traces[("set1", "pid", 0)]
     late = tr["t"] >= 1.0
     assert got == pytest.approx(np.degrees(np.max(np.abs(tr["state"][late, 0]))))
@@ -159,7 +162,8 @@ def test_regime_is_recorded_and_the_paper_regime_changes_the_pid(paper_results, 
     assert res["controller_configs"]["adrc"]["feedforward"] is False  # the paper's setpoint-law ADRC
     p, t = _row(res, "set1", "azimuth", "pid"), _row(tuned, "set1", "azimuth", "pid")
     assert p["mean_abs_error_deg"] > 10 * t["mean_abs_error_deg"]  # the paper's loose PID
-    assert p["reached_amplitude_deg"] < 4.95 < 5.0 < t["reached_amplitude_deg"]
+    # the protocol's PID overshoots at 1 Hz (5.1 deg; Fig. 16's 4.75 is missed, docs/PROTOCOL.md)
+    assert p["reached_amplitude_deg"] > 5.05 and abs(t["reached_amplitude_deg"] - 5.0) < 0.05
     # the robustness suite records it too
     from gimbal_gym.bench import robustness
 

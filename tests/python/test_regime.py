@@ -33,19 +33,34 @@ def test_config_merges_over_the_regime_preset():
         ctl.PID({"bogus": 1}, regime="paper")
 
 
-def test_paper_pid_calibration_points():
-    """The paper-regime PID reproduces the paper's PID responses within the tolerances its fit
-    reaches (see src/control/calibrate.rs): the 5 Hz chirp gain within 1%, the 1 Hz peak within
-    5% (4.94 deg for 4.75), the -3 dB frequency within 6%, the elevation (the paper's physical
-    set-up) within 3%."""
-    cal = {c["id"]: c for c in ctl.calibration(ctl.PID(regime="paper"))}
-    assert set(cal) == {"fig16", "fig17a", "fig17a_bw", "fig27_3hz", "fig27_5hz", "fig28"}
-    assert cal["fig16"]["paper"] == 4.75 and cal["fig17a"]["paper"] == 0.73 and cal["fig17a_bw"]["paper"] == 5.0
-    tol = {"fig17a": 0.01, "fig16": 0.05, "fig17a_bw": 0.06}
-    for c in cal.values():
-        assert abs(c["ours"] / c["paper"] - 1) < tol.get(c["id"], 0.03), c
-    tuned = {c["id"]: c["ours"] for c in ctl.calibration(ctl.PID())}
-    assert tuned["fig16"] > 4.99 and tuned["fig17a"] > 0.99  # the tuned PID loses almost nothing
+def test_paper_pid_meets_the_protocol_targets():
+    """The paper-regime PID is the protocol's central member (docs/PROTOCOL.md): it meets every
+    admissibility target within its tolerance, and Fig. 16 is reported as the shipped calibration
+    says (missed on this plant: the loop that keeps 73% at 5 Hz reaches over 5 deg at 1 Hz). The
+    tuned PID misses the bandwidth targets (it keeps the whole 1 deg chirp at 5 Hz)."""
+    r = ctl.calibration(ctl.PID(regime="paper"))
+    targets = {t["id"]: t for t in r["targets"]}
+    protocol = {t["id"]: t for t in ctl.protocol()["targets"]}
+    assert set(targets) == set(protocol)
+    shipped = ctl.preset("pid", "paper")
+    compatible = _shipped_calibration()["fig16_compatible"]
+    for tid, t in targets.items():
+        assert (t["paper"], t["tolerance"]) == (protocol[tid]["paper"], protocol[tid]["tolerance"])
+        assert t["met"] == (t["ours"] is not None and abs(t["ours"] - t["paper"]) <= t["tolerance"])
+        if tid != "fig16_pid" or compatible:
+            assert t["met"], t
+    assert not compatible and targets["fig16_pid"]["ours"] > 5.0
+    assert shipped["azimuth"] == shipped["elevation"], "the elevation loop is the azimuth loop per unit inertia"
+    tuned = {t["id"]: t for t in ctl.calibration(ctl.PID())["targets"]}
+    assert tuned["fig17a_gain"]["ours"] > 0.95 and not tuned["fig17a_gain"]["met"]
+    with pytest.raises(ValueError, match="PID"):
+        ctl.calibration(ctl.ADRC())
+    with pytest.raises(gg.InvalidConfigError, match="elevation"):
+        ctl.calibration(ctl.PID(), elevation="square")
+
+
+def _shipped_calibration() -> dict:
+    return ctl.shipped_presets()["pid"]["calibration"]
 
 
 def _zero_action_states(env) -> np.ndarray:
@@ -89,15 +104,24 @@ def test_vector_env_regime_equals_single_envs():
 
 @pytest.mark.slow
 def test_tune_reproduces_the_shipped_paper_presets():
-    """The documented commands (gimbal-gym tune --regime paper --controller pid|adrc) give the
-    shipped presets exactly."""
-    pid = ctl.tune("pid", 1500, regime="paper")["config"]  # 8 starts, about 2 minutes
-    paper = ctl.preset("pid", "paper")
-    assert {k: pid[k] for k in ("azimuth", "elevation", "feedforward")} == {
-        k: paper[k] for k in ("azimuth", "elevation", "feedforward")
-    }
-    adrc = ctl.tune("adrc", 300, regime="paper")["config"]
-    shipped = ctl.preset("adrc", "paper")
-    assert {k: adrc[k] for k in ("azimuth", "elevation", "feedforward")} == {
-        k: shipped[k] for k in ("azimuth", "elevation", "feedforward")
-    }
+    """The documented command (gimbal-gym tune --regime paper) reruns the protocol's calibration
+    and gives the shipped preset file exactly (about a minute)."""
+    assert ctl.tune("pid", regime="paper") == ctl.shipped_presets()
+
+
+def test_tune_adrc_objectives_and_bad_arguments():
+    """The ADRC search on the protocol grid: a Reference Set objective is the set's own cost, the
+    chosen point lies in the band unless it is a fallback, and bad objectives and bands are named."""
+    with pytest.raises(gg.InvalidConfigError, match="objective"):
+        ctl.tune_adrc("set6")
+    with pytest.raises(gg.InvalidConfigError, match="band_hz"):
+        ctl.tune_adrc(band_hz=(5.0, 1.0))
+    shipped = _shipped_presets_adrc()
+    assert shipped["objective"] == "pulse" and not shipped["fallback"]
+    lo, hi = shipped["band_hz"]
+    assert lo <= shipped["chosen"]["bandwidth_hz"] <= hi
+    assert ctl.preset("adrc", "paper")["azimuth"]["wc"] == shipped["chosen"]["wc"]
+
+
+def _shipped_presets_adrc() -> dict:
+    return ctl.shipped_presets()["adrc"]["tuning"]
