@@ -3,6 +3,7 @@
     python -m gimbal_agents.train_compensator --out results/compensator.json
     python -m gimbal_agents.train_compensator --out paper.json --regime paper
     python -m gimbal_agents.train_compensator --out literal.json --regime paper --paper-literal
+    python -m gimbal_agents.train_compensator --out drawn.json --regime paper --rollout open_loop
     python -m gimbal_agents.train_compensator --out wide.json --randomization wide --episodes 8
     python -m gimbal_agents.train_compensator --out simple.json --inverse-model simple
 
@@ -16,7 +17,7 @@ PID (``gimbal_gym.nn`` documents the file).
 
 Two recipes (the training sweep: 30 -> 1 deg azimuth, 15 -> 1 deg elevation, 0.5 -> 5 Hz, 20 s):
 
-| | default recipe | ``--paper-literal`` (Fig. 13 as drawn) |
+| | default recipe | ``--paper-literal`` (the text taken literally) |
 |---|---|---|
 | data | the training sweep + constant 2, 5, 8 deg sweeps 0.5 -> 5 Hz | the training sweep only |
 | residual | measured (encoders, filtered gyro, backward difference) | true (true state and acceleration) |
@@ -41,28 +42,9 @@ enters the plant is that same PID torque, so ``--paper-literal`` trains and runs
 motion instead: a function of the reference alone, so the network stays a feedforward term and
 does not see its own effect on the PID.
 
-Measured in the paper regime (paper plant, seed 0, 2 x 20 network; the decrease of the azimuth
-mean tracking error against the paper regime's PID, 0.426 deg on Set 1 and 0.534 deg on Set 5;
-the paper's Tables II-III: 44.3 % and 14.25 %):
-
-| recipe (``--regime paper``) | samples | LM iterations (stop) | Set 1 | Set 5 |
-|---|---|---|---|---|
-| default | 8000 | 100 (max_iter) | 93.8 % | 59.0 % |
-| ``--paper-literal`` | 2000 | 1000 (max_iter) | 60.5 % | 29.5 % |
-| literal, ``--nn-input desired_inverse`` | 2000 | 46 (validation) | 62.3 % | 38.9 % |
-| literal, ``--coverage 2 5 8`` | 8000 | 138 (``--max-seconds 150``) | -36.6 % | 68.0 % |
-| default, ``--residual true`` | 8000 | 100 (max_iter) | 94.2 % | 72.5 % |
-
-The literal recipe is closest to the paper and, like the paper's NN, better than the PID on all
-five sets and both axes, but still better than the paper reports. What separates it from the
-default recipe is the data, not the residual: the training sweep passes 1 Hz at about 25 deg and
-leaves the 5 deg sets outside the data, and adding the coverage sweeps (default recipe, true or
-measured residual) takes Set 1 to 0.027 / 0.025 deg, below the PID's own disturbance-free error
-(0.0315 deg: the disturbance is nearly all of the paper PID's error there). The PID-torque input
-is the fragile part: it sees the PID's reaction to the compensation itself, and with the coverage
-sweeps it makes Set 1 worse than the bare PID. What remains between the literal recipe and the
-paper's figures is none of these choices, and we have not isolated it (the plants differ: ours
-is Eqns 18-19 on the nominal parameters, the paper's the real gimbal).
+What each recipe gains in the paper regime (the reproduction protocol's calibration) is measured by
+``gimbal-gym reproduce`` (item table2's variants), over the admissible set's members, noise seeds
+and initialisations; docs/PROTOCOL.md explains why the calibration decides it.
 
 Why the measured residual by default: the measured residual also holds the lag of the sensing
 chain, so the compensator learns to cancel it along with the disturbance. On the default plant
@@ -151,6 +133,8 @@ def train(
     nn_input: str | None = None,
     controller: Mapping[str, Any] | None = None,
     options: Mapping[str, Any] | None = None,
+    init_seed: int | None = None,
+    rollout: str = "closed_loop",
 ) -> tuple[gg.nn.MLP, dict[str, Any]]:
     """Generate the data set and train; returns the network and a report.
 
@@ -162,8 +146,9 @@ def train(
     override the recipe's choice when given; ``references``: two-axis references replacing the
     sweeps, each rolled out for ``reference_duration`` s per plant; ``decimate``: keep every n-th
     control step (1 ms); ``max_seconds``: wall-time cap of the training (s); ``options``: further
-    LM / Adam options merged over the recipe's limits. Bad arguments raise ValueError naming
-    them; a training run whose loss turns non-finite raises ``gg.NonFiniteError``.
+    LM / Adam options merged over the recipe's limits; ``init_seed``: the seed of the network's
+    initial weights (default ``seed``); ``rollout``: "closed_loop" (the PID drives the plant) or
+    "open_loop" (Fig. 13 as drawn). Bad arguments raise ValueError naming them; a training run whose loss turns non-finite raises ``gg.NonFiniteError``.
 
     The report: ``samples``, ``dataset_s``, ``train_s``, ``wall_s`` (s), ``iterations``,
     ``best_val_loss`` (normalized MSE), ``stop_reason``, the recipe's settings (``regime``,
@@ -172,6 +157,12 @@ def train(
     """
     t0 = time.perf_counter()
     _check_args(regime, seed, episodes, decimate, method, max_seconds, references, reference_duration, nn_input)
+    if init_seed is None:
+        init_seed = seed
+    if isinstance(init_seed, bool) or not isinstance(init_seed, int) or not 0 <= init_seed < 2**64:
+        raise ValueError(f"init_seed: must be an integer in [0, 2^64), got {init_seed!r}")
+    if rollout not in ("closed_loop", "open_loop"):
+        raise ValueError(f"rollout: unknown rollout {rollout!r}; expected closed_loop or open_loop")
     if residual is None:
         residual = "true" if paper_literal else "measured"
     if nn_input is None:
@@ -192,6 +183,7 @@ def train(
         references=refs,
         nn_input=nn_input,
         duration=reference_duration if refs is not None else SWEEP_DURATION_S,
+        rollout=rollout,
     )
     t_data = time.perf_counter() - t0
     opts: dict[str, Any] = dict(options or {})
@@ -213,7 +205,7 @@ def train(
 
     t1 = time.perf_counter()
     try:
-        net = gg.nn.MLP([6, *hidden, 2], seed=seed)
+        net = gg.nn.MLP([6, *hidden, 2], seed=init_seed)
         mlp, rep = gg.nn.train(net, x, y, method=method, options=opts or None, progress=cb, preset=preset)
     finally:
         bar.close()
@@ -232,6 +224,8 @@ def train(
         "residual": residual,
         "method": method,
         "seed": seed,
+        "init_seed": init_seed,
+        "rollout": rollout,
         "regime": regime,
         "nn_input": nn_input,
         "paper_literal": paper_literal,
@@ -308,7 +302,15 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
     ap.add_argument(
         "--paper-literal",
         action="store_true",
-        help="Fig. 13 as drawn: the training sweep only, the true residual, the PID-torque input, trainlm's limits",
+        help="the paper's text taken literally: the training sweep only, the true residual, the PID-torque input, "
+        "trainlm's limits",
+    )
+    ap.add_argument(
+        "--rollout",
+        default="closed_loop",
+        choices=["closed_loop", "open_loop"],
+        help="closed_loop: the PID drives the plant (default); open_loop: Fig. 13 as drawn, the ideal inverse torque "
+        "of the reference drives it with no controller",
     )
     ap.add_argument(
         "--randomization", default="paper", help="preset or spec JSON file of the training plants (default paper)"
@@ -413,6 +415,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
             paper_literal=args.paper_literal,
             max_seconds=args.max_seconds,
             nn_input=args.nn_input,
+            rollout=args.rollout,
             options=None
             if args.max_iter is None
             else {("max_iter" if args.method == "lm" else "epochs"): args.max_iter},

@@ -415,6 +415,7 @@ def dataset(
     controller: Mapping[str, Any] | None = None,
     references: Sequence[Mapping[str, Any]] | None = None,
     nn_input: str = "desired_inverse",
+    rollout: str = "closed_loop",
 ) -> tuple[_Array, _Array]: ...
 
 # ---- the dm_env_rpc server (cargo feature `server`; docs/SERVER.md) ------------------------

@@ -4,6 +4,10 @@
 //! measured; by the ideal or the simple inverse model), the same value the environment reports
 //! in `info`.
 //!
+//! How the plant is driven is [`Rollout`]: in closed loop (the default, above) or open loop, Fig. 13
+//! as drawn: the ideal inverse dynamics of the reference fed straight into the disturbed plant,
+//! with no controller (the plant drifts from the reference, as Sec. III-B's open-loop runs do).
+//!
 //! What fills the `u_d` slot of the input is [`NnInput`] (the features are the compensator's own,
 //! [`crate::control::mlp_features`]):
 //!
@@ -24,9 +28,12 @@ pub use crate::control::mlp_features::{inputs, inputs_for, inputs_pid_torque, Nn
 use crate::control::regime::regime_pid;
 use crate::control::Regime;
 use crate::error::{GimbalError, Result};
+use crate::math::{State, Vec2};
 use crate::plant::residual::{InverseModel, InverseModelKind};
+use crate::plant::Plant;
 use crate::randomize::RandomizationSpec;
 use crate::reference::AxisReferences;
+use crate::seed::{key, Stream};
 use crate::task::{Env, ReferenceDistribution, TaskConfig, TaskKind};
 
 /// Which residual is the target.
@@ -38,6 +45,18 @@ pub enum ResidualKind {
     True,
     /// From the encoders, the filtered gyro and the backward-difference acceleration.
     Measured,
+}
+
+/// How the plant is driven while the data are recorded.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rollout {
+    /// Compensation-v0 with zero action: the regime's PID drives the plant.
+    #[default]
+    ClosedLoop,
+    /// Fig. 13 as drawn: the ideal inverse torque of the reference drives the plant open loop
+    /// (no controller); `u_d` is that torque whatever `nn_input` says.
+    OpenLoop,
 }
 
 /// How a data set is generated.
@@ -75,6 +94,8 @@ pub struct DatasetConfig {
     pub controller: Option<serde_json::Value>,
     /// What fills the `u_d` inputs.
     pub nn_input: NnInput,
+    /// Closed loop (the PID) or open loop (Fig. 13 as drawn).
+    pub rollout: Rollout,
 }
 
 impl Default for DatasetConfig {
@@ -93,6 +114,7 @@ impl Default for DatasetConfig {
             regime: Regime::Tuned,
             controller: None,
             nn_input: NnInput::DesiredInverse,
+            rollout: Rollout::ClosedLoop,
         }
     }
 }
@@ -166,6 +188,12 @@ pub fn generate_with(cfg: &DatasetConfig, mut check: impl FnMut() -> Result<()>)
         n_out: 2,
         ..Dataset::default()
     };
+    if cfg.rollout == Rollout::OpenLoop {
+        for refs in &all_refs {
+            open_loop(cfg, &spec, refs, steps, &ideal, &mut data, &mut check)?;
+        }
+        return Ok(data);
+    }
     for refs in all_refs {
         let task = TaskConfig {
             task: TaskKind::Compensation,
@@ -208,4 +236,53 @@ pub fn generate_with(cfg: &DatasetConfig, mut check: impl FnMut() -> Result<()>)
         }
     }
     Ok(data)
+}
+
+/// The open-loop rollouts of one reference (Fig. 13 as drawn): per episode a plant sampled for
+/// `(seed, 0, episode)` with its noise stream, started on the reference, driven by the ideal
+/// inverse torque of the reference at every control step.
+fn open_loop(
+    cfg: &DatasetConfig,
+    spec: &RandomizationSpec,
+    refs: &AxisReferences,
+    steps: usize,
+    ideal: &InverseModel,
+    data: &mut Dataset,
+    check: &mut impl FnMut() -> Result<()>,
+) -> Result<()> {
+    let dt = spec.nominal.options.control_dt;
+    for ep in 0..cfg.episodes as u64 {
+        let plant_cfg = spec.sample(cfg.seed, 0, ep)?;
+        let mut plant = Plant::new(plant_cfg, key(cfg.seed, 0, ep, Stream::Noise))?;
+        let at = |r: &[crate::reference::RefSample; 2]| State {
+            psi: r[0].pos,
+            psi_dot: r[0].vel,
+            theta: r[1].pos,
+            theta_dot: r[1].vel,
+        };
+        plant.reset(at(&refs.eval(0.0)))?;
+        for k in 0..steps {
+            if k % 256 == 0 {
+                check()?;
+            }
+            let r = refs.eval(k as f64 * dt);
+            let u_d = ideal.torques(&at(&r), &Vec2::new(r[0].acc, r[1].acc))?;
+            let s = plant.step(&u_d).map_err(|e| match e {
+                GimbalError::NonFinite { .. } => {
+                    GimbalError::non_finite(format!("open-loop rollout of episode {ep} (diverged at step {k})"))
+                }
+                other => other,
+            })?;
+            if k % cfg.decimate == 0 {
+                data.x
+                    .extend_from_slice(&inputs_for(NnInput::DesiredInverse, ideal, &r, &u_d)?);
+                let du = match cfg.residual {
+                    ResidualKind::True => s.delta_u_true,
+                    ResidualKind::Measured => s.delta_u_measured,
+                };
+                data.y.extend_from_slice(du.as_slice());
+            }
+        }
+    }
+    Ok(())
 }

@@ -15,7 +15,7 @@ use crate::control::mlp::Mlp;
 use crate::control::mlp_features::NnInput;
 use crate::control::Regime;
 use crate::learn::adam::{train_adam, AdamOptions};
-use crate::learn::dataset::{generate_with, DatasetConfig, ResidualKind};
+use crate::learn::dataset::{generate_with, DatasetConfig, ResidualKind, Rollout};
 use crate::learn::lm::{train_lm, LmOptions};
 use crate::learn::Dataset;
 use crate::plant::residual::InverseModelKind;
@@ -211,9 +211,11 @@ pub(crate) fn train<'py>(
 /// `controller`, a partial PID configuration, merged over it) over the paper's training sweep
 /// (`duration` s per episode) on `episodes` plants sampled from `randomization`, plus
 /// constant-amplitude sweeps at `coverage_deg`; or over `references` (a list of two-axis
-/// references, `duration` s each) instead (see `learn::dataset::DatasetConfig`).
+/// references, `duration` s each) instead (see `learn::dataset::DatasetConfig`). `rollout`:
+/// "closed_loop" (the PID drives the plant) or "open_loop" (Fig. 13 as drawn: the ideal inverse
+/// torque of the reference drives it, no controller).
 #[pyfunction]
-#[pyo3(signature = (randomization=None, episodes=1, seed=0, duration=20.0, residual="true", inverse_model="ideal", decimate=1, reference=None, coverage_deg=vec![2.0, 5.0, 8.0], regime="tuned", controller=None, references=None, nn_input="desired_inverse"))]
+#[pyo3(signature = (randomization=None, episodes=1, seed=0, duration=20.0, residual="true", inverse_model="ideal", decimate=1, reference=None, coverage_deg=vec![2.0, 5.0, 8.0], regime="tuned", controller=None, references=None, nn_input="desired_inverse", rollout="closed_loop"))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn dataset<'py>(
     py: Python<'py>,
@@ -230,8 +232,19 @@ pub(crate) fn dataset<'py>(
     controller: Option<&Bound<'py, PyAny>>,
     references: Option<&Bound<'py, PyAny>>,
     nn_input: &str,
+    rollout: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     let regime = Regime::parse(regime)?;
+    let rollout = match rollout {
+        "closed_loop" => Rollout::ClosedLoop,
+        "open_loop" => Rollout::OpenLoop,
+        other => {
+            return Err(errors::invalid_config(
+                "rollout",
+                &format!("unknown rollout {other:?}; expected \"closed_loop\" or \"open_loop\""),
+            ))
+        }
+    };
     let nn_input = NnInput::parse(nn_input)?;
     let controller = match controller {
         Some(c) if !c.is_none() => Some(super::convert::to_json_value(c, "controller")?),
@@ -307,6 +320,7 @@ pub(crate) fn dataset<'py>(
         regime,
         controller,
         nn_input,
+        rollout,
     };
     let mut interrupts = super::progress::Interrupts::new();
     let d = py
