@@ -276,6 +276,84 @@ fn residual_definition() {
     }
 }
 
+/// The detailed inverse model of Sec. IV-D knows the plant's rigid bodies (here a CoG offset of
+/// the pitch body, an axis offset and the full inertia tensors of Table B.III) and its static
+/// friction: by it the residual of a plant with ideal torque sources and no other disturbance is
+/// zero to round-off, while the ideal model's sees the unbalance and the friction (a failure means
+/// the detailed model and the plant disagree on the physics). A PID with the detailed model turns
+/// accelerations into the same torques.
+#[test]
+fn detailed_model_residual_is_zero_on_its_own_plant() {
+    use gimbal_gym::control::pid::{DetailedModel, PidConfig};
+    use gimbal_gym::plant::residual::{InverseModel, InverseModelKind};
+    let mut params = Params::paper();
+    params.r_Gm_m = [0.004, -0.0445, 0.003];
+    params.r_m_a[0] += 0.002;
+    let friction = Friction::Static {
+        curve: CURVE,
+        smoothing_velocity: 1e-3,
+    };
+    let mut cfg = ideal_torque_plant(params.clone());
+    cfg.disturbance.friction = PerAxis {
+        yaw: friction,
+        pitch: friction,
+    };
+    let x0 = State {
+        psi: 0.1,
+        psi_dot: 0.5,
+        theta: 0.05,
+        theta_dot: -0.3,
+    };
+    let mut worst_ideal = 0.0f64;
+    for (kind, bound) in [
+        (InverseModelKind::Detailed, 1e-9),
+        (InverseModelKind::Ideal, f64::INFINITY),
+    ] {
+        let mut c = cfg.clone();
+        c.options.residual_model = kind;
+        let mut plant = Plant::new(c, [0; 32]).unwrap();
+        plant.reset(x0).unwrap();
+        for k in 0..400 {
+            let u = Vec2::new(0.05 * (k as f64 * 0.02).sin(), 0.03 * (k as f64 * 0.03).cos());
+            let s = plant.step(&u).unwrap();
+            assert!(s.delta_u_true.norm() < bound, "{kind:?} step {k}: {}", s.delta_u_true);
+            if kind == InverseModelKind::Ideal {
+                worst_ideal = worst_ideal.max(s.delta_u_true.norm());
+            }
+        }
+    }
+    assert!(
+        worst_ideal > 1e-3,
+        "the ideal model must see the unbalance and friction: {worst_ideal}"
+    );
+    let detailed = InverseModel::detailed(&params, [friction, friction]).unwrap();
+    let pid = PidConfig {
+        inverse_model: InverseModelKind::Detailed,
+        detailed_model: Some(DetailedModel {
+            params: params.clone(),
+            friction: PerAxis {
+                yaw: friction,
+                pitch: friction,
+            },
+        }),
+        ..PidConfig::default()
+    };
+    let inv = pid.inverse().unwrap();
+    let qdd = Vec2::new(3.0, -2.0);
+    assert_eq!(inv.torques(&x0, &qdd).unwrap(), detailed.torques(&x0, &qdd).unwrap());
+    let back = detailed
+        .accelerations(&x0, &detailed.torques(&x0, &qdd).unwrap())
+        .unwrap();
+    assert!((back - qdd).norm() < 1e-9, "{back}");
+    // the detailed model is a plant's own: it has no shared copy, and a PID needs its parameters
+    assert!(InverseModel::paper_shared(InverseModelKind::Detailed).is_err());
+    let bare = PidConfig {
+        inverse_model: InverseModelKind::Detailed,
+        ..PidConfig::default()
+    };
+    assert!(bare.validate().unwrap_err().to_string().contains("detailed_model"));
+}
+
 /// Reactions from the plant equal those of the 12x12 solve and the plant's acceleration equals
 /// the reduced form's.
 #[test]

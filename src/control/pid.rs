@@ -17,7 +17,8 @@ use super::{check_limits, measured_state, ControlInput, Controller};
 use crate::error::{GimbalError, Result};
 use crate::math::{State, Vec2};
 use crate::model::reduced::Reduced;
-use crate::plant::residual::{InverseModel, InverseModelKind};
+use crate::plant::disturbance::{Friction, PerAxis};
+use crate::plant::residual::{InverseModel, InverseModelKind, InverseRef};
 
 /// Gains of one axis.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -60,8 +61,23 @@ pub struct PidConfig {
     pub dt: f64,
     /// Inverse model turning acceleration into torque.
     pub inverse_model: InverseModelKind,
+    /// The parameters and joint friction of the `detailed` inverse model (required by it, refused
+    /// by the others).
+    pub detailed_model: Option<DetailedModel>,
     /// Reference feedforward: `r_dot` in the position loop and `r_ddot` in the rate loop.
     pub feedforward: bool,
+}
+
+/// What the detailed inverse model (Sec. IV-D) knows of the plant: its rigid bodies and its joint
+/// friction.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DetailedModel {
+    /// The plant's parameters (Tables B.I-B.III with its CoG and axis offsets and inertia tensors).
+    pub params: crate::model::Params,
+    /// Its joint friction.
+    #[serde(default)]
+    pub friction: PerAxis<Friction>,
 }
 
 impl Default for PidConfig {
@@ -85,6 +101,7 @@ impl Default for PidConfig {
             torque_limit: [0.9225, 0.54],
             dt: 1e-3,
             inverse_model: InverseModelKind::Ideal,
+            detailed_model: None,
             feedforward: true,
         }
     }
@@ -110,7 +127,42 @@ impl PidConfig {
             return Err(GimbalError::config("derivative_filter_hz", "must be finite and > 0 Hz"));
         }
         check_limits("acc_limit", &self.acc_limit)?;
+        match (self.inverse_model, &self.detailed_model) {
+            (InverseModelKind::Detailed, None) => {
+                return Err(GimbalError::config(
+                    "detailed_model",
+                    "inverse_model \"detailed\" needs the plant's parameters and friction here",
+                ))
+            }
+            (InverseModelKind::Detailed, Some(d)) => {
+                d.params.validate().map_err(|e| match e {
+                    GimbalError::InvalidConfig { field, reason } => {
+                        GimbalError::config(format!("detailed_model.params.{field}"), reason)
+                    }
+                    other => other,
+                })?;
+                d.friction.yaw.validate("detailed_model.friction.yaw")?;
+                d.friction.pitch.validate("detailed_model.friction.pitch")?;
+            }
+            (_, Some(_)) => {
+                return Err(GimbalError::config(
+                    "detailed_model",
+                    "is used only with inverse_model \"detailed\"",
+                ))
+            }
+            (_, None) => {}
+        }
         check_limits("torque_limit", &self.torque_limit)
+    }
+
+    /// The inverse model this configuration turns accelerations into torques with.
+    pub fn inverse(&self) -> Result<InverseRef> {
+        match &self.detailed_model {
+            Some(d) if self.inverse_model == InverseModelKind::Detailed => {
+                InverseRef::new(self.inverse_model, &d.params, [d.friction.yaw, d.friction.pitch])
+            }
+            _ => InverseRef::new(self.inverse_model, &crate::model::Params::paper(), [Friction::None; 2]),
+        }
     }
 }
 
@@ -118,8 +170,9 @@ impl PidConfig {
 #[derive(Clone, Debug)]
 pub struct Pid {
     cfg: PidConfig,
-    /// The paper's inverse model of `cfg.inverse_model` (the process's one copy).
-    inverse: &'static InverseModel,
+    /// The inverse model of `cfg.inverse_model` (the process's one copy of the paper's, or a
+    /// detailed one).
+    inverse: InverseRef,
     /// The derivative filter's smoothing factor `1 - exp(-2 pi f_c dt)`.
     alpha: f64,
     integral: [f64; 2],
@@ -134,7 +187,7 @@ impl Pid {
     /// A PID with `cfg` (validated).
     pub fn new(cfg: PidConfig) -> Result<Self> {
         cfg.validate()?;
-        let inverse = InverseModel::paper_shared(cfg.inverse_model)?;
+        let inverse = cfg.inverse()?;
         let alpha = 1.0 - (-std::f64::consts::TAU * cfg.derivative_filter_hz * cfg.dt).exp();
         Ok(Self {
             cfg,
@@ -160,7 +213,7 @@ impl Pid {
 
     /// The inverse model turning commanded accelerations into torques.
     pub fn inverse_model(&self) -> &InverseModel {
-        self.inverse
+        &self.inverse
     }
 
     /// [`Controller::step`], given the inverse model's reduced form `ideal = (state, reduced)`

@@ -28,7 +28,7 @@ use actuator::{Actuation, ActuatorConfig, DriveOutput};
 use base_motion::{base_at, stage_bases, BaseMotionConfig, BaseProfile, RateProfile};
 use disturbance::{DisturbanceConfig, DisturbanceState, DisturbanceTorques};
 use integrator::{rk4_step_tabled, Drive, Motors, Stage, StepTables, DEFAULT_PHYSICS_DT};
-use residual::{InverseModel, InverseModelKind};
+use residual::{InverseModel, InverseModelKind, InverseRef};
 use sensors::{Measurement, SensorConfig, Sensors};
 
 /// Joint rates above this (rad/s) mean the simulation has diverged.
@@ -219,8 +219,9 @@ pub struct Plant {
     disturbance: DisturbanceConfig,
     actuator: ActuatorConfig,
     reactions: bool,
-    /// The residual's inverse model (the paper's, shared by every plant).
-    inverse: &'static InverseModel,
+    /// The residual's inverse model (the paper's, shared by every plant; or the plant's own
+    /// detailed one).
+    inverse: InverseRef,
     /// `profile.is_static()`, asked once.
     base_static: bool,
     motors: Motors,
@@ -323,7 +324,11 @@ impl Plant {
     /// The plant of `cfg`, not yet reset (its signals and sensors hold nothing yet).
     fn built(cfg: PlantConfig, noise_seed: [u8; 32]) -> Result<Self> {
         let model = Model::from_validated(&cfg.params, cfg.options.model);
-        let inverse = InverseModel::paper_shared(cfg.options.residual_model)?;
+        let inverse = InverseRef::new(
+            cfg.options.residual_model,
+            &cfg.params,
+            [cfg.disturbance.friction.yaw, cfg.disturbance.friction.pitch],
+        )?;
         let profile = cfg.base_motion.compile()?;
         let motors = Motors {
             params: [cfg.params.motor_yaw, cfg.params.motor_pitch],
@@ -371,7 +376,7 @@ impl Plant {
 
     /// The inverse model of the residual.
     pub fn inverse_model(&self) -> &InverseModel {
-        self.inverse
+        &self.inverse
     }
 
     /// Restart at t = 0 from `x0` (zero currents, relaxed disturbance states, base at its initial

@@ -2,8 +2,8 @@
 //! Figs. 10 and 13 (ARCHITECTURE.md §3). This is the one place where the residual is computed.
 //!
 //! `delta_u = u'_d - u_applied`: `u_applied` is the torque command the plant received and
-//! `u'_d` the inverse dynamics, by the *ideal* model (or the *simple* one, Fig. 29), of the
-//! motion the plant really made. It is the effective disturbance torque (Eqns 14/17), and a
+//! `u'_d` the inverse dynamics, by the *ideal* model (or the *simple* or the *detailed* one,
+//! Fig. 29), of the motion the plant really made. It is the effective disturbance torque (Eqns 14/17), and a
 //! compensator cancels it with `u = u_d - delta_u_hat`.
 
 use serde::{Deserialize, Serialize};
@@ -13,6 +13,7 @@ use crate::math::{SinCos, State, Vec2};
 use crate::model::closed_form::ClosedForm;
 use crate::model::reduced::Reduced;
 use crate::model::{Formulation, Model, Params};
+use crate::plant::disturbance::Friction;
 
 /// Which inverse model turns motion into torque for the residual.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -25,6 +26,11 @@ pub enum InverseModelKind {
     Ideal,
     /// Decoupled rotating inertias `T_a = J_azz psi_dd`, `T_e = J_myy theta_dd` (Fig. 29).
     Simple,
+    /// Sec. IV-D's detailed model: the plant's own rigid bodies (CoG offsets, axis misalignment,
+    /// full inertia tensors: the dynamic mass unbalance) and its joint friction in steady motion,
+    /// static level base. Built from a plant's parameters ([`InverseModel::detailed`]), so there
+    /// is no process-wide copy of it.
+    Detailed,
 }
 
 /// The controller's inverse dynamics: the ideal model (Table values with the inertia
@@ -38,18 +44,37 @@ pub struct InverseModel {
     closed: ClosedForm,
     j_azz: f64,
     j_myy: f64,
+    /// The joint friction the detailed model adds (`[yaw, pitch]`; none for the other kinds).
+    friction: [Friction; 2],
 }
 
 impl InverseModel {
-    /// The inverse model of `kind` for the nominal parameters `nominal` (usually the paper's).
+    /// The inverse model of `kind` for the nominal parameters `nominal` (usually the paper's):
+    /// the ideal and the simple model idealize them; the detailed one takes them as they are, with
+    /// no friction ([`InverseModel::detailed`] adds it).
     pub fn new(nominal: &Params, kind: InverseModelKind) -> Result<Self> {
-        let ideal = Model::new(&nominal.ideal(), Formulation::Consistent)?;
-        let closed = ClosedForm::new(&ideal).ok_or_else(|| GimbalError::config("model", "no closed form"))?;
+        let params = if kind == InverseModelKind::Detailed {
+            nominal.clone()
+        } else {
+            nominal.ideal()
+        };
+        let model = Model::new(&params, Formulation::Consistent)?;
+        let closed = ClosedForm::new(&model).ok_or_else(|| GimbalError::config("model", "no closed form"))?;
         Ok(Self {
             closed,
             kind,
             j_azz: nominal.J_a[2][2],
             j_myy: nominal.J_m[1][1],
+            friction: [Friction::None; 2],
+        })
+    }
+
+    /// Sec. IV-D's detailed model of a plant with parameters `params` and joint friction
+    /// `friction` (`[yaw, pitch]`).
+    pub fn detailed(params: &Params, friction: [Friction; 2]) -> Result<Self> {
+        Ok(Self {
+            friction,
+            ..Self::new(params, InverseModelKind::Detailed)?
         })
     }
 
@@ -70,12 +95,14 @@ impl InverseModel {
                 Self::new(&p, InverseModelKind::Simple).map_err(|e| e.to_string())?,
             ])
         });
-        match built {
-            Ok([ideal, simple]) => Ok(match kind {
-                InverseModelKind::Ideal => ideal,
-                InverseModelKind::Simple => simple,
-            }),
-            Err(e) => Err(crate::error::GimbalError::config("params", e.clone())),
+        match (built, kind) {
+            (Ok([ideal, _]), InverseModelKind::Ideal) => Ok(ideal),
+            (Ok([_, simple]), InverseModelKind::Simple) => Ok(simple),
+            (Ok(_), InverseModelKind::Detailed) => Err(GimbalError::config(
+                "inverse_model",
+                "the detailed model is a plant's own (InverseModel::detailed): there is no shared copy",
+            )),
+            (Err(e), _) => Err(crate::error::GimbalError::config("params", e.clone())),
         }
     }
 
@@ -86,7 +113,7 @@ impl InverseModel {
 
     /// The reduced form of the ideal model at `x` (static base, no friction), from which
     /// [`InverseModel::torques`] and [`InverseModel::accelerations`] follow; `None` for the
-    /// simple model.
+    /// simple and the detailed model (whose friction the reduced form does not hold).
     pub fn reduced_at(&self, x: &State) -> Result<Option<Reduced>> {
         self.reduced_at_with(x, SinCos::of(x.theta))
     }
@@ -96,8 +123,16 @@ impl InverseModel {
     pub fn reduced_at_with(&self, x: &State, sc: SinCos) -> Result<Option<Reduced>> {
         match self.kind {
             InverseModelKind::Ideal => Ok(Some(self.closed.reduced_with(x, sc)?)),
-            InverseModelKind::Simple => Ok(None),
+            InverseModelKind::Simple | InverseModelKind::Detailed => Ok(None),
         }
+    }
+
+    /// The detailed model's friction torques at the rates of `x`, N m.
+    fn friction_torques(&self, x: &State) -> Vec2 {
+        Vec2::new(
+            self.friction[0].steady_torque(x.psi_dot),
+            self.friction[1].steady_torque(x.theta_dot),
+        )
     }
 
     /// The torques `[T_a, T_e]` (N m) that produce `qdd` (rad/s^2) at `x`.
@@ -105,6 +140,7 @@ impl InverseModel {
         match self.kind {
             InverseModelKind::Ideal => Ok(self.closed.reduced(x)?.torques(qdd)),
             InverseModelKind::Simple => Ok(self.simple_torques(qdd)),
+            InverseModelKind::Detailed => Ok(self.closed.reduced(x)?.torques(qdd) + self.friction_torques(x)),
         }
     }
 
@@ -113,6 +149,10 @@ impl InverseModel {
         match self.kind {
             InverseModelKind::Ideal => self.closed.reduced(x)?.accelerations(torque),
             InverseModelKind::Simple => Ok(Vec2::new(torque.x / self.j_azz, torque.y / self.j_myy)),
+            InverseModelKind::Detailed => self
+                .closed
+                .reduced(x)?
+                .accelerations(&(torque - self.friction_torques(x))),
         }
     }
 
@@ -126,7 +166,7 @@ impl InverseModel {
     pub fn residual_with(&self, x: &State, sc: SinCos, qdd: &Vec2, u_applied: &Vec2) -> Result<Vec2> {
         let torques = match self.reduced_at_with(x, sc)? {
             Some(red) => red.torques(qdd),
-            None => self.simple_torques(qdd),
+            None => self.torques(x, qdd)?,
         };
         Ok(torques - u_applied)
     }
@@ -134,5 +174,37 @@ impl InverseModel {
     /// The simple model's torques for `qdd` (N m).
     fn simple_torques(&self, qdd: &Vec2) -> Vec2 {
         Vec2::new(self.j_azz * qdd.x, self.j_myy * qdd.y)
+    }
+}
+
+/// An inverse model a plant or a controller refers to: the process's shared copy of the paper's
+/// (ideal or simple; ARCHITECTURE.md §6), or an owned detailed one.
+#[derive(Clone, Debug, PartialEq)]
+pub enum InverseRef {
+    /// [`InverseModel::paper_shared`].
+    Shared(&'static InverseModel),
+    /// A detailed model of one plant.
+    Owned(Box<InverseModel>),
+}
+
+impl InverseRef {
+    /// The model of `kind`: the shared one for ideal and simple, the detailed one of `params` and
+    /// `friction` otherwise.
+    pub fn new(kind: InverseModelKind, params: &Params, friction: [Friction; 2]) -> Result<Self> {
+        match kind {
+            InverseModelKind::Detailed => Ok(Self::Owned(Box::new(InverseModel::detailed(params, friction)?))),
+            other => Ok(Self::Shared(InverseModel::paper_shared(other)?)),
+        }
+    }
+}
+
+impl std::ops::Deref for InverseRef {
+    type Target = InverseModel;
+    #[inline]
+    fn deref(&self) -> &InverseModel {
+        match self {
+            Self::Shared(m) => m,
+            Self::Owned(m) => m,
+        }
     }
 }

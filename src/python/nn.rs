@@ -293,10 +293,11 @@ pub(crate) fn dataset<'py>(
     let inverse_model = match inverse_model {
         "ideal" | "proposed" => InverseModelKind::Ideal,
         "simple" => InverseModelKind::Simple,
+        "detailed" => InverseModelKind::Detailed,
         other => {
             return Err(errors::invalid_config(
                 "inverse_model",
-                &format!("unknown inverse model {other:?}; expected \"proposed\" or \"simple\""),
+                &format!("unknown inverse model {other:?}; expected \"proposed\", \"simple\" or \"detailed\""),
             ))
         }
     };

@@ -169,6 +169,17 @@ impl Friction {
         }
     }
 
+    /// The friction torque `T_fr` (N m) in steady motion at rate `w`: the static curve itself, or
+    /// LuGre's at its steady bristle deflection (`sigma0 z = g(w) sign(w)`): what an inverse model
+    /// that knows the friction adds (the detailed model of Sec. IV-D).
+    pub fn steady_torque(&self, w: f64) -> f64 {
+        match self {
+            Self::None => 0.0,
+            Self::Static { .. } => self.torque(w, 0.0, 0.0),
+            Self::Lugre { curve, .. } => curve.g(w) * w.signum() * f64::from(w != 0.0) + curve.viscous * w,
+        }
+    }
+
     /// The bristle state after `h` seconds at rate `w` (unchanged for stateless models).
     #[inline]
     pub fn advance(&self, w: f64, z0: f64, h: f64) -> f64 {
