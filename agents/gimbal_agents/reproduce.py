@@ -12,21 +12,30 @@ gyro filter and the 10-sample backward difference. ``--plant FILE`` takes a bare
 replaces the gimbal of that plant) or a full plant JSON as ``gg.randomize.sample`` returns it (used
 as it is), see ``gimbal_gym.plantfile``.
 
-The items (ids): fig7, sec3b, table1, fig12, fig16, fig17a, fig17b, table2, table3, fig23, fig24,
-fig25, fig26, fig27, fig28, fig29 (:mod:`gimbal_agents.experiments`). Items that depend on the
-controllers run in both regimes (``paper`` and ``tuned``); their verdict is judged on the paper
-regime. ``--quick`` runs every item with smaller trainings, shorter runs and a coarser grid.
-Measured on 2 shared cores: ``--quick`` about 15 s, the full run about 3 minutes, most of it the
-nine network trainings (their LM iterations are capped, so the results do not depend on the
-machine's speed; :mod:`gimbal_agents.experiments.training`). ``--workers N`` (``--ray-address``
-for a Ray cluster) trains those networks in parallel before the items run
+The protocol (docs/PROTOCOL.md): the paper regime's controllers are the calibration shipped in
+``src/control/presets/paper.json`` (``gimbal-gym tune --regime paper`` reruns it); its targets are
+``calibrated``, never counted as reproductions; every other figure is a prediction over the
+admissible set's members x noise seeds x network initialisations, judged against the band the
+protocol file registered before any prediction ran. Every verdict starts with its class:
+``verified``, ``calibrated``, ``reproduced``, ``differs`` or ``inconclusive``; the headline counts
+only ``reproduced`` items.
+
+The items (ids): fig7, sec3b, table1, fig12, fig15, fig16, fig17a, fig17b, fig17_current, fig20,
+fig21, fig22, table2, table3, fig23, adrc_retuning, fig24, fig25, fig26, fig27, fig28, fig29
+(:mod:`gimbal_agents.experiments`). ``--quick`` runs every item on one noise seed and one
+initialisation per member, with smaller trainings and a coarser grid. The LM iterations are
+capped, so the results do not depend on the machine's speed
+(:mod:`gimbal_agents.experiments.training`). ``--workers N`` (``--ray-address`` for a Ray cluster)
+trains the networks in parallel before the items run
 (:func:`gimbal_agents.experiments.training.pretrain`); reproduce.json is the serial run's apart
 from its timings. ``--only IDS`` runs some items.
 
 Outputs (in ``--out``): ``report.md`` (the items with the paper's figure or number beside ours,
-the verdict and the plots), ``reproduce.json`` (``{"items": [{"id", "title", "paper", "ours",
-"verdict", "files", ...}], "quick", "seed", "plant", "wall_time_s", "versions", ...}``) and the
-PNGs. All or nothing: the files are written into a staging directory inside ``--out`` and moved in
+the criterion, the verdict and the plots), ``reproduce.json`` (``{"items": [{"id", "title",
+"paper", "ours", "criterion", "measured", "verdict", "class", "files", ...}], "protocol": {"file",
+"targets": [{"id", "paper", "ours", "tolerance", "met", ...}], "predictions": [{"id", "cell",
+"paper", "band", "ours": {"mean", "min", "max", "runs"}, "verdict", ...}], "sensitivity"},
+"counts", "quick", "seed", "plant", "wall_time_s", "versions", ...}``) and the PNGs. All or nothing: the files are written into a staging directory inside ``--out`` and moved in
 only when every item has succeeded, report.md last; a failed run leaves an earlier report intact.
 
 Exit status: 0 done; 1 an experiment failed; 2 usage errors (arguments, a bad ``--plant`` file, an
@@ -123,6 +132,15 @@ def run(
 
     from gimbal_agents.experiments import ITEMS, Context
     from gimbal_agents.experiments.context import Progress
+    from gimbal_agents.experiments.protocol import (
+        CLASSES,
+        PROTOCOL_FILE,
+        calibration,
+        members,
+        runs,
+        target_entries,
+        verdict_class,
+    )
     from gimbal_agents.experiments.report import publish
     from gimbal_agents.experiments.training import TRAIN_STEPS, pretrain
 
@@ -144,14 +162,15 @@ def run(
     staging = check_out(out)
     published = False
     t_start = time.perf_counter()
-    networks = [] if kind == "serial" else list(dict.fromkeys(k for i in items for k in i.trainings))
-    bar = Progress(sum(i.steps for i in items) + TRAIN_STEPS * len(networks), progress)
-    ctx = Context(spec=spec, seed=seed, quick=quick, staging=staging, plant_description=described, progress=bar)
+    ctx = Context(spec=spec, seed=seed, quick=quick, staging=staging, plant_description=described)
+    networks = [] if kind == "serial" else list(dict.fromkeys(k for i in items for k in i.trainings(ctx)))
+    bar = Progress(sum(i.steps for i in items) + TRAIN_STEPS * len(networks) + 3, progress)
+    ctx.progress = bar
     try:
         import matplotlib
 
         matplotlib.use("Agg")
-        entries, walls = [], {}
+        entries, walls, predictions = [], {}, []
         if networks:
             bar.item("trainings", TRAIN_STEPS * len(networks))
             try:
@@ -175,17 +194,45 @@ def run(
                     "source": item.source,
                     "paper": o.paper,
                     "ours": o.ours,
+                    "criterion": o.criterion,
+                    "measured": o.measured,
                     "verdict": o.verdict,
+                    "class": verdict_class(o.verdict),
+                    "predictions": [p["id"] for p in o.predictions],
                     "files": list(o.files),
                     "details": o.data,
                     "details_md": o.details,
                     "headline": o.headline,
                 }
             )
+            predictions += o.predictions
+        bar.item("protocol", 3)
+        protocol_block = {
+            "file": PROTOCOL_FILE,
+            "targets": target_entries(
+                {
+                    m.name: gg.controllers.calibration(
+                        gg.controllers.PID(m.pid, regime="paper"), elevation=ctx.elevation
+                    )["measured"]
+                    for m in members()
+                }
+            ),
+            "predictions": predictions,
+            "peak_metric": calibration()["peak_metric"],
+            "members": [{"name": m.name, "pid": m.pid} for m in members()],
+            "runs": {"noise_seeds": runs(quick)[0], "nn_inits": runs(quick)[1]},
+        }
+        if only is None:
+            from gimbal_agents.experiments.sensitivity import elevation_waveforms
+
+            protocol_block["sensitivity"] = elevation_waveforms(ctx)
+        bar.end_item()
         bar.close()
         figures = sorted({f for e in entries for f in e["files"]})
         doc = {
             "items": entries,
+            "protocol": protocol_block,
+            "counts": {c: sum(e["class"] == c for e in entries) for c in CLASSES},
             "quick": quick,
             "seed": seed,
             "plant": {**described, "sample": ctx.plant},
@@ -269,12 +316,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, ValueError, RuntimeError) as e:
         print(f"{PROG}: error: {type(e).__name__}: {_one_line(e)}", file=sys.stderr)
         return 1
-    counts: dict[str, int] = {}
-    for it in doc["items"]:
-        key = "reproduced" if it["verdict"].startswith("reproduced") else "differs"
-        counts[key] = counts.get(key, 0) + 1
+    counts = doc["counts"]
+    others = ", ".join(f"{n} {c}" for c, n in counts.items() if c != "reproduced" and n)
     print(
-        f"{len(doc['items'])} items ({counts.get('reproduced', 0)} reproduced, {counts.get('differs', 0)} differ) in"
+        f"{counts['reproduced']} of {len(doc['items'])} items reproduced ({others}) in"
         f" {doc['total_wall_time_s']:.1f} s; wrote {os.path.join(args.out, 'report.md')} and"
         f" {os.path.join(args.out, 'reproduce.json')}"
     )

@@ -1,13 +1,12 @@
-"""Sec. IV-B: PID, PID + NN, ADRC and the inverse-model controller on Reference Sets 1-5 (5 deg
-azimuth sine and elevation cosine at 1-5 Hz, 3 s each): Tables II-III (percent decrease of the
-azimuth's mean tracking and peak errors with respect to the PID, positive = better) and Fig. 23
-(the errors against the frequency).
+"""Sec. IV-B: PID, PID + NN, ADRC and the Inverse Model on Reference Sets 1-5 (5 deg azimuth sine
+and elevation cosine at 1-5 Hz, 3 s each): Tables II-III (percent decrease of the azimuth's mean
+tracking and peak errors wrt. the PID, positive = better) and Fig. 23 (the errors against the
+frequency), as the protocol's predictions over its runs (:mod:`.runs`).
 
-The runs are ``gimbal_gym.bench.run_suite``'s (the benchmark suite's metrics over the whole run),
-one suite per regime, each controller from the regime's preset, PID + NN with the regime's ``main``
-network. The variant that says why our percentages differ: the regime's PID on the run's plant
-without its disturbance torques, i.e. how much of the PID's error the disturbance causes (what a
-perfect disturbance compensator could remove).
+Beside the cells, the numbers that say why they come out as they do: the ceiling (the member's PID
+on the plant without its disturbance torques: what a perfect disturbance compensator could remove),
+the ADRC's observer-bandwidth sweep, every candidate peak metric, and the two other recipes (the
+paper's text taken literally, and Fig. 13 as drawn: open-loop data).
 """
 
 from __future__ import annotations
@@ -16,248 +15,329 @@ from typing import Any
 
 import gimbal_gym as gg
 import numpy as np
-from gimbal_gym import bench
-from gimbal_gym.policies import ControllerRunner
 
-from .context import REGIMES, Context, new_figure
+from . import protocol as proto
+from .context import Context, new_figure
 from .measures import tracking_deg
-from .outcome import REPRODUCED, Outcome, differs, md_table
-from .training import pid_nn
+from .outcome import Outcome, from_cells, md_table, predictions_table, verdict
+from .plots import LABELS, cells_figure
+from .runs import SET_S, SETS, controller_results, controller_runs, decrease, nn_results, nn_runs
+from .training import key, pid_nn
 
-SETS = tuple(f"set{k}" for k in range(1, 6))
-NAMES = ("pid", "pid+mlp", "adrc", "inverse")
-LABELS = {"pid": "PID", "pid+mlp": "PID + NN", "adrc": "ADRC", "inverse": "Inverse Model"}
 PAPER_TABLES = {
-    "set1": {"pid+mlp": (44.3, 97.65), "adrc": (44.2, 88.13), "inverse": (31.54, 60.57)},
-    "set5": {"pid+mlp": (14.25, 54.5), "adrc": (-246.48, 15.8), "inverse": (31.54, 60.57)},
+    1: {"pid+mlp": (44.3, 97.65), "adrc": (44.2, 88.13), "inverse": (31.54, 60.57)},
+    5: {"pid+mlp": (14.25, 54.5), "adrc": (-246.48, 15.8), "inverse": (31.54, 60.57)},
 }
 """Tables II (Set 1) and III (Set 5): (mean tracking error, peak error) percent decrease wrt. PID."""
-TOLERANCE_POINTS = 10.0
-"""A table cell agrees with the paper's within this many percentage points."""
 
 
-def suite(ctx: Context, regime: str) -> dict[str, Any]:
-    """The benchmark suite's results on Sets 1-5 for ``regime`` (computed once per run)."""
+def _peak(errs: dict[str, Any], metric: str) -> float | None:
+    v = errs["peak_deg"].get(metric)
+    return None if v is None else float(v)
 
-    def make() -> dict[str, Any]:
-        runners: list[str | bench.Runner] = [
-            "pid",
-            ControllerRunner("pid+mlp", lambda: pid_nn(ctx, "main", regime)),
-            "adrc",
-            "inverse",
-        ]
-        results, _ = bench.run_suite(
-            "paper", runners, spec=ctx.spec, seeds=[ctx.seed], progress=False, cases=list(SETS), regime=regime
+
+def nn_values(ctx: Context, k: int, what: str, metric: str | None = None) -> list[float | None]:
+    """PID + NN's percent decrease of the azimuth's ``what`` ("mean" or "peak") on Set ``k`` over
+    the NN runs."""
+    metric = metric or proto.peak_metric()
+    out = []
+    for m, s, i in nn_runs(ctx):
+        base = controller_results(ctx, m, s)["pid"]["sets"][k][0]
+        v = nn_results(ctx, m, s, i)["sets"][k][0]
+        out.append(
+            decrease(base["mean_deg"], v["mean_deg"])
+            if what == "mean"
+            else decrease(_peak(base, metric), _peak(v, metric))
         )
-        if results.get("regime") != regime:
-            raise RuntimeError(f"the suite ran in regime {results.get('regime')!r}, not {regime!r}")
-        ctx.step()
-        return results
-
-    return ctx.shared(f"suite:{regime}", make)
-
-
-def errors(results: dict[str, Any], axis: str = "azimuth") -> dict[str, dict[str, list[float]]]:
-    """``{"mean_deg"|"peak_deg": {controller: [Set 1..5]}}`` from a suite's results."""
-    out: dict[str, dict[str, list[float]]] = {"mean_deg": {}, "peak_deg": {}}
-    for name in NAMES:
-        rows = {r["reference"]: r for r in results["cases"] if r["controller"] == name and r["axis"] == axis}
-        out["mean_deg"][name] = [rows[s]["mean_abs_error_deg"] for s in SETS]
-        out["peak_deg"][name] = [rows[s]["peak_error_deg"] for s in SETS]
     return out
 
 
-def improvements(results: dict[str, Any], ref: str) -> dict[str, dict[str, float | None]]:
-    """The azimuth's percent decreases wrt. PID on ``ref``: ``{controller: {"mean_pct", "peak_pct"}}``."""
-    imp = {
-        r["controller"]: r for r in results["improvement_vs_pid"] if r["reference"] == ref and r["axis"] == "azimuth"
-    }
-    return {
-        n: {"mean_pct": imp[n]["mean_abs_error_pct"], "peak_pct": imp[n]["peak_error_pct"]}
-        for n in NAMES[1:]
-        if n in imp
-    }
-
-
-def disturbance_share(ctx: Context, regime: str, ref_name: str) -> dict[str, float]:
-    """The variant run: the regime's PID with and without the plant's disturbance torques on
-    ``ref_name``; ``share_pct`` is the part of the PID's mean azimuth error the disturbance causes."""
-
-    def make() -> dict[str, float]:
-        case = next(c for c in bench.paper_cases() if c.name == ref_name)
-        with_d = tracking_deg(ctx.run(ctx.controller("pid", regime), case.reference, case.duration), 0)
-        without = tracking_deg(
-            ctx.run_on(ctx.undisturbed_plant(), ctx.controller("pid", regime), case.reference, case.duration), 0
+def controller_values(ctx: Context, name: str, k: int, what: str, metric: str | None = None) -> list[float | None]:
+    """The percent decrease of controller ``name`` (``adrc`` or ``inverse``) over the controller
+    runs, as :func:`nn_values`."""
+    metric = metric or proto.peak_metric()
+    out = []
+    for m, s in controller_runs(ctx):
+        r = controller_results(ctx, m, s)
+        base, v = r["pid"]["sets"][k][0], r[name]["sets"][k][0]
+        out.append(
+            decrease(base["mean_deg"], v["mean_deg"])
+            if what == "mean"
+            else decrease(_peak(base, metric), _peak(v, metric))
         )
-        return {
-            "pid_mean_deg": with_d["mean_abs_deg"],
-            "pid_undisturbed_mean_deg": without["mean_abs_deg"],
-            "share_pct": 100.0 * (1.0 - without["mean_abs_deg"] / with_d["mean_abs_deg"]),
-        }
-
-    return ctx.shared(f"share:{regime}:{ref_name}", make)
+    return out
 
 
-def literal(ctx: Context, ref_name: str) -> dict[str, float | None]:
-    """The variant run: PID + NN with the paper-literal network (Fig. 13 as drawn), paper regime, on
-    ``ref_name``: the percent decreases of the azimuth's mean and peak errors wrt. the PID."""
+def ceiling(ctx: Context, k: int) -> list[dict[str, float | None]]:
+    """Per controller run: the member's PID mean and peak azimuth errors on Set ``k`` with and
+    without the plant's disturbance torques, and the share the disturbance causes (%): what a
+    perfect disturbance compensator could remove."""
+
+    def make() -> list[dict[str, float | None]]:
+        from .runs import controllers_of
+        from .training import member_named
+
+        out = []
+        pm = proto.peak_metric()
+        for m, s in controller_runs(ctx):
+            tr = ctx.run_on(ctx.undisturbed_plant(), controllers_of(member_named(m))["pid"], ctx.set_ref(k), SET_S, s)
+            from .runs import axis_errors
+
+            und = axis_errors(tr, 5.0, float(k))[0]
+            base = controller_results(ctx, m, s)["pid"]["sets"][k][0]
+            out.append(
+                {
+                    "member": m,
+                    "seed": s,
+                    "pid_mean_deg": base["mean_deg"],
+                    "undisturbed_mean_deg": und["mean_deg"],
+                    "share_mean_pct": decrease(base["mean_deg"], und["mean_deg"]),
+                    "share_peak_pct": decrease(_peak(base, pm), _peak(und, pm)),
+                }
+            )
+        return out
+
+    return ctx.shared(f"ceiling:{k}", make)
+
+
+def observer_sweep(ctx: Context) -> list[dict[str, Any]]:
+    """The ADRC with its observer bandwidth ``wo`` scaled by the protocol's factors, on Sets 1 and 5
+    (central member, first noise seed): percent decreases wrt. that PID (mean / peak)."""
+
+    def make() -> list[dict[str, Any]]:
+        from .runs import axis_errors
+
+        base = gg.controllers.preset("adrc", "paper")
+        m, s = controller_runs(ctx)[0]
+        pid = controller_results(ctx, m, s)["pid"]["sets"]
+        pm = proto.peak_metric()
+        rows = []
+        for f in proto.protocol()["adrc"]["observer_sweep"]:
+            cfg = {ax: {**base[ax], "wo": base[ax]["wo"] * f} for ax in ("azimuth", "elevation")}
+            c = gg.controllers.make("adrc", cfg, "paper")
+            row: dict[str, Any] = {"factor": f, "wo": cfg["azimuth"]["wo"]}
+            for k in (1, 5):
+                e = axis_errors(ctx.run(c, ctx.set_ref(k), SET_S, s), 5.0, float(k))[0]
+                row[f"set{k}_mean_pct"] = decrease(pid[k][0]["mean_deg"], e["mean_deg"])
+                row[f"set{k}_peak_pct"] = decrease(_peak(pid[k][0], pm), _peak(e, pm))
+            rows.append(row)
+        ctx.step()
+        return rows
+
+    return ctx.shared("observer_sweep", make)
+
+
+def recipe_variant(ctx: Context, recipe: str, k: int) -> dict[str, float | None]:
+    """PID + NN with another recipe's network (central member, first seed and initialisation) on
+    Set ``k``: the percent decreases of the azimuth's mean and peak errors wrt. that PID."""
 
     def make() -> dict[str, float | None]:
-        case = next(c for c in bench.paper_cases() if c.name == ref_name)
-        base = tracking_deg(ctx.run(ctx.controller("pid", "paper"), case.reference, case.duration), 0)
-        nn = tracking_deg(ctx.run(pid_nn(ctx, "literal", "paper"), case.reference, case.duration), 0)
+        from .runs import axis_errors
+
+        m, s, i = nn_runs(ctx)[0]
+        e = axis_errors(ctx.run(pid_nn(ctx, key(recipe, m, s, i)), ctx.set_ref(k), SET_S, s), 5.0, float(k))[0]
+        base = controller_results(ctx, m, s)["pid"]["sets"][k][0]
+        pm = proto.peak_metric()
         return {
-            "mean_pct": float(gg.metrics.percent_decrease(base["mean_abs_deg"], nn["mean_abs_deg"])),
-            "peak_pct": float(gg.metrics.percent_decrease(base["peak_deg"], nn["peak_deg"])),
+            "mean_pct": decrease(base["mean_deg"], e["mean_deg"]),
+            "peak_pct": decrease(_peak(base, pm), _peak(e, pm)),
         }
 
-    return ctx.shared(f"literal:{ref_name}", make)
+    return ctx.shared(f"variant:{recipe}:{k}", make)
 
 
-def _table(ctx: Context, ref: str, title: str) -> Outcome:
-    ours = {regime: improvements(suite(ctx, regime), ref) for regime in REGIMES}
-    paper = {n: {"mean_pct": m, "peak_pct": p} for n, (m, p) in PAPER_TABLES[ref].items()}
-    share = {regime: disturbance_share(ctx, regime, ref) for regime in REGIMES}
-    ctx.step()
-    rows, off = [], []
-    for n, (pm, pp) in PAPER_TABLES[ref].items():
-        cells = [LABELS[n], f"{pm:.2f} / {pp:.2f}"]
-        for regime in REGIMES:
-            o = ours[regime].get(n, {})
-            cells.append(f"{_pct(o.get('mean_pct'))} / {_pct(o.get('peak_pct'))}")
-        rows.append(cells)
-        o = ours["paper"].get(n, {})
-        for what, pv in (("mean", pm), ("peak", pp)):
-            v = o.get(f"{what}_pct")
-            if v is None or abs(v - pv) > TOLERANCE_POINTS:
-                off.append(f"{LABELS[n]} {what} {_pct(v)}% (paper {pv:g}%)")
-    sh = share["paper"]
-    lit = literal(ctx, ref)
-    why = (
-        f"measured: the paper regime's PID has {sh['pid_mean_deg']:.3f} deg mean azimuth error on {ref} with the"
-        f" disturbance and {sh['pid_undisturbed_mean_deg']:.3f} deg without it, so the disturbance causes"
-        f" {sh['share_pct']:.0f}% of it; compensators that cancel the disturbance (PID + NN, Inverse Model) can remove"
-        f" up to that share; the paper-literal recipe's PID + NN (Fig. 13 as drawn) gives {_pct(lit['mean_pct'])} /"
-        f" {_pct(lit['peak_pct'])}% (paper {PAPER_TABLES[ref]['pid+mlp'][0]:g} / {PAPER_TABLES[ref]['pid+mlp'][1]:g}%)"
+def _stats(v: list[float | None]) -> str:
+    f = [x for x in v if x is not None]
+    return "n/a" if not f else f"{np.mean(f):.1f} ({min(f):.1f} .. {max(f):.1f})"
+
+
+def _table(ctx: Context, k: int) -> Outcome:
+    pm = proto.peak_metric()
+    tag = f"set{k}"
+    inv_mean = controller_values(ctx, "inverse", k, "mean")
+    inv_by_run = dict(zip(controller_runs(ctx), inv_mean, strict=True))
+    nn_mean = nn_values(ctx, k, "mean")
+    above = [
+        v is not None and inv_by_run[(m, s)] is not None and v > inv_by_run[(m, s)]
+        for (m, s, _), v in zip(nn_runs(ctx), nn_mean, strict=True)
+    ]
+    ceil = ceiling(ctx, k)
+    share = _stats([c["share_mean_pct"] for c in ceil])
+    why_nn = (
+        f"the disturbance causes {share}% of the PID's mean error here (the ceiling of any disturbance compensator)"
     )
-    if not off:
-        verdict = f"{REPRODUCED}: every cell within {TOLERANCE_POINTS:g} points of the paper's (paper regime); {why}"
-    else:
-        verdict = differs(
-            f"{len(off)} of 6 cells off by more than {TOLERANCE_POINTS:g} points: {'; '.join(off)}; {why}"
-        )
+    entries = [
+        proto.prediction_entry(f"nn_{tag}_mean", nn_mean, above if k == 1 else None, why_nn),
+        proto.prediction_entry(f"nn_{tag}_peak", nn_values(ctx, k, "peak"), None, why_nn),
+        proto.prediction_entry(f"adrc_{tag}_mean", controller_values(ctx, "adrc", k, "mean")),
+        proto.prediction_entry(f"adrc_{tag}_peak", controller_values(ctx, "adrc", k, "peak")),
+    ]
+    inv_peak = controller_values(ctx, "inverse", k, "peak")
+    candidates = {
+        m: {
+            "pid+mlp": _stats(nn_values(ctx, k, "peak", m)),
+            "adrc": _stats(controller_values(ctx, "adrc", k, "peak", m)),
+            "inverse": _stats(controller_values(ctx, "inverse", k, "peak", m)),
+        }
+        for m in gg.metrics.PEAK_METRICS
+    }
+    sweep = observer_sweep(ctx)
+    lit, drawn = recipe_variant(ctx, "literal", k), recipe_variant(ctx, "drawn", k)
+    ctx.step()
+    files = [cells_figure(ctx, f"table{1 if k == 1 else 3}_{tag}_cells.png", f"Reference Set {k}, azimuth", entries)]
+    paper = {n: {"mean_pct": a, "peak_pct": b} for n, (a, b) in PAPER_TABLES[k].items()}
+    ours = {
+        "pid+mlp": {"mean_pct": entries[0]["ours"], "peak_pct": entries[1]["ours"]},
+        "adrc": {"mean_pct": entries[2]["ours"], "peak_pct": entries[3]["ours"]},
+        "inverse": {"mean_pct": _stats(inv_mean), "peak_pct": _stats(inv_peak)},
+    }
+    inverse_note = (
+        "calibrated: the Inverse Model's Set 1 mean decrease is the protocol's target table2_inverse_mean"
+        if k == 1
+        else "excluded: Table III's Inverse Model row repeats Table II's digit for digit (a copy), so it is reported, not judged"
+    )
+    v = from_cells(entries, inverse_note)
     details = (
-        f"{title}: azimuth, percent decrease of the mean tracking / peak error wrt. the regime's PID (positive ="
-        " better), Reference Set run for 3 s (azimuth sine, elevation cosine), errors over the whole run"
-        " (gimbal_gym.bench.run_suite).\n\n"
-        + md_table(["controller", "paper", "ours, paper regime", "ours, tuned regime"], rows)
-        + "\n\nVariant (why): the regime's PID without the plant's disturbance torques (mean azimuth error, deg):\n\n"
+        f"Reference Set {k} (5° @ {k} Hz, azimuth sine and elevation {ctx.elevation}), {SET_S:g} s; percent decrease wrt."
+        f" the member's PID (positive = better); peak = the protocol's peak metric `{pm}`; runs: PID + NN"
+        f" {len(nn_mean)} (members × seeds × initialisations), ADRC and Inverse Model {len(inv_mean)} (members ×"
+        " seeds).\n\n"
+        + predictions_table(entries)
+        + f"\n\nInverse Model: mean {_stats(inv_mean)}%, peak {_stats(inv_peak)}% (paper {PAPER_TABLES[k]['inverse'][0]} /"
+        f" {PAPER_TABLES[k]['inverse'][1]}); {inverse_note}.\n\n"
+        + "Ceiling (why): the member's PID without the plant's disturbance torques; the share of its error the"
+        + " disturbance causes is what a perfect disturbance compensator could remove:\n\n"
         + md_table(
-            ["regime", "PID", "PID, no disturbance", "share the disturbance causes"],
+            ["member", "seed", "PID mean (deg)", "undisturbed (deg)", "share, mean (%)", f"share, {pm} (%)"],
             [
                 [
-                    r,
-                    f"{share[r]['pid_mean_deg']:.4f}",
-                    f"{share[r]['pid_undisturbed_mean_deg']:.4f}",
-                    f"{share[r]['share_pct']:.1f}%",
+                    c["member"],
+                    c["seed"],
+                    f"{c['pid_mean_deg']:.4f}",
+                    f"{c['undisturbed_mean_deg']:.4f}",
+                    _n(c["share_mean_pct"]),
+                    _n(c["share_peak_pct"]),
                 ]
-                for r in REGIMES
+                for c in ceil
             ],
         )
-        + f"\n\nVariant (why): PID + NN with the paper-literal network (Fig. 13 as drawn: the training sweep only, the"
-        f" true residual, the PID's torque as input; paper regime): {_pct(lit['mean_pct'])} / {_pct(lit['peak_pct'])}%."
-        + (
-            "\n\nThe paper's Inverse Model row is the same in Tables II and III (31.54 / 60.57), which looks like a"
-            " copy of one table's row into the other."
-            if ref == "set5"
-            else ""
+        + "\n\nEvery candidate peak metric (mean over the runs, range):\n\n"
+        + md_table(
+            ["metric", "PID + NN", "ADRC", "Inverse Model"],
+            [
+                [m + (" (chosen)" if m == pm else ""), c["pid+mlp"], c["adrc"], c["inverse"]]
+                for m, c in candidates.items()
+            ],
         )
+        + "\n\nThe ADRC's observer bandwidth swept (×factor of the calibrated wo; central member, first seed):\n\n"
+        + md_table(
+            ["factor", "wo (rad/s)", "Set 1 mean / peak (%)", "Set 5 mean / peak (%)"],
+            [
+                [
+                    r["factor"],
+                    f"{r['wo']:.1f}",
+                    f"{_n(r['set1_mean_pct'])} / {_n(r['set1_peak_pct'])}",
+                    f"{_n(r['set5_mean_pct'])} / {_n(r['set5_peak_pct'])}",
+                ]
+                for r in sweep
+            ],
+        )
+        + f"\n\nOther recipes (central member, first run): the paper's text taken literally {_n(lit['mean_pct'])} /"
+        f" {_n(lit['peak_pct'])}%; Fig. 13 as drawn (open-loop data) {_n(drawn['mean_pct'])} / {_n(drawn['peak_pct'])}%."
     )
-    out = Outcome(paper, ours, verdict, [], details, {"disturbance_share": share, "paper_literal_pid_mlp": lit})
+    measured = {
+        "inverse_mean_pct": inv_mean,
+        "inverse_peak_pct": inv_peak,
+        "ceiling": ceil,
+        "peak_metric": pm,
+        "peak_candidates": candidates,
+        "observer_sweep": sweep,
+        "recipes": {"literal": lit, "drawn": drawn},
+    }
+    o = Outcome(paper, ours, v, proto.protocol()["item_rule"], measured, files, details, predictions=entries)
+    o.headline = (
+        "; ".join(f"{LABELS[n]} {a:g} / {b:g}" for n, (a, b) in PAPER_TABLES[k].items()),
+        "; ".join(f"{e['id']} {_n(e['ours']['mean'])}" for e in entries) + f"; inverse mean {_stats(inv_mean)}",
+    )
+    return o
 
-    def line(d: dict[str, Any]) -> str:
-        return "; ".join(
-            f"{LABELS[n]} {_pct(d[n]['mean_pct'])} / {_pct(d[n]['peak_pct'])}" for n in NAMES[1:] if n in d
-        )
 
-    out.headline = (line(paper) + " (mean / peak %)", {r: line(ours[r]) for r in REGIMES})
-    return out
-
-
-def _pct(v: float | None) -> str:
-    return "n/a" if v is None else f"{v:.2f}"
+def _n(v: Any) -> str:
+    return "n/a" if v is None else f"{v:.3g}"
 
 
 def table2(ctx: Context) -> Outcome:
     """Table II: Reference Set 1 (5 deg @ 1 Hz)."""
-    return _table(ctx, "set1", "Table II, Reference Set 1 (5° @ 1 Hz)")
+    return _table(ctx, 1)
 
 
 def table3(ctx: Context) -> Outcome:
     """Table III: Reference Set 5 (5 deg @ 5 Hz)."""
-    return _table(ctx, "set5", "Table III, Reference Set 5 (5° @ 5 Hz)")
+    return _table(ctx, 5)
 
 
 def fig23(ctx: Context) -> Outcome:
-    """Fig. 23: the azimuth's mean and peak errors of each controller over Sets 1-5."""
-    ours = {regime: errors(suite(ctx, regime)) for regime in REGIMES}
-    freqs = list(range(1, 6))
-    fig, axs = new_figure(2, 2, (11.0, 7.0), sharex=True)
-    for j, regime in enumerate(REGIMES):
-        for i, key in enumerate(("mean_deg", "peak_deg")):
-            for n in NAMES:
-                axs[i, j].plot(freqs, ours[regime][key][n], "o-", label=LABELS[n])
-            axs[i, j].set_yscale("log")
-            axs[i, j].grid(alpha=0.3, which="both")
-            axs[i, j].set_ylabel(("Mean tracking error" if key == "mean_deg" else "Peak error") + " (deg)")
-        axs[0, j].set_title(f"{regime} regime", fontsize=9)
-        axs[1, j].set_xlabel("Reference Set frequency (Hz)")
-    axs[0, 0].legend(fontsize=8)
-    fig.suptitle("Fig. 23: azimuth mean tracking and peak errors, Reference Sets 1-5", fontsize=10)
-    files = [ctx.figure("fig23_errors_vs_frequency.png", fig)]
-    ctx.step()
-    claims: dict[str, dict[str, Any]] = {}
-    for regime in REGIMES:
-        e = ours[regime]
-        nn_better = [bool(e[k]["pid+mlp"][s] < e[k]["pid"][s]) for k in ("mean_deg", "peak_deg") for s in range(5)]
-        adrc = np.sign(np.subtract(e["mean_deg"]["pid"], e["mean_deg"]["adrc"]))
-        claims[regime] = {
-            "pid_mlp_better_everywhere": all(nn_better),
-            "pid_mlp_better_count": int(sum(nn_better)),
-            "adrc_better_on_sets": [k + 1 for k in range(5) if adrc[k] > 0],
-        }
-    c = claims["paper"]
-    adrc_dep = 0 < len(c["adrc_better_on_sets"]) < 5
-    text = (
-        f"PID + NN below the PID in {c['pid_mlp_better_count']} of 10 (set, error) pairs; ADRC better than the PID"
-        f" (mean error) on sets {c['adrc_better_on_sets'] or 'none'}"
-    )
-    if c["pid_mlp_better_everywhere"] and adrc_dep:
-        verdict = (
-            f"{REPRODUCED}: {text}: PID + NN always better, ADRC input dependent (paper regime; tuned: PID + NN better"
-            f" in {claims['tuned']['pid_mlp_better_count']} of 10, ADRC better on sets"
-            f" {claims['tuned']['adrc_better_on_sets'] or 'none'})"
+    """Fig. 23: PID + NN better than the PID on every (set, axis) pair; the ADRC input dependent."""
+    nn_counts = []
+    for m, s, i in nn_runs(ctx):
+        pid, nn = controller_results(ctx, m, s)["pid"]["sets"], nn_results(ctx, m, s, i)["sets"]
+        nn_counts.append(float(sum(nn[k][a]["mean_deg"] < pid[k][a]["mean_deg"] for k in SETS for a in (0, 1))))
+    adrc_counts = []
+    for m, s in controller_runs(ctx):
+        r = controller_results(ctx, m, s)
+        adrc_counts.append(
+            float(sum(r["adrc"]["sets"][k][0]["mean_deg"] < r["pid"]["sets"][k][0]["mean_deg"] for k in SETS))
         )
-    else:
-        verdict = differs(text)
-    rows = []
-    for regime in REGIMES:
-        for n in NAMES:
-            rows.append(
-                [regime, LABELS[n]]
-                + [f"{m:.4f} / {p:.4f}" for m, p in zip(ours[regime]["mean_deg"][n], ours[regime]["peak_deg"][n])]
-            )
-    details = "Azimuth mean / peak tracking error (deg) per Reference Set (gimbal_gym.bench.run_suite):\n\n" + md_table(
-        ["regime", "controller"] + [f"Set {k}" for k in freqs], rows
+    entries = [proto.prediction_entry("fig23_nn", nn_counts), proto.prediction_entry("fig23_adrc", adrc_counts)]
+    m, s = controller_runs(ctx)[0]
+    i = nn_runs(ctx)[0][2]
+    r, nn = controller_results(ctx, m, s), nn_results(ctx, m, s, i)
+    pm = proto.peak_metric()
+    series = {
+        "pid": r["pid"]["sets"],
+        "pid+mlp": nn["sets"],
+        "adrc": r["adrc"]["sets"],
+        "inverse": r["inverse"]["sets"],
+    }
+    fig, axs = new_figure(2, 2, (11.0, 7.0), sharex=True)
+    for col, axis in enumerate(("azimuth", "elevation")):
+        for row, what in enumerate(("mean", "peak")):
+            ax = axs[row, col]
+            for name, sets in series.items():
+                ys = [sets[k][col]["mean_deg"] if what == "mean" else _peak(sets[k][col], pm) for k in SETS]
+                ax.plot(list(SETS), [np.nan if y is None else y for y in ys], "o-", label=LABELS[name])
+            ax.set_yscale("log")
+            ax.grid(alpha=0.3, which="both")
+            ax.set_title(f"{axis}, {'mean |error|' if what == 'mean' else 'peak (' + pm + ')'}", fontsize=9)
+        axs[1, col].set_xlabel("Reference Set frequency (Hz)")
+    axs[0, 0].set_ylabel("deg")
+    axs[0, 0].legend(fontsize=8)
+    fig.suptitle("Fig. 23: errors of each controller over Reference Sets 1-5 (central member, first run)", fontsize=10)
+    files = [ctx.figure("fig23_errors_vs_frequency.png", fig), cells_figure(ctx, "fig23_cells.png", "Fig. 23", entries)]
+    ctx.step()
+    rows = [[LABELS[n]] + [f"{sets[k][0]['mean_deg']:.4f}" for k in SETS] for n, sets in series.items()]
+    details = (
+        "Counts per run: (set, axis) pairs of Sets 1-5 where PID + NN's mean error is below the PID's; sets where the"
+        " ADRC's azimuth mean error is below the PID's.\n\n"
+        + predictions_table(entries)
+        + "\n\nAzimuth mean error (deg) per Reference Set, central member, first run:\n\n"
+        + md_table(["controller"] + [f"Set {k}" for k in SETS], rows)
     )
-    paper = {"pid_mlp_always_better": True, "adrc": "input dependent"}
-    o = Outcome(paper, ours, verdict, files, details, {"claims": claims})
+    o = Outcome(
+        {"pid_mlp_better_pairs": 10, "adrc": "input dependent"},
+        {e["id"]: e["ours"] for e in entries},
+        from_cells(entries),
+        proto.protocol()["item_rule"],
+        {"nn_better_pairs": nn_counts, "adrc_better_sets": adrc_counts},
+        files,
+        details,
+        predictions=entries,
+    )
     o.headline = (
-        "PID + NN always better than PID; ADRC input dependent",
-        {
-            r: f"PID + NN better in {claims[r]['pid_mlp_better_count']}/10; ADRC better on sets "
-            f"{claims[r]['adrc_better_on_sets'] or 'none'}"
-            for r in REGIMES
-        },
+        "PID + NN better on 10/10 pairs; ADRC better on some sets",
+        f"PID + NN {_stats(nn_counts)} of 10; ADRC better on {_stats(adrc_counts)} of 5 sets",
     )
     return o
+
+
+__all__ = ["PAPER_TABLES", "fig23", "table2", "table3", "tracking_deg", "verdict"]

@@ -19,11 +19,10 @@ import gimbal_gym as gg
 import numpy as np
 from gimbal_gym import controllers as ctl
 
-REGIMES = ("paper", "tuned")
-"""The controller regimes, the paper regime first: verdicts are judged on it (the one meant to match
-the paper), the tuned regime is reported beside it."""
-
 AXES = ("azimuth", "elevation")
+ELEVATIONS = ("cosine", "sine", "zero")
+"""The elevation references that go with an azimuth sine: the protocol's (cosine), and the two its
+sensitivity is measured against."""
 
 
 class Progress:
@@ -66,8 +65,10 @@ class Context:
     """The run's plant and settings, shared by the experiments.
 
     ``spec`` samples the plant for ``(seed, 0, 0)`` (``plant`` is that sample, a full plant dict);
-    ``staging`` is the directory the figures are written to before the run publishes them;
-    ``cache`` holds what several items share (trained networks, suite results)."""
+    ``seed`` is the run's base seed (the protocol's noise seeds are added to it); ``elevation`` the
+    elevation reference beside an azimuth sine (the protocol's ``cosine``); ``staging`` is the
+    directory the figures are written to before the run publishes them; ``cache`` holds what
+    several items share (trained networks, per-run results)."""
 
     spec: gg.RandomizationSpec
     seed: int
@@ -76,6 +77,7 @@ class Context:
     plant_description: dict[str, Any]
     progress: Progress | None = None
     cache: dict[str, Any] = field(default_factory=dict)
+    elevation: str = "cosine"
 
     @property
     def plant(self) -> dict[str, Any]:
@@ -101,18 +103,35 @@ class Context:
             self.cache[key] = make()
         return self.cache[key]
 
-    def controller(self, kind: str, regime: str) -> gg.controllers.Controller:
-        """A built-in controller of the regime: ``"pid"``, ``"adrc"`` or ``"inverse"``, the regime's
-        preset (PID + NN: :func:`.training.pid_nn`)."""
-        return ctl.make(kind, None, regime)
+    def sine_ref(self, amp_deg: float, freq_hz: float) -> dict[str, Any]:
+        """``amp_deg`` deg @ ``freq_hz`` Hz: an azimuth sine and the run's elevation reference."""
+        return sine_ref(amp_deg, freq_hz, self.elevation)
+
+    def chirp_ref(self, amp_deg: float) -> dict[str, Any]:
+        """The protocol's chirp of ``amp_deg`` deg, 0 -> 20 Hz in 10 s: an azimuth sine chirp and the
+        run's elevation reference as a chirp (a cosine chirp for the protocol's cosine)."""
+        a = math.radians(amp_deg)
+        el = {"cosine": (a, True), "sine": (a, False), "zero": (0.0, False)}[self.elevation]
+        return {
+            "azimuth": gg.reference.chirp(a, 0.0, 20.0, 10.0),
+            "elevation": gg.reference.chirp(el[0], 0.0, 20.0, 10.0, cosine=el[1]),
+        }
+
+    def set_ref(self, k: int) -> dict[str, Any]:
+        """Reference Set ``k`` (5 deg @ k Hz) with the run's elevation reference."""
+        return self.sine_ref(5.0, float(k))
 
     def run(
-        self, controller: gg.controllers.Controller, reference: Mapping[str, Any], duration: float
+        self,
+        controller: gg.controllers.Controller,
+        reference: Mapping[str, Any],
+        duration: float,
+        seed: int = 0,
     ) -> dict[str, Any]:
-        """One closed-loop run of ``controller`` on the run's plant (and its sensor noise), starting on
-        the reference; the trace of ``gg.controllers.run``."""
+        """One closed-loop run of ``controller`` on the run's plant with noise seed ``seed`` (added to
+        the run's base seed), starting on the reference; the trace of ``gg.controllers.run``."""
         controller.reset()
-        return ctl.run(controller, dict(reference), duration, spec=self.spec, seed=self.seed)
+        return ctl.run(controller, dict(reference), duration, spec=self.spec, seed=self.seed + seed)
 
     def undisturbed_plant(self) -> dict[str, Any]:
         """The run's plant without its disturbance torques (Eqns 18-19, any polynomial, constant,
@@ -133,10 +152,11 @@ class Context:
         controller: gg.controllers.Controller,
         reference: Mapping[str, Any],
         duration: float,
+        seed: int = 0,
     ) -> dict[str, Any]:
         """Like :meth:`run` on another plant (a full plant dict), with the run's sensor noise key."""
         controller.reset()
-        return ctl.run(controller, dict(reference), duration, plant=dict(plant), seed=self.seed)
+        return ctl.run(controller, dict(reference), duration, plant=dict(plant), seed=self.seed + seed)
 
     def figure(self, name: str, fig: Any) -> str:
         """Write a matplotlib figure as ``name`` (a PNG) into the staging directory; returns ``name``."""
@@ -159,19 +179,26 @@ def new_figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (8.0, 4
     return fig, axs
 
 
-def finish_regime_panel(ax: Any, regime: str) -> None:
-    """A time-response panel of one regime: title, time axis, grid and legend."""
-    ax.set_title(f"{regime} regime", fontsize=9)
+def finish_panel(ax: Any, title: str) -> None:
+    """A time-response panel: title, time axis, grid and legend."""
+    ax.set_title(title, fontsize=9)
     ax.set_xlabel("Time (s)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower left")
+    ax.legend(fontsize=7, loc="lower left")
 
 
-def sine_ref(amp_deg: float, freq_hz: float) -> dict[str, Any]:
-    """``amp_deg`` deg @ ``freq_hz`` Hz on both axes: azimuth sine, elevation cosine (as the paper's
-    Reference Sets and examples)."""
+def sine_ref(amp_deg: float, freq_hz: float, elevation: str = "cosine") -> dict[str, Any]:
+    """``amp_deg`` deg @ ``freq_hz`` Hz: an azimuth sine and an elevation ``elevation`` (the paper's
+    Reference Sets and examples pair the azimuth sine with an elevation cosine)."""
     a = math.radians(amp_deg)
-    return {"azimuth": gg.reference.sine(a, freq_hz), "elevation": gg.reference.cosine(a, freq_hz)}
+    el = {
+        "cosine": gg.reference.cosine(a, freq_hz),
+        "sine": gg.reference.sine(a, freq_hz),
+        "zero": gg.reference.sine(0.0, freq_hz),
+    }
+    if elevation not in el:
+        raise ValueError(f"elevation: unknown waveform {elevation!r}; expected {', '.join(ELEVATIONS)}")
+    return {"azimuth": gg.reference.sine(a, freq_hz), "elevation": el[elevation]}
 
 
 def fmt(v: Any, digits: int = 3) -> str:

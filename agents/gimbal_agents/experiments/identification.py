@@ -1,8 +1,9 @@
 """Sec. III-B: the least-squares identification of Eqn 14's disturbance polynomial from the paper's
-three open-loop data sets (Fig. 10, Eqns 15-17), Table I and Figs. 11-12, with
-``gimbal_agents.identify_disturbance`` on the run's plant. The paper's point: each data set gives a
-very different coefficient set, which fits its own data and fails on the others. No controller
-runs here (open loop), so the regimes do not enter."""
+three data sets (Fig. 10, Eqns 15-17), Table I and Figs. 11-12, with ``gimbal_agents.identify`` on
+the run's plant. The paper's point is a conclusion: each data set gives a very different coefficient
+set, which fits its own data and fails on the others, so no polynomial represents the disturbance
+over the operating range, hence the NN. The protocol judges that conclusion by held-out R²: the
+joint fit's on an experiment no coefficient set was fitted on, against the single sets'."""
 
 from __future__ import annotations
 
@@ -11,17 +12,22 @@ from typing import Any
 
 import numpy as np
 
+from . import protocol as proto
 from .context import Context
-from .outcome import REPRODUCED, Outcome, differs, md_table
+from .outcome import Outcome, md_table, verdict
 
-FITS_OWN = 0.5
-"""A coefficient set fits a data set when its error's RMS is below this fraction of the
-disturbance torque's RMS."""
+FAILS = 0.5
+"""The conclusion holds when the joint fit's held-out R² is below this (the protocol)."""
+FITS = 0.9
+"""A polynomial fits (the conclusion differs) when the joint fit's held-out R² reaches this."""
+OWN_FITS = 0.5
+"""Fig. 12: a data set's own coefficients fit it when their R² exceeds this (the protocol)."""
+AXES = ("yaw", "pitch")
 
 
 def identification(ctx: Context) -> tuple[dict[str, Any], list[str]]:
-    """The identification's result (``identify_disturbance``'s JSON) and its figures (file names
-    in the staging directory; Fig. 11 first), computed once per run."""
+    """The identification's result (``identify``'s JSON) and its figures (file names in the staging
+    directory; Fig. 11 first), computed once per run."""
 
     def make() -> tuple[dict[str, Any], list[str]]:
         from gimbal_agents import identify_disturbance as ident
@@ -48,31 +54,47 @@ def _spread(values: list[float]) -> dict[str, Any]:
     }
 
 
+def _g(v: Any) -> str:
+    return "n/a" if v is None else f"{v:.4g}"
+
+
 def table1(ctx: Context) -> Outcome:
-    """Table I: ``k1_a`` and ``k37_a`` identified from each data set."""
+    """Table I: ``k1_a`` and ``k37_a`` per data set, and the conclusion the paper draws from them."""
     result, files = identification(ctx)
     rows = result["table_i"]
     ours = {r["experiment"]: {"k1_a": r["k1_a"], "k37_a": r["k37_a"]} for r in rows}
     paper = {r["experiment"]: {"k1_a": r["paper_k1_a"], "k37_a": r["paper_k37_a"]} for r in rows if "paper_k1_a" in r}
     spread = {k: _spread([r[k] for r in rows]) for k in ("k1_a", "k37_a")}
-    wild = {k: s["sign_changes"] or s["ratio"] > 3.0 for k, s in spread.items()}
-    vals = "; ".join(
-        f"{k}: ours {_list([r[k] for r in rows])} (paper {_list([r['paper_' + k] for r in rows if 'paper_' + k in r])})"
-        for k in ("k1_a", "k37_a")
-    )
-    true = rows[0].get("true_k1_a"), rows[0].get("true_k37_a")
-    true_text = "" if true[0] is None else f"; the plant's true k1_a, k37_a are {true[0]:g}, {true[1]:g}"
+    disagree = any(s["sign_changes"] or s["ratio"] > 3.0 for s in spread.values())
+    r2 = result["held_out"]["r2"]
+    single = result["held_out"]["single_r2"]
+    joint_az = float(r2["yaw"])
     desc = "; ".join(
         f"{k} {'changes sign' if s['sign_changes'] else 'keeps its sign'}, largest/smallest |value| {s['ratio']:.1f}"
         for k, s in spread.items()
     )
-    if any(wild.values()):
-        verdict = (
-            f"{REPRODUCED} (the finding, not the values, which belong to the paper's hardware): the data sets give very"
-            f" different coefficients ({desc}); {vals}{true_text}"
+    held = result["held_out"]["name"]
+    singles = ", ".join(f"{n} {_g(v['yaw'])}" for n, v in single.items())
+    text = (
+        f"the single-set coefficients {'disagree' if disagree else 'agree'} ({desc}); on the held-out experiment {held}"
+        f" the joint fit explains R² {joint_az:.3f} of the azimuth's measured residual (pitch {_g(r2['pitch'])}),"
+        f" the single sets {singles}"
+    )
+    if disagree and joint_az < FAILS:
+        cls = proto.REPRODUCED
+        why = f"{text}: no polynomial represents the disturbance, as the paper concludes"
+    elif joint_az >= FITS:
+        cls = proto.DIFFERS
+        why = (
+            f"{text}: a polynomial fitted jointly does represent this plant's disturbance, which contradicts the paper's"
+            " conclusion (this plant's disturbance is Eqns 18-19, itself a polynomial of Eqn 14; the single sets"
+            " disagree because each alone is badly conditioned, cond "
+            + ", ".join(f"{r['cond']:.2g}" for r in rows if r["cond"] is not None)
+            + ")"
         )
     else:
-        verdict = differs(f"the coefficient sets are alike ({desc}); {vals}")
+        cls = proto.INCONCLUSIVE
+        why = text
     md_rows = [
         [
             r["experiment"],
@@ -85,82 +107,52 @@ def table1(ctx: Context) -> Outcome:
         ]
         for r in rows
     ]
-    joint = result["coefficients"]["yaw"]
-    header = ["data set", "k1_a ours (N m s/rad)", "k1_a paper", "k37_a ours (N m)", "k37_a paper", "rank", "cond"]
-    true_joint = "" if true[0] is None else f" (true {true[0]:g}, {true[1]:g})"
     details = (
         "Data sets (Sec. III-B): (1) 10° @ 2 Hz azimuth and 7° @ 2 Hz elevation, (2) 3° @ 5 Hz, (3) 5° @ 4 Hz on both"
-        " axes, azimuth sines and elevation cosines, run open loop (Fig. 10) on the run's plant; the measured residual"
-        " T_da is fitted on the measured state by least squares, one coefficient set per data set"
-        " (gimbal_agents.identify_disturbance).\n\n"
-        + md_table(header, md_rows)
-        + f"\n\nThe joint fit over the three data sets: k1_a = {joint[0]:.4g}, k37_a = {joint[36]:.4g}{true_joint}."
-        + " Each single data set's regression is badly conditioned (cond, the condition number above), which is why the"
-        + " coefficient sets differ. Fig. 11 (the azimuth's T_ac, T_ma and T_da for data set (1)) is the file of this"
-        + " item."
+        f" axes, run as `gimbal_agents.identify` decides (loop: {result['settings'].get('loop', 'open')}); the"
+        " measured residual T_da fitted on the measured state by least squares, one coefficient set per data set.\n\n"
+        + md_table(
+            ["data set", "k1_a ours (N m s/rad)", "k1_a paper", "k37_a ours (N m)", "k37_a paper", "rank", "cond"],
+            md_rows,
+        )
+        + f"\n\nHeld-out R² on {held} (azimuth / pitch): joint fit {joint_az:.4f} / {_g(r2['pitch'])}; "
+        + "; ".join(f"{n} alone {_g(v['yaw'])} / {_g(v['pitch'])}" for n, v in single.items())
+        + ". The values of Table I belong to the paper's hardware; what is judged is the conclusion."
     )
-    o = Outcome(paper, ours, verdict, files[:1], details, {"spread": spread})
+    measured = {
+        "held_out_r2": r2,
+        "single_held_out_r2": single,
+        "spread": spread,
+        "coefficient_sets_disagree": disagree,
+    }
+    o = Outcome(paper, ours, verdict(cls, why), proto.item_criterion("table1"), measured, files[:1], details)
     o.headline = (
-        "k1_a "
-        + " / ".join(f"{v['k1_a']:g}" for v in paper.values())
-        + "; k37_a "
-        + " / ".join(f"{v['k37_a']:g}" for v in paper.values()),
-        "k1_a "
-        + " / ".join(f"{v['k1_a']:.3g}" for v in ours.values())
-        + "; k37_a "
-        + " / ".join(f"{v['k37_a']:.3g}" for v in ours.values()),
+        "the sets disagree: no polynomial fits (hence the NN)",
+        f"sets disagree: {disagree}; joint held-out R² {joint_az:.3f}",
     )
     return o
-
-
-def _list(values: list[float]) -> str:
-    return ", ".join(f"{v:.3g}" for v in values)
-
-
-def _g(v: Any) -> str:
-    return "n/a" if v is None else f"{v:.4g}"
 
 
 def fig12(ctx: Context) -> Outcome:
     """Fig. 12: the coefficients of (1) and of (2) applied to data set (1)."""
     result, files = identification(ctx)
-    cross = result["cross_application"]
-    f12 = {(e["coefficients_from"], e["applied_to"]): e for e in cross["fig12"]}
     names = [e["name"] for e in result["experiments"]]
-    own = f12[names[0], names[0]]["yaw"]
-    other = f12[names[1], names[0]]["yaw"]
-    rel_own = own["error_rms"] / own["real_rms"]
-    rel_other = other["error_rms"] / other["real_rms"]
-    ours = {
-        f"{names[0]}_on_{names[0]}": rel_own,
-        f"{names[1]}_on_{names[0]}": rel_other,
-        "relative_error_yaw": cross["relative_error"]["yaw"],
-    }
+    r2 = result["cross_application"]["r2"]["yaw"]
+    own, other = r2[0][0], r2[1][0]
     text = (
-        f"relative RMS error of the azimuth estimate on data set {names[0]}: {rel_own:.3f} with its own coefficients, "
-        f"{rel_other:.3f} with those of {names[1]}"
+        f"azimuth R² on data set {names[0]}: {own:.3f} with its own coefficients (a fit of 37 parameters to its own"
+        f" data, trivially good), {other:.3g} with those of {names[1]}"
     )
-    off = [
-        v for i, row in enumerate(cross["relative_error"]["yaw"]) for j, v in enumerate(row) if i != j and v is not None
-    ]
-    if rel_own < FITS_OWN and rel_other > 1.0:
-        verdict = (
-            f"{REPRODUCED}: {text}: each set fits its own data and fails on another (every cross-application: relative "
-            f"error {min(off):.2f} to {max(off):.2f})"
-        )
-    else:
-        verdict = differs(text)
-    rel = cross["relative_error"]["yaw"]
-    md_rows = [[f"from {names[i]}"] + [_g(v) for v in rel[i]] for i in range(len(names))]
+    holds = own > OWN_FITS and other < 0.0
+    cls = proto.REPRODUCED if holds else proto.DIFFERS
+    md_rows = [[f"from {names[i]}"] + [_g(v) for v in r2[i]] for i in range(len(names))]
     details = (
-        "Relative RMS error (estimate minus measured T_da, over the RMS of T_da) of the azimuth disturbance estimate,"
-        " each data set's coefficients (rows) applied to each data set (columns):\n\n"
+        "R² (1 - SSE/SST about the mean) of the azimuth estimate against the measured T_da, each data set's"
+        " coefficients (rows) applied to each data set (columns); the diagonal is each set's own fit:\n\n"
         + md_table(["coefficients"] + [f"on {n}" for n in names], md_rows)
     )
+    measured = {"own_r2": own, "cross_r2": other, "r2_matrix": result["cross_application"]["r2"]}
     paper = {f"{names[0]}_on_{names[0]}": "fits", f"{names[1]}_on_{names[0]}": "fails"}
-    o = Outcome(paper, ours, verdict, files[1:], details)
-    o.headline = (
-        f"{names[0]} fits {names[0]}; {names[1]} fails on {names[0]}",
-        f"relative error {rel_own:.3f} / {rel_other:.3g}",
-    )
+    o = Outcome(paper, measured, verdict(cls, text), proto.item_criterion("fig12"), measured, files[1:], details)
+    o.headline = (f"{names[0]} fits {names[0]}; {names[1]} fails on {names[0]}", f"R² {own:.3f} / {other:.3g}")
     return o

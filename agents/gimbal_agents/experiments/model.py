@@ -9,9 +9,10 @@ from typing import Any
 import gimbal_gym as gg
 import numpy as np
 
+from . import protocol as proto
 from .context import AXES, Context, deg, new_figure, sine_ref
 from .measures import open_loop_shape
-from .outcome import REPRODUCED, Outcome, differs, md_table
+from .outcome import Outcome, md_table, verdict
 
 M_AMZ = 7
 """Index of ``M_amz`` among the 10 reactions, in the paper's order ``F_a/m (3), F_a/b (3), M_amx,
@@ -20,6 +21,25 @@ M_amz, M_abx, M_aby`` (Eqn 12)."""
 FORMULATIONS = ("consistent", "paper")
 ROUND_OFF = 1e-9
 """Agreement to round-off: the largest reaction difference over the largest reaction."""
+ENERGY_TOLERANCE_J = 1e-6
+"""The consistent formulation conserves a free gimbal's energy to this over 2 s (the protocol)."""
+
+
+def free_energy_drift(params: gg.Params, model: str) -> float:
+    """The largest change of a free, frictionless gimbal's energy (J) over 2 s on a tilted base
+    (pitch 0.3, roll -0.2 rad) from a spinning start, CoG offset from the pitch axis: the check that
+    tells the formulations apart where Fig. 7's identity cannot."""
+    p = params.to_dict()
+    p["r_Gm_m"] = [0.003, -0.0445, -0.002]
+    params = gg.Params.from_dict(p)
+    x0 = np.array([0.2, 2.0, -0.1, -1.5])
+    euler = [0.0, 0.3, -0.2]
+    out = gg.dynamics.simulate(
+        x0, np.zeros((2000, 2)), dt=1e-3, params=params, base={"euler321": euler}, physics_dt=2e-4, model=model
+    )
+    ke, pe = gg.dynamics.energy(out["state"], params=params, euler321=euler, model=model)
+    e = np.asarray(ke) + np.asarray(pe)
+    return float(np.max(np.abs(e - e[0])))
 
 
 def inverse_forward(params: gg.Params, reference: dict[str, Any], t: np.ndarray, model: str) -> dict[str, np.ndarray]:
@@ -81,13 +101,17 @@ def fig7(ctx: Context) -> Outcome:
     )
     files = [ctx.figure("fig7_m_amz.png", fig)]
     worst = max(ours[m]["reactions_relative_difference"] for m in FORMULATIONS)
-    if worst <= ROUND_OFF:
-        verdict = (
-            f"{REPRODUCED}: X_iI = X_iF to round-off in both formulations (largest reaction difference "
-            f"{worst:.1e} of the largest reaction; M_amz amplitude {ours['consistent']['m_amz_amplitude_nm']:.4f} N m)"
-        )
-    else:
-        verdict = differs(f"the reactions differ by {worst:.2e} of their size (more than round-off)")
+    drift = {m: free_energy_drift(ctx.params, m) for m in FORMULATIONS}
+    identity = worst <= ROUND_OFF
+    conserves = drift["consistent"] <= ENERGY_TOLERANCE_J
+    amp = ours["consistent"]["m_amz_amplitude_nm"]
+    text = (
+        f"X_iI = X_iF to {worst:.1e} of the largest reaction in both formulations (the identity holds for any"
+        f" formulation: it solves one linear system two ways); a free gimbal's energy drifts"
+        f" {drift['consistent']:.1e} J in 2 s with the consistent formulation and {drift['paper']:.3g} J with the"
+        f" paper's printed one; M_amz amplitude {amp:.4f} N m on 2° @ 4 Hz (the paper's text gives no number)"
+    )
+    v = verdict("verified" if identity and conserves else "differs", text)
     rows = [
         [
             m,
@@ -106,7 +130,12 @@ def fig7(ctx: Context) -> Outcome:
             ["model", "M_amz amplitude (N m)", "max |ΔM_amz| (N m)", "max |ΔX| / max |X|", "max |Δq̈| (rad/s²)"], rows
         )
     )
-    o = Outcome({"coincide": True}, ours, verdict, files, details)
+    details += (
+        f"\n\nEnergy of a free, frictionless gimbal (tilted base, CoG off the pitch axis) over 2 s: drift"
+        f" {drift['consistent']:.2e} J (consistent), {drift['paper']:.3g} J (paper as printed)."
+    )
+    measured = {"reactions_relative_difference": worst, "energy_drift_j": drift, "m_amz_amplitude_nm": amp}
+    o = Outcome({"coincide": True}, ours, v, proto.item_criterion("fig7"), measured, files, details)
     o.headline = (
         "X_iI = X_iF (the curves coincide)",
         ", ".join(
@@ -187,12 +216,13 @@ def sec3b(ctx: Context) -> Outcome:
         for k in ours
     )
     if ok:
-        verdict = (
-            f"{REPRODUCED}: every axis falls short of the reference, each case is off zero by more than 0.5 deg and not"
-            f" a sine ({summary})"
+        v = verdict(
+            "reproduced",
+            f"every axis falls short of the reference, each case is off zero by more than 0.5 deg and not a sine"
+            f" ({summary})",
         )
     else:
-        verdict = differs(f"not all three observations hold (falls short everywhere: {short}; {summary})")
+        v = verdict("differs", f"not all three observations hold (falls short everywhere: {short}; {summary})")
     details = (
         "Open loop (Fig. 9): the ideal inverse dynamics (Table values, off-diagonals zeroed, CoGs on the axes) of the"
         " reference drive the run's plant through its T2V and motors, from the reference's initial state, for"
@@ -205,6 +235,22 @@ def sec3b(ctx: Context) -> Outcome:
         )
     )
     paper = {"catches_magnitude": False, "oscillates_around_zero": False, "sine_shape": False}
-    o = Outcome(paper, ours, verdict, files, details)
+    fig11 = fig11_magnitudes(ctx)
+    details += (
+        "\n\nFig. 11's torques (data set (1), 10° @ 2 Hz azimuth, open loop; the paper's text gives no number): azimuth"
+        f" T_ac peak {fig11['T_ac_peak_nm']:.4f} N m, T_ma peak {fig11['T_ma_peak_nm']:.4f} N m, T_da RMS"
+        f" {fig11['T_da_rms_nm']:.4f} N m (peak {fig11['T_da_peak_nm']:.4f})."
+    )
+    measured = {"shape": ours, "fig11_torques": fig11}
+    o = Outcome(paper, ours, v, proto.item_criterion("sec3b"), measured, files, details)
     o.headline = ("falls short of the reference, not around 0°, not a sine", summary)
     return o
+
+
+def fig11_magnitudes(ctx: Context) -> dict[str, float]:
+    """The azimuth torques of Fig. 11 on data set (1) of the identification (open loop): the
+    commanded ideal torque T_ac, the second inverse's T_ma and their difference T_da (N m)."""
+    from .identification import identification
+
+    result, _ = identification(ctx)
+    return dict(result["fig11_magnitudes"])
