@@ -1,0 +1,224 @@
+"""Golden rollouts of the vector env: seeded rollouts of the three tasks in the three autoreset
+modes, stepped synchronously (``step``) and asynchronously (``batch_size``: ``send``/``recv``,
+rows in completion order), long enough to cross several episode ends and their resets. What the
+env returns (observations, rewards, the flags and every numeric info, ``final_obs`` and
+``final_info`` included) is hashed env by env and compared with the hashes pinned in
+``tests/golden/rollouts.json``, as is the hash that ``benches/rollout_hash.py`` prints.
+
+A refactor must leave every hash as it is. A change of behaviour that is meant re-pins them:
+``python tests/python/test_golden.py --update`` (say why in the commit). On a mismatch the test
+names each case and part (obs, reward, flags, infos) that changed. The Rust engine's own golden
+rollouts are ``tests/golden/main.rs``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import gimbal_gym  # noqa: F401  (registers the envs)
+import gymnasium as gym
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+GOLDEN = ROOT / "tests" / "golden" / "rollouts.json"
+TASKS = ("Compensation", "Tracking", "Stabilization")
+MODES = ("next_step", "same_step", "disabled")
+N = 70  # above the batch's parallel threshold (64): two threads step it
+STEPS = 120  # per env; episodes of 37 steps: three episode ends and their resets
+SEED = 5
+RECV = 16  # batch_size of the asynchronous rollouts
+PARTS = ("obs", "reward", "flags", "infos")
+
+
+def action(i: int, k: int) -> np.ndarray:
+    """Env ``i``'s action at its ``k``-th step."""
+    return np.array([0.9 * np.sin(7 * k + 13 * i), 0.9 * np.cos(5 * k + 3 * i)])
+
+
+def _make(task: str, mode: str, batch_size: int | None):
+    return gym.make_vec(
+        f"gimbal_gym/{task}-v0",
+        num_envs=N,
+        vectorization_mode="vector_entry_point",
+        num_threads=2,
+        autoreset_mode=mode,
+        episode_steps=37,
+        randomization="wide",
+        batch_size=batch_size,
+    )
+
+
+def _info_bytes(infos: dict, j: int) -> bytes:
+    """Row ``j`` of a vector info dict, the entries whose mask is set, keys sorted, as bytes."""
+    out = []
+    for key in sorted(infos):
+        if key.startswith("_") or not infos["_" + key][j]:
+            continue
+        v = infos[key]
+        if key == "final_info":
+            out.append(b"final_info{" + _info_bytes(v, j) + b"}")
+        else:
+            x = np.asarray(v[j])
+            out.append(f"{key}:{x.dtype.str}:".encode() + x.tobytes())
+    return b";".join(out)
+
+
+class Streams:
+    """Per part, per env, a hash of every row the env produced, in order."""
+
+    def __init__(self) -> None:
+        self.h = {p: [hashlib.sha256() for _ in range(N)] for p in PARTS}
+        self.steps = np.zeros(N, dtype=int)  # step rows recorded per env
+
+    def reset_row(self, obs: np.ndarray, j: int, i: int) -> None:
+        """A row that an explicit reset returned: its observation (reset infos differ in form
+        between ``reset`` and ``recv``)."""
+        self.h["obs"][i].update(obs[j].tobytes())
+        self.h["flags"][i].update(b"R")
+
+    def step_row(self, result: tuple, j: int, i: int) -> None:
+        obs, rew, term, trunc, infos = result[:5]
+        self.h["obs"][i].update(obs[j].tobytes())
+        self.h["reward"][i].update(rew[j].tobytes())
+        self.h["flags"][i].update(bytes([2 * bool(term[j]) + bool(trunc[j])]))
+        self.h["infos"][i].update(_info_bytes(infos, j))
+        self.steps[i] += 1
+
+    def digest(self) -> dict[str, str]:
+        out = {}
+        for p in PARTS:
+            all_envs = hashlib.sha256()
+            for h in self.h[p]:
+                all_envs.update(h.digest())
+            out[p] = all_envs.hexdigest()
+        return out
+
+
+def sync_rollout(task: str, mode: str) -> dict[str, str]:
+    """Every env steps together; under DISABLED the envs that ended are reset
+    (``reset_mask``) before the next step."""
+    env = _make(task, mode, None)
+    s = Streams()
+    obs, _ = env.reset(seed=SEED)
+    for i in range(N):
+        s.reset_row(obs, i, i)
+    for k in range(STEPS):
+        r = env.step(np.stack([action(i, k) for i in range(N)]))
+        for i in range(N):
+            s.step_row(r, i, i)
+        ended = r[2] | r[3]
+        if mode == "disabled" and k < STEPS - 1 and ended.any():
+            obs, _ = env.reset(options={"reset_mask": ended})
+            for i in np.flatnonzero(ended):
+                s.reset_row(obs, i, i)
+    env.close()
+    return s.digest()
+
+
+def async_rollout(task: str, mode: str) -> dict[str, str]:
+    """Every env is sent its next action as soon as ``recv`` returns it (under DISABLED an env
+    that ended is sent its reset first); the first ``STEPS`` steps of each env are recorded."""
+    env = _make(task, mode, RECV)
+    s = Streams()
+    pool = env.unwrapped._batch
+    env.async_reset(seed=SEED)
+    sent = np.zeros(N, dtype=int)
+    resetting = np.ones(N, dtype=bool)  # the next row of the env is a reset's
+    while (s.steps < STEPS).any():
+        r = env.recv()
+        ids = r[5]
+        step, resets = [], []
+        for j, i in enumerate(ids):
+            record = s.steps[i] < STEPS
+            was_reset = resetting[i]
+            if was_reset:
+                if record:
+                    s.reset_row(r[0], j, i)
+                resetting[i] = False
+            elif record:
+                s.step_row(r, j, i)
+            if mode == "disabled" and not was_reset and (r[2][j] or r[3][j]):
+                resets.append(i)
+                resetting[i] = True
+            else:
+                step.append(i)
+        if step:
+            env.send(np.stack([action(i, sent[i]) for i in step]), step)
+            sent[step] += 1
+        if resets:
+            pool.send_reset(np.array(resets, dtype=np.int64), [None] * len(resets))
+    env.close()
+    return s.digest()
+
+
+def _rollout_hash() -> str:
+    spec = importlib.util.spec_from_file_location("rollout_hash", ROOT / "benches" / "rollout_hash.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.rollout_hash()
+
+
+def compute() -> dict:
+    cases = {}
+    for task in TASKS:
+        for mode in MODES:
+            cases[f"{task.lower()}/{mode}/sync"] = sync_rollout(task, mode)
+            cases[f"{task.lower()}/{mode}/async"] = async_rollout(task, mode)
+    return {"cases": cases, "benches/rollout_hash.py": _rollout_hash()}
+
+
+def diff(want: dict, got: dict) -> list[str]:
+    """One line per case (and part) whose hash changed."""
+    lines = []
+    for case, parts in want["cases"].items():
+        g = got["cases"].get(case)
+        if g is None:
+            lines.append(f"{case}: no longer computed")
+            continue
+        changed = [p for p, h in parts.items() if g.get(p) != h]
+        if changed:
+            lines.append(f"{case}: {', '.join(changed)}")
+    lines += [f"{c}: not pinned" for c in got["cases"] if c not in want["cases"]]
+    key = "benches/rollout_hash.py"
+    if want.get(key) != got[key]:
+        lines.append(f"{key}: {want.get(key)} -> {got[key]}")
+    return lines
+
+
+def test_rollouts_are_hash_identical_to_the_golden_ones():
+    got = compute()
+    want = json.loads(GOLDEN.read_text())
+    changed = diff(want, got)
+    assert not changed, (
+        f"the rollouts changed (case: parts whose hashes differ from {GOLDEN.relative_to(ROOT)}):\n  "
+        + "\n  ".join(changed)
+        + "\nIf the change of behaviour is intended, re-pin with: python tests/python/test_golden.py --update"
+    )
+    # per env, synchronous and asynchronous stepping return the same rows
+    for case, parts in got["cases"].items():
+        if case.endswith("/async"):
+            assert parts == got["cases"][case.replace("/async", "/sync")], case
+
+
+def test_a_changed_rollout_is_named_with_its_part():
+    want = {"cases": {"a/next_step/sync": dict.fromkeys(PARTS, "0"), "b/x/sync": {}}, "benches/rollout_hash.py": "1"}
+    got = {
+        "cases": {"a/next_step/sync": {**dict.fromkeys(PARTS, "0"), "reward": "9"}, "c/y/async": {}},
+        "benches/rollout_hash.py": "1",
+    }
+    assert diff(want, got) == ["a/next_step/sync: reward", "b/x/sync: no longer computed", "c/y/async: not pinned"]
+    assert diff(want, {**got, "cases": want["cases"]}) == []
+
+
+if __name__ == "__main__":
+    result = compute()
+    if "--update" in sys.argv[1:]:
+        GOLDEN.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
+        print(f"wrote {GOLDEN}")
+    else:
+        print(json.dumps(result, indent=2, sort_keys=True))
