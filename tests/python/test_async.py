@@ -235,13 +235,56 @@ _FUZZ_ENV = make("gimbal_gym/Compensation-v0", 6, batch_size=1, episode_steps=10
 _FUZZ_ENV.reset(seed=0)
 
 
-def test_close_with_envs_in_flight_returns():
+def _threads() -> int:
+    """This process's OS threads (the pool's workers are OS threads, not Python ones)."""
+    import os
+
+    return len(os.listdir("/proc/self/task"))
+
+
+def _settled_threads() -> int:
+    """The thread count once the worker threads of earlier envs have exited (a synchronous
+    batch's workers exit after it is dropped without being joined)."""
+    import gc
+    import time
+
+    gc.collect()
+    last = _threads()
+    for _ in range(200):
+        time.sleep(0.005)
+        now = _threads()
+        if now == last:
+            return now
+        last = now
+    return last
+
+
+@pytest.mark.skipif(not __import__("os").path.isdir("/proc/self/task"), reason="counts threads in /proc")
+def test_close_with_envs_in_flight_joins_the_workers():
+    """close() with 400 resets queued stops and joins the workers (it returns, and the threads are
+    gone once it has), and the env then refuses every call; dropping a pool in flight joins them
+    too."""
+    before = _settled_threads()
     env = make("gimbal_gym/Compensation-v0", 400, batch_size=10, num_threads=2)
+    assert _threads() == before + 2
     env.async_reset(seed=0)
-    env.close()  # 400 resets queued: the workers stop and are joined
+    assert env.in_flight == 400
+    env.close()
+    assert _threads() == before
+    pool = env.unwrapped._batch
+    assert pool.closed
+    for call in (
+        lambda: pool.recv(),
+        lambda: pool.send(np.zeros((1, 2)), np.array([0], dtype=np.int64)),
+        lambda: pool.reset(0),
+    ):
+        with pytest.raises(ValueError, match="closed"):
+            call()
     env2 = make("gimbal_gym/Compensation-v0", 400, batch_size=10, num_threads=2)
     env2.async_reset(seed=0)
+    assert _threads() == before + 2
     del env2  # dropped in flight
+    assert _settled_threads() == before
 
 
 def test_pickle_keeps_batch_size():

@@ -172,40 +172,85 @@ def test_bad_json_env_arguments_name_the_argument():
         gym.make("gimbal_gym/Tracking-v0", config=[1])
 
 
-def test_second_round_small_checks():
-    from gimbal_gym import bench
-
-    with pytest.raises(ValueError, match="base"):
+def test_percent_decrease_refuses_a_zero_or_non_finite_base():
+    assert gg.metrics.percent_decrease(2.0, 1.0) == 50.0
+    with pytest.raises(gg.InvalidConfigError, match="`base`: must be nonzero"):
         gg.metrics.percent_decrease(0.0, 0.0)
-    with pytest.raises(gg.NonFiniteError, match="base"):
+    with pytest.raises(gg.NonFiniteError, match="in base"):
         gg.metrics.percent_decrease(float("nan"), 1.0)
+
+
+def test_tracking_metrics_of_errors_near_the_float_limit_do_not_overflow():
+    """The RMS of +-1e308 squared its terms into inf."""
     m = gg.metrics.tracking(np.array([1e308, -1e308]))
     assert m["mean_abs"] == m["rms"] == m["peak"] == 1e308
-    with pytest.raises(SystemExit):
-        bench.main(["--cases", ","])
-    with pytest.raises(gg.InvalidConfigError, match="plant"):
+
+
+def test_bench_refuses_an_empty_case_list(tmp_path, capsys):
+    from gimbal_gym import bench
+
+    with pytest.raises(SystemExit) as e:
+        bench.main(["--cases", ",", "--out", str(tmp_path)])
+    assert e.value.code == 2
+    assert "--cases names no case: ','" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_complete_plant_excludes_params():
+    with pytest.raises(gg.InvalidConfigError, match="complete plant dict excludes `params` and `spec`"):
         gg.Plant(params=gg.Params.default(), plant=gg.randomize.sample("paper", 0, 0, 0))
+
+
+def test_controller_step_refuses_a_non_finite_time():
     c = gg.controllers.PID()
-    with pytest.raises(gg.NonFiniteError, match="t"):
-        c.step(np.zeros((2, 3)), {"angles": [0.0, 0.0], "rates": [0.0, 0.0], "acc": [0.0, 0.0]}, float("nan"))
-    for field, dist in (
-        ("sensors.gyro_noise", {"sensors": {"gyro_noise": {"fixed": -1.0}}}),
-        ("disturbance.sigma0", {"disturbance": {"sigma0": {"fixed": -100.0}}}),
-    ):
-        with pytest.raises(gg.InvalidConfigError, match=field):
-            gg.randomize.RandomizationSpec.from_json(__import__("json").dumps(dist))
+    measured = {"angles": [0.0, 0.0], "rates": [0.0, 0.0], "acc": [0.0, 0.0]}
+    with pytest.raises(gg.NonFiniteError, match="in t$"):
+        c.step(np.zeros((2, 3)), measured, float("nan"))
+    # the refused step left no trace: the controller goes on as a fresh one
+    ref = np.array([[0.1, 0.0, 0.0], [0.05, 0.0, 0.0]])
+    fresh = gg.controllers.PID()
+    for t in (0.0, 0.001):
+        u = c.step(ref, measured, t)
+        assert np.abs(u).max() > 0
+        np.testing.assert_array_equal(u, fresh.step(ref, measured, t))
+
+
+@pytest.mark.parametrize(
+    ("field", "spec", "reason"),
+    [
+        ("sensors.gyro_noise", {"sensors": {"gyro_noise": -1.0}}, "a value >= 0; its largest value is -1"),
+        ("disturbance.sigma0", {"disturbance": {"sigma0": -100.0}}, "a value > 0; its largest value is -100"),
+        ("sensors.gyro_noise", {"sensors": {"gyro_noise": {"dist": "fixed", "value": -1.0}}}, "a value >= 0"),
+    ],
+)
+def test_randomization_bounds_name_the_field(field, spec, reason):
+    import json
+
+    with pytest.raises(gg.InvalidConfigError, match=f"invalid `{field}`: must be able to take {reason}"):
+        gg.randomize.RandomizationSpec.from_json(json.dumps(spec))
+
+
+def test_sb3_seed_must_be_non_negative():
     pytest.importorskip("stable_baselines3")
     with pytest.raises(ValueError, match="seed"):
         gg.sb3.make_vec_env("gimbal_gym/Tracking-v0", 2).seed(-5)
 
 
 def test_long_references_are_accepted():
-    """The angle bound applies to angles only: periods and durations may be long."""
-    t = np.array([0.0, 150.0])
-    gg.reference.evaluate(
-        {"kind": "chirp", "amplitude": 0.05, "f0": 0.1, "f1": 1.0, "duration": 600.0, "cosine": False}, t
+    """The angle bound applies to angles only: periods and durations may be long. The values are
+    the closed forms: a chirp's phase 2 pi (f0 t + (f1 - f0) t^2 / 2D), a pulse of period 300 s."""
+    t = np.array([0.0, 150.0, 400.0])
+    a, f0, f1, dur = 0.05, 0.1, 1.0, 600.0
+    pos, vel, _ = gg.reference.evaluate(
+        {"kind": "chirp", "amplitude": a, "f0": f0, "f1": f1, "duration": dur, "cosine": False}, t
     )
-    gg.reference.evaluate(gg.reference.pulse(0.05, 300.0, 0.5), t)
+    phase = 2 * np.pi * (f0 * t + (f1 - f0) * t**2 / (2 * dur))
+    np.testing.assert_allclose(pos, a * np.sin(phase), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(vel, a * 2 * np.pi * (f0 + (f1 - f0) * t / dur) * np.cos(phase), rtol=1e-12)
+    pos, vel, acc = gg.reference.evaluate(gg.reference.pulse(a, 300.0, 0.5), t)
+    np.testing.assert_array_equal(pos, [a, -a, a])
+    np.testing.assert_array_equal(vel, 0.0)
+    np.testing.assert_array_equal(acc, 0.0)
 
 
 def test_self_referential_or_deeply_nested_params_are_errors_not_crashes():
