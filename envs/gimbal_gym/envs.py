@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ._core import OBS_BOUND, AsyncBatch, Batch
+from ._core import OBS_BOUND, Batch
 from ._task import jsonable_spec, task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
@@ -75,7 +75,7 @@ def object_rows(rows: np.ndarray, which: np.ndarray) -> np.ndarray:
     return out
 
 
-def reset_info(batch: Batch | AsyncBatch, i: int, info_plant: bool = False) -> dict[str, Any]:
+def reset_info(batch: Batch, i: int, info_plant: bool = False) -> dict[str, Any]:
     """The reset info of env ``i`` of ``batch``: ``episode_key``, the ``(env seed, episode
     index)`` of the randomization stream that drew the episode, as an ``int64`` array of 2 (the
     form every step info carries too; a seed of 2**63 or more reads as ``seed - 2**64``, and

@@ -36,7 +36,7 @@ except ImportError as e:  # pragma: no cover - exercised only without the extra
 
 from gymnasium.vector import AutoresetMode
 
-from ._core import AsyncBatch
+from ._core import Batch
 from .envs import _check_seed, _random_seed, reset_info
 from .vector import GimbalVectorEnv
 
@@ -53,7 +53,7 @@ class GimbalTianshouVectorEnv(BaseVectorEnv):
 
     def __init__(self, venv: GimbalVectorEnv, wait_num: int | None = None) -> None:
         # (BaseVectorEnv.__init__ is not called: it builds one worker per env)
-        if not isinstance(venv._batch, AsyncBatch) or venv.autoreset_mode != AutoresetMode.DISABLED:
+        if venv.batch_size is None or venv.autoreset_mode != AutoresetMode.DISABLED:
             raise ValueError(
                 "GimbalTianshouVectorEnv needs a GimbalVectorEnv with autoreset_mode=DISABLED and batch_size"
             )
@@ -63,7 +63,7 @@ class GimbalTianshouVectorEnv(BaseVectorEnv):
         ):
             raise ValueError(f"wait_num must be an int in [1, num_envs = {n}] or None, got {wait_num!r}")
         self.venv = venv
-        self._pool: AsyncBatch = venv._batch
+        self._pool: Batch = venv._batch
         self.env_num = n
         self.wait_num = n if wait_num is None else int(wait_num)
         self.timeout = None

@@ -21,7 +21,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from ._core import INFO_SOURCES, MAX_ENVS, MAX_THREADS, AsyncBatch, Batch
+from ._core import INFO_SOURCES, MAX_ENVS, MAX_THREADS, Batch
 from ._task import ENV_KEYS, jsonable_spec, task_config
 from .envs import (
     _FLOAT_DTYPES,
@@ -152,11 +152,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         )
         cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, _accepts=_OWN_KEYS, **kwargs)
         self.batch_size = None if batch_size is None else int(batch_size)
-        self._batch: Batch | AsyncBatch
-        if self.batch_size is None:
-            self._batch = Batch(cfg, int(num_envs), _MODES[mode], num_threads)
-        else:
-            self._batch = AsyncBatch(cfg, int(num_envs), self.batch_size, _MODES[mode], num_threads)
+        self._batch = Batch(cfg, int(num_envs), _MODES[mode], num_threads, self.batch_size)
         self.num_envs = int(num_envs)
         self.copy = copy
         self.render_mode = render_mode
@@ -214,7 +210,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         if type(a) is not np.ndarray or a.dtype not in _FLOAT_DTYPES:
             a = np.asarray(actions, dtype=np.float64)
         b = self._batch
-        if isinstance(b, Batch) and self._reset_infos_in_step:
+        if self.batch_size is None and self._reset_infos_in_step:
             # one call into Rust: the shape check, the step and, in the common case (every env
             # stepped, none ended under SAME_STEP), the results; () asks for the masked cases,
             # which _results builds from the output arrays
@@ -270,8 +266,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         )
 
     # ---- asynchronous stepping (batch_size) ---------------------------------------------------
-    def _pool(self, what: str) -> AsyncBatch:
-        if not isinstance(self._batch, AsyncBatch):
+    def _pool(self, what: str) -> Batch:
+        if self.batch_size is None:
             raise RuntimeError(
                 f"{what}() needs asynchronous stepping: create the vector env with batch_size=B "
                 "(gymnasium.make_vec(id, num_envs=N, batch_size=B))"
@@ -337,7 +333,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     @property
     def in_flight(self) -> int:
         """Envs sent and not yet received (0 for the synchronous env)."""
-        return self._batch.in_flight if isinstance(self._batch, AsyncBatch) else 0
+        return 0 if self.batch_size is None else self._batch.in_flight
 
     def _reset_infos(
         self, infos: dict[str, Any], which: np.ndarray, env_ids: np.ndarray | None = None
@@ -387,7 +383,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         self._histories = []
-        if isinstance(self._batch, AsyncBatch):
+        if self.batch_size is not None:
             self._batch.close()  # stops and joins the workers, envs in flight or not
 
     def _record(self, mask) -> None:

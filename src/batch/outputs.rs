@@ -121,7 +121,49 @@ macro_rules! outputs {
             }
         }
 
+        /// Raw pointers to the buffers of an [`Outputs`] (whose buffers never reallocate), for
+        /// writers of disjoint rows on several threads (the engine's staging rows).
+        pub(super) struct OutputsPtr {
+            $($name: *mut $ty,)*
+        }
+
+        impl Outputs {
+            /// The pointers to the buffers (valid while `self` lives and is not resized).
+            pub(super) fn ptr(&mut self) -> OutputsPtr {
+                OutputsPtr {
+                    $($name: self.$name.as_mut_ptr(),)*
+                }
+            }
+        }
+
+        impl OutputsPtr {
+            /// Row `i` (`d` observations) as a one-row view.
+            ///
+            /// SAFETY (callers): the buffers hold row `i` and live for `'a`, and no other view
+            /// of row `i` is used while this one lives.
+            #[allow(unsafe_code)]
+            pub(super) unsafe fn row<'a>(&self, i: usize, d: usize) -> OutputsMut<'a> {
+                // SAFETY: the caller's
+                unsafe {
+                    OutputsMut {
+                        $($name: std::slice::from_raw_parts_mut(
+                            self.$name.add(i * $width.per_env(d)),
+                            $width.per_env(d),
+                        ),)*
+                    }
+                }
+            }
+        }
+
         impl OutputsMut<'_> {
+            /// Row `src` of `from` into row `j` of `self`, every field of the table.
+            pub(super) fn copy_row(&mut self, j: usize, from: &OutputsMut<'_>, src: usize, d: usize) {
+                $(
+                    let w = $width.per_env(d);
+                    self.$name[j * w..(j + 1) * w].copy_from_slice(&from.$name[src * w..(src + 1) * w]);
+                )*
+            }
+
             pub(super) fn check(&self, n: usize, d: usize) -> Result<()> {
                 if $(self.$name.len() == n * $width.per_env(d))&&* {
                     Ok(())

@@ -1,37 +1,45 @@
-//! The native batch for Python: holds its output numpy arrays and writes into them (zero copy)
-//! with the GIL released. The vector env's common step lends the arrays it wrote as its results
-//! instead of copying them (they are the caller's from then on), and the next write goes to new
-//! arrays ([`Slot`]; ARCHITECTURE.md §6, "Outputs").
+//! The engine for Python (`gimbal_gym._core.Batch`), the one binding of [`Pool`]: synchronous
+//! reset/step into its output numpy arrays (zero copy, the GIL released), EnvPool's `send`,
+//! `send_reset` and `recv` when made with a `batch_size`, and the per-env queries. The vector
+//! env's common step lends the arrays it wrote as its results instead of copying them (they are
+//! the caller's from then on), and the next write goes to new arrays ([`Slot`]; ARCHITECTURE.md
+//! §6, "Outputs"). `recv` waits with the GIL released, in slices, checking for Ctrl-C.
 //!
-//! Threads: the batch sits behind a mutex. A call from a second Python thread while one steps
+//! Threads: the engine sits behind a mutex. A call from a second Python thread while one steps
 //! (e.g. `plant_config(i)` during `step`) waits for it, with the GIL released, instead of failing
 //! with "Already borrowed"; calls into one batch are therefore serialized. The output arrays'
 //! getters (`Batch.reward`, ...) do not wait: during another thread's step they give the array
 //! being written, as any numpy buffer shared with running native code.
 
-use numpy::{IntoPyArray, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use std::sync::{Mutex, MutexGuard};
+use std::time::Duration;
 
 use super::arrays::rows;
+use super::batch_info::{action_array, autoreset_mode, env_ids, read_actions, shape_error, single_info, vector_info};
 use super::convert::value_to_py;
 use super::errors;
-use super::slot::{Held, Slot};
-use std::sync::{Mutex, MutexGuard};
+use super::slot::Slot;
 
 use crate::batch::fields::{batch_fields, Info, Width};
-use crate::batch::{AutoReset, Batch, OutputsMut};
+use crate::batch::outputs::episode_key_row;
+use crate::batch::{AutoReset, Batch, OutputsMut, Pool};
 use crate::task::reward::N_TERMS;
-use crate::task::reward::TERM_NAMES;
 use crate::task::TaskConfig;
-use pyo3::types::{PyDict, PyString, PyTuple};
+use pyo3::types::{PyDict, PyTuple};
+
+/// How long `recv` waits between two checks for Ctrl-C.
+const WAIT_SLICE: Duration = Duration::from_millis(20);
 
 macro_rules! py_batch {
     ($($name:ident: $ty:ty, $width:expr, $info:expr, $src:ident, $doc:literal;)*) => {
-        /// N environments stepped in Rust (used by the gymnasium classes; see `gimbal_gym.envs`).
+        /// N environments stepped in Rust (used by the gymnasium classes; see `gimbal_gym.envs`
+        /// and `gimbal_gym.vector`), synchronously or, with a `batch_size`, by `send`/`recv`.
         #[pyclass(name = "Batch", module = "gimbal_gym._core", frozen)]
         pub struct PyBatch {
-            batch: Mutex<Batch>,
+            batch: Mutex<Pool>,
             num_envs: usize,
             obs_dim: usize,
             cfg: TaskConfig,
@@ -40,7 +48,7 @@ macro_rules! py_batch {
 
         impl PyBatch {
             /// The batch with its output arrays (zero).
-            fn with_arrays(py: Python<'_>, batch: Batch, cfg: TaskConfig) -> Self {
+            fn with_arrays(py: Python<'_>, batch: Pool, cfg: TaskConfig) -> Self {
                 let (n, d) = (batch.len(), batch.obs_dim());
                 Self {
                     $($name: Slot::new(PyArrayDyn::<$ty>::zeros(py, $width.shape(n, d), false)),)*
@@ -56,7 +64,7 @@ macro_rules! py_batch {
             /// reward terms), and the key's mask, one all-true array shared by every key
             /// (`_core.INFO_SOURCES` order). (Under the batch's lock, `guard`: see [`super::slot::copied`].)
             #[allow(unsafe_code)]
-            fn all_stepped_infos<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
+            fn all_stepped_infos<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Pool>) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
                 let mask = numpy::PyArray1::<bool>::from_vec(py, vec![true; self.num_envs]).into_any();
                 // SAFETY: the lock is held (`guard`) and so is the GIL
@@ -70,7 +78,7 @@ macro_rules! py_batch {
             /// Env 0's step info as the single env returns it: a Python float (or bool) per one-value
             /// field and reward term, a new 1-D array per row. (Under the batch's lock, `guard`.)
             #[allow(unsafe_code)]
-            fn single_info<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Batch>) -> PyResult<Bound<'py, PyDict>> {
+            fn single_info<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Pool>) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
                 // SAFETY: the lock is held (`guard`) and so is the GIL
                 $(unsafe {
@@ -82,7 +90,9 @@ macro_rules! py_batch {
 
             /// `f` of the output arrays as [`OutputsMut`]: each field's [`Slot::target`], the
             /// current array or, where a step lent that, a new one, which becomes current if `f`
-            /// succeeds (else it is dropped: see `python/slot.rs` on failed writes).
+            /// succeeds (else it is dropped: see `python/slot.rs` on failed writes). `whole`:
+            /// `f` writes every row (a reset or step; a new array may start uninitialized), else
+            /// some rows (a `recv`: a new array starts as a copy of the lent one).
             ///
             /// The arrays are this batch's own, created C-contiguous and writeable by
             /// `with_arrays` or `Slot::target`, and the batch writes them only here, under its lock
@@ -92,13 +102,14 @@ macro_rules! py_batch {
             fn with_outputs<R>(
                 &self,
                 py: Python<'_>,
-                guard: &mut MutexGuard<'_, Batch>,
-                f: impl FnOnce(&mut Batch, &mut OutputsMut<'_>) -> PyResult<R>,
+                guard: &mut MutexGuard<'_, Pool>,
+                whole: bool,
+                f: impl FnOnce(&mut Pool, &mut OutputsMut<'_>) -> PyResult<R>,
             ) -> PyResult<R> {
                 // SAFETY: the lock is held throughout, and the targets' slices are gone (`out`
                 // dropped) before any `install`
                 #[allow(unsafe_code)]
-                let ($($name,)*) = unsafe { ($(self.$name.target(py, guard)?,)*) };
+                let ($($name,)*) = unsafe { ($(self.$name.target(py, guard, whole)?,)*) };
                 let r = {
                     let mut out = OutputsMut { $($name: $name.slice,)* };
                     f(guard, &mut out)?
@@ -113,166 +124,40 @@ macro_rules! py_batch {
 }
 batch_fields!(py_batch);
 
-/// The `(n, 2)` actions of `x` as float64 values in row-major order (a C-contiguous array is
-/// read as a slice; others through an iterator), or its shape if it is another.
-fn read_actions<T: numpy::Element + Copy + Into<f64>>(
-    x: &Bound<'_, PyArrayDyn<T>>,
-    n: usize,
-) -> Result<Vec<f64>, Vec<usize>> {
-    let r = x.readonly();
-    if r.shape() != [n, 2] {
-        return Err(r.shape().to_vec());
-    }
-    if x.is_c_contiguous() {
-        if let Ok(s) = r.as_slice() {
-            return Ok(s.iter().map(|v| (*v).into()).collect());
-        }
-    }
-    Ok(r.as_array().iter().map(|v| (*v).into()).collect())
-}
-
-/// `obj` as a numpy array of `T` (any shape and strides), or an error.
-fn action_array<'a, 'py, T: numpy::Element>(obj: &'a Bound<'py, PyAny>) -> PyResult<&'a Bound<'py, PyArrayDyn<T>>> {
-    Ok(obj.cast::<PyArrayDyn<T>>()?)
-}
-
-/// Column `k` of the output array `src`, whose field has `shape` `(n, w)`, as a new numpy-owned
-/// 1-D array (a strided copy: numpy's `from_array` of a column view goes element by element
-/// through a dynamic iterator, about twenty times slower); an error if `src` is no longer
-/// C-contiguous. The field's shape, not the array's: Python may have reshaped the array in place.
-/// SAFETY: as [`super::slot::copied`].
-#[allow(unsafe_code)]
-unsafe fn column<'py, T: numpy::Element + Copy>(
-    py: Python<'py>,
-    src: &Bound<'py, PyArrayDyn<T>>,
-    shape: &[usize],
-    k: usize,
-) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
-    let (n, w) = (shape[0], shape.get(1).copied().unwrap_or(1));
-    // SAFETY: see above; the new array is written whole before anything can read it
-    unsafe {
-        let out = PyArrayDyn::<T>::new(py, numpy::ndarray::IxDyn(&[n]), false);
-        let from = src.as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let to = out.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
-        // (an in-place reshape keeps the element count: `from` holds n * w values)
-        for (v, row) in to.iter_mut().zip(from.chunks_exact(w)) {
-            *v = row[k];
-        }
-        Ok(out)
-    }
-}
-
-/// Add field `name`'s step-info entries (by its [`Info`]) to a vector env's info dict `d`: the
-/// field's array, lent, or its columns copied (SAFETY: as [`super::slot::copied`]).
-#[allow(unsafe_code)]
-unsafe fn vector_info<'py, T: numpy::Element + Copy>(
-    py: Python<'py>,
-    d: &Bound<'py, PyDict>,
-    mask: &Bound<'py, PyAny>,
-    (name, mask_name): (&Bound<'py, PyString>, &Bound<'py, PyString>),
-    info: Info,
-    slot: &Slot<T>,
-    held: Held<'_, '_>,
-) -> PyResult<()> {
-    match info {
-        Info::No => Ok(()),
-        Info::Key => {
-            d.set_item(name, slot.lend(py, held)?)?;
-            d.set_item(mask_name, mask)
-        }
-        Info::Terms => {
-            let arr = slot.get(py, held);
-            for (k, (key, mask_key)) in term_keys(py).iter().enumerate() {
-                // SAFETY: the caller's
-                d.set_item(key.bind(py), unsafe { column(py, arr, slot.shape(), k)? })?;
-                d.set_item(mask_key.bind(py), mask)?;
-            }
-            Ok(())
-        }
-    }
-}
-
-/// Add field `name`'s entries for env 0 to a single env's info dict `d`: a Python float (or
-/// bool) per one-value field and reward term, a new 1-D array of the row otherwise (row 0 of the
-/// C-contiguous array is its first `width` elements; SAFETY: as [`super::slot::copied`]).
-#[allow(unsafe_code)]
-unsafe fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'py>>(
-    py: Python<'py>,
-    d: &Bound<'py, PyDict>,
-    name: &Bound<'py, PyString>,
-    (info, width, obs_dim): (Info, Width, usize),
-    arr: &Bound<'py, PyArrayDyn<T>>,
-) -> PyResult<()> {
-    if info == Info::No {
-        return Ok(());
-    }
-    // SAFETY: the caller's; the slice does not outlive this call
-    let all = unsafe { arr.as_slice() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let row = &all[..width.per_env(obs_dim)];
-    match (info, width) {
-        (Info::Terms, _) => {
-            for (k, (key, _)) in term_keys(py).iter().enumerate() {
-                d.set_item(key.bind(py), row[k])?;
-            }
-            Ok(())
-        }
-        (_, Width::One) => d.set_item(name, row[0]),
-        _ => d.set_item(name, numpy::PyArray1::from_slice(py, row)),
-    }
-}
-
-/// The reward terms' info keys and their vector-env mask keys (`reward_tracking`,
-/// `_reward_tracking`, ...), made once per process: a Python string made per key and step costs
-/// more than the value it names.
-fn term_keys(py: Python<'_>) -> &[(Py<PyString>, Py<PyString>); N_TERMS] {
-    static KEYS: pyo3::sync::PyOnceLock<[(Py<PyString>, Py<PyString>); N_TERMS]> = pyo3::sync::PyOnceLock::new();
-    KEYS.get_or_init(py, || {
-        TERM_NAMES.map(|t| {
-            (
-                PyString::intern(py, &format!("reward_{t}")).unbind(),
-                PyString::intern(py, &format!("_reward_{t}")).unbind(),
-            )
-        })
-    })
-}
-
 #[pymethods]
 impl PyBatch {
     /// `config`: a task configuration JSON; `autoreset`: "next_step", "same_step" or "disabled";
-    /// `num_threads`: the threads that step it, the calling thread included (None: rayon's default
-    /// count, `RAYON_NUM_THREADS` or all cores).
+    /// `batch_size`: None (synchronous stepping) or how many envs `recv` returns (1..=num_envs).
+    /// `num_threads`: synchronous, the threads that step it, the calling thread included (None:
+    /// rayon's default count, `RAYON_NUM_THREADS` or all cores); with `batch_size`, the worker
+    /// threads, started now (None: the available cores, at most num_envs).
     #[new]
-    #[pyo3(signature = (config, num_envs, autoreset="next_step", num_threads=None))]
+    #[pyo3(signature = (config, num_envs, autoreset="next_step", num_threads=None, batch_size=None))]
     fn new(
         py: Python<'_>,
         config: &str,
         num_envs: usize,
         autoreset: &str,
         num_threads: Option<usize>,
+        batch_size: Option<usize>,
     ) -> PyResult<Self> {
         let cfg = TaskConfig::from_json(config).map_err(|e| errors::to_py(e, ""))?;
-        let mode = match autoreset {
-            "next_step" => AutoReset::NextStep,
-            "same_step" => AutoReset::SameStep,
-            "disabled" => AutoReset::Disabled,
-            other => {
-                return Err(errors::invalid_config(
-                    "autoreset_mode",
-                    &format!("unknown mode {other:?}"),
-                ))
-            }
-        };
+        let mode = autoreset_mode(autoreset)?;
         let batch = py
-            .detach(|| Batch::new(&cfg, num_envs, mode, num_threads))
+            .detach(|| match batch_size {
+                None => Batch::new(&cfg, num_envs, mode, num_threads).map(Batch::into_pool),
+                Some(b) => Pool::new(&cfg, num_envs, b, mode, num_threads),
+            })
             .map_err(|e| errors::to_py(e, ""))?;
         Ok(Self::with_arrays(py, batch, cfg))
     }
 
-    /// Reset every env (`seed`: env i gets `seed + i`) or those where `mask` is true.
+    /// Reset every env (`seed`: env i gets `seed + i`) or those where `mask` is true (refused
+    /// while envs are in flight).
     #[pyo3(signature = (seed=None, mask=None))]
     fn reset(&self, py: Python<'_>, seed: Option<u64>, mask: Option<Vec<bool>>) -> PyResult<()> {
         let mut guard = self.lock(py);
-        self.with_outputs(py, &mut guard, |batch, out| {
+        self.with_outputs(py, &mut guard, true, |batch, out| {
             py.detach(|| batch.reset(seed, mask.as_deref(), out))
                 .map_err(|e| errors::to_py(e, "reset"))
         })
@@ -282,29 +167,21 @@ impl PyBatch {
     #[pyo3(signature = (seeds, mask=None))]
     fn reset_each(&self, py: Python<'_>, seeds: Vec<Option<u64>>, mask: Option<Vec<bool>>) -> PyResult<()> {
         let mut guard = self.lock(py);
-        self.with_outputs(py, &mut guard, |batch, out| {
+        self.with_outputs(py, &mut guard, true, |batch, out| {
             py.detach(|| batch.reset_each(&seeds, mask.as_deref(), out))
                 .map_err(|e| errors::to_py(e, "reset"))
         })
     }
 
-    /// Step with `actions` of shape (num_envs, 2), float64.
+    /// Step every env with `actions` of shape (num_envs, 2), float64 (refused while envs are in
+    /// flight).
     fn step(&self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
         let a = rows(actions, "actions", 2)?;
         let n = self.num_envs;
         if a.batch.unwrap_or(1) != n || (a.batch.is_none() && n != 1) {
             return Err(PyValueError::new_err(format!("`actions` must have shape ({n}, 2)")));
         }
-        let mut guard = self.lock(py);
-        self.with_outputs(py, &mut guard, |batch, out| {
-            // a small batch steps in microseconds: releasing the GIL would cost more than it frees
-            if n < crate::batch::PARALLEL_THRESHOLD {
-                batch.step(&a.data, out)
-            } else {
-                py.detach(|| batch.step(&a.data, out))
-            }
-            .map_err(|e| errors::to_py(e, "step"))
-        })
+        self.step_all(py, &a.data)
     }
 
     /// The vector env's step in one call: `actions`, a float32 or float64 numpy array of shape
@@ -321,18 +198,11 @@ impl PyBatch {
         copy: bool,
     ) -> PyResult<Option<Bound<'py, PyTuple>>> {
         let n = self.num_envs;
-        let shape_error = |shape: &[usize]| {
-            let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
-            let tail = if dims.len() == 1 { "," } else { "" };
-            PyValueError::new_err(format!(
-                "actions must have shape ({n}, 2), got ({}{tail})",
-                dims.join(", ")
-            ))
-        };
+        let want = format!("({n}, 2)");
         let a: Vec<f64> = if let Ok(x) = action_array::<f32>(actions) {
-            read_actions(x, n).map_err(|s| shape_error(&s))?
+            read_actions(x, n).map_err(|s| shape_error("actions", &want, &s))?
         } else if let Ok(x) = action_array::<f64>(actions) {
-            read_actions(x, n).map_err(|s| shape_error(&s))?
+            read_actions(x, n).map_err(|s| shape_error("actions", &want, &s))?
         } else {
             return Err(pyo3::exceptions::PyTypeError::new_err(
                 "step_vector: actions must be a float32 or float64 numpy array",
@@ -341,17 +211,7 @@ impl PyBatch {
         if !reset_once {
             return Ok(None);
         }
-        {
-            let mut guard = self.lock(py);
-            self.with_outputs(py, &mut guard, |batch, out| {
-                if n < crate::batch::PARALLEL_THRESHOLD {
-                    batch.step(&a, out)
-                } else {
-                    py.detach(|| batch.step(&a, out))
-                }
-                .map_err(|e| errors::to_py(e, "step"))
-            })?;
-        }
+        self.step_all(py, &a)?;
         match self.all_stepped_results(py, copy)? {
             Some(t) => Ok(Some(t)),
             None => Ok(Some(PyTuple::empty(py))),
@@ -374,23 +234,18 @@ impl PyBatch {
                 self.num_envs
             )));
         }
-        let shape_error = |shape: &[usize]| {
-            let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
-            let tail = if dims.len() == 1 { "," } else { "" };
-            PyValueError::new_err(format!("action must have shape (2,), got ({}{tail})", dims.join(", ")))
-        };
         let a: [f64; 2] = if let Ok(x) = action.cast::<numpy::PyArrayDyn<f32>>() {
             let r = x.readonly();
             let v = r.as_array();
             if v.shape() != [2] {
-                return Err(shape_error(v.shape()));
+                return Err(shape_error("action", "(2,)", v.shape()));
             }
             [f64::from(v[[0]]), f64::from(v[[1]])]
         } else if let Ok(x) = action.cast::<numpy::PyArrayDyn<f64>>() {
             let r = x.readonly();
             let v = r.as_array();
             if v.shape() != [2] {
-                return Err(shape_error(v.shape()));
+                return Err(shape_error("action", "(2,)", v.shape()));
             }
             [v[[0]], v[[1]]]
         } else {
@@ -403,7 +258,7 @@ impl PyBatch {
         }
         {
             let mut guard = self.lock(py);
-            self.with_outputs(py, &mut guard, |batch, out| {
+            self.with_outputs(py, &mut guard, true, |batch, out| {
                 batch.step(&a, out).map_err(|e| errors::to_py(e, "step"))
             })?;
         }
@@ -469,6 +324,105 @@ impl PyBatch {
         PyTuple::new(py, items)
     }
 
+    /// Queue steps of the envs `env_ids` (int64, distinct, not in flight) with `actions` of shape
+    /// (len(env_ids), 2); returns at once.
+    fn send(&self, py: Python<'_>, actions: &Bound<'_, PyAny>, env_ids: PyReadonlyArray1<'_, i64>) -> PyResult<()> {
+        let ids = self::env_ids(&env_ids, self.num_envs)?;
+        let a = rows(actions, "actions", 2)?;
+        if a.batch != Some(ids.len()) {
+            return Err(PyValueError::new_err(format!(
+                "`actions` must have shape ({}, 2): one row per env id",
+                ids.len()
+            )));
+        }
+        self.lock(py).send(&ids, &a.data).map_err(|e| errors::to_py(e, "send"))
+    }
+
+    /// Queue resets of the envs `env_ids`, env `env_ids[k]` with `seeds[k]` (None: its next
+    /// episode); returns at once.
+    fn send_reset(&self, py: Python<'_>, env_ids: PyReadonlyArray1<'_, i64>, seeds: Vec<Option<u64>>) -> PyResult<()> {
+        let ids = self::env_ids(&env_ids, self.num_envs)?;
+        self.lock(py)
+            .send_reset(&ids, &seeds)
+            .map_err(|e| errors::to_py(e, "async_reset"))
+    }
+
+    /// Wait for the first `count` (None: `batch_size`) envs that finish and write their rows
+    /// into rows `0..count` of the output arrays, in completion order; returns their ids
+    /// (int64). Raises when fewer than `count` envs are in flight; Ctrl-C interrupts the wait
+    /// (the envs stay in flight).
+    #[pyo3(signature = (count=None))]
+    fn recv<'py>(&self, py: Python<'py>, count: Option<usize>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let mut guard = self.lock(py);
+        let k = count.unwrap_or(guard.batch_size());
+        if k == 0 || k > self.num_envs {
+            return Err(PyValueError::new_err(format!(
+                "recv: count must be in 1..={} (num_envs), got {k}",
+                self.num_envs
+            )));
+        }
+        guard.check_recv(k).map_err(|e| errors::to_py(e, "recv"))?;
+        let pool = &*guard;
+        while !py.detach(|| pool.wait_ready(k, WAIT_SLICE)) {
+            py.check_signals()?;
+        }
+        let mut ids = Vec::with_capacity(k);
+        self.with_outputs(py, &mut guard, false, |pool, out| {
+            pool.recv(k, out, &mut ids).map_err(|e| errors::to_py(e, "recv"))
+        })?;
+        drop(guard);
+        Ok(ids.into_iter().map(|i| i as i64).collect::<Vec<_>>().into_pyarray(py))
+    }
+
+    /// Wait for the envs `env_ids` (in flight, distinct) and write env `env_ids[j]`'s rows into
+    /// row `j` of the output arrays; the other finished envs stay ready for `recv`. Ctrl-C
+    /// interrupts the wait (the envs stay in flight).
+    fn recv_ids(&self, py: Python<'_>, env_ids: PyReadonlyArray1<'_, i64>) -> PyResult<()> {
+        let ids = self::env_ids(&env_ids, self.num_envs)?;
+        let mut guard = self.lock(py);
+        guard.check_recv_ids(&ids).map_err(|e| errors::to_py(e, "recv"))?;
+        let pool = &*guard;
+        while !py.detach(|| pool.wait_ids(&ids, WAIT_SLICE)) {
+            py.check_signals()?;
+        }
+        self.with_outputs(py, &mut guard, false, |pool, out| {
+            pool.recv_ids(&ids, out).map_err(|e| errors::to_py(e, "recv"))
+        })
+    }
+
+    /// Stop and join the worker threads (envs in flight are dropped); idempotent.
+    fn close(&self, py: Python<'_>) {
+        let mut guard = self.lock(py);
+        let pool = &mut *guard;
+        py.detach(|| pool.close());
+    }
+
+    /// Envs sent and not yet received.
+    #[getter]
+    fn in_flight(&self, py: Python<'_>) -> usize {
+        self.lock(py).in_flight()
+    }
+    /// Envs finished and waiting for `recv`.
+    #[getter]
+    fn ready(&self, py: Python<'_>) -> usize {
+        self.lock(py).ready()
+    }
+    /// Whether `close` was called.
+    #[getter]
+    fn closed(&self, py: Python<'_>) -> bool {
+        self.lock(py).is_closed()
+    }
+    /// The threads (see the constructor).
+    #[getter]
+    fn num_threads(&self, py: Python<'_>) -> usize {
+        self.lock(py).num_threads()
+    }
+    /// How many envs `recv` returns (num_envs for a synchronous batch).
+    #[getter]
+    fn batch_size(&self, py: Python<'_>) -> usize {
+        self.lock(py).batch_size()
+    }
+
     /// The sampled plant of env `i`'s current episode, as a dict.
     fn plant_config<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyAny>> {
         let v = self.with_env(py, i, |env| env.plant().map(|p| p.config().to_value()))?;
@@ -491,15 +445,29 @@ impl PyBatch {
         self.with_env(py, i, |env| env.episode_key())
     }
 
-    /// `(seed, episode)` of every env: a new int64 array of shape (num_envs, 2), the
-    /// `episode_key` rows' form (the vector env's numeric reset info, in one call).
-    fn episode_keys<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
+    /// `(seed, episode)` of every env (or of `env_ids`, in their order): a new int64 array of
+    /// shape (len, 2), the `episode_key` rows' form (the vector env's numeric reset info, in
+    /// one call). Refused for envs in flight.
+    #[pyo3(signature = (env_ids=None))]
+    fn episode_keys<'py>(
+        &self,
+        py: Python<'py>,
+        env_ids: Option<PyReadonlyArray1<'_, i64>>,
+    ) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        let ids = match env_ids {
+            Some(a) => self::env_ids(&a, self.num_envs)?,
+            None => (0..self.num_envs).collect(),
+        };
         let guard = self.lock(py);
-        let flat: Vec<i64> = (0..self.num_envs)
-            .flat_map(|i| crate::batch::outputs::episode_key_row(guard.env(i)))
-            .collect();
+        let mut flat = Vec::with_capacity(2 * ids.len());
+        for &i in &ids {
+            let row = guard
+                .with_env(i, episode_key_row)
+                .map_err(|e| errors::to_py(e, "episode_keys"))?;
+            flat.extend(row);
+        }
         drop(guard);
-        let a = numpy::ndarray::Array2::from_shape_vec((self.num_envs, 2), flat)
+        let a = numpy::ndarray::Array2::from_shape_vec((ids.len(), 2), flat)
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
         Ok(a.into_pyarray(py))
     }
@@ -529,13 +497,27 @@ impl PyBatch {
 }
 
 impl PyBatch {
-    /// The batch, waiting (with the GIL released, so that the holder can finish) while another
+    /// The engine, waiting (with the GIL released, so that the holder can finish) while another
     /// thread uses it.
-    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Batch> {
+    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Pool> {
         super::convert::lock_waiting(py, &self.batch)
     }
 
-    /// `f` of env `i` (checked), under the batch's lock.
+    /// Step every env with `a` (`n x 2`, checked by the caller's shape check): a small batch
+    /// steps in microseconds, with the GIL held (releasing it would cost more than it frees).
+    fn step_all(&self, py: Python<'_>, a: &[f64]) -> PyResult<()> {
+        let mut guard = self.lock(py);
+        self.with_outputs(py, &mut guard, true, |batch, out| {
+            if self.num_envs < crate::batch::PARALLEL_THRESHOLD {
+                batch.step(a, out)
+            } else {
+                py.detach(|| batch.step(a, out))
+            }
+            .map_err(|e| errors::to_py(e, "step"))
+        })
+    }
+
+    /// `f` of env `i` (in range, not in flight), under the engine's lock.
     fn with_env<T>(&self, py: Python<'_>, i: usize, f: impl FnOnce(&crate::task::Env) -> T) -> PyResult<T> {
         if i >= self.num_envs {
             return Err(PyValueError::new_err(format!(
@@ -543,8 +525,7 @@ impl PyBatch {
                 self.num_envs
             )));
         }
-        let guard = self.lock(py);
-        Ok(f(guard.env(i)))
+        self.lock(py).with_env(i, f).map_err(|e| errors::to_py(e, ""))
     }
 }
 
@@ -575,9 +556,4 @@ pub(crate) fn raw_throughput(
         Ok((steps * num_envs) as f64 / t0.elapsed().as_secs_f64())
     })
     .map_err(|e| errors::to_py(e, ""))
-}
-
-#[allow(dead_code)]
-fn _assert_contiguous(a: &Bound<'_, PyArray2<f32>>) -> bool {
-    a.is_c_contiguous()
 }

@@ -2,8 +2,8 @@
 //! mapping of [`crate::GimbalError`] to Python exceptions. No physics lives here.
 
 mod arrays;
-mod async_batch;
 mod batch;
+mod batch_info;
 mod constants;
 mod control;
 mod convert;
@@ -38,7 +38,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(randomize::paper_torques, m)?)?;
     control::register(m)?;
     m.add_class::<batch::PyBatch>()?;
-    m.add_class::<async_batch::PyAsyncBatch>()?;
     m.add_class::<nn::PyMlp>()?;
     m.add_function(wrap_pyfunction!(nn::train, m)?)?;
     m.add_function(wrap_pyfunction!(nn::dataset, m)?)?;

@@ -7,7 +7,8 @@
 //! once the write has succeeded ([`Slot::install`]). Every writer of the batch writes every row of
 //! every field a step can lend (`Batch::reset`, `reset_each` and `step` gather every env), so an
 //! uninitialized target is written whole; `tests/batch.rs` checks that with marker-filled
-//! buffers. A write that fails before writing (bad actions, an env that needs a reset) leaves
+//! buffers. A `recv` writes only the rows it returns: its new target starts as a copy of the
+//! lent array. A write that fails before writing (bad actions, an env that needs a reset) leaves
 //! every array as it was. The one failure after the write, a SAME_STEP reset that cannot be
 //! drawn (the step is applied and raises), leaves the lent fields at the last step's outputs and
 //! the others at this one's until the next write; the step raised, so only a direct look at the
@@ -19,13 +20,13 @@ use std::cell::UnsafeCell;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
-use crate::batch::Batch;
+use crate::batch::Pool;
 
 /// The batch's lock, held: the witness that [`Slot`]'s methods other than the getter ask for
 /// ([`Slot::install`] asks for it exclusively, so that no array [`Slot::get`] lent out as a
 /// reference can be replaced under it). It must be the lock of the batch the slot belongs to:
 /// slots are private to `PyBatch`, whose methods pass the guard of their own lock.
-pub(crate) type Held<'a, 'b> = &'a MutexGuard<'b, Batch>;
+pub(crate) type Held<'a, 'b> = &'a MutexGuard<'b, Pool>;
 
 /// Where a write of a field goes: the current array's elements, or those of a new array
 /// (`fresh`), which [`Slot::install`] makes current once the write has succeeded.
@@ -82,9 +83,11 @@ impl<T: Element + Copy> Slot<T> {
         unsafe { &*self.array.get() }.bind(py)
     }
 
-    /// Where the next write goes: the current array, or while that is lent a new uninitialized
-    /// array of the field's shape, which the writer must write whole and then
-    /// [`Slot::install`]. An error if the current array is no longer C-contiguous.
+    /// Where the next write goes: the current array, or while that is lent a new array of the
+    /// field's shape, which becomes current by [`Slot::install`] once the write has succeeded.
+    /// `whole`: the writer writes every element (a reset or step), and the new array starts
+    /// uninitialized; else (a `recv`, which writes some rows) it starts as a copy of the lent
+    /// one. An error if the current array is no longer C-contiguous.
     ///
     /// SAFETY (callers): the batch's lock is held until the target's `slice` is dropped, and
     /// `install` is not called before then.
@@ -92,8 +95,19 @@ impl<T: Element + Copy> Slot<T> {
     pub(crate) unsafe fn target<'s, 'py: 's>(
         &'s self,
         py: Python<'py>,
-        _held: Held<'_, '_>,
+        held: Held<'_, '_>,
+        whole: bool,
     ) -> PyResult<Target<'s, 'py, T>> {
+        if !whole && self.lent.load(Ordering::Acquire) {
+            // SAFETY: the GIL and the batch's lock are held; the copy is numpy's new array,
+            // written whole by `copied`, and its slice is the one Rust view of it
+            let fresh = unsafe { copied(py, self.get(py, held), &self.shape)? };
+            let slice = unsafe { std::slice::from_raw_parts_mut(fresh.data(), fresh.len()) };
+            return Ok(Target {
+                slice,
+                fresh: Some(fresh),
+            });
+        }
         if !self.lent.load(Ordering::Acquire) {
             // SAFETY: the caller's: the array is not replaced, and the batch writes its current
             // arrays only under its lock, so this is the one Rust view of its elements (Python
@@ -121,7 +135,7 @@ impl<T: Element + Copy> Slot<T> {
 
     /// Make `array`, written whole, the current array (not lent); the lent one stays the
     /// caller's.
-    pub(crate) fn install(&self, array: Bound<'_, PyArrayDyn<T>>, _held: &mut MutexGuard<'_, Batch>) {
+    pub(crate) fn install(&self, array: Bound<'_, PyArrayDyn<T>>, _held: &mut MutexGuard<'_, Pool>) {
         let old = {
             let _swap = self.swap.lock().unwrap_or_else(PoisonError::into_inner);
             // SAFETY: the batch's lock and `swap` are held: no other read or replacement runs

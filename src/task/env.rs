@@ -76,6 +76,10 @@ pub struct Env {
     obs: Vec<f32>,
     info: StepInfo,
     needs_reset: bool,
+    /// Unit tests only: the episodes from this one on cannot be drawn (a stand-in for a reset
+    /// that fails, which a validated configuration does not produce).
+    #[cfg(test)]
+    pub(crate) fail_from_episode: Option<u64>,
     /// The PID's inverse model is the plant residual's (the usual case): the PID then reuses the
     /// reduced form the plant evaluated at the measured state.
     shared_inverse: bool,
@@ -132,6 +136,8 @@ impl Env {
             obs: vec![0.0; dim],
             info: StepInfo::default(),
             needs_reset: true,
+            #[cfg(test)]
+            fail_from_episode: None,
             shared_inverse: false,
             ref_cache: [(f64::NAN, [crate::reference::RefSample::default(); 2]); 2],
         })
@@ -202,6 +208,13 @@ impl Env {
             None if self.plant.is_some() => (self.seed, self.episode + 1),
             None => (self.seed, self.episode),
         };
+        #[cfg(test)]
+        if self.fail_from_episode.is_some_and(|f| ep >= f) {
+            return Err(GimbalError::config(
+                "reset",
+                format!("episode {ep} cannot be drawn (test)"),
+            ));
+        }
         let mut cfg: PlantConfig = self.cfg.randomization.sample_keyed(s, 0, self.list_env, ep)?;
         let mut task_rng = stream(s, 0, ep, Stream::Task);
         if self.cfg.task == TaskKind::Stabilization && cfg.base_motion.is_static() {

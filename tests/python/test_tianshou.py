@@ -8,8 +8,8 @@ import pytest
 
 tianshou = pytest.importorskip("tianshou")
 import gimbal_gym as gg  # noqa: E402
-from tianshou.algorithm.algorithm_base import RandomActionPolicy  # noqa: E402
-from tianshou.data import Collector, VectorReplayBuffer  # noqa: E402
+from tianshou.algorithm.algorithm_base import Policy, RandomActionPolicy  # noqa: E402
+from tianshou.data import AsyncCollector, Batch, Collector, VectorReplayBuffer  # noqa: E402
 
 ENV = "gimbal_gym/Compensation-v0"
 STEPS = 6
@@ -61,11 +61,60 @@ def test_collector_transitions_are_the_single_envs(n_episode):
     envs.close()  # idempotent
 
 
-def test_async_stepping_with_wait_num_as_the_async_collector_drives_it():
+class _BoxAsyncCollector(AsyncCollector):
+    """tianshou's AsyncCollector with its one-line bug fixed: 2.0.1 keeps the actions of all envs
+    in ``np.empty(env_num)``, a 1-D array, so that every Box action space (its own Pendulum-v1
+    over a ``SubprocVectorEnv`` included) fails at the first step; here the array has the action
+    shape. Everything else is tianshou's own."""
+
+    def reset(self, *args, **kwargs):
+        out = super().reset(*args, **kwargs)
+        self._current_action_in_all_envs_EA = np.empty((self.env_num, *self.env.action_space[0].shape))
+        return out
+
+
+class _ObsPolicy(Policy):
+    """A deterministic policy of the observation. It returns a (zero) hidden state: 2.0.1's
+    AsyncCollector indexes the hidden-state array of all envs whether the policy has one or
+    not, as its own tests' ``MaxActionPolicy`` does."""
+
+    def forward(self, batch, state=None, **kwargs):
+        obs = np.asarray(batch.obs)
+        return Batch(act=np.tanh(5.0 * obs[:, :2]), state=np.zeros((len(obs), 1)))
+
+
+def test_async_collector_with_wait_num_collects_each_envs_own_transitions():
+    """tianshou's AsyncCollector over ``wait_num=2``: every step returns the first two envs
+    that finished, and the collector resets the envs that ended; each env's transitions in the
+    buffer are bitwise a single env's replayed with the recorded actions."""
+    n, w = 5, 2
+    envs = gg.tianshou.make_vec(ENV, n, wait_num=w, num_threads=2, episode_steps=STEPS, randomization="wide")
+    assert envs.is_async
+    returned = []
+    step = envs.step
+
+    def counting_step(action, id=None):
+        out = step(action, id)
+        returned.append(len(out[0]))
+        return out
+
+    envs.step = counting_step
+    envs.seed(5)
+    buf = VectorReplayBuffer(1000, n)
+    c = _BoxAsyncCollector(_ObsPolicy(action_space=envs.action_space[0]), envs, buf)
+    c.reset()
+    stats = c.collect(n_step=40)
+    assert stats.n_collected_steps >= 40 and stats.n_collected_episodes > 0
+    assert returned and all(k == w for k in returned)  # the first wait_num envs, each step
+    total = _replay_matches_single_envs(buf, n, 5, randomization="wide")
+    assert total == stats.n_collected_steps
+    envs.close()
+
+
+def test_wait_num_steps_return_the_first_finished_envs_bitwise():
     """``wait_num``: each step sends the ready envs and returns the first ``wait_num`` that
-    finished. (tianshou 2.1's AsyncCollector itself fails on every Box action space, its own
-    DummyVectorEnv over Pendulum-v1 included: it keeps the actions in ``np.empty(env_num)``; so
-    this drives the env as the collector does, and checks each env's stream bitwise.)"""
+    finished, driven here by hand (fetching with ``step(None, waiting_id)`` as
+    ``AsyncCollector.reset_env`` does) and checked against single envs after every step."""
     n, w = 5, 2
     envs = gg.tianshou.make_vec(ENV, n, wait_num=w, num_threads=2, episode_steps=STEPS)
     assert envs.is_async

@@ -1,0 +1,229 @@
+//! The engine's envs and the state they share with its workers: the envs themselves, each env's
+//! queued task and last error, its staging row, and the queues of envs to run and envs done
+//! (ARCHITECTURE.md §6, "The engine").
+//!
+//! Who may touch env `i` (its `Env`, its task slot and its staging row) at a time:
+//! - the engine's caller (whoever holds the [`super::Pool`]) while env `i` is not in flight:
+//!   it checks and reads envs, and the synchronous calls step every env in place (they are
+//!   refused while any env is in flight);
+//! - nobody while `i` waits in `todo`;
+//! - the worker that took `i` from `todo` (under the queue lock), until it appends `i` to
+//!   `done` (under the lock again);
+//! - the caller again once `i` is in `done`: `recv` takes it from there (under the lock), reads
+//!   its row and error, and it is no longer in flight.
+//!
+//! The queue lock orders each hand-over, so every access happens before the next owner's.
+
+use std::cell::UnsafeCell;
+use std::collections::VecDeque;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
+use std::time::{Duration, Instant};
+
+use super::outputs::{Outputs, OutputsMut, OutputsPtr};
+use super::task::{env_error, run_task, Task};
+use super::AutoReset;
+use crate::error::GimbalError;
+use crate::task::Env;
+
+/// The most envs a worker takes from the queue at once (fewer when the queue is short, so that
+/// every worker gets a share).
+pub(super) const CHUNK: usize = 64;
+
+/// One env's queued task and the last task's error (the env is then as its task left it: see
+/// [`super::task`]).
+struct TaskSlot {
+    task: Task,
+    error: Option<GimbalError>,
+}
+
+/// The queues, under one mutex.
+pub(super) struct Queues {
+    /// Envs waiting for a worker, in send order.
+    pub(super) todo: VecDeque<usize>,
+    /// Envs whose task is done, in completion order.
+    pub(super) done: VecDeque<usize>,
+    pub(super) closed: bool,
+    /// The workers that take shares of `todo`.
+    threads: usize,
+}
+
+/// The envs and what the caller shares with the workers.
+pub(super) struct Shared {
+    envs: Box<[UnsafeCell<Env>]>,
+    tasks: Box<[UnsafeCell<TaskSlot>]>,
+    /// Row `i` is env `i`'s after its last queued task (`rows` points into it).
+    _staging: Outputs,
+    rows: OutputsPtr,
+    pub(super) queues: Mutex<Queues>,
+    /// Signals completions (and closing) to the caller.
+    pub(super) finished: Condvar,
+    pub(super) mode: AutoReset,
+    pub(super) obs_dim: usize,
+}
+
+// SAFETY: the envs, task slots and staging rows are only touched by their owner of the moment
+// (the module docs), each hand-over ordered by the queue lock; `Env` is `Send`.
+#[allow(unsafe_code)]
+unsafe impl Sync for Shared {}
+// SAFETY: as above; the raw pointers point into `_staging`, which moves with the struct.
+#[allow(unsafe_code)]
+unsafe impl Send for Shared {}
+
+/// A lock that ignores poisoning: no panic is possible while one is held (the tasks run under
+/// `catch_unwind`), and the queues are consistent between their updates.
+pub(super) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+impl Shared {
+    pub(super) fn new(envs: Vec<Env>, mode: AutoReset, threads: usize) -> Self {
+        let (n, obs_dim) = (envs.len(), envs[0].obs_dim());
+        let mut staging = Outputs::new(n, obs_dim);
+        let rows = staging.ptr();
+        Self {
+            envs: envs.into_iter().map(UnsafeCell::new).collect(),
+            tasks: (0..n)
+                .map(|_| {
+                    UnsafeCell::new(TaskSlot {
+                        task: Task::Keep,
+                        error: None,
+                    })
+                })
+                .collect(),
+            _staging: staging,
+            rows,
+            queues: Mutex::new(Queues {
+                todo: VecDeque::with_capacity(n),
+                done: VecDeque::with_capacity(n),
+                closed: false,
+                threads,
+            }),
+            finished: Condvar::new(),
+            mode,
+            obs_dim,
+        }
+    }
+
+    /// Env `i`, read by its owner.
+    ///
+    /// SAFETY (callers): they own env `i` (the module docs) for as long as the reference lives.
+    #[allow(unsafe_code)]
+    pub(super) unsafe fn env(&self, i: usize) -> &Env {
+        // SAFETY: the caller's
+        unsafe { &*self.envs[i].get() }
+    }
+
+    /// Every env, changed in place by the caller.
+    ///
+    /// SAFETY (callers): no env is in flight and nothing else refers to an env while the slice
+    /// lives (the caller holds the engine exclusively).
+    #[allow(unsafe_code, clippy::mut_from_ref)]
+    pub(super) unsafe fn envs_mut(&self) -> &mut [Env] {
+        // SAFETY: `UnsafeCell<Env>` has the layout of `Env`; exclusivity is the caller's
+        unsafe { std::slice::from_raw_parts_mut(self.envs.as_ptr().cast::<Env>().cast_mut(), self.envs.len()) }
+    }
+
+    /// Set env `i`'s next task (the caller owns `i`: it is about to be queued).
+    ///
+    /// SAFETY (callers): they own env `i`.
+    #[allow(unsafe_code)]
+    pub(super) unsafe fn set_task(&self, i: usize, task: Task) {
+        // SAFETY: the caller's
+        unsafe { (*self.tasks[i].get()).task = task };
+    }
+
+    /// Take env `i`'s last error (the caller owns `i`: it is in `done`).
+    ///
+    /// SAFETY (callers): they own env `i`.
+    #[allow(unsafe_code)]
+    pub(super) unsafe fn take_error(&self, i: usize) -> Option<GimbalError> {
+        // SAFETY: the caller's
+        unsafe { (*self.tasks[i].get()).error.take() }
+    }
+
+    /// Env `i`'s staging row into row `j` of `out`.
+    ///
+    /// SAFETY (callers): they own env `i`.
+    #[allow(unsafe_code)]
+    pub(super) unsafe fn copy_row(&self, i: usize, out: &mut OutputsMut<'_>, j: usize) {
+        // SAFETY: the caller's: the row is theirs while they own env `i`
+        let row = unsafe { self.rows.row(i, self.obs_dim) };
+        out.copy_row(j, &row, 0, self.obs_dim);
+    }
+
+    /// Run env `i`'s queued task into its staging row (by the worker that took `i`).
+    #[allow(unsafe_code)]
+    fn run(&self, i: usize) {
+        let d = self.obs_dim;
+        // SAFETY: this worker took `i` from `todo` and owns it until it is appended to `done`
+        let (env, slot, mut row) =
+            unsafe { (&mut *self.envs[i].get(), &mut *self.tasks[i].get(), self.rows.row(i, d)) };
+        let outcome = catch_unwind(AssertUnwindSafe(|| {
+            run_task(env, slot.task, self.mode, None, &mut row, 0, d)
+        }));
+        slot.error = match outcome {
+            Ok(r) => r.err().map(|e| env_error(i, &e)),
+            Err(_) => Some(GimbalError::config(
+                "env",
+                format!("internal error: env {i} panicked while stepping (please report this)"),
+            )),
+        };
+    }
+
+    /// The background job: take shares of `todo` (at most [`CHUNK`] envs, fewer when it is
+    /// short), run them and append them to `done`, until `todo` is empty or the engine closed.
+    pub(super) fn drain(&self) {
+        let mut mine: Vec<usize> = Vec::with_capacity(CHUNK);
+        loop {
+            {
+                let mut q = lock(&self.queues);
+                if q.closed || q.todo.is_empty() {
+                    return;
+                }
+                let take = q.todo.len().div_ceil(q.threads).clamp(1, CHUNK);
+                mine.extend(q.todo.drain(..take));
+            }
+            for &i in &mine {
+                self.run(i);
+            }
+            lock(&self.queues).done.extend(mine.drain(..));
+            self.finished.notify_all();
+        }
+    }
+
+    /// Wait up to `timeout` (or until the engine closes) for `ready` of the completion queue;
+    /// whether it holds.
+    pub(super) fn wait_until(&self, timeout: Duration, ready: impl Fn(&VecDeque<usize>) -> bool) -> bool {
+        let deadline = Instant::now() + timeout;
+        let mut q = lock(&self.queues);
+        while !ready(&q.done) && !q.closed {
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            q = match self.finished.wait_timeout(q, deadline - now) {
+                Ok((g, _)) => g,
+                Err(p) => p.into_inner().0,
+            };
+        }
+        ready(&q.done)
+    }
+
+    /// Mark the engine closed: the workers stop after the chunk they hold, waiters wake.
+    pub(super) fn close(&self) {
+        lock(&self.queues).closed = true;
+        self.finished.notify_all();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_worker_takes_a_share_of_the_queue() {
+        assert_eq!(10usize.div_ceil(4).clamp(1, CHUNK), 3);
+        assert_eq!(1000usize.div_ceil(2).clamp(1, CHUNK), CHUNK);
+    }
+}

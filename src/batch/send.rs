@@ -1,0 +1,248 @@
+//! The engine's asynchronous calls, EnvPool's `send`/`recv` (ARCHITECTURE.md §6, "The engine"):
+//! [`Pool::send`] and [`Pool::send_reset`] check everything first, then queue the envs' tasks and
+//! start the background job, which the workers run ([`super::flight`]); [`Pool::recv`] and
+//! [`Pool::recv_ids`] wait for finished envs and copy their staging rows out.
+
+use std::time::Duration;
+
+use super::flight::lock;
+use super::pool::{ended_error, Pool};
+use super::task::Task;
+use super::{AutoReset, OutputsMut};
+use crate::error::{GimbalError, Result};
+
+impl Pool {
+    /// Check `ids` (in range, distinct, not in flight) and the actions for them; nothing changes.
+    fn check_send(&self, ids: &[usize], actions: Option<&[f64]>) -> Result<()> {
+        self.check_open("send")?;
+        let n = self.len();
+        if ids.is_empty() {
+            return Err(GimbalError::config("env_ids", "no env ids given"));
+        }
+        let mut seen = vec![false; n];
+        for (k, &i) in ids.iter().enumerate() {
+            if i >= n {
+                return Err(GimbalError::config(
+                    "env_ids",
+                    format!("env_ids[{k}] = {i} is out of range (num_envs = {n})"),
+                ));
+            }
+            if seen[i] {
+                return Err(GimbalError::config(
+                    "env_ids",
+                    format!("env {i} appears twice (env_ids[{k}])"),
+                ));
+            }
+            seen[i] = true;
+            if self.in_flight[i] {
+                return Err(GimbalError::config(
+                    "env_ids",
+                    format!("env {i} is already in flight (sent, not yet received): recv() it before sending it again"),
+                ));
+            }
+        }
+        let Some(actions) = actions else { return Ok(()) };
+        if actions.len() != 2 * ids.len() {
+            return Err(GimbalError::Shape {
+                what: "actions".into(),
+                expected: format!("({}, 2) (one row per env id)", ids.len()),
+                got: format!("{} values", actions.len()),
+            });
+        }
+        if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
+            return Err(GimbalError::non_finite(format!("actions[{}, {}]", k / 2, k % 2)));
+        }
+        for &i in ids {
+            // (not in flight: the caller owns the env)
+            let Some(env) = self.env(i) else { continue };
+            if env.plant().is_none() {
+                return Err(GimbalError::config(
+                    "env_ids",
+                    format!("env {i} has not been reset: call reset() or async_reset() before sending it actions"),
+                ));
+            }
+            if self.mode() == AutoReset::Disabled && env.needs_reset() {
+                return Err(ended_error(i));
+            }
+        }
+        Ok(())
+    }
+
+    /// Queue `task(k)` (checked) for env `ids[k]` and start the workers on the queue.
+    fn submit(&mut self, ids: &[usize], task: impl Fn(usize) -> Task) {
+        for (k, &i) in ids.iter().enumerate() {
+            // SAFETY: env `i` is not in flight (checked), so the caller owns it until it is queued
+            #[allow(unsafe_code)]
+            unsafe {
+                self.shared.set_task(i, task(k));
+            }
+            self.in_flight[i] = true;
+        }
+        self.n_in_flight += ids.len();
+        lock(&self.shared.queues).todo.extend(ids.iter().copied());
+        if !self.workers.start(&self.drain) {
+            // no worker could be started: the caller runs the queue itself
+            self.shared.drain();
+        }
+    }
+
+    /// Queue steps of the envs `ids` with `actions` (`ids.len() x 2`, row-major) and return at
+    /// once. Refused, with nothing sent, for ids out of range, repeated or in flight, actions of
+    /// another size or not finite, an env never reset, or (DISABLED) an env that ended.
+    pub fn send(&mut self, ids: &[usize], actions: &[f64]) -> Result<()> {
+        self.check_send(ids, Some(actions))?;
+        self.submit(ids, |k| Task::Step([actions[2 * k], actions[2 * k + 1]]));
+        Ok(())
+    }
+
+    /// Queue resets of the envs `ids`, env `ids[k]` with `seeds[k]` (`None`: its next episode).
+    pub fn send_reset(&mut self, ids: &[usize], seeds: &[Option<u64>]) -> Result<()> {
+        self.check_send(ids, None)?;
+        if seeds.len() != ids.len() {
+            return Err(GimbalError::Shape {
+                what: "seeds".into(),
+                expected: format!("{} entries (one per env id)", ids.len()),
+                got: format!("{}", seeds.len()),
+            });
+        }
+        self.submit(ids, |k| Task::Reset(seeds[k]));
+        Ok(())
+    }
+
+    /// Check that `k` envs can be received: the pool is open and at least `k` envs are in flight
+    /// (otherwise a wait would never end).
+    pub fn check_recv(&self, k: usize) -> Result<()> {
+        self.check_open("recv")?;
+        if self.n_in_flight == 0 {
+            return Err(GimbalError::config(
+                "recv",
+                "no env is in flight: send() actions (or async_reset()) before recv()",
+            ));
+        }
+        if k > self.n_in_flight {
+            return Err(GimbalError::config(
+                "recv",
+                format!(
+                    "only {} envs are in flight, fewer than the {k} that recv() waits for: send() more first",
+                    self.n_in_flight
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Wait up to `timeout` for `k` envs to have finished; whether they have (callers that must
+    /// stay interruptible wait in short slices).
+    pub fn wait_ready(&self, k: usize, timeout: Duration) -> bool {
+        self.shared.wait_until(timeout, |done| done.len() >= k)
+    }
+
+    /// The first `k` envs that finished, in completion order: their ids into `ids` and their
+    /// rows into rows `0..k` of `out` (sized for all envs), waiting for them. They are no longer
+    /// in flight. If an env's task failed, that env is dropped from flight, the error (naming
+    /// it) returned and the others stay ready; the env is as its task left it (a reset that
+    /// failed changed nothing; a SAME_STEP reset that failed left the step applied and the env
+    /// ended, see `super::task`).
+    pub fn recv(&mut self, k: usize, out: &mut OutputsMut<'_>, ids: &mut Vec<usize>) -> Result<()> {
+        out.check(self.len(), self.obs_dim())?;
+        self.check_recv(k)?;
+        while !self.wait_ready(k, Duration::from_secs(3600)) {
+            self.check_open("recv")?;
+        }
+        let taken: Vec<usize> = lock(&self.shared.queues).done.drain(..k).collect();
+        self.take(taken, out, ids)
+    }
+
+    /// Check that `ids` can be received by [`Pool::recv_ids`]: the pool is open and every id is
+    /// in range, distinct and in flight.
+    pub fn check_recv_ids(&self, ids: &[usize]) -> Result<()> {
+        self.check_open("recv")?;
+        let mut seen = vec![false; self.len()];
+        for &i in ids {
+            if i >= self.len() {
+                return Err(GimbalError::config(
+                    "env_ids",
+                    format!("env {i} is out of range (num_envs = {})", self.len()),
+                ));
+            }
+            if std::mem::replace(&mut seen[i], true) {
+                return Err(GimbalError::config("env_ids", format!("env {i} is listed twice")));
+            }
+            if !self.in_flight[i] {
+                return Err(GimbalError::config(
+                    "recv",
+                    format!("env {i} is not in flight: send() it before receiving it"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Wait up to `timeout` for every env of `ids` (distinct) to have finished; whether they
+    /// have.
+    pub fn wait_ids(&self, ids: &[usize], timeout: Duration) -> bool {
+        let mut wanted = vec![false; self.len()];
+        for &i in ids {
+            wanted[i] = true;
+        }
+        self.shared
+            .wait_until(timeout, |done| done.iter().filter(|&&i| wanted[i]).count() == ids.len())
+    }
+
+    /// The envs `ids` (checked by [`Pool::check_recv_ids`]), waiting for them: env `ids[j]`'s
+    /// row into row `j` of `out`; the other finished envs stay ready, in their order. Errors as
+    /// [`Pool::recv`].
+    pub fn recv_ids(&mut self, ids: &[usize], out: &mut OutputsMut<'_>) -> Result<()> {
+        out.check(self.len(), self.obs_dim())?;
+        self.check_recv_ids(ids)?;
+        while !self.wait_ids(ids, Duration::from_secs(3600)) {
+            self.check_open("recv")?;
+        }
+        let mut wanted = vec![false; self.len()];
+        for &i in ids {
+            wanted[i] = true;
+        }
+        lock(&self.shared.queues).done.retain(|&i| !wanted[i]);
+        let mut got = Vec::with_capacity(ids.len());
+        self.take(ids.to_vec(), out, &mut got)
+    }
+
+    /// Mark `taken` (finished, out of the completion queue) received and copy their rows to
+    /// rows `0..` of `out`, or, if any failed, put the good ones back at the front of the
+    /// completion queue and return the first error.
+    fn take(&mut self, taken: Vec<usize>, out: &mut OutputsMut<'_>, ids: &mut Vec<usize>) -> Result<()> {
+        let mut first_error = None;
+        let mut good = Vec::with_capacity(taken.len());
+        for &i in &taken {
+            // SAFETY: `i` was in `done`, so the caller owns it
+            #[allow(unsafe_code)]
+            match unsafe { self.shared.take_error(i) } {
+                Some(e) => {
+                    self.in_flight[i] = false;
+                    self.n_in_flight -= 1;
+                    first_error.get_or_insert(e);
+                }
+                None => good.push(i),
+            }
+        }
+        if let Some(e) = first_error {
+            let mut q = lock(&self.shared.queues);
+            for &i in good.iter().rev() {
+                q.done.push_front(i);
+            }
+            return Err(e);
+        }
+        ids.clear();
+        for (j, &i) in taken.iter().enumerate() {
+            // SAFETY: as above
+            #[allow(unsafe_code)]
+            unsafe {
+                self.shared.copy_row(i, out, j);
+            }
+            self.in_flight[i] = false;
+        }
+        self.n_in_flight -= taken.len();
+        ids.extend_from_slice(&taken);
+        Ok(())
+    }
+}

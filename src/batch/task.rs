@@ -1,0 +1,295 @@
+//! What the engine does with one env, written once for every way of stepping: a [`Task`] (a
+//! reset, or a step under an autoreset mode) run by [`run_task`], the one place where the
+//! autoreset modes act; and the synchronous passes over all envs ([`prepare_resets`],
+//! [`run_all`]) that cut the envs into runs for the calling thread and its workers.
+//!
+//! Failed steps (ARCHITECTURE.md §6, "The engine"): the resets a call needs are prepared before
+//! anything changes ([`crate::task::Env::prepare_reset`] draws without changing the env), so a
+//! reset that cannot be drawn leaves its env as it was. The one reset that cannot be prepared
+//! ahead is SAME_STEP's, drawn after its env's step has ended the episode: when it fails, the
+//! step stands (its row is the ended step's, `has_final` set, `obs` the final observation), the
+//! env stays ended and the task's error names it; the env's next step resets it first, as under
+//! NEXT_STEP, so a reset that keeps failing refuses that step with every env as it was.
+
+use super::outputs::OutputsMut;
+use super::workers::{self, Workers};
+use super::{AutoReset, PARALLEL_THRESHOLD};
+use crate::error::{GimbalError, Result};
+use crate::task::{Env, PreparedReset};
+
+/// What an env is asked to do.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Task {
+    /// Reset (`Some(seed)`: the first episode of that seed; `None`: the next episode).
+    Reset(Option<u64>),
+    /// Step with this action; an env that has ended (NEXT_STEP, or SAME_STEP after a failed
+    /// reset) is reset instead and the action ignored.
+    Step([f64; 2]),
+    /// Nothing: the env's row as after a reset (the envs a masked reset leaves alone).
+    Keep,
+}
+
+/// The error of env `i`'s task, naming the env: a non-finite value or a singular system keeps
+/// its kind, anything else is an invalid configuration of `env {i}`.
+pub(crate) fn env_error(i: usize, e: &GimbalError) -> GimbalError {
+    match e {
+        GimbalError::NonFinite { what } => GimbalError::non_finite(format!("env {i}: {what}")),
+        GimbalError::Singular { what } => GimbalError::Singular {
+            what: format!("env {i}: {what}"),
+        },
+        e => GimbalError::config(format!("env {i}"), e.to_string()),
+    }
+}
+
+/// Run `task` on `env` under `mode` and write its row `row` of `out` (`d` observations).
+/// `prepared`: the reset the task needs, prepared ahead by the caller (the synchronous calls);
+/// without it the task draws its own (a failure then leaves the env as it was). Every field's
+/// row but `final_obs` is written (valid where `has_final`).
+#[inline]
+pub(crate) fn run_task(
+    env: &mut Env,
+    task: Task,
+    mode: AutoReset,
+    prepared: Option<PreparedReset>,
+    out: &mut OutputsMut<'_>,
+    row: usize,
+    d: usize,
+) -> Result<()> {
+    let reset = |env: &mut Env, seed: Option<u64>, prepared: Option<PreparedReset>| -> Result<()> {
+        let p = match prepared {
+            Some(p) => p,
+            None => env.prepare_reset(seed)?,
+        };
+        env.apply_reset(p);
+        Ok(())
+    };
+    let stepped = match task {
+        Task::Reset(seed) => {
+            reset(env, seed, prepared)?;
+            false
+        }
+        Task::Keep => false,
+        Task::Step(action) => {
+            // (DISABLED refuses a step of an ended env before any task runs)
+            let stepped = mode == AutoReset::Disabled || !env.needs_reset();
+            if stepped {
+                env.step(action)?;
+            } else {
+                reset(env, None, prepared)?;
+            }
+            stepped
+        }
+    };
+    out.gather_env(row, d, env, stepped);
+    let ended = mode == AutoReset::SameStep && stepped && out.truncated[row];
+    out.has_final[row] = ended;
+    if ended {
+        let r = row * d..(row + 1) * d;
+        out.final_obs[r.clone()].copy_from_slice(env.obs());
+        reset(env, None, None)?;
+        out.obs[r].copy_from_slice(env.obs());
+    }
+    Ok(())
+}
+
+/// Prepare the resets of the envs `which` (`seed(i)` their seeds) without changing any env, in
+/// parallel above a few; the first error (by env index, so the same for any thread count).
+pub(crate) fn prepare_resets(
+    envs: &[Env],
+    workers: &Workers,
+    which: &[usize],
+    seed: impl Fn(usize) -> Option<u64> + Sync,
+) -> Result<Vec<(usize, PreparedReset)>> {
+    let prepare = |i: &usize| envs[*i].prepare_reset(seed(*i)).map(|p| (*i, p));
+    if which.len() < PARALLEL_THRESHOLD / 8 || workers.threads() <= 1 {
+        return which.iter().map(prepare).collect();
+    }
+    // every outcome, then the lowest index's error: deterministic across threads
+    let runs = workers::runs(which, which.len(), workers.threads(), 1);
+    let outcomes = workers.map(runs, |run| run.into_iter().map(prepare).collect::<Vec<_>>());
+    outcomes.into_iter().flatten().collect()
+}
+
+/// The prepared resets of a synchronous call, by env: `pending[i]` is env `i`'s (boxed, so that
+/// an env without one costs a pointer).
+pub(crate) type Pending = [Option<Box<PreparedReset>>];
+
+/// Run `task(i)` on every env `i` with its prepared reset from `pending` (taken), writing row
+/// `i` of `out`: in parallel runs of envs above [`PARALLEL_THRESHOLD`], so that the gathering is
+/// not a serial pass after the parallel one and each env's rows are written while its state is
+/// in the cache. Each env's work and rows are its own, so the results are the same for any
+/// chunking and thread count. Every env runs; the first error (by env index) is returned.
+pub(crate) fn run_all(
+    envs: &mut [Env],
+    pending: &mut Pending,
+    workers: &Workers,
+    mode: AutoReset,
+    task: &(impl Fn(usize) -> Task + Sync),
+    out: &mut OutputsMut<'_>,
+    d: usize,
+) -> Result<()> {
+    let n = envs.len();
+    let threads = workers.threads();
+    if n < PARALLEL_THRESHOLD || threads <= 1 {
+        return run_envs(envs, pending, 0, mode, task, &mut out.reborrow(), d);
+    }
+    // runs of envs (at least 16), each with its rows; the outcomes in env order, so that the
+    // first error is the lowest env's
+    let size = workers::run_size(n, threads, 16);
+    let mut runs = Vec::with_capacity(n.div_ceil(size));
+    let (mut envs, mut pending, mut out, mut first) = (envs, pending, out.reborrow(), 0);
+    while !envs.is_empty() {
+        let k = size.min(envs.len());
+        let (e, rest) = envs.split_at_mut(k);
+        let (p, rest_pending) = pending.split_at_mut(k);
+        let (o, rest_out) = out.split_at(k, d);
+        runs.push((first, e, p, o));
+        (envs, pending, out, first) = (rest, rest_pending, rest_out, first + k);
+    }
+    workers
+        .map(runs, |(first, e, p, mut o)| {
+            run_envs(e, p, first, mode, task, &mut o, d)
+        })
+        .into_iter()
+        .collect()
+}
+
+/// [`run_task`] over a run of envs in order (env `first + j` of the engine, row `j` of `out`),
+/// each env's cache lines hinted while the one before it steps (`Env::prefetch`;
+/// ARCHITECTURE.md §6). Every env runs; the first error is returned.
+fn run_envs(
+    envs: &mut [Env],
+    pending: &mut Pending,
+    first: usize,
+    mode: AutoReset,
+    task: &impl Fn(usize) -> Task,
+    out: &mut OutputsMut<'_>,
+    d: usize,
+) -> Result<()> {
+    let mut outcome = Ok(());
+    for j in 0..envs.len() {
+        if let Some(next) = envs.get(j + 1) {
+            next.prefetch();
+        }
+        let prepared = pending[j].take().map(|p| *p);
+        let r = run_task(&mut envs[j], task(first + j), mode, prepared, out, j, d);
+        if let (Err(e), true) = (r, outcome.is_ok()) {
+            outcome = Err(env_error(first + j, &e));
+        }
+    }
+    outcome
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::pool::{batch, Pool};
+    use super::super::{AutoReset, Outputs};
+    use crate::task::{TaskConfig, TaskKind};
+
+    const N: usize = 4;
+    /// The env whose episodes after its first cannot be drawn.
+    const BAD: usize = 2;
+
+    fn cfg() -> TaskConfig {
+        TaskConfig {
+            episode_steps: 3,
+            ..TaskConfig::for_task(TaskKind::Compensation)
+        }
+    }
+
+    /// Env `i`'s next resets fail (`fail`) or succeed again.
+    fn fail_resets(p: &Pool, i: usize, fail: bool) {
+        // SAFETY: nothing is in flight and the test holds the pool
+        #[allow(unsafe_code)]
+        let envs = unsafe { p.shared.envs_mut() };
+        envs[i].fail_from_episode = fail.then_some(1);
+    }
+
+    /// Every env's episode key, step count flag and observation.
+    fn states(p: &Pool) -> Vec<((u64, u64), bool, Vec<f32>)> {
+        (0..N)
+            .map(|i| {
+                p.with_env(i, |e| (e.episode_key(), e.needs_reset(), e.obs().to_vec()))
+                    .unwrap()
+            })
+            .collect()
+    }
+
+    /// After the failed SAME_STEP reset of env `BAD`: every env's step stood, the others are in
+    /// their next episode, `BAD` is ended with its final observation as its observation.
+    fn check_after_failed_reset(p: &Pool) {
+        for (i, (key, ended, _)) in states(p).into_iter().enumerate() {
+            assert_eq!(key, (7 + i as u64, u64::from(i != BAD)), "env {i}");
+            assert_eq!(ended, i == BAD, "env {i}");
+        }
+    }
+
+    #[test]
+    fn a_failed_same_step_reset_keeps_the_step_and_the_next_step_resets_first() {
+        let mut p = batch(&cfg(), N, AutoReset::SameStep, Some(1)).unwrap();
+        let d = p.obs_dim();
+        let mut out = Outputs::new(N, d);
+        p.reset(Some(7), None, &mut out.view()).unwrap();
+        fail_resets(&p, BAD, true);
+        let a = [0.1; 2 * N];
+        for _ in 0..2 {
+            p.step(&a, &mut out.view()).unwrap();
+        }
+        // the third step ends every episode; env BAD's reset cannot be drawn
+        let e = p.step(&a, &mut out.view()).unwrap_err().to_string();
+        assert!(e.contains("env 2") && e.contains("episode 1 cannot be drawn"), "{e}");
+        assert!(out.has_final.iter().all(|f| *f) && out.stepped.iter().all(|s| *s));
+        check_after_failed_reset(&p);
+        let row = BAD * d..(BAD + 1) * d;
+        assert_eq!(out.obs[row.clone()], out.final_obs[row.clone()]);
+        assert_eq!(&out.obs[row], p.env(BAD).unwrap().obs());
+        // the next step resets env BAD first; while that fails, the step is refused and no env
+        // changes
+        let before = states(&p);
+        let e = p.step(&a, &mut out.view()).unwrap_err().to_string();
+        assert!(e.contains("episode 1 cannot be drawn"), "{e}");
+        assert_eq!(states(&p), before);
+        // once it can be drawn, the step resets env BAD (its action ignored) and steps the others
+        fail_resets(&p, BAD, false);
+        p.step(&a, &mut out.view()).unwrap();
+        assert_eq!(out.stepped, [true, true, false, true]);
+        assert!(!out.has_final.iter().any(|f| *f));
+        assert_eq!(p.env(BAD).unwrap().episode_key(), (7 + BAD as u64, 1));
+    }
+
+    #[test]
+    fn a_failed_same_step_reset_in_the_background_is_that_envs_recv_error() {
+        let mut p = Pool::new(&cfg(), N, 2, AutoReset::SameStep, Some(2)).unwrap();
+        let d = p.obs_dim();
+        let mut out = Outputs::new(N, d);
+        p.reset(Some(7), None, &mut out.view()).unwrap();
+        fail_resets(&p, BAD, true);
+        let all: Vec<usize> = (0..N).collect();
+        let a = [0.1; 2 * N];
+        let mut ids = Vec::new();
+        for _ in 0..2 {
+            p.send(&all, &a).unwrap();
+            p.recv(N, &mut out.view(), &mut ids).unwrap();
+        }
+        p.send(&all, &a).unwrap();
+        let e = p.recv(N, &mut out.view(), &mut ids).unwrap_err().to_string();
+        assert!(e.contains("env 2") && e.contains("episode 1 cannot be drawn"), "{e}");
+        // env BAD is out of flight, the others stay ready
+        assert_eq!(p.in_flight(), N - 1);
+        p.recv(N - 1, &mut out.view(), &mut ids).unwrap();
+        ids.sort_unstable();
+        assert_eq!(ids, [0, 1, 3]);
+        check_after_failed_reset(&p);
+        // sent again, env BAD is reset first: while that fails it is refused unchanged
+        let before = states(&p);
+        p.send(&[BAD], &[0.1, 0.1]).unwrap();
+        let e = p.recv(1, &mut out.view(), &mut ids).unwrap_err().to_string();
+        assert!(e.contains("episode 1 cannot be drawn"), "{e}");
+        assert_eq!(states(&p), before);
+        fail_resets(&p, BAD, false);
+        p.send(&[BAD], &[0.1, 0.1]).unwrap();
+        p.recv(1, &mut out.view(), &mut ids).unwrap();
+        assert_eq!((ids.as_slice(), out.stepped[0]), ([BAD].as_slice(), false));
+        assert_eq!(p.env(BAD).unwrap().episode_key(), (7 + BAD as u64, 1));
+    }
+}

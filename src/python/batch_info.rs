@@ -1,0 +1,177 @@
+//! What the native batch's bindings build from its output arrays: the actions read from numpy,
+//! the vector env's and the single env's step infos, the env ids of `send`/`recv`
+//! (`python/batch.rs` holds the class itself).
+
+use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyString};
+
+use super::errors;
+use super::slot::{Held, Slot};
+use crate::batch::fields::{Info, Width};
+use crate::batch::AutoReset;
+use crate::task::reward::{N_TERMS, TERM_NAMES};
+
+/// The autoreset mode named `name`.
+pub(crate) fn autoreset_mode(name: &str) -> PyResult<AutoReset> {
+    match name {
+        "next_step" => Ok(AutoReset::NextStep),
+        "same_step" => Ok(AutoReset::SameStep),
+        "disabled" => Ok(AutoReset::Disabled),
+        other => Err(errors::invalid_config(
+            "autoreset_mode",
+            &format!("unknown mode {other:?}"),
+        )),
+    }
+}
+
+/// Env ids from an int64 array (negative ones named as out of range).
+pub(crate) fn env_ids(ids: &PyReadonlyArray1<'_, i64>, n: usize) -> PyResult<Vec<usize>> {
+    let v = ids.as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?;
+    v.iter()
+        .enumerate()
+        .map(|(k, &i)| {
+            usize::try_from(i).map_err(|_| {
+                PyValueError::new_err(format!(
+                    "invalid `env_ids`: env_ids[{k}] = {i} is out of range (num_envs = {n})"
+                ))
+            })
+        })
+        .collect()
+}
+
+/// The error of actions of another shape than `(n, 2)` (`what`: "actions" or "action").
+pub(crate) fn shape_error(what: &str, want: &str, shape: &[usize]) -> PyErr {
+    let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
+    let tail = if dims.len() == 1 { "," } else { "" };
+    PyValueError::new_err(format!(
+        "{what} must have shape {want}, got ({}{tail})",
+        dims.join(", ")
+    ))
+}
+
+/// The `(n, 2)` actions of `x` as float64 values in row-major order (a C-contiguous array is
+/// read as a slice; others through an iterator), or its shape if it is another.
+pub(crate) fn read_actions<T: numpy::Element + Copy + Into<f64>>(
+    x: &Bound<'_, PyArrayDyn<T>>,
+    n: usize,
+) -> Result<Vec<f64>, Vec<usize>> {
+    let r = x.readonly();
+    if r.shape() != [n, 2] {
+        return Err(r.shape().to_vec());
+    }
+    if x.is_c_contiguous() {
+        if let Ok(s) = r.as_slice() {
+            return Ok(s.iter().map(|v| (*v).into()).collect());
+        }
+    }
+    Ok(r.as_array().iter().map(|v| (*v).into()).collect())
+}
+
+/// `obj` as a numpy array of `T` (any shape and strides), or an error.
+pub(crate) fn action_array<'a, 'py, T: numpy::Element>(
+    obj: &'a Bound<'py, PyAny>,
+) -> PyResult<&'a Bound<'py, PyArrayDyn<T>>> {
+    Ok(obj.cast::<PyArrayDyn<T>>()?)
+}
+
+/// Column `k` of the output array `src`, whose field has `shape` `(n, w)`, as a new numpy-owned
+/// 1-D array (a strided copy: numpy's `from_array` of a column view goes element by element
+/// through a dynamic iterator, about twenty times slower); an error if `src` is no longer
+/// C-contiguous. The field's shape, not the array's: Python may have reshaped the array in place.
+/// SAFETY: as [`super::slot::copied`].
+#[allow(unsafe_code)]
+unsafe fn column<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    src: &Bound<'py, PyArrayDyn<T>>,
+    shape: &[usize],
+    k: usize,
+) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+    let (n, w) = (shape[0], shape.get(1).copied().unwrap_or(1));
+    // SAFETY: see above; the new array is written whole before anything can read it
+    unsafe {
+        let out = PyArrayDyn::<T>::new(py, numpy::ndarray::IxDyn(&[n]), false);
+        let from = src.as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let to = out.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
+        // (an in-place reshape keeps the element count: `from` holds n * w values)
+        for (v, row) in to.iter_mut().zip(from.chunks_exact(w)) {
+            *v = row[k];
+        }
+        Ok(out)
+    }
+}
+
+/// Add field `name`'s step-info entries (by its [`Info`]) to a vector env's info dict `d`: the
+/// field's array, lent, or its columns copied (SAFETY: as [`super::slot::copied`]).
+#[allow(unsafe_code)]
+pub(crate) unsafe fn vector_info<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    d: &Bound<'py, PyDict>,
+    mask: &Bound<'py, PyAny>,
+    (name, mask_name): (&Bound<'py, PyString>, &Bound<'py, PyString>),
+    info: Info,
+    slot: &Slot<T>,
+    held: Held<'_, '_>,
+) -> PyResult<()> {
+    match info {
+        Info::No => Ok(()),
+        Info::Key => {
+            d.set_item(name, slot.lend(py, held)?)?;
+            d.set_item(mask_name, mask)
+        }
+        Info::Terms => {
+            let arr = slot.get(py, held);
+            for (k, (key, mask_key)) in term_keys(py).iter().enumerate() {
+                // SAFETY: the caller's
+                d.set_item(key.bind(py), unsafe { column(py, arr, slot.shape(), k)? })?;
+                d.set_item(mask_key.bind(py), mask)?;
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Add field `name`'s entries for env 0 to a single env's info dict `d`: a Python float (or
+/// bool) per one-value field and reward term, a new 1-D array of the row otherwise (row 0 of the
+/// C-contiguous array is its first `width` elements; SAFETY: as [`super::slot::copied`]).
+#[allow(unsafe_code)]
+pub(crate) unsafe fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'py>>(
+    py: Python<'py>,
+    d: &Bound<'py, PyDict>,
+    name: &Bound<'py, PyString>,
+    (info, width, obs_dim): (Info, Width, usize),
+    arr: &Bound<'py, PyArrayDyn<T>>,
+) -> PyResult<()> {
+    if info == Info::No {
+        return Ok(());
+    }
+    // SAFETY: the caller's; the slice does not outlive this call
+    let all = unsafe { arr.as_slice() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let row = &all[..width.per_env(obs_dim)];
+    match (info, width) {
+        (Info::Terms, _) => {
+            for (k, (key, _)) in term_keys(py).iter().enumerate() {
+                d.set_item(key.bind(py), row[k])?;
+            }
+            Ok(())
+        }
+        (_, Width::One) => d.set_item(name, row[0]),
+        _ => d.set_item(name, numpy::PyArray1::from_slice(py, row)),
+    }
+}
+
+/// The reward terms' info keys and their vector-env mask keys (`reward_tracking`,
+/// `_reward_tracking`, ...), made once per process: a Python string made per key and step costs
+/// more than the value it names.
+fn term_keys(py: Python<'_>) -> &[(Py<PyString>, Py<PyString>); N_TERMS] {
+    static KEYS: pyo3::sync::PyOnceLock<[(Py<PyString>, Py<PyString>); N_TERMS]> = pyo3::sync::PyOnceLock::new();
+    KEYS.get_or_init(py, || {
+        TERM_NAMES.map(|t| {
+            (
+                PyString::intern(py, &format!("reward_{t}")).unbind(),
+                PyString::intern(py, &format!("_reward_{t}")).unbind(),
+            )
+        })
+    })
+}
