@@ -3,7 +3,7 @@
 //! parameters), the blocked normal equations (`train_lm`) against the old accumulation
 //! (`train_lm_reference`) in the same run: seconds per iteration (the median of `--reps` runs of
 //! `--iters` iterations each), the agreement of their loss histories, and the new one's result
-//! under 1 and 2 rayon threads (bitwise).
+//! under 1 and 2 threads (bitwise).
 //!
 //! Run: `cargo bench --bench lm [-- --iters 5 --reps 3 --full --only blocked|reference]`.
 //! `--full` also trains both to the main job's end (100 iterations, early stopping) and compares
@@ -74,12 +74,15 @@ fn main() {
     })
     .unwrap();
     println!(
-        "data: {} samples x {} inputs ({:.2} s); network 6-20-20-2, {} parameters; {} rayon threads",
+        "data: {} samples x {} inputs ({:.2} s); network 6-20-20-2, {} parameters; {} threads",
         data.len(),
         data.n_in,
         t0.elapsed().as_secs_f64(),
         Mlp::new(&[6, 20, 20, 2], 0).unwrap().n_params(),
-        rayon::current_num_threads()
+        std::env::var("RAYON_NUM_THREADS")
+            .ok()
+            .and_then(|v| v.parse::<usize>().ok())
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
     );
     let opts = LmOptions {
         max_iter: iters,
@@ -123,8 +126,11 @@ fn main() {
     );
     // the blocked sums under 1 and 2 threads, to the bit
     let in_pool = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| run(train_lm, &data, &opts))
+        let opts = LmOptions {
+            num_threads: Some(threads),
+            ..opts
+        };
+        run(train_lm, &data, &opts)
     };
     let (m1, r1, s1) = in_pool(1);
     let (m2, r2, s2) = in_pool(2);

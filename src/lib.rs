@@ -64,6 +64,7 @@ pub mod seed;
 #[cfg(feature = "server")]
 pub mod server;
 pub mod task;
+mod workers;
 
 #[cfg(feature = "python")]
 pub mod python;

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 /// Each room and the rooms it may use, as the layer table of ARCHITECTURE.md §2 has them.
 fn allowed() -> BTreeMap<&'static str, Vec<&'static str>> {
-    let foundations = vec!["math", "error", "config", "seed", "limits", "prefetch"];
+    let foundations = vec!["math", "error", "config", "seed", "limits", "prefetch", "workers"];
     let with = |extra: &[&'static str]| {
         let mut v = foundations.clone();
         v.extend_from_slice(extra);
@@ -20,6 +20,7 @@ fn allowed() -> BTreeMap<&'static str, Vec<&'static str>> {
     m.insert("config", vec!["error"]);
     m.insert("limits", vec!["error"]);
     m.insert("prefetch", vec![]);
+    m.insert("workers", vec![]);
     m.insert("model", with(&[]));
     m.insert("reference", with(&[]));
     m.insert("metrics", with(&["reference"]));

@@ -591,12 +591,13 @@ fn lm_is_bitwise_independent_of_the_thread_count() {
         ..LmOptions::default()
     };
     let train_in = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| {
-            let mut m = Mlp::new(&[6, 12, 2], 5).unwrap();
-            let rep = train_lm(&mut m, &data, &opts, quiet).unwrap();
-            (m.params().iter().map(|w| w.to_bits()).collect::<Vec<_>>(), rep)
-        })
+        let opts = LmOptions {
+            num_threads: Some(threads),
+            ..opts
+        };
+        let mut m = Mlp::new(&[6, 12, 2], 5).unwrap();
+        let rep = train_lm(&mut m, &data, &opts, quiet).unwrap();
+        (m.params().iter().map(|w| w.to_bits()).collect::<Vec<_>>(), rep)
     };
     let (w1, r1) = train_in(1);
     assert_eq!(r1.history.len(), 4);

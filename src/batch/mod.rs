@@ -8,7 +8,7 @@
 //!
 //! - `task.rs`: what the engine does with one env ([`pool`]'s tasks, autoreset, failed steps),
 //!   written once for both ways of stepping, and the synchronous passes over all envs;
-//! - `workers.rs`: the one thread system (fork-join jobs of the caller and its workers,
+//! - `crate::workers`: the one thread system (fork-join jobs of the caller and its workers,
 //!   background jobs of the workers);
 //! - `flight.rs`: the envs and what they share with the workers (queues, staging rows), and who
 //!   may touch an env when; `send.rs`: `send`/`recv`; `pool.rs`: the pool and its synchronous
@@ -21,7 +21,6 @@ pub mod outputs;
 pub mod pool;
 mod send;
 mod task;
-mod workers;
 
 use serde::{Deserialize, Serialize};
 
@@ -50,7 +49,7 @@ pub enum AutoReset {
 /// The most envs in one batch (each env holds a few kB; 2^22 envs are about 30 GB).
 pub const MAX_ENVS: usize = 1 << 22;
 /// The most worker threads of one batch.
-pub const MAX_THREADS: usize = 1024;
+pub use crate::workers::MAX_THREADS;
 
 /// What one env of a batch holds once reset, bytes (measured: 20000 Compensation envs take about
 /// 150 MiB; the plant, its sensors' buffers, the controller and the output rows).

@@ -24,10 +24,10 @@ use std::sync::Arc;
 
 use super::flight::{lock, Shared};
 use super::task::{prepare_resets, run_all, Task};
-use super::workers::{Background, Workers};
 use super::{AutoReset, OutputsMut, MAX_ENVS, MAX_THREADS};
 use crate::error::{GimbalError, Result};
 use crate::task::{Env, PreparedReset, TaskConfig};
+use crate::workers::{Background, Workers};
 
 /// The pool: N envs, their workers and the bookkeeping of which envs are in flight.
 pub struct Pool {
@@ -342,6 +342,6 @@ pub(super) fn ended_error(i: usize) -> GimbalError {
 /// count, `RAYON_NUM_THREADS` or all cores).
 pub(super) fn batch(cfg: &TaskConfig, n: usize, mode: AutoReset, num_threads: Option<usize>) -> Result<Pool> {
     check_threads(num_threads)?;
-    let threads = num_threads.unwrap_or_else(super::workers::default_threads);
+    let threads = num_threads.unwrap_or_else(crate::workers::default_threads);
     Pool::build(cfg, n, n.max(1), mode, threads)
 }

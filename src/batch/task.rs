@@ -12,10 +12,10 @@
 //! NEXT_STEP, so a reset that keeps failing refuses that step with every env as it was.
 
 use super::outputs::OutputsMut;
-use super::workers::{self, Workers};
 use super::{AutoReset, PARALLEL_THRESHOLD};
 use crate::error::{GimbalError, Result};
 use crate::task::{Env, PreparedReset};
+use crate::workers::{self, Workers};
 
 /// What an env is asked to do.
 #[derive(Clone, Copy, Debug)]

@@ -23,8 +23,8 @@
 //!
 //! The normal equations are summed without the whole Jacobian (`normal_equations`): blocks of
 //! 128 samples, `J^T J`'s lower triangle in tiles of matrix products (`matrixmultiply`'s kernel
-//! through nalgebra's `gemm`), at most 16 lanes of consecutive blocks on rayon's threads, added
-//! in lane order; the damped system is solved by a blocked Cholesky and the losses are summed
+//! through nalgebra's `gemm`), at most 16 lanes of consecutive blocks on the crate's worker
+//! threads (`crate::workers`, the engine's; `LmOptions::num_threads`), added in lane order; the damped system is solved by a blocked Cholesky and the losses are summed
 //! by fixed chunks. The cut depends on the data alone, so a training run gives the same bits for
 //! any number of threads. The old accumulation stays as the hidden [`train_lm_reference`], the
 //! baseline of `benches/lm.rs` (about 6x the instructions per iteration at the paper's size)
@@ -32,7 +32,6 @@
 //! sequence: tests/learn.rs).
 
 use nalgebra::{DMatrix, DVector};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::ops::ControlFlow;
 
@@ -44,6 +43,7 @@ use super::{
 };
 use crate::control::mlp::Mlp;
 use crate::error::Result;
+use crate::workers::{Workers, MAX_THREADS};
 
 /// Options of [`train_lm`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -70,6 +70,10 @@ pub struct LmOptions {
     pub min_grad: f64,
     /// Wall-time cap, s, checked after every accepted step (`None`: no cap).
     pub max_seconds: Option<f64>,
+    /// Threads that sum the normal equations and the losses, the calling thread included
+    /// (`None`: `RAYON_NUM_THREADS` or all cores). The result is the same bits for any count.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub num_threads: Option<usize>,
 }
 
 impl Default for LmOptions {
@@ -85,6 +89,7 @@ impl Default for LmOptions {
             goal: 0.0,
             min_grad: 0.0,
             max_seconds: None,
+            num_threads: None,
         }
     }
 }
@@ -126,6 +131,12 @@ impl LmOptions {
         if !(self.min_grad.is_finite() && self.min_grad >= 0.0) {
             return bad("min_grad", "must be finite and >= 0 (0 disables it)");
         }
+        if self.num_threads.is_some_and(|t| t == 0 || t > MAX_THREADS) {
+            return bad(
+                "num_threads",
+                &format!("must be in 1..={MAX_THREADS} or None (all cores)"),
+            );
+        }
         super::check_max_seconds(self.max_seconds)
     }
 }
@@ -145,7 +156,7 @@ pub fn train_lm(
 
 /// [`train_lm`] with the normal equations summed as before the blocked accumulation (a
 /// materialized Jacobian per chunk, `J^T J` by column dot products, a reduction whose grouping
-/// follows rayon's splits). Kept only as the baseline of `benches/lm.rs` and of the equivalence
+/// followed rayon's splits; now summed in chunk order). Kept only as the baseline of `benches/lm.rs` and of the equivalence
 /// tests (tests/learn.rs); not part of the API.
 #[doc(hidden)]
 pub fn train_lm_reference(
@@ -205,9 +216,10 @@ fn train_lm_with(
     let (train, val) = split(data.len(), opts.val_fraction, 50);
     let np = mlp.n_params();
     let mut report = TrainReport::default();
+    let workers = Workers::new(opts.num_threads);
     // the losses: summed in parallel by fixed chunks (Blocked), sequentially (Reference)
     let loss_of = |mlp: &Mlp, idx: &[usize]| match variant {
-        Variant::Blocked => mse_chunked(mlp, &x, &y, n_in, n_out, idx),
+        Variant::Blocked => mse_chunked(&workers, mlp, &x, &y, n_in, n_out, idx),
         Variant::Reference => mse(mlp, &x, &y, n_in, n_out, idx),
     };
     let mut loss = loss_of(mlp, &train);
@@ -221,8 +233,8 @@ fn train_lm_with(
     report.stop_reason = STOP_MAX_ITER.into();
     for it in 1..=opts.max_iter {
         let (a, g) = match variant {
-            Variant::Blocked => normal_equations(mlp, &x, &y, n_in, n_out, &train),
-            Variant::Reference => normal_equations_reference(mlp, &x, &y, n_in, n_out, &train),
+            Variant::Blocked => normal_equations(&workers, mlp, &x, &y, n_in, n_out, &train),
+            Variant::Reference => normal_equations_reference(&workers, mlp, &x, &y, n_in, n_out, &train),
         };
         // trainlm's gradient measure: the norm of d(MSE)/dp = -2 J^T e / N_e
         if 2.0 * g.norm() / n_e < opts.min_grad {
@@ -300,10 +312,11 @@ const TILE: usize = 128;
 /// whole Jacobian: the samples are cut into blocks of [`BLOCK_SAMPLES`], the blocks into
 /// `min(LANES, blocks)` lanes of consecutive blocks; each lane sums its blocks in order (the
 /// block's Jacobian rows, then `J_b^T J_b`'s lower triangle by tiles of matrix products and
-/// `J_b^T e_b`), the lanes run on rayon's threads, and their sums are added in lane order. The
+/// `J_b^T e_b`), the lanes run on `workers`, and their sums are added in lane order. The
 /// cut depends on `train.len()` alone, so the result does not depend on the number of threads,
 /// to the bit. `J^T J` comes back exactly symmetric (its upper triangle copied from the lower).
 fn normal_equations(
+    workers: &Workers,
     mlp: &Mlp,
     x: &[f64],
     y: &[f64],
@@ -314,45 +327,42 @@ fn normal_equations(
     let np = mlp.n_params();
     let blocks = train.len().div_ceil(BLOCK_SAMPLES);
     let lanes = blocks.clamp(1, LANES);
-    let partial: Vec<(DMatrix<f64>, DVector<f64>)> = (0..lanes)
-        .into_par_iter()
-        .map(|lane| {
-            let mut a = DMatrix::<f64>::zeros(np, np);
-            let mut g = DVector::<f64>::zeros(np);
-            let max_rows = BLOCK_SAMPLES * n_out;
-            // the block's Jacobian, transposed (np x rows: a sample's rows are contiguous, the
-            // layout of Mlp::jacobian) and as is (rows x np)
-            let mut jt = DMatrix::<f64>::zeros(np, max_rows);
-            let mut j = DMatrix::<f64>::zeros(max_rows, np);
-            let mut e = DVector::<f64>::zeros(max_rows);
-            let mut out = vec![0.0; n_out];
-            for b in lane * blocks / lanes..(lane + 1) * blocks / lanes {
-                let idx = &train[b * BLOCK_SAMPLES..((b + 1) * BLOCK_SAMPLES).min(train.len())];
-                let rows = idx.len() * n_out;
-                for (r, &i) in idx.iter().enumerate() {
-                    let cols = &mut jt.as_mut_slice()[r * n_out * np..(r + 1) * n_out * np];
-                    mlp.jacobian(&x[i * n_in..(i + 1) * n_in], &mut out, cols);
-                    for o in 0..n_out {
-                        e[r * n_out + o] = y[i * n_out + o] - out[o];
-                    }
+    let partial: Vec<(DMatrix<f64>, DVector<f64>)> = workers.map((0..lanes).collect(), |lane| {
+        let mut a = DMatrix::<f64>::zeros(np, np);
+        let mut g = DVector::<f64>::zeros(np);
+        let max_rows = BLOCK_SAMPLES * n_out;
+        // the block's Jacobian, transposed (np x rows: a sample's rows are contiguous, the
+        // layout of Mlp::jacobian) and as is (rows x np)
+        let mut jt = DMatrix::<f64>::zeros(np, max_rows);
+        let mut j = DMatrix::<f64>::zeros(max_rows, np);
+        let mut e = DVector::<f64>::zeros(max_rows);
+        let mut out = vec![0.0; n_out];
+        for b in lane * blocks / lanes..(lane + 1) * blocks / lanes {
+            let idx = &train[b * BLOCK_SAMPLES..((b + 1) * BLOCK_SAMPLES).min(train.len())];
+            let rows = idx.len() * n_out;
+            for (r, &i) in idx.iter().enumerate() {
+                let cols = &mut jt.as_mut_slice()[r * n_out * np..(r + 1) * n_out * np];
+                mlp.jacobian(&x[i * n_in..(i + 1) * n_in], &mut out, cols);
+                for o in 0..n_out {
+                    e[r * n_out + o] = y[i * n_out + o] - out[o];
                 }
-                let jt_b = jt.columns(0, rows);
-                let mut j_b = j.view_mut((0, 0), (rows, np));
-                j_b.tr_copy_from(&jt_b);
-                let j_b = j.view((0, 0), (rows, np));
-                for i0 in (0..np).step_by(TILE) {
-                    let wi = TILE.min(np - i0);
-                    for j0 in (0..=i0).step_by(TILE) {
-                        let wj = TILE.min(np - j0);
-                        a.view_mut((i0, j0), (wi, wj))
-                            .gemm(1.0, &jt_b.rows(i0, wi), &j_b.columns(j0, wj), 1.0);
-                    }
-                }
-                g.gemv(1.0, &jt_b, &e.rows(0, rows), 1.0);
             }
-            (a, g)
-        })
-        .collect();
+            let jt_b = jt.columns(0, rows);
+            let mut j_b = j.view_mut((0, 0), (rows, np));
+            j_b.tr_copy_from(&jt_b);
+            let j_b = j.view((0, 0), (rows, np));
+            for i0 in (0..np).step_by(TILE) {
+                let wi = TILE.min(np - i0);
+                for j0 in (0..=i0).step_by(TILE) {
+                    let wj = TILE.min(np - j0);
+                    a.view_mut((i0, j0), (wi, wj))
+                        .gemm(1.0, &jt_b.rows(i0, wi), &j_b.columns(j0, wj), 1.0);
+                }
+            }
+            g.gemv(1.0, &jt_b, &e.rows(0, rows), 1.0);
+        }
+        (a, g)
+    });
     let mut sums = partial.into_iter();
     let (mut a, mut g) = sums
         .next()
@@ -368,6 +378,7 @@ fn normal_equations(
 /// The normal equations as they were summed before [`normal_equations`] (see
 /// [`train_lm_reference`]).
 fn normal_equations_reference(
+    workers: &Workers,
     mlp: &Mlp,
     x: &[f64],
     y: &[f64],
@@ -376,11 +387,10 @@ fn normal_equations_reference(
     train: &[usize],
 ) -> (DMatrix<f64>, DVector<f64>) {
     let np = mlp.n_params();
-    // normal equations, accumulated in parallel over chunks of samples
+    // normal equations, accumulated in parallel over chunks of samples, added in chunk order
     let chunk = (train.len() / 16).max(64);
-    let (a, g) = train
-        .par_chunks(chunk)
-        .map(|idx| {
+    let (a, g) = workers
+        .map(train.chunks(chunk).collect(), |idx| {
             // this chunk's Jacobian rows (column-major rows x np) and residuals, then
             // J^T J and J^T e by matrix products
             let rows = idx.len() * n_out;
@@ -403,10 +413,10 @@ fn normal_equations_reference(
             let g = j.tr_mul(&e);
             (a, g)
         })
-        .reduce(
-            || (DMatrix::zeros(np, np), DVector::zeros(np)),
-            |(a1, g1), (a2, g2)| (a1 + a2, g1 + g2),
-        );
+        .into_iter()
+        .fold((DMatrix::zeros(np, np), DVector::zeros(np)), |(a1, g1), (a2, g2)| {
+            (a1 + a2, g1 + g2)
+        });
     (a.symmetric_part(), g)
 }
 
@@ -415,14 +425,13 @@ const LOSS_CHUNK: usize = 256;
 
 /// [`mse`] with the squared errors summed per chunk of [`LOSS_CHUNK`] samples (in parallel) and
 /// the chunk sums added in chunk order: the same for any number of threads.
-fn mse_chunked(mlp: &Mlp, x: &[f64], y: &[f64], n_in: usize, n_out: usize, idx: &[usize]) -> f64 {
+fn mse_chunked(workers: &Workers, mlp: &Mlp, x: &[f64], y: &[f64], n_in: usize, n_out: usize, idx: &[usize]) -> f64 {
     if idx.is_empty() {
         return f64::NAN;
     }
-    let sums: Vec<f64> = idx
-        .par_chunks(LOSS_CHUNK)
-        .map(|c| mse(mlp, x, y, n_in, n_out, c) * (c.len() * n_out) as f64)
-        .collect();
+    let sums: Vec<f64> = workers.map(idx.chunks(LOSS_CHUNK).collect(), |c| {
+        mse(mlp, x, y, n_in, n_out, c) * (c.len() * n_out) as f64
+    });
     sums.iter().sum::<f64>() / (idx.len() * n_out) as f64
 }
 

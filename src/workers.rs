@@ -1,5 +1,5 @@
-//! The engine's threads, the one thread system of the crate (ARCHITECTURE.md §6, "Threads"): a
-//! crew of worker threads that runs two kinds of job.
+//! The one thread system of the crate (ARCHITECTURE.md §6, "Threads"): a crew of worker threads
+//! that runs two kinds of job, for the engine (`batch/`) and for training (`learn/lm.rs`).
 //!
 //! - A *fork-join* job ([`Workers::map`]): the calling thread and `threads - 1` workers take work
 //!   items from one counter, and the call returns once every item has run. The synchronous calls
@@ -26,6 +26,9 @@ use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, OnceLock, PoisonError, TryLockError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+
+/// The most threads of one crew.
+pub const MAX_THREADS: usize = 1024;
 
 /// How long an idle worker yields, waiting for the next job, before it sleeps.
 pub(crate) const IDLE_SPIN: Duration = Duration::from_micros(200);
@@ -55,7 +58,7 @@ pub(crate) fn default_threads() -> usize {
         .and_then(|v| v.trim().parse::<usize>().ok())
         .filter(|t| *t > 0)
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .min(super::MAX_THREADS)
+        .min(MAX_THREADS)
 }
 
 /// A fork-join job as the workers see it: the caller's closure with its lifetime erased (see
