@@ -26,11 +26,6 @@ impl TaskKind {
     /// Every task.
     pub const ALL: [TaskKind; 3] = [TaskKind::Compensation, TaskKind::Tracking, TaskKind::Stabilization];
 
-    /// The observation size: the sizes of [`super::observation::layout`] summed.
-    pub fn obs_dim(self, privileged: bool) -> usize {
-        super::observation::obs_dim(self, privileged)
-    }
-
     /// `"compensation"`, `"tracking"` or `"stabilization"` (the serde name).
     pub fn name(self) -> &'static str {
         match self {

@@ -103,6 +103,14 @@ pub const fn obs_dim(task: TaskKind, privileged: bool) -> usize {
     size(layout(task)) + if privileged { PRIVILEGED_DIM } else { 0 }
 }
 
+impl TaskKind {
+    /// The observation size: the sizes of [`layout`] summed (here, not in `config.rs`, so that
+    /// the task's configuration does not depend on its observation).
+    pub fn obs_dim(self, privileged: bool) -> usize {
+        obs_dim(self, privileged)
+    }
+}
+
 /// Entries of the optional privileged observation.
 pub const PRIVILEGED_DIM: usize = size(&PRIVILEGED);
 /// Observations are clipped to `[-OBS_BOUND, OBS_BOUND]`.
