@@ -534,12 +534,13 @@ mod tests {
         let x: Vec<f64> = (0..n * 6).map(|k| ((k * 7919) % 1000) as f64 / 500.0 - 1.0).collect();
         let y: Vec<f64> = (0..n * 2).map(|k| ((k * 104_729) % 997) as f64 / 498.0 - 1.0).collect();
         let idx: Vec<usize> = (0..n).filter(|i| i % 7 != 3).collect();
-        let (a, g) = normal_equations(&mlp, &x, &y, 6, 2, &idx);
-        let (a0, g0) = normal_equations_reference(&mlp, &x, &y, 6, 2, &idx);
+        let w = Workers::new(Some(2));
+        let (a, g) = normal_equations(&w, &mlp, &x, &y, 6, 2, &idx);
+        let (a0, g0) = normal_equations_reference(&w, &mlp, &x, &y, 6, 2, &idx);
         assert!((&a - &a0).amax() < 1e-13 * a0.amax(), "J^T J: {}", (&a - &a0).amax());
         assert!((&g - &g0).amax() < 1e-13 * g0.amax(), "J^T e: {}", (&g - &g0).amax());
         assert_eq!(a, a.transpose());
-        let (l, l0) = (mse_chunked(&mlp, &x, &y, 6, 2, &idx), mse(&mlp, &x, &y, 6, 2, &idx));
+        let (l, l0) = (mse_chunked(&w, &mlp, &x, &y, 6, 2, &idx), mse(&mlp, &x, &y, 6, 2, &idx));
         assert!((l - l0).abs() < 1e-14 * l0);
     }
 }
