@@ -9,6 +9,7 @@ mod control;
 mod convert;
 mod dynamics;
 mod errors;
+mod metrics;
 mod nn;
 mod params;
 mod plant;
@@ -37,6 +38,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(randomize::sample, m)?)?;
     m.add_function(wrap_pyfunction!(randomize::paper_torques, m)?)?;
     control::register(m)?;
+    metrics::register(m)?;
     m.add_class::<batch::PyBatch>()?;
     m.add_class::<nn::PyMlp>()?;
     m.add_function(wrap_pyfunction!(nn::train, m)?)?;
