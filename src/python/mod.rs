@@ -2,14 +2,15 @@
 //! mapping of [`crate::GimbalError`] to Python exceptions. No physics lives here.
 
 mod arrays;
-mod async_batch;
 mod batch;
+mod batch_info;
 mod calibrate;
 mod constants;
 mod control;
 mod convert;
 mod dynamics;
 mod errors;
+mod metrics;
 mod nn;
 mod params;
 mod plant;
@@ -39,8 +40,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(randomize::paper_torques, m)?)?;
     control::register(m)?;
     calibrate::register(m)?;
+    metrics::register(m)?;
     m.add_class::<batch::PyBatch>()?;
-    m.add_class::<async_batch::PyAsyncBatch>()?;
     m.add_class::<nn::PyMlp>()?;
     m.add_function(wrap_pyfunction!(nn::train, m)?)?;
     m.add_function(wrap_pyfunction!(nn::dataset, m)?)?;
