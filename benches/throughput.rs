@@ -1,6 +1,6 @@
 //! Raw Rust throughput of the native batch (no Python): env-steps/s of Compensation-v0 with
 //! `randomization="paper"` for several batch sizes and thread counts (not a timed test).
-//! Run: `cargo bench --bench throughput` (JSON lines on stdout).
+//! Run: `cargo bench --bench throughput [-- --kernel simd|scalar]` (JSON lines on stdout).
 //!
 //! Profiling: `--only N,THREADS,STEPS[,EPISODE_STEPS]` runs one configuration for STEPS batch
 //! steps after a 200-step warm-up (EPISODE_STEPS: shorter episodes, for the cost of autoresets), e.g. under callgrind (see docs/PERFORMANCE.md):
@@ -8,13 +8,18 @@
 
 use std::time::Instant;
 
-use gimbal_gym::batch::{AutoReset, Batch, Outputs};
+use gimbal_gym::batch::{AutoReset, Batch, Kernel, Outputs};
 use gimbal_gym::task::{TaskConfig, TaskKind};
 
 fn main() {
     let cfg = TaskConfig::for_task(TaskKind::Compensation);
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
+    let kernel = args
+        .iter()
+        .position(|a| a == "--kernel")
+        .and_then(|i| args.get(i + 1))
+        .map_or(Kernel::Auto, |k| Kernel::parse(k).expect("--kernel simd|scalar|auto"));
     let only: Option<Vec<usize>> = args
         .iter()
         .position(|a| a == "--only")
@@ -30,7 +35,7 @@ fn main() {
         if let Some(e) = o.get(3) {
             cfg.episode_steps = *e;
         }
-        let mut b = Batch::new(&cfg, n, AutoReset::NextStep, Some(threads)).unwrap();
+        let mut b = Batch::with_kernel(&cfg, n, AutoReset::NextStep, Some(threads), kernel).unwrap();
         let mut out = Outputs::new(n, b.obs_dim());
         b.reset(Some(0), None, &mut out.view()).unwrap();
         let actions = vec![0.0; 2 * n];
@@ -42,12 +47,15 @@ fn main() {
             b.step(&actions, &mut out.view()).unwrap();
         }
         let sps = (steps * n) as f64 / t0.elapsed().as_secs_f64();
-        println!("{{\"impl\": \"rust\", \"num_envs\": {n}, \"threads\": {threads}, \"env_steps_per_s\": {sps:.0}}}");
+        let k = b.kernel().name();
+        println!(
+            "{{\"impl\": \"rust\", \"kernel\": \"{k}\", \"num_envs\": {n}, \"threads\": {threads}, \"env_steps_per_s\": {sps:.0}}}"
+        );
         return;
     }
     for &threads in &[1usize, 2] {
         for &n in &[1usize, 16, 256, 4096] {
-            let mut b = Batch::new(&cfg, n, AutoReset::NextStep, Some(threads)).unwrap();
+            let mut b = Batch::with_kernel(&cfg, n, AutoReset::NextStep, Some(threads), kernel).unwrap();
             let mut out = Outputs::new(n, b.obs_dim());
             b.reset(Some(0), None, &mut out.view()).unwrap();
             let actions = vec![0.0; 2 * n];

@@ -20,6 +20,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
+use super::kernel::LaneStore;
 use super::outputs::{Outputs, OutputsMut, OutputsPtr};
 use super::task::{env_error, run_task, Task};
 use super::AutoReset;
@@ -60,6 +61,9 @@ pub(super) struct Shared {
     pub(super) finished: Condvar,
     pub(super) mode: AutoReset,
     pub(super) obs_dim: usize,
+    /// The SIMD kernel's lanes (`None`: the scalar kernel). While its lane is ahead of an env,
+    /// the env is brought up to date before anything but the kernel reads or changes it.
+    pub(super) lanes: Option<LaneStore>,
 }
 
 // SAFETY: the envs, task slots and staging rows are only touched by their owner of the moment
@@ -77,7 +81,7 @@ pub(super) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 }
 
 impl Shared {
-    pub(super) fn new(envs: Vec<Env>, mode: AutoReset, threads: usize) -> Self {
+    pub(super) fn new(envs: Vec<Env>, mode: AutoReset, threads: usize, lanes: Option<LaneStore>) -> Self {
         let (n, obs_dim) = (envs.len(), envs[0].obs_dim());
         let mut staging = Outputs::new(n, obs_dim);
         let rows = staging.ptr();
@@ -102,6 +106,7 @@ impl Shared {
             finished: Condvar::new(),
             mode,
             obs_dim,
+            lanes,
         }
     }
 
@@ -110,8 +115,35 @@ impl Shared {
     /// SAFETY (callers): they own env `i` (the module docs) for as long as the reference lives.
     #[allow(unsafe_code)]
     pub(super) unsafe fn env(&self, i: usize) -> &Env {
+        if let Some(lanes) = &self.lanes {
+            // SAFETY: the caller owns env `i`; no reference to it is alive while its lane is
+            // ahead of it (a lane gets ahead only under the engine's `&mut`), so the first read
+            // after that writes it alone, and later reads find nothing to write
+            lanes.sync_env(i, unsafe { &mut *self.envs[i].get() });
+        }
         // SAFETY: the caller's
         unsafe { &*self.envs[i].get() }
+    }
+
+    /// Env `i` as it is, for what the SIMD kernel keeps current in it while its lane is ahead
+    /// (`Env::needs_reset`, its plant's presence, its episode key, its configuration).
+    ///
+    /// SAFETY (callers): as [`Shared::env`].
+    #[allow(unsafe_code)]
+    pub(super) unsafe fn env_as_is(&self, i: usize) -> &Env {
+        // SAFETY: the caller's
+        unsafe { &*self.envs[i].get() }
+    }
+
+    /// Give up env `i`'s lane (the env brought up to date first): it is about to be queued.
+    ///
+    /// SAFETY (callers): they own env `i` and hold no reference to it.
+    #[allow(unsafe_code)]
+    pub(super) unsafe fn release(&self, i: usize) {
+        if let Some(lanes) = &self.lanes {
+            // SAFETY: the caller's
+            lanes.release(i, unsafe { &mut *self.envs[i].get() });
+        }
     }
 
     /// Every env, changed in place by the caller.

@@ -17,6 +17,7 @@
 
 pub mod fields;
 mod flight;
+pub mod kernel;
 pub mod outputs;
 pub mod pool;
 mod send;
@@ -25,6 +26,7 @@ mod task;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GimbalError, Result};
+pub use kernel::Kernel;
 pub use outputs::{Outputs, OutputsMut};
 pub use pool::Pool;
 
@@ -88,12 +90,33 @@ impl Batch {
     /// (`Some(1)`: the calling thread only; `None`: rayon's default count, `RAYON_NUM_THREADS` or
     /// all cores).
     pub fn new(cfg: &TaskConfig, n: usize, mode: AutoReset, num_threads: Option<usize>) -> Result<Self> {
-        pool::batch(cfg, n, mode, num_threads).map(Self)
+        Self::with_kernel(cfg, n, mode, num_threads, Kernel::Auto)
+    }
+
+    /// [`Batch::new`] stepped by `kernel`.
+    pub fn with_kernel(
+        cfg: &TaskConfig,
+        n: usize,
+        mode: AutoReset,
+        num_threads: Option<usize>,
+        kernel: Kernel,
+    ) -> Result<Self> {
+        pool::batch(cfg, n, mode, num_threads, kernel).map(Self)
+    }
+
+    /// The kernel that steps it: `Simd` or `Scalar` ([`Kernel::resolved`]; `Scalar` too where no
+    /// env of the task can use the lanes).
+    pub fn kernel(&self) -> Kernel {
+        self.0.kernel()
     }
 
     /// Number of envs.
     pub fn len(&self) -> usize {
         self.0.len()
+    }
+    /// As [`Pool::lane_steps`].
+    pub fn lane_steps(&self) -> u64 {
+        self.0.lane_steps()
     }
     /// Never empty.
     pub fn is_empty(&self) -> bool {

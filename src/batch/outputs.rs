@@ -5,7 +5,7 @@
 use super::fields::{batch_fields, Element, Width};
 use crate::error::{GimbalError, Result};
 use crate::math::Vec2;
-use crate::task::{Env, N_TERMS};
+use crate::task::{Env, StepInfo, N_TERMS};
 
 /// A [`crate::task::StepInfo`] field as one env's row of its buffer.
 trait AsRow<T> {
@@ -43,6 +43,16 @@ pub(crate) fn episode_key_row(env: &Env) -> [i64; 2] {
 
 /// Env `$i`'s rows of field `$name` after a step (`$stepped`) or a reset, by the field's source.
 macro_rules! gather_field {
+    (own, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, stepped_info) => {};
+    (info, $o:ident, $name:ident, $key:ident, $info:ident, $rows:expr, stepped_info) => {
+        $o.$name[$rows].copy_from_slice(AsRow::as_row(&$info.$name));
+    };
+    (key, $o:ident, $name:ident, $key:ident, $info:ident, $rows:expr, stepped_info) => {
+        $o.$name[$rows].copy_from_slice(&$key);
+    };
+    (state, $o:ident, $name:ident, $key:ident, $info:ident, $rows:expr, stepped_info) => {
+        $o.$name[$rows].copy_from_slice(AsRow::as_row(&$info.$name));
+    };
     (own, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {};
     (info, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {
         if $stepped {
@@ -179,9 +189,30 @@ macro_rules! outputs {
             /// Env `i`'s rows after a step (`stepped`) or a reset: its observation, `stepped`,
             /// `terminated` (always false) and the fields of [`OutputsMut::gather_step`].
             pub(super) fn gather_env(&mut self, i: usize, d: usize, env: &Env, stepped: bool) {
+                if stepped {
+                    return self.gather_stepped(i, d, env.obs(), env.info(), episode_key_row(env));
+                }
                 self.obs[i * d..(i + 1) * d].copy_from_slice(env.obs());
                 self.stepped[i] = stepped;
                 self.gather_step(i, d, env, stepped);
+                self.terminated[i] = false;
+            }
+
+            /// Row `i` of a step: the observation `obs`, the step's `info` and the episode key
+            /// `key` (what [`OutputsMut::gather_env`] writes for an env that stepped, from values
+            /// the caller holds: the SIMD kernel's lanes).
+            pub(super) fn gather_stepped(&mut self, i: usize, d: usize, obs: &[f32], info: &StepInfo, key: [i64; 2]) {
+                self.obs[i * d..(i + 1) * d].copy_from_slice(obs);
+                self.stepped[i] = true;
+                $(gather_field!(
+                    $src,
+                    self,
+                    $name,
+                    key,
+                    info,
+                    i * $width.per_env(d)..(i + 1) * $width.per_env(d),
+                    stepped_info
+                );)*
                 self.terminated[i] = false;
             }
 

@@ -23,6 +23,7 @@
 use std::sync::Arc;
 
 use super::flight::{lock, Shared};
+use super::kernel::{Kernel, LaneStore};
 use super::task::{prepare_resets, run_all, Task};
 use super::{AutoReset, OutputsMut, MAX_ENVS, MAX_THREADS};
 use crate::error::{GimbalError, Result};
@@ -65,9 +66,21 @@ impl Pool {
         mode: AutoReset,
         num_threads: Option<usize>,
     ) -> Result<Self> {
+        Self::with_kernel(cfg, n, batch_size, mode, num_threads, Kernel::Auto)
+    }
+
+    /// [`Pool::new`] stepped by `kernel`.
+    pub fn with_kernel(
+        cfg: &TaskConfig,
+        n: usize,
+        batch_size: usize,
+        mode: AutoReset,
+        num_threads: Option<usize>,
+        kernel: Kernel,
+    ) -> Result<Self> {
         check_threads(num_threads)?;
         let threads = num_threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |p| p.get()).min(n));
-        let pool = Self::build(cfg, n, batch_size, mode, threads)?;
+        let pool = Self::build(cfg, n, batch_size, mode, threads, kernel)?;
         if !pool.workers.start_all() {
             return Err(GimbalError::config("num_threads", "cannot start the worker threads"));
         }
@@ -82,6 +95,7 @@ impl Pool {
         batch_size: usize,
         mode: AutoReset,
         threads: usize,
+        kernel: Kernel,
     ) -> Result<Self> {
         if n == 0 || n > MAX_ENVS {
             return Err(GimbalError::config(
@@ -102,7 +116,8 @@ impl Pool {
         let envs = (0..n)
             .map(|i| Env::shared(shared_cfg.clone(), i as u64))
             .collect::<Result<Vec<_>>>()?;
-        let shared = Arc::new(Shared::new(envs, mode, threads));
+        let lanes = LaneStore::new(cfg, &envs[0], n, kernel);
+        let shared = Arc::new(Shared::new(envs, mode, threads, lanes));
         let sh = Arc::clone(&shared);
         Ok(Self {
             shared,
@@ -140,6 +155,19 @@ impl Pool {
     /// background work `num_threads` workers.
     pub fn num_threads(&self) -> usize {
         self.workers.threads()
+    }
+    /// The kernel that steps it: `Simd` or `Scalar` (see [`super::Batch::kernel`]).
+    pub fn kernel(&self) -> Kernel {
+        if self.shared.lanes.is_some() {
+            Kernel::Simd
+        } else {
+            Kernel::Scalar
+        }
+    }
+    /// The env-steps that the SIMD kernel's lanes have taken (the others stepped in the scalar
+    /// code: resets, envs off the lanes' path, the asynchronous calls); 0 for the scalar kernel.
+    pub fn lane_steps(&self) -> u64 {
+        self.shared.lanes.as_ref().map_or(0, LaneStore::steps)
     }
     /// Envs sent and not yet received.
     pub fn in_flight(&self) -> usize {
@@ -220,7 +248,16 @@ impl Pool {
         for (i, p) in prepare_resets(envs, &self.workers, which, seed)? {
             self.pending[i] = Some(Box::new(p));
         }
-        run_all(envs, &mut self.pending, &self.workers, mode, &task, out, d)
+        run_all(
+            envs,
+            &mut self.pending,
+            &self.workers,
+            mode,
+            &task,
+            out,
+            d,
+            self.shared.lanes.as_ref(),
+        )
     }
 
     fn reset_with(
@@ -283,7 +320,7 @@ impl Pool {
         }
         // SAFETY: nothing is in flight and `&self` is held
         #[allow(unsafe_code)]
-        let ended = |i: usize| unsafe { self.shared.env(i) }.needs_reset();
+        let ended = |i: usize| unsafe { self.shared.env_as_is(i) }.needs_reset();
         if self.mode() == AutoReset::Disabled {
             if let Some(i) = (0..n).find(|i| ended(*i)) {
                 return Err(ended_error(i));
@@ -340,8 +377,14 @@ pub(super) fn ended_error(i: usize) -> GimbalError {
 /// The synchronous face: `n` envs of `cfg` stepped together, `num_threads` the threads that step
 /// it, the calling thread included (`Some(1)`: the calling thread only; `None`: rayon's default
 /// count, `RAYON_NUM_THREADS` or all cores).
-pub(super) fn batch(cfg: &TaskConfig, n: usize, mode: AutoReset, num_threads: Option<usize>) -> Result<Pool> {
+pub(super) fn batch(
+    cfg: &TaskConfig,
+    n: usize,
+    mode: AutoReset,
+    num_threads: Option<usize>,
+    kernel: Kernel,
+) -> Result<Pool> {
     check_threads(num_threads)?;
     let threads = num_threads.unwrap_or_else(crate::workers::default_threads);
-    Pool::build(cfg, n, n.max(1), mode, threads)
+    Pool::build(cfg, n, n.max(1), mode, threads, kernel)
 }

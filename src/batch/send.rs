@@ -72,8 +72,10 @@ impl Pool {
     fn submit(&mut self, ids: &[usize], task: impl Fn(usize) -> Task) {
         for (k, &i) in ids.iter().enumerate() {
             // SAFETY: env `i` is not in flight (checked), so the caller owns it until it is queued
+            // (the tasks run in the scalar code: its lane gives it up first)
             #[allow(unsafe_code)]
             unsafe {
+                self.shared.release(i);
                 self.shared.set_task(i, task(k));
             }
             self.in_flight[i] = true;

@@ -11,6 +11,7 @@
 //! env stays ended and the task's error names it; the env's next step resets it first, as under
 //! NEXT_STEP, so a reset that keeps failing refuses that step with every env as it was.
 
+use super::kernel::{LaneStore, LANES};
 use super::outputs::OutputsMut;
 use super::{AutoReset, PARALLEL_THRESHOLD};
 use crate::error::{GimbalError, Result};
@@ -81,12 +82,27 @@ pub(crate) fn run_task(
         }
     };
     out.gather_env(row, d, env, stepped);
+    finish_row(env, mode, out, row, d, stepped)
+}
+
+/// The end of env `env`'s task once its row `row` is written (`stepped`: the task stepped it):
+/// `has_final`, and under SAME_STEP the reset of an env whose episode ended, its final
+/// observation kept in `final_obs` (see the module docs for a reset that fails).
+pub(crate) fn finish_row(
+    env: &mut Env,
+    mode: AutoReset,
+    out: &mut OutputsMut<'_>,
+    row: usize,
+    d: usize,
+    stepped: bool,
+) -> Result<()> {
     let ended = mode == AutoReset::SameStep && stepped && out.truncated[row];
     out.has_final[row] = ended;
     if ended {
         let r = row * d..(row + 1) * d;
         out.final_obs[r.clone()].copy_from_slice(env.obs());
-        reset(env, None, None)?;
+        let p = env.prepare_reset(None)?;
+        env.apply_reset(p);
         out.obs[r].copy_from_slice(env.obs());
     }
     Ok(())
@@ -119,6 +135,7 @@ pub(crate) type Pending = [Option<Box<PreparedReset>>];
 /// not a serial pass after the parallel one and each env's rows are written while its state is
 /// in the cache. Each env's work and rows are its own, so the results are the same for any
 /// chunking and thread count. Every env runs; the first error (by env index) is returned.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn run_all(
     envs: &mut [Env],
     pending: &mut Pending,
@@ -127,15 +144,16 @@ pub(crate) fn run_all(
     task: &(impl Fn(usize) -> Task + Sync),
     out: &mut OutputsMut<'_>,
     d: usize,
+    lanes: Option<&LaneStore>,
 ) -> Result<()> {
     let n = envs.len();
     let threads = workers.threads();
     if n < PARALLEL_THRESHOLD || threads <= 1 {
-        return run_envs(envs, pending, 0, mode, task, &mut out.reborrow(), d);
+        return run_envs(envs, pending, 0, mode, task, &mut out.reborrow(), d, lanes);
     }
-    // runs of envs (at least 16), each with its rows; the outcomes in env order, so that the
-    // first error is the lowest env's
-    let size = workers::run_size(n, threads, 16);
+    // runs of envs (at least 16, whole blocks of the SIMD kernel's lanes), each with its rows;
+    // the outcomes in env order, so that the first error is the lowest env's
+    let size = workers::run_size(n, threads, 16).next_multiple_of(LANES);
     let mut runs = Vec::with_capacity(n.div_ceil(size));
     let (mut envs, mut pending, mut out, mut first) = (envs, pending, out.reborrow(), 0);
     while !envs.is_empty() {
@@ -148,7 +166,7 @@ pub(crate) fn run_all(
     }
     workers
         .map(runs, |(first, e, p, mut o)| {
-            run_envs(e, p, first, mode, task, &mut o, d)
+            run_envs(e, p, first, mode, task, &mut o, d, lanes)
         })
         .into_iter()
         .collect()
@@ -156,7 +174,9 @@ pub(crate) fn run_all(
 
 /// [`run_task`] over a run of envs in order (env `first + j` of the engine, row `j` of `out`),
 /// each env's cache lines hinted while the one before it steps (`Env::prefetch`;
-/// ARCHITECTURE.md §6). Every env runs; the first error is returned.
+/// ARCHITECTURE.md §6); with `lanes`, block by block through the SIMD kernel (`first` is then a
+/// block's first env). Every env runs; the first error is returned.
+#[allow(clippy::too_many_arguments)]
 fn run_envs(
     envs: &mut [Env],
     pending: &mut Pending,
@@ -165,8 +185,31 @@ fn run_envs(
     task: &impl Fn(usize) -> Task,
     out: &mut OutputsMut<'_>,
     d: usize,
+    lanes: Option<&LaneStore>,
 ) -> Result<()> {
     let mut outcome = Ok(());
+    if let Some(lanes) = lanes {
+        for j in (0..envs.len()).step_by(LANES) {
+            let end = (j + LANES).min(envs.len());
+            if let Some(next) = envs.get(end) {
+                next.prefetch_lane();
+            }
+            let r = lanes.run_block(
+                &mut envs[j..end],
+                &mut pending[j..end],
+                first + j,
+                mode,
+                task,
+                out,
+                j,
+                d,
+            );
+            if let (Err(e), true) = (r, outcome.is_ok()) {
+                outcome = Err(e);
+            }
+        }
+        return outcome;
+    }
     for j in 0..envs.len() {
         if let Some(next) = envs.get(j + 1) {
             next.prefetch();
@@ -183,7 +226,7 @@ fn run_envs(
 #[cfg(test)]
 mod tests {
     use super::super::pool::{batch, Pool};
-    use super::super::{AutoReset, Outputs};
+    use super::super::{AutoReset, Kernel, Outputs};
     use crate::task::{TaskConfig, TaskKind};
 
     const N: usize = 4;
@@ -226,7 +269,13 @@ mod tests {
 
     #[test]
     fn a_failed_same_step_reset_keeps_the_step_and_the_next_step_resets_first() {
-        let mut p = batch(&cfg(), N, AutoReset::SameStep, Some(1)).unwrap();
+        for kernel in [Kernel::Scalar, Kernel::Simd] {
+            failed_same_step_reset(kernel);
+        }
+    }
+
+    fn failed_same_step_reset(kernel: Kernel) {
+        let mut p = batch(&cfg(), N, AutoReset::SameStep, Some(1), kernel).unwrap();
         let d = p.obs_dim();
         let mut out = Outputs::new(N, d);
         p.reset(Some(7), None, &mut out.view()).unwrap();
@@ -259,7 +308,13 @@ mod tests {
 
     #[test]
     fn a_failed_same_step_reset_in_the_background_is_that_envs_recv_error() {
-        let mut p = Pool::new(&cfg(), N, 2, AutoReset::SameStep, Some(2)).unwrap();
+        for kernel in [Kernel::Scalar, Kernel::Simd] {
+            failed_background_reset(kernel);
+        }
+    }
+
+    fn failed_background_reset(kernel: Kernel) {
+        let mut p = Pool::with_kernel(&cfg(), N, 2, AutoReset::SameStep, Some(2), kernel).unwrap();
         let d = p.obs_dim();
         let mut out = Outputs::new(N, d);
         p.reset(Some(7), None, &mut out.view()).unwrap();

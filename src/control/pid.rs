@@ -172,13 +172,13 @@ pub struct Pid {
     cfg: PidConfig,
     /// The inverse model of `cfg.inverse_model` (the process's one copy of the paper's, or a
     /// detailed one).
-    inverse: InverseRef,
+    pub(crate) inverse: InverseRef,
     /// The derivative filter's smoothing factor `1 - exp(-2 pi f_c dt)`.
-    alpha: f64,
-    integral: [f64; 2],
-    prev_rate_error: [f64; 2],
-    derivative: [f64; 2],
-    started: bool,
+    pub(crate) alpha: f64,
+    pub(crate) integral: [f64; 2],
+    pub(crate) prev_rate_error: [f64; 2],
+    pub(crate) derivative: [f64; 2],
+    pub(crate) started: bool,
     /// Commanded accelerations of the last step, rad/s^2.
     pub last_acc: Vec2,
 }

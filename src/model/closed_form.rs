@@ -33,18 +33,18 @@ use crate::model::{Formulation, Model};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ClosedForm {
     /// `J_a,zz + m_a (rGa_x^2 + rGa_y^2)`, kg m^2.
-    yaw_inertia: f64,
-    m_m: f64,
+    pub(crate) yaw_inertia: f64,
+    pub(crate) m_m: f64,
     /// `r_m/a` x and y, m.
-    rma: [f64; 2],
+    pub(crate) rma: [f64; 2],
     /// `r_Gm/m`, m.
-    gm: [f64; 3],
+    pub(crate) gm: [f64; 3],
     /// `J_m` entries xx, yy, zz, xy, xz, yz, kg m^2.
-    jm: [f64; 6],
+    pub(crate) jm: [f64; 6],
     /// `J_m,yy + m_m (gx^2 + gz^2)`, kg m^2.
-    m22: f64,
+    pub(crate) m22: f64,
     /// `m_m g`, N.
-    weight: f64,
+    pub(crate) weight: f64,
 }
 
 impl ClosedForm {

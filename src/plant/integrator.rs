@@ -82,9 +82,9 @@ pub struct Motors {
 
 /// Exponential factors of one step (see [`Motors::exp_table`]).
 #[derive(Clone, Copy, Debug)]
-struct ExpTable {
-    e: [[f64; 3]; 2],
-    phi: [[f64; 3]; 2],
+pub(crate) struct ExpTable {
+    pub(crate) e: [[f64; 3]; 2],
+    pub(crate) phi: [[f64; 3]; 2],
 }
 
 /// Everything about a step of length `h` that depends only on the motors and `h` (the
@@ -94,12 +94,12 @@ struct ExpTable {
 #[derive(Clone, Copy, Debug)]
 pub struct StepTables {
     /// The step, s.
-    h: f64,
-    table: ExpTable,
+    pub(crate) h: f64,
+    pub(crate) table: ExpTable,
     /// [`exponential_quadrature_defect`] per axis: `(velocity, position)` defects.
-    defect: [(f64, f64); 2],
+    pub(crate) defect: [(f64, f64); 2],
     /// `exp(-h / tau)` per axis, for the end-of-step current.
-    end_e: [f64; 2],
+    pub(crate) end_e: [f64; 2],
 }
 
 impl StepTables {

@@ -216,40 +216,40 @@ pub struct Plant {
     /// between the state a step does read (about 1.4 kB; ARCHITECTURE.md §6).
     cold: Box<Cold>,
     /// `cfg.disturbance`, `cfg.actuator` and `cfg.options.reactions`, which every step reads.
-    disturbance: DisturbanceConfig,
-    actuator: ActuatorConfig,
-    reactions: bool,
+    pub(crate) disturbance: DisturbanceConfig,
+    pub(crate) actuator: ActuatorConfig,
+    pub(crate) reactions: bool,
     /// The residual's inverse model (the paper's, shared by every plant; or the plant's own
     /// detailed one).
-    inverse: InverseRef,
+    pub(crate) inverse: InverseRef,
     /// `profile.is_static()`, asked once.
-    base_static: bool,
-    motors: Motors,
-    sensors: Sensors,
-    x: State,
-    current: Vec2,
+    pub(crate) base_static: bool,
+    pub(crate) motors: Motors,
+    pub(crate) sensors: Sensors,
+    pub(crate) x: State,
+    pub(crate) current: Vec2,
     z: DisturbanceState,
-    euler: Vec3,
+    pub(crate) euler: Vec3,
     /// Physics substeps since the reset: the clock is [`Plant::time`], `substeps * h`, counted
     /// rather than accumulated, so that it does not drift by rounding and, with one substep per
     /// control period (the default), is exactly `k * control_dt` after `k` steps, the time the
     /// controllers and the env's baseline use.
-    substeps: u64,
-    n_sub: usize,
+    pub(crate) substeps: u64,
+    pub(crate) n_sub: usize,
     /// The motors' exponentials for the physics step `control_dt / n_sub`.
-    tables: StepTables,
+    pub(crate) tables: StepTables,
     /// The reduced form of the plant's model at the end of the latest step (or reset), with the
     /// state and base it was evaluated at: the next step's first RK4 stage is at that state and
     /// base and reuses it instead of evaluating it again (bit for bit the same value).
-    end_reduced: Option<(State, BaseMotion, Reduced)>,
+    pub(crate) end_reduced: Option<(State, BaseMotion, Reduced)>,
     /// The residual's inverse model at the measured state of the latest step, with that state:
     /// a controller whose inverse model is the same (the Compensation task's PID) reuses it.
-    ideal_at_measured: Option<(State, Reduced)>,
+    pub(crate) ideal_at_measured: Option<(State, Reduced)>,
     /// The plant model's reduced form in closed form, where it applies (consistent formulation,
     /// an exactly symmetric pitch inertia): used at every evaluation whose base is static and
     /// level, instead of the Newton–Euler blocks ([`plant_reduced`]).
-    closed: Option<ClosedForm>,
-    signals: Signals,
+    pub(crate) closed: Option<ClosedForm>,
+    pub(crate) signals: Signals,
 }
 
 /// The parts of a plant that a step reads only off its usual path (a static, level base with the

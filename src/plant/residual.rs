@@ -41,7 +41,7 @@ pub struct InverseModel {
     kind: InverseModelKind,
     /// The ideal model's reduced form in closed form (a static level base, no friction): what
     /// the ideal kind evaluates (ARCHITECTURE.md §6).
-    closed: ClosedForm,
+    pub(crate) closed: ClosedForm,
     j_azz: f64,
     j_myy: f64,
     /// The joint friction the detailed model adds (`[yaw, pitch]`; none for the other kinds).

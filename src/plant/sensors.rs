@@ -100,16 +100,16 @@ impl SensorConfig {
 /// exactly -3 dB at the cutoff), one channel.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Butterworth2 {
-    b0: f64,
-    b1: f64,
-    b2: f64,
-    a1: f64,
-    a2: f64,
-    x1: f64,
-    x2: f64,
-    y1: f64,
-    y2: f64,
-    pass: bool,
+    pub(crate) b0: f64,
+    pub(crate) b1: f64,
+    pub(crate) b2: f64,
+    pub(crate) a1: f64,
+    pub(crate) a2: f64,
+    pub(crate) x1: f64,
+    pub(crate) x2: f64,
+    pub(crate) y1: f64,
+    pub(crate) y2: f64,
+    pub(crate) pass: bool,
 }
 
 impl Butterworth2 {
@@ -220,13 +220,13 @@ pub struct Measurement {
 /// The sensor chain with its filter and difference states.
 #[derive(Clone, Debug)]
 pub struct Sensors {
-    cfg: SensorConfig,
-    dt: f64,
-    filters: [Butterworth2; 3],
-    history: Vec<[f64; 2]>, // ring buffer of the last accel_window + 1 rates
-    head: usize,
-    filled: usize,
-    last: Measurement,
+    pub(crate) cfg: SensorConfig,
+    pub(crate) dt: f64,
+    pub(crate) filters: [Butterworth2; 3],
+    pub(crate) history: Vec<[f64; 2]>, // ring buffer of the last accel_window + 1 rates
+    pub(crate) head: usize,
+    pub(crate) filled: usize,
+    pub(crate) last: Measurement,
 }
 
 impl Sensors {

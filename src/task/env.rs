@@ -59,30 +59,30 @@ struct StepSignals {
 #[derive(Debug)]
 pub struct Env {
     /// Shared by the envs of a batch: one copy in the caches instead of one per env.
-    cfg: Arc<TaskConfig>,
+    pub(crate) cfg: Arc<TaskConfig>,
     list_env: u64,
     seed: u64,
     episode: u64,
-    plant: Option<Plant>,
-    pid: Pid,
+    pub(crate) plant: Option<Plant>,
+    pub(crate) pid: Pid,
     refs: AxisReferences,
     /// The references' multisine terms, prepared once per episode.
     ref_terms: [Vec<crate::reference::SinusoidTerm>; 2],
-    step: usize,
-    prev_action: [f64; 2],
-    u_d: Vec2,
+    pub(crate) step: usize,
+    pub(crate) prev_action: [f64; 2],
+    pub(crate) u_d: Vec2,
     los_target: Vec3,
-    scale: [f64; 2],
-    obs: Vec<f32>,
-    info: StepInfo,
-    needs_reset: bool,
+    pub(crate) scale: [f64; 2],
+    pub(crate) obs: Vec<f32>,
+    pub(crate) info: StepInfo,
+    pub(crate) needs_reset: bool,
     /// Unit tests only: the episodes from this one on cannot be drawn (a stand-in for a reset
     /// that fails, which a validated configuration does not produce).
     #[cfg(test)]
     pub(crate) fail_from_episode: Option<u64>,
     /// The PID's inverse model is the plant residual's (the usual case): the PID then reuses the
     /// reduced form the plant evaluated at the measured state.
-    shared_inverse: bool,
+    pub(crate) shared_inverse: bool,
     /// The last two reference evaluations `(t, value)`, the most recent first. A step evaluates
     /// the reference three times: the error and the observation at the plant's clock, the next
     /// baseline at `step * control_dt` (as the closed loop does). With one physics substep per
@@ -187,6 +187,17 @@ impl Env {
         }
         if let Some(p) = &self.plant {
             p.prefetch_heap();
+        }
+    }
+
+    /// Hint the caches to fetch what the SIMD kernel reads of this env while its lane steps it
+    /// (the references and their cache; `batch::kernel`).
+    #[inline(always)]
+    pub(crate) fn prefetch_lane(&self) {
+        crate::prefetch::prefetch(&self.ref_cache);
+        crate::prefetch::prefetch(&self.refs);
+        for terms in &self.ref_terms {
+            crate::prefetch::prefetch(terms.as_slice());
         }
     }
 
@@ -304,7 +315,7 @@ impl Env {
         self.write_obs();
     }
 
-    fn reference_at(&mut self, t: f64) -> [crate::reference::RefSample; 2] {
+    pub(crate) fn reference_at(&mut self, t: f64) -> [crate::reference::RefSample; 2] {
         if self.ref_cache[0].0 == t {
             return self.ref_cache[0].1;
         }
@@ -427,7 +438,7 @@ impl Env {
         Ok(())
     }
 
-    fn write_obs(&mut self) {
+    pub(crate) fn write_obs(&mut self) {
         let Some(t) = self.plant.as_ref().map(|p| p.signals().t) else {
             return;
         };

@@ -1,0 +1,280 @@
+//! The kernels that step a batch's envs (ARCHITECTURE.md §6, "Kernels"): the scalar code, one env
+//! at a time (`task::Env::step`), and a SIMD kernel that steps four envs in one instruction stream.
+//!
+//! The SIMD kernel keeps the hot state of the envs it steps as struct-of-arrays, four lanes a
+//! block ([`block`]): block `b` holds envs `4b..4b + 4`. A step of a block ([`step`]) computes, lane
+//! by lane, the scalar code's operations in the scalar code's order (no fused multiply-add, sines
+//! and cosines of `libm`'s bits, [`sincos`]), so its results are bitwise the scalar kernel's (the
+//! tests compare the two over the three tasks, the three autoreset modes and random batch sizes).
+//! A lane is used for an env on the usual path (see [`block`]); the others of its block, an env
+//! that resets, and an env whose step leaves the usual path (an error or a divergence: the scalar
+//! code then steps it from where it was) step in the scalar code in the same pass. The env is
+//! written back from its lane where the scalar code or a query needs it ([`LaneStore::sync_env`]),
+//! so its lane holds the truth between those points.
+//!
+//! [`Kernel::Auto`] (the default) is the SIMD kernel on CPUs with AVX2 and FMA (detected at run
+//! time; the wheel is built for the baseline x86-64) and the scalar code elsewhere; `Simd` asks for
+//! the lanes anyway (portable lanes where AVX2 is missing), `Scalar` for the scalar code.
+
+mod block;
+mod lanes;
+mod sincos;
+mod step;
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
+use serde::{Deserialize, Serialize};
+
+use super::outputs::{episode_key_row, OutputsMut};
+use super::task::{env_error, finish_row, run_task, Pending, Task};
+use super::AutoReset;
+use crate::error::{GimbalError, Result};
+use crate::task::observation::MAX_OBS_DIM;
+use crate::task::{Env, TaskConfig};
+use block::{Block, Consts};
+pub(crate) use lanes::LANES;
+use lanes::{Lane, Portable};
+use step::Inputs;
+
+/// Which kernel steps a batch's envs (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kernel {
+    /// The fastest the CPU supports: `Simd` with AVX2 and FMA, else `Scalar`.
+    #[default]
+    Auto,
+    /// Four envs per instruction stream (AVX2 lanes, or portable ones where AVX2 is missing).
+    Simd,
+    /// One env at a time.
+    Scalar,
+}
+
+impl Kernel {
+    /// `"auto"`, `"simd"` or `"scalar"`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "simd" => Ok(Self::Simd),
+            "scalar" => Ok(Self::Scalar),
+            other => Err(GimbalError::config(
+                "kernel",
+                format!("unknown kernel {other:?}; expected \"simd\", \"scalar\" or \"auto\""),
+            )),
+        }
+    }
+
+    /// The serde name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Simd => "simd",
+            Self::Scalar => "scalar",
+        }
+    }
+
+    /// Whether this CPU has AVX2 and FMA (the AVX2 lanes' instruction set, x86-64-v3).
+    pub fn avx2_available() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        false
+    }
+
+    /// What `self` runs on this CPU: `Simd` or `Scalar`.
+    pub fn resolved(self) -> Self {
+        match self {
+            Self::Auto if Self::avx2_available() => Self::Simd,
+            Self::Auto => Self::Scalar,
+            k => k,
+        }
+    }
+}
+
+/// The lanes' instruction set.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Isa {
+    /// AVX2 and FMA were detected.
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    Portable,
+}
+
+/// A block's lanes and its envs' acceleration rings.
+#[derive(Debug)]
+struct BlockData {
+    block: Block,
+    ring: Box<[Lane]>,
+}
+
+/// The SIMD kernel's state of a batch: one block per four envs, each behind its own lock (the
+/// synchronous passes take them uncontended; a query of one env takes its block's).
+#[derive(Debug)]
+pub(crate) struct LaneStore {
+    consts: Consts,
+    isa: Isa,
+    blocks: Box<[Mutex<BlockData>]>,
+    /// Env-steps the lanes have taken (diagnostics: `Pool::lane_steps`).
+    steps: AtomicU64,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+impl LaneStore {
+    /// The lanes of `n` envs of `cfg` (their first env `env0`) for `kernel`; `None` for the scalar
+    /// kernel or where no env of the batch could use a lane (`block::Consts::new`).
+    pub(crate) fn new(cfg: &TaskConfig, env0: &Env, n: usize, kernel: Kernel) -> Option<Self> {
+        if kernel.resolved() != Kernel::Simd {
+            return None;
+        }
+        let consts = Consts::new(cfg, &env0.pid)?;
+        #[cfg(target_arch = "x86_64")]
+        let isa = if Kernel::avx2_available() {
+            Isa::Avx2
+        } else {
+            Isa::Portable
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let isa = Isa::Portable;
+        let ring = consts.ring_len();
+        let blocks = (0..n.div_ceil(LANES))
+            .map(|_| {
+                Mutex::new(BlockData {
+                    block: Block::default(),
+                    ring: vec![Lane::default(); ring].into_boxed_slice(),
+                })
+            })
+            .collect();
+        Some(Self {
+            consts,
+            isa,
+            blocks,
+            steps: AtomicU64::new(0),
+        })
+    }
+
+    /// Env-steps taken in lanes so far.
+    pub(crate) fn steps(&self) -> u64 {
+        self.steps.load(Ordering::Relaxed)
+    }
+
+    /// Bring env `i` (`env`, owned by the caller) up to date from its lane, where the lane is
+    /// ahead of it.
+    pub(crate) fn sync_env(&self, i: usize, env: &mut Env) {
+        let mut g = lock(&self.blocks[i / LANES]);
+        let BlockData { block, ring } = &mut *g;
+        block.sync(ring, i % LANES, env);
+    }
+
+    /// [`LaneStore::sync_env`], and the lane given up: the env is about to change outside the
+    /// kernel (an asynchronous task).
+    pub(crate) fn release(&self, i: usize, env: &mut Env) {
+        let mut g = lock(&self.blocks[i / LANES]);
+        let BlockData { block, ring } = &mut *g;
+        block.sync(ring, i % LANES, env);
+        block.valid[i % LANES] = false;
+    }
+
+    /// Run `task(first + l)` on each env `envs[l]` of block `first / 4` (`envs.len() <= 4`), env
+    /// `first + l`'s prepared reset in `pending[l]`, writing rows `row0 + l` of `out`: the lanes
+    /// that step on the usual path in one instruction stream, the others in the scalar code
+    /// (module docs). Every env runs; the first error (by env index) is returned.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn run_block(
+        &self,
+        envs: &mut [Env],
+        pending: &mut Pending,
+        first: usize,
+        mode: AutoReset,
+        task: &impl Fn(usize) -> Task,
+        out: &mut OutputsMut<'_>,
+        row0: usize,
+        d: usize,
+    ) -> Result<()> {
+        let k = &self.consts;
+        let mut g = lock(&self.blocks[first / LANES]);
+        let BlockData { block: b, ring } = &mut *g;
+        let mut input = Inputs {
+            action: [[0.0; 2]; LANES],
+            r_sig: Default::default(),
+            r_base: Default::default(),
+        };
+        let mut active = 0u8;
+        for (l, env) in envs.iter_mut().enumerate() {
+            let Task::Step(a) = task(first + l) else { continue };
+            if pending[l].is_some() || env.needs_reset || !(b.valid[l] || b.load(ring, l, env, k)) {
+                continue;
+            }
+            active |= 1 << l;
+            input.action[l] = a;
+            // the references in the scalar code's order: the error's and the observation's at
+            // the plant's new time, the baseline's at the step's (one evaluation where the two
+            // are the same time: Env::reference_at keeps the last two)
+            let t = (b.substeps[l] + k.n_sub as u64) as f64 * b.h.0[l];
+            input.r_sig[l] = env.reference_at(t);
+            let step = b.step[l] + 1;
+            let ends = step >= k.episode_steps || k.max_episode_steps.is_some_and(|m| step >= m);
+            if k.compensation && !ends {
+                input.r_base[l] = env.reference_at(step as f64 * k.control_dt);
+            }
+            env.reference_at(t);
+        }
+        let mut obs = [[0.0f32; MAX_OBS_DIM]; LANES];
+        let committed = match (active, self.isa) {
+            (0, _) => 0,
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Isa::Avx2` is chosen only where AVX2 and FMA were detected
+            #[allow(unsafe_code)]
+            (_, Isa::Avx2) => unsafe { step_avx2(k, b, ring, active, &input, &mut obs) },
+            (_, Isa::Portable) => step::step::<Portable>(k, b, ring, active, &input, &mut obs),
+        };
+        if committed != 0 {
+            self.steps
+                .fetch_add(u64::from(committed.count_ones()), Ordering::Relaxed);
+        }
+        let mut outcome = Ok(());
+        for (l, env) in envs.iter_mut().enumerate() {
+            let (i, row) = (first + l, row0 + l);
+            let r = if committed & (1 << l) != 0 {
+                env.needs_reset = b.needs_reset[l];
+                out.gather_stepped(row, d, &obs[l][..d], &b.info(l), episode_key_row(env));
+                if mode == AutoReset::SameStep && b.needs_reset[l] {
+                    // (the reset below changes the env: it takes the step's state first)
+                    b.sync(ring, l, env);
+                    b.valid[l] = false;
+                }
+                finish_row(env, mode, out, row, d, true)
+            } else {
+                b.sync(ring, l, env);
+                b.valid[l] = false;
+                let prepared = pending[l].take().map(|p| *p);
+                run_task(env, task(i), mode, prepared, out, row, d)
+            };
+            if let (Err(e), true) = (r, outcome.is_ok()) {
+                outcome = Err(env_error(i, &e));
+            }
+        }
+        outcome
+    }
+}
+
+/// [`step::step`] on AVX2 lanes.
+///
+/// SAFETY (callers): the CPU has AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn step_avx2(
+    k: &Consts,
+    b: &mut Block,
+    ring: &mut [Lane],
+    active: u8,
+    input: &Inputs,
+    obs: &mut [[f32; MAX_OBS_DIM]; LANES],
+) -> u8 {
+    step::step::<lanes::Avx2>(k, b, ring, active, input, obs)
+}

@@ -1,0 +1,195 @@
+//! The SIMD kernel against the scalar one (ARCHITECTURE.md §6, "Kernels"): the same rollouts,
+//! every output field of every row bitwise equal, and every env's state equal at the end, over
+//! the three tasks, the three autoreset modes, plants in and out of the lanes' usual path, and
+//! random batch sizes and thread counts (a proptest); asynchronous pools too.
+
+use gimbal_gym::batch::{AutoReset, Batch, Kernel, Outputs, Pool};
+use gimbal_gym::randomize::{BaseSpec, Dist, FrictionKind, RandomizationSpec, SensorSpec};
+use gimbal_gym::task::{TaskConfig, TaskKind};
+use proptest::prelude::*;
+
+const MODES: [AutoReset; 3] = [AutoReset::NextStep, AutoReset::SameStep, AutoReset::Disabled];
+
+/// Plants for the comparison: the presets, and the `wide` preset's parameters, Eqns 18–19 scale
+/// and gyro bias on a static base without friction, cable or gyro noise (every env in the lanes,
+/// each with its own parameters), and the same with ideal sensors (no encoder quantization, no
+/// gyro filter, one-sample differences).
+fn specs() -> Vec<(&'static str, RandomizationSpec)> {
+    let wide = RandomizationSpec::preset("wide").unwrap();
+    let mut lanes = wide.clone();
+    lanes.base_motion = BaseSpec::default();
+    lanes.disturbance.friction = FrictionKind::None;
+    lanes.disturbance.cable = false;
+    lanes.sensors = SensorSpec {
+        gyro_noise: Dist::Fixed(0.0),
+        gyro_bias: wide.sensors.gyro_bias.clone(),
+    };
+    lanes.nominal.disturbance.constant = [0.002, -0.001];
+    let mut ideal = lanes.clone();
+    ideal.nominal.sensors = gimbal_gym::plant::sensors::SensorConfig::ideal();
+    vec![
+        ("none", RandomizationSpec::preset("none").unwrap()),
+        ("paper", RandomizationSpec::preset("paper").unwrap()),
+        ("wide", wide),
+        ("lanes", lanes),
+        ("ideal", ideal),
+    ]
+}
+
+fn cfg(task: TaskKind, spec: &RandomizationSpec, episode: usize) -> TaskConfig {
+    TaskConfig {
+        episode_steps: episode,
+        randomization: spec.clone(),
+        ..TaskConfig::for_task(task)
+    }
+}
+
+/// Env `i`'s action at step `k` (beyond [-1, 1] at times: the env clips it).
+fn action(i: usize, k: usize) -> [f64; 2] {
+    [
+        1.2 * ((k * 7 + i * 13) as f64 * 0.37).sin(),
+        0.9 * ((k * 5 + i * 3) as f64 * 0.21).cos(),
+    ]
+}
+
+/// Every env's state as its public accessors and Debug show it.
+fn env_states(b: &Batch) -> Vec<String> {
+    (0..b.len())
+        .map(|i| {
+            let e = b.env(i);
+            format!(
+                "{:?} {:?} {:?} {:?} {:?}",
+                e.episode_key(),
+                e.needs_reset(),
+                e.obs(),
+                e.info(),
+                e.plant().map(|p| *p.signals())
+            )
+        })
+        .collect()
+}
+
+/// Step a scalar and a SIMD batch side by side and compare every output bit.
+fn compare_sync(task: TaskKind, spec: &RandomizationSpec, mode: AutoReset, n: usize, threads: usize, steps: usize) {
+    let c = cfg(task, spec, 23);
+    let mut scalar = Batch::with_kernel(&c, n, mode, Some(threads), Kernel::Scalar).unwrap();
+    let mut simd = Batch::with_kernel(&c, n, mode, Some(threads), Kernel::Simd).unwrap();
+    let d = scalar.obs_dim();
+    let (mut a, mut b) = (Outputs::new(n, d), Outputs::new(n, d));
+    scalar.reset(Some(11), None, &mut a.view()).unwrap();
+    simd.reset(Some(11), None, &mut b.view()).unwrap();
+    for k in 0..steps {
+        let act: Vec<f64> = (0..n).flat_map(|i| action(i, k)).collect();
+        let ra = scalar.step(&act, &mut a.view());
+        let rb = simd.step(&act, &mut b.view());
+        assert_eq!(format!("{ra:?}"), format!("{rb:?}"), "step {k}");
+        assert_eq!(a.bits(), b.bits(), "{task:?} {mode:?} n={n} t={threads}: step {k}");
+        if mode == AutoReset::Disabled {
+            let mask: Vec<bool> = (0..n).map(|i| a.truncated[i]).collect();
+            if mask.iter().any(|m| *m) {
+                scalar.reset(None, Some(&mask), &mut a.view()).unwrap();
+                simd.reset(None, Some(&mask), &mut b.view()).unwrap();
+                assert_eq!(a.bits(), b.bits(), "masked reset after step {k}");
+            }
+        }
+        if k % 17 == 16 {
+            // a query in the middle brings the envs up to date from their lanes
+            assert_eq!(env_states(&scalar), env_states(&simd), "states after step {k}");
+        }
+    }
+    assert_eq!(env_states(&scalar), env_states(&simd));
+    assert_eq!(scalar.lane_steps(), 0);
+    lane_steps(task, spec, simd.lane_steps(), (n * steps) as u64)
+}
+
+/// The lanes took most env-steps of a task and plant on their path, and none of the others.
+fn lane_steps(task: TaskKind, spec: &RandomizationSpec, taken: u64, env_steps: u64) {
+    let on_path = task != TaskKind::Stabilization && spec.base_motion.kind == gimbal_gym::randomize::BaseKind::Nominal;
+    if on_path {
+        // (resets, 1 step in 24, step in the scalar code)
+        assert!(
+            taken * 10 >= env_steps * 8,
+            "{task:?}: {taken} of {env_steps} env-steps in lanes"
+        );
+    } else {
+        assert_eq!(taken, 0, "{task:?}");
+    }
+}
+
+#[test]
+fn the_simd_kernel_gives_the_scalar_bits_for_every_task_mode_and_plant() {
+    for (name, spec) in specs() {
+        for task in TaskKind::ALL {
+            for mode in MODES {
+                eprintln!("{name} {task:?} {mode:?}");
+                compare_sync(task, &spec, mode, 70, 2, 60);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_batch_reports_its_kernel() {
+    let c = cfg(TaskKind::Compensation, &RandomizationSpec::paper(), 10);
+    let scalar = Batch::with_kernel(&c, 4, AutoReset::NextStep, Some(1), Kernel::Scalar).unwrap();
+    assert_eq!(scalar.kernel(), Kernel::Scalar);
+    let simd = Batch::with_kernel(&c, 4, AutoReset::NextStep, Some(1), Kernel::Simd).unwrap();
+    assert_eq!(simd.kernel(), Kernel::Simd);
+    let auto = Batch::new(&c, 4, AutoReset::NextStep, Some(1)).unwrap();
+    assert_eq!(auto.kernel(), Kernel::Auto.resolved());
+    // Stabilization's base always moves: no env of it can use a lane
+    let stab = cfg(TaskKind::Stabilization, &RandomizationSpec::paper(), 10);
+    let b = Batch::with_kernel(&stab, 4, AutoReset::NextStep, Some(1), Kernel::Simd).unwrap();
+    assert_eq!(b.kernel(), Kernel::Scalar);
+    assert!(Kernel::parse("vector").unwrap_err().to_string().contains("kernel"));
+}
+
+/// The asynchronous pool with the SIMD kernel's lanes released to its workers: send/recv after
+/// synchronous steps, and synchronous steps after send/recv, as the scalar pool.
+#[test]
+fn send_and_recv_between_simd_steps_give_the_scalar_bits() {
+    for task in [TaskKind::Compensation, TaskKind::Tracking] {
+        let c = cfg(task, &RandomizationSpec::paper(), 31);
+        let n = 37;
+        let mut pools = [Kernel::Scalar, Kernel::Simd]
+            .map(|k| Pool::with_kernel(&c, n, 8, AutoReset::SameStep, Some(2), k).unwrap());
+        let d = pools[0].obs_dim();
+        let mut outs = [Outputs::new(n, d), Outputs::new(n, d)];
+        for (p, o) in pools.iter_mut().zip(&mut outs) {
+            p.reset(Some(3), None, &mut o.view()).unwrap();
+        }
+        for round in 0..6 {
+            for k in 0..7 {
+                let act: Vec<f64> = (0..n).flat_map(|i| action(i, 10 * round + k)).collect();
+                for (p, o) in pools.iter_mut().zip(&mut outs) {
+                    p.step(&act, &mut o.view()).unwrap();
+                }
+                assert_eq!(outs[0].bits(), outs[1].bits(), "round {round} step {k}");
+            }
+            // every env sent once, received by id (so the rows come back in one order)
+            let ids: Vec<usize> = (0..n).collect();
+            let act: Vec<f64> = (0..n).flat_map(|i| action(i, 10 * round + 8)).collect();
+            for (p, o) in pools.iter_mut().zip(&mut outs) {
+                p.send(&ids, &act).unwrap();
+                p.recv_ids(&ids, &mut o.view()).unwrap();
+            }
+            assert_eq!(outs[0].bits(), outs[1].bits(), "round {round} send/recv");
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(12))]
+    /// Random batch sizes (ragged last blocks), thread counts, tasks, modes and plants.
+    #[test]
+    fn random_batches_step_alike_in_both_kernels(
+        n in 1usize..150,
+        threads in 1usize..4,
+        task in 0usize..3,
+        mode in 0usize..3,
+        spec in 0usize..5,
+    ) {
+        let (_, s) = specs().swap_remove(spec);
+        compare_sync(TaskKind::ALL[task], &s, MODES[mode], n, threads, 50);
+    }
+}
