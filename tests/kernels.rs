@@ -193,3 +193,69 @@ proptest! {
         compare_sync(TaskKind::ALL[task], &s, MODES[mode], n, threads, 50);
     }
 }
+
+/// Every env's rows, in order, as bits.
+type Streams = Vec<Vec<Vec<u64>>>;
+
+/// Row `j` of `out` as bits, field by field (`final_obs` where `has_final`).
+fn row_bits(out: &Outputs, j: usize) -> Vec<u64> {
+    let n = out.reward.len();
+    out.bits()
+        .into_iter()
+        .filter(|(name, _)| *name != "final_obs" || out.has_final[j])
+        .flat_map(|(_, bits)| {
+            let w = bits.len() / n;
+            bits[j * w..(j + 1) * w].to_vec()
+        })
+        .collect()
+}
+
+/// An asynchronous rollout, EnvPool-style: every env sent its next action as soon as it comes
+/// back, `recv` taking the first 8 that finished (completion order), until each took `steps`.
+fn async_streams(task: TaskKind, spec: &RandomizationSpec, mode: AutoReset, kernel: Kernel) -> (Streams, u64) {
+    let (n, steps) = (45, 40);
+    let mut p = Pool::with_kernel(&cfg(task, spec, 17), n, 8, mode, Some(2), kernel).unwrap();
+    let mut out = Outputs::new(n, p.obs_dim());
+    let mut streams: Streams = vec![Vec::new(); n];
+    let all: Vec<usize> = (0..n).collect();
+    let seeds: Vec<Option<u64>> = (0..n as u64).map(|i| Some(9 + i)).collect();
+    p.send_reset(&all, &seeds).unwrap();
+    let mut sent = vec![0usize; n];
+    let mut ids = Vec::new();
+    while p.in_flight() > 0 {
+        p.recv(8.min(p.in_flight()), &mut out.view(), &mut ids).unwrap();
+        let (mut step, mut actions, mut reset) = (Vec::new(), Vec::new(), Vec::new());
+        for (j, &i) in ids.iter().enumerate() {
+            streams[i].push(row_bits(&out, j));
+            if mode == AutoReset::Disabled && out.stepped[j] && out.truncated[j] {
+                reset.push(i);
+            } else if sent[i] < steps {
+                step.push(i);
+                actions.extend(action(i, sent[i]));
+                sent[i] += 1;
+            }
+        }
+        if !step.is_empty() {
+            p.send(&step, &actions).unwrap();
+        }
+        if !reset.is_empty() {
+            p.send_reset(&reset, &vec![None; reset.len()]).unwrap();
+        }
+    }
+    (streams, p.lane_steps())
+}
+
+#[test]
+fn asynchronous_rollouts_give_the_scalar_bits_env_by_env() {
+    let specs = specs();
+    for (name, spec) in [&specs[1], &specs[3]] {
+        for task in [TaskKind::Compensation, TaskKind::Tracking] {
+            for mode in MODES {
+                let (a, _) = async_streams(task, spec, mode, Kernel::Scalar);
+                let (b, lanes) = async_streams(task, spec, mode, Kernel::Simd);
+                assert!(a == b, "{name} {task:?} {mode:?}");
+                assert!(lanes > 0, "{name} {task:?} {mode:?}: no env-step in lanes");
+            }
+        }
+    }
+}

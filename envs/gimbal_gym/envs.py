@@ -13,7 +13,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ._core import OBS_BOUND, Batch
-from ._task import jsonable_spec, task_config
+from ._task import ENV_KEYS, jsonable_spec, task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
 
@@ -21,6 +21,9 @@ __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
 def _random_seed() -> int:
     return int(np.random.SeedSequence().generate_state(2, np.uint64)[0] >> np.uint64(1))
 
+
+# the arguments the single env takes itself (the others make the task configuration)
+_OWN_KEYS = (*ENV_KEYS, "kernel")
 
 # the action dtypes Batch.step_single reads directly (anything else goes through np.asarray)
 _FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
@@ -31,6 +34,13 @@ def _check_seed(seed: Any, name: str = "seed") -> int:
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
         raise ValueError(f"{name} must be an int in [0, 2**64) or None, got {seed!r}")
     return int(seed)
+
+
+def check_kernel(kernel: Any) -> str | None:
+    """``kernel`` ("simd", "scalar", or None: the fastest this CPU supports), or a ValueError."""
+    if kernel is not None and kernel not in ("simd", "scalar", "auto"):
+        raise ValueError(f"kernel must be 'simd', 'scalar' or None (the fastest this CPU supports), got {kernel!r}")
+    return kernel
 
 
 def check_info_plant(info_plant: Any) -> bool:
@@ -99,16 +109,22 @@ class GimbalEnv(gym.Env):
         randomization: Any = None,
         config: Any = None,
         info_plant: bool = False,
+        kernel: str | None = None,
         **kwargs: Any,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.info_plant = check_info_plant(info_plant)
         self._kwargs = dict(
-            render_mode=render_mode, randomization=randomization, config=config, info_plant=self.info_plant, **kwargs
+            render_mode=render_mode,
+            randomization=randomization,
+            config=config,
+            info_plant=self.info_plant,
+            kernel=kernel,
+            **kwargs,
         )
-        cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, **kwargs)
-        self._batch = Batch(cfg, 1, "disabled", 1)
+        cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, _accepts=_OWN_KEYS, **kwargs)
+        self._batch = Batch(cfg, 1, "disabled", 1, None, check_kernel(kernel))
         self.render_mode = render_mode
         d = self._batch.obs_dim
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(d,), dtype=np.float32)
@@ -177,6 +193,11 @@ class GimbalEnv(gym.Env):
         return list(self._batch.action_scale)
 
     @property
+    def kernel(self) -> str:
+        """The kernel that steps the env: "simd" or "scalar" (ARCHITECTURE.md §6, "Kernels")."""
+        return self._batch.kernel
+
+    @property
     def plant(self) -> dict[str, Any]:
         """The sampled plant of the current episode."""
         return self._batch.plant_config(0)
@@ -240,6 +261,7 @@ _COMMON_DOC = """
     | `regime` | `"tuned"` | controller regime of Compensation's inner PID: `"tuned"` or `"paper"` (the PID fitted to the paper's responses, `gimbal_gym.controllers`) |
     | `controller` | the regime's PID | a (partial) PID configuration merged over the regime's preset |
     | `render_mode` | None | `"rgb_array"`: attitude and the last 0.5 s of tracking |
+    | `kernel` | None | `"simd"` (four envs per instruction stream, bitwise the scalar results) or `"scalar"`; None: the fastest this CPU supports (SIMD with AVX2 and FMA) |
     | `info_plant` | False | put the sampled `plant` and the `reference` (nested dicts) in the reset info; else they stay reachable through `env.plant` / `env.reset_info()` (vector env: `call("plant")`, `reset_info(i)`) |
 
     ## Starting state

@@ -29,6 +29,7 @@ from .envs import (
     _check_seed,
     _random_seed,
     check_info_plant,
+    check_kernel,
     merge_episode_keys,
     object_rows,
     render_frame,
@@ -44,7 +45,7 @@ _MODES = {
 }
 
 
-_OWN_KEYS = ("num_envs", "autoreset_mode", "num_threads", "copy", "batch_size", *ENV_KEYS)
+_OWN_KEYS = ("num_envs", "autoreset_mode", "num_threads", "copy", "batch_size", "kernel", *ENV_KEYS)
 
 
 class GimbalVectorEnv(gym.vector.VectorEnv):
@@ -52,7 +53,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
 
     ``num_threads``: the threads that step the synchronous batch, the calling thread included
     (None: ``RAYON_NUM_THREADS`` or all cores), or the worker threads of the asynchronous pool
-    (None: the cores, at most ``num_envs``).
+    (None: the cores, at most ``num_envs``). ``kernel``: ``"simd"`` (four envs per instruction
+    stream; bitwise the scalar kernel's results), ``"scalar"``, or None (the fastest this CPU
+    supports: SIMD with AVX2 and FMA).
 
     **Asynchronous stepping** (``batch_size=B``, 1 <= B <= num_envs; default None: synchronous),
     as EnvPool's ``async_reset``/``send``/``recv``:
@@ -90,6 +93,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         config: Any = None,
         info_plant: bool = False,
         batch_size: int | None = None,
+        kernel: str | None = None,
         **kwargs: Any,
     ):
         # gymnasium.make_vec passes `max_episode_steps` to a vector entry point (a TimeLimit of the
@@ -148,11 +152,12 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             config=config,
             info_plant=self.info_plant,
             batch_size=batch_size,
+            kernel=kernel,
             **kwargs,
         )
         cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, _accepts=_OWN_KEYS, **kwargs)
         self.batch_size = None if batch_size is None else int(batch_size)
-        self._batch = Batch(cfg, int(num_envs), _MODES[mode], num_threads, self.batch_size)
+        self._batch = Batch(cfg, int(num_envs), _MODES[mode], num_threads, self.batch_size, check_kernel(kernel))
         self.num_envs = int(num_envs)
         self.copy = copy
         self.render_mode = render_mode
@@ -416,6 +421,12 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     def __len__(self) -> int:
         """The number of sub-envs (tianshou sizes its buffers with ``len(env)``)."""
         return self.num_envs
+
+    @property
+    def kernel(self) -> str:
+        """The kernel that steps the envs: "simd" (blocks of four envs per instruction stream) or
+        "scalar" (the task's envs cannot use the lanes: Stabilization), as ``kernel=`` chose."""
+        return self._batch.kernel
 
     @property
     def action_scale(self) -> list[float]:

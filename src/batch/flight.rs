@@ -20,7 +20,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
-use super::kernel::LaneStore;
+use super::kernel::{LaneStore, Rows, LANES};
 use super::outputs::{Outputs, OutputsMut, OutputsPtr};
 use super::task::{env_error, run_task, Task};
 use super::AutoReset;
@@ -135,17 +135,6 @@ impl Shared {
         unsafe { &*self.envs[i].get() }
     }
 
-    /// Give up env `i`'s lane (the env brought up to date first): it is about to be queued.
-    ///
-    /// SAFETY (callers): they own env `i` and hold no reference to it.
-    #[allow(unsafe_code)]
-    pub(super) unsafe fn release(&self, i: usize) {
-        if let Some(lanes) = &self.lanes {
-            // SAFETY: the caller's
-            lanes.release(i, unsafe { &mut *self.envs[i].get() });
-        }
-    }
-
     /// Every env, changed in place by the caller.
     ///
     /// SAFETY (callers): no env is in flight and nothing else refers to an env while the slice
@@ -203,6 +192,51 @@ impl Shared {
         };
     }
 
+    /// Run the queued tasks of the envs `ids` (distinct, all of block `b`) through the SIMD
+    /// kernel's lanes `lanes`, into their staging rows (by the worker that took them).
+    #[allow(unsafe_code)]
+    fn run_lanes(&self, lanes: &LaneStore, b: usize, ids: &[usize]) {
+        let d = self.obs_dim;
+        let mut envs: [Option<&mut Env>; LANES] = Default::default();
+        let mut tasks = [None; LANES];
+        let mut rows: [Option<OutputsMut<'_>>; LANES] = Default::default();
+        for &i in ids {
+            let l = i % LANES;
+            // SAFETY: this worker took `i` from `todo` and owns it until it is appended to `done`
+            unsafe {
+                envs[l] = Some(&mut *self.envs[i].get());
+                tasks[l] = Some((*self.tasks[i].get()).task);
+                rows[l] = Some(self.rows.row(i, d));
+            }
+        }
+        let mut errors: [Option<GimbalError>; LANES] = Default::default();
+        let outcome = catch_unwind(AssertUnwindSafe(|| {
+            let mut prepared = Default::default();
+            let mut rows = Rows::Each(&mut rows);
+            lanes.run_block(
+                b,
+                &mut envs,
+                &tasks,
+                &mut prepared,
+                self.mode,
+                &mut rows,
+                d,
+                &mut errors,
+            );
+        }));
+        for &i in ids {
+            // SAFETY: as above
+            let slot = unsafe { &mut *self.tasks[i].get() };
+            slot.error = match outcome {
+                Ok(()) => errors[i % LANES].take(),
+                Err(_) => Some(GimbalError::config(
+                    "env",
+                    format!("internal error: env {i} panicked while stepping (please report this)"),
+                )),
+            };
+        }
+    }
+
     /// The background job: take shares of `todo` (at most [`CHUNK`] envs, fewer when it is
     /// short), run them and append them to `done`, until `todo` is empty or the engine closed.
     pub(super) fn drain(&self) {
@@ -216,8 +250,23 @@ impl Shared {
                 let take = q.todo.len().div_ceil(q.threads).clamp(1, CHUNK);
                 mine.extend(q.todo.drain(..take));
             }
-            for &i in &mine {
-                self.run(i);
+            match &self.lanes {
+                Some(lanes) => {
+                    // block by block, through the SIMD kernel (in env order within the share)
+                    mine.sort_unstable();
+                    let mut rest = mine.as_slice();
+                    while let Some(&first) = rest.first() {
+                        let b = first / LANES;
+                        let k = rest.iter().take_while(|&&i| i / LANES == b).count();
+                        self.run_lanes(lanes, b, &rest[..k]);
+                        rest = &rest[k..];
+                    }
+                }
+                None => {
+                    for &i in &mine {
+                        self.run(i);
+                    }
+                }
             }
             lock(&self.queues).done.extend(mine.drain(..));
             self.finished.notify_all();

@@ -53,8 +53,10 @@ impl Pool {
             return Err(GimbalError::non_finite(format!("actions[{}, {}]", k / 2, k % 2)));
         }
         for &i in ids {
-            // (not in flight: the caller owns the env)
-            let Some(env) = self.env(i) else { continue };
+            // SAFETY: env `i` is not in flight (checked above), so the caller owns it; what is read
+            // of it the SIMD kernel keeps current
+            #[allow(unsafe_code)]
+            let env = unsafe { self.shared.env_as_is(i) };
             if env.plant().is_none() {
                 return Err(GimbalError::config(
                     "env_ids",
@@ -72,10 +74,8 @@ impl Pool {
     fn submit(&mut self, ids: &[usize], task: impl Fn(usize) -> Task) {
         for (k, &i) in ids.iter().enumerate() {
             // SAFETY: env `i` is not in flight (checked), so the caller owns it until it is queued
-            // (the tasks run in the scalar code: its lane gives it up first)
             #[allow(unsafe_code)]
             unsafe {
-                self.shared.release(i);
                 self.shared.set_task(i, task(k));
             }
             self.in_flight[i] = true;

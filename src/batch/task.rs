@@ -11,7 +11,7 @@
 //! env stays ended and the task's error names it; the env's next step resets it first, as under
 //! NEXT_STEP, so a reset that keeps failing refuses that step with every env as it was.
 
-use super::kernel::{LaneStore, LANES};
+use super::kernel::{LaneStore, Rows, LANES};
 use super::outputs::OutputsMut;
 use super::{AutoReset, PARALLEL_THRESHOLD};
 use crate::error::{GimbalError, Result};
@@ -194,17 +194,27 @@ fn run_envs(
             if let Some(next) = envs.get(end) {
                 next.prefetch_lane();
             }
-            let r = lanes.run_block(
-                &mut envs[j..end],
-                &mut pending[j..end],
-                first + j,
+            let mut lane_envs: [Option<&mut Env>; LANES] = Default::default();
+            let mut tasks = [None; LANES];
+            let mut prepared: [Option<Box<PreparedReset>>; LANES] = Default::default();
+            for (l, e) in envs[j..end].iter_mut().enumerate() {
+                lane_envs[l] = Some(e);
+                tasks[l] = Some(task(first + j + l));
+                prepared[l] = pending[j + l].take();
+            }
+            let mut errors: [Option<GimbalError>; LANES] = Default::default();
+            let mut rows = Rows::Block { out, row0: j };
+            lanes.run_block(
+                (first + j) / LANES,
+                &mut lane_envs,
+                &tasks,
+                &mut prepared,
                 mode,
-                task,
-                out,
-                j,
+                &mut rows,
                 d,
+                &mut errors,
             );
-            if let (Err(e), true) = (r, outcome.is_ok()) {
+            if let (Some(e), true) = (errors.into_iter().flatten().next(), outcome.is_ok()) {
                 outcome = Err(e);
             }
         }

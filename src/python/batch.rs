@@ -25,7 +25,7 @@ use super::slot::Slot;
 
 use crate::batch::fields::{batch_fields, Info, Width};
 use crate::batch::outputs::episode_key_row;
-use crate::batch::{AutoReset, Batch, OutputsMut, Pool};
+use crate::batch::{AutoReset, Batch, Kernel, OutputsMut, Pool};
 use crate::task::reward::N_TERMS;
 use crate::task::TaskConfig;
 use pyo3::types::{PyDict, PyTuple};
@@ -131,8 +131,10 @@ impl PyBatch {
     /// `num_threads`: synchronous, the threads that step it, the calling thread included (None:
     /// rayon's default count, `RAYON_NUM_THREADS` or all cores); with `batch_size`, the worker
     /// threads, started now (None: the available cores, at most num_envs).
+    /// `kernel`: "simd" (four envs per instruction stream, AVX2 where the CPU has it), "scalar"
+    /// or None (the fastest this CPU supports).
     #[new]
-    #[pyo3(signature = (config, num_envs, autoreset="next_step", num_threads=None, batch_size=None))]
+    #[pyo3(signature = (config, num_envs, autoreset="next_step", num_threads=None, batch_size=None, kernel=None))]
     fn new(
         py: Python<'_>,
         config: &str,
@@ -140,13 +142,17 @@ impl PyBatch {
         autoreset: &str,
         num_threads: Option<usize>,
         batch_size: Option<usize>,
+        kernel: Option<&str>,
     ) -> PyResult<Self> {
         let cfg = TaskConfig::from_json(config).map_err(|e| errors::to_py(e, ""))?;
         let mode = autoreset_mode(autoreset)?;
+        let kernel = kernel
+            .map_or(Ok(Kernel::Auto), Kernel::parse)
+            .map_err(|e| errors::to_py(e, ""))?;
         let batch = py
             .detach(|| match batch_size {
-                None => Batch::new(&cfg, num_envs, mode, num_threads).map(Batch::into_pool),
-                Some(b) => Pool::new(&cfg, num_envs, b, mode, num_threads),
+                None => Batch::with_kernel(&cfg, num_envs, mode, num_threads, kernel).map(Batch::into_pool),
+                Some(b) => Pool::with_kernel(&cfg, num_envs, b, mode, num_threads, kernel),
             })
             .map_err(|e| errors::to_py(e, ""))?;
         Ok(Self::with_arrays(py, batch, cfg))
@@ -417,6 +423,17 @@ impl PyBatch {
     fn num_threads(&self, py: Python<'_>) -> usize {
         self.lock(py).num_threads()
     }
+    /// The kernel that steps it: "simd" or "scalar" (also "scalar" where the task's envs cannot
+    /// use the lanes, e.g. Stabilization's moving base).
+    #[getter]
+    fn kernel(&self, py: Python<'_>) -> &'static str {
+        self.lock(py).kernel().name()
+    }
+    /// The env-steps the SIMD kernel's lanes have taken (the others stepped in the scalar code).
+    #[getter]
+    fn lane_steps(&self, py: Python<'_>) -> u64 {
+        self.lock(py).lane_steps()
+    }
     /// How many envs `recv` returns (num_envs for a synchronous batch).
     #[getter]
     fn batch_size(&self, py: Python<'_>) -> usize {
@@ -530,19 +547,23 @@ impl PyBatch {
 }
 
 /// Raw Rust throughput (no Python in the loop): env-steps/s of `steps` batch steps of
-/// `num_envs` envs of `config` with zero actions.
+/// `num_envs` envs of `config` with zero actions, stepped by `kernel` (as `Batch`'s).
 #[pyfunction]
-#[pyo3(signature = (config, num_envs, num_threads, steps))]
+#[pyo3(signature = (config, num_envs, num_threads, steps, kernel=None))]
 pub(crate) fn raw_throughput(
     py: Python<'_>,
     config: &str,
     num_envs: usize,
     num_threads: usize,
     steps: usize,
+    kernel: Option<&str>,
 ) -> PyResult<f64> {
     let cfg = TaskConfig::from_json(config).map_err(|e| errors::to_py(e, ""))?;
+    let kernel = kernel
+        .map_or(Ok(Kernel::Auto), Kernel::parse)
+        .map_err(|e| errors::to_py(e, ""))?;
     py.detach(|| -> crate::Result<f64> {
-        let mut b = Batch::new(&cfg, num_envs, AutoReset::NextStep, Some(num_threads))?;
+        let mut b = Batch::with_kernel(&cfg, num_envs, AutoReset::NextStep, Some(num_threads), kernel)?;
         let mut out = crate::batch::Outputs::new(num_envs, b.obs_dim());
         b.reset(Some(0), None, &mut out.view())?;
         let a = vec![0.0; 2 * num_envs];

@@ -27,11 +27,11 @@ use std::sync::{Mutex, MutexGuard, PoisonError};
 use serde::{Deserialize, Serialize};
 
 use super::outputs::{episode_key_row, OutputsMut};
-use super::task::{env_error, finish_row, run_task, Pending, Task};
+use super::task::{env_error, finish_row, run_task, Task};
 use super::AutoReset;
 use crate::error::{GimbalError, Result};
 use crate::task::observation::MAX_OBS_DIM;
-use crate::task::{Env, TaskConfig};
+use crate::task::{Env, PreparedReset, TaskConfig};
 use block::{Block, Consts};
 pub(crate) use lanes::LANES;
 use lanes::{Lane, Portable};
@@ -170,33 +170,25 @@ impl LaneStore {
         block.sync(ring, i % LANES, env);
     }
 
-    /// [`LaneStore::sync_env`], and the lane given up: the env is about to change outside the
-    /// kernel (an asynchronous task).
-    pub(crate) fn release(&self, i: usize, env: &mut Env) {
-        let mut g = lock(&self.blocks[i / LANES]);
-        let BlockData { block, ring } = &mut *g;
-        block.sync(ring, i % LANES, env);
-        block.valid[i % LANES] = false;
-    }
-
-    /// Run `task(first + l)` on each env `envs[l]` of block `first / 4` (`envs.len() <= 4`), env
-    /// `first + l`'s prepared reset in `pending[l]`, writing rows `row0 + l` of `out`: the lanes
-    /// that step on the usual path in one instruction stream, the others in the scalar code
-    /// (module docs). Every env runs; the first error (by env index) is returned.
+    /// Run lane `l`'s task `tasks[l]` (`None`: the lane takes no part) on its env `envs[l]` of
+    /// block `block` (env `4 block + l`), with its prepared reset `prepared[l]`, writing its row
+    /// into `rows`: the lanes that step on the usual path in one instruction stream, the others in
+    /// the scalar code (module docs). Every lane runs; lane `l`'s error is `errors[l]`, naming its
+    /// env.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn run_block(
         &self,
-        envs: &mut [Env],
-        pending: &mut Pending,
-        first: usize,
+        block: usize,
+        envs: &mut [Option<&mut Env>; LANES],
+        tasks: &[Option<Task>; LANES],
+        prepared: &mut [Option<Box<PreparedReset>>; LANES],
         mode: AutoReset,
-        task: &impl Fn(usize) -> Task,
-        out: &mut OutputsMut<'_>,
-        row0: usize,
+        rows: &mut Rows<'_, '_>,
         d: usize,
-    ) -> Result<()> {
+        errors: &mut [Option<GimbalError>; LANES],
+    ) {
         let k = &self.consts;
-        let mut g = lock(&self.blocks[first / LANES]);
+        let mut g = lock(&self.blocks[block]);
         let BlockData { block: b, ring } = &mut *g;
         let mut input = Inputs {
             action: [[0.0; 2]; LANES],
@@ -204,9 +196,11 @@ impl LaneStore {
             r_base: Default::default(),
         };
         let mut active = 0u8;
-        for (l, env) in envs.iter_mut().enumerate() {
-            let Task::Step(a) = task(first + l) else { continue };
-            if pending[l].is_some() || env.needs_reset || !(b.valid[l] || b.load(ring, l, env, k)) {
+        for l in 0..LANES {
+            let (Some(env), Some(Task::Step(a))) = (envs[l].as_deref_mut(), tasks[l]) else {
+                continue;
+            };
+            if prepared[l].is_some() || env.needs_reset || !(b.valid[l] || b.load(ring, l, env, k)) {
                 continue;
             }
             active |= 1 << l;
@@ -236,9 +230,10 @@ impl LaneStore {
             self.steps
                 .fetch_add(u64::from(committed.count_ones()), Ordering::Relaxed);
         }
-        let mut outcome = Ok(());
-        for (l, env) in envs.iter_mut().enumerate() {
-            let (i, row) = (first + l, row0 + l);
+        for l in 0..LANES {
+            let (Some(env), Some(task), Some((out, row))) = (envs[l].as_deref_mut(), tasks[l], rows.get(l)) else {
+                continue;
+            };
             let r = if committed & (1 << l) != 0 {
                 env.needs_reset = b.needs_reset[l];
                 out.gather_stepped(row, d, &obs[l][..d], &b.info(l), episode_key_row(env));
@@ -251,14 +246,33 @@ impl LaneStore {
             } else {
                 b.sync(ring, l, env);
                 b.valid[l] = false;
-                let prepared = pending[l].take().map(|p| *p);
-                run_task(env, task(i), mode, prepared, out, row, d)
+                let p = prepared[l].take().map(|p| *p);
+                run_task(env, task, mode, p, out, row, d)
             };
-            if let (Err(e), true) = (r, outcome.is_ok()) {
-                outcome = Err(env_error(i, &e));
-            }
+            errors[l] = r.err().map(|e| env_error(LANES * block + l, &e));
         }
-        outcome
+    }
+}
+
+/// Where a block's lanes write their rows.
+pub(crate) enum Rows<'a, 'b> {
+    /// Lane `l`'s row is row `row0 + l` of `out`.
+    Block {
+        /// The view holding the block's rows.
+        out: &'a mut OutputsMut<'b>,
+        /// Lane 0's row.
+        row0: usize,
+    },
+    /// Lane `l`'s row is row 0 of its own view (the engine's staging rows).
+    Each(&'a mut [Option<OutputsMut<'b>>; LANES]),
+}
+
+impl<'b> Rows<'_, 'b> {
+    fn get(&mut self, l: usize) -> Option<(&mut OutputsMut<'b>, usize)> {
+        match self {
+            Rows::Block { out, row0 } => Some((&mut **out, *row0 + l)),
+            Rows::Each(v) => v[l].as_mut().map(|o| (o, 0)),
+        }
     }
 }
 
