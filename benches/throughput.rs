@@ -2,6 +2,9 @@
 //! `randomization="paper"` for several batch sizes and thread counts (not a timed test).
 //! Run: `cargo bench --bench throughput [-- --kernel simd|scalar]` (JSON lines on stdout).
 //!
+//! `--full-reset N,THREADS,PAIRS`: the time of a step in which every env resets against a plain
+//! step (medians of interleaved pairs).
+//!
 //! Profiling: `--only N,THREADS,STEPS[,EPISODE_STEPS]` runs one configuration for STEPS batch
 //! steps after a 200-step warm-up (EPISODE_STEPS: shorter episodes, for the cost of autoresets), e.g. under callgrind (see docs/PERFORMANCE.md):
 //! `valgrind --tool=callgrind target/release/deps/throughput-* --only 256,1,200`.
@@ -29,6 +32,19 @@ fn main() {
                 .map(|x| x.parse().expect("--only N,THREADS,STEPS"))
                 .collect()
         });
+    let full_reset: Option<Vec<usize>> = args
+        .iter()
+        .position(|a| a == "--full-reset")
+        .and_then(|i| args.get(i + 1))
+        .map(|v| {
+            v.split(',')
+                .map(|x| x.parse().expect("--full-reset N,THREADS,PAIRS"))
+                .collect()
+        });
+    if let Some(o) = full_reset {
+        full_reset_cost(&cfg, o[0], o[1], o[2], kernel);
+        return;
+    }
     if let Some(o) = only {
         let (n, threads, steps) = (o[0], o[1], o[2]);
         let mut cfg = cfg.clone();
@@ -74,4 +90,51 @@ fn main() {
             );
         }
     }
+}
+
+/// The time of a step in which every env resets against a plain step, interleaved: a batch with
+/// episodes of one step under NEXT_STEP makes every other step one in which all `n` envs reset
+/// (their actions ignored); a second batch with the default episodes steps plainly between them.
+/// Prints the medians over `pairs` rounds: the plain step, the step after the resets (the lanes
+/// take the new episodes then) and the full-reset step, and the reset's ratio to the plain step.
+fn full_reset_cost(cfg: &TaskConfig, n: usize, threads: usize, pairs: usize, kernel: Kernel) {
+    let short = TaskConfig {
+        episode_steps: 1,
+        ..cfg.clone()
+    };
+    let mut plain_b = Batch::with_kernel(cfg, n, AutoReset::NextStep, Some(threads), kernel).unwrap();
+    let mut b = Batch::with_kernel(&short, n, AutoReset::NextStep, Some(threads), kernel).unwrap();
+    let mut out = Outputs::new(n, b.obs_dim());
+    let mut plain_out = Outputs::new(n, b.obs_dim());
+    b.reset(Some(0), None, &mut out.view()).unwrap();
+    plain_b.reset(Some(0), None, &mut plain_out.view()).unwrap();
+    let actions = vec![0.0; 2 * n];
+    let (mut plain, mut after, mut reset) = (Vec::new(), Vec::new(), Vec::new());
+    let mut timed = |b: &mut Batch, out: &mut Outputs| {
+        let t0 = Instant::now();
+        b.step(&actions, &mut out.view()).unwrap();
+        t0.elapsed().as_secs_f64()
+    };
+    for k in 0..pairs + 20 {
+        let p = timed(&mut plain_b, &mut plain_out);
+        let a = timed(&mut b, &mut out);
+        let r = timed(&mut b, &mut out);
+        assert!(
+            out.stepped.iter().all(|s| !s),
+            "every env resets in the second step of a pair"
+        );
+        if k >= 20 {
+            (plain.push(p), after.push(a), reset.push(r));
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (p, a, r) = (median(&mut plain), median(&mut after), median(&mut reset));
+    let k = b.kernel().name();
+    println!(
+        "{{\"impl\": \"full_reset\", \"kernel\": \"{k}\", \"num_envs\": {n}, \"threads\": {threads}, \"plain_s\": {p:.3e}, \"after_reset_s\": {a:.3e}, \"reset_s\": {r:.3e}, \"ratio\": {:.2}}}",
+        r / p
+    );
 }

@@ -400,17 +400,6 @@ pub(crate) fn run_size(len: usize, threads: usize, min: usize) -> usize {
     (len / (8 * threads.max(1))).max(min).max(1)
 }
 
-/// `items` (`len` of them) in runs of [`run_size`], for [`Workers::map`].
-pub(crate) fn runs<T>(items: impl IntoIterator<Item = T>, len: usize, threads: usize, min: usize) -> Vec<Vec<T>> {
-    let size = run_size(len, threads, min);
-    let mut it = items.into_iter().peekable();
-    let mut out = Vec::with_capacity(len.div_ceil(size));
-    while it.peek().is_some() {
-        out.push(it.by_ref().take(size).collect());
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -551,14 +540,10 @@ mod tests {
     }
 
     #[test]
-    fn runs_cover_the_items_in_order() {
-        let r = runs(0..100, 100, 2, 4);
-        assert_eq!(
-            r.iter().map(Vec::len).collect::<Vec<_>>(),
-            vec![6; 16].into_iter().chain([4]).collect::<Vec<_>>()
-        );
-        assert_eq!(r.concat(), (0..100).collect::<Vec<_>>());
-        assert!(runs(0..0, 0, 2, 4).is_empty());
-        assert_eq!(runs(0..3, 3, 8, 16), vec![vec![0, 1, 2]]);
+    fn runs_are_about_an_eighth_of_a_threads_share() {
+        assert_eq!(run_size(100, 2, 4), 6);
+        assert_eq!(run_size(0, 2, 4), 4);
+        assert_eq!(run_size(3, 8, 16), 16);
+        assert_eq!(run_size(4096, 1, 16), 512);
     }
 }

@@ -27,7 +27,7 @@ use super::kernel::{Kernel, LaneStore};
 use super::task::{prepare_resets, run_all, Task};
 use super::{AutoReset, OutputsMut, MAX_ENVS, MAX_THREADS};
 use crate::error::{GimbalError, Result};
-use crate::task::{Env, PreparedReset, TaskConfig};
+use crate::task::{Env, PreparedReset, ResetShared, TaskConfig};
 use crate::workers::{Background, Workers};
 
 /// The pool: N envs, their workers and the bookkeeping of which envs are in flight.
@@ -41,7 +41,7 @@ pub struct Pool {
     pub(super) in_flight: Vec<bool>,
     pub(super) n_in_flight: usize,
     /// The resets a synchronous call prepared, by env (empty between calls).
-    pending: Vec<Option<Box<PreparedReset>>>,
+    pub(super) pending: Vec<Option<Box<PreparedReset>>>,
     pub(super) closed: bool,
 }
 
@@ -113,8 +113,9 @@ impl Pool {
         // one configuration for every env, validated once
         cfg.validate()?;
         let shared_cfg = Arc::new(cfg.clone());
+        let resets = Arc::new(ResetShared::new(cfg));
         let envs = (0..n)
-            .map(|i| Env::shared(shared_cfg.clone(), i as u64))
+            .map(|i| Env::shared(shared_cfg.clone(), resets.clone(), i as u64))
             .collect::<Result<Vec<_>>>()?;
         let lanes = LaneStore::new(cfg, &envs[0], n, kernel);
         let shared = Arc::new(Shared::new(envs, mode, threads, lanes));
@@ -245,9 +246,7 @@ impl Pool {
         // SAFETY: nothing is in flight (checked by every caller) and `&mut self` is held
         #[allow(unsafe_code)]
         let envs = unsafe { self.shared.envs_mut() };
-        for (i, p) in prepare_resets(envs, &self.workers, which, seed)? {
-            self.pending[i] = Some(Box::new(p));
-        }
+        prepare_resets(envs, &self.workers, which, seed, &mut self.pending)?;
         run_all(
             envs,
             &mut self.pending,

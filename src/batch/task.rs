@@ -108,22 +108,48 @@ pub(crate) fn finish_row(
     Ok(())
 }
 
-/// Prepare the resets of the envs `which` (`seed(i)` their seeds) without changing any env, in
-/// parallel above a few; the first error (by env index, so the same for any thread count).
+/// Prepare the resets of the envs `which` (ascending; `seed(i)` their seeds) into their slots
+/// of `pending` without changing any env, in parallel above a few. The first error (by env
+/// index, so the same for any thread count) leaves every slot empty.
 pub(crate) fn prepare_resets(
     envs: &[Env],
     workers: &Workers,
     which: &[usize],
     seed: impl Fn(usize) -> Option<u64> + Sync,
-) -> Result<Vec<(usize, PreparedReset)>> {
-    let prepare = |i: &usize| envs[*i].prepare_reset(seed(*i)).map(|p| (*i, p));
-    if which.len() < PARALLEL_THRESHOLD / 8 || workers.threads() <= 1 {
-        return which.iter().map(prepare).collect();
+    pending: &mut Pending,
+) -> Result<()> {
+    let prepare = |i: usize| envs[i].prepare_reset(seed(i)).map(Box::new);
+    // each run of `which` fills the window of `pending` from its first env to the next run's
+    let fill = |ids: &[usize], window: &mut Pending, base: usize| -> Result<()> {
+        for &i in ids {
+            window[i - base] = Some(prepare(i)?);
+        }
+        Ok(())
+    };
+    let outcome = if which.len() < PARALLEL_THRESHOLD / 8 || workers.threads() <= 1 {
+        fill(which, pending, 0)
+    } else {
+        let size = workers::run_size(which.len(), workers.threads(), 1);
+        let mut runs = Vec::with_capacity(which.len().div_ceil(size));
+        let (mut rest, mut base) = (&mut *pending, 0);
+        for (k, ids) in which.chunks(size).enumerate() {
+            let end = which.get((k + 1) * size).copied().unwrap_or(base + rest.len());
+            let (window, tail) = rest.split_at_mut(end - base);
+            runs.push((ids, window, base));
+            (rest, base) = (tail, end);
+        }
+        // (in env order: the first error is the lowest env's)
+        workers
+            .map(runs, |(ids, window, base)| fill(ids, window, base))
+            .into_iter()
+            .collect()
+    };
+    if outcome.is_err() {
+        for &i in which {
+            pending[i] = None;
+        }
     }
-    // every outcome, then the lowest index's error: deterministic across threads
-    let runs = workers::runs(which, which.len(), workers.threads(), 1);
-    let outcomes = workers.map(runs, |run| run.into_iter().map(prepare).collect::<Vec<_>>());
-    outcomes.into_iter().flatten().collect()
+    outcome
 }
 
 /// The prepared resets of a synchronous call, by env: `pending[i]` is env `i`'s (boxed, so that
@@ -314,6 +340,37 @@ mod tests {
         assert_eq!(out.stepped, [true, true, false, true]);
         assert!(!out.has_final.iter().any(|f| *f));
         assert_eq!(p.env(BAD).unwrap().episode_key(), (7 + BAD as u64, 1));
+    }
+
+    /// Resets prepared in parallel runs: one that cannot be drawn refuses the call with every env
+    /// as it was and no prepared reset left behind.
+    #[test]
+    fn a_failed_parallel_reset_leaves_every_env_as_it_was() {
+        for kernel in [Kernel::Scalar, Kernel::Simd] {
+            let n = 70;
+            let mut p = batch(&cfg(), n, AutoReset::NextStep, Some(2), kernel).unwrap();
+            let mut out = Outputs::new(n, p.obs_dim());
+            p.reset(Some(7), None, &mut out.view()).unwrap();
+            p.step(&vec![0.1; 2 * n], &mut out.view()).unwrap();
+            for i in [51, 64] {
+                fail_resets(&p, i, true);
+            }
+            let before: Vec<_> = (0..n)
+                .map(|i| p.with_env(i, |e| format!("{:?}", e.info())).unwrap())
+                .collect();
+            let e = p.reset(None, None, &mut out.view()).unwrap_err().to_string();
+            assert!(e.contains("episode 1 cannot be drawn"), "{e}");
+            let after: Vec<_> = (0..n)
+                .map(|i| p.with_env(i, |e| format!("{:?}", e.info())).unwrap())
+                .collect();
+            assert_eq!(before, after);
+            assert!(p.pending.iter().all(Option::is_none));
+            for i in [51, 64] {
+                fail_resets(&p, i, false);
+            }
+            p.reset(None, None, &mut out.view()).unwrap();
+            assert!((0..n).all(|i| p.env(i).unwrap().episode_key().1 == 1));
+        }
     }
 
     #[test]

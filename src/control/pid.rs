@@ -166,6 +166,16 @@ impl PidConfig {
     }
 }
 
+/// The state of a [`Pid`] that its steps change (a reset zeroes it).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct PidState {
+    integral: [f64; 2],
+    prev_rate_error: [f64; 2],
+    derivative: [f64; 2],
+    started: bool,
+    last_acc: Vec2,
+}
+
 /// The cascaded PID.
 #[derive(Clone, Debug)]
 pub struct Pid {
@@ -221,6 +231,47 @@ impl Pid {
     /// is used when `state` is the measured state, so that the torques are the same bit for bit
     /// and the inverse model is not evaluated twice at one state.
     pub fn step_with_ideal(&mut self, input: &ControlInput<'_>, ideal: Option<&(State, Reduced)>) -> Result<Vec2> {
+        let mut st = self.state();
+        let u = self.step_state(&mut st, input, ideal);
+        self.set_state(&st);
+        u
+    }
+
+    /// The state a step changes.
+    pub(crate) fn state(&self) -> PidState {
+        PidState {
+            integral: self.integral,
+            prev_rate_error: self.prev_rate_error,
+            derivative: self.derivative,
+            started: self.started,
+            last_acc: self.last_acc,
+        }
+    }
+
+    /// Set the state a step changes.
+    pub(crate) fn set_state(&mut self, st: &PidState) {
+        self.integral = st.integral;
+        self.prev_rate_error = st.prev_rate_error;
+        self.derivative = st.derivative;
+        self.started = st.started;
+        self.last_acc = st.last_acc;
+    }
+
+    /// The first step after a reset, and the state it leaves, without changing the PID (what a
+    /// reset prepares: `task::env`).
+    pub(crate) fn first_step(&self, input: &ControlInput<'_>) -> Result<(Vec2, PidState)> {
+        let mut st = PidState::default();
+        let u = self.step_state(&mut st, input, None)?;
+        Ok((u, st))
+    }
+
+    /// [`Pid::step_with_ideal`] from the state `st`, which it advances.
+    fn step_state(
+        &self,
+        st: &mut PidState,
+        input: &ControlInput<'_>,
+        ideal: Option<&(State, Reduced)>,
+    ) -> Result<Vec2> {
         let m = input.measured;
         let dt = self.cfg.dt;
         let alpha = self.alpha;
@@ -233,17 +284,17 @@ impl Pid {
             let w_c = ff * r.vel + g.kp * (r.pos - m.angles[k]);
             let e_w = w_c - m.rates[k];
             rate_err[k] = e_w;
-            let raw_d = if self.started {
-                (e_w - self.prev_rate_error[k]) / dt
+            let raw_d = if st.started {
+                (e_w - st.prev_rate_error[k]) / dt
             } else {
                 0.0
             };
-            self.derivative[k] += alpha * (raw_d - self.derivative[k]);
-            self.prev_rate_error[k] = e_w;
-            let a = ff * r.acc + g.kv * e_w + g.ki * self.integral[k] + g.kd * self.derivative[k];
+            st.derivative[k] += alpha * (raw_d - st.derivative[k]);
+            st.prev_rate_error[k] = e_w;
+            let a = ff * r.acc + g.kv * e_w + g.ki * st.integral[k] + g.kd * st.derivative[k];
             acc[k] = a.clamp(-self.cfg.acc_limit[k], self.cfg.acc_limit[k]);
         }
-        self.started = true;
+        st.started = true;
         let x = measured_state(m);
         let raw = match ideal {
             Some((at, red)) if *at == x => red.torques(&acc),
@@ -258,10 +309,10 @@ impl Pid {
             let acc_limited = acc[k].abs() >= self.cfg.acc_limit[k] && acc[k] * rate_err[k] > 0.0;
             let torque_limited = raw[k].abs() > lim && raw[k] * rate_err[k] > 0.0;
             if g.ki > 0.0 && !(acc_limited || torque_limited) {
-                self.integral[k] += rate_err[k] * dt;
+                st.integral[k] += rate_err[k] * dt;
             }
         }
-        self.last_acc = acc;
+        st.last_acc = acc;
         if !u.iter().all(|v| v.is_finite()) {
             return Err(GimbalError::non_finite("PID output"));
         }

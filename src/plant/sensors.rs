@@ -286,21 +286,33 @@ impl Sensors {
 
     /// Start from the true state `x` (filters in steady state, zero acceleration).
     pub fn reset(&mut self, x: &crate::State, base_omega: &Vec3, rng: &mut ChaCha8Rng) {
+        let m = self.restart(x, base_omega, rng);
+        self.apply_restart(&m);
+    }
+
+    /// What [`Sensors::reset`] sets, without setting it: the first measurement (the filters start
+    /// in steady state at its gyro reading, the rate history filled with its rates).
+    pub(crate) fn restart(&self, x: &crate::State, base_omega: &Vec3, rng: &mut ChaCha8Rng) -> Measurement {
         let (g, angles) = self.raw(x, SinCos::of(x.theta), base_omega, rng);
-        for k in 0..3 {
-            self.filters[k].reset(g[k]);
-        }
         let rates = joint_rates_from_gyro(&g, angles[0], angles[1], base_omega);
-        self.history.iter_mut().for_each(|h| *h = rates);
-        self.head = 0;
-        self.filled = 1;
-        self.last = Measurement {
+        Measurement {
             angles,
             gyro_raw: g,
             gyro: g,
             rates,
             acc: [0.0; 2],
-        };
+        }
+    }
+
+    /// Start from the measurement `m` of [`Sensors::restart`].
+    pub(crate) fn apply_restart(&mut self, m: &Measurement) {
+        for k in 0..3 {
+            self.filters[k].reset(m.gyro_raw[k]);
+        }
+        self.history.iter_mut().for_each(|h| *h = m.rates);
+        self.head = 0;
+        self.filled = 1;
+        self.last = *m;
     }
 
     /// Take one sample of the true state `x` with base rate `base_omega` (rad/s, base axes;

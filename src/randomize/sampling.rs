@@ -20,6 +20,35 @@ impl RandomizationSpec {
         self.sample_keyed(seed, env_index, env_index, episode)
     }
 
+    /// The plant every draw of a spec that draws nothing gives, validated; `None` where a draw
+    /// can depend on the seed, the env or the episode: a distribution that is not fixed (per-env
+    /// lists included), per-env overrides, or a base motion kind other than the nominal's (whose
+    /// profile seeds are drawn). A batch computes it once for all its resets (ARCHITECTURE.md §6).
+    pub fn constant_sample(&self) -> Option<PlantConfig> {
+        if !self.overrides.is_empty() || self.base_motion.kind != super::BaseKind::Nominal {
+            return None;
+        }
+        // every distribution of the groups, as their JSON forms show them: a fixed one is a bare
+        // number, a random one an object with `dist`, a per-env list an array
+        fn draws(v: &serde_json::Value) -> bool {
+            match v {
+                serde_json::Value::Array(_) => true,
+                serde_json::Value::Object(m) => m.contains_key("dist") || m.values().any(draws),
+                _ => false,
+            }
+        }
+        let groups = [
+            crate::config::to_value(&self.params),
+            crate::config::to_value(&self.disturbance),
+            crate::config::to_value(&self.base_motion),
+            crate::config::to_value(&self.sensors),
+        ];
+        if groups.iter().any(draws) {
+            return None;
+        }
+        self.sample_keyed(0, 0, 0, 0).ok()
+    }
+
     /// Sample with the random streams keyed by `(seed, stream_env, episode)` and the exact
     /// per-env values (lists, overrides) taken for `list_env`. The vector environments key the
     /// streams by `(seed + i, 0, episode)`, so that sub-env `i` equals a single env seeded

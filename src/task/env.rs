@@ -6,14 +6,16 @@ use super::config::{TaskConfig, TaskKind};
 use super::observation::{self, line_of_sight_in_m, ObsInputs};
 use super::reward::{self, N_TERMS};
 use crate::control::pid::Pid;
-use crate::control::{ControlInput, Controller};
+use crate::control::ControlInput;
 use crate::error::{GimbalError, Result};
-use crate::math::{c_base_from_inertial, rot2, rot3, Vec2, Vec3, U1};
-use crate::plant::base_motion::Signal3;
-use crate::plant::{Plant, PlantConfig};
+use crate::math::{Vec2, Vec3, U1};
+use crate::plant::Plant;
 use crate::reference::AxisReferences;
-use crate::seed::{key, stream, Stream};
 use std::sync::Arc;
+
+mod reset;
+pub use reset::PreparedReset;
+pub(crate) use reset::ResetShared;
 
 /// What a step reports besides the observation.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -89,20 +91,13 @@ pub struct Env {
     /// control period the two times are the same number (the plant counts its clock); with
     /// several they can differ in their last bits.
     ref_cache: [(f64, [crate::reference::RefSample; 2]); 2],
-}
-
-/// An episode drawn by [`Env::prepare_reset`], ready for [`Env::apply_reset`].
-#[derive(Debug)]
-pub struct PreparedReset {
-    seed: u64,
-    episode: u64,
-    plant: Plant,
-    refs: AxisReferences,
-    r0: [crate::reference::RefSample; 2],
-    los_target: Vec3,
-    pid: Pid,
-    u_d: Vec2,
-    shared_inverse: bool,
+    /// What the batch's resets share (`reset.rs`).
+    resets: Arc<ResetShared>,
+    /// The plant is the batch's constant one ([`ResetShared`]): a reset restarts it in place.
+    plant_constant: bool,
+    /// Counts the plants this env has been given (a restart in place keeps its plant): the SIMD
+    /// kernel keeps a lane's parameters while it stays the same.
+    pub(crate) plant_epoch: u64,
 }
 
 impl Env {
@@ -110,12 +105,13 @@ impl Env {
     /// must be reset before stepping.
     pub fn new(cfg: TaskConfig, list_env: u64) -> Result<Self> {
         cfg.validate()?;
-        Self::shared(Arc::new(cfg), list_env)
+        let resets = Arc::new(ResetShared::new(&cfg));
+        Self::shared(Arc::new(cfg), resets, list_env)
     }
 
     /// [`Env::new`] with a configuration that has passed [`TaskConfig::validate`], shared with
-    /// other envs (a batch validates it once and shares it).
-    pub(crate) fn shared(cfg: Arc<TaskConfig>, list_env: u64) -> Result<Self> {
+    /// other envs (a batch validates it once and shares it), and what its resets share.
+    pub(crate) fn shared(cfg: Arc<TaskConfig>, resets: Arc<ResetShared>, list_env: u64) -> Result<Self> {
         let pid = Pid::new(cfg.controller.clone())?;
         let dim = cfg.task.obs_dim(cfg.privileged);
         let scale = cfg.action_scale();
@@ -140,6 +136,9 @@ impl Env {
             fail_from_episode: None,
             shared_inverse: false,
             ref_cache: [(f64::NAN, [crate::reference::RefSample::default(); 2]); 2],
+            resets,
+            plant_constant: false,
+            plant_epoch: 0,
         })
     }
 
@@ -199,120 +198,6 @@ impl Env {
         for terms in &self.ref_terms {
             crate::prefetch::prefetch(terms.as_slice());
         }
-    }
-
-    /// Start an episode: with `Some(seed)` the first episode of that seed, otherwise the next
-    /// episode of the current seed. The plant, the reference and the initial state are drawn
-    /// from `(seed, 0, episode)` (ARCHITECTURE.md §5).
-    pub fn reset(&mut self, seed: Option<u64>) -> Result<()> {
-        let prepared = self.prepare_reset(seed)?;
-        self.apply_reset(prepared);
-        Ok(())
-    }
-
-    /// Everything [`Env::reset`] draws and computes, without changing the env: a batch prepares
-    /// all of its resets first and applies them only when none failed, so that an error leaves
-    /// every env as it was.
-    pub fn prepare_reset(&self, seed: Option<u64>) -> Result<PreparedReset> {
-        let (s, ep) = match seed {
-            Some(s) => (s, 0),
-            None if self.plant.is_some() => (self.seed, self.episode + 1),
-            None => (self.seed, self.episode),
-        };
-        #[cfg(test)]
-        if self.fail_from_episode.is_some_and(|f| ep >= f) {
-            return Err(GimbalError::config(
-                "reset",
-                format!("episode {ep} cannot be drawn (test)"),
-            ));
-        }
-        let mut cfg: PlantConfig = self.cfg.randomization.sample_keyed(s, 0, self.list_env, ep)?;
-        let mut task_rng = stream(s, 0, ep, Stream::Task);
-        if self.cfg.task == TaskKind::Stabilization && cfg.base_motion.is_static() {
-            let b = &self.cfg.stabilization_base;
-            cfg.base_motion.rate = Signal3::BandLimited {
-                rms: b.rate_rms,
-                f_low: b.f_low,
-                f_high: b.f_high,
-                components: 16,
-                seed: rand::RngExt::random::<u64>(&mut task_rng) >> 11,
-            };
-        }
-        let for_limits = cfg.params.field_of_regard;
-        let refs = self
-            .cfg
-            .reference
-            .sample(&mut task_rng, self.cfg.duration(), &for_limits);
-        let r0 = refs.eval(0.0);
-        let x0 = match self.cfg.task {
-            TaskKind::Stabilization => {
-                let u = |r: &mut rand_chacha::ChaCha8Rng| 2.0 * rand::RngExt::random::<f64>(r) - 1.0;
-                crate::State {
-                    psi: 0.5 * for_limits[0] * u(&mut task_rng),
-                    psi_dot: 0.0,
-                    theta: 0.5 * for_limits[1] * u(&mut task_rng),
-                    theta_dot: 0.0,
-                }
-            }
-            _ => crate::State {
-                psi: r0[0].pos,
-                psi_dot: r0[0].vel,
-                theta: r0[1].pos,
-                theta_dot: r0[1].vel,
-            },
-        };
-        // (sample_keyed validated the sample; the stabilization base rate is checked by its
-        // compile() inside the plant's construction)
-        let plant = Plant::from_validated_at(cfg, key(s, 0, ep, Stream::Noise), x0)?;
-        let sig = *plant.signals();
-        // the inertial direction the camera looks along at the start
-        let c = rot2(-x0.theta) * rot3(-x0.psi) * c_base_from_inertial(&sig.base.euler321);
-        let mut pid = self.pid.clone();
-        pid.reset();
-        let u_d = if self.cfg.task == TaskKind::Compensation {
-            let u = pid.step(&ControlInput {
-                t: 0.0,
-                reference: r0,
-                measured: &sig.measured,
-            })?;
-            if !(u.x.is_finite() && u.y.is_finite()) {
-                return Err(GimbalError::non_finite("the Compensation task's PID output at reset"));
-            }
-            u
-        } else {
-            Vec2::zeros()
-        };
-        let shared_inverse = plant.inverse_model() == pid.inverse_model();
-        Ok(PreparedReset {
-            shared_inverse,
-            seed: s,
-            episode: ep,
-            plant,
-            refs,
-            r0,
-            los_target: c.transpose() * U1,
-            pid,
-            u_d,
-        })
-    }
-
-    /// Start the episode `p` prepared (cannot fail).
-    pub fn apply_reset(&mut self, p: PreparedReset) {
-        self.seed = p.seed;
-        self.episode = p.episode;
-        self.ref_terms = p.refs.terms();
-        self.refs = p.refs;
-        self.ref_cache = [(0.0, p.r0), (f64::NAN, p.r0)];
-        self.los_target = p.los_target;
-        self.plant = Some(p.plant);
-        self.pid = p.pid;
-        self.step = 0;
-        self.prev_action = [0.0; 2];
-        self.u_d = p.u_d;
-        self.shared_inverse = p.shared_inverse;
-        self.info = StepInfo::default();
-        self.needs_reset = false;
-        self.write_obs();
     }
 
     pub(crate) fn reference_at(&mut self, t: f64) -> [crate::reference::RefSample; 2] {

@@ -28,6 +28,7 @@ pub mod reward;
 
 pub(crate) use config::spec_or_preset;
 pub use config::{RewardWeights, StabilizationBase, TaskConfig, TaskKind};
+pub(crate) use env::ResetShared;
 pub use env::{Env, PreparedReset, StepInfo};
 pub use observation::{ObsField, OBS_BOUND, PRIVILEGED_DIM};
 pub use reference_dist::ReferenceDistribution;

@@ -242,6 +242,9 @@ pub(crate) struct Block {
     pub(crate) needs_reset: [bool; LANES],
     pub(crate) valid: [bool; LANES],
     pub(crate) stale: [bool; LANES],
+    /// The env's `plant_epoch` whose parameters the lane holds (a plant restarted in place keeps
+    /// its parameters: the next load takes only its state).
+    pub(crate) epoch: [u64; LANES],
 }
 
 /// A gyro filter channel's coefficients and pass-through flag.
@@ -293,6 +296,17 @@ impl Block {
         let Some((_, _, red)) = &p.end_reduced else {
             return false;
         };
+        if self.epoch[l] != env.plant_epoch {
+            self.load_params(l, env, p, cf, k);
+            self.epoch[l] = env.plant_epoch;
+        }
+        self.load_state(ring, l, env, p, red);
+        self.valid[l] = true;
+        true
+    }
+
+    /// Lane `l`'s parameters from env `env`'s plant `p` (closed form `cf`).
+    fn load_params(&mut self, l: usize, env: &Env, p: &Plant, cf: &ClosedForm, k: &Consts) {
         self.cf.set(l, cf);
         let tb = &p.tables;
         for a in 0..2 {
@@ -323,16 +337,15 @@ impl Block {
         self.sdt.0[l] = p.sensors.dt;
         for c in 0..3 {
             self.bias[c].0[l] = p.sensors.cfg.gyro_bias[c];
-            let f = &p.sensors.filters[c];
-            for (dst, v) in self.filt[c].iter_mut().zip([f.x1, f.x2, f.y1, f.y2]) {
-                dst.0[l] = v;
-            }
         }
         let d = env.obs.len();
         if k.privileged {
             self.priv_obs[l].copy_from_slice(&env.obs[d - PRIVILEGED_DIM..]);
         }
-        // the state
+    }
+
+    /// Lane `l`'s state from env `env`, its plant `p` (the reduced form at its state `red`).
+    fn load_state(&mut self, ring: &mut [Lane], l: usize, env: &Env, p: &Plant, red: &Reduced) {
         let x = p.x.to_array();
         for j in 0..4 {
             self.x[j].0[l] = x[j];
@@ -341,6 +354,12 @@ impl Block {
         self.red.set(l, red);
         self.substeps[l] = p.substeps;
         let s = &p.sensors;
+        for c in 0..3 {
+            let f = &s.filters[c];
+            for (dst, v) in self.filt[c].iter_mut().zip([f.x1, f.x2, f.y1, f.y2]) {
+                dst.0[l] = v;
+            }
+        }
         for (slot, rates) in s.history.iter().enumerate() {
             ring[2 * slot].0[l] = rates[0];
             ring[2 * slot + 1].0[l] = rates[1];
@@ -369,8 +388,6 @@ impl Block {
         self.started[l] = pid.started;
         self.step[l] = env.step as u64;
         self.needs_reset[l] = env.needs_reset;
-        self.valid[l] = true;
-        true
     }
 
     /// Write lane `l` back into its env `env` (`ring`: the block's rings): the plant, its sensors,

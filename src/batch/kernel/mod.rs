@@ -244,10 +244,23 @@ impl LaneStore {
                 }
                 finish_row(env, mode, out, row, d, true)
             } else {
-                b.sync(ring, l, env);
-                b.valid[l] = false;
                 let p = prepared[l].take().map(|p| *p);
-                run_task(env, task, mode, p, out, row, d)
+                let resets = p.is_some()
+                    || matches!(task, Task::Reset(_))
+                    || (matches!(task, Task::Step(_)) && env.needs_reset && mode != AutoReset::Disabled);
+                if resets {
+                    // a reset writes all the lane holds of its env: nothing to bring back (one
+                    // that fails leaves the env, and its lane, as they were)
+                    let r = run_task(env, task, mode, p, out, row, d);
+                    if r.is_ok() {
+                        b.valid[l] = false;
+                    }
+                    r
+                } else {
+                    b.sync(ring, l, env);
+                    b.valid[l] = false;
+                    run_task(env, task, mode, p, out, row, d)
+                }
             };
             errors[l] = r.err().map(|e| env_error(LANES * block + l, &e));
         }

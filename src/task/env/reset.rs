@@ -1,0 +1,294 @@
+//! An env's reset: the episode drawn by [`Env::prepare_reset`] without changing the env, applied
+//! by [`Env::apply_reset`], so that a batch can prepare all of its resets before changing any env
+//! (ARCHITECTURE.md §6, "The engine"); and what the resets of a batch share ([`ResetShared`]).
+//!
+//! Cheap resets (ARCHITECTURE.md §6): a randomization spec that draws nothing
+//! (`RandomizationSpec::constant_sample`: fixed distributions, no per-env values, the nominal
+//! base) gives every episode the same plant. The batch builds that plant once; an env's first
+//! reset clones it and the later ones restart the env's own plant in place
+//! (`Plant::restart_episode`), which is bit for bit the plant a build would give, without
+//! sampling, validating, building the models, the motor tables or the sensor filters again.
+//! The episode's own draws (reference, initial state, sensor noise) come from the env's
+//! counter-based streams as before.
+
+use super::Env;
+use crate::control::pid::PidState;
+use crate::control::ControlInput;
+use crate::error::{GimbalError, Result};
+use crate::math::{c_base_from_inertial, rot2, rot3, Vec2, Vec3, U1};
+use crate::plant::base_motion::Signal3;
+use crate::plant::sensors::Measurement;
+use crate::plant::{Plant, PlantConfig, Restart};
+use crate::reference::{AxisReferences, RefSample};
+use crate::seed::{key, stream, Stream};
+use crate::task::{StepInfo, TaskConfig, TaskKind};
+#[cfg(test)]
+use std::sync::Arc;
+
+/// What the resets of a batch's envs share, computed once.
+#[derive(Debug)]
+pub(crate) struct ResetShared {
+    /// The plant of every episode where the spec draws nothing (and the task keeps it: the
+    /// Stabilization task gives a static base its own motion per episode), built at rest.
+    constant: Option<Plant>,
+}
+
+impl ResetShared {
+    /// What the resets of envs of `cfg` (validated) share.
+    pub(crate) fn new(cfg: &TaskConfig) -> Self {
+        let constant = cfg
+            .randomization
+            .constant_sample()
+            .filter(|p| !(cfg.task == TaskKind::Stabilization && p.base_motion.is_static()))
+            .and_then(|p| Plant::from_validated_at(p, [0; 32], crate::State::default()).ok());
+        Self { constant }
+    }
+}
+
+/// An episode's plant, as [`Env::prepare_reset`] prepared it.
+#[derive(Debug)]
+enum PreparedPlant {
+    /// The batch's constant plant ([`ResetShared`]) from the start `Restart` (the env's own plant
+    /// restarted in place where it is that plant already, else a copy of the batch's).
+    Constant(Box<Restart>),
+    /// A plant built for the episode.
+    Built(Box<Plant>),
+}
+
+/// An episode drawn by [`Env::prepare_reset`], ready for [`Env::apply_reset`].
+#[derive(Debug)]
+pub struct PreparedReset {
+    seed: u64,
+    episode: u64,
+    plant: PreparedPlant,
+    refs: AxisReferences,
+    r0: [RefSample; 2],
+    los_target: Vec3,
+    /// The PID's state after its first step (Compensation) or its reset.
+    pid: PidState,
+    u_d: Vec2,
+    shared_inverse: bool,
+}
+
+impl Env {
+    /// Start an episode: with `Some(seed)` the first episode of that seed, otherwise the next
+    /// episode of the current seed. The plant, the reference and the initial state are drawn
+    /// from `(seed, 0, episode)` (ARCHITECTURE.md §5).
+    pub fn reset(&mut self, seed: Option<u64>) -> Result<()> {
+        let prepared = self.prepare_reset(seed)?;
+        self.apply_reset(prepared);
+        Ok(())
+    }
+
+    /// Everything [`Env::reset`] draws and computes, without changing the env: a batch prepares
+    /// all of its resets first and applies them only when none failed, so that an error leaves
+    /// every env as it was.
+    pub fn prepare_reset(&self, seed: Option<u64>) -> Result<PreparedReset> {
+        let (s, ep) = match seed {
+            Some(s) => (s, 0),
+            None if self.plant.is_some() => (self.seed, self.episode + 1),
+            None => (self.seed, self.episode),
+        };
+        #[cfg(test)]
+        if self.fail_from_episode.is_some_and(|f| ep >= f) {
+            return Err(GimbalError::config(
+                "reset",
+                format!("episode {ep} cannot be drawn (test)"),
+            ));
+        }
+        let constant = self.resets.constant.as_ref();
+        let mut cfg: Option<PlantConfig> = match constant {
+            Some(_) => None,
+            None => Some(self.cfg.randomization.sample_keyed(s, 0, self.list_env, ep)?),
+        };
+        let mut task_rng = stream(s, 0, ep, Stream::Task);
+        if let Some(cfg) = cfg.as_mut() {
+            if self.cfg.task == TaskKind::Stabilization && cfg.base_motion.is_static() {
+                let b = &self.cfg.stabilization_base;
+                cfg.base_motion.rate = Signal3::BandLimited {
+                    rms: b.rate_rms,
+                    f_low: b.f_low,
+                    f_high: b.f_high,
+                    components: 16,
+                    seed: rand::RngExt::random::<u64>(&mut task_rng) >> 11,
+                };
+            }
+        }
+        let for_limits = field_of_regard(cfg.as_ref(), constant);
+        let refs = self
+            .cfg
+            .reference
+            .sample(&mut task_rng, self.cfg.duration(), &for_limits);
+        let r0 = refs.eval(0.0);
+        let x0 = match self.cfg.task {
+            TaskKind::Stabilization => {
+                let u = |r: &mut rand_chacha::ChaCha8Rng| 2.0 * rand::RngExt::random::<f64>(r) - 1.0;
+                crate::State {
+                    psi: 0.5 * for_limits[0] * u(&mut task_rng),
+                    psi_dot: 0.0,
+                    theta: 0.5 * for_limits[1] * u(&mut task_rng),
+                    theta_dot: 0.0,
+                }
+            }
+            _ => crate::State {
+                psi: r0[0].pos,
+                psi_dot: r0[0].vel,
+                theta: r0[1].pos,
+                theta_dot: r0[1].vel,
+            },
+        };
+        let noise = key(s, 0, ep, Stream::Noise);
+        // (sample_keyed validated the sample; the stabilization base rate is checked by its
+        // compile() inside the plant's construction)
+        let (plant, measured, euler, inverse_shared) = match (cfg, constant) {
+            (Some(cfg), _) => {
+                let p = Plant::from_validated_at(cfg, noise, x0)?;
+                let sig = *p.signals();
+                let shared = p.inverse_model() == self.pid.inverse_model();
+                (
+                    PreparedPlant::Built(Box::new(p)),
+                    sig.measured,
+                    sig.base.euler321,
+                    shared,
+                )
+            }
+            (None, Some(c)) => {
+                // the env's own plant where it is the constant one (the same values, in place)
+                let own = self.plant.as_ref().filter(|_| self.plant_constant).unwrap_or(c);
+                let r = own.restart_episode(noise, x0)?;
+                let (m, e): (Measurement, Vec3) = (*r.measured(), r.base().euler321);
+                let shared = c.inverse_model() == self.pid.inverse_model();
+                (PreparedPlant::Constant(Box::new(r)), m, e, shared)
+            }
+            (None, None) => return Err(GimbalError::config("reset", "no plant to draw")),
+        };
+        // the inertial direction the camera looks along at the start (the Stabilization task's
+        // target; the other tasks do not use it)
+        let los_target = if self.cfg.task == TaskKind::Stabilization {
+            let c = rot2(-x0.theta) * rot3(-x0.psi) * c_base_from_inertial(&euler);
+            c.transpose() * U1
+        } else {
+            U1
+        };
+        let (u_d, pid) = if self.cfg.task == TaskKind::Compensation {
+            let (u, st) = self.pid.first_step(&ControlInput {
+                t: 0.0,
+                reference: r0,
+                measured: &measured,
+            })?;
+            if !(u.x.is_finite() && u.y.is_finite()) {
+                return Err(GimbalError::non_finite("the Compensation task's PID output at reset"));
+            }
+            (u, st)
+        } else {
+            (Vec2::zeros(), PidState::default())
+        };
+        Ok(PreparedReset {
+            shared_inverse: inverse_shared,
+            seed: s,
+            episode: ep,
+            plant,
+            refs,
+            r0,
+            los_target,
+            pid,
+            u_d,
+        })
+    }
+
+    /// Start the episode `p` prepared (cannot fail).
+    pub fn apply_reset(&mut self, p: PreparedReset) {
+        self.seed = p.seed;
+        self.episode = p.episode;
+        match p.plant {
+            PreparedPlant::Built(plant) => {
+                self.plant = Some(*plant);
+                self.plant_constant = false;
+                self.plant_epoch += 1;
+            }
+            PreparedPlant::Constant(r) => match (self.plant.as_mut(), &self.resets.constant) {
+                (Some(own), _) if self.plant_constant => own.apply_restart(*r),
+                (_, Some(c)) => {
+                    let mut plant = c.clone();
+                    plant.apply_restart(*r);
+                    self.plant = Some(plant);
+                    self.plant_constant = true;
+                    self.plant_epoch += 1;
+                }
+                // (a restart is prepared only where the batch has a constant plant)
+                (_, None) => {}
+            },
+        }
+        self.ref_terms = p.refs.terms();
+        self.refs = p.refs;
+        self.ref_cache = [(0.0, p.r0), (f64::NAN, p.r0)];
+        self.los_target = p.los_target;
+        self.pid.set_state(&p.pid);
+        self.step = 0;
+        self.prev_action = [0.0; 2];
+        self.u_d = p.u_d;
+        self.shared_inverse = p.shared_inverse;
+        self.info = StepInfo::default();
+        self.needs_reset = false;
+        self.write_obs();
+    }
+}
+
+/// The field of regard of the episode's plant: the sampled configuration's, or the batch's
+/// constant plant's.
+fn field_of_regard(cfg: Option<&PlantConfig>, constant: Option<&Plant>) -> [f64; 2] {
+    match (cfg, constant) {
+        (Some(c), _) => c.params.field_of_regard,
+        (None, Some(p)) => p.config().params.field_of_regard,
+        (None, None) => [0.0; 2],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::randomize::RandomizationSpec;
+
+    /// The resets of a constant spec (the batch's plant cloned, then restarted in place) give
+    /// the bits of resets that sample and build the plant every episode, for every task and a
+    /// constant spec with parameters off the nominal.
+    #[test]
+    fn constant_resets_equal_built_ones() {
+        let mut off = RandomizationSpec::paper();
+        off.nominal.params.m_m *= 1.05;
+        off.nominal.sensors.gyro_bias = [1e-4, -2e-4, 0.0];
+        for spec in [
+            RandomizationSpec::preset("none").unwrap(),
+            RandomizationSpec::paper(),
+            off,
+        ] {
+            for task in TaskKind::ALL {
+                let cfg = TaskConfig {
+                    task,
+                    episode_steps: 7,
+                    randomization: spec.clone(),
+                    ..TaskConfig::for_task(task)
+                };
+                let shared = Arc::new(cfg.clone());
+                let constant = Arc::new(ResetShared::new(&cfg));
+                assert_eq!(constant.constant.is_some(), task != TaskKind::Stabilization, "{task:?}");
+                let built = Arc::new(ResetShared { constant: None });
+                let mut a = Env::shared(shared.clone(), constant, 3).unwrap();
+                let mut b = Env::shared(shared, built, 3).unwrap();
+                let show = |e: &Env| format!("{:?} {:?} {:?} {:?}", e.obs(), e.info(), e.plant(), e.episode_key());
+                for episode in 0..4 {
+                    let seed = (episode == 0).then_some(21);
+                    a.reset(seed).unwrap();
+                    b.reset(seed).unwrap();
+                    assert_eq!(show(&a), show(&b), "{task:?} reset {episode}");
+                    for k in 0..7 {
+                        let u = [0.3 * (k as f64).sin(), -0.2];
+                        a.step(u).unwrap();
+                        b.step(u).unwrap();
+                        assert_eq!(show(&a), show(&b), "{task:?} episode {episode} step {k}");
+                    }
+                }
+            }
+        }
+    }
+}
