@@ -9,7 +9,9 @@
 //! steps after a 200-step warm-up (EPISODE_STEPS: shorter episodes, for the cost of autoresets), e.g. under callgrind (see docs/PERFORMANCE.md):
 //! `valgrind --tool=callgrind target/release/deps/throughput-* --only 256,1,200`.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
+
+use gimbal_gym::batch::Pool;
 
 use gimbal_gym::batch::{AutoReset, Batch, Kernel, Outputs};
 use gimbal_gym::task::{TaskConfig, TaskKind};
@@ -41,6 +43,19 @@ fn main() {
                 .map(|x| x.parse().expect("--full-reset N,THREADS,PAIRS"))
                 .collect()
         });
+    let overlap: Option<Vec<usize>> = args
+        .iter()
+        .position(|a| a == "--overlap")
+        .and_then(|i| args.get(i + 1))
+        .map(|v| {
+            v.split(',')
+                .map(|x| x.parse().expect("--overlap N,THREADS,MILLIS"))
+                .collect()
+        });
+    if let Some(o) = overlap {
+        async_overlap(&cfg, o[0], o[1], o[2], kernel);
+        return;
+    }
     if let Some(o) = full_reset {
         full_reset_cost(&cfg, o[0], o[1], o[2], kernel);
         return;
@@ -136,5 +151,74 @@ fn full_reset_cost(cfg: &TaskConfig, n: usize, threads: usize, pairs: usize, ker
     println!(
         "{{\"impl\": \"full_reset\", \"kernel\": \"{k}\", \"num_envs\": {n}, \"threads\": {threads}, \"plain_s\": {p:.3e}, \"after_reset_s\": {a:.3e}, \"reset_s\": {r:.3e}, \"ratio\": {:.2}}}",
         r / p
+    );
+}
+
+/// A wait of about `d` that frees the CPU: a sleep of `d` less the median overshoot of sleeps here.
+fn sleeper(d: Duration) -> Duration {
+    let mut over: Vec<f64> = (0..50)
+        .map(|_| {
+            let t0 = Instant::now();
+            std::thread::sleep(d);
+            t0.elapsed().as_secs_f64() - d.as_secs_f64()
+        })
+        .collect();
+    over.sort_by(f64::total_cmp);
+    d.saturating_sub(Duration::from_secs_f64(over[over.len() / 2].max(0.0)))
+}
+
+/// The engine's own overlap, without Python: `n` envs stepped synchronously with a policy that
+/// sleeps half a step's time per full batch, against the same envs in two halves
+/// (`batch_size = n / 2`, the policy of one half sleeping while the workers step the other),
+/// `millis` ms each, alternating three times (medians).
+fn async_overlap(cfg: &TaskConfig, n: usize, threads: usize, millis: usize, kernel: Kernel) {
+    let mut b = Batch::with_kernel(cfg, n, AutoReset::NextStep, Some(threads), kernel).unwrap();
+    let mut p = Pool::with_kernel(cfg, n, n / 2, AutoReset::NextStep, Some(threads), kernel).unwrap();
+    let d = b.obs_dim();
+    let (mut out, mut pout) = (Outputs::new(n, d), Outputs::new(n, d));
+    b.reset(Some(0), None, &mut out.view()).unwrap();
+    let actions = vec![0.1; 2 * n];
+    let mut steps: Vec<f64> = (0..50)
+        .map(|_| {
+            let t0 = Instant::now();
+            b.step(&actions, &mut out.view()).unwrap();
+            t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    steps.sort_by(f64::total_cmp);
+    let step_s = steps[steps.len() / 2];
+    let full = sleeper(Duration::from_secs_f64(0.5 * step_s));
+    let half = sleeper(Duration::from_secs_f64(0.25 * step_s));
+    let span = Duration::from_millis(millis as u64);
+    let all: Vec<usize> = (0..n).collect();
+    p.send_reset(&all, &vec![Some(0); n]).unwrap();
+    let mut ids = Vec::new();
+    let (mut sync, mut halves) = (Vec::new(), Vec::new());
+    for _ in 0..3 {
+        let (t0, mut k) = (Instant::now(), 0);
+        while t0.elapsed() < span {
+            std::thread::sleep(full);
+            b.step(&actions, &mut out.view()).unwrap();
+            k += n;
+        }
+        sync.push(k as f64 / t0.elapsed().as_secs_f64());
+        let (t0, mut k) = (Instant::now(), 0);
+        while t0.elapsed() < span {
+            p.recv(n / 2, &mut pout.view(), &mut ids).unwrap();
+            std::thread::sleep(half);
+            p.send(&ids, &actions[..ids.len() * 2]).unwrap();
+            k += ids.len();
+        }
+        halves.push(k as f64 / t0.elapsed().as_secs_f64());
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (s, h) = (median(&mut sync), median(&mut halves));
+    println!(
+        "{{\"impl\": \"async_overlap_rust\", \"kernel\": \"{}\", \"num_envs\": {n}, \"threads\": {threads}, \"step_s\": {step_s:.3e}, \"sync\": {s:.0}, \"halves\": {h:.0}, \"gain\": {:.2}}}",
+        b.kernel().name(),
+        h / s
     );
 }

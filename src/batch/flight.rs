@@ -47,6 +47,11 @@ pub(super) struct Queues {
     pub(super) closed: bool,
     /// The workers that take shares of `todo`.
     threads: usize,
+    /// The completions a waiting caller needs before it looks again (the least of the waiters';
+    /// 0: nobody waits): the workers wake the callers only then, not at every share they finish.
+    pub(super) wanted: usize,
+    /// Callers waiting in [`Shared::wait_until`].
+    waiters: usize,
 }
 
 /// The envs and what the caller shares with the workers.
@@ -102,6 +107,8 @@ impl Shared {
                 done: VecDeque::with_capacity(n),
                 closed: false,
                 threads,
+                wanted: 0,
+                waiters: 0,
             }),
             finished: Condvar::new(),
             mode,
@@ -247,7 +254,10 @@ impl Shared {
                 if q.closed || q.todo.is_empty() {
                     return;
                 }
-                let take = q.todo.len().div_ceil(q.threads).clamp(1, CHUNK);
+                // (whole blocks of the SIMD lanes where the queue holds whole blocks in order, as
+                // it does when the envs are sent as they came back)
+                let take = q.todo.len().div_ceil(q.threads).next_multiple_of(LANES).clamp(1, CHUNK);
+                let take = take.min(q.todo.len());
                 mine.extend(q.todo.drain(..take));
             }
             match &self.lanes {
@@ -258,6 +268,11 @@ impl Shared {
                     while let Some(&first) = rest.first() {
                         let b = first / LANES;
                         let k = rest.iter().take_while(|&&i| i / LANES == b).count();
+                        if let Some(&next) = rest.get(k) {
+                            // SAFETY: this worker took `next` from `todo` and owns it
+                            #[allow(unsafe_code)]
+                            unsafe { &*self.envs[next].get() }.prefetch_lane();
+                        }
                         self.run_lanes(lanes, b, &rest[..k]);
                         rest = &rest[k..];
                     }
@@ -268,16 +283,34 @@ impl Shared {
                     }
                 }
             }
-            lock(&self.queues).done.extend(mine.drain(..));
-            self.finished.notify_all();
+            let wake = {
+                let mut q = lock(&self.queues);
+                q.done.extend(mine.drain(..));
+                q.wanted > 0 && q.done.len() >= q.wanted
+            };
+            if wake {
+                self.finished.notify_all();
+            }
         }
     }
 
     /// Wait up to `timeout` (or until the engine closes) for `ready` of the completion queue;
     /// whether it holds.
-    pub(super) fn wait_until(&self, timeout: Duration, ready: impl Fn(&VecDeque<usize>) -> bool) -> bool {
+    /// `wanted`: the completions `ready` needs at least (the workers wake the caller once there
+    /// are that many; 1: at every share).
+    pub(super) fn wait_until(
+        &self,
+        timeout: Duration,
+        wanted: usize,
+        ready: impl Fn(&VecDeque<usize>) -> bool,
+    ) -> bool {
         let deadline = Instant::now() + timeout;
         let mut q = lock(&self.queues);
+        q.waiters += 1;
+        q.wanted = match q.wanted {
+            0 => wanted.max(1),
+            w => w.min(wanted.max(1)),
+        };
         while !ready(&q.done) && !q.closed {
             let now = Instant::now();
             if now >= deadline {
@@ -287,6 +320,10 @@ impl Shared {
                 Ok((g, _)) => g,
                 Err(p) => p.into_inner().0,
             };
+        }
+        q.waiters -= 1;
+        if q.waiters == 0 {
+            q.wanted = 0;
         }
         ready(&q.done)
     }

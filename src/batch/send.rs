@@ -136,7 +136,7 @@ impl Pool {
     /// Wait up to `timeout` for `k` envs to have finished; whether they have (callers that must
     /// stay interruptible wait in short slices).
     pub fn wait_ready(&self, k: usize, timeout: Duration) -> bool {
-        self.shared.wait_until(timeout, |done| done.len() >= k)
+        self.shared.wait_until(timeout, k, |done| done.len() >= k)
     }
 
     /// The first `k` envs that finished, in completion order: their ids into `ids` and their
@@ -187,8 +187,9 @@ impl Pool {
         for &i in ids {
             wanted[i] = true;
         }
-        self.shared
-            .wait_until(timeout, |done| done.iter().filter(|&&i| wanted[i]).count() == ids.len())
+        self.shared.wait_until(timeout, 1, |done| {
+            done.iter().filter(|&&i| wanted[i]).count() == ids.len()
+        })
     }
 
     /// The envs `ids` (checked by [`Pool::check_recv_ids`]), waiting for them: env `ids[j]`'s

@@ -14,18 +14,29 @@ the observations. ``wait="busy"`` spins, holding a core and the GIL (a forward p
   halves (each inference call then covers half as many envs).
 
 ``measure`` returns one row (a dict) per (batch, latency) point; ``markdown`` formats them.
+
+``overlap`` is the measurement of ARCHITECTURE.md §6 ("Async that overlaps"): ``num_envs`` envs
+stepped synchronously against the same envs in two halves (``batch_size = num_envs / 2``), the
+policy taking ``fraction`` of the synchronous step's time per full batch (in proportion to its
+batch), so that the policy on one half runs while the workers step the other; ideally
+``1 + fraction`` times the synchronous rate when the policy sleeps. The sleeps are calibrated
+(the policy sleeps its latency less the measured overshoot of ``time.sleep``, with the timer
+slack at 1 us where Linux allows), and the realized latencies are reported; the two loops
+alternate ``rounds`` times and the medians are kept. ``overlap_markdown`` formats its rows.
 """
 
 from __future__ import annotations
 
+import statistics
+import sys
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["DEFAULT_POINTS", "markdown", "measure", "policy"]
+__all__ = ["DEFAULT_POINTS", "markdown", "measure", "overlap", "overlap_markdown", "policy"]
 
 #: (envs per inference call, inference latency in ms) points of the default run.
 DEFAULT_POINTS: tuple[tuple[int, float], ...] = ((256, 0.5), (1024, 2.0))
@@ -158,5 +169,172 @@ def markdown(rows: Sequence[dict[str, Any]]) -> str:
             f"| {r['batch']} | {r['latency_ms']:g} | {r['wait']} | {r['step_ms']:.2f} | {r['threads']} | "
             f"{r['sync_steps_per_s']:,.0f} | {r['async_steps_per_s']:,.0f} | {r['async_gain']:.2f}x | "
             f"{r['halves_steps_per_s']:,.0f} | {r['halves_gain']:.2f}x |"
+        )
+    return "\n".join(lines)
+
+
+def _fine_timer_slack() -> None:
+    """Ask Linux for a 1 us timer slack (the default 50 us makes every sleep late by about as
+    much); nothing elsewhere."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None).prctl(29, 1000, 0, 0, 0)  # PR_SET_TIMERSLACK, ns
+        except (OSError, AttributeError):
+            pass
+
+
+def _sleeper(latency_s: float, calls: int = 50) -> tuple[Callable[[], None], float]:
+    """A wait of about ``latency_s`` that frees the CPU: ``time.sleep`` of the latency less its
+    median overshoot here; returns it and the realized median wait, s."""
+
+    def overshoot(d: float) -> float:
+        xs = []
+        for _ in range(calls):
+            t0 = time.perf_counter()
+            time.sleep(d)
+            xs.append(time.perf_counter() - t0 - d)
+        return statistics.median(xs)
+
+    if latency_s <= 0:
+        return (lambda: None), 0.0
+    d = max(0.0, latency_s - overshoot(latency_s))
+
+    def wait() -> None:
+        time.sleep(d)
+
+    xs = []
+    for _ in range(calls):
+        t0 = time.perf_counter()
+        wait()
+        xs.append(time.perf_counter() - t0)
+    return wait, statistics.median(xs)
+
+
+def _spinner(latency_s: float) -> tuple[Callable[[], None], float]:
+    """A wait of ``latency_s`` that holds the CPU (a policy computed on it)."""
+
+    def wait() -> None:
+        end = time.perf_counter() + latency_s
+        while time.perf_counter() < end:
+            pass
+
+    return wait, latency_s
+
+
+def overlap(
+    num_envs: int = 4096,
+    num_threads: int | None = None,
+    waits: Sequence[str] = ("sleep", "busy"),
+    fraction: float = 0.5,
+    seconds: float = 1.0,
+    rounds: int = 3,
+    env_id: str = "gimbal_gym/Compensation-v0",
+    warmup: int = 5,
+    **env_kwargs: Any,
+) -> list[dict[str, Any]]:
+    """The overlap measurement (module docs): one row per wait, with ``step_ms`` (a synchronous
+    step of ``num_envs`` without a policy), ``latency_ms`` (the policy's time per full batch, as
+    asked) and the realized waits per call, env-steps/s of the synchronous loop and of the
+    halves, and their ratio ``gain``."""
+    if num_envs < 2 or num_envs % 2:
+        raise ValueError(f"num_envs must be even and at least 2, got {num_envs}")
+    if not (0 <= fraction <= 10):
+        raise ValueError(f"fraction must be in [0, 10], got {fraction}")
+    for w in waits:
+        if w not in ("busy", "sleep"):
+            raise ValueError(f"wait must be 'busy' or 'sleep', got {w!r}")
+    _fine_timer_slack()
+    half = num_envs // 2
+    sync_env = _make(env_id, num_envs, None, num_threads, env_kwargs)
+    halves_env = _make(env_id, num_envs, half, num_threads, env_kwargs)
+    rows = []
+    try:
+        threads = halves_env.unwrapped._batch.num_threads
+        kernel = sync_env.unwrapped.kernel
+        step_rate = statistics.median(_sync_rate(sync_env, 0.0, min(seconds, 0.5), warmup, "busy") for _ in range(3))
+        step_s = num_envs / step_rate
+        for wait in waits:
+            make = _sleeper if wait == "sleep" else _spinner
+            full, full_real = make(fraction * step_s)
+            part, part_real = make(fraction * step_s * half / num_envs)
+            sync, halves = [], []
+            for _ in range(rounds):
+                sync.append(_loop_sync(sync_env, full, seconds, warmup))
+                halves.append(_loop_async(halves_env, part, seconds, warmup))
+            s_rate, h_rate = statistics.median(sync), statistics.median(halves)
+            rows.append(
+                {
+                    "env": env_id,
+                    "num_envs": num_envs,
+                    "batch_size": half,
+                    "threads": threads,
+                    "kernel": kernel,
+                    "wait": wait,
+                    "fraction": fraction,
+                    "step_ms": 1000.0 * step_s,
+                    "latency_ms": 1000.0 * fraction * step_s,
+                    "wait_sync_ms": 1000.0 * full_real,
+                    "wait_half_ms": 1000.0 * part_real,
+                    "sync_steps_per_s": s_rate,
+                    "halves_steps_per_s": h_rate,
+                    "gain": h_rate / s_rate,
+                    "ideal": 1.0 + fraction if wait == "sleep" else 1.0,
+                }
+            )
+    finally:
+        sync_env.close()
+        halves_env.close()
+    return rows
+
+
+def _actions(obs: np.ndarray) -> np.ndarray:
+    return 0.5 * np.tanh(obs[:, :2].astype(np.float64))
+
+
+def _loop_sync(env: Any, wait: Callable[[], None], seconds: float, warmup: int) -> float:
+    obs, _ = env.reset(seed=0)
+    steps, k, t0 = 0, 0, 0.0
+    while True:
+        if k == warmup:
+            t0, steps = time.perf_counter(), 0
+        wait()
+        obs, *_ = env.step(_actions(obs))
+        steps += env.num_envs
+        k += 1
+        if k > warmup and time.perf_counter() - t0 >= seconds:
+            return steps / (time.perf_counter() - t0)
+
+
+def _loop_async(env: Any, wait: Callable[[], None], seconds: float, warmup: int) -> float:
+    env.async_reset(seed=0)
+    steps, k, t0 = 0, 0, 0.0
+    while True:
+        if k == warmup:
+            t0, steps = time.perf_counter(), 0
+        obs, _, _, _, _, ids = env.recv()
+        wait()
+        env.send(_actions(obs), ids)
+        steps += len(ids)
+        k += 1
+        if k > warmup and time.perf_counter() - t0 >= seconds:
+            rate = steps / (time.perf_counter() - t0)
+            while env.in_flight:  # leave nothing in flight
+                env.recv()
+            return rate
+
+
+def overlap_markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """The rows of :func:`overlap` as a markdown table."""
+    lines = [
+        "| num_envs | batch_size | threads | kernel | policy | step (ms) | policy per batch (ms) | waits (ms, sync / half) | sync (steps/s) | halves (steps/s) | gain | ideal |",
+        "|---:|---:|---:|---|---|---:|---:|---|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['num_envs']} | {r['batch_size']} | {r['threads']} | {r['kernel']} | {r['wait']} | "
+            f"{r['step_ms']:.3f} | {r['latency_ms']:.3f} | {r['wait_sync_ms']:.3f} / {r['wait_half_ms']:.3f} | "
+            f"{r['sync_steps_per_s']:,.0f} | {r['halves_steps_per_s']:,.0f} | {r['gain']:.2f}x | {r['ideal']:.2f}x |"
         )
     return "\n".join(lines)
