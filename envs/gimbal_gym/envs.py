@@ -25,7 +25,7 @@ def _random_seed() -> int:
 # the arguments the single env takes itself (the others make the task configuration)
 _OWN_KEYS = (*ENV_KEYS, "kernel")
 
-# the action dtypes Batch.step_single reads directly (anything else goes through np.asarray)
+# the action dtypes the Batch's steps read directly (anything else goes through np.asarray)
 _FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 
@@ -149,17 +149,18 @@ class GimbalEnv(gym.Env):
         return self._batch.obs[0].copy(), reset_info(self._batch, 0, self.info_plant)
 
     def step(self, action):
-        a = action
-        if type(a) is not np.ndarray or a.dtype not in _FLOAT_DTYPES:
-            a = np.asarray(action, dtype=np.float64)
-        # one call into Rust: checks the shape, steps, and builds (obs, reward, truncated, info)
-        results = self._batch.step_single(a, self._needs_reset)
+        # one call into Rust: checks the shape, steps, and builds (obs, reward, terminated,
+        # truncated, info); anything but a float32/float64 array is converted first
+        try:
+            results = self._batch.step_single(action, self._needs_reset)
+        except TypeError:
+            results = self._batch.step_single(np.asarray(action, dtype=np.float64), self._needs_reset)
         if results is None:
             raise gym.error.ResetNeeded("the episode has ended (or never started): call reset() before step()")
-        obs, reward, truncated, info = results
-        self._record()
-        self._needs_reset = truncated
-        return obs, reward, False, truncated, info
+        self._needs_reset = results[3]
+        if self.render_mode is not None:
+            self._record()
+        return results
 
     def render(self):
         if self.render_mode != "rgb_array":

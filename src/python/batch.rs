@@ -18,14 +18,16 @@ use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
 
 use super::arrays::rows;
-use super::batch_info::{action_array, autoreset_mode, env_ids, read_actions, shape_error, single_info, vector_info};
+use super::batch_info::{
+    action_array, autoreset_mode, env_ids, read_actions, shape_error, single_action, single_info, vector_info,
+};
 use super::convert::value_to_py;
 use super::errors;
 use super::slot::Slot;
 
 use crate::batch::fields::{batch_fields, Info, Width};
 use crate::batch::outputs::episode_key_row;
-use crate::batch::{AutoReset, Batch, Kernel, OutputsMut, Pool};
+use crate::batch::{Batch, Kernel, OutputsMut, Pool};
 use crate::task::reward::N_TERMS;
 use crate::task::TaskConfig;
 use pyo3::types::{PyDict, PyTuple};
@@ -225,9 +227,11 @@ impl PyBatch {
     }
 
     /// The single env's step in one call: `action`, a 1-D float32 or float64 numpy array of 2
-    /// (what `CompensationEnv.step` passes), steps env 0 of a one-env batch and the results come
-    /// back as `single_results` gives them; `None`, with nothing stepped, when `needs_reset`
-    /// (the env raises gymnasium's `ResetNeeded` then) once the action's shape has been checked.
+    /// (what `CompensationEnv.step` passes), steps env 0 of a one-env batch and returns
+    /// gymnasium's `(obs, reward, terminated, truncated, info)` (`single_results` with
+    /// `terminated` false); `None`, with nothing stepped, when `needs_reset` (the env raises
+    /// gymnasium's `ResetNeeded` then) once the action's shape has been checked. A TypeError for an
+    /// action that is not such an array (the env converts it and calls again).
     fn step_single<'py>(
         &self,
         py: Python<'py>,
@@ -240,35 +244,22 @@ impl PyBatch {
                 self.num_envs
             )));
         }
-        let a: [f64; 2] = if let Ok(x) = action.cast::<numpy::PyArrayDyn<f32>>() {
-            let r = x.readonly();
-            let v = r.as_array();
-            if v.shape() != [2] {
-                return Err(shape_error("action", "(2,)", v.shape()));
-            }
-            [f64::from(v[[0]]), f64::from(v[[1]])]
-        } else if let Ok(x) = action.cast::<numpy::PyArrayDyn<f64>>() {
-            let r = x.readonly();
-            let v = r.as_array();
-            if v.shape() != [2] {
-                return Err(shape_error("action", "(2,)", v.shape()));
-            }
-            [v[[0]], v[[1]]]
-        } else {
-            return Err(pyo3::exceptions::PyTypeError::new_err(
-                "step_single: action must be a float32 or float64 numpy array",
-            ));
-        };
+        let a = single_action(action)?;
         if needs_reset {
             return Ok(None);
         }
-        {
-            let mut guard = self.lock(py);
-            self.with_outputs(py, &mut guard, true, |batch, out| {
-                batch.step(&a, out).map_err(|e| errors::to_py(e, "step"))
-            })?;
-        }
-        self.single_results(py).map(Some)
+        let mut guard = self.lock(py);
+        self.with_outputs(py, &mut guard, true, |batch, out| {
+            batch.step(&a, out).map_err(|e| errors::to_py(e, "step"))
+        })?;
+        self.single_tuple(py, &guard, true).map(Some)
+    }
+
+    /// Env 0's step results as the single env returns it, `(obs, reward, truncated, info)`:
+    /// a new observation array, Python scalars and the info dict.
+    fn single_results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let guard = self.lock(py);
+        self.single_tuple(py, &guard, false)
     }
 
     /// After a `step` in which every env stepped and none ended under SAME_STEP (the common
@@ -304,30 +295,6 @@ impl PyBatch {
             self.all_stepped_infos(py, &guard)?.into_any(),
         ];
         Ok(Some(PyTuple::new(py, items)?))
-    }
-
-    /// Env 0's step results as the single env returns it, `(obs, reward, truncated, info)`:
-    /// a new observation array, Python scalars and the info dict.
-    #[allow(unsafe_code)]
-    fn single_results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        let guard = self.lock(py);
-        let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
-        // SAFETY: as `super::slot::copied`, the lock being held and the GIL too; the slices end
-        // here (row 0 of a C-contiguous array is its first elements)
-        let (obs, reward, truncated) = unsafe {
-            (
-                numpy::PyArray1::from_slice(py, &self.obs.get(py, &guard).as_slice().map_err(s)?[..self.obs_dim]),
-                self.reward.get(py, &guard).as_slice().map_err(s)?[0],
-                self.truncated.get(py, &guard).as_slice().map_err(s)?[0],
-            )
-        };
-        let items = [
-            obs.into_any(),
-            reward.into_pyobject(py)?.into_any(),
-            pyo3::types::PyBool::new(py, truncated).to_owned().into_any(),
-            self.single_info(py, &guard)?.into_any(),
-        ];
-        PyTuple::new(py, items)
     }
 
     /// Queue steps of the envs `env_ids` (int64, distinct, not in flight) with `actions` of shape
@@ -514,6 +481,32 @@ impl PyBatch {
 }
 
 impl PyBatch {
+    /// Env 0's results from the output arrays: `(obs, reward, truncated, info)`, or with
+    /// `terminated` (false) before `truncated` when `gymnasium` (the single env's step). (Under
+    /// the batch's lock, `guard`.)
+    #[allow(unsafe_code)]
+    fn single_tuple<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Pool>, gymnasium: bool) -> PyResult<Bound<'py, PyTuple>> {
+        let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
+        // SAFETY: as `super::slot::copied`, the lock being held and the GIL too; the slices end
+        // here (row 0 of a C-contiguous array is its first elements)
+        let (obs, reward, truncated) = unsafe {
+            (
+                numpy::PyArray1::from_slice(py, &self.obs.get(py, guard).as_slice().map_err(s)?[..self.obs_dim]),
+                self.reward.get(py, guard).as_slice().map_err(s)?[0],
+                self.truncated.get(py, guard).as_slice().map_err(s)?[0],
+            )
+        };
+        let truncated = pyo3::types::PyBool::new(py, truncated).to_owned().into_any();
+        let info = self.single_info(py, guard)?.into_any();
+        let (obs, reward) = (obs.into_any(), reward.into_pyobject(py)?.into_any());
+        if gymnasium {
+            let terminated = pyo3::types::PyBool::new(py, false).to_owned().into_any();
+            PyTuple::new(py, [obs, reward, terminated, truncated, info])
+        } else {
+            PyTuple::new(py, [obs, reward, truncated, info])
+        }
+    }
+
     /// The engine, waiting (with the GIL released, so that the holder can finish) while another
     /// thread uses it.
     fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Pool> {
@@ -544,37 +537,4 @@ impl PyBatch {
         }
         self.lock(py).with_env(i, f).map_err(|e| errors::to_py(e, ""))
     }
-}
-
-/// Raw Rust throughput (no Python in the loop): env-steps/s of `steps` batch steps of
-/// `num_envs` envs of `config` with zero actions, stepped by `kernel` (as `Batch`'s).
-#[pyfunction]
-#[pyo3(signature = (config, num_envs, num_threads, steps, kernel=None))]
-pub(crate) fn raw_throughput(
-    py: Python<'_>,
-    config: &str,
-    num_envs: usize,
-    num_threads: usize,
-    steps: usize,
-    kernel: Option<&str>,
-) -> PyResult<f64> {
-    let cfg = TaskConfig::from_json(config).map_err(|e| errors::to_py(e, ""))?;
-    let kernel = kernel
-        .map_or(Ok(Kernel::Auto), Kernel::parse)
-        .map_err(|e| errors::to_py(e, ""))?;
-    py.detach(|| -> crate::Result<f64> {
-        let mut b = Batch::with_kernel(&cfg, num_envs, AutoReset::NextStep, Some(num_threads), kernel)?;
-        let mut out = crate::batch::Outputs::new(num_envs, b.obs_dim());
-        b.reset(Some(0), None, &mut out.view())?;
-        let a = vec![0.0; 2 * num_envs];
-        for _ in 0..(steps / 10).max(1) {
-            b.step(&a, &mut out.view())?;
-        }
-        let t0 = std::time::Instant::now();
-        for _ in 0..steps {
-            b.step(&a, &mut out.view())?;
-        }
-        Ok((steps * num_envs) as f64 / t0.elapsed().as_secs_f64())
-    })
-    .map_err(|e| errors::to_py(e, ""))
 }

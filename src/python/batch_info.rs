@@ -69,6 +69,28 @@ pub(crate) fn read_actions<T: numpy::Element + Copy + Into<f64>>(
     Ok(r.as_array().iter().map(|v| (*v).into()).collect())
 }
 
+/// The single env's action: a 1-D float32 or float64 numpy array of 2 (a ValueError naming its
+/// shape otherwise), or a TypeError for anything else.
+pub(crate) fn single_action(action: &Bound<'_, PyAny>) -> PyResult<[f64; 2]> {
+    fn two<T: numpy::Element + Copy + Into<f64>>(x: &Bound<'_, PyArrayDyn<T>>) -> PyResult<[f64; 2]> {
+        let r = x.readonly();
+        let v = r.as_array();
+        if v.shape() != [2] {
+            return Err(shape_error("action", "(2,)", v.shape()));
+        }
+        Ok([v[[0]].into(), v[[1]].into()])
+    }
+    if let Ok(x) = action.cast::<PyArrayDyn<f32>>() {
+        two(x)
+    } else if let Ok(x) = action.cast::<PyArrayDyn<f64>>() {
+        two(x)
+    } else {
+        Err(pyo3::exceptions::PyTypeError::new_err(
+            "step_single: action must be a float32 or float64 numpy array",
+        ))
+    }
+}
+
 /// `obj` as a numpy array of `T` (any shape and strides), or an error.
 pub(crate) fn action_array<'a, 'py, T: numpy::Element>(
     obj: &'a Bound<'py, PyAny>,

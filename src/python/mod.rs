@@ -3,6 +3,7 @@
 
 mod arrays;
 mod batch;
+mod bench;
 mod batch_info;
 mod calibrate;
 mod constants;
@@ -45,7 +46,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<nn::PyMlp>()?;
     m.add_function(wrap_pyfunction!(nn::train, m)?)?;
     m.add_function(wrap_pyfunction!(nn::dataset, m)?)?;
-    m.add_function(wrap_pyfunction!(batch::raw_throughput, m)?)?;
+    m.add_function(wrap_pyfunction!(bench::raw_throughput, m)?)?;
+    m.add_function(wrap_pyfunction!(bench::full_reset_cost, m)?)?;
     constants::register(m)?;
     #[cfg(feature = "server")]
     server::register(m)?;

@@ -5,7 +5,7 @@ refused with nothing sent, close with envs in flight."""
 import gymnasium as gym
 import numpy as np
 import pytest
-from gimbal_gym.bench.async_overlap import markdown, measure
+from gimbal_gym.bench.async_overlap import markdown, measure, overlap, overlap_markdown
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -310,3 +310,19 @@ def test_overlap_bench_rows_and_table():
     assert measure([(2, 0.0)], seconds=0.01, warmup=1, wait="sleep")[0]["wait"] == "sleep"
     with pytest.raises(ValueError, match="wait"):
         measure([(2, 0.0)], wait="nap")
+
+
+def test_overlap_measures_halves_against_step_and_policy():
+    rows = overlap(8, num_threads=2, seconds=0.02, rounds=1, warmup=1, episode_steps=20)
+    assert [r["wait"] for r in rows] == ["sleep", "busy"]
+    for r in rows:
+        assert r["batch_size"] == 4 and r["num_envs"] == 8
+        assert r["sync_steps_per_s"] > 0 and r["halves_steps_per_s"] > 0
+        assert r["gain"] == r["halves_steps_per_s"] / r["sync_steps_per_s"]
+        assert r["latency_ms"] == 0.5 * r["step_ms"]
+    assert rows[0]["ideal"] == 1.5 and rows[1]["ideal"] == 1.0
+    assert "halves" in overlap_markdown(rows)
+    with pytest.raises(ValueError, match="even"):
+        overlap(7)
+    with pytest.raises(ValueError, match="wait"):
+        overlap(8, waits=("nap",))

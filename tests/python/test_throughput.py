@@ -21,11 +21,15 @@ def test_suite_reports_the_grid_autoreset_anchors_and_memory():
         anchor_num_envs=(2,),
         memory_num_envs=64,
         async_points=((4, 0.1),),
+        peer_num_envs=(4,),
+        reset_num_envs=(4,),
+        overlap_num_envs=(4,),
     )
     grid = {(r["impl"], r["num_envs"], r.get("threads")) for r in rows if "episode_steps" not in r}
     for n in (1, 4):
         for t in (1, 2):
             assert ("native_vector_env", n, t) in grid and ("raw_rust", n, t) in grid
+            assert ("raw_rust_scalar", n, t) in grid
         assert ("gymnasium_sync_vector_env", n, 1) in grid
     short = [r for r in rows if r.get("episode_steps") == throughput.AUTORESET_EPISODE_STEPS]
     assert {(r["impl"], r["threads"]) for r in short} == {
@@ -36,9 +40,57 @@ def test_suite_reports_the_grid_autoreset_anchors_and_memory():
     assert len(mem) == 1 and mem[0]["num_envs"] == 64
     assert all(r["env_steps_per_s"] > 0 for r in rows if "env_steps_per_s" in r)
     table = throughput.throughput_table(rows)
-    assert [r["batch"] for r in rows if r["impl"] == "async_overlap"] == [4]
-    for part in ("native / raw", "Autoreset-heavy", "Pendulum-v1", "per env", "Asynchronous API"):
-        assert part in table
+    assert [r["batch"] for r in rows if r["impl"] == "async_points"] == [4]
+    assert {r["wait"] for r in rows if r["impl"] == "async_overlap"} == {"sleep", "busy"}
+    assert {(r["kernel"], r["threads"]) for r in rows if r["impl"] == "full_reset"} == {
+        (k, t) for k in ("simd", "scalar") for t in (1, 2)
+    }
+    assert [r["num_envs"] for r in rows if r["impl"] == "numpy_peer"] == [4]
+    assert {r["impl"] for r in rows if r["impl"].startswith("single_env_")} == {
+        "single_env_make",
+        "single_env_unwrapped",
+        "single_env_raw",
+    }
+    limit = [r for r in rows if r["impl"] == "physical_limit"]
+    assert {r["kernel"] for r in limit} == {"scalar", rows[0]["kernel"]}
+    assert all(
+        r["flops_per_env_step"] > 100 and r["instructions_per_env_step"] > r["flops_per_env_step"] / 4 for r in limit
+    )
+    for part in (
+        "native / raw",
+        "SIMD / scalar",
+        "NumPy peer",
+        "full reset / plain",
+        "Autoreset-heavy",
+        "Pendulum-v1",
+        "per env",
+        "Asynchronous API",
+        "Asynchronous overlap",
+        "single env's call",
+        "of peak",
+    ):
+        assert part in table, part
+
+
+def test_the_numpy_peer_steps_the_native_plants_physics():
+    """The peer's RK4 step is the native plant's (ideal torque drives, Eqns 18-19, static base):
+    an episode of both agrees to round-off."""
+    import gimbal_gym as gg
+    import numpy as np
+    from gimbal_gym.bench.numpy_peer import NumpyPeer
+
+    cfg = gg.randomize.sample("paper", 0)
+    cfg["actuator"]["actuation"] = "ideal_torque"
+    plant = gg.Plant(plant=cfg)
+    x0 = np.array([0.1, 0.3, -0.05, -0.2])
+    plant.reset(x0)
+    peer = NumpyPeer(3)
+    peer.reset(np.tile(x0, (3, 1)))
+    for k in range(1000):
+        u = np.array([0.05 * np.sin(0.01 * k), 0.02 * np.cos(0.013 * k)])
+        want = plant.step(u)["state"]
+        got = peer.step(np.tile(u, (3, 1)))
+        np.testing.assert_allclose(got, np.tile(want, (3, 1)), rtol=1e-12, atol=1e-12)
 
 
 def test_bytes_per_env_is_measured_in_a_fresh_interpreter(monkeypatch):
@@ -59,7 +111,18 @@ def test_cli_grid_options(tmp_path, capsys, monkeypatch):
 
     def small(**kw):
         seen.update(kw)
-        return real(**kw, rounds=1, sync_max_envs=2, autoreset_num_envs=(2,), anchor_num_envs=(2,), memory_num_envs=16)
+        return real(
+            **kw,
+            rounds=1,
+            sync_max_envs=2,
+            autoreset_num_envs=(2,),
+            anchor_num_envs=(2,),
+            memory_num_envs=16,
+            peer_num_envs=(2,),
+            reset_num_envs=(2,),
+            overlap_num_envs=(2,),
+            single_env=False,
+        )
 
     monkeypatch.setattr(throughput, "run_throughput", small)
     assert (

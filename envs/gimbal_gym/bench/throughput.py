@@ -1,19 +1,31 @@
 """The ``throughput`` suite: env-steps/s of Compensation-v0 (``randomization="paper"``), measured in
 one process, one configuration after the other:
 
-- the native vector env against the raw Rust loop (no Python) and gymnasium's ``SyncVectorEnv``
-  over single envs, over a grid of batch sizes and thread counts;
+- the native vector env against the raw Rust loop (no Python) with the default kernel
+  (``raw_rust``: SIMD where the CPU has AVX2 and FMA) and with the scalar kernel
+  (``raw_rust_scalar``), and gymnasium's ``SyncVectorEnv`` over single envs, over a grid of batch
+  sizes and thread counts;
+- a NumPy peer of the physics (``gimbal_gym.bench.numpy_peer``: the reduced-form RK4 step,
+  vectorized over envs) at the peer sizes;
+- the cost of a step in which every env resets against a plain step (Rust, interleaved);
 - the autoreset-heavy case: the same with 50-step episodes, so that one step in 51 of every env
   is a reset (NEXT_STEP), against the 2000-step episodes of the grid;
 - the bytes of memory each env holds (the resident-set growth of building and resetting a batch);
 - the asynchronous API (``make_vec(..., batch_size=B)``, EnvPool-style ``send``/``recv``) against a
   synchronous loop with a simulated policy latency (``gimbal_gym.bench.async_overlap``);
+- the asynchronous overlap (``gimbal_gym.bench.async_overlap.overlap``: halves against step +
+  policy, a policy of half a step's time per full batch that sleeps or spins);
+- the single env's call (``gymnasium.make(...).step``) against the raw step, ns;
+- the physical limit: instructions and flops per env-step of each kernel (counted by
+  ``benches/kernel_counts.py``), the flop/s of the raw rates and the fraction of the CPU's peak;
 - anchors that put the figures in proportion on this machine: gymnasium's ``Pendulum-v1`` through
   ``SyncVectorEnv`` and, where it is installed (``pip install envpool``, or the ``envpool``
   extra), EnvPool's ``Pendulum-v1``.
 
-Timings on a shared machine are noisy: each native / raw pair is measured ``rounds`` times,
-alternating, and the best of each is kept. Compare ratios across machines, not absolute rates.
+Timings on a shared machine are noisy: each native / raw / raw-scalar triple is measured
+``rounds`` times, alternating, and the median of each is kept; the other parts alternate their
+loops the same way. Compare ratios across machines, not absolute rates. The rows carry the
+machine's load average at the start.
 """
 
 from __future__ import annotations
@@ -23,6 +35,7 @@ import functools
 import gc
 import math
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -46,6 +59,10 @@ ASYNC_POINTS = ((1024, 1.0),)
 ASYNC_WAIT = "sleep"
 #: Batch size whose memory growth gives the bytes per env.
 MEMORY_NUM_ENVS = 16384
+#: Batch sizes of the NumPy peer, of the full-reset cost and of the overlap measurement.
+PEER_NUM_ENVS = (4096,)
+RESET_NUM_ENVS = (1024,)
+OVERLAP_NUM_ENVS = (4096,)
 
 
 def _rss_bytes() -> int | None:
@@ -69,9 +86,11 @@ def _timed(step: Callable[[], Any], n: int, seconds: float) -> float:
             return steps * n / el
 
 
-def _native_and_raw(cfg: str, n: int, t: int, seconds: float, rounds: int, **env_kwargs: Any) -> tuple[float, float]:
-    """Best-of-``rounds`` env-steps/s of the native vector env and of the raw Rust loop with the
-    same configuration, measured alternately."""
+def _native_and_raw(
+    cfg: str, n: int, t: int, seconds: float, rounds: int, **env_kwargs: Any
+) -> tuple[float, float, float]:
+    """Median-of-``rounds`` env-steps/s of the native vector env and of the raw Rust loop with the
+    same configuration, with the default kernel and with the scalar one, measured alternately."""
     from gimbal_gym._core import raw_throughput
     from gimbal_gym.vector import CompensationVectorEnv
 
@@ -79,12 +98,13 @@ def _native_and_raw(cfg: str, n: int, t: int, seconds: float, rounds: int, **env
     v.reset(seed=0)
     a = np.zeros((n, 2))
     raw_steps = max(3, int(seconds * 400_000 / n))
-    native = raw = 0.0
+    native, raw, scalar = [], [], []
     for _ in range(rounds):
-        native = max(native, _timed(functools.partial(v.step, a), n, seconds))
-        raw = max(raw, raw_throughput(cfg, n, t, raw_steps))
+        native.append(_timed(functools.partial(v.step, a), n, seconds))
+        raw.append(raw_throughput(cfg, n, t, raw_steps))
+        scalar.append(raw_throughput(cfg, n, t, raw_steps, "scalar"))
     v.close()
-    return native, raw
+    return statistics.median(native), statistics.median(raw), statistics.median(scalar)
 
 
 def _sync_vector(make: Callable[[], Any], n: int, seconds: float, dtype: Any = np.float32) -> float:
@@ -146,6 +166,10 @@ def run_throughput(
     anchor_num_envs: Sequence[int] = ANCHOR_NUM_ENVS,
     memory_num_envs: int | None = MEMORY_NUM_ENVS,
     async_points: Sequence[tuple[int, float]] = ASYNC_POINTS,
+    peer_num_envs: Sequence[int] = PEER_NUM_ENVS,
+    reset_num_envs: Sequence[int] = RESET_NUM_ENVS,
+    overlap_num_envs: Sequence[int] = OVERLAP_NUM_ENVS,
+    single_env: bool = True,
 ) -> list[dict[str, Any]]:
     """The suite's rows (see the module docs): dicts with ``impl``, ``num_envs``, ``threads`` and
     ``env_steps_per_s``, ``episode_steps`` on the autoreset rows, and one ``bytes_per_env`` row.
@@ -160,15 +184,24 @@ def run_throughput(
 
     import gymnasium as gym
 
+    from gimbal_gym._core import Batch
     from gimbal_gym._task import task_config
 
+    from . import costs, numpy_peer
+
     cfg = task_config("compensation", "paper")
-    rows: list[dict[str, Any]] = []
+    kernel = Batch(cfg, 1).kernel
+    rows: list[dict[str, Any]] = [
+        {"impl": "machine", "load_average": costs.machine_load(), "cores": os.cpu_count(), "kernel": kernel}
+    ]
     for n in num_envs:
         for t in threads:
-            native, raw = _native_and_raw(cfg, n, t, seconds, rounds)
+            native, raw, scalar = _native_and_raw(cfg, n, t, seconds, rounds)
             rows.append({"impl": "native_vector_env", "num_envs": n, "threads": t, "env_steps_per_s": native})
-            rows.append({"impl": "raw_rust", "num_envs": n, "threads": t, "env_steps_per_s": raw})
+            rows.append({"impl": "raw_rust", "kernel": kernel, "num_envs": n, "threads": t, "env_steps_per_s": raw})
+            rows.append(
+                {"impl": "raw_rust_scalar", "kernel": "scalar", "num_envs": n, "threads": t, "env_steps_per_s": scalar}
+            )
         if n <= sync_max_envs:
             make = functools.partial(gym.make, "gimbal_gym/Compensation-v0", randomization="paper")
             rows.append(
@@ -179,10 +212,15 @@ def run_throughput(
                     "env_steps_per_s": _sync_vector(make, n, seconds),
                 }
             )
+    for n in peer_num_envs:
+        rates = [numpy_peer.peer_rate(n, seconds) for _ in range(rounds)]
+        rows.append({"impl": "numpy_peer", "num_envs": n, "threads": 1, "env_steps_per_s": statistics.median(rates)})
+    if reset_num_envs:
+        rows += costs.full_reset_rows(cfg, reset_num_envs, threads, max(10, int(40 * seconds)))
     short = task_config("compensation", "paper", episode_steps=AUTORESET_EPISODE_STEPS)
     for n in autoreset_num_envs:
         for t in threads:
-            native, raw = _native_and_raw(short, n, t, seconds, rounds, episode_steps=AUTORESET_EPISODE_STEPS)
+            native, raw, _ = _native_and_raw(short, n, t, seconds, rounds, episode_steps=AUTORESET_EPISODE_STEPS)
             for impl, v in (("native_vector_env", native), ("raw_rust", raw)):
                 rows.append(
                     {
@@ -226,7 +264,17 @@ def run_throughput(
         from . import async_overlap
 
         for r in async_overlap.measure(async_points, seconds=seconds, wait=ASYNC_WAIT, randomization="paper"):
-            rows.append({"impl": "async_overlap", "num_envs": 2 * r["batch"], **r})
+            rows.append({"impl": "async_points", "num_envs": 2 * r["batch"], **r})
+    for n in overlap_num_envs:
+        from . import async_overlap
+
+        for r in async_overlap.overlap(
+            n, num_threads=max(threads), seconds=seconds, rounds=rounds, randomization="paper"
+        ):
+            rows.append({"impl": "async_overlap", **r})
+    if single_env:
+        rows += costs.single_env_rows(cfg, seconds)
+    rows += costs.limit_rows(rows)
     if memory_num_envs:
         rows.append({"impl": "bytes_per_env", "num_envs": memory_num_envs, "value": bytes_per_env(memory_num_envs)})
     return rows
@@ -247,21 +295,68 @@ def _get(rows: Sequence[dict[str, Any]], impl: str, n: int, t: int, episode_step
 
 
 def throughput_table(rows: list[dict[str, Any]]) -> str:
-    """The suite's markdown: the grid, the autoreset-heavy case, the anchors, bytes per env."""
-    out = [
-        "| num_envs | threads | native VectorEnv | raw Rust loop | native / raw | SyncVectorEnv | native / Sync |",
-        "|---|---|---|---|---|---|---|",
+    """The suite's markdown: the grid with both kernels, the NumPy peer, the full-reset cost, the
+    autoreset-heavy case, the anchors, the asynchronous overlap, the single env's call, the
+    physical limit and the bytes per env."""
+    machine = next((r for r in rows if r["impl"] == "machine"), None)
+    out = []
+    if machine is not None:
+        load = machine.get("load_average")
+        out += [
+            f"{machine.get('cores')} cores, load average {load:.2f} at the start; default kernel: {machine.get('kernel')}."
+            if load is not None
+            else f"{machine.get('cores')} cores; default kernel: {machine.get('kernel')}.",
+            "",
+        ]
+    out += [
+        "| num_envs | threads | native VectorEnv | raw Rust loop | raw, scalar kernel | SIMD / scalar | native / raw | SyncVectorEnv | native / Sync |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     grid = [r for r in rows if r["impl"] == "native_vector_env" and "episode_steps" not in r]
     for n in sorted({r["num_envs"] for r in grid}):
         for t in sorted({r["threads"] for r in grid}):
             nat, raw = _get(rows, "native_vector_env", n, t), _get(rows, "raw_rust", n, t)
+            scalar = _get(rows, "raw_rust_scalar", n, t)
             sync = _get(rows, "gymnasium_sync_vector_env", n, 1)
             if nat is None or raw is None:
                 continue
             sync_s = f"{sync:,.0f}" if sync else "-"
             ratio = f"{nat / sync:.0f}x" if sync else "-"
-            out.append(f"| {n} | {t} | {nat:,.0f} | {raw:,.0f} | {nat / raw:.2f} | {sync_s} | {ratio} |")
+            sc = f"{scalar:,.0f} | {raw / scalar:.2f}x" if scalar else "- | -"
+            out.append(f"| {n} | {t} | {nat:,.0f} | {raw:,.0f} | {sc} | {nat / raw:.2f} | {sync_s} | {ratio} |")
+    peers = [r for r in rows if r["impl"] == "numpy_peer"]
+    if peers:
+        out += [
+            "",
+            "NumPy peer (`gimbal_gym.bench.numpy_peer`: the reduced-form RK4 step of the plant, closed form, Eqns 18-19,"
+            " ideal torques, vectorized over envs, one thread) against the native vector env at the same size:",
+            "",
+            "| num_envs | NumPy peer | native, threads | native / peer |",
+            "|---|---|---|---|",
+        ]
+        for r in peers:
+            n = r["num_envs"]
+            for t in sorted({g["threads"] for g in grid}):
+                nat = _get(rows, "native_vector_env", n, t)
+                if nat:
+                    out.append(
+                        f"| {n} | {r['env_steps_per_s']:,.0f} | {nat:,.0f}, {t} | {nat / r['env_steps_per_s']:.1f}x |"
+                    )
+    resets = [r for r in rows if r["impl"] == "full_reset"]
+    if resets:
+        out += [
+            "",
+            "A step in which every env resets (episodes of one step, NEXT_STEP) against a plain step of a batch with"
+            " long episodes, in Rust, interleaved (medians); the middle column is the step right after the resets:",
+            "",
+            "| num_envs | threads | kernel | plain step (ms) | step after the resets (ms) | full-reset step (ms) | full reset / plain |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in resets:
+            out.append(
+                f"| {r['num_envs']} | {r['threads']} | {r['kernel']} | {1e3 * r['plain_s']:.3f} | "
+                f"{1e3 * r['after_reset_s']:.3f} | {1e3 * r['reset_s']:.3f} | {r['ratio']:.2f}x |"
+            )
     short = [r for r in rows if r.get("episode_steps") is not None and r["impl"] == "native_vector_env"]
     if short:
         steps = short[0]["episode_steps"]
@@ -298,17 +393,57 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
             ratio = f"{nat / r['env_steps_per_s']:.1f}x" if nat else "-"
             name = "gymnasium SyncVectorEnv" if r["impl"] == "pendulum_sync_vector_env" else "EnvPool"
             out.append(f"| {name} | {n} | {t} | {r['env_steps_per_s']:,.0f} | {ratio} |")
+    from . import async_overlap
+
     overlap = [r for r in rows if r["impl"] == "async_overlap"]
     if overlap:
-        from . import async_overlap
-
+        out += [
+            "",
+            "Asynchronous overlap (`async_overlap.overlap`): the same envs in two halves (send/recv, batch_size ="
+            " num_envs / 2) against step + policy, the policy taking half a synchronous step's time per full batch"
+            " (sleep: an accelerator's policy; busy: one computed on the CPU):",
+            "",
+            async_overlap.overlap_markdown(overlap),
+        ]
+    points = [r for r in rows if r["impl"] == "async_points"]
+    if points:
         out += [
             "",
             "Asynchronous API (make_vec(..., batch_size=B), send/recv) against a synchronous step loop, with a"
             " simulated policy of the given latency per inference call (B envs per call in both):",
             "",
-            async_overlap.markdown(overlap),
+            async_overlap.markdown(points),
         ]
+    single = {r["impl"]: r["ns_per_call"] for r in rows if r["impl"].startswith("single_env_")}
+    if single:
+        raw = single.get("single_env_raw")
+        out += ["", "The single env's call (ns per step, medians of interleaved rounds):", ""]
+        out += ["| call | ns | over the raw step |", "|---|---|---|"]
+        for key, name in (
+            ("single_env_make", "`gymnasium.make(...).step`"),
+            ("single_env_unwrapped", "`env.unwrapped.step`"),
+            ("single_env_raw", "raw Rust step of one env"),
+        ):
+            if key in single:
+                extra = f"{single[key] - raw:,.0f}" if raw is not None else "-"
+                out.append(f"| {name} | {single[key]:,.0f} | {extra} |")
+    limit = [r for r in rows if r["impl"] == "physical_limit"]
+    if limit:
+        out += [
+            "",
+            "The physical limit: instructions and f64 flops per env-step counted by `benches/kernel_counts.py`"
+            f" (callgrind, at {limit[0]['counted_at']}), the flop/s of the raw loop's rates, and the fraction of the"
+            " peak `threads x clock x 16` (AVX2 FMA, f64):",
+            "",
+            "| kernel | num_envs | threads | instructions / env-step | flop / env-step | GFLOP/s | peak GFLOP/s | of peak |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for r in limit:
+            peak = f"{r['peak_gflops']:.1f} | {100 * r['fraction_of_peak']:.1f}%" if r["peak_gflops"] else "- | -"
+            out.append(
+                f"| {r['kernel']} | {r['num_envs']} | {r['threads']} | {r['instructions_per_env_step']:,.0f} | "
+                f"{r['flops_per_env_step']:,.0f} | {r['gflops']:.2f} | {peak} |"
+            )
     mem = next((r for r in rows if r["impl"] == "bytes_per_env"), None)
     if mem is not None:
         value = f"{mem['value']:,.0f} bytes" if mem["value"] is not None else "not measurable here"

@@ -1,0 +1,210 @@
+"""Instructions and floating-point operations per env-step of the scalar and the SIMD kernel,
+counted exactly (no timing): the throughput bench (`benches/throughput.rs`) runs under
+`valgrind --tool=callgrind --dump-instr=yes` for two step counts, every executed instruction is
+matched to its disassembly (`objdump -d`, the binary and the shared libraries it ran in) and the
+difference of the two runs, divided by the env-steps between them, is what one env-step costs.
+
+A flop is one f64 (or f32) add, subtract, multiply, divide or square root in one lane, a fused
+multiply-add two: `mulsd` is 1, `vmulpd` on a ymm register 4, `vfmadd231pd` on ymm 8. Moves,
+compares, min/max, blends, conversions and integer work count as instructions, not flops.
+
+    .venv/bin/python benches/kernel_counts.py [--num-envs 256] [--steps 20,60] [--write]
+
+`--write` stores the counts in `envs/gimbal_gym/bench/counts.py`, which the throughput suite
+reports beside its measured rates (flop/s and the fraction of the CPU's peak).
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+from collections import defaultdict
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FLOP_OPS = ("add", "sub", "mul", "div", "sqrt")
+FMA = re.compile(r"^vf(n)?m(add|sub)(132|213|231)(sd|ss|pd|ps)$")
+PLAIN = re.compile(r"^v?(add|sub|mul|div|sqrt)(sd|ss|pd|ps)$")
+
+
+def bench_binary() -> str:
+    """The throughput bench, built (release) if needed; the newest one."""
+    subprocess.run(
+        ["cargo", "bench", "--bench", "throughput", "--no-run"],
+        cwd=ROOT,
+        check=True,
+        env={**os.environ, "CARGO_BUILD_JOBS": os.environ.get("CARGO_BUILD_JOBS", "1")},
+        capture_output=True,
+    )
+    found = [
+        p
+        for p in glob.glob(os.path.join(ROOT, "target/release/deps/throughput-*"))
+        if os.access(p, os.X_OK) and "." not in os.path.basename(p)
+    ]
+    return max(found, key=os.path.getmtime)
+
+
+def lanes(mnemonic: str, operands: str) -> tuple[int, str] | None:
+    """`(flops, precision)` of one instruction, or None for one that is not FP arithmetic."""
+    m = FMA.match(mnemonic)
+    per_lane = 2 if m else 1
+    kind = m.group(4) if m else None
+    if not m:
+        p = PLAIN.match(mnemonic)
+        if not p:
+            return None
+        kind = p.group(2)
+    assert kind is not None
+    if kind in ("sd", "ss"):
+        width = 1
+    else:
+        bits = 512 if "%zmm" in operands else 256 if "%ymm" in operands else 128
+        width = bits // (64 if kind == "pd" else 32)
+    return per_lane * width, "f64" if kind in ("sd", "pd") else "f32"
+
+
+def disassembly(path: str) -> dict[int, tuple[str, str]]:
+    """Address -> (mnemonic, operands) of every instruction of the object at `path`."""
+    out = subprocess.run(
+        ["objdump", "-d", "--no-show-raw-insn", path], capture_output=True, text=True, check=True
+    ).stdout
+    table = {}
+    for line in out.splitlines():
+        m = re.match(r"^\s*([0-9a-f]+):\s+(\S+)\s*(.*)$", line)
+        if m:
+            table[int(m.group(1), 16)] = (m.group(2), m.group(3))
+    return table
+
+
+def instruction_counts(callgrind_out: str) -> dict[str, dict[int, int]]:
+    """Object path -> {instruction address: times executed} from a `--dump-instr=yes` profile
+    (self costs only: the lines after `calls=` carry the callee's inclusive cost)."""
+    counts: dict[str, dict[int, int]] = defaultdict(lambda: defaultdict(int))
+    names: dict[str, str] = {}
+    obj, addr, skip, npos = "", 0, False, 1
+    with open(callgrind_out) as f:
+        for line in f:
+            line = line.rstrip("\n")
+            if not line:
+                continue
+            if line.startswith("positions:"):
+                npos = len(line.split()) - 1  # "instr" or "instr line"
+                continue
+            if line.startswith(("ob=", "cob=")):
+                m = re.match(r"c?ob=\((\d+)\)(?: (.*))?", line)
+                if m:
+                    if m.group(2):
+                        names[m.group(1)] = m.group(2)
+                    if line.startswith("ob="):
+                        obj = names.get(m.group(1), "")
+                continue
+            if line.startswith("calls="):
+                skip = True
+                continue
+            c = line[0]
+            if c.isdigit() or c in "+-*" or line.startswith("0x"):
+                parts = line.split()
+                pos = parts[0]
+                if pos.startswith("0x"):
+                    addr = int(pos, 16)
+                elif pos.startswith("+"):
+                    addr += int(pos[1:], 0)
+                elif pos.startswith("-"):
+                    addr -= int(pos[1:], 0)
+                elif pos != "*":
+                    addr = int(pos, 0)
+                if skip:
+                    skip = False
+                    continue
+                if len(parts) > npos:
+                    counts[obj][addr] += int(parts[npos])
+            # (fn=, fl=, cfn=, ... lines name things; they carry no cost)
+    return counts
+
+
+def profile(binary: str, kernel: str, n: int, steps: int, workdir: str) -> dict[str, float]:
+    """Totals of one run: instructions, f64 and f32 flops, FP arithmetic instructions."""
+    out = os.path.join(workdir, f"cg.{kernel}.{steps}")
+    subprocess.run(
+        [
+            "valgrind",
+            "--tool=callgrind",
+            "--dump-instr=yes",
+            f"--callgrind-out-file={out}",
+            binary,
+            "--only",
+            f"{n},1,{steps}",
+            "--kernel",
+            kernel,
+        ],
+        check=True,
+        capture_output=True,
+    )
+    totals = {"instructions": 0.0, "flops_f64": 0.0, "flops_f32": 0.0, "fp_instructions": 0.0}
+    for obj, by_addr in instruction_counts(out).items():
+        if not obj or not os.path.exists(obj):
+            totals["instructions"] += sum(by_addr.values())
+            continue
+        dis = disassembly(obj)
+        for a, k in by_addr.items():
+            totals["instructions"] += k
+            ins = dis.get(a)
+            if ins is None:
+                continue
+            fl = lanes(*ins)
+            if fl is not None:
+                totals["fp_instructions"] += k
+                totals["flops_" + fl[1]] += k * fl[0]
+    return totals
+
+
+def counts(n: int = 256, steps: tuple[int, int] = (20, 60)) -> dict[str, dict[str, float]]:
+    """Per env-step, for each kernel: instructions, f64 and f32 flops, FP arithmetic
+    instructions (the difference of runs of `steps` batch steps of `n` envs)."""
+    binary = bench_binary()
+    out = {}
+    with tempfile.TemporaryDirectory() as work:
+        for kernel in ("scalar", "simd"):
+            a, b = (profile(binary, kernel, n, s, work) for s in steps)
+            env_steps = n * (steps[1] - steps[0])
+            out[kernel] = {k: (b[k] - a[k]) / env_steps for k in a}
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--num-envs", type=int, default=256)
+    ap.add_argument("--steps", default="20,60", help="the two step counts whose difference is counted")
+    ap.add_argument("--write", action="store_true", help="store the counts in envs/gimbal_gym/bench/counts.py")
+    a = ap.parse_args()
+    s1, s2 = (int(x) for x in a.steps.split(","))
+    c = counts(a.num_envs, (s1, s2))
+    print(json.dumps(c, indent=1))
+    for k, v in c.items():
+        print(
+            f"{k}: {v['instructions']:,.0f} instructions, {v['flops_f64']:,.0f} f64 flop, {v['flops_f32']:,.0f} f32 flop per env-step"
+        )
+    if a.write:
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+        ).stdout.strip()
+        path = os.path.join(ROOT, "envs/gimbal_gym/bench/counts.py")
+        with open(path, "w") as f:
+            f.write(
+                '"""Instructions and flops per env-step of the two kernels, counted by `benches/kernel_counts.py`\n'
+                '(callgrind, Compensation-v0 with randomization="paper"): what the throughput suite\'s\n'
+                'flop/s and fraction of peak are computed from. Written by `benches/kernel_counts.py --write`."""\n\n'
+                f"#: Where the counts were taken.\nSOURCE = {json.dumps({'commit': commit, 'num_envs': a.num_envs, 'steps': [s1, s2], 'machine': platform.machine()})}\n\n"
+                f"#: Per env-step, by kernel.\nCOUNTS = {json.dumps({k: {m: round(x, 1) for m, x in v.items()} for k, v in c.items()}, indent=4)}\n"
+            )
+        print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
