@@ -12,7 +12,7 @@ import gimbal_gym as gg
 import numpy as np
 import pytest
 from gimbal_agents import experiments
-from gimbal_agents.experiments import examples, measures, model, report, training
+from gimbal_agents.experiments import examples, measures, model, protocol, report, training
 from gimbal_agents.experiments.context import Progress
 
 IDS = [
@@ -20,12 +20,18 @@ IDS = [
     "sec3b",
     "table1",
     "fig12",
+    "fig15",
     "fig16",
     "fig17a",
     "fig17b",
+    "fig17_current",
+    "fig20",
+    "fig21",
+    "fig22",
     "table2",
     "table3",
     "fig23",
+    "adrc_retuning",
     "fig24",
     "fig25",
     "fig26",
@@ -33,20 +39,7 @@ IDS = [
     "fig28",
     "fig29",
 ]
-REGIME_ITEMS = {
-    "fig16",
-    "fig17a",
-    "fig17b",
-    "table2",
-    "table3",
-    "fig23",
-    "fig24",
-    "fig25",
-    "fig26",
-    "fig27",
-    "fig28",
-    "fig29",
-}
+CLASSES = ("verified", "calibrated", "reproduced", "differs", "inconclusive")
 
 
 def cli(*args: str) -> subprocess.CompletedProcess[str]:
@@ -70,22 +63,57 @@ def test_quick_run_has_every_item_filled(quick):
     out, doc, _ = quick
     assert [it["id"] for it in doc["items"]] == IDS
     assert sorted(experiments.IDS) == sorted(IDS)
+    criteria = protocol.protocol()["item_criteria"]
     for it in doc["items"]:
         assert it["title"] and it["paper"] is not None and it["ours"] is not None, it["id"]
-        assert it["verdict"].startswith("reproduced") or it["verdict"].startswith("differs: "), it["verdict"]
+        assert it["verdict"].split(":")[0] in CLASSES and it["class"] == it["verdict"].split(":")[0], it["verdict"]
         assert len(it["verdict"]) > 40, it["verdict"]  # says why
-        if it["id"] in REGIME_ITEMS:
-            assert set(it["ours"]) == {"paper", "tuned"}, it["id"]
+        assert it["criterion"] and isinstance(it["measured"], dict) and it["measured"], it["id"]
+        assert it["criterion"] == criteria.get(it["id"], protocol.protocol()["item_rule"]), it["id"]
+        assert any(f.endswith(".png") for f in it["files"]), f"{it['id']} has no plot"
         for f in it["files"]:
             assert os.path.getsize(out / f) > 1000, f
-    with_plots = [it["id"] for it in doc["items"] if any(f.endswith(".png") for f in it["files"])]
-    assert set(IDS) - set(with_plots) == {"table2", "table3"}  # tables; Table I carries Fig. 11
     assert doc["quick"] is True and doc["seed"] == 0
     assert set(doc["wall_time_s"]) == set(IDS) and doc["total_wall_time_s"] > 0
     assert {"gimbal_gym", "python", "numpy"} <= set(doc["versions"])
     assert doc["plant"]["randomization"] == "paper" and doc["plant"]["sample"]["disturbance"]["paper_scale"] == 1.0
+    assert doc["counts"] == {c: sum(it["class"] == c for it in doc["items"]) for c in CLASSES}
     # nothing left of the staging directory
     assert not [n for n in os.listdir(out) if n.startswith(".")]
+
+
+def test_quick_run_carries_the_protocol(quick):
+    """reproduce.json's protocol block: every target with the paper's figure, ours, the tolerance
+    and whether it is met; every pre-registered prediction with its band, its spread over at least
+    3 runs and a verdict; no target is ever counted as a reproduction."""
+    _, doc, _ = quick
+    block = doc["protocol"]
+    assert block["file"] == "src/control/presets/protocol.json"
+    registered = {p["id"]: p for p in protocol.protocol()["predictions"]}
+    assert {p["id"] for p in block["predictions"]} == set(registered)
+    for p in block["predictions"]:
+        assert p["band"] == registered[p["id"]]["band"] and p["paper"] == registered[p["id"]]["paper"]
+        assert set(p["ours"]) == {"mean", "min", "max", "runs"} and p["ours"]["runs"] >= 3, p
+        assert p["verdict"].split(":")[0] == p["class"] in ("reproduced", "differs", "inconclusive")
+        cls, _ = protocol.cell_verdict(p["values"], p["band"])
+        if registered[p["id"]].get("also") is None:
+            assert cls == p["class"], p  # the verdict follows from the runs by the registered rule
+    targets = {t["id"]: t for t in block["targets"]}
+    assert set(targets) == {t["id"] for t in protocol.protocol()["targets"]}
+    for t in targets.values():
+        assert t["met"] == (t["ours"] is not None and abs(t["ours"] - t["paper"]) <= t["tolerance"]), t
+    assert not targets["fig16_pid"]["met"]  # reported as missed, with the reason in fig16's verdict
+    by_id = {it["id"]: it for it in doc["items"]}
+    assert "fig16_pid" in by_id["fig16"]["verdict"] and "missed" in by_id["fig16"]["verdict"]
+    # a target is calibration: an item made of targets only could never read "reproduced", and an
+    # item's class follows from its cells by the registered item rule
+    for it in doc["items"]:
+        cells = [p for p in block["predictions"] if p["id"] in it["predictions"]]
+        if cells:
+            assert it["class"] == protocol.item_verdict([c["class"] for c in cells]), it["id"]
+    assert set(block["sensitivity"]) == {"cosine", "sine", "zero"}
+    for w in block["sensitivity"].values():
+        assert set(w["targets"]) == set(targets)
 
 
 def test_quick_run_report_and_progress(quick):
@@ -96,15 +124,14 @@ def test_quick_run_report_and_progress(quick):
     for it in doc["items"]:
         for f in it["files"]:
             assert f"]({f})" in text
-        assert it["verdict"] in text
-    # the calibration points say so, and the fig7 check holds to round-off
+        assert it["verdict"] in text and it["criterion"] in text
+    assert f"**{doc['counts']['reproduced']} of {len(IDS)} items reproduced.**" in text
     byid = {it["id"]: it for it in doc["items"]}
-    assert "reproduced by construction (calibration point)" in byid["fig16"]["verdict"]
-    assert byid["fig27"]["verdict"].startswith("reproduced by construction (calibration point)")
-    for m in ("consistent", "paper"):
-        assert byid["fig7"]["ours"][m]["reactions_relative_difference"] < 1e-12
+    assert byid["fig7"]["class"] == "verified"
+    assert byid["fig7"]["measured"]["reactions_relative_difference"] < 1e-12
+    assert byid["fig7"]["measured"]["energy_drift_j"]["consistent"] < 1e-6 < byid["fig7"]["measured"]["energy_drift_j"]["paper"]
     assert "reproduce fig29" in proc.stderr and "step" in proc.stderr  # the tqdm bar, with the item's name
-    assert "items (" in proc.stdout
+    assert "items reproduced" in proc.stdout
 
 
 def _snapshot(out):
@@ -187,17 +214,86 @@ def test_fig7_inverse_and_forward_agree_to_round_off(formulation):
     assert np.max(np.abs(x_f - sig["reactions_inverse"])) > 1e-6 and np.max(np.abs(qdd - sig["qdd"])) > 1e-3
 
 
-def test_example1_line_and_grid_classification():
-    assert [examples.classify(a, f) for a, f in training.example1_training_points()] == ["on"] * 4
+def test_example1_line_and_the_grid_on_both_sides_of_it():
     assert training.example1_training_points() == [(11.0, 1.0), (8.0, 2.0), (5.0, 3.0), (2.0, 4.0)]
-    assert examples.classify(5.0, 3.0) == "on" and examples.classify(8.0, 2.0) == "on"
-    assert examples.classify(6.0, 2.0) == "below"  # Fig. 26's input
-    assert examples.classify(11.0, 2.0) == "above" and examples.classify(2.0, 5.0) == "above"
-    assert examples.classify(8.2, 2.0) == "on" and examples.classify(8.3, 2.0) == "above"
+    assert all(a == training.example1_line(f) for a, f in training.example1_training_points())
     for quick in (True, False):
         freqs, amps = examples.grid(quick)
-        sides = {examples.classify(a, f) for a in amps for f in freqs}
-        assert sides == {"on", "below", "above"}  # both sides of the line, and on it
+        offs = {a - training.example1_line(f) for a in amps for f in freqs}
+        assert min(offs) < -examples.NEAR_LINE_DEG and max(offs) > examples.NEAR_LINE_DEG  # both sides
+        assert any(abs(o) <= examples.NEAR_LINE_DEG for o in offs)  # and near it
+
+
+# --- the protocol's verdict rules, on synthetic runs --------------------------------------------
+
+
+def test_cell_verdict_rules():
+    band = [34.0, 55.0]
+    assert protocol.cell_verdict([40.0, 45.0, 50.0, 36.0, 54.0], band)[0] == "reproduced"
+    # 4 of 5 inside (80%) and the mean inside: reproduced; 3 of 5: inconclusive
+    assert protocol.cell_verdict([40.0, 45.0, 50.0, 36.0, 60.0], band)[0] == "reproduced"
+    assert protocol.cell_verdict([40.0, 45.0, 50.0, 60.0, 60.0], band)[0] == "inconclusive"
+    # every run outside on one side: differs; on both sides: inconclusive
+    assert protocol.cell_verdict([6.0, 7.0, 7.5], band)[0] == "differs"
+    assert protocol.cell_verdict([70.0, 80.0], band)[0] == "differs"
+    assert protocol.cell_verdict([20.0, 70.0], band)[0] == "inconclusive"  # straddles, the mean 45 inside
+    # open bands, ends included
+    assert protocol.cell_verdict([85.0, 99.0, 100.0], [85.0, None])[0] == "reproduced"
+    assert protocol.cell_verdict([-300.0, -250.0], [None, -100.0])[0] == "reproduced"
+    assert protocol.cell_verdict([10.0, 10.0, 10.0], [10.0, 10.0])[0] == "reproduced"
+    assert protocol.cell_verdict([9.0, 10.0, 10.0], [10.0, 10.0])[0] == "inconclusive"
+    # the extra condition (NN above the Inverse Model): a run inside the band that fails it is outside
+    assert protocol.cell_verdict([40.0, 45.0, 50.0], band, [True, True, True])[0] == "reproduced"
+    assert protocol.cell_verdict([40.0, 45.0, 50.0], band, [False, False, False])[0] == "differs"
+    assert protocol.cell_verdict([40.0, 45.0, 50.0], band, [True, False, False])[0] == "inconclusive"
+    # unmeasured runs never count as inside
+    cls, stats = protocol.cell_verdict([None, 40.0, 45.0], band)
+    assert cls == "inconclusive" and stats["inside"] == 2 and stats["runs"] == 3
+    with pytest.raises(ValueError):
+        protocol.cell_verdict([], band)
+
+
+def test_criterion_and_item_rules():
+    assert protocol.criterion_verdict([True] * 4 + [False]) == "reproduced"
+    assert protocol.criterion_verdict([True] * 4 + [False], every_run=True) == "inconclusive"
+    assert protocol.criterion_verdict([False, False]) == "differs"
+    assert protocol.item_verdict(["reproduced", "reproduced"]) == "reproduced"
+    assert protocol.item_verdict(["reproduced", "inconclusive"]) == "inconclusive"
+    assert protocol.item_verdict(["reproduced", "differs", "inconclusive"]) == "differs"
+    assert protocol.verdict_class("calibrated: fig16_pid") == "calibrated"
+    with pytest.raises(ValueError, match="starts with none"):
+        protocol.verdict_class("reproduced by construction")
+    with pytest.raises(ValueError):
+        experiments.Outcome({}, {}, "ok: fine", "c", {"x": 1})  # an Outcome refuses a verdict without a class
+
+
+def test_protocol_file_schema():
+    """The protocol file (src/control/presets/protocol.json): what the reproduction and the
+    calibration read from it is there and well-formed."""
+    p = protocol.protocol()
+    assert p["schema"] == 1 and p["document"] == "docs/PROTOCOL.md"
+    assert p["fixed"]["elevation_reference"] == "cosine"
+    assert set(p["fixed"]["elevation_waveform_sensitivity"]) == {"zero", "sine"}
+    ids = [t["id"] for t in p["targets"]]
+    assert ids == ["fig17a_gain", "fig17a_bw", "fig17b_pid", "table2_inverse_mean", "fig16_pid"]
+    for t in p["targets"]:
+        assert t["tolerance"] > 0 and t["role"] in ("admissibility", "admissibility_if_compatible") and t["source"]
+    assert [c["id"] for c in p["peak_metric"]["candidates"]] == list(gg.metrics.PEAK_METRICS)
+    assert p["peak_metric"]["chooser"]["paper"] == 60.57
+    for pr in p["predictions"]:
+        lo, hi = pr["band"]
+        assert lo is not None or hi is not None, pr
+        assert lo is None or hi is None or lo <= hi, pr
+        assert pr["cell"] and pr["source"], pr
+    assert {r for r in p["verdict_rule"]} == {"reproduced", "differs", "inconclusive"}
+    assert set(p["item_criteria"]) | {"fig16", "fig17a", "fig17b", "table2", "table3", "fig23"} == set(IDS)
+    assert p["runs"]["noise_seeds"] == [0, 1, 2] and p["runs"]["nn_inits"] == [0, 1, 2]
+    assert {e["id"] for e in p["excluded"]} >= {"table3_inverse", "fig25_fig28"}
+    # the shipped calibration follows the protocol: three members, the first the paper PID
+    cal = protocol.calibration()
+    assert [m["name"] for m in cal["members"]] == ["central", "lowest_inverse_gain", "highest_inverse_gain"]
+    assert protocol.members()[0].pid["azimuth"] == {k: v for k, v in gg.controllers.preset("pid", "paper")["azimuth"].items()}
+    assert cal["peak_metric"]["chosen"] in gg.metrics.PEAK_METRICS
 
 
 def test_measures_on_known_signals():
