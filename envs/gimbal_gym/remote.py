@@ -9,12 +9,21 @@ process) stay on the server; ``episode_key`` comes back. It is also
 what ``gymnasium.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
 address="HOST:PORT")`` returns. Needs the ``remote`` extra (``dm-env-rpc``, ``grpcio``). The
 protocol mapping: docs/SERVER.md.
+
+Over TLS (a server started with ``--tls-cert``/``--tls-key``) give ``tls_ca``: the PEM of the
+certificate authority that signed the server's certificate (for a self-signed one, the
+certificate itself), as a path or as the PEM text or bytes; ``tls_server_name`` overrides the
+name checked against the certificate (by default the host of ``address``).
+
+Actions outside the action space ``[-1, 1]`` are clipped before they are sent, as the in-process
+envs clip them (the server, to the protocol's letter, refuses values outside its spec's bounds).
 """
 
 from __future__ import annotations
 
 import atexit
 import json
+import os
 import sys
 import weakref
 from collections.abc import Callable, Mapping
@@ -62,6 +71,25 @@ def _mode(autoreset_mode: Any) -> AutoresetMode:
     raise ValueError(f"unknown autoreset_mode {autoreset_mode!r}; one of {[m.value for m in AutoresetMode]}")
 
 
+def _pem(tls_ca: str | bytes | os.PathLike) -> bytes:
+    """The PEM bytes of ``tls_ca``: PEM text or bytes as they are, else a file's contents."""
+    if isinstance(tls_ca, bytes):
+        pem = tls_ca
+    elif isinstance(tls_ca, str) and "-----BEGIN" in tls_ca:
+        pem = tls_ca.encode()
+    elif isinstance(tls_ca, (str, os.PathLike)):
+        try:
+            with open(tls_ca, "rb") as f:
+                pem = f.read()
+        except OSError as e:
+            raise ValueError(f"tls_ca: cannot read {os.fspath(tls_ca)!r}: {e.strerror}") from None
+    else:
+        raise TypeError(f"tls_ca must be a path or PEM text/bytes, got {type(tls_ca).__name__}")
+    if b"-----BEGIN CERTIFICATE-----" not in pem:
+        raise ValueError("tls_ca: no PEM certificate (-----BEGIN CERTIFICATE-----) in it")
+    return pem
+
+
 def _setting(name: str, value: Any):
     """An env kwarg as a protocol tensor: scalars and strings as they are, dicts (and specs) as
     JSON text, number lists as arrays."""
@@ -101,6 +129,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         copy: bool = True,
         timeout: float = 10.0,
+        tls_ca: str | bytes | os.PathLike | None = None,
+        tls_server_name: str | None = None,
         **env_kwargs: Any,
     ):
         import grpc  # type: ignore[import-untyped]
@@ -120,12 +150,26 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
         mode = _mode(autoreset_mode)
-        self._channel = grpc.insecure_channel(address, options=_UNLIMITED)
+        if tls_ca is None:
+            if tls_server_name is not None:
+                raise ValueError("tls_server_name needs tls_ca (a TLS connection)")
+            self._channel = grpc.insecure_channel(address, options=_UNLIMITED)
+        else:
+            options = list(_UNLIMITED)
+            if tls_server_name is not None:
+                options.append(("grpc.ssl_target_name_override", tls_server_name))
+            credentials = grpc.ssl_channel_credentials(root_certificates=_pem(tls_ca))
+            self._channel = grpc.secure_channel(address, credentials, options=options)
         try:
             grpc.channel_ready_future(self._channel).result(timeout=timeout)
         except grpc.FutureTimeoutError:
             self._channel.close()
-            raise ConnectionError(f"no gimbal-gym server answered at {address} within {timeout} s") from None
+            hint = (
+                " over TLS (is it started with --tls-cert/--tls-key, and is its certificate signed by tls_ca for this host?)"
+                if tls_ca is not None
+                else ""
+            )
+            raise ConnectionError(f"no gimbal-gym server answered at {address} within {timeout} s{hint}") from None
         metadata = [("authorization", f"Bearer {token}")] if token is not None else None
         self._conn = connection.Connection(self._channel, metadata=metadata)
 
@@ -227,6 +271,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             mask = m.copy()
             settings["reset_mask"] = tensor_utils.pack_tensor(mask)
         which = np.ones(n, dtype=bool) if mask is None else mask
+        # never an empty Reset: the server keeps a world that has not moved since its seeded
+        # reset at that episode (the protocol's rule), where gymnasium's reset() moves on
+        settings.setdefault("reset_mask", tensor_utils.pack_tensor(which))
         # as gimbal_gym.vector: an unseeded sub-env draws a random seed (here, on the client)
         if isinstance(seed, (list, tuple)):
             if len(seed) != n:
@@ -261,6 +308,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         n = self.num_envs
         if a.shape != (n, 2):
             raise ValueError(f"actions must have shape ({n}, 2), got {a.shape}")
+        a = np.clip(a, -1.0, 1.0)  # as the in-process envs (NaN stays NaN: the server refuses it)
         if not self._reset_once:
             raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
         t = self._pb.Tensor(shape=[n, 2])
@@ -345,16 +393,26 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             pass
 
 
-def make_vec(address: str, env_id: str, num_envs: int, token: str | None = None, **env_kwargs: Any) -> RemoteVectorEnv:
+def make_vec(
+    address: str,
+    env_id: str,
+    num_envs: int,
+    token: str | None = None,
+    tls_ca: str | bytes | os.PathLike | None = None,
+    **env_kwargs: Any,
+) -> RemoteVectorEnv:
     """A :class:`RemoteVectorEnv`: ``num_envs`` envs of ``env_id`` (e.g.
     ``"gimbal_gym/Compensation-v0"``) on the server at ``address``; ``token`` if it needs one;
-    ``env_kwargs`` as for ``gymnasium.make_vec`` (``autoreset_mode``, ``randomization``,
-    ``episode_steps``, ...)."""
-    return RemoteVectorEnv(address, env_id, num_envs, token=token, **env_kwargs)
+    ``tls_ca`` (a PEM path or text) to connect over TLS; ``env_kwargs`` as for
+    ``gymnasium.make_vec`` (``autoreset_mode``, ``randomization``, ``episode_steps``, ...)."""
+    return RemoteVectorEnv(address, env_id, num_envs, token=token, tls_ca=tls_ca, **env_kwargs)
 
 
 def _vector_entry(task: str, num_envs: int = 1, address: str | None = None, token: str | None = None, **kwargs: Any):
     if address is None:
+        if kwargs.get("tls_ca") is not None:
+            raise ValueError("tls_ca needs address= (a remote server)")
+        kwargs.pop("tls_ca", None)
         from . import vector
 
         return getattr(vector, f"{task}VectorEnv")(num_envs=num_envs, **kwargs)

@@ -8,20 +8,38 @@ use std::time::Duration;
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 
-use crate::server::{self, Config, Limits, ServerHandle};
+use crate::server::{self, Config, ConnLimits, Limits, ServerHandle, TlsFiles};
 
 /// A running server. `Server(host, port, token=None, max_worlds=64, max_envs=65536,
-/// max_message_mb=64.0, worker_threads=None)` starts it (port 0: a free port); `stop()` ends it.
+/// max_message_mb=64.0, worker_threads=None, tls_cert=None, tls_key=None, insecure=False,
+/// max_connections=1024, max_streams_per_connection=16, idle_timeout=300.0, keepalive=30.0,
+/// keepalive_timeout=20.0, handshake_timeout=10.0)` starts it (port 0: a free port; times in
+/// seconds, `idle_timeout`/`keepalive` None or 0: never); `stop()` ends it.
 #[pyclass(name = "Server", module = "gimbal_gym._core")]
 pub struct PyServer {
     handle: Mutex<Option<ServerHandle>>,
     addr: SocketAddr,
+    tls: bool,
+}
+
+/// `name` as a duration of `s` seconds; `None` or 0 is "never" where `optional`.
+fn seconds(name: &str, s: Option<f64>, optional: bool) -> PyResult<Option<Duration>> {
+    match s {
+        None if optional => Ok(None),
+        Some(v) if optional && v == 0.0 => Ok(None),
+        Some(v) if v.is_finite() && v > 0.0 && v <= 1e9 => Ok(Some(Duration::from_secs_f64(v))),
+        other => Err(PyValueError::new_err(format!(
+            "`{name}` must be a number of seconds in (0, 1e9]{}, got {}",
+            if optional { " (or None/0: never)" } else { "" },
+            other.map_or("None".to_string(), |v| v.to_string())
+        ))),
+    }
 }
 
 #[pymethods]
 impl PyServer {
     #[new]
-    #[pyo3(signature = (host="127.0.0.1", port=0, token=None, max_worlds=64, max_envs=65536, max_message_mb=64.0, worker_threads=None))]
+    #[pyo3(signature = (host="127.0.0.1", port=0, token=None, max_worlds=64, max_envs=65536, max_message_mb=64.0, worker_threads=None, tls_cert=None, tls_key=None, insecure=false, max_connections=1024, max_streams_per_connection=16, idle_timeout=Some(300.0), keepalive=Some(30.0), keepalive_timeout=20.0, handshake_timeout=10.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -32,6 +50,15 @@ impl PyServer {
         max_envs: usize,
         max_message_mb: f64,
         worker_threads: Option<usize>,
+        tls_cert: Option<std::path::PathBuf>,
+        tls_key: Option<std::path::PathBuf>,
+        insecure: bool,
+        max_connections: usize,
+        max_streams_per_connection: u32,
+        idle_timeout: Option<f64>,
+        keepalive: Option<f64>,
+        keepalive_timeout: f64,
+        handshake_timeout: f64,
     ) -> PyResult<Self> {
         let ip: IpAddr = match host {
             "localhost" => IpAddr::from([127, 0, 0, 1]),
@@ -46,27 +73,54 @@ impl PyServer {
                 "max_message_mb must be in (0, 2047], got {max_message_mb}"
             )));
         }
+        let tls = match (tls_cert, tls_key) {
+            (Some(cert), Some(key)) => Some(TlsFiles { cert, key }),
+            (None, None) => None,
+            _ => {
+                return Err(PyValueError::new_err(
+                    "tls_cert and tls_key go together: give both or neither",
+                ))
+            }
+        };
         let threads =
             worker_threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get().min(4)));
+        let never = || Duration::ZERO;
         let cfg = Config {
             addr: SocketAddr::new(ip, port),
             token,
+            tls,
+            insecure,
             limits: Limits {
                 max_worlds,
                 max_envs,
                 max_message_bytes: (max_message_mb * (1u64 << 20) as f64) as usize,
             },
+            connections: ConnLimits {
+                max_connections,
+                max_streams: max_streams_per_connection,
+                idle_timeout: seconds("idle_timeout", idle_timeout, true)?,
+                keepalive_interval: seconds("keepalive", keepalive, true)?,
+                keepalive_timeout: seconds("keepalive_timeout", Some(keepalive_timeout), false)?.unwrap_or_else(never),
+                handshake_timeout: seconds("handshake_timeout", Some(handshake_timeout), false)?.unwrap_or_else(never),
+            },
             worker_threads: threads,
         };
         cfg.validate().map_err(|e| PyValueError::new_err(e.0))?;
+        let tls = cfg.tls.is_some();
         let handle = py.detach(|| server::spawn(cfg)).map_err(|e| PyOSError::new_err(e.0))?;
         let addr = handle.local_addr();
         Ok(Self {
             handle: Mutex::new(Some(handle)),
             addr,
+            tls,
         })
     }
 
+    /// Whether it serves TLS.
+    #[getter]
+    fn tls(&self) -> bool {
+        self.tls
+    }
     /// `HOST:PORT` it listens on (the real port for port 0).
     #[getter]
     fn address(&self) -> String {

@@ -8,6 +8,8 @@ pub mod error;
 pub mod proto;
 pub mod service;
 pub mod tensor;
+pub mod tls;
+pub mod transport;
 pub mod world;
 
 use std::net::SocketAddr;
@@ -15,9 +17,10 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use tokio::sync::watch;
-use tokio_stream::StreamExt;
 
 pub use error::{RpcError, RpcResult};
+pub use tls::TlsFiles;
+pub use transport::ConnLimits;
 
 /// What the server allows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -48,8 +51,14 @@ pub struct Config {
     pub addr: SocketAddr,
     /// The bearer token clients must send (`None`: none needed; loopback only).
     pub token: Option<String>,
+    /// Serve TLS with this certificate and key (`None`: plaintext; loopback only).
+    pub tls: Option<TlsFiles>,
+    /// Allow a non-loopback address without TLS or a token (`--insecure`).
+    pub insecure: bool,
     /// The limits.
     pub limits: Limits,
+    /// The per-connection limits.
+    pub connections: ConnLimits,
     /// Async worker threads (the batch work runs on tokio's blocking pool and rayon).
     pub worker_threads: usize,
 }
@@ -67,7 +76,8 @@ impl std::fmt::Display for StartError {
 impl std::error::Error for StartError {}
 
 impl Config {
-    /// Check the configuration: a non-loopback address needs a token, limits are positive.
+    /// Check the configuration: a non-loopback address needs TLS and a token (unless
+    /// `insecure`), limits are positive.
     pub fn validate(&self) -> Result<(), StartError> {
         if let Some(t) = &self.token {
             if t.is_empty() || t.chars().any(|c| c.is_whitespace() || c.is_control()) {
@@ -76,11 +86,32 @@ impl Config {
                 ));
             }
         }
-        if !self.addr.ip().is_loopback() && self.token.is_none() {
-            return Err(StartError(format!(
-                "refusing to listen on the non-loopback address {} without --token (anyone who can reach it could run worlds)",
-                self.addr.ip()
-            )));
+        if !self.addr.ip().is_loopback() && !self.insecure {
+            let missing = match (self.tls.is_some(), self.token.is_some()) {
+                (true, true) => None,
+                (false, true) => Some("--tls-cert/--tls-key (the token would cross the network in clear)"),
+                (true, false) => Some("--token (anyone who can reach it could run worlds)"),
+                (false, false) => Some("--tls-cert/--tls-key and --token"),
+            };
+            if let Some(missing) = missing {
+                return Err(StartError(format!(
+                    "refusing to listen on the non-loopback address {} without {missing}; --insecure allows it",
+                    self.addr.ip()
+                )));
+            }
+        }
+        let c = self.connections;
+        if c.max_connections == 0 || c.max_streams == 0 {
+            return Err(StartError(
+                "--max-connections and --max-streams-per-connection must be >= 1".into(),
+            ));
+        }
+        if c.idle_timeout.is_some_and(|d| d.is_zero())
+            || c.keepalive_interval.is_some_and(|d| d.is_zero())
+            || c.keepalive_timeout.is_zero()
+            || c.handshake_timeout.is_zero()
+        {
+            return Err(StartError("the connection timeouts must be > 0 s".into()));
         }
         let l = self.limits;
         if l.max_worlds == 0 || l.max_envs == 0 || l.max_message_bytes < 1024 {
@@ -129,20 +160,28 @@ pub fn spawn(cfg: Config) -> Result<ServerHandle, StartError> {
         .block_on(tokio::net::TcpListener::bind(cfg.addr))
         .map_err(|e| StartError(format!("cannot listen on {}: {e}", cfg.addr)))?;
     let addr = listener.local_addr().map_err(|e| StartError(e.to_string()))?;
+    let acceptor = cfg.tls.as_ref().map(tls::acceptor).transpose()?;
     let (stop, stopped) = watch::channel(false);
-    let shared = Arc::new(service::Shared::new(cfg.limits, cfg.token.clone(), stopped.clone()));
+    let shared = Arc::new(service::Shared::new(
+        cfg.limits,
+        cfg.token.clone(),
+        stopped.clone(),
+        acceptor.is_some(),
+        cfg.connections.idle_timeout,
+    ));
     let svc = proto::environment_server::EnvironmentServer::new(service::EnvService::new(shared.clone()))
         .max_decoding_message_size(cfg.limits.max_message_bytes.saturating_mul(2))
         .max_encoding_message_size(usize::MAX);
-    // no Nagle: a step's response must leave at once
-    let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener).map(|s| {
-        s.inspect(|s| {
-            let _ = s.set_nodelay(true);
-        })
-    });
+    let c = cfg.connections;
+    let (conns, incoming) = tokio::sync::mpsc::channel(64);
+    runtime.spawn(transport::accept(listener, acceptor, c, conns, stopped.clone()));
+    let incoming = tokio_stream::wrappers::ReceiverStream::new(incoming);
     let mut signal = stopped;
     let task = runtime.spawn(async move {
         tonic::transport::Server::builder()
+            .max_concurrent_streams(c.max_streams)
+            .http2_keepalive_interval(c.keepalive_interval)
+            .http2_keepalive_timeout(Some(c.keepalive_timeout))
             .add_service(svc)
             .serve_with_incoming_shutdown(incoming, async move {
                 let _ = signal.wait_for(|s| *s).await;

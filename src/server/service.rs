@@ -6,6 +6,7 @@
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Duration;
 
 use prost::Message;
 use tokio::sync::{mpsc, watch};
@@ -17,7 +18,8 @@ use super::proto::environment_request::Payload as Req;
 use super::proto::environment_response::Payload as Resp;
 use super::proto::environment_server::Environment;
 use super::proto::*;
-use super::world::{World, WorldSettings, ACTION};
+use super::transport::ConnInfo;
+use super::world::{World, WorldSettings};
 use super::Limits;
 
 /// Responses queued per stream before the server waits for the client to read.
@@ -38,6 +40,10 @@ pub struct Shared {
     envs: Mutex<usize>,
     next_id: AtomicU64,
     shutdown: watch::Receiver<bool>,
+    /// The server speaks TLS: a stream that came in plaintext is refused.
+    tls: bool,
+    /// A response the client has not read for this long ends its stream.
+    stall_timeout: Option<Duration>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -47,7 +53,13 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 
 impl Shared {
     /// New shared state.
-    pub fn new(limits: Limits, token: Option<String>, shutdown: watch::Receiver<bool>) -> Self {
+    pub fn new(
+        limits: Limits,
+        token: Option<String>,
+        shutdown: watch::Receiver<bool>,
+        tls: bool,
+        stall_timeout: Option<Duration>,
+    ) -> Self {
         Self {
             limits,
             token,
@@ -55,6 +67,8 @@ impl Shared {
             envs: Mutex::new(0),
             next_id: AtomicU64::new(1),
             shutdown,
+            tls,
+            stall_timeout,
         }
     }
     /// Worlds alive.
@@ -106,7 +120,16 @@ impl Environment for EnvService {
         &self,
         request: Request<Streaming<EnvironmentRequest>>,
     ) -> Result<Response<Self::ProcessStream>, Status> {
+        let conn = request.extensions().get::<ConnInfo>().cloned();
+        if self.shared.tls && !conn.as_ref().is_some_and(|c| c.tls) {
+            return Err(Status::unavailable(
+                "this server accepts only TLS connections: connect with TLS (gimbal_gym.remote.make_vec(..., tls_ca=PEM), or grpc.secure_channel with the server's CA certificate)",
+            ));
+        }
         check_token(self.shared.token.as_deref(), request.metadata())?;
+        // counted as open until the stream's task ends (the connection's idle timer)
+        let open = conn.map(|c| c.streams.open());
+        let stall = self.shared.stall_timeout;
         let mut inbound = request.into_inner();
         let (tx, rx) = mpsc::channel(RESPONSE_QUEUE);
         let shared = self.shared.clone();
@@ -141,8 +164,16 @@ impl Environment for EnvService {
                         break;
                     }
                 };
+                let send = async {
+                    match stall {
+                        Some(t) => tokio::time::timeout(t, tx.send(Ok(response)))
+                            .await
+                            .is_ok_and(|s| s.is_ok()),
+                        None => tx.send(Ok(response)).await.is_ok(),
+                    }
+                };
                 let sent = tokio::select! {
-                    s = tx.send(Ok(response)) => s.is_ok(),
+                    s = send => s,
                     _ = shutdown.wait_for(|s| *s) => false,
                 };
                 if !sent {
@@ -150,6 +181,7 @@ impl Environment for EnvService {
                 }
             }
             session.close();
+            drop(open);
         });
         Ok(Response::new(ReceiverStream::new(rx)))
     }
@@ -296,16 +328,9 @@ impl Session {
 
     async fn step(&mut self, q: StepRequest) -> RpcResult<StepResponse> {
         let world = self.joined()?;
-        let mut keys: Vec<&u64> = q.actions.keys().collect();
-        keys.sort();
-        if let Some(k) = keys.iter().find(|k| ***k != ACTION) {
-            return Err(RpcError::invalid(format!(
-                "unknown action uid {k}; the action is uid {ACTION}"
-            )));
-        }
         blocking(move || {
             let mut w = lock(&world);
-            let state = w.step(q.actions.get(&ACTION))?;
+            let state = w.step(&q.actions)?;
             Ok(StepResponse {
                 state: state as i32,
                 observations: w.observations(&q.requested_observations)?,

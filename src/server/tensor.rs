@@ -1,6 +1,8 @@
 //! Tensors and specs: reading a request's tensors (checked for payload type, shape and
 //! finiteness) and writing the outputs and specs of a world.
 
+use std::borrow::Cow;
+
 use serde_json::Value;
 
 use super::error::{RpcError, RpcResult};
@@ -81,44 +83,104 @@ pub fn shape(t: &Tensor, name: &str) -> RpcResult<Vec<usize>> {
     Ok(dims)
 }
 
-fn expect_shape(t: &Tensor, name: &str, expected: &[usize]) -> RpcResult<()> {
+/// Whether `t` is a broadcast tensor: one element standing for every element of a shape that
+/// needs more (the protocol's "broadcastable" tensors). Such a shape has no `-1` dimension.
+fn broadcasts(t: &Tensor, expected: &[usize]) -> bool {
+    payload_len(t) == 1
+        && t.shape.len() == expected.len()
+        && t.shape.iter().zip(expected).all(|(&d, &e)| d >= 0 && d as usize == e)
+        && expected.iter().product::<usize>() != 1
+}
+
+/// Check the shape; `true` when the one element broadcasts to it.
+fn expect_shape(t: &Tensor, name: &str, expected: &[usize]) -> RpcResult<bool> {
+    if broadcasts(t, expected) {
+        return Ok(true);
+    }
     let s = shape(t, name)?;
     if s != expected {
         return Err(RpcError::invalid(format!(
             "`{name}`: expected shape {expected:?}, got {s:?}"
         )));
     }
-    Ok(())
+    Ok(false)
 }
 
-/// A DOUBLE tensor of shape `expected`, every element finite.
-pub fn finite_doubles<'a>(t: &'a Tensor, name: &str, expected: &[usize]) -> RpcResult<&'a [f64]> {
+/// The elements of `v`, or its one element repeated to `expected`'s size when it broadcasts.
+fn expand<'a, T: Clone>(v: &'a [T], broadcast: bool, expected: &[usize]) -> Cow<'a, [T]> {
+    if broadcast {
+        Cow::Owned(vec![v[0].clone(); expected.iter().product()])
+    } else {
+        Cow::Borrowed(v)
+    }
+}
+
+/// The row-major index of flat element `k` in `dims` (for error messages): `[i, j]`.
+fn index_of(mut k: usize, dims: &[usize]) -> String {
+    let mut idx = vec![0; dims.len()];
+    for (slot, d) in idx.iter_mut().zip(dims).rev() {
+        if *d > 0 {
+            *slot = k % d;
+            k /= d;
+        }
+    }
+    format!("{idx:?}")
+}
+
+/// A DOUBLE tensor of shape `expected` (or one element that broadcasts to it), every element
+/// finite and in `[lo, hi]` (the spec's bounds; the error names the element and the bound).
+pub fn bounded_doubles_in<'a>(
+    t: &'a Tensor,
+    name: &str,
+    expected: &[usize],
+    (lo, hi): (f64, f64),
+) -> RpcResult<Cow<'a, [f64]>> {
     let Some(Payload::Doubles(a)) = &t.payload else {
         return Err(RpcError::invalid(format!(
             "`{name}`: expected dtype DOUBLE, got {}",
             dtype_name(t)
         )));
     };
-    expect_shape(t, name, expected)?;
-    if let Some(k) = a.array.iter().position(|v| !v.is_finite()) {
-        return Err(RpcError::invalid(format!(
-            "`{name}`: non-finite value {} at flat index {k}",
-            a.array[k]
-        )));
+    let broadcast = expect_shape(t, name, expected)?;
+    for (k, &v) in a.array.iter().enumerate() {
+        let at = if broadcast {
+            "every element (broadcast)".to_string()
+        } else {
+            format!("element {}", index_of(k, expected))
+        };
+        if !v.is_finite() {
+            return Err(RpcError::invalid(format!("`{name}`: non-finite value {v} at {at}")));
+        }
+        if v < lo {
+            return Err(RpcError::invalid(format!(
+                "`{name}`: {at} is {v}, below the spec's minimum {lo}"
+            )));
+        }
+        if v > hi {
+            return Err(RpcError::invalid(format!(
+                "`{name}`: {at} is {v}, above the spec's maximum {hi}"
+            )));
+        }
     }
-    Ok(&a.array)
+    Ok(expand(&a.array, broadcast, expected))
 }
 
-/// A BOOL tensor of shape `expected`.
-pub fn bools<'a>(t: &'a Tensor, name: &str, expected: &[usize]) -> RpcResult<&'a [bool]> {
+/// A DOUBLE tensor of shape `expected` (or one element that broadcasts to it), every element
+/// finite.
+pub fn finite_doubles<'a>(t: &'a Tensor, name: &str, expected: &[usize]) -> RpcResult<Cow<'a, [f64]>> {
+    bounded_doubles_in(t, name, expected, (f64::NEG_INFINITY, f64::INFINITY))
+}
+
+/// A BOOL tensor of shape `expected` (or one element that broadcasts to it).
+pub fn bools<'a>(t: &'a Tensor, name: &str, expected: &[usize]) -> RpcResult<Cow<'a, [bool]>> {
     let Some(Payload::Bools(a)) = &t.payload else {
         return Err(RpcError::invalid(format!(
             "`{name}`: expected dtype BOOL, got {}",
             dtype_name(t)
         )));
     };
-    expect_shape(t, name, expected)?;
-    Ok(&a.array)
+    let broadcast = expect_shape(t, name, expected)?;
+    Ok(expand(&a.array, broadcast, expected))
 }
 
 /// Integers of any integer payload, as i128 (exact for every protocol type).
@@ -142,10 +204,12 @@ pub fn u64s(t: &Tensor, name: &str, expected: &[usize]) -> RpcResult<Vec<u64>> {
             dtype_name(t)
         )));
     };
-    expect_shape(t, name, expected)?;
-    v.iter()
+    let broadcast = expect_shape(t, name, expected)?;
+    let v: Vec<u64> = v
+        .iter()
         .map(|x| u64::try_from(*x).map_err(|_| RpcError::invalid(format!("`{name}`: {x} is not in [0, 2**64)"))))
-        .collect()
+        .collect::<RpcResult<_>>()?;
+    Ok(expand(&v, broadcast, expected).into_owned())
 }
 
 /// One unsigned integer (a scalar, or a one-element tensor).
@@ -348,13 +412,39 @@ mod tests {
     #[test]
     fn actions_need_double_finite_and_the_shape() {
         assert_eq!(
-            finite_doubles(&dbl(vec![0.5; 4], vec![2, 2]), "action", &[2, 2]).unwrap(),
-            &[0.5; 4]
+            *finite_doubles(&dbl(vec![0.5; 4], vec![2, 2]), "action", &[2, 2]).unwrap(),
+            [0.5; 4]
         );
+        // one element broadcasts to the shape (not with a -1 dimension, which it cannot fix)
+        let t = dbl(vec![0.25], vec![2, 2]);
+        let one = finite_doubles(&t, "action", &[2, 2]).unwrap();
+        assert!(matches!(one, Cow::Owned(_)) && *one == [0.25; 4]);
+        assert!(finite_doubles(&dbl(vec![0.25], vec![-1, 2]), "action", &[2, 2]).is_err());
+        let e = bounded_doubles_in(
+            &dbl(vec![0.0, 0.0, 0.0, -3.0], vec![2, 2]),
+            "action",
+            &[2, 2],
+            (-1.0, 1.0),
+        )
+        .unwrap_err();
+        assert!(
+            e.message.contains("element [1, 1] is -3, below the spec's minimum -1"),
+            "{e}"
+        );
+        let e = bounded_doubles_in(&dbl(vec![2.0], vec![2, 2]), "action", &[2, 2], (-1.0, 1.0)).unwrap_err();
+        assert!(e.message.contains("every element (broadcast) is 2, above"), "{e}");
+        assert_eq!(
+            *bools(&bools_tensor(&[true], &[3]), "mask", &[3]).unwrap(),
+            [true, true, true]
+        );
+        assert_eq!(u64s(&uint64s(vec![4], &[3]), "seeds", &[3]).unwrap(), vec![4, 4, 4]);
         let e = finite_doubles(&dbl(vec![0.5; 4], vec![4]), "action", &[2, 2]).unwrap_err();
         assert!(e.message.contains("expected shape [2, 2], got [4]"), "{e}");
         let e = finite_doubles(&dbl(vec![0.5, f64::NAN], vec![1, 2]), "action", &[1, 2]).unwrap_err();
-        assert!(e.message.contains("non-finite") && e.message.contains("index 1"), "{e}");
+        assert!(
+            e.message.contains("non-finite") && e.message.contains("element [0, 1]"),
+            "{e}"
+        );
         let f = floats(&[0.5; 4], &[2, 2]);
         let e = finite_doubles(&f, "action", &[2, 2]).unwrap_err();
         assert!(e.message.contains("expected dtype DOUBLE, got FLOAT"), "{e}");

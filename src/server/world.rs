@@ -35,6 +35,10 @@ pub const OBS_BOUND: f32 = 10.0;
 /// The action's UID.
 pub const ACTION: u64 = 1;
 
+/// The action's bounds, declared in its spec and enforced on every step that uses the action
+/// (the in-process `action_space` is `Box(-1, 1)`; the in-process envs clip, the server refuses).
+pub const ACTION_BOUNDS: (f64, f64) = (-1.0, 1.0);
+
 /// The observations: UID, name. Shapes and dtypes in [`World::specs`].
 pub const OBSERVATIONS: [(u64, &str); 20] = [
     (1, "observation"),
@@ -193,6 +197,9 @@ pub struct World {
     n: usize,
     d: usize,
     phase: Phase,
+    /// Every env is at the start of the episode its last seed began (the world was created, or
+    /// every env reset with a seed, and it has not moved since): an empty `Reset` keeps it there.
+    pristine: bool,
 }
 
 impl std::fmt::Debug for World {
@@ -218,6 +225,7 @@ impl World {
             n,
             d,
             phase: Phase::Fresh,
+            pristine: true,
         })
     }
 
@@ -229,7 +237,8 @@ impl World {
     /// The action and observation specs.
     pub fn specs(&self) -> ActionObservationSpecs {
         let (n, d) = (self.n, self.d);
-        let actions = HashMap::from([(ACTION, tensor::bounded_doubles("action", &[n, 2], -1.0, 1.0))]);
+        let (lo, hi) = ACTION_BOUNDS;
+        let actions = HashMap::from([(ACTION, tensor::bounded_doubles("action", &[n, 2], lo, hi))]);
         let observations = OBSERVATIONS
             .iter()
             .map(|&(uid, name)| {
@@ -253,7 +262,10 @@ impl World {
 
     /// Reset with `Reset`/`ResetWorld` settings: `seed` (env i gets seed + i), or `seeds` (one
     /// per env, those where `seeds_mask` is true; the others start their next episode), and
-    /// `reset_mask` (only those envs).
+    /// `reset_mask` (only those envs). Without settings each env starts its next episode, except
+    /// on a pristine world (created or seeded and not moved since), where the protocol's "a
+    /// Reset without settings in a non-RUNNING state is a no-op" keeps the seeded episodes: so
+    /// `CreateWorld(seed=S)`, `Reset`, `Step` is the in-process `reset(seed=S)` episode.
     pub fn reset(&mut self, settings: &HashMap<String, Tensor>) -> RpcResult<()> {
         let mut keys: Vec<&String> = settings.keys().collect();
         keys.sort();
@@ -263,36 +275,46 @@ impl World {
                 RESET_SETTINGS.join(", ")
             )));
         }
+        if settings.is_empty() && self.pristine {
+            self.phase = Phase::Fresh;
+            return Ok(());
+        }
         let n = self.n;
         let mask = settings
             .get("reset_mask")
             .map(|t| tensor::bools(t, "reset_mask", &[n]))
             .transpose()?;
-        if mask.is_some_and(|m| !m.iter().any(|v| *v)) {
+        if mask.as_ref().is_some_and(|m| !m.iter().any(|v| *v)) {
             return Err(RpcError::invalid("`reset_mask`: must contain at least one true value"));
         }
         let seed = settings
             .get("seed")
             .map(|t| tensor::u64_scalar(t, "seed"))
             .transpose()?;
-        match (seed, settings.get("seeds")) {
+        let masked = |i: usize| mask.as_ref().is_none_or(|m| m[i]);
+        let covers_all = (0..n).all(masked);
+        let all_seeded = match (seed, settings.get("seeds")) {
             (Some(_), Some(_)) => return Err(RpcError::invalid("give `seed` or `seeds`, not both")),
             (_, Some(t)) => {
                 let seeds = tensor::u64s(t, "seeds", &[n])?;
                 let given = match settings.get("seeds_mask") {
-                    Some(m) => tensor::bools(m, "seeds_mask", &[n])?.to_vec(),
+                    Some(m) => tensor::bools(m, "seeds_mask", &[n])?.into_owned(),
                     None => vec![true; n],
                 };
                 let each: Vec<Option<u64>> = seeds.iter().zip(&given).map(|(s, g)| g.then_some(*s)).collect();
-                self.batch.reset_each(&each, mask, &mut self.out.view())?;
+                self.batch.reset_each(&each, mask.as_deref(), &mut self.out.view())?;
+                (0..n).all(|i| !masked(i) || given[i])
             }
             (seed, None) => {
                 if settings.contains_key("seeds_mask") {
                     return Err(RpcError::invalid("`seeds_mask` needs `seeds`"));
                 }
-                self.batch.reset(seed, mask, &mut self.out.view())?;
+                self.batch.reset(seed, mask.as_deref(), &mut self.out.view())?;
+                seed.is_some()
             }
-        }
+        };
+        // every env at a seeded start: the reset ones were all seeded, the others already were
+        self.pristine = (self.pristine || covers_all) && all_seeded;
         self.phase = Phase::Fresh;
         Ok(())
     }
@@ -304,12 +326,12 @@ impl World {
         }
     }
 
-    /// One protocol step: `actions` (`None`: the request had none) and the state it leads to.
-    pub fn step(&mut self, actions: Option<&Tensor>) -> RpcResult<EnvironmentStateType> {
+    /// One protocol step with the request's `actions` and the state it leads to. The first step
+    /// of a sequence (after creating, joining or resetting, or after a step that ended it)
+    /// ignores its actions, whatever they are; the others need the action (uid [`ACTION`]),
+    /// of the spec's shape (or one element, broadcast), finite and within [`ACTION_BOUNDS`].
+    pub fn step(&mut self, actions: &HashMap<u64, Tensor>) -> RpcResult<EnvironmentStateType> {
         let n = self.n;
-        let a = actions
-            .map(|t| tensor::finite_doubles(t, "action", &[n, 2]))
-            .transpose()?;
         match self.phase {
             Phase::Fresh => {
                 self.phase = Phase::Running;
@@ -318,30 +340,34 @@ impl World {
             Phase::Ended if self.batch.mode() == AutoReset::Disabled => {
                 // a new sequence: every env starts its next episode
                 self.batch.reset(None, None, &mut self.out.view())?;
+                self.pristine = false;
                 self.phase = Phase::Running;
                 return Ok(EnvironmentStateType::Running);
             }
             Phase::Ended => {
-                // next_step: every env ended, so this step resets them all and ignores the actions
-                let zeros;
-                let a = match a {
-                    Some(a) => a,
-                    None => {
-                        zeros = vec![0.0; 2 * n];
-                        &zeros
-                    }
-                };
-                self.batch.step(a, &mut self.out.view())?;
+                // next_step: every env ended, so this step resets them all (the batch ignores
+                // the actions of an env it resets, as in-process)
+                let zeros = vec![0.0; 2 * n];
+                self.batch.step(&zeros, &mut self.out.view())?;
             }
             Phase::Running => {
-                let Some(a) = a else {
+                let mut uids: Vec<&u64> = actions.keys().collect();
+                uids.sort();
+                if let Some(k) = uids.iter().find(|k| ***k != ACTION) {
+                    return Err(RpcError::invalid(format!(
+                        "unknown action uid {k}; the action is uid {ACTION}"
+                    )));
+                }
+                let Some(t) = actions.get(&ACTION) else {
                     return Err(RpcError::invalid(format!(
                         "missing action (uid {ACTION}, DOUBLE of shape [{n}, 2])"
                     )));
                 };
-                self.batch.step(a, &mut self.out.view())?;
+                let a = tensor::bounded_doubles_in(t, "action", &[n, 2], ACTION_BOUNDS)?;
+                self.batch.step(&a, &mut self.out.view())?;
             }
         }
+        self.pristine = false;
         let o = &self.out;
         let ended = (0..n).all(|i| o.terminated[i] || o.truncated[i]);
         if self.batch.mode() == AutoReset::SameStep || !ended {
@@ -409,77 +435,4 @@ impl World {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::server::proto::tensor::{Payload, StringArray};
-
-    fn s(v: &str) -> Tensor {
-        Tensor {
-            payload: Some(Payload::Strings(StringArray { array: vec![v.into()] })),
-            shape: vec![],
-        }
-    }
-
-    fn settings(extra: &[(&str, Tensor)]) -> HashMap<String, Tensor> {
-        let mut m = HashMap::from([
-            ("env_id".to_string(), s("gimbal_gym/Compensation-v0")),
-            ("num_envs".to_string(), tensor::uint64s(vec![3], &[])),
-            ("seed".to_string(), tensor::uint64s(vec![5], &[])),
-        ]);
-        for (k, v) in extra {
-            m.insert(k.to_string(), v.clone());
-        }
-        m
-    }
-
-    #[test]
-    fn settings_are_validated() {
-        let ok = WorldSettings::parse(&settings(&[("episode_steps", tensor::uint64s(vec![50], &[]))]), 8).unwrap();
-        assert_eq!((ok.num_envs, ok.seed, ok.config.episode_steps), (3, Some(5), 50));
-        let e = WorldSettings::parse(&settings(&[("colour", s("red"))]), 8).unwrap_err();
-        assert!(e.message.contains("unknown setting `colour`"), "{e}");
-        let e = WorldSettings::parse(&settings(&[]), 2).unwrap_err();
-        assert!(e.message.contains("--max-envs"), "{e}");
-        let e = WorldSettings::parse(&settings(&[("env_id", s("CartPole-v1"))]), 8).unwrap_err();
-        assert!(e.message.contains("unknown env"), "{e}");
-        let e = WorldSettings::parse(&settings(&[("randomization", s("nonesuch"))]), 8).unwrap_err();
-        assert_eq!(e.code, tonic::Code::InvalidArgument);
-        let e = WorldSettings::parse(&settings(&[("autoreset_mode", s("sometimes"))]), 8).unwrap_err();
-        assert!(e.message.contains("autoreset_mode"), "{e}");
-        assert_eq!(
-            WorldSettings::parse(&settings(&[("autoreset_mode", s("SameStep"))]), 8)
-                .unwrap()
-                .mode,
-            AutoReset::SameStep
-        );
-    }
-
-    #[test]
-    fn a_world_steps_like_the_batch() {
-        let ws = WorldSettings::parse(&settings(&[("episode_steps", tensor::uint64s(vec![3], &[]))]), 8).unwrap();
-        let mut w = World::new(&ws).unwrap();
-        let mut b = Batch::new(&ws.config, 3, AutoReset::NextStep, None).unwrap();
-        let mut out = Outputs::new(3, b.obs_dim());
-        b.reset(Some(5), None, &mut out.view()).unwrap();
-        let specs = w.specs();
-        assert_eq!(specs.observations.len(), OBSERVATIONS.len());
-        // the first step returns the reset observation and ignores missing actions
-        assert_eq!(w.step(None).unwrap(), EnvironmentStateType::Running);
-        assert!(w.step(None).unwrap_err().message.contains("missing action"));
-        let a = tensor::doubles(vec![0.1; 6], &[3, 2]);
-        let mut states = Vec::new();
-        for _ in 0..4 {
-            states.push(w.step(Some(&a)).unwrap());
-            b.step(&[0.1; 6], &mut out.view()).unwrap();
-            assert_eq!(w.out.obs, out.obs);
-            assert_eq!(w.out.reward, out.reward);
-        }
-        use EnvironmentStateType::{Interrupted, Running};
-        assert_eq!(states, vec![Running, Running, Interrupted, Running]);
-        let bad = tensor::doubles(vec![f64::NAN; 6], &[3, 2]);
-        assert!(w.step(Some(&bad)).unwrap_err().message.contains("non-finite"));
-        assert!(w.observations(&[99]).is_err());
-        let obs = w.observations(&[1, 19]).unwrap();
-        assert_eq!(obs[&1].shape, vec![3, w.d as i32]);
-    }
-}
+mod tests;

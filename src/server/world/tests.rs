@@ -1,0 +1,170 @@
+//! The world's tests: stepping like the batch, the protocol's sequence, bounds and broadcast,
+//! and the seeding rule of an empty `Reset`.
+
+mod basics {
+    use super::super::*;
+    use crate::server::proto::tensor::{Payload, StringArray};
+
+    fn s(v: &str) -> Tensor {
+        Tensor {
+            payload: Some(Payload::Strings(StringArray { array: vec![v.into()] })),
+            shape: vec![],
+        }
+    }
+
+    fn settings(extra: &[(&str, Tensor)]) -> HashMap<String, Tensor> {
+        let mut m = HashMap::from([
+            ("env_id".to_string(), s("gimbal_gym/Compensation-v0")),
+            ("num_envs".to_string(), tensor::uint64s(vec![3], &[])),
+            ("seed".to_string(), tensor::uint64s(vec![5], &[])),
+        ]);
+        for (k, v) in extra {
+            m.insert(k.to_string(), v.clone());
+        }
+        m
+    }
+
+    #[test]
+    fn settings_are_validated() {
+        let ok = WorldSettings::parse(&settings(&[("episode_steps", tensor::uint64s(vec![50], &[]))]), 8).unwrap();
+        assert_eq!((ok.num_envs, ok.seed, ok.config.episode_steps), (3, Some(5), 50));
+        let e = WorldSettings::parse(&settings(&[("colour", s("red"))]), 8).unwrap_err();
+        assert!(e.message.contains("unknown setting `colour`"), "{e}");
+        let e = WorldSettings::parse(&settings(&[]), 2).unwrap_err();
+        assert!(e.message.contains("--max-envs"), "{e}");
+        let e = WorldSettings::parse(&settings(&[("env_id", s("CartPole-v1"))]), 8).unwrap_err();
+        assert!(e.message.contains("unknown env"), "{e}");
+        let e = WorldSettings::parse(&settings(&[("randomization", s("nonesuch"))]), 8).unwrap_err();
+        assert_eq!(e.code, tonic::Code::InvalidArgument);
+        let e = WorldSettings::parse(&settings(&[("autoreset_mode", s("sometimes"))]), 8).unwrap_err();
+        assert!(e.message.contains("autoreset_mode"), "{e}");
+        assert_eq!(
+            WorldSettings::parse(&settings(&[("autoreset_mode", s("SameStep"))]), 8)
+                .unwrap()
+                .mode,
+            AutoReset::SameStep
+        );
+    }
+
+    #[test]
+    fn a_world_steps_like_the_batch() {
+        let ws = WorldSettings::parse(&settings(&[("episode_steps", tensor::uint64s(vec![3], &[]))]), 8).unwrap();
+        let mut w = World::new(&ws).unwrap();
+        let mut b = Batch::new(&ws.config, 3, AutoReset::NextStep, None).unwrap();
+        let mut out = Outputs::new(3, b.obs_dim());
+        b.reset(Some(5), None, &mut out.view()).unwrap();
+        let specs = w.specs();
+        assert_eq!(specs.observations.len(), OBSERVATIONS.len());
+        // the first step returns the reset observation and ignores its actions, whatever they are
+        let junk = HashMap::from([(7, tensor::uint64s(vec![0], &[]))]);
+        assert_eq!(w.step(&junk).unwrap(), EnvironmentStateType::Running);
+        assert!(w.step(&HashMap::new()).unwrap_err().message.contains("missing action"));
+        assert!(w.step(&junk).unwrap_err().message.contains("unknown action uid 7"));
+        let a = HashMap::from([(ACTION, tensor::doubles(vec![0.1; 6], &[3, 2]))]);
+        let mut states = Vec::new();
+        for _ in 0..4 {
+            states.push(w.step(&a).unwrap());
+            b.step(&[0.1; 6], &mut out.view()).unwrap();
+            assert_eq!(w.out.obs, out.obs);
+            assert_eq!(w.out.reward, out.reward);
+        }
+        use EnvironmentStateType::{Interrupted, Running};
+        assert_eq!(states, vec![Running, Running, Interrupted, Running]);
+        let bad = HashMap::from([(ACTION, tensor::doubles(vec![f64::NAN; 6], &[3, 2]))]);
+        assert!(w.step(&bad).unwrap_err().message.contains("non-finite"));
+        // the declared bounds hold: the element and the bound are named, the world is unchanged
+        let mut big = vec![0.0; 6];
+        big[3] = 1.5;
+        let above = HashMap::from([(ACTION, tensor::doubles(big, &[3, 2]))]);
+        let e = w.step(&above).unwrap_err();
+        assert!(
+            e.message.contains("element [1, 1] is 1.5, above the spec's maximum 1"),
+            "{e}"
+        );
+        let below = HashMap::from([(ACTION, tensor::doubles(vec![-1.0 - 1e-12], &[3, 2]))]);
+        let e = w.step(&below).unwrap_err();
+        assert!(e.message.contains("below the spec's minimum -1"), "{e}");
+        assert_eq!(w.out.obs, out.obs);
+        // one element broadcasts to the action's shape
+        let one = HashMap::from([(ACTION, tensor::doubles(vec![0.1], &[3, 2]))]);
+        w.step(&one).unwrap();
+        b.step(&[0.1; 6], &mut out.view()).unwrap();
+        assert_eq!(w.out.obs, out.obs);
+        assert!(w.observations(&[99]).is_err());
+        let obs = w.observations(&[1, 19]).unwrap();
+        assert_eq!(obs[&1].shape, vec![3, w.d as i32]);
+    }
+}
+
+mod seeding {
+    use super::super::*;
+    use super::tests_support::*;
+
+    #[test]
+    fn an_empty_reset_keeps_a_pristine_world_at_its_seeded_episode() {
+        let ws = WorldSettings::parse(&settings3(), 8).unwrap();
+        let mut w = World::new(&ws).unwrap();
+        let first = w.out.obs.clone();
+        let keys = |w: &World| w.observations(&[19]).unwrap()[&19].clone();
+        let k0 = keys(&w);
+        // created with seed 5, not moved: Reset (no settings), then the first step
+        w.reset(&HashMap::new()).unwrap();
+        assert_eq!(keys(&w), k0);
+        assert_eq!(w.step(&HashMap::new()).unwrap(), EnvironmentStateType::Running);
+        w.reset(&HashMap::new()).unwrap();
+        assert_eq!((w.out.obs.clone(), keys(&w)), (first.clone(), k0.clone()));
+        // once it has stepped, Reset moves every env to its next episode
+        let a = HashMap::from([(ACTION, tensor::doubles(vec![0.0], &[3, 2]))]);
+        w.step(&HashMap::new()).unwrap();
+        w.step(&a).unwrap();
+        w.reset(&HashMap::new()).unwrap();
+        let k1 = keys(&w);
+        assert_ne!(k1, k0);
+        // an unseeded reset does not make it pristine: the next empty Reset moves on again
+        w.reset(&HashMap::new()).unwrap();
+        assert_ne!(keys(&w), k1);
+        // a seeded reset does, and a partial seeded reset of a pristine world keeps it so
+        let seed = HashMap::from([("seed".to_string(), tensor::uint64s(vec![5], &[]))]);
+        w.reset(&seed).unwrap();
+        assert_eq!((w.out.obs.clone(), keys(&w)), (first, k0.clone()));
+        let part = HashMap::from([
+            ("seed".to_string(), tensor::uint64s(vec![9], &[])),
+            (
+                "reset_mask".to_string(),
+                tensor::bools_tensor(&[true, false, false], &[3]),
+            ),
+        ]);
+        w.reset(&part).unwrap();
+        let kp = keys(&w);
+        w.reset(&HashMap::new()).unwrap();
+        assert_eq!(keys(&w), kp);
+        // a partial unseeded reset does not
+        let unseeded = HashMap::from([("reset_mask".to_string(), tensor::bools_tensor(&[true], &[3]))]);
+        w.reset(&unseeded).unwrap();
+        let ku = keys(&w);
+        w.reset(&HashMap::new()).unwrap();
+        assert_ne!(keys(&w), ku);
+    }
+}
+
+mod tests_support {
+    use super::super::*;
+    use crate::server::proto::tensor::{Payload, StringArray};
+
+    /// Compensation-v0, 3 envs, seed 5.
+    pub fn settings3() -> HashMap<String, Tensor> {
+        HashMap::from([
+            (
+                "env_id".to_string(),
+                Tensor {
+                    payload: Some(Payload::Strings(StringArray {
+                        array: vec!["gimbal_gym/Compensation-v0".into()],
+                    })),
+                    shape: vec![],
+                },
+            ),
+            ("num_envs".to_string(), tensor::uint64s(vec![3], &[])),
+            ("seed".to_string(), tensor::uint64s(vec![5], &[])),
+        ])
+    }
+}
