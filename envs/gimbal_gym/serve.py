@@ -2,13 +2,15 @@
 
 Prints ``listening on HOST:PORT`` as its first line (the real port with ``--port 0``), serves
 until SIGTERM or Ctrl-C, then shuts down gracefully (open streams end and their worlds are
-freed). A non-loopback ``--host`` needs ``--token``. The protocol mapping: docs/SERVER.md.
+freed). ``--tls-cert``/``--tls-key`` serve TLS. A non-loopback ``--host`` needs TLS and
+``--token`` unless ``--insecure``. The protocol mapping, the limits and TLS: docs/SERVER.md.
 """
 
 from __future__ import annotations
 
 import argparse
 import ipaddress
+import math
 import signal
 import sys
 import threading
@@ -34,6 +36,17 @@ def _host(text: str) -> str:
         raise argparse.ArgumentTypeError(f"not an IP address: {text!r} (e.g. 127.0.0.1, ::1, 0.0.0.0)") from None
 
 
+def _seconds_or_never(text: str) -> float:
+    """A number of seconds >= 0 (0: never)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
+    if not (math.isfinite(v) and 0 <= v <= 1e9):
+        raise argparse.ArgumentTypeError(f"must be seconds in [0, 1e9] (0: never), got {text!r}")
+    return v
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog=PROG,
@@ -49,6 +62,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--token",
         default=None,
         help="require the gRPC metadata `authorization: Bearer TOKEN` (required for a non-loopback --host)",
+    )
+    p.add_argument("--tls-cert", default=None, metavar="PEM", help="serve TLS with this certificate chain (PEM file)")
+    p.add_argument("--tls-key", default=None, metavar="PEM", help="the private key of --tls-cert (PEM file)")
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="allow a non-loopback --host without TLS or without --token (anyone on the network can then "
+        "sniff or run worlds)",
     )
     p.add_argument(
         "--max-worlds", type=int_in(1, 1 << 20), default=64, help="worlds alive at once, all clients (default: 64)"
@@ -68,6 +89,40 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--threads", type=int_in(1, 1025), default=None, help="async worker threads (default: cores, at most 4)"
     )
+    p.add_argument(
+        "--max-connections",
+        type=int_in(1, 1 << 20),
+        default=1024,
+        help="connections open at once; more are closed on accept (default: 1024)",
+    )
+    p.add_argument(
+        "--max-streams-per-connection",
+        type=int_in(1, 1 << 16),
+        default=16,
+        help="concurrent gRPC streams on one connection (default: 16)",
+    )
+    p.add_argument(
+        "--idle-timeout",
+        type=_seconds_or_never,
+        default=300.0,
+        metavar="S",
+        help="close a connection with no stream for S seconds, and end a stream whose client has not read a "
+        "response for S seconds (its worlds destroyed); 0: never (default: 300)",
+    )
+    p.add_argument(
+        "--keepalive",
+        type=_seconds_or_never,
+        default=30.0,
+        metavar="S",
+        help="ping every connection every S seconds (HTTP/2 PING); 0: never (default: 30)",
+    )
+    p.add_argument(
+        "--keepalive-timeout",
+        type=positive_float(1e9, " s"),
+        default=20.0,
+        metavar="S",
+        help="close a connection whose ping is not answered within S seconds (default: 20)",
+    )
     return p
 
 
@@ -76,12 +131,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.token is not None and (not args.token or any(c.isspace() for c in args.token)):
         print(f"{PROG}: error: --token must be non-empty, without spaces", file=sys.stderr)
         return 2
-    if not ipaddress.ip_address(args.host).is_loopback and args.token is None:
-        print(
-            f"{PROG}: error: refusing to listen on the non-loopback address {args.host} without --token",
-            file=sys.stderr,
-        )
+    if (args.tls_cert is None) != (args.tls_key is None):
+        print(f"{PROG}: error: --tls-cert and --tls-key go together", file=sys.stderr)
         return 2
+    if not ipaddress.ip_address(args.host).is_loopback and not args.insecure:
+        missing = [m for m, ok in (("--tls-cert/--tls-key", args.tls_cert), ("--token", args.token)) if ok is None]
+        if missing:
+            print(
+                f"{PROG}: error: refusing to listen on the non-loopback address {args.host} without "
+                f"{' and '.join(missing)} (--insecure allows it)",
+                file=sys.stderr,
+            )
+            return 2
     try:
         from ._core import Server
     except ImportError:
@@ -103,12 +164,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                 max_envs=args.max_envs,
                 max_message_mb=args.max_message_mb,
                 worker_threads=args.threads,
+                tls_cert=args.tls_cert,
+                tls_key=args.tls_key,
+                insecure=args.insecure,
+                max_connections=args.max_connections,
+                max_streams_per_connection=args.max_streams_per_connection,
+                idle_timeout=args.idle_timeout,
+                keepalive=args.keepalive,
+                keepalive_timeout=args.keepalive_timeout,
             )
         except (OSError, ValueError) as e:
             print(f"{PROG}: error: {e}", file=sys.stderr)
             return 1
         host = server.host
         print(f"listening on {f'[{host}]' if ':' in host else host}:{server.port}", flush=True)
+        if server.tls:
+            print(f"{PROG}: serving TLS ({args.tls_cert})", file=sys.stderr, flush=True)
         while not stop.wait(0.5):
             pass
         print(f"{PROG}: shutting down ({server.world_count()} worlds open)", file=sys.stderr, flush=True)
