@@ -79,6 +79,47 @@ def test_the_earliest_failing_item_raises_as_in_the_serial_run(backend):
         next(it)
 
 
+def _killed_once(marker_dir: str, kill: int, x: int) -> int:
+    """``x * x``; the first run of item ``kill`` kills its own worker process instead (SIGKILL: a
+    system failure, as an OOM kill or a lost node is)."""
+    marker = os.path.join(marker_dir, f"ran-{x}")
+    first = not os.path.exists(marker)
+    with open(marker, "a") as f:
+        f.write("x")
+    if x == kill and first:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return x * x
+
+
+def _fails_and_counts(marker_dir: str, x: int) -> int:
+    with open(os.path.join(marker_dir, f"ran-{x}"), "a") as f:
+        f.write("x")
+    if x == 2:
+        raise ValueError("item 2 is bad")
+    return x
+
+
+@pytest.mark.skipif(not HAS_RAY, reason="ray is not installed")
+def test_a_sweep_survives_a_worker_killed_mid_sweep(local_ray, tmp_path):
+    items = list(range(8))
+    (tmp_path / "r").mkdir()
+    (tmp_path / "s").mkdir()
+    serial = list(parallel.map_ordered(functools.partial(_killed_once, str(tmp_path / "s"), -1), items))
+    fn = functools.partial(_killed_once, str(tmp_path / "r"), 3)
+    assert list(parallel.map_ordered(fn, items, workers=2)) == serial == [x * x for x in items]
+    # item 3 ran twice (killed, then rerun); every other item once
+    runs = {x: len((tmp_path / "r" / f"ran-{x}").read_text()) for x in items}
+    assert runs == {x: 2 if x == 3 else 1 for x in items}
+
+
+@pytest.mark.skipif(not HAS_RAY, reason="ray is not installed")
+def test_an_application_error_is_never_retried(local_ray, tmp_path):
+    fn = functools.partial(_fails_and_counts, str(tmp_path))
+    with pytest.raises(ValueError, match="item 2 is bad"):
+        list(parallel.map_ordered(fn, range(4), workers=2))
+    assert (tmp_path / "ran-2").read_text() == "x"  # once: exceptions are not rerun
+
+
 def test_bad_arguments_are_refused_before_anything_runs(monkeypatch):
     for bad in (0, -1, 1.5, True):
         with pytest.raises(ValueError, match="--workers must be an integer >= 1"):

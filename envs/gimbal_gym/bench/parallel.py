@@ -25,6 +25,11 @@ raised by ``fn`` is raised here as it is (the one of the earliest failing item, 
 would raise it; later items are cancelled). Ctrl-C stops the workers (cancelled, the processes
 terminated) and raises ``KeyboardInterrupt`` at once. ``progress(1)`` is called as each item
 finishes, in completion order.
+
+A Ray task whose worker dies (a system failure: the process was killed, ran out of memory, its
+node went away) is run again, up to ``RAY_RETRIES`` times: the runs are independent and seeded,
+so a rerun gives the same result, and a sweep survives a worker. An exception raised by ``fn``
+(an application error) is never retried: it is raised as the serial run raises it.
 """
 
 from __future__ import annotations
@@ -40,12 +45,15 @@ import sys
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
-__all__ = ["RAY_HINT", "backend", "map_ordered", "ray_available"]
+__all__ = ["RAY_HINT", "RAY_RETRIES", "backend", "map_ordered", "ray_available"]
 
 T = TypeVar("T")
 R = TypeVar("R")
 
 RAY_HINT = "Ray is not installed (pip install 'gimbal-gym[ray]')"
+
+# Reruns of a Ray task whose worker died (Ray's max_retries; exceptions of fn are not retried).
+RAY_RETRIES = 3
 
 
 def ray_available() -> bool:
@@ -223,7 +231,8 @@ def _ray(
     refs: dict[Any, int] = {}
     clean = False
     try:
-        remote: Any = ray.remote(num_cpus=1, max_retries=0)(_call)
+        # a dead worker (a system failure) reruns the task; an exception of fn does not
+        remote: Any = ray.remote(num_cpus=1, max_retries=RAY_RETRIES, retry_exceptions=False)(_call)
         fn_ref = ray.put(fn)  # sent once, not with every item
         refs = {remote.remote(fn_ref, it): i for i, it in enumerate(items)}
         pending = list(refs)
@@ -245,7 +254,9 @@ def _ray(
                         else RuntimeError(f"a Ray task failed: {' '.join(str(e).split()[:40])}")
                     )
                 except ray.exceptions.RayError as e:
-                    order.errors[i] = RuntimeError(f"a Ray worker failed: {' '.join(str(e).split()[:40])}")
+                    order.errors[i] = RuntimeError(
+                        f"a Ray worker failed ({RAY_RETRIES} reruns did not help): {' '.join(str(e).split()[:40])}"
+                    )
                 if i in order.errors:
                     _cancel_unfinished(ray, [r for r in pending if refs[r] > i])
                     pending = [r for r in pending if refs[r] < i]
