@@ -1,5 +1,6 @@
 """Type stubs of the Rust extension module ``gimbal_gym._core`` (checked by mypy.stubtest)."""
 
+import os
 from collections.abc import Mapping, Sequence
 from typing import Any, final
 
@@ -408,9 +409,20 @@ class Server:
         max_envs: int = 65536,
         max_message_mb: float = 64.0,
         worker_threads: int | None = None,
+        tls_cert: str | os.PathLike[str] | None = None,
+        tls_key: str | os.PathLike[str] | None = None,
+        insecure: bool = False,
+        max_connections: int = 1024,
+        max_streams_per_connection: int = 16,
+        idle_timeout: float = 300.0,
+        keepalive: float = 30.0,
+        keepalive_timeout: float = 20.0,
+        handshake_timeout: float = 10.0,
     ) -> Server: ...
     @property
     def address(self) -> str: ...
+    @property
+    def tls(self) -> bool: ...
     @property
     def host(self) -> str: ...
     @property

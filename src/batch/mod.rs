@@ -67,6 +67,13 @@ fn prepare_resets(
     which: &[usize],
     seed: impl Fn(usize) -> Option<u64> + Sync,
 ) -> Result<Vec<(usize, PreparedReset)>> {
+    // the prepared resets (in up to three copies at the peak, with apply_resets) must fit: an
+    // error, not an abort
+    crate::limits::probe_large(
+        "num_envs",
+        which.len() * 3 * std::mem::size_of::<(usize, PreparedReset)>(),
+        "the resets",
+    )?;
     let prepare = |i: &usize| envs[*i].prepare_reset(seed(*i)).map(|p| (*i, p));
     if which.len() < PARALLEL_THRESHOLD / 8 || workers.threads() <= 1 {
         return which.iter().map(prepare).collect();

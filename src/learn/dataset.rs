@@ -105,8 +105,11 @@ pub fn generate(cfg: &DatasetConfig) -> Result<Dataset> {
 /// [`generate`], calling `check()` every 256 steps; its error stops the generation (the bindings
 /// stop on Ctrl-C this way).
 pub fn generate_with(cfg: &DatasetConfig, mut check: impl FnMut() -> Result<()>) -> Result<Dataset> {
-    if cfg.episodes == 0 || cfg.decimate == 0 {
-        return Err(GimbalError::config("episodes", "episodes and decimate must be >= 1"));
+    if cfg.episodes == 0 {
+        return Err(GimbalError::config("episodes", "must be >= 1"));
+    }
+    if cfg.decimate == 0 {
+        return Err(GimbalError::config("decimate", "must be >= 1"));
     }
     if !(cfg.duration.is_finite() && cfg.duration > 0.0) {
         return Err(GimbalError::config("duration", "must be finite and > 0 s"));
@@ -115,6 +118,24 @@ pub fn generate_with(cfg: &DatasetConfig, mut check: impl FnMut() -> Result<()>)
     spec.nominal.options.residual_model = cfg.inverse_model;
     let dt = spec.nominal.options.control_dt;
     let steps = (cfg.duration / dt).round() as usize;
+    // the samples: 8 f64 per kept step of every episode of every reference (fallible, named)
+    let refs = cfg.references.len().max(1 + cfg.coverage_deg.len()) as f64;
+    let samples = cfg.episodes as f64 * refs * (steps as f64 / cfg.decimate as f64);
+    crate::limits::check_memory(
+        "duration",
+        samples * 64.0,
+        &format!("{samples:.3e} samples (episodes x duration)"),
+    )?;
+    if steps == 0 {
+        // the episodes' length comes from `duration`: name it, not the derived step count
+        return Err(GimbalError::config(
+            "duration",
+            format!(
+                "must be at least half a control step ({dt} s, so that an episode has a step), got {} s",
+                cfg.duration
+            ),
+        ));
+    }
     let controller = regime_pid(cfg.regime, cfg.controller.as_ref())?;
     let all_refs = if cfg.references.is_empty() {
         let mut all_refs = vec![cfg

@@ -555,9 +555,9 @@ impl PyBatch {
 pub(crate) fn raw_throughput(
     py: Python<'_>,
     config: &str,
-    num_envs: usize,
-    num_threads: usize,
-    steps: usize,
+    #[pyo3(from_py_with = super::arrays::num_envs_arg)] num_envs: usize,
+    #[pyo3(from_py_with = super::arrays::num_threads_arg)] num_threads: usize,
+    #[pyo3(from_py_with = super::arrays::steps_arg)] steps: usize,
 ) -> PyResult<f64> {
     let cfg = TaskConfig::from_json(config).map_err(|e| errors::to_py(e, ""))?;
     py.detach(|| -> crate::Result<f64> {

@@ -429,7 +429,7 @@ pub(crate) fn run<'py>(
 pub(crate) fn tune<'py>(
     py: Python<'py>,
     controller: &str,
-    max_evals: usize,
+    #[pyo3(from_py_with = super::arrays::max_evals_arg)] max_evals: usize,
     progress: Option<Bound<'py, PyAny>>,
     regime: &str,
 ) -> PyResult<Bound<'py, PyAny>> {

@@ -41,91 +41,152 @@ pub(crate) fn value_to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py
     json_to_py(py, &v.to_string())
 }
 
-/// Convert a Python value (dict, list, tuple, ndarray, number) into JSON, naming the path of a
-/// value that cannot be represented.
+/// Convert a Python value into JSON, naming the path of a value that cannot be represented:
+/// the one converter of every Python object the bindings read (configurations, and the nested
+/// sequences that [`super::arrays`] reads as numbers). It takes `None`, bools, ints (and
+/// `__index__`), floats (and `__float__`), strings, dicts with string keys, lists, tuples, numpy
+/// arrays, objects with `__array__` (through `numpy.asarray`) and objects with `tolist`. It is
+/// bounded ([`MAX_DEPTH`] levels, [`MAX_ELEMENTS`] values) and cycle-safe (a container that
+/// contains itself is an error naming where), so no input can exhaust the stack or the memory.
 pub(crate) fn to_json_value(obj: &Bound<'_, PyAny>, path: &str) -> PyResult<Value> {
-    to_json_value_at(obj, path, 0)
+    Walk::default().value(obj, path, 0)
 }
 
-/// The deepest nesting of dicts and lists a configuration may have (real ones are about 5 deep).
-/// The bound also stops a self-referential list or dict, which would otherwise recurse until
-/// the stack overflows.
+/// The deepest nesting of dicts and lists a value may have (real configurations are about 5
+/// deep, arrays 2).
 pub(crate) const MAX_DEPTH: usize = 64;
 
-fn to_json_value_at(obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<Value> {
-    if depth > MAX_DEPTH {
-        return Err(errors::invalid_config(
-            path_or(path, "value"),
-            &format!("nested deeper than {MAX_DEPTH} levels (or self-referential)"),
-        ));
-    }
-    if obj.is_none() {
-        return Ok(Value::Null);
-    }
-    if let Ok(d) = obj.cast::<PyDict>() {
-        let mut m = Map::new();
-        for (k, v) in d.iter() {
-            let key: String = k
+/// The most values (leaves and containers) one conversion reads: larger inputs are numpy
+/// arrays, which the array readers take without converting element by element.
+pub(crate) const MAX_ELEMENTS: usize = 1 << 24;
+
+/// One conversion's state: the containers on the current path (for cycles) and the count.
+#[derive(Default)]
+struct Walk {
+    open: Vec<usize>,
+    elements: usize,
+}
+
+impl Walk {
+    fn value(&mut self, obj: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<Value> {
+        if depth > MAX_DEPTH {
+            return Err(errors::invalid_config(
+                path_or(path, "value"),
+                &format!("nested deeper than {MAX_DEPTH} levels"),
+            ));
+        }
+        self.elements += 1;
+        if self.elements > MAX_ELEMENTS {
+            return Err(errors::invalid_config(
+                path_or(path, "value"),
+                &format!("more than {MAX_ELEMENTS} values (pass a numpy array)"),
+            ));
+        }
+        if obj.is_none() {
+            return Ok(Value::Null);
+        }
+        if let Ok(d) = obj.cast::<PyDict>() {
+            return self.inside(obj, path, |w| {
+                let mut m = Map::new();
+                for (k, v) in d.iter() {
+                    let key: String = k
+                        .extract()
+                        .map_err(|_| errors::invalid_config(path_or(path, "key"), "dict keys must be strings"))?;
+                    let sub = if path.is_empty() {
+                        key.clone()
+                    } else {
+                        format!("{path}.{key}")
+                    };
+                    m.insert(key, w.value(&v, &sub, depth + 1)?);
+                }
+                Ok(Value::Object(m))
+            });
+        }
+        if obj.is_instance_of::<PyBool>() {
+            // numeric fields reject it when the config is parsed, naming the field
+            return Ok(Value::Bool(obj.extract()?));
+        }
+        if obj.is_instance_of::<PyString>() {
+            return Ok(Value::String(obj.extract()?));
+        }
+        if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
+            return self.inside(obj, path, |w| {
+                let mut out = Vec::new();
+                for (i, item) in obj.try_iter()?.enumerate() {
+                    out.push(w.value(&item?, &format!("{path}[{i}]"), depth + 1)?);
+                }
+                Ok(Value::Array(out))
+            });
+        }
+        let is_array = obj.cast::<numpy::PyUntypedArray>().is_ok();
+        let is_float = obj.is_instance_of::<PyFloat>();
+        if !is_array
+            && !is_float
+            && (obj.is_instance_of::<PyInt>() || (obj.hasattr("__index__")? && !obj.hasattr("__len__")?))
+        {
+            // integers stay integers (counts such as accel_window are unsigned integers)
+            if let Ok(i) = obj.extract::<i64>() {
+                return Ok(Value::Number(i.into()));
+            }
+            if let Ok(u) = obj.extract::<u64>() {
+                return Ok(Value::Number(u.into()));
+            }
+            return Err(errors::invalid_config(path_or(path, "value"), "integer too large"));
+        }
+        if !is_array && (is_float || obj.hasattr("__float__")? && !obj.hasattr("__len__")?) {
+            let x: f64 = obj
                 .extract()
-                .map_err(|_| errors::invalid_config(path_or(path, "key"), "dict keys must be strings"))?;
-            let sub = if path.is_empty() {
-                key.clone()
-            } else {
-                format!("{path}.{key}")
-            };
-            m.insert(key, to_json_value_at(&v, &sub, depth + 1)?);
+                .or_else(|_| obj.call_method0("__float__")?.extract())
+                .map_err(|e| {
+                    errors::invalid_config(path_or(path, "value"), &format!("not representable as a float: {e}"))
+                })?;
+            return Number::from_f64(x)
+                .map(Value::Number)
+                .ok_or_else(|| errors::non_finite(path_or(path, "value")));
         }
-        return Ok(Value::Object(m));
-    }
-    if obj.is_instance_of::<PyBool>() {
-        // numeric fields reject it when the config is parsed, naming the field
-        return Ok(Value::Bool(obj.extract()?));
-    }
-    let is_float = obj.is_instance_of::<PyFloat>();
-    if !is_float && (obj.is_instance_of::<PyInt>() || (obj.hasattr("__index__")? && !obj.hasattr("__len__")?)) {
-        // integers stay integers (counts such as accel_window are unsigned integers)
-        if let Ok(i) = obj.extract::<i64>() {
-            return Ok(Value::Number(i.into()));
-        }
-        if let Ok(u) = obj.extract::<u64>() {
-            return Ok(Value::Number(u.into()));
-        }
-        return Err(errors::invalid_config(path_or(path, "value"), "integer too large"));
-    }
-    if is_float || obj.hasattr("__float__")? && !obj.is_instance_of::<PyString>() && !obj.hasattr("__len__")? {
-        let x: f64 = obj
-            .extract()
-            .or_else(|_| obj.call_method0("__float__")?.extract())
-            .map_err(|e| {
-                errors::invalid_config(path_or(path, "value"), &format!("not representable as a float: {e}"))
-            })?;
-        return Number::from_f64(x)
-            .map(Value::Number)
-            .ok_or_else(|| errors::non_finite(path_or(path, "value")));
-    }
-    if obj.is_instance_of::<PyString>() {
-        return Ok(Value::String(obj.extract()?));
-    }
-    if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() || obj.hasattr("tolist")? {
-        let seq = if obj.hasattr("tolist")? {
+        // arrays and array-likes: their values as nested lists (new objects, so no cycle here)
+        let listed = if is_array || obj.hasattr("tolist")? {
             obj.call_method0("tolist")?
+        } else if obj.hasattr("__array__")? {
+            obj.py()
+                .import("numpy")?
+                .call_method1("asarray", (obj,))?
+                .call_method0("tolist")?
         } else {
-            obj.clone()
+            return Err(PyTypeError::new_err(format!(
+                "`{}`: cannot use a value of type {}",
+                path_or(path, "value"),
+                obj.get_type().name()?
+            )));
         };
-        if !(seq.is_instance_of::<PyList>() || seq.is_instance_of::<PyTuple>()) {
-            return to_json_value_at(&seq, path, depth + 1);
+        if listed.is(obj) {
+            return Err(errors::invalid_config(
+                path_or(path, "value"),
+                "tolist() returned the object itself",
+            ));
         }
-        let mut out = Vec::new();
-        for (i, item) in seq.try_iter()?.enumerate() {
-            out.push(to_json_value_at(&item?, &format!("{path}[{i}]"), depth + 1)?);
-        }
-        return Ok(Value::Array(out));
+        self.inside(obj, path, |w| w.value(&listed, path, depth + 1))
     }
-    Err(PyTypeError::new_err(format!(
-        "`{}`: cannot use a value of type {}",
-        path_or(path, "value"),
-        obj.get_type().name()?
-    )))
+
+    /// Convert a container with `f`, refusing one already open on the path (a cycle).
+    fn inside(
+        &mut self,
+        obj: &Bound<'_, PyAny>,
+        path: &str,
+        f: impl FnOnce(&mut Self) -> PyResult<Value>,
+    ) -> PyResult<Value> {
+        let id = obj.as_ptr() as usize;
+        if self.open.contains(&id) {
+            return Err(errors::invalid_config(
+                path_or(path, "value"),
+                &format!("self-referential: it contains itself (so it is nested deeper than {MAX_DEPTH} levels)"),
+            ));
+        }
+        self.open.push(id);
+        let r = f(self);
+        self.open.pop();
+        r
+    }
 }
 
 fn path_or<'a>(path: &'a str, default: &'a str) -> &'a str {

@@ -435,7 +435,7 @@ fn simulate<'py>(
 
 /// Read a float, a 1-D float64 array or a sequence of numbers; also whether it was a scalar.
 fn scalar_or_vector(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, bool)> {
-    let (v, scalar) = if obj.cast::<numpy::PyUntypedArray>().is_ok() || obj.extract::<Vec<f64>>().is_ok() {
+    let (v, scalar) = if super::arrays::is_sequence(obj)? {
         let flat = super::arrays::vector(obj, name)?;
         (flat, false)
     } else if obj.is_instance_of::<pyo3::types::PyBool>() {

@@ -55,7 +55,13 @@ impl PyMlp {
     /// `sizes = (inputs, hidden..., outputs)`, Xavier-uniform weights from `seed`.
     #[new]
     #[pyo3(signature = (sizes=vec![6, 20, 20, 2], seed=0))]
-    fn new(sizes: Vec<usize>, #[pyo3(from_py_with = super::arrays::seed_arg)] seed: u64) -> PyResult<Self> {
+    fn new(
+        #[pyo3(from_py_with = super::arrays::sizes_arg)] sizes: Vec<usize>,
+        #[pyo3(from_py_with = super::arrays::seed_arg)] seed: u64,
+    ) -> PyResult<Self> {
+        // weights and biases, f64 (and as much again while they are built): fallible, not an abort
+        let params: f64 = sizes.windows(2).map(|w| (w[0] as f64 + 1.0) * w[1] as f64).sum();
+        crate::limits::check_memory("sizes", params * 16.0, &format!("an MLP of {params} parameters"))?;
         Mlp::new(&sizes, seed).map(|inner| Self { inner }).map_err(PyErr::from)
     }
     /// From the JSON weights.
@@ -218,14 +224,14 @@ pub(crate) fn train<'py>(
 pub(crate) fn dataset<'py>(
     py: Python<'py>,
     randomization: Option<&Bound<'py, PyAny>>,
-    episodes: usize,
+    #[pyo3(from_py_with = super::arrays::episodes_arg)] episodes: usize,
     #[pyo3(from_py_with = super::arrays::seed_arg)] seed: u64,
     duration: f64,
     residual: &str,
     inverse_model: &str,
-    decimate: usize,
+    #[pyo3(from_py_with = super::arrays::decimate_arg)] decimate: usize,
     reference: Option<&Bound<'py, PyAny>>,
-    coverage_deg: Vec<f64>,
+    #[pyo3(from_py_with = super::arrays::coverage_deg_arg)] coverage_deg: Vec<f64>,
     regime: &str,
     controller: Option<&Bound<'py, PyAny>>,
     references: Option<&Bound<'py, PyAny>>,

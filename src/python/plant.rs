@@ -248,7 +248,7 @@ impl PyPlant {
         &mut self,
         py: Python<'py>,
         state: Option<&Bound<'py, PyAny>>,
-        episode: Option<u64>,
+        #[pyo3(from_py_with = super::arrays::optional_episode_arg)] episode: Option<u64>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let x = match state.filter(|s| !s.is_none()) {
             Some(s) => {

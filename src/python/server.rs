@@ -14,7 +14,7 @@ use crate::server::{self, Config, ConnLimits, Limits, ServerHandle, TlsFiles};
 /// max_message_mb=64.0, worker_threads=None, tls_cert=None, tls_key=None, insecure=False,
 /// max_connections=1024, max_streams_per_connection=16, idle_timeout=300.0, keepalive=30.0,
 /// keepalive_timeout=20.0, handshake_timeout=10.0)` starts it (port 0: a free port; times in
-/// seconds, `idle_timeout`/`keepalive` None or 0: never); `stop()` ends it.
+/// seconds, `idle_timeout`/`keepalive` 0: never); `stop()` ends it.
 #[pyclass(name = "Server", module = "gimbal_gym._core")]
 pub struct PyServer {
     handle: Mutex<Option<ServerHandle>>,
@@ -22,7 +22,7 @@ pub struct PyServer {
     tls: bool,
 }
 
-/// `name` as a duration of `s` seconds; `None` or 0 is "never" where `optional`.
+/// `name` as a duration of `s` seconds; 0 is "never" where `optional`.
 fn seconds(name: &str, s: Option<f64>, optional: bool) -> PyResult<Option<Duration>> {
     match s {
         None if optional => Ok(None),
@@ -30,7 +30,7 @@ fn seconds(name: &str, s: Option<f64>, optional: bool) -> PyResult<Option<Durati
         Some(v) if v.is_finite() && v > 0.0 && v <= 1e9 => Ok(Some(Duration::from_secs_f64(v))),
         other => Err(PyValueError::new_err(format!(
             "`{name}` must be a number of seconds in (0, 1e9]{}, got {}",
-            if optional { " (or None/0: never)" } else { "" },
+            if optional { " (or 0: never)" } else { "" },
             other.map_or("None".to_string(), |v| v.to_string())
         ))),
     }
@@ -39,7 +39,7 @@ fn seconds(name: &str, s: Option<f64>, optional: bool) -> PyResult<Option<Durati
 #[pymethods]
 impl PyServer {
     #[new]
-    #[pyo3(signature = (host="127.0.0.1", port=0, token=None, max_worlds=64, max_envs=65536, max_message_mb=64.0, worker_threads=None, tls_cert=None, tls_key=None, insecure=false, max_connections=1024, max_streams_per_connection=16, idle_timeout=Some(300.0), keepalive=Some(30.0), keepalive_timeout=20.0, handshake_timeout=10.0))]
+    #[pyo3(signature = (host="127.0.0.1", port=0, token=None, max_worlds=64, max_envs=65536, max_message_mb=64.0, worker_threads=None, tls_cert=None, tls_key=None, insecure=false, max_connections=1024, max_streams_per_connection=16, idle_timeout=300.0, keepalive=30.0, keepalive_timeout=20.0, handshake_timeout=10.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -55,8 +55,8 @@ impl PyServer {
         insecure: bool,
         max_connections: usize,
         max_streams_per_connection: u32,
-        idle_timeout: Option<f64>,
-        keepalive: Option<f64>,
+        idle_timeout: f64,
+        keepalive: f64,
         keepalive_timeout: f64,
         handshake_timeout: f64,
     ) -> PyResult<Self> {
@@ -98,8 +98,8 @@ impl PyServer {
             connections: ConnLimits {
                 max_connections,
                 max_streams: max_streams_per_connection,
-                idle_timeout: seconds("idle_timeout", idle_timeout, true)?,
-                keepalive_interval: seconds("keepalive", keepalive, true)?,
+                idle_timeout: seconds("idle_timeout", Some(idle_timeout), true)?,
+                keepalive_interval: seconds("keepalive", Some(keepalive), true)?,
                 keepalive_timeout: seconds("keepalive_timeout", Some(keepalive_timeout), false)?.unwrap_or_else(never),
                 handshake_timeout: seconds("handshake_timeout", Some(handshake_timeout), false)?.unwrap_or_else(never),
             },

@@ -171,5 +171,5 @@ def test_self_referential_configurations_are_refused():
         (gg.RandomizationSpec.from_dict, {"params": d}),
         (lambda c: ctl.PID(c), d),
     ):
-        with pytest.raises(gg.InvalidConfigError, match="nested deeper"):
+        with pytest.raises(gg.InvalidConfigError, match="self-referential"):
             fn(arg)
