@@ -57,6 +57,8 @@ class ServerProcess:
         self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
         self.address = self.proc.stdout.readline().strip()
         self.pid = self.proc.pid
+        if ":" not in self.address:
+            raise SystemExit(f"server_load: the server did not start (exit {self.proc.wait(10)})")
 
     def worlds(self) -> int:
         self.proc.stdin.write("?\n")
@@ -245,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     if min(args.clients, *sizes) < 1 or args.seconds <= 0:
         ap.error("--clients and --num-envs must be >= 1, --seconds > 0")
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([os.path.join(here, "envs"), os.environ.get("PYTHONPATH", "")])}
+    env = dict(os.environ)  # the interpreter's own gimbal_gym (envs/ holds no built extension)
     server = ServerProcess(env)
     tls_server = ca = None
     tmp = None
