@@ -163,14 +163,27 @@ def _table(ctx: Context, k: int) -> Outcome:
     ]
     ceil = ceiling(ctx, k)
     share = _stats([c["share_mean_pct"] for c in ceil])
+    share_peak = _stats([c["share_peak_pct"] for c in ceil])
     why_nn = (
-        f"the disturbance causes {share}% of the PID's mean error here (the ceiling of any disturbance compensator)"
+        f"the disturbance causes {share}% of the PID's mean error and {share_peak}% of its peak error here (the ceiling of"
+        " any disturbance compensator)"
     )
+    sweep = observer_sweep(ctx)
+
+    def why_adrc(what: str) -> str:
+        v = [r[f"set{k}_{what}_pct"] for r in sweep if r[f"set{k}_{what}_pct"] is not None]
+        if not v:
+            return "at the PID's bandwidth"
+        return (
+            f"at the PID's bandwidth; the observer sweep ({sweep[0]['factor']:g}-{sweep[-1]['factor']:g}x wo) moves"
+            f" the cell over {min(v):.3g} to {max(v):.3g}%"
+        )
+
     entries = [
         proto.prediction_entry(f"nn_{tag}_mean", nn_mean, above if k == 1 else None, why_nn),
         proto.prediction_entry(f"nn_{tag}_peak", nn_values(ctx, k, "peak"), None, why_nn),
-        proto.prediction_entry(f"adrc_{tag}_mean", controller_values(ctx, "adrc", k, "mean")),
-        proto.prediction_entry(f"adrc_{tag}_peak", controller_values(ctx, "adrc", k, "peak")),
+        proto.prediction_entry(f"adrc_{tag}_mean", controller_values(ctx, "adrc", k, "mean"), None, why_adrc("mean")),
+        proto.prediction_entry(f"adrc_{tag}_peak", controller_values(ctx, "adrc", k, "peak"), None, why_adrc("peak")),
     ]
     inv_peak = controller_values(ctx, "inverse", k, "peak")
     candidates = {
@@ -181,7 +194,6 @@ def _table(ctx: Context, k: int) -> Outcome:
         }
         for m in gg.metrics.PEAK_METRICS
     }
-    sweep = observer_sweep(ctx)
     lit, drawn = recipe_variant(ctx, "literal", k), recipe_variant(ctx, "drawn", k)
     ctx.step()
     files = [cells_figure(ctx, f"table{1 if k == 1 else 3}_{tag}_cells.png", f"Reference Set {k}, azimuth", entries)]

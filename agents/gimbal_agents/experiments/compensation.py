@@ -20,7 +20,7 @@ from . import protocol as proto
 from .context import Context, deg, finish_panel, new_figure
 from .outcome import Outcome, from_cells, md_table, predictions_table, verdict
 from .plots import cells_figure, responses_figure
-from .runs import CURRENT_LIMIT_A, controller_results, controller_runs, nn_results, nn_runs
+from .runs import CURRENT_LIMIT_A, ceiling_results, controller_results, controller_runs, nn_results, nn_runs
 
 
 def _target(tid: str) -> dict[str, Any]:
@@ -46,7 +46,13 @@ def fig16(ctx: Context) -> Outcome:
         pid = controller_results(ctx, m, s)["pid"]["set1_lag_deg"]
         nn = nn_results(ctx, m, s, i)["set1_lag_deg"]
         lags.append(None if pid == 0 else 100.0 * (pid - nn) / pid)
-    entries = [proto.prediction_entry("fig16_lag", lags)]
+    ceil = [_lag_ceiling(ctx, m, s) for m, s in controller_runs(ctx)]
+    why = (
+        f"the PID without the disturbance lags {_span([c[1] for c in ceil])}° against {_span([c[0] for c in ceil])}° with"
+        f" it: a perfect disturbance compensator cuts the lag by {_span([c[2] for c in ceil])}% (the ceiling), the rest is"
+        " the position loop's own lag"
+    )
+    entries = [proto.prediction_entry("fig16_lag", lags, None, why)]
     r, nn = _central(ctx)
     cal = proto.calibration()["members"][0]["measured"]
     pid_reached, nn_reached = r["pid"]["sets"][1][0]["reached_deg"], nn["sets"][1][0]["reached_deg"]
@@ -96,7 +102,16 @@ def fig17a(ctx: Context) -> Outcome:
     for m, s, i in nn_runs(ctx):
         p = controller_results(ctx, m, s)["pid"]["chirp"]["bandwidth_or_f1_hz"]
         ratios.append(nn_results(ctx, m, s, i)["chirp"]["bandwidth_or_f1_hz"] / p)
-    entries = [proto.prediction_entry("fig17a_ratio", ratios)]
+    ceil = [
+        ceiling_results(ctx, m, s)["chirp_bandwidth_or_f1_hz"]
+        / controller_results(ctx, m, s)["pid"]["chirp"]["bandwidth_or_f1_hz"]
+        for m, s in controller_runs(ctx)
+    ]
+    why = (
+        f"the PID without the disturbance reaches {_span(ceil)}x the PID's -3 dB frequency: a compensator that cancelled"
+        " the whole disturbance could not widen the bandwidth further (the ceiling)"
+    )
+    entries = [proto.prediction_entry("fig17a_ratio", ratios, None, why)]
     cal = proto.calibration()["members"][0]["measured"]
     r, nn = _central(ctx)
     tr = ctx.cache["traces"]
@@ -134,7 +149,7 @@ def fig17a(ctx: Context) -> Outcome:
         {"bandwidth_ratio": entries[0]["ours"]},
         from_cells(entries, calibrated),
         proto.protocol()["item_rule"],
-        {"bandwidth_ratio": ratios},
+        {"bandwidth_ratio": ratios, "ceiling_bandwidth_ratio": ceil},
         files,
         details,
         predictions=entries,
@@ -146,7 +161,9 @@ def fig17a(ctx: Context) -> Outcome:
 def fig17b(ctx: Context) -> Outcome:
     """Fig. 17(b): 1 deg @ 5 Hz, the PID's amplitude (a target) and PID + NN's (the prediction)."""
     reached = [nn_results(ctx, m, s, i)["fig17b"]["reached_deg"] for m, s, i in nn_runs(ctx)]
-    entries = [proto.prediction_entry("fig17b_nn", reached)]
+    ceil = [ceiling_results(ctx, m, s)["fig17b_reached_deg"] for m, s in controller_runs(ctx)]
+    why = f"the PID without the disturbance reaches {_span(ceil)}° (the ceiling of a disturbance compensator)"
+    entries = [proto.prediction_entry("fig17b_nn", reached, None, why)]
     cal = proto.calibration()["members"][0]["measured"]
     _central(ctx)
     tr = ctx.cache["traces"]
@@ -169,7 +186,7 @@ def fig17b(ctx: Context) -> Outcome:
         {"pid_mlp_reached_deg": entries[0]["ours"]},
         from_cells(entries, calibrated),
         proto.protocol()["item_rule"],
-        {"pid_mlp_reached_deg": reached},
+        {"pid_mlp_reached_deg": reached, "ceiling_reached_deg": ceil},
         files,
         details,
         predictions=entries,
@@ -234,6 +251,17 @@ def fig17_current(ctx: Context) -> Outcome:
     )
     o.headline = ("current within the saturation limits", f"max {worst:.3g} A of 15 A")
     return o
+
+
+def _lag_ceiling(ctx: Context, m: str, s: int) -> tuple[float, float, float]:
+    """The PID's Set 1 lag with and without the disturbance (deg) and the reduction (%)."""
+    with_d = controller_results(ctx, m, s)["pid"]["set1_lag_deg"]
+    without = ceiling_results(ctx, m, s)["set1_lag_deg"]
+    return with_d, without, 100.0 * (with_d - without) / with_d if with_d else float("nan")
+
+
+def _span(v: list[float]) -> str:
+    return f"{min(v):.3g}" if max(v) - min(v) < 5e-4 * max(1.0, abs(max(v))) else f"{min(v):.3g}-{max(v):.3g}"
 
 
 def _n(v: Any) -> str:

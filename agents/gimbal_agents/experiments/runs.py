@@ -174,6 +174,30 @@ def nn_results(ctx: Context, member: str, seed: int, init: int) -> dict[str, Any
     return ctx.shared(f"nn:{member}:{seed}:{init}", make)
 
 
+def ceiling_results(ctx: Context, member: str, seed: int) -> dict[str, Any]:
+    """The member's PID on the run's plant without its disturbance torques, noise seed ``seed``: the
+    bound of any disturbance compensator (what PID + NN could reach if it cancelled the whole
+    disturbance), measured as :func:`controller_results` measures (computed once)."""
+
+    def make() -> dict[str, Any]:
+        m = next(x for x in members() if x.name == member)
+        pid = controllers_of(m)["pid"]
+        plant = ctx.undisturbed_plant()
+        out: dict[str, Any] = {}
+        tr = ctx.run_on(plant, pid, ctx.set_ref(1), SET_S, seed)
+        out["set1"] = axis_errors(tr, 5.0, 1.0)
+        out["set1_lag_deg"] = phase_lag_deg(tr["t"], tr["state"][:, 0], tr["reference"][:, 0, 0], 1.0)
+        chirp = ctx.chirp_ref(1.0)
+        tr = ctx.run_on(plant, pid, chirp, CHIRP_S, seed)
+        bw = bandwidth_hz(chirp_response(tr["t"], tr["state"][:, 0], chirp["azimuth"]))
+        out["chirp_bandwidth_or_f1_hz"] = F1_HZ if bw is None else bw
+        tr = ctx.run_on(plant, pid, ctx.sine_ref(1.0, 5.0), SET_S, seed)
+        out["fig17b_reached_deg"] = reached_amplitude_deg(tr["t"], tr["state"][:, 0])
+        return out
+
+    return ctx.shared(f"ceiling:{member}:{seed}", make)
+
+
 def controller_runs(ctx: Context) -> list[tuple[str, int]]:
     """``(member, seed)`` of every controller run."""
     seeds, _ = runs(ctx.quick)
