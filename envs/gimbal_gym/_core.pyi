@@ -63,6 +63,9 @@ __all__ = [
     "BATCH_FIELDS",
     "INFO_KEYS",
     "INFO_SOURCES",
+    "POLYNOMIAL_BASIS",
+    "PAPER_POLYNOMIAL",
+    "polynomial_regressors",
 ]
 
 __version__: str
@@ -377,6 +380,10 @@ OBS_DIMS: dict[str, int]
 BATCH_FIELDS: tuple[tuple[str, str, str, str], ...]
 INFO_KEYS: tuple[str, ...]
 INFO_SOURCES: tuple[tuple[str, str, int | None], ...]
+POLYNOMIAL_BASIS: tuple[str, ...]
+PAPER_POLYNOMIAL: tuple[tuple[float, float], ...]
+
+def polynomial_regressors(state: ArrayLike) -> _Array: ...
 
 @final
 class MLP:

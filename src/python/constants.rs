@@ -4,11 +4,14 @@
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
+use super::arrays::{output, rows};
 use super::errors;
 use crate::batch::fields::{info_keys, FIELDS};
 use crate::batch::{MAX_ENVS, MAX_THREADS};
 use crate::control::mlp_features::NnInput;
 use crate::control::Regime;
+use crate::math::State;
+use crate::plant::disturbance::polynomial::{self, Polynomial, N_TERMS};
 use crate::task::observation::{self, ObsField};
 use crate::task::TaskKind;
 
@@ -32,6 +35,59 @@ fn observation_layout(
         .collect())
 }
 
+/// The names of the eight basis variables of Eqn 14, in the order of
+/// `polynomial::basis_variables`.
+const POLYNOMIAL_VARIABLES: [&str; 8] = [
+    "theta_dot",
+    "theta",
+    "psi_dot",
+    "psi",
+    "psi^2",
+    "psi_dot^2",
+    "theta^2",
+    "theta_dot^2",
+];
+
+/// The 37 term names of Eqn 14 in the order k1..k37 of `polynomial::regressors`: the eight
+/// variables, their products `a*b` (`i < j`, at `polynomial::pair_index(i, j)`) and the bias "1".
+fn polynomial_basis() -> Vec<String> {
+    let mut names = vec![String::new(); N_TERMS];
+    for (i, v) in POLYNOMIAL_VARIABLES.iter().enumerate() {
+        names[i] = (*v).to_string();
+        for (j, w) in POLYNOMIAL_VARIABLES.iter().enumerate().skip(i + 1) {
+            names[polynomial::pair_index(i, j)] = format!("{v}*{w}");
+        }
+    }
+    names[N_TERMS - 1] = "1".to_string();
+    names
+}
+
+/// The 37 regressors of Eqn 14 (`polynomial::regressors`, the rows of Eqn 15's `A`) at `state =
+/// [psi_a, psi_a_dot, theta_m, theta_m_dot]` (rad, rad/s); `(4,)` gives `(37,)`, `(N, 4)` gives
+/// `(N, 37)`.
+#[pyfunction]
+fn polynomial_regressors<'py>(py: Python<'py>, state: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    let x = rows(state, "state", 4)?;
+    let n = x.batch.unwrap_or(1);
+    let mut out = Vec::with_capacity(N_TERMS * n);
+    for k in 0..n {
+        let r = x.row(k);
+        let a = polynomial::regressors(&State {
+            psi: r[0],
+            psi_dot: r[1],
+            theta: r[2],
+            theta_dot: r[3],
+        });
+        if !a.iter().all(|v| v.is_finite()) {
+            return Err(errors::non_finite(&format!(
+                "polynomial_regressors result (row {k}, overflow)"
+            )));
+        }
+        out.extend_from_slice(&a);
+    }
+    output(py, out, N_TERMS, x.batch)
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("OBS_BOUND", f64::from(observation::OBS_BOUND))?;
@@ -49,6 +105,13 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     }
     m.add("OBS_DIMS", dims)?;
     m.add_function(wrap_pyfunction!(observation_layout, m)?)?;
+    // Eqn 14's basis (src/plant/disturbance/polynomial.rs): the term names k1..k37, Eqns 18-19 in
+    // it as 37 `(yaw, pitch)` rows (N m per unit of the regressor), and the regressors themselves
+    m.add("POLYNOMIAL_BASIS", PyTuple::new(py, polynomial_basis())?)?;
+    let paper = Polynomial::paper();
+    let paper_rows = paper.yaw.iter().zip(&paper.pitch).map(|(y, p)| (*y, *p));
+    m.add("PAPER_POLYNOMIAL", PyTuple::new(py, paper_rows)?)?;
+    m.add_function(wrap_pyfunction!(polynomial_regressors, m)?)?;
     // the batch's output fields (src/batch/fields.rs): `(name, dtype, shape, doc)`
     let fields = FIELDS.iter().map(|f| (f.name, f.dtype, f.width.python_shape(), f.doc));
     m.add("BATCH_FIELDS", PyTuple::new(py, fields)?)?;
