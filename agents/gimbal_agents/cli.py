@@ -1,5 +1,5 @@
-"""The ``gimbal-gym`` subcommands that gimbal_agents adds: ``train {compensator,sb3,rllib}`` and
-``reproduce``.
+"""The ``gimbal-gym`` subcommands that gimbal_agents adds: ``train {compensator,sb3,rllib}``,
+``reproduce`` and ``identify``.
 
 gimbal_gym does not import gimbal_agents (the layer above it): its command line finds these
 through the entry-point group ``gimbal_gym.commands`` (``[project.entry-points."gimbal_gym.commands"]``
@@ -60,3 +60,10 @@ def reproduce(argv: Sequence[str]) -> int:
     from gimbal_agents.reproduce import main
 
     return main(argv)
+
+
+def identify(argv: Sequence[str]) -> int:
+    """Identify the disturbance polynomial of Eqn 14 by least squares (Table I, Figs. 10-12), open or closed loop."""
+    from gimbal_agents.identify.cli import main
+
+    return main(list(argv))

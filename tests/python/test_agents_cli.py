@@ -24,12 +24,17 @@ CLIS = (
 )
 
 
+#: The module that builds a command line's parser, where it is not the entry module itself.
+PARSERS = {"identify_disturbance": "identify/cli.py"}
+
+
 @pytest.mark.parametrize("name", CLIS)
 def test_every_agent_cli_runs_through_run_main_with_debug(name):
     src = (AGENTS / f"{name}.py").read_text(encoding="utf-8")
+    parser = (AGENTS / PARSERS.get(name, f"{name}.py")).read_text(encoding="utf-8")
     if name != "reproduce":  # reproduce runs as gimbal-gym reproduce, under gimbal-gym's own handler
         assert "_args.run_main(" in src.split('if __name__ == "__main__":')[-1]
-        assert "_args.add_debug(ap)" in src
+        assert "_args.add_debug(ap)" in parser
     ast.parse(src)
 
 

@@ -1,5 +1,6 @@
 """Identification of Eqn 14 by least squares (Sec. III-B, Eqns 14-17, Table I, Figs. 10-12):
-``gimbal_agents.identify_disturbance`` and the ``--plant`` loader ``gimbal_gym.plantfile``."""
+the package ``gimbal_agents.identify`` (and its former module ``gimbal_agents.identify_disturbance``),
+open and closed loop, ``gimbal-gym identify``, and the ``--plant`` loader ``gimbal_gym.plantfile``."""
 
 from __future__ import annotations
 
@@ -12,8 +13,13 @@ import sys
 import gimbal_gym as gg
 import numpy as np
 import pytest
+from gimbal_agents import identify as ident
 from gimbal_agents import identify_disturbance as idd
+from gimbal_gym import _core
+from gimbal_gym import cli as gg_cli
 from gimbal_gym.plantfile import apply_plant_file, load_plant_file
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 EPS = np.finfo(np.float64).eps
 IDEAL_SENSORS = {
@@ -78,6 +84,47 @@ def test_regressors_are_the_rust_basis():
     )
     assert len(idd.BASIS) == 37 and idd.BASIS[0] == "theta_dot" and idd.BASIS[36] == "1"
     assert idd.BASIS[33] == "psi_dot^2*theta^2" and idd.BASIS[35] == "theta^2*theta_dot^2"  # k34, k36
+
+
+def _evaluate_term(name: str, x: np.ndarray) -> np.ndarray:
+    """A term of Eqn 14 evaluated from its name alone ("psi_dot^2*theta" -> psi_dot**2 * theta)."""
+    cols = {"psi": x[:, 0], "psi_dot": x[:, 1], "theta": x[:, 2], "theta_dot": x[:, 3]}
+    out = np.ones(len(x))
+    if name == "1":
+        return out
+    for factor in name.split("*"):
+        var, _, power = factor.partition("^")
+        out = out * cols[var] ** int(power or 1)
+    return out
+
+
+def test_the_basis_and_eqns_18_19_come_from_the_rust_core():
+    # The Python package reads the basis from the core (polynomial.rs) instead of writing it again;
+    # its regressors are the core's, and an independent evaluation of each term from its name on
+    # random states gives the same columns: a permuted or misnamed basis fails here.
+    assert idd.BASIS == ident.BASIS == tuple(_core.POLYNOMIAL_BASIS) and len(idd.BASIS) == ident.N_TERMS == 37
+    assert idd.BASIS[:8] == ("theta_dot", "theta", "psi_dot", "psi", "psi^2", "psi_dot^2", "theta^2", "theta_dot^2")
+    np.testing.assert_array_equal(idd.PAPER_COEFFICIENTS, np.array(_core.PAPER_POLYNOMIAL))
+    assert idd.PAPER_COEFFICIENTS.shape == (37, 2) and not idd.PAPER_COEFFICIENTS.flags.writeable
+    # Eqn 18's printed terms: -0.2 psi_dot, -0.1 theta psi^2, -0.00045 (k3, k?, k37 of the yaw)
+    k = dict(zip(idd.BASIS, idd.PAPER_COEFFICIENTS[:, 0]))
+    assert k["psi_dot"] == -0.2 and k["theta*psi^2"] == -0.1 and k["1"] == -0.00045 and k["theta*theta^2"] == -0.02
+    rng = np.random.default_rng(11)
+    x = np.column_stack(
+        [rng.uniform(-1, 1, 200), rng.uniform(-4, 4, 200), rng.uniform(-1, 1, 200), rng.uniform(-4, 4, 200)]
+    )
+    by_name = np.column_stack([_evaluate_term(n, x) for n in idd.BASIS])
+    rust = _core.polynomial_regressors(np.ascontiguousarray(x))
+    np.testing.assert_allclose(rust, by_name, rtol=1e-14, atol=0)
+    np.testing.assert_array_equal(idd.regressors(x), rust)
+    np.testing.assert_array_equal(_core.polynomial_regressors(x[0]), rust[0])  # one state: (37,)
+    assert idd.regressors(np.zeros((0, 4))).shape == (0, 37)
+    with pytest.raises(ValueError, match="shape"):
+        idd.regressors(np.zeros((3, 5)))
+    with pytest.raises(gg.NonFiniteError):
+        idd.regressors(np.array([[np.nan, 0.0, 0.0, 0.0]]))
+    with pytest.raises(gg.NonFiniteError, match="overflow"):
+        idd.regressors(np.array([[1e160, 0.0, 0.0, 0.0]]))  # psi^2 * psi overflows
 
 
 def test_solve_reports_rank_deficiency_with_the_minimum_norm_solution():
@@ -236,6 +283,225 @@ def test_table_i_sets_fit_their_own_data_and_fail_on_the_others(paper_run):
     assert fig12[0]["yaw"]["error_rms"] < 0.05 * fig12[0]["yaw"]["real_rms"] < fig12[1]["yaw"]["error_rms"]
     md = idd.table_i_markdown(result)
     assert "| k1_a, paper | 0.036 | 2.201 | 0.281 |" in md and "k37_a (N m), ours" in md
+
+
+# --- the numbers of Table I / Fig. 12 ----------------------------------------------------------
+
+
+def _r2(pred: np.ndarray, data: np.ndarray) -> np.ndarray:
+    return 1 - np.sum((pred - data) ** 2, axis=0) / np.sum((data - data.mean(axis=0)) ** 2, axis=0)
+
+
+def test_r2_of_the_joint_fit_single_sets_and_cross_application(paper_run):
+    # held_out.r2, held_out.single_r2 and cross_application.r2, recomputed from the runs and the
+    # reported coefficients (1 - SSE/SST against the measured residual, SST about its mean).
+    result, runs = paper_run
+    held = runs["held-out"]
+    joint = coefficients(result["coefficients"])
+    np.testing.assert_allclose(
+        [result["held_out"]["r2"][a] for a in idd.AXES],
+        _r2(idd.regressors(held.measured) @ joint, held.t_da),
+        rtol=1e-12,
+    )
+    sets = {e["name"]: coefficients(e["fit"]["coefficients"]) for e in result["experiments"]}
+    assert list(result["held_out"]["single_r2"]) == ["(1)", "(2)", "(3)"]
+    for name, k in sets.items():
+        np.testing.assert_allclose(
+            [result["held_out"]["single_r2"][name][a] for a in idd.AXES],
+            _r2(idd.regressors(held.measured) @ k, held.t_da),
+            rtol=1e-12,
+        )
+    names = list(sets)
+    for i, a in enumerate(idd.AXES):
+        m = np.array(result["cross_application"]["r2"][a])
+        assert m.shape == (3, 3)
+        for si, src in enumerate(names):
+            for dj, dst in enumerate(names):
+                r = runs[dst]
+                expect = _r2(idd.regressors(r.measured) @ sets[src], r.t_da)[i]
+                assert m[si, dj] == pytest.approx(expect, rel=1e-12, abs=1e-15)
+        # the diagonal is each set's own fit: 1 - N rms_residual^2 / SST of its own data
+        for dj, e in enumerate(result["experiments"]):
+            b = runs[e["name"]].t_da[:, i]
+            own = 1 - e["fit"]["samples"] * e["fit"]["rms_residual"][a] ** 2 / np.sum((b - b.mean()) ** 2)
+            assert m[dj, dj] == pytest.approx(own, rel=1e-9)
+    # On this plant the joint fit generalizes and the single sets do not (measured: joint 0.981 /
+    # 0.969; single sets -3.2 / -0.14, -149 / -194, -5.1 / -6.3): Table I's finding for the single
+    # sets, against the paper's conclusion that no polynomial fits.
+    assert all(result["held_out"]["r2"][a] > 0.95 for a in idd.AXES)
+    assert all(v[a] < 0.5 for v in result["held_out"]["single_r2"].values() for a in idd.AXES)
+    assert all(np.diag(result["cross_application"]["r2"][a]).min() > 0.99 for a in idd.AXES)
+    fig12 = result["cross_application"]["fig12"]
+    assert fig12[1]["yaw"]["r2"] == result["cross_application"]["r2"]["yaw"][1][0]
+
+
+def test_fig11_magnitudes_are_the_first_experiments_azimuth_curves(paper_run):
+    result, runs = paper_run
+    m, r = result["fig11_magnitudes"], runs["(1)"]
+    assert m["experiment"] == "(1)"
+    assert m["T_ac_peak_nm"] == np.max(np.abs(r.u_d[:, 0]))
+    assert m["T_ma_peak_nm"] == np.max(np.abs(r.t_ma[:, 0]))
+    assert m["T_da_peak_nm"] == np.max(np.abs(r.t_da[:, 0]))
+    assert m["T_da_rms_nm"] == pytest.approx(np.sqrt(np.mean(r.t_da[:, 0] ** 2)), rel=1e-12)
+    # T_ac of 10 deg @ 2 Hz on the ideal azimuth inertia (the elevation's cosine adds coupling)
+    j_yaw = gg.dynamics.reduced([0.0, 0.0, 0.0, 0.0], params=gg.Params.default().ideal())[0][0, 0]
+    assert m["T_ac_peak_nm"] == pytest.approx(j_yaw * math.radians(10) * (2 * math.pi * 2) ** 2, rel=0.15)
+    assert m["T_da_rms_nm"] < m["T_da_peak_nm"] < m["T_ma_peak_nm"]
+
+
+# --- closed loop -------------------------------------------------------------------------------
+
+
+def test_closed_loop_runs_the_paper_pid_and_regresses_the_plants_residual():
+    # loop="closed" on the default plant: the commands are the paper regime's PID fed the
+    # reference and the plant's measured signals of the period before (replayed here on a fresh
+    # PID, bitwise), the plant received them (nothing saturates), and b = T_ma - torque with T_ma
+    # the ideal inverse of the measured motion, as open loop.
+    result, runs = idd.identify_with_traces(duration=2.0, loop="closed")
+    s = result["settings"]
+    assert s["loop"] == "closed" and s["loop_requested"] == "closed" and not s["open_loop"]
+    assert "asked for" in s["loop_reason"]
+    assert s["controller"]["config"] == gg.controllers.PID(regime="paper").config
+    ideal = gg.Params.default().ideal()
+    cfg = result["plant"]["config"]
+    for i, r in enumerate(runs.values()):
+        assert r.loop == "closed"
+        pid = gg.controllers.PID(regime="paper")
+        pid.reset()
+        plant = gg.Plant(plant=cfg, seed=0, env_index=i)
+        m0 = plant.reset(state=r.commanded[0])["measured"]
+        _, _, acc_a = gg.reference.evaluate(r.experiment.reference["azimuth"], r.t_cmd)
+        _, _, acc_e = gg.reference.evaluate(r.experiment.reference["elevation"], r.t_cmd)
+        for k in range(len(r.t)):
+            m = (
+                m0
+                if k == 0
+                else {
+                    "angles": r.measured[k - 1, [0, 2]],
+                    "rates": r.measured[k - 1, [1, 3]],
+                    "acc": r.measured_acc[k - 1],
+                }
+            )
+            ref = np.array(
+                [[r.commanded[k, 0], r.commanded[k, 1], acc_a[k]], [r.commanded[k, 2], r.commanded[k, 3], acc_e[k]]]
+            )
+            np.testing.assert_array_equal(pid.step(ref, m, r.t_cmd[k]), r.command[k])
+        assert not r.saturated.any()
+        np.testing.assert_array_equal(r.torque, r.command)
+        t_ma, _ = gg.dynamics.inverse(
+            np.ascontiguousarray(r.measured), np.ascontiguousarray(r.measured_acc), params=ideal
+        )
+        np.testing.assert_allclose(r.t_ma, t_ma, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(r.t_da, r.t_ma - r.torque, rtol=0, atol=1e-15)
+        # the loose loop follows the command, yet departs from it (what excites the regression)
+        dep = np.max(np.abs(r.state[:, [0, 2]] - r.commanded[:, [0, 2]]), axis=0)
+        amp = np.max(np.abs(r.commanded[:, [0, 2]]), axis=0)
+        assert np.all(dep < amp) and np.all(dep > 0.05 * amp), (r.experiment.name, dep, amp)
+    assert result["fit"]["rank"] == 37
+
+
+def cog_above_the_elevation_axis() -> tuple[dict, np.ndarray]:
+    """A plant that the open loop cannot identify: Eqns 18-19 plus the torque of a centre of
+    gravity 4.45 cm above the elevation axis of the 1.138 kg camera, m g d sin(theta) ~ m g d
+    (theta - theta^3 / 6): a negative stiffness of 0.50 N m/rad against Eqn 19's 0.05, an
+    open-loop pole near +4.7 1/s (the elevation falls over within 0.7 s), which the paper PID
+    holds easily (its stiffness per unit inertia, kv kp = 80 x 33 = 2600 1/s^2, against
+    0.45 / 0.003 = 150 1/s^2). Returns the plant and its true coefficients.
+
+    Why this is a fair test of the closed-loop mode: the gimbal is the controller's ideal model with
+    ideal torque sources and ideal sensors (``ideal_plant``), so the plant's true residual is this
+    polynomial exactly (asserted) and the test measures the identification alone, neither what
+    Eqn 14 cannot represent (inertia off-diagonals) nor the sensing chain. The paper's sensing
+    chain and motors bias the measured residual by 13-25 % and 2-3 % of its RMS on either loop,
+    but the closed loop's regression is about ten times worse conditioned than the open loop's
+    (the PID holds the motion near the rank-8 commanded motion), so they cost the closed-loop fit
+    far more: with the paper's sensing chain its yaw error on fresh states is about 90 %, with the
+    paper's T2V and motors 17 %, while the open loop's on the stable version of this plant with
+    both is 17-24 % (the package docstring says what the closed loop costs)."""
+    k = np.array(idd.PAPER_COEFFICIENTS)
+    mgd = gg.Params.default().to_dict()["m_m"] * 9.81 * 0.0445
+    k[idd.BASIS.index("theta"), 1] += mgd
+    k[idd.BASIS.index("theta*theta^2"), 1] -= mgd / 6
+    return ideal_plant(k), k
+
+
+def held_out_relative_error(result: dict, runs: dict, k_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per axis, the RMS of the fitted polynomial's torque (on the measured held-out states) minus
+    the plant's true disturbance torque (on the true states), over the RMS of the true one; and
+    the true torque."""
+    held = runs["held-out"]
+    true_torque = idd.regressors(held.state) @ k_true
+    fitted = idd.regressors(held.measured) @ coefficients(result["coefficients"])
+    return np.sqrt(np.mean((fitted - true_torque) ** 2, axis=0) / np.mean(true_torque**2, axis=0)), true_torque
+
+
+@pytest.fixture(scope="module")
+def unstable_run():
+    """The default (auto) identification of ``cog_above_the_elevation_axis``'s plant."""
+    cfg, k_true = cog_above_the_elevation_axis()
+    return cfg, k_true, *idd.identify_with_traces(cfg)
+
+
+def test_open_loop_unstable_plant_is_identified_closed_loop_instead_of_exiting_diverged(unstable_run):
+    # Issue: identification exited "non-finite value ... diverged" on a plant whose disturbance
+    # destabilizes the open loop. Now: loop="open" says why it cannot, auto switches to the closed
+    # loop, and the closed-loop fit recovers the disturbance on the held-out experiment's states
+    # within 15 % relative RMS on each axis (measured: 2.8 % yaw, 1.0 % pitch).
+    cfg, k_true, result, runs = unstable_run  # loop="auto", the default
+    with pytest.raises(idd.IdentificationError, match=r"diverges open loop.*--loop closed or auto") as e:
+        idd.identify(cfg, loop="open")
+    assert "elevation" in str(e.value) and "\n" not in str(e.value)
+    s = result["settings"]
+    assert s["loop"] == "closed" and s["loop_requested"] == "auto"
+    assert s["loop_reason"].startswith("auto: experiment (1): the plant diverges open loop")
+    assert "paper regime's PID" in s["loop_reason"]
+    assert all(r.loop == "closed" for r in runs.values())
+    np.testing.assert_array_equal(coefficients(result["true_coefficients"]), k_true)
+    held = runs["held-out"]
+    rel, true_torque = held_out_relative_error(result, runs, k_true)
+    np.testing.assert_allclose(held.delta_u_true, true_torque, rtol=0, atol=1e-12)  # the residual is Eqn 14
+    assert np.all(rel < 0.15), rel
+    # the held-out state is fresh: the closed loop departs from its command, and no fit saw it
+    assert result["fit"]["experiments"] == ["(1)", "(2)", "(3)"]
+    assert np.max(np.abs(held.state[:, 2] - held.commanded[:, 2])) > 0.01
+
+
+def test_the_tuned_pid_would_leave_the_closed_loop_regression_nearly_singular(unstable_run):
+    # Why the closed loop uses the paper regime's PID: the tuned one holds the plant so close to
+    # the commanded motion (rank 8) that the regression's condition number grows by more than an
+    # order of magnitude and the fit's error on fresh states doubles (measured: condition number
+    # 2.9e5 against 5.1e3, relative error 5.8 % / 2.6 % against 2.8 % / 1.0 %; with the paper's
+    # T2V and motors in the loop, 44 % / 119 % against 17 % / 1 %).
+    cfg, k_true, loose, loose_runs = unstable_run
+    tight, tight_runs = idd.identify_with_traces(cfg, loop="closed", controller=gg.controllers.PID(regime="tuned"))
+    assert (
+        tight["settings"]["controller"]["config"]["azimuth"]["kv"]
+        > 2 * loose["settings"]["controller"]["config"]["azimuth"]["kv"]
+    )
+    assert "the given controller (PID)" == tight["settings"]["controller"]["description"]
+    assert tight["fit"]["cond"] > 10 * loose["fit"]["cond"]
+    tight_error = held_out_relative_error(tight, tight_runs, k_true)[0]
+    assert np.all(tight_error > 1.5 * held_out_relative_error(loose, loose_runs, k_true)[0]), tight_error
+
+
+def test_a_plant_that_runs_away_slowly_counts_as_diverged():
+    # Issue: a plant that tumbled over without reaching the core's divergence bound within the
+    # experiment (the 'wide' preset's seed 3: its elevation falls 2 rad in 5 s) was fitted as if
+    # it had followed the excitation. A departure from the command beyond a quarter turn is
+    # divergence; auto mode identifies such a plant closed loop.
+    cfg = gg.randomize.sample("wide", 3)
+    with pytest.raises(ident.DivergenceError, match="departs more than 1.57 rad from the command") as e:
+        ident.run_experiment(cfg, idd.PAPER_EXPERIMENTS[0], 5.0)
+    assert e.value.loop == "open" and e.value.experiment == "(1)" and 0 < e.value.t < 5.0
+    r = ident.run_experiment(cfg, idd.PAPER_EXPERIMENTS[0], 5.0, loop="closed")
+    assert np.max(np.abs(r.state[:, [0, 2]] - r.commanded[:, [0, 2]])) < 0.2
+
+
+def test_loop_argument_is_checked():
+    with pytest.raises(ValueError, match="loop must be one of open, closed, auto, got 'closd'"):
+        idd.identify(loop="closd")
+    with pytest.raises(ValueError, match="loop must be one of open, closed"):
+        idd.run_experiment(idd.default_plant(), idd.HELD_OUT, 1.0, loop="auto")
 
 
 # --- plant files -------------------------------------------------------------------------------
@@ -404,3 +670,70 @@ def test_cli_process_exit_status(tmp_path):
     assert p.returncode == 1 and p.stderr.strip().count("\n") == 0 and "Traceback" not in p.stderr
     assert "no excitation" in p.stderr
     assert not (tmp_path / "o" / "identification.json").exists()
+
+
+# --- gimbal-gym identify and --loop ------------------------------------------------------------
+
+
+def test_gimbal_gym_identify_is_a_subcommand(tmp_path, capsys):
+    assert gg_cli.main(["--help"]) == 0
+    assert "identify" in gg_cli.commands() and "  identify" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as e:
+        gg_cli.main(["identify", "--help"])
+    assert e.value.code == 0
+    help_text = capsys.readouterr().out
+    assert help_text.startswith("usage: gimbal-gym identify")
+    for option in ("--out", "--plant", "--seed", "--duration", "--experiments", "--signals", "--loop", "--no-plots"):
+        assert option in help_text
+    assert "{open,closed,auto}" in help_text and "default auto" in help_text
+    out = tmp_path / "o"
+    rc = gg_cli.main(
+        ["identify", "--out", str(out), "--duration", "1", "--loop", "closed", "--no-plots", "--no-progress"]
+    )
+    assert rc == 0, capsys.readouterr().err
+    r = json.loads((out / "identification.json").read_text())
+    assert r["settings"]["loop"] == "closed" and r["files"] == ["identification.json"]
+    assert "closed loop (closed loop was asked for" in capsys.readouterr().out
+
+
+def test_cli_loop_modes_on_the_unstable_plant(tmp_path, capsys):
+    cfg, _ = cog_above_the_elevation_axis()
+    pf = tmp_path / "unstable.json"
+    pf.write_text(json.dumps(cfg))
+    out = tmp_path / "out"
+    rc, _, err = run_cli(capsys, "--out", str(out), "--plant", str(pf), "--duration", "2", "--loop", "open")
+    assert rc == 1 and err.count("\n") == 1 and "diverges open loop" in err and "Traceback" not in err
+    assert not (out / "identification.json").exists()
+    rc, stdout, err = run_cli(capsys, "--out", str(out), "--plant", str(pf), "--duration", "2", "--no-plots")
+    assert rc == 0, err
+    r = json.loads((out / "identification.json").read_text())
+    assert r["settings"]["loop"] == "closed" and r["settings"]["loop_reason"].startswith("auto: experiment (1)")
+    assert "closed loop (auto: experiment (1)" in stdout
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.text(max_size=12).filter(lambda v: v not in ident.LOOP_MODES))
+def test_a_bad_loop_is_a_one_line_usage_error_naming_the_flag(value):
+    import contextlib
+    import io
+
+    for main in (idd.main, ident.main):
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err), pytest.raises(SystemExit) as e:
+            main(["--out", "unused", f"--loop={value}"])
+        assert e.value.code == 2
+        text = err.getvalue()
+        assert text.count("\n") == 1 and "argument --loop: invalid choice" in text, text
+
+
+def test_a_plant_that_no_loop_holds_says_so_for_both():
+    # A negative stiffness far beyond what the paper PID holds (its stiffness per unit inertia,
+    # kv kp = 2600 1/s^2, against 50 / 0.003 = 17000 1/s^2; its torque limit 0.54 N m): auto mode
+    # fails naming both loops, in one line.
+    k = np.array(idd.PAPER_COEFFICIENTS)
+    k[idd.BASIS.index("theta"), 1] += 50.0
+    with pytest.raises(
+        idd.IdentificationError, match=r"diverges closed loop.*; open loop too: .*diverges open loop"
+    ) as e:
+        idd.identify(ideal_plant(k), duration=2.0)
+    assert "\n" not in str(e.value)
