@@ -160,7 +160,8 @@ def test_unwritable_out_fails_in_one_line(tmp_path):
 
 def test_failing_experiment_exits_1_and_publishes_nothing(quick, tmp_path):
     """A valid plant that the identification (Fig. 10 drives torque) refuses: a voltage-driven
-    actuator. The run fails at table1; the earlier report stays and no staging is left behind."""
+    actuator. The run fails at sec3b (the first item that reads the identification: Fig. 11's
+    torques); the earlier report stays and no staging is left behind."""
     out, _, _ = quick
     before = _snapshot(out)
     names = set(os.listdir(out))
@@ -171,7 +172,7 @@ def test_failing_experiment_exits_1_and_publishes_nothing(quick, tmp_path):
     proc = cli("--quick", "--no-progress", "--out", str(out), "--plant", str(path))
     assert proc.returncode == 1, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("gimbal-gym reproduce: error: table1:"), proc.stderr
+    assert len(lines) == 1 and lines[0].startswith("gimbal-gym reproduce: error: sec3b:"), proc.stderr
     assert _snapshot(out) == before and set(os.listdir(out)) == names
 
 

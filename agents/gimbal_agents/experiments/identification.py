@@ -30,7 +30,7 @@ def identification(ctx: Context) -> tuple[dict[str, Any], list[str]]:
     directory; Fig. 11 first), computed once per run."""
 
     def make() -> tuple[dict[str, Any], list[str]]:
-        from gimbal_agents import identify_disturbance as ident
+        from gimbal_agents import identify as ident
 
         result, runs = ident.identify_with_traces(
             plant=ctx.plant, seed=ctx.seed, progress=False, plant_description=ctx.plant_description
@@ -73,10 +73,10 @@ def table1(ctx: Context) -> Outcome:
         f"{k} {'changes sign' if s['sign_changes'] else 'keeps its sign'}, largest/smallest |value| {s['ratio']:.1f}"
         for k, s in spread.items()
     )
-    held = result["held_out"]["name"]
+    held = result["held_out"]["label"] or result["held_out"]["name"]
     singles = ", ".join(f"{n} {_g(v['yaw'])}" for n, v in single.items())
     text = (
-        f"the single-set coefficients {'disagree' if disagree else 'agree'} ({desc}); on the held-out experiment {held}"
+        f"the single-set coefficients {'disagree' if disagree else 'agree'} ({desc}); on the held-out experiment ({held})"
         f" the joint fit explains R² {joint_az:.3f} of the azimuth's measured residual (pitch {_g(r2['pitch'])}),"
         f" the single sets {singles}"
     )
