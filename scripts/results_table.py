@@ -50,8 +50,9 @@ def table(doc: dict[str, Any]) -> str:
         f"{len(counts['reproduced'])} of {len(items)} items reproduced"
         + (" (a `--quick` run)" if doc.get("quick") else "")
         + "; "
-        + "; ".join(f"{c}: {', '.join(counts[c]) or 'none'}" for c in CLASSES if c != "reproduced")
-        + ".",
+        + "; ".join(f"{c}: {', '.join(counts[c])}" for c in CLASSES if c not in ("reproduced", "calibrated") and counts[c])
+        + f"; calibrated: the {len(doc['protocol']['targets'])} targets below"
+        + f" ({sum(t['met'] for t in doc['protocol']['targets'])} met), never counted as reproductions.",
         "",
         "| prediction | the paper | band | ours: mean (range, runs) | verdict |",
         "|---|---|---|---|---|",

@@ -142,6 +142,7 @@ def run(
         verdict_class,
     )
     from gimbal_agents.experiments.report import publish
+    from gimbal_agents.experiments.runs import run_seeds
     from gimbal_agents.experiments.training import TRAIN_STEPS, pretrain
 
     if not (0 <= seed < 2**63):
@@ -220,7 +221,11 @@ def run(
             "predictions": predictions,
             "peak_metric": calibration()["peak_metric"],
             "members": [{"name": m.name, "pid": m.pid} for m in members()],
-            "runs": {"noise_seeds": runs(quick)[0], "nn_inits": runs(quick)[1]},
+            "runs": {
+                "noise_seeds": runs(quick)[0],
+                "distinct_noise_seeds": run_seeds(ctx),
+                "nn_inits": runs(quick)[1],
+            },
         }
         if only is None:
             from gimbal_agents.experiments.sensitivity import elevation_waveforms

@@ -46,3 +46,25 @@ def test_readme_commands_name_real_subcommands_and_write_to_their_own_folders():
     assert all(not o.startswith("results") for o in outs), outs
     dirs = [o for o in outs if not o.endswith(".json")]
     assert len(dirs) == len(set(dirs)), dirs  # each example its own folder
+
+
+def test_readme_results_table_is_generated_from_the_committed_run():
+    """The README's results table is scripts/results_table.py's rendering of the committed
+    docs/results/reproduce.json, and that run is of the current protocol (the same predictions
+    with the same bands and paper figures, the same targets), so neither can go stale alone."""
+    import json
+    import subprocess
+    import sys
+
+    from gimbal_agents.experiments import protocol
+
+    root = README.parents[0]
+    proc = subprocess.run(
+        [sys.executable, str(root / "scripts" / "results_table.py"), "--check"], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((root / "docs" / "results" / "reproduce.json").read_text(encoding="utf-8"))
+    assert doc["quick"] is False
+    registered = {p["id"]: (p["band"], p["paper"]) for p in protocol.protocol()["predictions"]}
+    assert {p["id"]: (p["band"], p["paper"]) for p in doc["protocol"]["predictions"]} == registered
+    assert [t["id"] for t in doc["protocol"]["targets"]] == [t["id"] for t in protocol.protocol()["targets"]]

@@ -11,8 +11,8 @@ import gimbal_gym as gg
 from . import protocol as proto
 from .context import Context, new_figure
 from .measures import tracking_deg
-from .outcome import Outcome, md_table, verdict
-from .runs import SET_S, SETS, decrease
+from .outcome import Outcome, criterion_outcome, md_table
+from .runs import SET_S, SETS, decrease, run_seeds
 
 RETUNE_GAIN_PCT = 10.0
 """A retuning counts on a set when it lowers that set's azimuth mean error by this much."""
@@ -33,7 +33,7 @@ def retuned(ctx: Context, k: int) -> dict[str, Any]:
 
 def adrc_retuning(ctx: Context) -> Outcome:
     """The ADRC retuned per Reference Set against the single pulse tuning."""
-    seeds, _ = proto.runs(ctx.quick)
+    seeds = run_seeds(ctx)
     single = gg.controllers.make("adrc", None, "paper")
     table: dict[int, list[dict[str, Any]]] = {}
     holds = []
@@ -85,14 +85,14 @@ def adrc_retuning(ctx: Context) -> Outcome:
             rows,
         )
     )
-    o = Outcome(
+    return criterion_outcome(
+        "adrc_retuning",
+        cls,
+        text,
         {"adrc_needs_retuning_per_set": True},
         {"sets_gaining_per_seed": n_sets},
-        verdict(cls, text),
-        proto.item_criterion("adrc_retuning"),
         {"per_set": {str(k): v for k, v in table.items()}, "holds": holds},
         files,
         details,
+        ("ADRC needs retuning per reference set", text),
     )
-    o.headline = ("ADRC needs retuning per reference set", text)
-    return o

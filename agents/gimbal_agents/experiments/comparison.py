@@ -19,7 +19,7 @@ import numpy as np
 from . import protocol as proto
 from .context import Context, new_figure
 from .measures import tracking_deg
-from .outcome import Outcome, from_cells, md_table, predictions_table, verdict
+from .outcome import Outcome, cells_outcome, from_cells, md_table, predictions_table, verdict
 from .plots import LABELS, cells_figure
 from .runs import SET_S, SETS, controller_results, controller_runs, decrease, nn_results, nn_runs
 from .training import key, pid_nn
@@ -335,21 +335,19 @@ def fig23(ctx: Context) -> Outcome:
         + "\n\nAzimuth mean error (deg) per Reference Set, central member, first run:\n\n"
         + md_table(["controller"] + [f"Set {k}" for k in SETS], rows)
     )
-    o = Outcome(
+    return cells_outcome(
         {"pid_mlp_better_pairs": 10, "adrc": "input dependent"},
         {e["id"]: e["ours"] for e in entries},
-        from_cells(entries),
-        proto.protocol()["item_rule"],
+        entries,
+        "",
         {"nn_better_pairs": nn_counts, "adrc_better_sets": adrc_counts},
         files,
         details,
-        predictions=entries,
+        (
+            "PID + NN better on 10/10 pairs; ADRC better on some sets",
+            f"PID + NN {_stats(nn_counts)} of 10; ADRC better on {_stats(adrc_counts)} of 5 sets",
+        ),
     )
-    o.headline = (
-        "PID + NN better on 10/10 pairs; ADRC better on some sets",
-        f"PID + NN {_stats(nn_counts)} of 10; ADRC better on {_stats(adrc_counts)} of 5 sets",
-    )
-    return o
 
 
 __all__ = ["PAPER_TABLES", "fig23", "table2", "table3", "tracking_deg", "verdict"]

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import protocol as proto
 from .context import Context, deg, finish_panel, new_figure
-from .outcome import Outcome, from_cells, md_table, predictions_table, verdict
+from .outcome import Outcome, cells_outcome, criterion_outcome, md_table, predictions_table
 from .plots import cells_figure, responses_figure
 from .runs import CURRENT_LIMIT_A, ceiling_results, controller_results, controller_runs, nn_results, nn_runs
 
@@ -78,11 +78,11 @@ def fig16(ctx: Context) -> Outcome:
         + f"\n\nCentral member, first run: PID reaches {pid_reached:.3f}° (lag {r['pid']['set1_lag_deg']:.2f}°), PID + NN"
         f" {nn_reached:.3f}° (lag {nn['set1_lag_deg']:.2f}°). The PID's amplitude is {calibrated}."
     )
-    o = Outcome(
+    return cells_outcome(
         {"pid_reached_deg": 4.75, "pid_mlp": "closer to 5°, less delay"},
         {"pid_reached_deg": pid_reached, "pid_mlp_reached_deg": nn_reached, "lag_reduction_pct": entries[0]["ours"]},
-        from_cells(entries, calibrated),
-        proto.protocol()["item_rule"],
+        entries,
+        calibrated,
         {
             "lag_reduction_pct": lags,
             "fig16_pid": cal.get("fig16_pid"),
@@ -90,10 +90,8 @@ def fig16(ctx: Context) -> Outcome:
         },
         files,
         details,
-        predictions=entries,
+        ("PID 4.75°; PID + NN less delay", f"PID {pid_reached:.2f}°; lag −{_n(entries[0]['ours']['mean'])}%"),
     )
-    o.headline = ("PID 4.75°; PID + NN less delay", f"PID {pid_reached:.2f}°; lag −{_n(entries[0]['ours']['mean'])}%")
-    return o
 
 
 def fig17a(ctx: Context) -> Outcome:
@@ -144,18 +142,16 @@ def fig17a(ctx: Context) -> Outcome:
         + f"\n\nCentral member, first run: PID −3 dB {_n(r['pid']['chirp']['bandwidth_hz'])} Hz, PID + NN"
         f" {_n(nn['chirp']['bandwidth_hz'])} Hz (None: not reached by 20 Hz); {calibrated}."
     )
-    o = Outcome(
+    return cells_outcome(
         {"pid_gain_at_5hz": 0.73, "pid_bandwidth_hz": 5.0, "bandwidth_ratio": 4.2},
         {"bandwidth_ratio": entries[0]["ours"]},
-        from_cells(entries, calibrated),
-        proto.protocol()["item_rule"],
+        entries,
+        calibrated,
         {"bandwidth_ratio": ratios, "ceiling_bandwidth_ratio": ceil},
         files,
         details,
-        predictions=entries,
+        ("PID 0.73 at 5 Hz; NN ×4.2 bandwidth", f"ratio {_n(entries[0]['ours']['mean'])}"),
     )
-    o.headline = ("PID 0.73 at 5 Hz; NN ×4.2 bandwidth", f"ratio {_n(entries[0]['ours']['mean'])}")
-    return o
 
 
 def fig17b(ctx: Context) -> Outcome:
@@ -181,18 +177,16 @@ def fig17b(ctx: Context) -> Outcome:
     details = (
         "1° @ 5 Hz, 3 s; reached = max |azimuth| for t >= 1 s.\n\n" + predictions_table(entries) + f"\n\n{calibrated}."
     )
-    o = Outcome(
+    return cells_outcome(
         {"pid_reached_deg": 0.73, "pid_mlp_reached_deg": 0.88},
         {"pid_mlp_reached_deg": entries[0]["ours"]},
-        from_cells(entries, calibrated),
-        proto.protocol()["item_rule"],
+        entries,
+        calibrated,
         {"pid_mlp_reached_deg": reached, "ceiling_reached_deg": ceil},
         files,
         details,
-        predictions=entries,
+        ("PID 0.73°, PID + NN 0.88°", f"PID + NN {_n(entries[0]['ours']['mean'])}°"),
     )
-    o.headline = ("PID 0.73°, PID + NN 0.88°", f"PID + NN {_n(entries[0]['ours']['mean'])}°")
-    return o
 
 
 def fig17_current(ctx: Context) -> Outcome:
@@ -240,17 +234,17 @@ def fig17_current(ctx: Context) -> Outcome:
             rows,
         )
     )
-    o = Outcome(
+    return criterion_outcome(
+        "fig17_current",
+        cls,
+        text,
         {"within_limits": True},
         {"max_current_a": worst, "runs_within": sum(holds)},
-        verdict(cls, text),
-        proto.item_criterion("fig17_current"),
         {"max_current_a": worst, "holds": holds},
         files,
         details,
+        ("current within the saturation limits", f"max {worst:.3g} A of 15 A"),
     )
-    o.headline = ("current within the saturation limits", f"max {worst:.3g} A of 15 A")
-    return o
 
 
 def _lag_ceiling(ctx: Context, m: str, s: int) -> tuple[float, float, float]:

@@ -18,9 +18,9 @@ import numpy as np
 from . import protocol as proto
 from .context import Context, new_figure
 from .measures import reached_amplitude_deg, tracking_deg
-from .outcome import Outcome, md_table, verdict
+from .outcome import Outcome, criterion_outcome, md_table
 from .plots import responses_figure
-from .runs import SET_S, controller_results, controller_runs, controllers_of, decrease
+from .runs import SET_S, controller_results, controller_runs, controllers_of, decrease, run_seeds
 from .training import example1_line, example1_training_points, key, member_named, pid_nn
 
 NEAR_LINE_DEG = 2.0
@@ -41,7 +41,7 @@ def grid(quick: bool) -> tuple[list[float], list[float]]:
 def example_runs(ctx: Context, inits: bool = True) -> list[tuple[str, int, int]]:
     """``(member, seed, init)`` of the example networks: the central member x the noise seeds (x the
     initialisations when ``inits``)."""
-    seeds, ini = proto.runs(ctx.quick)
+    seeds, (_, ini) = run_seeds(ctx), proto.runs(ctx.quick)
     m = proto.members()[0].name
     return [(m, s, i) for s in seeds for i in (ini if inits else ini[:1])]
 
@@ -164,20 +164,17 @@ def fig24(ctx: Context) -> Outcome:
             ],
         )
     )
-    o = Outcome(
+    return criterion_outcome(
+        "fig24",
+        cls,
+        f"the criterion holds in {sum(holds)} of {len(holds)} runs ({text})",
         {"pid_mlp_better_on_training_input": True, "pid_mlp_better_outside": True},
         {"runs": summary},
-        verdict(cls, f"the criterion holds in {sum(holds)} of {len(holds)} runs ({text})"),
-        proto.item_criterion("fig24"),
         {"runs": summary, "holds": holds, "grid": rows},
         files,
         details,
+        ("PID + NN better on the training input and outside it", f"criterion in {sum(holds)}/{len(holds)} runs"),
     )
-    o.headline = (
-        "PID + NN better on the training input and outside it",
-        f"criterion in {sum(holds)}/{len(holds)} runs",
-    )
-    return o
 
 
 def _example_response(ctx: Context, item: str, amp: float, freq: float, axes: tuple[int, ...], fig: str) -> Outcome:
@@ -210,20 +207,17 @@ def _example_response(ctx: Context, item: str, amp: float, freq: float, axes: tu
         f"{fig} is a measurement on the physical set-up; here simulated, Example 1's network per run.\n\n"
         + md_table(["seed", "init", *[f"{n} reduction (%)" for n in names]], rows)
     )
-    o = Outcome(
+    return criterion_outcome(
+        item,
+        cls,
+        text,
         {"pid_mlp_better_than_pid": True},
         {"reductions": rows},
-        verdict(cls, text),
-        proto.item_criterion(item),
         {"holds": holds, "rows": rows},
         files,
         details,
+        ("PID + NN better than PID (hardware)", f"≥ {REDUCTION_PCT:g}% in {sum(holds)}/{len(holds)} runs (simulated)"),
     )
-    o.headline = (
-        "PID + NN better than PID (hardware)",
-        f"≥ {REDUCTION_PCT:g}% in {sum(holds)}/{len(holds)} runs (simulated)",
-    )
-    return o
 
 
 def fig25(ctx: Context) -> Outcome:
@@ -272,17 +266,17 @@ def fig27(ctx: Context) -> Outcome:
         "The 2° protocol chirp on both axes, 6 s; amplitude = 2° x the gain of one-cycle sine fits.\n\n"
         + md_table(["member", "seed", "at 3 Hz (deg)", "at 5 Hz (deg)"], rows)
     )
-    o = Outcome(
+    return criterion_outcome(
+        "fig27",
+        cls,
+        text,
         {"pid_deg_at_3hz": 1.9, "pid_deg_at_5hz": 1.5},
         {"rows": rows},
-        verdict(cls, text),
-        proto.item_criterion("fig27"),
         {"holds": holds, "rows": rows},
         files,
         details,
+        ("PID 1.9° near 3 Hz, 1.5° near 5 Hz (hardware)", f"{rows[0][2]}°, {rows[0][3]}° (simulated)"),
     )
-    o.headline = ("PID 1.9° near 3 Hz, 1.5° near 5 Hz (hardware)", f"{rows[0][2]}°, {rows[0][3]}° (simulated)")
-    return o
 
 
 FIG28_TOLERANCE_DEG = 0.1
@@ -317,17 +311,17 @@ def fig28(ctx: Context) -> Outcome:
     details = "2° @ 5 Hz (azimuth sine, elevation cosine), 3 s; reached = max |elevation| for t >= 1 s.\n\n" + md_table(
         ["seed", "init", "PID reached (deg)", "PID + NN reached (deg)"], rows
     )
-    o = Outcome(
+    return criterion_outcome(
+        "fig28",
+        cls,
+        text,
         {"pid_reached_deg": 1.55, "pid_mlp_reached_deg": 1.95},
         {"rows": rows},
-        verdict(cls, text),
-        proto.item_criterion("fig28"),
         {"holds": holds, "rows": rows},
         files,
         details,
+        ("PID 1.55°, PID + NN 1.95° (hardware)", f"PID {rows[0][2]}°, PID + NN {rows[0][3]}° (simulated)"),
     )
-    o.headline = ("PID 1.55°, PID + NN 1.95° (hardware)", f"PID {rows[0][2]}°, PID + NN {rows[0][3]}° (simulated)")
-    return o
 
 
 __all__ = ["example_runs", "fig24", "fig25", "fig26", "fig27", "fig28", "grid", "member_named"]

@@ -23,8 +23,8 @@ import gimbal_gym as gg
 from . import protocol as proto
 from .context import Context, new_figure
 from .measures import tracking_deg
-from .outcome import Outcome, md_table, verdict
-from .runs import SET_S, SETS
+from .outcome import Outcome, criterion_outcome, md_table
+from .runs import SET_S, SETS, run_seeds
 from .training import QUICK_MAX_ITER, settings
 
 FRICTION = {
@@ -106,7 +106,7 @@ def network(ctx: Context, model: str, seed: int) -> gg.controllers.Controller:
 def fig29(ctx: Context) -> Outcome:
     """Fig. 29: elevation mean errors of the simple- and the detailed-model NNs over Sets 1-5."""
     plant = detailed_plant(ctx)
-    seeds, _ = proto.runs(ctx.quick)
+    seeds = run_seeds(ctx)
     per_seed = []
     holds = []
     for s in seeds:
@@ -148,14 +148,14 @@ def fig29(ctx: Context) -> Outcome:
         f" stiction {FRICTION['stiction']} N m, viscous {FRICTION['viscous']} N m s/rad). Elevation mean error (deg):\n\n"
         + md_table(["seed", "controller"] + [f"Set {k}" for k in SETS], rows)
     )
-    o = Outcome(
+    return criterion_outcome(
+        "fig29",
+        cls,
+        text,
         {"detailed_better_than_simple": True},
         {"sets_better_per_seed": better},
-        verdict(cls, text),
-        proto.item_criterion("fig29"),
         {"per_seed": per_seed, "holds": holds, "plant": DETAILED_PLANT},
         files,
         details,
+        ("the detailed (proposed) model's NN is better", text),
     )
-    o.headline = ("the detailed (proposed) model's NN is better", text)
-    return o

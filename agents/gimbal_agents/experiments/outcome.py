@@ -37,6 +37,45 @@ class Outcome:
         verdict_class(self.verdict)
 
 
+def cells_outcome(
+    paper: Any,
+    ours: Any,
+    entries: list[dict[str, Any]],
+    note: str,
+    measured: dict[str, Any],
+    files: list[str],
+    details: str,
+    headline: tuple[str, str],
+) -> Outcome:
+    """The Outcome of an item judged by its prediction cells (the protocol's ``item_rule``)."""
+    from .protocol import protocol
+
+    o = Outcome(
+        paper, ours, from_cells(entries, note), protocol()["item_rule"], measured, files, details, predictions=entries
+    )
+    o.headline = headline
+    return o
+
+
+def criterion_outcome(
+    item: str,
+    cls: str,
+    text: str,
+    paper: Any,
+    ours: Any,
+    measured: dict[str, Any],
+    files: list[str],
+    details: str,
+    headline: tuple[str, str],
+) -> Outcome:
+    """The Outcome of an item judged by its pre-registered criterion (class ``cls``, why ``text``)."""
+    from .protocol import item_criterion
+
+    o = Outcome(paper, ours, verdict(cls, text), item_criterion(item), measured, files, details)
+    o.headline = headline
+    return o
+
+
 def verdict(cls: str, why: str) -> str:
     """A verdict of class ``cls`` that says ``why``."""
     if cls not in CLASSES:

@@ -31,13 +31,16 @@ def cells_figure(ctx: Context, name: str, title: str, entries: Sequence[Mapping[
         ax.plot(np.zeros(len(vals)) + np.linspace(-0.15, 0.15, max(len(vals), 1))[: len(vals)], vals, "o", ms=4)
         if isinstance(e["paper"], (int, float)):
             ax.plot([0], [e["paper"]], "r*", ms=12, label="paper")
+        else:
+            ax.text(0.0, ymax + 0.5 * pad, f"paper: {e['paper']}", ha="center", fontsize=7)
         ax.set_xlim(-0.5, 0.5)
         ax.set_xticks([])
         ax.set_ylim(ymin - pad, ymax + pad)
         ax.set_title(f"{e['id']}: {e['class']}", fontsize=8)
         ax.grid(alpha=0.3)
-    axs[0, 0].legend(fontsize=7)
-    fig.suptitle(title + " (runs as dots, the pre-registered band shaded)", fontsize=9)
+    if any(isinstance(e["paper"], (int, float)) for e in entries):
+        axs[0, 0].legend(fontsize=7)
+    fig.suptitle(title + " (runs as dots, the pre-registered band shaded; the paper as a star)", fontsize=9)
     return ctx.figure(name, fig)
 
 

@@ -198,10 +198,11 @@ def prediction_entry(
     p = prediction(pid)
     band = [p["band"][0], p["band"][1]]
     cls, stats = cell_verdict(values, band, also)
-    text = (
-        f"{cls}: mean {_num(stats['mean'])} (runs {_num(stats['min'])} to {_num(stats['max'])}, {stats['inside']} of"
-        f" {stats['runs']} in the band {band_text(band)})"
-    )
+    inside = f"{stats['inside']} of {stats['runs']} in the band {band_text(band)}"
+    if also is not None:
+        alone = stats["inside"] + stats["sides"].get("also", 0)
+        inside = f"{stats['inside']} of {stats['runs']} in the band {band_text(band)} and {p['also']} ({alone} in the band alone)"
+    text = f"{cls}: mean {_num(stats['mean'])} (runs {_num(stats['min'])} to {_num(stats['max'])}, {inside})"
     if why and cls != REPRODUCED:
         text += f"; {why}"
     return {

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from . import protocol as proto
 from .context import Context
-from .outcome import Outcome, md_table, verdict
+from .outcome import Outcome, criterion_outcome, md_table
 from .plots import responses_figure
 from .runs import controller_results, controller_runs, nn_results, nn_runs
 
@@ -38,17 +38,17 @@ def _pulse_item(ctx: Context, item: str, name: str, label: str, fig: str) -> Out
         " edges at 2, 3 and 4 s, and the overshoot.\n\n"
         + md_table(["member", "seed", "|error| before the edges (deg)", "overshoot (deg)"], rows)
     )
-    o = Outcome(
+    return criterion_outcome(
+        item,
+        cls,
+        text,
         {"response": f"{label} tuned on the pulse"},
         {"worst_error_before_edge_deg": worst},
-        verdict(cls, text),
-        proto.item_criterion(item),
         {"holds": holds, "worst_error_before_edge_deg": worst},
         files,
         details,
+        (f"the {label}'s pulse response", f"settles to {worst:.3g}° before the edges"),
     )
-    o.headline = (f"the {label}'s pulse response", f"settles to {worst:.3g}° before the edges")
-    return o
 
 
 def fig15(ctx: Context) -> Outcome:
@@ -83,17 +83,17 @@ def _set_item(ctx: Context, item: str, k: int, fig: str) -> Outcome:
     details = "Azimuth mean error (deg) per run:\n\n" + md_table(
         ["member", "seed", "init", "PID + NN", "Inverse Model"], rows
     )
-    o = Outcome(
+    return criterion_outcome(
+        item,
+        cls,
+        text,
         {"pid_mlp_better_than_inverse": True},
         {"runs_nn_better": sum(holds), "runs": len(holds)},
-        verdict(cls, text),
-        proto.item_criterion(item),
         {"holds": holds},
         files,
         details,
+        ("PID + NN better than the Inverse Model", f"{sum(holds)} of {len(holds)} runs"),
     )
-    o.headline = ("PID + NN better than the Inverse Model", f"{sum(holds)} of {len(holds)} runs")
-    return o
 
 
 def fig21(ctx: Context) -> Outcome:

@@ -137,7 +137,7 @@ def controller_results(ctx: Context, member: str, seed: int) -> dict[str, Any]:
 
     def make() -> dict[str, Any]:
         m = next(x for x in members() if x.name == member)
-        keep = member == members()[0].name and seed == runs(ctx.quick)[0][0]
+        keep = member == members()[0].name and seed == run_seeds(ctx)[0]
         out: dict[str, Any] = {}
         for name, c in controllers_of(m).items():
             out[name], traces = _response(ctx, c, seed, keep)
@@ -165,7 +165,7 @@ def nn_results(ctx: Context, member: str, seed: int, init: int) -> dict[str, Any
     initialisation ``init`` (computed once)."""
 
     def make() -> dict[str, Any]:
-        keep = member == members()[0].name and (seed, init) == (runs(ctx.quick)[0][0], runs(ctx.quick)[1][0])
+        keep = member == members()[0].name and (seed, init) == (run_seeds(ctx)[0], runs(ctx.quick)[1][0])
         out, traces = _response(ctx, pid_nn(ctx, key("main", member, seed, init)), seed, keep)
         if keep:
             ctx.cache.setdefault("traces", {})["pid+mlp"] = traces
@@ -198,16 +198,30 @@ def ceiling_results(ctx: Context, member: str, seed: int) -> dict[str, Any]:
     return ctx.shared(f"ceiling:{member}:{seed}", make)
 
 
+def run_seeds(ctx: Context) -> list[int]:
+    """The protocol's noise seeds that give distinct runs on the run's plant: all of them when the
+    plant's sensors are noisy or its spec samples a different plant per seed; otherwise the first
+    alone (the protocol's amendment 1: on the noise-free `paper` plant every seed gives the same
+    run, so counting them would count one run three times)."""
+
+    def make() -> list[int]:
+        seeds, _ = runs(ctx.quick)
+        noisy = float(ctx.plant["sensors"]["gyro_noise"]) > 0.0
+        varies = any(ctx.spec.sample(ctx.seed + s) != ctx.spec.sample(ctx.seed + seeds[0]) for s in seeds[1:])
+        return seeds if noisy or varies else seeds[:1]
+
+    return ctx.shared("run_seeds", make)
+
+
 def controller_runs(ctx: Context) -> list[tuple[str, int]]:
     """``(member, seed)`` of every controller run."""
-    seeds, _ = runs(ctx.quick)
-    return [(m.name, s) for m in members() for s in seeds]
+    return [(m.name, s) for m in members() for s in run_seeds(ctx)]
 
 
 def nn_runs(ctx: Context) -> list[tuple[str, int, int]]:
     """``(member, seed, init)`` of every PID + NN run."""
-    seeds, inits = runs(ctx.quick)
-    return [(m.name, s, i) for m in members() for s in seeds for i in inits]
+    _, inits = runs(ctx.quick)
+    return [(m.name, s, i) for m in members() for s in run_seeds(ctx) for i in inits]
 
 
 def main_network_keys(ctx: Context) -> list[str]:
