@@ -8,7 +8,7 @@
     python -m gimbal_agents.train_compensator --out simple.json --inverse-model simple
 
 The data come from zero-action Compensation-v0 rollouts with the ``--regime``'s PID inside the
-environment (``tuned``, the default, or ``paper``, the PID fitted to the paper's responses), the
+environment (``tuned``, the default, or ``paper``, the reproduction protocol's calibrated PID), the
 target is the inverse-forward-inverse residual, and the network (2 x 20 tanh, as in the paper)
 is trained with Levenberg-Marquardt (``--method lm``, the paper's method) or Adam. The output
 file holds the weights with the settings the controller needs to run them as trained (the input

@@ -237,7 +237,7 @@ _COMMON_DOC = """
     | `reward` | `{tracking: 1, action: 0.01, smoothness: 0.01}` | reward weights |
     | `privileged` | False | append 8 plant parameters to the observation |
     | `action_scale` | drive limit | torque per unit action `[yaw, pitch]`, N m |
-    | `regime` | `"tuned"` | controller regime of Compensation's inner PID: `"tuned"` or `"paper"` (the PID fitted to the paper's responses, `gimbal_gym.controllers`) |
+    | `regime` | `"tuned"` | controller regime of Compensation's inner PID: `"tuned"` or `"paper"` (the reproduction protocol's calibrated PID, docs/PROTOCOL.md) |
     | `controller` | the regime's PID | a (partial) PID configuration merged over the regime's preset |
     | `render_mode` | None | `"rgb_array"`: attitude and the last 0.5 s of tracking |
     | `info_plant` | False | put the sampled `plant` and the `reference` (nested dicts) in the reset info; else they stay reachable through `env.plant` / `env.reset_info()` (vector env: `call("plant")`, `reset_info(i)`) |

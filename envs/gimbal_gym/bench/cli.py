@@ -89,7 +89,7 @@ def _common(p: argparse.ArgumentParser, randomization_help: str, randomization_d
         "--regime",
         default="tuned",
         choices=list(gg.controllers.REGIMES),
-        help="the controllers' presets: tuned, or paper (fitted to the paper's responses) (default: %(default)s)",
+        help="the controllers' presets: tuned, or paper (the reproduction protocol's calibration) (default: %(default)s)",
     )
     p.add_argument(
         "--controller-config",
