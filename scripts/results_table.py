@@ -50,7 +50,9 @@ def table(doc: dict[str, Any]) -> str:
         f"{len(counts['reproduced'])} of {len(items)} items reproduced"
         + (" (a `--quick` run)" if doc.get("quick") else "")
         + "; "
-        + "; ".join(f"{c}: {', '.join(counts[c])}" for c in CLASSES if c not in ("reproduced", "calibrated") and counts[c])
+        + "; ".join(
+            f"{c}: {', '.join(counts[c])}" for c in CLASSES if c not in ("reproduced", "calibrated") and counts[c]
+        )
         + f"; calibrated: the {len(doc['protocol']['targets'])} targets below"
         + f" ({sum(t['met'] for t in doc['protocol']['targets'])} met), never counted as reproductions.",
         "",
@@ -65,7 +67,9 @@ def table(doc: dict[str, Any]) -> str:
         )
     lines += ["", "| target (calibrated) | the paper | ours | met |", "|---|---|---|---|"]
     for t in doc["protocol"]["targets"]:
-        lines.append(f"| {t['id']} | {t['paper']:g} ± {t['tolerance']:g} | {_n(t['ours'])} | {'yes' if t['met'] else 'no'} |")
+        lines.append(
+            f"| {t['id']} | {t['paper']:g} ± {t['tolerance']:g} | {_n(t['ours'])} | {'yes' if t['met'] else 'no'} |"
+        )
     return "\n".join(lines)
 
 
@@ -100,7 +104,9 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     if args.check:
         if old != new:
-            print("README.md's results table is not current: run python scripts/results_table.py --write", file=sys.stderr)
+            print(
+                "README.md's results table is not current: run python scripts/results_table.py --write", file=sys.stderr
+            )
             return 1
         return 0
     with open(README, "w", encoding="utf-8") as f:
