@@ -263,12 +263,18 @@ def test_reproduce_with_workers_is_the_serial_run_apart_from_timings(tmp_path, m
     serial = reproduce.run(str(tmp_path / "serial"), quick=True, progress=False, only=only)
     par = reproduce.run(str(tmp_path / "par"), quick=True, progress=False, only=only, workers=2)
     assert _timing_free(par) == _timing_free(serial)
-    assert list(par["trainings"]) == list(serial["trainings"]) == ["main:paper", "main:tuned", "literal:paper"]
+    members = ["central", "lowest_inverse_gain", "highest_inverse_gain"]
+    assert list(par["trainings"]) == list(serial["trainings"]) == [f"main:{m}:0:0" for m in members]
     # the networks an item declares cover the ones it uses (else --workers trains them serially)
-    declared = {k for i in experiments.ITEMS if i.id in only for k in i.trainings}
+    import gimbal_gym as gg
+
+    ctx = experiments.Context(
+        spec=gg.RandomizationSpec.preset("paper"), seed=0, quick=True, staging="", plant_description={}
+    )
+    declared = {k for i in experiments.ITEMS if i.id in only for k in i.trainings(ctx)}
     assert set(serial["trainings"]) <= declared
     pngs = sorted(p.name for p in (tmp_path / "serial").glob("*.png"))
-    assert pngs == ["fig16_sine_1hz.png", "fig17b_sine_5hz.png"]
+    assert pngs == ["fig16_cells.png", "fig16_sine_1hz.png", "fig17b_1deg_5hz.png", "fig17b_cells.png"]
     for name in pngs:
         assert (tmp_path / "par" / name).read_bytes() == (tmp_path / "serial" / name).read_bytes(), name
 

@@ -11,6 +11,7 @@ paper's text taken literally, and Fig. 13 as drawn: open-loop data).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import gimbal_gym as gg
@@ -146,7 +147,12 @@ def recipe_variant(ctx: Context, recipe: str, k: int) -> dict[str, float | None]
     return ctx.shared(f"variant:{recipe}:{k}", make)
 
 
-def _stats(v: list[float | None]) -> str:
+def _above(v: float | None, w: float | None) -> bool:
+    """Whether ``v`` is above ``w`` (False when either is missing)."""
+    return v is not None and w is not None and v > w
+
+
+def _stats(v: Sequence[float | None]) -> str:
     f = [x for x in v if x is not None]
     return "n/a" if not f else f"{np.mean(f):.1f} ({min(f):.1f} .. {max(f):.1f})"
 
@@ -157,10 +163,7 @@ def _table(ctx: Context, k: int) -> Outcome:
     inv_mean = controller_values(ctx, "inverse", k, "mean")
     inv_by_run = dict(zip(controller_runs(ctx), inv_mean, strict=True))
     nn_mean = nn_values(ctx, k, "mean")
-    above = [
-        v is not None and inv_by_run[(m, s)] is not None and v > inv_by_run[(m, s)]
-        for (m, s, _), v in zip(nn_runs(ctx), nn_mean, strict=True)
-    ]
+    above = [_above(v, inv_by_run[(m, s)]) for (m, s, _), v in zip(nn_runs(ctx), nn_mean, strict=True)]
     ceil = ceiling(ctx, k)
     share = _stats([c["share_mean_pct"] for c in ceil])
     share_peak = _stats([c["share_peak_pct"] for c in ceil])

@@ -193,8 +193,8 @@ def fig17_current(ctx: Context) -> Outcome:
     """Fig. 17's "motor current ... within the saturation limits in both cases"."""
     holds, worst = [], 0.0
     for m, s, i in nn_runs(ctx):
-        rows = [controller_results(ctx, m, s)["pid"], nn_results(ctx, m, s, i)]
-        cur = [r[case]["currents"] for r in rows for case in ("chirp", "fig17b")]
+        results = [controller_results(ctx, m, s)["pid"], nn_results(ctx, m, s, i)]
+        cur = [r[case]["currents"] for r in results for case in ("chirp", "fig17b")]
         peak = max(max(c["max_current_a"]) for c in cur)
         sat = max(max(c["saturated_fraction"]) + max(c["at_limit_fraction"]) for c in cur)
         worst = max(worst, peak)
@@ -215,7 +215,7 @@ def fig17_current(ctx: Context) -> Outcome:
     fig.suptitle("Fig. 17: motor current against the drive's limit (central member, first run)", fontsize=10)
     files = [ctx.figure("fig17_current.png", fig)]
     text = f"largest current over every run {worst:.3f} A against the 15 A limit; within it in {sum(holds)} of {len(holds)} runs"
-    rows = [
+    rows: list[list[Any]] = [
         [
             label,
             case,

@@ -224,7 +224,7 @@ def target_entries(measured_by_member: Mapping[str, Mapping[str, Any]]) -> list[
     central = next(iter(measured_by_member.values()))
     for t in protocol()["targets"]:
         ours = central.get(t["id"])
-        vals = [m.get(t["id"]) for m in measured_by_member.values() if m.get(t["id"]) is not None]
+        vals = [float(v) for m in measured_by_member.values() if (v := m.get(t["id"])) is not None]
         out.append(
             {
                 "id": t["id"],
