@@ -15,7 +15,7 @@
 use nalgebra::{SMatrix, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::{check_limits, measured_state, ControlInput, Controller};
+use super::{check_limits, measured_state, ControlInput, Controller, ControllerState};
 use crate::error::{GimbalError, Result};
 use crate::math::Vec2;
 use crate::model::Params;
@@ -145,6 +145,18 @@ impl Eso {
     }
 }
 
+/// The internal state of an ADRC.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdrcState {
+    /// The observers' estimates `[y (rad), y_dot (rad/s), f (rad/s^2)]` per axis
+    /// `[azimuth, elevation]`.
+    pub z: [[f64; 3]; 2],
+    /// A step has been taken since the reset (the first one starts the observers at the
+    /// measurement).
+    pub started: bool,
+}
+
 /// The two-channel ADRC.
 #[derive(Clone, Debug)]
 pub struct Adrc {
@@ -221,5 +233,26 @@ impl Controller for Adrc {
             return Err(GimbalError::non_finite("ADRC output"));
         }
         Ok(u)
+    }
+
+    fn state(&self) -> ControllerState {
+        let z = |k: usize| -> [f64; 3] { self.eso[k].z.into() };
+        ControllerState::Adrc(AdrcState {
+            z: [z(0), z(1)],
+            started: self.started,
+        })
+    }
+
+    fn set_state(&mut self, state: &ControllerState) -> Result<()> {
+        match state {
+            ControllerState::Adrc(s) => {
+                for (e, z) in self.eso.iter_mut().zip(s.z) {
+                    e.z = Vector3::from(z);
+                }
+                self.started = s.started;
+                Ok(())
+            }
+            other => Err(other.wrong_kind("adrc")),
+        }
     }
 }

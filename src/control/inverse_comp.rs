@@ -7,8 +7,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::pid::{Pid, PidConfig};
-use super::{measured_state, ControlInput, Controller};
+use super::pid::{Pid, PidConfig, PidState};
+use super::{measured_state, ControlInput, Controller, ControllerState};
 use crate::error::{GimbalError, Result};
 use crate::math::Vec2;
 use crate::model::Params;
@@ -37,6 +37,23 @@ impl Default for InverseCompConfig {
             window: 10,
         }
     }
+}
+
+/// The internal state of the inverse-model compensation.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InverseCompState {
+    /// The underlying PID's.
+    pub pid: PidState,
+    /// The ring of the last `window` output torques `[T_a, T_e]`, N m (its length is `window`).
+    pub history: Vec<[f64; 2]>,
+    /// The ring's newest entry.
+    pub head: usize,
+    /// The torques in the ring: the steps since the reset, up to `window` (a step reads no
+    /// more of the count).
+    pub filled: usize,
+    /// The filtered compensation estimate `delta_u_hat`, N m.
+    pub estimate: [f64; 2],
 }
 
 /// PID + online inverse-model compensation.
@@ -125,5 +142,49 @@ impl Controller for InverseComp {
             return Err(GimbalError::non_finite("inverse-model compensation output"));
         }
         Ok(u)
+    }
+
+    fn state(&self) -> ControllerState {
+        ControllerState::Inverse(InverseCompState {
+            pid: self.pid.pid_state(),
+            history: self.history.iter().map(|h| [h.x, h.y]).collect(),
+            head: self.head,
+            filled: self.filled.min(self.cfg.window),
+            estimate: [self.estimate.x, self.estimate.y],
+        })
+    }
+
+    fn set_state(&mut self, state: &ControllerState) -> Result<()> {
+        let s = match state {
+            ControllerState::Inverse(s) => s,
+            other => return Err(other.wrong_kind("inverse")),
+        };
+        if s.history.len() != self.cfg.window {
+            return Err(GimbalError::config(
+                "state.history",
+                format!(
+                    "holds {} torques; this controller's window is {}",
+                    s.history.len(),
+                    self.cfg.window
+                ),
+            ));
+        }
+        for (field, v, bound) in [
+            ("head", s.head, self.cfg.window - 1),
+            ("filled", s.filled, self.cfg.window),
+        ] {
+            if v > bound {
+                return Err(GimbalError::config(
+                    format!("state.{field}"),
+                    format!("must be at most {bound} (the window is {}), got {v}", self.cfg.window),
+                ));
+            }
+        }
+        self.pid.set_pid_state(&s.pid);
+        self.history = s.history.iter().map(|h| Vec2::new(h[0], h[1])).collect();
+        self.head = s.head;
+        self.filled = s.filled;
+        self.estimate = Vec2::new(s.estimate[0], s.estimate[1]);
+        Ok(())
     }
 }

@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 
 use super::mlp::Mlp;
 use super::mlp_features::{inputs_for, NnInput};
-use super::pid::{Pid, PidConfig};
-use super::{ControlInput, Controller};
+use super::pid::{Pid, PidConfig, PidState};
+use super::{ControlInput, Controller, ControllerState};
 use crate::error::{GimbalError, Result};
 use crate::math::Vec2;
 
@@ -26,6 +26,14 @@ pub struct PidMlpConfig {
     /// What the `u_d` inputs are (default `desired_inverse`).
     #[serde(default)]
     pub nn_input: NnInput,
+}
+
+/// The internal state of PID + MLP: its PID's (the network has none).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidMlpState {
+    /// The PID's.
+    pub pid: PidState,
 }
 
 /// PID + MLP compensation.
@@ -79,5 +87,21 @@ impl Controller for PidMlp {
             return Err(GimbalError::non_finite("PID + MLP output"));
         }
         Ok(u)
+    }
+
+    fn state(&self) -> ControllerState {
+        ControllerState::PidMlp(PidMlpState {
+            pid: self.pid.pid_state(),
+        })
+    }
+
+    fn set_state(&mut self, state: &ControllerState) -> Result<()> {
+        match state {
+            ControllerState::PidMlp(s) => {
+                self.pid.set_pid_state(&s.pid);
+                Ok(())
+            }
+            other => Err(other.wrong_kind("pid_mlp")),
+        }
     }
 }

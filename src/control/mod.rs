@@ -22,9 +22,10 @@ use crate::math::Vec2;
 use crate::plant::sensors::Measurement;
 use crate::reference::RefSample;
 
-pub use adrc::{Adrc, AdrcConfig};
-pub use inverse_comp::{InverseComp, InverseCompConfig};
-pub use pid::{Pid, PidConfig};
+pub use adrc::{Adrc, AdrcConfig, AdrcState};
+pub use inverse_comp::{InverseComp, InverseCompConfig, InverseCompState};
+pub use mlp_comp::PidMlpState;
+pub use pid::{Pid, PidConfig, PidState};
 pub use regime::Regime;
 
 /// What a controller sees at a control instant.
@@ -44,6 +45,49 @@ pub trait Controller: Send + Sync {
     fn reset(&mut self);
     /// One control period.
     fn step(&mut self, input: &ControlInput<'_>) -> Result<Vec2>;
+    /// The internal state: everything `reset` clears and `step` changes (integrators, filters,
+    /// observer estimates, histories of fixed length), not the configuration.
+    fn state(&self) -> ControllerState;
+    /// Continue from `state`, taken by [`Controller::state`] from a controller of the same
+    /// configuration: the steps after it are bit for bit those after the state was taken. A
+    /// state of another kind, or whose histories do not fit this configuration, is refused
+    /// (naming the field) and leaves the controller as it was.
+    fn set_state(&mut self, state: &ControllerState) -> Result<()>;
+}
+
+/// The internal state of any of the built-in controllers, as data (its JSON form is tagged by
+/// `kind`, as [`ControllerConfig`] is).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ControllerState {
+    /// The cascaded PID's.
+    Pid(PidState),
+    /// The ADRC's.
+    Adrc(AdrcState),
+    /// The inverse-model compensation's.
+    Inverse(InverseCompState),
+    /// PID + MLP's.
+    PidMlp(PidMlpState),
+}
+
+impl ControllerState {
+    /// The `kind` tag of the state.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Pid(_) => "pid",
+            Self::Adrc(_) => "adrc",
+            Self::Inverse(_) => "inverse",
+            Self::PidMlp(_) => "pid_mlp",
+        }
+    }
+
+    /// The error for a state of this kind given to a controller of kind `expected`.
+    pub(crate) fn wrong_kind(&self, expected: &str) -> crate::GimbalError {
+        crate::GimbalError::config(
+            "state.kind",
+            format!("a {:?} state cannot restore a {expected:?} controller", self.kind()),
+        )
+    }
 }
 
 /// Any of the built-in controllers, as data.

@@ -13,7 +13,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{check_limits, measured_state, ControlInput, Controller};
+use super::{check_limits, measured_state, ControlInput, Controller, ControllerState};
 use crate::error::{GimbalError, Result};
 use crate::math::{State, Vec2};
 use crate::model::reduced::Reduced;
@@ -166,6 +166,22 @@ impl PidConfig {
     }
 }
 
+/// The internal state of a cascaded PID (per axis `[azimuth, elevation]`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidState {
+    /// The integrators: the integral of the rate error, rad.
+    pub integral: [f64; 2],
+    /// The rate error of the last step, rad/s.
+    pub prev_rate_error: [f64; 2],
+    /// The filtered derivative of the rate error, rad/s^2.
+    pub derivative: [f64; 2],
+    /// A step has been taken since the reset (the first one has no derivative).
+    pub started: bool,
+    /// The commanded accelerations of the last step, rad/s^2.
+    pub last_acc: [f64; 2],
+}
+
 /// The cascaded PID.
 #[derive(Clone, Debug)]
 pub struct Pid {
@@ -214,6 +230,26 @@ impl Pid {
     /// The inverse model turning commanded accelerations into torques.
     pub fn inverse_model(&self) -> &InverseModel {
         &self.inverse
+    }
+
+    /// The internal state ([`Controller::state`] without the kind).
+    pub fn pid_state(&self) -> PidState {
+        PidState {
+            integral: self.integral,
+            prev_rate_error: self.prev_rate_error,
+            derivative: self.derivative,
+            started: self.started,
+            last_acc: [self.last_acc.x, self.last_acc.y],
+        }
+    }
+
+    /// Continue from `s` (see [`Controller::set_state`]; every PID state fits every PID).
+    pub fn set_pid_state(&mut self, s: &PidState) {
+        self.integral = s.integral;
+        self.prev_rate_error = s.prev_rate_error;
+        self.derivative = s.derivative;
+        self.started = s.started;
+        self.last_acc = Vec2::new(s.last_acc[0], s.last_acc[1]);
     }
 
     /// [`Controller::step`], given the inverse model's reduced form `ideal = (state, reduced)`
@@ -280,5 +316,19 @@ impl Controller for Pid {
 
     fn step(&mut self, input: &ControlInput<'_>) -> Result<Vec2> {
         self.step_with_ideal(input, None)
+    }
+
+    fn state(&self) -> ControllerState {
+        ControllerState::Pid(self.pid_state())
+    }
+
+    fn set_state(&mut self, state: &ControllerState) -> Result<()> {
+        match state {
+            ControllerState::Pid(s) => {
+                self.set_pid_state(s);
+                Ok(())
+            }
+            other => Err(other.wrong_kind("pid")),
+        }
     }
 }

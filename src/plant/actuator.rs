@@ -62,7 +62,8 @@ impl Default for ActuatorConfig {
 
 /// A command after the drive: the voltages (when the motors are used), the torque that was
 /// "sent" (the residual's `u_applied`) and whether a limit was hit.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DriveOutput {
     /// Voltages at the motor terminals, V (zero for ideal torque sources).
     pub voltage: Vec2,

@@ -11,6 +11,7 @@ pub mod motor;
 pub mod open_loop;
 pub mod residual;
 pub mod sensors;
+mod state;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -30,6 +31,7 @@ use disturbance::{DisturbanceConfig, DisturbanceState, DisturbanceTorques};
 use integrator::{rk4_step_tabled, Drive, Motors, Stage, StepTables, DEFAULT_PHYSICS_DT};
 use residual::{InverseModel, InverseModelKind, InverseRef};
 use sensors::{Measurement, SensorConfig, Sensors};
+pub use state::{NoiseState, PlantState};
 
 /// Joint rates above this (rad/s) mean the simulation has diverged.
 pub const DIVERGENCE_RATE: f64 = 1e4;
@@ -181,7 +183,8 @@ impl PlantConfig {
 }
 
 /// Everything a step produces (all at the end of the step unless said otherwise).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Signals {
     /// Time, s.
     pub t: f64,

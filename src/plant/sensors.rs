@@ -203,7 +203,8 @@ pub fn joint_rates_from_gyro_with(w_m: &Vec3, psi: f64, theta_sc: SinCos, base_o
 }
 
 /// What the sensors report at one sample.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Measurement {
     /// Encoder angles `[psi_a, theta_m]`, rad.
     pub angles: [f64; 2],
@@ -215,6 +216,23 @@ pub struct Measurement {
     pub rates: [f64; 2],
     /// Joint accelerations by backward difference of `rates`, rad/s^2.
     pub acc: [f64; 2],
+}
+
+/// The internal state of the sensor chain: the gyro filters' and the backward difference's
+/// (the configuration is not in it).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorsState {
+    /// Each gyro axis's low-pass: its last two inputs and outputs `[x1, x2, y1, y2]`, rad/s.
+    pub filters: [[f64; 4]; 3],
+    /// The ring of the last `accel_window + 1` joint rates `[psi_dot, theta_dot]`, rad/s.
+    pub rates: Vec<[f64; 2]>,
+    /// The ring's newest entry.
+    pub head: usize,
+    /// The entries of the ring filled since the reset (1 to `accel_window + 1`).
+    pub filled: usize,
+    /// The latest measurement.
+    pub last: Measurement,
 }
 
 /// The sensor chain with its filter and difference states.
@@ -259,6 +277,49 @@ impl Sensors {
     #[inline]
     pub fn is_noisy(&self) -> bool {
         self.cfg.gyro_noise > 0.0
+    }
+
+    /// The internal state.
+    pub fn state(&self) -> SensorsState {
+        SensorsState {
+            filters: self.filters.map(|f| [f.x1, f.x2, f.y1, f.y2]),
+            rates: self.history.clone(),
+            head: self.head,
+            filled: self.filled,
+            last: self.last,
+        }
+    }
+
+    /// Continue from `s`, taken by [`Sensors::state`] from a chain of the same configuration.
+    /// A ring of another length, or indices outside it, are refused (naming the field) and
+    /// leave the chain as it was.
+    pub fn set_state(&mut self, s: &SensorsState) -> Result<()> {
+        let n = self.history.len();
+        if s.rates.len() != n {
+            return Err(GimbalError::config(
+                "state.sensors.rates",
+                format!(
+                    "holds {} rates; these sensors keep accel_window + 1 = {n}",
+                    s.rates.len()
+                ),
+            ));
+        }
+        for (field, v, range) in [("head", s.head, 0..n), ("filled", s.filled, 1..n + 1)] {
+            if !range.contains(&v) {
+                return Err(GimbalError::config(
+                    format!("state.sensors.{field}"),
+                    format!("must be in {}..={}, got {v}", range.start, range.end - 1),
+                ));
+            }
+        }
+        for (f, [x1, x2, y1, y2]) in self.filters.iter_mut().zip(s.filters) {
+            (f.x1, f.x2, f.y1, f.y2) = (x1, x2, y1, y2);
+        }
+        self.history.clone_from(&s.rates);
+        self.head = s.head;
+        self.filled = s.filled;
+        self.last = s.last;
+        Ok(())
     }
 
     /// Hint the caches to fetch the rate history, which a sample reads (crate::prefetch).

@@ -3,16 +3,16 @@
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyString, PyTuple, PyType};
+use pyo3::types::{PyDict, PyString, PyTuple, PyType};
 
 use super::arrays::{output, rows, vector};
 use super::convert::{to_json_value, value_to_py, Context};
-use super::errors;
 use super::progress::Interrupts;
 use super::randomize::resolve_spec;
+use super::{errors, pickled};
 use crate::control::closed_loop::run_with as run_loop;
 use crate::control::regime::{preset_value, Regime};
-use crate::control::{ControlInput, Controller, ControllerConfig};
+use crate::control::{ControlInput, Controller, ControllerConfig, ControllerState};
 use crate::plant::sensors::Measurement;
 use crate::plant::{Plant, PlantConfig};
 use crate::reference::{AxisReferences, RefSample, Reference};
@@ -34,46 +34,13 @@ pub(crate) fn from_py<T: serde::de::DeserializeOwned>(obj: &Bound<'_, PyAny>, wh
 }
 
 /// A built-in controller (use `gimbal_gym.controllers.PID`, `ADRC` or `InverseModel`). It
-/// pickles (and copies) mid-run: the copy goes on bitwise as the original.
+/// pickles (and copies) mid-run: the copy goes on bitwise as the original. The pickle holds its
+/// configuration and its state (integrators, filters, observer estimates), whose size does not
+/// grow with the steps it has taken.
 #[pyclass(name = "Controller", module = "gimbal_gym._core", subclass)]
 pub struct PyController {
     cfg: ControllerConfig,
     inner: Box<dyn Controller>,
-    history: History,
-}
-
-/// What made a controller's state since it was built, which a pickle replays (a controller's
-/// state is its configuration and the calls it has seen; replaying them is exact).
-#[derive(Clone, Debug, Default)]
-struct History {
-    /// `reset()` was called (at or after the last `run`).
-    reset: bool,
-    /// The last `run(...)` (it starts with a reset): its reference, duration and plant.
-    run: Option<serde_json::Value>,
-    /// The `step` calls since: `t, reference (2 x 3), angles (2), rates (2), acc (2)` each.
-    steps: Vec<f64>,
-    /// Why it cannot be replayed (an interrupted or failed `run`), until the next `reset()`.
-    broken: Option<String>,
-}
-
-/// Values per recorded `step`.
-const STEP_WIDTH: usize = 13;
-/// The version of the pickled form.
-const PICKLE_VERSION: u64 = 1;
-
-fn step_input(v: &[f64]) -> (f64, [RefSample; 2], Measurement) {
-    let refs = [0, 1].map(|k| RefSample {
-        pos: v[1 + 3 * k],
-        vel: v[2 + 3 * k],
-        acc: v[3 + 3 * k],
-    });
-    let m = Measurement {
-        angles: [v[7], v[8]],
-        rates: [v[9], v[10]],
-        acc: [v[11], v[12]],
-        ..Measurement::default()
-    };
-    (v[0], refs, m)
 }
 
 /// A controller of class `cls` (`Controller` or a Python subclass) with configuration
@@ -152,30 +119,16 @@ impl PyController {
             None => serde_json::from_value(v).map_err(|e| errors::invalid_config("config", &e.to_string()))?,
         };
         let inner = cfg.build().context("config")?;
-        Ok(Self {
-            cfg,
-            inner,
-            history: History::default(),
-        })
+        Ok(Self { cfg, inner })
     }
 
-    /// Pickling: `(_restore_controller, (class, config JSON), state)`, the state being what
-    /// made the controller's state (JSON) and its steps (little-endian f64), which
-    /// `__setstate__` replays.
+    /// Pickling: `(_restore_controller, (class, config JSON), state)`, the state being the JSON
+    /// text `{"version": 2, "state": <the controller's state>}`, which `__setstate__` restores.
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
         let me = slf.borrow();
-        if let Some(why) = &me.history.broken {
-            return Err(PyValueError::new_err(format!(
-                "this controller cannot be pickled: {why}; reset() it first"
-            )));
-        }
-        let head = serde_json::json!({
-            "version": PICKLE_VERSION,
-            "reset": me.history.reset,
-            "run": me.history.run,
-        });
-        let bytes: Vec<u8> = me.history.steps.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let mut head = serde_json::Map::new();
+        head.insert("state".into(), pickled::state_value(&me.inner.state(), "controller")?);
         let restore = py.import("gimbal_gym._core")?.getattr("_restore_controller")?;
         let args = PyTuple::new(
             py,
@@ -184,70 +137,17 @@ impl PyController {
                 crate::config::to_string(&me.cfg).into_pyobject(py)?.into_any(),
             ],
         )?;
-        let state = PyTuple::new(
-            py,
-            [
-                head.to_string().into_pyobject(py)?.into_any(),
-                PyBytes::new(py, &bytes).into_any(),
-            ],
-        )?;
-        PyTuple::new(py, [restore, args.into_any(), state.into_any()])
+        let state = pickled::dump(head).into_pyobject(py)?.into_any();
+        PyTuple::new(py, [restore, args.into_any(), state])
     }
 
-    /// Restore a pickled controller: replay what made its state.
-    fn __setstate__(&mut self, py: Python<'_>, state: (String, Bound<'_, PyBytes>)) -> PyResult<()> {
-        let bad = |why: &str| errors::invalid_config("state", &format!("not a pickled Controller: {why}"));
-        let head: serde_json::Value = serde_json::from_str(&state.0).map_err(|e| bad(&e.to_string()))?;
-        if head["version"].as_u64() != Some(PICKLE_VERSION) {
-            return Err(bad("unknown version"));
-        }
-        let raw = state.1.as_bytes();
-        if raw.len() % (8 * STEP_WIDTH) != 0 {
-            return Err(bad("the step log is not a whole number of steps"));
-        }
-        let steps: Vec<f64> = raw
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
-            .collect();
-        let mut inner = self.cfg.build().context("config")?;
-        let run = match &head["run"] {
-            serde_json::Value::Null => None,
-            r => Some(r.clone()),
-        };
-        if let Some(r) = &run {
-            let refs: AxisReferences =
-                serde_json::from_value(r["reference"].clone()).map_err(|e| bad(&e.to_string()))?;
-            let cfg = PlantConfig::from_value(&r["plant"]).context("plant")?;
-            let int = |k: &str| r[k].as_u64().ok_or_else(|| bad(k));
-            let duration = r["duration"].as_f64().ok_or_else(|| bad("duration"))?;
-            let mut p = Plant::new(
-                cfg,
-                key(int("seed")?, int("env_index")?, int("episode")?, Stream::Noise),
-            )?;
-            py.detach(|| run_loop(&mut p, inner.as_mut(), &refs, duration, || Ok(())))
-                .context("closed loop")?;
-        }
-        let reset = head["reset"].as_bool().unwrap_or(false);
-        if reset {
-            inner.reset();
-        }
-        for v in steps.chunks_exact(STEP_WIDTH) {
-            let (t, reference, m) = step_input(v);
-            // (a step that failed the first time fails the same way now: replayed as made)
-            let _ = inner.step(&ControlInput {
-                t,
-                reference,
-                measured: &m,
-            });
-        }
-        self.inner = inner;
-        self.history = History {
-            reset,
-            run,
-            steps,
-            broken: None,
-        };
-        Ok(())
+    /// Restore a pickled controller's state (from `__reduce__`); a malformed state, one of
+    /// another kind of controller or of another pickle version is refused, naming what is wrong,
+    /// and leaves the controller as it was.
+    fn __setstate__(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let head = pickled::load(state, "Controller")?;
+        let s: ControllerState = pickled::field(&head, "state", "Controller")?;
+        self.inner.set_state(&s).context("not this controller's state")
     }
 
     /// The configuration as a dict.
@@ -259,10 +159,6 @@ impl PyController {
     /// Forget the internal state.
     fn reset(&mut self) {
         self.inner.reset();
-        self.history = History {
-            reset: true,
-            ..History::default()
-        };
     }
 
     /// One control period: `reference` of shape (2, 3) (`[pos, vel, acc]` per axis, rad, rad/s,
@@ -291,10 +187,6 @@ impl PyController {
         if !t.is_finite() {
             return Err(errors::to_py(crate::GimbalError::non_finite("t"), ""));
         }
-        let h = &mut self.history.steps;
-        h.push(t);
-        h.extend(refs.iter().flat_map(|r| [r.pos, r.vel, r.acc]));
-        h.extend(m.angles.iter().chain(&m.rates).chain(&m.acc));
         let u = self
             .inner
             .step(&ControlInput {
@@ -347,32 +239,13 @@ pub(crate) fn run<'py>(
         Some(d) => PlantConfig::from_value(&to_json_value(d.as_any(), "")?).context("plant")?,
         None => resolve_spec(spec)?.sample(seed, env_index, episode).context("sample")?,
     };
-    let record = serde_json::json!({
-        "reference": crate::config::to_value(&refs),
-        "duration": duration,
-        "plant": cfg.to_value(),
-        "seed": seed,
-        "env_index": env_index,
-        "episode": episode,
-    });
     let mut p = Plant::new(cfg, key(seed, env_index, episode, Stream::Noise))?;
     let inner = &mut controller.inner;
     let mut interrupts = Interrupts::new();
     let tr = py
         .detach(|| run_loop(&mut p, inner.as_mut(), &refs, duration, || interrupts.check()))
         .map_err(|e| errors::to_py(e, "closed loop"));
-    let tr = interrupts.finish(tr);
-    controller.history = match &tr {
-        Ok(_) => History {
-            run: Some(record),
-            ..History::default()
-        },
-        Err(_) => History {
-            broken: Some("its last run() was interrupted or failed".into()),
-            ..History::default()
-        },
-    };
-    let tr = tr?;
+    let tr = interrupts.finish(tr)?;
     let n = tr.t.len();
     let d = PyDict::new(py);
     d.set_item("t", tr.t.clone().into_pyarray(py))?;
@@ -461,6 +334,11 @@ pub(crate) fn preset<'py>(py: Python<'py>, controller: &str, regime: &str) -> Py
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyController>()?;
+    // the built-in controllers' kinds (`Controller(kind)`, `preset(kind)`)
+    m.add(
+        "CONTROLLERS",
+        PyTuple::new(m.py(), crate::control::regime::CONTROLLERS)?,
+    )?;
     m.add_function(wrap_pyfunction!(preset, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(_restore_controller, m)?)?;

@@ -13,6 +13,7 @@ mod errors;
 mod metrics;
 mod nn;
 mod params;
+mod pickled;
 mod plant;
 mod progress;
 mod randomize;

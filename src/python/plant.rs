@@ -1,14 +1,14 @@
 //! `gimbal_gym.Plant`: the disturbed plant for open-loop studies.
 
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyTuple};
+use pyo3::types::{PyDict, PyTuple};
 
 use super::arrays::single;
 use super::convert::{to_json_value, value_to_py, Context};
 use super::randomize::resolve_spec;
-use super::{errors, params};
+use super::{errors, params, pickled};
 use crate::math::{State, Vec2};
-use crate::plant::{Plant, PlantConfig, Signals};
+use crate::plant::{Plant, PlantConfig, PlantState, Signals};
 use crate::randomize::RandomizationSpec;
 use crate::seed::{key, Stream};
 
@@ -17,7 +17,10 @@ use crate::seed::{key, Stream};
 /// samples the plant for `(seed, env_index, episode)`; `params` replaces the nominal gimbal's
 /// parameters; `plant` gives a complete plant dict (as from `randomize.sample`) instead.
 /// Commands are torques (N m) through T2V and the motors by default (see `actuator.actuation`).
-/// A plant pickles (and copies) mid-episode: the copy goes on bitwise as the original.
+/// A plant pickles (and copies) mid-episode: the copy goes on bitwise as the original. The pickle
+/// holds how the plant was made (spec and seeds, or the plant dict) and its state (physical
+/// state, currents, disturbance and sensor states, noise stream position, clock), whose size
+/// does not grow with the steps it has taken.
 #[pyclass(name = "Plant", module = "gimbal_gym._core")]
 pub struct PyPlant {
     spec: RandomizationSpec,
@@ -26,16 +29,7 @@ pub struct PyPlant {
     episode: u64,
     fixed: bool,
     plant: Plant,
-    /// The calls that changed `plant` since it was built, which a pickle replays (the plant's
-    /// state is its configuration, its noise stream and these calls; replaying them is exact):
-    /// `RESET, psi, psi_dot, theta, theta_dot` or `STEP, c0, c1`.
-    log: Vec<f64>,
 }
-
-const RESET: f64 = 0.0;
-const STEP: f64 = 1.0;
-/// The version of the pickled form.
-const PICKLE_VERSION: u64 = 1;
 
 fn v2(a: &Vec2) -> Vec<f64> {
     vec![a.x, a.y]
@@ -122,7 +116,6 @@ impl PyPlant {
                 episode: 0,
                 fixed: true,
                 plant: p,
-                log: Vec::new(),
             });
         }
         let p = Self::build(&s, seed, env_index, 0)?;
@@ -133,98 +126,62 @@ impl PyPlant {
             episode: 0,
             fixed: false,
             plant: p,
-            log: Vec::new(),
         })
     }
 
-    /// Pickling: `(Plant, (), state)`, the state being the configuration (JSON) and the calls
-    /// since the plant was built (little-endian f64), which `__setstate__` replays.
+    /// Pickling: `(Plant, (), state)`, the state being the JSON text of how the plant was made
+    /// (`spec`, `seed`, `env_index`, `episode`, or the explicit `plant`) and its `state`, which
+    /// `__setstate__` restores.
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
         let me = slf.borrow();
-        let head = serde_json::json!({
-            "version": PICKLE_VERSION,
-            "spec": crate::config::to_value(&me.spec),
-            "seed": me.seed,
-            "env_index": me.env_index,
-            "episode": me.episode,
-            "plant": if me.fixed { Some(me.plant.config().to_value()) } else { None },
-        });
-        let bytes: Vec<u8> = me.log.iter().flat_map(|v| v.to_le_bytes()).collect();
-        let state = PyTuple::new(
-            py,
-            [
-                head.to_string().into_pyobject(py)?.into_any(),
-                PyBytes::new(py, &bytes).into_any(),
-            ],
-        )?;
+        let mut head = serde_json::Map::new();
+        head.insert("spec".into(), crate::config::to_value(&me.spec));
+        head.insert("seed".into(), me.seed.into());
+        head.insert("env_index".into(), me.env_index.into());
+        head.insert("episode".into(), me.episode.into());
+        let fixed = me.fixed.then(|| me.plant.config().to_value());
+        head.insert("plant".into(), fixed.into());
+        head.insert("state".into(), pickled::state_value(&me.plant.state(), "plant")?);
         PyTuple::new(
             py,
             [
                 slf.get_type().into_any(),
                 PyTuple::empty(py).into_any(),
-                state.into_any(),
+                pickled::dump(head).into_pyobject(py)?.into_any(),
             ],
         )
     }
 
-    /// Restore a pickled plant: rebuild it from its configuration and replay its calls.
-    fn __setstate__(&mut self, state: (String, Bound<'_, PyBytes>)) -> PyResult<()> {
-        let bad = |why: &str| errors::invalid_config("state", &format!("not a pickled Plant: {why}"));
-        let head: serde_json::Value = serde_json::from_str(&state.0).map_err(|e| bad(&e.to_string()))?;
-        if head["version"].as_u64() != Some(PICKLE_VERSION) {
-            return Err(bad("unknown version"));
-        }
-        let int = |k: &str| head[k].as_u64().ok_or_else(|| bad(k));
-        let (seed, env_index, episode) = (int("seed")?, int("env_index")?, int("episode")?);
-        let spec = RandomizationSpec::from_json(&head["spec"].to_string())?;
-        let (plant, fixed) = match &head["plant"] {
-            serde_json::Value::Null => (Self::build(&spec, seed, env_index, episode)?, false),
-            v => (
-                Plant::new(PlantConfig::from_value(v)?, key(seed, env_index, 0, Stream::Noise))?,
-                true,
-            ),
+    /// Restore a pickled plant: rebuild it as it was made, then give it its state. A malformed
+    /// state, one that does not fit the plant or of another pickle version is refused, naming
+    /// what is wrong, and leaves this plant as it was.
+    fn __setstate__(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        const WHAT: &str = "Plant";
+        let head = pickled::load(state, WHAT)?;
+        let seed: u64 = pickled::field(&head, "seed", WHAT)?;
+        let env_index: u64 = pickled::field(&head, "env_index", WHAT)?;
+        let episode: u64 = pickled::field(&head, "episode", WHAT)?;
+        let spec_value: serde_json::Value = pickled::field(&head, "spec", WHAT)?;
+        let spec = RandomizationSpec::from_json(&spec_value.to_string()).context("state.spec")?;
+        let fixed: Option<serde_json::Value> = pickled::field(&head, "plant", WHAT)?;
+        let s: PlantState = pickled::field(&head, "state", WHAT)?;
+        let mut plant = match &fixed {
+            None => Self::build(&spec, seed, env_index, episode)?,
+            Some(v) => Plant::new(
+                PlantConfig::from_value(v).context("state.plant")?,
+                key(seed, env_index, 0, Stream::Noise),
+            )?,
         };
-        let raw = state.1.as_bytes();
-        if raw.len() % 8 != 0 {
-            return Err(bad("the call log is not a whole number of f64"));
-        }
-        let log: Vec<f64> = raw
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
-            .collect();
-        let mut restored = Self {
+        plant.set_state(&s).context("not this plant's state")?;
+        *self = Self {
             spec,
             seed,
             env_index,
             episode,
-            fixed,
+            fixed: fixed.is_some(),
             plant,
-            log: Vec::new(),
         };
-        let mut k = 0;
-        while k < log.len() {
-            let (tag, width) = (log[k], if log[k] == RESET { 4 } else { 2 });
-            let Some(v) = log.get(k + 1..k + 1 + width) else {
-                return Err(bad("a truncated call"));
-            };
-            // (a call that failed the first time fails the same way now: it is replayed as made)
-            if tag == RESET {
-                let _ = restored.plant.reset(State {
-                    psi: v[0],
-                    psi_dot: v[1],
-                    theta: v[2],
-                    theta_dot: v[3],
-                });
-            } else if tag == STEP {
-                let _ = restored.plant.step(&Vec2::new(v[0], v[1]));
-            } else {
-                return Err(bad("an unknown call"));
-            }
-            k += 1 + width;
-        }
-        restored.log = log;
-        *self = restored;
         Ok(())
     }
 
@@ -271,9 +228,7 @@ impl PyPlant {
             }
             self.plant = Self::build(&self.spec, self.seed, self.env_index, ep)?;
             self.episode = ep;
-            self.log.clear();
         }
-        self.log.extend([RESET, x.psi, x.psi_dot, x.theta, x.theta_dot]);
         let s = *self.plant.reset(x).context("reset")?;
         signals_to_py(py, &s)
     }
@@ -282,7 +237,6 @@ impl PyPlant {
     /// actuation). Returns the signals at the end of the period.
     fn step<'py>(&mut self, py: Python<'py>, command: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         let c = single(command, "command", 2)?;
-        self.log.extend([STEP, c[0], c[1]]);
         let s = *self.plant.step(&Vec2::new(c[0], c[1])).context("step")?;
         signals_to_py(py, &s)
     }
@@ -295,7 +249,6 @@ impl PyPlant {
             .ok_or_else(|| pyo3::exceptions::PyValueError::new_err("`commands` must have shape (K, 2)"))?;
         let mut out: Vec<Signals> = Vec::with_capacity(n);
         let plant = &mut self.plant;
-        let log = &mut self.log;
         let mut interrupts = super::progress::Interrupts::new();
         let r = py
             .detach(|| -> Result<(), (usize, crate::GimbalError)> {
@@ -304,7 +257,6 @@ impl PyPlant {
                         interrupts.check().map_err(|e| (k, e))?;
                     }
                     let r = u.row(k);
-                    log.extend([STEP, r[0], r[1]]);
                     out.push(*plant.step(&Vec2::new(r[0], r[1])).map_err(|e| (k, e))?);
                 }
                 Ok(())

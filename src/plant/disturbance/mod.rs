@@ -71,6 +71,7 @@ impl Default for DisturbanceConfig {
 /// Internal states of the disturbances: LuGre bristle deflections (rad) and cable hysteresis
 /// states (dimensionless), per joint.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DisturbanceState {
     /// LuGre bristle deflection `[yaw, pitch]`, rad.
     pub bristle: [f64; 2],
@@ -79,7 +80,8 @@ pub struct DisturbanceState {
 }
 
 /// The disturbance torques by component (N m, added to the drives).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DisturbanceTorques {
     /// Eqns 18–19 (scaled) plus the Eqn 14 polynomial.
     pub polynomial: Vec2,
