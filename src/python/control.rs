@@ -5,7 +5,7 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple, PyType};
 
-use super::arrays::{output, rows, vector};
+use super::arrays::{output, rows};
 use super::convert::{to_json_value, value_to_py, Context};
 use super::progress::Interrupts;
 use super::randomize::resolve_spec;
@@ -15,7 +15,7 @@ use crate::control::regime::{preset_value, Regime};
 use crate::control::{ControlInput, Controller, ControllerConfig, ControllerState};
 use crate::plant::sensors::Measurement;
 use crate::plant::{Plant, PlantConfig};
-use crate::reference::{AxisReferences, RefSample, Reference};
+use crate::reference::{AxisReferences, RefSample};
 use crate::seed::{key, Stream};
 
 pub(crate) fn from_py<T: serde::de::DeserializeOwned>(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<T> {
@@ -288,41 +288,6 @@ pub(crate) fn run<'py>(
     Ok(d)
 }
 
-/// Position, velocity and acceleration of the reference spec `reference` (a dict such as
-/// `{"kind": "sine", "amplitude": 0.087, "freq_hz": 1.0}`) at the times `t`: three arrays.
-#[pyfunction]
-pub(crate) fn evaluate<'py>(
-    py: Python<'py>,
-    reference: &Bound<'py, PyAny>,
-    t: &Bound<'py, PyAny>,
-) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-    let r: Reference = from_py(reference, "reference")?;
-    r.validate("reference")?;
-    let ts = vector(t, "t")?;
-    let (mut p, mut v, mut a) = (
-        Vec::with_capacity(ts.len()),
-        Vec::with_capacity(ts.len()),
-        Vec::with_capacity(ts.len()),
-    );
-    for (i, ti) in ts.iter().enumerate() {
-        let s = r.eval(*ti);
-        if !(s.pos.is_finite() && s.vel.is_finite() && s.acc.is_finite()) {
-            return Err(errors::to_py(
-                crate::GimbalError::non_finite(format!("reference at t[{i}] = {ti} s (out of range)")),
-                "",
-            ));
-        }
-        p.push(s.pos);
-        v.push(s.vel);
-        a.push(s.acc);
-    }
-    Ok((
-        p.into_pyarray(py).into_any(),
-        v.into_pyarray(py).into_any(),
-        a.into_pyarray(py).into_any(),
-    ))
-}
-
 /// The preset configuration of `controller` ("pid", "adrc", "inverse", or "pid_mlp" for its PID
 /// part) under `regime` ("tuned" or "paper"), as a dict.
 #[pyfunction]
@@ -342,6 +307,5 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(preset, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(_restore_controller, m)?)?;
-    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     Ok(())
 }

@@ -17,6 +17,7 @@ mod pickled;
 mod plant;
 mod progress;
 mod randomize;
+mod reference;
 #[cfg(feature = "server")]
 mod server;
 mod slot;
@@ -40,6 +41,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(randomize::sample, m)?)?;
     m.add_function(wrap_pyfunction!(randomize::paper_torques, m)?)?;
     control::register(m)?;
+    reference::register(m)?;
     calibrate::register(m)?;
     metrics::register(m)?;
     m.add_class::<batch::PyBatch>()?;

@@ -47,15 +47,9 @@ def _fmt_bandwidth(rows: list[dict[str, Any]]) -> str:
     return text + (f" ({diverged} diverged)" if diverged and (reached or missing) else "")
 
 
-# The paper's Tables II-III (azimuth, percent decrease wrt. PID: mean tracking / peak error).
-PAPER_TABLES = {
-    ("set1", "pid+mlp"): (44.3, 97.65),
-    ("set1", "adrc"): (44.2, 88.13),
-    ("set1", "inverse"): (31.54, 60.57),
-    ("set5", "pid+mlp"): (14.25, 54.5),
-    ("set5", "adrc"): (-246.48, 15.8),
-    ("set5", "inverse"): (31.54, 60.57),
-}
+# The paper's Tables II-III (azimuth, percent decrease wrt. PID: mean tracking / peak error), by
+# (case, controller) as this suite names them.
+PAPER_TABLES = {(f"set{k}", name): cells for k, row in refs.PAPER_TABLES.items() for name, cells in row.items()}
 
 
 def paper_comparison(results: dict[str, Any]) -> str:
