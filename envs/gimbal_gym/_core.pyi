@@ -46,6 +46,7 @@ __all__ = [
     "reference_edges",
     "PAPER_REFERENCES",
     "PAPER_TABLES",
+    "CONTROLLERS",
     "tracking",
     "frequency_response",
     "percent_decrease",
@@ -233,6 +234,7 @@ def reference_edges(reference: Mapping[str, Any] | str, duration: float) -> list
 
 PAPER_REFERENCES: tuple[str, ...]
 PAPER_TABLES: tuple[tuple[str, int, str, float, float], ...]
+CONTROLLERS: tuple[str, ...]
 def tracking(e: ArrayLike) -> dict[str, float]: ...
 def frequency_response(t: ArrayLike, y: ArrayLike, reference: Mapping[str, Any] | str, cycles: float = 2.0) -> dict[str, Any]: ...
 def percent_decrease(base: float, value: float) -> float: ...

@@ -43,27 +43,65 @@ import importlib.util
 import json
 import os
 import sys
-from collections.abc import Callable, Mapping
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 
 import gimbal_gym as gg
 from gimbal_gym import controllers as ctl
-from gimbal_gym._core import OBS_DIMS
+from gimbal_gym._core import CONTROLLERS, OBS_DIMS
 
 __all__ = [
     "BUILTIN",
+    "KINDS",
+    "PID_MLP",
+    "PY",
+    "RLLIB",
+    "SB3",
     "ControllerRunner",
+    "SpecKind",
     "NormalizedPolicy",
     "PolicyRunner",
     "RLlibPolicy",
     "RunDiverged",
     "load_runner",
     "runner_name",
+    "specs_help",
 ]
 
-BUILTIN = ("pid", "adrc", "inverse")
+
+class SpecKind(NamedTuple):
+    """One form of controller spec: a built-in controller's name (``prefix`` is the whole spec)
+    or a prefix followed by its argument (``"sb3:"`` + a path)."""
+
+    prefix: str
+    """The spec (a built-in) or the prefix its argument follows."""
+    form: str
+    """How it is written in help texts: ``"pid"``, ``"sb3:PATH"``."""
+    about: str
+    """What the argument is (empty for a built-in)."""
+
+
+PID_MLP = SpecKind("pid+mlp:", "pid+mlp:PATH", "MLP weights")
+"""The core's PID + MLP (kind ``pid_mlp``) with the weights of a compensator file."""
+SB3 = SpecKind("sb3:", "sb3:PATH", "SB3 model.zip")
+RLLIB = SpecKind("rllib:", "rllib:PATH", "RLlib checkpoint")
+PY = SpecKind("py:", "py:MODULE:CALLABLE", "your policy")
+
+BUILTIN = tuple(k for k in CONTROLLERS if k != "pid_mlp")
+"""The core's controllers that run by name (``gimbal_gym._core.CONTROLLERS`` but PID + MLP,
+whose weights come with ``pid+mlp:PATH``)."""
+KINDS = (*(SpecKind(k, k, "") for k in BUILTIN), PID_MLP, SB3, RLLIB, PY)
+"""Every form of controller spec the suites accept: the one registry that the runners, the
+command line's help and the error messages read."""
+
+
+def specs_help() -> str:
+    """The forms of :data:`KINDS` for a help text: ``pid, adrc, ..., sb3:PATH (SB3 model.zip)``."""
+    return ", ".join(k.form + (f" ({k.about})" if k.about else "") for k in KINDS)
+
+
 DEFAULT_ENV = "gimbal_gym/Compensation-v0"
 TRACKING_TASKS = ("gimbal_gym/Compensation-v0", "gimbal_gym/Tracking-v0")
 _SB3_ALGOS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
@@ -204,21 +242,27 @@ class NormalizedPolicy:
         return self.policy.predict(self.normalize(obs), deterministic=deterministic)
 
 
-def _run_dir_meta(path: str) -> tuple[dict[str, Any], str | None]:
-    """``meta.json`` of the run a model belongs to: beside it, or one level up (checkpoints/)."""
-    here = os.path.dirname(os.path.abspath(path))
-    for d in (here, os.path.dirname(here)):
+def _first_meta(spec: str, dirs: Sequence[str]) -> tuple[dict[str, Any], str | None]:
+    """The first ``meta.json`` of ``dirs`` (a JSON object) with its directory, or ``({}, None)``;
+    an unreadable one raises ``ValueError`` naming ``spec`` (e.g. ``sb3:PATH``) and the file."""
+    for d in dirs:
         m = os.path.join(d, "meta.json")
         if os.path.isfile(m):
             try:
                 with open(m, encoding="utf-8") as f:
                     meta = json.load(f)
             except (OSError, json.JSONDecodeError) as e:
-                raise ValueError(f"sb3:{path}: unreadable {m}: {e}") from e
+                raise ValueError(f"{spec}: unreadable {m}: {e}") from e
             if not isinstance(meta, dict):
-                raise ValueError(f"sb3:{path}: {m} is not a JSON object")
+                raise ValueError(f"{spec}: {m} is not a JSON object")
             return meta, d
     return {}, None
+
+
+def _run_dir_meta(path: str) -> tuple[dict[str, Any], str | None]:
+    """``meta.json`` of the run a model belongs to: beside it, or one level up (checkpoints/)."""
+    here = os.path.dirname(os.path.abspath(path))
+    return _first_meta(f"{SB3.prefix}{path}", (here, os.path.dirname(here)))
 
 
 def _normalization_file(path: str, meta: Mapping[str, Any], run_dir: str | None) -> str | None:
@@ -246,12 +290,12 @@ def _normalization_file(path: str, meta: Mapping[str, Any], run_dir: str | None)
 
 
 def _sb3_policy(path: str) -> tuple[Any, str, dict[str, Any]]:
+    if not os.path.isfile(path):
+        raise ValueError(f"sb3: no model file {path!r}")
     try:
         import stable_baselines3 as sb3
     except ImportError as e:
         raise ValueError(f"sb3:{path}: stable-baselines3 is not installed (pip install 'gimbal-gym[sb3]')") from e
-    if not os.path.isfile(path):
-        raise ValueError(f"sb3: no model file {path!r}")
     meta, run_dir = _run_dir_meta(path)
     algos = [str(meta["algo"]).upper()] if "algo" in meta else list(_SB3_ALGOS)
     errors = []
@@ -338,20 +382,10 @@ def _rllib_paths(path: str) -> tuple[str, dict[str, Any]]:
         raise ValueError(
             f"rllib:{path}: not an RLlib checkpoint: expected a run directory of gimbal_agents.rllib_train, an algorithm checkpoint (with {'/'.join(_RLLIB_MODULE)}) or an RLModule directory"
         )
-    meta: dict[str, Any] = {}
-    d = module_dir
-    for _ in range(len(_RLLIB_MODULE) + 2):  # the module dir up to the run dir
-        m = os.path.join(d, "meta.json")
-        if os.path.isfile(m):
-            try:
-                with open(m, encoding="utf-8") as f:
-                    meta = json.load(f)
-            except (OSError, json.JSONDecodeError) as e:
-                raise ValueError(f"rllib:{path}: unreadable {m}: {e}") from e
-            if not isinstance(meta, dict):
-                raise ValueError(f"rllib:{path}: {m} is not a JSON object")
-            break
-        d = os.path.dirname(d)
+    ups = [module_dir]  # the module dir up to the run dir
+    for _ in range(len(_RLLIB_MODULE) + 1):
+        ups.append(os.path.dirname(ups[-1]))
+    meta, _ = _first_meta(f"{RLLIB.prefix}{path}", ups)
     return module_dir, meta
 
 
@@ -448,29 +482,29 @@ def runner_name(spec: str) -> str:
     "rllib:runs/x" (the run directory's name, also for its checkpoint or module directory), the
     callable's name for "py:MODULE:CALLABLE"."""
     s = spec.strip()
-    if s.startswith("rllib:"):
-        parts = os.path.abspath(s[6:]).split(os.sep)
+    if s.startswith(RLLIB.prefix):
+        parts = os.path.abspath(s[len(RLLIB.prefix) :]).split(os.sep)
         for tail in (("checkpoint", *_RLLIB_MODULE), _RLLIB_MODULE, ("checkpoint",)):
             if len(parts) > len(tail) + 1 and tuple(parts[-len(tail) :]) == tail:
                 parts = parts[: -len(tail)]
                 break
-        return f"rllib:{parts[-1]}"
-    if s.startswith("sb3:"):
-        path = s[4:]
+        return f"{RLLIB.prefix}{parts[-1]}"
+    if s.startswith(SB3.prefix):
+        path = s[len(SB3.prefix) :]
         base = os.path.splitext(os.path.basename(path))[0]
         if base == "model":
             base = os.path.basename(os.path.dirname(os.path.abspath(path))) or base
-        return f"sb3:{base}"
-    if s.startswith("py:"):
-        return "py:" + s.rpartition(":")[2]
+        return f"{SB3.prefix}{base}"
+    if s.startswith(PY.prefix):
+        return PY.prefix + s.rpartition(":")[2]
     return s.split(":", 1)[0]
 
 
 def load_runner(
     spec: str, regime: str = "tuned", config: Mapping[str, Any] | None = None
 ) -> ControllerRunner | PolicyRunner:
-    """The runner for ``spec``: "pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH",
-    "rllib:PATH" or "py:MODULE:CALLABLE". The built-in controllers start from ``regime``'s preset ("tuned" or
+    """The runner for ``spec``, one of :data:`KINDS`: "pid", "adrc", "inverse", "pid+mlp:PATH",
+    "sb3:PATH", "rllib:PATH" or "py:MODULE:CALLABLE". The built-in controllers start from ``regime``'s preset ("tuned" or
     "paper", see :mod:`gimbal_gym.controllers`) with ``config`` (a partial configuration of that
     controller; for ``pid+mlp`` its ``pid``) merged over it; policies acting in Compensation-v0
     get the regime's PID inside the environment."""
@@ -483,29 +517,27 @@ def load_runner(
     user = dict(config or {})
     if s in BUILTIN:
         return ControllerRunner(name, lambda: ctl.make(s, user, regime))
-    if s.startswith("pid+mlp:"):
+    if s.startswith(PID_MLP.prefix):
         # A compensator file records its input mode (honoured: the network only works on the input
         # it was trained with) and the regime it was trained against; the suite's `regime` decides
         # the PID all the same, so a file trained against another regime runs on this one's PID
         # (nothing is recorded or refused). A bare weights file runs with the default input.
-        path = s.split(":", 1)[1]
+        path = s[len(PID_MLP.prefix) :]
         if not os.path.isfile(path):
             raise ValueError(f"pid+mlp: no weights file {path!r}")
         comp = gg.nn.load_compensator(path)  # validate early, naming the file on error
         trained = comp.controller_config()
         comp_config = {**trained, **user, "mlp": trained["mlp"]}
         return ControllerRunner(name, lambda: ctl.Controller("pid_mlp", comp_config, regime))
-    if s.startswith("sb3:"):
-        model, env_id, env_kwargs = _sb3_policy(s[4:])
+    if s.startswith(SB3.prefix):
+        model, env_id, env_kwargs = _sb3_policy(s[len(SB3.prefix) :])
         return PolicyRunner(name, model, env_id, _with_regime(env_kwargs, regime, user))
-    if s.startswith("rllib:"):
-        policy, env_id, env_kwargs = _rllib_policy(s[6:])
+    if s.startswith(RLLIB.prefix):
+        policy, env_id, env_kwargs = _rllib_policy(s[len(RLLIB.prefix) :])
         return PolicyRunner(name, policy, env_id, _with_regime(env_kwargs, regime, user))
-    if s.startswith("py:"):
-        obj = _import_object(s[3:])
+    if s.startswith(PY.prefix):
+        obj = _import_object(s[len(PY.prefix) :])
         return PolicyRunner(
             name, obj, getattr(obj, "env_id", DEFAULT_ENV), _with_regime(getattr(obj, "env_kwargs", None), regime, user)
         )
-    raise ValueError(
-        f"unknown controller {spec!r}; available: {', '.join(BUILTIN)}, pid+mlp:PATH, sb3:PATH, rllib:PATH, py:MODULE:CALLABLE"
-    )
+    raise ValueError(f"unknown controller {spec!r}; available: {', '.join(k.form for k in KINDS)}")

@@ -15,7 +15,7 @@ import gimbal_gym as gg
 from gimbal_gym import _args, atomic
 from gimbal_gym._args import HelpFormatter, int_list, positive_float
 from gimbal_gym._core import MAX_ENVS, MAX_THREADS
-from gimbal_gym.policies import runner_name
+from gimbal_gym.policies import BUILTIN, runner_name, specs_help
 
 from . import parallel, report, robustness, throughput
 from .paper import CASE_ORDER, run_suite
@@ -37,7 +37,7 @@ def add_parallel_options(p: argparse.ArgumentParser, what: str = "the independen
     p.add_argument("--ray-address", default=None, metavar="ADDRESS", help=RAY_ADDRESS_HELP)
 
 
-CONTROLLER_HELP = "comma-separated: pid, adrc, inverse, pid+mlp:PATH (MLP weights), sb3:PATH (SB3 model.zip), rllib:PATH (RLlib checkpoint), py:MODULE:CALLABLE (your policy)"
+CONTROLLER_HELP = "comma-separated: " + specs_help()
 OTHER_SUITES = ("robustness", "throughput")
 """The suites besides those of ``SUITES`` (which ``run_suite`` runs)."""
 
@@ -84,7 +84,7 @@ SUITE_HELP = {
 
 def _common(p: argparse.ArgumentParser, randomization_help: str, randomization_default: str | None) -> None:
     """The options that the paper and robustness suites share."""
-    p.add_argument("--controllers", default="pid,adrc,inverse", help=CONTROLLER_HELP + " (default: %(default)s)")
+    p.add_argument("--controllers", default=",".join(BUILTIN), help=CONTROLLER_HELP + " (default: %(default)s)")
     p.add_argument(
         "--regime",
         default="tuned",

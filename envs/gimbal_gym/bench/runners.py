@@ -21,7 +21,7 @@ import gimbal_gym as gg
 from gimbal_gym import metrics
 from gimbal_gym import reference as refs
 from gimbal_gym.plantfile import apply_plant_file, load_plant_file
-from gimbal_gym.policies import ControllerRunner, PolicyRunner, RunDiverged, load_runner, runner_name
+from gimbal_gym.policies import PID_MLP, ControllerRunner, PolicyRunner, RunDiverged, load_runner, runner_name
 
 from . import parallel
 
@@ -70,8 +70,8 @@ def heldout_seeds(n: int) -> list[int]:
     return [HELDOUT_SEED + k for k in range(n)]
 
 
-# The runner of a controller spec ("pid", "adrc", "inverse", "pid+mlp:PATH", "sb3:PATH",
-# "rllib:PATH", "py:MODULE:CALLABLE") and its short name in tables: see gimbal_gym.policies.
+# The runner of a controller spec (one of gimbal_gym.policies.KINDS) and its short name in
+# tables: see gimbal_gym.policies.
 controller_factory = load_runner
 controller_name = runner_name
 
@@ -149,7 +149,7 @@ def make_runners(
                 raise ValueError(f"controller config for {name!r}: a ready runner takes no configuration")
             runners[name] = c
             continue
-        user = None if cfg is None else ({"pid": dict(cfg)} if c.strip().startswith("pid+mlp:") else dict(cfg))
+        user = None if cfg is None else ({"pid": dict(cfg)} if c.strip().startswith(PID_MLP.prefix) else dict(cfg))
         try:
             runners[name] = load_runner(c, regime=regime, config=user)
         except gg.InvalidConfigError as e:
