@@ -16,6 +16,7 @@ from typing import Any
 
 import gimbal_gym as gg
 import numpy as np
+from gimbal_gym.reference import PAPER_TABLES
 
 from . import protocol as proto
 from .context import Context, new_figure
@@ -25,11 +26,6 @@ from .plots import LABELS, cells_figure
 from .runs import SET_S, SETS, controller_results, controller_runs, decrease, nn_results, nn_runs
 from .training import key, pid_nn
 
-PAPER_TABLES = {
-    1: {"pid+mlp": (44.3, 97.65), "adrc": (44.2, 88.13), "inverse": (31.54, 60.57)},
-    5: {"pid+mlp": (14.25, 54.5), "adrc": (-246.48, 15.8), "inverse": (31.54, 60.57)},
-}
-"""Tables II (Set 1) and III (Set 5): (mean tracking error, peak error) percent decrease wrt. PID."""
 
 
 def _peak(errs: dict[str, Any], metric: str) -> float | None:
