@@ -27,7 +27,6 @@ from .runs import SET_S, SETS, controller_results, controller_runs, decrease, nn
 from .training import key, pid_nn
 
 
-
 def _peak(errs: dict[str, Any], metric: str) -> float | None:
     v = errs["peak_deg"].get(metric)
     return None if v is None else float(v)
