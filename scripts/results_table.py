@@ -18,11 +18,12 @@ import os
 import sys
 from typing import Any
 
+from gimbal_agents.experiments.protocol import CLASSES, band_text
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RESULTS = os.path.join(ROOT, "docs", "results", "reproduce.json")
 README = os.path.join(ROOT, "README.md")
 START, END = "<!-- results-table:start -->", "<!-- results-table:end -->"
-CLASSES = ("verified", "calibrated", "reproduced", "differs", "inconclusive")
 
 
 def _n(v: Any) -> str:
@@ -31,15 +32,6 @@ def _n(v: Any) -> str:
     if isinstance(v, (int, float)):
         return f"{v:.3g}"
     return str(v)
-
-
-def _band(b: list[float | None]) -> str:
-    lo, hi = b
-    if lo is None:
-        return f"≤ {hi:g}"
-    if hi is None:
-        return f"≥ {lo:g}"
-    return f"{lo:g}–{hi:g}" if lo != hi else f"{lo:g}"
 
 
 def table(doc: dict[str, Any]) -> str:
@@ -62,7 +54,7 @@ def table(doc: dict[str, Any]) -> str:
     for p in doc["protocol"]["predictions"]:
         o = p["ours"]
         lines.append(
-            f"| {p['id']} | {_n(p['paper'])} | {_band(p['band'])} | {_n(o['mean'])} ({_n(o['min'])} to"
+            f"| {p['id']} | {_n(p['paper'])} | {band_text(p['band'])} | {_n(o['mean'])} ({_n(o['min'])} to"
             f" {_n(o['max'])}, {o['runs']}) | {p['class']} |"
         )
     lines += ["", "| target (calibrated) | the paper | ours | met |", "|---|---|---|---|"]

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .outcome import md_table
+from .outcome import md_table, predictions_table
 
 REPORT = "report.md"
 RESULTS = "reproduce.json"
@@ -59,7 +59,7 @@ def compact(v: Any, limit: int = 160) -> str:
 
 def markdown(doc: Mapping[str, Any]) -> str:
     """report.md from the reproduce.json document."""
-    from .protocol import CLASSES, band_text
+    from .protocol import CLASSES
 
     meta = doc
     quick = (
@@ -110,24 +110,7 @@ def markdown(doc: Mapping[str, Any]) -> str:
             ],
         )
     )
-    out += ["", "## The predictions", ""]
-    out.append(
-        md_table(
-            ["prediction", "the paper", "band", "ours (mean)", "range", "runs", "verdict"],
-            [
-                [
-                    p["id"],
-                    p["paper"],
-                    band_text(p["band"]),
-                    _f(p["ours"]["mean"]),
-                    f"{_f(p['ours']['min'])} .. {_f(p['ours']['max'])}",
-                    p["ours"]["runs"],
-                    p["class"],
-                ]
-                for p in meta["protocol"]["predictions"]
-            ],
-        )
-    )
+    out += ["", "## The predictions", "", predictions_table(meta["protocol"]["predictions"])]
     sens = meta["protocol"].get("sensitivity")
     if sens:
         cells = list(next(iter(sens.values()))["cells"])
