@@ -22,12 +22,7 @@ proptest! {
     /// and perturbed parameters. A failure means Eqns 12 and 13 are not solving the same system.
     #[test]
     fn inverse_of_forward_is_identity(seed in any::<u64>()) {
-        let mut r = common::rng(seed);
-        let params = common::perturbed_params(&mut r, 5e-3);
-        let x = common::state(&mut r);
-        let base = common::base(&mut r);
-        let friction = Vec2::new(common::uniform(&mut r, -0.1, 0.1), common::uniform(&mut r, -0.1, 0.1));
-        let torque = Vec2::new(common::uniform(&mut r, -0.5, 0.5), common::uniform(&mut r, -0.5, 0.5));
+        let (params, x, base, friction, torque) = common::dynamics_case(&mut common::rng(seed));
         for f in FORMULATIONS {
             let model = Model::new(&params, f).unwrap();
             let (qdd, react_f) = forward(&model, &x, &torque, &base, &friction).unwrap();
@@ -47,12 +42,7 @@ proptest! {
     /// The reduced 2x2 form agrees with the 12x12 solve to round-off, both ways.
     #[test]
     fn reduced_form_matches_full_solve(seed in any::<u64>()) {
-        let mut r = common::rng(seed);
-        let params = common::perturbed_params(&mut r, 5e-3);
-        let x = common::state(&mut r);
-        let base = common::base(&mut r);
-        let friction = Vec2::new(common::uniform(&mut r, -0.1, 0.1), common::uniform(&mut r, -0.1, 0.1));
-        let torque = Vec2::new(common::uniform(&mut r, -0.5, 0.5), common::uniform(&mut r, -0.5, 0.5));
+        let (params, x, base, friction, torque) = common::dynamics_case(&mut common::rng(seed));
         for f in FORMULATIONS {
             let model = Model::new(&params, f).unwrap();
             let red = Reduced::new(&model, &x, &base, &friction).unwrap();

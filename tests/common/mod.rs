@@ -77,3 +77,22 @@ pub fn perturbed_params(r: &mut ChaCha8Rng, cog: f64) -> Params {
     p.validate().expect("perturbed params are valid");
     p
 }
+
+/// A random dynamics case: parameters with CoG offsets up to 5 mm, a state, a moving base, joint
+/// friction (N m) and drive torques (N m), in that order of draws.
+pub fn dynamics_case(
+    r: &mut ChaCha8Rng,
+) -> (
+    Params,
+    State,
+    BaseMotion,
+    gimbal_gym::math::Vec2,
+    gimbal_gym::math::Vec2,
+) {
+    let params = perturbed_params(r, 5e-3);
+    let x = state(r);
+    let base = base(r);
+    let friction = gimbal_gym::math::Vec2::new(uniform(r, -0.1, 0.1), uniform(r, -0.1, 0.1));
+    let torque = gimbal_gym::math::Vec2::new(uniform(r, -0.5, 0.5), uniform(r, -0.5, 0.5));
+    (params, x, base, friction, torque)
+}
