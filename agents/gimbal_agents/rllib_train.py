@@ -45,6 +45,8 @@ from typing import Any
 
 from gimbal_gym import _args, atomic
 
+from gimbal_agents.learning_curve import finish
+
 from .trainer_args import load_json_arg, plants_name, randomization_value
 
 ALGOS = ("ppo", "sac")
@@ -139,23 +141,9 @@ def learning_curve(rows: Sequence[Mapping[str, Any]], png: str, title: str) -> i
         if typical > 0 and max(abs(y) for y in ys) > 100 * typical:
             ax.set_yscale("symlog", linthresh=typical)  # heavy-tailed returns (randomized plants)
         ax.legend()
-    else:
-        steps = rows[-1]["env_steps"] if rows else 0
-        ax.text(
-            0.5,
-            0.5,
-            f"no episode finished in {steps} steps;\nraise --iterations or lower episode_steps",
-            transform=ax.transAxes,
-            ha="center",
-            va="center",
-            fontsize=12,
-        )
-    ax.set_xlabel("environment steps sampled")
-    ax.set_ylabel("episode return")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    atomic.save_figure(fig, png)
+    steps = rows[-1]["env_steps"] if rows else 0
+    empty = None if pts else f"no episode finished in {steps} steps;\nraise --iterations or lower episode_steps"
+    finish(fig, ax, png, title, "environment steps sampled", empty)
     return len(pts)
 
 

@@ -51,6 +51,8 @@ from typing import Any
 
 from gimbal_gym import _args, atomic
 
+from gimbal_agents.learning_curve import finish
+
 from .trainer_args import load_json_arg, plants_name, randomization_value
 
 try:
@@ -167,23 +169,9 @@ def learning_curve(monitor_csv: str, png: str, title: str, trained_steps: int | 
         if typical > 0 and np.max(np.abs(r)) > 100 * typical:
             ax.set_yscale("symlog", linthresh=typical)  # heavy-tailed returns (randomized plants)
         ax.legend()
-    else:
-        ran = f"{trained_steps} steps" if trained_steps is not None else "this run"
-        ax.text(
-            0.5,
-            0.5,
-            f"no episode finished in {ran};\nraise --timesteps or lower episode_steps",
-            transform=ax.transAxes,
-            ha="center",
-            va="center",
-            fontsize=12,
-        )
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("episode return")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    atomic.save_figure(fig, png)
+    ran = f"{trained_steps} steps" if trained_steps is not None else "this run"
+    empty = None if returns else f"no episode finished in {ran};\nraise --timesteps or lower episode_steps"
+    finish(fig, ax, png, title, "environment steps", empty)
     return len(returns)
 
 
