@@ -128,9 +128,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     # 2. generalization on the held-out wide plants (the robustness suite's seeds; training used
     # seed 1_000_000 and the paper plant), so every evaluated plant is new to both compensators
     stage(6, f"generalization: {len(seeds)} held-out wide plants, the paper-plant compensator")
-    fixed, _ = bench.run_suite("paper", ["pid", f"pid+mlp:{paths['proposed']}"], "wide", seeds=seeds, progress=False)
+    fixed, _ = bench.run_suite(
+        "paper", ["pid", f"pid+mlp:{paths['proposed']}"], "wide", seeds=seeds, progress=False, aggregate=False
+    )
     stage(7, f"generalization: {len(seeds)} held-out wide plants, the wide-plant compensator")
-    wide, _ = bench.run_suite("paper", [f"pid+mlp:{paths['wide']}"], "wide", seeds=seeds, progress=False)
+    wide, _ = bench.run_suite(
+        "paper", [f"pid+mlp:{paths['wide']}"], "wide", seeds=seeds, progress=False, aggregate=False
+    )
     study["heldout_seeds"] = seeds
     study["generalization_mean_error_deg"] = {
         axis: {

@@ -44,13 +44,14 @@ The package: :mod:`~gimbal_gym.bench.runners` (cases, specs, runners, one run an
 the runs of a study), the backend of ``--workers`` (:mod:`~gimbal_gym.bench.parallel`), one
 module per suite (:mod:`~gimbal_gym.bench.paper`, :mod:`~gimbal_gym.bench.robustness`,
 :mod:`~gimbal_gym.bench.throughput`), :mod:`~gimbal_gym.bench.report` (the paper suite's tables
-and plots) and :mod:`~gimbal_gym.bench.cli` (``gimbal-gym bench``). The names below are the
+and plots), :mod:`~gimbal_gym.bench.aggregate` (rliable's aggregates over the seeds, with how many
+seeds a claim needs) and :mod:`~gimbal_gym.bench.cli` (``gimbal-gym bench``). The names below are the
 package's public interface; they are re-exported from those modules.
 """
 
 from __future__ import annotations
 
-from . import paper, report, robustness, runners, throughput
+from . import aggregate, paper, report, robustness, runners, throughput
 from .cli import CONTROLLER_HELP, OTHER_SUITES, main, parse_controller_configs
 from .paper import (
     CASE_ORDER,
@@ -106,6 +107,7 @@ __all__ = [
     "SUITES",
     "Case",
     "Runner",
+    "aggregate",
     "case_metrics",
     "cells_note",
     "controller_factory",

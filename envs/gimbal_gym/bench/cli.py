@@ -17,7 +17,7 @@ from gimbal_gym._args import HelpFormatter, int_list, positive_float
 from gimbal_gym._core import MAX_ENVS, MAX_THREADS
 from gimbal_gym.policies import runner_name
 
-from . import parallel, report, robustness, throughput
+from . import aggregate, parallel, report, robustness, throughput
 from .paper import CASE_ORDER, run_suite
 
 WORKERS_HELP = (
@@ -136,7 +136,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--seeds",
         type=_args.positive_int,
         default=1,
-        help="plants sampled per case, seeds 0..N-1 (default: %(default)s)",
+        help="plants sampled per case, seeds 0..N-1; with 2 or more, results.json gains rliable's aggregates "
+        "with confidence intervals (the benchmark extra), and a claim needs 5 or more "
+        "(gimbal_gym.bench.aggregate) (default: %(default)s)",
     )
     p.add_argument(
         "--cases",
@@ -316,6 +318,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.makedirs(args.out, exist_ok=True)
         atomic.write_json(os.path.join(args.out, "results.json"), results)
         files = [] if args.no_plots else report.write_plots(results, traces, args.out)
+        files += [] if args.no_plots else aggregate.write_plots(results, args.out)  # the performance profile
     except OSError as e:
         print(f"gimbal-gym bench: error: writing to --out {args.out!r}: {e}", file=sys.stderr)
         return 1
@@ -325,6 +328,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if cmp:
         print("\n**Azimuth, Tables II (Set 1) and III (Set 5): the paper's figures beside ours**\n")
         print(cmp)
+    if "aggregate" in results:
+        print(aggregate.markdown(results["aggregate"]))
+    elif args.seeds > 1 and aggregate.unavailable_reason():
+        print(f"gimbal-gym bench: note: no aggregate block: {aggregate.unavailable_reason()}", file=sys.stderr)
     print(
         f"\nwrote {os.path.join(args.out, 'results.json')}"
         + (f" and {len(files)} plots" if files else "")

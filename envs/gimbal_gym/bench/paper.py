@@ -14,6 +14,7 @@ from gimbal_gym import metrics
 from gimbal_gym import reference as refs
 from gimbal_gym.policies import BUILTIN
 
+from . import aggregate as _aggregate
 from .runners import AXES as AXES
 from .runners import (
     DEFINITIONS,
@@ -116,6 +117,7 @@ def run_suite(
     controller_configs: Mapping[str, Mapping[str, Any]] | None = None,
     workers: int = 1,
     ray_address: str | None = None,
+    aggregate: bool = True,
 ) -> tuple[dict[str, Any], dict[tuple[str, str, int], dict[str, Any]]]:
     """Run the suite; returns the results dict (the results.json content) and the traces.
 
@@ -127,7 +129,11 @@ def run_suite(
     :func:`make_runners`; results.json records both (``"regime"``, ``"controller_configs"``: the
     effective configuration of each built-in controller). ``workers`` > 1 or ``ray_address``
     runs the (controller, seed, case) runs in parallel (:func:`gimbal_gym.bench.runners.run_jobs`:
-    Ray when installed, else local processes); the results are the serial run's exactly."""
+    Ray when installed, else local processes); the results are the serial run's exactly. With
+    ``aggregate`` and two seeds or more, results.json gains ``"aggregate"``: IQM, mean, median,
+    probabilities of improvement and performance profiles with stratified-bootstrap intervals
+    (:mod:`gimbal_gym.bench.aggregate`; needs rliable, the ``benchmark`` extra, and is left out
+    without it)."""
     if suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; available: {', '.join(SUITES)}")
     if regime not in gg.controllers.REGIMES:
@@ -174,4 +180,8 @@ def run_suite(
         "cases": rows,
         "improvement_vs_pid": improvements(rows, list(runners)),
     }
+    if aggregate and len(seed_list) > 1 and _aggregate.unavailable_reason() is None:
+        block = _aggregate.aggregate(results)
+        if block is not None:
+            results["aggregate"] = block
     return results, traces
