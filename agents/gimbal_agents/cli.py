@@ -1,5 +1,5 @@
 """The ``gimbal-gym`` subcommands that gimbal_agents adds: ``train {compensator,sb3,rllib}``,
-``reproduce`` and ``identify``.
+``reproduce``, ``identify``, ``study`` (the compensator studies) and ``residual-floor``.
 
 gimbal_gym does not import gimbal_agents (the layer above it): its command line finds these
 through the entry-point group ``gimbal_gym.commands`` (``[project.entry-points."gimbal_gym.commands"]``
@@ -65,5 +65,19 @@ def reproduce(argv: Sequence[str]) -> int:
 def identify(argv: Sequence[str]) -> int:
     """Identify the disturbance polynomial of Eqn 14 by least squares (Table I, Figs. 10-12), open or closed loop."""
     from gimbal_agents.identify.cli import main
+
+    return main(list(argv))
+
+
+def study(argv: Sequence[str]) -> int:
+    """Compare compensators: the simple against the proposed inverse model (Fig. 29), and trained on wide plants against one plant."""
+    from gimbal_agents.compensator_study import main
+
+    return main(list(argv))
+
+
+def residual_floor(argv: Sequence[str]) -> int:
+    """Measure how much of the PID's tracking error a compensator of the true residual can remove, per reference set."""
+    from gimbal_agents.residual_floor import main
 
     return main(list(argv))

@@ -6,7 +6,8 @@
    one, both evaluated on the held-out ``wide`` plants: the robustness suite's, seeds from
    ``gimbal_gym.bench.HELDOUT_SEED`` (900000), never used in training.
 
-    python -m gimbal_agents.compensator_study --out runs/study
+    gimbal-gym study --out runs/study
+    python -m gimbal_agents.compensator_study --out runs/study      (the same command)
 
 Prints a line per stage on stderr and the tables at the end; writes the three compensators,
 ``study.json`` and ``study.png`` to ``--out`` (each atomically; ``--out`` is checked before the
@@ -24,7 +25,7 @@ from typing import Any
 
 import gimbal_gym as gg
 import numpy as np
-from gimbal_gym import _args, atomic, bench
+from gimbal_gym import atomic, bench, cli_args
 
 from gimbal_agents.train_compensator import train
 
@@ -63,24 +64,29 @@ def markdown(study: dict[str, Any], seeds: list[int]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    prog = "python -m gimbal_agents.compensator_study"
-    ap = argparse.ArgumentParser(prog=prog, description=_args.description(__doc__), formatter_class=_args.HelpFormatter)
+PROG = "gimbal-gym study"
+
+
+def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
+    """The command line (``gimbal-gym study``); returns the exit status."""
+    ap = argparse.ArgumentParser(
+        prog=prog, description=cli_args.description(__doc__), formatter_class=cli_args.HelpFormatter
+    )
     ap.add_argument("--out", required=True, help="the output directory: the compensators, study.json, study.png")
     ap.add_argument(
         "--wide-episodes",
-        type=_args.positive_int,
+        type=cli_args.positive_int,
         default=4,
         help="training plants sampled from wide (default: %(default)s)",
     )
     ap.add_argument(
         "--eval-seeds",
-        type=_args.int_in(1, 10_000),
+        type=cli_args.int_in(1, 10_000),
         default=5,
         help=f"held-out wide plants for evaluation, seeds {bench.HELDOUT_SEED}.. (default: %(default)s)",
     )
     ap.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
-    _args.add_debug(ap)
+    cli_args.add_debug(ap)
     args = ap.parse_args(argv)
     why = atomic.check_out_dir(args.out)
     if why:  # before the trainings: a bad --out fails at once
@@ -174,4 +180,5 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(_args.run_main("python -m gimbal_agents.compensator_study", main))
+    prog = "python -m gimbal_agents.compensator_study"
+    sys.exit(cli_args.run_main(prog, lambda argv: main(argv, prog=prog)))

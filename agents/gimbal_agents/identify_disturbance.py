@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from gimbal_gym import _args
+from gimbal_gym import cli_args
 
 from . import identify as _package
 from .identify import *  # noqa: F403 - this module re-exports the package's public names
@@ -25,4 +25,4 @@ def main(argv: list[str] | None = None, prog: str = PROG) -> int:  # type: ignor
 
 
 if __name__ == "__main__":
-    sys.exit(_args.run_main(PROG, main))
+    sys.exit(cli_args.run_main(PROG, main))

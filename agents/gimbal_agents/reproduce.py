@@ -55,7 +55,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import gimbal_gym as gg
-from gimbal_gym import _args
+from gimbal_gym import cli_args
 from gimbal_gym.bench.cli import add_parallel_options
 
 PROG = "gimbal-gym reproduce"
@@ -264,10 +264,6 @@ class ItemFailed(RuntimeError):
     """An experiment raised (exit status 1)."""
 
 
-def _one_line(e: BaseException) -> str:
-    return " ".join(str(e).split()) or type(e).__name__
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog=PROG,
@@ -275,7 +271,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "Regenerate the paper's experiments on the simulated plant: report.md, "
             "reproduce.json and the plots in --out."
         ),
-        formatter_class=_args.HelpFormatter,
+        formatter_class=cli_args.HelpFormatter,
     )
     ap.add_argument("--out", required=True, help="the output directory, created if needed (required)")
     ap.add_argument(
@@ -285,7 +281,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--plant", default=None, help="a params JSON or a full plant JSON (default: the 'paper' preset's plant)"
     )
     ap.add_argument(
-        "--seed", type=_args.seed, default=0, help="seed of the plant sample and the sensor noise (default 0)"
+        "--seed", type=cli_args.seed, default=0, help="seed of the plant sample and the sensor noise (default 0)"
     )
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument(
@@ -313,13 +309,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.ray_address,
         )
     except UsageError as e:
-        print(f"{PROG}: error: {_one_line(e)}", file=sys.stderr)
+        print(f"{PROG}: error: {cli_args.one_line(e, with_type=False)}", file=sys.stderr)
         return 2
     except ItemFailed as e:
-        print(f"{PROG}: error: {_one_line(e)}", file=sys.stderr)
+        print(f"{PROG}: error: {cli_args.one_line(e, with_type=False)}", file=sys.stderr)
         return 1
     except (OSError, ValueError, RuntimeError) as e:
-        print(f"{PROG}: error: {type(e).__name__}: {_one_line(e)}", file=sys.stderr)
+        print(f"{PROG}: error: {cli_args.one_line(e)}", file=sys.stderr)
         return 1
     counts = doc["counts"]
     others = ", ".join(f"{n} {c}" for c, n in counts.items() if c != "reproduced" and n)

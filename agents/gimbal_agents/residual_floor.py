@@ -2,8 +2,9 @@
 figures behind the README's "PID variant" table and the choice of the measured residual in
 ``train_compensator``.
 
-    python -m gimbal_agents.residual_floor            # Sets 4 and 5 (about 10 s)
-    python -m gimbal_agents.residual_floor --sets 1 2 3 4 5
+    gimbal-gym residual-floor            # Sets 4 and 5 (about 10 s)
+    gimbal-gym residual-floor --sets 1 2 3 4 5
+    python -m gimbal_agents.residual_floor --sets 4 5      (the same command)
 
 For each reference set, the mean absolute tracking error (deg, per axis) of the cascaded PID:
 
@@ -29,7 +30,7 @@ from typing import Any
 import gimbal_gym as gg
 import gymnasium as gym
 import numpy as np
-from gimbal_gym import _args, atomic
+from gimbal_gym import atomic, cli_args
 from gimbal_gym.envs import CompensationEnv
 
 STEPS = 3000  # the suite's 3 s per reference set
@@ -78,21 +79,25 @@ def floor(k: int) -> dict[str, Any]:
     }
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+PROG = "gimbal-gym residual-floor"
+
+
+def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
+    """The command line (``gimbal-gym residual-floor``); returns the exit status."""
     ap = argparse.ArgumentParser(
-        prog="python -m gimbal_agents.residual_floor",
-        description=_args.description(__doc__),
-        formatter_class=_args.HelpFormatter,
+        prog=prog,
+        description=cli_args.description(__doc__),
+        formatter_class=cli_args.HelpFormatter,
     )
     ap.add_argument(
         "--sets", type=int, nargs="+", default=[4, 5], choices=[1, 2, 3, 4, 5], help="the reference sets (default: 4 5)"
     )
     ap.add_argument("--json", default=None, help="also write the rows to this file (default: stdout only)")
-    _args.add_debug(ap)
+    cli_args.add_debug(ap)
     args = ap.parse_args(argv)
     why = None if args.json is None else atomic.check_out_file(args.json)
     if why:  # before the runs
-        print(f"python -m gimbal_agents.residual_floor: error: --json {args.json!r}: {why}", file=sys.stderr)
+        print(f"{prog}: error: --json {args.json!r}: {why}", file=sys.stderr)
         return 2
     rows = [floor(k) for k in args.sets]
     print(
@@ -111,4 +116,5 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(_args.run_main("python -m gimbal_agents.residual_floor", main))
+    prog = "python -m gimbal_agents.residual_floor"
+    sys.exit(cli_args.run_main(prog, lambda argv: main(argv, prog=prog)))

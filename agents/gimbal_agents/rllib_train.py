@@ -43,7 +43,7 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from gimbal_gym import _args, atomic
+from gimbal_gym import atomic, cli_args
 
 from .trainer_args import load_json_arg, plants_name, randomization_value
 
@@ -335,27 +335,33 @@ def meta_env(env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents.rllib_train") -> int:
-    ap = argparse.ArgumentParser(prog=prog, description=_args.description(__doc__), formatter_class=_args.HelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog=prog, description=cli_args.description(__doc__), formatter_class=cli_args.HelpFormatter
+    )
     ap.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
     ap.add_argument(
         "--env", default="gimbal_gym/Compensation-v0", help="environment id (default gimbal_gym/Compensation-v0)"
     )
-    ap.add_argument("--iterations", type=_args.positive_int, required=True, help="training iterations (algo.train())")
+    ap.add_argument(
+        "--iterations", type=cli_args.positive_int, required=True, help="training iterations (algo.train())"
+    )
     ap.add_argument(
         "--num-env-runners",
-        type=_args.int_in(0),
+        type=cli_args.int_in(0),
         default=1,
         help="remote env runners, one Ray actor (and CPU) each; 0 samples in the driver",
     )
     ap.add_argument(
-        "--envs-per-runner", type=_args.positive_int, default=16, help="native envs stepped together per env runner"
+        "--envs-per-runner", type=cli_args.positive_int, default=16, help="native envs stepped together per env runner"
     )
     ap.add_argument(
         "--out",
         required=True,
         help="the run directory: checkpoint/, meta.json, progress.csv, learning_curve.json, learning_curve.png",
     )
-    ap.add_argument("--seed", type=_args.seed, default=0, help="seed of the envs and the policy (default: %(default)s)")
+    ap.add_argument(
+        "--seed", type=cli_args.seed, default=0, help="seed of the envs and the policy (default: %(default)s)"
+    )
     ap.add_argument(
         "--randomization",
         default=None,
@@ -370,7 +376,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         "--ray-address", default=None, help="a running Ray cluster to join (default: start a local Ray for the run)"
     )
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    _args.add_debug(ap)
+    cli_args.add_debug(ap)
     args = ap.parse_args(argv)
     why = atomic.check_out_dir(args.out)
     if why:  # before the (long) training: a bad --out fails at once
@@ -408,4 +414,4 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
 
 
 if __name__ == "__main__":
-    sys.exit(_args.run_main("python -m gimbal_agents.rllib_train", main))
+    sys.exit(cli_args.run_main("python -m gimbal_agents.rllib_train", main))

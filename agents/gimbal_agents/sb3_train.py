@@ -49,7 +49,7 @@ from collections.abc import Mapping, Sequence
 from importlib import resources
 from typing import Any
 
-from gimbal_gym import _args, atomic
+from gimbal_gym import atomic, cli_args
 
 from .trainer_args import load_json_arg, plants_name, randomization_value
 
@@ -371,13 +371,17 @@ def train(
 
 
 def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents.sb3_train") -> int:
-    ap = argparse.ArgumentParser(prog=prog, description=_args.description(__doc__), formatter_class=_args.HelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog=prog, description=cli_args.description(__doc__), formatter_class=cli_args.HelpFormatter
+    )
     ap.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
     ap.add_argument(
         "--env", default="gimbal_gym/Compensation-v0", help="environment id (default gimbal_gym/Compensation-v0)"
     )
-    ap.add_argument("--timesteps", type=_args.positive_int, required=True, help="environment steps to train for")
-    ap.add_argument("--seed", type=_args.seed, default=0, help="seed of the envs and the policy (default: %(default)s)")
+    ap.add_argument("--timesteps", type=cli_args.positive_int, required=True, help="environment steps to train for")
+    ap.add_argument(
+        "--seed", type=cli_args.seed, default=0, help="seed of the envs and the policy (default: %(default)s)"
+    )
     ap.add_argument(
         "--out",
         required=True,
@@ -395,13 +399,13 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
     )
     ap.add_argument(
         "--checkpoint-every",
-        type=_args.positive_int,
+        type=cli_args.positive_int,
         default=100_000,
         help="environment steps between checkpoints (default: %(default)s)",
     )
     ap.add_argument("--device", default="cpu", help="torch device (default cpu: these networks are small)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    _args.add_debug(ap)
+    cli_args.add_debug(ap)
     args = ap.parse_args(argv)
     why = atomic.check_out_dir(args.out)
     if why:  # before the (long) training: a bad --out fails at once
@@ -440,4 +444,4 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
 
 
 if __name__ == "__main__":
-    sys.exit(_args.run_main("python -m gimbal_agents.sb3_train", main))
+    sys.exit(cli_args.run_main("python -m gimbal_agents.sb3_train", main))

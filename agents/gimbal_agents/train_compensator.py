@@ -68,7 +68,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gimbal_gym as gg
-from gimbal_gym import _args, atomic
+from gimbal_gym import atomic, cli_args
 
 #: The default recipe's coverage sweeps, deg.
 DEFAULT_COVERAGE = (2.0, 5.0, 8.0)
@@ -291,7 +291,9 @@ def _read_references(arg: str) -> list[Any]:
 
 def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents.train_compensator") -> int:
     """The command line; returns the exit status (0 ok, 2 bad usage, 1 a failed run)."""
-    ap = argparse.ArgumentParser(prog=prog, description=_args.description(__doc__), formatter_class=_args.HelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog=prog, description=cli_args.description(__doc__), formatter_class=cli_args.HelpFormatter
+    )
     ap.add_argument("--out", required=True, help="compensator file to write (a .history.json goes beside it)")
     ap.add_argument(
         "--regime",
@@ -334,16 +336,16 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         help="the u_d inputs (default: desired_inverse; pid_torque with --paper-literal)",
     )
     ap.add_argument(
-        "--seed", type=_args.seed, default=0, help="seed of the plants, the noise and the network (default 0)"
+        "--seed", type=cli_args.seed, default=0, help="seed of the plants, the noise and the network (default 0)"
     )
     ap.add_argument(
         "--episodes",
-        type=_args.positive_int,
+        type=cli_args.positive_int,
         default=1,
         help="plants sampled from the randomization (default: %(default)s)",
     )
     ap.add_argument(
-        "--decimate", type=_args.positive_int, default=10, help="keep every n-th control step (default: %(default)s)"
+        "--decimate", type=cli_args.positive_int, default=10, help="keep every n-th control step (default: %(default)s)"
     )
     ap.add_argument("--method", default="lm", choices=["lm", "adam"], help="the training method (default: %(default)s)")
     ap.add_argument(
@@ -360,25 +362,25 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
     )
     ap.add_argument(
         "--reference-duration",
-        type=_args.any_positive_float,
+        type=cli_args.any_positive_float,
         default=SWEEP_DURATION_S,
         help="s per --references entry (default 20)",
     )
     ap.add_argument(
         "--max-seconds",
-        type=_args.any_positive_float,
+        type=cli_args.any_positive_float,
         default=None,
         help="wall-time cap of the training, s (default: no cap)",
     )
     ap.add_argument(
         "--max-iter",
-        type=_args.positive_int,
+        type=cli_args.positive_int,
         default=None,
         help="iteration limit: LM iterations or Adam epochs (default: the recipe's; LM: 100, trainlm's "
         "1000 with --paper-literal)",
     )
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    _args.add_debug(ap)
+    cli_args.add_debug(ap)
     args = ap.parse_args(argv)
 
     def usage(msg: str) -> int:
@@ -424,7 +426,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         print(f"{prog}: training failed: {e}", file=sys.stderr)
         return 1
     except ValueError as e:
-        return usage(str(e).splitlines()[0] if str(e) else type(e).__name__)
+        return usage(cli_args.one_line(e, with_type=False))
     try:
         write_compensator(args.out, mlp, report)
     except OSError as e:
@@ -440,4 +442,4 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
 
 
 if __name__ == "__main__":
-    sys.exit(_args.run_main("python -m gimbal_agents.train_compensator", main))
+    sys.exit(cli_args.run_main("python -m gimbal_agents.train_compensator", main))

@@ -9,9 +9,17 @@ Conventions: state ``[psi_a, psi_a_dot, theta_m, theta_m_dot]`` (rad, rad/s), to
 ``model="consistent"`` (the default) is the energy-consistent formulation; ``model="paper"``
 reproduces Appendix A exactly as printed.
 
+The modules: ``dynamics``, ``motor``, ``disturbance``, ``randomize``, ``controllers``,
+``reference``, ``metrics``, ``nn`` (loaded with the package), and ``envs`` and ``vector`` (the
+Gymnasium environments), ``remote`` (the client of ``gimbal-gym serve``), ``policies`` (every
+controller and policy behind one runner), ``bench`` (the benchmark suites) and the adapters
+``sb3``, ``tianshou`` and ``rllib``, loaded on first use (``gg.bench.run_suite(...)``).
+
 >>> import gimbal_gym as gg
 >>> qdd, reactions = gg.dynamics.forward([0, 0, 0, 0], [0.1, 0.0])
 """
+
+from typing import TYPE_CHECKING
 
 import gymnasium as _gym
 
@@ -38,6 +46,14 @@ for _name in ("Compensation", "Tracking", "Stabilization"):
         )
 del _name, _id
 
+#: The public modules that load on first use (``gg.bench``, ``from gimbal_gym import vector``):
+#: importing them all would add a few tenths of a second to ``import gimbal_gym`` (matplotlib,
+#: the policies), and ``sb3``, ``tianshou`` and ``rllib`` need optional extras.
+LAZY_MODULES = ("envs", "vector", "remote", "policies", "bench", "sb3", "tianshou", "rllib")
+
+if TYPE_CHECKING:
+    from . import bench, envs, policies, remote, vector
+
 __all__ = [
     "DEFAULT_PHYSICS_DT",
     "InvalidConfigError",
@@ -47,22 +63,30 @@ __all__ = [
     "RandomizationSpec",
     "SingularSystemError",
     "__version__",
+    "bench",
     "controllers",
     "disturbance",
     "dynamics",
+    "envs",
     "metrics",
     "motor",
     "nn",
+    "policies",
     "randomize",
     "reference",
+    "remote",
+    "vector",
 ]
 
 
 def __getattr__(name: str):
-    # `gg.sb3` / `gg.tianshou` import stable-baselines3 / tianshou (optional extras) only when
-    # first used.
-    if name in ("sb3", "tianshou"):
+    # PEP 562: the modules of LAZY_MODULES load when first named.
+    if name in LAZY_MODULES:
         import importlib
 
         return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'gimbal_gym' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(LAZY_MODULES))

@@ -10,11 +10,12 @@ import argparse
 import json
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
-from gimbal_gym import atomic
-from gimbal_gym._args import HelpFormatter
+from gimbal_gym import atomic, cli_args
+from gimbal_gym.cli_args import HelpFormatter
 
 
 def _admissible_table(preset: dict[str, Any]) -> str:
@@ -56,7 +57,8 @@ def _admissible_table(preset: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _tune(argv: Sequence[str]) -> int:
+def tune(argv: Sequence[str]) -> int:
+    """``gimbal-gym tune``: the tuning of a regime's PID or ADRC preset (see its ``--help``)."""
     ap = argparse.ArgumentParser(
         prog="gimbal-gym tune",
         description=(
@@ -138,65 +140,95 @@ def _tune(argv: Sequence[str]) -> int:
     return 0
 
 
-COMMANDS = {
-    "bench": "Run a benchmark suite: paper (Tables II-III, Figs. 15-23), robustness or throughput.",
-    "tune": "Rerun the tuning that produced a regime's PID or ADRC preset.",
-    "demo": "Drive the gimbal open loop with ideal-inverse torques and print how each plant drifts.",
-    "serve": "Serve the environments over gRPC with DeepMind's dm_env_rpc v1 protocol (docs/SERVER.md).",
-}
-"""The built-in commands and their one-line descriptions; :func:`commands` adds the plugins'."""
+@dataclass(frozen=True)
+class Command:
+    """A subcommand: ``gimbal-gym NAME`` runs the function ``target`` (``"module:function"``,
+    the function ``(argv) -> exit status``); ``summary`` is its line in ``gimbal-gym --help``
+    (``None``: the first line of the function's docstring)."""
+
+    name: str
+    target: str
+    summary: str | None = None
+
+    def load(self) -> Callable[[list[str]], int]:
+        """The function, imported now (when the command runs, or when ``--help`` reads a plugin's
+        docstring)."""
+        from importlib.metadata import EntryPoint
+
+        return EntryPoint(name=self.name, value=self.target, group=ENTRY_POINT_GROUP).load()
+
+
+BUILTIN = (
+    Command(
+        "bench",
+        "gimbal_gym.bench:main",
+        "Run a benchmark suite: paper (Tables II-III, Figs. 15-23), robustness or throughput.",
+    ),
+    Command("tune", "gimbal_gym.cli:tune", "Rerun the tuning that produced a regime's PID or ADRC preset."),
+    Command(
+        "demo",
+        "gimbal_gym.demo:main",
+        "Drive the gimbal open loop with ideal-inverse torques and print how each plant drifts.",
+    ),
+    Command(
+        "serve",
+        "gimbal_gym.serve:main",
+        "Serve the environments over gRPC with DeepMind's dm_env_rpc v1 protocol (docs/SERVER.md).",
+    ),
+)
+"""gimbal-gym's own commands, in the order ``--help`` lists them."""
 
 ENTRY_POINT_GROUP = "gimbal_gym.commands"
-"""Commands that other packages add (gimbal_agents: ``train``, ``reproduce``): entry points whose
-object is a function ``(argv) -> exit status``; its docstring's first line is its description.
-gimbal_gym never imports those packages itself (docs/ARCHITECTURE.md §2)."""
+"""Commands that other packages add (gimbal_agents: ``train``, ``reproduce``, ``identify``,
+``study``, ``residual-floor``): entry points whose object is a function ``(argv) -> exit
+status``; its docstring's first line is its summary. gimbal_gym never imports those packages
+itself (docs/ARCHITECTURE.md §2)."""
 
 
-def _plugins() -> dict[str, Any]:
-    """The entry points of :data:`ENTRY_POINT_GROUP` by name (built-in names win)."""
+def registry() -> dict[str, Command]:
+    """The one table of commands: the built-in ones (:data:`BUILTIN`), then those of the entry
+    points of :data:`ENTRY_POINT_GROUP` (``train`` first; a built-in name wins)."""
     from importlib.metadata import entry_points
 
-    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name not in COMMANDS}
+    out = {c.name: c for c in BUILTIN}
+    plugins = sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda ep: (ep.name != "train", ep.name))
+    for ep in plugins:
+        out.setdefault(ep.name, Command(ep.name, ep.value))
+    return out
 
 
 def commands() -> dict[str, str]:
-    """Every command, built-in and plugin, with its one-line description."""
-    out = dict(COMMANDS)
-    for name, ep in sorted(_plugins().items(), key=lambda kv: kv[0] != "train"):
+    """Every command with its one-line summary (a plugin's is its function's docstring's first
+    line, so it is loaded; one that cannot be says why instead)."""
+    out = {}
+    for name, c in registry().items():
+        if c.summary is not None:
+            out[name] = c.summary
+            continue
         try:
-            doc = (ep.load().__doc__ or "").strip()
-            out[name] = doc.splitlines()[0] if doc else f"(no description; {ep.value})"
+            doc = (c.load().__doc__ or "").strip()
+            out[name] = doc.splitlines()[0] if doc else f"(no description; {c.target})"
         except Exception as e:  # noqa: BLE001 - a broken plugin must not break --help
-            out[name] = f"(cannot be loaded: {ep.value}: {type(e).__name__}: {e})"
+            out[name] = f"(cannot be loaded: {c.target}: {cli_args.one_line(e)})"
     return out
 
 
 def _usage() -> str:
+    listed = commands()
+    width = max(10, *(len(n) for n in listed))
     lines = ["usage: gimbal-gym COMMAND [options] [--debug]", "", "commands:"]
-    lines += [f"  {name:<10} {text}" for name, text in commands().items()]
+    lines += [f"  {name:<{width}} {text}" for name, text in listed.items()]
     lines += ["", "gimbal-gym COMMAND --help lists a command's options. --debug shows tracebacks."]
     return "\n".join(lines)
 
 
 def _run(cmd: str, rest: list[str]) -> int:
-    if cmd == "bench":
-        from gimbal_gym.bench import main as bench_main
-
-        return bench_main(rest)
-    if cmd == "tune":
-        return _tune(rest)
-    if cmd == "demo":
-        from gimbal_gym.demo import main as demo_main
-
-        return demo_main(rest)
-    if cmd == "serve":
-        from gimbal_gym.serve import main as serve_main
-
-        return serve_main(rest)
-    return int(_plugins()[cmd].load()(rest))
+    return int(registry()[cmd].load()(rest))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``gimbal-gym COMMAND [options] [--debug]``; returns the exit status. The command runs
+    under :func:`gimbal_gym.cli_args.run_main` (one-line errors unless ``--debug``)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
@@ -204,23 +236,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(_usage(), file=sys.stdout if argv else sys.stderr)
         return 0 if argv else 2
     cmd, rest = argv[0], argv[1:]
-    if cmd not in COMMANDS and cmd not in _plugins():
+    if cmd not in registry():
         print(
-            f"gimbal-gym: error: unknown command {cmd!r}; one of {', '.join(commands())} (gimbal-gym --help)",
+            f"gimbal-gym: error: unknown command {cmd!r}; one of {', '.join(registry())} (gimbal-gym --help)",
             file=sys.stderr,
         )
         return 2
-    try:
-        return _run(cmd, rest)
-    except KeyboardInterrupt:
-        print(f"gimbal-gym {cmd}: interrupted", file=sys.stderr)
-        return 130
-    except Exception as e:  # noqa: BLE001 - the last line of defence: one line, not a traceback
-        if debug:
-            raise
-        text = str(e).splitlines()[0] if str(e) else ""
-        print(f"gimbal-gym {cmd}: error: {type(e).__name__}: {text} (--debug for the traceback)", file=sys.stderr)
-        return 1
+    return cli_args.run_main(f"gimbal-gym {cmd}", lambda args: _run(cmd, args), rest + ["--debug"] * debug)
 
 
 if __name__ == "__main__":

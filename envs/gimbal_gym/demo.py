@@ -21,8 +21,8 @@ from collections.abc import Sequence
 import numpy as np
 
 import gimbal_gym as gg
-from gimbal_gym import _args
-from gimbal_gym._args import positive_float
+from gimbal_gym import cli_args
+from gimbal_gym.cli_args import positive_float
 
 
 def reference(t: np.ndarray, amp: float, freq: float) -> tuple[np.ndarray, np.ndarray]:
@@ -106,7 +106,7 @@ def markdown(rows: list[dict]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        prog="gimbal-gym demo", description=_args.description(__doc__), formatter_class=_args.HelpFormatter
+        prog="gimbal-gym demo", description=cli_args.description(__doc__), formatter_class=cli_args.HelpFormatter
     )
     ap.add_argument(
         "--duration", type=positive_float(600, " s"), default=2.0, help="seconds per run (default 2, at most 600)"

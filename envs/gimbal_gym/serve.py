@@ -16,7 +16,7 @@ import sys
 import threading
 from collections.abc import Sequence
 
-from ._args import HelpFormatter, int_in, positive_float
+from .cli_args import HelpFormatter, int_in, positive_float
 
 PROG = "gimbal-gym serve"
 

@@ -10,7 +10,7 @@ import subprocess
 import sys
 
 import pytest
-from gimbal_gym import _args, atomic
+from gimbal_gym import atomic, cli_args
 
 AGENTS = pathlib.Path(__file__).resolve().parents[2] / "agents" / "gimbal_agents"
 CLIS = (
@@ -33,8 +33,8 @@ def test_every_agent_cli_runs_through_run_main_with_debug(name):
     src = (AGENTS / f"{name}.py").read_text(encoding="utf-8")
     parser = (AGENTS / PARSERS.get(name, f"{name}.py")).read_text(encoding="utf-8")
     if name != "reproduce":  # reproduce runs as gimbal-gym reproduce, under gimbal-gym's own handler
-        assert "_args.run_main(" in src.split('if __name__ == "__main__":')[-1]
-        assert "_args.add_debug(ap)" in parser
+        assert "cli_args.run_main(" in src.split('if __name__ == "__main__":')[-1]
+        assert "cli_args.add_debug(ap)" in parser
     ast.parse(src)
 
 
@@ -42,11 +42,11 @@ def test_run_main_is_one_line_unless_debug(capsys):
     def boom(argv):
         raise RuntimeError("it broke\nsecond line")
 
-    assert _args.run_main("prog", boom, ["--x"]) == 1
+    assert cli_args.run_main("prog", boom, ["--x"]) == 1
     assert capsys.readouterr().err.strip() == "prog: error: RuntimeError: it broke (--debug for the traceback)"
     with pytest.raises(RuntimeError):
-        _args.run_main("prog", boom, ["--debug"])
-    assert _args.run_main("prog", lambda argv: len(argv), ["a", "--debug", "b"]) == 2  # --debug taken out
+        cli_args.run_main("prog", boom, ["--debug"])
+    assert cli_args.run_main("prog", lambda argv: len(argv), ["a", "--debug", "b"]) == 2  # --debug taken out
 
 
 def _run(*argv: str) -> subprocess.CompletedProcess:

@@ -12,7 +12,8 @@ def test_help_lists_every_command_with_a_sentence(capsys):
     out = capsys.readouterr().out
     listed = cli.commands()
     assert list(listed)[:3] == ["bench", "tune", "demo"]
-    assert {"train", "reproduce"} <= set(listed)  # gimbal_agents' entry points (gimbal_gym.commands)
+    # gimbal_agents' entry points (gimbal_gym.commands)
+    assert {"train", "reproduce", "identify", "study", "residual-floor"} <= set(listed)
     for name, text in listed.items():
         assert f"  {name}" in out and text in out
         assert text.endswith(".") and text[0].isupper()
@@ -40,3 +41,31 @@ def test_unexpected_errors_are_one_line_unless_debug(capsys, monkeypatch):
     assert err == "gimbal-gym bench: error: RuntimeError: something broke (--debug for the traceback)"
     with pytest.raises(RuntimeError):
         cli.main(["bench", "--debug"])
+
+
+def test_one_registry_lists_and_runs_every_command(monkeypatch, capsys):
+    reg = cli.registry()
+    assert list(reg) == list(cli.commands())  # --help lists exactly what runs
+    assert [c.name for c in cli.BUILTIN] == list(reg)[: len(cli.BUILTIN)]
+    for name, c in reg.items():
+        assert callable(c.load()), name
+    ran = []
+    monkeypatch.setattr(cli.Command, "load", lambda self: lambda argv: ran.append((self.name, argv)) or 7)
+    assert cli.main(["study", "--x", "--debug"]) == 7 and ran == [("study", ["--x"])]
+
+
+@pytest.mark.parametrize("cmd", ["study", "residual-floor", "identify"])
+def test_agents_subcommands_have_help(cmd, capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main([cmd, "--help"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out.startswith(f"usage: gimbal-gym {cmd}")
+
+
+def test_usage_errors_of_the_agents_subcommands_name_the_command(tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    assert cli.main(["study", "--out", str(f)]) == 2
+    assert capsys.readouterr().err.startswith("gimbal-gym study: error: --out")
+    assert cli.main(["residual-floor", "--json", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.startswith("gimbal-gym residual-floor: error: --json")

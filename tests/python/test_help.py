@@ -40,6 +40,9 @@ COMMANDS = {
     "reproduce": lambda: cli.main(["reproduce"]),
     "train compensator": lambda: cli.main(["train", "compensator"]),
     "train sb3": lambda: cli.main(["train", "sb3"]),
+    "identify": lambda: cli.main(["identify"]),
+    "study": lambda: cli.main(["study"]),
+    "residual-floor": lambda: cli.main(["residual-floor"]),
     **{m: _agent(m) for m in ("compensator_study", "identify_disturbance", "residual_floor")},
 }
 

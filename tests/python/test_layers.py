@@ -106,3 +106,49 @@ def test_gimbal_gym_never_imports_gimbal_agents():
         if d.split(".")[0] == "gimbal_agents"
     )
     assert not up, "gimbal_gym imports the layer above it: " + ", ".join(up)
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def cross_package_private_imports() -> list[str]:
+    """``module -> name`` for every import in one package of a private module or name of the
+    other (a part of the dotted name with a leading underscore; dunders such as ``__version__``
+    aside)."""
+    out = []
+    for mod, path in modules().items():
+        pkg = mod.split(".")[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+            names: list[str] = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                names = [f"{node.module}.{a.name}" for a in node.names]
+            for name in names:
+                parts = name.split(".")
+                if parts[0] in PACKAGES and parts[0] != pkg and any(_is_private(p) for p in parts[1:]):
+                    out.append(f"{mod} -> {name}")
+    return sorted(out)
+
+
+def test_no_package_imports_a_private_module_of_the_other():
+    bad = cross_package_private_imports()
+    assert not bad, "private modules or names imported across packages: " + ", ".join(bad)
+
+
+def test_the_public_modules_are_exported_and_load_on_first_use():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, gimbal_gym as gg\n"
+        "lazy = ('envs', 'vector', 'remote', 'policies', 'bench')\n"
+        "assert not [m for m in lazy if f'gimbal_gym.{m}' in sys.modules], 'imported eagerly'\n"
+        "assert set(lazy) <= set(gg.__all__) and set(lazy) <= set(dir(gg))\n"
+        "assert gg.bench.run_suite and gg.envs.CompensationEnv and gg.vector and gg.remote and gg.policies\n"
+        "from gimbal_gym import vector\n"
+        "try:\n    gg.no_such_module\nexcept AttributeError:\n    pass\nelse:\n    raise AssertionError\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr

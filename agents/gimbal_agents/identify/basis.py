@@ -1,6 +1,6 @@
 """The 37-term basis of Eqn 14 and Eqns 18-19 written in it, read from the Rust core
-(``src/plant/disturbance/polynomial.rs``, exported by ``gimbal_gym._core``), so that the basis is
-defined once.
+(``src/plant/disturbance/polynomial.rs``, exported by ``gimbal_gym.disturbance``), so that the
+basis is defined once.
 
 ``x = [theta_dot, theta, psi_dot, psi, psi^2, psi_dot^2, theta^2, theta_dot^2]``: ``k1..k8``
 multiply ``x1..x8``, ``k9..k36`` the products ``x_i x_j`` (``i < j``) in lexicographic order,
@@ -10,14 +10,14 @@ multiply ``x1..x8``, ``k9..k36`` the products ``x_i x_j`` (``i < j``) in lexicog
 from __future__ import annotations
 
 import numpy as np
-from gimbal_gym import _core
+from gimbal_gym import disturbance
 
 __all__ = ["AXES", "BASIS", "N_TERMS", "PAPER_COEFFICIENTS", "regressors", "term_label"]
 
 AXES = ("yaw", "pitch")
 """The two axes of a coefficient set: column 0 the azimuth (``T_da``), 1 the elevation (``T_dm``)."""
 
-BASIS: tuple[str, ...] = tuple(_core.POLYNOMIAL_BASIS)
+BASIS: tuple[str, ...] = tuple(disturbance.POLYNOMIAL_BASIS)
 """The 37 term names of Eqn 14 in the order k1..k37 (entry ``i`` is ``k(i+1)``)."""
 
 N_TERMS = len(BASIS)
@@ -25,7 +25,7 @@ N_TERMS = len(BASIS)
 
 
 def _paper_coefficients() -> np.ndarray:
-    k = np.array(_core.PAPER_POLYNOMIAL, dtype=np.float64)
+    k = np.array(disturbance.PAPER_POLYNOMIAL, dtype=np.float64)
     k.setflags(write=False)
     return k
 
@@ -45,7 +45,7 @@ def regressors(x: np.ndarray) -> np.ndarray:
         raise ValueError(f"states must have shape (N, 4), got {x.shape}")
     if x.shape[0] == 0:
         return np.zeros((0, N_TERMS))
-    return _core.polynomial_regressors(x)
+    return disturbance.polynomial_regressors(x)
 
 
 def term_label(j: int) -> str:

@@ -25,7 +25,7 @@ import tempfile
 import time
 from collections.abc import Sequence
 
-from gimbal_gym import _args, atomic
+from gimbal_gym import atomic, cli_args
 
 from .basis import AXES
 from .experiments import PAPER_EXPERIMENTS, load_experiments
@@ -53,17 +53,13 @@ def _check_writable(out: str) -> None:
     os.unlink(tmp)
 
 
-def _one_line(e: BaseException) -> str:
-    return " ".join(str(e).split())
-
-
 def _fraction(v: float | None) -> str:
     return "n/a" if v is None else f"{v:.3f}"
 
 
 def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     """The command line's parser."""
-    ap = _Parser(prog=prog, description=_args.description(__doc__), formatter_class=_args.HelpFormatter)
+    ap = _Parser(prog=prog, description=cli_args.description(__doc__), formatter_class=cli_args.HelpFormatter)
     ap.add_argument("--out", required=True, help="the output directory: identification.json and the figures (required)")
     ap.add_argument(
         "--plant",
@@ -71,9 +67,9 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
         help="a params JSON (gg.Params.to_json) or a full plant JSON "
         "(gg.randomize.sample); default: the 'paper' preset's plant for --seed",
     )
-    ap.add_argument("--seed", type=_args.seed, default=0, help="plant and sensor-noise seed (default 0)")
+    ap.add_argument("--seed", type=cli_args.seed, default=0, help="plant and sensor-noise seed (default 0)")
     ap.add_argument(
-        "--duration", type=_args.float_in(0.05, 600.0, " s"), default=5.0, help="seconds per experiment (default 5)"
+        "--duration", type=cli_args.float_in(0.05, 600.0, " s"), default=5.0, help="seconds per experiment (default 5)"
     )
     ap.add_argument(
         "--experiments",
@@ -96,7 +92,7 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     )
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    _args.add_debug(ap)
+    cli_args.add_debug(ap)
     return ap
 
 
@@ -106,13 +102,16 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     t0 = time.perf_counter()
 
     def fail(code: int, e: BaseException | str) -> int:
-        print(f"{prog}: error: {_one_line(e) if isinstance(e, BaseException) else e}", file=sys.stderr)
+        print(
+            f"{prog}: error: {cli_args.one_line(e, with_type=False) if isinstance(e, BaseException) else e}",
+            file=sys.stderr,
+        )
         return code
 
     try:
         _check_writable(args.out)
     except OSError as e:
-        return fail(2, f"--out {args.out!r} is not a writable directory ({_one_line(e)})")
+        return fail(2, f"--out {args.out!r} is not a writable directory ({cli_args.one_line(e, with_type=False)})")
     try:
         plant, described = (None, None) if args.plant is None else plant_from_file(args.plant, args.seed)
         if described is not None:
@@ -148,7 +147,7 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
         path = os.path.join(args.out, "identification.json")
         write_json(result, path)
     except OSError as e:
-        return fail(1, f"cannot write the results into {args.out!r} ({_one_line(e)})")
+        return fail(1, f"cannot write the results into {args.out!r} ({cli_args.one_line(e, with_type=False)})")
     s = result["settings"]
     print(
         f"Eqn 14 identified on {result['plant']['source']} from {', '.join(e.name for e in experiments)}, "
@@ -169,4 +168,4 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(_args.run_main(PROG, main))
+    sys.exit(cli_args.run_main(PROG, main))

@@ -12,9 +12,9 @@ from collections.abc import Sequence
 from typing import Any
 
 import gimbal_gym as gg
-from gimbal_gym import _args, atomic
-from gimbal_gym._args import HelpFormatter, int_list, positive_float
+from gimbal_gym import atomic, cli_args
 from gimbal_gym._core import MAX_ENVS, MAX_THREADS
+from gimbal_gym.cli_args import HelpFormatter, int_list, positive_float
 from gimbal_gym.policies import runner_name
 
 from . import aggregate, parallel, report, robustness, throughput
@@ -33,7 +33,7 @@ RAY_ADDRESS_HELP = (
 def add_parallel_options(p: argparse.ArgumentParser, what: str = "the independent runs") -> None:
     """``--workers N`` and ``--ray-address ADDRESS`` (:mod:`gimbal_gym.bench.parallel`), which
     parallelize ``what``."""
-    p.add_argument("--workers", type=_args.positive_int, default=1, metavar="N", help=WORKERS_HELP.format(what=what))
+    p.add_argument("--workers", type=cli_args.positive_int, default=1, metavar="N", help=WORKERS_HELP.format(what=what))
     p.add_argument("--ray-address", default=None, metavar="ADDRESS", help=RAY_ADDRESS_HELP)
 
 
@@ -134,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--seeds",
-        type=_args.positive_int,
+        type=cli_args.positive_int,
         default=1,
         help="plants sampled per case, seeds 0..N-1; with 2 or more, results.json gains rliable's aggregates "
         "with confidence intervals (the benchmark extra), and a claim needs 5 or more "
@@ -155,11 +155,11 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"comma-separated case names, of {', '.join(CASE_ORDER)} (default: {','.join(robustness.DEFAULT_CASES)})",
     )
     r.add_argument(
-        "--plants", type=_args.int_in(0), default=5, help="held-out plants; 0 skips them (default: %(default)s)"
+        "--plants", type=cli_args.int_in(0), default=5, help="held-out plants; 0 skips them (default: %(default)s)"
     )
     r.add_argument(
         "--heldout-seed",
-        type=_args.seed,
+        type=cli_args.seed,
         default=robustness.DEFAULT_HELDOUT_SEED,
         help="the seed of the first held-out plant (default: %(default)s)",
     )

@@ -1,5 +1,8 @@
-"""argparse value types and help formatting shared by the command-line tools (gimbal-gym's and
-gimbal_agents')."""
+"""The building blocks of every gimbal-gym command line (gimbal-gym's own and the subcommands that
+other packages add, such as gimbal_agents'): argparse value types, the help formatter, the
+description of a module's docstring, ``--debug``, and :func:`run_main` with :func:`one_line`, the
+one way an error becomes one line on stderr. A public module: a package that adds a command
+builds it from these."""
 
 from __future__ import annotations
 
@@ -140,10 +143,15 @@ def run_main(prog: str, main: Callable[[list[str]], int], argv: list[str] | None
         return 1
 
 
-def one_line(e: BaseException) -> str:
-    """``TypeName: the first line of the message``."""
-    text = str(e).splitlines()[0] if str(e) else ""
-    return f"{type(e).__name__}: {text}"
+def one_line(e: BaseException, with_type: bool = True) -> str:
+    """An error as one line: ``TypeName: the first line of its message`` (the first line is the
+    summary; what follows it, such as a traceback's context, is ``--debug``'s); without
+    ``with_type`` the first line alone. The type's name alone where the message is empty."""
+    lines = str(e).strip().splitlines()
+    text = lines[0].strip() if lines else ""
+    if not text:
+        return type(e).__name__
+    return f"{type(e).__name__}: {text}" if with_type else text
 
 
 def add_debug(ap: argparse.ArgumentParser) -> None:
