@@ -31,26 +31,36 @@ if [ ! -x $venv/bin/python ]; then
     "$python" -m venv $venv
 fi
 command -v cargo >/dev/null || { echo "error: cargo (the Rust toolchain) is required to build gimbal-gym" >&2; exit 1; }
-spec="."
-[ -n "$extras" ] && spec=".[$extras]"
-# --reinstall-package: always rebuild this tree (uv would otherwise keep an installed build whose
-# pyproject.toml has not changed, however the Rust sources have).
-reinstall=(--reinstall-package gimbal-gym)
+# The wheel: the project's build backend (scripts/build_backend: maturin, which packs the Rust
+# extension and envs/gimbal_gym, plus agents/gimbal_agents) builds one abi3 wheel into target/dist,
+# which is then installed with the extras. The RLlib venv reuses the wheel that the last build
+# (e.g. .venv's set-up just before) left there when no source file is newer than it: a second
+# Rust build costs minutes, and the abi3 wheel fits any CPython >= 3.10.
+dist=target/dist
+wheel=
 if [ -n "$rllib" ]; then
-    # The wheel that the last build (e.g. .venv's set-up just before) left in target/wheels is
-    # installed as it is when no source file is newer than it: a second Rust build costs minutes.
-    tag=$($venv/bin/python -c 'import sys; print(f"cp{sys.version_info[0]}{sys.version_info[1]}")')
-    wheel=$(ls -t target/wheels/gimbal_gym-*-"$tag"-"$tag"-linux_*.whl 2>/dev/null | head -n 1 || true)
-    if [ -n "$wheel" ] && [ -z "$(find pyproject.toml Cargo.toml Cargo.lock build.rs src proto envs/gimbal_gym \
-        agents/gimbal_agents -type f \( -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name '*.json' \
-        -o -name '*.toml' -o -name '*.lock' -o -name '*.proto' -o -name py.typed \) -newer "$wheel" -print -quit)" ]; then
-        echo "== reusing $wheel (no source file is newer)"
-        spec="gimbal-gym[$extras] @ file://$PWD/$wheel"
+    candidate=$(ls -t $dist/gimbal_gym-*-cp310-abi3-*.whl 2>/dev/null | head -n 1 || true)
+    if [ -n "$candidate" ] && [ -z "$(find pyproject.toml Cargo.toml Cargo.lock build.rs src proto envs/gimbal_gym \
+        agents/gimbal_agents scripts/build_backend -type f \( -name '*.rs' -o -name '*.py' -o -name '*.pyi' \
+        -o -name '*.json' -o -name '*.toml' -o -name '*.lock' -o -name '*.proto' -o -name py.typed \) \
+        -newer "$candidate" -print -quit)" ]; then
+        echo "== reusing $candidate (no source file is newer)"
+        wheel=$candidate
     fi
 fi
 if [ ! -x $venv/bin/uv ]; then
     $venv/bin/python -m pip install --quiet --disable-pip-version-check --no-cache-dir "uv>=0.5"
 fi
-echo "== building and installing gimbal-gym ($spec) into $venv"
-UV_CACHE_DIR=${UV_CACHE_DIR:-$cache} $venv/bin/uv pip install --quiet \
-    --python $venv/bin/python "${reinstall[@]}" "$spec"
+export UV_CACHE_DIR=${UV_CACHE_DIR:-$cache}
+if [ -z "$wheel" ]; then
+    echo "== building the gimbal-gym wheel into $dist"
+    mkdir -p $dist
+    rm -f $dist/gimbal_gym-*.whl
+    $venv/bin/uv build --quiet --wheel --out-dir $dist --python $venv/bin/python .
+    wheel=$(ls -t $dist/gimbal_gym-*.whl | head -n 1)
+fi
+spec="gimbal-gym @ file://$PWD/$wheel"
+[ -n "$extras" ] && spec="gimbal-gym[$extras] @ file://$PWD/$wheel"
+echo "== installing $spec into $venv"
+# --reinstall-package: a wheel of the same version as the installed one replaces it all the same
+$venv/bin/uv pip install --quiet --python $venv/bin/python --reinstall-package gimbal-gym "$spec"

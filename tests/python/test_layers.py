@@ -137,6 +137,14 @@ def test_no_package_imports_a_private_module_of_the_other():
     assert not bad, "private modules or names imported across packages: " + ", ".join(bad)
 
 
+def test_each_package_lives_in_its_own_root_without_symlinks():
+    for pkg, path in PACKAGES.items():
+        root = path.parent
+        assert sorted(p.name for p in root.iterdir() if not p.name.startswith((".", "__"))) == [pkg], root
+        links = [str(p) for p in root.rglob("*") if p.is_symlink()]
+        assert not links and not root.is_symlink(), f"symlinks in {root}: {links}"
+
+
 def test_the_public_modules_are_exported_and_load_on_first_use():
     import subprocess
     import sys
