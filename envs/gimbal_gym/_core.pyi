@@ -1,5 +1,6 @@
 """Type stubs of the Rust extension module ``gimbal_gym._core`` (checked by mypy.stubtest)."""
 
+import os
 from collections.abc import Mapping, Sequence
 from typing import Any, final
 
@@ -41,6 +42,12 @@ __all__ = [
     "_restore_controller",
     "tune",
     "evaluate",
+    "reference",
+    "paper_reference",
+    "reference_edges",
+    "PAPER_REFERENCES",
+    "PAPER_TABLES",
+    "CONTROLLERS",
     "tracking",
     "frequency_response",
     "percent_decrease",
@@ -63,6 +70,9 @@ __all__ = [
     "BATCH_FIELDS",
     "INFO_KEYS",
     "INFO_SOURCES",
+    "POLYNOMIAL_BASIS",
+    "PAPER_POLYNOMIAL",
+    "polynomial_regressors",
 ]
 
 __version__: str
@@ -180,7 +190,7 @@ class Plant:
     def step(self, command: ArrayLike) -> dict[str, Any]: ...
     def run(self, commands: ArrayLike) -> dict[str, Any]: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
-    def __setstate__(self, state: tuple[str, bytes]) -> None: ...
+    def __setstate__(self, state: str) -> None: ...
 
 @disjoint_base
 class Controller:
@@ -190,7 +200,7 @@ class Controller:
     def reset(self) -> None: ...
     def step(self, reference: ArrayLike, measured: Mapping[str, Any], t: float = 0.0) -> _Array: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
-    def __setstate__(self, state: tuple[str, bytes]) -> None: ...
+    def __setstate__(self, state: str) -> None: ...
 
 def _restore_controller(cls: type[Controller], config: str) -> Controller: ...
 def run(
@@ -223,6 +233,13 @@ def peak_error(
     metric: str, t: ArrayLike, r: ArrayLike, y: ArrayLike, amplitude: float, freq_hz: float, from_s: float = 1.0
 ) -> float | None: ...
 def evaluate(reference: Mapping[str, Any] | str, t: ArrayLike) -> tuple[_Array, _Array, _Array]: ...
+def reference(kind: str, fields: Mapping[str, Any]) -> dict[str, Any]: ...
+def paper_reference(name: str, arg: float | None = None) -> dict[str, dict[str, Any]]: ...
+def reference_edges(reference: Mapping[str, Any] | str, duration: float) -> list[tuple[float, float, float]]: ...
+
+PAPER_REFERENCES: tuple[str, ...]
+PAPER_TABLES: tuple[tuple[str, int, str, float, float], ...]
+CONTROLLERS: tuple[str, ...]
 def tracking(e: ArrayLike) -> dict[str, float]: ...
 def frequency_response(t: ArrayLike, y: ArrayLike, reference: Mapping[str, Any] | str, cycles: float = 2.0) -> dict[str, Any]: ...
 def percent_decrease(base: float, value: float) -> float: ...
@@ -336,6 +353,10 @@ OBS_DIMS: dict[str, int]
 BATCH_FIELDS: tuple[tuple[str, str, str, str], ...]
 INFO_KEYS: tuple[str, ...]
 INFO_SOURCES: tuple[tuple[str, str, int | None], ...]
+POLYNOMIAL_BASIS: tuple[str, ...]
+PAPER_POLYNOMIAL: tuple[tuple[float, float], ...]
+
+def polynomial_regressors(state: ArrayLike) -> _Array: ...
 
 @final
 class MLP:
@@ -391,9 +412,20 @@ class Server:
         max_envs: int = 65536,
         max_message_mb: float = 64.0,
         worker_threads: int | None = None,
+        tls_cert: str | os.PathLike[str] | None = None,
+        tls_key: str | os.PathLike[str] | None = None,
+        insecure: bool = False,
+        max_connections: int = 1024,
+        max_streams_per_connection: int = 16,
+        idle_timeout: float = 300.0,
+        keepalive: float = 30.0,
+        keepalive_timeout: float = 20.0,
+        handshake_timeout: float = 10.0,
     ) -> Server: ...
     @property
     def address(self) -> str: ...
+    @property
+    def tls(self) -> bool: ...
     @property
     def host(self) -> str: ...
     @property

@@ -118,6 +118,12 @@ pub(crate) fn prepare_resets(
     seed: impl Fn(usize) -> Option<u64> + Sync,
     pending: &mut Pending,
 ) -> Result<()> {
+    // the prepared resets (boxed, with their application) must fit: an error, not an abort
+    crate::limits::probe_large(
+        "num_envs",
+        which.len() * 2 * std::mem::size_of::<PreparedReset>(),
+        "the resets",
+    )?;
     let prepare = |i: usize| envs[i].prepare_reset(seed(i)).map(Box::new);
     // each run of `which` fills the window of `pending` from its first env to the next run's
     let fill = |ids: &[usize], window: &mut Pending, base: usize| -> Result<()> {

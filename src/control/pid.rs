@@ -13,7 +13,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{check_limits, measured_state, ControlInput, Controller};
+use super::{check_limits, measured_state, ControlInput, Controller, ControllerState};
 use crate::error::{GimbalError, Result};
 use crate::math::{State, Vec2};
 use crate::model::reduced::Reduced;
@@ -166,14 +166,20 @@ impl PidConfig {
     }
 }
 
-/// The state of a [`Pid`] that its steps change (a reset zeroes it).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub(crate) struct PidState {
-    integral: [f64; 2],
-    prev_rate_error: [f64; 2],
-    derivative: [f64; 2],
-    started: bool,
-    last_acc: Vec2,
+/// The internal state of a cascaded PID (per axis `[azimuth, elevation]`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidState {
+    /// The integrators: the integral of the rate error, rad.
+    pub integral: [f64; 2],
+    /// The rate error of the last step, rad/s.
+    pub prev_rate_error: [f64; 2],
+    /// The filtered derivative of the rate error, rad/s^2.
+    pub derivative: [f64; 2],
+    /// A step has been taken since the reset (the first one has no derivative).
+    pub started: bool,
+    /// The commanded accelerations of the last step, rad/s^2.
+    pub last_acc: [f64; 2],
 }
 
 /// The cascaded PID.
@@ -226,6 +232,26 @@ impl Pid {
         &self.inverse
     }
 
+    /// The internal state ([`Controller::state`] without the kind).
+    pub fn pid_state(&self) -> PidState {
+        PidState {
+            integral: self.integral,
+            prev_rate_error: self.prev_rate_error,
+            derivative: self.derivative,
+            started: self.started,
+            last_acc: [self.last_acc.x, self.last_acc.y],
+        }
+    }
+
+    /// Continue from `s` (see [`Controller::set_state`]; every PID state fits every PID).
+    pub fn set_pid_state(&mut self, s: &PidState) {
+        self.integral = s.integral;
+        self.prev_rate_error = s.prev_rate_error;
+        self.derivative = s.derivative;
+        self.started = s.started;
+        self.last_acc = Vec2::new(s.last_acc[0], s.last_acc[1]);
+    }
+
     /// [`Controller::step`], given the inverse model's reduced form `ideal = (state, reduced)`
     /// if one was already evaluated (by a plant whose residual uses the same inverse model): it
     /// is used when `state` is the measured state, so that the torques are the same bit for bit
@@ -244,7 +270,7 @@ impl Pid {
             prev_rate_error: self.prev_rate_error,
             derivative: self.derivative,
             started: self.started,
-            last_acc: self.last_acc,
+            last_acc: [self.last_acc.x, self.last_acc.y],
         }
     }
 
@@ -254,7 +280,7 @@ impl Pid {
         self.prev_rate_error = st.prev_rate_error;
         self.derivative = st.derivative;
         self.started = st.started;
-        self.last_acc = st.last_acc;
+        self.last_acc = Vec2::new(st.last_acc[0], st.last_acc[1]);
     }
 
     /// The first step after a reset, and the state it leaves, without changing the PID (what a
@@ -312,7 +338,7 @@ impl Pid {
                 st.integral[k] += rate_err[k] * dt;
             }
         }
-        st.last_acc = acc;
+        st.last_acc = [acc.x, acc.y];
         if !u.iter().all(|v| v.is_finite()) {
             return Err(GimbalError::non_finite("PID output"));
         }
@@ -331,5 +357,19 @@ impl Controller for Pid {
 
     fn step(&mut self, input: &ControlInput<'_>) -> Result<Vec2> {
         self.step_with_ideal(input, None)
+    }
+
+    fn state(&self) -> ControllerState {
+        ControllerState::Pid(self.pid_state())
+    }
+
+    fn set_state(&mut self, state: &ControllerState) -> Result<()> {
+        match state {
+            ControllerState::Pid(s) => {
+                self.set_pid_state(s);
+                Ok(())
+            }
+            other => Err(other.wrong_kind("pid")),
+        }
     }
 }

@@ -12,6 +12,7 @@ pub mod open_loop;
 pub mod residual;
 mod restart;
 pub mod sensors;
+mod state;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -32,6 +33,7 @@ use integrator::{rk4_step_tabled, Drive, Motors, Stage, StepTables, DEFAULT_PHYS
 use residual::{InverseModel, InverseModelKind, InverseRef};
 pub(crate) use restart::Restart;
 use sensors::{Measurement, SensorConfig, Sensors};
+pub use state::{NoiseState, PlantState};
 
 /// Joint rates above this (rad/s) mean the simulation has diverged.
 pub const DIVERGENCE_RATE: f64 = 1e4;
@@ -183,7 +185,8 @@ impl PlantConfig {
 }
 
 /// Everything a step produces (all at the end of the step unless said otherwise).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Signals {
     /// Time, s.
     pub t: f64,

@@ -1,5 +1,8 @@
-//! The plant's unit tests: building at a state, and the closed form against Newton–Euler.
+//! The plant's own unit tests: building at a state, and the closed-form reduced form against the
+//! Newton–Euler one. (Each module says `#[cfg(test)]` again, as a test module at the end of a
+//! source file does: `tests/layers.rs` lets test modules use any room.)
 
+#[cfg(test)]
 mod building {
     use super::super::*;
     use crate::randomize::RandomizationSpec;
@@ -33,6 +36,7 @@ mod building {
     }
 }
 
+#[cfg(test)]
 mod closed_form {
     use super::super::*;
     use crate::randomize::RandomizationSpec;

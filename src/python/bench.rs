@@ -14,9 +14,9 @@ use crate::task::TaskConfig;
 pub(crate) fn raw_throughput(
     py: Python<'_>,
     config: &str,
-    num_envs: usize,
-    num_threads: usize,
-    steps: usize,
+    #[pyo3(from_py_with = super::arrays::num_envs_arg)] num_envs: usize,
+    #[pyo3(from_py_with = super::arrays::num_threads_arg)] num_threads: usize,
+    #[pyo3(from_py_with = super::arrays::steps_arg)] steps: usize,
     kernel: Option<&str>,
 ) -> PyResult<f64> {
     let cfg = TaskConfig::from_json(config).map_err(|e| errors::to_py(e, ""))?;
@@ -50,8 +50,8 @@ pub(crate) fn raw_throughput(
 pub(crate) fn full_reset_cost(
     py: Python<'_>,
     config: &str,
-    num_envs: usize,
-    num_threads: usize,
+    #[pyo3(from_py_with = super::arrays::num_envs_arg)] num_envs: usize,
+    #[pyo3(from_py_with = super::arrays::num_threads_arg)] num_threads: usize,
     pairs: usize,
     kernel: Option<&str>,
 ) -> PyResult<(f64, f64, f64)> {

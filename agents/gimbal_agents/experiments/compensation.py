@@ -18,9 +18,9 @@ import numpy as np
 
 from . import protocol as proto
 from .context import Context, deg, finish_panel, new_figure
-from .outcome import Outcome, from_cells, md_table, predictions_table, verdict
+from .outcome import Outcome, cells_outcome, criterion_outcome, md_table, predictions_table
 from .plots import cells_figure, responses_figure
-from .runs import CURRENT_LIMIT_A, controller_results, controller_runs, nn_results, nn_runs
+from .runs import CURRENT_LIMIT_A, ceiling_results, controller_results, controller_runs, nn_results, nn_runs
 
 
 def _target(tid: str) -> dict[str, Any]:
@@ -46,7 +46,13 @@ def fig16(ctx: Context) -> Outcome:
         pid = controller_results(ctx, m, s)["pid"]["set1_lag_deg"]
         nn = nn_results(ctx, m, s, i)["set1_lag_deg"]
         lags.append(None if pid == 0 else 100.0 * (pid - nn) / pid)
-    entries = [proto.prediction_entry("fig16_lag", lags)]
+    ceil = [_lag_ceiling(ctx, m, s) for m, s in controller_runs(ctx)]
+    why = (
+        f"the PID without the disturbance lags {_span([c[1] for c in ceil])}° against {_span([c[0] for c in ceil])}° with"
+        f" it: a perfect disturbance compensator cuts the lag by {_span([c[2] for c in ceil])}% (the ceiling), the rest is"
+        " the position loop's own lag"
+    )
+    entries = [proto.prediction_entry("fig16_lag", lags, None, why)]
     r, nn = _central(ctx)
     cal = proto.calibration()["members"][0]["measured"]
     pid_reached, nn_reached = r["pid"]["sets"][1][0]["reached_deg"], nn["sets"][1][0]["reached_deg"]
@@ -72,11 +78,11 @@ def fig16(ctx: Context) -> Outcome:
         + f"\n\nCentral member, first run: PID reaches {pid_reached:.3f}° (lag {r['pid']['set1_lag_deg']:.2f}°), PID + NN"
         f" {nn_reached:.3f}° (lag {nn['set1_lag_deg']:.2f}°). The PID's amplitude is {calibrated}."
     )
-    o = Outcome(
+    return cells_outcome(
         {"pid_reached_deg": 4.75, "pid_mlp": "closer to 5°, less delay"},
         {"pid_reached_deg": pid_reached, "pid_mlp_reached_deg": nn_reached, "lag_reduction_pct": entries[0]["ours"]},
-        from_cells(entries, calibrated),
-        proto.protocol()["item_rule"],
+        entries,
+        calibrated,
         {
             "lag_reduction_pct": lags,
             "fig16_pid": cal.get("fig16_pid"),
@@ -84,10 +90,8 @@ def fig16(ctx: Context) -> Outcome:
         },
         files,
         details,
-        predictions=entries,
+        ("PID 4.75°; PID + NN less delay", f"PID {pid_reached:.2f}°; lag −{_n(entries[0]['ours']['mean'])}%"),
     )
-    o.headline = ("PID 4.75°; PID + NN less delay", f"PID {pid_reached:.2f}°; lag −{_n(entries[0]['ours']['mean'])}%")
-    return o
 
 
 def fig17a(ctx: Context) -> Outcome:
@@ -96,7 +100,16 @@ def fig17a(ctx: Context) -> Outcome:
     for m, s, i in nn_runs(ctx):
         p = controller_results(ctx, m, s)["pid"]["chirp"]["bandwidth_or_f1_hz"]
         ratios.append(nn_results(ctx, m, s, i)["chirp"]["bandwidth_or_f1_hz"] / p)
-    entries = [proto.prediction_entry("fig17a_ratio", ratios)]
+    ceil = [
+        ceiling_results(ctx, m, s)["chirp_bandwidth_or_f1_hz"]
+        / controller_results(ctx, m, s)["pid"]["chirp"]["bandwidth_or_f1_hz"]
+        for m, s in controller_runs(ctx)
+    ]
+    why = (
+        f"the PID without the disturbance reaches {_span(ceil)}x the PID's -3 dB frequency: a compensator that cancelled"
+        " the whole disturbance could not widen the bandwidth further (the ceiling)"
+    )
+    entries = [proto.prediction_entry("fig17a_ratio", ratios, None, why)]
     cal = proto.calibration()["members"][0]["measured"]
     r, nn = _central(ctx)
     tr = ctx.cache["traces"]
@@ -129,24 +142,24 @@ def fig17a(ctx: Context) -> Outcome:
         + f"\n\nCentral member, first run: PID −3 dB {_n(r['pid']['chirp']['bandwidth_hz'])} Hz, PID + NN"
         f" {_n(nn['chirp']['bandwidth_hz'])} Hz (None: not reached by 20 Hz); {calibrated}."
     )
-    o = Outcome(
+    return cells_outcome(
         {"pid_gain_at_5hz": 0.73, "pid_bandwidth_hz": 5.0, "bandwidth_ratio": 4.2},
         {"bandwidth_ratio": entries[0]["ours"]},
-        from_cells(entries, calibrated),
-        proto.protocol()["item_rule"],
-        {"bandwidth_ratio": ratios},
+        entries,
+        calibrated,
+        {"bandwidth_ratio": ratios, "ceiling_bandwidth_ratio": ceil},
         files,
         details,
-        predictions=entries,
+        ("PID 0.73 at 5 Hz; NN ×4.2 bandwidth", f"ratio {_n(entries[0]['ours']['mean'])}"),
     )
-    o.headline = ("PID 0.73 at 5 Hz; NN ×4.2 bandwidth", f"ratio {_n(entries[0]['ours']['mean'])}")
-    return o
 
 
 def fig17b(ctx: Context) -> Outcome:
     """Fig. 17(b): 1 deg @ 5 Hz, the PID's amplitude (a target) and PID + NN's (the prediction)."""
     reached = [nn_results(ctx, m, s, i)["fig17b"]["reached_deg"] for m, s, i in nn_runs(ctx)]
-    entries = [proto.prediction_entry("fig17b_nn", reached)]
+    ceil = [ceiling_results(ctx, m, s)["fig17b_reached_deg"] for m, s in controller_runs(ctx)]
+    why = f"the PID without the disturbance reaches {_span(ceil)}° (the ceiling of a disturbance compensator)"
+    entries = [proto.prediction_entry("fig17b_nn", reached, None, why)]
     cal = proto.calibration()["members"][0]["measured"]
     _central(ctx)
     tr = ctx.cache["traces"]
@@ -164,26 +177,24 @@ def fig17b(ctx: Context) -> Outcome:
     details = (
         "1° @ 5 Hz, 3 s; reached = max |azimuth| for t >= 1 s.\n\n" + predictions_table(entries) + f"\n\n{calibrated}."
     )
-    o = Outcome(
+    return cells_outcome(
         {"pid_reached_deg": 0.73, "pid_mlp_reached_deg": 0.88},
         {"pid_mlp_reached_deg": entries[0]["ours"]},
-        from_cells(entries, calibrated),
-        proto.protocol()["item_rule"],
-        {"pid_mlp_reached_deg": reached},
+        entries,
+        calibrated,
+        {"pid_mlp_reached_deg": reached, "ceiling_reached_deg": ceil},
         files,
         details,
-        predictions=entries,
+        ("PID 0.73°, PID + NN 0.88°", f"PID + NN {_n(entries[0]['ours']['mean'])}°"),
     )
-    o.headline = ("PID 0.73°, PID + NN 0.88°", f"PID + NN {_n(entries[0]['ours']['mean'])}°")
-    return o
 
 
 def fig17_current(ctx: Context) -> Outcome:
     """Fig. 17's "motor current ... within the saturation limits in both cases"."""
     holds, worst = [], 0.0
     for m, s, i in nn_runs(ctx):
-        rows = [controller_results(ctx, m, s)["pid"], nn_results(ctx, m, s, i)]
-        cur = [r[case]["currents"] for r in rows for case in ("chirp", "fig17b")]
+        results = [controller_results(ctx, m, s)["pid"], nn_results(ctx, m, s, i)]
+        cur = [r[case]["currents"] for r in results for case in ("chirp", "fig17b")]
         peak = max(max(c["max_current_a"]) for c in cur)
         sat = max(max(c["saturated_fraction"]) + max(c["at_limit_fraction"]) for c in cur)
         worst = max(worst, peak)
@@ -204,7 +215,7 @@ def fig17_current(ctx: Context) -> Outcome:
     fig.suptitle("Fig. 17: motor current against the drive's limit (central member, first run)", fontsize=10)
     files = [ctx.figure("fig17_current.png", fig)]
     text = f"largest current over every run {worst:.3f} A against the 15 A limit; within it in {sum(holds)} of {len(holds)} runs"
-    rows = [
+    rows: list[list[Any]] = [
         [
             label,
             case,
@@ -223,17 +234,28 @@ def fig17_current(ctx: Context) -> Outcome:
             rows,
         )
     )
-    o = Outcome(
+    return criterion_outcome(
+        "fig17_current",
+        cls,
+        text,
         {"within_limits": True},
         {"max_current_a": worst, "runs_within": sum(holds)},
-        verdict(cls, text),
-        proto.item_criterion("fig17_current"),
         {"max_current_a": worst, "holds": holds},
         files,
         details,
+        ("current within the saturation limits", f"max {worst:.3g} A of 15 A"),
     )
-    o.headline = ("current within the saturation limits", f"max {worst:.3g} A of 15 A")
-    return o
+
+
+def _lag_ceiling(ctx: Context, m: str, s: int) -> tuple[float, float, float]:
+    """The PID's Set 1 lag with and without the disturbance (deg) and the reduction (%)."""
+    with_d = controller_results(ctx, m, s)["pid"]["set1_lag_deg"]
+    without = ceiling_results(ctx, m, s)["set1_lag_deg"]
+    return with_d, without, 100.0 * (with_d - without) / with_d if with_d else float("nan")
+
+
+def _span(v: list[float]) -> str:
+    return f"{min(v):.3g}" if max(v) - min(v) < 5e-4 * max(1.0, abs(max(v))) else f"{min(v):.3g}-{max(v):.3g}"
 
 
 def _n(v: Any) -> str:

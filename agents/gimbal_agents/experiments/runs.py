@@ -137,7 +137,7 @@ def controller_results(ctx: Context, member: str, seed: int) -> dict[str, Any]:
 
     def make() -> dict[str, Any]:
         m = next(x for x in members() if x.name == member)
-        keep = member == members()[0].name and seed == runs(ctx.quick)[0][0]
+        keep = member == members()[0].name and seed == run_seeds(ctx)[0]
         out: dict[str, Any] = {}
         for name, c in controllers_of(m).items():
             out[name], traces = _response(ctx, c, seed, keep)
@@ -165,7 +165,7 @@ def nn_results(ctx: Context, member: str, seed: int, init: int) -> dict[str, Any
     initialisation ``init`` (computed once)."""
 
     def make() -> dict[str, Any]:
-        keep = member == members()[0].name and (seed, init) == (runs(ctx.quick)[0][0], runs(ctx.quick)[1][0])
+        keep = member == members()[0].name and (seed, init) == (run_seeds(ctx)[0], runs(ctx.quick)[1][0])
         out, traces = _response(ctx, pid_nn(ctx, key("main", member, seed, init)), seed, keep)
         if keep:
             ctx.cache.setdefault("traces", {})["pid+mlp"] = traces
@@ -174,16 +174,54 @@ def nn_results(ctx: Context, member: str, seed: int, init: int) -> dict[str, Any
     return ctx.shared(f"nn:{member}:{seed}:{init}", make)
 
 
+def ceiling_results(ctx: Context, member: str, seed: int) -> dict[str, Any]:
+    """The member's PID on the run's plant without its disturbance torques, noise seed ``seed``: the
+    bound of any disturbance compensator (what PID + NN could reach if it cancelled the whole
+    disturbance), measured as :func:`controller_results` measures (computed once)."""
+
+    def make() -> dict[str, Any]:
+        m = next(x for x in members() if x.name == member)
+        pid = controllers_of(m)["pid"]
+        plant = ctx.undisturbed_plant()
+        out: dict[str, Any] = {}
+        tr = ctx.run_on(plant, pid, ctx.set_ref(1), SET_S, seed)
+        out["set1"] = axis_errors(tr, 5.0, 1.0)
+        out["set1_lag_deg"] = phase_lag_deg(tr["t"], tr["state"][:, 0], tr["reference"][:, 0, 0], 1.0)
+        chirp = ctx.chirp_ref(1.0)
+        tr = ctx.run_on(plant, pid, chirp, CHIRP_S, seed)
+        bw = bandwidth_hz(chirp_response(tr["t"], tr["state"][:, 0], chirp["azimuth"]))
+        out["chirp_bandwidth_or_f1_hz"] = F1_HZ if bw is None else bw
+        tr = ctx.run_on(plant, pid, ctx.sine_ref(1.0, 5.0), SET_S, seed)
+        out["fig17b_reached_deg"] = reached_amplitude_deg(tr["t"], tr["state"][:, 0])
+        return out
+
+    return ctx.shared(f"ceiling:{member}:{seed}", make)
+
+
+def run_seeds(ctx: Context) -> list[int]:
+    """The protocol's noise seeds that give distinct runs on the run's plant: all of them when the
+    plant's sensors are noisy or its spec samples a different plant per seed; otherwise the first
+    alone (the protocol's amendment 1: on the noise-free `paper` plant every seed gives the same
+    run, so counting them would count one run three times)."""
+
+    def make() -> list[int]:
+        seeds, _ = runs(ctx.quick)
+        noisy = float(ctx.plant["sensors"]["gyro_noise"]) > 0.0
+        varies = any(ctx.spec.sample(ctx.seed + s) != ctx.spec.sample(ctx.seed + seeds[0]) for s in seeds[1:])
+        return seeds if noisy or varies else seeds[:1]
+
+    return ctx.shared("run_seeds", make)
+
+
 def controller_runs(ctx: Context) -> list[tuple[str, int]]:
     """``(member, seed)`` of every controller run."""
-    seeds, _ = runs(ctx.quick)
-    return [(m.name, s) for m in members() for s in seeds]
+    return [(m.name, s) for m in members() for s in run_seeds(ctx)]
 
 
 def nn_runs(ctx: Context) -> list[tuple[str, int, int]]:
     """``(member, seed, init)`` of every PID + NN run."""
-    seeds, inits = runs(ctx.quick)
-    return [(m.name, s, i) for m in members() for s in seeds for i in inits]
+    _, inits = runs(ctx.quick)
+    return [(m.name, s, i) for m in members() for s in run_seeds(ctx) for i in inits]
 
 
 def main_network_keys(ctx: Context) -> list[str]:
