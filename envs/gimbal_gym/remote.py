@@ -35,6 +35,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
+from . import _wire
 from .envs import OBS_BOUND, _check_seed, _random_seed, merge_episode_keys, object_rows
 
 __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
@@ -42,6 +43,10 @@ __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
 _STEP_KEYS = ("delta_u_true", "delta_u_measured", "u_d", "torque", "error", "state", "qdd")
 _REWARD_KEYS = ("reward_tracking", "reward_action", "reward_smoothness")
 _FLAGS = ("terminated", "truncated", "stepped", "diverged", "has_final")
+#: The observations the client reads (``final_observation`` only under SAME_STEP).
+_NEEDED = frozenset(
+    ("observation", "reward", *_FLAGS, *_REWARD_KEYS, *_STEP_KEYS, "final_observation", "episode_key", "step_episode_key")
+)
 _MODES = {
     "next_step": AutoresetMode.NEXT_STEP,
     "same_step": AutoresetMode.SAME_STEP,
@@ -207,7 +212,12 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             self.close()
             raise
         self._uids = {spec.name: uid for uid, spec in specs.observations.items()}
-        self._requested = sorted(self._uids.values())
+        # only what the client reads: the ended episodes' observations only under SAME_STEP
+        wanted = {name: uid for name, uid in self._uids.items() if name in _NEEDED}
+        if mode != AutoresetMode.SAME_STEP:
+            wanted.pop("final_observation", None)
+        self._wanted = wanted
+        self._requested = sorted(wanted.values())
         self._action_uid = next(iter(specs.actions))
         obs_spec = specs.observations[self._uids["observation"]]
         d = int(obs_spec.shape[1])
@@ -224,6 +234,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self._seeded = np.zeros(self.num_envs, dtype=bool)
         self._reset_once = False
         self._out: dict[str, np.ndarray] = {}
+        # the step request, built once: each step writes its action tensor's payload
+        self._step_request = dm_env_rpc_pb2.StepRequest(requested_observations=self._requested)
+        self._step_request.actions[self._action_uid].shape.extend([self.num_envs, 2])
 
     # ---- protocol --------------------------------------------------------------------------
     def _send(self, request):
@@ -246,13 +259,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         return self._unpack(r)
 
     def _unpack(self, r) -> int:
-        out = {}
+        # each array decoded from the tensor's bytes (gimbal_gym._wire), fresh and writable
         n = self.num_envs
-        for name, uid in self._uids.items():
-            t = r.observations[uid]
-            kind = t.WhichOneof("payload")
-            dtype = {"floats": np.float32, "doubles": np.float64, "bools": np.bool_, "uint64s": np.uint64}[kind]
-            out[name] = np.asarray(getattr(t, kind).array, dtype=dtype).reshape(tuple(t.shape) or (n,))
+        out = {name: _wire.unpack(r.observations[uid], (n,)) for name, uid in self._wanted.items()}
         for name in ("episode_key", "step_episode_key"):  # the infos' form: int64 with the u64s' bits
             out[name] = out[name].view(np.int64)
         self._out = out
@@ -314,9 +323,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         a = np.clip(a, -1.0, 1.0)  # as the in-process envs (NaN stays NaN: the server refuses it)
         if not self._reset_once:
             raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
-        t = self._pb.Tensor(shape=[n, 2])
-        t.doubles.array.extend(np.ascontiguousarray(a).ravel().tolist())
-        r = self._send(self._pb.StepRequest(actions={self._action_uid: t}, requested_observations=self._requested))
+        request = self._step_request
+        _wire.pack_doubles(request.actions[self._action_uid], a)
+        r = self._send(request)
         self._unpack(r)
         o = self._out
         stepped = o["stepped"]

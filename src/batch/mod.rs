@@ -140,6 +140,13 @@ impl Batch {
         self.0.env(i).expect("a Batch has no env in flight")
     }
 
+    /// `(seed, episode)` of env `i` (as [`Pool::episode_key`]: without bringing the env up to
+    /// date from the SIMD kernel's lanes). Panics when `i` is out of range.
+    pub fn episode_key(&self, i: usize) -> (u64, u64) {
+        assert!(i < self.len(), "env index {i} out of range (num_envs = {})", self.len());
+        self.0.episode_key(i).expect("a Batch has no env in flight")
+    }
+
     /// As [`Pool::reset`].
     pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>, out: &mut OutputsMut<'_>) -> Result<()> {
         self.0.reset(seed, mask, out)

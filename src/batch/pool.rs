@@ -201,6 +201,15 @@ impl Pool {
         (i < self.len() && !self.in_flight[i]).then(|| unsafe { self.shared.env(i) })
     }
 
+    /// `(seed, episode)` of env `i` if it is not in flight (`None` if it is, or out of range),
+    /// read without writing the SIMD kernel's lane back into the env (the key is kept current in
+    /// the env itself): what a query of every env's key costs is a read per env.
+    pub fn episode_key(&self, i: usize) -> Option<(u64, u64)> {
+        // SAFETY: env `i` is not in flight, so the caller (`&self`) owns it
+        #[allow(unsafe_code)]
+        (i < self.len() && !self.in_flight[i]).then(|| unsafe { self.shared.env_as_is(i) }.episode_key())
+    }
+
     /// `f` of env `i`, which must not be in flight.
     pub fn with_env<T>(&self, i: usize, f: impl FnOnce(&Env) -> T) -> Result<T> {
         let n = self.len();

@@ -142,12 +142,20 @@ pub fn bounded_doubles_in<'a>(
         )));
     };
     let broadcast = expect_shape(t, name, expected)?;
-    for (k, &v) in a.array.iter().enumerate() {
-        let at = if broadcast {
+    // (the element's place is formatted only for the error: a per-element string cost more
+    // than the step of a large batch's envs)
+    let at = |k: usize| {
+        if broadcast {
             "every element (broadcast)".to_string()
         } else {
             format!("element {}", index_of(k, expected))
-        };
+        }
+    };
+    for (k, &v) in a.array.iter().enumerate() {
+        if v.is_finite() && v >= lo && v <= hi {
+            continue;
+        }
+        let at = at(k);
         if !v.is_finite() {
             return Err(RpcError::invalid(format!("`{name}`: non-finite value {v} at {at}")));
         }

@@ -410,7 +410,7 @@ impl World {
                 19 => {
                     let keys = (0..n)
                         .flat_map(|i| {
-                            let (s, e) = self.batch.env(i).episode_key();
+                            let (s, e) = self.batch.episode_key(i);
                             [s, e]
                         })
                         .collect();

@@ -24,8 +24,9 @@ def test_suite_reports_the_grid_autoreset_anchors_and_memory():
         peer_num_envs=(4,),
         reset_num_envs=(4,),
         overlap_num_envs=(4,),
+        remote_num_envs=(4,),
     )
-    grid = {(r["impl"], r["num_envs"], r.get("threads")) for r in rows if "episode_steps" not in r}
+    grid = {(r["impl"], r["num_envs"], r.get("threads")) for r in rows if "num_envs" in r and "episode_steps" not in r}
     for n in (1, 4):
         for t in (1, 2):
             assert ("native_vector_env", n, t) in grid and ("raw_rust", n, t) in grid
@@ -51,6 +52,9 @@ def test_suite_reports_the_grid_autoreset_anchors_and_memory():
         "single_env_unwrapped",
         "single_env_raw",
     }
+    remote = [r for r in rows if r["impl"] == "remote_vector_env"]
+    assert [r["num_envs"] for r in remote] == [4]
+    assert remote[0]["ratio"] == pytest.approx(remote[0]["env_steps_per_s"] / remote[0]["in_process_env_steps_per_s"])
     limit = [r for r in rows if r["impl"] == "physical_limit"]
     assert {r["kernel"] for r in limit} == {"scalar", rows[0]["kernel"]}
     assert all(
@@ -68,6 +72,7 @@ def test_suite_reports_the_grid_autoreset_anchors_and_memory():
         "Asynchronous overlap",
         "single env's call",
         "of peak",
+        "remote / in-process",
     ):
         assert part in table, part
 

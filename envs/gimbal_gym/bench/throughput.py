@@ -15,6 +15,8 @@ one process, one configuration after the other:
   synchronous loop with a simulated policy latency (``gimbal_gym.bench.async_overlap``);
 - the asynchronous overlap (``gimbal_gym.bench.async_overlap.overlap``: halves against step +
   policy, a policy of half a step's time per full batch that sleeps or spins);
+- the remote vector env (``gimbal_gym.remote.make_vec`` over loopback) against the in-process one
+  (``gimbal_gym.bench.remote_rate``);
 - the single env's call (``gymnasium.make(...).step``) against the raw step, ns;
 - the physical limit: instructions and flops per env-step of each kernel (counted by
   ``benches/kernel_counts.py``), the flop/s of the raw rates and the fraction of the CPU's peak;
@@ -63,6 +65,8 @@ MEMORY_NUM_ENVS = 16384
 PEER_NUM_ENVS = (4096,)
 RESET_NUM_ENVS = (1024,)
 OVERLAP_NUM_ENVS = (4096,)
+#: Batch sizes of the remote vector env against the in-process one (``remote_rate``).
+REMOTE_NUM_ENVS = (4096,)
 
 
 def _rss_bytes() -> int | None:
@@ -170,6 +174,7 @@ def run_throughput(
     reset_num_envs: Sequence[int] = RESET_NUM_ENVS,
     overlap_num_envs: Sequence[int] = OVERLAP_NUM_ENVS,
     single_env: bool = True,
+    remote_num_envs: Sequence[int] = REMOTE_NUM_ENVS,
 ) -> list[dict[str, Any]]:
     """The suite's rows (see the module docs): dicts with ``impl``, ``num_envs``, ``threads`` and
     ``env_steps_per_s``, ``episode_steps`` on the autoreset rows, and one ``bytes_per_env`` row.
@@ -272,6 +277,14 @@ def run_throughput(
             n, num_threads=max(threads), seconds=seconds, rounds=rounds, randomization="paper"
         ):
             rows.append({"impl": "async_overlap", **r})
+    if remote_num_envs:
+        from . import remote_rate
+
+        why = remote_rate.available()
+        if why is None:
+            rows += remote_rate.remote_rows(remote_num_envs, seconds, max(3, rounds))
+        else:
+            warnings.warn(f"remote vector env not measured: {why}", stacklevel=2)
     if single_env:
         rows += costs.single_env_rows(cfg, seconds)
     rows += costs.limit_rows(rows)
@@ -413,6 +426,17 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
             " simulated policy of the given latency per inference call (B envs per call in both):",
             "",
             async_overlap.markdown(points),
+        ]
+    remote = [r for r in rows if r["impl"] == "remote_vector_env"]
+    if remote:
+        from . import remote_rate
+
+        out += [
+            "",
+            "The remote vector env (`gimbal_gym.remote.make_vec`, a server process on loopback) against the"
+            f" in-process vector env, same configuration and threads ({remote[0]['threads']}), alternating (medians):",
+            "",
+            remote_rate.markdown(remote),
         ]
     single = {r["impl"]: r["ns_per_call"] for r in rows if r["impl"].startswith("single_env_")}
     if single:

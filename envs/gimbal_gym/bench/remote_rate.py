@@ -1,0 +1,129 @@
+"""The throughput suite's ``remote_vector_env`` rows: ``gimbal_gym.remote.make_vec`` against a
+server on loopback, and the in-process vector env of the same configuration in the same run.
+
+The server is a separate process (``_core.Server`` on ``127.0.0.1``, port 0: what
+``gimbal-gym serve`` runs), as in a deployment; the world's batch takes the default thread count
+(one per core, at most one per env), and so does the in-process env it is compared with. Both
+step Compensation-v0 (``randomization="paper"``) with zero actions, NEXT_STEP, ``rounds`` times
+alternately; the medians are kept, and their ratio is the row's ``ratio``. A client step is one
+round trip: the actions out, the world's step, the observations the client reads back (all of a
+step's outputs and infos; ``final_observation`` only under SAME_STEP).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import statistics
+import subprocess
+import sys
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+#: Batch sizes of the rows.
+REMOTE_NUM_ENVS = (4096,)
+
+# the server process: prints its address, stops when its stdin closes
+_SERVER = """
+import sys
+from gimbal_gym._core import Server
+s = Server("127.0.0.1", 0, max_worlds=4, max_envs=1 << 20)
+print(s.address, flush=True)
+sys.stdin.read()
+"""
+
+
+@contextlib.contextmanager
+def loopback_server(timeout: float = 60.0) -> Iterator[str]:
+    """A server process on loopback for the duration: yields its ``HOST:PORT``."""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _SERVER], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert proc.stdout is not None
+        address = proc.stdout.readline().strip()
+        if ":" not in address:
+            code = proc.wait(timeout)
+            raise RuntimeError(f"the loopback server did not start (exit status {code})")
+        yield address
+    finally:
+        if proc.stdin is not None:
+            proc.stdin.close()
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def available() -> str | None:
+    """Why the rows cannot be measured here (the ``remote`` extra or the server missing), or
+    None."""
+    from gimbal_gym import _core
+
+    if not hasattr(_core, "Server"):
+        return "the extension was built without the server"
+    try:
+        import dm_env_rpc  # type: ignore[import-untyped]  # noqa: F401
+        import grpc  # type: ignore[import-untyped]  # noqa: F401
+    except ImportError as e:
+        return f"the remote client needs the remote extra (pip install gimbal-gym[remote]): {e}"
+    return None
+
+
+def remote_rows(
+    num_envs: Sequence[int] = REMOTE_NUM_ENVS, seconds: float = 1.0, rounds: int = 3
+) -> list[dict[str, Any]]:
+    """One row per batch size: ``impl`` ``remote_vector_env``, ``num_envs``,
+    ``env_steps_per_s`` (remote), ``in_process_env_steps_per_s`` and ``ratio`` (remote over in
+    process), medians of ``rounds`` alternating measurements of ``seconds`` each."""
+    from gimbal_gym import remote
+    from gimbal_gym.vector import CompensationVectorEnv
+
+    from .throughput import _timed
+
+    rows: list[dict[str, Any]] = []
+    with loopback_server() as address:
+        for n in num_envs:
+            far = remote.make_vec(address, "gimbal_gym/Compensation-v0", n, randomization="paper")
+            near = CompensationVectorEnv(num_envs=n, randomization="paper")
+            try:
+                far.reset(seed=0)
+                near.reset(seed=0)
+                a = np.zeros((n, 2))
+                remote_rates, local_rates = [], []
+                for _ in range(rounds):
+                    local_rates.append(_timed(functools.partial(near.step, a), n, seconds))
+                    remote_rates.append(_timed(functools.partial(far.step, a), n, seconds))
+                threads = near._batch.num_threads  # (the server's world takes the same default)
+            finally:
+                far.close()
+                near.close()
+            rem, loc = statistics.median(remote_rates), statistics.median(local_rates)
+            rows.append(
+                {
+                    "impl": "remote_vector_env",
+                    "num_envs": n,
+                    "threads": threads,
+                    "env_steps_per_s": rem,
+                    "in_process_env_steps_per_s": loc,
+                    "ratio": rem / loc,
+                }
+            )
+    return rows
+
+
+def markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """The rows as a markdown table."""
+    out = [
+        "| num_envs | remote make_vec | in-process vector env | remote / in-process |",
+        "|---|---|---|---|",
+    ]
+    for r in rows:
+        out.append(
+            f"| {r['num_envs']} | {r['env_steps_per_s']:,.0f} | {r['in_process_env_steps_per_s']:,.0f} | "
+            f"{r['ratio']:.2f}x |"
+        )
+    return "\n".join(out)
