@@ -11,6 +11,15 @@ use serde::Deserialize;
 use crate::error::{GimbalError, Result};
 use crate::metrics::PeakMetric;
 
+/// The ids of the protocol's targets, in its order (the calibration measures each: `calibrate::measures`).
+pub const TARGET_IDS: [&str; 5] = [
+    "fig17a_gain",
+    "fig17a_bw",
+    "fig17b_pid",
+    "table2_inverse_mean",
+    "fig16_pid",
+];
+
 /// The protocol file, as shipped.
 pub const PROTOCOL_JSON: &str = include_str!("presets/protocol.json");
 
@@ -204,7 +213,7 @@ impl Protocol {
                 ));
             }
         }
-        for id in crate::control::calibrate::TARGET_IDS {
+        for id in TARGET_IDS {
             self.target(id)?;
         }
         self.peak_metric.metrics()?;

@@ -143,15 +143,6 @@ impl Measured {
     }
 }
 
-/// The ids of the protocol's targets, in its order.
-pub const TARGET_IDS: [&str; 5] = [
-    "fig17a_gain",
-    "fig17a_bw",
-    "fig17b_pid",
-    "table2_inverse_mean",
-    "fig16_pid",
-];
-
 fn closed_loop(problem: &TuningProblem, cfg: &ControllerConfig, refs: &AxisReferences, duration: f64) -> Result<Trace> {
     let mut c = cfg.build()?;
     let mut plant = Plant::new(problem.plant.clone(), key(0, 0, 0, Stream::Noise))?;

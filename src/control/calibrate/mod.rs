@@ -17,8 +17,9 @@ use std::ops::ControlFlow;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
+pub use crate::control::protocol::TARGET_IDS;
 pub use adrc::{tune_adrc, AdrcObjective, AdrcTuning};
-pub use measures::{measure, ElevationWaveform, Measured, TARGET_IDS};
+pub use measures::{measure, ElevationWaveform, Measured};
 pub use search::{fit_pid, GridPoint, Member, PidFit};
 
 use super::protocol::{protocol, Protocol};
