@@ -31,7 +31,6 @@ finished in that iteration, seconds so far) and ``learning_curve.png``.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import csv
 import io
@@ -47,6 +46,7 @@ from gimbal_gym import atomic, cli_args
 
 from gimbal_agents.learning_curve import finish
 
+from . import trainer_args
 from .trainer_args import load_json_arg, plants_name, randomization_value
 
 ALGOS = ("ppo", "sac")
@@ -323,13 +323,7 @@ def meta_env(env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents.rllib_train") -> int:
-    ap = argparse.ArgumentParser(
-        prog=prog, description=cli_args.description(__doc__), formatter_class=cli_args.HelpFormatter
-    )
-    ap.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
-    ap.add_argument(
-        "--env", default="gimbal_gym/Compensation-v0", help="environment id (default gimbal_gym/Compensation-v0)"
-    )
+    ap = trainer_args.parser(prog, __doc__, ALGOS)
     ap.add_argument(
         "--iterations", type=cli_args.positive_int, required=True, help="training iterations (algo.train())"
     )
@@ -347,18 +341,9 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         required=True,
         help="the run directory: checkpoint/, meta.json, progress.csv, learning_curve.json, learning_curve.png",
     )
-    ap.add_argument(
-        "--seed", type=cli_args.seed, default=0, help="seed of the envs and the policy (default: %(default)s)"
-    )
-    ap.add_argument(
-        "--randomization",
-        default=None,
-        help="plants: preset (none, paper, wide) or a spec JSON file (default: the env's, paper)",
-    )
-    ap.add_argument(
-        "--hyperparams",
-        default=None,
-        help="a JSON file or string merged over the defaults, sections training, model, env_kwargs (default: none)",
+    trainer_args.add_seed(ap)
+    trainer_args.add_plants(
+        ap, "a JSON file or string merged over the defaults, sections training, model, env_kwargs (default: none)"
     )
     ap.add_argument(
         "--ray-address", default=None, help="a running Ray cluster to join (default: start a local Ray for the run)"
@@ -366,14 +351,11 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     cli_args.add_debug(ap)
     args = ap.parse_args(argv)
-    why = atomic.check_out_dir(args.out)
-    if why:  # before the (long) training: a bad --out fails at once
-        print(f"{prog}: error: --out {args.out!r}: {why}", file=sys.stderr)
-        return 2
-    try:
+
+    def run() -> dict[str, Any]:
         hp = load_json_arg(args.hyperparams, "--hyperparams")
         plain_id(args.env)  # a bad --env fails before Ray starts
-        meta = train(
+        return train(
             args.algo,
             args.env,
             args.iterations,
@@ -386,19 +368,16 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
             args.ray_address,
             not args.no_progress,
         )
-    except ImportError as e:
-        print(f"{prog}: error: {e} ({MISSING})", file=sys.stderr)
-        return 1
-    except (ValueError, TypeError) as e:  # a bad --env, --hyperparams, --randomization
-        print(f"{prog}: error: {' '.join(str(e).split())}", file=sys.stderr)
-        return 2
-    except OSError as e:
-        print(f"{prog}: error: writing {args.out!r}: {e}", file=sys.stderr)
-        return 1
-    print(
-        f"trained {args.algo} on {meta['env_id']} for {meta['iterations']} iterations, {meta['timesteps']} env steps in {meta['train_s']:.1f} s ({meta['steps_per_s']:.0f} steps/s); wrote {os.path.join(args.out, CHECKPOINT)}"
+
+    return trainer_args.run(
+        prog,
+        args.out,
+        run,
+        MISSING,
+        lambda meta: (
+            f"trained {args.algo} on {meta['env_id']} for {meta['iterations']} iterations, {meta['timesteps']} env steps in {meta['train_s']:.1f} s ({meta['steps_per_s']:.0f} steps/s); wrote {os.path.join(args.out, CHECKPOINT)}"
+        ),
     )
-    return 0
 
 
 if __name__ == "__main__":

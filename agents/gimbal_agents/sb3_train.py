@@ -39,7 +39,6 @@ environment), ``obs_normalization.json`` (with ``normalize_obs``), ``checkpoints
 
 from __future__ import annotations
 
-import argparse
 import copy
 import json
 import os
@@ -53,6 +52,7 @@ from gimbal_gym import atomic, cli_args
 
 from gimbal_agents.learning_curve import finish
 
+from . import trainer_args
 from .trainer_args import load_json_arg, plants_name, randomization_value
 
 try:
@@ -359,32 +359,15 @@ def train(
 
 
 def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents.sb3_train") -> int:
-    ap = argparse.ArgumentParser(
-        prog=prog, description=cli_args.description(__doc__), formatter_class=cli_args.HelpFormatter
-    )
-    ap.add_argument("--algo", required=True, choices=ALGOS, help="the algorithm")
-    ap.add_argument(
-        "--env", default="gimbal_gym/Compensation-v0", help="environment id (default gimbal_gym/Compensation-v0)"
-    )
+    ap = trainer_args.parser(prog, __doc__, ALGOS)
     ap.add_argument("--timesteps", type=cli_args.positive_int, required=True, help="environment steps to train for")
-    ap.add_argument(
-        "--seed", type=cli_args.seed, default=0, help="seed of the envs and the policy (default: %(default)s)"
-    )
+    trainer_args.add_seed(ap)
     ap.add_argument(
         "--out",
         required=True,
         help="the run directory: model.zip, meta.json, checkpoints/, progress.csv, monitor.csv, learning_curve.png",
     )
-    ap.add_argument(
-        "--randomization",
-        default=None,
-        help="plants: preset (none, paper, wide) or a spec JSON file (default: the env's, paper)",
-    )
-    ap.add_argument(
-        "--hyperparams",
-        default=None,
-        help="a JSON file or string merged over the recipe (default: the recipe as it is)",
-    )
+    trainer_args.add_plants(ap, "a JSON file or string merged over the recipe (default: the recipe as it is)")
     ap.add_argument(
         "--checkpoint-every",
         type=cli_args.positive_int,
@@ -395,40 +378,30 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     cli_args.add_debug(ap)
     args = ap.parse_args(argv)
-    why = atomic.check_out_dir(args.out)
-    if why:  # before the (long) training: a bad --out fails at once
-        print(f"{prog}: error: --out {args.out!r}: {why}", file=sys.stderr)
-        return 2
-    try:
-        hp = load_json_arg(args.hyperparams, "--hyperparams")
-        meta = train(
+
+    def run() -> dict[str, Any]:
+        return train(
             args.algo,
             args.env,
             args.timesteps,
             args.seed,
             args.out,
             args.randomization,
-            hp,
+            load_json_arg(args.hyperparams, "--hyperparams"),
             args.checkpoint_every,
             args.device,
             not args.no_progress,
         )
-    except ImportError as e:
-        print(
-            f"{prog}: error: {e} (install the sb3 extra: bash scripts/setup.sh sb3, or pip install 'gimbal-gym[sb3]')",
-            file=sys.stderr,
-        )
-        return 1
-    except (ValueError, TypeError) as e:  # a bad --env, --hyperparams, --randomization, recipe value
-        print(f"{prog}: error: {' '.join(str(e).split())}", file=sys.stderr)
-        return 2
-    except OSError as e:
-        print(f"{prog}: error: writing {args.out!r}: {e}", file=sys.stderr)
-        return 1
-    print(
-        f"trained {args.algo} on {args.env} for {meta['timesteps']} steps in {meta['train_s']:.1f} s ({meta['steps_per_s']:.0f} steps/s); wrote {os.path.join(args.out, 'model.zip')}"
+
+    return trainer_args.run(
+        prog,
+        args.out,
+        run,
+        "install the sb3 extra: bash scripts/setup.sh sb3, or pip install 'gimbal-gym[sb3]'",
+        lambda meta: (
+            f"trained {args.algo} on {args.env} for {meta['timesteps']} steps in {meta['train_s']:.1f} s ({meta['steps_per_s']:.0f} steps/s); wrote {os.path.join(args.out, 'model.zip')}"
+        ),
     )
-    return 0
 
 
 if __name__ == "__main__":
