@@ -85,13 +85,20 @@ class JoinedServerConnection(ServerConnection):
 
     def close(self):
         try:
-            self.connection.send(dm_env_rpc_pb2.LeaveWorldRequest())
-            self.connection.send(dm_env_rpc_pb2.DestroyWorldRequest(world_name=self.world_name))
+            leave_and_destroy(self.connection, self.world_name)
         finally:
             super().close()
 
 
-class _Step(compliance.Step):
+def leave_and_destroy(connection, world_name: str) -> None:
+    """Leave the world joined on `connection` (if any) and destroy `world_name`."""
+    connection.send(dm_env_rpc_pb2.LeaveWorldRequest())
+    connection.send(dm_env_rpc_pb2.DestroyWorldRequest(world_name=world_name))
+
+
+class _Connected:
+    """A base of the suites: the connection of `self._server_connection`, for a world of `task`."""
+
     task = ""
     __test__ = False  # a base: the tasks' subclasses are the tests
 
@@ -99,6 +106,8 @@ class _Step(compliance.Step):
     def connection(self):
         return self._server_connection.connection
 
+
+class _Step(_Connected, compliance.Step):
     @property
     def specs(self):
         return self._server_connection.specs
@@ -117,14 +126,7 @@ class _Step(compliance.Step):
         super().tearDown()
 
 
-class _CreateDestroyWorld(compliance.CreateDestroyWorld):
-    task = ""
-    __test__ = False  # a base: the tasks' subclasses are the tests
-
-    @property
-    def connection(self):
-        return self._server_connection.connection
-
+class _CreateDestroyWorld(_Connected, compliance.CreateDestroyWorld):
     @property
     def required_world_settings(self):
         return required_settings(self.task)
@@ -146,15 +148,8 @@ class _CreateDestroyWorld(compliance.CreateDestroyWorld):
         self._server_connection.close()
 
 
-class _WorldTest:
+class _WorldTest(_Connected):
     """A connection and a world of `task` created on it, not joined."""
-
-    task = ""
-    __test__ = False  # a base: the tasks' subclasses are the tests
-
-    @property
-    def connection(self):
-        return self._server_connection.connection
 
     @property
     def world_name(self):
@@ -169,8 +164,7 @@ class _WorldTest:
     def tearDown(self):
         super().tearDown()
         try:
-            self.connection.send(dm_env_rpc_pb2.LeaveWorldRequest())
-            self.connection.send(dm_env_rpc_pb2.DestroyWorldRequest(world_name=self.world_name))
+            leave_and_destroy(self.connection, self.world_name)
         finally:
             self._server_connection.close()
 
