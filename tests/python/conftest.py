@@ -1,3 +1,8 @@
+import contextlib
+import signal
+import subprocess
+import time
+
 import numpy as np
 import pytest
 
@@ -14,3 +19,23 @@ def random_states(rng, n):
             axis=1,
         )
     )
+
+
+@contextlib.contextmanager
+def running(args, **popen_kwargs):
+    """`subprocess.Popen(args, **popen_kwargs)`, killed on leaving the block if still running."""
+    proc = subprocess.Popen(args, **popen_kwargs)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def interrupt(proc, timeout):
+    """Send SIGINT to `proc` and wait at most `timeout` s for it to exit: `(stdout, stderr, seconds
+    from the signal to the exit)`."""
+    sent = time.perf_counter()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=timeout)
+    return out, err, time.perf_counter() - sent

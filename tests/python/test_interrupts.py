@@ -5,12 +5,12 @@ and the object it was called on stays usable."""
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
 
 import pytest
+from conftest import interrupt, running
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="sends SIGINT to a child process")
 
@@ -81,18 +81,11 @@ print("FINISHED", flush=True)
 def test_sigint_interrupts_long_calls_promptly(name):
     setup, call, after = CALLS[name]
     code = CHILD.format(setup=setup, call=call, after=after)
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
+    with running([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
         assert proc.stdout is not None
         assert proc.stdout.readline().strip() == "READY", proc.stderr.read() if proc.stderr else ""
         time.sleep(0.3)
-        sent = time.perf_counter()
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-        waited = time.perf_counter() - sent
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+        out, err, waited = interrupt(proc, 60)
     assert proc.returncode == 0 and "INTERRUPTED" in out, (name, out, err[-2000:])
     # 50 ms checks; the bound leaves room for a loaded CI machine (the call itself runs 5 s or more)
     assert waited < 1.5, f"{name}: KeyboardInterrupt {waited:.2f} s after SIGINT"

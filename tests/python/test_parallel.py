@@ -16,6 +16,7 @@ import sys
 import time
 
 import pytest
+from conftest import interrupt, running
 from gimbal_gym.bench import cli as bench_cli
 from gimbal_gym.bench import parallel
 from gimbal_gym.cli import main as gg_main
@@ -326,21 +327,14 @@ def _alive(pid: int) -> bool:
 @pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="reads /proc")
 def test_ctrl_c_stops_the_workers_and_exits_promptly(tmp_path):
     code = "import gimbal_gym.bench.parallel as p; p.ray_available = lambda: False\n" + CHILD
-    proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "out")], stderr=subprocess.PIPE, text=True)
-    try:
+    with running([sys.executable, "-c", code, str(tmp_path / "out")], stderr=subprocess.PIPE, text=True) as proc:
         deadline = time.monotonic() + 60
         while len(_children(proc.pid)) < 2 and time.monotonic() < deadline:  # the workers (and a tracker)
             time.sleep(0.2)
         time.sleep(2.0)  # the workers are running
         workers = _children(proc.pid)
         assert workers, "no worker processes started"
-        sent = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
-        waited = time.monotonic() - sent
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+        _, err, waited = interrupt(proc, 30)
     assert proc.returncode == 130 and "gimbal-gym bench: interrupted" in err, err[-2000:]
     assert waited < 5.0, f"exit {waited:.2f} s after SIGINT"
     deadline = time.monotonic() + 5
