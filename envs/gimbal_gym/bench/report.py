@@ -178,6 +178,16 @@ def _error_limits(ax: Any, results: Mapping[str, Any], ref: str, axis: str, name
         ax.text(0.01, 0.97, "jumps clipped (peak window)", transform=ax.transAxes, va="top", fontsize=7, color="gray")
 
 
+def _label_column(col: Any, title: str, labels: Sequence[tuple[str, str | None]]) -> None:
+    """Title a column of axes, give each its ``(y label, x label or None)`` and a grid."""
+    col[0].set_title(title)
+    for ax, (ylabel, xlabel) in zip(col, labels, strict=True):
+        ax.set_ylabel(ylabel)
+        if xlabel is not None:
+            ax.set_xlabel(xlabel)
+        ax.grid(alpha=0.3)
+
+
 def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict[str, Any]], out: str) -> list[str]:
     """PNG plots in the manner of Figs. 15-17 and 20-23 (seed ``seed_list[0]``): the responses of
     set1, set5, the pulse and fig17b and the chirp, each axis with its tracking error (reference
@@ -209,13 +219,10 @@ def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict
                 axs[1, i].plot(tr["t"], np.degrees(tr["reference"][:, i, 0] - tr["state"][:, 2 * i]), lw=1.0, label=n)
             if ref == "pulse":
                 _error_limits(axs[1, i], results, ref, axis, names, s0)
-            axs[0, i].set_title(f"{axis}")
-            axs[0, i].set_ylabel(f"{axis} (deg)")
-            axs[1, i].set_ylabel("error: reference - response (deg)")
-            axs[1, i].set_xlabel("time (s)")
             axs[1, i].axhline(0.0, color="gray", lw=0.6)
-            for a in axs[:, i]:
-                a.grid(alpha=0.3)
+            _label_column(
+                axs[:, i], f"{axis}", [(f"{axis} (deg)", None), ("error: reference - response (deg)", "time (s)")]
+            )
         axs[0, 0].legend(loc="upper right", fontsize=8)
         fig.suptitle(f"{title}: response and tracking error ({figs})")
         save(fig, f"response_{ref}.png")
@@ -239,12 +246,11 @@ def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict
                 f = [k for k in range(1, 6) if pick(k, "mean_abs_error_deg")]
                 axs[0, j].plot(f, [np.mean(pick(k, "mean_abs_error_deg")) for k in f], "o-", label=n)
                 axs[1, j].plot(f, [np.mean(pick(k, "peak_error_deg")) for k in f], "o-", label=n)
-            axs[0, j].set_title(f"{axis}")
-            axs[0, j].set_ylabel("mean tracking error (deg)")
-            axs[1, j].set_ylabel("peak error (deg)")
-            axs[1, j].set_xlabel("reference frequency (Hz)")
-            for a in axs[:, j]:
-                a.grid(alpha=0.3)
+            _label_column(
+                axs[:, j],
+                f"{axis}",
+                [("mean tracking error (deg)", None), ("peak error (deg)", "reference frequency (Hz)")],
+            )
         axs[0, 0].legend(fontsize=8)
         fig.suptitle("Errors against frequency, Reference Sets 1-5 (Fig. 23)")
         save(fig, "errors_vs_frequency.png")
@@ -268,14 +274,15 @@ def write_plots(results: dict[str, Any], traces: dict[tuple[str, str, int], dict
                 )
                 axs[2, i].plot(fr["freq_hz"], fr["gain"], label=n)
             axs[2, i].axhline(math.sqrt(0.5), color="gray", ls=":", label="70.7%")
-            axs[0, i].set_title(f"{axis}: chirp 1° 0→20 Hz in 10 s, first 5 s")
-            axs[0, i].set_ylabel(f"{axis} (deg)")
-            axs[1, i].set_ylabel("error: reference - response (deg)")
-            axs[1, i].set_xlabel("time (s)")
-            axs[2, i].set_xlabel("chirp frequency (Hz)")
-            axs[2, i].set_ylabel("response / reference")
-            for a in axs[:, i]:
-                a.grid(alpha=0.3)
+            _label_column(
+                axs[:, i],
+                f"{axis}: chirp 1° 0→20 Hz in 10 s, first 5 s",
+                [
+                    (f"{axis} (deg)", None),
+                    ("error: reference - response (deg)", "time (s)"),
+                    ("response / reference", "chirp frequency (Hz)"),
+                ],
+            )
         axs[0, 0].legend(fontsize=8)
         axs[2, 0].legend(fontsize=8)
         fig.suptitle("Chirp response, tracking error and gain (Fig. 17a)")
