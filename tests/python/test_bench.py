@@ -362,6 +362,13 @@ def test_tables_in_the_paper_order(paper_results):
     ]
 
 
+def _bench_pid_on(plant_file, out, *extra):
+    """`bench.main` for the PID on `set1` with the plant file `plant_file`, into `out`, without
+    progress bar or plots, with the options `extra`."""
+    args = ["--controllers", "pid", "--plant", str(plant_file), "--cases", "set1", "--out", str(out)]
+    return bench.main([*args, "--no-progress", "--no-plots", *extra])
+
+
 def test_seeds_are_labelled_and_plant_file_named_in_the_header(tmp_path, capsys):
     p = tmp_path / "heavy_params.json"
     p.write_text(gg.Params.default().replace(m_m=1.2).to_json())
@@ -375,23 +382,7 @@ def test_seeds_are_labelled_and_plant_file_named_in_the_header(tmp_path, capsys)
     assert "±" in text
     assert text.count("cells: mean ± std (population) over 2 seeds") == 1
     assert text.index("cells:") < text.index("| reference |")
-    assert (
-        bench.main(
-            [
-                "--controllers",
-                "pid",
-                "--plant",
-                str(p),
-                "--cases",
-                "set1",
-                "--out",
-                str(tmp_path / "o"),
-                "--no-progress",
-                "--no-plots",
-            ]
-        )
-        == 0
-    )
+    assert _bench_pid_on(p, tmp_path / "o") == 0
     head = capsys.readouterr().out.splitlines()[0]
     assert "plant file 'heavy_params.json' (params file)" in head and "regime 'tuned'" in head
 
@@ -411,25 +402,7 @@ def test_a_full_plant_file_is_the_plant_exactly(tmp_path, capsys):
     assert _row(res, "set1", "azimuth", "pid")["mean_abs_error_deg"] == pytest.approx(np.mean(np.abs(err)))
     # a randomization given with it acts on top, and the run says what it replaces
     out = tmp_path / "o"
-    assert (
-        bench.main(
-            [
-                "--controllers",
-                "pid",
-                "--plant",
-                str(p),
-                "--randomization",
-                "paper",
-                "--cases",
-                "set1",
-                "--out",
-                str(out),
-                "--no-progress",
-                "--no-plots",
-            ]
-        )
-        == 0
-    )
+    assert _bench_pid_on(p, out, "--randomization", "paper") == 0
     cap = capsys.readouterr()
     assert "replaces the plant file's disturbance.paper_scale" in cap.err
     assert "randomization 'paper', plant file 'plant.json' (plant file)" in cap.out.splitlines()[0]
