@@ -103,25 +103,31 @@ def test_robustness_is_deterministic_and_uses_the_held_out_plants():
     assert curve["2.0"] > 1.5 * curve["0.0"]
 
 
-def test_cli_writes_json_and_plots(tmp_path):
-    from gimbal_gym import bench
-
-    args = [
+def _pid_sweep_args(plants, sweep, cases, out, *extra):
+    """`gimbal-gym bench` arguments: the robustness suite of the PID on `plants` held-out plants,
+    one `sweep`, the `cases`, into `out`, without a progress bar, then `extra`."""
+    return [
         "--suite",
         "robustness",
         "--controllers",
         "pid",
         "--plants",
-        "1",
+        str(plants),
         "--sweep",
-        "friction_scale=0.5,2",
+        sweep,
         "--cases",
-        "set1",
+        cases,
         "--out",
-        str(tmp_path),
+        str(out),
         "--no-progress",
+        *extra,
     ]
-    assert bench.main(args) == 0
+
+
+def test_cli_writes_json_and_plots(tmp_path):
+    from gimbal_gym import bench
+
+    assert bench.main(_pid_sweep_args(1, "friction_scale=0.5,2", "set1", tmp_path)) == 0
     res = json.loads((tmp_path / "robustness.json").read_text())
     assert set(res["sweeps"]) == {"friction_scale"} and res["heldout"]["seeds"] == [900_000]
     assert (tmp_path / "robustness_friction_scale.png").stat().st_size > 1000
@@ -181,26 +187,8 @@ def test_cli_regime_and_controller_config_are_used_and_recorded(tmp_path, capsys
     cfg = tmp_path / "pid.json"
     cfg.write_text(json.dumps({"elevation": {"kp": 40.0}}))
     out = tmp_path / "out"
-    args = [
-        "--suite",
-        "robustness",
-        "--controllers",
-        "pid",
-        "--plants",
-        "0",
-        "--sweep",
-        "disturbance_scale=1",
-        "--cases",
-        "set5,set1",
-        "--regime",
-        "paper",
-        "--controller-config",
-        f"pid={cfg}",
-        "--out",
-        str(out),
-        "--no-progress",
-        "--no-plots",
-    ]
+    extra = ["--regime", "paper", "--controller-config", f"pid={cfg}", "--no-plots"]
+    args = _pid_sweep_args(0, "disturbance_scale=1", "set5,set1", out, *extra)
     assert bench.main(args) == 0
     assert "regime 'paper'" in capsys.readouterr().out
     res = json.loads((out / "robustness.json").read_text())
