@@ -14,7 +14,8 @@ import math
 import signal
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from .cli_args import HelpFormatter, int_in, positive_float
 
@@ -47,6 +48,70 @@ def _seconds_or_never(text: str) -> float:
     return v
 
 
+#: The server's limits: (option, ``Server`` argument, type, default, metavar, help).
+LIMITS: tuple[tuple[str, str, Callable[[str], Any], Any, str | None, str], ...] = (
+    ("--max-worlds", "max_worlds", int_in(1, 1 << 20), 64, None, "worlds alive at once, all clients (default: 64)"),
+    (
+        "--max-envs",
+        "max_envs",
+        int_in(1, (1 << 22) + 1),
+        65536,
+        None,
+        "envs alive at once over all worlds, so also per world (default: 65536)",
+    ),
+    (
+        "--max-message-mb",
+        "max_message_mb",
+        positive_float(2047.0, " MB"),
+        64.0,
+        None,
+        "largest request in MiB: larger gets RESOURCE_EXHAUSTED (default: 64)",
+    ),
+    ("--threads", "worker_threads", int_in(1, 1025), None, None, "async worker threads (default: cores, at most 4)"),
+    (
+        "--max-connections",
+        "max_connections",
+        int_in(1, 1 << 20),
+        1024,
+        None,
+        "connections open at once; more are closed on accept (default: 1024)",
+    ),
+    (
+        "--max-streams-per-connection",
+        "max_streams_per_connection",
+        int_in(1, 1 << 16),
+        16,
+        None,
+        "concurrent gRPC streams on one connection (default: 16)",
+    ),
+    (
+        "--idle-timeout",
+        "idle_timeout",
+        _seconds_or_never,
+        300.0,
+        "S",
+        "close a connection with no stream for S seconds, and end a stream whose client has not read a "
+        "response for S seconds (its worlds destroyed); 0: never (default: 300)",
+    ),
+    (
+        "--keepalive",
+        "keepalive",
+        _seconds_or_never,
+        30.0,
+        "S",
+        "ping every connection every S seconds (HTTP/2 PING); 0: never (default: 30)",
+    ),
+    (
+        "--keepalive-timeout",
+        "keepalive_timeout",
+        positive_float(1e9, " s"),
+        20.0,
+        "S",
+        "close a connection whose ping is not answered within S seconds (default: 20)",
+    ),
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog=PROG,
@@ -71,58 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="allow a non-loopback --host without TLS or without --token (anyone on the network can then "
         "sniff or run worlds)",
     )
-    p.add_argument(
-        "--max-worlds", type=int_in(1, 1 << 20), default=64, help="worlds alive at once, all clients (default: 64)"
-    )
-    p.add_argument(
-        "--max-envs",
-        type=int_in(1, (1 << 22) + 1),
-        default=65536,
-        help="envs alive at once over all worlds, so also per world (default: 65536)",
-    )
-    p.add_argument(
-        "--max-message-mb",
-        type=positive_float(2047.0, " MB"),
-        default=64.0,
-        help="largest request in MiB: larger gets RESOURCE_EXHAUSTED (default: 64)",
-    )
-    p.add_argument(
-        "--threads", type=int_in(1, 1025), default=None, help="async worker threads (default: cores, at most 4)"
-    )
-    p.add_argument(
-        "--max-connections",
-        type=int_in(1, 1 << 20),
-        default=1024,
-        help="connections open at once; more are closed on accept (default: 1024)",
-    )
-    p.add_argument(
-        "--max-streams-per-connection",
-        type=int_in(1, 1 << 16),
-        default=16,
-        help="concurrent gRPC streams on one connection (default: 16)",
-    )
-    p.add_argument(
-        "--idle-timeout",
-        type=_seconds_or_never,
-        default=300.0,
-        metavar="S",
-        help="close a connection with no stream for S seconds, and end a stream whose client has not read a "
-        "response for S seconds (its worlds destroyed); 0: never (default: 300)",
-    )
-    p.add_argument(
-        "--keepalive",
-        type=_seconds_or_never,
-        default=30.0,
-        metavar="S",
-        help="ping every connection every S seconds (HTTP/2 PING); 0: never (default: 30)",
-    )
-    p.add_argument(
-        "--keepalive-timeout",
-        type=positive_float(1e9, " s"),
-        default=20.0,
-        metavar="S",
-        help="close a connection whose ping is not answered within S seconds (default: 20)",
-    )
+    for flag, _, kind, default, metavar, help_text in LIMITS:
+        p.add_argument(flag, type=kind, default=default, metavar=metavar, help=help_text)
     return p
 
 
@@ -156,22 +171,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = {s: signal.signal(s, _stop) for s in (signal.SIGTERM, signal.SIGINT)}
     try:
         try:
+            limits = {arg: getattr(args, flag[2:].replace("-", "_")) for flag, arg, *_ in LIMITS}
             server = Server(
                 args.host,
                 args.port,
                 token=args.token,
-                max_worlds=args.max_worlds,
-                max_envs=args.max_envs,
-                max_message_mb=args.max_message_mb,
-                worker_threads=args.threads,
                 tls_cert=args.tls_cert,
                 tls_key=args.tls_key,
                 insecure=args.insecure,
-                max_connections=args.max_connections,
-                max_streams_per_connection=args.max_streams_per_connection,
-                idle_timeout=args.idle_timeout,
-                keepalive=args.keepalive,
-                keepalive_timeout=args.keepalive_timeout,
+                **limits,
             )
         except (OSError, ValueError) as e:
             print(f"{PROG}: error: {e}", file=sys.stderr)
