@@ -220,6 +220,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gimbal-gym bench: error: {msg}", file=sys.stderr)
         return 2
 
+    def write_failed(e: OSError) -> int:
+        print(f"gimbal-gym bench: error: writing to --out {args.out!r}: {e}", file=sys.stderr)
+        return 1
+
     why = atomic.check_out_dir(args.out)
     if why:  # before the runs: a bad --out fails at once, and nothing is written on bad input
         return fail(f"--out {args.out!r}: {why}")
@@ -256,6 +260,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         configs = parse_controller_configs(args.controller_config, controllers)
     except ValueError as e:
         return fail(str(e))
+    # what both suites are run with
+    common: dict[str, Any] = {
+        "progress": not args.no_progress,
+        "regime": args.regime,
+        "controller_configs": configs,
+        "workers": args.workers,
+        "ray_address": args.ray_address,
+    }
     start = time.perf_counter()
     if args.suite == "robustness":
         try:
@@ -268,11 +280,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 sweeps,
                 args.sweep_base,
                 cases or robustness.DEFAULT_CASES,
-                progress=not args.no_progress,
-                regime=args.regime,
-                controller_configs=configs,
-                workers=args.workers,
-                ray_address=args.ray_address,
+                **common,
             )
         except (ValueError, TypeError, OSError) as e:
             return fail(str(e))
@@ -280,8 +288,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             path = robustness.save(rob, args.out)
             files = [] if args.no_plots else robustness.write_plots(rob, args.out)
         except OSError as e:
-            print(f"gimbal-gym bench: error: writing to --out {args.out!r}: {e}", file=sys.stderr)
-            return 1
+            return write_failed(e)
         print(f"Robustness suite, regime '{rob['regime']}': {', '.join(rob['controllers'])}")
         print(robustness.markdown(rob))
         print(
@@ -297,13 +304,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.randomization,
             args.plant,
             args.seeds,
-            progress=not args.no_progress,
             keep_traces=not args.no_plots,
             cases=cases,
-            regime=args.regime,
-            controller_configs=configs,
-            workers=args.workers,
-            ray_address=args.ray_address,
+            **common,
         )
     except (ValueError, TypeError, OSError) as e:
         return fail(str(e))
@@ -320,8 +323,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         files = [] if args.no_plots else report.write_plots(results, traces, args.out)
         files += [] if args.no_plots else aggregate.write_plots(results, args.out)  # the performance profile
     except OSError as e:
-        print(f"gimbal-gym bench: error: writing to --out {args.out!r}: {e}", file=sys.stderr)
-        return 1
+        return write_failed(e)
     print(report.header(results))
     print(report.markdown_tables(results))
     cmp = report.paper_comparison(results)
