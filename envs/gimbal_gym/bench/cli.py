@@ -181,20 +181,17 @@ def build_parser() -> argparse.ArgumentParser:
         default=1.0,
         help="seconds per measurement, at most 3600 (default: %(default)s)",
     )
-    t.add_argument(
-        "--num-envs",
-        type=int_list(1, MAX_ENVS),
-        default=throughput.NUM_ENVS,
-        metavar="N1,N2,...",
-        help=f"the batch sizes of the grid (default: {','.join(map(str, throughput.NUM_ENVS))})",
-    )
-    t.add_argument(
-        "--threads",
-        type=int_list(1, MAX_THREADS),
-        default=throughput.THREADS,
-        metavar="T1,T2,...",
-        help=f"the thread counts of the grid (default: {','.join(map(str, throughput.THREADS))})",
-    )
+    for flag, most, default, metavar, what in (  # the grid's two axes
+        ("--num-envs", MAX_ENVS, throughput.NUM_ENVS, "N1,N2,...", "batch sizes"),
+        ("--threads", MAX_THREADS, throughput.THREADS, "T1,T2,...", "thread counts"),
+    ):
+        t.add_argument(
+            flag,
+            type=int_list(1, most),
+            default=default,
+            metavar=metavar,
+            help=f"the {what} of the grid (default: {','.join(map(str, default))})",
+        )
     return ap
 
 
