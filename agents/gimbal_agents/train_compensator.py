@@ -295,12 +295,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         prog=prog, description=cli_args.description(__doc__), formatter_class=cli_args.HelpFormatter
     )
     ap.add_argument("--out", required=True, help="compensator file to write (a .history.json goes beside it)")
-    ap.add_argument(
-        "--regime",
-        default="tuned",
-        choices=list(gg.controllers.REGIMES),
-        help="the PID inside the data rollouts (default tuned)",
-    )
+    cli_args.add_regime(ap, "the PID inside the data rollouts (default tuned)")
     ap.add_argument(
         "--paper-literal",
         action="store_true",

@@ -76,9 +76,7 @@ def tune(argv: Sequence[str]) -> int:
         choices=["pid", "adrc"],
         help="the controller to tune (default pid); under --regime paper the calibration makes both.",
     )
-    ap.add_argument(
-        "--regime", default="tuned", choices=["tuned", "paper"], help="the preset to reproduce (default tuned)."
-    )
+    cli_args.add_regime(ap, "the preset to reproduce (default tuned).")
     ap.add_argument(
         "--evaluations",
         type=int,

@@ -154,6 +154,14 @@ def one_line(e: BaseException, with_type: bool = True) -> str:
     return f"{type(e).__name__}: {text}" if with_type else text
 
 
+def add_regime(ap: argparse.ArgumentParser, help_text: str) -> None:
+    """The ``--regime`` option: the controllers' presets, one of ``REGIMES`` (default ``tuned``);
+    ``help_text`` says what they are used for."""
+    from ._core import REGIMES
+
+    ap.add_argument("--regime", default="tuned", choices=list(REGIMES), help=help_text)
+
+
 def add_debug(ap: argparse.ArgumentParser) -> None:
     """The ``--debug`` option (listed in the help; :func:`run_main` acts on it)."""
     ap.add_argument(

@@ -11,7 +11,6 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-import gimbal_gym as gg
 from gimbal_gym import atomic, cli_args
 from gimbal_gym._core import MAX_ENVS, MAX_THREADS
 from gimbal_gym.cli_args import HelpFormatter, int_list, positive_float
@@ -85,11 +84,8 @@ SUITE_HELP = {
 def _common(p: argparse.ArgumentParser, randomization_help: str, randomization_default: str | None) -> None:
     """The options that the paper and robustness suites share."""
     p.add_argument("--controllers", default=",".join(BUILTIN), help=CONTROLLER_HELP + " (default: %(default)s)")
-    p.add_argument(
-        "--regime",
-        default="tuned",
-        choices=list(gg.controllers.REGIMES),
-        help="the controllers' presets: tuned, or paper (the reproduction protocol's calibration) (default: %(default)s)",
+    cli_args.add_regime(
+        p, "the controllers' presets: tuned, or paper (the reproduction protocol's calibration) (default: %(default)s)"
     )
     p.add_argument(
         "--controller-config",
