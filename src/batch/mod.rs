@@ -127,6 +127,17 @@ impl Batch {
         self.0.reset_each(seeds, mask, out)
     }
 
+    /// As [`Pool::reset_each_with`].
+    pub fn reset_each_with(
+        &mut self,
+        seeds: &[Option<u64>],
+        mask: Option<&[bool]>,
+        plant_params: Option<&[f64]>,
+        out: &mut OutputsMut<'_>,
+    ) -> Result<()> {
+        self.0.reset_each_with(seeds, mask, plant_params, out)
+    }
+
     /// As [`Pool::step`].
     pub fn step(&mut self, actions: &[f64], out: &mut OutputsMut<'_>) -> Result<()> {
         self.0.step(actions, out)

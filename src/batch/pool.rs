@@ -26,6 +26,7 @@ use super::flight::{lock, Shared};
 use super::task::{prepare_resets, run_all, Task};
 use super::{AutoReset, OutputsMut, MAX_ENVS, MAX_THREADS};
 use crate::error::{GimbalError, Result};
+use crate::randomize::N_PLANT_PARAMS;
 use crate::task::{Env, PreparedReset, TaskConfig};
 use crate::workers::{Background, Workers};
 
@@ -203,13 +204,14 @@ impl Pool {
         Ok(())
     }
 
-    /// The synchronous call: prepare the resets of the envs `which` (`seed(i)`), then run
-    /// `task(i)` on every env, rows in env order. Refused, with every env as it was, when a
-    /// reset cannot be prepared.
+    /// The synchronous call: prepare the resets of the envs `which` (`seed(i)`, `plant_params`
+    /// as [`Pool::reset_each_with`]), then run `task(i)` on every env, rows in env order.
+    /// Refused, with every env as it was, when a reset cannot be prepared.
     fn run_sync(
         &mut self,
         which: &[usize],
         seed: impl Fn(usize) -> Option<u64> + Sync,
+        plant_params: Option<&[f64]>,
         task: impl Fn(usize) -> Task + Sync,
         out: &mut OutputsMut<'_>,
     ) -> Result<()> {
@@ -217,7 +219,7 @@ impl Pool {
         // SAFETY: nothing is in flight (checked by every caller) and `&mut self` is held
         #[allow(unsafe_code)]
         let envs = unsafe { self.shared.envs_mut() };
-        for (i, p) in prepare_resets(envs, &self.workers, which, seed)? {
+        for (i, p) in prepare_resets(envs, &self.workers, which, seed, plant_params)? {
             self.pending[i] = Some(Box::new(p));
         }
         run_all(envs, &mut self.pending, &self.workers, mode, &task, out, d)
@@ -227,16 +229,21 @@ impl Pool {
         &mut self,
         seed: impl Fn(usize) -> Option<u64> + Sync,
         mask: Option<&[bool]>,
+        plant_params: Option<&[f64]>,
         out: &mut OutputsMut<'_>,
     ) -> Result<()> {
         let n = self.len();
         self.check_idle("reset")?;
         out.check(n, self.obs_dim())?;
         let which = super::masked_envs(n, mask)?;
+        if let Some(p) = plant_params {
+            check_plant_params(p, n)?;
+        }
         let selected = |i: usize| mask.is_none_or(|m| m[i]);
         self.run_sync(
             &which,
             &seed,
+            plant_params,
             |i| if selected(i) { Task::Reset(seed(i)) } else { Task::Keep },
             out,
         )
@@ -246,13 +253,28 @@ impl Pool {
     /// is true are reset (the others keep their state and observation; their rows are as after
     /// a reset). Refused while envs are in flight.
     pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>, out: &mut OutputsMut<'_>) -> Result<()> {
-        self.reset_with(|i| seed.map(|s| s.wrapping_add(i as u64)), mask, out)
+        self.reset_with(|i| seed.map(|s| s.wrapping_add(i as u64)), mask, None, out)
     }
 
     /// Reset with one seed per env: env `i` starts the first episode of `seeds[i]` (exactly that
     /// seed, as a single env reset with it), or its next episode where `seeds[i]` is `None`;
     /// with `mask`, only the envs where it is true are reset.
     pub fn reset_each(&mut self, seeds: &[Option<u64>], mask: Option<&[bool]>, out: &mut OutputsMut<'_>) -> Result<()> {
+        self.reset_each_with(seeds, mask, None, out)
+    }
+
+    /// [`Pool::reset_each`], with plant parameters set over the sampled plants of the envs it
+    /// resets: `plant_params` holds `n x N_PLANT_PARAMS` values, row `i` env `i`'s in the order of
+    /// [`crate::randomize::PLANT_PARAMS`], NaN keeping the sampled value (rows of envs `mask`
+    /// leaves alone are ignored). A value the spec would refuse, or one that makes an invalid
+    /// plant, refuses the reset with every env as it was, naming the env and the parameter.
+    pub fn reset_each_with(
+        &mut self,
+        seeds: &[Option<u64>],
+        mask: Option<&[bool]>,
+        plant_params: Option<&[f64]>,
+        out: &mut OutputsMut<'_>,
+    ) -> Result<()> {
         if seeds.len() != self.len() {
             return Err(GimbalError::Shape {
                 what: "seeds".into(),
@@ -260,7 +282,7 @@ impl Pool {
                 got: format!("{}", seeds.len()),
             });
         }
-        self.reset_with(|i| seeds[i], mask, out)
+        self.reset_with(|i| seeds[i], mask, plant_params, out)
     }
 
     /// Step every env with `actions` (`n x 2`, row-major), rows in env order. An env that has
@@ -297,6 +319,7 @@ impl Pool {
         self.run_sync(
             &which,
             |_| None,
+            None,
             |i| Task::Step([actions[2 * i], actions[2 * i + 1]]),
             out,
         )
@@ -317,6 +340,19 @@ impl Drop for Pool {
     fn drop(&mut self) {
         self.shared.close();
     }
+}
+
+/// `plant_params` holds a row of `N_PLANT_PARAMS` values per env of `n`.
+fn check_plant_params(p: &[f64], n: usize) -> Result<()> {
+    let k = N_PLANT_PARAMS;
+    if p.len() != n * k {
+        return Err(GimbalError::Shape {
+            what: "plant_params".into(),
+            expected: format!("({n}, {k})"),
+            got: format!("{} values", p.len()),
+        });
+    }
+    Ok(())
 }
 
 fn check_threads(num_threads: Option<usize>) -> Result<()> {

@@ -92,13 +92,15 @@ pub(crate) fn run_task(
     Ok(())
 }
 
-/// Prepare the resets of the envs `which` (`seed(i)` their seeds) without changing any env, in
-/// parallel above a few; the first error (by env index, so the same for any thread count).
+/// Prepare the resets of the envs `which` (`seed(i)` their seeds; row `i` of `plant_params`,
+/// `N_PLANT_PARAMS` values per env, set over env `i`'s sampled plant) without changing any env,
+/// in parallel above a few; the first error (by env index, so the same for any thread count).
 pub(crate) fn prepare_resets(
     envs: &[Env],
     workers: &Workers,
     which: &[usize],
     seed: impl Fn(usize) -> Option<u64> + Sync,
+    plant_params: Option<&[f64]>,
 ) -> Result<Vec<(usize, PreparedReset)>> {
     // the prepared resets (in up to three copies at the peak, with their application) must fit:
     // an error, not an abort
@@ -107,7 +109,11 @@ pub(crate) fn prepare_resets(
         which.len() * 3 * std::mem::size_of::<(usize, PreparedReset)>(),
         "the resets",
     )?;
-    let prepare = |i: &usize| envs[*i].prepare_reset(seed(*i)).map(|p| (*i, p));
+    let k = crate::randomize::N_PLANT_PARAMS;
+    let prepare = |i: &usize| {
+        let row = plant_params.map(|p| &p[*i * k..(*i + 1) * k]);
+        envs[*i].prepare_reset_with(seed(*i), row).map(|p| (*i, p))
+    };
     if which.len() < PARALLEL_THRESHOLD / 8 || workers.threads() <= 1 {
         return which.iter().map(prepare).collect();
     }

@@ -33,6 +33,7 @@
 
 mod distributions;
 mod groups;
+pub mod plant_params;
 mod presets;
 mod sampling;
 
@@ -43,6 +44,7 @@ use serde_json::Value;
 
 pub use distributions::Dist;
 pub use groups::{BaseKind, BaseSpec, DisturbanceSpec, FrictionKind, ParamsSpec, SensorSpec};
+pub use plant_params::{PlantParam, N_PLANT_PARAMS, PLANT_PARAMS};
 pub use presets::PRESETS;
 
 use crate::error::{GimbalError, Result};

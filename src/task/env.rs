@@ -3,6 +3,7 @@
 //! step (action, plant, reward, truncation) and what a step reports ([`StepInfo`]).
 
 use super::config::{TaskConfig, TaskKind};
+use super::episode::{EpisodeAccumulator, EpisodeStats};
 use super::observation::{self, line_of_sight_in_m, ObsInputs};
 use super::reward::{self, N_TERMS};
 use crate::control::pid::Pid;
@@ -34,6 +35,8 @@ pub struct StepInfo {
     pub u_d: Vec2,
     /// The torque command sent to the plant, N m.
     pub torque: Vec2,
+    /// Per axis: the drive limited the command in this step (voltage or current limit).
+    pub saturated: [bool; 2],
     /// Tracking errors `[az, el]` (rad), or `[LOS error, 0]` for Stabilization.
     pub error: [f64; 2],
     /// True joint state at the end of the step.
@@ -50,6 +53,7 @@ struct StepSignals {
     state: crate::State,
     qdd: Vec2,
     torque: Vec2,
+    saturated: [bool; 2],
     euler321: Vec3,
     delta_u_true: Vec2,
     delta_u_measured: Vec2,
@@ -75,6 +79,8 @@ pub struct Env {
     scale: [f64; 2],
     obs: Vec<f32>,
     info: StepInfo,
+    /// The running sums of the current episode's statistics.
+    statistics: EpisodeAccumulator,
     needs_reset: bool,
     /// Unit tests only: the episodes from this one on cannot be drawn (a stand-in for a reset
     /// that fails, which a validated configuration does not produce).
@@ -135,6 +141,7 @@ impl Env {
             scale,
             obs: vec![0.0; dim],
             info: StepInfo::default(),
+            statistics: EpisodeAccumulator::start(),
             needs_reset: true,
             #[cfg(test)]
             fail_from_episode: None,
@@ -158,6 +165,19 @@ impl Env {
     /// The latest step's information.
     pub fn info(&self) -> &StepInfo {
         &self.info
+    }
+    /// The statistics of the current episode's steps so far (of the episode that ended, until
+    /// the next reset).
+    pub fn episode_stats(&self) -> EpisodeStats {
+        self.statistics.stats()
+    }
+    /// The plant parameters of the current episode ([`crate::randomize::plant_params`]) into
+    /// `out` (NaN before the first reset).
+    pub fn plant_params(&self, out: &mut [f64]) {
+        match &self.plant {
+            Some(p) => crate::randomize::plant_params::read(p.config(), out),
+            None => out.fill(f64::NAN),
+        }
     }
     /// The plant of the current episode (after a reset).
     pub fn plant(&self) -> Option<&Plant> {
@@ -203,6 +223,13 @@ impl Env {
     /// all of its resets first and applies them only when none failed, so that an error leaves
     /// every env as it was.
     pub fn prepare_reset(&self, seed: Option<u64>) -> Result<PreparedReset> {
+        self.prepare_reset_with(seed, None)
+    }
+
+    /// [`Env::prepare_reset`] with plant parameters set over the sampled plant (`plant_params`:
+    /// one value per [`crate::randomize::PLANT_PARAMS`], NaN keeping the sampled one; validated,
+    /// an error naming this env by its index).
+    pub fn prepare_reset_with(&self, seed: Option<u64>, plant_params: Option<&[f64]>) -> Result<PreparedReset> {
         let (s, ep) = match seed {
             Some(s) => (s, 0),
             None if self.plant.is_some() => (self.seed, self.episode + 1),
@@ -226,6 +253,9 @@ impl Env {
                 components: 16,
                 seed: rand::RngExt::random::<u64>(&mut task_rng) >> 11,
             };
+        }
+        if let Some(values) = plant_params {
+            crate::randomize::plant_params::apply(&mut cfg, values, &self.cfg.randomization.nominal, self.list_env)?;
         }
         let for_limits = cfg.params.field_of_regard;
         let refs = self
@@ -300,6 +330,7 @@ impl Env {
         self.u_d = p.u_d;
         self.shared_inverse = p.shared_inverse;
         self.info = StepInfo::default();
+        self.statistics = EpisodeAccumulator::start();
         self.needs_reset = false;
         self.write_obs();
     }
@@ -363,6 +394,7 @@ impl Env {
             state: sig.state,
             qdd: sig.qdd,
             torque: sig.drive.torque,
+            saturated: sig.drive.saturated,
             euler321: sig.base.euler321,
             delta_u_true: sig.delta_u_true,
             delta_u_measured: sig.delta_u_measured,
@@ -393,6 +425,7 @@ impl Env {
                 info.qdd = sig.qdd;
                 info.delta_u_measured = sig.delta_u_measured;
                 info.torque = sig.torque;
+                info.saturated = sig.saturated;
             }
             Err(_) => {
                 info.diverged = true;
@@ -420,6 +453,7 @@ impl Env {
             }
         }
         self.needs_reset = info.truncated;
+        self.statistics.add(&info, info.truncated);
         if !info.diverged {
             self.write_obs();
         }

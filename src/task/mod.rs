@@ -17,11 +17,12 @@
 
 //!
 //! The rooms: [`config`] (the serde configuration and its validation), [`env`] (the episode
-//! state machine), [`observation`] (the layouts as data, the writer, the line-of-sight
+//! state machine), [`episode`] (the per-episode statistics), [`observation`] (the layouts as data, the writer, the line-of-sight
 //! geometry), [`reward`] (the terms) and [`reference_dist`] (the reference distribution).
 
 pub mod config;
 pub mod env;
+pub mod episode;
 pub mod observation;
 pub mod reference_dist;
 pub mod reward;
@@ -29,6 +30,7 @@ pub mod reward;
 pub(crate) use config::spec_or_preset;
 pub use config::{RewardWeights, StabilizationBase, TaskConfig, TaskKind};
 pub use env::{Env, PreparedReset, StepInfo};
+pub use episode::{EpisodeAccumulator, EpisodeStats};
 pub use observation::{ObsField, OBS_BOUND, PRIVILEGED_DIM};
 pub use reference_dist::ReferenceDistribution;
 pub use reward::N_TERMS;
