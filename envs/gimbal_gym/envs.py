@@ -12,7 +12,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ._core import OBS_BOUND, Batch
+from ._core import EPISODE_INFO, OBS_BOUND, PLANT_PARAM_NAMES, Batch
+from ._outputs import reset_options, single_reset_info
 from ._task import jsonable_spec, task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
@@ -33,58 +34,25 @@ def _check_seed(seed: Any, name: str = "seed") -> int:
     return int(seed)
 
 
-def check_info_plant(info_plant: Any) -> bool:
-    if not isinstance(info_plant, (bool, np.bool_)):
-        raise TypeError(f"info_plant must be True or False, got {info_plant!r}")
-    return bool(info_plant)
-
-
-def episode_key_array(key: tuple[int, int]) -> np.ndarray:
-    """``(seed, episode)`` (u64s) as the infos' ``episode_key``: an int64 array of 2 holding
-    their bits."""
-    return np.array(key, dtype=np.uint64).view(np.int64)
-
-
-def merge_episode_keys(infos: dict[str, Any], keys: np.ndarray, which: np.ndarray) -> dict[str, Any]:
-    """Vector ``infos`` with rows ``which`` of ``episode_key`` set to ``keys`` (the new episodes'
-    keys of the envs that reset), as SyncVectorEnv's ``_add_info`` merges the reset infos into
-    the step infos: the rows the step infos gave stay, the mask is the union. New arrays: the
-    step infos' masks may be one array shared by every key."""
-    if "episode_key" in infos:
-        merged = infos["episode_key"].copy()
-        merged[which] = keys[which]
-        mask = infos["_episode_key"] | which
-    else:
-        merged = keys.copy()
-        merged[~which] = 0
-        mask = which.copy()
-    infos["episode_key"] = merged
-    infos["_episode_key"] = mask
-    return infos
-
-
-def object_rows(rows: np.ndarray, which: np.ndarray) -> np.ndarray:
-    """An object array of ``len(which)`` entries: where ``which`` is true the next row of
-    ``rows`` (a new array; the entries are views of one copy), None elsewhere, as SyncVectorEnv's
-    ``final_obs``. One numpy call instead of one per row."""
-    out = np.full(len(which), None, dtype=object)
-    idx = np.flatnonzero(which)
-    if len(idx):
-        # (the trailing None keeps numpy from stacking the rows into a 2-D array)
-        out[idx] = np.array([*rows[idx], None], dtype=object)[:-1]
-    return out
+def check_flag(value: Any, name: str) -> bool:
+    """``value`` as a bool, or a TypeError naming the argument ``name``."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
 
 
 def reset_info(batch: Batch, i: int, info_plant: bool = False) -> dict[str, Any]:
-    """The reset info of env ``i`` of ``batch``: ``episode_key``, the ``(env seed, episode
-    index)`` of the randomization stream that drew the episode, as an ``int64`` array of 2 (the
-    form every step info carries too; a seed of 2**63 or more reads as ``seed - 2**64``, and
-    ``.view(np.uint64)`` gives it back); with ``info_plant`` also its sampled ``plant`` and its
-    ``reference`` (nested dicts, which gymnasium's vector envs turn into object arrays)."""
-    key = episode_key_array(batch.env_episode_key(i))
+    """The reset info of env ``i`` of ``batch``, the field table's reset infos: ``episode_key``,
+    the ``(env seed, episode index)`` of the randomization stream that drew the episode, as an
+    ``int64`` array of 2 (the form every step info carries too; a seed of 2**63 or more reads as
+    ``seed - 2**64``, and ``.view(np.uint64)`` gives it back), and ``plant_params``, the sampled
+    plant's parameters (float64, ``plant_param_names``); with ``info_plant`` first its sampled
+    ``plant`` and its ``reference`` (nested dicts, which gymnasium's vector envs turn into
+    object arrays)."""
+    numeric = single_reset_info(batch.query, i)
     if not info_plant:
-        return {"episode_key": key}
-    return {"plant": batch.plant_config(i), "reference": batch.references(i), "episode_key": key}
+        return numeric
+    return {"plant": batch.plant_config(i), "reference": batch.references(i), **numeric}
 
 
 class GimbalEnv(gym.Env):
@@ -99,13 +67,20 @@ class GimbalEnv(gym.Env):
         randomization: Any = None,
         config: Any = None,
         info_plant: bool = False,
+        episode_statistics: bool = True,
         **kwargs: Any,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        self.info_plant = check_info_plant(info_plant)
+        self.info_plant = check_flag(info_plant, "info_plant")
+        self.episode_statistics = check_flag(episode_statistics, "episode_statistics")
         self._kwargs = dict(
-            render_mode=render_mode, randomization=randomization, config=config, info_plant=self.info_plant, **kwargs
+            render_mode=render_mode,
+            randomization=randomization,
+            config=config,
+            info_plant=self.info_plant,
+            episode_statistics=self.episode_statistics,
+            **kwargs,
         )
         cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, **kwargs)
         self._batch = Batch(cfg, 1, "disabled", 1)
@@ -126,7 +101,9 @@ class GimbalEnv(gym.Env):
             seed = _random_seed()
         if seed is not None:
             self._seeded = True
-        self._batch.reset(seed, None)
+        # plant_params: (K,), NaN where sampled as usual (the core checks the values)
+        options_set = {k: v.reshape(1, -1) for k, v in reset_options(options, 1, single=True).items()}
+        self._batch.reset(seed, None, **options_set)
         self._needs_reset = False
         self._history.clear()
         self._record()
@@ -141,6 +118,8 @@ class GimbalEnv(gym.Env):
         if results is None:
             raise gym.error.ResetNeeded("the episode has ended (or never started): call reset() before step()")
         obs, reward, truncated, info = results
+        if not self.episode_statistics:
+            info.pop(EPISODE_INFO, None)
         self._record()
         self._needs_reset = truncated
         return obs, reward, False, truncated, info
@@ -180,6 +159,9 @@ class GimbalEnv(gym.Env):
     def plant(self) -> dict[str, Any]:
         """The sampled plant of the current episode."""
         return self._batch.plant_config(0)
+
+    #: The names of the reset info's ``plant_params`` (docs/OUTPUTS.md: their units and meanings).
+    plant_param_names: ClassVar[tuple[str, ...]] = PLANT_PARAM_NAMES
 
     def reset_info(self) -> dict[str, Any]:
         """The current episode's reset info with the plant and reference dicts (as
@@ -241,6 +223,7 @@ _COMMON_DOC = """
     | `controller` | the regime's PID | a (partial) PID configuration merged over the regime's preset |
     | `render_mode` | None | `"rgb_array"`: attitude and the last 0.5 s of tracking |
     | `info_plant` | False | put the sampled `plant` and the `reference` (nested dicts) in the reset info; else they stay reachable through `env.plant` / `env.reset_info()` (vector env: `call("plant")`, `reset_info(i)`) |
+    | `episode_statistics` | True | `info["episode"]` at the step that ends an episode (False: left out, e.g. under gymnasium's `RecordEpisodeStatistics`, which refuses it) |
 
     ## Starting state
 
@@ -262,12 +245,18 @@ _COMMON_DOC = """
     ## Info
 
     `reward_*`, `delta_u_true` and `delta_u_measured` (the inverse-forward-inverse residual,
-    N m, ARCHITECTURE.md §3), `u_d` (baseline torque), `torque` (sent to the plant), `error` (rad),
-    `state` and `qdd` (the true motion at the end of the step), `diverged`; at reset
-    `episode_key` (`(env seed, episode index)` of the randomization stream, a `uint64` array of
-    2), and with `info_plant=True` also `plant` (the sampled plant) and `reference` (dicts).
-    Every info value is numeric by default (scalars, numpy arrays), so that vector infos are
-    numeric arrays and bool masks.
+    N m, ARCHITECTURE.md §3), `u_d` (baseline torque), `torque` (sent to the plant), `saturated`
+    (the drive limited the command, per axis), `error` (rad), `state` and `qdd` (the true motion
+    at the end of the step), `diverged`, `episode_key`; at the step that ends an episode
+    `episode`: `r`, `l`, `t` (gymnasium's `RecordEpisodeStatistics`) and per axis
+    `mean_abs_error_deg`, `max_abs_error_deg`, `rms_error_deg`, `effort_rms_nm`,
+    `saturation_fraction`. At reset `episode_key` (`(env seed, episode index)` of the
+    randomization stream, an `int64` array of 2 with the u64s' bits) and `plant_params` (the
+    sampled plant's parameters, float64, named by `env.plant_param_names`; NaN for a part the
+    plant lacks), and with `info_plant=True` also `plant` (the sampled plant) and `reference`
+    (dicts). `reset(options={"plant_params": p})` sets the non-NaN entries of `p` over the
+    sampled plant. Every info value is numeric by default (scalars, numpy arrays), so that
+    vector infos are numeric arrays and bool masks. The tables: docs/OUTPUTS.md.
 """
 
 

@@ -3,9 +3,12 @@
 ``make_vec(address, env_id, num_envs, token=None, **env_kwargs)`` creates a world on the server
 (a native batch, the same code as :mod:`gimbal_gym.vector`), joins it and returns a
 ``gymnasium.vector.VectorEnv`` that equals the in-process vector env step for step, bitwise:
-observations, rewards, flags and the infos (numeric, the vector env's default), in every
-autoreset mode. The reset infos' ``plant`` and ``reference`` dicts (``info_plant=True`` in
-process) stay on the server; ``episode_key`` comes back. It is also
+observations, rewards, flags and the infos (numeric, the vector env's default: the step infos,
+``info["episode"]``, the reset infos ``episode_key`` and ``plant_params``, and
+``reset(options={"plant_params": P})``), in every autoreset mode; the server's observations
+and the infos are read through the field table (``_core.WIRE_OBSERVATIONS``), as the in-process
+env's are. The reset infos' ``plant`` and ``reference`` dicts (``info_plant=True`` in
+process) stay on the server. It is also
 what ``gymnasium.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
 address="HOST:PORT")`` returns. Needs the ``remote`` extra (``dm-env-rpc``, ``grpcio``). The
 protocol mapping: docs/SERVER.md.
@@ -35,13 +38,16 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from .envs import OBS_BOUND, _check_seed, _random_seed, merge_episode_keys, object_rows
+from ._core import FIELDS, OBS_BOUND, PLANT_PARAM_NAMES, WIRE_OBSERVATIONS
+from ._outputs import OBS, merge_reset_infos, reset_options, results, vector_step_infos
+from .envs import _check_seed, _random_seed, check_flag
 
 __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
 
-_STEP_KEYS = ("delta_u_true", "delta_u_measured", "u_d", "torque", "error", "state", "qdd")
-_REWARD_KEYS = ("reward_tracking", "reward_action", "reward_smoothness")
-_FLAGS = ("terminated", "truncated", "stepped", "diverged", "has_final")
+# the outputs' numpy dtypes and widths, buffers and queries apart (src/batch/fields.rs)
+_DTYPE = {(f["name"], f["query"]): np.dtype(f["dtype"]) for f in FIELDS}
+_WIDTH = {(f["name"], f["query"]): f["width"] for f in FIELDS}
+_PAYLOADS = {"floats": np.float32, "doubles": np.float64, "bools": np.bool_, "int64s": np.int64, "uint64s": np.uint64}
 _MODES = {
     "next_step": AutoresetMode.NEXT_STEP,
     "same_step": AutoresetMode.SAME_STEP,
@@ -147,6 +153,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             raise ValueError(
                 "info_plant=True is not available for a remote vector env: the plant and reference dicts stay on the server"
             )
+        # (assembled here, from the server's observations)
+        self.episode_statistics = check_flag(env_kwargs.pop("episode_statistics", True), "episode_statistics")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
         mode = _mode(autoreset_mode)
@@ -204,10 +212,16 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             self.close()
             raise
         self._uids = {spec.name: uid for uid, spec in specs.observations.items()}
+        missing = [o[1] for o in WIRE_OBSERVATIONS if o[1] not in self._uids]
+        if missing:
+            self.close()
+            raise ConnectionError(
+                f"the server at {address} has no observation {missing[0]!r}: it runs another version of gimbal-gym"
+            )
         self._requested = sorted(self._uids.values())
         self._action_uid = next(iter(specs.actions))
-        obs_spec = specs.observations[self._uids["observation"]]
-        d = int(obs_spec.shape[1])
+        obs_name = next(o[1] for o in WIRE_OBSERVATIONS if o[3] == OBS and not o[4])
+        d = int(specs.observations[self._uids[obs_name]].shape[1])
         self.address = address
         self.env_id = env_id
         self.num_envs = int(num_envs)
@@ -220,7 +234,11 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._seeded = np.zeros(self.num_envs, dtype=bool)
         self._reset_once = False
-        self._out: dict[str, np.ndarray] = {}
+        # the outputs of the last call, buffers and queries apart (by the field table's names)
+        self._out: dict[tuple[str, bool], np.ndarray] = {}
+
+    #: The names of the ``plant_params`` columns (docs/OUTPUTS.md: their units and meanings).
+    plant_param_names = PLANT_PARAM_NAMES
 
     # ---- protocol --------------------------------------------------------------------------
     def _send(self, request):
@@ -243,17 +261,37 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         return self._unpack(r)
 
     def _unpack(self, r) -> int:
-        out = {}
+        """The observations of response ``r`` as the outputs they carry (a column of an output
+        for the reward terms; int64 for the episode keys' UINT64s, their bits)."""
+        out: dict[tuple[str, bool], np.ndarray] = {}
         n = self.num_envs
-        for name, uid in self._uids.items():
-            t = r.observations[uid]
+        for _, name, _, field, query, column, _ in WIRE_OBSERVATIONS:
+            t = r.observations[self._uids[name]]
             kind = t.WhichOneof("payload")
-            dtype = {"floats": np.float32, "doubles": np.float64, "bools": np.bool_, "uint64s": np.uint64}[kind]
-            out[name] = np.asarray(getattr(t, kind).array, dtype=dtype).reshape(tuple(t.shape) or (n,))
-        for name in ("episode_key", "step_episode_key"):  # the infos' form: int64 with the u64s' bits
-            out[name] = out[name].view(np.int64)
+            a = np.asarray(getattr(t, kind).array, dtype=_PAYLOADS[kind]).reshape(tuple(t.shape) or (n,))
+            key = (field, query)
+            if a.dtype != _DTYPE[key]:
+                a = a.view(_DTYPE[key])
+            if column is None:
+                out[key] = a
+            else:
+                out.setdefault(key, np.empty((n, _WIDTH[key]), dtype=_DTYPE[key]))[:, column] = a
         self._out = out
         return r.state
+
+    def _get(self, field: str) -> np.ndarray:
+        return self._out[(field, False)]
+
+    def _query(self, name: str, ids: np.ndarray) -> np.ndarray:
+        """Query ``name``'s rows of the envs ``ids``: the server sends every env's row, or those
+        of the envs its last call reset, which are ``ids`` (the same rule on both sides)."""
+        rows = self._out[(name, True)]
+        every = next(o[6] for o in WIRE_OBSERVATIONS if o[3] == name and o[4]) == "all"
+        if every:
+            return rows[ids]
+        if len(rows) != len(ids):
+            raise RemoteError("DATA_LOSS", f"the server sent {name} for {len(rows)} envs, expected {len(ids)}")
+        return rows
 
     # ---- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
@@ -271,6 +309,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             mask = m.copy()
             settings["reset_mask"] = tensor_utils.pack_tensor(mask)
         which = np.ones(n, dtype=bool) if mask is None else mask
+        # the outputs a reset sets (plant_params, NaN: as sampled), checked by the server's core
+        for name, v in reset_options(options, n).items():
+            settings[name] = tensor_utils.pack_tensor(v)
         # never an empty Reset: the server keeps a world that has not moved since its seeded
         # reset at that episode (the protocol's rule), where gymnasium's reset() moves on
         settings.setdefault("reset_mask", tensor_utils.pack_tensor(which))
@@ -300,7 +341,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                 self._seeded[which] = True
         self._reset_once = True
         self._observe()
-        obs = self._out["observation"]
+        obs = self._get(OBS)
         return (obs.copy() if self.copy else obs), self._reset_infos({}, which)
 
     def step(self, actions):
@@ -315,40 +356,14 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         t.doubles.array.extend(np.ascontiguousarray(a).ravel().tolist())
         r = self._send(self._pb.StepRequest(actions={self._action_uid: t}, requested_observations=self._requested))
         self._unpack(r)
-        o = self._out
-        stepped = o["stepped"]
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-        done = o["has_final"].copy() if same_step else np.zeros(n, dtype=bool)
-        any_done = same_step and np.count_nonzero(done) > 0
-        all_stepped = np.count_nonzero(stepped) == n
-        infos = self._step_infos(stepped & ~done if any_done else stepped, all_stepped and not any_done)
-        if any_done:
-            infos["final_obs"] = object_rows(o["final_observation"], done)
-            infos["_final_obs"] = done.copy()
-            infos["final_info"] = self._step_infos(done, False)
-            infos["_final_info"] = done.copy()
-        if any_done or not all_stepped:
-            infos = self._reset_infos(infos, ~stepped | done)
-        return o["observation"], o["reward"], o["terminated"], o["truncated"], infos
+        infos = vector_step_infos(self._get, n, same_step, self._reset_infos, self.episode_statistics)
+        return (*results(self._get), infos)
 
     def _reset_infos(self, infos: dict[str, Any], which: np.ndarray) -> dict[str, Any]:
-        """As the native vector env's numeric reset infos: rows ``which`` of ``episode_key``
-        (int64) become the new episodes' keys, its mask the union."""
-        return merge_episode_keys(infos, self._out["episode_key"], which)
-
-    def _step_infos(self, mask: np.ndarray, full: bool) -> dict[str, Any]:
-        infos: dict[str, Any] = {}
-        if not full and np.count_nonzero(mask) == 0:
-            return infos
-        others = None if full else ~mask
-        shared = mask.copy()
-        for name in (*_REWARD_KEYS, *_STEP_KEYS, "diverged", "episode_key"):
-            v = self._out["step_episode_key" if name == "episode_key" else name].copy()
-            if others is not None:
-                v[others] = 0
-            infos[name] = v
-            infos["_" + name] = shared
-        return infos
+        """As the native vector env's numeric reset infos: rows ``which`` of each reset info
+        (``episode_key``, int64; ``plant_params``) become the new episodes', its mask the union."""
+        return merge_reset_infos(infos, self._query, which)
 
     @property
     def autoreset_mode(self) -> AutoresetMode:

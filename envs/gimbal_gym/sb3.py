@@ -13,7 +13,10 @@ Episode statistics come by default, as SB3's own ``make_vec_env`` wraps every en
 "l": length, "t": seconds since the env was made}`` (``Monitor``'s values: the return summed in
 float64 and rounded to 6 digits), so SB3 logs ``rollout/ep_rew_mean`` without a ``VecMonitor``, and
 ``env_is_wrapped(Monitor)`` is true (``evaluate_policy`` then counts episodes from these infos).
-``make_vec_env(..., monitor=False)`` leaves them out.
+Beside them it passes the native batch's control metrics of the episode through, per axis (arrays
+of 2): ``mean_abs_error_deg``, ``max_abs_error_deg``, ``rms_error_deg``, ``effort_rms_nm``,
+``saturation_fraction`` (the native vector env's ``info["episode"]``). ``make_vec_env(...,
+monitor=False)`` leaves them out (a ``VecMonitor`` then adds its own ``r``, ``l``, ``t``).
 """
 
 from __future__ import annotations
@@ -33,13 +36,16 @@ except ImportError as e:  # pragma: no cover - exercised only without the extra
 
 from gymnasium.vector import AutoresetMode
 
-from ._core import INFO_KEYS
+from ._core import EPISODE_INFO, EPISODE_SOURCES, INFO_KEYS
 from .envs import _check_seed
 from .vector import GimbalVectorEnv
 
 __all__ = ["GimbalSb3VecEnv", "make_vec_env"]
 
 _INFO_KEYS = INFO_KEYS  # the step infos' keys, from the batch's field table
+_MONITOR_KEYS = ("r", "l", "t")  # SB3 Monitor's (and gymnasium's) episode keys
+# the control metrics of the native episode statistics, passed through beside Monitor's keys
+_METRIC_KEYS = tuple(k for k, _ in EPISODE_SOURCES if k not in _MONITOR_KEYS)
 
 
 def _env_info(info: dict[str, Any], i: int, keys: Sequence[str]) -> dict[str, Any]:
@@ -62,9 +68,9 @@ class GimbalSb3VecEnv(VecEnv):
         self.venv = venv
         venv._reset_infos_in_step = False  # this adapter reads reset infos per env (reset_info)
         self.monitor = bool(monitor)
+        if self.monitor:
+            venv.episode_statistics = True  # the native statistics, read at each episode's end
         self._t_start = time.time()
-        self._ep_return = np.zeros(venv.num_envs, dtype=np.float64)
-        self._ep_length = np.zeros(venv.num_envs, dtype=np.int64)
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
         self._next_seed: int | None = None
@@ -79,8 +85,6 @@ class GimbalSb3VecEnv(VecEnv):
         self._reset_seeds()
         self._next_seed = None
         self.reset_infos = [self._reset_info(i) for i in range(self.num_envs)]
-        self._ep_return[:] = 0.0
-        self._ep_length[:] = 0
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -92,21 +96,20 @@ class GimbalSb3VecEnv(VecEnv):
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
         self._actions = None
         dones = terminated | truncated
-        if self.monitor:  # Monitor sums each step's float reward (float64) in order
-            self._ep_return += rewards
-            self._ep_length += 1
         infos: list[dict[str, Any]] = []
         for i in range(self.num_envs):
             if dones[i]:
                 d = _env_info(info["final_info"], i, _INFO_KEYS)
                 if self.monitor:
-                    d["episode"] = {
-                        "r": round(float(self._ep_return[i]), 6),
-                        "l": int(self._ep_length[i]),
+                    # Monitor's values: the return summed in float64 in step order (the native
+                    # sum), rounded to 6 digits; the time since the env was made
+                    ep = info[EPISODE_INFO]
+                    d[EPISODE_INFO] = {
+                        "r": round(float(ep["r"][i]), 6),
+                        "l": int(ep["l"][i]),
                         "t": round(time.time() - self._t_start, 6),
+                        **{k: ep[k][i].copy() for k in _METRIC_KEYS},
                     }
-                    self._ep_return[i] = 0.0
-                    self._ep_length[i] = 0
                 d["terminal_observation"] = info["final_obs"][i]
                 self.reset_infos[i] = self._reset_info(i)
             else:
@@ -163,9 +166,7 @@ class GimbalSb3VecEnv(VecEnv):
             obs, _ = self.venv.reset(seed=seeds, options={**method_kwargs.get("options", {}), "reset_mask": mask})
             out = []
             for i in idx:
-                self.reset_infos[i] = self._reset_info(i)
-                self._ep_return[i] = 0.0  # as Monitor.reset: a new episode
-                self._ep_length[i] = 0
+                self.reset_infos[i] = self._reset_info(i)  # (a new episode: its statistics restart)
                 out.append((obs[i].copy(), dict(self.reset_infos[i])))
             return out
         if sorted(set(idx)) != list(range(self.num_envs)):

@@ -211,8 +211,13 @@ class GimbalTianshouVectorEnv(BaseVectorEnv):
 
     @staticmethod
     def _env_info(vinfo: dict[str, Any], r: int, j: int) -> dict[str, Any]:
-        """Row ``r`` of the vector infos as the single env's info dict, with ``env_id``."""
-        d = {k: v[r] for k, v in vinfo.items() if not k.startswith("_") and vinfo["_" + k][r]}
+        """Row ``r`` of the vector infos as the single env's info dict (``info["episode"]``: a
+        dict of its row's entries), with ``env_id``."""
+        d = {
+            k: ({kk: vv[r] for kk, vv in v.items()} if isinstance(v, dict) else v[r])
+            for k, v in vinfo.items()
+            if not k.startswith("_") and vinfo["_" + k][r]
+        }
         d["env_id"] = j
         return d
 

@@ -21,16 +21,15 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from ._core import INFO_SOURCES, MAX_ENVS, MAX_THREADS, Batch
+from ._core import MAX_ENVS, MAX_THREADS, PLANT_PARAM_NAMES, Batch
+from ._outputs import merge_reset_infos, reset_options, results, vector_step_infos
 from ._task import ENV_KEYS, jsonable_spec, task_config
 from .envs import (
     _FLOAT_DTYPES,
     OBS_BOUND,
     _check_seed,
     _random_seed,
-    check_info_plant,
-    merge_episode_keys,
-    object_rows,
+    check_flag,
     render_frame,
     reset_info,
 )
@@ -75,6 +74,18 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     are in flight. Bad input (shapes, non-finite actions, ids out of range, repeated or in flight,
     a send before any reset) raises naming the problem, with nothing sent. ``close()`` with envs
     in flight stops and joins the workers. Not with ``render_mode`` or ``info_plant=True``.
+
+    **Plant parameters and episode statistics** (as the single env, per env): the reset infos
+    carry ``plant_params``, float64 ``(num_envs, K)``, each env's sampled parameters in the order
+    of ``plant_param_names`` (docs/OUTPUTS.md: units; NaN for a part the plant lacks), and
+    ``reset(seed=..., options={"plant_params": P})`` sets the non-NaN entries of ``P`` (shape
+    ``(num_envs, K)``, or ``(K,)`` for every env) over the sampled plants of the envs it resets.
+    At the step that ends an env's episode ``info["episode"]`` holds, per env, ``r``, ``l``, ``t``
+    (gymnasium's RecordEpisodeStatistics) and per axis ``(num_envs, 2)`` ``mean_abs_error_deg``,
+    ``max_abs_error_deg``, ``rms_error_deg``, ``effort_rms_nm``, ``saturation_fraction``
+    (zero for the other envs; the mask ``_episode``). ``episode_statistics=False`` leaves it out
+    (gymnasium's RecordEpisodeStatistics refuses infos that have it; these envs record the
+    same ``r``, ``l``, ``t``, so the wrapper is not needed).
     """
 
     TASK: ClassVar[str] = "compensation"
@@ -90,6 +101,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         config: Any = None,
         info_plant: bool = False,
         batch_size: int | None = None,
+        episode_statistics: bool = True,
         **kwargs: Any,
     ):
         # gymnasium.make_vec passes `max_episode_steps` to a vector entry point (a TimeLimit of the
@@ -122,7 +134,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             )
         if render_mode is not None and render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
-        self.info_plant = check_info_plant(info_plant)
+        self.info_plant = check_flag(info_plant, "info_plant")
+        self.episode_statistics = check_flag(episode_statistics, "episode_statistics")
         if batch_size is not None:
             if (
                 isinstance(batch_size, bool)
@@ -148,6 +161,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             config=config,
             info_plant=self.info_plant,
             batch_size=batch_size,
+            episode_statistics=self.episode_statistics,
             **kwargs,
         )
         cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, _accepts=_OWN_KEYS, **kwargs)
@@ -181,6 +195,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 raise ValueError("options['reset_mask'] must contain at least one True value")
             mask = [bool(v) for v in m]
         which = np.ones(self.num_envs, dtype=bool) if mask is None else np.array(mask)
+        options_set = reset_options(options, self.num_envs)  # plant_params, NaN: as sampled
         if isinstance(seed, (list, tuple)):
             if len(seed) != self.num_envs:
                 raise ValueError(f"seed list must have {self.num_envs} entries, got {len(seed)}")
@@ -189,7 +204,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 if which[i] and s is None and not self._seeded[i]:
                     seeds[i] = _random_seed()  # as gymnasium: an unseeded sub-env draws a random seed
             # one call, O(num_envs): sub-env i starts seeds[i] itself (a single env reset with it)
-            self._batch.reset_each(seeds, mask)
+            self._batch.reset_each(seeds, mask, **options_set)
             self._seeded |= which & np.array([s is not None for s in seeds])
         else:
             if seed is not None:
@@ -197,7 +212,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 super().reset(seed=seed)
             elif not self._seeded[which].all():
                 seed = _random_seed()
-            self._batch.reset(seed, mask)
+            self._batch.reset(seed, mask, **options_set)
             if seed is not None:
                 self._seeded[which] = True
         self._reset_once = True
@@ -231,32 +246,22 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     def _results(self, env_ids: np.ndarray | None):
         """``step``'s return values from the output rows: every env (``env_ids`` None) or the
         first ``len(env_ids)`` rows, those of a ``recv`` (the common synchronous case comes
-        from ``Batch.step_vector`` instead)."""
+        from ``Batch.step_vector`` instead), assembled from the field table (``_outputs``)."""
         b = self._batch
         n = self.num_envs if env_ids is None else len(env_ids)
-        k = None if env_ids is None else n  # (the synchronous step reads whole arrays: no slicing)
-        stepped, has_final, obs, reward, terminated, truncated = (
-            (b.stepped, b.has_final, b.obs, b.reward, b.terminated, b.truncated)
-            if k is None
-            else (b.stepped[:k], b.has_final[:k], b.obs[:k], b.reward[:k], b.terminated[:k], b.truncated[:k])
-        )
-        stepped = stepped.copy()
-        # (np.count_nonzero: far cheaper than .any()/.all() on small arrays)
+        if env_ids is None:  # (the synchronous step reads whole arrays: no slicing)
+
+            def get(field: str) -> np.ndarray:
+                return getattr(b, field)
+        else:
+
+            def get(field: str) -> np.ndarray:
+                return getattr(b, field)[:n]
+
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-        done = has_final.copy() if same_step else np.zeros(n, dtype=bool)
-        any_done = same_step and np.count_nonzero(done) > 0
-        all_stepped = np.count_nonzero(stepped) == n
-        # As gymnasium's SyncVectorEnv: an env that autoresets in this step (NEXT_STEP: did not
-        # step; SAME_STEP: ended) reports its reset info; SAME_STEP puts the ended step's info in
-        # final_info. Entries whose mask is False are zero.
-        infos = self._step_infos(stepped & ~done if any_done else stepped, all_stepped and not any_done, k)
-        if any_done:
-            infos["final_obs"] = object_rows(b.final_obs if k is None else b.final_obs[:k], done)
-            infos["_final_obs"] = done.copy()
-            infos["final_info"] = self._step_infos(done, False, k)
-            infos["_final_info"] = done.copy()
-        if (any_done or not all_stepped) and self._reset_infos_in_step:
-            infos = self._reset_infos(infos, ~stepped | done, env_ids)
+        reset = (lambda infos, which: self._reset_infos(infos, which, env_ids)) if self._reset_infos_in_step else None
+        infos = vector_step_infos(get, n, same_step, reset, self.episode_statistics)
+        obs, reward, terminated, truncated = results(get)
         return (
             obs.copy() if self.copy else obs,
             reward.copy(),
@@ -339,41 +344,21 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self, infos: dict[str, Any], which: np.ndarray, env_ids: np.ndarray | None = None
     ) -> dict[str, Any]:
         """``infos`` with the reset infos of the envs in ``which`` added as SyncVectorEnv adds
-        the single envs' (``_add_info``): ``episode_key``, an ``int64`` array ``(num_envs, 2)``,
-        whose rows of the envs in ``which`` become their new episodes' keys (the step infos carry
-        the key too, so the other rows keep theirs), built in one call; with ``info_plant`` also
-        the plant and reference dicts, env by env."""
+        the single envs' (``_add_info``): the table's queries (``episode_key``, an ``int64``
+        array ``(num_envs, 2)``, whose rows of the envs in ``which`` become their new episodes'
+        keys, the step infos carrying the key too, so the other rows keep theirs; the plant
+        parameters), queried in one call each for those envs (row ``j`` of a ``recv`` is env
+        ``env_ids[j]``); with ``info_plant`` also the plant and reference dicts, env by env."""
         b = self._batch
-        keys = b.episode_keys() if env_ids is None else self._pool("recv").episode_keys(env_ids)
-        infos = merge_episode_keys(infos, keys, which)
+
+        def query(name: str, ids: np.ndarray) -> np.ndarray:
+            return b.query(name, ids if env_ids is None else env_ids[ids])
+
+        infos = merge_reset_infos(infos, query, which)
         if self.info_plant:
             for j in map(int, np.flatnonzero(which)):
                 full = reset_info(self._batch, j, True)
                 infos = self._add_info(infos, {"plant": full["plant"], "reference": full["reference"]}, j)
-        return infos
-
-    def _step_infos(self, mask: np.ndarray, full: bool, k: int | None = None) -> dict[str, Any]:
-        """The step infos of the envs in ``mask`` (``full``: all of them), copied and zero
-        elsewhere, as SyncVectorEnv builds them (from the first ``k`` output rows; None: all)."""
-        infos: dict[str, Any] = {}
-        if not full and np.count_nonzero(mask) == 0:
-            return infos
-        b = self._batch
-        # the keys and their columns come from the batch's field table (_core.INFO_SOURCES)
-        values: list[tuple[str, np.ndarray]] = [
-            (key, getattr(b, field) if column is None else getattr(b, field)[:, column])
-            for key, field, column in INFO_SOURCES
-        ]
-        if k is not None:
-            values = [(key, v[:k]) for key, v in values]
-        others = None if full else ~mask
-        shared = mask.copy()  # one mask array for every key (read-only by convention)
-        for name, v in values:
-            v = v.copy()
-            if others is not None:
-                v[others] = 0
-            infos[name] = v
-            infos["_" + name] = shared
         return infos
 
     def render(self):
@@ -420,6 +405,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     @property
     def action_scale(self) -> list[float]:
         return list(self._batch.action_scale)
+
+    #: The names of the ``plant_params`` columns (docs/OUTPUTS.md: their units and meanings).
+    plant_param_names: ClassVar[tuple[str, ...]] = PLANT_PARAM_NAMES
 
     def plant(self, i: int) -> dict[str, Any]:
         """The sampled plant of sub-env ``i``'s current episode."""

@@ -1,8 +1,9 @@
 //! The output buffers of a batch, derived from the field table ([`super::fields`]): owned
-//! ([`Outputs`]) or borrowed ([`OutputsMut`], e.g. numpy arrays from Python), their size check
-//! and how one env's step fills its rows.
+//! ([`Outputs`]) or borrowed ([`OutputsMut`], e.g. numpy arrays from Python), their size check,
+//! how one env's step fills its rows, a buffer by name ([`Outputs::column`]) and the queries'
+//! rows ([`query_row`]).
 
-use super::fields::{batch_fields, Element, Width};
+use super::fields::{batch_fields, Element, Field, Role, Width};
 use crate::error::{GimbalError, Result};
 use crate::math::Vec2;
 use crate::task::{Env, N_TERMS};
@@ -19,6 +20,16 @@ impl AsRow<f64> for f64 {
 impl AsRow<bool> for bool {
     fn as_row(&self) -> &[bool] {
         std::slice::from_ref(self)
+    }
+}
+impl AsRow<i64> for i64 {
+    fn as_row(&self) -> &[i64] {
+        std::slice::from_ref(self)
+    }
+}
+impl<const N: usize> AsRow<bool> for [bool; N] {
+    fn as_row(&self) -> &[bool] {
+        self
     }
 }
 impl<const N: usize> AsRow<f64> for [f64; N] {
@@ -41,20 +52,30 @@ pub(crate) fn episode_key_row(env: &Env) -> [i64; 2] {
     [seed as i64, episode as i64]
 }
 
-/// Env `$i`'s rows of field `$name` after a step (`$stepped`) or a reset, by the field's source.
+/// Env `$i`'s rows of field `$name` after a step (`$stepped`) or a reset, by the field's source
+/// (`$ep`: the statistics of the episode the step ended, if it ended one).
 macro_rules! gather_field {
-    (own, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {};
-    (info, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {
+    (own, $o:ident, $name:ident, $env:ident, $info:ident, $ep:ident, $rows:expr, $stepped:expr) => {};
+    (episode, $o:ident, $name:ident, $env:ident, $info:ident, $ep:ident, $rows:expr, $stepped:expr) => {
+        match &$ep {
+            Some(e) => $o.$name[$rows].copy_from_slice(AsRow::as_row(&e.$name)),
+            None => $o.$name[$rows].fill(Default::default()),
+        }
+    };
+    (clock, $o:ident, $name:ident, $env:ident, $info:ident, $ep:ident, $rows:expr, $stepped:expr) => {
+        gather_field!(episode, $o, $name, $env, $info, $ep, $rows, $stepped)
+    };
+    (info, $o:ident, $name:ident, $env:ident, $info:ident, $ep:ident, $rows:expr, $stepped:expr) => {
         if $stepped {
             $o.$name[$rows].copy_from_slice(AsRow::as_row(&$info.$name));
         } else {
             $o.$name[$rows].fill(Default::default());
         }
     };
-    (key, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {
+    (key, $o:ident, $name:ident, $env:ident, $info:ident, $ep:ident, $rows:expr, $stepped:expr) => {
         $o.$name[$rows].copy_from_slice(&episode_key_row($env));
     };
-    (state, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {
+    (state, $o:ident, $name:ident, $env:ident, $info:ident, $ep:ident, $rows:expr, $stepped:expr) => {
         if $stepped {
             $o.$name[$rows].copy_from_slice(AsRow::as_row(&$info.$name));
         } else if let Some(p) = $env.plant() {
@@ -66,8 +87,57 @@ macro_rules! gather_field {
     };
 }
 
+/// The bits of field `$name` for [`Outputs::bits`], unless its source is a clock.
+macro_rules! field_bits {
+    (clock, $v:ident, $self:ident, $name:ident) => {};
+    ($src:ident, $v:ident, $self:ident, $name:ident) => {
+        $v.push((
+            stringify!($name),
+            $self.$name.iter().map(|x| Element::bits(*x)).collect(),
+        ))
+    };
+}
+
+/// A buffer's elements, whatever their type ([`Outputs::column`]).
+#[derive(Clone, Copy, Debug)]
+pub enum Column<'a> {
+    /// float32.
+    F32(&'a [f32]),
+    /// float64.
+    F64(&'a [f64]),
+    /// bool.
+    Bool(&'a [bool]),
+    /// int64.
+    I64(&'a [i64]),
+}
+
+/// A buffer's elements as a [`Column`].
+trait AsColumn: Sized {
+    fn column(v: &[Self]) -> Column<'_>;
+}
+impl AsColumn for f32 {
+    fn column(v: &[Self]) -> Column<'_> {
+        Column::F32(v)
+    }
+}
+impl AsColumn for f64 {
+    fn column(v: &[Self]) -> Column<'_> {
+        Column::F64(v)
+    }
+}
+impl AsColumn for bool {
+    fn column(v: &[Self]) -> Column<'_> {
+        Column::Bool(v)
+    }
+}
+impl AsColumn for i64 {
+    fn column(v: &[Self]) -> Column<'_> {
+        Column::I64(v)
+    }
+}
+
 macro_rules! outputs {
-    ($($name:ident: $ty:ty, $width:expr, $info:expr, $src:ident, $doc:literal;)*) => {
+    ($($name:ident: $ty:ty, $width:expr, $role:expr, $src:ident, $wire:expr, $doc:literal;)*) => {
         /// The outputs of the last `reset`/`step`, one row per env.
         #[derive(Clone, Debug, Default)]
         pub struct Outputs {
@@ -100,9 +170,20 @@ macro_rules! outputs {
             }
 
             /// Every field's name and the bits of its elements ([`Element::bits`]), in the
-            /// table's order.
+            /// table's order, but the wall times (source `clock`), which differ from run to run.
+            #[allow(clippy::vec_init_then_push, reason = "one push per field of the table, none for a wall time")]
             pub fn bits(&self) -> Vec<(&'static str, Vec<u64>)> {
-                vec![$((stringify!($name), self.$name.iter().map(|x| Element::bits(*x)).collect()),)*]
+                let mut v = Vec::new();
+                $(field_bits!($src, v, self, $name);)*
+                v
+            }
+
+            /// The buffer of the field named `name`.
+            pub fn column(&self, name: &str) -> Option<Column<'_>> {
+                match name {
+                    $(stringify!($name) => Some(AsColumn::column(&self.$name)),)*
+                    _ => None,
+                }
             }
         }
 
@@ -186,15 +267,18 @@ macro_rules! outputs {
             }
 
             /// Env `i`'s rows of the fields its step info fills: the step's values if it
-            /// `stepped`, else those of a reset (zero; the state of its plant).
+            /// `stepped`, else those of a reset (zero; the state of its plant); the episode's
+            /// statistics if the step ended it (else zero).
             pub(super) fn gather_step(&mut self, i: usize, d: usize, env: &Env, stepped: bool) {
                 let info = env.info();
+                let episode = (stepped && info.truncated).then(|| env.episode_stats());
                 $(gather_field!(
                     $src,
                     self,
                     $name,
                     env,
                     info,
+                    episode,
                     i * $width.per_env(d)..(i + 1) * $width.per_env(d),
                     stepped
                 );)*
@@ -203,3 +287,26 @@ macro_rules! outputs {
     };
 }
 batch_fields!(outputs);
+
+/// A query's row for `env` ([`super::fields::QUERIES`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum QueryRow {
+    /// int64 values.
+    I64(Vec<i64>),
+    /// float64 values.
+    F64(Vec<f64>),
+}
+
+/// The row of query `q` for `env`'s current episode (`None`: `q` is not a query).
+pub fn query_row(q: &Field, env: &Env) -> Option<QueryRow> {
+    debug_assert!(q.query && q.role == Role::Reset);
+    match q.name {
+        "episode_key" => Some(QueryRow::I64(episode_key_row(env).to_vec())),
+        "plant_params" => {
+            let mut row = vec![0.0; q.width.per_env(0)];
+            env.plant_params(&mut row);
+            Some(QueryRow::F64(row))
+        }
+        _ => None,
+    }
+}

@@ -11,20 +11,22 @@
 //! getters (`Batch.reward`, ...) do not wait: during another thread's step they give the array
 //! being written, as any numpy buffer shared with running native code.
 
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
 
 use super::arrays::rows;
-use super::batch_info::{action_array, autoreset_mode, env_ids, read_actions, shape_error, single_info, vector_info};
+use super::batch_info::{
+    action_array, autoreset_mode, env_ids, query_array, read_actions, reset_option, shape_error, single_info,
+    vector_info,
+};
 use super::convert::value_to_py;
 use super::errors;
 use super::slot::Slot;
 
-use crate::batch::fields::{batch_fields, Info, Width};
-use crate::batch::outputs::episode_key_row;
+use crate::batch::fields::{self, batch_fields, Role, Width, EPISODE_INFO};
 use crate::batch::{AutoReset, Batch, OutputsMut, Pool};
 use crate::task::reward::N_TERMS;
 use crate::task::TaskConfig;
@@ -34,7 +36,7 @@ use pyo3::types::{PyDict, PyTuple};
 const WAIT_SLICE: Duration = Duration::from_millis(20);
 
 macro_rules! py_batch {
-    ($($name:ident: $ty:ty, $width:expr, $info:expr, $src:ident, $doc:literal;)*) => {
+    ($($name:ident: $ty:ty, $width:expr, $role:expr, $src:ident, $wire:expr, $doc:literal;)*) => {
         /// N environments stepped in Rust (used by the gymnasium classes; see `gimbal_gym.envs`
         /// and `gimbal_gym.vector`), synchronously or, with a `batch_size`, by `send`/`recv`.
         #[pyclass(name = "Batch", module = "gimbal_gym._core", frozen)]
@@ -70,21 +72,31 @@ macro_rules! py_batch {
                 // SAFETY: the lock is held (`guard`) and so is the GIL
                 $(unsafe {
                     let keys = (pyo3::intern!(py, stringify!($name)), pyo3::intern!(py, concat!("_", stringify!($name))));
-                    vector_info(py, &d, &mask, keys, $info, &self.$name, guard)?
+                    vector_info(py, &d, &mask, keys, $role, &self.$name, guard)?
                 };)*
                 Ok(d)
             }
 
             /// Env 0's step info as the single env returns it: a Python float (or bool) per one-value
-            /// field and reward term, a new 1-D array per row. (Under the batch's lock, `guard`.)
+            /// field and reward term, a new 1-D array per row; `ended` (the step ended the
+            /// episode): its statistics in `info["episode"]`. (Under the batch's lock, `guard`.)
             #[allow(unsafe_code)]
-            fn single_info<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Pool>) -> PyResult<Bound<'py, PyDict>> {
+            fn single_info<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Pool>, ended: bool) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
+                let episode = PyDict::new(py);
                 // SAFETY: the lock is held (`guard`) and so is the GIL
                 $(unsafe {
-                    let name = pyo3::intern!(py, stringify!($name));
-                    single_info(py, &d, name, ($info, $width, self.obs_dim), self.$name.get(py, guard))?
+                    let arr = self.$name.get(py, guard);
+                    match $role {
+                        Role::Episode(key) if ended => {
+                            single_info(py, &episode, &pyo3::types::PyString::intern(py, key), (Role::Info, $width, self.obs_dim), arr)?
+                        }
+                        role => single_info(py, &d, pyo3::intern!(py, stringify!($name)), (role, $width, self.obs_dim), arr)?,
+                    }
                 };)*
+                if ended {
+                    d.set_item(EPISODE_INFO, episode)?;
+                }
                 Ok(d)
             }
 
@@ -153,22 +165,40 @@ impl PyBatch {
     }
 
     /// Reset every env (`seed`: env i gets `seed + i`) or those where `mask` is true (refused
-    /// while envs are in flight).
-    #[pyo3(signature = (seed=None, mask=None))]
-    fn reset(&self, py: Python<'_>, seed: Option<u64>, mask: Option<Vec<bool>>) -> PyResult<()> {
-        let mut guard = self.lock(py);
-        self.with_outputs(py, &mut guard, true, |batch, out| {
-            py.detach(|| batch.reset(seed, mask.as_deref(), out))
-                .map_err(|e| errors::to_py(e, "reset"))
-        })
+    /// while envs are in flight); `plant_params`: float64 `(num_envs, K)`, set over the sampled
+    /// plants (NaN: as sampled; `_core.PLANT_PARAMS`).
+    #[pyo3(signature = (seed=None, mask=None, plant_params=None))]
+    fn reset(
+        &self,
+        py: Python<'_>,
+        seed: Option<u64>,
+        mask: Option<Vec<bool>>,
+        plant_params: Option<PyReadonlyArray2<'_, f64>>,
+    ) -> PyResult<()> {
+        let seeds: Vec<Option<u64>> = (0..self.num_envs)
+            .map(|i| seed.map(|s| s.wrapping_add(i as u64)))
+            .collect();
+        self.reset_each(py, seeds, mask, plant_params)
     }
 
-    /// Reset with one seed per env (`None`: that env's next episode), only where `mask` is true.
-    #[pyo3(signature = (seeds, mask=None))]
-    fn reset_each(&self, py: Python<'_>, seeds: Vec<Option<u64>>, mask: Option<Vec<bool>>) -> PyResult<()> {
+    /// Reset with one seed per env (`None`: that env's next episode), only where `mask` is true;
+    /// `plant_params` as `reset`.
+    #[pyo3(signature = (seeds, mask=None, plant_params=None))]
+    fn reset_each(
+        &self,
+        py: Python<'_>,
+        seeds: Vec<Option<u64>>,
+        mask: Option<Vec<bool>>,
+        plant_params: Option<PyReadonlyArray2<'_, f64>>,
+    ) -> PyResult<()> {
+        let set = match (&plant_params, fields::reset_options().next()) {
+            (Some(p), Some(q)) => Some(reset_option(q, p, self.num_envs, self.obs_dim)?),
+            _ => None,
+        };
+        drop(plant_params);
         let mut guard = self.lock(py);
         self.with_outputs(py, &mut guard, true, |batch, out| {
-            py.detach(|| batch.reset_each(&seeds, mask.as_deref(), out))
+            py.detach(|| batch.reset_each_with(&seeds, mask.as_deref(), set.as_deref(), out))
                 .map_err(|e| errors::to_py(e, "reset"))
         })
     }
@@ -280,7 +310,9 @@ impl PyBatch {
         let (stepped, has_final) = (self.stepped.get(py, &guard), self.has_final.get(py, &guard));
         let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
         let all_stepped = unsafe { stepped.as_slice().map_err(s)?.iter().all(|s| *s) };
-        if !all_stepped || unsafe { has_final.as_slice().map_err(s)?.iter().any(|s| *s) } {
+        // (an episode that ended: its statistics and masks are assembled by the vector env)
+        let ended = unsafe { self.truncated.get(py, &guard).as_slice().map_err(s)?.iter().any(|t| *t) };
+        if !all_stepped || ended || unsafe { has_final.as_slice().map_err(s)?.iter().any(|s| *s) } {
             return Ok(None);
         }
         // the arrays the step wrote are lent as its results (the next write goes to new ones);
@@ -319,7 +351,7 @@ impl PyBatch {
             obs.into_any(),
             reward.into_pyobject(py)?.into_any(),
             pyo3::types::PyBool::new(py, truncated).to_owned().into_any(),
-            self.single_info(py, &guard)?.into_any(),
+            self.single_info(py, &guard, truncated)?.into_any(),
         ];
         PyTuple::new(py, items)
     }
@@ -445,31 +477,25 @@ impl PyBatch {
         self.with_env(py, i, |env| env.episode_key())
     }
 
-    /// `(seed, episode)` of every env (or of `env_ids`, in their order): a new int64 array of
-    /// shape (len, 2), the `episode_key` rows' form (the vector env's numeric reset info, in
-    /// one call). Refused for envs in flight.
-    #[pyo3(signature = (env_ids=None))]
-    fn episode_keys<'py>(
+    /// Query `name` of the field table (`_core.RESET_SOURCES`: `episode_key`, `plant_params`)
+    /// for every env (or `env_ids`, in their order): a new array of shape (len, width), the
+    /// reset infos' rows, in one call. Refused for envs in flight.
+    #[pyo3(signature = (name, env_ids=None))]
+    fn query<'py>(
         &self,
         py: Python<'py>,
+        name: &str,
         env_ids: Option<PyReadonlyArray1<'_, i64>>,
-    ) -> PyResult<Bound<'py, PyArray2<i64>>> {
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let q = fields::field(name, true).ok_or_else(|| {
+            let names: Vec<&str> = fields::QUERIES.iter().map(|q| q.name).collect();
+            PyValueError::new_err(format!("unknown query {name:?}; one of {}", names.join(", ")))
+        })?;
         let ids = match env_ids {
             Some(a) => self::env_ids(&a, self.num_envs)?,
             None => (0..self.num_envs).collect(),
         };
-        let guard = self.lock(py);
-        let mut flat = Vec::with_capacity(2 * ids.len());
-        for &i in &ids {
-            let row = guard
-                .with_env(i, episode_key_row)
-                .map_err(|e| errors::to_py(e, "episode_keys"))?;
-            flat.extend(row);
-        }
-        drop(guard);
-        let a = numpy::ndarray::Array2::from_shape_vec((ids.len(), 2), flat)
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        Ok(a.into_pyarray(py))
+        query_array(py, &self.lock(py), q, &ids)
     }
 
     /// True state `[psi, psi_dot, theta, theta_dot]`, time and reference `[az, el]` of env `i`.

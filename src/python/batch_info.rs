@@ -1,16 +1,18 @@
-//! What the native batch's bindings build from its output arrays: the actions read from numpy,
-//! the vector env's and the single env's step infos, the env ids of `send`/`recv`
-//! (`python/batch.rs` holds the class itself).
+//! What the native batch's bindings build from its output arrays, by the field table's roles
+//! (`batch/fields.rs`): the actions read from numpy, the vector env's and the single env's step
+//! infos and `info["episode"]`, the queries' arrays (the reset infos), the reset's
+//! `plant_params`, the env ids of `send`/`recv` (`python/batch.rs` holds the class itself).
 
-use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
+use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
 use super::errors;
 use super::slot::{Held, Slot};
-use crate::batch::fields::{Info, Width};
-use crate::batch::AutoReset;
+use crate::batch::fields::{Field, Role, Width};
+use crate::batch::outputs::{query_row, QueryRow};
+use crate::batch::{AutoReset, Pool};
 use crate::task::reward::{N_TERMS, TERM_NAMES};
 
 /// The autoreset mode named `name`.
@@ -102,7 +104,7 @@ unsafe fn column<'py, T: numpy::Element + Copy>(
     }
 }
 
-/// Add field `name`'s step-info entries (by its [`Info`]) to a vector env's info dict `d`: the
+/// Add field `name`'s step-info entries (by its [`Role`]) to a vector env's info dict `d`: the
 /// field's array, lent, or its columns copied (SAFETY: as [`super::slot::copied`]).
 #[allow(unsafe_code)]
 pub(crate) unsafe fn vector_info<'py, T: numpy::Element + Copy>(
@@ -110,17 +112,16 @@ pub(crate) unsafe fn vector_info<'py, T: numpy::Element + Copy>(
     d: &Bound<'py, PyDict>,
     mask: &Bound<'py, PyAny>,
     (name, mask_name): (&Bound<'py, PyString>, &Bound<'py, PyString>),
-    info: Info,
+    role: Role,
     slot: &Slot<T>,
     held: Held<'_, '_>,
 ) -> PyResult<()> {
-    match info {
-        Info::No => Ok(()),
-        Info::Key => {
+    match role {
+        Role::Info => {
             d.set_item(name, slot.lend(py, held)?)?;
             d.set_item(mask_name, mask)
         }
-        Info::Terms => {
+        Role::Terms => {
             let arr = slot.get(py, held);
             for (k, (key, mask_key)) in term_keys(py).iter().enumerate() {
                 // SAFETY: the caller's
@@ -129,6 +130,7 @@ pub(crate) unsafe fn vector_info<'py, T: numpy::Element + Copy>(
             }
             Ok(())
         }
+        _ => Ok(()),
     }
 }
 
@@ -140,17 +142,17 @@ pub(crate) unsafe fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'p
     py: Python<'py>,
     d: &Bound<'py, PyDict>,
     name: &Bound<'py, PyString>,
-    (info, width, obs_dim): (Info, Width, usize),
+    (role, width, obs_dim): (Role, Width, usize),
     arr: &Bound<'py, PyArrayDyn<T>>,
 ) -> PyResult<()> {
-    if info == Info::No {
+    if !matches!(role, Role::Info | Role::Terms) {
         return Ok(());
     }
     // SAFETY: the caller's; the slice does not outlive this call
     let all = unsafe { arr.as_slice() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
     let row = &all[..width.per_env(obs_dim)];
-    match (info, width) {
-        (Info::Terms, _) => {
+    match (role, width) {
+        (Role::Terms, _) => {
             for (k, (key, _)) in term_keys(py).iter().enumerate() {
                 d.set_item(key.bind(py), row[k])?;
             }
@@ -174,4 +176,49 @@ fn term_keys(py: Python<'_>) -> &[(Py<PyString>, Py<PyString>); N_TERMS] {
             )
         })
     })
+}
+
+/// The array of query `q` (`Batch.query`): the rows of the envs `ids` (none in flight), shape
+/// `(len(ids), width)`, int64 or float64 as the query's dtype.
+pub(crate) fn query_array<'py>(py: Python<'py>, pool: &Pool, q: &Field, ids: &[usize]) -> PyResult<Bound<'py, PyAny>> {
+    let w = q.width.per_env(pool.obs_dim());
+    let (mut ints, mut floats) = (Vec::new(), Vec::new());
+    for &i in ids {
+        let row = pool
+            .with_env(i, |env| query_row(q, env))
+            .map_err(|e| errors::to_py(e, "query"))?;
+        match row {
+            Some(QueryRow::I64(r)) => ints.extend(r),
+            Some(QueryRow::F64(r)) => floats.extend(r),
+            None => return Err(PyValueError::new_err(format!("`{}` is not a query", q.name))),
+        }
+    }
+    let shape = (ids.len(), w);
+    let err = |e: numpy::ndarray::ShapeError| PyValueError::new_err(e.to_string());
+    Ok(if q.dtype == "int64" {
+        numpy::PyArray2::from_owned_array(py, numpy::ndarray::Array2::from_shape_vec(shape, ints).map_err(err)?)
+            .into_any()
+    } else {
+        numpy::PyArray2::from_owned_array(py, numpy::ndarray::Array2::from_shape_vec(shape, floats).map_err(err)?)
+            .into_any()
+    })
+}
+
+/// A reset's option `q` (`plant_params`) as `n x width` values in row-major order, or an error
+/// naming it if the array has another shape.
+pub(crate) fn reset_option(
+    q: &Field,
+    values: &PyReadonlyArray2<'_, f64>,
+    n: usize,
+    obs_dim: usize,
+) -> PyResult<Vec<f64>> {
+    let w = q.width.per_env(obs_dim);
+    if values.shape() != [n, w] {
+        return Err(PyValueError::new_err(format!(
+            "`{}` must have shape ({n}, {w}), got {:?}",
+            q.name,
+            values.shape()
+        )));
+    }
+    Ok(values.as_array().iter().copied().collect())
 }

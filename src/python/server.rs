@@ -187,9 +187,13 @@ impl PyServer {
     }
 }
 
-/// Register `Server` and `SERVER_OBSERVATIONS` (uid, name).
+/// Register `Server` and `SERVER_OBSERVATIONS` (uid, name), from the field table.
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyServer>()?;
-    m.add("SERVER_OBSERVATIONS", server::world::OBSERVATIONS.to_vec())?;
+    let obs: Vec<(u64, &str)> = server::world::observations()
+        .iter()
+        .map(|o| (o.uid, o.name.as_str()))
+        .collect();
+    m.add("SERVER_OBSERVATIONS", obs)?;
     Ok(())
 }

@@ -171,6 +171,30 @@ pub fn finite_doubles<'a>(t: &'a Tensor, name: &str, expected: &[usize]) -> RpcR
     bounded_doubles_in(t, name, expected, (f64::NEG_INFINITY, f64::INFINITY))
 }
 
+/// A DOUBLE tensor of shape `expected` (or one element that broadcasts to it) whose NaNs mean
+/// "not given" (the reset's `plant_params`); infinities are refused.
+pub fn doubles_or_nan<'a>(t: &'a Tensor, name: &str, expected: &[usize]) -> RpcResult<Cow<'a, [f64]>> {
+    let Some(Payload::Doubles(a)) = &t.payload else {
+        return Err(RpcError::invalid(format!(
+            "`{name}`: expected dtype DOUBLE, got {}",
+            dtype_name(t)
+        )));
+    };
+    let broadcast = expect_shape(t, name, expected)?;
+    if let Some(k) = a.array.iter().position(|v| v.is_infinite()) {
+        let at = if broadcast {
+            "every element".to_string()
+        } else {
+            format!("element {}", index_of(k, expected))
+        };
+        return Err(RpcError::invalid(format!(
+            "`{name}`: {at} is {} (NaN: as sampled)",
+            a.array[k]
+        )));
+    }
+    Ok(expand(&a.array, broadcast, expected))
+}
+
 /// A BOOL tensor of shape `expected` (or one element that broadcasts to it).
 pub fn bools<'a>(t: &'a Tensor, name: &str, expected: &[usize]) -> RpcResult<Cow<'a, [bool]>> {
     let Some(Payload::Bools(a)) = &t.payload else {
@@ -340,6 +364,14 @@ pub fn bools_tensor(v: &[bool], dims: &[usize]) -> Tensor {
     }
 }
 
+/// An INT64 tensor.
+pub fn int64s(v: Vec<i64>, dims: &[usize]) -> Tensor {
+    Tensor {
+        payload: Some(Payload::Int64s(tensor::Int64Array { array: v })),
+        shape: shape_i32(dims),
+    }
+}
+
 /// A UINT64 tensor.
 pub fn uint64s(v: Vec<u64>, dims: &[usize]) -> Tensor {
     Tensor {
@@ -350,9 +382,14 @@ pub fn uint64s(v: Vec<u64>, dims: &[usize]) -> Tensor {
 
 /// A spec without bounds.
 pub fn spec(name: &str, dims: &[usize], dtype: DataType) -> TensorSpec {
+    variable_spec(name, &shape_i32(dims), dtype)
+}
+
+/// A spec without bounds whose shape may have a variable (`-1`) dimension.
+pub fn variable_spec(name: &str, dims: &[i32], dtype: DataType) -> TensorSpec {
     TensorSpec {
         name: name.into(),
-        shape: shape_i32(dims),
+        shape: dims.to_vec(),
         dtype: dtype as i32,
         min: None,
         max: None,

@@ -1,6 +1,8 @@
 //! A world: one native batch ([`crate::batch::Batch`], the code path of the in-process vector
 //! env) with its output buffers, created from the protocol's settings, stepped by its tensors.
-//! How the protocol's states map onto the batch's flags: docs/SERVER.md.
+//! How the protocol's states map onto the batch's flags: docs/SERVER.md. The observations, their
+//! UIDs, names, dtypes and shapes come from the batch's field table
+//! ([`crate::batch::fields::wire_observations`]); none is named here.
 
 use std::collections::HashMap;
 
@@ -9,9 +11,11 @@ use serde_json::{Map, Value};
 use super::error::{RpcError, RpcResult};
 use super::proto::{ActionObservationSpecs, DataType, EnvironmentStateType, Tensor, TensorSpec};
 use super::tensor;
+use crate::batch::fields::{self, Rows, Width, WireObservation};
+use crate::batch::outputs::{query_row, Column, QueryRow};
 use crate::batch::{AutoReset, Batch, Outputs};
 use crate::task::config::TASK_KEYS;
-use crate::task::{TaskConfig, N_TERMS};
+use crate::task::{TaskConfig, OBS_BOUND};
 
 /// The environment ids a world can run, and their tasks.
 pub const ENV_IDS: [(&str, &str); 3] = [
@@ -26,11 +30,17 @@ fn is_env_kwarg(k: &str) -> bool {
     k == "randomization" || k == "config" || TASK_KEYS.contains(&k)
 }
 
-/// The settings of `Reset` and `ResetWorld`.
+/// The settings of `Reset` and `ResetWorld` besides the outputs a reset can set
+/// ([`fields::reset_options`]: `plant_params`).
 pub const RESET_SETTINGS: [&str; 4] = ["seed", "seeds", "seeds_mask", "reset_mask"];
 
-/// The bound of every observation (as the in-process spaces, `OBS_BOUND`).
-pub const OBS_BOUND: f32 = 10.0;
+/// Every setting `Reset` and `ResetWorld` take.
+fn reset_settings() -> Vec<&'static str> {
+    RESET_SETTINGS
+        .into_iter()
+        .chain(fields::reset_options().map(|f| f.name))
+        .collect()
+}
 
 /// The action's UID.
 pub const ACTION: u64 = 1;
@@ -39,29 +49,22 @@ pub const ACTION: u64 = 1;
 /// (the in-process `action_space` is `Box(-1, 1)`; the in-process envs clip, the server refuses).
 pub const ACTION_BOUNDS: (f64, f64) = (-1.0, 1.0);
 
-/// The observations: UID, name. Shapes and dtypes in [`World::specs`].
-pub const OBSERVATIONS: [(u64, &str); 20] = [
-    (1, "observation"),
-    (2, "reward"),
-    (3, "terminated"),
-    (4, "truncated"),
-    (5, "stepped"),
-    (6, "diverged"),
-    (7, "reward_tracking"),
-    (8, "reward_action"),
-    (9, "reward_smoothness"),
-    (10, "delta_u_true"),
-    (11, "delta_u_measured"),
-    (12, "u_d"),
-    (13, "torque"),
-    (14, "error"),
-    (15, "state"),
-    (16, "qdd"),
-    (17, "final_observation"),
-    (18, "has_final"),
-    (19, "episode_key"),
-    (20, "step_episode_key"),
-];
+/// The observations, UID `k` at index `k - 1` (the field table's wire entries).
+pub fn observations() -> &'static [WireObservation] {
+    static OBS: std::sync::OnceLock<Vec<WireObservation>> = std::sync::OnceLock::new();
+    OBS.get_or_init(fields::wire_observations)
+}
+
+/// The protocol's data type of a wire dtype (numpy's name).
+fn data_type(dtype: &str) -> DataType {
+    match dtype {
+        "float32" => DataType::Float,
+        "float64" => DataType::Double,
+        "bool" => DataType::Bool,
+        "int64" => DataType::Int64,
+        _ => DataType::Uint64,
+    }
+}
 
 /// What a `CreateWorld` asks for, parsed and checked.
 #[derive(Clone, Debug)]
@@ -200,6 +203,9 @@ pub struct World {
     /// Every env is at the start of the episode its last seed began (the world was created, or
     /// every env reset with a seed, and it has not moved since): an empty `Reset` keeps it there.
     pristine: bool,
+    /// The envs the last call of the batch reset (a reset, or the autoresets of a step): the
+    /// rows of the outputs sent for those envs only ([`Rows::Reset`]).
+    last_reset: Vec<bool>,
 }
 
 impl std::fmt::Debug for World {
@@ -226,6 +232,7 @@ impl World {
             d,
             phase: Phase::Fresh,
             pristine: true,
+            last_reset: vec![true; n],
         })
     }
 
@@ -234,27 +241,26 @@ impl World {
         self.n
     }
 
-    /// The action and observation specs.
+    /// The action and observation specs: every output of the field table, its shape `[n]` for
+    /// one value per env (or a column of a row), `[n, k]` for a row (`[-1, k]` for the rows of
+    /// the envs a call reset), the observations bounded by `OBS_BOUND`.
     pub fn specs(&self) -> ActionObservationSpecs {
         let (n, d) = (self.n, self.d);
         let (lo, hi) = ACTION_BOUNDS;
         let actions = HashMap::from([(ACTION, tensor::bounded_doubles("action", &[n, 2], lo, hi))]);
-        let observations = OBSERVATIONS
+        let observations = observations()
             .iter()
-            .map(|&(uid, name)| {
-                let s: TensorSpec = match name {
-                    "observation" | "final_observation" => tensor::bounded_floats(name, &[n, d], -OBS_BOUND, OBS_BOUND),
-                    "terminated" | "truncated" | "stepped" | "diverged" | "has_final" => {
-                        tensor::spec(name, &[n], DataType::Bool)
+            .map(|o| {
+                let (name, f) = (o.name.as_str(), o.field);
+                let s: TensorSpec = match (f.width, o.column, f.rows) {
+                    (Width::Obs, ..) => tensor::bounded_floats(name, &[n, d], -OBS_BOUND, OBS_BOUND),
+                    (Width::One, ..) | (_, Some(_), _) => tensor::spec(name, &[n], data_type(o.dtype)),
+                    (w, None, Rows::All) => tensor::spec(name, &[n, w.per_env(d)], data_type(o.dtype)),
+                    (w, None, Rows::Reset) => {
+                        tensor::variable_spec(name, &[-1, w.per_env(d) as i32], data_type(o.dtype))
                     }
-                    "reward" | "reward_tracking" | "reward_action" | "reward_smoothness" => {
-                        tensor::spec(name, &[n], DataType::Double)
-                    }
-                    "state" => tensor::spec(name, &[n, 4], DataType::Double),
-                    "episode_key" | "step_episode_key" => tensor::spec(name, &[n, 2], DataType::Uint64),
-                    _ => tensor::spec(name, &[n, 2], DataType::Double),
                 };
-                (uid, s)
+                (o.uid, s)
             })
             .collect();
         ActionObservationSpecs { actions, observations }
@@ -269,10 +275,11 @@ impl World {
     pub fn reset(&mut self, settings: &HashMap<String, Tensor>) -> RpcResult<()> {
         let mut keys: Vec<&String> = settings.keys().collect();
         keys.sort();
-        if let Some(k) = keys.iter().find(|k| !RESET_SETTINGS.contains(&k.as_str())) {
+        let accepted = reset_settings();
+        if let Some(k) = keys.iter().find(|k| !accepted.contains(&k.as_str())) {
             return Err(RpcError::invalid(format!(
                 "unknown reset setting `{k}`; accepted: {}",
-                RESET_SETTINGS.join(", ")
+                accepted.join(", ")
             )));
         }
         if settings.is_empty() && self.pristine {
@@ -293,7 +300,14 @@ impl World {
             .transpose()?;
         let masked = |i: usize| mask.as_ref().is_none_or(|m| m[i]);
         let covers_all = (0..n).all(masked);
-        let all_seeded = match (seed, settings.get("seeds")) {
+        // the outputs a reset sets (plant_params: NaN as sampled), one row per env
+        let mut set = None;
+        for f in fields::reset_options() {
+            if let Some(t) = settings.get(f.name) {
+                set = Some(tensor::doubles_or_nan(t, f.name, &[n, f.width.per_env(self.d)])?.into_owned());
+            }
+        }
+        let (each, all_seeded): (Vec<Option<u64>>, bool) = match (seed, settings.get("seeds")) {
             (Some(_), Some(_)) => return Err(RpcError::invalid("give `seed` or `seeds`, not both")),
             (_, Some(t)) => {
                 let seeds = tensor::u64s(t, "seeds", &[n])?;
@@ -301,18 +315,21 @@ impl World {
                     Some(m) => tensor::bools(m, "seeds_mask", &[n])?.into_owned(),
                     None => vec![true; n],
                 };
-                let each: Vec<Option<u64>> = seeds.iter().zip(&given).map(|(s, g)| g.then_some(*s)).collect();
-                self.batch.reset_each(&each, mask.as_deref(), &mut self.out.view())?;
-                (0..n).all(|i| !masked(i) || given[i])
+                let each = seeds.iter().zip(&given).map(|(s, g)| g.then_some(*s)).collect();
+                (each, (0..n).all(|i| !masked(i) || given[i]))
             }
             (seed, None) => {
                 if settings.contains_key("seeds_mask") {
                     return Err(RpcError::invalid("`seeds_mask` needs `seeds`"));
                 }
-                self.batch.reset(seed, mask.as_deref(), &mut self.out.view())?;
-                seed.is_some()
+                // env i gets seed + i, as the batch's reset with one seed
+                let each = (0..n).map(|i| seed.map(|s| s.wrapping_add(i as u64))).collect();
+                (each, seed.is_some())
             }
         };
+        self.batch
+            .reset_each_with(&each, mask.as_deref(), set.as_deref(), &mut self.out.view())?;
+        self.last_reset = (0..n).map(masked).collect();
         // every env at a seeded start: the reset ones were all seeded, the others already were
         self.pristine = (self.pristine || covers_all) && all_seeded;
         self.phase = Phase::Fresh;
@@ -340,6 +357,7 @@ impl World {
             Phase::Ended if self.batch.mode() == AutoReset::Disabled => {
                 // a new sequence: every env starts its next episode
                 self.batch.reset(None, None, &mut self.out.view())?;
+                self.last_reset.fill(true);
                 self.pristine = false;
                 self.phase = Phase::Running;
                 return Ok(EnvironmentStateType::Running);
@@ -369,6 +387,7 @@ impl World {
         }
         self.pristine = false;
         let o = &self.out;
+        self.last_reset = (0..n).map(|i| !o.stepped[i] || o.has_final[i]).collect();
         let ended = (0..n).all(|i| o.terminated[i] || o.truncated[i]);
         if self.batch.mode() == AutoReset::SameStep || !ended {
             self.phase = Phase::Running;
@@ -385,52 +404,68 @@ impl World {
     /// The observations `uids` of the last reset or step (all of them when empty is not what
     /// the protocol says: an empty request returns none).
     pub fn observations(&self, uids: &[u64]) -> RpcResult<HashMap<u64, Tensor>> {
-        let (n, d) = (self.n, self.d);
-        let o = &self.out;
-        let col = |k: usize| (0..n).map(|i| o.terms[i * N_TERMS + k]).collect::<Vec<f64>>();
+        let table = observations();
         let mut map = HashMap::with_capacity(uids.len());
         for &uid in uids {
-            let t = match uid {
-                1 => tensor::floats(&o.obs, &[n, d]),
-                2 => tensor::doubles(o.reward.clone(), &[n]),
-                3 => tensor::bools_tensor(&o.terminated, &[n]),
-                4 => tensor::bools_tensor(&o.truncated, &[n]),
-                5 => tensor::bools_tensor(&o.stepped, &[n]),
-                6 => tensor::bools_tensor(&o.diverged, &[n]),
-                7..=9 => tensor::doubles(col(uid as usize - 7), &[n]),
-                10 => tensor::doubles(o.delta_u_true.clone(), &[n, 2]),
-                11 => tensor::doubles(o.delta_u_measured.clone(), &[n, 2]),
-                12 => tensor::doubles(o.u_d.clone(), &[n, 2]),
-                13 => tensor::doubles(o.torque.clone(), &[n, 2]),
-                14 => tensor::doubles(o.error.clone(), &[n, 2]),
-                15 => tensor::doubles(o.state.clone(), &[n, 4]),
-                16 => tensor::doubles(o.qdd.clone(), &[n, 2]),
-                17 => tensor::floats(&o.final_obs, &[n, d]),
-                18 => tensor::bools_tensor(&o.has_final, &[n]),
-                19 => {
-                    let keys = (0..n)
-                        .flat_map(|i| {
-                            let (s, e) = self.batch.env(i).episode_key();
-                            [s, e]
-                        })
-                        .collect();
-                    tensor::uint64s(keys, &[n, 2])
-                }
-                // the step rows' keys: the episode each env's last step belonged to (under
-                // SAME_STEP an env that ended reports the ended episode, 19 the new one); the
-                // rows hold the u64s' bits as int64 (batch::outputs::episode_key_row)
-                #[allow(clippy::cast_sign_loss)]
-                20 => tensor::uint64s(o.episode_key.iter().map(|k| *k as u64).collect(), &[n, 2]),
-                _ => {
-                    return Err(RpcError::invalid(format!(
-                        "unknown observation uid {uid}; the specs list 1..={}",
-                        OBSERVATIONS.len()
-                    )))
-                }
+            let Some(o) = uid.checked_sub(1).and_then(|k| table.get(k as usize)) else {
+                return Err(RpcError::invalid(format!(
+                    "unknown observation uid {uid}; the specs list 1..={}",
+                    table.len()
+                )));
             };
-            map.insert(uid, t);
+            map.insert(uid, self.observation(o));
         }
         Ok(map)
+    }
+
+    /// The tensor of observation `o`.
+    fn observation(&self, o: &WireObservation) -> Tensor {
+        let (n, d, f) = (self.n, self.d, o.field);
+        let w = f.width.per_env(d);
+        let dims = |rows: usize| {
+            if f.width == fields::Width::One || o.column.is_some() {
+                vec![rows]
+            } else {
+                vec![rows, w]
+            }
+        };
+        if f.query {
+            let rows: Vec<usize> = match f.rows {
+                Rows::All => (0..n).collect(),
+                Rows::Reset => (0..n).filter(|i| self.last_reset[*i]).collect(),
+            };
+            let (mut ints, mut floats) = (Vec::new(), Vec::new());
+            for &i in &rows {
+                match query_row(f, self.batch.env(i)) {
+                    Some(QueryRow::I64(r)) => ints.extend(r),
+                    Some(QueryRow::F64(r)) => floats.extend(r),
+                    None => {}
+                }
+            }
+            return match (f.dtype, o.dtype) {
+                ("int64", "uint64") => {
+                    tensor::uint64s(ints.into_iter().map(i64::cast_unsigned).collect(), &dims(rows.len()))
+                }
+                ("int64", _) => tensor::int64s(ints, &dims(rows.len())),
+                _ => tensor::doubles(floats, &dims(rows.len())),
+            };
+        }
+        let Some(column) = self.out.column(f.name) else {
+            // (every buffer of the table is a column of the outputs)
+            return tensor::doubles(Vec::new(), &dims(0));
+        };
+        match column {
+            Column::F32(v) => tensor::floats(v, &dims(n)),
+            Column::F64(v) => match o.column {
+                Some(k) => tensor::doubles(v.chunks_exact(w).map(|row| row[k]).collect(), &dims(n)),
+                None => tensor::doubles(v.to_vec(), &dims(n)),
+            },
+            Column::Bool(v) => tensor::bools_tensor(v, &dims(n)),
+            Column::I64(v) if o.dtype == "uint64" => {
+                tensor::uint64s(v.iter().map(|k| k.cast_unsigned()).collect(), &dims(n))
+            }
+            Column::I64(v) => tensor::int64s(v.to_vec(), &dims(n)),
+        }
     }
 }
 

@@ -5,12 +5,15 @@ refused with nothing sent, close with envs in flight."""
 import gymnasium as gym
 import numpy as np
 import pytest
+from gimbal_gym._core import FIELDS
 from gimbal_gym.bench.async_overlap import markdown, measure
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 IDS = ["gimbal_gym/Compensation-v0", "gimbal_gym/Tracking-v0", "gimbal_gym/Stabilization-v0"]
 KW = dict(vectorization_mode="vector_entry_point", randomization="wide", episode_steps=5)
+# the keys of info["episode"] that are wall times (they differ from run to run)
+WALL_TIMES = {f["key"] for f in FIELDS if not f["deterministic"]}
 
 
 def make(env_id, n, batch_size=None, **kw):
@@ -23,13 +26,18 @@ def action(i, k):
 
 
 def info_row(infos, j):
-    """Row j of a vector info dict: the entries whose mask is set, as bytes (bitwise)."""
+    """Row j of a vector info dict: the entries whose mask is set, as bytes (bitwise; of
+    ``info["episode"]`` all but the wall times, which differ from run to run)."""
     out = {}
     for key, v in infos.items():
         if key.startswith("_") or not infos["_" + key][j]:
             continue
         if key == "final_info":
             out[key] = info_row(v, j)
+        elif isinstance(v, dict):
+            out[key] = {
+                k: (np.asarray(x[j]).dtype.str, np.asarray(x[j]).tobytes()) for k, x in v.items() if k not in WALL_TIMES
+            }
         else:
             out[key] = (np.asarray(v[j]).dtype.str, np.asarray(v[j]).tobytes())
     return out
@@ -134,7 +142,7 @@ def test_returned_arrays_follow_gymnasium():
         assert term.dtype == np.bool_ and trunc.dtype == np.bool_ and term.shape == trunc.shape == (b,)
         assert ids.dtype == np.int64 and ids.shape == (b,) and len(set(ids.tolist())) == b
         for key, v in infos.items():
-            assert len(v) == b, key
+            assert len(v) == b or (isinstance(v, dict) and all(len(x) == b for x in v.values())), key
         env.send(np.zeros((b, 2), np.float32), ids)
     assert env.in_flight == n
     obs2 = env.recv()[0]
@@ -212,7 +220,7 @@ def test_fuzzed_sends_are_accepted_whole_or_refused_whole(ids, rows, value):
     if env.in_flight:
         while env.in_flight:
             env.unwrapped._batch.recv()
-    keys = env.unwrapped._batch.episode_keys()
+    keys = env.unwrapped._batch.query("episode_key")
     actions = np.full((rows, 2), value)
     valid = (
         len(ids) > 0
@@ -228,7 +236,7 @@ def test_fuzzed_sends_are_accepted_whole_or_refused_whole(ids, rows, value):
         with pytest.raises(ValueError):
             env.send(actions, ids)
         assert env.in_flight == 0
-        np.testing.assert_array_equal(env.unwrapped._batch.episode_keys(), keys)
+        np.testing.assert_array_equal(env.unwrapped._batch.query("episode_key"), keys)
 
 
 _FUZZ_ENV = make("gimbal_gym/Compensation-v0", 6, batch_size=1, episode_steps=1000)

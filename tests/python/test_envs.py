@@ -9,11 +9,14 @@ import gimbal_gym as gg
 import gymnasium as gym
 import numpy as np
 import pytest
+from gimbal_gym._core import EPISODE_INFO, FIELDS, RESET_SOURCES
 from gimbal_gym.vector import GimbalVectorEnv
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 IDS = ["gimbal_gym/Compensation-v0", "gimbal_gym/Tracking-v0", "gimbal_gym/Stabilization-v0"]
+RESET_KEYS = [k for k, _ in RESET_SOURCES]  # the reset infos' keys (the field table's queries)
+WALL_TIMES = {f["key"] for f in FIELDS if not f["deterministic"]}  # of info["episode"]
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -61,12 +64,27 @@ def test_vector_entry_point_matches_single_envs(env_id):
     assert prev_done.any() or True
 
 
+def assert_episode_equal(x, y, mask, path):
+    """The native ``info["episode"]`` (RecordEpisodeStatistics' form: one mask, ``_episode``)
+    against SyncVectorEnv's nesting of the single envs' (a mask per entry, each the same),
+    but the wall times, which differ from run to run."""
+    inner = {k: v for k, v in y.items() if not k.startswith("_")}
+    assert sorted(x) == sorted(inner), f"{path}: keys {sorted(x)} != {sorted(inner)}"
+    for k in inner:
+        np.testing.assert_array_equal(y["_" + k], mask, err_msg=f"{path}._{k}")
+        assert x[k].dtype == inner[k].dtype and x[k].shape == inner[k].shape, f"{path}.{k}"
+        if k not in WALL_TIMES:
+            np.testing.assert_array_equal(x[k], inner[k], err_msg=f"{path}.{k}")
+
+
 def assert_infos_equal(a, b, path="info"):
     """Equal vector info dicts: the same keys, masks and values (object arrays entry by entry)."""
     assert sorted(a) == sorted(b), f"{path}: keys {sorted(a)} != {sorted(b)}"
     for k in a:
         x, y = a[k], b[k]
-        if isinstance(x, dict):
+        if k == EPISODE_INFO:
+            assert_episode_equal(x, y, b["_" + k], f"{path}.{k}")
+        elif isinstance(x, dict):
             assert isinstance(y, dict), f"{path}.{k}"
             assert_infos_equal(x, y, f"{path}.{k}")
         elif x.dtype == object:
@@ -116,6 +134,13 @@ def test_vector_infos_match_sync_vector_env(mode, info_plant):
         for x, y in zip(out_n[:4], out_s[:4]):
             assert x.dtype == y.dtype
             np.testing.assert_array_equal(x, y)
+        if mode == AutoresetMode.SAME_STEP and EPISODE_INFO in out_n[4]:
+            # the ended step's statistics are in final_info (as SyncVectorEnv nests the single
+            # envs'), and at the top too, where RecordEpisodeStatistics puts them
+            top = out_n[4].pop(EPISODE_INFO)
+            np.testing.assert_array_equal(out_n[4].pop("_" + EPISODE_INFO), out_n[4]["final_info"]["_" + EPISODE_INFO])
+            for key, v in top.items():
+                np.testing.assert_array_equal(v, out_n[4]["final_info"][EPISODE_INFO][key], err_msg=key)
         assert_infos_equal(out_n[4], out_s[4], f"step {k}")
         if not info_plant:
             assert_numeric(out_n[4], mode)
@@ -143,7 +168,7 @@ def test_infos_are_numeric_by_default_and_the_plant_stays_reachable(mode):
     through ``call("plant")`` / ``reset_info(i)``."""
     v = GimbalVectorEnv(num_envs=4, autoreset_mode=mode, episode_steps=3, randomization="wide")
     _, info = v.reset(seed=1)
-    assert sorted(info) == ["_episode_key", "episode_key"]
+    assert sorted(info) == sorted([*RESET_KEYS, *("_" + k for k in RESET_KEYS)])
     assert info["episode_key"].dtype == np.int64 and info["episode_key"].shape == (4, 2)
     assert [tuple(k) for k in info["episode_key"]] == [(1 + i, 0) for i in range(4)]
     assert_numeric(info, mode)
@@ -155,11 +180,11 @@ def test_infos_are_numeric_by_default_and_the_plant_stays_reachable(mode):
         assert_numeric(info, mode)
     single = gg.envs.CompensationEnv(episode_steps=3, randomization="wide")
     _, i1 = single.reset(seed=2)
-    assert sorted(i1) == ["episode_key"] and i1["episode_key"].dtype == np.int64
+    assert sorted(i1) == sorted(RESET_KEYS) and i1["episode_key"].dtype == np.int64
     full = single.reset_info()
-    assert sorted(full) == ["episode_key", "plant", "reference"] and full["plant"] == single.plant
+    assert sorted(full) == sorted([*RESET_KEYS, "plant", "reference"]) and full["plant"] == single.plant
     assert v.call("plant")[1] == v.plant(1) == v.reset_info(1)["plant"]
-    assert sorted(v.reset_info(1, info_plant=False)) == ["episode_key"]
+    assert sorted(v.reset_info(1, info_plant=False)) == sorted(RESET_KEYS)
     _, i2 = gg.envs.CompensationEnv(episode_steps=3, randomization="wide", info_plant=True).reset(seed=2)
     assert i2["plant"] == full["plant"] and i2["reference"] == full["reference"]
     with pytest.raises(TypeError, match="info_plant"):

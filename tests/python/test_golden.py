@@ -3,7 +3,10 @@ modes, stepped synchronously (``step``) and asynchronously (``batch_size``: ``se
 rows in completion order), long enough to cross several episode ends and their resets. What the
 env returns (observations, rewards, the flags and every numeric info, ``final_obs`` and
 ``final_info`` included) is hashed env by env and compared with the hashes pinned in
-``tests/golden/rollouts.json``, as is the hash that ``benches/rollout_hash.py`` prints.
+``tests/golden/rollouts.json``, as is the hash that ``benches/rollout_hash.py`` prints. Part
+``infos`` hashes the info keys that were pinned first (``PINNED_INFOS``: a key added since does not
+move it), part ``metrics`` the keys added since: ``saturated``, the plant parameters of the reset
+infos and ``info["episode"]`` but its wall time ``t``.
 
 A refactor must leave every hash as it is. A change of behaviour that is meant re-pins them:
 ``python tests/python/test_golden.py --update`` (say why in the commit). On a mismatch the test
@@ -31,7 +34,27 @@ N = 70  # above the batch's parallel threshold (64): two threads step it
 STEPS = 120  # per env; episodes of 37 steps: three episode ends and their resets
 SEED = 5
 RECV = 16  # batch_size of the asynchronous rollouts
-PARTS = ("obs", "reward", "flags", "infos")
+PARTS = ("obs", "reward", "flags", "infos", "metrics")
+# the info keys as they were pinned first, hashed in part "infos"; the others go to "metrics"
+PINNED_INFOS = frozenset(
+    (
+        "reward_tracking",
+        "reward_action",
+        "reward_smoothness",
+        "delta_u_true",
+        "delta_u_measured",
+        "u_d",
+        "torque",
+        "error",
+        "state",
+        "qdd",
+        "diverged",
+        "episode_key",
+        "final_obs",
+        "final_info",
+    )
+)
+WALL_TIME = "t"  # of info["episode"]: differs from run to run
 
 
 def action(i: int, k: int) -> np.ndarray:
@@ -52,15 +75,21 @@ def _make(task: str, mode: str, batch_size: int | None):
     )
 
 
-def _info_bytes(infos: dict, j: int) -> bytes:
-    """Row ``j`` of a vector info dict, the entries whose mask is set, keys sorted, as bytes."""
+def _info_bytes(infos: dict, j: int, pinned: bool = True) -> bytes:
+    """Row ``j`` of a vector info dict, the entries whose mask is set, keys sorted, as bytes: the
+    keys of ``PINNED_INFOS`` (``pinned``) or the others (``final_info`` holds both)."""
     out = []
     for key in sorted(infos):
         if key.startswith("_") or not infos["_" + key][j]:
             continue
         v = infos[key]
         if key == "final_info":
-            out.append(b"final_info{" + _info_bytes(v, j) + b"}")
+            out.append(b"final_info{" + _info_bytes(v, j, pinned) + b"}")
+        elif (key in PINNED_INFOS) != pinned:
+            continue
+        elif isinstance(v, dict):  # info["episode"]
+            rows = [(k, np.asarray(v[k][j])) for k in sorted(v) if k != WALL_TIME]
+            out.append(f"{key}{{".encode() + b",".join(f"{k}:{x.dtype.str}:".encode() + x.tobytes() for k, x in rows))
         else:
             x = np.asarray(v[j])
             out.append(f"{key}:{x.dtype.str}:".encode() + x.tobytes())
@@ -86,6 +115,7 @@ class Streams:
         self.h["reward"][i].update(rew[j].tobytes())
         self.h["flags"][i].update(bytes([2 * bool(term[j]) + bool(trunc[j])]))
         self.h["infos"][i].update(_info_bytes(infos, j))
+        self.h["metrics"][i].update(_info_bytes(infos, j, pinned=False))
         self.steps[i] += 1
 
     def digest(self) -> dict[str, str]:
@@ -217,7 +247,15 @@ def test_a_changed_rollout_is_named_with_its_part():
 
 if __name__ == "__main__":
     result = compute()
-    if "--update" in sys.argv[1:]:
+    if "--add-parts" in sys.argv[1:]:
+        # pin the parts not pinned yet, leaving every pinned hash as it is
+        pinned = json.loads(GOLDEN.read_text())
+        for case, parts in result["cases"].items():
+            for part, h in parts.items():
+                pinned["cases"].setdefault(case, {}).setdefault(part, h)
+        GOLDEN.write_text(json.dumps(pinned, indent=2, sort_keys=True) + "\n")
+        print(f"added the new parts to {GOLDEN}")
+    elif "--update" in sys.argv[1:]:
         GOLDEN.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
         print(f"wrote {GOLDEN}")
     else:

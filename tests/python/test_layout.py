@@ -103,7 +103,7 @@ def test_batch_arrays_are_the_field_table():
 
     b = _core.Batch(task_config("compensation"), 3)
     names = [f[0] for f in _core.BATCH_FIELDS]
-    assert len(names) == len(set(names)) == 17
+    assert len(names) == len(set(names)) == len([f for f in _core.FIELDS if not f["query"]])
     for name, dtype, shape, doc in _core.BATCH_FIELDS:
         a = getattr(b, name)
         assert a.dtype == np.dtype(dtype), name

@@ -6,6 +6,7 @@ import pytest
 
 sb3 = pytest.importorskip("stable_baselines3")
 import gimbal_gym as gg  # noqa: E402
+from gimbal_gym._core import EPISODE_SOURCES  # noqa: E402
 from gimbal_gym.sb3 import make_vec_env  # noqa: E402
 from stable_baselines3.common.env_checker import check_env as sb3_check_env  # noqa: E402
 from stable_baselines3.common.evaluation import evaluate_policy  # noqa: E402
@@ -43,6 +44,9 @@ def test_vec_env_adapter_semantics():
     assert venv.env_is_wrapped(Monitor) == [True] * 3  # episode statistics, as SB3's make_vec_env
     assert make_vec_env("gimbal_gym/Compensation-v0", n_envs=1, monitor=False).env_is_wrapped(Monitor) == [False]
     assert all(info["episode"]["l"] == 4 for info in infos)
+    # the native control metrics of the episode pass through beside Monitor's r, l, t
+    metrics = [k for k, _ in EPISODE_SOURCES if k not in ("r", "l", "t")]
+    assert all(info["episode"][k].shape == (2,) for info in infos for k in metrics)
     assert venv.seed(9) == [9, 10, 11]
     venv.close()
 
@@ -66,7 +70,7 @@ def test_vec_env_adapter_matches_dummy_vec_env(info_plant):
         assert sorted(a) == sorted(b)
         for k in a:
             if k == "episode":  # Monitor's: the same return and length; "t" is wall-clock time
-                assert sorted(a[k]) == sorted(b[k]) == ["l", "r", "t"]
+                assert sorted(b[k]) == ["l", "r", "t"] and sorted(a[k]) == sorted(key for key, _ in EPISODE_SOURCES)
                 assert a[k]["r"] == b[k]["r"] and a[k]["l"] == b[k]["l"] and type(a[k]["l"]) is type(b[k]["l"])
             elif isinstance(a[k], np.ndarray):
                 np.testing.assert_array_equal(a[k], b[k])

@@ -21,12 +21,13 @@ pytest.importorskip("dm_env_rpc")
 import gimbal_gym  # noqa: E402,F401
 from dm_env_rpc.v1 import connection, dm_env_adaptor, dm_env_rpc_pb2, dm_env_rpc_pb2_grpc, error, tensor_utils  # noqa: E402
 from gimbal_gym import remote  # noqa: E402
-from gimbal_gym._core import Server  # noqa: E402
+from gimbal_gym._core import FIELDS, RESET_SOURCES, Server  # noqa: E402
 from gimbal_gym.vector import CompensationVectorEnv  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 ENV = "gimbal_gym/Compensation-v0"
 CODES = {c.value[0]: c.name for c in grpc.StatusCode}
+WALL_TIMES = {f["key"] for f in FIELDS if not f["deterministic"]}  # of info["episode"]
 
 
 @pytest.fixture
@@ -106,6 +107,12 @@ def assert_infos_equal(a, b):
     for k, v in a.items():
         if k == "final_info":
             assert_infos_equal(v, b[k])
+        elif isinstance(v, dict):  # info["episode"]: bitwise but the wall times (the server's own clock)
+            assert list(v) == list(b[k]), k
+            for key, x in v.items():
+                assert x.dtype == b[k][key].dtype and x.shape == b[k][key].shape, (k, key)
+                if key not in WALL_TIMES:
+                    np.testing.assert_array_equal(x, b[k][key], err_msg=f"{k}.{key}")
         elif k == "final_obs":
             for x, y in zip(v, b[k]):
                 assert (x is None and y is None) or np.array_equal(x, y)
@@ -126,8 +133,8 @@ def test_remote_vector_env_is_bitwise_the_in_process_one(server, mode):
     for seed in (3, None, [5, None, 7, None]):
         (o1, i1), (o2, i2) = far.reset(seed=seed), near.reset(seed=seed)
         np.testing.assert_array_equal(o1, o2)
-        assert_infos_equal(i1, i2)  # numeric by default on both sides: episode_key, int64
-        assert set(i1) == set(i2) == {"episode_key", "_episode_key"}
+        assert_infos_equal(i1, i2)  # numeric by default on both sides: episode_key (int64), plant_params
+        assert set(i1) == set(i2) == {p + k for k, _ in RESET_SOURCES for p in ("", "_")}
         for _ in range(30):
             a = rng.uniform(-1.2, 1.2, (n, 2))
             if mode == "disabled" and near.unwrapped._batch.truncated.any():

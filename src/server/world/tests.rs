@@ -54,7 +54,7 @@ mod basics {
         let mut out = Outputs::new(3, b.obs_dim());
         b.reset(Some(5), None, &mut out.view()).unwrap();
         let specs = w.specs();
-        assert_eq!(specs.observations.len(), OBSERVATIONS.len());
+        assert_eq!(specs.observations.len(), observations().len());
         // the first step returns the reset observation and ignores its actions, whatever they are
         let junk = HashMap::from([(7, tensor::uint64s(vec![0], &[]))]);
         assert_eq!(w.step(&junk).unwrap(), EnvironmentStateType::Running);
@@ -144,6 +144,68 @@ mod seeding {
         let ku = keys(&w);
         w.reset(&HashMap::new()).unwrap();
         assert_ne!(keys(&w), ku);
+    }
+}
+
+mod plant_params {
+    use super::super::*;
+    use super::tests_support::*;
+    use crate::randomize::N_PLANT_PARAMS;
+
+    /// The reset option and the UID of its observation (from the table: no name here).
+    fn option() -> (&'static fields::Field, u64) {
+        let f = fields::reset_options().next().unwrap();
+        let uid = observations().iter().find(|o| std::ptr::eq(o.field, f)).unwrap().uid;
+        (f, uid)
+    }
+
+    fn rows(w: &World) -> (Vec<i32>, Vec<f64>) {
+        let t = w.observations(&[option().1]).unwrap().remove(&option().1).unwrap();
+        match t.payload {
+            Some(crate::server::proto::tensor::Payload::Doubles(a)) => (t.shape, a.array),
+            p => panic!("{p:?}"),
+        }
+    }
+
+    #[test]
+    fn the_rows_of_the_envs_a_call_reset_and_the_reset_option() {
+        let (f, _) = option();
+        let k = N_PLANT_PARAMS;
+        let mut w = World::new(&WorldSettings::parse(&settings3(), 8).unwrap()).unwrap();
+        assert_eq!(rows(&w).0, vec![3, k as i32]); // created: every env
+        let spec = &w.specs().observations[&option().1];
+        assert_eq!(spec.shape, vec![-1, k as i32]);
+        w.step(&HashMap::new()).unwrap();
+        let a = HashMap::from([(ACTION, tensor::doubles(vec![0.0], &[3, 2]))]);
+        w.step(&a).unwrap();
+        assert_eq!(rows(&w).0, vec![0, k as i32]); // a step that reset no env
+        let mut set = vec![f64::NAN; 3 * k];
+        set[k] = 0.7; // env 1's m_a
+        let reset = HashMap::from([
+            (f.name.to_string(), tensor::doubles(set.clone(), &[3, k])),
+            (
+                "reset_mask".to_string(),
+                tensor::bools_tensor(&[false, true, false], &[3]),
+            ),
+        ]);
+        w.reset(&reset).unwrap();
+        let (shape, v) = rows(&w);
+        assert_eq!((shape, v[0]), (vec![1, k as i32], 0.7));
+        let mut want = vec![0.0; k];
+        w.batch.env(1).plant_params(&mut want);
+        assert_eq!(
+            v.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            want.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        );
+        // an invalid value: the env and the parameter named, no env reset
+        let before = w.out.obs.clone();
+        set[2 * k] = -1.0;
+        let bad = HashMap::from([(f.name.to_string(), tensor::doubles(set, &[3, k]))]);
+        let e = w.reset(&bad).unwrap_err();
+        assert!(e.message.contains("env 2, `m_a` = -1"), "{e}");
+        assert_eq!(w.out.obs, before);
+        let inf = HashMap::from([(f.name.to_string(), tensor::doubles(vec![f64::INFINITY], &[3, k]))]);
+        assert!(w.reset(&inf).unwrap_err().message.contains("inf"));
     }
 }
 

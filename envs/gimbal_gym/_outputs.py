@@ -1,0 +1,172 @@
+"""The envs' results and infos, assembled once from the field table (``src/batch/fields.rs``,
+exported as ``_core.FIELDS`` and the tables derived from it), for the native vector env (its
+steps with masks and its ``recv``; its common step is built in Rust from the same table), the
+remote vector env (from the server's observations, which the same table names) and the reset
+infos of the single, vector and remote envs. No output is named here: the step results are
+found by their roles, the infos by the table's keys.
+
+The accessors the envs pass:
+
+- ``get(field)``: the rows of output buffer ``field`` of the last call (a numpy array);
+- ``query(name, ids)``: the rows of query ``name`` (a reset info) for the envs ``ids`` (int64),
+  in their order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+from ._core import (
+    EPISODE_INFO,
+    EPISODE_SOURCES,
+    FIELDS,
+    INFO_SOURCES,
+    RESET_OPTIONS,
+    RESET_SOURCES,
+    RESULT_FIELDS,
+)
+
+Get = Callable[[str], np.ndarray]
+Query = Callable[[str, np.ndarray], np.ndarray]
+
+# the fields of the step's results (gymnasium's order) and of the autoreset's bookkeeping, by
+# their roles' positions in the table's RESULT_FIELDS
+(_, OBS), (_, REWARD), (_, TERMINATED), (_, TRUNCATED), (_, STEPPED), (_, HAS_FINAL), (_, FINAL_OBS) = RESULT_FIELDS
+_WIDTH = {f["name"]: f["width"] for f in FIELDS if f["query"]}
+
+
+def object_rows(rows: np.ndarray, which: np.ndarray) -> np.ndarray:
+    """An object array of ``len(which)`` entries: where ``which`` is true the next row of
+    ``rows`` (a new array; the entries are views of one copy), None elsewhere, as SyncVectorEnv's
+    ``final_obs``. One numpy call instead of one per row."""
+    out = np.full(len(which), None, dtype=object)
+    idx = np.flatnonzero(which)
+    if len(idx):
+        # (the trailing None keeps numpy from stacking the rows into a 2-D array)
+        out[idx] = np.array([*rows[idx], None], dtype=object)[:-1]
+    return out
+
+
+def results(get: Get) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(obs, reward, terminated, truncated)`` of the last call (the arrays ``get`` gives)."""
+    return get(OBS), get(REWARD), get(TERMINATED), get(TRUNCATED)
+
+
+def step_infos(get: Get, mask: np.ndarray, full: bool) -> dict[str, Any]:
+    """The step infos of the envs in ``mask`` (``full``: all of them), copied and zero
+    elsewhere, as SyncVectorEnv builds them; one mask array shared by every key."""
+    infos: dict[str, Any] = {}
+    if not full and np.count_nonzero(mask) == 0:
+        return infos
+    others = None if full else ~mask
+    shared = mask.copy()  # one mask array for every key (read-only by convention)
+    for key, field, column in INFO_SOURCES:
+        v = get(field)
+        v = (v if column is None else v[:, column]).copy()
+        if others is not None:
+            v[others] = 0
+        infos[key] = v
+        infos["_" + key] = shared
+    return infos
+
+
+def add_episode(infos: dict[str, Any], get: Get, stepped: np.ndarray) -> dict[str, Any]:
+    """``infos`` with ``info["episode"]`` (gymnasium's RecordEpisodeStatistics keys ``r``,
+    ``l``, ``t`` and the control metrics; zero in the rows of envs whose episode did not end)
+    and its mask ``_episode`` when a step ended some env's episode."""
+    ended = stepped & (get(TERMINATED) | get(TRUNCATED))
+    if np.count_nonzero(ended):
+        infos[EPISODE_INFO] = {key: get(field).copy() for key, field in EPISODE_SOURCES}
+        infos["_" + EPISODE_INFO] = ended
+    return infos
+
+
+def vector_step_infos(
+    get: Get,
+    n: int,
+    same_step: bool,
+    reset_infos: Callable[[dict[str, Any], np.ndarray], dict[str, Any]] | None,
+    episode_statistics: bool,
+) -> dict[str, Any]:
+    """A vector env's step infos from the rows ``get`` gives (``n`` of them): as gymnasium's
+    SyncVectorEnv, an env that autoresets in this step (NEXT_STEP: did not step; SAME_STEP:
+    ended) reports its reset info (``reset_infos(infos, which)``; None: not at all); SAME_STEP
+    puts the ended step's info in ``final_info``. Entries whose mask is False are zero."""
+    stepped = get(STEPPED).copy()
+    # (np.count_nonzero: far cheaper than .any()/.all() on small arrays)
+    done = get(HAS_FINAL).copy() if same_step else np.zeros(n, dtype=bool)
+    any_done = same_step and np.count_nonzero(done) > 0
+    all_stepped = np.count_nonzero(stepped) == n
+    infos = step_infos(get, stepped & ~done if any_done else stepped, all_stepped and not any_done)
+    if any_done:
+        infos["final_obs"] = object_rows(get(FINAL_OBS), done)
+        infos["_final_obs"] = done.copy()
+        infos["final_info"] = step_infos(get, done, False)
+        if episode_statistics:  # the ended step's infos, as SyncVectorEnv of single envs has them
+            infos["final_info"] = add_episode(infos["final_info"], get, stepped)
+        infos["_final_info"] = done.copy()
+    if episode_statistics:  # and where RecordEpisodeStatistics puts them
+        infos = add_episode(infos, get, stepped)
+    if (any_done or not all_stepped) and reset_infos is not None:
+        infos = reset_infos(infos, ~stepped | done)
+    return infos
+
+
+def merge_rows(infos: dict[str, Any], key: str, rows: np.ndarray, which: np.ndarray) -> dict[str, Any]:
+    """Vector ``infos`` with rows ``which`` of ``key`` set to ``rows`` (one per env in
+    ``which``, in env order), as SyncVectorEnv's ``_add_info`` merges the reset infos into the
+    step infos: the rows the step infos gave stay, the mask is the union. New arrays: the step
+    infos' masks may be one array shared by every key."""
+    if key in infos:
+        merged = infos[key].copy()
+        mask = infos["_" + key] | which
+    else:
+        merged = np.zeros((len(which), *rows.shape[1:]), dtype=rows.dtype)
+        mask = which.copy()
+    merged[which] = rows
+    infos[key] = merged
+    infos["_" + key] = mask
+    return infos
+
+
+def merge_reset_infos(infos: dict[str, Any], query: Query, which: np.ndarray) -> dict[str, Any]:
+    """``infos`` with the reset infos of the envs in ``which`` (the table's queries: their
+    episode keys, their plant parameters), each env's rows queried once."""
+    ids = np.flatnonzero(which).astype(np.int64)
+    for key, name in RESET_SOURCES:
+        infos = merge_rows(infos, key, query(name, ids), which)
+    return infos
+
+
+def single_reset_info(query: Query, i: int = 0) -> dict[str, Any]:
+    """Env ``i``'s reset infos as the single env gives them: each query's row."""
+    ids = np.array([i], dtype=np.int64)
+    return {key: query(name, ids)[0] for key, name in RESET_SOURCES}
+
+
+def reset_options(options: Mapping[str, Any] | None, n: int, single: bool = False) -> dict[str, np.ndarray]:
+    """The reset options that set outputs (``plant_params``), checked: float64 arrays of shape
+    ``(n, k)`` (``(k,)`` broadcasts to every env; a single env takes ``(k,)``), NaN where the
+    value is left as sampled. The values themselves are checked by the core, which names the env
+    and the parameter."""
+    out: dict[str, np.ndarray] = {}
+    if not options:
+        return out
+    for name in RESET_OPTIONS:
+        if name not in options or options[name] is None:
+            continue
+        k = _WIDTH[name]
+        try:
+            v = np.asarray(options[name], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise TypeError(f"options[{name!r}] must be an array of numbers (NaN: as sampled)") from None
+        want = (k,) if single else (n, k)
+        if v.shape == (k,):
+            v = np.broadcast_to(v, (n, k))
+        if v.shape != (n, k):
+            raise ValueError(f"options[{name!r}] must have shape {want} (NaN: as sampled), got {v.shape}")
+        out[name] = np.ascontiguousarray(v)
+    return out
