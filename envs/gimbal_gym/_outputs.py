@@ -14,7 +14,7 @@ The accessors the envs pass:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -169,4 +169,28 @@ def reset_options(options: Mapping[str, Any] | None, n: int, single: bool = Fals
         if v.shape != (n, k):
             raise ValueError(f"options[{name!r}] must have shape {want} (NaN: as sampled), got {v.shape}")
         out[name] = np.ascontiguousarray(v)
+    return out
+
+
+def stack_reset_options(per_env: Sequence[Mapping[str, Any] | None], n: int) -> dict[str, np.ndarray]:
+    """Reset options given per env (SB3's ``set_options``: a dict per env) as one vector reset's:
+    each option that sets outputs (``plant_params``) as the envs' rows stacked, NaN for an env
+    that does not give it; the other options are left out."""
+    out: dict[str, np.ndarray] = {}
+    per_env = list(per_env) + [None] * (n - len(per_env))
+    for name in RESET_OPTIONS:
+        rows = [o.get(name) if o else None for o in per_env[:n]]
+        if all(r is None for r in rows):
+            continue
+        k = _WIDTH[name]
+        stacked = np.full((n, k), np.nan)
+        for i, r in enumerate(rows):
+            if r is not None:
+                v = np.asarray(r, dtype=np.float64).reshape(-1)
+                if v.shape != (k,):
+                    raise ValueError(
+                        f"options of env {i}: {name!r} must have {k} values (NaN: as sampled), got {v.size}"
+                    )
+                stacked[i] = v
+        out[name] = stacked
     return out

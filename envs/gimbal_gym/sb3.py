@@ -6,7 +6,11 @@
 Episodes reset in the same step they end (SB3's convention): ``infos[i]["terminal_observation"]``
 holds the last observation, ``infos[i]["TimeLimit.truncated"]`` (on every step, as SB3's
 ``DummyVecEnv``) is true for episodes that hit their length (all episodes of these tasks end by
-truncation), and ``reset_infos[i]`` is the reset info of env ``i``'s current episode.
+truncation), and ``reset_infos[i]`` is the reset info of env ``i``'s current episode (with its
+``plant_params``). ``set_options([{"plant_params": p_i}, ...])`` before ``reset()`` sets env
+``i``'s plant parameters (``p_i`` of ``K`` values, NaN: as sampled), as SB3's ``DummyVecEnv``
+passes per-env options to its envs' ``reset``; ``env_method("reset", indices=..., options=...)``
+does for the selected envs.
 
 Episode statistics come by default, as SB3's own ``make_vec_env`` wraps every env in its
 ``Monitor``: the info of the step that ends an episode carries ``info["episode"] = {"r": return,
@@ -37,6 +41,7 @@ except ImportError as e:  # pragma: no cover - exercised only without the extra
 from gymnasium.vector import AutoresetMode
 
 from ._core import EPISODE_INFO, EPISODE_SOURCES, INFO_KEYS
+from ._outputs import stack_reset_options
 from .envs import _check_seed
 from .vector import GimbalVectorEnv
 
@@ -81,8 +86,12 @@ class GimbalSb3VecEnv(VecEnv):
 
     def reset(self):
         seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else self._next_seed
-        obs, _ = self.venv.reset(seed=seed)
+        # SB3's per-env options (set_options), used once as DummyVecEnv uses them
+        options = stack_reset_options(getattr(self, "_options", None) or [], self.num_envs)
+        obs, _ = self.venv.reset(seed=seed, options=options or None)
         self._reset_seeds()
+        if hasattr(self, "_reset_options"):
+            self._reset_options()
         self._next_seed = None
         self.reset_infos = [self._reset_info(i) for i in range(self.num_envs)]
         return obs

@@ -52,30 +52,39 @@ pub(crate) fn episode_key_row(env: &Env) -> [i64; 2] {
     [seed as i64, episode as i64]
 }
 
-/// Env `$i`'s rows of field `$name` after a step (`$stepped`) or a reset, by the field's source
-/// (`$ep`: the statistics of the episode the step ended, if it ended one).
-macro_rules! gather_field {
-    (own, $o:ident, $name:ident, $env:ident, $info:ident, $ep:ident, $rows:expr, $stepped:expr) => {};
-    (episode, $o:ident, $name:ident, $env:ident, $info:ident, $ep:ident, $rows:expr, $stepped:expr) => {
-        match &$ep {
+/// Env `$i`'s rows of the episode statistics' field `$name` (sources `episode` and `clock`) from
+/// `$ep`, the statistics of the episode the step ended (`Some`), or zero (`None`); nothing for
+/// the other sources.
+macro_rules! gather_episode {
+    (episode, $o:ident, $name:ident, $ep:ident, $rows:expr) => {
+        match $ep {
             Some(e) => $o.$name[$rows].copy_from_slice(AsRow::as_row(&e.$name)),
             None => $o.$name[$rows].fill(Default::default()),
         }
     };
-    (clock, $o:ident, $name:ident, $env:ident, $info:ident, $ep:ident, $rows:expr, $stepped:expr) => {
-        gather_field!(episode, $o, $name, $env, $info, $ep, $rows, $stepped)
+    (clock, $o:ident, $name:ident, $ep:ident, $rows:expr) => {
+        gather_episode!(episode, $o, $name, $ep, $rows)
     };
-    (info, $o:ident, $name:ident, $env:ident, $info:ident, $ep:ident, $rows:expr, $stepped:expr) => {
+    ($src:ident, $o:ident, $name:ident, $ep:ident, $rows:expr) => {};
+}
+
+/// Env `$i`'s rows of field `$name` after a step (`$stepped`) or a reset, by the field's source
+/// (the episode statistics' fields: [`gather_episode`]).
+macro_rules! gather_field {
+    (own, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {};
+    (episode, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {};
+    (clock, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {};
+    (info, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {
         if $stepped {
             $o.$name[$rows].copy_from_slice(AsRow::as_row(&$info.$name));
         } else {
             $o.$name[$rows].fill(Default::default());
         }
     };
-    (key, $o:ident, $name:ident, $env:ident, $info:ident, $ep:ident, $rows:expr, $stepped:expr) => {
+    (key, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {
         $o.$name[$rows].copy_from_slice(&episode_key_row($env));
     };
-    (state, $o:ident, $name:ident, $env:ident, $info:ident, $ep:ident, $rows:expr, $stepped:expr) => {
+    (state, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {
         if $stepped {
             $o.$name[$rows].copy_from_slice(AsRow::as_row(&$info.$name));
         } else if let Some(p) = $env.plant() {
@@ -271,17 +280,23 @@ macro_rules! outputs {
             /// statistics if the step ended it (else zero).
             pub(super) fn gather_step(&mut self, i: usize, d: usize, env: &Env, stepped: bool) {
                 let info = env.info();
-                let episode = (stepped && info.truncated).then(|| env.episode_stats());
                 $(gather_field!(
                     $src,
                     self,
                     $name,
                     env,
                     info,
-                    episode,
                     i * $width.per_env(d)..(i + 1) * $width.per_env(d),
                     stepped
                 );)*
+                // the statistics' rows under one test of whether the step ended the episode
+                if stepped && info.truncated {
+                    let episode = Some(env.episode_stats());
+                    $(gather_episode!($src, self, $name, episode, i * $width.per_env(d)..(i + 1) * $width.per_env(d));)*
+                } else {
+                    let episode: Option<crate::task::EpisodeStats> = None;
+                    $(gather_episode!($src, self, $name, episode, i * $width.per_env(d)..(i + 1) * $width.per_env(d));)*
+                }
             }
         }
     };

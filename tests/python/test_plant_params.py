@@ -205,6 +205,25 @@ def test_any_values_are_set_exactly_or_refused_whole(entries):
             break
 
 
+def test_options_given_per_env_stack_as_one_reset():
+    """SB3's per-env ``set_options`` dicts (the SB3 adapter's reset): one vector reset's option,
+    NaN rows for the envs without it."""
+    from gimbal_gym._outputs import stack_reset_options
+
+    row = np.full(K, np.nan)
+    row[COL["m_m"]] = 1.25
+    got = stack_reset_options([{}, {"plant_params": row, "other": 1}, None], 3)
+    assert list(got) == ["plant_params"] and got["plant_params"].shape == (3, K)
+    np.testing.assert_array_equal(got["plant_params"][1], row)
+    assert np.isnan(got["plant_params"][[0, 2]]).all()
+    assert stack_reset_options([{}, None], 2) == {}
+    with pytest.raises(ValueError, match="options of env 0: 'plant_params' must have"):
+        stack_reset_options([{"plant_params": [1.0]}], 1)
+    env = vec(3)
+    _, info = env.reset(seed=1, options=got)
+    assert info["plant_params"][1, COL["m_m"]] == 1.25
+
+
 def test_through_the_server():
     """The remote env's reset infos and option are the in-process ones; a bad value is the
     server's INVALID_ARGUMENT naming the env and the parameter, with the world unchanged."""

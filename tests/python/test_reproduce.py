@@ -129,7 +129,11 @@ def test_quick_run_report_and_progress(quick):
     byid = {it["id"]: it for it in doc["items"]}
     assert byid["fig7"]["class"] == "verified"
     assert byid["fig7"]["measured"]["reactions_relative_difference"] < 1e-12
-    assert byid["fig7"]["measured"]["energy_drift_j"]["consistent"] < 1e-6 < byid["fig7"]["measured"]["energy_drift_j"]["paper"]
+    assert (
+        byid["fig7"]["measured"]["energy_drift_j"]["consistent"]
+        < 1e-6
+        < byid["fig7"]["measured"]["energy_drift_j"]["paper"]
+    )
     assert "reproduce fig29" in proc.stderr and "step" in proc.stderr  # the tqdm bar, with the item's name
     assert "items reproduced" in proc.stdout
 
@@ -292,7 +296,9 @@ def test_protocol_file_schema():
     # the shipped calibration follows the protocol: three members, the first the paper PID
     cal = protocol.calibration()
     assert [m["name"] for m in cal["members"]] == ["central", "lowest_inverse_gain", "highest_inverse_gain"]
-    assert protocol.members()[0].pid["azimuth"] == {k: v for k, v in gg.controllers.preset("pid", "paper")["azimuth"].items()}
+    assert protocol.members()[0].pid["azimuth"] == {
+        k: v for k, v in gg.controllers.preset("pid", "paper")["azimuth"].items()
+    }
     assert cal["peak_metric"]["chosen"] in gg.metrics.PEAK_METRICS
 
 
