@@ -11,24 +11,20 @@ paper's text taken literally, and Fig. 13 as drawn: open-loop data).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import gimbal_gym as gg
 import numpy as np
+from gimbal_gym.reference import PAPER_TABLES
 
 from . import protocol as proto
 from .context import Context, new_figure
 from .measures import tracking_deg
-from .outcome import Outcome, from_cells, md_table, predictions_table, verdict
+from .outcome import Outcome, cells_outcome, from_cells, md_table, predictions_table, verdict
 from .plots import LABELS, cells_figure
 from .runs import SET_S, SETS, controller_results, controller_runs, decrease, nn_results, nn_runs
 from .training import key, pid_nn
-
-PAPER_TABLES = {
-    1: {"pid+mlp": (44.3, 97.65), "adrc": (44.2, 88.13), "inverse": (31.54, 60.57)},
-    5: {"pid+mlp": (14.25, 54.5), "adrc": (-246.48, 15.8), "inverse": (31.54, 60.57)},
-}
-"""Tables II (Set 1) and III (Set 5): (mean tracking error, peak error) percent decrease wrt. PID."""
 
 
 def _peak(errs: dict[str, Any], metric: str) -> float | None:
@@ -146,7 +142,12 @@ def recipe_variant(ctx: Context, recipe: str, k: int) -> dict[str, float | None]
     return ctx.shared(f"variant:{recipe}:{k}", make)
 
 
-def _stats(v: list[float | None]) -> str:
+def _above(v: float | None, w: float | None) -> bool:
+    """Whether ``v`` is above ``w`` (False when either is missing)."""
+    return v is not None and w is not None and v > w
+
+
+def _stats(v: Sequence[float | None]) -> str:
     f = [x for x in v if x is not None]
     return "n/a" if not f else f"{np.mean(f):.1f} ({min(f):.1f} .. {max(f):.1f})"
 
@@ -157,20 +158,30 @@ def _table(ctx: Context, k: int) -> Outcome:
     inv_mean = controller_values(ctx, "inverse", k, "mean")
     inv_by_run = dict(zip(controller_runs(ctx), inv_mean, strict=True))
     nn_mean = nn_values(ctx, k, "mean")
-    above = [
-        v is not None and inv_by_run[(m, s)] is not None and v > inv_by_run[(m, s)]
-        for (m, s, _), v in zip(nn_runs(ctx), nn_mean, strict=True)
-    ]
+    above = [_above(v, inv_by_run[(m, s)]) for (m, s, _), v in zip(nn_runs(ctx), nn_mean, strict=True)]
     ceil = ceiling(ctx, k)
     share = _stats([c["share_mean_pct"] for c in ceil])
+    share_peak = _stats([c["share_peak_pct"] for c in ceil])
     why_nn = (
-        f"the disturbance causes {share}% of the PID's mean error here (the ceiling of any disturbance compensator)"
+        f"the disturbance causes {share}% of the PID's mean error and {share_peak}% of its peak error here (the ceiling of"
+        " any disturbance compensator)"
     )
+    sweep = observer_sweep(ctx)
+
+    def why_adrc(what: str) -> str:
+        v = [r[f"set{k}_{what}_pct"] for r in sweep if r[f"set{k}_{what}_pct"] is not None]
+        if not v:
+            return "at the PID's bandwidth"
+        return (
+            f"at the PID's bandwidth; the observer sweep ({sweep[0]['factor']:g}-{sweep[-1]['factor']:g}x wo) moves"
+            f" the cell over {min(v):.3g} to {max(v):.3g}%"
+        )
+
     entries = [
         proto.prediction_entry(f"nn_{tag}_mean", nn_mean, above if k == 1 else None, why_nn),
         proto.prediction_entry(f"nn_{tag}_peak", nn_values(ctx, k, "peak"), None, why_nn),
-        proto.prediction_entry(f"adrc_{tag}_mean", controller_values(ctx, "adrc", k, "mean")),
-        proto.prediction_entry(f"adrc_{tag}_peak", controller_values(ctx, "adrc", k, "peak")),
+        proto.prediction_entry(f"adrc_{tag}_mean", controller_values(ctx, "adrc", k, "mean"), None, why_adrc("mean")),
+        proto.prediction_entry(f"adrc_{tag}_peak", controller_values(ctx, "adrc", k, "peak"), None, why_adrc("peak")),
     ]
     inv_peak = controller_values(ctx, "inverse", k, "peak")
     candidates = {
@@ -181,7 +192,6 @@ def _table(ctx: Context, k: int) -> Outcome:
         }
         for m in gg.metrics.PEAK_METRICS
     }
-    sweep = observer_sweep(ctx)
     lit, drawn = recipe_variant(ctx, "literal", k), recipe_variant(ctx, "drawn", k)
     ctx.step()
     files = [cells_figure(ctx, f"table{1 if k == 1 else 3}_{tag}_cells.png", f"Reference Set {k}, azimuth", entries)]
@@ -323,21 +333,19 @@ def fig23(ctx: Context) -> Outcome:
         + "\n\nAzimuth mean error (deg) per Reference Set, central member, first run:\n\n"
         + md_table(["controller"] + [f"Set {k}" for k in SETS], rows)
     )
-    o = Outcome(
+    return cells_outcome(
         {"pid_mlp_better_pairs": 10, "adrc": "input dependent"},
         {e["id"]: e["ours"] for e in entries},
-        from_cells(entries),
-        proto.protocol()["item_rule"],
+        entries,
+        "",
         {"nn_better_pairs": nn_counts, "adrc_better_sets": adrc_counts},
         files,
         details,
-        predictions=entries,
+        (
+            "PID + NN better on 10/10 pairs; ADRC better on some sets",
+            f"PID + NN {_stats(nn_counts)} of 10; ADRC better on {_stats(adrc_counts)} of 5 sets",
+        ),
     )
-    o.headline = (
-        "PID + NN better on 10/10 pairs; ADRC better on some sets",
-        f"PID + NN {_stats(nn_counts)} of 10; ADRC better on {_stats(adrc_counts)} of 5 sets",
-    )
-    return o
 
 
 __all__ = ["PAPER_TABLES", "fig23", "table2", "table3", "tracking_deg", "verdict"]

@@ -12,12 +12,12 @@ from collections.abc import Sequence
 from typing import Any
 
 import gimbal_gym as gg
-from gimbal_gym import _args, atomic
-from gimbal_gym._args import HelpFormatter, int_list, positive_float
+from gimbal_gym import atomic, cli_args
 from gimbal_gym._core import MAX_ENVS, MAX_THREADS
-from gimbal_gym.policies import runner_name
+from gimbal_gym.cli_args import HelpFormatter, int_list, positive_float
+from gimbal_gym.policies import BUILTIN, runner_name, specs_help
 
-from . import parallel, report, robustness, throughput
+from . import aggregate, parallel, report, robustness, throughput
 from .paper import CASE_ORDER, run_suite
 
 WORKERS_HELP = (
@@ -33,11 +33,11 @@ RAY_ADDRESS_HELP = (
 def add_parallel_options(p: argparse.ArgumentParser, what: str = "the independent runs") -> None:
     """``--workers N`` and ``--ray-address ADDRESS`` (:mod:`gimbal_gym.bench.parallel`), which
     parallelize ``what``."""
-    p.add_argument("--workers", type=_args.positive_int, default=1, metavar="N", help=WORKERS_HELP.format(what=what))
+    p.add_argument("--workers", type=cli_args.positive_int, default=1, metavar="N", help=WORKERS_HELP.format(what=what))
     p.add_argument("--ray-address", default=None, metavar="ADDRESS", help=RAY_ADDRESS_HELP)
 
 
-CONTROLLER_HELP = "comma-separated: pid, adrc, inverse, pid+mlp:PATH (MLP weights), sb3:PATH (SB3 model.zip), rllib:PATH (RLlib checkpoint), py:MODULE:CALLABLE (your policy)"
+CONTROLLER_HELP = "comma-separated: " + specs_help()
 OTHER_SUITES = ("robustness", "throughput")
 """The suites besides those of ``SUITES`` (which ``run_suite`` runs)."""
 
@@ -84,12 +84,12 @@ SUITE_HELP = {
 
 def _common(p: argparse.ArgumentParser, randomization_help: str, randomization_default: str | None) -> None:
     """The options that the paper and robustness suites share."""
-    p.add_argument("--controllers", default="pid,adrc,inverse", help=CONTROLLER_HELP + " (default: %(default)s)")
+    p.add_argument("--controllers", default=",".join(BUILTIN), help=CONTROLLER_HELP + " (default: %(default)s)")
     p.add_argument(
         "--regime",
         default="tuned",
         choices=list(gg.controllers.REGIMES),
-        help="the controllers' presets: tuned, or paper (fitted to the paper's responses) (default: %(default)s)",
+        help="the controllers' presets: tuned, or paper (the reproduction protocol's calibration) (default: %(default)s)",
     )
     p.add_argument(
         "--controller-config",
@@ -134,9 +134,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--seeds",
-        type=_args.positive_int,
+        type=cli_args.positive_int,
         default=1,
-        help="plants sampled per case, seeds 0..N-1 (default: %(default)s)",
+        help="plants sampled per case, seeds 0..N-1; with 2 or more, results.json gains rliable's aggregates "
+        "with confidence intervals (the benchmark extra), and a claim needs 5 or more "
+        "(gimbal_gym.bench.aggregate) (default: %(default)s)",
     )
     p.add_argument(
         "--cases",
@@ -153,11 +155,11 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"comma-separated case names, of {', '.join(CASE_ORDER)} (default: {','.join(robustness.DEFAULT_CASES)})",
     )
     r.add_argument(
-        "--plants", type=_args.int_in(0), default=5, help="held-out plants; 0 skips them (default: %(default)s)"
+        "--plants", type=cli_args.int_in(0), default=5, help="held-out plants; 0 skips them (default: %(default)s)"
     )
     r.add_argument(
         "--heldout-seed",
-        type=_args.seed,
+        type=cli_args.seed,
         default=robustness.DEFAULT_HELDOUT_SEED,
         help="the seed of the first held-out plant (default: %(default)s)",
     )
@@ -316,6 +318,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.makedirs(args.out, exist_ok=True)
         atomic.write_json(os.path.join(args.out, "results.json"), results)
         files = [] if args.no_plots else report.write_plots(results, traces, args.out)
+        files += [] if args.no_plots else aggregate.write_plots(results, args.out)  # the performance profile
     except OSError as e:
         print(f"gimbal-gym bench: error: writing to --out {args.out!r}: {e}", file=sys.stderr)
         return 1
@@ -325,6 +328,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if cmp:
         print("\n**Azimuth, Tables II (Set 1) and III (Set 5): the paper's figures beside ours**\n")
         print(cmp)
+    if "aggregate" in results:
+        print(aggregate.markdown(results["aggregate"]))
+    elif args.seeds > 1 and aggregate.unavailable_reason():
+        print(f"gimbal-gym bench: note: no aggregate block: {aggregate.unavailable_reason()}", file=sys.stderr)
     print(
         f"\nwrote {os.path.join(args.out, 'results.json')}"
         + (f" and {len(files)} plots" if files else "")
