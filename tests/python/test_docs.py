@@ -73,7 +73,12 @@ def _resolves(dotted: str) -> bool:
             spec = None
         if spec is None:
             continue
-        obj = importlib.import_module(name)
+        try:
+            obj = importlib.import_module(name)
+        except ImportError:
+            # the module exists but needs an extra that is not installed (gimbal_gym.sb3 without
+            # stable-baselines3): the name resolves, its attributes cannot be checked here
+            return k == len(parts)
         for attr in parts[k:]:
             if not hasattr(obj, attr):
                 return False
