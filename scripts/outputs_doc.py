@@ -46,55 +46,58 @@ def _row(*cells: str) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
+def _table(header: tuple[str, ...], rows) -> str:
+    """A markdown table: the header, its rule, a line per row (a tuple of cells)."""
+    return "\n".join([_row(*header), _row(*["---"] * len(header)), *(_row(*r) for r in rows)])
+
+
 def step_infos() -> str:
     fields = _fields()
-    lines = [_row("key", "dtype", "shape", "meaning"), _row("---", "---", "---", "---")]
-    for key, name, column in _core.INFO_SOURCES:
+
+    def row(key, name, column):
         f = fields[(name, False)]
         doc = f["doc"] if column is None else f"Column {column} of `{name}`: {f['doc']}"
-        lines.append(_row(f"`{key}`", f["dtype"], _shape(f, column), doc))
-    return "\n".join(lines)
+        return f"`{key}`", f["dtype"], _shape(f, column), doc
+
+    return _table(("key", "dtype", "shape", "meaning"), (row(*s) for s in _core.INFO_SOURCES))
 
 
 def episode() -> str:
     fields = _fields()
-    lines = [_row("key", "dtype", "shape", "meaning"), _row("---", "---", "---", "---")]
+    rows = []
     for key, name in _core.EPISODE_SOURCES:
         f = fields[(name, False)]
-        lines.append(_row(f"`{key}`", f["dtype"], _shape(f), f["doc"]))
-    return "\n".join(lines)
+        rows.append((f"`{key}`", f["dtype"], _shape(f), f["doc"]))
+    return _table(("key", "dtype", "shape", "meaning"), rows)
 
 
 def reset_infos() -> str:
     fields = _fields()
-    lines = [_row("key", "dtype", "shape", "a reset option", "meaning"), _row("---", "---", "---", "---", "---")]
+    rows = []
     for key, name in _core.RESET_SOURCES:
         f = fields[(name, True)]
-        option = "yes" if f["settable"] else ""
-        lines.append(_row(f"`{key}`", f["dtype"], _shape(f), option, f["doc"]))
-    return "\n".join(lines)
+        rows.append((f"`{key}`", f["dtype"], _shape(f), "yes" if f["settable"] else "", f["doc"]))
+    return _table(("key", "dtype", "shape", "a reset option", "meaning"), rows)
 
 
 def results() -> str:
     fields = _fields()
-    lines = [_row("role", "`Batch` attribute", "dtype", "shape", "meaning"), _row("---", "---", "---", "---", "---")]
+    rows = []
     for role, name in _core.RESULT_FIELDS:
         f = fields[(name, False)]
-        lines.append(_row(role, f"`{name}`", f["dtype"], _shape(f), f["doc"]))
-    return "\n".join(lines)
+        rows.append((role, f"`{name}`", f["dtype"], _shape(f), f["doc"]))
+    return _table(("role", "`Batch` attribute", "dtype", "shape", "meaning"), rows)
 
 
 def plant_params() -> str:
-    lines = [_row("column", "name", "unit", "meaning"), _row("---", "---", "---", "---")]
-    for k, (name, unit, doc) in enumerate(_core.PLANT_PARAMS):
-        lines.append(_row(str(k), f"`{name}`", unit, doc))
-    return "\n".join(lines)
+    rows = ((str(k), f"`{name}`", unit, doc) for k, (name, unit, doc) in enumerate(_core.PLANT_PARAMS))
+    return _table(("column", "name", "unit", "meaning"), rows)
 
 
 def server_observations() -> str:
     fields = _fields()
-    lines = [_row("uid", "observation", "dtype", "shape", "carries"), _row("---", "---", "---", "---", "---")]
-    for uid, name, dtype, field, query, column, rows in _core.WIRE_OBSERVATIONS:
+
+    def row(uid, name, dtype, field, query, column, rows):
         f = fields[(field, query)]
         what = ("the reset info" if query else "the output") + f" `{field}`"
         if column is not None:
@@ -103,8 +106,9 @@ def server_observations() -> str:
             what += f" ({f['dtype']} there: the {_WIRE_TYPES[dtype]}s' bits)"
         if rows == "reset":
             what += ", the rows of the envs the last call reset, in env order"
-        lines.append(_row(str(uid), f"`{name}`", _WIRE_TYPES[dtype], f"`{_shape(f, column, wire=True)}`", what))
-    return "\n".join(lines)
+        return str(uid), f"`{name}`", _WIRE_TYPES[dtype], f"`{_shape(f, column, wire=True)}`", what
+
+    return _table(("uid", "observation", "dtype", "shape", "carries"), (row(*o) for o in _core.WIRE_OBSERVATIONS))
 
 
 TABLES = {
