@@ -9,8 +9,8 @@ holds the last observation, ``infos[i]["TimeLimit.truncated"]`` (on every step, 
 truncation), and ``reset_infos[i]`` is the reset info of env ``i``'s current episode (with its
 ``plant_params``). ``set_options([{"plant_params": p_i}, ...])`` before ``reset()`` sets env
 ``i``'s plant parameters (``p_i`` of ``K`` values, NaN: as sampled), as SB3's ``DummyVecEnv``
-passes per-env options to its envs' ``reset``; ``env_method("reset", indices=..., options=...)``
-does for the selected envs.
+passes per-env options to its envs' ``reset``; ``env_method("reset", indices=...,
+options={"plant_params": p})`` gives the row ``p`` to each selected env, as ``DummyVecEnv`` does.
 
 Episode statistics come by default, as SB3's own ``make_vec_env`` wraps every env in its
 ``Monitor``: the info of the step that ends an episode carries ``info["episode"] = {"r": return,

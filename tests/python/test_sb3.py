@@ -133,3 +133,25 @@ def test_lazy_attribute():
 def test_not_a_gimbal_env():
     with pytest.raises(ValueError):
         make_vec_env("CartPole-v1", n_envs=2)
+
+
+def test_plant_params_through_set_options_and_env_method():
+    """SB3's per-env options: ``set_options`` rows set each env's plant parameters at the next
+    ``reset()`` (once: the reset after samples again), ``env_method("reset", options=...)`` gives
+    the row to each selected env; ``reset_infos`` report them, the other parameters as sampled."""
+    col = gg._core.PLANT_PARAM_NAMES.index("m_m")
+    k = len(gg._core.PLANT_PARAM_NAMES)
+    venv = make_vec_env("gimbal_gym/Compensation-v0", n_envs=3, seed=2, episode_steps=4)
+    masses = [1.1, 1.2, 1.3]
+    rows = [{"plant_params": np.where(np.arange(k) == col, m, np.nan)} for m in masses]
+    venv.set_options(rows)
+    venv.reset()
+    got = np.array([info["plant_params"] for info in venv.reset_infos])
+    assert got.shape == (3, k)
+    np.testing.assert_array_equal(got[:, col], masses)
+    venv.reset()  # the options were used once: the masses are sampled again
+    assert [info["plant_params"][col] for info in venv.reset_infos] != masses
+    out = venv.env_method("reset", indices=[0, 2], options=rows[0])
+    assert [o[1]["plant_params"][col] for o in out] == [1.1, 1.1]
+    assert venv.reset_infos[0]["plant_params"][col] == venv.reset_infos[2]["plant_params"][col] == 1.1
+    assert venv.reset_infos[1]["plant_params"][col] != 1.1
