@@ -6,6 +6,7 @@ import pytest
 
 sb3 = pytest.importorskip("stable_baselines3")
 import gimbal_gym as gg  # noqa: E402
+from gimbal_gym._core import EPISODE_SOURCES  # noqa: E402
 from gimbal_gym.sb3 import make_vec_env  # noqa: E402
 from stable_baselines3.common.env_checker import check_env as sb3_check_env  # noqa: E402
 from stable_baselines3.common.evaluation import evaluate_policy  # noqa: E402
@@ -43,6 +44,9 @@ def test_vec_env_adapter_semantics():
     assert venv.env_is_wrapped(Monitor) == [True] * 3  # episode statistics, as SB3's make_vec_env
     assert make_vec_env("gimbal_gym/Compensation-v0", n_envs=1, monitor=False).env_is_wrapped(Monitor) == [False]
     assert all(info["episode"]["l"] == 4 for info in infos)
+    # the native control metrics of the episode pass through beside Monitor's r, l, t
+    metrics = [k for k, _ in EPISODE_SOURCES if k not in ("r", "l", "t")]
+    assert all(info["episode"][k].shape == (2,) for info in infos for k in metrics)
     assert venv.seed(9) == [9, 10, 11]
     venv.close()
 
@@ -66,7 +70,7 @@ def test_vec_env_adapter_matches_dummy_vec_env(info_plant):
         assert sorted(a) == sorted(b)
         for k in a:
             if k == "episode":  # Monitor's: the same return and length; "t" is wall-clock time
-                assert sorted(a[k]) == sorted(b[k]) == ["l", "r", "t"]
+                assert sorted(b[k]) == ["l", "r", "t"] and sorted(a[k]) == sorted(key for key, _ in EPISODE_SOURCES)
                 assert a[k]["r"] == b[k]["r"] and a[k]["l"] == b[k]["l"] and type(a[k]["l"]) is type(b[k]["l"])
             elif isinstance(a[k], np.ndarray):
                 np.testing.assert_array_equal(a[k], b[k])
@@ -129,3 +133,25 @@ def test_lazy_attribute():
 def test_not_a_gimbal_env():
     with pytest.raises(ValueError):
         make_vec_env("CartPole-v1", n_envs=2)
+
+
+def test_plant_params_through_set_options_and_env_method():
+    """SB3's per-env options: ``set_options`` rows set each env's plant parameters at the next
+    ``reset()`` (once: the reset after samples again), ``env_method("reset", options=...)`` gives
+    the row to each selected env; ``reset_infos`` report them, the other parameters as sampled."""
+    col = gg._core.PLANT_PARAM_NAMES.index("m_m")
+    k = len(gg._core.PLANT_PARAM_NAMES)
+    venv = make_vec_env("gimbal_gym/Compensation-v0", n_envs=3, seed=2, episode_steps=4)
+    masses = [1.1, 1.2, 1.3]
+    rows = [{"plant_params": np.where(np.arange(k) == col, m, np.nan)} for m in masses]
+    venv.set_options(rows)
+    venv.reset()
+    got = np.array([info["plant_params"] for info in venv.reset_infos])
+    assert got.shape == (3, k)
+    np.testing.assert_array_equal(got[:, col], masses)
+    venv.reset()  # the options were used once: the masses are sampled again
+    assert [info["plant_params"][col] for info in venv.reset_infos] != masses
+    out = venv.env_method("reset", indices=[0, 2], options=rows[0])
+    assert [o[1]["plant_params"][col] for o in out] == [1.1, 1.1]
+    assert venv.reset_infos[0]["plant_params"][col] == venv.reset_infos[2]["plant_params"][col] == 1.1
+    assert venv.reset_infos[1]["plant_params"][col] != 1.1
