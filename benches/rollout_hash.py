@@ -1,6 +1,8 @@
 """Hash of rollouts of all three tasks in every autoreset mode (vector env, 2 threads, short episodes).
-``tests/python/test_golden.py`` pins it (with the golden rollouts per case)."""
+``tests/python/test_golden.py`` pins it (with the golden rollouts per case), for both kernels:
+``--kernel scalar`` or ``--kernel simd`` (default: the fastest this CPU supports)."""
 
+import argparse
 import hashlib
 
 import gimbal_gym  # noqa
@@ -8,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 
 
-def rollout_hash() -> str:
+def rollout_hash(kernel: str | None = None) -> str:
     h = hashlib.sha256()
     for task in ("Compensation", "Tracking", "Stabilization"):
         for mode in ("next_step", "same_step"):
@@ -21,6 +23,7 @@ def rollout_hash() -> str:
                     autoreset_mode=mode,
                     episode_steps=37,
                     randomization=rnd,
+                    kernel=kernel,
                 )
                 obs, _ = v.reset(seed=5)
                 h.update(obs.tobytes())
@@ -35,4 +38,6 @@ def rollout_hash() -> str:
 
 
 if __name__ == "__main__":
-    print(rollout_hash())
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--kernel", choices=("simd", "scalar"), default=None)
+    print(rollout_hash(parser.parse_args().kernel))

@@ -1,11 +1,13 @@
 //! The SIMD kernel against the scalar one (ARCHITECTURE.md §6, "Kernels"): the same rollouts,
 //! every output field of every row bitwise equal, and every env's state equal at the end, over
 //! the three tasks, the three autoreset modes, plants in and out of the lanes' usual path, and
-//! random batch sizes and thread counts (a proptest); asynchronous pools too.
+//! random batch sizes and thread counts (a proptest); asynchronous pools too. The per-step work
+//! beyond the physics is compared as well: the drive's `saturated` flags and the episode
+//! statistics each step adds (every field of `Outputs::bits`, the envs' running statistics).
 
 use gimbal_gym::batch::{AutoReset, Batch, Kernel, Outputs, Pool};
 use gimbal_gym::randomize::{BaseSpec, Dist, FrictionKind, RandomizationSpec, SensorSpec};
-use gimbal_gym::task::{TaskConfig, TaskKind};
+use gimbal_gym::task::{EpisodeStats, TaskConfig, TaskKind};
 use proptest::prelude::*;
 
 const MODES: [AutoReset; 3] = [AutoReset::NextStep, AutoReset::SameStep, AutoReset::Disabled];
@@ -52,25 +54,59 @@ fn action(i: usize, k: usize) -> [f64; 2] {
     ]
 }
 
-/// Every env's state as its public accessors and Debug show it.
+/// Every env's state as its public accessors and Debug show it: its info (the drive's
+/// `saturated` flags too) and the running statistics of its episode (but their wall time).
 fn env_states(b: &Batch) -> Vec<String> {
     (0..b.len())
         .map(|i| {
             let e = b.env(i);
+            let stats = EpisodeStats {
+                episode_time: 0.0,
+                ..e.episode_stats()
+            };
             format!(
-                "{:?} {:?} {:?} {:?} {:?}",
+                "{:?} {:?} {:?} {:?} {:?} {:?}",
                 e.episode_key(),
                 e.needs_reset(),
                 e.obs(),
                 e.info(),
-                e.plant().map(|p| *p.signals())
+                e.plant().map(|p| *p.signals()),
+                stats
             )
         })
         .collect()
 }
 
+/// The fields of the per-step work that the comparison must cover (`Outputs::bits` holds every
+/// field but the wall times): the drive's saturation and the episode statistics.
+const COVERED: [&str; 8] = [
+    "saturated",
+    "episode_return",
+    "episode_length",
+    "episode_mean_abs_error_deg",
+    "episode_max_abs_error_deg",
+    "episode_rms_error_deg",
+    "episode_effort_rms_nm",
+    "episode_saturation_fraction",
+];
+
+/// What a comparison saw: rows with `saturated` set, rows with an ended episode's statistics.
+#[derive(Clone, Copy, Debug, Default)]
+struct Seen {
+    saturated: usize,
+    episodes: usize,
+}
+
+impl Seen {
+    fn add(&mut self, out: &Outputs) {
+        self.saturated += out.saturated.iter().filter(|s| **s).count();
+        self.episodes += out.episode_length.iter().filter(|l| **l > 0).count();
+    }
+}
+
 /// Step a scalar and a SIMD batch side by side and compare every output bit.
-fn compare_sync(task: TaskKind, spec: &RandomizationSpec, mode: AutoReset, n: usize, threads: usize, steps: usize) {
+fn compare_sync(task: TaskKind, spec: &RandomizationSpec, mode: AutoReset, n: usize, threads: usize, steps: usize) -> Seen {
+    let mut seen = Seen::default();
     let c = cfg(task, spec, 23);
     let mut scalar = Batch::with_kernel(&c, n, mode, Some(threads), Kernel::Scalar).unwrap();
     let mut simd = Batch::with_kernel(&c, n, mode, Some(threads), Kernel::Simd).unwrap();
@@ -84,6 +120,7 @@ fn compare_sync(task: TaskKind, spec: &RandomizationSpec, mode: AutoReset, n: us
         let rb = simd.step(&act, &mut b.view());
         assert_eq!(format!("{ra:?}"), format!("{rb:?}"), "step {k}");
         assert_eq!(a.bits(), b.bits(), "{task:?} {mode:?} n={n} t={threads}: step {k}");
+        seen.add(&b);
         if mode == AutoReset::Disabled {
             let mask: Vec<bool> = (0..n).map(|i| a.truncated[i]).collect();
             if mask.iter().any(|m| *m) {
@@ -99,7 +136,8 @@ fn compare_sync(task: TaskKind, spec: &RandomizationSpec, mode: AutoReset, n: us
     }
     assert_eq!(env_states(&scalar), env_states(&simd));
     assert_eq!(scalar.lane_steps(), 0);
-    lane_steps(task, spec, simd.lane_steps(), (n * steps) as u64)
+    lane_steps(task, spec, simd.lane_steps(), (n * steps) as u64);
+    seen
 }
 
 /// The lanes took most env-steps of a task and plant on their path, and none of the others.
@@ -118,14 +156,25 @@ fn lane_steps(task: TaskKind, spec: &RandomizationSpec, taken: u64, env_steps: u
 
 #[test]
 fn the_simd_kernel_gives_the_scalar_bits_for_every_task_mode_and_plant() {
+    let covered: Vec<&str> = Outputs::new(1, 1).bits().into_iter().map(|(name, _)| name).collect();
+    for name in COVERED {
+        assert!(covered.contains(&name), "`{name}` is not compared");
+    }
+    let mut lanes = Seen::default();
     for (name, spec) in specs() {
         for task in TaskKind::ALL {
             for mode in MODES {
                 eprintln!("{name} {task:?} {mode:?}");
-                compare_sync(task, &spec, mode, 70, 2, 60);
+                let seen = compare_sync(task, &spec, mode, 70, 2, 60);
+                if task != TaskKind::Stabilization && spec.base_motion.kind == gimbal_gym::randomize::BaseKind::Nominal {
+                    lanes.saturated += seen.saturated;
+                    lanes.episodes += seen.episodes;
+                }
             }
         }
     }
+    // the lanes' rows had saturated drives and ended episodes to compare
+    assert!(lanes.saturated > 0 && lanes.episodes > 0, "{lanes:?}");
 }
 
 #[test]

@@ -3,9 +3,12 @@
 ``make_vec(address, env_id, num_envs, token=None, **env_kwargs)`` creates a world on the server
 (a native batch, the same code as :mod:`gimbal_gym.vector`), joins it and returns a
 ``gymnasium.vector.VectorEnv`` that equals the in-process vector env step for step, bitwise:
-observations, rewards, flags and the infos (numeric, the vector env's default), in every
-autoreset mode. The reset infos' ``plant`` and ``reference`` dicts (``info_plant=True`` in
-process) stay on the server; ``episode_key`` comes back. It is also
+observations, rewards, flags and the infos (numeric, the vector env's default: the step infos,
+``info["episode"]``, the reset infos ``episode_key`` and ``plant_params``, and
+``reset(options={"plant_params": P})``), in every autoreset mode; the server's observations
+and the infos are read through the field table (``_core.WIRE_OBSERVATIONS``), as the in-process
+env's are. The reset infos' ``plant`` and ``reference`` dicts (``info_plant=True`` in
+process) stay on the server. It is also
 what ``gymnasium.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
 address="HOST:PORT")`` returns. Needs the ``remote`` extra (``dm-env-rpc``, ``grpcio``). The
 protocol mapping: docs/SERVER.md.
@@ -36,17 +39,29 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import _wire
-from .envs import OBS_BOUND, _check_seed, _random_seed, merge_episode_keys, object_rows
+from ._core import EPISODE_SOURCES, FIELDS, OBS_BOUND, PLANT_PARAM_NAMES, WIRE_OBSERVATIONS
+from ._outputs import FINAL_OBS, OBS, merge_reset_infos, reset_options, results, vector_step_infos
+from .envs import _check_seed, _random_seed, check_flag
 
 __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
 
-_STEP_KEYS = ("delta_u_true", "delta_u_measured", "u_d", "torque", "error", "state", "qdd")
-_REWARD_KEYS = ("reward_tracking", "reward_action", "reward_smoothness")
-_FLAGS = ("terminated", "truncated", "stepped", "diverged", "has_final")
-#: The observations the client reads (``final_observation`` only under SAME_STEP).
-_NEEDED = frozenset(
-    ("observation", "reward", *_FLAGS, *_REWARD_KEYS, *_STEP_KEYS, "final_observation", "episode_key", "step_episode_key")
-)
+# the outputs' numpy dtypes and widths, buffers and queries apart (src/batch/fields.rs)
+_DTYPE = {(f["name"], f["query"]): np.dtype(f["dtype"]) for f in FIELDS}
+_WIDTH = {(f["name"], f["query"]): f["width"] for f in FIELDS}
+#: The observations the client reads, from the field table (``WIRE_OBSERVATIONS``: every one of
+#: them; ``_needed`` leaves out those a mode does not read).
+_NEEDED = frozenset(o[1] for o in WIRE_OBSERVATIONS)
+#: The wire names of the ended episodes' observations (read only under SAME_STEP) and of the
+#: episode statistics (read only with ``episode_statistics``).
+_FINAL = frozenset(o[1] for o in WIRE_OBSERVATIONS if o[3] == FINAL_OBS and not o[4])
+_EPISODE = frozenset(o[1] for o in WIRE_OBSERVATIONS if not o[4] and o[3] in {f for _, f in EPISODE_SOURCES})
+
+
+def _needed(same_step: bool, episode_statistics: bool) -> frozenset[str]:
+    """The wire observations the client reads: ``_NEEDED`` but the ended episodes' observations
+    outside SAME_STEP and the episode statistics when they are left out."""
+    return _NEEDED - (frozenset() if same_step else _FINAL) - (frozenset() if episode_statistics else _EPISODE)
+
 _MODES = {
     "next_step": AutoresetMode.NEXT_STEP,
     "same_step": AutoresetMode.SAME_STEP,
@@ -155,6 +170,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             raise ValueError(
                 "info_plant=True is not available for a remote vector env: the plant and reference dicts stay on the server"
             )
+        # (assembled here, from the server's observations)
+        self.episode_statistics = check_flag(env_kwargs.pop("episode_statistics", True), "episode_statistics")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
         mode = _mode(autoreset_mode)
@@ -212,15 +229,19 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             self.close()
             raise
         self._uids = {spec.name: uid for uid, spec in specs.observations.items()}
+        missing = [o[1] for o in WIRE_OBSERVATIONS if o[1] not in self._uids]
+        if missing:
+            self.close()
+            raise ConnectionError(
+                f"the server at {address} has no observation {missing[0]!r}: it runs another version of gimbal-gym"
+            )
         # only what the client reads: the ended episodes' observations only under SAME_STEP
-        wanted = {name: uid for name, uid in self._uids.items() if name in _NEEDED}
-        if mode != AutoresetMode.SAME_STEP:
-            wanted.pop("final_observation", None)
-        self._wanted = wanted
-        self._requested = sorted(wanted.values())
+        needed = _needed(mode == AutoresetMode.SAME_STEP, self.episode_statistics)
+        self._wanted = [o for o in WIRE_OBSERVATIONS if o[1] in needed]
+        self._requested = sorted(self._uids[o[1]] for o in self._wanted)
         self._action_uid = next(iter(specs.actions))
-        obs_spec = specs.observations[self._uids["observation"]]
-        d = int(obs_spec.shape[1])
+        obs_name = next(o[1] for o in WIRE_OBSERVATIONS if o[3] == OBS and not o[4])
+        d = int(specs.observations[self._uids[obs_name]].shape[1])
         self.address = address
         self.env_id = env_id
         self.num_envs = int(num_envs)
@@ -233,10 +254,14 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._seeded = np.zeros(self.num_envs, dtype=bool)
         self._reset_once = False
-        self._out: dict[str, np.ndarray] = {}
+        # the outputs of the last call, buffers and queries apart (by the field table's names)
+        self._out: dict[tuple[str, bool], np.ndarray] = {}
         # the step request, built once: each step writes its action tensor's payload
         self._step_request = dm_env_rpc_pb2.StepRequest(requested_observations=self._requested)
         self._step_request.actions[self._action_uid].shape.extend([self.num_envs, 2])
+
+    #: The names of the ``plant_params`` columns (docs/OUTPUTS.md: their units and meanings).
+    plant_param_names = PLANT_PARAM_NAMES
 
     # ---- protocol --------------------------------------------------------------------------
     def _send(self, request):
@@ -259,13 +284,36 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         return self._unpack(r)
 
     def _unpack(self, r) -> int:
-        # each array decoded from the tensor's bytes (gimbal_gym._wire), fresh and writable
+        """The observations of response ``r`` as the outputs they carry (a column of an output
+        for the reward terms; int64 for the episode keys' UINT64s, their bits), each decoded from
+        the tensor's bytes (``gimbal_gym._wire``), fresh and writable."""
+        out: dict[tuple[str, bool], np.ndarray] = {}
         n = self.num_envs
-        out = {name: _wire.unpack(r.observations[uid], (n,)) for name, uid in self._wanted.items()}
-        for name in ("episode_key", "step_episode_key"):  # the infos' form: int64 with the u64s' bits
-            out[name] = out[name].view(np.int64)
+        for _, name, _, field, query, column, _ in self._wanted:
+            a = _wire.unpack(r.observations[self._uids[name]], (n,))
+            key = (field, query)
+            if a.dtype != _DTYPE[key]:
+                a = a.view(_DTYPE[key])
+            if column is None:
+                out[key] = a
+            else:
+                out.setdefault(key, np.empty((n, _WIDTH[key]), dtype=_DTYPE[key]))[:, column] = a
         self._out = out
         return r.state
+
+    def _get(self, field: str) -> np.ndarray:
+        return self._out[(field, False)]
+
+    def _query(self, name: str, ids: np.ndarray) -> np.ndarray:
+        """Query ``name``'s rows of the envs ``ids``: the server sends every env's row, or those
+        of the envs its last call reset, which are ``ids`` (the same rule on both sides)."""
+        rows = self._out[(name, True)]
+        every = next(o[6] for o in WIRE_OBSERVATIONS if o[3] == name and o[4]) == "all"
+        if every:
+            return rows[ids]
+        if len(rows) != len(ids):
+            raise RemoteError("DATA_LOSS", f"the server sent {name} for {len(rows)} envs, expected {len(ids)}")
+        return rows
 
     # ---- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
@@ -283,6 +331,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             mask = m.copy()
             settings["reset_mask"] = tensor_utils.pack_tensor(mask)
         which = np.ones(n, dtype=bool) if mask is None else mask
+        # the outputs a reset sets (plant_params, NaN: as sampled), checked by the server's core
+        for name, v in reset_options(options, n).items():
+            settings[name] = tensor_utils.pack_tensor(v)
         # never an empty Reset: the server keeps a world that has not moved since its seeded
         # reset at that episode (the protocol's rule), where gymnasium's reset() moves on
         settings.setdefault("reset_mask", tensor_utils.pack_tensor(which))
@@ -312,7 +363,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                 self._seeded[which] = True
         self._reset_once = True
         self._observe()
-        obs = self._out["observation"]
+        obs = self._get(OBS)
         return (obs.copy() if self.copy else obs), self._reset_infos({}, which)
 
     def step(self, actions):
@@ -327,40 +378,14 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         _wire.pack_doubles(request.actions[self._action_uid], a)
         r = self._send(request)
         self._unpack(r)
-        o = self._out
-        stepped = o["stepped"]
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-        done = o["has_final"].copy() if same_step else np.zeros(n, dtype=bool)
-        any_done = same_step and np.count_nonzero(done) > 0
-        all_stepped = np.count_nonzero(stepped) == n
-        infos = self._step_infos(stepped & ~done if any_done else stepped, all_stepped and not any_done)
-        if any_done:
-            infos["final_obs"] = object_rows(o["final_observation"], done)
-            infos["_final_obs"] = done.copy()
-            infos["final_info"] = self._step_infos(done, False)
-            infos["_final_info"] = done.copy()
-        if any_done or not all_stepped:
-            infos = self._reset_infos(infos, ~stepped | done)
-        return o["observation"], o["reward"], o["terminated"], o["truncated"], infos
+        infos = vector_step_infos(self._get, n, same_step, self._reset_infos, self.episode_statistics)
+        return (*results(self._get), infos)
 
     def _reset_infos(self, infos: dict[str, Any], which: np.ndarray) -> dict[str, Any]:
-        """As the native vector env's numeric reset infos: rows ``which`` of ``episode_key``
-        (int64) become the new episodes' keys, its mask the union."""
-        return merge_episode_keys(infos, self._out["episode_key"], which)
-
-    def _step_infos(self, mask: np.ndarray, full: bool) -> dict[str, Any]:
-        infos: dict[str, Any] = {}
-        if not full and np.count_nonzero(mask) == 0:
-            return infos
-        others = None if full else ~mask
-        shared = mask.copy()
-        for name in (*_REWARD_KEYS, *_STEP_KEYS, "diverged", "episode_key"):
-            v = self._out["step_episode_key" if name == "episode_key" else name].copy()
-            if others is not None:
-                v[others] = 0
-            infos[name] = v
-            infos["_" + name] = shared
-        return infos
+        """As the native vector env's numeric reset infos: rows ``which`` of each reset info
+        (``episode_key``, int64; ``plant_params``) become the new episodes', its mask the union."""
+        return merge_reset_infos(infos, self._query, which)
 
     @property
     def autoreset_mode(self) -> AutoresetMode:

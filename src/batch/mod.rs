@@ -140,11 +140,12 @@ impl Batch {
         self.0.env(i).expect("a Batch has no env in flight")
     }
 
-    /// `(seed, episode)` of env `i` (as [`Pool::episode_key`]: without bringing the env up to
-    /// date from the SIMD kernel's lanes). Panics when `i` is out of range.
-    pub fn episode_key(&self, i: usize) -> (u64, u64) {
+    /// Env `i`'s row of query `q` (as [`Pool::query_row`]: without bringing the env up to date
+    /// from the SIMD kernel's lanes; `None` where `q` is not a query). Panics when `i` is out of
+    /// range.
+    pub fn query_row(&self, q: &fields::Field, i: usize) -> Option<outputs::QueryRow> {
         assert!(i < self.len(), "env index {i} out of range (num_envs = {})", self.len());
-        self.0.episode_key(i).expect("a Batch has no env in flight")
+        self.0.query_row(q, i).expect("a Batch has no env in flight")
     }
 
     /// As [`Pool::reset`].
@@ -155,6 +156,17 @@ impl Batch {
     /// As [`Pool::reset_each`].
     pub fn reset_each(&mut self, seeds: &[Option<u64>], mask: Option<&[bool]>, out: &mut OutputsMut<'_>) -> Result<()> {
         self.0.reset_each(seeds, mask, out)
+    }
+
+    /// As [`Pool::reset_each_with`].
+    pub fn reset_each_with(
+        &mut self,
+        seeds: &[Option<u64>],
+        mask: Option<&[bool]>,
+        plant_params: Option<&[f64]>,
+        out: &mut OutputsMut<'_>,
+    ) -> Result<()> {
+        self.0.reset_each_with(seeds, mask, plant_params, out)
     }
 
     /// As [`Pool::step`].

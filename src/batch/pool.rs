@@ -27,6 +27,7 @@ use super::kernel::{Kernel, LaneStore};
 use super::task::{prepare_resets, run_all, Task};
 use super::{AutoReset, OutputsMut, MAX_ENVS, MAX_THREADS};
 use crate::error::{GimbalError, Result};
+use crate::randomize::N_PLANT_PARAMS;
 use crate::task::{Env, PreparedReset, ResetShared, TaskConfig};
 use crate::workers::{Background, Workers};
 
@@ -201,17 +202,27 @@ impl Pool {
         (i < self.len() && !self.in_flight[i]).then(|| unsafe { self.shared.env(i) })
     }
 
-    /// `(seed, episode)` of env `i` if it is not in flight (`None` if it is, or out of range),
-    /// read without writing the SIMD kernel's lane back into the env (the key is kept current in
-    /// the env itself): what a query of every env's key costs is a read per env.
-    pub fn episode_key(&self, i: usize) -> Option<(u64, u64)> {
-        // SAFETY: env `i` is not in flight, so the caller (`&self`) owns it
+    /// Env `i`'s row of query `q` of the field table ([`super::fields::QUERIES`]: the episode
+    /// key, the plant parameters; [`super::outputs::query_row`]), read without writing the SIMD
+    /// kernel's lane back into the env (what a query reads is kept current in the env itself:
+    /// the episode's key and its plant's configuration), so that a query of every env costs a
+    /// read per env. An error for an env out of range or in flight; `Ok(None)` where `q` is not
+    /// a query.
+    pub fn query_row(&self, q: &super::fields::Field, i: usize) -> Result<Option<super::outputs::QueryRow>> {
+        self.check_env(i)?;
+        // SAFETY: env `i` is not in flight (checked), so the caller (`&self`) owns it
         #[allow(unsafe_code)]
-        (i < self.len() && !self.in_flight[i]).then(|| unsafe { self.shared.env_as_is(i) }.episode_key())
+        Ok(super::outputs::query_row(q, unsafe { self.shared.env_as_is(i) }))
     }
 
     /// `f` of env `i`, which must not be in flight.
     pub fn with_env<T>(&self, i: usize, f: impl FnOnce(&Env) -> T) -> Result<T> {
+        self.check_env(i)?;
+        self.env(i).map(f).ok_or_else(|| in_flight_error(i))
+    }
+
+    /// Env `i` is in range and not in flight.
+    fn check_env(&self, i: usize) -> Result<()> {
         let n = self.len();
         if i >= n {
             return Err(GimbalError::config(
@@ -219,12 +230,10 @@ impl Pool {
                 format!("env index {i} out of range (num_envs = {n})"),
             ));
         }
-        self.env(i).map(f).ok_or_else(|| {
-            GimbalError::config(
-                "env_id",
-                format!("env {i} is in flight (sent, not yet received): recv() it first"),
-            )
-        })
+        if self.in_flight[i] {
+            return Err(in_flight_error(i));
+        }
+        Ok(())
     }
 
     fn check_idle(&self, what: &str) -> Result<()> {
@@ -241,13 +250,14 @@ impl Pool {
         Ok(())
     }
 
-    /// The synchronous call: prepare the resets of the envs `which` (`seed(i)`), then run
-    /// `task(i)` on every env, rows in env order. Refused, with every env as it was, when a
-    /// reset cannot be prepared.
+    /// The synchronous call: prepare the resets of the envs `which` (`seed(i)`, `plant_params`
+    /// as [`Pool::reset_each_with`]), then run `task(i)` on every env, rows in env order.
+    /// Refused, with every env as it was, when a reset cannot be prepared.
     fn run_sync(
         &mut self,
         which: &[usize],
         seed: impl Fn(usize) -> Option<u64> + Sync,
+        plant_params: Option<&[f64]>,
         task: impl Fn(usize) -> Task + Sync,
         out: &mut OutputsMut<'_>,
     ) -> Result<()> {
@@ -255,7 +265,7 @@ impl Pool {
         // SAFETY: nothing is in flight (checked by every caller) and `&mut self` is held
         #[allow(unsafe_code)]
         let envs = unsafe { self.shared.envs_mut() };
-        prepare_resets(envs, &self.workers, which, seed, &mut self.pending)?;
+        prepare_resets(envs, &self.workers, which, seed, plant_params, &mut self.pending)?;
         run_all(
             envs,
             &mut self.pending,
@@ -272,16 +282,21 @@ impl Pool {
         &mut self,
         seed: impl Fn(usize) -> Option<u64> + Sync,
         mask: Option<&[bool]>,
+        plant_params: Option<&[f64]>,
         out: &mut OutputsMut<'_>,
     ) -> Result<()> {
         let n = self.len();
         self.check_idle("reset")?;
         out.check(n, self.obs_dim())?;
         let which = super::masked_envs(n, mask)?;
+        if let Some(p) = plant_params {
+            check_plant_params(p, n)?;
+        }
         let selected = |i: usize| mask.is_none_or(|m| m[i]);
         self.run_sync(
             &which,
             &seed,
+            plant_params,
             |i| if selected(i) { Task::Reset(seed(i)) } else { Task::Keep },
             out,
         )
@@ -291,13 +306,28 @@ impl Pool {
     /// is true are reset (the others keep their state and observation; their rows are as after
     /// a reset). Refused while envs are in flight.
     pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>, out: &mut OutputsMut<'_>) -> Result<()> {
-        self.reset_with(|i| seed.map(|s| s.wrapping_add(i as u64)), mask, out)
+        self.reset_with(|i| seed.map(|s| s.wrapping_add(i as u64)), mask, None, out)
     }
 
     /// Reset with one seed per env: env `i` starts the first episode of `seeds[i]` (exactly that
     /// seed, as a single env reset with it), or its next episode where `seeds[i]` is `None`;
     /// with `mask`, only the envs where it is true are reset.
     pub fn reset_each(&mut self, seeds: &[Option<u64>], mask: Option<&[bool]>, out: &mut OutputsMut<'_>) -> Result<()> {
+        self.reset_each_with(seeds, mask, None, out)
+    }
+
+    /// [`Pool::reset_each`], with plant parameters set over the sampled plants of the envs it
+    /// resets: `plant_params` holds `n x N_PLANT_PARAMS` values, row `i` env `i`'s in the order of
+    /// [`crate::randomize::PLANT_PARAMS`], NaN keeping the sampled value (rows of envs `mask`
+    /// leaves alone are ignored). A value the spec would refuse, or one that makes an invalid
+    /// plant, refuses the reset with every env as it was, naming the env and the parameter.
+    pub fn reset_each_with(
+        &mut self,
+        seeds: &[Option<u64>],
+        mask: Option<&[bool]>,
+        plant_params: Option<&[f64]>,
+        out: &mut OutputsMut<'_>,
+    ) -> Result<()> {
         if seeds.len() != self.len() {
             return Err(GimbalError::Shape {
                 what: "seeds".into(),
@@ -305,7 +335,7 @@ impl Pool {
                 got: format!("{}", seeds.len()),
             });
         }
-        self.reset_with(|i| seeds[i], mask, out)
+        self.reset_with(|i| seeds[i], mask, plant_params, out)
     }
 
     /// Step every env with `actions` (`n x 2`, row-major), rows in env order. An env that has
@@ -342,6 +372,7 @@ impl Pool {
         self.run_sync(
             &which,
             |_| None,
+            None,
             |i| Task::Step([actions[2 * i], actions[2 * i + 1]]),
             out,
         )
@@ -362,6 +393,26 @@ impl Drop for Pool {
     fn drop(&mut self) {
         self.shared.close();
     }
+}
+
+fn in_flight_error(i: usize) -> GimbalError {
+    GimbalError::config(
+        "env_id",
+        format!("env {i} is in flight (sent, not yet received): recv() it first"),
+    )
+}
+
+/// `plant_params` holds a row of `N_PLANT_PARAMS` values per env of `n`.
+fn check_plant_params(p: &[f64], n: usize) -> Result<()> {
+    let k = N_PLANT_PARAMS;
+    if p.len() != n * k {
+        return Err(GimbalError::Shape {
+            what: "plant_params".into(),
+            expected: format!("({n}, {k})"),
+            got: format!("{} values", p.len()),
+        });
+    }
+    Ok(())
 }
 
 fn check_threads(num_threads: Option<usize>) -> Result<()> {

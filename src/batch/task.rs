@@ -108,14 +108,16 @@ pub(crate) fn finish_row(
     Ok(())
 }
 
-/// Prepare the resets of the envs `which` (ascending; `seed(i)` their seeds) into their slots
-/// of `pending` without changing any env, in parallel above a few. The first error (by env
+/// Prepare the resets of the envs `which` (ascending; `seed(i)` their seeds; row `i` of
+/// `plant_params`, `N_PLANT_PARAMS` values per env, set over env `i`'s sampled plant) into their
+/// slots of `pending` without changing any env, in parallel above a few. The first error (by env
 /// index, so the same for any thread count) leaves every slot empty.
 pub(crate) fn prepare_resets(
     envs: &[Env],
     workers: &Workers,
     which: &[usize],
     seed: impl Fn(usize) -> Option<u64> + Sync,
+    plant_params: Option<&[f64]>,
     pending: &mut Pending,
 ) -> Result<()> {
     // the prepared resets (boxed, with their application) must fit: an error, not an abort
@@ -124,7 +126,11 @@ pub(crate) fn prepare_resets(
         which.len() * 2 * std::mem::size_of::<PreparedReset>(),
         "the resets",
     )?;
-    let prepare = |i: usize| envs[i].prepare_reset(seed(i)).map(Box::new);
+    let k = crate::randomize::N_PLANT_PARAMS;
+    let prepare = |i: usize| {
+        let row = plant_params.map(|p| &p[i * k..(i + 1) * k]);
+        envs[i].prepare_reset_with(seed(i), row).map(Box::new)
+    };
     // each run of `which` fills the window of `pending` from its first env to the next run's
     let fill = |ids: &[usize], window: &mut Pending, base: usize| -> Result<()> {
         for &i in ids {

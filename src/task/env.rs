@@ -3,6 +3,7 @@
 //! step (action, plant, reward, truncation) and what a step reports ([`StepInfo`]).
 
 use super::config::{TaskConfig, TaskKind};
+use super::episode::{EpisodeAccumulator, EpisodeStats};
 use super::observation::{self, line_of_sight_in_m, ObsInputs};
 use super::reward::{self, N_TERMS};
 use crate::control::pid::Pid;
@@ -36,6 +37,8 @@ pub struct StepInfo {
     pub u_d: Vec2,
     /// The torque command sent to the plant, N m.
     pub torque: Vec2,
+    /// Per axis: the drive limited the command in this step (voltage or current limit).
+    pub saturated: [bool; 2],
     /// Tracking errors `[az, el]` (rad), or `[LOS error, 0]` for Stabilization.
     pub error: [f64; 2],
     /// True joint state at the end of the step.
@@ -52,6 +55,7 @@ struct StepSignals {
     state: crate::State,
     qdd: Vec2,
     torque: Vec2,
+    saturated: [bool; 2],
     euler321: Vec3,
     delta_u_true: Vec2,
     delta_u_measured: Vec2,
@@ -77,6 +81,9 @@ pub struct Env {
     pub(crate) scale: [f64; 2],
     pub(crate) obs: Vec<f32>,
     pub(crate) info: StepInfo,
+    /// The running sums of the current episode's statistics (kept by the SIMD kernel too: a
+    /// lane's step adds its info here as the scalar step does).
+    pub(crate) statistics: EpisodeAccumulator,
     pub(crate) needs_reset: bool,
     /// Unit tests only: the episodes from this one on cannot be drawn (a stand-in for a reset
     /// that fails, which a validated configuration does not produce).
@@ -131,6 +138,7 @@ impl Env {
             scale,
             obs: vec![0.0; dim],
             info: StepInfo::default(),
+            statistics: EpisodeAccumulator::start(),
             needs_reset: true,
             #[cfg(test)]
             fail_from_episode: None,
@@ -157,6 +165,19 @@ impl Env {
     /// The latest step's information.
     pub fn info(&self) -> &StepInfo {
         &self.info
+    }
+    /// The statistics of the current episode's steps so far (of the episode that ended, until
+    /// the next reset).
+    pub fn episode_stats(&self) -> EpisodeStats {
+        self.statistics.stats()
+    }
+    /// The plant parameters of the current episode ([`crate::randomize::plant_params`]) into
+    /// `out` (NaN before the first reset).
+    pub fn plant_params(&self, out: &mut [f64]) {
+        match &self.plant {
+            Some(p) => crate::randomize::plant_params::read(p.config(), out),
+            None => out.fill(f64::NAN),
+        }
     }
     /// The plant of the current episode (after a reset).
     pub fn plant(&self) -> Option<&Plant> {
@@ -259,6 +280,7 @@ impl Env {
             state: sig.state,
             qdd: sig.qdd,
             torque: sig.drive.torque,
+            saturated: sig.drive.saturated,
             euler321: sig.base.euler321,
             delta_u_true: sig.delta_u_true,
             delta_u_measured: sig.delta_u_measured,
@@ -289,6 +311,7 @@ impl Env {
                 info.qdd = sig.qdd;
                 info.delta_u_measured = sig.delta_u_measured;
                 info.torque = sig.torque;
+                info.saturated = sig.saturated;
             }
             Err(_) => {
                 info.diverged = true;
@@ -316,6 +339,7 @@ impl Env {
             }
         }
         self.needs_reset = info.truncated;
+        self.statistics.add(&info, info.truncated);
         if !info.diverged {
             self.write_obs();
         }

@@ -3,7 +3,11 @@ modes, stepped synchronously (``step``) and asynchronously (``batch_size``: ``se
 rows in completion order), long enough to cross several episode ends and their resets. What the
 env returns (observations, rewards, the flags and every numeric info, ``final_obs`` and
 ``final_info`` included) is hashed env by env and compared with the hashes pinned in
-``tests/golden/rollouts.json``, as is the hash that ``benches/rollout_hash.py`` prints.
+``tests/golden/rollouts.json``, as is the hash that ``benches/rollout_hash.py`` prints. Part
+``infos`` hashes the info keys that were pinned first (``PINNED_INFOS``: a key added since does not
+move it), part ``metrics`` the keys added since: ``saturated``, the plant parameters of the reset
+infos and ``info["episode"]`` but its wall time ``t``. Both kernels (``kernel="scalar"`` and
+``"simd"``) must give the pinned hashes.
 
 A refactor must leave every hash as it is. A change of behaviour that is meant re-pins them:
 ``python tests/python/test_golden.py --update`` (say why in the commit). On a mismatch the test
@@ -22,6 +26,7 @@ from pathlib import Path
 import gimbal_gym  # noqa: F401  (registers the envs)
 import gymnasium as gym
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 GOLDEN = ROOT / "tests" / "golden" / "rollouts.json"
@@ -31,7 +36,27 @@ N = 70  # above the batch's parallel threshold (64): two threads step it
 STEPS = 120  # per env; episodes of 37 steps: three episode ends and their resets
 SEED = 5
 RECV = 16  # batch_size of the asynchronous rollouts
-PARTS = ("obs", "reward", "flags", "infos")
+PARTS = ("obs", "reward", "flags", "infos", "metrics")
+# the info keys as they were pinned first, hashed in part "infos"; the others go to "metrics"
+PINNED_INFOS = frozenset(
+    (
+        "reward_tracking",
+        "reward_action",
+        "reward_smoothness",
+        "delta_u_true",
+        "delta_u_measured",
+        "u_d",
+        "torque",
+        "error",
+        "state",
+        "qdd",
+        "diverged",
+        "episode_key",
+        "final_obs",
+        "final_info",
+    )
+)
+WALL_TIME = "t"  # of info["episode"]: differs from run to run
 
 
 def action(i: int, k: int) -> np.ndarray:
@@ -39,7 +64,7 @@ def action(i: int, k: int) -> np.ndarray:
     return np.array([0.9 * np.sin(7 * k + 13 * i), 0.9 * np.cos(5 * k + 3 * i)])
 
 
-def _make(task: str, mode: str, batch_size: int | None):
+def _make(task: str, mode: str, batch_size: int | None, kernel: str | None = None):
     return gym.make_vec(
         f"gimbal_gym/{task}-v0",
         num_envs=N,
@@ -49,18 +74,25 @@ def _make(task: str, mode: str, batch_size: int | None):
         episode_steps=37,
         randomization="wide",
         batch_size=batch_size,
+        kernel=kernel,
     )
 
 
-def _info_bytes(infos: dict, j: int) -> bytes:
-    """Row ``j`` of a vector info dict, the entries whose mask is set, keys sorted, as bytes."""
+def _info_bytes(infos: dict, j: int, pinned: bool = True) -> bytes:
+    """Row ``j`` of a vector info dict, the entries whose mask is set, keys sorted, as bytes: the
+    keys of ``PINNED_INFOS`` (``pinned``) or the others (``final_info`` holds both)."""
     out = []
     for key in sorted(infos):
         if key.startswith("_") or not infos["_" + key][j]:
             continue
         v = infos[key]
         if key == "final_info":
-            out.append(b"final_info{" + _info_bytes(v, j) + b"}")
+            out.append(b"final_info{" + _info_bytes(v, j, pinned) + b"}")
+        elif (key in PINNED_INFOS) != pinned:
+            continue
+        elif isinstance(v, dict):  # info["episode"]
+            rows = [(k, np.asarray(v[k][j])) for k in sorted(v) if k != WALL_TIME]
+            out.append(f"{key}{{".encode() + b",".join(f"{k}:{x.dtype.str}:".encode() + x.tobytes() for k, x in rows))
         else:
             x = np.asarray(v[j])
             out.append(f"{key}:{x.dtype.str}:".encode() + x.tobytes())
@@ -86,6 +118,7 @@ class Streams:
         self.h["reward"][i].update(rew[j].tobytes())
         self.h["flags"][i].update(bytes([2 * bool(term[j]) + bool(trunc[j])]))
         self.h["infos"][i].update(_info_bytes(infos, j))
+        self.h["metrics"][i].update(_info_bytes(infos, j, pinned=False))
         self.steps[i] += 1
 
     def digest(self) -> dict[str, str]:
@@ -98,10 +131,10 @@ class Streams:
         return out
 
 
-def sync_rollout(task: str, mode: str) -> dict[str, str]:
+def sync_rollout(task: str, mode: str, kernel: str | None = None) -> dict[str, str]:
     """Every env steps together; under DISABLED the envs that ended are reset
     (``reset_mask``) before the next step."""
-    env = _make(task, mode, None)
+    env = _make(task, mode, None, kernel)
     s = Streams()
     obs, _ = env.reset(seed=SEED)
     for i in range(N):
@@ -119,10 +152,10 @@ def sync_rollout(task: str, mode: str) -> dict[str, str]:
     return s.digest()
 
 
-def async_rollout(task: str, mode: str) -> dict[str, str]:
+def async_rollout(task: str, mode: str, kernel: str | None = None) -> dict[str, str]:
     """Every env is sent its next action as soon as ``recv`` returns it (under DISABLED an env
     that ended is sent its reset first); the first ``STEPS`` steps of each env are recorded."""
-    env = _make(task, mode, RECV)
+    env = _make(task, mode, RECV, kernel)
     s = Streams()
     pool = env.unwrapped._batch
     env.async_reset(seed=SEED)
@@ -155,21 +188,22 @@ def async_rollout(task: str, mode: str) -> dict[str, str]:
     return s.digest()
 
 
-def _rollout_hash() -> str:
+def _rollout_hash(kernel: str | None = None) -> str:
     spec = importlib.util.spec_from_file_location("rollout_hash", ROOT / "benches" / "rollout_hash.py")
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    return mod.rollout_hash()
+    return mod.rollout_hash(kernel)
 
 
-def compute() -> dict:
+def compute(kernel: str | None = None) -> dict:
+    """Every case's hashes and the bench's hash, stepped by ``kernel`` (None: the default)."""
     cases = {}
     for task in TASKS:
         for mode in MODES:
-            cases[f"{task.lower()}/{mode}/sync"] = sync_rollout(task, mode)
-            cases[f"{task.lower()}/{mode}/async"] = async_rollout(task, mode)
-    return {"cases": cases, "benches/rollout_hash.py": _rollout_hash()}
+            cases[f"{task.lower()}/{mode}/sync"] = sync_rollout(task, mode, kernel)
+            cases[f"{task.lower()}/{mode}/async"] = async_rollout(task, mode, kernel)
+    return {"cases": cases, "benches/rollout_hash.py": _rollout_hash(kernel)}
 
 
 def diff(want: dict, got: dict) -> list[str]:
@@ -190,12 +224,14 @@ def diff(want: dict, got: dict) -> list[str]:
     return lines
 
 
-def test_rollouts_are_hash_identical_to_the_golden_ones():
-    got = compute()
+@pytest.mark.parametrize("kernel", ["scalar", "simd"])
+def test_rollouts_are_hash_identical_to_the_golden_ones(kernel):
+    """Both kernels give the pinned rollouts (the SIMD kernel's lanes: the scalar bits)."""
+    got = compute(kernel)
     want = json.loads(GOLDEN.read_text())
     changed = diff(want, got)
     assert not changed, (
-        f"the rollouts changed (case: parts whose hashes differ from {GOLDEN.relative_to(ROOT)}):\n  "
+        f"the rollouts of the {kernel} kernel changed (case: parts whose hashes differ from {GOLDEN.relative_to(ROOT)}):\n  "
         + "\n  ".join(changed)
         + "\nIf the change of behaviour is intended, re-pin with: python tests/python/test_golden.py --update"
     )
@@ -217,7 +253,15 @@ def test_a_changed_rollout_is_named_with_its_part():
 
 if __name__ == "__main__":
     result = compute()
-    if "--update" in sys.argv[1:]:
+    if "--add-parts" in sys.argv[1:]:
+        # pin the parts not pinned yet, leaving every pinned hash as it is
+        pinned = json.loads(GOLDEN.read_text())
+        for case, parts in result["cases"].items():
+            for part, h in parts.items():
+                pinned["cases"].setdefault(case, {}).setdefault(part, h)
+        GOLDEN.write_text(json.dumps(pinned, indent=2, sort_keys=True) + "\n")
+        print(f"added the new parts to {GOLDEN}")
+    elif "--update" in sys.argv[1:]:
         GOLDEN.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
         print(f"wrote {GOLDEN}")
     else:

@@ -11,7 +11,6 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-import gimbal_gym as gg
 from gimbal_gym import atomic, cli_args
 from gimbal_gym._core import MAX_ENVS, MAX_THREADS
 from gimbal_gym.cli_args import HelpFormatter, int_list, positive_float
@@ -85,11 +84,8 @@ SUITE_HELP = {
 def _common(p: argparse.ArgumentParser, randomization_help: str, randomization_default: str | None) -> None:
     """The options that the paper and robustness suites share."""
     p.add_argument("--controllers", default=",".join(BUILTIN), help=CONTROLLER_HELP + " (default: %(default)s)")
-    p.add_argument(
-        "--regime",
-        default="tuned",
-        choices=list(gg.controllers.REGIMES),
-        help="the controllers' presets: tuned, or paper (the reproduction protocol's calibration) (default: %(default)s)",
+    cli_args.add_regime(
+        p, "the controllers' presets: tuned, or paper (the reproduction protocol's calibration) (default: %(default)s)"
     )
     p.add_argument(
         "--controller-config",
@@ -181,20 +177,17 @@ def build_parser() -> argparse.ArgumentParser:
         default=1.0,
         help="seconds per measurement, at most 3600 (default: %(default)s)",
     )
-    t.add_argument(
-        "--num-envs",
-        type=int_list(1, MAX_ENVS),
-        default=throughput.NUM_ENVS,
-        metavar="N1,N2,...",
-        help=f"the batch sizes of the grid (default: {','.join(map(str, throughput.NUM_ENVS))})",
-    )
-    t.add_argument(
-        "--threads",
-        type=int_list(1, MAX_THREADS),
-        default=throughput.THREADS,
-        metavar="T1,T2,...",
-        help=f"the thread counts of the grid (default: {','.join(map(str, throughput.THREADS))})",
-    )
+    for flag, most, default, metavar, what in (  # the grid's two axes
+        ("--num-envs", MAX_ENVS, throughput.NUM_ENVS, "N1,N2,...", "batch sizes"),
+        ("--threads", MAX_THREADS, throughput.THREADS, "T1,T2,...", "thread counts"),
+    ):
+        t.add_argument(
+            flag,
+            type=int_list(1, most),
+            default=default,
+            metavar=metavar,
+            help=f"the {what} of the grid (default: {','.join(map(str, default))})",
+        )
     return ap
 
 
@@ -219,6 +212,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     def fail(msg: str) -> int:
         print(f"gimbal-gym bench: error: {msg}", file=sys.stderr)
         return 2
+
+    def write_failed(e: OSError) -> int:
+        print(f"gimbal-gym bench: error: writing to --out {args.out!r}: {e}", file=sys.stderr)
+        return 1
 
     why = atomic.check_out_dir(args.out)
     if why:  # before the runs: a bad --out fails at once, and nothing is written on bad input
@@ -256,6 +253,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         configs = parse_controller_configs(args.controller_config, controllers)
     except ValueError as e:
         return fail(str(e))
+    # what both suites are run with
+    common: dict[str, Any] = {
+        "progress": not args.no_progress,
+        "regime": args.regime,
+        "controller_configs": configs,
+        "workers": args.workers,
+        "ray_address": args.ray_address,
+    }
     start = time.perf_counter()
     if args.suite == "robustness":
         try:
@@ -268,11 +273,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 sweeps,
                 args.sweep_base,
                 cases or robustness.DEFAULT_CASES,
-                progress=not args.no_progress,
-                regime=args.regime,
-                controller_configs=configs,
-                workers=args.workers,
-                ray_address=args.ray_address,
+                **common,
             )
         except (ValueError, TypeError, OSError) as e:
             return fail(str(e))
@@ -280,8 +281,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             path = robustness.save(rob, args.out)
             files = [] if args.no_plots else robustness.write_plots(rob, args.out)
         except OSError as e:
-            print(f"gimbal-gym bench: error: writing to --out {args.out!r}: {e}", file=sys.stderr)
-            return 1
+            return write_failed(e)
         print(f"Robustness suite, regime '{rob['regime']}': {', '.join(rob['controllers'])}")
         print(robustness.markdown(rob))
         print(
@@ -297,13 +297,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.randomization,
             args.plant,
             args.seeds,
-            progress=not args.no_progress,
             keep_traces=not args.no_plots,
             cases=cases,
-            regime=args.regime,
-            controller_configs=configs,
-            workers=args.workers,
-            ray_address=args.ray_address,
+            **common,
         )
     except (ValueError, TypeError, OSError) as e:
         return fail(str(e))
@@ -320,8 +316,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         files = [] if args.no_plots else report.write_plots(results, traces, args.out)
         files += [] if args.no_plots else aggregate.write_plots(results, args.out)  # the performance profile
     except OSError as e:
-        print(f"gimbal-gym bench: error: writing to --out {args.out!r}: {e}", file=sys.stderr)
-        return 1
+        return write_failed(e)
     print(report.header(results))
     print(report.markdown_tables(results))
     cmp = report.paper_comparison(results)

@@ -490,6 +490,7 @@ impl Block {
             delta_u_measured: g2(&self.du_meas),
             u_d: g2(&self.info_ud),
             torque: g2(&self.torque),
+            saturated: self.sat[l],
             error: [g(&self.err[0]), g(&self.err[1])],
             state: [0, 1, 2, 3].map(|j| g(&self.x[j])),
             qdd: g2(&self.qdd),

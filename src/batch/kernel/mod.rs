@@ -236,7 +236,12 @@ impl LaneStore {
             };
             let r = if committed & (1 << l) != 0 {
                 env.needs_reset = b.needs_reset[l];
-                out.gather_stepped(row, d, &obs[l][..d], &b.info(l), episode_key_row(env));
+                // the episode's statistics, as the scalar step adds them (the env keeps them:
+                // the lane holds none)
+                let info = b.info(l);
+                env.statistics.add(&info, info.truncated);
+                let episode = info.truncated.then(|| env.episode_stats());
+                out.gather_stepped(row, d, &obs[l][..d], &info, episode_key_row(env), episode.as_ref());
                 if mode == AutoReset::SameStep && b.needs_reset[l] {
                     // (the reset below changes the env: it takes the step's state first)
                     b.sync(ring, l, env);

@@ -21,7 +21,7 @@ use crate::plant::sensors::Measurement;
 use crate::plant::{Plant, PlantConfig, Restart};
 use crate::reference::{AxisReferences, RefSample};
 use crate::seed::{key, stream, Stream};
-use crate::task::{StepInfo, TaskConfig, TaskKind};
+use crate::task::{EpisodeAccumulator, StepInfo, TaskConfig, TaskKind};
 #[cfg(test)]
 use std::sync::Arc;
 
@@ -84,6 +84,15 @@ impl Env {
     /// all of its resets first and applies them only when none failed, so that an error leaves
     /// every env as it was.
     pub fn prepare_reset(&self, seed: Option<u64>) -> Result<PreparedReset> {
+        self.prepare_reset_with(seed, None)
+    }
+
+    /// [`Env::prepare_reset`] with plant parameters set over the sampled plant (`plant_params`:
+    /// one value per [`crate::randomize::PLANT_PARAMS`], NaN keeping the sampled one; validated,
+    /// an error naming this env by its index). A row that sets nothing (all NaN, or the batch's
+    /// constant plant's own values) keeps the cheap reset; one that sets a value builds the
+    /// episode's plant as a spec that draws would: sampled, then the row applied.
+    pub fn prepare_reset_with(&self, seed: Option<u64>, plant_params: Option<&[f64]>) -> Result<PreparedReset> {
         let (s, ep) = match seed {
             Some(s) => (s, 0),
             None if self.plant.is_some() => (self.seed, self.episode + 1),
@@ -96,7 +105,10 @@ impl Env {
                 format!("episode {ep} cannot be drawn (test)"),
             ));
         }
-        let constant = self.resets.constant.as_ref();
+        // the batch's constant plant, unless the row sets a parameter of it
+        let constant = self.resets.constant.as_ref().filter(|c| {
+            !plant_params.is_some_and(|row| crate::randomize::plant_params::sets_any(c.config(), row))
+        });
         let mut cfg: Option<PlantConfig> = match constant {
             Some(_) => None,
             None => Some(self.cfg.randomization.sample_keyed(s, 0, self.list_env, ep)?),
@@ -113,6 +125,9 @@ impl Env {
                     seed: rand::RngExt::random::<u64>(&mut task_rng) >> 11,
                 };
             }
+        }
+        if let (Some(cfg), Some(values)) = (cfg.as_mut(), plant_params) {
+            crate::randomize::plant_params::apply(cfg, values, &self.cfg.randomization.nominal, self.list_env)?;
         }
         let for_limits = field_of_regard(cfg.as_ref(), constant);
         let refs = self
@@ -229,6 +244,7 @@ impl Env {
         self.u_d = p.u_d;
         self.shared_inverse = p.shared_inverse;
         self.info = StepInfo::default();
+        self.statistics = EpisodeAccumulator::start();
         self.needs_reset = false;
         self.write_obs();
     }
@@ -289,6 +305,72 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// Resets given plant parameters under a constant spec (the cheap path: the batch's plant,
+    /// restarted in place, unless the row sets a value) give the bits of the slow path (sample,
+    /// set the row, build), and so do the resets without a row after them: an all-NaN row, a row
+    /// of the plant's own values, a row that sets values, then none.
+    #[test]
+    fn constant_resets_with_plant_params_equal_built_ones() {
+        use crate::randomize::{plant_params, N_PLANT_PARAMS};
+        let nan = [f64::NAN; N_PLANT_PARAMS];
+        let k = |name: &str| plant_params::names().iter().position(|n| *n == name).unwrap();
+        for task in [TaskKind::Tracking, TaskKind::Compensation] {
+            let cfg = TaskConfig {
+                task,
+                episode_steps: 5,
+                randomization: RandomizationSpec::paper(),
+                ..TaskConfig::for_task(task)
+            };
+            let shared = Arc::new(cfg.clone());
+            let constant = Arc::new(ResetShared::new(&cfg));
+            let mut own = [0.0; N_PLANT_PARAMS];
+            plant_params::read(constant.constant.as_ref().unwrap().config(), &mut own);
+            assert!(!plant_params::sets_any(constant.constant.as_ref().unwrap().config(), &own));
+            let mut set = nan;
+            set[k("m_m")] = own[k("m_m")] * 1.05;
+            set[k("motor_yaw_R")] = own[k("motor_yaw_R")] * 0.9;
+            let rows: [Option<&[f64]>; 6] = [None, Some(&nan), Some(&own), Some(&set), None, Some(&set)];
+            let built = Arc::new(ResetShared { constant: None });
+            let mut a = Env::shared(shared.clone(), constant, 2).unwrap();
+            let mut b = Env::shared(shared, built, 2).unwrap();
+            let show = |e: &Env| {
+                let mut p = [0.0; N_PLANT_PARAMS];
+                e.plant_params(&mut p);
+                format!(
+                    "{:?} {:?} {:?} {:?} {:?}",
+                    e.obs(),
+                    e.info(),
+                    e.plant(),
+                    e.episode_key(),
+                    p.map(f64::to_bits)
+                )
+            };
+            for (episode, row) in rows.iter().enumerate() {
+                let seed = (episode == 0).then_some(5);
+                a.apply_reset(a.prepare_reset_with(seed, *row).unwrap());
+                b.apply_reset(b.prepare_reset_with(seed, *row).unwrap());
+                assert_eq!(show(&a), show(&b), "{task:?} reset {episode}");
+                if episode == 3 || episode == 5 {
+                    let mut p = [0.0; N_PLANT_PARAMS];
+                    a.plant_params(&mut p);
+                    assert_eq!(p[k("m_m")], set[k("m_m")]);
+                }
+                for j in 0..5 {
+                    let u = [0.2 * (j as f64).cos(), 0.1];
+                    a.step(u).unwrap();
+                    b.step(u).unwrap();
+                    assert_eq!(show(&a), show(&b), "{task:?} episode {episode} step {j}");
+                }
+                assert_eq!(a.episode_stats().episode_return, b.episode_stats().episode_return);
+            }
+            // a row the spec refuses is refused on the cheap path too
+            let mut bad = nan;
+            bad[k("m_m")] = -1.0;
+            assert!(a.prepare_reset_with(None, Some(&bad)).is_err());
+            assert!(a.prepare_reset_with(None, Some(&nan[..3])).is_err());
         }
     }
 }
