@@ -62,6 +62,7 @@ def _needed(same_step: bool, episode_statistics: bool) -> frozenset[str]:
     outside SAME_STEP and the episode statistics when they are left out."""
     return _NEEDED - (frozenset() if same_step else _FINAL) - (frozenset() if episode_statistics else _EPISODE)
 
+
 _MODES = {
     "next_step": AutoresetMode.NEXT_STEP,
     "same_step": AutoresetMode.SAME_STEP,
@@ -70,6 +71,10 @@ _MODES = {
 _UNLIMITED: list[tuple[str, int | str]] = [
     ("grpc.max_send_message_length", -1),
     ("grpc.max_receive_message_length", -1),
+    # a step's observations (about 300 bytes an env) arrive without the server waiting on window
+    # updates (HTTP/2's default window is 64 KiB), in frames of up to 1 MiB
+    ("grpc.http2.lookahead_bytes", 16 << 20),
+    ("grpc.http2.max_frame_size", 1 << 20),
 ]
 
 

@@ -509,7 +509,12 @@ impl PyBatch {
     /// `terminated` (false) before `truncated` when `gymnasium` (the single env's step). (Under
     /// the batch's lock, `guard`.)
     #[allow(unsafe_code)]
-    fn single_tuple<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Pool>, gymnasium: bool) -> PyResult<Bound<'py, PyTuple>> {
+    fn single_tuple<'py>(
+        &self,
+        py: Python<'py>,
+        guard: &MutexGuard<'_, Pool>,
+        gymnasium: bool,
+    ) -> PyResult<Bound<'py, PyTuple>> {
         let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
         // SAFETY: as `super::slot::copied`, the lock being held and the GIL too; the slices end
         // here (row 0 of a C-contiguous array is its first elements)

@@ -56,7 +56,9 @@ pub(crate) fn full_reset_cost(
     kernel: Option<&str>,
 ) -> PyResult<(f64, f64, f64)> {
     let cfg = TaskConfig::from_json(config).map_err(|e| errors::to_py(e, ""))?;
-    let kernel = kernel.map_or(Ok(Kernel::Auto), Kernel::parse).map_err(|e| errors::to_py(e, ""))?;
+    let kernel = kernel
+        .map_or(Ok(Kernel::Auto), Kernel::parse)
+        .map_err(|e| errors::to_py(e, ""))?;
     py.detach(|| -> crate::Result<(f64, f64, f64)> {
         let short = TaskConfig {
             episode_steps: 1,
@@ -66,7 +68,10 @@ pub(crate) fn full_reset_cost(
         let mut plain = Batch::with_kernel(&cfg, num_envs, AutoReset::NextStep, Some(num_threads), kernel)?;
         let mut resets = Batch::with_kernel(&short, num_envs, AutoReset::NextStep, Some(num_threads), kernel)?;
         let d = plain.obs_dim();
-        let (mut a, mut b) = (crate::batch::Outputs::new(num_envs, d), crate::batch::Outputs::new(num_envs, d));
+        let (mut a, mut b) = (
+            crate::batch::Outputs::new(num_envs, d),
+            crate::batch::Outputs::new(num_envs, d),
+        );
         plain.reset(Some(0), None, &mut a.view())?;
         resets.reset(Some(0), None, &mut b.view())?;
         let actions = vec![0.0; 2 * num_envs];
@@ -77,7 +82,11 @@ pub(crate) fn full_reset_cost(
             Ok(t0.elapsed().as_secs_f64())
         };
         for k in 0..pairs + 20 {
-            let t = [timed(&mut plain, &mut a)?, timed(&mut resets, &mut b)?, timed(&mut resets, &mut b)?];
+            let t = [
+                timed(&mut plain, &mut a)?,
+                timed(&mut resets, &mut b)?,
+                timed(&mut resets, &mut b)?,
+            ];
             if k >= 20 {
                 for (v, x) in times.iter_mut().zip(t) {
                     v.push(x);

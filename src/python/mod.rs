@@ -3,8 +3,8 @@
 
 mod arrays;
 mod batch;
-mod bench;
 mod batch_info;
+mod bench;
 mod calibrate;
 mod constants;
 mod control;

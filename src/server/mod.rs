@@ -147,6 +147,16 @@ impl std::fmt::Debug for ServerHandle {
     }
 }
 
+/// The HTTP/2 flow-control window the server grants each stream and each connection, bytes:
+/// a step's request up to this size is sent without waiting for a window update (256 KiB: the
+/// actions of some 16 k envs, against HTTP/2's default of 64 KiB, which the actions of 4096 envs
+/// just exceed). It also bounds what a client that is not being read can have buffered on a
+/// connection (`--max-connections` of them).
+pub const RECEIVE_WINDOW: u32 = 256 << 10;
+
+/// The largest HTTP/2 frame the server accepts, bytes (fewer frames for large requests).
+pub const MAX_FRAME: u32 = 256 << 10;
+
 /// Start a server on its own tokio runtime; returns once it listens.
 pub fn spawn(cfg: Config) -> Result<ServerHandle, StartError> {
     cfg.validate()?;
@@ -180,6 +190,11 @@ pub fn spawn(cfg: Config) -> Result<ServerHandle, StartError> {
     let task = runtime.spawn(async move {
         tonic::transport::Server::builder()
             .max_concurrent_streams(c.max_streams)
+            // a request larger than HTTP/2's default window of 64 KiB (the actions of 4096 envs
+            // are 64 KiB and some bytes) would wait a round trip for a window update every step
+            .initial_stream_window_size(RECEIVE_WINDOW)
+            .initial_connection_window_size(RECEIVE_WINDOW)
+            .max_frame_size(MAX_FRAME)
             .http2_keepalive_interval(c.keepalive_interval)
             .http2_keepalive_timeout(Some(c.keepalive_timeout))
             .add_service(svc)

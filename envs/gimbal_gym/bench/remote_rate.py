@@ -38,9 +38,7 @@ sys.stdin.read()
 @contextlib.contextmanager
 def loopback_server(timeout: float = 60.0) -> Iterator[str]:
     """A server process on loopback for the duration: yields its ``HOST:PORT``."""
-    proc = subprocess.Popen(
-        [sys.executable, "-c", _SERVER], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
-    )
+    proc = subprocess.Popen([sys.executable, "-c", _SERVER], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         assert proc.stdout is not None
         address = proc.stdout.readline().strip()
