@@ -105,7 +105,14 @@ impl Seen {
 }
 
 /// Step a scalar and a SIMD batch side by side and compare every output bit.
-fn compare_sync(task: TaskKind, spec: &RandomizationSpec, mode: AutoReset, n: usize, threads: usize, steps: usize) -> Seen {
+fn compare_sync(
+    task: TaskKind,
+    spec: &RandomizationSpec,
+    mode: AutoReset,
+    n: usize,
+    threads: usize,
+    steps: usize,
+) -> Seen {
     let mut seen = Seen::default();
     let c = cfg(task, spec, 23);
     let mut scalar = Batch::with_kernel(&c, n, mode, Some(threads), Kernel::Scalar).unwrap();
@@ -166,7 +173,8 @@ fn the_simd_kernel_gives_the_scalar_bits_for_every_task_mode_and_plant() {
             for mode in MODES {
                 eprintln!("{name} {task:?} {mode:?}");
                 let seen = compare_sync(task, &spec, mode, 70, 2, 60);
-                if task != TaskKind::Stabilization && spec.base_motion.kind == gimbal_gym::randomize::BaseKind::Nominal {
+                if task != TaskKind::Stabilization && spec.base_motion.kind == gimbal_gym::randomize::BaseKind::Nominal
+                {
                     lanes.saturated += seen.saturated;
                     lanes.episodes += seen.episodes;
                 }

@@ -20,7 +20,7 @@ import numpy as np
 __all__ = ["pack_doubles", "unpack"]
 
 #: Payload kinds whose elements are fixed-width little-endian values.
-_FIXED = {"floats": np.dtype("<f4"), "doubles": np.dtype("<f8")}
+_FIXED: dict[str, np.dtype[Any]] = {"floats": np.dtype("<f4"), "doubles": np.dtype("<f8")}
 #: The other payload kinds read here, and their dtypes (protobuf's own containers convert these
 #: in C, without a Python object per element).
 _OTHER = {

@@ -106,9 +106,11 @@ impl Env {
             ));
         }
         // the batch's constant plant, unless the row sets a parameter of it
-        let constant = self.resets.constant.as_ref().filter(|c| {
-            !plant_params.is_some_and(|row| crate::randomize::plant_params::sets_any(c.config(), row))
-        });
+        let constant = self
+            .resets
+            .constant
+            .as_ref()
+            .filter(|c| !plant_params.is_some_and(|row| crate::randomize::plant_params::sets_any(c.config(), row)));
         let mut cfg: Option<PlantConfig> = match constant {
             Some(_) => None,
             None => Some(self.cfg.randomization.sample_keyed(s, 0, self.list_env, ep)?),
@@ -328,7 +330,10 @@ mod tests {
             let constant = Arc::new(ResetShared::new(&cfg));
             let mut own = [0.0; N_PLANT_PARAMS];
             plant_params::read(constant.constant.as_ref().unwrap().config(), &mut own);
-            assert!(!plant_params::sets_any(constant.constant.as_ref().unwrap().config(), &own));
+            assert!(!plant_params::sets_any(
+                constant.constant.as_ref().unwrap().config(),
+                &own
+            ));
             let mut set = nan;
             set[k("m_m")] = own[k("m_m")] * 1.05;
             set[k("motor_yaw_R")] = own[k("motor_yaw_R")] * 0.9;
