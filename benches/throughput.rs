@@ -125,7 +125,7 @@ fn full_reset_cost(cfg: &TaskConfig, n: usize, threads: usize, pairs: usize, ker
     plain_b.reset(Some(0), None, &mut plain_out.view()).unwrap();
     let actions = vec![0.0; 2 * n];
     let (mut plain, mut after, mut reset) = (Vec::new(), Vec::new(), Vec::new());
-    let mut timed = |b: &mut Batch, out: &mut Outputs| {
+    let timed = |b: &mut Batch, out: &mut Outputs| {
         let t0 = Instant::now();
         b.step(&actions, &mut out.view()).unwrap();
         t0.elapsed().as_secs_f64()
@@ -139,7 +139,9 @@ fn full_reset_cost(cfg: &TaskConfig, n: usize, threads: usize, pairs: usize, ker
             "every env resets in the second step of a pair"
         );
         if k >= 20 {
-            (plain.push(p), after.push(a), reset.push(r));
+            plain.push(p);
+            after.push(a);
+            reset.push(r);
         }
     }
     let median = |v: &mut Vec<f64>| {

@@ -143,6 +143,10 @@ impl Batch {
     /// Env `i`'s row of query `q` (as [`Pool::query_row`]: without bringing the env up to date
     /// from the SIMD kernel's lanes; `None` where `q` is not a query). Panics when `i` is out of
     /// range.
+    #[allow(
+        clippy::expect_used,
+        reason = "a Batch never sends, so every env in range is its caller's"
+    )]
     pub fn query_row(&self, q: &fields::Field, i: usize) -> Option<outputs::QueryRow> {
         assert!(i < self.len(), "env index {i} out of range (num_envs = {})", self.len());
         self.0.query_row(q, i).expect("a Batch has no env in flight")

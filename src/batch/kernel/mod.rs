@@ -16,9 +16,14 @@
 //! time; the wheel is built for the baseline x86-64) and the scalar code elsewhere; `Simd` asks for
 //! the lanes anyway (portable lanes where AVX2 is missing), `Scalar` for the scalar code.
 
+// (the lanes' loops index several arrays by lane, component or stage at once, as the scalar
+// code's expressions do)
+#[allow(clippy::needless_range_loop)]
 mod block;
 mod lanes;
+#[allow(clippy::needless_range_loop, clippy::excessive_precision)]
 mod sincos;
+#[allow(clippy::needless_range_loop)]
 mod step;
 
 use std::sync::atomic::{AtomicU64, Ordering};

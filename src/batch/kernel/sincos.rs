@@ -10,7 +10,8 @@
 
 use super::lanes::{F64s, Mask, LANES};
 
-// `libm`'s k_sin and k_cos coefficients (src/math/k_sin.rs, k_cos.rs)
+// `libm`'s k_sin and k_cos coefficients (src/math/k_sin.rs, k_cos.rs), written as libm writes
+// them (clippy's excessive_precision is allowed on the module: the literals are the doubles)
 const S1: f64 = -1.666_666_666_666_663_243_48e-1;
 const S2: f64 = 8.333_333_333_322_489_461_24e-3;
 const S3: f64 = -1.984_126_982_985_794_931_34e-4;
