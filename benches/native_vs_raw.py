@@ -40,7 +40,7 @@ def main() -> None:
         ap.error("--slices must be >= 1 and --seconds > 0")
 
     from gimbal_gym._core import raw_throughput
-    from gimbal_gym.bench.throughput import _timed
+    from gimbal_gym.bench.costs import timed as _timed
     from gimbal_gym.envs import task_config
     from gimbal_gym.vector import CompensationVectorEnv
 

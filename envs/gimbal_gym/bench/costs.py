@@ -18,6 +18,19 @@ import numpy as np
 AVX2_FMA_FLOP_PER_CYCLE = 16
 
 
+def timed(step: Callable[[], Any], n: int, seconds: float) -> float:
+    """Env-steps/s of ``step`` (one batch step of ``n`` envs), over at least ``seconds`` (the
+    throughput suite's and ``remote_rate``'s timer)."""
+    step()  # warm up
+    steps, t0 = 0, time.perf_counter()
+    while True:
+        step()
+        steps += 1
+        el = time.perf_counter() - t0
+        if el >= seconds and steps >= 3:
+            return steps * n / el
+
+
 def full_reset_rows(cfg: str, num_envs: Sequence[int], threads: Sequence[int], pairs: int) -> list[dict[str, Any]]:
     """The time of a step in which every env resets against a plain step, in Rust
     (``_core.full_reset_cost``: interleaved, medians), for each kernel."""

@@ -80,7 +80,7 @@ def remote_rows(
     from gimbal_gym import remote
     from gimbal_gym.vector import CompensationVectorEnv
 
-    from .throughput import _timed
+    from .costs import timed as _timed
 
     rows: list[dict[str, Any]] = []
     with loopback_server() as address:

@@ -40,12 +40,13 @@ import os
 import statistics
 import subprocess
 import sys
-import time
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+
+from .costs import timed as _timed
 
 #: The batch sizes and thread counts of the grid.
 NUM_ENVS = (1, 16, 256, 1024, 4096, 16384)
@@ -76,18 +77,6 @@ def _rss_bytes() -> int | None:
             return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
     except (OSError, ValueError, IndexError):
         return None
-
-
-def _timed(step: Callable[[], Any], n: int, seconds: float) -> float:
-    """Env-steps/s of ``step`` (one batch step of ``n`` envs), over at least ``seconds``."""
-    step()  # warm up
-    steps, t0 = 0, time.perf_counter()
-    while True:
-        step()
-        steps += 1
-        el = time.perf_counter() - t0
-        if el >= seconds and steps >= 3:
-            return steps * n / el
 
 
 def _native_and_raw(
