@@ -1,11 +1,13 @@
 //! The integrator: convergence of the default physics step, and the motor current's dynamics.
 
+mod common;
+
 use gimbal_gym::math::{Vec2, Vec3};
 use gimbal_gym::model::reduced::Reduced;
 use gimbal_gym::plant::base_motion::ConstantAcceleration;
 use gimbal_gym::plant::integrator::{CurrentModel, Motors, DEFAULT_PHYSICS_DT};
 use gimbal_gym::plant::motor::t2v;
-use gimbal_gym::plant::open_loop::{simulate, InputKind, OpenLoop};
+use gimbal_gym::plant::open_loop::{simulate, InputKind, OpenLoop, Trajectory};
 use gimbal_gym::{BaseMotion, Formulation, Model, MotorParams, Params, State};
 
 fn opts(dt: f64, physics_dt: f64, current_model: CurrentModel) -> OpenLoop {
@@ -23,23 +25,32 @@ fn opts(dt: f64, physics_dt: f64, current_model: CurrentModel) -> OpenLoop {
     }
 }
 
+/// The open-loop run of `model` from `x0` and zero currents on the voltages `u`, held for `dt` s
+/// each, with the physics step `physics_dt` and `current_model`.
+fn voltage_run(
+    model: &Model,
+    x0: State,
+    u: &[Vec2],
+    dt: f64,
+    physics_dt: f64,
+    current_model: CurrentModel,
+) -> Trajectory {
+    simulate(
+        model,
+        x0,
+        Vec2::zeros(),
+        u,
+        InputKind::Voltage,
+        &opts(dt, physics_dt, current_model),
+    )
+    .unwrap()
+}
+
 /// T2V voltages of the ideal-inverse torques of a sine (azimuth) / cosine (elevation) reference
 /// of amplitude `amp` rad at `freq` Hz, sampled at `dt` for `duration` s; and the start state.
 fn ideal_inverse_voltages(amp: f64, freq: f64, dt: f64, duration: f64) -> (State, Vec<Vec2>) {
     let ideal = Model::new(&Params::paper().ideal(), Formulation::Consistent).unwrap();
-    let w = 2.0 * std::f64::consts::PI * freq;
-    let reference = |t: f64| {
-        let (s, c) = (w * t).sin_cos();
-        (
-            State {
-                psi: amp * s,
-                psi_dot: amp * w * c,
-                theta: amp * c,
-                theta_dot: -amp * w * s,
-            },
-            Vec2::new(-amp * w * w * s, -amp * w * w * c),
-        )
-    };
+    let reference = |t: f64| common::sine_cosine_reference(amp, freq, t);
     let n = (duration / dt).round() as usize;
     let mut u = Vec::with_capacity(n);
     for k in 0..n {
@@ -77,27 +88,10 @@ fn physics_step_convergence() {
     println!("|---|---|---|---|");
     for (amp, freq) in [(5f64.to_radians(), 1.0), (5f64.to_radians(), 5.0)] {
         let (x0, u) = ideal_inverse_voltages(amp, freq, dt, 1.0);
-        let i0 = Vec2::zeros();
         let mut errors = Vec::new();
         for h in [1e-3, 5e-4, 2.5e-4] {
-            let coarse = simulate(
-                &model,
-                x0,
-                i0,
-                &u,
-                InputKind::Voltage,
-                &opts(dt, h, CurrentModel::Exact),
-            )
-            .unwrap();
-            let fine = simulate(
-                &model,
-                x0,
-                i0,
-                &u,
-                InputKind::Voltage,
-                &opts(dt, h / 10.0, CurrentModel::Exact),
-            )
-            .unwrap();
+            let coarse = voltage_run(&model, x0, &u, dt, h, CurrentModel::Exact);
+            let fine = voltage_run(&model, x0, &u, dt, h / 10.0, CurrentModel::Exact);
             let (ang, rate) = max_errors(&coarse.states, &fine.states);
             println!(
                 "| {:.0}°@{freq} Hz | {:.2} ms | {ang:.2e} | {rate:.2e} |",
@@ -130,15 +124,7 @@ fn current_step_response_time_constant() {
         let mut v = Vec2::zeros();
         v[axis] = 1.0;
         let u = vec![v; n];
-        let traj = simulate(
-            &model,
-            State::default(),
-            Vec2::zeros(),
-            &u,
-            InputKind::Voltage,
-            &opts(h, h, CurrentModel::Exact),
-        )
-        .unwrap();
+        let traj = voltage_run(&model, State::default(), &u, h, h, CurrentModel::Exact);
         let i_final = 1.0 / m.r;
         let k63 = traj
             .currents
@@ -151,15 +137,7 @@ fn current_step_response_time_constant() {
             "axis {axis}: t63 {t63:.3e} s vs L/R {tau:.3e} s"
         );
         // quasi-static current jumps at once
-        let qs = simulate(
-            &model,
-            State::default(),
-            Vec2::zeros(),
-            &u[..2],
-            InputKind::Voltage,
-            &opts(h, h, CurrentModel::QuasiStatic),
-        )
-        .unwrap();
+        let qs = voltage_run(&model, State::default(), &u[..2], h, h, CurrentModel::QuasiStatic);
         assert!((qs.currents[1][axis] - i_final).abs() < 1e-3 * i_final);
     }
 }
@@ -169,24 +147,8 @@ fn current_step_response_time_constant() {
 fn exact_current_is_stable_at_large_steps() {
     let model = Model::paper_default();
     let u = vec![Vec2::new(2.0, -1.0); 50];
-    let traj = simulate(
-        &model,
-        State::default(),
-        Vec2::zeros(),
-        &u,
-        InputKind::Voltage,
-        &opts(1e-3, 1e-3, CurrentModel::Exact),
-    )
-    .unwrap();
-    let fine = simulate(
-        &model,
-        State::default(),
-        Vec2::zeros(),
-        &u,
-        InputKind::Voltage,
-        &opts(1e-3, 1e-5, CurrentModel::Exact),
-    )
-    .unwrap();
+    let traj = voltage_run(&model, State::default(), &u, 1e-3, 1e-3, CurrentModel::Exact);
+    let fine = voltage_run(&model, State::default(), &u, 1e-3, 1e-5, CurrentModel::Exact);
     for (a, b) in traj.currents.iter().zip(&fine.currents) {
         assert!((a - b).norm() < 1e-4, "{a} vs {b}");
     }

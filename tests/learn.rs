@@ -9,7 +9,7 @@ use gimbal_gym::control::Regime;
 use gimbal_gym::learn::adam::{train_adam, AdamOptions};
 use gimbal_gym::learn::dataset::{generate, DatasetConfig, NnInput};
 use gimbal_gym::learn::lm::{train_lm, LmOptions};
-use gimbal_gym::learn::Dataset;
+use gimbal_gym::learn::{Dataset, TrainReport};
 use gimbal_gym::learn::{STOP_MAX_ITER, STOP_MAX_SECONDS, STOP_MIN_GRAD, STOP_MU_MAX, STOP_VALIDATION};
 use gimbal_gym::reference::AxisReferences;
 use gimbal_gym::task::{Env, ReferenceDistribution, TaskConfig};
@@ -35,17 +35,12 @@ fn smooth_function_data(n: usize) -> Dataset {
 fn lm_decreases_the_loss_and_fits_a_smooth_function() {
     let data = smooth_function_data(600);
     let mut mlp = Mlp::new(&[2, 12, 12, 1], 4).unwrap();
-    let rep = train_lm(
-        &mut mlp,
-        &data,
-        &LmOptions {
-            max_iter: 150,
-            patience: 30,
-            ..LmOptions::default()
-        },
-        |_, _, _| ControlFlow::Continue(()),
-    )
-    .unwrap();
+    let opts = LmOptions {
+        max_iter: 150,
+        patience: 30,
+        ..LmOptions::default()
+    };
+    let rep = train_lm(&mut mlp, &data, &opts, quiet).unwrap();
     for w in rep.history.windows(2) {
         assert!(
             w[1].train_loss < w[0].train_loss,
@@ -63,17 +58,7 @@ fn lm_decreases_the_loss_and_fits_a_smooth_function() {
     assert!(rms < 5e-3, "RMS fit error {rms}");
     // deterministic for a seed
     let mut again = Mlp::new(&[2, 12, 12, 1], 4).unwrap();
-    train_lm(
-        &mut again,
-        &data,
-        &LmOptions {
-            max_iter: 150,
-            patience: 30,
-            ..LmOptions::default()
-        },
-        |_, _, _| ControlFlow::Continue(()),
-    )
-    .unwrap();
+    train_lm(&mut again, &data, &opts, quiet).unwrap();
     assert_eq!(again, mlp);
 }
 
@@ -91,7 +76,7 @@ fn adam_trains() {
             patience: 50,
             ..AdamOptions::default()
         },
-        |_, _, _| ControlFlow::Continue(()),
+        quiet,
     )
     .unwrap();
     let first = rep.history[0].val_loss;
@@ -370,54 +355,42 @@ fn quiet(_: usize, _: f64, _: f64) -> ControlFlow<()> {
     ControlFlow::Continue(())
 }
 
+/// How many iterations a training ran, and why it stopped.
+fn ran(rep: &TrainReport) -> (usize, &str) {
+    (rep.history.len(), rep.stop_reason.as_str())
+}
+
 #[test]
 fn lm_limits_stop_training_with_their_reason() {
     let data = smooth_function_data(300);
     let fresh = || Mlp::new(&[2, 6, 1], 2).unwrap();
+    let lm = |m: &mut Mlp, o: LmOptions| train_lm(m, &data, &o, quiet);
     // the iteration limit (patience large so that early stopping does not come first)
-    let rep = train_lm(
-        &mut fresh(),
-        &data,
-        &LmOptions {
-            max_iter: 3,
-            patience: 100,
-            ..LmOptions::default()
-        },
-        quiet,
-    )
-    .unwrap();
-    assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (3, STOP_MAX_ITER));
+    let o = LmOptions {
+        max_iter: 3,
+        patience: 100,
+        ..LmOptions::default()
+    };
+    assert_eq!(ran(&lm(&mut fresh(), o).unwrap()), (3, STOP_MAX_ITER));
     // the wall-time cap: checked after every accepted step, so one step is always taken
-    let rep = train_lm(
-        &mut fresh(),
-        &data,
-        &LmOptions {
-            max_iter: 1000,
-            patience: 1000,
-            max_seconds: Some(1e-9),
-            ..LmOptions::default()
-        },
-        quiet,
-    )
-    .unwrap();
-    assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (1, STOP_MAX_SECONDS));
+    let o = LmOptions {
+        max_iter: 1000,
+        patience: 1000,
+        max_seconds: Some(1e-9),
+        ..LmOptions::default()
+    };
+    assert_eq!(ran(&lm(&mut fresh(), o).unwrap()), (1, STOP_MAX_SECONDS));
     // the gradient limit: any gradient is below 1e9 before the first step
     let mut m = fresh();
     let before = m.clone();
-    let rep = train_lm(
-        &mut m,
-        &data,
-        &LmOptions {
-            min_grad: 1e9,
-            ..LmOptions::default()
-        },
-        quiet,
-    )
-    .unwrap();
-    assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (0, STOP_MIN_GRAD));
+    let o = LmOptions {
+        min_grad: 1e9,
+        ..LmOptions::default()
+    };
+    assert_eq!(ran(&lm(&mut m, o).unwrap()), (0, STOP_MIN_GRAD));
     assert_eq!(m.params(), before.params(), "no step was taken");
     // trainlm's limits: at most 1000 epochs, and the limit that stops it is named
-    let rep = train_lm(&mut fresh(), &data, &LmOptions::trainlm(), quiet).unwrap();
+    let rep = lm(&mut fresh(), LmOptions::trainlm()).unwrap();
     match rep.stop_reason.as_str() {
         STOP_MAX_ITER => assert_eq!(rep.history.len(), 1000),
         r => assert!(
@@ -458,7 +431,7 @@ fn lm_limits_stop_training_with_their_reason() {
             "min_grad",
         ),
     ] {
-        let e = train_lm(&mut fresh(), &data, &o, quiet).unwrap_err().to_string();
+        let e = lm(&mut fresh(), o).unwrap_err().to_string();
         assert!(e.contains(field), "{e}");
     }
 }
@@ -466,29 +439,19 @@ fn lm_limits_stop_training_with_their_reason() {
 #[test]
 fn adam_stops_on_its_wall_time_cap_and_raises_on_divergence() {
     let data = smooth_function_data(200);
-    let rep = train_adam(
-        &mut Mlp::new(&[2, 6, 1], 1).unwrap(),
-        &data,
-        &AdamOptions {
-            epochs: 500,
-            patience: 500,
-            max_seconds: Some(1e-9),
-            ..AdamOptions::default()
-        },
-        quiet,
-    )
-    .unwrap();
-    assert_eq!((rep.history.len(), rep.stop_reason.as_str()), (1, STOP_MAX_SECONDS));
-    let e = train_adam(
-        &mut Mlp::new(&[2, 6, 1], 1).unwrap(),
-        &data,
-        &AdamOptions {
-            epochs: 50,
-            lr: 1e300,
-            ..AdamOptions::default()
-        },
-        quiet,
-    );
+    let adam = |o: AdamOptions| train_adam(&mut Mlp::new(&[2, 6, 1], 1).unwrap(), &data, &o, quiet);
+    let o = AdamOptions {
+        epochs: 500,
+        patience: 500,
+        max_seconds: Some(1e-9),
+        ..AdamOptions::default()
+    };
+    assert_eq!(ran(&adam(o).unwrap()), (1, STOP_MAX_SECONDS));
+    let e = adam(AdamOptions {
+        epochs: 50,
+        lr: 1e300,
+        ..AdamOptions::default()
+    });
     assert!(
         matches!(e, Err(GimbalError::NonFinite { .. })),
         "a diverged run must not report success: {e:?}"

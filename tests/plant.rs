@@ -1,6 +1,8 @@
 //! The disturbed plant: disturbances against their physics, sensors, the residual of
 //! Figs. 10/13 (ARCHITECTURE.md §3), and the paper's open-loop observation of Sec. III-B.
 
+mod common;
+
 use gimbal_gym::math::{Vec2, Vec3};
 use gimbal_gym::model::energy::energy;
 use gimbal_gym::model::kinematics::Kinematics;
@@ -386,19 +388,7 @@ fn paper_plant_falls_short_and_drifts() {
     for freq in [1.0, 5.0] {
         let mut plant = Plant::new(cfg.clone(), [0; 32]).unwrap();
         let amp = 5f64.to_radians();
-        let w = std::f64::consts::TAU * freq;
-        let reference = |t: f64| {
-            let (s, c) = (w * t).sin_cos();
-            (
-                State {
-                    psi: amp * s,
-                    psi_dot: amp * w * c,
-                    theta: amp * c,
-                    theta_dot: -amp * w * s,
-                },
-                Vec2::new(-amp * w * w * s, -amp * w * w * c),
-            )
-        };
+        let reference = |t: f64| common::sine_cosine_reference(amp, freq, t);
         plant.reset(reference(0.0).0).unwrap();
         let n = 4000;
         let (mut lo, mut hi, mut sum) = ([f64::MAX; 2], [f64::MIN; 2], [0.0; 2]);

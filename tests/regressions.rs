@@ -103,19 +103,27 @@ fn env_and_thread_counts_out_of_range_are_refused_naming_the_argument() {
     }
 }
 
+/// Each of `specs` is refused at load with an error that names every one of `names`.
+fn assert_refused_at_load(specs: &[&str], names: &[&str]) {
+    for spec in specs {
+        let err = RandomizationSpec::from_json(spec).unwrap_err().to_string();
+        assert!(names.iter().all(|n| err.contains(n)), "{spec}: {err}");
+    }
+}
+
 /// Found by the fuzz suite: a spec whose gyro bias can only exceed the plant's 100 rad/s limit
 /// (`{"sensors": {"gyro_bias": 101}}`) loaded, and every plant sampled from it was then invalid.
 /// It is refused at load, naming the field; one that can exceed the limit is clamped to it.
 #[test]
 fn a_gyro_bias_beyond_the_sensor_limit_is_refused_at_load_not_at_sampling() {
-    for spec in [
-        r#"{"sensors": {"gyro_bias": 101}}"#,
-        r#"{"sensors": {"gyro_bias": {"dist": "uniform", "low": -300, "high": -101}}}"#,
-        r#"{"sensors": {"gyro_noise": 150}}"#,
-    ] {
-        let err = RandomizationSpec::from_json(spec).unwrap_err().to_string();
-        assert!(err.contains("sensors.gyro_"), "{spec}: {err}");
-    }
+    assert_refused_at_load(
+        &[
+            r#"{"sensors": {"gyro_bias": 101}}"#,
+            r#"{"sensors": {"gyro_bias": {"dist": "uniform", "low": -300, "high": -101}}}"#,
+            r#"{"sensors": {"gyro_noise": 150}}"#,
+        ],
+        &["sensors.gyro_"],
+    );
     let wide =
         RandomizationSpec::from_json(r#"{"sensors": {"gyro_bias": {"dist": "uniform", "low": 90, "high": 500}}}"#)
             .unwrap();
@@ -131,14 +139,14 @@ fn a_gyro_bias_beyond_the_sensor_limit_is_refused_at_load_not_at_sampling() {
 #[test]
 fn an_absurd_scale_factor_is_refused_at_load_not_singular_at_reset() {
     use gimbal_gym::randomize::{MAX_SCALE, MIN_SCALE};
-    for spec in [
-        r#"{"params": {"inertia_scale": 3.16e156}}"#,
-        r#"{"params": {"mass_scale": {"dist": "uniform", "low": 0.5, "high": 5000}}}"#,
-        r#"{"params": {"motor_scale": 1e-9}}"#,
-    ] {
-        let err = RandomizationSpec::from_json(spec).unwrap_err().to_string();
-        assert!(err.contains("params.") && err.contains("must be in"), "{spec}: {err}");
-    }
+    assert_refused_at_load(
+        &[
+            r#"{"params": {"inertia_scale": 3.16e156}}"#,
+            r#"{"params": {"mass_scale": {"dist": "uniform", "low": 0.5, "high": 5000}}}"#,
+            r#"{"params": {"motor_scale": 1e-9}}"#,
+        ],
+        &["params.", "must be in"],
+    );
     let edge = format!(r#"{{"params": {{"mass_scale": {MAX_SCALE}, "inertia_scale": {MIN_SCALE}}}}}"#);
     assert!(RandomizationSpec::from_json(&edge).is_ok());
 }
@@ -147,9 +155,10 @@ fn an_absurd_scale_factor_is_refused_at_load_not_singular_at_reset() {
 /// acceleration of every plant overflowed (NonFiniteError when the plant was made).
 #[test]
 fn an_absurd_constant_disturbance_is_refused_at_load() {
-    let spec = r#"{"nominal": {"disturbance": {"constant": [1.08e306, 0.0]}}}"#;
-    let err = RandomizationSpec::from_json(spec).unwrap_err().to_string();
-    assert!(err.contains("disturbance.constant[0]"), "{err}");
+    assert_refused_at_load(
+        &[r#"{"nominal": {"disturbance": {"constant": [1.08e306, 0.0]}}}"#],
+        &["disturbance.constant[0]"],
+    );
 }
 
 /// Found by the fuzz suite: a CoG offset of 1.26e154 m was a valid parameter, and the mass
@@ -169,12 +178,14 @@ fn an_absurd_parameter_magnitude_is_refused_naming_it() {
 /// distribution on top loaded, and then sampled plants beyond the 1000 m bound.
 #[test]
 fn offsets_that_can_leave_the_parameter_bounds_are_refused_at_load() {
-    let spec = r#"{"nominal": {"r_Gm_m": [0.0, -1000.0, 0.0]}, "params": {"cog_offset": {"dist": "uniform", "low": -0.003, "high": 0.003}}}"#;
-    let err = RandomizationSpec::from_json(spec).unwrap_err().to_string();
-    assert!(err.contains("params.cog_offset"), "{err}");
-    let normal = r#"{"params": {"axis_offset": {"dist": "normal", "mean": 0.0, "std": 0.001}}}"#;
-    assert!(RandomizationSpec::from_json(normal)
-        .unwrap_err()
-        .to_string()
-        .contains("params.axis_offset"));
+    assert_refused_at_load(
+        &[
+            r#"{"nominal": {"r_Gm_m": [0.0, -1000.0, 0.0]}, "params": {"cog_offset": {"dist": "uniform", "low": -0.003, "high": 0.003}}}"#,
+        ],
+        &["params.cog_offset"],
+    );
+    assert_refused_at_load(
+        &[r#"{"params": {"axis_offset": {"dist": "normal", "mean": 0.0, "std": 0.001}}}"#],
+        &["params.axis_offset"],
+    );
 }

@@ -76,8 +76,8 @@ pub fn train_adam(
     data.validate()?;
     let start = std::time::Instant::now();
     fit_normalization(mlp, data);
-    let (x, y) = normalized(mlp, data);
-    let (n_in, n_out) = (data.n_in, data.n_out);
+    let normal = normalized(mlp, data);
+    let (x, y, n_in, n_out) = (&normal.x, &normal.y, data.n_in, data.n_out);
     let (mut train, val) = split(data.len(), opts.val_fraction, 50);
     let np = mlp.n_params();
     let (b1, b2, eps) = (0.9, 0.999, 1e-8);
@@ -115,12 +115,8 @@ pub fn train_adam(
             }
             mlp.set_params(&p);
         }
-        let tl = mse(mlp, &x, &y, n_in, n_out, &train);
-        let vl = if val.is_empty() {
-            tl
-        } else {
-            mse(mlp, &x, &y, n_in, n_out, &val)
-        };
+        let tl = mse(mlp, &normal, &train);
+        let vl = if val.is_empty() { tl } else { mse(mlp, &normal, &val) };
         check_loss(tl + vl, || {
             format!("Adam's loss at epoch {epoch} (training {tl}, validation {vl}: diverged; lower lr)")
         })?;

@@ -211,16 +211,16 @@ fn train_lm_with(
     )?;
     let start = std::time::Instant::now();
     fit_normalization(mlp, data);
-    let (x, y) = normalized(mlp, data);
-    let (n_in, n_out) = (data.n_in, data.n_out);
+    let normal = normalized(mlp, data);
+    let n_out = data.n_out;
     let (train, val) = split(data.len(), opts.val_fraction, 50);
     let np = mlp.n_params();
     let mut report = TrainReport::default();
     let workers = Workers::new(opts.num_threads);
     // the losses: summed in parallel by fixed chunks (Blocked), sequentially (Reference)
     let loss_of = |mlp: &Mlp, idx: &[usize]| match variant {
-        Variant::Blocked => mse_chunked(&workers, mlp, &x, &y, n_in, n_out, idx),
-        Variant::Reference => mse(mlp, &x, &y, n_in, n_out, idx),
+        Variant::Blocked => mse_chunked(&workers, mlp, &normal, idx),
+        Variant::Reference => mse(mlp, &normal, idx),
     };
     let mut loss = loss_of(mlp, &train);
     let initial_val = if val.is_empty() { loss } else { loss_of(mlp, &val) };
@@ -233,8 +233,8 @@ fn train_lm_with(
     report.stop_reason = STOP_MAX_ITER.into();
     for it in 1..=opts.max_iter {
         let (a, g) = match variant {
-            Variant::Blocked => normal_equations(&workers, mlp, &x, &y, n_in, n_out, &train),
-            Variant::Reference => normal_equations_reference(&workers, mlp, &x, &y, n_in, n_out, &train),
+            Variant::Blocked => normal_equations(&workers, mlp, &normal, &train),
+            Variant::Reference => normal_equations_reference(&workers, mlp, &normal, &train),
         };
         // trainlm's gradient measure: the norm of d(MSE)/dp = -2 J^T e / N_e
         if 2.0 * g.norm() / n_e < opts.min_grad {
@@ -315,15 +315,8 @@ const TILE: usize = 128;
 /// `J_b^T e_b`), the lanes run on `workers`, and their sums are added in lane order. The
 /// cut depends on `train.len()` alone, so the result does not depend on the number of threads,
 /// to the bit. `J^T J` comes back exactly symmetric (its upper triangle copied from the lower).
-fn normal_equations(
-    workers: &Workers,
-    mlp: &Mlp,
-    x: &[f64],
-    y: &[f64],
-    n_in: usize,
-    n_out: usize,
-    train: &[usize],
-) -> (DMatrix<f64>, DVector<f64>) {
+fn normal_equations(workers: &Workers, mlp: &Mlp, data: &Dataset, train: &[usize]) -> (DMatrix<f64>, DVector<f64>) {
+    let (x, y, n_in, n_out) = (&data.x, &data.y, data.n_in, data.n_out);
     let np = mlp.n_params();
     let blocks = train.len().div_ceil(BLOCK_SAMPLES);
     let lanes = blocks.clamp(1, LANES);
@@ -380,12 +373,10 @@ fn normal_equations(
 fn normal_equations_reference(
     workers: &Workers,
     mlp: &Mlp,
-    x: &[f64],
-    y: &[f64],
-    n_in: usize,
-    n_out: usize,
+    data: &Dataset,
     train: &[usize],
 ) -> (DMatrix<f64>, DVector<f64>) {
+    let (x, y, n_in, n_out) = (&data.x, &data.y, data.n_in, data.n_out);
     let np = mlp.n_params();
     // normal equations, accumulated in parallel over chunks of samples, added in chunk order
     let chunk = (train.len() / 16).max(64);
@@ -425,12 +416,13 @@ const LOSS_CHUNK: usize = 256;
 
 /// [`mse`] with the squared errors summed per chunk of [`LOSS_CHUNK`] samples (in parallel) and
 /// the chunk sums added in chunk order: the same for any number of threads.
-fn mse_chunked(workers: &Workers, mlp: &Mlp, x: &[f64], y: &[f64], n_in: usize, n_out: usize, idx: &[usize]) -> f64 {
+fn mse_chunked(workers: &Workers, mlp: &Mlp, data: &Dataset, idx: &[usize]) -> f64 {
     if idx.is_empty() {
         return f64::NAN;
     }
+    let n_out = data.n_out;
     let sums: Vec<f64> = workers.map(idx.chunks(LOSS_CHUNK).collect(), |c| {
-        mse(mlp, x, y, n_in, n_out, c) * (c.len() * n_out) as f64
+        mse(mlp, data, c) * (c.len() * n_out) as f64
     });
     sums.iter().sum::<f64>() / (idx.len() * n_out) as f64
 }
@@ -534,13 +526,19 @@ mod tests {
         let x: Vec<f64> = (0..n * 6).map(|k| ((k * 7919) % 1000) as f64 / 500.0 - 1.0).collect();
         let y: Vec<f64> = (0..n * 2).map(|k| ((k * 104_729) % 997) as f64 / 498.0 - 1.0).collect();
         let idx: Vec<usize> = (0..n).filter(|i| i % 7 != 3).collect();
+        let data = Dataset {
+            x,
+            y,
+            n_in: 6,
+            n_out: 2,
+        };
         let w = Workers::new(Some(2));
-        let (a, g) = normal_equations(&w, &mlp, &x, &y, 6, 2, &idx);
-        let (a0, g0) = normal_equations_reference(&w, &mlp, &x, &y, 6, 2, &idx);
+        let (a, g) = normal_equations(&w, &mlp, &data, &idx);
+        let (a0, g0) = normal_equations_reference(&w, &mlp, &data, &idx);
         assert!((&a - &a0).amax() < 1e-13 * a0.amax(), "J^T J: {}", (&a - &a0).amax());
         assert!((&g - &g0).amax() < 1e-13 * g0.amax(), "J^T e: {}", (&g - &g0).amax());
         assert_eq!(a, a.transpose());
-        let (l, l0) = (mse_chunked(&w, &mlp, &x, &y, 6, 2, &idx), mse(&mlp, &x, &y, 6, 2, &idx));
+        let (l, l0) = (mse_chunked(&w, &mlp, &data, &idx), mse(&mlp, &data, &idx));
         assert!((l - l0).abs() < 1e-14 * l0);
     }
 }

@@ -166,8 +166,8 @@ pub fn fit_normalization(mlp: &mut Mlp, data: &Dataset) {
     mlp.out_std = s;
 }
 
-/// Normalized copies of the data under `mlp`'s normalization.
-pub(crate) fn normalized(mlp: &Mlp, data: &Dataset) -> (Vec<f64>, Vec<f64>) {
+/// A normalized copy of the data under `mlp`'s normalization.
+pub(crate) fn normalized(mlp: &Mlp, data: &Dataset) -> Dataset {
     let x = data
         .x
         .chunks(data.n_in)
@@ -188,7 +188,12 @@ pub(crate) fn normalized(mlp: &Mlp, data: &Dataset) -> (Vec<f64>, Vec<f64>) {
                 .collect::<Vec<_>>()
         })
         .collect();
-    (x, y)
+    Dataset {
+        x,
+        y,
+        n_in: data.n_in,
+        n_out: data.n_out,
+    }
 }
 
 /// Deterministic train/validation split: blocks of `block` consecutive samples, every
@@ -209,8 +214,9 @@ pub(crate) fn split(n: usize, val_fraction: f64, block: usize) -> (Vec<usize>, V
     (train, val)
 }
 
-/// Mean squared error of the normalized outputs over `idx`.
-pub(crate) fn mse(mlp: &Mlp, x: &[f64], y: &[f64], n_in: usize, n_out: usize, idx: &[usize]) -> f64 {
+/// Mean squared error of the normalized outputs over the samples `idx` of the normalized `data`.
+pub(crate) fn mse(mlp: &Mlp, data: &Dataset, idx: &[usize]) -> f64 {
+    let (x, y, n_in, n_out) = (&data.x, &data.y, data.n_in, data.n_out);
     if idx.is_empty() {
         return f64::NAN;
     }

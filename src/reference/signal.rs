@@ -68,6 +68,16 @@ impl Reference {
         // angles: finite and within MAX_ANGLE; frequencies: within [0, MAX_FREQ_HZ]
         let angle = |v: f64| v.is_finite() && v.abs() <= MAX_ANGLE;
         let freq = |v: f64| v.is_finite() && (0.0..=MAX_FREQ_HZ).contains(&v);
+        // the carrier of a chirp or a sweep
+        let carrier = |f0: f64, f1: f64, duration: f64| {
+            if !(freq(f0) && freq(f1)) {
+                return bad("f0", "f0 and f1 must be in [0, 10000] Hz");
+            }
+            if !(duration.is_finite() && duration > 0.0) {
+                return bad("duration", "must be finite and > 0 s");
+            }
+            Ok(())
+        };
         match self {
             Self::Sine {
                 amplitude,
@@ -123,12 +133,7 @@ impl Reference {
                 if !angle(*amplitude) {
                     return bad("amplitude", "must be finite and within 100 rad");
                 }
-                if !(freq(*f0) && freq(*f1)) {
-                    return bad("f0", "f0 and f1 must be in [0, 10000] Hz");
-                }
-                if !(duration.is_finite() && *duration > 0.0) {
-                    return bad("duration", "must be finite and > 0 s");
-                }
+                carrier(*f0, *f1, *duration)?;
             }
             Self::Sweep {
                 amp_start,
@@ -141,12 +146,7 @@ impl Reference {
                 if !(angle(*amp_start) && angle(*amp_end)) {
                     return bad("amp_start", "amplitudes must be finite and within 100 rad");
                 }
-                if !(freq(*f0) && freq(*f1)) {
-                    return bad("f0", "f0 and f1 must be in [0, 10000] Hz");
-                }
-                if !(duration.is_finite() && *duration > 0.0) {
-                    return bad("duration", "must be finite and > 0 s");
-                }
+                carrier(*f0, *f1, *duration)?;
             }
             Self::Steps { times, values, rise } => {
                 if times.len() != values.len() {

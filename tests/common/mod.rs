@@ -1,8 +1,8 @@
-//! Helpers shared by the integration tests: random states, base motion and perturbed but
-//! physically valid parameter sets.
+//! Helpers shared by the integration tests: random states, base motion, perturbed but
+//! physically valid parameter sets, and a two-axis sinusoidal reference.
 #![allow(dead_code)]
 
-use gimbal_gym::math::{rot1, rot2, rot3, Mat3, Vec3};
+use gimbal_gym::math::{rot1, rot2, rot3, Mat3, Vec2, Vec3};
 use gimbal_gym::{BaseMotion, Params, State};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -30,6 +30,22 @@ pub fn state(r: &mut ChaCha8Rng) -> State {
         theta: uniform(r, -1.0, 1.0),
         theta_dot: uniform(r, -5.0, 5.0),
     }
+}
+
+/// At `t` s, a sine of amplitude `amp` rad at `freq` Hz in azimuth and the cosine in elevation:
+/// the reference state and its joint accelerations `[psi_dd, theta_dd]` (rad/s^2).
+pub fn sine_cosine_reference(amp: f64, freq: f64, t: f64) -> (State, Vec2) {
+    let w = std::f64::consts::TAU * freq;
+    let (s, c) = (w * t).sin_cos();
+    (
+        State {
+            psi: amp * s,
+            psi_dot: amp * w * c,
+            theta: amp * c,
+            theta_dot: -amp * w * s,
+        },
+        Vec2::new(-amp * w * w * s, -amp * w * w * c),
+    )
 }
 
 pub fn base(r: &mut ChaCha8Rng) -> BaseMotion {
