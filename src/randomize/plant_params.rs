@@ -20,7 +20,7 @@
 use crate::error::{GimbalError, Result};
 use crate::model::params::{MAX_INERTIA, MAX_LENGTH};
 use crate::plant::base_motion::Signal3;
-use crate::plant::disturbance::{Cable, Friction, PerAxis, Stribeck};
+use crate::plant::disturbance::{Friction, Stribeck};
 use crate::plant::sensors::MAX_GYRO_RATE;
 use crate::plant::PlantConfig;
 
@@ -66,42 +66,78 @@ pub struct PlantParam {
     set: fn(&mut PlantConfig, f64) -> bool,
 }
 
-/// A parameter every plant has, at the place `$c => place`.
-macro_rules! plain {
-    ($name:literal, $unit:literal, $check:ident, $path:literal, $doc:literal, $c:ident => $place:expr) => {
+/// A parameter named `$name` in `$unit`, checked by `$check`, at `$path` of the plant JSON, of
+/// the part `$part` a plant may lack ("" where every plant has it), read by `$get` and set by
+/// `$set` (false where the plant lacks the part).
+macro_rules! param {
+    ($name:expr, $unit:expr, $check:ident, $path:expr, $part:expr, $doc:expr, $get:expr, $set:expr) => {
         PlantParam {
             name: $name,
             unit: $unit,
             doc: $doc,
             path: $path,
-            part: "",
+            part: $part,
             check: Check::$check,
-            get: |$c: &PlantConfig| Some($place),
-            set: |$c: &mut PlantConfig, v: f64| {
+            get: $get,
+            set: $set,
+        }
+    };
+}
+
+/// A parameter of a part a plant may lack: `$find(&c.place)` / `$find_mut` give the part (`None`
+/// where the plant lacks it), and `$s => $value` the value in it.
+macro_rules! part {
+    ($name:literal, $unit:literal, $check:ident, $path:expr, $part:expr, $doc:literal,
+     $find:path, $find_mut:path, [$($place:tt)+], $s:ident => $value:expr) => {
+        param!(
+            $name,
+            $unit,
+            $check,
+            $path,
+            $part,
+            $doc,
+            |c: &PlantConfig| $find(&c.$($place)+).map(|$s| $value),
+            |c: &mut PlantConfig, v: f64| $find_mut(&mut c.$($place)+).map(|$s| $value = v).is_some()
+        )
+    };
+}
+
+/// A parameter every plant has, at the place `$c => place`.
+macro_rules! plain {
+    ($name:literal, $unit:literal, $check:ident, $path:literal, $doc:literal, $c:ident => $place:expr) => {
+        param!(
+            $name,
+            $unit,
+            $check,
+            $path,
+            "",
+            $doc,
+            |$c: &PlantConfig| Some($place),
+            |$c: &mut PlantConfig, v: f64| {
                 $place = v;
                 true
-            },
-        }
+            }
+        )
     };
 }
 
 /// An off-diagonal inertia entry `[r][c]`, set symmetrically.
 macro_rules! product {
     ($name:literal, $j:ident, $r:literal, $col:literal, $doc:literal) => {
-        PlantParam {
-            name: $name,
-            unit: "kg m^2",
-            doc: $doc,
-            path: stringify!($j),
-            part: "",
-            check: Check::Inertia,
-            get: |c: &PlantConfig| Some(c.params.$j[$r][$col]),
-            set: |c: &mut PlantConfig, v: f64| {
+        param!(
+            $name,
+            "kg m^2",
+            Inertia,
+            stringify!($j),
+            "",
+            $doc,
+            |c: &PlantConfig| Some(c.params.$j[$r][$col]),
+            |c: &mut PlantConfig, v: f64| {
                 c.params.$j[$r][$col] = v;
                 c.params.$j[$col][$r] = v;
                 true
-            },
-        }
+            }
+        )
     };
 }
 
@@ -122,73 +158,61 @@ fn curve_mut(f: &mut Friction) -> Option<&mut Stribeck> {
 /// A parameter of joint `$axis`'s friction curve.
 macro_rules! friction {
     ($name:literal, $unit:literal, $check:ident, $axis:ident, $k:ident, $doc:literal) => {
-        PlantParam {
-            name: $name,
-            unit: $unit,
-            doc: $doc,
-            path: concat!("disturbance.friction.", stringify!($axis)),
-            part: concat!("friction on the ", stringify!($axis), " joint"),
-            check: Check::$check,
-            get: |c: &PlantConfig| curve(&c.disturbance.friction.$axis).map(|s| s.$k),
-            set: |c: &mut PlantConfig, v: f64| curve_mut(&mut c.disturbance.friction.$axis).map(|s| s.$k = v).is_some(),
-        }
+        part!(
+            $name,
+            $unit,
+            $check,
+            concat!("disturbance.friction.", stringify!($axis)),
+            concat!("friction on the ", stringify!($axis), " joint"),
+            $doc,
+            curve,
+            curve_mut,
+            [disturbance.friction.$axis],
+            s => s.$k
+        )
     };
 }
 
 /// A LuGre parameter of joint `$axis`.
 macro_rules! lugre {
     ($name:literal, $unit:literal, $check:ident, $axis:ident, $k:ident, $doc:literal) => {
-        PlantParam {
-            name: $name,
-            unit: $unit,
-            doc: $doc,
-            path: concat!("disturbance.friction.", stringify!($axis)),
-            part: concat!("LuGre friction on the ", stringify!($axis), " joint"),
-            check: Check::$check,
-            get: |c: &PlantConfig| match &c.disturbance.friction.$axis {
+        param!(
+            $name,
+            $unit,
+            $check,
+            concat!("disturbance.friction.", stringify!($axis)),
+            concat!("LuGre friction on the ", stringify!($axis), " joint"),
+            $doc,
+            |c: &PlantConfig| match &c.disturbance.friction.$axis {
                 Friction::Lugre { $k, .. } => Some(*$k),
                 _ => None,
             },
-            set: |c: &mut PlantConfig, v: f64| match &mut c.disturbance.friction.$axis {
+            |c: &mut PlantConfig, v: f64| match &mut c.disturbance.friction.$axis {
                 Friction::Lugre { $k, .. } => {
                     *$k = v;
                     true
                 }
                 _ => false,
-            },
-        }
+            }
+        )
     };
-}
-
-fn cable(p: &PerAxis<Option<Cable>>, yaw: bool) -> Option<&Cable> {
-    if yaw {
-        p.yaw.as_ref()
-    } else {
-        p.pitch.as_ref()
-    }
-}
-
-fn cable_mut(p: &mut PerAxis<Option<Cable>>, yaw: bool) -> Option<&mut Cable> {
-    if yaw {
-        p.yaw.as_mut()
-    } else {
-        p.pitch.as_mut()
-    }
 }
 
 /// A parameter of joint `$axis`'s cable.
 macro_rules! cable {
-    ($name:literal, $unit:literal, $check:ident, $axis:ident, $yaw:literal, $k:ident, $doc:literal) => {
-        PlantParam {
-            name: $name,
-            unit: $unit,
-            doc: $doc,
-            path: concat!("disturbance.cable.", stringify!($axis)),
-            part: concat!("cable on the ", stringify!($axis), " joint"),
-            check: Check::$check,
-            get: |c: &PlantConfig| cable(&c.disturbance.cable, $yaw).map(|k| k.$k),
-            set: |c: &mut PlantConfig, v: f64| cable_mut(&mut c.disturbance.cable, $yaw).map(|k| k.$k = v).is_some(),
-        }
+    ($name:literal, $unit:literal, $check:ident, $axis:ident, $k:ident, $doc:literal) => {
+        part!(
+            $name,
+            $unit,
+            $check,
+            concat!("disturbance.cable.", stringify!($axis)),
+            concat!("cable on the ", stringify!($axis), " joint"),
+            $doc,
+            Option::as_ref,
+            Option::as_mut,
+            [disturbance.cable.$axis],
+            k => k.$k
+        )
     };
 }
 
@@ -209,20 +233,18 @@ fn band_rms_mut(s: &mut Signal3) -> Option<&mut [f64; 3]> {
 /// Component `$i` of the RMS of the band-limited base signal `$signal` (`rate` or `acc`).
 macro_rules! band {
     ($name:literal, $unit:literal, $signal:ident, $i:literal, $doc:literal) => {
-        PlantParam {
-            name: $name,
-            unit: $unit,
-            doc: $doc,
-            path: concat!("base_motion.", stringify!($signal)),
-            part: concat!(
-                "band-limited base ",
-                stringify!($signal),
-                " (`base_motion.kind` band_limited)"
-            ),
-            check: Check::NonNegative,
-            get: |c: &PlantConfig| band_rms(&c.base_motion.$signal).map(|r| r[$i]),
-            set: |c: &mut PlantConfig, v: f64| band_rms_mut(&mut c.base_motion.$signal).map(|r| r[$i] = v).is_some(),
-        }
+        part!(
+            $name,
+            $unit,
+            NonNegative,
+            concat!("base_motion.", stringify!($signal)),
+            concat!("band-limited base ", stringify!($signal), " (`base_motion.kind` band_limited)"),
+            $doc,
+            band_rms,
+            band_rms_mut,
+            [base_motion.$signal],
+            r => r[$i]
+        )
     };
 }
 
@@ -278,14 +300,14 @@ pub const PLANT_PARAMS: [PlantParam; N_PLANT_PARAMS] = [
     friction!("friction_pitch_stribeck_velocity", "rad/s", Positive, pitch, stribeck_velocity, "Stribeck velocity of the pitch joint."),
     lugre!("friction_pitch_sigma0", "N m/rad", Positive, pitch, sigma0, "LuGre bristle stiffness of the pitch joint."),
     lugre!("friction_pitch_sigma1", "N m s/rad", NonNegative, pitch, sigma1, "LuGre bristle damping of the pitch joint."),
-    cable!("cable_yaw_stiffness", "N m/rad", NonNegative, yaw, true, stiffness, "Cable stiffness on the yaw joint (`disturbance.cable_stiffness`)."),
-    cable!("cable_yaw_neutral", "rad", Finite, yaw, true, neutral, "Cable neutral angle on the yaw joint (`disturbance.cable_neutral`)."),
-    cable!("cable_yaw_hysteresis", "N m", NonNegative, yaw, true, hysteresis, "Cable hysteresis torque on the yaw joint (`disturbance.cable_hysteresis`)."),
-    cable!("cable_yaw_transition", "rad", Positive, yaw, true, transition, "Cable hysteresis transition angle on the yaw joint (`disturbance.cable_transition`)."),
-    cable!("cable_pitch_stiffness", "N m/rad", NonNegative, pitch, false, stiffness, "Cable stiffness on the pitch joint."),
-    cable!("cable_pitch_neutral", "rad", Finite, pitch, false, neutral, "Cable neutral angle on the pitch joint."),
-    cable!("cable_pitch_hysteresis", "N m", NonNegative, pitch, false, hysteresis, "Cable hysteresis torque on the pitch joint."),
-    cable!("cable_pitch_transition", "rad", Positive, pitch, false, transition, "Cable hysteresis transition angle on the pitch joint."),
+    cable!("cable_yaw_stiffness", "N m/rad", NonNegative, yaw, stiffness, "Cable stiffness on the yaw joint (`disturbance.cable_stiffness`)."),
+    cable!("cable_yaw_neutral", "rad", Finite, yaw, neutral, "Cable neutral angle on the yaw joint (`disturbance.cable_neutral`)."),
+    cable!("cable_yaw_hysteresis", "N m", NonNegative, yaw, hysteresis, "Cable hysteresis torque on the yaw joint (`disturbance.cable_hysteresis`)."),
+    cable!("cable_yaw_transition", "rad", Positive, yaw, transition, "Cable hysteresis transition angle on the yaw joint (`disturbance.cable_transition`)."),
+    cable!("cable_pitch_stiffness", "N m/rad", NonNegative, pitch, stiffness, "Cable stiffness on the pitch joint."),
+    cable!("cable_pitch_neutral", "rad", Finite, pitch, neutral, "Cable neutral angle on the pitch joint."),
+    cable!("cable_pitch_hysteresis", "N m", NonNegative, pitch, hysteresis, "Cable hysteresis torque on the pitch joint."),
+    cable!("cable_pitch_transition", "rad", Positive, pitch, transition, "Cable hysteresis transition angle on the pitch joint."),
     plain!("base_pitch", "rad", Finite, "base_motion.euler321", "Initial pitch of the base (3-2-1 Euler angle; `base_motion.tilt`).", c => c.base_motion.euler321[1]),
     plain!("base_roll", "rad", Finite, "base_motion.euler321", "Initial roll of the base (`base_motion.tilt`).", c => c.base_motion.euler321[2]),
     band!("base_rate_rms_p", "rad/s", rate, 0, "RMS body rate of the base about x (`base_motion.rate_rms`; Stabilization's own base motion too)."),
