@@ -9,7 +9,7 @@
 
 use std::time::Instant;
 
-use super::env::StepInfo;
+use super::step_info::StepInfo;
 
 /// The running sums of an episode.
 #[derive(Clone, Copy, Debug)]

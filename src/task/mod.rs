@@ -18,7 +18,7 @@
 //!
 //! The rooms: [`config`] (the serde configuration and its validation), [`env`] (the episode
 //! state machine), [`episode`] (the per-episode statistics), [`observation`] (the layouts as data, the writer, the line-of-sight
-//! geometry), [`reward`] (the terms) and [`reference_dist`] (the reference distribution).
+//! geometry), [`reward`] (the terms), [`step_info`] (what a step reports) and [`reference_dist`] (the reference distribution).
 
 pub mod config;
 pub mod env;
@@ -26,11 +26,13 @@ pub mod episode;
 pub mod observation;
 pub mod reference_dist;
 pub mod reward;
+pub mod step_info;
 
 pub(crate) use config::spec_or_preset;
 pub use config::{RewardWeights, StabilizationBase, TaskConfig, TaskKind};
-pub use env::{Env, PreparedReset, StepInfo};
+pub use env::{Env, PreparedReset};
 pub use episode::{EpisodeAccumulator, EpisodeStats};
 pub use observation::{ObsField, OBS_BOUND, PRIVILEGED_DIM};
 pub use reference_dist::ReferenceDistribution;
 pub use reward::N_TERMS;
+pub use step_info::StepInfo;
