@@ -1,4 +1,4 @@
-"""The README's Python example runs as written."""
+"""The README's Python examples run as written, its commands name real subcommands, and its results table is current."""
 
 import pathlib
 import re
@@ -8,11 +8,50 @@ import numpy as np
 README = pathlib.Path(__file__).resolve().parents[2] / "README.md"
 
 
-def test_readme_python_example_runs():
-    blocks = re.findall(r"```python\n(.*?)```", README.read_text(encoding="utf-8"), re.S)
-    assert blocks, "README has a python example"
+def _blocks(path: pathlib.Path, lang: str) -> list[str]:
+    """The fenced code blocks of ``path`` whose info string is ``lang`` ("" for a bare fence)."""
+    return [
+        m.group(2)
+        for m in re.finditer(r"(?ms)^```(\w*)\n(.*?)^```", path.read_text(encoding="utf-8"))
+        if m.group(1) == lang
+    ]
+
+
+def _python_blocks(path: pathlib.Path) -> list[str]:
+    return _blocks(path, "python")
+
+
+def test_readme_training_loop_runs():
+    blocks = _python_blocks(README)
+    assert len(blocks) >= 2, "README has the training loop and the randomization study"
     ns: dict = {}
     exec(compile(blocks[0], "README.md", "exec"), ns)
+    envs = ns["envs"]
+    assert ns["obs"].shape == (256, *envs.single_observation_space.shape)
+    assert np.isfinite(ns["obs"]).all() and np.isfinite(ns["rewards"]).all()
+    assert ns["env"].observation_space.contains(ns["obs"][0].astype(ns["env"].observation_space.dtype))
+
+
+def test_readme_randomization_study_runs_and_measures_what_it_says(capsys):
+    """The study sets the disturbance's scale per env through the reset option, and the episode
+    metrics it regresses are each env's own: a larger disturbance gives a larger mean error."""
+    ns: dict = {}
+    exec(compile(_python_blocks(README)[1], "README.md", "exec"), ns)
+    names, params, error = ns["names"], ns["params"], ns["error"]
+    col = names.index("paper_scale")
+    np.testing.assert_array_equal(params[:, col], np.linspace(0.0, 2.0, ns["n"]))
+    others = [k for k in range(len(names)) if k != col]
+    assert not np.allclose(params[:, others], params[0, others])  # the rest still sampled per env
+    assert np.isfinite(error).all() and (error > 0).all()
+    assert ns["slope"] > 0
+    assert "deg of mean azimuth error" in capsys.readouterr().out
+
+
+def test_physics_page_example_runs():
+    blocks = _python_blocks(README.parent / "docs" / "physics.md")
+    assert blocks, "docs/physics.md has a python example"
+    ns: dict = {}
+    exec(compile(blocks[0], "docs/physics.md", "exec"), ns)
     np.testing.assert_allclose(ns["torque"], [0.05, 0.02], atol=1e-12)
     assert ns["out"]["state"].shape == (1001, 4)
 
@@ -20,9 +59,8 @@ def test_readme_python_example_runs():
 def _commands() -> list[list[str]]:
     import shlex
 
-    text = README.read_text(encoding="utf-8")
     out = []
-    for block in re.findall(r"```\n(.*?)```", text, re.S):
+    for block in _blocks(README, "") + _blocks(README, "bash"):
         for line in block.replace("\\\n", " ").splitlines():
             line = line.split("  #")[0].strip()
             if line.startswith("gimbal-gym "):
