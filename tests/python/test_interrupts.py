@@ -39,11 +39,14 @@ CALLS = {
         "gg.nn.dataset(randomization=FINE, duration=0.05, coverage_deg=[])",
     ),
     "VectorEnv.recv": (
-        "import gymnasium as gym; v = gym.make_vec('gimbal_gym/Compensation-v0', num_envs=8000, batch_size=8000, "
-        "num_threads=1, vectorization_mode='vector_entry_point', randomization=FINE); v.reset(seed=0); "
-        "v.send(np.zeros((8000, 2)))",
+        # one step, which a loaded machine could finish between the send and the SIGINT when it
+        # took about 0.3 s (8000 envs at FINE): 20000 envs at 500 substeps a period take 4 s or more
+        "import gymnasium as gym; s = FINE.to_dict(); s['nominal']['options']['physics_dt'] = 2e-6; "
+        "v = gym.make_vec('gimbal_gym/Compensation-v0', num_envs=20000, batch_size=20000, num_threads=1, "
+        "vectorization_mode='vector_entry_point', randomization=gg.RandomizationSpec.from_dict(s)); "
+        "v.reset(seed=0); v.send(np.zeros((20000, 2)))",
         "v.recv()",
-        "assert v.in_flight == 8000; v.close()",
+        "assert v.in_flight == 20000; v.close()",
     ),
     "dynamics.simulate": (
         "u = np.zeros((100_000, 2))",
