@@ -132,19 +132,43 @@ def merge_rows(infos: dict[str, Any], key: str, rows: np.ndarray, which: np.ndar
     return infos
 
 
-def merge_reset_infos(infos: dict[str, Any], query: Query, which: np.ndarray) -> dict[str, Any]:
-    """``infos`` with the reset infos of the envs in ``which`` (the table's queries: their
-    episode keys, their plant parameters), each env's rows queried once."""
+#: The keys of the reset infos, in the table's order (every one by default).
+RESET_INFO_KEYS: tuple[str, ...] = tuple(key for key, _ in RESET_SOURCES)
+
+
+def reset_info_keys(keys: Any) -> tuple[str, ...]:
+    """The reset infos an env was asked to give (its ``reset_info_keys`` argument): None for every
+    one of :data:`RESET_INFO_KEYS`, else a sequence of some of them (in the table's order). A
+    client that needs every reset info key in every step's info (TorchRL's ``GymWrapper`` under
+    SAME_STEP) keeps only the keys every step has."""
+    if keys is None:
+        return RESET_INFO_KEYS
+    if isinstance(keys, (str, bytes)) or not isinstance(keys, (Sequence, set, frozenset)):
+        raise TypeError(f"reset_info_keys must be None or a sequence of names, got {keys!r}")
+    unknown = [k for k in keys if k not in RESET_INFO_KEYS]
+    if unknown:
+        raise ValueError(
+            f"reset_info_keys: unknown reset info {unknown[0]!r}; the reset infos are {list(RESET_INFO_KEYS)}"
+        )
+    return tuple(k for k in RESET_INFO_KEYS if k in keys)
+
+
+def merge_reset_infos(
+    infos: dict[str, Any], query: Query, which: np.ndarray, keys: tuple[str, ...] = RESET_INFO_KEYS
+) -> dict[str, Any]:
+    """``infos`` with the reset infos ``keys`` of the envs in ``which`` (the table's queries:
+    their episode keys, their plant parameters), each env's rows queried once."""
     ids = np.flatnonzero(which).astype(np.int64)
     for key, name in RESET_SOURCES:
-        infos = merge_rows(infos, key, query(name, ids), which)
+        if key in keys:
+            infos = merge_rows(infos, key, query(name, ids), which)
     return infos
 
 
-def single_reset_info(query: Query, i: int = 0) -> dict[str, Any]:
-    """Env ``i``'s reset infos as the single env gives them: each query's row."""
+def single_reset_info(query: Query, i: int = 0, keys: tuple[str, ...] = RESET_INFO_KEYS) -> dict[str, Any]:
+    """Env ``i``'s reset infos ``keys`` as the single env gives them: each query's row."""
     ids = np.array([i], dtype=np.int64)
-    return {key: query(name, ids)[0] for key, name in RESET_SOURCES}
+    return {key: query(name, ids)[0] for key, name in RESET_SOURCES if key in keys}
 
 
 def reset_options(options: Mapping[str, Any] | None, n: int, single: bool = False) -> dict[str, np.ndarray]:

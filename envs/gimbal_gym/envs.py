@@ -13,7 +13,8 @@ import numpy as np
 from gymnasium import spaces
 
 from ._core import EPISODE_INFO, OBS_BOUND, PLANT_PARAM_NAMES, Batch
-from ._outputs import reset_options, single_reset_info
+from ._outputs import RESET_INFO_KEYS, reset_options, single_reset_info
+from ._outputs import reset_info_keys as checked_reset_info_keys
 from ._task import jsonable_spec, task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
@@ -41,15 +42,17 @@ def check_flag(value: Any, name: str) -> bool:
     return bool(value)
 
 
-def reset_info(batch: Batch, i: int, info_plant: bool = False) -> dict[str, Any]:
+def reset_info(
+    batch: Batch, i: int, info_plant: bool = False, keys: tuple[str, ...] = RESET_INFO_KEYS
+) -> dict[str, Any]:
     """The reset info of env ``i`` of ``batch``, the field table's reset infos: ``episode_key``,
     the ``(env seed, episode index)`` of the randomization stream that drew the episode, as an
     ``int64`` array of 2 (the form every step info carries too; a seed of 2**63 or more reads as
     ``seed - 2**64``, and ``.view(np.uint64)`` gives it back), and ``plant_params``, the sampled
     plant's parameters (float64, ``plant_param_names``); with ``info_plant`` first its sampled
     ``plant`` and its ``reference`` (nested dicts, which gymnasium's vector envs turn into
-    object arrays)."""
-    numeric = single_reset_info(batch.query, i)
+    object arrays). ``keys``: the numeric reset infos to give (an env's ``reset_info_keys``)."""
+    numeric = single_reset_info(batch.query, i, keys)
     if not info_plant:
         return numeric
     return {"plant": batch.plant_config(i), "reference": batch.references(i), **numeric}
@@ -68,18 +71,21 @@ class GimbalEnv(gym.Env):
         config: Any = None,
         info_plant: bool = False,
         episode_statistics: bool = True,
+        reset_info_keys: Any = None,
         **kwargs: Any,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.info_plant = check_flag(info_plant, "info_plant")
         self.episode_statistics = check_flag(episode_statistics, "episode_statistics")
+        self.reset_info_keys = checked_reset_info_keys(reset_info_keys)
         self._kwargs = dict(
             render_mode=render_mode,
             randomization=randomization,
             config=config,
             info_plant=self.info_plant,
             episode_statistics=self.episode_statistics,
+            reset_info_keys=None if reset_info_keys is None else list(self.reset_info_keys),
             **kwargs,
         )
         cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, **kwargs)
@@ -107,7 +113,7 @@ class GimbalEnv(gym.Env):
         self._needs_reset = False
         self._history.clear()
         self._record()
-        return self._batch.obs[0].copy(), reset_info(self._batch, 0, self.info_plant)
+        return self._batch.obs[0].copy(), reset_info(self._batch, 0, self.info_plant, self.reset_info_keys)
 
     def step(self, action):
         a = action
@@ -224,6 +230,7 @@ _COMMON_DOC = """
     | `render_mode` | None | `"rgb_array"`: attitude and the last 0.5 s of tracking |
     | `info_plant` | False | put the sampled `plant` and the `reference` (nested dicts) in the reset info; else they stay reachable through `env.plant` / `env.reset_info()` (vector env: `call("plant")`, `reset_info(i)`) |
     | `episode_statistics` | True | `info["episode"]` at the step that ends an episode (False: left out, e.g. under gymnasium's `RecordEpisodeStatistics`, which refuses it) |
+    | `reset_info_keys` | None (all) | the numeric reset infos to give, some of `episode_key`, `plant_params` (TorchRL's `GymWrapper` under SAME_STEP needs every reset info key in every step's info: `["episode_key"]`) |
 
     ## Starting state
 

@@ -40,6 +40,7 @@ from gymnasium.vector.utils import batch_space
 
 from ._core import FIELDS, OBS_BOUND, PLANT_PARAM_NAMES, WIRE_OBSERVATIONS
 from ._outputs import OBS, merge_reset_infos, reset_options, results, vector_step_infos
+from ._outputs import reset_info_keys as checked_reset_info_keys
 from .envs import _check_seed, _random_seed, check_flag
 
 __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
@@ -158,6 +159,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             )
         # (assembled here, from the server's observations)
         self.episode_statistics = check_flag(env_kwargs.pop("episode_statistics", True), "episode_statistics")
+        self.reset_info_keys = checked_reset_info_keys(env_kwargs.pop("reset_info_keys", None))
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
         mode = _mode(autoreset_mode)
@@ -366,7 +368,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
     def _reset_infos(self, infos: dict[str, Any], which: np.ndarray) -> dict[str, Any]:
         """As the native vector env's numeric reset infos: rows ``which`` of each reset info
         (``episode_key``, int64; ``plant_params``) become the new episodes', its mask the union."""
-        return merge_reset_infos(infos, self._query, which)
+        return merge_reset_infos(infos, self._query, which, self.reset_info_keys)
 
     @property
     def autoreset_mode(self) -> AutoresetMode:

@@ -23,6 +23,7 @@ from gymnasium.vector.utils import batch_space
 
 from ._core import MAX_ENVS, MAX_THREADS, PLANT_PARAM_NAMES, Batch
 from ._outputs import merge_reset_infos, reset_options, results, vector_step_infos
+from ._outputs import reset_info_keys as checked_reset_info_keys
 from ._task import ENV_KEYS, jsonable_spec, task_config
 from .envs import (
     _FLOAT_DTYPES,
@@ -85,7 +86,10 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     ``max_abs_error_deg``, ``rms_error_deg``, ``effort_rms_nm``, ``saturation_fraction``
     (zero for the other envs; the mask ``_episode``). ``episode_statistics=False`` leaves it out
     (gymnasium's RecordEpisodeStatistics refuses infos that have it; these envs record the
-    same ``r``, ``l``, ``t``, so the wrapper is not needed).
+    same ``r``, ``l``, ``t``, so the wrapper is not needed). ``reset_info_keys`` (None: all)
+    chooses the numeric reset infos, some of ``episode_key`` and ``plant_params``: TorchRL's
+    ``GymWrapper`` under SAME_STEP reads every reset info key from every step's info, which
+    carries ``episode_key`` but not the plant parameters, so it takes ``["episode_key"]``.
     """
 
     TASK: ClassVar[str] = "compensation"
@@ -102,6 +106,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         info_plant: bool = False,
         batch_size: int | None = None,
         episode_statistics: bool = True,
+        reset_info_keys: Any = None,
         **kwargs: Any,
     ):
         # gymnasium.make_vec passes `max_episode_steps` to a vector entry point (a TimeLimit of the
@@ -136,6 +141,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
         self.info_plant = check_flag(info_plant, "info_plant")
         self.episode_statistics = check_flag(episode_statistics, "episode_statistics")
+        self.reset_info_keys = checked_reset_info_keys(reset_info_keys)
         if batch_size is not None:
             if (
                 isinstance(batch_size, bool)
@@ -162,6 +168,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             info_plant=self.info_plant,
             batch_size=batch_size,
             episode_statistics=self.episode_statistics,
+            reset_info_keys=None if reset_info_keys is None else list(self.reset_info_keys),
             **kwargs,
         )
         cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, _accepts=_OWN_KEYS, **kwargs)
@@ -354,7 +361,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         def query(name: str, ids: np.ndarray) -> np.ndarray:
             return b.query(name, ids if env_ids is None else env_ids[ids])
 
-        infos = merge_reset_infos(infos, query, which)
+        infos = merge_reset_infos(infos, query, which, self.reset_info_keys)
         if self.info_plant:
             for j in map(int, np.flatnonzero(which)):
                 full = reset_info(self._batch, j, True)

@@ -102,11 +102,21 @@ def test_torchrl_gym_wrapper_steps_the_vector_envs(mode, kind):
     from torchrl.envs import GymWrapper
     from torchrl.envs.utils import check_env_specs
 
+    # (TorchRL under SAME_STEP reads every reset info key from every step's info: plant_params
+    # is a reset info alone, so the envs give only episode_key, which every step carries)
+    keys = ["episode_key"]
     if kind == "native":
-        v = gym.make_vec(ENV, num_envs=4, vectorization_mode="vector_entry_point", autoreset_mode=mode, episode_steps=3)
+        v = gym.make_vec(
+            ENV,
+            num_envs=4,
+            vectorization_mode="vector_entry_point",
+            autoreset_mode=mode,
+            episode_steps=3,
+            reset_info_keys=keys,
+        )
     else:
         v = gym.vector.SyncVectorEnv(
-            [lambda: gym.make(ENV, episode_steps=3) for _ in range(4)],
+            [lambda: gym.make(ENV, episode_steps=3, reset_info_keys=keys) for _ in range(4)],
             autoreset_mode={"disabled": AutoresetMode.DISABLED, "same_step": AutoresetMode.SAME_STEP}[mode],
         )
     env = GymWrapper(v)

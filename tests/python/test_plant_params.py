@@ -263,3 +263,31 @@ def test_through_the_server():
         far.close()
     finally:
         server.stop()
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+def test_reset_info_keys_choose_the_reset_infos_and_nothing_else(mode):
+    """``reset_info_keys`` keeps only the named reset infos, in the reset and in the autoreset
+    rows of the step infos (single and vector env alike), and changes no rollout; an unknown
+    name or a bare string is refused naming the argument."""
+    kw = dict(episode_steps=3, autoreset_mode=mode)
+    full, only = vec(3, **kw), vec(3, reset_info_keys=["episode_key"], **kw)
+    (o1, i1), (o2, i2) = full.reset(seed=2), only.reset(seed=2)
+    np.testing.assert_array_equal(o1, o2)
+    assert "plant_params" in i1 and "plant_params" not in i2 and "_plant_params" not in i2
+    np.testing.assert_array_equal(i1["episode_key"], i2["episode_key"])
+    for k in range(4):
+        r1, r2 = full.step(np.full((3, 2), 0.1 * k)), only.step(np.full((3, 2), 0.1 * k))
+        for a, b in zip(r1[:4], r2[:4]):
+            np.testing.assert_array_equal(a, b)
+        assert "plant_params" not in r2[4]
+        assert set(r1[4]) - set(r2[4]) <= {"plant_params", "_plant_params"}
+    single = gym.make(ENV, randomization="wide", reset_info_keys=["plant_params"])
+    _, info = single.reset(seed=2)
+    assert set(info) == {"plant_params"}
+    np.testing.assert_array_equal(info["plant_params"], i1["plant_params"][0])
+    assert set(gym.make(ENV, reset_info_keys=[]).reset(seed=0)[1]) == set()
+    with pytest.raises(ValueError, match="reset_info_keys: unknown reset info 'plant'"):
+        vec(2, reset_info_keys=["episode_key", "plant"])
+    with pytest.raises(TypeError, match="reset_info_keys must be None or a sequence"):
+        gym.make(ENV, reset_info_keys="episode_key")
