@@ -4,20 +4,11 @@
 use gimbal_gym::{GimbalError, Params};
 use proptest::prelude::*;
 
-const FIELDS: [&str; 12] = [
-    "m_a",
-    "m_m",
-    "J_a",
-    "J_m",
-    "r_Ga_a",
-    "r_Gm_m",
-    "r_m_a",
-    "r_a_b",
-    "g",
-    "motor_yaw",
-    "motor_pitch",
-    "field_of_regard",
-];
+/// The fields of a parameter set (`tests/fixtures/params_fields.json`, which
+/// `tests/python/test_params.py` reads too).
+fn fields() -> Vec<String> {
+    serde_json::from_str(include_str!("fixtures/params_fields.json")).unwrap()
+}
 
 fn value() -> impl Strategy<Value = serde_json::Value> {
     let num = prop_oneof![-1e3f64..1e3, -1e-2f64..1e-2, Just(0.0), Just(1e300)].prop_map(|x| serde_json::json!(x));
@@ -39,7 +30,7 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 500, ..ProptestConfig::default() })]
 
     #[test]
-    fn parse_is_total_and_names_fields(entries in prop::collection::vec((prop_oneof![9 => prop::sample::select(&FIELDS[..]), 1 => Just("bogus_key")], value()), 0..4)) {
+    fn parse_is_total_and_names_fields(entries in prop::collection::vec((prop_oneof![9 => prop::sample::select(fields()), 1 => Just("bogus_key".to_string())], value()), 0..4)) {
         let mut obj = serde_json::Map::new();
         for (k, v) in entries {
             obj.insert(k.to_string(), v);

@@ -2,25 +2,16 @@
 
 import json
 import pickle
+from pathlib import Path
 
 import gimbal_gym as gg
 import numpy as np
 import pytest
 
-KEYS = {
-    "m_a",
-    "m_m",
-    "J_a",
-    "J_m",
-    "r_Ga_a",
-    "r_Gm_m",
-    "r_m_a",
-    "r_a_b",
-    "g",
-    "motor_yaw",
-    "motor_pitch",
-    "field_of_regard",
-}
+# the fields of a parameter set, shared with tests/params.rs
+KEYS = set(
+    json.loads((Path(__file__).resolve().parents[1] / "fixtures" / "params_fields.json").read_text(encoding="utf-8"))
+)
 
 
 def test_defaults_are_the_paper_tables():
