@@ -58,7 +58,6 @@ residual, PID + MLP beats the PID on all five sets and both axes for every seed 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -69,6 +68,8 @@ from typing import Any
 
 import gimbal_gym as gg
 from gimbal_gym import atomic, cli_args
+
+from .trainer_args import read_json
 
 #: The default recipe's coverage sweeps, deg.
 DEFAULT_COVERAGE = (2.0, 5.0, 8.0)
@@ -276,14 +277,11 @@ def _check_out(path: str) -> str | None:
 
 def _read_references(arg: str) -> list[Any]:
     """A JSON list of two-axis references, from a file or inline."""
-    text = arg
-    if os.path.isfile(arg):
-        with open(arg, encoding="utf-8") as f:
-            text = f.read()
-    try:
-        refs = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise ValueError(f"--references: neither a readable file nor JSON ({e.msg} at position {e.pos})") from None
+    refs = read_json(
+        arg,
+        os.path.isfile(arg),
+        lambda e: f"--references: neither a readable file nor JSON ({e.msg} at position {e.pos})",
+    )
     if not isinstance(refs, list):
         raise ValueError(f"--references: must be a JSON list of two-axis references, got {type(refs).__name__}")
     return refs

@@ -1,6 +1,7 @@
 """What the training commands (``sb3_train``, ``rllib_train``) do with their command lines the
 same way: the options they share (``--algo``, ``--env``, ``--seed``, ``--randomization``,
-``--hyperparams``), a JSON argument given inline or as a file, the ``--randomization`` value, the
+``--hyperparams``), a JSON argument given inline or as a file (:func:`read_json`, which
+``train_compensator``'s ``--references`` reads too), the ``--randomization`` value, the
 name meta.json records for the training plants, and the run of ``main`` (the ``--out`` check, the
 errors' exit statuses, the summary line)."""
 
@@ -72,19 +73,25 @@ def run(
     return 0
 
 
+def read_json(value: str, from_file: bool, error: Callable[[json.JSONDecodeError], str]) -> Any:
+    """The JSON value of the text of the file ``value`` names (``from_file``) or of ``value``
+    itself; a ``ValueError`` of ``error(e)`` (chained to ``e``) when that text is not JSON."""
+    text = value
+    if from_file:
+        with open(value, encoding="utf-8") as f:
+            text = f.read()
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(error(e)) from e
+
+
 def load_json_arg(value: str | None, what: str) -> dict[str, Any]:
     """A JSON object given as text (starting with ``{``) or as the path of a file holding it;
     ``{}`` for none; a ``ValueError`` naming ``what`` otherwise."""
     if not value:
         return {}
-    text = value
-    if not value.lstrip().startswith("{"):
-        with open(value, encoding="utf-8") as f:
-            text = f.read()
-    try:
-        out = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{what}: not valid JSON: {e}") from e
+    out = read_json(value, not value.lstrip().startswith("{"), lambda e: f"{what}: not valid JSON: {e}")
     if not isinstance(out, dict):
         raise ValueError(f"{what}: must be a JSON object")
     return out
