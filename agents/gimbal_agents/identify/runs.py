@@ -136,6 +136,43 @@ def _diverged(exp: Experiment, loop: str, p: Any, err: BaseException) -> Diverge
     )
 
 
+def _run(
+    exp: Experiment,
+    t_cmd: np.ndarray,
+    x_cmd: np.ndarray,
+    u_d: np.ndarray,
+    t: np.ndarray,
+    state: np.ndarray,
+    measured: np.ndarray,
+    signals: Mapping[str, np.ndarray],
+    saturated: np.ndarray,
+    command: np.ndarray,
+    loop: str,
+) -> Run:
+    """The Run of an open- or closed-loop experiment: ``signals`` has the plant's ``torque``,
+    ``measured_acc``, ``delta_u_measured``, ``delta_u_true`` and ``disturbance`` per period;
+    ``t_ma`` and ``t_da`` follow from them."""
+    torque, dum = signals["torque"], signals["delta_u_measured"]
+    return Run(
+        experiment=exp,
+        t_cmd=t_cmd,
+        commanded=x_cmd,
+        u_d=u_d,
+        t=t,
+        torque=torque,
+        state=state,
+        measured=measured,
+        measured_acc=signals["measured_acc"],
+        t_ma=dum + torque,
+        t_da=dum,
+        delta_u_true=signals["delta_u_true"],
+        disturbance=signals["disturbance"],
+        saturated=saturated,
+        command=command,
+        loop=loop,
+    )
+
+
 def _open_loop(cfg: dict[str, Any], exp: Experiment, duration: float, seed: int, env_index: int) -> Run:
     _, t_cmd, x_cmd, _, u_d = _periods(cfg, exp, duration)
     p = gg.Plant(plant=cfg, seed=seed, env_index=env_index)
@@ -160,24 +197,7 @@ def _open_loop(cfg: dict[str, Any], exp: Experiment, duration: float, seed: int,
         for i, m in enumerate((cfg["motor_yaw"], cfg["motor_pitch"])):
             v_cmd = m["R"] * (torque[:, i] + m["b"] * w[:, i]) / m["Kt"] + m["Kb"] * w[:, i]
             saturated[:, i] |= ~np.isclose(out["voltage"][:, i], v_cmd, rtol=1e-12, atol=1e-12)
-    return Run(
-        experiment=exp,
-        t_cmd=t_cmd,
-        commanded=x_cmd,
-        u_d=u_d,
-        t=t,
-        torque=torque,
-        state=out["state"],
-        measured=measured,
-        measured_acc=out["measured_acc"],
-        t_ma=out["delta_u_measured"] + torque,
-        t_da=out["delta_u_measured"],
-        delta_u_true=out["delta_u_true"],
-        disturbance=out["disturbance"],
-        saturated=saturated,
-        command=u_d,
-        loop="open",
-    )
+    return _run(exp, t_cmd, x_cmd, u_d, t, out["state"], measured, out, saturated, u_d, "open")
 
 
 def _closed_loop(
@@ -202,7 +222,10 @@ def _closed_loop(
     t = np.empty(n)
     state = np.empty((n, 4))
     measured = np.empty((n, 4))
-    rec = {k: np.empty((n, 2)) for k in ("command", "torque", "acc", "dum", "dut", "dist")}
+    rec = {
+        k: np.empty((n, 2))
+        for k in ("command", "torque", "measured_acc", "delta_u_measured", "delta_u_true", "disturbance")
+    }
     saturated = np.empty((n, 2), dtype=bool)
     for k in range(n):
         u = ctrl.step(ref[k], s["measured"], float(t_cmd[k]))
@@ -216,32 +239,15 @@ def _closed_loop(
         measured[k] = (m["angles"][0], m["rates"][0], m["angles"][1], m["rates"][1])
         rec["command"][k] = u
         rec["torque"][k] = s["torque"]
-        rec["acc"][k] = m["acc"]
-        rec["dum"][k] = s["delta_u_measured"]
-        rec["dut"][k] = s["delta_u_true"]
-        rec["dist"][k] = s["disturbance"]["total"]
+        rec["measured_acc"][k] = m["acc"]
+        rec["delta_u_measured"][k] = s["delta_u_measured"]
+        rec["delta_u_true"][k] = s["delta_u_true"]
+        rec["disturbance"][k] = s["disturbance"]["total"]
         saturated[k] = s["saturated"]
         if (k + 1) % _CHUNK == 0 or k + 1 == n:  # a runaway stops the run early
             k0 = k - k % _CHUNK
             _check_departure(exp, "closed", t[k0 : k + 1], state[k0 : k + 1])
-    return Run(
-        experiment=exp,
-        t_cmd=t_cmd,
-        commanded=x_cmd,
-        u_d=u_d,
-        t=t,
-        torque=rec["torque"],
-        state=state,
-        measured=measured,
-        measured_acc=rec["acc"],
-        t_ma=rec["dum"] + rec["torque"],
-        t_da=rec["dum"],
-        delta_u_true=rec["dut"],
-        disturbance=rec["dist"],
-        saturated=saturated,
-        command=rec["command"],
-        loop="closed",
-    )
+    return _run(exp, t_cmd, x_cmd, u_d, t, state, measured, rec, saturated, rec["command"], "closed")
 
 
 def run_experiment(
