@@ -16,17 +16,7 @@ from gimbal_gym.policies import BUILTIN
 
 from . import aggregate as _aggregate
 from .runners import AXES as AXES
-from .runners import (
-    DEFINITIONS,
-    Case,
-    Job,
-    Runner,
-    effective_configs,
-    load_spec,
-    make_runners,
-    run_jobs,
-    runner_sources,
-)
+from .runners import DEFINITIONS, Case, Job, Runner, SuiteRunners, load_spec
 
 PAPER_CONTROLLER_ORDER = ("pid+mlp", "adrc", "inverse")
 """The order of the controllers in the paper's Tables II-III."""
@@ -151,23 +141,13 @@ def run_suite(
         spec, described = load_spec(randomization, plant_file)
     else:
         described = {"randomization": "custom"}
-    runners = make_runners(controllers, regime, controller_configs)
+    suite_runners = SuiteRunners(controllers, regime, controller_configs)
+    runners = suite_runners.runners
     jobs = [Job(name, case, seed) for name in runners for seed in seed_list for case in all_cases]
-    outcomes = run_jobs(
-        runners,
-        {"main": spec},
-        jobs,
-        keep_traces,
-        workers,
-        ray_address,
-        progress,
-        runner_sources(controllers, regime, controller_configs),
-    )
     rows: list[dict[str, Any]] = []
     traces: dict[tuple[str, str, int], dict[str, Any]] = {}
-    for job, (ms, trace) in zip(jobs, outcomes, strict=True):
-        for m in ms:
-            rows.append({"reference": job.case.name, "controller": job.controller, "seed": job.seed, **m})
+    for job, job_rows, trace in suite_runners.rows({"main": spec}, jobs, keep_traces, workers, ray_address, progress):
+        rows.extend(job_rows)
         if trace is not None:
             traces[(job.case.name, job.controller, job.seed)] = trace
     results = {
@@ -175,7 +155,7 @@ def run_suite(
         "regime": regime,
         "plant": {**described, "seeds": len(seed_list), "seed_list": seed_list, "sample": spec.sample(seed_list[0])},
         "controllers": list(runners),
-        "controller_configs": effective_configs(runners),
+        "controller_configs": suite_runners.configs(),
         "definitions": DEFINITIONS,
         "cases": rows,
         "improvement_vs_pid": improvements(rows, list(runners)),

@@ -42,17 +42,7 @@ from gimbal_gym import atomic
 
 from .paper import CASE_ORDER, in_case_order, paper_cases
 from .report import _fmt, save_figure
-from .runners import (
-    AXES,
-    HELDOUT_SEED,
-    Job,
-    Runner,
-    effective_configs,
-    load_spec,
-    make_runners,
-    run_jobs,
-    runner_sources,
-)
+from .runners import AXES, HELDOUT_SEED, Job, Runner, SuiteRunners, load_spec
 
 __all__ = ["DEFAULT_CASES", "SWEEPS", "Sweep", "parse_sweep", "run_robustness", "sweep_spec"]
 
@@ -202,14 +192,14 @@ def run_robustness(
     cases = in_case_order(cases)
     if regime not in gg.controllers.REGIMES:
         raise ValueError(f"unknown regime {regime!r}; expected {' or '.join(gg.controllers.REGIMES)}")
-    by_name = make_runners(controllers, regime, controller_configs)
-    names = list(by_name)
+    suite_runners = SuiteRunners(controllers, regime, controller_configs)
+    names = list(suite_runners.runners)
     run_cases = [c for c in paper_cases() if c.name in cases]
     out: dict[str, Any] = {
         "suite": "robustness",
         "regime": regime,
         "controllers": names,
-        "controller_configs": effective_configs(by_name),
+        "controller_configs": suite_runners.configs(),
         "cases": list(cases),
     }
     specs: dict[str, gg.RandomizationSpec] = {}
@@ -223,21 +213,9 @@ def run_robustness(
         for k, v in enumerate(values):
             specs[f"{name}#{k}"] = sweep_spec(base, name, v)
             jobs += [Job(n, c, 0, f"{name}#{k}") for n in names for c in run_cases]
-    outcomes = run_jobs(
-        by_name,
-        specs,
-        jobs,
-        False,
-        workers,
-        ray_address,
-        progress,
-        runner_sources(controllers, regime, controller_configs),
-    )
     rows_of: dict[str, list[dict[str, Any]]] = {}
-    for job, (ms, _) in zip(jobs, outcomes, strict=True):
-        rows_of.setdefault(job.spec, []).extend(
-            {"reference": job.case.name, "controller": job.controller, "seed": job.seed, **m} for m in ms
-        )
+    for job, job_rows, _ in suite_runners.rows(specs, jobs, False, workers, ray_address, progress):
+        rows_of.setdefault(job.spec, []).extend(job_rows)
     if plants:
         heldout_rows = rows_of["heldout"]
         out["heldout"] = {

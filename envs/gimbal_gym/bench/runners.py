@@ -2,7 +2,8 @@
 nominal plant (``load_spec``), the runners of the controllers and policies (``make_runners``, on
 :mod:`gimbal_gym.policies`), one run (``run_case``) and its per-axis metrics (``case_metrics``,
 ``DEFINITIONS``), and the runs of a suite, serial or in parallel (``Job``, ``run_jobs``, on
-:mod:`gimbal_gym.bench.parallel`)."""
+:mod:`gimbal_gym.bench.parallel`; ``SuiteRunners``: the controllers' runners, their configurations
+and the rows of their runs, for ``run_suite`` and ``run_robustness``)."""
 
 from __future__ import annotations
 
@@ -385,3 +386,44 @@ def run_jobs(
         yield from parallel.map_ordered(fn, jobs, workers, ray_address, bar.update)
     finally:
         bar.close()
+
+
+class SuiteRunners:
+    """The runners of a suite's ``controllers`` by name (:func:`make_runners`), the configuration
+    each built-in one runs with (:func:`effective_configs`) and the rows of their runs
+    (:func:`run_jobs`, with the :func:`runner_sources` a worker rebuilds them from)."""
+
+    def __init__(
+        self,
+        controllers: Sequence[str | Runner],
+        regime: str = "tuned",
+        controller_configs: Mapping[str, Mapping[str, Any]] | None = None,
+    ) -> None:
+        self.runners = make_runners(controllers, regime, controller_configs)
+        self._made_from = (controllers, regime, controller_configs)
+
+    def configs(self) -> dict[str, Any]:
+        """:func:`effective_configs` of the runners."""
+        return effective_configs(self.runners)
+
+    def rows(
+        self,
+        specs: Mapping[str, gg.RandomizationSpec],
+        jobs: Sequence[Job],
+        keep_traces: bool,
+        workers: int,
+        ray_address: str | None,
+        progress: bool,
+    ) -> Iterator[tuple[Job, list[dict[str, Any]], dict[str, Any] | None]]:
+        """Each of ``jobs`` run (:func:`run_jobs`), in their order, with its rows (``reference``,
+        ``controller``, ``seed`` and one axis's metrics each) and its trace (``None`` unless
+        ``keep_traces``)."""
+        outcomes = run_jobs(
+            self.runners, specs, jobs, keep_traces, workers, ray_address, progress, runner_sources(*self._made_from)
+        )
+        for job, (ms, trace) in zip(jobs, outcomes, strict=True):
+            yield (
+                job,
+                [{"reference": job.case.name, "controller": job.controller, "seed": job.seed, **m} for m in ms],
+                trace,
+            )
