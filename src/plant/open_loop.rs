@@ -83,17 +83,13 @@ pub fn simulate_with(
     opts: &OpenLoop,
     mut check: impl FnMut() -> Result<()>,
 ) -> Result<Trajectory> {
-    if !(opts.dt.is_finite() && opts.dt > 0.0) {
-        return Err(GimbalError::config(
-            "dt",
-            format!("must be finite and > 0 s, got {}", opts.dt),
-        ));
-    }
-    if !(opts.physics_dt.is_finite() && opts.physics_dt > 0.0) {
-        return Err(GimbalError::config(
-            "physics_dt",
-            format!("must be finite and > 0 s, got {}", opts.physics_dt),
-        ));
+    for (field, step) in [("dt", opts.dt), ("physics_dt", opts.physics_dt)] {
+        if !(step.is_finite() && step > 0.0) {
+            return Err(GimbalError::config(
+                field,
+                format!("must be finite and > 0 s, got {step}"),
+            ));
+        }
     }
     if !x0.is_finite() {
         return Err(GimbalError::non_finite("state"));
