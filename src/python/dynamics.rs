@@ -100,6 +100,78 @@ fn sample_context(batch: Option<usize>, k: usize) -> String {
     }
 }
 
+/// What every sample of `forward`, `inverse` and `reduced` reads: the model, the state rows, the
+/// input rows (`forward`'s torque, `inverse`'s qdd; zeros, and no part of the batch, for
+/// `reduced`), the friction and base rows, and the batch size they share.
+struct Samples {
+    m: Model,
+    x: Rows,
+    u: Rows,
+    fr: Rows,
+    b: BaseRows,
+    batch: Option<usize>,
+}
+
+impl Samples {
+    fn parse(
+        params: Option<&Bound<'_, PyAny>>,
+        model: &str,
+        state: &Bound<'_, PyAny>,
+        input: Option<(&Bound<'_, PyAny>, &str)>,
+        base: Option<&Bound<'_, PyAny>>,
+        friction: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let m = model_of(params, model)?;
+        let x = rows(state, "state", 4)?;
+        let u = match input {
+            Some((u, name)) => rows(u, name, 2)?,
+            None => Rows::zeros(2),
+        };
+        let fr = match friction {
+            Some(f) if !f.is_none() => rows(f, "friction", 2)?,
+            _ => Rows::zeros(2),
+        };
+        let b = BaseRows::parse(base)?;
+        let mut named: Vec<(&str, &Rows)> = vec![("state", &x)];
+        if let Some((_, name)) = input {
+            named.push((name, &u));
+        }
+        named.push(("friction", &fr));
+        for (k, r) in BASE_KEYS.iter().zip(b.0.iter()) {
+            named.push((k, r));
+        }
+        let batch = common_batch(&named)?;
+        Ok(Self { m, x, u, fr, b, batch })
+    }
+
+    /// Sample `k`'s friction.
+    fn friction(&self, k: usize) -> Vec2 {
+        Vec2::new(self.fr.row(k)[0], self.fr.row(k)[1])
+    }
+
+    /// `sample(k, &mut out)` for every sample with the GIL released, checking for Ctrl-C every
+    /// 1024 samples; an error stops the run, naming its sample in a batch.
+    fn each<T: Send>(
+        &self,
+        py: Python<'_>,
+        out: T,
+        mut sample: impl FnMut(usize, &mut T) -> Result<(), GimbalError> + Send,
+    ) -> PyResult<T> {
+        let mut interrupts = Interrupts::new();
+        let result = py.detach(|| -> Result<T, (usize, GimbalError)> {
+            let mut out = out;
+            for k in 0..self.batch.unwrap_or(1) {
+                if k % 1024 == 0 {
+                    interrupts.check().map_err(|e| (k, e))?;
+                }
+                sample(k, &mut out).map_err(|e| (k, e))?;
+            }
+            Ok(out)
+        });
+        interrupts.finish(result.map_err(|(k, e)| errors::to_py(e, &sample_context(self.batch, k))))
+    }
+}
+
 /// Shared driver of `forward` and `inverse`: `solve(system, input)` per sample.
 #[allow(clippy::too_many_arguments)]
 fn solve_each<'py>(
@@ -113,82 +185,61 @@ fn solve_each<'py>(
     model: &str,
     solve: Solve,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-    let m = model_of(params, model)?;
-    let x = rows(state, "state", 4)?;
-    let u = rows(input, input_name, 2)?;
-    let fr = match friction {
-        Some(f) if !f.is_none() => rows(f, "friction", 2)?,
-        _ => Rows::zeros(2),
-    };
-    let b = BaseRows::parse(base)?;
-    let mut named: Vec<(&str, &Rows)> = vec![("state", &x), (input_name, &u), ("friction", &fr)];
-    for (k, r) in BASE_KEYS.iter().zip(b.0.iter()) {
-        named.push((k, r));
-    }
-    let batch = common_batch(&named)?;
-    let n = batch.unwrap_or(1);
-    let mut interrupts = Interrupts::new();
-    let result = py.detach(|| -> Result<(Vec<f64>, Vec<f64>), (usize, GimbalError)> {
-        let mut out = Vec::with_capacity(2 * n);
-        let mut reactions = Vec::with_capacity(10 * n);
-        for k in 0..n {
-            if k % 1024 == 0 {
-                interrupts.check().map_err(|e| (k, e))?;
-            }
-            let xs = state_of(x.row(k));
-            let us = Vec2::new(u.row(k)[0], u.row(k)[1]);
-            let fs = Vec2::new(fr.row(k)[0], fr.row(k)[1]);
-            let sys = System::new(&m, &xs, &b.at(k), &fs);
-            let (y, r) = solve(&sys, &us).map_err(|e| (k, e))?;
+    let s = Samples::parse(params, model, state, Some((input, input_name)), base, friction)?;
+    let n = s.batch.unwrap_or(1);
+    let (out, reactions) = s.each(
+        py,
+        (Vec::with_capacity(2 * n), Vec::with_capacity(10 * n)),
+        |k, (out, reactions): &mut (Vec<f64>, Vec<f64>)| {
+            let xs = state_of(s.x.row(k));
+            let us = Vec2::new(s.u.row(k)[0], s.u.row(k)[1]);
+            let sys = System::new(&s.m, &xs, &s.b.at(k), &s.friction(k));
+            let (y, r) = solve(&sys, &us)?;
             out.extend_from_slice(y.as_slice());
             reactions.extend_from_slice(r.as_slice());
+            Ok(())
+        },
+    )?;
+    Ok((output(py, out, 2, s.batch)?, output(py, reactions, 10, s.batch)?))
+}
+
+/// `forward` and `inverse`: `$name(state, $input, params=None, base=None, friction=None,
+/// model="consistent")`, `System::$name` on each sample through [`solve_each`].
+macro_rules! solver {
+    ($(#[$doc:meta])* $name:ident($input:ident)) => {
+        $(#[$doc])*
+        #[pyfunction]
+        #[pyo3(signature = (state, $input, params=None, base=None, friction=None, model="consistent"))]
+        fn $name<'py>(
+            py: Python<'py>,
+            state: &Bound<'py, PyAny>,
+            $input: &Bound<'py, PyAny>,
+            params: Option<&Bound<'py, PyAny>>,
+            base: Option<&Bound<'py, PyAny>>,
+            friction: Option<&Bound<'py, PyAny>>,
+            model: &str,
+        ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+            solve_each(py, state, $input, stringify!($input), params, base, friction, model, |s, u| s.$name(u))
         }
-        Ok((out, reactions))
-    });
-    let (out, reactions) = interrupts.finish(result.map_err(|(k, e)| errors::to_py(e, &sample_context(batch, k))))?;
-    Ok((output(py, out, 2, batch)?, output(py, reactions, 10, batch)?))
+    };
 }
 
-/// Forward dynamics (Eqn 12): `(qdd, reactions)` for drive torques `torque = [T_a, T_e]` (N m) at
-/// `state = [psi_a, psi_a_dot, theta_m, theta_m_dot]` (rad, rad/s). One sample `(4,)`/`(2,)` or a
-/// batch `(N, 4)`/`(N, 2)`; single samples broadcast against a batch. `base`: dict with any of
-/// `euler321` (rad), `omega` (rad/s), `alpha` (rad/s^2), `acc` (m/s^2), base axes. `friction`:
-/// `[T_fra, T_frm]` (N m) opposing the drives. `model`: "consistent" or "paper". Returns `qdd`
-/// (rad/s^2) `(2,)`/`(N, 2)` and the reactions `F_a/m (3), F_a/b (3), M_amx, M_amz, M_abx, M_aby`
-/// (N, N m) `(10,)`/`(N, 10)`.
-#[pyfunction]
-#[pyo3(signature = (state, torque, params=None, base=None, friction=None, model="consistent"))]
-fn forward<'py>(
-    py: Python<'py>,
-    state: &Bound<'py, PyAny>,
-    torque: &Bound<'py, PyAny>,
-    params: Option<&Bound<'py, PyAny>>,
-    base: Option<&Bound<'py, PyAny>>,
-    friction: Option<&Bound<'py, PyAny>>,
-    model: &str,
-) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-    solve_each(py, state, torque, "torque", params, base, friction, model, |s, t| {
-        s.forward(t)
-    })
-}
+solver!(
+    /// Forward dynamics (Eqn 12): `(qdd, reactions)` for drive torques `torque = [T_a, T_e]` (N m) at
+    /// `state = [psi_a, psi_a_dot, theta_m, theta_m_dot]` (rad, rad/s). One sample `(4,)`/`(2,)` or a
+    /// batch `(N, 4)`/`(N, 2)`; single samples broadcast against a batch. `base`: dict with any of
+    /// `euler321` (rad), `omega` (rad/s), `alpha` (rad/s^2), `acc` (m/s^2), base axes. `friction`:
+    /// `[T_fra, T_frm]` (N m) opposing the drives. `model`: "consistent" or "paper". Returns `qdd`
+    /// (rad/s^2) `(2,)`/`(N, 2)` and the reactions `F_a/m (3), F_a/b (3), M_amx, M_amz, M_abx, M_aby`
+    /// (N, N m) `(10,)`/`(N, 10)`.
+    forward(torque)
+);
 
-/// Inverse dynamics (Eqn 13): `(torque, reactions)` that produce the accelerations
-/// `qdd = [psi_dd, theta_dd]` (rad/s^2) at `state`. Arguments and shapes as in `forward`.
-#[pyfunction]
-#[pyo3(signature = (state, qdd, params=None, base=None, friction=None, model="consistent"))]
-fn inverse<'py>(
-    py: Python<'py>,
-    state: &Bound<'py, PyAny>,
-    qdd: &Bound<'py, PyAny>,
-    params: Option<&Bound<'py, PyAny>>,
-    base: Option<&Bound<'py, PyAny>>,
-    friction: Option<&Bound<'py, PyAny>>,
-    model: &str,
-) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-    solve_each(py, state, qdd, "qdd", params, base, friction, model, |s, a| {
-        s.inverse(a)
-    })
-}
+solver!(
+    /// Inverse dynamics (Eqn 13): `(torque, reactions)` that produce the accelerations
+    /// `qdd = [psi_dd, theta_dd]` (rad/s^2) at `state`. Arguments and shapes as in `forward`.
+    inverse(qdd)
+);
 
 /// The reduced form `M qdd + h = T` at `state`: `(mass (2, 2) kg m^2, bias (2,) N m)`, or
 /// `(N, 2, 2)` and `(N, 2)` for a batch. Arguments as in `forward`.
@@ -202,45 +253,26 @@ fn reduced<'py>(
     friction: Option<&Bound<'py, PyAny>>,
     model: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-    let m = model_of(params, model)?;
-    let x = rows(state, "state", 4)?;
-    let fr = match friction {
-        Some(f) if !f.is_none() => rows(f, "friction", 2)?,
-        _ => Rows::zeros(2),
-    };
-    let b = BaseRows::parse(base)?;
-    let mut named: Vec<(&str, &Rows)> = vec![("state", &x), ("friction", &fr)];
-    for (k, r) in BASE_KEYS.iter().zip(b.0.iter()) {
-        named.push((k, r));
-    }
-    let batch = common_batch(&named)?;
-    let n = batch.unwrap_or(1);
-    let mut interrupts = Interrupts::new();
-    let reduced = py
-        .detach(|| -> Result<(Vec<f64>, Vec<f64>), (usize, GimbalError)> {
-            let mut mass = Vec::with_capacity(4 * n);
-            let mut bias = Vec::with_capacity(2 * n);
-            for k in 0..n {
-                if k % 1024 == 0 {
-                    interrupts.check().map_err(|e| (k, e))?;
-                }
-                let fs = Vec2::new(fr.row(k)[0], fr.row(k)[1]);
-                let red = Reduced::new(&m, &state_of(x.row(k)), &b.at(k), &fs).map_err(|e| (k, e))?;
-                // row-major 2x2
-                mass.extend_from_slice(&[red.mass[(0, 0)], red.mass[(0, 1)], red.mass[(1, 0)], red.mass[(1, 1)]]);
-                bias.extend_from_slice(red.bias.as_slice());
-            }
-            Ok((mass, bias))
-        })
-        .map_err(|(k, e)| errors::to_py(e, &sample_context(batch, k)));
-    let (mass, bias) = interrupts.finish(reduced)?;
-    let mass_arr = output(py, mass, 4, batch)?;
-    let shape: Vec<usize> = match batch {
+    let s = Samples::parse(params, model, state, None, base, friction)?;
+    let n = s.batch.unwrap_or(1);
+    let (mass, bias) = s.each(
+        py,
+        (Vec::with_capacity(4 * n), Vec::with_capacity(2 * n)),
+        |k, (mass, bias): &mut (Vec<f64>, Vec<f64>)| {
+            let red = Reduced::new(&s.m, &state_of(s.x.row(k)), &s.b.at(k), &s.friction(k))?;
+            // row-major 2x2
+            mass.extend_from_slice(&[red.mass[(0, 0)], red.mass[(0, 1)], red.mass[(1, 0)], red.mass[(1, 1)]]);
+            bias.extend_from_slice(red.bias.as_slice());
+            Ok(())
+        },
+    )?;
+    let mass_arr = output(py, mass, 4, s.batch)?;
+    let shape: Vec<usize> = match s.batch {
         None => vec![2, 2],
         Some(n) => vec![n, 2, 2],
     };
     let mass_arr = mass_arr.call_method1("reshape", (shape,))?;
-    Ok((mass_arr, output(py, bias, 2, batch)?))
+    Ok((mass_arr, output(py, bias, 2, s.batch)?))
 }
 
 /// Mechanical energy `(kinetic, potential)` (J) at `state` on a base at rest with attitude
