@@ -9,7 +9,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::sinusoids::{multisine, multisine_terms, sinusoid, sum_sinusoids, SinusoidTerm};
+use super::sinusoids::{multisine_terms, sinusoid, sum_sinusoids, SinusoidTerm};
 use super::{RefSample, Reference, MAX_ANGLE, MAX_FREQ_HZ, MIN_RISE};
 use crate::error::{GimbalError, Result};
 use crate::math::{cos, sin, sin_cos};
@@ -297,16 +297,8 @@ impl Reference {
                 }
                 out
             }
-            Self::Multisine {
-                rms,
-                f_low,
-                f_high,
-                components,
-                seed,
-            } => {
-                let mut rng = ChaCha8Rng::seed_from_u64(*seed);
-                multisine(*rms, *f_low, *f_high, *components, t, |_| rng.random::<f64>() * TAU)
-            }
+            // the sum of its terms, in order, is the multisine
+            Self::Multisine { .. } => sum_sinusoids(self.terms(), t),
             Self::Constant { value } => RefSample {
                 pos: *value,
                 vel: 0.0,
@@ -371,8 +363,8 @@ impl Reference {
         }
     }
 
-    /// The multisine's component phases (rad), drawn from its seed as [`Reference::eval`] draws
-    /// them; empty for the other kinds.
+    /// The multisine's component phases (rad), drawn from its seed (those of its terms, which
+    /// [`Reference::eval`] sums); empty for the other kinds.
     pub fn phases(&self) -> Vec<f64> {
         match self {
             Self::Multisine { components, seed, .. } => {

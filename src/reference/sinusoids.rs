@@ -6,19 +6,6 @@ use std::f64::consts::TAU;
 use super::RefSample;
 use crate::math::sin_cos;
 
-/// The sum of `n` equal sinusoids of total RMS `rms` at frequencies spaced evenly over
-/// `[f_low, f_high]` (Hz), component `i` with phase `phase(i)` (rad), at `t` (s).
-pub(super) fn multisine(
-    rms: f64,
-    f_low: f64,
-    f_high: f64,
-    n: usize,
-    t: f64,
-    phase: impl FnMut(usize) -> f64,
-) -> RefSample {
-    sum_sinusoids(multisine_terms(rms, f_low, f_high, n, phase), t)
-}
-
 /// The constants of one sinusoid of a multisine: `pos = a sin(w t + phase)`, `vel = a w cos`,
 /// `acc = -a w^2 sin` (the gains multiplied as [`sinusoid`] multiplies them, so that a sum
 /// from them has the same bits).
@@ -36,7 +23,9 @@ pub struct SinusoidTerm {
     pub acc_gain: f64,
 }
 
-/// The components of [`multisine`].
+/// The components of a multisine: `n` equal sinusoids of total RMS `rms` at frequencies spaced
+/// evenly over `[f_low, f_high]` (Hz), component `i` with phase `phase(i)` (rad); their sum
+/// ([`sum_sinusoids`]) is the multisine.
 pub(super) fn multisine_terms(
     rms: f64,
     f_low: f64,
