@@ -145,6 +145,7 @@ def test_masked_resets_and_autoresets_report_the_envs_that_reset():
         ("friction_yaw_coulomb", -0.1, ">= 0"),
         ("friction_pitch_stribeck_velocity", 0.0, "> 0"),
         ("cable_yaw_transition", -1.0, "> 0"),
+        ("cable_yaw_transition", 2.2e-309, ">= 1e-9 rad"),  # (a subnormal: the state's rate overflowed)
         ("r_Ga_a_z", 2e3, "within"),
         ("J_m_xx", 1e-7, "invalid"),
         ("gyro_noise", 200.0, "rad/s"),

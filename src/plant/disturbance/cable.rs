@@ -8,6 +8,11 @@ use serde::{Deserialize, Serialize};
 use super::friction::relax;
 use crate::error::{GimbalError, Result};
 
+/// The smallest transition angle, rad: the hysteresis state moves at `q_dot / transition`, which
+/// a smaller (e.g. subnormal) angle makes infinite at any rate (then NaN torques); far below any
+/// physical cable's and the encoders' resolution (about 1e-4 rad).
+pub const MIN_TRANSITION: f64 = 1e-9;
+
 /// The restraint of one joint.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -36,10 +41,10 @@ impl Cable {
         if !self.neutral.is_finite() {
             return Err(GimbalError::config(format!("{field}.neutral"), "must be finite"));
         }
-        if !(self.transition.is_finite() && self.transition > 0.0) {
+        if !(self.transition.is_finite() && self.transition >= MIN_TRANSITION) {
             return Err(GimbalError::config(
                 format!("{field}.transition"),
-                format!("must be finite and > 0 rad, got {}", self.transition),
+                format!("must be finite and >= {MIN_TRANSITION:e} rad, got {}", self.transition),
             ));
         }
         Ok(())
@@ -80,5 +85,24 @@ mod tests {
         assert!((c.torque(0.1, 1.0, z, 0.0) + 0.01).abs() < 1e-12);
         let z = c.advance(-1.0, z, 1.0);
         assert!((z + 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_smallest_transition_keeps_the_torque_finite_and_a_smaller_one_is_refused() {
+        let mut c = Cable {
+            stiffness: 0.05,
+            neutral: 0.0,
+            hysteresis: 0.01,
+            transition: MIN_TRANSITION,
+        };
+        c.validate("cable").unwrap();
+        for w in [-1e3, -1.0, 0.0, 1e-6, 1e3] {
+            assert!(c.torque(0.2, w, 0.5, 1e-4).is_finite() && c.advance(w, 0.5, 1e-4).is_finite());
+        }
+        // a subnormal angle made q_dot / transition infinite (NaN torques at the first step)
+        c.transition = 2.2e-309;
+        assert!(!c.torque(0.2, 2.0, 0.5, 1e-4).is_finite());
+        let e = c.validate("cable").unwrap_err().to_string();
+        assert!(e.contains("cable.transition") && e.contains(">= 1e-9 rad"), "{e}");
     }
 }
