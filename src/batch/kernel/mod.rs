@@ -21,6 +21,7 @@
 #[allow(clippy::needless_range_loop)]
 mod block;
 mod lanes;
+mod model;
 #[allow(clippy::needless_range_loop, clippy::excessive_precision)]
 mod sincos;
 #[allow(clippy::needless_range_loop)]
@@ -31,8 +32,8 @@ use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use serde::{Deserialize, Serialize};
 
+use super::env_task::{env_error, finish_row, run_task, Task};
 use super::outputs::{episode_key_row, OutputsMut};
-use super::task::{env_error, finish_row, run_task, Task};
 use super::AutoReset;
 use crate::error::{GimbalError, Result};
 use crate::task::observation::MAX_OBS_DIM;
