@@ -9,7 +9,10 @@
 //! (`Plant::restart_episode`), which is bit for bit the plant a build would give, without
 //! sampling, validating, building the models, the motor tables or the sensor filters again.
 //! The episode's own draws (reference, initial state, sensor noise) come from the env's
-//! counter-based streams as before.
+//! counter-based streams as before. A reset given plant parameters
+//! ([`Env::prepare_reset_with`]) keeps that shared plant only where its row sets nothing (all
+//! NaN, or the plant's own values); a row that sets a value samples, applies it and builds the
+//! plant, as a spec that draws does, so both paths give the same bits (tested below).
 
 use super::Env;
 use crate::control::pid::PidState;
