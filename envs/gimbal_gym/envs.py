@@ -15,7 +15,7 @@ from gymnasium import spaces
 from ._core import EPISODE_INFO, OBS_BOUND, PLANT_PARAM_NAMES, Batch
 from ._outputs import RESET_INFO_KEYS, reset_options, single_reset_info
 from ._outputs import reset_info_keys as checked_reset_info_keys
-from ._task import jsonable_spec, task_config
+from ._task import ENV_KEYS, jsonable_spec, task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
 
@@ -24,7 +24,10 @@ def _random_seed() -> int:
     return int(np.random.SeedSequence().generate_state(2, np.uint64)[0] >> np.uint64(1))
 
 
-# the action dtypes Batch.step_single reads directly (anything else goes through np.asarray)
+# the arguments the single env takes itself (the others make the task configuration)
+_OWN_KEYS = (*ENV_KEYS, "kernel")
+
+# the action dtypes the Batch's steps read directly (anything else goes through np.asarray)
 _FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 
@@ -33,6 +36,13 @@ def _check_seed(seed: Any, name: str = "seed") -> int:
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
         raise ValueError(f"{name} must be an int in [0, 2**64) or None, got {seed!r}")
     return int(seed)
+
+
+def check_kernel(kernel: Any) -> str | None:
+    """``kernel`` ("simd", "scalar", or None: the fastest this CPU supports), or a ValueError."""
+    if kernel is not None and kernel not in ("simd", "scalar", "auto"):
+        raise ValueError(f"kernel must be 'simd', 'scalar' or None (the fastest this CPU supports), got {kernel!r}")
+    return kernel
 
 
 def check_flag(value: Any, name: str) -> bool:
@@ -72,6 +82,7 @@ class GimbalEnv(gym.Env):
         info_plant: bool = False,
         episode_statistics: bool = True,
         reset_info_keys: Any = None,
+        kernel: str | None = None,
         **kwargs: Any,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -86,10 +97,11 @@ class GimbalEnv(gym.Env):
             info_plant=self.info_plant,
             episode_statistics=self.episode_statistics,
             reset_info_keys=None if reset_info_keys is None else list(self.reset_info_keys),
+            kernel=kernel,
             **kwargs,
         )
-        cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, **kwargs)
-        self._batch = Batch(cfg, 1, "disabled", 1)
+        cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, _accepts=_OWN_KEYS, **kwargs)
+        self._batch = Batch(cfg, 1, "disabled", 1, None, check_kernel(kernel))
         self.render_mode = render_mode
         d = self._batch.obs_dim
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(d,), dtype=np.float32)
@@ -116,19 +128,20 @@ class GimbalEnv(gym.Env):
         return self._batch.obs[0].copy(), reset_info(self._batch, 0, self.info_plant, self.reset_info_keys)
 
     def step(self, action):
-        a = action
-        if type(a) is not np.ndarray or a.dtype not in _FLOAT_DTYPES:
-            a = np.asarray(action, dtype=np.float64)
-        # one call into Rust: checks the shape, steps, and builds (obs, reward, truncated, info)
-        results = self._batch.step_single(a, self._needs_reset)
+        # one call into Rust: checks the shape, steps, and builds (obs, reward, terminated,
+        # truncated, info); anything but a float32/float64 array is converted first
+        try:
+            results = self._batch.step_single(action, self._needs_reset)
+        except TypeError:
+            results = self._batch.step_single(np.asarray(action, dtype=np.float64), self._needs_reset)
         if results is None:
             raise gym.error.ResetNeeded("the episode has ended (or never started): call reset() before step()")
-        obs, reward, truncated, info = results
+        self._needs_reset = results[3]
         if not self.episode_statistics:
-            info.pop(EPISODE_INFO, None)
-        self._record()
-        self._needs_reset = truncated
-        return obs, reward, False, truncated, info
+            results[4].pop(EPISODE_INFO, None)
+        if self.render_mode is not None:
+            self._record()
+        return results
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -160,6 +173,11 @@ class GimbalEnv(gym.Env):
     def action_scale(self) -> list[float]:
         """Torque per unit action `[yaw, pitch]`, N m."""
         return list(self._batch.action_scale)
+
+    @property
+    def kernel(self) -> str:
+        """The kernel that steps the env: "simd" or "scalar" (ARCHITECTURE.md §6, "Kernels")."""
+        return self._batch.kernel
 
     @property
     def plant(self) -> dict[str, Any]:
@@ -228,6 +246,7 @@ _COMMON_DOC = """
     | `regime` | `"tuned"` | controller regime of Compensation's inner PID: `"tuned"` or `"paper"` (the reproduction protocol's calibrated PID, docs/PROTOCOL.md) |
     | `controller` | the regime's PID | a (partial) PID configuration merged over the regime's preset |
     | `render_mode` | None | `"rgb_array"`: attitude and the last 0.5 s of tracking |
+    | `kernel` | None | `"simd"` (four envs per instruction stream, bitwise the scalar results) or `"scalar"`; None: the fastest this CPU supports (SIMD with AVX2 and FMA) |
     | `info_plant` | False | put the sampled `plant` and the `reference` (nested dicts) in the reset info; else they stay reachable through `env.plant` / `env.reset_info()` (vector env: `call("plant")`, `reset_info(i)`) |
     | `episode_statistics` | True | `info["episode"]` at the step that ends an episode (False: left out, e.g. under gymnasium's `RecordEpisodeStatistics`, which refuses it) |
     | `reset_info_keys` | None (all) | the numeric reset infos to give, some of `episode_key`, `plant_params` (TorchRL's `GymWrapper` under SAME_STEP needs every reset info key in every step's info: `["episode_key"]`) |

@@ -38,8 +38,9 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from ._core import FIELDS, OBS_BOUND, PLANT_PARAM_NAMES, WIRE_OBSERVATIONS
-from ._outputs import OBS, merge_reset_infos, reset_options, results, vector_step_infos
+from . import _wire
+from ._core import EPISODE_SOURCES, FIELDS, OBS_BOUND, PLANT_PARAM_NAMES, WIRE_OBSERVATIONS
+from ._outputs import FINAL_OBS, OBS, merge_reset_infos, reset_options, results, vector_step_infos
 from ._outputs import reset_info_keys as checked_reset_info_keys
 from .envs import _check_seed, _random_seed, check_flag
 
@@ -48,7 +49,21 @@ __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
 # the outputs' numpy dtypes and widths, buffers and queries apart (src/batch/fields.rs)
 _DTYPE = {(f["name"], f["query"]): np.dtype(f["dtype"]) for f in FIELDS}
 _WIDTH = {(f["name"], f["query"]): f["width"] for f in FIELDS}
-_PAYLOADS = {"floats": np.float32, "doubles": np.float64, "bools": np.bool_, "int64s": np.int64, "uint64s": np.uint64}
+#: The observations the client reads, from the field table (``WIRE_OBSERVATIONS``: every one of
+#: them; ``_needed`` leaves out those a mode does not read).
+_NEEDED = frozenset(o[1] for o in WIRE_OBSERVATIONS)
+#: The wire names of the ended episodes' observations (read only under SAME_STEP) and of the
+#: episode statistics (read only with ``episode_statistics``).
+_FINAL = frozenset(o[1] for o in WIRE_OBSERVATIONS if o[3] == FINAL_OBS and not o[4])
+_EPISODE = frozenset(o[1] for o in WIRE_OBSERVATIONS if not o[4] and o[3] in {f for _, f in EPISODE_SOURCES})
+
+
+def _needed(same_step: bool, episode_statistics: bool) -> frozenset[str]:
+    """The wire observations the client reads: ``_NEEDED`` but the ended episodes' observations
+    outside SAME_STEP and the episode statistics when they are left out."""
+    return _NEEDED - (frozenset() if same_step else _FINAL) - (frozenset() if episode_statistics else _EPISODE)
+
+
 _MODES = {
     "next_step": AutoresetMode.NEXT_STEP,
     "same_step": AutoresetMode.SAME_STEP,
@@ -57,6 +72,10 @@ _MODES = {
 _UNLIMITED: list[tuple[str, int | str]] = [
     ("grpc.max_send_message_length", -1),
     ("grpc.max_receive_message_length", -1),
+    # a step's observations (about 300 bytes an env) arrive without the server waiting on window
+    # updates (HTTP/2's default window is 64 KiB), in frames of up to 1 MiB
+    ("grpc.http2.lookahead_bytes", 16 << 20),
+    ("grpc.http2.max_frame_size", 1 << 20),
 ]
 
 
@@ -223,7 +242,10 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             raise ConnectionError(
                 f"the server at {address} has no observation {missing[0]!r}: it runs another version of gimbal-gym"
             )
-        self._requested = sorted(self._uids.values())
+        # only what the client reads: the ended episodes' observations only under SAME_STEP
+        needed = _needed(mode == AutoresetMode.SAME_STEP, self.episode_statistics)
+        self._wanted = [o for o in WIRE_OBSERVATIONS if o[1] in needed]
+        self._requested = sorted(self._uids[o[1]] for o in self._wanted)
         self._action_uid = next(iter(specs.actions))
         obs_name = next(o[1] for o in WIRE_OBSERVATIONS if o[3] == OBS and not o[4])
         d = int(specs.observations[self._uids[obs_name]].shape[1])
@@ -241,6 +263,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self._reset_once = False
         # the outputs of the last call, buffers and queries apart (by the field table's names)
         self._out: dict[tuple[str, bool], np.ndarray] = {}
+        # the step request, built once: each step writes its action tensor's payload
+        self._step_request = dm_env_rpc_pb2.StepRequest(requested_observations=self._requested)
+        self._step_request.actions[self._action_uid].shape.extend([self.num_envs, 2])
 
     #: The names of the ``plant_params`` columns (docs/OUTPUTS.md: their units and meanings).
     plant_param_names = PLANT_PARAM_NAMES
@@ -267,13 +292,12 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
 
     def _unpack(self, r) -> int:
         """The observations of response ``r`` as the outputs they carry (a column of an output
-        for the reward terms; int64 for the episode keys' UINT64s, their bits)."""
+        for the reward terms; int64 for the episode keys' UINT64s, their bits), each decoded from
+        the tensor's bytes (``gimbal_gym._wire``), fresh and writable."""
         out: dict[tuple[str, bool], np.ndarray] = {}
         n = self.num_envs
-        for _, name, _, field, query, column, _ in WIRE_OBSERVATIONS:
-            t = r.observations[self._uids[name]]
-            kind = t.WhichOneof("payload")
-            a = np.asarray(getattr(t, kind).array, dtype=_PAYLOADS[kind]).reshape(tuple(t.shape) or (n,))
+        for _, name, _, field, query, column, _ in self._wanted:
+            a = _wire.unpack(r.observations[self._uids[name]], (n,))
             key = (field, query)
             if a.dtype != _DTYPE[key]:
                 a = a.view(_DTYPE[key])
@@ -357,9 +381,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         a = np.clip(a, -1.0, 1.0)  # as the in-process envs (NaN stays NaN: the server refuses it)
         if not self._reset_once:
             raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
-        t = self._pb.Tensor(shape=[n, 2])
-        t.doubles.array.extend(np.ascontiguousarray(a).ravel().tolist())
-        r = self._send(self._pb.StepRequest(actions={self._action_uid: t}, requested_observations=self._requested))
+        request = self._step_request
+        _wire.pack_doubles(request.actions[self._action_uid], a)
+        r = self._send(request)
         self._unpack(r)
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
         infos = vector_step_infos(self._get, n, same_step, self._reset_infos, self.episode_statistics)

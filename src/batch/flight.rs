@@ -20,6 +20,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
+use super::kernel::{LaneStore, Rows, LANES};
 use super::outputs::{Outputs, OutputsMut, OutputsPtr};
 use super::task::{env_error, run_task, Task};
 use super::AutoReset;
@@ -46,6 +47,11 @@ pub(super) struct Queues {
     pub(super) closed: bool,
     /// The workers that take shares of `todo`.
     threads: usize,
+    /// The completions a waiting caller needs before it looks again (the least of the waiters';
+    /// 0: nobody waits): the workers wake the callers only then, not at every share they finish.
+    pub(super) wanted: usize,
+    /// Callers waiting in [`Shared::wait_until`].
+    waiters: usize,
 }
 
 /// The envs and what the caller shares with the workers.
@@ -60,6 +66,9 @@ pub(super) struct Shared {
     pub(super) finished: Condvar,
     pub(super) mode: AutoReset,
     pub(super) obs_dim: usize,
+    /// The SIMD kernel's lanes (`None`: the scalar kernel). While its lane is ahead of an env,
+    /// the env is brought up to date before anything but the kernel reads or changes it.
+    pub(super) lanes: Option<LaneStore>,
 }
 
 // SAFETY: the envs, task slots and staging rows are only touched by their owner of the moment
@@ -77,7 +86,7 @@ pub(super) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 }
 
 impl Shared {
-    pub(super) fn new(envs: Vec<Env>, mode: AutoReset, threads: usize) -> Self {
+    pub(super) fn new(envs: Vec<Env>, mode: AutoReset, threads: usize, lanes: Option<LaneStore>) -> Self {
         let (n, obs_dim) = (envs.len(), envs[0].obs_dim());
         let mut staging = Outputs::new(n, obs_dim);
         let rows = staging.ptr();
@@ -98,10 +107,13 @@ impl Shared {
                 done: VecDeque::with_capacity(n),
                 closed: false,
                 threads,
+                wanted: 0,
+                waiters: 0,
             }),
             finished: Condvar::new(),
             mode,
             obs_dim,
+            lanes,
         }
     }
 
@@ -110,6 +122,22 @@ impl Shared {
     /// SAFETY (callers): they own env `i` (the module docs) for as long as the reference lives.
     #[allow(unsafe_code)]
     pub(super) unsafe fn env(&self, i: usize) -> &Env {
+        if let Some(lanes) = &self.lanes {
+            // SAFETY: the caller owns env `i`; no reference to it is alive while its lane is
+            // ahead of it (a lane gets ahead only under the engine's `&mut`), so the first read
+            // after that writes it alone, and later reads find nothing to write
+            lanes.sync_env(i, unsafe { &mut *self.envs[i].get() });
+        }
+        // SAFETY: the caller's
+        unsafe { &*self.envs[i].get() }
+    }
+
+    /// Env `i` as it is, for what the SIMD kernel keeps current in it while its lane is ahead
+    /// (`Env::needs_reset`, its plant's presence, its episode key, its configuration).
+    ///
+    /// SAFETY (callers): as [`Shared::env`].
+    #[allow(unsafe_code)]
+    pub(super) unsafe fn env_as_is(&self, i: usize) -> &Env {
         // SAFETY: the caller's
         unsafe { &*self.envs[i].get() }
     }
@@ -171,6 +199,51 @@ impl Shared {
         };
     }
 
+    /// Run the queued tasks of the envs `ids` (distinct, all of block `b`) through the SIMD
+    /// kernel's lanes `lanes`, into their staging rows (by the worker that took them).
+    #[allow(unsafe_code)]
+    fn run_lanes(&self, lanes: &LaneStore, b: usize, ids: &[usize]) {
+        let d = self.obs_dim;
+        let mut envs: [Option<&mut Env>; LANES] = Default::default();
+        let mut tasks = [None; LANES];
+        let mut rows: [Option<OutputsMut<'_>>; LANES] = Default::default();
+        for &i in ids {
+            let l = i % LANES;
+            // SAFETY: this worker took `i` from `todo` and owns it until it is appended to `done`
+            unsafe {
+                envs[l] = Some(&mut *self.envs[i].get());
+                tasks[l] = Some((*self.tasks[i].get()).task);
+                rows[l] = Some(self.rows.row(i, d));
+            }
+        }
+        let mut errors: [Option<GimbalError>; LANES] = Default::default();
+        let outcome = catch_unwind(AssertUnwindSafe(|| {
+            let mut prepared = Default::default();
+            let mut rows = Rows::Each(&mut rows);
+            lanes.run_block(
+                b,
+                &mut envs,
+                &tasks,
+                &mut prepared,
+                self.mode,
+                &mut rows,
+                d,
+                &mut errors,
+            );
+        }));
+        for &i in ids {
+            // SAFETY: as above
+            let slot = unsafe { &mut *self.tasks[i].get() };
+            slot.error = match outcome {
+                Ok(()) => errors[i % LANES].take(),
+                Err(_) => Some(GimbalError::config(
+                    "env",
+                    format!("internal error: env {i} panicked while stepping (please report this)"),
+                )),
+            };
+        }
+    }
+
     /// The background job: take shares of `todo` (at most [`CHUNK`] envs, fewer when it is
     /// short), run them and append them to `done`, until `todo` is empty or the engine closed.
     pub(super) fn drain(&self) {
@@ -181,22 +254,63 @@ impl Shared {
                 if q.closed || q.todo.is_empty() {
                     return;
                 }
-                let take = q.todo.len().div_ceil(q.threads).clamp(1, CHUNK);
+                // (whole blocks of the SIMD lanes where the queue holds whole blocks in order, as
+                // it does when the envs are sent as they came back)
+                let take = q.todo.len().div_ceil(q.threads).next_multiple_of(LANES).clamp(1, CHUNK);
+                let take = take.min(q.todo.len());
                 mine.extend(q.todo.drain(..take));
             }
-            for &i in &mine {
-                self.run(i);
+            match &self.lanes {
+                Some(lanes) => {
+                    // block by block, through the SIMD kernel (in env order within the share)
+                    mine.sort_unstable();
+                    let mut rest = mine.as_slice();
+                    while let Some(&first) = rest.first() {
+                        let b = first / LANES;
+                        let k = rest.iter().take_while(|&&i| i / LANES == b).count();
+                        if let Some(&next) = rest.get(k) {
+                            // SAFETY: this worker took `next` from `todo` and owns it
+                            #[allow(unsafe_code)]
+                            unsafe { &*self.envs[next].get() }.prefetch_lane();
+                        }
+                        self.run_lanes(lanes, b, &rest[..k]);
+                        rest = &rest[k..];
+                    }
+                }
+                None => {
+                    for &i in &mine {
+                        self.run(i);
+                    }
+                }
             }
-            lock(&self.queues).done.extend(mine.drain(..));
-            self.finished.notify_all();
+            let wake = {
+                let mut q = lock(&self.queues);
+                q.done.extend(mine.drain(..));
+                q.wanted > 0 && q.done.len() >= q.wanted
+            };
+            if wake {
+                self.finished.notify_all();
+            }
         }
     }
 
     /// Wait up to `timeout` (or until the engine closes) for `ready` of the completion queue;
     /// whether it holds.
-    pub(super) fn wait_until(&self, timeout: Duration, ready: impl Fn(&VecDeque<usize>) -> bool) -> bool {
+    /// `wanted`: the completions `ready` needs at least (the workers wake the caller once there
+    /// are that many; 1: at every share).
+    pub(super) fn wait_until(
+        &self,
+        timeout: Duration,
+        wanted: usize,
+        ready: impl Fn(&VecDeque<usize>) -> bool,
+    ) -> bool {
         let deadline = Instant::now() + timeout;
         let mut q = lock(&self.queues);
+        q.waiters += 1;
+        q.wanted = match q.wanted {
+            0 => wanted.max(1),
+            w => w.min(wanted.max(1)),
+        };
         while !ready(&q.done) && !q.closed {
             let now = Instant::now();
             if now >= deadline {
@@ -206,6 +320,10 @@ impl Shared {
                 Ok((g, _)) => g,
                 Err(p) => p.into_inner().0,
             };
+        }
+        q.waiters -= 1;
+        if q.waiters == 0 {
+            q.wanted = 0;
         }
         ready(&q.done)
     }

@@ -15,8 +15,10 @@
 //!   calls;
 //! - the output fields are listed once, in [`fields`]; [`outputs`] derives the buffers from them.
 
+mod env_task;
 pub mod fields;
 mod flight;
+pub mod kernel;
 pub mod outputs;
 pub mod pool;
 mod send;
@@ -25,6 +27,7 @@ mod task;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GimbalError, Result};
+pub use kernel::Kernel;
 pub use outputs::{Outputs, OutputsMut};
 pub use pool::Pool;
 
@@ -88,12 +91,33 @@ impl Batch {
     /// (`Some(1)`: the calling thread only; `None`: rayon's default count, `RAYON_NUM_THREADS` or
     /// all cores).
     pub fn new(cfg: &TaskConfig, n: usize, mode: AutoReset, num_threads: Option<usize>) -> Result<Self> {
-        pool::batch(cfg, n, mode, num_threads).map(Self)
+        Self::with_kernel(cfg, n, mode, num_threads, Kernel::Auto)
+    }
+
+    /// [`Batch::new`] stepped by `kernel`.
+    pub fn with_kernel(
+        cfg: &TaskConfig,
+        n: usize,
+        mode: AutoReset,
+        num_threads: Option<usize>,
+        kernel: Kernel,
+    ) -> Result<Self> {
+        pool::batch(cfg, n, mode, num_threads, kernel).map(Self)
+    }
+
+    /// The kernel that steps it: `Simd` or `Scalar` ([`Kernel::resolved`]; `Scalar` too where no
+    /// env of the task can use the lanes).
+    pub fn kernel(&self) -> Kernel {
+        self.0.kernel()
     }
 
     /// Number of envs.
     pub fn len(&self) -> usize {
         self.0.len()
+    }
+    /// As [`Pool::lane_steps`].
+    pub fn lane_steps(&self) -> u64 {
+        self.0.lane_steps()
     }
     /// Never empty.
     pub fn is_empty(&self) -> bool {
@@ -115,6 +139,18 @@ impl Batch {
     pub fn env(&self, i: usize) -> &Env {
         assert!(i < self.len(), "env index {i} out of range (num_envs = {})", self.len());
         self.0.env(i).expect("a Batch has no env in flight")
+    }
+
+    /// Env `i`'s row of query `q` (as [`Pool::query_row`]: without bringing the env up to date
+    /// from the SIMD kernel's lanes; `None` where `q` is not a query). Panics when `i` is out of
+    /// range.
+    #[allow(
+        clippy::expect_used,
+        reason = "a Batch never sends, so every env in range is its caller's"
+    )]
+    pub fn query_row(&self, q: &fields::Field, i: usize) -> Option<outputs::QueryRow> {
+        assert!(i < self.len(), "env index {i} out of range (num_envs = {})", self.len());
+        self.0.query_row(q, i).expect("a Batch has no env in flight")
     }
 
     /// As [`Pool::reset`].

@@ -6,7 +6,7 @@
 use super::fields::{batch_fields, Element, Field, Role, Width};
 use crate::error::{GimbalError, Result};
 use crate::math::Vec2;
-use crate::task::{Env, N_TERMS};
+use crate::task::{Env, EpisodeStats, StepInfo, N_TERMS};
 
 /// A [`crate::task::StepInfo`] field as one env's row of its buffer.
 trait AsRow<T> {
@@ -71,6 +71,18 @@ macro_rules! gather_episode {
 /// Env `$i`'s rows of field `$name` after a step (`$stepped`) or a reset, by the field's source
 /// (the episode statistics' fields: [`gather_episode`]).
 macro_rules! gather_field {
+    (own, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, stepped_info) => {};
+    (episode, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, stepped_info) => {};
+    (clock, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, stepped_info) => {};
+    (info, $o:ident, $name:ident, $key:ident, $info:ident, $rows:expr, stepped_info) => {
+        $o.$name[$rows].copy_from_slice(AsRow::as_row(&$info.$name));
+    };
+    (key, $o:ident, $name:ident, $key:ident, $info:ident, $rows:expr, stepped_info) => {
+        $o.$name[$rows].copy_from_slice(&$key);
+    };
+    (state, $o:ident, $name:ident, $key:ident, $info:ident, $rows:expr, stepped_info) => {
+        $o.$name[$rows].copy_from_slice(AsRow::as_row(&$info.$name));
+    };
     (own, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {};
     (episode, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {};
     (clock, $o:ident, $name:ident, $env:ident, $info:ident, $rows:expr, $stepped:expr) => {};
@@ -269,9 +281,42 @@ macro_rules! outputs {
             /// Env `i`'s rows after a step (`stepped`) or a reset: its observation, `stepped`,
             /// `terminated` (always false) and the fields of [`OutputsMut::gather_step`].
             pub(super) fn gather_env(&mut self, i: usize, d: usize, env: &Env, stepped: bool) {
+                if stepped {
+                    let info = env.info();
+                    let episode = info.truncated.then(|| env.episode_stats());
+                    return self.gather_stepped(i, d, env.obs(), info, episode_key_row(env), episode.as_ref());
+                }
                 self.obs[i * d..(i + 1) * d].copy_from_slice(env.obs());
                 self.stepped[i] = stepped;
                 self.gather_step(i, d, env, stepped);
+                self.terminated[i] = false;
+            }
+
+            /// Row `i` of a step: the observation `obs`, the step's `info`, the episode key `key`
+            /// and the statistics of the episode the step ended (`episode`; `None`: it goes on,
+            /// zero rows), what [`OutputsMut::gather_env`] writes for an env that stepped, from
+            /// values the caller holds (the SIMD kernel's lanes).
+            pub(super) fn gather_stepped(
+                &mut self,
+                i: usize,
+                d: usize,
+                obs: &[f32],
+                info: &StepInfo,
+                key: [i64; 2],
+                episode: Option<&EpisodeStats>,
+            ) {
+                self.obs[i * d..(i + 1) * d].copy_from_slice(obs);
+                self.stepped[i] = true;
+                $(gather_field!(
+                    $src,
+                    self,
+                    $name,
+                    key,
+                    info,
+                    i * $width.per_env(d)..(i + 1) * $width.per_env(d),
+                    stepped_info
+                );)*
+                $(gather_episode!($src, self, $name, episode, i * $width.per_env(d)..(i + 1) * $width.per_env(d));)*
                 self.terminated[i] = false;
             }
 

@@ -23,11 +23,12 @@
 use std::sync::Arc;
 
 use super::flight::{lock, Shared};
+use super::kernel::{Kernel, LaneStore};
 use super::task::{prepare_resets, run_all, Task};
 use super::{AutoReset, OutputsMut, MAX_ENVS, MAX_THREADS};
 use crate::error::{GimbalError, Result};
 use crate::randomize::N_PLANT_PARAMS;
-use crate::task::{Env, PreparedReset, TaskConfig};
+use crate::task::{Env, PreparedReset, ResetShared, TaskConfig};
 use crate::workers::{Background, Workers};
 
 /// The pool: N envs, their workers and the bookkeeping of which envs are in flight.
@@ -41,7 +42,7 @@ pub struct Pool {
     pub(super) in_flight: Vec<bool>,
     pub(super) n_in_flight: usize,
     /// The resets a synchronous call prepared, by env (empty between calls).
-    pending: Vec<Option<Box<PreparedReset>>>,
+    pub(super) pending: Vec<Option<Box<PreparedReset>>>,
     pub(super) closed: bool,
 }
 
@@ -66,9 +67,21 @@ impl Pool {
         mode: AutoReset,
         num_threads: Option<usize>,
     ) -> Result<Self> {
+        Self::with_kernel(cfg, n, batch_size, mode, num_threads, Kernel::Auto)
+    }
+
+    /// [`Pool::new`] stepped by `kernel`.
+    pub fn with_kernel(
+        cfg: &TaskConfig,
+        n: usize,
+        batch_size: usize,
+        mode: AutoReset,
+        num_threads: Option<usize>,
+        kernel: Kernel,
+    ) -> Result<Self> {
         check_threads(num_threads)?;
         let threads = num_threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |p| p.get()).min(n));
-        let pool = Self::build(cfg, n, batch_size, mode, threads)?;
+        let pool = Self::build(cfg, n, batch_size, mode, threads, kernel)?;
         if !pool.workers.start_all() {
             return Err(GimbalError::config("num_threads", "cannot start the worker threads"));
         }
@@ -83,6 +96,7 @@ impl Pool {
         batch_size: usize,
         mode: AutoReset,
         threads: usize,
+        kernel: Kernel,
     ) -> Result<Self> {
         if n == 0 || n > MAX_ENVS {
             return Err(GimbalError::config(
@@ -100,10 +114,12 @@ impl Pool {
         // one configuration for every env, validated once
         cfg.validate()?;
         let shared_cfg = Arc::new(cfg.clone());
+        let resets = Arc::new(ResetShared::new(cfg));
         let envs = (0..n)
-            .map(|i| Env::shared(shared_cfg.clone(), i as u64))
+            .map(|i| Env::shared(shared_cfg.clone(), resets.clone(), i as u64))
             .collect::<Result<Vec<_>>>()?;
-        let shared = Arc::new(Shared::new(envs, mode, threads));
+        let lanes = LaneStore::new(cfg, &envs[0], n, kernel);
+        let shared = Arc::new(Shared::new(envs, mode, threads, lanes));
         let sh = Arc::clone(&shared);
         Ok(Self {
             shared,
@@ -142,6 +158,19 @@ impl Pool {
     pub fn num_threads(&self) -> usize {
         self.workers.threads()
     }
+    /// The kernel that steps it: `Simd` or `Scalar` (see [`super::Batch::kernel`]).
+    pub fn kernel(&self) -> Kernel {
+        if self.shared.lanes.is_some() {
+            Kernel::Simd
+        } else {
+            Kernel::Scalar
+        }
+    }
+    /// The env-steps that the SIMD kernel's lanes have taken (the others stepped in the scalar
+    /// code: resets, envs off the lanes' path, the asynchronous calls); 0 for the scalar kernel.
+    pub fn lane_steps(&self) -> u64 {
+        self.shared.lanes.as_ref().map_or(0, LaneStore::steps)
+    }
     /// Envs sent and not yet received.
     pub fn in_flight(&self) -> usize {
         self.n_in_flight
@@ -173,8 +202,27 @@ impl Pool {
         (i < self.len() && !self.in_flight[i]).then(|| unsafe { self.shared.env(i) })
     }
 
+    /// Env `i`'s row of query `q` of the field table ([`super::fields::QUERIES`]: the episode
+    /// key, the plant parameters; [`super::outputs::query_row`]), read without writing the SIMD
+    /// kernel's lane back into the env (what a query reads is kept current in the env itself:
+    /// the episode's key and its plant's configuration), so that a query of every env costs a
+    /// read per env. An error for an env out of range or in flight; `Ok(None)` where `q` is not
+    /// a query.
+    pub fn query_row(&self, q: &super::fields::Field, i: usize) -> Result<Option<super::outputs::QueryRow>> {
+        self.check_env(i)?;
+        // SAFETY: env `i` is not in flight (checked), so the caller (`&self`) owns it
+        #[allow(unsafe_code)]
+        Ok(super::outputs::query_row(q, unsafe { self.shared.env_as_is(i) }))
+    }
+
     /// `f` of env `i`, which must not be in flight.
     pub fn with_env<T>(&self, i: usize, f: impl FnOnce(&Env) -> T) -> Result<T> {
+        self.check_env(i)?;
+        self.env(i).map(f).ok_or_else(|| in_flight_error(i))
+    }
+
+    /// Env `i` is in range and not in flight.
+    fn check_env(&self, i: usize) -> Result<()> {
         let n = self.len();
         if i >= n {
             return Err(GimbalError::config(
@@ -182,12 +230,10 @@ impl Pool {
                 format!("env index {i} out of range (num_envs = {n})"),
             ));
         }
-        self.env(i).map(f).ok_or_else(|| {
-            GimbalError::config(
-                "env_id",
-                format!("env {i} is in flight (sent, not yet received): recv() it first"),
-            )
-        })
+        if self.in_flight[i] {
+            return Err(in_flight_error(i));
+        }
+        Ok(())
     }
 
     fn check_idle(&self, what: &str) -> Result<()> {
@@ -219,10 +265,17 @@ impl Pool {
         // SAFETY: nothing is in flight (checked by every caller) and `&mut self` is held
         #[allow(unsafe_code)]
         let envs = unsafe { self.shared.envs_mut() };
-        for (i, p) in prepare_resets(envs, &self.workers, which, seed, plant_params)? {
-            self.pending[i] = Some(Box::new(p));
-        }
-        run_all(envs, &mut self.pending, &self.workers, mode, &task, out, d)
+        prepare_resets(envs, &self.workers, which, seed, plant_params, &mut self.pending)?;
+        run_all(
+            envs,
+            &mut self.pending,
+            &self.workers,
+            mode,
+            &task,
+            out,
+            d,
+            self.shared.lanes.as_ref(),
+        )
     }
 
     fn reset_with(
@@ -305,7 +358,7 @@ impl Pool {
         }
         // SAFETY: nothing is in flight and `&self` is held
         #[allow(unsafe_code)]
-        let ended = |i: usize| unsafe { self.shared.env(i) }.needs_reset();
+        let ended = |i: usize| unsafe { self.shared.env_as_is(i) }.needs_reset();
         if self.mode() == AutoReset::Disabled {
             if let Some(i) = (0..n).find(|i| ended(*i)) {
                 return Err(ended_error(i));
@@ -342,6 +395,13 @@ impl Drop for Pool {
     }
 }
 
+fn in_flight_error(i: usize) -> GimbalError {
+    GimbalError::config(
+        "env_id",
+        format!("env {i} is in flight (sent, not yet received): recv() it first"),
+    )
+}
+
 /// `plant_params` holds a row of `N_PLANT_PARAMS` values per env of `n`.
 fn check_plant_params(p: &[f64], n: usize) -> Result<()> {
     let k = N_PLANT_PARAMS;
@@ -376,8 +436,14 @@ pub(super) fn ended_error(i: usize) -> GimbalError {
 /// The synchronous face: `n` envs of `cfg` stepped together, `num_threads` the threads that step
 /// it, the calling thread included (`Some(1)`: the calling thread only; `None`: rayon's default
 /// count, `RAYON_NUM_THREADS` or all cores).
-pub(super) fn batch(cfg: &TaskConfig, n: usize, mode: AutoReset, num_threads: Option<usize>) -> Result<Pool> {
+pub(super) fn batch(
+    cfg: &TaskConfig,
+    n: usize,
+    mode: AutoReset,
+    num_threads: Option<usize>,
+    kernel: Kernel,
+) -> Result<Pool> {
     check_threads(num_threads)?;
     let threads = num_threads.unwrap_or_else(crate::workers::default_threads);
-    Pool::build(cfg, n, n.max(1), mode, threads)
+    Pool::build(cfg, n, n.max(1), mode, threads, kernel)
 }

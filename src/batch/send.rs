@@ -53,8 +53,10 @@ impl Pool {
             return Err(GimbalError::non_finite(format!("actions[{}, {}]", k / 2, k % 2)));
         }
         for &i in ids {
-            // (not in flight: the caller owns the env)
-            let Some(env) = self.env(i) else { continue };
+            // SAFETY: env `i` is not in flight (checked above), so the caller owns it; what is read
+            // of it the SIMD kernel keeps current
+            #[allow(unsafe_code)]
+            let env = unsafe { self.shared.env_as_is(i) };
             if env.plant().is_none() {
                 return Err(GimbalError::config(
                     "env_ids",
@@ -134,7 +136,7 @@ impl Pool {
     /// Wait up to `timeout` for `k` envs to have finished; whether they have (callers that must
     /// stay interruptible wait in short slices).
     pub fn wait_ready(&self, k: usize, timeout: Duration) -> bool {
-        self.shared.wait_until(timeout, |done| done.len() >= k)
+        self.shared.wait_until(timeout, k, |done| done.len() >= k)
     }
 
     /// The first `k` envs that finished, in completion order: their ids into `ids` and their
@@ -185,8 +187,9 @@ impl Pool {
         for &i in ids {
             wanted[i] = true;
         }
-        self.shared
-            .wait_until(timeout, |done| done.iter().filter(|&&i| wanted[i]).count() == ids.len())
+        self.shared.wait_until(timeout, 1, |done| {
+            done.iter().filter(|&&i| wanted[i]).count() == ids.len()
+        })
     }
 
     /// The envs `ids` (checked by [`Pool::check_recv_ids`]), waiting for them: env `ids[j]`'s

@@ -1,126 +1,70 @@
-//! What the engine does with one env, written once for every way of stepping: a [`Task`] (a
-//! reset, or a step under an autoreset mode) run by [`run_task`], the one place where the
-//! autoreset modes act; and the synchronous passes over all envs ([`prepare_resets`],
-//! [`run_all`]) that cut the envs into runs for the calling thread and its workers.
-//!
-//! Failed steps (ARCHITECTURE.md §6, "The engine"): the resets a call needs are prepared before
-//! anything changes ([`crate::task::Env::prepare_reset`] draws without changing the env), so a
-//! reset that cannot be drawn leaves its env as it was. The one reset that cannot be prepared
-//! ahead is SAME_STEP's, drawn after its env's step has ended the episode: when it fails, the
-//! step stands (its row is the ended step's, `has_final` set, `obs` the final observation), the
-//! env stays ended and the task's error names it; the env's next step resets it first, as under
-//! NEXT_STEP, so a reset that keeps failing refuses that step with every env as it was.
+//! The synchronous passes over all envs ([`prepare_resets`], [`run_all`]) that cut the envs into
+//! runs for the calling thread and its workers; each env's [`Task`] is run by [`run_task`] (in
+//! `super::env_task`, which the SIMD kernel's lanes share: failed steps are described there) or
+//! by its lanes.
 
+pub(crate) use super::env_task::{env_error, run_task, Task};
+use super::kernel::{LaneStore, Rows, LANES};
 use super::outputs::OutputsMut;
 use super::{AutoReset, PARALLEL_THRESHOLD};
 use crate::error::{GimbalError, Result};
 use crate::task::{Env, PreparedReset};
 use crate::workers::{self, Workers};
 
-/// What an env is asked to do.
-#[derive(Clone, Copy, Debug)]
-pub(crate) enum Task {
-    /// Reset (`Some(seed)`: the first episode of that seed; `None`: the next episode).
-    Reset(Option<u64>),
-    /// Step with this action; an env that has ended (NEXT_STEP, or SAME_STEP after a failed
-    /// reset) is reset instead and the action ignored.
-    Step([f64; 2]),
-    /// Nothing: the env's row as after a reset (the envs a masked reset leaves alone).
-    Keep,
-}
-
-/// The error of env `i`'s task, naming the env: a non-finite value or a singular system keeps
-/// its kind, anything else is an invalid configuration of `env {i}`.
-pub(crate) fn env_error(i: usize, e: &GimbalError) -> GimbalError {
-    match e {
-        GimbalError::NonFinite { what } => GimbalError::non_finite(format!("env {i}: {what}")),
-        GimbalError::Singular { what } => GimbalError::Singular {
-            what: format!("env {i}: {what}"),
-        },
-        e => GimbalError::config(format!("env {i}"), e.to_string()),
-    }
-}
-
-/// Run `task` on `env` under `mode` and write its row `row` of `out` (`d` observations).
-/// `prepared`: the reset the task needs, prepared ahead by the caller (the synchronous calls);
-/// without it the task draws its own (a failure then leaves the env as it was). Every field's
-/// row but `final_obs` is written (valid where `has_final`).
-#[inline]
-pub(crate) fn run_task(
-    env: &mut Env,
-    task: Task,
-    mode: AutoReset,
-    prepared: Option<PreparedReset>,
-    out: &mut OutputsMut<'_>,
-    row: usize,
-    d: usize,
-) -> Result<()> {
-    let reset = |env: &mut Env, seed: Option<u64>, prepared: Option<PreparedReset>| -> Result<()> {
-        let p = match prepared {
-            Some(p) => p,
-            None => env.prepare_reset(seed)?,
-        };
-        env.apply_reset(p);
-        Ok(())
-    };
-    let stepped = match task {
-        Task::Reset(seed) => {
-            reset(env, seed, prepared)?;
-            false
-        }
-        Task::Keep => false,
-        Task::Step(action) => {
-            // (DISABLED refuses a step of an ended env before any task runs)
-            let stepped = mode == AutoReset::Disabled || !env.needs_reset();
-            if stepped {
-                env.step(action)?;
-            } else {
-                reset(env, None, prepared)?;
-            }
-            stepped
-        }
-    };
-    out.gather_env(row, d, env, stepped);
-    let ended = mode == AutoReset::SameStep && stepped && out.truncated[row];
-    out.has_final[row] = ended;
-    if ended {
-        let r = row * d..(row + 1) * d;
-        out.final_obs[r.clone()].copy_from_slice(env.obs());
-        reset(env, None, None)?;
-        out.obs[r].copy_from_slice(env.obs());
-    }
-    Ok(())
-}
-
-/// Prepare the resets of the envs `which` (`seed(i)` their seeds; row `i` of `plant_params`,
-/// `N_PLANT_PARAMS` values per env, set over env `i`'s sampled plant) without changing any env,
-/// in parallel above a few; the first error (by env index, so the same for any thread count).
+/// Prepare the resets of the envs `which` (ascending; `seed(i)` their seeds; row `i` of
+/// `plant_params`, `N_PLANT_PARAMS` values per env, set over env `i`'s sampled plant) into their
+/// slots of `pending` without changing any env, in parallel above a few. The first error (by env
+/// index, so the same for any thread count) leaves every slot empty.
 pub(crate) fn prepare_resets(
     envs: &[Env],
     workers: &Workers,
     which: &[usize],
     seed: impl Fn(usize) -> Option<u64> + Sync,
     plant_params: Option<&[f64]>,
-) -> Result<Vec<(usize, PreparedReset)>> {
-    // the prepared resets (in up to three copies at the peak, with their application) must fit:
-    // an error, not an abort
+    pending: &mut Pending,
+) -> Result<()> {
+    // the prepared resets (boxed, with their application) must fit: an error, not an abort
     crate::limits::probe_large(
         "num_envs",
-        which.len() * 3 * std::mem::size_of::<(usize, PreparedReset)>(),
+        which.len() * 2 * std::mem::size_of::<PreparedReset>(),
         "the resets",
     )?;
     let k = crate::randomize::N_PLANT_PARAMS;
-    let prepare = |i: &usize| {
-        let row = plant_params.map(|p| &p[*i * k..(*i + 1) * k]);
-        envs[*i].prepare_reset_with(seed(*i), row).map(|p| (*i, p))
+    let prepare = |i: usize| {
+        let row = plant_params.map(|p| &p[i * k..(i + 1) * k]);
+        envs[i].prepare_reset_with(seed(i), row).map(Box::new)
     };
-    if which.len() < PARALLEL_THRESHOLD / 8 || workers.threads() <= 1 {
-        return which.iter().map(prepare).collect();
+    // each run of `which` fills the window of `pending` from its first env to the next run's
+    let fill = |ids: &[usize], window: &mut Pending, base: usize| -> Result<()> {
+        for &i in ids {
+            window[i - base] = Some(prepare(i)?);
+        }
+        Ok(())
+    };
+    let outcome = if which.len() < PARALLEL_THRESHOLD / 8 || workers.threads() <= 1 {
+        fill(which, pending, 0)
+    } else {
+        let size = workers::run_size(which.len(), workers.threads(), 1);
+        let mut runs = Vec::with_capacity(which.len().div_ceil(size));
+        let (mut rest, mut base) = (&mut *pending, 0);
+        for (k, ids) in which.chunks(size).enumerate() {
+            let end = which.get((k + 1) * size).copied().unwrap_or(base + rest.len());
+            let (window, tail) = rest.split_at_mut(end - base);
+            runs.push((ids, window, base));
+            (rest, base) = (tail, end);
+        }
+        // (in env order: the first error is the lowest env's)
+        workers
+            .map(runs, |(ids, window, base)| fill(ids, window, base))
+            .into_iter()
+            .collect()
+    };
+    if outcome.is_err() {
+        for &i in which {
+            pending[i] = None;
+        }
     }
-    // every outcome, then the lowest index's error: deterministic across threads
-    let runs = workers::runs(which, which.len(), workers.threads(), 1);
-    let outcomes = workers.map(runs, |run| run.into_iter().map(prepare).collect::<Vec<_>>());
-    outcomes.into_iter().flatten().collect()
+    outcome
 }
 
 /// The prepared resets of a synchronous call, by env: `pending[i]` is env `i`'s (boxed, so that
@@ -132,6 +76,7 @@ pub(crate) type Pending = [Option<Box<PreparedReset>>];
 /// not a serial pass after the parallel one and each env's rows are written while its state is
 /// in the cache. Each env's work and rows are its own, so the results are the same for any
 /// chunking and thread count. Every env runs; the first error (by env index) is returned.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn run_all(
     envs: &mut [Env],
     pending: &mut Pending,
@@ -140,15 +85,16 @@ pub(crate) fn run_all(
     task: &(impl Fn(usize) -> Task + Sync),
     out: &mut OutputsMut<'_>,
     d: usize,
+    lanes: Option<&LaneStore>,
 ) -> Result<()> {
     let n = envs.len();
     let threads = workers.threads();
     if n < PARALLEL_THRESHOLD || threads <= 1 {
-        return run_envs(envs, pending, 0, mode, task, &mut out.reborrow(), d);
+        return run_envs(envs, pending, 0, mode, task, &mut out.reborrow(), d, lanes);
     }
-    // runs of envs (at least 16), each with its rows; the outcomes in env order, so that the
-    // first error is the lowest env's
-    let size = workers::run_size(n, threads, 16);
+    // runs of envs (at least 16, whole blocks of the SIMD kernel's lanes), each with its rows;
+    // the outcomes in env order, so that the first error is the lowest env's
+    let size = workers::run_size(n, threads, 16).next_multiple_of(LANES);
     let mut runs = Vec::with_capacity(n.div_ceil(size));
     let (mut envs, mut pending, mut out, mut first) = (envs, pending, out.reborrow(), 0);
     while !envs.is_empty() {
@@ -161,7 +107,7 @@ pub(crate) fn run_all(
     }
     workers
         .map(runs, |(first, e, p, mut o)| {
-            run_envs(e, p, first, mode, task, &mut o, d)
+            run_envs(e, p, first, mode, task, &mut o, d, lanes)
         })
         .into_iter()
         .collect()
@@ -169,7 +115,9 @@ pub(crate) fn run_all(
 
 /// [`run_task`] over a run of envs in order (env `first + j` of the engine, row `j` of `out`),
 /// each env's cache lines hinted while the one before it steps (`Env::prefetch`;
-/// ARCHITECTURE.md §6). Every env runs; the first error is returned.
+/// ARCHITECTURE.md §6); with `lanes`, block by block through the SIMD kernel (`first` is then a
+/// block's first env). Every env runs; the first error is returned.
+#[allow(clippy::too_many_arguments)]
 fn run_envs(
     envs: &mut [Env],
     pending: &mut Pending,
@@ -178,8 +126,41 @@ fn run_envs(
     task: &impl Fn(usize) -> Task,
     out: &mut OutputsMut<'_>,
     d: usize,
+    lanes: Option<&LaneStore>,
 ) -> Result<()> {
     let mut outcome = Ok(());
+    if let Some(lanes) = lanes {
+        for j in (0..envs.len()).step_by(LANES) {
+            let end = (j + LANES).min(envs.len());
+            if let Some(next) = envs.get(end) {
+                next.prefetch_lane();
+            }
+            let mut lane_envs: [Option<&mut Env>; LANES] = Default::default();
+            let mut tasks = [None; LANES];
+            let mut prepared: [Option<Box<PreparedReset>>; LANES] = Default::default();
+            for (l, e) in envs[j..end].iter_mut().enumerate() {
+                lane_envs[l] = Some(e);
+                tasks[l] = Some(task(first + j + l));
+                prepared[l] = pending[j + l].take();
+            }
+            let mut errors: [Option<GimbalError>; LANES] = Default::default();
+            let mut rows = Rows::Block { out, row0: j };
+            lanes.run_block(
+                (first + j) / LANES,
+                &mut lane_envs,
+                &tasks,
+                &mut prepared,
+                mode,
+                &mut rows,
+                d,
+                &mut errors,
+            );
+            if let (Some(e), true) = (errors.into_iter().flatten().next(), outcome.is_ok()) {
+                outcome = Err(e);
+            }
+        }
+        return outcome;
+    }
     for j in 0..envs.len() {
         if let Some(next) = envs.get(j + 1) {
             next.prefetch();
@@ -196,7 +177,7 @@ fn run_envs(
 #[cfg(test)]
 mod tests {
     use super::super::pool::{batch, Pool};
-    use super::super::{AutoReset, Outputs};
+    use super::super::{AutoReset, Kernel, Outputs};
     use crate::task::{TaskConfig, TaskKind};
 
     const N: usize = 4;
@@ -239,7 +220,13 @@ mod tests {
 
     #[test]
     fn a_failed_same_step_reset_keeps_the_step_and_the_next_step_resets_first() {
-        let mut p = batch(&cfg(), N, AutoReset::SameStep, Some(1)).unwrap();
+        for kernel in [Kernel::Scalar, Kernel::Simd] {
+            failed_same_step_reset(kernel);
+        }
+    }
+
+    fn failed_same_step_reset(kernel: Kernel) {
+        let mut p = batch(&cfg(), N, AutoReset::SameStep, Some(1), kernel).unwrap();
         let d = p.obs_dim();
         let mut out = Outputs::new(N, d);
         p.reset(Some(7), None, &mut out.view()).unwrap();
@@ -270,9 +257,46 @@ mod tests {
         assert_eq!(p.env(BAD).unwrap().episode_key(), (7 + BAD as u64, 1));
     }
 
+    /// Resets prepared in parallel runs: one that cannot be drawn refuses the call with every env
+    /// as it was and no prepared reset left behind.
+    #[test]
+    fn a_failed_parallel_reset_leaves_every_env_as_it_was() {
+        for kernel in [Kernel::Scalar, Kernel::Simd] {
+            let n = 70;
+            let mut p = batch(&cfg(), n, AutoReset::NextStep, Some(2), kernel).unwrap();
+            let mut out = Outputs::new(n, p.obs_dim());
+            p.reset(Some(7), None, &mut out.view()).unwrap();
+            p.step(&vec![0.1; 2 * n], &mut out.view()).unwrap();
+            for i in [51, 64] {
+                fail_resets(&p, i, true);
+            }
+            let before: Vec<_> = (0..n)
+                .map(|i| p.with_env(i, |e| format!("{:?}", e.info())).unwrap())
+                .collect();
+            let e = p.reset(None, None, &mut out.view()).unwrap_err().to_string();
+            assert!(e.contains("episode 1 cannot be drawn"), "{e}");
+            let after: Vec<_> = (0..n)
+                .map(|i| p.with_env(i, |e| format!("{:?}", e.info())).unwrap())
+                .collect();
+            assert_eq!(before, after);
+            assert!(p.pending.iter().all(Option::is_none));
+            for i in [51, 64] {
+                fail_resets(&p, i, false);
+            }
+            p.reset(None, None, &mut out.view()).unwrap();
+            assert!((0..n).all(|i| p.env(i).unwrap().episode_key().1 == 1));
+        }
+    }
+
     #[test]
     fn a_failed_same_step_reset_in_the_background_is_that_envs_recv_error() {
-        let mut p = Pool::new(&cfg(), N, 2, AutoReset::SameStep, Some(2)).unwrap();
+        for kernel in [Kernel::Scalar, Kernel::Simd] {
+            failed_background_reset(kernel);
+        }
+    }
+
+    fn failed_background_reset(kernel: Kernel) {
+        let mut p = Pool::with_kernel(&cfg(), N, 2, AutoReset::SameStep, Some(2), kernel).unwrap();
         let d = p.obs_dim();
         let mut out = Outputs::new(N, d);
         p.reset(Some(7), None, &mut out.view()).unwrap();

@@ -10,6 +10,7 @@ pub mod integrator;
 pub mod motor;
 pub mod open_loop;
 pub mod residual;
+mod restart;
 pub mod sensors;
 mod state;
 
@@ -30,6 +31,7 @@ use base_motion::{base_at, stage_bases, BaseMotionConfig, BaseProfile, RateProfi
 use disturbance::{DisturbanceConfig, DisturbanceState, DisturbanceTorques};
 use integrator::{rk4_step_tabled, Drive, Motors, Stage, StepTables, DEFAULT_PHYSICS_DT};
 use residual::{InverseModel, InverseModelKind, InverseRef};
+pub(crate) use restart::Restart;
 use sensors::{Measurement, SensorConfig, Sensors};
 pub use state::{NoiseState, PlantState};
 
@@ -219,40 +221,40 @@ pub struct Plant {
     /// between the state a step does read (about 1.4 kB; ARCHITECTURE.md §6).
     cold: Box<Cold>,
     /// `cfg.disturbance`, `cfg.actuator` and `cfg.options.reactions`, which every step reads.
-    disturbance: DisturbanceConfig,
-    actuator: ActuatorConfig,
-    reactions: bool,
+    pub(crate) disturbance: DisturbanceConfig,
+    pub(crate) actuator: ActuatorConfig,
+    pub(crate) reactions: bool,
     /// The residual's inverse model (the paper's, shared by every plant; or the plant's own
     /// detailed one).
-    inverse: InverseRef,
+    pub(crate) inverse: InverseRef,
     /// `profile.is_static()`, asked once.
-    base_static: bool,
-    motors: Motors,
-    sensors: Sensors,
-    x: State,
-    current: Vec2,
+    pub(crate) base_static: bool,
+    pub(crate) motors: Motors,
+    pub(crate) sensors: Sensors,
+    pub(crate) x: State,
+    pub(crate) current: Vec2,
     z: DisturbanceState,
-    euler: Vec3,
+    pub(crate) euler: Vec3,
     /// Physics substeps since the reset: the clock is [`Plant::time`], `substeps * h`, counted
     /// rather than accumulated, so that it does not drift by rounding and, with one substep per
     /// control period (the default), is exactly `k * control_dt` after `k` steps, the time the
     /// controllers and the env's baseline use.
-    substeps: u64,
-    n_sub: usize,
+    pub(crate) substeps: u64,
+    pub(crate) n_sub: usize,
     /// The motors' exponentials for the physics step `control_dt / n_sub`.
-    tables: StepTables,
+    pub(crate) tables: StepTables,
     /// The reduced form of the plant's model at the end of the latest step (or reset), with the
     /// state and base it was evaluated at: the next step's first RK4 stage is at that state and
     /// base and reuses it instead of evaluating it again (bit for bit the same value).
-    end_reduced: Option<(State, BaseMotion, Reduced)>,
+    pub(crate) end_reduced: Option<(State, BaseMotion, Reduced)>,
     /// The residual's inverse model at the measured state of the latest step, with that state:
     /// a controller whose inverse model is the same (the Compensation task's PID) reuses it.
-    ideal_at_measured: Option<(State, Reduced)>,
+    pub(crate) ideal_at_measured: Option<(State, Reduced)>,
     /// The plant model's reduced form in closed form, where it applies (consistent formulation,
     /// an exactly symmetric pitch inertia): used at every evaluation whose base is static and
     /// level, instead of the Newton–Euler blocks ([`plant_reduced`]).
-    closed: Option<ClosedForm>,
-    signals: Signals,
+    pub(crate) closed: Option<ClosedForm>,
+    pub(crate) signals: Signals,
 }
 
 /// The parts of a plant that a step reads only off its usual path (a static, level base with the
@@ -383,33 +385,10 @@ impl Plant {
     }
 
     /// Restart at t = 0 from `x0` (zero currents, relaxed disturbance states, base at its initial
-    /// attitude). The sensor-noise stream continues.
+    /// attitude). The sensor-noise stream continues. An error leaves the plant as it was.
     pub fn reset(&mut self, x0: State) -> Result<&Signals> {
-        if !x0.is_finite() {
-            return Err(GimbalError::non_finite("initial state"));
-        }
-        self.x = x0;
-        self.current = Vec2::zeros();
-        self.z = DisturbanceState::default();
-        self.euler = self.cold.profile.euler321;
-        self.substeps = 0;
-        let base = base_at(&self.cold.profile, self.euler, 0.0);
-        self.sensors.reset(&x0, &base.omega, &mut self.cold.rng);
-        let d = self.disturbance.torques(&x0, &self.z, 0.0);
-        let red = plant_reduced(&self.cold.model, self.closed.as_ref(), &x0, &base)?;
-        let qdd = red.accelerations(&d.total())?;
-        self.end_reduced = Some((x0, base, red));
-        self.ideal_at_measured = None;
-        let measured = *self.sensors.last();
-        self.signals = Signals {
-            t: 0.0,
-            state: x0,
-            qdd,
-            base,
-            measured,
-            disturbance: d,
-            ..Signals::default()
-        };
+        let r = self.restart(x0, self.cold.rng.clone())?;
+        self.apply_restart(r);
         Ok(&self.signals)
     }
 

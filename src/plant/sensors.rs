@@ -100,16 +100,16 @@ impl SensorConfig {
 /// exactly -3 dB at the cutoff), one channel.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Butterworth2 {
-    b0: f64,
-    b1: f64,
-    b2: f64,
-    a1: f64,
-    a2: f64,
-    x1: f64,
-    x2: f64,
-    y1: f64,
-    y2: f64,
-    pass: bool,
+    pub(crate) b0: f64,
+    pub(crate) b1: f64,
+    pub(crate) b2: f64,
+    pub(crate) a1: f64,
+    pub(crate) a2: f64,
+    pub(crate) x1: f64,
+    pub(crate) x2: f64,
+    pub(crate) y1: f64,
+    pub(crate) y2: f64,
+    pub(crate) pass: bool,
 }
 
 impl Butterworth2 {
@@ -238,13 +238,13 @@ pub struct SensorsState {
 /// The sensor chain with its filter and difference states.
 #[derive(Clone, Debug)]
 pub struct Sensors {
-    cfg: SensorConfig,
-    dt: f64,
-    filters: [Butterworth2; 3],
-    history: Vec<[f64; 2]>, // ring buffer of the last accel_window + 1 rates
-    head: usize,
-    filled: usize,
-    last: Measurement,
+    pub(crate) cfg: SensorConfig,
+    pub(crate) dt: f64,
+    pub(crate) filters: [Butterworth2; 3],
+    pub(crate) history: Vec<[f64; 2]>, // ring buffer of the last accel_window + 1 rates
+    pub(crate) head: usize,
+    pub(crate) filled: usize,
+    pub(crate) last: Measurement,
 }
 
 impl Sensors {
@@ -347,21 +347,33 @@ impl Sensors {
 
     /// Start from the true state `x` (filters in steady state, zero acceleration).
     pub fn reset(&mut self, x: &crate::State, base_omega: &Vec3, rng: &mut ChaCha8Rng) {
+        let m = self.restart(x, base_omega, rng);
+        self.apply_restart(&m);
+    }
+
+    /// What [`Sensors::reset`] sets, without setting it: the first measurement (the filters start
+    /// in steady state at its gyro reading, the rate history filled with its rates).
+    pub(crate) fn restart(&self, x: &crate::State, base_omega: &Vec3, rng: &mut ChaCha8Rng) -> Measurement {
         let (g, angles) = self.raw(x, SinCos::of(x.theta), base_omega, rng);
-        for k in 0..3 {
-            self.filters[k].reset(g[k]);
-        }
         let rates = joint_rates_from_gyro(&g, angles[0], angles[1], base_omega);
-        self.history.iter_mut().for_each(|h| *h = rates);
-        self.head = 0;
-        self.filled = 1;
-        self.last = Measurement {
+        Measurement {
             angles,
             gyro_raw: g,
             gyro: g,
             rates,
             acc: [0.0; 2],
-        };
+        }
+    }
+
+    /// Start from the measurement `m` of [`Sensors::restart`].
+    pub(crate) fn apply_restart(&mut self, m: &Measurement) {
+        for k in 0..3 {
+            self.filters[k].reset(m.gyro_raw[k]);
+        }
+        self.history.iter_mut().for_each(|h| *h = m.rates);
+        self.head = 0;
+        self.filled = 1;
+        self.last = *m;
     }
 
     /// Take one sample of the true state `x` with base rate `base_omega` (rad/s, base axes;

@@ -19,15 +19,15 @@ use std::time::Duration;
 
 use super::arrays::rows;
 use super::batch_info::{
-    action_array, autoreset_mode, env_ids, query_array, read_actions, reset_option, shape_error, single_info,
-    vector_info,
+    action_array, autoreset_mode, env_ids, query_array, read_actions, reset_option, shape_error, single_action,
+    single_info, vector_info,
 };
 use super::convert::value_to_py;
 use super::errors;
 use super::slot::Slot;
 
 use crate::batch::fields::{self, batch_fields, Role, Width, EPISODE_INFO};
-use crate::batch::{AutoReset, Batch, OutputsMut, Pool};
+use crate::batch::{Batch, Kernel, OutputsMut, Pool};
 use crate::task::reward::N_TERMS;
 use crate::task::TaskConfig;
 use pyo3::types::{PyDict, PyTuple};
@@ -143,8 +143,10 @@ impl PyBatch {
     /// `num_threads`: synchronous, the threads that step it, the calling thread included (None:
     /// rayon's default count, `RAYON_NUM_THREADS` or all cores); with `batch_size`, the worker
     /// threads, started now (None: the available cores, at most num_envs).
+    /// `kernel`: "simd" (four envs per instruction stream, AVX2 where the CPU has it), "scalar"
+    /// or None (the fastest this CPU supports).
     #[new]
-    #[pyo3(signature = (config, num_envs, autoreset="next_step", num_threads=None, batch_size=None))]
+    #[pyo3(signature = (config, num_envs, autoreset="next_step", num_threads=None, batch_size=None, kernel=None))]
     fn new(
         py: Python<'_>,
         config: &str,
@@ -152,13 +154,17 @@ impl PyBatch {
         autoreset: &str,
         num_threads: Option<usize>,
         batch_size: Option<usize>,
+        kernel: Option<&str>,
     ) -> PyResult<Self> {
         let cfg = TaskConfig::from_json(config).map_err(|e| errors::to_py(e, ""))?;
         let mode = autoreset_mode(autoreset)?;
+        let kernel = kernel
+            .map_or(Ok(Kernel::Auto), Kernel::parse)
+            .map_err(|e| errors::to_py(e, ""))?;
         let batch = py
             .detach(|| match batch_size {
-                None => Batch::new(&cfg, num_envs, mode, num_threads).map(Batch::into_pool),
-                Some(b) => Pool::new(&cfg, num_envs, b, mode, num_threads),
+                None => Batch::with_kernel(&cfg, num_envs, mode, num_threads, kernel).map(Batch::into_pool),
+                Some(b) => Pool::with_kernel(&cfg, num_envs, b, mode, num_threads, kernel),
             })
             .map_err(|e| errors::to_py(e, ""))?;
         Ok(Self::with_arrays(py, batch, cfg))
@@ -249,9 +255,11 @@ impl PyBatch {
     }
 
     /// The single env's step in one call: `action`, a 1-D float32 or float64 numpy array of 2
-    /// (what `CompensationEnv.step` passes), steps env 0 of a one-env batch and the results come
-    /// back as `single_results` gives them; `None`, with nothing stepped, when `needs_reset`
-    /// (the env raises gymnasium's `ResetNeeded` then) once the action's shape has been checked.
+    /// (what `CompensationEnv.step` passes), steps env 0 of a one-env batch and returns
+    /// gymnasium's `(obs, reward, terminated, truncated, info)` (`single_results` with
+    /// `terminated` false); `None`, with nothing stepped, when `needs_reset` (the env raises
+    /// gymnasium's `ResetNeeded` then) once the action's shape has been checked. A TypeError for an
+    /// action that is not such an array (the env converts it and calls again).
     fn step_single<'py>(
         &self,
         py: Python<'py>,
@@ -264,35 +272,22 @@ impl PyBatch {
                 self.num_envs
             )));
         }
-        let a: [f64; 2] = if let Ok(x) = action.cast::<numpy::PyArrayDyn<f32>>() {
-            let r = x.readonly();
-            let v = r.as_array();
-            if v.shape() != [2] {
-                return Err(shape_error("action", "(2,)", v.shape()));
-            }
-            [f64::from(v[[0]]), f64::from(v[[1]])]
-        } else if let Ok(x) = action.cast::<numpy::PyArrayDyn<f64>>() {
-            let r = x.readonly();
-            let v = r.as_array();
-            if v.shape() != [2] {
-                return Err(shape_error("action", "(2,)", v.shape()));
-            }
-            [v[[0]], v[[1]]]
-        } else {
-            return Err(pyo3::exceptions::PyTypeError::new_err(
-                "step_single: action must be a float32 or float64 numpy array",
-            ));
-        };
+        let a = single_action(action)?;
         if needs_reset {
             return Ok(None);
         }
-        {
-            let mut guard = self.lock(py);
-            self.with_outputs(py, &mut guard, true, |batch, out| {
-                batch.step(&a, out).map_err(|e| errors::to_py(e, "step"))
-            })?;
-        }
-        self.single_results(py).map(Some)
+        let mut guard = self.lock(py);
+        self.with_outputs(py, &mut guard, true, |batch, out| {
+            batch.step(&a, out).map_err(|e| errors::to_py(e, "step"))
+        })?;
+        self.single_tuple(py, &guard, true).map(Some)
+    }
+
+    /// Env 0's step results as the single env returns it, `(obs, reward, truncated, info)`:
+    /// a new observation array, Python scalars and the info dict.
+    fn single_results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let guard = self.lock(py);
+        self.single_tuple(py, &guard, false)
     }
 
     /// After a `step` in which every env stepped and none ended under SAME_STEP (the common
@@ -330,30 +325,6 @@ impl PyBatch {
             self.all_stepped_infos(py, &guard)?.into_any(),
         ];
         Ok(Some(PyTuple::new(py, items)?))
-    }
-
-    /// Env 0's step results as the single env returns it, `(obs, reward, truncated, info)`:
-    /// a new observation array, Python scalars and the info dict.
-    #[allow(unsafe_code)]
-    fn single_results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        let guard = self.lock(py);
-        let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
-        // SAFETY: as `super::slot::copied`, the lock being held and the GIL too; the slices end
-        // here (row 0 of a C-contiguous array is its first elements)
-        let (obs, reward, truncated) = unsafe {
-            (
-                numpy::PyArray1::from_slice(py, &self.obs.get(py, &guard).as_slice().map_err(s)?[..self.obs_dim]),
-                self.reward.get(py, &guard).as_slice().map_err(s)?[0],
-                self.truncated.get(py, &guard).as_slice().map_err(s)?[0],
-            )
-        };
-        let items = [
-            obs.into_any(),
-            reward.into_pyobject(py)?.into_any(),
-            pyo3::types::PyBool::new(py, truncated).to_owned().into_any(),
-            self.single_info(py, &guard, truncated)?.into_any(),
-        ];
-        PyTuple::new(py, items)
     }
 
     /// Queue steps of the envs `env_ids` (int64, distinct, not in flight) with `actions` of shape
@@ -449,6 +420,17 @@ impl PyBatch {
     fn num_threads(&self, py: Python<'_>) -> usize {
         self.lock(py).num_threads()
     }
+    /// The kernel that steps it: "simd" or "scalar" (also "scalar" where the task's envs cannot
+    /// use the lanes, e.g. Stabilization's moving base).
+    #[getter]
+    fn kernel(&self, py: Python<'_>) -> &'static str {
+        self.lock(py).kernel().name()
+    }
+    /// The env-steps the SIMD kernel's lanes have taken (the others stepped in the scalar code).
+    #[getter]
+    fn lane_steps(&self, py: Python<'_>) -> u64 {
+        self.lock(py).lane_steps()
+    }
     /// How many envs `recv` returns (num_envs for a synchronous batch).
     #[getter]
     fn batch_size(&self, py: Python<'_>) -> usize {
@@ -523,6 +505,37 @@ impl PyBatch {
 }
 
 impl PyBatch {
+    /// Env 0's results from the output arrays: `(obs, reward, truncated, info)`, or with
+    /// `terminated` (false) before `truncated` when `gymnasium` (the single env's step). (Under
+    /// the batch's lock, `guard`.)
+    #[allow(unsafe_code)]
+    fn single_tuple<'py>(
+        &self,
+        py: Python<'py>,
+        guard: &MutexGuard<'_, Pool>,
+        gymnasium: bool,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
+        // SAFETY: as `super::slot::copied`, the lock being held and the GIL too; the slices end
+        // here (row 0 of a C-contiguous array is its first elements)
+        let (obs, reward, truncated) = unsafe {
+            (
+                numpy::PyArray1::from_slice(py, &self.obs.get(py, guard).as_slice().map_err(s)?[..self.obs_dim]),
+                self.reward.get(py, guard).as_slice().map_err(s)?[0],
+                self.truncated.get(py, guard).as_slice().map_err(s)?[0],
+            )
+        };
+        let info = self.single_info(py, guard, truncated)?.into_any();
+        let truncated = pyo3::types::PyBool::new(py, truncated).to_owned().into_any();
+        let (obs, reward) = (obs.into_any(), reward.into_pyobject(py)?.into_any());
+        if gymnasium {
+            let terminated = pyo3::types::PyBool::new(py, false).to_owned().into_any();
+            PyTuple::new(py, [obs, reward, terminated, truncated, info])
+        } else {
+            PyTuple::new(py, [obs, reward, truncated, info])
+        }
+    }
+
     /// The engine, waiting (with the GIL released, so that the holder can finish) while another
     /// thread uses it.
     fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Pool> {
@@ -553,33 +566,4 @@ impl PyBatch {
         }
         self.lock(py).with_env(i, f).map_err(|e| errors::to_py(e, ""))
     }
-}
-
-/// Raw Rust throughput (no Python in the loop): env-steps/s of `steps` batch steps of
-/// `num_envs` envs of `config` with zero actions.
-#[pyfunction]
-#[pyo3(signature = (config, num_envs, num_threads, steps))]
-pub(crate) fn raw_throughput(
-    py: Python<'_>,
-    config: &str,
-    #[pyo3(from_py_with = super::arrays::num_envs_arg)] num_envs: usize,
-    #[pyo3(from_py_with = super::arrays::num_threads_arg)] num_threads: usize,
-    #[pyo3(from_py_with = super::arrays::steps_arg)] steps: usize,
-) -> PyResult<f64> {
-    let cfg = TaskConfig::from_json(config).map_err(|e| errors::to_py(e, ""))?;
-    py.detach(|| -> crate::Result<f64> {
-        let mut b = Batch::new(&cfg, num_envs, AutoReset::NextStep, Some(num_threads))?;
-        let mut out = crate::batch::Outputs::new(num_envs, b.obs_dim());
-        b.reset(Some(0), None, &mut out.view())?;
-        let a = vec![0.0; 2 * num_envs];
-        for _ in 0..(steps / 10).max(1) {
-            b.step(&a, &mut out.view())?;
-        }
-        let t0 = std::time::Instant::now();
-        for _ in 0..steps {
-            b.step(&a, &mut out.view())?;
-        }
-        Ok((steps * num_envs) as f64 / t0.elapsed().as_secs_f64())
-    })
-    .map_err(|e| errors::to_py(e, ""))
 }

@@ -11,7 +11,7 @@ use pyo3::types::{PyDict, PyString};
 use super::errors;
 use super::slot::{Held, Slot};
 use crate::batch::fields::{Field, Role, Width};
-use crate::batch::outputs::{query_row, QueryRow};
+use crate::batch::outputs::QueryRow;
 use crate::batch::{AutoReset, Pool};
 use crate::task::reward::{N_TERMS, TERM_NAMES};
 
@@ -69,6 +69,28 @@ pub(crate) fn read_actions<T: numpy::Element + Copy + Into<f64>>(
         }
     }
     Ok(r.as_array().iter().map(|v| (*v).into()).collect())
+}
+
+/// The single env's action: a 1-D float32 or float64 numpy array of 2 (a ValueError naming its
+/// shape otherwise), or a TypeError for anything else.
+pub(crate) fn single_action(action: &Bound<'_, PyAny>) -> PyResult<[f64; 2]> {
+    fn two<T: numpy::Element + Copy + Into<f64>>(x: &Bound<'_, PyArrayDyn<T>>) -> PyResult<[f64; 2]> {
+        let r = x.readonly();
+        let v = r.as_array();
+        if v.shape() != [2] {
+            return Err(shape_error("action", "(2,)", v.shape()));
+        }
+        Ok([v[[0]].into(), v[[1]].into()])
+    }
+    if let Ok(x) = action.cast::<PyArrayDyn<f32>>() {
+        two(x)
+    } else if let Ok(x) = action.cast::<PyArrayDyn<f64>>() {
+        two(x)
+    } else {
+        Err(pyo3::exceptions::PyTypeError::new_err(
+            "step_single: action must be a float32 or float64 numpy array",
+        ))
+    }
 }
 
 /// `obj` as a numpy array of `T` (any shape and strides), or an error.
@@ -184,9 +206,7 @@ pub(crate) fn query_array<'py>(py: Python<'py>, pool: &Pool, q: &Field, ids: &[u
     let w = q.width.per_env(pool.obs_dim());
     let (mut ints, mut floats) = (Vec::new(), Vec::new());
     for &i in ids {
-        let row = pool
-            .with_env(i, |env| query_row(q, env))
-            .map_err(|e| errors::to_py(e, "query"))?;
+        let row = pool.query_row(q, i).map_err(|e| errors::to_py(e, "query"))?;
         match row {
             Some(QueryRow::I64(r)) => ints.extend(r),
             Some(QueryRow::F64(r)) => floats.extend(r),

@@ -374,6 +374,17 @@ pub fn read(cfg: &PlantConfig, out: &mut [f64]) {
     }
 }
 
+/// Whether [`apply`] of `values` would change `cfg` or refuse it: an entry that is neither NaN
+/// nor `cfg`'s own value (bitwise), or a row that is not `N_PLANT_PARAMS` long. False means
+/// `apply` leaves `cfg` as it is (the cheap resets keep their shared plant then).
+pub fn sets_any(cfg: &PlantConfig, values: &[f64]) -> bool {
+    values.len() != N_PLANT_PARAMS
+        || PLANT_PARAMS
+            .iter()
+            .zip(values)
+            .any(|(p, &v)| !(v.is_nan() || p.get(cfg).is_some_and(|c| c.to_bits() == v.to_bits())))
+}
+
 fn error(env: u64, what: &str, reason: &str) -> GimbalError {
     GimbalError::config("plant_params", format!("env {env}, {what}: {reason}"))
 }

@@ -12,7 +12,7 @@ use super::error::{RpcError, RpcResult};
 use super::proto::{ActionObservationSpecs, DataType, EnvironmentStateType, Tensor, TensorSpec};
 use super::tensor;
 use crate::batch::fields::{self, Rows, Width, WireObservation};
-use crate::batch::outputs::{query_row, Column, QueryRow};
+use crate::batch::outputs::{Column, QueryRow};
 use crate::batch::{AutoReset, Batch, Outputs};
 use crate::task::config::TASK_KEYS;
 use crate::task::{TaskConfig, OBS_BOUND};
@@ -436,7 +436,8 @@ impl World {
             };
             let (mut ints, mut floats) = (Vec::new(), Vec::new());
             for &i in &rows {
-                match query_row(f, self.batch.env(i)) {
+                // (read as the env holds it: the SIMD kernel's lanes need no writing back)
+                match self.batch.query_row(f, i) {
                     Some(QueryRow::I64(r)) => ints.extend(r),
                     Some(QueryRow::F64(r)) => floats.extend(r),
                     None => {}

@@ -30,6 +30,7 @@ pub mod step_info;
 
 pub(crate) use config::spec_or_preset;
 pub use config::{RewardWeights, StabilizationBase, TaskConfig, TaskKind};
+pub(crate) use env::ResetShared;
 pub use env::{Env, PreparedReset};
 pub use episode::{EpisodeAccumulator, EpisodeStats};
 pub use observation::{ObsField, OBS_BOUND, PRIVILEGED_DIM};

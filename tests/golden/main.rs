@@ -2,7 +2,8 @@
 //! stepped synchronously (`Batch::step`) and asynchronously (`Pool::send`/`recv` in batches of 16,
 //! so that the rows come back in completion order), long enough to cross several episode ends and
 //! their resets. Every output field of every env's rows is hashed, env by env (so the completion
-//! order does not matter), and compared with the hashes pinned in `tests/golden/batch.json`.
+//! order does not matter), and compared with the hashes pinned in `tests/golden/batch.json`, for
+//! both kernels (the SIMD kernel's lanes give the scalar kernel's bits).
 //!
 //! A refactor of the engine must leave every hash as it is. A change of behaviour that is meant
 //! re-pins them: `GOLDEN_UPDATE=1 cargo test --test golden` rewrites the file (say why in the
@@ -12,7 +13,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use gimbal_gym::batch::fields::FIELDS;
-use gimbal_gym::batch::{AutoReset, Batch, Outputs, Pool};
+use gimbal_gym::batch::{AutoReset, Batch, Kernel, Outputs, Pool};
 use gimbal_gym::randomize::RandomizationSpec;
 use gimbal_gym::task::{TaskConfig, TaskKind};
 
@@ -138,8 +139,8 @@ fn ended(out: &Outputs, j: usize) -> bool {
 
 /// The synchronous rollout: every env steps together; under DISABLED the envs that ended are
 /// reset (a masked reset) before the next step.
-fn sync_rollout(task: TaskKind, mode: AutoReset) -> BTreeMap<String, String> {
-    let mut b = Batch::new(&cfg(task), N, mode, Some(THREADS)).unwrap();
+fn sync_rollout(task: TaskKind, mode: AutoReset, kernel: Kernel) -> BTreeMap<String, String> {
+    let mut b = Batch::with_kernel(&cfg(task), N, mode, Some(THREADS), kernel).unwrap();
     let d = b.obs_dim();
     let mut out = Outputs::new(N, d);
     let mut s = Streams::new(d);
@@ -163,8 +164,8 @@ fn sync_rollout(task: TaskKind, mode: AutoReset) -> BTreeMap<String, String> {
 /// The asynchronous rollout: every env is sent its next action as soon as it comes back (its
 /// reset first, and under DISABLED after each episode end), `recv` taking the first 16 that
 /// finished, until every env has taken [`STEPS`] actions.
-fn async_rollout(task: TaskKind, mode: AutoReset) -> BTreeMap<String, String> {
-    let mut p = Pool::new(&cfg(task), N, RECV, mode, Some(THREADS)).unwrap();
+fn async_rollout(task: TaskKind, mode: AutoReset, kernel: Kernel) -> BTreeMap<String, String> {
+    let mut p = Pool::with_kernel(&cfg(task), N, RECV, mode, Some(THREADS), kernel).unwrap();
     let d = p.obs_dim();
     let mut out = Outputs::new(N, d);
     let mut s = Streams::new(d);
@@ -207,13 +208,14 @@ fn mode_name(m: AutoReset) -> &'static str {
 
 type Golden = BTreeMap<String, BTreeMap<String, String>>;
 
-fn rollouts() -> Golden {
+/// The rollouts stepped by `kernel` (both kernels must give the pinned hashes).
+fn rollouts(kernel: Kernel) -> Golden {
     let mut cases = Golden::new();
     for task in [TaskKind::Compensation, TaskKind::Tracking, TaskKind::Stabilization] {
         for mode in [AutoReset::NextStep, AutoReset::SameStep, AutoReset::Disabled] {
             let key = |stepping: &str| format!("{}/{}/{stepping}", task.name(), mode_name(mode));
-            cases.insert(key("sync"), sync_rollout(task, mode));
-            cases.insert(key("async"), async_rollout(task, mode));
+            cases.insert(key("sync"), sync_rollout(task, mode, kernel));
+            cases.insert(key("async"), async_rollout(task, mode, kernel));
         }
     }
     cases
@@ -221,9 +223,17 @@ fn rollouts() -> Golden {
 
 #[test]
 fn rollouts_are_hash_identical_to_the_golden_ones() {
-    let got = rollouts();
+    for kernel in [Kernel::Scalar, Kernel::Simd] {
+        check_rollouts(kernel);
+    }
+}
+
+/// The rollouts of `kernel` against the pinned hashes (`GOLDEN_UPDATE`: the scalar kernel's are
+/// pinned).
+fn check_rollouts(kernel: Kernel) {
+    let got = rollouts(kernel);
     let path = golden_file();
-    if std::env::var_os("GOLDEN_UPDATE").is_some() {
+    if std::env::var_os("GOLDEN_UPDATE").is_some() && kernel == Kernel::Scalar {
         let text = serde_json::to_string_pretty(&got).unwrap();
         std::fs::write(&path, text + "\n").unwrap();
         eprintln!("wrote {}", path.display());
@@ -254,8 +264,9 @@ fn rollouts_are_hash_identical_to_the_golden_ones() {
     );
     assert!(
         diff.is_empty(),
-        "the rollouts changed (case: fields whose hashes differ from {}):\n  {}\n\
+        "the rollouts of the {} kernel changed (case: fields whose hashes differ from {}):\n  {}\n\
          If the change of behaviour is intended, re-pin with GOLDEN_UPDATE=1 cargo test --test golden",
+        kernel.name(),
         path.display(),
         diff.join("\n  ")
     );

@@ -6,7 +6,8 @@ env returns (observations, rewards, the flags and every numeric info, ``final_ob
 ``tests/golden/rollouts.json``, as is the hash that ``benches/rollout_hash.py`` prints. Part
 ``infos`` hashes the info keys that were pinned first (``PINNED_INFOS``: a key added since does not
 move it), part ``metrics`` the keys added since: ``saturated``, the plant parameters of the reset
-infos and ``info["episode"]`` but its wall time ``t``.
+infos and ``info["episode"]`` but its wall time ``t``. Both kernels (``kernel="scalar"`` and
+``"simd"``) must give the pinned hashes.
 
 A refactor must leave every hash as it is. A change of behaviour that is meant re-pins them:
 ``python tests/python/test_golden.py --update`` (say why in the commit). On a mismatch the test
@@ -25,6 +26,7 @@ from pathlib import Path
 import gimbal_gym  # noqa: F401  (registers the envs)
 import gymnasium as gym
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 GOLDEN = ROOT / "tests" / "golden" / "rollouts.json"
@@ -62,7 +64,7 @@ def action(i: int, k: int) -> np.ndarray:
     return np.array([0.9 * np.sin(7 * k + 13 * i), 0.9 * np.cos(5 * k + 3 * i)])
 
 
-def _make(task: str, mode: str, batch_size: int | None):
+def _make(task: str, mode: str, batch_size: int | None, kernel: str | None = None):
     return gym.make_vec(
         f"gimbal_gym/{task}-v0",
         num_envs=N,
@@ -72,6 +74,7 @@ def _make(task: str, mode: str, batch_size: int | None):
         episode_steps=37,
         randomization="wide",
         batch_size=batch_size,
+        kernel=kernel,
     )
 
 
@@ -128,10 +131,10 @@ class Streams:
         return out
 
 
-def sync_rollout(task: str, mode: str) -> dict[str, str]:
+def sync_rollout(task: str, mode: str, kernel: str | None = None) -> dict[str, str]:
     """Every env steps together; under DISABLED the envs that ended are reset
     (``reset_mask``) before the next step."""
-    env = _make(task, mode, None)
+    env = _make(task, mode, None, kernel)
     s = Streams()
     obs, _ = env.reset(seed=SEED)
     for i in range(N):
@@ -149,10 +152,10 @@ def sync_rollout(task: str, mode: str) -> dict[str, str]:
     return s.digest()
 
 
-def async_rollout(task: str, mode: str) -> dict[str, str]:
+def async_rollout(task: str, mode: str, kernel: str | None = None) -> dict[str, str]:
     """Every env is sent its next action as soon as ``recv`` returns it (under DISABLED an env
     that ended is sent its reset first); the first ``STEPS`` steps of each env are recorded."""
-    env = _make(task, mode, RECV)
+    env = _make(task, mode, RECV, kernel)
     s = Streams()
     pool = env.unwrapped._batch
     env.async_reset(seed=SEED)
@@ -185,21 +188,22 @@ def async_rollout(task: str, mode: str) -> dict[str, str]:
     return s.digest()
 
 
-def _rollout_hash() -> str:
+def _rollout_hash(kernel: str | None = None) -> str:
     spec = importlib.util.spec_from_file_location("rollout_hash", ROOT / "benches" / "rollout_hash.py")
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    return mod.rollout_hash()
+    return mod.rollout_hash(kernel)
 
 
-def compute() -> dict:
+def compute(kernel: str | None = None) -> dict:
+    """Every case's hashes and the bench's hash, stepped by ``kernel`` (None: the default)."""
     cases = {}
     for task in TASKS:
         for mode in MODES:
-            cases[f"{task.lower()}/{mode}/sync"] = sync_rollout(task, mode)
-            cases[f"{task.lower()}/{mode}/async"] = async_rollout(task, mode)
-    return {"cases": cases, "benches/rollout_hash.py": _rollout_hash()}
+            cases[f"{task.lower()}/{mode}/sync"] = sync_rollout(task, mode, kernel)
+            cases[f"{task.lower()}/{mode}/async"] = async_rollout(task, mode, kernel)
+    return {"cases": cases, "benches/rollout_hash.py": _rollout_hash(kernel)}
 
 
 def diff(want: dict, got: dict) -> list[str]:
@@ -220,12 +224,14 @@ def diff(want: dict, got: dict) -> list[str]:
     return lines
 
 
-def test_rollouts_are_hash_identical_to_the_golden_ones():
-    got = compute()
+@pytest.mark.parametrize("kernel", ["scalar", "simd"])
+def test_rollouts_are_hash_identical_to_the_golden_ones(kernel):
+    """Both kernels give the pinned rollouts (the SIMD kernel's lanes: the scalar bits)."""
+    got = compute(kernel)
     want = json.loads(GOLDEN.read_text())
     changed = diff(want, got)
     assert not changed, (
-        f"the rollouts changed (case: parts whose hashes differ from {GOLDEN.relative_to(ROOT)}):\n  "
+        f"the rollouts of the {kernel} kernel changed (case: parts whose hashes differ from {GOLDEN.relative_to(ROOT)}):\n  "
         + "\n  ".join(changed)
         + "\nIf the change of behaviour is intended, re-pin with: python tests/python/test_golden.py --update"
     )
