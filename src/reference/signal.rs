@@ -298,7 +298,7 @@ impl Reference {
                 out
             }
             // the sum of its terms, in order, is the multisine
-            Self::Multisine { .. } => sum_sinusoids(self.terms(), t),
+            Self::Multisine { .. } => sum_sinusoids(self.multisine_terms(), t),
             Self::Constant { value } => RefSample {
                 pos: *value,
                 vel: 0.0,
@@ -366,32 +366,31 @@ impl Reference {
     /// The multisine's component phases (rad), drawn from its seed (those of its terms, which
     /// [`Reference::eval`] sums); empty for the other kinds.
     pub fn phases(&self) -> Vec<f64> {
-        match self {
-            Self::Multisine { components, seed, .. } => {
-                let mut rng = ChaCha8Rng::seed_from_u64(*seed);
-                (0..*components).map(|_| rng.random::<f64>() * TAU).collect()
-            }
-            _ => Vec::new(),
-        }
+        self.multisine_terms().map(|k| k.phase).collect()
     }
 
     /// The multisine's sinusoids with their constants (the phases of [`Reference::phases`]);
     /// empty for the other kinds. [`Reference::eval_with_terms`] takes them, so that an env
     /// evaluating its reference every step prepares them once per episode.
     pub fn terms(&self) -> Vec<SinusoidTerm> {
-        match self {
+        self.multisine_terms().collect()
+    }
+
+    /// The multisine's terms in order, each phase drawn from its seed as it comes (no
+    /// allocation: [`Reference::eval`] sums them at every call); none for the other kinds.
+    fn multisine_terms(&self) -> impl Iterator<Item = SinusoidTerm> {
+        let (rms, f_low, f_high, n, seed) = match self {
             Self::Multisine {
                 rms,
                 f_low,
                 f_high,
                 components,
-                ..
-            } => {
-                let phases = self.phases();
-                multisine_terms(*rms, *f_low, *f_high, *components, |i| phases[i]).collect()
-            }
-            _ => Vec::new(),
-        }
+                seed,
+            } => (*rms, *f_low, *f_high, *components, *seed),
+            _ => (0.0, 0.0, 0.0, 0, 0),
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        multisine_terms(rms, f_low, f_high, n, move |_| rng.random::<f64>() * TAU)
     }
 
     /// [`Reference::eval`] with the terms of [`Reference::terms`] given (bit for bit the same
