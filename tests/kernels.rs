@@ -5,6 +5,8 @@
 //! beyond the physics is compared as well: the drive's `saturated` flags and the episode
 //! statistics each step adds (every field of `Outputs::bits`, the envs' running statistics).
 
+mod common;
+
 use gimbal_gym::batch::{AutoReset, Batch, Kernel, Outputs, Pool};
 use gimbal_gym::randomize::{BaseSpec, Dist, FrictionKind, RandomizationSpec, SensorSpec};
 use gimbal_gym::task::{EpisodeStats, TaskConfig, TaskKind};
@@ -274,31 +276,12 @@ fn async_streams(task: TaskKind, spec: &RandomizationSpec, mode: AutoReset, kern
     let mut p = Pool::with_kernel(&cfg(task, spec, 17), n, 8, mode, Some(2), kernel).unwrap();
     let mut out = Outputs::new(n, p.obs_dim());
     let mut streams: Streams = vec![Vec::new(); n];
-    let all: Vec<usize> = (0..n).collect();
     let seeds: Vec<Option<u64>> = (0..n as u64).map(|i| Some(9 + i)).collect();
-    p.send_reset(&all, &seeds).unwrap();
-    let mut sent = vec![0usize; n];
-    let mut ids = Vec::new();
-    while p.in_flight() > 0 {
-        p.recv(8.min(p.in_flight()), &mut out.view(), &mut ids).unwrap();
-        let (mut step, mut actions, mut reset) = (Vec::new(), Vec::new(), Vec::new());
-        for (j, &i) in ids.iter().enumerate() {
-            streams[i].push(row_bits(&out, j));
-            if mode == AutoReset::Disabled && out.stepped[j] && out.truncated[j] {
-                reset.push(i);
-            } else if sent[i] < steps {
-                step.push(i);
-                actions.extend(action(i, sent[i]));
-                sent[i] += 1;
-            }
-        }
-        if !step.is_empty() {
-            p.send(&step, &actions).unwrap();
-        }
-        if !reset.is_empty() {
-            p.send_reset(&reset, &vec![None; reset.len()]).unwrap();
-        }
-    }
+    let ended = |o: &Outputs, j: usize| o.truncated[j];
+    let sent = common::drive_async(&mut p, &mut out, mode, &seeds, steps, 8, action, ended, |o, j, i| {
+        streams[i].push(row_bits(o, j))
+    });
+    assert!(sent.iter().all(|k| *k == steps));
     (streams, p.lane_steps())
 }
 

@@ -1,7 +1,9 @@
 //! Helpers shared by the integration tests: random states, base motion, perturbed but
-//! physically valid parameter sets, and a two-axis sinusoidal reference.
+//! physically valid parameter sets, a two-axis sinusoidal reference, and the EnvPool-style
+//! asynchronous driving of a pool.
 #![allow(dead_code)]
 
+use gimbal_gym::batch::{AutoReset, Outputs, Pool};
 use gimbal_gym::math::{rot1, rot2, rot3, Mat3, Vec2, Vec3};
 use gimbal_gym::{BaseMotion, Params, State};
 use rand::{RngExt, SeedableRng};
@@ -111,4 +113,48 @@ pub fn dynamics_case(
     let friction = gimbal_gym::math::Vec2::new(uniform(r, -0.1, 0.1), uniform(r, -0.1, 0.1));
     let torque = gimbal_gym::math::Vec2::new(uniform(r, -0.5, 0.5), uniform(r, -0.5, 0.5));
     (params, x, base, friction, torque)
+}
+
+/// Drive `p` asynchronously, EnvPool-style: every env reset with `seeds[i]`, then sent its next
+/// action (`action(i, k)`, its `k`-th) as soon as it comes back, each `recv` taking the first
+/// `batch` that finished (completion order), until every env took `steps` actions; under
+/// DISABLED an env whose step `ended` is reset (unseeded) instead. `record(out, j, i)` sees row
+/// `j` (env `i`) of every `recv`. Returns the actions each env took.
+#[allow(clippy::too_many_arguments)]
+pub fn drive_async(
+    p: &mut Pool,
+    out: &mut Outputs,
+    mode: AutoReset,
+    seeds: &[Option<u64>],
+    steps: usize,
+    batch: usize,
+    action: impl Fn(usize, usize) -> [f64; 2],
+    ended: impl Fn(&Outputs, usize) -> bool,
+    mut record: impl FnMut(&Outputs, usize, usize),
+) -> Vec<usize> {
+    let all: Vec<usize> = (0..seeds.len()).collect();
+    p.send_reset(&all, seeds).unwrap();
+    let mut sent = vec![0usize; seeds.len()];
+    let mut ids = Vec::new();
+    while p.in_flight() > 0 {
+        p.recv(batch.min(p.in_flight()), &mut out.view(), &mut ids).unwrap();
+        let (mut step, mut actions, mut reset) = (Vec::new(), Vec::new(), Vec::new());
+        for (j, &i) in ids.iter().enumerate() {
+            record(out, j, i);
+            if mode == AutoReset::Disabled && out.stepped[j] && ended(out, j) {
+                reset.push(i);
+            } else if sent[i] < steps {
+                step.push(i);
+                actions.extend(action(i, sent[i]));
+                sent[i] += 1;
+            }
+        }
+        if !step.is_empty() {
+            p.send(&step, &actions).unwrap();
+        }
+        if !reset.is_empty() {
+            p.send_reset(&reset, &vec![None; reset.len()]).unwrap();
+        }
+    }
+    sent
 }

@@ -9,6 +9,9 @@
 //! re-pins them: `GOLDEN_UPDATE=1 cargo test --test golden` rewrites the file (say why in the
 //! commit). On a mismatch the test names each case and field that changed.
 
+#[path = "../common/mod.rs"]
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -169,31 +172,10 @@ fn async_rollout(task: TaskKind, mode: AutoReset, kernel: Kernel) -> BTreeMap<St
     let d = p.obs_dim();
     let mut out = Outputs::new(N, d);
     let mut s = Streams::new(d);
-    let all: Vec<usize> = (0..N).collect();
     let seeds: Vec<Option<u64>> = (0..N as u64).map(|i| Some(SEED + i)).collect();
-    p.send_reset(&all, &seeds).unwrap();
-    let mut sent = [0usize; N];
-    let mut ids = Vec::new();
-    while p.in_flight() > 0 {
-        p.recv(RECV.min(p.in_flight()), &mut out.view(), &mut ids).unwrap();
-        let (mut step, mut actions, mut reset) = (Vec::new(), Vec::new(), Vec::new());
-        for (j, &i) in ids.iter().enumerate() {
-            s.record(&out, j, i);
-            if mode == AutoReset::Disabled && out.stepped[j] && ended(&out, j) {
-                reset.push(i);
-            } else if sent[i] < STEPS {
-                step.push(i);
-                actions.extend(action(i, sent[i]));
-                sent[i] += 1;
-            }
-        }
-        if !step.is_empty() {
-            p.send(&step, &actions).unwrap();
-        }
-        if !reset.is_empty() {
-            p.send_reset(&reset, &vec![None; reset.len()]).unwrap();
-        }
-    }
+    let sent = common::drive_async(&mut p, &mut out, mode, &seeds, STEPS, RECV, action, ended, |o, j, i| {
+        s.record(o, j, i)
+    });
     assert!(sent.iter().all(|k| *k == STEPS));
     s.digest()
 }
