@@ -189,8 +189,8 @@ class GimbalEnv(gym.Env):
 
     def reset_info(self) -> dict[str, Any]:
         """The current episode's reset info with the plant and reference dicts (as
-        ``info_plant=True`` gives them at reset)."""
-        return reset_info(self._batch, 0, True)
+        ``info_plant=True`` gives them at reset; the numeric ones are ``reset_info_keys``)."""
+        return reset_info(self._batch, 0, True, self.reset_info_keys)
 
     def __getstate__(self):
         return {"kwargs": self._kwargs}

@@ -141,7 +141,10 @@ class GimbalTianshouVectorEnv(BaseVectorEnv):
             self._next_seeds[j] = None
             self._seeded[j] |= given is not None
         obs = pool.obs[: len(ids)].copy()
-        infos = np.array([{**reset_info(pool, j, self.venv.info_plant), "env_id": j} for j in ids], dtype=object)
+        infos = np.array(
+            [{**reset_info(pool, j, self.venv.info_plant, self.venv.reset_info_keys), "env_id": j} for j in ids],
+            dtype=object,
+        )
         self.venv._reset_once = True
         return obs, infos
 

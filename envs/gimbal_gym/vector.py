@@ -459,8 +459,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
 
     def reset_info(self, i: int, info_plant: bool = True) -> dict[str, Any]:
         """Sub-env ``i``'s reset info of its current episode: with the plant and reference dicts
-        (the single env's with ``info_plant=True``), or, with ``info_plant=False``, numeric."""
-        return reset_info(self._batch, i, info_plant)
+        (the single env's with ``info_plant=True``), or, with ``info_plant=False``, numeric; the
+        numeric ones are the env's ``reset_info_keys``."""
+        return reset_info(self._batch, i, info_plant, self.reset_info_keys)
 
     def __getstate__(self):
         return {"kwargs": self._kwargs}

@@ -288,6 +288,9 @@ def test_reset_info_keys_choose_the_reset_infos_and_nothing_else(mode):
     assert set(info) == {"plant_params"}
     np.testing.assert_array_equal(info["plant_params"], i1["plant_params"][0])
     assert set(gym.make(ENV, reset_info_keys=[]).reset(seed=0)[1]) == set()
+    # the per-env reset infos (SB3's adapter and tianshou read them) keep to the same keys
+    assert "plant_params" not in only.unwrapped.reset_info(1, info_plant=False)
+    assert set(single.unwrapped.reset_info()) == {"plant", "reference", "plant_params"}
     with pytest.raises(ValueError, match="reset_info_keys: unknown reset info 'plant'"):
         vec(2, reset_info_keys=["episode_key", "plant"])
     with pytest.raises(TypeError, match="reset_info_keys must be None or a sequence"):
