@@ -42,6 +42,7 @@ fn voltage_run(
         u,
         InputKind::Voltage,
         &opts(dt, physics_dt, current_model),
+        || Ok(()),
     )
     .unwrap()
 }

@@ -234,22 +234,12 @@ impl Pid {
 
     /// The internal state ([`Controller::state`] without the kind).
     pub fn pid_state(&self) -> PidState {
-        PidState {
-            integral: self.integral,
-            prev_rate_error: self.prev_rate_error,
-            derivative: self.derivative,
-            started: self.started,
-            last_acc: [self.last_acc.x, self.last_acc.y],
-        }
+        self.state()
     }
 
     /// Continue from `s` (see [`Controller::set_state`]; every PID state fits every PID).
     pub fn set_pid_state(&mut self, s: &PidState) {
-        self.integral = s.integral;
-        self.prev_rate_error = s.prev_rate_error;
-        self.derivative = s.derivative;
-        self.started = s.started;
-        self.last_acc = Vec2::new(s.last_acc[0], s.last_acc[1]);
+        self.set_state(s);
     }
 
     /// [`Controller::step`], given the inverse model's reduced form `ideal = (state, reduced)`

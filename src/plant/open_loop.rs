@@ -60,21 +60,10 @@ pub struct Trajectory {
     pub euler321: Vec<Vec3>,
 }
 
-/// Simulate from `x0` (currents `i0`) under `inputs`, one per sample.
+/// Simulate from `x0` (currents `i0`) under `inputs`, one per sample, calling `check()` every
+/// 256 samples; its error stops the run (the bindings stop on Ctrl-C this way; `|| Ok(())` checks
+/// nothing).
 pub fn simulate(
-    model: &Model,
-    x0: State,
-    i0: Vec2,
-    inputs: &[Vec2],
-    kind: InputKind,
-    opts: &OpenLoop,
-) -> Result<Trajectory> {
-    simulate_with(model, x0, i0, inputs, kind, opts, || Ok(()))
-}
-
-/// [`simulate`], calling `check()` every 256 samples; its error stops the run (the bindings stop
-/// on Ctrl-C this way).
-pub fn simulate_with(
     model: &Model,
     x0: State,
     i0: Vec2,

@@ -22,7 +22,7 @@ use crate::model::reduced::Reduced;
 use crate::model::{BaseMotion, Formulation, Model};
 use crate::plant::base_motion::ConstantAcceleration;
 use crate::plant::integrator::{CurrentModel, Motors, DEFAULT_PHYSICS_DT};
-use crate::plant::open_loop::{simulate_with as run_open_loop, InputKind, OpenLoop};
+use crate::plant::open_loop::{simulate as run_open_loop, InputKind, OpenLoop};
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(forward, m)?)?;

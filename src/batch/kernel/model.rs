@@ -5,6 +5,7 @@
 
 use super::block::{CfLanes, RedLanes};
 use super::lanes::{finite, F64s, Lane};
+use crate::plant::disturbance::polynomial::paper_torques_of;
 
 /// A reduced form in lanes.
 #[derive(Clone, Copy)]
@@ -93,29 +94,7 @@ pub(super) fn closed<V: F64s>(cf: &CfLanes, s: V, c: V, wa: V, wm: V) -> (Red<V>
 /// Eqns 18–19 (`disturbance::paper_torques`) at `x`.
 #[inline(always)]
 fn paper_torques<V: F64s>(x: &[V; 4]) -> [V; 2] {
-    let k = V::splat;
-    let (p, pd, t, td) = (x[0], x[1], x[2], x[3]);
-    let t_da = k(-0.08) * td
-        - k(0.01) * t
-        - k(0.02) * t * t
-        - k(0.2) * pd
-        - k(0.01) * p
-        - k(0.01) * t * p
-        - k(0.02) * t * t * t
-        - k(0.1) * t * p * p
-        - k(0.05) * p * t * t
-        - k(0.00045);
-    let t_dm = k(-0.08) * td
-        - k(0.05) * t
-        - k(0.08) * t * t
-        - k(0.02) * pd
-        - k(0.01) * p
-        - k(0.02) * p * p
-        - k(0.03) * t * p
-        - k(0.02) * t * p * p
-        - k(0.02) * p * t * t
-        - k(0.00045);
-    [t_da, t_dm]
+    paper_torques_of(x[0], x[1], x[2], x[3], V::splat)
 }
 
 /// `DisturbanceConfig::torques` of a plant whose disturbances are Eqns 18–19 scaled by `scale`

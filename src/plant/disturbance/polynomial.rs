@@ -14,6 +14,8 @@
 //! lexicographic order (`k9 = x1 x2 = theta_dot theta`, ..., `k36 = x7 x8`), and `k37` is the bias.
 //! Every term of Eqns 18–19 lies in this basis (e.g. `theta^3 = x2 x7`).
 
+use std::ops::{Mul, Sub};
+
 use serde::{Deserialize, Serialize};
 
 use crate::math::{State, Vec2};
@@ -134,28 +136,40 @@ impl Polynomial {
 /// Eqns 18–19 exactly as printed: `[T_da, T_dm]` (N m) at `x = [psi_a, psi_a_dot, theta_m,
 /// theta_m_dot]` (rad, rad/s).
 pub fn paper_torques(x: &State) -> Vec2 {
-    let (p, pd, t, td) = (x.psi, x.psi_dot, x.theta, x.theta_dot);
-    let t_da = -0.08 * td
-        - 0.01 * t
-        - 0.02 * t * t
-        - 0.2 * pd
-        - 0.01 * p
-        - 0.01 * t * p
-        - 0.02 * t * t * t
-        - 0.1 * t * p * p
-        - 0.05 * p * t * t
-        - 0.00045;
-    let t_dm = -0.08 * td
-        - 0.05 * t
-        - 0.08 * t * t
-        - 0.02 * pd
-        - 0.01 * p
-        - 0.02 * p * p
-        - 0.03 * t * p
-        - 0.02 * t * p * p
-        - 0.02 * p * t * t
-        - 0.00045;
+    let [t_da, t_dm] = paper_torques_of(x.psi, x.psi_dot, x.theta, x.theta_dot, |c| c);
     Vec2::new(t_da, t_dm)
+}
+
+/// Eqns 18–19 in any arithmetic `T` with constants `k(c)`: the one statement of the printed
+/// polynomials, evaluated term by term in the printed order (so that the SIMD kernel's lanes,
+/// `T` = a vector of f64, are bitwise [`paper_torques`]). `p, pd, t, td` = `psi_a, psi_a_dot,
+/// theta_m, theta_m_dot` (rad, rad/s); returns `[T_da, T_dm]` (N m).
+#[inline(always)]
+pub fn paper_torques_of<T>(p: T, pd: T, t: T, td: T, k: impl Fn(f64) -> T) -> [T; 2]
+where
+    T: Copy + Mul<Output = T> + Sub<Output = T>,
+{
+    let t_da = k(-0.08) * td
+        - k(0.01) * t
+        - k(0.02) * t * t
+        - k(0.2) * pd
+        - k(0.01) * p
+        - k(0.01) * t * p
+        - k(0.02) * t * t * t
+        - k(0.1) * t * p * p
+        - k(0.05) * p * t * t
+        - k(0.00045);
+    let t_dm = k(-0.08) * td
+        - k(0.05) * t
+        - k(0.08) * t * t
+        - k(0.02) * pd
+        - k(0.01) * p
+        - k(0.02) * p * p
+        - k(0.03) * t * p
+        - k(0.02) * t * p * p
+        - k(0.02) * p * t * t
+        - k(0.00045);
+    [t_da, t_dm]
 }
 
 #[cfg(test)]
