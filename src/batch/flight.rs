@@ -170,14 +170,12 @@ impl Shared {
         unsafe { (*self.tasks[i].get()).error.take() }
     }
 
-    /// Env `i`'s staging row into row `j` of `out`.
-    ///
-    /// SAFETY (callers): they own env `i`.
+    /// The staging rows of envs `ids` into rows `0..ids.len()` of `out`.
+    /// SAFETY (callers): they own the envs `ids`.
     #[allow(unsafe_code)]
-    pub(super) unsafe fn copy_row(&self, i: usize, out: &mut OutputsMut<'_>, j: usize) {
-        // SAFETY: the caller's: the row is theirs while they own env `i`
-        let row = unsafe { self.rows.row(i, self.obs_dim) };
-        out.copy_row(j, &row, 0, self.obs_dim);
+    pub(super) unsafe fn gather_rows(&self, ids: &[usize], out: &mut OutputsMut<'_>) {
+        // SAFETY: the caller's: the rows are theirs while they own the envs
+        unsafe { self.rows.gather_into(ids, out, self.obs_dim) }
     }
 
     /// Run env `i`'s queued task into its staging row (by the worker that took `i`).

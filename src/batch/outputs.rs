@@ -255,17 +255,29 @@ macro_rules! outputs {
                     }
                 }
             }
+
+            /// The rows of envs `ids` into rows `0..ids.len()` of `out` (`d` observations per
+            /// env), field by field: one pass over each buffer (a copy of the rows env by env, each
+            /// field of the table in turn, made `recv` cost about a third of the stepping of its
+            /// envs; ARCHITECTURE.md §6, "Async that overlaps").
+            ///
+            /// SAFETY (callers): the buffers hold the rows of `ids`, and no other view of those
+            /// rows is used meanwhile.
+            #[allow(unsafe_code)]
+            pub(super) unsafe fn gather_into(&self, ids: &[usize], out: &mut OutputsMut<'_>, d: usize) {
+                $(
+                    let w = $width.per_env(d);
+                    let dst = &mut out.$name[..ids.len() * w];
+                    for (j, &i) in ids.iter().enumerate() {
+                        // SAFETY: the caller's
+                        let src = unsafe { std::slice::from_raw_parts(self.$name.add(i * w), w) };
+                        dst[j * w..(j + 1) * w].copy_from_slice(src);
+                    }
+                )*
+            }
         }
 
         impl OutputsMut<'_> {
-            /// Row `src` of `from` into row `j` of `self`, every field of the table.
-            pub(super) fn copy_row(&mut self, j: usize, from: &OutputsMut<'_>, src: usize, d: usize) {
-                $(
-                    let w = $width.per_env(d);
-                    self.$name[j * w..(j + 1) * w].copy_from_slice(&from.$name[src * w..(src + 1) * w]);
-                )*
-            }
-
             pub(super) fn check(&self, n: usize, d: usize) -> Result<()> {
                 if $(self.$name.len() == n * $width.per_env(d))&&* {
                     Ok(())

@@ -236,12 +236,12 @@ impl Pool {
             return Err(e);
         }
         ids.clear();
-        for (j, &i) in taken.iter().enumerate() {
-            // SAFETY: as above
-            #[allow(unsafe_code)]
-            unsafe {
-                self.shared.copy_row(i, out, j);
-            }
+        // SAFETY: as above
+        #[allow(unsafe_code)]
+        unsafe {
+            self.shared.gather_rows(&taken, out);
+        }
+        for &i in &taken {
             self.in_flight[i] = false;
         }
         self.n_in_flight -= taken.len();
