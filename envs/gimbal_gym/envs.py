@@ -38,6 +38,30 @@ def _check_seed(seed: Any, name: str = "seed") -> int:
     return int(seed)
 
 
+def _vector_seeds(seed: list[Any] | tuple[Any, ...], which: np.ndarray, seeded: np.ndarray) -> list[int | None]:
+    """A vector reset's ``seed`` list (entry i for sub-env i), checked; a sub-env the reset resets
+    (``which``) that gets None and was never ``seeded`` draws a random seed (as gymnasium's)."""
+    if len(seed) != len(which):
+        raise ValueError(f"seed list must have {len(which)} entries, got {len(seed)}")
+    seeds = [None if s is None else _check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+    for i, s in enumerate(seeds):
+        if which[i] and s is None and not seeded[i]:
+            seeds[i] = _random_seed()
+    return seeds
+
+
+def _vector_seed(env: gym.vector.VectorEnv, seed: Any, seeded: np.ndarray) -> int | None:
+    """A vector reset's one ``seed``, checked, which also seeds ``env``'s own ``np_random`` (as
+    gymnasium's reset does); or, for None, a random seed unless every sub-env the reset resets was
+    ``seeded`` before (then None: they go on from their own generators)."""
+    if seed is not None:
+        seed = _check_seed(seed, "seed")
+        gym.vector.VectorEnv.reset(env, seed=seed)
+    elif not seeded.all():
+        seed = _random_seed()
+    return seed
+
+
 def check_kernel(kernel: Any) -> str | None:
     """``kernel`` ("simd", "scalar", or None: the fastest this CPU supports), or a ValueError."""
     if kernel is not None and kernel not in ("simd", "scalar", "auto"):

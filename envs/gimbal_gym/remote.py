@@ -42,7 +42,7 @@ from . import _wire
 from ._core import EPISODE_SOURCES, FIELDS, OBS_BOUND, PLANT_PARAM_NAMES, WIRE_OBSERVATIONS
 from ._outputs import FINAL_OBS, OBS, merge_reset_infos, reset_options, results, vector_step_infos
 from ._outputs import reset_info_keys as checked_reset_info_keys
-from .envs import _check_seed, _random_seed, check_flag
+from .envs import _vector_seed, _vector_seeds, check_flag
 
 __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
 
@@ -346,23 +346,14 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         settings.setdefault("reset_mask", tensor_utils.pack_tensor(which))
         # as gimbal_gym.vector: an unseeded sub-env draws a random seed (here, on the client)
         if isinstance(seed, (list, tuple)):
-            if len(seed) != n:
-                raise ValueError(f"seed list must have {n} entries, got {len(seed)}")
-            seeds = [None if s is None else _check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
-            for i, s in enumerate(seeds):
-                if which[i] and s is None and not self._seeded[i]:
-                    seeds[i] = _random_seed()
+            seeds = _vector_seeds(seed, which, self._seeded)
             given = np.array([s is not None for s in seeds])
             settings["seeds"] = tensor_utils.pack_tensor(np.array([s or 0 for s in seeds], dtype=np.uint64))
             settings["seeds_mask"] = tensor_utils.pack_tensor(given)
             self._send(self._pb.ResetRequest(settings=settings))
             self._seeded |= which & given
         else:
-            if seed is not None:
-                seed = _check_seed(seed, "seed")
-                super().reset(seed=seed)
-            elif not self._seeded[which].all():
-                seed = _random_seed()
+            seed = _vector_seed(self, seed, self._seeded[which])
             if seed is not None:
                 settings["seed"] = tensor_utils.pack_tensor(np.uint64(seed))
             self._send(self._pb.ResetRequest(settings=settings))

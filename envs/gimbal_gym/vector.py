@@ -28,8 +28,8 @@ from ._task import ENV_KEYS, jsonable_spec, task_config
 from .envs import (
     _FLOAT_DTYPES,
     OBS_BOUND,
-    _check_seed,
-    _random_seed,
+    _vector_seed,
+    _vector_seeds,
     check_flag,
     check_kernel,
     render_frame,
@@ -209,21 +209,12 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         which = np.ones(self.num_envs, dtype=bool) if mask is None else np.array(mask)
         options_set = reset_options(options, self.num_envs)  # plant_params, NaN: as sampled
         if isinstance(seed, (list, tuple)):
-            if len(seed) != self.num_envs:
-                raise ValueError(f"seed list must have {self.num_envs} entries, got {len(seed)}")
-            seeds = [None if s is None else _check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
-            for i, s in enumerate(seeds):
-                if which[i] and s is None and not self._seeded[i]:
-                    seeds[i] = _random_seed()  # as gymnasium: an unseeded sub-env draws a random seed
+            seeds = _vector_seeds(seed, which, self._seeded)
             # one call, O(num_envs): sub-env i starts seeds[i] itself (a single env reset with it)
             self._batch.reset_each(seeds, mask, **options_set)
             self._seeded |= which & np.array([s is not None for s in seeds])
         else:
-            if seed is not None:
-                seed = _check_seed(seed, "seed")
-                super().reset(seed=seed)
-            elif not self._seeded[which].all():
-                seed = _random_seed()
+            seed = _vector_seed(self, seed, self._seeded[which])
             self._batch.reset(seed, mask, **options_set)
             if seed is not None:
                 self._seeded[which] = True
@@ -312,16 +303,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         pool = self._pool("async_reset")
         n = self.num_envs
         if isinstance(seed, (list, tuple)):
-            if len(seed) != n:
-                raise ValueError(f"seed list must have {n} entries, got {len(seed)}")
-            seeds = [None if s is None else _check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
-            seeds = [_random_seed() if s is None and not self._seeded[i] else s for i, s in enumerate(seeds)]
+            seeds = _vector_seeds(seed, np.ones(n, dtype=bool), self._seeded)
         else:
-            if seed is not None:
-                seed = _check_seed(seed, "seed")
-                super().reset(seed=seed)
-            elif not self._seeded.all():
-                seed = _random_seed()
+            seed = _vector_seed(self, seed, self._seeded)
             seeds = [None if seed is None else (seed + i) % 2**64 for i in range(n)]
         pool.send_reset(np.arange(n, dtype=np.int64), seeds)
         self._seeded |= np.array([s is not None for s in seeds])
