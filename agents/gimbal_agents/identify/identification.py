@@ -3,11 +3,12 @@ jointly and per data set, and measure the fits (Table I, Fig. 12, the held-out e
 
 from __future__ import annotations
 
+import inspect
 import math
 import sys
 import time
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 
@@ -26,6 +27,22 @@ loop unless an experiment diverges there, then closed loop for every experiment 
 
 PAPER_TABLE_I = {"(1)": (0.036, -0.094), "(2)": (2.201, -10.944), "(3)": (0.281, 3.895)}
 """Table I: ``(k1_a [N m s/rad], k37_a [N m])`` identified from the paper's data sets."""
+
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+def _parameters_of(f: Callable[_P, Any]) -> Callable[[Callable[..., _R]], Callable[_P, _R]]:
+    """Give the decorated function, which passes its arguments on to ``f``, ``f``'s parameters:
+    for type checkers and for ``help`` (its own return annotation stays)."""
+
+    def decorate(g: Callable[..., _R]) -> Callable[_P, _R]:
+        own = inspect.signature(g).return_annotation
+        g.__signature__ = inspect.signature(f).replace(return_annotation=own)  # type: ignore[attr-defined]
+        return g
+
+    return decorate
 
 
 def _run_all(
@@ -261,22 +278,11 @@ def identify_with_traces(
     return result, runs
 
 
-def identify(
-    plant: Mapping[str, Any] | None = None,
-    experiments: Sequence[Experiment] = PAPER_EXPERIMENTS,
-    duration: float = 5.0,
-    seed: int = 0,
-    held_out: Experiment | None = HELD_OUT,
-    signals: str = "measured",
-    rcond: float = RCOND,
-    progress: bool = False,
-    plant_description: Mapping[str, Any] | None = None,
-    loop: str = "auto",
-    controller: Any = None,
-) -> dict[str, Any]:
+@_parameters_of(identify_with_traces)
+def identify(*args: Any, **kwargs: Any) -> dict[str, Any]:
     """Identify Eqn 14 on ``plant`` (a full plant dict; default the ``paper`` preset's plant for
     ``seed``) from ``experiments``, each run for ``duration`` s, and return the JSON-able report
-    described in the package docstring.
+    described in the package docstring (the parameters are :func:`identify_with_traces`').
 
     ``loop`` is ``"open"`` (Fig. 10), ``"closed"`` (``controller`` in the loop, default the
     ``paper`` regime's PID) or ``"auto"`` (the default: open loop, and closed loop for every
@@ -286,9 +292,7 @@ def identify(
     acceleration). ``held_out`` is run and evaluated but not fitted. Raises
     ``IdentificationError`` (a ``ValueError``) when the disturbance cannot be identified and
     ``ValueError`` for bad arguments."""
-    return identify_with_traces(
-        plant, experiments, duration, seed, held_out, signals, rcond, progress, plant_description, loop, controller
-    )[0]
+    return identify_with_traces(*args, **kwargs)[0]
 
 
 def table_i(result: Mapping[str, Any]) -> list[dict[str, Any]]:
