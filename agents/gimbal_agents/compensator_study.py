@@ -27,7 +27,7 @@ import gimbal_gym as gg
 import numpy as np
 from gimbal_gym import atomic, bench, cli_args
 
-from gimbal_agents.train_compensator import train
+from gimbal_agents.train_compensator import add_episodes, train
 
 
 def mean_errors(results: dict, controller: str, axis: str) -> list[float]:
@@ -73,12 +73,7 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
         prog=prog, description=cli_args.description(__doc__), formatter_class=cli_args.HelpFormatter
     )
     ap.add_argument("--out", required=True, help="the output directory: the compensators, study.json, study.png")
-    ap.add_argument(
-        "--wide-episodes",
-        type=cli_args.positive_int,
-        default=4,
-        help="training plants sampled from wide (default: %(default)s)",
-    )
+    add_episodes(ap, "--wide-episodes", 4, "training plants sampled from wide")
     ap.add_argument(
         "--eval-seeds",
         type=cli_args.int_in(1, 10_000),

@@ -287,6 +287,12 @@ def _read_references(arg: str) -> list[Any]:
     return refs
 
 
+def add_episodes(ap: argparse.ArgumentParser, flag: str, default: int, help_text: str) -> None:
+    """The option ``flag`` of how many training plants are sampled (:func:`train`'s ``episodes``);
+    ``help_text`` says from what (the default is added)."""
+    ap.add_argument(flag, type=cli_args.positive_int, default=default, help=f"{help_text} (default: %(default)s)")
+
+
 def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents.train_compensator") -> int:
     """The command line; returns the exit status (0 ok, 2 bad usage, 1 a failed run)."""
     ap = argparse.ArgumentParser(
@@ -331,12 +337,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
     ap.add_argument(
         "--seed", type=cli_args.seed, default=0, help="seed of the plants, the noise and the network (default 0)"
     )
-    ap.add_argument(
-        "--episodes",
-        type=cli_args.positive_int,
-        default=1,
-        help="plants sampled from the randomization (default: %(default)s)",
-    )
+    add_episodes(ap, "--episodes", 1, "plants sampled from the randomization")
     ap.add_argument(
         "--decimate", type=cli_args.positive_int, default=10, help="keep every n-th control step (default: %(default)s)"
     )
