@@ -11,7 +11,7 @@ import gimbal_gym as gg
 from . import protocol as proto
 from .context import Context, new_figure
 from .measures import tracking_deg
-from .outcome import Outcome, criterion_outcome, md_table
+from .outcome import Outcome, by_criterion, judged_outcome, md_table
 from .runs import SET_S, SETS, decrease, run_seeds
 
 RETUNE_GAIN_PCT = 10.0
@@ -85,10 +85,8 @@ def adrc_retuning(ctx: Context) -> Outcome:
             rows,
         )
     )
-    return criterion_outcome(
-        "adrc_retuning",
-        cls,
-        text,
+    return judged_outcome(
+        by_criterion("adrc_retuning", cls, text),
         {"adrc_needs_retuning_per_set": True},
         {"sets_gaining_per_seed": n_sets},
         {"per_set": {str(k): v for k, v in table.items()}, "holds": holds},

@@ -21,7 +21,7 @@ from gimbal_gym.reference import PAPER_TABLES
 from . import protocol as proto
 from .context import Context, new_figure
 from .measures import tracking_deg
-from .outcome import Outcome, cells_outcome, from_cells, md_table, predictions_table, verdict
+from .outcome import Outcome, by_cells, from_cells, judged_outcome, md_table, predictions_table, verdict
 from .plots import LABELS, cells_figure
 from .runs import SET_S, SETS, controller_results, controller_runs, decrease, nn_results, nn_runs
 from .training import key, pid_nn
@@ -333,11 +333,10 @@ def fig23(ctx: Context) -> Outcome:
         + "\n\nAzimuth mean error (deg) per Reference Set, central member, first run:\n\n"
         + md_table(["controller"] + [f"Set {k}" for k in SETS], rows)
     )
-    return cells_outcome(
+    return judged_outcome(
+        by_cells(entries),
         {"pid_mlp_better_pairs": 10, "adrc": "input dependent"},
         {e["id"]: e["ours"] for e in entries},
-        entries,
-        "",
         {"nn_better_pairs": nn_counts, "adrc_better_sets": adrc_counts},
         files,
         details,

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import protocol as proto
 from .context import Context, deg, finish_panel, new_figure
-from .outcome import Outcome, cells_outcome, criterion_outcome, md_table, predictions_table
+from .outcome import Outcome, by_cells, by_criterion, judged_outcome, md_table, predictions_table
 from .plots import cells_figure, responses_figure
 from .runs import CURRENT_LIMIT_A, ceiling_results, controller_results, controller_runs, nn_results, nn_runs
 
@@ -78,11 +78,10 @@ def fig16(ctx: Context) -> Outcome:
         + f"\n\nCentral member, first run: PID reaches {pid_reached:.3f}° (lag {r['pid']['set1_lag_deg']:.2f}°), PID + NN"
         f" {nn_reached:.3f}° (lag {nn['set1_lag_deg']:.2f}°). The PID's amplitude is {calibrated}."
     )
-    return cells_outcome(
+    return judged_outcome(
+        by_cells(entries, calibrated),
         {"pid_reached_deg": 4.75, "pid_mlp": "closer to 5°, less delay"},
         {"pid_reached_deg": pid_reached, "pid_mlp_reached_deg": nn_reached, "lag_reduction_pct": entries[0]["ours"]},
-        entries,
-        calibrated,
         {
             "lag_reduction_pct": lags,
             "fig16_pid": cal.get("fig16_pid"),
@@ -142,11 +141,10 @@ def fig17a(ctx: Context) -> Outcome:
         + f"\n\nCentral member, first run: PID −3 dB {_n(r['pid']['chirp']['bandwidth_hz'])} Hz, PID + NN"
         f" {_n(nn['chirp']['bandwidth_hz'])} Hz (None: not reached by 20 Hz); {calibrated}."
     )
-    return cells_outcome(
+    return judged_outcome(
+        by_cells(entries, calibrated),
         {"pid_gain_at_5hz": 0.73, "pid_bandwidth_hz": 5.0, "bandwidth_ratio": 4.2},
         {"bandwidth_ratio": entries[0]["ours"]},
-        entries,
-        calibrated,
         {"bandwidth_ratio": ratios, "ceiling_bandwidth_ratio": ceil},
         files,
         details,
@@ -177,11 +175,10 @@ def fig17b(ctx: Context) -> Outcome:
     details = (
         "1° @ 5 Hz, 3 s; reached = max |azimuth| for t >= 1 s.\n\n" + predictions_table(entries) + f"\n\n{calibrated}."
     )
-    return cells_outcome(
+    return judged_outcome(
+        by_cells(entries, calibrated),
         {"pid_reached_deg": 0.73, "pid_mlp_reached_deg": 0.88},
         {"pid_mlp_reached_deg": entries[0]["ours"]},
-        entries,
-        calibrated,
         {"pid_mlp_reached_deg": reached, "ceiling_reached_deg": ceil},
         files,
         details,
@@ -234,10 +231,8 @@ def fig17_current(ctx: Context) -> Outcome:
             rows,
         )
     )
-    return criterion_outcome(
-        "fig17_current",
-        cls,
-        text,
+    return judged_outcome(
+        by_criterion("fig17_current", cls, text),
         {"within_limits": True},
         {"max_current_a": worst, "runs_within": sum(holds)},
         {"max_current_a": worst, "holds": holds},

@@ -18,7 +18,7 @@ import numpy as np
 from . import protocol as proto
 from .context import Context, new_figure
 from .measures import reached_amplitude_deg, tracking_deg
-from .outcome import Outcome, criterion_outcome, md_table
+from .outcome import Outcome, by_criterion, judged_outcome, md_table
 from .plots import responses_figure
 from .runs import SET_S, controller_results, controller_runs, controllers_of, decrease, run_seeds
 from .training import example1_line, example1_training_points, key, member_named, pid_nn
@@ -164,16 +164,42 @@ def fig24(ctx: Context) -> Outcome:
             ],
         )
     )
-    return criterion_outcome(
-        "fig24",
-        cls,
-        f"the criterion holds in {sum(holds)} of {len(holds)} runs ({text})",
+    return judged_outcome(
+        by_criterion("fig24", cls, f"the criterion holds in {sum(holds)} of {len(holds)} runs ({text})"),
         {"pid_mlp_better_on_training_input": True, "pid_mlp_better_outside": True},
         {"runs": summary},
         {"runs": summary, "holds": holds, "grid": rows},
         files,
         details,
         ("PID + NN better on the training input and outside it", f"criterion in {sum(holds)}/{len(holds)} runs"),
+    )
+
+
+def _analogue_outcome(
+    item: str,
+    cls: str,
+    within: str,
+    paper: dict[str, Any],
+    holds: list[bool],
+    rows: list[list[Any]],
+    files: list[str],
+    details: str,
+    headline: tuple[str, str],
+    rows_as: str = "rows",
+) -> Outcome:
+    """The Outcome of a hardware figure's simulated analogue, judged run by run: the criterion
+    (``within``) ``holds`` or not in each run, which has a row of ``rows`` (ours, named ``rows_as``);
+    ``headline`` is the hardware's figure and ours."""
+    text = f"simulated analogue of a hardware figure: {within} in {sum(holds)} of {len(holds)} runs"
+    hardware, simulated = headline
+    return judged_outcome(
+        by_criterion(item, cls, text),
+        paper,
+        {rows_as: rows},
+        {"holds": holds, "rows": rows},
+        files,
+        details,
+        (f"{hardware} (hardware)", f"{simulated} (simulated)"),
     )
 
 
@@ -202,22 +228,14 @@ def _example_response(ctx: Context, item: str, amp: float, freq: float, axes: tu
             axes,
         )
     ]
-    text = f"simulated analogue of a hardware figure: PID + NN reduces the mean error by at least {REDUCTION_PCT:g}% in {sum(holds)} of {len(holds)} runs"
+    within = f"PID + NN reduces the mean error by at least {REDUCTION_PCT:g}%"
     details = (
         f"{fig} is a measurement on the physical set-up; here simulated, Example 1's network per run.\n\n"
         + md_table(["seed", "init", *[f"{n} reduction (%)" for n in names]], rows)
     )
-    return criterion_outcome(
-        item,
-        cls,
-        text,
-        {"pid_mlp_better_than_pid": True},
-        {"reductions": rows},
-        {"holds": holds, "rows": rows},
-        files,
-        details,
-        ("PID + NN better than PID (hardware)", f"≥ {REDUCTION_PCT:g}% in {sum(holds)}/{len(holds)} runs (simulated)"),
-    )
+    headline = ("PID + NN better than PID", f"≥ {REDUCTION_PCT:g}% in {sum(holds)}/{len(holds)} runs")
+    paper = {"pid_mlp_better_than_pid": True}
+    return _analogue_outcome(item, cls, within, paper, holds, rows, files, details, headline, rows_as="reductions")
 
 
 def fig25(ctx: Context) -> Outcome:
@@ -261,22 +279,14 @@ def fig27(ctx: Context) -> Outcome:
         a.grid(alpha=0.3)
     fig.suptitle("Fig. 27: the elevation's response to the 2° chirp (central member, first run)", fontsize=10)
     files = [ctx.figure("fig27_chirp_elevation.png", fig)]
-    text = f"simulated analogue of a hardware figure: the PID's elevation within {2 * FIG27_TOLERANCE:g}° of 1.9° at 3 Hz and 1.5° at 5 Hz in {sum(holds)} of {len(holds)} runs"
+    within = f"the PID's elevation within {2 * FIG27_TOLERANCE:g}° of 1.9° at 3 Hz and 1.5° at 5 Hz"
     details = (
         "The 2° protocol chirp on both axes, 6 s; amplitude = 2° x the gain of one-cycle sine fits.\n\n"
         + md_table(["member", "seed", "at 3 Hz (deg)", "at 5 Hz (deg)"], rows)
     )
-    return criterion_outcome(
-        "fig27",
-        cls,
-        text,
-        {"pid_deg_at_3hz": 1.9, "pid_deg_at_5hz": 1.5},
-        {"rows": rows},
-        {"holds": holds, "rows": rows},
-        files,
-        details,
-        ("PID 1.9° near 3 Hz, 1.5° near 5 Hz (hardware)", f"{rows[0][2]}°, {rows[0][3]}° (simulated)"),
-    )
+    headline = ("PID 1.9° near 3 Hz, 1.5° near 5 Hz", f"{rows[0][2]}°, {rows[0][3]}°")
+    paper = {"pid_deg_at_3hz": 1.9, "pid_deg_at_5hz": 1.5}
+    return _analogue_outcome("fig27", cls, within, paper, holds, rows, files, details, headline)
 
 
 FIG28_TOLERANCE_DEG = 0.1
@@ -307,21 +317,13 @@ def fig28(ctx: Context) -> Outcome:
             until_s=1.5,
         )
     ]
-    text = f"simulated analogue of a hardware figure: PID + NN within {FIG28_TOLERANCE_DEG:g}° of 2° and closer than the PID in {sum(holds)} of {len(holds)} runs"
+    within = f"PID + NN within {FIG28_TOLERANCE_DEG:g}° of 2° and closer than the PID"
     details = "2° @ 5 Hz (azimuth sine, elevation cosine), 3 s; reached = max |elevation| for t >= 1 s.\n\n" + md_table(
         ["seed", "init", "PID reached (deg)", "PID + NN reached (deg)"], rows
     )
-    return criterion_outcome(
-        "fig28",
-        cls,
-        text,
-        {"pid_reached_deg": 1.55, "pid_mlp_reached_deg": 1.95},
-        {"rows": rows},
-        {"holds": holds, "rows": rows},
-        files,
-        details,
-        ("PID 1.55°, PID + NN 1.95° (hardware)", f"PID {rows[0][2]}°, PID + NN {rows[0][3]}° (simulated)"),
-    )
+    headline = ("PID 1.55°, PID + NN 1.95°", f"PID {rows[0][2]}°, PID + NN {rows[0][3]}°")
+    paper = {"pid_reached_deg": 1.55, "pid_mlp_reached_deg": 1.95}
+    return _analogue_outcome("fig28", cls, within, paper, holds, rows, files, details, headline)
 
 
 __all__ = ["example_runs", "fig24", "fig25", "fig26", "fig27", "fig28", "grid", "member_named"]

@@ -23,7 +23,7 @@ import gimbal_gym as gg
 from . import protocol as proto
 from .context import Context, new_figure
 from .measures import tracking_deg
-from .outcome import Outcome, criterion_outcome, md_table
+from .outcome import Outcome, by_criterion, judged_outcome, md_table
 from .runs import SET_S, SETS, run_seeds
 from .training import QUICK_MAX_ITER, settings
 
@@ -148,10 +148,8 @@ def fig29(ctx: Context) -> Outcome:
         f" stiction {FRICTION['stiction']} N m, viscous {FRICTION['viscous']} N m s/rad). Elevation mean error (deg):\n\n"
         + md_table(["seed", "controller"] + [f"Set {k}" for k in SETS], rows)
     )
-    return criterion_outcome(
-        "fig29",
-        cls,
-        text,
+    return judged_outcome(
+        by_criterion("fig29", cls, text),
         {"detailed_better_than_simple": True},
         {"sets_better_per_seed": better},
         {"per_seed": per_seed, "holds": holds, "plant": DETAILED_PLANT},

@@ -37,43 +37,38 @@ class Outcome:
         verdict_class(self.verdict)
 
 
-def cells_outcome(
-    paper: Any,
-    ours: Any,
-    entries: list[dict[str, Any]],
-    note: str,
-    measured: dict[str, Any],
-    files: list[str],
-    details: str,
-    headline: tuple[str, str],
-) -> Outcome:
-    """The Outcome of an item judged by its prediction cells (the protocol's ``item_rule``)."""
-    from .protocol import protocol
-
-    o = Outcome(
-        paper, ours, from_cells(entries, note), protocol()["item_rule"], measured, files, details, predictions=entries
-    )
-    o.headline = headline
-    return o
+Judgement = tuple[str, str, list[dict[str, Any]]]
+"""How an item was judged: its verdict, the criterion it was judged by, and its prediction cells
+(none for a pre-registered criterion); :func:`by_criterion` and :func:`by_cells` make one."""
 
 
-def criterion_outcome(
-    item: str,
-    cls: str,
-    text: str,
-    paper: Any,
-    ours: Any,
-    measured: dict[str, Any],
-    files: list[str],
-    details: str,
-    headline: tuple[str, str],
-) -> Outcome:
-    """The Outcome of an item judged by its pre-registered criterion (class ``cls``, why ``text``)."""
+def by_criterion(item: str, cls: str, text: str) -> Judgement:
+    """An item judged by its pre-registered criterion (class ``cls``, why ``text``)."""
     from .protocol import item_criterion
 
-    o = Outcome(paper, ours, verdict(cls, text), item_criterion(item), measured, files, details)
-    o.headline = headline
-    return o
+    return verdict(cls, text), item_criterion(item), []
+
+
+def by_cells(entries: list[dict[str, Any]], note: str = "") -> Judgement:
+    """An item judged by its prediction cells ``entries`` (the protocol's ``item_rule``), its
+    verdict ending with ``note`` (if any)."""
+    from .protocol import protocol
+
+    return from_cells(entries, note), protocol()["item_rule"], entries
+
+
+def judged_outcome(
+    judgement: Judgement,
+    paper: Any,
+    ours: Any,
+    measured: dict[str, Any],
+    files: list[str],
+    details: str,
+    headline: tuple[str, str],
+) -> Outcome:
+    """The Outcome of an item judged so (:func:`by_criterion` or :func:`by_cells`)."""
+    v, criterion, predictions = judgement
+    return Outcome(paper, ours, v, criterion, measured, files, details, predictions=predictions, headline=headline)
 
 
 def verdict(cls: str, why: str) -> str:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from . import protocol as proto
 from .context import Context
-from .outcome import Outcome, criterion_outcome, md_table
+from .outcome import Outcome, by_criterion, judged_outcome, md_table
 from .plots import responses_figure
 from .runs import controller_results, controller_runs, nn_results, nn_runs
 
@@ -38,10 +38,8 @@ def _pulse_item(ctx: Context, item: str, name: str, label: str, fig: str) -> Out
         " edges at 2, 3 and 4 s, and the overshoot.\n\n"
         + md_table(["member", "seed", "|error| before the edges (deg)", "overshoot (deg)"], rows)
     )
-    return criterion_outcome(
-        item,
-        cls,
-        text,
+    return judged_outcome(
+        by_criterion(item, cls, text),
         {"response": f"{label} tuned on the pulse"},
         {"worst_error_before_edge_deg": worst},
         {"holds": holds, "worst_error_before_edge_deg": worst},
@@ -83,10 +81,8 @@ def _set_item(ctx: Context, item: str, k: int, fig: str) -> Outcome:
     details = "Azimuth mean error (deg) per run:\n\n" + md_table(
         ["member", "seed", "init", "PID + NN", "Inverse Model"], rows
     )
-    return criterion_outcome(
-        item,
-        cls,
-        text,
+    return judged_outcome(
+        by_criterion(item, cls, text),
         {"pid_mlp_better_than_inverse": True},
         {"runs_nn_better": sum(holds), "runs": len(holds)},
         {"holds": holds},
