@@ -1,6 +1,6 @@
 //! A plant's start from a state, computed without changing the plant, and applied to it: what
 //! [`Plant::reset`] does in two halves, and the start of a new episode of the same configuration
-//! in place of building a plant for it ([`Plant::restart_episode`], ARCHITECTURE.md §6).
+//! in place of building a plant for it ([`Plant::restart_episode`], ARCHITECTURE.md §6, "Cheap resets").
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

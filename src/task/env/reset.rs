@@ -2,7 +2,7 @@
 //! by [`Env::apply_reset`], so that a batch can prepare all of its resets before changing any env
 //! (ARCHITECTURE.md §6, "The engine"); and what the resets of a batch share ([`ResetShared`]).
 //!
-//! Cheap resets (ARCHITECTURE.md §6): a randomization spec that draws nothing
+//! Cheap resets (ARCHITECTURE.md §6, "Cheap resets"): a randomization spec that draws nothing
 //! (`RandomizationSpec::constant_sample`: fixed distributions, no per-env values, the nominal
 //! base) gives every episode the same plant. The batch builds that plant once; an env's first
 //! reset clones it and the later ones restart the env's own plant in place
