@@ -36,24 +36,40 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from .markdown import table
+
 __all__ = ["DEFAULT_POINTS", "markdown", "measure", "overlap", "overlap_markdown", "policy"]
 
 #: (envs per inference call, inference latency in ms) points of the default run.
 DEFAULT_POINTS: tuple[tuple[int, float], ...] = ((256, 0.5), (1024, 2.0))
+
+#: The header, column alignment and row format of the tables of :func:`markdown` and of
+#: :func:`overlap_markdown` (:func:`gimbal_gym.bench.markdown.table`).
+_POINTS_TABLE = (
+    "batch | latency (ms) | wait | step (ms) | threads | sync (steps/s) | async 2B/B (steps/s) | gain | halves B/(B/2) (steps/s) | gain",
+    "rrlrrrrrrr",
+    "{batch} | {latency_ms:g} | {wait} | {step_ms:.2f} | {threads} | {sync_steps_per_s:,.0f} | {async_steps_per_s:,.0f} | {async_gain:.2f}x | {halves_steps_per_s:,.0f} | {halves_gain:.2f}x",
+)
+_OVERLAP_TABLE = (
+    "num_envs | batch_size | threads | kernel | policy | step (ms) | policy per batch (ms) | waits (ms, sync / half) | sync (steps/s) | halves (steps/s) | gain | ideal",
+    "rrrllrrlrrrr",
+    "{num_envs} | {batch_size} | {threads} | {kernel} | {wait} | {step_ms:.3f} | {latency_ms:.3f} | {wait_sync_ms:.3f} / {wait_half_ms:.3f} | {sync_steps_per_s:,.0f} | {halves_steps_per_s:,.0f} | {gain:.2f}x | {ideal:.2f}x",
+)
 
 
 def policy(obs: np.ndarray, latency_s: float, wait: str = "busy") -> np.ndarray:
     """The simulated policy: wait ``latency_s`` seconds (``busy``: spinning; ``sleep``:
     sleeping), then actions in [-0.5, 0.5] from the first two observations of each row (float64,
     ``(len(obs), 2)``)."""
-    end = time.perf_counter() + latency_s
-    if wait == "sleep":
-        if latency_s > 0:
-            time.sleep(latency_s)
-    else:
-        while time.perf_counter() < end:
-            pass
-    return 0.5 * np.tanh(obs[:, :2].astype(np.float64))
+    _waiter(latency_s, wait)()
+    return _actions(obs)
+
+
+def _waiter(latency_s: float, wait: str) -> Callable[[], None]:
+    """The wait of :func:`policy`: a spin of ``latency_s`` (``busy``) or a sleep of it."""
+    if wait != "sleep":
+        return _spinner(latency_s)[0]
+    return (lambda: time.sleep(latency_s)) if latency_s > 0 else (lambda: None)
 
 
 def _make(env_id: str, num_envs: int, batch_size: int | None, num_threads: int | None, kwargs: dict[str, Any]):
@@ -68,37 +84,13 @@ def _make(env_id: str, num_envs: int, batch_size: int | None, num_threads: int |
 
 
 def _sync_rate(env: Any, latency_s: float, seconds: float, warmup: int, wait: str) -> float:
-    obs, _ = env.reset(seed=0)
-    steps = 0
-    t0 = 0.0
-    k = 0
-    while True:
-        if k == warmup:
-            t0, steps = time.perf_counter(), 0
-        obs, *_ = env.step(policy(obs, latency_s, wait))
-        steps += env.num_envs
-        k += 1
-        if k > warmup and time.perf_counter() - t0 >= seconds:
-            return steps / (time.perf_counter() - t0)
+    """Env-steps/s of ``step(policy(obs))`` (:func:`policy`'s wait and actions)."""
+    return _loop_sync(env, _waiter(latency_s, wait), seconds, warmup)
 
 
 def _async_rate(env: Any, latency_s: float, seconds: float, warmup: int, wait: str) -> float:
-    env.async_reset(seed=0)
-    steps = 0
-    t0 = 0.0
-    k = 0
-    while True:
-        if k == warmup:
-            t0, steps = time.perf_counter(), 0
-        obs, _, _, _, _, ids = env.recv()
-        env.send(policy(obs, latency_s, wait), ids)
-        steps += len(ids)
-        k += 1
-        if k > warmup and time.perf_counter() - t0 >= seconds:
-            rate = steps / (time.perf_counter() - t0)
-            while env.in_flight:  # leave nothing in flight (close would drop it anyway)
-                env.recv()
-            return rate
+    """Env-steps/s of ``recv``, :func:`policy`, ``send``."""
+    return _loop_async(env, _waiter(latency_s, wait), seconds, warmup)
 
 
 def measure(
@@ -159,18 +151,9 @@ def measure(
 
 
 def markdown(rows: Sequence[dict[str, Any]]) -> str:
-    """The rows as a markdown table."""
-    lines = [
-        "| batch | latency (ms) | wait | step (ms) | threads | sync (steps/s) | async 2B/B (steps/s) | gain | halves B/(B/2) (steps/s) | gain |",
-        "|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
-    ]
-    for r in rows:
-        lines.append(
-            f"| {r['batch']} | {r['latency_ms']:g} | {r['wait']} | {r['step_ms']:.2f} | {r['threads']} | "
-            f"{r['sync_steps_per_s']:,.0f} | {r['async_steps_per_s']:,.0f} | {r['async_gain']:.2f}x | "
-            f"{r['halves_steps_per_s']:,.0f} | {r['halves_gain']:.2f}x |"
-        )
-    return "\n".join(lines)
+    """The rows of :func:`measure` as a markdown table."""
+    header, align, fmt = _POINTS_TABLE
+    return table(header, rows, align, fmt)
 
 
 def _fine_timer_slack() -> None:
@@ -320,21 +303,12 @@ def _loop_async(env: Any, wait: Callable[[], None], seconds: float, warmup: int)
         k += 1
         if k > warmup and time.perf_counter() - t0 >= seconds:
             rate = steps / (time.perf_counter() - t0)
-            while env.in_flight:  # leave nothing in flight
+            while env.in_flight:  # leave nothing in flight (close would drop it anyway)
                 env.recv()
             return rate
 
 
 def overlap_markdown(rows: Sequence[dict[str, Any]]) -> str:
     """The rows of :func:`overlap` as a markdown table."""
-    lines = [
-        "| num_envs | batch_size | threads | kernel | policy | step (ms) | policy per batch (ms) | waits (ms, sync / half) | sync (steps/s) | halves (steps/s) | gain | ideal |",
-        "|---:|---:|---:|---|---|---:|---:|---|---:|---:|---:|---:|",
-    ]
-    for r in rows:
-        lines.append(
-            f"| {r['num_envs']} | {r['batch_size']} | {r['threads']} | {r['kernel']} | {r['wait']} | "
-            f"{r['step_ms']:.3f} | {r['latency_ms']:.3f} | {r['wait_sync_ms']:.3f} / {r['wait_half_ms']:.3f} | "
-            f"{r['sync_steps_per_s']:,.0f} | {r['halves_steps_per_s']:,.0f} | {r['gain']:.2f}x | {r['ideal']:.2f}x |"
-        )
-    return "\n".join(lines)
+    header, align, fmt = _OVERLAP_TABLE
+    return table(header, rows, align, fmt)

@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from .markdown import table
+
 #: Batch sizes of the rows.
 REMOTE_NUM_ENVS = (4096,)
 
@@ -115,13 +117,8 @@ def remote_rows(
 
 def markdown(rows: Sequence[dict[str, Any]]) -> str:
     """The rows as a markdown table."""
-    out = [
-        "| num_envs | remote make_vec | in-process vector env | remote / in-process |",
-        "|---|---|---|---|",
-    ]
-    for r in rows:
-        out.append(
-            f"| {r['num_envs']} | {r['env_steps_per_s']:,.0f} | {r['in_process_env_steps_per_s']:,.0f} | "
-            f"{r['ratio']:.2f}x |"
-        )
-    return "\n".join(out)
+    return table(
+        "num_envs | remote make_vec | in-process vector env | remote / in-process",
+        rows,
+        fmt="{num_envs} | {env_steps_per_s:,.0f} | {in_process_env_steps_per_s:,.0f} | {ratio:.2f}x",
+    )

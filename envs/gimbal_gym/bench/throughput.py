@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from .costs import timed as _timed
+from .markdown import section, table
 
 #: The batch sizes and thread counts of the grid.
 NUM_ENVS = (1, 16, 256, 1024, 4096, 16384)
@@ -68,6 +69,21 @@ RESET_NUM_ENVS = (1024,)
 OVERLAP_NUM_ENVS = (4096,)
 #: Batch sizes of the remote vector env against the in-process one (``remote_rate``).
 REMOTE_NUM_ENVS = (4096,)
+
+
+#: The captions of the sections of :func:`throughput_table` after the grid (``str.format`` fills
+#: the names in braces).
+CAPTIONS = {
+    "peer": "NumPy peer (`gimbal_gym.bench.numpy_peer`: the reduced-form RK4 step of the plant, closed form, Eqns 18-19, ideal torques, vectorized over envs, one thread) against the native vector env at the same size:",
+    "reset": "A step in which every env resets (episodes of one step, NEXT_STEP) against a plain step of a batch with long episodes, in Rust, interleaved (medians); the middle column is the step right after the resets:",
+    "autoreset": "Autoreset-heavy: {steps}-step episodes against the 2000-step ones (one step in {every} of every env is a reset); the cost ratio is the time of a step over the time of a plain step.",
+    "anchors": "Anchors on this machine (Pendulum-v1); the last column is Compensation-v0's native vector env at the same size and thread count over the anchor:",
+    "overlap": "Asynchronous overlap (`async_overlap.overlap`): the same envs in two halves (send/recv, batch_size = num_envs / 2) against step + policy, the policy taking half a synchronous step's time per full batch (sleep: an accelerator's policy; busy: one computed on the CPU):",
+    "points": "Asynchronous API (make_vec(..., batch_size=B), send/recv) against a synchronous step loop, with a simulated policy of the given latency per inference call (B envs per call in both):",
+    "remote": "The remote vector env (`gimbal_gym.remote.make_vec`, a server process on loopback) against the in-process vector env, same configuration and threads ({threads}), alternating (medians):",
+    "single": "The single env's call (ns per step, medians of interleaved rounds):",
+    "limit": "The physical limit: instructions and f64 flops per env-step counted by `benches/kernel_counts.py` (callgrind, at {counted_at}), the flop/s of the raw loop's rates, and the fraction of the peak `threads x clock x 16` (AVX2 FMA, f64):",
+}
 
 
 def _rss_bytes() -> int | None:
@@ -300,6 +316,8 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
     """The suite's markdown: the grid with both kernels, the NumPy peer, the full-reset cost, the
     autoreset-heavy case, the anchors, the asynchronous overlap, the single env's call, the
     physical limit and the bytes per env."""
+    from . import async_overlap, remote_rate
+
     machine = next((r for r in rows if r["impl"] == "machine"), None)
     out = []
     if machine is not None:
@@ -310,11 +328,8 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
             else f"{machine.get('cores')} cores; default kernel: {machine.get('kernel')}.",
             "",
         ]
-    out += [
-        "| num_envs | threads | native VectorEnv | raw Rust loop | raw, scalar kernel | SIMD / scalar | native / raw | SyncVectorEnv | native / Sync |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
     grid = [r for r in rows if r["impl"] == "native_vector_env" and "episode_steps" not in r]
+    cells = []
     for n in sorted({r["num_envs"] for r in grid}):
         for t in sorted({r["threads"] for r in grid}):
             nat, raw = _get(rows, "native_vector_env", n, t), _get(rows, "raw_rust", n, t)
@@ -322,54 +337,49 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
             sync = _get(rows, "gymnasium_sync_vector_env", n, 1)
             if nat is None or raw is None:
                 continue
-            sync_s = f"{sync:,.0f}" if sync else "-"
-            ratio = f"{nat / sync:.0f}x" if sync else "-"
-            sc = f"{scalar:,.0f} | {raw / scalar:.2f}x" if scalar else "- | -"
-            out.append(f"| {n} | {t} | {nat:,.0f} | {raw:,.0f} | {sc} | {nat / raw:.2f} | {sync_s} | {ratio} |")
+            sc = [f"{scalar:,.0f}", f"{raw / scalar:.2f}x"] if scalar else ["-", "-"]
+            sync_s = [f"{sync:,.0f}", f"{nat / sync:.0f}x"] if sync else ["-", "-"]
+            cells.append([n, t, f"{nat:,.0f}", f"{raw:,.0f}", *sc, f"{nat / raw:.2f}", *sync_s])
+    out.append(
+        table(
+            "num_envs | threads | native VectorEnv | raw Rust loop | raw, scalar kernel | SIMD / scalar | native / raw | SyncVectorEnv | native / Sync",
+            cells,
+        )
+    )
     peers = [r for r in rows if r["impl"] == "numpy_peer"]
     if peers:
-        out += [
-            "",
-            "NumPy peer (`gimbal_gym.bench.numpy_peer`: the reduced-form RK4 step of the plant, closed form, Eqns 18-19,"
-            " ideal torques, vectorized over envs, one thread) against the native vector env at the same size:",
-            "",
-            "| num_envs | NumPy peer | native, threads | native / peer |",
-            "|---|---|---|---|",
-        ]
+        cells = []
         for r in peers:
             n = r["num_envs"]
             for t in sorted({g["threads"] for g in grid}):
                 nat = _get(rows, "native_vector_env", n, t)
                 if nat:
-                    out.append(
-                        f"| {n} | {r['env_steps_per_s']:,.0f} | {nat:,.0f}, {t} | {nat / r['env_steps_per_s']:.1f}x |"
+                    cells.append(
+                        [n, f"{r['env_steps_per_s']:,.0f}", f"{nat:,.0f}, {t}", f"{nat / r['env_steps_per_s']:.1f}x"]
                     )
+        out += section(CAPTIONS["peer"], table("num_envs | NumPy peer | native, threads | native / peer", cells))
     resets = [r for r in rows if r["impl"] == "full_reset"]
     if resets:
-        out += [
-            "",
-            "A step in which every env resets (episodes of one step, NEXT_STEP) against a plain step of a batch with"
-            " long episodes, in Rust, interleaved (medians); the middle column is the step right after the resets:",
-            "",
-            "| num_envs | threads | kernel | plain step (ms) | step after the resets (ms) | full-reset step (ms) | full reset / plain |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for r in resets:
-            out.append(
-                f"| {r['num_envs']} | {r['threads']} | {r['kernel']} | {1e3 * r['plain_s']:.3f} | "
-                f"{1e3 * r['after_reset_s']:.3f} | {1e3 * r['reset_s']:.3f} | {r['ratio']:.2f}x |"
-            )
+        out += section(
+            CAPTIONS["reset"],
+            table(
+                "num_envs | threads | kernel | plain step (ms) | step after the resets (ms) | full-reset step (ms) | full reset / plain",
+                (
+                    {
+                        **r,
+                        "plain_ms": 1e3 * r["plain_s"],
+                        "after_ms": 1e3 * r["after_reset_s"],
+                        "reset_ms": 1e3 * r["reset_s"],
+                    }
+                    for r in resets
+                ),
+                fmt="{num_envs} | {threads} | {kernel} | {plain_ms:.3f} | {after_ms:.3f} | {reset_ms:.3f} | {ratio:.2f}x",
+            ),
+        )
     short = [r for r in rows if r.get("episode_steps") is not None and r["impl"] == "native_vector_env"]
     if short:
         steps = short[0]["episode_steps"]
-        out += [
-            "",
-            f"Autoreset-heavy: {steps}-step episodes against the 2000-step ones (one step in {steps + 1} of"
-            " every env is a reset); the cost ratio is the time of a step over the time of a plain step.",
-            "",
-            "| num_envs | threads | native, short episodes | cost vs plain | raw, short episodes | cost vs plain | native / raw |",
-            "|---|---|---|---|---|---|---|",
-        ]
+        cells = []
         for r in short:
             n, t = r["num_envs"], r["threads"]
             nat, raw = r["env_steps_per_s"], _get(rows, "raw_rust", n, t, steps)
@@ -378,85 +388,67 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
             cost_raw = f"{plain_raw / raw:.2f}x" if plain_raw and raw else "-"
             raw_s = f"{raw:,.0f}" if raw else "-"
             ratio = f"{nat / raw:.2f}" if raw else "-"
-            out.append(f"| {n} | {t} | {nat:,.0f} | {cost_nat} | {raw_s} | {cost_raw} | {ratio} |")
+            cells.append([n, t, f"{nat:,.0f}", cost_nat, raw_s, cost_raw, ratio])
+        out += section(
+            CAPTIONS["autoreset"].format(steps=steps, every=steps + 1),
+            table(
+                "num_envs | threads | native, short episodes | cost vs plain | raw, short episodes | cost vs plain | native / raw",
+                cells,
+            ),
+        )
     anchors = [r for r in rows if r["impl"] in ("pendulum_sync_vector_env", "envpool_pendulum")]
     if anchors:
-        out += [
-            "",
-            "Anchors on this machine (Pendulum-v1); the last column is Compensation-v0's native vector env"
-            " at the same size and thread count over the anchor:",
-            "",
-            "| anchor | num_envs | threads | env-steps/s | native Compensation / anchor |",
-            "|---|---|---|---|---|",
-        ]
+        cells = []
         for r in anchors:
             n, t = r["num_envs"], r["threads"]
             nat = _get(rows, "native_vector_env", n, t)
             ratio = f"{nat / r['env_steps_per_s']:.1f}x" if nat else "-"
             name = "gymnasium SyncVectorEnv" if r["impl"] == "pendulum_sync_vector_env" else "EnvPool"
-            out.append(f"| {name} | {n} | {t} | {r['env_steps_per_s']:,.0f} | {ratio} |")
-    from . import async_overlap
-
+            cells.append([name, n, t, f"{r['env_steps_per_s']:,.0f}", ratio])
+        out += section(
+            CAPTIONS["anchors"],
+            table("anchor | num_envs | threads | env-steps/s | native Compensation / anchor", cells),
+        )
     overlap = [r for r in rows if r["impl"] == "async_overlap"]
     if overlap:
-        out += [
-            "",
-            "Asynchronous overlap (`async_overlap.overlap`): the same envs in two halves (send/recv, batch_size ="
-            " num_envs / 2) against step + policy, the policy taking half a synchronous step's time per full batch"
-            " (sleep: an accelerator's policy; busy: one computed on the CPU):",
-            "",
-            async_overlap.overlap_markdown(overlap),
-        ]
+        out += section(CAPTIONS["overlap"], async_overlap.overlap_markdown(overlap))
     points = [r for r in rows if r["impl"] == "async_points"]
     if points:
-        out += [
-            "",
-            "Asynchronous API (make_vec(..., batch_size=B), send/recv) against a synchronous step loop, with a"
-            " simulated policy of the given latency per inference call (B envs per call in both):",
-            "",
-            async_overlap.markdown(points),
-        ]
+        out += section(CAPTIONS["points"], async_overlap.markdown(points))
     remote = [r for r in rows if r["impl"] == "remote_vector_env"]
     if remote:
-        from . import remote_rate
-
-        out += [
-            "",
-            "The remote vector env (`gimbal_gym.remote.make_vec`, a server process on loopback) against the"
-            f" in-process vector env, same configuration and threads ({remote[0]['threads']}), alternating (medians):",
-            "",
-            remote_rate.markdown(remote),
-        ]
+        out += section(CAPTIONS["remote"].format(threads=remote[0]["threads"]), remote_rate.markdown(remote))
     single = {r["impl"]: r["ns_per_call"] for r in rows if r["impl"].startswith("single_env_")}
     if single:
         raw = single.get("single_env_raw")
-        out += ["", "The single env's call (ns per step, medians of interleaved rounds):", ""]
-        out += ["| call | ns | over the raw step |", "|---|---|---|"]
-        for key, name in (
-            ("single_env_make", "`gymnasium.make(...).step`"),
-            ("single_env_unwrapped", "`env.unwrapped.step`"),
-            ("single_env_raw", "raw Rust step of one env"),
-        ):
-            if key in single:
-                extra = f"{single[key] - raw:,.0f}" if raw is not None else "-"
-                out.append(f"| {name} | {single[key]:,.0f} | {extra} |")
+        cells = [
+            [name, f"{single[key]:,.0f}", f"{single[key] - raw:,.0f}" if raw is not None else "-"]
+            for key, name in (
+                ("single_env_make", "`gymnasium.make(...).step`"),
+                ("single_env_unwrapped", "`env.unwrapped.step`"),
+                ("single_env_raw", "raw Rust step of one env"),
+            )
+            if key in single
+        ]
+        out += section(CAPTIONS["single"], table("call | ns | over the raw step", cells))
     limit = [r for r in rows if r["impl"] == "physical_limit"]
     if limit:
-        out += [
-            "",
-            "The physical limit: instructions and f64 flops per env-step counted by `benches/kernel_counts.py`"
-            f" (callgrind, at {limit[0]['counted_at']}), the flop/s of the raw loop's rates, and the fraction of the"
-            " peak `threads x clock x 16` (AVX2 FMA, f64):",
-            "",
-            "| kernel | num_envs | threads | instructions / env-step | flop / env-step | GFLOP/s | peak GFLOP/s | of peak |",
-            "|---|---|---|---|---|---|---|---|",
+        cells = [
+            {
+                **r,
+                "peak": f"{r['peak_gflops']:.1f} | {100 * r['fraction_of_peak']:.1f}%" if r["peak_gflops"] else "- | -",
+            }
+            for r in limit
         ]
-        for r in limit:
-            peak = f"{r['peak_gflops']:.1f} | {100 * r['fraction_of_peak']:.1f}%" if r["peak_gflops"] else "- | -"
-            out.append(
-                f"| {r['kernel']} | {r['num_envs']} | {r['threads']} | {r['instructions_per_env_step']:,.0f} | "
-                f"{r['flops_per_env_step']:,.0f} | {r['gflops']:.2f} | {peak} |"
-            )
+        out += section(
+            CAPTIONS["limit"].format(counted_at=limit[0]["counted_at"]),
+            table(
+                "kernel | num_envs | threads | instructions / env-step | flop / env-step | GFLOP/s | peak GFLOP/s | of peak",
+                cells,
+                fmt="{kernel} | {num_envs} | {threads} | {instructions_per_env_step:,.0f} | {flops_per_env_step:,.0f}"
+                " | {gflops:.2f} | {peak}",
+            ),
+        )
     mem = next((r for r in rows if r["impl"] == "bytes_per_env"), None)
     if mem is not None:
         value = f"{mem['value']:,.0f} bytes" if mem["value"] is not None else "not measurable here"
