@@ -117,6 +117,13 @@ EOF
         "$venv/bin/gimbal-gym" "$cmd" --help | grep -q "^usage: gimbal-gym $cmd" || fail "gimbal-gym $cmd --help"
     done
     echo "   gimbal-gym --help lists $(grep -c '^  [a-z]' <<<"$help") commands; study and residual-floor answer --help"
+    # the benchmarks' one home: every tool of gimbal-gym bench runs from the wheel
+    for tool in server-load soak parallel rollout-hash step-loop; do
+        "$venv/bin/gimbal-gym" bench "$tool" --help | grep -q "^usage: gimbal-gym bench $tool" \
+            || fail "gimbal-gym bench $tool --help"
+    done
+    "$venv/bin/gimbal-gym" bench step-loop raw 4 1 10 | grep -q "^raw 4 x 1:" || fail "gimbal-gym bench step-loop"
+    echo "   gimbal-gym bench's tools answer --help; step-loop runs"
     log=$work/serve.log
     "$venv/bin/gimbal-gym" serve --port 0 > "$log" 2> "$log.err" &
     server_pid=$!

@@ -160,7 +160,7 @@ BUILTIN = (
     Command(
         "bench",
         "gimbal_gym.bench:main",
-        "Run a benchmark suite: paper (Tables II-III, Figs. 15-23), robustness or throughput.",
+        "Run a benchmark suite (paper: Tables II-III, Figs. 15-23; robustness; throughput) or a measurement tool.",
     ),
     Command("tune", "gimbal_gym.cli:tune", "Rerun the tuning that produced a regime's PID or ADRC preset."),
     Command(

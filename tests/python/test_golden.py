@@ -3,7 +3,8 @@ modes, stepped synchronously (``step``) and asynchronously (``batch_size``: ``se
 rows in completion order), long enough to cross several episode ends and their resets. What the
 env returns (observations, rewards, the flags and every numeric info, ``final_obs`` and
 ``final_info`` included) is hashed env by env and compared with the hashes pinned in
-``tests/golden/rollouts.json``, as is the hash that ``benches/rollout_hash.py`` prints. Part
+``tests/golden/rollouts.json``, as is the hash that ``gimbal-gym bench rollout-hash`` prints
+(:mod:`gimbal_gym.bench.rollout_hash`). Part
 ``infos`` hashes the info keys that were pinned first (``PINNED_INFOS``: a key added since does not
 move it), part ``metrics`` the keys added since: ``saturated``, the plant parameters of the reset
 infos and ``info["episode"]`` but its wall time ``t``. Both kernels (``kernel="scalar"`` and
@@ -18,7 +19,6 @@ rollouts are ``tests/golden/main.rs``.
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -27,6 +27,7 @@ import gimbal_gym  # noqa: F401  (registers the envs)
 import gymnasium as gym
 import numpy as np
 import pytest
+from gimbal_gym.bench.rollout_hash import GOLDEN_KEY, rollout_hash
 
 ROOT = Path(__file__).resolve().parents[2]
 GOLDEN = ROOT / "tests" / "golden" / "rollouts.json"
@@ -188,14 +189,6 @@ def async_rollout(task: str, mode: str, kernel: str | None = None) -> dict[str, 
     return s.digest()
 
 
-def _rollout_hash(kernel: str | None = None) -> str:
-    spec = importlib.util.spec_from_file_location("rollout_hash", ROOT / "benches" / "rollout_hash.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.rollout_hash(kernel)
-
-
 def compute(kernel: str | None = None) -> dict:
     """Every case's hashes and the bench's hash, stepped by ``kernel`` (None: the default)."""
     cases = {}
@@ -203,7 +196,7 @@ def compute(kernel: str | None = None) -> dict:
         for mode in MODES:
             cases[f"{task.lower()}/{mode}/sync"] = sync_rollout(task, mode, kernel)
             cases[f"{task.lower()}/{mode}/async"] = async_rollout(task, mode, kernel)
-    return {"cases": cases, "benches/rollout_hash.py": _rollout_hash(kernel)}
+    return {"cases": cases, GOLDEN_KEY: rollout_hash(kernel)}
 
 
 def diff(want: dict, got: dict) -> list[str]:
@@ -218,9 +211,8 @@ def diff(want: dict, got: dict) -> list[str]:
         if changed:
             lines.append(f"{case}: {', '.join(changed)}")
     lines += [f"{c}: not pinned" for c in got["cases"] if c not in want["cases"]]
-    key = "benches/rollout_hash.py"
-    if want.get(key) != got[key]:
-        lines.append(f"{key}: {want.get(key)} -> {got[key]}")
+    if want.get(GOLDEN_KEY) != got[GOLDEN_KEY]:
+        lines.append(f"{GOLDEN_KEY}: {want.get(GOLDEN_KEY)} -> {got[GOLDEN_KEY]}")
     return lines
 
 
@@ -242,10 +234,10 @@ def test_rollouts_are_hash_identical_to_the_golden_ones(kernel):
 
 
 def test_a_changed_rollout_is_named_with_its_part():
-    want = {"cases": {"a/next_step/sync": dict.fromkeys(PARTS, "0"), "b/x/sync": {}}, "benches/rollout_hash.py": "1"}
+    want = {"cases": {"a/next_step/sync": dict.fromkeys(PARTS, "0"), "b/x/sync": {}}, GOLDEN_KEY: "1"}
     got = {
         "cases": {"a/next_step/sync": {**dict.fromkeys(PARTS, "0"), "reward": "9"}, "c/y/async": {}},
-        "benches/rollout_hash.py": "1",
+        GOLDEN_KEY: "1",
     }
     assert diff(want, got) == ["a/next_step/sync: reward", "b/x/sync: no longer computed", "c/y/async: not pinned"]
     assert diff(want, {**got, "cases": want["cases"]}) == []

@@ -1,12 +1,11 @@
 """TLS (rustls) on the server: `Server(tls_cert=, tls_key=)` / `gimbal-gym serve --tls-cert
 --tls-key`, `gimbal_gym.remote.make_vec(..., tls_ca=PEM)` and the upstream client over
 `grpc.secure_channel`; a plaintext client gets a clear error; a non-loopback bind needs TLS and a
-token unless `insecure`. The certificates are made here (a CA and a server certificate for
-127.0.0.1 and localhost, with `cryptography`); nothing leaves loopback."""
+token unless `insecure`. The certificates are made for the run (`gimbal_gym.bench.tls`: a CA and a server
+certificate for 127.0.0.1 and localhost, with `cryptography`); nothing leaves loopback."""
 
 from __future__ import annotations
 
-import datetime
 import subprocess
 import sys
 
@@ -16,65 +15,14 @@ import pytest
 
 grpc = pytest.importorskip("grpc")
 pytest.importorskip("dm_env_rpc")
-x509 = pytest.importorskip("cryptography.x509")
+pytest.importorskip("cryptography.x509")
 
-import ipaddress  # noqa: E402
-
-from cryptography.hazmat.primitives import hashes, serialization  # noqa: E402
-from cryptography.hazmat.primitives.asymmetric import ec  # noqa: E402
-from cryptography.x509.oid import NameOID  # noqa: E402
 from dm_env_rpc.v1 import connection, dm_env_adaptor, dm_env_rpc_pb2  # noqa: E402
 from gimbal_gym import remote, serve  # noqa: E402
 from gimbal_gym._core import Server  # noqa: E402
+from gimbal_gym.bench.tls import make_certificates  # noqa: E402
 
 ENV = "gimbal_gym/Compensation-v0"
-
-
-def _name(cn: str) -> x509.Name:
-    return x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, cn)])
-
-
-def make_certificates(directory, hosts=("127.0.0.1", "localhost")):
-    """A CA and a server certificate it signs for `hosts`: paths (ca, cert, key)."""
-    now = datetime.datetime.now(datetime.timezone.utc)
-    ca_key = ec.generate_private_key(ec.SECP256R1())
-    ca = (
-        x509.CertificateBuilder()
-        .subject_name(_name("gimbal-gym test CA"))
-        .issuer_name(_name("gimbal-gym test CA"))
-        .public_key(ca_key.public_key())
-        .serial_number(x509.random_serial_number())
-        .not_valid_before(now - datetime.timedelta(minutes=5))
-        .not_valid_after(now + datetime.timedelta(days=1))
-        .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
-        .sign(ca_key, hashes.SHA256())
-    )
-    key = ec.generate_private_key(ec.SECP256R1())
-    names = []
-    for h in hosts:
-        try:
-            names.append(x509.IPAddress(ipaddress.ip_address(h)))
-        except ValueError:
-            names.append(x509.DNSName(h))
-    cert = (
-        x509.CertificateBuilder()
-        .subject_name(_name(hosts[0]))
-        .issuer_name(ca.subject)
-        .public_key(key.public_key())
-        .serial_number(x509.random_serial_number())
-        .not_valid_before(now - datetime.timedelta(minutes=5))
-        .not_valid_after(now + datetime.timedelta(days=1))
-        .add_extension(x509.SubjectAlternativeName(names), critical=False)
-        .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
-        .sign(ca_key, hashes.SHA256())
-    )
-    paths = directory / "ca.pem", directory / "server.pem", directory / "server.key"
-    paths[0].write_bytes(ca.public_bytes(serialization.Encoding.PEM))
-    paths[1].write_bytes(cert.public_bytes(serialization.Encoding.PEM))
-    paths[2].write_bytes(
-        key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8, serialization.NoEncryption())
-    )
-    return paths
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,7 @@ protobuf body, 400 clients that create a world and drop the connection, a client
 stream and never reads, connections that never send or never open a stream. After each the
 server is up, a good client works, no world is left alive and its RSS is back within 64 MiB of
 where it started. The server runs in its own process (its RSS is its own) with short timeouts;
-everything is on loopback. benches/server_load.py runs the same at a larger scale."""
+everything is on loopback. `gimbal-gym bench server-load` runs the same at a larger scale."""
 
 from __future__ import annotations
 

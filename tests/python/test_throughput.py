@@ -117,16 +117,18 @@ def test_cli_grid_options(tmp_path, capsys, monkeypatch):
     def small(**kw):
         seen.update(kw)
         return real(
-            **kw,
-            rounds=1,
-            sync_max_envs=2,
-            autoreset_num_envs=(2,),
-            anchor_num_envs=(2,),
-            memory_num_envs=16,
-            peer_num_envs=(2,),
-            reset_num_envs=(2,),
-            overlap_num_envs=(2,),
-            single_env=False,
+            **{
+                **kw,
+                "rounds": 1,
+                "sync_max_envs": 2,
+                "autoreset_num_envs": (2,),
+                "anchor_num_envs": (2,),
+                "memory_num_envs": 16,
+                "peer_num_envs": (2,),
+                "reset_num_envs": (2,),
+                "overlap_num_envs": (2,),
+                "single_env": False,
+            }
         )
 
     monkeypatch.setattr(throughput, "run_throughput", small)
@@ -135,6 +137,7 @@ def test_cli_grid_options(tmp_path, capsys, monkeypatch):
         == 0
     )
     assert seen["num_envs"] == (2, 1) and seen["threads"] == (1,)
+    assert seen["rounds"] == 2 and seen["kernel"] is None and seen["copy"] is False
     data = json.loads((tmp_path / "throughput.json").read_text())
     assert data["suite"] == "throughput" and data["results"]
     assert "Autoreset-heavy" in capsys.readouterr().out
@@ -144,4 +147,41 @@ def test_cli_grid_options(tmp_path, capsys, monkeypatch):
 def test_cli_refuses_bad_grids(tmp_path, bad):
     with pytest.raises(SystemExit) as e:
         bench_main(["throughput", "--out", str(tmp_path), "--num-envs", bad])
+    assert e.value.code == 2
+
+
+def test_cli_parts_kernel_copy_and_async_points(tmp_path, capsys):
+    """--parts measures only the parts named (here the grid and the async points); --kernel and
+    --copy reach the native env and the raw loop; the grid's native / raw is the median of the
+    rounds' ratios, whose range the native rows carry."""
+    argv = ["throughput", "--out", str(tmp_path), "--seconds", "0.01", "--num-envs", "4", "--threads", "1"]
+    argv += ["--parts", "grid,async", "--rounds", "3", "--kernel", "scalar", "--copy"]
+    assert bench_main([*argv, "--async-points", "4:0.1", "--async-wait", "busy"]) == 0
+    data = json.loads((tmp_path / "throughput.json").read_text())
+    assert data["options"]["parts"] == ["grid", "async"] and data["options"]["kernel"] == "scalar"
+    rows = data["results"]
+    assert {r["impl"] for r in rows} == {"machine", "native_vector_env", "raw_rust", "async_points", "physical_limit"}
+    assert rows[0]["kernel"] == "scalar" and rows[0]["copy"] is True
+    native = next(r for r in rows if r["impl"] == "native_vector_env")
+    assert native["raw_ratio_min"] <= native["raw_ratio_median"] <= native["raw_ratio_max"]
+    assert [(r["batch"], r["latency_ms"], r["wait"]) for r in rows if r["impl"] == "async_points"] == [(4, 0.1, "busy")]
+    out = capsys.readouterr().out
+    assert "kernel: scalar; the native env with copy=True." in out and "Asynchronous API" in out
+    assert f"| {native['raw_ratio_median']:.2f} |" in out
+
+
+def test_parts_leave_the_others_out():
+    kw = throughput.part_options(("remote",), rounds=1)
+    assert kw["grid"] is False and kw["sync_max_envs"] == 0 and kw["memory_num_envs"] is None
+    assert "remote_num_envs" not in kw and kw["rounds"] == 1
+    assert throughput.parse_parts("grid, async,grid") == ("grid", "async")
+    for bad in ("", "grid,nope"):
+        with pytest.raises(ValueError, match="expected comma-separated parts"):
+            throughput.parse_parts(bad)
+
+
+@pytest.mark.parametrize("bad", [["--parts", "nope"], ["--async-points", "1:2"], ["--async-points", "4"]])
+def test_cli_refuses_bad_parts_and_points(tmp_path, bad):
+    with pytest.raises(SystemExit) as e:
+        bench_main(["throughput", "--out", str(tmp_path), *bad])
     assert e.value.code == 2

@@ -1,6 +1,8 @@
 """The benchmark suites for any controller or policy: ``paper`` (Sec. IV, Tables II-III, Figs.
 15-23), ``robustness`` (held-out plants and parameter sweeps, :mod:`gimbal_gym.bench.robustness`) and
-``throughput``.
+``throughput``, and the measurement tools beside them (``gimbal-gym bench server-load``, ``soak``,
+``parallel``, ``rollout-hash``, ``step-loop``; :data:`gimbal_gym.bench.cli.TOOLS`): the one home of
+the project's Python-level benchmarks.
 
     gimbal-gym bench --suite paper --controllers pid,adrc,inverse --out results/
     gimbal-gym bench --suite paper --regime paper --controller-config pid=my_pid.json --out results/
@@ -44,8 +46,11 @@ The package: :mod:`~gimbal_gym.bench.runners` (cases, specs, runners, one run an
 the runs of a study), the backend of ``--workers`` (:mod:`~gimbal_gym.bench.parallel`), one
 module per suite (:mod:`~gimbal_gym.bench.paper`, :mod:`~gimbal_gym.bench.robustness`,
 :mod:`~gimbal_gym.bench.throughput`), :mod:`~gimbal_gym.bench.report` (the paper suite's tables
-and plots), :mod:`~gimbal_gym.bench.aggregate` (rliable's aggregates over the seeds, with how many
-seeds a claim needs) and :mod:`~gimbal_gym.bench.cli` (``gimbal-gym bench``). The names below are the
+and plots), :mod:`~gimbal_gym.bench.markdown` (the benchmarks' markdown tables),
+:mod:`~gimbal_gym.bench.aggregate` (rliable's aggregates over the seeds, with how many seeds a claim
+needs), one module per tool (:mod:`~gimbal_gym.bench.server_load`, :mod:`~gimbal_gym.bench.soak`,
+:mod:`~gimbal_gym.bench.parallel_speedup`, :mod:`~gimbal_gym.bench.rollout_hash`,
+:mod:`~gimbal_gym.bench.step_loop`) and :mod:`~gimbal_gym.bench.cli` (``gimbal-gym bench``). The names below are the
 package's public interface; they are re-exported from those modules.
 """
 

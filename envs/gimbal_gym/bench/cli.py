@@ -1,9 +1,12 @@
 """``gimbal-gym bench``: the command line of the suites (``gimbal-gym bench {paper,robustness,
-throughput} --help``)."""
+throughput} --help``) and of the measurement tools (``TOOLS``: ``gimbal-gym bench server-load
+--help``, ...). Every Python-level benchmark of the project is one of these; ``benches/`` holds
+only cargo's Rust benches."""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import sys
@@ -77,8 +80,88 @@ def parse_controller_configs(items: Sequence[str] | None, controllers: Sequence[
 SUITE_HELP = {
     "paper": "The paper's suite: Reference Sets 1-5, the tuning pulse, the chirp and Fig. 17b (Tables II-III, Figs. 15-23).",
     "robustness": "Every controller on held-out randomized plants and on sweeps of single plant parameters.",
-    "throughput": "Env-steps/s of Compensation-v0: the native vector env, the raw Rust loop and SyncVectorEnv.",
+    "throughput": "Env-steps/s of Compensation-v0: the native vector env, the raw Rust loop, SyncVectorEnv and more (--parts).",
 }
+
+
+TOOLS = {
+    "server-load": "server_load",
+    "soak": "soak",
+    "parallel": "parallel_speedup",
+    "rollout-hash": "rollout_hash",
+    "step-loop": "step_loop",
+}
+"""The measurement tools of ``gimbal-gym bench`` beside the suites: command name -> module of
+:mod:`gimbal_gym.bench`. Each module has ``HELP`` (a sentence), ``add_arguments(parser)`` and
+``run(args)``, which returns the exit status; its docstring is the tool's epilog."""
+
+
+def _tool(name: str) -> Any:
+    return importlib.import_module(f"{__package__}.{TOOLS[name]}")
+
+
+def _points(text: str) -> tuple[tuple[int, float], ...]:
+    """An argparse ``type``: ``BATCH:LATENCY_MS,...`` (batch >= 2, latency >= 0)."""
+    out = []
+    for item in text.split(","):
+        batch, sep, latency = item.strip().partition(":")
+        try:
+            b, ms = int(batch), float(latency)
+        except ValueError:
+            b, ms = 0, -1.0
+        if not sep or b < 2 or not ms >= 0:
+            raise argparse.ArgumentTypeError(f"expected BATCH:LATENCY_MS,... with BATCH >= 2, got {item!r}")
+        out.append((b, ms))
+    return tuple(out)
+
+
+def _parts(text: str) -> tuple[str, ...]:
+    """An argparse ``type``: :func:`throughput.parse_parts`."""
+    try:
+        return throughput.parse_parts(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _throughput_options(t: argparse.ArgumentParser) -> None:
+    """The throughput suite's options beside --out, --seconds and the grid."""
+    t.add_argument(
+        "--parts",
+        type=_parts,
+        default=throughput.PARTS,
+        metavar="P1,P2,...",
+        help=f"the parts to measure, of {', '.join(throughput.PARTS)} (default: all)",
+    )
+    t.add_argument(
+        "--rounds",
+        type=cli_args.positive_int,
+        default=2,
+        help="interleaved rounds of each measurement; the grid's native / raw is the median of the rounds' "
+        "ratios (default: %(default)s)",
+    )
+    t.add_argument(
+        "--kernel",
+        choices=("simd", "scalar"),
+        default=None,
+        help="the kernel of the native vector env and of the raw loop's raw_rust rows (raw_rust_scalar stays "
+        "scalar) (default: the fastest this CPU supports)",
+    )
+    t.add_argument("--copy", action="store_true", help="the native vector env with copy=True (gymnasium's default)")
+    t.add_argument(
+        "--async-points",
+        type=_points,
+        default=throughput.ASYNC_POINTS,
+        metavar="BATCH:LATENCY_MS,...",
+        help="the async part's points: envs per inference call and the simulated policy's latency "
+        f"(default: {','.join(f'{b}:{ms:g}' for b, ms in throughput.ASYNC_POINTS)})",
+    )
+    t.add_argument(
+        "--async-wait",
+        choices=("sleep", "busy"),
+        default=throughput.ASYNC_WAIT,
+        help="how the async part's policy waits: sleep frees the core (an accelerator), busy spins "
+        "(a policy on the CPU) (default: %(default)s)",
+    )
 
 
 def _common(p: argparse.ArgumentParser, randomization_help: str, randomization_default: str | None) -> None:
@@ -108,12 +191,13 @@ def build_parser() -> argparse.ArgumentParser:
     """The parser of ``gimbal-gym bench SUITE [options]``, one subcommand per suite."""
     ap = argparse.ArgumentParser(
         prog="gimbal-gym bench",
-        description="Run a benchmark suite on any controller or policy and write its results and plots to --out.",
-        epilog="gimbal-gym bench SUITE --help lists a suite's options. "
+        description="Run a benchmark suite on any controller or policy and write its results and plots to --out, "
+        "or a measurement tool (server-load, soak, parallel, rollout-hash, step-loop).",
+        epilog="gimbal-gym bench SUITE --help lists a suite's options, gimbal-gym bench TOOL --help a tool's. "
         "The old spelling gimbal-gym bench --suite SUITE [options] still works; without a suite, the paper suite runs.",
         formatter_class=HelpFormatter,
     )
-    sub = ap.add_subparsers(dest="suite", metavar="{paper,robustness,throughput}", required=True)
+    sub = ap.add_subparsers(dest="suite", metavar="{" + ",".join([*SUITE_HELP, *TOOLS]) + "}", required=True)
     p = sub.add_parser(
         "paper", help=SUITE_HELP["paper"], description=SUITE_HELP["paper"], formatter_class=HelpFormatter
     )
@@ -188,13 +272,18 @@ def build_parser() -> argparse.ArgumentParser:
             metavar=metavar,
             help=f"the {what} of the grid (default: {','.join(map(str, default))})",
         )
+    _throughput_options(t)
+    for name in TOOLS:
+        mod = _tool(name)
+        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP, epilog=mod.__doc__, formatter_class=HelpFormatter)
+        mod.add_arguments(p)
     return ap
 
 
 def _with_suite(argv: list[str]) -> list[str]:
     """``argv`` with the suite first: the old ``--suite NAME`` / ``--suite=NAME`` moved to the
     front, and ``paper`` where no suite is named (``gimbal-gym bench --out DIR``)."""
-    if argv and (argv[0] in SUITE_HELP or argv[0] in ("-h", "--help")):
+    if argv and (argv[0] in SUITE_HELP or argv[0] in TOOLS or argv[0] in ("-h", "--help")):
         return argv
     for k, a in enumerate(argv):
         if a == "--suite" and k + 1 < len(argv):
@@ -217,11 +306,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gimbal-gym bench: error: writing to --out {args.out!r}: {e}", file=sys.stderr)
         return 1
 
+    if args.suite in TOOLS:
+        return int(_tool(args.suite).run(args))
     why = atomic.check_out_dir(args.out)
     if why:  # before the runs: a bad --out fails at once, and nothing is written on bad input
         return fail(f"--out {args.out!r}: {why}")
     if args.suite == "throughput":
-        rows = throughput.run_throughput(num_envs=args.num_envs, threads=args.threads, seconds=args.seconds)
+        options = {
+            "parts": args.parts,
+            "rounds": args.rounds,
+            "kernel": args.kernel,
+            "copy": args.copy,
+            "async_points": args.async_points,
+            "async_wait": args.async_wait,
+        }
+        rows = throughput.run_throughput(
+            num_envs=args.num_envs, threads=args.threads, seconds=args.seconds, **throughput.part_options(**options)
+        )
         os.makedirs(args.out, exist_ok=True)
         atomic.write_json(
             os.path.join(args.out, "throughput.json"),
@@ -230,6 +331,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "task": "gimbal_gym/Compensation-v0",
                 "randomization": "paper",
                 "cpus": os.cpu_count(),
+                "options": {**options, "parts": list(args.parts)},
                 "results": rows,
             },
         )

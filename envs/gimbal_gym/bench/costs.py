@@ -120,7 +120,7 @@ def cpu_ghz() -> float | None:
 
 def limit_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """The physical limit of the raw loop's rows: per kernel, the counted instructions and
-    flops per env-step (``gimbal_gym.bench.counts``, from ``benches/kernel_counts.py``), the
+    flops per env-step (``gimbal_gym.bench.counts``, from ``scripts/kernel_counts.py``), the
     flop/s each raw rate reaches and its fraction of the peak ``threads x clock x 16``."""
     from .counts import COUNTS, SOURCE
 

@@ -1,6 +1,6 @@
-"""Instructions and flops per env-step of the two kernels, counted by `benches/kernel_counts.py`
+"""Instructions and flops per env-step of the two kernels, counted by `scripts/kernel_counts.py`
 (callgrind, Compensation-v0 with randomization="paper"): what the throughput suite's
-flop/s and fraction of peak are computed from. Written by `benches/kernel_counts.py --write`."""
+flop/s and fraction of peak are computed from. Written by `scripts/kernel_counts.py --write`."""
 
 #: Where the counts were taken.
 SOURCE = {"commit": "f7c3aa4", "num_envs": 256, "steps": [20, 60], "machine": "x86_64"}

@@ -19,15 +19,19 @@ one process, one configuration after the other:
   (``gimbal_gym.bench.remote_rate``);
 - the single env's call (``gymnasium.make(...).step``) against the raw step, ns;
 - the physical limit: instructions and flops per env-step of each kernel (counted by
-  ``benches/kernel_counts.py``), the flop/s of the raw rates and the fraction of the CPU's peak;
+  ``scripts/kernel_counts.py``), the flop/s of the raw rates and the fraction of the CPU's peak;
 - anchors that put the figures in proportion on this machine: gymnasium's ``Pendulum-v1`` through
   ``SyncVectorEnv`` and, where it is installed (``pip install envpool``, or the ``envpool``
   extra), EnvPool's ``Pendulum-v1``.
 
 Timings on a shared machine are noisy: each native / raw / raw-scalar triple is measured
-``rounds`` times, alternating, and the median of each is kept; the other parts alternate their
-loops the same way. Compare ratios across machines, not absolute rates. The rows carry the
-machine's load average at the start.
+``rounds`` times, alternating, and the median of each is kept; the grid's native / raw is the
+median of the rounds' ratios (each round's native and raw slices back to back, steadier on a
+machine whose speed drifts than the ratio of two medians), with its range on the native rows
+(``raw_ratio_min``, ``raw_ratio_max``). The other parts alternate their loops the same way. Compare
+ratios across machines, not absolute rates. The rows carry the machine's load average at the
+start. ``parts`` (``--parts``) picks the parts to measure (``PARTS``), ``kernel`` the native
+vector env's kernel and the raw_rust rows', and ``copy`` the native env's ``copy``.
 """
 
 from __future__ import annotations
@@ -69,6 +73,44 @@ RESET_NUM_ENVS = (1024,)
 OVERLAP_NUM_ENVS = (4096,)
 #: Batch sizes of the remote vector env against the in-process one (``remote_rate``).
 REMOTE_NUM_ENVS = (4096,)
+#: The parts of the suite, in the order they run (``gimbal-gym bench throughput --parts``); the
+#: physical limit is computed from the grid's raw rows. ``sync`` is ``SyncVectorEnv`` at the grid's
+#: batch sizes.
+PARTS = ("grid", "sync", "peer", "reset", "autoreset", "anchors", "async", "overlap", "remote", "single", "memory")
+# the arguments of run_throughput that leave a part out
+_PART_OFF: dict[str, dict[str, Any]] = {
+    "grid": {"grid": False},
+    "sync": {"sync_max_envs": 0},
+    "peer": {"peer_num_envs": ()},
+    "reset": {"reset_num_envs": ()},
+    "autoreset": {"autoreset_num_envs": ()},
+    "anchors": {"anchor_num_envs": ()},
+    "async": {"async_points": ()},
+    "overlap": {"overlap_num_envs": ()},
+    "remote": {"remote_num_envs": ()},
+    "single": {"single_env": False},
+    "memory": {"memory_num_envs": None},
+}
+
+
+def parse_parts(text: str) -> tuple[str, ...]:
+    """``"grid,async"`` -> ``("grid", "async")``: names of ``PARTS``, at least one (repeats
+    dropped); raises ``ValueError`` on an unknown name."""
+    parts = tuple(dict.fromkeys(p.strip() for p in text.split(",") if p.strip()))
+    unknown = [p for p in parts if p not in PARTS]
+    if not parts or unknown:
+        raise ValueError(f"expected comma-separated parts of {', '.join(PARTS)}, got {text!r}")
+    return parts
+
+
+def part_options(parts: Sequence[str] = PARTS, **options: Any) -> dict[str, Any]:
+    """The keyword arguments of :func:`run_throughput` that measure only ``parts``, with
+    ``options`` (its other arguments) passed through."""
+    kw = dict(options)
+    for part, off in _PART_OFF.items():
+        if part not in parts:
+            kw.update(off)
+    return kw
 
 
 #: The captions of the sections of :func:`throughput_table` after the grid (``str.format`` fills
@@ -82,7 +124,7 @@ CAPTIONS = {
     "points": "Asynchronous API (make_vec(..., batch_size=B), send/recv) against a synchronous step loop, with a simulated policy of the given latency per inference call (B envs per call in both):",
     "remote": "The remote vector env (`gimbal_gym.remote.make_vec`, a server process on loopback) against the in-process vector env, same configuration and threads ({threads}), alternating (medians):",
     "single": "The single env's call (ns per step, medians of interleaved rounds):",
-    "limit": "The physical limit: instructions and f64 flops per env-step counted by `benches/kernel_counts.py` (callgrind, at {counted_at}), the flop/s of the raw loop's rates, and the fraction of the peak `threads x clock x 16` (AVX2 FMA, f64):",
+    "limit": "The physical limit: instructions and f64 flops per env-step counted by `scripts/kernel_counts.py` (callgrind, at {counted_at}), the flop/s of the raw loop's rates, and the fraction of the peak `threads x clock x 16` (AVX2 FMA, f64):",
 }
 
 
@@ -96,24 +138,33 @@ def _rss_bytes() -> int | None:
 
 
 def _native_and_raw(
-    cfg: str, n: int, t: int, seconds: float, rounds: int, **env_kwargs: Any
-) -> tuple[float, float, float]:
+    cfg: str,
+    n: int,
+    t: int,
+    seconds: float,
+    rounds: int,
+    kernel: str | None = None,
+    copy: bool = False,
+    **env_kwargs: Any,
+) -> tuple[float, float, float, list[float]]:
     """Median-of-``rounds`` env-steps/s of the native vector env and of the raw Rust loop with the
-    same configuration, with the default kernel and with the scalar one, measured alternately."""
+    same configuration, with ``kernel`` (None: the default) and with the scalar one, measured
+    alternately, and each round's native / raw."""
     from gimbal_gym._core import raw_throughput
     from gimbal_gym.vector import CompensationVectorEnv
 
-    v = CompensationVectorEnv(num_envs=n, num_threads=t, copy=False, randomization="paper", **env_kwargs)
+    v = CompensationVectorEnv(num_envs=n, num_threads=t, copy=copy, randomization="paper", kernel=kernel, **env_kwargs)
     v.reset(seed=0)
     a = np.zeros((n, 2))
     raw_steps = max(3, int(seconds * 400_000 / n))
     native, raw, scalar = [], [], []
     for _ in range(rounds):
         native.append(_timed(functools.partial(v.step, a), n, seconds))
-        raw.append(raw_throughput(cfg, n, t, raw_steps))
+        raw.append(raw_throughput(cfg, n, t, raw_steps, kernel))
         scalar.append(raw_throughput(cfg, n, t, raw_steps, "scalar"))
     v.close()
-    return statistics.median(native), statistics.median(raw), statistics.median(scalar)
+    ratios = [x / y for x, y in zip(native, raw)]
+    return statistics.median(native), statistics.median(raw), statistics.median(scalar), ratios
 
 
 def _sync_vector(make: Callable[[], Any], n: int, seconds: float, dtype: Any = np.float32) -> float:
@@ -180,13 +231,20 @@ def run_throughput(
     overlap_num_envs: Sequence[int] = OVERLAP_NUM_ENVS,
     single_env: bool = True,
     remote_num_envs: Sequence[int] = REMOTE_NUM_ENVS,
+    grid: bool = True,
+    kernel: str | None = None,
+    copy: bool = False,
+    async_wait: str = ASYNC_WAIT,
 ) -> list[dict[str, Any]]:
     """The suite's rows (see the module docs): dicts with ``impl``, ``num_envs``, ``threads`` and
     ``env_steps_per_s``, ``episode_steps`` on the autoreset rows, and one ``bytes_per_env`` row.
     ``seconds`` is the time of one measurement; ``sync_max_envs`` the largest batch that
     ``SyncVectorEnv`` is measured at (it builds one Python env per sub-env: about 4 s for the
     4096 of the targets' configuration, and it would take several times that, and much more
-    memory, at 16384)."""
+    memory, at 16384). ``grid=False`` leaves out the native / raw grid (and the physical limit);
+    an empty size sequence, ``single_env=False`` or ``memory_num_envs=None`` a part (module docs).
+    ``kernel``: the native env's and the raw_rust rows' kernel (None: the default); ``copy``: the
+    native env's ``copy``; ``async_wait``: how the asynchronous points' policy waits."""
     if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
         raise ValueError(f"seconds must be finite and > 0, got {seconds!r}")
     if not (isinstance(rounds, int) and rounds >= 1):
@@ -200,18 +258,37 @@ def run_throughput(
     from . import costs, numpy_peer
 
     cfg = task_config("compensation", "paper")
-    kernel = Batch(cfg, 1).kernel
+    asked, kernel = kernel, Batch(cfg, 1, kernel=kernel).kernel
     rows: list[dict[str, Any]] = [
         {"impl": "machine", "load_average": costs.machine_load(), "cores": os.cpu_count(), "kernel": kernel}
     ]
+    if asked is not None or copy:
+        rows[0].update(kernel_option=asked, copy=copy)
     for n in num_envs:
-        for t in threads:
-            native, raw, scalar = _native_and_raw(cfg, n, t, seconds, rounds)
-            rows.append({"impl": "native_vector_env", "num_envs": n, "threads": t, "env_steps_per_s": native})
-            rows.append({"impl": "raw_rust", "kernel": kernel, "num_envs": n, "threads": t, "env_steps_per_s": raw})
+        for t in threads if grid else ():
+            native, raw, scalar, ratios = _native_and_raw(cfg, n, t, seconds, rounds, asked, copy)
             rows.append(
-                {"impl": "raw_rust_scalar", "kernel": "scalar", "num_envs": n, "threads": t, "env_steps_per_s": scalar}
+                {
+                    "impl": "native_vector_env",
+                    "num_envs": n,
+                    "threads": t,
+                    "env_steps_per_s": native,
+                    "raw_ratio_median": statistics.median(ratios),
+                    "raw_ratio_min": min(ratios),
+                    "raw_ratio_max": max(ratios),
+                }
             )
+            rows.append({"impl": "raw_rust", "kernel": kernel, "num_envs": n, "threads": t, "env_steps_per_s": raw})
+            if kernel != "scalar":  # (else the raw_rust row is the scalar kernel's)
+                rows.append(
+                    {
+                        "impl": "raw_rust_scalar",
+                        "kernel": "scalar",
+                        "num_envs": n,
+                        "threads": t,
+                        "env_steps_per_s": scalar,
+                    }
+                )
         if n <= sync_max_envs:
             make = functools.partial(gym.make, "gimbal_gym/Compensation-v0", randomization="paper")
             rows.append(
@@ -230,7 +307,9 @@ def run_throughput(
     short = task_config("compensation", "paper", episode_steps=AUTORESET_EPISODE_STEPS)
     for n in autoreset_num_envs:
         for t in threads:
-            native, raw, _ = _native_and_raw(short, n, t, seconds, rounds, episode_steps=AUTORESET_EPISODE_STEPS)
+            native, raw, _, _ = _native_and_raw(
+                short, n, t, seconds, rounds, asked, copy, episode_steps=AUTORESET_EPISODE_STEPS
+            )
             for impl, v in (("native_vector_env", native), ("raw_rust", raw)):
                 rows.append(
                     {
@@ -273,7 +352,7 @@ def run_throughput(
     if async_points:
         from . import async_overlap
 
-        for r in async_overlap.measure(async_points, seconds=seconds, wait=ASYNC_WAIT, randomization="paper"):
+        for r in async_overlap.measure(async_points, seconds=seconds, wait=async_wait, randomization="paper"):
             rows.append({"impl": "async_points", "num_envs": 2 * r["batch"], **r})
     for n in overlap_num_envs:
         from . import async_overlap
@@ -299,9 +378,16 @@ def run_throughput(
 
 
 def _get(rows: Sequence[dict[str, Any]], impl: str, n: int, t: int, episode_steps: int | None = None) -> float | None:
+    row = _row(rows, impl, n, t, episode_steps)
+    return None if row is None else row["env_steps_per_s"]
+
+
+def _row(
+    rows: Sequence[dict[str, Any]], impl: str, n: int, t: int, episode_steps: int | None = None
+) -> dict[str, Any] | None:
     return next(
         (
-            r["env_steps_per_s"]
+            r
             for r in rows
             if r["impl"] == impl
             and r["num_envs"] == n
@@ -321,31 +407,34 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
     machine = next((r for r in rows if r["impl"] == "machine"), None)
     out = []
     if machine is not None:
-        load = machine.get("load_average")
-        out += [
-            f"{machine.get('cores')} cores, load average {load:.2f} at the start; default kernel: {machine.get('kernel')}."
-            if load is not None
-            else f"{machine.get('cores')} cores; default kernel: {machine.get('kernel')}.",
-            "",
-        ]
+        load, cores = machine.get("load_average"), machine.get("cores")
+        what = f"{'default kernel' if machine.get('kernel_option') is None else 'kernel'}: {machine.get('kernel')}"
+        what += "; the native env with copy=True" if machine.get("copy") else ""
+        at = f", load average {load:.2f} at the start" if load is not None else ""
+        out.append(f"{cores} cores{at}; {what}.")
     grid = [r for r in rows if r["impl"] == "native_vector_env" and "episode_steps" not in r]
     cells = []
     for n in sorted({r["num_envs"] for r in grid}):
         for t in sorted({r["threads"] for r in grid}):
-            nat, raw = _get(rows, "native_vector_env", n, t), _get(rows, "raw_rust", n, t)
+            native, raw = _row(rows, "native_vector_env", n, t), _get(rows, "raw_rust", n, t)
             scalar = _get(rows, "raw_rust_scalar", n, t)
             sync = _get(rows, "gymnasium_sync_vector_env", n, 1)
-            if nat is None or raw is None:
+            if native is None or raw is None:
                 continue
+            nat = native["env_steps_per_s"]
             sc = [f"{scalar:,.0f}", f"{raw / scalar:.2f}x"] if scalar else ["-", "-"]
             sync_s = [f"{sync:,.0f}", f"{nat / sync:.0f}x"] if sync else ["-", "-"]
-            cells.append([n, t, f"{nat:,.0f}", f"{raw:,.0f}", *sc, f"{nat / raw:.2f}", *sync_s])
-    out.append(
-        table(
-            "num_envs | threads | native VectorEnv | raw Rust loop | raw, scalar kernel | SIMD / scalar | native / raw | SyncVectorEnv | native / Sync",
-            cells,
-        )
-    )
+            cells.append(
+                [n, t, f"{nat:,.0f}", f"{raw:,.0f}", *sc, f"{native.get('raw_ratio_median', nat / raw):.2f}", *sync_s]
+            )
+    if cells:
+        out += [
+            "",
+            table(
+                "num_envs | threads | native VectorEnv | raw Rust loop | raw, scalar kernel | SIMD / scalar | native / raw | SyncVectorEnv | native / Sync",
+                cells,
+            ),
+        ]
     peers = [r for r in rows if r["impl"] == "numpy_peer"]
     if peers:
         cells = []
@@ -433,7 +522,7 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
         out += section(CAPTIONS["single"], table("call | ns | over the raw step", cells))
     limit = [r for r in rows if r["impl"] == "physical_limit"]
     if limit:
-        cells = [
+        limit_cells = [
             {
                 **r,
                 "peak": f"{r['peak_gflops']:.1f} | {100 * r['fraction_of_peak']:.1f}%" if r["peak_gflops"] else "- | -",
@@ -444,7 +533,7 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
             CAPTIONS["limit"].format(counted_at=limit[0]["counted_at"]),
             table(
                 "kernel | num_envs | threads | instructions / env-step | flop / env-step | GFLOP/s | peak GFLOP/s | of peak",
-                cells,
+                limit_cells,
                 fmt="{kernel} | {num_envs} | {threads} | {instructions_per_env_step:,.0f} | {flops_per_env_step:,.0f}"
                 " | {gflops:.2f} | {peak}",
             ),
@@ -456,4 +545,4 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
             "",
             f"Memory: {value} per env (resident-set growth of {mem['num_envs']:,} envs, reset, in a fresh process).",
         ]
-    return "\n".join(out)
+    return "\n".join(out).lstrip("\n")  # (no blank line first where there is no machine row)

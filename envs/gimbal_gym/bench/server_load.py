@@ -1,9 +1,9 @@
-"""Load benchmark of the dm_env_rpc server (not a test): K client processes, each with a remote
+"""``gimbal-gym bench server-load``, the load benchmark of the dm_env_rpc server (not a test): K client processes, each with a remote
 vector env of N envs, step for T seconds against one server on loopback, plaintext and (with
 --tls) over TLS; then the same K x N with the in-process vector env, in the same run; then a
 slow consumer; then (with --hostile) the hostile wire at scale.
 
-    .venv/bin/python benches/server_load.py --clients 1 --num-envs 64,4096 --seconds 5 --tls --hostile
+    gimbal-gym bench server-load --clients 1 --num-envs 64,4096 --seconds 5 --tls --hostile
 
 Reports: errors (must be 0), env-steps/s remote (plaintext, TLS) and in-process for each N,
 per-step latency (median and p99 of one client's step() round trip), the server's RSS before
@@ -12,7 +12,8 @@ steps of 512 envs and reads none for --slow-seconds); with --hostile, the connec
 hostile kind the server survived (random bytes, HTTP/1, corrupt bodies, --vanishing clients that
 create a world and drop the connection, never-reading clients) and its RSS before and after.
 Exit 1 on any error, a world left alive, or growth above --max-slow-growth-mib. Only loopback
-addresses are used.
+addresses are used. Needs the ``remote`` extra (dm_env_rpc and grpcio), and ``cryptography`` for
+``--tls`` (:mod:`gimbal_gym.bench.tls` makes the certificates).
 """
 
 from __future__ import annotations
@@ -24,10 +25,14 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Any
 
 import numpy as np
 
+from gimbal_gym.cli_args import int_list, positive_float, positive_int
+
 ENV = "gimbal_gym/Compensation-v0"
+HELP = "Load the dm_env_rpc server with client processes on loopback, against the in-process vector env."
 
 
 def rss_mib(pid: int) -> float:
@@ -55,18 +60,20 @@ class ServerProcess:
     def __init__(self, env: dict, tls: tuple[str, str] | None = None):
         args = [sys.executable, "-c", SERVER, *(tls or ())]
         self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
-        self.address = self.proc.stdout.readline().strip()
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self._in, self._out = self.proc.stdin, self.proc.stdout
+        self.address = self._out.readline().strip()
         self.pid = self.proc.pid
         if ":" not in self.address:
-            raise SystemExit(f"server_load: the server did not start (exit {self.proc.wait(10)})")
+            raise SystemExit(f"gimbal-gym bench server-load: the server did not start (exit {self.proc.wait(10)})")
 
     def worlds(self) -> int:
-        self.proc.stdin.write("?\n")
-        self.proc.stdin.flush()
-        return int(self.proc.stdout.readline())
+        self._in.write("?\n")
+        self._in.flush()
+        return int(self._out.readline())
 
     def close(self) -> None:
-        self.proc.stdin.close()
+        self._in.close()
         try:
             self.proc.wait(20)
         except subprocess.TimeoutExpired:
@@ -75,9 +82,11 @@ class ServerProcess:
 
 def _client(address: str, num_envs: int, seconds: float, seed: int, remote_env: bool, q, tls_ca=None) -> None:
     try:
-        import gimbal_gym  # noqa: F401
         import gymnasium as gym
 
+        import gimbal_gym  # noqa: F401
+
+        venv: Any
         if remote_env:
             from gimbal_gym import remote
 
@@ -126,8 +135,8 @@ def run_phase(address: str, clients: int, num_envs: int, seconds: float, remote_
 
 def slow_consumer(address: str, requests: int, seconds: float, pid: int) -> tuple[int, float]:
     """Send steps and read nothing for ``seconds``; the requests the server took and its RSS then."""
-    import grpc
-    from dm_env_rpc.v1 import dm_env_rpc_pb2 as pb
+    import grpc  # type: ignore[import-untyped]
+    from dm_env_rpc.v1 import dm_env_rpc_pb2 as pb  # type: ignore[import-untyped]
     from dm_env_rpc.v1 import dm_env_rpc_pb2_grpc, tensor_utils
 
     channel = grpc.insecure_channel(address, options=[("grpc.max_receive_message_length", -1)])
@@ -167,9 +176,9 @@ def hostile(server: ServerProcess, vanishing: int) -> tuple[dict[str, int], bool
     import random
     import socket
 
-    import grpc
-    from dm_env_rpc.v1 import connection, tensor_utils
-    from dm_env_rpc.v1 import dm_env_rpc_pb2 as pb
+    import grpc  # type: ignore[import-untyped]
+    from dm_env_rpc.v1 import connection, tensor_utils  # type: ignore[import-untyped]
+    from dm_env_rpc.v1 import dm_env_rpc_pb2 as pb  # type: ignore[import-untyped]
 
     host, port = server.address.rsplit(":", 1)
     preface = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n"
@@ -231,23 +240,29 @@ def hostile(server: ServerProcess, vanishing: int) -> tuple[dict[str, int], bool
     return counts, server.proc.poll() is None and server.worlds() == 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="Load-test the dm_env_rpc server against the in-process vector env.")
-    ap.add_argument("--clients", type=int, default=4, help="concurrent client processes K (default 4)")
-    ap.add_argument("--num-envs", default="64", help="envs per client N, or a comma list (default 64)")
-    ap.add_argument("--seconds", type=float, default=10.0, help="stepping time T per phase (default 10)")
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The options of ``gimbal-gym bench server-load``."""
+    ap.add_argument("--clients", type=positive_int, default=4, help="concurrent client processes K")
+    ap.add_argument(
+        "--num-envs",
+        type=int_list(1, 65536),
+        default=(64,),
+        metavar="N1,N2,...",
+        help="envs per client N, or a comma list (default: 64)",
+    )
+    ap.add_argument("--seconds", type=positive_float(1e6, " s"), default=10.0, help="stepping time T per phase")
     ap.add_argument("--tls", action="store_true", help="also measure over TLS (a certificate made for the run)")
     ap.add_argument("--hostile", action="store_true", help="then the hostile wire (connections survived, RSS)")
-    ap.add_argument("--vanishing", type=int, default=400, help="clients that create a world and vanish (400)")
-    ap.add_argument("--slow-requests", type=int, default=4000, help="steps the slow consumer sends (default 4000)")
-    ap.add_argument("--slow-seconds", type=float, default=5.0, help="how long it reads nothing (default 5)")
-    ap.add_argument("--max-slow-growth-mib", type=float, default=64.0, help="allowed growth (default 64)")
-    args = ap.parse_args(argv)
-    sizes = [int(x) for x in args.num_envs.split(",")]
-    if min(args.clients, *sizes) < 1 or args.seconds <= 0:
-        ap.error("--clients and --num-envs must be >= 1, --seconds > 0")
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env = dict(os.environ)  # the interpreter's own gimbal_gym (envs/ holds no built extension)
+    ap.add_argument("--vanishing", type=int, default=400, help="clients that create a world and vanish")
+    ap.add_argument("--slow-requests", type=positive_int, default=4000, help="steps the slow consumer sends")
+    ap.add_argument("--slow-seconds", type=positive_float(1e6, " s"), default=5.0, help="how long it reads nothing")
+    ap.add_argument("--max-slow-growth-mib", type=float, default=64.0, help="the server's allowed RSS growth, MiB")
+
+
+def run(args: argparse.Namespace) -> int:
+    """The phases (module docs); exit status 1 on any error, a world left alive or too much growth."""
+    sizes = list(args.num_envs)
+    env = dict(os.environ)  # the interpreter's own gimbal_gym
     server = ServerProcess(env)
     tls_server = ca = None
     tmp = None
@@ -255,8 +270,7 @@ def main(argv: list[str] | None = None) -> int:
         import pathlib
         import tempfile
 
-        sys.path.insert(0, os.path.join(here, "tests", "python"))
-        from test_server_tls import make_certificates  # the tests' CA and server certificate
+        from .tls import make_certificates  # the CA and server certificate of the TLS tests
 
         tmp = tempfile.TemporaryDirectory()
         ca, cert, key = make_certificates(pathlib.Path(tmp.name))
@@ -316,7 +330,3 @@ def main(argv: list[str] | None = None) -> int:
             tls_server.close()
         if tmp is not None:
             tmp.cleanup()
-
-
-if __name__ == "__main__":
-    sys.exit(main())

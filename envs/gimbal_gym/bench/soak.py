@@ -1,7 +1,8 @@
-"""Soak benchmark (not a test): step a native vector env with frequent autoresets for a bounded
-time and report the process's resident memory over the run, to show that it stays flat.
+"""``gimbal-gym bench soak`` (a benchmark, not a test): step a native vector env with frequent
+autoresets for a bounded time and report the process's resident memory over the run, to show
+that it stays flat.
 
-    .venv/bin/python benches/soak.py --seconds 60 --num-envs 4096 --threads 2
+    gimbal-gym bench soak --seconds 60 --num-envs 4096 --threads 2
 
 Prints one line per interval (elapsed s, env-steps, RSS MiB) and a summary: RSS at the start of
 the stepping, at the end, and the largest; exit 1 if the RSS grew by more than --max-growth-mib
@@ -12,12 +13,13 @@ from __future__ import annotations
 
 import argparse
 import resource
-import sys
 import time
 
-import gimbal_gym  # noqa: F401  (registers the environments)
-import gymnasium as gym
 import numpy as np
+
+from gimbal_gym.cli_args import positive_float, positive_int
+
+HELP = "Step a vector env with frequent autoresets for a while and report its resident memory over time."
 
 
 def rss_mib() -> float:
@@ -30,17 +32,29 @@ def rss_mib() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="Soak a native vector env and report its memory over time.")
-    ap.add_argument("--seconds", type=float, default=60.0, help="how long to step (default 60).")
-    ap.add_argument("--num-envs", type=int, default=4096, help="envs in the vector env (default 4096).")
-    ap.add_argument("--threads", type=int, default=2, help="worker threads (default 2).")
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The options of ``gimbal-gym bench soak``."""
+    ap.add_argument("--seconds", type=positive_float(1e6, " s"), default=60.0, help="how long to step")
+    ap.add_argument("--num-envs", type=positive_int, default=4096, help="envs in the vector env")
+    ap.add_argument("--threads", type=positive_int, default=2, help="worker threads")
     ap.add_argument(
-        "--episode-steps", type=int, default=50, help="steps per episode, so envs autoreset often (default 50)."
+        "--episode-steps", type=positive_int, default=50, help="steps per episode, so that envs autoreset often"
     )
-    ap.add_argument("--interval", type=float, default=5.0, help="seconds between reports (default 5).")
-    ap.add_argument("--max-growth-mib", type=float, default=16.0, help="allowed RSS growth after warm-up (default 16).")
-    args = ap.parse_args(argv)
+    ap.add_argument("--interval", type=positive_float(1e6, " s"), default=5.0, help="seconds between reports")
+    ap.add_argument(
+        "--max-growth-mib",
+        type=float,
+        default=16.0,
+        help="the RSS growth after the warm-up above which the exit status is 1, MiB",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """The soak (module docs); exit status 1 if the RSS grew by more than ``--max-growth-mib``."""
+    import gymnasium as gym
+
+    import gimbal_gym  # noqa: F401  (registers the environments)
+
     venv = gym.make_vec(
         "gimbal_gym/Compensation-v0",
         num_envs=args.num_envs,
@@ -73,7 +87,3 @@ def main(argv: list[str] | None = None) -> int:
     rate = samples[-1][1] / max(samples[-1][0], 1e-9)
     print(f"RSS: start {first:.1f} MiB, end {last:.1f} MiB, peak {peak:.1f} MiB; {rate:,.0f} env-steps/s")
     return 0 if last - first <= args.max_growth_mib else 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,13 +1,13 @@
-"""A fixed number of native vector-env steps, or of the raw Rust loop, to run under a profiler
-(issue 16): ``perf stat -e context-switches`` or ``perf record -e cpu-clock`` of the two loops
+"""``gimbal-gym bench step-loop``: a fixed number of native vector-env steps, or of the raw Rust
+loop, to run under a profiler (issue 16): ``perf stat -e context-switches`` or ``perf record -e cpu-clock`` of the two loops
 show where the native loop's time beyond the raw one goes. The native loop also prints the
 Python part of one step: ``Batch.all_stepped_results`` right after each ``Batch.step`` (the
 results' tuple and info dict, which lend the arrays the step wrote; median over the steps: a
 second call without a step would time copies instead), and the single call ``Batch.step_vector``
 against ``Batch.step`` (best of 9).
 
-    PYTHONPATH=envs perf stat -e context-switches .venv/bin/python benches/step_loop.py native 256 2 20000
-    PYTHONPATH=envs perf stat -e context-switches .venv/bin/python benches/step_loop.py raw 256 2 22000
+    perf stat -e context-switches gimbal-gym bench step-loop native 256 2 20000
+    perf stat -e context-switches gimbal-gym bench step-loop raw 256 2 22000
 
 (22,000 raw steps match the native loop's 20,000 plus its 2,000 warm-up steps.)
 """
@@ -20,14 +20,21 @@ import timeit
 
 import numpy as np
 
+from gimbal_gym.cli_args import positive_int
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("loop", choices=["native", "raw"])
-    ap.add_argument("envs", type=int)
-    ap.add_argument("threads", type=int)
-    ap.add_argument("steps", type=int)
-    args = ap.parse_args()
+HELP = "Step the native vector env or the raw Rust loop a fixed number of times, to run under a profiler."
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The arguments of ``gimbal-gym bench step-loop``."""
+    ap.add_argument("loop", choices=["native", "raw"], help="the native vector env's loop or the raw Rust loop")
+    ap.add_argument("envs", type=positive_int, help="the batch size")
+    ap.add_argument("threads", type=positive_int, help="worker threads")
+    ap.add_argument("steps", type=positive_int, help="batch steps (the native loop adds a tenth as warm-up)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """The loop (module docs); exit status 0."""
     n, t = args.envs, args.threads
     if args.loop == "raw":
         from gimbal_gym._core import raw_throughput
@@ -35,7 +42,7 @@ def main() -> None:
 
         rate = raw_throughput(task_config("compensation", "paper"), n, t, args.steps)
         print(f"raw {n} x {t}: {rate:,.0f} env-steps/s")
-        return
+        return 0
     from gimbal_gym.vector import CompensationVectorEnv
 
     v = CompensationVectorEnv(num_envs=n, num_threads=t, copy=False, randomization="paper")
@@ -67,7 +74,4 @@ def main() -> None:
         f"native {n} x {t}: {rate:,.0f} env-steps/s; per step: all_stepped_results {results:.1f} us, "
         f"step_vector {both:.1f} us, Batch.step {step:.1f} us"
     )
-
-
-if __name__ == "__main__":
-    main()
+    return 0

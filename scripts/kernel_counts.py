@@ -8,10 +8,14 @@ A flop is one f64 (or f32) add, subtract, multiply, divide or square root in one
 multiply-add two: `mulsd` is 1, `vmulpd` on a ymm register 4, `vfmadd231pd` on ymm 8. Moves,
 compares, min/max, blends, conversions and integer work count as instructions, not flops.
 
-    .venv/bin/python benches/kernel_counts.py [--num-envs 256] [--steps 20,60] [--write]
+    .venv/bin/python scripts/kernel_counts.py [--num-envs 256] [--steps 20,60] [--write]
 
 `--write` stores the counts in `envs/gimbal_gym/bench/counts.py`, which the throughput suite
 reports beside its measured rates (flop/s and the fraction of the CPU's peak).
+
+A developer's tool of the source tree, not a `gimbal-gym bench` command: it builds and runs the
+cargo bench (cargo, valgrind and objdump on the PATH) and writes a source file of the package,
+none of which an installed wheel has.
 """
 
 from __future__ import annotations
@@ -197,9 +201,9 @@ def main() -> None:
         path = os.path.join(ROOT, "envs/gimbal_gym/bench/counts.py")
         with open(path, "w") as f:
             f.write(
-                '"""Instructions and flops per env-step of the two kernels, counted by `benches/kernel_counts.py`\n'
+                '"""Instructions and flops per env-step of the two kernels, counted by `scripts/kernel_counts.py`\n'
                 '(callgrind, Compensation-v0 with randomization="paper"): what the throughput suite\'s\n'
-                'flop/s and fraction of peak are computed from. Written by `benches/kernel_counts.py --write`."""\n\n'
+                'flop/s and fraction of peak are computed from. Written by `scripts/kernel_counts.py --write`."""\n\n'
                 f"#: Where the counts were taken.\nSOURCE = {json.dumps({'commit': commit, 'num_envs': a.num_envs, 'steps': [s1, s2], 'machine': platform.machine()})}\n\n"
                 f"#: Per env-step, by kernel.\nCOUNTS = {json.dumps({k: {m: round(x, 1) for m, x in v.items()} for k, v in c.items()}, indent=4)}\n"
             )

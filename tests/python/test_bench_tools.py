@@ -1,0 +1,62 @@
+"""The measurement tools of ``gimbal-gym bench`` (``gimbal_gym.bench.cli.TOOLS``): each has a
+``--help`` under its own name, and the cheap ones run end to end on tiny sizes (the figures are
+never asserted). ``benches/`` holds only cargo's Rust benches (every Python-level benchmark is a
+suite or a tool of ``gimbal-gym bench``)."""
+
+from __future__ import annotations
+
+import pathlib
+
+import pytest
+from gimbal_gym import cli
+from gimbal_gym.bench.cli import TOOLS
+from gimbal_gym.bench.rollout_hash import GOLDEN_KEY
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def test_benches_holds_only_rust_benches():
+    others = sorted(p.name for p in (ROOT / "benches").iterdir() if p.suffix != ".rs")
+    assert not others, (
+        f"benches/ is cargo's Rust benches only; move {others} into gimbal_gym.bench "
+        "(a suite row or a tool of gimbal-gym bench) or scripts/"
+    )
+
+
+@pytest.mark.parametrize("tool", sorted(TOOLS))
+def test_every_tool_has_help(tool, capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["bench", tool, "--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"usage: gimbal-gym bench {tool}") and f"gimbal-gym bench {tool}" in out.split("\n\n", 2)[-1]
+
+
+def test_bench_help_lists_the_tools(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["bench", "--help"])
+    out = capsys.readouterr().out
+    assert all(tool in out for tool in TOOLS)
+
+
+def test_rollout_hash_prints_the_pinned_hash(capsys):
+    import json
+
+    pinned = json.loads((ROOT / "tests" / "golden" / "rollouts.json").read_text())[GOLDEN_KEY]
+    assert cli.main(["bench", "rollout-hash", "--kernel", "scalar"]) == 0
+    assert capsys.readouterr().out.strip() == pinned
+
+
+def test_soak_and_step_loop_run(capsys):
+    assert cli.main(["bench", "soak", "--seconds", "0.2", "--num-envs", "4", "--interval", "0.1"]) == 0
+    assert "RSS: start" in capsys.readouterr().out
+    for loop in ("native", "raw"):
+        assert cli.main(["bench", "step-loop", loop, "4", "1", "20"]) == 0
+        assert capsys.readouterr().out.startswith(f"{loop} 4 x 1:")
+
+
+def test_tool_usage_errors_exit_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["bench", "step-loop", "native", "0", "1", "1"])
+    assert e.value.code == 2
+    assert "gimbal-gym bench step-loop: error:" in capsys.readouterr().err
