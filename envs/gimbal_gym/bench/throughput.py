@@ -148,8 +148,8 @@ def _native_and_raw(
     **env_kwargs: Any,
 ) -> tuple[float, float, float, list[float]]:
     """Median-of-``rounds`` env-steps/s of the native vector env and of the raw Rust loop with the
-    same configuration, with ``kernel`` (None: the default) and with the scalar one, measured
-    alternately, and each round's native / raw."""
+    same configuration, with ``kernel`` (None: the default) and with the scalar one (measured once
+    where ``kernel`` is scalar), alternately, and each round's native / raw."""
     from gimbal_gym._core import raw_throughput
     from gimbal_gym.vector import CompensationVectorEnv
 
@@ -161,7 +161,7 @@ def _native_and_raw(
     for _ in range(rounds):
         native.append(_timed(functools.partial(v.step, a), n, seconds))
         raw.append(raw_throughput(cfg, n, t, raw_steps, kernel))
-        scalar.append(raw_throughput(cfg, n, t, raw_steps, "scalar"))
+        scalar.append(raw[-1] if kernel == "scalar" else raw_throughput(cfg, n, t, raw_steps, "scalar"))
     v.close()
     ratios = [x / y for x, y in zip(native, raw)]
     return statistics.median(native), statistics.median(raw), statistics.median(scalar), ratios
