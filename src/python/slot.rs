@@ -1,6 +1,7 @@
 //! One output field of the native batch as a numpy array that can be lent out: the vector env's
 //! step hands the arrays the step wrote to Python as that step's results, without copying them,
-//! and the next write of the field goes to a new array (ARCHITECTURE.md §6, "Outputs").
+//! and the next write of the field goes to another array (ARCHITECTURE.md §6, "Outputs"): the one
+//! lent the step before last once nothing in Python can see it, else a new one.
 //!
 //! A slot holds the field's current array and whether it is lent. Writers ask for a target: the
 //! current array, or while it is lent a new uninitialized one of its shape, which becomes current
@@ -53,6 +54,11 @@ pub(crate) struct Slot<T> {
     lent: AtomicBool,
     /// The field's shape (a new target has it, whatever the caller did to the lent array's).
     shape: Vec<usize>,
+    /// The array lent before the current one, kept so that a whole write can reuse it once no
+    /// one else holds it ([`Slot::target`]): in a loop that rebinds its results at every step,
+    /// the results of the step before last are gone by the next step, so the two arrays take
+    /// turns and a step allocates none. Replaced only with `array`, under the same locks.
+    spare: UnsafeCell<Option<Py<PyArrayDyn<T>>>>,
 }
 
 // SAFETY: `array` is replaced only by `install`, which holds the batch's lock (its `Held`
@@ -71,6 +77,7 @@ impl<T: Element + Copy> Slot<T> {
             array: UnsafeCell::new(array.unbind()),
             swap: Mutex::new(()),
             lent: AtomicBool::new(false),
+            spare: UnsafeCell::new(None),
         }
     }
 
@@ -123,7 +130,10 @@ impl<T: Element + Copy> Slot<T> {
         // points into the array's heap buffer, which lives as long as the array: in `fresh`,
         // then in this slot.
         let (fresh, slice) = unsafe {
-            let fresh = PyArrayDyn::<T>::new(py, &self.shape[..], false);
+            let fresh = match self.take_spare(py) {
+                Some(spare) => spare,
+                None => PyArrayDyn::<T>::new(py, &self.shape[..], false),
+            };
             let slice = std::slice::from_raw_parts_mut(fresh.data(), fresh.len());
             (fresh, slice)
         };
@@ -134,18 +144,46 @@ impl<T: Element + Copy> Slot<T> {
     }
 
     /// Make `array`, written whole, the current array (not lent); the lent one stays the
-    /// caller's.
+    /// caller's, and the slot keeps it as its spare.
     pub(crate) fn install(&self, array: Bound<'_, PyArrayDyn<T>>, _held: &mut MutexGuard<'_, Pool>) {
         let old = {
             let _swap = self.swap.lock().unwrap_or_else(PoisonError::into_inner);
             // SAFETY: the batch's lock and `swap` are held: no other read or replacement runs
             #[allow(unsafe_code)]
-            std::mem::replace(unsafe { &mut *self.array.get() }, array.unbind())
+            let lent = std::mem::replace(unsafe { &mut *self.array.get() }, array.unbind());
+            // SAFETY: as above (the spare is touched only under the batch's lock)
+            #[allow(unsafe_code)]
+            unsafe { &mut *self.spare.get() }.replace(lent)
         };
         self.lent.store(false, Ordering::Release);
         // dropped with `swap` unlocked: the last reference's drop can run Python code (a weakref
         // callback), which may read this slot through the getter
         drop(old);
+    }
+
+    /// The spare, if no one but the slot holds it (no reference, no view, no weak reference:
+    /// nothing in Python can see it) and it is still an array of the field's shape, C-contiguous
+    /// and writeable, as a new array would be; it is then taken out (a failed write drops it).
+    ///
+    /// SAFETY (callers): the batch's lock is held.
+    #[allow(unsafe_code)]
+    unsafe fn take_spare<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArrayDyn<T>>> {
+        // SAFETY: the caller's: the spare is touched only under the batch's lock
+        let slot = unsafe { &mut *self.spare.get() };
+        let spare = slot.as_ref()?.bind(py);
+        // SAFETY: `spare` is a live numpy array; its fields are read, not changed
+        let fields = unsafe { &(*spare.as_array_ptr()).fields };
+        // SAFETY: a live object's reference count, read with the GIL held
+        let unshared = unsafe { pyo3::ffi::Py_REFCNT(spare.as_ptr()) } == 1;
+        let usable = unshared
+            && fields.weakreflist.is_null()
+            && spare.shape() == &self.shape[..]
+            && spare.is_c_contiguous()
+            && fields.flags & numpy::npyffi::NPY_ARRAY_WRITEABLE != 0;
+        if !usable {
+            return None;
+        }
+        slot.take().map(|a| a.into_bound(py))
     }
 
     /// The current array as a step result: the array itself, now lent (the next write goes to a

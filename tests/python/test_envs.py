@@ -537,6 +537,38 @@ def test_step_results_are_never_written_again(mode, copy):
             assert not np.shares_memory(a, b), f"result {k}{p} shares memory with result {k2}{p2}"
 
 
+def test_a_dropped_result_is_reused_only_when_nothing_can_see_it():
+    # A whole write reuses the array lent the step before last once no one holds it (the two
+    # arrays of a field take turns; python/slot.rs). A view of it, or a weak reference to it,
+    # keeps it from being reused: what they see never changes.
+    import weakref
+
+    n = 20
+    v = GimbalVectorEnv(num_envs=n, num_threads=2, copy=True)
+    v.reset(seed=0)
+    a = np.zeros((n, 2))
+    reward = v.step(a)[1]
+    view, view_before = reward[2:7], reward[2:7].copy()
+    del reward
+    infos = v.step(a)[4]
+    torque = infos["torque"]
+    ref, torque_before = weakref.ref(torque), torque.copy()
+    del infos, torque
+    for k in range(6):
+        result = v.step(np.full((n, 2), 0.05 * k))
+        del result
+    np.testing.assert_array_equal(view, view_before)
+    assert ref() is None or np.array_equal(ref(), torque_before)
+    # and the results of a loop that rebinds them stay its own, step after step
+    held = []
+    for k in range(6):
+        result = v.step(np.full((n, 2), 0.1 * k))
+        held.append((result[1], result[1].copy(), result[4]["torque"], result[4]["torque"].copy()))
+    for r, r0, t, t0 in held:
+        np.testing.assert_array_equal(r, r0)
+        np.testing.assert_array_equal(t, t0)
+
+
 def test_results_asked_twice_without_a_step_are_copies():
     v = GimbalVectorEnv(num_envs=20, num_threads=2)
     v.reset(seed=0)

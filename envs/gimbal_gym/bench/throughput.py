@@ -24,8 +24,10 @@ one process, one configuration after the other:
   ``SyncVectorEnv`` and, where it is installed (``pip install envpool``, or the ``envpool``
   extra), EnvPool's ``Pendulum-v1``.
 
-Timings on a shared machine are noisy: each native / raw / raw-scalar triple is measured
-``rounds`` times, alternating, and the median of each is kept; the grid's native / raw is the
+Each native slice takes the same steps of the same episodes as the raw loop's (a reset with seed
+0, a tenth untimed, then the timed steps), so native / raw is the binding's cost alone. Timings on a
+shared machine are noisy: each native / raw / raw-scalar triple is measured ``rounds`` times,
+alternating, and the median of each is kept; the grid's native / raw is the
 median of the rounds' ratios (each round's native and raw slices back to back, steadier on a
 machine whose speed drifts than the ratio of two medians), with its range on the native rows
 (``raw_ratio_min``, ``raw_ratio_max``). The other parts alternate their loops the same way. Compare
@@ -44,6 +46,7 @@ import os
 import statistics
 import subprocess
 import sys
+import time
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -149,22 +152,42 @@ def _native_and_raw(
 ) -> tuple[float, float, float, list[float]]:
     """Median-of-``rounds`` env-steps/s of the native vector env and of the raw Rust loop with the
     same configuration, with ``kernel`` (None: the default) and with the scalar one (measured once
-    where ``kernel`` is scalar), alternately, and each round's native / raw."""
+    where ``kernel`` is scalar), alternately, and each round's native / raw.
+
+    Each loop takes the same steps of the same episodes: the raw loop (``_core.raw_throughput``)
+    resets with seed 0, takes ``steps // 10`` untimed steps and times ``steps``, and so does the
+    native env in each round (:func:`_matched`). The work per env-step depends on where an episode
+    is (a reference's sines need argument reduction once ``w t`` is large), so a native env that
+    went on stepping across rounds against a raw loop that always starts afresh compared two
+    loads, not the binding's cost; about 10 % at 4096 envs."""
     from gimbal_gym._core import raw_throughput
     from gimbal_gym.vector import CompensationVectorEnv
 
     v = CompensationVectorEnv(num_envs=n, num_threads=t, copy=copy, randomization="paper", kernel=kernel, **env_kwargs)
-    v.reset(seed=0)
     a = np.zeros((n, 2))
-    raw_steps = max(3, int(seconds * 400_000 / n))
+    steps = max(3, int(seconds * 1_000_000 / n))
     native, raw, scalar = [], [], []
-    for _ in range(rounds):
-        native.append(_timed(functools.partial(v.step, a), n, seconds))
-        raw.append(raw_throughput(cfg, n, t, raw_steps, kernel))
-        scalar.append(raw[-1] if kernel == "scalar" else raw_throughput(cfg, n, t, raw_steps, "scalar"))
-    v.close()
+    try:
+        for _ in range(rounds):
+            native.append(_matched(v, a, steps))
+            raw.append(raw_throughput(cfg, n, t, steps, kernel))
+            scalar.append(raw[-1] if kernel == "scalar" else raw_throughput(cfg, n, t, steps, "scalar"))
+    finally:
+        v.close()
     ratios = [x / y for x, y in zip(native, raw)]
     return statistics.median(native), statistics.median(raw), statistics.median(scalar), ratios
+
+
+def _matched(v: Any, actions: np.ndarray, steps: int) -> float:
+    """Env-steps/s of the vector env ``v`` over the steps the raw loop times: reset with seed 0,
+    ``max(1, steps // 10)`` untimed steps, then ``steps`` timed ones."""
+    v.reset(seed=0)
+    for _ in range(max(1, steps // 10)):
+        v.step(actions)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        v.step(actions)
+    return steps * v.num_envs / (time.perf_counter() - t0)
 
 
 def _sync_vector(make: Callable[[], Any], n: int, seconds: float, dtype: Any = np.float32) -> float:
