@@ -367,7 +367,12 @@ impl Pool {
         // the envs that ended reset now, their resets prepared before anything changes
         let which: Vec<usize> = match self.mode() {
             AutoReset::Disabled => Vec::new(),
-            _ => (0..n).filter(|i| ended(*i)).collect(),
+            _ => {
+                // (one allocation, not a growth from empty: every env may have ended)
+                let mut v = Vec::with_capacity(n);
+                v.extend((0..n).filter(|i| ended(*i)));
+                v
+            }
         };
         self.run_sync(
             &which,

@@ -30,9 +30,12 @@ pub(crate) fn prepare_resets(
         "the resets",
     )?;
     let k = crate::randomize::N_PLANT_PARAMS;
+    let now = std::time::Instant::now();
     let prepare = |i: usize| {
         let row = plant_params.map(|p| &p[i * k..(i + 1) * k]);
-        envs[i].prepare_reset_with(seed(i), row).map(Box::new)
+        envs[i]
+            .prepare_reset_with(seed(i), row)
+            .map(|p| Box::new(p.started_at(now)))
     };
     // each run of `which` fills the window of `pending` from its first env to the next run's
     let fill = |ids: &[usize], window: &mut Pending, base: usize| -> Result<()> {

@@ -56,6 +56,12 @@ impl Default for EpisodeAccumulator {
 impl EpisodeAccumulator {
     /// A new episode, starting now.
     pub fn start() -> Self {
+        Self::start_at(Instant::now())
+    }
+
+    /// A new episode that started at `started` (a batch's resets of one call share one reading
+    /// of the clock: `PreparedReset::started_at`).
+    pub fn start_at(started: Instant) -> Self {
         Self {
             ret: 0.0,
             len: 0,
@@ -64,7 +70,7 @@ impl EpisodeAccumulator {
             sq_error: [0.0; 2],
             sq_torque: [0.0; 2],
             saturated: [0; 2],
-            started: Instant::now(),
+            started,
             elapsed: 0.0,
         }
     }

@@ -14,6 +14,8 @@
 //! NaN, or the plant's own values); a row that sets a value samples, applies it and builds the
 //! plant, as a spec that draws does, so both paths give the same bits (tested below).
 
+use std::time::Instant;
+
 use super::Env;
 use crate::control::pid::PidState;
 use crate::control::ControlInput;
@@ -22,7 +24,7 @@ use crate::math::{c_base_from_inertial, rot2, rot3, Vec2, Vec3, U1};
 use crate::plant::base_motion::Signal3;
 use crate::plant::sensors::Measurement;
 use crate::plant::{Plant, PlantConfig, Restart};
-use crate::reference::{AxisReferences, RefSample};
+use crate::reference::{AxisReferences, RefSample, SinusoidTerm};
 use crate::seed::{key, stream, Stream};
 use crate::task::{EpisodeAccumulator, StepInfo, TaskConfig, TaskKind};
 #[cfg(test)]
@@ -50,10 +52,15 @@ impl ResetShared {
 
 /// An episode's plant, as [`Env::prepare_reset`] prepared it.
 #[derive(Debug)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "the batch boxes the prepared reset whole; a second box for the restart cost a reset an allocation and a copy"
+)]
 enum PreparedPlant {
     /// The batch's constant plant ([`ResetShared`]) from the start `Restart` (the env's own plant
-    /// restarted in place where it is that plant already, else a copy of the batch's).
-    Constant(Box<Restart>),
+    /// restarted in place where it is that plant already, else a copy of the batch's; held
+    /// inline: the prepared reset is boxed whole by the batch).
+    Constant(Restart),
     /// A plant built for the episode.
     Built(Box<Plant>),
 }
@@ -65,12 +72,25 @@ pub struct PreparedReset {
     episode: u64,
     plant: PreparedPlant,
     refs: AxisReferences,
+    /// `refs.terms()`.
+    ref_terms: [Vec<SinusoidTerm>; 2],
     r0: [RefSample; 2],
     los_target: Vec3,
     /// The PID's state after its first step (Compensation) or its reset.
     pid: PidState,
     u_d: Vec2,
     shared_inverse: bool,
+    /// When the episode starts, for its wall time (`None`: when it is applied).
+    started: Option<Instant>,
+}
+
+impl PreparedReset {
+    /// The episode's wall time counts from `t` (a batch reading the clock once for all the resets
+    /// of a call: the clock is a system call's cost, a tenth of a cheap reset's).
+    pub(crate) fn started_at(mut self, t: Instant) -> Self {
+        self.started = Some(t);
+        self
+    }
 }
 
 impl Env {
@@ -139,7 +159,10 @@ impl Env {
             .cfg
             .reference
             .sample(&mut task_rng, self.cfg.duration(), &for_limits);
-        let r0 = refs.eval(0.0);
+        // (the multisines' phases drawn once: the start sample and the episode's steps use the
+        // same terms, which give the per-call formula's bits)
+        let ref_terms = refs.terms();
+        let r0 = refs.eval_with_terms(0.0, &ref_terms);
         let x0 = match self.cfg.task {
             TaskKind::Stabilization => {
                 let u = |r: &mut rand_chacha::ChaCha8Rng| 2.0 * rand::RngExt::random::<f64>(r) - 1.0;
@@ -178,7 +201,7 @@ impl Env {
                 let r = own.restart_episode(noise, x0)?;
                 let (m, e): (Measurement, Vec3) = (*r.measured(), r.base().euler321);
                 let shared = c.inverse_model() == self.pid.inverse_model();
-                (PreparedPlant::Constant(Box::new(r)), m, e, shared)
+                (PreparedPlant::Constant(r), m, e, shared)
             }
             (None, None) => return Err(GimbalError::config("reset", "no plant to draw")),
         };
@@ -209,10 +232,12 @@ impl Env {
             episode: ep,
             plant,
             refs,
+            ref_terms,
             r0,
             los_target,
             pid,
             u_d,
+            started: None,
         })
     }
 
@@ -227,10 +252,10 @@ impl Env {
                 self.plant_epoch += 1;
             }
             PreparedPlant::Constant(r) => match (self.plant.as_mut(), &self.resets.constant) {
-                (Some(own), _) if self.plant_constant => own.apply_restart(*r),
+                (Some(own), _) if self.plant_constant => own.apply_restart(r),
                 (_, Some(c)) => {
                     let mut plant = c.clone();
-                    plant.apply_restart(*r);
+                    plant.apply_restart(r);
                     self.plant = Some(plant);
                     self.plant_constant = true;
                     self.plant_epoch += 1;
@@ -239,7 +264,7 @@ impl Env {
                 (_, None) => {}
             },
         }
-        self.ref_terms = p.refs.terms();
+        self.ref_terms = p.ref_terms;
         self.refs = p.refs;
         self.ref_cache = [(0.0, p.r0), (f64::NAN, p.r0)];
         self.los_target = p.los_target;
@@ -249,7 +274,7 @@ impl Env {
         self.u_d = p.u_d;
         self.shared_inverse = p.shared_inverse;
         self.info = StepInfo::default();
-        self.statistics = EpisodeAccumulator::start();
+        self.statistics = EpisodeAccumulator::start_at(p.started.unwrap_or_else(Instant::now));
         self.needs_reset = false;
         self.write_obs();
     }
