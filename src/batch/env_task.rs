@@ -50,17 +50,19 @@ pub(crate) fn run_task(
     env: &mut Env,
     task: Task,
     mode: AutoReset,
-    prepared: Option<PreparedReset>,
+    prepared: Option<Box<PreparedReset>>,
     out: &mut OutputsMut<'_>,
     row: usize,
     d: usize,
 ) -> Result<()> {
-    let reset = |env: &mut Env, seed: Option<u64>, prepared: Option<PreparedReset>| -> Result<()> {
-        let p = match prepared {
-            Some(p) => p,
-            None => env.prepare_reset(seed)?,
-        };
-        env.apply_reset(p);
+    let reset = |env: &mut Env, seed: Option<u64>, prepared: Option<Box<PreparedReset>>| -> Result<()> {
+        match prepared {
+            Some(mut p) => env.apply_prepared(&mut p),
+            None => {
+                let p = env.prepare_reset(seed)?;
+                env.apply_reset(p);
+            }
+        }
         Ok(())
     };
     let stepped = match task {

@@ -33,9 +33,11 @@ pub(crate) fn prepare_resets(
     let now = std::time::Instant::now();
     let prepare = |i: usize| {
         let row = plant_params.map(|p| &p[i * k..(i + 1) * k]);
-        envs[i]
-            .prepare_reset_with(seed(i), row)
-            .map(|p| Box::new(p.started_at(now)))
+        envs[i].prepare_reset_with(seed(i), row).map(|p| {
+            let mut p = Box::new(p);
+            p.set_started(now);
+            p
+        })
     };
     // each run of `which` fills the window of `pending` from its first env to the next run's
     let fill = |ids: &[usize], window: &mut Pending, base: usize| -> Result<()> {
@@ -168,7 +170,7 @@ fn run_envs(
         if let Some(next) = envs.get(j + 1) {
             next.prefetch();
         }
-        let prepared = pending[j].take().map(|p| *p);
+        let prepared = pending[j].take();
         let r = run_task(&mut envs[j], task(first + j), mode, prepared, out, j, d);
         if let (Err(e), true) = (r, outcome.is_ok()) {
             outcome = Err(env_error(first + j, &e));

@@ -388,7 +388,7 @@ impl Plant {
     /// attitude). The sensor-noise stream continues. An error leaves the plant as it was.
     pub fn reset(&mut self, x0: State) -> Result<&Signals> {
         let r = self.restart(x0, self.cold.rng.clone())?;
-        self.apply_restart(r);
+        self.apply_restart(&r);
         Ok(&self.signals)
     }
 

@@ -78,13 +78,13 @@ impl Plant {
     }
 
     /// Start as `r` says ([`Plant::restart_episode`]; cannot fail).
-    pub(crate) fn apply_restart(&mut self, r: Restart) {
+    pub(crate) fn apply_restart(&mut self, r: &Restart) {
         self.x = r.x0;
         self.current = Vec2::zeros();
         self.z = DisturbanceState::default();
         self.euler = self.cold.profile.euler321;
         self.substeps = 0;
-        self.cold.rng = r.rng;
+        self.cold.rng = r.rng.clone();
         self.sensors.apply_restart(&r.measured);
         self.end_reduced = Some((r.x0, r.base, r.red));
         self.ideal_at_measured = None;
@@ -126,7 +126,7 @@ mod tests {
                 };
                 let mut built = Plant::from_validated_at(cfg, noise, x0).unwrap();
                 let r = old.restart_episode(noise, x0).unwrap();
-                old.apply_restart(r);
+                old.apply_restart(&r);
                 assert_eq!(format!("{:?}", built), format!("{:?}", old), "{preset} {seed}");
                 for k in 0..30 {
                     let u = Vec2::new(0.2 * (k as f64 * 0.3).sin(), 0.1);

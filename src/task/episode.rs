@@ -60,7 +60,7 @@ impl EpisodeAccumulator {
     }
 
     /// A new episode that started at `started` (a batch's resets of one call share one reading
-    /// of the clock: `PreparedReset::started_at`).
+    /// of the clock: `PreparedReset::set_started`).
     pub fn start_at(started: Instant) -> Self {
         Self {
             ret: 0.0,

@@ -255,7 +255,7 @@ impl LaneStore {
                 }
                 finish_row(env, mode, out, row, d, true)
             } else {
-                let p = prepared[l].take().map(|p| *p);
+                let p = prepared[l].take();
                 let resets = p.is_some()
                     || matches!(task, Task::Reset(_))
                     || (matches!(task, Task::Step(_)) && env.needs_reset && mode != AutoReset::Disabled);

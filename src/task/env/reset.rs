@@ -61,8 +61,8 @@ enum PreparedPlant {
     /// restarted in place where it is that plant already, else a copy of the batch's; held
     /// inline: the prepared reset is boxed whole by the batch).
     Constant(Restart),
-    /// A plant built for the episode.
-    Built(Box<Plant>),
+    /// A plant built for the episode (taken when the reset is applied).
+    Built(Option<Box<Plant>>),
 }
 
 /// An episode drawn by [`Env::prepare_reset`], ready for [`Env::apply_reset`].
@@ -87,9 +87,8 @@ pub struct PreparedReset {
 impl PreparedReset {
     /// The episode's wall time counts from `t` (a batch reading the clock once for all the resets
     /// of a call: the clock is a system call's cost, a tenth of a cheap reset's).
-    pub(crate) fn started_at(mut self, t: Instant) -> Self {
+    pub(crate) fn set_started(&mut self, t: Instant) {
         self.started = Some(t);
-        self
     }
 }
 
@@ -189,7 +188,7 @@ impl Env {
                 let sig = *p.signals();
                 let shared = p.inverse_model() == self.pid.inverse_model();
                 (
-                    PreparedPlant::Built(Box::new(p)),
+                    PreparedPlant::Built(Some(Box::new(p))),
                     sig.measured,
                     sig.base.euler321,
                     shared,
@@ -242,14 +241,23 @@ impl Env {
     }
 
     /// Start the episode `p` prepared (cannot fail).
-    pub fn apply_reset(&mut self, p: PreparedReset) {
+    pub fn apply_reset(&mut self, mut p: PreparedReset) {
+        self.apply_prepared(&mut p);
+    }
+
+    /// [`Env::apply_reset`] from where the batch keeps the prepared reset (its box): the fields
+    /// are read in place rather than the whole reset copied out first, which cost a cheap reset
+    /// several copies of its restart. `p` is spent afterwards (its plant taken).
+    pub(crate) fn apply_prepared(&mut self, p: &mut PreparedReset) {
         self.seed = p.seed;
         self.episode = p.episode;
-        match p.plant {
+        match &mut p.plant {
             PreparedPlant::Built(plant) => {
-                self.plant = Some(*plant);
-                self.plant_constant = false;
-                self.plant_epoch += 1;
+                if let Some(plant) = plant.take() {
+                    self.plant = Some(*plant);
+                    self.plant_constant = false;
+                    self.plant_epoch += 1;
+                }
             }
             PreparedPlant::Constant(r) => match (self.plant.as_mut(), &self.resets.constant) {
                 (Some(own), _) if self.plant_constant => own.apply_restart(r),
@@ -264,8 +272,8 @@ impl Env {
                 (_, None) => {}
             },
         }
-        self.ref_terms = p.ref_terms;
-        self.refs = p.refs;
+        self.ref_terms = std::mem::take(&mut p.ref_terms);
+        self.refs = p.refs.clone();
         self.ref_cache = [(0.0, p.r0), (f64::NAN, p.r0)];
         self.los_target = p.los_target;
         self.pid.set_state(&p.pid);
