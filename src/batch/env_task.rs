@@ -50,14 +50,14 @@ pub(crate) fn run_task(
     env: &mut Env,
     task: Task,
     mode: AutoReset,
-    prepared: Option<Box<PreparedReset>>,
+    prepared: Option<&mut PreparedReset>,
     out: &mut OutputsMut<'_>,
     row: usize,
     d: usize,
 ) -> Result<()> {
-    let reset = |env: &mut Env, seed: Option<u64>, prepared: Option<Box<PreparedReset>>| -> Result<()> {
+    let reset = |env: &mut Env, seed: Option<u64>, prepared: Option<&mut PreparedReset>| -> Result<()> {
         match prepared {
-            Some(mut p) => env.apply_prepared(&mut p),
+            Some(p) => env.apply_prepared(p),
             None => {
                 let p = env.prepare_reset(seed)?;
                 env.apply_reset(p);

@@ -24,7 +24,7 @@ use std::sync::Arc;
 
 use super::flight::{lock, Shared};
 use super::kernel::{Kernel, LaneStore};
-use super::task::{prepare_resets, run_all, Task};
+use super::task::{pending_of, prepare_resets, run_all, Task};
 use super::{AutoReset, OutputsMut, MAX_ENVS, MAX_THREADS};
 use crate::error::{GimbalError, Result};
 use crate::randomize::N_PLANT_PARAMS;
@@ -41,10 +41,14 @@ pub struct Pool {
     /// Env `i` was sent and not yet received.
     pub(super) in_flight: Vec<bool>,
     pub(super) n_in_flight: usize,
-    /// The resets a synchronous call prepared, by env (empty between calls).
-    pub(super) pending: Vec<Option<Box<PreparedReset>>>,
     pub(super) closed: bool,
+    /// The buffer of a synchronous call's prepared resets (empty between calls; `task.rs`'s
+    /// `prepare_resets`).
+    pub(super) prepared: Vec<PreparedReset>,
 }
+
+/// The most prepared resets whose buffer a pool keeps between calls (about 3 MB).
+const KEPT_PREPARED: usize = 4096;
 
 impl std::fmt::Debug for Pool {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -128,8 +132,8 @@ impl Pool {
             batch_size,
             in_flight: vec![false; n],
             n_in_flight: 0,
-            pending: (0..n).map(|_| None).collect(),
             closed: false,
+            prepared: Vec::new(),
         })
     }
 
@@ -265,17 +269,26 @@ impl Pool {
         // SAFETY: nothing is in flight (checked by every caller) and `&mut self` is held
         #[allow(unsafe_code)]
         let envs = unsafe { self.shared.envs_mut() };
-        prepare_resets(envs, &self.workers, which, seed, plant_params, &mut self.pending)?;
-        run_all(
-            envs,
-            &mut self.pending,
-            &self.workers,
-            mode,
-            &task,
-            out,
-            d,
-            self.shared.lanes.as_ref(),
-        )
+        let mut prepared = std::mem::take(&mut self.prepared);
+        let outcome = prepare_resets(envs, &self.workers, which, seed, plant_params, &mut prepared).and_then(|()| {
+            let mut pending = pending_of(envs.len(), which, &mut prepared);
+            run_all(
+                envs,
+                &mut pending,
+                &self.workers,
+                mode,
+                &task,
+                out,
+                d,
+                self.shared.lanes.as_ref(),
+            )
+        });
+        prepared.clear();
+        // (kept for the next call, up to a few thousand resets' worth)
+        if prepared.capacity() <= KEPT_PREPARED {
+            self.prepared = prepared;
+        }
+        outcome
     }
 
     fn reset_with(

@@ -12,18 +12,21 @@ use crate::task::{Env, PreparedReset};
 use crate::workers::{self, Workers};
 
 /// Prepare the resets of the envs `which` (ascending; `seed(i)` their seeds; row `i` of
-/// `plant_params`, `N_PLANT_PARAMS` values per env, set over env `i`'s sampled plant) into their
-/// slots of `pending` without changing any env, in parallel above a few. The first error (by env
-/// index, so the same for any thread count) leaves every slot empty.
+/// `plant_params`, `N_PLANT_PARAMS` values per env, set over env `i`'s sampled plant) into
+/// `prepared` (emptied first; entry `k` is env `which[k]`'s) without changing any env, in
+/// parallel above a few. One buffer, which the pool keeps from call to call, holds them all: a box
+/// per reset cost each an allocation and a free, and a new buffer per call its page faults. The
+/// first error is the lowest env's, the same for any thread count, and leaves `prepared` empty.
 pub(crate) fn prepare_resets(
     envs: &[Env],
     workers: &Workers,
     which: &[usize],
     seed: impl Fn(usize) -> Option<u64> + Sync,
     plant_params: Option<&[f64]>,
-    pending: &mut Pending,
+    prepared: &mut Vec<PreparedReset>,
 ) -> Result<()> {
-    // the prepared resets (boxed, with their application) must fit: an error, not an abort
+    prepared.clear();
+    // the prepared resets (with their application) must fit: an error, not an abort
     crate::limits::probe_large(
         "num_envs",
         which.len() * 2 * std::mem::size_of::<PreparedReset>(),
@@ -33,48 +36,54 @@ pub(crate) fn prepare_resets(
     let now = std::time::Instant::now();
     let prepare = |i: usize| {
         let row = plant_params.map(|p| &p[i * k..(i + 1) * k]);
-        envs[i].prepare_reset_with(seed(i), row).map(|p| {
-            let mut p = Box::new(p);
+        envs[i].prepare_reset_with(seed(i), row).map(|mut p| {
             p.set_started(now);
             p
         })
     };
-    // each run of `which` fills the window of `pending` from its first env to the next run's
-    let fill = |ids: &[usize], window: &mut Pending, base: usize| -> Result<()> {
-        for &i in ids {
-            window[i - base] = Some(prepare(i)?);
-        }
-        Ok(())
-    };
+    prepared.reserve(which.len());
     let outcome = if which.len() < PARALLEL_THRESHOLD / 8 || workers.threads() <= 1 {
-        fill(which, pending, 0)
+        which.iter().try_for_each(|&i| {
+            prepared.push(prepare(i)?);
+            Ok(())
+        })
     } else {
         let size = workers::run_size(which.len(), workers.threads(), 1);
-        let mut runs = Vec::with_capacity(which.len().div_ceil(size));
-        let (mut rest, mut base) = (&mut *pending, 0);
-        for (k, ids) in which.chunks(size).enumerate() {
-            let end = which.get((k + 1) * size).copied().unwrap_or(base + rest.len());
-            let (window, tail) = rest.split_at_mut(end - base);
-            runs.push((ids, window, base));
-            (rest, base) = (tail, end);
-        }
+        let fill = |ids: &[usize]| -> Result<Vec<PreparedReset>> { ids.iter().map(|&i| prepare(i)).collect() };
         // (in env order: the first error is the lowest env's)
         workers
-            .map(runs, |(ids, window, base)| fill(ids, window, base))
+            .map(which.chunks(size).collect(), fill)
             .into_iter()
-            .collect()
+            .try_for_each(|run| {
+                prepared.extend(run?);
+                Ok(())
+            })
     };
     if outcome.is_err() {
-        for &i in which {
-            pending[i] = None;
-        }
+        prepared.clear();
     }
     outcome
 }
 
-/// The prepared resets of a synchronous call, by env: `pending[i]` is env `i`'s (boxed, so that
-/// an env without one costs a pointer).
-pub(crate) type Pending = [Option<Box<PreparedReset>>];
+/// The prepared resets of a synchronous call, by env: `pending[i]` is env `i`'s, or None (empty:
+/// no env resets).
+pub(crate) type Pending<'p> = [Option<&'p mut PreparedReset>];
+
+/// `pending` for the envs `which` (as [`prepare_resets`]) of `n`: empty when none resets.
+pub(crate) fn pending_of<'p>(
+    n: usize,
+    which: &[usize],
+    prepared: &'p mut [PreparedReset],
+) -> Vec<Option<&'p mut PreparedReset>> {
+    let mut pending = Vec::new();
+    if !prepared.is_empty() {
+        pending.resize_with(n, || None);
+        for (p, &i) in prepared.iter_mut().zip(which) {
+            pending[i] = Some(p);
+        }
+    }
+    pending
+}
 
 /// Run `task(i)` on every env `i` with its prepared reset from `pending` (taken), writing row
 /// `i` of `out`: in parallel runs of envs above [`PARALLEL_THRESHOLD`], so that the gathering is
@@ -105,7 +114,7 @@ pub(crate) fn run_all(
     while !envs.is_empty() {
         let k = size.min(envs.len());
         let (e, rest) = envs.split_at_mut(k);
-        let (p, rest_pending) = pending.split_at_mut(k);
+        let (p, rest_pending) = pending.split_at_mut(k.min(pending.len()));
         let (o, rest_out) = out.split_at(k, d);
         runs.push((first, e, p, o));
         (envs, pending, out, first) = (rest, rest_pending, rest_out, first + k);
@@ -142,11 +151,11 @@ fn run_envs(
             }
             let mut lane_envs: [Option<&mut Env>; LANES] = Default::default();
             let mut tasks = [None; LANES];
-            let mut prepared: [Option<Box<PreparedReset>>; LANES] = Default::default();
+            let mut prepared: [Option<&mut PreparedReset>; LANES] = Default::default();
             for (l, e) in envs[j..end].iter_mut().enumerate() {
                 lane_envs[l] = Some(e);
                 tasks[l] = Some(task(first + j + l));
-                prepared[l] = pending[j + l].take();
+                prepared[l] = pending.get_mut(j + l).and_then(Option::take);
             }
             let mut errors: [Option<GimbalError>; LANES] = Default::default();
             let mut rows = Rows::Block { out, row0: j };
@@ -170,7 +179,7 @@ fn run_envs(
         if let Some(next) = envs.get(j + 1) {
             next.prefetch();
         }
-        let prepared = pending[j].take();
+        let prepared = pending.get_mut(j).and_then(Option::take);
         let r = run_task(&mut envs[j], task(first + j), mode, prepared, out, j, d);
         if let (Err(e), true) = (r, outcome.is_ok()) {
             outcome = Err(env_error(first + j, &e));
@@ -284,7 +293,7 @@ mod tests {
                 .map(|i| p.with_env(i, |e| format!("{:?}", e.info())).unwrap())
                 .collect();
             assert_eq!(before, after);
-            assert!(p.pending.iter().all(Option::is_none));
+            assert!(p.prepared.is_empty());
             for i in [51, 64] {
                 fail_resets(&p, i, false);
             }

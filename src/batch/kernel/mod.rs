@@ -187,7 +187,7 @@ impl LaneStore {
         block: usize,
         envs: &mut [Option<&mut Env>; LANES],
         tasks: &[Option<Task>; LANES],
-        prepared: &mut [Option<Box<PreparedReset>>; LANES],
+        prepared: &mut [Option<&mut PreparedReset>; LANES],
         mode: AutoReset,
         rows: &mut Rows<'_, '_>,
         d: usize,
