@@ -47,7 +47,8 @@ pub struct Pool {
     pub(super) prepared: Vec<PreparedReset>,
 }
 
-/// The most prepared resets whose buffer a pool keeps between calls (about 3 MB).
+/// The most prepared resets whose buffer a pool keeps between calls (a few MB; a larger one, of
+/// a reset of more envs, is freed after its call).
 const KEPT_PREPARED: usize = 4096;
 
 impl std::fmt::Debug for Pool {
