@@ -24,7 +24,7 @@ use std::sync::Arc;
 
 use super::flight::{lock, Shared};
 use super::kernel::{Kernel, LaneStore};
-use super::task::{pending_of, prepare_resets, run_all, Task};
+use super::task::{prepare_resets, run_all, Pending, Task};
 use super::{AutoReset, OutputsMut, MAX_ENVS, MAX_THREADS};
 use crate::error::{GimbalError, Result};
 use crate::randomize::N_PLANT_PARAMS;
@@ -45,6 +45,8 @@ pub struct Pool {
     /// The buffer of a synchronous call's prepared resets (empty between calls; `task.rs`'s
     /// `prepare_resets`).
     pub(super) prepared: Vec<PreparedReset>,
+    /// The buffer of a step's list of the envs that ended, reused from step to step.
+    ended: Vec<usize>,
 }
 
 /// The most prepared resets whose buffer a pool keeps between calls (a few MB; a larger one, of
@@ -135,6 +137,7 @@ impl Pool {
             n_in_flight: 0,
             closed: false,
             prepared: Vec::new(),
+            ended: Vec::new(),
         })
     }
 
@@ -272,7 +275,7 @@ impl Pool {
         let envs = unsafe { self.shared.envs_mut() };
         let mut prepared = std::mem::take(&mut self.prepared);
         let outcome = prepare_resets(envs, &self.workers, which, seed, plant_params, &mut prepared).and_then(|()| {
-            let mut pending = pending_of(envs.len(), which, &mut prepared);
+            let mut pending = Pending::new(which, &mut prepared);
             run_all(
                 envs,
                 &mut pending,
@@ -379,22 +382,21 @@ impl Pool {
             }
         }
         // the envs that ended reset now, their resets prepared before anything changes
-        let which: Vec<usize> = match self.mode() {
-            AutoReset::Disabled => Vec::new(),
-            _ => {
-                // (one allocation, not a growth from empty: every env may have ended)
-                let mut v = Vec::with_capacity(n);
-                v.extend((0..n).filter(|i| ended(*i)));
-                v
-            }
-        };
-        self.run_sync(
+        // (a buffer the pool keeps: a step allocates nothing)
+        let mut which = std::mem::take(&mut self.ended);
+        which.clear();
+        if self.mode() != AutoReset::Disabled {
+            which.extend((0..n).filter(|i| ended(*i)));
+        }
+        let outcome = self.run_sync(
             &which,
             |_| None,
             None,
             |i| Task::Step([actions[2 * i], actions[2 * i + 1]]),
             out,
-        )
+        );
+        self.ended = which;
+        outcome
     }
 
     /// Stop the workers (each after the envs it is running) and join them; queued envs are

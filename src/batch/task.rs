@@ -65,24 +65,34 @@ pub(crate) fn prepare_resets(
     outcome
 }
 
-/// The prepared resets of a synchronous call, by env: `pending[i]` is env `i`'s, or None (empty:
-/// no env resets).
-pub(crate) type Pending<'p> = [Option<&'p mut PreparedReset>];
-
-/// `pending` for the envs `which` (as [`prepare_resets`]) of `n`: empty when none resets.
-pub(crate) fn pending_of<'p>(
-    n: usize,
-    which: &[usize],
+/// The prepared resets of a run of envs: `which` (ascending env indices) and `prepared`, entry
+/// `k` env `which[k]`'s ([`prepare_resets`]). Split by env ranges as the envs are, so that no
+/// per-env table is built for a call.
+pub(crate) struct Pending<'p> {
+    which: &'p [usize],
     prepared: &'p mut [PreparedReset],
-) -> Vec<Option<&'p mut PreparedReset>> {
-    let mut pending = Vec::new();
-    if !prepared.is_empty() {
-        pending.resize_with(n, || None);
-        for (p, &i) in prepared.iter_mut().zip(which) {
-            pending[i] = Some(p);
-        }
+}
+
+impl<'p> Pending<'p> {
+    /// The resets `prepared` of the envs `which` (as [`prepare_resets`] left them).
+    pub(crate) fn new(which: &'p [usize], prepared: &'p mut [PreparedReset]) -> Self {
+        debug_assert_eq!(which.len(), prepared.len());
+        Self { which, prepared }
     }
-    pending
+
+    /// Those of the envs below `end`, split off the front.
+    fn split_below(&mut self, end: usize) -> Pending<'p> {
+        let k = self.which.partition_point(|&i| i < end);
+        let (which, rest) = self.which.split_at(k);
+        let (prepared, rest_prepared) = std::mem::take(&mut self.prepared).split_at_mut(k);
+        (self.which, self.prepared) = (rest, rest_prepared);
+        Pending { which, prepared }
+    }
+
+    /// The reset of env `i`, the next env of the run, if it has one (taken from the front).
+    fn take(&mut self, i: usize) -> Option<&'p mut PreparedReset> {
+        self.split_below(i + 1).prepared.iter_mut().next()
+    }
 }
 
 /// Run `task(i)` on every env `i` with its prepared reset from `pending` (taken), writing row
@@ -110,18 +120,18 @@ pub(crate) fn run_all(
     // the outcomes in env order, so that the first error is the lowest env's
     let size = workers::run_size(n, threads, 16).next_multiple_of(LANES);
     let mut runs = Vec::with_capacity(n.div_ceil(size));
-    let (mut envs, mut pending, mut out, mut first) = (envs, pending, out.reborrow(), 0);
+    let (mut envs, mut out, mut first) = (envs, out.reborrow(), 0);
     while !envs.is_empty() {
         let k = size.min(envs.len());
         let (e, rest) = envs.split_at_mut(k);
-        let (p, rest_pending) = pending.split_at_mut(k.min(pending.len()));
+        let p = pending.split_below(first + k);
         let (o, rest_out) = out.split_at(k, d);
         runs.push((first, e, p, o));
-        (envs, pending, out, first) = (rest, rest_pending, rest_out, first + k);
+        (envs, out, first) = (rest, rest_out, first + k);
     }
     workers
-        .map(runs, |(first, e, p, mut o)| {
-            run_envs(e, p, first, mode, task, &mut o, d, lanes)
+        .map(runs, |(first, e, mut p, mut o)| {
+            run_envs(e, &mut p, first, mode, task, &mut o, d, lanes)
         })
         .into_iter()
         .collect()
@@ -155,7 +165,10 @@ fn run_envs(
             for (l, e) in envs[j..end].iter_mut().enumerate() {
                 lane_envs[l] = Some(e);
                 tasks[l] = Some(task(first + j + l));
-                prepared[l] = pending.get_mut(j + l).and_then(Option::take);
+            }
+            let block = pending.split_below(first + end);
+            for (p, &i) in block.prepared.iter_mut().zip(block.which) {
+                prepared[i - (first + j)] = Some(p);
             }
             let mut errors: [Option<GimbalError>; LANES] = Default::default();
             let mut rows = Rows::Block { out, row0: j };
@@ -179,7 +192,7 @@ fn run_envs(
         if let Some(next) = envs.get(j + 1) {
             next.prefetch();
         }
-        let prepared = pending.get_mut(j).and_then(Option::take);
+        let prepared = pending.take(first + j);
         let r = run_task(&mut envs[j], task(first + j), mode, prepared, out, j, d);
         if let (Err(e), true) = (r, outcome.is_ok()) {
             outcome = Err(env_error(first + j, &e));

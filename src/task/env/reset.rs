@@ -85,8 +85,8 @@ pub struct PreparedReset {
 }
 
 impl PreparedReset {
-    /// The episode's wall time counts from `t` (a batch reading the clock once for all the resets
-    /// of a call: the clock is a system call's cost, a tenth of a cheap reset's).
+    /// The episode's wall time counts from `t` (a batch reads the clock once for all the resets
+    /// of a call instead of once per reset).
     pub(crate) fn set_started(&mut self, t: Instant) {
         self.started = Some(t);
     }
@@ -247,7 +247,7 @@ impl Env {
 
     /// [`Env::apply_reset`] from where the batch keeps the prepared reset (its box): the fields
     /// are read in place rather than the whole reset copied out first, which cost a cheap reset
-    /// several copies of its restart. `p` is spent afterwards (its plant taken).
+    /// several copies of its restart. `p` is spent afterwards (a built plant and the terms taken).
     pub(crate) fn apply_prepared(&mut self, p: &mut PreparedReset) {
         self.seed = p.seed;
         self.episode = p.episode;
