@@ -33,7 +33,7 @@ def _shape(f: dict, column: int | None = None, wire: bool = False) -> str:
     """The shape as Python (``(num_envs, 2)``) or the server (``[n, 2]``) writes it."""
     w = f["width"]
     if wire:
-        rows = "-1" if f["rows"] == "reset" else "n"
+        rows = "n" if f["rows"] == "all" else "-1"
         if w == 1 or column is not None:
             return f"[{rows}]"
         return f"[{rows}, {'obs_dim' if w is None else w}]"
@@ -106,6 +106,8 @@ def server_observations() -> str:
             what += f" ({f['dtype']} there: the {_WIRE_TYPES[dtype]}s' bits)"
         if rows == "reset":
             what += ", the rows of the envs the last call reset, in env order"
+        elif rows == "ended":
+            what += ", the rows of the envs whose episode the last call ended, in env order"
         return str(uid), f"`{name}`", _WIRE_TYPES[dtype], f"`{_shape(f, column, wire=True)}`", what
 
     return _table(("uid", "observation", "dtype", "shape", "carries"), (row(*o) for o in _core.WIRE_OBSERVATIONS))

@@ -55,15 +55,21 @@ def results(get: Get) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     return get(OBS), get(REWARD), get(TERMINATED), get(TRUNCATED)
 
 
-def step_infos(get: Get, mask: np.ndarray, full: bool) -> dict[str, Any]:
-    """The step infos of the envs in ``mask`` (``full``: all of them), copied and zero
+#: The keys of the step infos, in the table's order (every one by default).
+STEP_INFO_KEYS: tuple[str, ...] = tuple(key for key, _, _ in INFO_SOURCES)
+
+
+def step_infos(get: Get, mask: np.ndarray, full: bool, keys: tuple[str, ...] = STEP_INFO_KEYS) -> dict[str, Any]:
+    """The step infos ``keys`` of the envs in ``mask`` (``full``: all of them), copied and zero
     elsewhere, as SyncVectorEnv builds them; one mask array shared by every key."""
     infos: dict[str, Any] = {}
-    if not full and np.count_nonzero(mask) == 0:
+    if not keys or (not full and np.count_nonzero(mask) == 0):
         return infos
     others = None if full else ~mask
     shared = mask.copy()  # one mask array for every key (read-only by convention)
     for key, field, column in INFO_SOURCES:
+        if key not in keys:
+            continue
         v = get(field)
         v = (v if column is None else v[:, column]).copy()
         if others is not None:
@@ -90,21 +96,23 @@ def vector_step_infos(
     same_step: bool,
     reset_infos: Callable[[dict[str, Any], np.ndarray], dict[str, Any]] | None,
     episode_statistics: bool,
+    keys: tuple[str, ...] = STEP_INFO_KEYS,
 ) -> dict[str, Any]:
-    """A vector env's step infos from the rows ``get`` gives (``n`` of them): as gymnasium's
-    SyncVectorEnv, an env that autoresets in this step (NEXT_STEP: did not step; SAME_STEP:
-    ended) reports its reset info (``reset_infos(infos, which)``; None: not at all); SAME_STEP
-    puts the ended step's info in ``final_info``. Entries whose mask is False are zero."""
+    """A vector env's step infos ``keys`` from the rows ``get`` gives (``n`` of them): as
+    gymnasium's SyncVectorEnv, an env that autoresets in this step (NEXT_STEP: did not step;
+    SAME_STEP: ended) reports its reset info (``reset_infos(infos, which)``; None: not at all);
+    SAME_STEP puts the ended step's info in ``final_info``. Entries whose mask is False are
+    zero."""
     stepped = get(STEPPED).copy()
     # (np.count_nonzero: far cheaper than .any()/.all() on small arrays)
     done = get(HAS_FINAL).copy() if same_step else np.zeros(n, dtype=bool)
     any_done = same_step and np.count_nonzero(done) > 0
     all_stepped = np.count_nonzero(stepped) == n
-    infos = step_infos(get, stepped & ~done if any_done else stepped, all_stepped and not any_done)
+    infos = step_infos(get, stepped & ~done if any_done else stepped, all_stepped and not any_done, keys)
     if any_done:
         infos["final_obs"] = object_rows(get(FINAL_OBS), done)
         infos["_final_obs"] = done.copy()
-        infos["final_info"] = step_infos(get, done, False)
+        infos["final_info"] = step_infos(get, done, False, keys)
         if episode_statistics:  # the ended step's infos, as SyncVectorEnv of single envs has them
             infos["final_info"] = add_episode(infos["final_info"], get, stepped)
         infos["_final_info"] = done.copy()
@@ -136,21 +144,44 @@ def merge_rows(infos: dict[str, Any], key: str, rows: np.ndarray, which: np.ndar
 RESET_INFO_KEYS: tuple[str, ...] = tuple(key for key, _ in RESET_SOURCES)
 
 
+def _chosen_keys(keys: Any, every: tuple[str, ...], argument: str, what: str) -> tuple[str, ...]:
+    """The keys of ``every`` an env was asked for by its argument ``argument``: None for all of
+    them, else a sequence of some of them (kept in ``every``'s order)."""
+    if keys is None:
+        return every
+    if isinstance(keys, (str, bytes)) or not isinstance(keys, (Sequence, set, frozenset)):
+        raise TypeError(f"{argument} must be None or a sequence of names, got {keys!r}")
+    unknown = [k for k in keys if k not in every]
+    if unknown:
+        raise ValueError(f"{argument}: unknown {what} {unknown[0]!r}; the {what}s are {list(every)}")
+    return tuple(k for k in every if k in keys)
+
+
 def reset_info_keys(keys: Any) -> tuple[str, ...]:
     """The reset infos an env was asked to give (its ``reset_info_keys`` argument): None for every
     one of :data:`RESET_INFO_KEYS`, else a sequence of some of them (in the table's order). A
     client that needs every reset info key in every step's info (TorchRL's ``GymWrapper`` under
     SAME_STEP) keeps only the keys every step has."""
-    if keys is None:
-        return RESET_INFO_KEYS
-    if isinstance(keys, (str, bytes)) or not isinstance(keys, (Sequence, set, frozenset)):
-        raise TypeError(f"reset_info_keys must be None or a sequence of names, got {keys!r}")
-    unknown = [k for k in keys if k not in RESET_INFO_KEYS]
-    if unknown:
-        raise ValueError(
-            f"reset_info_keys: unknown reset info {unknown[0]!r}; the reset infos are {list(RESET_INFO_KEYS)}"
-        )
-    return tuple(k for k in RESET_INFO_KEYS if k in keys)
+    return _chosen_keys(keys, RESET_INFO_KEYS, "reset_info_keys", "reset info")
+
+
+def step_info_keys(keys: Any) -> tuple[str, ...]:
+    """The step infos an env was asked to give (its ``step_info_keys`` argument): None for every
+    one of :data:`STEP_INFO_KEYS`, else a sequence of some of them (in the table's order; ``()``:
+    none). A training loop that reads only the observations and rewards keeps its infos small:
+    a remote env then receives only what it gives (``gimbal_gym.remote``)."""
+    return _chosen_keys(keys, STEP_INFO_KEYS, "step_info_keys", "step info")
+
+
+def drop_step_infos(infos: dict[str, Any], keys: tuple[str, ...]) -> dict[str, Any]:
+    """``infos`` (a single or vector env's step infos, built whole in Rust) without the step
+    info keys that are not in ``keys``, nor their masks; as it is when ``keys`` are all."""
+    if len(keys) != len(STEP_INFO_KEYS):
+        for key in STEP_INFO_KEYS:
+            if key not in keys:
+                infos.pop(key, None)
+                infos.pop("_" + key, None)
+    return infos
 
 
 def merge_reset_infos(

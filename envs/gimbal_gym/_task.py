@@ -10,7 +10,7 @@ from typing import Any
 from ._core import TASK_KEYS, RandomizationSpec
 
 # the arguments the env classes take themselves (not part of the task configuration)
-ENV_KEYS = ("render_mode", "info_plant", "episode_statistics", "reset_info_keys")
+ENV_KEYS = ("render_mode", "info_plant", "episode_statistics", "reset_info_keys", "step_info_keys")
 
 
 def _json(text: str, name: str) -> Any:

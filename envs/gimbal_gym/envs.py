@@ -13,8 +13,9 @@ import numpy as np
 from gymnasium import spaces
 
 from ._core import EPISODE_INFO, OBS_BOUND, PLANT_PARAM_NAMES, Batch
-from ._outputs import RESET_INFO_KEYS, reset_options, single_reset_info
+from ._outputs import RESET_INFO_KEYS, drop_step_infos, reset_options, single_reset_info
 from ._outputs import reset_info_keys as checked_reset_info_keys
+from ._outputs import step_info_keys as checked_step_info_keys
 from ._task import ENV_KEYS, jsonable_spec, task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
@@ -106,6 +107,7 @@ class GimbalEnv(gym.Env):
         info_plant: bool = False,
         episode_statistics: bool = True,
         reset_info_keys: Any = None,
+        step_info_keys: Any = None,
         kernel: str | None = None,
         **kwargs: Any,
     ):
@@ -114,6 +116,7 @@ class GimbalEnv(gym.Env):
         self.info_plant = check_flag(info_plant, "info_plant")
         self.episode_statistics = check_flag(episode_statistics, "episode_statistics")
         self.reset_info_keys = checked_reset_info_keys(reset_info_keys)
+        self.step_info_keys = checked_step_info_keys(step_info_keys)
         self._kwargs = dict(
             render_mode=render_mode,
             randomization=randomization,
@@ -121,6 +124,7 @@ class GimbalEnv(gym.Env):
             info_plant=self.info_plant,
             episode_statistics=self.episode_statistics,
             reset_info_keys=None if reset_info_keys is None else list(self.reset_info_keys),
+            step_info_keys=None if step_info_keys is None else list(self.step_info_keys),
             kernel=kernel,
             **kwargs,
         )
@@ -163,6 +167,7 @@ class GimbalEnv(gym.Env):
         self._needs_reset = results[3]
         if not self.episode_statistics:
             results[4].pop(EPISODE_INFO, None)
+        drop_step_infos(results[4], self.step_info_keys)
         if self.render_mode is not None:
             self._record()
         return results
@@ -274,6 +279,7 @@ _COMMON_DOC = """
     | `info_plant` | False | put the sampled `plant` and the `reference` (nested dicts) in the reset info; else they stay reachable through `env.plant` / `env.reset_info()` (vector env: `call("plant")`, `reset_info(i)`) |
     | `episode_statistics` | True | `info["episode"]` at the step that ends an episode (False: left out, e.g. under gymnasium's `RecordEpisodeStatistics`, which refuses it) |
     | `reset_info_keys` | None (all) | the numeric reset infos to give, some of `episode_key`, `plant_params` (TorchRL's `GymWrapper` under SAME_STEP needs every reset info key in every step's info: `["episode_key"]`) |
+    | `step_info_keys` | None (all) | the step infos to give, some of `reward_tracking`, ..., `episode_key` (docs/OUTPUTS.md); `()`: none, for a loop that reads only the results and `info["episode"]` (a remote env then receives only those) |
 
     ## Starting state
 

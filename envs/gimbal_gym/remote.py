@@ -39,9 +39,20 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import _wire
-from ._core import EPISODE_SOURCES, FIELDS, OBS_BOUND, PLANT_PARAM_NAMES, WIRE_OBSERVATIONS
-from ._outputs import FINAL_OBS, OBS, merge_reset_infos, reset_options, results, vector_step_infos
+from ._core import EPISODE_SOURCES, FIELDS, INFO_SOURCES, OBS_BOUND, PLANT_PARAM_NAMES, WIRE_OBSERVATIONS
+from ._outputs import (
+    FINAL_OBS,
+    OBS,
+    STEPPED,
+    TERMINATED,
+    TRUNCATED,
+    merge_reset_infos,
+    reset_options,
+    results,
+    vector_step_infos,
+)
 from ._outputs import reset_info_keys as checked_reset_info_keys
+from ._outputs import step_info_keys as checked_step_info_keys
 from .envs import _vector_seed, _vector_seeds, check_flag
 
 __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
@@ -56,12 +67,19 @@ _NEEDED = frozenset(o[1] for o in WIRE_OBSERVATIONS)
 #: episode statistics (read only with ``episode_statistics``).
 _FINAL = frozenset(o[1] for o in WIRE_OBSERVATIONS if o[3] == FINAL_OBS and not o[4])
 _EPISODE = frozenset(o[1] for o in WIRE_OBSERVATIONS if not o[4] and o[3] in {f for _, f in EPISODE_SOURCES})
+#: The outputs the step infos come from (``INFO_SOURCES``: a column of one for the reward terms).
+_INFO_FIELDS = frozenset(field for _, field, _ in INFO_SOURCES)
 
 
-def _needed(same_step: bool, episode_statistics: bool) -> frozenset[str]:
+def _needed(same_step: bool, episode_statistics: bool, step_keys: tuple[str, ...]) -> frozenset[str]:
     """The wire observations the client reads: ``_NEEDED`` but the ended episodes' observations
-    outside SAME_STEP and the episode statistics when they are left out."""
-    return _NEEDED - (frozenset() if same_step else _FINAL) - (frozenset() if episode_statistics else _EPISODE)
+    outside SAME_STEP, the episode statistics when they are left out, and the step infos' that
+    are not among ``step_keys``."""
+    wanted = {(field, column) for key, field, column in INFO_SOURCES if key in step_keys}
+    unread = frozenset(
+        o[1] for o in WIRE_OBSERVATIONS if not o[4] and o[3] in _INFO_FIELDS and (o[3], o[5]) not in wanted
+    )
+    return _NEEDED - (frozenset() if same_step else _FINAL) - (frozenset() if episode_statistics else _EPISODE) - unread
 
 
 _MODES = {
@@ -179,6 +197,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         # (assembled here, from the server's observations)
         self.episode_statistics = check_flag(env_kwargs.pop("episode_statistics", True), "episode_statistics")
         self.reset_info_keys = checked_reset_info_keys(env_kwargs.pop("reset_info_keys", None))
+        self.step_info_keys = checked_step_info_keys(env_kwargs.pop("step_info_keys", None))
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
         mode = _mode(autoreset_mode)
@@ -242,8 +261,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             raise ConnectionError(
                 f"the server at {address} has no observation {missing[0]!r}: it runs another version of gimbal-gym"
             )
-        # only what the client reads: the ended episodes' observations only under SAME_STEP
-        needed = _needed(mode == AutoresetMode.SAME_STEP, self.episode_statistics)
+        # only what the client reads: the ended episodes' observations only under SAME_STEP, the
+        # step infos it gives
+        needed = _needed(mode == AutoresetMode.SAME_STEP, self.episode_statistics, self.step_info_keys)
         self._wanted = [o for o in WIRE_OBSERVATIONS if o[1] in needed]
         self._requested = sorted(self._uids[o[1]] for o in self._wanted)
         self._action_uid = next(iter(specs.actions))
@@ -293,18 +313,35 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
     def _unpack(self, r) -> int:
         """The observations of response ``r`` as the outputs they carry (a column of an output
         for the reward terms; int64 for the episode keys' UINT64s, their bits), each decoded from
-        the tensor's bytes (``gimbal_gym._wire``), fresh and writable."""
+        the tensor's bytes (``gimbal_gym._wire``), fresh and writable. The episode statistics
+        come as the rows of the envs whose episode ended (they stepped, and terminated or
+        truncated), and are put back in whole buffers, zero in the other rows, as the
+        in-process env's."""
         out: dict[tuple[str, bool], np.ndarray] = {}
         n = self.num_envs
-        for _, name, _, field, query, column, _ in self._wanted:
+        ended_rows: list[tuple[tuple[str, bool], np.ndarray]] = []
+        for _, name, _, field, query, column, rows in self._wanted:
             a = _wire.unpack(r.observations[self._uids[name]], (n,))
             key = (field, query)
             if a.dtype != _DTYPE[key]:
                 a = a.view(_DTYPE[key])
-            if column is None:
+            if rows == "ended":
+                ended_rows.append((key, a))
+            elif column is None:
                 out[key] = a
             else:
                 out.setdefault(key, np.empty((n, _WIDTH[key]), dtype=_DTYPE[key]))[:, column] = a
+        if ended_rows:
+            ended = out[(STEPPED, False)] & (out[(TERMINATED, False)] | out[(TRUNCATED, False)])
+            count = int(np.count_nonzero(ended))
+            for key, a in ended_rows:
+                if len(a) != count:
+                    raise RemoteError(
+                        "DATA_LOSS", f"the server sent {key[0]} for {len(a)} envs, expected the {count} that ended"
+                    )
+                full = np.zeros((n, *a.shape[1:]), dtype=a.dtype)
+                full[ended] = a
+                out[key] = full
         self._out = out
         return r.state
 
@@ -377,7 +414,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         r = self._send(request)
         self._unpack(r)
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-        infos = vector_step_infos(self._get, n, same_step, self._reset_infos, self.episode_statistics)
+        infos = vector_step_infos(
+            self._get, n, same_step, self._reset_infos, self.episode_statistics, self.step_info_keys
+        )
         return (*results(self._get), infos)
 
     def _reset_infos(self, infos: dict[str, Any], which: np.ndarray) -> dict[str, Any]:

@@ -22,8 +22,9 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from ._core import MAX_ENVS, MAX_THREADS, PLANT_PARAM_NAMES, Batch
-from ._outputs import merge_reset_infos, reset_options, results, vector_step_infos
+from ._outputs import drop_step_infos, merge_reset_infos, reset_options, results, vector_step_infos
 from ._outputs import reset_info_keys as checked_reset_info_keys
+from ._outputs import step_info_keys as checked_step_info_keys
 from ._task import ENV_KEYS, jsonable_spec, task_config
 from .envs import (
     _FLOAT_DTYPES,
@@ -93,6 +94,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     chooses the numeric reset infos, some of ``episode_key`` and ``plant_params``: TorchRL's
     ``GymWrapper`` under SAME_STEP reads every reset info key from every step's info, which
     carries ``episode_key`` but not the plant parameters, so it takes ``["episode_key"]``.
+    ``step_info_keys`` (None: all) chooses the step infos (``()``: none; the results and
+    ``info["episode"]`` stay), as the remote env's, which then receives only those.
     """
 
     TASK: ClassVar[str] = "compensation"
@@ -110,6 +113,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         batch_size: int | None = None,
         episode_statistics: bool = True,
         reset_info_keys: Any = None,
+        step_info_keys: Any = None,
         kernel: str | None = None,
         **kwargs: Any,
     ):
@@ -146,6 +150,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self.info_plant = check_flag(info_plant, "info_plant")
         self.episode_statistics = check_flag(episode_statistics, "episode_statistics")
         self.reset_info_keys = checked_reset_info_keys(reset_info_keys)
+        self.step_info_keys = checked_step_info_keys(step_info_keys)
         if batch_size is not None:
             if (
                 isinstance(batch_size, bool)
@@ -173,6 +178,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             batch_size=batch_size,
             episode_statistics=self.episode_statistics,
             reset_info_keys=None if reset_info_keys is None else list(self.reset_info_keys),
+            step_info_keys=None if step_info_keys is None else list(self.step_info_keys),
             kernel=kernel,
             **kwargs,
         )
@@ -235,7 +241,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             fast = b.step_vector(a, self._reset_once, self.copy)
             if fast is None:
                 raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
-            result = fast if fast else self._results(None)
+            result = (*fast[:4], drop_step_infos(fast[4], self.step_info_keys)) if fast else self._results(None)
         else:
             if a.shape != (self.num_envs, 2):
                 raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
@@ -263,7 +269,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
 
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
         reset = (lambda infos, which: self._reset_infos(infos, which, env_ids)) if self._reset_infos_in_step else None
-        infos = vector_step_infos(get, n, same_step, reset, self.episode_statistics)
+        infos = vector_step_infos(get, n, same_step, reset, self.episode_statistics, self.step_info_keys)
         obs, reward, terminated, truncated = results(get)
         return (
             obs.copy() if self.copy else obs,

@@ -148,6 +148,32 @@ pub enum Rows {
     /// The rows of the envs the last call reset (by a reset, or an autoreset in a step), in env
     /// order: shape `[-1, k]` (a reset info too big to send every step).
     Reset,
+    /// The rows of the envs whose episode the last call ended (they stepped, and terminated or
+    /// truncated), in env order: shape `[-1]` or `[-1, k]`. The episode statistics, zero in
+    /// every other row (so the client rebuilds the whole buffer from its `stepped`,
+    /// `terminated` and `truncated`), are sent this way: at 4096 envs and episodes of hundreds
+    /// of steps they would otherwise be a third of a step's bytes, almost all zeros.
+    Ended,
+}
+
+impl Rows {
+    /// The name Python reads (`_core.FIELDS`' and `WIRE_OBSERVATIONS`' `rows`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Rows::All => "all",
+            Rows::Reset => "reset",
+            Rows::Ended => "ended",
+        }
+    }
+}
+
+/// The rows a buffer of role `role` sends over the wire: an episode statistic only those of
+/// the envs whose episode ended ([`Rows::Ended`]), every other buffer every env's.
+pub const fn buffer_rows(role: Role) -> Rows {
+    match role {
+        Role::Episode(_) => Rows::Ended,
+        _ => Rows::All,
+    }
 }
 
 /// A field, as data.
@@ -286,7 +312,7 @@ macro_rules! field_table {
             width: $width,
             role: $role,
             wire: $wire,
-            rows: Rows::All,
+            rows: buffer_rows($role),
             query: false,
             settable: false,
             deterministic: deterministic!($src),
@@ -515,6 +541,10 @@ mod tests {
         assert_eq!(FIELDS.len(), deterministic.len() + 1, "one wall time");
         assert!(FIELDS
             .iter()
-            .all(|f| !f.query && f.role != Role::Reset && f.rows == Rows::All));
+            .all(|f| !f.query && f.role != Role::Reset && f.rows != Rows::Reset));
+        // the episode statistics, and only they, go over the wire for the ended envs only
+        for f in FIELDS {
+            assert_eq!(f.rows == Rows::Ended, matches!(f.role, Role::Episode(_)), "{}", f.name);
+        }
     }
 }

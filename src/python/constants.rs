@@ -6,7 +6,7 @@ use pyo3::types::{PyDict, PyTuple};
 
 use super::arrays::{output, rows};
 use super::errors;
-use crate::batch::fields::{self, info_keys, Role, Rows, Width, FIELDS};
+use crate::batch::fields::{self, info_keys, Role, Width, FIELDS};
 use crate::batch::{MAX_ENVS, MAX_THREADS};
 use crate::control::mlp_features::NnInput;
 use crate::control::Regime;
@@ -153,7 +153,7 @@ fn register_fields(m: &Bound<'_, PyModule>) -> PyResult<()> {
                 d.set_item("query", f.query)?;
                 d.set_item("settable", f.settable)?;
                 d.set_item("deterministic", f.deterministic)?;
-                d.set_item("rows", if f.rows == Rows::All { "all" } else { "reset" })?;
+                d.set_item("rows", f.rows.name())?;
                 d.set_item("doc", f.doc)?;
                 Ok(d)
             })
@@ -181,7 +181,7 @@ fn register_fields(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("RESET_OPTIONS", PyTuple::new(py, options)?)?;
     // the server's observations: `(uid, name, wire dtype, output, query, column, rows)`
     let wire = fields::wire_observations().into_iter().map(|o| {
-        let rows = if o.field.rows == Rows::All { "all" } else { "reset" };
+        let rows = o.field.rows.name();
         (o.uid, o.name, o.dtype, o.field.name, o.field.query, o.column, rows)
     });
     m.add("WIRE_OBSERVATIONS", PyTuple::new(py, wire)?)?;

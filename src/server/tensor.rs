@@ -349,9 +349,9 @@ fn shape_i32(dims: &[usize]) -> Vec<i32> {
 }
 
 /// A FLOAT tensor.
-pub fn floats(v: &[f32], dims: &[usize]) -> Tensor {
+pub fn floats(v: Vec<f32>, dims: &[usize]) -> Tensor {
     Tensor {
-        payload: Some(Payload::Floats(tensor::FloatArray { array: v.to_vec() })),
+        payload: Some(Payload::Floats(tensor::FloatArray { array: v })),
         shape: shape_i32(dims),
     }
 }
@@ -365,9 +365,9 @@ pub fn doubles(v: Vec<f64>, dims: &[usize]) -> Tensor {
 }
 
 /// A BOOL tensor.
-pub fn bools_tensor(v: &[bool], dims: &[usize]) -> Tensor {
+pub fn bools_tensor(v: Vec<bool>, dims: &[usize]) -> Tensor {
     Tensor {
-        payload: Some(Payload::Bools(tensor::BoolArray { array: v.to_vec() })),
+        payload: Some(Payload::Bools(tensor::BoolArray { array: v })),
         shape: shape_i32(dims),
     }
 }
@@ -479,7 +479,7 @@ mod tests {
         let e = bounded_doubles_in(&dbl(vec![2.0], vec![2, 2]), "action", &[2, 2], (-1.0, 1.0)).unwrap_err();
         assert!(e.message.contains("every element (broadcast) is 2, above"), "{e}");
         assert_eq!(
-            *bools(&bools_tensor(&[true], &[3]), "mask", &[3]).unwrap(),
+            *bools(&bools_tensor(vec![true], &[3]), "mask", &[3]).unwrap(),
             [true, true, true]
         );
         assert_eq!(u64s(&uint64s(vec![4], &[3]), "seeds", &[3]).unwrap(), vec![4, 4, 4]);
@@ -490,7 +490,7 @@ mod tests {
             e.message.contains("non-finite") && e.message.contains("element [0, 1]"),
             "{e}"
         );
-        let f = floats(&[0.5; 4], &[2, 2]);
+        let f = floats(vec![0.5; 4], &[2, 2]);
         let e = finite_doubles(&f, "action", &[2, 2]).unwrap_err();
         assert!(e.message.contains("expected dtype DOUBLE, got FLOAT"), "{e}");
     }
@@ -550,7 +550,7 @@ mod tests {
         };
         assert!(to_json(&bad, "r", true).unwrap_err().message.contains("not valid JSON"));
         assert!(to_json(&dbl(vec![f64::INFINITY], vec![]), "x", true).is_err());
-        let b = bools_tensor(&[true], &[]);
+        let b = bools_tensor(vec![true], &[]);
         assert_eq!(to_json(&b, "p", true).unwrap(), serde_json::json!(true));
     }
 

@@ -242,8 +242,9 @@ impl World {
     }
 
     /// The action and observation specs: every output of the field table, its shape `[n]` for
-    /// one value per env (or a column of a row), `[n, k]` for a row (`[-1, k]` for the rows of
-    /// the envs a call reset), the observations bounded by `OBS_BOUND`.
+    /// one value per env (or a column of a row), `[n, k]` for a row (`[-1]` or `[-1, k]` for
+    /// the rows of the envs a call reset or whose episode it ended), the observations bounded by
+    /// `OBS_BOUND`.
     pub fn specs(&self) -> ActionObservationSpecs {
         let (n, d) = (self.n, self.d);
         let (lo, hi) = ACTION_BOUNDS;
@@ -252,13 +253,14 @@ impl World {
             .iter()
             .map(|o| {
                 let (name, f) = (o.name.as_str(), o.field);
-                let s: TensorSpec = match (f.width, o.column, f.rows) {
-                    (Width::Obs, ..) => tensor::bounded_floats(name, &[n, d], -OBS_BOUND, OBS_BOUND),
-                    (Width::One, ..) | (_, Some(_), _) => tensor::spec(name, &[n], data_type(o.dtype)),
-                    (w, None, Rows::All) => tensor::spec(name, &[n, w.per_env(d)], data_type(o.dtype)),
-                    (w, None, Rows::Reset) => {
-                        tensor::variable_spec(name, &[-1, w.per_env(d) as i32], data_type(o.dtype))
-                    }
+                let w = f.width.per_env(d);
+                let one = f.width == Width::One || o.column.is_some();
+                let s: TensorSpec = match (f.width, f.rows) {
+                    (Width::Obs, _) => tensor::bounded_floats(name, &[n, d], -OBS_BOUND, OBS_BOUND),
+                    (_, Rows::All) if one => tensor::spec(name, &[n], data_type(o.dtype)),
+                    (_, Rows::All) => tensor::spec(name, &[n, w], data_type(o.dtype)),
+                    (_, Rows::Reset | Rows::Ended) if one => tensor::variable_spec(name, &[-1], data_type(o.dtype)),
+                    (_, Rows::Reset | Rows::Ended) => tensor::variable_spec(name, &[-1, w as i32], data_type(o.dtype)),
                 };
                 (o.uid, s)
             })
@@ -418,6 +420,20 @@ impl World {
         Ok(map)
     }
 
+    /// The envs whose rows an output of `rows` sends, in env order (`None`: every env's).
+    fn sent_rows(&self, rows: Rows) -> Option<Vec<usize>> {
+        let (n, out) = (self.n, &self.out);
+        match rows {
+            Rows::All => None,
+            Rows::Reset => Some((0..n).filter(|&i| self.last_reset[i]).collect()),
+            Rows::Ended => Some(
+                (0..n)
+                    .filter(|&i| out.stepped[i] && (out.terminated[i] || out.truncated[i]))
+                    .collect(),
+            ),
+        }
+    }
+
     /// The tensor of observation `o`.
     fn observation(&self, o: &WireObservation) -> Tensor {
         let (n, d, f) = (self.n, self.d, o.field);
@@ -430,10 +446,7 @@ impl World {
             }
         };
         if f.query {
-            let rows: Vec<usize> = match f.rows {
-                Rows::All => (0..n).collect(),
-                Rows::Reset => (0..n).filter(|i| self.last_reset[*i]).collect(),
-            };
+            let rows: Vec<usize> = self.sent_rows(f.rows).unwrap_or_else(|| (0..n).collect());
             let (mut ints, mut floats) = (Vec::new(), Vec::new());
             for &i in &rows {
                 // (read as the env holds it: the SIMD kernel's lanes need no writing back)
@@ -455,17 +468,29 @@ impl World {
             // (every buffer of the table is a column of the outputs)
             return tensor::doubles(Vec::new(), &dims(0));
         };
+        let ended = self.sent_rows(f.rows);
+        let m = ended.as_ref().map_or(n, Vec::len);
+        let pick = |width: usize| move |i: usize| i * width..(i + 1) * width;
+        macro_rules! rows_of {
+            ($v:expr, $w:expr) => {
+                match &ended {
+                    None => $v.to_vec(),
+                    Some(r) => r.iter().flat_map(|&i| $v[pick($w)(i)].iter().copied()).collect(),
+                }
+            };
+        }
         match column {
-            Column::F32(v) => tensor::floats(v, &dims(n)),
+            Column::F32(v) => tensor::floats(rows_of!(v, w), &dims(m)),
             Column::F64(v) => match o.column {
                 Some(k) => tensor::doubles(v.chunks_exact(w).map(|row| row[k]).collect(), &dims(n)),
-                None => tensor::doubles(v.to_vec(), &dims(n)),
+                None => tensor::doubles(rows_of!(v, w), &dims(m)),
             },
-            Column::Bool(v) => tensor::bools_tensor(v, &dims(n)),
+            Column::Bool(v) => tensor::bools_tensor(rows_of!(v, w), &dims(m)),
             Column::I64(v) if o.dtype == "uint64" => {
-                tensor::uint64s(v.iter().map(|k| k.cast_unsigned()).collect(), &dims(n))
+                let v: Vec<i64> = rows_of!(v, w);
+                tensor::uint64s(v.into_iter().map(i64::cast_unsigned).collect(), &dims(m))
             }
-            Column::I64(v) => tensor::int64s(v.to_vec(), &dims(n)),
+            Column::I64(v) => tensor::int64s(rows_of!(v, w), &dims(m)),
         }
     }
 }

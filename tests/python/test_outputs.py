@@ -146,7 +146,9 @@ def test_the_server_specs_are_the_tables():
             assert s.name == name
             assert tensor_utils.data_type_to_np_type(s.dtype) == types[dtype], name
             w = f["width"] or 16  # (Compensation's observation size)
-            want = [3] if w == 1 or column is not None else [3 if rows == "all" else -1, w]
+            # every env's rows, or a variable number of them (those a call reset or ended)
+            first = 3 if rows == "all" else -1
+            want = [first] if w == 1 or column is not None else [first, w]
             assert list(s.shape) == want, name
         conn.close()
         channel.close()

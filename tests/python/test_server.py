@@ -150,6 +150,45 @@ def test_remote_vector_env_is_bitwise_the_in_process_one(server, mode):
     assert wait_for(lambda: server.world_count() == 0)
 
 
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+def test_episode_statistics_travel_for_the_ended_envs_only(server, mode):
+    """Envs whose episodes end at different steps: the server sends each episode statistic's
+    rows for the envs whose episode ended (fewer than the envs), and the client's
+    ``info["episode"]`` is the in-process one."""
+    n, kw = 5, {"episode_steps": 7, "autoreset_mode": mode}
+    far = remote.make_vec(server.address, ENV, n, **kw)
+    near = gym.make_vec(ENV, num_envs=n, vectorization_mode="vector_entry_point", **kw)
+    far.reset(seed=2), near.reset(seed=2)
+    rng = np.random.default_rng(4)
+    uid, shapes = far._uids["episode_return"], []
+    send = far._send
+
+    def recording(request):  # the rows each response carries
+        response = send(request)
+        if isinstance(request, dm_env_rpc_pb2.StepRequest) and uid in response.observations:
+            shapes.append(list(response.observations[uid].shape))
+        return response
+
+    far._send = recording
+    ended = []
+    for t in range(40):
+        if t == 3:  # envs 0 and 3 start over: their episodes end 3 steps after the others'
+            mask = np.array([True, False, False, True, False])
+            (o1, i1), (o2, i2) = far.reset(options={"reset_mask": mask}), near.reset(options={"reset_mask": mask})
+            np.testing.assert_array_equal(o1, o2)
+            assert_infos_equal(i1, i2)
+        a = rng.uniform(-1, 1, (n, 2))
+        r1, r2 = far.step(a), near.step(a)
+        for x, y in zip(r1[:4], r2[:4]):
+            np.testing.assert_array_equal(x, y)
+        assert_infos_equal(r1[4], r2[4])
+        ended.append(int(np.count_nonzero(r2[4]["_episode"])) if "episode" in r2[4] else 0)
+        assert shapes[-1] == [ended[-1]], (t, shapes[-1], ended[-1])
+    assert {2, 3} <= set(ended) and ended.count(0) > 20, ended  # (the two groups end apart)
+    far.close()
+    near.close()
+
+
 def test_gymnasium_make_vec_with_address_is_remote(server):
     venv = gym.make_vec(ENV, num_envs=2, vectorization_mode="vector_entry_point", address=server.address)
     assert isinstance(venv.unwrapped, remote.RemoteVectorEnv) and server.world_count() == 1

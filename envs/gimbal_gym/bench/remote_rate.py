@@ -6,8 +6,12 @@ The server is a separate process (``_core.Server`` on ``127.0.0.1``, port 0: wha
 (one per core, at most one per env), and so does the in-process env it is compared with. Both
 step Compensation-v0 (``randomization="paper"``) with zero actions, NEXT_STEP, ``rounds`` times
 alternately; the medians are kept, and their ratio is the row's ``ratio``. A client step is one
-round trip: the actions out, the world's step, the observations the client reads back (all of a
-step's outputs and infos; ``final_observation`` only under SAME_STEP).
+round trip: the actions out, the world's step, the observations the client reads back.
+
+Two rows per batch size, by the step infos both envs give (``step_infos``): ``"all"`` (the
+default: every output and info; the episode statistics only for the envs whose episode ended,
+``final_observation`` only under SAME_STEP) and ``"none"`` (``step_info_keys=()``: the results,
+the flags and ``info["episode"]``, what a training loop such as SB3's reads).
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ from .markdown import table
 
 #: Batch sizes of the rows.
 REMOTE_NUM_ENVS = (4096,)
+#: The rows' step infos: the ``step_info_keys`` both envs take, by the rows' ``step_infos``.
+STEP_INFOS: dict[str, tuple[str, ...] | None] = {"all": None, "none": ()}
 
 # the server process: prints its address, stops when its stdin closes
 _SERVER = """
@@ -76,9 +82,11 @@ def available() -> str | None:
 def remote_rows(
     num_envs: Sequence[int] = REMOTE_NUM_ENVS, seconds: float = 1.0, rounds: int = 3
 ) -> list[dict[str, Any]]:
-    """One row per batch size: ``impl`` ``remote_vector_env``, ``num_envs``,
+    """Per batch size a row for each of :data:`STEP_INFOS`: ``impl`` ``remote_vector_env``,
+    ``num_envs``, ``step_infos``, ``bytes_per_env_step`` (of a step's response on the wire),
     ``env_steps_per_s`` (remote), ``in_process_env_steps_per_s`` and ``ratio`` (remote over in
-    process), medians of ``rounds`` alternating measurements of ``seconds`` each."""
+    process), medians of ``rounds`` alternating measurements of ``seconds`` each (the four envs'
+    rounds interleaved)."""
     from gimbal_gym import remote
     from gimbal_gym.vector import CompensationVectorEnv
 
@@ -87,38 +95,68 @@ def remote_rows(
     rows: list[dict[str, Any]] = []
     with loopback_server() as address:
         for n in num_envs:
-            far = remote.make_vec(address, "gimbal_gym/Compensation-v0", n, randomization="paper")
-            near = CompensationVectorEnv(num_envs=n, randomization="paper")
+            pairs = {}
             try:
-                far.reset(seed=0)
-                near.reset(seed=0)
+                for name, keys in STEP_INFOS.items():
+                    kw = {"randomization": "paper", "step_info_keys": keys}
+                    pairs[name] = (
+                        remote.make_vec(address, "gimbal_gym/Compensation-v0", n, **kw),
+                        CompensationVectorEnv(num_envs=n, **kw),
+                    )
+                rates: dict[str, tuple[list[float], list[float]]] = {name: ([], []) for name in pairs}
                 a = np.zeros((n, 2))
-                remote_rates, local_rates = [], []
+                for far, near in pairs.values():
+                    far.reset(seed=0)
+                    near.reset(seed=0)
                 for _ in range(rounds):
-                    local_rates.append(_timed(functools.partial(near.step, a), n, seconds))
-                    remote_rates.append(_timed(functools.partial(far.step, a), n, seconds))
-                threads = near._batch.num_threads  # (the server's world takes the same default)
+                    for name, (far, near) in pairs.items():
+                        rates[name][1].append(_timed(functools.partial(near.step, a), n, seconds))
+                        rates[name][0].append(_timed(functools.partial(far.step, a), n, seconds))
+                sizes = {name: _response_bytes(far, a) for name, (far, _) in pairs.items()}
+                threads = next(iter(pairs.values()))[1]._batch.num_threads  # (the world takes the same)
             finally:
-                far.close()
-                near.close()
-            rem, loc = statistics.median(remote_rates), statistics.median(local_rates)
-            rows.append(
-                {
-                    "impl": "remote_vector_env",
-                    "num_envs": n,
-                    "threads": threads,
-                    "env_steps_per_s": rem,
-                    "in_process_env_steps_per_s": loc,
-                    "ratio": rem / loc,
-                }
-            )
+                for far, near in pairs.values():
+                    far.close()
+                    near.close()
+            for name, (remote_rates, local_rates) in rates.items():
+                rem, loc = statistics.median(remote_rates), statistics.median(local_rates)
+                rows.append(
+                    {
+                        "impl": "remote_vector_env",
+                        "num_envs": n,
+                        "step_infos": name,
+                        "threads": threads,
+                        "bytes_per_env_step": sizes[name] / n,
+                        "env_steps_per_s": rem,
+                        "in_process_env_steps_per_s": loc,
+                        "ratio": rem / loc,
+                    }
+                )
     return rows
+
+
+def _response_bytes(env: Any, actions: np.ndarray) -> int:
+    """The size on the wire of a step's response to remote env ``env`` (one more step)."""
+    send, sizes = env._send, []
+
+    def recording(request: Any) -> Any:
+        response = send(request)
+        sizes.append(response.ByteSize())
+        return response
+
+    env._send = recording
+    try:
+        env.step(actions)
+    finally:
+        env._send = send
+    return sizes[-1]
 
 
 def markdown(rows: Sequence[dict[str, Any]]) -> str:
     """The rows as a markdown table."""
     return table(
-        "num_envs | remote make_vec | in-process vector env | remote / in-process",
+        "num_envs | step infos | bytes per env-step | remote make_vec | in-process vector env | remote / in-process",
         rows,
-        fmt="{num_envs} | {env_steps_per_s:,.0f} | {in_process_env_steps_per_s:,.0f} | {ratio:.2f}x",
+        fmt="{num_envs} | {step_infos} | {bytes_per_env_step:.0f} | {env_steps_per_s:,.0f} | "
+        "{in_process_env_steps_per_s:,.0f} | {ratio:.2f}x",
     )

@@ -125,7 +125,7 @@ CAPTIONS = {
     "anchors": "Anchors on this machine (Pendulum-v1); the last column is Compensation-v0's native vector env at the same size and thread count over the anchor:",
     "overlap": "Asynchronous overlap (`async_overlap.overlap`): the same envs in two halves (send/recv, batch_size = num_envs / 2) against step + policy, the policy taking half a synchronous step's time per full batch (sleep: an accelerator's policy; busy: one computed on the CPU):",
     "points": "Asynchronous API (make_vec(..., batch_size=B), send/recv) against a synchronous step loop, with a simulated policy of the given latency per inference call (B envs per call in both):",
-    "remote": "The remote vector env (`gimbal_gym.remote.make_vec`, a server process on loopback) against the in-process vector env, same configuration and threads ({threads}), alternating (medians):",
+    "remote": 'The remote vector env (`gimbal_gym.remote.make_vec`, a server process on loopback) against the in-process vector env, same configuration and threads ({threads}), alternating (medians); step infos `all` (the default) or `none` (`step_info_keys=()`: the results and `info["episode"]`, what a training loop reads):',
     "single": "The single env's call (ns per step, medians of interleaved rounds):",
     "limit": "The physical limit: instructions and f64 flops per env-step counted by `scripts/kernel_counts.py` (callgrind, at {counted_at}), the flop/s of the raw loop's rates, and the fraction of the peak `threads x clock x 16` (AVX2 FMA, f64):",
 }

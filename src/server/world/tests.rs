@@ -131,7 +131,7 @@ mod seeding {
             ("seed".to_string(), tensor::uint64s(vec![9], &[])),
             (
                 "reset_mask".to_string(),
-                tensor::bools_tensor(&[true, false, false], &[3]),
+                tensor::bools_tensor(vec![true, false, false], &[3]),
             ),
         ]);
         w.reset(&part).unwrap();
@@ -139,7 +139,7 @@ mod seeding {
         w.reset(&HashMap::new()).unwrap();
         assert_eq!(keys(&w), kp);
         // a partial unseeded reset does not
-        let unseeded = HashMap::from([("reset_mask".to_string(), tensor::bools_tensor(&[true], &[3]))]);
+        let unseeded = HashMap::from([("reset_mask".to_string(), tensor::bools_tensor(vec![true], &[3]))]);
         w.reset(&unseeded).unwrap();
         let ku = keys(&w);
         w.reset(&HashMap::new()).unwrap();
@@ -185,7 +185,7 @@ mod plant_params {
             (f.name.to_string(), tensor::doubles(set.clone(), &[3, k])),
             (
                 "reset_mask".to_string(),
-                tensor::bools_tensor(&[false, true, false], &[3]),
+                tensor::bools_tensor(vec![false, true, false], &[3]),
             ),
         ]);
         w.reset(&reset).unwrap();

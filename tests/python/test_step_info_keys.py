@@ -1,0 +1,109 @@
+"""``step_info_keys``: the step infos an env gives (None: all; ``()``: none), the same in the
+single, vector and remote envs, and a remote env that requests only the observations those need
+(so a lean training loop moves a fraction of the bytes)."""
+
+from __future__ import annotations
+
+import gimbal_gym  # noqa: F401
+import gymnasium as gym
+import numpy as np
+import pytest
+from gimbal_gym._core import INFO_SOURCES, WIRE_OBSERVATIONS
+from gimbal_gym._outputs import STEP_INFO_KEYS, step_info_keys
+
+ENV = "gimbal_gym/Compensation-v0"
+ALL = tuple(k for k, _, _ in INFO_SOURCES)
+
+
+def step_keys_of(infos):
+    """The step info keys (and masks) among ``infos``' keys."""
+    return {k for k in infos if k.lstrip("_") in ALL}
+
+
+def test_the_keys_are_checked_and_kept_in_the_tables_order():
+    assert STEP_INFO_KEYS == ALL
+    assert step_info_keys(None) == ALL
+    assert step_info_keys(()) == ()
+    assert step_info_keys(["error", "reward_action"]) == ("reward_action", "error")
+    with pytest.raises(ValueError, match="unknown step info 'errors'"):
+        step_info_keys(["errors"])
+    with pytest.raises(TypeError, match="step_info_keys must be None or a sequence"):
+        step_info_keys("error")
+    with pytest.raises(ValueError, match="unknown step info"):
+        gym.make(ENV, step_info_keys=["nope"])
+    with pytest.raises(ValueError, match="unknown step info"):
+        gym.make_vec(ENV, 2, vectorization_mode="vector_entry_point", step_info_keys=["nope"])
+
+
+@pytest.mark.parametrize("keys", [(), ("error", "reward_tracking")])
+def test_single_env_gives_only_the_chosen_step_infos(keys):
+    env = gym.make(ENV, step_info_keys=keys, episode_steps=5)
+    full = gym.make(ENV, episode_steps=5)
+    env.reset(seed=3), full.reset(seed=3)
+    for t in range(5):
+        a = np.full(2, 0.1 * t)
+        (o1, r1, _, tr1, i1), (o2, r2, _, tr2, i2) = env.step(a), full.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        assert r1 == r2 and tr1 == tr2
+        assert set(i1) == set(keys) | ({"episode"} if tr1 else set())
+        for k in keys:
+            np.testing.assert_array_equal(i1[k], i2[k])
+    assert "episode" in i1 and i1["episode"]["r"] == i2["episode"]["r"]
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+@pytest.mark.parametrize("keys", [(), ("qdd", "reward_smoothness", "episode_key")])
+def test_vector_env_gives_only_the_chosen_step_infos(mode, keys):
+    # (the reset infos' episode_key would join the step infos' at the autoresets)
+    kw = {"episode_steps": 6, "autoreset_mode": mode, "reset_info_keys": ["plant_params"]}
+    env = gym.make_vec(ENV, 3, vectorization_mode="vector_entry_point", step_info_keys=keys, **kw)
+    full = gym.make_vec(ENV, 3, vectorization_mode="vector_entry_point", **kw)
+    env.reset(seed=1), full.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(14):  # (fast steps, the steps that end episodes and those that autoreset)
+        a = rng.uniform(-1, 1, (3, 2))
+        r1, r2 = env.step(a), full.step(a)
+        for x, y in zip(r1[:4], r2[:4]):
+            np.testing.assert_array_equal(x, y)
+        i1, i2 = r1[4], r2[4]
+        chosen = {p + k for k in keys for p in ("", "_")}
+        assert step_keys_of(i1) == step_keys_of(i2) & chosen  # (none where no env stepped)
+        assert set(i1) - step_keys_of(i1) == set(i2) - step_keys_of(i2)  # episode, resets, final_*
+        for k in step_keys_of(i1):
+            np.testing.assert_array_equal(i1[k], i2[k])
+        if "final_info" in i2:
+            assert step_keys_of(i1["final_info"]) == step_keys_of(i2["final_info"]) & chosen
+            for k in step_keys_of(i1["final_info"]):
+                np.testing.assert_array_equal(i1["final_info"][k], i2["final_info"][k])
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+@pytest.mark.parametrize("keys", [(), ("error", "reward_action")])
+def test_remote_env_requests_only_the_chosen_step_infos_and_equals_the_in_process_one(mode, keys):
+    pytest.importorskip("grpc")
+    pytest.importorskip("dm_env_rpc")
+    from gimbal_gym import remote
+    from gimbal_gym._core import Server
+    from test_server import assert_infos_equal
+
+    s = Server("127.0.0.1", 0, max_worlds=2, max_envs=64)
+    kw = {"episode_steps": 6, "autoreset_mode": mode, "step_info_keys": keys}
+    try:
+        far = remote.make_vec(s.address, ENV, 4, **kw)
+        near = gym.make_vec(ENV, 4, vectorization_mode="vector_entry_point", **kw)
+        requested = {name for name, uid in far._uids.items() if uid in far._requested}
+        info_wire = {o[1] for o in WIRE_OBSERVATIONS if not o[4] and o[3] in {f for _, f, _ in INFO_SOURCES}}
+        expected = {"reward_action", "error"} if keys else set()
+        assert requested & info_wire == expected
+        assert {"observation", "reward", "terminated", "truncated", "stepped"} <= requested
+        far.reset(seed=5), near.reset(seed=5)
+        rng = np.random.default_rng(2)
+        for _ in range(14):
+            a = rng.uniform(-1, 1, (4, 2))
+            r1, r2 = far.step(a), near.step(a)
+            for x, y in zip(r1[:4], r2[:4]):
+                np.testing.assert_array_equal(x, y)
+            assert_infos_equal(r1[4], r2[4])
+        far.close()
+    finally:
+        s.stop()
