@@ -259,19 +259,22 @@ macro_rules! outputs {
             /// The rows of envs `ids` into rows `0..ids.len()` of `out` (`d` observations per
             /// env), field by field: one pass over each buffer (a copy of the rows env by env, each
             /// field of the table in turn, made `recv` cost about a third of the stepping of its
-            /// envs; ARCHITECTURE.md §6, "Async that overlaps").
+            /// envs; ARCHITECTURE.md §6, "Async that overlaps"), one copy per run of consecutive
+            /// envs (the workers finish their shares in env order, so a `recv` of 2048 envs is a
+            /// few dozen runs: row by row, the one-value fields were a copy of a byte or eight).
             ///
             /// SAFETY (callers): the buffers hold the rows of `ids`, and no other view of those
             /// rows is used meanwhile.
             #[allow(unsafe_code)]
             pub(super) unsafe fn gather_into(&self, ids: &[usize], out: &mut OutputsMut<'_>, d: usize) {
+                let runs = consecutive_runs(ids);
                 $(
                     let w = $width.per_env(d);
                     let dst = &mut out.$name[..ids.len() * w];
-                    for (j, &i) in ids.iter().enumerate() {
+                    for &(i, j, len) in &runs {
                         // SAFETY: the caller's
-                        let src = unsafe { std::slice::from_raw_parts(self.$name.add(i * w), w) };
-                        dst[j * w..(j + 1) * w].copy_from_slice(src);
+                        let src = unsafe { std::slice::from_raw_parts(self.$name.add(i * w), len * w) };
+                        dst[j * w..(j + len) * w].copy_from_slice(src);
                     }
                 )*
             }
@@ -380,5 +383,32 @@ pub fn query_row(q: &Field, env: &Env) -> Option<QueryRow> {
             Some(QueryRow::F64(row))
         }
         _ => None,
+    }
+}
+
+/// `ids` as runs of consecutive envs: `(first env, first position in ids, length)`, in order.
+fn consecutive_runs(ids: &[usize]) -> Vec<(usize, usize, usize)> {
+    let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+    for (j, &i) in ids.iter().enumerate() {
+        match runs.last_mut() {
+            Some((first, _, len)) if *first + *len == i => *len += 1,
+            _ => runs.push((i, j, 1)),
+        }
+    }
+    runs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::consecutive_runs;
+
+    #[test]
+    fn runs_of_consecutive_envs() {
+        assert_eq!(consecutive_runs(&[]), vec![]);
+        assert_eq!(consecutive_runs(&[3]), vec![(3, 0, 1)]);
+        assert_eq!(
+            consecutive_runs(&[4, 5, 6, 0, 1, 9, 8, 10]),
+            vec![(4, 0, 3), (0, 3, 2), (9, 5, 1), (8, 6, 1), (10, 7, 1)]
+        );
     }
 }
