@@ -396,3 +396,62 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn recv_fields_copies_only_the_buffers_asked_and_the_episode_statistics_when_one_ended() {
+    use gimbal_gym::batch::fields::{FieldMask, Role};
+    use gimbal_gym::batch::RecvFields;
+    let c = cfg(TaskKind::Compensation, 3);
+    let n = 6;
+    let mut all = Pool::new(&c, n, n, AutoReset::NextStep, Some(2)).unwrap();
+    let mut some = Pool::new(&c, n, n, AutoReset::NextStep, Some(2)).unwrap();
+    let d = all.obs_dim();
+    let (mut oa, mut os) = (Outputs::new(n, d), Outputs::new(n, d));
+    let ids: Vec<usize> = (0..n).collect();
+    let seeds: Vec<Option<u64>> = (0..n).map(|i| Some(11 + i as u64)).collect();
+    let (mut ga, mut gs) = (Vec::new(), Vec::new());
+    // the results, `error` and the episode statistics (only when an env ended)
+    let asked = FieldMask::of(|f| f.name == "error" || matches!(f.role, Role::Episode(_)));
+    let fields = RecvFields::Some {
+        buffers: asked,
+        episode_if_ended: true,
+    };
+    let mut ended_seen = 0;
+    for k in 0..7 {
+        let act: Vec<f64> = (0..n).flat_map(|i| action(i, k)).collect();
+        if k == 0 {
+            all.send_reset(&ids, &seeds).unwrap();
+            some.send_reset(&ids, &seeds).unwrap();
+        } else {
+            all.send(&ids, &act).unwrap();
+            some.send(&ids, &act).unwrap();
+        }
+        all.recv(n, &mut oa.view(), &mut ga).unwrap();
+        // markers in what a recv of `fields` must not write
+        os.qdd.fill(7.5);
+        os.episode_return.fill(-3.25);
+        some.recv_fields(n, &mut os.view(), &mut gs, fields).unwrap();
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by_key(|&j| gs[j]);
+        let mut order_a: Vec<usize> = (0..n).collect();
+        order_a.sort_by_key(|&j| ga[j]);
+        let ended = (0..n).any(|j| os.stepped[j] && os.truncated[j]);
+        ended_seen += usize::from(ended);
+        for (&ja, &js) in order_a.iter().zip(&order) {
+            assert_eq!(oa.obs[ja * d..(ja + 1) * d], os.obs[js * d..(js + 1) * d]);
+            assert_eq!(oa.reward[ja].to_bits(), os.reward[js].to_bits());
+            assert_eq!(oa.error[2 * ja..2 * ja + 2], os.error[2 * js..2 * js + 2]);
+            assert_eq!((oa.stepped[ja], oa.truncated[ja]), (os.stepped[js], os.truncated[js]));
+            assert_eq!(os.qdd[2 * js], 7.5, "qdd was not asked for");
+            if ended {
+                assert_eq!(oa.episode_return[ja].to_bits(), os.episode_return[js].to_bits());
+            } else {
+                assert_eq!(
+                    os.episode_return[js], -3.25,
+                    "no env ended: the statistics are not copied"
+                );
+            }
+        }
+    }
+    assert!(ended_seen >= 1);
+}

@@ -173,6 +173,27 @@ def step_info_keys(keys: Any) -> tuple[str, ...]:
     return _chosen_keys(keys, STEP_INFO_KEYS, "step_info_keys", "step info")
 
 
+def buffers_read(same_step: bool, episode_statistics: bool, keys: tuple[str, ...] = STEP_INFO_KEYS) -> frozenset[str]:
+    """The output buffers a vector env's results and infos read (``results`` and
+    ``vector_step_infos``): the results and ``stepped``, the ended episodes' observations under
+    SAME_STEP, the episode statistics (``episode_statistics``) and the step infos ``keys``'
+    sources. A ``recv`` copies out only these, and a remote env requests only these."""
+    read = {OBS, REWARD, TERMINATED, TRUNCATED, STEPPED}
+    if same_step:
+        read |= {HAS_FINAL, FINAL_OBS}
+    if episode_statistics:
+        read |= {field for _, field in EPISODE_SOURCES}
+    read |= {field for key, field, _ in INFO_SOURCES if key in keys}
+    return frozenset(read)
+
+
+def buffer_mask(read: frozenset[str]) -> int:
+    """``read`` (buffer names) as the bit mask ``Batch.recv(fields=...)`` takes: a bit per
+    buffer of ``FIELDS`` in its order (the queries apart)."""
+    buffers = [f["name"] for f in FIELDS if not f["query"]]
+    return sum(1 << k for k, name in enumerate(buffers) if name in read)
+
+
 def drop_step_infos(infos: dict[str, Any], keys: tuple[str, ...]) -> dict[str, Any]:
     """``infos`` (a single or vector env's step infos, built whole in Rust) without the step
     info keys that are not in ``keys``, nor their masks; as it is when ``keys`` are all."""

@@ -22,7 +22,15 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from ._core import MAX_ENVS, MAX_THREADS, PLANT_PARAM_NAMES, Batch
-from ._outputs import drop_step_infos, merge_reset_infos, reset_options, results, vector_step_infos
+from ._outputs import (
+    buffer_mask,
+    buffers_read,
+    drop_step_infos,
+    merge_reset_infos,
+    reset_options,
+    results,
+    vector_step_infos,
+)
 from ._outputs import reset_info_keys as checked_reset_info_keys
 from ._outputs import step_info_keys as checked_step_info_keys
 from ._task import ENV_KEYS, jsonable_spec, task_config
@@ -196,6 +204,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._seeded = np.zeros(self.num_envs, dtype=bool)
         self._reset_once = False  # step() before the first reset() raises ResetNeeded, as the single env
+        # the outputs recv() copies out: those the results and infos read
+        same_step = mode == AutoresetMode.SAME_STEP
+        self._recv_fields = buffer_mask(buffers_read(same_step, self.episode_statistics, self.step_info_keys))
         # The reset infos of autoreset envs in step()'s info (as SyncVectorEnv); the SB3 adapter,
         # which reads them per env with reset_info(i), turns this off.
         self._reset_infos_in_step = True
@@ -334,7 +345,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     def recv(self):
         """Wait for the first ``batch_size`` envs that finished; ``(obs, rewards, terminated,
         truncated, infos, env_ids)`` of those, in completion order."""
-        ids = self._pool("recv").recv()
+        ids = self._pool("recv").recv(None, self._recv_fields)
         return (*self._results(ids), ids)
 
     @property

@@ -322,6 +322,49 @@ macro_rules! field_table {
 }
 batch_fields!(field_table);
 
+/// A set of the buffers of [`FIELDS`], a bit per buffer in the table's order: the outputs a
+/// `recv` copies out of the staging rows (those its caller reads; [`super::Pool::recv_fields`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FieldMask(pub u64);
+
+const _: () = assert!(FIELDS.len() <= 64, "a FieldMask has a bit per buffer");
+
+impl FieldMask {
+    /// Every buffer.
+    pub const ALL: FieldMask = FieldMask(u64::MAX);
+
+    /// The buffers for which `keep` holds.
+    pub fn of(keep: impl Fn(&Field) -> bool) -> Self {
+        Self(
+            FIELDS
+                .iter()
+                .enumerate()
+                .filter(|(_, f)| keep(f))
+                .fold(0, |m, (k, _)| m | 1 << k),
+        )
+    }
+
+    /// Whether buffer `index` (of [`FIELDS`]) is in the set.
+    pub fn contains(self, index: usize) -> bool {
+        self.0 >> index & 1 == 1
+    }
+
+    /// The buffers of both sets.
+    pub fn union(self, other: Self) -> Self {
+        Self(self.0 | other.0)
+    }
+
+    /// The buffers of both `self` and `other`.
+    pub fn intersection(self, other: Self) -> Self {
+        Self(self.0 & other.0)
+    }
+
+    /// The buffers of `self` but not `other`.
+    pub fn without(self, other: Self) -> Self {
+        Self(self.0 & !other.0)
+    }
+}
+
 /// The outputs read from an env's current episode when asked (the reset infos), not written by
 /// every call: computed by [`super::outputs::query_row`].
 pub const QUERIES: &[Field] = &[

@@ -17,9 +17,11 @@
 use std::cell::UnsafeCell;
 use std::collections::VecDeque;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
+use super::fields::FieldMask;
 use super::kernel::{LaneStore, Rows, LANES};
 use super::outputs::{Outputs, OutputsMut, OutputsPtr};
 use super::task::{env_error, run_task, Task};
@@ -69,6 +71,9 @@ pub(super) struct Shared {
     /// The SIMD kernel's lanes (`None`: the scalar kernel). While its lane is ahead of an env,
     /// the env is brought up to date before anything but the kernel reads or changes it.
     pub(super) lanes: Option<LaneStore>,
+    /// The task errors set and not yet taken: a `recv` looks at its envs' task slots (lines the
+    /// workers wrote last, on other cores) only when there is one.
+    failed: AtomicUsize,
 }
 
 // SAFETY: the envs, task slots and staging rows are only touched by their owner of the moment
@@ -114,6 +119,7 @@ impl Shared {
             mode,
             obs_dim,
             lanes,
+            failed: AtomicUsize::new(0),
         }
     }
 
@@ -167,15 +173,40 @@ impl Shared {
     #[allow(unsafe_code)]
     pub(super) unsafe fn take_error(&self, i: usize) -> Option<GimbalError> {
         // SAFETY: the caller's
-        unsafe { (*self.tasks[i].get()).error.take() }
+        let e = unsafe { (*self.tasks[i].get()).error.take() };
+        if e.is_some() {
+            self.failed.fetch_sub(1, Ordering::Relaxed);
+        }
+        e
     }
 
-    /// The staging rows of envs `ids` into rows `0..ids.len()` of `out`.
+    /// Whether some task's error has not been taken (by [`Shared::take_error`]). A caller that
+    /// took its envs from `done` under the queue lock sees the errors of those envs' tasks.
+    pub(super) fn errors_waiting(&self) -> bool {
+        self.failed.load(Ordering::Relaxed) > 0
+    }
+
+    /// Set a task slot's error, counting the errors waiting.
+    fn set_error(&self, slot: &mut TaskSlot, error: Option<GimbalError>) {
+        match (slot.error.is_some(), error.is_some()) {
+            (false, true) => {
+                self.failed.fetch_add(1, Ordering::Relaxed);
+            }
+            (true, false) => {
+                self.failed.fetch_sub(1, Ordering::Relaxed);
+            }
+            _ => {}
+        }
+        slot.error = error;
+    }
+
+    /// The staging rows of envs `ids` into rows `0..ids.len()` of `out`, the buffers of
+    /// `fields` only.
     /// SAFETY (callers): they own the envs `ids`.
     #[allow(unsafe_code)]
-    pub(super) unsafe fn gather_rows(&self, ids: &[usize], out: &mut OutputsMut<'_>) {
+    pub(super) unsafe fn gather_rows(&self, ids: &[usize], out: &mut OutputsMut<'_>, fields: FieldMask) {
         // SAFETY: the caller's: the rows are theirs while they own the envs
-        unsafe { self.rows.gather_into(ids, out, self.obs_dim) }
+        unsafe { self.rows.gather_into(ids, out, self.obs_dim, fields) }
     }
 
     /// Run env `i`'s queued task into its staging row (by the worker that took `i`).
@@ -188,13 +219,14 @@ impl Shared {
         let outcome = catch_unwind(AssertUnwindSafe(|| {
             run_task(env, slot.task, self.mode, None, &mut row, 0, d)
         }));
-        slot.error = match outcome {
+        let error = match outcome {
             Ok(r) => r.err().map(|e| env_error(i, &e)),
             Err(_) => Some(GimbalError::config(
                 "env",
                 format!("internal error: env {i} panicked while stepping (please report this)"),
             )),
         };
+        self.set_error(slot, error);
     }
 
     /// Run the queued tasks of the envs `ids` (distinct, all of block `b`) through the SIMD
@@ -232,13 +264,14 @@ impl Shared {
         for &i in ids {
             // SAFETY: as above
             let slot = unsafe { &mut *self.tasks[i].get() };
-            slot.error = match outcome {
+            let error = match outcome {
                 Ok(()) => errors[i % LANES].take(),
                 Err(_) => Some(GimbalError::config(
                     "env",
                     format!("internal error: env {i} panicked while stepping (please report this)"),
                 )),
             };
+            self.set_error(slot, error);
         }
     }
 

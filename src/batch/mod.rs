@@ -30,6 +30,7 @@ use crate::error::{GimbalError, Result};
 pub use kernel::Kernel;
 pub use outputs::{Outputs, OutputsMut};
 pub use pool::Pool;
+pub use send::RecvFields;
 
 use crate::task::{Env, TaskConfig};
 

@@ -3,7 +3,7 @@
 //! how one env's step fills its rows, a buffer by name ([`Outputs::column`]) and the queries'
 //! rows ([`query_row`]).
 
-use super::fields::{batch_fields, Element, Field, Role, Width};
+use super::fields::{batch_fields, Element, Field, FieldMask, Role, Width};
 use crate::error::{GimbalError, Result};
 use crate::math::Vec2;
 use crate::task::{Env, EpisodeStats, StepInfo, N_TERMS};
@@ -265,18 +265,24 @@ macro_rules! outputs {
             ///
             /// SAFETY (callers): the buffers hold the rows of `ids`, and no other view of those
             /// rows is used meanwhile.
+            /// Only the buffers of `fields` are copied; the others' rows are left as they were.
             #[allow(unsafe_code)]
-            pub(super) unsafe fn gather_into(&self, ids: &[usize], out: &mut OutputsMut<'_>, d: usize) {
+            pub(super) unsafe fn gather_into(&self, ids: &[usize], out: &mut OutputsMut<'_>, d: usize, fields: FieldMask) {
                 let runs = consecutive_runs(ids);
+                let mut index = 0;
                 $(
-                    let w = $width.per_env(d);
-                    let dst = &mut out.$name[..ids.len() * w];
-                    for &(i, j, len) in &runs {
-                        // SAFETY: the caller's
-                        let src = unsafe { std::slice::from_raw_parts(self.$name.add(i * w), len * w) };
-                        dst[j * w..(j + len) * w].copy_from_slice(src);
+                    if fields.contains(index) {
+                        let w = $width.per_env(d);
+                        let dst = &mut out.$name[..ids.len() * w];
+                        for &(i, j, len) in &runs {
+                            // SAFETY: the caller's
+                            let src = unsafe { std::slice::from_raw_parts(self.$name.add(i * w), len * w) };
+                            dst[j * w..(j + len) * w].copy_from_slice(src);
+                        }
                     }
+                    index += 1;
                 )*
+                let _ = index;
             }
         }
 

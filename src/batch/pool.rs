@@ -40,6 +40,9 @@ pub struct Pool {
     pub(super) batch_size: usize,
     /// Env `i` was sent and not yet received.
     pub(super) in_flight: Vec<bool>,
+    /// Env `i` is known to have been reset (it has a plant, which an env never loses): `send`
+    /// reads the env itself, a line a worker wrote last on another core, only until then.
+    pub(super) known_reset: Vec<bool>,
     pub(super) n_in_flight: usize,
     pub(super) closed: bool,
     /// The buffer of a synchronous call's prepared resets (empty between calls; `task.rs`'s
@@ -134,6 +137,7 @@ impl Pool {
             drain: Arc::new(move || sh.drain()),
             batch_size,
             in_flight: vec![false; n],
+            known_reset: vec![false; n],
             n_in_flight: 0,
             closed: false,
             prepared: Vec::new(),

@@ -5,11 +5,45 @@
 
 use std::time::Duration;
 
+use super::fields::{FieldMask, Role};
 use super::flight::lock;
 use super::pool::{ended_error, Pool};
 use super::task::Task;
 use super::{AutoReset, OutputsMut};
 use crate::error::{GimbalError, Result};
+
+/// The outputs a `recv` copies out ([`Pool::recv_fields`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RecvFields {
+    /// The buffers of `buffers` (and always [`RecvFields::always`]); `episode_if_ended`: the
+    /// episode statistics among them only when one of the envs received ended its episode (a
+    /// caller that reads them only then: the vector env's results).
+    Some {
+        /// The buffers copied.
+        buffers: FieldMask,
+        /// The episode statistics only when one of the envs ended.
+        episode_if_ended: bool,
+    },
+}
+
+impl RecvFields {
+    /// Every output, as [`Pool::recv`] copies them.
+    pub const ALL: RecvFields = RecvFields::Some {
+        buffers: FieldMask::ALL,
+        episode_if_ended: false,
+    };
+
+    /// The buffers every `recv` copies: the results and `stepped` (which say whether an env
+    /// ended).
+    pub fn always() -> FieldMask {
+        FieldMask::of(|f| {
+            matches!(
+                f.role,
+                Role::Obs | Role::Reward | Role::Terminated | Role::Truncated | Role::Stepped
+            )
+        })
+    }
+}
 
 impl Pool {
     /// Check `ids` (in range, distinct, not in flight) and the actions for them; nothing changes.
@@ -52,7 +86,11 @@ impl Pool {
         if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
             return Err(GimbalError::non_finite(format!("actions[{}, {}]", k / 2, k % 2)));
         }
+        let disabled = self.mode() == AutoReset::Disabled;
         for &i in ids {
+            if self.known_reset[i] && !disabled {
+                continue;
+            }
             // SAFETY: env `i` is not in flight (checked above), so the caller owns it; what is read
             // of it the SIMD kernel keeps current
             #[allow(unsafe_code)]
@@ -63,7 +101,7 @@ impl Pool {
                     format!("env {i} has not been reset: call reset() or async_reset() before sending it actions"),
                 ));
             }
-            if self.mode() == AutoReset::Disabled && env.needs_reset() {
+            if disabled && env.needs_reset() {
                 return Err(ended_error(i));
             }
         }
@@ -93,6 +131,9 @@ impl Pool {
     /// another size or not finite, an env never reset, or (DISABLED) an env that ended.
     pub fn send(&mut self, ids: &[usize], actions: &[f64]) -> Result<()> {
         self.check_send(ids, Some(actions))?;
+        for &i in ids {
+            self.known_reset[i] = true; // (checked: each has a plant)
+        }
         self.submit(ids, |k| Task::Step([actions[2 * k], actions[2 * k + 1]]));
         Ok(())
     }
@@ -146,13 +187,25 @@ impl Pool {
     /// failed changed nothing; a SAME_STEP reset that failed left the step applied and the env
     /// ended, see `super::task`).
     pub fn recv(&mut self, k: usize, out: &mut OutputsMut<'_>, ids: &mut Vec<usize>) -> Result<()> {
+        self.recv_fields(k, out, ids, RecvFields::ALL)
+    }
+
+    /// As [`Pool::recv`], copying out only the outputs `fields` names: the rows of the other
+    /// buffers of `out` are left as they were.
+    pub fn recv_fields(
+        &mut self,
+        k: usize,
+        out: &mut OutputsMut<'_>,
+        ids: &mut Vec<usize>,
+        fields: RecvFields,
+    ) -> Result<()> {
         out.check(self.len(), self.obs_dim())?;
         self.check_recv(k)?;
         while !self.wait_ready(k, Duration::from_secs(3600)) {
             self.check_open("recv")?;
         }
         let taken: Vec<usize> = lock(&self.shared.queues).done.drain(..k).collect();
-        self.take(taken, out, ids)
+        self.take(taken, out, ids, fields)
     }
 
     /// Check that `ids` can be received by [`Pool::recv_ids`]: the pool is open and every id is
@@ -207,13 +260,23 @@ impl Pool {
         }
         lock(&self.shared.queues).done.retain(|&i| !wanted[i]);
         let mut got = Vec::with_capacity(ids.len());
-        self.take(ids.to_vec(), out, &mut got)
+        self.take(ids.to_vec(), out, &mut got, RecvFields::ALL)
     }
 
     /// Mark `taken` (finished, out of the completion queue) received and copy their rows to
     /// rows `0..` of `out`, or, if any failed, put the good ones back at the front of the
     /// completion queue and return the first error.
-    fn take(&mut self, taken: Vec<usize>, out: &mut OutputsMut<'_>, ids: &mut Vec<usize>) -> Result<()> {
+    fn take(
+        &mut self,
+        taken: Vec<usize>,
+        out: &mut OutputsMut<'_>,
+        ids: &mut Vec<usize>,
+        fields: RecvFields,
+    ) -> Result<()> {
+        if !self.shared.errors_waiting() {
+            // (no task failed: the envs' slots need not be read)
+            return self.take_good(taken, out, ids, fields);
+        }
         let mut first_error = None;
         let mut good = Vec::with_capacity(taken.len());
         for &i in &taken {
@@ -235,11 +298,41 @@ impl Pool {
             }
             return Err(e);
         }
+        self.take_good(taken, out, ids, fields)
+    }
+
+    /// Mark `taken` (finished without an error, out of the completion queue) received and copy
+    /// their rows (`fields`) to rows `0..` of `out`.
+    fn take_good(
+        &mut self,
+        taken: Vec<usize>,
+        out: &mut OutputsMut<'_>,
+        ids: &mut Vec<usize>,
+        fields: RecvFields,
+    ) -> Result<()> {
         ids.clear();
-        // SAFETY: as above
+        let episode = FieldMask::of(|f| matches!(f.role, Role::Episode(_)));
+        let (now, if_ended) = match fields {
+            RecvFields::Some {
+                buffers,
+                episode_if_ended: true,
+            } => (
+                buffers.union(RecvFields::always()).without(episode),
+                buffers.intersection(episode),
+            ),
+            RecvFields::Some { buffers, .. } => (buffers.union(RecvFields::always()), FieldMask(0)),
+        };
+        // SAFETY (both): as above
         #[allow(unsafe_code)]
         unsafe {
-            self.shared.gather_rows(&taken, out);
+            self.shared.gather_rows(&taken, out, now);
+        }
+        let k = taken.len();
+        if if_ended != FieldMask(0) && (0..k).any(|j| out.stepped[j] && (out.terminated[j] || out.truncated[j])) {
+            #[allow(unsafe_code)]
+            unsafe {
+                self.shared.gather_rows(&taken, out, if_ended);
+            }
         }
         for &i in &taken {
             self.in_flight[i] = false;

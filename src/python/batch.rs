@@ -26,8 +26,8 @@ use super::convert::value_to_py;
 use super::errors;
 use super::slot::Slot;
 
-use crate::batch::fields::{self, batch_fields, Role, Width, EPISODE_INFO};
-use crate::batch::{Batch, Kernel, OutputsMut, Pool};
+use crate::batch::fields::{self, batch_fields, FieldMask, Role, Width, EPISODE_INFO};
+use crate::batch::{Batch, Kernel, OutputsMut, Pool, RecvFields};
 use crate::task::reward::N_TERMS;
 use crate::task::TaskConfig;
 use pyo3::types::{PyDict, PyTuple};
@@ -353,9 +353,17 @@ impl PyBatch {
     /// Wait for the first `count` (None: `batch_size`) envs that finish and write their rows
     /// into rows `0..count` of the output arrays, in completion order; returns their ids
     /// (int64). Raises when fewer than `count` envs are in flight; Ctrl-C interrupts the wait
-    /// (the envs stay in flight).
-    #[pyo3(signature = (count=None))]
-    fn recv<'py>(&self, py: Python<'py>, count: Option<usize>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    /// (the envs stay in flight). `fields` (None: every output): a bit per buffer of `FIELDS`
+    /// (in its order, the queries apart), the outputs the caller reads; the results and
+    /// `stepped` are always written, the episode statistics among `fields` only when one of the
+    /// envs ended its episode, and the rows of the other buffers are left as they were.
+    #[pyo3(signature = (count=None, fields=None))]
+    fn recv<'py>(
+        &self,
+        py: Python<'py>,
+        count: Option<usize>,
+        fields: Option<u64>,
+    ) -> PyResult<Bound<'py, PyArray1<i64>>> {
         let mut guard = self.lock(py);
         let k = count.unwrap_or(guard.batch_size());
         if k == 0 || k > self.num_envs {
@@ -371,7 +379,12 @@ impl PyBatch {
         }
         let mut ids = Vec::with_capacity(k);
         self.with_outputs(py, &mut guard, false, |pool, out| {
-            pool.recv(k, out, &mut ids).map_err(|e| errors::to_py(e, "recv"))
+            let fields = fields.map_or(RecvFields::ALL, |m| RecvFields::Some {
+                buffers: FieldMask(m),
+                episode_if_ended: true,
+            });
+            pool.recv_fields(k, out, &mut ids, fields)
+                .map_err(|e| errors::to_py(e, "recv"))
         })?;
         drop(guard);
         Ok(ids.into_iter().map(|i| i as i64).collect::<Vec<_>>().into_pyarray(py))

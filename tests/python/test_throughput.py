@@ -42,7 +42,12 @@ def test_suite_reports_the_grid_autoreset_anchors_and_memory():
     assert all(r["env_steps_per_s"] > 0 for r in rows if "env_steps_per_s" in r)
     table = throughput.throughput_table(rows)
     assert [r["batch"] for r in rows if r["impl"] == "async_points"] == [4]
-    assert {r["wait"] for r in rows if r["impl"] == "async_overlap"} == {"sleep", "busy"}
+    assert {(r["wait"], r["step_infos"]) for r in rows if r["impl"] == "async_overlap"} == {
+        ("sleep", "all"),
+        ("busy", "all"),
+        ("sleep", "none"),
+    }
+    assert all(r["gain_range"][0] <= r["gain"] <= r["gain_range"][1] for r in rows if r["impl"] == "async_overlap")
     assert {(r["kernel"], r["threads"]) for r in rows if r["impl"] == "full_reset"} == {
         (k, t) for k in ("simd", "scalar") for t in (1, 2)
     }

@@ -21,8 +21,10 @@ policy taking ``fraction`` of the synchronous step's time per full batch (in pro
 batch), so that the policy on one half runs while the workers step the other; ideally
 ``1 + fraction`` times the synchronous rate when the policy sleeps. The sleeps are calibrated
 (the policy sleeps its latency less the measured overshoot of ``time.sleep``, with the timer
-slack at 1 us where Linux allows), and the realized latencies are reported; the two loops
-alternate ``rounds`` times and the medians are kept. ``overlap_markdown`` formats its rows.
+slack at 1 us where Linux allows), and the realized latencies are reported. Each of ``rounds``
+rounds measures the step time, calibrates the policy to it and runs the two loops, which give
+the round's ratio; the medians are kept (the gain is the median of the rounds' ratios, whose
+range the row carries). ``overlap_markdown`` formats its rows.
 """
 
 from __future__ import annotations
@@ -51,9 +53,9 @@ _POINTS_TABLE = (
     "{batch} | {latency_ms:g} | {wait} | {step_ms:.2f} | {threads} | {sync_steps_per_s:,.0f} | {async_steps_per_s:,.0f} | {async_gain:.2f}x | {halves_steps_per_s:,.0f} | {halves_gain:.2f}x",
 )
 _OVERLAP_TABLE = (
-    "num_envs | batch_size | threads | kernel | policy | step (ms) | policy per batch (ms) | waits (ms, sync / half) | sync (steps/s) | halves (steps/s) | gain | ideal",
-    "rrrllrrlrrrr",
-    "{num_envs} | {batch_size} | {threads} | {kernel} | {wait} | {step_ms:.3f} | {latency_ms:.3f} | {wait_sync_ms:.3f} / {wait_half_ms:.3f} | {sync_steps_per_s:,.0f} | {halves_steps_per_s:,.0f} | {gain:.2f}x | {ideal:.2f}x",
+    "num_envs | batch_size | threads | kernel | policy | step infos | step (ms) | policy per batch (ms) | waits (ms, sync / half) | sync (steps/s) | halves (steps/s) | gain (range) | ideal",
+    "rrrlllrrlrrlr",
+    "{num_envs} | {batch_size} | {threads} | {kernel} | {wait} | {step_infos} | {step_ms:.3f} | {latency_ms:.3f} | {wait_sync_ms:.3f} / {wait_half_ms:.3f} | {sync_steps_per_s:,.0f} | {halves_steps_per_s:,.0f} | {gain:.2f}x ({gain_range[0]:.2f}-{gain_range[1]:.2f}) | {ideal:.2f}x",
 )
 
 
@@ -236,17 +238,23 @@ def overlap(
     try:
         threads = halves_env.unwrapped._batch.num_threads
         kernel = sync_env.unwrapped.kernel
-        step_rate = statistics.median(_sync_rate(sync_env, 0.0, min(seconds, 0.5), warmup, "busy") for _ in range(3))
-        step_s = num_envs / step_rate
         for wait in waits:
             make = _sleeper if wait == "sleep" else _spinner
-            full, full_real = make(fraction * step_s)
-            part, part_real = make(fraction * step_s * half / num_envs)
-            sync, halves = [], []
+            # each round calibrates the policy to the step time it measures first, and its two
+            # loops give one ratio: a machine whose speed drifts (a shared VM) moves the rates
+            # between rounds, not the ratios
+            steps, fulls, parts, sync, halves, gains = [], [], [], [], [], []
             for _ in range(rounds):
+                step_s = num_envs / _sync_rate(sync_env, 0.0, min(seconds, 0.25), warmup, "busy")
+                full, full_real = make(fraction * step_s)
+                part, part_real = make(fraction * step_s * half / num_envs)
                 sync.append(_loop_sync(sync_env, full, seconds, warmup))
                 halves.append(_loop_async(halves_env, part, seconds, warmup))
-            s_rate, h_rate = statistics.median(sync), statistics.median(halves)
+                steps.append(step_s)
+                fulls.append(full_real)
+                parts.append(part_real)
+                gains.append(halves[-1] / sync[-1])
+            step_s = statistics.median(steps)
             rows.append(
                 {
                     "env": env_id,
@@ -255,14 +263,16 @@ def overlap(
                     "threads": threads,
                     "kernel": kernel,
                     "wait": wait,
+                    "step_infos": _step_infos(env_kwargs.get("step_info_keys")),
                     "fraction": fraction,
                     "step_ms": 1000.0 * step_s,
                     "latency_ms": 1000.0 * fraction * step_s,
-                    "wait_sync_ms": 1000.0 * full_real,
-                    "wait_half_ms": 1000.0 * part_real,
-                    "sync_steps_per_s": s_rate,
-                    "halves_steps_per_s": h_rate,
-                    "gain": h_rate / s_rate,
+                    "wait_sync_ms": 1000.0 * statistics.median(fulls),
+                    "wait_half_ms": 1000.0 * statistics.median(parts),
+                    "sync_steps_per_s": statistics.median(sync),
+                    "halves_steps_per_s": statistics.median(halves),
+                    "gain": statistics.median(gains),
+                    "gain_range": [min(gains), max(gains)],
                     "ideal": 1.0 + fraction if wait == "sleep" else 1.0,
                 }
             )
@@ -270,6 +280,13 @@ def overlap(
         sync_env.close()
         halves_env.close()
     return rows
+
+
+def _step_infos(keys: Any) -> str:
+    """How a row names the envs' ``step_info_keys``: ``all`` (None), ``none`` (empty) or the keys."""
+    if keys is None:
+        return "all"
+    return ",".join(keys) if len(keys) else "none"
 
 
 def _actions(obs: np.ndarray) -> np.ndarray:

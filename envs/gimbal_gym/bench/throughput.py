@@ -123,7 +123,7 @@ CAPTIONS = {
     "reset": "A step in which every env resets (episodes of one step, NEXT_STEP) against a plain step of a batch with long episodes, in Rust, interleaved (medians); the middle column is the step right after the resets:",
     "autoreset": "Autoreset-heavy: {steps}-step episodes against the 2000-step ones (one step in {every} of every env is a reset); the cost ratio is the time of a step over the time of a plain step.",
     "anchors": "Anchors on this machine (Pendulum-v1); the last column is Compensation-v0's native vector env at the same size and thread count over the anchor:",
-    "overlap": "Asynchronous overlap (`async_overlap.overlap`): the same envs in two halves (send/recv, batch_size = num_envs / 2) against step + policy, the policy taking half a synchronous step's time per full batch (sleep: an accelerator's policy; busy: one computed on the CPU):",
+    "overlap": "Asynchronous overlap (`async_overlap.overlap`): the same envs in two halves (send/recv, batch_size = num_envs / 2) against step + policy, the policy taking half a synchronous step's time per full batch (sleep: an accelerator's policy; busy: one computed on the CPU); step infos `all` (the default) or `none` (`step_info_keys=()`, as a training loop that reads the results and `info[\"episode\"]`):",
     "points": "Asynchronous API (make_vec(..., batch_size=B), send/recv) against a synchronous step loop, with a simulated policy of the given latency per inference call (B envs per call in both):",
     "remote": 'The remote vector env (`gimbal_gym.remote.make_vec`, a server process on loopback) against the in-process vector env, same configuration and threads ({threads}), alternating (medians); step infos `all` (the default) or `none` (`step_info_keys=()`: the results and `info["episode"]`, what a training loop reads):',
     "single": "The single env's call (ns per step, medians of interleaved rounds):",
@@ -382,6 +382,17 @@ def run_throughput(
 
         for r in async_overlap.overlap(
             n, num_threads=max(threads), seconds=seconds, rounds=rounds, randomization="paper"
+        ):
+            rows.append({"impl": "async_overlap", **r})
+        # and a training loop's envs, which give no step infos (the results and info["episode"])
+        for r in async_overlap.overlap(
+            n,
+            num_threads=max(threads),
+            waits=("sleep",),
+            seconds=seconds,
+            rounds=rounds,
+            randomization="paper",
+            step_info_keys=(),
         ):
             rows.append({"impl": "async_overlap", **r})
     if remote_num_envs:
