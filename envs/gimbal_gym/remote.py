@@ -39,13 +39,13 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import _wire
-from ._core import EPISODE_SOURCES, FIELDS, INFO_SOURCES, OBS_BOUND, PLANT_PARAM_NAMES, WIRE_OBSERVATIONS
+from ._core import FIELDS, INFO_SOURCES, OBS_BOUND, PLANT_PARAM_NAMES, RESET_SOURCES, WIRE_OBSERVATIONS
 from ._outputs import (
-    FINAL_OBS,
     OBS,
     STEPPED,
     TERMINATED,
     TRUNCATED,
+    buffers_read,
     merge_reset_infos,
     reset_options,
     results,
@@ -60,26 +60,27 @@ __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
 # the outputs' numpy dtypes and widths, buffers and queries apart (src/batch/fields.rs)
 _DTYPE = {(f["name"], f["query"]): np.dtype(f["dtype"]) for f in FIELDS}
 _WIDTH = {(f["name"], f["query"]): f["width"] for f in FIELDS}
-#: The observations the client reads, from the field table (``WIRE_OBSERVATIONS``: every one of
-#: them; ``_needed`` leaves out those a mode does not read).
+#: Every observation of the server (``WIRE_OBSERVATIONS``, from the field table); ``_needed``
+#: picks those a client reads.
 _NEEDED = frozenset(o[1] for o in WIRE_OBSERVATIONS)
-#: The wire names of the ended episodes' observations (read only under SAME_STEP) and of the
-#: episode statistics (read only with ``episode_statistics``).
-_FINAL = frozenset(o[1] for o in WIRE_OBSERVATIONS if o[3] == FINAL_OBS and not o[4])
-_EPISODE = frozenset(o[1] for o in WIRE_OBSERVATIONS if not o[4] and o[3] in {f for _, f in EPISODE_SOURCES})
-#: The outputs the step infos come from (``INFO_SOURCES``: a column of one for the reward terms).
-_INFO_FIELDS = frozenset(field for _, field, _ in INFO_SOURCES)
 
 
-def _needed(same_step: bool, episode_statistics: bool, step_keys: tuple[str, ...]) -> frozenset[str]:
-    """The wire observations the client reads: ``_NEEDED`` but the ended episodes' observations
-    outside SAME_STEP, the episode statistics when they are left out, and the step infos' that
-    are not among ``step_keys``."""
-    wanted = {(field, column) for key, field, column in INFO_SOURCES if key in step_keys}
-    unread = frozenset(
-        o[1] for o in WIRE_OBSERVATIONS if not o[4] and o[3] in _INFO_FIELDS and (o[3], o[5]) not in wanted
+def _needed(
+    same_step: bool, episode_statistics: bool, step_keys: tuple[str, ...], reset_keys: tuple[str, ...]
+) -> frozenset[str]:
+    """The wire observations the client reads: the buffers its results and infos read
+    (``_outputs.buffers_read``: the ended episodes' observations only under SAME_STEP, the
+    episode statistics only with ``episode_statistics``, of the step infos only ``step_keys``',
+    a reward term's column only if it is one of them) and the queries of its reset infos
+    ``reset_keys``."""
+    read = buffers_read(same_step, episode_statistics, step_keys)
+    columns = {(field, column) for key, field, column in INFO_SOURCES if key in step_keys and column is not None}
+    queries = {name for key, name in RESET_SOURCES if key in reset_keys}
+    return frozenset(
+        name
+        for _, name, _, field, query, column, _ in WIRE_OBSERVATIONS
+        if (field in queries if query else field in read and (column is None or (field, column) in columns))
     )
-    return _NEEDED - (frozenset() if same_step else _FINAL) - (frozenset() if episode_statistics else _EPISODE) - unread
 
 
 _MODES = {
@@ -263,7 +264,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             )
         # only what the client reads: the ended episodes' observations only under SAME_STEP, the
         # step infos it gives
-        needed = _needed(mode == AutoresetMode.SAME_STEP, self.episode_statistics, self.step_info_keys)
+        needed = _needed(
+            mode == AutoresetMode.SAME_STEP, self.episode_statistics, self.step_info_keys, self.reset_info_keys
+        )
         self._wanted = [o for o in WIRE_OBSERVATIONS if o[1] in needed]
         self._requested = sorted(self._uids[o[1]] for o in self._wanted)
         self._action_uid = next(iter(specs.actions))

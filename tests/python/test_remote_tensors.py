@@ -76,7 +76,8 @@ def test_a_corrupt_payload_is_a_clear_error():
 @pytest.mark.parametrize("mode", ["next_step", "same_step", "disabled"])
 def test_the_remote_env_requests_only_what_it_reads(mode):
     """The ended episodes' observations travel only under SAME_STEP (the only mode that returns
-    them); everything a step returns is requested, and nothing else."""
+    them); everything a step returns is requested, and nothing else; a reset info left out is
+    not requested either."""
     pytest.importorskip("grpc")
     from gimbal_gym import remote
     from gimbal_gym._core import Server
@@ -85,10 +86,17 @@ def test_the_remote_env_requests_only_what_it_reads(mode):
     try:
         env = remote.make_vec(s.address, "gimbal_gym/Compensation-v0", 3, autoreset_mode=mode)
         names = {name for name, uid in env._uids.items() if uid in env._requested}
-        expected = set(remote._NEEDED) - ({"final_observation"} if mode != "same_step" else set())
+        # (the ended episodes' observations and their mask only under SAME_STEP)
+        expected = set(remote._NEEDED) - ({"final_observation", "has_final"} if mode != "same_step" else set())
         assert names == expected and set(env._uids) == set(remote._NEEDED)
         env.reset(seed=1)
         obs, *_ = env.step(np.zeros((3, 2)))
+        lean = remote.make_vec(s.address, "gimbal_gym/Compensation-v0", 3, autoreset_mode=mode, reset_info_keys=[])
+        assert {name for name, uid in lean._uids.items() if uid in lean._requested} == expected - {
+            "episode_key",
+            "plant_params",
+        }
+        lean.close()
         assert obs.shape == (3, env.single_observation_space.shape[0]) and obs.flags.writeable
         env.close()
     finally:
