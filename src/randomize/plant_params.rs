@@ -385,6 +385,15 @@ pub fn sets_any(cfg: &PlantConfig, values: &[f64]) -> bool {
             .any(|(p, &v)| !(v.is_nan() || p.get(cfg).is_some_and(|c| c.to_bits() == v.to_bits())))
 }
 
+/// A value as an error message writes it: plainly, or in exponent form when it is huge or tiny.
+fn shown(v: f64) -> String {
+    if v == 0.0 || (1e-6..1e16).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 fn error(env: u64, what: &str, reason: &str) -> GimbalError {
     GimbalError::config("plant_params", format!("env {env}, {what}: {reason}"))
 }
@@ -406,7 +415,7 @@ pub fn apply(cfg: &mut PlantConfig, values: &[f64], nominal: &PlantConfig, env: 
         if v.is_nan() || p.get(cfg).is_some_and(|c| c.to_bits() == v.to_bits()) {
             continue;
         }
-        let what = format!("`{}` = {v}", p.name);
+        let what = format!("`{}` = {}", p.name, shown(v));
         if let Some(reason) = p.refuse(v, nominal) {
             return Err(error(env, &what, &reason));
         }
@@ -434,13 +443,34 @@ pub fn apply(cfg: &mut PlantConfig, values: &[f64], nominal: &PlantConfig, env: 
             .filter(|(p, _)| !field.is_empty() && (field.starts_with(p.path) || p.path.starts_with(field)))
             .collect();
         let named = if named.is_empty() { set.iter().collect() } else { named };
-        let what: Vec<String> = named.iter().map(|(p, v)| format!("`{}` = {v}", p.name)).collect();
+        let what: Vec<String> = named
+            .iter()
+            .map(|(p, v)| format!("`{}` = {}", p.name, shown(*v)))
+            .collect();
         error(
             env,
             &what.join(", "),
             &format!("the plant it makes is invalid: {reason}"),
         )
     })
+}
+
+/// The error of a reset whose plant, with the entries `values` set (as [`apply`] took them),
+/// is not finite at the start (`e`: a value within its bounds, such as a stiffness of 1e306 N
+/// m/rad, whose torques overflow): an invalid `plant_params` naming the entries set, so that
+/// the caller learns which option it was.
+pub fn not_finite_at_start(cfg: &PlantConfig, values: &[f64], env: u64, e: &GimbalError) -> GimbalError {
+    let what: Vec<String> = PLANT_PARAMS
+        .iter()
+        .zip(values)
+        .filter(|(p, v)| !v.is_nan() && p.get(cfg).is_some())
+        .map(|(p, v)| format!("`{}` = {}", p.name, shown(*v)))
+        .collect();
+    error(
+        env,
+        &what.join(", "),
+        &format!("the plant it makes is not finite at the start ({e})"),
+    )
 }
 
 #[cfg(test)]

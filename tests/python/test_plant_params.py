@@ -206,6 +206,22 @@ def test_any_values_are_set_exactly_or_refused_whole(entries):
             break
 
 
+def test_a_value_in_bounds_whose_plant_overflows_at_the_start_is_refused_naming_it():
+    """A regression of the fuzzed test above: a cable stiffness of 6.8e306 N m/rad passes its
+    bound (>= 0) but its torque overflows the first accelerations; the reset is refused as an
+    invalid option naming the value, and the env keeps its episode."""
+    env = gg.envs.CompensationEnv(randomization="wide")
+    env.reset(seed=3)
+    key = env.reset_info()["episode_key"].copy()
+    p = np.full(K, np.nan)
+    p[COL["cable_pitch_stiffness"]] = 6.765546579781431e306
+    with pytest.raises(
+        InvalidConfigError, match=r"env 0, `cable_pitch_stiffness` = 6.765546579781431e306: .*not finite at the start"
+    ):
+        env.reset(seed=4, options={"plant_params": p})
+    np.testing.assert_array_equal(env.reset_info()["episode_key"], key)
+
+
 def test_options_given_per_env_stack_as_one_reset():
     """SB3's per-env ``set_options`` dicts (the SB3 adapter's reset): one vector reset's option,
     NaN rows for the envs without it."""

@@ -184,7 +184,14 @@ impl Env {
         // compile() inside the plant's construction)
         let (plant, measured, euler, inverse_shared) = match (cfg, constant) {
             (Some(cfg), _) => {
-                let p = Plant::from_validated_at(cfg, noise, x0)?;
+                // (values set by `plant_params` may be in bounds and still overflow the dynamics)
+                let named = plant_params.map(|values| (values, cfg.clone()));
+                let p = Plant::from_validated_at(cfg, noise, x0).map_err(|e| match (&e, named) {
+                    (GimbalError::NonFinite { .. }, Some((values, cfg))) => {
+                        crate::randomize::plant_params::not_finite_at_start(&cfg, values, self.list_env, &e)
+                    }
+                    _ => e,
+                })?;
                 let sig = *p.signals();
                 let shared = p.inverse_model() == self.pid.inverse_model();
                 (
