@@ -186,9 +186,12 @@ impl Shared {
         self.failed.load(Ordering::Relaxed) > 0
     }
 
-    /// Set a task slot's error, counting the errors waiting.
+    /// Set a task slot's error, counting the errors waiting. (No error where there was none
+    /// writes nothing: the slot's line stays clean in this core's cache, and the caller, who
+    /// writes the env's next task there, does not wait for it.)
     fn set_error(&self, slot: &mut TaskSlot, error: Option<GimbalError>) {
         match (slot.error.is_some(), error.is_some()) {
+            (false, false) => return,
             (false, true) => {
                 self.failed.fetch_add(1, Ordering::Relaxed);
             }
