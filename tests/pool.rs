@@ -412,7 +412,7 @@ fn recv_fields_copies_only_the_buffers_asked_and_the_episode_statistics_when_one
     let (mut ga, mut gs) = (Vec::new(), Vec::new());
     // the results, `error` and the episode statistics (only when an env ended)
     let asked = FieldMask::of(|f| f.name == "error" || matches!(f.role, Role::Episode(_)));
-    let fields = RecvFields::Some {
+    let fields = RecvFields {
         buffers: asked,
         episode_if_ended: true,
     };

@@ -12,23 +12,20 @@ use super::task::Task;
 use super::{AutoReset, OutputsMut};
 use crate::error::{GimbalError, Result};
 
-/// The outputs a `recv` copies out ([`Pool::recv_fields`]).
+/// The outputs a `recv` copies out ([`Pool::recv_fields`]): the buffers of `buffers`, and
+/// always [`RecvFields::always`]'s.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum RecvFields {
-    /// The buffers of `buffers` (and always [`RecvFields::always`]); `episode_if_ended`: the
-    /// episode statistics among them only when one of the envs received ended its episode (a
-    /// caller that reads them only then: the vector env's results).
-    Some {
-        /// The buffers copied.
-        buffers: FieldMask,
-        /// The episode statistics only when one of the envs ended.
-        episode_if_ended: bool,
-    },
+pub struct RecvFields {
+    /// The buffers copied.
+    pub buffers: FieldMask,
+    /// The episode statistics among `buffers` only when one of the envs received ended its
+    /// episode (for a caller that reads them only then: the vector env's results).
+    pub episode_if_ended: bool,
 }
 
 impl RecvFields {
     /// Every output, as [`Pool::recv`] copies them.
-    pub const ALL: RecvFields = RecvFields::Some {
+    pub const ALL: RecvFields = RecvFields {
         buffers: FieldMask::ALL,
         episode_if_ended: false,
     };
@@ -312,15 +309,11 @@ impl Pool {
     ) -> Result<()> {
         ids.clear();
         let episode = FieldMask::of(|f| matches!(f.role, Role::Episode(_)));
-        let (now, if_ended) = match fields {
-            RecvFields::Some {
-                buffers,
-                episode_if_ended: true,
-            } => (
-                buffers.union(RecvFields::always()).without(episode),
-                buffers.intersection(episode),
-            ),
-            RecvFields::Some { buffers, .. } => (buffers.union(RecvFields::always()), FieldMask(0)),
+        let buffers = fields.buffers.union(RecvFields::always());
+        let (now, if_ended) = if fields.episode_if_ended {
+            (buffers.without(episode), buffers.intersection(episode))
+        } else {
+            (buffers, FieldMask(0))
         };
         // SAFETY (both): as above
         #[allow(unsafe_code)]

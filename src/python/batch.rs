@@ -379,7 +379,7 @@ impl PyBatch {
         }
         let mut ids = Vec::with_capacity(k);
         self.with_outputs(py, &mut guard, false, |pool, out| {
-            let fields = fields.map_or(RecvFields::ALL, |m| RecvFields::Some {
+            let fields = fields.map_or(RecvFields::ALL, |m| RecvFields {
                 buffers: FieldMask(m),
                 episode_if_ended: true,
             });

@@ -60,7 +60,7 @@ def test_suite_reports_the_grid_autoreset_anchors_and_memory():
     remote = [r for r in rows if r["impl"] == "remote_vector_env"]
     assert [(r["num_envs"], r["step_infos"]) for r in remote] == [(4, "all"), (4, "none")]
     for r in remote:
-        assert r["ratio"] == pytest.approx(r["env_steps_per_s"] / r["in_process_env_steps_per_s"])
+        assert r["ratio_range"][0] <= r["ratio"] <= r["ratio_range"][1]
     assert remote[1]["bytes_per_env_step"] < remote[0]["bytes_per_env_step"] / 2
     limit = [r for r in rows if r["impl"] == "physical_limit"]
     assert {r["kernel"] for r in limit} == {"scalar", rows[0]["kernel"]}

@@ -5,7 +5,8 @@ The server is a separate process (``_core.Server`` on ``127.0.0.1``, port 0: wha
 ``gimbal-gym serve`` runs), as in a deployment; the world's batch takes the default thread count
 (one per core, at most one per env), and so does the in-process env it is compared with. Both
 step Compensation-v0 (``randomization="paper"``) with zero actions, NEXT_STEP, ``rounds`` times
-alternately; the medians are kept, and their ratio is the row's ``ratio``. A client step is one
+alternately; the rates' medians are kept, and the row's ``ratio`` is the median of the rounds'
+ratios. A client step is one
 round trip: the actions out, the world's step, the observations the client reads back.
 
 Two rows per batch size, by the step infos both envs give (``step_infos``): ``"all"`` (the
@@ -84,9 +85,10 @@ def remote_rows(
 ) -> list[dict[str, Any]]:
     """Per batch size a row for each of :data:`STEP_INFOS`: ``impl`` ``remote_vector_env``,
     ``num_envs``, ``step_infos``, ``bytes_per_env_step`` (of a step's response on the wire),
-    ``env_steps_per_s`` (remote), ``in_process_env_steps_per_s`` and ``ratio`` (remote over in
-    process), medians of ``rounds`` alternating measurements of ``seconds`` each (the four envs'
-    rounds interleaved)."""
+    ``env_steps_per_s`` (remote) and ``in_process_env_steps_per_s``, medians of ``rounds``
+    measurements of ``seconds`` each (the four envs' rounds interleaved), and ``ratio``, the
+    median of the rounds' remote over in-process ratios (each round times the two back to back),
+    with their ``ratio_range``."""
     from gimbal_gym import remote
     from gimbal_gym.vector import CompensationVectorEnv
 
@@ -109,6 +111,8 @@ def remote_rows(
                     far.reset(seed=0)
                     near.reset(seed=0)
                 for _ in range(rounds):
+                    # each round times the two envs back to back and gives one ratio: a shared
+                    # machine's speed drifts between rounds more than within one
                     for name, (far, near) in pairs.items():
                         rates[name][1].append(_timed(functools.partial(near.step, a), n, seconds))
                         rates[name][0].append(_timed(functools.partial(far.step, a), n, seconds))
@@ -119,7 +123,7 @@ def remote_rows(
                     far.close()
                     near.close()
             for name, (remote_rates, local_rates) in rates.items():
-                rem, loc = statistics.median(remote_rates), statistics.median(local_rates)
+                ratios = [r / loc for r, loc in zip(remote_rates, local_rates)]
                 rows.append(
                     {
                         "impl": "remote_vector_env",
@@ -127,9 +131,10 @@ def remote_rows(
                         "step_infos": name,
                         "threads": threads,
                         "bytes_per_env_step": sizes[name] / n,
-                        "env_steps_per_s": rem,
-                        "in_process_env_steps_per_s": loc,
-                        "ratio": rem / loc,
+                        "env_steps_per_s": statistics.median(remote_rates),
+                        "in_process_env_steps_per_s": statistics.median(local_rates),
+                        "ratio": statistics.median(ratios),
+                        "ratio_range": [min(ratios), max(ratios)],
                     }
                 )
     return rows
@@ -155,8 +160,8 @@ def _response_bytes(env: Any, actions: np.ndarray) -> int:
 def markdown(rows: Sequence[dict[str, Any]]) -> str:
     """The rows as a markdown table."""
     return table(
-        "num_envs | step infos | bytes per env-step | remote make_vec | in-process vector env | remote / in-process",
+        "num_envs | step infos | bytes per env-step | remote make_vec | in-process vector env | remote / in-process (range)",
         rows,
         fmt="{num_envs} | {step_infos} | {bytes_per_env_step:.0f} | {env_steps_per_s:,.0f} | "
-        "{in_process_env_steps_per_s:,.0f} | {ratio:.2f}x",
+        "{in_process_env_steps_per_s:,.0f} | {ratio:.2f}x ({ratio_range[0]:.2f}-{ratio_range[1]:.2f})",
     )
