@@ -19,6 +19,9 @@ mod server {
         tonic_prost_build::configure()
             .build_client(false)
             .build_server(true)
+            // prost's decoding, and prost's bytes for the responses, written in bulk where a
+            // step's tensors hold fixed-width elements (src/server/codec.rs)
+            .codec_path("crate::server::codec::DmCodec")
             .compile_fds(fds)
             .unwrap_or_else(|e| panic!("generating the dm_env_rpc code: {e}"));
     }

@@ -4,6 +4,7 @@
 //! (`src/python/server.rs`) start and stop it. The protocol mapping, the security model and the
 //! limits: docs/SERVER.md.
 
+pub mod codec;
 pub mod error;
 pub mod proto;
 pub mod service;
