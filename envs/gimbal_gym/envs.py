@@ -279,7 +279,7 @@ _COMMON_DOC = """
     | `info_plant` | False | put the sampled `plant` and the `reference` (nested dicts) in the reset info; else they stay reachable through `env.plant` / `env.reset_info()` (vector env: `call("plant")`, `reset_info(i)`) |
     | `episode_statistics` | True | `info["episode"]` at the step that ends an episode (False: left out, e.g. under gymnasium's `RecordEpisodeStatistics`, which refuses it) |
     | `reset_info_keys` | None (all) | the numeric reset infos to give, some of `episode_key`, `plant_params` (TorchRL's `GymWrapper` under SAME_STEP needs every reset info key in every step's info: `["episode_key"]`) |
-    | `step_info_keys` | None (all) | the step infos to give, some of `reward_tracking`, ..., `episode_key` (docs/OUTPUTS.md); `()`: none, for a loop that reads only the results and `info["episode"]` (a remote env then receives only those) |
+    | `step_info_keys` | None (all) | the step infos to give, some of `reward_tracking`, ..., `episode_key` (docs/OUTPUTS.md); `()`: none, for a loop that reads only the results and `info["episode"]` (a remote env then receives only those; TorchRL's `GymWrapper` under SAME_STEP needs `episode_key` among them, see `reset_info_keys`) |
 
     ## Starting state
 

@@ -262,6 +262,17 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             raise ConnectionError(
                 f"the server at {address} has no observation {missing[0]!r}: it runs another version of gimbal-gym"
             )
+        # the rows each observation carries (a variable first dimension for the rows of some
+        # envs) must be the client's: a server of another version may send them otherwise
+        for _, name, _, _, _, _, rows in WIRE_OBSERVATIONS:
+            first = list(specs.observations[self._uids[name]].shape)[:1]
+            if (first == [-1]) != (rows != "all"):
+                self.close()
+                raise ConnectionError(
+                    f"the server at {address} sends observation {name!r} with shape {list(specs.observations[self._uids[name]].shape)}, "
+                    f"where this client reads {'the rows of some envs' if rows != 'all' else 'every env'}: "
+                    "it runs another version of gimbal-gym"
+                )
         # only what the client reads: the ended episodes' observations only under SAME_STEP, the
         # step infos it gives
         needed = _needed(

@@ -204,9 +204,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._seeded = np.zeros(self.num_envs, dtype=bool)
         self._reset_once = False  # step() before the first reset() raises ResetNeeded, as the single env
-        # the outputs recv() copies out: those the results and infos read
-        same_step = mode == AutoresetMode.SAME_STEP
-        self._recv_fields = buffer_mask(buffers_read(same_step, self.episode_statistics, self.step_info_keys))
+        # the outputs recv() copies out: those the results and infos read (recomputed when
+        # episode_statistics or step_info_keys change, as the SB3 adapter changes the first)
+        self._recv_fields: tuple[tuple[bool, tuple[str, ...]], int] | None = None
         # The reset infos of autoreset envs in step()'s info (as SyncVectorEnv); the SB3 adapter,
         # which reads them per env with reset_info(i), turns this off.
         self._reset_infos_in_step = True
@@ -345,7 +345,12 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     def recv(self):
         """Wait for the first ``batch_size`` envs that finished; ``(obs, rewards, terminated,
         truncated, infos, env_ids)`` of those, in completion order."""
-        ids = self._pool("recv").recv(None, self._recv_fields)
+        pool = self._pool("recv")
+        key = (self.episode_statistics, tuple(self.step_info_keys))
+        if self._recv_fields is None or self._recv_fields[0] != key:
+            same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+            self._recv_fields = (key, buffer_mask(buffers_read(same_step, *key)))
+        ids = pool.recv(None, self._recv_fields[1])
         return (*self._results(ids), ids)
 
     @property

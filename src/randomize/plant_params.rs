@@ -455,20 +455,25 @@ pub fn apply(cfg: &mut PlantConfig, values: &[f64], nominal: &PlantConfig, env: 
     })
 }
 
-/// The error of a reset whose plant, with the entries `values` set (as [`apply`] took them),
-/// is not finite at the start (`e`: a value within its bounds, such as a stiffness of 1e306 N
-/// m/rad, whose torques overflow): an invalid `plant_params` naming the entries set, so that
-/// the caller learns which option it was.
-pub fn not_finite_at_start(cfg: &PlantConfig, values: &[f64], env: u64, e: &GimbalError) -> GimbalError {
-    let what: Vec<String> = PLANT_PARAMS
+/// The entries of `values` set on `cfg` (non-NaN, of a part the plant has), as errors name
+/// them: ``"`name` = value"``.
+pub fn set_values(cfg: &PlantConfig, values: &[f64]) -> Vec<String> {
+    PLANT_PARAMS
         .iter()
         .zip(values)
         .filter(|(p, v)| !v.is_nan() && p.get(cfg).is_some())
         .map(|(p, v)| format!("`{}` = {}", p.name, shown(*v)))
-        .collect();
+        .collect()
+}
+
+/// The error of a reset whose plant, with the entries `set` ([`set_values`]) set, is not finite
+/// at the start (`e`: values within their bounds, such as a stiffness of 1e306 N m/rad, whose
+/// torques overflow): an invalid `plant_params` naming them, so that the caller learns which
+/// option it was.
+pub fn not_finite_at_start(set: &[String], env: u64, e: &GimbalError) -> GimbalError {
     error(
         env,
-        &what.join(", "),
+        &set.join(", "),
         &format!("the plant it makes is not finite at the start ({e})"),
     )
 }

@@ -107,3 +107,84 @@ def test_remote_env_requests_only_the_chosen_step_infos_and_equals_the_in_proces
         far.close()
     finally:
         s.stop()
+
+
+def _per_env(result):
+    """A recv's results by env id: each env's row of the results, and of every info key whose
+    mask holds it (``info["episode"]``'s by its mask ``_episode``; its wall time apart)."""
+    obs, reward, terminated, truncated, infos, ids = result
+    rows = {}
+    for j, i in enumerate(ids):
+        row = {"obs": obs[j].tobytes(), "reward": reward[j], "flags": (terminated[j], truncated[j])}
+        for k, v in infos.items():
+            if k == "episode":
+                if infos["_episode"][j]:
+                    row.update({f"episode.{e}": x[j].tobytes() for e, x in v.items() if e != "t"})
+            elif k == "final_obs":
+                row[k] = None if v[j] is None else v[j].tobytes()
+            elif k == "final_info":
+                row.update({f"final.{e}": x[j].tobytes() for e, x in v.items() if e in ALL and v["_" + e][j]})
+            elif not k.startswith("_") and k not in ("final_info",) and infos["_" + k][j]:
+                row[k] = np.asarray(v[j]).tobytes()
+        rows[int(i)] = row
+    return rows
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step", "disabled"])
+def test_recv_with_chosen_step_infos_equals_a_full_recv(mode):
+    """send/recv in batches of 4 of 8 envs whose episodes are out of step: a recv that copies out
+    only what ``step_info_keys`` and the statistics read gives, env by env, what the full one
+    gives for the chosen keys (the envs of each batch may differ between the two pools: the
+    comparison is per env over both batches of a round)."""
+    keys = ("reward_action", "qdd")
+    kw = {"episode_steps": 5, "autoreset_mode": mode, "batch_size": 4, "reset_info_keys": ["plant_params"]}
+    lean = gym.make_vec(ENV, 8, vectorization_mode="vector_entry_point", step_info_keys=keys, **kw).unwrapped
+    full = gym.make_vec(ENV, 8, vectorization_mode="vector_entry_point", **kw).unwrapped
+    rng = np.random.default_rng(3)
+    ids = np.arange(8, dtype=np.int64)
+    for env in (lean, full):
+        env.async_reset(seed=7)
+    ends = 0
+    for t in range(30):
+        got = []
+        for env in (lean, full):
+            rows = {**_per_env(env.recv()), **_per_env(env.recv())}
+            got.append(rows)
+        assert sorted(got[0]) == sorted(got[1]) == list(range(8))
+        for i in range(8):
+            r1, r2 = got[0][i], got[1][i]
+            chosen = {k: v for k, v in r2.items() if k.split(".")[-1] not in ALL or k.split(".")[-1] in keys}
+            assert r1 == chosen, (t, i)
+            ends += any(k.startswith("episode.") for k in r2)
+        a = rng.uniform(-1, 1, (8, 2))
+        ended = np.array([got[1][i]["flags"][0] or got[1][i]["flags"][1] for i in range(8)])
+        # env t % 8 starts over now and then (episodes out of step); DISABLED resets the ended
+        again = ended if mode == "disabled" else np.zeros(8, bool)
+        again[t % 8] |= t % 3 == 0
+        for env in (lean, full):
+            if again.any():
+                env._batch.send_reset(ids[again], [None] * int(again.sum()))
+            if (~again).any():
+                env.send(a[~again], ids[~again])
+    assert ends >= 8
+    lean.close()
+    full.close()
+
+
+def test_a_server_whose_rows_differ_from_the_clients_is_refused(monkeypatch):
+    """A server of another version may send an observation's rows otherwise (the episode
+    statistics were every env's before): the client refuses it at once, naming it."""
+    pytest.importorskip("grpc")
+    pytest.importorskip("dm_env_rpc")
+    from gimbal_gym import remote
+    from gimbal_gym._core import Server
+
+    # (this client believes that episode_return carries every env's row)
+    older = [o[:6] + ("all",) if o[1] == "episode_return" else o for o in WIRE_OBSERVATIONS]
+    monkeypatch.setattr(remote, "WIRE_OBSERVATIONS", older)
+    s = Server("127.0.0.1", 0, max_worlds=2, max_envs=64)
+    try:
+        with pytest.raises(ConnectionError, match=r"'episode_return' with shape \[-1\].*another version"):
+            remote.make_vec(s.address, ENV, 2)
+    finally:
+        s.stop()

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import statistics
 
 import pytest
 from gimbal_gym.bench import throughput
@@ -47,7 +48,8 @@ def test_suite_reports_the_grid_autoreset_anchors_and_memory():
         ("busy", "all"),
         ("sleep", "none"),
     }
-    assert all(r["gain_range"][0] <= r["gain"] <= r["gain_range"][1] for r in rows if r["impl"] == "async_overlap")
+    for r in (r for r in rows if r["impl"] == "async_overlap"):
+        assert len(r["gains"]) == 1 and r["gain"] == statistics.median(r["gains"]) == r["gain_range"][0]
     assert {(r["kernel"], r["threads"]) for r in rows if r["impl"] == "full_reset"} == {
         (k, t) for k in ("simd", "scalar") for t in (1, 2)
     }
@@ -60,7 +62,8 @@ def test_suite_reports_the_grid_autoreset_anchors_and_memory():
     remote = [r for r in rows if r["impl"] == "remote_vector_env"]
     assert [(r["num_envs"], r["step_infos"]) for r in remote] == [(4, "all"), (4, "none")]
     for r in remote:
-        assert r["ratio_range"][0] <= r["ratio"] <= r["ratio_range"][1]
+        assert len(r["ratios"]) == 3 and r["ratio"] == statistics.median(r["ratios"])
+        assert r["ratio_range"] == [min(r["ratios"]), max(r["ratios"])]
     assert remote[1]["bytes_per_env_step"] < remote[0]["bytes_per_env_step"] / 2
     limit = [r for r in rows if r["impl"] == "physical_limit"]
     assert {r["kernel"] for r in limit} == {"scalar", rows[0]["kernel"]}

@@ -273,6 +273,7 @@ def overlap(
                     "halves_steps_per_s": statistics.median(halves),
                     "gain": statistics.median(gains),
                     "gain_range": [min(gains), max(gains)],
+                    "gains": gains,
                     "ideal": 1.0 + fraction if wait == "sleep" else 1.0,
                 }
             )

@@ -100,7 +100,7 @@ def remote_rows(
             pairs = {}
             try:
                 for name, keys in STEP_INFOS.items():
-                    kw = {"randomization": "paper", "step_info_keys": keys}
+                    kw: dict[str, Any] = {"randomization": "paper", "step_info_keys": keys}
                     pairs[name] = (
                         remote.make_vec(address, "gimbal_gym/Compensation-v0", n, **kw),
                         CompensationVectorEnv(num_envs=n, **kw),
@@ -135,6 +135,7 @@ def remote_rows(
                         "in_process_env_steps_per_s": statistics.median(local_rates),
                         "ratio": statistics.median(ratios),
                         "ratio_range": [min(ratios), max(ratios)],
+                        "ratios": ratios,
                     }
                 )
     return rows

@@ -184,11 +184,14 @@ impl Env {
         // compile() inside the plant's construction)
         let (plant, measured, euler, inverse_shared) = match (cfg, constant) {
             (Some(cfg), _) => {
-                // (values set by `plant_params` may be in bounds and still overflow the dynamics)
-                let named = plant_params.map(|values| (values, cfg.clone()));
-                let p = Plant::from_validated_at(cfg, noise, x0).map_err(|e| match (&e, named) {
-                    (GimbalError::NonFinite { .. }, Some((values, cfg))) => {
-                        crate::randomize::plant_params::not_finite_at_start(&cfg, values, self.list_env, &e)
+                // (values set by `plant_params` may be in bounds and still overflow the dynamics:
+                // the error then names them; a plant they did not touch keeps its own error)
+                let set = plant_params
+                    .map(|values| crate::randomize::plant_params::set_values(&cfg, values))
+                    .filter(|set| !set.is_empty());
+                let p = Plant::from_validated_at(cfg, noise, x0).map_err(|e| match (&e, set) {
+                    (GimbalError::NonFinite { .. }, Some(set)) => {
+                        crate::randomize::plant_params::not_finite_at_start(&set, self.list_env, &e)
                     }
                     _ => e,
                 })?;
