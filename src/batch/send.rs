@@ -260,23 +260,12 @@ impl Pool {
         self.take(ids.to_vec(), out, &mut got, RecvFields::ALL)
     }
 
-    /// Mark `taken` (finished, out of the completion queue) received and copy their rows to
-    /// rows `0..` of `out`, or, if any failed, put the good ones back at the front of the
-    /// completion queue and return the first error.
-    fn take(
-        &mut self,
-        taken: Vec<usize>,
-        out: &mut OutputsMut<'_>,
-        ids: &mut Vec<usize>,
-        fields: RecvFields,
-    ) -> Result<()> {
-        if !self.shared.errors_waiting() {
-            // (no task failed: the envs' slots need not be read)
-            return self.take_good(taken, out, ids, fields);
-        }
+    /// Drop the envs of `taken` whose task failed from flight and return the first error,
+    /// putting the good ones back at the front of the completion queue; nothing if none failed.
+    fn drop_failed(&mut self, taken: &[usize]) -> Result<()> {
         let mut first_error = None;
         let mut good = Vec::with_capacity(taken.len());
-        for &i in &taken {
+        for &i in taken {
             // SAFETY: `i` was in `done`, so the caller owns it
             #[allow(unsafe_code)]
             match unsafe { self.shared.take_error(i) } {
@@ -288,25 +277,28 @@ impl Pool {
                 None => good.push(i),
             }
         }
-        if let Some(e) = first_error {
-            let mut q = lock(&self.shared.queues);
-            for &i in good.iter().rev() {
-                q.done.push_front(i);
-            }
-            return Err(e);
+        let Some(e) = first_error else { return Ok(()) };
+        let mut q = lock(&self.shared.queues);
+        for &i in good.iter().rev() {
+            q.done.push_front(i);
         }
-        self.take_good(taken, out, ids, fields)
+        Err(e)
     }
 
-    /// Mark `taken` (finished without an error, out of the completion queue) received and copy
-    /// their rows (`fields`) to rows `0..` of `out`.
-    fn take_good(
+    /// Mark `taken` (finished, out of the completion queue) received and copy their rows (the
+    /// outputs `fields` names) to rows `0..` of `out`, or, if any failed, put the good ones back
+    /// at the front of the completion queue and return the first error.
+    fn take(
         &mut self,
         taken: Vec<usize>,
         out: &mut OutputsMut<'_>,
         ids: &mut Vec<usize>,
         fields: RecvFields,
     ) -> Result<()> {
+        // (when no task failed, the envs' task slots need not be read)
+        if self.shared.errors_waiting() {
+            self.drop_failed(&taken)?;
+        }
         ids.clear();
         let episode = FieldMask::of(|f| matches!(f.role, Role::Episode(_)));
         let buffers = fields.buffers.union(RecvFields::always());
@@ -315,7 +307,7 @@ impl Pool {
         } else {
             (buffers, FieldMask(0))
         };
-        // SAFETY (both): as above
+        // SAFETY (both): the envs of `taken` were in `done`, so the caller owns them
         #[allow(unsafe_code)]
         unsafe {
             self.shared.gather_rows(&taken, out, now);
