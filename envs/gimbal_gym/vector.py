@@ -305,12 +305,18 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         ids = np.asarray(env_ids)
         if ids.ndim == 0:
             ids = ids.reshape(1)
-        if ids.ndim != 1 or ids.dtype == np.bool_ or not np.issubdtype(ids.dtype, np.integer):
+        # (the kinds of signed and unsigned ints; bool is its own kind)
+        if ids.ndim != 1 or ids.dtype.kind not in "iu":
             raise ValueError(f"env_ids must be a 1-D sequence of ints, got {ids.dtype} values of shape {ids.shape}")
+        if ids.dtype == np.int64 and ids.flags.c_contiguous:
+            # (the ids a recv returned, the common case: the batch checks that they are in
+            # range, distinct and not in flight, naming the first that is not)
+            return ids
         if ids.size == 0:
             raise ValueError("env_ids must not be empty")
-        if np.any(ids < 0) or np.any(ids >= self.num_envs):
-            bad = ids[(ids < 0) | (ids >= self.num_envs)][0]
+        if ids.dtype.kind == "u" and int(ids.max()) >= self.num_envs:
+            # (an unsigned id past int64's range would wrap to a negative one)
+            bad = ids[ids >= self.num_envs][0]
             raise ValueError(f"env_ids: env {int(bad)} is out of range (num_envs = {self.num_envs})")
         return np.ascontiguousarray(ids, dtype=np.int64)
 

@@ -2,7 +2,7 @@
 //! queued task and last error, its staging row, and the queues of envs to run and envs done
 //! (ARCHITECTURE.md §6, "The engine").
 //!
-//! Who may touch env `i` (its `Env`, its task slot and its staging row) at a time:
+//! Who may touch env `i` (its `Env`, its task, its error and its staging row) at a time:
 //! - the engine's caller (whoever holds the [`super::Pool`]) while env `i` is not in flight:
 //!   it checks and reads envs, and the synchronous calls step every env in place (they are
 //!   refused while any env is in flight);
@@ -33,13 +33,6 @@ use crate::task::Env;
 /// every worker gets a share).
 pub(super) const CHUNK: usize = 64;
 
-/// One env's queued task and the last task's error (the env is then as its task left it: see
-/// [`super::task`]).
-struct TaskSlot {
-    task: Task,
-    error: Option<GimbalError>,
-}
-
 /// The queues, under one mutex.
 pub(super) struct Queues {
     /// Envs waiting for a worker, in send order.
@@ -59,7 +52,13 @@ pub(super) struct Queues {
 /// The envs and what the caller shares with the workers.
 pub(super) struct Shared {
     envs: Box<[UnsafeCell<Env>]>,
-    tasks: Box<[UnsafeCell<TaskSlot>]>,
+    /// Each env's queued task. Dense and apart from the errors: a `send` writes the tasks of
+    /// its envs, lines the workers read last on other cores, and a 24-byte task per env
+    /// (instead of a slot with its error, 96 bytes) is a quarter of the lines to take back.
+    tasks: Box<[UnsafeCell<Task>]>,
+    /// Each env's last task's error (the env is then as its task left it: see
+    /// [`super::task`]).
+    errors: Box<[UnsafeCell<Option<GimbalError>>]>,
     /// Row `i` is env `i`'s after its last queued task (`rows` points into it).
     _staging: Outputs,
     rows: OutputsPtr,
@@ -71,12 +70,12 @@ pub(super) struct Shared {
     /// The SIMD kernel's lanes (`None`: the scalar kernel). While its lane is ahead of an env,
     /// the env is brought up to date before anything but the kernel reads or changes it.
     pub(super) lanes: Option<LaneStore>,
-    /// The task errors set and not yet taken: a `recv` looks at its envs' task slots (lines the
+    /// The task errors set and not yet taken: a `recv` looks at its envs' errors (lines the
     /// workers wrote last, on other cores) only when there is one.
     failed: AtomicUsize,
 }
 
-// SAFETY: the envs, task slots and staging rows are only touched by their owner of the moment
+// SAFETY: the envs, tasks, errors and staging rows are only touched by their owner of the moment
 // (the module docs), each hand-over ordered by the queue lock; `Env` is `Send`.
 #[allow(unsafe_code)]
 unsafe impl Sync for Shared {}
@@ -97,14 +96,8 @@ impl Shared {
         let rows = staging.ptr();
         Self {
             envs: envs.into_iter().map(UnsafeCell::new).collect(),
-            tasks: (0..n)
-                .map(|_| {
-                    UnsafeCell::new(TaskSlot {
-                        task: Task::Keep,
-                        error: None,
-                    })
-                })
-                .collect(),
+            tasks: (0..n).map(|_| UnsafeCell::new(Task::Keep)).collect(),
+            errors: (0..n).map(|_| UnsafeCell::new(None)).collect(),
             _staging: staging,
             rows,
             queues: Mutex::new(Queues {
@@ -164,7 +157,7 @@ impl Shared {
     #[allow(unsafe_code)]
     pub(super) unsafe fn set_task(&self, i: usize, task: Task) {
         // SAFETY: the caller's
-        unsafe { (*self.tasks[i].get()).task = task };
+        unsafe { *self.tasks[i].get() = task };
     }
 
     /// Take env `i`'s last error (the caller owns `i`: it is in `done`).
@@ -173,7 +166,7 @@ impl Shared {
     #[allow(unsafe_code)]
     pub(super) unsafe fn take_error(&self, i: usize) -> Option<GimbalError> {
         // SAFETY: the caller's
-        let e = unsafe { (*self.tasks[i].get()).error.take() };
+        let e = unsafe { (*self.errors[i].get()).take() };
         if e.is_some() {
             self.failed.fetch_sub(1, Ordering::Relaxed);
         }
@@ -186,11 +179,15 @@ impl Shared {
         self.failed.load(Ordering::Relaxed) > 0
     }
 
-    /// Set a task slot's error, counting the errors waiting. (No error where there was none
-    /// writes nothing: the slot's line stays clean in this core's cache, and the caller, who
-    /// writes the env's next task there, does not wait for it.)
-    fn set_error(&self, slot: &mut TaskSlot, error: Option<GimbalError>) {
-        match (slot.error.is_some(), error.is_some()) {
+    /// Set env `i`'s error, counting the errors waiting, by the worker that owns `i`. (No error
+    /// where there was none writes nothing: the error's line stays clean in this core's cache.)
+    ///
+    /// SAFETY (callers): they own env `i`.
+    #[allow(unsafe_code)]
+    unsafe fn set_error(&self, i: usize, error: Option<GimbalError>) {
+        // SAFETY: the caller's
+        let slot = unsafe { &mut *self.errors[i].get() };
+        match (slot.is_some(), error.is_some()) {
             (false, false) => return,
             (false, true) => {
                 self.failed.fetch_add(1, Ordering::Relaxed);
@@ -200,7 +197,7 @@ impl Shared {
             }
             _ => {}
         }
-        slot.error = error;
+        *slot = error;
     }
 
     /// The staging rows of envs `ids` into rows `0..ids.len()` of `out`, the buffers of
@@ -217,10 +214,9 @@ impl Shared {
     fn run(&self, i: usize) {
         let d = self.obs_dim;
         // SAFETY: this worker took `i` from `todo` and owns it until it is appended to `done`
-        let (env, slot, mut row) =
-            unsafe { (&mut *self.envs[i].get(), &mut *self.tasks[i].get(), self.rows.row(i, d)) };
+        let (env, task, mut row) = unsafe { (&mut *self.envs[i].get(), *self.tasks[i].get(), self.rows.row(i, d)) };
         let outcome = catch_unwind(AssertUnwindSafe(|| {
-            run_task(env, slot.task, self.mode, None, &mut row, 0, d)
+            run_task(env, task, self.mode, None, &mut row, 0, d)
         }));
         let error = match outcome {
             Ok(r) => r.err().map(|e| env_error(i, &e)),
@@ -229,7 +225,8 @@ impl Shared {
                 format!("internal error: env {i} panicked while stepping (please report this)"),
             )),
         };
-        self.set_error(slot, error);
+        // SAFETY: as above
+        unsafe { self.set_error(i, error) };
     }
 
     /// Run the queued tasks of the envs `ids` (distinct, all of block `b`) through the SIMD
@@ -245,7 +242,7 @@ impl Shared {
             // SAFETY: this worker took `i` from `todo` and owns it until it is appended to `done`
             unsafe {
                 envs[l] = Some(&mut *self.envs[i].get());
-                tasks[l] = Some((*self.tasks[i].get()).task);
+                tasks[l] = Some(*self.tasks[i].get());
                 rows[l] = Some(self.rows.row(i, d));
             }
         }
@@ -265,8 +262,6 @@ impl Shared {
             );
         }));
         for &i in ids {
-            // SAFETY: as above
-            let slot = unsafe { &mut *self.tasks[i].get() };
             let error = match outcome {
                 Ok(()) => errors[i % LANES].take(),
                 Err(_) => Some(GimbalError::config(
@@ -274,7 +269,8 @@ impl Shared {
                     format!("internal error: env {i} panicked while stepping (please report this)"),
                 )),
             };
-            self.set_error(slot, error);
+            // SAFETY: as above
+            unsafe { self.set_error(i, error) };
         }
     }
 

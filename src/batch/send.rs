@@ -295,7 +295,7 @@ impl Pool {
         ids: &mut Vec<usize>,
         fields: RecvFields,
     ) -> Result<()> {
-        // (when no task failed, the envs' task slots need not be read)
+        // (when no task failed, the envs' errors need not be read)
         if self.shared.errors_waiting() {
             self.drop_failed(&taken)?;
         }

@@ -11,7 +11,10 @@
 //! getters (`Batch.reward`, ...) do not wait: during another thread's step they give the array
 //! being written, as any numpy buffer shared with running native code.
 
-use numpy::{IntoPyArray, PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::sync::{Mutex, MutexGuard};
@@ -331,6 +334,17 @@ impl PyBatch {
     /// (len(env_ids), 2); returns at once.
     fn send(&self, py: Python<'_>, actions: &Bound<'_, PyAny>, env_ids: PyReadonlyArray1<'_, i64>) -> PyResult<()> {
         let ids = self::env_ids(&env_ids, self.num_envs)?;
+        // a C-contiguous float64 array of one row per id is read in place (the pool checks its
+        // values); anything else is converted by `rows`, which names what is wrong with it
+        if let Ok(arr) = actions.cast::<PyArray2<f64>>() {
+            if let Ok(ro) = arr.try_readonly() {
+                if let (Ok(a), [k, 2]) = (ro.as_slice(), ro.shape()) {
+                    if *k == ids.len() {
+                        return self.lock(py).send(&ids, a).map_err(|e| errors::to_py(e, "send"));
+                    }
+                }
+            }
+        }
         let a = rows(actions, "actions", 2)?;
         if a.batch != Some(ids.len()) {
             return Err(PyValueError::new_err(format!(

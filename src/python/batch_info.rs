@@ -31,16 +31,17 @@ pub(crate) fn autoreset_mode(name: &str) -> PyResult<AutoReset> {
 /// Env ids from an int64 array (negative ones named as out of range).
 pub(crate) fn env_ids(ids: &PyReadonlyArray1<'_, i64>, n: usize) -> PyResult<Vec<usize>> {
     let v = ids.as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?;
-    v.iter()
-        .enumerate()
-        .map(|(k, &i)| {
-            usize::try_from(i).map_err(|_| {
-                PyValueError::new_err(format!(
-                    "invalid `env_ids`: env_ids[{k}] = {i} is out of range (num_envs = {n})"
-                ))
-            })
-        })
-        .collect()
+    // (a plain loop into a vector of the right size: a collect of results grows its vector)
+    let mut out = Vec::with_capacity(v.len());
+    for (k, &i) in v.iter().enumerate() {
+        let Ok(i) = usize::try_from(i) else {
+            return Err(PyValueError::new_err(format!(
+                "invalid `env_ids`: env_ids[{k}] = {i} is out of range (num_envs = {n})"
+            )));
+        };
+        out.push(i);
+    }
+    Ok(out)
 }
 
 /// The error of actions of another shape than `(n, 2)` (`what`: "actions" or "action").

@@ -170,6 +170,23 @@ def test_bad_input_is_refused_with_nothing_sent():
         env.send(np.zeros((2, 2)), [2, 2])
     with pytest.raises(ValueError, match="ints"):
         env.send(np.zeros((1, 2)), [1.5])
+    with pytest.raises(ValueError, match="ints"):
+        env.send(np.zeros((1, 2)), [True])
+    # (int64 ids go to the batch as they are, which checks them; other ints are converted)
+    with pytest.raises(ValueError, match="out of range"):
+        env.send(np.zeros((1, 2)), np.array([2**63], dtype=np.uint64))
+    with pytest.raises(ValueError, match="out of range"):
+        env.send(np.zeros((1, 2)), np.array([7], dtype=np.int32))
+    with pytest.raises(ValueError, match="appears twice"):
+        env.send(np.zeros((2, 2)), np.array([3, 3], dtype=np.uint8))
+    with pytest.raises(ValueError, match="no env ids"):
+        env.send(np.zeros((0, 2)), np.array([], dtype=np.int64))
+    with pytest.raises(ValueError, match="empty"):
+        env.send(np.zeros((0, 2)), np.array([], dtype=np.int32))
+    with pytest.raises(ValueError, match=r"actions\[0, 1\]"):
+        env.send(np.array([[0.0, np.inf], [0.0, 0.0]]), np.array([0, 1]))
+    with pytest.raises(TypeError, match="float64"):
+        env._batch.send(np.zeros((1, 2), dtype=np.float32), np.array([0]))
     assert env.in_flight == 0
     env.send(np.zeros((2, 2)), [0, 1])
     with pytest.raises(ValueError, match="already in flight"):
