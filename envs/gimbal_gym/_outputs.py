@@ -59,9 +59,14 @@ def results(get: Get) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 STEP_INFO_KEYS: tuple[str, ...] = tuple(key for key, _, _ in INFO_SOURCES)
 
 
-def step_infos(get: Get, mask: np.ndarray, full: bool, keys: tuple[str, ...] = STEP_INFO_KEYS) -> dict[str, Any]:
+def step_infos(
+    get: Get, mask: np.ndarray, full: bool, keys: tuple[str, ...] = STEP_INFO_KEYS, copy: bool = True
+) -> dict[str, Any]:
     """The step infos ``keys`` of the envs in ``mask`` (``full``: all of them), copied and zero
-    elsewhere, as SyncVectorEnv builds them; one mask array shared by every key."""
+    elsewhere, as SyncVectorEnv builds them; one mask array shared by every key. ``copy=False``:
+    the arrays ``get`` gives are the caller's (a ``recv`` into new arrays), and where every env
+    is in ``mask`` they are returned as they are (a masked info is a zeroed copy either way, and
+    a reward term's column a contiguous copy)."""
     infos: dict[str, Any] = {}
     if not keys or (not full and np.count_nonzero(mask) == 0):
         return infos
@@ -71,7 +76,10 @@ def step_infos(get: Get, mask: np.ndarray, full: bool, keys: tuple[str, ...] = S
         if key not in keys:
             continue
         v = get(field)
-        v = (v if column is None else v[:, column]).copy()
+        if column is not None:
+            v = v[:, column].copy()
+        elif copy or others is not None:
+            v = v.copy()
         if others is not None:
             v[others] = 0
         infos[key] = v
@@ -97,18 +105,19 @@ def vector_step_infos(
     reset_infos: Callable[[dict[str, Any], np.ndarray], dict[str, Any]] | None,
     episode_statistics: bool,
     keys: tuple[str, ...] = STEP_INFO_KEYS,
+    copy: bool = True,
 ) -> dict[str, Any]:
     """A vector env's step infos ``keys`` from the rows ``get`` gives (``n`` of them): as
     gymnasium's SyncVectorEnv, an env that autoresets in this step (NEXT_STEP: did not step;
     SAME_STEP: ended) reports its reset info (``reset_infos(infos, which)``; None: not at all);
     SAME_STEP puts the ended step's info in ``final_info``. Entries whose mask is False are
-    zero."""
+    zero. ``copy=False``: the arrays are the caller's (``step_infos``)."""
     stepped = get(STEPPED).copy()
     # (np.count_nonzero: far cheaper than .any()/.all() on small arrays)
     done = get(HAS_FINAL).copy() if same_step else np.zeros(n, dtype=bool)
     any_done = same_step and np.count_nonzero(done) > 0
     all_stepped = np.count_nonzero(stepped) == n
-    infos = step_infos(get, stepped & ~done if any_done else stepped, all_stepped and not any_done, keys)
+    infos = step_infos(get, stepped & ~done if any_done else stepped, all_stepped and not any_done, keys, copy)
     if any_done:
         infos["final_obs"] = object_rows(get(FINAL_OBS), done)
         infos["_final_obs"] = done.copy()

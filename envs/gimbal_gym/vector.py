@@ -263,13 +263,18 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self._record(None)
         return result
 
-    def _results(self, env_ids: np.ndarray | None):
-        """``step``'s return values from the output rows: every env (``env_ids`` None) or the
-        first ``len(env_ids)`` rows, those of a ``recv`` (the common synchronous case comes
-        from ``Batch.step_vector`` instead), assembled from the field table (``_outputs``)."""
+    def _results(self, env_ids: np.ndarray | None, arrays: dict[str, np.ndarray] | None = None):
+        """``step``'s return values from the output rows: every env (``env_ids`` None) or, for
+        a ``recv``, the rows of ``arrays`` (``Batch.recv_arrays``: new arrays, one row per env
+        of ``env_ids``, which are returned without copying) or the first ``len(env_ids)`` rows
+        of the batch's arrays (the common synchronous case comes from ``Batch.step_vector``
+        instead), assembled from the field table (``_outputs``)."""
         b = self._batch
         n = self.num_envs if env_ids is None else len(env_ids)
-        if env_ids is None:  # (the synchronous step reads whole arrays: no slicing)
+        owned = arrays is not None
+        if arrays is not None:
+            get = arrays.__getitem__
+        elif env_ids is None:  # (the synchronous step reads whole arrays: no slicing)
 
             def get(field: str) -> np.ndarray:
                 return getattr(b, field)
@@ -280,8 +285,10 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
 
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
         reset = (lambda infos, which: self._reset_infos(infos, which, env_ids)) if self._reset_infos_in_step else None
-        infos = vector_step_infos(get, n, same_step, reset, self.episode_statistics, self.step_info_keys)
+        infos = vector_step_infos(get, n, same_step, reset, self.episode_statistics, self.step_info_keys, not owned)
         obs, reward, terminated, truncated = results(get)
+        if owned:
+            return obs, reward, terminated, truncated, infos
         return (
             obs.copy() if self.copy else obs,
             reward.copy(),
@@ -356,8 +363,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         if self._recv_fields is None or self._recv_fields[0] != key:
             same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
             self._recv_fields = (key, buffer_mask(buffers_read(same_step, *key)))
-        ids = pool.recv(None, self._recv_fields[1])
-        return (*self._results(ids), ids)
+        # (into new arrays, which the results are: one copy of the rows, not two)
+        ids, arrays = pool.recv_arrays(None, self._recv_fields[1])
+        return (*self._results(ids, arrays), ids)
 
     @property
     def in_flight(self) -> int:

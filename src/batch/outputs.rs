@@ -287,6 +287,27 @@ macro_rules! outputs {
         }
 
         impl OutputsMut<'_> {
+            /// Whether every buffer of `fields` holds at least `k` rows (a `recv` of `k` envs
+            /// writes rows `0..k` of those only; the others may be empty).
+            pub(super) fn check_rows(&self, k: usize, d: usize, fields: FieldMask) -> Result<()> {
+                let mut index = 0;
+                let mut fits = true;
+                $(
+                    fits &= !fields.contains(index) || self.$name.len() >= k * $width.per_env(d);
+                    index += 1;
+                )*
+                let _ = index;
+                if fits {
+                    Ok(())
+                } else {
+                    Err(GimbalError::Shape {
+                        what: "output buffers".into(),
+                        expected: format!("at least {k} rows x {d} observations in the buffers received"),
+                        got: "fewer".into(),
+                    })
+                }
+            }
+
             pub(super) fn check(&self, n: usize, d: usize) -> Result<()> {
                 if $(self.$name.len() == n * $width.per_env(d))&&* {
                     Ok(())

@@ -187,8 +187,10 @@ impl Pool {
         self.recv_fields(k, out, ids, RecvFields::ALL)
     }
 
-    /// As [`Pool::recv`], copying out only the outputs `fields` names: the rows of the other
-    /// buffers of `out` are left as they were.
+    /// As [`Pool::recv`], copying out only the outputs `fields` names (and
+    /// [`RecvFields::always`]'s): the rows of the other buffers of `out` are left as they were.
+    /// Those buffers need only hold `k` rows (others may be empty): the caller may receive into
+    /// new arrays of `k` rows.
     pub fn recv_fields(
         &mut self,
         k: usize,
@@ -196,7 +198,7 @@ impl Pool {
         ids: &mut Vec<usize>,
         fields: RecvFields,
     ) -> Result<()> {
-        out.check(self.len(), self.obs_dim())?;
+        out.check_rows(k, self.obs_dim(), fields.buffers.union(RecvFields::always()))?;
         self.check_recv(k)?;
         while !self.wait_ready(k, Duration::from_secs(3600)) {
             self.check_open("recv")?;

@@ -103,6 +103,57 @@ macro_rules! py_batch {
                 Ok(d)
             }
 
+            /// Receive `k` envs (`fields` as [`Pool::recv_fields`]) into new arrays of `k` rows,
+            /// one per buffer received, instead of the batch's own: their ids into `ids`, and
+            /// the arrays by field name (the episode statistics only where they were copied,
+            /// when one of the envs ended its episode). The batch's arrays are left as they
+            /// were. (Under the batch's lock, `guard`.)
+            #[allow(unsafe_code)]
+            fn recv_new<'py>(
+                &self,
+                py: Python<'py>,
+                guard: &mut MutexGuard<'_, Pool>,
+                k: usize,
+                fields: RecvFields,
+                ids: &mut Vec<usize>,
+            ) -> PyResult<Bound<'py, PyDict>> {
+                let d = self.obs_dim;
+                let received = fields.buffers.union(RecvFields::always());
+                let mut index = 0;
+                // SAFETY: each new array is uninitialized memory of a plain numeric or bool type;
+                // `recv_fields` writes rows `0..k` of every buffer it receives, which is all of
+                // that buffer's array, before any of them is handed to Python, and an array it
+                // did not write (the statistics when no env ended; any on an error) is dropped
+                // unread. The slices point into the arrays' heap buffers, alive until the end.
+                $(
+                    let $name = received.contains(index).then(|| unsafe {
+                        PyArrayDyn::<$ty>::new(py, $width.shape(k, d), false)
+                    });
+                    index += 1;
+                )*
+                let _ = index;
+                let ended = {
+                    let mut out = OutputsMut {
+                        $($name: match &$name {
+                            Some(a) => unsafe { std::slice::from_raw_parts_mut(a.data(), a.len()) },
+                            None => &mut [],
+                        },)*
+                    };
+                    guard.recv_fields(k, &mut out, ids, fields).map_err(|e| errors::to_py(e, "recv"))?;
+                    (0..k).any(|j| out.stepped[j] && (out.terminated[j] || out.truncated[j]))
+                };
+                let arrays = PyDict::new(py);
+                $(
+                    if let Some(a) = $name {
+                        let written = !(fields.episode_if_ended && matches!($role, Role::Episode(_))) || ended;
+                        if written {
+                            arrays.set_item(pyo3::intern!(py, stringify!($name)), a)?;
+                        }
+                    }
+                )*
+                Ok(arrays)
+            }
+
             /// `f` of the output arrays as [`OutputsMut`]: each field's [`Slot::target`], the
             /// current array or, where a step lent that, a new one, which becomes current if `f`
             /// succeeds (else it is dropped: see `python/slot.rs` on failed writes). `whole`:
@@ -379,13 +430,7 @@ impl PyBatch {
         fields: Option<u64>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
         let mut guard = self.lock(py);
-        let k = count.unwrap_or(guard.batch_size());
-        if k == 0 || k > self.num_envs {
-            return Err(PyValueError::new_err(format!(
-                "recv: count must be in 1..={} (num_envs), got {k}",
-                self.num_envs
-            )));
-        }
+        let k = self.recv_count(&guard, count)?;
         guard.check_recv(k).map_err(|e| errors::to_py(e, "recv"))?;
         let pool = &*guard;
         while !py.detach(|| pool.wait_ready(k, WAIT_SLICE)) {
@@ -402,6 +447,36 @@ impl PyBatch {
         })?;
         drop(guard);
         Ok(ids.into_iter().map(|i| i as i64).collect::<Vec<_>>().into_pyarray(py))
+    }
+
+    /// As `recv`, into new arrays of `count` rows instead of the batch's (which stay as they
+    /// were): `(ids, arrays)`, `arrays` a dict of the buffers received by name (those of
+    /// `fields` and the results and `stepped`; the episode statistics among `fields` only when
+    /// one of the envs ended its episode). The arrays are the caller's: the vector env returns
+    /// them without copying.
+    #[pyo3(signature = (count=None, fields=None))]
+    fn recv_arrays<'py>(
+        &self,
+        py: Python<'py>,
+        count: Option<usize>,
+        fields: Option<u64>,
+    ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyDict>)> {
+        let mut guard = self.lock(py);
+        let k = self.recv_count(&guard, count)?;
+        guard.check_recv(k).map_err(|e| errors::to_py(e, "recv"))?;
+        let pool = &*guard;
+        while !py.detach(|| pool.wait_ready(k, WAIT_SLICE)) {
+            py.check_signals()?;
+        }
+        let fields = fields.map_or(RecvFields::ALL, |m| RecvFields {
+            buffers: FieldMask(m),
+            episode_if_ended: true,
+        });
+        let mut ids = Vec::with_capacity(k);
+        let arrays = self.recv_new(py, &mut guard, k, fields, &mut ids)?;
+        drop(guard);
+        let ids = ids.into_iter().map(|i| i as i64).collect::<Vec<_>>().into_pyarray(py);
+        Ok((ids, arrays))
     }
 
     /// Wait for the envs `env_ids` (in flight, distinct) and write env `env_ids[j]`'s rows into
@@ -532,6 +607,18 @@ impl PyBatch {
 }
 
 impl PyBatch {
+    /// The envs a `recv` waits for: `count`, or the batch size (None), in `1..=num_envs`.
+    fn recv_count(&self, guard: &MutexGuard<'_, Pool>, count: Option<usize>) -> PyResult<usize> {
+        let k = count.unwrap_or(guard.batch_size());
+        if k == 0 || k > self.num_envs {
+            return Err(PyValueError::new_err(format!(
+                "recv: count must be in 1..={} (num_envs), got {k}",
+                self.num_envs
+            )));
+        }
+        Ok(k)
+    }
+
     /// Env 0's results from the output arrays: `(obs, reward, truncated, info)`, or with
     /// `terminated` (false) before `truncated` when `gymnasium` (the single env's step). (Under
     /// the batch's lock, `guard`.)

@@ -351,3 +351,59 @@ def test_overlap_measures_halves_against_step_and_policy():
         overlap(7)
     with pytest.raises(ValueError, match="wait"):
         overlap(8, waits=("nap",))
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step", "disabled"])
+@pytest.mark.parametrize("lean", [False, True])
+def test_recv_into_new_arrays_equals_recv_into_the_batchs(mode, lean):
+    """``Batch.recv_arrays`` (what the vector env's ``recv`` uses) against ``Batch.recv`` on a
+    twin pool: the same ids, and per buffer received the rows ``recv`` wrote into the batch's
+    arrays, bitwise; exactly the buffers of the mask and those always received, the episode
+    statistics only in the calls where an env ended; the batch's own arrays left as they were."""
+    from gimbal_gym._core import Batch
+    from gimbal_gym._outputs import EPISODE_SOURCES, STEP_INFO_KEYS, buffer_mask, buffers_read
+    from gimbal_gym.envs import task_config
+
+    cfg = task_config("compensation", "wide", episode_steps=3)
+    keys = ("qdd", "reward_action") if lean else STEP_INFO_KEYS
+    read = buffers_read(mode == "same_step", True, keys)
+    mask = buffer_mask(read)
+    # (one worker: the twins complete their envs in the same order)
+    new, old = (Batch(cfg, 8, mode, num_threads=1, batch_size=4) for _ in range(2))
+    buffers = [f["name"] for f in FIELDS if not f["query"]]
+    episode = {field for _, field in EPISODE_SOURCES}
+    always = {"obs", "reward", "terminated", "truncated", "stepped"}
+    wall = {f["name"] for f in FIELDS if not f["deterministic"]}
+    ids = np.arange(8, dtype=np.int64)
+    for b in (new, old):
+        b.send_reset(ids, [11 + i for i in range(8)])
+    ends = 0
+    for t in range(12):
+        before = {name: getattr(new, name).copy() for name in buffers}
+        got, arrays = new.recv_arrays(None, mask)
+        want = old.recv(None, mask)
+        assert got.tolist() == want.tolist(), t
+        ended = bool(np.any(arrays["stepped"] & (arrays["terminated"] | arrays["truncated"])))
+        ends += ended
+        expected = ((read - episode) | always | (episode if ended else set())) & set(buffers)
+        assert set(arrays) == expected, t
+        for name, a in arrays.items():
+            ref = getattr(old, name)[: len(got)]
+            assert a.shape == ref.shape and a.dtype == ref.dtype, name
+            if name not in wall:  # (a wall time differs between the twins)
+                assert a.tobytes() == ref.tobytes(), (t, name)
+        for name in buffers:
+            assert getattr(new, name).tobytes() == before[name].tobytes(), (t, name)
+        a = np.stack([action(int(i), t) for i in got])
+        done = arrays["stepped"] & (arrays["terminated"] | arrays["truncated"])
+        for b in (new, old):
+            if mode == "disabled" and done.any():
+                b.send_reset(got[done], [None] * int(done.sum()))
+            if (~done).any() or mode != "disabled":
+                keep = ~done if mode == "disabled" else np.ones(len(got), bool)
+                b.send(np.ascontiguousarray(a[keep]), got[keep])
+    assert ends >= 2
+    with pytest.raises(ValueError, match="count"):
+        new.recv_arrays(0)
+    new.close()
+    old.close()
