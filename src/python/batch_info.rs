@@ -1,7 +1,8 @@
 //! What the native batch's bindings build from its output arrays, by the field table's roles
 //! (`batch/fields.rs`): the actions read from numpy, the vector env's and the single env's step
 //! infos and `info["episode"]`, the queries' arrays (the reset infos), the reset's
-//! `plant_params`, the env ids of `send`/`recv` (`python/batch.rs` holds the class itself).
+//! `plant_params`, the env ids of `send`/`recv` (`python/batch_arrays.rs` holds the class,
+//! `python/batch.rs` its methods).
 
 use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;

@@ -3,6 +3,7 @@
 
 mod arrays;
 mod batch;
+mod batch_arrays;
 mod batch_info;
 mod bench;
 mod calibrate;
@@ -45,7 +46,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     reference::register(m)?;
     calibrate::register(m)?;
     metrics::register(m)?;
-    m.add_class::<batch::PyBatch>()?;
+    m.add_class::<batch_arrays::PyBatch>()?;
     m.add_class::<nn::PyMlp>()?;
     m.add_function(wrap_pyfunction!(nn::train, m)?)?;
     m.add_function(wrap_pyfunction!(nn::dataset, m)?)?;
