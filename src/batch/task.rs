@@ -34,22 +34,26 @@ pub(crate) fn prepare_resets(
     )?;
     let k = crate::randomize::N_PLANT_PARAMS;
     let now = std::time::Instant::now();
-    let prepare = |i: usize| {
+    // (each reset is about 1 KB: pushed as it comes and its start set in place, it is moved
+    // once less than through a closure that returns it)
+    let prepare_into = |i: usize, into: &mut Vec<PreparedReset>| -> Result<()> {
         let row = plant_params.map(|p| &p[i * k..(i + 1) * k]);
-        envs[i].prepare_reset_with(seed(i), row).map(|mut p| {
+        into.push(envs[i].prepare_reset_with(seed(i), row)?);
+        if let Some(p) = into.last_mut() {
             p.set_started(now);
-            p
-        })
+        }
+        Ok(())
     };
     prepared.reserve(which.len());
     let outcome = if which.len() < PARALLEL_THRESHOLD / 8 || workers.threads() <= 1 {
-        which.iter().try_for_each(|&i| {
-            prepared.push(prepare(i)?);
-            Ok(())
-        })
+        which.iter().try_for_each(|&i| prepare_into(i, prepared))
     } else {
         let size = workers::run_size(which.len(), workers.threads(), 1);
-        let fill = |ids: &[usize]| -> Result<Vec<PreparedReset>> { ids.iter().map(|&i| prepare(i)).collect() };
+        let fill = |ids: &[usize]| -> Result<Vec<PreparedReset>> {
+            let mut run = Vec::with_capacity(ids.len());
+            ids.iter().try_for_each(|&i| prepare_into(i, &mut run))?;
+            Ok(run)
+        };
         // (in env order: the first error is the lowest env's)
         workers
             .map(which.chunks(size).collect(), fill)
