@@ -374,7 +374,7 @@ pub const QUERIES: &[Field] = &[
         width: Width::Cols(2),
         role: Role::Reset,
         wire: Wire::Bits(19, "episode_key"),
-        rows: Rows::All,
+        rows: Rows::Reset,
         query: true,
         settable: false,
         deterministic: true,

@@ -153,20 +153,22 @@ def test_remote_vector_env_is_bitwise_the_in_process_one(server, mode):
 @pytest.mark.parametrize("mode", ["next_step", "same_step"])
 def test_episode_statistics_travel_for_the_ended_envs_only(server, mode):
     """Envs whose episodes end at different steps: the server sends each episode statistic's
-    rows for the envs whose episode ended (fewer than the envs), and the client's
-    ``info["episode"]`` is the in-process one."""
+    rows for the envs whose episode ended (fewer than the envs) and the reset infos' episode keys
+    for the envs the call reset (NEXT_STEP: did not step; SAME_STEP: ended), and the client's
+    ``info["episode"]`` and reset infos are the in-process ones."""
     n, kw = 5, {"episode_steps": 7, "autoreset_mode": mode}
     far = remote.make_vec(server.address, ENV, n, **kw)
     near = gym.make_vec(ENV, num_envs=n, vectorization_mode="vector_entry_point", **kw)
     far.reset(seed=2), near.reset(seed=2)
     rng = np.random.default_rng(4)
-    uid, shapes = far._uids["episode_return"], []
+    uid, key_uid, shapes, key_shapes = far._uids["episode_return"], far._uids["episode_key"], [], []
     send = far._send
 
     def recording(request):  # the rows each response carries
         response = send(request)
         if isinstance(request, dm_env_rpc_pb2.StepRequest) and uid in response.observations:
             shapes.append(list(response.observations[uid].shape))
+            key_shapes.append(list(response.observations[key_uid].shape))
         return response
 
     far._send = recording
@@ -184,6 +186,11 @@ def test_episode_statistics_travel_for_the_ended_envs_only(server, mode):
         assert_infos_equal(r1[4], r2[4])
         ended.append(int(np.count_nonzero(r2[4]["_episode"])) if "episode" in r2[4] else 0)
         assert shapes[-1] == [ended[-1]], (t, shapes[-1], ended[-1])
+        # (the envs the step reset: NEXT_STEP those with a reset info and no step info,
+        # SAME_STEP those that ended)
+        info = r2[4]
+        resets = ended[-1] if mode == "same_step" else int(np.count_nonzero(info["_episode_key"] & ~info["_error"]))
+        assert key_shapes[-1] == [resets, 2], (t, key_shapes[-1], resets)
     assert {2, 3} <= set(ended) and ended.count(0) > 20, ended  # (the two groups end apart)
     far.close()
     near.close()
