@@ -276,20 +276,10 @@ impl PyBatch {
         count: Option<usize>,
         fields: Option<u64>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let mut guard = self.lock(py);
-        let k = self.recv_count(&guard, count)?;
-        guard.check_recv(k).map_err(|e| errors::to_py(e, "recv"))?;
-        let pool = &*guard;
-        while !py.detach(|| pool.wait_ready(k, WAIT_SLICE)) {
-            py.check_signals()?;
-        }
+        let (mut guard, k) = self.wait_for_ready(py, count)?;
         let mut ids = Vec::with_capacity(k);
         self.with_outputs(py, &mut guard, false, |pool, out| {
-            let fields = fields.map_or(RecvFields::ALL, |m| RecvFields {
-                buffers: FieldMask(m),
-                episode_if_ended: true,
-            });
-            pool.recv_fields(k, out, &mut ids, fields)
+            pool.recv_fields(k, out, &mut ids, recv_fields_arg(fields))
                 .map_err(|e| errors::to_py(e, "recv"))
         })?;
         drop(guard);
@@ -308,19 +298,9 @@ impl PyBatch {
         count: Option<usize>,
         fields: Option<u64>,
     ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyDict>)> {
-        let mut guard = self.lock(py);
-        let k = self.recv_count(&guard, count)?;
-        guard.check_recv(k).map_err(|e| errors::to_py(e, "recv"))?;
-        let pool = &*guard;
-        while !py.detach(|| pool.wait_ready(k, WAIT_SLICE)) {
-            py.check_signals()?;
-        }
-        let fields = fields.map_or(RecvFields::ALL, |m| RecvFields {
-            buffers: FieldMask(m),
-            episode_if_ended: true,
-        });
+        let (mut guard, k) = self.wait_for_ready(py, count)?;
         let mut ids = Vec::with_capacity(k);
-        let arrays = self.recv_new(py, &mut guard, k, fields, &mut ids)?;
+        let arrays = self.recv_new(py, &mut guard, k, recv_fields_arg(fields), &mut ids)?;
         drop(guard);
         let ids = ids.into_iter().map(|i| i as i64).collect::<Vec<_>>().into_pyarray(py);
         Ok((ids, arrays))
@@ -454,8 +434,11 @@ impl PyBatch {
 }
 
 impl PyBatch {
-    /// The envs a `recv` waits for: `count`, or the batch size (None), in `1..=num_envs`.
-    fn recv_count(&self, guard: &MutexGuard<'_, Pool>, count: Option<usize>) -> PyResult<usize> {
+    /// The batch, locked once the `k` envs a `recv` takes have finished, and `k`: `count`, or
+    /// the batch size (None), in `1..=num_envs` and no more than are in flight. The wait
+    /// releases the GIL, in slices, and Ctrl-C interrupts it (the envs stay in flight).
+    fn wait_for_ready(&self, py: Python<'_>, count: Option<usize>) -> PyResult<(MutexGuard<'_, Pool>, usize)> {
+        let guard = self.lock(py);
         let k = count.unwrap_or(guard.batch_size());
         if k == 0 || k > self.num_envs {
             return Err(PyValueError::new_err(format!(
@@ -463,7 +446,12 @@ impl PyBatch {
                 self.num_envs
             )));
         }
-        Ok(k)
+        guard.check_recv(k).map_err(|e| errors::to_py(e, "recv"))?;
+        let pool = &*guard;
+        while !py.detach(|| pool.wait_ready(k, WAIT_SLICE)) {
+            py.check_signals()?;
+        }
+        Ok((guard, k))
     }
 
     /// Env 0's results from the output arrays: `(obs, reward, truncated, info)`, or with
@@ -527,4 +515,13 @@ impl PyBatch {
         }
         self.lock(py).with_env(i, f).map_err(|e| errors::to_py(e, ""))
     }
+}
+
+/// A `recv`'s `fields` argument (a bit per buffer of `FIELDS`; None: every output) as
+/// [`RecvFields`]: with a mask, the episode statistics only when one of the envs ended.
+fn recv_fields_arg(fields: Option<u64>) -> RecvFields {
+    fields.map_or(RecvFields::ALL, |m| RecvFields {
+        buffers: FieldMask(m),
+        episode_if_ended: true,
+    })
 }
