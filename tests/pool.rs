@@ -455,3 +455,41 @@ fn recv_fields_copies_only_the_buffers_asked_and_the_episode_statistics_when_one
     }
     assert!(ended_seen >= 1);
 }
+
+/// A `recv` of some buffers needs only `k` rows in those (the binding receives into new arrays
+/// of `k` rows and leaves the others empty); one of them too short is refused before anything
+/// is taken, the envs still in flight.
+#[test]
+fn recv_fields_needs_k_rows_in_the_buffers_it_writes_only() {
+    use gimbal_gym::batch::fields::FieldMask;
+    use gimbal_gym::batch::RecvFields;
+    let c = cfg(TaskKind::Compensation, 50);
+    let (n, k) = (6, 3);
+    let mut pool = Pool::new(&c, n, k, AutoReset::NextStep, Some(2)).unwrap();
+    let d = pool.obs_dim();
+    let ids: Vec<usize> = (0..n).collect();
+    pool.send_reset(&ids, &vec![Some(5); n]).unwrap();
+    let fields = RecvFields {
+        buffers: FieldMask::of(|f| f.name == "error"),
+        episode_if_ended: true,
+    };
+    let mut out = Outputs::new(k, d);
+    let mut got = Vec::new();
+    {
+        // `error` (asked) one row short: refused, nothing taken
+        let mut view = out.view();
+        view.error = &mut view.error[..2 * (k - 1)];
+        let e = pool.recv_fields(k, &mut view, &mut got, fields).unwrap_err();
+        assert!(e.to_string().contains("rows"), "{e}");
+        assert_eq!(pool.in_flight(), n);
+    }
+    // the buffers not asked for may be empty
+    let mut view = out.view();
+    view.qdd = &mut [];
+    view.state = &mut [];
+    view.episode_return = &mut [];
+    pool.recv_fields(k, &mut view, &mut got, fields).unwrap();
+    assert_eq!(got.len(), k);
+    assert_eq!(pool.in_flight(), n - k);
+    assert!(view.stepped.iter().all(|s| !s), "a reset row");
+}

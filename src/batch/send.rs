@@ -178,7 +178,7 @@ impl Pool {
     }
 
     /// The first `k` envs that finished, in completion order: their ids into `ids` and their
-    /// rows into rows `0..k` of `out` (sized for all envs), waiting for them. They are no longer
+    /// rows into rows `0..k` of `out` (at least `k` rows in every buffer), waiting for them. They are no longer
     /// in flight. If an env's task failed, that env is dropped from flight, the error (naming
     /// it) returned and the others stay ready; the env is as its task left it (a reset that
     /// failed changed nothing; a SAME_STEP reset that failed left the step applied and the env

@@ -234,8 +234,9 @@ impl PyBatch {
         let ids = self::env_ids(&env_ids, self.num_envs)?;
         // a C-contiguous float64 array of one row per id is read in place (the pool checks its
         // values); anything else is converted by `rows`, which names what is wrong with it
+        // (`as_slice` takes a Fortran-ordered array too, whose elements are not row-major)
         if let Ok(arr) = actions.cast::<PyArray2<f64>>() {
-            if let Ok(ro) = arr.try_readonly() {
+            if let (true, Ok(ro)) = (arr.is_c_contiguous(), arr.try_readonly()) {
                 if let (Ok(a), [k, 2]) = (ro.as_slice(), ro.shape()) {
                     if *k == ids.len() {
                         return self.lock(py).send(&ids, a).map_err(|e| errors::to_py(e, "send"));
@@ -287,10 +288,10 @@ impl PyBatch {
     }
 
     /// As `recv`, into new arrays of `count` rows instead of the batch's (which stay as they
-    /// were): `(ids, arrays)`, `arrays` a dict of the buffers received by name (those of
-    /// `fields` and the results and `stepped`; the episode statistics among `fields` only when
-    /// one of the envs ended its episode). The arrays are the caller's: the vector env returns
-    /// them without copying.
+    /// were): `(ids, arrays)`, `arrays` a dict of the buffers received by name: every buffer
+    /// when `fields` is None; with a mask, those of `fields`, the results and `stepped`, and the
+    /// episode statistics among `fields` only when one of the envs ended its episode. The arrays
+    /// are the caller's: the vector env returns them without copying.
     #[pyo3(signature = (count=None, fields=None))]
     fn recv_arrays<'py>(
         &self,

@@ -173,16 +173,20 @@ def test_bad_input_is_refused_with_nothing_sent():
     with pytest.raises(ValueError, match="ints"):
         env.send(np.zeros((1, 2)), [True])
     # (int64 ids go to the batch as they are, which checks them; other ints are converted)
-    with pytest.raises(ValueError, match="out of range"):
+    with pytest.raises(ValueError, match=f"env {2**63} is out of range"):
         env.send(np.zeros((1, 2)), np.array([2**63], dtype=np.uint64))
     with pytest.raises(ValueError, match="out of range"):
         env.send(np.zeros((1, 2)), np.array([7], dtype=np.int32))
     with pytest.raises(ValueError, match="appears twice"):
         env.send(np.zeros((2, 2)), np.array([3, 3], dtype=np.uint8))
+    for dtype in (np.int64, np.int32):
+        with pytest.raises(ValueError, match="empty"):
+            env.send(np.zeros((0, 2)), np.array([], dtype=dtype))
     with pytest.raises(ValueError, match="no env ids"):
-        env.send(np.zeros((0, 2)), np.array([], dtype=np.int64))
-    with pytest.raises(ValueError, match="empty"):
-        env.send(np.zeros((0, 2)), np.array([], dtype=np.int32))
+        env._batch.send(np.zeros((0, 2)), np.array([], dtype=np.int64))
+    # a Fortran-ordered action array is not row-major: refused, not misread
+    with pytest.raises(ValueError, match="C-contiguous"):
+        env._batch.send(np.asfortranarray(np.array([[0.1, 0.2], [0.3, 0.4]])), np.array([0, 1]))
     with pytest.raises(ValueError, match=r"actions\[0, 1\]"):
         env.send(np.array([[0.0, np.inf], [0.0, 0.0]]), np.array([0, 1]))
     with pytest.raises(TypeError, match="float64"):
@@ -354,12 +358,15 @@ def test_overlap_measures_halves_against_step_and_policy():
 
 
 @pytest.mark.parametrize("mode", ["next_step", "same_step", "disabled"])
-@pytest.mark.parametrize("lean", [False, True])
+@pytest.mark.parametrize("lean", [False, True, None])
 def test_recv_into_new_arrays_equals_recv_into_the_batchs(mode, lean):
     """``Batch.recv_arrays`` (what the vector env's ``recv`` uses) against ``Batch.recv`` on a
-    twin pool: the same ids, and per buffer received the rows ``recv`` wrote into the batch's
-    arrays, bitwise; exactly the buffers of the mask and those always received, the episode
-    statistics only in the calls where an env ended; the batch's own arrays left as they were."""
+    twin pool, two receives of 4 of 8 envs a round: env by env, per buffer received, the rows
+    ``recv`` wrote into the batch's arrays, bitwise (the episode statistics of the envs that
+    ended); in each call, with a mask (``lean`` True or False) exactly the buffers of the mask
+    and those always received, the episode statistics only where an env ended, and without one
+    (None) every buffer; the batch's own arrays left as they were. (The twins may complete their
+    envs in other orders: a worker's share is stepped in env order.)"""
     from gimbal_gym._core import Batch
     from gimbal_gym._outputs import EPISODE_SOURCES, STEP_INFO_KEYS, buffer_mask, buffers_read
     from gimbal_gym.envs import task_config
@@ -367,9 +374,8 @@ def test_recv_into_new_arrays_equals_recv_into_the_batchs(mode, lean):
     cfg = task_config("compensation", "wide", episode_steps=3)
     keys = ("qdd", "reward_action") if lean else STEP_INFO_KEYS
     read = buffers_read(mode == "same_step", True, keys)
-    mask = buffer_mask(read)
-    # (one worker: the twins complete their envs in the same order)
-    new, old = (Batch(cfg, 8, mode, num_threads=1, batch_size=4) for _ in range(2))
+    mask = None if lean is None else buffer_mask(read)
+    new, old = (Batch(cfg, 8, mode, num_threads=2, batch_size=4) for _ in range(2))
     buffers = [f["name"] for f in FIELDS if not f["query"]]
     episode = {field for _, field in EPISODE_SOURCES}
     always = {"obs", "reward", "terminated", "truncated", "stepped"}
@@ -379,30 +385,42 @@ def test_recv_into_new_arrays_equals_recv_into_the_batchs(mode, lean):
         b.send_reset(ids, [11 + i for i in range(8)])
     ends = 0
     for t in range(12):
-        before = {name: getattr(new, name).copy() for name in buffers}
-        got, arrays = new.recv_arrays(None, mask)
-        want = old.recv(None, mask)
-        assert got.tolist() == want.tolist(), t
-        ended = bool(np.any(arrays["stepped"] & (arrays["terminated"] | arrays["truncated"])))
-        ends += ended
-        expected = ((read - episode) | always | (episode if ended else set())) & set(buffers)
-        assert set(arrays) == expected, t
-        for name, a in arrays.items():
-            ref = getattr(old, name)[: len(got)]
-            assert a.shape == ref.shape and a.dtype == ref.dtype, name
-            if name not in wall:  # (a wall time differs between the twins)
-                assert a.tobytes() == ref.tobytes(), (t, name)
-        for name in buffers:
-            assert getattr(new, name).tobytes() == before[name].tobytes(), (t, name)
-        a = np.stack([action(int(i), t) for i in got])
-        done = arrays["stepped"] & (arrays["terminated"] | arrays["truncated"])
+        rows_new, rows_old = {}, {}  # env -> {buffer: bytes}
+        for _ in range(2):
+            before = {name: getattr(new, name).copy() for name in buffers}
+            got, arrays = new.recv_arrays(None, mask)
+            ended = bool(np.any(arrays["stepped"] & (arrays["terminated"] | arrays["truncated"])))
+            expected = ((read - episode) | always | (episode if ended else set())) & set(buffers)
+            assert set(arrays) == (set(buffers) if mask is None else expected), t
+            for name in buffers:
+                assert getattr(new, name).tobytes() == before[name].tobytes(), (t, name)
+            for j, i in enumerate(got.tolist()):
+                rows_new[i] = {name: (a.dtype.str, a.shape[1:], a[j].tobytes()) for name, a in arrays.items()}
+            want = old.recv(None, mask)
+            for j, i in enumerate(want.tolist()):
+                rows_old[i] = {
+                    name: (getattr(old, name).dtype.str, getattr(old, name).shape[1:], getattr(old, name)[j].tobytes())
+                    for name in rows_new.get(i, buffers)
+                }
+        assert sorted(rows_new) == sorted(rows_old) == list(range(8)), t
+        done = np.zeros(8, bool)
+        for i in range(8):
+            r = rows_new[i]
+            stepped, terminated, truncated = (bool(r[name][2][0]) for name in ("stepped", "terminated", "truncated"))
+            done[i] = stepped and (terminated or truncated)
+            for name, row in r.items():
+                if name in wall or (name in episode and not done[i]):
+                    continue  # (a wall time differs between the twins; the statistics of an env that did not end are not read)
+                assert row == rows_old[i][name], (t, i, name)
+        ends += int(done.sum())
+        a = np.stack([action(i, t) for i in range(8)])
         for b in (new, old):
             if mode == "disabled" and done.any():
-                b.send_reset(got[done], [None] * int(done.sum()))
-            if (~done).any() or mode != "disabled":
-                keep = ~done if mode == "disabled" else np.ones(len(got), bool)
-                b.send(np.ascontiguousarray(a[keep]), got[keep])
-    assert ends >= 2
+                b.send_reset(ids[done], [None] * int(done.sum()))
+            keep = ~done if mode == "disabled" else np.ones(8, bool)
+            if keep.any():
+                b.send(np.ascontiguousarray(a[keep]), ids[keep])
+    assert ends >= 8
     with pytest.raises(ValueError, match="count"):
         new.recv_arrays(0)
     new.close()
