@@ -184,20 +184,21 @@ impl Pool {
     /// failed changed nothing; a SAME_STEP reset that failed left the step applied and the env
     /// ended, see `super::task`).
     pub fn recv(&mut self, k: usize, out: &mut OutputsMut<'_>, ids: &mut Vec<usize>) -> Result<()> {
-        self.recv_fields(k, out, ids, RecvFields::ALL)
+        self.recv_fields(k, out, ids, RecvFields::ALL).map(|_| ())
     }
 
     /// As [`Pool::recv`], copying out only the outputs `fields` names (and
     /// [`RecvFields::always`]'s): the rows of the other buffers of `out` are left as they were.
     /// Those buffers need only hold `k` rows (others may be empty): the caller may receive into
-    /// new arrays of `k` rows.
+    /// new arrays of `k` rows. Whether the episode statistics among `fields` were copied (with
+    /// `episode_if_ended`, only when one of the envs ended; always otherwise).
     pub fn recv_fields(
         &mut self,
         k: usize,
         out: &mut OutputsMut<'_>,
         ids: &mut Vec<usize>,
         fields: RecvFields,
-    ) -> Result<()> {
+    ) -> Result<bool> {
         out.check_rows(k, self.obs_dim(), fields.buffers.union(RecvFields::always()))?;
         self.check_recv(k)?;
         while !self.wait_ready(k, Duration::from_secs(3600)) {
@@ -259,7 +260,7 @@ impl Pool {
         }
         lock(&self.shared.queues).done.retain(|&i| !wanted[i]);
         let mut got = Vec::with_capacity(ids.len());
-        self.take(ids.to_vec(), out, &mut got, RecvFields::ALL)
+        self.take(ids.to_vec(), out, &mut got, RecvFields::ALL).map(|_| ())
     }
 
     /// Drop the envs of `taken` whose task failed from flight and return the first error,
@@ -289,14 +290,15 @@ impl Pool {
 
     /// Mark `taken` (finished, out of the completion queue) received and copy their rows (the
     /// outputs `fields` names) to rows `0..` of `out`, or, if any failed, put the good ones back
-    /// at the front of the completion queue and return the first error.
+    /// at the front of the completion queue and return the first error. Whether the episode
+    /// statistics were copied (as [`Pool::recv_fields`]).
     fn take(
         &mut self,
         taken: Vec<usize>,
         out: &mut OutputsMut<'_>,
         ids: &mut Vec<usize>,
         fields: RecvFields,
-    ) -> Result<()> {
+    ) -> Result<bool> {
         // (when no task failed, the envs' errors need not be read)
         if self.shared.errors_waiting() {
             self.drop_failed(&taken)?;
@@ -315,7 +317,10 @@ impl Pool {
             self.shared.gather_rows(&taken, out, now);
         }
         let k = taken.len();
-        if if_ended != FieldMask(0) && (0..k).any(|j| out.stepped[j] && (out.terminated[j] || out.truncated[j])) {
+        // (none to copy when `fields` has no statistics: the rows need not be looked at)
+        let episode_copied = !fields.episode_if_ended
+            || (if_ended != FieldMask(0) && (0..k).any(|j| out.stepped[j] && (out.terminated[j] || out.truncated[j])));
+        if fields.episode_if_ended && episode_copied {
             #[allow(unsafe_code)]
             unsafe {
                 self.shared.gather_rows(&taken, out, if_ended);
@@ -326,6 +331,6 @@ impl Pool {
         }
         self.n_in_flight -= taken.len();
         ids.extend_from_slice(&taken);
-        Ok(())
+        Ok(episode_copied)
     }
 }

@@ -281,6 +281,7 @@ impl PyBatch {
         let mut ids = Vec::with_capacity(k);
         self.with_outputs(py, &mut guard, false, |pool, out| {
             pool.recv_fields(k, out, &mut ids, recv_fields_arg(fields))
+                .map(|_| ())
                 .map_err(|e| errors::to_py(e, "recv"))
         })?;
         drop(guard);

@@ -112,21 +112,19 @@ macro_rules! py_batch {
                     index += 1;
                 )*
                 let _ = index;
-                let ended = {
+                let episode_copied = {
                     let mut out = OutputsMut {
                         $($name: match &$name {
                             Some(a) => unsafe { std::slice::from_raw_parts_mut(a.data(), a.len()) },
                             None => &mut [],
                         },)*
                     };
-                    guard.recv_fields(k, &mut out, ids, fields).map_err(|e| errors::to_py(e, "recv"))?;
-                    (0..k).any(|j| out.stepped[j] && (out.terminated[j] || out.truncated[j]))
+                    guard.recv_fields(k, &mut out, ids, fields).map_err(|e| errors::to_py(e, "recv"))?
                 };
                 let arrays = PyDict::new(py);
                 $(
                     if let Some(a) = $name {
-                        let written = !(fields.episode_if_ended && matches!($role, Role::Episode(_))) || ended;
-                        if written {
+                        if episode_copied || !matches!($role, Role::Episode(_)) {
                             arrays.set_item(pyo3::intern!(py, stringify!($name)), a)?;
                         }
                     }
