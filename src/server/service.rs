@@ -200,11 +200,23 @@ fn error(e: RpcError) -> EnvironmentResponse {
     }
 }
 
-/// Run `f` on the blocking pool (batch work must not hold up the async workers).
+/// Run the batch work `f` in this task's thread, which first hands its other tasks to another
+/// worker (`block_in_place`), so they go on while `f` runs. Not `spawn_blocking`: that sends `f`
+/// to a pool thread and its result back, two thread wake-ups per request, and on two cores
+/// that doubled a small world's round trip (0.22 against 0.11 ms for 8 envs;
+/// docs/ARCHITECTURE.md §6, "The server"). A panic in `f` is an `INTERNAL` error, as a failed pool task was.
 async fn blocking<T: Send + 'static>(f: impl FnOnce() -> RpcResult<T> + Send + 'static) -> RpcResult<T> {
-    tokio::task::spawn_blocking(f)
-        .await
-        .unwrap_or_else(|e| Err(RpcError::new(Code::Internal, format!("the request's work failed: {e}"))))
+    tokio::task::block_in_place(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))).unwrap_or_else(|p| {
+        let what = p
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".to_string());
+        Err(RpcError::new(
+            Code::Internal,
+            format!("the request's work failed: {what}"),
+        ))
+    })
 }
 
 impl Session {
