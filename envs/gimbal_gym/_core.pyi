@@ -13,6 +13,9 @@ __all__ = [
     "__version__",
     "SERVER_OBSERVATIONS",
     "Server",
+    "RpcClient",
+    "RpcStreamError",
+    "read_step_response",
     "InvalidConfigError",
     "NonFiniteError",
     "SingularSystemError",
@@ -480,3 +483,30 @@ class Server:
     def stop(self, grace: float = 2.0) -> None: ...
     def __enter__(self) -> Server: ...
     def __exit__(self, *_args: object) -> bool: ...
+
+# ---- the remote env's transport (src/server/client.rs; gimbal_gym.remote) ----------------------
+class RpcStreamError(ConnectionError):
+    code: int | None
+    details: str
+
+@final
+class RpcClient:
+    def __new__(
+        cls,
+        address: str,
+        token: str | None = None,
+        tls_ca: bytes | None = None,
+        tls_server_name: str | None = None,
+        timeout: float = 10.0,
+    ) -> RpcClient: ...
+    def call(self, request: bytes) -> bytes: ...
+    def step(
+        self, action_uid: int, actions: NDArray[np.float64] | None, requested: Sequence[int]
+    ) -> tuple[int, dict[int, NDArray[Any]]] | bytes: ...
+    def close(self) -> None: ...
+    @property
+    def last_response_bytes(self) -> int: ...
+    @property
+    def closed(self) -> bool: ...
+
+def read_step_response(response: bytes) -> tuple[int, dict[int, NDArray[Any]]] | None: ...

@@ -10,8 +10,9 @@ and the infos are read through the field table (``_core.WIRE_OBSERVATIONS``), as
 env's are. The reset infos' ``plant`` and ``reference`` dicts (``info_plant=True`` in
 process) stay on the server. It is also
 what ``gymnasium.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
-address="HOST:PORT")`` returns. Needs the ``remote`` extra (``dm-env-rpc``, ``grpcio``). The
-protocol mapping: docs/SERVER.md.
+address="HOST:PORT")`` returns. Needs the ``remote`` extra (``dm-env-rpc``, for the protocol's
+messages); the transport is the extension's own client (``_core.RpcClient``, a tonic client
+driven by the calling thread: src/server/client.rs). The protocol mapping: docs/SERVER.md.
 
 Over TLS (a server started with ``--tls-cert``/``--tls-key``) give ``tls_ca``: the PEM of the
 certificate authority that signed the server's certificate (for a self-signed one, the
@@ -38,8 +39,16 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from . import _wire
-from ._core import FIELDS, INFO_SOURCES, OBS_BOUND, PLANT_PARAM_NAMES, RESET_SOURCES, WIRE_OBSERVATIONS
+from ._core import (
+    FIELDS,
+    INFO_SOURCES,
+    OBS_BOUND,
+    PLANT_PARAM_NAMES,
+    RESET_SOURCES,
+    WIRE_OBSERVATIONS,
+    RpcClient,
+    RpcStreamError,
+)
 from ._outputs import (
     OBS,
     STEPPED,
@@ -88,14 +97,30 @@ _MODES = {
     "same_step": AutoresetMode.SAME_STEP,
     "disabled": AutoresetMode.DISABLED,
 }
-_UNLIMITED: list[tuple[str, int | str]] = [
-    ("grpc.max_send_message_length", -1),
-    ("grpc.max_receive_message_length", -1),
-    # a step's observations (about 300 bytes an env) arrive without the server waiting on window
-    # updates (HTTP/2's default window is 64 KiB), in frames of up to 1 MiB
-    ("grpc.http2.lookahead_bytes", 16 << 20),
-    ("grpc.http2.max_frame_size", 1 << 20),
-]
+#: gRPC's status codes by number (the in-band errors' ``google.rpc.Status`` and the stream's).
+_STATUS_NAMES = dict(
+    enumerate(
+        (
+            "OK",
+            "CANCELLED",
+            "UNKNOWN",
+            "INVALID_ARGUMENT",
+            "DEADLINE_EXCEEDED",
+            "NOT_FOUND",
+            "ALREADY_EXISTS",
+            "PERMISSION_DENIED",
+            "RESOURCE_EXHAUSTED",
+            "FAILED_PRECONDITION",
+            "ABORTED",
+            "OUT_OF_RANGE",
+            "UNIMPLEMENTED",
+            "INTERNAL",
+            "UNAVAILABLE",
+            "DATA_LOSS",
+            "UNAUTHENTICATED",
+        )
+    )
+)
 
 
 class RemoteError(RuntimeError):
@@ -181,10 +206,15 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         tls_server_name: str | None = None,
         **env_kwargs: Any,
     ):
-        import grpc  # type: ignore[import-untyped]
-        from dm_env_rpc.v1 import connection, dm_env_rpc_pb2  # type: ignore[import-untyped]
+        from dm_env_rpc.v1 import dm_env_rpc_pb2  # type: ignore[import-untyped]
 
         self._pb = dm_env_rpc_pb2
+        # a request message's name to its field of EnvironmentRequest's payload
+        self._request_field = {
+            f.message_type.name: f.name
+            for f in dm_env_rpc_pb2.EnvironmentRequest.DESCRIPTOR.oneofs_by_name["payload"].fields
+        }
+        self._conn: RpcClient | None = None
         if env_kwargs.get("max_episode_steps") == -1:
             env_kwargs.pop("max_episode_steps")
         for unsupported in ("render_mode", "num_threads"):
@@ -202,32 +232,23 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
         mode = _mode(autoreset_mode)
-        if tls_ca is None:
-            if tls_server_name is not None:
-                raise ValueError("tls_server_name needs tls_ca (a TLS connection)")
-            self._channel = grpc.insecure_channel(address, options=_UNLIMITED)
-        else:
-            options = list(_UNLIMITED)
-            if tls_server_name is not None:
-                options.append(("grpc.ssl_target_name_override", tls_server_name))
-            credentials = grpc.ssl_channel_credentials(root_certificates=_pem(tls_ca))
-            self._channel = grpc.secure_channel(address, credentials, options=options)
+        if tls_server_name is not None and tls_ca is None:
+            raise ValueError("tls_server_name needs tls_ca (a TLS connection)")
+        pem = None if tls_ca is None else _pem(tls_ca)
         try:
-            grpc.channel_ready_future(self._channel).result(timeout=timeout)
-        except grpc.FutureTimeoutError:
-            self._channel.close()
+            self._conn = RpcClient(address, token, pem, tls_server_name, float(timeout))
+        except ConnectionError as e:
             hint = (
                 " over TLS (is it started with --tls-cert/--tls-key, and is its certificate signed by tls_ca for this host?)"
                 if tls_ca is not None
                 else ""
             )
-            raise ConnectionError(f"no gimbal-gym server answered at {address} within {timeout} s{hint}") from None
-        metadata = [("authorization", f"Bearer {token}")] if token is not None else None
-        self._conn = connection.Connection(self._channel, metadata=metadata)
+            raise ConnectionError(f"no gimbal-gym server answered at {address} within {timeout} s{hint}: {e}") from None
 
-        # An env still open when the interpreter exits is closed by atexit, while gRPC's threads
-        # still run; closing it later, from a finalizer, would wait forever for the server's
-        # answer (the process would never exit). The weak reference keeps the env collectable.
+        # An env still open when the interpreter exits is closed by atexit, while the interpreter
+        # still runs the calls that leave and destroy its world (a finalizer at shutdown may not
+        # run; the server frees the world with the stream anyway). The weak reference keeps the
+        # env collectable.
         ref = weakref.ref(self)
 
         def close_at_exit() -> None:
@@ -297,51 +318,87 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self._reset_once = False
         # the outputs of the last call, buffers and queries apart (by the field table's names)
         self._out: dict[tuple[str, bool], np.ndarray] = {}
-        # the step request, built once: each step writes its action tensor's payload
-        self._step_request = dm_env_rpc_pb2.StepRequest(requested_observations=self._requested)
-        self._step_request.actions[self._action_uid].shape.extend([self.num_envs, 2])
 
     #: The names of the ``plant_params`` columns (docs/OUTPUTS.md: their units and meanings).
     plant_param_names = PLANT_PARAM_NAMES
 
     # ---- protocol --------------------------------------------------------------------------
     def _send(self, request):
-        import grpc  # type: ignore[import-untyped]
-        from dm_env_rpc.v1 import error
+        """Send ``request`` (a ``...Request`` message) and return the payload of its answer;
+        an in-band error raises :class:`RemoteError` and the stream goes on, an ended stream
+        (a wrong token, the server stopped) raises it and closes the env's connection."""
+        envelope = self._pb.EnvironmentRequest()
+        getattr(envelope, self._request_field[request.DESCRIPTOR.name]).CopyFrom(request)
+        return self._call(envelope)
 
-        if self._conn is None:
-            raise RuntimeError("the remote vector env is closed")
+    def _call(self, envelope):
+        """The payload of the answer to ``envelope`` (an ``EnvironmentRequest``)."""
+        conn = self._open()
+        return self._payload(self._stream(conn.call, envelope.SerializeToString()))
+
+    def _open(self) -> RpcClient:
+        if self._conn is None or self._conn.closed:
+            raise RuntimeError(
+                "the remote vector env is closed (by close(), an ended stream or an interrupted call): make a new one"
+            )
+        return self._conn
+
+    @staticmethod
+    def _stream(call: Callable[..., Any], *args: Any) -> Any:
+        """``call(*args)`` on the connection, an ended stream (a wrong token, the server
+        stopped) as a :class:`RemoteError`."""
         try:
-            return self._conn.send(request)
-        except error.DmEnvRpcError as e:  # an in-band error: the stream goes on
-            code = next((c.name for c in grpc.StatusCode if c.value[0] == e.code), str(e.code))
-            raise RemoteError(code, e.message) from None
-        except grpc.RpcError as e:  # the stream ended (a wrong token, the server stopped)
-            self._conn = None
-            raise RemoteError(e.code().name, e.details() or "") from None
+            return call(*args)
+        except RpcStreamError as e:
+            code = "UNKNOWN" if e.code is None else _STATUS_NAMES.get(e.code, str(e.code))
+            raise RemoteError(code, e.details) from None
+
+    def _payload(self, raw: bytes):
+        """The payload of ``raw`` (a serialized ``EnvironmentResponse``); an in-band error
+        raises :class:`RemoteError`, and the stream goes on."""
+        response = self._pb.EnvironmentResponse.FromString(raw)
+        kind = response.WhichOneof("payload")
+        if kind is None:
+            raise RemoteError("DATA_LOSS", "the server sent an answer without a payload")
+        payload = getattr(response, kind)
+        if payload.DESCRIPTOR.full_name == "google.rpc.Status":  # the protocol's error payload
+            raise RemoteError(_STATUS_NAMES.get(payload.code, str(payload.code)), payload.message)
+        return payload
+
+    def _step_call(self, actions: np.ndarray | None) -> int:
+        """Step (``actions`` ``None``: observe), the answer's observations read in Rust
+        (``RpcClient.step``), as :meth:`_unpack` reads them."""
+        got = self._stream(self._open().step, self._action_uid, actions, self._requested)
+        if isinstance(got, bytes):  # not a step: an in-band error (raised here), or a wrong answer
+            kind = type(self._payload(got)).__name__
+            raise RemoteError("DATA_LOSS", f"the server answered a step with a {kind}")
+        return self._unpack(*got)
 
     def _observe(self) -> int:
-        r = self._send(self._pb.StepRequest(requested_observations=self._requested))
-        return self._unpack(r)
+        return self._step_call(None)
 
-    def _unpack(self, r) -> int:
-        """The observations of response ``r`` as the outputs they carry (a column of an output
-        for the reward terms; int64 for the episode keys' UINT64s, their bits), each decoded from
-        the tensor's bytes (``gimbal_gym._wire``), fresh and writable. The episode statistics
-        come as the rows of the envs whose episode ended (they stepped, and terminated or
-        truncated), and are put back in whole buffers, zero in the other rows, as the
-        in-process env's."""
+    def _unpack(self, state: int, arrays: dict[int, np.ndarray]) -> int:
+        """Observations ``arrays`` (by uid, new arrays of the tensors' dtypes and shapes) as the
+        outputs they carry (a column of an output for the reward terms; int64 for the episode
+        keys' UINT64s, their bits). The episode statistics come as the rows of the envs whose
+        episode ended (they stepped, and terminated or truncated), and are put back in whole
+        buffers, zero in the other rows, as the in-process env's."""
         out: dict[tuple[str, bool], np.ndarray] = {}
         n = self.num_envs
         ended_rows: list[tuple[tuple[str, bool], np.ndarray]] = []
         for _, name, _, field, query, column, rows in self._wanted:
-            a = _wire.unpack(r.observations[self._uids[name]], (n,))
+            a = arrays.get(self._uids[name])
+            if a is None:
+                raise RemoteError("DATA_LOSS", f"the server's step answer has no observation {name!r}")
             key = (field, query)
             if a.dtype != _DTYPE[key]:
                 a = a.view(_DTYPE[key])
             if rows == "ended":
                 ended_rows.append((key, a))
-            elif column is None:
+                continue
+            if rows == "all" and len(a) != n:
+                raise RemoteError("DATA_LOSS", f"the server sent {name} for {len(a)} envs, expected {n}")
+            if column is None:
                 out[key] = a
             else:
                 out.setdefault(key, np.empty((n, _WIDTH[key]), dtype=_DTYPE[key]))[:, column] = a
@@ -357,7 +414,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                 full[ended] = a
                 out[key] = full
         self._out = out
-        return r.state
+        return state
 
     def _get(self, field: str) -> np.ndarray:
         return self._out[(field, False)]
@@ -423,10 +480,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         a = np.clip(a, -1.0, 1.0)  # as the in-process envs (NaN stays NaN: the server refuses it)
         if not self._reset_once:
             raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
-        request = self._step_request
-        _wire.pack_doubles(request.actions[self._action_uid], a)
-        r = self._send(request)
-        self._unpack(r)
+        self._step_call(a)
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
         infos = vector_step_infos(
             self._get, n, same_step, self._reset_infos, self.episode_statistics, self.step_info_keys
@@ -455,18 +509,16 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         conn, self._conn = getattr(self, "_conn", None), None
         if conn is not None:
             try:
-                # At interpreter shutdown gRPC's threads are gone and no answer would come: the
-                # server frees the world when the stream ends, so just end it.
-                if self._world is not None and not sys.is_finalizing():
-                    conn.send(self._pb.LeaveWorldRequest())
-                    conn.send(self._pb.DestroyWorldRequest(world_name=self._world))
+                # at interpreter shutdown just end the stream: the server frees the world with it
+                if self._world is not None and not conn.closed and not sys.is_finalizing():
+                    self._conn = conn
+                    self._send(self._pb.LeaveWorldRequest())
+                    self._send(self._pb.DestroyWorldRequest(world_name=self._world))
             except Exception:  # the server is gone: it freed the world with the stream
                 pass
+            finally:
+                self._conn = None
             conn.close()
-        channel = getattr(self, "_channel", None)
-        if channel is not None:
-            channel.close()
-            self._channel = None
 
     def close(self, **kwargs: Any) -> None:
         if getattr(self, "closed", False):

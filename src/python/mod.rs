@@ -21,6 +21,8 @@ mod progress;
 mod randomize;
 mod reference;
 #[cfg(feature = "server")]
+mod remote;
+#[cfg(feature = "server")]
 mod server;
 mod slot;
 
@@ -55,5 +57,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     constants::register(m)?;
     #[cfg(feature = "server")]
     server::register(m)?;
+    #[cfg(feature = "server")]
+    remote::register(m)?;
     Ok(())
 }

@@ -4,10 +4,12 @@
 //! (`src/python/server.rs`) start and stop it. The protocol mapping, the security model and the
 //! limits: docs/SERVER.md.
 
+pub mod client;
 pub mod codec;
 pub mod error;
 pub mod proto;
 pub mod service;
+pub mod step_view;
 pub mod tensor;
 pub mod tls;
 pub mod transport;

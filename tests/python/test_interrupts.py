@@ -48,6 +48,18 @@ CALLS = {
         "v.recv()",
         "assert v.in_flight == 20000; v.close()",
     ),
+    "RemoteVectorEnv.step": (
+        # a world on a server in this process: the client's wait is what is interrupted, and the
+        # connection is closed after (the answer's place in the stream is lost); 1e-7 s substeps
+        # make a step of the server's two threads last 3 s or more
+        "from gimbal_gym import remote; from gimbal_gym._core import Server; srv = Server('127.0.0.1', 0); "
+        "s = FINE.to_dict(); s['nominal']['options']['physics_dt'] = 1e-7; "
+        "v = remote.make_vec(srv.address, 'gimbal_gym/Compensation-v0', 20000, "
+        "randomization=gg.RandomizationSpec.from_dict(s)); v.reset(seed=0); a = np.zeros((20000, 2))",
+        "v.step(a)",
+        # (the server's thread still steps the world for seconds: leave without waiting for it)
+        "assert v._conn.closed; v.close(); print('INTERRUPTED', flush=True); os._exit(0)",
+    ),
     "dynamics.simulate": (
         "u = np.zeros((100_000, 2))",
         "gg.dynamics.simulate([0, 0, 0, 0], u, dt=1e-3, physics_dt=1e-5, input='voltage')",
@@ -56,7 +68,7 @@ CALLS = {
 }
 
 CHILD = """
-import signal, sys, time
+import os, signal, sys, time
 # a parent that ignores SIGINT (a background job of a non-interactive shell) passes SIG_IGN on,
 # and Python then installs no KeyboardInterrupt handler: install it, as an interactive shell has it
 signal.signal(signal.SIGINT, signal.default_int_handler)

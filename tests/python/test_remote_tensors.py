@@ -1,6 +1,6 @@
-"""gimbal_gym._wire: the remote env's tensors read and written from their bytes equal dm_env_rpc's
-own element-by-element packing, on the wire and as arrays (hypothesis over dtypes, shapes and
-special values)."""
+"""The remote env's step answers, read from their bytes in Rust (``_core.read_step_response``,
+src/server/step_view.rs), equal dm_env_rpc's own unpacking of what protobuf wrote: dtypes,
+shapes and special values (hypothesis), a tensor without a shape, and corrupt answers named."""
 
 from __future__ import annotations
 
@@ -10,12 +10,12 @@ import pytest
 pytest.importorskip("dm_env_rpc")
 from dm_env_rpc.v1 import dm_env_rpc_pb2 as pb  # noqa: E402
 from dm_env_rpc.v1 import tensor_utils  # noqa: E402
-from gimbal_gym import _wire  # noqa: E402
+from gimbal_gym._core import read_step_response  # noqa: E402
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from hypothesis.extra import numpy as hnp  # noqa: E402
 
-_DTYPES = [np.float32, np.float64, np.bool_, np.uint64, np.int64, np.int32, np.uint32]
+_DTYPES = [np.float32, np.float64, np.bool_, np.uint64, np.int64, np.int32, np.uint32, np.int8, np.uint8]
 _SHAPES = hnp.array_shapes(min_dims=1, max_dims=3, min_side=0, max_side=9)
 
 
@@ -25,52 +25,58 @@ def arrays(draw):
     return draw(hnp.arrays(dtype, _SHAPES))
 
 
-@settings(max_examples=150, deadline=None)
-@given(arrays())
-def test_unpack_equals_the_protocols_unpacking(a):
-    t = tensor_utils.pack_tensor(a)
-    got = _wire.unpack(t, a.shape)
-    want = np.asarray(tensor_utils.unpack_tensor(t)).reshape(a.shape)
-    assert got.dtype == a.dtype and got.shape == a.shape
-    assert got.tobytes() == want.astype(a.dtype).tobytes() == a.tobytes()  # NaN payloads, -0.0 too
-    assert got.flags.writeable
-    got[...] = 0  # a fresh array: writing it leaves the tensor as it was
-    assert np.asarray(tensor_utils.unpack_tensor(t)).tobytes() == a.tobytes()
+def _answer(tensors: dict[int, pb.Tensor], state: int = 1) -> bytes:
+    r = pb.EnvironmentResponse()
+    r.step.state = state
+    for uid, t in tensors.items():
+        r.step.observations[uid].CopyFrom(t)
+    return r.SerializeToString()
 
 
 @settings(max_examples=150, deadline=None)
-@given(hnp.arrays(np.float64, _SHAPES))
-def test_pack_doubles_writes_the_protocols_bytes(a):
-    want = pb.Tensor(shape=list(a.shape))
-    want.doubles.array.extend(a.ravel().tolist())
-    t = pb.Tensor(shape=[7])
-    t.floats.array.extend([1.0])  # what was there before is replaced
-    got = _wire.pack_doubles(t, a)
-    assert got is t and t.WhichOneof("payload") == "doubles"
-    assert t.SerializeToString() == want.SerializeToString()
+@given(st.lists(arrays(), min_size=1, max_size=4), st.sampled_from([1, 2, 3]))
+def test_a_step_answer_reads_as_the_protocols_unpacking(arrays, state):
+    tensors = {uid + 1: tensor_utils.pack_tensor(a) for uid, a in enumerate(arrays)}
+    got_state, got = read_step_response(_answer(tensors, state))
+    assert got_state == state and set(got) == set(tensors)
+    for uid, a in enumerate(arrays, 1):
+        want = np.asarray(tensor_utils.unpack_tensor(tensors[uid])).reshape(a.shape)
+        g = got[uid]
+        assert g.dtype == a.dtype and g.shape == a.shape
+        assert g.tobytes() == want.astype(a.dtype).tobytes() == a.tobytes()  # NaN payloads, -0.0 too
+        assert g.flags.writeable and g.flags.c_contiguous
 
 
-def test_pack_doubles_converts_and_keeps_an_empty_payload():
-    t = _wire.pack_doubles(pb.Tensor(), np.array([[1, 2]], dtype=np.int64))
-    assert list(t.shape) == [1, 2] and list(t.doubles.array) == [1.0, 2.0]
-    e = _wire.pack_doubles(pb.Tensor(), np.zeros((0, 2)))
-    assert e.WhichOneof("payload") == "doubles" and list(e.shape) == [0, 2]
-
-
-def test_a_tensor_without_a_shape_takes_the_default_and_other_payloads_fall_back():
+def test_a_tensor_without_a_shape_is_one_dimensional_and_other_answers_are_left_alone():
     t = pb.Tensor()
     t.doubles.array.extend([1.0, 2.0, 3.0])
-    assert _wire.unpack(t, (3,)).tolist() == [1.0, 2.0, 3.0]
+    state, got = read_step_response(_answer({4: t}))
+    assert got[4].tolist() == [1.0, 2.0, 3.0] and got[4].shape == (3,)
+    t = pb.Tensor(shape=[-1, 2])
+    t.floats.array.extend([1.0, 2.0, 3.0, 4.0])
+    assert read_step_response(_answer({5: t}))[1][5].shape == (2, 2)
+    error = pb.EnvironmentResponse()
+    error.error.code = 3
+    error.error.message = "no"
+    assert read_step_response(error.SerializeToString()) is None
+    assert read_step_response(pb.EnvironmentResponse(create_world=pb.CreateWorldResponse()).SerializeToString()) is None
+
+
+def test_a_corrupt_answer_is_a_clear_error():
+    t = pb.Tensor(shape=[2, 2])
+    t.floats.array.extend([1.0] * 5)
+    with pytest.raises(ValueError, match=r"uid 7: 5 elements for shape \[2, 2\]"):
+        read_step_response(_answer({7: t}))
     s = pb.Tensor(shape=[2])
     s.strings.array.extend(["a", "b"])
-    assert _wire.unpack(s, (2,)).tolist() == ["a", "b"]
-
-
-def test_a_corrupt_payload_is_a_clear_error():
-    with pytest.raises(ValueError, match="packed array"):
-        _wire._body(b"\x12\x00")
-    with pytest.raises(ValueError, match="packed array of 16 bytes"):
-        _wire._body(b"\x0a\x10" + bytes(8))
+    with pytest.raises(ValueError, match="strings"):
+        read_step_response(_answer({1: s}))
+    good = _answer({1: tensor_utils.pack_tensor(np.arange(6, dtype=np.float32))})
+    with pytest.raises(ValueError, match="past the end"):
+        read_step_response(good[:-3])
+    empty = pb.Tensor(shape=[2])
+    with pytest.raises(ValueError, match="uid 2 has no payload"):
+        read_step_response(_answer({2: empty}))
 
 
 @pytest.mark.parametrize("mode", ["next_step", "same_step", "disabled"])

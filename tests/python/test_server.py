@@ -162,16 +162,15 @@ def test_episode_statistics_travel_for_the_ended_envs_only(server, mode):
     far.reset(seed=2), near.reset(seed=2)
     rng = np.random.default_rng(4)
     uid, key_uid, shapes, key_shapes = far._uids["episode_return"], far._uids["episode_key"], [], []
-    send = far._send
+    unpack = far._unpack
 
-    def recording(request):  # the rows each response carries
-        response = send(request)
-        if isinstance(request, dm_env_rpc_pb2.StepRequest) and uid in response.observations:
-            shapes.append(list(response.observations[uid].shape))
-            key_shapes.append(list(response.observations[key_uid].shape))
-        return response
+    def recording(state, arrays):  # the rows each step's answer carries (its tensors' shapes)
+        if uid in arrays:
+            shapes.append(list(arrays[uid].shape))
+            key_shapes.append(list(arrays[key_uid].shape))
+        return unpack(state, arrays)
 
-    far._send = recording
+    far._unpack = recording
     ended = []
     for t in range(40):
         if t == 3:  # envs 0 and 3 start over: their episodes end 3 steps after the others'

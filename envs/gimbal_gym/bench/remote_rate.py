@@ -142,20 +142,10 @@ def remote_rows(
 
 
 def _response_bytes(env: Any, actions: np.ndarray) -> int:
-    """The size on the wire of a step's response to remote env ``env`` (one more step)."""
-    send, sizes = env._send, []
-
-    def recording(request: Any) -> Any:
-        response = send(request)
-        sizes.append(response.ByteSize())
-        return response
-
-    env._send = recording
-    try:
-        env.step(actions)
-    finally:
-        env._send = send
-    return sizes[-1]
+    """The size on the wire of a step's response to remote env ``env`` (one more step): its
+    serialized ``EnvironmentResponse``."""
+    env.step(actions)
+    return int(env._conn.last_response_bytes)
 
 
 def markdown(rows: Sequence[dict[str, Any]]) -> str:

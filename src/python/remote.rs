@@ -1,0 +1,218 @@
+//! `_core.RpcClient`: the remote vector env's transport (`gimbal_gym.remote`), a thin binding of
+//! [`crate::server::client::Client`]. Python builds and reads the messages; this moves their
+//! bytes with the GIL released, and a Ctrl-C while it waits interrupts the call.
+
+use std::sync::{Mutex, PoisonError};
+use std::time::Duration;
+
+use bytes::Bytes;
+use pyo3::create_exception;
+use pyo3::exceptions::{PyConnectionError, PyKeyboardInterrupt, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use prost::Message;
+use pyo3::types::{PyDict, PyTuple};
+
+use crate::server::client::{CallError, Client, ClientTls};
+use crate::server::proto::environment_request::Payload as Req;
+use crate::server::proto::tensor::{DoubleArray, Payload};
+use crate::server::proto::{EnvironmentRequest, StepRequest, Tensor};
+use crate::server::step_view::{self, Elements, StepView};
+
+create_exception!(
+    _core,
+    RpcStreamError,
+    PyConnectionError,
+    "The server's stream ended: `code` is the gRPC status's number (None when the client was already closed), `details` its message."
+);
+
+/// One `Process` stream to a dm_env_rpc server. `RpcClient(address, token=None, tls_ca=None,
+/// tls_server_name=None, timeout=10.0)` connects (a `ConnectionError` saying why when no server
+/// answers within `timeout` seconds); `call(request)` sends a serialized `EnvironmentRequest`
+/// and returns the serialized `EnvironmentResponse`; an ended stream raises `RpcStreamError`,
+/// and closes the client.
+#[pyclass(name = "RpcClient", module = "gimbal_gym._core")]
+pub struct PyRpcClient {
+    inner: Mutex<Client>,
+}
+
+fn stream_error(py: Python<'_>, code: Option<i32>, details: String) -> PyErr {
+    let err = RpcStreamError::new_err(details.clone());
+    let value = err.value(py);
+    let _ = value.setattr("code", code);
+    let _ = value.setattr("details", details);
+    err
+}
+
+#[pymethods]
+impl PyRpcClient {
+    #[new]
+    #[pyo3(signature = (address, token=None, tls_ca=None, tls_server_name=None, timeout=10.0))]
+    fn new(
+        py: Python<'_>,
+        address: &str,
+        token: Option<String>,
+        tls_ca: Option<Vec<u8>>,
+        tls_server_name: Option<String>,
+        timeout: f64,
+    ) -> PyResult<Self> {
+        if !(timeout.is_finite() && timeout > 0.0 && timeout <= 1e9) {
+            return Err(PyValueError::new_err(format!(
+                "`timeout` must be a number of seconds in (0, 1e9], got {timeout}"
+            )));
+        }
+        if tls_ca.is_none() && tls_server_name.is_some() {
+            return Err(PyValueError::new_err("tls_server_name needs tls_ca (a TLS connection)"));
+        }
+        let tls = tls_ca.map(|ca_pem| ClientTls {
+            ca_pem,
+            server_name: tls_server_name,
+        });
+        let address = address.to_string();
+        let client = py
+            .detach(|| Client::connect(&address, tls, token.as_deref(), Duration::from_secs_f64(timeout)))
+            .map_err(PyConnectionError::new_err)?;
+        Ok(Self {
+            inner: Mutex::new(client),
+        })
+    }
+
+    /// Send `request` (a serialized `EnvironmentRequest`) and return the serialized
+    /// `EnvironmentResponse` (an in-band error is one too).
+    fn call<'py>(&self, py: Python<'py>, request: &[u8]) -> PyResult<Bound<'py, PyBytes>> {
+        let response = self.round_trip(py, Bytes::copy_from_slice(request))?;
+        Ok(PyBytes::new(py, &response))
+    }
+
+    /// Step: send a `StepRequest` of `actions` (float64, `(n, 2)`; `None`: no action, which
+    /// only observes) as action `action_uid`, asking for observations `requested`, and return `(state, {uid: array})` read from the
+    /// answer's bytes (`step_view`); an answer that is not a step (an in-band error) comes back
+    /// as its serialized `EnvironmentResponse`, for the caller to read. A malformed answer
+    /// raises `RpcStreamError` (code 15, DATA_LOSS) and closes the client.
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        action_uid: u64,
+        actions: Option<PyReadonlyArray2<'py, f64>>,
+        requested: Vec<u64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let mut tensors = std::collections::HashMap::new();
+        if let Some(actions) = actions {
+            let dims = actions.shape();
+            let dim = |d: usize| i32::try_from(d).map_err(|_| PyValueError::new_err("an action dimension above 2^31"));
+            let shape = vec![dim(dims[0])?, dim(dims[1])?];
+            let array = actions.as_array().iter().copied().collect();
+            let payload = Some(Payload::Doubles(DoubleArray { array }));
+            tensors.insert(action_uid, Tensor { shape, payload });
+        }
+        let request = EnvironmentRequest {
+            payload: Some(Req::Step(StepRequest {
+                actions: tensors,
+                requested_observations: requested,
+            })),
+        };
+        let response = self.round_trip(py, request.encode_to_vec().into())?;
+        match py.detach(|| step_view::read_response(&response)) {
+            Ok(Some(view)) => Ok(step_tuple(py, view)?.into_any()),
+            Ok(None) => Ok(PyBytes::new(py, &response).into_any()),
+            Err(e) => {
+                py.detach(|| self.inner.lock().unwrap_or_else(PoisonError::into_inner).close());
+                Err(stream_error(
+                    py,
+                    Some(15),
+                    format!("the server's step answer is malformed: {e}"),
+                ))
+            }
+        }
+    }
+
+    /// End the stream and the connection (the server frees the stream's worlds). Idempotent.
+    fn close(&self, py: Python<'_>) {
+        py.detach(|| self.inner.lock().unwrap_or_else(PoisonError::into_inner).close());
+    }
+
+    /// The size of the last answer received, bytes (its serialized `EnvironmentResponse`; 0
+    /// before the first).
+    #[getter]
+    fn last_response_bytes(&self) -> usize {
+        self.inner
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .last_response_len()
+    }
+
+    /// Whether the client is closed (by `close`, an ended stream or an interrupted call).
+    #[getter]
+    fn closed(&self) -> bool {
+        self.inner.lock().unwrap_or_else(PoisonError::into_inner).is_closed()
+    }
+}
+
+impl PyRpcClient {
+    /// `request` there and its answer back, with the GIL released; Ctrl-C interrupts.
+    fn round_trip(&self, py: Python<'_>, request: Bytes) -> PyResult<Bytes> {
+        let mut interrupt: Option<PyErr> = None;
+        let outcome = py.detach(|| {
+            let mut client = self.inner.lock().unwrap_or_else(PoisonError::into_inner);
+            client.call(request, &mut || {
+                Python::attach(|py| match py.check_signals() {
+                    Ok(()) => false,
+                    Err(e) => {
+                        interrupt = Some(e);
+                        true
+                    }
+                })
+            })
+        });
+        match outcome {
+            Ok(response) => Ok(response),
+            Err(CallError::Interrupted) => {
+                Err(interrupt
+                    .unwrap_or_else(|| PyKeyboardInterrupt::new_err("interrupted while waiting for the server")))
+            }
+            Err(CallError::Status { code, message }) => Err(stream_error(py, Some(code), message)),
+            Err(CallError::Closed(why)) => Err(stream_error(py, None, why)),
+        }
+    }
+}
+
+/// `(state, {uid: array})`: each observation a new array of its elements' dtype and its shape.
+fn step_tuple<'py>(py: Python<'py>, view: StepView) -> PyResult<Bound<'py, PyTuple>> {
+    let arrays = PyDict::new(py);
+    for (uid, o) in view.observations {
+        let a = match o.elements {
+            Elements::F32(v) => PyArray1::from_vec(py, v).reshape(o.shape)?.into_any(),
+            Elements::F64(v) => PyArray1::from_vec(py, v).reshape(o.shape)?.into_any(),
+            Elements::I8(v) => PyArray1::from_vec(py, v).reshape(o.shape)?.into_any(),
+            Elements::I32(v) => PyArray1::from_vec(py, v).reshape(o.shape)?.into_any(),
+            Elements::I64(v) => PyArray1::from_vec(py, v).reshape(o.shape)?.into_any(),
+            Elements::U8(v) => PyArray1::from_vec(py, v).reshape(o.shape)?.into_any(),
+            Elements::U32(v) => PyArray1::from_vec(py, v).reshape(o.shape)?.into_any(),
+            Elements::U64(v) => PyArray1::from_vec(py, v).reshape(o.shape)?.into_any(),
+            Elements::Bool(v) => PyArray1::from_vec(py, v).reshape(o.shape)?.into_any(),
+        };
+        arrays.set_item(uid, a)?;
+    }
+    PyTuple::new(py, [view.state.into_pyobject(py)?.into_any(), arrays.into_any()])
+}
+
+/// `read_step_response(response)`: a serialized `EnvironmentResponse`'s step as
+/// `(state, {uid: array})` (as `RpcClient.step` reads it), or `None` for another payload; a
+/// `ValueError` names what in the bytes is wrong.
+#[pyfunction]
+fn read_step_response<'py>(py: Python<'py>, response: &[u8]) -> PyResult<Option<Bound<'py, PyTuple>>> {
+    match step_view::read_response(response) {
+        Ok(Some(view)) => Ok(Some(step_tuple(py, view)?)),
+        Ok(None) => Ok(None),
+        Err(e) => Err(PyValueError::new_err(e)),
+    }
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyRpcClient>()?;
+    m.add("RpcStreamError", m.py().get_type::<RpcStreamError>())?;
+    m.add_function(wrap_pyfunction!(read_step_response, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,599 @@
+//! A `Step` response read straight from its bytes into typed arrays, for the client
+//! (src/server/client.rs, bound in src/python/remote.rs).
+//!
+//! prost decodes a packed array element by element (a bounds check and a push for each), and
+//! Python's protobuf copies each payload again on its way to NumPy. A packed fixed-width array
+//! is its elements' little-endian bytes, so here it is one copy; a packed varint array (bools,
+//! the integers) one pass. Any encoding a protobuf parser accepts is read: packed or not, the
+//! fields in any order, unknown fields skipped, a repeated message field merged. The server's
+//! own encoder is `codec.rs`; the two are tested against each other and against prost.
+
+use std::collections::HashMap;
+
+/// A tensor's elements, by the payload it came in.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Elements {
+    /// `floats`.
+    F32(Vec<f32>),
+    /// `doubles`.
+    F64(Vec<f64>),
+    /// `int8s` (bytes).
+    I8(Vec<i8>),
+    /// `int32s`.
+    I32(Vec<i32>),
+    /// `int64s`.
+    I64(Vec<i64>),
+    /// `uint8s` (bytes).
+    U8(Vec<u8>),
+    /// `uint32s`.
+    U32(Vec<u32>),
+    /// `uint64s`.
+    U64(Vec<u64>),
+    /// `bools`.
+    Bool(Vec<bool>),
+}
+
+impl Elements {
+    /// The number of elements.
+    pub fn len(&self) -> usize {
+        match self {
+            Elements::F32(v) => v.len(),
+            Elements::F64(v) => v.len(),
+            Elements::I8(v) => v.len(),
+            Elements::I32(v) => v.len(),
+            Elements::I64(v) => v.len(),
+            Elements::U8(v) => v.len(),
+            Elements::U32(v) => v.len(),
+            Elements::U64(v) => v.len(),
+            Elements::Bool(v) => v.len(),
+        }
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// One observation of a step: its elements, in row-major order, and its shape.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Observation {
+    /// The elements.
+    pub elements: Elements,
+    /// The shape, a `-1` resolved; one dimension of the element count where the tensor gives
+    /// none (the protocol's "a 1-D array").
+    pub shape: Vec<usize>,
+}
+
+/// A step's answer: its state (`EnvironmentStateType`'s number) and its observations by uid.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepView {
+    /// The environment's state.
+    pub state: i32,
+    /// The observations, by uid.
+    pub observations: HashMap<u64, Observation>,
+}
+
+/// A protobuf field's value, by wire type.
+enum Value<'a> {
+    Varint(u64),
+    Fixed64([u8; 8]),
+    Bytes(&'a [u8]),
+    Fixed32([u8; 4]),
+}
+
+/// A protobuf message's fields, in wire order.
+struct Fields<'a> {
+    buf: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Fields<'a> {
+    fn new(buf: &'a [u8]) -> Self {
+        Self { buf, pos: 0 }
+    }
+
+    fn varint(&mut self) -> Result<u64, String> {
+        let mut v = 0u64;
+        for shift in (0..70).step_by(7) {
+            let Some(&b) = self.buf.get(self.pos) else {
+                return Err("a varint runs past the end of the message".into());
+            };
+            self.pos += 1;
+            if shift == 63 && b > 1 {
+                return Err("a varint of more than 64 bits".into());
+            }
+            v |= u64::from(b & 0x7f) << shift;
+            if b < 0x80 {
+                return Ok(v);
+            }
+        }
+        Err("a varint of more than ten bytes".into())
+    }
+
+    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+        let end = self.pos.checked_add(n).filter(|&e| e <= self.buf.len());
+        let Some(end) = end else {
+            return Err(format!("a field of {n} bytes runs past the end of the message"));
+        };
+        let s = &self.buf[self.pos..end];
+        self.pos = end;
+        Ok(s)
+    }
+
+    fn array<const N: usize>(&mut self) -> Result<[u8; N], String> {
+        let mut a = [0u8; N];
+        a.copy_from_slice(self.take(N)?);
+        Ok(a)
+    }
+
+    /// The next field's number and value; `None` at the end.
+    fn next_field(&mut self) -> Result<Option<(u64, Value<'a>)>, String> {
+        if self.pos == self.buf.len() {
+            return Ok(None);
+        }
+        let key = self.varint()?;
+        let (field, wire) = (key >> 3, key & 7);
+        if field == 0 {
+            return Err("a field numbered 0".into());
+        }
+        let value = match wire {
+            0 => Value::Varint(self.varint()?),
+            1 => Value::Fixed64(self.array()?),
+            2 => {
+                let n = usize::try_from(self.varint()?).map_err(|_| "a field's length overflows".to_string())?;
+                Value::Bytes(self.take(n)?)
+            }
+            5 => Value::Fixed32(self.array()?),
+            other => return Err(format!("wire type {other} of field {field} (groups are not read)")),
+        };
+        Ok(Some((field, value)))
+    }
+}
+
+/// Read `response` (a serialized `EnvironmentResponse`): its step, or `None` when its payload is
+/// another one (an error, say) for the caller to read by other means. An error says what in
+/// the bytes is wrong.
+pub fn read_response(response: &[u8]) -> Result<Option<StepView>, String> {
+    let mut step: Option<StepView> = None;
+    let mut other = false;
+    let mut fields = Fields::new(response);
+    while let Some((field, value)) = fields.next_field()? {
+        match (field, value) {
+            // a oneof's last member wins; a repeated message field merges into the one before
+            (3, Value::Bytes(b)) => {
+                let view = step.get_or_insert_with(StepView::default);
+                merge_step(view, b)?;
+                other = false;
+            }
+            (3, _) => return Err("EnvironmentResponse.step is not a message".into()),
+            (1..=7 | 15 | 16, _) => {
+                step = None;
+                other = true;
+            }
+            _ => {}
+        }
+    }
+    Ok(if other { None } else { Some(step.unwrap_or_default()) })
+}
+
+fn merge_step(view: &mut StepView, bytes: &[u8]) -> Result<(), String> {
+    let mut fields = Fields::new(bytes);
+    while let Some((field, value)) = fields.next_field()? {
+        match (field, value) {
+            (1, Value::Varint(v)) => view.state = v as i32,
+            (2, Value::Bytes(entry)) => {
+                let (uid, tensor) = read_entry(entry)?;
+                let observation = tensor.finish(uid)?;
+                view.observations.insert(uid, observation);
+            }
+            (1 | 2, _) => return Err(format!("StepResponse field {field} has the wrong wire type")),
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// A map entry's key and value (the last of each; absent: 0 and an empty tensor).
+fn read_entry(bytes: &[u8]) -> Result<(u64, Tensor), String> {
+    let (mut uid, mut tensor) = (0, Tensor::default());
+    let mut fields = Fields::new(bytes);
+    while let Some((field, value)) = fields.next_field()? {
+        match (field, value) {
+            (1, Value::Varint(v)) => uid = v,
+            (2, Value::Bytes(b)) => tensor.merge(b)?,
+            (1 | 2, _) => return Err(format!("an observations entry's field {field} has the wrong wire type")),
+            _ => {}
+        }
+    }
+    Ok((uid, tensor))
+}
+
+/// A tensor as read so far.
+#[derive(Default)]
+struct Tensor {
+    elements: Option<Elements>,
+    /// The payload's field number (`None`: no payload).
+    kind: Option<u64>,
+    shape: Vec<i64>,
+}
+
+impl Tensor {
+    fn merge(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let mut fields = Fields::new(bytes);
+        while let Some((field, value)) = fields.next_field()? {
+            match (field, value) {
+                (15, Value::Bytes(packed)) => {
+                    let mut dims = Fields::new(packed);
+                    while dims.pos < packed.len() {
+                        self.shape.push(dims.varint()? as i64 as i32 as i64);
+                    }
+                }
+                (15, Value::Varint(d)) => self.shape.push(d as i64 as i32 as i64),
+                (1..=9, Value::Bytes(array)) => {
+                    if self.kind != Some(field) {
+                        // a oneof: another member replaces the one before
+                        self.kind = Some(field);
+                        self.elements = None;
+                    }
+                    read_array(self.elements.get_or_insert_with(|| empty(field)), array)?;
+                }
+                (10 | 11, _) => {
+                    return Err(format!(
+                        "a tensor of {} (this client reads numbers and bools)",
+                        if field == 10 { "strings" } else { "protos" }
+                    ))
+                }
+                (1..=9 | 15, _) => return Err(format!("Tensor field {field} has the wrong wire type")),
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(self, uid: u64) -> Result<Observation, String> {
+        let Some(elements) = self.elements else {
+            return Err(format!("observation uid {uid} has no payload"));
+        };
+        let count = elements.len();
+        let shape = resolve_shape(&self.shape, count).map_err(|e| format!("observation uid {uid}: {e}"))?;
+        Ok(Observation { elements, shape })
+    }
+}
+
+/// `dims` (at most one `-1`, the rest >= 0) for `count` elements; `[count]` for no dims.
+fn resolve_shape(dims: &[i64], count: usize) -> Result<Vec<usize>, String> {
+    if dims.is_empty() {
+        return Ok(vec![count]);
+    }
+    if dims.iter().filter(|&&d| d == -1).count() > 1 || dims.iter().any(|&d| d < -1) {
+        return Err(format!("shape {dims:?} (one -1 at most, the rest >= 0)"));
+    }
+    let known: Option<usize> = dims
+        .iter()
+        .filter(|&&d| d >= 0)
+        .try_fold(1usize, |p, &d| p.checked_mul(d as usize));
+    let bad = || format!("{count} elements for shape {dims:?}");
+    let known = known.ok_or_else(bad)?;
+    let free = if dims.contains(&-1) {
+        if known == 0 || !count.is_multiple_of(known) {
+            return Err(bad());
+        }
+        count / known
+    } else if known == count {
+        0
+    } else {
+        return Err(bad());
+    };
+    Ok(dims.iter().map(|&d| if d == -1 { free } else { d as usize }).collect())
+}
+
+fn empty(kind: u64) -> Elements {
+    match kind {
+        1 => Elements::F32(Vec::new()),
+        2 => Elements::F64(Vec::new()),
+        3 => Elements::I8(Vec::new()),
+        4 => Elements::I32(Vec::new()),
+        5 => Elements::I64(Vec::new()),
+        6 => Elements::U8(Vec::new()),
+        7 => Elements::U32(Vec::new()),
+        8 => Elements::U64(Vec::new()),
+        _ => Elements::Bool(Vec::new()),
+    }
+}
+
+/// Append an `XArray` message's elements (its field 1, packed or one by one) to `out`.
+fn read_array(out: &mut Elements, bytes: &[u8]) -> Result<(), String> {
+    let mut fields = Fields::new(bytes);
+    while let Some((field, value)) = fields.next_field()? {
+        if field != 1 {
+            continue;
+        }
+        match (&mut *out, value) {
+            (Elements::F32(v), Value::Bytes(b)) => fixed(v, b, f32::from_le_bytes)?,
+            (Elements::F32(v), Value::Fixed32(b)) => v.push(f32::from_le_bytes(b)),
+            (Elements::F64(v), Value::Bytes(b)) => fixed(v, b, f64::from_le_bytes)?,
+            (Elements::F64(v), Value::Fixed64(b)) => v.push(f64::from_le_bytes(b)),
+            // `bytes` fields: the bytes are the elements (a repeated one is concatenated)
+            (Elements::I8(v), Value::Bytes(b)) => v.extend(b.iter().map(|&x| x as i8)),
+            (Elements::U8(v), Value::Bytes(b)) => v.extend_from_slice(b),
+            (Elements::Bool(v), Value::Bytes(b)) => varints(v, b, |x| x != 0)?,
+            (Elements::Bool(v), Value::Varint(x)) => v.push(x != 0),
+            (Elements::I32(v), Value::Bytes(b)) => varints(v, b, |x| x as i32)?,
+            (Elements::I32(v), Value::Varint(x)) => v.push(x as i32),
+            (Elements::I64(v), Value::Bytes(b)) => varints(v, b, |x| x as i64)?,
+            (Elements::I64(v), Value::Varint(x)) => v.push(x as i64),
+            (Elements::U32(v), Value::Bytes(b)) => varints(v, b, |x| x as u32)?,
+            (Elements::U32(v), Value::Varint(x)) => v.push(x as u32),
+            (Elements::U64(v), Value::Bytes(b)) => varints(v, b, |x| x)?,
+            (Elements::U64(v), Value::Varint(x)) => v.push(x),
+            _ => return Err("a tensor's array has the wrong wire type".into()),
+        }
+    }
+    Ok(())
+}
+
+/// Packed little-endian values of `W` bytes each.
+fn fixed<T, const W: usize>(out: &mut Vec<T>, bytes: &[u8], from: impl Fn([u8; W]) -> T) -> Result<(), String> {
+    if !bytes.len().is_multiple_of(W) {
+        return Err(format!(
+            "a packed array of {} bytes, not a multiple of {W}",
+            bytes.len()
+        ));
+    }
+    out.reserve(bytes.len() / W);
+    out.extend(bytes.chunks_exact(W).map(|c| {
+        let mut a = [0u8; W];
+        a.copy_from_slice(c);
+        from(a)
+    }));
+    Ok(())
+}
+
+/// Packed varints, each converted by `from` (protobuf's truncation for the narrower types).
+fn varints<T>(out: &mut Vec<T>, bytes: &[u8], from: impl Fn(u64) -> T) -> Result<(), String> {
+    if bytes.iter().all(|&b| b < 0x80) {
+        // one byte each (bools, small numbers): no loop-carried position
+        out.extend(bytes.iter().map(|&b| from(u64::from(b))));
+        return Ok(());
+    }
+    let mut values = Fields::new(bytes);
+    while values.pos < bytes.len() {
+        out.push(from(values.varint()?));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::HashMap;
+
+    use prost::Message;
+
+    use super::super::codec::Encode;
+    use super::super::proto::environment_response::Payload as Resp;
+    use super::super::proto::tensor::{
+        BoolArray, DoubleArray, FloatArray, Int32Array, Int64Array, Payload, Uint32Array, Uint64Array,
+    };
+    use super::super::proto::{self, EnvironmentResponse, StepResponse};
+    use super::*;
+
+    fn tensor(payload: Payload, shape: Vec<i32>) -> proto::Tensor {
+        proto::Tensor {
+            shape,
+            payload: Some(payload),
+        }
+    }
+
+    fn step(observations: HashMap<u64, proto::Tensor>) -> EnvironmentResponse {
+        EnvironmentResponse {
+            payload: Some(Resp::Step(StepResponse { state: 1, observations })),
+        }
+    }
+
+    fn expected(t: &proto::Tensor) -> Observation {
+        let elements = match t.payload.clone().unwrap() {
+            Payload::Floats(a) => Elements::F32(a.array),
+            Payload::Doubles(a) => Elements::F64(a.array),
+            Payload::Bools(a) => Elements::Bool(a.array),
+            Payload::Int32s(a) => Elements::I32(a.array),
+            Payload::Int64s(a) => Elements::I64(a.array),
+            Payload::Uint32s(a) => Elements::U32(a.array),
+            Payload::Uint64s(a) => Elements::U64(a.array),
+            Payload::Int8s(a) => Elements::I8(a.array.iter().map(|&x| x as i8).collect()),
+            Payload::Uint8s(a) => Elements::U8(a.array),
+            other => panic!("{other:?}"),
+        };
+        let shape = resolve_shape(
+            &t.shape.iter().map(|&d| i64::from(d)).collect::<Vec<_>>(),
+            elements.len(),
+        )
+        .unwrap();
+        Observation { elements, shape }
+    }
+
+    fn observations() -> HashMap<u64, proto::Tensor> {
+        let floats: Vec<f32> = (0..999).map(|k| (k as f32).sin() * 1e3).collect();
+        HashMap::from([
+            (1, tensor(Payload::Floats(FloatArray { array: floats }), vec![333, 3])),
+            (
+                2,
+                tensor(
+                    Payload::Doubles(DoubleArray {
+                        array: vec![1.5, -2.0, f64::MAX],
+                    }),
+                    vec![3],
+                ),
+            ),
+            (
+                3,
+                tensor(
+                    Payload::Bools(BoolArray {
+                        array: vec![true, false, true, true],
+                    }),
+                    vec![-1, 2],
+                ),
+            ),
+            (
+                4,
+                tensor(
+                    Payload::Int64s(Int64Array {
+                        array: vec![-1, i64::MIN, 7],
+                    }),
+                    vec![],
+                ),
+            ),
+            (
+                5,
+                tensor(
+                    Payload::Uint64s(Uint64Array {
+                        array: vec![u64::MAX, 0, 300],
+                    }),
+                    vec![3, 1],
+                ),
+            ),
+            (
+                6,
+                tensor(
+                    Payload::Int32s(Int32Array {
+                        array: vec![-5, i32::MAX],
+                    }),
+                    vec![2],
+                ),
+            ),
+            (
+                7,
+                tensor(Payload::Uint32s(Uint32Array { array: vec![u32::MAX] }), vec![1]),
+            ),
+            (8, tensor(Payload::Doubles(DoubleArray { array: vec![] }), vec![0, 2])),
+            (
+                9,
+                tensor(
+                    Payload::Uint8s(proto::tensor::Uint8Array { array: vec![0, 255] }),
+                    vec![2],
+                ),
+            ),
+        ])
+    }
+
+    #[test]
+    fn reads_what_prost_and_the_servers_codec_write() {
+        let r = step(observations());
+        let by_codec = {
+            let mut v = Vec::new();
+            r.encode_to(&mut v);
+            v
+        };
+        for bytes in [r.encode_to_vec(), by_codec] {
+            let view = read_response(&bytes).unwrap().unwrap();
+            assert_eq!(view.state, 1);
+            let Some(Resp::Step(s)) = &r.payload else {
+                unreachable!()
+            };
+            assert_eq!(view.observations.len(), s.observations.len());
+            for (uid, t) in &s.observations {
+                assert_eq!(view.observations[uid], expected(t), "uid {uid}");
+            }
+        }
+    }
+
+    /// The fields one by one (not packed), in reverse order, a tensor's payload in two parts
+    /// and an unknown field: all as protobuf reads them.
+    #[test]
+    fn reads_unpacked_reordered_and_merged_fields() {
+        fn key(field: u64, wire: u64, out: &mut Vec<u8>) {
+            prost::encoding::encode_varint(field << 3 | wire, out);
+        }
+        fn delimited(field: u64, body: &[u8], out: &mut Vec<u8>) {
+            key(field, 2, out);
+            prost::encoding::encode_varint(body.len() as u64, out);
+            out.extend_from_slice(body);
+        }
+        let mut floats = Vec::new();
+        for v in [1.0f32, 2.5] {
+            key(1, 5, &mut floats);
+            floats.extend_from_slice(&v.to_le_bytes());
+        }
+        let mut more = Vec::new();
+        key(1, 5, &mut more);
+        more.extend_from_slice(&(-3.0f32).to_le_bytes());
+        let mut t = Vec::new();
+        key(15, 0, &mut t); // shape, one dim unpacked
+        t.push(3);
+        delimited(1, &floats, &mut t);
+        key(99, 0, &mut t); // unknown
+        t.push(7);
+        delimited(1, &more, &mut t);
+        let mut entry = Vec::new();
+        delimited(2, &t, &mut entry);
+        key(1, 0, &mut entry);
+        entry.push(4);
+        let mut s = Vec::new();
+        delimited(2, &entry, &mut s);
+        key(1, 0, &mut s);
+        s.push(2);
+        let mut r = Vec::new();
+        delimited(3, &s, &mut r);
+        let view = read_response(&r).unwrap().unwrap();
+        assert_eq!(view.state, 2);
+        assert_eq!(
+            view.observations[&4],
+            Observation {
+                elements: Elements::F32(vec![1.0, 2.5, -3.0]),
+                shape: vec![3]
+            }
+        );
+    }
+
+    #[test]
+    fn another_payload_is_left_to_the_caller() {
+        let error = EnvironmentResponse {
+            payload: Some(Resp::Error(proto::google::rpc::Status {
+                code: 3,
+                message: "no".into(),
+                details: vec![],
+            })),
+        };
+        assert_eq!(read_response(&error.encode_to_vec()).unwrap(), None);
+        assert_eq!(read_response(&[]).unwrap(), Some(StepView::default()));
+    }
+
+    #[test]
+    fn bad_bytes_are_named_not_a_panic() {
+        let good = step(observations()).encode_to_vec();
+        // every truncation either reads (a prefix that ends on a field's end) or names the fault
+        for cut in 0..good.len() {
+            let _ = read_response(&good[..cut]);
+        }
+        let mismatched = step(HashMap::from([(
+            1,
+            tensor(Payload::Floats(FloatArray { array: vec![1.0; 5] }), vec![2, 2]),
+        )]));
+        let e = read_response(&mismatched.encode_to_vec()).unwrap_err();
+        assert!(e.contains("5 elements for shape [2, 2]") && e.contains("uid 1"), "{e}");
+        let strings = step(HashMap::from([(
+            2,
+            tensor(
+                Payload::Strings(proto::tensor::StringArray {
+                    array: vec!["x".into()],
+                }),
+                vec![],
+            ),
+        )]));
+        assert!(read_response(&strings.encode_to_vec()).unwrap_err().contains("strings"));
+        assert!(read_response(&[0x1a, 0x05, 0x12]).unwrap_err().contains("past the end"));
+        assert!(read_response(&[0x1b]).unwrap_err().contains("wire type 3"));
+    }
+
+    #[test]
+    fn shapes_resolve_as_numpy_reshapes() {
+        assert_eq!(resolve_shape(&[], 4).unwrap(), vec![4]);
+        assert_eq!(resolve_shape(&[-1, 2], 6).unwrap(), vec![3, 2]);
+        assert_eq!(resolve_shape(&[0, 2], 0).unwrap(), vec![0, 2]);
+        assert!(resolve_shape(&[-1, 0], 0).is_err());
+        assert!(resolve_shape(&[-1, -1], 4).is_err());
+        assert!(resolve_shape(&[-2], 4).is_err());
+        assert!(resolve_shape(&[3], 4).is_err());
+        assert!(resolve_shape(&[i64::from(i32::MAX), i64::from(i32::MAX), i64::from(i32::MAX)], 4).is_err());
+    }
+}
