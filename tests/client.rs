@@ -7,7 +7,7 @@
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
-use gimbal_gym::server::client::{CallError, Client};
+use gimbal_gym::server::client::{CallError, Client, ConnectError};
 use gimbal_gym::server::proto::environment_request::Payload as Req;
 use gimbal_gym::server::proto::environment_response::Payload as Resp;
 use gimbal_gym::server::proto::tensor::{DoubleArray, Payload};
@@ -171,16 +171,28 @@ fn a_wrong_token_ends_the_stream_with_its_status() {
 
 #[test]
 fn no_server_is_a_clear_error_and_an_interrupted_wait_closes_the_client() {
-    // a port nothing listens on (bound, then freed)
+    // a port nothing listens on (bound, then freed): refused, tried again until the timeout
     let free = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
         .unwrap();
-    let e = Client::connect(&free.to_string(), None, None, Duration::from_secs(5))
+    let t = Instant::now();
+    let e = Client::connect(&free.to_string(), None, None, Duration::from_millis(600))
         .err()
         .expect("nothing listens there");
-    assert!(!e.is_empty());
-    assert!(Client::connect("not an address", None, None, Duration::from_secs(1)).is_err());
+    assert!(
+        matches!(&e, ConnectError::Unreachable(why) if why.contains("refused")),
+        "{e:?}"
+    );
+    assert!(t.elapsed() >= Duration::from_millis(300), "{:?}", t.elapsed());
+    assert!(matches!(
+        Client::connect("not an address", None, None, Duration::from_secs(1)).err(),
+        Some(ConnectError::Invalid(_))
+    ));
+    assert!(matches!(
+        Client::connect(&free.to_string(), None, Some("caf\u{e9}"), Duration::from_secs(1)).err(),
+        Some(ConnectError::Invalid(_))
+    ));
 
     // a listener that accepts and never answers: the wait is interrupted at the first ask
     let silent = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
@@ -192,7 +204,7 @@ fn no_server_is_a_clear_error_and_an_interrupted_wait_closes_the_client() {
     });
     match Client::connect(&address, None, None, Duration::from_secs(1)) {
         // the HTTP/2 handshake never completes: the connect itself times out
-        Err(e) => assert!(e.contains("timed out") || !e.is_empty(), "{e}"),
+        Err(e) => assert!(matches!(e, ConnectError::Unreachable(_)), "{e:?}"),
         Ok(mut client) => {
             let mut asked = 0;
             let t = Instant::now();

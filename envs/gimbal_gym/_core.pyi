@@ -497,7 +497,7 @@ class RpcClient:
         token: str | None = None,
         tls_ca: bytes | None = None,
         tls_server_name: str | None = None,
-        timeout: float = 10.0,
+        timeout: float | None = 10.0,
     ) -> RpcClient: ...
     def call(self, request: bytes) -> bytes: ...
     def step(

@@ -201,7 +201,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         token: str | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         copy: bool = True,
-        timeout: float = 10.0,
+        timeout: float | None = 10.0,
         tls_ca: str | bytes | os.PathLike | None = None,
         tls_server_name: str | None = None,
         **env_kwargs: Any,
@@ -236,7 +236,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             raise ValueError("tls_server_name needs tls_ca (a TLS connection)")
         pem = None if tls_ca is None else _pem(tls_ca)
         try:
-            self._conn = RpcClient(address, token, pem, tls_server_name, float(timeout))
+            self._conn = RpcClient(address, token, pem, tls_server_name, None if timeout is None else float(timeout))
         except ConnectionError as e:
             hint = (
                 " over TLS (is it started with --tls-cert/--tls-key, and is its certificate signed by tls_ca for this host?)"

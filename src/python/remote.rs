@@ -1,13 +1,19 @@
 //! `_core.RpcClient`: the remote vector env's transport (`gimbal_gym.remote`), a thin binding of
 //! [`crate::server::client::Client`]. Python builds and reads the messages; this moves their
 //! bytes with the GIL released, and a Ctrl-C while it waits interrupts the call.
+//!
+//! One call at a time: a call holds the client's lock while it waits, without the GIL, and
+//! takes the GIL back only to check for signals. Nothing that holds the GIL waits for that lock:
+//! a second call (another thread, or a signal handler of this one) is refused at once, `close()`
+//! during a call asks the call to end at its next check, and the getters read atomics.
 
-use std::sync::{Mutex, PoisonError};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Mutex, MutexGuard, TryLockError};
 use std::time::Duration;
 
 use bytes::Bytes;
 use pyo3::create_exception;
-use pyo3::exceptions::{PyConnectionError, PyKeyboardInterrupt, PyValueError};
+use pyo3::exceptions::{PyConnectionError, PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
@@ -15,7 +21,7 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use prost::Message;
 use pyo3::types::{PyDict, PyTuple};
 
-use crate::server::client::{CallError, Client, ClientTls};
+use crate::server::client::{CallError, Client, ClientTls, ConnectError};
 use crate::server::proto::environment_request::Payload as Req;
 use crate::server::proto::tensor::{DoubleArray, Payload};
 use crate::server::proto::{EnvironmentRequest, StepRequest, Tensor};
@@ -30,12 +36,17 @@ create_exception!(
 
 /// One `Process` stream to a dm_env_rpc server. `RpcClient(address, token=None, tls_ca=None,
 /// tls_server_name=None, timeout=10.0)` connects (a `ConnectionError` saying why when no server
-/// answers within `timeout` seconds); `call(request)` sends a serialized `EnvironmentRequest`
-/// and returns the serialized `EnvironmentResponse`; an ended stream raises `RpcStreamError`,
-/// and closes the client.
+/// answers within `timeout` seconds, `None`: no limit; a `ValueError` for a wrong argument);
+/// `call(request)` sends a serialized `EnvironmentRequest` and returns the serialized
+/// `EnvironmentResponse`; an ended stream raises `RpcStreamError`, and closes the client.
 #[pyclass(name = "RpcClient", module = "gimbal_gym._core")]
 pub struct PyRpcClient {
     inner: Mutex<Client>,
+    /// The client's state as of its last call, for the getters.
+    closed: AtomicBool,
+    last_response_len: AtomicUsize,
+    /// `close()` was called during a call: the call ends at its next check.
+    close_requested: AtomicBool,
 }
 
 fn stream_error(py: Python<'_>, code: Option<i32>, details: String) -> PyErr {
@@ -56,11 +67,12 @@ impl PyRpcClient {
         token: Option<String>,
         tls_ca: Option<Vec<u8>>,
         tls_server_name: Option<String>,
-        timeout: f64,
+        timeout: Option<f64>,
     ) -> PyResult<Self> {
+        let timeout = timeout.unwrap_or(1e9);
         if !(timeout.is_finite() && timeout > 0.0 && timeout <= 1e9) {
             return Err(PyValueError::new_err(format!(
-                "`timeout` must be a number of seconds in (0, 1e9], got {timeout}"
+                "`timeout` must be a number of seconds in (0, 1e9] or None, got {timeout}"
             )));
         }
         if tls_ca.is_none() && tls_server_name.is_some() {
@@ -73,9 +85,15 @@ impl PyRpcClient {
         let address = address.to_string();
         let client = py
             .detach(|| Client::connect(&address, tls, token.as_deref(), Duration::from_secs_f64(timeout)))
-            .map_err(PyConnectionError::new_err)?;
+            .map_err(|e| match e {
+                ConnectError::Invalid(why) => PyValueError::new_err(why),
+                ConnectError::Unreachable(why) => PyConnectionError::new_err(why),
+            })?;
         Ok(Self {
             inner: Mutex::new(client),
+            closed: AtomicBool::new(false),
+            last_response_len: AtomicUsize::new(0),
+            close_requested: AtomicBool::new(false),
         })
     }
 
@@ -118,7 +136,11 @@ impl PyRpcClient {
             Ok(Some(view)) => Ok(step_tuple(py, view)?.into_any()),
             Ok(None) => Ok(PyBytes::new(py, &response).into_any()),
             Err(e) => {
-                py.detach(|| self.inner.lock().unwrap_or_else(PoisonError::into_inner).close());
+                if let Ok(mut client) = self.lock() {
+                    let client: &mut Client = &mut client;
+                    py.detach(|| client.close());
+                }
+                self.closed.store(true, Ordering::Release);
                 Err(stream_error(
                     py,
                     Some(15),
@@ -128,50 +150,82 @@ impl PyRpcClient {
         }
     }
 
-    /// End the stream and the connection (the server frees the stream's worlds). Idempotent.
+    /// End the stream and close the connection (the server frees the stream's worlds). During
+    /// a call (from another thread or a signal handler) the call ends at its next check, within
+    /// 50 ms, and closes them. Idempotent.
     fn close(&self, py: Python<'_>) {
-        py.detach(|| self.inner.lock().unwrap_or_else(PoisonError::into_inner).close());
+        self.close_requested.store(true, Ordering::Release);
+        if let Ok(mut client) = self.lock() {
+            let client: &mut Client = &mut client;
+            py.detach(|| client.close());
+            self.closed.store(true, Ordering::Release);
+        }
     }
 
     /// The size of the last answer received, bytes (its serialized `EnvironmentResponse`; 0
     /// before the first).
     #[getter]
     fn last_response_bytes(&self) -> usize {
-        self.inner
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner)
-            .last_response_len()
+        self.last_response_len.load(Ordering::Acquire)
     }
 
     /// Whether the client is closed (by `close`, an ended stream or an interrupted call).
     #[getter]
     fn closed(&self) -> bool {
-        self.inner.lock().unwrap_or_else(PoisonError::into_inner).is_closed()
+        self.closed.load(Ordering::Acquire) || self.close_requested.load(Ordering::Acquire)
     }
 }
 
 impl PyRpcClient {
+    /// The client, unless a call holds it (a `RuntimeError`: one call at a time).
+    fn lock(&self) -> PyResult<MutexGuard<'_, Client>> {
+        match self.inner.try_lock() {
+            Ok(client) => Ok(client),
+            Err(TryLockError::Poisoned(p)) => Ok(p.into_inner()),
+            Err(TryLockError::WouldBlock) => Err(PyRuntimeError::new_err(
+                "the remote connection is busy with another call (from another thread, or from a signal handler during a call): one call at a time",
+            )),
+        }
+    }
+
     /// `request` there and its answer back, with the GIL released; Ctrl-C interrupts.
     fn round_trip(&self, py: Python<'_>, request: Bytes) -> PyResult<Bytes> {
+        let mut guard = self.lock()?;
+        let client: &mut Client = &mut guard;
+        if self.close_requested.load(Ordering::Acquire) && !client.is_closed() {
+            py.detach(|| client.close());
+        }
         let mut interrupt: Option<PyErr> = None;
+        let close_requested = &self.close_requested;
         let outcome = py.detach(|| {
-            let mut client = self.inner.lock().unwrap_or_else(PoisonError::into_inner);
             client.call(request, &mut || {
-                Python::attach(|py| match py.check_signals() {
+                if close_requested.load(Ordering::Acquire) {
+                    return true;
+                }
+                // at interpreter shutdown the GIL may not be taken again: give up the wait
+                Python::try_attach(|py| match py.check_signals() {
                     Ok(()) => false,
                     Err(e) => {
                         interrupt = Some(e);
                         true
                     }
                 })
+                .unwrap_or(true)
             })
         });
+        self.closed.store(client.is_closed(), Ordering::Release);
+        self.last_response_len
+            .store(client.last_response_len(), Ordering::Release);
+        drop(guard);
         match outcome {
             Ok(response) => Ok(response),
-            Err(CallError::Interrupted) => {
-                Err(interrupt
-                    .unwrap_or_else(|| PyKeyboardInterrupt::new_err("interrupted while waiting for the server")))
-            }
+            Err(CallError::Interrupted) => Err(interrupt.unwrap_or_else(|| {
+                if self.close_requested.load(Ordering::Acquire) {
+                    stream_error(py, None, "closed by close() during the call".into())
+                } else {
+                    PyKeyboardInterrupt::new_err("interrupted while waiting for the server")
+                }
+            })),
             Err(CallError::Status { code, message }) => Err(stream_error(py, Some(code), message)),
             Err(CallError::Closed(why)) => Err(stream_error(py, None, why)),
         }

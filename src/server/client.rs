@@ -3,15 +3,19 @@
 //! requests' and the responses' bytes; building and reading the messages stays with the caller.
 //!
 //! Why a client here and not Python gRPC's: a streaming call there hands every request through
-//! a consumer thread and every response through the channel's thread, about 0.3 ms a round trip
-//! on two cores (docs/ARCHITECTURE.md §6, "The server"). This one runs a current-thread tokio runtime that
-//! the calling thread drives itself while it waits: the request is written, the response read
-//! and the HTTP/2 connection kept, all in the caller's thread, with no handoff. Between calls
-//! nothing runs (no keepalive pings; the server's idle timeout applies as for any client).
+//! a consumer thread and every response through the channel's thread, each taking the GIL,
+//! about 0.3 ms a round trip on two cores (docs/ARCHITECTURE.md §6, "The server"). Here a
+//! current-thread tokio runtime is driven by the calling thread while it waits: the request is
+//! written, the answer read, all in that thread, with no hand-over. Between calls the
+//! connection must still answer the server's keepalive pings (a server closes a connection
+//! whose pings go unanswered), so after [`IDLE_AFTER`] without a call a thread of the client's
+//! own drives the runtime until the next call takes it back: a loop of steps never meets it,
+//! and the first call after a pause pays one hand-over.
 
 use std::future::Future;
 use std::pin::pin;
-use std::time::Duration;
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
+use std::time::{Duration, Instant};
 
 use bytes::{Buf, BufMut, Bytes};
 use tokio::runtime::Runtime;
@@ -25,6 +29,8 @@ use tonic::{Code, Status};
 
 /// The protocol's one method.
 const PROCESS: &str = "/dm_env_rpc.v1.Environment/Process";
+/// How long the connection may go without a call before the idle driver keeps it.
+const IDLE_AFTER: Duration = Duration::from_millis(100);
 /// How long the caller's thread waits at a time before it asks whether to give up
 /// (`Client::call`'s `interrupted`).
 const WAIT_SLICE: Duration = Duration::from_millis(50);
@@ -77,10 +83,110 @@ struct Stream {
     responses: Streaming<Bytes>,
 }
 
+/// Why [`Client::connect`] failed.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum ConnectError {
+    /// An argument is wrong (the address's form, the token, the TLS settings): what, in words.
+    Invalid(String),
+    /// No server answered within the timeout: why, in words.
+    Unreachable(String),
+}
+
+impl std::fmt::Display for ConnectError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ConnectError::Invalid(why) | ConnectError::Unreachable(why) => f.write_str(why),
+        }
+    }
+}
+
+/// Who drives the runtime when.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Turn {
+    /// A call drives it (or is about to).
+    Calling,
+    /// No call since this instant.
+    IdleSince(Instant),
+    /// The idle driver drives it, until `wake`.
+    Driving,
+    /// The client is gone: the idle driver ends.
+    Closed,
+}
+
+/// What the caller and the idle driver share.
+struct Idle {
+    turn: Mutex<Turn>,
+    changed: Condvar,
+    /// Ends the idle driver's drive.
+    wake: tokio::sync::Notify,
+}
+
+impl Idle {
+    fn turn(&self) -> MutexGuard<'_, Turn> {
+        self.turn.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// The caller's turn: take the runtime back from the idle driver if it has it.
+    fn begin_call(&self) {
+        let mut turn = self.turn();
+        while *turn == Turn::Driving {
+            self.wake.notify_one();
+            turn = self.changed.wait(turn).unwrap_or_else(PoisonError::into_inner);
+        }
+        *turn = Turn::Calling;
+    }
+
+    /// The call's end. The idle driver is not woken (that would cost a wake-up a step): it
+    /// looks again within [`IDLE_AFTER`].
+    fn end_call(&self) {
+        *self.turn() = Turn::IdleSince(Instant::now());
+    }
+}
+
+/// The idle driver: after [`IDLE_AFTER`] without a call, drive `runtime` (the connection's
+/// pings and window updates) until a call wants it.
+fn idle_driver(runtime: Arc<Runtime>, idle: Arc<Idle>) {
+    let mut turn = idle.turn();
+    loop {
+        match *turn {
+            Turn::Closed => return,
+            Turn::Calling | Turn::Driving => {
+                turn = idle
+                    .changed
+                    .wait_timeout(turn, IDLE_AFTER)
+                    .unwrap_or_else(PoisonError::into_inner)
+                    .0;
+            }
+            Turn::IdleSince(since) => {
+                let left = IDLE_AFTER.saturating_sub(since.elapsed());
+                if !left.is_zero() {
+                    turn = idle
+                        .changed
+                        .wait_timeout(turn, left)
+                        .unwrap_or_else(PoisonError::into_inner)
+                        .0;
+                    continue;
+                }
+                *turn = Turn::Driving;
+                drop(turn);
+                runtime.block_on(idle.wake.notified());
+                turn = idle.turn();
+                if *turn == Turn::Driving {
+                    *turn = Turn::IdleSince(Instant::now());
+                }
+                idle.changed.notify_all();
+            }
+        }
+    }
+}
+
 /// A connection to a dm_env_rpc server and, from the first call on, its one `Process` stream.
 pub struct Client {
-    runtime: Runtime,
-    grpc: tonic::client::Grpc<Channel>,
+    runtime: Arc<Runtime>,
+    idle: Arc<Idle>,
+    driver: Option<std::thread::JoinHandle<()>>,
+    /// The connection (`None` once closed: dropping it closes the connection).
+    grpc: Option<tonic::client::Grpc<Channel>>,
     authorization: Option<AsciiMetadataValue>,
     stream: Option<Stream>,
     /// Why the client is closed, once it is.
@@ -91,24 +197,26 @@ pub struct Client {
 
 impl Client {
     /// Connect to `address` (`HOST:PORT`) within `timeout`, over TLS with `tls`, sending
-    /// `token` as a bearer token. The error says why, in words.
+    /// `token` as a bearer token. A refused connection (a server still starting) is tried again
+    /// until the timeout, as gRPC's channels do; other failures (TLS) end it at once.
     pub fn connect(
         address: &str,
         tls: Option<ClientTls>,
         token: Option<&str>,
         timeout: Duration,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, ConnectError> {
+        let invalid = ConnectError::Invalid;
         let runtime = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
-            .map_err(|e| format!("cannot start the client's runtime: {e}"))?;
+            .map_err(|e| ConnectError::Unreachable(format!("cannot start the client's runtime: {e}")))?;
         let authorization = token
             .map(|t| format!("Bearer {t}").parse::<AsciiMetadataValue>())
             .transpose()
-            .map_err(|_| "the token must be printable ASCII".to_string())?;
+            .map_err(|_| invalid("the token must be printable ASCII".to_string()))?;
         let scheme = if tls.is_some() { "https" } else { "http" };
         let mut endpoint = Endpoint::from_shared(format!("{scheme}://{address}"))
-            .map_err(|e| format!("not an address (HOST:PORT): {address:?}: {e}"))?
+            .map_err(|e| invalid(format!("not an address (HOST:PORT): {address:?}: {e}")))?
             .connect_timeout(timeout)
             .tcp_nodelay(true)
             .initial_stream_window_size(WINDOW)
@@ -121,18 +229,32 @@ impl Client {
             }
             endpoint = endpoint
                 .tls_config(config)
-                .map_err(|e| format!("TLS: {}", source_chain(&e)))?;
+                .map_err(|e| invalid(format!("TLS: {}", source_chain(&e))))?;
         }
         let channel = runtime
-            .block_on(async { tokio::time::timeout(timeout, endpoint.connect()).await })
-            .map_err(|_| "timed out".to_string())?
-            .map_err(|e| source_chain(&e))?;
+            .block_on(connect_until(&endpoint, timeout))
+            .map_err(ConnectError::Unreachable)?;
         let grpc = tonic::client::Grpc::new(channel)
             .max_decoding_message_size(usize::MAX)
             .max_encoding_message_size(usize::MAX);
+        let runtime = Arc::new(runtime);
+        let idle = Arc::new(Idle {
+            turn: Mutex::new(Turn::IdleSince(Instant::now())),
+            changed: Condvar::new(),
+            wake: tokio::sync::Notify::new(),
+        });
+        let driver = std::thread::Builder::new()
+            .name("gimbal-gym-rpc-idle".into())
+            .spawn({
+                let (runtime, idle) = (runtime.clone(), idle.clone());
+                move || idle_driver(runtime, idle)
+            })
+            .map_err(|e| ConnectError::Unreachable(format!("cannot start the client's idle driver: {e}")))?;
         Ok(Self {
             runtime,
-            grpc,
+            idle,
+            driver: Some(driver),
+            grpc: Some(grpc),
             authorization,
             stream: None,
             closed: None,
@@ -151,20 +273,28 @@ impl Client {
         }
         let Self {
             runtime,
-            grpc,
+            grpc: Some(grpc),
             authorization,
             stream,
             ..
-        } = self;
+        } = self
+        else {
+            return Err(CallError::Closed("closed by the client".into()));
+        };
+        self.idle.begin_call();
         let outcome = drive(runtime, round_trip(grpc, authorization, stream, request), interrupted);
+        self.idle.end_call();
         match outcome {
             Some(Ok(response)) => {
                 self.last_response_len = response.len();
                 Ok(response)
             }
             Some(Err(status)) => {
+                // a failed transport (a reset connection, a server gone) has no status of its
+                // own: UNAVAILABLE, as gRPC's channels report it
+                let transport = status.code() == Code::Unknown && std::error::Error::source(&status).is_some();
                 let e = CallError::Status {
-                    code: status.code() as i32,
+                    code: if transport { Code::Unavailable } else { status.code() } as i32,
                     message: status.message().to_string(),
                 };
                 self.close_because(e.to_string());
@@ -177,7 +307,7 @@ impl Client {
         }
     }
 
-    /// End the stream (the server frees what it held for it) and the connection.
+    /// End the stream (the server frees what it held for it) and close the connection.
     pub fn close(&mut self) {
         self.close_because("closed by the client".to_string());
     }
@@ -193,6 +323,11 @@ impl Client {
     }
 
     fn close_because(&mut self, why: String) {
+        self.closed.get_or_insert(why);
+        let Some(driver) = self.driver.take() else {
+            return; // closed before
+        };
+        self.idle.begin_call();
         // dropping the request sender ends the request stream (the server sees its end)
         if let Some(stream) = self.stream.take() {
             drop(stream.requests);
@@ -202,7 +337,22 @@ impl Client {
                 .runtime
                 .block_on(async { tokio::time::timeout(Duration::from_millis(100), responses.message()).await });
         }
-        self.closed.get_or_insert(why);
+        // the last handle gone, the connection's task closes the connection once it runs
+        self.grpc = None;
+        self.runtime.block_on(async {
+            for _ in 0..16 {
+                tokio::task::yield_now().await;
+            }
+        });
+        *self.idle.turn() = Turn::Closed;
+        self.idle.changed.notify_all();
+        let _ = driver.join();
+    }
+}
+
+impl Drop for Client {
+    fn drop(&mut self) {
+        self.close_because("dropped".into());
     }
 }
 
@@ -218,6 +368,46 @@ fn drive<T>(runtime: &Runtime, future: impl Future<Output = T>, interrupted: &mu
             return None;
         }
     }
+}
+
+/// Connect, trying again after a refused or reset connection (a server not listening yet) with
+/// a growing pause, until `timeout`; the error names the last failure.
+async fn connect_until(endpoint: &Endpoint, timeout: Duration) -> Result<Channel, String> {
+    let deadline = tokio::time::Instant::now() + timeout;
+    let mut pause = Duration::from_millis(20);
+    loop {
+        let left = deadline.saturating_duration_since(tokio::time::Instant::now());
+        let error = match tokio::time::timeout(left, endpoint.connect()).await {
+            Ok(Ok(channel)) => return Ok(channel),
+            Ok(Err(e)) => e,
+            Err(_) => return Err("timed out".into()),
+        };
+        let again = io_kind(&error).is_some_and(|k| {
+            matches!(
+                k,
+                std::io::ErrorKind::ConnectionRefused
+                    | std::io::ErrorKind::ConnectionReset
+                    | std::io::ErrorKind::ConnectionAborted
+            )
+        });
+        if !again || tokio::time::Instant::now() + pause >= deadline {
+            return Err(source_chain(&error));
+        }
+        tokio::time::sleep(pause).await;
+        pause = (pause * 2).min(Duration::from_millis(500));
+    }
+}
+
+/// The kind of the I/O error among `e`'s sources, if one is.
+fn io_kind(e: &(dyn std::error::Error + 'static)) -> Option<std::io::ErrorKind> {
+    let mut source = Some(e);
+    while let Some(s) = source {
+        if let Some(io) = s.downcast_ref::<std::io::Error>() {
+            return Some(io.kind());
+        }
+        source = s.source();
+    }
+    None
 }
 
 /// Send `request` on the stream (opening it with the first request) and read its response.

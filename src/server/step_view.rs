@@ -4,9 +4,12 @@
 //! prost decodes a packed array element by element (a bounds check and a push for each), and
 //! Python's protobuf copies each payload again on its way to NumPy. A packed fixed-width array
 //! is its elements' little-endian bytes, so here it is one copy; a packed varint array (bools,
-//! the integers) one pass. Any encoding a protobuf parser accepts is read: packed or not, the
-//! fields in any order, unknown fields skipped, a repeated message field merged. The server's
-//! own encoder is `codec.rs`; the two are tested against each other and against prost.
+//! the integers) one pass. What protobuf's encoders write is read, and the variations its
+//! parsers accept: packed or not, the fields in any order, unknown fields skipped, a repeated
+//! message field merged, a oneof's last member winning. Refused, with the reason: groups, a
+//! known field of the wrong wire type, a tensor of strings or protos (this client reads numbers
+//! and bools). The server's own encoder is `codec.rs`; the two are tested against each other
+//! and against prost.
 
 use std::collections::HashMap;
 
@@ -60,8 +63,8 @@ impl Elements {
 pub struct Observation {
     /// The elements.
     pub elements: Elements,
-    /// The shape, a `-1` resolved; one dimension of the element count where the tensor gives
-    /// none (the protocol's "a 1-D array").
+    /// The shape, a `-1` resolved. A tensor without one is a scalar to the protocol; here it is
+    /// one dimension of its element count (one element: `[1]`), as the env's rows read it.
     pub shape: Vec<usize>,
 }
 
@@ -152,8 +155,8 @@ impl<'a> Fields<'a> {
 }
 
 /// Read `response` (a serialized `EnvironmentResponse`): its step, or `None` when its payload is
-/// another one (an error, say) for the caller to read by other means. An error says what in
-/// the bytes is wrong.
+/// another one (an error, say) or there is none, for the caller to read by other means. An
+/// error says what in the bytes is wrong.
 pub fn read_response(response: &[u8]) -> Result<Option<StepView>, String> {
     let mut step: Option<StepView> = None;
     let mut other = false;
@@ -174,7 +177,7 @@ pub fn read_response(response: &[u8]) -> Result<Option<StepView>, String> {
             _ => {}
         }
     }
-    Ok(if other { None } else { Some(step.unwrap_or_default()) })
+    Ok(if other { None } else { step })
 }
 
 fn merge_step(view: &mut StepView, bytes: &[u8]) -> Result<(), String> {
@@ -314,9 +317,9 @@ fn read_array(out: &mut Elements, bytes: &[u8]) -> Result<(), String> {
             (Elements::F32(v), Value::Fixed32(b)) => v.push(f32::from_le_bytes(b)),
             (Elements::F64(v), Value::Bytes(b)) => fixed(v, b, f64::from_le_bytes)?,
             (Elements::F64(v), Value::Fixed64(b)) => v.push(f64::from_le_bytes(b)),
-            // `bytes` fields: the bytes are the elements (a repeated one is concatenated)
-            (Elements::I8(v), Value::Bytes(b)) => v.extend(b.iter().map(|&x| x as i8)),
-            (Elements::U8(v), Value::Bytes(b)) => v.extend_from_slice(b),
+            // singular `bytes` fields: the bytes are the elements, and the last occurrence wins
+            (Elements::I8(v), Value::Bytes(b)) => *v = b.iter().map(|&x| x as i8).collect(),
+            (Elements::U8(v), Value::Bytes(b)) => *v = b.to_vec(),
             (Elements::Bool(v), Value::Bytes(b)) => varints(v, b, |x| x != 0)?,
             (Elements::Bool(v), Value::Varint(x)) => v.push(x != 0),
             (Elements::I32(v), Value::Bytes(b)) => varints(v, b, |x| x as i32)?,
@@ -545,6 +548,46 @@ mod tests {
         );
     }
 
+    /// `Int8Array`/`Uint8Array` hold one `bytes` field: a second occurrence, in one array or in
+    /// a merged tensor, replaces the first (as protobuf's parsers read it).
+    #[test]
+    fn a_bytes_array_keeps_its_last_occurrence() {
+        let array = |parts: &[&[u8]]| {
+            let mut m = Vec::new();
+            for p in parts {
+                m.push(0x0a);
+                prost::encoding::encode_varint(p.len() as u64, &mut m);
+                m.extend_from_slice(p);
+            }
+            m
+        };
+        let tensor = |payloads: &[Vec<u8>]| {
+            let mut t = Vec::new();
+            for p in payloads {
+                t.push(6 << 3 | 2); // uint8s
+                prost::encoding::encode_varint(p.len() as u64, &mut t);
+                t.extend_from_slice(p);
+            }
+            t
+        };
+        for t in [
+            tensor(&[array(&[&[1, 2], &[3]])]),
+            tensor(&[array(&[&[1, 2]]), array(&[&[3]])]),
+        ] {
+            let mut entry = vec![0x08, 0x01, 0x12];
+            prost::encoding::encode_varint(t.len() as u64, &mut entry);
+            entry.extend_from_slice(&t);
+            let mut step = vec![0x12];
+            prost::encoding::encode_varint(entry.len() as u64, &mut step);
+            step.extend_from_slice(&entry);
+            let mut r = vec![0x1a];
+            prost::encoding::encode_varint(step.len() as u64, &mut r);
+            r.extend_from_slice(&step);
+            let view = read_response(&r).unwrap().unwrap();
+            assert_eq!(view.observations[&1].elements, Elements::U8(vec![3]));
+        }
+    }
+
     #[test]
     fn another_payload_is_left_to_the_caller() {
         let error = EnvironmentResponse {
@@ -555,7 +598,9 @@ mod tests {
             })),
         };
         assert_eq!(read_response(&error.encode_to_vec()).unwrap(), None);
-        assert_eq!(read_response(&[]).unwrap(), Some(StepView::default()));
+        assert_eq!(read_response(&[]).unwrap(), None);
+        // an empty step is a step
+        assert_eq!(read_response(&[0x1a, 0x00]).unwrap(), Some(StepView::default()));
     }
 
     #[test]
