@@ -86,11 +86,12 @@ def test_one_call_at_a_time_and_the_getters_do_not_block():
         t.start()
         time.sleep(0.2)
         assert not done.is_set(), "the step ended before the checks: make it longer"
-        t0 = time.perf_counter()
         assert not v._conn.closed and v._conn.last_response_bytes > 0  # atomics: no wait
-        assert time.perf_counter() - t0 < 0.05
         with pytest.raises(RuntimeError, match="busy with another call"):
             v.step(a)
+        # the getters and the refusal came back while the step still ran (had they waited for
+        # the call's lock, the step would have ended first)
+        assert not done.is_set(), "the step ended before the checks: make it longer"
         t.join(60)
         assert not errors, errors
         v.step(a)  # the connection is as it was
