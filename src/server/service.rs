@@ -419,4 +419,25 @@ mod tests {
         assert!(check_token(Some("t0k"), &m).is_ok());
         assert!(same(b"abc", b"abc") && !same(b"abc", b"abd") && !same(b"abc", b"ab"));
     }
+
+    #[test]
+    fn a_panic_in_the_batch_work_is_an_internal_error_and_the_runtime_goes_on() {
+        // (the server's runtime is multi-threaded: block_in_place needs it)
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .build()
+            .unwrap();
+        let failed = rt.block_on(blocking(|| -> RpcResult<u8> { panic!("a bad row {}", 7) }));
+        let e = failed.unwrap_err();
+        assert_eq!(e.code, Code::Internal);
+        assert_eq!(e.message, "the request's work failed: a bad row 7");
+        let literal = rt.block_on(blocking(|| -> RpcResult<u8> { std::panic::panic_any("a str") }));
+        assert_eq!(literal.unwrap_err().message, "the request's work failed: a str");
+        let other = rt.block_on(blocking(|| -> RpcResult<u8> { std::panic::panic_any(3_i32) }));
+        assert_eq!(other.unwrap_err().message, "the request's work failed: a panic");
+        // an error of the work itself passes through, and the next request runs
+        let refused = rt.block_on(blocking(|| -> RpcResult<u8> { Err(RpcError::invalid("no")) }));
+        assert_eq!(refused.unwrap_err().code, Code::InvalidArgument);
+        assert_eq!(rt.block_on(blocking(|| Ok(5_u8))).unwrap(), 5);
+    }
 }
