@@ -482,8 +482,10 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
         self._step_call(a)
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+        # copy=False: the answer's arrays are new at every call (RpcClient.step), so the infos
+        # take them as they are instead of copying each again
         infos = vector_step_infos(
-            self._get, n, same_step, self._reset_infos, self.episode_statistics, self.step_info_keys
+            self._get, n, same_step, self._reset_infos, self.episode_statistics, self.step_info_keys, copy=False
         )
         return (*results(self._get), infos)
 

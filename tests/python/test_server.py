@@ -151,6 +151,31 @@ def test_remote_vector_env_is_bitwise_the_in_process_one(server, mode):
 
 
 @pytest.mark.parametrize("mode", ["next_step", "same_step"])
+def test_remote_results_are_the_callers(server, mode):
+    # The remote env hands out the arrays it read from each answer (its infos are not copied
+    # again): no later step changes a result the caller holds, and no two results share memory
+    # but the one mask array of a result's infos.
+    from test_lent_results import _arrays_of
+
+    n = 6
+    far = remote.make_vec(server.address, ENV, n, episode_steps=4, autoreset_mode=mode)
+    held = [far.reset(seed=2)]
+    snapshots = [[(p, a.copy()) for p, a in _arrays_of(held[0])]]
+    for k in range(9):  # (steps that end episodes and steps that autoreset)
+        result = far.step(np.full((n, 2), 0.2 * (k % 3) - 0.2))
+        held.append(result)
+        snapshots.append([(p, a.copy()) for p, a in _arrays_of(result)])
+    for k, (result, snapshot) in enumerate(zip(held, snapshots)):
+        for (path, a), (_, before) in zip(_arrays_of(result), snapshot):
+            np.testing.assert_array_equal(a, before, err_msg=f"result {k}{path} changed later")
+    mine = [(k, p, a) for k, r in enumerate(held) for p, a in _arrays_of(r) if "['_" not in p]
+    for i, (k, p, a) in enumerate(mine):
+        for k2, p2, b in mine[i + 1 :]:
+            assert not np.shares_memory(a, b), f"result {k}{p} shares memory with result {k2}{p2}"
+    far.close()
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
 def test_episode_statistics_travel_for_the_ended_envs_only(server, mode):
     """Envs whose episodes end at different steps: the server sends each episode statistic's
     rows for the envs whose episode ended (fewer than the envs) and the reset infos' episode keys
