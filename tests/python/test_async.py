@@ -349,6 +349,7 @@ def test_overlap_measures_halves_against_step_and_policy():
         assert r["sync_steps_per_s"] > 0 and r["halves_steps_per_s"] > 0
         assert r["gain"] == r["halves_steps_per_s"] / r["sync_steps_per_s"]
         assert r["latency_ms"] == 0.5 * r["step_ms"]
+        assert r["halves_alone"] > 0  # (the halves without a policy against the step without one)
     assert rows[0]["ideal"] == 1.5 and rows[1]["ideal"] == 1.0
     assert "halves" in overlap_markdown(rows)
     with pytest.raises(ValueError, match="even"):

@@ -53,9 +53,9 @@ _POINTS_TABLE = (
     "{batch} | {latency_ms:g} | {wait} | {step_ms:.2f} | {threads} | {sync_steps_per_s:,.0f} | {async_steps_per_s:,.0f} | {async_gain:.2f}x | {halves_steps_per_s:,.0f} | {halves_gain:.2f}x",
 )
 _OVERLAP_TABLE = (
-    "num_envs | batch_size | threads | kernel | policy | step infos | step (ms) | policy per batch (ms) | waits (ms, sync / half) | sync (steps/s) | halves (steps/s) | gain (range) | ideal",
-    "rrrlllrrlrrlr",
-    "{num_envs} | {batch_size} | {threads} | {kernel} | {wait} | {step_infos} | {step_ms:.3f} | {latency_ms:.3f} | {wait_sync_ms:.3f} / {wait_half_ms:.3f} | {sync_steps_per_s:,.0f} | {halves_steps_per_s:,.0f} | {gain:.2f}x ({gain_range[0]:.2f}-{gain_range[1]:.2f}) | {ideal:.2f}x",
+    "num_envs | batch_size | threads | kernel | policy | step infos | step (ms) | policy per batch (ms) | waits (ms, sync / half) | sync (steps/s) | halves (steps/s) | gain (range) | ideal | halves alone / step",
+    "rrrlllrrlrrlrr",
+    "{num_envs} | {batch_size} | {threads} | {kernel} | {wait} | {step_infos} | {step_ms:.3f} | {latency_ms:.3f} | {wait_sync_ms:.3f} / {wait_half_ms:.3f} | {sync_steps_per_s:,.0f} | {halves_steps_per_s:,.0f} | {gain:.2f}x ({gain_range[0]:.2f}-{gain_range[1]:.2f}) | {ideal:.2f}x | {halves_alone:.2f}x",
 )
 
 
@@ -222,7 +222,9 @@ def overlap(
     """The overlap measurement (module docs): one row per wait, with ``step_ms`` (a synchronous
     step of ``num_envs`` without a policy), ``latency_ms`` (the policy's time per full batch, as
     asked) and the realized waits per call, env-steps/s of the synchronous loop and of the
-    halves, and their ratio ``gain``."""
+    halves, and their ratio ``gain``; ``halves_alone``: the halves without a policy against the
+    synchronous step without one (each round's ratio, the median), the engine's own cost of
+    stepping asynchronously, which bounds the gain as much as the policy's overlap does."""
     if num_envs < 2 or num_envs % 2:
         raise ValueError(f"num_envs must be even and at least 2, got {num_envs}")
     if not (0 <= fraction <= 10):
@@ -243,9 +245,10 @@ def overlap(
             # each round calibrates the policy to the step time it measures first, and its two
             # loops give one ratio: a machine whose speed drifts (a shared VM) moves the rates
             # between rounds, not the ratios
-            steps, fulls, parts, sync, halves, gains = [], [], [], [], [], []
+            steps, fulls, parts, sync, halves, gains, alone = [], [], [], [], [], [], []
             for _ in range(rounds):
                 step_s = num_envs / _sync_rate(sync_env, 0.0, min(seconds, 0.25), warmup, "busy")
+                alone.append(_loop_async(halves_env, _no_wait, min(seconds, 0.25), warmup) * step_s / num_envs)
                 full, full_real = make(fraction * step_s)
                 part, part_real = make(fraction * step_s * half / num_envs)
                 sync.append(_loop_sync(sync_env, full, seconds, warmup))
@@ -275,12 +278,17 @@ def overlap(
                     "gain_range": [min(gains), max(gains)],
                     "gains": gains,
                     "ideal": 1.0 + fraction if wait == "sleep" else 1.0,
+                    "halves_alone": statistics.median(alone),
                 }
             )
     finally:
         sync_env.close()
         halves_env.close()
     return rows
+
+
+def _no_wait() -> None:
+    """No policy: the loop's next call at once."""
 
 
 def _step_infos(keys: Any) -> str:
