@@ -237,19 +237,29 @@ impl Shared {
         let mut envs: [Option<&mut Env>; LANES] = Default::default();
         let mut tasks = [None; LANES];
         let mut rows: [Option<OutputsMut<'_>>; LANES] = Default::default();
+        // a whole block (the common case): one view of its LANES consecutive staging rows, not
+        // one view per env (a view is a slice per field of the table: about 160 instructions)
+        let whole = ids.len() == LANES;
+        // SAFETY: this worker took every env of block `b` from `todo` and owns their rows
+        let mut block_rows = whole.then(|| unsafe { self.rows.rows(b * LANES, LANES, d) });
         for &i in ids {
             let l = i % LANES;
             // SAFETY: this worker took `i` from `todo` and owns it until it is appended to `done`
             unsafe {
                 envs[l] = Some(&mut *self.envs[i].get());
                 tasks[l] = Some(*self.tasks[i].get());
-                rows[l] = Some(self.rows.row(i, d));
+                if !whole {
+                    rows[l] = Some(self.rows.row(i, d));
+                }
             }
         }
         let mut errors: [Option<GimbalError>; LANES] = Default::default();
         let outcome = catch_unwind(AssertUnwindSafe(|| {
             let mut prepared = Default::default();
-            let mut rows = Rows::Each(&mut rows);
+            let mut rows = match block_rows.as_mut() {
+                Some(out) => Rows::Block { out, row0: 0 },
+                None => Rows::Each(&mut rows),
+            };
             lanes.run_block(
                 b,
                 &mut envs,
@@ -288,7 +298,12 @@ impl Shared {
                 // it does when the envs are sent as they came back)
                 let take = q.todo.len().div_ceil(q.threads).next_multiple_of(LANES).clamp(1, CHUNK);
                 let take = take.min(q.todo.len());
-                mine.extend(q.todo.drain(..take));
+                // (copied from the ring's two slices: a drain's iterator went env by env)
+                let (front, back) = q.todo.as_slices();
+                let from_front = take.min(front.len());
+                mine.extend_from_slice(&front[..from_front]);
+                mine.extend_from_slice(&back[..take - from_front]);
+                q.todo.drain(..take);
             }
             match &self.lanes {
                 Some(lanes) => {
@@ -315,7 +330,8 @@ impl Shared {
             }
             let wake = {
                 let mut q = lock(&self.queues);
-                q.done.extend(mine.drain(..));
+                q.done.extend(mine.iter().copied());
+                mine.clear();
                 q.wanted > 0 && q.done.len() >= q.wanted
             };
             if wake {

@@ -239,21 +239,31 @@ macro_rules! outputs {
         }
 
         impl OutputsPtr {
-            /// Row `i` (`d` observations) as a one-row view.
+            /// Rows `i..i + k` (`d` observations each) as a view of `k` rows (row 0 is row
+            /// `i`).
             ///
-            /// SAFETY (callers): the buffers hold row `i` and live for `'a`, and no other view
-            /// of row `i` is used while this one lives.
+            /// SAFETY (callers): the buffers hold those rows and live for `'a`, and no other
+            /// view of them is used while this one lives.
             #[allow(unsafe_code)]
-            pub(super) unsafe fn row<'a>(&self, i: usize, d: usize) -> OutputsMut<'a> {
+            pub(super) unsafe fn rows<'a>(&self, i: usize, k: usize, d: usize) -> OutputsMut<'a> {
                 // SAFETY: the caller's
                 unsafe {
                     OutputsMut {
                         $($name: std::slice::from_raw_parts_mut(
                             self.$name.add(i * $width.per_env(d)),
-                            $width.per_env(d),
+                            k * $width.per_env(d),
                         ),)*
                     }
                 }
+            }
+
+            /// Row `i` (`d` observations) as a one-row view ([`OutputsPtr::rows`]).
+            ///
+            /// SAFETY (callers): as [`OutputsPtr::rows`]'s, for row `i`.
+            #[allow(unsafe_code)]
+            pub(super) unsafe fn row<'a>(&self, i: usize, d: usize) -> OutputsMut<'a> {
+                // SAFETY: the caller's
+                unsafe { self.rows(i, 1, d) }
             }
 
             /// The rows of envs `ids` into rows `0..ids.len()` of `out` (`d` observations per
