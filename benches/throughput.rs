@@ -52,6 +52,19 @@ fn main() {
                 .map(|x| x.parse().expect("--overlap N,THREADS,MILLIS"))
                 .collect()
         });
+    let halves: Option<Vec<usize>> = args
+        .iter()
+        .position(|a| a == "--halves")
+        .and_then(|i| args.get(i + 1))
+        .map(|v| {
+            v.split(',')
+                .map(|x| x.parse().expect("--halves N,THREADS,CALLS"))
+                .collect()
+        });
+    if let Some(o) = halves {
+        halves_alone(&cfg, o[0], o[1], o[2], kernel);
+        return;
+    }
     if let Some(o) = overlap {
         async_overlap(&cfg, o[0], o[1], o[2], kernel);
         return;
@@ -169,6 +182,37 @@ fn sleeper(d: Duration) -> Duration {
     d.saturating_sub(Duration::from_secs_f64(over[over.len() / 2].max(0.0)))
 }
 
+/// The seeds of `Batch::reset(Some(0), ..)` (env `i`: seed `i`), for a pool's `send_reset`, so
+/// that both step the same envs.
+fn seeds(n: usize) -> Vec<Option<u64>> {
+    (0..n as u64).map(Some).collect()
+}
+
+/// `n` envs stepped in two halves without a policy (`batch_size = n / 2`): `calls` pairs of a
+/// `recv` of `n / 2` envs and their `send`, after 20 to warm up (`scripts/kernel_counts.py
+/// --async` counts the engine's instructions per env-step so, against the synchronous step's).
+fn halves_alone(cfg: &TaskConfig, n: usize, threads: usize, calls: usize, kernel: Kernel) {
+    let mut p = Pool::with_kernel(cfg, n, n / 2, AutoReset::NextStep, Some(threads), kernel).unwrap();
+    let mut out = Outputs::new(n, p.obs_dim());
+    let actions = vec![0.0; n];
+    let all: Vec<usize> = (0..n).collect();
+    p.send_reset(&all, &seeds(n)).unwrap();
+    let mut ids = Vec::new();
+    let t0 = Instant::now();
+    for _ in 0..20 + calls {
+        p.recv(n / 2, &mut out.view(), &mut ids).unwrap();
+        p.send(&ids, &actions[..ids.len() * 2]).unwrap();
+    }
+    while p.in_flight() > 0 {
+        p.recv(p.in_flight().min(n / 2), &mut out.view(), &mut ids).unwrap();
+    }
+    let sps = ((20 + calls) * (n / 2)) as f64 / t0.elapsed().as_secs_f64();
+    println!(
+        "{{\"impl\": \"rust_halves\", \"kernel\": \"{}\", \"num_envs\": {n}, \"threads\": {threads}, \"env_steps_per_s\": {sps:.0}}}",
+        p.kernel().name()
+    );
+}
+
 /// The engine's own overlap, without Python: `n` envs stepped synchronously with a policy that
 /// sleeps half a step's time per full batch, against the same envs in two halves
 /// (`batch_size = n / 2`, the policy of one half sleeping while the workers step the other),
@@ -193,7 +237,7 @@ fn async_overlap(cfg: &TaskConfig, n: usize, threads: usize, millis: usize, kern
     let half = sleeper(Duration::from_secs_f64(0.25 * step_s));
     let span = Duration::from_millis(millis as u64);
     let all: Vec<usize> = (0..n).collect();
-    p.send_reset(&all, &vec![Some(0); n]).unwrap();
+    p.send_reset(&all, &seeds(n)).unwrap();
     let mut ids = Vec::new();
     let (mut sync, mut halves) = (Vec::new(), Vec::new());
     for _ in 0..3 {

@@ -8,7 +8,11 @@ A flop is one f64 (or f32) add, subtract, multiply, divide or square root in one
 multiply-add two: `mulsd` is 1, `vmulpd` on a ymm register 4, `vfmadd231pd` on ymm 8. Moves,
 compares, min/max, blends, conversions and integer work count as instructions, not flops.
 
-    .venv/bin/python scripts/kernel_counts.py [--num-envs 256] [--steps 20,60] [--write]
+    .venv/bin/python scripts/kernel_counts.py [--num-envs 256] [--steps 20,60] [--write] [--async]
+
+`--async` also counts the SIMD kernel stepped asynchronously in two halves (the bench's
+`--halves`: `recv` of half the envs, then their `send`, with no policy), whose excess over the
+synchronous step is the async engine's own instructions per env-step (printed, not stored).
 
 `--write` stores the counts in `envs/gimbal_gym/bench/counts.py`, which the throughput suite
 reports beside its measured rates (flop/s and the fraction of the CPU's peak).
@@ -132,9 +136,11 @@ def instruction_counts(callgrind_out: str) -> dict[str, dict[int, int]]:
     return counts
 
 
-def profile(binary: str, kernel: str, n: int, steps: int, workdir: str) -> dict[str, float]:
-    """Totals of one run: instructions, f64 and f32 flops, FP arithmetic instructions."""
-    out = os.path.join(workdir, f"cg.{kernel}.{steps}")
+def profile(binary: str, kernel: str, n: int, steps: int, workdir: str, mode: str = "--only") -> dict[str, float]:
+    """Totals of one run: instructions, f64 and f32 flops, FP arithmetic instructions. `mode`:
+    the bench's `--only` (`steps` synchronous steps of `n` envs) or `--halves` (`steps` calls of
+    `n / 2` envs each, `recv` and `send`), one thread."""
+    out = os.path.join(workdir, f"cg.{kernel}.{mode.strip('-')}.{steps}")
     subprocess.run(
         [
             "valgrind",
@@ -142,7 +148,7 @@ def profile(binary: str, kernel: str, n: int, steps: int, workdir: str) -> dict[
             "--dump-instr=yes",
             f"--callgrind-out-file={out}",
             binary,
-            "--only",
+            mode,
             f"{n},1,{steps}",
             "--kernel",
             kernel,
@@ -168,9 +174,11 @@ def profile(binary: str, kernel: str, n: int, steps: int, workdir: str) -> dict[
     return totals
 
 
-def counts(n: int = 256, steps: tuple[int, int] = (20, 60)) -> dict[str, dict[str, float]]:
+def counts(n: int = 256, steps: tuple[int, int] = (20, 60), halves: bool = False) -> dict[str, dict[str, float]]:
     """Per env-step, for each kernel: instructions, f64 and f32 flops, FP arithmetic
-    instructions (the difference of runs of `steps` batch steps of `n` envs)."""
+    instructions (the difference of runs of `steps` batch steps of `n` envs). `halves`: also
+    `simd_halves`, the SIMD kernel stepped asynchronously in two halves (`steps` calls of `n / 2`
+    envs), whose excess over `simd` is the async engine's own cost per env-step."""
     binary = bench_binary()
     out = {}
     with tempfile.TemporaryDirectory() as work:
@@ -178,6 +186,10 @@ def counts(n: int = 256, steps: tuple[int, int] = (20, 60)) -> dict[str, dict[st
             a, b = (profile(binary, kernel, n, s, work) for s in steps)
             env_steps = n * (steps[1] - steps[0])
             out[kernel] = {k: (b[k] - a[k]) / env_steps for k in a}
+        if halves:
+            a, b = (profile(binary, "simd", n, s, work, "--halves") for s in steps)
+            env_steps = n // 2 * (steps[1] - steps[0])
+            out["simd_halves"] = {k: (b[k] - a[k]) / env_steps for k in a}
     return out
 
 
@@ -186,9 +198,15 @@ def main() -> None:
     ap.add_argument("--num-envs", type=int, default=256)
     ap.add_argument("--steps", default="20,60", help="the two step counts whose difference is counted")
     ap.add_argument("--write", action="store_true", help="store the counts in envs/gimbal_gym/bench/counts.py")
+    ap.add_argument(
+        "--async",
+        dest="halves",
+        action="store_true",
+        help="also count the SIMD kernel stepped in two halves (send/recv), printed, not stored",
+    )
     a = ap.parse_args()
     s1, s2 = (int(x) for x in a.steps.split(","))
-    c = counts(a.num_envs, (s1, s2))
+    c = counts(a.num_envs, (s1, s2), a.halves)
     print(json.dumps(c, indent=1))
     for k, v in c.items():
         print(
@@ -205,7 +223,7 @@ def main() -> None:
                 '(callgrind, Compensation-v0 with randomization="paper"): what the throughput suite\'s\n'
                 'flop/s and fraction of peak are computed from. Written by `scripts/kernel_counts.py --write`."""\n\n'
                 f"#: Where the counts were taken.\nSOURCE = {json.dumps({'commit': commit, 'num_envs': a.num_envs, 'steps': [s1, s2], 'machine': platform.machine()})}\n\n"
-                f"#: Per env-step, by kernel.\nCOUNTS = {json.dumps({k: {m: round(x, 1) for m, x in v.items()} for k, v in c.items()}, indent=4)}\n"
+                f"#: Per env-step, by kernel.\nCOUNTS = {json.dumps({k: {m: round(x, 1) for m, x in v.items()} for k, v in c.items() if k != 'simd_halves'}, indent=4)}\n"
             )
         print(f"wrote {path}")
 
