@@ -89,6 +89,17 @@ pub(super) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
+/// Move the first `k` ids of `queue` (at least `k`) to the end of `out`, copied from the ring's
+/// two slices: a draining iterator went id by id (about 70 instructions an env-step in a share,
+/// 20 in a `recv`, by `scripts/kernel_counts.py --async`).
+pub(super) fn take_front(queue: &mut VecDeque<usize>, k: usize, out: &mut Vec<usize>) {
+    let (front, back) = queue.as_slices();
+    let from_front = k.min(front.len());
+    out.extend_from_slice(&front[..from_front]);
+    out.extend_from_slice(&back[..k - from_front]);
+    queue.drain(..k);
+}
+
 impl Shared {
     pub(super) fn new(envs: Vec<Env>, mode: AutoReset, threads: usize, lanes: Option<LaneStore>) -> Self {
         let (n, obs_dim) = (envs.len(), envs[0].obs_dim());
@@ -177,6 +188,15 @@ impl Shared {
     /// took its envs from `done` under the queue lock sees the errors of those envs' tasks.
     pub(super) fn errors_waiting(&self) -> bool {
         self.failed.load(Ordering::Relaxed) > 0
+    }
+
+    /// Whether env `i` holds an error (by the worker that owns `i`).
+    ///
+    /// SAFETY (callers): they own env `i`.
+    #[allow(unsafe_code)]
+    unsafe fn has_error(&self, i: usize) -> bool {
+        // SAFETY: the caller's
+        unsafe { (*self.errors[i].get()).is_some() }
     }
 
     /// Set env `i`'s error, counting the errors waiting, by the worker that owns `i`. (No error
@@ -273,6 +293,9 @@ impl Shared {
         }));
         for &i in ids {
             let error = match outcome {
+                // (the common case, tested in place: no error moved around, 72 bytes an env)
+                // SAFETY: as above
+                Ok(()) if errors[i % LANES].is_none() && !unsafe { self.has_error(i) } => continue,
                 Ok(()) => errors[i % LANES].take(),
                 Err(_) => Some(GimbalError::config(
                     "env",
@@ -298,12 +321,7 @@ impl Shared {
                 // it does when the envs are sent as they came back)
                 let take = q.todo.len().div_ceil(q.threads).next_multiple_of(LANES).clamp(1, CHUNK);
                 let take = take.min(q.todo.len());
-                // (copied from the ring's two slices: a drain's iterator went env by env)
-                let (front, back) = q.todo.as_slices();
-                let from_front = take.min(front.len());
-                mine.extend_from_slice(&front[..from_front]);
-                mine.extend_from_slice(&back[..take - from_front]);
-                q.todo.drain(..take);
+                take_front(&mut q.todo, take, &mut mine);
             }
             match &self.lanes {
                 Some(lanes) => {

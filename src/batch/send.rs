@@ -6,7 +6,7 @@
 use std::time::Duration;
 
 use super::fields::{FieldMask, Role};
-use super::flight::lock;
+use super::flight::{lock, take_front};
 use super::pool::{ended_error, Pool};
 use super::task::Task;
 use super::{AutoReset, OutputsMut};
@@ -204,7 +204,8 @@ impl Pool {
         while !self.wait_ready(k, Duration::from_secs(3600)) {
             self.check_open("recv")?;
         }
-        let taken: Vec<usize> = lock(&self.shared.queues).done.drain(..k).collect();
+        let mut taken = Vec::with_capacity(k);
+        take_front(&mut lock(&self.shared.queues).done, k, &mut taken);
         self.take(taken, out, ids, fields)
     }
 
