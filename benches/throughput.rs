@@ -16,6 +16,16 @@ use gimbal_gym::batch::Pool;
 use gimbal_gym::batch::{AutoReset, Batch, Kernel, Outputs};
 use gimbal_gym::task::{TaskConfig, TaskKind};
 
+/// The comma-separated numbers after the argument `name` (`what` says which), if it is given.
+fn list_arg(args: &[String], name: &str, what: &str) -> Option<Vec<usize>> {
+    let v = args.iter().position(|a| a == name).and_then(|i| args.get(i + 1))?;
+    Some(
+        v.split(',')
+            .map(|x| x.parse().unwrap_or_else(|_| panic!("{name} {what}")))
+            .collect(),
+    )
+}
+
 fn main() {
     let cfg = TaskConfig::for_task(TaskKind::Compensation);
     let args: Vec<String> = std::env::args().collect();
@@ -25,42 +35,10 @@ fn main() {
         .position(|a| a == "--kernel")
         .and_then(|i| args.get(i + 1))
         .map_or(Kernel::Auto, |k| Kernel::parse(k).expect("--kernel simd|scalar|auto"));
-    let only: Option<Vec<usize>> = args
-        .iter()
-        .position(|a| a == "--only")
-        .and_then(|i| args.get(i + 1))
-        .map(|v| {
-            v.split(',')
-                .map(|x| x.parse().expect("--only N,THREADS,STEPS"))
-                .collect()
-        });
-    let full_reset: Option<Vec<usize>> = args
-        .iter()
-        .position(|a| a == "--full-reset")
-        .and_then(|i| args.get(i + 1))
-        .map(|v| {
-            v.split(',')
-                .map(|x| x.parse().expect("--full-reset N,THREADS,PAIRS"))
-                .collect()
-        });
-    let overlap: Option<Vec<usize>> = args
-        .iter()
-        .position(|a| a == "--overlap")
-        .and_then(|i| args.get(i + 1))
-        .map(|v| {
-            v.split(',')
-                .map(|x| x.parse().expect("--overlap N,THREADS,MILLIS"))
-                .collect()
-        });
-    let halves: Option<Vec<usize>> = args
-        .iter()
-        .position(|a| a == "--halves")
-        .and_then(|i| args.get(i + 1))
-        .map(|v| {
-            v.split(',')
-                .map(|x| x.parse().expect("--halves N,THREADS,CALLS"))
-                .collect()
-        });
+    let only = list_arg(&args, "--only", "N,THREADS,STEPS");
+    let full_reset = list_arg(&args, "--full-reset", "N,THREADS,PAIRS");
+    let overlap = list_arg(&args, "--overlap", "N,THREADS,MILLIS");
+    let halves = list_arg(&args, "--halves", "N,THREADS,CALLS");
     if let Some(o) = halves {
         halves_alone(&cfg, o[0], o[1], o[2], kernel);
         return;
