@@ -176,15 +176,18 @@ fn halves_alone(cfg: &TaskConfig, n: usize, threads: usize, calls: usize, kernel
     let all: Vec<usize> = (0..n).collect();
     p.send_reset(&all, &seeds(n)).unwrap();
     let mut ids = Vec::new();
-    let t0 = Instant::now();
-    for _ in 0..20 + calls {
+    let mut t0 = Instant::now();
+    for k in 0..20 + calls {
+        if k == 20 {
+            t0 = Instant::now(); // (the rate of the `calls` after the warm-up)
+        }
         p.recv(n / 2, &mut out.view(), &mut ids).unwrap();
         p.send(&ids, &actions[..ids.len() * 2]).unwrap();
     }
+    let sps = (calls * (n / 2)) as f64 / t0.elapsed().as_secs_f64();
     while p.in_flight() > 0 {
         p.recv(p.in_flight().min(n / 2), &mut out.view(), &mut ids).unwrap();
     }
-    let sps = ((20 + calls) * (n / 2)) as f64 / t0.elapsed().as_secs_f64();
     println!(
         "{{\"impl\": \"rust_halves\", \"kernel\": \"{}\", \"num_envs\": {n}, \"threads\": {threads}, \"env_steps_per_s\": {sps:.0}}}",
         p.kernel().name()
