@@ -492,7 +492,9 @@ impl Block {
             torque: g2(&self.torque),
             saturated: self.sat[l],
             error: [g(&self.err[0]), g(&self.err[1])],
-            state: [0, 1, 2, 3].map(|j| g(&self.x[j])),
+            // (written out: `[0, 1, 2, 3].map(..)` was left a call in some builds, 38
+            // instructions an env-step)
+            state: [g(&self.x[0]), g(&self.x[1]), g(&self.x[2]), g(&self.x[3])],
             qdd: g2(&self.qdd),
             step: self.step[l] as usize,
         }
