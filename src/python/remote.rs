@@ -18,13 +18,10 @@ use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
-use prost::Message;
 use pyo3::types::{PyDict, PyTuple};
 
 use crate::server::client::{CallError, Client, ClientTls, ConnectError};
-use crate::server::proto::environment_request::Payload as Req;
-use crate::server::proto::tensor::{DoubleArray, Payload};
-use crate::server::proto::{EnvironmentRequest, StepRequest, Tensor};
+use crate::server::step_request::encode_step_request;
 use crate::server::step_view::{self, Elements, StepView};
 
 create_exception!(
@@ -116,22 +113,26 @@ impl PyRpcClient {
         actions: Option<PyReadonlyArray2<'py, f64>>,
         requested: Vec<u64>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let mut tensors = std::collections::HashMap::new();
-        if let Some(actions) = actions {
-            let dims = actions.shape();
-            let dim = |d: usize| i32::try_from(d).map_err(|_| PyValueError::new_err("an action dimension above 2^31"));
-            let shape = vec![dim(dims[0])?, dim(dims[1])?];
-            let array = actions.as_array().iter().copied().collect();
-            let payload = Some(Payload::Doubles(DoubleArray { array }));
-            tensors.insert(action_uid, Tensor { shape, payload });
-        }
-        let request = EnvironmentRequest {
-            payload: Some(Req::Step(StepRequest {
-                actions: tensors,
-                requested_observations: requested,
-            })),
+        let request = match actions {
+            Some(actions) => {
+                let dims = actions.shape();
+                let dim =
+                    |d: usize| i32::try_from(d).map_err(|_| PyValueError::new_err("an action dimension above 2^31"));
+                let shape = [dim(dims[0])?, dim(dims[1])?];
+                let copied: Vec<f64>;
+                let values = match actions.as_slice() {
+                    Ok(values) => values,
+                    Err(_) => {
+                        // (not C-contiguous: its elements in row-major order)
+                        copied = actions.as_array().iter().copied().collect();
+                        &copied
+                    }
+                };
+                encode_step_request(Some((action_uid, &shape, values)), &requested)
+            }
+            None => encode_step_request(None, &requested),
         };
-        let response = self.round_trip(py, request.encode_to_vec().into())?;
+        let response = self.round_trip(py, request.into())?;
         match py.detach(|| step_view::read_response(&response)) {
             Ok(Some(view)) => Ok(step_tuple(py, view)?.into_any()),
             Ok(None) => Ok(PyBytes::new(py, &response).into_any()),

@@ -1,5 +1,6 @@
 //! The service's gRPC codec: prost's, except that a `Step` response's tensors of fixed-width
-//! elements are written in bulk (docs/ARCHITECTURE.md §6, "The server").
+//! elements are written in bulk, and a `Step` request's actions read in bulk
+//! (`step_request.rs`) (docs/ARCHITECTURE.md §6, "The server").
 //!
 //! prost writes a packed `repeated float` or `double` element by element, and a `repeated bool`
 //! as one varint per element: at 4096 envs a step's 60 k to 250 k elements cost 0.09 to 0.18 ms
@@ -11,19 +12,19 @@
 
 use std::marker::PhantomData;
 
-use prost::bytes::BufMut;
+use prost::bytes::{Buf, BufMut};
 use prost::encoding::{encode_varint, encoded_len_varint};
 use prost::Message;
-use tonic::codec::{BufferSettings, Codec, EncodeBuf, Encoder};
+use tonic::codec::{BufferSettings, Codec, DecodeBuf, Decoder, EncodeBuf, Encoder};
 use tonic::Status;
-use tonic_prost::ProstDecoder;
 
 use super::proto::environment_response::Payload as Resp;
 use super::proto::tensor::Payload;
-use super::proto::{EnvironmentResponse, StepResponse, Tensor};
+use super::proto::{EnvironmentRequest, EnvironmentResponse, StepResponse, Tensor};
+use super::step_request::read_step_request;
 
 /// The codec of the generated service (`build.rs` names it): encodes `T` with [`Encode`],
-/// decodes `U` with prost.
+/// decodes `U` with [`Decode`].
 #[derive(Debug, Clone, Copy)]
 pub struct DmCodec<T, U>(PhantomData<(T, U)>);
 
@@ -53,6 +54,47 @@ impl Encode for EnvironmentResponse {
     }
 }
 
+/// A message the codec decodes.
+pub trait Decode: Message + Default + Send + 'static {
+    /// The message in `bytes` (all of them) when it can be read faster than prost reads it, as
+    /// prost would read it; `None` to let prost read it.
+    fn read_fast(_bytes: &[u8]) -> Option<Self> {
+        None
+    }
+}
+
+impl Decode for EnvironmentRequest {
+    fn read_fast(bytes: &[u8]) -> Option<Self> {
+        read_step_request(bytes)
+    }
+}
+
+/// The decoder of [`DmCodec`]: [`Decode::read_fast`], else prost (its error an `INTERNAL`
+/// status, as tonic's prost codec gives).
+#[derive(Debug, Clone, Copy)]
+pub struct DmDecoder<U>(PhantomData<U>);
+
+impl<U: Decode> Decoder for DmDecoder<U> {
+    type Item = U;
+    type Error = Status;
+
+    fn decode(&mut self, buf: &mut DecodeBuf<'_>) -> Result<Option<U>, Status> {
+        // (a message arrives whole in one buffer: its chunk is all of it)
+        let len = buf.remaining();
+        if buf.chunk().len() == len {
+            if let Some(message) = U::read_fast(buf.chunk()) {
+                buf.advance(len);
+                return Ok(Some(message));
+            }
+        }
+        U::decode(buf).map(Some).map_err(|e| Status::internal(e.to_string()))
+    }
+
+    fn buffer_settings(&self) -> BufferSettings {
+        BufferSettings::default()
+    }
+}
+
 /// The encoder of [`DmCodec`].
 #[derive(Debug, Clone, Copy)]
 pub struct DmEncoder<T>(PhantomData<T>);
@@ -71,18 +113,18 @@ impl<T: Encode> Encoder for DmEncoder<T> {
     }
 }
 
-impl<T: Encode, U: Message + Default + Send + 'static> Codec for DmCodec<T, U> {
+impl<T: Encode, U: Decode> Codec for DmCodec<T, U> {
     type Encode = T;
     type Decode = U;
     type Encoder = DmEncoder<T>;
-    type Decoder = ProstDecoder<U>;
+    type Decoder = DmDecoder<U>;
 
     fn encoder(&mut self) -> Self::Encoder {
         DmEncoder(PhantomData)
     }
 
     fn decoder(&mut self) -> Self::Decoder {
-        ProstDecoder::new(BufferSettings::default())
+        DmDecoder(PhantomData)
     }
 }
 

@@ -9,6 +9,7 @@ pub mod codec;
 pub mod error;
 pub mod proto;
 pub mod service;
+pub mod step_request;
 pub mod step_view;
 pub mod tensor;
 pub mod tls;

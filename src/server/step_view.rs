@@ -78,25 +78,30 @@ pub struct StepView {
 }
 
 /// A protobuf field's value, by wire type.
-enum Value<'a> {
+pub(super) enum Value<'a> {
     Varint(u64),
     Fixed64([u8; 8]),
     Bytes(&'a [u8]),
     Fixed32([u8; 4]),
 }
 
-/// A protobuf message's fields, in wire order.
-struct Fields<'a> {
+/// A protobuf message's fields, in wire order (also read by `step_request.rs`).
+pub(super) struct Fields<'a> {
     buf: &'a [u8],
     pos: usize,
 }
 
 impl<'a> Fields<'a> {
-    fn new(buf: &'a [u8]) -> Self {
+    pub(super) fn new(buf: &'a [u8]) -> Self {
         Self { buf, pos: 0 }
     }
 
-    fn varint(&mut self) -> Result<u64, String> {
+    /// Whether every byte has been read.
+    pub(super) fn at_end(&self) -> bool {
+        self.pos == self.buf.len()
+    }
+
+    pub(super) fn varint(&mut self) -> Result<u64, String> {
         let mut v = 0u64;
         for shift in (0..70).step_by(7) {
             let Some(&b) = self.buf.get(self.pos) else {
@@ -131,7 +136,7 @@ impl<'a> Fields<'a> {
     }
 
     /// The next field's number and value; `None` at the end.
-    fn next_field(&mut self) -> Result<Option<(u64, Value<'a>)>, String> {
+    pub(super) fn next_field(&mut self) -> Result<Option<(u64, Value<'a>)>, String> {
         if self.pos == self.buf.len() {
             return Ok(None);
         }
