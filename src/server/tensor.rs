@@ -151,23 +151,31 @@ pub fn bounded_doubles_in<'a>(
             format!("element {}", index_of(k, expected))
         }
     };
-    for (k, &v) in a.array.iter().enumerate() {
-        if v.is_finite() && v >= lo && v <= hi {
-            continue;
-        }
-        let at = at(k);
-        if !v.is_finite() {
-            return Err(RpcError::invalid(format!("`{name}`: non-finite value {v} at {at}")));
-        }
-        if v < lo {
-            return Err(RpcError::invalid(format!(
-                "`{name}`: {at} is {v}, below the spec's minimum {lo}"
-            )));
-        }
-        if v > hi {
-            return Err(RpcError::invalid(format!(
-                "`{name}`: {at} is {v}, above the spec's maximum {hi}"
-            )));
+    // one branch-free pass over every element (it vectorizes); the loop finds the first bad
+    // one only when there is one
+    let all_good = a
+        .array
+        .iter()
+        .fold(true, |ok, &v| ok & v.is_finite() & (v >= lo) & (v <= hi));
+    if !all_good {
+        for (k, &v) in a.array.iter().enumerate() {
+            if v.is_finite() && v >= lo && v <= hi {
+                continue;
+            }
+            let at = at(k);
+            if !v.is_finite() {
+                return Err(RpcError::invalid(format!("`{name}`: non-finite value {v} at {at}")));
+            }
+            if v < lo {
+                return Err(RpcError::invalid(format!(
+                    "`{name}`: {at} is {v}, below the spec's minimum {lo}"
+                )));
+            }
+            if v > hi {
+                return Err(RpcError::invalid(format!(
+                    "`{name}`: {at} is {v}, above the spec's maximum {hi}"
+                )));
+            }
         }
     }
     Ok(expand(&a.array, broadcast, expected))

@@ -192,6 +192,14 @@ fn random_seed() -> u64 {
     h.finish() >> 1
 }
 
+/// The envs whose rows a request's observations of [`Rows::Reset`] and [`Rows::Ended`] send,
+/// each found at its first use.
+#[derive(Default)]
+struct SentRows {
+    reset: std::cell::OnceCell<Vec<usize>>,
+    ended: std::cell::OnceCell<Vec<usize>>,
+}
+
 /// A world.
 pub struct World {
     batch: Batch,
@@ -389,7 +397,9 @@ impl World {
         }
         self.pristine = false;
         let o = &self.out;
-        self.last_reset = (0..n).map(|i| !o.stepped[i] || o.has_final[i]).collect();
+        for ((reset, &stepped), &has_final) in self.last_reset.iter_mut().zip(&o.stepped).zip(&o.has_final) {
+            *reset = !stepped || has_final;
+        }
         let ended = (0..n).all(|i| o.terminated[i] || o.truncated[i]);
         if self.batch.mode() == AutoReset::SameStep || !ended {
             self.phase = Phase::Running;
@@ -408,6 +418,7 @@ impl World {
     pub fn observations(&self, uids: &[u64]) -> RpcResult<HashMap<u64, Tensor>> {
         let table = observations();
         let mut map = HashMap::with_capacity(uids.len());
+        let sent = SentRows::default();
         for &uid in uids {
             let Some(o) = uid.checked_sub(1).and_then(|k| table.get(k as usize)) else {
                 return Err(RpcError::invalid(format!(
@@ -415,27 +426,31 @@ impl World {
                     table.len()
                 )));
             };
-            map.insert(uid, self.observation(o));
+            map.insert(uid, self.observation(o, &sent));
         }
         Ok(map)
     }
 
-    /// The envs whose rows an output of `rows` sends, in env order (`None`: every env's).
-    fn sent_rows(&self, rows: Rows) -> Option<Vec<usize>> {
+    /// The envs whose rows an output of `rows` sends, in env order (`None`: every env's), found
+    /// once per request in `sent` (eight episode statistics are sent by [`Rows::Ended`]).
+    fn sent_rows<'a>(&self, rows: Rows, sent: &'a SentRows) -> Option<&'a [usize]> {
         let (n, out) = (self.n, &self.out);
         match rows {
             Rows::All => None,
-            Rows::Reset => Some((0..n).filter(|&i| self.last_reset[i]).collect()),
-            Rows::Ended => Some(
+            Rows::Reset => Some(
+                sent.reset
+                    .get_or_init(|| (0..n).filter(|&i| self.last_reset[i]).collect()),
+            ),
+            Rows::Ended => Some(sent.ended.get_or_init(|| {
                 (0..n)
                     .filter(|&i| out.stepped[i] && (out.terminated[i] || out.truncated[i]))
-                    .collect(),
-            ),
+                    .collect()
+            })),
         }
     }
 
     /// The tensor of observation `o`.
-    fn observation(&self, o: &WireObservation) -> Tensor {
+    fn observation(&self, o: &WireObservation, sent: &SentRows) -> Tensor {
         let (n, d, f) = (self.n, self.d, o.field);
         let w = f.width.per_env(d);
         let dims = |rows: usize| {
@@ -446,9 +461,16 @@ impl World {
             }
         };
         if f.query {
-            let rows: Vec<usize> = self.sent_rows(f.rows).unwrap_or_else(|| (0..n).collect());
+            let every: Vec<usize>;
+            let rows = match self.sent_rows(f.rows, sent) {
+                Some(rows) => rows,
+                None => {
+                    every = (0..n).collect();
+                    &every
+                }
+            };
             let (mut ints, mut floats) = (Vec::new(), Vec::new());
-            for &i in &rows {
+            for &i in rows {
                 // (read as the env holds it: the SIMD kernel's lanes need no writing back)
                 match self.batch.query_row(f, i) {
                     Some(QueryRow::I64(r)) => ints.extend(r),
@@ -468,12 +490,12 @@ impl World {
             // (every buffer of the table is a column of the outputs)
             return tensor::doubles(Vec::new(), &dims(0));
         };
-        let ended = self.sent_rows(f.rows);
-        let m = ended.as_ref().map_or(n, Vec::len);
+        let ended = self.sent_rows(f.rows, sent);
+        let m = ended.map_or(n, <[usize]>::len);
         let pick = |width: usize| move |i: usize| i * width..(i + 1) * width;
         macro_rules! rows_of {
             ($v:expr, $w:expr) => {
-                match &ended {
+                match ended {
                     None => $v.to_vec(),
                     Some(r) => r.iter().flat_map(|&i| $v[pick($w)(i)].iter().copied()).collect(),
                 }
