@@ -318,6 +318,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self._reset_once = False
         # the outputs of the last call, buffers and queries apart (by the field table's names)
         self._out: dict[tuple[str, bool], np.ndarray] = {}
+        self._ended: tuple[np.ndarray | None, dict[tuple[str, bool], np.ndarray]] = (None, {})
 
     #: The names of the ``plant_params`` columns (docs/OUTPUTS.md: their units and meanings).
     plant_param_names = PLANT_PARAM_NAMES
@@ -402,6 +403,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                 out[key] = a
             else:
                 out.setdefault(key, np.empty((n, _WIDTH[key]), dtype=_DTYPE[key]))[:, column] = a
+        ended = None
         if ended_rows:
             ended = out[(STEPPED, False)] & (out[(TERMINATED, False)] | out[(TRUNCATED, False)])
             count = int(np.count_nonzero(ended))
@@ -410,14 +412,22 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                     raise RemoteError(
                         "DATA_LOSS", f"the server sent {key[0]} for {len(a)} envs, expected the {count} that ended"
                     )
-                full = np.zeros((n, *a.shape[1:]), dtype=a.dtype)
-                full[ended] = a
-                out[key] = full
         self._out = out
+        # the whole buffers of the ended rows are built when read: the infos read them only at a
+        # step that ended some episode, and most steps end none
+        self._ended = (ended, dict(ended_rows))
         return state
 
     def _get(self, field: str) -> np.ndarray:
-        return self._out[(field, False)]
+        key = (field, False)
+        got = self._out.get(key)
+        if got is None:
+            ended, rows = self._ended
+            a = rows[key]  # (a KeyError, as for any buffer not requested)
+            got = np.zeros((self.num_envs, *a.shape[1:]), dtype=a.dtype)
+            got[ended] = a
+            self._out[key] = got
+        return got
 
     def _query(self, name: str, ids: np.ndarray) -> np.ndarray:
         """Query ``name``'s rows of the envs ``ids``: the server sends every env's row, or those
