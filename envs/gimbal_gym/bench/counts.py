@@ -3,10 +3,10 @@
 flop/s and fraction of peak are computed from. Written by `scripts/kernel_counts.py --write`."""
 
 #: Where the counts were taken.
-SOURCE = {"commit": "f7c3aa4", "num_envs": 256, "steps": [20, 60], "machine": "x86_64"}
+SOURCE = {"commit": "1086b71", "num_envs": 256, "steps": [20, 60], "machine": "x86_64"}
 
 #: Per env-step, by kernel.
 COUNTS = {
-    "scalar": {"instructions": 6190.6, "flops_f64": 1691.4, "flops_f32": 0.0, "fp_instructions": 1211.9},
-    "simd": {"instructions": 2284.1, "flops_f64": 1561.8, "flops_f32": 0.0, "fp_instructions": 522.6},
+    "scalar": {"instructions": 6351.6, "flops_f64": 1709.4, "flops_f32": 0.0, "fp_instructions": 1220.9},
+    "simd": {"instructions": 2272.0, "flops_f64": 1574.8, "flops_f32": 0.0, "fp_instructions": 529.6},
 }
