@@ -128,13 +128,13 @@ impl<T: Encode, U: Decode> Codec for DmCodec<T, U> {
     }
 }
 
-/// The key of length-delimited field `field`.
-fn key(field: u32, buf: &mut impl BufMut) {
+/// The key of length-delimited field `field` (also written by `step_request.rs`).
+pub(super) fn key(field: u32, buf: &mut impl BufMut) {
     encode_varint(u64::from(field << 3 | 2), buf);
 }
 
 /// The length of a length-delimited field `field` holding `len` bytes, key and length included.
-fn delimited_len(field: u32, len: usize) -> usize {
+pub(super) fn delimited_len(field: u32, len: usize) -> usize {
     encoded_len_varint(u64::from(field << 3 | 2)) + encoded_len_varint(len as u64) + len
 }
 

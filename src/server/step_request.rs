@@ -13,23 +13,13 @@
 
 use std::collections::HashMap;
 
-use prost::bytes::BufMut;
 use prost::encoding::{encode_varint, encoded_len_varint};
 
+use super::codec::{delimited_len, key};
 use super::proto::environment_request::Payload as Req;
 use super::proto::tensor::{DoubleArray, Payload};
 use super::proto::{EnvironmentRequest, StepRequest, Tensor};
 use super::step_view::{Fields, Value};
-
-/// The key of length-delimited field `field`.
-fn key(field: u32, buf: &mut impl BufMut) {
-    encode_varint(u64::from(field << 3 | 2), buf);
-}
-
-/// The length of a length-delimited field `field` holding `len` bytes, key and length included.
-fn delimited_len(field: u32, len: usize) -> usize {
-    encoded_len_varint(u64::from(field << 3 | 2)) + encoded_len_varint(len as u64) + len
-}
 
 /// The bytes of the `EnvironmentRequest` of a `Step` whose actions are one tensor of doubles,
 /// `action_uid` of shape `dims` holding `actions` (row-major; `None`: no action), asking for the
