@@ -22,6 +22,7 @@ use super::proto::environment_response::Payload as Resp;
 use super::proto::tensor::Payload;
 use super::proto::{EnvironmentRequest, EnvironmentResponse, StepResponse, Tensor};
 use super::step_request::read_step_request;
+use super::wire::{delimited_len, key};
 
 /// The codec of the generated service (`build.rs` names it): encodes `T` with [`Encode`],
 /// decodes `U` with [`Decode`].
@@ -126,16 +127,6 @@ impl<T: Encode, U: Decode> Codec for DmCodec<T, U> {
     fn decoder(&mut self) -> Self::Decoder {
         DmDecoder(PhantomData)
     }
-}
-
-/// The key of length-delimited field `field` (also written by `step_request.rs`).
-pub(super) fn key(field: u32, buf: &mut impl BufMut) {
-    encode_varint(u64::from(field << 3 | 2), buf);
-}
-
-/// The length of a length-delimited field `field` holding `len` bytes, key and length included.
-pub(super) fn delimited_len(field: u32, len: usize) -> usize {
-    encoded_len_varint(u64::from(field << 3 | 2)) + encoded_len_varint(len as u64) + len
 }
 
 /// A tensor's payload written in bulk: the oneof's field number, the element count and the

@@ -14,6 +14,7 @@ pub mod step_view;
 pub mod tensor;
 pub mod tls;
 pub mod transport;
+pub mod wire;
 pub mod world;
 
 use std::net::SocketAddr;

@@ -15,11 +15,11 @@ use std::collections::HashMap;
 
 use prost::encoding::{encode_varint, encoded_len_varint};
 
-use super::codec::{delimited_len, key};
 use super::proto::environment_request::Payload as Req;
 use super::proto::tensor::{DoubleArray, Payload};
 use super::proto::{EnvironmentRequest, StepRequest, Tensor};
 use super::step_view::{Fields, Value};
+use super::wire::{delimited_len, key};
 
 /// The bytes of the `EnvironmentRequest` of a `Step` whose actions are one tensor of doubles,
 /// `action_uid` of shape `dims` holding `actions` (row-major; `None`: no action), asking for the
