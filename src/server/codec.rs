@@ -22,7 +22,7 @@ use super::proto::environment_response::Payload as Resp;
 use super::proto::tensor::Payload;
 use super::proto::{EnvironmentRequest, EnvironmentResponse, StepResponse, Tensor};
 use super::step_request::read_step_request;
-use super::wire::{delimited_len, key};
+use super::wire::{delimited_len, encode_packed_payload, encode_shape, key, packed_tensor_len, shape_len};
 
 /// The codec of the generated service (`build.rs` names it): encodes `T` with [`Encode`],
 /// decodes `U` with [`Decode`].
@@ -129,8 +129,8 @@ impl<T: Encode, U: Decode> Codec for DmCodec<T, U> {
     }
 }
 
-/// A tensor's payload written in bulk: the oneof's field number, the element count and the
-/// bytes per element (0: a varint each, written by prost).
+/// A tensor's payload that is written in bulk: its oneof member's field number, its element
+/// count and the bytes per element; `None` for the other payloads, which prost writes.
 fn bulk(payload: &Payload) -> Option<(u32, usize, usize)> {
     match payload {
         Payload::Floats(a) => Some((1, a.array.len(), 4)),
@@ -142,65 +142,25 @@ fn bulk(payload: &Payload) -> Option<(u32, usize, usize)> {
 
 /// The encoded length of `t` (as prost's `encoded_len`).
 fn tensor_len(t: &Tensor) -> usize {
-    let shape: usize = t.shape.iter().map(|&d| encoded_len_varint(i64::from(d) as u64)).sum();
-    let shape = if t.shape.is_empty() {
-        0
-    } else {
-        delimited_len(15, shape)
-    };
-    let payload = match &t.payload {
-        None => 0,
+    match &t.payload {
+        None => shape_len(&t.shape),
         Some(p) => match bulk(p) {
-            // the array message: its field 1 packed, absent when empty
-            Some((field, n, width)) => delimited_len(field, if n == 0 { 0 } else { delimited_len(1, n * width) }),
-            None => p.encoded_len(),
+            Some((field, n, width)) => packed_tensor_len(field, n, width, &t.shape),
+            None => p.encoded_len() + shape_len(&t.shape),
         },
-    };
-    shape + payload
+    }
 }
 
 /// `t` encoded (as prost's `encode_raw`, fields in tag order: the payload, then the shape).
 fn encode_tensor(t: &Tensor, buf: &mut impl BufMut) {
-    if let Some(p) = &t.payload {
-        match bulk(p) {
-            None => p.encode(buf),
-            Some((field, 0, _)) => {
-                key(field, buf);
-                encode_varint(0, buf);
-            }
-            Some((field, n, width)) => {
-                key(field, buf);
-                encode_varint(delimited_len(1, n * width) as u64, buf);
-                key(1, buf);
-                encode_varint((n * width) as u64, buf);
-                match p {
-                    Payload::Floats(a) => put_le(&a.array, f32::to_le_bytes, buf),
-                    Payload::Doubles(a) => put_le(&a.array, f64::to_le_bytes, buf),
-                    Payload::Bools(a) => put_le(&a.array, |b| [u8::from(b)], buf),
-                    _ => {}
-                }
-            }
-        }
+    match &t.payload {
+        None => {}
+        Some(Payload::Floats(a)) => encode_packed_payload(1, &a.array, f32::to_le_bytes, buf),
+        Some(Payload::Doubles(a)) => encode_packed_payload(2, &a.array, f64::to_le_bytes, buf),
+        Some(Payload::Bools(a)) => encode_packed_payload(9, &a.array, |b| [u8::from(b)], buf),
+        Some(p) => p.encode(buf),
     }
-    if !t.shape.is_empty() {
-        let len: usize = t.shape.iter().map(|&d| encoded_len_varint(i64::from(d) as u64)).sum();
-        key(15, buf);
-        encode_varint(len as u64, buf);
-        for &d in &t.shape {
-            encode_varint(i64::from(d) as u64, buf);
-        }
-    }
-}
-
-/// The little-endian bytes of `values` (`bytes` of one), copied in blocks.
-fn put_le<T: Copy, const W: usize>(values: &[T], bytes: impl Fn(T) -> [u8; W], buf: &mut impl BufMut) {
-    let mut block = [0u8; 4096];
-    for chunk in values.chunks(4096 / W) {
-        for (k, &v) in chunk.iter().enumerate() {
-            block[k * W..(k + 1) * W].copy_from_slice(&bytes(v));
-        }
-        buf.put_slice(&block[..chunk.len() * W]);
-    }
+    encode_shape(&t.shape, buf);
 }
 
 /// The length of an observations map entry `(uid, t)` (its key field 1, its value field 2).

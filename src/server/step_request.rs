@@ -18,39 +18,16 @@ use prost::encoding::{encode_varint, encoded_len_varint};
 use super::proto::environment_request::Payload as Req;
 use super::proto::tensor::{DoubleArray, Payload};
 use super::proto::{EnvironmentRequest, StepRequest, Tensor};
-use super::step_view::{Fields, Value};
-use super::wire::{delimited_len, key};
+use super::step_view::{fixed, Fields, Value};
+use super::wire::{delimited_len, encode_packed_payload, encode_shape, key, packed_tensor_len};
 
 /// The bytes of the `EnvironmentRequest` of a `Step` whose actions are one tensor of doubles,
 /// `action_uid` of shape `dims` holding `actions` (row-major; `None`: no action), asking for the
 /// observations `requested`: what prost encodes for that message.
 pub fn encode_step_request(action: Option<(u64, &[i32], &[f64])>, requested: &[u64]) -> Vec<u8> {
-    let entry = action.map(|(uid, dims, values)| {
-        let doubles = if values.is_empty() {
-            0
-        } else {
-            delimited_len(1, values.len() * 8)
-        };
-        let dims_len: usize = dims.iter().map(|&d| encoded_len_varint(i64::from(d) as u64)).sum();
-        let tensor = delimited_len(2, doubles)
-            + if dims.is_empty() {
-                0
-            } else {
-                delimited_len(15, dims_len)
-            };
-        let key = if uid == 0 { 0 } else { 1 + encoded_len_varint(uid) };
-        (
-            uid,
-            dims,
-            values,
-            doubles,
-            dims_len,
-            tensor,
-            key + delimited_len(2, tensor),
-        )
-    });
+    let entry = action.map(|(uid, dims, values)| ActionEntry::new(uid, dims, values));
     let requested_len: usize = requested.iter().map(|&u| encoded_len_varint(u)).sum();
-    let step = entry.map_or(0, |e| delimited_len(1, e.6))
+    let step = entry.as_ref().map_or(0, |e| delimited_len(1, e.len))
         + if requested.is_empty() {
             0
         } else {
@@ -59,35 +36,8 @@ pub fn encode_step_request(action: Option<(u64, &[i32], &[f64])>, requested: &[u
     let mut buf = Vec::with_capacity(delimited_len(3, step));
     key(3, &mut buf);
     encode_varint(step as u64, &mut buf);
-    if let Some((uid, dims, values, doubles, dims_len, tensor, entry_len)) = entry {
-        key(1, &mut buf);
-        encode_varint(entry_len as u64, &mut buf);
-        if uid != 0 {
-            encode_varint(1 << 3, &mut buf);
-            encode_varint(uid, &mut buf);
-        }
-        key(2, &mut buf);
-        encode_varint(tensor as u64, &mut buf);
-        // the payload (oneof field 2, `doubles`), then the shape (field 15), as prost orders them
-        key(2, &mut buf);
-        encode_varint(doubles as u64, &mut buf);
-        if !values.is_empty() {
-            key(1, &mut buf);
-            encode_varint((values.len() * 8) as u64, &mut buf);
-            let start = buf.len();
-            buf.resize(start + values.len() * 8, 0);
-            let (bytes, _) = buf[start..].as_chunks_mut::<8>();
-            for (b, v) in bytes.iter_mut().zip(values) {
-                *b = v.to_le_bytes();
-            }
-        }
-        if !dims.is_empty() {
-            key(15, &mut buf);
-            encode_varint(dims_len as u64, &mut buf);
-            for &d in dims {
-                encode_varint(i64::from(d) as u64, &mut buf);
-            }
-        }
+    if let Some(e) = entry {
+        e.encode(&mut buf);
     }
     if !requested.is_empty() {
         key(2, &mut buf);
@@ -97,6 +47,47 @@ pub fn encode_step_request(action: Option<(u64, &[i32], &[f64])>, requested: &[u
         }
     }
     buf
+}
+
+/// The `StepRequest`'s actions entry: its key `uid`, its value a tensor of doubles.
+struct ActionEntry<'a> {
+    uid: u64,
+    dims: &'a [i32],
+    values: &'a [f64],
+    /// The tensor's encoded length.
+    tensor_len: usize,
+    /// The entry's encoded length (its key and its tensor field).
+    len: usize,
+}
+
+impl<'a> ActionEntry<'a> {
+    fn new(uid: u64, dims: &'a [i32], values: &'a [f64]) -> Self {
+        let tensor_len = packed_tensor_len(2, values.len(), 8, dims);
+        // a map entry's key, field 1, is left out when it is the default, 0
+        let key_len = if uid == 0 { 0 } else { 1 + encoded_len_varint(uid) };
+        Self {
+            uid,
+            dims,
+            values,
+            tensor_len,
+            len: key_len + delimited_len(2, tensor_len),
+        }
+    }
+
+    /// The entry as field 1 of the `StepRequest`.
+    fn encode(&self, buf: &mut Vec<u8>) {
+        key(1, buf);
+        encode_varint(self.len as u64, buf);
+        if self.uid != 0 {
+            encode_varint(1 << 3, buf);
+            encode_varint(self.uid, buf);
+        }
+        key(2, buf);
+        encode_varint(self.tensor_len as u64, buf);
+        // `doubles` is the tensor payload oneof's field 2
+        encode_packed_payload(2, self.values, f64::to_le_bytes, buf);
+        encode_shape(self.dims, buf);
+    }
 }
 
 /// `bytes` read as an `EnvironmentRequest` when they are a `Step` in the shape protobuf's
@@ -166,10 +157,7 @@ fn read_doubles_tensor(bytes: &[u8]) -> Option<Tensor> {
                 let mut elements = Fields::new(doubles);
                 while let Some((field, value)) = elements.next_field().ok()? {
                     match (field, value) {
-                        (1, Value::Bytes(packed)) if packed.len() % 8 == 0 => {
-                            let (bytes, _) = packed.as_chunks::<8>();
-                            values.extend(bytes.iter().map(|&b| f64::from_le_bytes(b)));
-                        }
+                        (1, Value::Bytes(packed)) => fixed(values, packed, f64::from_le_bytes).ok()?,
                         (1, Value::Fixed64(b)) => values.push(f64::from_le_bytes(b)),
                         _ => return None,
                     }

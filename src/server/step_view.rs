@@ -342,19 +342,18 @@ fn read_array(out: &mut Elements, bytes: &[u8]) -> Result<(), String> {
 }
 
 /// Packed little-endian values of `W` bytes each.
-fn fixed<T, const W: usize>(out: &mut Vec<T>, bytes: &[u8], from: impl Fn([u8; W]) -> T) -> Result<(), String> {
-    if !bytes.len().is_multiple_of(W) {
+pub(super) fn fixed<T, const W: usize>(
+    out: &mut Vec<T>,
+    bytes: &[u8],
+    from: impl Fn([u8; W]) -> T,
+) -> Result<(), String> {
+    let (values, []) = bytes.as_chunks::<W>() else {
         return Err(format!(
             "a packed array of {} bytes, not a multiple of {W}",
             bytes.len()
         ));
-    }
-    out.reserve(bytes.len() / W);
-    out.extend(bytes.chunks_exact(W).map(|c| {
-        let mut a = [0u8; W];
-        a.copy_from_slice(c);
-        from(a)
-    }));
+    };
+    out.extend(values.iter().map(|&b| from(b)));
     Ok(())
 }
 
