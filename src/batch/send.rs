@@ -43,35 +43,52 @@ impl RecvFields {
 }
 
 impl Pool {
-    /// Check `ids` (in range, distinct, not in flight) and the actions for them; nothing changes.
-    fn check_send(&self, ids: &[usize], actions: Option<&[f64]>) -> Result<()> {
+    /// Mark the envs `ids` in flight once they are checked (in range, distinct, not in flight)
+    /// with the actions for them; on an error nothing changes. One pass over `ids` marks them
+    /// and finds a repeat as an env marked already, told from one in flight only then.
+    fn claim(&mut self, ids: &[usize], actions: Option<&[f64]>) -> Result<()> {
         self.check_open("send")?;
         let n = self.len();
         if ids.is_empty() {
             return Err(GimbalError::config("env_ids", "no env ids given"));
         }
-        let mut seen = vec![false; n];
         for (k, &i) in ids.iter().enumerate() {
-            if i >= n {
-                return Err(GimbalError::config(
+            if i < n && !self.in_flight[i] {
+                self.in_flight[i] = true;
+                continue;
+            }
+            self.release(&ids[..k]);
+            return Err(if i >= n {
+                GimbalError::config(
                     "env_ids",
                     format!("env_ids[{k}] = {i} is out of range (num_envs = {n})"),
-                ));
-            }
-            if seen[i] {
-                return Err(GimbalError::config(
-                    "env_ids",
-                    format!("env {i} appears twice (env_ids[{k}])"),
-                ));
-            }
-            seen[i] = true;
-            if self.in_flight[i] {
-                return Err(GimbalError::config(
+                )
+            } else if ids[..k].contains(&i) {
+                GimbalError::config("env_ids", format!("env {i} appears twice (env_ids[{k}])"))
+            } else {
+                GimbalError::config(
                     "env_ids",
                     format!("env {i} is already in flight (sent, not yet received): recv() it before sending it again"),
-                ));
-            }
+                )
+            });
         }
+        let checked = self.check_envs(ids, actions);
+        if checked.is_err() {
+            self.release(ids);
+        }
+        checked
+    }
+
+    /// Take the envs `ids`, marked by [`Pool::claim`], out of flight again.
+    fn release(&mut self, ids: &[usize]) {
+        for &i in ids {
+            self.in_flight[i] = false;
+        }
+    }
+
+    /// Check the actions for `ids` (`None`: a reset, which any env can take) and that each env
+    /// can take a step; nothing changes.
+    fn check_envs(&self, ids: &[usize], actions: Option<&[f64]>) -> Result<()> {
         let Some(actions) = actions else { return Ok(()) };
         if actions.len() != 2 * ids.len() {
             return Err(GimbalError::Shape {
@@ -80,7 +97,9 @@ impl Pool {
                 got: format!("{} values", actions.len()),
             });
         }
-        if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
+        // (a branch-free pass, which vectorises; the element is looked for only when one is bad)
+        if !actions.iter().fold(true, |ok, a| ok & a.is_finite()) {
+            let k = actions.iter().position(|a| !a.is_finite()).unwrap_or_default();
             return Err(GimbalError::non_finite(format!("actions[{}, {}]", k / 2, k % 2)));
         }
         let disabled = self.mode() == AutoReset::Disabled;
@@ -88,8 +107,8 @@ impl Pool {
             if self.known_reset[i] && !disabled {
                 continue;
             }
-            // SAFETY: env `i` is not in flight (checked above), so the caller owns it; what is read
-            // of it the SIMD kernel keeps current
+            // SAFETY: env `i` is not in flight (claimed, not yet queued), so the caller owns it;
+            // what is read of it the SIMD kernel keeps current
             #[allow(unsafe_code)]
             let env = unsafe { self.shared.env_as_is(i) };
             if env.plant().is_none() {
@@ -105,15 +124,14 @@ impl Pool {
         Ok(())
     }
 
-    /// Queue `task(k)` (checked) for env `ids[k]` and start the workers on the queue.
+    /// Queue `task(k)` for env `ids[k]` (claimed) and start the workers on the queue.
     fn submit(&mut self, ids: &[usize], task: impl Fn(usize) -> Task) {
         for (k, &i) in ids.iter().enumerate() {
-            // SAFETY: env `i` is not in flight (checked), so the caller owns it until it is queued
+            // SAFETY: env `i` is claimed and not yet queued, so the caller owns it
             #[allow(unsafe_code)]
             unsafe {
                 self.shared.set_task(i, task(k));
             }
-            self.in_flight[i] = true;
         }
         self.n_in_flight += ids.len();
         lock(&self.shared.queues).todo.extend(ids.iter().copied());
@@ -127,7 +145,7 @@ impl Pool {
     /// once. Refused, with nothing sent, for ids out of range, repeated or in flight, actions of
     /// another size or not finite, an env never reset, or (DISABLED) an env that ended.
     pub fn send(&mut self, ids: &[usize], actions: &[f64]) -> Result<()> {
-        self.check_send(ids, Some(actions))?;
+        self.claim(ids, Some(actions))?;
         for &i in ids {
             self.known_reset[i] = true; // (checked: each has a plant)
         }
@@ -137,8 +155,9 @@ impl Pool {
 
     /// Queue resets of the envs `ids`, env `ids[k]` with `seeds[k]` (`None`: its next episode).
     pub fn send_reset(&mut self, ids: &[usize], seeds: &[Option<u64>]) -> Result<()> {
-        self.check_send(ids, None)?;
+        self.claim(ids, None)?;
         if seeds.len() != ids.len() {
+            self.release(ids);
             return Err(GimbalError::Shape {
                 what: "seeds".into(),
                 expected: format!("{} entries (one per env id)", ids.len()),
