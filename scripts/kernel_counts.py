@@ -15,7 +15,10 @@ compares, min/max, blends, conversions and integer work count as instructions, n
 synchronous step is the async engine's own instructions per env-step (printed, not stored).
 
 `--write` stores the counts in `envs/gimbal_gym/bench/counts.py`, which the throughput suite
-reports beside its measured rates (flop/s and the fraction of the CPU's peak).
+reports beside its measured rates (flop/s and the fraction of the CPU's peak), with the digest of
+the sources they were counted on (`source_digest`). A test (`tests/python/test_bench_tools.py`)
+compares that digest with the tree's, so counts that a change to the stepped code left stale fail
+the test suite until they are counted again.
 
 A developer's tool of the source tree, not a `gimbal-gym bench` command: it builds and runs the
 cargo bench (cargo, valgrind and objdump on the PATH) and writes a source file of the package,
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import glob
+import hashlib
 import json
 import os
 import platform
@@ -36,9 +40,42 @@ import tempfile
 from collections import defaultdict
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: The sources the counted run executes: the crate's code but the server, the Python bindings
+#: and the training code, which a batch step never calls, and the bench binary counted; with
+#: Cargo.toml's release and bench profiles (the code generation). The toolchain's version and
+#: the dependencies' (`libm`'s sines among them) are not covered.
+COUNTED_SOURCES = ("src", "benches/throughput.rs")
+UNCOUNTED_SOURCES = ("src/server", "src/python", "src/learn")
 FLOP_OPS = ("add", "sub", "mul", "div", "sqrt")
 FMA = re.compile(r"^vf(n)?m(add|sub)(132|213|231)(sd|ss|pd|ps)$")
 PLAIN = re.compile(r"^v?(add|sub|mul|div|sqrt)(sd|ss|pd|ps)$")
+
+
+def source_digest(root: str = ROOT) -> str:
+    """A digest of the counted sources (`COUNTED_SOURCES`) and Cargo.toml's release and bench
+    profiles, without their comments and whitespace: a change of code changes it, a change of
+    comments or formatting does not."""
+    paths = []
+    for top in COUNTED_SOURCES:
+        full = os.path.join(root, top)
+        if os.path.isfile(full):
+            paths.append(top)
+            continue
+        for d, _, files in os.walk(full):
+            rel = os.path.relpath(d, root)
+            if any(rel == u or rel.startswith(u + os.sep) for u in UNCOUNTED_SOURCES):
+                continue
+            # (a module's unit tests, `tests.rs`, are not in the bench binary)
+            paths += [os.path.join(rel, f) for f in files if f.endswith(".rs") and f != "tests.rs"]
+    h = hashlib.sha256()
+    for rel in sorted(p.replace(os.sep, "/") for p in paths):
+        with open(os.path.join(root, rel), encoding="utf-8") as f:
+            code = re.sub(r"//[^\n]*", "", f.read())
+        h.update(rel.encode() + b"\0" + re.sub(r"\s+", "", code).encode() + b"\0")
+    with open(os.path.join(root, "Cargo.toml"), encoding="utf-8") as f:
+        profiles = re.findall(r"^\[profile\.(?:release|bench)\][^\[]*", f.read(), flags=re.M)
+    h.update(re.sub(r"(#[^\n]*)|\s+", "", "".join(profiles)).encode())
+    return h.hexdigest()[:16]
 
 
 def bench_binary() -> str:
@@ -222,8 +259,14 @@ def main() -> None:
                 '"""Instructions and flops per env-step of the two kernels, counted by `scripts/kernel_counts.py`\n'
                 '(callgrind, Compensation-v0 with randomization="paper"): what the throughput suite\'s\n'
                 'flop/s and fraction of peak are computed from. Written by `scripts/kernel_counts.py --write`."""\n\n'
-                f"#: Where the counts were taken.\nSOURCE = {json.dumps({'commit': commit, 'num_envs': a.num_envs, 'steps': [s1, s2], 'machine': platform.machine()})}\n\n"
-                f"#: Per env-step, by kernel.\nCOUNTS = {json.dumps({k: {m: round(x, 1) for m, x in v.items()} for k, v in c.items() if k != 'simd_halves'}, indent=4)}\n"
+                f"#: Where the counts were taken (`digest`: `scripts/kernel_counts.py`'s `source_digest`).\nSOURCE = {json.dumps({'commit': commit, 'digest': source_digest(), 'num_envs': a.num_envs, 'steps': [s1, s2], 'machine': platform.machine()})}\n\n"
+                "#: Per env-step, by kernel.\nCOUNTS = {\n"
+                + "".join(
+                    f"    {json.dumps(k)}: {json.dumps({m: round(x, 1) for m, x in v.items()})},\n"
+                    for k, v in c.items()
+                    if k != "simd_halves"
+                )
+                + "}\n"
             )
         print(f"wrote {path}")
 

@@ -60,3 +60,46 @@ def test_tool_usage_errors_exit_2(capsys):
         cli.main(["bench", "step-loop", "native", "0", "1", "1"])
     assert e.value.code == 2
     assert "gimbal-gym bench step-loop: error:" in capsys.readouterr().err
+
+
+def _kernel_counts():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("kernel_counts", ROOT / "scripts" / "kernel_counts.py")
+    assert spec is not None and spec.loader is not None
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    return tool
+
+
+def test_the_kernel_counts_were_taken_on_the_code_as_it_is():
+    # the suite's flop/s and fraction of peak (`physical_limit` rows) come from these counts
+    from gimbal_gym.bench.counts import SOURCE
+
+    tool = _kernel_counts()
+    assert SOURCE.get("digest") == tool.source_digest(str(ROOT)), (
+        "the stepped code changed since gimbal_gym.bench.counts was counted (on "
+        f"{SOURCE.get('commit')}): run `.venv/bin/python scripts/kernel_counts.py --write` "
+        "(cargo, valgrind and objdump) and commit envs/gimbal_gym/bench/counts.py"
+    )
+
+
+def test_the_counts_digest_follows_code_not_comments(tmp_path):
+    digest = _kernel_counts().source_digest
+    (tmp_path / "src" / "server").mkdir(parents=True)
+    (tmp_path / "benches").mkdir()
+    (tmp_path / "benches" / "throughput.rs").write_text("fn main() {}\n")
+    (tmp_path / "Cargo.toml").write_text('[package]\nname = "x"\n\n[profile.release]\nlto = "thin"\n')
+    step = tmp_path / "src" / "step.rs"
+    step.write_text("/// Steps.\npub fn step(x: f64) -> f64 {\n    x * 2.0 // doubled\n}\n")
+    base = digest(str(tmp_path))
+    step.write_text("/// Steps one env.\npub fn step(x: f64) -> f64 { x * 2.0 }\n")
+    (tmp_path / "src" / "server" / "codec.rs").write_text("pub fn encode() {}\n")
+    (tmp_path / "src" / "tests.rs").write_text("#[test]\nfn t() {}\n")
+    assert digest(str(tmp_path)) == base  # comments, layout, uncounted modules, unit tests
+    step.write_text("pub fn step(x: f64) -> f64 { x * 3.0 }\n")
+    assert digest(str(tmp_path)) != base
+    step.write_text("pub fn step(x: f64) -> f64 { x * 2.0 }\n")
+    assert digest(str(tmp_path)) == base
+    (tmp_path / "Cargo.toml").write_text('[package]\nname = "x"\n\n[profile.release]\nlto = "fat"\n')
+    assert digest(str(tmp_path)) != base
