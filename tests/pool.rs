@@ -269,6 +269,7 @@ fn bad_sends_change_nothing_and_name_the_problem() {
     // before any reset
     let e = p.send(&[0], &[0.0, 0.0]).unwrap_err().to_string();
     assert!(e.contains("has not been reset"), "{e}");
+    assert!(!p.is_in_flight(0));
     let e = p.recv(2, &mut o.view(), &mut ids).unwrap_err().to_string();
     assert!(e.contains("no env is in flight"), "{e}");
     p.reset(Some(1), None, &mut o.view()).unwrap();
@@ -294,6 +295,11 @@ fn bad_sends_change_nothing_and_name_the_problem() {
     let e = p.send(&[4, 3], &[0.0; 4]).unwrap_err().to_string();
     assert!(e.contains("env 3 is already in flight"), "{e}");
     assert_eq!(p.in_flight(), 2);
+    // env 4, checked before env 3 was found in flight, is not left marked
+    assert!(!p.is_in_flight(4));
+    let e = p.send_reset(&[4, 5], &[None]).unwrap_err().to_string();
+    assert!(e.contains("seeds"), "{e}");
+    assert!(!p.is_in_flight(4) && !p.is_in_flight(5));
     let e = p.step(&[0.0; 12], &mut o.view()).unwrap_err().to_string();
     assert!(e.contains("in flight"), "{e}");
     let e = p.reset(None, None, &mut o.view()).unwrap_err().to_string();
@@ -368,31 +374,36 @@ fn bad_construction_is_refused() {
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
-    /// Any ids and actions: either accepted (then exactly those envs are in flight) or refused
-    /// with nothing in flight.
+    /// Any ids and actions, with some envs in flight already (`busy`): either accepted (then
+    /// exactly those envs and `busy` are in flight) or refused with only `busy` in flight.
     #[test]
     fn any_send_is_accepted_whole_or_refused_whole(
         ids in proptest::collection::vec(0usize..9, 0..8),
         acts in proptest::collection::vec(prop_oneof![-2.0f64..2.0, Just(f64::NAN), Just(f64::INFINITY)], 0..18),
+        busy in proptest::collection::btree_set(0usize..7, 0..3),
     ) {
         let c = cfg(TaskKind::Compensation, 20);
         let n = 7;
         let mut p = Pool::new(&c, n, 1, AutoReset::NextStep, Some(1)).unwrap();
         let mut o = Outputs::new(n, p.obs_dim());
         p.reset(Some(0), None, &mut o.view()).unwrap();
+        let busy: Vec<usize> = busy.into_iter().collect();
+        if !busy.is_empty() {
+            p.send(&busy, &vec![0.0; 2 * busy.len()]).unwrap();
+        }
         let mut uniq = ids.clone();
         uniq.sort();
         uniq.dedup();
         let valid = !ids.is_empty()
             && uniq.len() == ids.len()
-            && ids.iter().all(|i| *i < n)
+            && ids.iter().all(|i| *i < n && !busy.contains(i))
             && acts.len() == 2 * ids.len()
             && acts.iter().all(|a| a.is_finite());
         let r = p.send(&ids, &acts);
         prop_assert_eq!(r.is_ok(), valid, "{:?}", r);
-        prop_assert_eq!(p.in_flight(), if valid { ids.len() } else { 0 });
+        prop_assert_eq!(p.in_flight(), busy.len() + if valid { ids.len() } else { 0 });
         for i in 0..n {
-            prop_assert_eq!(p.is_in_flight(i), valid && ids.contains(&i));
+            prop_assert_eq!(p.is_in_flight(i), busy.contains(&i) || (valid && ids.contains(&i)));
         }
     }
 }
