@@ -107,8 +107,9 @@ impl Pool {
             if self.known_reset[i] && !disabled {
                 continue;
             }
-            // SAFETY: env `i` is not in flight (claimed, not yet queued), so the caller owns it;
-            // what is read of it the SIMD kernel keeps current
+            // SAFETY: env `i` was not in flight before this call claimed it, and it is not yet
+            // queued, so no worker can reach it and the caller owns it; what is read of it the
+            // SIMD kernel keeps current
             #[allow(unsafe_code)]
             let env = unsafe { self.shared.env_as_is(i) };
             if env.plant().is_none() {
