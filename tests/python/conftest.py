@@ -1,10 +1,25 @@
 import contextlib
+import importlib.util
+import pathlib
 import signal
 import subprocess
 import time
 
 import numpy as np
 import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def load_script(relpath):
+    """The source tree's script `relpath` (under `scripts/`) imported as a module, for the tests
+    of the developer tools that no installed package holds."""
+    path = ROOT / "scripts" / relpath
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.fixture

@@ -8,6 +8,7 @@ from __future__ import annotations
 import pathlib
 
 import pytest
+from conftest import load_script
 from gimbal_gym import cli
 from gimbal_gym.bench.cli import TOOLS
 from gimbal_gym.bench.rollout_hash import GOLDEN_KEY
@@ -63,13 +64,7 @@ def test_tool_usage_errors_exit_2(capsys):
 
 
 def _kernel_counts():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("kernel_counts", ROOT / "scripts" / "kernel_counts.py")
-    assert spec is not None and spec.loader is not None
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
-    return tool
+    return load_script("kernel_counts.py")
 
 
 def test_the_kernel_counts_were_taken_on_the_code_as_it_is():

@@ -6,7 +6,6 @@ place only fails here (or in the Rust tests of the table, or the stubs' check)."
 from __future__ import annotations
 
 import ast
-import importlib.util
 import re
 from pathlib import Path
 
@@ -14,6 +13,7 @@ import gimbal_gym  # noqa: F401
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import load_script
 from gimbal_gym import _core
 from gimbal_gym._task import task_config
 
@@ -33,11 +33,7 @@ NAMES = (
 
 
 def _outputs_doc():
-    spec = importlib.util.spec_from_file_location("outputs_doc", ROOT / "scripts" / "outputs_doc.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("outputs_doc.py")
 
 
 def test_the_docs_tables_are_current():
