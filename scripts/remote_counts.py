@@ -31,14 +31,9 @@ import tempfile
 from collections import defaultdict
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "envs"))
 
-SERVER = """
-import sys
-from gimbal_gym._core import Server
-s = Server("127.0.0.1", 0, max_worlds=4, max_envs=1 << 20)
-print(s.address, flush=True)
-sys.stdin.read()
-"""
+from gimbal_gym.bench.remote_rate import SERVER_PROGRAM  # noqa: E402  (the suite's server)
 
 CLIENT = """
 import sys
@@ -72,7 +67,7 @@ def run(side: str, n: int, steps: int, infos: str, out: str) -> None:
     callgrind, its profile written to `out` (the server's stderr, valgrind's report among it,
     to `out.server.log`)."""
     env = _env()
-    server_cmd = [sys.executable, "-c", SERVER]
+    server_cmd = [sys.executable, "-c", SERVER_PROGRAM]
     if side == "server":
         server_cmd = _callgrind(out) + server_cmd
     with open(out + ".server.log", "w") as log:

@@ -34,8 +34,9 @@ REMOTE_NUM_ENVS = (4096,)
 #: The rows' step infos: the ``step_info_keys`` both envs take, by the rows' ``step_infos``.
 STEP_INFOS: dict[str, tuple[str, ...] | None] = {"all": None, "none": ()}
 
-# the server process: prints its address, stops when its stdin closes
-_SERVER = """
+#: The loopback server's program (``python -c``): prints its address, stops when its stdin
+#: closes (also run under callgrind by ``scripts/remote_counts.py``).
+SERVER_PROGRAM = """
 import sys
 from gimbal_gym._core import Server
 s = Server("127.0.0.1", 0, max_worlds=4, max_envs=1 << 20)
@@ -47,7 +48,9 @@ sys.stdin.read()
 @contextlib.contextmanager
 def loopback_server(timeout: float = 60.0) -> Iterator[str]:
     """A server process on loopback for the duration: yields its ``HOST:PORT``."""
-    proc = subprocess.Popen([sys.executable, "-c", _SERVER], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", SERVER_PROGRAM], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
     try:
         assert proc.stdout is not None
         address = proc.stdout.readline().strip()
