@@ -24,15 +24,15 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import subprocess
 import sys
 import tempfile
-from collections import defaultdict
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "envs"))
+sys.path.insert(0, os.path.join(ROOT, "scripts"))
 
+from callgrind_runs import callgrind, difference, environment, functions  # noqa: E402
 from gimbal_gym.bench.remote_rate import SERVER_PROGRAM  # noqa: E402  (the suite's server)
 
 CLIENT = """
@@ -52,24 +52,14 @@ env.close()
 """
 
 
-def _env() -> dict[str, str]:
-    path = os.pathsep.join([os.path.join(ROOT, "envs"), os.path.join(ROOT, "agents")])
-    # a fixed hash seed: the interpreter's own work is the same from run to run
-    return {**os.environ, "PYTHONPATH": path, "PYTHONHASHSEED": "0", "OPENBLAS_NUM_THREADS": "1"}
-
-
-def _callgrind(out: str) -> list[str]:
-    return ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}"]
-
-
 def run(side: str, n: int, steps: int, infos: str, out: str) -> None:
     """One session of `steps` steps, the process `side` ("server" or "client") under
     callgrind, its profile written to `out` (the server's stderr, valgrind's report among it,
     to `out.server.log`)."""
-    env = _env()
+    env = environment()
     server_cmd = [sys.executable, "-c", SERVER_PROGRAM]
     if side == "server":
-        server_cmd = _callgrind(out) + server_cmd
+        server_cmd = callgrind(out) + server_cmd
     with open(out + ".server.log", "w") as log:
         server = subprocess.Popen(
             server_cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log, text=True, env=env
@@ -81,7 +71,7 @@ def run(side: str, n: int, steps: int, infos: str, out: str) -> None:
                 raise RuntimeError("the server did not start")
             client_cmd = [sys.executable, "-c", CLIENT, address, str(n), str(steps), infos]
             if side == "client":
-                client_cmd = _callgrind(out) + client_cmd
+                client_cmd = callgrind(out) + client_cmd
             subprocess.run(client_cmd, check=True, env=env, capture_output=True)
         finally:
             if server.stdin is not None:
@@ -90,25 +80,6 @@ def run(side: str, n: int, steps: int, infos: str, out: str) -> None:
     if server.returncode != 0:
         with open(out + ".server.log") as f:
             raise RuntimeError(f"the server exited with status {server.returncode}: {f.read()[-2000:]}")
-
-
-def functions(out: str) -> dict[str, int]:
-    """A profile's instructions by function (their own, `callgrind_annotate`'s), and
-    `"total"`."""
-    text = subprocess.run(
-        ["callgrind_annotate", "--threshold=100", out], check=True, capture_output=True, text=True
-    ).stdout
-    by: dict[str, int] = defaultdict(int)
-    for line in text.splitlines():
-        m = re.match(r"^\s*([\d,]+) \([^)]*\)\s+(.*)$", line)
-        if not m:
-            continue
-        count, name = int(m.group(1).replace(",", "")), m.group(2).strip()
-        if name.startswith("PROGRAM TOTALS"):
-            by["total"] = count
-        else:
-            by[re.sub(r" \[.*\]$", "", name)] += count
-    return by
 
 
 def counts(n: int, steps: tuple[int, int], work: str) -> dict[tuple[str, str], dict[str, float]]:
@@ -121,9 +92,7 @@ def counts(n: int, steps: tuple[int, int], work: str) -> dict[tuple[str, str], d
                 out = os.path.join(work, f"cg.{side}.{infos}.{s}")
                 run(side, n, s, infos, out)
                 runs.append(functions(out))
-            env_steps = n * (steps[1] - steps[0])
-            names = set(runs[0]) | set(runs[1])
-            result[(side, infos)] = {k: (runs[1].get(k, 0) - runs[0].get(k, 0)) / env_steps for k in names}
+            result[(side, infos)] = difference(runs[0], runs[1], n * (steps[1] - steps[0]))
     return result
 
 
