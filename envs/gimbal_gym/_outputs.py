@@ -203,15 +203,16 @@ def buffer_mask(read: frozenset[str]) -> int:
     return sum(1 << k for k, name in enumerate(buffers) if name in read)
 
 
-def drop_step_infos(infos: dict[str, Any], keys: tuple[str, ...]) -> dict[str, Any]:
-    """``infos`` (a single or vector env's step infos, built whole in Rust) without the step
-    info keys that are not in ``keys``, nor their masks; as it is when ``keys`` are all."""
-    if len(keys) != len(STEP_INFO_KEYS):
-        for key in STEP_INFO_KEYS:
-            if key not in keys:
-                infos.pop(key, None)
-                infos.pop("_" + key, None)
-    return infos
+def info_key_bits(keys: tuple[str, ...]) -> int | None:
+    """The step info ``keys`` as the bits ``Batch.step_vector``, ``all_stepped_results`` and
+    ``step_single`` take: bit ``k`` for ``STEP_INFO_KEYS[k]``; None for every key. The infos
+    they build hold those keys, and their masks, in the table's order; a field that no key
+    names is not lent out, and the next step writes its array in place. (The envs keep the bits
+    of their ``step_info_keys`` while it is the same tuple, and compute them again when it is
+    rebound; a list, which could change in place, at every step.)"""
+    if all(key in keys for key in STEP_INFO_KEYS):
+        return None
+    return sum(1 << k for k, key in enumerate(STEP_INFO_KEYS) if key in keys)
 
 
 def merge_reset_infos(

@@ -13,7 +13,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ._core import EPISODE_INFO, OBS_BOUND, PLANT_PARAM_NAMES, Batch
-from ._outputs import RESET_INFO_KEYS, drop_step_infos, reset_options, single_reset_info
+from ._outputs import RESET_INFO_KEYS, info_key_bits, reset_options, single_reset_info
 from ._outputs import reset_info_keys as checked_reset_info_keys
 from ._outputs import step_info_keys as checked_step_info_keys
 from ._task import ENV_KEYS, jsonable_spec, task_config
@@ -117,6 +117,9 @@ class GimbalEnv(gym.Env):
         self.episode_statistics = check_flag(episode_statistics, "episode_statistics")
         self.reset_info_keys = checked_reset_info_keys(reset_info_keys)
         self.step_info_keys = checked_step_info_keys(step_info_keys)
+        # step_info_keys as the bits Batch.step_single takes, and the keys tuple they are of
+        self._info_bits: int | None = None
+        self._info_keys: tuple[str, ...] | None = None
         self._kwargs = dict(
             render_mode=render_mode,
             randomization=randomization,
@@ -158,16 +161,19 @@ class GimbalEnv(gym.Env):
     def step(self, action):
         # one call into Rust: checks the shape, steps, and builds (obs, reward, terminated,
         # truncated, info); anything but a float32/float64 array is converted first
+        keys = self.step_info_keys
+        if keys is not self._info_keys:  # (info_key_bits: kept while the keys are the same tuple)
+            self._info_bits, self._info_keys = info_key_bits(keys), keys if type(keys) is tuple else None
+        bits = self._info_bits
         try:
-            results = self._batch.step_single(action, self._needs_reset)
+            results = self._batch.step_single(action, self._needs_reset, bits)
         except TypeError:
-            results = self._batch.step_single(np.asarray(action, dtype=np.float64), self._needs_reset)
+            results = self._batch.step_single(np.asarray(action, dtype=np.float64), self._needs_reset, bits)
         if results is None:
             raise gym.error.ResetNeeded("the episode has ended (or never started): call reset() before step()")
         self._needs_reset = results[3]
         if not self.episode_statistics:
             results[4].pop(EPISODE_INFO, None)
-        drop_step_infos(results[4], self.step_info_keys)
         if self.render_mode is not None:
             self._record()
         return results

@@ -25,7 +25,7 @@ from ._core import MAX_ENVS, MAX_THREADS, PLANT_PARAM_NAMES, Batch
 from ._outputs import (
     buffer_mask,
     buffers_read,
-    drop_step_infos,
+    info_key_bits,
     merge_reset_infos,
     reset_options,
     results,
@@ -210,6 +210,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         # The reset infos of autoreset envs in step()'s info (as SyncVectorEnv); the SB3 adapter,
         # which reads them per env with reset_info(i), turns this off.
         self._reset_infos_in_step = True
+        # step_info_keys as the bits Batch.step_vector takes, and the keys tuple they are of
+        self._info_bits: int | None = None
+        self._info_keys: tuple[str, ...] | None = None
         self._histories: list[list[tuple[float, float, float, float, float]]] = (
             [[] for _ in range(self.num_envs)] if render_mode else []
         )
@@ -249,10 +252,13 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             # one call into Rust: the shape check, the step and, in the common case (every env
             # stepped, none ended under SAME_STEP), the results; () asks for the masked cases,
             # which _results builds from the output arrays
-            fast = b.step_vector(a, self._reset_once, self.copy)
+            keys = self.step_info_keys
+            if keys is not self._info_keys:  # (info_key_bits: kept while the keys are the same tuple)
+                self._info_bits, self._info_keys = info_key_bits(keys), keys if type(keys) is tuple else None
+            fast = b.step_vector(a, self._reset_once, self.copy, self._info_bits)
             if fast is None:
                 raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
-            result = (*fast[:4], drop_step_infos(fast[4], self.step_info_keys)) if fast else self._results(None)
+            result = fast or self._results(None)
         else:
             if a.shape != (self.num_envs, 2):
                 raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")

@@ -25,6 +25,7 @@ use super::arrays::rows;
 use super::batch_arrays::PyBatch;
 use super::batch_info::{
     action_array, autoreset_mode, env_ids, query_array, read_actions, reset_option, shape_error, single_action,
+    InfoKeys,
 };
 use super::convert::value_to_py;
 use super::errors;
@@ -123,17 +124,20 @@ impl PyBatch {
 
     /// The vector env's step in one call: `actions`, a float32 or float64 numpy array of shape
     /// (num_envs, 2) (any strides), steps every env; then the results as
-    /// `all_stepped_results(copy)` builds them, or `()` when some env did not step or ended under
-    /// SAME_STEP (the vector env assembles those with its masks). `None`, with nothing stepped,
-    /// when `reset_once` is false (the env raises gymnasium's `ResetNeeded`), once the shape has
-    /// been checked.
+    /// `all_stepped_results(copy, info_keys)` builds them, or `()` when some env did not step or
+    /// ended under SAME_STEP (the vector env assembles those with its masks). `None`, with nothing
+    /// stepped, when `reset_once` is false (the env raises gymnasium's `ResetNeeded`), once the
+    /// shape and `info_keys` have been checked.
+    #[pyo3(signature = (actions, reset_once, copy, info_keys=None))]
     fn step_vector<'py>(
         &self,
         py: Python<'py>,
         actions: &Bound<'py, PyAny>,
         reset_once: bool,
         copy: bool,
+        info_keys: Option<u64>,
     ) -> PyResult<Option<Bound<'py, PyTuple>>> {
+        InfoKeys::new(info_keys)?;
         let n = self.num_envs;
         let want = format!("({n}, 2)");
         let a: Vec<f64> = if let Ok(x) = action_array::<f32>(actions) {
@@ -149,7 +153,7 @@ impl PyBatch {
             return Ok(None);
         }
         self.step_all(py, &a)?;
-        match self.all_stepped_results(py, copy)? {
+        match self.all_stepped_results(py, copy, info_keys)? {
             Some(t) => Ok(Some(t)),
             None => Ok(Some(PyTuple::empty(py))),
         }
@@ -160,13 +164,18 @@ impl PyBatch {
     /// gymnasium's `(obs, reward, terminated, truncated, info)` (`single_results` with
     /// `terminated` false); `None`, with nothing stepped, when `needs_reset` (the env raises
     /// gymnasium's `ResetNeeded` then) once the action's shape has been checked. A TypeError for an
-    /// action that is not such an array (the env converts it and calls again).
+    /// action that is not such an array (the env converts it and calls again). The info holds the
+    /// step info keys of `info_keys` (as `all_stepped_results`'), and `info["episode"]` when the
+    /// step ended the episode.
+    #[pyo3(signature = (action, needs_reset, info_keys=None))]
     fn step_single<'py>(
         &self,
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
         needs_reset: bool,
+        info_keys: Option<u64>,
     ) -> PyResult<Option<Bound<'py, PyTuple>>> {
+        let want = InfoKeys::new(info_keys)?;
         if self.num_envs != 1 {
             return Err(PyValueError::new_err(format!(
                 "step_single: the batch has {} envs, not 1",
@@ -181,14 +190,14 @@ impl PyBatch {
         self.with_outputs(py, &mut guard, true, |batch, out| {
             batch.step(&a, out).map_err(|e| errors::to_py(e, "step"))
         })?;
-        self.single_tuple(py, &guard, true).map(Some)
+        self.single_tuple(py, &guard, true, want).map(Some)
     }
 
     /// Env 0's step results as the single env returns it, `(obs, reward, truncated, info)`:
     /// a new observation array, Python scalars and the info dict.
     fn single_results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let guard = self.lock(py);
-        self.single_tuple(py, &guard, false)
+        self.single_tuple(py, &guard, false, InfoKeys::all())
     }
 
     /// After a `step` in which every env stepped and none ended under SAME_STEP (the common
@@ -199,16 +208,30 @@ impl PyBatch {
     /// step writes new arrays, so a result is never overwritten (a second call before that gives
     /// copies). `copy` false: the observations are the output array itself, which the next step
     /// overwrites (the vector env's `copy=False`).
+    ///
+    /// The infos hold the step info keys of `info_keys`: bit `k` for `_core.INFO_KEYS[k]`, None
+    /// for every key (a bit past the last key is an error).
     #[allow(unsafe_code)]
-    fn all_stepped_results<'py>(&self, py: Python<'py>, copy: bool) -> PyResult<Option<Bound<'py, PyTuple>>> {
+    #[pyo3(signature = (copy, info_keys=None))]
+    fn all_stepped_results<'py>(
+        &self,
+        py: Python<'py>,
+        copy: bool,
+        info_keys: Option<u64>,
+    ) -> PyResult<Option<Bound<'py, PyTuple>>> {
+        let want = InfoKeys::new(info_keys)?;
         let guard = self.lock(py);
         // SAFETY (the views): as `super::slot::copied`, the lock being held and the GIL too
         let (stepped, has_final) = (self.stepped.get(py, &guard), self.has_final.get(py, &guard));
         let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
-        let all_stepped = unsafe { stepped.as_slice().map_err(s)?.iter().all(|s| *s) };
+        // (branch-free folds, which the compiler vectorizes: `all` and `any` stop at the first
+        // answer and test one bool at a time, and the common case reads every element anyway)
+        let all = |v: &[bool]| v.iter().fold(true, |a, &b| a & b);
+        let any = |v: &[bool]| v.iter().fold(false, |a, &b| a | b);
+        let all_stepped = unsafe { all(stepped.as_slice().map_err(s)?) };
         // (an episode that ended: its statistics and masks are assembled by the vector env)
-        let ended = unsafe { self.truncated.get(py, &guard).as_slice().map_err(s)?.iter().any(|t| *t) };
-        if !all_stepped || ended || unsafe { has_final.as_slice().map_err(s)?.iter().any(|s| *s) } {
+        let ended = unsafe { any(self.truncated.get(py, &guard).as_slice().map_err(s)?) };
+        if !all_stepped || ended || unsafe { any(has_final.as_slice().map_err(s)?) } {
             return Ok(None);
         }
         // the arrays the step wrote are lent as its results (the next write goes to new ones);
@@ -223,7 +246,7 @@ impl PyBatch {
             self.reward.lend(py, &guard)?.into_any(),
             self.terminated.lend(py, &guard)?.into_any(),
             self.truncated.lend(py, &guard)?.into_any(),
-            self.all_stepped_infos(py, &guard)?.into_any(),
+            self.all_stepped_infos(py, &guard, want)?.into_any(),
         ];
         Ok(Some(PyTuple::new(py, items)?))
     }
@@ -457,14 +480,15 @@ impl PyBatch {
     }
 
     /// Env 0's results from the output arrays: `(obs, reward, truncated, info)`, or with
-    /// `terminated` (false) before `truncated` when `gymnasium` (the single env's step). (Under
-    /// the batch's lock, `guard`.)
+    /// `terminated` (false) before `truncated` when `gymnasium` (the single env's step); the info
+    /// holds the step info keys of `want`. (Under the batch's lock, `guard`.)
     #[allow(unsafe_code)]
     fn single_tuple<'py>(
         &self,
         py: Python<'py>,
         guard: &MutexGuard<'_, Pool>,
         gymnasium: bool,
+        want: InfoKeys,
     ) -> PyResult<Bound<'py, PyTuple>> {
         let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
         // SAFETY: as `super::slot::copied`, the lock being held and the GIL too; the slices end
@@ -476,7 +500,7 @@ impl PyBatch {
                 self.truncated.get(py, guard).as_slice().map_err(s)?[0],
             )
         };
-        let info = self.single_info(py, guard, truncated)?.into_any();
+        let info = self.single_info(py, guard, truncated, want)?.into_any();
         let truncated = pyo3::types::PyBool::new(py, truncated).to_owned().into_any();
         let (obs, reward) = (obs.into_any(), reward.into_pyobject(py)?.into_any());
         if gymnasium {

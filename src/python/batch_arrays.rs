@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::{Mutex, MutexGuard};
 
-use super::batch_info::{single_info, vector_info};
+use super::batch_info::{single_info, step_info_keys, vector_info, InfoKeys};
 use super::errors;
 use super::slot::Slot;
 
@@ -45,26 +45,33 @@ macro_rules! py_batch {
             }
 
             /// The numeric step infos of a step in which every env stepped, as the vector env
-            /// returns them: per info key the array the step wrote, lent (a copied column for the
-            /// reward terms), and the key's mask, one all-true array shared by every key
-            /// (`_core.INFO_SOURCES` order). (Under the batch's lock, `guard`: see [`super::slot::copied`].)
+            /// returns them: per info key of `want` the array the step wrote, lent (a copied column
+            /// for the reward terms), and the key's mask, one all-true array shared by every key
+            /// (`_core.INFO_SOURCES` order). A field no key asks for is not lent, and the next step
+            /// writes its array in place. (Under the batch's lock, `guard`: see [`super::slot::copied`].)
             #[allow(unsafe_code)]
-            pub(super) fn all_stepped_infos<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Pool>) -> PyResult<Bound<'py, PyDict>> {
-                let d = PyDict::new(py);
+            pub(super) fn all_stepped_infos<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Pool>, mut want: InfoKeys) -> PyResult<Bound<'py, PyDict>> {
+                if want.none() {
+                    return Ok(PyDict::new(py));
+                }
+                // (every key: a copy of a dict that has them all, in which setting a key replaces
+                // its value in place, where a new dict would grow, and be rehashed, three times)
+                let d = if want.every() { step_info_keys(py)?.copy()? } else { PyDict::new(py) };
                 let mask = numpy::PyArray1::<bool>::from_vec(py, vec![true; self.num_envs]).into_any();
                 // SAFETY: the lock is held (`guard`) and so is the GIL
                 $(unsafe {
                     let keys = (pyo3::intern!(py, stringify!($name)), pyo3::intern!(py, concat!("_", stringify!($name))));
-                    vector_info(py, &d, &mask, keys, $role, &self.$name, guard)?
+                    vector_info(py, &d, (&mask, &mut want), keys, $role, &self.$name, guard)?
                 };)*
                 Ok(d)
             }
 
-            /// Env 0's step info as the single env returns it: a Python float (or bool) per one-value
-            /// field and reward term, a new 1-D array per row; `ended` (the step ended the
-            /// episode): its statistics in `info["episode"]`. (Under the batch's lock, `guard`.)
+            /// Env 0's step info as the single env returns it: per key of `want`, a Python float
+            /// (or bool) per one-value field and reward term, a new 1-D array per row; `ended` (the
+            /// step ended the episode): its statistics in `info["episode"]`. (Under the batch's
+            /// lock, `guard`.)
             #[allow(unsafe_code)]
-            pub(super) fn single_info<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Pool>, ended: bool) -> PyResult<Bound<'py, PyDict>> {
+            pub(super) fn single_info<'py>(&self, py: Python<'py>, guard: &MutexGuard<'_, Pool>, ended: bool, mut want: InfoKeys) -> PyResult<Bound<'py, PyDict>> {
                 let d = PyDict::new(py);
                 let episode = PyDict::new(py);
                 // SAFETY: the lock is held (`guard`) and so is the GIL
@@ -72,9 +79,10 @@ macro_rules! py_batch {
                     let arr = self.$name.get(py, guard);
                     match $role {
                         Role::Episode(key) if ended => {
-                            single_info(py, &episode, &pyo3::types::PyString::intern(py, key), (Role::Info, $width, self.obs_dim), arr)?
+                            let key = pyo3::types::PyString::intern(py, key);
+                            single_info(py, (&episode, &mut InfoKeys::all()), &key, (Role::Info, $width, self.obs_dim), arr)?
                         }
-                        role => single_info(py, &d, pyo3::intern!(py, stringify!($name)), (role, $width, self.obs_dim), arr)?,
+                        role => single_info(py, (&d, &mut want), pyo3::intern!(py, stringify!($name)), (role, $width, self.obs_dim), arr)?,
                     }
                 };)*
                 if ended {

@@ -102,29 +102,103 @@ pub(crate) fn action_array<'a, 'py, T: numpy::Element>(
     Ok(obj.cast::<PyArrayDyn<T>>()?)
 }
 
-/// Column `k` of the output array `src`, whose field has `shape` `(n, w)`, as a new numpy-owned
-/// 1-D array (a strided copy: numpy's `from_array` of a column view goes element by element
-/// through a dynamic iterator, about twenty times slower); an error if `src` is no longer
-/// C-contiguous. The field's shape, not the array's: Python may have reshaped the array in place.
+/// The `W` columns of the output array `src`, whose field has `shape` `(n, W)`, as new
+/// numpy-owned 1-D arrays of `n` (strided copies, a pass per column over the rows as `[T; W]`:
+/// numpy's `from_array` of a column view goes element by element through a dynamic iterator,
+/// about twenty times slower); an error if `src` is no longer C-contiguous. The field's shape,
+/// not the array's: Python may have reshaped the array in place, which keeps its `n * W`
+/// elements in order.
 /// SAFETY: as [`super::slot::copied`].
 #[allow(unsafe_code)]
-unsafe fn column<'py, T: numpy::Element + Copy>(
+unsafe fn columns<'py, T: numpy::Element + Copy, const W: usize>(
     py: Python<'py>,
     src: &Bound<'py, PyArrayDyn<T>>,
     shape: &[usize],
-    k: usize,
-) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
-    let (n, w) = (shape[0], shape.get(1).copied().unwrap_or(1));
-    // SAFETY: see above; the new array is written whole before anything can read it
-    unsafe {
-        let out = PyArrayDyn::<T>::new(py, numpy::ndarray::IxDyn(&[n]), false);
-        let from = src.as_slice().map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let to = out.as_slice_mut().map_err(|e| PyValueError::new_err(e.to_string()))?;
-        // (an in-place reshape keeps the element count: `from` holds n * w values)
-        for (v, row) in to.iter_mut().zip(from.chunks_exact(w)) {
+) -> PyResult<[Bound<'py, PyArrayDyn<T>>; W]> {
+    let n = shape[0];
+    // SAFETY: see above; the slice does not outlive this call
+    let from = unsafe { src.as_slice() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let (rows, []) = from.as_chunks::<W>() else {
+        return Err(PyValueError::new_err(format!(
+            "an output array of {} elements has no {W} columns",
+            from.len()
+        )));
+    };
+    if shape.get(1) != Some(&W) || rows.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "an output array of shape {shape:?} has no {W} columns"
+        )));
+    }
+    // SAFETY: uninitialized memory of a plain numeric or bool type, written whole below before
+    // anything can read it (the arrays are new: this is the one view of their elements)
+    let out: [Bound<'py, PyArrayDyn<T>>; W] =
+        std::array::from_fn(|_| unsafe { PyArrayDyn::<T>::new(py, numpy::ndarray::IxDyn(&[n]), false) });
+    for (k, column) in out.iter().enumerate() {
+        // SAFETY: as above: a new C-contiguous array of `n` elements
+        let to = unsafe { std::slice::from_raw_parts_mut(column.data(), n) };
+        for (v, row) in to.iter_mut().zip(rows) {
             *v = row[k];
         }
-        Ok(out)
+    }
+    Ok(out)
+}
+
+/// Which step info keys a step's infos hold: bit `k` for key `k` of `fields::info_keys`
+/// (`_core.INFO_KEYS`), read in that order by [`vector_info`] and [`single_info`], which go
+/// through the fields in the table's order. Python passes the bits as an int, None for every key.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct InfoKeys {
+    /// The keys' bits.
+    bits: u64,
+    /// The key the next [`InfoKeys::take`] answers for.
+    next: usize,
+}
+
+/// How many keys the step infos have (`fields::info_keys`'s length, counted once).
+fn n_info_keys() -> usize {
+    static N: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *N.get_or_init(|| crate::batch::fields::info_keys().len())
+}
+
+impl InfoKeys {
+    /// The keys of `bits` (None: every key), or an error naming a bit past the last key.
+    pub(crate) fn new(bits: Option<u64>) -> PyResult<Self> {
+        let n = n_info_keys();
+        let every = (1u64 << n) - 1;
+        let bits = bits.unwrap_or(every);
+        if bits & !every != 0 {
+            return Err(PyValueError::new_err(format!(
+                "`info_keys`: bit {} names no step info key (there are {n})",
+                bits.trailing_zeros().max(n as u32)
+            )));
+        }
+        Ok(Self { bits, next: 0 })
+    }
+
+    /// Every key (also for a dict of some fields' entries of their own: `info["episode"]`).
+    pub(crate) fn all() -> Self {
+        Self {
+            bits: u64::MAX,
+            next: 0,
+        }
+    }
+
+    /// Every key is held.
+    pub(crate) fn every(self) -> bool {
+        let every = (1u64 << n_info_keys()) - 1;
+        self.bits & every == every
+    }
+
+    /// No key is held.
+    pub(crate) fn none(self) -> bool {
+        self.bits == 0
+    }
+
+    /// Whether the next key is held (and on to the key after it).
+    fn take(&mut self) -> bool {
+        let held = self.bits >> self.next & 1 == 1;
+        self.next += 1;
+        held
     }
 }
 
@@ -134,22 +208,26 @@ unsafe fn column<'py, T: numpy::Element + Copy>(
 pub(crate) unsafe fn vector_info<'py, T: numpy::Element + Copy>(
     py: Python<'py>,
     d: &Bound<'py, PyDict>,
-    mask: &Bound<'py, PyAny>,
+    (mask, want): (&Bound<'py, PyAny>, &mut InfoKeys),
     (name, mask_name): (&Bound<'py, PyString>, &Bound<'py, PyString>),
     role: Role,
     slot: &Slot<T>,
     held: Held<'_, '_>,
 ) -> PyResult<()> {
     match role {
-        Role::Info => {
+        Role::Info if want.take() => {
             d.set_item(name, slot.lend(py, held)?)?;
             d.set_item(mask_name, mask)
         }
         Role::Terms => {
-            let arr = slot.get(py, held);
-            for (k, (key, mask_key)) in term_keys(py).iter().enumerate() {
-                // SAFETY: the caller's
-                d.set_item(key.bind(py), unsafe { column(py, arr, slot.shape(), k)? })?;
+            let held_terms: [bool; N_TERMS] = std::array::from_fn(|_| want.take());
+            if !held_terms.contains(&true) {
+                return Ok(());
+            }
+            // SAFETY: the caller's
+            let cols = unsafe { columns::<T, N_TERMS>(py, slot.get(py, held), slot.shape())? };
+            for (((key, mask_key), col), _) in term_keys(py).iter().zip(cols).zip(held_terms).filter(|t| t.1) {
+                d.set_item(key.bind(py), col)?;
                 d.set_item(mask_key.bind(py), mask)?;
             }
             Ok(())
@@ -164,12 +242,17 @@ pub(crate) unsafe fn vector_info<'py, T: numpy::Element + Copy>(
 #[allow(unsafe_code)]
 pub(crate) unsafe fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'py>>(
     py: Python<'py>,
-    d: &Bound<'py, PyDict>,
+    (d, want): (&Bound<'py, PyDict>, &mut InfoKeys),
     name: &Bound<'py, PyString>,
     (role, width, obs_dim): (Role, Width, usize),
     arr: &Bound<'py, PyArrayDyn<T>>,
 ) -> PyResult<()> {
-    if !matches!(role, Role::Info | Role::Terms) {
+    let held: [bool; N_TERMS] = match role {
+        Role::Info => std::array::from_fn(|k| k == 0 && want.take()),
+        Role::Terms => std::array::from_fn(|_| want.take()),
+        _ => return Ok(()),
+    };
+    if !held.contains(&true) {
         return Ok(());
     }
     // SAFETY: the caller's; the slice does not outlive this call
@@ -177,7 +260,7 @@ pub(crate) unsafe fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'p
     let row = &all[..width.per_env(obs_dim)];
     match (role, width) {
         (Role::Terms, _) => {
-            for (k, (key, _)) in term_keys(py).iter().enumerate() {
+            for (k, (key, _)) in term_keys(py).iter().enumerate().filter(|(k, _)| held[*k]) {
                 d.set_item(key.bind(py), row[k])?;
             }
             Ok(())
@@ -185,6 +268,23 @@ pub(crate) unsafe fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'p
         (_, Width::One) => d.set_item(name, row[0]),
         _ => d.set_item(name, numpy::PyArray1::from_slice(py, row)),
     }
+}
+
+/// A dict of the vector env's step info keys and their masks (`fields::info_keys`, each key
+/// followed by its mask, the order in which [`vector_info`] sets them), each holding None, made
+/// once per process: the step's infos are a copy of it, whose values are then set. The values
+/// are None, never a step's arrays: a held array would keep its slot's spare from being reused.
+pub(crate) fn step_info_keys(py: Python<'_>) -> PyResult<&Bound<'_, PyDict>> {
+    static KEYS: pyo3::sync::PyOnceLock<Py<PyDict>> = pyo3::sync::PyOnceLock::new();
+    KEYS.get_or_try_init(py, || {
+        let keys = PyDict::new(py);
+        for (key, _, _) in crate::batch::fields::info_keys() {
+            keys.set_item(PyString::intern(py, &key), py.None())?;
+            keys.set_item(PyString::intern(py, &format!("_{key}")), py.None())?;
+        }
+        Ok::<_, PyErr>(keys.unbind())
+    })
+    .map(|k| k.bind(py))
 }
 
 /// The reward terms' info keys and their vector-env mask keys (`reward_tracking`,

@@ -9,7 +9,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gimbal_gym._core import INFO_SOURCES, WIRE_OBSERVATIONS
-from gimbal_gym._outputs import STEP_INFO_KEYS, step_info_keys
+from gimbal_gym._outputs import STEP_INFO_KEYS, info_key_bits, step_info_keys
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 ENV = "gimbal_gym/Compensation-v0"
 ALL = tuple(k for k, _, _ in INFO_SOURCES)
@@ -188,3 +190,71 @@ def test_a_server_whose_rows_differ_from_the_clients_is_refused(monkeypatch):
             remote.make_vec(s.address, ENV, 2)
     finally:
         s.stop()
+
+
+def _chosen(keys):
+    """The step info keys and masks of ``keys`` in the order the infos hold them: the table's,
+    each key followed by its mask."""
+    return [p + k for k in ALL if k in keys for p in ("", "_")]
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(chosen=st.lists(st.sampled_from(ALL), unique=True), n=st.integers(1, 5))
+def test_the_batch_builds_exactly_the_chosen_step_infos_in_the_tables_order(chosen, n):
+    """``Batch.step_vector`` and ``step_single`` with a key subset's bits (``info_key_bits``)
+    build the infos that the full ones hold for those keys, no other, in the table's order."""
+    keys = step_info_keys(chosen)
+    bits = info_key_bits(keys)
+    assert (bits is None) == (keys == ALL)
+    lean = gym.make_vec(ENV, n, vectorization_mode="vector_entry_point", step_info_keys=keys).unwrapped
+    full = gym.make_vec(ENV, n, vectorization_mode="vector_entry_point").unwrapped
+    lean.reset(seed=5), full.reset(seed=5)
+    a = np.linspace(-0.5, 0.5, 2 * n).reshape(n, 2)
+    (*r1, i1), (*r2, i2) = lean._batch.step_vector(a, True, True, bits), full._batch.step_vector(a, True, True)
+    for x, y in zip(r1, r2):
+        np.testing.assert_array_equal(x, y)
+    assert list(i1) == _chosen(keys)
+    assert list(i2) == _chosen(ALL)
+    for k in i1:
+        np.testing.assert_array_equal(i1[k], i2[k])
+    one, one_full = gym.make(ENV, step_info_keys=keys).unwrapped, gym.make(ENV).unwrapped
+    one.reset(seed=2), one_full.reset(seed=2)
+    s1 = one._batch.step_single(a[0], False, bits)
+    s2 = one_full._batch.step_single(a[0], False)
+    assert list(s1[4]) == [k for k in ALL if k in keys]
+    for k in s1[4]:
+        np.testing.assert_array_equal(s1[4][k], s2[4][k])
+
+
+def test_info_key_bits_past_the_last_key_are_refused_before_anything_steps():
+    env = gym.make_vec(ENV, 2, vectorization_mode="vector_entry_point").unwrapped
+    env.reset(seed=1)
+    b, a = env._batch, np.full((2, 2), 0.3)
+    before = b.obs.copy()
+    for bad in (1 << len(ALL), (1 << 63) | 1):
+        with pytest.raises(ValueError, match=rf"`info_keys`: bit {len(ALL)} names no step info key"):
+            b.step_vector(a, True, False, bad)
+        with pytest.raises(ValueError, match="`info_keys`"):
+            b.all_stepped_results(False, bad)
+    np.testing.assert_array_equal(b.obs, before)  # (nothing stepped)
+    one = gym.make(ENV).unwrapped
+    one.reset(seed=1)
+    with pytest.raises(ValueError, match="`info_keys`"):
+        one._batch.step_single(a[0], False, 1 << len(ALL))
+    ref = gym.make_vec(ENV, 2, vectorization_mode="vector_entry_point").unwrapped
+    ref.reset(seed=1)
+    np.testing.assert_array_equal(env.step(a)[0], ref.step(a)[0])
+
+
+def test_a_field_no_chosen_key_reads_is_written_in_place():
+    """A step lends the arrays of the chosen keys' fields only (they are the caller's, and the
+    next step writes new ones); a field no key reads keeps its array, written again in place."""
+    env = gym.make_vec(ENV, 3, vectorization_mode="vector_entry_point", step_info_keys=("error",)).unwrapped
+    env.reset(seed=1)
+    b, a = env._batch, np.zeros((3, 2))
+    infos = [env.step(a)[4] for _ in range(3)]
+    assert infos[0]["error"] is not infos[1]["error"]
+    assert "qdd" not in infos[0]
+    qdd = b.qdd
+    env.step(a)
+    assert b.qdd is qdd
