@@ -18,7 +18,7 @@ use prost::encoding::{encode_varint, encoded_len_varint};
 use super::proto::environment_request::Payload as Req;
 use super::proto::tensor::{DoubleArray, Payload};
 use super::proto::{EnvironmentRequest, StepRequest, Tensor};
-use super::step_view::{fixed, Fields, Value};
+use super::step_view::{fixed, varints, Fields, Value};
 use super::wire::{delimited_len, encode_packed_payload, encode_shape, key, packed_tensor_len};
 
 /// The bytes of the `EnvironmentRequest` of a `Step` whose actions are one tensor of doubles,
@@ -109,12 +109,7 @@ pub fn read_step_request(bytes: &[u8]) -> Option<EnvironmentRequest> {
                 let (uid, tensor) = read_entry(entry)?;
                 actions.insert(uid, tensor);
             }
-            (2, Value::Bytes(packed)) => {
-                let mut uids = Fields::new(packed);
-                while !uids.at_end() {
-                    requested_observations.push(uids.varint().ok()?);
-                }
-            }
+            (2, Value::Bytes(packed)) => varints(&mut requested_observations, packed, |uid| uid).ok()?,
             (2, Value::Varint(uid)) => requested_observations.push(uid),
             _ => return None,
         }
@@ -164,12 +159,7 @@ fn read_doubles_tensor(bytes: &[u8]) -> Option<Tensor> {
                 }
             }
             // int32: the varint's low 32 bits, as prost reads it
-            (15, Value::Bytes(packed)) => {
-                let mut dims = Fields::new(packed);
-                while !dims.at_end() {
-                    shape.push(dims.varint().ok()? as i32);
-                }
-            }
+            (15, Value::Bytes(packed)) => varints(&mut shape, packed, |d| d as i32).ok()?,
             (15, Value::Varint(d)) => shape.push(d as i32),
             _ => return None,
         }

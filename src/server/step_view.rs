@@ -137,7 +137,7 @@ impl<'a> Fields<'a> {
 
     /// The next field's number and value; `None` at the end.
     pub(super) fn next_field(&mut self) -> Result<Option<(u64, Value<'a>)>, String> {
-        if self.pos == self.buf.len() {
+        if self.at_end() {
             return Ok(None);
         }
         let key = self.varint()?;
@@ -231,12 +231,7 @@ impl Tensor {
         let mut fields = Fields::new(bytes);
         while let Some((field, value)) = fields.next_field()? {
             match (field, value) {
-                (15, Value::Bytes(packed)) => {
-                    let mut dims = Fields::new(packed);
-                    while dims.pos < packed.len() {
-                        self.shape.push(dims.varint()? as i64 as i32 as i64);
-                    }
-                }
+                (15, Value::Bytes(packed)) => varints(&mut self.shape, packed, |d| d as i64 as i32 as i64)?,
                 (15, Value::Varint(d)) => self.shape.push(d as i64 as i32 as i64),
                 (1..=9, Value::Bytes(array)) => {
                     if self.kind != Some(field) {
@@ -358,14 +353,14 @@ pub(super) fn fixed<T, const W: usize>(
 }
 
 /// Packed varints, each converted by `from` (protobuf's truncation for the narrower types).
-fn varints<T>(out: &mut Vec<T>, bytes: &[u8], from: impl Fn(u64) -> T) -> Result<(), String> {
+pub(super) fn varints<T>(out: &mut Vec<T>, bytes: &[u8], from: impl Fn(u64) -> T) -> Result<(), String> {
     if bytes.iter().all(|&b| b < 0x80) {
         // one byte each (bools, small numbers): no loop-carried position
         out.extend(bytes.iter().map(|&b| from(u64::from(b))));
         return Ok(());
     }
     let mut values = Fields::new(bytes);
-    while values.pos < bytes.len() {
+    while !values.at_end() {
         out.push(from(values.varint()?));
     }
     Ok(())
