@@ -5,7 +5,9 @@ bare `Batch.step` of the same batch, each under `valgrind --tool=callgrind` for 
 the difference of the two runs' totals, divided by the calls between them, is what one call
 costs. The vector env's call beyond `Batch.step`'s is its front end: the action's conversion,
 the lent results, the info dict and the Python code around them. The single env
-(`CompensationEnv.step`, one env) is counted the same way.
+(`CompensationEnv.step`, one env) is counted the same way, and so is the asynchronous vector env
+(`batch_size = num_envs / 2`): a `recv` and the `send` of its envs against the bare
+`Batch.recv_arrays` and `Batch.send`, per pair of calls (half the envs).
 
     .venv/bin/python scripts/front_end_counts.py [--num-envs 256] [--steps 100,300] [--top 12]
 
@@ -39,6 +41,17 @@ env, loop, n, steps, infos = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys
 kw = {"randomization": "paper"}
 if infos == "none":
     kw["step_info_keys"] = ()
+if env == "async":
+    e = CompensationVectorEnv(num_envs=n, num_threads=1, copy=False, batch_size=n // 2, **kw)
+    e.async_reset(seed=0)
+    e.send(np.zeros((n // 2, 2)), e.recv()[-1])
+    a, b, fields = np.zeros((n // 2, 2)), e._batch, e._recv_fields[1]
+    for _ in range(steps):
+        if loop == "env":
+            e.send(a, e.recv()[-1])
+        else:
+            b.send(a, b.recv_arrays(None, fields)[0])
+    sys.exit(0)
 if env == "vector":
     e = CompensationVectorEnv(num_envs=n, num_threads=1, copy=False, **kw)
     a = np.zeros((n, 2))
@@ -55,7 +68,8 @@ for _ in range(steps):
 
 def per_call(env: str, loop: str, n: int, steps: tuple[int, int], infos: str, work: str) -> dict[str, float]:
     """Instructions per call of `loop` ("env": the env's `step`; "bare": `Batch.step`) of the
-    `env` ("vector" of `n` envs, or "single"), by function and `"total"`."""
+    `env` ("vector" of `n` envs, "single", or "async": `n` envs received and sent in halves, a
+    call being a `recv` and its `send`), by function and `"total"`."""
     runs = []
     for s in steps:
         out = os.path.join(work, f"cg.{env}.{loop}.{infos}.{s}")
@@ -73,17 +87,20 @@ def main() -> None:
     a = ap.parse_args()
     steps = tuple(int(x) for x in a.steps.split(","))
     assert len(steps) == 2
-    print("| env | step infos | `step` | `Batch.step` | front end | per env-step |\n|---|---|---:|---:|---:|---:|")
+    print(
+        "| env | step infos | the env's call | the bare call | front end | per env-step |\n|---|---|---:|---:|---:|---:|"
+    )
     tops = []
     with tempfile.TemporaryDirectory() as work:
-        for env, n in (("vector", a.num_envs), ("single", 1)):
+        for env, n in (("vector", a.num_envs), ("single", 1), ("async", a.num_envs)):
             for infos in ("all", "none"):
                 full = per_call(env, "env", n, steps, infos, work)
                 bare = per_call(env, "bare", n, steps, infos, work)
                 extra = full["total"] - bare["total"]
-                name = f"vector, {n} envs" if env == "vector" else "single"
+                name = {"vector": f"vector, {n} envs", "single": "single", "async": f"async, {n // 2} of {n} envs"}[env]
+                per = n // 2 if env == "async" else n
                 print(
-                    f"| {name} | {infos} | {full['total']:,.0f} | {bare['total']:,.0f} | {extra:,.0f} | {extra / n:,.1f} |"
+                    f"| {name} | {infos} | {full['total']:,.0f} | {bare['total']:,.0f} | {extra:,.0f} | {extra / per:,.1f} |"
                 )
                 adds = {k: full.get(k, 0) - bare.get(k, 0) for k in set(full) | set(bare) if k != "total"}
                 tops.append((name, infos, adds))
