@@ -369,8 +369,15 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         if self._recv_fields is None or self._recv_fields[0] != key:
             same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
             self._recv_fields = (key, buffer_mask(buffers_read(same_step, *key)))
-        # (into new arrays, which the results are: one copy of the rows, not two)
-        ids, arrays = pool.recv_arrays(None, self._recv_fields[1])
+        keys = self.step_info_keys
+        if keys is not self._info_keys:  # (info_key_bits: kept while the keys are the same tuple)
+            self._info_bits, self._info_keys = info_key_bits(keys), keys if type(keys) is tuple else None
+        # (into new arrays, which the results are: one copy of the rows, not two; the common
+        # case, every env stepped and none ended, comes back assembled)
+        got = pool.recv_vector(None, self._recv_fields[1], self._info_bits)
+        if len(got) == 6:
+            return got
+        ids, arrays = got
         return (*self._results(ids, arrays), ids)
 
     @property

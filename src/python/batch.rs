@@ -24,8 +24,8 @@ use std::time::Duration;
 use super::arrays::rows;
 use super::batch_arrays::PyBatch;
 use super::batch_info::{
-    action_array, autoreset_mode, env_ids, query_array, read_actions, reset_option, shape_error, single_action,
-    InfoKeys,
+    action_array, autoreset_mode, env_ids, query_array, read_actions, recv_results, reset_option, shape_error,
+    single_action, InfoKeys,
 };
 use super::convert::value_to_py;
 use super::errors;
@@ -329,6 +329,30 @@ impl PyBatch {
         drop(guard);
         let ids = ids.into_iter().map(|i| i as i64).collect::<Vec<_>>().into_pyarray(py);
         Ok((ids, arrays))
+    }
+
+    /// The vector env's `recv` in one call: `recv_arrays(count, fields)`, then in the common
+    /// case (every env received stepped, none ended) its results as the vector env returns them,
+    /// `(obs, reward, terminated, truncated, infos, ids)`, with the step info keys of `info_keys`
+    /// (as `all_stepped_results`'); otherwise `(ids, arrays)`, which the vector env assembles
+    /// with its masks. `info_keys` is checked before anything is received.
+    #[pyo3(signature = (count=None, fields=None, info_keys=None))]
+    fn recv_vector<'py>(
+        &self,
+        py: Python<'py>,
+        count: Option<usize>,
+        fields: Option<u64>,
+        info_keys: Option<u64>,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        let want = InfoKeys::new(info_keys)?;
+        let (ids, arrays) = self.recv_arrays(py, count, fields)?;
+        let ids = ids.into_any();
+        match recv_results(py, &arrays, ids.len()?, want)? {
+            Some([obs, reward, terminated, truncated, infos]) => {
+                PyTuple::new(py, [obs, reward, terminated, truncated, infos, ids])
+            }
+            None => PyTuple::new(py, [ids, arrays.into_any()]),
+        }
     }
 
     /// Wait for the envs `env_ids` (in flight, distinct) and write env `env_ids[j]`'s rows into

@@ -287,6 +287,117 @@ pub(crate) fn step_info_keys(py: Python<'_>) -> PyResult<&Bound<'_, PyDict>> {
     .map(|k| k.bind(py))
 }
 
+/// The step info keys, their masks' keys and where each key's value is (`fields::info_keys`:
+/// the field's name, and the column of its row or the whole row), as Python strings made once
+/// per process (a string made from a `&str` at every lookup is decoded and hashed each time).
+type InfoKey = (Py<PyString>, Py<PyString>, Py<PyString>, Option<usize>);
+
+fn info_key_names(py: Python<'_>) -> &[InfoKey] {
+    static KEYS: pyo3::sync::PyOnceLock<Vec<InfoKey>> = pyo3::sync::PyOnceLock::new();
+    KEYS.get_or_init(py, || {
+        crate::batch::fields::info_keys()
+            .into_iter()
+            .map(|(key, field, column)| {
+                let mask = PyString::intern(py, &format!("_{key}")).unbind();
+                (
+                    PyString::intern(py, &key).unbind(),
+                    mask,
+                    PyString::intern(py, field).unbind(),
+                    column,
+                )
+            })
+            .collect()
+    })
+}
+
+/// The names of the fields of `fields::RESULT_ROLES`, in its order, as Python strings made once
+/// per process.
+fn result_names(py: Python<'_>) -> &[Py<PyString>; 7] {
+    use crate::batch::fields::{FIELDS, RESULT_ROLES};
+    static NAMES: pyo3::sync::PyOnceLock<[Py<PyString>; 7]> = pyo3::sync::PyOnceLock::new();
+    NAMES.get_or_init(py, || {
+        // (every role has one field: the field table's test)
+        RESULT_ROLES.map(|r| PyString::intern(py, FIELDS.iter().find(|f| f.role == r).map_or("", |f| f.name)).unbind())
+    })
+}
+
+/// The vector env's results of a `recv` into new arrays (`Batch.recv_arrays`'s `arrays`, `k`
+/// rows) in the common case, every env received having stepped and none having ended (nor,
+/// under SAME_STEP, having a final observation): `[obs, reward, terminated, truncated, infos]`,
+/// the infos of the keys of `want` being the received arrays themselves (the caller's), a reward
+/// term a copied column, and one all-true mask shared by every key, as `_outputs.step_infos`
+/// builds them from the same arrays. `None` otherwise (the vector env assembles those with its
+/// masks), or when a key's array was not received.
+pub(crate) fn recv_results<'py>(
+    py: Python<'py>,
+    arrays: &Bound<'py, PyDict>,
+    k: usize,
+    mut want: InfoKeys,
+) -> PyResult<Option<[Bound<'py, PyAny>; 5]>> {
+    let get = |name: &Bound<'py, PyString>| arrays.get_item(name);
+    let flags = |name: &Bound<'py, PyString>| -> PyResult<Option<(bool, bool)>> {
+        let Some(a) = get(name)? else { return Ok(None) };
+        let a = a.cast_into::<PyArrayDyn<bool>>()?;
+        // SAFETY: a new array of `recv_arrays`, which nothing but `arrays` holds yet, read with
+        // the GIL held and no Python code run meanwhile (numpy's borrow tracking, which a
+        // `readonly` view takes, costs more than the read)
+        #[allow(unsafe_code)]
+        let v = unsafe { a.as_slice() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
+        // (branch-free folds, as `all_stepped_results`'s)
+        Ok(Some((
+            v.iter().fold(true, |a, &b| a & b),
+            v.iter().fold(false, |a, &b| a | b),
+        )))
+    };
+    let all = |name| flags(name).map(|f| f.map(|f| f.0));
+    let any = |name| flags(name).map(|f| f.is_some_and(|f| f.1));
+    let [obs, reward, terminated, truncated, stepped, has_final, _] = result_names(py).each_ref().map(|k| k.bind(py));
+    if all(stepped)? != Some(true) || any(terminated)? || any(truncated)? || any(has_final)? {
+        return Ok(None);
+    }
+    let (Some(obs), Some(reward), Some(terminated), Some(truncated)) =
+        (get(obs)?, get(reward)?, get(terminated)?, get(truncated)?)
+    else {
+        return Ok(None);
+    };
+    // (every key: a copy of the dict that has them all, as `all_stepped_infos`')
+    let infos = if want.every() {
+        step_info_keys(py)?.copy()?
+    } else {
+        PyDict::new(py)
+    };
+    if !want.none() {
+        let mask = numpy::PyArray1::<bool>::from_vec(py, vec![true; k]).into_any();
+        let mut terms: Option<[Bound<'py, PyArrayDyn<f64>>; N_TERMS]> = None;
+        for (key, mask_key, field, column) in info_key_names(py) {
+            if !want.take() {
+                continue;
+            }
+            let Some(a) = get(field.bind(py))? else { return Ok(None) };
+            let value = match column {
+                None => a,
+                Some(c) => {
+                    if terms.is_none() {
+                        let a = a.cast_into::<PyArrayDyn<f64>>()?;
+                        // SAFETY: the array is new and the caller's; nothing writes it while the
+                        // GIL is held
+                        #[allow(unsafe_code)]
+                        let cols = unsafe { columns::<f64, N_TERMS>(py, &a, &[k, N_TERMS])? };
+                        terms = Some(cols);
+                    }
+                    match terms.as_ref().and_then(|t| t.get(*c)) {
+                        Some(col) => col.clone().into_any(),
+                        None => return Ok(None),
+                    }
+                }
+            };
+            infos.set_item(key.bind(py), value)?;
+            infos.set_item(mask_key.bind(py), &mask)?;
+        }
+    }
+    Ok(Some([obs, reward, terminated, truncated, infos.into_any()]))
+}
+
 /// The reward terms' info keys and their vector-env mask keys (`reward_tracking`,
 /// `_reward_tracking`, ...), made once per process: a Python string made per key and step costs
 /// more than the value it names.

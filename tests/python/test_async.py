@@ -426,3 +426,95 @@ def test_recv_into_new_arrays_equals_recv_into_the_batchs(mode, lean):
         new.recv_arrays(0)
     new.close()
     old.close()
+
+
+def _same_infos(got, want, where, wall=()):
+    """Two infos (nested dicts of arrays) alike: the keys in the same order, the values of the
+    same type, dtype and shape, and the same bytes but for the wall times (keys ``wall`` of
+    ``info["episode"]``: the twins' clocks differ)."""
+    assert list(got) == list(want), where
+    for k, w in want.items():
+        g = got[k]
+        if isinstance(w, dict):
+            _same_infos(g, w, (*where, k), wall)
+        else:
+            assert type(g) is type(w) and g.dtype == w.dtype and g.shape == w.shape, (*where, k)
+            if w.dtype == object:  # (final_obs: an array per env that ended, else None)
+                assert [x is None for x in g] == [x is None for x in w], (*where, k)
+                for x, y in zip(g, w):
+                    np.testing.assert_array_equal(x, y, err_msg=str((*where, k)))
+            elif not (k in wall and "episode" in where):
+                np.testing.assert_array_equal(g, w, err_msg=str((*where, k)))
+
+
+def _in_env_order(ids, results, infos):
+    """``results`` and ``infos`` (nested dicts of arrays) of a recv of ``ids`` with their rows in
+    env order (the masks too)."""
+    order = np.argsort(ids)
+
+    def rows(v):
+        return {k: rows(x) for k, x in v.items()} if isinstance(v, dict) else v[order]
+
+    return ids[order], [r[order] for r in results], rows(infos)
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step", "disabled"])
+@pytest.mark.parametrize("keys", [None, (), ("reward_tracking", "qdd", "reward_smoothness", "error")])
+def test_recv_results_built_in_rust_equal_the_python_assembly(mode, keys):
+    """``Batch.recv_vector`` builds the common recv's results (every env stepped, none ended) in
+    Rust: they equal what the vector env assembles from ``recv_arrays`` on a twin (``_results``),
+    keys in the same order, the same types and bytes; the other recvs come back as
+    ``(ids, arrays)``. Each round sends one half of the envs and receives it back, so both twins
+    receive the same envs (the engine does not promise their order: rows are compared in env
+    order)."""
+    from gimbal_gym._core import EPISODE_SOURCES
+    from gimbal_gym._outputs import info_key_bits
+
+    timed = {f["name"] for f in FIELDS if not f["deterministic"]}
+    wall = {key for key, field in EPISODE_SOURCES if field in timed}
+
+    kw = {"episode_steps": 4, "autoreset_mode": mode, "batch_size": 3, "num_threads": 1, "step_info_keys": keys}
+    new, old = (
+        gym.make_vec("gimbal_gym/Compensation-v0", 6, vectorization_mode="vector_entry_point", **kw).unwrapped
+        for _ in range(2)
+    )
+    for env in (new, old):
+        env.async_reset(seed=4)
+        env.recv(), env.recv()  # (every env received; sets _recv_fields, the buffers the results read)
+    bits, mask = info_key_bits(new.step_info_keys), new._recv_fields[1]
+    rng = np.random.default_rng(1)
+    paths = {2: 0, 6: 0}
+    ended = np.zeros(6, bool)
+    for t in range(40):
+        half = np.arange(3) + 3 * (t % 2)
+        a = rng.uniform(-1, 1, (3, 2))
+        for env in (new, old):
+            if mode == "disabled" and ended[half].any():
+                env._batch.send_reset(half[ended[half]], [None] * int(ended[half].sum()))
+            if (~ended[half]).any() or mode != "disabled":
+                go = half if mode != "disabled" else half[~ended[half]]
+                env.send(a[: len(go)], go)
+        if mode == "disabled":
+            ended[half] = False
+        got = new._batch.recv_vector(None, mask, bits)
+        paths[len(got)] += 1
+        *results, ids = got if len(got) == 6 else (*new._results(*got), got[0])
+        want_ids, arrays = old._batch.recv_arrays(None, mask)
+        *want, want_infos = old._results(want_ids, arrays)
+        assert sorted(ids) == sorted(want_ids) == list(half), t
+        ids, results, infos = _in_env_order(ids, results[:4], results[4])
+        want_ids, want, want_infos = _in_env_order(want_ids, want, want_infos)
+        for g, w in zip(results, want):
+            assert g.dtype == w.dtype and g.shape == w.shape
+            np.testing.assert_array_equal(g, w)
+        _same_infos(infos, want_infos, (t,), wall)
+        if len(got) == 6 and got[4]:  # (one mask array, all true, shared by every key)
+            masks = [v for k, v in got[4].items() if k.startswith("_")]
+            assert all(m is masks[0] for m in masks) and masks[0].all()
+        ended[ids] = want[2] | want[3]
+    assert paths[6] >= 10 and paths[2] >= 3, paths  # (both paths taken)
+    for env in (new, old):
+        env.send(np.zeros((3, 2)), np.arange(3))
+    with pytest.raises(ValueError, match="`info_keys`"):
+        new._batch.recv_vector(None, mask, 1 << 20)
+    assert new._batch.in_flight == 3  # (nothing received)
