@@ -11,7 +11,7 @@ use pyo3::types::{PyDict, PyString};
 
 use super::errors;
 use super::slot::{Held, Slot};
-use crate::batch::fields::{Field, Role, Width};
+use crate::batch::fields::{Field, Role, Width, RESULT_ROLES};
 use crate::batch::outputs::QueryRow;
 use crate::batch::{AutoReset, Pool};
 use crate::task::reward::{N_TERMS, TERM_NAMES};
@@ -169,7 +169,7 @@ impl InfoKeys {
         if bits & !every != 0 {
             return Err(PyValueError::new_err(format!(
                 "`info_keys`: bit {} names no step info key (there are {n})",
-                bits.trailing_zeros().max(n as u32)
+                (bits & !every).trailing_zeros()
             )));
         }
         Ok(Self { bits, next: 0 })
@@ -215,6 +215,7 @@ pub(crate) unsafe fn vector_info<'py, T: numpy::Element + Copy>(
     held: Held<'_, '_>,
 ) -> PyResult<()> {
     match role {
+        // (the guard reads the field's one key: it runs only for a field of role Info)
         Role::Info if want.take() => {
             d.set_item(name, slot.lend(py, held)?)?;
             d.set_item(mask_name, mask)
@@ -278,9 +279,9 @@ pub(crate) fn step_info_keys(py: Python<'_>) -> PyResult<&Bound<'_, PyDict>> {
     static KEYS: pyo3::sync::PyOnceLock<Py<PyDict>> = pyo3::sync::PyOnceLock::new();
     KEYS.get_or_try_init(py, || {
         let keys = PyDict::new(py);
-        for (key, _, _) in crate::batch::fields::info_keys() {
-            keys.set_item(PyString::intern(py, &key), py.None())?;
-            keys.set_item(PyString::intern(py, &format!("_{key}")), py.None())?;
+        for (key, mask_key, _, _) in info_key_names(py) {
+            keys.set_item(key.bind(py), py.None())?;
+            keys.set_item(mask_key.bind(py), py.None())?;
         }
         Ok::<_, PyErr>(keys.unbind())
     })
@@ -312,9 +313,9 @@ fn info_key_names(py: Python<'_>) -> &[InfoKey] {
 
 /// The names of the fields of `fields::RESULT_ROLES`, in its order, as Python strings made once
 /// per process.
-fn result_names(py: Python<'_>) -> &[Py<PyString>; 7] {
-    use crate::batch::fields::{FIELDS, RESULT_ROLES};
-    static NAMES: pyo3::sync::PyOnceLock<[Py<PyString>; 7]> = pyo3::sync::PyOnceLock::new();
+fn result_names(py: Python<'_>) -> &[Py<PyString>; RESULT_ROLES.len()] {
+    use crate::batch::fields::FIELDS;
+    static NAMES: pyo3::sync::PyOnceLock<[Py<PyString>; RESULT_ROLES.len()]> = pyo3::sync::PyOnceLock::new();
     NAMES.get_or_init(py, || {
         // (every role has one field: the field table's test)
         RESULT_ROLES.map(|r| PyString::intern(py, FIELDS.iter().find(|f| f.role == r).map_or("", |f| f.name)).unbind())

@@ -231,8 +231,11 @@ def test_info_key_bits_past_the_last_key_are_refused_before_anything_steps():
     env.reset(seed=1)
     b, a = env._batch, np.full((2, 2), 0.3)
     before = b.obs.copy()
-    for bad in (1 << len(ALL), (1 << 63) | 1):
-        with pytest.raises(ValueError, match=rf"`info_keys`: bit {len(ALL)} names no step info key"):
+    for bit in (len(ALL), 63):
+        bad = (1 << bit) | 1
+        with pytest.raises(
+            ValueError, match=rf"`info_keys`: bit {bit} names no step info key \(there are {len(ALL)}\)"
+        ):
             b.step_vector(a, True, False, bad)
         with pytest.raises(ValueError, match="`info_keys`"):
             b.all_stepped_results(False, bad)
