@@ -207,12 +207,23 @@ def info_key_bits(keys: tuple[str, ...]) -> int | None:
     """The step info ``keys`` as the bits ``Batch.step_vector``, ``all_stepped_results`` and
     ``step_single`` take: bit ``k`` for ``STEP_INFO_KEYS[k]``; None for every key. The infos
     they build hold those keys, and their masks, in the table's order; a field that no key
-    names is not lent out, and the next step writes its array in place. (The envs keep the bits
-    of their ``step_info_keys`` while it is the same tuple, and compute them again when it is
-    rebound; a list, which could change in place, at every step.)"""
+    names is not lent out, and the next step writes its array in place."""
     if all(key in keys for key in STEP_INFO_KEYS):
         return None
     return sum(1 << k for k, key in enumerate(STEP_INFO_KEYS) if key in keys)
+
+
+class StepInfoKeys:
+    """The envs' ``step_info_keys`` attribute: assigning it checks the keys
+    (:func:`step_info_keys`; None: every key) and keeps them as a tuple, and their bits
+    (:func:`info_key_bits`) in the env's ``_info_bits``, which its step passes to the batch."""
+
+    def __get__(self, env: Any, owner: Any = None) -> Any:
+        return self if env is None else env._step_info_keys
+
+    def __set__(self, env: Any, keys: Any) -> None:
+        env._step_info_keys = step_info_keys(keys)
+        env._info_bits = info_key_bits(env._step_info_keys)
 
 
 def merge_reset_infos(

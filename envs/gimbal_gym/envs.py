@@ -13,9 +13,8 @@ import numpy as np
 from gymnasium import spaces
 
 from ._core import EPISODE_INFO, OBS_BOUND, PLANT_PARAM_NAMES, Batch
-from ._outputs import RESET_INFO_KEYS, info_key_bits, reset_options, single_reset_info
+from ._outputs import RESET_INFO_KEYS, StepInfoKeys, reset_options, single_reset_info
 from ._outputs import reset_info_keys as checked_reset_info_keys
-from ._outputs import step_info_keys as checked_step_info_keys
 from ._task import ENV_KEYS, jsonable_spec, task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
@@ -98,6 +97,7 @@ class GimbalEnv(gym.Env):
 
     TASK: ClassVar[str] = "compensation"
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 50}
+    step_info_keys = StepInfoKeys()
 
     def __init__(
         self,
@@ -116,10 +116,7 @@ class GimbalEnv(gym.Env):
         self.info_plant = check_flag(info_plant, "info_plant")
         self.episode_statistics = check_flag(episode_statistics, "episode_statistics")
         self.reset_info_keys = checked_reset_info_keys(reset_info_keys)
-        self.step_info_keys = checked_step_info_keys(step_info_keys)
-        # step_info_keys as the bits Batch.step_single takes, and the keys tuple they are of
-        self._info_bits: int | None = None
-        self._info_keys: tuple[str, ...] | None = None
+        self.step_info_keys = step_info_keys  # (checked: StepInfoKeys)
         self._kwargs = dict(
             render_mode=render_mode,
             randomization=randomization,
@@ -161,10 +158,7 @@ class GimbalEnv(gym.Env):
     def step(self, action):
         # one call into Rust: checks the shape, steps, and builds (obs, reward, terminated,
         # truncated, info); anything but a float32/float64 array is converted first
-        keys = self.step_info_keys
-        if keys is not self._info_keys:  # (info_key_bits: kept while the keys are the same tuple)
-            self._info_bits, self._info_keys = info_key_bits(keys), keys if type(keys) is tuple else None
-        bits = self._info_bits
+        bits = self._info_bits  # (the bits of step_info_keys, kept by its setter)
         try:
             results = self._batch.step_single(action, self._needs_reset, bits)
         except TypeError:

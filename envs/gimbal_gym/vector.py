@@ -23,16 +23,15 @@ from gymnasium.vector.utils import batch_space
 
 from ._core import MAX_ENVS, MAX_THREADS, PLANT_PARAM_NAMES, Batch
 from ._outputs import (
+    StepInfoKeys,
     buffer_mask,
     buffers_read,
-    info_key_bits,
     merge_reset_infos,
     reset_options,
     results,
     vector_step_infos,
 )
 from ._outputs import reset_info_keys as checked_reset_info_keys
-from ._outputs import step_info_keys as checked_step_info_keys
 from ._task import ENV_KEYS, jsonable_spec, task_config
 from .envs import (
     _FLOAT_DTYPES,
@@ -107,6 +106,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     """
 
     TASK: ClassVar[str] = "compensation"
+    step_info_keys = StepInfoKeys()
 
     def __init__(
         self,
@@ -158,7 +158,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self.info_plant = check_flag(info_plant, "info_plant")
         self.episode_statistics = check_flag(episode_statistics, "episode_statistics")
         self.reset_info_keys = checked_reset_info_keys(reset_info_keys)
-        self.step_info_keys = checked_step_info_keys(step_info_keys)
+        self.step_info_keys = step_info_keys  # (checked, with the bits the batch takes: StepInfoKeys)
         if batch_size is not None:
             if (
                 isinstance(batch_size, bool)
@@ -210,9 +210,6 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         # The reset infos of autoreset envs in step()'s info (as SyncVectorEnv); the SB3 adapter,
         # which reads them per env with reset_info(i), turns this off.
         self._reset_infos_in_step = True
-        # step_info_keys as the bits Batch.step_vector takes, and the keys tuple they are of
-        self._info_bits: int | None = None
-        self._info_keys: tuple[str, ...] | None = None
         self._histories: list[list[tuple[float, float, float, float, float]]] = (
             [[] for _ in range(self.num_envs)] if render_mode else []
         )
@@ -252,9 +249,6 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             # one call into Rust: the shape check, the step and, in the common case (every env
             # stepped, none ended under SAME_STEP), the results; () asks for the masked cases,
             # which _results builds from the output arrays
-            keys = self.step_info_keys
-            if keys is not self._info_keys:  # (info_key_bits: kept while the keys are the same tuple)
-                self._info_bits, self._info_keys = info_key_bits(keys), keys if type(keys) is tuple else None
             fast = b.step_vector(a, self._reset_once, self.copy, self._info_bits)
             if fast is None:
                 raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
@@ -369,9 +363,6 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         if self._recv_fields is None or self._recv_fields[0] != key:
             same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
             self._recv_fields = (key, buffer_mask(buffers_read(same_step, *key)))
-        keys = self.step_info_keys
-        if keys is not self._info_keys:  # (info_key_bits: kept while the keys are the same tuple)
-            self._info_bits, self._info_keys = info_key_bits(keys), keys if type(keys) is tuple else None
         # (into new arrays, which the results are: one copy of the rows, not two; the common
         # case, every env stepped and none ended, comes back assembled)
         got = pool.recv_vector(None, self._recv_fields[1], self._info_bits)

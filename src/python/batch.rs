@@ -24,8 +24,8 @@ use std::time::Duration;
 use super::arrays::rows;
 use super::batch_arrays::PyBatch;
 use super::batch_info::{
-    action_array, autoreset_mode, env_ids, query_array, read_actions, recv_results, reset_option, shape_error,
-    single_action, InfoKeys,
+    action_array, all_and_any, autoreset_mode, env_ids, query_array, read_actions, recv_results, reset_option,
+    shape_error, single_action, InfoKeys,
 };
 use super::convert::value_to_py;
 use super::errors;
@@ -224,14 +224,10 @@ impl PyBatch {
         // SAFETY (the views): as `super::slot::copied`, the lock being held and the GIL too
         let (stepped, has_final) = (self.stepped.get(py, &guard), self.has_final.get(py, &guard));
         let s = |e: numpy::AsSliceError| PyValueError::new_err(e.to_string());
-        // (branch-free folds, which the compiler vectorizes: `all` and `any` stop at the first
-        // answer and test one bool at a time, and the common case reads every element anyway)
-        let all = |v: &[bool]| v.iter().fold(true, |a, &b| a & b);
-        let any = |v: &[bool]| v.iter().fold(false, |a, &b| a | b);
-        let all_stepped = unsafe { all(stepped.as_slice().map_err(s)?) };
+        let all_stepped = unsafe { all_and_any(stepped.as_slice().map_err(s)?).0 };
         // (an episode that ended: its statistics and masks are assembled by the vector env)
-        let ended = unsafe { any(self.truncated.get(py, &guard).as_slice().map_err(s)?) };
-        if !all_stepped || ended || unsafe { any(has_final.as_slice().map_err(s)?) } {
+        let ended = unsafe { all_and_any(self.truncated.get(py, &guard).as_slice().map_err(s)?).1 };
+        if !all_stepped || ended || unsafe { all_and_any(has_final.as_slice().map_err(s)?).1 } {
             return Ok(None);
         }
         // the arrays the step wrote are lent as its results (the next write goes to new ones);

@@ -271,6 +271,13 @@ pub(crate) unsafe fn single_info<'py, T: numpy::Element + Copy + IntoPyObject<'p
     }
 }
 
+/// Whether every flag of `v` is set, and whether any is: branch-free folds, which the compiler
+/// vectorizes (`all` and `any` stop at the first answer and test one bool at a time, and the
+/// common case reads every element anyway).
+pub(crate) fn all_and_any(v: &[bool]) -> (bool, bool) {
+    (v.iter().fold(true, |a, &b| a & b), v.iter().fold(false, |a, &b| a | b))
+}
+
 /// A dict of the vector env's step info keys and their masks (`fields::info_keys`, each key
 /// followed by its mask, the order in which [`vector_info`] sets them), each holding None, made
 /// once per process: the step's infos are a copy of it, whose values are then set. The values
@@ -344,11 +351,7 @@ pub(crate) fn recv_results<'py>(
         // `readonly` view takes, costs more than the read)
         #[allow(unsafe_code)]
         let v = unsafe { a.as_slice() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
-        // (branch-free folds, as `all_stepped_results`'s)
-        Ok(Some((
-            v.iter().fold(true, |a, &b| a & b),
-            v.iter().fold(false, |a, &b| a | b),
-        )))
+        Ok(Some(all_and_any(v)))
     };
     let all = |name| flags(name).map(|f| f.map(|f| f.0));
     let any = |name| flags(name).map(|f| f.is_some_and(|f| f.1));

@@ -261,3 +261,22 @@ def test_a_field_no_chosen_key_reads_is_written_in_place():
     qdd = b.qdd
     env.step(a)
     assert b.qdd is qdd
+
+
+def test_rebinding_step_info_keys_checks_them_and_changes_the_next_steps_infos():
+    for env in (
+        gym.make(ENV).unwrapped,
+        gym.make_vec(ENV, 2, vectorization_mode="vector_entry_point").unwrapped,
+    ):
+        env.reset(seed=1)
+        a = np.zeros(env.action_space.shape)
+        assert step_keys_of(env.step(a)[4]) >= set(ALL)
+        env.step_info_keys = ["error"]
+        assert env.step_info_keys == ("error",)
+        assert step_keys_of(env.step(a)[4]) <= {"error", "_error"}
+        assert "error" in env.step(a)[4]
+        env.step_info_keys = None
+        assert env.step_info_keys == ALL and step_keys_of(env.step(a)[4]) >= set(ALL)
+        with pytest.raises(ValueError, match="unknown step info 'nope'"):
+            env.step_info_keys = ["nope"]
+        assert env.step_info_keys == ALL  # (a refused assignment leaves the keys as they were)
