@@ -213,19 +213,6 @@ def info_key_bits(keys: tuple[str, ...]) -> int | None:
     return sum(1 << k for k, key in enumerate(STEP_INFO_KEYS) if key in keys)
 
 
-class StepInfoKeys:
-    """The envs' ``step_info_keys`` attribute: assigning it checks the keys
-    (:func:`step_info_keys`; None: every key) and keeps them as a tuple, and their bits
-    (:func:`info_key_bits`) in the env's ``_info_bits``, which its step passes to the batch."""
-
-    def __get__(self, env: Any, owner: Any = None) -> Any:
-        return self if env is None else env._step_info_keys
-
-    def __set__(self, env: Any, keys: Any) -> None:
-        env._step_info_keys = step_info_keys(keys)
-        env._info_bits = info_key_bits(env._step_info_keys)
-
-
 def merge_reset_infos(
     infos: dict[str, Any], query: Query, which: np.ndarray, keys: tuple[str, ...] = RESET_INFO_KEYS
 ) -> dict[str, Any]:

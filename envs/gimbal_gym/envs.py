@@ -13,8 +13,8 @@ import numpy as np
 from gymnasium import spaces
 
 from ._core import EPISODE_INFO, OBS_BOUND, PLANT_PARAM_NAMES, Batch
-from ._outputs import RESET_INFO_KEYS, StepInfoKeys, reset_options, single_reset_info
-from ._outputs import reset_info_keys as checked_reset_info_keys
+from ._options import StepInfoKeys, current_options, flag_option, reset_info_keys_option
+from ._outputs import RESET_INFO_KEYS, reset_options, single_reset_info
 from ._task import ENV_KEYS, jsonable_spec, task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
@@ -69,13 +69,6 @@ def check_kernel(kernel: Any) -> str | None:
     return kernel
 
 
-def check_flag(value: Any, name: str) -> bool:
-    """``value`` as a bool, or a TypeError naming the argument ``name``."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be True or False, got {value!r}")
-    return bool(value)
-
-
 def reset_info(
     batch: Batch, i: int, info_plant: bool = False, keys: tuple[str, ...] = RESET_INFO_KEYS
 ) -> dict[str, Any]:
@@ -97,6 +90,10 @@ class GimbalEnv(gym.Env):
 
     TASK: ClassVar[str] = "compensation"
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 50}
+    # the output options, checked whenever they are assigned (`_options`)
+    info_plant = flag_option()
+    episode_statistics = flag_option()
+    reset_info_keys = reset_info_keys_option()
     step_info_keys = StepInfoKeys()
 
     def __init__(
@@ -113,18 +110,15 @@ class GimbalEnv(gym.Env):
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        self.info_plant = check_flag(info_plant, "info_plant")
-        self.episode_statistics = check_flag(episode_statistics, "episode_statistics")
-        self.reset_info_keys = checked_reset_info_keys(reset_info_keys)
-        self.step_info_keys = step_info_keys  # (checked: StepInfoKeys)
+        self.info_plant = info_plant
+        self.episode_statistics = episode_statistics
+        self.reset_info_keys = reset_info_keys
+        self.step_info_keys = step_info_keys
+        # (the output options are the pickle's as they are when pickled: `__getstate__`)
         self._kwargs = dict(
             render_mode=render_mode,
             randomization=randomization,
             config=config,
-            info_plant=self.info_plant,
-            episode_statistics=self.episode_statistics,
-            reset_info_keys=None if reset_info_keys is None else list(self.reset_info_keys),
-            step_info_keys=None if step_info_keys is None else list(self.step_info_keys),
             kernel=kernel,
             **kwargs,
         )
@@ -222,7 +216,7 @@ class GimbalEnv(gym.Env):
         return reset_info(self._batch, 0, True, self.reset_info_keys)
 
     def __getstate__(self):
-        return {"kwargs": self._kwargs}
+        return {"kwargs": {**self._kwargs, **current_options(self)}}
 
     def __setstate__(self, state):
         self.__init__(**state["kwargs"])

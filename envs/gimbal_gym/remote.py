@@ -49,6 +49,7 @@ from ._core import (
     RpcClient,
     RpcStreamError,
 )
+from ._options import flag_option, reset_info_keys_option, step_info_keys_option
 from ._outputs import (
     OBS,
     STEPPED,
@@ -60,9 +61,7 @@ from ._outputs import (
     results,
     vector_step_infos,
 )
-from ._outputs import reset_info_keys as checked_reset_info_keys
-from ._outputs import step_info_keys as checked_step_info_keys
-from .envs import _vector_seed, _vector_seeds, check_flag
+from .envs import _vector_seed, _vector_seeds
 
 __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
 
@@ -193,6 +192,13 @@ def _setting(name: str, value: Any):
 class RemoteVectorEnv(gym.vector.VectorEnv):
     """``num_envs`` envs of ``env_id`` in a world of the server at ``address`` (``HOST:PORT``)."""
 
+    # the output options, checked whenever they are assigned (`_options`); the observations
+    # requested follow them (`_outputs_changed`)
+    info_plant = flag_option()
+    episode_statistics = flag_option()
+    reset_info_keys = reset_info_keys_option()
+    step_info_keys = step_info_keys_option()
+
     def __init__(
         self,
         address: str,
@@ -221,14 +227,12 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             if env_kwargs.get(unsupported) is not None:
                 raise ValueError(f"{unsupported} is not available for a remote vector env")
             env_kwargs.pop(unsupported, None)
-        if env_kwargs.pop("info_plant", False):
-            raise ValueError(
-                "info_plant=True is not available for a remote vector env: the plant and reference dicts stay on the server"
-            )
         # (assembled here, from the server's observations)
-        self.episode_statistics = check_flag(env_kwargs.pop("episode_statistics", True), "episode_statistics")
-        self.reset_info_keys = checked_reset_info_keys(env_kwargs.pop("reset_info_keys", None))
-        self.step_info_keys = checked_step_info_keys(env_kwargs.pop("step_info_keys", None))
+        self.info_plant = env_kwargs.pop("info_plant", False)
+        self._outputs_changed(connected=False)
+        self.episode_statistics = env_kwargs.pop("episode_statistics", True)
+        self.reset_info_keys = env_kwargs.pop("reset_info_keys", None)
+        self.step_info_keys = env_kwargs.pop("step_info_keys", None)
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
         mode = _mode(autoreset_mode)
@@ -294,13 +298,6 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                     f"where this client reads {'the rows of some envs' if rows != 'all' else 'every env'}: "
                     "it runs another version of gimbal-gym"
                 )
-        # only what the client reads: the ended episodes' observations only under SAME_STEP, the
-        # step infos it gives
-        needed = _needed(
-            mode == AutoresetMode.SAME_STEP, self.episode_statistics, self.step_info_keys, self.reset_info_keys
-        )
-        self._wanted = [o for o in WIRE_OBSERVATIONS if o[1] in needed]
-        self._requested = sorted(self._uids[o[1]] for o in self._wanted)
         self._action_uid = next(iter(specs.actions))
         obs_name = next(o[1] for o in WIRE_OBSERVATIONS if o[3] == OBS and not o[4])
         d = int(specs.observations[self._uids[obs_name]].shape[1])
@@ -319,6 +316,24 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         # the outputs of the last call, buffers and queries apart (by the field table's names)
         self._out: dict[tuple[str, bool], np.ndarray] = {}
         self._ended: tuple[np.ndarray | None, dict[tuple[str, bool], np.ndarray]] = (None, {})
+        self._outputs_changed()
+        self._built = True  # (an output option assigned from now on goes through `_outputs_changed`)
+
+    def _outputs_changed(self, connected: bool = True) -> None:
+        """Refuse ``info_plant=True`` (the plant and reference dicts stay on the server); once
+        ``connected``, request from now on only what the client reads: the ended episodes'
+        observations only under SAME_STEP, the episode statistics with ``episode_statistics``,
+        the step infos ``step_info_keys``, the queries of ``reset_info_keys``."""
+        if self.info_plant:
+            raise ValueError(
+                "info_plant=True is not available for a remote vector env: the plant and reference dicts stay on the server"
+            )
+        if not connected:
+            return
+        same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+        needed = _needed(same_step, self.episode_statistics, self.step_info_keys, self.reset_info_keys)
+        self._wanted = [o for o in WIRE_OBSERVATIONS if o[1] in needed]
+        self._requested = sorted(self._uids[o[1]] for o in self._wanted)
 
     #: The names of the ``plant_params`` columns (docs/OUTPUTS.md: their units and meanings).
     plant_param_names = PLANT_PARAM_NAMES

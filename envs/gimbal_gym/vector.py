@@ -22,8 +22,8 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from ._core import MAX_ENVS, MAX_THREADS, PLANT_PARAM_NAMES, Batch
+from ._options import StepInfoKeys, current_options, flag_option, reset_info_keys_option
 from ._outputs import (
-    StepInfoKeys,
     buffer_mask,
     buffers_read,
     merge_reset_infos,
@@ -31,14 +31,12 @@ from ._outputs import (
     results,
     vector_step_infos,
 )
-from ._outputs import reset_info_keys as checked_reset_info_keys
 from ._task import ENV_KEYS, jsonable_spec, task_config
 from .envs import (
     _FLOAT_DTYPES,
     OBS_BOUND,
     _vector_seed,
     _vector_seeds,
-    check_flag,
     check_kernel,
     render_frame,
     reset_info,
@@ -106,6 +104,10 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     """
 
     TASK: ClassVar[str] = "compensation"
+    # the output options, checked whenever they are assigned (`_options`; `_outputs_changed`)
+    info_plant = flag_option()
+    episode_statistics = flag_option()
+    reset_info_keys = reset_info_keys_option()
     step_info_keys = StepInfoKeys()
 
     def __init__(
@@ -155,10 +157,10 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             )
         if render_mode is not None and render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
-        self.info_plant = check_flag(info_plant, "info_plant")
-        self.episode_statistics = check_flag(episode_statistics, "episode_statistics")
-        self.reset_info_keys = checked_reset_info_keys(reset_info_keys)
-        self.step_info_keys = step_info_keys  # (checked, with the bits the batch takes: StepInfoKeys)
+        self.info_plant = info_plant
+        self.episode_statistics = episode_statistics
+        self.reset_info_keys = reset_info_keys
+        self.step_info_keys = step_info_keys
         if batch_size is not None:
             if (
                 isinstance(batch_size, bool)
@@ -170,10 +172,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 )
             if render_mode is not None:
                 raise ValueError("render_mode is not supported with batch_size (asynchronous stepping)")
-            if self.info_plant:
-                raise ValueError(
-                    "info_plant=True is not supported with batch_size: recv()'s infos are numeric; read reset_info(i) instead"
-                )
+        self.batch_size = None if batch_size is None else int(batch_size)
+        self._outputs_changed()
+        # (the output options are the pickle's as they are when pickled: `__getstate__`)
         self._kwargs = dict(
             num_envs=num_envs,
             autoreset_mode=mode.value,
@@ -182,16 +183,11 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             render_mode=render_mode,
             randomization=randomization,
             config=config,
-            info_plant=self.info_plant,
             batch_size=batch_size,
-            episode_statistics=self.episode_statistics,
-            reset_info_keys=None if reset_info_keys is None else list(self.reset_info_keys),
-            step_info_keys=None if step_info_keys is None else list(self.step_info_keys),
             kernel=kernel,
             **kwargs,
         )
         cfg = task_config(self.TASK, randomization, config, _caller=type(self).__name__, _accepts=_OWN_KEYS, **kwargs)
-        self.batch_size = None if batch_size is None else int(batch_size)
         self._batch = Batch(cfg, int(num_envs), _MODES[mode], num_threads, self.batch_size, check_kernel(kernel))
         self.num_envs = int(num_envs)
         self.copy = copy
@@ -213,6 +209,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self._histories: list[list[tuple[float, float, float, float, float]]] = (
             [[] for _ in range(self.num_envs)] if render_mode else []
         )
+        self._built = True  # (an output option assigned from now on is checked by `_outputs_changed`)
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         mask = None
@@ -487,8 +484,16 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         numeric ones are the env's ``reset_info_keys``."""
         return reset_info(self._batch, i, info_plant, self.reset_info_keys)
 
+    def _outputs_changed(self) -> None:
+        """Refuse output options that an asynchronous env cannot give (an assignment then keeps the
+        option's old value: `_options.OutputOption`)."""
+        if self.batch_size is not None and self.info_plant:
+            raise ValueError(
+                "info_plant=True is not supported with batch_size: recv()'s infos are numeric; read reset_info(i) instead"
+            )
+
     def __getstate__(self):
-        return {"kwargs": self._kwargs}
+        return {"kwargs": {**self._kwargs, "copy": self.copy, **current_options(self)}}
 
     def __setstate__(self, state):
         self.__init__(**state["kwargs"])
