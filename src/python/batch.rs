@@ -342,12 +342,15 @@ impl PyBatch {
     ) -> PyResult<Bound<'py, PyTuple>> {
         let want = InfoKeys::new(info_keys)?;
         let (ids, arrays) = self.recv_arrays(py, count, fields)?;
+        let k = ids.len();
         let ids = ids.into_any();
-        match recv_results(py, &arrays, ids.len()?, want)? {
-            Some([obs, reward, terminated, truncated, infos]) => {
+        // (the envs received are no longer in flight: should their results fail to assemble
+        // here, the vector env assembles them from `arrays` rather than lose them)
+        match recv_results(py, &arrays, k, want) {
+            Ok(Some([obs, reward, terminated, truncated, infos])) => {
                 PyTuple::new(py, [obs, reward, terminated, truncated, infos, ids])
             }
-            None => PyTuple::new(py, [ids, arrays.into_any()]),
+            Ok(None) | Err(_) => PyTuple::new(py, [ids, arrays.into_any()]),
         }
     }
 
