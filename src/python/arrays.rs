@@ -122,12 +122,11 @@ pub(crate) fn rows(obj: &Bound<'_, PyAny>, name: &str, width: usize) -> PyResult
                 dtype.str()?
             )));
         }
-        let shape = arr.shape().to_vec();
-        let got = format!("{shape:?}");
-        let batch = match shape.as_slice() {
+        let batch = match arr.shape() {
             [w] if *w == width => None,
             [n, w] if *w == width => Some(*n),
-            _ => return Err(shape_error(name, width, &got)),
+            // (the shape is formatted only here: a step's actions pass this test at every call)
+            shape => return Err(shape_error(name, width, &format!("{shape:?}"))),
         };
         if !arr.is_c_contiguous() {
             return Err(PyValueError::new_err(format!(
