@@ -139,11 +139,12 @@ impl PyBatch {
     ) -> PyResult<Option<Bound<'py, PyTuple>>> {
         InfoKeys::new(info_keys)?;
         let n = self.num_envs;
-        let want = format!("({n}, 2)");
+        // (the wanted shape is formatted only for the error)
+        let bad = |s: Vec<usize>| shape_error("actions", &format!("({n}, 2)"), &s);
         let a: Vec<f64> = if let Ok(x) = action_array::<f32>(actions) {
-            read_actions(x, n).map_err(|s| shape_error("actions", &want, &s))?
+            read_actions(x, n).map_err(bad)?
         } else if let Ok(x) = action_array::<f64>(actions) {
-            read_actions(x, n).map_err(|s| shape_error("actions", &want, &s))?
+            read_actions(x, n).map_err(bad)?
         } else {
             return Err(pyo3::exceptions::PyTypeError::new_err(
                 "step_vector: actions must be a float32 or float64 numpy array",
