@@ -45,7 +45,7 @@ if env == "async":
     e = CompensationVectorEnv(num_envs=n, num_threads=1, copy=False, batch_size=n // 2, **kw)
     e.async_reset(seed=0)
     e.send(np.zeros((n // 2, 2)), e.recv()[-1])
-    a, b, fields = np.zeros((n // 2, 2)), e._batch, e._recv_fields[1]
+    a, b, fields = np.zeros((n // 2, 2)), e._batch, e._recv_fields
     for _ in range(steps):
         if loop == "env":
             e.send(a, e.recv()[-1])

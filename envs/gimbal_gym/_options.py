@@ -5,7 +5,7 @@ constructors' arguments are, and that a pickled env keeps as they are at the tim
 
 A training library may change an option after it has made the env (the SB3 adapter turns
 ``episode_statistics`` on). What an env derives from its options follows the assignment: the
-bits of the step infos its batch builds (:class:`StepInfoKeys`), the observations a remote env
+bits of the step infos its batch builds (:func:`step_info_keys_option`), the observations a remote env
 requests from its server. An env that derives something has an ``_outputs_changed()`` method,
 called after each assignment once the env is built; it may refuse the new value (a ValueError),
 and the option then keeps its old one.
@@ -13,6 +13,7 @@ and the option then keeps its old one.
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Callable
 from typing import Any
 
@@ -31,80 +32,61 @@ def check_flag(value: Any, name: str) -> bool:
     return bool(value)
 
 
-#: The old value of an option not assigned before (restored by deleting it).
-_MISSING = object()
+def output_option(name: str, check: Callable[[Any], Any], derive: Callable[[Any, Any], None] | None = None) -> property:
+    """The env attribute of output option ``name``: assigning it keeps ``check(value)`` in the
+    env's ``_<name>`` (a TypeError or ValueError naming the option for a bad value, which
+    changes nothing) and calls ``derive(env, kept)`` (what the option derives, such as the bits
+    of the step infos), then the env's ``_outputs_changed()`` once it is built (``_built``); if
+    that raises, the option gets its old value back.
 
+    A property whose getter is C (``operator.attrgetter``) and which stores plain instance
+    attributes: an option is read in some steps, and a descriptor's Python ``__get__`` cost
+    about a thousand instructions a read there, as did reaching the instance's ``__dict__``,
+    which makes CPython give up its fast attribute access for the whole instance."""
+    attr = "_" + name
 
-class OutputOption:
-    """An env's output option: assigning it keeps ``check(value)`` (a TypeError or ValueError
-    naming the option for a bad value, which changes nothing), then calls the env's
-    ``_outputs_changed()`` if it has one and is built (``_built``); if that raises, the option
-    gets its old value back."""
+    def keep(env: Any, value: Any) -> None:
+        setattr(env, attr, value)
+        if derive is not None:
+            derive(env, value)
 
-    def __init__(self, check: Callable[[Any, str], Any]):
-        self.check = check
-        self.name = ""
-
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name = name
-
-    def __get__(self, env: Any, owner: Any = None) -> Any:
-        if env is None:
-            return self
-        try:
-            return env.__dict__["_" + self.name]
-        except KeyError:
-            raise AttributeError(f"{type(env).__name__!r} object has no attribute {self.name!r}") from None
-
-    def __set__(self, env: Any, value: Any) -> None:
-        new = self.check(value, self.name)
-        old = env.__dict__.get("_" + self.name, _MISSING)
-        self.keep(env, new)
-        changed = getattr(env, "_outputs_changed", None)
-        if changed is None or not env.__dict__.get("_built", False):
+    def assign(env: Any, value: Any) -> None:
+        new = check(value)
+        if not getattr(env, "_built", False):
+            keep(env, new)
             return
+        old = getattr(env, attr)
+        keep(env, new)
         try:
-            changed()
+            env._outputs_changed()
         except BaseException:
-            if old is _MISSING:
-                del env.__dict__["_" + self.name]
-            else:
-                self.keep(env, old)
+            keep(env, old)
             raise
 
-    def keep(self, env: Any, value: Any) -> None:
-        """Keep the checked ``value`` (and what this option derives from it) in ``env``."""
-        env.__dict__["_" + self.name] = value
+    return property(operator.attrgetter(attr), assign, doc=f"The output option ``{name}`` (checked when assigned).")
 
 
-class StepInfoKeys(OutputOption):
-    """``step_info_keys``: the keys, checked (``_outputs.step_info_keys``; None: every key), kept
-    as a tuple, with their bits (``_outputs.info_key_bits``) in the env's ``_info_bits``, which
-    its step passes to the batch."""
-
-    def __init__(self) -> None:
-        super().__init__(lambda keys, _name: step_info_keys(keys))
-
-    def keep(self, env: Any, value: Any) -> None:
-        super().keep(env, value)
-        env.__dict__["_info_bits"] = info_key_bits(value)
+def _bits(env: Any, keys: tuple[str, ...]) -> None:
+    env._info_bits = info_key_bits(keys)
 
 
-def flag_option() -> OutputOption:
+def flag_option(name: str) -> property:
     """An option that is a bool (``info_plant``, ``episode_statistics``)."""
-    return OutputOption(check_flag)
+    return output_option(name, lambda value: check_flag(value, name))
 
 
-def reset_info_keys_option() -> OutputOption:
+def reset_info_keys_option() -> property:
     """``reset_info_keys``: the keys, checked (``_outputs.reset_info_keys``; None: every key),
     kept as a tuple."""
-    return OutputOption(lambda keys, _name: reset_info_keys(keys))
+    return output_option("reset_info_keys", reset_info_keys)
 
 
-def step_info_keys_option() -> OutputOption:
-    """``step_info_keys`` without the bits (an env whose step builds no infos in Rust: the remote
-    env's): the keys, checked (``_outputs.step_info_keys``; None: every key), kept as a tuple."""
-    return OutputOption(lambda keys, _name: step_info_keys(keys))
+def step_info_keys_option(bits: bool = True) -> property:
+    """``step_info_keys``: the keys, checked (``_outputs.step_info_keys``; None: every key), kept
+    as a tuple, and with ``bits`` their bits (``_outputs.info_key_bits``) in the env's
+    ``_info_bits``, which its step passes to the batch (the remote env's step builds no infos
+    in Rust: no bits)."""
+    return output_option("step_info_keys", step_info_keys, _bits if bits else None)
 
 
 def current_options(env: Any, names: tuple[str, ...] = OPTIONS) -> dict[str, Any]:

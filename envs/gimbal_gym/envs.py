@@ -13,7 +13,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ._core import EPISODE_INFO, OBS_BOUND, PLANT_PARAM_NAMES, Batch
-from ._options import StepInfoKeys, current_options, flag_option, reset_info_keys_option
+from ._options import current_options, flag_option, reset_info_keys_option, step_info_keys_option
 from ._outputs import RESET_INFO_KEYS, reset_options, single_reset_info
 from ._task import ENV_KEYS, jsonable_spec, task_config
 
@@ -91,10 +91,10 @@ class GimbalEnv(gym.Env):
     TASK: ClassVar[str] = "compensation"
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 50}
     # the output options, checked whenever they are assigned (`_options`)
-    info_plant = flag_option()
-    episode_statistics = flag_option()
+    info_plant = flag_option("info_plant")
+    episode_statistics = flag_option("episode_statistics")
     reset_info_keys = reset_info_keys_option()
-    step_info_keys = StepInfoKeys()
+    step_info_keys = step_info_keys_option()
 
     def __init__(
         self,
@@ -160,7 +160,7 @@ class GimbalEnv(gym.Env):
         if results is None:
             raise gym.error.ResetNeeded("the episode has ended (or never started): call reset() before step()")
         self._needs_reset = results[3]
-        if not self.episode_statistics:
+        if not self._episode_statistics:  # (the option's value: `_options.output_option`)
             results[4].pop(EPISODE_INFO, None)
         if self.render_mode is not None:
             self._record()

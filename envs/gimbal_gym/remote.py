@@ -194,10 +194,10 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
 
     # the output options, checked whenever they are assigned (`_options`); the observations
     # requested follow them (`_outputs_changed`)
-    info_plant = flag_option()
-    episode_statistics = flag_option()
+    info_plant = flag_option("info_plant")
+    episode_statistics = flag_option("episode_statistics")
     reset_info_keys = reset_info_keys_option()
-    step_info_keys = step_info_keys_option()
+    step_info_keys = step_info_keys_option(bits=False)
 
     def __init__(
         self,

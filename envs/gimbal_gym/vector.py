@@ -22,7 +22,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from ._core import MAX_ENVS, MAX_THREADS, PLANT_PARAM_NAMES, Batch
-from ._options import StepInfoKeys, current_options, flag_option, reset_info_keys_option
+from ._options import current_options, flag_option, reset_info_keys_option, step_info_keys_option
 from ._outputs import (
     buffer_mask,
     buffers_read,
@@ -43,6 +43,10 @@ from .envs import (
 )
 
 __all__ = ["CompensationVectorEnv", "GimbalVectorEnv", "StabilizationVectorEnv", "TrackingVectorEnv"]
+
+_NO_ASYNC_PLANT = (
+    "info_plant=True is not supported with batch_size: recv()'s infos are numeric; read reset_info(i) instead"
+)
 
 _MODES = {
     AutoresetMode.NEXT_STEP: "next_step",
@@ -105,10 +109,10 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
 
     TASK: ClassVar[str] = "compensation"
     # the output options, checked whenever they are assigned (`_options`; `_outputs_changed`)
-    info_plant = flag_option()
-    episode_statistics = flag_option()
+    info_plant = flag_option("info_plant")
+    episode_statistics = flag_option("episode_statistics")
     reset_info_keys = reset_info_keys_option()
-    step_info_keys = StepInfoKeys()
+    step_info_keys = step_info_keys_option()
 
     def __init__(
         self,
@@ -173,7 +177,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             if render_mode is not None:
                 raise ValueError("render_mode is not supported with batch_size (asynchronous stepping)")
         self.batch_size = None if batch_size is None else int(batch_size)
-        self._outputs_changed()
+        if self.batch_size is not None and self.info_plant:
+            raise ValueError(_NO_ASYNC_PLANT)
         # (the output options are the pickle's as they are when pickled: `__getstate__`)
         self._kwargs = dict(
             num_envs=num_envs,
@@ -200,16 +205,18 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._seeded = np.zeros(self.num_envs, dtype=bool)
         self._reset_once = False  # step() before the first reset() raises ResetNeeded, as the single env
-        # the outputs recv() copies out: those the results and infos read (recomputed when
-        # episode_statistics or step_info_keys change, as the SB3 adapter changes the first)
-        self._recv_fields: tuple[tuple[bool, tuple[str, ...]], int] | None = None
+        # the outputs recv() copies out (`buffer_mask`): those the results and infos read,
+        # recomputed when episode_statistics or step_info_keys change (`_outputs_changed`), as the
+        # SB3 adapter changes the first
+        self._recv_fields = 0
         # The reset infos of autoreset envs in step()'s info (as SyncVectorEnv); the SB3 adapter,
         # which reads them per env with reset_info(i), turns this off.
         self._reset_infos_in_step = True
         self._histories: list[list[tuple[float, float, float, float, float]]] = (
             [[] for _ in range(self.num_envs)] if render_mode else []
         )
-        self._built = True  # (an output option assigned from now on is checked by `_outputs_changed`)
+        self._outputs_changed()
+        self._built = True  # (an output option assigned from now on goes through `_outputs_changed`)
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         mask = None
@@ -356,13 +363,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         """Wait for the first ``batch_size`` envs that finished; ``(obs, rewards, terminated,
         truncated, infos, env_ids)`` of those, in completion order."""
         pool = self._pool("recv")
-        key = (self.episode_statistics, tuple(self.step_info_keys))
-        if self._recv_fields is None or self._recv_fields[0] != key:
-            same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-            self._recv_fields = (key, buffer_mask(buffers_read(same_step, *key)))
         # (into new arrays, which the results are: one copy of the rows, not two; the common
         # case, every env stepped and none ended, comes back assembled)
-        got = pool.recv_vector(None, self._recv_fields[1], self._info_bits)
+        got = pool.recv_vector(None, self._recv_fields, self._info_bits)
         if len(got) == 6:
             return got
         ids, arrays = got
@@ -486,11 +489,12 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
 
     def _outputs_changed(self) -> None:
         """Refuse output options that an asynchronous env cannot give (an assignment then keeps the
-        option's old value: `_options.OutputOption`)."""
+        option's old value: `_options.output_option`), and keep the outputs a ``recv`` copies
+        out."""
         if self.batch_size is not None and self.info_plant:
-            raise ValueError(
-                "info_plant=True is not supported with batch_size: recv()'s infos are numeric; read reset_info(i) instead"
-            )
+            raise ValueError(_NO_ASYNC_PLANT)
+        same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+        self._recv_fields = buffer_mask(buffers_read(same_step, self.episode_statistics, self.step_info_keys))
 
     def __getstate__(self):
         return {"kwargs": {**self._kwargs, "copy": self.copy, **current_options(self)}}

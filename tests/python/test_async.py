@@ -480,8 +480,8 @@ def test_recv_results_built_in_rust_equal_the_python_assembly(mode, keys):
     )
     for env in (new, old):
         env.async_reset(seed=4)
-        env.recv(), env.recv()  # (every env received; sets _recv_fields, the buffers the results read)
-    bits, mask = info_key_bits(new.step_info_keys), new._recv_fields[1]
+        env.recv(), env.recv()  # (every env received)
+    bits, mask = info_key_bits(new.step_info_keys), new._recv_fields
     rng = np.random.default_rng(1)
     paths = {2: 0, 6: 0}
     ended = np.zeros(6, bool)
