@@ -179,11 +179,13 @@ class GimbalEnv(gym.Env):
     def spec(self) -> Any:
         """The gymnasium ``EnvSpec`` (``gym.make`` sets it); a ``RandomizationSpec`` argument
         is kept as its JSON object, so that ``spec.to_json()`` round-trips."""
-        return self.__dict__.get("_spec")
+        # (a plain attribute, never through the instance's __dict__: reaching that makes CPython
+        # drop the instance's fast attribute loads, about 2k instructions a vector step)
+        return getattr(self, "_spec", None)
 
     @spec.setter
     def spec(self, value: Any) -> None:
-        self.__dict__["_spec"] = jsonable_spec(value)
+        self._spec = jsonable_spec(value)
 
     def _record(self) -> None:
         if self.render_mode is None:

@@ -422,11 +422,13 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     def spec(self) -> Any:
         """The gymnasium ``EnvSpec`` (``gym.make_vec`` sets it); a ``RandomizationSpec``
         argument is kept as its JSON object, so that ``spec.to_json()`` round-trips."""
-        return self.__dict__.get("_spec")
+        # (a plain attribute, never through the instance's __dict__: reaching that makes CPython
+        # drop the instance's fast attribute loads, about 2k instructions a vector step)
+        return getattr(self, "_spec", None)
 
     @spec.setter
     def spec(self, value: Any) -> None:
-        self.__dict__["_spec"] = jsonable_spec(value)
+        self._spec = jsonable_spec(value)
 
     @property
     def autoreset_mode(self) -> AutoresetMode:
