@@ -1,11 +1,12 @@
 """Instructions per call of the Python front end, exactly (no timing): a loop of the vector
-env's `step` (`CompensationVectorEnv`, Compensation-v0 with `randomization="paper"`, zero
-actions, one thread, `copy=False` as the throughput suite's native rows) against a loop of the
+env's `step` (`CompensationVectorEnv` made by `gymnasium.make_vec`, Compensation-v0 with
+`randomization="paper"`, zero actions, one thread, `copy=False` as the throughput suite's
+native rows) against a loop of the
 bare `Batch.step` of the same batch, each under `valgrind --tool=callgrind` for two step counts;
 the difference of the two runs' totals, divided by the calls between them, is what one call
 costs. The vector env's call beyond `Batch.step`'s is its front end: the action's conversion,
 the lent results, the info dict and the Python code around them. The single env
-(`CompensationEnv.step`, one env) is counted the same way, and so is the asynchronous vector env
+(`CompensationEnv.step` of `gymnasium.make(...).unwrapped`, one env) is counted the same way, and so is the asynchronous vector env
 (`batch_size = num_envs / 2`): a `recv` and the `send` of its envs against the bare
 `Batch.recv_arrays` and `Batch.send`, per pair of calls (half the envs).
 
@@ -34,15 +35,18 @@ from callgrind_runs import callgrind, difference, environment, functions  # noqa
 
 LOOP = """
 import sys
+import gymnasium as gym
 import numpy as np
-from gimbal_gym.envs import CompensationEnv
-from gimbal_gym.vector import CompensationVectorEnv
+import gimbal_gym
 env, loop, n, steps, infos = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
+ENV = "gimbal_gym/Compensation-v0"
 kw = {"randomization": "paper"}
 if infos == "none":
     kw["step_info_keys"] = ()
+# (made as users make them: gymnasium's make sets the env's spec, and the env's own code runs)
+vector = lambda **k: gym.make_vec(ENV, num_envs=n, vectorization_mode="vector_entry_point", **k).unwrapped
 if env == "async":
-    e = CompensationVectorEnv(num_envs=n, num_threads=1, copy=False, batch_size=n // 2, **kw)
+    e = vector(num_threads=1, copy=False, batch_size=n // 2, **kw)
     e.async_reset(seed=0)
     e.send(np.zeros((n // 2, 2)), e.recv()[-1])
     a, b, fields = np.zeros((n // 2, 2)), e._batch, e._recv_fields
@@ -53,10 +57,10 @@ if env == "async":
             b.send(a, b.recv_arrays(None, fields)[0])
     sys.exit(0)
 if env == "vector":
-    e = CompensationVectorEnv(num_envs=n, num_threads=1, copy=False, **kw)
+    e = vector(num_threads=1, copy=False, **kw)
     a = np.zeros((n, 2))
 else:
-    e = CompensationEnv(episode_steps=10**9, **kw)
+    e = gym.make(ENV, episode_steps=10**9, **kw).unwrapped
     a = np.zeros(2)
 e.reset(seed=0)
 step = e.step if loop == "env" else e._batch.step
