@@ -68,27 +68,25 @@ __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
 # the outputs' numpy dtypes and widths, buffers and queries apart (src/batch/fields.rs)
 _DTYPE = {(f["name"], f["query"]): np.dtype(f["dtype"]) for f in FIELDS}
 _WIDTH = {(f["name"], f["query"]): f["width"] for f in FIELDS}
-#: Every observation of the server (``WIRE_OBSERVATIONS``, from the field table); ``_needed``
+#: Every observation of the server (``WIRE_OBSERVATIONS``, from the field table); ``_wanted``
 #: picks those a client reads.
 _NEEDED = frozenset(o[1] for o in WIRE_OBSERVATIONS)
 
 
-def _needed(
-    same_step: bool, episode_statistics: bool, step_keys: tuple[str, ...], reset_keys: tuple[str, ...]
-) -> frozenset[str]:
-    """The wire observations the client reads: the buffers its results and infos read
-    (``_outputs.buffers_read``: the ended episodes' observations only under SAME_STEP, the
-    episode statistics only with ``episode_statistics``, of the step infos only ``step_keys``',
-    a reward term's column only if it is one of them) and the queries of its reset infos
-    ``reset_keys``."""
+def _wanted(same_step: bool, episode_statistics: bool, step_keys: tuple[str, ...], reset_keys: tuple[str, ...]):
+    """The wire observations the client reads (rows of ``WIRE_OBSERVATIONS``, in its order):
+    the buffers its results and infos read (``_outputs.buffers_read``: the ended episodes'
+    observations only under SAME_STEP, the episode statistics only with ``episode_statistics``,
+    of the step infos only ``step_keys``', a reward term's column only if it is one of them) and
+    the queries of its reset infos ``reset_keys``."""
     read = buffers_read(same_step, episode_statistics, step_keys)
     columns = {(field, column) for key, field, column in INFO_SOURCES if key in step_keys and column is not None}
     queries = {name for key, name in RESET_SOURCES if key in reset_keys}
-    return frozenset(
-        name
-        for _, name, _, field, query, column, _ in WIRE_OBSERVATIONS
-        if (field in queries if query else field in read and (column is None or (field, column) in columns))
-    )
+
+    def reads(field: str, query: bool, column: int | None) -> bool:
+        return field in queries if query else field in read and (column is None or (field, column) in columns)
+
+    return [o for o in WIRE_OBSERVATIONS if reads(o[3], o[4], o[5])]
 
 
 _MODES = {
@@ -192,8 +190,8 @@ def _setting(name: str, value: Any):
 class RemoteVectorEnv(gym.vector.VectorEnv):
     """``num_envs`` envs of ``env_id`` in a world of the server at ``address`` (``HOST:PORT``)."""
 
-    # the output options, checked whenever they are assigned (`_options`); the observations
-    # requested follow them (`_outputs_changed`)
+    # the output options, checked whenever they are assigned (`_options`) and assembled here,
+    # from the server's observations; the observations requested follow them (`_outputs_changed`)
     info_plant = flag_option("info_plant")
     episode_statistics = flag_option("episode_statistics")
     reset_info_keys = reset_info_keys_option()
@@ -227,7 +225,6 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             if env_kwargs.get(unsupported) is not None:
                 raise ValueError(f"{unsupported} is not available for a remote vector env")
             env_kwargs.pop(unsupported, None)
-        # (assembled here, from the server's observations)
         self.info_plant = env_kwargs.pop("info_plant", False)
         self._outputs_changed(connected=False)
         self.episode_statistics = env_kwargs.pop("episode_statistics", True)
@@ -321,9 +318,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
 
     def _outputs_changed(self, connected: bool = True) -> None:
         """Refuse ``info_plant=True`` (the plant and reference dicts stay on the server); once
-        ``connected``, request from now on only what the client reads: the ended episodes'
-        observations only under SAME_STEP, the episode statistics with ``episode_statistics``,
-        the step infos ``step_info_keys``, the queries of ``reset_info_keys``."""
+        ``connected``, request from now on only what the client reads (:func:`_wanted`)."""
         if self.info_plant:
             raise ValueError(
                 "info_plant=True is not available for a remote vector env: the plant and reference dicts stay on the server"
@@ -331,8 +326,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         if not connected:
             return
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-        needed = _needed(same_step, self.episode_statistics, self.step_info_keys, self.reset_info_keys)
-        self._wanted = [o for o in WIRE_OBSERVATIONS if o[1] in needed]
+        self._wanted = _wanted(same_step, self.episode_statistics, self.step_info_keys, self.reset_info_keys)
         self._requested = sorted(self._uids[o[1]] for o in self._wanted)
 
     #: The names of the ``plant_params`` columns (docs/OUTPUTS.md: their units and meanings).
