@@ -89,12 +89,12 @@ def step_info_keys_option(bits: bool = True) -> property:
     return output_option("step_info_keys", step_info_keys, _bits if bits else None)
 
 
-def current_options(env: Any, names: tuple[str, ...] = OPTIONS) -> dict[str, Any]:
-    """The options ``names`` of ``env`` as they are now, as constructor arguments (keys as
+def current_options(env: Any) -> dict[str, Any]:
+    """The options of ``env`` as they are now, as constructor arguments (keys as
     lists): what a pickle of the env holds beside its other arguments, so that an option changed
     after construction survives it."""
     out: dict[str, Any] = {}
-    for name in names:
+    for name in OPTIONS:
         value = getattr(env, name)
         out[name] = list(value) if isinstance(value, tuple) else value
     return out

@@ -226,7 +226,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                 raise ValueError(f"{unsupported} is not available for a remote vector env")
             env_kwargs.pop(unsupported, None)
         self.info_plant = env_kwargs.pop("info_plant", False)
-        self._outputs_changed(connected=False)
+        self._check_options()  # (before connecting; `_outputs_changed` once connected)
         self.episode_statistics = env_kwargs.pop("episode_statistics", True)
         self.reset_info_keys = env_kwargs.pop("reset_info_keys", None)
         self.step_info_keys = env_kwargs.pop("step_info_keys", None)
@@ -316,15 +316,17 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self._outputs_changed()
         self._built = True  # (an output option assigned from now on goes through `_outputs_changed`)
 
-    def _outputs_changed(self, connected: bool = True) -> None:
-        """Refuse ``info_plant=True`` (the plant and reference dicts stay on the server); once
-        ``connected``, request from now on only what the client reads (:func:`_wanted`)."""
+    def _check_options(self) -> None:
+        """Refuse ``info_plant=True``: the plant and reference dicts stay on the server."""
         if self.info_plant:
             raise ValueError(
                 "info_plant=True is not available for a remote vector env: the plant and reference dicts stay on the server"
             )
-        if not connected:
-            return
+
+    def _outputs_changed(self) -> None:
+        """:meth:`_check_options`, then request from now on only what the client reads
+        (:func:`_wanted`)."""
+        self._check_options()
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
         self._wanted = _wanted(same_step, self.episode_statistics, self.step_info_keys, self.reset_info_keys)
         self._requested = sorted(self._uids[o[1]] for o in self._wanted)

@@ -44,10 +44,6 @@ from .envs import (
 
 __all__ = ["CompensationVectorEnv", "GimbalVectorEnv", "StabilizationVectorEnv", "TrackingVectorEnv"]
 
-_NO_ASYNC_PLANT = (
-    "info_plant=True is not supported with batch_size: recv()'s infos are numeric; read reset_info(i) instead"
-)
-
 _MODES = {
     AutoresetMode.NEXT_STEP: "next_step",
     AutoresetMode.SAME_STEP: "same_step",
@@ -177,8 +173,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             if render_mode is not None:
                 raise ValueError("render_mode is not supported with batch_size (asynchronous stepping)")
         self.batch_size = None if batch_size is None else int(batch_size)
-        if self.batch_size is not None and self.info_plant:
-            raise ValueError(_NO_ASYNC_PLANT)
+        self._check_options()  # (before the batch is built; `_outputs_changed` at the end)
         # (the output options are the pickle's as they are when pickled: `__getstate__`)
         self._kwargs = dict(
             num_envs=num_envs,
@@ -489,12 +484,17 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         numeric ones are the env's ``reset_info_keys``."""
         return reset_info(self._batch, i, info_plant, self.reset_info_keys)
 
-    def _outputs_changed(self) -> None:
-        """Refuse output options that an asynchronous env cannot give (an assignment then keeps the
-        option's old value: `_options.output_option`), and keep the outputs a ``recv`` copies
-        out."""
+    def _check_options(self) -> None:
+        """Refuse output options that an asynchronous env cannot give."""
         if self.batch_size is not None and self.info_plant:
-            raise ValueError(_NO_ASYNC_PLANT)
+            raise ValueError(
+                "info_plant=True is not supported with batch_size: recv()'s infos are numeric; read reset_info(i) instead"
+            )
+
+    def _outputs_changed(self) -> None:
+        """:meth:`_check_options` (a refusal keeps the option's old value:
+        `_options.output_option`), then keep the outputs a ``recv`` copies out."""
+        self._check_options()
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
         self._recv_fields = buffer_mask(buffers_read(same_step, self.episode_statistics, self.step_info_keys))
 
