@@ -12,6 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ._attributes import make_late_attributes
 from ._core import EPISODE_INFO, OBS_BOUND, PLANT_PARAM_NAMES, Batch
 from ._options import current_options, flag_option, reset_info_keys_option, step_info_keys_option
 from ._outputs import RESET_INFO_KEYS, reset_options, single_reset_info
@@ -108,6 +109,7 @@ class GimbalEnv(gym.Env):
         kernel: str | None = None,
         **kwargs: Any,
     ):
+        make_late_attributes(self)  # (every attribute is made here: `_attributes`)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.info_plant = info_plant
@@ -179,9 +181,9 @@ class GimbalEnv(gym.Env):
     def spec(self) -> Any:
         """The gymnasium ``EnvSpec`` (``gym.make`` sets it); a ``RandomizationSpec`` argument
         is kept as its JSON object, so that ``spec.to_json()`` round-trips."""
-        # (a plain attribute, never through the instance's __dict__: reaching that makes CPython
-        # drop the instance's fast attribute loads, about 2k instructions a vector step)
-        return getattr(self, "_spec", None)
+        # (a plain attribute, made in __init__, never through the instance's __dict__: reaching
+        # that makes CPython drop the instance's fast attribute loads: `_attributes`)
+        return self._spec
 
     @spec.setter
     def spec(self, value: Any) -> None:

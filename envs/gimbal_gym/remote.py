@@ -26,6 +26,7 @@ envs clip them (the server, to the protocol's letter, refuses values outside its
 from __future__ import annotations
 
 import atexit
+import functools
 import json
 import os
 import sys
@@ -39,6 +40,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
+from ._attributes import make_late_attributes
 from ._core import (
     FIELDS,
     INFO_SOURCES,
@@ -89,6 +91,16 @@ def _wanted(same_step: bool, episode_statistics: bool, step_keys: tuple[str, ...
     return [o for o in WIRE_OBSERVATIONS if reads(o[3], o[4], o[5])]
 
 
+@functools.cache
+def _protocol() -> tuple[Any, dict[str, str]]:
+    """dm_env_rpc's messages (the ``remote`` extra, imported on first use) and, by a request
+    message's name, its field of ``EnvironmentRequest``'s payload."""
+    from dm_env_rpc.v1 import dm_env_rpc_pb2  # type: ignore[import-untyped]
+
+    payload = dm_env_rpc_pb2.EnvironmentRequest.DESCRIPTOR.oneofs_by_name["payload"].fields
+    return dm_env_rpc_pb2, {f.message_type.name: f.name for f in payload}
+
+
 _MODES = {
     "next_step": AutoresetMode.NEXT_STEP,
     "same_step": AutoresetMode.SAME_STEP,
@@ -97,25 +109,9 @@ _MODES = {
 #: gRPC's status codes by number (the in-band errors' ``google.rpc.Status`` and the stream's).
 _STATUS_NAMES = dict(
     enumerate(
-        (
-            "OK",
-            "CANCELLED",
-            "UNKNOWN",
-            "INVALID_ARGUMENT",
-            "DEADLINE_EXCEEDED",
-            "NOT_FOUND",
-            "ALREADY_EXISTS",
-            "PERMISSION_DENIED",
-            "RESOURCE_EXHAUSTED",
-            "FAILED_PRECONDITION",
-            "ABORTED",
-            "OUT_OF_RANGE",
-            "UNIMPLEMENTED",
-            "INTERNAL",
-            "UNAVAILABLE",
-            "DATA_LOSS",
-            "UNAUTHENTICATED",
-        )
+        "OK CANCELLED UNKNOWN INVALID_ARGUMENT DEADLINE_EXCEEDED NOT_FOUND ALREADY_EXISTS PERMISSION_DENIED "
+        "RESOURCE_EXHAUSTED FAILED_PRECONDITION ABORTED OUT_OF_RANGE UNIMPLEMENTED INTERNAL UNAVAILABLE "
+        "DATA_LOSS UNAUTHENTICATED".split()
     )
 )
 
@@ -210,14 +206,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         tls_server_name: str | None = None,
         **env_kwargs: Any,
     ):
-        from dm_env_rpc.v1 import dm_env_rpc_pb2  # type: ignore[import-untyped]
-
-        self._pb = dm_env_rpc_pb2
-        # a request message's name to its field of EnvironmentRequest's payload
-        self._request_field = {
-            f.message_type.name: f.name
-            for f in dm_env_rpc_pb2.EnvironmentRequest.DESCRIPTOR.oneofs_by_name["payload"].fields
-        }
+        make_late_attributes(self, "spec")  # (every attribute is made here: `_attributes`)
+        dm_env_rpc_pb2 = _protocol()[0]
         self._conn: RpcClient | None = None
         if env_kwargs.get("max_episode_steps") == -1:
             env_kwargs.pop("max_episode_steps")
@@ -302,7 +292,6 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self.env_id = env_id
         self.num_envs = int(num_envs)
         self.copy = copy
-        self.render_mode = None
         self.metadata = {"autoreset_mode": mode, "render_modes": []}
         self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(d,), dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
@@ -310,9 +299,15 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._seeded = np.zeros(self.num_envs, dtype=bool)
         self._reset_once = False
-        # the outputs of the last call, buffers and queries apart (by the field table's names)
-        self._out: dict[tuple[str, bool], np.ndarray] = {}
-        self._ended: tuple[np.ndarray | None, dict[tuple[str, bool], np.ndarray]] = (None, {})
+        # the last call's answer (`_unpack`): its outputs, buffers and queries apart (by the field
+        # table's names), and the envs whose episode ended with the rows sent for them alone
+        self._answer: tuple[dict[tuple[str, bool], np.ndarray], Any, dict[tuple[str, bool], np.ndarray]] = (
+            {},
+            None,
+            {},
+        )
+        # what the client reads (`_outputs_changed`): the rows of WIRE_OBSERVATIONS and their uids
+        self._reads: tuple[list[tuple[Any, ...]], list[int]] = ([], [])
         self._outputs_changed()
         self._built = True  # (an output option assigned from now on goes through `_outputs_changed`)
 
@@ -328,8 +323,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         (:func:`_wanted`)."""
         self._check_options()
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-        self._wanted = _wanted(same_step, self.episode_statistics, self.step_info_keys, self.reset_info_keys)
-        self._requested = sorted(self._uids[o[1]] for o in self._wanted)
+        wanted = _wanted(same_step, self.episode_statistics, self.step_info_keys, self.reset_info_keys)
+        self._reads = (wanted, sorted(self._uids[o[1]] for o in wanted))
 
     #: The names of the ``plant_params`` columns (docs/OUTPUTS.md: their units and meanings).
     plant_param_names = PLANT_PARAM_NAMES
@@ -339,8 +334,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         """Send ``request`` (a ``...Request`` message) and return the payload of its answer;
         an in-band error raises :class:`RemoteError` and the stream goes on, an ended stream
         (a wrong token, the server stopped) raises it and closes the env's connection."""
-        envelope = self._pb.EnvironmentRequest()
-        getattr(envelope, self._request_field[request.DESCRIPTOR.name]).CopyFrom(request)
+        pb, request_field = _protocol()
+        envelope = pb.EnvironmentRequest()
+        getattr(envelope, request_field[request.DESCRIPTOR.name]).CopyFrom(request)
         return self._call(envelope)
 
     def _call(self, envelope):
@@ -368,7 +364,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
     def _payload(self, raw: bytes):
         """The payload of ``raw`` (a serialized ``EnvironmentResponse``); an in-band error
         raises :class:`RemoteError`, and the stream goes on."""
-        response = self._pb.EnvironmentResponse.FromString(raw)
+        response = _protocol()[0].EnvironmentResponse.FromString(raw)
         kind = response.WhichOneof("payload")
         if kind is None:
             raise RemoteError("DATA_LOSS", "the server sent an answer without a payload")
@@ -380,7 +376,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
     def _step_call(self, actions: np.ndarray | None) -> int:
         """Step (``actions`` ``None``: observe), the answer's observations read in Rust
         (``RpcClient.step``), as :meth:`_unpack` reads them."""
-        got = self._stream(self._open().step, self._action_uid, actions, self._requested)
+        got = self._stream(self._open().step, self._action_uid, actions, self._reads[1])
         if isinstance(got, bytes):  # not a step: an in-band error (raised here), or a wrong answer
             kind = type(self._payload(got)).__name__
             raise RemoteError("DATA_LOSS", f"the server answered a step with a {kind}")
@@ -398,7 +394,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         out: dict[tuple[str, bool], np.ndarray] = {}
         n = self.num_envs
         ended_rows: list[tuple[tuple[str, bool], np.ndarray]] = []
-        for _, name, _, field, query, column, rows in self._wanted:
+        for _, name, _, field, query, column, rows in self._reads[0]:
             a = arrays.get(self._uids[name])
             if a is None:
                 raise RemoteError("DATA_LOSS", f"the server's step answer has no observation {name!r}")
@@ -423,27 +419,26 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                     raise RemoteError(
                         "DATA_LOSS", f"the server sent {key[0]} for {len(a)} envs, expected the {count} that ended"
                     )
-        self._out = out
         # the whole buffers of the ended rows are built when read: the infos read them only at a
         # step that ended some episode, and most steps end none
-        self._ended = (ended, dict(ended_rows))
+        self._answer = (out, ended, dict(ended_rows))
         return state
 
     def _get(self, field: str) -> np.ndarray:
         key = (field, False)
-        got = self._out.get(key)
+        out, ended, rows = self._answer
+        got = out.get(key)
         if got is None:
-            ended, rows = self._ended
             a = rows[key]  # (a KeyError, as for any buffer not requested)
             got = np.zeros((self.num_envs, *a.shape[1:]), dtype=a.dtype)
             got[ended] = a
-            self._out[key] = got
+            out[key] = got
         return got
 
     def _query(self, name: str, ids: np.ndarray) -> np.ndarray:
         """Query ``name``'s rows of the envs ``ids``: the server sends every env's row, or those
         of the envs its last call reset, which are ``ids`` (the same rule on both sides)."""
-        rows = self._out[(name, True)]
+        rows = self._answer[0][(name, True)]
         every = next(o[6] for o in WIRE_OBSERVATIONS if o[3] == name and o[4]) == "all"
         if every:
             return rows[ids]
@@ -479,13 +474,13 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             given = np.array([s is not None for s in seeds])
             settings["seeds"] = tensor_utils.pack_tensor(np.array([s or 0 for s in seeds], dtype=np.uint64))
             settings["seeds_mask"] = tensor_utils.pack_tensor(given)
-            self._send(self._pb.ResetRequest(settings=settings))
+            self._send(_protocol()[0].ResetRequest(settings=settings))
             self._seeded |= which & given
         else:
             seed = _vector_seed(self, seed, self._seeded[which])
             if seed is not None:
                 settings["seed"] = tensor_utils.pack_tensor(np.uint64(seed))
-            self._send(self._pb.ResetRequest(settings=settings))
+            self._send(_protocol()[0].ResetRequest(settings=settings))
             if seed is not None:
                 self._seeded[which] = True
         self._reset_once = True
@@ -535,8 +530,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                 # at interpreter shutdown just end the stream: the server frees the world with it
                 if self._world is not None and not conn.closed and not sys.is_finalizing():
                     self._conn = conn
-                    self._send(self._pb.LeaveWorldRequest())
-                    self._send(self._pb.DestroyWorldRequest(world_name=self._world))
+                    self._send(_protocol()[0].LeaveWorldRequest())
+                    self._send(_protocol()[0].DestroyWorldRequest(world_name=self._world))
             except Exception:  # the server is gone: it freed the world with the stream
                 pass
             finally:

@@ -21,6 +21,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
+from ._attributes import make_late_attributes
 from ._core import MAX_ENVS, MAX_THREADS, PLANT_PARAM_NAMES, Batch
 from ._options import current_options, flag_option, reset_info_keys_option, step_info_keys_option
 from ._outputs import (
@@ -127,6 +128,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         kernel: str | None = None,
         **kwargs: Any,
     ):
+        make_late_attributes(self)  # (every attribute is made here: `_attributes`)
         # gymnasium.make_vec passes `max_episode_steps` to a vector entry point (a TimeLimit of the
         # single env); -1 means "no limit" as in gymnasium.make.
         if kwargs.get("max_episode_steps") == -1:
@@ -417,9 +419,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     def spec(self) -> Any:
         """The gymnasium ``EnvSpec`` (``gym.make_vec`` sets it); a ``RandomizationSpec``
         argument is kept as its JSON object, so that ``spec.to_json()`` round-trips."""
-        # (a plain attribute, never through the instance's __dict__: reaching that makes CPython
-        # drop the instance's fast attribute loads, about 2k instructions a vector step)
-        return getattr(self, "_spec", None)
+        # (a plain attribute, made in __init__, never through the instance's __dict__: reaching
+        # that makes CPython drop the instance's fast attribute loads: `_attributes`)
+        return self._spec
 
     @spec.setter
     def spec(self, value: Any) -> None:

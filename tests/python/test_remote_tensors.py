@@ -91,14 +91,14 @@ def test_the_remote_env_requests_only_what_it_reads(mode):
     s = Server("127.0.0.1", 0, max_worlds=2, max_envs=64)
     try:
         env = remote.make_vec(s.address, "gimbal_gym/Compensation-v0", 3, autoreset_mode=mode)
-        names = {name for name, uid in env._uids.items() if uid in env._requested}
+        names = {name for name, uid in env._uids.items() if uid in env._reads[1]}
         # (the ended episodes' observations and their mask only under SAME_STEP)
         expected = set(remote._NEEDED) - ({"final_observation", "has_final"} if mode != "same_step" else set())
         assert names == expected and set(env._uids) == set(remote._NEEDED)
         env.reset(seed=1)
         obs, *_ = env.step(np.zeros((3, 2)))
         lean = remote.make_vec(s.address, "gimbal_gym/Compensation-v0", 3, autoreset_mode=mode, reset_info_keys=[])
-        assert {name for name, uid in lean._uids.items() if uid in lean._requested} == expected - {
+        assert {name for name, uid in lean._uids.items() if uid in lean._reads[1]} == expected - {
             "episode_key",
             "plant_params",
         }

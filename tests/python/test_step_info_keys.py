@@ -93,7 +93,7 @@ def test_remote_env_requests_only_the_chosen_step_infos_and_equals_the_in_proces
     try:
         far = remote.make_vec(s.address, ENV, 4, **kw)
         near = gym.make_vec(ENV, 4, vectorization_mode="vector_entry_point", **kw)
-        requested = {name for name, uid in far._uids.items() if uid in far._requested}
+        requested = {name for name, uid in far._uids.items() if uid in far._reads[1]}
         info_wire = {o[1] for o in WIRE_OBSERVATIONS if not o[4] and o[3] in {f for _, f, _ in INFO_SOURCES}}
         expected = {"reward_action", "error"} if keys else set()
         assert requested & info_wire == expected
