@@ -110,6 +110,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     episode_statistics = flag_option("episode_statistics")
     reset_info_keys = reset_info_keys_option()
     step_info_keys = step_info_keys_option()
+    _info_bits: int | None  # (the bits of step_info_keys, kept by its setter)
 
     def __init__(
         self,
@@ -202,10 +203,12 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._seeded = np.zeros(self.num_envs, dtype=bool)
         self._reset_once = False  # step() before the first reset() raises ResetNeeded, as the single env
-        # the outputs recv() copies out (`buffer_mask`): those the results and infos read,
-        # recomputed when episode_statistics or step_info_keys change (`_outputs_changed`), as the
-        # SB3 adapter changes the first
-        self._recv_fields = 0
+        # what a recv() reads of the output options, kept in one tuple (`_outputs_changed`), as
+        # the SB3 adapter changes episode_statistics: (the outputs it copies out, `buffer_mask`:
+        # those the results and infos read; the bits of the infos; the step info keys; the
+        # episode statistics; the reset info keys). A recv reads it once before its wait, so an
+        # option assigned by another thread during the wait applies from the next call.
+        self._recv_outputs: tuple[int, int | None, tuple[str, ...], bool, tuple[str, ...]] = (0, None, (), True, ())
         # The reset infos of autoreset envs in step()'s info (as SyncVectorEnv); the SB3 adapter,
         # which reads them per env with reset_info(i), turns this off.
         self._reset_infos_in_step = True
@@ -264,12 +267,22 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self._record(None)
         return result
 
-    def _results(self, env_ids: np.ndarray | None, arrays: dict[str, np.ndarray] | None = None):
+    def _results(
+        self,
+        env_ids: np.ndarray | None,
+        arrays: dict[str, np.ndarray] | None = None,
+        options: tuple[tuple[str, ...], bool, tuple[str, ...]] | None = None,
+    ):
         """``step``'s return values from the output rows: every env (``env_ids`` None) or, for
         a ``recv``, the rows of ``arrays`` (``Batch.recv_arrays``: new arrays, one row per env
         of ``env_ids``, which are returned without copying) or the first ``len(env_ids)`` rows
         of the batch's arrays (the common synchronous case comes from ``Batch.step_vector``
-        instead), assembled from the field table (``_outputs``)."""
+        instead), assembled from the field table (``_outputs``). ``options``: the step info
+        keys, the episode statistics and the reset info keys that ``arrays`` were copied for
+        (None: the env's)."""
+        if options is None:
+            options = (self.step_info_keys, self.episode_statistics, self.reset_info_keys)
+        keys, statistics, reset_keys = options
         b = self._batch
         n = self.num_envs if env_ids is None else len(env_ids)
         owned = arrays is not None
@@ -285,8 +298,12 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 return getattr(b, field)[:n]
 
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-        reset = (lambda infos, which: self._reset_infos(infos, which, env_ids)) if self._reset_infos_in_step else None
-        infos = vector_step_infos(get, n, same_step, reset, self.episode_statistics, self.step_info_keys, not owned)
+        reset = (
+            (lambda infos, which: self._reset_infos(infos, which, env_ids, reset_keys))
+            if self._reset_infos_in_step
+            else None
+        )
+        infos = vector_step_infos(get, n, same_step, reset, statistics, keys, not owned)
         obs, reward, terminated, truncated = results(get)
         if owned:
             return obs, reward, terminated, truncated, infos
@@ -362,11 +379,12 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         pool = self._pool("recv")
         # (into new arrays, which the results are: one copy of the rows, not two; the common
         # case, every env stepped and none ended, comes back assembled)
-        got = pool.recv_vector(None, self._recv_fields, self._info_bits)
+        fields, bits, keys, statistics, reset_keys = self._recv_outputs  # (read once: see `__init__`)
+        got = pool.recv_vector(None, fields, bits)
         if len(got) == 6:
             return got
         ids, arrays = got
-        return (*self._results(ids, arrays), ids)
+        return (*self._results(ids, arrays, (keys, statistics, reset_keys)), ids)
 
     @property
     def in_flight(self) -> int:
@@ -374,7 +392,11 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         return 0 if self.batch_size is None else self._batch.in_flight
 
     def _reset_infos(
-        self, infos: dict[str, Any], which: np.ndarray, env_ids: np.ndarray | None = None
+        self,
+        infos: dict[str, Any],
+        which: np.ndarray,
+        env_ids: np.ndarray | None = None,
+        reset_keys: tuple[str, ...] | None = None,
     ) -> dict[str, Any]:
         """``infos`` with the reset infos of the envs in ``which`` added as SyncVectorEnv adds
         the single envs' (``_add_info``): the table's queries (``episode_key``, an ``int64``
@@ -387,8 +409,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         def query(name: str, ids: np.ndarray) -> np.ndarray:
             return b.query(name, ids if env_ids is None else env_ids[ids])
 
-        infos = merge_reset_infos(infos, query, which, self.reset_info_keys)
-        if self.info_plant:
+        infos = merge_reset_infos(infos, query, which, self.reset_info_keys if reset_keys is None else reset_keys)
+        if self.info_plant and self.batch_size is None:  # (an asynchronous env refuses info_plant)
             for j in map(int, np.flatnonzero(which)):
                 full = reset_info(self._batch, j, True)
                 infos = self._add_info(infos, {"plant": full["plant"], "reference": full["reference"]}, j)
@@ -498,7 +520,9 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         `_options.output_option`), then keep the outputs a ``recv`` copies out."""
         self._check_options()
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-        self._recv_fields = buffer_mask(buffers_read(same_step, self.episode_statistics, self.step_info_keys))
+        keys, statistics = self.step_info_keys, self.episode_statistics
+        fields = buffer_mask(buffers_read(same_step, statistics, keys))
+        self._recv_outputs = (fields, self._info_bits, keys, statistics, self.reset_info_keys)
 
     def __getstate__(self):
         return {"kwargs": {**self._kwargs, "copy": self.copy, **current_options(self)}}

@@ -481,7 +481,7 @@ def test_recv_results_built_in_rust_equal_the_python_assembly(mode, keys):
     for env in (new, old):
         env.async_reset(seed=4)
         env.recv(), env.recv()  # (every env received)
-    bits, mask = info_key_bits(new.step_info_keys), new._recv_fields
+    bits, mask = info_key_bits(new.step_info_keys), new._recv_outputs[0]
     rng = np.random.default_rng(1)
     paths = {2: 0, 6: 0}
     ended = np.zeros(6, bool)

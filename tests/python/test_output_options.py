@@ -65,6 +65,52 @@ def test_an_async_env_refuses_info_plant_when_assigned_too():
     assert "plant" not in info
 
 
+class AssignsDuringRecv:
+    """A batch whose ``recv_vector`` assigns the env's ``step_info_keys`` after it has waited, as
+    another thread might during the wait (the rest is the batch's)."""
+
+    def __init__(self, batch, env, values):
+        self._batch, self._env, self._values = batch, env, iter(values)
+
+    def recv_vector(self, *args):
+        got = self._batch.recv_vector(*args)
+        self._env.step_info_keys = next(self._values)
+        return got
+
+    def __getattr__(self, name):
+        return getattr(self._batch, name)
+
+
+def test_an_option_assigned_during_a_recv_applies_from_the_next_call():
+    """A recv reads the options once, before its wait: one assigned meanwhile loses none of that
+    recv's results (its infos are of the old options) and applies from the next recv, as one
+    assigned between the calls. Episodes of 3 steps: some recvs end episodes, which the Python
+    assembly reads."""
+    values = [None, (), ["error", "reward_action"], None, ()] * 3
+
+    def make():
+        return gym.make_vec(
+            ENV, 4, vectorization_mode="vector_entry_point", episode_steps=3, batch_size=4, step_info_keys=()
+        ).unwrapped
+
+    env, twin = make(), make()
+    env._batch = AssignsDuringRecv(env._batch, env, values)
+    env.async_reset(seed=5)
+    twin.async_reset(seed=5)
+    for value in values:
+        got, want = env.recv(), twin.recv()
+        twin.step_info_keys = value
+        for g, w in zip(got[:4] + got[5:], want[:4] + want[5:]):
+            np.testing.assert_array_equal(g, w)
+        assert list(got[4]) == list(want[4])
+        for key in want[4]:
+            if key == "episode":  # (but the wall time "t", the only key that differs)
+                got[4][key].pop("t"), want[4][key].pop("t")
+            np.testing.assert_equal(got[4][key], want[4][key])
+        env.send(np.zeros((4, 2)), got[5])
+        twin.send(np.zeros((4, 2)), want[5])
+
+
 @pytest.mark.parametrize("kind", ["single", "vector"])
 def test_a_pickle_keeps_the_options_as_they_are_when_pickled(kind):
     env = envs()[kind]
