@@ -120,9 +120,10 @@ impl PyRpcClient {
                     |d: usize| i32::try_from(d).map_err(|_| PyValueError::new_err("an action dimension above 2^31"));
                 let shape = [dim(dims[0])?, dim(dims[1])?];
                 let copied: Vec<f64>;
-                let values = match actions.as_slice() {
-                    Ok(values) => values,
-                    Err(_) => {
+                // (`as_slice` takes a Fortran-ordered array too, whose elements are not row-major)
+                let values = match (actions.is_c_contiguous(), actions.as_slice()) {
+                    (true, Ok(values)) => values,
+                    _ => {
                         // (not C-contiguous: its elements in row-major order)
                         copied = actions.as_array().iter().copied().collect();
                         &copied
