@@ -106,7 +106,8 @@ impl Seen {
     }
 }
 
-/// Step a scalar and a SIMD batch side by side and compare every output bit.
+/// Step a scalar and a SIMD batch side by side and compare every output bit (episodes of 23
+/// steps, truncated at `time_limit` steps if that comes first).
 fn compare_sync(
     task: TaskKind,
     spec: &RandomizationSpec,
@@ -114,9 +115,13 @@ fn compare_sync(
     n: usize,
     threads: usize,
     steps: usize,
+    time_limit: Option<usize>,
 ) -> Seen {
     let mut seen = Seen::default();
-    let c = cfg(task, spec, 23);
+    let c = TaskConfig {
+        max_episode_steps: time_limit,
+        ..cfg(task, spec, 23)
+    };
     let mut scalar = Batch::with_kernel(&c, n, mode, Some(threads), Kernel::Scalar).unwrap();
     let mut simd = Batch::with_kernel(&c, n, mode, Some(threads), Kernel::Simd).unwrap();
     let d = scalar.obs_dim();
@@ -145,18 +150,20 @@ fn compare_sync(
     }
     assert_eq!(env_states(&scalar), env_states(&simd));
     assert_eq!(scalar.lane_steps(), 0);
-    lane_steps(task, spec, simd.lane_steps(), (n * steps) as u64);
+    let episode = time_limit.map_or(23, |m| m.min(23)) as u64;
+    lane_steps(task, spec, simd.lane_steps(), (n * steps) as u64, episode);
     seen
 }
 
-/// The lanes took most env-steps of a task and plant on their path, and none of the others.
-fn lane_steps(task: TaskKind, spec: &RandomizationSpec, taken: u64, env_steps: u64) {
+/// The lanes took most env-steps of a task and plant on their path, and none of the others
+/// (episodes of `episode` steps).
+fn lane_steps(task: TaskKind, spec: &RandomizationSpec, taken: u64, env_steps: u64, episode: u64) {
     let on_path = task != TaskKind::Stabilization && spec.base_motion.kind == gimbal_gym::randomize::BaseKind::Nominal;
     if on_path {
-        // (resets, 1 step in 24, step in the scalar code)
+        // (resets, 1 step in episode + 1, step in the scalar code: at least 80 % of the rest)
         assert!(
-            taken * 10 >= env_steps * 8,
-            "{task:?}: {taken} of {env_steps} env-steps in lanes"
+            taken * 10 * (episode + 1) >= env_steps * 8 * episode,
+            "{task:?}: {taken} of {env_steps} env-steps in lanes (episodes of {episode})"
         );
     } else {
         assert_eq!(taken, 0, "{task:?}");
@@ -174,7 +181,7 @@ fn the_simd_kernel_gives_the_scalar_bits_for_every_task_mode_and_plant() {
         for task in TaskKind::ALL {
             for mode in MODES {
                 eprintln!("{name} {task:?} {mode:?}");
-                let seen = compare_sync(task, &spec, mode, 70, 2, 60);
+                let seen = compare_sync(task, &spec, mode, 70, 2, 60, None);
                 if task != TaskKind::Stabilization && spec.base_motion.kind == gimbal_gym::randomize::BaseKind::Nominal
                 {
                     lanes.saturated += seen.saturated;
@@ -185,6 +192,18 @@ fn the_simd_kernel_gives_the_scalar_bits_for_every_task_mode_and_plant() {
     }
     // the lanes' rows had saturated drives and ended episodes to compare
     assert!(lanes.saturated > 0 && lanes.episodes > 0, "{lanes:?}");
+}
+
+/// A time limit (`max_episode_steps`) truncates an episode that goes on: both kernels give the
+/// next step's baseline and observation there, bit for bit.
+#[test]
+fn a_time_limit_gives_the_scalar_bits() {
+    for task in TaskKind::ALL {
+        for mode in MODES {
+            let seen = compare_sync(task, &RandomizationSpec::paper(), mode, 13, 2, 40, Some(9));
+            assert!(seen.episodes > 0, "{task:?} {mode:?}: no episode ended");
+        }
+    }
 }
 
 #[test]
@@ -247,9 +266,10 @@ proptest! {
         task in 0usize..3,
         mode in 0usize..3,
         spec in 0usize..5,
+        time_limit in proptest::option::of(1usize..30),
     ) {
         let (_, s) = specs().swap_remove(spec);
-        compare_sync(TaskKind::ALL[task], &s, MODES[mode], n, threads, 50);
+        compare_sync(TaskKind::ALL[task], &s, MODES[mode], n, threads, 50, time_limit);
     }
 }
 

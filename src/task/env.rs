@@ -291,11 +291,13 @@ impl Env {
         info.terms[1] = reward::action(&w, &a);
         info.terms[2] = reward::smoothness(&w, &a, &self.prev_action);
         info.reward = reward::total(&info.terms);
-        info.truncated = info.diverged
-            || self.step >= self.cfg.episode_steps
-            || self.cfg.max_episode_steps.is_some_and(|m| self.step >= m);
+        // the episode's own end; a time limit (`max_episode_steps`) truncates an episode that
+        // goes on, as gymnasium's TimeLimit does: the baseline and the observation are those of
+        // the next step, as a single env under TimeLimit gives them
+        let ends = self.step >= self.cfg.episode_steps;
+        info.truncated = info.diverged || ends || self.cfg.max_episode_steps.is_some_and(|m| self.step >= m);
         self.prev_action = a;
-        if !info.diverged && self.cfg.task == TaskKind::Compensation && !info.truncated {
+        if !info.diverged && self.cfg.task == TaskKind::Compensation && !ends {
             // a non-finite PID output (e.g. absurd gains) ends the episode as a divergence, as
             // the plant's own failures do, instead of an error after the plant has advanced
             match self.baseline(self.step as f64 * dt) {

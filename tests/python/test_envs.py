@@ -191,15 +191,24 @@ def test_infos_are_numeric_by_default_and_the_plant_stays_reachable(mode):
         GimbalVectorEnv(num_envs=1, info_plant="yes")
 
 
-def test_max_episode_steps_is_a_time_limit_in_the_vector_env():
+@pytest.mark.parametrize("task", ["Compensation", "Tracking", "Stabilization"])
+def test_max_episode_steps_is_a_time_limit_in_the_vector_env(task):
+    """As gymnasium's TimeLimit on each single env: the episode goes on to the limit's step, so
+    its observation there is the next step's (Compensation's baseline u_d in it included), and
+    so are the step infos; ``info["episode"]`` apart, which the vector env gives at the limit and
+    a single env, which does not see its TimeLimit, only at its own episode end."""
     kw = dict(episode_steps=50, max_episode_steps=3)
-    native = gym.make_vec("gimbal_gym/Tracking-v0", 2, vectorization_mode="vector_entry_point", **kw)
-    sync = gym.make_vec("gimbal_gym/Tracking-v0", 2, vectorization_mode="sync", **kw)
+    env = f"gimbal_gym/{task}-v0"
+    native = gym.make_vec(env, 2, vectorization_mode="vector_entry_point", **kw)
+    sync = gym.make_vec(env, 2, vectorization_mode="sync", **kw)
     np.testing.assert_array_equal(native.reset(seed=0)[0], sync.reset(seed=0)[0])
+    a = np.array([[0.3, -0.2], [-0.5, 0.1]])
     for _ in range(7):
-        out_n, out_s = native.step(np.zeros((2, 2))), sync.step(np.zeros((2, 2)))
+        out_n, out_s = native.step(a), sync.step(a)
         for x, y in zip(out_n[:4], out_s[:4]):
             np.testing.assert_array_equal(x, y)
+        for key in set(out_s[4]) - {"episode", "_episode"}:
+            np.testing.assert_array_equal(out_n[4][key], out_s[4][key], err_msg=key)
     unlimited = gym.make_vec(
         "gimbal_gym/Tracking-v0", 1, vectorization_mode="vector_entry_point", episode_steps=5, max_episode_steps=-1
     )

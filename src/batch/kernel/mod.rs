@@ -217,8 +217,8 @@ impl LaneStore {
             let t = (b.substeps[l] + k.n_sub as u64) as f64 * b.h.0[l];
             input.r_sig[l] = env.reference_at(t);
             let step = b.step[l] + 1;
-            let ends = step >= k.episode_steps || k.max_episode_steps.is_some_and(|m| step >= m);
-            if k.compensation && !ends {
+            // (the episode's own end: a time limit truncates an episode that goes on, `step`)
+            if k.compensation && step < k.episode_steps {
                 input.r_base[l] = env.reference_at(step as f64 * k.control_dt);
             }
             env.reference_at(t);

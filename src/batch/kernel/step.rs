@@ -331,11 +331,14 @@ pub(crate) fn step<V: F64s>(
     // -- back in Env::step: error, reward, truncation, the baseline
     let mut steps = [0u64; LANES];
     let mut truncated = [false; LANES];
+    // the episode's own end; a time limit (`max_episode_steps`) truncates an episode that goes on,
+    // as gymnasium's TimeLimit does: its baseline and observation are those of the next step
+    let mut ends = [false; LANES];
     for l in 0..LANES {
         steps[l] = b.step[l] + 1;
-        truncated[l] = steps[l] >= k.episode_steps || k.max_episode_steps.is_some_and(|m| steps[l] >= m);
+        ends[l] = steps[l] >= k.episode_steps;
+        truncated[l] = ends[l] || k.max_episode_steps.is_some_and(|m| steps[l] >= m);
     }
-    let trunc_m = mask::<V>(&truncated);
     let rsig = [reference::<V>(&input.r_sig, 0), reference::<V>(&input.r_sig, 1)];
     let err = [rsig[0][0] - x[0], rsig[1][0] - x[2]];
     let deg = s(180.0f64 / std::f64::consts::PI);
@@ -355,7 +358,11 @@ pub(crate) fn step<V: F64s>(
     let mut perr = [ld(&b.perr[0]), ld(&b.perr[1])];
     let mut deriv = [ld(&b.deriv[0]), ld(&b.deriv[1])];
     let mut lacc = [ld(&b.lacc[0]), ld(&b.lacc[1])];
-    let baseline = if k.compensation { !trunc_m } else { V::M::from_bits(0) };
+    let baseline = if k.compensation {
+        !mask::<V>(&ends)
+    } else {
+        V::M::from_bits(0)
+    };
     if baseline.bits() != 0 {
         let started = mask::<V>(&b.started);
         let rb = [reference::<V>(&input.r_base, 0), reference::<V>(&input.r_base, 1)];
