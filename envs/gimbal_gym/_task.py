@@ -7,6 +7,8 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from ._core import TASK_KEYS, RandomizationSpec
 
 # the arguments the env classes take themselves (not part of the task configuration)
@@ -76,7 +78,15 @@ def task_config(
     base["task"] = task
     if randomization is not None or "randomization" not in base:
         base["randomization"] = _spec_value(randomization)
-    return json.dumps(base)
+    return json.dumps(base, default=_json_number)
+
+
+def _json_number(value: Any) -> Any:
+    """A numpy scalar in a configuration (``episode_steps=np.int64(5)``) as the Python number it
+    holds; anything else JSON cannot hold is a TypeError naming its type."""
+    if isinstance(value, np.generic) and isinstance(value.item(), (bool, int, float)):
+        return value.item()
+    raise TypeError(f"a configuration value must be a number, a string, a list or a dict, got {type(value).__name__}")
 
 
 def jsonable_spec(spec: Any) -> Any:

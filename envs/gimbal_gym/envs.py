@@ -5,7 +5,9 @@ disturbed plant of ``randomization=`` (default ``"paper"``: the paper's gimbal w
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -61,6 +63,21 @@ def _vector_seed(env: gym.vector.VectorEnv, seed: Any, seeded: np.ndarray) -> in
     elif not seeded.all():
         seed = _random_seed()
     return seed
+
+
+@contextlib.contextmanager
+def seeding_kept(env: Any) -> Iterator[None]:
+    """A reset in the ``with`` block that raises leaves ``env``'s seeding as it was: its
+    generator (``np_random``, which a seeded reset reseeds before the reset is checked) and which
+    sub-envs were seeded (``_seeded``, which decides whether an unseeded reset draws a random
+    seed)."""
+    kept = (env._np_random, env._np_random_seed, np.copy(env._seeded))
+    try:
+        yield
+    except BaseException:
+        env._np_random, env._np_random_seed = kept[0], kept[1]
+        env._seeded = kept[2] if isinstance(env._seeded, np.ndarray) else bool(kept[2])
+        raise
 
 
 def check_kernel(kernel: Any) -> str | None:
@@ -136,6 +153,10 @@ class GimbalEnv(gym.Env):
 
     # ---- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        with seeding_kept(self):  # (a refused reset leaves the seeding as it was)
+            return self._reset(seed, options)
+
+    def _reset(self, seed: int | None, options: dict[str, Any] | None):
         if seed is not None:
             seed = _check_seed(seed)
         super().reset(seed=seed)

@@ -20,7 +20,9 @@ certificate itself), as a path or as the PEM text or bytes; ``tls_server_name`` 
 name checked against the certificate (by default the host of ``address``).
 
 Actions outside the action space ``[-1, 1]`` are clipped before they are sent, as the in-process
-envs clip them (the server, to the protocol's letter, refuses values outside its spec's bounds).
+envs clip them (the server, to the protocol's letter, refuses values outside its spec's bounds);
+NaN or inf actions are refused before, with the in-process envs' ``NonFiniteError``. The rows of
+``plant_params`` of envs a masked reset leaves are not read, as in process.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ from ._core import (
     PLANT_PARAM_NAMES,
     RESET_SOURCES,
     WIRE_OBSERVATIONS,
+    NonFiniteError,
     RpcClient,
     RpcStreamError,
 )
@@ -63,7 +66,8 @@ from ._outputs import (
     results,
     vector_step_infos,
 )
-from .envs import _vector_seed, _vector_seeds
+from .envs import _vector_seed, _vector_seeds, seeding_kept
+from .vector import autoreset_mode_arg
 
 __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
 
@@ -101,11 +105,6 @@ def _protocol() -> tuple[Any, dict[str, str]]:
     return dm_env_rpc_pb2, {f.message_type.name: f.name for f in payload}
 
 
-_MODES = {
-    "next_step": AutoresetMode.NEXT_STEP,
-    "same_step": AutoresetMode.SAME_STEP,
-    "disabled": AutoresetMode.DISABLED,
-}
 #: gRPC's status codes by number (the in-band errors' ``google.rpc.Status`` and the stream's).
 _STATUS_NAMES = dict(
     enumerate(
@@ -124,17 +123,6 @@ class RemoteError(RuntimeError):
         super().__init__(f"{code}: {message}")
         self.code = code
         self.message = message
-
-
-def _mode(autoreset_mode: Any) -> AutoresetMode:
-    if isinstance(autoreset_mode, AutoresetMode):
-        return autoreset_mode
-    if isinstance(autoreset_mode, str):
-        key = autoreset_mode.lower()
-        mode = _MODES.get(key) or next((m for m in AutoresetMode if m.value.lower() == key), None)
-        if mode is not None:
-            return mode
-    raise ValueError(f"unknown autoreset_mode {autoreset_mode!r}; one of {[m.value for m in AutoresetMode]}")
 
 
 def _pem(tls_ca: str | bytes | os.PathLike) -> bytes:
@@ -173,6 +161,8 @@ def _setting(name: str, value: Any):
         return tensor_utils.pack_tensor(bool(value))
     if isinstance(value, (int, np.integer)):
         v = int(value)
+        if not -(2**63) <= v < 2**64:
+            raise ValueError(f"env argument {name!r}: {v} is outside the 64-bit integers the server takes")
         return tensor_utils.pack_tensor(np.uint64(v) if v >= 2**63 else np.int64(v))
     if isinstance(value, (float, np.floating)):
         return tensor_utils.pack_tensor(np.float64(value))
@@ -222,7 +212,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self.step_info_keys = env_kwargs.pop("step_info_keys", None)
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
-        mode = _mode(autoreset_mode)
+        mode = autoreset_mode_arg(autoreset_mode)
         if tls_server_name is not None and tls_ca is None:
             raise ValueError("tls_server_name needs tls_ca (a TLS connection)")
         pem = None if tls_ca is None else _pem(tls_ca)
@@ -448,6 +438,10 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
 
     # ---- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        with seeding_kept(self):  # (a refused reset leaves the seeding as it was)
+            return self._reset(seed, options)
+
+    def _reset(self, seed: int | list[int | None] | None, options: dict[str, Any] | None):
         from dm_env_rpc.v1 import tensor_utils
 
         n = self.num_envs
@@ -462,9 +456,10 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             mask = m.copy()
             settings["reset_mask"] = tensor_utils.pack_tensor(mask)
         which = np.ones(n, dtype=bool) if mask is None else mask
-        # the outputs a reset sets (plant_params, NaN: as sampled), checked by the server's core
+        # the outputs a reset sets (plant_params, NaN: as sampled), checked by the server's core;
+        # the rows of envs not reset are sent as NaN: the in-process env does not read them
         for name, v in reset_options(options, n).items():
-            settings[name] = tensor_utils.pack_tensor(v)
+            settings[name] = tensor_utils.pack_tensor(v if mask is None else np.where(mask[:, None], v, np.nan))
         # never an empty Reset: the server keeps a world that has not moved since its seeded
         # reset at that episode (the protocol's rule), where gymnasium's reset() moves on
         settings.setdefault("reset_mask", tensor_utils.pack_tensor(which))
@@ -493,7 +488,10 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         n = self.num_envs
         if a.shape != (n, 2):
             raise ValueError(f"actions must have shape ({n}, 2), got {a.shape}")
-        a = np.clip(a, -1.0, 1.0)  # as the in-process envs (NaN stays NaN: the server refuses it)
+        if not np.isfinite(a).all():  # (refused as in process: the clip below would make inf 1)
+            i, j = np.argwhere(~np.isfinite(a))[0]
+            raise NonFiniteError(f"step: non-finite value (NaN or inf) in actions[{i}, {j}]")
+        a = np.clip(a, -1.0, 1.0)  # as the in-process envs
         if not self._reset_once:
             raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
         self._step_call(a)

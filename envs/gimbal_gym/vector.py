@@ -41,6 +41,7 @@ from .envs import (
     check_kernel,
     render_frame,
     reset_info,
+    seeding_kept,
 )
 
 __all__ = ["CompensationVectorEnv", "GimbalVectorEnv", "StabilizationVectorEnv", "TrackingVectorEnv"]
@@ -53,6 +54,19 @@ _MODES = {
 
 
 _OWN_KEYS = ("num_envs", "autoreset_mode", "num_threads", "copy", "batch_size", "kernel", *ENV_KEYS)
+
+
+def autoreset_mode_arg(value: Any) -> AutoresetMode:
+    """The ``autoreset_mode`` argument: an ``AutoresetMode``, or its name or value in any case
+    ("next_step", "NextStep"), else a ValueError naming the modes."""
+    if isinstance(value, AutoresetMode):
+        return value
+    if isinstance(value, str):
+        key = value.lower()
+        mode = next((m for m in AutoresetMode if key in (m.name.lower(), m.value.lower())), None)
+        if mode is not None:
+            return mode
+    raise ValueError(f"unknown autoreset_mode {value!r}; one of {[m.value for m in AutoresetMode]}")
 
 
 class GimbalVectorEnv(gym.vector.VectorEnv):
@@ -136,20 +150,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             kwargs.pop("max_episode_steps")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or not 1 <= num_envs <= MAX_ENVS:
             raise ValueError(f"num_envs must be an int in [1, {MAX_ENVS}], got {num_envs!r}")
-        if isinstance(autoreset_mode, str):
-            names = {
-                "next_step": AutoresetMode.NEXT_STEP,
-                "same_step": AutoresetMode.SAME_STEP,
-                "disabled": AutoresetMode.DISABLED,
-            }
-            key = autoreset_mode.lower()
-            mode = names.get(key) or next((m for m in AutoresetMode if m.value.lower() == key), None)
-            if mode is None:
-                raise ValueError(
-                    f"unknown autoreset_mode {autoreset_mode!r}; one of {[m.value for m in AutoresetMode]}"
-                )
-        else:
-            mode = AutoresetMode(autoreset_mode)
+        mode = autoreset_mode_arg(autoreset_mode)
         if num_threads is not None and (
             isinstance(num_threads, bool)
             or not isinstance(num_threads, (int, np.integer))
@@ -219,6 +220,10 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self._built = True  # (an output option assigned from now on goes through `_outputs_changed`)
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        with seeding_kept(self):  # (a refused reset leaves the seeding as it was)
+            return self._reset(seed, options)
+
+    def _reset(self, seed: int | list[int | None] | None, options: dict[str, Any] | None):
         mask = None
         if options is not None and "reset_mask" in options:
             m = options["reset_mask"]
@@ -350,12 +355,13 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         gets ``seed + i``, or ``seed[i]`` from a list); ``recv()`` then returns them."""
         pool = self._pool("async_reset")
         n = self.num_envs
-        if isinstance(seed, (list, tuple)):
-            seeds = _vector_seeds(seed, np.ones(n, dtype=bool), self._seeded)
-        else:
-            seed = _vector_seed(self, seed, self._seeded)
-            seeds = [None if seed is None else (seed + i) % 2**64 for i in range(n)]
-        pool.send_reset(np.arange(n, dtype=np.int64), seeds)
+        with seeding_kept(self):  # (a refused reset, e.g. with envs in flight, leaves it as it was)
+            if isinstance(seed, (list, tuple)):
+                seeds = _vector_seeds(seed, np.ones(n, dtype=bool), self._seeded)
+            else:
+                seed = _vector_seed(self, seed, self._seeded)
+                seeds = [None if seed is None else (seed + i) % 2**64 for i in range(n)]
+            pool.send_reset(np.arange(n, dtype=np.int64), seeds)
         self._seeded |= np.array([s is not None for s in seeds])
         self._reset_once = True
 
@@ -474,7 +480,14 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
 
     def plant(self, i: int) -> dict[str, Any]:
         """The sampled plant of sub-env ``i``'s current episode."""
-        return self._batch.plant_config(i)
+        return self._batch.plant_config(self._index(i))
+
+    def _index(self, i: Any) -> Any:
+        """``i``, or a ValueError for an int out of range (a negative one or one past 64 bits
+        would otherwise fail its conversion with a message that does not name the env index)."""
+        if isinstance(i, (int, np.integer)) and not isinstance(i, bool) and not 0 <= i < self.num_envs:
+            raise ValueError(f"env index {i} out of range (num_envs = {self.num_envs})")
+        return i
 
     _PER_ENV: ClassVar[tuple[str, ...]] = ("plant", "reset_info")
 
@@ -506,7 +519,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         """Sub-env ``i``'s reset info of its current episode: with the plant and reference dicts
         (the single env's with ``info_plant=True``), or, with ``info_plant=False``, numeric; the
         numeric ones are the env's ``reset_info_keys``."""
-        return reset_info(self._batch, i, info_plant, self.reset_info_keys)
+        return reset_info(self._batch, self._index(i), info_plant, self.reset_info_keys)
 
     def _check_options(self) -> None:
         """Refuse output options that an asynchronous env cannot give."""

@@ -1,0 +1,161 @@
+"""A refused call leaves the env as it was, and the remote env takes and refuses what the
+in-process env does (an adversarial probe's findings):
+
+- a seeded reset refused for its options leaves the seeding as it was: the generator, its seed,
+  and which sub-envs were seeded (else a later unseeded reset went on from the refused seed);
+- the remote env reads a Fortran-ordered or strided actions array in row-major order, as the
+  in-process env does (it sent the column-major buffer as it was);
+- it refuses NaN and +-inf actions with the in-process env's NonFiniteError (it clipped inf to
+  1 and stepped);
+- it ignores the ``plant_params`` rows of envs a masked reset does not reset, as the in-process
+  env does (it sent them, and the server refused a bad value there).
+"""
+
+from __future__ import annotations
+
+import gimbal_gym as gg
+import gymnasium as gym
+import numpy as np
+import pytest
+
+ENV = "gimbal_gym/Compensation-v0"
+K = len(gg.vector.GimbalVectorEnv.plant_param_names)
+
+
+def single():
+    return gym.make(ENV, episode_steps=4).unwrapped
+
+
+def vector(**kw):
+    return gym.make_vec(ENV, 3, vectorization_mode="vector_entry_point", episode_steps=4, **kw).unwrapped
+
+
+def bad_params(n: int | None) -> np.ndarray:
+    """``plant_params`` that every env refuses: a value that is not finite."""
+    p = np.full(K if n is None else (n, K), np.nan)
+    p[..., 0] = np.inf
+    return p
+
+
+def same(a, b):
+    for x, y in zip(a, b):
+        if isinstance(x, np.ndarray):
+            np.testing.assert_array_equal(x, y)
+
+
+@pytest.mark.parametrize("kind", ["single", "vector"])
+def test_a_refused_seeded_reset_leaves_the_seeding_as_it_was(kind):
+    make = single if kind == "single" else vector
+    n = None if kind == "single" else 3
+    env, twin = make(), make()
+    a = np.zeros(env.action_space.shape)
+    for e in (env, twin):
+        e.reset(seed=3)
+        e.step(a)
+    before = (env.np_random_seed, np.copy(env._seeded), env.np_random.bit_generator.state)
+    with pytest.raises(ValueError, match="plant_params"):
+        env.reset(seed=7, options={"plant_params": bad_params(n)})
+    assert env.np_random_seed == before[0]
+    np.testing.assert_array_equal(env._seeded, before[1])
+    assert env.np_random.bit_generator.state == before[2]
+    # an unseeded reset goes on from seed 3's streams, as the twin's
+    same(env.reset(), twin.reset())
+    same(env.step(a), twin.step(a))
+
+
+def test_a_never_seeded_env_stays_unseeded_after_a_refused_seeded_reset():
+    env = single()
+    with pytest.raises(ValueError, match="plant_params"):
+        env.reset(seed=7, options={"plant_params": np.zeros(3)})
+    assert env._seeded is False and env._np_random is None
+    # (an unseeded reset draws a random seed, not the refused 7's streams)
+    keys = {int(env.reset()[1]["episode_key"][0]) for _ in range(2)}
+    assert 7 not in keys
+
+
+def test_a_refused_async_reset_leaves_the_seeding_as_it_was():
+    env = vector(batch_size=3, num_threads=1)
+    env.async_reset(seed=1)
+    env.recv()
+    env.send(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="in flight"):
+        env.async_reset(seed=5)  # (every env is in flight)
+    assert env.np_random_seed == 1
+
+
+# ---- the remote env ------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def server():
+    pytest.importorskip("dm_env_rpc")
+    from gimbal_gym._core import Server
+
+    s = Server("127.0.0.1", 0, max_worlds=8, max_envs=64, max_message_mb=1.0)
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def pair(server):
+    """A remote env and its in-process twin, reset with the same seed."""
+    from gimbal_gym import remote
+
+    far = remote.make_vec(server.address, ENV, 3, episode_steps=4)
+    near = vector()
+    far.reset(seed=3)
+    near.reset(seed=3)
+    yield far, near
+    far.close()
+
+
+#: The layouts a policy's actions may come in, each holding the C-ordered array it is given.
+LAYOUTS = {
+    "fortran": np.asfortranarray,
+    "transposed": lambda a: np.ascontiguousarray(a.T).T,
+    "strided": lambda a: np.repeat(a, 2, axis=0)[::2],
+    "reversed": lambda a: np.ascontiguousarray(a[::-1])[::-1],
+}
+
+
+def test_the_remote_env_reads_any_layout_of_actions_in_row_major_order(pair):
+    far, near = pair
+    for k, (name, layout) in enumerate(LAYOUTS.items()):
+        base = np.array([[0.1, -0.2], [0.3, -0.4], [0.5, -0.6]]) * (1 - k / 10)
+        a = layout(base)
+        assert not a.flags.c_contiguous and np.array_equal(a, base), name
+        got, want = far.step(a), near.step(base)
+        for g, w in zip(got[:4], want[:4]):
+            np.testing.assert_array_equal(g, w, err_msg=name)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_the_remote_env_refuses_non_finite_actions_as_in_process(pair, bad):
+    far, near = pair
+    a = np.zeros((3, 2))
+    a[1, 1] = bad
+    for env in (far, near):
+        with pytest.raises(gg.NonFiniteError, match=r"actions\[1, 1\]"):
+            env.step(a)
+    same(far.step(np.zeros((3, 2))), near.step(np.zeros((3, 2))))  # (nothing stepped)
+
+
+def test_the_remote_env_ignores_the_params_of_envs_a_masked_reset_leaves(pair):
+    far, near = pair
+    p = np.full((3, K), np.nan)
+    p[1, 0] = np.inf  # (env 1 is not reset: neither env reads its row)
+    options = {"plant_params": p, "reset_mask": np.array([True, False, True])}
+    same(far.reset(seed=5, options=options), near.reset(seed=5, options=options))
+    same(far.step(np.zeros((3, 2))), near.step(np.zeros((3, 2))))
+
+
+def test_the_remote_env_names_an_integer_argument_out_of_range(server):
+    from gimbal_gym import remote
+
+    with pytest.raises(ValueError, match="episode_steps"):
+        remote.make_vec(server.address, ENV, 2, episode_steps=2**64)
+
+
+def test_numpy_integers_configure_an_env_as_python_ints_do():
+    a, b = gym.make(ENV, episode_steps=np.int64(5)).unwrapped, gym.make(ENV, episode_steps=5).unwrapped
+    same(a.reset(seed=2), b.reset(seed=2))
+    with pytest.raises(TypeError, match="configuration value"):
+        gym.make(ENV, episode_steps=np.datetime64("2026-01-01"))
