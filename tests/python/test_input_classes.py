@@ -13,6 +13,7 @@ takes such input (the bindings in src/python/; the Rust core validates again):
 
 from __future__ import annotations
 
+import functools
 import os
 import subprocess
 import sys
@@ -221,6 +222,15 @@ def test_sizes_that_cannot_be_allocated_are_errors_not_aborts(sizes):
 
 # --- 3. integer arguments ---------------------------------------------------------------------------
 
+
+@functools.cache
+def vector_env():
+    """A vector env of 3 envs, reset (made once)."""
+    env = gym.make_vec(ENV, 3, vectorization_mode="vector_entry_point").unwrapped
+    env.reset(seed=0)
+    return env
+
+
 bad_ints = st.one_of(
     st.integers(max_value=0),
     st.integers(min_value=2**64, max_value=2**80),
@@ -249,6 +259,12 @@ INT_ARGS = [
         lambda v: gym.make(ENV, episode_steps=v),
         st.integers(max_value=0) | st.integers(min_value=2**64),
     ),
+    (
+        "env index",
+        lambda v: vector_env().plant(v),
+        st.integers(max_value=-1) | st.integers(min_value=3, max_value=2**80),
+    ),
+    ("env index", lambda v: vector_env().reset_info(v), st.integers(max_value=-1) | st.integers(min_value=3)),
 ]
 
 
