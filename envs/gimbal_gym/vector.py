@@ -335,11 +335,11 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         ids = np.asarray(env_ids)
         if ids.ndim == 0:
             ids = ids.reshape(1)
+        if ids.size == 0:  # (before the dtype: an empty list reads as float64)
+            raise ValueError("env_ids must not be empty")
         # (the kinds of signed and unsigned ints; bool is its own kind)
         if ids.ndim != 1 or ids.dtype.kind not in "iu":
             raise ValueError(f"env_ids must be a 1-D sequence of ints, got {ids.dtype} values of shape {ids.shape}")
-        if ids.size == 0:
-            raise ValueError("env_ids must not be empty")
         if ids.dtype == np.int64 and ids.flags.c_contiguous:
             # (the ids a recv returned, the common case: the batch checks that they are in
             # range, distinct and not in flight, naming the first that is not)

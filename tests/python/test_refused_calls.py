@@ -83,6 +83,16 @@ def test_a_refused_async_reset_leaves_the_seeding_as_it_was():
     assert env.np_random_seed == 1
 
 
+def test_empty_env_ids_are_named_as_empty():
+    env = vector(batch_size=3, num_threads=1)
+    env.async_reset(seed=0)
+    env.recv()
+    for ids in ([], np.array([], dtype=np.int64)):  # (a list reads as float64: not the dtype's error)
+        with pytest.raises(ValueError, match="env_ids must not be empty"):
+            env.send(np.zeros((0, 2)), ids)
+    assert env.in_flight == 0
+
+
 # ---- the remote env ------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def server():
