@@ -49,7 +49,7 @@ if env == "async":
     e = vector(num_threads=1, copy=False, batch_size=n // 2, **kw)
     e.async_reset(seed=0)
     e.send(np.zeros((n // 2, 2)), e.recv()[-1])
-    a, b, fields = np.zeros((n // 2, 2)), e._batch, e._recv_fields
+    a, b, fields = np.zeros((n // 2, 2)), e._batch, e._recv_outputs[0]
     for _ in range(steps):
         if loop == "env":
             e.send(a, e.recv()[-1])

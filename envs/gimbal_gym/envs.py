@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -66,17 +66,26 @@ def _vector_seed(env: gym.vector.VectorEnv, seed: Any, seeded: np.ndarray) -> in
 
 
 @contextlib.contextmanager
-def seeding_kept(env: Any) -> Iterator[None]:
-    """A reset in the ``with`` block that raises leaves ``env``'s seeding as it was: its
-    generator (``np_random``, which a seeded reset reseeds before the reset is checked) and which
-    sub-envs were seeded (``_seeded``, which decides whether an unseeded reset draws a random
-    seed)."""
+def seeding_kept(env: Any) -> Iterator[Callable[[], None]]:
+    """A reset in the ``with`` block that raises before it is applied leaves ``env``'s seeding as
+    it was: its generator (``np_random``, which a seeded reset reseeds before the reset is
+    checked) and which sub-envs were seeded (``_seeded``, which decides whether an unseeded reset
+    draws a random seed). The block calls the function it is given once the batch (or the
+    server) has taken the reset: from then on an exception (a Ctrl-C while the observations
+    are read) keeps the new seeding, which the envs now run on."""
     kept = (env._np_random, env._np_random_seed, np.copy(env._seeded))
+    applied = False
+
+    def taken() -> None:
+        nonlocal applied
+        applied = True
+
     try:
-        yield
+        yield taken
     except BaseException:
-        env._np_random, env._np_random_seed = kept[0], kept[1]
-        env._seeded = kept[2] if isinstance(env._seeded, np.ndarray) else bool(kept[2])
+        if not applied:
+            env._np_random, env._np_random_seed = kept[0], kept[1]
+            env._seeded = kept[2] if isinstance(env._seeded, np.ndarray) else bool(kept[2])
         raise
 
 
@@ -153,10 +162,10 @@ class GimbalEnv(gym.Env):
 
     # ---- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        with seeding_kept(self):  # (a refused reset leaves the seeding as it was)
-            return self._reset(seed, options)
+        with seeding_kept(self) as taken:  # (a refused reset leaves the seeding as it was)
+            return self._reset(seed, options, taken)
 
-    def _reset(self, seed: int | None, options: dict[str, Any] | None):
+    def _reset(self, seed: int | None, options: dict[str, Any] | None, taken: Callable[[], None]):
         if seed is not None:
             seed = _check_seed(seed)
         super().reset(seed=seed)
@@ -167,6 +176,7 @@ class GimbalEnv(gym.Env):
         # plant_params: (K,), NaN where sampled as usual (the core checks the values)
         options_set = {k: v.reshape(1, -1) for k, v in reset_options(options, 1, single=True).items()}
         self._batch.reset(seed, None, **options_set)
+        taken()
         self._needs_reset = False
         self._history.clear()
         self._record()

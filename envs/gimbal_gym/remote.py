@@ -50,7 +50,6 @@ from ._core import (
     PLANT_PARAM_NAMES,
     RESET_SOURCES,
     WIRE_OBSERVATIONS,
-    NonFiniteError,
     RpcClient,
     RpcStreamError,
 )
@@ -364,9 +363,10 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         return payload
 
     def _step_call(self, actions: np.ndarray | None) -> int:
-        """Step (``actions`` ``None``: observe), the answer's observations read in Rust
-        (``RpcClient.step``), as :meth:`_unpack` reads them."""
-        got = self._stream(self._open().step, self._action_uid, actions, self._reads[1])
+        """Step (``actions`` ``None``: observe; else a NaN or inf refused, as in process, and
+        the rest clipped to the action space, ``[-1, 1]``), the answer's observations read in
+        Rust (``RpcClient.step``), as :meth:`_unpack` reads them."""
+        got = self._stream(self._open().step, self._action_uid, actions, self._reads[1], 1.0)
         if isinstance(got, bytes):  # not a step: an in-band error (raised here), or a wrong answer
             kind = type(self._payload(got)).__name__
             raise RemoteError("DATA_LOSS", f"the server answered a step with a {kind}")
@@ -438,10 +438,10 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
 
     # ---- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
-        with seeding_kept(self):  # (a refused reset leaves the seeding as it was)
-            return self._reset(seed, options)
+        with seeding_kept(self) as taken:  # (a refused reset leaves the seeding as it was)
+            return self._reset(seed, options, taken)
 
-    def _reset(self, seed: int | list[int | None] | None, options: dict[str, Any] | None):
+    def _reset(self, seed: int | list[int | None] | None, options: dict[str, Any] | None, taken: Callable[[], None]):
         from dm_env_rpc.v1 import tensor_utils
 
         n = self.num_envs
@@ -470,12 +470,14 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             settings["seeds"] = tensor_utils.pack_tensor(np.array([s or 0 for s in seeds], dtype=np.uint64))
             settings["seeds_mask"] = tensor_utils.pack_tensor(given)
             self._send(_protocol()[0].ResetRequest(settings=settings))
+            taken()
             self._seeded |= which & given
         else:
             seed = _vector_seed(self, seed, self._seeded[which])
             if seed is not None:
                 settings["seed"] = tensor_utils.pack_tensor(np.uint64(seed))
             self._send(_protocol()[0].ResetRequest(settings=settings))
+            taken()
             if seed is not None:
                 self._seeded[which] = True
         self._reset_once = True
@@ -488,13 +490,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         n = self.num_envs
         if a.shape != (n, 2):
             raise ValueError(f"actions must have shape ({n}, 2), got {a.shape}")
-        if not np.isfinite(a).all():  # (refused as in process: the clip below would make inf 1)
-            i, j = np.argwhere(~np.isfinite(a))[0]
-            raise NonFiniteError(f"step: non-finite value (NaN or inf) in actions[{i}, {j}]")
-        a = np.clip(a, -1.0, 1.0)  # as the in-process envs
         if not self._reset_once:
             raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
-        self._step_call(a)
+        self._step_call(a)  # (NaN and inf refused, the rest clipped to the action space: RpcClient.step)
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
         # copy=False: the answer's arrays are new at every call (RpcClient.step), so the infos
         # take them as they are instead of copying each again

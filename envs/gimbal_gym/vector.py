@@ -13,6 +13,7 @@ Each env's results are bitwise the same as synchronous stepping, in any order (s
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -220,10 +221,10 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self._built = True  # (an output option assigned from now on goes through `_outputs_changed`)
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
-        with seeding_kept(self):  # (a refused reset leaves the seeding as it was)
-            return self._reset(seed, options)
+        with seeding_kept(self) as taken:  # (a refused reset leaves the seeding as it was)
+            return self._reset(seed, options, taken)
 
-    def _reset(self, seed: int | list[int | None] | None, options: dict[str, Any] | None):
+    def _reset(self, seed: int | list[int | None] | None, options: dict[str, Any] | None, taken: Callable[[], None]):
         mask = None
         if options is not None and "reset_mask" in options:
             m = options["reset_mask"]
@@ -238,10 +239,12 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             seeds = _vector_seeds(seed, which, self._seeded)
             # one call, O(num_envs): sub-env i starts seeds[i] itself (a single env reset with it)
             self._batch.reset_each(seeds, mask, **options_set)
+            taken()
             self._seeded |= which & np.array([s is not None for s in seeds])
         else:
             seed = _vector_seed(self, seed, self._seeded[which])
             self._batch.reset(seed, mask, **options_set)
+            taken()
             if seed is not None:
                 self._seeded[which] = True
         self._reset_once = True

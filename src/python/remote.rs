@@ -20,7 +20,9 @@ use pyo3::types::PyBytes;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::types::{PyDict, PyTuple};
 
+use super::errors;
 use crate::server::client::{CallError, Client, ClientTls, ConnectError};
+use crate::GimbalError;
 use crate::server::step_request::encode_step_request;
 use crate::server::step_view::{self, Elements, StepView};
 
@@ -101,17 +103,23 @@ impl PyRpcClient {
         Ok(PyBytes::new(py, &response))
     }
 
-    /// Step: send a `StepRequest` of `actions` (float64, `(n, 2)`; `None`: no action, which
-    /// only observes) as action `action_uid`, asking for observations `requested`, and return `(state, {uid: array})` read from the
+    /// Step: send a `StepRequest` of `actions` (float64, `(n, 2)`, read in row-major order
+    /// whatever its layout; `None`: no action, which only observes) as action `action_uid`,
+    /// asking for observations `requested`, and return `(state, {uid: array})` read from the
     /// answer's bytes (`step_view`); an answer that is not a step (an in-band error) comes back
-    /// as its serialized `EnvironmentResponse`, for the caller to read. A malformed answer
-    /// raises `RpcStreamError` (code 15, DATA_LOSS) and closes the client.
+    /// as its serialized `EnvironmentResponse`, for the caller to read. With `bound`, a NaN or
+    /// infinite action is refused before anything is sent (a `NonFiniteError` naming the
+    /// element, as the in-process envs refuse it) and the actions are clipped to
+    /// `[-bound, bound]`, as the in-process envs clip them. A malformed answer raises
+    /// `RpcStreamError` (code 15, DATA_LOSS) and closes the client.
+    #[pyo3(signature = (action_uid, actions, requested, bound=None))]
     fn step<'py>(
         &self,
         py: Python<'py>,
         action_uid: u64,
         actions: Option<PyReadonlyArray2<'py, f64>>,
         requested: Vec<u64>,
+        bound: Option<f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let request = match actions {
             Some(actions) => {
@@ -121,7 +129,7 @@ impl PyRpcClient {
                 let shape = [dim(dims[0])?, dim(dims[1])?];
                 let copied: Vec<f64>;
                 // (`as_slice` takes a Fortran-ordered array too, whose elements are not row-major)
-                let values = match (actions.is_c_contiguous(), actions.as_slice()) {
+                let mut values = match (actions.is_c_contiguous(), actions.as_slice()) {
                     (true, Ok(values)) => values,
                     _ => {
                         // (not C-contiguous: its elements in row-major order)
@@ -129,6 +137,19 @@ impl PyRpcClient {
                         &copied
                     }
                 };
+                let clipped: Vec<f64>;
+                if let Some(b) = bound {
+                    if !(b.is_finite() && b >= 0.0) {
+                        return Err(PyValueError::new_err(format!("bound must be finite and >= 0, got {b}")));
+                    }
+                    if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+                        let w = dims[1].max(1);
+                        let what = format!("actions[{}, {}]", k / w, k % w);
+                        return Err(errors::to_py(GimbalError::non_finite(what), "step"));
+                    }
+                    clipped = values.iter().map(|v| v.max(-b).min(b)).collect();
+                    values = &clipped;
+                }
                 encode_step_request(Some((action_uid, &shape, values)), &requested)
             }
             None => encode_step_request(None, &requested),

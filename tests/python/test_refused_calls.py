@@ -63,6 +63,25 @@ def test_a_refused_seeded_reset_leaves_the_seeding_as_it_was(kind):
     same(env.step(a), twin.step(a))
 
 
+@pytest.mark.parametrize("kind", ["single", "vector"])
+def test_a_reset_interrupted_after_it_was_applied_keeps_its_seeding(kind, monkeypatch):
+    """A Ctrl-C after the batch took the reset (here in ``_record``) keeps the new seeding,
+    which the envs run on: a later unseeded reset goes on from seed 7's streams, as the twin's."""
+    make = single if kind == "single" else vector
+    env, twin = make(), make()
+    twin.reset(seed=7)
+
+    def interrupted(*args):
+        monkeypatch.undo()
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(env, "_record", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        env.reset(seed=7)
+    assert env.np_random_seed == 7
+    same(env.reset(), twin.reset())
+
+
 def test_a_never_seeded_env_stays_unseeded_after_a_refused_seeded_reset():
     env = single()
     with pytest.raises(ValueError, match="plant_params"):
