@@ -22,9 +22,9 @@ use pyo3::types::{PyDict, PyTuple};
 
 use super::errors;
 use crate::server::client::{CallError, Client, ClientTls, ConnectError};
-use crate::GimbalError;
 use crate::server::step_request::encode_step_request;
 use crate::server::step_view::{self, Elements, StepView};
+use crate::GimbalError;
 
 create_exception!(
     _core,

@@ -22,6 +22,18 @@ def load_script(relpath):
     return module
 
 
+@pytest.fixture(scope="module")
+def loopback_server():
+    """An in-process gimbal-gym server on loopback for a module's remote envs (skipped without
+    the remote extra)."""
+    pytest.importorskip("dm_env_rpc")
+    from gimbal_gym._core import Server
+
+    s = Server("127.0.0.1", 0, max_worlds=8, max_envs=64, max_message_mb=1.0)
+    yield s
+    s.stop()
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

@@ -104,21 +104,11 @@ def test_the_async_env_after_send_and_recv_has_no_new_attributes():
     assert names(env) - made == set()
 
 
-@pytest.fixture(scope="module")
-def server():
-    pytest.importorskip("dm_env_rpc")
-    from gimbal_gym._core import Server
-
-    s = Server("127.0.0.1", 0, max_worlds=8, max_envs=64, max_message_mb=1.0)
-    yield s
-    s.stop()
-
-
-def test_the_remote_env_makes_its_attributes_in_init(server):
+def test_the_remote_env_makes_its_attributes_in_init(loopback_server):
     from gimbal_gym import remote
 
     def make(**kwargs):
-        return remote.make_vec(server.address, ENV, **kwargs)
+        return remote.make_vec(loopback_server.address, ENV, **kwargs)
 
     check(
         make,
@@ -168,7 +158,7 @@ print(dict(collections.Counter(w for w in buf.getvalue().split() if w.startswith
 )
 @pytest.mark.parametrize("kind", ["single", "vector", "remote"])
 def test_an_env_made_after_others_keeps_fast_attribute_loads(kind, request):
-    address = request.getfixturevalue("server").address if kind == "remote" else ""
+    address = request.getfixturevalue("loopback_server").address if kind == "remote" else ""
     out = subprocess.run(
         [sys.executable, "-c", textwrap.dedent(SPECIALIZED), kind, address],
         capture_output=True,

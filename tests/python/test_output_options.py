@@ -147,20 +147,10 @@ ASSIGNMENTS = st.one_of(
 )
 
 
-@pytest.fixture(scope="module")
-def server():
-    pytest.importorskip("dm_env_rpc")
-    from gimbal_gym._core import Server
-
-    s = Server("127.0.0.1", 0, max_worlds=4, max_envs=64, max_message_mb=1.0)
-    yield s
-    s.stop()
-
-
-def test_a_remote_env_refuses_info_plant_when_assigned(server):
+def test_a_remote_env_refuses_info_plant_when_assigned(loopback_server):
     from gimbal_gym import remote
 
-    far = remote.make_vec(server.address, ENV, 2)
+    far = remote.make_vec(loopback_server.address, ENV, 2)
     try:
         with pytest.raises(ValueError, match="info_plant=True is not available for a remote vector env"):
             far.info_plant = True
@@ -172,13 +162,13 @@ def test_a_remote_env_refuses_info_plant_when_assigned(server):
 @pytest.mark.parametrize("mode", ["next_step", "same_step"])
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(plan=st.lists(st.tuples(ASSIGNMENTS, st.integers(1, 3)), min_size=1, max_size=5))
-def test_a_remote_env_follows_its_options_as_the_in_process_env_does(server, mode, plan):
+def test_a_remote_env_follows_its_options_as_the_in_process_env_does(loopback_server, mode, plan):
     from gimbal_gym import remote
     from test_server import assert_infos_equal
 
     n, kw = 3, {"episode_steps": 4, "autoreset_mode": mode}
     start = {"step_info_keys": (), "episode_statistics": False, "reset_info_keys": []}
-    far = remote.make_vec(server.address, ENV, n, **kw, **start)
+    far = remote.make_vec(loopback_server.address, ENV, n, **kw, **start)
     near = gym.make_vec(ENV, num_envs=n, vectorization_mode="vector_entry_point", **kw, **start).unwrapped
     try:
         (o1, i1), (o2, i2) = far.reset(seed=9), near.reset(seed=9)

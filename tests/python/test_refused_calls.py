@@ -113,22 +113,12 @@ def test_empty_env_ids_are_named_as_empty():
 
 
 # ---- the remote env ------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def server():
-    pytest.importorskip("dm_env_rpc")
-    from gimbal_gym._core import Server
-
-    s = Server("127.0.0.1", 0, max_worlds=8, max_envs=64, max_message_mb=1.0)
-    yield s
-    s.stop()
-
-
 @pytest.fixture
-def pair(server):
+def pair(loopback_server):
     """A remote env and its in-process twin, reset with the same seed."""
     from gimbal_gym import remote
 
-    far = remote.make_vec(server.address, ENV, 3, episode_steps=4)
+    far = remote.make_vec(loopback_server.address, ENV, 3, episode_steps=4)
     near = vector()
     far.reset(seed=3)
     near.reset(seed=3)
@@ -176,11 +166,11 @@ def test_the_remote_env_ignores_the_params_of_envs_a_masked_reset_leaves(pair):
     same(far.step(np.zeros((3, 2))), near.step(np.zeros((3, 2))))
 
 
-def test_the_remote_env_names_an_integer_argument_out_of_range(server):
+def test_the_remote_env_names_an_integer_argument_out_of_range(loopback_server):
     from gimbal_gym import remote
 
     with pytest.raises(ValueError, match="episode_steps"):
-        remote.make_vec(server.address, ENV, 2, episode_steps=2**64)
+        remote.make_vec(loopback_server.address, ENV, 2, episode_steps=2**64)
 
 
 def test_numpy_integers_configure_an_env_as_python_ints_do():
