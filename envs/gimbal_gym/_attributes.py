@@ -5,7 +5,8 @@ CPython (3.11 to 3.13) keeps an instance's attributes in a small array whose nam
 every instance of its class, as long as they fit: the class's table holds 30 names, and each new
 instance shrinks the room left for names not yet in it. An instance that needs a name that no
 longer fits gets a real dict, and every attribute load of its step then takes the slow, generic
-path (about 2 k instructions a vector step, measured). So an env makes all its attributes at
+path: a vector env of 8 envs made after six others, reset with a seed, cost 35,613 instructions
+a step with ``step_info_keys=()``, against 26,358 once it made every attribute in ``__init__``. So an env makes all its attributes at
 construction, the same ones whatever its arguments, and at most :data:`MAX_ATTRIBUTES` of them:
 then a later instance never needs a new name. gymnasium makes some of its own later (the spec in
 ``make``, the generator at a seeded ``reset``, ``closed`` at ``close``); :func:`make_late_attributes` makes them
