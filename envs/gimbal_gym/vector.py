@@ -207,10 +207,14 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self._reset_once = False  # step() before the first reset() raises ResetNeeded, as the single env
         # what a recv() reads of the output options, kept in one tuple (`_outputs_changed`), as
         # the SB3 adapter changes episode_statistics: (the outputs it copies out, `buffer_mask`:
-        # those the results and infos read; the bits of the infos; the step info keys; the
-        # episode statistics; the reset info keys). A recv reads it once before its wait, so an
-        # option assigned by another thread during the wait applies from the next call.
-        self._recv_outputs: tuple[int, int | None, tuple[str, ...], bool, tuple[str, ...]] = (0, None, (), True, ())
+        # those the results and infos read; the bits of the infos; the options `_results`
+        # assembles with). A recv reads it once before its wait, so an option assigned by
+        # another thread during the wait applies from the next call.
+        self._recv_outputs: tuple[int, int | None, tuple[tuple[str, ...], bool, tuple[str, ...]]] = (
+            0,
+            None,
+            ((), True, ()),
+        )
         # The reset infos of autoreset envs in step()'s info (as SyncVectorEnv); the SB3 adapter,
         # which reads them per env with reset_info(i), turns this off.
         self._reset_infos_in_step = True
@@ -388,12 +392,12 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         pool = self._pool("recv")
         # (into new arrays, which the results are: one copy of the rows, not two; the common
         # case, every env stepped and none ended, comes back assembled)
-        fields, bits, keys, statistics, reset_keys = self._recv_outputs  # (read once: see `__init__`)
+        fields, bits, options = self._recv_outputs  # (read once: see `__init__`)
         got = pool.recv_vector(None, fields, bits)
         if len(got) == 6:
             return got
         ids, arrays = got
-        return (*self._results(ids, arrays, (keys, statistics, reset_keys)), ids)
+        return (*self._results(ids, arrays, options), ids)
 
     @property
     def in_flight(self) -> int:
@@ -538,7 +542,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
         keys, statistics = self.step_info_keys, self.episode_statistics
         fields = buffer_mask(buffers_read(same_step, statistics, keys))
-        self._recv_outputs = (fields, self._info_bits, keys, statistics, self.reset_info_keys)
+        self._recv_outputs = (fields, self._info_bits, (keys, statistics, self.reset_info_keys))
 
     def __getstate__(self):
         return {"kwargs": {**self._kwargs, "copy": self.copy, **current_options(self)}}

@@ -48,7 +48,7 @@ def workout(env, vector_env: bool) -> None:
         env.reset_info_keys = 3
     env.step_info_keys = None
     env.episode_statistics = True
-    if hasattr(type(env), "__getstate__") and "remote" not in type(env).__module__:
+    if "remote" not in type(env).__module__:  # (a remote env holds a connection: no pickle)
         pickle.dumps(env)
     env.close()
 

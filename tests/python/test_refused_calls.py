@@ -38,8 +38,17 @@ def bad_params(n: int | None) -> np.ndarray:
 
 
 def same(a, b):
+    """Two results (a reset's or a step's tuple) alike bit for bit, infos included (but the
+    episode's wall time ``t``)."""
+    assert len(a) == len(b)
     for x, y in zip(a, b):
-        if isinstance(x, np.ndarray):
+        if isinstance(x, dict):
+            x, y = (
+                {k: ({e: s for e, s in v.items() if e != "t"} if k == "episode" else v) for k, v in i.items()}
+                for i in (x, y)
+            )
+            np.testing.assert_equal(x, y)
+        else:
             np.testing.assert_array_equal(x, y)
 
 
