@@ -252,7 +252,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             if seed is not None:
                 self._seeded[which] = True
         self._reset_once = True
-        self._record(mask)
+        self._record(which, which)  # (the envs a masked reset leaves have not moved)
         obs = self._batch.obs
         return (obs.copy() if self.copy else obs), self._reset_infos({}, which)
 
@@ -276,7 +276,14 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
             b.step(np.ascontiguousarray(a, dtype=np.float64))
             result = self._results(None)
-        self._record(None)
+        if self.render_mode:
+            mode = self.metadata["autoreset_mode"]
+            if mode == AutoresetMode.NEXT_STEP:
+                self._record(~self._batch.stepped)  # (an env that did not step autoreset)
+            elif mode == AutoresetMode.SAME_STEP:
+                self._record(self._batch.has_final)  # (an env whose episode ended started anew)
+            else:
+                self._record(np.zeros(self.num_envs, dtype=bool))
         return result
 
     def _results(
@@ -435,16 +442,23 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         return tuple(render_frame(h, self.TASK) for h in self._histories)
 
     def close_extras(self, **kwargs: Any) -> None:
-        self._histories = []
+        for history in self._histories:  # (as a single env's close: the env can reset again)
+            history.clear()
         if self.batch_size is not None:
             self._batch.close()  # stops and joins the workers, envs in flight or not
 
-    def _record(self, mask) -> None:
+    def _record(self, restarted: np.ndarray, moved: np.ndarray | None = None) -> None:
+        """The render histories after a call, as each sub-env of a SyncVectorEnv keeps its own:
+        an env that started an episode in the call (``restarted``: reset, or autoreset) begins
+        its history again at its first point, as a single env's reset clears it; the others
+        that ``moved`` (None: every env) add their point."""
         if not self.render_mode:
             return
         for i in range(self.num_envs):
-            if mask is not None and mask[i]:
+            if restarted[i]:
                 self._histories[i].clear()
+            elif moved is not None and not moved[i]:
+                continue
             state, t, ref = self._batch.snapshot(i)
             self._histories[i].append((t, ref[0], ref[1], state[0], state[2]))
             del self._histories[i][:-500]

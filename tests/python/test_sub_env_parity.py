@@ -1,0 +1,65 @@
+"""The native vector env against gymnasium's SyncVectorEnv over single envs in what a vector env
+shows of its sub-envs: the rendered frames (each sub-env's history, begun again at every reset
+and autoreset) and ``get_attr`` / ``set_attr``."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import gimbal_gym  # noqa: F401  (registers the ids)
+from gymnasium.vector import AutoresetMode
+
+ID = "gimbal_gym/Compensation-v0"
+
+
+def pair(mode: AutoresetMode, n: int = 3, **kwargs):
+    native = gym.make_vec(ID, n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs)
+    sync = gym.make_vec(ID, n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **kwargs)
+    return native, sync
+
+
+def same_frames(native, sync, where: str, draw: bool = False) -> None:
+    """The points each frame draws are the same (and, with ``draw``, the frames)."""
+    histories = native.unwrapped._histories
+    for k, e in enumerate(sync.envs):
+        assert histories[k] == e.unwrapped._history, f"{where}: env {k}"
+    if draw:
+        for k, (a, b) in enumerate(zip(native.render(), sync.render())):
+            np.testing.assert_array_equal(a, b, err_msg=f"{where}: env {k}")
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_frames_follow_each_sub_env_through_resets_and_autoresets(mode):
+    native, sync = pair(mode, render_mode="rgb_array", episode_steps=4)
+    rng = np.random.default_rng(0)
+    for env in (native, sync):
+        env.reset(seed=1)
+    same_frames(native, sync, "first reset")
+    for k in range(11):  # (the episodes end at steps 4 and 8: autoresets in both modes)
+        a = rng.uniform(-1, 1, (3, 2))
+        native.step(a)
+        sync.step(a)
+        same_frames(native, sync, f"step {k}")
+    for env in (native, sync):  # a full reset begins every history again
+        env.reset(seed=2)
+    same_frames(native, sync, "full reset")
+    native.step(np.zeros((3, 2)))
+    sync.step(np.zeros((3, 2)))
+    mask = np.array([False, True, False])
+    for env in (native, sync):  # a masked reset leaves the others' histories as they were
+        env.reset(seed=3, options={"reset_mask": mask})
+    same_frames(native, sync, "masked reset", draw=True)
+
+
+def test_a_closed_rendering_env_resets_and_renders_again():
+    native, sync = pair(AutoresetMode.NEXT_STEP, render_mode="rgb_array")
+    for env in (native, sync):
+        env.reset(seed=0)
+        env.step(np.zeros((3, 2)))
+        env.close()
+        env.reset(seed=5)
+        env.step(np.full((3, 2), 0.3))
+    assert len(native.render()) == 3
+    same_frames(native, sync, "after close", draw=True)
