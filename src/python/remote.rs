@@ -22,7 +22,7 @@ use pyo3::types::{PyDict, PyTuple};
 
 use super::errors;
 use crate::server::client::{CallError, Client, ClientTls, ConnectError};
-use crate::server::step_request::encode_step_request;
+use crate::server::step_request::{encode_step_request, first_non_finite};
 use crate::server::step_view::{self, Elements, StepView};
 use crate::GimbalError;
 
@@ -129,7 +129,7 @@ impl PyRpcClient {
                 let shape = [dim(dims[0])?, dim(dims[1])?];
                 let copied: Vec<f64>;
                 // (`as_slice` takes a Fortran-ordered array too, whose elements are not row-major)
-                let mut values = match (actions.is_c_contiguous(), actions.as_slice()) {
+                let values = match (actions.is_c_contiguous(), actions.as_slice()) {
                     (true, Ok(values)) => values,
                     _ => {
                         // (not C-contiguous: its elements in row-major order)
@@ -137,22 +137,20 @@ impl PyRpcClient {
                         &copied
                     }
                 };
-                let clipped: Vec<f64>;
                 if let Some(b) = bound {
                     if !(b.is_finite() && b >= 0.0) {
                         return Err(PyValueError::new_err(format!("bound must be finite and >= 0, got {b}")));
                     }
-                    if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+                    if let Some(k) = first_non_finite(values) {
                         let w = dims[1].max(1);
                         let what = format!("actions[{}, {}]", k / w, k % w);
                         return Err(errors::to_py(GimbalError::non_finite(what), "step"));
                     }
-                    clipped = values.iter().map(|v| v.max(-b).min(b)).collect();
-                    values = &clipped;
                 }
-                encode_step_request(Some((action_uid, &shape, values)), &requested)
+                // (clipped to the bound as they are written into the request)
+                encode_step_request(Some((action_uid, &shape, values)), &requested, bound)
             }
-            None => encode_step_request(None, &requested),
+            None => encode_step_request(None, &requested, None),
         };
         let response = self.round_trip(py, request.into())?;
         match py.detach(|| step_view::read_response(&response)) {

@@ -23,9 +23,11 @@ use super::wire::{delimited_len, encode_packed_payload, encode_shape, key, packe
 
 /// The bytes of the `EnvironmentRequest` of a `Step` whose actions are one tensor of doubles,
 /// `action_uid` of shape `dims` holding `actions` (row-major; `None`: no action), asking for the
-/// observations `requested`: what prost encodes for that message.
-pub fn encode_step_request(action: Option<(u64, &[i32], &[f64])>, requested: &[u64]) -> Vec<u8> {
-    let entry = action.map(|(uid, dims, values)| ActionEntry::new(uid, dims, values));
+/// observations `requested`: what prost encodes for that message. With `bound`, each action is
+/// written clipped to `[-bound, bound]` (`v.max(-bound).min(bound)`, as the in-process envs
+/// clip), in the same pass that writes it.
+pub fn encode_step_request(action: Option<(u64, &[i32], &[f64])>, requested: &[u64], bound: Option<f64>) -> Vec<u8> {
+    let entry = action.map(|(uid, dims, values)| ActionEntry::new(uid, dims, values, bound));
     let requested_len: usize = requested.iter().map(|&u| encoded_len_varint(u)).sum();
     let step = entry.as_ref().map_or(0, |e| delimited_len(1, e.len))
         + if requested.is_empty() {
@@ -49,11 +51,28 @@ pub fn encode_step_request(action: Option<(u64, &[i32], &[f64])>, requested: &[u
     buf
 }
 
+/// The index of the first NaN or infinite value of `values`, if there is one. The values are
+/// looked at in blocks without a branch per value (the check vectorizes); only a block that
+/// holds one is searched.
+pub fn first_non_finite(values: &[f64]) -> Option<usize> {
+    const BLOCK: usize = 256;
+    values.chunks(BLOCK).enumerate().find_map(|(j, block)| {
+        let finite = block.iter().fold(true, |all, v| all & v.is_finite());
+        if finite {
+            None
+        } else {
+            block.iter().position(|v| !v.is_finite()).map(|k| j * BLOCK + k)
+        }
+    })
+}
+
 /// The `StepRequest`'s actions entry: its key `uid`, its value a tensor of doubles.
 struct ActionEntry<'a> {
     uid: u64,
     dims: &'a [i32],
     values: &'a [f64],
+    /// The values are written clipped to `[-bound, bound]`.
+    bound: Option<f64>,
     /// The tensor's encoded length.
     tensor_len: usize,
     /// The entry's encoded length (its key and its tensor field).
@@ -61,7 +80,7 @@ struct ActionEntry<'a> {
 }
 
 impl<'a> ActionEntry<'a> {
-    fn new(uid: u64, dims: &'a [i32], values: &'a [f64]) -> Self {
+    fn new(uid: u64, dims: &'a [i32], values: &'a [f64], bound: Option<f64>) -> Self {
         let tensor_len = packed_tensor_len(2, values.len(), 8, dims);
         // a map entry's key, field 1, is left out when it is the default, 0
         let key_len = if uid == 0 { 0 } else { 1 + encoded_len_varint(uid) };
@@ -69,6 +88,7 @@ impl<'a> ActionEntry<'a> {
             uid,
             dims,
             values,
+            bound,
             tensor_len,
             len: key_len + delimited_len(2, tensor_len),
         }
@@ -85,7 +105,10 @@ impl<'a> ActionEntry<'a> {
         key(2, buf);
         encode_varint(self.tensor_len as u64, buf);
         // `doubles` is the tensor payload oneof's field 2
-        encode_packed_payload(2, self.values, f64::to_le_bytes, buf);
+        match self.bound {
+            Some(b) => encode_packed_payload(2, self.values, |v: f64| v.max(-b).min(b).to_le_bytes(), buf),
+            None => encode_packed_payload(2, self.values, f64::to_le_bytes, buf),
+        }
         encode_shape(self.dims, buf);
     }
 }
@@ -219,11 +242,39 @@ mod tests {
             let requested: Vec<u64> = (0..rng.next() % 6).map(|_| rng.next() >> (rng.next() % 64)).collect();
             let action = (case % 7 != 0).then(|| (uid, dims.clone(), values.clone()));
             let message = step_request(action.clone(), requested.clone());
-            let bytes = encode_step_request(action.as_ref().map(|(u, d, v)| (*u, &d[..], &v[..])), &requested);
+            let bytes = encode_step_request(action.as_ref().map(|(u, d, v)| (*u, &d[..], &v[..])), &requested, None);
             assert_eq!(bytes, message.encode_to_vec(), "case {case}");
+            // clipped as it is written: prost's bytes of the clipped values
+            let b = [0.0, 1.0, 1e300][case % 3];
+            let clipped = action
+                .as_ref()
+                .map(|(u, d, v)| (*u, d.clone(), v.iter().map(|x| x.max(-b).min(b)).collect()));
+            let bytes_clipped = encode_step_request(
+                action.as_ref().map(|(u, d, v)| (*u, &d[..], &v[..])),
+                &requested,
+                Some(b),
+            );
+            assert_eq!(
+                bytes_clipped,
+                step_request(clipped, requested.clone()).encode_to_vec(),
+                "case {case}"
+            );
             let read = read_step_request(&bytes).unwrap_or_else(|| panic!("case {case}: not read in bulk"));
             // (bit patterns: NaNs compare unequal)
             assert_eq!(format!("{read:?}"), format!("{message:?}"), "case {case}");
+        }
+    }
+
+    #[test]
+    fn the_first_non_finite_value_is_found_in_any_block() {
+        assert_eq!(first_non_finite(&[]), None);
+        for n in [1, 255, 256, 257, 1000] {
+            let mut v: Vec<f64> = (0..n).map(|k| k as f64 - 300.0).collect();
+            assert_eq!(first_non_finite(&v), None, "{n}");
+            for (k, bad) in [(n - 1, f64::NAN), (n / 2, f64::INFINITY), (0, f64::NEG_INFINITY)] {
+                v[k] = bad;
+                assert_eq!(first_non_finite(&v), Some(k), "{n} {k}");
+            }
         }
     }
 
@@ -324,7 +375,7 @@ mod tests {
     #[test]
     fn random_bytes_decode_as_prost_decodes_them() {
         let mut rng = Rng(0xdead_beef_cafe_f00d);
-        let good = encode_step_request(Some((1, &[2, 2], &[0.1, 0.2, 0.3, 0.4])), &[1, 2, 3]);
+        let good = encode_step_request(Some((1, &[2, 2], &[0.1, 0.2, 0.3, 0.4])), &[1, 2, 3], None);
         for case in 0..20_000 {
             let mut bytes = good.clone();
             for _ in 0..1 + rng.next() % 3 {
