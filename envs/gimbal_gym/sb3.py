@@ -147,10 +147,11 @@ class GimbalSb3VecEnv(VecEnv):
         return list(indices)
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        if attr_name == "plant":
+        """Each sub-env's attribute, as the native vector env's ``get_attr`` gives it."""
+        if attr_name == "plant":  # (per env: only the envs asked for)
             return [self.venv.plant(i) for i in self._indices(indices)]
-        value = getattr(self.venv, attr_name)
-        return [value for _ in self._indices(indices)]
+        values = self.venv.get_attr(attr_name)
+        return [values[i] for i in self._indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
         raise AttributeError(

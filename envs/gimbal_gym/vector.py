@@ -33,6 +33,7 @@ from ._outputs import (
     results,
     vector_step_infos,
 )
+from ._sub_envs import sub_env_call, sub_env_set
 from ._task import ENV_KEYS, jsonable_spec, task_config
 from .envs import (
     _FLOAT_DTYPES,
@@ -510,31 +511,26 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"env index {i} out of range (num_envs = {self.num_envs})")
         return i
 
-    _PER_ENV: ClassVar[tuple[str, ...]] = ("plant", "reset_info")
-
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
-        """As ``SyncVectorEnv.call``: one result per sub-env. ``plant`` and ``reset_info`` are
-        per-env; ``render`` gives the frames; a plain attribute is the same for every sub-env
-        (they share one configuration); other methods act on the whole batch and are refused."""
-        if name in self._PER_ENV:
-            return tuple(getattr(self, name)(i) for i in range(self.num_envs))
-        if name == "render":
-            return self.render()
-        value = getattr(self, name)
-        if callable(value):
-            raise ValueError(
-                f"call({name!r}): the native batch has no per-env {name}(); call it on the vector env itself"
-            )
-        return (value,) * self.num_envs
+        """As ``SyncVectorEnv.call``: one result per sub-env (``_sub_envs``). ``plant`` and
+        ``reset_info`` are per-env; ``render`` gives the frames; an attribute is what a single
+        env of this configuration holds; other methods act on the whole batch and are refused."""
+        return sub_env_call(self, self._single_class(), name)
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
-        """As ``SyncVectorEnv.get_attr``: the attribute of every sub-env."""
-        return self.call(name)
+        """As ``SyncVectorEnv.get_attr``: the attribute of every sub-env (``_sub_envs``)."""
+        return sub_env_call(self, self._single_class(), name)
 
     def set_attr(self, name: str, values: Any) -> None:
-        raise AttributeError(
-            f"cannot set {name!r}: the sub-envs of the native batch share one configuration; create a new vector env with other arguments instead"
-        )
+        """As ``SyncVectorEnv.set_attr``, for the output options, one value for every sub-env
+        (``_sub_envs``); anything else is refused: the sub-envs share one configuration."""
+        sub_env_set(self, name, values)
+
+    @classmethod
+    def _single_class(cls) -> type:
+        from . import envs
+
+        return {e.TASK: e for e in (envs.CompensationEnv, envs.TrackingEnv, envs.StabilizationEnv)}[cls.TASK]
 
     def reset_info(self, i: int, info_plant: bool = True) -> dict[str, Any]:
         """Sub-env ``i``'s reset info of its current episode: with the plant and reference dicts
