@@ -21,7 +21,9 @@ name checked against the certificate (by default the host of ``address``).
 
 Actions outside the action space ``[-1, 1]`` are clipped before they are sent, as the in-process
 envs clip them (the server, to the protocol's letter, refuses values outside its spec's bounds);
-NaN or inf actions are refused before, with the in-process envs' ``NonFiniteError``. The rows of
+NaN or inf actions are refused before, with the in-process envs' ``NonFiniteError``, except in
+the row of an env that the step autoresets (NEXT_STEP), which is sent as zeros: as in process,
+its action is ignored. The rows of
 ``plant_params`` of envs a masked reset leaves are not read, as in process.
 """
 
@@ -50,6 +52,7 @@ from ._core import (
     PLANT_PARAM_NAMES,
     RESET_SOURCES,
     WIRE_OBSERVATIONS,
+    NonFiniteError,
     RpcClient,
     RpcStreamError,
 )
@@ -65,7 +68,7 @@ from ._outputs import (
     results,
     vector_step_infos,
 )
-from .envs import _vector_seed, _vector_seeds, seeding_kept
+from .envs import _vector_seed, _vector_seeds, autoreset_rows_zeroed, seeding_kept
 from .vector import autoreset_mode_arg
 
 __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
@@ -492,7 +495,14 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"actions must have shape ({n}, 2), got {a.shape}")
         if not self._reset_once:
             raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
-        self._step_call(a)  # (NaN and inf refused, the rest clipped to the action space: RpcClient.step)
+        try:
+            self._step_call(a)  # (NaN and inf refused, the rest clipped to the action space: RpcClient.step)
+        except NonFiniteError:  # (nothing was sent) unless all are in rows the step autoresets
+            ended = self._get(STEPPED) & (self._get(TERMINATED) | self._get(TRUNCATED))
+            zeroed = autoreset_rows_zeroed(a, ended if self.autoreset_mode == AutoresetMode.NEXT_STEP else None)
+            if zeroed is None:
+                raise
+            self._step_call(zeroed)
         same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
         # copy=False: the answer's arrays are new at every call (RpcClient.step), so the infos
         # take them as they are instead of copying each again

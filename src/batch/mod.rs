@@ -15,6 +15,7 @@
 //!   calls;
 //! - the output fields are listed once, in [`fields`]; [`outputs`] derives the buffers from them.
 
+mod actions;
 mod env_task;
 pub mod fields;
 mod flight;

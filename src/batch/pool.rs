@@ -374,13 +374,13 @@ impl Pool {
                 got: format!("{} values", actions.len()),
             });
         }
-        if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
-            return Err(GimbalError::non_finite(format!("actions[{}, {}]", k / 2, k % 2)));
-        }
         // SAFETY: nothing is in flight and `&self` is held
         #[allow(unsafe_code)]
         let ended = |i: usize| unsafe { self.shared.env_as_is(i) }.needs_reset();
-        if self.mode() == AutoReset::Disabled {
+        // (an env that ended is reset by this step, NEXT_STEP: its action is ignored)
+        let disabled = self.mode() == AutoReset::Disabled;
+        let actions = super::actions::step_actions(actions, |i| !disabled && ended(i))?;
+        if disabled {
             if let Some(i) = (0..n).find(|i| ended(*i)) {
                 return Err(ended_error(i));
             }

@@ -45,8 +45,9 @@ impl RecvFields {
 impl Pool {
     /// Mark the envs `ids` in flight once they are checked (in range, distinct, not in flight)
     /// with the actions for them; on an error nothing changes. One pass over `ids` marks them
-    /// and finds a repeat as an env marked already, told from one in flight only then.
-    fn claim(&mut self, ids: &[usize], actions: Option<&[f64]>) -> Result<()> {
+    /// and finds a repeat as an env marked already, told from one in flight only then. The
+    /// actions to step with come back when they are not `actions` as given ([`Self::check_envs`]).
+    fn claim(&mut self, ids: &[usize], actions: Option<&[f64]>) -> Result<Option<Vec<f64>>> {
         self.check_open("send")?;
         let n = self.len();
         if ids.is_empty() {
@@ -87,9 +88,10 @@ impl Pool {
     }
 
     /// Check the actions for `ids` (`None`: a reset, which any env can take) and that each env
-    /// can take a step; nothing changes.
-    fn check_envs(&self, ids: &[usize], actions: Option<&[f64]>) -> Result<()> {
-        let Some(actions) = actions else { return Ok(()) };
+    /// can take a step; nothing changes. `Some`: the actions to step with, where a non-finite
+    /// action of an env that the step resets (its action ignored) was replaced.
+    fn check_envs(&self, ids: &[usize], actions: Option<&[f64]>) -> Result<Option<Vec<f64>>> {
+        let Some(actions) = actions else { return Ok(None) };
         if actions.len() != 2 * ids.len() {
             return Err(GimbalError::Shape {
                 what: "actions".into(),
@@ -97,12 +99,14 @@ impl Pool {
                 got: format!("{} values", actions.len()),
             });
         }
-        // (a branch-free pass, which vectorises; the element is looked for only when one is bad)
-        if !actions.iter().fold(true, |ok, a| ok & a.is_finite()) {
-            let k = actions.iter().position(|a| !a.is_finite()).unwrap_or_default();
-            return Err(GimbalError::non_finite(format!("actions[{}, {}]", k / 2, k % 2)));
-        }
         let disabled = self.mode() == AutoReset::Disabled;
+        // (an env that ended is reset by this step, NEXT_STEP: its action is ignored)
+        let cleaned = super::actions::step_actions(actions, |row| {
+            // SAFETY: as below (env `ids[row]` is claimed, not yet queued)
+            #[allow(unsafe_code)]
+            let env = unsafe { self.shared.env_as_is(ids[row]) };
+            !disabled && env.needs_reset()
+        })?;
         for &i in ids {
             if self.known_reset[i] && !disabled {
                 continue;
@@ -122,7 +126,10 @@ impl Pool {
                 return Err(ended_error(i));
             }
         }
-        Ok(())
+        Ok(match cleaned {
+            std::borrow::Cow::Owned(replaced) => Some(replaced),
+            std::borrow::Cow::Borrowed(_) => None,
+        })
     }
 
     /// Queue `task(k)` for env `ids[k]` (claimed) and start the workers on the queue.
@@ -146,7 +153,8 @@ impl Pool {
     /// once. Refused, with nothing sent, for ids out of range, repeated or in flight, actions of
     /// another size or not finite, an env never reset, or (DISABLED) an env that ended.
     pub fn send(&mut self, ids: &[usize], actions: &[f64]) -> Result<()> {
-        self.claim(ids, Some(actions))?;
+        let replaced = self.claim(ids, Some(actions))?;
+        let actions = replaced.as_deref().unwrap_or(actions);
         for &i in ids {
             self.known_reset[i] = true; // (checked: each has a plant)
         }

@@ -114,7 +114,21 @@ pub(crate) fn is_sequence(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
 
 /// Read `obj` as one sample `(width,)` or a batch `(N, width)` of finite float64 values.
 pub(crate) fn rows(obj: &Bound<'_, PyAny>, name: &str, width: usize) -> PyResult<Rows> {
-    let r = if let Ok(arr) = obj.cast::<PyUntypedArray>() {
+    let r = any_rows(obj, name, width)?;
+    if let Some(i) = r.data.iter().position(|v| !v.is_finite()) {
+        let field = match r.batch {
+            None => format!("{name}[{i}]"),
+            Some(_) => format!("{name}[{}, {}]", i / width, i % width),
+        };
+        return Err(errors::non_finite(&field));
+    }
+    Ok(r)
+}
+
+/// As [`rows`], the values not checked: a step's actions, which the pool checks (a NaN in the
+/// row of an env that the step autoresets is ignored: `batch/actions.rs`).
+pub(crate) fn any_rows(obj: &Bound<'_, PyAny>, name: &str, width: usize) -> PyResult<Rows> {
+    Ok(if let Ok(arr) = obj.cast::<PyUntypedArray>() {
         let dtype = arr.dtype();
         if !dtype.is_equiv_to(&numpy::dtype::<f64>(obj.py())) {
             return Err(PyTypeError::new_err(format!(
@@ -148,15 +162,7 @@ pub(crate) fn rows(obj: &Bound<'_, PyAny>, name: &str, width: usize) -> PyResult
             )));
         }
         numbers(&to_json_value(obj, name)?, name, width)?
-    };
-    if let Some(i) = r.data.iter().position(|v| !v.is_finite()) {
-        let field = match r.batch {
-            None => format!("{name}[{i}]"),
-            Some(_) => format!("{name}[{}, {}]", i / width, i % width),
-        };
-        return Err(errors::non_finite(&field));
-    }
-    Ok(r)
+    })
 }
 
 /// Read a 1-D float64 array (C-contiguous) or a sequence of numbers of any length.

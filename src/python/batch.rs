@@ -21,7 +21,7 @@ use pyo3::prelude::*;
 use std::sync::MutexGuard;
 use std::time::Duration;
 
-use super::arrays::rows;
+use super::arrays::any_rows;
 use super::batch_arrays::PyBatch;
 use super::batch_info::{
     action_array, all_and_any, autoreset_mode, env_ids, query_array, read_actions, recv_results, reset_option,
@@ -114,7 +114,7 @@ impl PyBatch {
     /// Step every env with `actions` of shape (num_envs, 2), float64 (refused while envs are in
     /// flight).
     fn step(&self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
-        let a = rows(actions, "actions", 2)?;
+        let a = any_rows(actions, "actions", 2)?;
         let n = self.num_envs;
         if a.batch.unwrap_or(1) != n || (a.batch.is_none() && n != 1) {
             return Err(PyValueError::new_err(format!("`actions` must have shape ({n}, 2)")));
@@ -264,7 +264,7 @@ impl PyBatch {
                 }
             }
         }
-        let a = rows(actions, "actions", 2)?;
+        let a = any_rows(actions, "actions", 2)?;
         if a.batch != Some(ids.len()) {
             return Err(PyValueError::new_err(format!(
                 "`actions` must have shape ({}, 2): one row per env id",

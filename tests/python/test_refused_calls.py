@@ -187,3 +187,49 @@ def test_numpy_integers_configure_an_env_as_python_ints_do():
     same(a.reset(seed=2), b.reset(seed=2))
     with pytest.raises(TypeError, match="configuration value"):
         gym.make(ENV, episode_steps=np.datetime64("2026-01-01"))
+
+
+# ---- the actions of envs that a step autoresets ------------------------------------------------
+def ended_row_actions(bad: float) -> list[np.ndarray]:
+    """Five steps' actions for 3 envs of 4-step episodes: at the fifth, NEXT_STEP autoresets
+    every env, and env 1's action there is ``bad``."""
+    steps = [np.full((3, 2), 0.1 * (k + 1)) for k in range(5)]
+    steps[4][1] = bad
+    return steps
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_the_action_of_an_env_that_autoresets_is_ignored_as_sync_vector_env_ignores_it(bad, loopback_server):
+    from gimbal_gym import remote
+
+    sync = gym.make_vec(ENV, 3, vectorization_mode="sync", episode_steps=4)
+    far = remote.make_vec(loopback_server.address, ENV, 3, episode_steps=4)
+    envs = {"native": vector(), "async": vector(batch_size=3), "remote": far}
+    want = [sync.reset(seed=2)] + [sync.step(a) for a in ended_row_actions(bad)]
+    for name, env in envs.items():
+        got = [env.reset(seed=2)] + [env.step(a) for a in ended_row_actions(bad)]
+        for k, (g, w) in enumerate(zip(got, want)):
+            for x, y in zip(g[:-1], w[:-1]):  # (the infos differ: SyncVectorEnv's have no episode keys)
+                np.testing.assert_array_equal(x, y, err_msg=f"{name}, call {k}")
+    far.close()
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+def test_a_non_finite_action_of_an_env_that_steps_is_refused(mode, loopback_server):
+    from gimbal_gym import remote
+
+    far = remote.make_vec(loopback_server.address, ENV, 3, episode_steps=4, autoreset_mode=mode)
+    for env in (vector(autoreset_mode=mode), vector(autoreset_mode=mode, batch_size=3), far):
+        env.reset(seed=2)
+        steps = ended_row_actions(np.nan)
+        for a in steps[:4]:
+            env.step(a)
+        a = steps[4]
+        a[0, 0] = np.inf  # (NEXT_STEP: env 0 autoresets too; SAME_STEP: every env steps)
+        if mode == "next_step":
+            env.step(a)  # every NaN and inf is in a row that autoresets
+            a = np.zeros((3, 2))
+            a[2, 1] = np.nan
+        with pytest.raises(gg.NonFiniteError, match=r"actions\[[02], [01]\]"):
+            env.step(a)
+    far.close()
