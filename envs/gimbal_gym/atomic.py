@@ -4,6 +4,10 @@ complete new one, never a truncated one, and a failed run leaves earlier outputs
 Each file is written to a temporary file in the same directory, flushed and fsynced, then renamed
 over the target (``os.replace``); the directory is fsynced so that the rename is durable where the
 platform allows it. On any error the temporary file is removed.
+
+A run of several files (a JSON and its plots) writes them all into a staging directory inside the
+output directory and moves them in only when every one is written (:func:`staged_outputs`): a run
+that fails or is interrupted while it writes leaves the earlier run's files as they were.
 """
 
 from __future__ import annotations
@@ -12,11 +16,22 @@ import contextlib
 import io
 import json
 import os
+import shutil
+import tempfile
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
-__all__ = ["check_out_dir", "check_out_file", "save_figure", "write_atomic", "write_bytes", "write_json", "write_text"]
+__all__ = [
+    "check_out_dir",
+    "check_out_file",
+    "save_figure",
+    "staged_outputs",
+    "write_atomic",
+    "write_bytes",
+    "write_json",
+    "write_text",
+]
 
 
 def write_atomic(path: str, write: Callable[[io.BufferedWriter], Any]) -> None:
@@ -67,6 +82,34 @@ def save_figure(fig: Any, path: str, dpi: int = 110) -> None:
         write_atomic(path, lambda f: fig.savefig(f, format="png", dpi=dpi))
     finally:
         plt.close(fig)
+
+
+@contextlib.contextmanager
+def staged_outputs(out: str, last: tuple[str, ...] = ()) -> Iterator[str]:
+    """A staging directory inside ``out`` (created if needed) for the ``with`` block to write a
+    run's files into; when the block ends normally, every file written there is moved into
+    ``out`` (the names of ``last`` after the others: the run's main file, so that it is never
+    newer than its plots), and the staging directory removed. When the block raises (a failed
+    write, a Ctrl-C), nothing is moved: ``out`` keeps the earlier run's files as they were."""
+    os.makedirs(out, exist_ok=True)
+    staging = tempfile.mkdtemp(prefix=".staging-", dir=out)
+    try:
+        yield staging
+        names = sorted(os.listdir(staging), key=lambda name: (name in last, last.index(name) if name in last else 0))
+        for name in names:
+            with contextlib.suppress(OSError):
+                fd = os.open(os.path.join(staging, name), os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+        for name in names:  # (what a move could fail on, found before anything moves)
+            if os.path.isdir(os.path.join(out, name)):
+                raise IsADirectoryError(f"cannot write {os.path.join(out, name)!r}: it is a directory")
+        for name in names:
+            os.replace(os.path.join(staging, name), os.path.join(out, name))
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
 
 
 def check_out_dir(path: str) -> str | None:

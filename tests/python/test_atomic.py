@@ -62,3 +62,41 @@ def test_atomic_writers_never_leave_a_partial_file(tmp_path):
         atomic.write_json(path, {"nan": float("nan")})  # not JSON: refused before anything is replaced
     assert json.loads(open(path).read()) == {"a": 1}
     assert sorted(os.listdir(tmp_path)) == ["x.json"]
+
+
+def test_staged_outputs_move_in_together_or_not_at_all(tmp_path):
+    out = tmp_path / "out"
+    with atomic.staged_outputs(str(out), last=("main.json",)) as staging:
+        for name in ("main.json", "a.png", "b.png"):
+            atomic.write_text(os.path.join(staging, name), f"first {name}")
+    assert sorted(os.listdir(out)) == ["a.png", "b.png", "main.json"]
+    with pytest.raises(KeyboardInterrupt):  # interrupted after some of the files were written
+        with atomic.staged_outputs(str(out), last=("main.json",)) as staging:
+            atomic.write_text(os.path.join(staging, "a.png"), "second")
+            raise KeyboardInterrupt
+    (out / "b.png").unlink()
+    (out / "b.png").mkdir()  # a target that cannot be replaced: found before anything moves
+    with pytest.raises(IsADirectoryError, match="b.png"):
+        with atomic.staged_outputs(str(out), last=("main.json",)) as staging:
+            for name in ("main.json", "a.png", "b.png"):
+                atomic.write_text(os.path.join(staging, name), "third")
+    assert (out / "a.png").read_text() == "first a.png"
+    assert (out / "main.json").read_text() == "first main.json"
+    assert sorted(os.listdir(out)) == ["a.png", "b.png", "main.json"], "no staging directory left"
+
+
+@pytest.mark.parametrize("suite", ["paper", "robustness"])
+def test_a_run_that_fails_writing_its_plots_leaves_the_earlier_results(tmp_path, suite):
+    args = ["--suite", suite, "--controllers", "pid", "--cases", "set1", "--out", str(tmp_path), "--no-progress"]
+    if suite == "robustness":
+        args += ["--plants", "1", "--sweep", "cog_offset_mm=0,1"]
+    assert bench.main(args) == 0
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    plot = sorted(n for n in before if n.endswith(".png"))[-1]
+    (tmp_path / plot).unlink()
+    (tmp_path / plot).mkdir()
+    assert bench.main([*args[:3], "pid,inverse", *args[4:]]) == 1
+    for name, data in before.items():
+        if name != plot:
+            assert (tmp_path / name).read_bytes() == data, name
+    assert not [n for n in os.listdir(tmp_path) if n.startswith(".")], "no staging directory left"

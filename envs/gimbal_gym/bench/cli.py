@@ -379,9 +379,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         except (ValueError, TypeError, OSError) as e:
             return fail(str(e))
-        try:
-            path = robustness.save(rob, args.out)
-            files = [] if args.no_plots else robustness.write_plots(rob, args.out)
+        try:  # (all or nothing: a failed write leaves the earlier run's files as they were)
+            with atomic.staged_outputs(args.out, last=("robustness.json",)) as staging:
+                robustness.save(rob, staging)
+                files = [] if args.no_plots else robustness.write_plots(rob, staging)
+            path = os.path.join(args.out, "robustness.json")
+            files = [os.path.join(args.out, os.path.basename(f)) for f in files]
         except OSError as e:
             return write_failed(e)
         print(f"Robustness suite, regime '{rob['regime']}': {', '.join(rob['controllers'])}")
@@ -412,11 +415,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"file's {', '.join(replaced)} (--randomization none keeps the file's plant)",
             file=sys.stderr,
         )
-    try:
-        os.makedirs(args.out, exist_ok=True)
-        atomic.write_json(os.path.join(args.out, "results.json"), results)
-        files = [] if args.no_plots else report.write_plots(results, traces, args.out)
-        files += [] if args.no_plots else aggregate.write_plots(results, args.out)  # the performance profile
+    try:  # (all or nothing: a failed write leaves the earlier run's files as they were)
+        with atomic.staged_outputs(args.out, last=("results.json",)) as staging:
+            atomic.write_json(os.path.join(staging, "results.json"), results)
+            files = [] if args.no_plots else report.write_plots(results, traces, staging)
+            files += [] if args.no_plots else aggregate.write_plots(results, staging)  # the performance profile
+        files = [os.path.join(args.out, os.path.basename(f)) for f in files]
     except OSError as e:
         return write_failed(e)
     print(report.header(results))
