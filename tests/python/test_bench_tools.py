@@ -56,6 +56,31 @@ def test_soak_and_step_loop_run(capsys):
         assert capsys.readouterr().out.startswith(f"{loop} 4 x 1:")
 
 
+def test_a_soak_reports_its_end_when_it_falls_between_intervals(capsys):
+    assert cli.main(["bench", "soak", "--seconds", "0.3", "--num-envs", "4", "--interval", "5"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 3, lines  # the start, the end (0.3 s, between intervals) and the summary
+    end_s, env_steps = float(lines[1].split()[0]), int(lines[1].split()[2].replace(",", ""))
+    assert end_s >= 0.3 and env_steps > 0, lines
+    assert not lines[2].endswith(" 0 env-steps/s"), lines
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["bench", "soak", "--max-growth-mib", "nan"],
+        ["bench", "soak", "--max-growth-mib", "-1"],
+        ["bench", "server-load", "--max-slow-growth-mib", "nan"],
+        ["bench", "server-load", "--vanishing", "-1"],
+    ],
+)
+def test_a_limit_that_would_turn_its_check_off_is_refused(capsys, argv):
+    with pytest.raises(SystemExit) as e:
+        cli.main(argv)
+    assert e.value.code == 2
+    assert argv[2] in capsys.readouterr().err
+
+
 def test_tool_usage_errors_exit_2(capsys):
     with pytest.raises(SystemExit) as e:
         cli.main(["bench", "step-loop", "native", "0", "1", "1"])

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from gimbal_gym.cli_args import int_list, positive_float, positive_int
+from gimbal_gym.cli_args import float_in, int_in, int_list, positive_float, positive_int
 
 ENV = "gimbal_gym/Compensation-v0"
 HELP = "Load the dm_env_rpc server with client processes on loopback, against the in-process vector env."
@@ -253,10 +253,15 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--seconds", type=positive_float(1e6, " s"), default=10.0, help="stepping time T per phase")
     ap.add_argument("--tls", action="store_true", help="also measure over TLS (a certificate made for the run)")
     ap.add_argument("--hostile", action="store_true", help="then the hostile wire (connections survived, RSS)")
-    ap.add_argument("--vanishing", type=int, default=400, help="clients that create a world and vanish")
+    ap.add_argument("--vanishing", type=int_in(0, 100_000), default=400, help="clients that create a world and vanish")
     ap.add_argument("--slow-requests", type=positive_int, default=4000, help="steps the slow consumer sends")
     ap.add_argument("--slow-seconds", type=positive_float(1e6, " s"), default=5.0, help="how long it reads nothing")
-    ap.add_argument("--max-slow-growth-mib", type=float, default=64.0, help="the server's allowed RSS growth, MiB")
+    ap.add_argument(
+        "--max-slow-growth-mib",
+        type=float_in(0, 1e9, " MiB"),
+        default=64.0,
+        help="the server's allowed RSS growth, MiB",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import argparse
 import resource
+import sys
 import time
 
 import numpy as np
 
-from gimbal_gym.cli_args import positive_float, positive_int
+from gimbal_gym.cli_args import float_in, positive_float, positive_int
 
 HELP = "Step a vector env with frequent autoresets for a while and report its resident memory over time."
 
@@ -43,7 +44,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--interval", type=positive_float(1e6, " s"), default=5.0, help="seconds between reports")
     ap.add_argument(
         "--max-growth-mib",
-        type=float,
+        type=float_in(0, 1e9, " MiB"),
         default=16.0,
         help="the RSS growth after the warm-up above which the exit status is 1, MiB",
     )
@@ -71,14 +72,19 @@ def run(args: argparse.Namespace) -> int:
     samples: list[tuple[float, int, float]] = []
     t0 = time.perf_counter()
     steps, next_report = 0, 0.0
+
+    def sample(el: float) -> None:
+        samples.append((el, steps * args.num_envs, rss_mib()))
+        print(f"{el:7.1f} s  {steps * args.num_envs:>12,} env-steps  RSS {samples[-1][2]:8.1f} MiB", flush=True)
+
     while True:
         el = time.perf_counter() - t0
-        if el >= next_report:
-            samples.append((el, steps * args.num_envs, rss_mib()))
-            print(f"{el:7.1f} s  {steps * args.num_envs:>12,} env-steps  RSS {samples[-1][2]:8.1f} MiB", flush=True)
-            next_report += args.interval
         if el >= args.seconds:
+            sample(el)  # (the end of the run: always its last sample, on an interval or not)
             break
+        if el >= next_report:
+            sample(el)
+            next_report += args.interval
         venv.step(actions)
         steps += 1
     venv.close()
@@ -86,4 +92,11 @@ def run(args: argparse.Namespace) -> int:
     peak = max(s[2] for s in samples)
     rate = samples[-1][1] / max(samples[-1][0], 1e-9)
     print(f"RSS: start {first:.1f} MiB, end {last:.1f} MiB, peak {peak:.1f} MiB; {rate:,.0f} env-steps/s")
-    return 0 if last - first <= args.max_growth_mib else 1
+    if last - first > args.max_growth_mib:
+        print(
+            f"gimbal-gym bench soak: the RSS grew by {last - first:.1f} MiB, more than --max-growth-mib "
+            f"{args.max_growth_mib:g}",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
