@@ -195,3 +195,13 @@ def test_cli_refuses_bad_parts_and_points(tmp_path, bad):
     with pytest.raises(SystemExit) as e:
         bench_main(["throughput", "--out", str(tmp_path), *bad])
     assert e.value.code == 2
+
+
+def test_a_peer_size_the_grid_left_out_is_shown_as_not_measured():
+    rows = [
+        {"impl": "native_vector_env", "num_envs": 16, "threads": 1, "env_steps_per_s": 1e6},
+        {"impl": "raw_rust", "num_envs": 16, "threads": 1, "env_steps_per_s": 1.1e6},
+        {"impl": "numpy_peer", "num_envs": 4096, "threads": 1, "env_steps_per_s": 2e6},
+    ]
+    table = throughput.throughput_table(rows)
+    assert "| 4096 | 2,000,000 | not measured at this size | - |" in table

@@ -474,12 +474,14 @@ def throughput_table(rows: list[dict[str, Any]]) -> str:
         cells = []
         for r in peers:
             n = r["num_envs"]
-            for t in sorted({g["threads"] for g in grid}):
-                nat = _get(rows, "native_vector_env", n, t)
+            natives = [(t, _get(rows, "native_vector_env", n, t)) for t in sorted({g["threads"] for g in grid})]
+            for t, nat in natives:
                 if nat:
                     cells.append(
                         [n, f"{r['env_steps_per_s']:,.0f}", f"{nat:,.0f}, {t}", f"{nat / r['env_steps_per_s']:.1f}x"]
                     )
+            if not any(nat for _, nat in natives):  # (the grid left this size out: --num-envs)
+                cells.append([n, f"{r['env_steps_per_s']:,.0f}", "not measured at this size", "-"])
         out += section(CAPTIONS["peer"], table("num_envs | NumPy peer | native, threads | native / peer", cells))
     resets = [r for r in rows if r["impl"] == "full_reset"]
     if resets:
