@@ -79,9 +79,9 @@ def tune(argv: Sequence[str]) -> int:
     cli_args.add_regime(ap, "the preset to reproduce (default tuned).")
     ap.add_argument(
         "--evaluations",
-        type=int,
+        type=cli_args.int_in(1, (1 << 24) + 1),
         default=None,
-        help="cost evaluations of the pulse tuning (default 300, which gave the shipped tuned presets); the paper "
+        help="cost evaluations of the pulse tuning, at most 2^24 (default 300, which gave the shipped tuned presets); the paper "
         "regime's calibration evaluates the protocol's fixed grids and takes none.",
     )
     ap.add_argument("--out", default=None, help="also write the result JSON to this file (default: stdout only).")

@@ -109,7 +109,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="gimbal-gym demo", description=cli_args.description(__doc__), formatter_class=cli_args.HelpFormatter
     )
     ap.add_argument(
-        "--duration", type=positive_float(600, " s"), default=2.0, help="seconds per run (default 2, at most 600)"
+        "--duration",
+        type=cli_args.float_in(0.01, 600, " s"),
+        default=2.0,
+        help="seconds per run, 0.01 to 600 (default 2)",
     )
     ap.add_argument(
         "--freqs",

@@ -31,6 +31,34 @@ def test_usage_errors_are_one_line_exit_2(capsys, tmp_path):
         assert err[-1].startswith("gimbal-gym tune: error:") and "Traceback" not in "\n".join(err)
 
 
+@pytest.mark.parametrize(
+    "argv, option",
+    [
+        (["demo", "--duration", "0.0001"], "--duration"),
+        (["bench", "paper", "--controllers", "pid", "--seeds", "100000000000", "--out", "{tmp}"], "--seeds"),
+        (["bench", "step-loop", "native", "100000000000", "1", "10"], "envs"),
+        (["tune", "pid", "--evaluations", "100000000000000"], "--evaluations"),
+    ],
+)
+def test_out_of_range_numbers_are_usage_errors_naming_the_option(argv, option, capsys, tmp_path):
+    with pytest.raises(SystemExit) as e:
+        cli.main([a.replace("{tmp}", str(tmp_path)) for a in argv])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert f"argument {option}" in err[-1] and "Traceback" not in "\n".join(err), err
+
+
+def test_a_bad_robustness_option_is_named_and_a_parallel_run_s_error_is_its_own(capsys, tmp_path):
+    base = ["bench", "robustness", "--controllers", "pid", "--cases", "set1", "--plants", "1", "--out", str(tmp_path)]
+    assert cli.main([*base, "--sweep-base", "bogus"]) == 2
+    assert "--sweep-base" in capsys.readouterr().err
+    assert cli.main([*base, "--sweep", "cog_offset_mm=1e9"]) == 2
+    assert "--sweep cog_offset_mm=1e+09" in capsys.readouterr().err
+    assert cli.main(["bench", "parallel", "--seeds", "1", "--controllers", "bogus", "--no-plots"]) == 2
+    captured = capsys.readouterr()
+    assert "CalledProcessError" not in captured.err + captured.out
+
+
 def test_unexpected_errors_are_one_line_unless_debug(capsys, monkeypatch):
     def boom(cmd, rest):
         raise RuntimeError("something broke\nsecond line")

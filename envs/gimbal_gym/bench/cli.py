@@ -214,7 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--seeds",
-        type=cli_args.positive_int,
+        type=cli_args.int_in(1, 100_000),
         default=1,
         help="plants sampled per case, seeds 0..N-1; with 2 or more, results.json gains rliable's aggregates "
         "with confidence intervals (the benchmark extra), and a claim needs 5 or more "

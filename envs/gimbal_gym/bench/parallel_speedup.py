@@ -34,10 +34,17 @@ sys.exit(main(["bench", *sys.argv[2:]]))
 """
 
 
+class RunFailed(Exception):
+    """A run of the suite exited with this status (its own error is already on stderr)."""
+
+
 def _timed_run(backend: str, args: list[str], out: str) -> float:
-    """Wall time of one ``gimbal-gym bench`` process on ``backend`` writing to ``out``, s."""
+    """Wall time of one ``gimbal-gym bench`` process on ``backend`` writing to ``out``, s; a run
+    that fails raises :class:`RunFailed` with its exit status (it printed its error)."""
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", CHILD, backend, *args, "--out", out], check=True, stdout=subprocess.DEVNULL)
+    done = subprocess.run([sys.executable, "-c", CHILD, backend, *args, "--out", out], stdout=subprocess.DEVNULL)
+    if done.returncode != 0:
+        raise RunFailed(done.returncode)
     return time.perf_counter() - t0
 
 
@@ -62,7 +69,10 @@ def run(a: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         times = {}
         for name, backend, extra in runs:
-            times[name] = _timed_run(backend, [*args, *extra], os.path.join(tmp, name))
+            try:
+                times[name] = _timed_run(backend, [*args, *extra], os.path.join(tmp, name))
+            except RunFailed as e:  # (the run's own one-line error is above; its status is ours)
+                return int(e.args[0])
         files = sorted(os.listdir(os.path.join(tmp, "serial")))
         print(f"gimbal-gym bench {' '.join(args)} ({len(files)} files; {os.cpu_count()} CPUs)")
         for name, _, _ in runs:

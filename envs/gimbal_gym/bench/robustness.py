@@ -155,6 +155,14 @@ def _summary(rows: list[dict[str, Any]], names: Sequence[str], key: Callable[[di
     return out
 
 
+def _named(option: str, f: Any, *args: Any) -> Any:
+    """``f(*args)``, its ValueError naming the command-line ``option`` it came from."""
+    try:
+        return f(*args)
+    except ValueError as e:
+        raise ValueError(f"{option}: {e}") from e
+
+
 def run_robustness(
     controllers: Sequence[str | Runner],
     randomization: str | None = "wide",
@@ -206,12 +214,12 @@ def run_robustness(
     jobs: list[Job] = []
     seeds = [heldout_seed + k for k in range(plants)]
     if plants:
-        specs["heldout"], described = load_spec(randomization, None)
+        specs["heldout"], described = _named("--randomization", load_spec, randomization, None)
         jobs += [Job(n, c, s, "heldout") for n in names for s in seeds for c in run_cases]
-    base, _ = load_spec(sweep_base, None)
+    base, _ = _named("--sweep-base", load_spec, sweep_base, None)
     for name, values in sweeps:
         for k, v in enumerate(values):
-            specs[f"{name}#{k}"] = sweep_spec(base, name, v)
+            specs[f"{name}#{k}"] = _named(f"--sweep {name}={v:g}", sweep_spec, base, name, v)
             jobs += [Job(n, c, 0, f"{name}#{k}") for n in names for c in run_cases]
     rows_of: dict[str, list[dict[str, Any]]] = {}
     for job, job_rows, _ in suite_runners.rows(specs, jobs, False, workers, ray_address, progress):

@@ -20,7 +20,8 @@ import timeit
 
 import numpy as np
 
-from gimbal_gym.cli_args import positive_int
+from gimbal_gym._core import MAX_ENVS, MAX_THREADS
+from gimbal_gym.cli_args import int_in, positive_int
 
 HELP = "Step the native vector env or the raw Rust loop a fixed number of times, to run under a profiler."
 
@@ -28,8 +29,8 @@ HELP = "Step the native vector env or the raw Rust loop a fixed number of times,
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     """The arguments of ``gimbal-gym bench step-loop``."""
     ap.add_argument("loop", choices=["native", "raw"], help="the native vector env's loop or the raw Rust loop")
-    ap.add_argument("envs", type=positive_int, help="the batch size")
-    ap.add_argument("threads", type=positive_int, help="worker threads")
+    ap.add_argument("envs", type=int_in(1, MAX_ENVS + 1), help="the batch size")
+    ap.add_argument("threads", type=int_in(1, MAX_THREADS + 1), help="worker threads")
     ap.add_argument("steps", type=positive_int, help="batch steps (the native loop adds a tenth as warm-up)")
 
 
