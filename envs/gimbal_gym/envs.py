@@ -16,6 +16,7 @@ from gymnasium import spaces
 
 from ._attributes import make_late_attributes
 from ._core import EPISODE_INFO, OBS_BOUND, PLANT_PARAM_NAMES, Batch
+from ._gym_errors import SeedError
 from ._options import current_options, flag_option, reset_info_keys_option, step_info_keys_option
 from ._outputs import RESET_INFO_KEYS, reset_options, single_reset_info
 from ._task import ENV_KEYS, jsonable_spec, task_config
@@ -35,9 +36,10 @@ _FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 
 def _check_seed(seed: Any, name: str = "seed") -> int:
-    """``seed`` as an int in [0, 2**64), or a ValueError naming ``name``."""
+    """``seed`` as an int in [0, 2**64), or a SeedError (gymnasium's ``error.Error`` and a
+    ValueError) naming ``name``."""
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
-        raise ValueError(f"{name} must be an int in [0, 2**64) or None, got {seed!r}")
+        raise SeedError(f"{name} must be an int in [0, 2**64) or None, got {seed!r}")
     return int(seed)
 
 

@@ -56,6 +56,7 @@ from ._core import (
     RpcClient,
     RpcStreamError,
 )
+from ._gym_errors import ClosedRemoteError, reset_mask_arg
 from ._options import flag_option, reset_info_keys_option, step_info_keys_option
 from ._outputs import (
     OBS,
@@ -338,7 +339,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
 
     def _open(self) -> RpcClient:
         if self._conn is None or self._conn.closed:
-            raise RuntimeError(
+            raise ClosedRemoteError(
                 "the remote vector env is closed (by close(), an ended stream or an interrupted call): make a new one"
             )
         return self._conn
@@ -449,14 +450,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
 
         n = self.num_envs
         settings: dict[str, Any] = {}
-        mask = None
-        if options is not None and "reset_mask" in options:
-            m = options["reset_mask"]
-            if not isinstance(m, np.ndarray) or m.dtype != np.bool_ or m.shape != (n,):
-                raise ValueError(f"options['reset_mask'] must be a bool numpy array of shape ({n},)")
-            if not m.any():
-                raise ValueError("options['reset_mask'] must contain at least one True value")
-            mask = m.copy()
+        mask = reset_mask_arg(options, n)
+        if mask is not None:
             settings["reset_mask"] = tensor_utils.pack_tensor(mask)
         which = np.ones(n, dtype=bool) if mask is None else mask
         # the outputs a reset sets (plant_params, NaN: as sampled), checked by the server's core;

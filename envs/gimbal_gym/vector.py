@@ -24,6 +24,7 @@ from gymnasium.vector.utils import batch_space
 
 from ._attributes import make_late_attributes
 from ._core import MAX_ENVS, MAX_THREADS, PLANT_PARAM_NAMES, Batch
+from ._gym_errors import ClosedEnvError, reset_mask_arg
 from ._options import current_options, flag_option, reset_info_keys_option, step_info_keys_option
 from ._outputs import (
     buffer_mask,
@@ -230,15 +231,11 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             return self._reset(seed, options, taken)
 
     def _reset(self, seed: int | list[int | None] | None, options: dict[str, Any] | None, taken: Callable[[], None]):
-        mask = None
-        if options is not None and "reset_mask" in options:
-            m = options["reset_mask"]
-            if not isinstance(m, np.ndarray) or m.dtype != np.bool_ or m.shape != (self.num_envs,):
-                raise ValueError(f"options['reset_mask'] must be a bool numpy array of shape ({self.num_envs},)")
-            if not m.any():
-                raise ValueError("options['reset_mask'] must contain at least one True value")
-            mask = [bool(v) for v in m]
-        which = np.ones(self.num_envs, dtype=bool) if mask is None else np.array(mask)
+        if self.batch_size is not None:
+            self._pool("reset")  # (a closed one: ClosedEnvError)
+        m = reset_mask_arg(options, self.num_envs)
+        mask = None if m is None else [bool(v) for v in m]
+        which = np.ones(self.num_envs, dtype=bool) if m is None else m
         options_set = reset_options(options, self.num_envs)  # plant_params, NaN: as sampled
         if isinstance(seed, (list, tuple)):
             seeds = _vector_seeds(seed, which, self._seeded)
@@ -275,6 +272,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
             if not self._reset_once:
                 raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
+            if self.batch_size is not None:
+                self._pool("step")  # (a closed one: ClosedEnvError)
             b.step(np.ascontiguousarray(a, dtype=np.float64))
             result = self._results(None)
         if self.render_mode:
@@ -342,6 +341,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 f"{what}() needs asynchronous stepping: create the vector env with batch_size=B "
                 "(gymnasium.make_vec(id, num_envs=N, batch_size=B))"
             )
+        if self._batch.closed:
+            raise ClosedEnvError(f"{what}(): the vector env is closed (its workers are stopped): make a new one")
         return self._batch
 
     def _env_ids(self, env_ids: Any) -> np.ndarray:

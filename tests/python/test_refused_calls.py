@@ -233,3 +233,34 @@ def test_a_non_finite_action_of_an_env_that_steps_is_refused(mode, loopback_serv
         with pytest.raises(gg.NonFiniteError, match=r"actions\[[02], [01]\]"):
             env.step(a)
     far.close()
+
+
+# ---- the classes of gymnasium's errors ---------------------------------------------------------
+def test_errors_are_gymnasium_s_classes_and_the_builtin_ones(loopback_server):
+    from gimbal_gym import remote
+
+    for env in (single(), vector()):
+        for bad in (-1, 1.5):
+            with pytest.raises(gym.error.Error, match="seed"):
+                env.reset(seed=bad)
+            with pytest.raises(ValueError, match="seed"):
+                env.reset(seed=bad)
+    far = remote.make_vec(loopback_server.address, ENV, 3, episode_steps=4)
+    for env in (vector(), vector(batch_size=3), far):
+        env.reset(seed=0)
+        for mask, kind in (([True, False, True], TypeError), (np.array([1, 0, 1]), TypeError)):
+            with pytest.raises(kind, match="reset_mask"):
+                env.reset(options={"reset_mask": mask})
+            with pytest.raises(ValueError, match="reset_mask"):
+                env.reset(options={"reset_mask": mask})
+        with pytest.raises(ValueError, match="reset_mask") as e:
+            env.reset(options={"reset_mask": np.ones(2, dtype=bool)})
+        assert not isinstance(e.value, TypeError)
+    for env, builtin in ((vector(batch_size=3), ValueError), (far, RuntimeError)):
+        env.reset(seed=0)
+        env.close()
+        for call in (lambda: env.step(np.zeros((3, 2))), lambda: env.reset(seed=1)):
+            with pytest.raises(gym.error.ClosedEnvironmentError, match="closed"):
+                call()
+            with pytest.raises(builtin, match="closed"):
+                call()
