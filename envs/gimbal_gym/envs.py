@@ -262,10 +262,13 @@ class GimbalEnv(gym.Env):
         return reset_info(self._batch, 0, True, self.reset_info_keys)
 
     def __getstate__(self):
-        return {"kwargs": {**self._kwargs, **current_options(self)}}
+        """What a pickle (or a copy) holds: the configuration, the output options as they are, and
+        the spec; not the episodes' state, so the copy starts unreset (docs/environments.md)."""
+        return {"kwargs": {**self._kwargs, **current_options(self)}, "spec": self._spec}
 
     def __setstate__(self, state):
         self.__init__(**state["kwargs"])
+        self.spec = state.get("spec")
 
 
 def render_frame(history: list[tuple[float, float, float, float, float]], task: str) -> np.ndarray:

@@ -556,10 +556,13 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         self._recv_outputs = (fields, self._info_bits, (keys, statistics, self.reset_info_keys))
 
     def __getstate__(self):
-        return {"kwargs": {**self._kwargs, "copy": self.copy, **current_options(self)}}
+        """What a pickle (or a copy) holds: the configuration, the output options as they are, and
+        the spec; not the episodes' state, so the copy starts unreset (docs/environments.md)."""
+        return {"kwargs": {**self._kwargs, "copy": self.copy, **current_options(self)}, "spec": self._spec}
 
     def __setstate__(self, state):
         self.__init__(**state["kwargs"])
+        self.spec = state.get("spec")
 
 
 class CompensationVectorEnv(GimbalVectorEnv):

@@ -481,3 +481,13 @@ def test_pickling_and_seeding_semantics():
     frames = GimbalVectorEnv(num_envs=2, render_mode="rgb_array")
     frames.reset(seed=0)
     assert len(frames.render()) == 2
+    # a copy is the configuration with its spec, not yet reset (docs/environments.md)
+    import copy
+
+    for made in (gym.make("gimbal_gym/Tracking-v0", episode_steps=7), gym.make_vec("gimbal_gym/Tracking-v0", 2)):
+        made.reset(seed=1)
+        for twin in (copy.deepcopy(made), pickle.loads(pickle.dumps(made))):
+            assert twin.spec == made.spec and twin.unwrapped.spec == made.unwrapped.spec
+            with pytest.raises(gym.error.ResetNeeded):
+                twin.step(twin.action_space.sample())
+            np.testing.assert_array_equal(twin.reset(seed=1)[0], made.reset(seed=1)[0])
