@@ -259,8 +259,8 @@ def test_errors_are_gymnasium_s_classes_and_the_builtin_ones(loopback_server):
     for env, builtin in ((vector(batch_size=3), ValueError), (far, RuntimeError)):
         env.reset(seed=0)
         env.close()
-        for call in (lambda: env.step(np.zeros((3, 2))), lambda: env.reset(seed=1)):
+        for call, args in ((env.step, (np.zeros((3, 2)),)), (env.reset, ())):
             with pytest.raises(gym.error.ClosedEnvironmentError, match="closed"):
-                call()
+                call(*args)
             with pytest.raises(builtin, match="closed"):
-                call()
+                call(*args)
