@@ -99,7 +99,7 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     if why:  # before the runs
         print(f"{prog}: error: --json {args.json!r}: {why}", file=sys.stderr)
         return 2
-    rows = [floor(k) for k in args.sets]
+    rows = [floor(k) for k in dict.fromkeys(args.sets)]  # (each set once, as --cases and --only)
     print(
         "| set | axis | PID without disturbance | PID | PID + exact true-residual model | fit RMS / residual RMS (N m) |"
     )

@@ -344,7 +344,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
     ap.add_argument("--method", default="lm", choices=["lm", "adam"], help="the training method (default: %(default)s)")
     ap.add_argument(
         "--coverage",
-        type=float,
+        type=cli_args.any_positive_float,
         nargs="*",
         default=None,
         help="amplitudes (deg) of extra constant-amplitude sweeps (default 2 5 8; none with --paper-literal)",

@@ -74,7 +74,7 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     ap.add_argument(
         "--experiments",
         default=None,
-        help="a JSON list of experiments instead of the paper's three (default: the paper's) "
+        help="a JSON file holding a list of experiments, instead of the paper's three (default: the paper's) "
         "([{'name', 'reference': {'azimuth', 'elevation'}}], gg.reference dicts in rad)",
     )
     ap.add_argument(
