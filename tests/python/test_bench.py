@@ -120,7 +120,8 @@ def test_suite_is_deterministic(paper_results, tmp_path):
     assert bench.main(["--controllers", "pid,adrc,inverse", "--out", str(tmp_path), "--no-progress", "--no-plots"]) == 0
     with open(tmp_path / "results.json", encoding="utf-8") as f:
         again = json.load(f)
-    assert again == res
+    assert again.pop("files") == [] and res["files"]  # (the plots it wrote: none with --no-plots)
+    assert again == {k: v for k, v in res.items() if k != "files"}
 
 
 def test_improvement_is_percent_decrease(paper_results):

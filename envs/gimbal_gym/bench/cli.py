@@ -381,8 +381,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return fail(str(e))
         try:  # (all or nothing: a failed write leaves the earlier run's files as they were)
             with atomic.staged_outputs(args.out, last=("robustness.json",)) as staging:
-                robustness.save(rob, staging)
                 files = [] if args.no_plots else robustness.write_plots(rob, staging)
+                rob["files"] = sorted(os.path.basename(f) for f in files)  # (this run's plots)
+                robustness.save(rob, staging)
             path = os.path.join(args.out, "robustness.json")
             files = [os.path.join(args.out, os.path.basename(f)) for f in files]
         except OSError as e:
@@ -417,9 +418,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     try:  # (all or nothing: a failed write leaves the earlier run's files as they were)
         with atomic.staged_outputs(args.out, last=("results.json",)) as staging:
-            atomic.write_json(os.path.join(staging, "results.json"), results)
             files = [] if args.no_plots else report.write_plots(results, traces, staging)
             files += [] if args.no_plots else aggregate.write_plots(results, staging)  # the performance profile
+            # the plots this run wrote (an earlier run's, of other cases, may lie beside them)
+            results["files"] = sorted(os.path.basename(f) for f in files)
+            atomic.write_json(os.path.join(staging, "results.json"), results)
         files = [os.path.join(args.out, os.path.basename(f)) for f in files]
     except OSError as e:
         return write_failed(e)
