@@ -68,9 +68,10 @@ def _vector_seed(env: gym.vector.VectorEnv, seed: Any, seeded: np.ndarray) -> in
 
 
 def autoreset_rows_zeroed(actions: np.ndarray, resets: np.ndarray | None) -> np.ndarray | None:
-    """``actions`` (``(n, 2)``) with the rows ``resets`` zeroed, the envs that a NEXT_STEP step
-    autoresets (None: none), when every NaN or inf of ``actions`` is in such a row: their actions
-    are ignored, as SyncVectorEnv ignores them (docs/ARCHITECTURE.md §4, "Actions"); else None."""
+    """``actions`` (``(n, 2)``) with the rows ``resets`` zeroed, the envs that the step resets
+    instead of stepping (None: none), when every NaN or inf of ``actions`` is in such a row: their
+    actions are ignored, as SyncVectorEnv ignores them (docs/ARCHITECTURE.md §4, "Actions");
+    else None."""
     if resets is None or np.any(~np.isfinite(actions).all(axis=1) & ~resets):
         return None
     return np.where(resets[:, None], 0.0, actions)

@@ -292,6 +292,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._seeded = np.zeros(self.num_envs, dtype=bool)
         self._reset_once = False
+        # the envs the next step resets, not steps (never reset; NEXT_STEP: ended): batch/actions.rs
+        self._resets_next = np.ones(self.num_envs, dtype=bool)
         # the last call's answer (`_unpack`): its outputs, buffers and queries apart (by the field
         # table's names), and the envs whose episode ended with the rows sent for them alone
         self._answer: tuple[dict[tuple[str, bool], np.ndarray], Any, dict[tuple[str, bool], np.ndarray]] = (
@@ -479,6 +481,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             if seed is not None:
                 self._seeded[which] = True
         self._reset_once = True
+        self._resets_next[which] = False
         self._observe()
         obs = self._get(OBS)
         return (obs.copy() if self.copy else obs), self._reset_infos({}, which)
@@ -490,15 +493,17 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"actions must have shape ({n}, 2), got {a.shape}")
         if not self._reset_once:
             raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
+        mode = self.metadata["autoreset_mode"]
         try:
             self._step_call(a)  # (NaN and inf refused, the rest clipped to the action space: RpcClient.step)
-        except NonFiniteError:  # (nothing was sent) unless all are in rows the step autoresets
-            ended = self._get(STEPPED) & (self._get(TERMINATED) | self._get(TRUNCATED))
-            zeroed = autoreset_rows_zeroed(a, ended if self.autoreset_mode == AutoresetMode.NEXT_STEP else None)
+        except NonFiniteError:  # (nothing was sent) unless all are in rows the step resets
+            zeroed = autoreset_rows_zeroed(a, None if mode == AutoresetMode.DISABLED else self._resets_next)
             if zeroed is None:
                 raise
             self._step_call(zeroed)
-        same_step = self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+        ended = self._get(STEPPED) & (self._get(TERMINATED) | self._get(TRUNCATED))
+        self._resets_next = ended if mode == AutoresetMode.NEXT_STEP else np.zeros(n, dtype=bool)
+        same_step = mode == AutoresetMode.SAME_STEP
         # copy=False: the answer's arrays are new at every call (RpcClient.step), so the infos
         # take them as they are instead of copying each again
         infos = vector_step_infos(

@@ -125,8 +125,10 @@ pub(crate) fn rows(obj: &Bound<'_, PyAny>, name: &str, width: usize) -> PyResult
     Ok(r)
 }
 
-/// As [`rows`], the values not checked: a step's actions, which the pool checks (a NaN in the
-/// row of an env that the step autoresets is ignored: `batch/actions.rs`).
+/// As [`rows`], a numpy array's values not checked: a step's actions, which the pool checks (a
+/// NaN in the row of an env that the step resets is ignored: `batch/actions.rs`). A sequence's
+/// values are checked all the same (its conversion refuses a non-finite number); the envs turn
+/// one into an array first.
 pub(crate) fn any_rows(obj: &Bound<'_, PyAny>, name: &str, width: usize) -> PyResult<Rows> {
     Ok(if let Ok(arr) = obj.cast::<PyUntypedArray>() {
         let dtype = arr.dtype();

@@ -264,3 +264,33 @@ def test_errors_are_gymnasium_s_classes_and_the_builtin_ones(loopback_server):
                 call(*args)
             with pytest.raises(builtin, match="closed"):
                 call(*args)
+
+
+@pytest.mark.parametrize("first", [False, True])
+def test_the_action_of_an_env_a_masked_reset_left_is_ignored_alike_everywhere(first, loopback_server):
+    """An env that a masked reset left to autoreset at the next step (it had ended; or, with
+    ``first``, it was never reset) takes any action, in process, asynchronous and remote alike
+    (and as SyncVectorEnv, which a never-reset sub-env would fail)."""
+    from gimbal_gym import remote
+
+    far = remote.make_vec(loopback_server.address, ENV, 3, episode_steps=4)
+    envs = {"native": vector(), "async": vector(batch_size=3), "remote": far}
+    if not first:
+        envs["sync"] = gym.make_vec(ENV, 3, vectorization_mode="sync", episode_steps=4)
+    mask = np.array([True, False, True])
+    a = np.full((3, 2), 0.2)
+    a[1] = np.nan
+    got = {}
+    for name, env in envs.items():
+        if not first:
+            env.reset(seed=2)
+            for step in ended_row_actions(0.0)[:4]:
+                env.step(step)
+        env.reset(seed=5, options={"reset_mask": mask})
+        got[name] = [env.step(a), env.step(np.zeros((3, 2)))]
+    rows = [0, 2] if first else [0, 1, 2]  # (with `first`, env 1's episode is unseeded: random)
+    for name, results in got.items():
+        for k, (g, w) in enumerate(zip(results, got["native"])):
+            for x, y in zip(g[:-1], w[:-1]):
+                np.testing.assert_array_equal(x[rows], y[rows], err_msg=f"{name}, step {k}")
+    far.close()
