@@ -516,7 +516,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         """As ``SyncVectorEnv.call``: one result per sub-env (``_sub_envs``). ``plant`` and
         ``reset_info`` are per-env; ``render`` gives the frames; an attribute is what a single
         env of this configuration holds; other methods act on the whole batch and are refused."""
-        return sub_env_call(self, self._single_class(), name)
+        return sub_env_call(self, self._single_class(), name, *args, **kwargs)
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         """As ``SyncVectorEnv.get_attr``: the attribute of every sub-env (``_sub_envs``)."""

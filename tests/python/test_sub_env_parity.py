@@ -104,3 +104,11 @@ def test_set_attr_sets_an_output_option_for_every_sub_env():
     with pytest.raises(TypeError):  # (checked as the option is: a refused one changes nothing)
         native.set_attr("episode_statistics", "yes")
     assert native.unwrapped.episode_statistics is False
+
+
+def test_call_passes_its_arguments_to_a_per_env_method():
+    native = gym.make_vec(ID, 2, vectorization_mode="vector_entry_point")
+    native.reset(seed=0)
+    numeric = native.call("reset_info", info_plant=False)
+    assert len(numeric) == 2 and all("plant" not in info for info in numeric)
+    assert all("plant" in info for info in native.call("reset_info"))
