@@ -97,78 +97,83 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
 
     # all or nothing: the compensators, study.json and study.png move into --out together at the
     # end, so a failed or interrupted study leaves the earlier one's files as they were
-    with atomic.staged_outputs(args.out, last=("study.json",)) as staging:
-        paths = {}
-        for k, (name, kw) in enumerate(
-            {
-                "proposed": dict(inverse_model="proposed"),
-                "simple": dict(inverse_model="simple"),
-                "wide": dict(randomization="wide", episodes=args.wide_episodes, decimate=20, seed=1_000_000),
-            }.items(),
-            start=1,
-        ):
-            stage(k, f"training the {name} compensator")
-            mlp, rep = train(progress=False, **kw)
-            paths[name] = os.path.join(staging, f"compensator_{name}.json")
-            gg.nn.save(mlp, paths[name])
-            if not args.no_progress:
-                print(
-                    f"      trained {name}: {rep['samples']} samples, {rep['train_s']:.1f} s, {rep['iterations']} iterations",
-                    file=sys.stderr,
-                )
-        # 1. Fig. 29 on the paper plant
-        stage(4, "Fig. 29: the paper suite on the paper plant (proposed inverse model)")
-        fig29, _ = bench.run_suite("paper", ["pid", f"pid+mlp:{paths['proposed']}"], progress=False)
-        stage(5, "Fig. 29: the paper suite on the paper plant (simple inverse model)")
-        simple, _ = bench.run_suite("paper", [f"pid+mlp:{paths['simple']}"], progress=False)
-        study: dict[str, Any] = {
-            "options": {"wide_episodes": args.wide_episodes, "eval_seeds": args.eval_seeds},
-            "fig29_elevation_mean_error_deg": {
-                "pid": mean_errors(fig29, "pid", "elevation"),
-                "pid+mlp (proposed inverse model)": mean_errors(fig29, "pid+mlp", "elevation"),
-                "pid+mlp (simple inverse model)": mean_errors(simple, "pid+mlp", "elevation"),
-            },
-        }
-        # 2. generalization on the held-out wide plants (the robustness suite's seeds; training used
-        # seed 1_000_000 and the paper plant), so every evaluated plant is new to both compensators
-        stage(6, f"generalization: {len(seeds)} held-out wide plants, the paper-plant compensator")
-        fixed, _ = bench.run_suite(
-            "paper", ["pid", f"pid+mlp:{paths['proposed']}"], "wide", seeds=seeds, progress=False, aggregate=False
-        )
-        stage(7, f"generalization: {len(seeds)} held-out wide plants, the wide-plant compensator")
-        wide, _ = bench.run_suite(
-            "paper", [f"pid+mlp:{paths['wide']}"], "wide", seeds=seeds, progress=False, aggregate=False
-        )
-        study["heldout_seeds"] = seeds
-        study["generalization_mean_error_deg"] = {
-            axis: {
-                "pid": mean_errors(fixed, "pid", axis),
-                "pid+mlp trained on the paper plant": mean_errors(fixed, "pid+mlp", axis),
-                "pid+mlp trained on wide plants": mean_errors(wide, "pid+mlp", axis),
+    # (the trainings too: a failed evaluation keeps none of them)
+    try:
+        with atomic.staged_outputs(args.out, last=("study.json",)) as staging:
+            paths = {}
+            for k, (name, kw) in enumerate(
+                {
+                    "proposed": dict(inverse_model="proposed"),
+                    "simple": dict(inverse_model="simple"),
+                    "wide": dict(randomization="wide", episodes=args.wide_episodes, decimate=20, seed=1_000_000),
+                }.items(),
+                start=1,
+            ):
+                stage(k, f"training the {name} compensator")
+                mlp, rep = train(progress=False, **kw)
+                paths[name] = os.path.join(staging, f"compensator_{name}.json")
+                gg.nn.save(mlp, paths[name])
+                if not args.no_progress:
+                    print(
+                        f"      trained {name}: {rep['samples']} samples, {rep['train_s']:.1f} s, {rep['iterations']} iterations",
+                        file=sys.stderr,
+                    )
+            # 1. Fig. 29 on the paper plant
+            stage(4, "Fig. 29: the paper suite on the paper plant (proposed inverse model)")
+            fig29, _ = bench.run_suite("paper", ["pid", f"pid+mlp:{paths['proposed']}"], progress=False)
+            stage(5, "Fig. 29: the paper suite on the paper plant (simple inverse model)")
+            simple, _ = bench.run_suite("paper", [f"pid+mlp:{paths['simple']}"], progress=False)
+            study: dict[str, Any] = {
+                "options": {"wide_episodes": args.wide_episodes, "eval_seeds": args.eval_seeds},
+                "fig29_elevation_mean_error_deg": {
+                    "pid": mean_errors(fig29, "pid", "elevation"),
+                    "pid+mlp (proposed inverse model)": mean_errors(fig29, "pid+mlp", "elevation"),
+                    "pid+mlp (simple inverse model)": mean_errors(simple, "pid+mlp", "elevation"),
+                },
             }
-            for axis in ("azimuth", "elevation")
-        }
-        atomic.write_json(os.path.join(staging, "study.json"), study, sort_keys=False)
-        import matplotlib
+            # 2. generalization on the held-out wide plants (the robustness suite's seeds; training used
+            # seed 1_000_000 and the paper plant), so every evaluated plant is new to both compensators
+            stage(6, f"generalization: {len(seeds)} held-out wide plants, the paper-plant compensator")
+            fixed, _ = bench.run_suite(
+                "paper", ["pid", f"pid+mlp:{paths['proposed']}"], "wide", seeds=seeds, progress=False, aggregate=False
+            )
+            stage(7, f"generalization: {len(seeds)} held-out wide plants, the wide-plant compensator")
+            wide, _ = bench.run_suite(
+                "paper", [f"pid+mlp:{paths['wide']}"], "wide", seeds=seeds, progress=False, aggregate=False
+            )
+            study["heldout_seeds"] = seeds
+            study["generalization_mean_error_deg"] = {
+                axis: {
+                    "pid": mean_errors(fixed, "pid", axis),
+                    "pid+mlp trained on the paper plant": mean_errors(fixed, "pid+mlp", axis),
+                    "pid+mlp trained on wide plants": mean_errors(wide, "pid+mlp", axis),
+                }
+                for axis in ("azimuth", "elevation")
+            }
+            atomic.write_json(os.path.join(staging, "study.json"), study, sort_keys=False)
+            import matplotlib
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
 
-        fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
-        for name, v in study["fig29_elevation_mean_error_deg"].items():
-            axs[0].plot(range(1, 6), v, "o-", label=name)
-        axs[0].set_title("Fig. 29: elevation, paper plant")
-        for j, axis in enumerate(("azimuth", "elevation")):
-            for name, v in study["generalization_mean_error_deg"][axis].items():
-                axs[j + 1].plot(range(1, 6), v, "o-", label=name)
-            axs[j + 1].set_title(f"held-out wide plants (seeds {seeds[0]}..{seeds[-1]}): {axis}")
-        for a in axs:
-            a.set_xlabel("reference set (Hz)")
-            a.set_ylabel("mean tracking error (deg)")
-            a.grid(alpha=0.3)
-            a.legend(fontsize=7)
-        fig.tight_layout()
-        atomic.save_figure(fig, os.path.join(staging, "study.png"))
+            fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
+            for name, v in study["fig29_elevation_mean_error_deg"].items():
+                axs[0].plot(range(1, 6), v, "o-", label=name)
+            axs[0].set_title("Fig. 29: elevation, paper plant")
+            for j, axis in enumerate(("azimuth", "elevation")):
+                for name, v in study["generalization_mean_error_deg"][axis].items():
+                    axs[j + 1].plot(range(1, 6), v, "o-", label=name)
+                axs[j + 1].set_title(f"held-out wide plants (seeds {seeds[0]}..{seeds[-1]}): {axis}")
+            for a in axs:
+                a.set_xlabel("reference set (Hz)")
+                a.set_ylabel("mean tracking error (deg)")
+                a.grid(alpha=0.3)
+                a.legend(fontsize=7)
+            fig.tight_layout()
+            atomic.save_figure(fig, os.path.join(staging, "study.png"))
+    except OSError as e:
+        print(f"{prog}: error: writing to --out {args.out!r}: {e}", file=sys.stderr)
+        return 1
     print(markdown(study, seeds))
     print(
         f"\nwrote {os.path.join(args.out, 'study.json')}, study.png and 3 compensators"

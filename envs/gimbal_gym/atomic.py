@@ -90,26 +90,80 @@ def staged_outputs(out: str, last: tuple[str, ...] = ()) -> Iterator[str]:
     run's files into; when the block ends normally, every file written there is moved into
     ``out`` (the names of ``last`` after the others: the run's main file, so that it is never
     newer than its plots), and the staging directory removed. When the block raises (a failed
-    write, a Ctrl-C), nothing is moved: ``out`` keeps the earlier run's files as they were."""
+    write, a Ctrl-C), nothing is moved: ``out`` keeps the earlier run's files as they were. The
+    moves run with SIGINT and SIGTERM held back (when called from the main thread), so a Ctrl-C
+    then takes effect once they are done; a staging directory that a killed run left behind is
+    removed by the next run into ``out``."""
     os.makedirs(out, exist_ok=True)
-    staging = tempfile.mkdtemp(prefix=".staging-", dir=out)
+    _remove_abandoned_staging(out)
+    staging = tempfile.mkdtemp(prefix=f"{_STAGING}{os.getpid()}-", dir=out)
     try:
         yield staging
         names = sorted(os.listdir(staging), key=lambda name: (name in last, last.index(name) if name in last else 0))
         for name in names:
-            with contextlib.suppress(OSError):
-                fd = os.open(os.path.join(staging, name), os.O_RDONLY)
-                try:
-                    os.fsync(fd)
-                finally:
-                    os.close(fd)
+            _fsync(os.path.join(staging, name))
         for name in names:  # (what a move could fail on, found before anything moves)
             if os.path.isdir(os.path.join(out, name)):
                 raise IsADirectoryError(f"cannot write {os.path.join(out, name)!r}: it is a directory")
-        for name in names:
-            os.replace(os.path.join(staging, name), os.path.join(out, name))
+        with _signals_held():
+            for name in names:
+                os.replace(os.path.join(staging, name), os.path.join(out, name))
+            _fsync(out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+
+
+#: The prefix of a staging directory's name, followed by the pid of the run that made it.
+_STAGING = ".staging-"
+
+
+def _fsync(path: str) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def _remove_abandoned_staging(out: str) -> None:
+    """Remove the staging directories in ``out`` whose run is gone (killed before it cleaned up)."""
+    for name in os.listdir(out):
+        if not name.startswith(_STAGING):
+            continue
+        pid = name[len(_STAGING) :].split("-", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(os.path.join(out, name), ignore_errors=True)
+        except OSError:  # (alive, another user's)
+            pass
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back in the block (in the main thread, where Python's signal
+    handlers run, whichever thread the signal reached): raised again after it."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    kinds = [s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None)) if s is not None]
+    # (a handler installed outside Python reads as None: such a signal is left alone)
+    kinds = [s for s in kinds if signal.getsignal(s) is not None]
+    handlers = {s: signal.signal(s, lambda signum, frame: held.append(signum)) for s in kinds}
+    try:
+        yield
+    finally:
+        for s, handler in handlers.items():
+            signal.signal(s, handler)
+        for s in dict.fromkeys(held):
+            signal.raise_signal(s)
 
 
 def check_out_dir(path: str) -> str | None:

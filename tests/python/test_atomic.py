@@ -100,3 +100,38 @@ def test_a_run_that_fails_writing_its_plots_leaves_the_earlier_results(tmp_path,
         if name != plot:
             assert (tmp_path / name).read_bytes() == data, name
     assert not [n for n in os.listdir(tmp_path) if n.startswith(".")], "no staging directory left"
+
+
+def test_a_ctrl_c_during_the_moves_takes_effect_after_them(tmp_path, monkeypatch):
+    import signal
+
+    out = tmp_path / "out"
+    with atomic.staged_outputs(str(out), last=("main.json",)) as staging:
+        for name in ("main.json", "a.png", "b.png"):
+            atomic.write_text(os.path.join(staging, name), "old")
+    moved = []
+    replace = os.replace
+
+    def replace_then_interrupt(src, dst):
+        replace(src, dst)
+        moved.append(os.path.basename(dst))
+        if len(moved) == 1:
+            os.kill(os.getpid(), signal.SIGINT)  # (held back until every file is moved)
+
+    with pytest.raises(KeyboardInterrupt):
+        with atomic.staged_outputs(str(out), last=("main.json",)) as staging:
+            for name in ("main.json", "a.png", "b.png"):
+                atomic.write_text(os.path.join(staging, name), "new")
+            monkeypatch.setattr(os, "replace", replace_then_interrupt)  # (the moves' renames)
+    assert moved == ["a.png", "b.png", "main.json"]
+    assert {p.name: p.read_text() for p in out.iterdir()} == {"a.png": "new", "b.png": "new", "main.json": "new"}
+
+
+def test_a_staging_directory_a_killed_run_left_is_removed_by_the_next_run(tmp_path):
+    out = tmp_path / "out"
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    (out / f".staging-{dead.stdout.strip()}-abc").mkdir(parents=True)
+    (out / f".staging-{os.getppid()}-def").mkdir()  # (a live run's: kept)
+    with atomic.staged_outputs(str(out)) as staging:
+        atomic.write_text(os.path.join(staging, "x.json"), "{}")
+    assert sorted(p.name for p in out.iterdir()) == [f".staging-{os.getppid()}-def", "x.json"]
