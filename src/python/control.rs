@@ -163,7 +163,8 @@ impl PyController {
 
     /// One control period: `reference` of shape (2, 3) (`[pos, vel, acc]` per axis, rad, rad/s,
     /// rad/s^2) and `measured` a dict with `angles`, `rates`, `acc` (as in `Plant` signals).
-    /// Returns the torques `[T_a, T_e]` (N m).
+    /// Returns the torques `[T_a, T_e]` (N m). A refused step (a torque that is not finite, from
+    /// inputs far out of range) leaves the controller as it was.
     #[pyo3(signature = (reference, measured, t=0.0))]
     fn step<'py>(
         &mut self,
@@ -187,14 +188,21 @@ impl PyController {
         if !t.is_finite() {
             return Err(errors::to_py(crate::GimbalError::non_finite("t"), ""));
         }
-        let u = self
-            .inner
-            .step(&ControlInput {
-                t,
-                reference: refs,
-                measured: &m,
-            })
-            .context("controller")?;
+        // a refused step leaves the controller as it was (its state is written before its output
+        // is checked: a torque that is not finite would otherwise stay in its integrators)
+        let before = self.inner.state();
+        let stepped = self.inner.step(&ControlInput {
+            t,
+            reference: refs,
+            measured: &m,
+        });
+        let u = match stepped {
+            Ok(u) => u,
+            Err(e) => {
+                self.inner.set_state(&before).context("controller")?;
+                return Err(errors::to_py(e, "controller"));
+            }
+        };
         Ok(vec![u.x, u.y].into_pyarray(py).into_any())
     }
 

@@ -219,6 +219,8 @@ impl PyPlant {
             }
             None => State::default(),
         };
+        // a refused reset leaves the plant as it was: the new episode's plant is kept only once
+        // it has reset, and a reset of this one that fails is undone
         if let Some(ep) = episode {
             if self.fixed {
                 return Err(errors::invalid_config(
@@ -226,28 +228,56 @@ impl PyPlant {
                     "this plant was given explicitly (plant=...); it has no spec to re-sample",
                 ));
             }
-            self.plant = Self::build(&self.spec, self.seed, self.env_index, ep)?;
+            let mut fresh = Self::build(&self.spec, self.seed, self.env_index, ep)?;
+            let s = *fresh.reset(x).context("reset")?;
+            self.plant = fresh;
             self.episode = ep;
+            return signals_to_py(py, &s);
         }
-        let s = *self.plant.reset(x).context("reset")?;
-        signals_to_py(py, &s)
+        let before = self.plant.clone();
+        match self.plant.reset(x) {
+            Ok(s) => {
+                let s = *s;
+                signals_to_py(py, &s)
+            }
+            Err(e) => {
+                self.plant = before;
+                Err(errors::to_py(e, "reset"))
+            }
+        }
     }
 
     /// Advance one control period under `command` (`[T_a, T_e]` N m, or V for voltage
-    /// actuation). Returns the signals at the end of the period.
+    /// actuation). Returns the signals at the end of the period. A refused step (the simulation
+    /// diverged) leaves the plant as it was before it.
     fn step<'py>(&mut self, py: Python<'py>, command: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         let c = single(command, "command", 2)?;
-        let s = *self.plant.step(&Vec2::new(c[0], c[1])).context("step")?;
-        signals_to_py(py, &s)
+        let before = self.plant.clone();
+        match self.plant.step(&Vec2::new(c[0], c[1])) {
+            Ok(s) => {
+                let s = *s;
+                signals_to_py(py, &s)
+            }
+            Err(e) => {
+                self.plant = before;
+                Err(errors::to_py(e, "step"))
+            }
+        }
     }
 
-    /// Run `commands` (K, 2) and return the signals stacked: arrays of shape (K, ...).
+    /// Run `commands` (K, 2) and return the signals stacked: arrays of shape (K, ...) for `t`,
+    /// `state`, `qdd`, `current`, `voltage`, `torque`, `saturated` (bool), `shaft_torque`,
+    /// `disturbance` (the total), `measured_angles`, `measured_rates`, `measured_acc`, `gyro`,
+    /// `base_euler321`, `base_omega`, `base_alpha`, `base_acc`, `delta_u_true` and
+    /// `delta_u_measured`. A run refused at a step (a diverged simulation, a Ctrl-C) leaves the
+    /// plant as it was before the run.
     fn run<'py>(&mut self, py: Python<'py>, commands: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         let u = super::arrays::rows(commands, "commands", 2)?;
         let n = u
             .batch
             .ok_or_else(|| pyo3::exceptions::PyValueError::new_err("`commands` must have shape (K, 2)"))?;
         let mut out: Vec<Signals> = Vec::with_capacity(n);
+        let before = self.plant.clone();
         let plant = &mut self.plant;
         let mut interrupts = super::progress::Interrupts::new();
         let r = py
@@ -262,7 +292,10 @@ impl PyPlant {
                 Ok(())
             })
             .map_err(|(k, e)| errors::to_py(e, &format!("step {k}")));
-        interrupts.finish(r)?;
+        if let Err(e) = interrupts.finish(r) {
+            self.plant = before;
+            return Err(e);
+        }
         let np = py.import("numpy")?;
         let d = PyDict::new(py);
         let stack = |f: &dyn Fn(&Signals) -> Vec<f64>, w: usize| -> PyResult<Bound<'py, PyAny>> {
@@ -278,6 +311,10 @@ impl PyPlant {
         d.set_item("current", stack(&|s| v2(&s.current), 2)?)?;
         d.set_item("voltage", stack(&|s| v2(&s.drive.voltage), 2)?)?;
         d.set_item("torque", stack(&|s| v2(&s.drive.torque), 2)?)?;
+        let saturated: Vec<bool> = out.iter().flat_map(|s| s.drive.saturated).collect();
+        let saturated = numpy::ndarray::Array2::from_shape_vec((n, 2), saturated)
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+        d.set_item("saturated", numpy::IntoPyArray::into_pyarray(saturated, py))?;
         d.set_item("shaft_torque", stack(&|s| v2(&s.shaft_torque), 2)?)?;
         d.set_item("disturbance", stack(&|s| v2(&s.disturbance.total()), 2)?)?;
         d.set_item("measured_angles", stack(&|s| s.measured.angles.to_vec(), 2)?)?;
@@ -287,6 +324,11 @@ impl PyPlant {
             "gyro",
             stack(&|s| vec![s.measured.gyro.x, s.measured.gyro.y, s.measured.gyro.z], 3)?,
         )?;
+        let v3 = |v: &crate::math::Vec3| vec![v.x, v.y, v.z];
+        d.set_item("base_euler321", stack(&|s| v3(&s.base.euler321), 3)?)?;
+        d.set_item("base_omega", stack(&|s| v3(&s.base.omega), 3)?)?;
+        d.set_item("base_alpha", stack(&|s| v3(&s.base.alpha), 3)?)?;
+        d.set_item("base_acc", stack(&|s| v3(&s.base.acc), 3)?)?;
         d.set_item("delta_u_true", stack(&|s| v2(&s.delta_u_true), 2)?)?;
         d.set_item("delta_u_measured", stack(&|s| v2(&s.delta_u_measured), 2)?)?;
         Ok(d)

@@ -233,3 +233,57 @@ def test_a_state_that_json_cannot_hold_is_not_pickled():
             copier(ctrl)
     ctrl.reset()
     assert pickle.loads(pickle.dumps(ctrl)).config == ctrl.config
+
+
+# ---- a refused call leaves the object as it was --------------------------------------------------
+REF = np.array([[0.05, 0.1, 0.0], [0.02, 0.0, 0.1]])
+MEASURED = {"angles": [0.01, 0.02], "rates": [0.1, 0.2], "acc": [0.0, 0.0]}
+
+
+@pytest.mark.parametrize("kind", ["pid", "inverse"])
+def test_a_refused_controller_step_leaves_the_controller_as_it_was(kind):
+    c = gg.controllers.make(kind)
+    c.step(REF, MEASURED)
+    twin = copy.deepcopy(c)
+    with pytest.raises(gg.NonFiniteError):
+        c.step(np.full((2, 3), 1e308), MEASURED)  # (a torque that is not finite)
+    assert pickle.dumps(c) == pickle.dumps(twin)
+    for k in range(3):
+        assert c.step(REF, MEASURED, 1e-3 * k).tobytes() == twin.step(REF, MEASURED, 1e-3 * k).tobytes()
+
+
+def test_a_refused_plant_reset_or_step_or_run_leaves_the_plant_as_it_was():
+    p = gg.Plant(spec="wide", seed=1)
+    p.reset()
+    p.step([0.01, 0.0])
+    before, config = pickle.dumps(p), p.config
+    with pytest.raises(gg.NonFiniteError):
+        p.reset(episode=5, state=[0, 1e300, 0, 0])  # (the new episode's plant is kept only once it reset)
+    assert (p.episode, p.config, pickle.dumps(p)) == (0, config, before)
+    with pytest.raises(gg.NonFiniteError):
+        p.reset(state=[0, 1e300, 0, 0])
+    assert pickle.dumps(p) == before
+    fast = gg.Plant()
+    fast.reset(state=[0, 1e6, 0, 1e6])  # (diverges at its first step)
+    kept = pickle.dumps(fast)
+    with pytest.raises(gg.NonFiniteError, match="diverged"):
+        fast.step([0, 0])
+    assert pickle.dumps(fast) == kept
+    with pytest.raises(gg.NonFiniteError, match="step 0"):
+        fast.run(np.zeros((5, 2)))
+    assert pickle.dumps(fast) == kept
+    twin = pickle.loads(before)
+    assert p.step([0.02, 0.0])["state"].tobytes() == twin.step([0.02, 0.0])["state"].tobytes()
+
+
+def test_a_run_gives_the_signals_a_step_gives():
+    p, q = gg.Plant(spec="wide", seed=2), gg.Plant(spec="wide", seed=2)
+    p.reset()
+    q.reset()
+    commands = np.array([[0.5, -0.4], [3.0, 0.1], [-2.0, 2.0]])
+    run = p.run(commands)
+    for k, c in enumerate(commands):
+        s = q.step(c)
+        assert run["saturated"][k].tolist() == list(s["saturated"])
+        for key in ("euler321", "omega", "alpha", "acc"):
+            np.testing.assert_array_equal(run["base_" + key][k], s["base"][key])
