@@ -31,6 +31,7 @@ The compensator file (JSON)::
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from collections.abc import Mapping
@@ -167,6 +168,18 @@ def compensator_inputs(
     ``u_d / action_scale`` entries (``"pid_torque"``; float32 there, so not bitwise the
     controller's)."""
     o = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+    widths = _compensation_widths()
+    if o.ndim != 2 or o.shape[1] not in widths:
+        raise ValueError(
+            f"obs: Compensation-v0 observations of shape [{widths[0]}] or [n, {widths[0]}] ({widths[1]} with "
+            f"privileged=True), got shape {np.shape(obs)}"
+        )
+    bad = np.argwhere(~np.isfinite(o))
+    if len(bad):
+        from ._core import NonFiniteError
+
+        i, j = bad[0]
+        raise NonFiniteError(f"non-finite value (NaN or inf) in `obs[{i}, {j}]`")
     # observation layout of Compensation-v0: r (0-1, rad), r_dot (2-3, x0.1), r_ddot (4-5, x1e-3),
     # ..., u_d / action_scale (12-13)
     r, rd, rdd = o[:, 0:2], o[:, 2:4] * 10.0, o[:, 4:6] * 1e3
@@ -180,6 +193,14 @@ def compensator_inputs(
     state = np.ascontiguousarray(np.stack([r[:, 0], rd[:, 0], r[:, 1], rd[:, 1]], axis=1))
     u_d, _ = inverse(state, np.ascontiguousarray(rdd), params=Params.default().ideal() if ideal is None else ideal)
     return np.concatenate([r, rd, u_d], axis=1)
+
+
+@functools.cache
+def _compensation_widths() -> tuple[int, int]:
+    """The widths of Compensation-v0's observation, plain and privileged (its layout tables)."""
+    from ._core import observation_layout
+
+    return tuple(sum(w for _, w, _, _ in observation_layout("compensation", p)) for p in (False, True))  # type: ignore[return-value]
 
 
 class CompensatorPolicy:

@@ -130,3 +130,17 @@ def test_compensator_policy_reads_the_pid_torque_from_the_observation():
         np.testing.assert_allclose(x[0, 4:6], info["u_d"], rtol=1e-6, atol=1e-7)
     with pytest.raises(ValueError, match="nn_input"):
         gg.nn.CompensatorPolicy(gg.nn.MLP([6, 3, 2]), nn_input="torque")
+
+
+@pytest.mark.parametrize("shape", [(8,), (2, 20), (1, 2, 16), (0,)])
+def test_compensator_inputs_refuse_what_is_not_a_compensation_observation(shape):
+    with pytest.raises(ValueError, match=r"obs: Compensation-v0 observations"):
+        gg.nn.compensator_inputs(np.zeros(shape))
+
+
+def test_compensator_inputs_name_a_non_finite_element():
+    o = np.zeros((3, 24))
+    o[2, 5] = np.inf
+    with pytest.raises(gg.NonFiniteError, match=r"obs\[2, 5\]"):
+        gg.nn.compensator_inputs(o)
+    assert gg.nn.compensator_inputs(np.zeros(16)).shape == (1, 6)
