@@ -37,12 +37,26 @@ EDGE_WINDOW_MAX_S = 0.25
 """The longest stretch after a jump that :func:`peak_outside_edges` leaves out, s."""
 
 
+def _series(t: ArrayLike, v: ArrayLike, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """``t`` and ``v`` as float64 1-D arrays of one length, every value finite (as the Rust
+    metrics refuse a NaN: ``NonFiniteError`` naming the element), or the error saying what is
+    wrong."""
+    from ._core import NonFiniteError
+
+    ts, vs = np.asarray(t, dtype=np.float64), np.asarray(v, dtype=np.float64)
+    if ts.shape != vs.shape or ts.ndim != 1:
+        raise ValueError(f"t and {name} must be 1-D arrays of one length, got shapes {ts.shape} and {vs.shape}")
+    for what, a in (("t", ts), (name, vs)):
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            raise NonFiniteError(f"non-finite value (NaN or inf) in `{what}[{bad[0]}]`")
+    return ts, vs
+
+
 def edge_mask(t: ArrayLike, e: ArrayLike, edges: Sequence[Edge], max_window: float = EDGE_WINDOW_MAX_S) -> np.ndarray:
     """``True`` for the samples :func:`peak_outside_edges` keeps (see there); ``t`` in s, ``e``
     the tracking error ``reference - response`` (any unit), ``edges`` the reference's jumps."""
-    ts, es = np.asarray(t, dtype=np.float64), np.asarray(e, dtype=np.float64)
-    if ts.shape != es.shape or ts.ndim != 1:
-        raise ValueError(f"t and e must be 1-D arrays of one length, got shapes {ts.shape} and {es.shape}")
+    ts, es = _series(t, e, "e")
     if not (np.isfinite(max_window) and max_window >= 0):
         raise ValueError(f"max_window must be finite and >= 0 s, got {max_window!r}")
     keep = np.ones(ts.shape, dtype=bool)
@@ -84,7 +98,7 @@ def reached_amplitude(t: ArrayLike, y: ArrayLike, freq_hz: float) -> float | Non
     freq_hz`` s (after the first reference period, so the start-up transient is left out; the
     window the paper regime's calibration uses, t >= 1 s at 1 Hz), in the units of ``y``.
     ``None`` if no sample lies in the window."""
-    ts, ys = np.asarray(t, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    ts, ys = _series(t, y, "y")
     if not (np.isfinite(freq_hz) and freq_hz > 0):
         raise ValueError(f"freq_hz must be finite and > 0, got {freq_hz!r}")
     sel = ts >= 1.0 / freq_hz

@@ -117,7 +117,7 @@ def _parse(doc: Any, where: str) -> Compensator:
         raise ValueError(f"{where}: a compensator file must hold a JSON object, got {type(doc).__name__}")
     if "mlp" not in doc:
         # a bare weights file (every file written before the settings existed)
-        return Compensator(MLP.from_json(json.dumps(doc)))
+        return Compensator(_network(doc, where))
     unknown = sorted(set(doc) - _KEYS)
     if unknown:
         expected = ", ".join(sorted(_KEYS))
@@ -136,17 +136,30 @@ def _parse(doc: Any, where: str) -> Compensator:
     training = doc.get("training", {})
     if not isinstance(training, dict):
         raise ValueError(f"{where}: training must be a JSON object, got {type(training).__name__}")
-    return Compensator(MLP.from_json(json.dumps(doc["mlp"])), nn_input, regime, training)
+    return Compensator(_network(doc["mlp"], where), nn_input, regime, training)
+
+
+def _network(weights: Any, where: str) -> MLP:
+    """The network of a file's weights, an error naming the file ``where``."""
+    try:
+        return MLP.from_json(json.dumps(weights))
+    except ValueError as e:  # (InvalidConfigError, NonFiniteError: the network's own check)
+        named = type(e)(f"{where}: {e}")
+        if hasattr(e, "field"):  # (an InvalidConfigError's field, kept)
+            named.field = e.field
+        raise named from e
 
 
 def load_compensator(path: str | os.PathLike[str]) -> Compensator:
     """Read a compensator file, or a bare weights file (as ``nn_input="desired_inverse"``,
     ``regime=None``); bad content raises ``ValueError`` naming the file."""
     where = os.fspath(path)
-    with open(path, encoding="utf-8") as f:
-        text = f.read()
+    with open(path, "rb") as f:
+        data = f.read()
     try:
-        doc = json.loads(text)
+        doc = json.loads(data.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{where}: not a JSON text (not UTF-8: {e})") from e
     except json.JSONDecodeError as e:
         raise ValueError(f"{where}: not JSON ({e})") from e
     return _parse(doc, where)

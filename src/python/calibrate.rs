@@ -200,9 +200,19 @@ pub(crate) fn peak_error(
             y.len()
         )));
     }
-    for (name, v) in [("amplitude", amplitude), ("freq_hz", freq_hz), ("from_s", from_s)] {
-        if !v.is_finite() {
-            return Err(errors::invalid_config(name, &format!("must be finite, got {v}")));
+    // (a sinusoid's amplitude and frequency are positive; the steady state starts at t >= 0)
+    for (name, v, positive) in [
+        ("amplitude", amplitude, true),
+        ("freq_hz", freq_hz, true),
+        ("from_s", from_s, false),
+    ] {
+        let ok = v.is_finite() && if positive { v > 0.0 } else { v >= 0.0 };
+        if !ok {
+            let bound = if positive { "> 0" } else { ">= 0" };
+            return Err(errors::invalid_config(
+                name,
+                &format!("must be finite and {bound}, got {v}"),
+            ));
         }
     }
     Ok(m.value(&t, &r, &y, amplitude, freq_hz, from_s))

@@ -243,6 +243,13 @@ pub(crate) fn run<'py>(
         ));
     }
     let refs = references(reference)?;
+    if plant.is_some() && spec.is_some_and(|s| !s.is_none()) {
+        // (as `Plant(spec=..., plant=...)` refuses the pair)
+        return Err(errors::invalid_config(
+            "spec",
+            "a complete plant dict excludes `spec` (it would be ignored): give one of them",
+        ));
+    }
     let cfg = match plant {
         Some(d) => PlantConfig::from_value(&to_json_value(d.as_any(), "")?).context("plant")?,
         None => resolve_spec(spec)?.sample(seed, env_index, episode).context("sample")?,

@@ -144,3 +144,11 @@ def test_compensator_inputs_name_a_non_finite_element():
     with pytest.raises(gg.NonFiniteError, match=r"obs\[2, 5\]"):
         gg.nn.compensator_inputs(o)
     assert gg.nn.compensator_inputs(np.zeros(16)).shape == (1, 6)
+
+
+@pytest.mark.parametrize("content", [b'{"mlp": "x"}', b"{}", b"\xff\xfe", b'{"mlp": {"layers": NaN}}'])
+def test_a_bad_compensator_file_is_named_in_the_error(tmp_path, content):
+    path = tmp_path / "bad.json"
+    path.write_bytes(content)
+    with pytest.raises(ValueError, match="bad.json"):
+        gg.nn.load_compensator(path)
