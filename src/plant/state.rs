@@ -94,6 +94,10 @@ pub struct PlantState {
     pub signals: Signals,
 }
 
+/// The most physics substeps a restored state may hold: the clock `substeps * h` is exact up to
+/// 2^53, and the count cannot reach `u64::MAX` from there.
+pub const MAX_SUBSTEPS: u64 = 1 << 53;
+
 impl Plant {
     /// The plant's state (see [`PlantState`]).
     pub fn state(&self) -> PlantState {
@@ -115,7 +119,16 @@ impl Plant {
     /// configuration (its sensors' ring) or is malformed is refused, naming the field, and leaves
     /// the plant as it was.
     pub fn set_state(&mut self, s: &PlantState) -> Result<()> {
-        // (the two fallible parts first: each refuses before it changes anything)
+        // (the fallible parts first: each refuses before it changes anything)
+        if s.substeps > MAX_SUBSTEPS {
+            return Err(crate::GimbalError::config(
+                "state.substeps",
+                format!(
+                    "{} substeps is past the clock's range (at most 2^53, where `substeps * h` is still exact)",
+                    s.substeps
+                ),
+            ));
+        }
         let rng = s.noise.rng()?;
         self.sensors.set_state(&s.sensors)?;
         self.x = s.state;

@@ -287,3 +287,16 @@ def test_a_run_gives_the_signals_a_step_gives():
         assert run["saturated"][k].tolist() == list(s["saturated"])
         for key in ("euler321", "omega", "alpha", "acc"):
             np.testing.assert_array_equal(run["base_" + key][k], s["base"][key])
+
+
+@pytest.mark.parametrize("substeps", [2**64 - 1, 2**53 + 1])
+def test_a_state_whose_clock_does_not_fit_is_refused(substeps):
+    p = gg.Plant()
+    p.reset()
+    p.step([0.0, 0.0])
+    doc = json.loads(p.__reduce__()[2])
+    doc["state"]["substeps"] = substeps
+    before = pickle.dumps(p)
+    with pytest.raises(gg.InvalidConfigError, match="substeps"):
+        p.__setstate__(json.dumps(doc))
+    assert pickle.dumps(p) == before
