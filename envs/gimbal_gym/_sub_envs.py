@@ -36,7 +36,7 @@ def single_spec(spec: Any) -> Any:
     return dataclasses.replace(spec, kwargs=kwargs, max_episode_steps=None if limit == -1 else limit)
 
 
-def sub_env_call(env: Any, single: type, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+def sub_env_call(env: Any, single: Any, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
     """``env.call(name, *args, **kwargs)`` / ``env.get_attr(name)`` of vector env ``env`` whose
     sub-envs are of class ``single``: one value per sub-env (a per-env method called with the
     arguments, after the env index; an attribute as it is, the arguments ignored, as

@@ -31,7 +31,6 @@ The compensator file (JSON)::
 
 from __future__ import annotations
 
-import functools
 import json
 import os
 from collections.abc import Mapping
@@ -146,7 +145,7 @@ def _network(weights: Any, where: str) -> MLP:
     except ValueError as e:  # (InvalidConfigError, NonFiniteError: the network's own check)
         named = type(e)(f"{where}: {e}")
         if hasattr(e, "field"):  # (an InvalidConfigError's field, kept)
-            named.field = e.field
+            named.field = e.field  # type: ignore[attr-defined]
         raise named from e
 
 
@@ -208,12 +207,12 @@ def compensator_inputs(
     return np.concatenate([r, rd, u_d], axis=1)
 
 
-@functools.cache
 def _compensation_widths() -> tuple[int, int]:
     """The widths of Compensation-v0's observation, plain and privileged (its layout tables)."""
     from ._core import observation_layout
 
-    return tuple(sum(w for _, w, _, _ in observation_layout("compensation", p)) for p in (False, True))  # type: ignore[return-value]
+    plain, privileged = (sum(w for _, w, _, _ in observation_layout("compensation", p)) for p in (False, True))
+    return plain, privileged
 
 
 class CompensatorPolicy:
