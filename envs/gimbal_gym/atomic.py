@@ -25,6 +25,7 @@ from typing import Any
 __all__ = [
     "check_out_dir",
     "check_out_file",
+    "fsync_path",
     "save_figure",
     "staged_outputs",
     "write_atomic",
@@ -50,12 +51,7 @@ def write_atomic(path: str, write: Callable[[io.BufferedWriter], Any]) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
-    with contextlib.suppress(OSError):
-        fd = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+    fsync_path(directory)
 
 
 def write_bytes(path: str, data: bytes) -> None:
@@ -101,14 +97,14 @@ def staged_outputs(out: str, last: tuple[str, ...] = ()) -> Iterator[str]:
         yield staging
         names = sorted(os.listdir(staging), key=lambda name: (name in last, last.index(name) if name in last else 0))
         for name in names:
-            _fsync(os.path.join(staging, name))
+            fsync_path(os.path.join(staging, name))
         for name in names:  # (what a move could fail on, found before anything moves)
             if os.path.isdir(os.path.join(out, name)):
                 raise IsADirectoryError(f"cannot write {os.path.join(out, name)!r}: it is a directory")
         with _signals_held():
             for name in names:
                 os.replace(os.path.join(staging, name), os.path.join(out, name))
-            _fsync(out)
+            fsync_path(out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
@@ -117,7 +113,9 @@ def staged_outputs(out: str, last: tuple[str, ...] = ()) -> Iterator[str]:
 _STAGING = ".staging-"
 
 
-def _fsync(path: str) -> None:
+def fsync_path(path: str) -> None:
+    """Flush the file or directory ``path`` to the disk, where the platform allows it (an
+    ``OSError`` is ignored: a platform without directory fds, say)."""
     with contextlib.suppress(OSError):
         fd = os.open(path, os.O_RDONLY)
         try:

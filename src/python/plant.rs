@@ -82,6 +82,17 @@ impl PyPlant {
         let cfg = spec.sample(seed, env_index, episode).context("sample")?;
         Plant::new(cfg, key(seed, env_index, episode, Stream::Noise)).map_err(PyErr::from)
     }
+
+    /// `call` on the plant; when it fails, the plant is put back as it was before the call (a
+    /// refused call changes nothing: a diverged step, a reset to a state far out of range).
+    fn as_before_if_refused<T>(&mut self, call: impl FnOnce(&mut Plant) -> crate::Result<T>) -> crate::Result<T> {
+        let before = self.plant.clone();
+        let result = call(&mut self.plant);
+        if result.is_err() {
+            self.plant = before;
+        }
+        result
+    }
 }
 
 #[pymethods]
@@ -234,17 +245,8 @@ impl PyPlant {
             self.episode = ep;
             return signals_to_py(py, &s);
         }
-        let before = self.plant.clone();
-        match self.plant.reset(x) {
-            Ok(s) => {
-                let s = *s;
-                signals_to_py(py, &s)
-            }
-            Err(e) => {
-                self.plant = before;
-                Err(errors::to_py(e, "reset"))
-            }
-        }
+        let s = self.as_before_if_refused(|p| p.reset(x).copied()).context("reset")?;
+        signals_to_py(py, &s)
     }
 
     /// Advance one control period under `command` (`[T_a, T_e]` N m, or V for voltage
@@ -252,17 +254,10 @@ impl PyPlant {
     /// diverged) leaves the plant as it was before it.
     fn step<'py>(&mut self, py: Python<'py>, command: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         let c = single(command, "command", 2)?;
-        let before = self.plant.clone();
-        match self.plant.step(&Vec2::new(c[0], c[1])) {
-            Ok(s) => {
-                let s = *s;
-                signals_to_py(py, &s)
-            }
-            Err(e) => {
-                self.plant = before;
-                Err(errors::to_py(e, "step"))
-            }
-        }
+        let s = self
+            .as_before_if_refused(|p| p.step(&Vec2::new(c[0], c[1])).copied())
+            .context("step")?;
+        signals_to_py(py, &s)
     }
 
     /// Run `commands` (K, 2) and return the signals stacked: arrays of shape (K, ...) for `t`,

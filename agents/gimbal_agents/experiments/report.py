@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from gimbal_gym.atomic import fsync_path
 
 from .outcome import md_table, predictions_table
 
@@ -183,19 +184,6 @@ def _fsync_file(path: str) -> None:
         os.close(fd)
 
 
-def _fsync_dir(path: str) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover - platforms without directory fds
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
-
-
 def publish(doc: Mapping[str, Any], staging: str, out: str, figures: Sequence[str]) -> list[str]:
     """Write reproduce.json and report.md into ``staging`` and move them and ``figures`` (names in
     ``staging``) into ``out``: figures first, report.md last. Returns the published paths."""
@@ -204,11 +192,11 @@ def publish(doc: Mapping[str, Any], staging: str, out: str, figures: Sequence[st
     _write(os.path.join(staging, REPORT), markdown(clean).encode("utf-8"))
     for f in figures:
         _fsync_file(os.path.join(staging, f))
-    _fsync_dir(staging)
+    fsync_path(staging)
     paths = []
     for name in [*figures, RESULTS, REPORT]:
         dst = os.path.join(out, name)
         os.replace(os.path.join(staging, name), dst)
         paths.append(dst)
-    _fsync_dir(out)
+    fsync_path(out)
     return paths
