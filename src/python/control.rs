@@ -59,6 +59,11 @@ pub(crate) fn _restore_controller<'py>(
         .call1((cls, kind, config))
 }
 
+/// The largest magnitude a measured angle (rad), rate (rad/s) or acceleration (rad/s^2) may have:
+/// far above any plant that has not diverged (it diverges at rates of 1e4 rad/s), far below
+/// where an observer's state would overflow.
+const MAX_MEASURED: f64 = 1e9;
+
 fn measurement(obj: &Bound<'_, PyAny>) -> PyResult<Measurement> {
     let d = obj.cast::<PyDict>().map_err(|_| {
         PyTypeError::new_err("`measured` must be a dict with angles, rates and acc (as in Plant signals['measured'])")
@@ -68,6 +73,14 @@ fn measurement(obj: &Bound<'_, PyAny>) -> PyResult<Measurement> {
             .get_item(k)?
             .ok_or_else(|| errors::invalid_config(&format!("measured.{k}"), "missing"))?;
         let r = super::arrays::single(&v, &format!("measured.{k}"), 2)?;
+        // (a sensor's reading, far beyond what a plant that has not diverged gives: refused
+        // before a controller's observer integrates it into a state it cannot recover from)
+        if let Some(i) = (0..2).find(|&i| r[i].abs() > MAX_MEASURED) {
+            return Err(errors::invalid_config(
+                &format!("measured.{k}[{i}]"),
+                &format!("{:e} is out of range (|value| <= {MAX_MEASURED:e})", r[i]),
+            ));
+        }
         Ok([r[0], r[1]])
     };
     Ok(Measurement {
@@ -163,8 +176,9 @@ impl PyController {
 
     /// One control period: `reference` of shape (2, 3) (`[pos, vel, acc]` per axis, rad, rad/s,
     /// rad/s^2) and `measured` a dict with `angles`, `rates`, `acc` (as in `Plant` signals).
-    /// Returns the torques `[T_a, T_e]` (N m). A refused step (a torque that is not finite, from
-    /// inputs far out of range) leaves the controller as it was.
+    /// Returns the torques `[T_a, T_e]` (N m). A measured value above 1e9 in magnitude is refused,
+    /// naming it; a refused step (also a torque that is not finite, from a reference far out of
+    /// range) leaves the controller as it was.
     #[pyo3(signature = (reference, measured, t=0.0))]
     fn step<'py>(
         &mut self,

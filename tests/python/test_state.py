@@ -220,36 +220,38 @@ def test_a_mangled_state_never_panics(which, pick, junk):
         pass
 
 
-def test_a_state_that_json_cannot_hold_is_not_pickled():
-    """Absurd inputs (or a diverged step) can leave a non-finite state behind, from which no step
-    succeeds again; pickling it says so instead of writing a pickle that cannot be read back,
-    and a reset clears it."""
-    ctrl = gg.controllers.PID()
-    ctrl.step(REF, {"angles": [1e308, 0.0], "rates": [1e308, -1e308], "acc": [0.0, 0.0]})
-    with pytest.raises(gg.NonFiniteError):
-        ctrl.step(REF, {"angles": [0.0, 0.0], "rates": [0.0, 0.0], "acc": [0.0, 0.0]})
-    for copier in (pickle.dumps, copy.deepcopy):
-        with pytest.raises(ValueError, match=r"not finite.*reset\(\)"):
-            copier(ctrl)
-    ctrl.reset()
-    assert pickle.loads(pickle.dumps(ctrl)).config == ctrl.config
+def test_absurd_inputs_are_refused_before_they_reach_the_state():
+    """Absurd measurements (far beyond a plant that has not diverged) are refused up front,
+    naming the element, and absurd references are refused when the torque is not finite; either
+    way the controller goes on as if the call never happened, and pickles (a non-finite state,
+    which JSON cannot hold, could once be left behind this way)."""
+    for kind in ("pid", "adrc", "inverse"):
+        ctrl = gg.controllers.make(kind)
+        twin = copy.deepcopy(ctrl)
+        with pytest.raises(gg.InvalidConfigError, match=r"measured\.angles\[0\]"):
+            ctrl.step(REF, {"angles": [1e308, 0.0], "rates": [1e308, -1e308], "acc": [0.0, 0.0]})
+        with pytest.raises(gg.InvalidConfigError, match=r"measured\.rates\[1\]"):
+            ctrl.step(REF, {"angles": [0.0, 0.0], "rates": [0.0, -2e9], "acc": [0.0, 0.0]})
+        calm = {"angles": [0.0, 0.0], "rates": [0.0, 0.0], "acc": [0.0, 0.0]}
+        assert ctrl.step(REF, calm).tobytes() == twin.step(REF, calm).tobytes(), kind
+        assert pickle.loads(pickle.dumps(ctrl)).config == ctrl.config
 
 
 # ---- a refused call leaves the object as it was --------------------------------------------------
-REF = np.array([[0.05, 0.1, 0.0], [0.02, 0.0, 0.1]])
+MOVING = np.array([[0.05, 0.1, 0.0], [0.02, 0.0, 0.1]])
 MEASURED = {"angles": [0.01, 0.02], "rates": [0.1, 0.2], "acc": [0.0, 0.0]}
 
 
 @pytest.mark.parametrize("kind", ["pid", "inverse"])
 def test_a_refused_controller_step_leaves_the_controller_as_it_was(kind):
     c = gg.controllers.make(kind)
-    c.step(REF, MEASURED)
+    c.step(MOVING, MEASURED)
     twin = copy.deepcopy(c)
     with pytest.raises(gg.NonFiniteError):
         c.step(np.full((2, 3), 1e308), MEASURED)  # (a torque that is not finite)
     assert pickle.dumps(c) == pickle.dumps(twin)
     for k in range(3):
-        assert c.step(REF, MEASURED, 1e-3 * k).tobytes() == twin.step(REF, MEASURED, 1e-3 * k).tobytes()
+        assert c.step(MOVING, MEASURED, 1e-3 * k).tobytes() == twin.step(MOVING, MEASURED, 1e-3 * k).tobytes()
 
 
 def test_a_refused_plant_reset_or_step_or_run_leaves_the_plant_as_it_was():
