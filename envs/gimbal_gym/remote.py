@@ -22,8 +22,8 @@ name checked against the certificate (by default the host of ``address``).
 Actions outside the action space ``[-1, 1]`` are clipped before they are sent, as the in-process
 envs clip them (the server, to the protocol's letter, refuses values outside its spec's bounds);
 NaN or inf actions are refused before, with the in-process envs' ``NonFiniteError``, except in
-the row of an env that the step autoresets (NEXT_STEP), which is sent as zeros: as in process,
-its action is ignored. The rows of
+the row of an env the step resets, not steps (never reset; NEXT_STEP: ended), which is sent as
+zeros: as in process, its action is ignored. The rows of
 ``plant_params`` of envs a masked reset leaves are not read, as in process.
 """
 
