@@ -70,7 +70,7 @@ def _vector_seed(env: gym.vector.VectorEnv, seed: Any, seeded: np.ndarray) -> in
 def autoreset_rows_zeroed(actions: np.ndarray, resets: np.ndarray | None) -> np.ndarray | None:
     """``actions`` (``(n, 2)``) with the rows ``resets`` zeroed, the envs that the step resets
     instead of stepping (None: none), when every NaN or inf of ``actions`` is in such a row: their
-    actions are ignored, as SyncVectorEnv ignores them (docs/ARCHITECTURE.md §4, "Actions");
+    actions are ignored, as SyncVectorEnv ignores them (docs/ARCHITECTURE.md §4, on actions);
     else None."""
     if resets is None or np.any(~np.isfinite(actions).all(axis=1) & ~resets):
         return None

@@ -1,7 +1,7 @@
 //! A step's actions, checked: every value finite, except in the rows of the envs that the step
 //! resets instead of stepping (NEXT_STEP's autoreset). Their actions are ignored whatever they
 //! are, as gymnasium's `SyncVectorEnv` ignores them (it resets such a sub-env without passing
-//! its action), so a NaN there is no error (docs/ARCHITECTURE.md §4, "Actions").
+//! its action), so a NaN there is no error (docs/ARCHITECTURE.md §4, its entry on actions).
 
 use std::borrow::Cow;
 

@@ -104,6 +104,20 @@ def test_a_run_that_fails_writing_its_plots_leaves_the_earlier_results(tmp_path,
 
 def test_a_ctrl_c_during_the_moves_takes_effect_after_them(tmp_path, monkeypatch):
     import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("Python's signal handlers run in the main thread only")
+    # (Python's own handler, as in a command-line run: a test runner's worker may ignore SIGINT)
+    kept = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _interrupt_during_moves(tmp_path, monkeypatch)
+    finally:
+        signal.signal(signal.SIGINT, kept)
+
+
+def _interrupt_during_moves(tmp_path, monkeypatch):
+    import signal
 
     out = tmp_path / "out"
     with atomic.staged_outputs(str(out), last=("main.json",)) as staging:
