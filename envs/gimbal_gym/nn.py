@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from . import atomic
-from ._core import MLP, NN_INPUTS, REGIMES, dataset, train
+from ._core import MLP, NN_INPUTS, REGIMES, dataset, observation_layout, train
 
 __all__ = [
     "COMPENSATOR_FORMAT",
@@ -180,7 +180,7 @@ def compensator_inputs(
     ``u_d / action_scale`` entries (``"pid_torque"``; float32 there, so not bitwise the
     controller's)."""
     o = np.atleast_2d(np.asarray(obs, dtype=np.float64))
-    widths = _compensation_widths()
+    widths = _COMPENSATION_WIDTHS
     if o.ndim != 2 or o.shape[1] not in widths:
         raise ValueError(
             f"obs: Compensation-v0 observations of shape [{widths[0]}] or [n, {widths[0]}] ({widths[1]} with "
@@ -207,12 +207,10 @@ def compensator_inputs(
     return np.concatenate([r, rd, u_d], axis=1)
 
 
-def _compensation_widths() -> tuple[int, int]:
-    """The widths of Compensation-v0's observation, plain and privileged (its layout tables)."""
-    from ._core import observation_layout
-
-    plain, privileged = (sum(w for _, w, _, _ in observation_layout("compensation", p)) for p in (False, True))
-    return plain, privileged
+#: The widths of Compensation-v0's observation, plain and privileged (its layout tables), read once.
+_COMPENSATION_WIDTHS: tuple[int, int] = tuple(  # type: ignore[assignment]
+    sum(w for _, w, _, _ in observation_layout("compensation", p)) for p in (False, True)
+)
 
 
 class CompensatorPolicy:
