@@ -79,7 +79,7 @@ pub fn from_json_named<T: serde::de::DeserializeOwned>(s: &str) -> Result<T> {
     let mut de = serde_json::Deserializer::from_str(s);
     serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let path = e.path().to_string();
-        let msg = e.inner().to_string();
+        let msg = data_error_message(e.inner());
         // serde reports "unknown field `x`, expected ..." / "missing field `x`": name the key itself.
         let key = msg
             .strip_prefix("unknown field `")
@@ -103,6 +103,37 @@ pub fn from_json_named<T: serde::de::DeserializeOwned>(s: &str) -> Result<T> {
         };
         GimbalError::config(field, msg)
     })
+}
+
+/// A serde_json error's message as a user reads it: for a value of the wrong type or range, the
+/// key names the place, so the text's position (a line and column of JSON that is often written
+/// by the caller's code, not by the user) is left out, and Rust's type names are said in words
+/// ("expected usize": "expected a non-negative integer"). A syntax error keeps its position.
+fn data_error_message(e: &serde_json::Error) -> String {
+    let msg = e.to_string();
+    if e.classify() != serde_json::error::Category::Data {
+        return msg;
+    }
+    let at = format!(" at line {} column {}", e.line(), e.column());
+    let msg = msg.strip_suffix(&at).unwrap_or(&msg);
+    const WORDS: [(&str, &str); 10] = [
+        ("usize", "a non-negative integer"),
+        ("u64", "a non-negative integer"),
+        ("u32", "a non-negative integer"),
+        ("u16", "a non-negative integer"),
+        ("u8", "a non-negative integer"),
+        ("i64", "an integer"),
+        ("i32", "an integer"),
+        ("f64", "a number"),
+        ("f32", "a number"),
+        ("bool", "a boolean"),
+    ];
+    for (rust, words) in WORDS {
+        if let Some(head) = msg.strip_suffix(&format!("expected {rust}")) {
+            return format!("{head}expected {words}");
+        }
+    }
+    msg.to_string()
 }
 
 /// The number at `key` of the JSON object `m`, with errors naming `field.key` (missing, not a
@@ -133,5 +164,34 @@ mod tests {
         let mut b = json!({"a": 1});
         deep_merge(&mut b, &json!({"a": {"b": 2}}));
         assert_eq!(b, json!({"a": {"b": 2}}));
+    }
+
+    #[derive(Debug, serde::Deserialize)]
+    #[allow(dead_code)] // (read only to be refused)
+    struct Steps {
+        steps: usize,
+        scale: Vec<f64>,
+    }
+
+    #[test]
+    fn a_value_of_the_wrong_type_is_named_by_its_key_in_words_without_the_text_position() {
+        let said = |s: &str| {
+            from_json_named::<Steps>(s)
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default()
+        };
+        let negative = said(r#"{"steps": -3, "scale": []}"#);
+        assert!(negative.contains("`steps`"), "{negative}");
+        assert!(negative.contains("expected a non-negative integer"), "{negative}");
+        assert!(!negative.contains("line 1"), "{negative}");
+        let word = said(r#"{"steps": 1, "scale": [1.0, "x"]}"#);
+        assert!(
+            word.contains("`scale[1]`") && word.ends_with("expected a number"),
+            "{word}"
+        );
+        // a syntax error (here a NaN, which JSON lacks) keeps its position in the text
+        let nan = said(r#"{"steps": 1, "scale": [NaN]}"#);
+        assert!(nan.contains("line 1 column"), "{nan}");
     }
 }

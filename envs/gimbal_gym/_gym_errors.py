@@ -13,6 +13,7 @@ catching either catches it:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -41,8 +42,8 @@ def reset_mask_arg(options: dict[str, Any] | None, n: int) -> np.ndarray | None:
     """``options["reset_mask"]`` of a vector env of ``n`` envs, checked as SyncVectorEnv checks
     it (its type and dtype: :class:`ResetMaskTypeError`; its shape, or no True value: a
     ``ValueError``), copied; None when there is none."""
-    if options is None or "reset_mask" not in options:
-        return None
+    if not isinstance(options, Mapping) or "reset_mask" not in options:
+        return None  # (options that are no mapping are refused with the other options' check)
     m = options["reset_mask"]
     if not isinstance(m, np.ndarray) or m.dtype != np.bool_:
         got = type(m).__name__ if not isinstance(m, np.ndarray) else f"an array of dtype {m.dtype}"

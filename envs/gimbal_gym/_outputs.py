@@ -231,12 +231,29 @@ def single_reset_info(query: Query, i: int = 0, keys: tuple[str, ...] = RESET_IN
     return {key: query(name, ids)[0] for key, name in RESET_SOURCES if key in keys}
 
 
+def check_reset_option_names(options: Any, single: bool = False) -> None:
+    """A TypeError unless ``options`` is a mapping (or None), and a ValueError naming each key
+    that is no reset option of the env (a single env's: ``RESET_OPTIONS``; a vector env's also
+    ``reset_mask``): a misspelt option would otherwise leave the reset as if it were not given.
+    (gymnasium's ``SyncVectorEnv`` takes ``reset_mask`` out before it passes the options on.)"""
+    if options is None:
+        return
+    if not isinstance(options, Mapping):
+        raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+    known = RESET_OPTIONS if single else ("reset_mask", *RESET_OPTIONS)
+    unknown = sorted(repr(k) for k in options if k not in known)
+    if unknown:
+        names = ", ".join(repr(k) for k in known)
+        raise ValueError(f"unknown reset option {', '.join(unknown)}: the options of this env are {names}")
+
+
 def reset_options(options: Mapping[str, Any] | None, n: int, single: bool = False) -> dict[str, np.ndarray]:
     """The reset options that set outputs (``plant_params``), checked: float64 arrays of shape
     ``(n, k)`` (``(k,)`` broadcasts to every env; a single env takes ``(k,)``), NaN where the
     value is left as sampled. The values themselves are checked by the core, which names the env
     and the parameter."""
     out: dict[str, np.ndarray] = {}
+    check_reset_option_names(options, single)
     if not options:
         return out
     for name in RESET_OPTIONS:
@@ -259,9 +276,11 @@ def reset_options(options: Mapping[str, Any] | None, n: int, single: bool = Fals
 def stack_reset_options(per_env: Sequence[Mapping[str, Any] | None], n: int) -> dict[str, np.ndarray]:
     """Reset options given per env (SB3's ``set_options``: a dict per env) as one vector reset's:
     each option that sets outputs (``plant_params``) as the envs' rows stacked, NaN for an env
-    that does not give it; the other options are left out."""
+    that does not give it; a key that is no reset option is refused, as a single env refuses it."""
     out: dict[str, np.ndarray] = {}
     per_env = list(per_env) + [None] * (n - len(per_env))
+    for o in per_env[:n]:
+        check_reset_option_names(o, single=True)  # (each env's, as DummyVecEnv's envs check them)
     for name in RESET_OPTIONS:
         rows = [o.get(name) if o else None for o in per_env[:n]]
         if all(r is None for r in rows):

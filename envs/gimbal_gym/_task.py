@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from ._core import TASK_KEYS, RandomizationSpec
+from ._core import TASK_KEYS, InvalidConfigError, RandomizationSpec
 
 # the arguments the env classes take themselves (not part of the task configuration)
 ENV_KEYS = ("render_mode", "info_plant", "episode_statistics", "reset_info_keys", "step_info_keys")
@@ -78,14 +79,40 @@ def task_config(
     base["task"] = task
     if randomization is not None or "randomization" not in base:
         base["randomization"] = _spec_value(randomization)
+    bad = _first_non_finite(base)
+    if bad is not None:  # (JSON holds no NaN: the core would read a syntax error at a position)
+        err = InvalidConfigError(f"invalid `{bad[0]}`: must be finite, got {bad[1]!r}")
+        err.field = bad[0]  # type: ignore[attr-defined]  (as the core's errors name it)
+        raise err
     return json.dumps(base, default=_json_number)
 
 
+def _first_non_finite(value: Any, path: str = "") -> tuple[str, float] | None:
+    """The path (``action_scale[0]``, ``randomization.mass.low``) and value of the first NaN or
+    infinity in a configuration's numbers, or None."""
+    if isinstance(value, (float, np.floating)):
+        return None if math.isfinite(value) else (path, float(value))
+    if isinstance(value, Mapping):
+        items: Any = ((f"{path}.{k}" if path else str(k), v) for k, v in value.items())
+    elif isinstance(value, (list, tuple, np.ndarray)):
+        items = ((f"{path}[{i}]", v) for i, v in enumerate(value))
+    else:
+        return None
+    for sub, v in items:
+        found = _first_non_finite(v, sub)
+        if found is not None:
+            return found
+    return None
+
+
 def _json_number(value: Any) -> Any:
-    """A numpy scalar in a configuration (``episode_steps=np.int64(5)``) as the Python number it
-    holds; anything else JSON cannot hold is a TypeError naming its type."""
+    """A numpy scalar or array of numbers in a configuration (``episode_steps=np.int64(5)``,
+    ``action_scale=np.array([1.0, 0.5])``) as the Python numbers it holds; anything else JSON
+    cannot hold is a TypeError naming its type."""
     if isinstance(value, np.generic) and isinstance(value.item(), (bool, int, float)):
         return value.item()
+    if isinstance(value, np.ndarray) and value.dtype.kind in "biuf":
+        return value.tolist()
     raise TypeError(f"a configuration value must be a number, a string, a list or a dict, got {type(value).__name__}")
 
 

@@ -55,16 +55,31 @@ def _vector_seeds(seed: list[Any] | tuple[Any, ...], which: np.ndarray, seeded: 
     return seeds
 
 
-def _vector_seed(env: gym.vector.VectorEnv, seed: Any, seeded: np.ndarray) -> int | None:
+def _vector_seed(env: gym.vector.VectorEnv, seed: Any, seeded: np.ndarray) -> int | list[None] | None:
     """A vector reset's one ``seed``, checked, which also seeds ``env``'s own ``np_random`` (as
-    gymnasium's reset does); or, for None, a random seed unless every sub-env the reset resets was
-    ``seeded`` before (then None: they go on from their own generators)."""
-    if seed is not None:
-        seed = _check_seed(seed, "seed")
-        gym.vector.VectorEnv.reset(env, seed=seed)
-    elif not seeded.all():
+    gymnasium's reset does, so that ``np_random_seed`` is the seed that reproduces the reset);
+    for None: None when every sub-env the reset resets was ``seeded`` before (they go on from
+    their own streams), a random seed when none was, and when only some were, a list of Nones
+    for :func:`_vector_seeds` (the seeded go on, each other one draws its own seed)."""
+    if seed is None:
+        if seeded.all():
+            return None
+        if seeded.any():
+            return [None] * env.num_envs
         seed = _random_seed()
+    seed = _check_seed(seed, "seed")
+    gym.vector.VectorEnv.reset(env, seed=seed)
     return seed
+
+
+def float_actions(actions: Any, name: str = "actions") -> np.ndarray:
+    """``actions`` as a float64 array (``np.asarray``'s conversion), a complex array refused
+    with a TypeError naming ``name`` (NumPy would drop its imaginary parts with only a
+    warning)."""
+    a = np.asarray(actions)
+    if a.dtype.kind == "c":
+        raise TypeError(f"{name} must be real numbers, got an array of dtype {a.dtype}")
+    return np.asarray(a, dtype=np.float64)
 
 
 def autoreset_rows_zeroed(actions: np.ndarray, resets: np.ndarray | None) -> np.ndarray | None:
@@ -180,9 +195,12 @@ class GimbalEnv(gym.Env):
     def _reset(self, seed: int | None, options: dict[str, Any] | None, taken: Callable[[], None]):
         if seed is not None:
             seed = _check_seed(seed)
-        super().reset(seed=seed)
-        if seed is None and not self._seeded:
+        elif not self._seeded:
             seed = _random_seed()
+        # np_random is seeded with the episode's own seed, so that `np_random_seed` is the seed
+        # that reproduces the run (the episodes are drawn from the counter-based streams of
+        # that seed, not from np_random: ARCHITECTURE.md §5)
+        super().reset(seed=seed)
         if seed is not None:
             self._seeded = True
         # plant_params: (K,), NaN where sampled as usual (the core checks the values)
@@ -201,7 +219,7 @@ class GimbalEnv(gym.Env):
         try:
             results = self._batch.step_single(action, self._needs_reset, bits)
         except TypeError:
-            results = self._batch.step_single(np.asarray(action, dtype=np.float64), self._needs_reset, bits)
+            results = self._batch.step_single(float_actions(action, "action"), self._needs_reset, bits)
         if results is None:
             raise gym.error.ResetNeeded("the episode has ended (or never started): call reset() before step()")
         self._needs_reset = results[3]

@@ -69,7 +69,7 @@ from ._outputs import (
     results,
     vector_step_infos,
 )
-from .envs import _vector_seed, _vector_seeds, autoreset_rows_zeroed, seeding_kept
+from .envs import _vector_seed, _vector_seeds, autoreset_rows_zeroed, float_actions, seeding_kept
 from .vector import autoreset_mode_arg
 
 __all__ = ["RemoteError", "RemoteVectorEnv", "make_vec"]
@@ -464,22 +464,21 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         # reset at that episode (the protocol's rule), where gymnasium's reset() moves on
         settings.setdefault("reset_mask", tensor_utils.pack_tensor(which))
         # as gimbal_gym.vector: an unseeded sub-env draws a random seed (here, on the client)
+        if not isinstance(seed, (list, tuple)):
+            seed = _vector_seed(self, seed, self._seeded[which])  # (a list when only some were seeded)
         if isinstance(seed, (list, tuple)):
             seeds = _vector_seeds(seed, which, self._seeded)
             given = np.array([s is not None for s in seeds])
             settings["seeds"] = tensor_utils.pack_tensor(np.array([s or 0 for s in seeds], dtype=np.uint64))
             settings["seeds_mask"] = tensor_utils.pack_tensor(given)
-            self._send(_protocol()[0].ResetRequest(settings=settings))
-            taken()
-            self._seeded |= which & given
+        elif seed is not None:
+            settings["seed"] = tensor_utils.pack_tensor(np.uint64(seed))
+            given = np.ones(n, dtype=bool)
         else:
-            seed = _vector_seed(self, seed, self._seeded[which])
-            if seed is not None:
-                settings["seed"] = tensor_utils.pack_tensor(np.uint64(seed))
-            self._send(_protocol()[0].ResetRequest(settings=settings))
-            taken()
-            if seed is not None:
-                self._seeded[which] = True
+            given = np.zeros(n, dtype=bool)
+        self._send(_protocol()[0].ResetRequest(settings=settings))
+        taken()
+        self._seeded |= which & given
         self._reset_once = True
         self._resets_next[which] = False
         self._observe()
@@ -487,7 +486,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         return (obs.copy() if self.copy else obs), self._reset_infos({}, which)
 
     def step(self, actions):
-        a = np.asarray(actions, dtype=np.float64)
+        a = float_actions(actions)
         n = self.num_envs
         if a.shape != (n, 2):
             raise ValueError(f"actions must have shape ({n}, 2), got {a.shape}")

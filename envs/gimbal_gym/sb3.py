@@ -42,7 +42,7 @@ from gymnasium.vector import AutoresetMode
 
 from ._core import EPISODE_INFO, EPISODE_SOURCES, INFO_KEYS
 from ._outputs import stack_reset_options
-from .envs import _check_seed
+from .envs import _check_seed, float_actions
 from .vector import GimbalVectorEnv
 
 __all__ = ["GimbalSb3VecEnv", "make_vec_env"]
@@ -97,7 +97,7 @@ class GimbalSb3VecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
+        self._actions = float_actions(actions).reshape(self.num_envs, 2)
 
     def step_wait(self):
         if self._actions is None:

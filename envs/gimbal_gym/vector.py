@@ -42,6 +42,7 @@ from .envs import (
     _vector_seed,
     _vector_seeds,
     check_kernel,
+    float_actions,
     render_frame,
     reset_info,
     seeding_kept,
@@ -237,6 +238,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         mask = None if m is None else [bool(v) for v in m]
         which = np.ones(self.num_envs, dtype=bool) if m is None else m
         options_set = reset_options(options, self.num_envs)  # plant_params, NaN: as sampled
+        if not isinstance(seed, (list, tuple)):
+            seed = _vector_seed(self, seed, self._seeded[which])  # (a list when only some were seeded)
         if isinstance(seed, (list, tuple)):
             seeds = _vector_seeds(seed, which, self._seeded)
             # one call, O(num_envs): sub-env i starts seeds[i] itself (a single env reset with it)
@@ -244,7 +247,6 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             taken()
             self._seeded |= which & np.array([s is not None for s in seeds])
         else:
-            seed = _vector_seed(self, seed, self._seeded[which])
             self._batch.reset(seed, mask, **options_set)
             taken()
             if seed is not None:
@@ -257,7 +259,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     def step(self, actions):
         a = actions
         if type(a) is not np.ndarray or a.dtype not in _FLOAT_DTYPES:
-            a = np.asarray(actions, dtype=np.float64)
+            a = float_actions(actions)
         b = self._batch
         if self.batch_size is None and self._reset_infos_in_step:
             # one call into Rust: the shape check, the step and, in the common case (every env
@@ -372,10 +374,11 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         pool = self._pool("async_reset")
         n = self.num_envs
         with seeding_kept(self):  # (a refused reset, e.g. with envs in flight, leaves it as it was)
+            if not isinstance(seed, (list, tuple)):
+                seed = _vector_seed(self, seed, self._seeded)
             if isinstance(seed, (list, tuple)):
                 seeds = _vector_seeds(seed, np.ones(n, dtype=bool), self._seeded)
             else:
-                seed = _vector_seed(self, seed, self._seeded)
                 seeds = [None if seed is None else (seed + i) % 2**64 for i in range(n)]
             pool.send_reset(np.arange(n, dtype=np.int64), seeds)
         self._seeded |= np.array([s is not None for s in seeds])
@@ -390,7 +393,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
                 "the vector env has not been reset: call async_reset() or reset() before send()"
             )
         ids = self._env_ids(env_ids)
-        a = np.asarray(actions, dtype=np.float64)
+        a = float_actions(actions)
         if a.shape != (len(ids), 2):
             raise ValueError(f"actions must have shape ({len(ids)}, 2) (one row per env id), got {a.shape}")
         pool.send(np.ascontiguousarray(a), ids)

@@ -33,6 +33,7 @@ use super::errors;
 use crate::batch::fields::{self, FieldMask};
 use crate::batch::{Batch, Kernel, Pool, RecvFields};
 use crate::task::TaskConfig;
+use crate::GimbalError;
 use pyo3::types::{PyDict, PyTuple};
 
 /// How long `recv` waits between two checks for Ctrl-C.
@@ -186,6 +187,10 @@ impl PyBatch {
         let a = single_action(action)?;
         if needs_reset {
             return Ok(None);
+        }
+        // (named as the single env's action is shaped, `action[j]`, not as a batch's row)
+        if let Some(j) = a.iter().position(|v| !v.is_finite()) {
+            return Err(errors::to_py(GimbalError::non_finite(format!("action[{j}]")), "step"));
         }
         let mut guard = self.lock(py);
         self.with_outputs(py, &mut guard, true, |batch, out| {

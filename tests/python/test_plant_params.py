@@ -229,7 +229,9 @@ def test_options_given_per_env_stack_as_one_reset():
 
     row = np.full(K, np.nan)
     row[COL["m_m"]] = 1.25
-    got = stack_reset_options([{}, {"plant_params": row, "other": 1}, None], 3)
+    with pytest.raises(ValueError, match="unknown reset option 'other'"):  # (as a single env's reset)
+        stack_reset_options([{}, {"plant_params": row, "other": 1}, None], 3)
+    got = stack_reset_options([{}, {"plant_params": row}, None], 3)
     assert list(got) == ["plant_params"] and got["plant_params"].shape == (3, K)
     np.testing.assert_array_equal(got["plant_params"][1], row)
     assert np.isnan(got["plant_params"][[0, 2]]).all()

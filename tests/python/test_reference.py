@@ -60,7 +60,7 @@ def test_a_builder_names_the_core_fields_with_its_defaults(kind):
 
 
 def test_builders_check_types_but_leave_ranges_to_evaluate():
-    with pytest.raises(gg.InvalidConfigError, match="expected f64"):
+    with pytest.raises(gg.InvalidConfigError, match="expected a number"):
         refs.sine("loud", 1.0)
     with pytest.raises(gg.InvalidConfigError, match="freq_hz"):
         _core.reference("sine", {"amplitude": 1.0})
