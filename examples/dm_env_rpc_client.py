@@ -21,7 +21,9 @@ from dm_env_rpc.v1 import connection, dm_env_adaptor, dm_env_rpc_pb2
 
 
 def run(address: str, episodes: int, num_envs: int, token: str | None) -> list[float]:
-    channel = grpc.insecure_channel(address)
+    # gRPC's channels receive at most 4 MiB a message by default: the adaptor requests every
+    # observation, some 0.8 kB an env, so a world of more than about 5000 envs needs the limit raised
+    channel = grpc.insecure_channel(address, options=[("grpc.max_receive_message_length", -1)])
     grpc.channel_ready_future(channel).result(timeout=10)
     metadata = [("authorization", f"Bearer {token}")] if token else None
     with connection.Connection(channel, metadata=metadata) as conn:

@@ -35,6 +35,14 @@ pub enum GimbalError {
         /// The shape that was given.
         got: String,
     },
+    /// A step of env `env`, whose episode has ended, under DISABLED autoreset: the env must be
+    /// reset first (a masked reset). Python: `InvalidConfigError` naming `reset_mask`; the
+    /// server: `FAILED_PRECONDITION`, each in its own words.
+    #[error("env {env} has ended: reset it before stepping it (autoreset_mode DISABLED)")]
+    Ended {
+        /// The env's index in its batch.
+        env: usize,
+    },
     /// A long computation was stopped by its caller (the Python bindings: Ctrl-C).
     #[error("interrupted")]
     Interrupted,

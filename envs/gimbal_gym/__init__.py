@@ -42,7 +42,7 @@ for _name in ("Compensation", "Tracking", "Stabilization"):
             id=_id,
             entry_point=f"gimbal_gym.envs:{_name}Env",
             # native, or remote with address="HOST:PORT" (gimbal_gym.remote)
-            vector_entry_point=f"gimbal_gym.remote:{_name.lower()}_vector_env",
+            vector_entry_point=f"gimbal_gym._entry_points:{_name.lower()}_vector_env",
         )
 del _name, _id
 

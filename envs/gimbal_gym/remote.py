@@ -51,7 +51,9 @@ from ._core import (
     OBS_BOUND,
     PLANT_PARAM_NAMES,
     RESET_SOURCES,
+    TASK_KEYS,
     WIRE_OBSERVATIONS,
+    InvalidConfigError,
     NonFiniteError,
     RpcClient,
     RpcStreamError,
@@ -69,6 +71,7 @@ from ._outputs import (
     results,
     vector_step_infos,
 )
+from ._task import unexpected_kwarg
 from .envs import _vector_seed, _vector_seeds, autoreset_rows_zeroed, float_actions, seeding_kept
 from .vector import autoreset_mode_arg
 
@@ -176,6 +179,12 @@ def _setting(name: str, value: Any):
     raise TypeError(f"env argument {name!r}: cannot send a {type(value).__name__} to the server")
 
 
+# the arguments the remote env takes itself, and its output options (the rest configure the task)
+_OUTPUT_KEYS = ("info_plant", "episode_statistics", "reset_info_keys", "step_info_keys")
+_OWN_KEYS = ("address", "env_id", "num_envs", "token", "autoreset_mode", "copy", "timeout", "tls_ca", "tls_server_name")
+_OWN_KEYS += _OUTPUT_KEYS
+
+
 class RemoteVectorEnv(gym.vector.VectorEnv):
     """``num_envs`` envs of ``env_id`` in a world of the server at ``address`` (``HOST:PORT``)."""
 
@@ -204,10 +213,13 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self._conn: RpcClient | None = None
         if env_kwargs.get("max_episode_steps") == -1:
             env_kwargs.pop("max_episode_steps")
-        for unsupported in ("render_mode", "num_threads"):
+        for unsupported in ("render_mode", "num_threads", "kernel", "batch_size"):  # (the in-process env's)
             if env_kwargs.get(unsupported) is not None:
                 raise ValueError(f"{unsupported} is not available for a remote vector env")
             env_kwargs.pop(unsupported, None)
+        unknown = sorted(set(env_kwargs) - {*TASK_KEYS, *_OUTPUT_KEYS, "randomization", "config"})
+        if unknown:  # (as the in-process env's TypeError: `seed=` is refused, not sent as the world's)
+            raise unexpected_kwarg(unknown, type(self).__name__, _OWN_KEYS)
         self.info_plant = env_kwargs.pop("info_plant", False)
         self._check_options()  # (before connecting; `_outputs_changed` once connected)
         self.episode_statistics = env_kwargs.pop("episode_statistics", True)
@@ -292,7 +304,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._seeded = np.zeros(self.num_envs, dtype=bool)
         self._reset_once = False
-        # the envs the next step resets, not steps (never reset; NEXT_STEP: ended): batch/actions.rs
+        # the envs never reset, or ended and not reset since: NEXT_STEP's next step resets them
+        # (their actions ignored: batch/actions.rs), DISABLED's refuses to step them
         self._resets_next = np.ones(self.num_envs, dtype=bool)
         # the last call's answer (`_unpack`): its outputs, buffers and queries apart (by the field
         # table's names), and the envs whose episode ended with the rows sent for them alone
@@ -493,6 +506,14 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         if not self._reset_once:
             raise gym.error.ResetNeeded("the vector env has not been reset: call reset() before step()")
         mode = self.metadata["autoreset_mode"]
+        if mode == AutoresetMode.DISABLED and self._resets_next.any():  # (ended, not reset since)
+            # refused as in process; the server would start a new sequence when all have ended
+            err = InvalidConfigError(
+                f"step: env {int(np.argmax(self._resets_next))} has ended: reset it "
+                "(reset(options={'reset_mask': ...})) before stepping"
+            )
+            err.field = "reset_mask"  # type: ignore[attr-defined]
+            raise err
         try:
             self._step_call(a)  # (NaN and inf refused, the rest clipped to the action space: RpcClient.step)
         except NonFiniteError:  # (nothing was sent) unless all are in rows the step resets
@@ -501,7 +522,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                 raise
             self._step_call(zeroed)
         ended = self._get(STEPPED) & (self._get(TERMINATED) | self._get(TRUNCATED))
-        self._resets_next = ended if mode == AutoresetMode.NEXT_STEP else np.zeros(n, dtype=bool)
+        self._resets_next = np.zeros(n, dtype=bool) if mode == AutoresetMode.SAME_STEP else ended
         same_step = mode == AutoresetMode.SAME_STEP
         # copy=False: the answer's arrays are new at every call (RpcClient.step), so the infos
         # take them as they are instead of copying each again
@@ -569,31 +590,3 @@ def make_vec(
     ``tls_ca`` (a PEM path or text) to connect over TLS; ``env_kwargs`` as for
     ``gymnasium.make_vec`` (``autoreset_mode``, ``randomization``, ``episode_steps``, ...)."""
     return RemoteVectorEnv(address, env_id, num_envs, token=token, tls_ca=tls_ca, **env_kwargs)
-
-
-def _vector_entry(task: str, num_envs: int = 1, address: str | None = None, token: str | None = None, **kwargs: Any):
-    if address is None:
-        if kwargs.get("tls_ca") is not None:
-            raise ValueError("tls_ca needs address= (a remote server)")
-        kwargs.pop("tls_ca", None)
-        from . import vector
-
-        return getattr(vector, f"{task}VectorEnv")(num_envs=num_envs, **kwargs)
-    if kwargs.get("max_episode_steps") is None:
-        kwargs.pop("max_episode_steps", None)
-    return RemoteVectorEnv(address, f"gimbal_gym/{task}-v0", num_envs, token=token, **kwargs)
-
-
-def compensation_vector_env(**kwargs: Any):
-    """The registered vector entry point of Compensation-v0: remote with ``address=``, else native."""
-    return _vector_entry("Compensation", **kwargs)
-
-
-def tracking_vector_env(**kwargs: Any):
-    """The registered vector entry point of Tracking-v0: remote with ``address=``, else native."""
-    return _vector_entry("Tracking", **kwargs)
-
-
-def stabilization_vector_env(**kwargs: Any):
-    """The registered vector entry point of Stabilization-v0: remote with ``address=``, else native."""
-    return _vector_entry("Stabilization", **kwargs)

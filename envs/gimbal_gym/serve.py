@@ -143,8 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
-    if args.token is not None and (not args.token or any(c.isspace() for c in args.token)):
-        print(f"{PROG}: error: --token must be non-empty, without spaces", file=sys.stderr)
+    # (an HTTP header value: a client can send visible ASCII alone)
+    if args.token is not None and (not args.token or not all("!" <= c <= "~" for c in args.token)):
+        print(f"{PROG}: error: --token must be non-empty visible ASCII, without spaces", file=sys.stderr)
         return 2
     if (args.tls_cert is None) != (args.tls_key is None):
         print(f"{PROG}: error: --tls-cert and --tls-key go together", file=sys.stderr)

@@ -452,10 +452,7 @@ fn check_threads(num_threads: Option<usize>) -> Result<()> {
 
 /// The error of a step of env `i`, which has ended, under DISABLED.
 pub(super) fn ended_error(i: usize) -> GimbalError {
-    GimbalError::config(
-        "reset_mask",
-        format!("env {i} has ended: reset it (reset(options={{'reset_mask': ...}})) before stepping"),
-    )
+    GimbalError::Ended { env: i }
 }
 
 /// The synchronous face: `n` envs of `cfg` stepped together, `num_threads` the threads that step

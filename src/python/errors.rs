@@ -78,6 +78,15 @@ pub(crate) fn to_py(e: GimbalError, context: &str) -> PyErr {
                 &what,
             )
         }),
+        GimbalError::Ended { env } => Python::attach(|py| {
+            let reason =
+                format!("env {env} has ended: reset it (reset(options={{'reset_mask': ...}})) before stepping");
+            with_field(
+                py,
+                InvalidConfigError::new_err(format!("{prefix}{reason}")),
+                "reset_mask",
+            )
+        }),
         GimbalError::Singular { what } => SingularSystemError::new_err(format!("{prefix}singular system: {what}")),
         e @ GimbalError::Shape { .. } => PyValueError::new_err(format!("{prefix}{e}")),
         // normally replaced by the signal handler's exception (see progress::Interrupts)

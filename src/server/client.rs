@@ -195,6 +195,32 @@ pub struct Client {
     last_response_len: usize,
 }
 
+/// Why `address` is not `HOST:PORT` (a host name or IPv4 address, or an IPv6 one in brackets,
+/// and a port in 1..=65535), if it is not: a scheme, a path, a missing or impossible port
+/// would otherwise be tried until the timeout, or ignored.
+fn check_address(address: &str) -> Result<(), String> {
+    if address.contains("://") {
+        return Err("give HOST:PORT without a scheme (http://, https://)".into());
+    }
+    if address.contains(['/', '?', '#', '@']) || address.chars().any(|c| c.is_whitespace() || c.is_control()) {
+        return Err("give HOST:PORT alone, without a path, a user or spaces".into());
+    }
+    let Some((host, port)) = address.rsplit_once(':') else {
+        return Err("no port".into());
+    };
+    let bare = host.strip_prefix('[').and_then(|h| h.strip_suffix(']'));
+    if host.is_empty()
+        || (bare.is_none() && host.contains(':'))
+        || bare.is_some_and(|h| h.parse::<std::net::Ipv6Addr>().is_err())
+    {
+        return Err("no host (an IPv6 address goes in brackets: [::1]:PORT)".into());
+    }
+    match port.parse::<u16>() {
+        Ok(p) if p > 0 => Ok(()),
+        _ => Err(format!("the port must be in 1..=65535, got {port:?}")),
+    }
+}
+
 impl Client {
     /// Connect to `address` (`HOST:PORT`) within `timeout`, over TLS with `tls`, sending
     /// `token` as a bearer token. A refused connection (a server still starting) is tried again
@@ -214,6 +240,7 @@ impl Client {
             .map(|t| format!("Bearer {t}").parse::<AsciiMetadataValue>())
             .transpose()
             .map_err(|_| invalid("the token must be printable ASCII".to_string()))?;
+        check_address(address).map_err(|why| invalid(format!("not an address (HOST:PORT): {address:?}: {why}")))?;
         let scheme = if tls.is_some() { "https" } else { "http" };
         let mut endpoint = Endpoint::from_shared(format!("{scheme}://{address}"))
             .map_err(|e| invalid(format!("not an address (HOST:PORT): {address:?}: {e}")))?
@@ -507,5 +534,38 @@ impl Codec for RawCodec {
 
     fn decoder(&mut self) -> RawDecoder {
         RawDecoder
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::check_address;
+
+    #[test]
+    fn an_address_is_host_and_port_alone() {
+        for good in [
+            "127.0.0.1:50051",
+            "localhost:1",
+            "[::1]:65535",
+            "gimbal.example.org:443",
+        ] {
+            assert_eq!(check_address(good), Ok(()), "{good}");
+        }
+        for (bad, why) in [
+            ("127.0.0.1", "no port"),
+            ("127.0.0.1:0", "1..=65535"),
+            ("127.0.0.1:65536", "1..=65535"),
+            ("127.0.0.1:-5", "1..=65535"),
+            ("localhost:", "1..=65535"),
+            (":50051", "no host"),
+            ("::1:50051", "no host"),
+            ("[::g]:50051", "no host"),
+            ("http://127.0.0.1:50051", "without a scheme"),
+            ("127.0.0.1:50051/world", "without a path"),
+            ("user@host:1", "without a path, a user"),
+        ] {
+            let e = check_address(bad).err().unwrap_or_default();
+            assert!(e.contains(why), "{bad}: {e}");
+        }
     }
 }

@@ -46,7 +46,10 @@ impl RpcError {
 impl From<GimbalError> for RpcError {
     fn from(e: GimbalError) -> Self {
         match &e {
-            GimbalError::InvalidConfig { field, .. } if field == "reset_mask" => Self::precondition(e.to_string()),
+            GimbalError::Ended { env } => Self::precondition(format!(
+                "env {env} has ended (autoreset_mode DISABLED): send a Reset whose `reset_mask` setting \
+                 covers it before stepping"
+            )),
             GimbalError::InvalidConfig { .. } | GimbalError::NonFinite { .. } | GimbalError::Shape { .. } => {
                 Self::invalid(e.to_string())
             }

@@ -85,9 +85,10 @@ impl Config {
     /// `insecure`), limits are positive.
     pub fn validate(&self) -> Result<(), StartError> {
         if let Some(t) = &self.token {
-            if t.is_empty() || t.chars().any(|c| c.is_whitespace() || c.is_control()) {
+            // (an HTTP header value: a client can send visible ASCII alone)
+            if t.is_empty() || !t.chars().all(|c| c.is_ascii_graphic()) {
                 return Err(StartError(
-                    "--token must be non-empty, without spaces or control characters".into(),
+                    "--token must be non-empty visible ASCII, without spaces or control characters".into(),
                 ));
             }
         }
@@ -121,7 +122,7 @@ impl Config {
         let l = self.limits;
         if l.max_worlds == 0 || l.max_envs == 0 || l.max_message_bytes < 1024 {
             return Err(StartError(
-                "--max-worlds and --max-envs must be >= 1, --max-message-mb > 0".into(),
+                "--max-worlds and --max-envs must be >= 1, --max-message-mb at least 1 KiB (1/1024)".into(),
             ));
         }
         if l.max_envs > crate::batch::MAX_ENVS {
@@ -130,8 +131,11 @@ impl Config {
                 crate::batch::MAX_ENVS
             )));
         }
-        if self.worker_threads == 0 {
-            return Err(StartError("worker_threads must be >= 1".into()));
+        if self.worker_threads == 0 || self.worker_threads > MAX_WORKER_THREADS {
+            return Err(StartError(format!(
+                "worker_threads must be in 1..={MAX_WORKER_THREADS}, got {}",
+                self.worker_threads
+            )));
         }
         Ok(())
     }
@@ -162,11 +166,60 @@ pub const RECEIVE_WINDOW: u32 = 256 << 10;
 /// The largest HTTP/2 frame the server accepts, bytes (fewer frames for large requests).
 pub const MAX_FRAME: u32 = 256 << 10;
 
+/// The most worker threads a server's runtime may have (`--threads`).
+pub const MAX_WORKER_THREADS: usize = 1024;
+
+/// The stack of each of the runtime's worker threads, bytes (tokio's default, set here so that
+/// [`can_start_threads`] tries the same).
+const WORKER_STACK: usize = 2 << 20;
+
+/// Whether the system lets this process start `n` more threads of `stack` bytes: they are
+/// started, wait until all are (or one failed), and end. tokio's runtime builder panics when the
+/// system refuses it a worker thread and then waits forever for the workers it started, so the
+/// server tries first (a limit of threads, processes or address space: `ulimit -u`, `-v`, a
+/// container's pids).
+fn can_start_threads(n: usize, stack: usize) -> std::io::Result<()> {
+    use std::sync::{Condvar, Mutex};
+    let release = Arc::new((Mutex::new(false), Condvar::new()));
+    let mut started = Vec::with_capacity(n);
+    let mut refused = None;
+    for _ in 0..n {
+        let r = release.clone();
+        let spawned = std::thread::Builder::new().stack_size(stack).spawn(move || {
+            let (done, wake) = &*r;
+            let mut d = done.lock().unwrap_or_else(|p| p.into_inner());
+            while !*d {
+                d = wake.wait(d).unwrap_or_else(|p| p.into_inner());
+            }
+        });
+        match spawned {
+            Ok(h) => started.push(h),
+            Err(e) => {
+                refused = Some(e);
+                break;
+            }
+        }
+    }
+    *release.0.lock().unwrap_or_else(|p| p.into_inner()) = true;
+    release.1.notify_all();
+    for h in started {
+        let _ = h.join();
+    }
+    refused.map_or(Ok(()), Err)
+}
+
 /// Start a server on its own tokio runtime; returns once it listens.
 pub fn spawn(cfg: Config) -> Result<ServerHandle, StartError> {
     cfg.validate()?;
+    can_start_threads(cfg.worker_threads, WORKER_STACK).map_err(|e| {
+        StartError(format!(
+            "cannot start the runtime's {} worker threads (the system refused one: {e}); ask for fewer",
+            cfg.worker_threads
+        ))
+    })?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(cfg.worker_threads)
+        .thread_stack_size(WORKER_STACK)
         .thread_name("gimbal-gym-server")
         .enable_all()
         .build()

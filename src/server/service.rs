@@ -36,14 +36,45 @@ pub struct Shared {
     limits: Limits,
     token: Option<String>,
     worlds: Mutex<HashMap<String, Entry>>,
-    /// Envs of the worlds alive or being built (reserved before the build).
-    envs: Mutex<usize>,
+    /// The worlds and envs alive or being built (reserved before the build), which the limits
+    /// bound: a world counts from its reservation, so concurrent creations cannot pass them.
+    held: Mutex<Held>,
     next_id: AtomicU64,
     shutdown: watch::Receiver<bool>,
     /// The server speaks TLS: a stream that came in plaintext is refused.
     tls: bool,
     /// A response the client has not read for this long ends its stream.
     stall_timeout: Option<Duration>,
+}
+
+/// Worlds and envs held: alive, or reserved by a world being built.
+#[derive(Default)]
+struct Held {
+    worlds: usize,
+    envs: usize,
+}
+
+impl Held {
+    fn free(&mut self, worlds: usize, envs: usize) {
+        self.worlds -= worlds;
+        self.envs -= envs;
+    }
+}
+
+/// A world's reservation of its slot and envs while it is built: given back when dropped (the
+/// build failed, or the stream's task was dropped while it waited) unless the world was kept.
+struct Reservation {
+    shared: Arc<Shared>,
+    envs: usize,
+    kept: bool,
+}
+
+impl Drop for Reservation {
+    fn drop(&mut self) {
+        if !self.kept {
+            lock(&self.shared.held).free(1, self.envs);
+        }
+    }
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -64,7 +95,7 @@ impl Shared {
             limits,
             token,
             worlds: Mutex::new(HashMap::new()),
-            envs: Mutex::new(0),
+            held: Mutex::new(Held::default()),
             next_id: AtomicU64::new(1),
             shutdown,
             tls,
@@ -77,7 +108,7 @@ impl Shared {
     }
     /// Envs alive (or reserved by a world being built).
     pub fn env_count(&self) -> usize {
-        *lock(&self.envs)
+        lock(&self.held).envs
     }
 }
 
@@ -276,35 +307,33 @@ impl Session {
         let limits = self.shared.limits;
         let settings = WorldSettings::parse(&q.settings, limits.max_envs)?;
         let n = settings.num_envs;
-        {
+        let mut reservation = {
             // reserve a world and its envs before building (the build takes a while)
-            let worlds = lock(&self.shared.worlds);
-            let mut envs = lock(&self.shared.envs);
-            if worlds.len() >= limits.max_worlds {
+            let mut held = lock(&self.shared.held);
+            if held.worlds >= limits.max_worlds {
                 return Err(RpcError::new(
                     Code::ResourceExhausted,
                     format!("the server holds its --max-worlds ({}) worlds", limits.max_worlds),
                 ));
             }
-            if *envs + n > limits.max_envs {
+            if held.envs + n > limits.max_envs {
                 return Err(RpcError::new(
                     Code::ResourceExhausted,
                     format!(
                         "{n} more envs would exceed the server's --max-envs ({}; {} in use)",
-                        limits.max_envs, *envs
+                        limits.max_envs, held.envs
                     ),
                 ));
             }
-            *envs += n;
-        }
-        let built = blocking(move || World::new(&settings)).await;
-        let world = match built {
-            Ok(w) => w,
-            Err(e) => {
-                *lock(&self.shared.envs) -= n;
-                return Err(e);
+            held.worlds += 1;
+            held.envs += n;
+            Reservation {
+                shared: self.shared.clone(),
+                envs: n,
+                kept: false,
             }
         };
+        let world = blocking(move || World::new(&settings)).await?;
         let name = format!("world-{}", self.shared.next_id.fetch_add(1, Ordering::Relaxed));
         lock(&self.shared.worlds).insert(
             name.clone(),
@@ -314,6 +343,7 @@ impl Session {
                 world: Arc::new(Mutex::new(world)),
             },
         );
+        reservation.kept = true;
         Ok(CreateWorldResponse { world_name: name })
     }
 
@@ -341,11 +371,10 @@ impl Session {
     async fn step(&mut self, q: StepRequest) -> RpcResult<StepResponse> {
         let world = self.joined()?;
         blocking(move || {
-            let mut w = lock(&world);
-            let state = w.step(&q.actions)?;
+            let (state, observations) = lock(&world).step_observed(&q.actions, &q.requested_observations)?;
             Ok(StepResponse {
                 state: state as i32,
-                observations: w.observations(&q.requested_observations)?,
+                observations,
             })
         })
         .await
@@ -379,7 +408,7 @@ impl Session {
             )));
         }
         if let Some(e) = lock(&self.shared.worlds).remove(&q.world_name) {
-            *lock(&self.shared.envs) -= e.envs;
+            lock(&self.shared.held).free(1, e.envs);
         }
         Ok(DestroyWorldResponse {})
     }
@@ -393,13 +422,14 @@ impl Session {
             .filter(|(_, e)| e.owner == self.id)
             .map(|(k, _)| k.clone())
             .collect();
-        let mut freed = 0;
+        let (mut worlds_freed, mut envs_freed) = (0, 0);
         for k in mine {
             if let Some(e) = worlds.remove(&k) {
-                freed += e.envs;
+                worlds_freed += 1;
+                envs_freed += e.envs;
             }
         }
-        *lock(&self.shared.envs) -= freed;
+        lock(&self.shared.held).free(worlds_freed, envs_freed);
     }
 }
 

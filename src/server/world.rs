@@ -55,6 +55,19 @@ pub fn observations() -> &'static [WireObservation] {
     OBS.get_or_init(fields::wire_observations)
 }
 
+/// The observation of protocol uid `uid` (1-based in [`observations`]), or the error naming it.
+fn observation_of(uid: u64) -> RpcResult<&'static WireObservation> {
+    let table = observations();
+    uid.checked_sub(1)
+        .and_then(|k| table.get(usize::try_from(k).ok()?))
+        .ok_or_else(|| {
+            RpcError::invalid(format!(
+                "unknown observation uid {uid}; the specs list 1..={}",
+                table.len()
+            ))
+        })
+}
+
 /// The protocol's data type of a wire dtype (numpy's name).
 fn data_type(dtype: &str) -> DataType {
     match dtype {
@@ -413,20 +426,28 @@ impl World {
         })
     }
 
+    /// A protocol `Step`: [`step`](Self::step) with `actions`, then the observations `uids` of
+    /// the state it leads to. The uids are checked first, so that a refused request leaves the
+    /// world as it was (a step taken and then refused would move the world unseen).
+    pub fn step_observed(
+        &mut self,
+        actions: &HashMap<u64, Tensor>,
+        uids: &[u64],
+    ) -> RpcResult<(EnvironmentStateType, HashMap<u64, Tensor>)> {
+        for &uid in uids {
+            observation_of(uid)?;
+        }
+        let state = self.step(actions)?;
+        Ok((state, self.observations(uids)?))
+    }
+
     /// The observations `uids` of the last reset or step (all of them when empty is not what
     /// the protocol says: an empty request returns none).
     pub fn observations(&self, uids: &[u64]) -> RpcResult<HashMap<u64, Tensor>> {
-        let table = observations();
         let mut map = HashMap::with_capacity(uids.len());
         let sent = SentRows::default();
         for &uid in uids {
-            let Some(o) = uid.checked_sub(1).and_then(|k| table.get(k as usize)) else {
-                return Err(RpcError::invalid(format!(
-                    "unknown observation uid {uid}; the specs list 1..={}",
-                    table.len()
-                )));
-            };
-            map.insert(uid, self.observation(o, &sent));
+            map.insert(uid, self.observation(observation_of(uid)?, &sent));
         }
         Ok(map)
     }

@@ -94,6 +94,22 @@ mod basics {
         let obs = w.observations(&[1, 19]).unwrap();
         assert_eq!(obs[&1].shape, vec![3, w.d as i32]);
     }
+
+    #[test]
+    fn a_step_refused_for_an_observation_uid_leaves_the_world_as_it_was() {
+        let ws = WorldSettings::parse(&settings(&[]), 8).unwrap();
+        let (mut w, mut twin) = (World::new(&ws).unwrap(), World::new(&ws).unwrap());
+        let a = HashMap::from([(ACTION, tensor::doubles(vec![0.3; 6], &[3, 2]))]);
+        // on the sequence's first step (which would take it) and on a later one
+        for _ in 0..2 {
+            let e = w.step_observed(&a, &[1, 0]).unwrap_err();
+            assert!(e.message.contains("unknown observation uid 0"), "{e}");
+            assert!(w.step_observed(&a, &[99]).is_err());
+            let (state, obs) = w.step_observed(&a, &[1]).unwrap();
+            let (twin_state, twin_obs) = twin.step_observed(&a, &[1]).unwrap();
+            assert_eq!((state, obs), (twin_state, twin_obs));
+        }
+    }
 }
 
 mod seeding {
