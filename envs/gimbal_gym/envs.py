@@ -117,9 +117,12 @@ def seeding_kept(env: Any) -> Iterator[Callable[[], None]]:
 
 
 def check_kernel(kernel: Any) -> str | None:
-    """``kernel`` ("simd", "scalar", or None: the fastest this CPU supports), or a ValueError."""
+    """``kernel`` ("simd", "scalar", or None / "auto": the fastest this CPU supports), or a
+    ValueError."""
     if kernel is not None and kernel not in ("simd", "scalar", "auto"):
-        raise ValueError(f"kernel must be 'simd', 'scalar' or None (the fastest this CPU supports), got {kernel!r}")
+        raise ValueError(
+            f"kernel must be 'simd', 'scalar' or None / 'auto' (the fastest this CPU supports), got {kernel!r}"
+        )
     return kernel
 
 
@@ -277,7 +280,10 @@ class GimbalEnv(gym.Env):
 
     def reset_info(self) -> dict[str, Any]:
         """The current episode's reset info with the plant and reference dicts (as
-        ``info_plant=True`` gives them at reset; the numeric ones are ``reset_info_keys``)."""
+        ``info_plant=True`` gives them at reset; the numeric ones are ``reset_info_keys``);
+        before the first reset there is no episode: ``ResetNeeded``."""
+        if not self._seeded:
+            raise gym.error.ResetNeeded("no episode yet: call reset() before reset_info()")
         return reset_info(self._batch, 0, True, self.reset_info_keys)
 
     def __getstate__(self):
@@ -314,7 +320,8 @@ def render_frame(history: list[tuple[float, float, float, float, float]], task: 
     ax0.set_ylim(-1.0, 1.0)
     ax0.set_aspect("equal")
     ax0.set_title(f"{task}: attitude")
-    ax0.legend(fontsize=6, loc="lower left")
+    if history:  # (before the first reset, or after close(), the frame is empty: no legend)
+        ax0.legend(fontsize=6, loc="lower left")
     ax1.set_title("tracking (deg)")
     ax1.set_xlabel("t (s)")
     fig.tight_layout()
@@ -336,8 +343,11 @@ _COMMON_DOC = """
     | `action_scale` | drive limit | torque per unit action `[yaw, pitch]`, N m |
     | `regime` | `"tuned"` | controller regime of Compensation's inner PID: `"tuned"` or `"paper"` (the reproduction protocol's calibrated PID, docs/PROTOCOL.md) |
     | `controller` | the regime's PID | a (partial) PID configuration merged over the regime's preset |
+    | `max_episode_steps` | None | a time limit, steps (as gymnasium's `TimeLimit`); the episode also ends at `episode_steps` |
+    | `stabilization_base` | see Stabilization-v0 | the band-limited base motion of Stabilization-v0 (read by that task alone) |
+    | `config` | None | a whole task configuration (dict or JSON) under the arguments above, which override its keys |
     | `render_mode` | None | `"rgb_array"`: attitude and the last 0.5 s of tracking |
-    | `kernel` | None | `"simd"` (four envs per instruction stream, bitwise the scalar results) or `"scalar"`; None: the fastest this CPU supports (SIMD with AVX2 and FMA) |
+    | `kernel` | None | `"simd"` (four envs per instruction stream, bitwise the scalar results) or `"scalar"`; None or `"auto"`: the fastest this CPU supports (SIMD with AVX2 and FMA) |
     | `info_plant` | False | put the sampled `plant` and the `reference` (nested dicts) in the reset info; else they stay reachable through `env.plant` / `env.reset_info()` (vector env: `call("plant")`, `reset_info(i)`) |
     | `episode_statistics` | True | `info["episode"]` at the step that ends an episode (False: left out, e.g. under gymnasium's `RecordEpisodeStatistics`, which refuses it) |
     | `reset_info_keys` | None (all) | the numeric reset infos to give, some of `episode_key`, `plant_params` (TorchRL's `GymWrapper` under SAME_STEP needs every reset info key in every step's info: `["episode_key"]`) |

@@ -206,6 +206,7 @@ class PolicyRunner:
         obs, _ = env.reset(seed=seed)
         state = np.empty((n, 4))
         torque = np.empty((n, 2))
+        saturated = np.empty((n, 2), dtype=bool)
         t = np.empty(n)
         for k in range(n):
             obs, _, _, _, info = env.step(self.act(obs).astype(np.float32))
@@ -213,12 +214,13 @@ class PolicyRunner:
                 raise RunDiverged(f"{self.name}: the simulation diverged at t = {(k + 1) * dt:.3f} s")
             state[k] = info["state"]
             torque[k] = info["torque"]
+            saturated[k] = info["saturated"]
             t[k] = env._batch.snapshot(0)[1]  # the plant's clock, as gg.controllers.run records it
         reference_arr = np.empty((n, 2, 3))
         for i, axis in enumerate(("azimuth", "elevation")):
             p, v, a = gg.reference.evaluate(reference[axis], t)
             reference_arr[:, i] = np.stack([p, v, a], axis=1)
-        return {"t": t, "reference": reference_arr, "state": state, "torque": torque}
+        return {"t": t, "reference": reference_arr, "state": state, "torque": torque, "saturated": saturated}
 
 
 class NormalizedPolicy:

@@ -216,3 +216,27 @@ def test_without_rliable_the_bench_says_so_and_writes_the_rest(tmp_path, capsys,
     assert bench_cli.main([*args, "--out", str(out)]) == 0
     assert "no aggregate block: rliable is not usable (test)" in capsys.readouterr().err
     assert "aggregate" not in json.loads((out / "results.json").read_text())
+
+
+def test_a_bench_whose_baseline_diverged_on_every_task_says_which_were_left_out(tmp_path, capsys, monkeypatch):
+    """With seeds enough but every task left out (the PID diverged on a plant of each) there is
+    no block: the bench says so and names the tasks, where it was silent."""
+    e = _errors(seeds=2)
+    diverged = {("pid", 0, k) for k in range(6)}
+    assert agg.aggregate(synthetic(e, diverged)) is None
+    assert agg.left_out_tasks(synthetic(e, diverged)) == [
+        f"{r}/{a}: pid diverged or tracked exactly on a plant (no normalisation)" for r in REFS for a in AXES
+    ]
+    assert agg.left_out_tasks(synthetic(e)) == []
+
+    def suite(*args, **kwargs):
+        return {**synthetic(e, diverged), "plant": {}, "regime": "tuned"}, {}
+
+    monkeypatch.setattr(bench_cli, "run_suite", suite)
+    monkeypatch.setattr(bench_cli.report, "header", lambda results: "")
+    monkeypatch.setattr(bench_cli.report, "markdown_tables", lambda results: "")
+    monkeypatch.setattr(bench_cli.report, "paper_comparison", lambda results: "")
+    args = ["paper", "--controllers", "pid,adrc", "--seeds", "2", "--no-plots", "--no-progress"]
+    assert bench_cli.main([*args, "--out", str(tmp_path / "o")]) == 0
+    err = capsys.readouterr().err
+    assert "no aggregate block: every task was left out: set1/azimuth: pid diverged" in err

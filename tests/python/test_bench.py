@@ -437,3 +437,12 @@ def test_cli_entry_point(tmp_path):
         == 0
     )
     assert cli.main([]) == 2
+
+
+def test_results_record_the_spec_whose_samples_are_each_seeds_plant():
+    res, _ = bench.run_suite("paper", ["pid"], "wide", seeds=[3, 8], cases=["pulse"], progress=False)
+    p = res["plant"]
+    spec = gg.RandomizationSpec.from_json(json.dumps(p["spec"]))
+    assert p["sample_seed"] == 3 and p["sample"] == spec.sample(3)
+    assert spec.sample(8) == gg.RandomizationSpec.preset("wide").sample(8) != p["sample"]
+    json.dumps(res, allow_nan=False)

@@ -220,10 +220,12 @@ def test_max_episode_steps_is_a_time_limit_in_the_vector_env(task):
 
 def test_seeds_as_gymnasium():
     v = GimbalVectorEnv(num_envs=3)
-    o1, _ = v.reset(seed=[None, 4, None])
-    o2, _ = GimbalVectorEnv(num_envs=3).reset(seed=[None, 4, None])
+    o1, i1 = v.reset(seed=[None, 4, None])
+    o2, i2 = GimbalVectorEnv(num_envs=3).reset(seed=[None, 4, None])
     np.testing.assert_array_equal(o1[1], o2[1])
-    assert not np.array_equal(o1[0], o2[0])  # unseeded sub-envs draw random seeds
+    # unseeded sub-envs draw random seeds (their keys: some 6 % of the episodes of `paper` start at
+    # the same observation, so two of them may look alike)
+    assert i1["episode_key"][0, 0] != i2["episode_key"][0, 0]
     v.reset(seed=9)
     assert v.np_random_seed == 9
     for bad in ([-1, 0, 1], 2**64, -3, 1.5, [0, 1]):

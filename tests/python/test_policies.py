@@ -155,3 +155,28 @@ def test_saturation_is_measured_against_the_drive_limit():
     sat = {(row["controller"], row["axis"]): row["saturated_fraction"] for row in res["cases"]}
     for axis in bench.AXES:
         assert sat[("scaled", axis)] == sat[("pid", axis)]  # the same trajectory (zero action)
+
+
+def test_saturation_counts_the_drives_voltage_and_current_limits():
+    """A wide plant whose motor constant is below nominal reaches its drive's limit with the torque
+    below the nominal limit: the drive's flag counts, as the applied torque at the limit does (a
+    controller clamping its own command there), for the controllers' and the policies' traces."""
+    from gimbal_gym.bench import runners
+
+    spec, _ = runners.load_spec("wide", None)
+    case = {c.name: c for c in bench.paper_cases()}["set5"]
+    pid = runners.make_runners(["pid"])["pid"]
+    trace = runners.run_case(pid, case, spec, 900003)  # (its azimuth is held at the drive's limit)
+    drive = trace["saturated"][:, 0]
+    assert drive.mean() > 0.5 and np.abs(trace["torque"][:, 0]).max() < 0.99 * pid.torque_limit[0]
+    rows = runners.case_metrics(case, trace, pid.torque_limit)
+    assert rows[0]["saturated_fraction"] == pytest.approx(drive.mean())
+    # a trace at the torque limit without the drive's flag (a controller clamping its command)
+    clamped = {
+        **trace,
+        "torque": np.full_like(trace["torque"], pid.torque_limit[0]),
+        "saturated": np.zeros_like(drive[:, None].repeat(2, 1)),
+    }
+    assert runners.case_metrics(case, clamped, pid.torque_limit)[0]["saturated_fraction"] == 1.0
+    zero = policies.PolicyRunner("zero", lambda obs: np.zeros(2))
+    assert zero.run(case.reference, 0.2, spec, 900003)["saturated"].dtype == bool

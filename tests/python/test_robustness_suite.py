@@ -3,6 +3,7 @@ configured (and nothing else), held-out plants are the preset's samples for the 
 seeds, and the CLI writes the JSON and plots."""
 
 import json
+import os
 
 import gimbal_gym as gg
 import numpy as np
@@ -236,3 +237,32 @@ def test_cli_regime_and_controller_config_are_used_and_recorded(tmp_path, capsys
     assert not bad.exists()
     with pytest.raises(ValueError, match="unknown case"):
         robustness.run_robustness(["pid"], plants=0, sweeps=[], cases=["set9"], progress=False)
+
+
+def test_the_held_out_plot_draws_no_mean_over_survivors_and_marks_the_diverged(tmp_path, monkeypatch):
+    """As the summary: a case in which a plant diverged has no bar (it drew the mean of the plants
+    that survived), and the plot says how many diverged."""
+    import matplotlib.axes
+
+    spec = gg.RandomizationSpec.preset("wide").to_dict()
+    spec["base_motion"] = {**spec["base_motion"], "rate_rms": {"dist": "uniform", "low": 0.0, "high": 2000.0}}
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    res = robustness.run_robustness(
+        ["pid"], str(tmp_path / "spec.json"), plants=3, sweeps=[], cases=["set1"], progress=False
+    )
+    lost = res["heldout"]["summary"]["pid"]["diverged_runs"]["set1"]
+    assert lost >= 1 and res["heldout"]["summary"]["pid"]["mean_abs_error_deg"]["azimuth"]["set1"] is None
+    bars, notes = [], []
+    real_bar, real_annotate = matplotlib.axes.Axes.bar, matplotlib.axes.Axes.annotate
+    monkeypatch.setattr(
+        matplotlib.axes.Axes, "bar", lambda ax, x, h, *a, **k: bars.append(list(h)) or real_bar(ax, x, h, *a, **k)
+    )
+    monkeypatch.setattr(
+        matplotlib.axes.Axes,
+        "annotate",
+        lambda ax, text, *a, **k: notes.append(text) or real_annotate(ax, text, *a, **k),
+    )
+    files = robustness.write_plots(res, str(tmp_path))
+    assert [os.path.basename(f) for f in files] == ["robustness_heldout.png"]
+    assert all(np.isnan(h).all() for h in bars) and len(bars) == 2  # (each axis)
+    assert notes == [f"pid: {lost} diverged"] * 2

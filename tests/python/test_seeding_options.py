@@ -141,3 +141,18 @@ def test_a_complex_action_is_refused_and_the_env_is_as_it_was():
     v.reset(seed=0)
     with pytest.raises(TypeError, match="actions must be real numbers"):
         v.step(np.zeros((N, 2), dtype=complex))
+
+
+def test_before_the_first_reset_there_is_no_reset_info_and_the_frame_draws_no_legend():
+    import warnings
+
+    e = gym.make(ENV, render_mode="rgb_array").unwrapped
+    with pytest.raises(gym.error.ResetNeeded):
+        e.reset_info()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # (matplotlib's "No artists with labels found")
+        assert e.render().shape == (256, 512, 3)
+        e.reset(seed=0)
+        assert e.reset_info()["episode_key"].tolist() == [0, 0]
+        e.close()
+        e.render()

@@ -216,6 +216,14 @@ def tau_grid(scores: Mapping[str, np.ndarray], points: int = PROFILE_POINTS) -> 
     return np.geomspace(lo, hi, points)
 
 
+def left_out_tasks(results: Mapping[str, Any], metric: str = METRIC_KEY) -> list[str]:
+    """The tasks (with why) that an aggregate of ``results`` leaves out: where the baseline
+    diverged, or tracked exactly, on some plant (``aggregate`` gives ``None`` when that is
+    every task)."""
+    controllers = list(results["controllers"])
+    return score_matrices(results["cases"], controllers, baseline_of(controllers), metric)[3]
+
+
 def aggregate(
     results: Mapping[str, Any],
     reps: int = REPS,

@@ -434,8 +434,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(cmp)
     if "aggregate" in results:
         print(aggregate.markdown(results["aggregate"]))
-    elif args.seeds > 1 and aggregate.unavailable_reason():
-        print(f"gimbal-gym bench: note: no aggregate block: {aggregate.unavailable_reason()}", file=sys.stderr)
+    elif args.seeds > 1:
+        why = aggregate.unavailable_reason() or "every task was left out: " + "; ".join(
+            aggregate.left_out_tasks(results)
+        )
+        print(f"gimbal-gym bench: note: no aggregate block: {why}", file=sys.stderr)
     print(
         f"\nwrote {os.path.join(args.out, 'results.json')}"
         + (f" and {len(files)} plots" if files else "")

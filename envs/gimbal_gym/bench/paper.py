@@ -4,6 +4,7 @@ experiments run through."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -153,7 +154,15 @@ def run_suite(
     results = {
         "suite": suite,
         "regime": regime,
-        "plant": {**described, "seeds": len(seed_list), "seed_list": seed_list, "sample": spec.sample(seed_list[0])},
+        # (the first seed's plant: any seed's is spec.sample(seed), of the spec recorded here)
+        "plant": {
+            **described,
+            "spec": json.loads(spec.to_json()),
+            "seeds": len(seed_list),
+            "seed_list": seed_list,
+            "sample_seed": seed_list[0],
+            "sample": spec.sample(seed_list[0]),
+        },
         "controllers": list(runners),
         "controller_configs": suite_runners.configs(),
         "definitions": DEFINITIONS,

@@ -337,26 +337,27 @@ def write_plots(results: Mapping[str, Any], out: str) -> list[str]:
         fig, axs = plt.subplots(1, 2, figsize=(10, 4))
         width = 0.8 / max(len(names), 1)
         for j, axis in enumerate(AXES):
+            drawn: list[float] = []
             for k, n in enumerate(names):
-                vals = [
-                    np.mean(
-                        [
-                            r["mean_abs_error_deg"]
-                            for r in h["rows"]
-                            if r["reference"] == c
-                            and r["axis"] == axis
-                            and r["controller"] == n
-                            and r["mean_abs_error_deg"] is not None
-                        ]
-                        or [np.nan]
-                    )
-                    for c in results["cases"]
-                ]
-                axs[j].bar(np.arange(len(vals)) + k * width, vals, width, label=n)
+                # the summary's means: none for a case in which a plant diverged (as the JSON),
+                # marked where the bar would be, not a mean over the plants that survived
+                vals = _curve(h["summary"], n, "mean_abs_error_deg", axis, list(results["cases"]))
+                x = np.arange(len(vals)) + k * width
+                axs[j].bar(x, vals, width, label=n)
+                drawn += [v for v in vals if np.isfinite(v) and v > 0]
+                for xi, c in zip(x, results["cases"]):  # (a case with a diverged plant has no mean)
+                    lost = h["summary"][n]["diverged_runs"].get(c, 0)
+                    if lost:
+                        where = ("data", "axes fraction")
+                        axs[j].annotate(
+                            f"{n}: {lost} diverged", (xi, 0.03), xycoords=where, rotation=90, ha="center", fontsize=7
+                        )
             axs[j].set_xticks(np.arange(len(results["cases"])) + 0.4 - width / 2, results["cases"])
+            axs[j].set_xlim(-width, len(results["cases"]) - width)
             axs[j].set_title(f"{axis}: held-out '{h['randomization']}' plants")
             axs[j].set_ylabel("mean abs error (deg)")
-            axs[j].set_yscale("log")
+            if drawn:  # (no bar when every controller diverged on some plant of each case)
+                axs[j].set_yscale("log")
             axs[j].grid(alpha=0.3, axis="y")
         axs[0].legend(fontsize=8)
         path = os.path.join(out, "robustness_heldout.png")

@@ -47,7 +47,10 @@ DEFINITIONS = {
         "sine and cosine cases: mean phase lag of the response over the later half of the run's two-cycle windows, deg"
     ),
     "effort_rms_nm": "RMS of the applied torque, N m",
-    "saturated_fraction": "fraction of the samples at the torque limit (within 0.1%)",
+    "saturated_fraction": (
+        "fraction of the samples at the drive's limits: the applied torque within 0.1% of the torque limit, "
+        "or the drive limiting the command by its voltage or current limit (the step info `saturated`)"
+    ),
 }
 
 
@@ -202,6 +205,15 @@ def diverged_metrics() -> list[dict[str, Any]]:
     return [{"axis": axis, **{k: None for k in METRIC_KEYS}, "diverged": True} for axis in AXES]
 
 
+def _limited(trace: dict[str, Any], i: int, torque_limit: float) -> np.ndarray:
+    """Axis ``i``'s samples at the drive's limits: the applied torque at ``torque_limit`` (within
+    0.1%; a controller that clamps its own command there), or the drive's flag (``saturated``:
+    its voltage or current limit cut the command, where the torque can stay below the limit)."""
+    at_limit = np.abs(trace["torque"][:, i]) >= 0.999 * torque_limit
+    drive = trace.get("saturated")
+    return at_limit if drive is None else at_limit | np.asarray(drive, dtype=bool)[:, i]
+
+
 def case_metrics(case: Case, trace: dict[str, Any], torque_limit: Sequence[float]) -> list[dict[str, Any]]:
     """Per-axis metrics of one run (see ``DEFINITIONS``): errors in deg, effort in N m,
     ``reached_amplitude_deg`` for sines and cosines, ``bandwidth_hz`` for chirps (``None``: not
@@ -223,7 +235,7 @@ def case_metrics(case: Case, trace: dict[str, Any], torque_limit: Sequence[float
             "bandwidth_hz": None,
             "phase_lag_deg": None,
             "effort_rms_nm": float(np.sqrt(np.mean(trace["torque"][:, i] ** 2))),
-            "saturated_fraction": float(np.mean(np.abs(trace["torque"][:, i]) >= 0.999 * torque_limit[i])),
+            "saturated_fraction": float(np.mean(_limited(trace, i, torque_limit[i]))),
         }
         if ref["kind"] in ("sine", "cosine"):
             row["reached_amplitude_deg"] = metrics.reached_amplitude(t, np.degrees(y), float(ref["freq_hz"]))
