@@ -79,7 +79,7 @@ pub fn from_json_named<T: serde::de::DeserializeOwned>(s: &str) -> Result<T> {
     let mut de = serde_json::Deserializer::from_str(s);
     serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let path = e.path().to_string();
-        let msg = data_error_message(e.inner());
+        let msg = data_error_message(e.inner(), matches!(path.as_str(), "." | ""));
         // serde reports "unknown field `x`, expected ..." / "missing field `x`": name the key itself.
         let key = msg
             .strip_prefix("unknown field `")
@@ -108,9 +108,15 @@ pub fn from_json_named<T: serde::de::DeserializeOwned>(s: &str) -> Result<T> {
 /// A serde_json error's message as a user reads it: for a value of the wrong type or range, the
 /// key names the place, so the text's position (a line and column of JSON that is often written
 /// by the caller's code, not by the user) is left out, and Rust's type names are said in words
-/// ("expected usize": "expected a non-negative integer"). A syntax error keeps its position.
-fn data_error_message(e: &serde_json::Error) -> String {
+/// ("expected usize": "expected a non-negative integer"). A syntax error keeps its position,
+/// but for the one serde_json reports for an array longer than a fixed-length one (`[f64; 2]`)
+/// inside the value (`at_root` false).
+fn data_error_message(e: &serde_json::Error, at_root: bool) -> String {
     let msg = e.to_string();
+    if !at_root && e.classify() == serde_json::error::Category::Syntax && msg.starts_with("trailing characters") {
+        // (what serde_json says, inside a value, of an array longer than a fixed-length one)
+        return "has more elements than it takes".into();
+    }
     if e.classify() != serde_json::error::Category::Data {
         return msg;
     }
@@ -189,6 +195,18 @@ mod tests {
         assert!(
             word.contains("`scale[1]`") && word.ends_with("expected a number"),
             "{word}"
+        );
+        #[derive(Debug, serde::Deserialize)]
+        #[allow(dead_code)] // (read only to be refused)
+        struct Pair {
+            scale: [f64; 2],
+        }
+        let long = from_json_named::<Pair>(r#"{"scale": [1.0, 2.0, 3.0]}"#)
+            .err()
+            .map(|e| e.to_string());
+        assert_eq!(
+            long.as_deref(),
+            Some("invalid `scale`: has more elements than it takes")
         );
         // a syntax error (here a NaN, which JSON lacks) keeps its position in the text
         let nan = said(r#"{"steps": 1, "scale": [NaN]}"#);
