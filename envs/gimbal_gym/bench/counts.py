@@ -3,10 +3,10 @@
 flop/s and fraction of peak are computed from. Written by `scripts/kernel_counts.py --write`."""
 
 #: Where the counts were taken (`digest`: `scripts/kernel_counts.py`'s `source_digest`).
-SOURCE = {"commit": "babb161", "digest": "172081a61bc24bf8", "num_envs": 256, "steps": [20, 60], "machine": "x86_64"}
+SOURCE = {"commit": "2d489e0", "digest": "ae7e6217f94f4402", "num_envs": 256, "steps": [20, 60], "machine": "x86_64"}
 
 #: Per env-step, by kernel.
 COUNTS = {
-    "scalar": {"instructions": 6310.4, "flops_f64": 1709.4, "flops_f32": 0.0, "fp_instructions": 1220.9},
-    "simd": {"instructions": 2272.8, "flops_f64": 1574.8, "flops_f32": 0.0, "fp_instructions": 529.6},
+    "scalar": {"instructions": 6330.4, "flops_f64": 1709.4, "flops_f32": 0.0, "fp_instructions": 1220.9},
+    "simd": {"instructions": 2267.1, "flops_f64": 1574.8, "flops_f32": 0.0, "fp_instructions": 529.6},
 }
