@@ -15,6 +15,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from ._task import OUTPUT_KEYS
+
 #: The vector env's own arguments, which a single env does not take (``gymnasium.make_vec`` adds
 #: ``num_envs`` and ``vectorization_mode`` to the spec's kwargs).
 VECTOR_ARGUMENTS = ("num_envs", "vectorization_mode", "autoreset_mode", "num_threads", "copy", "batch_size")
@@ -23,7 +25,7 @@ VECTOR_ARGUMENTS = ("num_envs", "vectorization_mode", "autoreset_mode", "num_thr
 PER_ENV_METHODS = ("plant", "reset_info")
 
 #: The output options: the same for every sub-env, so ``set_attr`` may set them to one value.
-OUTPUT_OPTIONS = ("info_plant", "episode_statistics", "reset_info_keys", "step_info_keys")
+OUTPUT_OPTIONS = OUTPUT_KEYS
 
 
 def single_spec(spec: Any) -> Any:

@@ -12,8 +12,11 @@ import numpy as np
 
 from ._core import TASK_KEYS, InvalidConfigError, RandomizationSpec
 
+#: The output options every env takes (the same for every sub-env of a vector env).
+OUTPUT_KEYS = ("info_plant", "episode_statistics", "reset_info_keys", "step_info_keys")
+
 # the arguments the env classes take themselves (not part of the task configuration)
-ENV_KEYS = ("render_mode", "info_plant", "episode_statistics", "reset_info_keys", "step_info_keys")
+ENV_KEYS = ("render_mode", *OUTPUT_KEYS)
 
 
 def _json(text: str, name: str) -> Any:
@@ -79,17 +82,26 @@ def task_config(
     base["task"] = task
     if randomization is not None or "randomization" not in base:
         base["randomization"] = _spec_value(randomization)
-    bad = _first_non_finite(base)
-    if bad is not None:  # (JSON holds no NaN: the core would read a syntax error at a position)
-        err = InvalidConfigError(f"invalid `{bad[0]}`: must be finite, got {bad[1]!r}")
-        err.field = bad[0]  # type: ignore[attr-defined]  (as the core's errors name it)
-        raise err
+    check_finite_config(base)
     return json.dumps(base, default=_json_number)
+
+
+def check_finite_config(config: Mapping[str, Any]) -> None:
+    """An ``InvalidConfigError`` naming the first NaN or infinity among a configuration's
+    numbers (``action_scale[0]``, ``randomization.mass.low``): JSON holds none, so the core's
+    reader would say "expected value" at a position of text the caller never wrote."""
+    bad = _first_non_finite(config)
+    if bad is not None:
+        err = InvalidConfigError(f"invalid `{bad[0]}`: must be finite, got {bad[1]!r}")
+        err.field = bad[0]  # type: ignore[attr-defined]
+        raise err
 
 
 def _first_non_finite(value: Any, path: str = "") -> tuple[str, float] | None:
     """The path (``action_scale[0]``, ``randomization.mass.low``) and value of the first NaN or
     infinity in a configuration's numbers, or None."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
     if isinstance(value, (float, np.floating)):
         return None if math.isfinite(value) else (path, float(value))
     if isinstance(value, Mapping):

@@ -55,7 +55,7 @@ def _vector_seeds(seed: list[Any] | tuple[Any, ...], which: np.ndarray, seeded: 
     return seeds
 
 
-def _vector_seed(env: gym.vector.VectorEnv, seed: Any, seeded: np.ndarray) -> int | list[None] | None:
+def _vector_seed(env: gym.vector.VectorEnv, seed: Any, seeded: np.ndarray) -> int | list[int | None] | None:
     """A vector reset's one ``seed``, checked, which also seeds ``env``'s own ``np_random`` (as
     gymnasium's reset does, so that ``np_random_seed`` is the seed that reproduces the reset);
     for None: None when every sub-env the reset resets was ``seeded`` before (they go on from

@@ -71,7 +71,7 @@ from ._outputs import (
     results,
     vector_step_infos,
 )
-from ._task import unexpected_kwarg
+from ._task import OUTPUT_KEYS, check_finite_config, unexpected_kwarg
 from .envs import _vector_seed, _vector_seeds, autoreset_rows_zeroed, float_actions, seeding_kept
 from .vector import autoreset_mode_arg
 
@@ -180,9 +180,8 @@ def _setting(name: str, value: Any):
 
 
 # the arguments the remote env takes itself, and its output options (the rest configure the task)
-_OUTPUT_KEYS = ("info_plant", "episode_statistics", "reset_info_keys", "step_info_keys")
-_OWN_KEYS = ("address", "env_id", "num_envs", "token", "autoreset_mode", "copy", "timeout", "tls_ca", "tls_server_name")
-_OWN_KEYS += _OUTPUT_KEYS
+_OWN_KEYS: tuple[str, ...] = ("address", "env_id", "num_envs", "token", "autoreset_mode", "copy", "timeout")
+_OWN_KEYS += ("tls_ca", "tls_server_name", *OUTPUT_KEYS)
 
 
 class RemoteVectorEnv(gym.vector.VectorEnv):
@@ -217,9 +216,10 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             if env_kwargs.get(unsupported) is not None:
                 raise ValueError(f"{unsupported} is not available for a remote vector env")
             env_kwargs.pop(unsupported, None)
-        unknown = sorted(set(env_kwargs) - {*TASK_KEYS, *_OUTPUT_KEYS, "randomization", "config"})
+        unknown = sorted(set(env_kwargs) - {*TASK_KEYS, *OUTPUT_KEYS, "randomization", "config"})
         if unknown:  # (as the in-process env's TypeError: `seed=` is refused, not sent as the world's)
             raise unexpected_kwarg(unknown, type(self).__name__, _OWN_KEYS)
+        check_finite_config(env_kwargs)  # (as in process: before the server's JSON reader sees it)
         self.info_plant = env_kwargs.pop("info_plant", False)
         self._check_options()  # (before connecting; `_outputs_changed` once connected)
         self.episode_statistics = env_kwargs.pop("episode_statistics", True)

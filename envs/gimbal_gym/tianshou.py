@@ -37,7 +37,7 @@ except ImportError as e:  # pragma: no cover - exercised only without the extra
 from gymnasium.vector import AutoresetMode
 
 from ._core import Batch
-from .envs import _check_seed, _random_seed, reset_info
+from .envs import _check_seed, _random_seed, float_actions, reset_info
 from .vector import GimbalVectorEnv
 
 __all__ = ["GimbalTianshouVectorEnv", "make_vec"]
@@ -163,7 +163,7 @@ class GimbalTianshouVectorEnv(BaseVectorEnv):
         else:
             if self.is_async:
                 self._assert_id(ids)
-            a = np.asarray(action.detach().cpu().numpy() if hasattr(action, "detach") else action, dtype=np.float64)
+            a = float_actions(action.detach().cpu().numpy() if hasattr(action, "detach") else action, "action")
             if a.shape != (len(ids), 2):
                 raise ValueError(f"action must have shape ({len(ids)}, 2) (one row per env id), got {a.shape}")
             self.venv.send(a, np.asarray(ids, dtype=np.int64))

@@ -539,8 +539,12 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
     def reset_info(self, i: int, info_plant: bool = True) -> dict[str, Any]:
         """Sub-env ``i``'s reset info of its current episode: with the plant and reference dicts
         (the single env's with ``info_plant=True``), or, with ``info_plant=False``, numeric; the
-        numeric ones are the env's ``reset_info_keys``."""
-        return reset_info(self._batch, self._index(i), info_plant, self.reset_info_keys)
+        numeric ones are the env's ``reset_info_keys``; ``ResetNeeded`` for an env not yet reset,
+        as the single env's."""
+        k = self._index(i)
+        if not self._seeded[k]:  # (every reset seeds the envs it resets: a seed given, or drawn)
+            raise gym.error.ResetNeeded(f"sub-env {k} has no episode yet: reset it before reset_info({k})")
+        return reset_info(self._batch, k, info_plant, self.reset_info_keys)
 
     def _check_options(self) -> None:
         """Refuse output options that an asynchronous env cannot give."""

@@ -205,18 +205,27 @@ fn check_address(address: &str) -> Result<(), String> {
     if address.contains(['/', '?', '#', '@']) || address.chars().any(|c| c.is_whitespace() || c.is_control()) {
         return Err("give HOST:PORT alone, without a path, a user or spaces".into());
     }
-    let Some((host, port)) = address.rsplit_once(':') else {
-        return Err("no port".into());
+    let port = if let Some(bracketed) = address.strip_prefix('[') {
+        // an IPv6 address, with a zone where it has one (`[fe80::1%eth0]`, which the resolver reads)
+        let Some((ip, port)) = bracketed.split_once("]:") else {
+            return Err("no port after the bracketed IPv6 address ([::1]:PORT)".into());
+        };
+        let bare = ip.split_once('%').map_or(ip, |(ip, _zone)| ip);
+        if bare.parse::<std::net::Ipv6Addr>().is_err() {
+            return Err(format!("{ip:?} is not an IPv6 address"));
+        }
+        port
+    } else {
+        let Some((host, port)) = address.rsplit_once(':') else {
+            return Err("no port".into());
+        };
+        if host.is_empty() || host.contains(':') {
+            return Err("no host (an IPv6 address goes in brackets: [::1]:PORT)".into());
+        }
+        port
     };
-    let bare = host.strip_prefix('[').and_then(|h| h.strip_suffix(']'));
-    if host.is_empty()
-        || (bare.is_none() && host.contains(':'))
-        || bare.is_some_and(|h| h.parse::<std::net::Ipv6Addr>().is_err())
-    {
-        return Err("no host (an IPv6 address goes in brackets: [::1]:PORT)".into());
-    }
     match port.parse::<u16>() {
-        Ok(p) if p > 0 => Ok(()),
+        Ok(p) if p > 0 && port.bytes().all(|b| b.is_ascii_digit()) => Ok(()),
         _ => Err(format!("the port must be in 1..=65535, got {port:?}")),
     }
 }
@@ -547,7 +556,8 @@ mod tests {
             "127.0.0.1:50051",
             "localhost:1",
             "[::1]:65535",
-            "gimbal.example.org:443",
+            "[fe80::1%eth0]:50051",
+            "gimbal-gym_1.example.org.:443",
         ] {
             assert_eq!(check_address(good), Ok(()), "{good}");
         }
@@ -557,9 +567,11 @@ mod tests {
             ("127.0.0.1:65536", "1..=65535"),
             ("127.0.0.1:-5", "1..=65535"),
             ("localhost:", "1..=65535"),
+            ("localhost:+5", "1..=65535"),
             (":50051", "no host"),
             ("::1:50051", "no host"),
-            ("[::g]:50051", "no host"),
+            ("[::1]", "no port after the bracketed"),
+            ("[::g]:50051", "not an IPv6 address"),
             ("http://127.0.0.1:50051", "without a scheme"),
             ("127.0.0.1:50051/world", "without a path"),
             ("user@host:1", "without a path, a user"),

@@ -170,7 +170,7 @@ pub const MAX_FRAME: u32 = 256 << 10;
 pub const MAX_WORKER_THREADS: usize = 1024;
 
 /// The stack of each of the runtime's worker threads, bytes (tokio's default, set here so that
-/// [`can_start_threads`] tries the same).
+/// [`can_start_threads`] tries the same; `RUST_MIN_STACK` therefore does not change it).
 const WORKER_STACK: usize = 2 << 20;
 
 /// Whether the system lets this process start `n` more threads of `stack` bytes: they are

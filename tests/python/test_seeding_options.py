@@ -107,6 +107,7 @@ def _stepped_once(seed):
     [
         ({"action_scale": [math.nan, 1.0]}, "action_scale[0]"),
         ({"action_scale": np.array([1.0, np.inf])}, "action_scale[1]"),
+        ({"episode_steps": np.array(np.nan)}, "episode_steps"),  # (a 0-d array)
         ({"episode_steps": math.inf}, "episode_steps"),
         (
             {"randomization": {"preset": "paper", "m_m": {"dist": "uniform", "low": math.nan, "high": 1}}},
@@ -126,6 +127,11 @@ def test_a_configuration_value_of_the_wrong_kind_is_said_in_words():
     assert e.value.field == "episode_steps"
     assert str(e.value).endswith("expected a non-negative integer")  # (no JSON text position)
     assert np.array_equal(gym.make(ENV, action_scale=np.array([1.0, 0.5])).unwrapped.action_scale, [1.0, 0.5])
+    short = gym.make(ENV, episode_steps=np.array(3))  # (a 0-d array)
+    short.reset(seed=0)
+    assert [short.step(np.zeros(2))[3] for _ in range(3)] == [False, False, True]
+    with pytest.raises(gg.InvalidConfigError, match="`action_scale`: has more elements than it takes"):
+        gym.make(ENV, action_scale=[1.0, 2.0, 3.0])
 
 
 def test_a_complex_action_is_refused_and_the_env_is_as_it_was():
@@ -156,3 +162,13 @@ def test_before_the_first_reset_there_is_no_reset_info_and_the_frame_draws_no_le
         assert e.reset_info()["episode_key"].tolist() == [0, 0]
         e.close()
         e.render()
+
+
+def test_a_sub_env_not_yet_reset_has_no_reset_info():
+    v = gym.make_vec(ENV, num_envs=2, vectorization_mode="vector_entry_point").unwrapped
+    with pytest.raises(gym.error.ResetNeeded, match="sub-env 0 has no episode yet"):
+        v.reset_info(0)
+    v.reset(seed=0, options={"reset_mask": np.array([True, False])})
+    assert v.reset_info(0)["episode_key"].tolist() == [0, 0]
+    with pytest.raises(gym.error.ResetNeeded, match="sub-env 1"):
+        v.reset_info(1)

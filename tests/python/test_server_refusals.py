@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -76,6 +77,8 @@ def test_worlds_created_at_once_stay_within_max_worlds(server):
             results.append("made")
         except error.DmEnvRpcError as e:
             results.append(e.message)
+        except BaseException as e:  # (counted, so that the test fails rather than waits)
+            results.append(f"{type(e).__name__}: {e}")
         done.wait(30)  # (the stream, and its world, live until every thread has tried)
         channel.close()
 
@@ -83,8 +86,10 @@ def test_worlds_created_at_once_stay_within_max_worlds(server):
     threads = [threading.Thread(target=create) for _ in range(4)]
     for t in threads:
         t.start()
-    while len(results) < 4:
-        threading.Event().wait(0.01)
+    deadline = time.monotonic() + 60
+    while len(results) < 4 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert len(results) == 4, results
     assert server.world_count() == 1 and server.env_count() == 16
     done.set()
     for t in threads:
@@ -114,11 +119,59 @@ def test_a_disabled_env_that_ended_is_refused_a_step_as_in_process(server):
     assert said[:3] == said[3:]
 
 
-@pytest.mark.parametrize("kwarg, error", [("seed", TypeError), ("kernel", ValueError), ("batch_size", ValueError)])
-def test_the_in_process_envs_arguments_are_refused_by_name(server, kwarg, error):
-    with pytest.raises(error, match=f"'?{kwarg}'?"):
+@pytest.mark.parametrize(
+    "kwarg, error, said",
+    [
+        ("seed", TypeError, "unexpected keyword argument 'seed'"),
+        ("kernel", ValueError, "kernel is not available for a remote vector env"),
+        ("batch_size", ValueError, "batch_size is not available for a remote vector env"),
+    ],
+)
+def test_the_in_process_envs_arguments_are_refused_by_name(server, kwarg, error, said):
+    with pytest.raises(error, match=said):
         remote.make_vec(server.address, ENV, 2, **{kwarg: {"seed": 7, "kernel": "simd", "batch_size": 2}[kwarg]})
     assert server.world_count() == 0
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"action_scale": [float("nan"), 1.0]}, "action_scale[0]"),
+        ({"config": {"reward": {"tracking": float("inf")}}}, "config.reward.tracking"),
+    ],
+)
+def test_a_configuration_number_that_is_not_finite_is_refused_before_the_server_is_asked(server, kwargs, field):
+    with pytest.raises(gg.InvalidConfigError, match="must be finite") as e:
+        remote.make_vec(server.address, ENV, 2, **kwargs)
+    assert e.value.field == field and server.world_count() == 0
+
+
+def test_a_protocol_step_of_an_ended_disabled_env_is_a_failed_precondition(server):
+    """The server's own refusal (the remote env refuses first): some envs ended, not all."""
+    channel = grpc.insecure_channel(server.address)
+    grpc.channel_ready_future(channel).result(timeout=10)
+    conn = connection.Connection(channel)
+    made = {"env_id": ENV, "num_envs": 2, "seed": 1, "episode_steps": 2, "autoreset_mode": "disabled"}
+    world = conn.send(
+        dm_env_rpc_pb2.CreateWorldRequest(settings={k: tensor_utils.pack_tensor(v) for k, v in made.items()})
+    )
+    conn.send(dm_env_rpc_pb2.JoinWorldRequest(world_name=world.world_name))
+    act = {1: tensor_utils.pack_tensor(np.zeros((2, 2)))}
+    step = dm_env_rpc_pb2.StepRequest
+    conn.send(step())  # (the sequence's first step)
+    for _ in range(2):
+        conn.send(step(actions=act))
+    reset_one = {"reset_mask": tensor_utils.pack_tensor(np.array([True, False]))}
+    conn.send(dm_env_rpc_pb2.ResetRequest(settings=reset_one))
+    conn.send(step())
+    with pytest.raises(error.DmEnvRpcError) as e:
+        conn.send(step(actions=act))
+    assert e.value.code == grpc.StatusCode.FAILED_PRECONDITION.value[0]
+    assert (
+        "env 1 has ended (autoreset_mode DISABLED): send a Reset whose `reset_mask` setting covers it"
+        in e.value.message
+    )
+    channel.close()
 
 
 @pytest.mark.parametrize(

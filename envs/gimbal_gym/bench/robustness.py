@@ -353,7 +353,7 @@ def write_plots(results: Mapping[str, Any], out: str) -> list[str]:
                             f"{n}: {lost} diverged", (xi, 0.03), xycoords=where, rotation=90, ha="center", fontsize=7
                         )
             axs[j].set_xticks(np.arange(len(results["cases"])) + 0.4 - width / 2, results["cases"])
-            axs[j].set_xlim(-width, len(results["cases"]) - width)
+            axs[j].set_xlim(-width / 2 - 0.1, len(results["cases"]) - 1 + (len(names) - 0.5) * width + 0.1)
             axs[j].set_title(f"{axis}: held-out '{h['randomization']}' plants")
             axs[j].set_ylabel("mean abs error (deg)")
             if drawn:  # (no bar when every controller diverged on some plant of each case)
