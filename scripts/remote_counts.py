@@ -43,7 +43,8 @@ address, n, steps, infos = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.
 kw = {"randomization": "paper"}
 if infos == "none":
     kw["step_info_keys"] = ()
-env = remote.make_vec(address, "gimbal_gym/Compensation-v0", n, **kw)
+# (a connect timeout for a client under valgrind on a loaded machine, which starts slowly)
+env = remote.make_vec(address, "gimbal_gym/Compensation-v0", n, timeout=300.0, **kw)
 env.reset(seed=0)
 a = np.zeros((n, 2))
 for _ in range(steps):
@@ -72,7 +73,9 @@ def run(side: str, n: int, steps: int, infos: str, out: str) -> None:
             client_cmd = [sys.executable, "-c", CLIENT, address, str(n), str(steps), infos]
             if side == "client":
                 client_cmd = callgrind(out) + client_cmd
-            subprocess.run(client_cmd, check=True, env=env, capture_output=True)
+            done = subprocess.run(client_cmd, env=env, capture_output=True, text=True)
+            if done.returncode != 0:  # (what the client said: valgrind's report and the traceback)
+                raise RuntimeError(f"the client exited with status {done.returncode}: {done.stderr[-3000:]}")
         finally:
             if server.stdin is not None:
                 server.stdin.close()
