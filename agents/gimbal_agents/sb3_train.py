@@ -282,7 +282,8 @@ def train(
         policy_kwargs=_policy_kwargs(hp.get("policy_kwargs", {})),
         **hp.get("algo_kwargs", {}),
     )
-    model.set_logger(configure(out, ["csv"]))
+    logger = configure(out, ["csv"])
+    model.set_logger(logger)
 
     class Tqdm(BaseCallback):
         def __init__(self) -> None:
@@ -319,7 +320,10 @@ def train(
         save_freq=max(checkpoint_every // n_envs, 1), save_path=os.path.join(out, "checkpoints"), name_prefix="model"
     )
     t0 = time.perf_counter()
-    model.learn(total_timesteps=timesteps, callback=CallbackList([ckpt, Tqdm()]))
+    try:
+        model.learn(total_timesteps=timesteps, callback=CallbackList([ckpt, Tqdm()]))
+    finally:
+        logger.close()  # (progress.csv written out and its file closed: it was left to the collector)
     train_s = time.perf_counter() - t0
     atomic.write_atomic(os.path.join(out, "model.zip"), model.save)
     stats_path = os.path.join(out, "obs_normalization.json")

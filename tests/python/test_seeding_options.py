@@ -156,7 +156,7 @@ def test_before_the_first_reset_there_is_no_reset_info_and_the_frame_draws_no_le
     with pytest.raises(gym.error.ResetNeeded):
         e.reset_info()
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # (matplotlib's "No artists with labels found")
+        warnings.simplefilter("error", UserWarning)  # (matplotlib's "No artists with labels found")
         assert e.render().shape == (256, 512, 3)
         e.reset(seed=0)
         assert e.reset_info()["episode_key"].tolist() == [0, 0]
