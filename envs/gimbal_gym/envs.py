@@ -60,7 +60,10 @@ def _vector_seed(env: gym.vector.VectorEnv, seed: Any, seeded: np.ndarray) -> in
     gymnasium's reset does, so that ``np_random_seed`` is the seed that reproduces the reset);
     for None: None when every sub-env the reset resets was ``seeded`` before (they go on from
     their own streams), a random seed when none was, and when only some were, a list of Nones
-    for :func:`_vector_seeds` (the seeded go on, each other one draws its own seed)."""
+    for :func:`_vector_seeds` (the seeded go on, each other one draws its own seed). A list is
+    given back as it is, for :func:`_vector_seeds`."""
+    if isinstance(seed, (list, tuple)):
+        return list(seed)
     if seed is None:
         if seeded.all():
             return None

@@ -477,9 +477,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         # reset at that episode (the protocol's rule), where gymnasium's reset() moves on
         settings.setdefault("reset_mask", tensor_utils.pack_tensor(which))
         # as gimbal_gym.vector: an unseeded sub-env draws a random seed (here, on the client)
-        if not isinstance(seed, (list, tuple)):
-            seed = _vector_seed(self, seed, self._seeded[which])  # (a list when only some were seeded)
-        if isinstance(seed, (list, tuple)):
+        seed = _vector_seed(self, seed, self._seeded[which])  # (a list: given, or only some were seeded)
+        if isinstance(seed, list):
             seeds = _vector_seeds(seed, which, self._seeded)
             given = np.array([s is not None for s in seeds])
             settings["seeds"] = tensor_utils.pack_tensor(np.array([s or 0 for s in seeds], dtype=np.uint64))

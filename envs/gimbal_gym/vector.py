@@ -238,9 +238,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         mask = None if m is None else [bool(v) for v in m]
         which = np.ones(self.num_envs, dtype=bool) if m is None else m
         options_set = reset_options(options, self.num_envs)  # plant_params, NaN: as sampled
-        if not isinstance(seed, (list, tuple)):
-            seed = _vector_seed(self, seed, self._seeded[which])  # (a list when only some were seeded)
-        if isinstance(seed, (list, tuple)):
+        seed = _vector_seed(self, seed, self._seeded[which])  # (a list: given, or only some were seeded)
+        if isinstance(seed, list):
             seeds = _vector_seeds(seed, which, self._seeded)
             # one call, O(num_envs): sub-env i starts seeds[i] itself (a single env reset with it)
             self._batch.reset_each(seeds, mask, **options_set)
@@ -374,9 +373,8 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
         pool = self._pool("async_reset")
         n = self.num_envs
         with seeding_kept(self):  # (a refused reset, e.g. with envs in flight, leaves it as it was)
-            if not isinstance(seed, (list, tuple)):
-                seed = _vector_seed(self, seed, self._seeded)
-            if isinstance(seed, (list, tuple)):
+            seed = _vector_seed(self, seed, self._seeded)
+            if isinstance(seed, list):
                 seeds = _vector_seeds(seed, np.ones(n, dtype=bool), self._seeded)
             else:
                 seeds = [None if seed is None else (seed + i) % 2**64 for i in range(n)]
