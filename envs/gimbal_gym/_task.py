@@ -9,6 +9,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 from ._core import TASK_KEYS, InvalidConfigError, RandomizationSpec
 
@@ -129,11 +130,36 @@ def _json_number(value: Any) -> Any:
 
 
 def jsonable_spec(spec: Any) -> Any:
-    """A gymnasium ``EnvSpec`` whose ``randomization`` kwarg, if a ``RandomizationSpec``, is
-    replaced by its JSON object (which builds the same env), so that ``EnvSpec.to_json`` and
-    ``from_json`` round-trip it. The env classes apply it when gymnasium sets their ``spec``."""
+    """A gymnasium ``EnvSpec`` whose kwargs JSON can hold, so that ``EnvSpec.to_json`` and
+    ``from_json`` round-trip what the envs accept: a ``RandomizationSpec`` becomes its JSON
+    object, a numpy number or array of numbers the Python numbers it holds, an
+    ``AutoresetMode`` its value (each builds the same env). The env classes apply it when
+    gymnasium sets their ``spec``; a spec with nothing to replace is returned as it is."""
     kwargs = getattr(spec, "kwargs", None)
-    if not isinstance(kwargs, Mapping) or not isinstance(kwargs.get("randomization"), RandomizationSpec):
+    if not isinstance(kwargs, Mapping):
         return spec
-    value = json.loads(kwargs["randomization"].to_json())
-    return dataclasses.replace(spec, kwargs={**kwargs, "randomization": value})
+    replaced = {k: _jsonable(v) for k, v in kwargs.items()}
+    if all(replaced[k] is v for k, v in kwargs.items()):
+        return spec
+    return dataclasses.replace(spec, kwargs=replaced)
+
+
+def _jsonable(value: Any) -> Any:
+    """``value`` as JSON holds it (see :func:`jsonable_spec`); the object itself when it has
+    nothing to replace, or is nothing the envs take."""
+    if isinstance(value, RandomizationSpec):
+        return json.loads(value.to_json())
+    if isinstance(value, AutoresetMode):
+        return value.value
+    if isinstance(value, (np.generic, np.ndarray)):
+        try:
+            return _json_number(value)
+        except TypeError:
+            return value
+    if isinstance(value, Mapping):
+        items = {k: _jsonable(v) for k, v in value.items()}
+        return value if all(items[k] is v for k, v in value.items()) else items
+    if isinstance(value, (list, tuple)):
+        elements = [_jsonable(v) for v in value]
+        return value if all(a is b for a, b in zip(elements, value)) else elements
+    return value

@@ -148,6 +148,32 @@ def test_a_spec_with_a_randomization_spec_round_trips_through_to_json():
     assert json.loads(v.spec.to_json())["kwargs"]["randomization"] == json.loads(spec.to_json())
 
 
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"episode_steps": np.int64(7)},
+        {"action_scale": np.array([1.0, 0.5])},
+        {"action_scale": [np.float64(1.0), 0.5]},
+        {"autoreset_mode": AutoresetMode.SAME_STEP},
+    ],
+    ids=["numpy-int", "numpy-array", "numpy-in-list", "autoreset-mode"],
+)
+def test_a_spec_of_numpy_values_and_an_autoreset_mode_round_trips_through_to_json(kw):
+    # (the envs take these values; JSON holds none of them as they are)
+    if "autoreset_mode" not in kw:
+        env = gym.make(ENV, episode_steps=7, **{k: v for k, v in kw.items() if k != "episode_steps"})
+        again = gym.make(EnvSpec.from_json(env.spec.to_json()))
+        np.testing.assert_array_equal(env.reset(seed=4)[0], again.reset(seed=4)[0])
+        a = np.full(2, 0.4, np.float32)
+        np.testing.assert_array_equal(env.step(a)[0], again.step(a)[0])
+    v = gym.make_vec(ENV, 2, vectorization_mode="vector_entry_point", **kw)
+    w = gym.make_vec(EnvSpec.from_json(v.spec.to_json()), 2, vectorization_mode="vector_entry_point")
+    assert w.metadata["autoreset_mode"] == v.metadata["autoreset_mode"]
+    np.testing.assert_array_equal(v.reset(seed=5)[0], w.reset(seed=5)[0])
+    a = np.full((2, 2), -0.3, np.float32)
+    np.testing.assert_array_equal(v.step(a)[0], w.step(a)[0])
+
+
 def _same(a, b):
     if isinstance(a, dict):
         assert sorted(a) == sorted(b)
