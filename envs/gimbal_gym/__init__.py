@@ -26,6 +26,7 @@ import gymnasium as _gym
 from . import controllers, disturbance, dynamics, metrics, motor, nn, randomize, reference
 from ._core import (
     DEFAULT_PHYSICS_DT,
+    EndedEnvError,
     InvalidConfigError,
     NonFiniteError,
     Params,
@@ -56,6 +57,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEFAULT_PHYSICS_DT",
+    "EndedEnvError",
     "InvalidConfigError",
     "NonFiniteError",
     "Params",

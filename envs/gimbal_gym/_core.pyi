@@ -6,6 +6,7 @@ from typing import Any, final
 
 from typing_extensions import Self, disjoint_base
 
+import gymnasium.error
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -17,6 +18,7 @@ __all__ = [
     "RpcStreamError",
     "read_step_response",
     "InvalidConfigError",
+    "EndedEnvError",
     "NonFiniteError",
     "SingularSystemError",
     "Params",
@@ -92,6 +94,8 @@ DEFAULT_PHYSICS_DT: float
 
 class InvalidConfigError(ValueError):
     field: str
+
+class EndedEnvError(InvalidConfigError, gymnasium.error.ResetNeeded): ...
 
 class NonFiniteError(ValueError):
     field: str

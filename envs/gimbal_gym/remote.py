@@ -53,7 +53,7 @@ from ._core import (
     RESET_SOURCES,
     TASK_KEYS,
     WIRE_OBSERVATIONS,
-    InvalidConfigError,
+    EndedEnvError,
     NonFiniteError,
     RpcClient,
     RpcStreamError,
@@ -507,7 +507,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         mode = self.metadata["autoreset_mode"]
         if mode == AutoresetMode.DISABLED and self._resets_next.any():  # (ended, not reset since)
             # refused as in process; the server would start a new sequence when all have ended
-            err = InvalidConfigError(
+            err = EndedEnvError(
                 f"step: env {int(np.argmax(self._resets_next))} has ended: reset it "
                 "(reset(options={'reset_mask': ...})) before stepping"
             )

@@ -5,6 +5,8 @@
 use pyo3::create_exception;
 use pyo3::exceptions::{PyArithmeticError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyTuple, PyType};
 
 use crate::error::GimbalError;
 
@@ -27,9 +29,36 @@ create_exception!(
     "A linear system of the dynamics could not be solved."
 );
 
+/// `EndedEnvError`: a step of a vector env's sub-env that has ended and was not reset
+/// (`autoreset_mode` DISABLED), both an [`InvalidConfigError`] (naming `reset_mask`) and
+/// gymnasium's `ResetNeeded`, the error gymnasium raises for a step without a needed reset (only
+/// the first when gymnasium cannot be imported). A class of two bases, made by `type`.
+fn ended_env_error(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
+    static TYPE: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+    let t = TYPE.get_or_try_init(py, || -> PyResult<Py<PyType>> {
+        let mut bases = vec![py.get_type::<InvalidConfigError>().into_any()];
+        if let Ok(reset_needed) = py.import("gymnasium.error").and_then(|m| m.getattr("ResetNeeded")) {
+            bases.push(reset_needed);
+        }
+        let namespace = PyDict::new(py);
+        namespace.set_item("__module__", "gimbal_gym._core")?;
+        namespace.set_item(
+            "__doc__",
+            "A step of a sub-env that has ended and was not reset (autoreset_mode DISABLED); `field` \
+             is `reset_mask`. Also gymnasium's `ResetNeeded`.",
+        )?;
+        let made = py
+            .get_type::<PyType>()
+            .call1(("EndedEnvError", PyTuple::new(py, bases)?, namespace))?;
+        Ok(made.cast_into::<PyType>()?.unbind())
+    })?;
+    Ok(t.bind(py))
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("InvalidConfigError", py.get_type::<InvalidConfigError>())?;
+    m.add("EndedEnvError", ended_env_error(py)?)?;
     m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
     m.add("SingularSystemError", py.get_type::<SingularSystemError>())?;
     Ok(())
@@ -81,11 +110,11 @@ pub(crate) fn to_py(e: GimbalError, context: &str) -> PyErr {
         GimbalError::Ended { env } => Python::attach(|py| {
             let reason =
                 format!("env {env} has ended: reset it (reset(options={{'reset_mask': ...}})) before stepping");
-            with_field(
-                py,
-                InvalidConfigError::new_err(format!("{prefix}{reason}")),
-                "reset_mask",
-            )
+            let err = match ended_env_error(py) {
+                Ok(t) => PyErr::from_type(t.clone(), format!("{prefix}{reason}")),
+                Err(e) => e,
+            };
+            with_field(py, err, "reset_mask")
         }),
         GimbalError::Singular { what } => SingularSystemError::new_err(format!("{prefix}singular system: {what}")),
         e @ GimbalError::Shape { .. } => PyValueError::new_err(format!("{prefix}{e}")),

@@ -294,3 +294,29 @@ def test_the_action_of_an_env_a_masked_reset_left_is_ignored_alike_everywhere(fi
             for x, y in zip(g[:-1], w[:-1]):
                 np.testing.assert_array_equal(x[rows], y[rows], err_msg=f"{name}, step {k}")
     far.close()
+
+
+@pytest.mark.parametrize("api", ["step", "send"])
+def test_a_step_of_a_disabled_sub_env_that_ended_is_gymnasiums_reset_needed(api):
+    # (the single env raises ResetNeeded for a step after its episode ended; the vector env's
+    # refusal is that too, and the InvalidConfigError naming `reset_mask` it was before)
+    kw = {"batch_size": 3} if api == "send" else {}
+    env = vector(autoreset_mode="disabled", **kw)
+    if api == "send":
+        env.async_reset(seed=1)
+        env.recv()
+    else:
+        env.reset(seed=1)
+    for _ in range(4):
+        env.step(np.zeros((3, 2))) if api == "step" else (env.send(np.zeros((3, 2))), env.recv())
+    call = env.step if api == "step" else env.send
+    with pytest.raises(gym.error.ResetNeeded, match=f"{api}: env 0 has ended") as e:
+        call(np.zeros((3, 2)))
+    assert type(e.value) is gg.EndedEnvError and isinstance(e.value, gg.InvalidConfigError)
+    assert e.value.field == "reset_mask"
+    one = single()
+    one.reset(seed=1)
+    for _ in range(4):
+        one.step(np.zeros(2))
+    with pytest.raises(gym.error.ResetNeeded):
+        one.step(np.zeros(2))

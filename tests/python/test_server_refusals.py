@@ -110,8 +110,10 @@ def test_a_disabled_env_that_ended_is_refused_a_step_as_in_process(server):
         for mask in (None, [True, False]):  # every env ended (a new sequence to the server), then one
             if mask is not None:
                 env.reset(options={"reset_mask": np.array(mask)})
-            with pytest.raises(gg.InvalidConfigError, match="has ended") as e:
+            with pytest.raises(gym.error.ResetNeeded, match="has ended") as e:
                 env.step(np.zeros((2, 2)))
+            # (both gymnasium's error for a step without a needed reset and a ValueError naming the field)
+            assert type(e.value) is gg.EndedEnvError and isinstance(e.value, gg.InvalidConfigError)
             said.append((str(e.value), e.value.field))
         env.reset(options={"reset_mask": np.array([False, True])})
         said.append(env.step(np.full((2, 2), 0.1))[0].tolist())
