@@ -3,8 +3,9 @@ a linear compensation policy ``a = W obs`` on Compensation-v0, with the native v
 
     python examples/train_linear_policy.py --iterations 20 --num-envs 64
 
-Each iteration samples ``--population`` perturbations of ``W``, runs each on its share of the
-vector env for ``--steps`` control periods, and moves ``W`` along the reward-weighted
+Each iteration samples ``--num-envs / 2`` perturbations of ``W``, runs each as a +/- pair on
+two envs of the same seed (the same plant and reference, so that the pair's difference is the
+perturbation's) for ``--steps`` control periods, and moves ``W`` along the reward-weighted
 perturbations. It prints the mean reward per step of the current ``W`` on fixed evaluation
 seeds after each iteration; the
 reward is the env's (minus the squared tracking error in degrees, and small action penalties).
@@ -23,8 +24,9 @@ import numpy as np
 EVAL_SEED = 10**6  # the same evaluation plants and references every iteration, so scores compare
 
 
-def rollout(venv: gym.vector.VectorEnv, weights: np.ndarray, steps: int, seed: int) -> np.ndarray:
-    """Run ``weights`` (one ``[2, obs_dim]`` matrix per env) for ``steps``; mean reward per env."""
+def rollout(venv: gym.vector.VectorEnv, weights: np.ndarray, steps: int, seed: int | list[int]) -> np.ndarray:
+    """Run ``weights`` (one ``[2, obs_dim]`` matrix per env) for ``steps`` from ``reset(seed=seed)``
+    (an int: env ``i`` gets ``seed + i``; a list: a seed per env); mean reward per env."""
     obs, _ = venv.reset(seed=seed)
     total = np.zeros(venv.num_envs)
     for _ in range(steps):
@@ -53,8 +55,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     for it in range(args.iterations):
         eps = rng.standard_normal((half, 2, obs_dim))
         weights = np.concatenate([w + args.sigma * eps, w - args.sigma * eps])
-        # every iteration sees new plants and references: the same seed for both halves of a pair
-        rewards = rollout(venv, weights, args.steps, args.seed + 1000 * it)
+        # every iteration sees new plants and references, the two halves of a pair the same ones
+        base = args.seed + 1000 * it
+        rewards = rollout(venv, weights, args.steps, [base + p for p in range(half)] * 2)
         adv = rewards[:half] - rewards[half:]
         w += args.lr / (half * args.sigma) * np.einsum("p,pij->ij", adv / (np.std(rewards) + 1e-12), eps)
         score = rollout(venv, np.broadcast_to(w, (args.num_envs, 2, obs_dim)), args.steps, EVAL_SEED).mean()

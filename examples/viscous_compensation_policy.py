@@ -2,7 +2,7 @@
 disturbance torques (Eqns 18-19) from the gyro rates, on top of Compensation-v0's PID.
 
     gimbal-gym bench --controllers pid,py:examples/viscous_compensation_policy.py:ViscousCompensation \\
-        --cases set1,set5 --out results/example_policy
+        --cases set1,set5 --out runs/example_policy
 
 Eqn 18 puts ``-0.2 psi_dot - 0.08 theta_dot`` on the azimuth and Eqn 19 ``-0.02 psi_dot -
 0.08 theta_dot`` on the elevation (N m, rad/s). The plant adds these disturbance torques to the

@@ -1,5 +1,5 @@
 """How much of the tuned PID's tracking error a compensator of the residual can remove: the
-figures behind the README's "PID variant" table and the choice of the measured residual in
+figures behind the "PID variant" table of docs/compensator.md and the choice of the measured residual in
 ``train_compensator``.
 
     gimbal-gym residual-floor            # Sets 4 and 5 (about 10 s)

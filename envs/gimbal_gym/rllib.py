@@ -1,5 +1,5 @@
 """RLlib's env registry, so that the plain ids work on remote env runners (install the ``rllib``
-extra into its own venv: ``bash scripts/setup.sh rllib``, see README "RLlib").
+extra into its own venv: ``bash scripts/setup.sh rllib``, see docs/rllib.md).
 
 An RLlib env runner on another process or machine (``num_env_runners >= 1``) is a fresh Python
 interpreter that has never imported gimbal_gym, so gymnasium does not know

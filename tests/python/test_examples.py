@@ -57,3 +57,21 @@ def test_make_vec_training_loop_runs():
         timeout=60,
     )
     assert bad.returncode == 2 and "even" in bad.stderr
+
+
+def test_the_linear_policy_examples_pairs_share_their_plant_and_reference():
+    # (the two halves of a +/- pair run on envs of the same seed; the same weights on both
+    # halves then earn the same rewards, under `wide` plants too)
+    import importlib.util
+
+    import gymnasium as gym
+
+    spec = importlib.util.spec_from_file_location("train_linear_policy", os.path.join(EXAMPLES, "train_linear_policy.py"))
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    venv = gym.make_vec("gimbal_gym/Compensation-v0", 4, vectorization_mode="vector_entry_point", randomization="wide")
+    weights = np.random.default_rng(0).normal(0, 0.02, (2, 2, venv.single_observation_space.shape[0]))
+    rewards = example.rollout(venv, np.concatenate([weights, weights]), 50, [7, 8] * 2)
+    np.testing.assert_array_equal(rewards[:2], rewards[2:])
+    assert rewards[0] != rewards[1]
+    venv.close()
