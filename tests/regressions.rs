@@ -189,3 +189,43 @@ fn offsets_that_can_leave_the_parameter_bounds_are_refused_at_load() {
         &["params.axis_offset"],
     );
 }
+
+/// Found by a physics review: `rate_rms`, `acc_rms` and `gyro_noise` folded a negative draw
+/// (`abs`), so `uniform(-0.1, 0.05)` gave values up to 0.1, twice the spec's upper bound, while
+/// the other magnitudes (`coulomb`, ...) are clamped at 0, as the sampling code says of all.
+/// Every magnitude is now clamped: a draw below 0 is 0, and none exceeds the spec's bound.
+#[test]
+fn a_magnitude_drawn_below_zero_is_clamped_at_zero_not_folded() {
+    use gimbal_gym::plant::base_motion::Signal3;
+    use gimbal_gym::plant::disturbance::friction::Friction;
+    let d = r#"{"dist": "uniform", "low": -0.1, "high": 0.05}"#;
+    let spec = RandomizationSpec::from_json(&format!(
+        r#"{{"base_motion": {{"kind": "band_limited", "rate_rms": {d}, "acc_rms": {d}}},
+            "sensors": {{"gyro_noise": {d}}}, "disturbance": {{"friction": "static", "coulomb": {d}}}}}"#
+    ))
+    .unwrap();
+    let (mut values, mut zeros) = (Vec::new(), [0usize; 4]);
+    for e in 0..200 {
+        let plant = spec.sample(5, e, 0).unwrap();
+        let (Signal3::BandLimited { rms: rate, .. }, Signal3::BandLimited { rms: acc, .. }) =
+            (&plant.base_motion.rate, &plant.base_motion.acc)
+        else {
+            panic!("not band-limited: {:?}", plant.base_motion.rate);
+        };
+        let Friction::Static { curve, .. } = &plant.disturbance.friction.yaw else {
+            panic!("not static friction: {:?}", plant.disturbance.friction.yaw);
+        };
+        let coulomb = curve.coulomb;
+        let noise = plant.sensors.gyro_noise - spec.nominal.sensors.gyro_noise;
+        for (k, v) in [rate[0], acc[0], noise, coulomb].into_iter().enumerate() {
+            zeros[k] += usize::from(v == 0.0);
+            values.push(v);
+        }
+    }
+    assert!(
+        values.iter().all(|v| (0.0..=0.05).contains(v)),
+        "a value outside [0, 0.05]"
+    );
+    // P(draw < 0) = 2/3: each magnitude is 0 in about 133 of 200 draws
+    assert!(zeros.iter().all(|&z| (105..=160).contains(&z)), "{zeros:?}");
+}

@@ -30,6 +30,17 @@
 //! | base_motion | initial `tilt` (pitch, roll) | uniform ±0.2 rad |
 //! | sensors | `gyro_noise` | uniform 0–1e-3 rad/s |
 //! | sensors | `gyro_bias` (each axis) | normal, std 5e-4 rad/s |
+//!
+//! What a draw becomes:
+//! - **Magnitudes** (friction and cable coefficients, the base motion's RMS values, the gyro
+//!   noise) are clamped at 0: a draw below 0 is 0, so a distribution reaching below 0 puts that
+//!   share of the plants at 0, and none exceeds its upper bound.
+//! - **Principal moments** are the nominal ones times their factors, and the largest is then
+//!   capped at the sum of the other two (the triangle inequality, `model::inertia`). Table
+//!   B.III's `J_a` is a flat body (`I1 + I2 = I3` within 2e-8 of the trace), so the cap binds
+//!   whenever the largest moment's factor exceeds the mean of the other two: under `wide`
+//!   about half of `J_a`'s draws lie on the boundary, and its largest moment averages 0.95 of
+//!   the nominal one, not 1 (2000 episodes of seed 3). `J_m`'s draws are never capped there.
 
 mod distributions;
 mod groups;
@@ -195,12 +206,8 @@ impl RandomizationSpec {
         // The gyro's noise and bias have upper limits (plant/sensors.rs): samples beyond are
         // clamped to them, but a distribution that can only fall outside is refused.
         let (lo, hi) = (s.gyro_noise.min_value(), s.gyro_noise.max_value());
-        let least_noise = self.nominal.sensors.gyro_noise
-            + if lo <= 0.0 && hi >= 0.0 {
-                0.0
-            } else {
-                lo.abs().min(hi.abs())
-            };
+        // (a draw below 0 is clamped at 0, and a distribution below 0 alone is refused above)
+        let least_noise = self.nominal.sensors.gyro_noise + lo.max(0.0).min(hi);
         if !(least_noise <= MAX_GYRO_RATE) {
             return Err(GimbalError::config(
                 "sensors.gyro_noise",

@@ -148,8 +148,8 @@ impl RandomizationSpec {
             let mut r = stream(seed, stream_env, episode, Stream::Base);
             let bs = &self.base_motion;
             let tilt = [bs.tilt.sample(&mut r, e), bs.tilt.sample(&mut r, e)];
-            let rate_rms = [0, 1, 2].map(|_| bs.rate_rms.sample(&mut r, e).abs());
-            let acc_rms = [0, 1, 2].map(|_| bs.acc_rms.sample(&mut r, e).abs());
+            let rate_rms = [0, 1, 2].map(|_| bs.rate_rms.sample(&mut r, e).max(0.0));
+            let acc_rms = [0, 1, 2].map(|_| bs.acc_rms.sample(&mut r, e).max(0.0));
             let seeds = [r.random::<u64>() >> 11, r.random::<u64>() >> 11]; // below 2^53: exact in JSON and in int64
             if bs.kind == BaseKind::BandLimited {
                 let b = &mut cfg.base_motion;
@@ -177,7 +177,7 @@ impl RandomizationSpec {
             let s = &mut cfg.sensors;
             // clamped at the plant's limits, like the magnitudes at 0; a distribution that can
             // only fall outside them is refused by RandomizationSpec::validate
-            s.gyro_noise = (s.gyro_noise + ss.gyro_noise.sample(&mut r, e).abs()).min(MAX_GYRO_RATE);
+            s.gyro_noise = (s.gyro_noise + ss.gyro_noise.sample(&mut r, e).max(0.0)).min(MAX_GYRO_RATE);
             for b in s.gyro_bias.iter_mut() {
                 *b = (*b + ss.gyro_bias.sample(&mut r, e)).clamp(-MAX_GYRO_RATE, MAX_GYRO_RATE);
             }
