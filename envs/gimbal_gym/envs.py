@@ -407,14 +407,14 @@ class CompensationEnv(GimbalEnv):
 
     `Box(-10, 10, (16,), float32)` (24 with `privileged=True`), clipped:
 
-    | index | observation | unit / scale |
+    | index | observation | one unit is |
     |---|---|---|
     | 0-1 | reference position az, el | rad |
-    | 2-3 | reference velocity | 0.1 rad/s |
-    | 4-5 | reference acceleration | 1e-3 rad/s^2 |
+    | 2-3 | reference velocity | 10 rad/s |
+    | 4-5 | reference acceleration | 1000 rad/s^2 |
     | 6-7 | encoder angles | rad |
-    | 8-9 | gyro joint rates | 0.1 rad/s |
-    | 10-11 | tracking error (reference - encoder) | 10 rad |
+    | 8-9 | gyro joint rates | 10 rad/s |
+    | 10-11 | tracking error (reference - encoder) | 0.1 rad |
     | 12-13 | `u_d / action_scale` | 1 |
     | 14-15 | previous action | 1 |
     | 16-23 | privileged: mass scales - 1 (2), Gm offset (3, cm), Eqn 18-19 scale, Coulomb friction (2, 0.1 N m) | |
@@ -470,13 +470,13 @@ class StabilizationEnv(GimbalEnv):
 
     `Box(-10, 10, (14,), float32)` (22 with `privileged=True`):
 
-    | index | observation | unit / scale |
+    | index | observation | one unit is |
     |---|---|---|
-    | 0-1 | target direction in camera axes, y and z components | 10 (about 10 rad of pointing error) |
-    | 2-4 | filtered gyro (pitch gimbal) | 0.1 rad/s |
+    | 0-1 | target direction in camera axes, y and z components | 0.1 (a component of the unit vector: about 0.1 rad of pointing error) |
+    | 2-4 | filtered gyro (pitch gimbal) | 10 rad/s |
     | 5-6 | encoder angles | rad |
-    | 7-8 | gyro joint rates | 0.1 rad/s |
-    | 9-11 | base body rates | 0.1 rad/s |
+    | 7-8 | gyro joint rates | 10 rad/s |
+    | 9-11 | base body rates | 10 rad/s |
     | 12-13 | previous action | 1 |
 """
         + _COMMON_DOC

@@ -467,6 +467,18 @@ fn simulate<'py>(
 
 /// Read a float, a 1-D float64 array or a sequence of numbers; also whether it was a scalar.
 fn scalar_or_vector(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, bool)> {
+    // a numpy scalar or 0-d array (`ndim` 0) is the number it holds
+    let item;
+    let obj = if !obj.is_instance_of::<pyo3::types::PyString>()
+        && obj
+            .getattr("ndim")
+            .is_ok_and(|d| d.extract::<usize>().is_ok_and(|d| d == 0))
+    {
+        item = obj.call_method0("item")?;
+        &item
+    } else {
+        obj
+    };
     let (v, scalar) = if super::arrays::is_sequence(obj)? {
         let flat = super::arrays::vector(obj, name)?;
         (flat, false)

@@ -17,7 +17,8 @@ pub struct ObsField {
     pub name: &'static str,
     /// Entries.
     pub size: usize,
-    /// Unit or scale of the entries (what one unit of the observation is).
+    /// What one unit of the observation is (the entries are the quantity divided by it): `10
+    /// rad/s` for a rate observed as `0.1 w`.
     pub unit: &'static str,
     /// What the entries are.
     pub description: &'static str,
@@ -35,11 +36,11 @@ const fn field(name: &'static str, size: usize, unit: &'static str, description:
 /// The Compensation task's observation.
 pub const COMPENSATION: [ObsField; 8] = [
     field("reference_position", 2, "rad", "reference position az, el"),
-    field("reference_velocity", 2, "0.1 rad/s", "reference velocity"),
-    field("reference_acceleration", 2, "1e-3 rad/s^2", "reference acceleration"),
+    field("reference_velocity", 2, "10 rad/s", "reference velocity"),
+    field("reference_acceleration", 2, "1000 rad/s^2", "reference acceleration"),
     field("encoder_angles", 2, "rad", "encoder angles"),
-    field("gyro_joint_rates", 2, "0.1 rad/s", "gyro joint rates"),
-    field("tracking_error", 2, "10 rad", "tracking error (reference - encoder)"),
+    field("gyro_joint_rates", 2, "10 rad/s", "gyro joint rates"),
+    field("tracking_error", 2, "0.1 rad", "tracking error (reference - encoder)"),
     field("u_d", 2, "1", "`u_d / action_scale`"),
     field("previous_action", 2, "1", "previous action"),
 ];
@@ -60,13 +61,13 @@ pub const STABILIZATION: [ObsField; 6] = [
     field(
         "target_direction",
         2,
-        "10 (about 10 rad of pointing error)",
+        "0.1 (a component of the unit vector: about 0.1 rad of pointing error)",
         "target direction in camera axes, y and z components",
     ),
-    field("filtered_gyro", 3, "0.1 rad/s", "filtered gyro (pitch gimbal)"),
+    field("filtered_gyro", 3, "10 rad/s", "filtered gyro (pitch gimbal)"),
     COMPENSATION[3],
     COMPENSATION[4],
-    field("base_rates", 3, "0.1 rad/s", "base body rates"),
+    field("base_rates", 3, "10 rad/s", "base body rates"),
     COMPENSATION[7],
 ];
 

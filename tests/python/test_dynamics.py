@@ -117,6 +117,18 @@ def test_t2v_steady_state():
         gg.motor.t2v(0.1, 0.0, axis="roll")
 
 
+def test_t2v_takes_a_numpy_scalar_or_0d_array_as_the_number_it_holds():
+    # (a physics review: np.float64 was "must be a 1-D float64 array ..., got a scalar")
+    want = gg.motor.t2v(0.05, 0.5)
+    for v in (np.float64(0.05), np.array(0.05)):
+        got = gg.motor.t2v(v, np.float64(0.5))
+        assert isinstance(got, float) and got == want
+    assert gg.motor.t2v(np.int64(1), 0.5) == gg.motor.t2v(1.0, 0.5)
+    for bad in (np.bool_(True), np.complex128(1j)):
+        with pytest.raises(TypeError, match="torque"):
+            gg.motor.t2v(bad, 0.5)
+
+
 # ---- bad input: clear exceptions, never a panic or a silent wrong answer -------------------
 
 

@@ -66,7 +66,9 @@ def test_the_linear_policy_examples_pairs_share_their_plant_and_reference():
 
     import gymnasium as gym
 
-    spec = importlib.util.spec_from_file_location("train_linear_policy", os.path.join(EXAMPLES, "train_linear_policy.py"))
+    spec = importlib.util.spec_from_file_location(
+        "train_linear_policy", os.path.join(EXAMPLES, "train_linear_policy.py")
+    )
     example = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(example)
     venv = gym.make_vec("gimbal_gym/Compensation-v0", 4, vectorization_mode="vector_entry_point", randomization="wide")

@@ -5,6 +5,7 @@ src/task/observation.rs), and the batch's arrays and info keys match its field t
 
 import re
 
+import gimbal_gym as gg
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -116,3 +117,33 @@ def test_batch_arrays_are_the_field_table():
     assert tuple(info) == _core.INFO_KEYS
     assert isinstance(info["reward_tracking"], float) and isinstance(info["diverged"], bool)
     assert info["state"].shape == (4,)
+
+
+def test_one_unit_of_each_checkable_observation_is_what_the_layout_says():
+    # (a physics review: rates and the tracking error were listed by the factor that multiplies
+    # them, "0.1 rad/s" for an entry of 0.1 w, while the privileged entries gave the unit; the
+    # layout's `unit` is what one unit of the observation is, checked here where the quantity
+    # can be read beside the observation)
+    si = {"1": 1.0, "rad": 1.0, "0.1 rad": 0.1, "0.1 N m": 0.1, "cm": 0.01}
+    fields = observation_layout("compensation", True)
+    start, unit = {}, {}
+    i = 0
+    for name, size, u, _ in fields:
+        start[name], unit[name] = slice(i, i + size), si[u] if u in si else None
+        i += size
+    env = gym.make("gimbal_gym/Compensation-v0", privileged=True, randomization="wide")
+    obs, _ = env.reset(seed=4)
+    for _ in range(30):
+        obs, *_ = env.step(env.action_space.sample())
+    names = list(env.unwrapped.plant_param_names)
+    p = dict(zip(names, env.unwrapped.reset_info()["plant_params"]))
+    nominal = gg.Params.default().to_dict()
+    quantities = {
+        "tracking_error": obs[start["reference_position"]] - obs[start["encoder_angles"]],
+        "coulomb_friction": np.array([p["friction_yaw_coulomb"], p["friction_pitch_coulomb"]]),
+        "gm_offset": np.array([p[f"r_Gm_m_{c}"] for c in "xyz"]) - np.array(nominal["r_Gm_m"]),
+        "mass_scales": np.array([p["m_a"] / nominal["m_a"], p["m_m"] / nominal["m_m"]]) - 1.0,
+    }
+    for name, q in quantities.items():
+        assert unit[name] is not None, name
+        np.testing.assert_allclose(obs[start[name]] * unit[name], q, rtol=1e-5, atol=1e-7, err_msg=name)
