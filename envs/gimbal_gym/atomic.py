@@ -7,7 +7,8 @@ platform allows it. On any error the temporary file is removed.
 
 A run of several files (a JSON and its plots) writes them all into a staging directory inside the
 output directory and moves them in only when every one is written (:func:`staged_outputs`): a run
-that fails or is interrupted while it writes leaves the earlier run's files as they were.
+that fails or is interrupted while it writes leaves the earlier run's files as they were, and a
+move that fails puts back the files it had replaced.
 """
 
 from __future__ import annotations
@@ -102,11 +103,39 @@ def staged_outputs(out: str, last: tuple[str, ...] = ()) -> Iterator[str]:
             if os.path.isdir(os.path.join(out, name)):
                 raise IsADirectoryError(f"cannot write {os.path.join(out, name)!r}: it is a directory")
         with _signals_held():
-            for name in names:
-                os.replace(os.path.join(staging, name), os.path.join(out, name))
+            _move_all(staging, out, names)
             fsync_path(out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+
+
+def _move_all(staging: str, out: str, names: list[str]) -> None:
+    """Move ``names`` from ``staging`` into ``out``, all or none: each file it replaces is first
+    linked (or copied) into a ``.previous`` directory of ``staging``, and when a move fails (an
+    I/O error) the files moved so far are put back as they were (or removed, where there was
+    none) before the error is raised."""
+    previous = os.path.join(staging, ".previous")
+    os.mkdir(previous)
+    moved: list[str] = []
+    try:
+        for name in names:
+            target = os.path.join(out, name)
+            if os.path.lexists(target):
+                try:
+                    os.link(target, os.path.join(previous, name), follow_symlinks=False)
+                except OSError:  # (a file system without hard links)
+                    shutil.copy2(target, os.path.join(previous, name), follow_symlinks=False)
+            os.replace(os.path.join(staging, name), target)
+            moved.append(name)
+    except BaseException:
+        for name in reversed(moved):
+            kept = os.path.join(previous, name)
+            with contextlib.suppress(OSError):
+                if os.path.lexists(kept):
+                    os.replace(kept, os.path.join(out, name))
+                else:
+                    os.unlink(os.path.join(out, name))
+        raise
 
 
 #: The prefix of a staging directory's name, followed by the pid of the run that made it.

@@ -85,6 +85,34 @@ def test_staged_outputs_move_in_together_or_not_at_all(tmp_path):
     assert sorted(os.listdir(out)) == ["a.png", "b.png", "main.json"], "no staging directory left"
 
 
+def test_a_move_that_fails_puts_back_the_files_moved_before_it(tmp_path, monkeypatch):
+    # (a CLI probe injected EIO into the third rename of a run: the first files were the new
+    # run's, the rest the old one's)
+    out = tmp_path / "out"
+    with atomic.staged_outputs(str(out), last=("main.json",)) as staging:
+        for name in ("main.json", "a.png"):
+            atomic.write_text(os.path.join(staging, name), f"first {name}")
+    replace, calls = os.replace, []
+
+    def failing(src, dst, *a, **kw):
+        if os.path.dirname(str(dst)) == str(out) and ".previous" not in str(src):  # (a move into out)
+            calls.append(dst)
+            if len(calls) == 3:
+                raise OSError(5, "Input/output error")
+        return replace(src, dst, *a, **kw)
+
+    monkeypatch.setattr(atomic.os, "replace", failing)
+    with pytest.raises(OSError, match="Input/output"):
+        with atomic.staged_outputs(str(out), last=("main.json",)) as staging:
+            for name in ("main.json", "a.png", "new.png"):
+                atomic.write_text(os.path.join(staging, name), f"second {name}")
+    monkeypatch.undo()
+    assert len(calls) == 3  # a.png and new.png had moved in, main.json failed
+    assert sorted(os.listdir(out)) == ["a.png", "main.json"], "new.png removed, no staging left"
+    assert (out / "a.png").read_text() == "first a.png"
+    assert (out / "main.json").read_text() == "first main.json"
+
+
 @pytest.mark.parametrize("suite", ["paper", "robustness"])
 def test_a_run_that_fails_writing_its_plots_leaves_the_earlier_results(tmp_path, suite):
     args = ["--suite", suite, "--controllers", "pid", "--cases", "set1", "--out", str(tmp_path), "--no-progress"]

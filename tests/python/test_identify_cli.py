@@ -152,7 +152,25 @@ def test_cli_bad_input(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("")
     rc, _, err = run_cli(capsys, "--out", str(blocker / "sub"))
-    assert rc == 2 and "not a writable directory" in err and err.count("\n") == 1
+    assert rc == 2 and "is not a directory" in err and err.count("\n") == 1
+    # bad input creates no output directory (it made one before reading the plant)
+    rc, _, err = run_cli(capsys, "--out", str(tmp_path / "new"), "--plant", str(tmp_path / "missing.json"))
+    assert rc == 2 and not (tmp_path / "new").exists(), err
+
+
+def test_a_run_that_fails_writing_keeps_the_earlier_figures(tmp_path, capsys):
+    # (a CLI probe: the figures were written into --out one by one, so a failed write left the
+    # new run's figures beside the earlier run's identification.json)
+    out = tmp_path / "out"
+    assert run_cli(capsys, "--out", str(out), "--duration", "0.5")[0] == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    (out / "fig12_estimated_vs_real.png").unlink()
+    (out / "fig12_estimated_vs_real.png").mkdir()  # a target no file can replace
+    rc, _, err = run_cli(capsys, "--out", str(out), "--duration", "0.7")
+    assert rc == 1 and "cannot write" in err, err
+    for name in ("identification.json", "fig11_torques.png"):
+        assert (out / name).read_bytes() == before[name], name
+    assert sorted(os.listdir(out)) == sorted(before), "no staging directory left"
 
 
 def test_cli_process_exit_status(tmp_path):

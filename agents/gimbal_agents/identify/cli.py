@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
 
@@ -44,13 +43,6 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # type: ignore[override]
         print(f"{self.prog}: error: {message} ({self.prog} --help)", file=sys.stderr)
         sys.exit(2)
-
-
-def _check_writable(out: str) -> None:
-    os.makedirs(out, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".identify-check.", dir=out)
-    os.close(fd)
-    os.unlink(tmp)
 
 
 def _fraction(v: float | None) -> str:
@@ -108,10 +100,9 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
         )
         return code
 
-    try:
-        _check_writable(args.out)
-    except OSError as e:
-        return fail(2, f"--out {args.out!r} is not a writable directory ({cli_args.one_line(e, with_type=False)})")
+    why = atomic.check_out_dir(args.out)  # (nothing is created before the inputs are read)
+    if why is not None:
+        return fail(2, f"--out {args.out!r} {why}")
     try:
         plant, described = (None, None) if args.plant is None else plant_from_file(args.plant, args.seed)
         if described is not None:
@@ -138,14 +129,13 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
     except (ValueError, ArithmeticError) as e:
         return fail(1, e)
     try:
-        files = []
-        for name, data in pngs.items():
-            atomic.write_bytes(os.path.join(args.out, name), data)
-            files.append(name)
-        result["files"] = ["identification.json", *files]
-        result["wall_time_s"] = time.perf_counter() - t0
-        path = os.path.join(args.out, "identification.json")
-        write_json(result, path)
+        # (staged: a run that fails while writing, or moving in, leaves the earlier run's files)
+        with atomic.staged_outputs(args.out, last=("identification.json",)) as staging:
+            for name, data in pngs.items():
+                atomic.write_bytes(os.path.join(staging, name), data)
+            result["files"] = ["identification.json", *pngs]
+            result["wall_time_s"] = time.perf_counter() - t0
+            write_json(result, os.path.join(staging, "identification.json"))
     except OSError as e:
         return fail(1, f"cannot write the results into {args.out!r} ({cli_args.one_line(e, with_type=False)})")
     s = result["settings"]
@@ -163,7 +153,8 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
                 f"model error RMS {ho[a]['model_error_rms']:.4g} N m (variance explained "
                 f"{_fraction(ho[a]['variance_explained'])}; R^2 on the measured residual {_fraction(ho['r2'][a])})"
             )
-    print(f"wrote {path}" + (f" and {len(files)} figures" if files else "") + f" in {result['wall_time_s']:.1f} s")
+    path = os.path.join(args.out, "identification.json")
+    print(f"wrote {path}" + (f" and {len(pngs)} figures" if pngs else "") + f" in {result['wall_time_s']:.1f} s")
     return 0
 
 
