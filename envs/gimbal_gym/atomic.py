@@ -27,6 +27,7 @@ __all__ = [
     "check_out_dir",
     "check_out_file",
     "fsync_path",
+    "move_in",
     "save_figure",
     "staged_outputs",
     "write_atomic",
@@ -97,23 +98,30 @@ def staged_outputs(out: str, last: tuple[str, ...] = ()) -> Iterator[str]:
     try:
         yield staging
         names = sorted(os.listdir(staging), key=lambda name: (name in last, last.index(name) if name in last else 0))
-        for name in names:
-            fsync_path(os.path.join(staging, name))
-        for name in names:  # (what a move could fail on, found before anything moves)
-            if os.path.isdir(os.path.join(out, name)):
-                raise IsADirectoryError(f"cannot write {os.path.join(out, name)!r}: it is a directory")
-        with _signals_held():
-            _move_all(staging, out, names)
-            fsync_path(out)
+        move_in(staging, out, names)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
 
+def move_in(staging: str, out: str, names: list[str]) -> None:
+    """Move the files ``names`` (in this order) from ``staging``, a directory in ``out``'s file
+    system, into ``out``, all or none, with SIGINT and SIGTERM held back (from the main thread):
+    each is fsynced first; a target that is a directory is refused before anything moves; each
+    file a move replaces is first linked (or copied) into ``staging``'s ``.previous``, and when a
+    move fails (an I/O error) the files moved so far are put back as they were (or removed,
+    where there was none) before the error is raised."""
+    for name in names:
+        fsync_path(os.path.join(staging, name))
+    for name in names:  # (what a move could fail on, found before anything moves)
+        if os.path.isdir(os.path.join(out, name)):
+            raise IsADirectoryError(f"cannot write {os.path.join(out, name)!r}: it is a directory")
+    with _signals_held():
+        _move_all(staging, out, names)
+        fsync_path(out)
+
+
 def _move_all(staging: str, out: str, names: list[str]) -> None:
-    """Move ``names`` from ``staging`` into ``out``, all or none: each file it replaces is first
-    linked (or copied) into a ``.previous`` directory of ``staging``, and when a move fails (an
-    I/O error) the files moved so far are put back as they were (or removed, where there was
-    none) before the error is raised."""
+    """The moves of :func:`move_in`."""
     previous = os.path.join(staging, ".previous")
     os.mkdir(previous)
     moved: list[str] = []

@@ -180,6 +180,37 @@ def test_failing_experiment_exits_1_and_publishes_nothing(quick, tmp_path):
     assert _snapshot(out) == before and set(os.listdir(out)) == names
 
 
+def test_a_publish_whose_move_fails_leaves_the_earlier_report_and_figures(quick, tmp_path, monkeypatch):
+    # (a CLI probe injected EIO into the third rename: the figures were the new run's, the
+    # report the old one's)
+    import shutil
+
+    src, doc, _ = quick
+    out = tmp_path / "out"
+    shutil.copytree(src, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    figures = sorted(n for n in before if n.endswith(".png"))[:2]
+    staging = tmp_path / "out" / ".reproduce-staging-test"
+    staging.mkdir()
+    for f in figures:
+        (staging / f).write_bytes(b"a new figure")
+    replace, moves = os.replace, []
+
+    def failing(a, b, *args, **kw):
+        if os.path.dirname(str(b)) == str(out) and ".previous" not in str(a):
+            moves.append(b)
+            if len(moves) == 3:
+                raise OSError(5, "Input/output error")
+        return replace(a, b, *args, **kw)
+
+    monkeypatch.setattr(os, "replace", failing)
+    with pytest.raises(OSError, match="Input/output"):
+        report.publish({**doc, "seed": 1}, str(staging), str(out), figures)
+    monkeypatch.undo()
+    shutil.rmtree(staging)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
 def test_failed_run_removes_the_directory_it_created(tmp_path):
     plant = gg.randomize.sample("paper", 0)
     plant["actuator"]["actuation"] = "voltage"

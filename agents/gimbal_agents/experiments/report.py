@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from gimbal_gym.atomic import fsync_path
+from gimbal_gym import atomic
 
 from .outcome import md_table, predictions_table
 
@@ -176,27 +176,13 @@ def _write(path: str, data: bytes) -> None:
         os.fsync(f.fileno())
 
 
-def _fsync_file(path: str) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def publish(doc: Mapping[str, Any], staging: str, out: str, figures: Sequence[str]) -> list[str]:
     """Write reproduce.json and report.md into ``staging`` and move them and ``figures`` (names in
     ``staging``) into ``out``: figures first, report.md last. Returns the published paths."""
     clean = jsonable(doc)
     _write(os.path.join(staging, RESULTS), (json.dumps(clean, indent=1, allow_nan=False) + "\n").encode("utf-8"))
     _write(os.path.join(staging, REPORT), markdown(clean).encode("utf-8"))
-    for f in figures:
-        _fsync_file(os.path.join(staging, f))
-    fsync_path(staging)
-    paths = []
-    for name in [*figures, RESULTS, REPORT]:
-        dst = os.path.join(out, name)
-        os.replace(os.path.join(staging, name), dst)
-        paths.append(dst)
-    fsync_path(out)
-    return paths
+    names = [*figures, RESULTS, REPORT]
+    # (all or none, a Ctrl-C held back while they move: a failed move puts back the earlier files)
+    atomic.move_in(staging, out, names)
+    return [os.path.join(out, name) for name in names]
