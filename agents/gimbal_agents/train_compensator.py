@@ -61,7 +61,6 @@ import argparse
 import math
 import os
 import sys
-import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -242,37 +241,26 @@ def train(
     return mlp, report
 
 
+def history_path(out: str | os.PathLike[str]) -> str:
+    """The training history's path beside the compensator file ``out``:
+    ``<out without .json>.history.json``."""
+    return os.path.splitext(os.fspath(out))[0] + ".history.json"
+
+
 def write_compensator(out: str | os.PathLike[str], mlp: gg.nn.MLP, report: Mapping[str, Any]) -> str:
     """Write the compensator file ``out`` (the weights with ``report``'s input mode and regime,
     and its recipe under ``training``) and its training history beside it
-    (``<out without .json>.history.json``), each atomically; returns the history's path."""
+    (:func:`history_path`), both or neither (staged, then moved in together: a failed write
+    leaves the earlier pair as it was); returns the history's path."""
     training = {k: v for k, v in report.items() if k not in ("history", "dataset_s", "train_s", "wall_s")}
     nn_input, regime = report.get("nn_input", "desired_inverse"), report.get("regime", "tuned")
-    gg.nn.save_compensator(out, mlp, nn_input=nn_input, regime=regime, training=training)
-    hist = os.path.splitext(os.fspath(out))[0] + ".history.json"
-    atomic.write_json(hist, dict(report), sort_keys=False)
+    out, hist = os.path.abspath(os.fspath(out)), history_path(os.path.abspath(os.fspath(out)))
+    with atomic.staged_outputs(os.path.dirname(out), last=(os.path.basename(out),)) as staging:
+        atomic.write_json(os.path.join(staging, os.path.basename(hist)), dict(report), sort_keys=False)
+        gg.nn.save_compensator(
+            os.path.join(staging, os.path.basename(out)), mlp, nn_input=nn_input, regime=regime, training=training
+        )
     return hist
-
-
-def _check_out(path: str) -> str | None:
-    """Why ``path`` cannot be written (None when it can); creates its directory."""
-    a = os.path.abspath(path)
-    if os.path.isdir(a):
-        return "is a directory"
-    d = os.path.dirname(a)
-    try:
-        os.makedirs(d, exist_ok=True)
-    except OSError as e:
-        return f"cannot create its directory ({e.strerror})"
-    if os.path.exists(a) and not os.access(a, os.W_OK):
-        return "exists and is not writable"
-    try:  # the output is written through a temporary file beside it: try one
-        fd, probe = tempfile.mkstemp(prefix=".probe.", dir=d)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as e:
-        return f"its directory {d} is not writable ({e.strerror})"
-    return None
 
 
 def _read_references(arg: str) -> list[Any]:
@@ -381,8 +369,8 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         print(f"{prog}: error: {msg}", file=sys.stderr)
         return 2
 
-    why = _check_out(args.out)
-    if why:
+    why = atomic.check_out_file(args.out) or atomic.check_out_file(history_path(args.out))
+    if why:  # (nothing is created before the inputs are read)
         return usage(f"--out {args.out}: {why}")
     randomization = args.randomization
     try:
@@ -424,7 +412,10 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
     try:
         write_compensator(args.out, mlp, report)
     except OSError as e:
-        print(f"{prog}: cannot write {args.out}: {e.strerror or e}", file=sys.stderr)
+        print(
+            f"{prog}: cannot write {args.out} and {history_path(args.out)} (neither was replaced): {e.strerror or e}",
+            file=sys.stderr,
+        )
         return 1
     print(
         f"trained the compensator on {report['samples']} samples in {report['train_s']:.1f} s "

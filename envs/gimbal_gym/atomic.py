@@ -204,18 +204,33 @@ def _signals_held() -> Iterator[None]:
 def check_out_dir(path: str) -> str | None:
     """Why ``path`` cannot be an output directory (``None`` if it can), without creating it: an
     existing directory must be writable; otherwise its nearest existing parent must be a writable
-    directory."""
+    directory (a file is created there and removed, to be sure)."""
     p = os.path.abspath(path)
     if os.path.exists(p):
         if not os.path.isdir(p):
             return "exists and is not a directory"
-        return None if os.access(p, os.W_OK | os.X_OK) else "is not writable"
+        return None if _can_create_in(p) else "is not writable"
     parent = os.path.dirname(p)
     while not os.path.exists(parent):
         parent = os.path.dirname(parent)
     if not os.path.isdir(parent):
         return f"cannot be created: {parent!r} is not a directory"
-    return None if os.access(parent, os.W_OK | os.X_OK) else f"cannot be created: {parent!r} is not writable"
+    return None if _can_create_in(parent) else f"cannot be created: {parent!r} is not writable"
+
+
+def _can_create_in(directory: str) -> bool:
+    """Whether a file can be created in ``directory``: by its permissions, then by creating one
+    and removing it (permissions do not stop root, and a file system can refuse anyway)."""
+    if not os.access(directory, os.W_OK | os.X_OK):
+        return False
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".probe.", dir=directory)
+    except OSError:
+        return False
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
+    return True
 
 
 def check_out_file(path: str) -> str | None:

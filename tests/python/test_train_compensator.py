@@ -302,6 +302,38 @@ def test_cli_checks_out_before_the_work(tmp_path, capsys, monkeypatch):
     assert not called, "the training ran before --out was checked"
 
 
+def test_cli_bad_input_creates_no_directory(tmp_path, capsys):
+    # (a CLI probe: --out's directory was made before the inputs were read)
+    assert tc.main(["--out", str(tmp_path / "new" / "c.json"), "--randomization", "bogus", "--no-progress"]) == 2
+    assert "randomization" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
+
+
+def test_cli_a_failed_write_replaces_neither_file(tmp_path, capsys, monkeypatch):
+    # (a CLI probe: the compensator and its history were written one after the other, so an
+    # injected ENOSPC left the new compensator beside the old history, and named the wrong file)
+    out = tmp_path / "c.json"
+    argv = ["--out", str(out), "--decimate", "100", "--max-iter", "2", "--no-progress"]
+    assert tc.main(argv) == 0
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert sorted(before) == ["c.history.json", "c.json"]
+    replace, moves = os.replace, []
+
+    def failing(a, b, *args, **kw):
+        if os.path.dirname(str(b)) == str(tmp_path) and ".previous" not in str(a):
+            moves.append(b)
+            if len(moves) == 2:  # the compensator, after its history
+                raise OSError(28, "No space left on device")
+        return replace(a, b, *args, **kw)
+
+    monkeypatch.setattr(os, "replace", failing)
+    assert tc.main([*argv, "--seed", "5"]) == 1
+    monkeypatch.undo()
+    err = capsys.readouterr().err
+    assert "c.json" in err and "c.history.json" in err and "No space left" in err, err
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
 def test_cli_a_diverged_training_is_a_failure(tmp_path, capsys, monkeypatch):
     def diverge(*a, **k):
         raise gg.NonFiniteError("non-finite value (NaN or inf) in Adam's loss at epoch 1")
