@@ -163,6 +163,18 @@ def test_analytic_cases_and_divergence():
     assert agg.aggregate(synthetic(_errors(seeds=1)), reps=10) is None
 
 
+def test_the_zero_width_note_reads_the_other_controllers_not_the_baseline():
+    # (a CLI probe: with the PID alone on two different plants the report said the seeds repeat
+    # one plant; the baseline's scores are 1 by definition, its interval always zero wide)
+    note = "every interval has zero width"
+    alone = agg.aggregate(synthetic({"pid": _errors()["pid"]}), reps=50)
+    assert note not in agg.markdown(alone)
+    same = _errors()
+    same = {name: np.repeat(e[:1], 4, axis=0) for name, e in same.items()}  # one plant, four seeds
+    assert note in agg.markdown(agg.aggregate(synthetic(same), reps=50))
+    assert note not in agg.markdown(agg.aggregate(synthetic(_errors()), reps=50))
+
+
 def test_the_block_is_deterministic_and_leaves_numpys_generator_alone():
     res = synthetic(_errors())
     np.random.seed(123)

@@ -340,7 +340,12 @@ def markdown(agg: Mapping[str, Any]) -> str:
             f"note: {n} seeds: bootstrap intervals over so few runs are too narrow to support a claim; "
             f"use --seeds {LEAST_SEEDS_FOR_A_CLAIM} or more (10 for a claim in a paper)"
         )
-    widths = [c["ci95"][1] - c["ci95"][0] for c in agg["controllers"].values() if None not in c["ci95"]]
+    # (the baseline's scores are 1 by definition: its interval has zero width on any plants)
+    widths = [
+        c["ci95"][1] - c["ci95"][0]
+        for name, c in agg["controllers"].items()
+        if name != agg["baseline"] and None not in c["ci95"]
+    ]
     if widths and max(widths) == 0 and n > 1:
         lines.append(
             "note: every interval has zero width: the seeds repeat one plant (a fixed randomization such as "
