@@ -167,6 +167,8 @@ def train(
         residual = "true" if paper_literal else "measured"
     if nn_input is None:
         nn_input = "pid_torque" if paper_literal else "desired_inverse"
+    if coverage is not None and references is not None:
+        raise ValueError("coverage: its sweeps are replaced by references, which ignore it; give one of the two")
     if coverage is None:
         coverage = () if paper_literal else DEFAULT_COVERAGE
     refs = [dict(r) for r in references] if references is not None else None
@@ -345,8 +347,8 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
     ap.add_argument(
         "--reference-duration",
         type=cli_args.any_positive_float,
-        default=SWEEP_DURATION_S,
-        help="s per --references entry (default 20)",
+        default=None,
+        help="s per --references entry (default 20; only with --references)",
     )
     ap.add_argument(
         "--max-seconds",
@@ -369,6 +371,10 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         print(f"{prog}: error: {msg}", file=sys.stderr)
         return 2
 
+    if args.reference_duration is not None and args.references is None:
+        return usage("--reference-duration: it sets the duration of --references entries; give --references too")
+    if args.coverage is not None and args.references is not None:
+        return usage("--coverage: its sweeps are replaced by --references, which ignore it; give one of the two")
     why = atomic.check_out_file(args.out) or atomic.check_out_file(history_path(args.out))
     if why:  # (nothing is created before the inputs are read)
         return usage(f"--out {args.out}: {why}")
@@ -378,6 +384,11 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
             randomization = f.read()
     except OSError:
         pass
+    else:  # (a spec file: read as one here, so that an error names the file, not a preset)
+        try:
+            gg.RandomizationSpec.from_json(randomization)
+        except (ValueError, TypeError) as e:
+            return usage(f"--randomization {args.randomization}: {cli_args.one_line(e, with_type=False)}")
     try:
         references = _read_references(args.references) if args.references is not None else None
     except (OSError, ValueError) as e:
@@ -395,7 +406,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
             residual=args.residual,
             regime=args.regime,
             references=references,
-            reference_duration=args.reference_duration,
+            reference_duration=SWEEP_DURATION_S if args.reference_duration is None else args.reference_duration,
             paper_literal=args.paper_literal,
             max_seconds=args.max_seconds,
             nn_input=args.nn_input,

@@ -97,9 +97,9 @@ def tune(argv: Sequence[str]) -> int:
             f"--evaluations must be >= {least} for {args.controller} (the initial simplex), got {args.evaluations}"
         )
     if args.out is not None:
-        parent = os.path.dirname(os.path.abspath(args.out))
-        if os.path.isdir(args.out) or not os.path.isdir(parent) or not os.access(parent, os.W_OK):
-            ap.error(f"--out {args.out!r}: not a file in a writable directory")
+        why = atomic.check_out_file(args.out)  # (its directory is made when the result is written)
+        if why is not None:
+            ap.error(f"--out {args.out!r}: {why}")
     from tqdm import tqdm
 
     from gimbal_gym import controllers
@@ -128,6 +128,7 @@ def tune(argv: Sequence[str]) -> int:
         result["calibration"] = controllers.calibration(controllers.PID(result["config"]))["targets"]
     text = json.dumps(result, indent=2)
     if args.out:
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         atomic.write_text(args.out, text + "\n")
     if paper:
         print(_admissible_table(result))

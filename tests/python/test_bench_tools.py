@@ -88,6 +88,25 @@ def test_tool_usage_errors_exit_2(capsys):
     assert "gimbal-gym bench step-loop: error:" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    "arg", ["--num-envs=100000000", "--threads=100000", "--episode-steps=99999999999999999999"], ids=str
+)
+def test_soak_bounds_are_usage_errors(capsys, arg):
+    # (they were exit 1 with the env's ValueError or serde's "invalid type: floating point")
+    with pytest.raises(SystemExit) as e:
+        cli.main(["bench", "soak", "--seconds", "0.1", arg])
+    assert e.value.code == 2 and arg.split("=")[0] in capsys.readouterr().err
+
+
+def test_a_misspelt_suite_is_named_with_the_suites(capsys):
+    # (it was "unrecognized arguments: robustnes --plants 1": the suite defaulted to paper)
+    with pytest.raises(SystemExit) as e:
+        cli.main(["bench", "robustnes", "--out", "unused", "--plants", "1"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2
+    assert "unknown suite or tool 'robustnes' (did you mean 'robustness'?)" in err and "step-loop" in err, err
+
+
 def _kernel_counts():
     return load_script("kernel_counts.py")
 

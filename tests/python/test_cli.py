@@ -3,6 +3,8 @@ exit status, and unexpected failures give no traceback unless --debug."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 from gimbal_gym import cli
 
@@ -29,6 +31,13 @@ def test_usage_errors_are_one_line_exit_2(capsys, tmp_path):
         assert e.value.code == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert err[-1].startswith("gimbal-gym tune: error:") and "Traceback" not in "\n".join(err)
+
+
+def test_tune_out_creates_its_directory_as_every_command_does(tmp_path, capsys):
+    # (it was "not a file in a writable directory" for a directory not yet there)
+    out = tmp_path / "new" / "sub" / "pid.json"
+    assert cli.main(["tune", "--evaluations", "7", "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["config"]
 
 
 @pytest.mark.parametrize(

@@ -272,10 +272,16 @@ _BAD_SINE = json.dumps([{"azimuth": gg.reference.sine(0.1, -2.0), "elevation": g
         (["--references", "{not json"], "--references"),
         (["--references", '{"azimuth": {}}'], "--references"),
         (["--references", _BAD_SINE], "references[0]"),
+        # (flags that would be ignored: a CLI probe found them accepted silently)
+        (["--references", _BAD_SINE.replace("-2.0", "2.0"), "--coverage", "5", "8"], "--coverage"),
+        (["--max-iter", "1"], "--reference-duration"),
     ],
 )
 def test_cli_bad_input_is_a_one_line_usage_error(tmp_path, capsys, args, names):
     argv = ["--out", str(tmp_path / "c.json"), "--no-progress", "--reference-duration", "0.2", *args]
+    if "--references" not in args and names != "--reference-duration":
+        argv.remove("--reference-duration")
+        argv.remove("0.2")
     try:
         rc = tc.main(argv)
     except SystemExit as e:  # argparse
@@ -307,6 +313,15 @@ def test_cli_bad_input_creates_no_directory(tmp_path, capsys):
     assert tc.main(["--out", str(tmp_path / "new" / "c.json"), "--randomization", "bogus", "--no-progress"]) == 2
     assert "randomization" in capsys.readouterr().err
     assert not (tmp_path / "new").exists()
+
+
+def test_cli_a_randomization_file_that_is_no_spec_names_the_file(tmp_path, capsys):
+    # (it said `unknown preset "[1,2]\n"`, the file's text taken for a preset's name)
+    spec = tmp_path / "spec.json"
+    spec.write_text("[1, 2]\n")
+    assert tc.main(["--out", str(tmp_path / "c.json"), "--randomization", str(spec), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert f"--randomization {spec}:" in err and "JSON object" in err and "preset" not in err, err
 
 
 def test_cli_a_failed_write_replaces_neither_file(tmp_path, capsys, monkeypatch):

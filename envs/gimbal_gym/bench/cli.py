@@ -296,7 +296,17 @@ def _with_suite(argv: list[str]) -> list[str]:
 def main(argv: Sequence[str] | None = None) -> int:
     """``gimbal-gym bench``; returns the exit status (argparse exits with 2 on a usage error)."""
     ap = build_parser()
-    args = ap.parse_args(_with_suite(list(sys.argv[1:] if argv is None else argv)))
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and not argv[0].startswith("-") and argv[0] not in SUITE_HELP and argv[0] not in TOOLS:
+        import difflib
+
+        close = difflib.get_close_matches(argv[0], [*SUITE_HELP, *TOOLS], n=1)
+        ap.error(
+            f"unknown suite or tool {argv[0]!r}"
+            + (f" (did you mean {close[0]!r}?)" if close else "")
+            + f"; suites: {', '.join(SUITE_HELP)}; tools: {', '.join(TOOLS)}"
+        )
+    args = ap.parse_args(_with_suite(argv))
 
     def fail(msg: str) -> int:
         print(f"gimbal-gym bench: error: {msg}", file=sys.stderr)

@@ -18,7 +18,8 @@ import time
 
 import numpy as np
 
-from gimbal_gym.cli_args import float_in, positive_float, positive_int
+from gimbal_gym._core import MAX_ENVS, MAX_THREADS
+from gimbal_gym.cli_args import float_in, int_in, positive_float
 
 HELP = "Step a vector env with frequent autoresets for a while and report its resident memory over time."
 
@@ -36,10 +37,10 @@ def rss_mib() -> float:
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     """The options of ``gimbal-gym bench soak``."""
     ap.add_argument("--seconds", type=positive_float(1e6, " s"), default=60.0, help="how long to step")
-    ap.add_argument("--num-envs", type=positive_int, default=4096, help="envs in the vector env")
-    ap.add_argument("--threads", type=positive_int, default=2, help="worker threads")
+    ap.add_argument("--num-envs", type=int_in(1, MAX_ENVS + 1), default=4096, help="envs in the vector env")
+    ap.add_argument("--threads", type=int_in(1, MAX_THREADS + 1), default=2, help="worker threads")
     ap.add_argument(
-        "--episode-steps", type=positive_int, default=50, help="steps per episode, so that envs autoreset often"
+        "--episode-steps", type=int_in(1, 2**64), default=50, help="steps per episode, so that envs autoreset often"
     )
     ap.add_argument("--interval", type=positive_float(1e6, " s"), default=5.0, help="seconds between reports")
     ap.add_argument(
