@@ -67,6 +67,7 @@ __all__ = [
     "RunDiverged",
     "load_runner",
     "runner_name",
+    "runner_names",
     "specs_help",
 ]
 
@@ -502,16 +503,40 @@ def runner_name(spec: str) -> str:
     return s.split(":", 1)[0]
 
 
+def runner_names(specs: Sequence[str | None]) -> list[str | None]:
+    """The table names of ``specs`` run together (None: a ready runner, named by itself): each
+    :func:`runner_name`, except where two specs share one: then each of those is told apart by
+    its file, ``pid+mlp:wide`` for ``pid+mlp:runs/wide.json``, ``py:FILE:CALLABLE`` for
+    ``py:FILE.py:CALLABLE``. Names that are still the same are left so (a caller refuses them)."""
+    short = [None if s is None else runner_name(s) for s in specs]
+    counts: dict[str, int] = {}
+    for n in short:
+        if n is not None:
+            counts[n] = counts.get(n, 0) + 1
+    return [n if n is None or counts[n] == 1 else _long_runner_name(str(s)) for n, s in zip(short, specs)]
+
+
+def _long_runner_name(spec: str) -> str:
+    s = spec.strip()
+    if s.startswith(PID_MLP.prefix):
+        return PID_MLP.prefix + os.path.splitext(os.path.basename(s[len(PID_MLP.prefix) :]))[0]
+    if s.startswith(PY.prefix):
+        module, _, attr = s[len(PY.prefix) :].rpartition(":")
+        return f"{PY.prefix}{os.path.splitext(os.path.basename(module))[0]}:{attr}"
+    return runner_name(s)
+
+
 def load_runner(
-    spec: str, regime: str = "tuned", config: Mapping[str, Any] | None = None
+    spec: str, regime: str = "tuned", config: Mapping[str, Any] | None = None, name: str | None = None
 ) -> ControllerRunner | PolicyRunner:
     """The runner for ``spec``, one of :data:`KINDS`: "pid", "adrc", "inverse", "pid+mlp:PATH",
     "sb3:PATH", "rllib:PATH" or "py:MODULE:CALLABLE". The built-in controllers start from ``regime``'s preset ("tuned" or
     "paper", see :mod:`gimbal_gym.controllers`) with ``config`` (a partial configuration of that
     controller; for ``pid+mlp`` its ``pid``) merged over it; policies acting in Compensation-v0
-    get the regime's PID inside the environment."""
+    get the regime's PID inside the environment. ``name``: the runner's name (default
+    :func:`runner_name`)."""
     s = spec.strip()
-    name = runner_name(s)
+    name = runner_name(s) if name is None else name
     if regime not in ctl.REGIMES:
         raise ValueError(f"unknown regime {regime!r}; expected {' or '.join(ctl.REGIMES)}")
     if config is not None and not isinstance(config, Mapping):

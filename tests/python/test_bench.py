@@ -220,6 +220,36 @@ def test_controller_config_for_pid_mlp_is_its_pid(tmp_path):
     assert cfg["pid"]["elevation"] == gg.controllers.preset("pid", "paper")["elevation"]
 
 
+def test_two_compensators_run_together_are_told_apart_and_recorded(tmp_path):
+    # (a CLI probe: both were "pid+mlp", refused as "given twice", and results.json did not say
+    # which file a pid+mlp run had used)
+    import hashlib
+
+    files = {}
+    for name, seed in (("wide", 0), ("one", 1)):
+        files[name] = tmp_path / f"{name}.json"
+        files[name].write_text(gg.nn.MLP([6, 4, 2], seed=seed).to_json())
+    specs = ["pid", *(f"pid+mlp:{files[n]}" for n in ("wide", "one"))]
+    res, _ = bench.run_suite("paper", specs, cases=["set1"], progress=False)
+    assert res["controllers"] == ["pid", "pid+mlp:wide", "pid+mlp:one"]
+    src = res["controller_sources"]
+    for n in ("wide", "one"):
+        assert src[f"pid+mlp:{n}"] == {
+            "spec": f"pid+mlp:{files[n]}",
+            "sha256": hashlib.sha256(files[n].read_bytes()).hexdigest(),
+        }
+    assert src["pid"] == {"spec": "pid"}
+    a, b = (_row(res, "set1", "azimuth", f"pid+mlp:{n}")["mean_abs_error_deg"] for n in ("wide", "one"))
+    assert a != b  # two networks, two runs
+    alone, _ = bench.run_suite("paper", ["pid", specs[1]], cases=["set1"], progress=False)
+    assert alone["controllers"] == ["pid", "pid+mlp"]  # one alone keeps its short name
+    assert _row(alone, "set1", "azimuth", "pid+mlp")["mean_abs_error_deg"] == a
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "wide.json").write_text(files["one"].read_text())
+    with pytest.raises(ValueError, match="given twice .*rename one"):
+        bench.make_runners([specs[1], f"pid+mlp:{tmp_path / 'sub' / 'wide.json'}"])
+
+
 def _no_output(out):
     return not out.exists()
 

@@ -17,10 +17,11 @@ from typing import Any
 from gimbal_gym import atomic, cli_args
 from gimbal_gym._core import MAX_ENVS, MAX_THREADS
 from gimbal_gym.cli_args import HelpFormatter, int_list, positive_float
-from gimbal_gym.policies import BUILTIN, runner_name, specs_help
+from gimbal_gym.policies import BUILTIN, specs_help
 
 from . import aggregate, parallel, report, robustness, throughput
 from .paper import CASE_ORDER, run_suite
+from .runners import table_names
 
 WORKERS_HELP = (
     "run {what} in N parallel workers: a local Ray with N CPUs when Ray is installed, "
@@ -49,7 +50,7 @@ def parse_controller_configs(items: Sequence[str] | None, controllers: Sequence[
     must be the table name of one of ``controllers`` (e.g. ``pid``, ``pid+mlp``, ``sb3:model``)
     and appear once; raises ``ValueError`` naming what is wrong (the keys themselves are checked
     when the controllers are built, before any run)."""
-    names = [runner_name(c) for c in controllers]
+    names = table_names(controllers)
     out: dict[str, dict[str, Any]] = {}
     for item in items or []:
         name, sep, path = item.partition("=")

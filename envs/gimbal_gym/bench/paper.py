@@ -165,6 +165,7 @@ def run_suite(
         },
         "controllers": list(runners),
         "controller_configs": suite_runners.configs(),
+        "controller_sources": suite_runners.sources(),
         "definitions": DEFINITIONS,
         "cases": rows,
         "improvement_vs_pid": improvements(rows, list(runners)),

@@ -208,6 +208,7 @@ def run_robustness(
         "regime": regime,
         "controllers": names,
         "controller_configs": suite_runners.configs(),
+        "controller_sources": suite_runners.sources(),
         "cases": list(cases),
     }
     specs: dict[str, gg.RandomizationSpec] = {}

@@ -8,6 +8,7 @@ and the rows of their runs, for ``run_suite`` and ``run_robustness``)."""
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
 import pickle
 import sys
@@ -22,7 +23,15 @@ import gimbal_gym as gg
 from gimbal_gym import metrics
 from gimbal_gym import reference as refs
 from gimbal_gym.plantfile import apply_plant_file, load_plant_file
-from gimbal_gym.policies import PID_MLP, ControllerRunner, PolicyRunner, RunDiverged, load_runner, runner_name
+from gimbal_gym.policies import (
+    PID_MLP,
+    ControllerRunner,
+    PolicyRunner,
+    RunDiverged,
+    load_runner,
+    runner_name,
+    runner_names,
+)
 
 from . import parallel
 
@@ -137,14 +146,17 @@ def make_runners(
     controller not in ``controllers`` or of a ready runner, a name given twice, and a bad
     configuration (naming the controller and the key)."""
     configs = dict(controller_configs or {})
-    names = [runner_name(c) if isinstance(c, str) else c.name for c in controllers]
+    names = table_names(controllers)
     for n in configs:
         if n not in names:
             raise ValueError(f"controller config for {n!r}: not one of the controllers ({', '.join(names) or 'none'})")
     runners: dict[str, Runner] = {}
     for c, name in zip(controllers, names):
         if name in runners:
-            raise ValueError(f"controller {name!r} given twice")
+            raise ValueError(
+                f"controller {name!r} given twice"
+                + (" (two files of one name: rename one)" if isinstance(c, str) and ":" in name else "")
+            )
         cfg = configs.get(name)
         if cfg is not None and not isinstance(cfg, Mapping):
             raise ValueError(f"controller config for {name!r}: must be a JSON object, got {type(cfg).__name__}")
@@ -153,16 +165,58 @@ def make_runners(
                 raise ValueError(f"controller config for {name!r}: a ready runner takes no configuration")
             runners[name] = c
             continue
-        user = None if cfg is None else ({"pid": dict(cfg)} if c.strip().startswith(PID_MLP.prefix) else dict(cfg))
-        try:
-            runners[name] = load_runner(c, regime=regime, config=user)
-        except gg.InvalidConfigError as e:
-            if cfg is None:
-                raise
-            raise ValueError(f"controller config for {name!r}: {e}") from e
+        runners[name] = _load_named(c, name, regime, cfg)
     if not runners:
         raise ValueError("no controllers given")
     return runners
+
+
+def _load_named(spec: str, name: str, regime: str, cfg: Mapping[str, Any] | None) -> Runner:
+    """The runner of ``spec`` named ``name``, with ``cfg`` (its partial configuration; for
+    ``pid+mlp`` its PID's) merged over ``regime``'s preset."""
+    user = None if cfg is None else ({"pid": dict(cfg)} if spec.strip().startswith(PID_MLP.prefix) else dict(cfg))
+    try:
+        return load_runner(spec, regime=regime, config=user, name=name)
+    except gg.InvalidConfigError as e:
+        if cfg is None:
+            raise
+        raise ValueError(f"controller config for {name!r}: {e}") from e
+
+
+def table_names(controllers: Sequence[str | Runner]) -> list[str]:
+    """The names of ``controllers`` (specs or ready runners) in tables and results.json: a ready
+    runner's own, a spec's :func:`gimbal_gym.policies.runner_names` (``pid+mlp``, or
+    ``pid+mlp:wide`` and ``pid+mlp:one`` for two compensator files run together)."""
+    named = runner_names([c if isinstance(c, str) else None for c in controllers])
+    return [n if n is not None else c.name for n, c in zip(named, controllers)]  # type: ignore[union-attr]
+
+
+def controller_sources(controllers: Sequence[str | Runner]) -> dict[str, dict[str, Any]]:
+    """What each controller given as a spec was made from, by name (results.json's
+    ``controller_sources``): ``{"spec": the spec as given}``, and for a spec naming a file (a
+    compensator, an SB3 model, a ``py:`` module) its ``"sha256"``, so that runs of two
+    checkpoints can be told apart; ready runners have none."""
+    out: dict[str, dict[str, Any]] = {}
+    for name, c in zip(table_names(controllers), controllers):
+        if not isinstance(c, str):
+            continue
+        entry: dict[str, Any] = {"spec": c.strip()}
+        path = _spec_file(c)
+        if path is not None and os.path.isfile(path):
+            with open(path, "rb") as f:
+                entry["sha256"] = hashlib.sha256(f.read()).hexdigest()
+        out[name] = entry
+    return out
+
+
+def _spec_file(spec: str) -> str | None:
+    """The file a spec names (``pid+mlp:PATH``, ``sb3:PATH``, ``py:FILE.py:NAME``), or None."""
+    s = spec.strip()
+    for prefix in ("sb3:", "pid+mlp:"):
+        if s.startswith(prefix):
+            return s[len(prefix) :]
+    module, sep, _ = s[3:].rpartition(":")
+    return module if s.startswith("py:") and sep and module.endswith(".py") else None
 
 
 def effective_configs(runners: Mapping[str, Runner]) -> dict[str, Any]:
@@ -291,9 +345,8 @@ def runner_sources(
     absolute: a worker's working directory need not be this one."""
     configs = dict(controller_configs or {})
     out: dict[str, tuple[str, str, dict[str, Any] | None]] = {}
-    for c in controllers:
+    for c, name in zip(controllers, table_names(controllers)):
         if isinstance(c, str):
-            name = runner_name(c)
             cfg = configs.get(name)
             out[name] = (_absolute(c), regime, None if cfg is None else dict(cfg))
     return out
@@ -335,7 +388,7 @@ def _decode(shipped: _Shipped) -> tuple[dict[str, Runner], dict[str, gg.Randomiz
                 runners[name] = pickle.loads(what)
             else:
                 spec, regime, cfg = what
-                runners[name] = make_runners([spec], regime, None if cfg is None else {name: cfg})[name]
+                runners[name] = _load_named(spec, name, regime, cfg)
         specs = {k: gg.RandomizationSpec.from_json(v) for k, v in shipped.specs.items()}
         _DECODED.clear()  # one study at a time per worker
         got = _DECODED[shipped.token] = (runners, specs)
@@ -417,6 +470,10 @@ class SuiteRunners:
     def configs(self) -> dict[str, Any]:
         """:func:`effective_configs` of the runners."""
         return effective_configs(self.runners)
+
+    def sources(self) -> dict[str, dict[str, Any]]:
+        """:func:`controller_sources` of the controllers."""
+        return controller_sources(self._made_from[0])
 
     def rows(
         self,
