@@ -3,7 +3,7 @@
 flop/s and fraction of peak are computed from. Written by `scripts/kernel_counts.py --write`."""
 
 #: Where the counts were taken (`digest`: `scripts/kernel_counts.py`'s `source_digest`).
-SOURCE = {"commit": "2d489e0", "digest": "ae7e6217f94f4402", "num_envs": 256, "steps": [20, 60], "machine": "x86_64"}
+SOURCE = {"commit": "cd91031", "digest": "332396245169fbdc", "num_envs": 256, "steps": [20, 60], "machine": "x86_64"}
 
 #: Per env-step, by kernel.
 COUNTS = {
