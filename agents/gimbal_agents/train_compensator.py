@@ -375,9 +375,11 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m gimbal_agents
         return usage("--reference-duration: it sets the duration of --references entries; give --references too")
     if args.coverage is not None and args.references is not None:
         return usage("--coverage: its sweeps are replaced by --references, which ignore it; give one of the two")
-    why = atomic.check_out_file(args.out) or atomic.check_out_file(history_path(args.out))
-    if why:  # (nothing is created before the inputs are read)
-        return usage(f"--out {args.out}: {why}")
+    # (nothing is created before the inputs are read)
+    for path, what in ((args.out, "--out"), (history_path(args.out), "--out's history file")):
+        why = atomic.check_out_file(path)
+        if why:
+            return usage(f"{what} {path}: {why}")
     randomization = args.randomization
     try:
         with open(randomization, encoding="utf-8") as f:

@@ -129,6 +129,23 @@ def _json_number(value: Any) -> Any:
     raise TypeError(f"a configuration value must be a number, a string, a list or a dict, got {type(value).__name__}")
 
 
+def spec_property(made_by: str) -> Any:
+    """The envs' ``spec`` property: the gymnasium ``EnvSpec`` (``made_by``, ``gym.make`` or
+    ``gym.make_vec``, sets it), kept as :func:`jsonable_spec` makes it, so that
+    ``spec.to_json()`` round-trips the arguments the env takes. It lives in ``_spec``, a plain
+    attribute made in ``__init__`` (``_attributes.make_late_attributes(env, "_spec")``), never
+    through the instance's ``__dict__``, whose use makes CPython drop the instance's fast
+    attribute loads (``_attributes``)."""
+
+    def get(self: Any) -> Any:
+        return self._spec
+
+    def put(self: Any, value: Any) -> None:
+        self._spec = jsonable_spec(value)
+
+    return property(get, put, doc=f"The gymnasium ``EnvSpec`` (``{made_by}`` sets it), JSON-able.")
+
+
 def jsonable_spec(spec: Any) -> Any:
     """A gymnasium ``EnvSpec`` whose kwargs JSON can hold, so that ``EnvSpec.to_json`` and
     ``from_json`` round-trip what the envs accept: a ``RandomizationSpec`` becomes its JSON

@@ -121,28 +121,33 @@ def move_in(staging: str, out: str, names: list[str]) -> None:
 
 
 def _move_all(staging: str, out: str, names: list[str]) -> None:
-    """The moves of :func:`move_in`."""
-    previous = os.path.join(staging, ".previous")
-    os.mkdir(previous)
-    moved: list[str] = []
+    """The moves of :func:`move_in`. Each file a move replaces is kept first: hard-linked (the
+    target stays in place), else copied, else (a file this user can neither link nor read)
+    renamed aside, so that a failed move can put it back."""
+    previous = tempfile.mkdtemp(prefix=".previous-", dir=staging)  # (no name being moved)
+    done: list[tuple[str, bool]] = []  # (name, whether its old file was kept), in order
     try:
         for name in names:
-            target = os.path.join(out, name)
-            if os.path.lexists(target):
+            target, kept = os.path.join(out, name), os.path.join(previous, name)
+            existed = os.path.lexists(target)
+            if existed:
                 try:
-                    os.link(target, os.path.join(previous, name), follow_symlinks=False)
-                except OSError:  # (a file system without hard links)
-                    shutil.copy2(target, os.path.join(previous, name), follow_symlinks=False)
+                    os.link(target, kept, follow_symlinks=False)
+                except OSError:  # (no hard links here, or protected_hardlinks)
+                    try:
+                        shutil.copy2(target, kept, follow_symlinks=False)
+                    except OSError:
+                        os.replace(target, kept)
+            done.append((name, existed))
             os.replace(os.path.join(staging, name), target)
-            moved.append(name)
     except BaseException:
-        for name in reversed(moved):
-            kept = os.path.join(previous, name)
+        for name, existed in reversed(done):
+            target, kept = os.path.join(out, name), os.path.join(previous, name)
             with contextlib.suppress(OSError):
-                if os.path.lexists(kept):
-                    os.replace(kept, os.path.join(out, name))
-                else:
-                    os.unlink(os.path.join(out, name))
+                if existed:
+                    os.replace(kept, target)
+                elif os.path.lexists(target) and not os.path.lexists(os.path.join(staging, name)):
+                    os.unlink(target)  # (moved in, where there was none)
         raise
 
 

@@ -19,7 +19,7 @@ from ._core import EPISODE_INFO, OBS_BOUND, PLANT_PARAM_NAMES, Batch
 from ._gym_errors import SeedError
 from ._options import current_options, flag_option, reset_info_keys_option, step_info_keys_option
 from ._outputs import RESET_INFO_KEYS, reset_options, single_reset_info
-from ._task import ENV_KEYS, jsonable_spec, task_config
+from ._task import ENV_KEYS, spec_property, task_config
 
 __all__ = ["CompensationEnv", "GimbalEnv", "StabilizationEnv", "TrackingEnv"]
 
@@ -244,17 +244,7 @@ class GimbalEnv(gym.Env):
         self._history.clear()
 
     # ---- helpers ---------------------------------------------------------------------------
-    @property  # type: ignore[override]
-    def spec(self) -> Any:
-        """The gymnasium ``EnvSpec`` (``gym.make`` sets it); a ``RandomizationSpec`` argument
-        is kept as its JSON object, so that ``spec.to_json()`` round-trips."""
-        # (a plain attribute, made in __init__, never through the instance's __dict__: reaching
-        # that makes CPython drop the instance's fast attribute loads: `_attributes`)
-        return self._spec
-
-    @spec.setter
-    def spec(self, value: Any) -> None:
-        self._spec = jsonable_spec(value)
+    spec = spec_property("gym.make")  # type: ignore[assignment]
 
     def _record(self) -> None:
         if self.render_mode is None:

@@ -43,13 +43,19 @@ def _series(t: ArrayLike, v: ArrayLike, name: str) -> tuple[np.ndarray, np.ndarr
     wrong."""
     from ._core import NonFiniteError
 
-    ts, vs = np.asarray(t, dtype=np.float64), np.asarray(v, dtype=np.float64)
+    given = {"t": np.asarray(t), name: np.asarray(v)}
+    for what, a in given.items():  # (numbers: a bool is no sample, and a complex one loses its part)
+        if a.dtype.kind not in "iuf":
+            raise TypeError(f"`{what}` must hold real numbers, got an array of dtype {a.dtype}")
+    ts, vs = (a.astype(np.float64, copy=False) for a in given.values())
     if ts.shape != vs.shape or ts.ndim != 1:
         raise ValueError(f"t and {name} must be 1-D arrays of one length, got shapes {ts.shape} and {vs.shape}")
     for what, a in (("t", ts), (name, vs)):
         bad = np.flatnonzero(~np.isfinite(a))
         if bad.size:
-            raise NonFiniteError(f"non-finite value (NaN or inf) in `{what}[{bad[0]}]`")
+            err = NonFiniteError(f"non-finite value (NaN or inf) in `{what}[{bad[0]}]`")
+            err.field = f"{what}[{bad[0]}]"  # type: ignore[attr-defined]  (as the Rust metrics name it)
+            raise err
     return ts, vs
 
 
@@ -86,7 +92,7 @@ def peak_outside_edges(
     the rise of a slower one. The cap bounds the window for a response that never crosses
     (overdamped, or held off the level by a disturbance): from 0.25 s after the jump (an eighth
     of the paper's 2 s pulse period) its remaining error counts."""
-    es = np.asarray(e, dtype=np.float64)
+    _, es = _series(t, e, "e")
     keep = edge_mask(t, es, edges, max_window)
     if not keep.any():
         return None

@@ -161,6 +161,8 @@ def load_compensator(path: str | os.PathLike[str]) -> Compensator:
         raise ValueError(f"{where}: not a JSON text (not UTF-8: {e})") from e
     except json.JSONDecodeError as e:
         raise ValueError(f"{where}: not JSON ({e})") from e
+    except RecursionError:  # (arrays nested past the parser's depth)
+        raise ValueError(f"{where}: not a compensator file (JSON nested too deep to read)") from None
     return _parse(doc, where)
 
 

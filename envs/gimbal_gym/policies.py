@@ -507,7 +507,7 @@ def runner_names(specs: Sequence[str | None]) -> list[str | None]:
     """The table names of ``specs`` run together (None: a ready runner, named by itself): each
     :func:`runner_name`, except where two specs share one: then each of those is told apart by
     its file, ``pid+mlp:wide`` for ``pid+mlp:runs/wide.json``, ``py:FILE:CALLABLE`` for
-    ``py:FILE.py:CALLABLE``. Names that are still the same are left so (a caller refuses them)."""
+    ``py:FILE.py:CALLABLE`` (``py:MODULE:CALLABLE`` for a module). Names that are still the same are left so (a caller refuses them)."""
     short = [None if s is None else runner_name(s) for s in specs]
     counts: dict[str, int] = {}
     for n in short:
@@ -522,7 +522,9 @@ def _long_runner_name(spec: str) -> str:
         return PID_MLP.prefix + os.path.splitext(os.path.basename(s[len(PID_MLP.prefix) :]))[0]
     if s.startswith(PY.prefix):
         module, _, attr = s[len(PY.prefix) :].rpartition(":")
-        return f"{PY.prefix}{os.path.splitext(os.path.basename(module))[0]}:{attr}"
+        if module.endswith(".py"):  # a file: its name; a module keeps its dotted name
+            module = os.path.splitext(os.path.basename(module))[0]
+        return f"{PY.prefix}{module}:{attr}"
     return runner_name(s)
 
 

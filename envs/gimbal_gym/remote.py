@@ -71,7 +71,7 @@ from ._outputs import (
     results,
     vector_step_infos,
 )
-from ._task import OUTPUT_KEYS, check_finite_config, unexpected_kwarg
+from ._task import OUTPUT_KEYS, check_finite_config, spec_property, unexpected_kwarg
 from .envs import _vector_seed, _vector_seeds, autoreset_rows_zeroed, float_actions, seeding_kept
 from .vector import autoreset_mode_arg
 
@@ -207,7 +207,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         tls_server_name: str | None = None,
         **env_kwargs: Any,
     ):
-        make_late_attributes(self, "spec")  # (every attribute is made here: `_attributes`)
+        make_late_attributes(self)  # (every attribute is made here: `_attributes`)
         dm_env_rpc_pb2 = _protocol()[0]
         self._conn: RpcClient | None = None
         if env_kwargs.get("max_episode_steps") == -1:
@@ -534,6 +534,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         """As the native vector env's numeric reset infos: rows ``which`` of each reset info
         (``episode_key``, int64; ``plant_params``) become the new episodes', its mask the union."""
         return merge_reset_infos(infos, self._query, which, self.reset_info_keys)
+
+    spec = spec_property("gym.make_vec")  # type: ignore[assignment]
 
     @property
     def autoreset_mode(self) -> AutoresetMode:

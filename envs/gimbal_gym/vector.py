@@ -35,7 +35,7 @@ from ._outputs import (
     vector_step_infos,
 )
 from ._sub_envs import sub_env_call, sub_env_set
-from ._task import ENV_KEYS, jsonable_spec, task_config
+from ._task import ENV_KEYS, spec_property, task_config
 from .envs import (
     _FLOAT_DTYPES,
     OBS_BOUND,
@@ -467,17 +467,7 @@ class GimbalVectorEnv(gym.vector.VectorEnv):
             del self._histories[i][:-500]
 
     # ---- attributes used by adapters ---------------------------------------------------------
-    @property  # type: ignore[override]
-    def spec(self) -> Any:
-        """The gymnasium ``EnvSpec`` (``gym.make_vec`` sets it); a ``RandomizationSpec``
-        argument is kept as its JSON object, so that ``spec.to_json()`` round-trips."""
-        # (a plain attribute, made in __init__, never through the instance's __dict__: reaching
-        # that makes CPython drop the instance's fast attribute loads: `_attributes`)
-        return self._spec
-
-    @spec.setter
-    def spec(self, value: Any) -> None:
-        self._spec = jsonable_spec(value)
+    spec = spec_property("gym.make_vec")  # type: ignore[assignment]
 
     @property
     def autoreset_mode(self) -> AutoresetMode:

@@ -16,7 +16,7 @@ use super::disturbance::DisturbanceState;
 use super::sensors::SensorsState;
 use super::{Plant, Signals};
 use crate::error::{GimbalError, Result};
-use crate::math::{State, Vec3};
+use crate::math::{State, Vec2, Vec3};
 
 /// Where the sensor-noise stream is: ChaCha8's key, stream and position, so that the draws after
 /// it are those the saved plant would have made.
@@ -98,6 +98,10 @@ pub struct PlantState {
 /// 2^53, and the count cannot reach `u64::MAX` from there.
 pub const MAX_SUBSTEPS: u64 = 1 << 53;
 
+/// The largest motor current a restored state may hold, A: far above any drive's limit (the
+/// plant's own is 15 A), far below where the motor's equations would overflow.
+pub const MAX_CURRENT: f64 = 1e4;
+
 impl Plant {
     /// The plant's state (see [`PlantState`]).
     pub fn state(&self) -> PlantState {
@@ -129,6 +133,28 @@ impl Plant {
                 ),
             ));
         }
+        // (a state no running plant has, a NaN, an overflowing rate, a current past any drive,
+        // would only fail at the next step, after the plant had taken it)
+        let numbers = [
+            s.current.as_slice(),
+            &s.euler321,
+            &s.disturbance.bristle,
+            &s.disturbance.cable,
+        ];
+        if !(s.state.is_finite() && numbers.iter().all(|v| v.iter().all(|x| x.is_finite()))) {
+            return Err(GimbalError::non_finite("state"));
+        }
+        // (as a reset refuses a state whose accelerations overflow)
+        let base = super::base_motion::base_at(&self.cold.profile, Vec3::from(s.euler321), 0.0);
+        super::plant_reduced(&self.cold.model, self.closed.as_ref(), &s.state, &base)?
+            .accelerations(&Vec2::zeros())
+            .map_err(|_| crate::GimbalError::non_finite("state.state (its accelerations)"))?;
+        if s.current.iter().any(|i| i.abs() > MAX_CURRENT) {
+            return Err(crate::GimbalError::config(
+                "state.current",
+                format!("a motor current past {MAX_CURRENT} A is past any drive"),
+            ));
+        }
         let rng = s.noise.rng()?;
         self.sensors.set_state(&s.sensors)?;
         self.x = s.state;
@@ -147,7 +173,6 @@ impl Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::math::Vec2;
     use crate::randomize::RandomizationSpec;
 
     /// A plant whose reuse caches are emptied (by giving it its own state) steps bit for bit as

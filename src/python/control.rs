@@ -235,7 +235,8 @@ fn references(obj: &Bound<'_, PyAny>) -> PyResult<AxisReferences> {
 /// {...}}` of reference specs) for `duration` s against the plant sampled from `spec` for
 /// `(seed, env_index, episode)` (or the explicit plant dict `plant`). Returns arrays: `t` (n,),
 /// `reference` (n, 2, 3), `state` (n, 4), `measured` (n, 2), `command`, `torque`, `delta_u`
-/// (n, 2) and `saturated` (n, 2) booleans.
+/// (n, 2) and `saturated` (n, 2) booleans. The controller is reset first and left as the run
+/// ended it; a run that fails (a non-finite output, an interrupt) leaves it as it was.
 #[pyfunction]
 #[pyo3(signature = (controller, reference, duration, spec=None, seed=0, env_index=0, episode=0, plant=None))]
 #[allow(clippy::too_many_arguments)]
@@ -269,12 +270,19 @@ pub(crate) fn run<'py>(
         None => resolve_spec(spec)?.sample(seed, env_index, episode).context("sample")?,
     };
     let mut p = Plant::new(cfg, key(seed, env_index, episode, Stream::Noise))?;
+    let before = controller.inner.state();
     let inner = &mut controller.inner;
     let mut interrupts = Interrupts::new();
     let tr = py
         .detach(|| run_loop(&mut p, inner.as_mut(), &refs, duration, || interrupts.check()))
         .map_err(|e| errors::to_py(e, "closed loop"));
-    let tr = interrupts.finish(tr)?;
+    let tr = match interrupts.finish(tr) {
+        Ok(tr) => tr,
+        Err(e) => {
+            controller.inner.set_state(&before).context("controller")?;
+            return Err(e);
+        }
+    };
     let n = tr.t.len();
     let d = PyDict::new(py);
     d.set_item("t", tr.t.clone().into_pyarray(py))?;

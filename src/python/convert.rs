@@ -120,6 +120,21 @@ impl Walk {
         }
         let is_array = obj.cast::<numpy::PyUntypedArray>().is_ok();
         let is_float = obj.is_instance_of::<PyFloat>();
+        if !is_array && !is_float && obj.hasattr("dtype")? {
+            // a numpy scalar: a bool is a bool (not the 1.0 its __float__ gives), a complex refused
+            // (its __float__ drops the imaginary part)
+            let kind: Option<String> = obj.getattr("dtype")?.getattr("kind")?.extract().ok();
+            match kind.as_deref() {
+                Some("b") => return Ok(Value::Bool(obj.call_method0("item")?.extract()?)),
+                Some("c") => {
+                    return Err(PyTypeError::new_err(format!(
+                        "`{}`: a complex value cannot be used",
+                        path_or(path, "value")
+                    )))
+                }
+                _ => {}
+            }
+        }
         if !is_array
             && !is_float
             && (obj.is_instance_of::<PyInt>() || (obj.hasattr("__index__")? && !obj.hasattr("__len__")?))

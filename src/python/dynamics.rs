@@ -467,13 +467,19 @@ fn simulate<'py>(
 
 /// Read a float, a 1-D float64 array or a sequence of numbers; also whether it was a scalar.
 fn scalar_or_vector(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, bool)> {
-    // a numpy scalar or 0-d array (`ndim` 0) is the number it holds
+    // a numpy scalar or 0-d array is the number it holds (a masked one is refused: its
+    // value is not there)
+    let np = obj.py().import("numpy")?;
+    if obj.is_instance(&np.getattr("ma")?.getattr("MaskedArray")?)? {
+        return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+            "`{name}` must be a number or a 1-D float64 array, got a masked array"
+        )));
+    }
+    let zero_d = obj
+        .cast::<numpy::PyUntypedArray>()
+        .is_ok_and(|a| numpy::PyUntypedArrayMethods::ndim(a) == 0);
     let item;
-    let obj = if !obj.is_instance_of::<pyo3::types::PyString>()
-        && obj
-            .getattr("ndim")
-            .is_ok_and(|d| d.extract::<usize>().is_ok_and(|d| d == 0))
-    {
+    let obj = if zero_d || obj.is_instance(&np.getattr("generic")?)? {
         item = obj.call_method0("item")?;
         &item
     } else {

@@ -29,6 +29,18 @@ pub struct PyMlp {
 
 fn matrix(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, usize, usize)> {
     let np = obj.py().import("numpy")?;
+    // real numbers only: a bool, complex, string or object array is refused (a cast to float64
+    // would take "1" and True as 1.0 and drop an imaginary part)
+    let kind: String = np
+        .call_method1("asarray", (obj,))?
+        .getattr("dtype")?
+        .getattr("kind")?
+        .extract()?;
+    if !matches!(kind.as_str(), "i" | "u" | "f") {
+        return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+            "`{name}` must hold real numbers, got an array of dtype kind {kind:?}"
+        )));
+    }
     let a = np.call_method1("ascontiguousarray", (obj, "float64"))?;
     let shape: Vec<usize> = a.getattr("shape")?.extract()?;
     let (n, w) = match shape.as_slice() {

@@ -181,6 +181,10 @@ impl Reference {
                 if *components == 0 || *components > 10_000 {
                     return bad("components", "must be in 1..=10000");
                 }
+                if *components > 1 && f_high == f_low {
+                    // (components of one frequency interfere: their sum's RMS is not `rms`)
+                    return bad("f_high", "must be above f_low for more than one component");
+                }
             }
             Self::Constant { value } => {
                 if !angle(*value) {
@@ -320,11 +324,12 @@ impl Reference {
     }
 
     /// The phase of the carrier at `t` (rad) for sinusoids (sine carrier: a cosine has `+pi/2`),
-    /// chirps and sweeps; `None` otherwise. `pos = amplitude(t) sin(phase(t)) (+ offset)`.
+    /// chirps and sweeps, `+pi` where their amplitude is negative; `None` otherwise. `pos =
+    /// amplitude(t) sin(phase(t)) (+ offset)`, with [`Reference::amplitude`] never negative.
     pub fn phase(&self, t: f64) -> Option<f64> {
-        match self {
-            Self::Sine { freq_hz, phase, .. } => Some(TAU * freq_hz * t + phase),
-            Self::Cosine { freq_hz, phase, .. } => Some(TAU * freq_hz * t + phase + 0.5 * PI),
+        let carrier = match self {
+            Self::Sine { freq_hz, phase, .. } => TAU * freq_hz * t + phase,
+            Self::Cosine { freq_hz, phase, .. } => TAU * freq_hz * t + phase + 0.5 * PI,
             Self::Chirp {
                 f0,
                 f1,
@@ -340,25 +345,37 @@ impl Reference {
                 ..
             } => {
                 let phi = sweep_carrier(*f0, *f1, *duration, t).0;
-                Some(if *cosine { phi + 0.5 * PI } else { phi })
+                if *cosine {
+                    phi + 0.5 * PI
+                } else {
+                    phi
+                }
             }
-            _ => None,
-        }
+            _ => return None,
+        };
+        let negative = self.signed_amplitude(t).is_some_and(|a| a < 0.0);
+        Some(if negative { carrier + PI } else { carrier })
     }
 
-    /// The amplitude at `t` (chirps, sweeps, sinusoids, pulses), rad.
+    /// The amplitude at `t` (chirps, sweeps, sinusoids, pulses), rad, never negative (a negative
+    /// one's sign is in [`Reference::phase`]).
     pub fn amplitude(&self, t: f64) -> Option<f64> {
+        self.signed_amplitude(t).map(f64::abs)
+    }
+
+    /// The amplitude at `t` as given (chirps, sweeps, sinusoids, pulses), rad.
+    fn signed_amplitude(&self, t: f64) -> Option<f64> {
         match self {
             Self::Sine { amplitude, .. }
             | Self::Cosine { amplitude, .. }
             | Self::Chirp { amplitude, .. }
-            | Self::Pulse { amplitude, .. } => Some(amplitude.abs()),
+            | Self::Pulse { amplitude, .. } => Some(*amplitude),
             Self::Sweep {
                 amp_start,
                 amp_end,
                 duration,
                 ..
-            } => Some((amp_start + (amp_end - amp_start) * t.min(*duration) / duration).abs()),
+            } => Some(amp_start + (amp_end - amp_start) * t.min(*duration) / duration),
             _ => None,
         }
     }

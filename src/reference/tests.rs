@@ -172,3 +172,57 @@ fn pulse_levels_and_sweep_amplitude() {
     assert!((s.elevation.amplitude(20.0).unwrap() - 1f64.to_radians()).abs() < 1e-15);
     assert_eq!(s.azimuth.frequency(20.0), Some(5.0));
 }
+
+/// Found by an API probe: a negative amplitude kept the carrier's phase, so `frequency_response`
+/// read a perfect tracker of `sine(-0.5, 2)` as lagging 180 degrees. `pos = amplitude(t)
+/// sin(phase(t)) + offset` holds for any sign, a sweep through zero amplitude included.
+#[test]
+fn amplitude_and_phase_give_the_position_whatever_the_amplitudes_sign() {
+    let offset = 0.01;
+    let refs = [
+        Reference::Sine {
+            amplitude: -0.5,
+            freq_hz: 2.0,
+            phase: 0.3,
+            offset,
+        },
+        Reference::Cosine {
+            amplitude: -0.2,
+            freq_hz: 1.5,
+            phase: -0.1,
+            offset,
+        },
+        Reference::Chirp {
+            amplitude: -0.1,
+            f0: 0.5,
+            f1: 3.0,
+            duration: 2.0,
+            cosine: false,
+        },
+        Reference::Sweep {
+            amp_start: 0.2,
+            amp_end: -0.3,
+            f0: 1.0,
+            f1: 2.0,
+            duration: 2.0,
+            cosine: true,
+        },
+    ];
+    for r in &refs {
+        let off = match r {
+            Reference::Sine { .. } | Reference::Cosine { .. } => offset,
+            _ => 0.0,
+        };
+        for k in 0..200 {
+            let t = 0.0107 * k as f64;
+            let (a, phi) = (r.amplitude(t).unwrap(), r.phase(t).unwrap());
+            assert!(a >= 0.0);
+            let want = r.eval(t).pos;
+            assert!(
+                (a * phi.sin() + off - want).abs() < 1e-12,
+                "{r:?} at {t}: {} vs {want}",
+                a * phi.sin() + off
+            );
+        }
+    }
+}

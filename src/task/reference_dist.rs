@@ -142,7 +142,8 @@ impl ReferenceDistribution {
                     rms: amp / 2.0,
                     f_low: f_lo,
                     f_high: f_hi.max(f_lo),
-                    components: 8,
+                    // (one frequency range of zero width: one component, which has the RMS)
+                    components: if f_hi > f_lo { 8 } else { 1 },
                     seed: rng.random::<u64>() >> 11,
                 },
             }

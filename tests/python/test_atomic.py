@@ -85,9 +85,12 @@ def test_staged_outputs_move_in_together_or_not_at_all(tmp_path):
     assert sorted(os.listdir(out)) == ["a.png", "b.png", "main.json"], "no staging directory left"
 
 
-def test_a_move_that_fails_puts_back_the_files_moved_before_it(tmp_path, monkeypatch):
+@pytest.mark.parametrize("keep", ["link", "copy", "rename"])
+def test_a_move_that_fails_puts_back_the_files_moved_before_it(tmp_path, monkeypatch, keep):
     # (a CLI probe injected EIO into the third rename of a run: the first files were the new
-    # run's, the rest the old one's)
+    # run's, the rest the old one's). The old files are kept by a hard link, else a copy (no
+    # hard links, or protected_hardlinks), else by renaming them aside (a file this user cannot
+    # read); a file named like the backup directory moves as any other.
     out = tmp_path / "out"
     with atomic.staged_outputs(str(out), last=("main.json",)) as staging:
         for name in ("main.json", "a.png"):
@@ -95,20 +98,27 @@ def test_a_move_that_fails_puts_back_the_files_moved_before_it(tmp_path, monkeyp
     replace, calls = os.replace, []
 
     def failing(src, dst, *a, **kw):
-        if os.path.dirname(str(dst)) == str(out) and ".previous" not in str(src):  # (a move into out)
+        if os.path.dirname(str(dst)) == str(out) and ".previous-" not in str(src):  # (a move into out)
             calls.append(dst)
-            if len(calls) == 3:
+            if len(calls) == 4:
                 raise OSError(5, "Input/output error")
         return replace(src, dst, *a, **kw)
 
+    def refused(*a, **kw):
+        raise PermissionError(13, "Permission denied")
+
+    if keep in ("copy", "rename"):
+        monkeypatch.setattr(atomic.os, "link", refused)
+    if keep == "rename":
+        monkeypatch.setattr(atomic.shutil, "copy2", refused)
     monkeypatch.setattr(atomic.os, "replace", failing)
     with pytest.raises(OSError, match="Input/output"):
         with atomic.staged_outputs(str(out), last=("main.json",)) as staging:
-            for name in ("main.json", "a.png", "new.png"):
+            for name in ("main.json", "a.png", "new.png", ".previous"):
                 atomic.write_text(os.path.join(staging, name), f"second {name}")
     monkeypatch.undo()
-    assert len(calls) == 3  # a.png and new.png had moved in, main.json failed
-    assert sorted(os.listdir(out)) == ["a.png", "main.json"], "new.png removed, no staging left"
+    assert len(calls) == 4  # .previous, a.png and new.png had moved in, main.json failed
+    assert sorted(os.listdir(out)) == ["a.png", "main.json"], "new files removed, no staging left"
     assert (out / "a.png").read_text() == "first a.png"
     assert (out / "main.json").read_text() == "first main.json"
 

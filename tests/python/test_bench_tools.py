@@ -88,9 +88,7 @@ def test_tool_usage_errors_exit_2(capsys):
     assert "gimbal-gym bench step-loop: error:" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize(
-    "arg", ["--num-envs=100000000", "--threads=100000", "--episode-steps=99999999999999999999"], ids=str
-)
+@pytest.mark.parametrize("arg", ["--num-envs=100000000", "--threads=100000", "--episode-steps=100001"], ids=str)
 def test_soak_bounds_are_usage_errors(capsys, arg):
     # (they were exit 1 with the env's ValueError or serde's "invalid type: floating point")
     with pytest.raises(SystemExit) as e:

@@ -153,7 +153,7 @@ def test_a_spec_with_a_randomization_spec_round_trips_through_to_json():
     [
         {"episode_steps": np.int64(7)},
         {"action_scale": np.array([1.0, 0.5])},
-        {"action_scale": [np.float64(1.0), 0.5]},
+        {"action_scale": [np.float32(1.0), 0.5]},
         {"autoreset_mode": AutoresetMode.SAME_STEP},
     ],
     ids=["numpy-int", "numpy-array", "numpy-in-list", "autoreset-mode"],

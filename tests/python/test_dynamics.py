@@ -124,7 +124,7 @@ def test_t2v_takes_a_numpy_scalar_or_0d_array_as_the_number_it_holds():
         got = gg.motor.t2v(v, np.float64(0.5))
         assert isinstance(got, float) and got == want
     assert gg.motor.t2v(np.int64(1), 0.5) == gg.motor.t2v(1.0, 0.5)
-    for bad in (np.bool_(True), np.complex128(1j)):
+    for bad in (np.bool_(True), np.complex128(1j), np.ma.masked):
         with pytest.raises(TypeError, match="torque"):
             gg.motor.t2v(bad, 0.5)
 

@@ -124,7 +124,7 @@ def test_one_unit_of_each_checkable_observation_is_what_the_layout_says():
     # them, "0.1 rad/s" for an entry of 0.1 w, while the privileged entries gave the unit; the
     # layout's `unit` is what one unit of the observation is, checked here where the quantity
     # can be read beside the observation)
-    si = {"1": 1.0, "rad": 1.0, "0.1 rad": 0.1, "0.1 N m": 0.1, "cm": 0.01}
+    si = {"1": 1.0, "rad": 1.0, "0.1 rad": 0.1, "0.1 N m": 0.1, "cm": 0.01, "10 rad/s": 10.0, "1000 rad/s^2": 1000.0}
     fields = observation_layout("compensation", True)
     start, unit = {}, {}
     i = 0
@@ -144,6 +144,25 @@ def test_one_unit_of_each_checkable_observation_is_what_the_layout_says():
         "gm_offset": np.array([p[f"r_Gm_m_{c}"] for c in "xyz"]) - np.array(nominal["r_Gm_m"]),
         "mass_scales": np.array([p["m_a"] / nominal["m_a"], p["m_m"] / nominal["m_m"]]) - 1.0,
     }
-    for name, q in quantities.items():
-        assert unit[name] is not None, name
-        np.testing.assert_allclose(obs[start[name]] * unit[name], q, rtol=1e-5, atol=1e-7, err_msg=name)
+    # the reference's derivatives, of a fixed reference evaluated at the observation's time
+    ref = {"azimuth": gg.reference.sine(0.05, 2.0), "elevation": gg.reference.cosine(0.03, 3.0)}
+    env = gym.make("gimbal_gym/Compensation-v0", reference={"fixed": ref})
+    obs_ref, _ = env.reset(seed=4)
+    for _ in range(39):
+        obs_ref, *_ = env.step(np.zeros(2, np.float32))
+    at = [gg.reference.evaluate(ref[a], np.array([0.039])) for a in ("azimuth", "elevation")]
+    checked = [(obs, quantities)]
+    checked.append(
+        (
+            obs_ref,
+            {
+                "reference_position": np.array([at[0][0][0], at[1][0][0]]),
+                "reference_velocity": np.array([at[0][1][0], at[1][1][0]]),
+                "reference_acceleration": np.array([at[0][2][0], at[1][2][0]]),
+            },
+        )
+    )
+    for o, qs in checked:
+        for name, q in qs.items():
+            assert unit[name] is not None, name
+            np.testing.assert_allclose(o[start[name]] * unit[name], q, rtol=1e-5, atol=1e-7, err_msg=name)

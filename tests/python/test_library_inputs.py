@@ -41,3 +41,49 @@ def test_a_closed_loop_run_refuses_a_spec_beside_a_complete_plant():
     with pytest.raises(gg.InvalidConfigError, match="spec"):
         gg.controllers.run(gg.controllers.make("pid"), ref, 0.01, spec="wide", plant=plant)
     assert len(gg.controllers.run(gg.controllers.make("pid"), ref, 0.01, plant=plant)["t"]) > 0
+
+
+def test_numpy_bools_are_bools_and_complex_numbers_are_refused_in_configurations():
+    # (an API probe: np.bool_ and np.complex128 inside lists and dicts went through __float__)
+    with pytest.raises(TypeError, match=r"state\[1\].*complex"):
+        gg.dynamics.forward([0, np.complex128(1 + 5j), 0, 0], [0, 0])
+    with pytest.raises(gg.InvalidConfigError, match="m_a"):
+        gg.Params.default().replace(m_a=np.True_)
+    assert gg.reference.chirp(0.1, 0, 1, 1, cosine=np.True_)["cosine"] is True
+    assert gg.controllers.PID({"feedforward": np.False_}).config["feedforward"] is False
+
+
+@pytest.mark.parametrize("bad", [np.array([1j, 3 + 4j, 0]), np.array([True, False, True])], ids=["complex", "bool"])
+def test_the_python_metrics_take_real_samples_only(bad):
+    t = np.array([0.0, 1.0, 2.0])
+    with pytest.raises(TypeError, match="real numbers"):
+        gg.metrics.reached_amplitude(t, bad, 1.0)
+    with pytest.raises(TypeError, match="real numbers"):
+        gg.metrics.peak_outside_edges(t, bad, [])
+    with pytest.raises(gg.NonFiniteError) as e:
+        gg.metrics.reached_amplitude(t, np.array([0.0, np.nan, 1.0]), 1.0)
+    assert e.value.field == "y[1]"  # (as the Rust metrics name it)
+
+
+def test_a_network_takes_real_inputs_only_and_a_deep_file_is_named(tmp_path):
+    mlp = gg.nn.MLP([6, 4, 2], seed=0)
+    x = np.ones((1, 6))
+    for bad in ([["1"] * 6], [[True] * 6], x + 7j):
+        with pytest.raises(TypeError, match="real numbers"):
+            mlp.predict(bad)
+    deep = tmp_path / "deep.json"
+    deep.write_text('{"mlp":' + "[" * 100000 + "]" * 100000 + "}")
+    with pytest.raises(ValueError, match="deep.json"):
+        gg.nn.load(deep)
+
+
+def test_a_negative_amplitude_is_a_phase_of_pi_and_a_multisine_needs_a_band():
+    # (an API probe: a perfect tracker of sine(-0.5, 2) read as lagging 180 degrees)
+    r = gg.reference.sine(-0.5, 2.0)
+    t = np.arange(0, 3, 1e-3)
+    y, _, _ = gg.reference.evaluate(r, t)
+    assert abs(gg.metrics.frequency_response(t, y, r)["lag_deg"][0]) < 1e-9
+    with pytest.raises(gg.InvalidConfigError, match="f_high"):  # four components of one frequency
+        gg.reference.evaluate(gg.reference.multisine(0.05, 2.0, 2.0, components=4), t)
+    one, _, _ = gg.reference.evaluate(gg.reference.multisine(0.05, 2.0, 2.0, components=1), np.arange(0, 10, 1e-3))
+    assert abs(np.sqrt(np.mean(one**2)) - 0.05) < 1e-6

@@ -211,3 +211,21 @@ def test_worker_threads_the_system_refuses_are_an_error_not_a_hang():
     done = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=120, env=env)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "refused: cannot start the runtime's 1000 worker threads" in done.stdout, done.stdout + done.stderr
+
+
+def test_a_remote_envs_spec_round_trips_through_to_json(server):
+    # (a review: the remote entry point kept numpy numbers, an AutoresetMode and a
+    # RandomizationSpec as they were, so spec.to_json() raised TypeError)
+    from gymnasium.envs.registration import EnvSpec
+    from gymnasium.vector import AutoresetMode
+
+    kw = {"autoreset_mode": AutoresetMode.SAME_STEP, "episode_steps": np.int64(7)}
+    kw["randomization"] = gg.RandomizationSpec.preset("wide")
+    env = gym.make_vec(ENV, 2, vectorization_mode="vector_entry_point", address=server.address, **kw)
+    text = env.spec.to_json()
+    first = env.reset(seed=3)[0]
+    env.close()  # (the server holds one world)
+    again = gym.make_vec(EnvSpec.from_json(text), 2, vectorization_mode="vector_entry_point")
+    assert again.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    np.testing.assert_array_equal(again.reset(seed=3)[0], first)
+    again.close()

@@ -302,3 +302,32 @@ def test_a_state_whose_clock_does_not_fit_is_refused(substeps):
     with pytest.raises(gg.InvalidConfigError, match="substeps"):
         p.__setstate__(json.dumps(doc))
     assert pickle.dumps(p) == before
+
+
+@pytest.mark.parametrize(
+    "key, value, error", [("state", [1e300] * 4, gg.NonFiniteError), ("current", [1e300, 0.0], gg.InvalidConfigError)]
+)
+def test_a_state_no_running_plant_has_is_refused_when_restored(key, value, error):
+    # (an API probe: they were taken, and the next step failed instead)
+    p = gg.Plant()
+    p.reset()
+    p.step([0.0, 0.0])
+    doc = json.loads(p.__reduce__()[2])
+    doc["state"][key] = value
+    before = pickle.dumps(p)
+    with pytest.raises(error):
+        p.__setstate__(json.dumps(doc))
+    assert pickle.dumps(p) == before
+    fast = gg.Plant()
+    fast.reset(state=[0, 1e6, 0, 1e6])  # (a state a reset takes round-trips, diverging or not)
+    assert pickle.dumps(pickle.loads(pickle.dumps(fast))) == pickle.dumps(fast)
+
+
+def test_a_failed_closed_loop_run_leaves_the_controller_as_it_was():
+    # (an API probe: the run had reset the controller and stepped it before it failed)
+    c = gg.controllers.PID()
+    c.step(MOVING, MEASURED)
+    before = pickle.dumps(c)
+    with pytest.raises(gg.NonFiniteError):
+        gg.controllers.run(c, gg.reference.paper_set(1), 1.0, plant={"disturbance": {"paper_scale": 1e300}})
+    assert pickle.dumps(c) == before

@@ -151,11 +151,13 @@ def make_runners(
         if n not in names:
             raise ValueError(f"controller config for {n!r}: not one of the controllers ({', '.join(names) or 'none'})")
     runners: dict[str, Runner] = {}
-    for c, name in zip(controllers, names):
+    specs = [c.strip() if isinstance(c, str) else None for c in controllers]
+    for k, (c, name) in enumerate(zip(controllers, names)):
         if name in runners:
+            other = specs[names.index(name)]
+            files = isinstance(c, str) and ":" in name and other is not None and other != specs[k]
             raise ValueError(
-                f"controller {name!r} given twice"
-                + (" (two files of one name: rename one)" if isinstance(c, str) and ":" in name else "")
+                f"controller {name!r} given twice" + (" (two files of one name: rename one)" if files else "")
             )
         cfg = configs.get(name)
         if cfg is not None and not isinstance(cfg, Mapping):

@@ -40,7 +40,10 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--num-envs", type=int_in(1, MAX_ENVS + 1), default=4096, help="envs in the vector env")
     ap.add_argument("--threads", type=int_in(1, MAX_THREADS + 1), default=2, help="worker threads")
     ap.add_argument(
-        "--episode-steps", type=int_in(1, 2**64), default=50, help="steps per episode, so that envs autoreset often"
+        "--episode-steps",
+        type=int_in(1, 100_001),
+        default=50,
+        help="steps per episode (at most 100000), so that envs autoreset often",
     )
     ap.add_argument("--interval", type=positive_float(1e6, " s"), default=5.0, help="seconds between reports")
     ap.add_argument(
@@ -68,7 +71,10 @@ def run(args: argparse.Namespace) -> int:
     venv.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-0.2, 0.2, (args.num_envs, 2)).astype(np.float32)
-    for _ in range(2 * args.episode_steps):  # warm-up: every env through an autoreset
+    warm = time.perf_counter()
+    for _ in range(2 * args.episode_steps):  # warm-up: every env through an autoreset (within --seconds)
+        if time.perf_counter() - warm >= args.seconds:
+            break
         venv.step(actions)
     samples: list[tuple[float, int, float]] = []
     t0 = time.perf_counter()
