@@ -54,7 +54,8 @@ def _series(t: ArrayLike, v: ArrayLike, name: str) -> tuple[np.ndarray, np.ndarr
         bad = np.flatnonzero(~np.isfinite(a))
         if bad.size:
             err = NonFiniteError(f"non-finite value (NaN or inf) in `{what}[{bad[0]}]`")
-            err.field = f"{what}[{bad[0]}]"  # type: ignore[attr-defined]  (as the Rust metrics name it)
+            # (its field, as the Rust metrics name it)
+            err.field = f"{what}[{bad[0]}]"  # type: ignore[attr-defined]
             raise err
     return ts, vs
 
