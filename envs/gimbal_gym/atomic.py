@@ -107,9 +107,9 @@ def move_in(staging: str, out: str, names: list[str]) -> None:
     """Move the files ``names`` (in this order) from ``staging``, a directory in ``out``'s file
     system, into ``out``, all or none, with SIGINT and SIGTERM held back (from the main thread):
     each is fsynced first; a target that is a directory is refused before anything moves; each
-    file a move replaces is first linked (or copied) into ``staging``'s ``.previous``, and when a
-    move fails (an I/O error) the files moved so far are put back as they were (or removed,
-    where there was none) before the error is raised."""
+    file a move replaces is first kept in a backup directory of ``staging`` (:func:`_move_all`),
+    and when a move fails (an I/O error) the files moved so far are put back as they were (or
+    removed, where there was none) before the error is raised."""
     for name in names:
         fsync_path(os.path.join(staging, name))
     for name in names:  # (what a move could fail on, found before anything moves)

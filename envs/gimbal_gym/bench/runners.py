@@ -212,13 +212,22 @@ def controller_sources(controllers: Sequence[str | Runner]) -> dict[str, dict[st
 
 
 def _spec_file(spec: str) -> str | None:
-    """The file a spec names (``pid+mlp:PATH``, ``sb3:PATH``, ``py:FILE.py:NAME``), or None."""
+    """The file a spec names (``pid+mlp:PATH``, ``sb3:PATH``, ``py:FILE.py:NAME``; an RLlib
+    run is a directory), or None."""
+    parts = _spec_path(spec)
+    return None if parts is None or parts[0] == "rllib:" else parts[1]
+
+
+def _spec_path(spec: str) -> tuple[str, str, str] | None:
+    """``spec`` split about the path it names, ``(head, path, tail)`` with ``head + path + tail``
+    the stripped spec (``sb3:PATH``, ``rllib:PATH``, ``pid+mlp:PATH``, ``py:FILE.py:NAME``), or
+    None for a spec that names no path."""
     s = spec.strip()
-    for prefix in ("sb3:", "pid+mlp:"):
+    for prefix in ("sb3:", "rllib:", "pid+mlp:"):
         if s.startswith(prefix):
-            return s[len(prefix) :]
-    module, sep, _ = s[3:].rpartition(":")
-    return module if s.startswith("py:") and sep and module.endswith(".py") else None
+            return prefix, s[len(prefix) :], ""
+    module, sep, attr = s[3:].rpartition(":")
+    return ("py:", module, f":{attr}") if s.startswith("py:") and sep and module.endswith(".py") else None
 
 
 def effective_configs(runners: Mapping[str, Runner]) -> dict[str, Any]:
@@ -355,15 +364,9 @@ def runner_sources(
 
 
 def _absolute(spec: str) -> str:
-    """``spec`` with its file path absolute (``sb3:PATH``, ``rllib:PATH``, ``pid+mlp:PATH``, ``py:FILE.py:NAME``)."""
-    s = spec.strip()
-    for prefix in ("sb3:", "rllib:", "pid+mlp:"):
-        if s.startswith(prefix):
-            return prefix + os.path.abspath(s[len(prefix) :])
-    module, sep, attr = s[3:].rpartition(":")
-    if s.startswith("py:") and sep and module.endswith(".py"):
-        return f"py:{os.path.abspath(module)}:{attr}"
-    return s
+    """``spec`` with its file path absolute (:func:`_spec_path`)."""
+    parts = _spec_path(spec)
+    return spec.strip() if parts is None else parts[0] + os.path.abspath(parts[1]) + parts[2]
 
 
 @dataclass(frozen=True)
